@@ -1,0 +1,3 @@
+from rrps.cli import entry
+
+entry()

@@ -1,0 +1,377 @@
+"""The ``rrps`` command line.
+
+Units at the CLI: angles in degrees, lengths in metres (Config III's z), rates in rad/s.
+The Python API works in radians and metres. Every error in the user's input is one line on
+stderr, ``rrps: error: ...``, with exit code 2 and no output file left behind.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from rrps.model import Configuration, InputError, Mechanism, Params
+
+CLI_UNITS = "Angles in degrees, lengths in metres (the Python API uses radians)."
+
+
+# --------------------------------------------------------------------------- helpers
+def _mechanism(config: str, alpha, beta, chart: str, params) -> Mechanism:
+    from rrps.io import load_params
+
+    p = load_params(params) if params else Params()
+    cfg = Configuration.named(
+        config,
+        alpha=None if alpha is None else math.radians(alpha),
+        beta=None if beta is None else math.radians(beta),
+        chart=chart,
+    )
+    return Mechanism(p, cfg)
+
+
+def _unit_factor(mech: Mechanism, idx: int) -> float:
+    """SI value = CLI value * factor."""
+    return 1.0 if mech.config.coordinate_names[idx] == "z" else math.pi / 180.0
+
+
+def _coord_index(mech: Mechanism, name: str, field: str) -> int:
+    names = mech.config.coordinate_names
+    key = name.strip().lower()
+    if key not in names:
+        raise InputError(f"{field} = {name!r} is out of range: one of {', '.join(names)} "
+                         f"in {mech.config.label()}")
+    return names.index(key)
+
+
+def _number(text: str, field: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise InputError(f"{field} = {text!r} is out of range: a number") from None
+    if not math.isfinite(v):
+        raise InputError(f"{field} = {text!r} is out of range: a finite number")
+    return v
+
+
+def _parse_x(mech: Mechanism, text: str) -> np.ndarray:
+    parts = [t for t in text.split(",")]
+    names = mech.config.coordinate_names
+    units = ", ".join(f"{n} ({'m' if n == 'z' else 'deg'})" for n in names)
+    if len(parts) != 3 or any(not t.strip() for t in parts):
+        raise InputError(f"x = {text!r} is out of range: three comma-separated numbers, {units}")
+    return np.array([_number(t, "x") * _unit_factor(mech, i) for i, t in enumerate(parts)])
+
+
+def _parse_fix(mech: Mechanism, text: str | None, raw: bool = False) -> dict[int, object]:
+    out: dict[int, object] = {}
+    if not text:
+        return out
+    for item in text.split(","):
+        if "=" not in item:
+            raise InputError(f"fix = {item!r} is out of range: name=value, e.g. phi=0")
+        k, v = item.split("=", 1)
+        i = _coord_index(mech, k, "fix")
+        if raw:
+            out[i] = v.strip()
+        else:
+            out[i] = _number(v, f"fix {k.strip()}") * _unit_factor(mech, i)
+    return out
+
+
+def _parse_vary(mech: Mechanism, text: str, need_range: bool = True):
+    name, _, rng = text.partition("=")
+    i = _coord_index(mech, name, "vary")
+    if not need_range:
+        return i, None, None
+    if ":" not in rng:
+        raise InputError(f"vary = {text!r} is out of range: name=lo:hi, e.g. theta=-90:90")
+    lo, hi = rng.split(":", 1)
+    f = _unit_factor(mech, i)
+    lo_v, hi_v = _number(lo, "vary lo") * f, _number(hi, "vary hi") * f
+    if not lo_v < hi_v:
+        raise InputError(f"vary = {text!r} is out of range: lo < hi")
+    return i, lo_v, hi_v
+
+
+def _fixed_tuple(mech: Mechanism, fixed: dict[int, float], vary: int) -> tuple:
+    names = mech.config.coordinate_names
+    vals = []
+    for j in range(3):
+        if j in fixed:
+            vals.append(float(fixed[j]))
+        elif j == vary:
+            vals.append(0.0)
+        elif names[j] == "z":
+            raise InputError("fix z is out of range: Configuration III needs z=<metres>, "
+                             "e.g. --fix phi=0,z=0.33802")
+        else:
+            vals.append(0.0)
+    return tuple(vals)
+
+
+def _check_reachable(mech: Mechanism, x: np.ndarray, q: np.ndarray, what: str) -> None:
+    p = mech.params
+    bad = np.nonzero((q < p.q_min) | (q > p.q_max))[0]
+    if len(bad):
+        i = int(bad[0])
+        raise InputError(
+            f"{what} is unreachable: leg {i + 1} length {q[i]:.4g} m is outside the stroke "
+            f"[{p.q_min:g}, {p.q_max:g}] m (params q_min, q_max)")
+
+
+def _to_cli(mech: Mechanism, idx: int, v: float) -> float:
+    """SI -> CLI units, rounded to 12 significant digits (60.0, not 59.99999999999999)."""
+    return float(f"{v / _unit_factor(mech, idx):.12g}")
+
+
+def _emit(obj, as_json: bool, text: str) -> None:
+    click.echo(json.dumps(obj, indent=2) if as_json else text)
+
+
+def _mech_options(f):
+    opts = [
+        click.option("--config", "config", type=str, default="I", show_default=True,
+                     help="Configuration I (alpha = 0), II (0 < alpha < 90) or III (alpha = 90)."),
+        click.option("--alpha", type=float, default=None,
+                     help="alpha, deg (Config II; default 30)."),
+        click.option("--beta", type=float, default=None,
+                     help="beta, deg (Config I default 54.7356, Config II default 30)."),
+        click.option("--chart", type=click.Choice(["native", "paper"]), default="native",
+                     show_default=True,
+                     help="Output chart: the spec's (native) or the paper's own (Config I at "
+                          "beta = 54.7356 deg; Config III, where they coincide)."),
+        click.option("--params", type=click.Path(dir_okay=False), default=None,
+                     help="TOML file of mechanism parameters (SI units); Table 1 by default."),
+    ]
+    for o in reversed(opts):
+        f = o(f)
+    return f
+
+
+@click.group(help="rrps: kinematics, singularities and dynamics of the 3-(rR)PS "
+                  f"metamorphic parallel mechanism. {CLI_UNITS}")
+@click.version_option(package_name="rrps")
+def main() -> None:
+    pass
+
+
+# --------------------------------------------------------------------------- pose
+@main.command(help=f"Pose, leg lengths, Jacobians and singularity kind at one x. {CLI_UNITS}")
+@_mech_options
+@click.option("--x", "x_text", required=True,
+              help="phi,theta,psi in deg (Configs I, II) or phi,theta,z in deg,deg,m (III).")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def pose(config, alpha, beta, chart, params, x_text, as_json):
+    from rrps import kinematics as kin
+    from rrps.singularity import RANK_TOL, classify
+
+    mech = _mechanism(config, alpha, beta, chart, params)
+    x = _parse_x(mech, x_text)
+    P = kin.pose(mech, x)
+    q = kin.inverse_kinematics(mech, x)
+    _check_reachable(mech, x, q, f"x = {x_text!r}")
+    A = kin.jacobian_A(mech, x)
+    B = kin.jacobian_B(q)
+    sv = np.linalg.svd(A, compute_uv=False)
+    rank = int(np.sum(sv > RANK_TOL * sv[0]))
+    info = classify(mech, x)
+    kind = "regular" if rank == 3 else info.kind
+    out = {
+        "configuration": mech.config.name,
+        "alpha_deg": math.degrees(mech.config.alpha),
+        "beta_deg": math.degrees(mech.config.beta),
+        "chart": mech.config.chart,
+        "coordinates": list(mech.config.coordinate_names),
+        "x": [_to_cli(mech, i, v) for i, v in enumerate(x)],
+        "p": P.p.tolist(),
+        "R": P.R.tolist(),
+        "q": q.tolist(),
+        "A": A.tolist(),
+        "B": B.tolist(),
+        "det_A": float(np.linalg.det(A)),
+        "rank_A": rank,
+        "kind": kind,
+        "twist_measure": info.twist_measure,
+        "leg_plane_residual": float(np.max(np.abs(kin.leg_plane_residual(mech, x)))),
+    }
+    if kind != "regular":
+        out["null_vector"] = list(info.null_vector)
+    text = "\n".join([
+        f"{mech.config.label()}, chart {mech.config.chart}",
+        f"x = {out['x']}  ({', '.join(mech.config.coordinate_names)}; deg, m)",
+        f"p = {np.array2string(P.p, precision=6)} m",
+        "R =\n" + np.array2string(P.R, precision=6),
+        f"q = {np.array2string(q, precision=6)} m",
+        "A = dg/dx =\n" + np.array2string(A, precision=6),
+        "B = dg/dq =\n" + np.array2string(B, precision=6),
+        f"det A = {out['det_A']:.6e}, rank A = {rank}, kind = {kind}",
+        f"sigma_min/sigma_max of the chart-free J = {info.twist_measure:.3e} "
+        "(0 at a physical singularity)",
+    ] + ([f"null vector n = {np.round(info.null_vector, 6).tolist()} (SI units of x)"]
+         if kind != "regular" else []))
+    _emit(out, as_json, text)
+
+
+# --------------------------------------------------------------------------- singularities
+def _point_json(mech, p, vary):
+    return {
+        "value": _to_cli(mech, vary, p.value),
+        "order": p.order,
+        "kind": p.kind,
+        "null_vector": list(p.null_vector),
+        "nullity": p.nullity,
+        "chart_degenerate": p.chart_degenerate,
+        "twist_measure": p.twist_measure,
+        "null_twist": list(p.null_twist),
+    }
+
+
+@main.command(help="Every singular point along a one-DOF path: value, order of the zero of "
+                   f"det A, null vector of A and kind (physical or chart). {CLI_UNITS}")
+@_mech_options
+@click.option("--vary", required=True, help="name=lo:hi, e.g. theta=-90:90 (deg; z in m).")
+@click.option("--fix", default=None, help="The other coordinates, e.g. phi=0,psi=0.")
+@click.option("--samples", default=4001, show_default=True, type=click.IntRange(11, 10**6),
+              help="Grid points for the sign scan before refinement.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def singularities(config, alpha, beta, chart, params, vary, fix, samples, as_json):
+    from rrps.singularity import LinePath, find_singularities
+
+    mech = _mechanism(config, alpha, beta, chart, params)
+    i, lo, hi = _parse_vary(mech, vary)
+    path = LinePath(i, lo, hi, _fixed_tuple(mech, _parse_fix(mech, fix), i))
+    pts = find_singularities(mech, path, samples=samples)
+    name = mech.config.coordinate_names[i]
+    unit = "m" if name == "z" else "deg"
+    out = {"configuration": mech.config.name, "chart": mech.config.chart, "vary": name,
+           "unit": unit, "points": [_point_json(mech, p, i) for p in pts]}
+    lines = [f"{mech.config.label()}, chart {mech.config.chart}: {len(pts)} singular point(s)"]
+    for p in out["points"]:
+        lines.append(f"  {name} = {p['value']:.6f} {unit}: order {p['order']}, {p['kind']}"
+                     f", null vector {np.round(p['null_vector'], 6).tolist()}"
+                     + (" (chart also degenerate)" if p["chart_degenerate"] and
+                        p["kind"] == "physical" else ""))
+    _emit(out, as_json, "\n".join(lines))
+
+
+# --------------------------------------------------------------------------- map
+@main.command(name="map", help="Singularity maps as PNG, SVG and CSV: the orientation slice "
+                               "around a path (Figs. 6b, 11a-14a); Config I/II's surface in the "
+                               "tetrahedral workspace (Fig. 5); Config III's surface in "
+                               f"Cartesian space (Fig. 16a). {CLI_UNITS}")
+@_mech_options
+@click.option("--vary", default=None, help="name=lo:hi; default theta over the paper's range.")
+@click.option("--fix", default=None, help="The other coordinates, e.g. phi=0,psi=0.")
+@click.option("--against", default=None, help="Second axis of the slice (default psi; z in III).")
+@click.option("--resolution", default=241, show_default=True, type=click.IntRange(21, 2001))
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+def map_cmd(config, alpha, beta, chart, params, vary, fix, against, resolution, out_dir):
+    from rrps.report import write_maps
+    from rrps.singularity import LinePath
+
+    mech = _mechanism(config, alpha, beta, chart, params)
+    if vary is None:
+        vary = "theta=30:90" if mech.config.name == "III" else "theta=-90:90"
+        if fix is None and mech.config.name == "III":
+            fix = f"phi=0,z={3 * math.sqrt(13) / 32!r}"
+    i, lo, hi = _parse_vary(mech, vary)
+    path = LinePath(i, lo, hi, _fixed_tuple(mech, _parse_fix(mech, fix), i))
+    other = None if against is None else _coord_index(mech, against, "against")
+    files = write_maps(mech, path, Path(out_dir), other=other, resolution=resolution)
+    for f in files:
+        click.echo(str(f))
+
+
+# --------------------------------------------------------------------------- jacobian
+@main.command(help="A = dg/dx and B = dg/dq in closed form along a one-DOF path (SymPy), as "
+                   "the paper prints them in Eqs. 23 and 34. Fixed values may be exact "
+                   "expressions, e.g. z=3*sqrt(13)/32 or phi=0; a decimal is taken exactly "
+                   f"as written. {CLI_UNITS}")
+@_mech_options
+@click.option("--vary", required=True, help="The free coordinate, e.g. theta.")
+@click.option("--fix", default=None, help="The other coordinates, e.g. phi=0,z=3*sqrt(13)/32.")
+@click.option("--symbolic", is_flag=True, help="Closed form (required: the numeric A is "
+                                               "printed by 'rrps pose').")
+@click.option("--latex", is_flag=True, help="Print LaTeX.")
+@click.option("--scale", default="1", show_default=True,
+              help="Multiply g by this (the paper: 128 in Eq. 23, 64 in Eq. 34), or 'paper'.")
+def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, scale):
+    import sympy as sp
+
+    from rrps.symbolic import describe_fixed, jacobians_along_path
+
+    mech = _mechanism(config, alpha, beta, chart, params)
+    if not symbolic:
+        raise InputError("symbolic = off is out of range: add --symbolic (numeric A at a "
+                         "pose: rrps pose --x ...)")
+    i, _, _ = _parse_vary(mech, vary, need_range=False)
+    raw = _parse_fix(mech, fix, raw=True)
+    fixed: dict[int, object] = {}
+    names = mech.config.coordinate_names
+    for j, v in raw.items():
+        from rrps.symbolic import exact
+
+        e = exact(v)
+        fixed[j] = e if names[j] == "z" else e * sp.pi / 180
+    for j in range(3):
+        if j != i and j not in fixed:
+            if names[j] == "z":
+                raise InputError("fix z is out of range: Configuration III needs z=<metres>")
+            fixed[j] = sp.Integer(0)
+    if scale == "paper":
+        sc = 128 if mech.config.name == "I" else 64
+    else:
+        from rrps.symbolic import exact
+
+        sc = exact(scale)
+    J = jacobians_along_path(mech, i, fixed, scale=sc)
+    head = (f"% {mech.config.label()}, chart {mech.config.chart}; {describe_fixed(J.fixed)}"
+            if latex else f"{mech.config.label()}, chart {mech.config.chart}; "
+                          f"{describe_fixed(J.fixed)}; columns {', '.join(names)}")
+    click.echo(head)
+    click.echo(J.to_text(latex=latex))
+
+
+# --------------------------------------------------------------------------- reproduce
+@main.command(help="Reproduce the paper's Section 5 on its Table 1 parameters: singularity "
+                   "maps of the three configurations and a report, DIR/index.html.")
+@click.option("--out", "out_dir", default="rrps-reproduction", show_default=True,
+              type=click.Path(file_okay=False))
+@click.option("--params", type=click.Path(dir_okay=False), default=None,
+              help="TOML file of mechanism parameters; Table 1 by default.")
+@click.option("--quick", is_flag=True, help="Coarser maps (for tests).")
+def reproduce(out_dir, params, quick):
+    from rrps.io import load_params
+    from rrps.report import reproduce as run
+
+    p = load_params(params) if params else Params()
+    index = run(Path(out_dir), params=p, quick=quick)
+    click.echo(f"report: {index}")
+
+
+def run(argv: list[str] | None = None) -> int:
+    """Entry point: one-line errors with exit code 2 for bad input."""
+    try:
+        main.main(args=argv, prog_name="rrps", standalone_mode=False)
+    except InputError as exc:
+        click.echo(f"rrps: error: {exc}", err=True)
+        return 2
+    except click.exceptions.Abort:
+        click.echo("rrps: aborted", err=True)
+        return 1
+    except click.ClickException as exc:
+        msg = exc.format_message().replace("\n", " ")
+        click.echo(f"rrps: error: {msg}", err=True)
+        return 2
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    return 0
+
+
+def entry() -> None:
+    sys.exit(run())

@@ -1,0 +1,81 @@
+"""File input and output: parameter files (TOML) and atomic writes.
+
+The numeric core (model, kinematics, singularity, symbolic) never imports this module.
+Every file is written to a temporary file in the target folder and renamed into place, so
+an interrupted or failed run leaves no half-written output.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import tomllib
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+from rrps.model import InputError, Params
+
+__all__ = ["atomic_path", "load_params", "write_json", "write_text"]
+
+
+def load_params(path: str | os.PathLike) -> Params:
+    """Parameters from a TOML file: the :class:`rrps.model.Params` field names as top-level
+    keys or in a ``[params]`` table, SI units; missing keys keep Table 1's values.
+
+    Example::
+
+        a = 0.25     # m
+        b = 0.125    # m
+        m_p = 1.5    # kg
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise InputError(f"params = {str(p)!r} is out of range: cannot read ({exc.strerror})") from exc
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"params = {str(p)!r} is not valid TOML: {exc}") from exc
+    if "params" in data and isinstance(data["params"], dict):
+        extra = set(data) - {"params"}
+        if extra:
+            raise InputError(f"params key {sorted(extra)[0]!r} is out of range: put every key in [params]")
+        data = data["params"]
+    allowed = Params.field_names()
+    for k, v in data.items():
+        if k not in allowed:
+            raise InputError(f"params key {k!r} is out of range: one of {', '.join(allowed)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputError(f"{k} = {v!r} is out of range: a number")
+    return Params(**data)
+
+
+@contextmanager
+def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; rename it onto ``target`` on success,
+    delete it on error."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix or ".tmp",
+                               dir=target.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, target)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def write_text(target: str | os.PathLike, text: str) -> Path:
+    with atomic_path(target) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(target)
+
+
+def write_json(target: str | os.PathLike, obj) -> Path:
+    return write_text(target, json.dumps(obj, indent=2) + "\n")

@@ -1,0 +1,616 @@
+"""Kinematics of the 3-(rR)PS in all three configurations (paper Section 3).
+
+Implements, per ``../shared/spec/model.md``:
+
+* the platform pose (R, p) from the output coordinates x (paper Eqs. 22, 27, 32);
+* inverse kinematics q(x) and the closure equations g(x, q) = 0 (paper Eqs. 1-2);
+* the Jacobians A = dg/dx and B = dg/dq (paper Eq. 7), exact by automatic differentiation
+  (JAX, forward mode; never finite differences);
+* the velocity and acceleration maps q-dot(x, x-dot), q-ddot(x, x-dot, x-ddot);
+* the chart-free (twist) Jacobian and the chart Jacobian x-dot -> twist;
+* forward kinematics x(q) with every real assembly mode (:func:`forward_kinematics`).
+
+Units: metres and radians. Arrays of poses have shape (..., 3); every function accepts one
+pose (3,) or a batch (N, 3) and returns matching leading dimensions.
+
+JAX runs in float64: importing this module sets ``jax_enable_x64``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rrps.model import InputError, Mechanism
+
+jax.config.update("jax_enable_x64", True)
+
+
+def _enable_compilation_cache() -> None:
+    """Keep compiled kernels between runs (``$RRPS_CACHE_DIR`` or ~/.cache/rrps/jax;
+    RRPS_CACHE_DIR=off disables it). Only XLA's compiled code is stored, never results."""
+    import os
+
+    where = os.environ.get("RRPS_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache",
+                                                          "rrps", "jax"))
+    if where.lower() in ("off", "0", "none", ""):
+        return
+    try:
+        os.makedirs(where, exist_ok=True)
+    except OSError:
+        return
+    jax.config.update("jax_compilation_cache_dir", where)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+
+
+_enable_compilation_cache()
+
+__all__ = [
+    "AssemblyMode",
+    "Pose",
+    "chart_jacobian",
+    "closure",
+    "det_A",
+    "forward_kinematics",
+    "inverse_kinematics",
+    "jacobian_A",
+    "jacobian_B",
+    "leg_plane_residual",
+    "pose",
+    "q_acceleration",
+    "q_velocity",
+    "twist_jacobian",
+    "x_from_pose",
+]
+
+
+# --------------------------------------------------------------------------- JAX kernels
+# The kernels are written element by element on arrays of poses (x has shape (..., 3)):
+# 3x3 matrices are nested lists of arrays, so that XLA fuses each kernel into one loop over
+# the poses (vmapped tiny matmuls are an order of magnitude slower on the CPU).
+def _mm(X, Y):
+    return [[X[i][0] * Y[0][j] + X[i][1] * Y[1][j] + X[i][2] * Y[2][j] for j in range(3)]
+            for i in range(3)]
+
+
+def _const(M):
+    return [[M[i, j] for j in range(3)] for i in range(3)]
+
+
+def _zxz(phi, theta, psi):
+    """Rz(phi) Rx(theta) Rz(psi), entry by entry (paper Eq. 22's rotation block)."""
+    cf, sf = jnp.cos(phi), jnp.sin(phi)
+    ct, st = jnp.cos(theta), jnp.sin(theta)
+    cp, sp_ = jnp.cos(psi), jnp.sin(psi)
+    return [[cf * cp - sf * ct * sp_, -cf * sp_ - sf * ct * cp, sf * st],
+            [sf * cp + cf * ct * sp_, -sf * sp_ + cf * ct * cp, -cf * st],
+            [st * sp_, st * cp, ct]]
+
+
+def _tilt(phi, theta):
+    """Rotation by theta about the horizontal axis (cos phi, sin phi, 0) (paper Eq. 32)."""
+    kx, ky = jnp.cos(phi), jnp.sin(phi)
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    v = 1.0 - c
+    return [[c + v * kx * kx, v * kx * ky, s * ky],
+            [v * kx * ky, c + v * ky * ky, -s * kx],
+            [-s * ky, s * kx, c]]
+
+
+def _pose_lists(geom, x, kind):
+    """(R, p) from x as nested lists; ``kind`` is 'zxz' (Configs I, II) or 'tilt' (III)."""
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    if kind == "tilt":
+        R = _tilt(x0, x1)
+        hb = 0.5 * geom["bpar"]
+        c1 = jnp.cos(x1) - 1.0
+        p = [-hb * c1 * jnp.cos(2 * x0), hb * c1 * jnp.sin(2 * x0), x2 + 0.0 * x0]
+        return R, p
+    R = _mm(_mm(_const(geom["F"]), _zxz(x0, x1, x2)), _const(geom["F"].T))
+    A, b, t, Ti = geom["A"], geom["b"], geom["t"], geom["Tinv"]
+    rhs = []
+    for i in range(3):
+        rb = [R[k][0] * b[i, 0] + R[k][1] * b[i, 1] + R[k][2] * b[i, 2] for k in range(3)]
+        rhs.append(sum(t[i, k] * (A[i, k] - rb[k]) for k in range(3)))
+    p = [Ti[k, 0] * rhs[0] + Ti[k, 1] * rhs[1] + Ti[k, 2] * rhs[2] for k in range(3)]
+    return R, p
+
+
+def _legs_lists(geom, x, kind):
+    """r_i = R b_i and the leg vectors L_i = B_i - A_i, nested [leg][component]."""
+    R, p = _pose_lists(geom, x, kind)
+    A, b = geom["A"], geom["b"]
+    r = [[R[k][0] * b[i, 0] + R[k][1] * b[i, 1] + R[k][2] * b[i, 2] for k in range(3)]
+         for i in range(3)]
+    L = [[p[k] + r[i][k] - A[i, k] for k in range(3)] for i in range(3)]
+    return r, L
+
+
+def _pose_kernel(geom, x, kind):
+    R, p = _pose_lists(geom, x, kind)
+    shape = jnp.shape(x)[:-1]
+    Rm = jnp.stack([jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1) for row in R],
+                   axis=-2)
+    pv = jnp.stack([jnp.broadcast_to(v, shape) for v in p], axis=-1)
+    return Rm, pv
+
+
+def _legs_kernel(geom, x, kind):
+    """Leg vectors B_i - A_i, shape (..., 3, 3), rows per leg."""
+    _, L = _legs_lists(geom, x, kind)
+    shape = jnp.shape(x)[:-1]
+    return jnp.stack([jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1) for row in L],
+                     axis=-2)
+
+
+def _h_kernel(geom, x, kind):
+    """|B_i - A_i|^2, the x-part of g (paper Eq. 2), shape (..., 3)."""
+    _, L = _legs_lists(geom, x, kind)
+    return jnp.stack([L[i][0] ** 2 + L[i][1] ** 2 + L[i][2] ** 2 for i in range(3)], axis=-1)
+
+
+def _q_kernel(geom, x, kind):
+    return jnp.sqrt(_h_kernel(geom, x, kind))
+
+
+def _unit_tangent(x, j):
+    return jnp.zeros_like(x).at[..., j].set(1.0)
+
+
+def _A_kernel(geom, x, kind):
+    """A = dh/dx by forward mode, one column per coordinate, shape (..., 3, 3)."""
+    cols = [jax.jvp(lambda y: _h_kernel(geom, y, kind), (x,), (_unit_tangent(x, j),))[1]
+            for j in range(3)]
+    return jnp.stack(cols, axis=-1)
+
+
+def det3(M):
+    """Determinant of 3x3 matrices (..., 3, 3) by cofactors (fused, Taylor-mode friendly)."""
+    return (
+        M[..., 0, 0] * (M[..., 1, 1] * M[..., 2, 2] - M[..., 1, 2] * M[..., 2, 1])
+        - M[..., 0, 1] * (M[..., 1, 0] * M[..., 2, 2] - M[..., 1, 2] * M[..., 2, 0])
+        + M[..., 0, 2] * (M[..., 1, 0] * M[..., 2, 1] - M[..., 1, 1] * M[..., 2, 0])
+    )
+
+
+def _detA_kernel(geom, x, kind):
+    # The barrier keeps XLA from fusing det3 into A's computation, which would recompute
+    # every entry of A once per use (10x slower on the CPU).
+    return det3(jax.lax.optimization_barrier(_A_kernel(geom, x, kind)))
+
+
+def _ddetA_kernel(geom, x, e, kind):
+    return jax.jvp(lambda y: _detA_kernel(geom, y, kind), (x,), (e,))[1]
+
+
+def _qd_kernel(geom, x, xd, kind):
+    return jax.jvp(lambda y: _q_kernel(geom, y, kind), (x,), (xd,))[1]
+
+
+def _qdd_kernel(geom, x, xd, xdd, kind):
+    def qd_of(y):
+        return _qd_kernel(geom, y, xd, kind)
+
+    curv = jax.jvp(qd_of, (x,), (xd,))[1]
+    return curv + _qd_kernel(geom, x, xdd, kind)
+
+
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _twist_kernel(geom, x, kind):
+    """6x6 chart-free Jacobian. Rows 0-2: q-dot_i = [ (r_i x u_i)^T  u_i^T ] (omega; v);
+    rows 3-5: d/dt((B_i - A_i) . t_i) = [ (r_i x t_i)^T  t_i^T ] (omega; v) = 0."""
+    r, L = _legs_lists(geom, x, kind)
+    t = geom["t"]
+    shape = jnp.shape(x)[:-1]
+    rows = []
+    for i in range(3):
+        n = jnp.sqrt(L[i][0] ** 2 + L[i][1] ** 2 + L[i][2] ** 2)
+        u = [L[i][k] / n for k in range(3)]
+        rows.append(_cross(r[i], u) + u)
+    for i in range(3):
+        ti = [t[i, k] for k in range(3)]
+        rows.append(_cross(r[i], ti) + ti)
+    return jnp.stack([jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1)
+                      for row in rows], axis=-2)
+
+
+def _chart_kernel(geom, x, kind):
+    """6x3 map x-dot -> twist (omega; v): [omega]_x = R-dot R^T, v = p-dot."""
+    R, _ = _pose_kernel(geom, x, kind)
+    cols = []
+    for j in range(3):
+        dR, dp = jax.jvp(lambda y: _pose_kernel(geom, y, kind), (x,), (_unit_tangent(x, j),))[1]
+        W = jnp.einsum("...ij,...kj->...ik", dR, R)
+        om = jnp.stack([W[..., 2, 1], W[..., 0, 2], W[..., 1, 0]], axis=-1)
+        cols.append(jnp.concatenate([om, dp], axis=-1))
+    return jnp.stack(cols, axis=-1)
+
+
+_KERNELS = {
+    "pose": _pose_kernel,
+    "legs": _legs_kernel,
+    "h": _h_kernel,
+    "q": _q_kernel,
+    "A": _A_kernel,
+    "detA": _detA_kernel,
+    "ddetA": _ddetA_kernel,
+    "qd": _qd_kernel,
+    "qdd": _qdd_kernel,
+    "twist": _twist_kernel,
+    "chart": _chart_kernel,
+}
+
+
+@lru_cache(maxsize=None)
+def _batched(name: str, kind: str, nargs: int) -> Callable:
+    fn = _KERNELS[name]
+
+    def many(geom, *xs):
+        return fn(geom, *xs, kind)
+
+    return jax.jit(many)
+
+
+def _geom(mech: Mechanism):
+    return {k: jnp.asarray(v) for k, v in mech.geometry().items()}
+
+
+def _as_batch(*arrays, dtype=float):
+    arrs = [np.asarray(a, dtype=dtype) for a in arrays]
+    shape = arrs[0].shape
+    for a in arrs:
+        if a.shape[-1:] != (3,) or a.shape != shape:
+            raise InputError(f"x has shape {a.shape}: expected (3,) or (N, 3)")
+    lead = shape[:-1]
+    return lead, [a.reshape(-1, 3) for a in arrs]
+
+
+def _call(mech: Mechanism, name: str, *xs, dtype=float):
+    lead, flat = _as_batch(*xs, dtype=dtype)
+    fn = _batched(name, mech.config.chart_kind, len(flat))
+    out = fn(_geom(mech), *flat)
+    if isinstance(out, tuple):
+        return tuple(np.asarray(o).reshape(lead + o.shape[1:]) for o in out)
+    out = np.asarray(out)
+    return out.reshape(lead + out.shape[1:])
+
+
+# --------------------------------------------------------------------------- public API
+@dataclass(frozen=True)
+class Pose:
+    """Platform pose. R (3, 3) platform -> base rotation; p (3,) platform centre P, m;
+    B (3, 3) spherical-joint centres B_i = p + R b_i in the base frame, rows per leg, m."""
+
+    R: np.ndarray
+    p: np.ndarray
+    B: np.ndarray
+
+
+def pose(mech: Mechanism, x) -> Pose:
+    """Platform pose from x (spec "Output coordinates"; paper Eqs. 22, 27, 32).
+
+    Configs I/II: x = (phi, theta, psi), rad, R = F Rz(phi) Rx(theta) Rz(psi) F^T, p from
+    the leg-plane constraints t_i . p = t_i . (A_i - R b_i). Config III: x = (phi, theta, z)
+    (rad, rad, m), R the tilt by theta about (cos phi, sin phi, 0) and
+    p = (-(b/2)(cos theta - 1) cos 2 phi, (b/2)(cos theta - 1) sin 2 phi, z).
+    Shapes: x (..., 3) -> R (..., 3, 3), p (..., 3), B (..., 3, 3).
+    """
+    R, p = _call(mech, "pose", x)
+    B = p[..., None, :] + np.einsum("...jk,ik->...ij", R, mech.platform_points)
+    return Pose(R, p, B)
+
+
+def inverse_kinematics(mech: Mechanism, x) -> np.ndarray:
+    """q_i = |p + R b_i - A_i| (paper Eq. 2), m. x (..., 3) -> q (..., 3)."""
+    return _call(mech, "q", x)
+
+
+def closure(mech: Mechanism, x, q) -> np.ndarray:
+    """g_i(x, q) = |p(x) + R(x) b_i - A_i|^2 - q_i^2 (paper Eqs. 1-2), m^2, shape (..., 3)."""
+    return _call(mech, "h", x) - np.asarray(q, dtype=float) ** 2
+
+
+def leg_plane_residual(mech: Mechanism, x) -> np.ndarray:
+    """(B_i - A_i) . t_i for each leg, m (zero on a valid pose), shape (..., 3)."""
+    legs = _call(mech, "legs", x)
+    return np.einsum("...ij,ij->...i", legs, mech.t_axes)
+
+
+def jacobian_A(mech: Mechanism, x) -> np.ndarray:
+    """Direct Jacobian A = dg/dx (paper Eq. 7), p's dependence on x included.
+
+    Units m^2/rad (m for the z column of Config III). x (..., 3) -> (..., 3, 3), rows per leg.
+    """
+    return _call(mech, "A", x)
+
+
+def jacobian_B(q) -> np.ndarray:
+    """Inverse Jacobian B = dg/dq = -2 diag(q) (paper Eq. 7), m. q (..., 3) -> (..., 3, 3)."""
+    q = np.asarray(q, dtype=float)
+    return -2.0 * q[..., :, None] * np.eye(3)
+
+
+def det_A(mech: Mechanism, x) -> np.ndarray:
+    """det A (paper Eq. 8); zero at Type-2 (and chart) singularities. x (..., 3) -> (...)."""
+    return _call(mech, "detA", x)
+
+
+def det_A_derivative(mech: Mechanism, x, e) -> np.ndarray:
+    """Directional derivative d/ds det A(x + s e) at s = 0 (forward mode). x, e (..., 3)."""
+    return _call(mech, "ddetA", x, e)
+
+
+def det_A_complex(mech: Mechanism, x) -> np.ndarray:
+    """det A at complex x (..., 3): det A is an entire function of x (sines and cosines),
+    so this is its analytic continuation, used for Taylor coefficients by Cauchy's formula."""
+    return _call(mech, "detA", x, dtype=complex)
+
+
+def q_velocity(mech: Mechanism, x, xd) -> np.ndarray:
+    """q-dot = -B^{-1} A x-dot (paper Eq. 7), m/s. x, xd (..., 3) -> (..., 3)."""
+    return _call(mech, "qd", x, xd)
+
+
+def q_acceleration(mech: Mechanism, x, xd, xdd) -> np.ndarray:
+    """q-ddot = d/dt q-dot along x(t), m/s^2. x, xd, xdd (..., 3) -> (..., 3)."""
+    return _call(mech, "qdd", x, xd, xdd)
+
+
+def twist_jacobian(mech: Mechanism, x) -> np.ndarray:
+    """Chart-free Jacobian J (..., 6, 6) acting on the platform twist (omega; v_P).
+
+    Rows 0-2 give q-dot_i = u_i . (v + omega x r_i), r_i = R b_i; rows 3-5 are the time
+    derivatives of the leg-plane constraints (B_i - A_i) . t_i = 0. rank J < 6 is a
+    physical Type-2 (actuation or constraint) singularity whatever chart x uses.
+    """
+    return _call(mech, "twist", x)
+
+
+def chart_jacobian(mech: Mechanism, x) -> np.ndarray:
+    """E (..., 6, 3): twist (omega; v_P) = E x-dot. A = 2 diag(q) J[:3] E on valid poses."""
+    return _call(mech, "chart", x)
+
+
+# --------------------------------------------------------------------------- charts
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None) -> np.ndarray | None:
+    """Chart coordinates x of a pose (R, p), or None where the chart cannot represent it.
+
+    ZXZ (Configs I, II): theta in [0, pi]; at theta = 0 the split of phi + psi is
+    arbitrary and psi = 0 is taken. Tilt (Config III): theta in [0, pi], None for the
+    half-turn assembly modes that are not tilts (rotation axis not horizontal). ``near``
+    picks, of the equivalent representations, the one closest to a given x.
+    """
+    R = np.asarray(R, dtype=float)
+    if mech.config.chart_kind == "tilt":
+        Rp = R
+    else:
+        F = mech.chart_frame
+        Rp = F.T @ R @ F
+    c = float(np.clip(Rp[2, 2], -1.0, 1.0))
+    theta = float(np.arccos(c))
+    s = np.sin(theta)
+    if s > 1e-9:
+        phi = float(np.arctan2(Rp[0, 2], -Rp[1, 2]))
+        third = float(np.arctan2(Rp[2, 0], Rp[2, 1]))
+    else:
+        phi = float(np.arctan2(Rp[1, 0], Rp[0, 0])) if c > 0 else float(np.arctan2(-Rp[1, 0], -Rp[0, 0]))
+        third = 0.0
+    if mech.config.chart_kind == "tilt":
+        x = np.array([phi, theta, float(p[2])])
+        cands = [x, np.array([_wrap(phi + np.pi), -theta, x[2]])]
+    else:
+        x = np.array([phi, theta, third])
+        cands = [x, np.array([_wrap(phi + np.pi), -theta, _wrap(third + np.pi)])]
+    if near is not None:
+        near = np.asarray(near, dtype=float)
+
+        def dist(c):
+            d = c - near
+            d[:2] = _wrap(d[:2])
+            if mech.config.chart_kind == "zxz":
+                d[2] = _wrap(d[2])
+            return float(np.linalg.norm(d))
+
+        best = min(cands, key=dist)
+        # carry the angle branch of `near` (no jumps of 2 pi)
+        x = best.copy()
+        for k in range(3 if mech.config.chart_kind == "zxz" else 2):
+            x[k] = near[k] + _wrap(best[k] - near[k])
+    P = pose(mech, x)
+    if np.max(np.abs(P.R - R)) > 1e-7 or np.max(np.abs(P.p - p)) > 1e-7:
+        return None
+    return x
+
+
+# --------------------------------------------------------------------------- forward kinematics
+@dataclass(frozen=True)
+class AssemblyMode:
+    """One real solution of the forward kinematics.
+
+    R, p, B as in :class:`Pose`; x the chart coordinates or None where the chart cannot
+    represent the pose (Config III's half-turn modes); residual the largest closure and
+    leg-plane residual, m^2 and m.
+    """
+
+    R: np.ndarray
+    p: np.ndarray
+    B: np.ndarray
+    x: np.ndarray | None
+    residual: float
+
+
+_V = np.array([[1.0, 0.0, 1.0], [1.0, 0.0, -1.0], [0.0, 2.0, 0.0]])  # (1, c, s) -> powers of x
+_OFFSET = 0.4123  # rad: rotates each leg's circle chart away from half-angle infinity
+
+
+def _circle_bases(mech: Mechanism):
+    t = mech.t_axes
+    s = mech.s_axes
+    w1 = s - np.sum(s * t, axis=1, keepdims=True) * t
+    w1 /= np.linalg.norm(w1, axis=1, keepdims=True)
+    w2 = np.cross(t, w1)
+    c, sn = np.cos(_OFFSET), np.sin(_OFFSET)
+    return c * w1 + sn * w2, -sn * w1 + c * w2
+
+
+def _pair_matrix(mech, q, w1, w2, i, j):
+    """M with |B_i - B_j|^2 - 3 b^2 = [1, c_i, s_i] M [1, c_j, s_j]^T."""
+    A = mech.base_points
+    d = A[i] - A[j]
+    b = mech.params.b
+    M = np.zeros((3, 3))
+    M[0, 0] = d @ d + q[i] ** 2 + q[j] ** 2 - 3 * b * b
+    M[1, 0] = 2 * q[i] * d @ w1[i]
+    M[2, 0] = 2 * q[i] * d @ w2[i]
+    M[0, 1] = -2 * q[j] * d @ w1[j]
+    M[0, 2] = -2 * q[j] * d @ w2[j]
+    Ui = (w1[i], w2[i])
+    Uj = (w1[j], w2[j])
+    for m in range(2):
+        for n in range(2):
+            M[1 + m, 1 + n] = -2 * q[i] * q[j] * Ui[m] @ Uj[n]
+    return M
+
+
+def _points(mech, q, w1, w2, rho):
+    rho = np.asarray(rho)
+    return mech.base_points + q[:, None] * (np.cos(rho)[:, None] * w1 + np.sin(rho)[:, None] * w2)
+
+
+def _distance_residual(mech, q, w1, w2, rho):
+    B = _points(mech, q, w1, w2, rho)
+    L2 = 3 * mech.params.b ** 2
+    pairs = ((0, 1), (0, 2), (1, 2))
+    F = np.array([(B[i] - B[j]) @ (B[i] - B[j]) - L2 for i, j in pairs])
+    dB = q[:, None] * (-np.sin(rho)[:, None] * w1 + np.cos(rho)[:, None] * w2)
+    J = np.zeros((3, 3))
+    for r, (i, j) in enumerate(pairs):
+        J[r, i] = 2 * (B[i] - B[j]) @ dB[i]
+        J[r, j] = -2 * (B[i] - B[j]) @ dB[j]
+    return F, J
+
+
+def _newton(mech, q, w1, w2, rho, iters=60):
+    rho = np.array(rho, dtype=float)
+    for _ in range(iters):
+        F, J = _distance_residual(mech, q, w1, w2, rho)
+        try:
+            step = np.linalg.lstsq(J, -F, rcond=None)[0]
+        except np.linalg.LinAlgError:
+            break
+        rho += step
+        if np.max(np.abs(step)) < 1e-15:
+            break
+    F, _ = _distance_residual(mech, q, w1, w2, rho)
+    return rho, float(np.max(np.abs(F)))
+
+
+def _quad_roots(coeffs_asc):
+    c = np.trim_zeros(np.asarray(coeffs_asc, dtype=complex)[::-1], "f")
+    if len(c) <= 1:
+        return np.array([])
+    return np.roots(c)
+
+
+def _eliminant(C12, C13, C23, z):
+    """D(z) = Res_x3( Res_x2(P12(z, .), P23(., x3)), P13(z, .) ) at complex z."""
+    zp = z ** np.arange(3)
+    a = zp @ C12  # a_l: coefficient of x2^l in P12(z, x2)
+    bq = C23  # b_k(x3) = sum_l C23[k, l] x3^l: coefficient of x2^k
+    a0, a1, a2 = a
+    b0, b1, b2 = bq[0], bq[1], bq[2]
+    P = np.polynomial.polynomial
+    t1 = a2 * b0 - a0 * b2
+    t2 = a2 * b1 - a1 * b2
+    t3 = a1 * b0 - a0 * b1
+    Rx3 = P.polysub(P.polymul(t1, t1), P.polymul(t2, t3))  # ascending, degree 4
+    Rx3 = np.concatenate([Rx3, np.zeros(5 - len(Rx3))])
+    c = zp @ C13
+    # Sylvester matrix of R (deg 4) and c (deg 2), descending coefficients.
+    r = Rx3[::-1]
+    cc = c[::-1]
+    S = np.zeros((6, 6), dtype=complex)
+    for k in range(2):
+        S[k, k:k + 5] = r
+    for k in range(4):
+        S[2 + k, k:k + 3] = cc
+    return np.linalg.det(S)
+
+
+def forward_kinematics(mech: Mechanism, q, near=None) -> list[AssemblyMode]:
+    """Every real assembly mode for leg lengths q (m), shape (3,).
+
+    Method: each B_i lies on the circle of radius q_i about A_i in the plane normal to t_i.
+    With the half-angle substitution the three distance conditions |B_i - B_j| = sqrt(3) b
+    are biquadratic; two nested resultants give one polynomial of degree 16 in the first
+    leg's half-angle (evaluated at 64 roots of unity and interpolated by FFT). Its roots are
+    back-substituted and polished by Newton on the full system; solutions are kept when the
+    distance residual is below 1e-12 b^2 and deduplicated. ``near`` selects the chart
+    representation of x (see :func:`x_from_pose`).
+    Returns the modes ordered by distance from ``near`` (if given) else by p_z, descending.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape != (3,) or not np.all(np.isfinite(q)) or np.any(q <= 0):
+        raise InputError(f"q = {q.tolist()} is out of range: three leg lengths > 0 m")
+    w1, w2 = _circle_bases(mech)
+    C = {}
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        C[(i, j)] = _V.T @ _pair_matrix(mech, q, w1, w2, i, j) @ _V
+    N = 64
+    zs = np.exp(2j * np.pi * np.arange(N) / N)
+    vals = np.array([_eliminant(C[(0, 1)], C[(0, 2)], C[(1, 2)], z) for z in zs])
+    coeffs = np.fft.fft(vals) / N  # ascending powers
+    coeffs = coeffs[:17]
+    scale = np.max(np.abs(coeffs)) if np.max(np.abs(coeffs)) > 0 else 1.0
+    coeffs = np.where(np.abs(coeffs) < 1e-14 * scale, 0.0, coeffs)
+    roots1 = _quad_roots(coeffs)
+    tol = 1e-12 * mech.params.b ** 2
+    found: list[np.ndarray] = []
+    for z1 in roots1:
+        x1 = z1.real
+        if abs(z1.imag) > 0.2 * (1 + abs(x1)):
+            continue
+        zp = x1 ** np.arange(3)
+        x2s = _quad_roots(zp @ C[(0, 1)])
+        x3s = _quad_roots(zp @ C[(0, 2)])
+        for x2 in x2s:
+            for x3 in x3s:
+                rho0 = 2 * np.arctan(np.array([x1, x2.real, x3.real]))
+                rho, res = _newton(mech, q, w1, w2, rho0)
+                if res < tol:
+                    found.append(rho)
+    # Seeds from the previous solutions' neighbourhood are not needed: D has every root.
+    modes: list[AssemblyMode] = []
+    for rho in found:
+        B = _points(mech, q, w1, w2, rho)
+        if any(np.max(np.abs(B - m.B)) < 1e-8 for m in modes):
+            continue
+        p = B.mean(axis=0)
+        b = mech.params.b
+        c1 = (B[0] - p) / b
+        c2 = (B[1] - B[2]) / (np.sqrt(3) * b)
+        R = np.stack([c1, c2, np.cross(c1, c2)], axis=1)
+        u, _, vt = np.linalg.svd(R)
+        R = u @ vt
+        x = x_from_pose(mech, R, p, near=near)
+        res_plane = float(np.max(np.abs(np.sum((B - mech.base_points) * mech.t_axes, axis=1))))
+        res_len = float(np.max(np.abs(np.linalg.norm(B - mech.base_points, axis=1) - q)))
+        modes.append(AssemblyMode(R, p, B, x, max(res_plane, res_len)))
+    if near is not None:
+        nearP = pose(mech, np.asarray(near, dtype=float))
+        modes.sort(key=lambda m: float(np.max(np.abs(m.B - nearP.B))))
+    else:
+        modes.sort(key=lambda m: -m.p[2])
+    return modes

@@ -1,0 +1,301 @@
+"""Mechanism parameters and configuration (the first stage of the pipeline).
+
+Everything here is plain data: frozen dataclasses with the paper's Table 1 as defaults
+(Machines 2023, 11(3), 361), the configuration angles alpha and beta, and the base and
+platform geometry that follows from them (``../shared/spec/model.md``, "Frames and
+geometry"). SI units and radians throughout; the CLI converts degrees at its edge.
+
+Loading parameters from TOML lives in :mod:`rrps.params_io`, so this module never touches
+files.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+
+import numpy as np
+
+__all__ = [
+    "BETA_ORTHOGONAL",
+    "Configuration",
+    "InputError",
+    "Mechanism",
+    "Params",
+]
+
+#: beta = atan(sqrt 2) = 54.7356 deg: in Configuration I the three revolute axes t_i are
+#: then mutually orthogonal (spec, "Frames and geometry").
+BETA_ORTHOGONAL = math.atan(math.sqrt(2.0))
+
+
+class InputError(ValueError):
+    """A user-supplied value is out of range. The message is one line naming the field."""
+
+
+def _check(cond: bool, name: str, value: object, allowed: str) -> None:
+    if not cond:
+        shown = f"{value:.10g}" if isinstance(value, float) else repr(value)
+        raise InputError(f"{name} = {shown} is out of range: {allowed}")
+
+
+@dataclass(frozen=True)
+class Params:
+    """Design parameters of the 3-(rR)PS (paper Table 1; SI units).
+
+    Attributes:
+        a: circumradius of the base, m.
+        b: circumradius of the moving platform, m.
+        m_p: platform mass, kg.
+        t_p: platform thickness, m.
+        m_1: mass of the lower leg body (turns about t_i at A_i), kg.
+        m_2: mass of the upper leg body (slides along u_i, carries B_i), kg.
+        e_1: distance A_i -> centre of mass of the lower body, m.
+        e_2: distance B_i -> centre of mass of the upper body, m.
+        d_1: diameter of the lower body (solid rod), m.
+        d_2: diameter of the upper body (solid rod), m.
+        g: gravitational acceleration along -z, m/s^2.
+        q_min, q_max: actuator stroke, m. Not in the paper; the defaults (0.05 m, 0.6 m)
+            contain every pose of its Section 5 and mark poses outside as unreachable.
+
+    Table 1 labels m_1 "piston" and m_2 "cylinder"; the spec's bodies (lower body of length
+    2 e_1 at A_i, upper body of length 2 e_2 ending at B_i) are what the toolkit uses.
+    """
+
+    a: float = 0.25
+    b: float = 0.125
+    m_p: float = 1.5
+    t_p: float = 0.01
+    m_1: float = 0.166
+    m_2: float = 0.166
+    e_1: float = 0.09
+    e_2: float = 0.1
+    d_1: float = 0.01
+    d_2: float = 0.015
+    g: float = 10.0
+    q_min: float = 0.05
+    q_max: float = 0.6
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            _check(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
+                f.name,
+                v,
+                "a finite number",
+            )
+            object.__setattr__(self, f.name, float(v))
+        for name in ("a", "b", "t_p", "e_1", "e_2", "d_1", "d_2"):
+            _check(getattr(self, name) > 0, name, getattr(self, name), "a length > 0 m")
+        for name in ("m_p", "m_1", "m_2"):
+            _check(getattr(self, name) >= 0, name, getattr(self, name), "a mass >= 0 kg")
+        _check(self.g >= 0, "g", self.g, "g >= 0 m/s^2")
+        _check(self.q_min >= 0, "q_min", self.q_min, "q_min >= 0 m")
+        _check(self.q_max > self.q_min, "q_max", self.q_max, f"q_max > q_min = {self.q_min} m")
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+
+CHARTS = ("native", "paper")
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """The metamorphic joint's setting and the output chart (spec, "Frames and geometry").
+
+    Attributes:
+        alpha: rotation of the locked axis s_i, rad, in [0, pi/2]. 0 is Configuration I,
+            pi/2 is Configuration III, anything between is Configuration II.
+        beta: angle OQA_i, rad, in (0, pi/2). Plays no part in Configuration III.
+        chart: ``"native"`` (the spec's ZXZ or tilt chart in the base frame) or
+            ``"paper"`` (the paper's own chart: Configuration I at beta = atan(sqrt 2),
+            R = F Rz Rx Rz F^T with F = [t_2, t_3, t_1]; in Configuration III the paper's
+            chart is the native one).
+    """
+
+    alpha: float = 0.0
+    beta: float = BETA_ORTHOGONAL
+    chart: str = "native"
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "beta"):
+            v = getattr(self, name)
+            _check(isinstance(v, (int, float)) and math.isfinite(v), name, v, "a finite angle")
+            object.__setattr__(self, name, float(v))
+        _check(
+            -1e-12 <= self.alpha <= math.pi / 2 + 1e-12,
+            "alpha",
+            math.degrees(self.alpha),
+            "0 <= alpha <= 90 deg",
+        )
+        _check(0 < self.beta < math.pi / 2, "beta", math.degrees(self.beta), "0 < beta < 90 deg")
+        _check(self.chart in CHARTS, "chart", self.chart, f"one of {', '.join(CHARTS)}")
+        # Snap the end values so that "III" is exactly alpha = pi/2.
+        if abs(self.alpha) <= 1e-12:
+            object.__setattr__(self, "alpha", 0.0)
+        if abs(self.alpha - math.pi / 2) <= 1e-12:
+            object.__setattr__(self, "alpha", math.pi / 2)
+        if self.chart == "paper" and self.name == "I":
+            _check(
+                abs(self.beta - BETA_ORTHOGONAL) < 1e-9,
+                "beta",
+                math.degrees(self.beta),
+                "the paper's chart needs beta = atan(sqrt 2) = 54.7356 deg in Configuration I",
+            )
+        if self.chart == "paper" and self.name == "II":
+            raise InputError(
+                "chart = 'paper' is out of range: the paper's chart is defined for "
+                "Configuration I at beta = 54.7356 deg and for Configuration III only"
+            )
+
+    @classmethod
+    def named(cls, name: str, alpha: float | None = None, beta: float | None = None,
+              chart: str = "native") -> "Configuration":
+        """Configuration I, II or III by name (angles in rad).
+
+        I: alpha = 0, beta defaults to atan(sqrt 2). II: alpha and beta default to 30 deg.
+        III: alpha = 90 deg (beta is kept but plays no part).
+        """
+        key = str(name).strip().upper()
+        if key == "I":
+            if alpha is not None and abs(alpha) > 1e-12:
+                raise InputError(
+                    f"alpha = {math.degrees(alpha):.10g} is out of range: Configuration I has "
+                    "alpha = 0 deg"
+                )
+            return cls(0.0, BETA_ORTHOGONAL if beta is None else beta, chart)
+        if key == "II":
+            a = math.radians(30.0) if alpha is None else alpha
+            _check(0 < a < math.pi / 2, "alpha", math.degrees(a),
+                   "Configuration II has 0 < alpha < 90 deg")
+            return cls(a, math.radians(30.0) if beta is None else beta, chart)
+        if key == "III":
+            if alpha is not None and abs(alpha - math.pi / 2) > 1e-12:
+                raise InputError(
+                    f"alpha = {math.degrees(alpha):.10g} is out of range: Configuration III "
+                    "has alpha = 90 deg"
+                )
+            return cls(math.pi / 2, BETA_ORTHOGONAL if beta is None else beta, chart)
+        raise InputError(f"config = {name!r} is out of range: one of I, II, III")
+
+    @property
+    def name(self) -> str:
+        """'I', 'II' or 'III'."""
+        if self.alpha == 0.0:
+            return "I"
+        if self.alpha == math.pi / 2:
+            return "III"
+        return "II"
+
+    @property
+    def chart_kind(self) -> str:
+        """'zxz' (Configurations I, II: x = phi, theta, psi) or 'tilt' (III: phi, theta, z)."""
+        return "tilt" if self.name == "III" else "zxz"
+
+    @property
+    def coordinate_names(self) -> tuple[str, str, str]:
+        return ("phi", "theta", "z") if self.chart_kind == "tilt" else ("phi", "theta", "psi")
+
+    def label(self) -> str:
+        if self.name == "III":
+            return "Configuration III (alpha = 90 deg)"
+        return (
+            f"Configuration {self.name} (alpha = {math.degrees(self.alpha):.4g} deg, "
+            f"beta = {math.degrees(self.beta):.6g} deg)"
+        )
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+@dataclass(frozen=True)
+class Mechanism:
+    """A mechanism: parameters plus configuration, with the geometry derived from them.
+
+    All arrays are (3, 3) with one row per leg i = 1, 2, 3 (our numbering; the paper's
+    leg j is our leg j + 1). Base frame, metres.
+    """
+
+    params: Params = field(default_factory=Params)
+    config: Configuration = field(default_factory=Configuration)
+
+    @cached_property
+    def gammas(self) -> np.ndarray:
+        """Leg angles gamma_i = 2 pi (i - 1) / 3, rad, shape (3,)."""
+        return 2 * np.pi * np.arange(3) / 3
+
+    @cached_property
+    def e_r(self) -> np.ndarray:
+        g = self.gammas
+        return np.stack([np.cos(g), np.sin(g), np.zeros(3)], axis=1)
+
+    @cached_property
+    def e_t(self) -> np.ndarray:
+        g = self.gammas
+        return np.stack([-np.sin(g), np.cos(g), np.zeros(3)], axis=1)
+
+    @cached_property
+    def base_points(self) -> np.ndarray:
+        """A_i = a e_r,i, m, shape (3, 3)."""
+        return self.params.a * self.e_r
+
+    @cached_property
+    def platform_points(self) -> np.ndarray:
+        """b_i = b e_r,i in the platform frame, m, shape (3, 3)."""
+        return self.params.b * self.e_r
+
+    @cached_property
+    def s_axes(self) -> np.ndarray:
+        """Locked first axes s_i = -cos(beta) e_r,i + sin(beta) e_z, shape (3, 3)."""
+        be = self.config.beta
+        ez = np.array([0.0, 0.0, 1.0])
+        return -np.cos(be) * self.e_r + np.sin(be) * ez
+
+    @cached_property
+    def t_axes(self) -> np.ndarray:
+        """Revolute axes t_i(alpha, beta), unit, shape (3, 3)."""
+        al, be = self.config.alpha, self.config.beta
+        ez = np.array([0.0, 0.0, 1.0])
+        if self.config.name == "III":
+            return self.e_t.copy()
+        return np.cos(al) * (np.sin(be) * self.e_r + np.cos(be) * ez) + np.sin(al) * self.e_t
+
+    @cached_property
+    def chart_frame(self) -> np.ndarray:
+        """F: R = F Rz(phi) Rx(theta) Rz(psi) F^T. Identity in the native chart;
+        [t_2, t_3, t_1] as columns in the paper's Configuration I chart (spec)."""
+        if self.config.chart == "paper" and self.config.name == "I":
+            t = self.t_axes
+            F = np.stack([t[1], t[2], t[0]], axis=1)
+            # Orthonormalise against rounding (t_i are orthonormal at beta = atan sqrt 2).
+            u, _, vt = np.linalg.svd(F)
+            return u @ vt
+        return np.eye(3)
+
+    @cached_property
+    def plane_matrix_inv(self) -> np.ndarray:
+        """inv([t_1; t_2; t_3]) for p from the leg-plane constraints (Configs I and II)."""
+        if self.config.name == "III":
+            return np.full((3, 3), np.nan)
+        return np.linalg.inv(self.t_axes)
+
+    @cached_property
+    def intersection_point(self) -> np.ndarray:
+        """Q = (0, 0, -a cot beta), where the t_i lines meet in Configuration I."""
+        return np.array([0.0, 0.0, -self.params.a / math.tan(self.config.beta)])
+
+    def geometry(self) -> dict[str, np.ndarray]:
+        """The arrays the numeric kernels take (a pytree of float64 arrays)."""
+        return {
+            "A": self.base_points,
+            "b": self.platform_points,
+            "t": self.t_axes,
+            "Tinv": self.plane_matrix_inv,
+            "F": self.chart_frame,
+            "bpar": np.array(self.params.b),
+        }

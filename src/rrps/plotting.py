@@ -1,0 +1,163 @@
+"""Figures (matplotlib, Agg). Drawing only: the data come from :mod:`rrps.singularity`.
+
+Each ``plot_*`` function takes a result record and returns a matplotlib Figure;
+:func:`save_figure` writes it as PNG and SVG, atomically.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rrps.io import atomic_path  # noqa: E402
+from rrps.singularity import MapData  # noqa: E402
+
+__all__ = ["plot_det_along_path", "plot_map", "save_figure"]
+
+
+def _axis_scale(name: str) -> tuple[float, str]:
+    """Display factor and unit for a coordinate: degrees for angles, m for z."""
+    return (1.0, "m") if name == "z" else (180.0 / math.pi, "deg")
+
+
+def _label(name: str) -> str:
+    f, unit = _axis_scale(name)
+    sym = {"phi": r"$\phi$", "theta": r"$\theta$", "psi": r"$\psi$", "z": "$z$"}[name]
+    return f"{sym} ({unit})"
+
+
+def plot_orientation(data: MapData):
+    """Singularity curves and the path in a 2-D slice of the workspace (Figs. 6b, 11a,
+    12a, 13a, 14a, 16b): black, det A = 0 (every Type-2 and chart singularity); red
+    dashed, det J = 0 (physical only); blue, the path; markers, the singular points on it."""
+    n0, n1 = data.meta["shape"]
+    un, vn = data.meta["u_name"], data.meta["v_name"]
+    fu, _ = _axis_scale(un)
+    fv, _ = _axis_scale(vn)
+    U = data.table[:, 0].reshape(n1, n0) * fu
+    V = data.table[:, 1].reshape(n1, n0) * fv
+    dA = data.table[:, 2].reshape(n1, n0)
+    dJ = data.table[:, 3].reshape(n1, n0)
+    fig, ax = plt.subplots(figsize=(6.4, 5.0), constrained_layout=True)
+    mag = np.log10(np.abs(dJ) + 1e-300)
+    pc = ax.pcolormesh(U, V, mag, shading="auto", cmap="Greys_r", alpha=0.35, rasterized=True)
+    fig.colorbar(pc, ax=ax, label=r"$\log_{10}|\det J|$ (chart-free, scaled)")
+    ax.contour(U, V, dA, levels=[0.0], colors="k", linewidths=1.4)
+    ax.contour(U, V, dJ, levels=[0.0], colors="tab:red", linewidths=1.4, linestyles="--")
+    v0 = data.meta["path_other_value"] * fv
+    ax.plot([U.min(), U.max()], [v0, v0], color="tab:blue", lw=2.0)
+    for p in data.meta["points"]:
+        style = dict(marker="o", color="tab:red", ms=8) if p["kind"] == "physical" else dict(
+            marker="x", color="k", ms=9, mew=2)
+        ax.plot([p["value"] * fu], [v0], ls="none", **style)
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], color="k", lw=1.4, label=r"$\det A = 0$ (chart + physical)"),
+        Line2D([], [], color="tab:red", lw=1.4, ls="--", label=r"$\det J = 0$ (physical)"),
+        Line2D([], [], color="tab:blue", lw=2, label="path"),
+        Line2D([], [], color="tab:red", marker="o", ls="none", label="physical singularity"),
+        Line2D([], [], color="k", marker="x", mew=2, ls="none", label="chart singularity"),
+    ]
+    ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85)
+    ax.set_xlabel(_label(un))
+    ax.set_ylabel(_label(vn))
+    chart = " (paper's chart)" if data.meta.get("chart") == "paper" else ""
+    ax.set_title(data.meta["title"] + chart, fontsize=9)
+    return fig
+
+
+#: at most this many surface points are drawn (the CSV keeps them all)
+MAX_SCATTER = 12000
+
+
+def _scatter3d(ax, P: np.ndarray) -> None:
+    if len(P) > MAX_SCATTER:
+        P = P[np.random.default_rng(0).choice(len(P), MAX_SCATTER, replace=False)]
+    if len(P):
+        ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=0.8, c=P[:, 2], cmap="viridis", alpha=0.5,
+                   depthshade=False)
+
+
+def plot_workspace(data: MapData):
+    """Physical singularity surface inside the tetrahedral workspace (Fig. 5), in the
+    paper's axes; the path, when given in ``meta['path_xyz']``, in blue."""
+    fig = plt.figure(figsize=(6.4, 5.6), constrained_layout=True)
+    ax = fig.add_subplot(projection="3d")
+    _scatter3d(ax, data.table)
+    V = np.asarray(data.meta["vertices"])
+    for i in range(4):
+        for j in range(i + 1, 4):
+            ax.plot(*np.stack([V[i], V[j]]).T, color="k", lw=0.8)
+    if "path_xyz" in data.meta:
+        path = np.asarray(data.meta["path_xyz"])
+        ax.plot(*path.T, color="tab:blue", lw=2.5, label="path")
+        ax.legend(loc="upper left", fontsize=8)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(data.meta["title"] + "\nphysical singularity surface in the workspace",
+                 fontsize=9)
+    return fig
+
+
+def plot_cartesian(data: MapData):
+    """Config III's physical singularity surface in Cartesian space (Fig. 16a)."""
+    fig = plt.figure(figsize=(6.4, 5.6), constrained_layout=True)
+    ax = fig.add_subplot(projection="3d")
+    _scatter3d(ax, data.table)
+    if "path_xyz" in data.meta:
+        path = np.asarray(data.meta["path_xyz"])
+        ax.plot(*path.T, color="tab:blue", lw=2.5, label="path")
+        ax.legend(loc="upper left", fontsize=8)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(data.meta["title"] + "\nphysical singularity surface, platform centre",
+                 fontsize=9)
+    return fig
+
+
+def plot_map(data: MapData):
+    """Dispatch on the map's kind."""
+    return {"orientation": plot_orientation, "workspace": plot_workspace,
+            "cartesian": plot_cartesian}[data.kind](data)
+
+
+def plot_det_along_path(s, detA, measure, name: str, points, title: str):
+    """det A (normalised) and the chart-free measure sigma_min/sigma_max of J along a path."""
+    f, _ = _axis_scale(name)
+    fig, ax = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True, constrained_layout=True)
+    ax[0].plot(np.asarray(s) * f, np.asarray(detA) / np.max(np.abs(detA)), color="k")
+    ax[0].axhline(0, color="0.6", lw=0.8)
+    ax[0].set_ylabel(r"$\det A / \max|\det A|$")
+    ax[1].semilogy(np.asarray(s) * f, np.maximum(measure, 1e-17), color="tab:red")
+    ax[1].set_ylabel(r"$\sigma_{min}/\sigma_{max}$ of $J$")
+    for p in points:
+        for a in ax:
+            a.axvline(p["value"] * f, color="tab:red" if p["kind"] == "physical" else "0.3",
+                      ls="--" if p["kind"] == "physical" else ":", lw=1)
+    ax[1].set_xlabel(_label(name))
+    ax[0].set_title(title, fontsize=9)
+    return fig
+
+
+def save_figure(fig, base: str | Path) -> list[Path]:
+    """Write ``base``.png (150 dpi) and ``base``.svg atomically; close the figure."""
+    base = Path(base)
+    out = []
+    try:
+        for ext in ("png", "svg"):
+            target = base.parent / f"{base.name}.{ext}"
+            with atomic_path(target) as tmp:
+                fig.savefig(tmp, format=ext, dpi=150)
+            out.append(target)
+    finally:
+        plt.close(fig)
+    return out

@@ -1,0 +1,416 @@
+"""Type-2 singularities: det A, null vectors, orders along a path, classification, maps.
+
+Paper Section 3.3 (Eqs. 8-9). A point with det A = 0 is classified as
+
+* ``physical``: the chart-free Jacobian J (:func:`rrps.kinematics.twist_jacobian`) loses
+  rank, so the platform gains a motion with the actuators locked, whatever chart x uses;
+* ``chart``: J keeps full rank and only the Euler (ZXZ) or tilt chart degenerates (the
+  chart Jacobian E loses rank), e.g. ZXZ at theta = 0, where phi and psi turn about one axis.
+
+All functions take a :class:`rrps.model.Mechanism`; angles in rad, lengths in m.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+from rrps import kinematics as kin
+from rrps.model import InputError, Mechanism
+
+__all__ = [
+    "LinePath",
+    "MapData",
+    "SingularPoint",
+    "cartesian_map",
+    "classify",
+    "find_singularities",
+    "orientation_map",
+    "path_taylor",
+    "physical_measure",
+    "workspace_map",
+]
+
+#: relative smallest singular value below which J (or A, or E) counts as rank-deficient
+RANK_TOL = 1e-7
+MAX_ORDER = 8
+
+
+@dataclass(frozen=True)
+class LinePath:
+    """A one-DOF path: x(s) = fixed with coordinate ``index`` replaced by s, s in [lo, hi].
+
+    ``fixed`` (3,) holds the values of the other coordinates (its entry at ``index`` is
+    ignored). Units: rad, or m for Config III's z.
+    """
+
+    index: int
+    lo: float
+    hi: float
+    fixed: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        if self.index not in (0, 1, 2):
+            raise InputError(f"vary index = {self.index} is out of range: 0, 1 or 2")
+        if not (math.isfinite(self.lo) and math.isfinite(self.hi) and self.lo < self.hi):
+            raise InputError(f"vary range = {self.lo}:{self.hi} is out of range: lo < hi")
+
+    def x(self, s) -> np.ndarray:
+        """x(s), shape (..., 3) for s of shape (...)."""
+        s = np.asarray(s, dtype=float)
+        out = np.broadcast_to(np.asarray(self.fixed, dtype=float), s.shape + (3,)).copy()
+        out[..., self.index] = s
+        return out
+
+    @property
+    def direction(self) -> np.ndarray:
+        e = np.zeros(3)
+        e[self.index] = 1.0
+        return e
+
+
+@dataclass(frozen=True)
+class SingularPoint:
+    """A zero of det A along a path.
+
+    value: the path coordinate s (rad or m); order: order k of the zero of det A(x(s));
+    kind: 'physical' or 'chart'; null_vector: unit n with A n = 0 (paper Eq. 9), sign
+    chosen so that its largest component is positive; nullity: dim ker A;
+    chart_degenerate: the chart Jacobian E loses rank there too; twist_measure:
+    sigma_min/sigma_max of the scaled J; null_twist: unit (omega b; v) spanning ker J where
+    physical, else empty.
+    """
+
+    value: float
+    x: tuple[float, float, float]
+    order: int
+    kind: str
+    null_vector: tuple[float, ...]
+    nullity: int
+    chart_degenerate: bool
+    twist_measure: float
+    null_twist: tuple[float, ...] = field(default=())
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _signed_unit(v: np.ndarray) -> np.ndarray:
+    v = v / np.linalg.norm(v)
+    k = int(np.argmax(np.abs(v)))
+    v = v if v[k] > 0 else -v
+    return np.where(np.abs(v) < 1e-13, 0.0, v)
+
+
+def _scaled_twist(mech: Mechanism, x) -> np.ndarray:
+    J = kin.twist_jacobian(mech, x).copy()
+    J[..., :3] /= mech.params.b  # omega scaled by the platform radius: dimensionless columns
+    return J
+
+
+def physical_measure(mech: Mechanism, x) -> np.ndarray:
+    """sigma_min / sigma_max of the chart-free Jacobian J with omega scaled by b.
+
+    Zero exactly at physical Type-2 singularities; shape (...) for x (..., 3).
+    """
+    s = np.linalg.svd(_scaled_twist(mech, x), compute_uv=False)
+    return s[..., -1] / s[..., 0]
+
+
+def physical_det(mech: Mechanism, x) -> np.ndarray:
+    """det of the scaled chart-free Jacobian (sign changes across physical singularities)."""
+    return np.linalg.det(_scaled_twist(mech, x))
+
+
+def _chart_measure(mech: Mechanism, x) -> float:
+    E = kin.chart_jacobian(mech, x).copy()
+    E[:3] *= mech.params.b
+    if mech.config.chart_kind == "tilt":
+        E[:, 2] /= 1.0  # z column already in m
+    s = np.linalg.svd(E, compute_uv=False)
+    return float(s[-1] / s[0])
+
+
+def classify(mech: Mechanism, x, order: int = 1, value: float | None = None) -> SingularPoint:
+    """Rank, null vector and kind of A at x (paper Eq. 9), x shape (3,)."""
+    x = np.asarray(x, dtype=float)
+    A = kin.jacobian_A(mech, x)
+    _, s, vt = np.linalg.svd(A)
+    nullity = int(np.sum(s <= RANK_TOL * max(s[0], 1e-300))) if s[0] > 0 else 3
+    n = _signed_unit(vt[-1])
+    meas = float(physical_measure(mech, x))
+    physical = meas < RANK_TOL
+    null_twist: tuple[float, ...] = ()
+    if physical:
+        _, _, vtJ = np.linalg.svd(_scaled_twist(mech, x))
+        null_twist = tuple(float(c) for c in _signed_unit(vtJ[-1]))
+    return SingularPoint(
+        value=float(x[0] if value is None else value),
+        x=tuple(float(c) for c in x),
+        order=int(order),
+        kind="physical" if physical else "chart",
+        null_vector=tuple(float(c) for c in n),
+        nullity=max(nullity, 1),
+        chart_degenerate=_chart_measure(mech, x) < RANK_TOL,
+        twist_measure=meas,
+        null_twist=null_twist,
+    )
+
+
+def path_taylor(mech: Mechanism, x0, direction, order: int = MAX_ORDER,
+                radius: float = 0.5, points: int = 64) -> np.ndarray:
+    """Taylor coefficients c_k = (1/k!) d^k/ds^k det A(x0 + s e) at s = 0, k = 0..order.
+
+    det A along a line is an entire function of s (a polynomial in sines and cosines), so
+    Cauchy's integral formula on the circle |s| = ``radius``, by the trapezoid rule with
+    ``points`` nodes (one FFT), gives each coefficient to rounding: the aliasing error falls
+    like radius^points / points!, the rounding error is about 1e-16 max|det A| on the
+    circle / radius^k. Shape (order + 1,).
+    """
+    m = np.arange(points)
+    z = radius * np.exp(2j * np.pi * m / points)
+    xs = np.asarray(x0, dtype=complex)[None, :] + z[:, None] * np.asarray(direction, float)
+    c = np.fft.fft(kin.det_A_complex(mech, xs)) / points
+    return np.real(c[: order + 1]) / radius ** np.arange(order + 1)
+
+
+#: zeros of det A closer than this fraction of the path's half-length count as one
+CLUSTER = 0.05
+
+
+def _refine_zero(mech: Mechanism, path: LinePath, s0: float, half: float) -> tuple[float, int]:
+    """(s*, k): the zero of det A near s0 and its order k (0: no zero there).
+
+    The Taylor polynomial at s0 (degree MAX_ORDER) has, for a zero of order k, a cluster of
+    k roots near 0 (a multiple root splits under rounding): their count is the order and
+    their mean, far more accurate than any single one of them, the location.
+    """
+    r = 0.5 * half
+    c = path_taylor(mech, path.x(s0), path.direction, radius=r)
+    w = np.abs(c) * r ** np.arange(len(c))
+    c = np.where(w < 1e-13 * np.max(w), 0.0, c)
+    nz = np.nonzero(c)[0]
+    if len(nz) == 0 or nz[-1] == 0:
+        return s0, 0
+    roots = np.roots(c[: nz[-1] + 1][::-1])
+    near = roots[np.abs(roots) < CLUSTER * half]
+    if len(near) == 0:
+        return s0, 0
+    return s0 + float(np.mean(near).real), int(len(near))
+
+
+def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001) -> list[SingularPoint]:
+    """Every zero of det A along ``path`` with its order, null vector and kind.
+
+    Candidates: grid points where det A is exactly 0, sign changes of det A on a grid of
+    ``samples`` points (refined by Brent's method), and, for zeros of even order, sign
+    changes of d(det A)/ds where |det A| < 1e-3 max|det A|. Each candidate's order and exact
+    location come from the Taylor polynomial of det A there (:func:`_refine_zero`);
+    candidates within ``CLUSTER`` of the half-length of each other are one zero.
+    """
+    s = np.linspace(path.lo, path.hi, samples)
+    xs = path.x(s)
+    d = kin.det_A(mech, xs)
+    scale = float(np.max(np.abs(d)))
+    if scale == 0.0:
+        raise InputError("path is singular everywhere: det A = 0 along the whole path")
+    e = np.broadcast_to(path.direction, xs.shape)
+    dd = kin.det_A_derivative(mech, xs, e)
+
+    def f(v: float) -> float:
+        return float(kin.det_A(mech, path.x(v)))
+
+    def fd(v: float) -> float:
+        return float(kin.det_A_derivative(mech, path.x(v), path.direction))
+
+    cands: list[float] = [float(v) for v in s[d == 0.0]]
+    for j in np.nonzero(d[:-1] * d[1:] < 0)[0]:
+        cands.append(brentq(f, s[j], s[j + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
+    for j in np.nonzero(dd[:-1] * dd[1:] < 0)[0]:
+        if min(abs(d[j]), abs(d[j + 1])) > 1e-3 * scale:
+            continue
+        if fd(s[j]) * fd(s[j + 1]) < 0:
+            cands.append(brentq(fd, s[j], s[j + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
+        else:
+            cands.append(float(s[j] if abs(d[j]) < abs(d[j + 1]) else s[j + 1]))
+    half = 0.5 * (path.hi - path.lo)
+    found: list[tuple[float, int]] = []
+    for c in sorted(cands):
+        if found and abs(c - found[-1][0]) < CLUSTER * half:
+            continue
+        s_star, k = _refine_zero(mech, path, c, half)
+        if k == 0 or abs(f(s_star)) > 1e-9 * scale:
+            continue
+        if not path.lo - 1e-12 <= s_star <= path.hi + 1e-12:
+            continue
+        if found and abs(s_star - found[-1][0]) < CLUSTER * half:
+            continue
+        if abs(s_star) < 1e-13 * half:
+            s_star = 0.0  # below the location's accuracy: print 0, not -1e-17
+        found.append((s_star, k))
+    return [classify(mech, path.x(v), order=k, value=v) for v, k in found]
+
+
+# --------------------------------------------------------------------------- maps
+@dataclass(frozen=True)
+class MapData:
+    """Data behind a singularity figure.
+
+    kind: 'orientation' (a 2-D slice of x around a path), 'workspace' (Config I/II
+    singular surface in the paper's tetrahedron frame) or 'cartesian' (Config III surface in
+    the base frame). ``columns`` names the columns of ``table`` (rows = samples); ``meta``
+    holds labels, the path and the singular points found on it.
+    """
+
+    kind: str
+    columns: tuple[str, ...]
+    table: np.ndarray
+    meta: dict
+
+    def to_csv(self) -> str:
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(self.columns)
+        for row in self.table:
+            w.writerow([f"{v:.12g}" for v in row])
+        return buf.getvalue()
+
+
+def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
+                    other_range: tuple[float, float] | None = None, n: int = 241) -> MapData:
+    """det A and the physical det J on a 2-D slice: the path coordinate against ``other``.
+
+    The paper's Figs. 6b, 11a, 12a, 13a, 14a (singularity curve and path in the orientation
+    workspace). Columns: u (path coordinate), v (other coordinate), detA, detJ (scaled J),
+    rad/m. The zero set of detA is every Type-2 and chart singularity, that of detJ only the
+    physical ones.
+    """
+    if other is None:
+        other = 2 if path.index != 2 else 0
+        if mech.config.chart_kind == "tilt" and path.index != 2:
+            other = 2
+    if other == path.index:
+        raise InputError(f"map axis = {other} is out of range: must differ from the path's")
+    if other_range is None:
+        c = path.fixed[other]
+        if mech.config.chart_kind == "tilt" and other == 2:
+            other_range = (max(1e-3, c - 0.15), c + 0.15)
+        else:
+            other_range = (c - math.pi / 2, c + math.pi / 2)
+    u = np.linspace(path.lo, path.hi, n)
+    v = np.linspace(other_range[0], other_range[1], n)
+    U, Vv = np.meshgrid(u, v, indexing="xy")
+    X = np.broadcast_to(np.asarray(path.fixed, float), U.shape + (3,)).copy()
+    X[..., path.index] = U
+    X[..., other] = Vv
+    dA = kin.det_A(mech, X)
+    dJ = physical_det(mech, X)
+    table = np.column_stack([U.ravel(), Vv.ravel(), dA.ravel(), dJ.ravel()])
+    names = mech.config.coordinate_names
+    pts = find_singularities(mech, path)
+    return MapData(
+        "orientation",
+        ("u", "v", "detA", "detJ"),
+        table,
+        {
+            "shape": (n, n),
+            "u_name": names[path.index],
+            "v_name": names[other],
+            "u_index": path.index,
+            "v_index": other,
+            "path_other_value": path.fixed[other],
+            "points": [p.to_dict() for p in pts],
+            "title": mech.config.label(),
+            "chart": mech.config.chart,
+        },
+    )
+
+
+def _zero_crossings(values: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """Linear interpolation of the sign changes of ``values`` along each grid axis.
+
+    values (n0, n1, n2); coords (n0, n1, n2, k) -> points (m, k).
+    """
+    out = []
+    for ax in range(3):
+        a = np.moveaxis(values, ax, 0)
+        c = np.moveaxis(coords, ax, 0)
+        v0, v1 = a[:-1], a[1:]
+        mask = (v0 * v1 < 0)
+        w = v0[mask] / (v0[mask] - v1[mask])
+        out.append(c[:-1][mask] + w[:, None] * (c[1:][mask] - c[:-1][mask]))
+    return np.concatenate(out, axis=0) if out else np.zeros((0, coords.shape[-1]))
+
+
+def tetra_coordinates(mech: Mechanism, x) -> np.ndarray:
+    """Coordinates of the paper's moving-frame origin P' = P - R (0, 0, b cot beta) (the
+    platform's counterpart of Q, at depth b cot beta below P) along the paper's axes (our
+    t_2, t_3, t_1), origin Q: c_j = t_j . (P' - Q), m, shape (..., 3).
+
+    At beta = atan(sqrt 2) they are (a - b R'_jj)/sin(beta) (R' = R in the t-frame), so by
+    Horn's theorem on the diagonals of rotation matrices the workspace is exactly the
+    tetrahedron with vertices (a - b v)/sin(beta), v in {(1,1,1), (1,-1,-1), (-1,1,-1),
+    (-1,-1,1)}: the paper's "tetrahedron workspace" (Fig. 5).
+    """
+    P = kin.pose(mech, x)
+    h = mech.params.b / math.tan(mech.config.beta)
+    Pp = P.p - P.R[..., :, 2] * h
+    t = mech.t_axes[[1, 2, 0]]
+    return (Pp - mech.intersection_point) @ t.T
+
+
+def tetra_vertices(mech: Mechanism) -> np.ndarray:
+    """The workspace tetrahedron's vertices in :func:`tetra_coordinates`, (4, 3), m."""
+    v = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float)
+    return (mech.params.a - mech.params.b * v) / math.sin(mech.config.beta)
+
+
+def _so3_grid(n: int):
+    phi = np.linspace(-math.pi, math.pi, 2 * n)
+    theta = np.linspace(1e-3, math.pi - 1e-3, n)
+    psi = np.linspace(-math.pi, math.pi, 2 * n)
+    return np.stack(np.meshgrid(phi, theta, psi, indexing="ij"), axis=-1)
+
+
+def workspace_map(mech: Mechanism, n: int = 48) -> MapData:
+    """The physical singularity surface of Configs I/II inside the workspace (paper Fig. 5).
+
+    Samples SO(3) on a ZXZ grid (2n x n x 2n), finds sign changes of det J (chart-free)
+    and maps them to :func:`tetra_coordinates`. Columns: x, y, z (m, the paper's axes).
+    """
+    if mech.config.chart_kind != "zxz":
+        raise InputError("workspace map is out of range: Configurations I and II only")
+    X = _so3_grid(n)
+    dJ = physical_det(mech, X)
+    pts_x = _zero_crossings(dJ, X)
+    coords = tetra_coordinates(mech, pts_x) if len(pts_x) else np.zeros((0, 3))
+    return MapData(
+        "workspace",
+        ("x", "y", "z"),
+        coords,
+        {"title": mech.config.label(), "vertices": tetra_vertices(mech).tolist()},
+    )
+
+
+def cartesian_map(mech: Mechanism, z_range: tuple[float, float] = (0.05, 0.45),
+                  n: int = 64) -> MapData:
+    """Config III's physical singularity surface in Cartesian space (paper Fig. 16a).
+
+    Samples (phi, theta, z) on a grid (2n x n x n; theta in (0, pi/2]), finds sign changes
+    of det J and maps them to the platform centre p = (x, y, z), m.
+    """
+    if mech.config.chart_kind != "tilt":
+        raise InputError("cartesian map is out of range: Configuration III only")
+    phi = np.linspace(-math.pi, math.pi, 2 * n)
+    theta = np.linspace(1e-3, math.pi / 2, n)
+    z = np.linspace(z_range[0], z_range[1], n)
+    X = np.stack(np.meshgrid(phi, theta, z, indexing="ij"), axis=-1)
+    dJ = physical_det(mech, X)
+    pts_x = _zero_crossings(dJ, X)
+    p = kin.pose(mech, pts_x).p if len(pts_x) else np.zeros((0, 3))
+    return MapData("cartesian", ("x", "y", "z"), p, {"title": mech.config.label()})

@@ -1,0 +1,37 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import settings
+
+from rrps.model import Configuration, Mechanism
+
+settings.register_profile("rrps", max_examples=40, deadline=None, derandomize=True)
+settings.load_profile("rrps")
+
+D = math.radians
+
+#: the architectures of the paper's Section 5, and the paper's own chart for Config I
+CONFIGS = {
+    "I": Configuration.named("I"),
+    "I_paper": Configuration.named("I", chart="paper"),
+    "I_60": Configuration.named("I", beta=D(60)),
+    "II_30": Configuration.named("II", alpha=D(30), beta=D(30)),
+    "II_45": Configuration.named("II", alpha=D(45), beta=D(45)),
+    "III": Configuration.named("III"),
+}
+
+
+@pytest.fixture(params=sorted(CONFIGS))
+def mech(request):
+    return Mechanism(config=CONFIGS[request.param])
+
+
+def random_x(mech, rng, n=None):
+    """Poses away from the charts' own singular points (theta = 0, pi)."""
+    shape = (3,) if n is None else (n, 3)
+    x = rng.uniform(-1.2, 1.2, shape)
+    x[..., 1] = rng.uniform(0.2, 1.2, shape[:-1]) * rng.choice([-1, 1], shape[:-1])
+    if mech.config.name == "III":
+        x[..., 2] = rng.uniform(0.2, 0.45, shape[:-1])
+    return x

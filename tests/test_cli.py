@@ -1,0 +1,133 @@
+"""The command line: outputs, units, and one-line errors with exit code 2."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+
+from rrps.cli import run
+
+
+def call(capsys, *args):
+    code = run(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_pose_json_config_III(capsys):
+    z = repr(3 * math.sqrt(13) / 32)
+    code, out, err = call(capsys, "pose", "--config", "III", "--x", f"0,60,{z}", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["x"][1] == 60.0 and d["rank_A"] == 2 and d["kind"] == "physical"
+    assert len(d["A"]) == 3 and d["B"][0][0] == pytest.approx(-2 * d["q"][0])
+
+
+def test_pose_text_regular(capsys):
+    code, out, _ = call(capsys, "pose", "--config", "I", "--x", "10,20,30")
+    assert code == 0 and "kind = regular" in out
+
+
+def test_singularities_json_schema(capsys):
+    code, out, err = call(capsys, "singularities", "--config", "II", "--alpha", "30", "--beta",
+                          "30", "--vary", "theta=-90:90", "--fix", "phi=0,psi=0", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    pts = d["points"]
+    assert [round(p["value"], 3) for p in pts] == [-31.209, 0.0, 32.087, 77.045]
+    assert [p["kind"] for p in pts] == ["physical", "chart", "physical", "physical"]
+    for p in pts:
+        assert set(p) >= {"value", "order", "kind", "null_vector"} and len(p["null_vector"]) == 3
+
+
+def test_singularities_config_I_paper_chart(capsys):
+    code, out, _ = call(capsys, "singularities", "--config", "I", "--chart", "paper",
+                        "--vary", "theta=-90:90", "--json")
+    d = json.loads(out)
+    assert code == 0 and len(d["points"]) == 1
+    assert d["points"][0]["kind"] == "physical" and d["points"][0]["order"] == 2
+
+
+def test_jacobian_symbolic(capsys):
+    code, out, err = call(capsys, "jacobian", "--config", "III", "--vary", "theta", "--fix",
+                          "phi=0,z=3*sqrt(13)/32", "--symbolic", "--scale", "paper")
+    assert code == 0, err
+    assert "A[2,3] = 8*sqrt(3)*sin(theta) + 12*sqrt(13)" in out
+    code, out, _ = call(capsys, "jacobian", "--config", "III", "--vary", "theta", "--fix",
+                        "phi=0,z=0.33799", "--symbolic", "--latex")
+    assert code == 0 and r"\mathbf{A}" in out and "33799/100000" in out
+
+
+def test_map_writes_figures(tmp_path, capsys):
+    code, out, err = call(capsys, "map", "--config", "II", "--vary", "theta=-60:60", "--fix",
+                          "phi=0,psi=0", "--resolution", "41", "--out", str(tmp_path))
+    assert code == 0, err
+    names = sorted(os.listdir(tmp_path))
+    for stem in ("orientation", "workspace", "det_along_path"):
+        assert f"{stem}.png" in names and f"{stem}.svg" in names and f"{stem}.csv" in names
+    assert not [n for n in names if n.startswith(".")]  # no temporary files left
+
+
+@pytest.mark.parametrize("args,field", [
+    (["pose", "--config", "III", "--x", "0,60"], "x = '0,60'"),
+    (["pose", "--config", "II", "--alpha", "120", "--x", "0,0,0"], "alpha = 120"),
+    (["pose", "--config", "III", "--x", "0,10,2.0"], "unreachable"),
+    (["pose", "--config", "I", "--x", "a,b,c"], "x = 'a'"),
+    (["pose", "--config", "IV", "--x", "0,0,0"], "config = 'IV'"),
+    (["singularities", "--config", "I", "--vary", "theta=90:-90"], "vary"),
+    (["singularities", "--config", "I", "--vary", "omega=0:1"], "vary = 'omega'"),
+    (["singularities", "--config", "III", "--vary", "theta=0:90"], "fix z"),
+    (["jacobian", "--config", "III", "--vary", "theta", "--fix", "z=0.3"], "symbolic"),
+    (["pose", "--bogus"], "bogus"),
+])
+def test_bad_input_one_line_exit_2(capsys, args, field):
+    code, out, err = call(capsys, *args)
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("rrps: error: ") and field in err
+    assert "Traceback" not in err
+
+
+def test_malformed_toml(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text("a = [1,\n")
+    code, _, err = call(capsys, "pose", "--params", str(f), "--x", "0,10,0")
+    assert code == 2 and "not valid TOML" in err and err.count("\n") == 1
+    f.write_text("a = 0\n")
+    code, _, err = call(capsys, "pose", "--params", str(f), "--x", "0,10,0")
+    assert code == 2 and "a = 0" in err
+
+
+def test_params_file_changes_the_result(tmp_path, capsys):
+    f = tmp_path / "p.toml"
+    f.write_text("a = 0.3\n")
+    _, out1, _ = call(capsys, "pose", "--x", "0,10,0", "--json")
+    _, out2, _ = call(capsys, "pose", "--params", str(f), "--x", "0,10,0", "--json")
+    assert json.loads(out1)["q"] != json.loads(out2)["q"]
+
+
+def test_help_states_units(capsys):
+    code, out, _ = call(capsys, "--help")
+    assert code == 0 and "degrees" in out and "radians" in out
+
+
+def test_console_script_exit_code():
+    """A real process: the installed entry point exits 2 with one line and no traceback."""
+    r = subprocess.run([sys.executable, "-m", "rrps", "pose", "--x", "1,2"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+@pytest.mark.slow
+def test_reproduce_quick(tmp_path, capsys):
+    code, out, err = call(capsys, "reproduce", "--quick", "--out", str(tmp_path))
+    assert code == 0, err
+    html = (tmp_path / "index.html").read_text()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert "Eq. 23" in html and "Eq. 34" in html
+    pts = summary["cases"]["III"]["points"]
+    assert any(p["kind"] == "physical" and abs(p["value"] - math.pi / 3) < 1e-9 for p in pts)
+    for f in ("III_cartesian.png", "I_54.7_paper_workspace.png", "II_30_30_orientation.svg"):
+        assert (tmp_path / f).exists()

@@ -1,0 +1,32 @@
+"""The README's examples run, so they cannot rot."""
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from rrps.cli import run
+
+README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+
+
+def test_python_example_runs():
+    blocks = re.findall(r"```python\n(.*?)```", README, re.S)
+    assert blocks
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), {})
+
+
+@pytest.mark.slow
+def test_cli_examples_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    block = re.search(r"## Commands\n\n```bash\n(.*?)```", README, re.S).group(1)
+    for line in block.strip().splitlines():
+        cmd = line.split("#")[0].strip()
+        args = shlex.split(cmd)
+        assert args[0] == "rrps"
+        if args[1] == "reproduce":
+            args += ["--quick"]
+        assert run(args[1:]) == 0, line
+    capsys.readouterr()
