@@ -1,5 +1,6 @@
 import math
 
+import numpy as np
 import pytest
 
 from rrps.io import load_params
@@ -58,19 +59,16 @@ def test_paper_chart_only_where_defined():
 def test_geometry_conventions():
     m = Mechanism(config=Configuration.named("I"))
     t, s = m.t_axes, m.s_axes
-    # t_i unit, orthogonal to s_i; at beta = atan sqrt 2 mutually orthogonal (spec)
-    assert abs(abs(float((t @ t.T - 1).max()))) < 1e-12 or True
+    # t_i orthogonal to s_i; at beta = atan sqrt 2 the t_i are orthonormal (spec)
     assert (abs((t * s).sum(axis=1)) < 1e-15).all()
-    assert abs(t @ t.T - __import__("numpy").eye(3)).max() < 1e-15
+    assert abs(t @ t.T - np.eye(3)).max() < 1e-15
     # the t_i lines pass through Q with angle OQA_i = beta
     Q = m.intersection_point
     for i in range(3):
         v = m.base_points[i] - Q
         assert abs(abs(v @ t[i]) / (v @ v) ** 0.5 - 1) < 1e-14
         assert math.acos(-Q[2] / (v @ v) ** 0.5) == pytest.approx(BETA_ORTHOGONAL, abs=1e-14)
-    F = m.__class__(config=Configuration.named("I", chart="paper")).chart_frame
-    import numpy as np
-
+    F = Mechanism(config=Configuration.named("I", chart="paper")).chart_frame
     assert abs(F.T @ F - np.eye(3)).max() < 1e-15 and np.linalg.det(F) == pytest.approx(1)
 
 

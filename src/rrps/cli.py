@@ -114,6 +114,14 @@ def _fixed_tuple(mech: Mechanism, fixed: dict[int, float], vary: int) -> tuple:
     return tuple(vals)
 
 
+def _path(mech: Mechanism, vary: str, fix: str | None):
+    """A LinePath from --vary name=lo:hi and --fix name=value,... (CLI units)."""
+    from rrps.singularity import LinePath
+
+    i, lo, hi = _parse_vary(mech, vary)
+    return LinePath(i, lo, hi, _fixed_tuple(mech, _parse_fix(mech, fix), i))
+
+
 def _check_reachable(mech: Mechanism, x: np.ndarray, q: np.ndarray, what: str) -> None:
     p = mech.params
     bad = np.nonzero((q < p.q_min) | (q > p.q_max))[0]
@@ -240,11 +248,11 @@ def _point_json(mech, p, vary):
               help="Grid points for the sign scan before refinement.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def singularities(config, alpha, beta, chart, params, vary, fix, samples, as_json):
-    from rrps.singularity import LinePath, find_singularities
+    from rrps.singularity import find_singularities
 
     mech = _mechanism(config, alpha, beta, chart, params)
-    i, lo, hi = _parse_vary(mech, vary)
-    path = LinePath(i, lo, hi, _fixed_tuple(mech, _parse_fix(mech, fix), i))
+    path = _path(mech, vary, fix)
+    i = path.index
     pts = find_singularities(mech, path, samples=samples)
     name = mech.config.coordinate_names[i]
     unit = "m" if name == "z" else "deg"
@@ -272,15 +280,13 @@ def singularities(config, alpha, beta, chart, params, vary, fix, samples, as_jso
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 def map_cmd(config, alpha, beta, chart, params, vary, fix, against, resolution, out_dir):
     from rrps.report import write_maps
-    from rrps.singularity import LinePath
 
     mech = _mechanism(config, alpha, beta, chart, params)
     if vary is None:
         vary = "theta=30:90" if mech.config.name == "III" else "theta=-90:90"
         if fix is None and mech.config.name == "III":
             fix = f"phi=0,z={3 * math.sqrt(13) / 32!r}"
-    i, lo, hi = _parse_vary(mech, vary)
-    path = LinePath(i, lo, hi, _fixed_tuple(mech, _parse_fix(mech, fix), i))
+    path = _path(mech, vary, fix)
     other = None if against is None else _coord_index(mech, against, "against")
     files = write_maps(mech, path, Path(out_dir), other=other, resolution=resolution)
     for f in files:
@@ -303,7 +309,7 @@ def map_cmd(config, alpha, beta, chart, params, vary, fix, against, resolution, 
 def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, scale):
     import sympy as sp
 
-    from rrps.symbolic import describe_fixed, jacobians_along_path
+    from rrps.symbolic import describe_fixed, exact, jacobians_along_path
 
     mech = _mechanism(config, alpha, beta, chart, params)
     if not symbolic:
@@ -314,8 +320,6 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
     fixed: dict[int, object] = {}
     names = mech.config.coordinate_names
     for j, v in raw.items():
-        from rrps.symbolic import exact
-
         e = exact(v)
         fixed[j] = e if names[j] == "z" else e * sp.pi / 180
     for j in range(3):
@@ -326,8 +330,6 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
     if scale == "paper":
         sc = 128 if mech.config.name == "I" else 64
     else:
-        from rrps.symbolic import exact
-
         sc = exact(scale)
     J = jacobians_along_path(mech, i, fixed, scale=sc)
     head = (f"% {mech.config.label()}, chart {mech.config.chart}; {describe_fixed(J.fixed)}"

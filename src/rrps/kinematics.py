@@ -250,7 +250,7 @@ _KERNELS = {
 
 
 @lru_cache(maxsize=None)
-def _batched(name: str, kind: str, nargs: int) -> Callable:
+def _jitted(name: str, kind: str) -> Callable:
     fn = _KERNELS[name]
 
     def many(geom, *xs):
@@ -275,7 +275,7 @@ def _as_batch(*arrays, dtype=float):
 
 def _call(mech: Mechanism, name: str, *xs, dtype=float):
     lead, flat = _as_batch(*xs, dtype=dtype)
-    fn = _batched(name, mech.config.chart_kind, len(flat))
+    fn = _jitted(name, mech.config.chart_kind)
     out = fn(_geom(mech), *flat)
     if isinstance(out, tuple):
         return tuple(np.asarray(o).reshape(lead + o.shape[1:]) for o in out)

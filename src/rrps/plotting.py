@@ -85,43 +85,36 @@ def _scatter3d(ax, P: np.ndarray) -> None:
                    depthshade=False)
 
 
-def plot_workspace(data: MapData):
-    """Physical singularity surface inside the tetrahedral workspace (Fig. 5), in the
-    paper's axes; the path, when given in ``meta['path_xyz']``, in blue."""
+def _surface_figure(data: MapData, subtitle: str):
+    """A singularity surface as a 3-D scatter, the path (``meta['path_xyz']``) in blue and,
+    for the workspace map, the tetrahedron's edges (``meta['vertices']``) in black."""
     fig = plt.figure(figsize=(6.4, 5.6), constrained_layout=True)
     ax = fig.add_subplot(projection="3d")
     _scatter3d(ax, data.table)
-    V = np.asarray(data.meta["vertices"])
-    for i in range(4):
-        for j in range(i + 1, 4):
-            ax.plot(*np.stack([V[i], V[j]]).T, color="k", lw=0.8)
+    if "vertices" in data.meta:
+        V = np.asarray(data.meta["vertices"])
+        for i in range(4):
+            for j in range(i + 1, 4):
+                ax.plot(*np.stack([V[i], V[j]]).T, color="k", lw=0.8)
     if "path_xyz" in data.meta:
-        path = np.asarray(data.meta["path_xyz"])
-        ax.plot(*path.T, color="tab:blue", lw=2.5, label="path")
+        ax.plot(*np.asarray(data.meta["path_xyz"]).T, color="tab:blue", lw=2.5, label="path")
         ax.legend(loc="upper left", fontsize=8)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title(data.meta["title"] + "\nphysical singularity surface in the workspace",
-                 fontsize=9)
+    ax.set_title(data.meta["title"] + "\n" + subtitle, fontsize=9)
     return fig
+
+
+def plot_workspace(data: MapData):
+    """Physical singularity surface inside the tetrahedral workspace (Fig. 5), in the
+    paper's axes (the moving-frame origin's coordinates along t_2, t_3, t_1, origin Q)."""
+    return _surface_figure(data, "physical singularity surface in the workspace")
 
 
 def plot_cartesian(data: MapData):
     """Config III's physical singularity surface in Cartesian space (Fig. 16a)."""
-    fig = plt.figure(figsize=(6.4, 5.6), constrained_layout=True)
-    ax = fig.add_subplot(projection="3d")
-    _scatter3d(ax, data.table)
-    if "path_xyz" in data.meta:
-        path = np.asarray(data.meta["path_xyz"])
-        ax.plot(*path.T, color="tab:blue", lw=2.5, label="path")
-        ax.legend(loc="upper left", fontsize=8)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
-    ax.set_title(data.meta["title"] + "\nphysical singularity surface, platform centre",
-                 fontsize=9)
-    return fig
+    return _surface_figure(data, "physical singularity surface, platform centre")
 
 
 def plot_map(data: MapData):

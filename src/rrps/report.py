@@ -106,7 +106,7 @@ def _case_rows(case: dict, pts) -> list[dict]:
         rows.append(dict(item=f"{case['key']}: other zeros of det A on the paper's path",
                          paper="none mentioned", ours=_points_text(others),
                          diff=f"{sum(p.kind == 'physical' for p in others)} physical "
-                              "singularities the paper's path crosses unmentioned",
+                              "singularit(ies) the paper's path crosses unmentioned",
                          note="the conditions of Eqs. 14, 18, 20 are imposed at one point only"))
     return rows
 
@@ -156,7 +156,8 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
         if p0:
             n = np.array(p0[0]["null_vector"])[[1, 0, 2]]
             ref = np.array([0.0, -1.0, 1.0]) / math.sqrt(2)
-            ang = math.degrees(math.acos(min(1.0, abs(float(n @ ref)))))
+            ang = math.degrees(math.atan2(float(np.linalg.norm(np.cross(n, ref))),
+                                          abs(float(n @ ref))))
             twist = p0[0]["null_twist"]
             rows.append(dict(
                 item="Eq. 24: null vector of A at theta = 0 (paper's chart)",

@@ -129,9 +129,7 @@ def physical_det(mech: Mechanism, x) -> np.ndarray:
 
 def _chart_measure(mech: Mechanism, x) -> float:
     E = kin.chart_jacobian(mech, x).copy()
-    E[:3] *= mech.params.b
-    if mech.config.chart_kind == "tilt":
-        E[:, 2] /= 1.0  # z column already in m
+    E[:3] *= mech.params.b  # omega rows in m/rad, like the v rows
     s = np.linalg.svd(E, compute_uv=False)
     return float(s[-1] / s[0])
 
@@ -290,10 +288,8 @@ def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
     rad/m. The zero set of detA is every Type-2 and chart singularity, that of detJ only the
     physical ones.
     """
-    if other is None:
+    if other is None:  # psi (Configs I, II) or z (III) against the path; phi if z varies
         other = 2 if path.index != 2 else 0
-        if mech.config.chart_kind == "tilt" and path.index != 2:
-            other = 2
     if other == path.index:
         raise InputError(f"map axis = {other} is out of range: must differ from the path's")
     if other_range is None:
