@@ -20,7 +20,10 @@ def test_python_example_runs():
 
 @pytest.mark.slow
 def test_cli_examples_run(tmp_path, monkeypatch, capsys):
+    from .test_cli_dynamics import write_traj
+
     monkeypatch.chdir(tmp_path)
+    write_traj(tmp_path / "motion.csv")  # the motion the README's dynamics examples read
     block = re.search(r"## Commands\n\n```bash\n(.*?)```", README, re.S).group(1)
     for line in block.strip().splitlines():
         cmd = line.split("#")[0].strip()

@@ -339,6 +339,91 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
     click.echo(J.to_text(latex=latex))
 
 
+# --------------------------------------------------------------------------- dynamics
+def _trajectory(mech: Mechanism, path: str):
+    from rrps import kinematics as kin
+    from rrps.io import load_trajectory
+
+    t, x, xd, xdd = load_trajectory(path)
+    q = kin.inverse_kinematics(mech, x)
+    p = mech.params
+    bad = np.nonzero(np.any((q < p.q_min) | (q > p.q_max), axis=1))[0]
+    if len(bad):
+        r = int(bad[0])
+        i = int(np.nonzero((q[r] < p.q_min) | (q[r] > p.q_max))[0][0])
+        raise InputError(f"trajectory row {r + 1}: the sample is outside the workspace: leg "
+                         f"{i + 1} length {q[r, i]:.4g} m is outside the stroke "
+                         f"[{p.q_min:g}, {p.q_max:g}] m")
+    return t, x, xd, xdd
+
+
+@main.command(help="Actuator forces (Lagrangian inverse dynamics, paper Eqs. 10-13) along a "
+                   "motion. IN.csv columns t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 in SI units "
+                   "and radians (the Python API's units); OUT.csv columns "
+                   "t,q1,q2,q3,qd1,qd2,qd3,qdd1,qdd2,qdd3,tau1,tau2,tau3 (m, m/s, m/s^2, N).")
+@_mech_options
+@click.option("--trajectory", "traj_file", required=True, type=click.Path(dir_okay=False))
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
+def dynamics(config, alpha, beta, chart, params, traj_file, out_file):
+    from rrps.dynamics import inverse_dynamics
+    from rrps.io import write_text
+
+    mech = _mechanism(config, alpha, beta, chart, params)
+    t, x, xd, xdd = _trajectory(mech, traj_file)
+    res = inverse_dynamics(mech, x, xd, xdd, t=t)
+    bad = np.nonzero(~np.all(np.isfinite(res.tau), axis=1))[0]
+    if len(bad):
+        raise InputError(f"trajectory row {int(bad[0]) + 1}: det A = 0 there (a Type-2 "
+                         "singularity): the forces are unbounded; plan the crossing first")
+    write_text(out_file, res.to_csv())
+    click.echo(f"{out_file}: {len(t)} samples, max |tau| = "
+               f"{np.round(np.max(np.abs(res.tau), axis=0), 4).tolist()} N")
+
+
+@main.command(help="Check rrps' forces against MuJoCo: the inverse check (per-leg mean "
+                   "absolute and maximum error) and a forward simulation driven by rrps' "
+                   "forces (drift from the planned motion); writes a figure overlaying both "
+                   "force curves. Trajectory columns as for 'rrps dynamics'.")
+@_mech_options
+@click.option("--trajectory", "traj_file", required=True, type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", default="rrps-verify", show_default=True,
+              type=click.Path(file_okay=False), help="Folder for the figure and CSV.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def verify(config, alpha, beta, chart, params, traj_file, out_dir, as_json):
+    from rrps.report import verify_report
+
+    mech = _mechanism(config, alpha, beta, chart, params)
+    t, x, xd, xdd = _trajectory(mech, traj_file)
+    out = verify_report(mech, t, x, xd, xdd, Path(out_dir))
+    text = "\n".join([
+        f"{mech.config.label()}: {len(t)} samples",
+        f"inverse: mean |tau_rrps - tau_mujoco| per leg = "
+        f"{[f'{v:.3e}' for v in out['inverse']['mae_N']]} N, max = "
+        f"{[f'{v:.3e}' for v in out['inverse']['max_N']]} N",
+        f"forward ({out['forward']['integrator']}, dt = {out['forward']['timestep_s']:g} s, "
+        f"{out['forward']['duration_s']:g} s): drift q {out['forward']['drift_q_m']:.3e} m, "
+        f"p {out['forward']['drift_p_m']:.3e} m, R {out['forward']['drift_R_rad']:.3e} rad",
+        f"figure: {out['files'][0]}",
+    ])
+    _emit(out, as_json, text)
+
+
+@main.command(name="export-mjcf", help="Write the MuJoCo model (MJCF) of the mechanism, "
+                                       "assembled at a reference pose, for MuJoCo's viewer.")
+@_mech_options
+@click.option("--x", "x_text", default=None, help="Reference pose (CLI units); default "
+                                                  "theta = 17.19 deg (III: z = 0.3 m).")
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
+def export_mjcf(config, alpha, beta, chart, params, x_text, out_file):
+    from rrps.io import write_text
+    from rrps.verify import build_mjcf
+
+    mech = _mechanism(config, alpha, beta, chart, params)
+    x = None if x_text is None else _parse_x(mech, x_text)
+    write_text(out_file, build_mjcf(mech, x))
+    click.echo(out_file)
+
+
 # --------------------------------------------------------------------------- reproduce
 @main.command(help="Reproduce the paper's Section 5 on its Table 1 parameters: singularity "
                    "maps of the three configurations and a report, DIR/index.html.")

@@ -8,6 +8,7 @@ an interrupted or failed run leaves no half-written output.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 import tomllib
@@ -17,7 +18,8 @@ from typing import Iterator
 
 from rrps.model import InputError, Params
 
-__all__ = ["atomic_path", "load_params", "write_json", "write_text"]
+__all__ = ["TRAJECTORY_COLUMNS", "atomic_path", "load_params", "load_trajectory", "write_json",
+           "write_text"]
 
 
 def load_params(path: str | os.PathLike) -> Params:
@@ -79,3 +81,57 @@ def write_text(target: str | os.PathLike, text: str) -> Path:
 
 def write_json(target: str | os.PathLike, obj) -> Path:
     return write_text(target, json.dumps(obj, indent=2) + "\n")
+
+
+TRAJECTORY_COLUMNS = ("t", "x1", "x2", "x3", "xd1", "xd2", "xd3", "xdd1", "xdd2", "xdd3")
+
+
+def load_trajectory(path: str | os.PathLike):
+    """A motion from CSV: columns t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 (s; rad, or m for
+    Config III's z; per s; per s^2), any order, extra columns ignored.
+
+    Returns (t (N,), x, xd, xdd (N, 3)). Refuses missing columns, non-numbers, NaN or inf,
+    and t not strictly increasing, naming the data row (1 = the first line after the header).
+    """
+    import csv
+
+    import numpy as np
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"trajectory = {str(p)!r} is out of range: cannot read ({exc})") from exc
+    rows = list(csv.reader(text.splitlines()))
+    if not rows:
+        raise InputError(f"trajectory = {str(p)!r} is out of range: the file is empty")
+    header = [h.strip() for h in rows[0]]
+    for c in TRAJECTORY_COLUMNS:
+        if c not in header:
+            raise InputError(f"trajectory column {c!r} is missing: need "
+                             f"{','.join(TRAJECTORY_COLUMNS)}")
+    idx = [header.index(c) for c in TRAJECTORY_COLUMNS]
+    data = []
+    for r, row in enumerate(rows[1:], start=1):
+        if not row or all(not v.strip() for v in row):
+            continue
+        vals = []
+        for c, k in zip(TRAJECTORY_COLUMNS, idx):
+            raw = row[k].strip() if k < len(row) else ""
+            try:
+                v = float(raw)
+            except ValueError:
+                raise InputError(f"trajectory row {r}: {c} = {raw!r} is out of range: a "
+                                 "number") from None
+            if not math.isfinite(v):
+                raise InputError(f"trajectory row {r}: {c} = {raw} is out of range: a finite "
+                                 "number")
+            vals.append(v)
+        if data and not vals[0] > data[-1][0]:
+            raise InputError(f"trajectory row {r}: t = {vals[0]:g} is out of range: t must "
+                             f"increase (previous {data[-1][0]:g})")
+        data.append(vals)
+    if len(data) < 2:
+        raise InputError(f"trajectory = {str(p)!r} is out of range: at least two samples")
+    a = np.array(data)
+    return a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10]

@@ -197,6 +197,13 @@ class Configuration:
         return "tilt" if self.name == "III" else "zxz"
 
     @property
+    def kernel(self) -> str:
+        """Which compiled kernel serves this chart: 'zxz', 'zxz_paper' or 'tilt'."""
+        if self.chart_kind == "tilt":
+            return "tilt"
+        return "zxz_paper" if self.chart == "paper" else "zxz"
+
+    @property
     def coordinate_names(self) -> tuple[str, str, str]:
         return ("phi", "theta", "z") if self.chart_kind == "tilt" else ("phi", "theta", "psi")
 
@@ -296,6 +303,5 @@ class Mechanism:
             "b": self.platform_points,
             "t": self.t_axes,
             "Tinv": self.plane_matrix_inv,
-            "F": self.chart_frame,
             "bpar": np.array(self.params.b),
         }

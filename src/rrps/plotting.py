@@ -154,3 +154,38 @@ def save_figure(fig, base: str | Path) -> list[Path]:
     finally:
         plt.close(fig)
     return out
+
+
+def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", clip=None):
+    """Actuator forces tau_i(t), N (Figs. 7, 11b-15, 17): solid rrps, dashed the
+    reference (as the paper's dashed ADAMS curves). ``clip`` limits the y-axis (forces
+    that grow without bound near a singularity)."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
+    colors = ("tab:blue", "tab:orange", "tab:green")
+    for i in range(3):
+        ax.plot(t, tau[:, i], color=colors[i], lw=1.6, label=f"leg {i + 1} (rrps)")
+        if reference is not None:
+            ax.plot(t, reference[:, i], color="k", lw=1.0, ls="--",
+                    label=f"leg {i + 1} ({ref_label})" if i == 0 else None)
+    if clip is not None:
+        ax.set_ylim(-clip, clip)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(r"$\tau$ (N)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title(title, fontsize=9)
+    return fig
+
+
+def plot_actuators(t, q, qd, qdd, title: str):
+    """Actuator displacement, velocity and acceleration (Figs. 8-10)."""
+    fig, axs = plt.subplots(3, 1, figsize=(6.4, 6.4), sharex=True, constrained_layout=True)
+    for ax, v, lab in zip(axs, (q, qd, qdd), ("q (m)", r"$\dot q$ (m/s)", r"$\ddot q$ (m/s$^2$)")):
+        for i in range(3):
+            ax.plot(t, v[:, i], lw=1.4, label=f"leg {i + 1}")
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axs[0].legend(fontsize=8)
+    axs[0].set_title(title, fontsize=9)
+    axs[-1].set_xlabel("t (s)")
+    return fig

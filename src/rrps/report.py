@@ -73,6 +73,73 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
     return files
 
 
+#: the paper's three test motions before any crossing condition (Sections 5.1-5.3):
+#: key of the path in paper.paper_paths(), duration (s); quintic rest-to-rest time law
+DYNAMICS_CASES = (("I_54.7_paper", 2.0, "Figs. 7, 8a, 9a, 10a"),
+                  ("II_30_30", 1.0, "Section 5.2 (before the conditions)"),
+                  ("III", 2.0, "Fig. 17a"))
+
+
+def _dynamics_before(out: Path, params: Params, quick: bool) -> list[dict]:
+    """Inverse dynamics of the paper's paths with no crossing condition: the forces grow
+    without bound at the singular instants. Figures of tau and of q, q-dot, q-ddot."""
+    from rrps import verify as ver
+    from rrps.dynamics import inverse_dynamics
+    from rrps.trajectory import rest_to_rest
+
+    pl = _plotting()
+    paths = {c["key"]: c for c in paper.paper_paths()}
+    results = []
+    n = 800 if quick else 2000  # even: no midpoint falls on the middle instant
+    for key, T, figs in DYNAMICS_CASES:
+        case = paths[key]
+        mech = Mechanism(params, case["config"])
+        x0 = np.array(case["fixed"], float)
+        x1 = x0.copy()
+        x0[1], x1[1] = case["lo"], case["hi"]
+        motion = rest_to_rest(x0, x1, T)
+        t = (np.arange(n) + 0.5) * T / n  # midpoints: no sample exactly at a singular instant
+        x, xd, xdd = motion(t)
+        res = inverse_dynamics(mech, x, xd, xdd, t=t)
+        pts = find_singularities(mech, LinePath(1, case["lo"], case["hi"], case["fixed"]))
+        phys = [p for p in pts if p.kind == "physical"]
+        s = (np.array([p.value for p in pts]) - case["lo"]) / (case["hi"] - case["lo"])
+        # the instants where theta(t) passes each zero of det A (quintic time law)
+        tgrid = np.linspace(0, T, 20001)
+        th = motion(tgrid)[0][:, 1]
+        t_s = [float(tgrid[np.argmin(np.abs(th - p.value))]) for p in pts]
+        far = np.ones(n, bool)
+        for ts in t_s:
+            far &= np.abs(t - ts) > 0.05 * T
+        tau_far = float(np.max(np.abs(res.tau[far])))
+        near = {}
+        growth = []
+        for ts in t_s:
+            xs, xds, xdds = motion(np.array([ts - 1e-3, ts - 1e-5]))
+            r2 = inverse_dynamics(mech, xs, xds, xdds)
+            peak = np.max(np.abs(r2.tau), axis=1)
+            near[f"{ts:.4f}"] = peak.tolist()
+            growth.append(bool(peak[1] > 10 * peak[0]))  # ~1/distance: 100x over 1e-3 -> 1e-5
+        idx = np.nonzero(far)[0][:: max(1, n // 400)]
+        chk = ver.mujoco_inverse(mech, x[idx], xd[idx], xdd[idx], tau_rrps=res.tau[idx])
+        title = (f"{mech.config.label()}, chart {mech.config.chart}: no crossing condition; "
+                 f"singular at t = {', '.join(f'{v:.3f}' for v in t_s)} s")
+        pl.save_figure(pl.plot_forces(t, res.tau, title, clip=4 * tau_far),
+                       out / f"{key}_forces_before")
+        pl.save_figure(pl.plot_actuators(t, res.q, res.qd, res.qdd, title),
+                       out / f"{key}_actuators_before")
+        write_text(out / f"{key}_dynamics_before.csv", res.to_csv())
+        results.append({
+            "key": key, "label": mech.config.label(), "duration_s": T, "figs": figs,
+            "singular_times_s": t_s, "singular_kinds": [p.kind for p in pts],
+            "unbounded": growth,
+            "physical_count": len(phys), "path_fraction": s.tolist(),
+            "tau_max_away_N": tau_far, "tau_near_singularity_N": near,
+            "mujoco_mae_N": chk.mae.tolist(), "mujoco_samples": int(len(idx)),
+        })
+    return results
+
+
 def _deg(v: float) -> str:
     return f"{math.degrees(v):.4f} deg"
 
@@ -129,7 +196,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
     summary: dict = {"params": params.__dict__, "cases": {}}
     figures: list[tuple[str, str]] = []
     with Progress(transient=False) as progress:
-        task = progress.add_task("reproducing Section 5", total=len(cases) + 1)
+        task = progress.add_task("reproducing Section 5", total=len(cases) + 2)
         for case in cases:
             mech = Mechanism(params, case["config"])
             path = LinePath(1, case["lo"], case["hi"], case["fixed"])
@@ -183,6 +250,31 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
                     note=_EQ_NOTES.get((eq, d.row, d.col), "")))
             summary[f"eq{eq}_differences"] = [d.__dict__ for d in diffs]
         progress.advance(task)
+        progress.update(task, description="inverse dynamics before the conditions")
+        dyn_rows = _dynamics_before(out, params, quick)
+        summary["dynamics_before"] = dyn_rows
+        for d in dyn_rows:
+            far = d["tau_max_away_N"]
+            grow = "; ".join(f"t = {k} s: max|tau| {v[0]:.3g} N at 1e-3 s before, "
+                             f"{v[1]:.3g} N at 1e-5 s before" for k, v in
+                             d["tau_near_singularity_N"].items())
+            verdict = "; ".join(
+                f"t = {ts:.4f} s ({kind}): {'unbounded' if u else 'bounded'}"
+                for ts, kind, u in zip(d["singular_times_s"], d["singular_kinds"], d["unbounded"]))
+            rows.append(dict(
+                item=f"{d['key']}: forces with no crossing condition ({d['figs']})",
+                paper="unbounded at the singularity",
+                ours=f"{verdict}. max |tau| {far:.3g} N away from the singular instants; {grow}",
+                diff="agrees" if all(d["unbounded"]) else "differs: "
+                     + ", ".join(f"bounded at t = {ts:.4f} s" for ts, u in
+                                 zip(d["singular_times_s"], d["unbounded"]) if not u),
+                note=f"quintic rest-to-rest over {d['duration_s']:g} s; MuJoCo inverse check "
+                     f"away from the singular instants: per-leg MAE "
+                     f"{np.array2string(np.array(d['mujoco_mae_N']), precision=2)} N "
+                     f"({d['mujoco_samples']} samples)"))
+            for kind in ("forces_before", "actuators_before"):
+                figures.append((f"{d['key']}_{kind}.png", f"{d['label']}: {kind}"))
+        progress.advance(task)
     summary["seconds"] = time.perf_counter() - t0
     summary["table"] = rows
     write_json(out / "summary.json", summary)
@@ -230,3 +322,36 @@ mechanism is regular.</p>
 <p>Data behind every figure: the CSV files beside it; all numbers: summary.json.</p>
 </body></html>
 """
+
+
+def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path) -> dict:
+    """MuJoCo inverse and forward checks of one motion, with the overlay figure and CSV."""
+    from rrps import verify as ver
+    from rrps.dynamics import inverse_dynamics
+    from rrps.trajectory import hermite_motion
+
+    pl = _plotting()
+    res = inverse_dynamics(mech, x, xd, xdd, t=t)
+    chk = ver.mujoco_inverse(mech, x, xd, xdd, tau_rrps=res.tau)
+    t0 = float(t[0])
+    motion = hermite_motion(np.asarray(t) - t0, x, xd, xdd)
+    fw = ver.mujoco_forward(mech, motion, float(t[-1] - t0))
+    out = Path(out)
+    fig = pl.plot_forces(t, res.tau, f"{mech.config.label()}: rrps (solid) and MuJoCo (dashed); "
+                         f"MAE {np.array2string(chk.mae, precision=2)} N", reference=chk.tau_mujoco)
+    files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
+    rows = "t,tau1,tau2,tau3,tau1_mujoco,tau2_mujoco,tau3_mujoco\n" + "".join(
+        ",".join(f"{v:.15g}" for v in (ti, *a, *b)) + "\n"
+        for ti, a, b in zip(t, res.tau, chk.tau_mujoco))
+    files.append(str(write_text(out / "forces_rrps_mujoco.csv", rows)))
+    return {
+        "configuration": mech.config.name,
+        "samples": int(len(t)),
+        "inverse": {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(),
+                    "closure_residual_m": chk.residual},
+        "forward": {"integrator": fw.integrator, "timestep_s": fw.timestep,
+                    "duration_s": float(t[-1] - t0), "drift_q_m": fw.drift_q,
+                    "drift_p_m": fw.drift_p, "drift_R_rad": fw.drift_R,
+                    "drive": "open loop: motors set to rrps' tau at each step's midpoint"},
+        "files": files,
+    }

@@ -1,0 +1,328 @@
+"""Lagrangian inverse dynamics (paper Section 4, Eqs. 10-13), vectorised over samples.
+
+Per ``../shared/spec/model.md`` ("Bodies", "Dynamics"): the platform (a triangular plate),
+and per leg a lower body turning about t_i at A_i and an upper body sliding along u_i and
+carrying B_i; both leg bodies turn with omega_i = (u_i x v_Bi)/q_i. rrps writes the whole
+Lagrangian L = K - U (Eqs. 11-13) in the output coordinates x (the leg lengths and
+directions are functions of x), so that
+
+    W_a = d/dt(dL/dx-dot) - dL/dx = A^T lambda,   W_b = 0,   tau = W_b - B^T lambda = 2 q lambda,
+
+(Eq. 10 with the spec's A^T; the split of L between x and q changes lambda, never tau).
+lambda = adj(A)^T W_a / det A = sigma / delta. Every derivative is exact (JAX automatic
+differentiation). Units: N for tau, m and rad for x, SI throughout.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+from functools import lru_cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rrps import kinematics as kin
+from rrps.model import InputError, Mechanism
+
+__all__ = ["InverseDynamics", "energy", "inertia_parameters", "inverse_dynamics"]
+
+
+def inertia_parameters(mech: Mechanism) -> dict[str, float]:
+    """Masses and principal inertias of the spec's bodies (kg, kg m^2).
+
+    Platform: I_u = I_v = m_p (b^2/8 + t_p^2/12), I_w = m_p b^2/4. Rods of mass m, radius
+    r, length L: m (3 r^2 + L^2)/12 normal to u_i, m r^2/2 about u_i; the lower rod has
+    L = 2 e_1, the upper L = 2 e_2.
+    """
+    p = mech.params
+    r1, r2 = p.d_1 / 2, p.d_2 / 2
+    return {
+        "m_p": p.m_p,
+        "I_u": p.m_p * (p.b ** 2 / 8 + p.t_p ** 2 / 12),
+        "I_w": p.m_p * p.b ** 2 / 4,
+        "m_1": p.m_1,
+        "m_2": p.m_2,
+        "e_1": p.e_1,
+        "e_2": p.e_2,
+        "I1_perp": p.m_1 * (3 * r1 ** 2 + (2 * p.e_1) ** 2) / 12,
+        "I1_axial": p.m_1 * r1 ** 2 / 2,
+        "I2_perp": p.m_2 * (3 * r2 ** 2 + (2 * p.e_2) ** 2) / 12,
+        "I2_axial": p.m_2 * r2 ** 2 / 2,
+        "g": p.g,
+    }
+
+
+def _config_vector(geom, x, kind):
+    """p (3), R (9, row-major) and the leg vectors L_i (9): everything K and U need."""
+    R, p = kin._pose_lists(geom, x, kind)
+    _, L = kin._legs_lists(geom, x, kind)
+    shape = jnp.shape(x)[:-1]
+    flat = list(p) + [R[i][j] for i in range(3) for j in range(3)] + \
+        [L[i][k] for i in range(3) for k in range(3)]
+    return jnp.stack([jnp.broadcast_to(v, shape) for v in flat], axis=-1)
+
+
+def _kinetic(geom, ip, x, xd, kind):
+    """K (Eq. 13) per sample, J."""
+    c, cd = jax.jvp(lambda y: _config_vector(geom, y, kind), (x,), (xd,))
+    # barrier: stops XLA from fusing (and so recomputing) the pose into every use
+    c, cd = jax.lax.optimization_barrier((c, cd))
+    v = cd[..., 0:3]
+    R = c[..., 3:12].reshape(c.shape[:-1] + (3, 3))
+    Rd = cd[..., 3:12].reshape(c.shape[:-1] + (3, 3))
+    W = jnp.einsum("...ki,...kj->...ij", R, Rd)  # R^T R-dot: body-frame angular velocity
+    wb = jnp.stack([W[..., 2, 1], W[..., 0, 2], W[..., 1, 0]], axis=-1)
+    K = 0.5 * ip["m_p"] * jnp.sum(v * v, axis=-1)
+    K = K + 0.5 * (ip["I_u"] * (wb[..., 0] ** 2 + wb[..., 1] ** 2) + ip["I_w"] * wb[..., 2] ** 2)
+    for i in range(3):
+        L = c[..., 12 + 3 * i:15 + 3 * i]
+        Ld = cd[..., 12 + 3 * i:15 + 3 * i]
+        q2 = jnp.sum(L * L, axis=-1)
+        q = jnp.sqrt(q2)
+        qd = jnp.sum(L * Ld, axis=-1) / q
+        w2 = (jnp.sum(Ld * Ld, axis=-1) - qd * qd) / q2  # |omega_i|^2, omega_i normal to u_i
+        K = K + 0.5 * (ip["m_1"] * ip["e_1"] ** 2 + ip["I1_perp"]) * w2
+        K = K + 0.5 * ip["m_2"] * (qd * qd + (q - ip["e_2"]) ** 2 * w2) + 0.5 * ip["I2_perp"] * w2
+    return K
+
+
+def _potential(geom, ip, x, kind):
+    """U (Eq. 12) per sample, J; heights measured from the base plane z = 0."""
+    c = jax.lax.optimization_barrier(_config_vector(geom, x, kind))
+    U = ip["m_p"] * c[..., 2]
+    A = geom["A"]
+    for i in range(3):
+        L = c[..., 12 + 3 * i:15 + 3 * i]
+        q = jnp.sqrt(jnp.sum(L * L, axis=-1))
+        uz = L[..., 2] / q
+        U = U + ip["m_1"] * (A[i, 2] + ip["e_1"] * uz) + ip["m_2"] * (A[i, 2] + (q - ip["e_2"]) * uz)
+    return ip["g"] * U
+
+
+def _second_order(f, x, xd, xdd):
+    """f, its first and second time derivatives along x(t) (forward mode)."""
+    def first(y):
+        return jax.jvp(f, (y,), (xd,))[1]
+
+    c, cd = jax.jvp(f, (x,), (xd,))
+    cdd = jax.jvp(first, (x,), (xd,))[1] + jax.jvp(f, (x,), (xdd,))[1]
+    return c, cd, cdd
+
+
+def _vee_RtM(R, M):
+    """vee of the skew part of R^T M, written out entry by entry (batched 3x3 matmuls are
+    slow on the CPU; this fuses)."""
+    def e(i, j):
+        return (R[..., 0, i] * M[..., 0, j] + R[..., 1, i] * M[..., 1, j]
+                + R[..., 2, i] * M[..., 2, j])
+
+    return 0.5 * jnp.stack([e(2, 1) - e(1, 2), e(0, 2) - e(2, 0), e(1, 0) - e(0, 1)], axis=-1)
+
+
+def _cross(a, b):
+    return jnp.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                      a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _dot(a, b):
+    return jnp.sum(a * b, axis=-1)
+
+
+def _wa_projected(geom, ip, x, xd, xdd, kind):
+    """W_a as the generalised inertia and gravity forces of the bodies (Lagrange's equations
+    in the form of d'Alembert's principle): for each x_j,
+    W_a,j = sum_bodies v_b(e_j) . m_b (a_b + g e_z) + omega_b(e_j) . (I_b alpha_b + omega_b x I_b omega_b),
+    with v_b(e_j), omega_b(e_j) the velocities for x-dot = e_j. Identical to
+    d/dt(dK/dx-dot) - dK/dx + dU/dx for the K and U of Eqs. 12-13 (tested), and much cheaper."""
+    def cfg(y):
+        return _config_vector(geom, y, kind)
+
+    c, cd, cdd = jax.lax.optimization_barrier(_second_order(cfg, x, xd, xdd))
+    virt = jax.lax.optimization_barrier(
+        [jax.jvp(cfg, (x,), (kin._unit_tangent(x, j),))[1] for j in range(3)])
+    shp = c.shape[:-1]
+    gz = jnp.array([0.0, 0.0, 1.0]) * ip["g"]
+    R = c[..., 3:12].reshape(shp + (3, 3))
+    Rd = cd[..., 3:12].reshape(shp + (3, 3))
+    Rdd = cdd[..., 3:12].reshape(shp + (3, 3))
+    wb = _vee_RtM(R, Rd)  # body-frame angular velocity and acceleration of the platform
+    ab = _vee_RtM(R, Rdd)
+    Ip = jnp.stack([ip["I_u"], ip["I_u"], ip["I_w"]])
+    torque_p = Ip * ab + _cross(wb, Ip * wb)
+    force_p = ip["m_p"] * (cdd[..., 0:3] + gz)
+    legs, q_all, qd_all, qdd_all = [], [], [], []
+    for i in range(3):
+        sl = slice(12 + 3 * i, 15 + 3 * i)
+        L, Ld, Ldd = c[..., sl], cd[..., sl], cdd[..., sl]
+        q2 = _dot(L, L)
+        q = jnp.sqrt(q2)
+        u = L / q[..., None]
+        qd = _dot(u, Ld)
+        qdd = (_dot(Ld, Ld) - qd * qd + _dot(L, Ldd)) / q
+        ud = (Ld - qd[..., None] * u) / q[..., None]
+        udd = (Ldd - qdd[..., None] * u - 2 * qd[..., None] * ud) / q[..., None]
+        w = _cross(L, Ld) / q2[..., None]
+        alpha = _cross(L, Ldd) / q2[..., None] - 2 * (qd / q)[..., None] * w
+        a1 = ip["e_1"] * udd
+        a2 = qdd[..., None] * u + 2 * qd[..., None] * ud + (q - ip["e_2"])[..., None] * udd
+        legs.append((L, q, u, alpha, a1, a2))
+        q_all.append(q)
+        qd_all.append(qd)
+        qdd_all.append(qdd)
+    cols, A_cols = [], []
+    for j in range(3):
+        v = virt[j]
+        # A = dh/dx with h_i = |L_i|^2: column j is 2 L_i . dL_i/dx_j
+        A_cols.append(jnp.stack([2 * _dot(legs[i][0], v[..., 12 + 3 * i:15 + 3 * i])
+                                 for i in range(3)], axis=-1))
+        Rv = v[..., 3:12].reshape(shp + (3, 3))
+        col = _dot(v[..., 0:3], force_p) + _dot(_vee_RtM(R, Rv), torque_p)
+        for i, (L, q, u, alpha, a1, a2) in enumerate(legs):
+            Lv = v[..., 12 + 3 * i:15 + 3 * i]
+            qv = _dot(u, Lv)
+            uv = (Lv - qv[..., None] * u) / q[..., None]
+            wv = _cross(L, Lv) / (q * q)[..., None]
+            v1 = ip["e_1"] * uv
+            v2 = qv[..., None] * u + (q - ip["e_2"])[..., None] * uv
+            col = col + ip["m_1"] * _dot(v1, a1 + gz) + ip["m_2"] * _dot(v2, a2 + gz)
+            col = col + (ip["I1_perp"] + ip["I2_perp"]) * _dot(wv, alpha)
+        cols.append(col)
+    kinem = (jnp.stack(A_cols, axis=-1), jnp.stack(q_all, axis=-1), jnp.stack(qd_all, axis=-1),
+             jnp.stack(qdd_all, axis=-1))
+    return jnp.stack(cols, axis=-1), kinem
+
+
+def _wa_lagrange(geom, ip, x, xd, xdd, kind):
+    """W_a = d/dt(dK/dx-dot) - dK/dx + dU/dx straight from the energies of Eqs. 12-13
+    (automatic differentiation of K and U): the reference the fast path is tested against."""
+    def Ksum(y, yd):
+        return jnp.sum(_kinetic(geom, ip, y, yd, kind))
+
+    def Usum(y):
+        return jnp.sum(_potential(geom, ip, y, kind))
+
+    dK_dxd = jax.grad(Ksum, argnums=1)
+    ddt = jax.jvp(dK_dxd, (x, xd), (xd, xdd))[1]
+    return ddt - jax.grad(Ksum, argnums=0)(x, xd) + jax.grad(Usum)(x)
+
+
+def _inverse_kernel(geom, ip, x, xd, xdd, kind, method):
+    """W_a, sigma = adj(A)^T W_a, delta = det A, and q, q-dot, q-ddot (Eqs. 10, 15-16).
+
+    The projected path gets A, q and its rates from the same pose derivatives it already
+    has; the Lagrange path computes them with the kinematics kernels."""
+    if method == "projected":
+        Wa, (A, q, qd, qdd) = _wa_projected(geom, ip, x, xd, xdd, kind)
+    else:
+        Wa = _wa_lagrange(geom, ip, x, xd, xdd, kind)
+        A = kin._A_kernel(geom, x, kind)
+        q, qd, qdd = _second_order(lambda y: kin._q_kernel(geom, y, kind), x, xd, xdd)
+    Wa, A = jax.lax.optimization_barrier((Wa, A))
+    sigma = jnp.einsum("...ij,...j->...i", _adjugate_T(A), Wa)
+    delta = kin.det3(A)
+    return Wa, sigma, delta, q, qd, qdd
+
+
+def _adjugate_T(M):
+    """adj(M)^T = cofactor matrix of M, so that M^{-T} = adj(M)^T / det M. (..., 3, 3)."""
+    def m(i, j):
+        return M[..., i % 3, j % 3]
+
+    rows = []
+    for i in range(3):
+        rows.append(jnp.stack([m(i + 1, j + 1) * m(i + 2, j + 2) - m(i + 1, j + 2) * m(i + 2, j + 1)
+                               for j in range(3)], axis=-1))
+    return jnp.stack(rows, axis=-2)
+
+
+def _energy_kernel(geom, ip, x, xd, kind):
+    return _kinetic(geom, ip, x, xd, kind), _potential(geom, ip, x, kind)
+
+
+@lru_cache(maxsize=None)
+def _jitted(name: str, kind: str, method: str = ""):
+    if name == "inverse":
+        return jax.jit(lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method))
+    return jax.jit(lambda geom, ip, *a: _energy_kernel(geom, ip, *a, kind))
+
+
+def _ip(mech):
+    return {k: jnp.asarray(v) for k, v in inertia_parameters(mech).items()}
+
+
+def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
+    """(K, U): kinetic and potential energy (Eqs. 12-13), J, for x, xd of shape (..., 3)."""
+    lead, (xf, xdf) = kin._as_batch(x, xd)
+    K, U = _jitted("energy", mech.config.kernel)(kin._geom(mech), _ip(mech), xf, xdf)
+    return np.asarray(K).reshape(lead), np.asarray(U).reshape(lead)
+
+
+@dataclass(frozen=True)
+class InverseDynamics:
+    """Inverse dynamics along samples (N of them).
+
+    t (N,) s; x, xd, xdd (N, 3) the motion; q, qd, qdd (N, 3) m, m/s, m/s^2; W_a (N, 3)
+    generalised forces on x (N m per rad, N for z); sigma (N, 3) = adj(A)^T W_a and
+    delta (N,) = det A, so lambda = sigma / delta; tau (N, 3) actuator forces, N (positive
+    extends the leg). Where delta = 0 tau is not finite (see the crossing stage).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
+    xdd: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    W_a: np.ndarray
+    sigma: np.ndarray
+    delta: np.ndarray
+    tau: np.ndarray
+
+    COLUMNS = ("t", "q1", "q2", "q3", "qd1", "qd2", "qd3", "qdd1", "qdd2", "qdd3",
+               "tau1", "tau2", "tau3")
+
+    def table(self) -> np.ndarray:
+        return np.column_stack([self.t, self.q, self.qd, self.qdd, self.tau])
+
+    def to_csv(self) -> str:
+        """Columns t,q1..q3,qd1..qd3,qdd1..qdd3,tau1..tau3 (s, m, m/s, m/s^2, N)."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(self.COLUMNS)
+        for row in self.table():
+            w.writerow([f"{v:.15g}" for v in row])
+        return buf.getvalue()
+
+
+METHODS = ("projected", "lagrange")
+
+
+def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
+                     method: str = "projected") -> InverseDynamics:
+    """Actuator forces for a motion given as samples (paper Eqs. 10-16).
+
+    x, xd, xdd: (N, 3) positions, velocities, accelerations of the output coordinates
+    (rad, m; per s, per s^2). t: (N,) times, s (only carried along). ``method``:
+    'projected' (default, fast) or 'lagrange' (W_a by differentiating K and U directly);
+    they agree to rounding. Returns :class:`InverseDynamics` with tau = 2 q sigma / delta.
+    """
+    if method not in METHODS:
+        raise InputError(f"method = {method!r} is out of range: one of {', '.join(METHODS)}")
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    xd = np.atleast_2d(np.asarray(xd, dtype=float))
+    xdd = np.atleast_2d(np.asarray(xdd, dtype=float))
+    if not (x.shape == xd.shape == xdd.shape) or x.shape[-1] != 3 or x.ndim != 2:
+        raise InputError(f"trajectory shapes {x.shape}, {xd.shape}, {xdd.shape} are out of "
+                         "range: three arrays of shape (N, 3)")
+    fn = _jitted("inverse", mech.config.kernel, method)
+    Wa, sigma, delta, q, qd, qdd = (np.asarray(a) for a in
+                                    fn(kin._geom(mech), _ip(mech), x, xd, xdd))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = 2.0 * q * sigma / delta[:, None]
+    tt = np.arange(len(x), dtype=float) if t is None else np.asarray(t, dtype=float)
+    return InverseDynamics(tt, x, xd, xdd, q, qd, qdd, Wa, sigma, delta, tau)
