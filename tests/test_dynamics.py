@@ -65,14 +65,19 @@ def test_energy_balance(key, seed):
 
 
 @pytest.mark.parametrize("key", sorted(CONFIGS))
-def test_projected_and_lagrange_agree(key):
-    """The fast path (d'Alembert projection) against W_a differentiated from K and U."""
+def test_three_derivations_agree(key):
+    """The compiled path (numba, analytic pose derivatives) and the JAX d'Alembert path
+    against W_a differentiated straight from K and U; q, its rates and A as well."""
     mech = Mechanism(config=CONFIGS[key])
     x, xd, xdd = smooth_motion(mech, 3)(np.linspace(0, 2, 50))
-    a = inverse_dynamics(mech, x, xd, xdd)
-    b = inverse_dynamics(mech, x, xd, xdd, method="lagrange")
-    assert np.allclose(a.W_a, b.W_a, rtol=1e-12, atol=1e-12)
-    assert np.allclose(a.tau, b.tau, rtol=1e-10, atol=1e-10)
+    ref = inverse_dynamics(mech, x, xd, xdd, method="lagrange")
+    for method in ("compiled", "projected"):
+        a = inverse_dynamics(mech, x, xd, xdd, method=method)
+        assert np.allclose(a.W_a, ref.W_a, rtol=1e-12, atol=1e-12)
+        assert np.allclose(a.tau, ref.tau, rtol=1e-10, atol=1e-10)
+        for f in ("q", "qd", "qdd", "sigma", "delta"):
+            assert np.allclose(getattr(a, f), getattr(ref, f), rtol=1e-11, atol=1e-13), f
+    assert np.allclose(ref.delta, kin.det_A(mech, x), rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("key", sorted(CONFIGS))

@@ -299,17 +299,19 @@ class InverseDynamics:
         return buf.getvalue()
 
 
-METHODS = ("projected", "lagrange")
+METHODS = ("compiled", "projected", "lagrange")
 
 
 def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
-                     method: str = "projected") -> InverseDynamics:
+                     method: str = "compiled") -> InverseDynamics:
     """Actuator forces for a motion given as samples (paper Eqs. 10-16).
 
     x, xd, xdd: (N, 3) positions, velocities, accelerations of the output coordinates
     (rad, m; per s, per s^2). t: (N,) times, s (only carried along). ``method``:
-    'projected' (default, fast) or 'lagrange' (W_a by differentiating K and U directly);
-    they agree to rounding. Returns :class:`InverseDynamics` with tau = 2 q sigma / delta.
+    'compiled' (default: numba, the d'Alembert formulas with analytic pose derivatives,
+    :mod:`rrps._fast`), 'projected' (the same formulas, pose derivatives by JAX automatic
+    differentiation) or 'lagrange' (W_a by differentiating K and U directly, JAX); all
+    three agree to rounding (tested). Returns :class:`InverseDynamics` with tau = 2 q sigma / delta.
     """
     if method not in METHODS:
         raise InputError(f"method = {method!r} is out of range: one of {', '.join(METHODS)}")
@@ -319,9 +321,16 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
     if not (x.shape == xd.shape == xdd.shape) or x.shape[-1] != 3 or x.ndim != 2:
         raise InputError(f"trajectory shapes {x.shape}, {xd.shape}, {xdd.shape} are out of "
                          "range: three arrays of shape (N, 3)")
-    fn = _jitted("inverse", mech.config.kernel, method)
-    Wa, sigma, delta, q, qd, qdd = (np.asarray(a) for a in
-                                    fn(kin._geom(mech), _ip(mech), x, xd, xdd))
+    if method == "compiled":
+        from rrps._fast import inverse_fast
+
+        Wa, sigma, delta, q, qd, qdd = inverse_fast(
+            mech.geometry(), mech.chart_frame, mech.config.name == "III",
+            inertia_parameters(mech), x, xd, xdd)
+    else:
+        fn = _jitted("inverse", mech.config.kernel, method)
+        Wa, sigma, delta, q, qd, qdd = (np.asarray(a) for a in
+                                        fn(kin._geom(mech), _ip(mech), x, xd, xdd))
     with np.errstate(divide="ignore", invalid="ignore"):
         tau = 2.0 * q * sigma / delta[:, None]
     tt = np.arange(len(x), dtype=float) if t is None else np.asarray(t, dtype=float)

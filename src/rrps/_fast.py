@@ -1,0 +1,260 @@
+"""Compiled (numba) inverse dynamics: the d'Alembert formulas of
+:func:`rrps.dynamics._wa_projected` with the pose derivatives written out analytically.
+
+R = F Rz(phi) Rx(theta) Rz(psi) F^T (Configs I, II; F = I or the paper's frame) or the tilt
+Rz(phi) Rx(theta) Rz(-phi) (Config III); p from the leg-plane constraints (linear in R) or
+the spec's Config III formula. First and second partial derivatives of R and p are exact
+closed forms (products of the rotation generators), so the kernel is exact like the JAX one
+and is tested against it and against the Lagrangian.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["inverse_fast"]
+
+
+@njit(cache=True, inline="always")
+def _mm(A, B, out):
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True)
+def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt, q_o, qd_o, qdd_o):
+    mp, Iu, Iw, m1, m2, e1, e2, Ie, g = ip[0], ip[1], ip[2], ip[3], ip[4], ip[5], ip[6], ip[7], ip[8]
+    N = x.shape[0]
+    Z1 = np.zeros((3, 3)); X = np.zeros((3, 3)); Z2 = np.zeros((3, 3))
+    GZ1 = np.zeros((3, 3)); GX = np.zeros((3, 3)); GZ2 = np.zeros((3, 3))
+    GGZ1 = np.zeros((3, 3)); GGX = np.zeros((3, 3)); GGZ2 = np.zeros((3, 3))
+    T1 = np.zeros((3, 3)); T2 = np.zeros((3, 3))
+    Ry = np.zeros((10, 3, 3))
+    Rx1 = np.zeros((3, 3, 3))
+    Rx2 = np.zeros((3, 3, 3, 3))
+    p = np.zeros(3); p1 = np.zeros((3, 3)); p2 = np.zeros((3, 3, 3))
+    rhs = np.zeros(3); r1 = np.zeros((3, 3)); r2 = np.zeros((3, 3, 3))
+    Rd = np.zeros((3, 3)); Rdd = np.zeros((3, 3))
+    pd = np.zeros(3); pdd = np.zeros(3)
+    wb = np.zeros(3); ab = np.zeros(3); Iwb = np.zeros(3); torque = np.zeros(3)
+    force = np.zeros(3); col = np.zeros(3); Am = np.zeros((3, 3))
+    L = np.zeros(3); Ld = np.zeros(3); Ldd = np.zeros(3); Lv = np.zeros((3, 3))
+    u = np.zeros(3); ud = np.zeros(3); udd = np.zeros(3); w = np.zeros(3); alpha = np.zeros(3)
+    a1 = np.zeros(3); a2 = np.zeros(3)
+    for n in range(N):  # scratch arrays above are allocated once
+        y0 = x[n, 0]
+        y1 = x[n, 1]
+        y2 = -x[n, 0] if tilt else x[n, 2]
+        c, s = np.cos(y0), np.sin(y0)
+        Z1[0, 0] = c; Z1[0, 1] = -s; Z1[1, 0] = s; Z1[1, 1] = c; Z1[2, 2] = 1.0
+        GZ1[0, 0] = -s; GZ1[0, 1] = -c; GZ1[1, 0] = c; GZ1[1, 1] = -s
+        GGZ1[0, 0] = -c; GGZ1[0, 1] = s; GGZ1[1, 0] = -s; GGZ1[1, 1] = -c
+        ct, st = np.cos(y1), np.sin(y1)
+        X[0, 0] = 1.0; X[1, 1] = ct; X[1, 2] = -st; X[2, 1] = st; X[2, 2] = ct
+        GX[1, 1] = -st; GX[1, 2] = -ct; GX[2, 1] = ct; GX[2, 2] = -st
+        GGX[1, 1] = -ct; GGX[1, 2] = st; GGX[2, 1] = -st; GGX[2, 2] = -ct
+        c, s = np.cos(y2), np.sin(y2)
+        Z2[0, 0] = c; Z2[0, 1] = -s; Z2[1, 0] = s; Z2[1, 1] = c; Z2[2, 2] = 1.0
+        GZ2[0, 0] = -s; GZ2[0, 1] = -c; GZ2[1, 0] = c; GZ2[1, 1] = -s
+        GGZ2[0, 0] = -c; GGZ2[0, 1] = s; GGZ2[1, 0] = -s; GGZ2[1, 1] = -c
+        # R(y) and its partials in y = (y0, y1, y2) = (phi, theta, psi)
+        facs = ((Z1, X, Z2), (GZ1, X, Z2), (Z1, GX, Z2), (Z1, X, GZ2), (GGZ1, X, Z2),
+                (Z1, GGX, Z2), (Z1, X, GGZ2), (GZ1, GX, Z2), (GZ1, X, GZ2), (Z1, GX, GZ2))
+        for k in range(10):
+            M1, M2, M3 = facs[k]
+            _mm(M1, M2, T1)
+            _mm(T1, M3, T2)
+            if framed:  # R = F R0 F^T
+                _mm(F, T2, T1)
+                for i in range(3):
+                    for j in range(3):
+                        Ry[k, i, j] = T1[i, 0] * F[j, 0] + T1[i, 1] * F[j, 1] + T1[i, 2] * F[j, 2]
+            else:
+                for i in range(3):
+                    for j in range(3):
+                        Ry[k, i, j] = T2[i, j]
+        # partials in x: tilt has y = (phi, theta, -phi)
+        pair = ((4, 7, 8), (7, 5, 9), (8, 9, 6))
+        if tilt:
+            for i in range(3):
+                for j in range(3):
+                    Rx1[0, i, j] = Ry[1, i, j] - Ry[3, i, j]
+                    Rx1[1, i, j] = Ry[2, i, j]
+                    Rx2[0, 0, i, j] = Ry[4, i, j] - 2.0 * Ry[8, i, j] + Ry[6, i, j]
+                    Rx2[0, 1, i, j] = Ry[7, i, j] - Ry[9, i, j]
+                    Rx2[1, 0, i, j] = Rx2[0, 1, i, j]
+                    Rx2[1, 1, i, j] = Ry[5, i, j]
+        else:
+            for a in range(3):
+                for i in range(3):
+                    for j in range(3):
+                        Rx1[a, i, j] = Ry[1 + a, i, j]
+                        for b in range(3):
+                            Rx2[a, b, i, j] = Ry[pair[a][b], i, j]
+        R = Ry[0]
+        # p and its partials
+        if tilt:
+            cm1 = ct - 1.0
+            C2, S2 = np.cos(2 * x[n, 0]), np.sin(2 * x[n, 0])
+            hb = 0.5 * bpar
+            p[0] = -hb * cm1 * C2; p[1] = hb * cm1 * S2; p[2] = x[n, 2]
+            p1[0, 0] = bpar * cm1 * S2; p1[0, 1] = hb * st * C2
+            p1[1, 0] = bpar * cm1 * C2; p1[1, 1] = -hb * st * S2
+            p1[2, 2] = 1.0
+            p2[0, 0, 0] = 2 * bpar * cm1 * C2; p2[0, 0, 1] = -2 * bpar * cm1 * S2
+            p2[0, 1, 0] = -bpar * st * S2; p2[0, 1, 1] = -bpar * st * C2
+            p2[1, 0, 0] = p2[0, 1, 0]; p2[1, 0, 1] = p2[0, 1, 1]
+            p2[1, 1, 0] = hb * ct * C2; p2[1, 1, 1] = -hb * ct * S2
+        else:
+            for i in range(3):
+                acc = 0.0
+                for k in range(3):
+                    Rb = R[k, 0] * bb[i, 0] + R[k, 1] * bb[i, 1] + R[k, 2] * bb[i, 2]
+                    acc += tt[i, k] * (Ab[i, k] - Rb)
+                rhs[i] = acc
+                for a in range(3):
+                    acc = 0.0
+                    for k in range(3):
+                        acc -= tt[i, k] * (Rx1[a, k, 0] * bb[i, 0] + Rx1[a, k, 1] * bb[i, 1]
+                                           + Rx1[a, k, 2] * bb[i, 2])
+                    r1[a, i] = acc
+                    for b in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            acc -= tt[i, k] * (Rx2[a, b, k, 0] * bb[i, 0] + Rx2[a, b, k, 1] * bb[i, 1]
+                                               + Rx2[a, b, k, 2] * bb[i, 2])
+                        r2[a, b, i] = acc
+            for k in range(3):
+                p[k] = Ti[k, 0] * rhs[0] + Ti[k, 1] * rhs[1] + Ti[k, 2] * rhs[2]
+                for a in range(3):
+                    p1[k, a] = Ti[k, 0] * r1[a, 0] + Ti[k, 1] * r1[a, 1] + Ti[k, 2] * r1[a, 2]
+                    for b in range(3):
+                        p2[a, b, k] = (Ti[k, 0] * r2[a, b, 0] + Ti[k, 1] * r2[a, b, 1]
+                                       + Ti[k, 2] * r2[a, b, 2])
+        # time derivatives along the motion
+        v = xd[n]
+        w_ = xdd[n]
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                acc2 = 0.0
+                for a in range(3):
+                    acc += Rx1[a, i, j] * v[a]
+                    acc2 += Rx1[a, i, j] * w_[a]
+                    for b in range(3):
+                        acc2 += Rx2[a, b, i, j] * v[a] * v[b]
+                Rd[i, j] = acc
+                Rdd[i, j] = acc2
+        for k in range(3):
+            acc = 0.0
+            acc2 = 0.0
+            for a in range(3):
+                acc += p1[k, a] * v[a]
+                acc2 += p1[k, a] * w_[a]
+                for b in range(3):
+                    acc2 += p2[a, b, k] * v[a] * v[b]
+            pd[k] = acc
+            pdd[k] = acc2
+        # platform: body-frame angular velocity and acceleration
+        for (o, i, j) in ((0, 2, 1), (1, 0, 2), (2, 1, 0)):
+            e_ij = R[0, i] * Rd[0, j] + R[1, i] * Rd[1, j] + R[2, i] * Rd[2, j]
+            e_ji = R[0, j] * Rd[0, i] + R[1, j] * Rd[1, i] + R[2, j] * Rd[2, i]
+            wb[o] = 0.5 * (e_ij - e_ji)
+            e_ij = R[0, i] * Rdd[0, j] + R[1, i] * Rdd[1, j] + R[2, i] * Rdd[2, j]
+            e_ji = R[0, j] * Rdd[0, i] + R[1, j] * Rdd[1, i] + R[2, j] * Rdd[2, i]
+            ab[o] = 0.5 * (e_ij - e_ji)
+        Ip = (Iu, Iu, Iw)
+        for k in range(3):
+            Iwb[k] = Ip[k] * wb[k]
+        torque[0] = Ip[0] * ab[0] + wb[1] * Iwb[2] - wb[2] * Iwb[1]
+        torque[1] = Ip[1] * ab[1] + wb[2] * Iwb[0] - wb[0] * Iwb[2]
+        torque[2] = Ip[2] * ab[2] + wb[0] * Iwb[1] - wb[1] * Iwb[0]
+        force[0] = mp * pdd[0]
+        force[1] = mp * pdd[1]
+        force[2] = mp * (pdd[2] + g)
+        for a in range(3):
+            # platform virtual velocities for x-dot = e_a
+            wv0 = 0.5 * ((R[0, 2] * Rx1[a, 0, 1] + R[1, 2] * Rx1[a, 1, 1] + R[2, 2] * Rx1[a, 2, 1])
+                         - (R[0, 1] * Rx1[a, 0, 2] + R[1, 1] * Rx1[a, 1, 2] + R[2, 1] * Rx1[a, 2, 2]))
+            wv1 = 0.5 * ((R[0, 0] * Rx1[a, 0, 2] + R[1, 0] * Rx1[a, 1, 2] + R[2, 0] * Rx1[a, 2, 2])
+                         - (R[0, 2] * Rx1[a, 0, 0] + R[1, 2] * Rx1[a, 1, 0] + R[2, 2] * Rx1[a, 2, 0]))
+            wv2 = 0.5 * ((R[0, 1] * Rx1[a, 0, 0] + R[1, 1] * Rx1[a, 1, 0] + R[2, 1] * Rx1[a, 2, 0])
+                         - (R[0, 0] * Rx1[a, 0, 1] + R[1, 0] * Rx1[a, 1, 1] + R[2, 0] * Rx1[a, 2, 1]))
+            col[a] = (p1[0, a] * force[0] + p1[1, a] * force[1] + p1[2, a] * force[2]
+                      + wv0 * torque[0] + wv1 * torque[1] + wv2 * torque[2])
+        for i in range(3):
+            for k in range(3):
+                L[k] = p[k] + R[k, 0] * bb[i, 0] + R[k, 1] * bb[i, 1] + R[k, 2] * bb[i, 2] - Ab[i, k]
+                Ld[k] = pd[k] + Rd[k, 0] * bb[i, 0] + Rd[k, 1] * bb[i, 1] + Rd[k, 2] * bb[i, 2]
+                Ldd[k] = pdd[k] + Rdd[k, 0] * bb[i, 0] + Rdd[k, 1] * bb[i, 1] + Rdd[k, 2] * bb[i, 2]
+                for a in range(3):
+                    Lv[a, k] = (p1[k, a] + Rx1[a, k, 0] * bb[i, 0] + Rx1[a, k, 1] * bb[i, 1]
+                                + Rx1[a, k, 2] * bb[i, 2])
+            q2 = L[0] * L[0] + L[1] * L[1] + L[2] * L[2]
+            q = np.sqrt(q2)
+            for k in range(3):
+                u[k] = L[k] / q
+            qd = u[0] * Ld[0] + u[1] * Ld[1] + u[2] * Ld[2]
+            qdd = (Ld[0] ** 2 + Ld[1] ** 2 + Ld[2] ** 2 - qd * qd
+                   + L[0] * Ldd[0] + L[1] * Ldd[1] + L[2] * Ldd[2]) / q
+            for k in range(3):
+                ud[k] = (Ld[k] - qd * u[k]) / q
+            for k in range(3):
+                udd[k] = (Ldd[k] - qdd * u[k] - 2 * qd * ud[k]) / q
+            for k in range(3):
+                k1, k2 = (k + 1) % 3, (k + 2) % 3
+                w[k] = (L[k1] * Ld[k2] - L[k2] * Ld[k1]) / q2
+            for k in range(3):
+                k1, k2 = (k + 1) % 3, (k + 2) % 3
+                alpha[k] = (L[k1] * Ldd[k2] - L[k2] * Ldd[k1]) / q2 - 2 * (qd / q) * w[k]
+                a1[k] = e1 * udd[k]
+                a2[k] = qdd * u[k] + 2 * qd * ud[k] + (q - e2) * udd[k]
+            a1[2] += g
+            a2[2] += g
+            q_o[n, i] = q
+            qd_o[n, i] = qd
+            qdd_o[n, i] = qdd
+            for a in range(3):
+                Lva = Lv[a]  # a view, not a copy
+                Am[i, a] = 2 * (L[0] * Lva[0] + L[1] * Lva[1] + L[2] * Lva[2])
+                qv = u[0] * Lva[0] + u[1] * Lva[1] + u[2] * Lva[2]
+                acc = 0.0
+                for k in range(3):
+                    k1, k2 = (k + 1) % 3, (k + 2) % 3
+                    uvk = (Lva[k] - qv * u[k]) / q
+                    wvk = (L[k1] * Lva[k2] - L[k2] * Lva[k1]) / q2
+                    v2k = qv * u[k] + (q - e2) * uvk
+                    acc += m1 * e1 * uvk * a1[k] + m2 * v2k * a2[k] + Ie * wvk * alpha[k]
+                col[a] += acc
+        for a in range(3):
+            Wa[n, a] = col[a]
+        # sigma = adj(A)^T W_a (the cofactor matrix times W_a), delta = det A
+        for i in range(3):
+            acc = 0.0
+            for j in range(3):
+                cof = (Am[(i + 1) % 3, (j + 1) % 3] * Am[(i + 2) % 3, (j + 2) % 3]
+                       - Am[(i + 1) % 3, (j + 2) % 3] * Am[(i + 2) % 3, (j + 1) % 3])
+                acc += cof * col[j]
+            sig[n, i] = acc
+        dlt[n] = (Am[0, 0] * (Am[1, 1] * Am[2, 2] - Am[1, 2] * Am[2, 1])
+                  - Am[0, 1] * (Am[1, 0] * Am[2, 2] - Am[1, 2] * Am[2, 0])
+                  + Am[0, 2] * (Am[1, 0] * Am[2, 1] - Am[1, 1] * Am[2, 0]))
+
+
+def inverse_fast(geom: dict, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd):
+    """(W_a, sigma, delta, q, qd, qdd) for samples x, xd, xdd (N, 3). See the module."""
+    N = len(x)
+    Wa, sig, q, qd, qdd = (np.empty((N, 3)) for _ in range(5))
+    dlt = np.empty(N)
+    ipv = np.array([ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"],
+                    ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
+    Ti = geom["Tinv"] if not tilt else np.zeros((3, 3))
+    _kernel(np.ascontiguousarray(x, float), np.ascontiguousarray(xd, float),
+            np.ascontiguousarray(xdd, float), np.ascontiguousarray(geom["A"]),
+            np.ascontiguousarray(geom["b"]), np.ascontiguousarray(geom["t"]),
+            np.ascontiguousarray(Ti), np.ascontiguousarray(F),
+            bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom["bpar"]),
+            ipv, Wa, sig, dlt, q, qd, qdd)
+    return Wa, sig, dlt, q, qd, qdd
