@@ -122,8 +122,8 @@ def _dynamics_before(out: Path, params: Params, quick: bool) -> list[dict]:
             growth.append(bool(peak[1] > 10 * peak[0]))  # ~1/distance: 100x over 1e-3 -> 1e-5
         idx = np.nonzero(far)[0][:: max(1, n // 400)]
         chk = ver.mujoco_inverse(mech, x[idx], xd[idx], xdd[idx], tau_rrps=res.tau[idx])
-        title = (f"{mech.config.label()}, chart {mech.config.chart}: no crossing condition; "
-                 f"singular at t = {', '.join(f'{v:.3f}' for v in t_s)} s")
+        title = (f"{mech.config.label()}, chart {mech.config.chart}\nno crossing condition; "
+                 f"det A = 0 at t = {', '.join(f'{v:.3f}' for v in t_s)} s")
         pl.save_figure(pl.plot_forces(t, res.tau, title, clip=4 * tau_far),
                        out / f"{key}_forces_before")
         pl.save_figure(pl.plot_actuators(t, res.q, res.qd, res.qdd, title),
@@ -136,6 +136,8 @@ def _dynamics_before(out: Path, params: Params, quick: bool) -> list[dict]:
             "physical_count": len(phys), "path_fraction": s.tolist(),
             "tau_max_away_N": tau_far, "tau_near_singularity_N": near,
             "mujoco_mae_N": chk.mae.tolist(), "mujoco_samples": int(len(idx)),
+            "qdd_max_step": float(np.max(np.abs(np.diff(res.qdd, axis=0)))),
+            "qdd_range": float(np.ptp(res.qdd)),
         })
     return results
 
@@ -272,6 +274,14 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
                      f"away from the singular instants: per-leg MAE "
                      f"{np.array2string(np.array(d['mujoco_mae_N']), precision=2)} N "
                      f"({d['mujoco_samples']} samples)"))
+            if d["key"] == "I_54.7_paper":
+                rows.append(dict(
+                    item="Figs. 8a-10a: actuator q, q-dot, q-ddot before the conditions",
+                    paper="discontinuous as the mechanism reaches the singularity",
+                    ours="continuous: q(t) = |B_i(x(t)) - A_i| is a smooth function of a smooth "
+                         f"motion; largest sample-to-sample step of q-ddot "
+                         f"{d['qdd_max_step']:.3g} m/s^2 (of {d['qdd_range']:.3g} m/s^2)",
+                    diff="differs", note="only the forces depend on A^-1"))
             for kind in ("forces_before", "actuators_before"):
                 figures.append((f"{d['key']}_{kind}.png", f"{d['label']}: {kind}"))
         progress.advance(task)
