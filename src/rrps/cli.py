@@ -122,14 +122,17 @@ def _path(mech: Mechanism, vary: str, fix: str | None):
     return LinePath(i, lo, hi, _fixed_tuple(mech, _parse_fix(mech, fix), i))
 
 
-def _check_reachable(mech: Mechanism, x: np.ndarray, q: np.ndarray, what: str) -> None:
+def _stroke_error(mech: Mechanism, q: np.ndarray, what: str) -> None:
+    """Refuse leg lengths q (..., 3) outside the stroke [q_min, q_max]. ``what`` opens the
+    message (with {row} filled in, 1-based, for a trajectory)."""
     p = mech.params
-    bad = np.nonzero((q < p.q_min) | (q > p.q_max))[0]
+    bad = np.argwhere((q < p.q_min) | (q > p.q_max))
     if len(bad):
-        i = int(bad[0])
-        raise InputError(
-            f"{what} is unreachable: leg {i + 1} length {q[i]:.4g} m is outside the stroke "
-            f"[{p.q_min:g}, {p.q_max:g}] m (params q_min, q_max)")
+        *row, i = (int(v) for v in bad[0])
+        where = what.format(row=row[0] + 1) if row else what
+        raise InputError(f"{where}: leg {i + 1} length {q[tuple(bad[0])]:.4g} m "
+                         f"is outside the stroke [{p.q_min:g}, {p.q_max:g}] m "
+                         "(params q_min, q_max)")
 
 
 def _to_cli(mech: Mechanism, idx: int, v: float) -> float:
@@ -182,7 +185,7 @@ def pose(config, alpha, beta, chart, params, x_text, as_json):
     x = _parse_x(mech, x_text)
     P = kin.pose(mech, x)
     q = kin.inverse_kinematics(mech, x)
-    _check_reachable(mech, x, q, f"x = {x_text!r}")
+    _stroke_error(mech, q, f"x = {x_text!r} is unreachable")
     A = kin.jacobian_A(mech, x)
     B = kin.jacobian_B(q)
     sv = np.linalg.svd(A, compute_uv=False)
@@ -345,15 +348,8 @@ def _trajectory(mech: Mechanism, path: str):
     from rrps.io import load_trajectory
 
     t, x, xd, xdd = load_trajectory(path)
-    q = kin.inverse_kinematics(mech, x)
-    p = mech.params
-    bad = np.nonzero(np.any((q < p.q_min) | (q > p.q_max), axis=1))[0]
-    if len(bad):
-        r = int(bad[0])
-        i = int(np.nonzero((q[r] < p.q_min) | (q[r] > p.q_max))[0][0])
-        raise InputError(f"trajectory row {r + 1}: the sample is outside the workspace: leg "
-                         f"{i + 1} length {q[r, i]:.4g} m is outside the stroke "
-                         f"[{p.q_min:g}, {p.q_max:g}] m")
+    _stroke_error(mech, kin.inverse_kinematics(mech, x),
+                  "trajectory row {row}: the sample is outside the workspace")
     return t, x, xd, xdd
 
 

@@ -23,8 +23,8 @@ from rrps import dynamics as dyn
 from rrps import kinematics as kin
 from rrps.model import Mechanism
 
-__all__ = ["ForwardResult", "InverseCheck", "build_mjcf", "mujoco_forward", "mujoco_inverse",
-           "tree_state"]
+__all__ = ["ForwardResult", "InverseCheck", "build_mjcf", "default_reference", "mujoco_forward",
+           "mujoco_inverse", "tree_state"]
 
 #: connect constraints: time constant 0.5 ms, critical damping (and solimp near 1)
 SOLREF = (0.0005, 1.0)
@@ -57,13 +57,16 @@ def _quat(R: np.ndarray) -> np.ndarray:
     return qv
 
 
+def default_reference(mech: Mechanism) -> np.ndarray:
+    """The pose the MuJoCo model is assembled at: theta = 0.3 rad (Config III: z = 0.3 m)."""
+    return np.array([0.0, 0.3, 0.3]) if mech.config.name == "III" else np.array([0.0, 0.3, 0.0])
+
+
 def build_mjcf(mech: Mechanism, x_ref=None, timestep: float = TIMESTEP) -> str:
     """MJCF text of the mechanism, assembled at the reference pose ``x_ref`` (rad, m;
     default: theta = 0.3 rad, or Config III at z = 0.3 m). Bodies follow the spec's masses
     and inertias (:func:`rrps.dynamics.inertia_parameters`); geoms are visual only."""
-    if x_ref is None:
-        x_ref = np.array([0.0, 0.3, 0.3]) if mech.config.name == "III" else np.array([0.0, 0.3, 0.0])
-    x_ref = np.asarray(x_ref, dtype=float)
+    x_ref = default_reference(mech) if x_ref is None else np.asarray(x_ref, dtype=float)
     ip = dyn.inertia_parameters(mech)
     frames, q_ref = _leg_frames(mech, x_ref)
     P = kin.pose(mech, x_ref)
@@ -127,8 +130,7 @@ class _Model:
 def _load(mech: Mechanism, x_ref=None, timestep: float = TIMESTEP) -> _Model:
     import mujoco
 
-    if x_ref is None:
-        x_ref = np.array([0.0, 0.3, 0.3]) if mech.config.name == "III" else np.array([0.0, 0.3, 0.0])
+    x_ref = default_reference(mech) if x_ref is None else np.asarray(x_ref, dtype=float)
     model = mujoco.MjModel.from_xml_string(build_mjcf(mech, x_ref, timestep))
     frames, q_ref = _leg_frames(mech, np.asarray(x_ref, float))
     return _Model(model, q_ref, frames, np.asarray(x_ref, float))
@@ -248,7 +250,10 @@ def mujoco_inverse(mech: Mechanism, x, xd, xdd, tau_rrps=None) -> InverseCheck:
             G[:, 3 + 3 * i:6 + 3 * i] = (jp1 - jp2).T
             anchor = data.xpos[pid] + data.xmat[pid].reshape(3, 3) @ mech.platform_points[i]
             worst = max(worst, float(np.max(np.abs(anchor - tip))))
-        sol = np.linalg.solve(G, data.qfrc_inverse)
+        try:
+            sol = np.linalg.solve(G, data.qfrc_inverse)
+        except np.linalg.LinAlgError:  # a Type-2 singularity: the forces are not determined
+            sol = np.full(12, np.nan)
         out[n] = sol[:3]
         closure[n] = sol[3:]
     err = np.abs(out - tau_rrps)
