@@ -353,12 +353,17 @@ def _trajectory(mech: Mechanism, path: str):
     return t, x, xd, xdd
 
 
+_trajectory_option = click.option(
+    "--trajectory", "traj_file", required=True, type=click.Path(dir_okay=False),
+    help="CSV: t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 (s; rad or m; per s; per s^2).")
+
+
 @main.command(help="Actuator forces (Lagrangian inverse dynamics, paper Eqs. 10-13) along a "
                    "motion. IN.csv columns t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 in SI units "
                    "and radians (the Python API's units); OUT.csv columns "
                    "t,q1,q2,q3,qd1,qd2,qd3,qdd1,qdd2,qdd3,tau1,tau2,tau3 (m, m/s, m/s^2, N).")
 @_mech_options
-@click.option("--trajectory", "traj_file", required=True, type=click.Path(dir_okay=False))
+@_trajectory_option
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
 def dynamics(config, alpha, beta, chart, params, traj_file, out_file):
     from rrps.dynamics import inverse_dynamics
@@ -381,7 +386,7 @@ def dynamics(config, alpha, beta, chart, params, traj_file, out_file):
                    "forces (drift from the planned motion); writes a figure overlaying both "
                    "force curves. Trajectory columns as for 'rrps dynamics'.")
 @_mech_options
-@click.option("--trajectory", "traj_file", required=True, type=click.Path(dir_okay=False))
+@_trajectory_option
 @click.option("--out", "out_dir", default="rrps-verify", show_default=True,
               type=click.Path(file_okay=False), help="Folder for the figure and CSV.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")

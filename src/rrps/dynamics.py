@@ -15,8 +15,6 @@ differentiation). Units: N for tau, m and rad for x, SI throughout.
 
 from __future__ import annotations
 
-import csv
-import io
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -26,6 +24,7 @@ import numpy as np
 
 from rrps import kinematics as kin
 from rrps.model import InputError, Mechanism
+from rrps.tables import csv_text
 
 __all__ = ["InverseDynamics", "energy", "inertia_parameters", "inverse_dynamics"]
 
@@ -291,12 +290,7 @@ class InverseDynamics:
 
     def to_csv(self) -> str:
         """Columns t,q1..q3,qd1..qd3,qdd1..qdd3,tau1..tau3 (s, m, m/s, m/s^2, N)."""
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(self.COLUMNS)
-        for row in self.table():
-            w.writerow([f"{v:.15g}" for v in row])
-        return buf.getvalue()
+        return csv_text(self.COLUMNS, self.table(), digits=15)
 
 
 METHODS = ("compiled", "projected", "lagrange")

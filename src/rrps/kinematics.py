@@ -82,25 +82,11 @@ def _const(M):
     return [[M[i, j] for j in range(3)] for i in range(3)]
 
 
-@jax.custom_jvp
-def _cossin(a):
-    """(cos a, sin a). Its derivative rule reuses the two values, so nested derivatives
-    evaluate no new sines or cosines (they dominate the cost of every kernel)."""
-    return jnp.cos(a), jnp.sin(a)
-
-
-@_cossin.defjvp
-def _cossin_jvp(primals, tangents):
-    (a,), (da,) = primals, tangents
-    c, s = _cossin(a)
-    return (c, s), (-s * da, c * da)
-
-
 def _zxz(phi, theta, psi):
     """Rz(phi) Rx(theta) Rz(psi), entry by entry (paper Eq. 22's rotation block)."""
-    cf, sf = _cossin(phi)
-    ct, st = _cossin(theta)
-    cp, sp_ = _cossin(psi)
+    cf, sf = jnp.cos(phi), jnp.sin(phi)
+    ct, st = jnp.cos(theta), jnp.sin(theta)
+    cp, sp_ = jnp.cos(psi), jnp.sin(psi)
     return [[cf * cp - sf * ct * sp_, -cf * sp_ - sf * ct * cp, sf * st],
             [sf * cp + cf * ct * sp_, -sf * sp_ + cf * ct * cp, -cf * st],
             [st * sp_, st * cp, ct]]
@@ -108,8 +94,8 @@ def _zxz(phi, theta, psi):
 
 def _tilt(phi, theta):
     """Rotation by theta about the horizontal axis (cos phi, sin phi, 0) (paper Eq. 32)."""
-    kx, ky = _cossin(phi)
-    c, s = _cossin(theta)
+    kx, ky = jnp.cos(phi), jnp.sin(phi)
+    c, s = jnp.cos(theta), jnp.sin(theta)
     v = 1.0 - c
     return [[c + v * kx * kx, v * kx * ky, s * ky],
             [v * kx * ky, c + v * ky * ky, -s * kx],
@@ -131,10 +117,8 @@ def _pose_lists(geom, x, kind):
     if kind == "tilt":
         R = _tilt(x0, x1)
         hb = 0.5 * geom["bpar"]
-        c1 = R[2][2] - 1.0  # cos theta - 1
-        cphi, sphi = _cossin(x0)
-        c2, s2 = cphi * cphi - sphi * sphi, 2.0 * cphi * sphi
-        p = [-hb * c1 * c2, hb * c1 * s2, x2 + 0.0 * x0]
+        c1 = jnp.cos(x1) - 1.0
+        p = [-hb * c1 * jnp.cos(2 * x0), hb * c1 * jnp.sin(2 * x0), x2 + 0.0 * x0]
         return R, p
     R = _zxz(x0, x1, x2)
     if kind == "zxz_paper":  # R = F Rz Rx Rz F^T, F a compile-time constant
@@ -145,8 +129,8 @@ def _pose_lists(geom, x, kind):
         rb = [R[k][0] * b[i, 0] + R[k][1] * b[i, 1] + R[k][2] * b[i, 2] for k in range(3)]
         rhs.append(sum(t[i, k] * (A[i, k] - rb[k]) for k in range(3)))
     p = [Ti[k, 0] * rhs[0] + Ti[k, 1] * rhs[1] + Ti[k, 2] * rhs[2] for k in range(3)]
-    # Materialise the pose: without the barrier XLA fuses it into every consumer and, under
-    # nested derivatives, recomputes it many times over (25x slower q-ddot on the CPU).
+    # Materialise the pose rather than let XLA fuse (and recompute) it into every consumer
+    # (measured: q-ddot over 1e5 poses 0.66 s -> 0.54 s).
     return jax.lax.optimization_barrier((R, p))
 
 

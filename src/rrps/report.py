@@ -17,6 +17,7 @@ import numpy as np
 from rrps import kinematics as kin
 from rrps import paper
 from rrps.io import write_json, write_text
+from rrps.tables import csv_text
 from rrps.model import Mechanism, Params
 from rrps.singularity import (
     LinePath,
@@ -56,9 +57,8 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
         pl.plot_det_along_path(s, d, meas, name, om.meta["points"],
                                mech.config.label() + f", chart {mech.config.chart}"),
         out / f"{prefix}det_along_path")
-    rows = "s,detA,twist_measure\n" + "".join(
-        f"{a:.12g},{b:.12g},{c:.12g}\n" for a, b, c in zip(s, d, meas))
-    files.append(write_text(out / f"{prefix}det_along_path.csv", rows))
+    files.append(write_text(out / f"{prefix}det_along_path.csv",
+                            csv_text(("s", "detA", "twist_measure"), zip(s, d, meas))))
     n3 = 24 if quick else 48
     if mech.config.chart_kind == "zxz":
         wm = workspace_map(mech, n=n3)
@@ -350,10 +350,9 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path) -> dict:
     fig = pl.plot_forces(t, res.tau, f"{mech.config.label()}: rrps (solid) and MuJoCo (dashed); "
                          f"MAE {np.array2string(chk.mae, precision=2)} N", reference=chk.tau_mujoco)
     files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
-    rows = "t,tau1,tau2,tau3,tau1_mujoco,tau2_mujoco,tau3_mujoco\n" + "".join(
-        ",".join(f"{v:.15g}" for v in (ti, *a, *b)) + "\n"
-        for ti, a, b in zip(t, res.tau, chk.tau_mujoco))
-    files.append(str(write_text(out / "forces_rrps_mujoco.csv", rows)))
+    table = np.column_stack([t, res.tau, chk.tau_mujoco])
+    cols = ("t", "tau1", "tau2", "tau3", "tau1_mujoco", "tau2_mujoco", "tau3_mujoco")
+    files.append(str(write_text(out / "forces_rrps_mujoco.csv", csv_text(cols, table, 15))))
     return {
         "configuration": mech.config.name,
         "samples": int(len(t)),

@@ -12,8 +12,6 @@ All functions take a :class:`rrps.model.Mechanism`; angles in rad, lengths in m.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -22,6 +20,7 @@ from scipy.optimize import brentq
 
 from rrps import kinematics as kin
 from rrps.model import InputError, Mechanism
+from rrps.tables import csv_text
 
 __all__ = [
     "LinePath",
@@ -271,12 +270,7 @@ class MapData:
     meta: dict
 
     def to_csv(self) -> str:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(self.columns)
-        for row in self.table:
-            w.writerow([f"{v:.12g}" for v in row])
-        return buf.getvalue()
+        return csv_text(self.columns, self.table)
 
 
 def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,

@@ -16,6 +16,7 @@ joints) with an explicit stiff ``solref``. Two checks:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -188,18 +189,17 @@ def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
     return qpos, qvel, qacc
 
 
-_SECOND = {}
-
-
 def jax_second_order(mech: Mechanism):
     """Jitted (geom, x, xd, xdd) -> (c, c-dot, c-ddot) of the configuration vector."""
+    return _second_order_fn(mech.config.kernel)
+
+
+@lru_cache(maxsize=None)
+def _second_order_fn(kind: str):
     import jax
 
-    kind = mech.config.kernel
-    if kind not in _SECOND:
-        _SECOND[kind] = jax.jit(lambda g, x, xd, xdd: dyn._second_order(
-            lambda y: dyn._config_vector(g, y, kind), x, xd, xdd))
-    return _SECOND[kind]
+    return jax.jit(lambda g, x, xd, xdd: dyn._second_order(
+        lambda y: dyn._config_vector(g, y, kind), x, xd, xdd))
 
 
 @dataclass(frozen=True)

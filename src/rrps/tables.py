@@ -1,0 +1,20 @@
+"""CSV text of a numeric table: the one writer behind every ``to_csv`` and data file."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Iterable, Sequence
+
+__all__ = ["csv_text"]
+
+
+def csv_text(columns: Sequence[str], rows: Iterable[Iterable[float]], digits: int = 12) -> str:
+    """Header ``columns`` then one line per row, each value with ``digits`` significant
+    digits ('%.{digits}g')."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for row in rows:
+        w.writerow([f"{float(v):.{digits}g}" for v in row])
+    return buf.getvalue()
