@@ -27,22 +27,23 @@ def _mm(A, B, out):
 def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt, q_o, qd_o, qdd_o):
     mp, Iu, Iw, m1, m2, e1, e2, Ie, g = ip[0], ip[1], ip[2], ip[3], ip[4], ip[5], ip[6], ip[7], ip[8]
     N = x.shape[0]
-    Z1 = np.zeros((3, 3)); X = np.zeros((3, 3)); Z2 = np.zeros((3, 3))
-    GZ1 = np.zeros((3, 3)); GX = np.zeros((3, 3)); GZ2 = np.zeros((3, 3))
-    GGZ1 = np.zeros((3, 3)); GGX = np.zeros((3, 3)); GGZ2 = np.zeros((3, 3))
-    T1 = np.zeros((3, 3)); T2 = np.zeros((3, 3))
-    Ry = np.zeros((10, 3, 3))
-    Rx1 = np.zeros((3, 3, 3))
-    Rx2 = np.zeros((3, 3, 3, 3))
-    p = np.zeros(3); p1 = np.zeros((3, 3)); p2 = np.zeros((3, 3, 3))
-    rhs = np.zeros(3); r1 = np.zeros((3, 3)); r2 = np.zeros((3, 3, 3))
-    Rd = np.zeros((3, 3)); Rdd = np.zeros((3, 3))
-    pd = np.zeros(3); pdd = np.zeros(3)
-    wb = np.zeros(3); ab = np.zeros(3); Iwb = np.zeros(3); torque = np.zeros(3)
-    force = np.zeros(3); col = np.zeros(3); Am = np.zeros((3, 3))
-    L = np.zeros(3); Ld = np.zeros(3); Ldd = np.zeros(3); Lv = np.zeros((3, 3))
-    u = np.zeros(3); ud = np.zeros(3); udd = np.zeros(3); w = np.zeros(3); alpha = np.zeros(3)
-    a1 = np.zeros(3); a2 = np.zeros(3)
+    dt = x.dtype  # float64, or complex128 for evaluation at complex times
+    Z1 = np.zeros((3, 3), dt); X = np.zeros((3, 3), dt); Z2 = np.zeros((3, 3), dt)
+    GZ1 = np.zeros((3, 3), dt); GX = np.zeros((3, 3), dt); GZ2 = np.zeros((3, 3), dt)
+    GGZ1 = np.zeros((3, 3), dt); GGX = np.zeros((3, 3), dt); GGZ2 = np.zeros((3, 3), dt)
+    T1 = np.zeros((3, 3), dt); T2 = np.zeros((3, 3), dt)
+    Ry = np.zeros((10, 3, 3), dt)
+    Rx1 = np.zeros((3, 3, 3), dt)
+    Rx2 = np.zeros((3, 3, 3, 3), dt)
+    p = np.zeros(3, dt); p1 = np.zeros((3, 3), dt); p2 = np.zeros((3, 3, 3), dt)
+    rhs = np.zeros(3, dt); r1 = np.zeros((3, 3), dt); r2 = np.zeros((3, 3, 3), dt)
+    Rd = np.zeros((3, 3), dt); Rdd = np.zeros((3, 3), dt)
+    pd = np.zeros(3, dt); pdd = np.zeros(3, dt)
+    wb = np.zeros(3, dt); ab = np.zeros(3, dt); Iwb = np.zeros(3, dt); torque = np.zeros(3, dt)
+    force = np.zeros(3, dt); col = np.zeros(3, dt); Am = np.zeros((3, 3), dt)
+    L = np.zeros(3, dt); Ld = np.zeros(3, dt); Ldd = np.zeros(3, dt); Lv = np.zeros((3, 3), dt)
+    u = np.zeros(3, dt); ud = np.zeros(3, dt); udd = np.zeros(3, dt); w = np.zeros(3, dt); alpha = np.zeros(3, dt)
+    a1 = np.zeros(3, dt); a2 = np.zeros(3, dt)
     for n in range(N):  # scratch arrays above are allocated once
         y0 = x[n, 0]
         y1 = x[n, 1]
@@ -244,15 +245,21 @@ def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt,
 
 
 def inverse_fast(geom: dict, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd):
-    """(W_a, sigma, delta, q, qd, qdd) for samples x, xd, xdd (N, 3). See the module."""
+    """(W_a, sigma, delta, q, qd, qdd) for samples x, xd, xdd (N, 3). See the module.
+
+    Real inputs give real outputs; complex inputs (a motion evaluated at complex times, for
+    Cauchy's integral formula in :mod:`rrps.crossing`) give the holomorphic extension: the
+    kernel uses no conjugates or absolute values, so every quantity is analytic in x."""
+    cplx = any(np.iscomplexobj(a) for a in (x, xd, xdd))
+    dt = complex if cplx else float
     N = len(x)
-    Wa, sig, q, qd, qdd = (np.empty((N, 3)) for _ in range(5))
-    dlt = np.empty(N)
+    Wa, sig, q, qd, qdd = (np.empty((N, 3), dt) for _ in range(5))
+    dlt = np.empty(N, dt)
     ipv = np.array([ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"],
                     ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
     Ti = geom["Tinv"] if not tilt else np.zeros((3, 3))
-    _kernel(np.ascontiguousarray(x, float), np.ascontiguousarray(xd, float),
-            np.ascontiguousarray(xdd, float), np.ascontiguousarray(geom["A"]),
+    _kernel(np.ascontiguousarray(x, dt), np.ascontiguousarray(xd, dt),
+            np.ascontiguousarray(xdd, dt), np.ascontiguousarray(geom["A"]),
             np.ascontiguousarray(geom["b"]), np.ascontiguousarray(geom["t"]),
             np.ascontiguousarray(Ti), np.ascontiguousarray(F),
             bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom["bpar"]),

@@ -425,6 +425,125 @@ def export_mjcf(config, alpha, beta, chart, params, x_text, out_file):
     click.echo(out_file)
 
 
+# --------------------------------------------------------------------------- plan
+def _list(text: str | None, field: str, n: int | None = None, allow_free: bool = False):
+    """Comma-separated numbers (``free`` or empty -> None where allowed)."""
+    if text is None:
+        return None
+    out = []
+    for item in text.split(","):
+        item = item.strip()
+        if allow_free and item.lower() in ("", "free"):
+            out.append(None)
+        else:
+            out.append(_number(item, field))
+    if n is not None and len(out) != n:
+        raise InputError(f"{field} = {text!r} is out of range: {n} comma-separated values")
+    return out
+
+
+@main.command(help="Plan a motion that crosses Type-2 singularities with bounded forces "
+                   "(paper Section 4.2): the conditions at each interior knot on det A = 0 "
+                   "are solved for the rate, acceleration and jerk left free, the free values "
+                   "are chosen to minimise the peak |tau|, and one polynomial passes through "
+                   "position, velocity, acceleration and jerk at every knot (degree 11 for "
+                   "three knots). Positions in deg (m for z); rates in rad/s, rad/s^2, "
+                   "rad/s^3, as in the paper's Eqs. 25-35. Writes DIR/plan.csv, plan.json "
+                   "and figures.")
+@_mech_options
+@click.option("--vary", "vary", multiple=True, required=True,
+              help="Coordinate that moves (repeat for a multi-DOF path).")
+@click.option("--fix", default=None, help="Values of the other coordinates, e.g. phi=0,z=0.33802.")
+@click.option("--through", "through", multiple=True, required=True,
+              help="Knot positions of the moving coordinate, comma-separated (one --through "
+                   "per --vary).")
+@click.option("--times", "times", required=True, help="Knot times, s, comma-separated.")
+@click.option("--rate", "rate", multiple=True, help="Velocity at each interior knot, rad/s "
+              "(comma-separated; 'free' = chosen by the planner; default all free).")
+@click.option("--accel", "accel", multiple=True, help="Acceleration at each interior knot, rad/s^2.")
+@click.option("--jerk", "jerk", multiple=True, help="Jerk at each interior knot, rad/s^3.")
+@click.option("--rule", type=click.Choice(["general", "paper"]), default="general",
+              show_default=True, help="Crossing conditions: the order-k rule or the paper's "
+                                      "Eqs. 14, 18, 20.")
+@click.option("--force", is_flag=True, help="Plan values that violate a condition anyway and "
+                                            "report the unbounded forces.")
+@click.option("--free-times", is_flag=True, help="Let the planner shorten the motion (scale "
+                                                 "every knot time) when that avoids crossing "
+                                                 "the singularity again.")
+@click.option("--out", "out_dir", default="rrps-plan", show_default=True,
+              type=click.Path(file_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, accel, jerk,
+         rule, force, free_times, out_dir, as_json):
+    from rrps.planning import Knot, plan as make_plan
+    from rrps.report import write_plan
+
+    mech = _mechanism(config, alpha, beta, chart, params)
+    idx = [_coord_index(mech, v, "vary") for v in vary]
+    if len(set(idx)) != len(idx):
+        raise InputError(f"vary = {list(vary)} is out of range: distinct coordinates")
+    if len(through) != len(idx):
+        raise InputError(f"through = {len(through)} lists is out of range: one per --vary "
+                         f"({len(idx)})")
+    ts = _list(times, "times")
+    pos = [[v * _unit_factor(mech, i) for v in _list(t, "through", len(ts))]
+           for i, t in zip(idx, through)]
+    fixed = _parse_fix(mech, fix)
+    for i in idx:
+        if i in fixed:
+            raise InputError(f"fix {mech.config.coordinate_names[i]} is out of range: it is "
+                             "the coordinate that varies")
+    base = list(_fixed_tuple(mech, fixed, idx[0]))
+    n_int = len(ts) - 2
+    if n_int < 1:
+        raise InputError(f"times = {times!r} is out of range: at least three knots (start, "
+                         "crossing, end)")
+
+    def per(opt, name):
+        if not opt:
+            return [[None] * n_int for _ in idx]
+        if len(opt) not in (1, len(idx)) or (len(opt) == 1 and len(idx) > 1):
+            raise InputError(f"{name} is out of range: one --{name} per --vary ({len(idx)})")
+        return [_list(o, name, n_int, allow_free=True) for o in opt]
+
+    ders = [per(rate, "rate"), per(accel, "accel"), per(jerk, "jerk")]
+    knots = []
+    for j, t in enumerate(ts):
+        x = list(base)
+        for a, i in enumerate(idx):
+            x[i] = pos[a][j]
+        rows = []
+        for o in range(3):
+            row = [0.0, 0.0, 0.0]
+            if 0 < j < len(ts) - 1:
+                for a, i in enumerate(idx):
+                    v = ders[o][a][j - 1]
+                    row[i] = math.nan if v is None else v
+            rows.append(tuple(row))
+        knots.append(Knot(float(t), tuple(x), tuple(rows)))
+    from rrps import kinematics as kin
+
+    _stroke_error(mech, kin.inverse_kinematics(mech, np.array([k.x for k in knots])),
+                  "knot {row}: the pose is outside the workspace")
+    p = make_plan(mech, knots, idx, rule=rule, force=force, free_times=free_times)
+    d = write_plan(p, idx, Path(out_dir))
+    lines = [f"{mech.config.label()}: degree-{p.motion.degree} polynomial, {rule} rule"]
+    for c in p.crossings:
+        lines.append(f"  t = {c.t:g} s: {c.kind} singularity, det A zero of order {c.order}; "
+                     "x^(j)(t_s) = " + ", ".join(f"{v:.6g}" for v in c.jet[1:, idx[0]]))
+        for cnd in c.conditions:
+            lines.append(f"    {cnd.name}: residual {cnd.residual:.3g} {cnd.units} "
+                         f"({'met' if cnd.met else 'NOT met'}"
+                         f"{', automatic' if cnd.automatic else ''})")
+        lines.append("    tau(t_s) = " + ("unbounded" if c.tau_ts is None else
+                                         ", ".join(f"{v:.6g}" for v in c.tau_ts) + " N"))
+    lines.append("  max |tau| = " + ("unbounded" if d["tau_max"] is None else
+                                     ", ".join(f"{v:.6g}" for v in d["tau_max"]) + " N"))
+    lines += [f"  note: {n}" for n in p.notes]
+    lines.append(f"  files: {out_dir}/plan.csv, plan.json, crossing.png, actuators.png")
+    _emit(d, as_json, "\n".join(lines))
+
+
 # --------------------------------------------------------------------------- reproduce
 @main.command(help="Reproduce the paper's Section 5 on its Table 1 parameters: singularity "
                    "maps of the three configurations and a report, DIR/index.html.")

@@ -114,7 +114,11 @@ class Configuration:
         chart: ``"native"`` (the spec's ZXZ or tilt chart in the base frame) or
             ``"paper"`` (the paper's own chart: Configuration I at beta = atan(sqrt 2),
             R = F Rz Rx Rz F^T with F = [t_2, t_3, t_1]; in Configuration III the paper's
-            chart is the native one).
+            chart is the native one). At other beta in Configuration I the t_i are not
+            orthogonal and the paper defines no chart; rrps generalises it as F's first
+            column t_2, second t_3 made orthogonal to t_2 (Gram-Schmidt), third their cross
+            product, so theta along phi = psi = 0 is again a rotation about leg 2's revolute
+            axis (the paper's path), and at atan(sqrt 2) F is exactly [t_2, t_3, t_1].
     """
 
     alpha: float = 0.0
@@ -139,17 +143,10 @@ class Configuration:
             object.__setattr__(self, "alpha", 0.0)
         if abs(self.alpha - math.pi / 2) <= 1e-12:
             object.__setattr__(self, "alpha", math.pi / 2)
-        if self.chart == "paper" and self.name == "I":
-            _check(
-                abs(self.beta - BETA_ORTHOGONAL) < 1e-9,
-                "beta",
-                math.degrees(self.beta),
-                "the paper's chart needs beta = atan(sqrt 2) = 54.7356 deg in Configuration I",
-            )
         if self.chart == "paper" and self.name == "II":
             raise InputError(
                 "chart = 'paper' is out of range: the paper's chart is defined for "
-                "Configuration I at beta = 54.7356 deg and for Configuration III only"
+                "Configurations I and III only"
             )
 
     @classmethod
@@ -278,10 +275,9 @@ class Mechanism:
         [t_2, t_3, t_1] as columns in the paper's Configuration I chart (spec)."""
         if self.config.chart == "paper" and self.config.name == "I":
             t = self.t_axes
-            F = np.stack([t[1], t[2], t[0]], axis=1)
-            # Orthonormalise against rounding (t_i are orthonormal at beta = atan sqrt 2).
-            u, _, vt = np.linalg.svd(F)
-            return u @ vt
+            e1 = _unit(t[1])
+            e2 = _unit(t[2] - (t[2] @ e1) * e1)  # Gram-Schmidt: t_3 made orthogonal to t_2
+            return np.stack([e1, e2, np.cross(e1, e2)], axis=1)
         return np.eye(3)
 
     @cached_property

@@ -189,3 +189,34 @@ def plot_actuators(t, q, qd, qdd, title: str):
     axs[0].set_title(title, fontsize=9)
     axs[-1].set_xlabel("t (s)")
     return fig
+
+
+def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None):
+    """A planned crossing: the moving coordinates (deg, or m for z), det A normalised, and
+    tau (N) against t, with each planned knot t_s marked (red: physical, grey: chart)."""
+    fig, axs = plt.subplots(3, 1, figsize=(6.4, 7.0), sharex=True, constrained_layout=True)
+    for j, nm in names:
+        f, _ = _axis_scale(nm)
+        axs[0].plot(t, x[:, j] * f, lw=1.5, label=_label(nm))
+    axs[0].legend(fontsize=8)
+    axs[0].set_ylabel("x")
+    d = np.asarray(delta)
+    axs[1].plot(t, d / np.max(np.abs(d)), color="k", lw=1.2)
+    axs[1].axhline(0, color="0.6", lw=0.8)
+    axs[1].set_ylabel(r"$\det A / \max|\det A|$")
+    colors = ("tab:blue", "tab:orange", "tab:green")
+    for i in range(3):
+        axs[2].plot(t, tau[:, i], color=colors[i], lw=1.5, label=f"leg {i + 1}")
+    if clip is not None:
+        axs[2].set_ylim(-clip, clip)
+    axs[2].set_ylabel(r"$\tau$ (N)")
+    axs[2].set_xlabel("t (s)")
+    axs[2].legend(fontsize=8)
+    for c in crossings:
+        for a in axs:
+            a.axvline(c["t_s"], color="tab:red" if c["kind"] == "physical" else "0.4",
+                      ls="--", lw=1)
+    for a in axs:
+        a.grid(alpha=0.3)
+    axs[0].set_title(title, fontsize=9)
+    return fig

@@ -364,3 +364,28 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path) -> dict:
                     "drive": "open loop: motors set to rrps' tau at each step's midpoint"},
         "files": files,
     }
+
+
+def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
+    """Write a plan's files into ``out``: plan.csv (t, x, q, tau), crossing.png/svg (x,
+    det A and tau against t), actuators.png/svg (q, q-dot, q-ddot), plan.json. Returns the
+    plan's dict (:meth:`rrps.planning.Plan.to_dict`) with ``files``."""
+    plotting = _plotting()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    d = plan.to_dict(varied)
+    s = plan.samples
+    names = [(c, plan.mech.config.coordinate_names[c]) for c in varied]
+    title = title or f"{plan.mech.config.label()}: planned crossing ({plan.rule} rule)"
+    files = [out / "plan.csv"]
+    write_text(files[0], plan.to_csv())
+    fin = np.abs(s.tau[np.isfinite(s.tau)])
+    clip = None if plan.bounded or not len(fin) else 10 * float(np.percentile(fin, 90))
+    files += plotting.save_figure(plotting.plot_crossing(
+        s.t, s.x, names, s.delta, s.tau, d["boundary"] if isinstance(d["boundary"], list)
+        else [d["boundary"]], title, clip=clip), out / "crossing")
+    files += plotting.save_figure(plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title),
+                                  out / "actuators")
+    d["files"] = [str(f) for f in files] + [str(out / "plan.json")]
+    write_json(out / "plan.json", d)
+    return d

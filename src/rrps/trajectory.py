@@ -6,9 +6,15 @@ shape (len(t), 3) (rad, or m for Config III's z).
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["hermite_motion", "rest_to_rest"]
+from rrps.model import InputError
+
+__all__ = ["Constraint", "PolynomialMotion", "hermite_motion", "polynomial_through",
+           "rest_to_rest"]
 
 
 def hermite_motion(t, x, xd, xdd):
@@ -60,3 +66,113 @@ def rest_to_rest(x0, x1, t_f: float):
         return pos, vel, acc
 
     return traj
+
+
+# --------------------------------------------------------------------------- polynomials
+@dataclass(frozen=True)
+class Constraint:
+    """x^(order)(t) = value: one boundary condition of a polynomial motion.
+
+    t in s; order 0 (position), 1 (velocity), 2 (acceleration), 3 (jerk), ...; value (3,)
+    in rad (m for Config III's z) per s^order."""
+
+    t: float
+    order: int
+    value: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class PolynomialMotion:
+    """x(t) = sum_k coefficients[k] (t - center)^k, one polynomial per coordinate.
+
+    coefficients: (degree + 1, 3), rad (m for z) per s^k. ``center`` (s) is where the
+    derivatives are held exactly (a singular knot: there the coefficients are the planned
+    values divided by k!); :meth:`power_coefficients` gives the ascending powers of t
+    itself, the form of the paper's Eqs. 26, 30, 31, 36. Works at complex t too (for
+    Cauchy's formula). A motion in the sense of this module: ``motion(t) -> (x, xd, xdd)``.
+    """
+
+    coefficients: np.ndarray
+    t_start: float
+    t_end: float
+    center: float = 0.0
+
+    @property
+    def degree(self) -> int:
+        return len(self.coefficients) - 1
+
+    def derivative(self, t, order: int = 0) -> np.ndarray:
+        """d^order x / dt^order at times t (shape (N,)), (N, 3); complex t allowed."""
+        t = np.atleast_1d(np.asarray(t)) - self.center
+        c = np.asarray(self.coefficients)
+        n = len(c)
+        if order >= n:
+            return np.zeros(t.shape + (3,), dtype=np.result_type(t, float))
+        k = np.arange(order, n)
+        fall = np.ones(len(k))
+        for j in range(order):
+            fall = fall * (k - j)
+        d = c[order:] * fall[:, None]  # coefficients of the derivative, ascending
+        out = np.zeros(t.shape + (3,), dtype=np.result_type(t, float))
+        for row in d[::-1]:  # Horner
+            out = out * t[:, None] + row
+        return out
+
+    def __call__(self, t):
+        return self.derivative(t, 0), self.derivative(t, 1), self.derivative(t, 2)
+
+    def jet(self, t: float, order: int) -> np.ndarray:
+        """(order + 1, 3): x and its derivatives 1..order at the time t."""
+        return np.array([self.derivative(t, j)[0] for j in range(order + 1)])
+
+    def recentred(self, t_c: float, jet=None) -> "PolynomialMotion":
+        """The same polynomial in powers of (t - t_c); with ``jet`` ((m+1, 3), the values
+        it was planned to take at t_c), its first m+1 coefficients are set to exactly those
+        (they agree to the rounding of the solve)."""
+        n = len(self.coefficients)
+        a = np.array([self.derivative(t_c, j)[0] / math.factorial(j) for j in range(n)])
+        if jet is not None:
+            jet = np.asarray(jet, float)
+            a[: len(jet)] = jet / np.array([math.factorial(j) for j in range(len(jet))])[:, None]
+        return PolynomialMotion(a, self.t_start, self.t_end, float(t_c))
+
+    def power_coefficients(self) -> np.ndarray:
+        """(degree + 1, 3): coefficients of ascending powers of t itself."""
+        return _shift(np.asarray(self.coefficients, float), self.center, 1.0)
+
+
+def _shift(a: np.ndarray, t0: float, T: float) -> np.ndarray:
+    """Coefficients in powers of t of sum_k a_k ((t - t0)/T)^k."""
+    n = len(a)
+    coef = np.zeros_like(a)
+    for k in range(n):
+        for j in range(k + 1):
+            coef[j] += a[k] * math.comb(k, j) * (-t0) ** (k - j) / T ** k
+    return coef
+
+
+def polynomial_through(constraints: list[Constraint]) -> PolynomialMotion:
+    """The polynomial of least degree (number of conditions minus one) through every
+    condition: position, velocity, acceleration, jerk... at each knot (paper Section 4.2:
+    the 11th-degree polynomial through 12 conditions, Eqs. 25-26). Solved in the scaled
+    time s = (t - t_0)/T, which keeps the system well conditioned, then expanded in powers
+    of t. Raises InputError if two conditions fix the same derivative at the same time.
+    """
+    if not constraints:
+        raise InputError("constraints = [] is out of range: at least one condition")
+    keys = [(round(c.t, 12), c.order) for c in constraints]
+    if len(set(keys)) != len(keys):
+        raise InputError("constraints are out of range: two conditions on one derivative at one time")
+    ts = np.array([c.t for c in constraints], float)
+    t0, T = float(ts.min()), float(max(ts.max() - ts.min(), 1e-300))
+    n = len(constraints)
+    V = np.zeros((n, n))
+    Y = np.array([c.value for c in constraints], float)
+    for r, c in enumerate(constraints):
+        s = (c.t - t0) / T
+        for k in range(c.order, n):
+            fall = math.prod(range(k - c.order + 1, k + 1))
+            V[r, k] = fall * s ** (k - c.order) / T ** c.order
+    a = np.linalg.solve(V, Y)  # coefficients in powers of s
+    a = a / T ** np.arange(n)[:, None]  # in powers of t - t0
+    return PolynomialMotion(a, float(ts.min()), float(ts.max()), t0)

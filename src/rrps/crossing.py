@@ -1,0 +1,210 @@
+"""Crossing a Type-2 singularity: the conditions at t_s and the exact forces there.
+
+Paper Section 4.1 (Eqs. 14-21) and ``../shared/spec/model.md`` ("Crossing a Type-2
+singularity at t_s"). Along a motion x(t), lambda(t) = sigma(t) / delta(t) with
+sigma = adj(A)^T W_a and delta = det A (Eqs. 15-17), and tau = 2 q lambda (N).
+
+Everything here works on Taylor coefficients at t_s. delta, sigma and q are analytic in t
+along a polynomial motion, so Cauchy's integral formula on a small circle |t - t_s| = r in
+the complex plane, by the trapezoid rule (one FFT over the compiled kernel evaluated at
+complex times), gives each coefficient to rounding. No 0/0 is ever evaluated:
+
+* the order k of the zero of delta at t_s is the index of its first non-zero coefficient;
+* the general rule: tau is bounded through t_s exactly when sigma_0 .. sigma_{k-1} vanish,
+  and then tau(t_s) = 2 q(t_s) sigma_k / delta_k (L'Hopital k times);
+* the paper's rule: Eq. 14, n^T W_a(t_s) = 0; Eq. 18, sigma(t_s) = 0; Eq. 20,
+  sigma'(t_s) = 0 (with delta'(t_s) = 0 presumed), as the paper states them.
+
+Residuals are reported in force units: a non-zero sigma_j (j < k) makes
+tau ~ r_j / (t - t_s)^(k - j) with r_j = max_i |2 q_i sigma_j,i / delta_k|, in N s^(k-j).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rrps.dynamics import inertia_parameters
+from rrps.model import InputError, Mechanism
+from rrps.trajectory import PolynomialMotion
+
+__all__ = [
+    "RULES",
+    "Condition",
+    "Taylor",
+    "conditions",
+    "force_limit",
+    "jet_motion",
+    "motion_taylor",
+    "weight_force",
+]
+
+RULES = ("general", "paper")
+#: coefficients below this fraction of the largest (each scaled by r^j) count as zero
+ZERO_REL = 1e-9
+#: a condition is met when its residual is below this fraction of the mechanism's weight
+#: times T^(k - j) (T: the motion's duration)
+MET_REL = 1e-7
+POINTS = 64
+
+
+def weight_force(mech: Mechanism) -> float:
+    """The whole mechanism's weight, N: the force scale residuals are judged against."""
+    ip = inertia_parameters(mech)
+    return (ip["m_p"] + 3 * (ip["m_1"] + ip["m_2"])) * ip["g"]
+
+
+def _evaluate(mech: Mechanism, x, xd, xdd):
+    from rrps._fast import inverse_fast
+
+    return inverse_fast(mech.geometry(), mech.chart_frame, mech.config.name == "III",
+                        inertia_parameters(mech), x, xd, xdd)
+
+
+@dataclass(frozen=True)
+class Taylor:
+    """Taylor coefficients at t_s (ascending powers of t - t_s, s): delta (K+1,), sigma,
+    W_a, q (K+1, 3); radius r (s) of the circle they came from."""
+
+    t_s: float
+    delta: np.ndarray
+    sigma: np.ndarray
+    W_a: np.ndarray
+    q: np.ndarray
+    radius: float
+
+    @property
+    def order(self) -> int:
+        """Order k of the zero of delta at t_s (0: delta(t_s) != 0)."""
+        w = np.abs(self.delta) * self.radius ** np.arange(len(self.delta))
+        nz = np.nonzero(w > ZERO_REL * np.max(w))[0]
+        return int(nz[0]) if len(nz) else len(self.delta)
+
+    def derivative(self, name: str, j: int) -> np.ndarray:
+        """d^j/dt^j of 'delta', 'sigma', 'W_a' or 'q' at t_s."""
+        return getattr(self, name)[j] * math.factorial(j)
+
+
+def _radius(motion: PolynomialMotion, t_s: float) -> float:
+    """A circle small enough that x stays within 0.3 rad (0.03 m) of x(t_s) on it, so that
+    the kernel stays far from the branch points of q = sqrt(...)."""
+    T = max(motion.t_end - motion.t_start, 1e-6)
+    r = 0.1 * T
+    x0 = motion.derivative(np.array([t_s]))[0]
+    for _ in range(60):
+        z = t_s + r * np.exp(2j * np.pi * np.arange(16) / 16)
+        dx = np.abs(motion.derivative(z) - x0)
+        if np.max(dx[:, :2]) <= 0.3 and np.max(dx[:, 2]) <= 0.3:
+            break
+        r *= 0.7
+    return r
+
+
+def motion_taylor(mech: Mechanism, motion: PolynomialMotion, t_s: float, order: int = 6,
+                  radius: float | None = None, points: int = POINTS) -> Taylor:
+    """Taylor coefficients of delta, sigma, W_a and q at t_s along ``motion``, 0..order.
+
+    Cauchy's formula on |t - t_s| = r (trapezoid rule, ``points`` nodes, one FFT); the
+    aliasing error falls like (r/R)^points, the rounding error is about 1e-16 max|f| / r^j.
+    """
+    r = _radius(motion, t_s) if radius is None else float(radius)
+    z = t_s + r * np.exp(2j * np.pi * np.arange(points) / points)
+    x, xd, xdd = motion(z)
+    Wa, sig, dlt, q, _, _ = _evaluate(mech, x, xd, xdd)
+    scale = r ** np.arange(order + 1)
+
+    def coef(f):
+        c = np.fft.fft(f, axis=0) / points
+        c = c[: order + 1]
+        return np.real(c) / (scale if c.ndim == 1 else scale[:, None])
+
+    return Taylor(float(t_s), coef(dlt), coef(sig), coef(Wa), coef(q), r)
+
+
+def jet_motion(t_s: float, jet) -> PolynomialMotion:
+    """The Taylor polynomial at t_s of a motion with x^(j)(t_s) = jet[j] (jet: (m+1, 3)),
+    as a :class:`PolynomialMotion` centred at t_s (for :func:`motion_taylor`)."""
+    jet = np.asarray(jet, float)
+    a = jet / np.array([math.factorial(j) for j in range(len(jet))])[:, None]
+    return PolynomialMotion(a, t_s - 1.0, t_s + 1.0, float(t_s))
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One crossing condition at t_s and how far the motion is from meeting it.
+
+    name: e.g. 'sigma_0 = 0' (general rule) or 'Eq. 14: n^T W_a = 0' (paper's rule);
+    residual: N s^power for sigma conditions (the coefficient of the blow-up
+    tau ~ residual / (t - t_s)^power), N m for Eq. 14; power: that exponent; tolerance:
+    the residual below which it counts as met; automatic: met whatever the values at t_s
+    (set by the caller that knows, else False)."""
+
+    name: str
+    residual: float
+    power: int
+    tolerance: float
+    automatic: bool = False
+
+    @property
+    def met(self) -> bool:
+        return self.residual <= self.tolerance
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "residual": self.residual, "units": self.units,
+                "tolerance": self.tolerance, "met": self.met, "automatic": self.automatic}
+
+    @property
+    def units(self) -> str:
+        if self.name.startswith("Eq. 14"):
+            return "N m"
+        return "N" if self.power == 0 else ("N s" if self.power == 1 else f"N s^{self.power}")
+
+
+def _null_vector(mech: Mechanism, x) -> np.ndarray:
+    from rrps.kinematics import jacobian_A
+
+    _, _, vt = np.linalg.svd(jacobian_A(mech, np.asarray(x, float)))
+    return vt[-1]
+
+
+def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
+               x_s=None, k: int | None = None) -> list[Condition]:
+    """The crossing conditions at t_s with their residuals (see the module).
+
+    ``k``: the order of the zero of delta to judge against (default: the order found in
+    ``tay``). The general rule gives k conditions sigma_j = 0, j < k; the paper's rule gives
+    Eqs. 14, 18 and 20 (``x_s`` is needed for Eq. 14's null vector n of A(t_s))."""
+    if rule not in RULES:
+        raise InputError(f"rule = {rule!r} is out of range: one of {', '.join(RULES)}")
+    k = tay.order if k is None else k
+    if k == 0:
+        return []
+    dk = tay.delta[k]
+    q0 = tay.q[0]
+    Fw = weight_force(mech)
+
+    def sigma_cond(name, j):
+        res = float(np.max(np.abs(2 * q0 * tay.sigma[j] / dk)))
+        return Condition(name, res, k - j, MET_REL * Fw * duration ** (k - j))
+
+    if rule == "general":
+        return [sigma_cond(f"sigma_{j} = 0", j) for j in range(k)]
+    if x_s is None:
+        raise InputError("x_s is out of range: the paper's rule needs the singular pose")
+    n = _null_vector(mech, x_s)
+    w = float(abs(n @ tay.W_a[0]))
+    scale = MET_REL * Fw * mech.params.b
+    out = [Condition("Eq. 14: n^T W_a(t_s) = 0", w, 0, scale),
+           sigma_cond("Eq. 18: sigma(t_s) = 0", 0)]
+    if len(tay.sigma) > 1:
+        out.append(sigma_cond("Eq. 20: sigma'(t_s) = 0", 1))
+    return out
+
+
+def force_limit(tay: Taylor, k: int | None = None) -> np.ndarray:
+    """tau(t_s) = 2 q(t_s) sigma_k / delta_k, N (3,): the exact limit when sigma_j = 0 for
+    every j < k (L'Hopital's rule k times, Eqs. 19 and 21 for k = 1, 2)."""
+    k = tay.order if k is None else k
+    return 2 * tay.q[0] * tay.sigma[k] / tay.delta[k]
