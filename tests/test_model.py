@@ -50,10 +50,21 @@ def test_named_refuses_inconsistent_alpha():
 def test_paper_chart_only_where_defined():
     Configuration.named("I", chart="paper")
     Configuration.named("III", chart="paper")
-    with pytest.raises(InputError, match="beta"):
-        Configuration.named("I", beta=math.radians(60), chart="paper")
     with pytest.raises(InputError, match="chart"):
         Configuration.named("II", chart="paper")
+
+
+@pytest.mark.parametrize("beta_deg", [30.0, math.degrees(BETA_ORTHOGONAL), 60.0, 75.0])
+def test_paper_chart_generalised(beta_deg):
+    """At any beta the paper's chart F has first axis t_2 and t_3 in its first two axes'
+    plane (Gram-Schmidt), is a rotation, and at atan(sqrt 2) equals [t_2, t_3, t_1]."""
+    m = Mechanism(config=Configuration.named("I", beta=math.radians(beta_deg), chart="paper"))
+    F, t = m.chart_frame, m.t_axes
+    assert abs(F.T @ F - np.eye(3)).max() < 1e-15 and np.linalg.det(F) == pytest.approx(1)
+    assert abs(F[:, 0] - t[1]).max() < 1e-15
+    assert abs(F[:, 2] @ t[2]) < 1e-15
+    if abs(math.radians(beta_deg) - BETA_ORTHOGONAL) < 1e-9:
+        assert abs(F - np.stack([t[1], t[2], t[0]], axis=1)).max() < 1e-12
 
 
 def test_geometry_conventions():

@@ -88,17 +88,18 @@ class Taylor:
 
 
 def _radius(motion: PolynomialMotion, t_s: float) -> float:
-    """A circle small enough that x stays within 0.3 rad (0.03 m) of x(t_s) on it, so that
-    the kernel stays far from the branch points of q = sqrt(...)."""
+    """A circle small enough that x stays within 0.3 (rad, or m) of x(t_s) on it, so that
+    the kernel stays far from the branch points of q = sqrt(...): the largest r <= T/10
+    with sum_j |a_j| r^j <= 0.3 (a_j the coefficients in powers of t - t_s, j >= 1)."""
     T = max(motion.t_end - motion.t_start, 1e-6)
+    a = (motion.coefficients if motion.center == t_s
+         else motion.recentred(t_s).coefficients)
+    w = np.max(np.abs(np.asarray(a)[1:]), axis=1)
     r = 0.1 * T
-    x0 = motion.derivative(np.array([t_s]))[0]
-    for _ in range(60):
-        z = t_s + r * np.exp(2j * np.pi * np.arange(16) / 16)
-        dx = np.abs(motion.derivative(z) - x0)
-        if np.max(dx[:, :2]) <= 0.3 and np.max(dx[:, 2]) <= 0.3:
+    for _ in range(80):
+        if np.sum(w * r ** np.arange(1, len(w) + 1)) <= 0.3:
             break
-        r *= 0.7
+        r *= 0.8
     return r
 
 

@@ -256,8 +256,10 @@ def _ip(mech):
 def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
     """(K, U): kinetic and potential energy (Eqs. 12-13), J, for x, xd of shape (..., 3)."""
     lead, (xf, xdf) = kin._as_batch(x, xd)
-    K, U = _jitted("energy", mech.config.kernel)(kin._geom(mech), _ip(mech), xf, xdf)
-    return np.asarray(K).reshape(lead), np.asarray(U).reshape(lead)
+    m, nb = len(xf), kin.bucket(len(xf))
+    K, U = _jitted("energy", mech.config.kernel)(kin._geom(mech), _ip(mech),
+                                                 kin.pad_rows(xf, nb), kin.pad_rows(xdf, nb))
+    return np.asarray(K)[:m].reshape(lead), np.asarray(U)[:m].reshape(lead)
 
 
 @dataclass(frozen=True)
@@ -323,8 +325,9 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
             inertia_parameters(mech), x, xd, xdd)
     else:
         fn = _jitted("inverse", mech.config.kernel, method)
-        Wa, sigma, delta, q, qd, qdd = (np.asarray(a) for a in
-                                        fn(kin._geom(mech), _ip(mech), x, xd, xdd))
+        m, nb = len(x), kin.bucket(len(x))
+        Wa, sigma, delta, q, qd, qdd = (np.asarray(a)[:m] for a in fn(
+            kin._geom(mech), _ip(mech), *(kin.pad_rows(a, nb) for a in (x, xd, xdd))))
     with np.errstate(divide="ignore", invalid="ignore"):
         tau = 2.0 * q * sigma / delta[:, None]
     tt = np.arange(len(x), dtype=float) if t is None else np.asarray(t, dtype=float)

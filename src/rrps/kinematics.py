@@ -102,14 +102,6 @@ def _tilt(phi, theta):
             [-s * ky, s * kx, c]]
 
 
-@lru_cache(maxsize=1)
-def _paper_frame() -> np.ndarray:
-    """F = [t_2, t_3, t_1] of Configuration I at beta = atan(sqrt 2) (spec, paper's chart)."""
-    from rrps.model import Configuration
-
-    return Mechanism(config=Configuration.named("I", chart="paper")).chart_frame
-
-
 def _pose_lists(geom, x, kind):
     """(R, p) from x as nested lists; ``kind``: 'zxz', 'zxz_paper' (Configs I, II) or
     'tilt' (III)."""
@@ -121,8 +113,9 @@ def _pose_lists(geom, x, kind):
         p = [-hb * c1 * jnp.cos(2 * x0), hb * c1 * jnp.sin(2 * x0), x2 + 0.0 * x0]
         return R, p
     R = _zxz(x0, x1, x2)
-    if kind == "zxz_paper":  # R = F Rz Rx Rz F^T, F a compile-time constant
-        R = _mm(_mm(_const(_paper_frame()), R), _const(_paper_frame().T))
+    if kind == "zxz_paper":  # R = F Rz Rx Rz F^T (Mechanism.chart_frame)
+        F = geom["F"]
+        R = _mm(_mm(_const(F), R), _const(F.T))
     A, b, t, Ti = geom["A"], geom["b"], geom["t"], geom["Tinv"]
     rhs = []
     for i in range(3):
@@ -286,13 +279,30 @@ def _as_batch(*arrays, dtype=float):
     return lead, [a.reshape(-1, 3) for a in arrs]
 
 
+def bucket(n: int) -> int:
+    """Batch size a kernel is compiled for: the next power of two (at least 16). Each
+    distinct shape costs XLA a compilation; padding to a few sizes keeps that bounded and
+    lets the persistent cache serve every later run."""
+    return max(16, 1 << max(0, int(n) - 1).bit_length())
+
+
+def pad_rows(a: np.ndarray, n: int) -> np.ndarray:
+    """``a`` (m, ...) padded to n rows by repeating its last row (m >= 1)."""
+    if len(a) == n:
+        return a
+    return np.concatenate([a, np.repeat(a[-1:], n - len(a), axis=0)], axis=0)
+
+
 def _call(mech: Mechanism, name: str, *xs, dtype=float):
     lead, flat = _as_batch(*xs, dtype=dtype)
+    m = len(flat[0])
+    if m == 0:
+        flat = [np.zeros((1, 3), dtype=dtype) for _ in flat]
     fn = _jitted(name, mech.config.kernel)
-    out = fn(_geom(mech), *flat)
+    out = fn(_geom(mech), *[pad_rows(a, bucket(len(a))) for a in flat])
     if isinstance(out, tuple):
-        return tuple(np.asarray(o).reshape(lead + o.shape[1:]) for o in out)
-    out = np.asarray(out)
+        return tuple(np.asarray(o)[:m].reshape(lead + o.shape[1:]) for o in out)
+    out = np.asarray(out)[:m]
     return out.reshape(lead + out.shape[1:])
 
 

@@ -300,4 +300,5 @@ class Mechanism:
             "t": self.t_axes,
             "Tinv": self.plane_matrix_inv,
             "bpar": np.array(self.params.b),
+            "F": self.chart_frame,
         }

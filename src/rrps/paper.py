@@ -134,9 +134,10 @@ def paper_paths() -> list[dict]:
              lo=d(-90), hi=d(90), fixed=(0.0, 0.0, 0.0),
              claim="(our chart, same home pose) singular at theta = 0", claim_value=0.0,
              figs="Fig. 6b"),
-        dict(key="I_60", config=Configuration.named("I", beta=d(60)),
+        dict(key="I_60", config=Configuration.named("I", beta=d(60), chart="paper"),
              lo=d(-90), hi=d(90), fixed=(0.0, 0.0, 0.0),
-             claim="singular at theta = 0", claim_value=0.0, figs="Fig. 12a"),
+             claim="singular at theta = 0 (the paper's chart generalised: rotation about "
+                   "leg 2's revolute axis)", claim_value=0.0, figs="Fig. 12a"),
         dict(key="II_30_30", config=Configuration.named("II", alpha=d(30), beta=d(30)),
              lo=d(-60), hi=d(60), fixed=(0.0, 0.0, 0.0),
              claim="one singularity on the path, at theta = 0", claim_value=0.0,
@@ -150,3 +151,70 @@ def paper_paths() -> list[dict]:
              claim="singular at theta = 60 deg (phi = 0, z = 3 sqrt(13)/32)",
              claim_value=d(60), figs="Figs. 16, 17"),
     ]
+
+
+# --------------------------------------------------------------------------- Section 5 plans
+#: The paper's crossing plans: knots (deg) and times (s) of theta, the boundary values at
+#: t_s (rate rad/s, accel rad/s^2, jerk rad/s^3; Eqs. 25, 28, 29, 35), the printed 11th-degree
+#: polynomials (Eqs. 26, 30, 31, 36; ascending powers of t, rad; the printed "1.22^5" of
+#: Eq. 30 read as 1.22e5) and the ADAMS mean absolute errors per leg (N) it reports.
+PAPER_PLANS = {
+    "I_54.7_paper": dict(through=(-90.0, 0.0, 90.0), times=(0.0, 1.0, 2.0),
+                         boundary=(2.46, 3.86, -5.19), bc_eq="Eq. 25", poly_eq="Eq. 26",
+                         printed=(-1.57, 0, 0, 0, 74, -284, 480, -450, 260, -86, 15.9, -1.30),
+                         adams_mae=(0.211, 0.518, 0.891), figs="Figs. 8b-11b"),
+    "II_30_30": dict(through=(-60.0, 0.0, 60.0), times=(0.0, 0.5, 1.0),
+                     boundary=(2.64, 4.89, -251.2), bc_eq="Eq. 28", poly_eq="Eq. 30",
+                     printed=(-1.57, 0, 0, 0, 3450, -31100, 1.22e5, -2.67e5, 3.51e5, -2.72e5,
+                              1.16e5, -21000),
+                     adams_mae=(0.546, 1.073, 1.657), figs="Figs. 13b, 15a"),
+    "II_45_45": dict(through=(-60.0, 0.0, 60.0), times=(0.0, 0.5, 1.0),
+                     boundary=(2.64, 4.51, -192.2), bc_eq="Eq. 29", poly_eq="Eq. 31",
+                     printed=(-1.57, 0, 0, 0, 3120, -27800, 1.08e5, -2.36e5, 3.09e5, -2.40e5,
+                              1.02e5, -18500),
+                     adams_mae=(0.546, 1.073, 1.657), figs="Figs. 14b, 15b"),
+    "III": dict(through=(30.0, 60.0, 90.0), times=(0.0, 1.0, 2.0),
+                boundary=(1.42, 0.67, 9.1), bc_eq="Eq. 35", poly_eq="Eq. 36",
+                printed=(0.524, 0, 0, 0, -57.3, 290, -616, 703, -477, 190, -41.2, 3.79),
+                adams_mae=(0.106, 0.381, 0.373), figs="Fig. 17b"),
+}
+
+
+def plan_polynomial(key: str, boundary=None) -> np.ndarray:
+    """Ascending coefficients (rad, powers of t in s) of the 11th-degree polynomial through
+    the paper's knots with zero rate, acceleration and jerk at both ends and ``boundary``
+    (rate, accel, jerk; default the paper's) at t_s: what its Eqs. 26, 30, 31, 36 should be."""
+    from rrps.trajectory import Constraint, polynomial_through
+
+    p = PAPER_PLANS[key]
+    bc = p["boundary"] if boundary is None else boundary
+    t0, ts, tf = p["times"]
+    cons = [Constraint(t, 0, (0.0, math.radians(v), 0.0)) for t, v in zip(p["times"], p["through"])]
+    for t in (t0, tf):
+        cons += [Constraint(t, o, (0.0, 0.0, 0.0)) for o in (1, 2, 3)]
+    cons += [Constraint(ts, o, (0.0, v, 0.0)) for o, v in zip((1, 2, 3), bc)]
+    return polynomial_through(cons).power_coefficients()[:, 1]
+
+
+def printed_polynomial_check(key: str) -> dict:
+    """How the printed polynomial meets its own stated conditions: theta at the knots (deg)
+    and rate, accel, jerk at t_s from the printed coefficients, beside the stated values;
+    and the boundary values (rate, accel, jerk) whose polynomial is closest to the printed
+    one in least squares over the coefficients of t^4..t^11 (linear in them)."""
+    p = PAPER_PLANS[key]
+    c = np.array(p["printed"], float)
+    poly = np.polynomial.Polynomial(c)
+    ts = p["times"][1]
+    at_knots = [math.degrees(poly(t)) for t in p["times"]]
+    ders = [float(poly.deriv(o)(ts)) for o in (1, 2, 3)]
+    base = plan_polynomial(key, (0.0, 0.0, 0.0))
+    cols = [plan_polynomial(key, tuple(1.0 if i == j else 0.0 for i in range(3))) - base
+            for j in range(3)]
+    M = np.array(cols).T[4:]
+    w = 1.0 / np.maximum(np.abs(c[4:]), 1e-12)  # relative least squares
+    bc_fit = np.linalg.lstsq(M * w[:, None], (c[4:] - base[4:]) * w, rcond=None)[0]
+    fit = base + np.array(cols).T @ bc_fit
+    return {"theta_at_knots_deg": at_knots, "stated_knots_deg": list(p["through"]),
+            "derivatives_at_ts": ders, "stated_boundary": list(p["boundary"]),
+            "fitted_boundary": bc_fit.tolist(),
+            "fit_max_rel": float(np.max(np.abs(fit[4:] - c[4:]) / np.abs(c[4:])))}

@@ -31,7 +31,7 @@ __all__ = ["Knot", "Plan", "CrossingResult", "OtherCrossing", "plan", "single_do
 #: a knot within this distance (rad, or m) of a zero of det A along its line is snapped to it
 SNAP = 0.005
 #: samples of the motion for the force optimisation and for the final report
-OPT_SAMPLES = 801
+OPT_SAMPLES = 401
 REPORT_SAMPLES = 4001
 #: the neighbourhood of t_s (fraction of the Cauchy radius) where forces come from the series
 SERIES_WINDOW = 0.125
@@ -111,6 +111,11 @@ class Plan:
     rule: str
     stroke_ok: bool
     notes: tuple[str, ...] = field(default=())
+    series: dict = field(default_factory=dict, repr=False)
+
+    def forces_at(self, t) -> np.ndarray:
+        """tau (N, 3), N, at times t along the planned motion, exact near each t_s."""
+        return forces(self.mech, self.motion, t, self.series).tau
 
     @property
     def bounded(self) -> bool:
@@ -409,6 +414,8 @@ def _constraints(knots, jets: dict) -> list[Constraint]:
 
 
 # --------------------------------------------------------------------------- the planner
+#: other zeros of det A located and classified one by one (the rest: grid interval only)
+MAX_LOCATED = 24
 #: duration factors tried, largest first, when the planner may choose the knot times
 TIME_SCALES = (1.0, 0.7, 0.5, 0.35, 0.25, 0.18, 0.12)
 
@@ -418,7 +425,8 @@ def plan(mech: Mechanism, knots: list[Knot], varied, rule: str = "general",
     """Plan a motion through ``knots`` (see :func:`plan_fixed_times`). With ``free_times``
     the planner may also shorten the motion: every knot time after the first is scaled by
     the largest factor in TIME_SCALES whose plan is bounded, avoids every other physical
-    crossing and keeps the strokes (then one factor further, keeping the better). The
+    crossing and keeps the strokes (then one factor further, keeping the better), and the
+    interior knots may move in time (the optimiser varies the gaps between knots). The
     crossing conditions often ask for accelerations at t_s that only a fast motion reaches
     without overshooting back through the singularity (gravity along the gained motion
     must be balanced by inertia there)."""
@@ -428,7 +436,7 @@ def plan(mech: Mechanism, knots: list[Knot], varied, rule: str = "general",
     best, found = None, 0
     for f in TIME_SCALES:
         kn = [Knot(t0 + f * (k.t - t0), k.x, k.derivatives) for k in knots]
-        p = plan_fixed_times(mech, kn, varied, rule, force, optimise)
+        p = plan_fixed_times(mech, kn, varied, rule, force, optimise, move_times=True)
         good = p.bounded and p.stroke_ok
         key = (not good, float(np.max(p.tau_max)) if good else 0.0)
         if best is None or key < best[0]:
@@ -440,11 +448,12 @@ def plan(mech: Mechanism, knots: list[Knot], varied, rule: str = "general",
     note = (f"knot times chosen by the planner: the given times scaled by {f:g} "
             f"(duration {p.motion.t_end - p.motion.t_start:.4g} s)")
     return Plan(p.mech, p.motion, p.knots, p.crossings, p.other, p.samples, p.tau_max,
-                p.rule, p.stroke_ok, (note,) + p.notes)
+                p.rule, p.stroke_ok, (note,) + p.notes, p.series)
 
 
 def plan_fixed_times(mech: Mechanism, knots: list[Knot], varied, rule: str = "general",
-                     force: bool = False, optimise: bool = True) -> Plan:
+                     force: bool = False, optimise: bool = True,
+                     move_times: bool = False) -> Plan:
     """Plan a polynomial motion through ``knots`` that crosses every Type-2 singularity at
     an interior knot with bounded forces (paper Section 4.2, generalised).
 
@@ -520,8 +529,9 @@ def plan_fixed_times(mech: Mechanism, knots: list[Knot], varied, rule: str = "ge
         _classify_dependence(mech, s, rule, duration)
     reg_vals = np.array([chord(i, c) if j == 1 else 0.0 for (i, j, c) in regular_free])
 
-    def build(choice_vals, reg, solve=True):
-        """Fill every free value (choices given, dependents solved); the motion."""
+    def build(choice_vals, reg, solve=True, times=None):
+        """Fill every free value (choices given, dependents solved; the knots moved to
+        ``times`` if given); the motion."""
         jets, conds = {}, {}
         pos = 0
         for s in sites:
@@ -538,7 +548,8 @@ def plan_fixed_times(mech: Mechanism, knots: list[Knot], varied, rule: str = "ge
                                         s.dependent if solve else [], force)
             jets[s.index] = s_jet
             conds[s.index] = cs
-        kn = list(knots)
+        kn = list(knots) if times is None else [
+            Knot(float(tt), k.x, k.derivatives) for k, tt in zip(knots, times)]
         for (i, j, c), v in zip(regular_free, reg):
             d = [list(row) for row in kn[i].derivatives]
             d[j - 1][c] = v
@@ -562,27 +573,44 @@ def plan_fixed_times(mech: Mechanism, knots: list[Knot], varied, rule: str = "ge
                     f"condition {cnd.name} at t = {s.t:g} s cannot be met: residual "
                     f"{cnd.residual:.4g} {cnd.units} (tolerance {cnd.tolerance:.2g}) with the "
                     f"values given; {hint}")
-    if optimise and (n_choice or len(regular_free)):
-        z0 = np.concatenate([c0, reg_vals])
-        scales = _scales(sites, regular_free, knots, duration)
+    n_move = len(knots) - 2 if move_times else 0
+    gaps0 = np.diff([k.t for k in knots])
+
+    def times_of(u):
+        """Knot times for log-gap changes u (one per interior knot; the first gap is the
+        reference and the total duration is kept)."""
+        if not n_move:
+            return None
+        g = gaps0 * np.exp(np.concatenate([[0.0], u]))
+        return knots[0].t + duration * np.concatenate([[0.0], np.cumsum(g) / np.sum(g)])
+
+    if optimise and (n_choice or len(regular_free) or n_move):
+        z0 = np.concatenate([c0, reg_vals, np.zeros(n_move)])
+        scales = np.concatenate([_scales(sites, regular_free, knots, duration),
+                                 np.ones(n_move)])
+        n_val = n_choice + len(regular_free)
 
         def objective(z):
             zz = z0 + z * scales
+            tt = times_of(zz[n_val:])
             try:
-                mo, _, cs, _ = build(zz[:n_choice], zz[n_choice:])
+                mo, _, cs, kk = build(zz[:n_choice], zz[n_choice:n_val], times=tt)
             except (np.linalg.LinAlgError, ValueError):
                 return 1e12
             pen = sum(0.0 if c.met else 1e6 * (1 + c.residual) for st in sites
                       if st.kind != "chart" for c in cs[st.index])
-            return _cost(mech, mo, [s.t for s in sites], varied) + pen
+            return _cost(mech, mo, [kk[s.index].t for s in sites], varied) + pen
 
         best = minimize(objective, np.zeros(len(z0)), method="Nelder-Mead",
-                        options={"xatol": 1e-3, "fatol": 1e-3, "maxfev": 60 * len(z0),
+                        options={"xatol": 1e-3, "fatol": 1e-3, "maxfev": 40 * len(z0),
                                  "initial_simplex": _simplex(len(z0))})
         zz = z0 + best.x * scales
-        motion, jets, conds, kn = build(zz[:n_choice], zz[n_choice:])
+        motion, jets, conds, kn = build(zz[:n_choice], zz[n_choice:n_val],
+                                        times=times_of(zz[n_val:]))
+        for s in sites:
+            s.t = kn[s.index].t
     return _finish(mech, motion, kn, sites, jets, conds, rule, duration, varied, notes,
-                   bool(optimise and (n_choice or len(regular_free))))
+                   bool(optimise and (n_choice or len(regular_free) or n_move)))
 
 
 def _path_order(mech, xs, kn, varied, kpath) -> int:
@@ -669,7 +697,8 @@ def _other_crossings(mech, motion, singular_times) -> list[OtherCrossing]:
         return float(kin.det_A(mech, motion(np.array([tt]))[0])[0])
 
     found = []
-    for j in _sign_changes(delta, t, singular_times):
+    cand = _sign_changes(delta, t, singular_times)
+    for j in cand[:MAX_LOCATED]:
         a, b = t[max(j - 1, 0)], t[min(j + 1, len(t) - 1)]
         if f(t[j]) * f(t[min(j + 1, len(t) - 1)]) < 0:
             ts = brentq(f, t[j], t[j + 1], xtol=1e-14, rtol=1e-14)
@@ -688,6 +717,9 @@ def _other_crossings(mech, motion, singular_times) -> list[OtherCrossing]:
         k = max(tay.order, 1)
         kind = "physical" if float(physical_measure(mech, xs)) < 1e-6 else "chart"
         out.append(OtherCrossing(ts, tuple(float(v) for v in xs), kind, k))
+    for j in cand[MAX_LOCATED:]:  # beyond the first MAX_LOCATED: the grid interval only
+        xs = motion(np.array([t[j]]))[0][0]
+        out.append(OtherCrossing(float(t[j]), tuple(float(v) for v in xs), "unclassified", 0))
     return out
 
 
@@ -727,7 +759,7 @@ def _finish(mech, motion, knots, sites, jets, conds, rule, duration, varied, not
     samples = forces(mech, motion, tt, singular)
     tau_max = np.max(np.abs(samples.tau), axis=0)
     others = _other_crossings(mech, motion, list(singular))
-    phys = [o for o in others if o.kind == "physical"]
+    phys = [o for o in others if o.kind != "chart"]
     if phys:
         why = ("no choice of the free values avoided it" if had_choice
                else "every value was fixed; leave some free to let the planner avoid it")
@@ -741,7 +773,7 @@ def _finish(mech, motion, knots, sites, jets, conds, rule, duration, varied, not
     if not stroke_ok:
         notes.append(f"the legs leave their stroke [{p.q_min:g}, {p.q_max:g}] m on this motion")
     return Plan(mech, motion, tuple(knots), tuple(crossings), tuple(others), samples,
-                tau_max, rule, stroke_ok, tuple(notes))
+                tau_max, rule, stroke_ok, tuple(notes), singular)
 
 
 def _entry_name(mech, r, c) -> str:

@@ -82,7 +82,7 @@ def _scatter3d(ax, P: np.ndarray) -> None:
         P = P[np.random.default_rng(0).choice(len(P), MAX_SCATTER, replace=False)]
     if len(P):
         ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=0.8, c=P[:, 2], cmap="viridis", alpha=0.5,
-                   depthshade=False)
+                   depthshade=False, rasterized=True)
 
 
 def _surface_figure(data: MapData, subtitle: str):

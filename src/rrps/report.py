@@ -29,7 +29,7 @@ from rrps.singularity import (
     workspace_map,
 )
 
-__all__ = ["reproduce", "write_maps"]
+__all__ = ["reproduce", "write_maps", "write_plan"]
 
 
 def _plotting():
@@ -76,7 +76,9 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
 #: the paper's three test motions before any crossing condition (Sections 5.1-5.3):
 #: key of the path in paper.paper_paths(), duration (s); quintic rest-to-rest time law
 DYNAMICS_CASES = (("I_54.7_paper", 2.0, "Figs. 7, 8a, 9a, 10a"),
-                  ("II_30_30", 1.0, "Section 5.2 (before the conditions)"),
+                  ("I_60", 2.0, "Fig. 12b"),
+                  ("II_30_30", 1.0, "Figs. 13b (before the conditions)"),
+                  ("II_45_45", 1.0, "Fig. 14b (before the conditions)"),
                   ("III", 2.0, "Fig. 17a"))
 
 
@@ -198,7 +200,8 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
     summary: dict = {"params": params.__dict__, "cases": {}}
     figures: list[tuple[str, str]] = []
     with Progress(transient=False) as progress:
-        task = progress.add_task("reproducing Section 5", total=len(cases) + 2)
+        task = progress.add_task("reproducing Section 5",
+                                 total=len(cases) + 2 + len(CROSSING_CASES))
         for case in cases:
             mech = Mechanism(params, case["config"])
             path = LinePath(1, case["lo"], case["hi"], case["fixed"])
@@ -285,6 +288,15 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
             for kind in ("forces_before", "actuators_before"):
                 figures.append((f"{d['key']}_{kind}.png", f"{d['label']}: {kind}"))
         progress.advance(task)
+
+        def advance():
+            progress.advance(task)
+
+        progress.update(task, description="crossings: conditions, plans, MuJoCo")
+        c_rows, c_figs, c_sum = _crossings(out, params, quick, advance)
+        rows += c_rows
+        figures += c_figs
+        summary["crossings"] = c_sum
     summary["seconds"] = time.perf_counter() - t0
     summary["table"] = rows
     write_json(out / "summary.json", summary)
@@ -389,3 +401,280 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
     d["files"] = [str(f) for f in files] + [str(out / "plan.json")]
     write_json(out / "plan.json", d)
     return d
+
+
+# --------------------------------------------------------------------------- crossings
+#: the crossing cases of Section 5: key of the path in paper.paper_paths(), the paper's plan
+#: it follows (paper.PAPER_PLANS; Config I at 60 deg reuses the 54.7 deg plan, the paper
+#: giving none), and how rrps plans its own crossing: 'paper-rate' keeps the paper's knots,
+#: times and rate and solves/chooses the rest; 'physical-knots' puts one knot on every
+#: physical singularity of the path and lets the planner choose every value and shorten
+#: the motion; 'free' keeps the knots and lets the planner choose values and times.
+CROSSING_CASES = (("I_54.7_paper", "I_54.7_paper", "paper-rate"),
+                  ("I_60", "I_54.7_paper", "paper-rate"),
+                  ("II_30_30", "II_30_30", "physical-knots"),
+                  ("II_45_45", "II_45_45", "physical-knots"),
+                  ("III", "III", "free"))
+
+
+def _fmt3(v) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+
+
+def _residual_text(conds) -> str:
+    return "; ".join(f"{c.name}: {c.residual:.3g} {c.units}" + ("" if c.met else " (NOT met)")
+                     for c in conds)
+
+
+#: a forward run that drifts more than this (m) is repeated with the light PD below
+PD_NEEDED = 1e-3
+PD_GAINS = (2000.0, 50.0)
+
+
+def _mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
+    """MuJoCo inverse check of a planned crossing (every sample but the singular instants,
+    where the engine's split of the constraint forces is singular) and a forward run
+    driven open loop by the planned forces through the singularity."""
+    from rrps import verify as ver
+
+    s = pl.samples
+    keep = np.ones(len(s.t), bool)
+    for c in pl.crossings:
+        keep &= s.t != c.t
+    idx = np.nonzero(keep)[0][:: 8 if quick else 4]
+    near = np.nonzero(keep & np.isin(s.t, [c.t + d for c in pl.crossings for d in (-1e-6, 1e-6)]))[0]
+    idx = np.union1d(idx, near)
+    chk = ver.mujoco_inverse(mech, s.x[idx], s.xd[idx], s.xdd[idx], tau_rrps=s.tau[idx])
+    T = pl.motion.t_end - pl.motion.t_start
+    fw = ver.mujoco_forward(mech, pl.motion, T, tau_fn=pl.forces_at)
+    drive = ("computed-force feedforward, open loop (no PD): motors set to the planned tau "
+             "at each RK4 step's midpoint")
+    if fw.drift_q > PD_NEEDED:
+        open_loop = fw
+        fw = ver.mujoco_forward(mech, pl.motion, T, tau_fn=pl.forces_at, kp=PD_GAINS[0],
+                                kd=PD_GAINS[1])
+        drive = (f"open loop drifted {open_loop.drift_q:.2e} m, so computed-force "
+                 f"feedforward plus a light PD on q (kp = {PD_GAINS[0]:g} N/m, kd = "
+                 f"{PD_GAINS[1]:g} N s/m)")
+    pl_ = _plotting()
+    title = (f"{mech.config.label()}: planned crossing, rrps (solid) and MuJoCo inverse "
+             f"dynamics (dashed); MAE {np.array2string(chk.mae, precision=2)} N")
+    pl_.save_figure(pl_.plot_forces(s.t[idx], s.tau[idx], title, reference=chk.tau_mujoco),
+                    out / f"{key}_forces_after_mujoco")
+    write_text(out / f"{key}_forces_after_mujoco.csv", csv_text(
+        ("t", "tau1", "tau2", "tau3", "tau1_mujoco", "tau2_mujoco", "tau3_mujoco"),
+        np.column_stack([s.t[idx], s.tau[idx], chk.tau_mujoco]), 15))
+    return {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(), "samples": int(len(idx)),
+            "excluded_s": [c.t for c in pl.crossings],
+            "forward": {"drift_q_m": fw.drift_q, "drift_p_m": fw.drift_p,
+                        "drift_R_rad": fw.drift_R, "timestep_s": fw.timestep,
+                        "drive": drive}}
+
+
+def _physical_knots(mech, case) -> tuple[list[float], list[float]]:
+    """Knots on every physical singularity of the path (deg-free: rad), with times
+    proportional to the distance along the path, over the paper's duration."""
+    path = LinePath(1, case["lo"], case["hi"], case["fixed"])
+    vals = [p.value for p in find_singularities(mech, path) if p.kind == "physical"]
+    pos = [case["lo"]] + vals + [case["hi"]]
+    T = 1.0
+    times = [T * (v - case["lo"]) / (case["hi"] - case["lo"]) for v in pos]
+    return pos, times
+
+
+def _crossings(out: Path, params: Params, quick: bool, advance) -> tuple[list, list, dict]:
+    """Section 5's crossings: the paper's boundary values, and rrps' planned crossing
+    (forces, q, MuJoCo) for every case of CROSSING_CASES."""
+    from rrps.planning import plan, single_dof_knots
+
+    pl_ = _plotting()
+    paths = {c["key"]: c for c in paper.paper_paths()}
+    rows, figures, summary = [], [], {}
+    tau_max_by_key = {}
+    for key, pkey, how in CROSSING_CASES:
+        case = paths[key]
+        P = paper.PAPER_PLANS[pkey]
+        mech = Mechanism(params, case["config"])
+        fixed = case["fixed"]
+        d = math.radians
+        thr = [d(v) for v in P["through"]]
+        # the paper's own boundary values, planned as stated
+        kn = single_dof_knots(fixed, 1, thr, P["times"], [P["boundary"][0]],
+                              [P["boundary"][1]], [P["boundary"][2]])
+        given = plan(mech, kn, (1,), force=True, optimise=False)
+        gc = given.crossings[0]
+        s = given.samples
+        fin = np.abs(s.tau[np.isfinite(s.tau)])
+        pl_.save_figure(pl_.plot_forces(
+            s.t, s.tau, f"{mech.config.label()}: the paper's boundary values ({P['bc_eq']})",
+            clip=None if given.bounded else 10 * float(np.percentile(fin, 90))),
+            out / f"{key}_forces_paper_values")
+        figures.append((f"{key}_forces_paper_values.png",
+                        f"{mech.config.label()}: forces with the paper's {P['bc_eq']} values"))
+        # rrps' crossing
+        if how == "paper-rate":
+            kn = single_dof_knots(fixed, 1, thr, P["times"], [P["boundary"][0]], [None], [None])
+            mine = plan(mech, kn, (1,))
+        elif how == "physical-knots":
+            pos, times = _physical_knots(mech, case)
+            n = len(pos) - 2
+            kn = single_dof_knots(fixed, 1, pos, times, [None] * n, [None] * n, [None] * n)
+            mine = plan(mech, kn, (1,), free_times=True)
+        else:
+            kn = single_dof_knots(fixed, 1, thr, P["times"], [P["boundary"][0]], [None], [None])
+            at_paper_times = plan(mech, kn, (1,))
+            kn = single_dof_knots(fixed, 1, thr, P["times"], [None], [None], [None])
+            mine = plan(mech, kn, (1,), free_times=True)
+        d_plan = write_plan(mine, (1,), out / f"{key}_after",
+                            title=f"{mech.config.label()}: rrps' crossing")
+        for f in ("crossing", "actuators"):
+            figures.append((f"{key}_after/{f}.png",
+                            f"{mech.config.label()}: rrps' planned crossing, {f} "
+                            + ("(Figs. 8b-10b)" if f == "actuators" and key.startswith("I_54")
+                               else "")))
+        mj = _mujoco_crossing(mech, mine, out, key, quick)
+        figures.append((f"{key}_forces_after_mujoco.png",
+                        f"{mech.config.label()}: rrps and MuJoCo through the crossing"))
+        tau_max_by_key[key] = float(np.max(mine.tau_max))
+        summary[key] = {"paper_values": given.to_dict((1,)), "rrps": d_plan, "mujoco": mj}
+        advance()
+        # ---- rows
+        bc = P["boundary"]
+        rows.append(dict(
+            item=f"{key}: boundary values at t_s ({P['bc_eq']})",
+            paper=f"rate, accel, jerk = {_fmt3(bc)} at theta = {P['through'][1]:g} deg, "
+                  f"t_s = {P['times'][1]:g} s",
+            ours=f"the paper's values leave {_residual_text(gc.conditions)} (order-{gc.order} "
+                 f"zero of det A, {gc.kind}); "
+                 + ("forces bounded there" if gc.bounded else "forces unbounded at t_s")
+                 + (f"; the path also crosses det A = 0 at t = "
+                    + ", ".join(f"{o.t:.4f}" for o in given.other if o.kind != 'chart')
+                    + " s where no condition holds" if any(o.kind != "chart"
+                                                            for o in given.other) else ""),
+            diff="consistent" if given.bounded else "inconsistent: the stated values violate "
+                 "the crossing conditions (or leave other crossings)",
+            note="paper's rule on the same values: " + _residual_text(gc.other_rule)))
+        ours_poly = paper.plan_polynomial(pkey)
+        printed = np.array(P["printed"], float)
+        rel = np.abs(ours_poly[4:] - printed[4:]) / np.abs(printed[4:])
+        chk = paper.printed_polynomial_check(pkey)
+        note = (f"the printed polynomial, evaluated, gives theta = "
+                f"{_fmt3(chk['theta_at_knots_deg'])} deg at the knots (stated "
+                f"{_fmt3(chk['stated_knots_deg'])}): its 3-figure coefficients cannot hold "
+                f"the conditions. Boundary values closest to the printed coefficients: "
+                f"{_fmt3(chk['fitted_boundary'])} (fit within {chk['fit_max_rel']:.2%})")
+        if mech.config.name == "II":
+            alt = dict(P, through=(-90.0, 0.0, 90.0))
+            paper.PAPER_PLANS["_alt"] = alt
+            ra = paper.plan_polynomial("_alt")
+            del paper.PAPER_PLANS["_alt"]
+            rel_alt = float(np.max(np.abs(ra[4:] - printed[4:]) / np.abs(printed[4:])))
+            note = (f"the constant -1.57 is -90 deg, not the stated -60 deg: with theta from "
+                    f"-90 to 90 deg and the stated boundary values the coefficients agree "
+                    f"within {rel_alt:.2%}, so {P['poly_eq']} is for a +/-90 deg path. " + note)
+        if pkey == key:
+            rows.append(dict(
+                item=f"{key}: {P['poly_eq']} (11th-degree polynomial from {P['bc_eq']})",
+                paper=", ".join(f"{v:.4g}" for v in printed[[0] + list(range(4, 12))]),
+                ours=", ".join(f"{v:.4g}" for v in ours_poly[[0] + list(range(4, 12))]),
+                diff=f"constant {ours_poly[0] - printed[0]:+.4g} rad; t^4..t^11 within "
+                     f"{rel.max():.2%}", note=note))
+        c0 = mine.crossings
+        bnd = d_plan["boundary"] if isinstance(d_plan["boundary"], list) else [d_plan["boundary"]]
+        rows.append(dict(
+            item=f"{key}: rrps' crossing ({how})",
+            paper=f"{P['figs']}: finite, continuous forces through t_s",
+            ours="; ".join(
+                f"t_s = {b['t_s']:.4g} s ({b['kind']}, order {b['order']}): rate, accel, jerk "
+                f"= {_fmt3((b['rate'], b['accel'], b['jerk']))}, tau(t_s) = "
+                + (_fmt3(c.tau_ts) + " N" if c.tau_ts else "unbounded")
+                for b, c in zip(bnd, c0))
+            + f"; max |tau| = " + (_fmt3(mine.tau_max) + " N" if mine.bounded else "unbounded")
+            + f" on {len(mine.samples.t)} samples incl. t_s +/- 1e-6 s; degree "
+              f"{mine.motion.degree}",
+            diff="bounded" if mine.bounded else "unbounded",
+            note=" ".join(mine.notes)))
+        mae = np.array(mj["mae_N"])
+        rows.append(dict(
+            item=f"{key}: simulator check of the crossing",
+            paper=f"ADAMS MAE per leg {_fmt3(P['adams_mae'])} N (ADAMS stops before the "
+                  "singularity in Fig. 17a)" if pkey == key else "-",
+            ours=f"MuJoCo inverse dynamics, MAE per leg {_fmt3(mae)} N, max "
+                 f"{_fmt3(mj['max_N'])} N on {mj['samples']} samples (the singular instants "
+                 f"{_fmt3(mj['excluded_s'])} s excluded: there MuJoCo's split of its "
+                 "constraint forces is singular); forward run through the crossing, "
+                 f"{mj['forward']['drive']}: drift q {mj['forward']['drift_q_m']:.2e} m, "
+                 f"R {mj['forward']['drift_R_rad']:.2e} rad",
+            diff="below 0.01 N" if np.all(mae < 0.01) else "ABOVE 0.01 N",
+            note="the paper's MAE is against ADAMS on its model; ours against MuJoCo on "
+                 "the spec's bodies"))
+        if how == "free":
+            ac = at_paper_times.crossings[0]
+            rows.append(dict(
+                item=f"{key}: the conditions with the paper's rate and times",
+                paper=f"rate {bc[0]:g} rad/s, accel {bc[1]:g} rad/s^2 at t_s = "
+                      f"{P['times'][1]:g} s",
+                ours=f"sigma_0 = 0 needs accel = {ac.jet[2][1]:.4g} rad/s^2 at rate "
+                     f"{bc[0]:g} rad/s; the 11th-degree polynomial with it then crosses "
+                     f"det A = 0 again at {sum(o.kind != 'chart' for o in at_paper_times.other)}"
+                     " other instants, where the forces are unbounded",
+                diff="differs",
+                note=_gravity_note(mech, gc)))
+    if "I_54.7_paper" in tau_max_by_key and "I_60" in tau_max_by_key:
+        a, b = tau_max_by_key["I_54.7_paper"], tau_max_by_key["I_60"]
+        rows.append(dict(item="Config I: effort at beta = 60 deg against 54.7 deg (Fig. 12)",
+                         paper="more effort is required by the motors when beta = 60 deg",
+                         ours=f"max |tau| {b:.4g} N (60 deg) against {a:.4g} N (54.7 deg), "
+                              "same knots, times and rate",
+                         diff="agrees" if b > a else "differs", note=""))
+    rows.append(_native_I_row(params))
+    return rows, figures, summary
+
+
+def _gravity_note(mech, gc) -> str:
+    """Why the accelerations at t_s are large: the gained motion n lifts the platform."""
+    from rrps import crossing as cr
+    from rrps.dynamics import inverse_dynamics
+
+    x = np.array(gc.x)
+    n = cr._null_vector(mech, x)
+    e = np.zeros(3)
+    e[1] = 1.0
+    z = np.zeros(3)
+
+    def wa(xd, xdd):
+        return inverse_dynamics(mech, x[None], xd[None], xdd[None]).W_a[0]
+
+    G = wa(z, z)
+    M = wa(z, e) - G
+    h = wa(e, z) - G
+    rate = gc.jet[1][1]
+    a0 = float(-(n @ h) * rate ** 2 / (n @ M))
+    return (f"n^T W_a = 0 is linear in the acceleration: n^T G = {n @ G:.4g} N m (gravity along "
+            f"the gained motion n, which lifts the platform), n^T M e_theta = {n @ M:.4g} kg m^2; "
+            f"with g = 0 it would need accel = {a0:.3g} rad/s^2 at rate {rate:g} rad/s, close "
+            "in size to the paper's value: the paper's values look as if gravity were left out "
+            "of the condition")
+
+
+def _native_I_row(params: Params) -> dict:
+    """Config I in the native chart (theta about the base x axis through the home pose)."""
+    from rrps import crossing as cr
+
+    mech = Mechanism(params, __import__("rrps.model", fromlist=["Configuration"])
+                     .Configuration.named("I", beta=math.radians(60)))
+    res = []
+    for rate, acc in ((1.0, 0.0), (2.46, 3.86), (5.0, -20.0)):
+        jet = np.zeros((6, 3))
+        jet[1, 1], jet[2, 1] = rate, acc
+        tay = cr.motion_taylor(mech, cr.jet_motion(1.0, jet), 1.0, order=6, radius=0.1 / rate)
+        res.append(cr.conditions(mech, tay, "general", 2.0)[2].residual)
+    return dict(item="Config I, beta = 60 deg, native chart: theta about the base x axis "
+                     "through the home pose",
+                paper="-",
+                ours=f"det A has an order-4 zero; sigma_2 = 0 fails with residual "
+                     f"{_fmt3(res)} N s^2 at (rate, accel) = (1, 0), (2.46, 3.86), (5, -20): "
+                     "independent of every derivative, so no motion of theta alone crosses "
+                     "there with bounded forces (tau ~ r / (t - t_s)^2)",
+                diff="-", note="the paper's path (about leg 2's revolute axis) crosses; this "
+                               "one cannot")

@@ -227,7 +227,10 @@ def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001) -> 
 
     cands: list[float] = [float(v) for v in s[d == 0.0]]
     for j in np.nonzero(d[:-1] * d[1:] < 0)[0]:
-        cands.append(brentq(f, s[j], s[j + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
+        if f(s[j]) * f(s[j + 1]) < 0:
+            cands.append(brentq(f, s[j], s[j + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
+        else:  # a sign change of rounding noise at a zero of even order
+            cands.append(float(s[j] if abs(d[j]) < abs(d[j + 1]) else s[j + 1]))
     for j in np.nonzero(dd[:-1] * dd[1:] < 0)[0]:
         if min(abs(d[j]), abs(d[j + 1])) > 1e-3 * scale:
             continue

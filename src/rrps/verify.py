@@ -143,8 +143,10 @@ def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
 
     model = m.model
     f = jax_second_order(mech)
-    c, cd, cdd = (np.asarray(a) for a in f(kin._geom(mech), x, xd, xdd))
     N = len(x)
+    nb = kin.bucket(N)
+    c, cd, cdd = (np.asarray(a)[:N] for a in f(kin._geom(mech), *(
+        kin.pad_rows(np.asarray(a, float), nb) for a in (x, xd, xdd))))
     qpos = np.zeros((N, model.nq))
     qvel = np.zeros((N, model.nv))
     qacc = np.zeros((N, model.nv))
@@ -279,11 +281,16 @@ class ForwardResult:
 
 
 def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMESTEP,
-                   record_every: int = 10) -> ForwardResult:
+                   record_every: int = 10, tau_fn=None, kp: float = 0.0,
+                   kd: float = 0.0) -> ForwardResult:
     """Integrate MuJoCo from the planned state at t = 0 with the motors set to rrps' tau.
 
     ``traj(t)`` returns (x, xd, xdd) as arrays (len(t), 3) for an array of times. The motor
-    force over each step is tau at the step's midpoint (RK4 holds ctrl constant in a step).
+    force over each step is tau at the step's midpoint (RK4 holds ctrl constant in a step):
+    ``tau_fn(t)`` (N, 3) if given (e.g. a planned crossing's forces, exact near t_s), else
+    the inverse dynamics of ``traj``. ``kp`` (N/m), ``kd`` (N s/m): an optional PD on the
+    leg lengths added to that feedforward, ctrl = tau + kp (q_plan - q) + kd (q-dot_plan -
+    q-dot), evaluated at the start of each step; 0 (the default) is open loop.
     """
     import mujoco
 
@@ -294,7 +301,12 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
     steps = int(round(t_end / timestep))
     tm = (np.arange(steps) + 0.5) * timestep
     x, xd, xdd = traj(tm)
-    tau = dyn.inverse_dynamics(mech, x, xd, xdd).tau
+    tau = dyn.inverse_dynamics(mech, x, xd, xdd).tau if tau_fn is None else tau_fn(tm)
+    if kp or kd:
+        t_start = np.arange(steps) * timestep
+        xs, xds, _ = traj(t_start)
+        q_ref = kin.inverse_kinematics(mech, xs)
+        qd_ref = kin.q_velocity(mech, xs, xds)
     x0, xd0, xdd0 = traj(np.array([0.0]))
     qpos, qvel, _ = tree_state(mech, m, x0, xd0, xdd0)
     data.qpos[:] = qpos[0]
@@ -304,8 +316,14 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
               for i in range(3)]
     pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "platform")
     ts, qs, ps, Rs = [], [], [], []
+    dslides = [model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
+                                                  f"slide{i + 1}")] for i in range(3)]
     for k in range(steps):
-        data.ctrl[:] = tau[k]
+        u = tau[k]
+        if kp or kd:
+            u = u + kp * (q_ref[k] - data.qpos[slides] - m.q_ref) + kd * (
+                qd_ref[k] - data.qvel[dslides])
+        data.ctrl[:] = u
         mujoco.mj_step(model, data)
         if (k + 1) % record_every == 0 or k == steps - 1:
             ts.append(data.time)
