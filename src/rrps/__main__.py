@@ -1,3 +1,4 @@
 from rrps.cli import entry
 
-entry()
+if __name__ == "__main__":  # a guard: spawned workers import this module too
+    entry()

@@ -24,7 +24,8 @@ def _mm(A, B, out):
 
 
 @njit(cache=True)
-def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt, q_o, qd_o, qdd_o):
+def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt, q_o, qd_o, qdd_o,
+            A_o):
     mp, Iu, Iw, m1, m2, e1, e2, Ie, g = ip[0], ip[1], ip[2], ip[3], ip[4], ip[5], ip[6], ip[7], ip[8]
     N = x.shape[0]
     dt = x.dtype  # float64, or complex128 for evaluation at complex times
@@ -231,6 +232,8 @@ def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt,
                 col[a] += acc
         for a in range(3):
             Wa[n, a] = col[a]
+            for i in range(3):
+                A_o[n, i, a] = Am[i, a]
         # sigma = adj(A)^T W_a (the cofactor matrix times W_a), delta = det A
         for i in range(3):
             acc = 0.0
@@ -244,8 +247,10 @@ def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt,
                   + Am[0, 2] * (Am[1, 0] * Am[2, 1] - Am[1, 1] * Am[2, 0]))
 
 
-def inverse_fast(geom: dict, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd):
-    """(W_a, sigma, delta, q, qd, qdd) for samples x, xd, xdd (N, 3). See the module.
+def inverse_fast(geom: dict, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
+                 with_A: bool = False):
+    """(W_a, sigma, delta, q, qd, qdd) for samples x, xd, xdd (N, 3), and A (N, 3, 3) too
+    if ``with_A``. See the module.
 
     Real inputs give real outputs; complex inputs (a motion evaluated at complex times, for
     Cauchy's integral formula in :mod:`rrps.crossing`) give the holomorphic extension: the
@@ -255,6 +260,7 @@ def inverse_fast(geom: dict, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd):
     N = len(x)
     Wa, sig, q, qd, qdd = (np.empty((N, 3), dt) for _ in range(5))
     dlt = np.empty(N, dt)
+    A = np.empty((N, 3, 3), dt)
     ipv = np.array([ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"],
                     ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
     Ti = geom["Tinv"] if not tilt else np.zeros((3, 3))
@@ -263,5 +269,5 @@ def inverse_fast(geom: dict, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd):
             np.ascontiguousarray(geom["b"]), np.ascontiguousarray(geom["t"]),
             np.ascontiguousarray(Ti), np.ascontiguousarray(F),
             bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom["bpar"]),
-            ipv, Wa, sig, dlt, q, qd, qdd)
-    return Wa, sig, dlt, q, qd, qdd
+            ipv, Wa, sig, dlt, q, qd, qdd, A)
+    return (Wa, sig, dlt, q, qd, qdd, A) if with_A else (Wa, sig, dlt, q, qd, qdd)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -56,11 +57,12 @@ def weight_force(mech: Mechanism) -> float:
     return (ip["m_p"] + 3 * (ip["m_1"] + ip["m_2"])) * ip["g"]
 
 
-def _evaluate(mech: Mechanism, x, xd, xdd):
+def _evaluate(mech: Mechanism, x, xd, xdd, with_A: bool = False):
+    """The compiled kernel (:func:`rrps._fast.inverse_fast`), real or complex samples."""
     from rrps._fast import inverse_fast
 
     return inverse_fast(mech.geometry(), mech.chart_frame, mech.config.name == "III",
-                        inertia_parameters(mech), x, xd, xdd)
+                        inertia_parameters(mech), x, xd, xdd, with_A)
 
 
 @dataclass(frozen=True)
@@ -164,9 +166,15 @@ class Condition:
 
 
 def _null_vector(mech: Mechanism, x) -> np.ndarray:
-    from rrps.kinematics import jacobian_A
+    """Unit n with A(x) n = 0 (the last right singular vector; paper Eq. 9)."""
+    return _null_cached(mech, tuple(float(v) for v in np.asarray(x, float)))
 
-    _, _, vt = np.linalg.svd(jacobian_A(mech, np.asarray(x, float)))
+
+@lru_cache(maxsize=256)
+def _null_cached(mech: Mechanism, x: tuple) -> np.ndarray:
+    z = np.zeros((1, 3))
+    A = _evaluate(mech, np.array([x]), z, z, with_A=True)[6][0]
+    _, _, vt = np.linalg.svd(A)
     return vt[-1]
 
 

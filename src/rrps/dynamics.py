@@ -256,10 +256,9 @@ def _ip(mech):
 def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
     """(K, U): kinetic and potential energy (Eqs. 12-13), J, for x, xd of shape (..., 3)."""
     lead, (xf, xdf) = kin._as_batch(x, xd)
-    m, nb = len(xf), kin.bucket(len(xf))
-    K, U = _jitted("energy", mech.config.kernel)(kin._geom(mech), _ip(mech),
-                                                 kin.pad_rows(xf, nb), kin.pad_rows(xdf, nb))
-    return np.asarray(K)[:m].reshape(lead), np.asarray(U)[:m].reshape(lead)
+    K, U = kin.batched(_jitted("energy", mech.config.kernel), [xf, xdf], kin._geom(mech),
+                       _ip(mech))
+    return K.reshape(lead), U.reshape(lead)
 
 
 @dataclass(frozen=True)
@@ -325,9 +324,8 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
             inertia_parameters(mech), x, xd, xdd)
     else:
         fn = _jitted("inverse", mech.config.kernel, method)
-        m, nb = len(x), kin.bucket(len(x))
-        Wa, sigma, delta, q, qd, qdd = (np.asarray(a)[:m] for a in fn(
-            kin._geom(mech), _ip(mech), *(kin.pad_rows(a, nb) for a in (x, xd, xdd))))
+        Wa, sigma, delta, q, qd, qdd = kin.batched(fn, [x, xd, xdd], kin._geom(mech),
+                                                   _ip(mech))
     with np.errstate(divide="ignore", invalid="ignore"):
         tau = 2.0 * q * sigma / delta[:, None]
     tt = np.arange(len(x), dtype=float) if t is None else np.asarray(t, dtype=float)

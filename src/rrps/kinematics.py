@@ -103,8 +103,8 @@ def _tilt(phi, theta):
 
 
 def _pose_lists(geom, x, kind):
-    """(R, p) from x as nested lists; ``kind``: 'zxz', 'zxz_paper' (Configs I, II) or
-    'tilt' (III)."""
+    """(R, p) from x as nested lists; ``kind``: 'zxz' (Configs I, II; R = F Rz Rx Rz F^T
+    with F = geom['F'], the chart frame) or 'tilt' (III)."""
     x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
     if kind == "tilt":
         R = _tilt(x0, x1)
@@ -112,10 +112,8 @@ def _pose_lists(geom, x, kind):
         c1 = jnp.cos(x1) - 1.0
         p = [-hb * c1 * jnp.cos(2 * x0), hb * c1 * jnp.sin(2 * x0), x2 + 0.0 * x0]
         return R, p
-    R = _zxz(x0, x1, x2)
-    if kind == "zxz_paper":  # R = F Rz Rx Rz F^T (Mechanism.chart_frame)
-        F = geom["F"]
-        R = _mm(_mm(_const(F), R), _const(F.T))
+    F = geom["F"]
+    R = _mm(_mm(_const(F), _zxz(x0, x1, x2)), _const(F.T))
     A, b, t, Ti = geom["A"], geom["b"], geom["t"], geom["Tinv"]
     rhs = []
     for i in range(3):
@@ -279,11 +277,18 @@ def _as_batch(*arrays, dtype=float):
     return lead, [a.reshape(-1, 3) for a in arrs]
 
 
+#: largest batch a kernel is compiled for; longer inputs run in chunks of this size
+CHUNK = 16384
+
+
 def bucket(n: int) -> int:
-    """Batch size a kernel is compiled for: the next power of two (at least 16). Each
-    distinct shape costs XLA a compilation; padding to a few sizes keeps that bounded and
-    lets the persistent cache serve every later run."""
-    return max(16, 1 << max(0, int(n) - 1).bit_length())
+    """Batch size a kernel is compiled for: the next power of four (at least 16, at most
+    CHUNK). Each distinct shape costs XLA a compilation; a few sizes keep that bounded and
+    let the persistent cache serve every later run."""
+    b = 16
+    while b < n and b < CHUNK:
+        b *= 4
+    return b
 
 
 def pad_rows(a: np.ndarray, n: int) -> np.ndarray:
@@ -293,16 +298,31 @@ def pad_rows(a: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([a, np.repeat(a[-1:], n - len(a), axis=0)], axis=0)
 
 
+def batched(fn, arrays, *args):
+    """fn(*args, *arrays) on row-batches of the (m, ...) ``arrays``: padded to a bucket
+    size, in chunks of CHUNK rows; outputs (a tree of arrays with leading m) concatenated
+    and cut back to m rows."""
+    m = len(arrays[0])
+    if m == 0:  # the outputs' shapes, with no rows
+        res = fn(*args, *[np.zeros((1,) + np.shape(a)[1:], np.asarray(a).dtype) for a in arrays])
+        return jax.tree_util.tree_map(lambda o: np.asarray(o)[:0], res)
+    outs = []
+    for lo in range(0, m, CHUNK):
+        part = [a[lo:lo + CHUNK] for a in arrays]
+        n = len(part[0])
+        nb = bucket(n)
+        res = fn(*args, *[pad_rows(a, nb) for a in part])
+        outs.append(jax.tree_util.tree_map(lambda o, n=n: np.asarray(o)[:n], res))
+    if len(outs) == 1:
+        return outs[0]
+    return jax.tree_util.tree_map(lambda *o: np.concatenate(o, axis=0), *outs)
+
+
 def _call(mech: Mechanism, name: str, *xs, dtype=float):
     lead, flat = _as_batch(*xs, dtype=dtype)
-    m = len(flat[0])
-    if m == 0:
-        flat = [np.zeros((1, 3), dtype=dtype) for _ in flat]
-    fn = _jitted(name, mech.config.kernel)
-    out = fn(_geom(mech), *[pad_rows(a, bucket(len(a))) for a in flat])
+    out = batched(_jitted(name, mech.config.kernel), flat, _geom(mech))
     if isinstance(out, tuple):
-        return tuple(np.asarray(o)[:m].reshape(lead + o.shape[1:]) for o in out)
-    out = np.asarray(out)[:m]
+        return tuple(o.reshape(lead + o.shape[1:]) for o in out)
     return out.reshape(lead + out.shape[1:])
 
 

@@ -195,10 +195,10 @@ class Configuration:
 
     @property
     def kernel(self) -> str:
-        """Which compiled kernel serves this chart: 'zxz', 'zxz_paper' or 'tilt'."""
-        if self.chart_kind == "tilt":
-            return "tilt"
-        return "zxz_paper" if self.chart == "paper" else "zxz"
+        """Which compiled kernel serves this chart: 'zxz' (both ZXZ charts: the chart
+        frame F of :attr:`Mechanism.chart_frame` is an input, identity for the native one)
+        or 'tilt'. One kernel per kind keeps the number of compilations down."""
+        return "tilt" if self.chart_kind == "tilt" else "zxz"
 
     @property
     def coordinate_names(self) -> tuple[str, str, str]:

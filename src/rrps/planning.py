@@ -19,10 +19,9 @@ import numpy as np
 from scipy.optimize import brentq, least_squares, minimize, minimize_scalar
 
 from rrps import crossing as cr
-from rrps import kinematics as kin
 from rrps.dynamics import InverseDynamics, inverse_dynamics
 from rrps.model import InputError, Mechanism
-from rrps.singularity import CLUSTER, LinePath, _refine_zero, classify, physical_measure
+from rrps.singularity import CLUSTER, RANK_TOL, physical_measure
 from rrps.tables import csv_text
 from rrps.trajectory import Constraint, PolynomialMotion, polynomial_through
 
@@ -387,16 +386,33 @@ def single_dof_knots(fixed, index: int, positions, times, rates=None, accels=Non
 
 def _snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, bool]:
     """(x*, k, moved): the zero of det A along coordinate ``index`` within SNAP of x (k its
-    order along that line; k = 0 and x unchanged if there is none)."""
-    v = float(x[index])
+    order along that line; k = 0 and x unchanged if there is none). The Taylor polynomial
+    of det A along the line (Cauchy's formula, the compiled kernel) has a cluster of k
+    roots near a zero of order k; their mean locates it (as
+    :func:`rrps.singularity._refine_zero`)."""
+    e = np.zeros(3)
+    e[index] = 1.0
     half = SNAP / CLUSTER
-    path = LinePath(index, v - half, v + half, tuple(float(c) for c in x))
-    s, k = _refine_zero(mech, path, v, half)
-    if k == 0 or abs(s - v) > SNAP:
+    line = PolynomialMotion(np.array([x, e]), -1.0, 1.0, 0.0)
+    r = 0.5 * half
+    c = cr.motion_taylor(mech, line, 0.0, order=8, radius=r).delta
+    w = np.abs(c) * r ** np.arange(len(c))
+    c = np.where(w < 1e-13 * np.max(w), 0.0, c)
+    nz = np.nonzero(c)[0]
+    if len(nz) == 0 or nz[-1] == 0:
         return x, 0, False
+    roots = np.roots(c[: nz[-1] + 1][::-1])
+    near = roots[np.abs(roots) < SNAP]
+    if len(near) == 0:
+        return x, 0, False
+    s = float(np.mean(near).real)
     xs = x.copy()
-    xs[index] = s
-    return xs, k, abs(s - v) > 1e-12
+    xs[index] += s
+    return xs, len(near), abs(s) > 1e-12
+
+
+def _kind(mech: Mechanism, x) -> str:
+    return "physical" if _physical(mech, np.asarray(x)[None], RANK_TOL)[0] else "chart"
 
 
 def _constraints(knots, jets: dict) -> list[Constraint]:
@@ -417,7 +433,7 @@ def _constraints(knots, jets: dict) -> list[Constraint]:
 #: other zeros of det A located and classified one by one (the rest: grid interval only)
 MAX_LOCATED = 24
 #: duration factors tried, largest first, when the planner may choose the knot times
-TIME_SCALES = (1.0, 0.7, 0.5, 0.35, 0.25, 0.18, 0.12)
+TIME_SCALES = (1.0, 0.5, 0.25, 0.125)
 
 
 def plan(mech: Mechanism, knots: list[Knot], varied, rule: str = "general",
@@ -495,7 +511,7 @@ def plan_fixed_times(mech: Mechanism, knots: list[Knot], varied, rule: str = "ge
         interior = 0 < i < len(knots) - 1
         xs, kpath, moved = _snap(mech, x, varied[0]) if interior else (x, 0, False)
         if interior and kpath:
-            pt = classify(mech, xs, order=kpath)
+            kind = _kind(mech, xs)
             if moved:
                 notes.append(f"knot {i} (t = {kn.t:g} s) moved onto the zero of det A: "
                              f"coordinate {varied[0]} = {xs[varied[0]]:.10g} "
@@ -508,7 +524,7 @@ def plan_fixed_times(mech: Mechanism, knots: list[Knot], varied, rule: str = "ge
             for j, d in enumerate(kn.derivatives[:m], start=1):
                 jet[j] = d
             free = [(r, c) for r in range(1, m + 1) for c in varied if np.isnan(jet[r, c])]
-            site = _Site(i, kn.t, xs, pt.kind, k, m, jet, free,
+            site = _Site(i, kn.t, xs, kind, k, m, jet, free,
                          snapped_from=x if moved else None, varied=vmask)
             sites.append(site)
         else:
@@ -655,11 +671,25 @@ def _cost(mech, motion, singular_times, varied) -> float:
     over = np.maximum(res.q - p.q_max, 0) + np.maximum(p.q_min - res.q, 0)
     pen = 1e5 * float(np.sum(over))
     others = _sign_changes(res.delta, t, singular_times)
-    if len(others) > 8:  # many: no need to tell chart zeros from physical ones
-        pen += 1e4 * len(others)
-    elif len(others):
-        pen += 1e4 * float(np.sum(physical_measure(mech, x[others]) < 1e-3))
+    if len(others):
+        pen += 1e4 * float(np.sum(_physical(mech, x[others], 1e-3)))
     return min(peak, 1e9) + pen
+
+
+#: |sin theta| below this: the ZXZ or tilt chart degenerates (its only singular points)
+CHART_SIN = 1e-2
+
+
+def _physical(mech, x, tol: float) -> np.ndarray:
+    """Whether each zero of det A at x (n, 3) is physical. Both charts degenerate only at
+    sin theta = 0; elsewhere E has full rank, so det A = 0 means J has lost rank (A = 2 diag(q)
+    J_act E): physical, no need to compute J. Near sin theta = 0, J decides."""
+    x = np.atleast_2d(x)
+    out = np.ones(len(x), bool)
+    near = np.abs(np.sin(x[:, 1])) < CHART_SIN
+    if np.any(near):
+        out[near] = physical_measure(mech, x[near]) < tol
+    return out
 
 
 def _sign_changes(delta, t, singular_times) -> np.ndarray:
@@ -684,17 +714,22 @@ def _sign_changes(delta, t, singular_times) -> np.ndarray:
     return np.array(out, int)
 
 
+def _delta(mech, motion, t) -> np.ndarray:
+    """det A along the motion at times t (the compiled kernel)."""
+    x, xd, xdd = motion(t)
+    return cr._evaluate(mech, x, xd, xdd)[2]
+
+
 def _other_crossings(mech, motion, singular_times) -> list[OtherCrossing]:
     """Every zero of det A on the motion away from the planned knots, located (Brent's
     method on delta(t), or the minimum of |delta| for zeros of even order), with its kind
     and its order along the motion."""
     t = np.linspace(motion.t_start, motion.t_end, REPORT_SAMPLES)
-    x, xd, xdd = motion(t)
-    delta = kin.det_A(mech, x)
+    delta = _delta(mech, motion, t)
     scale = float(np.max(np.abs(delta)))
 
     def f(tt):
-        return float(kin.det_A(mech, motion(np.array([tt]))[0])[0])
+        return float(_delta(mech, motion, np.array([tt]))[0])
 
     found = []
     cand = _sign_changes(delta, t, singular_times)
@@ -715,7 +750,7 @@ def _other_crossings(mech, motion, singular_times) -> list[OtherCrossing]:
         xs = motion(np.array([ts]))[0][0]
         tay = cr.motion_taylor(mech, motion, ts, order=8)
         k = max(tay.order, 1)
-        kind = "physical" if float(physical_measure(mech, xs)) < 1e-6 else "chart"
+        kind = "physical" if _physical(mech, xs[None], 1e-6)[0] else "chart"
         out.append(OtherCrossing(ts, tuple(float(v) for v in xs), kind, k))
     for j in cand[MAX_LOCATED:]:  # beyond the first MAX_LOCATED: the grid interval only
         xs = motion(np.array([t[j]]))[0][0]

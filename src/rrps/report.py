@@ -59,14 +59,14 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
         out / f"{prefix}det_along_path")
     files.append(write_text(out / f"{prefix}det_along_path.csv",
                             csv_text(("s", "detA", "twist_measure"), zip(s, d, meas))))
-    n3 = 24 if quick else 48
+    n3 = 24 if quick else 32
     if mech.config.chart_kind == "zxz":
         wm = workspace_map(mech, n=n3)
         wm.meta["path_xyz"] = tetra_coordinates(mech, xs[::10]).tolist()
         files.append(write_text(out / f"{prefix}workspace.csv", wm.to_csv()))
         files += pl.save_figure(pl.plot_map(wm), out / f"{prefix}workspace")
     else:
-        cm = cartesian_map(mech, n=40 if quick else 72)
+        cm = cartesian_map(mech, n=40 if quick else 48)
         cm.meta["path_xyz"] = kin.pose(mech, xs[::10]).p.tolist()
         files.append(write_text(out / f"{prefix}cartesian.csv", cm.to_csv()))
         files += pl.save_figure(pl.plot_map(cm), out / f"{prefix}cartesian")
@@ -182,6 +182,29 @@ def _case_rows(case: dict, pts) -> list[dict]:
     return rows
 
 
+def _crossings_job(out: str, params: Params, quick: bool):
+    """The crossing stage in a worker process (see :func:`_start_crossings`)."""
+    t0 = time.perf_counter()
+    rows, figs, summ = _crossings(Path(out), params, quick, lambda: None)
+    summ["seconds_worker"] = time.perf_counter() - t0
+    return rows, figs, summ
+
+
+def _start_crossings(out: Path, params: Params, quick: bool):
+    """Start the crossing stage in a second process (spawned: JAX and numba are not
+    fork-safe), to run beside the maps on a second core; (None, None) when
+    $RRPS_WORKERS is 1 or the machine has one core. Returns (pool, future)."""
+    import os
+
+    if os.environ.get("RRPS_WORKERS", "") == "1" or (os.cpu_count() or 1) < 2:
+        return None, None
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+    return pool, pool.submit(_crossings_job, str(out), params, quick)
+
+
 def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> Path:
     """Run the paper's Section 5 cases and write ``out``/index.html; returns its path.
 
@@ -199,6 +222,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
     rows: list[dict] = []
     summary: dict = {"params": params.__dict__, "cases": {}}
     figures: list[tuple[str, str]] = []
+    pool, fut = _start_crossings(out, params, quick)
     with Progress(transient=False) as progress:
         task = progress.add_task("reproducing Section 5",
                                  total=len(cases) + 2 + len(CROSSING_CASES))
@@ -208,7 +232,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
             progress.update(task, description=f"case {case['key']}")
             pts = find_singularities(mech, path)
             write_maps(mech, path, out, prefix=f"{case['key']}_",
-                       resolution=121 if quick else 241, quick=quick)
+                       resolution=121 if quick else 201, quick=quick)
             summary["cases"][case["key"]] = {
                 "label": mech.config.label(), "chart": mech.config.chart,
                 "path": {"vary": "theta", "lo_deg": math.degrees(case["lo"]),
@@ -292,8 +316,16 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
         def advance():
             progress.advance(task)
 
+        summary["seconds_main_stages"] = time.perf_counter() - t0
         progress.update(task, description="crossings: conditions, plans, MuJoCo")
-        c_rows, c_figs, c_sum = _crossings(out, params, quick, advance)
+        if fut is None:
+            c_rows, c_figs, c_sum = _crossings(out, params, quick, advance)
+        else:
+            try:
+                c_rows, c_figs, c_sum = fut.result()
+            finally:
+                pool.shutdown()
+            progress.advance(task, len(CROSSING_CASES))
         rows += c_rows
         figures += c_figs
         summary["crossings"] = c_sum
@@ -472,13 +504,30 @@ def _mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
 
 
 def _physical_knots(mech, case) -> tuple[list[float], list[float]]:
-    """Knots on every physical singularity of the path (deg-free: rad), with times
-    proportional to the distance along the path, over the paper's duration."""
+    """Knots (rad) on every physical singularity of the path where det A changes sign
+    (Brent's method on det A from the compiled kernel), with times proportional to the
+    distance along the path, over the paper's 1 s."""
+    from scipy.optimize import brentq
+
+    from rrps.planning import _physical
+    from rrps.crossing import _evaluate
+
     path = LinePath(1, case["lo"], case["hi"], case["fixed"])
-    vals = [p.value for p in find_singularities(mech, path) if p.kind == "physical"]
+    z = np.zeros((1, 3))
+
+    def det(v):
+        return float(_evaluate(mech, path.x(np.array([v])), z, z)[2][0])
+
+    s = np.linspace(path.lo, path.hi, 2001)
+    X = path.x(s)
+    d = _evaluate(mech, X, 0 * X, 0 * X)[2]
+    vals = []
+    for j in np.nonzero(d[:-1] * d[1:] < 0)[0]:
+        v = brentq(det, s[j], s[j + 1], xtol=1e-15, rtol=1e-15)
+        if _physical(mech, path.x(np.array([v])), 1e-7)[0]:
+            vals.append(v)
     pos = [case["lo"]] + vals + [case["hi"]]
-    T = 1.0
-    times = [T * (v - case["lo"]) / (case["hi"] - case["lo"]) for v in pos]
+    times = [(v - case["lo"]) / (case["hi"] - case["lo"]) for v in pos]
     return pos, times
 
 

@@ -144,9 +144,8 @@ def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
     model = m.model
     f = jax_second_order(mech)
     N = len(x)
-    nb = kin.bucket(N)
-    c, cd, cdd = (np.asarray(a)[:N] for a in f(kin._geom(mech), *(
-        kin.pad_rows(np.asarray(a, float), nb) for a in (x, xd, xdd))))
+    c, cd, cdd = kin.batched(f, [np.asarray(a, float) for a in (x, xd, xdd)],
+                             kin._geom(mech))
     qpos = np.zeros((N, model.nq))
     qvel = np.zeros((N, model.nv))
     qacc = np.zeros((N, model.nv))
