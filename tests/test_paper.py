@@ -41,3 +41,46 @@ def test_eq34_entry_2_1_is_off_by_a_constant():
     th = np.linspace(-math.pi, math.pi, 101)
     delta = paper.eq34(th)[:, 1, 0] - paper.ours_eq34_layout(th)[:, 1, 0]
     assert np.allclose(delta, 21 * math.sqrt(3) / 2, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- Section 5 plans
+# Machines 2023, 11(3), 361: the 11th-degree polynomials of Eqs. 26, 30, 31, 36, printed to
+# three significant figures, against the polynomial through the boundary values the paper
+# states (Eqs. 25, 28, 29, 35) with rest at both ends.
+import numpy as np  # noqa: E402
+
+from rrps import paper  # noqa: E402
+
+
+@pytest.mark.parametrize("key, tol", [("I_54.7_paper", 0.045), ("III", 0.008)])
+def test_eqs_26_36_follow_from_their_boundary_values(key, tol):
+    """Eq. 26 within 4.5 % per coefficient (t^4..t^11), Eq. 36 within 0.8 %; the constant
+    term is the start angle. Wider than 3-figure rounding: the paper solved with unrounded
+    boundary values (the closest ones are within 5 % of Eqs. 25 and 35)."""
+    ours = paper.plan_polynomial(key)
+    printed = np.array(paper.PAPER_PLANS[key]["printed"])
+    rel = np.abs(ours[4:] - printed[4:]) / np.abs(printed[4:])
+    assert rel.max() < tol
+    assert abs(ours[0] - printed[0]) < 1e-3
+    assert np.allclose(ours[1:4], 0, atol=1e-8)
+    fit = paper.printed_polynomial_check(key)
+    assert np.allclose(fit["fitted_boundary"], paper.PAPER_PLANS[key]["boundary"], rtol=0.15)
+    assert fit["fit_max_rel"] < 0.02
+
+
+@pytest.mark.parametrize("key", ["II_30_30", "II_45_45"])
+def test_eqs_30_31_are_for_a_90_degree_path(key):
+    """Eqs. 30 and 31 do not follow from Eqs. 28 and 29 on the stated -60..60 deg path
+    (constant -1.57 = -90 deg, coefficients 35-40 % off); on -90..90 deg they agree within
+    0.7 %."""
+    printed = np.array(paper.PAPER_PLANS[key]["printed"])
+    stated = paper.plan_polynomial(key)
+    assert np.max(np.abs(stated[4:] - printed[4:]) / np.abs(printed[4:])) > 0.3
+    P = paper.PAPER_PLANS[key]
+    paper.PAPER_PLANS["_t"] = dict(P, through=(-90.0, 0.0, 90.0))
+    try:
+        alt = paper.plan_polynomial("_t")
+    finally:
+        del paper.PAPER_PLANS["_t"]
+    assert np.max(np.abs(alt[4:] - printed[4:]) / np.abs(printed[4:])) < 0.007
+    assert alt[0] == pytest.approx(printed[0], abs=1e-3)

@@ -493,7 +493,10 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
         if i in fixed:
             raise InputError(f"fix {mech.config.coordinate_names[i]} is out of range: it is "
                              "the coordinate that varies")
-    base = list(_fixed_tuple(mech, fixed, idx[0]))
+    base = [fixed.get(j, 0.0) if j not in idx else 0.0 for j in range(3)]
+    if mech.config.chart_kind == "tilt" and 2 not in idx and 2 not in fixed:
+        raise InputError("fix z is out of range: Configuration III needs z=<metres> (or "
+                         "--vary z), e.g. --fix phi=0,z=0.33802")
     n_int = len(ts) - 2
     if n_int < 1:
         raise InputError(f"times = {times!r} is out of range: at least three knots (start, "
@@ -546,7 +549,10 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
 
 # --------------------------------------------------------------------------- reproduce
 @main.command(help="Reproduce the paper's Section 5 on its Table 1 parameters: singularity "
-                   "maps of the three configurations and a report, DIR/index.html.")
+                   "maps of the three configurations, the forces before any crossing "
+                   "condition, the paper's boundary values checked against the conditions, "
+                   "rrps' planned crossings (forces, q, MuJoCo overlay) and a report, "
+                   "DIR/index.html, with every number the paper states beside rrps' value.")
 @click.option("--out", "out_dir", default="rrps-reproduction", show_default=True,
               type=click.Path(file_okay=False))
 @click.option("--params", type=click.Path(dir_okay=False), default=None,

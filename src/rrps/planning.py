@@ -576,19 +576,21 @@ def plan_fixed_times(mech: Mechanism, knots: list[Knot], varied, rule: str = "ge
     n_choice = sum(len(s.choice) for s in sites)
     c0 = np.array([s.jet[r, c] for s in sites for (r, c) in s.choice])
     motion, jets, conds, kn = build(c0, reg_vals)
-    # user-fixed values that contradict a condition
+    # conditions that the values given (or, where values are free, any values) break
     for s in sites:
-        if s.kind == "chart":
+        if s.kind == "chart" or force:
             continue
-        for cnd, auto in zip(conds[s.index], s.automatic):
-            if not cnd.met and not force:
-                hint = ("leave a value free (rate, accel or jerk) or pass --force to plan it "
-                        "anyway" if s.free == [] or not s.dependent else "pass --force to plan "
-                        "it anyway")
-                raise InputError(
-                    f"condition {cnd.name} at t = {s.t:g} s cannot be met: residual "
-                    f"{cnd.residual:.4g} {cnd.units} (tolerance {cnd.tolerance:.2g}) with the "
-                    f"values given; {hint}")
+        bad = [c for c in conds[s.index] if not c.met]
+        if bad:
+            what = ("with the values given; leave a value free (rate, accel or jerk) or pass "
+                    "--force to plan it anyway" if not s.dependent else
+                    "by any values (least-squares best shown); pass --force to plan the best "
+                    "anyway")
+            raise InputError(
+                f"condition{'s' if len(bad) > 1 else ''} "
+                + ", ".join(f"{c.name} (residual {c.residual:.4g} {c.units}, tolerance "
+                            f"{c.tolerance:.2g})" for c in bad)
+                + f" at t = {s.t:g} s cannot be met {what}")
     n_move = len(knots) - 2 if move_times else 0
     gaps0 = np.diff([k.t for k in knots])
 

@@ -155,8 +155,9 @@ def polynomial_through(constraints: list[Constraint]) -> PolynomialMotion:
     """The polynomial of least degree (number of conditions minus one) through every
     condition: position, velocity, acceleration, jerk... at each knot (paper Section 4.2:
     the 11th-degree polynomial through 12 conditions, Eqs. 25-26). Solved in the scaled
-    time s = (t - t_0)/T, which keeps the system well conditioned, then expanded in powers
-    of t. Raises InputError if two conditions fix the same derivative at the same time.
+    time s = (t - t_mid)/(T/2) in [-1, 1], which keeps the system well conditioned, with
+    one step of iterative refinement; held in powers of t - t_mid
+    (:meth:`PolynomialMotion.power_coefficients` gives powers of t). Raises InputError if two conditions fix the same derivative at the same time.
     """
     if not constraints:
         raise InputError("constraints = [] is out of range: at least one condition")
@@ -164,15 +165,17 @@ def polynomial_through(constraints: list[Constraint]) -> PolynomialMotion:
     if len(set(keys)) != len(keys):
         raise InputError("constraints are out of range: two conditions on one derivative at one time")
     ts = np.array([c.t for c in constraints], float)
-    t0, T = float(ts.min()), float(max(ts.max() - ts.min(), 1e-300))
+    lo, hi = float(ts.min()), float(ts.max())
+    tc, h = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-300)
     n = len(constraints)
     V = np.zeros((n, n))
     Y = np.array([c.value for c in constraints], float)
     for r, c in enumerate(constraints):
-        s = (c.t - t0) / T
+        s = (c.t - tc) / h
         for k in range(c.order, n):
             fall = math.prod(range(k - c.order + 1, k + 1))
-            V[r, k] = fall * s ** (k - c.order) / T ** c.order
-    a = np.linalg.solve(V, Y)  # coefficients in powers of s
-    a = a / T ** np.arange(n)[:, None]  # in powers of t - t0
-    return PolynomialMotion(a, float(ts.min()), float(ts.max()), t0)
+            V[r, k] = fall * s ** (k - c.order) / h ** c.order
+    a = np.linalg.solve(V, Y)  # coefficients in powers of s = (t - tc)/h, s in [-1, 1]
+    a = a + np.linalg.solve(V, Y - V @ a)  # one step of iterative refinement
+    a = a / h ** np.arange(n)[:, None]  # in powers of t - tc
+    return PolynomialMotion(a, lo, hi, tc)
