@@ -81,3 +81,16 @@ def test_multi_dof_plan(tmp_path, capsys):
     assert set(d["boundary"]["rate"]) == {"theta", "z"}
     assert set(d["coefficients"]) == {"theta", "z"}
     assert d["bounded"] and all(r["met"] for r in d["residuals"])
+
+
+@pytest.mark.simulator
+def test_plan_verify(tmp_path, capsys):
+    """--verify: MuJoCo's inverse dynamics agree on the crossing (MAE < 0.01 N per leg) and
+    the forward run crosses following the plan."""
+    assert run(["plan", *III, "--free-times", "--verify", "--out", str(tmp_path),
+                "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    mj = d["mujoco"]
+    assert max(mj["mae_N"]) < 0.01 and mj["excluded_s"] == [d["boundary"]["t_s"]]
+    assert mj["forward"]["drift_q_m"] < 1e-3
+    assert (tmp_path / "plan_forces_after_mujoco.png").exists()

@@ -470,11 +470,14 @@ def _list(text: str | None, field: str, n: int | None = None, allow_free: bool =
 @click.option("--free-times", is_flag=True, help="Let the planner shorten the motion (scale "
                                                  "every knot time) when that avoids crossing "
                                                  "the singularity again.")
+@click.option("--verify", "verify_", is_flag=True, help="Check the planned crossing in MuJoCo: "
+              "inverse dynamics (per-leg MAE, the singular instants excluded) and a forward "
+              "run driven by the planned forces through the crossing.")
 @click.option("--out", "out_dir", default="rrps-plan", show_default=True,
               type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, accel, jerk,
-         rule, force, free_times, out_dir, as_json):
+         rule, force, free_times, verify_, out_dir, as_json):
     from rrps.planning import Knot, plan as make_plan
     from rrps.report import write_plan
 
@@ -530,6 +533,14 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
                   "knot {row}: the pose is outside the workspace")
     p = make_plan(mech, knots, idx, rule=rule, force=force, free_times=free_times)
     d = write_plan(p, idx, Path(out_dir))
+    if verify_:
+        from rrps.io import write_json
+        from rrps.report import mujoco_crossing
+
+        d["mujoco"] = mujoco_crossing(mech, p, Path(out_dir), "plan", quick=False)
+        d["files"] += [f"{out_dir}/plan_forces_after_mujoco.png",
+                       f"{out_dir}/plan_forces_after_mujoco.csv"]
+        write_json(Path(out_dir) / "plan.json", d)
     lines = [f"{mech.config.label()}: degree-{p.motion.degree} polynomial, {rule} rule"]
     for c in p.crossings:
         lines.append(f"  t = {c.t:g} s: {c.kind} singularity, det A zero of order {c.order}; "
@@ -543,7 +554,12 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
     lines.append("  max |tau| = " + ("unbounded" if d["tau_max"] is None else
                                      ", ".join(f"{v:.6g}" for v in d["tau_max"]) + " N"))
     lines += [f"  note: {n}" for n in p.notes]
-    lines.append(f"  files: {out_dir}/plan.csv, plan.json, crossing.png, actuators.png")
+    if verify_:
+        mj = d["mujoco"]
+        lines.append("  MuJoCo inverse: per-leg MAE " + ", ".join(f"{v:.3g}" for v in mj["mae_N"])
+                     + f" N ({mj['samples']} samples, the singular instants excluded); forward: "
+                     f"{mj['forward']['drive']}; drift q {mj['forward']['drift_q_m']:.3g} m")
+    lines.append("  files: " + ", ".join(d["files"]))
     _emit(d, as_json, "\n".join(lines))
 
 

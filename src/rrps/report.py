@@ -29,7 +29,7 @@ from rrps.singularity import (
     workspace_map,
 )
 
-__all__ = ["reproduce", "write_maps", "write_plan"]
+__all__ = ["mujoco_crossing", "reproduce", "write_maps", "write_plan"]
 
 
 def _plotting():
@@ -463,7 +463,7 @@ PD_NEEDED = 1e-3
 PD_GAINS = (2000.0, 50.0)
 
 
-def _mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
+def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
     """MuJoCo inverse check of a planned crossing (every sample but the singular instants,
     where the engine's split of the constraint forces is singular) and a forward run
     driven open loop by the planned forces through the singularity."""
@@ -581,7 +581,7 @@ def _crossings(out: Path, params: Params, quick: bool, advance) -> tuple[list, l
                             f"{mech.config.label()}: rrps' planned crossing, {f} "
                             + ("(Figs. 8b-10b)" if f == "actuators" and key.startswith("I_54")
                                else "")))
-        mj = _mujoco_crossing(mech, mine, out, key, quick)
+        mj = mujoco_crossing(mech, mine, out, key, quick)
         figures.append((f"{key}_forces_after_mujoco.png",
                         f"{mech.config.label()}: rrps and MuJoCo through the crossing"))
         tau_max_by_key[key] = float(np.max(mine.tau_max))
