@@ -16,6 +16,7 @@ CONFIGS = {
     "I": Configuration.named("I"),
     "I_paper": Configuration.named("I", chart="paper"),
     "I_60": Configuration.named("I", beta=D(60)),
+    "I_60_paper": Configuration.named("I", beta=D(60), chart="paper"),  # generalised chart
     "II_30": Configuration.named("II", alpha=D(30), beta=D(30)),
     "II_45": Configuration.named("II", alpha=D(45), beta=D(45)),
     "III": Configuration.named("III"),

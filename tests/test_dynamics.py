@@ -13,25 +13,33 @@ from .conftest import CONFIGS
 
 
 def smooth_motion(mech, seed):
-    """A smooth random motion (sums of sines) that stays away from singularities."""
+    """A smooth random motion (sums of sines) that stays away from singularities: drawn
+    again (same generator) until det A keeps its sign over 0..2 s and min |det A| exceeds
+    1e-3 of its max."""
     rng = np.random.default_rng(seed)
-    if mech.config.name == "III":
-        x0 = np.array([rng.uniform(-0.5, 0.5), rng.uniform(0.3, 0.6), rng.uniform(0.28, 0.34)])
-        amp = np.array([0.2, 0.15, 0.02])
-    else:
-        x0 = np.array([rng.uniform(-0.5, 0.5), rng.uniform(0.4, 0.8), rng.uniform(-0.5, 0.5)])
-        amp = np.array([0.15, 0.15, 0.15])
-    w = rng.uniform(1.0, 3.0, (2, 3))
-    ph = rng.uniform(0, 2 * np.pi, (2, 3))
+    for _ in range(20):
+        if mech.config.name == "III":
+            x0 = np.array([rng.uniform(-0.5, 0.5), rng.uniform(0.3, 0.6), rng.uniform(0.28, 0.34)])
+            amp = np.array([0.2, 0.15, 0.02])
+        else:
+            x0 = np.array([rng.uniform(-0.5, 0.5), rng.uniform(0.4, 0.8), rng.uniform(-0.5, 0.5)])
+            amp = np.array([0.15, 0.15, 0.15])
+        w = rng.uniform(1.0, 3.0, (2, 3))
+        ph = rng.uniform(0, 2 * np.pi, (2, 3))
 
-    def traj(t):
-        t = np.asarray(t, float)[:, None]
-        x = x0 + amp * (np.sin(w[0] * t + ph[0]) + 0.5 * np.sin(w[1] * t + ph[1]))
-        xd = amp * (w[0] * np.cos(w[0] * t + ph[0]) + 0.5 * w[1] * np.cos(w[1] * t + ph[1]))
-        xdd = -amp * (w[0] ** 2 * np.sin(w[0] * t + ph[0]) + 0.5 * w[1] ** 2 * np.sin(w[1] * t + ph[1]))
-        return x, xd, xdd
+        def traj(t, x0=x0, amp=amp, w=w, ph=ph):
+            t = np.asarray(t, float)[:, None]
+            x = x0 + amp * (np.sin(w[0] * t + ph[0]) + 0.5 * np.sin(w[1] * t + ph[1]))
+            xd = amp * (w[0] * np.cos(w[0] * t + ph[0]) + 0.5 * w[1] * np.cos(w[1] * t + ph[1]))
+            xdd = -amp * (w[0] ** 2 * np.sin(w[0] * t + ph[0])
+                          + 0.5 * w[1] ** 2 * np.sin(w[1] * t + ph[1]))
+            return x, xd, xdd
 
-    return traj
+        d = kin.det_A(mech, traj(np.linspace(0, 2, 2000))[0])
+        if np.all(d > 0) or np.all(d < 0):
+            if np.min(np.abs(d)) > 1e-3 * np.max(np.abs(d)):
+                return traj
+    raise AssertionError("no regular motion drawn")
 
 
 def _gauss(T, panels=200, order=10):
