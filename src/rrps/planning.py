@@ -25,7 +25,8 @@ from rrps.singularity import CLUSTER, RANK_TOL, physical_measure
 from rrps.tables import csv_text
 from rrps.trajectory import Constraint, PolynomialMotion, polynomial_through
 
-__all__ = ["Knot", "Plan", "CrossingResult", "OtherCrossing", "plan", "single_dof_knots"]
+__all__ = ["CrossingResult", "Knot", "OtherCrossing", "Plan", "forces", "plan",
+           "plan_fixed_times", "series_force", "single_dof_knots"]
 
 #: a knot within this distance (rad, or m) of a zero of det A along its line is snapped to it
 SNAP = 0.005
@@ -274,7 +275,7 @@ def _set(jet, entries, values):
     return jet
 
 
-def _solve_site(mech, site: _Site, rule, duration, entries, force: bool):
+def _solve_site(mech, site: _Site, rule, duration, entries):
     """Solve the conditions at a site for the jet entries ``entries`` (least squares);
     returns (jet, conditions)."""
     if not entries:
@@ -561,7 +562,7 @@ def plan_fixed_times(mech: Mechanism, knots: list[Knot], varied, rule: str = "ge
             else:
                 tmp = _Site(s.index, s.t, s.x, s.kind, s.k, s.m, jet, s.free, varied=vmask)
                 s_jet, cs = _solve_site(mech, tmp, rule, duration,
-                                        s.dependent if solve else [], force)
+                                        s.dependent if solve else [])
             jets[s.index] = s_jet
             conds[s.index] = cs
         kn = list(knots) if times is None else [
@@ -617,7 +618,7 @@ def plan_fixed_times(mech: Mechanism, knots: list[Knot], varied, rule: str = "ge
                 return 1e12
             pen = sum(0.0 if c.met else 1e6 * (1 + c.residual) for st in sites
                       if st.kind != "chart" for c in cs[st.index])
-            return _cost(mech, mo, [kk[s.index].t for s in sites], varied) + pen
+            return _cost(mech, mo, [kk[s.index].t for s in sites]) + pen
 
         best = minimize(objective, np.zeros(len(z0)), method="Nelder-Mead",
                         options={"xatol": 1e-3, "fatol": 1e-3, "maxfev": 40 * len(z0),
@@ -658,7 +659,7 @@ def _simplex(n):
     return np.vstack([np.zeros(n), 0.5 * np.eye(n)])
 
 
-def _cost(mech, motion, singular_times, varied) -> float:
+def _cost(mech, motion, singular_times) -> float:
     """Peak |tau| over a grid (N), plus penalties for legs outside their strokes and for
     physical zeros of det A away from the planned knots."""
     t = np.linspace(motion.t_start, motion.t_end, OPT_SAMPLES)
