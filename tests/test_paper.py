@@ -76,11 +76,6 @@ def test_eqs_30_31_are_for_a_90_degree_path(key):
     printed = np.array(paper.PAPER_PLANS[key]["printed"])
     stated = paper.plan_polynomial(key)
     assert np.max(np.abs(stated[4:] - printed[4:]) / np.abs(printed[4:])) > 0.3
-    P = paper.PAPER_PLANS[key]
-    paper.PAPER_PLANS["_t"] = dict(P, through=(-90.0, 0.0, 90.0))
-    try:
-        alt = paper.plan_polynomial("_t")
-    finally:
-        del paper.PAPER_PLANS["_t"]
+    alt = paper.plan_polynomial(key, through=(-90.0, 0.0, 90.0))
     assert np.max(np.abs(alt[4:] - printed[4:]) / np.abs(printed[4:])) < 0.007
     assert alt[0] == pytest.approx(printed[0], abs=1e-3)

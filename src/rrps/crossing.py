@@ -142,13 +142,15 @@ class Condition:
     residual: N s^power for sigma conditions (the coefficient of the blow-up
     tau ~ residual / (t - t_s)^power), N m for Eq. 14; power: that exponent; tolerance:
     the residual below which it counts as met; automatic: met whatever the values at t_s
-    (set by the caller that knows, else False)."""
+    (set by the caller that knows, else False); values: the signed components whose
+    largest magnitude is the residual (what a solver drives to zero)."""
 
     name: str
     residual: float
     power: int
     tolerance: float
     automatic: bool = False
+    values: tuple = ()
 
     @property
     def met(self) -> bool:
@@ -195,17 +197,17 @@ def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
     Fw = weight_force(mech)
 
     def sigma_cond(name, j):
-        res = float(np.max(np.abs(2 * q0 * tay.sigma[j] / dk)))
-        return Condition(name, res, k - j, MET_REL * Fw * duration ** (k - j))
+        v = 2 * q0 * tay.sigma[j] / dk
+        return Condition(name, float(np.max(np.abs(v))), k - j,
+                         MET_REL * Fw * duration ** (k - j), values=tuple(v))
 
     if rule == "general":
         return [sigma_cond(f"sigma_{j} = 0", j) for j in range(k)]
     if x_s is None:
         raise InputError("x_s is out of range: the paper's rule needs the singular pose")
-    n = _null_vector(mech, x_s)
-    w = float(abs(n @ tay.W_a[0]))
+    w = float(_null_vector(mech, x_s) @ tay.W_a[0])
     scale = MET_REL * Fw * mech.params.b
-    out = [Condition("Eq. 14: n^T W_a(t_s) = 0", w, 0, scale),
+    out = [Condition("Eq. 14: n^T W_a(t_s) = 0", abs(w), 0, scale, values=(w,)),
            sigma_cond("Eq. 18: sigma(t_s) = 0", 0)]
     if len(tay.sigma) > 1:
         out.append(sigma_cond("Eq. 20: sigma'(t_s) = 0", 1))

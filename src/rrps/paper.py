@@ -180,16 +180,18 @@ PAPER_PLANS = {
 }
 
 
-def plan_polynomial(key: str, boundary=None) -> np.ndarray:
+def plan_polynomial(key: str, boundary=None, through=None) -> np.ndarray:
     """Ascending coefficients (rad, powers of t in s) of the 11th-degree polynomial through
-    the paper's knots with zero rate, acceleration and jerk at both ends and ``boundary``
-    (rate, accel, jerk; default the paper's) at t_s: what its Eqs. 26, 30, 31, 36 should be."""
+    the paper's knots (or ``through``, deg) with zero rate, acceleration and jerk at both
+    ends and ``boundary`` (rate, accel, jerk; default the paper's) at t_s: what its Eqs. 26,
+    30, 31, 36 should be."""
     from rrps.trajectory import Constraint, polynomial_through
 
     p = PAPER_PLANS[key]
     bc = p["boundary"] if boundary is None else boundary
+    thr = p["through"] if through is None else through
     t0, ts, tf = p["times"]
-    cons = [Constraint(t, 0, (0.0, math.radians(v), 0.0)) for t, v in zip(p["times"], p["through"])]
+    cons = [Constraint(t, 0, (0.0, math.radians(v), 0.0)) for t, v in zip(p["times"], thr)]
     for t in (t0, tf):
         cons += [Constraint(t, o, (0.0, 0.0, 0.0)) for o in (1, 2, 3)]
     cons += [Constraint(ts, o, (0.0, v, 0.0)) for o, v in zip((1, 2, 3), bc)]

@@ -13,7 +13,7 @@ coordinate; ``nan`` marks a value the planner chooses.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq, least_squares, minimize, minimize_scalar
@@ -21,7 +21,7 @@ from scipy.optimize import brentq, least_squares, minimize, minimize_scalar
 from rrps import crossing as cr
 from rrps.dynamics import InverseDynamics, inverse_dynamics
 from rrps.model import InputError, Mechanism
-from rrps.singularity import CLUSTER, RANK_TOL, physical_measure
+from rrps.singularity import CLUSTER, RANK_TOL, physical_measure, root_cluster
 from rrps.tables import csv_text
 from rrps.trajectory import Constraint, PolynomialMotion, polynomial_through
 
@@ -256,16 +256,8 @@ def _condition_vector(mech, site: _Site, jet, rule, duration) -> tuple[np.ndarra
     tay = cr.motion_taylor(mech, cr.jet_motion(site.t, jet), site.t, order=site.k + 1)
     conds = cr.conditions(mech, tay, rule, duration, x_s=site.x, k=site.k)
     # vector form: every component, each scaled by its tolerance
-    dk = tay.delta[site.k]
-    parts = []
-    for c in conds:
-        if c.name.startswith("Eq. 14"):
-            n = cr._null_vector(mech, site.x)
-            parts.append(np.atleast_1d(n @ tay.W_a[0]) / c.tolerance)
-        else:
-            j = site.k - c.power
-            parts.append(2 * tay.q[0] * tay.sigma[j] / dk / c.tolerance)
-    return np.concatenate(parts) if parts else np.zeros(0), conds
+    vec = [v / c.tolerance for c in conds for v in c.values]
+    return np.array(vec, float), conds
 
 
 def _set(jet, entries, values):
@@ -292,9 +284,7 @@ def _solve_site(mech, site: _Site, rule, duration, entries):
     for _ in range(8):
         if np.max(np.abs(f), initial=0.0) < GN_STOP:
             break
-        h = 1e-6 * np.maximum(1.0, np.abs(u))
-        J = np.column_stack([(F(u + h[i] * np.eye(len(u))[i]) - f) / h[i] for i in range(len(u))])
-        step = np.linalg.lstsq(J, -f, rcond=None)[0]
+        step = np.linalg.lstsq(_fd_jacobian(F, u, f), -f, rcond=None)[0]
         u_new = u + step
         f_new = F(u_new)
         if np.linalg.norm(f_new) >= np.linalg.norm(f):
@@ -309,6 +299,12 @@ def _solve_site(mech, site: _Site, rule, duration, entries):
     return jet, conds
 
 
+def _fd_jacobian(F, u: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Forward-difference Jacobian of F at u (f = F(u)), steps 1e-6 max(1, |u_i|)."""
+    h = 1e-6 * np.maximum(1.0, np.abs(u))
+    return np.column_stack([(F(u + h[i] * np.eye(len(u))[i]) - f) / h[i] for i in range(len(u))])
+
+
 def _classify_dependence(mech, site: _Site, rule, duration):
     """Split the free entries into those the conditions determine (dependent, highest
     derivative first) and those left to choose; mark conditions met whatever the jet."""
@@ -321,15 +317,12 @@ def _classify_dependence(mech, site: _Site, rule, duration):
     site.automatic = [all(v[i].met for v in vecs) for i in range(len(vecs[0]))]
     if not site.free:
         return
-    jet = site.jet.copy()
-    base = _condition_vector(mech, site, jet, rule, duration)[0]
-    cols = []
-    for (r, c) in site.free:
-        h = 1e-6 * max(1.0, abs(jet[r, c]))
-        jp = jet.copy()
-        jp[r, c] += h
-        cols.append((_condition_vector(mech, site, jp, rule, duration)[0] - base) / h)
-    J = np.array(cols).T if cols else np.zeros((len(base), 0))
+
+    def F(u):
+        return _condition_vector(mech, site, _set(site.jet, site.free, u), rule, duration)[0]
+
+    u0 = np.array([site.jet[r, c] for r, c in site.free])
+    J = _fd_jacobian(F, u0, F(u0))
     order = sorted(range(len(site.free)), key=lambda i: (-site.free[i][0], site.free[i][1]))
     chosen: list[int] = []
     scale = np.max(np.abs(J)) if J.size else 0.0
@@ -387,29 +380,20 @@ def single_dof_knots(fixed, index: int, positions, times, rates=None, accels=Non
 
 def _snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, bool]:
     """(x*, k, moved): the zero of det A along coordinate ``index`` within SNAP of x (k its
-    order along that line; k = 0 and x unchanged if there is none). The Taylor polynomial
-    of det A along the line (Cauchy's formula, the compiled kernel) has a cluster of k
-    roots near a zero of order k; their mean locates it (as
-    :func:`rrps.singularity._refine_zero`)."""
+    order along that line; k = 0 and x unchanged if there is none): the root cluster
+    (:func:`rrps.singularity.root_cluster`) of det A's Taylor polynomial along the line,
+    its coefficients by Cauchy's formula over the compiled kernel."""
     e = np.zeros(3)
     e[index] = 1.0
     half = SNAP / CLUSTER
     line = PolynomialMotion(np.array([x, e]), -1.0, 1.0, 0.0)
     r = 0.5 * half
-    c = cr.motion_taylor(mech, line, 0.0, order=8, radius=r).delta
-    w = np.abs(c) * r ** np.arange(len(c))
-    c = np.where(w < 1e-13 * np.max(w), 0.0, c)
-    nz = np.nonzero(c)[0]
-    if len(nz) == 0 or nz[-1] == 0:
+    s, k = root_cluster(cr.motion_taylor(mech, line, 0.0, order=8, radius=r).delta, r, SNAP)
+    if k == 0:
         return x, 0, False
-    roots = np.roots(c[: nz[-1] + 1][::-1])
-    near = roots[np.abs(roots) < SNAP]
-    if len(near) == 0:
-        return x, 0, False
-    s = float(np.mean(near).real)
     xs = x.copy()
     xs[index] += s
-    return xs, len(near), abs(s) > 1e-12
+    return xs, k, abs(s) > 1e-12
 
 
 def _kind(mech: Mechanism, x) -> str:
@@ -772,8 +756,7 @@ def _finish(mech, motion, knots, sites, jets, conds, rule, duration, varied, not
         tay = cr.motion_taylor(mech, local, s.t, order=SERIES_ORDER)
         k = tay.order
         both = {r: cr.conditions(mech, tay, r, duration, x_s=s.x, k=k) for r in cr.RULES}
-        both[rule] = [cr.Condition(c.name, c.residual, c.power, c.tolerance,
-                                   bool(i < len(s.automatic) and s.automatic[i]))
+        both[rule] = [replace(c, automatic=bool(i < len(s.automatic) and s.automatic[i]))
                       for i, c in enumerate(both[rule])]
         ok = all(c.met for c in both["general"])
         singular[s.t] = (tay, ok)

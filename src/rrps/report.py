@@ -18,7 +18,7 @@ from rrps import kinematics as kin
 from rrps import paper
 from rrps.io import write_json, write_text
 from rrps.tables import csv_text
-from rrps.model import Mechanism, Params
+from rrps.model import Configuration, Mechanism, Params
 from rrps.singularity import (
     LinePath,
     cartesian_map,
@@ -410,6 +410,13 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path) -> dict:
     }
 
 
+def _force_clip(plan) -> float | None:
+    """y-limit for an unbounded plan's forces: 10 x the 90th percentile of the finite |tau|
+    (None, no limit, when bounded)."""
+    fin = np.abs(plan.samples.tau[np.isfinite(plan.samples.tau)])
+    return None if plan.bounded or not len(fin) else 10 * float(np.percentile(fin, 90))
+
+
 def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
     """Write a plan's files into ``out``: plan.csv (t, x, q, tau), crossing.png/svg (x,
     det A and tau against t), actuators.png/svg (q, q-dot, q-ddot), plan.json. Returns the
@@ -423,11 +430,9 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
     title = title or f"{plan.mech.config.label()}: planned crossing ({plan.rule} rule)"
     files = [out / "plan.csv"]
     write_text(files[0], plan.to_csv())
-    fin = np.abs(s.tau[np.isfinite(s.tau)])
-    clip = None if plan.bounded or not len(fin) else 10 * float(np.percentile(fin, 90))
     files += plotting.save_figure(plotting.plot_crossing(
         s.t, s.x, names, s.delta, s.tau, d["boundary"] if isinstance(d["boundary"], list)
-        else [d["boundary"]], title, clip=clip), out / "crossing")
+        else [d["boundary"]], title, clip=_force_clip(plan)), out / "crossing")
     files += plotting.save_figure(plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title),
                                   out / "actuators")
     d["files"] = [str(f) for f in files] + [str(out / "plan.json")]
@@ -553,11 +558,9 @@ def _crossings(out: Path, params: Params, quick: bool, advance) -> tuple[list, l
         given = plan(mech, kn, (1,), force=True, optimise=False)
         gc = given.crossings[0]
         s = given.samples
-        fin = np.abs(s.tau[np.isfinite(s.tau)])
         pl_.save_figure(pl_.plot_forces(
             s.t, s.tau, f"{mech.config.label()}: the paper's boundary values ({P['bc_eq']})",
-            clip=None if given.bounded else 10 * float(np.percentile(fin, 90))),
-            out / f"{key}_forces_paper_values")
+            clip=_force_clip(given)), out / f"{key}_forces_paper_values")
         figures.append((f"{key}_forces_paper_values.png",
                         f"{mech.config.label()}: forces with the paper's {P['bc_eq']} values"))
         # rrps' crossing
@@ -613,10 +616,7 @@ def _crossings(out: Path, params: Params, quick: bool, advance) -> tuple[list, l
                 f"the conditions. Boundary values closest to the printed coefficients: "
                 f"{_fmt3(chk['fitted_boundary'])} (fit within {chk['fit_max_rel']:.2%})")
         if mech.config.name == "II":
-            alt = dict(P, through=(-90.0, 0.0, 90.0))
-            paper.PAPER_PLANS["_alt"] = alt
-            ra = paper.plan_polynomial("_alt")
-            del paper.PAPER_PLANS["_alt"]
+            ra = paper.plan_polynomial(pkey, through=(-90.0, 0.0, 90.0))
             rel_alt = float(np.max(np.abs(ra[4:] - printed[4:]) / np.abs(printed[4:])))
             note = (f"the constant -1.57 is -90 deg, not the stated -60 deg: with theta from "
                     f"-90 to 90 deg and the stated boundary values the coefficients agree "
@@ -710,8 +710,7 @@ def _native_I_row(params: Params) -> dict:
     """Config I in the native chart (theta about the base x axis through the home pose)."""
     from rrps import crossing as cr
 
-    mech = Mechanism(params, __import__("rrps.model", fromlist=["Configuration"])
-                     .Configuration.named("I", beta=math.radians(60)))
+    mech = Mechanism(params, Configuration.named("I", beta=math.radians(60)))
     res = []
     for rate, acc in ((1.0, 0.0), (2.46, 3.86), (5.0, -20.0)):
         jet = np.zeros((6, 3))

@@ -188,17 +188,28 @@ def _refine_zero(mech: Mechanism, path: LinePath, s0: float, half: float) -> tup
     their mean, far more accurate than any single one of them, the location.
     """
     r = 0.5 * half
-    c = path_taylor(mech, path.x(s0), path.direction, radius=r)
-    w = np.abs(c) * r ** np.arange(len(c))
+    ds, k = root_cluster(path_taylor(mech, path.x(s0), path.direction, radius=r), r,
+                         CLUSTER * half)
+    return s0 + ds, k
+
+
+def root_cluster(c: np.ndarray, radius: float, window: float) -> tuple[float, int]:
+    """(ds, k): the mean and the number of the roots within ``window`` of 0 of the
+    polynomial sum_j c_j s^j whose coefficients came from a circle of ``radius``
+    (coefficients below 1e-13 of the largest, each scaled by radius^j, are rounding and
+    dropped). For a zero of order k the roots form a cluster of k (a multiple root splits
+    under rounding); their mean, far more accurate than any single one, locates it.
+    (0, 0) where there is none."""
+    w = np.abs(c) * radius ** np.arange(len(c))
     c = np.where(w < 1e-13 * np.max(w), 0.0, c)
     nz = np.nonzero(c)[0]
     if len(nz) == 0 or nz[-1] == 0:
-        return s0, 0
+        return 0.0, 0
     roots = np.roots(c[: nz[-1] + 1][::-1])
-    near = roots[np.abs(roots) < CLUSTER * half]
+    near = roots[np.abs(roots) < window]
     if len(near) == 0:
-        return s0, 0
-    return s0 + float(np.mean(near).real), int(len(near))
+        return 0.0, 0
+    return float(np.mean(near).real), int(len(near))
 
 
 def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001) -> list[SingularPoint]:
