@@ -15,7 +15,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from rrps.model import Configuration, InputError, Mechanism, Params
+from rrps.model import CheckFailed, Configuration, InputError, Mechanism, Params
 
 CLI_UNITS = "Angles in degrees, lengths in metres (the Python API uses radians)."
 
@@ -442,14 +442,63 @@ def _list(text: str | None, field: str, n: int | None = None, allow_free: bool =
     return out
 
 
+def _parse_bounds(mech: Mechanism, text: str | None) -> dict | None:
+    """--bounds theta=0.5:120,z=0.3:0.34 (CLI units) -> {index: (lo, hi)} in SI."""
+    if not text:
+        return None
+    out = {}
+    for item in text.split(","):
+        name, sep, rng = item.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        if not sep or not sep2:
+            raise InputError(f"bounds = {item!r} is out of range: name=lo:hi, e.g. theta=0:120")
+        i = _coord_index(mech, name, "bounds")
+        f = _unit_factor(mech, i)
+        out[i] = (_number(lo, f"bounds {name}") * f, _number(hi, f"bounds {name}") * f)
+    return out
+
+
+def _plan_text(mech, p, d, idx) -> list[str]:
+    """The plan as lines for the terminal (names and units on every value)."""
+    from rrps.planning.result import ORDERS
+
+    names = mech.config.coordinate_names
+    unit = (lambda c, j: ("m" if names[c] == "z" else "rad") + ("/s" if j == 1 else
+                                                                 f"/s^{j}" if j else ""))
+    sv = d["solver"]
+    lines = [f"{mech.config.label()}: {p.family} (degree {p.motion.degree}), {p.rule} rule, "
+             f"{p.duration:.4g} s: {p.status.value}",
+             f"  solver {sv['name']}: {sv['starts']} starts from {sv['candidates']} "
+             f"candidates, {sv['iterations']} iterations, first-order optimality "
+             f"{sv['optimality']:.2g}, active: {', '.join(sv['active']) or 'none'}"]
+    for c in p.crossings:
+        vals = ", ".join(f"{ORDERS[j - 1]} {names[k]} {c.jet[j, k]:.6g} {unit(k, j)}"
+                         for j in range(1, len(c.jet)) for k in idx)
+        lines.append(f"  t_s = {c.t:g} s: {c.kind} singularity, det A zero of order "
+                     f"{c.order}; {vals}")
+        for cnd in c.conditions:
+            lines.append(f"    {cnd.name}: residual {cnd.residual:.3g} {cnd.units} "
+                         f"({'met' if cnd.met else 'NOT met'}"
+                         f"{', automatic' if cnd.automatic else ''})")
+        lines.append("    tau(t_s) = " + ("unbounded" if c.tau_ts is None else
+                                         ", ".join(f"{v:.6g}" for v in c.tau_ts) + " N"))
+    lines.append("  max |tau| = " + ("unbounded" if d["tau_max"] is None else
+                                     ", ".join(f"{v:.6g}" for v in d["tau_max"]) + " N")
+                 + f"; static lower bound {d['static_lower_bound_N']:.4g} N; peak q-ddot "
+                 f"{d['peak_qdd_m_s2']:.4g} m/s^2")
+    lines += [f"  note: {n}" for n in p.notes]
+    return lines
+
+
 @main.command(help="Plan a motion that crosses Type-2 singularities with bounded forces "
-                   "(paper Section 4.2): the conditions at each interior knot on det A = 0 "
-                   "are solved for the rate, acceleration and jerk left free, the free values "
-                   "are chosen to minimise the peak |tau|, and one polynomial passes through "
-                   "position, velocity, acceleration and jerk at every knot (degree 11 for "
-                   "three knots). Positions in deg (m for z); rates in rad/s, rad/s^2, "
-                   "rad/s^3, as in the paper's Eqs. 25-35. Writes DIR/plan.csv, plan.json "
-                   "and figures.")
+                   "(paper Section 4.2, generalised): the crossing conditions at each "
+                   "interior knot on det A = 0 are equality constraints, the strokes, the "
+                   "clearance from other singularities, the coordinates' bounds and optional "
+                   "actuator limits are inequalities, and SLSQP (multi-start) minimises the "
+                   "peak |tau|, the effort or the duration over a C^m spline (default) or the "
+                   "paper's single polynomial. Positions in deg (m for z); rates in rad/s, "
+                   "rad/s^2, rad/s^3. Writes DIR/plan.csv, plan.json and figures; exits 3 "
+                   "when no bounded plan within the limits exists.")
 @_mech_options
 @click.option("--vary", "vary", multiple=True, required=True,
               help="Coordinate that moves (repeat for a multi-DOF path).")
@@ -462,14 +511,25 @@ def _list(text: str | None, field: str, n: int | None = None, allow_free: bool =
               "(comma-separated; 'free' = chosen by the planner; default all free).")
 @click.option("--accel", "accel", multiple=True, help="Acceleration at each interior knot, rad/s^2.")
 @click.option("--jerk", "jerk", multiple=True, help="Jerk at each interior knot, rad/s^3.")
+@click.option("--family", type=click.Choice(["spline", "polynomial"]), default="spline",
+              show_default=True, help="C^m spline with free shape, or the paper's single "
+                                      "polynomial.")
+@click.option("--objective", type=click.Choice(["peak", "effort", "time"]), default="peak",
+              show_default=True, help="Minimise max |tau|, the integral of tau^2, or the "
+                                      "duration (needs --limits).")
+@click.option("--limits", "limits_file", type=click.Path(dir_okay=False), default=None,
+              help="TOML file of per-leg limits: qd_max (m/s), qdd_max (m/s^2), tau_max (N).")
+@click.option("--bounds", default=None, help="Ranges of the moving coordinates (deg, m for z), "
+              "e.g. theta=0.5:120; default the range the knots span.")
+@click.option("--free-ts", is_flag=True, help="Let each singular knot's time move between its "
+                                              "neighbours.")
+@click.option("--max-duration", type=float, default=None,
+              help="Let the planner choose the duration, up to this many seconds.")
 @click.option("--rule", type=click.Choice(["general", "paper"]), default="general",
               show_default=True, help="Crossing conditions: the order-k rule or the paper's "
                                       "Eqs. 14, 18, 20.")
 @click.option("--force", is_flag=True, help="Plan values that violate a condition anyway and "
-                                            "report the unbounded forces.")
-@click.option("--free-times", is_flag=True, help="Let the planner shorten the motion (scale "
-                                                 "every knot time) when that avoids crossing "
-                                                 "the singularity again.")
+                                            "report the unbounded forces (exit 3).")
 @click.option("--verify", "verify_", is_flag=True, help="Check the planned crossing in MuJoCo: "
               "inverse dynamics (per-leg MAE, the singular instants excluded) and a forward "
               "run driven by the planned forces through the crossing.")
@@ -477,8 +537,11 @@ def _list(text: str | None, field: str, n: int | None = None, allow_free: bool =
               type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, accel, jerk,
-         rule, force, free_times, verify_, out_dir, as_json):
-    from rrps.planning import Knot, plan as make_plan
+         family, objective, limits_file, bounds, free_ts, max_duration, rule, force,
+         verify_, out_dir, as_json):
+    from rrps import kinematics as kin
+    from rrps.io import load_limits
+    from rrps.planning import PlanStatus, path_knots, plan as make_plan
     from rrps.report import write_plan
 
     mech = _mechanism(config, alpha, beta, chart, params)
@@ -496,7 +559,6 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
         if i in fixed:
             raise InputError(f"fix {mech.config.coordinate_names[i]} is out of range: it is "
                              "the coordinate that varies")
-    base = [fixed.get(j, 0.0) if j not in idx else 0.0 for j in range(3)]
     if mech.config.chart_kind == "tilt" and 2 not in idx and 2 not in fixed:
         raise InputError("fix z is out of range: Configuration III needs z=<metres> (or "
                          "--vary z), e.g. --fix phi=0,z=0.33802")
@@ -507,60 +569,43 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
 
     def per(opt, name):
         if not opt:
-            return [[None] * n_int for _ in idx]
-        if len(opt) not in (1, len(idx)) or (len(opt) == 1 and len(idx) > 1):
+            return None
+        if len(opt) != len(idx):
             raise InputError(f"{name} is out of range: one --{name} per --vary ({len(idx)})")
         return [_list(o, name, n_int, allow_free=True) for o in opt]
 
-    ders = [per(rate, "rate"), per(accel, "accel"), per(jerk, "jerk")]
-    knots = []
-    for j, t in enumerate(ts):
-        x = list(base)
-        for a, i in enumerate(idx):
-            x[i] = pos[a][j]
-        rows = []
-        for o in range(3):
-            row = [0.0, 0.0, 0.0]
-            if 0 < j < len(ts) - 1:
-                for a, i in enumerate(idx):
-                    v = ders[o][a][j - 1]
-                    row[i] = math.nan if v is None else v
-            rows.append(tuple(row))
-        knots.append(Knot(float(t), tuple(x), tuple(rows)))
-    from rrps import kinematics as kin
-
+    base = [fixed.get(j, 0.0) for j in range(3)]
+    knots = path_knots(base, idx, pos, ts, per(rate, "rate"), per(accel, "accel"),
+                       per(jerk, "jerk"))
     _stroke_error(mech, kin.inverse_kinematics(mech, np.array([k.x for k in knots])),
                   "knot {row}: the pose is outside the workspace")
-    p = make_plan(mech, knots, idx, rule=rule, force=force, free_times=free_times)
-    d = write_plan(p, idx, Path(out_dir))
+    p = make_plan(mech, knots, idx, rule=rule, family=family, objective=objective,
+                  limits=load_limits(limits_file) if limits_file else None,
+                  bounds=_parse_bounds(mech, bounds), force=force, free_ts=free_ts,
+                  max_duration=max_duration)
+    out = Path(out_dir)
+    d = write_plan(p, idx, out)
+    lines = _plan_text(mech, p, d, idx)
     if verify_:
         from rrps.io import write_json
         from rrps.report import mujoco_crossing
 
-        d["mujoco"] = mujoco_crossing(mech, p, Path(out_dir), "plan", quick=False)
-        d["files"] += [f"{out_dir}/plan_forces_after_mujoco.png",
-                       f"{out_dir}/plan_forces_after_mujoco.csv"]
-        write_json(Path(out_dir) / "plan.json", d)
-    lines = [f"{mech.config.label()}: degree-{p.motion.degree} polynomial, {rule} rule"]
-    for c in p.crossings:
-        lines.append(f"  t = {c.t:g} s: {c.kind} singularity, det A zero of order {c.order}; "
-                     "x^(j)(t_s) = " + ", ".join(f"{v:.6g}" for v in c.jet[1:, idx[0]]))
-        for cnd in c.conditions:
-            lines.append(f"    {cnd.name}: residual {cnd.residual:.3g} {cnd.units} "
-                         f"({'met' if cnd.met else 'NOT met'}"
-                         f"{', automatic' if cnd.automatic else ''})")
-        lines.append("    tau(t_s) = " + ("unbounded" if c.tau_ts is None else
-                                         ", ".join(f"{v:.6g}" for v in c.tau_ts) + " N"))
-    lines.append("  max |tau| = " + ("unbounded" if d["tau_max"] is None else
-                                     ", ".join(f"{v:.6g}" for v in d["tau_max"]) + " N"))
-    lines += [f"  note: {n}" for n in p.notes]
-    if verify_:
+        d["mujoco"] = mujoco_crossing(mech, p, out, "plan", quick=False)
+        d["files"] += [str(out / "plan_forces_after_mujoco.png"),
+                       str(out / "plan_forces_after_mujoco.csv")]
+        write_json(out / "plan.json", d)
         mj = d["mujoco"]
         lines.append("  MuJoCo inverse: per-leg MAE " + ", ".join(f"{v:.3g}" for v in mj["mae_N"])
                      + f" N ({mj['samples']} samples, the singular instants excluded); forward: "
                      f"{mj['forward']['drive']}; drift q {mj['forward']['drift_q_m']:.3g} m")
     lines.append("  files: " + ", ".join(d["files"]))
     _emit(d, as_json, "\n".join(lines))
+    if p.status is not PlanStatus.BOUNDED:
+        raise CheckFailed(f"plan is {p.status.value}: " + (
+            "values the user fixed break the crossing conditions (forced)"
+            if p.status is PlanStatus.FORCED else
+            f"no bounded plan within the constraints (smallest violation "
+            f"{d['solver']['violation']:.3g} on '{d['solver']['violated'] or 'the fine check'}')"))
 
 
 # --------------------------------------------------------------------------- reproduce
@@ -590,6 +635,9 @@ def run(argv: list[str] | None = None) -> int:
     except InputError as exc:
         click.echo(f"rrps: error: {exc}", err=True)
         return 2
+    except CheckFailed as exc:
+        click.echo(f"rrps: check failed: {exc}", err=True)
+        return 3
     except click.exceptions.Abort:
         click.echo("rrps: aborted", err=True)
         return 1

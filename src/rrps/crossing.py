@@ -36,6 +36,7 @@ __all__ = [
     "Condition",
     "Taylor",
     "conditions",
+    "evaluate",
     "force_limit",
     "jet_motion",
     "motion_taylor",
@@ -57,8 +58,9 @@ def weight_force(mech: Mechanism) -> float:
     return (ip["m_p"] + 3 * (ip["m_1"] + ip["m_2"])) * ip["g"]
 
 
-def _evaluate(mech: Mechanism, x, xd, xdd, with_A: bool = False):
-    """The compiled kernel (:func:`rrps._fast.inverse_fast`), real or complex samples."""
+def evaluate(mech: Mechanism, x, xd, xdd, with_A: bool = False):
+    """(W_a, sigma, delta, q, q-dot, q-ddot[, A]) at samples x, xd, xdd (N, 3) from the
+    compiled kernel (:func:`rrps._fast.inverse_fast`), real or complex (holomorphic)."""
     from rrps._fast import inverse_fast
 
     return inverse_fast(mech.geometry(), mech.chart_frame, mech.config.name == "III",
@@ -115,7 +117,7 @@ def motion_taylor(mech: Mechanism, motion: PolynomialMotion, t_s: float, order: 
     r = _radius(motion, t_s) if radius is None else float(radius)
     z = t_s + r * np.exp(2j * np.pi * np.arange(points) / points)
     x, xd, xdd = motion(z)
-    Wa, sig, dlt, q, _, _ = _evaluate(mech, x, xd, xdd)
+    Wa, sig, dlt, q, _, _ = evaluate(mech, x, xd, xdd)
     scale = r ** np.arange(order + 1)
 
     def coef(f):
@@ -175,7 +177,7 @@ def _null_vector(mech: Mechanism, x) -> np.ndarray:
 @lru_cache(maxsize=256)
 def _null_cached(mech: Mechanism, x: tuple) -> np.ndarray:
     z = np.zeros((1, 3))
-    A = _evaluate(mech, np.array([x]), z, z, with_A=True)[6][0]
+    A = evaluate(mech, np.array([x]), z, z, with_A=True)[6][0]
     _, _, vt = np.linalg.svd(A)
     return vt[-1]
 

@@ -18,8 +18,8 @@ from typing import Iterator
 
 from rrps.model import InputError, Params
 
-__all__ = ["TRAJECTORY_COLUMNS", "atomic_path", "load_params", "load_trajectory", "write_json",
-           "write_text"]
+__all__ = ["LIMIT_KEYS", "TRAJECTORY_COLUMNS", "atomic_path", "load_limits", "load_params",
+           "load_trajectory", "write_json", "write_text"]
 
 
 def load_params(path: str | os.PathLike) -> Params:
@@ -53,6 +53,52 @@ def load_params(path: str | os.PathLike) -> Params:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise InputError(f"{k} = {v!r} is out of range: a number")
     return Params(**data)
+
+
+#: keys of a limits file and their units
+LIMIT_KEYS = {"qd_max": "m/s", "qdd_max": "m/s^2", "tau_max": "N"}
+
+
+def _toml(path: str | os.PathLike, field: str) -> dict:
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{field} = {str(p)!r} is out of range: cannot read "
+                         f"({exc.strerror})") from exc
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{field} = {str(p)!r} is not valid TOML: "
+                         f"{str(exc).splitlines()[0]}") from exc
+
+
+def load_limits(path: str | os.PathLike):
+    """Per-leg actuator limits from TOML for the planner (:class:`rrps.planning.Limits`).
+
+    Keys (each optional, a positive number or a list of three, one per leg)::
+
+        qd_max = 0.5            # m/s
+        qdd_max = [20, 20, 20]  # m/s^2
+        tau_max = 40            # N
+    """
+    from rrps.planning import Limits
+
+    data = _toml(path, "limits")
+    out = {}
+    for k, v in data.items():
+        if k not in LIMIT_KEYS:
+            raise InputError(f"limits key {k!r} is out of range: one of {', '.join(LIMIT_KEYS)}")
+        vals = v if isinstance(v, list) else [v] * 3
+        if len(vals) != 3 or not all(isinstance(a, (int, float)) and not isinstance(a, bool)
+                                     and math.isfinite(a) and a > 0 for a in vals):
+            raise InputError(f"limits {k} = {v!r} is out of range: a positive number or three "
+                             f"({LIMIT_KEYS[k]})")
+        out[k] = tuple(float(a) for a in vals)
+    if not out:
+        raise InputError(f"limits = {str(path)!r} is out of range: at least one of "
+                         f"{', '.join(LIMIT_KEYS)}")
+    return Limits(qd=out.get("qd_max"), qdd=out.get("qdd_max"), tau=out.get("tau_max"))
 
 
 @contextmanager

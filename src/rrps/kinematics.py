@@ -412,9 +412,10 @@ def twist_jacobian(mech: Mechanism, x) -> np.ndarray:
 
     Rows 0-2 give q-dot_i = u_i . (v + omega x r_i), r_i = R b_i; rows 3-5 are the time
     derivatives of the leg-plane constraints (B_i - A_i) . t_i = 0. rank J < 6 is a
-    physical Type-2 (actuation or constraint) singularity whatever chart x uses.
+    physical Type-2 (actuation or constraint) singularity whatever chart x uses. Complex x
+    gives the holomorphic extension (for complex-step derivatives).
     """
-    return _call(mech, "twist", x)
+    return _call(mech, "twist", x, dtype=complex if np.iscomplexobj(x) else float)
 
 
 def chart_jacobian(mech: Mechanism, x) -> np.ndarray:

@@ -34,6 +34,10 @@ class InputError(ValueError):
     """A user-supplied value is out of range. The message is one line naming the field."""
 
 
+class CheckFailed(RuntimeError):
+    """A computation ran and failed its check (the CLI exits 3). One line saying what."""
+
+
 def _check(cond: bool, name: str, value: object, allowed: str) -> None:
     if not cond:
         shown = f"{value:.10g}" if isinstance(value, float) else repr(value)

@@ -514,22 +514,22 @@ def _physical_knots(mech, case) -> tuple[list[float], list[float]]:
     distance along the path, over the paper's 1 s."""
     from scipy.optimize import brentq
 
-    from rrps.planning import _physical
-    from rrps.crossing import _evaluate
+    from rrps.planning import is_physical
+    from rrps.crossing import evaluate
 
     path = LinePath(1, case["lo"], case["hi"], case["fixed"])
     z = np.zeros((1, 3))
 
     def det(v):
-        return float(_evaluate(mech, path.x(np.array([v])), z, z)[2][0])
+        return float(evaluate(mech, path.x(np.array([v])), z, z)[2][0])
 
     s = np.linspace(path.lo, path.hi, 2001)
     X = path.x(s)
-    d = _evaluate(mech, X, 0 * X, 0 * X)[2]
+    d = evaluate(mech, X, 0 * X, 0 * X)[2]
     vals = []
     for j in np.nonzero(d[:-1] * d[1:] < 0)[0]:
         v = brentq(det, s[j], s[j + 1], xtol=1e-15, rtol=1e-15)
-        if _physical(mech, path.x(np.array([v])), 1e-7)[0]:
+        if is_physical(mech, path.x(np.array([v])), 1e-7)[0]:
             vals.append(v)
     pos = [case["lo"]] + vals + [case["hi"]]
     times = [(v - case["lo"]) / (case["hi"] - case["lo"]) for v in pos]

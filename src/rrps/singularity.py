@@ -31,6 +31,8 @@ __all__ = [
     "find_singularities",
     "orientation_map",
     "path_taylor",
+    "physical_det",
+    "physical_det_gradient",
     "physical_measure",
     "workspace_map",
 ]
@@ -124,6 +126,22 @@ def physical_measure(mech: Mechanism, x) -> np.ndarray:
 def physical_det(mech: Mechanism, x) -> np.ndarray:
     """det of the scaled chart-free Jacobian (sign changes across physical singularities)."""
     return np.linalg.det(_scaled_twist(mech, x))
+
+
+#: complex step for :func:`physical_det_gradient` (exact to rounding: no subtraction)
+COMPLEX_STEP = 1e-20
+
+
+def physical_det_gradient(mech: Mechanism, x) -> tuple[np.ndarray, np.ndarray]:
+    """(D, dD/dx): :func:`physical_det` at x (N, 3) and its gradient (N, 3), by complex-step
+    differentiation of the holomorphic twist kernel (exact to rounding)."""
+    x = np.atleast_2d(np.asarray(x, float))
+    n = len(x)
+    X = np.repeat(x[None], 4, axis=0).astype(complex)
+    for j in range(3):
+        X[j + 1, :, j] += 1j * COMPLEX_STEP
+    D = physical_det(mech, X.reshape(-1, 3)).reshape(4, n)
+    return np.real(D[0]), (np.imag(D[1:]) / COMPLEX_STEP).T
 
 
 def _chart_measure(mech: Mechanism, x) -> float:

@@ -2,6 +2,13 @@
 
 A motion is a callable ``traj(t) -> (x, xd, xdd)`` for an array of times t (s), each of
 shape (len(t), 3) (rad, or m for Config III's z).
+
+The planner's two trajectory families share one richer interface (:class:`PolynomialMotion`
+and :class:`PiecewiseMotion`): ``derivative(t, order)`` at any real or complex t,
+``jet(t, order)``, ``segment(t, side)`` (the polynomial piece that holds t, for the Taylor
+machinery of :mod:`rrps.crossing`, which evaluates it at complex times), ``t_start``,
+``t_end``, ``degree`` and ``piecewise()`` (breakpoints and per-segment coefficients in
+ascending powers of t - breakpoint, a form any tool can evaluate).
 """
 
 from __future__ import annotations
@@ -13,8 +20,8 @@ import numpy as np
 
 from rrps.model import InputError
 
-__all__ = ["Constraint", "PolynomialMotion", "hermite_motion", "polynomial_through",
-           "rest_to_rest"]
+__all__ = ["Constraint", "PiecewiseMotion", "PolynomialMotion", "hermite_motion",
+           "hermite_spline", "polynomial_through", "rest_to_rest"]
 
 
 def hermite_motion(t, x, xd, xdd):
@@ -140,6 +147,17 @@ class PolynomialMotion:
         """(degree + 1, 3): coefficients of ascending powers of t itself."""
         return _shift(np.asarray(self.coefficients, float), self.center, 1.0)
 
+    def segment(self, t: float, side: int = 1) -> "PolynomialMotion":
+        """The polynomial piece holding t: the motion itself (one piece)."""
+        return self
+
+    def piecewise(self) -> dict:
+        """{'breakpoints': [t_start, t_end], 'coefficients': [[coordinate][power]]}: one
+        segment, ascending powers of (t - t_start)."""
+        a = self.recentred(self.t_start).coefficients
+        return {"breakpoints": [float(self.t_start), float(self.t_end)],
+                "coefficients": [np.asarray(a, float).T.tolist()]}
+
 
 def _shift(a: np.ndarray, t0: float, T: float) -> np.ndarray:
     """Coefficients in powers of t of sum_k a_k ((t - t0)/T)^k."""
@@ -179,3 +197,108 @@ def polynomial_through(constraints: list[Constraint]) -> PolynomialMotion:
     a = a + np.linalg.solve(V, Y - V @ a)  # one step of iterative refinement
     a = a / h ** np.arange(n)[:, None]  # in powers of t - tc
     return PolynomialMotion(a, lo, hi, tc)
+
+
+# --------------------------------------------------------------------------- splines
+def _hermite_segment(jet0: np.ndarray, jet1: np.ndarray, h: float) -> np.ndarray:
+    """Coefficients (2m+2, 3), ascending powers of (t - t_0), of the polynomial of degree
+    2m+1 with x^(j)(t_0) = jet0[j] and x^(j)(t_0 + h) = jet1[j], j = 0..m (jets (m+1, 3)).
+    Solved in s = (t - t_0)/h in [0, 1], where the system is well conditioned."""
+    m = len(jet0) - 1
+    n = 2 * m + 2
+    fact = np.array([math.factorial(j) for j in range(m + 1)], float)
+    a = np.zeros((n, 3))
+    a[: m + 1] = jet0 * (h ** np.arange(m + 1) / fact)[:, None]  # in powers of s
+    rhs = jet1 * (h ** np.arange(m + 1))[:, None]
+    V = np.zeros((m + 1, m + 1))
+    for j in range(m + 1):
+        for c, k in enumerate(range(m + 1, n)):
+            V[j, c] = math.prod(range(k - j + 1, k + 1))
+        for k in range(j, m + 1):
+            rhs[j] -= math.prod(range(k - j + 1, k + 1)) * a[k]
+    a[m + 1:] = np.linalg.solve(V, rhs)
+    return a / (h ** np.arange(n))[:, None]
+
+
+@dataclass(frozen=True)
+class PiecewiseMotion:
+    """x(t) = sum_k coefficients[i, k] (t - breakpoints[i])^k on [breakpoints[i],
+    breakpoints[i+1]]: a piecewise polynomial motion (the planner's ``spline`` family).
+
+    breakpoints (M+1,) s, increasing; coefficients (M, degree+1, 3), rad (m for z) per s^k.
+    Times outside [t_start, t_end] use the first or last piece. Complex t is evaluated on
+    the piece of its real part (for Cauchy's formula use :meth:`segment`, one polynomial).
+    """
+
+    breakpoints: np.ndarray
+    coefficients: np.ndarray
+
+    @property
+    def t_start(self) -> float:
+        return float(self.breakpoints[0])
+
+    @property
+    def t_end(self) -> float:
+        return float(self.breakpoints[-1])
+
+    @property
+    def degree(self) -> int:
+        return int(np.shape(self.coefficients)[1]) - 1
+
+    def _index(self, t) -> np.ndarray:
+        tr = np.real(np.atleast_1d(np.asarray(t)))
+        return np.clip(np.searchsorted(self.breakpoints, tr, side="right") - 1, 0,
+                       len(self.breakpoints) - 2)
+
+    def segment(self, t: float, side: int = 1) -> PolynomialMotion:
+        """The piece that holds t (at a breakpoint, the one after it for side = +1, before
+        it for side = -1) as a :class:`PolynomialMotion` centred at its start."""
+        i = int(self._index(t)[0])
+        if side < 0 and i > 0 and abs(float(t) - self.breakpoints[i]) <= 1e-12 * max(
+                1.0, abs(float(t))):
+            i -= 1
+        return PolynomialMotion(np.asarray(self.coefficients[i]), float(self.breakpoints[i]),
+                                float(self.breakpoints[i + 1]), float(self.breakpoints[i]))
+
+    def derivative(self, t, order: int = 0) -> np.ndarray:
+        """d^order x / dt^order at times t (N,), (N, 3); piece by piece."""
+        t = np.atleast_1d(np.asarray(t))
+        idx = self._index(t)
+        out = np.zeros(t.shape + (3,), dtype=np.result_type(t, float))
+        for i in np.unique(idx):
+            sel = idx == i
+            piece = PolynomialMotion(np.asarray(self.coefficients[i]), 0.0, 0.0,
+                                     float(self.breakpoints[i]))
+            out[sel] = piece.derivative(t[sel], order)
+        return out
+
+    def __call__(self, t):
+        return self.derivative(t, 0), self.derivative(t, 1), self.derivative(t, 2)
+
+    def jet(self, t: float, order: int) -> np.ndarray:
+        """(order + 1, 3): x and its derivatives 1..order at the time t (the piece after t)."""
+        return self.segment(t).jet(t, order)
+
+    def piecewise(self) -> dict:
+        """{'breakpoints': [...], 'coefficients': [segment][coordinate][power]}, ascending
+        powers of (t - breakpoints[segment])."""
+        return {"breakpoints": [float(v) for v in self.breakpoints],
+                "coefficients": [np.asarray(c, float).T.tolist() for c in self.coefficients]}
+
+
+def hermite_spline(breakpoints, jets) -> PiecewiseMotion:
+    """The C^m piecewise polynomial through jets at breakpoints: on each interval the
+    polynomial of degree 2m+1 that takes x and its first m derivatives ``jets[i]`` at both
+    ends. breakpoints (M+1,) s, strictly increasing; jets (M+1, m+1, 3). Linear in the
+    jets. Raises InputError for non-increasing breakpoints or non-finite jets."""
+    tb = np.asarray(breakpoints, float)
+    J = np.asarray(jets, float)
+    if tb.ndim != 1 or len(tb) < 2 or np.any(np.diff(tb) <= 0):
+        raise InputError(f"breakpoints = {tb.tolist()} are out of range: at least two, "
+                         "strictly increasing")
+    if J.shape[0] != len(tb) or J.ndim != 3 or J.shape[2] != 3 or not np.all(np.isfinite(J)):
+        raise InputError(f"jets of shape {J.shape} are out of range: ({len(tb)}, m+1, 3), "
+                         "finite")
+    coef = np.array([_hermite_segment(J[i], J[i + 1], tb[i + 1] - tb[i])
+                     for i in range(len(tb) - 1)])
+    return PiecewiseMotion(tb, coef)

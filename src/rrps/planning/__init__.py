@@ -1,0 +1,32 @@
+"""Planning motions that cross Type-2 singularities with bounded actuator forces.
+
+Paper Section 4.2 and Section 5, as stages (each a module):
+
+1. :mod:`~rrps.planning.knots`: the user's knots; singular ones snapped onto det A = 0
+   and classified (physical or chart);
+2. :mod:`~rrps.planning.conditions`: the crossing conditions at each physical singular
+   knot, eliminated (dependent values solved, the rest left to choose);
+3. :mod:`~rrps.planning.families`: the trajectory families (``spline``, ``polynomial``),
+   linear in their entries;
+4. :mod:`~rrps.planning.problem`: the NLP (constraints, objective, exact gradients);
+5. :mod:`~rrps.planning.solve`: multi-start SLSQP and its diagnostics;
+6. :mod:`~rrps.planning.result` and :mod:`~rrps.planning.finish`: the checked
+   :class:`Plan` with its status;
+
+with :func:`plan` (:mod:`~rrps.planning.planner`) putting them together, and the timing
+search (``free_ts``, ``max_duration``, ``objective='time'``). Units: s, rad (m for
+Config III's z), N. Settings: :mod:`~rrps.planning.settings`.
+"""
+
+from rrps.planning.knots import Knot, is_physical, knot_kind, path_knots, single_dof_knots
+from rrps.planning.planner import OBJECTIVES, plan
+from rrps.planning.problem import Limits
+from rrps.planning.result import (CrossingResult, OtherCrossing, Plan, PlanStatus, forces,
+                                  series_force)
+from rrps.planning.families import FAMILIES
+from rrps.planning.settings import PlannerSettings
+from rrps.planning.solve import SOLVERS
+
+__all__ = ["FAMILIES", "OBJECTIVES", "SOLVERS", "CrossingResult", "Knot", "Limits",
+           "OtherCrossing", "Plan", "PlanStatus", "PlannerSettings", "forces", "is_physical",
+           "knot_kind", "path_knots", "plan", "series_force", "single_dof_knots"]

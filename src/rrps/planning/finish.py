@@ -1,0 +1,157 @@
+"""Stage 6b of planning: turn the solver's point into a :class:`~rrps.planning.result.Plan`,
+checked on the fine grid (REPORT_SAMPLES points plus t_s and t_s +/- 1e-6 s)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from rrps import crossing as cr
+from rrps.planning.knots import Knot
+from rrps.planning.result import (CrossingResult, Plan, PlanStatus, forces, other_crossings)
+from rrps.planning.settings import BOUND_REL, FINAL_REL, REPORT_SAMPLES, SERIES_ORDER
+
+__all__ = ["finish"]
+
+_NAMES = ("rate", "accel", "jerk", "snap", "crackle", "pop")
+
+
+def _entry_name(mech, r, c) -> str:
+    nm = _NAMES[r - 1] if r <= len(_NAMES) else f"d{r}"
+    return f"{nm} {mech.config.coordinate_names[c]}"
+
+
+def _crossing(ctx, motion, s, jet, T, notes):
+    """(CrossingResult, (Taylor before, Taylor after, bounded)) at one singular knot."""
+    mech = ctx.mech
+    tays = [cr.motion_taylor(mech, motion.segment(s.t, side).recentred(s.t, jet), s.t,
+                             order=SERIES_ORDER) for side in (-1, 1)]
+    tay = tays[1]
+    k = tay.order
+    both = {r: cr.conditions(mech, tay, r, T, x_s=s.x, k=k) for r in cr.RULES}
+    both[ctx.rule] = [replace(c, automatic=bool(i < len(s.automatic) and s.automatic[i]))
+                      for i, c in enumerate(both[ctx.rule])]
+    ok = all(c.met for c in both["general"])
+    tau_ts = tuple(float(v) for v in cr.force_limit(tay, k)) if ok else None
+    if not s.physical:
+        notes.append(f"t = {s.t:g} s is a chart singularity (only the chart degenerates; "
+                     "the mechanism is not singular): no condition is needed and none "
+                     "was imposed; tau is bounded there whatever the boundary values")
+    elif not ok:
+        notes.append(f"t = {s.t:g} s: the conditions are not met; the forces are unbounded "
+                     "there")
+    other = "paper" if ctx.rule == "general" else "general"
+    chosen = tuple(_entry_name(mech, r, c) for (r, c) in s.choice + s.dependent)
+    res = CrossingResult(s.t, tuple(float(v) for v in s.x), s.kind, k,
+                         None if s.snapped_from is None else
+                         tuple(float(v) for v in s.snapped_from),
+                         np.asarray(jet, float), both[ctx.rule], both[other], tau_ts, chosen)
+    return res, (tays[0], tays[1], ok)
+
+
+def _checks(ctx, samples, notes) -> tuple[bool, bool, bool]:
+    """(stroke, bounds, limits) met on the fine samples, with notes where not."""
+    p = ctx.mech.params
+    eps = FINAL_REL * (p.q_max - p.q_min)
+    stroke = bool(np.all((samples.q >= p.q_min - eps) & (samples.q <= p.q_max + eps)))
+    if not stroke:
+        notes.append(f"the legs leave their stroke [{p.q_min:g}, {p.q_max:g}] m on this motion")
+    names = ctx.mech.config.coordinate_names
+    inside = True
+    for c, (lo, hi) in ctx.bounds.items():
+        tol = BOUND_REL * (hi - lo)
+        x = samples.x[:, c]
+        if np.min(x) < lo - tol or np.max(x) > hi + tol:
+            inside = False
+            notes.append(f"{names[c]} leaves its bounds [{lo:.6g}, {hi:.6g}] (reaches "
+                         f"{np.min(x):.6g} to {np.max(x):.6g})")
+    within = True
+    for name, lim, f in (("q-dot", ctx.limits.qd, samples.qd), ("q-ddot", ctx.limits.qdd,
+                                                                  samples.qdd),
+                         ("tau", ctx.limits.tau, samples.tau)):
+        if lim is None:
+            continue
+        peak = np.max(np.abs(f), axis=0)
+        over = peak > np.asarray(lim) * (1 + FINAL_REL)
+        if np.any(over):
+            within = False
+            notes.append(f"limit on {name} exceeded: peaks {np.round(peak, 4).tolist()} "
+                         f"against {list(lim)}")
+    return stroke, inside, within
+
+
+def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
+    """The plan at the solver's point (see the module)."""
+    mech = ctx.mech
+    v, _, _ = prob.entries(res.u)
+    lay = prob.layout.with_vector(v)
+    motion = lay.motion()
+    T = float(lay.times[-1] - lay.times[0])
+    sites = prob.sites
+    if lay.family == "polynomial" and sites:  # held exactly at the first singular knot
+        motion = motion.recentred(sites[0].t, lay.jets[sites[0].index, : sites[0].m + 1])
+    crossings, singular = [], {}
+    for s in sites:
+        c, series = _crossing(ctx, motion, s, lay.jets[s.index, : s.m + 1], T, notes)
+        crossings.append(c)
+        singular[s.t] = series
+    fine = np.linspace(motion.t_start, motion.t_end, REPORT_SAMPLES)
+    extra = [ts + d for ts in singular for d in (-1e-6, 0.0, 1e-6)]
+    samples = forces(mech, motion, np.unique(np.concatenate([fine, extra])), singular)
+    tau_max = np.max(np.abs(samples.tau), axis=0)
+    others = other_crossings(mech, motion, list(singular))
+    phys = [o for o in others if o.kind != "chart"]
+    if phys:
+        notes.append("the motion crosses det A = 0 away from the planned knots, where no "
+                     "condition holds, at t = " + ", ".join(f"{o.t:.6g}" for o in phys[:6])
+                     + (f" and {len(phys) - 6} more" if len(phys) > 6 else "")
+                     + " s (physical): the forces are unbounded there")
+        tau_max = np.full(3, np.inf)
+    stroke, inside, within = _checks(ctx, samples, notes)
+    bounded = bool(np.all(np.isfinite(tau_max))) and all(c.bounded for c in crossings)
+    if forced and not bounded:
+        status = PlanStatus.FORCED
+    elif bounded and stroke and inside and within:
+        status = PlanStatus.BOUNDED
+    else:
+        status = PlanStatus.NO_BOUNDED_PLAN
+        notes.append(f"no bounded plan within the constraints: the smallest violation the "
+                     f"global search found is {res.violation:.3g} on '{res.violated or 'none'}'"
+                     " (scaled: fraction of the stroke, bound range or limit; of |det J| at "
+                     "the knots for clearance)" if not res.feasible else
+                     "no bounded plan: the solver's point met every constraint on its samples "
+                     "but not on the fine check (see the notes above)")
+    knots = [Knot(float(t), tuple(lay.jets[i, 0]), tuple(tuple(r) for r in lay.jets[i, 1:4]))
+             for i, t in enumerate(lay.times)]
+    objective = {"name": ctx.objective,
+                 "value": (float(np.max(tau_max)) if ctx.objective == "peak" else
+                           T if ctx.objective == "time" else
+                           float(np.trapezoid(np.sum(samples.tau ** 2, axis=1), samples.t))),
+                 "units": {"peak": "N", "time": "s", "effort": "N^2 s"}[ctx.objective]}
+    pl = Plan(mech, motion, lay.family, tuple(knots), tuple(crossings), tuple(others),
+              samples, tau_max, ctx.rule, stroke, status, np.asarray(static, float), info,
+              objective, ctx.limits.to_dict(),
+              {mech.config.coordinate_names[c]: list(b) for c, b in ctx.bounds.items()},
+              tuple(notes), singular)
+    return replace(pl, notes=pl.notes + tuple(_practical(pl)))
+
+
+#: a plan whose peak exceeds the static lower bound by this factor gets a caveat
+PRACTICAL_RATIO = 10.0
+
+
+def _practical(pl: Plan) -> list[str]:
+    """Caveats a user running it on a robot needs."""
+    if not np.all(np.isfinite(pl.tau_max)) or pl.lower_bound <= 0:
+        return []
+    r = pl.peak / pl.lower_bound
+    out = [f"peak |tau| {pl.peak:.4g} N against the static lower bound {pl.lower_bound:.4g} N "
+           f"(no rest-to-rest plan peaks lower): ratio {r:.3g}"]
+    if r > PRACTICAL_RATIO:
+        out.append(f"caveat: the peak is {r:.3g} times the static force over a "
+                   f"{pl.duration:.3g} s motion (peak q-ddot "
+                   f"{np.max(np.abs(pl.samples.qdd)):.3g} m/s^2): check the actuators can give "
+                   "it before running it; a longer duration (--max-duration) or other knots "
+                   "may do better")
+    return out

@@ -1,0 +1,139 @@
+"""Stage 1 of planning: the knots a user gives, and the singular ones among them.
+
+A knot is a time, a pose and derivative values (nan = chosen by the planner). Interior
+knots within SNAP of a zero of det A along the first moving coordinate are moved onto it
+and classified: ``physical`` (the chart-free J loses rank: crossing conditions needed) or
+``chart`` (only the chart degenerates: no condition). Units: s, rad (m for z).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rrps import crossing as cr
+from rrps.model import InputError, Mechanism
+from rrps.planning.settings import SNAP
+from rrps.singularity import CLUSTER, RANK_TOL, physical_measure, root_cluster
+from rrps.trajectory import PolynomialMotion
+
+__all__ = ["Knot", "is_physical", "knot_kind", "path_knots", "single_dof_knots", "snap"]
+
+
+@dataclass(frozen=True)
+class Knot:
+    """One knot of a planned motion: time t (s), position x (3,), and x^(j)(t) for
+    j = 1..len(derivatives) (each (3,); nan = free, chosen by the planner)."""
+
+    t: float
+    x: tuple[float, float, float]
+    derivatives: tuple[tuple[float, float, float], ...] = ((0.0,) * 3,) * 3
+
+
+def _check_times(ts) -> list[float]:
+    ts = [float(v) for v in ts]
+    if not all(math.isfinite(v) for v in ts) or any(b <= a for a, b in zip(ts, ts[1:])):
+        raise InputError(f"times = {ts} are out of range: finite, strictly increasing")
+    return ts
+
+
+def path_knots(fixed, varied, through, times, rates=None, accels=None,
+               jerks=None) -> list[Knot]:
+    """Knots of a path on which the coordinates ``varied`` move.
+
+    fixed (3,): values of the other coordinates (entries at ``varied`` ignored); through:
+    one list of positions per varied coordinate (rad or m), at ``times`` (s); rates,
+    accels, jerks: one list per varied coordinate over the interior knots (None or nan =
+    free), or None (all free). Rest (zero velocity, acceleration, jerk) at both ends."""
+    varied = [int(v) for v in varied]
+    ts = _check_times(times)
+    if len(through) != len(varied):
+        raise InputError(f"through = {len(through)} lists is out of range: one per varied "
+                         f"coordinate ({len(varied)})")
+    for pos in through:
+        if len(pos) != len(ts):
+            raise InputError(f"through/times = {len(pos)}/{len(ts)} values are out of "
+                             "range: one time per position")
+    if len(ts) < 2:
+        raise InputError(f"through = {len(ts)} positions is out of range: at least 2")
+    n_int = len(ts) - 2
+
+    def per(vals, name):
+        if vals is None:
+            return [[math.nan] * n_int for _ in varied]
+        if len(vals) != len(varied):
+            raise InputError(f"{name} is out of range: one list per varied coordinate "
+                             f"({len(varied)})")
+        out = []
+        for row in vals:
+            row = [math.nan if v is None else float(v) for v in row]
+            if len(row) != n_int:
+                raise InputError(f"{name} = {len(row)} values is out of range: one per "
+                                 f"interior knot ({n_int})")
+            out.append(row)
+        return out
+
+    ders = [per(rates, "rate"), per(accels, "accel"), per(jerks, "jerk")]
+    knots = []
+    for j, t in enumerate(ts):
+        x = [float(v) for v in fixed]
+        rows = [[0.0, 0.0, 0.0] for _ in range(3)]
+        for a, i in enumerate(varied):
+            x[i] = float(through[a][j])
+            if 0 < j < len(ts) - 1:
+                for o in range(3):
+                    rows[o][i] = ders[o][a][j - 1]
+        knots.append(Knot(t, tuple(x), tuple(tuple(r) for r in rows)))
+    return knots
+
+
+def single_dof_knots(fixed, index: int, positions, times, rates=None, accels=None,
+                     jerks=None) -> list[Knot]:
+    """Knots for a one-coordinate path (the paper's): coordinate ``index`` passes through
+    ``positions`` (rad or m) at ``times`` (s), the others stay at ``fixed``; rest at both
+    ends; at each interior knot the rate, acceleration and jerk given (lists over the
+    interior knots, None/nan = free)."""
+    wrap = (lambda v: None if v is None else [v])
+    return path_knots(fixed, [index], [positions], times, wrap(rates), wrap(accels),
+                      wrap(jerks))
+
+
+def snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, bool]:
+    """(x*, k, moved): the zero of det A along coordinate ``index`` within SNAP of x (k its
+    order along that line; k = 0 and x unchanged if there is none): the root cluster
+    (:func:`rrps.singularity.root_cluster`) of det A's Taylor polynomial along the line,
+    its coefficients by Cauchy's formula over the compiled kernel."""
+    e = np.zeros(3)
+    e[index] = 1.0
+    half = SNAP / CLUSTER
+    line = PolynomialMotion(np.array([x, e]), -1.0, 1.0, 0.0)
+    r = 0.5 * half
+    s, k = root_cluster(cr.motion_taylor(mech, line, 0.0, order=8, radius=r).delta, r, SNAP)
+    if k == 0:
+        return x, 0, False
+    xs = x.copy()
+    xs[index] += s
+    return xs, k, abs(s) > 1e-12
+
+
+#: |sin theta| below this: the ZXZ or tilt chart degenerates (its only singular points)
+CHART_SIN = 1e-2
+
+
+def is_physical(mech: Mechanism, x, tol: float = RANK_TOL) -> np.ndarray:
+    """Whether each zero of det A at x (n, 3) is physical. Both charts degenerate only at
+    sin theta = 0; elsewhere E has full rank, so det A = 0 means J has lost rank (A = 2
+    diag(q) J_act E): physical, no need to compute J. Near sin theta = 0, J decides."""
+    x = np.atleast_2d(x)
+    out = np.ones(len(x), bool)
+    near = np.abs(np.sin(x[:, 1])) < CHART_SIN
+    if np.any(near):
+        out[near] = physical_measure(mech, x[near]) < tol
+    return out
+
+
+def knot_kind(mech: Mechanism, x) -> str:
+    """'physical' or 'chart' for a zero of det A at x (3,)."""
+    return "physical" if is_physical(mech, np.asarray(x)[None])[0] else "chart"

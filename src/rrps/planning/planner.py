@@ -1,0 +1,351 @@
+"""The planner: knots -> singular sites -> family layout -> NLP -> timing -> checked plan.
+
+Paper Section 4.2 and Section 5, generalised: the crossing conditions at every knot on a
+physical zero of det A are equality constraints (eliminated), the legs' strokes, the
+clearance from every other physical singularity, the moving coordinates' bounds and
+optional actuator limits are inequality constraints, and the objective is the peak |tau|
+(epigraph form), the effort (integral of tau^2) or the duration.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import minimize
+
+from rrps import crossing as cr
+from rrps.dynamics import inverse_dynamics
+from rrps.model import InputError, Mechanism
+from rrps.planning.conditions import (Site, classify_dependence, jet_order, refuse_broken,
+                                      solve_site)
+from rrps.planning.families import FAMILIES, build_layout, knot_jet
+from rrps.planning.knots import Knot, knot_kind, snap
+from rrps.planning.problem import Limits, Problem
+from rrps.planning.result import Plan
+from rrps.planning.settings import PlannerSettings
+from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
+from rrps.planning.finish import finish
+from rrps.singularity import physical_det
+
+__all__ = ["OBJECTIVES", "plan"]
+
+OBJECTIVES = ("peak", "effort", "time")
+
+
+@dataclass
+class _Context:
+    """What every inner solve shares."""
+
+    mech: Mechanism
+    knots: list
+    sites: list
+    varied: tuple
+    rule: str
+    family: str
+    objective: str
+    limits: Limits
+    bounds: dict
+    settings: PlannerSettings
+    solver: str
+    optimise: bool
+    side0: float
+    F0: float
+    Dref: float
+
+
+def _validate(mech, knots, varied, rule, family, objective, solver):
+    if rule not in cr.RULES:
+        raise InputError(f"rule = {rule!r} is out of range: one of {', '.join(cr.RULES)}")
+    if family not in FAMILIES:
+        raise InputError(f"family = {family!r} is out of range: one of {', '.join(FAMILIES)}")
+    if objective not in OBJECTIVES:
+        raise InputError(f"objective = {objective!r} is out of range: one of "
+                         f"{', '.join(OBJECTIVES)}")
+    if solver not in SOLVERS:
+        raise InputError(f"solver = {solver!r} is out of range: one of {', '.join(SOLVERS)}")
+    varied = tuple(int(v) for v in varied)
+    if not varied or any(v not in (0, 1, 2) for v in varied) or len(set(varied)) != len(varied):
+        raise InputError(f"vary = {varied} is out of range: distinct coordinates 0, 1, 2")
+    knots = list(knots)
+    if len(knots) < 2:
+        raise InputError(f"knots = {len(knots)} is out of range: at least 2")
+    ts = [k.t for k in knots]
+    if any(b <= a for a, b in zip(ts, ts[1:])):
+        raise InputError(f"times = {ts} are out of range: strictly increasing")
+    vmask = np.zeros(3, bool)
+    vmask[list(varied)] = True
+    for kn in knots:
+        for d in kn.derivatives:
+            if np.any(np.isnan(d) & ~vmask):
+                raise InputError("a free value is out of range: only the varied coordinates "
+                                 "have free derivatives")
+    return knots, varied, vmask
+
+
+def _path_order(mech, xs, kn, varied, kpath) -> int:
+    """Order of delta's zero along the motion: the line's order when one coordinate moves,
+    else the order along the initial direction."""
+    if len(varied) == 1:
+        return kpath
+    d = np.array([0.0 if np.isnan(v) else v for v in kn.derivatives[0]])
+    if not np.any(d):
+        d = np.zeros(3)
+        d[varied[0]] = 1.0
+    tay = cr.motion_taylor(mech, cr.jet_motion(0.0, np.array([xs, d])), 0.0, order=8,
+                           radius=0.05)
+    return max(tay.order, 1)
+
+
+def _sites(mech, knots, varied, vmask, rule, family, duration, notes):
+    """Snap interior knots onto zeros of det A, classify them, split their free values."""
+    sites, out = [], list(knots)
+    for i, kn in enumerate(knots[1:-1], start=1):
+        x = np.array(kn.x, float)
+        xs, kpath, moved = snap(mech, x, varied[0])
+        if not kpath:
+            continue
+        if moved:
+            notes.append(f"knot {i} (t = {kn.t:g} s) moved onto the zero of det A: "
+                         f"coordinate {varied[0]} = {xs[varied[0]]:.10g} "
+                         f"(given {x[varied[0]]:.10g})")
+        out[i] = Knot(kn.t, tuple(xs), kn.derivatives)
+        k = _path_order(mech, xs, kn, varied, kpath)
+        m = jet_order(rule, k, family)
+        jet = knot_jet(out[i], True, m, vmask)
+        free = [(r, c) for r in range(1, m + 1) for c in varied if np.isnan(jet[r, c])]
+        a, b = knots[i - 1], knots[i + 1]
+        for (r, c) in free:
+            jet[r, c] = (b.x[c] - a.x[c]) / (b.t - a.t) if r == 1 else 0.0
+        site = Site(i, kn.t, xs, knot_kind(mech, xs), k, m, jet, free, vmask,
+                    snapped_from=x if moved else None)
+        classify_dependence(mech, site, rule, duration)
+        sites.append(site)
+    return out, sites
+
+
+def _bounds(mech, knots, varied, given) -> dict:
+    """{coordinate: (lo, hi)}: the range the knots span, or the user's (which must hold
+    every knot)."""
+    names = mech.config.coordinate_names
+    out = {}
+    for c in varied:
+        vals = [k.x[c] for k in knots]
+        lo, hi = min(vals), max(vals)
+        if given and c in given:
+            glo, ghi = (float(v) for v in given[c])
+            if not (math.isfinite(glo) and math.isfinite(ghi) and glo < ghi):
+                raise InputError(f"bounds {names[c]} = {glo}:{ghi} is out of range: lo < hi")
+            if glo > lo + 1e-12 or ghi < hi - 1e-12:
+                raise InputError(f"bounds {names[c]} = {glo:.6g}:{ghi:.6g} is out of range: "
+                                 f"must hold every knot ({lo:.6g} to {hi:.6g})")
+            lo, hi = glo, ghi
+        out[c] = (lo, hi)
+    for c in (given or {}):
+        if c not in varied:
+            raise InputError(f"bounds {names[c]} is out of range: only moving coordinates "
+                             "have bounds")
+    return out
+
+
+def _static(mech, knots) -> np.ndarray:
+    """max |tau| per leg at rest at the first and last knots, N (3,)."""
+    x = np.array([knots[0].x, knots[-1].x], float)
+    z = np.zeros_like(x)
+    return np.max(np.abs(inverse_dynamics(mech, x, z, z).tau), axis=0)
+
+
+def _check_given(ctx: _Context, force: bool, duration: float) -> bool:
+    """Refuse (InputError) values the user fixed that break a condition, unless force;
+    True when some physical site's conditions are broken (a forced plan)."""
+    broken = False
+    for s in ctx.sites:
+        if not s.physical:
+            continue
+        _, conds = solve_site(ctx.mech, s, s.jet, ctx.rule, duration, s.dependent)
+        if not force:
+            refuse_broken(ctx.mech, s, conds)
+        broken |= not all(c.met for c in conds)
+    return broken
+
+
+def _clearance_reference(mech, knots, sites) -> tuple[float, float, list]:
+    """(sign of det J at the first knot, |det J| scale at the knots, notes)."""
+    on_site = {s.index for s in sites}
+    D = physical_det(mech, np.array([k.x for k in knots], float))
+    Dref = float(np.max(np.abs([d for i, d in enumerate(D) if i not in on_site])))
+    notes, side = [], float(np.sign(D[0]) or 1.0)
+    flips = 0
+    for i, d in enumerate(D[1:], start=1):
+        if i in on_site:
+            flips += next(s for s in sites if s.index == i).physical
+            continue
+        want = side * (-1) ** flips
+        if np.sign(d) != want and abs(d) > 1e-9 * Dref:
+            notes.append(f"knot {i} lies across a physical singularity from the knots before "
+                         "it, with no knot on it: put a knot on that singularity (rrps "
+                         "singularities finds it), or no plan can cross it with bounded forces")
+    return side, max(Dref, 1e-12), notes
+
+
+def _times(knots, c: float, fractions: dict) -> np.ndarray:
+    """Knot times scaled by c about the first, with each singular knot i in ``fractions``
+    placed at that fraction of the gap between its neighbours."""
+    t0 = knots[0].t
+    t = np.array([t0 + c * (k.t - t0) for k in knots])
+    for i, f in fractions.items():
+        t[i] = t[i - 1] + f * (t[i + 1] - t[i - 1])
+    return t
+
+
+def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
+    """The NLP at knot times ``times`` and its multi-start solution."""
+    knots = [Knot(float(t), k.x, k.derivatives) for k, t in zip(ctx.knots, times)]
+    sites = [replace(s, t=float(times[s.index])) for s in ctx.sites]
+    inner_obj = "peak" if ctx.objective == "time" else ctx.objective
+    windows = (ctx.settings.windows if ctx.family == "spline" and any(s.physical for s in sites)
+               else ctx.settings.windows[:1])
+    probs = [Problem(ctx.mech, build_layout(knots, sites, ctx.varied, ctx.family,
+                                            ctx.settings.breaks, w),
+                     sites, ctx.rule, ctx.varied, ctx.limits, ctx.bounds, inner_obj,
+                     ctx.settings, ctx.side0, ctx.F0, ctx.Dref) for w in windows]
+    return solve(probs, ctx.solver, ctx.optimise)
+
+
+def _key(res: SolveResult) -> tuple:
+    return (not res.feasible, res.violation if not res.feasible else res.value)
+
+
+def _outer(ctx: _Context, c_range, free_ts: bool):
+    """Choose the duration scale in c_range and, with free_ts, the singular knots' places
+    between their neighbours: a coarse grid, then bounded Nelder-Mead from its best."""
+    phys = [s.index for s in ctx.sites if s.physical] if free_ts else []
+    kn = ctx.knots
+    f0 = [(kn[i].t - kn[i - 1].t) / (kn[i + 1].t - kn[i - 1].t) for i in phys]
+    lo, hi = c_range
+    cs = [hi] if lo == hi else list(np.geomspace(lo, hi, 4))
+    seen = {}
+
+    def run(p):
+        p = tuple(float(v) for v in p)
+        if p not in seen:
+            c = math.exp(p[0]) if lo != hi else hi
+            seen[p] = _inner(ctx, _times(kn, c, dict(zip(phys, p[1:]))))
+        return seen[p]
+
+    grid = [(math.log(c),) + tuple(f) for c in cs
+            for f in ([f0] + ([[0.3] * len(phys), [0.7] * len(phys)] if phys else []))]
+    best = min(grid, key=lambda p: _key(run(p)[1]))
+    dims = ([(math.log(lo), math.log(hi))] if lo != hi else [(best[0], best[0])]) + \
+        [(0.1, 0.9)] * len(phys)
+    if ctx.optimise and any(a < b for a, b in dims):
+        def f(p):
+            r = run(p)[1]
+            return (1e3 + r.violation) if not r.feasible else r.value
+
+        minimize(f, np.array(best), method="Nelder-Mead", bounds=dims,
+                 options={"maxfev": ctx.settings.outer, "xatol": 1e-3, "fatol": 1e-4})
+    p = min(seen, key=lambda q: _key(seen[q][1]))
+    return seen[p]
+
+
+def _min_time(ctx: _Context, c_hi: float):
+    """The shortest duration (scale of the knot times, <= c_hi) with a plan within every
+    constraint and limit: bisection on the scale, from c_hi down."""
+    prob, res = _inner(ctx, _times(ctx.knots, c_hi, {}))
+    if not res.feasible:
+        return prob, res
+    lo, hi, best = 0.0, c_hi, (prob, res)
+    for _ in range(ctx.settings.time_steps):
+        c = 0.5 * (lo + hi) if lo > 0 else hi / 2
+        pr, rs = _inner(ctx, _times(ctx.knots, c, {}))
+        if rs.feasible:
+            hi, best = c, (pr, rs)
+        else:
+            lo = c
+    return best
+
+
+def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "spline",
+         objective: str = "peak", limits: Limits | None = None, bounds: dict | None = None,
+         force: bool = False, optimise: bool = True, free_ts: bool = False,
+         max_duration: float | None = None, solver: str = "slsqp",
+         settings: PlannerSettings | None = None) -> Plan:
+    """Plan a motion through ``knots`` that crosses every Type-2 singularity at an interior
+    knot with bounded forces (paper Section 4.2, generalised; see the module).
+
+    Parameters
+    ----------
+    mech : Mechanism
+    knots : list of Knot
+        Times (s), poses and derivative values (nan = the planner's choice). Interior
+        knots within SNAP of a zero of det A along the first varied coordinate are
+        snapped onto it.
+    varied : sequence of int
+        The coordinates that move (0, 1, 2).
+    rule : {'general', 'paper'}
+        The order-k rule or the paper's Eqs. 14, 18, 20.
+    family : {'spline', 'polynomial'}
+        C^m Hermite spline with free shape, or the paper's single polynomial.
+    objective : {'peak', 'effort', 'time'}
+        max |tau| (N), integral of tau^2 (N^2 s), or the duration (needs ``limits``).
+    limits : Limits, optional
+        Per-leg limits on q-dot, q-ddot and |tau|.
+    bounds : dict, optional
+        {coordinate: (lo, hi)} (rad or m); default the range the knots span.
+    force : bool
+        Plan user-fixed values that break a condition (status ``forced``).
+    optimise : bool
+        False: the values given, dependents solved, no search.
+    free_ts : bool
+        Let each physical singular knot's time move between its neighbours.
+    max_duration : float, optional
+        Let the planner choose the duration up to this (s).
+    solver : {'slsqp', 'trust-constr'}
+    settings : PlannerSettings, optional
+
+    Returns
+    -------
+    Plan
+        With ``status`` bounded, no_bounded_plan or forced.
+
+    Raises
+    ------
+    InputError
+        Bad input, or fixed values that break a condition (unless ``force``).
+    """
+    started = time.perf_counter()
+    settings = settings or PlannerSettings()
+    knots, varied, vmask = _validate(mech, knots, varied, rule, family, objective, solver)
+    duration = knots[-1].t - knots[0].t
+    if max_duration is not None and not (math.isfinite(max_duration) and max_duration > 0):
+        raise InputError(f"max_duration = {max_duration} is out of range: > 0 s")
+    limits = limits or Limits()
+    if objective == "time" and not limits.any:
+        raise InputError("objective = time is out of range without limits: give --limits "
+                         "(q-dot, q-ddot or tau), or the shortest motion has unbounded forces")
+    notes: list[str] = []
+    knots, sites = _sites(mech, knots, varied, vmask, rule, family, duration, notes)
+    side0, Dref, cnotes = _clearance_reference(mech, knots, sites)
+    notes += cnotes
+    static = _static(mech, knots)
+    ctx = _Context(mech, knots, sites, varied, rule, family, objective, limits,
+                   _bounds(mech, knots, varied, bounds), settings, solver, optimise,
+                   side0, max(float(np.max(static)), 1e-3), Dref)
+    forced = _check_given(ctx, force, duration)
+    c_hi = 1.0 if max_duration is None else max_duration / duration
+    if objective == "time":
+        prob, res = _min_time(ctx, c_hi)
+    elif free_ts or max_duration is not None:
+        prob, res = _outer(ctx, (c_hi / 16 if max_duration is not None else 1.0, c_hi), free_ts)
+    else:
+        prob, res = _inner(ctx, _times(knots, 1.0, {}))
+    info = {"name": "SLSQP" if solver == "slsqp" else solver, "starts": res.starts,
+            "candidates": settings.candidates if optimise else 0,
+            "iterations": res.iterations, "optimality": res.optimality,
+            "message": res.message, "feasible": res.feasible,
+            "violation": res.violation, "violated": res.violated, "active": res.active,
+            "choices": choice_names(prob), "wall_s": time.perf_counter() - started}
+    return finish(ctx, prob, res, info, forced, static, notes)

@@ -1,0 +1,331 @@
+"""Stage 4 of planning: the NLP at fixed knot times, its constraints and objective.
+
+Decision vector: the layout's *choice* entries (scaled), plus the epigraph variable s for
+the peak objective. Every evaluation solves the crossing conditions for the dependent
+entries (elimination, :mod:`rrps.planning.conditions`), samples the motion through the
+family's linear basis, and runs the compiled kernel with complex-step derivatives (exact to
+rounding) for tau, q, q-dot and q-ddot; the chart-free det J and its gradient come the same
+way. Constraint rows, each scaled to O(1) and >= 0 when met:
+
+* ``peak``: s - tau_ij / F0 and s + tau_ij / F0 (epigraph of max |tau|; F0 the static
+  lower bound);
+* ``stroke``: q_min <= q <= q_max (fraction of the stroke);
+* ``clearance``: det J keeps the side it must have between the planned physical crossings,
+  by ``clearance`` |det J at the knots|, reduced linearly to 0 within ``funnel`` T of each
+  planned crossing: another zero of det J, or a tangential touch, breaks it;
+* ``bounds``: each moving coordinate in its range (default: what the knots span);
+* ``limit q-dot``, ``limit q-ddot``, ``limit tau``: optional per-leg limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rrps import crossing as cr
+from rrps.planning.conditions import sensitivity, solve_site
+from rrps.planning.families import CHOICE, DEP, Layout, sample_basis
+from rrps.planning.settings import COMPLEX_STEP, PlannerSettings
+from rrps.singularity import physical_det, physical_det_gradient
+
+__all__ = ["Limits", "Problem"]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per-leg actuator limits (3,) each, or None: qd (m/s), qdd (m/s^2), tau (N)."""
+
+    qd: tuple | None = None
+    qdd: tuple | None = None
+    tau: tuple | None = None
+
+    def to_dict(self) -> dict:
+        return {"qd_max_m_s": self.qd, "qdd_max_m_s2": self.qdd, "tau_max_N": self.tau}
+
+    @property
+    def any(self) -> bool:
+        return any(v is not None for v in (self.qd, self.qdd, self.tau))
+
+
+def kernel_with_gradient(mech, x, xd, xdd, grad: bool = True):
+    """tau, q, qd, qdd (N, 3) at the samples and their Jacobians (N, 3, 9) with respect to
+    (x, x-dot, x-ddot) per sample, by complex steps through the compiled kernel (with
+    ``grad`` False, Jacobians of shape (N, 3, 0) and real arithmetic only)."""
+    n = len(x)
+    if not grad:
+        Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, x, xd, xdd)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = 2 * q * sig / dlt[:, None]
+        return [(f, np.zeros((n, 3, 0))) for f in (tau, q, qd, qdd)]
+    base = np.concatenate([x, xd, xdd], axis=1)  # (N, 9)
+    Z = np.repeat(base[None], 10, axis=0).astype(complex)
+    for d in range(9):
+        Z[d + 1, :, d] += 1j * COMPLEX_STEP
+    Z = Z.reshape(-1, 9)
+    Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, Z[:, :3], Z[:, 3:6], Z[:, 6:])
+    tau = 2 * q * sig / dlt[:, None]
+    out = []
+    for f in (tau, q, qd, qdd):
+        f = f.reshape(10, n, 3)
+        out.append((np.real(f[0]), np.moveaxis(np.imag(f[1:]) / COMPLEX_STEP, 0, -1)))
+    return out
+
+
+class Problem:
+    """The NLP at fixed knot times (see the module). ``sites``: the singular knots (their
+    dependent/choice split set); ``bounds`` {coordinate: (lo, hi)}; ``sides``: the sign
+    det J must have before the first planned physical crossing (it flips at each)."""
+
+    def __init__(self, mech, layout: Layout, sites, rule, varied, limits: Limits, bounds,
+                 objective: str, settings: PlannerSettings, sides: float, F0: float,
+                 Dref: float):
+        self.mech, self.layout, self.sites, self.rule = mech, layout, sites, rule
+        self.varied, self.limits, self.bounds, self.objective = varied, limits, bounds, objective
+        self.settings, self.F0, self.Dref = settings, F0, Dref
+        t0, tf = float(layout.times[0]), float(layout.times[-1])
+        self.T = tf - t0
+        roles = layout.roles()
+        self.free = np.nonzero((roles == CHOICE) | (roles == DEP))[0]
+        self.choice = np.nonzero(roles == CHOICE)[0]
+        pos = {int(f): i for i, f in enumerate(self.free)}
+        self._free_of_choice = np.array([pos[int(c)] for c in self.choice], int)
+        self._site_maps = [self._site_map(s, pos) for s in sites]
+        self.t = self._sample_times(t0, tf)
+        self.S0, self.S = sample_basis(layout, self.t, self.free)
+        # positions are linear in the entries: the bounds are checked on a grid DENSE times
+        # finer, cell by cell (the extreme sample of each cell), at no kernel cost
+        self.t_dense = np.linspace(t0, tf, self.DENSE * (settings.samples - 1) + 1)
+        X0, XS = sample_basis(layout, self.t_dense, self.free)
+        self.X0, self.XS = X0[0], XS[0]
+        self.z0 = layout.vector()[self.choice]
+        self.scale = self._scales()
+        self._signs, self._margin = self._clearance_pattern(sides)
+        self._cache: dict = {}
+        self._last = {}
+
+    #: refinement of the grid the bounds are checked on
+    DENSE = 8
+
+    # ---------------------------------------------------------------- set-up
+    def _sample_times(self, t0, tf):
+        s = self.settings
+        t = list(np.linspace(t0, tf, s.samples))
+        for site in self.sites:
+            t += [site.t - 4 * s.window * self.T, site.t + 4 * s.window * self.T]
+        t = np.unique(np.clip(t, t0, tf))
+        keep = np.ones(len(t), bool)
+        for site in self.sites:
+            keep &= np.abs(t - site.t) > s.window * self.T
+        return t[keep]
+
+    def _site_map(self, site, pos):
+        """Flat indices of a site's dependents and choices, and where they sit in the free
+        vector and among the choices."""
+        lay = self.layout
+        dep = [lay.entry(site.index, r, c) for r, c in site.dependent]
+        cho = [lay.entry(site.index, r, c) for r, c in site.choice]
+        cidx = {int(c): i for i, c in enumerate(self.choice)}
+        return dict(dep=np.array(dep, int), dep_free=np.array([pos[d] for d in dep], int),
+                    cho_z=np.array([cidx[c] for c in cho], int))
+
+    def _scales(self):
+        lay = self.layout
+        x = lay.jets[:, 0]
+        span = np.maximum(np.ptp(x, axis=0), 1e-3)
+        T = self.T
+        full = np.concatenate([
+            (span[None, None, :] / T ** np.arange(lay.order + 1)[None, :, None]
+             * np.ones(lay.jets.shape)).ravel(),
+            (span[None, None, :] / T ** np.arange(lay.order + 1)[None, :, None]
+             * np.ones(lay.extra.shape)).ravel()])
+        return full[self.choice]
+
+    def _clearance_pattern(self, side0):
+        """Expected sign of det J at each sample, and the required margin (funnel near
+        each planned physical crossing)."""
+        s = self.settings
+        signs = np.full(len(self.t), float(side0))
+        margin = np.full(len(self.t), s.clearance)
+        for site in self.sites:
+            if site.physical:
+                signs[self.t > site.t] *= -1.0
+                margin = np.minimum(margin, s.clearance * np.minimum(
+                    1.0, np.abs(self.t - site.t) / (s.funnel * self.T)))
+        return signs, margin
+
+    # ---------------------------------------------------------------- evaluation
+    def entries(self, u, grad: bool = True):
+        """(v, dv_free/du, conditions per site): all entries for scaled choices u (with
+        ``grad`` False the derivative has no columns)."""
+        z = self.z0 + np.asarray(u, float) * self.scale
+        v = self.layout.vector().copy()
+        v[self.choice] = z
+        if not grad:
+            for site in self.sites:
+                if site.physical:
+                    jet = self.layout.with_vector(v).jets[site.index, : site.m + 1].copy()
+                    jet, _ = solve_site(self.mech, site, jet, self.rule, self.T, site.dependent)
+                    for (r, c), idx in zip(site.dependent, self._site_map_of(site)["dep"]):
+                        v[idx] = jet[r, c]
+            return v, np.zeros((len(self.free), 0)), None
+        dvz = np.zeros((len(self.free), len(z)))
+        dvz[self._free_of_choice, np.arange(len(z))] = 1.0
+        conds = []
+        for site, mp in zip(self.sites, self._site_maps):
+            m = site.m
+            lay = self.layout.with_vector(v)
+            jet = lay.jets[site.index, : m + 1].copy()
+            if not site.physical:
+                conds.append(None)
+                continue
+            jet, cs = solve_site(self.mech, site, jet, self.rule, self.T, site.dependent)
+            conds.append(cs)
+            for (r, c), idx in zip(site.dependent, mp["dep"]):
+                v[idx] = jet[r, c]
+            if len(mp["dep"]):
+                sens = sensitivity(self.mech, site, jet, self.rule, self.T)
+                dvz[mp["dep_free"][:, None], mp["cho_z"][None, :]] = sens
+        return v, dvz * self.scale[None, :], conds
+
+    def _site_map_of(self, site):
+        return self._site_maps[self.sites.index(site)]
+
+    def evaluate(self, u, grad: bool = True):
+        """Samples, kernel outputs and their gradients with respect to u (cached; with
+        ``grad`` False, values only)."""
+        key = (np.asarray(u, float).tobytes(), grad)
+        if key in self._cache:
+            return self._cache[key]
+        if not grad and (key[0], True) in self._cache:
+            return self._cache[(key[0], True)]
+        v, dvu, conds = self.entries(u, grad)
+        vf = v[self.free]
+        samp = self.S0 + self.S @ vf                       # (3, N, 3)
+        dsamp = np.einsum("dncf,fu->dncu", self.S, dvu)    # (3, N, 3, nu)
+        (tau, Jt), (q, Jq), (qd, Jqd), (qdd, Jqdd) = kernel_with_gradient(
+            self.mech, samp[0], samp[1], samp[2], grad)
+        din = np.concatenate([dsamp[0], dsamp[1], dsamp[2]], axis=1)  # (N, 9, nu)
+        if grad:
+            D, dD = physical_det_gradient(self.mech, samp[0])
+        else:
+            D, dD = physical_det(self.mech, samp[0]), np.zeros((len(samp[0]), 3))
+            Jt = Jq = Jqd = Jqdd = np.zeros((len(samp[0]), 3, 9))
+        xd_ = self.X0 + self.XS @ vf
+        dxd_ = np.einsum("ncf,fu->ncu", self.XS, dvu)
+        ev = dict(v=v, conds=conds, x=samp[0], dx=dsamp[0], tau=tau, xg=xd_, dxg=dxd_,
+                  dtau=np.einsum("noi,niu->nou", Jt, din), q=q,
+                  dq=np.einsum("noi,niu->nou", Jq, din), qd=qd,
+                  dqd=np.einsum("noi,niu->nou", Jqd, din), qdd=qdd,
+                  dqdd=np.einsum("noi,niu->nou", Jqdd, din), D=D,
+                  dD=np.einsum("ni,niu->nu", dD, dsamp[0]))
+        self._cache = {key: ev}
+        return ev
+
+    # ---------------------------------------------------------------- NLP rows
+    #: weight of the elastic variable e (every row but the epigraph is relaxed to g + e >= 0
+    #: with e >= 0 and rho e added to the objective, so that the linearised subproblem is
+    #: always consistent even far from feasibility; e = 0 at a feasible solution)
+    RHO = 1e3
+
+    @property
+    def n(self) -> int:
+        """Length of the NLP vector w = [u, (s), e] (s only for the peak objective)."""
+        return len(self.choice) + (self.objective == "peak") + 1
+
+    def rows(self, w, elastic: bool = True, grad: bool = True):
+        """(g, G, groups): constraint rows g(w) >= 0 (see the module), their Jacobian
+        (rows, n) and {group name: slice of rows}; ``elastic``: every row but the
+        epigraph relaxed by e = w[-1], and the row e >= 0 added. With ``grad`` False, G is
+        None."""
+        nu = len(self.choice)
+        ev = self.evaluate(np.asarray(w[:nu], float), grad)
+        g, G, groups = [], [], {}
+
+        def add(name, lo_val, lo_grad, hi_val=None, hi_grad=None, scale=1.0):
+            """Rows lo_val >= 0 (and hi_val >= 0), divided by scale."""
+            vals = [np.ravel(lo_val)] + ([] if hi_val is None else [np.ravel(hi_val)])
+            start = sum(len(a) for a in g)
+            g.append(np.concatenate(vals) / scale)
+            if grad:
+                grads = [np.reshape(lo_grad, (-1, nu))] + (
+                    [] if hi_val is None else [np.reshape(hi_grad, (-1, nu))])
+                G.append(np.concatenate(grads) / scale)
+            groups[name] = slice(start, start + len(g[-1]))
+
+        p = self.mech.params
+        tau, dtau = ev["tau"], ev["dtau"]
+        if self.objective == "peak":
+            s = w[nu] * self.F0
+            add("peak", s - tau, -dtau, s + tau, dtau, self.F0)
+        add("stroke", ev["q"] - p.q_min, ev["dq"], p.q_max - ev["q"], -ev["dq"],
+            p.q_max - p.q_min)
+        sg = self._signs / self.Dref
+        add("clearance", sg * ev["D"] - self._margin, sg[:, None] * ev["dD"])
+        cells = self.DENSE
+        for c, (lo, hi) in self.bounds.items():
+            xc = ev["xg"][:-1, c].reshape(-1, cells)
+            dxc = ev["dxg"][:-1, c].reshape(len(xc), cells, -1)
+            r = np.arange(len(xc))
+            imin, imax = np.argmin(xc, axis=1), np.argmax(xc, axis=1)
+            add(f"bounds {self.mech.config.coordinate_names[c]}", xc[r, imin] - lo,
+                dxc[r, imin], hi - xc[r, imax], -dxc[r, imax], max(hi - lo, 1e-9))
+        for name, lim, f in (("limit q-dot", self.limits.qd, "qd"),
+                             ("limit q-ddot", self.limits.qdd, "qdd"),
+                             ("limit tau", self.limits.tau, "tau")):
+            if lim is not None:
+                lim = np.asarray(lim, float)
+                val, dval = ev[f] / lim, ev["d" + f] / lim[None, :, None]
+                add(name, 1 - val, -dval, 1 + val, dval)
+        g = np.concatenate(g)
+        g[~np.isfinite(g)] = -1e6
+        if not grad:
+            return g, None, groups
+        G = np.hstack([np.concatenate(G), np.zeros((len(g), self.n - nu))])
+        G[~np.isfinite(G)] = 0.0
+        if self.objective == "peak":
+            G[groups["peak"], nu] = 1.0
+        if elastic:
+            relax = np.ones(len(g), bool)
+            if "peak" in groups:
+                relax[groups["peak"]] = False
+            g = g + relax * w[-1]
+            G[relax, -1] = 1.0
+            groups["elastic"] = slice(len(g), len(g) + 1)
+            g = np.append(g, w[-1])
+            G = np.vstack([G, np.eye(self.n)[-1]])
+        return g, G, groups
+    def objective_value(self, w):
+        """(f, grad f): the objective (scaled) at w."""
+        nu = len(self.choice)
+        grad = np.zeros(self.n)
+        grad[-1] = self.RHO
+        if self.objective == "peak":
+            grad[nu] = 1.0
+            return float(w[nu] + self.RHO * w[-1]), grad
+        ev = self.evaluate(np.asarray(w[:nu], float))
+        wt = np.gradient(self.t)  # trapezoid-like weights, s
+        E = float(np.sum(wt[:, None] * ev["tau"] ** 2)) / (self.F0 ** 2 * self.T)
+        dE = 2 * np.einsum("n,no,nou->u", wt, ev["tau"], ev["dtau"]) / (self.F0 ** 2 * self.T)
+        if not np.isfinite(E):
+            return 1e12, np.zeros(self.n)
+        grad[:nu] = dE
+        return E + self.RHO * float(w[-1]), grad
+
+    def peak(self, u) -> float:
+        """max |tau| over the NLP's samples, N."""
+        t = np.abs(self.evaluate(u, grad=False)["tau"])
+        return float(np.max(t)) if np.all(np.isfinite(t)) else np.inf
+
+    def violation(self, u) -> tuple[float, str]:
+        """(largest scaled violation of any row but the epigraph, its group) at u."""
+        w = np.concatenate([u, np.zeros(self.n - len(u))])
+        g, _, groups = self.rows(w, elastic=False, grad=False)
+        worst, name = 0.0, ""
+        for k, sl in groups.items():
+            if k == "peak" or sl.stop == sl.start:
+                continue
+            v = float(np.max(-g[sl]))
+            if v > worst:
+                worst, name = v, k
+        return worst, name

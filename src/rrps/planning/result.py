@@ -1,0 +1,310 @@
+"""Stage 6 of planning: the planned motion checked on a fine grid, as a typed result.
+
+Forces near each singular knot come from the Taylor series of sigma, delta and q with
+(t - t_s)^k divided out (exact, never 0/0), from the piece of the motion on each side of
+t_s. Every other zero of det A on the motion is located and classified. The status says
+what a user may run: ``bounded`` (every crossing bounded, no other physical crossing, legs
+in their strokes, coordinates in their bounds, within the limits), ``no_bounded_plan``
+(the smallest violation found is reported) or ``forced`` (values the user fixed break a
+condition, planned anyway with ``force``).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from rrps import crossing as cr
+from rrps.dynamics import InverseDynamics, inverse_dynamics
+from rrps.model import Mechanism
+from rrps.planning.knots import Knot, is_physical
+from rrps.planning.settings import (MAX_LOCATED, PHYSICAL_TOL, REPORT_SAMPLES, SERIES_WINDOW)
+from rrps.tables import csv_text
+
+__all__ = ["CrossingResult", "OtherCrossing", "Plan", "PlanStatus", "forces", "series_force"]
+
+
+class PlanStatus(str, enum.Enum):
+    """What a plan is (toppra-style return code); the value is the JSON string."""
+
+    BOUNDED = "bounded"
+    NO_BOUNDED_PLAN = "no_bounded_plan"
+    FORCED = "forced"
+
+
+@dataclass(frozen=True)
+class CrossingResult:
+    """What happens at one singular interior knot.
+
+    kind: 'physical' or 'chart'; order: order k of the zero of det A along the motion;
+    snapped_from: the position given, where the knot was moved onto the zero of det A;
+    jet: (m+1, 3) x and its derivatives at t; conditions: residuals
+    (:class:`rrps.crossing.Condition`) under the rule used; other_rule: the same under the
+    other rule; tau_ts: tau at t (the exact limit, N) or None when unbounded there;
+    chosen: names of the values the planner chose or solved."""
+
+    t: float
+    x: tuple[float, ...]
+    kind: str
+    order: int
+    snapped_from: tuple[float, ...] | None
+    jet: np.ndarray
+    conditions: list
+    other_rule: list
+    tau_ts: tuple[float, ...] | None
+    chosen: tuple[str, ...] = ()
+
+    @property
+    def bounded(self) -> bool:
+        return self.tau_ts is not None
+
+
+@dataclass(frozen=True)
+class OtherCrossing:
+    """A zero of det A on the motion away from every planned knot: time t (s), pose x,
+    kind ('physical', 'chart' or 'unclassified'), order k along the motion."""
+
+    t: float
+    x: tuple[float, ...]
+    kind: str
+    order: int
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned motion and its forces.
+
+    motion: :class:`rrps.trajectory.PolynomialMotion` or :class:`~rrps.trajectory.
+    PiecewiseMotion`; family: 'polynomial' or 'spline'; knots (free values filled in);
+    crossings: one per singular knot; other: every other zero of det A on the motion;
+    samples: inverse dynamics on REPORT_SAMPLES points plus t_s and t_s +/- 1e-6 s (at t_s
+    the exact limit); tau_max (3,) N per leg (inf when unbounded); status; solver,
+    objective, limits, bounds: what was asked and how it went (dicts, SI units);
+    static (3,): max |tau| per leg at rest at the end poses, N (no rest-to-rest plan can
+    peak lower); notes: plain-language findings."""
+
+    mech: Mechanism
+    motion: object
+    family: str
+    knots: tuple[Knot, ...]
+    crossings: tuple[CrossingResult, ...]
+    other: tuple[OtherCrossing, ...]
+    samples: InverseDynamics
+    tau_max: np.ndarray
+    rule: str
+    stroke_ok: bool
+    status: PlanStatus
+    static: np.ndarray
+    solver: dict = field(default_factory=dict)
+    objective: dict = field(default_factory=dict)
+    limits: dict = field(default_factory=dict)
+    bounds: dict = field(default_factory=dict)
+    notes: tuple[str, ...] = field(default=())
+    series: dict = field(default_factory=dict, repr=False)
+
+    def forces_at(self, t) -> np.ndarray:
+        """tau (N, 3), N, at times t along the planned motion, exact near each t_s."""
+        return forces(self.mech, self.motion, t, self.series).tau
+
+    @property
+    def bounded(self) -> bool:
+        """Every crossing bounded and no unbounded force anywhere (limits aside)."""
+        return bool(np.all(np.isfinite(self.tau_max))) and all(c.bounded for c in self.crossings)
+
+    @property
+    def duration(self) -> float:
+        return float(self.motion.t_end - self.motion.t_start)
+
+    @property
+    def peak(self) -> float:
+        return float(np.max(self.tau_max))
+
+    @property
+    def lower_bound(self) -> float:
+        """Largest static force at the end poses, N: a floor for the peak of any plan that
+        starts and ends at rest."""
+        return float(np.max(self.static))
+
+    def to_csv(self) -> str:
+        """Columns t, x1..x3, xd1..xd3, xdd1..xdd3 (the ``rrps dynamics`` input format),
+        q1..q3, tau1..tau3 (s; rad or m; per s; per s^2; m; N). The singular instants
+        themselves are left out (only the series gives tau there; see ``tau_ts``), so the
+        file feeds ``rrps dynamics`` and ``rrps verify`` as it is."""
+        s = self.samples
+        keep = ~np.isin(s.t, [c.t for c in self.crossings])
+        cols = ("t", "x1", "x2", "x3", "xd1", "xd2", "xd3", "xdd1", "xdd2", "xdd3",
+                "q1", "q2", "q3", "tau1", "tau2", "tau3")
+        return csv_text(cols, np.column_stack([s.t, s.x, s.xd, s.xdd, s.q, s.tau])[keep],
+                        digits=15)
+
+    def to_dict(self, varied) -> dict:
+        """The plan as JSON-ready data, SI units (rad, m, s, N); see ``rrps plan``.
+
+        ``boundary``: one dict (t_s, rate, accel, jerk and any higher derivative at t_s)
+        for a single singular knot, else a list; values are numbers for one moving
+        coordinate and {name: value} for several. ``coefficients`` (single polynomial
+        only): ascending powers of t. ``piecewise``: every family, {'breakpoints',
+        'coefficients' [segment][moving coordinate][power]} in powers of t - breakpoint.
+        Unbounded values are null."""
+        names = self.mech.config.coordinate_names
+        varied = tuple(varied)
+        val = (lambda row: float(row[varied[0]]) if len(varied) == 1
+               else {names[c]: float(row[c]) for c in varied})
+        bnd = [_boundary(c, val) for c in self.crossings]
+        pw = self.motion.piecewise()
+        pw["coefficients"] = [[seg[c] for c in varied] for seg in pw["coefficients"]]
+        pw["coordinates"] = [names[c] for c in varied]
+        finite = bool(np.all(np.isfinite(self.tau_max)))
+        d = {
+            "mechanism": self.mech.config.label(), "chart": self.mech.config.chart,
+            "family": self.family, "rule": self.rule, "status": self.status.value,
+            "degree": self.motion.degree, "duration_s": self.duration,
+            "knots": [{"t": k.t, "x": [float(v) for v in k.x]} for k in self.knots],
+            "boundary": bnd[0] if len(bnd) == 1 else bnd,
+            "piecewise": pw,
+            "residuals": [dict(t_s=c.t, **r.to_dict()) for c in self.crossings
+                          for r in c.conditions],
+            ("paper_rule" if self.rule == "general" else "general_rule"):
+                [dict(t_s=c.t, **r.to_dict()) for c in self.crossings for r in c.other_rule],
+            "bounded": self.status is PlanStatus.BOUNDED,
+            "tau_max": [float(v) for v in self.tau_max] if finite else None,
+            "tau_ts": _tau_ts(self.crossings),
+            "peak_N": self.peak if finite else None,
+            "static_lower_bound_N": self.lower_bound,
+            "peak_over_lower_bound": (self.peak / self.lower_bound if finite
+                                      and self.lower_bound > 0 else None),
+            "peak_qdd_m_s2": float(np.max(np.abs(self.samples.qdd))),
+            "other_singular_crossings": [{"t": o.t, "kind": o.kind, "order": o.order,
+                                          "x": list(o.x)} for o in self.other],
+            "stroke_ok": self.stroke_ok, "solver": self.solver, "objective": self.objective,
+            "limits": self.limits, "bounds": self.bounds, "notes": list(self.notes),
+        }
+        if self.family == "polynomial":
+            pc = self.motion.power_coefficients()
+            d["coefficients"] = ([float(v) for v in pc[:, varied[0]]] if len(varied) == 1
+                                 else {names[c]: [float(v) for v in pc[:, c]] for c in varied})
+        return d
+
+
+ORDERS = ("rate", "accel", "jerk", "snap", "crackle", "pop")
+
+
+def _boundary(c: CrossingResult, val) -> dict:
+    b = {"t_s": c.t, "kind": c.kind, "order": c.order, "position": val(c.jet[0])}
+    for j in range(1, len(c.jet)):
+        b[ORDERS[j - 1] if j <= len(ORDERS) else f"d{j}"] = val(c.jet[j])
+    if c.snapped_from is not None:
+        b["position_given"] = val(np.array(c.snapped_from))
+    return b
+
+
+def _tau_ts(crossings):
+    vals = [list(c.tau_ts) if c.tau_ts else None for c in crossings]
+    if not vals:
+        return None
+    return vals[0] if len(vals) == 1 else vals
+
+
+# --------------------------------------------------------------------------- forces
+def forces(mech: Mechanism, motion, t, singular: dict | None = None) -> InverseDynamics:
+    """Inverse dynamics along ``motion`` at times t (N,) (paper Eqs. 10-16).
+
+    ``singular`` maps each singular time t_s to (Taylor before, Taylor after, bounded):
+    the :class:`rrps.crossing.Taylor` of the pieces on each side of t_s (the same for one
+    polynomial) and whether the conditions hold. Within SERIES_WINDOW of the Cauchy radius
+    of t_s, tau comes from the series with (t - t_s)^k divided out (:func:`series_force`)."""
+    t = np.asarray(t, float)
+    x, xd, xdd = motion(t)
+    res = inverse_dynamics(mech, x, xd, xdd, t=t)
+    tau = res.tau.copy()
+    for ts, (left, right, bounded) in (singular or {}).items():
+        for tay, side in ((left, t < ts), (right, t >= ts)):
+            near = side & (np.abs(t - ts) <= SERIES_WINDOW * tay.radius)
+            if np.any(near):
+                tau[near] = series_force(tay, t[near] - ts, bounded)
+    return InverseDynamics(res.t, res.x, res.xd, res.xdd, res.q, res.qd, res.qdd, res.W_a,
+                           res.sigma, res.delta, tau)
+
+
+def series_force(tay: cr.Taylor, dt, bounded: bool) -> np.ndarray:
+    """tau = 2 q sigma / delta at t_s + dt (dt (N,), s) from the Taylor coefficients at
+    t_s, with (t - t_s)^k divided out of sigma and delta (k the order of delta's zero).
+    ``bounded``: the conditions hold (sigma_j = 0 for j < k, to their tolerance); then the
+    terms j < k are rounding and are dropped, and tau(t_s) = 2 q sigma_k / delta_k, the
+    limit. Otherwise they are kept: tau grows like (t - t_s)^(j - k), and is inf at t_s."""
+    dt = np.asarray(dt, float)
+    k = tay.order
+    pw = np.arange(len(tay.delta))
+    sig = tay.sigma.copy()
+    if bounded:
+        sig[:k] = 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        P = np.where(dt[:, None] == 0, (pw[None, :] == k) * 1.0, dt[:, None] ** (pw - k)[None, :])
+        Pn = P if not bounded else np.where(pw[None, :] < k, 0.0, P)
+        den = P[:, k:] @ tay.delta[k:]
+        num = Pn @ sig
+        q = (dt[:, None] ** pw[None, :]) @ tay.q
+        tau = 2 * q * num / den[:, None]
+    if not bounded and k:
+        tau[dt == 0] = np.inf
+    return tau
+
+
+# --------------------------------------------------------------------------- other zeros
+def _sign_changes(delta, t, singular_times) -> np.ndarray:
+    """Indices j where delta changes sign between t_j and t_j+1, or has a near-zero local
+    minimum of |delta|, away from the planned singular times."""
+    d = np.asarray(delta)
+    idx = list(np.nonzero(d[:-1] * d[1:] <= 0)[0])
+    a = np.abs(d)
+    scale = np.max(a) if len(a) else 1.0
+    loc = np.nonzero((a[1:-1] <= a[:-2]) & (a[1:-1] <= a[2:]) & (a[1:-1] < 1e-4 * scale))[0]
+    idx += list(loc + 1)
+    out = []
+    for j in sorted(set(idx)):
+        tj, tn = t[j], t[min(j + 1, len(t) - 1)]
+        if any(min(tj, tn) - 1e-9 <= ts <= max(tj, tn) + 1e-9 or abs(tj - ts) < 2 * (t[1] - t[0])
+               for ts in singular_times):
+            continue
+        out.append(j)
+    return np.array(out, int)
+
+
+def other_crossings(mech, motion, singular_times) -> list[OtherCrossing]:
+    """Every zero of det A on the motion away from the planned knots, located (Brent's
+    method on delta(t), or the minimum of |delta| for zeros of even order), with its kind
+    and its order along the motion."""
+    def delta(tt):
+        x, xd, xdd = motion(np.atleast_1d(tt))
+        return cr.evaluate(mech, x, xd, xdd)[2]
+
+    t = np.linspace(motion.t_start, motion.t_end, REPORT_SAMPLES)
+    d = delta(t)
+    scale = float(np.max(np.abs(d)))
+    f = (lambda v: float(delta(v)[0]))
+    found = []
+    cand = _sign_changes(d, t, singular_times)
+    for j in cand[:MAX_LOCATED]:
+        a, b = t[max(j - 1, 0)], t[min(j + 1, len(t) - 1)]
+        if d[j] * d[min(j + 1, len(t) - 1)] < 0:
+            ts = brentq(f, t[j], t[j + 1], xtol=1e-14, rtol=1e-14)
+        else:
+            ts = minimize_scalar(lambda v: abs(f(v)), bounds=(a, b), method="bounded",
+                                 options={"xatol": 1e-12}).x
+            if abs(f(ts)) > 1e-8 * scale:
+                continue
+        if not found or abs(ts - found[-1]) >= 1e-6:
+            found.append(float(ts))
+    out = []
+    for ts in found:
+        xs = motion(np.array([ts]))[0][0]
+        k = max(cr.motion_taylor(mech, motion.segment(ts), ts, order=8).order, 1)
+        kind = "physical" if is_physical(mech, xs[None], PHYSICAL_TOL)[0] else "chart"
+        out.append(OtherCrossing(ts, tuple(float(v) for v in xs), kind, k))
+    for j in cand[MAX_LOCATED:]:  # beyond the first MAX_LOCATED: the grid interval only
+        xs = motion(np.array([t[j]]))[0][0]
+        out.append(OtherCrossing(float(t[j]), tuple(float(v) for v in xs), "unclassified", 0))
+    return out

@@ -1,0 +1,65 @@
+"""Numerical settings of the planner, in one place (SI units: s, rad or m, N).
+
+Each is a module constant so a user can read it; :class:`PlannerSettings` holds the ones a
+call may override (``plan(..., settings=PlannerSettings(starts=8))``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: a knot within this distance (rad, or m) of a zero of det A along its line is snapped to it
+SNAP = 0.005
+#: samples of the final plan (plus t_s and t_s +/- 1e-6 s at each crossing)
+REPORT_SAMPLES = 4001
+#: the neighbourhood of t_s (fraction of the Cauchy radius) where forces come from the series
+SERIES_WINDOW = 0.125
+SERIES_ORDER = 20
+#: the condition solve stops at residuals this fraction of their tolerances
+GN_STOP = 1e-3
+#: a free value counts as determined by the conditions when its column of their Jacobian
+#: is independent of the others to this relative level (finite differences, step 1e-6)
+RANK_REL = 1e-5
+#: other zeros of det A located and classified one by one (the rest: grid interval only)
+MAX_LOCATED = 24
+#: a zero of det A away from the knots is physical when sigma_min/sigma_max of J is below
+PHYSICAL_TOL = 1e-6
+#: complex step for the derivatives of the compiled kernel (exact to rounding)
+COMPLEX_STEP = 1e-20
+#: constraint rows count as met down to this (scaled, dimensionless) violation
+FEASIBLE = 1e-6
+#: limits and strokes on the final 4001-sample check: met within this fraction
+FINAL_REL = 1e-6
+#: the moving coordinates' bounds on the final check: an overshoot below this fraction of
+#: the bound range counts as none (1e-4 of 60 deg is 0.006 deg, below an encoder's count)
+BOUND_REL = 1e-4
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """What a call to :func:`rrps.planning.plan` may override.
+
+    samples: uniform samples of the motion in the NLP (plus two beside each knot on
+    det A = 0); window: samples closer than window * T to a singular knot are left out of
+    the NLP (the final 4001-sample check holds them, with the series force); clearance:
+    the margin on the chart-free distance to a physical singularity, as a fraction of
+    |det J| at the knots (signed det J must keep its side by this much away from the
+    planned crossings, growing linearly from 0 at t_s over funnel * T); candidates: Sobol
+    samples of the free boundary values screened for starts; starts: SLSQP runs from the
+    best candidates; maxiter: SLSQP iterations per start; breaks: extra spline breakpoints
+    per interval between knots (free shape); windows: the crossing windows tried (the
+    extra breakpoints next to a physical singular knot lie within this fraction of the
+    interval from it; one layout each, all screened together); outer: evaluations of the timing search
+    (``free_ts``, ``max_duration``); time_steps: bisection steps for ``objective='time'``."""
+
+    samples: int = 121
+    window: float = 1e-3
+    clearance: float = 1e-2
+    funnel: float = 0.05
+    candidates: int = 32
+    starts: int = 3
+    maxiter: int = 100
+    breaks: int = 2
+    windows: tuple = (0.5, 0.2, 0.08)
+    outer: int = 10
+    time_steps: int = 7

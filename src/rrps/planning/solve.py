@@ -1,0 +1,195 @@
+"""Stage 5 of planning: the solver, a global strategy around it, and the timing search.
+
+* **Local solver**: SciPy's SLSQP on the NLP of :mod:`rrps.planning.problem` (equality
+  constraints eliminated, exact gradients). Measured against trust-constr in
+  ``benchmarks/bench_planner.py``: SLSQP reached the same peaks 5-20 times faster here, so
+  it is the default (``solver='trust-constr'`` is kept as an alternative).
+* **Global strategy**: multi-start. ``candidates`` points of a scrambled Sobol sequence
+  (fixed seed) over the free boundary values at the knots (each within +/- 2 of its scale:
+  rates within +/- 2 span/T of the chord rate, higher derivatives likewise per s^j), plus
+  the chord-rate start, are screened by one evaluation each (largest constraint violation
+  first, then peak |tau|); SLSQP runs from the best ``starts``. The best feasible result
+  wins; with none, the one of smallest violation is kept and reported.
+* **First-order optimality**: ||grad f - G_A^T lambda|| (lambda >= 0 by NNLS over the
+  active rows A), relative to max(1, ||grad f||).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import Bounds, NonlinearConstraint, minimize, nnls
+from scipy.stats import qmc
+
+from rrps.planning.problem import Problem
+from rrps.planning.settings import FEASIBLE
+
+__all__ = ["SOLVERS", "SolveResult", "choice_names", "optimality", "solve"]
+
+SOLVERS = ("slsqp", "trust-constr")
+
+
+@dataclass
+class SolveResult:
+    """The best point found: u (scaled choices), objective value (scaled), feasible,
+    violation (largest scaled row violation) and its group, active groups, solver name,
+    starts, iterations (summed), optimality (first-order residual), message."""
+
+    u: np.ndarray
+    value: float
+    feasible: bool
+    violation: float
+    violated: str
+    active: list = field(default_factory=list)
+    solver: str = "slsqp"
+    starts: int = 0
+    iterations: int = 0
+    optimality: float = float("nan")
+    message: str = ""
+
+
+def _boundary_mask(prob: Problem) -> np.ndarray:
+    """Which choices are boundary values at the knots (not the spline's extra jets)."""
+    n = prob.layout.jets.size
+    return prob.choice < n
+
+
+#: candidate boundary values reach +/- SPREAD^j scales for the j-th derivative (a motion up
+#: to SPREAD times faster than the chord near the knot)
+SPREAD = 8.0
+
+
+def _candidates(prob: Problem, count: int) -> list[np.ndarray]:
+    """The chord start and ``count`` Sobol points over the boundary values: u = (2 r - 1)^3
+    SPREAD^j for r in [0, 1) (dense near the chord start, reaching far)."""
+    nu = len(prob.choice)
+    starts = [np.zeros(nu)]
+    mask = _boundary_mask(prob)
+    if count and mask.any():
+        rows = np.array([np.unravel_index(i, prob.layout.jets.shape)[1]
+                         for i in prob.choice[mask]])
+        reach = SPREAD ** rows
+        sob = qmc.Sobol(int(mask.sum()), scramble=True, seed=1).random(count)
+        for r in sob:
+            u = np.zeros(nu)
+            u[mask] = (2 * r - 1) ** 3 * reach
+            starts.append(u)
+    return starts
+
+
+def _screen(prob: Problem, u) -> tuple:
+    try:
+        viol, _ = prob.violation(u)
+        pk = prob.peak(u)
+    except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+        return (np.inf, np.inf)
+    return (round(viol, 6) if np.isfinite(viol) else np.inf, pk)
+
+
+def _w0(prob: Problem, u):
+    """Start of a local solve: u, the epigraph at the peak there, e at the violation."""
+    viol, _ = prob.violation(u)
+    e = [min(viol, 1e3) + 1e-3 if np.isfinite(viol) else 1e3]
+    if prob.objective != "peak":
+        return np.concatenate([u, e])
+    pk = prob.peak(u)
+    return np.concatenate([u, [1.01 * pk / prob.F0 if np.isfinite(pk) else 1e3], e])
+
+
+def _local(prob: Problem, u0, solver: str):
+    """One local solve from u0: (w, iterations, message)."""
+    fun = (lambda w: prob.objective_value(w)[0])
+    jac = (lambda w: prob.objective_value(w)[1])
+    cfun = (lambda w: prob.rows(w)[0])
+    cjac = (lambda w: prob.rows(w)[1])
+    w0 = _w0(prob, u0)
+    if solver == "slsqp":
+        res = minimize(fun, w0, jac=jac, method="SLSQP",
+                       constraints=[{"type": "ineq", "fun": cfun, "jac": cjac}],
+                       options={"maxiter": prob.settings.maxiter, "ftol": 1e-9})
+    else:
+        res = minimize(fun, w0, jac=jac, method="trust-constr",
+                       constraints=[NonlinearConstraint(cfun, 0.0, np.inf, jac=cjac)],
+                       bounds=Bounds(-np.inf, np.inf),
+                       options={"maxiter": 4 * prob.settings.maxiter, "gtol": 1e-8,
+                                "xtol": 1e-10})
+    return np.asarray(res.x, float), int(getattr(res, "nit", 0)), str(res.message)
+
+
+def optimality(prob: Problem, w) -> tuple[float, list]:
+    """(first-order residual, active groups) at w."""
+    f, df = prob.objective_value(w)
+    g, G, groups = prob.rows(w, elastic=False)
+    df, G = df[:-1], G[:, :-1]
+    act = np.nonzero(g <= 10 * FEASIBLE)[0]
+    if len(act):
+        lam, res = nnls(G[act].T, df, maxiter=50 * len(act))
+    else:
+        res = float(np.linalg.norm(df))
+    names = [k for k, sl in groups.items() if np.any((act >= sl.start) & (act < sl.stop))]
+    return float(res / max(1.0, np.linalg.norm(df))), names
+
+
+def solve(probs, solver: str = "slsqp", optimise: bool = True):
+    """Multi-start local solves over one or more layouts of the same question (see the
+    module); returns (the problem of the best point, SolveResult). With ``optimise`` False,
+    the first problem's starting point only (the values given, dependents solved)."""
+    prob = probs[0]
+    nu = len(prob.choice)
+    if not optimise or nu == 0:
+        u = np.zeros(nu)
+        viol, name = prob.violation(u)
+        w = _w0(prob, u)
+        return prob, SolveResult(u, prob.objective_value(w)[0], viol <= FEASIBLE, viol, name,
+                                 solver="none", starts=0)
+    pool = [(pr, u) for pr in probs for u in _candidates(pr, pr.settings.candidates)]
+    scores = [_screen(pr, u) for pr, u in pool]
+    picks = [pool[i] for i in sorted(range(len(pool)), key=lambda i: scores[i])]
+    picks = picks[: prob.settings.starts]
+    best, its, msgs = None, 0, []
+    for pr, u0 in picks:
+        try:
+            w, nit, msg = _local(pr, u0, solver)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
+            msgs.append(f"start failed: {exc}")
+            continue
+        its += nit
+        msgs.append(msg)
+        u = w[: len(pr.choice)]
+        viol, name = pr.violation(u)
+        val = (pr.peak(u) / pr.F0 if pr.objective == "peak" else
+               pr.objective_value(np.concatenate([u, [0.0]]))[0])
+        key = (viol > FEASIBLE, viol if viol > FEASIBLE else val)
+        if best is None or key < best[0]:
+            best = (key, pr, u, val, viol, name)
+    if best is None:
+        u = np.zeros(nu)
+        viol, name = prob.violation(u)
+        return prob, SolveResult(u, np.inf, False, viol, name, solver=solver,
+                                 starts=len(picks), iterations=its, message="; ".join(msgs))
+    _, pr, u, val, viol, name = best
+    w = np.concatenate([u, [pr.peak(u) / pr.F0] if pr.objective == "peak" else [], [0.0]])
+    opt, active = optimality(pr, w)
+    return pr, SolveResult(u, val, viol <= FEASIBLE, viol, name, active, solver, len(picks),
+                           its, opt, msgs[-1] if msgs else "")
+
+
+def choice_names(prob: Problem) -> list[str]:
+    """Readable names of the choices: 'knot 1 rate theta', 'break 0.2 s accel theta'."""
+    lay = prob.layout
+    names = ("position", "rate", "accel", "jerk", "snap", "crackle", "pop")
+    out = []
+    n = lay.jets.size
+    te = lay.extra_times()
+    coords = prob.mech.config.coordinate_names
+    for idx in prob.choice:
+        if idx < n:
+            k, r, c = np.unravel_index(idx, lay.jets.shape)
+            out.append(f"knot {k} {names[r] if r < len(names) else f'd{r}'} {coords[c]}")
+        else:
+            i, r, c = np.unravel_index(idx - n, lay.extra.shape)
+            out.append(f"break t = {te[i]:.4g} s "
+                       f"{names[r] if r < len(names) else f'd{r}'} {coords[c]}")
+    return out
+
