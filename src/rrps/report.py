@@ -345,8 +345,31 @@ _EQ_NOTES = {
 }
 
 
+def _families_html(fam: list[dict]) -> str:
+    """The table of crossing plans per trajectory family (peak beside its lower bound)."""
+    e = html.escape
+
+    def num(v, f="{:.4g}"):
+        return "-" if v is None else f.format(v)
+
+    head = ("case", "family", "status", "peak |tau| (N)", "static lower bound (N)", "ratio",
+            "peak q-ddot (m/s^2)", "duration (s)", "planning (s)", "MuJoCo MAE per leg (N)")
+    trs = "\n".join("<tr>" + "".join(f"<td>{e(str(v))}</td>" for v in (
+        r["label"], r["family"], r["status"] + ("" if r["status"] == "bounded" else
+                                                f" (smallest violation {num(r['violation'], '{:.3g}')} on {r['violated'] or 'the fine check'})"),
+        num(r["peak_N"]), num(r["static_lower_bound_N"]), num(r["ratio"], "{:.3g}"),
+        num(r["peak_qdd_m_s2"]), num(r["duration_s"], "{:.3g}"), num(r["planning_s"], "{:.2f}"),
+        _fmt3(r["mujoco_mae_N"]) if r.get("mujoco_mae_N") else "-")) + "</tr>" for r in fam)
+    return ("<h2>Crossing plans per trajectory family, at the paper's duration (2 s)</h2>"
+            "<p>Same knots per case; the spline (C^m, free shape) is rrps' default, the single "
+            "polynomial is the paper's method. No plan that starts and ends at rest can peak "
+            "below the static force at its end poses.</p><table><tr>"
+            + "".join(f"<th>{e(h)}</th>" for h in head) + f"</tr>\n{trs}\n</table>")
+
+
 def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> str:
     e = html.escape
+    fam = _families_html(summary.get("crossings", {}).get("families", []))
     trs = "\n".join(
         "<tr>" + "".join(f"<td>{e(str(r[k]))}</td>" for k in ("item", "paper", "ours", "diff",
                                                              "note")) + "</tr>"
@@ -371,6 +394,7 @@ mechanism is regular.</p>
 <table><tr><th>item</th><th>paper</th><th>rrps</th><th>difference</th><th>note</th></tr>
 {trs}
 </table>
+{fam}
 <h2>Figures</h2>
 {figs}
 <p>Data behind every figure: the CSV files beside it; all numbers: summary.json.</p>
@@ -443,15 +467,18 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
 # --------------------------------------------------------------------------- crossings
 #: the crossing cases of Section 5: key of the path in paper.paper_paths(), the paper's plan
 #: it follows (paper.PAPER_PLANS; Config I at 60 deg reuses the 54.7 deg plan, the paper
-#: giving none), and how rrps plans its own crossing: 'paper-rate' keeps the paper's knots,
-#: times and rate and solves/chooses the rest; 'physical-knots' puts one knot on every
-#: physical singularity of the path and lets the planner choose every value and shorten
-#: the motion; 'free' keeps the knots and lets the planner choose values and times.
+#: giving none), and the knots rrps plans through, all over the paper's 2 s:
+#: 'paper-rate' keeps the paper's knots, times and rate and lets the planner choose the
+#: rest; 'physical-knots' puts one knot on every physical singularity of the path (times in
+#: proportion to the distance along it); 'free' keeps the paper's knots and times and lets
+#: the planner choose every value.
 CROSSING_CASES = (("I_54.7_paper", "I_54.7_paper", "paper-rate"),
                   ("I_60", "I_54.7_paper", "paper-rate"),
                   ("II_30_30", "II_30_30", "physical-knots"),
                   ("II_45_45", "II_45_45", "physical-knots"),
                   ("III", "III", "free"))
+#: the duration every crossing of the report is planned over (the paper's Configs I, III)
+CROSSING_DURATION = 2.0
 
 
 def _fmt3(v) -> str:
@@ -468,10 +495,10 @@ PD_NEEDED = 1e-3
 PD_GAINS = (2000.0, 50.0)
 
 
-def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
-    """MuJoCo inverse check of a planned crossing (every sample but the singular instants,
-    where the engine's split of the constraint forces is singular) and a forward run
-    driven open loop by the planned forces through the singularity."""
+def mujoco_inverse_plan(mech, pl, quick: bool = False):
+    """MuJoCo inverse dynamics on a plan's samples (every 4th, 8th if quick, plus t_s +/-
+    1e-6 s), the singular instants excluded (there MuJoCo's split of its constraint forces
+    is singular). Returns (sample indices, :class:`rrps.verify.InverseCheck`)."""
     from rrps import verify as ver
 
     s = pl.samples
@@ -481,8 +508,17 @@ def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
     idx = np.nonzero(keep)[0][:: 8 if quick else 4]
     near = np.nonzero(keep & np.isin(s.t, [c.t + d for c in pl.crossings for d in (-1e-6, 1e-6)]))[0]
     idx = np.union1d(idx, near)
-    chk = ver.mujoco_inverse(mech, s.x[idx], s.xd[idx], s.xdd[idx], tau_rrps=s.tau[idx])
-    T = pl.motion.t_end - pl.motion.t_start
+    return idx, ver.mujoco_inverse(mech, s.x[idx], s.xd[idx], s.xdd[idx], tau_rrps=s.tau[idx])
+
+
+def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
+    """MuJoCo inverse check of a planned crossing (:func:`mujoco_inverse_plan`) and a
+    forward run driven open loop by the planned forces through the singularity."""
+    from rrps import verify as ver
+
+    s = pl.samples
+    idx, chk = mujoco_inverse_plan(mech, pl, quick)
+    T = pl.duration
     fw = ver.mujoco_forward(mech, pl.motion, T, tau_fn=pl.forces_at)
     drive = ("computed-force feedforward, open loop (no PD): motors set to the planned tau "
              "at each RK4 step's midpoint")
@@ -508,10 +544,10 @@ def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
                         "drive": drive}}
 
 
-def _physical_knots(mech, case) -> tuple[list[float], list[float]]:
+def _physical_knots(mech, case, duration: float = 1.0) -> tuple[list[float], list[float]]:
     """Knots (rad) on every physical singularity of the path where det A changes sign
     (Brent's method on det A from the compiled kernel), with times proportional to the
-    distance along the path, over the paper's 1 s."""
+    distance along the path, over ``duration`` s (the paper's Config II paths: 1 s)."""
     from scipy.optimize import brentq
 
     from rrps.planning import is_physical
@@ -532,53 +568,197 @@ def _physical_knots(mech, case) -> tuple[list[float], list[float]]:
         if is_physical(mech, path.x(np.array([v])), 1e-7)[0]:
             vals.append(v)
     pos = [case["lo"]] + vals + [case["hi"]]
-    times = [(v - case["lo"]) / (case["hi"] - case["lo"]) for v in pos]
+    times = [duration * (v - case["lo"]) / (case["hi"] - case["lo"]) for v in pos]
     return pos, times
 
 
+def _case_knots(mech, case, P, how: str, T: float = CROSSING_DURATION):
+    """The knots rrps plans a case's crossing through (see CROSSING_CASES), over T s."""
+    from rrps.planning import single_dof_knots
+
+    if how == "physical-knots":
+        pos, times = _physical_knots(mech, case, T)
+        rates = [None] * (len(pos) - 2)
+    else:
+        pos = [math.radians(v) for v in P["through"]]
+        times = [T * t / P["times"][-1] for t in P["times"]]
+        rates = [P["boundary"][0] if how == "paper-rate" else None]
+    n = len(pos) - 2
+    return single_dof_knots(case["fixed"], 1, pos, times, rates, [None] * n, [None] * n)
+
+
+def _timed_plan(mech, knots, **kw):
+    """(plan, wall time in s)."""
+    from rrps.planning import plan
+
+    t0 = time.perf_counter()
+    p = plan(mech, knots, (1,), **kw)
+    return p, time.perf_counter() - t0
+
+
+def _family_row(key, mech, pl, wall: float, quick: bool) -> dict:
+    """One row of the families table: status, peak beside its lower bound, q-ddot, time,
+    and the MuJoCo inverse check of every bounded plan."""
+    row = {"case": key, "label": mech.config.label(), "family": pl.family,
+           "status": pl.status.value, "duration_s": pl.duration,
+           "peak_N": pl.peak if pl.bounded else None, "static_lower_bound_N": pl.lower_bound,
+           "peak_qdd_m_s2": float(np.max(np.abs(pl.samples.qdd))), "planning_s": wall,
+           "violation": pl.solver.get("violation"), "violated": pl.solver.get("violated")}
+    row["ratio"] = row["peak_N"] / pl.lower_bound if row["peak_N"] else None
+    if pl.bounded:
+        _, chk = mujoco_inverse_plan(mech, pl, quick=True)
+        row["mujoco_mae_N"] = chk.mae.tolist()
+    return row
+
+
+def _paper_values_row(key, mech, P, given) -> dict:
+    """Row: the paper's own boundary values planned as stated."""
+    gc = given.crossings[0]
+    bc = P["boundary"]
+    phys = [o for o in given.other if o.kind != "chart"]
+    return dict(
+        item=f"{key}: boundary values at t_s ({P['bc_eq']})",
+        paper=f"rate, accel, jerk = {_fmt3(bc)} at theta = {P['through'][1]:g} deg, "
+              f"t_s = {P['times'][1]:g} s",
+        ours=f"the paper's values leave {_residual_text(gc.conditions)} (order-{gc.order} "
+             f"zero of det A, {gc.kind}); "
+             + ("forces bounded there" if gc.bounded else "forces unbounded at t_s")
+             + ("; the path also crosses det A = 0 at t = " + ", ".join(f"{o.t:.4f}" for o in phys)
+                + " s where no condition holds" if phys else ""),
+        diff="consistent" if given.bounded else "inconsistent: the stated values violate "
+             "the crossing conditions (or leave other crossings)",
+        note="paper's rule on the same values: " + _residual_text(gc.other_rule))
+
+
+def _polynomial_row(key, pkey, P, mech) -> dict | None:
+    """Row: the paper's printed polynomial against the one its boundary values give."""
+    if pkey != key:
+        return None
+    ours_poly = paper.plan_polynomial(pkey)
+    printed = np.array(P["printed"], float)
+    rel = np.abs(ours_poly[4:] - printed[4:]) / np.abs(printed[4:])
+    chk = paper.printed_polynomial_check(pkey)
+    note = (f"the printed polynomial, evaluated, gives theta = "
+            f"{_fmt3(chk['theta_at_knots_deg'])} deg at the knots (stated "
+            f"{_fmt3(chk['stated_knots_deg'])}): its 3-figure coefficients cannot hold "
+            f"the conditions. Boundary values closest to the printed coefficients: "
+            f"{_fmt3(chk['fitted_boundary'])} (fit within {chk['fit_max_rel']:.2%})")
+    if mech.config.name == "II":
+        ra = paper.plan_polynomial(pkey, through=(-90.0, 0.0, 90.0))
+        rel_alt = float(np.max(np.abs(ra[4:] - printed[4:]) / np.abs(printed[4:])))
+        note = (f"the constant -1.57 is -90 deg, not the stated -60 deg: with theta from "
+                f"-90 to 90 deg and the stated boundary values the coefficients agree "
+                f"within {rel_alt:.2%}, so {P['poly_eq']} is for a +/-90 deg path. " + note)
+    return dict(item=f"{key}: {P['poly_eq']} (11th-degree polynomial from {P['bc_eq']})",
+                paper=", ".join(f"{v:.4g}" for v in printed[[0] + list(range(4, 12))]),
+                ours=", ".join(f"{v:.4g}" for v in ours_poly[[0] + list(range(4, 12))]),
+                diff=f"constant {ours_poly[0] - printed[0]:+.4g} rad; t^4..t^11 within "
+                     f"{rel.max():.2%}", note=note)
+
+
+def _crossing_row(key, how, P, mine, d_plan) -> dict:
+    """Row: rrps' planned crossing of a case (the spline at the paper's duration)."""
+    bnd = d_plan["boundary"] if isinstance(d_plan["boundary"], list) else [d_plan["boundary"]]
+    return dict(
+        item=f"{key}: rrps' crossing ({how}, {mine.family}, {mine.duration:g} s)",
+        paper=f"{P['figs']}: finite, continuous forces through t_s",
+        ours="; ".join(
+            f"t_s = {b['t_s']:.4g} s ({b['kind']}, order {b['order']}): rate, accel, jerk "
+            f"= {_fmt3((b['rate'], b['accel'], b['jerk']))}, tau(t_s) = "
+            + (_fmt3(c.tau_ts) + " N" if c.tau_ts else "unbounded")
+            for b, c in zip(bnd, mine.crossings))
+        + "; max |tau| = " + (_fmt3(mine.tau_max) + " N" if mine.bounded else "unbounded")
+        + f" (static lower bound {mine.lower_bound:.4g} N) on {len(mine.samples.t)} samples "
+          f"incl. t_s +/- 1e-6 s; status {mine.status.value}",
+        diff=mine.status.value, note=" ".join(mine.notes))
+
+
+def _mujoco_row(key, pkey, P, mj) -> dict:
+    mae = np.array(mj["mae_N"])
+    return dict(
+        item=f"{key}: simulator check of the crossing",
+        paper=f"ADAMS MAE per leg {_fmt3(P['adams_mae'])} N (ADAMS stops before the "
+              "singularity in Fig. 17a)" if pkey == key else "-",
+        ours=f"MuJoCo inverse dynamics, MAE per leg {_fmt3(mae)} N, max "
+             f"{_fmt3(mj['max_N'])} N on {mj['samples']} samples (the singular instants "
+             f"{_fmt3(mj['excluded_s'])} s excluded: there MuJoCo's split of its "
+             "constraint forces is singular); forward run through the crossing, "
+             f"{mj['forward']['drive']}: drift q {mj['forward']['drift_q_m']:.2e} m, "
+             f"R {mj['forward']['drift_R_rad']:.2e} rad",
+        diff="below 0.01 N" if np.all(mae < 0.01) else "ABOVE 0.01 N",
+        note="the paper's MAE is against ADAMS on its model; ours against MuJoCo on "
+             "the spec's bodies")
+
+
+def _config_III_rows(mech, case, P, gc) -> list[dict]:
+    """Config III at the paper's rate and times: the polynomial, the spline, and the
+    polynomial at times 0, 0.634, 1 s with theta in [0.5, 120] deg."""
+    from rrps.planning import single_dof_knots
+
+    d = math.radians
+    thr = [d(v) for v in P["through"]]
+    rate = [P["boundary"][0]]
+    kn = single_dof_knots(case["fixed"], 1, thr, P["times"], rate, [None], [None])
+    poly, _ = _timed_plan(mech, kn, family="polynomial")
+    wide = {1: (d(0.5), d(120.0))}
+    spl, _ = _timed_plan(mech, kn, family="spline")
+    widened = not spl.bounded
+    if widened:
+        spl, _ = _timed_plan(mech, kn, family="spline", bounds=wide)
+    kn2 = single_dof_knots(case["fixed"], 1, thr, (0.0, 0.634, 1.0), [None], [None], [None])
+    fast, _ = _timed_plan(mech, kn2, family="polynomial", bounds=wide)
+    ac = poly.crossings[0]
+    bc = P["boundary"]
+    return [dict(
+        item=f"III: the conditions with the paper's rate and times ({bc[0]:g} rad/s, t_s = "
+             f"{P['times'][1]:g} s)",
+        paper=f"rate {bc[0]:g} rad/s, accel {bc[1]:g} rad/s^2",
+        ours=f"sigma_0 = 0 needs accel = {ac.jet[2][1]:.4g} rad/s^2 at rate {bc[0]:g} rad/s. "
+             f"Single polynomial: {poly.status.value} "
+             f"({sum(o.kind != 'chart' for o in poly.other)} other physical crossings). "
+             f"Spline{' with theta in [0.5, 120] deg (the default bounds, 30-90 deg, leave no bounded plan)' if widened else ''}: "
+             f"{spl.status.value}, peak {spl.peak:.4g} N (static lower bound "
+             f"{spl.lower_bound:.4g} N), crossing det A = 0 only at t_s: "
+             f"{not [o for o in spl.other if o.kind != 'chart']}",
+        diff="differs", note=_gravity_note(mech, gc)),
+        dict(item="III: single polynomial at times 0, 0.634, 1 s, theta in [0.5, 120] deg",
+             paper="-",
+             ours=f"{fast.status.value}: peak {fast.peak:.4g} N, theta from "
+                  f"{math.degrees(fast.samples.x[:, 1].min()):.2f} to "
+                  f"{math.degrees(fast.samples.x[:, 1].max()):.2f} deg, rate "
+                  f"{fast.crossings[0].jet[1][1]:.4g} rad/s at t_s",
+             diff="-", note="a bounded single-polynomial crossing exists at this timing")]
+
+
 def _crossings(out: Path, params: Params, quick: bool, advance) -> tuple[list, list, dict]:
-    """Section 5's crossings: the paper's boundary values, and rrps' planned crossing
-    (forces, q, MuJoCo) for every case of CROSSING_CASES."""
-    from rrps.planning import plan, single_dof_knots
+    """Section 5's crossings: the paper's boundary values, and rrps' planned crossings per
+    trajectory family at the paper's duration (forces, q, MuJoCo) for every case of
+    CROSSING_CASES."""
+    from rrps.planning import FAMILIES, single_dof_knots
 
     pl_ = _plotting()
     paths = {c["key"]: c for c in paper.paper_paths()}
-    rows, figures, summary = [], [], {}
+    rows, figures, summary = [], [], {"families": []}
     tau_max_by_key = {}
     for key, pkey, how in CROSSING_CASES:
-        case = paths[key]
-        P = paper.PAPER_PLANS[pkey]
+        case, P = paths[key], paper.PAPER_PLANS[pkey]
         mech = Mechanism(params, case["config"])
-        fixed = case["fixed"]
-        d = math.radians
-        thr = [d(v) for v in P["through"]]
-        # the paper's own boundary values, planned as stated
-        kn = single_dof_knots(fixed, 1, thr, P["times"], [P["boundary"][0]],
+        thr = [math.radians(v) for v in P["through"]]
+        kn = single_dof_knots(case["fixed"], 1, thr, P["times"], [P["boundary"][0]],
                               [P["boundary"][1]], [P["boundary"][2]])
-        given = plan(mech, kn, (1,), force=True, optimise=False)
-        gc = given.crossings[0]
+        given, _ = _timed_plan(mech, kn, family="polynomial", force=True, optimise=False)
         s = given.samples
         pl_.save_figure(pl_.plot_forces(
             s.t, s.tau, f"{mech.config.label()}: the paper's boundary values ({P['bc_eq']})",
             clip=_force_clip(given)), out / f"{key}_forces_paper_values")
         figures.append((f"{key}_forces_paper_values.png",
                         f"{mech.config.label()}: forces with the paper's {P['bc_eq']} values"))
-        # rrps' crossing
-        if how == "paper-rate":
-            kn = single_dof_knots(fixed, 1, thr, P["times"], [P["boundary"][0]], [None], [None])
-            mine = plan(mech, kn, (1,))
-        elif how == "physical-knots":
-            pos, times = _physical_knots(mech, case)
-            n = len(pos) - 2
-            kn = single_dof_knots(fixed, 1, pos, times, [None] * n, [None] * n, [None] * n)
-            mine = plan(mech, kn, (1,), free_times=True)
-        else:
-            kn = single_dof_knots(fixed, 1, thr, P["times"], [P["boundary"][0]], [None], [None])
-            at_paper_times = plan(mech, kn, (1,))
-            kn = single_dof_knots(fixed, 1, thr, P["times"], [None], [None], [None])
-            mine = plan(mech, kn, (1,), free_times=True)
+        knots = _case_knots(mech, case, P, how)
+        plans = {f: _timed_plan(mech, knots, family=f) for f in FAMILIES}
+        mine = plans["spline"][0]
+        summary["families"] += [_family_row(key, mech, p, w, quick) for p, w in plans.values()]
         d_plan = write_plan(mine, (1,), out / f"{key}_after",
-                            title=f"{mech.config.label()}: rrps' crossing")
+                            title=f"{mech.config.label()}: rrps' crossing (spline)")
         for f in ("crossing", "actuators"):
             figures.append((f"{key}_after/{f}.png",
                             f"{mech.config.label()}: rrps' planned crossing, {f} "
@@ -587,88 +767,16 @@ def _crossings(out: Path, params: Params, quick: bool, advance) -> tuple[list, l
         mj = mujoco_crossing(mech, mine, out, key, quick)
         figures.append((f"{key}_forces_after_mujoco.png",
                         f"{mech.config.label()}: rrps and MuJoCo through the crossing"))
-        tau_max_by_key[key] = float(np.max(mine.tau_max))
-        summary[key] = {"paper_values": given.to_dict((1,)), "rrps": d_plan, "mujoco": mj}
+        tau_max_by_key[key] = mine.peak
+        summary[key] = {"paper_values": given.to_dict((1,)), "rrps": d_plan, "mujoco": mj,
+                        "polynomial": plans["polynomial"][0].to_dict((1,))}
         advance()
-        # ---- rows
-        bc = P["boundary"]
-        rows.append(dict(
-            item=f"{key}: boundary values at t_s ({P['bc_eq']})",
-            paper=f"rate, accel, jerk = {_fmt3(bc)} at theta = {P['through'][1]:g} deg, "
-                  f"t_s = {P['times'][1]:g} s",
-            ours=f"the paper's values leave {_residual_text(gc.conditions)} (order-{gc.order} "
-                 f"zero of det A, {gc.kind}); "
-                 + ("forces bounded there" if gc.bounded else "forces unbounded at t_s")
-                 + (f"; the path also crosses det A = 0 at t = "
-                    + ", ".join(f"{o.t:.4f}" for o in given.other if o.kind != 'chart')
-                    + " s where no condition holds" if any(o.kind != "chart"
-                                                            for o in given.other) else ""),
-            diff="consistent" if given.bounded else "inconsistent: the stated values violate "
-                 "the crossing conditions (or leave other crossings)",
-            note="paper's rule on the same values: " + _residual_text(gc.other_rule)))
-        ours_poly = paper.plan_polynomial(pkey)
-        printed = np.array(P["printed"], float)
-        rel = np.abs(ours_poly[4:] - printed[4:]) / np.abs(printed[4:])
-        chk = paper.printed_polynomial_check(pkey)
-        note = (f"the printed polynomial, evaluated, gives theta = "
-                f"{_fmt3(chk['theta_at_knots_deg'])} deg at the knots (stated "
-                f"{_fmt3(chk['stated_knots_deg'])}): its 3-figure coefficients cannot hold "
-                f"the conditions. Boundary values closest to the printed coefficients: "
-                f"{_fmt3(chk['fitted_boundary'])} (fit within {chk['fit_max_rel']:.2%})")
-        if mech.config.name == "II":
-            ra = paper.plan_polynomial(pkey, through=(-90.0, 0.0, 90.0))
-            rel_alt = float(np.max(np.abs(ra[4:] - printed[4:]) / np.abs(printed[4:])))
-            note = (f"the constant -1.57 is -90 deg, not the stated -60 deg: with theta from "
-                    f"-90 to 90 deg and the stated boundary values the coefficients agree "
-                    f"within {rel_alt:.2%}, so {P['poly_eq']} is for a +/-90 deg path. " + note)
-        if pkey == key:
-            rows.append(dict(
-                item=f"{key}: {P['poly_eq']} (11th-degree polynomial from {P['bc_eq']})",
-                paper=", ".join(f"{v:.4g}" for v in printed[[0] + list(range(4, 12))]),
-                ours=", ".join(f"{v:.4g}" for v in ours_poly[[0] + list(range(4, 12))]),
-                diff=f"constant {ours_poly[0] - printed[0]:+.4g} rad; t^4..t^11 within "
-                     f"{rel.max():.2%}", note=note))
-        c0 = mine.crossings
-        bnd = d_plan["boundary"] if isinstance(d_plan["boundary"], list) else [d_plan["boundary"]]
-        rows.append(dict(
-            item=f"{key}: rrps' crossing ({how})",
-            paper=f"{P['figs']}: finite, continuous forces through t_s",
-            ours="; ".join(
-                f"t_s = {b['t_s']:.4g} s ({b['kind']}, order {b['order']}): rate, accel, jerk "
-                f"= {_fmt3((b['rate'], b['accel'], b['jerk']))}, tau(t_s) = "
-                + (_fmt3(c.tau_ts) + " N" if c.tau_ts else "unbounded")
-                for b, c in zip(bnd, c0))
-            + f"; max |tau| = " + (_fmt3(mine.tau_max) + " N" if mine.bounded else "unbounded")
-            + f" on {len(mine.samples.t)} samples incl. t_s +/- 1e-6 s; degree "
-              f"{mine.motion.degree}",
-            diff="bounded" if mine.bounded else "unbounded",
-            note=" ".join(mine.notes)))
-        mae = np.array(mj["mae_N"])
-        rows.append(dict(
-            item=f"{key}: simulator check of the crossing",
-            paper=f"ADAMS MAE per leg {_fmt3(P['adams_mae'])} N (ADAMS stops before the "
-                  "singularity in Fig. 17a)" if pkey == key else "-",
-            ours=f"MuJoCo inverse dynamics, MAE per leg {_fmt3(mae)} N, max "
-                 f"{_fmt3(mj['max_N'])} N on {mj['samples']} samples (the singular instants "
-                 f"{_fmt3(mj['excluded_s'])} s excluded: there MuJoCo's split of its "
-                 "constraint forces is singular); forward run through the crossing, "
-                 f"{mj['forward']['drive']}: drift q {mj['forward']['drift_q_m']:.2e} m, "
-                 f"R {mj['forward']['drift_R_rad']:.2e} rad",
-            diff="below 0.01 N" if np.all(mae < 0.01) else "ABOVE 0.01 N",
-            note="the paper's MAE is against ADAMS on its model; ours against MuJoCo on "
-                 "the spec's bodies"))
+        rows.append(_paper_values_row(key, mech, P, given))
+        rows += [r for r in [_polynomial_row(key, pkey, P, mech)] if r]
+        rows.append(_crossing_row(key, how, P, mine, d_plan))
+        rows.append(_mujoco_row(key, pkey, P, mj))
         if how == "free":
-            ac = at_paper_times.crossings[0]
-            rows.append(dict(
-                item=f"{key}: the conditions with the paper's rate and times",
-                paper=f"rate {bc[0]:g} rad/s, accel {bc[1]:g} rad/s^2 at t_s = "
-                      f"{P['times'][1]:g} s",
-                ours=f"sigma_0 = 0 needs accel = {ac.jet[2][1]:.4g} rad/s^2 at rate "
-                     f"{bc[0]:g} rad/s; the 11th-degree polynomial with it then crosses "
-                     f"det A = 0 again at {sum(o.kind != 'chart' for o in at_paper_times.other)}"
-                     " other instants, where the forces are unbounded",
-                diff="differs",
-                note=_gravity_note(mech, gc)))
+            rows += _config_III_rows(mech, case, P, given.crossings[0])
     if "I_54.7_paper" in tau_max_by_key and "I_60" in tau_max_by_key:
         a, b = tau_max_by_key["I_54.7_paper"], tau_max_by_key["I_60"]
         rows.append(dict(item="Config I: effort at beta = 60 deg against 54.7 deg (Fig. 12)",

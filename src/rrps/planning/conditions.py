@@ -32,6 +32,13 @@ def jet_order(rule: str, k: int, family: str = "polynomial") -> int:
     return max(3, k + 2) if family == "spline" else max(3, k + 1)
 
 
+def relevant_rows(rule: str, k: int) -> int:
+    """Highest jet row the conditions depend on: sigma_j needs x^(j+2) and delta_k x^(k),
+    so the general rule's sigma_0..sigma_{k-1} need rows up to k + 1; the paper's Eq. 20
+    (sigma') needs the jerk."""
+    return k + 1 if rule == "general" else 3
+
+
 @dataclass
 class Site:
     """A knot on det A = 0 while planning: knot index, t (s), x (3,), kind, order k of the
@@ -58,9 +65,16 @@ class Site:
         return self.kind == "physical"
 
 
+#: Cauchy nodes for the conditions while solving (the jet's Taylor polynomial is of low
+#: degree: 32 nodes agree with 64 to 1e-13 relative on the paper's cases; the final check
+#: of a plan uses crossing.POINTS)
+SOLVE_POINTS = 32
+
+
 def condition_vector(mech: Mechanism, site: Site, jet, rule, duration):
     """(every condition component scaled by its tolerance, the conditions) for a jet."""
-    tay = cr.motion_taylor(mech, cr.jet_motion(site.t, jet), site.t, order=site.k + 1)
+    tay = cr.motion_taylor(mech, cr.jet_motion(site.t, jet), site.t, order=site.k + 1,
+                           points=SOLVE_POINTS)
     conds = cr.conditions(mech, tay, rule, duration, x_s=site.x, k=site.k)
     vec = [v / c.tolerance for c in conds for v in c.values]
     return np.array(vec, float), conds
@@ -82,14 +96,18 @@ def fd_jacobian(F, u: np.ndarray, f: np.ndarray) -> np.ndarray:
 def solve_site(mech, site: Site, jet, rule, duration, entries):
     """Solve the conditions at a site for the jet entries ``entries`` (Gauss-Newton from
     the values in ``jet``, least squares if it stalls); returns (jet, conditions)."""
-    if not entries:
-        return jet, condition_vector(mech, site, jet, rule, duration)[1]
+    last = {}
 
     def F(u):
-        return condition_vector(mech, site, _set(jet, entries, u), rule, duration)[0]
+        vec, last["conds"] = condition_vector(mech, site, _set(jet, entries, u), rule,
+                                              duration)
+        return vec
 
     u = np.array([jet[r, c] for r, c in entries], float)
     f = F(u)
+    if not entries:
+        return jet, last["conds"]
+    best = (u, f, last["conds"])
     for _ in range(8):
         if not np.all(np.isfinite(f)) or np.max(np.abs(f), initial=0.0) < GN_STOP:
             break
@@ -98,18 +116,22 @@ def solve_site(mech, site: Site, jet, rule, duration, entries):
         if not np.linalg.norm(f_new) < np.linalg.norm(f):
             break
         u, f = u + step, f_new
+        best = (u, f, last["conds"])
+    u, f, conds = best
     if np.all(np.isfinite(f)) and np.max(np.abs(f), initial=0.0) >= GN_STOP:
         u = least_squares(F, u, method="trf", x_scale="jac", xtol=1e-14, ftol=1e-14,
                           gtol=1e-14, max_nfev=200).x
-    jet = _set(jet, entries, u)
-    return jet, condition_vector(mech, site, jet, rule, duration)[1]
+        F(u)
+        conds = last["conds"]
+    return _set(jet, entries, u), conds
 
 
-def sensitivity(mech, site: Site, jet, rule, duration) -> np.ndarray:
+def sensitivity(mech, site: Site, jet, rule, duration, choice) -> np.ndarray:
     """d(dependent entries)/d(choice entries) at a solved jet (implicit function theorem,
     least-squares form): -pinv(dC/d dep) dC/d choice, C the scaled conditions; central
-    differences of the exact Taylor machinery. Shape (n_dep, n_choice)."""
-    ent = site.dependent + site.choice
+    differences of the exact Taylor machinery. ``choice``: the choice entries (row, col)
+    to differentiate by. Shape (n_dep, len(choice))."""
+    ent = site.dependent + list(choice)
     u0 = np.array([jet[r, c] for r, c in ent], float)
 
     def F(u):

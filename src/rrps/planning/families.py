@@ -23,7 +23,7 @@ from rrps.model import InputError
 from rrps.trajectory import Constraint, hermite_spline, polynomial_through
 
 __all__ = ["CHOICE", "DEP", "FAMILIES", "FIXED", "UNUSED", "Layout", "build_layout",
-           "knot_jet", "sample_basis"]
+           "coefficient_basis", "knot_jet", "sample_basis"]
 
 FIXED, CHOICE, DEP, UNUSED = 0, 1, 2, -1
 FAMILIES = ("spline", "polynomial")
@@ -203,3 +203,28 @@ def sample_basis(layout: Layout, t: np.ndarray, free: np.ndarray):
         cols.append(samp(e) - S0)
     S = np.stack(cols, axis=-1) if cols else np.zeros(S0.shape + (0,))
     return S0, S
+
+
+def _pieces(motion):
+    """(coefficients (P, K, 3), origins (P,), ends (P+1,)) of a motion's polynomial pieces,
+    each in powers of (t - origin)."""
+    if hasattr(motion, "breakpoints"):
+        b = np.asarray(motion.breakpoints, float)
+        return np.asarray(motion.coefficients, float), b[:-1], b
+    c = np.asarray(motion.coefficients, float)[None]
+    return c, np.array([motion.center]), np.array([motion.t_start, motion.t_end])
+
+
+def coefficient_basis(layout: Layout, free: np.ndarray):
+    """(C0, C, origins, ends): the pieces' coefficients as C0 + C @ v[free] (C0 (P, K, 3),
+    C (P, K, 3, n_free)), powers of (t - origins[p]) on [ends[p], ends[p+1]]."""
+    v = layout.vector().copy()
+    v[free] = 0.0
+    C0, org, ends = _pieces(layout.motion(v))
+    cols = []
+    for idx in free:
+        e = v.copy()
+        e[idx] = 1.0
+        cols.append(_pieces(layout.motion(e))[0] - C0)
+    C = np.stack(cols, axis=-1) if cols else np.zeros(C0.shape + (0,))
+    return C0, C, org, ends

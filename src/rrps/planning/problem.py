@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rrps import crossing as cr
-from rrps.planning.conditions import sensitivity, solve_site
-from rrps.planning.families import CHOICE, DEP, Layout, sample_basis
+from rrps.planning.conditions import relevant_rows, sensitivity, solve_site
+from rrps.planning.families import CHOICE, DEP, Layout, coefficient_basis, sample_basis
 from rrps.planning.settings import COMPLEX_STEP, PlannerSettings
 from rrps.singularity import physical_det, physical_det_gradient
 
@@ -93,19 +93,15 @@ class Problem:
         self._site_maps = [self._site_map(s, pos) for s in sites]
         self.t = self._sample_times(t0, tf)
         self.S0, self.S = sample_basis(layout, self.t, self.free)
-        # positions are linear in the entries: the bounds are checked on a grid DENSE times
-        # finer, cell by cell (the extreme sample of each cell), at no kernel cost
-        self.t_dense = np.linspace(t0, tf, self.DENSE * (settings.samples - 1) + 1)
-        X0, XS = sample_basis(layout, self.t_dense, self.free)
-        self.X0, self.XS = X0[0], XS[0]
+        # the pieces' coefficients are linear in the entries: the bounds are imposed on the
+        # exact extremes of each piece (roots of x-dot), with gradients by the envelope rule
+        self.C0, self.C, self.origins, self.ends = coefficient_basis(layout, self.free)
         self.z0 = layout.vector()[self.choice]
         self.scale = self._scales()
         self._signs, self._margin = self._clearance_pattern(sides)
         self._cache: dict = {}
-        self._last = {}
-
-    #: refinement of the grid the bounds are checked on
-    DENSE = 8
+        self._last: dict = {}
+        self._solutions: dict = {}
 
     # ---------------------------------------------------------------- set-up
     def _sample_times(self, t0, tf):
@@ -126,8 +122,11 @@ class Problem:
         dep = [lay.entry(site.index, r, c) for r, c in site.dependent]
         cho = [lay.entry(site.index, r, c) for r, c in site.choice]
         cidx = {int(c): i for i, c in enumerate(self.choice)}
+        rel = relevant_rows(self.rule, site.k)
+        cho_rel = [lay.entry(site.index, r, c) for r, c in site.choice if r <= rel]
         return dict(dep=np.array(dep, int), dep_free=np.array([pos[d] for d in dep], int),
-                    cho_z=np.array([cidx[c] for c in cho], int))
+                    cho_z=np.array([cidx[c] for c in cho], int),
+                    cho_rel_z=np.array([cidx[c] for c in cho_rel], int))
 
     def _scales(self):
         lay = self.layout
@@ -161,35 +160,47 @@ class Problem:
         z = self.z0 + np.asarray(u, float) * self.scale
         v = self.layout.vector().copy()
         v[self.choice] = z
-        if not grad:
-            for site in self.sites:
-                if site.physical:
-                    jet = self.layout.with_vector(v).jets[site.index, : site.m + 1].copy()
-                    jet, _ = solve_site(self.mech, site, jet, self.rule, self.T, site.dependent)
-                    for (r, c), idx in zip(site.dependent, self._site_map_of(site)["dep"]):
-                        v[idx] = jet[r, c]
-            return v, np.zeros((len(self.free), 0)), None
-        dvz = np.zeros((len(self.free), len(z)))
-        dvz[self._free_of_choice, np.arange(len(z))] = 1.0
+        dvz = np.zeros((len(self.free), len(z) if grad else 0))
+        if grad:
+            dvz[self._free_of_choice, np.arange(len(z))] = 1.0
         conds = []
         for site, mp in zip(self.sites, self._site_maps):
-            m = site.m
-            lay = self.layout.with_vector(v)
-            jet = lay.jets[site.index, : m + 1].copy()
             if not site.physical:
                 conds.append(None)
                 continue
-            jet, cs = solve_site(self.mech, site, jet, self.rule, self.T, site.dependent)
+            jet = self.layout.with_vector(v).jets[site.index, : site.m + 1]
+            dep, cs, sens = self._site_solution(site, jet, grad)
             conds.append(cs)
-            for (r, c), idx in zip(site.dependent, mp["dep"]):
-                v[idx] = jet[r, c]
-            if len(mp["dep"]):
-                sens = sensitivity(self.mech, site, jet, self.rule, self.T)
-                dvz[mp["dep_free"][:, None], mp["cho_z"][None, :]] = sens
-        return v, dvz * self.scale[None, :], conds
+            v[mp["dep"]] = dep
+            if grad and len(mp["dep"]):
+                dvz[mp["dep_free"][:, None], mp["cho_rel_z"][None, :]] = sens
+        return v, (dvz * self.scale[None, :] if grad else dvz), conds
 
-    def _site_map_of(self, site):
-        return self._site_maps[self.sites.index(site)]
+    def _site_solution(self, site, jet, grad: bool):
+        """(dependent values, conditions, sensitivity to the relevant choices) at a site,
+        cached on the jet rows the conditions depend on (the dependents' previous values
+        warm-start the solve)."""
+        rel = relevant_rows(self.rule, site.k)
+        cache = self._solutions.setdefault(site.index, {})
+        key = np.asarray(jet[: rel + 1]).tobytes()
+        hit = cache.get(key)
+        if hit is None:
+            start = jet.copy()
+            last = self._last.get(site.index)
+            if last is not None:
+                for (r, c), val in zip(site.dependent, last):
+                    start[r, c] = val
+            solved, cs = solve_site(self.mech, site, start, self.rule, self.T, site.dependent)
+            dep = np.array([solved[r, c] for r, c in site.dependent], float)
+            self._last[site.index] = dep
+            hit = [dep, cs, None, solved]
+            if len(cache) > 512:
+                cache.clear()
+            cache[key] = hit
+        if grad and hit[2] is None and site.dependent:
+            cho = [rc for rc in site.choice if rc[0] <= rel]
+            hit[2] = sensitivity(self.mech, site, hit[3], self.rule, self.T, cho)
+        return hit[0], hit[1], hit[2]
 
     def evaluate(self, u, grad: bool = True):
         """Samples, kernel outputs and their gradients with respect to u (cached; with
@@ -211,9 +222,8 @@ class Problem:
         else:
             D, dD = physical_det(self.mech, samp[0]), np.zeros((len(samp[0]), 3))
             Jt = Jq = Jqd = Jqdd = np.zeros((len(samp[0]), 3, 9))
-        xd_ = self.X0 + self.XS @ vf
-        dxd_ = np.einsum("ncf,fu->ncu", self.XS, dvu)
-        ev = dict(v=v, conds=conds, x=samp[0], dx=dsamp[0], tau=tau, xg=xd_, dxg=dxd_,
+        ev = dict(v=v, conds=conds, x=samp[0], dx=dsamp[0], tau=tau,
+                  extremes=self._extremes(vf, dvu),
                   dtau=np.einsum("noi,niu->nou", Jt, din), q=q,
                   dq=np.einsum("noi,niu->nou", Jq, din), qd=qd,
                   dqd=np.einsum("noi,niu->nou", Jqd, din), qdd=qdd,
@@ -221,6 +231,33 @@ class Problem:
                   dD=np.einsum("ni,niu->nu", dD, dsamp[0]))
         self._cache = {key: ev}
         return ev
+
+    def _extremes(self, vf, dvu) -> dict:
+        """{coordinate: ((min per piece, its gradient), (max per piece, its gradient))}
+        over the exact extremes of each polynomial piece (its ends and the real roots of
+        x-dot inside it); the gradient of an extreme is that of x at its time (envelope)."""
+        coef = self.C0 + self.C @ vf                       # (P, K, 3)
+        K = coef.shape[1]
+        out = {}
+        for c in self.bounds:
+            lo_v, lo_g, hi_v, hi_g = [], [], [], []
+            for p in range(len(coef)):
+                a, b, o = self.ends[p], self.ends[p + 1], self.origins[p]
+                ts = [a, b]
+                d = (coef[p, 1:, c] * np.arange(1, K))[::-1]
+                nz = np.nonzero(np.abs(d) > 1e-300)[0]
+                if len(nz) > 1:
+                    r = np.roots(d[nz[0]:])
+                    r = np.real(r[np.abs(np.imag(r)) <= 1e-9 * (1 + np.abs(r))]) + o
+                    ts += [t for t in r if a < t < b]
+                tau = np.array(ts) - o
+                pw = tau[:, None] ** np.arange(K)[None, :]
+                vals = pw @ coef[p, :, c]
+                grads = np.einsum("tk,kf,fu->tu", pw, self.C[p, :, c], dvu)
+                i, j = int(np.argmin(vals)), int(np.argmax(vals))
+                lo_v.append(vals[i]), lo_g.append(grads[i]), hi_v.append(vals[j]), hi_g.append(grads[j])
+            out[c] = ((np.array(lo_v), np.array(lo_g)), (np.array(hi_v), np.array(hi_g)))
+        return out
 
     # ---------------------------------------------------------------- NLP rows
     #: weight of the elastic variable e (every row but the epigraph is relaxed to g + e >= 0
@@ -262,14 +299,10 @@ class Problem:
             p.q_max - p.q_min)
         sg = self._signs / self.Dref
         add("clearance", sg * ev["D"] - self._margin, sg[:, None] * ev["dD"])
-        cells = self.DENSE
         for c, (lo, hi) in self.bounds.items():
-            xc = ev["xg"][:-1, c].reshape(-1, cells)
-            dxc = ev["dxg"][:-1, c].reshape(len(xc), cells, -1)
-            r = np.arange(len(xc))
-            imin, imax = np.argmin(xc, axis=1), np.argmax(xc, axis=1)
-            add(f"bounds {self.mech.config.coordinate_names[c]}", xc[r, imin] - lo,
-                dxc[r, imin], hi - xc[r, imax], -dxc[r, imax], max(hi - lo, 1e-9))
+            (mn, dmn), (mx, dmx) = ev["extremes"][c]
+            add(f"bounds {self.mech.config.coordinate_names[c]}", mn - lo, dmn, hi - mx, -dmx,
+                max(hi - lo, 1e-9))
         for name, lim, f in (("limit q-dot", self.limits.qd, "qd"),
                              ("limit q-ddot", self.limits.qdd, "qdd"),
                              ("limit tau", self.limits.tau, "tau")):

@@ -45,20 +45,24 @@ class PlannerSettings:
     the margin on the chart-free distance to a physical singularity, as a fraction of
     |det J| at the knots (signed det J must keep its side by this much away from the
     planned crossings, growing linearly from 0 at t_s over funnel * T); candidates: Sobol
-    samples of the free boundary values screened for starts; starts: SLSQP runs from the
-    best candidates; maxiter: SLSQP iterations per start; breaks: extra spline breakpoints
+    samples of the free boundary values screened for starts (shared among the layouts); starts: short SLSQP runs (probe_iter iterations) from
+    the best candidates, of which the best finals run on to convergence; maxiter: SLSQP iterations per start; ftol: SLSQP's tolerance on
+    the objective (peak / static force, dimensionless); breaks: extra spline breakpoints
     per interval between knots (free shape); windows: the crossing windows tried (the
     extra breakpoints next to a physical singular knot lie within this fraction of the
     interval from it; one layout each, all screened together); outer: evaluations of the timing search
     (``free_ts``, ``max_duration``); time_steps: bisection steps for ``objective='time'``."""
 
-    samples: int = 121
+    samples: int = 81
     window: float = 1e-3
     clearance: float = 1e-2
     funnel: float = 0.05
-    candidates: int = 32
-    starts: int = 3
+    candidates: int = 144
+    starts: int = 6
+    probe_iter: int = 12
+    finals: int = 2
     maxiter: int = 100
+    ftol: float = 1e-7
     breaks: int = 2
     windows: tuple = (0.5, 0.2, 0.08)
     outer: int = 10

@@ -4,10 +4,11 @@
   constraints eliminated, exact gradients). Measured against trust-constr in
   ``benchmarks/bench_planner.py``: SLSQP reached the same peaks 5-20 times faster here, so
   it is the default (``solver='trust-constr'`` is kept as an alternative).
-* **Global strategy**: multi-start. ``candidates`` points of a scrambled Sobol sequence
-  (fixed seed) over the free boundary values at the knots (each within +/- 2 of its scale:
-  rates within +/- 2 span/T of the chord rate, higher derivatives likewise per s^j), plus
-  the chord-rate start, are screened by one evaluation each (largest constraint violation
+* **Global strategy**: multi-start. ``candidates`` points (shared among the layouts, e.g.
+  the spline's crossing windows) of a scrambled Sobol sequence (fixed seed) over the free
+  boundary values at the knots, u = (2 r - 1)^3 SPREAD^j scales for the j-th derivative
+  (dense near the chord-rate start, reaching motions SPREAD times faster), plus the
+  chord-rate start, are screened by one evaluation each (largest constraint violation
   first, then peak |tau|); SLSQP runs from the best ``starts``. The best feasible result
   wins; with none, the one of smallest violation is kept and reported.
 * **First-order optimality**: ||grad f - G_A^T lambda|| (lambda >= 0 by NNLS over the
@@ -57,24 +58,32 @@ def _boundary_mask(prob: Problem) -> np.ndarray:
 
 #: candidate boundary values reach +/- SPREAD^j scales for the j-th derivative (a motion up
 #: to SPREAD times faster than the chord near the knot)
-SPREAD = 8.0
+SPREAD = 12.0
 
 
 def _candidates(prob: Problem, count: int) -> list[np.ndarray]:
-    """The chord start and ``count`` Sobol points over the boundary values: u = (2 r - 1)^3
-    SPREAD^j for r in [0, 1) (dense near the chord start, reaching far)."""
+    """The chord start and about ``count`` points over the boundary values, u = (2 r - 1)^3
+    SPREAD^j for r in [0, 1] (dense near the chord start, reaching far): a lattice of r when
+    there are one or two boundary values (every combination of scales is tried), else a
+    scrambled Sobol sequence (fixed seed)."""
     nu = len(prob.choice)
     starts = [np.zeros(nu)]
     mask = _boundary_mask(prob)
-    if count and mask.any():
-        rows = np.array([np.unravel_index(i, prob.layout.jets.shape)[1]
-                         for i in prob.choice[mask]])
-        reach = SPREAD ** rows
-        sob = qmc.Sobol(int(mask.sum()), scramble=True, seed=1).random(count)
-        for r in sob:
-            u = np.zeros(nu)
-            u[mask] = (2 * r - 1) ** 3 * reach
-            starts.append(u)
+    d = int(mask.sum())
+    if not count or not d:
+        return starts
+    rows = np.array([np.unravel_index(i, prob.layout.jets.shape)[1] for i in prob.choice[mask]])
+    if d <= 2:
+        n = max(3, int(round(count ** (1.0 / d))))
+        g = np.linspace(0.0, 1.0, n)
+        r = np.stack(np.meshgrid(*([g] * d), indexing="ij"), axis=-1).reshape(-1, d)
+    else:
+        m = 2 ** int(np.ceil(np.log2(count)))
+        r = qmc.Sobol(d, scramble=True, seed=1).random(m)[:count]
+    for row in r:
+        u = np.zeros(nu)
+        u[mask] = (2 * row - 1) ** 3 * SPREAD ** rows
+        starts.append(u)
     return starts
 
 
@@ -97,22 +106,37 @@ def _w0(prob: Problem, u):
     return np.concatenate([u, [1.01 * pk / prob.F0 if np.isfinite(pk) else 1e3], e])
 
 
-def _local(prob: Problem, u0, solver: str):
-    """One local solve from u0: (w, iterations, message)."""
+def _value(pr: Problem, u) -> float:
+    """The objective (scaled, no elastic term) at u."""
+    if pr.objective == "peak":
+        return pr.peak(u) / pr.F0
+    return pr.objective_value(np.concatenate([u, [0.0]]))[0]
+
+
+def _rank(pr: Problem, w) -> tuple:
+    """(infeasible, violation or objective): how good a local solve's point is."""
+    u = w[: len(pr.choice)]
+    viol, _ = pr.violation(u)
+    return (viol > FEASIBLE, viol if viol > FEASIBLE else _value(pr, u))
+
+
+def _local(prob: Problem, u0, solver: str, maxiter: int | None = None, w0=None):
+    """One local solve from u0 (or the full NLP point w0): (w, iterations, message)."""
+    maxiter = maxiter or prob.settings.maxiter
     fun = (lambda w: prob.objective_value(w)[0])
     jac = (lambda w: prob.objective_value(w)[1])
     cfun = (lambda w: prob.rows(w)[0])
     cjac = (lambda w: prob.rows(w)[1])
-    w0 = _w0(prob, u0)
+    w0 = _w0(prob, u0) if w0 is None else w0
     if solver == "slsqp":
         res = minimize(fun, w0, jac=jac, method="SLSQP",
                        constraints=[{"type": "ineq", "fun": cfun, "jac": cjac}],
-                       options={"maxiter": prob.settings.maxiter, "ftol": 1e-9})
+                       options={"maxiter": maxiter, "ftol": prob.settings.ftol})
     else:
         res = minimize(fun, w0, jac=jac, method="trust-constr",
                        constraints=[NonlinearConstraint(cfun, 0.0, np.inf, jac=cjac)],
                        bounds=Bounds(-np.inf, np.inf),
-                       options={"maxiter": 4 * prob.settings.maxiter, "gtol": 1e-8,
+                       options={"maxiter": 4 * maxiter, "gtol": 1e-8,
                                 "xtol": 1e-10})
     return np.asarray(res.x, float), int(getattr(res, "nit", 0)), str(res.message)
 
@@ -143,26 +167,35 @@ def solve(probs, solver: str = "slsqp", optimise: bool = True):
         w = _w0(prob, u)
         return prob, SolveResult(u, prob.objective_value(w)[0], viol <= FEASIBLE, viol, name,
                                  solver="none", starts=0)
-    pool = [(pr, u) for pr in probs for u in _candidates(pr, pr.settings.candidates)]
+    per = max(8, prob.settings.candidates // len(probs))
+    pool = [(pr, u) for pr in probs for u in _candidates(pr, per)]
     scores = [_screen(pr, u) for pr, u in pool]
     picks = [pool[i] for i in sorted(range(len(pool)), key=lambda i: scores[i])]
     picks = picks[: prob.settings.starts]
-    best, its, msgs = None, 0, []
-    for pr, u0 in picks:
+    st = prob.settings
+    probes, its, msgs = [], 0, []
+    for pr, u0 in picks:  # stage 1: short runs from every start
         try:
-            w, nit, msg = _local(pr, u0, solver)
+            w, nit, msg = _local(pr, u0, solver, st.probe_iter)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
             msgs.append(f"start failed: {exc}")
             continue
         its += nit
+        probes.append((_rank(pr, w), pr, w))
+    probes.sort(key=lambda p: p[0])
+    best = None
+    for _, pr, w0 in probes[: st.finals]:  # stage 2: the best run on to convergence
+        try:
+            w, nit, msg = _local(pr, None, solver, w0=w0)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
+            w, nit, msg = w0, 0, f"final run failed: {exc}"
+        its += nit
         msgs.append(msg)
-        u = w[: len(pr.choice)]
-        viol, name = pr.violation(u)
-        val = (pr.peak(u) / pr.F0 if pr.objective == "peak" else
-               pr.objective_value(np.concatenate([u, [0.0]]))[0])
-        key = (viol > FEASIBLE, viol if viol > FEASIBLE else val)
+        key = _rank(pr, w)
         if best is None or key < best[0]:
-            best = (key, pr, u, val, viol, name)
+            u = w[: len(pr.choice)]
+            viol, name = pr.violation(u)
+            best = (key, pr, u, key[1] if viol <= FEASIBLE else _value(pr, u), viol, name)
     if best is None:
         u = np.zeros(nu)
         viol, name = prob.violation(u)
