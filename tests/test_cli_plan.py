@@ -1,47 +1,109 @@
-"""rrps plan: the issue's command, its JSON, and its refusals."""
+"""rrps plan: the issue's commands, the JSON, the exit codes, and the refusals."""
 
 import json
 
+import numpy as np
 import pytest
 
 from rrps.cli import run
 
 III = ["--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
        "--through", "30,60,90", "--times", "0,1,2"]
+FAST = ["--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
+        "--through", "30,60,90", "--times", "0,0.634,1"]
 
 
-def test_plan_json_schema(tmp_path, capsys):
-    out = tmp_path / "p"
-    assert run(["plan", *III, "--free-times", "--out", str(out), "--json"]) == 0
-    d = json.loads(capsys.readouterr().out)
-    for key in ("boundary", "coefficients", "residuals", "tau_max", "tau_ts",
-                "other_singular_crossings", "files"):
+@pytest.fixture(scope="module")
+def spline_plan(tmp_path_factory):
+    """`rrps plan` at the paper's times with the default family: (exit code, JSON, dir)."""
+    import contextlib
+    import io
+
+    out = tmp_path_factory.mktemp("spline") / "p"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = run(["plan", *III, "--out", str(out), "--json"])
+    return code, json.loads(buf.getvalue()), out
+
+
+def test_plan_json_schema(spline_plan):
+    code, d, out = spline_plan
+    assert code == 0 and d["status"] == "bounded" and d["bounded"]
+    for key in ("family", "solver", "objective", "status", "limits", "piecewise", "boundary",
+                "residuals", "tau_max", "tau_ts", "other_singular_crossings", "files",
+                "static_lower_bound_N", "peak_over_lower_bound", "peak_qdd_m_s2"):
         assert key in d
+    assert d["family"] == "spline" and d["objective"]["name"] == "peak"
+    sv = d["solver"]
+    assert sv["name"] == "SLSQP" and sv["starts"] >= 1 and sv["iterations"] > 0
+    assert np.isfinite(sv["optimality"]) and sv["feasible"]
     b = d["boundary"]
-    assert set(("t_s", "rate", "accel", "jerk")) <= set(b)
-    assert len(d["coefficients"]) == 12  # degree 11, ascending powers of t
+    assert set(("t_s", "rate", "accel", "jerk")) <= set(b) and b["t_s"] == 1.0
     assert all(r["met"] for r in d["residuals"])
-    assert d["bounded"] and len(d["tau_max"]) == 3 and len(d["tau_ts"]) == 3
+    assert len(d["tau_max"]) == 3 and len(d["tau_ts"]) == 3
     assert not [o for o in d["other_singular_crossings"] if o["kind"] != "chart"]
+    assert 1.0 <= d["peak_over_lower_bound"] == pytest.approx(
+        d["peak_N"] / d["static_lower_bound_N"])
     for f in d["files"]:
-        assert (tmp_path / "p" / f.split("/")[-1]).exists()
+        assert (out / f.split("/")[-1]).exists() and "//" not in f
     # the knot was moved onto the zero of det A at z = 0.33799 (3e-5 m off the paper's z)
     assert abs(b["position_given"] - b["position"]) < 1e-3
 
 
-def test_plan_rate_given_reports_other_crossings(tmp_path, capsys):
-    """With the paper's rate and times, the condition needs ~83 rad/s^2 at t_s and the
-    polynomial then crosses det A = 0 again: planned, and said."""
-    assert run(["plan", *III, "--rate", "1.42", "--out", str(tmp_path), "--json"]) == 0
+def test_piecewise_form_evaluates_to_the_plan(spline_plan):
+    """The JSON's piecewise coefficients (powers of t - breakpoint) reproduce plan.csv."""
+    _, d, out = spline_plan
+    pw = d["piecewise"]
+    tb = np.array(pw["breakpoints"])
+    rows = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1)
+    t, theta = rows[:, 0], rows[:, 2]
+    seg = np.clip(np.searchsorted(tb, t, side="right") - 1, 0, len(tb) - 2)
+    val = np.array([np.polyval(pw["coefficients"][s][0][::-1], tt - tb[s])
+                    for s, tt in zip(seg, t)])
+    assert np.max(np.abs(val - theta)) < 1e-9
+    assert pw["coordinates"] == ["theta"] and tb[0] == 0.0 and tb[-1] == 2.0
+
+
+def test_plan_csv_feeds_dynamics(spline_plan, tmp_path, capsys):
+    """plan.csv is in the `rrps dynamics` input format: its forces agree with the plan's
+    away from t_s (which the file leaves out; tau_ts holds the limit)."""
+    _, d, out = spline_plan
+    dyn = tmp_path / "forces.csv"
+    assert run(["dynamics", "--config", "III", "--trajectory", str(out / "plan.csv"),
+                "--out", str(dyn)]) == 0
+    capsys.readouterr()
+    plan_rows = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1)
+    dyn_rows = np.loadtxt(dyn, delimiter=",", skiprows=1)
+    far = np.abs(plan_rows[:, 0] - d["boundary"]["t_s"]) > 1e-3
+    assert np.allclose(dyn_rows[far, 10:13], plan_rows[far, 13:16], rtol=1e-8, atol=1e-8)
+    assert not np.any(plan_rows[:, 0] == d["boundary"]["t_s"])
+
+
+def test_polynomial_at_the_papers_times_exits_3(tmp_path, capsys):
+    """The single polynomial has no bounded plan at the paper's times: exit 3, the files
+    written, one stderr line saying what failed."""
+    out = tmp_path / "p"
+    code = run(["plan", *III, "--family", "polynomial", "--out", str(out), "--json"])
+    cap = capsys.readouterr()
+    d = json.loads(cap.out)
+    assert code == 3 and d["status"] == "no_bounded_plan" and not d["bounded"]
+    assert cap.err.count("\n") == 1 and "no_bounded_plan" in cap.err
+    assert (out / "plan.json").exists() and (out / "plan.csv").exists()
+    assert d["coefficients"] and len(d["coefficients"]) == 12  # degree 11
+
+
+def test_polynomial_fast_with_bounds_is_bounded(tmp_path, capsys):
+    code = run(["plan", *FAST, "--family", "polynomial", "--bounds", "theta=0.5:120",
+                "--out", str(tmp_path), "--json"])
     d = json.loads(capsys.readouterr().out)
-    assert 80 < d["boundary"]["accel"] < 90 and d["boundary"]["rate"] == 1.42
-    assert d["other_singular_crossings"] and d["tau_max"] is None and not d["bounded"]
-    assert any("away from the planned knots" in n for n in d["notes"])
+    assert code == 0 and d["status"] == "bounded"
+    assert d["bounds"] == {"theta": [pytest.approx(np.radians(0.5)),
+                                     pytest.approx(np.radians(120))]}
 
 
-def test_contradicting_values_exit_2(tmp_path, capsys):
+def test_contradicting_values_exit_2_and_force_exits_3(tmp_path, capsys):
     """The paper's Eq. 35 values violate sigma_0 = 0: exit 2, the condition and its
-    residual named, nothing written; --force plans them and reports unbounded forces."""
+    residual named, nothing written; --force plans them, reports unbounded forces, exit 3."""
     out = tmp_path / "p"
     code = run(["plan", *III, "--rate", "1.42", "--accel", "0.67", "--jerk", "9.1",
                 "--out", str(out)])
@@ -49,9 +111,28 @@ def test_contradicting_values_exit_2(tmp_path, capsys):
     assert code == 2 and "sigma_0 = 0" in err and "residual 2.35" in err
     assert err.count("\n") == 1 and not out.exists()
     assert run(["plan", *III, "--rate", "1.42", "--accel", "0.67", "--jerk", "9.1",
-                "--force", "--out", str(out), "--json"]) == 0
+                "--force", "--out", str(out), "--json"]) == 3
+    cap = capsys.readouterr()
+    d = json.loads(cap.out)
+    assert d["status"] == "forced" and not d["bounded"] and d["tau_ts"] is None
+    assert "forced" in cap.err
+
+
+def test_limits_file(tmp_path, capsys):
+    """--limits: a tau limit below the static lower bound cannot be met (exit 3); a bad
+    file is refused (exit 2) naming the key."""
+    lim = tmp_path / "lim.toml"
+    lim.write_text("tau_max = 10\n")
+    code = run(["plan", *III, "--limits", str(lim), "--out", str(tmp_path / "a"), "--json"])
     d = json.loads(capsys.readouterr().out)
-    assert not d["bounded"] and d["tau_ts"] is None
+    assert code == 3 and d["limits"]["tau_max_N"] == [10.0, 10.0, 10.0]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("tau_max = -1\n")
+    assert run(["plan", *III, "--limits", str(bad), "--out", str(tmp_path / "b")]) == 2
+    assert "tau_max" in capsys.readouterr().err
+    bad.write_text("speed = 3\n")
+    assert run(["plan", *III, "--limits", str(bad), "--out", str(tmp_path / "b")]) == 2
+    assert "speed" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("args, field", [
@@ -59,6 +140,11 @@ def test_contradicting_values_exit_2(tmp_path, capsys):
     (["--rate", "1,2"], "rate"),
     (["--rule", "mine"], "rule"),
     (["--vary", "psi"], "vary"),
+    (["--family", "bezier"], "family"),
+    (["--objective", "time"], "objective"),
+    (["--bounds", "theta=40:80"], "bounds"),
+    (["--bounds", "theta=0"], "bounds"),
+    (["--max-duration", "-1"], "max_duration"),
 ])
 def test_bad_input_exit_2(tmp_path, capsys, args, field):
     base = dict(zip(III[::2], III[1::2]))
@@ -68,6 +154,7 @@ def test_bad_input_exit_2(tmp_path, capsys, args, field):
     assert run(argv) == 2
     err = capsys.readouterr().err
     assert field in err and err.count("\n") == 1
+    assert not (tmp_path / "x").exists()
 
 
 def test_multi_dof_plan(tmp_path, capsys):
@@ -75,11 +162,12 @@ def test_multi_dof_plan(tmp_path, capsys):
     both coordinates and its boundary values are given per coordinate."""
     argv = ["plan", "--config", "III", "--vary", "theta", "--vary", "z", "--fix", "phi=0",
             "--through", "30,60,90", "--through", "0.33799,0.33799,0.32",
-            "--times", "0,0.25,0.5", "--out", str(tmp_path), "--json"]
+            "--times", "0,1,2", "--out", str(tmp_path), "--json"]
     assert run(argv) == 0
     d = json.loads(capsys.readouterr().out)
     assert set(d["boundary"]["rate"]) == {"theta", "z"}
-    assert set(d["coefficients"]) == {"theta", "z"}
+    assert d["piecewise"]["coordinates"] == ["theta", "z"]
+    assert all(len(seg) == 2 for seg in d["piecewise"]["coefficients"])
     assert d["bounded"] and all(r["met"] for r in d["residuals"])
 
 
@@ -87,8 +175,8 @@ def test_multi_dof_plan(tmp_path, capsys):
 def test_plan_verify(tmp_path, capsys):
     """--verify: MuJoCo's inverse dynamics agree on the crossing (MAE < 0.01 N per leg) and
     the forward run crosses following the plan."""
-    assert run(["plan", *III, "--free-times", "--verify", "--out", str(tmp_path),
-                "--json"]) == 0
+    assert run(["plan", *FAST, "--family", "polynomial", "--bounds", "theta=0.5:120",
+                "--verify", "--out", str(tmp_path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     mj = d["mujoco"]
     assert max(mj["mae_N"]) < 0.01 and mj["excluded_s"] == [d["boundary"]["t_s"]]

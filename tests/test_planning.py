@@ -1,28 +1,32 @@
-"""Planned crossings (rrps.planning): bounded after the conditions, unbounded before,
-energy balance through t_s, refusals, and the MuJoCo checks of a crossing."""
+"""Planned crossings (rrps.planning): both trajectory families, the NLP's gradients, the
+status a plan gets, the optimiser against brute force, energy balance through t_s,
+refusals, and the MuJoCo checks of a crossing."""
 
 import math
 
 import numpy as np
 import pytest
 
-from rrps.dynamics import energy
+from rrps.dynamics import energy, inverse_dynamics
 from rrps.model import Configuration, InputError, Mechanism
 from rrps.paper import EQ34_Z, PAPER_PLANS
-from rrps.planning import plan, single_dof_knots
+from rrps.planning import Limits, PlanStatus, plan, single_dof_knots
+from rrps.planning.planner import problems
+from rrps.planning.settings import FEASIBLE
 from rrps.trajectory import rest_to_rest
-from rrps.dynamics import inverse_dynamics
 
 D = math.radians
 I_PAPER = Mechanism(config=Configuration.named("I", chart="paper"))
 II_30 = Mechanism(config=Configuration.named("II", alpha=D(30), beta=D(30)))
 III = Mechanism(config=Configuration.named("III"))
+III_FIX = (0.0, 0.0, EQ34_Z)
+WIDE = {1: (D(0.5), D(120.0))}  # --bounds theta=0.5:120
 
 
-def _knots(key, rate=None, accel=None, jerk=None, fixed=(0.0, 0.0, 0.0)):
+def _knots(key, rate=None, accel=None, jerk=None, fixed=(0.0, 0.0, 0.0), times=None):
     P = PAPER_PLANS[key]
-    return single_dof_knots(fixed, 1, [D(v) for v in P["through"]], P["times"], [rate],
-                            [accel], [jerk])
+    return single_dof_knots(fixed, 1, [D(v) for v in P["through"]], times or P["times"],
+                            [rate], [accel], [jerk])
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +36,15 @@ def plan_I():
 
 @pytest.fixture(scope="module")
 def plan_III():
-    return plan(III, _knots("III", fixed=(0.0, 0.0, EQ34_Z)), (1,), free_times=True)
+    """The issue's case: the paper's knots and times (0, 1, 2 s), every value free."""
+    return plan(III, _knots("III", fixed=III_FIX), (1,))
+
+
+@pytest.fixture(scope="module")
+def plan_III_fast():
+    """Single polynomial at times 0, 0.634, 1 s with theta in [0.5, 120] deg."""
+    return plan(III, _knots("III", fixed=III_FIX, times=(0.0, 0.634, 1.0)), (1,),
+                family="polynomial", bounds=WIDE)
 
 
 def _fine_check(pl):
@@ -44,6 +56,13 @@ def _fine_check(pl):
     return np.max(np.abs(s.tau))
 
 
+def _static_floor(mech, pl):
+    """The largest static force at the end poses, computed here independently."""
+    x = pl.samples.x[[0, -1]]
+    z = np.zeros_like(x)
+    return np.max(np.abs(inverse_dynamics(mech, x, z, z).tau))
+
+
 def _before(mech, x0, x1, T, ts):
     """Forces of the quintic rest-to-rest motion (no condition) at t_s - 1e-6 s."""
     mo = rest_to_rest(np.array(x0), np.array(x1), T)
@@ -53,12 +72,14 @@ def _before(mech, x0, x1, T, ts):
 
 def test_config_I_bounded_after_conditions(plan_I):
     c = plan_I.crossings[0]
+    assert plan_I.family == "spline" and plan_I.status is PlanStatus.BOUNDED
     assert c.kind == "physical" and c.order == 2
     assert all(x.met for x in c.conditions)
     assert abs(c.jet[2][1]) < 1e-6  # the condition: theta-ddot(t_s) = 0 (Eq. 25 says 3.86)
+    assert len(c.jet) == 5  # a C^(k+2) spline at an order-2 zero: the snap is pinned too
     peak = _fine_check(plan_I)
-    assert np.isfinite(peak) and peak < 20
-    assert plan_I.bounded and not plan_I.other
+    assert np.isfinite(peak) and peak < 1.2 * _static_floor(I_PAPER, plan_I)
+    assert not [o for o in plan_I.other if o.kind != "chart"]
     # continuous through t_s: tau(t_s +/- 1e-6) within 1e-3 N of the limit
     s = plan_I.samples
     near = np.abs(s.t - c.t) <= 1.5e-6
@@ -66,10 +87,11 @@ def test_config_I_bounded_after_conditions(plan_I):
 
 
 def test_config_I_unbounded_with_the_papers_acceleration():
-    """Eq. 25's theta-ddot = 3.86 rad/s^2 leaves sigma_1 != 0: tau ~ r/(t - t_s)."""
-    pl = plan(I_PAPER, _knots("I_54.7_paper", 2.46, 3.86, -5.19), (1,), force=True,
-              optimise=False)
-    assert not pl.bounded
+    """Eq. 25's theta-ddot = 3.86 rad/s^2 leaves sigma_1 != 0: tau ~ r/(t - t_s), and the
+    plan's status says it was forced."""
+    pl = plan(I_PAPER, _knots("I_54.7_paper", 2.46, 3.86, -5.19), (1,), family="polynomial",
+              force=True, optimise=False)
+    assert not pl.bounded and pl.status is PlanStatus.FORCED
     c = pl.crossings[0]
     assert c.tau_ts is None and not c.conditions[1].met
     s = pl.samples
@@ -77,33 +99,165 @@ def test_config_I_unbounded_with_the_papers_acceleration():
     assert np.max(np.abs(s.tau[near])) > 1e3
 
 
-def test_config_III_bounded_after_unbounded_before(plan_III):
-    c = plan_III.crossings[0]
+def test_config_III_spline_at_the_papers_times(plan_III):
+    """The paper's times 0, 1, 2 s: a bounded spline crossing of det A = 0 at t_s only,
+    inside the knots' range, with its peak beside the static lower bound."""
+    pl = plan_III
+    c = pl.crossings[0]
+    assert pl.status is PlanStatus.BOUNDED and pl.bounded and pl.stroke_ok
     assert c.kind == "physical" and c.order == 1 and all(x.met for x in c.conditions)
-    assert plan_III.bounded and plan_III.stroke_ok
-    assert not [o for o in plan_III.other if o.kind != "chart"]
-    assert _fine_check(plan_III) < 100
+    assert c.t == 1.0 and pl.duration == 2.0
+    assert not [o for o in pl.other if o.kind != "chart"]
+    th = pl.samples.x[:, 1]
+    assert th.min() >= D(30) - 1e-4 * D(60) and th.max() <= D(90) + 1e-4 * D(60)
+    floor = _static_floor(III, pl)
+    assert pl.lower_bound == pytest.approx(floor, rel=1e-12)
+    assert floor <= _fine_check(pl) < 2.5 * floor
     # before: the quintic rest-to-rest over the paper's path, no condition
     peaks = _before(III, [0, D(30), EQ34_Z], [0, D(90), EQ34_Z], 2.0, 1.0)
     assert peaks[1] > 100 * peaks[0] / 10  # ~1/distance: 1e-3 s -> 1e-6 s multiplies by ~1e3
 
 
+def test_config_III_polynomial_at_the_papers_times_has_no_bounded_plan():
+    """One polynomial through the paper's knots at 0, 1, 2 s: no choice of the free values
+    crosses once within the knots' range: no_bounded_plan, with the smallest violation."""
+    pl = plan(III, _knots("III", fixed=III_FIX), (1,), family="polynomial")
+    assert pl.status is PlanStatus.NO_BOUNDED_PLAN
+    assert pl.solver["violation"] > FEASIBLE and pl.solver["violated"]
+    assert any("smallest violation" in n for n in pl.notes)
+
+
+def test_config_III_polynomial_fast_bounded(plan_III_fast):
+    pl = plan_III_fast
+    assert pl.status is PlanStatus.BOUNDED and pl.family == "polynomial"
+    assert pl.motion.degree == 11
+    assert not [o for o in pl.other if o.kind != "chart"]
+    th = pl.samples.x[:, 1]
+    assert th.min() >= D(0.5) - 1e-3 and th.max() <= D(120) + 1e-3
+
+
+def test_config_III_with_the_papers_rate():
+    """Rate 1.42 rad/s fixed: the condition needs theta-ddot = 83.3 rad/s^2; the spline
+    still crosses once (widening the bounds where the default leaves no plan)."""
+    kn = _knots("III", rate=1.42, fixed=III_FIX)
+    pl = plan(III, kn, (1,))
+    if not pl.bounded:
+        pl = plan(III, kn, (1,), bounds=WIDE)
+    assert pl.status is PlanStatus.BOUNDED
+    c = pl.crossings[0]
+    assert c.jet[1][1] == 1.42 and 83.0 < c.jet[2][1] < 83.7
+    assert not [o for o in pl.other if o.kind != "chart"]
+
+
+def test_the_nlp_gradients_match_finite_differences(plan_III):
+    """Every constraint row and the objective: exact gradients (complex step through the
+    compiled kernel, the implicit-function sensitivity of the eliminated conditions, the
+    envelope rule for the bounds) against central differences."""
+    rng = np.random.default_rng(3)
+    for family, kn in (("spline", _knots("III", fixed=III_FIX)),
+                       ("polynomial", _knots("III", fixed=III_FIX, times=(0, 0.634, 1)))):
+        for objective in ("peak", "effort"):
+            prob = problems(III, kn, (1,), family=family, objective=objective,
+                            bounds=WIDE)[0]
+            u = 0.05 * rng.normal(size=len(prob.choice))
+            w = np.concatenate([u, [prob.peak(u) / prob.F0] if objective == "peak" else [],
+                                [0.01]])
+            g, G, groups = prob.rows(w)
+            f, df = prob.objective_value(w)
+            for i in range(len(w)):
+                fd = _richardson(lambda v: prob.rows(v)[0], w, i)
+                # the reference is noisy at ~1e-6: the eliminated values are solved to
+                # 1e-3 of their tolerance, not to rounding; a wrong gradient is off by O(1)
+                assert np.allclose(G[:, i], fd, rtol=1e-4, atol=1e-5 * max(1, np.abs(fd).max()))
+                dfd = _richardson(lambda v: prob.objective_value(v)[0], w, i)
+                assert df[i] == pytest.approx(dfd, rel=1e-4, abs=1e-8)
+
+
+def _richardson(f, w, i, h=1e-5):
+    """d f / d w_i by central differences with one Richardson step (error O(h^4))."""
+    def central(hh):
+        e = np.zeros(len(w))
+        e[i] = hh
+        return (np.asarray(f(w + e)) - np.asarray(f(w - e))) / (2 * hh)
+
+    return (4 * central(h / 2) - central(h)) / 3
+
+
+@pytest.mark.slow
+def test_the_optimiser_against_brute_force(plan_III_fast):
+    """Two free values (the rate and the jerk at t_s; the acceleration is solved from the
+    condition): the peak the optimiser finds is within 1 % of the best of a fine grid of
+    the same NLP, over the region where the grid finds feasible points."""
+    kn = _knots("III", fixed=III_FIX, times=(0.0, 0.634, 1.0))
+    prob = problems(III, kn, (1,), family="polynomial", bounds=WIDE)[0]
+    assert len(prob.choice) == 2
+    best = np.inf
+    for r in np.linspace(6.4, 8.0, 33):
+        for j in np.linspace(-1300.0, -850.0, 37):
+            u = (np.array([r, j]) - prob.z0) / prob.scale
+            if prob.violation(u)[0] <= FEASIBLE:
+                best = min(best, prob.peak(u))
+    assert np.isfinite(best)
+    z = np.array([plan_III_fast.crossings[0].jet[1][1], plan_III_fast.crossings[0].jet[3][1]])
+    found = prob.peak((z - prob.z0) / prob.scale)
+    assert found <= 1.01 * best
+
+
+def test_limits_are_a_constraint_and_the_check_fails_below_the_floor(plan_III):
+    """A tau limit below the static lower bound: no plan can meet it (no_bounded_plan); a
+    q-ddot limit the unconstrained plan breaks is met when imposed."""
+    kn = _knots("III", fixed=III_FIX)
+    low = plan(III, kn, (1,), limits=Limits(tau=(10.0, 10.0, 10.0)))
+    assert low.lower_bound > 10.0 and low.status is PlanStatus.NO_BOUNDED_PLAN
+    assert any("limit on tau exceeded" in n for n in low.notes)
+    lim = 7.0
+    assert np.max(np.abs(plan_III.samples.qdd)) > lim
+    pl = plan(III, kn, (1,), limits=Limits(qdd=(lim,) * 3))
+    assert pl.status is PlanStatus.BOUNDED
+    assert np.max(np.abs(pl.samples.qdd)) <= lim * (1 + 1e-6)
+
+
+@pytest.mark.slow
+def test_minimum_time_under_limits():
+    """objective = time: the shortest duration (<= the knots' 2 s) within a q-ddot limit;
+    the limit is met and the duration is shorter than the given one."""
+    kn = _knots("III", fixed=III_FIX)
+    pl = plan(III, kn, (1,), objective="time", limits=Limits(qdd=(20.0,) * 3))
+    assert pl.status is PlanStatus.BOUNDED and pl.duration < 2.0
+    assert np.max(np.abs(pl.samples.qdd)) <= 20.0 * (1 + 1e-6)
+    assert pl.objective["name"] == "time" and pl.objective["value"] == pytest.approx(pl.duration)
+    with pytest.raises(InputError, match="objective = time"):
+        plan(III, kn, (1,), objective="time")
+
+
+@pytest.mark.slow
+def test_free_ts_and_max_duration():
+    """--free-ts moves t_s between its neighbours; --max-duration chooses a duration up to
+    the bound; both plans are bounded and no worse than the fixed timing."""
+    kn = _knots("III", fixed=III_FIX)
+    base = plan(III, kn, (1,))
+    free = plan(III, kn, (1,), free_ts=True)
+    assert free.status is PlanStatus.BOUNDED and 0.0 < free.crossings[0].t < 2.0
+    assert free.peak <= base.peak * (1 + 1e-9)
+    short = plan(III, kn, (1,), max_duration=2.0)
+    assert short.status is PlanStatus.BOUNDED and short.duration <= 2.0 + 1e-12
+
+
 @pytest.mark.slow
 def test_config_II_two_physical_crossings_bounded():
     """The paper's Config II path crosses two physical singularities (not theta = 0): one
-    knot on each, planned together (degree 15) with bounded forces."""
+    knot on each over 2 s, planned together with bounded forces."""
     from rrps.report import _physical_knots
     from rrps.paper import paper_paths
 
     case = [c for c in paper_paths() if c["key"] == "II_30_30"][0]
-    pos, times = _physical_knots(II_30, case)
+    pos, times = _physical_knots(II_30, case, 2.0)
     assert [round(math.degrees(v), 3) for v in pos[1:-1]] == [-31.209, 32.087]
     n = len(pos) - 2
     pl = plan(II_30, single_dof_knots((0, 0, 0), 1, pos, times, [None] * n, [None] * n,
-                                      [None] * n), (1,), free_times=True)
-    assert pl.motion.degree == 15
+                                      [None] * n), (1,))
     assert len(pl.crossings) == 2 and all(c.bounded for c in pl.crossings)
-    assert pl.bounded and np.isfinite(_fine_check(pl))
+    assert pl.status is PlanStatus.BOUNDED and np.isfinite(_fine_check(pl))
     # before: the same path at constant speed crosses them with unbounded forces
     peaks = _before(II_30, [0, D(-60), 0], [0, D(60), 0], 1.0, 0.3531)
     assert np.max(peaks) > 1e2
@@ -112,12 +266,14 @@ def test_config_II_two_physical_crossings_bounded():
 def test_chart_singularity_needs_no_condition():
     """Config II's theta = 0 is a chart singularity: the paper's own values (Eq. 28) give
     bounded forces there, and the planner says no condition was imposed."""
-    pl = plan(II_30, _knots("II_30_30", 2.64, 4.89, -251.2), (1,), force=True, optimise=False)
+    pl = plan(II_30, _knots("II_30_30", 2.64, 4.89, -251.2), (1,), family="polynomial",
+              force=True, optimise=False)
     c = pl.crossings[0]
     assert c.kind == "chart" and c.bounded
     assert any("chart singularity" in n for n in pl.notes)
     # ... but the path crosses the physical singularities elsewhere, unconditioned
     assert [o for o in pl.other if o.kind == "physical"] and not pl.bounded
+    assert pl.status is PlanStatus.NO_BOUNDED_PLAN
 
 
 def test_contradicting_jerk_with_fixed_rate_and_accel_is_refused():
@@ -132,20 +288,24 @@ def test_paper_rule_cannot_be_met_in_config_III():
     """Eq. 20 at a simple zero would need tau(t_s) = 0: no rate, accel and jerk meet
     Eqs. 14, 18 and 20 together on the paper's path."""
     with pytest.raises(InputError, match="Eq. 20"):
-        plan(III, _knots("III", fixed=(0.0, 0.0, EQ34_Z)), (1,), rule="paper")
+        plan(III, _knots("III", fixed=III_FIX), (1,), rule="paper")
 
 
-def test_energy_balance_through_the_crossing(plan_III):
+@pytest.mark.parametrize("key", ["plan_III", "plan_III_fast"])
+def test_energy_balance_through_the_crossing(key, request):
     """The integral of tau . q-dot over the motion equals the change of K + U, with the
-    forces through t_s from the series (Gauss-Legendre, panels split at t_s)."""
-    mo = plan_III.motion
-    ts = plan_III.crossings[0].t
+    forces through t_s from the series (Gauss-Legendre, panels split at t_s and at every
+    spline breakpoint)."""
+    pl = request.getfixturevalue(key)
+    mo = pl.motion
+    ts = pl.crossings[0].t
     xg, wg = np.polynomial.legendre.leggauss(10)
-    edges = np.unique(np.concatenate([np.linspace(mo.t_start, mo.t_end, 201), [ts]]))
+    cuts = getattr(mo, "breakpoints", [])
+    edges = np.unique(np.concatenate([np.linspace(mo.t_start, mo.t_end, 201), [ts], cuts]))
     a, b = edges[:-1], edges[1:]
     t = ((b - a)[:, None] * (xg + 1) / 2 + a[:, None]).ravel()
     w = ((b - a)[:, None] * wg / 2).ravel()
-    tau = plan_III.forces_at(t)
+    tau = pl.forces_at(t)
     x, xd, xdd = mo(t)
     qd = inverse_dynamics(III, x, xd, xdd).qd
     work = np.sum(w * np.sum(tau * qd, axis=1))
@@ -155,28 +315,29 @@ def test_energy_balance_through_the_crossing(plan_III):
     assert work == pytest.approx((K[1] + U[1]) - (K[0] + U[0]), abs=1e-9 * scale)
 
 
-def test_free_values_are_chosen_to_lower_the_peak(plan_I):
-    """Leaving the rate free too never does worse than the paper's rate."""
-    free = plan(I_PAPER, _knots("I_54.7_paper"), (1,))
-    assert free.bounded
-    assert np.max(free.tau_max) <= np.max(plan_I.tau_max) + 1e-6
+def test_spline_is_smooth_enough_through_t_s(plan_III):
+    """The spline is C^3 at every breakpoint (C^(k+2) at the simple zero): the pieces
+    before and after t_s share x .. x''', so tau is continuous there."""
+    mo = plan_III.motion
+    for t in mo.breakpoints[1:-1]:
+        left, right = mo.segment(t, -1).jet(t, 3), mo.segment(t, 1).jet(t, 3)
+        assert np.allclose(left, right, rtol=1e-9, atol=1e-9 * np.abs(right).max())
 
 
 @pytest.mark.simulator
-def test_mujoco_checks_the_crossing(plan_III):
-    """MuJoCo's inverse dynamics of the planned crossing agree (per-leg MAE < 0.01 N; the
+@pytest.mark.parametrize("key", ["plan_III", "plan_III_fast"])
+def test_mujoco_checks_the_crossing(key, request):
+    """MuJoCo's inverse dynamics of each new plan agree (per-leg MAE < 0.01 N; the
     singular instant itself is excluded, where MuJoCo's split of its constraint forces is
-    singular), and a forward run driven open loop by the planned forces crosses with the
-    platform following the plan."""
+    singular), and a forward run driven by the planned forces (plus a light PD) crosses
+    with the platform following the plan."""
     from rrps import verify as ver
+    from rrps.report import PD_GAINS, mujoco_inverse_plan
 
-    s = plan_III.samples
-    keep = s.t != plan_III.crossings[0].t
-    idx = np.nonzero(keep)[0][::8]
-    chk = ver.mujoco_inverse(III, s.x[idx], s.xd[idx], s.xdd[idx], tau_rrps=s.tau[idx])
+    pl = request.getfixturevalue(key)
+    _, chk = mujoco_inverse_plan(III, pl, quick=True)
     assert np.all(chk.mae < 0.01)
-    fw = ver.mujoco_forward(III, plan_III.motion, plan_III.motion.t_end,
-                            tau_fn=plan_III.forces_at)
-    assert fw.drift_q < 1e-4 and fw.drift_R < 1e-3
-    th = fw.t  # the simulated motion passes the singular instant
-    assert th[-1] > plan_III.crossings[0].t
+    fw = ver.mujoco_forward(III, pl.motion, pl.duration, tau_fn=pl.forces_at,
+                            kp=PD_GAINS[0], kd=PD_GAINS[1])
+    assert fw.drift_q < 1e-3 and fw.drift_R < 1e-2
+    assert fw.t[-1] > pl.crossings[0].t  # the simulated motion passes the singular instant

@@ -65,16 +65,9 @@ class Site:
         return self.kind == "physical"
 
 
-#: Cauchy nodes for the conditions while solving (the jet's Taylor polynomial is of low
-#: degree: 32 nodes agree with 64 to 1e-13 relative on the paper's cases; the final check
-#: of a plan uses crossing.POINTS)
-SOLVE_POINTS = 32
-
-
 def condition_vector(mech: Mechanism, site: Site, jet, rule, duration):
     """(every condition component scaled by its tolerance, the conditions) for a jet."""
-    tay = cr.motion_taylor(mech, cr.jet_motion(site.t, jet), site.t, order=site.k + 1,
-                           points=SOLVE_POINTS)
+    tay = cr.motion_taylor(mech, cr.jet_motion(site.t, jet), site.t, order=site.k + 1)
     conds = cr.conditions(mech, tay, rule, duration, x_s=site.x, k=site.k)
     vec = [v / c.tolerance for c in conds for v in c.values]
     return np.array(vec, float), conds

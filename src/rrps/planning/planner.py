@@ -24,13 +24,13 @@ from rrps.planning.conditions import (Site, classify_dependence, jet_order, refu
 from rrps.planning.families import FAMILIES, build_layout, knot_jet
 from rrps.planning.knots import Knot, knot_kind, snap
 from rrps.planning.problem import Limits, Problem
-from rrps.planning.result import Plan
+from rrps.planning.result import Plan, PlanStatus
 from rrps.planning.settings import PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
 from rrps.planning.finish import finish
 from rrps.singularity import physical_det
 
-__all__ = ["OBJECTIVES", "plan"]
+__all__ = ["OBJECTIVES", "plan", "problems"]
 
 OBJECTIVES = ("peak", "effort", "time")
 
@@ -200,8 +200,8 @@ def _times(knots, c: float, fractions: dict) -> np.ndarray:
     return t
 
 
-def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
-    """The NLP at knot times ``times`` and its multi-start solution."""
+def _problems(ctx: _Context, times) -> list[Problem]:
+    """The NLPs at knot times ``times``: one per crossing window for the spline."""
     knots = [Knot(float(t), k.x, k.derivatives) for k, t in zip(ctx.knots, times)]
     sites = [replace(s, t=float(times[s.index])) for s in ctx.sites]
     inner_obj = "peak" if ctx.objective == "time" else ctx.objective
@@ -211,7 +211,12 @@ def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
                                             ctx.settings.breaks, w),
                      sites, ctx.rule, ctx.varied, ctx.limits, ctx.bounds, inner_obj,
                      ctx.settings, ctx.side0, ctx.F0, ctx.Dref) for w in windows]
-    return solve(probs, ctx.solver, ctx.optimise)
+    return probs
+
+
+def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
+    """The NLPs at knot times ``times`` and their multi-start solution."""
+    return solve(_problems(ctx, times), ctx.solver, ctx.optimise)
 
 
 def _key(res: SolveResult) -> tuple:
@@ -251,18 +256,24 @@ def _outer(ctx: _Context, c_range, free_ts: bool):
     return seen[p]
 
 
-def _min_time(ctx: _Context, c_hi: float):
-    """The shortest duration (scale of the knot times, <= c_hi) with a plan within every
-    constraint and limit: bisection on the scale, from c_hi down."""
-    prob, res = _inner(ctx, _times(ctx.knots, c_hi, {}))
-    if not res.feasible:
-        return prob, res
-    lo, hi, best = 0.0, c_hi, (prob, res)
+def _min_time(ctx: _Context, c_hi: float, static):
+    """The shortest duration (scale of the knot times, <= c_hi) whose plan passes the
+    final check within every constraint and limit: bisection on the scale, from c_hi."""
+    def run(c):
+        prob, res = _inner(ctx, _times(ctx.knots, c, {}))
+        ok = res.feasible and finish(ctx, prob, res, {}, False, static, []).status \
+            is PlanStatus.BOUNDED
+        return ok, (prob, res)
+
+    ok, best = run(c_hi)
+    if not ok:
+        return best
+    lo, hi = 0.0, c_hi
     for _ in range(ctx.settings.time_steps):
         c = 0.5 * (lo + hi) if lo > 0 else hi / 2
-        pr, rs = _inner(ctx, _times(ctx.knots, c, {}))
-        if rs.feasible:
-            hi, best = c, (pr, rs)
+        ok, pr = run(c)
+        if ok:
+            hi, best = c, pr
         else:
             lo = c
     return best
@@ -316,7 +327,47 @@ def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "s
     InputError
         Bad input, or fixed values that break a condition (unless ``force``).
     """
+    with np.errstate(all="ignore"):  # non-finite trial points are handled as violations
+        return _plan(mech, knots, varied, rule, family, objective, limits, bounds, force,
+                     optimise, free_ts, max_duration, solver, settings)
+
+
+def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, optimise,
+          free_ts, max_duration, solver, settings) -> Plan:
     started = time.perf_counter()
+    ctx, forced, static, notes = _context(mech, knots, varied, rule, family, objective, limits,
+                                          bounds, force, optimise, max_duration, solver,
+                                          settings)
+    duration = ctx.knots[-1].t - ctx.knots[0].t
+    c_hi = 1.0 if max_duration is None else max_duration / duration
+    if objective == "time":
+        prob, res = _min_time(ctx, c_hi, static)
+    elif free_ts or max_duration is not None:
+        prob, res = _outer(ctx, (c_hi / 16 if max_duration is not None else 1.0, c_hi), free_ts)
+    else:
+        prob, res = _inner(ctx, _times(ctx.knots, 1.0, {}))
+    info = {"name": "SLSQP" if solver == "slsqp" else solver, "starts": res.starts,
+            "candidates": ctx.settings.candidates if optimise else 0,
+            "iterations": res.iterations, "optimality": res.optimality,
+            "message": res.message, "feasible": res.feasible,
+            "violation": res.violation, "violated": res.violated, "active": res.active,
+            "choices": choice_names(prob), "wall_s": time.perf_counter() - started}
+    return finish(ctx, prob, res, info, forced, static, notes)
+
+
+def problems(mech: Mechanism, knots, varied, **kw) -> list[Problem]:
+    """The NLPs :func:`plan` solves at the knots' own times (same keywords as
+    :func:`plan`), for inspection and for brute-force checks of the optimiser."""
+    kw.pop("free_ts", None)
+    ctx = _context(mech, knots, varied, **{"force": True, "optimise": True,
+                                           "max_duration": None, **kw})[0]
+    return _problems(ctx, _times(ctx.knots, 1.0, {}))
+
+
+def _context(mech, knots, varied, rule="general", family="spline", objective="peak",
+             limits=None, bounds=None, force=False, optimise=True, max_duration=None,
+             solver="slsqp", settings=None):
+    """(context, forced, static forces, notes): everything the solves share."""
     settings = settings or PlannerSettings()
     knots, varied, vmask = _validate(mech, knots, varied, rule, family, objective, solver)
     duration = knots[-1].t - knots[0].t
@@ -335,17 +386,4 @@ def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "s
                    _bounds(mech, knots, varied, bounds), settings, solver, optimise,
                    side0, max(float(np.max(static)), 1e-3), Dref)
     forced = _check_given(ctx, force, duration)
-    c_hi = 1.0 if max_duration is None else max_duration / duration
-    if objective == "time":
-        prob, res = _min_time(ctx, c_hi)
-    elif free_ts or max_duration is not None:
-        prob, res = _outer(ctx, (c_hi / 16 if max_duration is not None else 1.0, c_hi), free_ts)
-    else:
-        prob, res = _inner(ctx, _times(knots, 1.0, {}))
-    info = {"name": "SLSQP" if solver == "slsqp" else solver, "starts": res.starts,
-            "candidates": settings.candidates if optimise else 0,
-            "iterations": res.iterations, "optimality": res.optimality,
-            "message": res.message, "feasible": res.feasible,
-            "violation": res.violation, "violated": res.violated, "active": res.active,
-            "choices": choice_names(prob), "wall_s": time.perf_counter() - started}
-    return finish(ctx, prob, res, info, forced, static, notes)
+    return ctx, forced, static, notes

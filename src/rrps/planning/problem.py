@@ -103,13 +103,22 @@ class Problem:
         self._last: dict = {}
         self._solutions: dict = {}
 
+    #: samples inside every piece of the motion (besides the uniform ones)
+    PIECE_SAMPLES = 6
+
     # ---------------------------------------------------------------- set-up
     def _sample_times(self, t0, tf):
+        """settings.samples uniform samples, at least PIECE_SAMPLES in every spline piece
+        (short pieces near a crossing move fast), two beside each singular knot, none
+        within window * T of one."""
         s = self.settings
-        t = list(np.linspace(t0, tf, s.samples))
+        t = [np.linspace(t0, tf, s.samples)]
+        edges = np.sort(np.concatenate([self.layout.times, self.layout.extra_times()]))
+        for a, b in zip(edges[:-1], edges[1:]):
+            t.append(np.linspace(a, b, self.PIECE_SAMPLES + 2)[1:-1])
         for site in self.sites:
-            t += [site.t - 4 * s.window * self.T, site.t + 4 * s.window * self.T]
-        t = np.unique(np.clip(t, t0, tf))
+            t.append([site.t - 4 * s.window * self.T, site.t + 4 * s.window * self.T])
+        t = np.unique(np.clip(np.concatenate(t), t0, tf))
         keep = np.ones(len(t), bool)
         for site in self.sites:
             keep &= np.abs(t - site.t) > s.window * self.T
@@ -307,7 +316,7 @@ class Problem:
                              ("limit q-ddot", self.limits.qdd, "qdd"),
                              ("limit tau", self.limits.tau, "tau")):
             if lim is not None:
-                lim = np.asarray(lim, float)
+                lim = np.asarray(lim, float) * (1 - self.settings.limit_margin)
                 val, dval = ev[f] / lim, ev["d" + f] / lim[None, :, None]
                 add(name, 1 - val, -dval, 1 + val, dval)
         g = np.concatenate(g)

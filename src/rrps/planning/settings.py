@@ -50,7 +50,9 @@ class PlannerSettings:
     the objective (peak / static force, dimensionless); breaks: extra spline breakpoints
     per interval between knots (free shape); windows: the crossing windows tried (the
     extra breakpoints next to a physical singular knot lie within this fraction of the
-    interval from it; one layout each, all screened together); outer: evaluations of the timing search
+    interval from it; one layout each, all screened together); limit_margin: the NLP imposes each actuator limit reduced by this
+    fraction, so that what happens between its samples stays within the limit (the final
+    check holds the limit itself); outer: evaluations of the timing search
     (``free_ts``, ``max_duration``); time_steps: bisection steps for ``objective='time'``."""
 
     samples: int = 81
@@ -66,4 +68,5 @@ class PlannerSettings:
     breaks: int = 2
     windows: tuple = (0.5, 0.2, 0.08)
     outer: int = 10
-    time_steps: int = 7
+    limit_margin: float = 0.01
+    time_steps: int = 5
