@@ -36,10 +36,11 @@ def main() -> None:
           f"{t / 100 * 1e3:.2f} ms per call")
     kn = single_dof_knots((0.0, 0.0, EQ34_Z), 1, [D(30), D(60), D(90)], (0, 1, 2),
                           [None], [None], [None])
-    for label, kw in (("paper's times", {}), ("--free-times", {"free_times": True})):
+    for label, kw in (("spline", {}), ("polynomial", {"family": "polynomial"})):
         plan(mech, kn, (1,), **kw)
         t = best(lambda: plan(mech, kn, (1,), **kw), n=3)
-        print(f"plan, Config III 30 -> 60 -> 90 deg, every value free, {label}: {t:.2f} s")
+        print(f"plan, Config III 30 -> 60 -> 90 deg at 0, 1, 2 s, every value free, {label}: "
+              f"{t:.2f} s (benchmarks/bench_planner.py: every case)")
 
 
 if __name__ == "__main__":

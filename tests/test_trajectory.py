@@ -54,3 +54,57 @@ def test_complex_times_are_the_analytic_continuation():
 def test_duplicate_condition_is_refused():
     with pytest.raises(InputError, match="two conditions"):
         polynomial_through([Constraint(0.0, 0, (0, 0, 0)), Constraint(0.0, 0, (1, 0, 0))])
+
+
+# --------------------------------------------------------------------------- splines
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(0.05, 1.0), min_size=1, max_size=4), st.integers(1, 4),
+       st.integers(0, 2 ** 31 - 1))
+def test_hermite_spline_hits_every_jet_and_is_C_m(gaps, m, seed):
+    """The C^m spline takes x .. x^(m) at every breakpoint from both sides, each piece has
+    degree 2m+1, and it is linear in the jets."""
+    from rrps.trajectory import hermite_spline
+
+    tb = np.concatenate([[0.0], np.cumsum(gaps)])
+    rng = np.random.default_rng(seed)
+    J = rng.normal(size=(len(tb), m + 1, 3))
+    sp = hermite_spline(tb, J)
+    assert sp.degree == 2 * m + 1 and sp.t_start == 0.0
+    for i, t in enumerate(tb):
+        scale = np.max(np.abs(J)) / min(gaps) ** m
+        for side in (-1, 1):
+            got = sp.segment(t, side).jet(t, m)
+            assert np.allclose(got, J[i], atol=1e-9 * scale)
+    J2 = rng.normal(size=J.shape)
+    t = np.linspace(0.0, tb[-1], 17)
+    a, b = hermite_spline(tb, J)(t)[0], hermite_spline(tb, J2)(t)[0]
+    ab = hermite_spline(tb, 2 * J - 3 * J2)(t)[0]
+    assert np.allclose(ab, 2 * a - 3 * b, atol=1e-9 * np.max(np.abs(ab)))
+
+
+def test_hermite_spline_refuses_bad_breakpoints():
+    from rrps.trajectory import hermite_spline
+
+    with pytest.raises(InputError, match="breakpoints"):
+        hermite_spline([0.0, 0.0, 1.0], np.zeros((3, 4, 3)))
+    with pytest.raises(InputError, match="jets"):
+        hermite_spline([0.0, 1.0], np.full((2, 4, 3), np.nan))
+
+
+def test_piecewise_form_of_both_families():
+    """piecewise() of a polynomial is one segment in powers of t - t_start; of a spline one
+    per piece: evaluating the coefficients reproduces the motion."""
+    from rrps.trajectory import hermite_spline
+
+    cons = [Constraint(0.0, 0, (0.0, 1.0, 0.0)), Constraint(2.0, 0, (1.0, -1.0, 0.5)),
+            Constraint(0.0, 1, (0.0, 0.0, 0.0)), Constraint(2.0, 1, (0.0, 0.0, 0.0))]
+    rng = np.random.default_rng(1)
+    for mo in (polynomial_through(cons),
+               hermite_spline([0.0, 0.7, 2.0], rng.normal(size=(3, 4, 3)))):
+        pw = mo.piecewise()
+        tb = np.array(pw["breakpoints"])
+        t = np.linspace(0.0, 2.0, 23)
+        seg = np.clip(np.searchsorted(tb, t, side="right") - 1, 0, len(tb) - 2)
+        for c in range(3):
+            val = [np.polyval(pw["coefficients"][s][c][::-1], tt - tb[s]) for s, tt in zip(seg, t)]
+            assert np.allclose(val, mo(t)[0][:, c], atol=1e-10)

@@ -9,7 +9,8 @@ way. Constraint rows, each scaled to O(1) and >= 0 when met:
 
 * ``peak``: s - tau_ij / F0 and s + tau_ij / F0 (epigraph of max |tau|; F0 the static
   lower bound);
-* ``stroke``: q_min <= q <= q_max (fraction of the stroke);
+* ``stroke``: q_min <= q <= q_max (fraction of the stroke; the shortest and the longest
+  leg at each sample);
 * ``clearance``: det J keeps the side it must have between the planned physical crossings,
   by ``clearance`` |det J at the knots|, reduced linearly to 0 within ``funnel`` T of each
   planned crossing: another zero of det J, or a tangential touch, breaks it;
@@ -304,8 +305,10 @@ class Problem:
         if self.objective == "peak":
             s = w[nu] * self.F0
             add("peak", s - tau, -dtau, s + tau, dtau, self.F0)
-        add("stroke", ev["q"] - p.q_min, ev["dq"], p.q_max - ev["q"], -ev["dq"],
-            p.q_max - p.q_min)
+        n = np.arange(len(self.t))
+        i_lo, i_hi = np.argmin(ev["q"], axis=1), np.argmax(ev["q"], axis=1)
+        add("stroke", ev["q"][n, i_lo] - p.q_min, ev["dq"][n, i_lo], p.q_max - ev["q"][n, i_hi],
+            -ev["dq"][n, i_hi], p.q_max - p.q_min)
         sg = self._signs / self.Dref
         add("clearance", sg * ev["D"] - self._margin, sg[:, None] * ev["dD"])
         for c, (lo, hi) in self.bounds.items():
