@@ -66,7 +66,8 @@ def test_piecewise_form_evaluates_to_the_plan(spline_plan):
 
 def test_plan_csv_feeds_dynamics(spline_plan, tmp_path, capsys):
     """plan.csv is in the `rrps dynamics` input format: its forces agree with the plan's
-    away from t_s (which the file leaves out; tau_ts holds the limit)."""
+    away from t_s (which the file leaves out; tau_ts holds the limit), and near t_s,
+    where the plan's come from the series, to the rounding of the direct formula."""
     _, d, out = spline_plan
     dyn = tmp_path / "forces.csv"
     assert run(["dynamics", "--config", "III", "--trajectory", str(out / "plan.csv"),
@@ -74,8 +75,11 @@ def test_plan_csv_feeds_dynamics(spline_plan, tmp_path, capsys):
     capsys.readouterr()
     plan_rows = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1)
     dyn_rows = np.loadtxt(dyn, delimiter=",", skiprows=1)
-    far = np.abs(plan_rows[:, 0] - d["boundary"]["t_s"]) > 1e-3
-    assert np.allclose(dyn_rows[far, 10:13], plan_rows[far, 13:16], rtol=1e-8, atol=1e-8)
+    gap = np.abs(plan_rows[:, 0] - d["boundary"]["t_s"])
+    far = gap > 0.05  # outside the window where the plan's forces come from the series
+    assert np.allclose(dyn_rows[far, 10:13], plan_rows[far, 13:16], rtol=1e-9, atol=1e-9)
+    near = (gap > 1e-4) & ~far
+    assert np.allclose(dyn_rows[near, 10:13], plan_rows[near, 13:16], rtol=1e-6, atol=1e-5)
     assert not np.any(plan_rows[:, 0] == d["boundary"]["t_s"])
 
 

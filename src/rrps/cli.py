@@ -458,6 +458,47 @@ def _parse_bounds(mech: Mechanism, text: str | None) -> dict | None:
     return out
 
 
+def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
+    """(varied indices, knots) from the plan command's options (CLI units in, SI out)."""
+    from rrps import kinematics as kin
+    from rrps.planning import path_knots
+
+    idx = [_coord_index(mech, v, "vary") for v in vary]
+    if len(set(idx)) != len(idx):
+        raise InputError(f"vary = {list(vary)} is out of range: distinct coordinates")
+    if len(through) != len(idx):
+        raise InputError(f"through = {len(through)} lists is out of range: one per --vary "
+                         f"({len(idx)})")
+    ts = _list(times, "times")
+    pos = [[v * _unit_factor(mech, i) for v in _list(t, "through", len(ts))]
+           for i, t in zip(idx, through)]
+    fixed = _parse_fix(mech, fix)
+    for i in idx:
+        if i in fixed:
+            raise InputError(f"fix {mech.config.coordinate_names[i]} is out of range: it is "
+                             "the coordinate that varies")
+    if mech.config.chart_kind == "tilt" and 2 not in idx and 2 not in fixed:
+        raise InputError("fix z is out of range: Configuration III needs z=<metres> (or "
+                         "--vary z), e.g. --fix phi=0,z=0.33802")
+    n_int = len(ts) - 2
+    if n_int < 1:
+        raise InputError(f"times = {times!r} is out of range: at least three knots (start, "
+                         "crossing, end)")
+
+    def per(opt, name):
+        if not opt:
+            return None
+        if len(opt) != len(idx):
+            raise InputError(f"{name} is out of range: one --{name} per --vary ({len(idx)})")
+        return [_list(o, name, n_int, allow_free=True) for o in opt]
+
+    knots = path_knots([fixed.get(j, 0.0) for j in range(3)], idx, pos, ts, per(rate, "rate"),
+                       per(accel, "accel"), per(jerk, "jerk"))
+    _stroke_error(mech, kin.inverse_kinematics(mech, np.array([k.x for k in knots])),
+                  "knot {row}: the pose is outside the workspace")
+    return idx, knots
+
+
 def _plan_text(mech, p, d, idx) -> list[str]:
     """The plan as lines for the terminal (names and units on every value)."""
     from rrps.planning.result import ORDERS
@@ -539,46 +580,12 @@ def _plan_text(mech, p, d, idx) -> list[str]:
 def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, accel, jerk,
          family, objective, limits_file, bounds, free_ts, max_duration, rule, force,
          verify_, out_dir, as_json):
-    from rrps import kinematics as kin
     from rrps.io import load_limits
-    from rrps.planning import PlanStatus, path_knots, plan as make_plan
+    from rrps.planning import PlanStatus, plan as make_plan
     from rrps.report import write_plan
 
     mech = _mechanism(config, alpha, beta, chart, params)
-    idx = [_coord_index(mech, v, "vary") for v in vary]
-    if len(set(idx)) != len(idx):
-        raise InputError(f"vary = {list(vary)} is out of range: distinct coordinates")
-    if len(through) != len(idx):
-        raise InputError(f"through = {len(through)} lists is out of range: one per --vary "
-                         f"({len(idx)})")
-    ts = _list(times, "times")
-    pos = [[v * _unit_factor(mech, i) for v in _list(t, "through", len(ts))]
-           for i, t in zip(idx, through)]
-    fixed = _parse_fix(mech, fix)
-    for i in idx:
-        if i in fixed:
-            raise InputError(f"fix {mech.config.coordinate_names[i]} is out of range: it is "
-                             "the coordinate that varies")
-    if mech.config.chart_kind == "tilt" and 2 not in idx and 2 not in fixed:
-        raise InputError("fix z is out of range: Configuration III needs z=<metres> (or "
-                         "--vary z), e.g. --fix phi=0,z=0.33802")
-    n_int = len(ts) - 2
-    if n_int < 1:
-        raise InputError(f"times = {times!r} is out of range: at least three knots (start, "
-                         "crossing, end)")
-
-    def per(opt, name):
-        if not opt:
-            return None
-        if len(opt) != len(idx):
-            raise InputError(f"{name} is out of range: one --{name} per --vary ({len(idx)})")
-        return [_list(o, name, n_int, allow_free=True) for o in opt]
-
-    base = [fixed.get(j, 0.0) for j in range(3)]
-    knots = path_knots(base, idx, pos, ts, per(rate, "rate"), per(accel, "accel"),
-                       per(jerk, "jerk"))
-    _stroke_error(mech, kin.inverse_kinematics(mech, np.array([k.x for k in knots])),
-                  "knot {row}: the pose is outside the workspace")
+    idx, knots = _plan_knots(mech, vary, fix, through, times, rate, accel, jerk)
     p = make_plan(mech, knots, idx, rule=rule, family=family, objective=objective,
                   limits=load_limits(limits_file) if limits_file else None,
                   bounds=_parse_bounds(mech, bounds), force=force, free_ts=free_ts,

@@ -20,6 +20,7 @@ way. Constraint rows, each scaled to O(1) and >= 0 when met:
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +28,7 @@ import numpy as np
 from rrps import crossing as cr
 from rrps.planning.conditions import relevant_rows, sensitivity, solve_site
 from rrps.planning.families import CHOICE, DEP, Layout, coefficient_basis, sample_basis
-from rrps.planning.settings import COMPLEX_STEP, PlannerSettings
+from rrps.planning.settings import COMPLEX_STEP, FEASIBLE, PlannerSettings
 from rrps.singularity import physical_det, physical_det_gradient
 
 __all__ = ["Limits", "Problem"]
@@ -84,6 +85,7 @@ class Problem:
         self.mech, self.layout, self.sites, self.rule = mech, layout, sites, rule
         self.varied, self.limits, self.bounds, self.objective = varied, limits, bounds, objective
         self.settings, self.F0, self.Dref = settings, F0, Dref
+        self.cap, self.J_scale, self.row_margin = np.inf, 1.0, 0.0
         t0, tf = float(layout.times[0]), float(layout.times[-1])
         self.T = tf - t0
         roles = layout.roles()
@@ -232,7 +234,7 @@ class Problem:
         else:
             D, dD = physical_det(self.mech, samp[0]), np.zeros((len(samp[0]), 3))
             Jt = Jq = Jqd = Jqdd = np.zeros((len(samp[0]), 3, 9))
-        ev = dict(v=v, conds=conds, x=samp[0], dx=dsamp[0], tau=tau,
+        ev = dict(v=v, conds=conds, x=samp[0], dx=dsamp[0], xdd=samp[2], dxdd=dsamp[2], tau=tau,
                   extremes=self._extremes(vf, dvu),
                   dtau=np.einsum("noi,niu->nou", Jt, din), q=q,
                   dq=np.einsum("noi,niu->nou", Jq, din), qd=qd,
@@ -302,10 +304,10 @@ class Problem:
 
         p = self.mech.params
         tau, dtau = ev["tau"], ev["dtau"]
-        if self.objective == "peak":
-            s = w[nu] * self.F0
-            add("peak", s - tau, -dtau, s + tau, dtau, self.F0)
         n = np.arange(len(self.t))
+        if self.objective in ("peak", "smooth"):
+            s = (w[nu] if self.objective == "peak" else self.cap) * self.F0
+            add("peak", s - tau, -dtau, s + tau, dtau, self.F0)
         i_lo, i_hi = np.argmin(ev["q"], axis=1), np.argmax(ev["q"], axis=1)
         add("stroke", ev["q"][n, i_lo] - p.q_min, ev["dq"][n, i_lo], p.q_max - ev["q"][n, i_hi],
             -ev["dq"][n, i_hi], p.q_max - p.q_min)
@@ -322,7 +324,7 @@ class Problem:
                 lim = np.asarray(lim, float) * (1 - self.settings.limit_margin)
                 val, dval = ev[f] / lim, ev["d" + f] / lim[None, :, None]
                 add(name, 1 - val, -dval, 1 + val, dval)
-        g = np.concatenate(g)
+        g = np.concatenate(g) - self.row_margin
         g[~np.isfinite(g)] = -1e6
         if not grad:
             return g, None, groups
@@ -332,7 +334,7 @@ class Problem:
             G[groups["peak"], nu] = 1.0
         if elastic:
             relax = np.ones(len(g), bool)
-            if "peak" in groups:
+            if self.objective == "peak":
                 relax[groups["peak"]] = False
             g = g + relax * w[-1]
             G[relax, -1] = 1.0
@@ -340,6 +342,24 @@ class Problem:
             g = np.append(g, w[-1])
             G = np.vstack([G, np.eye(self.n)[-1]])
         return g, G, groups
+    def with_cap(self, cap: float, u) -> "Problem":
+        """The same NLP with the objective 'smooth': the least integral of |x-ddot|^2 with
+        |tau| <= cap * F0, scaled to 1 at u (so the elastic weight dominates it); the
+        caches are shared."""
+        other = copy.copy(self)
+        other.objective, other.cap = "smooth", float(cap)
+        other.row_margin = 10 * FEASIBLE  # met with room, so SLSQP's last digits stay inside
+        J0 = self._smoothness(self.evaluate(np.asarray(u, float)))[0]
+        other.J_scale = J0 if np.isfinite(J0) and J0 > 0 else 1.0
+        return other
+
+    def _smoothness(self, ev):
+        """(integral of |x-ddot|^2 dt / J_scale, its gradient)."""
+        wt = np.gradient(self.t)
+        J = float(np.sum(wt[:, None] * ev["xdd"] ** 2)) / self.J_scale
+        dJ = 2 * np.einsum("n,nc,ncu->u", wt, ev["xdd"], ev["dxdd"]) / self.J_scale
+        return J, dJ
+
     def objective_value(self, w):
         """(f, grad f): the objective (scaled) at w."""
         nu = len(self.choice)
@@ -349,6 +369,9 @@ class Problem:
             grad[nu] = 1.0
             return float(w[nu] + self.RHO * w[-1]), grad
         ev = self.evaluate(np.asarray(w[:nu], float))
+        if self.objective == "smooth":
+            J, grad[:nu] = self._smoothness(ev)
+            return (J + self.RHO * float(w[-1]), grad) if np.isfinite(J) else (1e12, 0 * grad)
         wt = np.gradient(self.t)  # trapezoid-like weights, s
         E = float(np.sum(wt[:, None] * ev["tau"] ** 2)) / (self.F0 ** 2 * self.T)
         dE = 2 * np.einsum("n,no,nou->u", wt, ev["tau"], ev["dtau"]) / (self.F0 ** 2 * self.T)

@@ -50,18 +50,20 @@ class PlannerSettings:
     the objective (peak / static force, dimensionless); breaks: extra spline breakpoints
     per interval between knots (free shape); windows: the crossing windows tried (the
     extra breakpoints next to a physical singular knot lie within this fraction of the
-    interval from it; one layout each, all screened together); limit_margin: the NLP imposes each actuator limit reduced by this
+    interval from it; one layout each, all screened together); smooth_slack: the final tie-break keeps the peak within this
+    fraction of the best found while minimising the integral of |x-ddot|^2 (0: off);
+    limit_margin: the NLP imposes each actuator limit reduced by this
     fraction, so that what happens between its samples stays within the limit (the final
     check holds the limit itself); outer: evaluations of the timing search
     (``free_ts``, ``max_duration``); time_steps: bisection steps for ``objective='time'``."""
 
-    samples: int = 81
+    samples: int = 61
     window: float = 1e-3
     clearance: float = 1e-2
     funnel: float = 0.05
     candidates: int = 144
-    starts: int = 6
-    probe_iter: int = 12
+    starts: int = 5
+    probe_iter: int = 10
     finals: int = 2
     maxiter: int = 100
     ftol: float = 1e-7
@@ -69,4 +71,5 @@ class PlannerSettings:
     windows: tuple = (0.5, 0.2, 0.08)
     outer: int = 10
     limit_margin: float = 0.01
+    smooth_slack: float = 0.02
     time_steps: int = 5

@@ -11,6 +11,10 @@
   chord-rate start, are screened by one evaluation each (largest constraint violation
   first, then peak |tau|); SLSQP runs from the best ``starts``. The best feasible result
   wins; with none, the one of smallest violation is kept and reported.
+* **Tie-break**: the peak objective is flat in most directions (a few samples set the
+  peak), so a last SLSQP run picks, among the points within ``smooth_slack`` (2 %) of the
+  best peak that meet every constraint, the one of least integral of |x-ddot|^2 (no
+  needless back-and-forth).
 * **First-order optimality**: ||grad f - G_A^T lambda|| (lambda >= 0 by NNLS over the
   active rows A), relative to max(1, ||grad f||).
 """
@@ -202,10 +206,31 @@ def solve(probs, solver: str = "slsqp", optimise: bool = True):
         return prob, SolveResult(u, np.inf, False, viol, name, solver=solver,
                                  starts=len(picks), iterations=its, message="; ".join(msgs))
     _, pr, u, val, viol, name = best
+    if pr.objective == "peak" and viol <= FEASIBLE and st.smooth_slack > 0:
+        u, nit = _smoothest(pr, u, solver, st.smooth_slack)
+        its += nit
+        val = pr.peak(u) / pr.F0
     w = np.concatenate([u, [pr.peak(u) / pr.F0] if pr.objective == "peak" else [], [0.0]])
     opt, active = optimality(pr, w)
     return pr, SolveResult(u, val, viol <= FEASIBLE, viol, name, active, solver, len(picks),
                            its, opt, msgs[-1] if msgs else "")
+
+
+def _smoothest(pr: Problem, u, solver: str, slack: float):
+    """Among the points whose peak is within ``slack`` of the one at u (and which meet every
+    constraint), the one of least integral of |x-ddot|^2: the peak objective is flat in
+    most directions (only a few samples set the peak), and this picks the plan without
+    needless back-and-forth. Returns (u, iterations); u unchanged if that fails."""
+    cap = pr.peak(u) / pr.F0 * (1 + slack)
+    sm = pr.with_cap(cap, u)
+    try:
+        w, nit, _ = _local(sm, None, solver, 3 * pr.settings.probe_iter,
+                           w0=np.concatenate([u, [0.0]]))
+    except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+        return u, 0
+    u2 = w[: len(pr.choice)]
+    ok = pr.violation(u2)[0] <= FEASIBLE and pr.peak(u2) / pr.F0 <= cap * (1 + 1e-9)
+    return (u2 if ok else u), nit
 
 
 def choice_names(prob: Problem) -> list[str]:
