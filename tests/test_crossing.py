@@ -86,7 +86,7 @@ def test_limit_equals_the_cauchy_mean_of_tau():
     assert all(c.met for c in conds)
     lim = cr.force_limit(tay)
     z = 1.0 + 0.02 * np.exp(2j * np.pi * np.arange(64) / 64)
-    Wa, sig, dlt, q, _, _ = cr._evaluate(I_PAPER, *mo(z))
+    Wa, sig, dlt, q, _, _ = cr.evaluate(I_PAPER, *mo(z))
     mean = np.mean(2 * q * sig / dlt[:, None], axis=0)
     assert np.allclose(lim, mean.real, rtol=1e-8)
     assert np.max(np.abs(mean.imag)) < 1e-8

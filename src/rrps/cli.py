@@ -550,7 +550,8 @@ def _plan_text(mech, p, d, idx) -> list[str]:
 @click.option("--times", "times", required=True, help="Knot times, s, comma-separated.")
 @click.option("--rate", "rate", multiple=True, help="Velocity at each interior knot, rad/s "
               "(comma-separated; 'free' = chosen by the planner; default all free).")
-@click.option("--accel", "accel", multiple=True, help="Acceleration at each interior knot, rad/s^2.")
+@click.option("--accel", "accel", multiple=True,
+              help="Acceleration at each interior knot, rad/s^2.")
 @click.option("--jerk", "jerk", multiple=True, help="Jerk at each interior knot, rad/s^3.")
 @click.option("--family", type=click.Choice(["spline", "polynomial"]), default="spline",
               show_default=True, help="C^m spline with free shape, or the paper's single "

@@ -354,9 +354,14 @@ def _families_html(fam: list[dict]) -> str:
 
     head = ("case", "family", "status", "peak |tau| (N)", "static lower bound (N)", "ratio",
             "peak q-ddot (m/s^2)", "duration (s)", "planning (s)", "MuJoCo MAE per leg (N)")
+    def status(r):
+        if r["status"] == "bounded":
+            return r["status"]
+        return (f"{r['status']} (smallest violation {num(r['violation'], '{:.3g}')} on "
+                f"{r['violated'] or 'the fine check'})")
+
     trs = "\n".join("<tr>" + "".join(f"<td>{e(str(v))}</td>" for v in (
-        r["label"], r["family"], r["status"] + ("" if r["status"] == "bounded" else
-                                                f" (smallest violation {num(r['violation'], '{:.3g}')} on {r['violated'] or 'the fine check'})"),
+        r["label"], r["family"], status(r),
         num(r["peak_N"]), num(r["static_lower_bound_N"]), num(r["ratio"], "{:.3g}"),
         num(r["peak_qdd_m_s2"]), num(r["duration_s"], "{:.3g}"), num(r["planning_s"], "{:.2f}"),
         _fmt3(r["mujoco_mae_N"]) if r.get("mujoco_mae_N") else "-")) + "</tr>" for r in fam)
@@ -506,7 +511,8 @@ def mujoco_inverse_plan(mech, pl, quick: bool = False):
     for c in pl.crossings:
         keep &= s.t != c.t
     idx = np.nonzero(keep)[0][:: 8 if quick else 4]
-    near = np.nonzero(keep & np.isin(s.t, [c.t + d for c in pl.crossings for d in (-1e-6, 1e-6)]))[0]
+    beside = [c.t + d for c in pl.crossings for d in (-1e-6, 1e-6)]
+    near = np.nonzero(keep & np.isin(s.t, beside))[0]
     idx = np.union1d(idx, near)
     return idx, ver.mujoco_inverse(mech, s.x[idx], s.xd[idx], s.xdd[idx], tau_rrps=s.tau[idx])
 
@@ -716,8 +722,9 @@ def _config_III_rows(mech, case, P, gc) -> list[dict]:
         ours=f"sigma_0 = 0 needs accel = {ac.jet[2][1]:.4g} rad/s^2 at rate {bc[0]:g} rad/s. "
              f"Single polynomial: {poly.status.value} "
              f"({sum(o.kind != 'chart' for o in poly.other)} other physical crossings). "
-             f"Spline{' with theta in [0.5, 120] deg (the default bounds, 30-90 deg, leave no bounded plan)' if widened else ''}: "
-             f"{spl.status.value}, peak {spl.peak:.4g} N (static lower bound "
+             + ("Spline with theta in [0.5, 120] deg (the default bounds, 30-90 deg, leave no "
+                "bounded plan): " if widened else "Spline: ")
+             + f"{spl.status.value}, peak {spl.peak:.4g} N (static lower bound "
              f"{spl.lower_bound:.4g} N), crossing det A = 0 only at t_s: "
              f"{not [o for o in spl.other if o.kind != 'chart']}",
         diff="differs", note=_gravity_note(mech, gc)),

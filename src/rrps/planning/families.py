@@ -1,7 +1,8 @@
 """Stage 3 of planning: trajectory families, one motion interface.
 
 A :class:`Layout` holds what a family needs: the knot times, the jet (x and derivatives
-0..m) at every knot, and for the spline the jets of extra breakpoints (the free shape). Each entry has a role: fixed (given), choice (the optimiser's), dependent (solved
+0..m) at every knot, and for the spline the jets of extra breakpoints (the free shape).
+Each entry has a role: fixed (given), choice (the optimiser's), dependent (solved
 from the crossing conditions) or unused. Both families are linear in the entries, so the
 motion's samples are an affine map of them (the NLP's gradients use it).
 
@@ -137,8 +138,9 @@ def build_layout(knots, sites, varied, family: str, breaks: int, window: float =
         role[i, m + 1:] = UNUSED
         for (r, c) in (s.dependent if s else []):
             role[i, r, c] = DEP
+    none = np.zeros((0, M + 1, 3))
     lay = Layout(family, np.array([k.t for k in knots], float), jets, role,
-                 np.zeros(0, int), np.zeros(0), np.zeros((0, M + 1, 3)), np.zeros((0, M + 1, 3), int))
+                 np.zeros(0, int), np.zeros(0), none, none.astype(int))
     return lay if family == "polynomial" else _with_breaks(lay, sites, vm, breaks, window)
 
 

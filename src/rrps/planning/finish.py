@@ -139,6 +139,9 @@ def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
 
 #: a plan whose peak exceeds the static lower bound by this factor gets a caveat
 PRACTICAL_RATIO = 10.0
+#: and one whose legs accelerate faster than this (5 g, m/s^2): beyond what most
+#: laboratory linear actuators give
+PRACTICAL_QDD = 5 * 9.81
 
 
 def _practical(pl: Plan) -> list[str]:
@@ -148,6 +151,10 @@ def _practical(pl: Plan) -> list[str]:
     r = pl.peak / pl.lower_bound
     out = [f"peak |tau| {pl.peak:.4g} N against the static lower bound {pl.lower_bound:.4g} N "
            f"(no rest-to-rest plan peaks lower): ratio {r:.3g}"]
+    qdd = float(np.max(np.abs(pl.samples.qdd)))
+    if qdd > PRACTICAL_QDD:
+        out.append(f"caveat: the legs accelerate at up to {qdd:.3g} m/s^2 ({qdd / 9.81:.2g} g) "
+                   "to cross at this timing: check the actuators can follow it")
     if r > PRACTICAL_RATIO:
         out.append(f"caveat: the peak is {r:.3g} times the static force over a "
                    f"{pl.duration:.3g} s motion (peak q-ddot "

@@ -267,7 +267,10 @@ class Problem:
                 vals = pw @ coef[p, :, c]
                 grads = np.einsum("tk,kf,fu->tu", pw, self.C[p, :, c], dvu)
                 i, j = int(np.argmin(vals)), int(np.argmax(vals))
-                lo_v.append(vals[i]), lo_g.append(grads[i]), hi_v.append(vals[j]), hi_g.append(grads[j])
+                lo_v.append(vals[i])
+                lo_g.append(grads[i])
+                hi_v.append(vals[j])
+                hi_g.append(grads[j])
             out[c] = ((np.array(lo_v), np.array(lo_g)), (np.array(hi_v), np.array(hi_g)))
         return out
 

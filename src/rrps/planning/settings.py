@@ -39,23 +39,28 @@ BOUND_REL = 1e-4
 class PlannerSettings:
     """What a call to :func:`rrps.planning.plan` may override.
 
-    samples: uniform samples of the motion in the NLP (plus two beside each knot on
-    det A = 0); window: samples closer than window * T to a singular knot are left out of
-    the NLP (the final 4001-sample check holds them, with the series force); clearance:
-    the margin on the chart-free distance to a physical singularity, as a fraction of
-    |det J| at the knots (signed det J must keep its side by this much away from the
-    planned crossings, growing linearly from 0 at t_s over funnel * T); candidates: Sobol
-    samples of the free boundary values screened for starts (shared among the layouts); starts: short SLSQP runs (probe_iter iterations) from
-    the best candidates, of which the best finals run on to convergence; maxiter: SLSQP iterations per start; ftol: SLSQP's tolerance on
-    the objective (peak / static force, dimensionless); breaks: extra spline breakpoints
-    per interval between knots (free shape); windows: the crossing windows tried (the
-    extra breakpoints next to a physical singular knot lie within this fraction of the
-    interval from it; one layout each, all screened together); smooth_slack: the final tie-break keeps the peak within this
-    fraction of the best found while minimising the integral of |x-ddot|^2 (0: off);
-    limit_margin: the NLP imposes each actuator limit reduced by this
-    fraction, so that what happens between its samples stays within the limit (the final
-    check holds the limit itself); outer: evaluations of the timing search
-    (``free_ts``, ``max_duration``); time_steps: bisection steps for ``objective='time'``."""
+    * samples: uniform samples of the motion in the NLP (plus PIECE_SAMPLES inside every
+      spline piece and two beside each knot on det A = 0);
+    * window: samples closer than window * T to a singular knot are left out of the NLP
+      (the final 4001-sample check holds them, with the series force);
+    * clearance: the margin on the chart-free distance to a physical singularity, as a
+      fraction of |det J| at the knots (signed det J must keep its side by this much away
+      from the planned crossings, growing linearly from 0 at t_s over funnel * T);
+    * candidates: starts over the free boundary values screened by one evaluation each
+      (shared among the layouts); starts: short SLSQP runs (probe_iter iterations) from the
+      best of them, of which the best ``finals`` run on to convergence (maxiter
+      iterations; ftol, SLSQP's tolerance on the objective, peak / static force);
+    * smooth_slack: the final tie-break keeps the peak within this fraction of the best
+      found while minimising the integral of |x-ddot|^2 (0: off);
+    * breaks: extra spline breakpoints per interval between knots (free shape); windows:
+      the crossing windows tried (the extra breakpoints next to a physical singular knot
+      lie within this fraction of the interval from it; one layout each);
+    * limit_margin: the NLP imposes each actuator limit reduced by this fraction, so that
+      what happens between its samples stays within the limit (the final check holds the
+      limit itself);
+    * outer: evaluations of the timing search (``free_ts``, ``max_duration``);
+      time_steps: bisection steps for ``objective='time'``.
+    """
 
     samples: int = 61
     window: float = 1e-3
@@ -67,9 +72,9 @@ class PlannerSettings:
     finals: int = 2
     maxiter: int = 100
     ftol: float = 1e-7
+    smooth_slack: float = 0.02
     breaks: int = 2
     windows: tuple = (0.5, 0.2, 0.08)
-    outer: int = 10
     limit_margin: float = 0.01
-    smooth_slack: float = 0.02
+    outer: int = 10
     time_steps: int = 5
