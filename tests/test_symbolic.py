@@ -47,3 +47,37 @@ def test_exact_values():
     assert exact(0.33799) == sp.Rational(33799, 100000)
     with pytest.raises(InputError):
         exact("sqrt(")
+
+
+def test_expressions_are_parsed_never_evaluated(tmp_path, monkeypatch, capsys):
+    """--fix and --scale go through a safe grammar: the code-execution example of issue 9
+    is refused with exit 2 and runs nothing (the marker file it would write never
+    appears); an exponent tower is refused at once instead of hanging."""
+    from rrps.cli import run
+
+    monkeypatch.chdir(tmp_path)
+    marker = tmp_path / "MARKER"
+    code = run(["jacobian", "--vary", "theta", "--symbolic", "--fix",
+                f"phi=__import__('os').system('touch {marker}') or 0"])
+    err = capsys.readouterr().err
+    assert code == 2 and not marker.exists()
+    assert "fix phi" in err and err.count("\n") == 1
+    assert run(["jacobian", "--vary", "theta", "--fix", "phi=0,psi=0", "--symbolic",
+                "--scale", "10**10**10"]) == 2
+    assert "scale" in capsys.readouterr().err
+
+
+def test_safe_grammar_values():
+    """What the grammar accepts, exactly, and what it refuses."""
+    import sympy as sp
+
+    from rrps.model import InputError
+    from rrps.symbolic import parse_expression
+
+    assert parse_expression("3*sqrt(13)/32") == 3 * sp.sqrt(13) / 32
+    assert parse_expression("0.33799") == sp.Rational(33799, 100000)
+    assert parse_expression("-pi/3 + 2**-2") == -sp.pi / 3 + sp.Rational(1, 4)
+    for bad in ("x", "{1: 2}", "1/0", "sqrt(-1)", "2**0.5", "2**100", "((9**8)**8)**8",
+                "1e308*10", "nan", "", "1" * 300, "abs(-1)", "(lambda: 1)()"):
+        with pytest.raises(InputError, match="out of range"):
+            parse_expression(bad)

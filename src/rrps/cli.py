@@ -323,7 +323,7 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
     fixed: dict[int, object] = {}
     names = mech.config.coordinate_names
     for j, v in raw.items():
-        e = exact(v)
+        e = exact(v, f"fix {names[j]}")
         fixed[j] = e if names[j] == "z" else e * sp.pi / 180
     for j in range(3):
         if j != i and j not in fixed:
@@ -333,7 +333,7 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
     if scale == "paper":
         sc = 128 if mech.config.name == "I" else 64
     else:
-        sc = exact(scale)
+        sc = exact(scale, "scale")
     J = jacobians_along_path(mech, i, fixed, scale=sc)
     head = (f"% {mech.config.label()}, chart {mech.config.chart}; {describe_fixed(J.fixed)}"
             if latex else f"{mech.config.label()}, chart {mech.config.chart}; "

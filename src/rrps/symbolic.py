@@ -9,6 +9,7 @@ The paper prints A with g scaled (by 128 in Eq. 23, 64 in Eq. 34); ``scale`` doe
 
 from __future__ import annotations
 
+import ast
 import math
 from dataclasses import dataclass
 
@@ -17,25 +18,104 @@ from sympy.simplify.fu import TR8
 
 from rrps.model import BETA_ORTHOGONAL, InputError, Mechanism
 
-__all__ = ["SymbolicJacobians", "describe_fixed", "exact", "jacobians_along_path"]
+__all__ = ["SymbolicJacobians", "describe_fixed", "exact", "jacobians_along_path",
+           "parse_expression"]
 
 
 
-def exact(value):
-    """A SymPy number for ``value``: a string is parsed exactly ('3*sqrt(13)/32',
-    'pi/3'); a float is the exact rational of its shortest decimal form (0.33799 ->
-    33799/100000). No guessing of surds: write them out to get the paper's closed forms."""
+#: the safe grammar's limits: characters, nesting depth, |integer exponent|, and the
+#: magnitude of every intermediate value (1e-100 .. 1e100, or 0)
+EXPR_MAX_CHARS = 200
+EXPR_MAX_DEPTH = 20
+EXPR_MAX_POWER = 8
+EXPR_MAX_LOG10 = 100
+_BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
+           ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b}
+
+
+def _expr_error(text: str, field: str = "value") -> InputError:
+    return InputError(f"{field} = {text!r} is out of range: a number or an expression of "
+                      "numbers, + - * /, ** with an integer exponent up to "
+                      f"{EXPR_MAX_POWER}, sqrt( ) and pi (e.g. 3*sqrt(13)/32), at most "
+                      f"{EXPR_MAX_CHARS} characters, values within 1e-100 to 1e100")
+
+
+def _bounded(v, text: str, field: str):
+    """v if its magnitude is within the grammar's limits, else the input error."""
+    f = abs(complex(sp.N(v, 20)))
+    if f != 0 and not (10.0 ** -EXPR_MAX_LOG10 <= f <= 10.0 ** EXPR_MAX_LOG10):
+        raise _expr_error(text, field)
+    return v
+
+
+def _node(n, text: str, depth: int, field: str):
+    """The SymPy value of one node of the safe grammar (nothing is evaluated as code)."""
+    if depth > EXPR_MAX_DEPTH:
+        raise _expr_error(text, field)
+
+    def sub(m):
+        return _node(m, text, depth + 1, field)
+
+    if isinstance(n, ast.Constant) and type(n.value) in (int, float):
+        if not math.isfinite(n.value):
+            raise _expr_error(text, field)
+        v = sp.Integer(n.value) if type(n.value) is int else sp.Rational(repr(n.value))
+    elif isinstance(n, ast.Name) and n.id == "pi":
+        v = sp.pi
+    elif isinstance(n, ast.UnaryOp) and isinstance(n.op, (ast.USub, ast.UAdd)):
+        v = -sub(n.operand) if isinstance(n.op, ast.USub) else sub(n.operand)
+    elif isinstance(n, ast.BinOp) and type(n.op) in _BINOPS:
+        a, b = sub(n.left), sub(n.right)
+        if isinstance(n.op, ast.Div) and b == 0:
+            raise _expr_error(text, field)
+        v = _BINOPS[type(n.op)](a, b)
+    elif isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow):
+        neg = isinstance(n.right, ast.UnaryOp) and isinstance(n.right.op, ast.USub)
+        e = n.right.operand if isinstance(n.right, ast.UnaryOp) else n.right
+        if not (isinstance(e, ast.Constant) and type(e.value) is int
+                and abs(e.value) <= EXPR_MAX_POWER):
+            raise _expr_error(text, field)
+        base = sub(n.left)
+        fb = abs(complex(sp.N(base, 20)))
+        if fb == 0 and neg or fb and abs(e.value * math.log10(fb)) > EXPR_MAX_LOG10:
+            raise _expr_error(text, field)
+        v = base ** (-e.value if neg else e.value)
+    elif (isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "sqrt"
+          and len(n.args) == 1 and not n.keywords):
+        a = sub(n.args[0])
+        if a.is_negative:
+            raise _expr_error(text, field)
+        v = sp.sqrt(a)
+    else:
+        raise _expr_error(text, field)
+    return _bounded(v, text, field)
+
+
+def parse_expression(text: str, field: str = "value"):
+    """An exact SymPy number from ``text`` by a safe grammar: numbers (decimals taken
+    exactly as written), + - * /, ** with an integer exponent of at most EXPR_MAX_POWER,
+    sqrt( ), pi and parentheses; at most EXPR_MAX_CHARS characters and EXPR_MAX_DEPTH
+    levels, every intermediate value within 1e-100 .. 1e100 (or 0). Nothing is evaluated
+    as code (Python's ``ast`` is only parsed, never run). ``field`` names the input in
+    the error."""
+    if not isinstance(text, str) or not text.strip() or len(text) > EXPR_MAX_CHARS:
+        raise _expr_error(str(text)[:40], field)
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        raise _expr_error(text, field) from None
+    return _node(tree.body, text, 0, field)
+
+
+def exact(value, field: str = "value"):
+    """A SymPy number for ``value``: a string is parsed exactly by the safe grammar of
+    :func:`parse_expression` ('3*sqrt(13)/32', 'pi/3'); a float is the exact rational of
+    its shortest decimal form (0.33799 -> 33799/100000). No guessing of surds: write them
+    out to get the paper's closed forms."""
     if isinstance(value, sp.Basic):
         return value
     if isinstance(value, str):
-        try:
-            out = sp.sympify(value, rational=True)
-        except (sp.SympifyError, SyntaxError, TypeError) as exc:
-            raise InputError(f"fixed value = {value!r} is out of range: a number or an "
-                             "expression such as 3*sqrt(13)/32") from exc
-        if not out.is_real or not out.is_number:
-            raise InputError(f"fixed value = {value!r} is out of range: a real number")
-        return out
+        return parse_expression(value, field)
     v = float(value)
     return sp.nsimplify(repr(v), rational=True)
 
@@ -137,10 +217,10 @@ def jacobians_along_path(mech: Mechanism, vary: int, fixed: dict[int, object],
         rhs = sp.Matrix([(t[i].T * (Ai[i] - R * bi[i]))[0] for i in range(3)])
         p = sp.simplify(T.inv()) * rhs
     h = [((p + R * bi[i] - Ai[i]).T * (p + R * bi[i] - Ai[i]))[0] for i in range(3)]
-    subs = {X[j]: exact(v) for j, v in fixed.items() if j != vary}
+    subs = {X[j]: exact(v, f"fix {X[j]}") for j, v in fixed.items() if j != vary}
     s = X[vary]
     A = sp.zeros(3, 3)
-    sc = sp.sympify(scale)
+    sc = exact(scale, "scale")
     for i in range(3):
         for j in range(3):
             A[i, j] = _multiple_angle(sc * sp.diff(h[i], X[j]).subs(subs), s)

@@ -1,9 +1,11 @@
 """Stage 5 of planning: the solver, a global strategy around it, and the timing search.
 
 * **Local solver**: SciPy's SLSQP on the NLP of :mod:`rrps.planning.problem` (equality
-  constraints eliminated, exact gradients). Measured against trust-constr in
-  ``benchmarks/bench_planner.py``: SLSQP reached the same peaks 5-20 times faster here, so
-  it is the default (``solver='trust-constr'`` is kept as an alternative).
+  constraints eliminated, exact gradients, an elastic variable). Measured by
+  ``benchmarks/bench_planner.py`` on the Config III spline at 0, 1, 2 s: the planner with
+  SLSQP 2.0 s and 24.7 N; with trust-constr 63 s and 32.7 N; Nelder-Mead on a penalty
+  from the best start 8.7 s and 27.9 N. SLSQP is the default (``solver='trust-constr'``
+  is kept as the alternative).
 * **Global strategy**: multi-start. ``candidates`` points (shared among the layouts, e.g.
   the spline's crossing windows) of a scrambled Sobol sequence (fixed seed) over the free
   boundary values at the knots, u = (2 r - 1)^3 SPREAD^j scales for the j-th derivative
