@@ -182,18 +182,22 @@ def _case_rows(case: dict, pts) -> list[dict]:
     return rows
 
 
-def _crossings_job(out: str, params: Params, quick: bool):
-    """The crossing stage in a worker process (see :func:`_start_crossings`)."""
+#: the crossing cases split between the two worker processes (about equal work each)
+CROSSING_GROUPS = (("I_54.7_paper", "I_60", "II_30_30"), ("II_45_45", "III"))
+
+
+def _crossings_job(out: str, params: Params, quick: bool, keys):
+    """Part of the crossing stage in a worker process (see :func:`_start_crossings`)."""
     t0 = time.perf_counter()
-    rows, figs, summ = _crossings(Path(out), params, quick, lambda: None)
-    summ["seconds_worker"] = time.perf_counter() - t0
+    rows, figs, summ = _crossings(Path(out), params, quick, lambda: None, keys)
+    summ["seconds_worker"] = {",".join(keys): time.perf_counter() - t0}
     return rows, figs, summ
 
 
 def _start_crossings(out: Path, params: Params, quick: bool):
-    """Start the crossing stage in a second process (spawned: JAX and numba are not
-    fork-safe), to run beside the maps on a second core; (None, None) when
-    $RRPS_WORKERS is 1 or the machine has one core. Returns (pool, future)."""
+    """Start the crossing stage in two more processes (spawned: JAX and numba are not
+    fork-safe), one per CROSSING_GROUPS entry, to run beside the maps; (None, None) when
+    $RRPS_WORKERS is 1 or the machine has one core. Returns (pool, futures)."""
     import os
 
     if os.environ.get("RRPS_WORKERS", "") == "1" or (os.cpu_count() or 1) < 2:
@@ -201,8 +205,32 @@ def _start_crossings(out: Path, params: Params, quick: bool):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
-    return pool, pool.submit(_crossings_job, str(out), params, quick)
+    pool = ProcessPoolExecutor(max_workers=len(CROSSING_GROUPS),
+                               mp_context=mp.get_context("spawn"))
+    return pool, [pool.submit(_crossings_job, str(out), params, quick, keys)
+                  for keys in CROSSING_GROUPS]
+
+
+def _merge_crossings(parts, params: Params):
+    """Rows, figures and summary of the crossing stage from its parts, in case order,
+    with the rows that compare cases."""
+    rows, figs, summ = [], [], {"families": [], "seconds_worker": {}}
+    for r, f, sm in parts:
+        rows += r
+        figs += f
+        summ["families"] += sm.pop("families")
+        summ["seconds_worker"].update(sm.pop("seconds_worker", {}))
+        summ.update(sm)
+    peaks = {k: summ[k]["rrps"]["peak_N"] for k in ("I_54.7_paper", "I_60") if k in summ}
+    if len(peaks) == 2:
+        a, b = peaks["I_54.7_paper"], peaks["I_60"]
+        rows.append(dict(item="Config I: effort at beta = 60 deg against 54.7 deg (Fig. 12)",
+                         paper="more effort is required by the motors when beta = 60 deg",
+                         ours=f"max |tau| {b:.4g} N (60 deg) against {a:.4g} N (54.7 deg), "
+                              "same knots, times and rate",
+                         diff="agrees" if b > a else "differs", note=""))
+    rows.append(_native_I_row(params))
+    return rows, figs, summ
 
 
 def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> Path:
@@ -222,7 +250,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
     rows: list[dict] = []
     summary: dict = {"params": params.__dict__, "cases": {}}
     figures: list[tuple[str, str]] = []
-    pool, fut = _start_crossings(out, params, quick)
+    pool, futs = _start_crossings(out, params, quick)
     with Progress(transient=False) as progress:
         task = progress.add_task("reproducing Section 5",
                                  total=len(cases) + 2 + len(CROSSING_CASES))
@@ -318,14 +346,15 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
 
         summary["seconds_main_stages"] = time.perf_counter() - t0
         progress.update(task, description="crossings: conditions, plans, MuJoCo")
-        if fut is None:
-            c_rows, c_figs, c_sum = _crossings(out, params, quick, advance)
+        if futs is None:
+            parts = [_crossings(out, params, quick, advance, keys) for keys in CROSSING_GROUPS]
         else:
             try:
-                c_rows, c_figs, c_sum = fut.result()
+                parts = [f.result() for f in futs]
             finally:
                 pool.shutdown()
             progress.advance(task, len(CROSSING_CASES))
+        c_rows, c_figs, c_sum = _merge_crossings(parts, params)
         rows += c_rows
         figures += c_figs
         summary["crossings"] = c_sum
@@ -608,7 +637,8 @@ def _family_row(key, mech, pl, wall: float, quick: bool) -> dict:
     row = {"case": key, "label": mech.config.label(), "family": pl.family,
            "status": pl.status.value, "duration_s": pl.duration,
            "peak_N": pl.peak if pl.bounded else None, "static_lower_bound_N": pl.lower_bound,
-           "peak_qdd_m_s2": float(np.max(np.abs(pl.samples.qdd))), "planning_s": wall,
+           "peak_qdd_m_s2": float(np.max(np.abs(pl.samples.qdd))) if pl.bounded else None,
+           "planning_s": wall,
            "violation": pl.solver.get("violation"), "violated": pl.solver.get("violated")}
     row["ratio"] = row["peak_N"] / pl.lower_bound if row["peak_N"] else None
     if pl.bounded:
@@ -737,17 +767,16 @@ def _config_III_rows(mech, case, P, gc) -> list[dict]:
              diff="-", note="a bounded single-polynomial crossing exists at this timing")]
 
 
-def _crossings(out: Path, params: Params, quick: bool, advance) -> tuple[list, list, dict]:
+def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[list, list, dict]:
     """Section 5's crossings: the paper's boundary values, and rrps' planned crossings per
-    trajectory family at the paper's duration (forces, q, MuJoCo) for every case of
-    CROSSING_CASES."""
+    trajectory family at the paper's duration (forces, q, MuJoCo) for the cases of
+    CROSSING_CASES named in ``keys``."""
     from rrps.planning import FAMILIES, single_dof_knots
 
     pl_ = _plotting()
     paths = {c["key"]: c for c in paper.paper_paths()}
     rows, figures, summary = [], [], {"families": []}
-    tau_max_by_key = {}
-    for key, pkey, how in CROSSING_CASES:
+    for key, pkey, how in (c for c in CROSSING_CASES if c[0] in keys):
         case, P = paths[key], paper.PAPER_PLANS[pkey]
         mech = Mechanism(params, case["config"])
         thr = [math.radians(v) for v in P["through"]]
@@ -774,7 +803,6 @@ def _crossings(out: Path, params: Params, quick: bool, advance) -> tuple[list, l
         mj = mujoco_crossing(mech, mine, out, key, quick)
         figures.append((f"{key}_forces_after_mujoco.png",
                         f"{mech.config.label()}: rrps and MuJoCo through the crossing"))
-        tau_max_by_key[key] = mine.peak
         summary[key] = {"paper_values": given.to_dict((1,)), "rrps": d_plan, "mujoco": mj,
                         "polynomial": plans["polynomial"][0].to_dict((1,))}
         advance()
@@ -784,14 +812,6 @@ def _crossings(out: Path, params: Params, quick: bool, advance) -> tuple[list, l
         rows.append(_mujoco_row(key, pkey, P, mj))
         if how == "free":
             rows += _config_III_rows(mech, case, P, given.crossings[0])
-    if "I_54.7_paper" in tau_max_by_key and "I_60" in tau_max_by_key:
-        a, b = tau_max_by_key["I_54.7_paper"], tau_max_by_key["I_60"]
-        rows.append(dict(item="Config I: effort at beta = 60 deg against 54.7 deg (Fig. 12)",
-                         paper="more effort is required by the motors when beta = 60 deg",
-                         ours=f"max |tau| {b:.4g} N (60 deg) against {a:.4g} N (54.7 deg), "
-                              "same knots, times and rate",
-                         diff="agrees" if b > a else "differs", note=""))
-    rows.append(_native_I_row(params))
     return rows, figures, summary
 
 
