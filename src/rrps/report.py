@@ -194,18 +194,6 @@ def _crossings_job(out: str, params: Params, quick: bool, keys):
     return rows, figs, summ
 
 
-def _compile_kernels(params: Params) -> None:
-    """Compile the numba kernel (real and complex samples) once, here, so that the worker
-    processes load it from numba's cache instead of each compiling it again (a cold start
-    on two cores otherwise compiles it three times at once)."""
-    from rrps import crossing as cr
-
-    mech = Mechanism(params, Configuration.named("III"))
-    x = np.array([[0.0, 1.0, 0.33]])
-    for dt in (float, complex):
-        cr.evaluate(mech, x.astype(dt), np.zeros((1, 3), dt), np.zeros((1, 3), dt))
-
-
 def _start_crossings(out: Path, params: Params, quick: bool):
     """Start the crossing stage in two more processes (spawned: JAX and numba are not
     fork-safe), one per CROSSING_GROUPS entry, to run beside the maps; (None, None) when
@@ -217,7 +205,6 @@ def _start_crossings(out: Path, params: Params, quick: bool):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    _compile_kernels(params)
     pool = ProcessPoolExecutor(max_workers=len(CROSSING_GROUPS),
                                mp_context=mp.get_context("spawn"))
     return pool, [pool.submit(_crossings_job, str(out), params, quick, keys)
