@@ -343,3 +343,19 @@ def test_mujoco_checks_the_crossing(key, request):
                             kp=PD_GAINS[0], kd=PD_GAINS[1])
     assert fw.drift_q < 1e-3 and fw.drift_R < 1e-2
     assert fw.t[-1] > pl.crossings[0].t  # the simulated motion passes the singular instant
+
+
+def test_clearance_catches_a_near_touch():
+    """Up to 59 deg and back stays clear of the physical singularity at 60 deg (det J
+    keeps its sign by its margin); up to 59.7 deg (0.96 % of |det J| at the start, within
+    the 1 % margin) is a near-touch: no_bounded_plan, and a note says why."""
+    def go(top):
+        kn = single_dof_knots(III_FIX, 1, [D(30), D(top), D(30)], (0.0, 1.0, 2.0))
+        return plan(III, kn, (1,), bounds={1: (D(20), D(59.95))})  # room above the knot
+
+    clear = go(59.0)
+    assert clear.status is PlanStatus.BOUNDED and not clear.crossings
+    assert not [o for o in clear.other if o.kind != "chart"]
+    near = go(59.7)
+    assert near.status is PlanStatus.NO_BOUNDED_PLAN and near.solver["violation"] > FEASIBLE
+    assert any("clearance margin" in n for n in near.notes)

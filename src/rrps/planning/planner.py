@@ -171,13 +171,19 @@ def _check_given(ctx: _Context, force: bool, duration: float) -> bool:
     return broken
 
 
-def _clearance_reference(mech, knots, sites) -> tuple[float, float, list]:
+def _clearance_reference(mech, knots, sites, margin: float) -> tuple[float, float, list]:
     """(sign of det J at the first knot, |det J| scale at the knots, notes)."""
     on_site = {s.index for s in sites}
     D = physical_det(mech, np.array([k.x for k in knots], float))
     Dref = float(np.max(np.abs([d for i, d in enumerate(D) if i not in on_site])))
     notes, side = [], float(np.sign(D[0]) or 1.0)
     flips = 0
+    for i, d in enumerate(D):
+        if i not in on_site and abs(d) < margin * Dref:
+            notes.append(f"knot {i} lies within the clearance margin of a physical "
+                         f"singularity (|det J| {abs(d) / Dref:.2%} of its largest value at "
+                         f"the knots, margin {margin:.0%}): put the knot on the singularity "
+                         "to cross it, or move it away")
     for i, d in enumerate(D[1:], start=1):
         if i in on_site:
             flips += next(s for s in sites if s.index == i).physical
@@ -379,7 +385,7 @@ def _context(mech, knots, varied, rule="general", family="spline", objective="pe
                          "(q-dot, q-ddot or tau), or the shortest motion has unbounded forces")
     notes: list[str] = []
     knots, sites = _sites(mech, knots, varied, vmask, rule, family, duration, notes)
-    side0, Dref, cnotes = _clearance_reference(mech, knots, sites)
+    side0, Dref, cnotes = _clearance_reference(mech, knots, sites, settings.clearance)
     notes += cnotes
     static = _static(mech, knots)
     ctx = _Context(mech, knots, sites, varied, rule, family, objective, limits,
