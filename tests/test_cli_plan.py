@@ -9,6 +9,14 @@ from rrps.cli import run
 
 III = ["--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
        "--through", "30,60,90", "--times", "0,1,2"]
+def strict_json(text):
+    """JSON as RFC 8259 has it: NaN and Infinity refused."""
+    def refuse(name):
+        raise ValueError(f"{name} in JSON output")
+
+    return json.loads(text, parse_constant=refuse)
+
+
 FAST = ["--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
         "--through", "30,60,90", "--times", "0,0.634,1"]
 
@@ -23,7 +31,7 @@ def spline_plan(tmp_path_factory):
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         code = run(["plan", *III, "--out", str(out), "--json"])
-    return code, json.loads(buf.getvalue()), out
+    return code, strict_json(buf.getvalue()), out
 
 
 def test_plan_json_schema(spline_plan):
@@ -89,7 +97,7 @@ def test_polynomial_at_the_papers_times_exits_3(tmp_path, capsys):
     out = tmp_path / "p"
     code = run(["plan", *III, "--family", "polynomial", "--out", str(out), "--json"])
     cap = capsys.readouterr()
-    d = json.loads(cap.out)
+    d = strict_json(cap.out)
     assert code == 3 and d["status"] == "no_bounded_plan" and not d["bounded"]
     assert cap.err.count("\n") == 1 and "no_bounded_plan" in cap.err
     assert (out / "plan.json").exists() and (out / "plan.csv").exists()
@@ -117,8 +125,10 @@ def test_contradicting_values_exit_2_and_force_exits_3(tmp_path, capsys):
     assert run(["plan", *III, "--rate", "1.42", "--accel", "0.67", "--jerk", "9.1",
                 "--force", "--out", str(out), "--json"]) == 3
     cap = capsys.readouterr()
-    d = json.loads(cap.out)
+    d = strict_json(cap.out)  # valid JSON even with unbounded forces (null, never inf)
     assert d["status"] == "forced" and not d["bounded"] and d["tau_ts"] is None
+    assert d["objective"]["value"] is None and d["peak_N"] is None
+    assert strict_json((out / "plan.json").read_text())["status"] == "forced"
     assert "forced" in cap.err
 
 

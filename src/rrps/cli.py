@@ -7,7 +7,6 @@ stderr, ``rrps: error: ...``, with exit code 2 and no output file left behind.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -141,7 +140,9 @@ def _to_cli(mech: Mechanism, idx: int, v: float) -> float:
 
 
 def _emit(obj, as_json: bool, text: str) -> None:
-    click.echo(json.dumps(obj, indent=2) if as_json else text)
+    from rrps.io import json_text
+
+    click.echo(json_text(obj) if as_json else text)
 
 
 def _mech_options(f):

@@ -18,8 +18,8 @@ from typing import Iterator
 
 from rrps.model import InputError, Params
 
-__all__ = ["LIMIT_KEYS", "TRAJECTORY_COLUMNS", "atomic_path", "load_limits", "load_params",
-           "load_trajectory", "write_json", "write_text"]
+__all__ = ["LIMIT_KEYS", "TRAJECTORY_COLUMNS", "atomic_path", "finite_json", "json_text",
+           "load_limits", "load_params", "load_trajectory", "write_json", "write_text"]
 
 
 def load_params(path: str | os.PathLike) -> Params:
@@ -125,8 +125,27 @@ def write_text(target: str | os.PathLike, text: str) -> Path:
     return Path(target)
 
 
+def finite_json(obj):
+    """``obj`` with every non-finite float (NaN, inf) as None (JSON null), numpy scalars
+    and arrays as plain numbers and lists: what RFC 8259 JSON can hold."""
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    if hasattr(obj, "tolist") and not isinstance(obj, (str, bytes)):
+        return finite_json(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def json_text(obj) -> str:
+    """Valid JSON (no NaN or Infinity: non-finite numbers are written as null)."""
+    return json.dumps(finite_json(obj), indent=2, allow_nan=False)
+
+
 def write_json(target: str | os.PathLike, obj) -> Path:
-    return write_text(target, json.dumps(obj, indent=2) + "\n")
+    return write_text(target, json_text(obj) + "\n")
 
 
 TRAJECTORY_COLUMNS = ("t", "x1", "x2", "x3", "xd1", "xd2", "xd3", "xdd1", "xdd2", "xdd3")
