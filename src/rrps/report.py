@@ -800,11 +800,17 @@ def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[l
                             f"{mech.config.label()}: rrps' planned crossing, {f} "
                             + ("(Figs. 8b-10b)" if f == "actuators" and key.startswith("I_54")
                                else "")))
+        poly = plans["polynomial"][0]
+        write_plan(poly, (1,), out / f"{key}_polynomial",
+                   title=f"{mech.config.label()}: single polynomial ({poly.status.value})")
+        figures.append((f"{key}_polynomial/crossing.png",
+                        f"{mech.config.label()}: the paper's single polynomial at the same "
+                        f"knots and times ({poly.status.value})"))
         mj = mujoco_crossing(mech, mine, out, key, quick)
         figures.append((f"{key}_forces_after_mujoco.png",
                         f"{mech.config.label()}: rrps and MuJoCo through the crossing"))
         summary[key] = {"paper_values": given.to_dict((1,)), "rrps": d_plan, "mujoco": mj,
-                        "polynomial": plans["polynomial"][0].to_dict((1,))}
+                        "polynomial": poly.to_dict((1,))}
         advance()
         rows.append(_paper_values_row(key, mech, P, given))
         rows += [r for r in [_polynomial_row(key, pkey, P, mech)] if r]

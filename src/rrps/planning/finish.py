@@ -64,8 +64,9 @@ def _checks(ctx, samples, notes) -> tuple[bool, bool, bool]:
         x = samples.x[:, c]
         if np.min(x) < lo - tol or np.max(x) > hi + tol:
             inside = False
-            notes.append(f"{names[c]} leaves its bounds [{lo:.6g}, {hi:.6g}] (reaches "
-                         f"{np.min(x):.6g} to {np.max(x):.6g})")
+            unit = "m" if names[c] == "z" else "rad"
+            notes.append(f"{names[c]} leaves its bounds [{lo:.6g}, {hi:.6g}] {unit} (reaches "
+                         f"{np.min(x):.6g} to {np.max(x):.6g} {unit})")
     within = True
     for name, lim, f in (("q-dot", ctx.limits.qd, samples.qd), ("q-ddot", ctx.limits.qdd,
                                                                   samples.qdd),

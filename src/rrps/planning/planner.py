@@ -108,9 +108,11 @@ def _sites(mech, knots, varied, vmask, rule, family, duration, notes):
         if not kpath:
             continue
         if moved:
+            name = mech.config.coordinate_names[varied[0]]
+            unit = "m" if name == "z" else "rad"
             notes.append(f"knot {i} (t = {kn.t:g} s) moved onto the zero of det A: "
-                         f"coordinate {varied[0]} = {xs[varied[0]]:.10g} "
-                         f"(given {x[varied[0]]:.10g})")
+                         f"{name} = {xs[varied[0]]:.10g} {unit} "
+                         f"(given {x[varied[0]]:.10g} {unit})")
         out[i] = Knot(kn.t, tuple(xs), kn.derivatives)
         k = _path_order(mech, xs, kn, varied, kpath)
         m = jet_order(rule, k, family)
