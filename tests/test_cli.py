@@ -131,3 +131,14 @@ def test_reproduce_quick(tmp_path, capsys):
     assert any(p["kind"] == "physical" and abs(p["value"] - math.pi / 3) < 1e-9 for p in pts)
     for f in ("III_cartesian.png", "I_54.7_paper_workspace.png", "II_30_30_orientation.svg"):
         assert (tmp_path / f).exists()
+
+
+def test_help_lists_every_command_with_a_whole_sentence(capsys):
+    """`rrps --help` describes each command in a complete short sentence (issue 12: the
+    descriptions were cut mid-sentence)."""
+    assert run(["--help"]) == 0
+    out = capsys.readouterr().out
+    commands = out.split("Commands:")[1].strip().splitlines()
+    assert len(commands) == 9
+    for line in commands:
+        assert line.rstrip().endswith(".") and not line.rstrip().endswith("..."), line

@@ -173,7 +173,8 @@ def main() -> None:
 
 
 # --------------------------------------------------------------------------- pose
-@main.command(help=f"Pose, leg lengths, Jacobians and singularity kind at one x. {CLI_UNITS}")
+@main.command(short_help="Pose, leg lengths, Jacobians and singularity kind at one x.",
+              help=f"Pose, leg lengths, Jacobians and singularity kind at one x. {CLI_UNITS}")
 @_mech_options
 @click.option("--x", "x_text", required=True,
               help="phi,theta,psi in deg (Configs I, II) or phi,theta,z in deg,deg,m (III).")
@@ -243,7 +244,8 @@ def _point_json(mech, p, vary):
     }
 
 
-@main.command(help="Every singular point along a one-DOF path: value, order of the zero of "
+@main.command(short_help="Every singular point along a one-DOF path.",
+              help="Every singular point along a one-DOF path: value, order of the zero of "
                    f"det A, null vector of A and kind (physical or chart). {CLI_UNITS}")
 @_mech_options
 @click.option("--vary", required=True, help="name=lo:hi, e.g. theta=-90:90 (deg; z in m).")
@@ -272,7 +274,8 @@ def singularities(config, alpha, beta, chart, params, vary, fix, samples, as_jso
 
 
 # --------------------------------------------------------------------------- map
-@main.command(name="map", help="Singularity maps as PNG, SVG and CSV: the orientation slice "
+@main.command(short_help="Singularity maps (PNG, SVG, CSV).",
+              name="map", help="Singularity maps as PNG, SVG and CSV: the orientation slice "
                                "around a path (Figs. 6b, 11a-14a); Config I/II's surface in the "
                                "tetrahedral workspace (Fig. 5); Config III's surface in "
                                f"Cartesian space (Fig. 16a). {CLI_UNITS}")
@@ -298,7 +301,8 @@ def map_cmd(config, alpha, beta, chart, params, vary, fix, against, resolution, 
 
 
 # --------------------------------------------------------------------------- jacobian
-@main.command(help="A = dg/dx and B = dg/dq in closed form along a one-DOF path (SymPy), as "
+@main.command(short_help="A and B in closed form along a one-DOF path.",
+              help="A = dg/dx and B = dg/dq in closed form along a one-DOF path (SymPy), as "
                    "the paper prints them in Eqs. 23 and 34. Fixed values may be exact "
                    "expressions, e.g. z=3*sqrt(13)/32 or phi=0; a decimal is taken exactly "
                    f"as written. {CLI_UNITS}")
@@ -359,7 +363,8 @@ _trajectory_option = click.option(
     help="CSV: t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 (s; rad or m; per s; per s^2).")
 
 
-@main.command(help="Actuator forces (Lagrangian inverse dynamics, paper Eqs. 10-13) along a "
+@main.command(short_help="Actuator forces along a motion (inverse dynamics).",
+              help="Actuator forces (Lagrangian inverse dynamics, paper Eqs. 10-13) along a "
                    "motion. IN.csv columns t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 in SI units "
                    "and radians (the Python API's units); OUT.csv columns "
                    "t,q1,q2,q3,qd1,qd2,qd3,qdd1,qdd2,qdd3,tau1,tau2,tau3 (m, m/s, m/s^2, N).")
@@ -382,7 +387,8 @@ def dynamics(config, alpha, beta, chart, params, traj_file, out_file):
                f"{np.round(np.max(np.abs(res.tau), axis=0), 4).tolist()} N")
 
 
-@main.command(help="Check rrps' forces against MuJoCo: the inverse check (per-leg mean "
+@main.command(short_help="Check rrps' forces against MuJoCo.",
+              help="Check rrps' forces against MuJoCo: the inverse check (per-leg mean "
                    "absolute and maximum error) and a forward simulation driven by rrps' "
                    "forces (drift from the planned motion); writes a figure overlaying both "
                    "force curves. Trajectory columns as for 'rrps dynamics'.")
@@ -410,7 +416,8 @@ def verify(config, alpha, beta, chart, params, traj_file, out_dir, as_json):
     _emit(out, as_json, text)
 
 
-@main.command(name="export-mjcf", help="Write the MuJoCo model (MJCF) of the mechanism, "
+@main.command(short_help="Write the MuJoCo model (MJCF).",
+              name="export-mjcf", help="Write the MuJoCo model (MJCF) of the mechanism, "
                                        "assembled at a reference pose, for MuJoCo's viewer.")
 @_mech_options
 @click.option("--x", "x_text", default=None, help="Reference pose (CLI units); default "
@@ -532,7 +539,8 @@ def _plan_text(mech, p, d, idx) -> list[str]:
     return lines
 
 
-@main.command(help="Plan a motion that crosses Type-2 singularities with bounded forces "
+@main.command(short_help="Plan a crossing of Type-2 singularities with bounded forces.",
+              help="Plan a motion that crosses Type-2 singularities with bounded forces "
                    "(paper Section 4.2, generalised): the crossing conditions at each "
                    "interior knot on det A = 0 are equality constraints, the strokes, the "
                    "clearance from other singularities, the coordinates' bounds and optional "
@@ -618,7 +626,8 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
 
 
 # --------------------------------------------------------------------------- reproduce
-@main.command(help="Reproduce the paper's Section 5 on its Table 1 parameters: singularity "
+@main.command(short_help="Reproduce the paper's Section 5 into an HTML report.",
+              help="Reproduce the paper's Section 5 on its Table 1 parameters: singularity "
                    "maps of the three configurations, the forces before any crossing "
                    "condition, the paper's boundary values checked against the conditions, "
                    "rrps' planned crossings (forces, q, MuJoCo overlay) and a report, "
