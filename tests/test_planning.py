@@ -359,3 +359,16 @@ def test_clearance_catches_a_near_touch():
     near = go(59.7)
     assert near.status is PlanStatus.NO_BOUNDED_PLAN and near.solver["violation"] > FEASIBLE
     assert any("clearance margin" in n for n in near.notes)
+
+
+def test_stroke_is_a_constraint_that_can_fail():
+    """Leg 3 shortens to 0.3064 m near theta = 52 deg on the paper's path, between knots
+    where it is longer (0.3173 m at 30 deg, 0.3079 m at 60 deg): with q_min = 0.307 m every
+    motion along the path leaves the stroke, and the plan says so."""
+    from rrps.model import Params
+
+    mech = Mechanism(Params(q_min=0.307), Configuration.named("III"))
+    pl = plan(mech, _knots("III", fixed=III_FIX), (1,))
+    assert pl.status is PlanStatus.NO_BOUNDED_PLAN and not pl.stroke_ok
+    assert any("leave their stroke" in n for n in pl.notes)
+    assert np.min(pl.samples.q) < 0.307

@@ -19,7 +19,8 @@ from rrps import crossing as cr
 from rrps.model import InputError, Mechanism
 from rrps.planning.settings import GN_STOP, RANK_REL
 
-__all__ = ["Site", "jet_order"]
+__all__ = ["Site", "classify_dependence", "condition_vector", "fd_jacobian", "jet_order",
+           "refuse_broken", "relevant_rows", "sensitivity", "solve_site"]
 
 
 def jet_order(rule: str, k: int, family: str = "polynomial") -> int:

@@ -31,7 +31,7 @@ from rrps.planning.families import CHOICE, DEP, Layout, coefficient_basis, sampl
 from rrps.planning.settings import COMPLEX_STEP, FEASIBLE, PlannerSettings
 from rrps.singularity import physical_det, physical_det_gradient
 
-__all__ = ["Limits", "Problem"]
+__all__ = ["Limits", "Problem", "kernel_with_gradient"]
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,8 @@ from rrps.planning.knots import Knot, is_physical
 from rrps.planning.settings import (MAX_LOCATED, PHYSICAL_TOL, REPORT_SAMPLES, SERIES_WINDOW)
 from rrps.tables import csv_text
 
-__all__ = ["CrossingResult", "OtherCrossing", "Plan", "PlanStatus", "forces", "series_force"]
+__all__ = ["CrossingResult", "OtherCrossing", "Plan", "PlanStatus", "forces", "other_crossings",
+           "series_force"]
 
 
 class PlanStatus(str, enum.Enum):

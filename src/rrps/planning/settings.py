@@ -8,6 +8,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rrps.singularity import COMPLEX_STEP
+
+__all__ = ["BOUND_REL", "COMPLEX_STEP", "FEASIBLE", "FINAL_REL", "GN_STOP", "MAX_LOCATED",
+           "PHYSICAL_TOL", "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "SERIES_ORDER",
+           "SERIES_WINDOW", "SNAP"]
+
 #: a knot within this distance (rad, or m) of a zero of det A along its line is snapped to it
 SNAP = 0.005
 #: samples of the final plan (plus t_s and t_s +/- 1e-6 s at each crossing)
@@ -24,8 +30,8 @@ RANK_REL = 1e-5
 MAX_LOCATED = 24
 #: a zero of det A away from the knots is physical when sigma_min/sigma_max of J is below
 PHYSICAL_TOL = 1e-6
-#: complex step for the derivatives of the compiled kernel (exact to rounding)
-COMPLEX_STEP = 1e-20
+#: COMPLEX_STEP (imported above): the complex step for the derivatives of the compiled
+#: kernel, the same as the twist kernel's in :mod:`rrps.singularity` (exact to rounding)
 #: constraint rows count as met down to this (scaled, dimensionless) violation
 FEASIBLE = 1e-6
 #: limits and strokes on the final 4001-sample check: met within this fraction
