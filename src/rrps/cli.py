@@ -509,7 +509,7 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
 
 def _plan_text(mech, p, d, idx) -> list[str]:
     """The plan as lines for the terminal (names and units on every value)."""
-    from rrps.planning.result import ORDERS
+    from rrps.planning.result import order_name
 
     names = mech.config.coordinate_names
     unit = (lambda c, j: ("m" if names[c] == "z" else "rad") + ("/s" if j == 1 else
@@ -521,7 +521,7 @@ def _plan_text(mech, p, d, idx) -> list[str]:
              f"candidates, {sv['iterations']} iterations, first-order optimality "
              f"{sv['optimality']:.2g}, active: {', '.join(sv['active']) or 'none'}"]
     for c in p.crossings:
-        vals = ", ".join(f"{ORDERS[j - 1]} {names[k]} {c.jet[j, k]:.6g} {unit(k, j)}"
+        vals = ", ".join(f"{order_name(j)} {names[k]} {c.jet[j, k]:.6g} {unit(k, j)}"
                          for j in range(1, len(c.jet)) for k in idx)
         lines.append(f"  t_s = {c.t:g} s: {c.kind} singularity, det A zero of order "
                      f"{c.order}; {vals}")

@@ -9,17 +9,14 @@ import numpy as np
 
 from rrps import crossing as cr
 from rrps.planning.knots import Knot
-from rrps.planning.result import (CrossingResult, Plan, PlanStatus, forces, other_crossings)
+from rrps.planning.result import (CrossingResult, Plan, PlanStatus, forces, order_name,
+                                  other_crossings)
 from rrps.planning.settings import BOUND_REL, FINAL_REL, REPORT_SAMPLES, SERIES_ORDER
 
 __all__ = ["finish"]
 
-_NAMES = ("rate", "accel", "jerk", "snap", "crackle", "pop")
-
-
 def _entry_name(mech, r, c) -> str:
-    nm = _NAMES[r - 1] if r <= len(_NAMES) else f"d{r}"
-    return f"{nm} {mech.config.coordinate_names[c]}"
+    return f"{order_name(r)} {mech.config.coordinate_names[c]}"
 
 
 def _crossing(ctx, motion, s, jet, T, notes):

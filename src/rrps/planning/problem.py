@@ -141,15 +141,12 @@ class Problem:
                     cho_rel_z=np.array([cidx[c] for c in cho_rel], int))
 
     def _scales(self):
+        """Step scale of every entry: the knots' span per s^row (rates ~ span / T, ...)."""
         lay = self.layout
-        x = lay.jets[:, 0]
-        span = np.maximum(np.ptp(x, axis=0), 1e-3)
-        T = self.T
-        full = np.concatenate([
-            (span[None, None, :] / T ** np.arange(lay.order + 1)[None, :, None]
-             * np.ones(lay.jets.shape)).ravel(),
-            (span[None, None, :] / T ** np.arange(lay.order + 1)[None, :, None]
-             * np.ones(lay.extra.shape)).ravel()])
+        span = np.maximum(np.ptp(lay.jets[:, 0], axis=0), 1e-3)
+        per_row = span[None, :] / self.T ** np.arange(lay.order + 1)[:, None]  # (M+1, 3)
+        full = np.concatenate([np.broadcast_to(per_row, a.shape).ravel()
+                               for a in (lay.jets, lay.extra)])
         return full[self.choice]
 
     def _clearance_pattern(self, side0):

@@ -24,8 +24,8 @@ from rrps.planning.knots import Knot, is_physical
 from rrps.planning.settings import (MAX_LOCATED, PHYSICAL_TOL, REPORT_SAMPLES, SERIES_WINDOW)
 from rrps.tables import csv_text
 
-__all__ = ["CrossingResult", "OtherCrossing", "Plan", "PlanStatus", "forces", "other_crossings",
-           "series_force"]
+__all__ = ["ORDERS", "CrossingResult", "OtherCrossing", "Plan", "PlanStatus", "forces",
+           "order_name", "other_crossings", "series_force"]
 
 
 class PlanStatus(str, enum.Enum):
@@ -193,10 +193,17 @@ class Plan:
 ORDERS = ("rate", "accel", "jerk", "snap", "crackle", "pop")
 
 
+def order_name(j: int) -> str:
+    """Name of the j-th time derivative: 'position', 'rate', 'accel', ... 'd7'."""
+    if j == 0:
+        return "position"
+    return ORDERS[j - 1] if j <= len(ORDERS) else f"d{j}"
+
+
 def _boundary(c: CrossingResult, val) -> dict:
     b = {"t_s": c.t, "kind": c.kind, "order": c.order, "position": val(c.jet[0])}
     for j in range(1, len(c.jet)):
-        b[ORDERS[j - 1] if j <= len(ORDERS) else f"d{j}"] = val(c.jet[j])
+        b[order_name(j)] = val(c.jet[j])
     if c.snapped_from is not None:
         b["position_given"] = val(np.array(c.snapped_from))
     return b

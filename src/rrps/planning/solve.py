@@ -30,6 +30,7 @@ from scipy.optimize import Bounds, NonlinearConstraint, minimize, nnls
 from scipy.stats import qmc
 
 from rrps.planning.problem import Problem
+from rrps.planning.result import order_name
 from rrps.planning.settings import FEASIBLE
 
 __all__ = ["SOLVERS", "SolveResult", "choice_names", "optimality", "solve"]
@@ -238,7 +239,6 @@ def _smoothest(pr: Problem, u, solver: str, slack: float):
 def choice_names(prob: Problem) -> list[str]:
     """Readable names of the choices: 'knot 1 rate theta', 'break 0.2 s accel theta'."""
     lay = prob.layout
-    names = ("position", "rate", "accel", "jerk", "snap", "crackle", "pop")
     out = []
     n = lay.jets.size
     te = lay.extra_times()
@@ -246,10 +246,9 @@ def choice_names(prob: Problem) -> list[str]:
     for idx in prob.choice:
         if idx < n:
             k, r, c = np.unravel_index(idx, lay.jets.shape)
-            out.append(f"knot {k} {names[r] if r < len(names) else f'd{r}'} {coords[c]}")
+            out.append(f"knot {k} {order_name(r)} {coords[c]}")
         else:
             i, r, c = np.unravel_index(idx - n, lay.extra.shape)
-            out.append(f"break t = {te[i]:.4g} s "
-                       f"{names[r] if r < len(names) else f'd{r}'} {coords[c]}")
+            out.append(f"break t = {te[i]:.4g} s {order_name(r)} {coords[c]}")
     return out
 
