@@ -92,15 +92,15 @@ def test_plan_csv_feeds_dynamics(spline_plan, tmp_path, capsys):
 
 
 def test_polynomial_at_the_papers_times_exits_3(tmp_path, capsys):
-    """The single polynomial has no bounded plan at the paper's times: exit 3, the files
-    written, one stderr line saying what failed."""
+    """The single polynomial has no bounded plan at the paper's times: exit 3, the plan on
+    stdout, one stderr line saying what failed, and no files (a failed run writes none)."""
     out = tmp_path / "p"
     code = run(["plan", *III, "--family", "polynomial", "--out", str(out), "--json"])
     cap = capsys.readouterr()
     d = strict_json(cap.out)
     assert code == 3 and d["status"] == "no_bounded_plan" and not d["bounded"]
     assert cap.err.count("\n") == 1 and "no_bounded_plan" in cap.err
-    assert (out / "plan.json").exists() and (out / "plan.csv").exists()
+    assert not out.exists()
     assert d["coefficients"] and len(d["coefficients"]) == 12  # degree 11
 
 
@@ -115,7 +115,8 @@ def test_polynomial_fast_with_bounds_is_bounded(tmp_path, capsys):
 
 def test_contradicting_values_exit_2_and_force_exits_3(tmp_path, capsys):
     """The paper's Eq. 35 values violate sigma_0 = 0: exit 2, the condition and its
-    residual named, nothing written; --force plans them, reports unbounded forces, exit 3."""
+    residual named, nothing written; --force plans them, reports unbounded forces on stdout,
+    exit 3 and again nothing written."""
     out = tmp_path / "p"
     code = run(["plan", *III, "--rate", "1.42", "--accel", "0.67", "--jerk", "9.1",
                 "--out", str(out)])
@@ -128,7 +129,7 @@ def test_contradicting_values_exit_2_and_force_exits_3(tmp_path, capsys):
     d = strict_json(cap.out)  # valid JSON even with unbounded forces (null, never inf)
     assert d["status"] == "forced" and not d["bounded"] and d["tau_ts"] is None
     assert d["objective"]["value"] is None and d["peak_N"] is None
-    assert strict_json((out / "plan.json").read_text())["status"] == "forced"
+    assert not out.exists()  # exit 3: the report is on stdout, no file is left behind
     assert "forced" in cap.err
 
 

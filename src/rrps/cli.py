@@ -9,21 +9,35 @@ from __future__ import annotations
 
 import math
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
 import numpy as np
 
-from rrps.model import CheckFailed, Configuration, InputError, Mechanism, Params
+from rrps.errors import BadValue, CheckFailed, InputError, Unreachable, one_line
+from rrps.model import Configuration, Mechanism, Params
 
 CLI_UNITS = "Angles in degrees, lengths in metres (the Python API uses radians)."
 
 
 # --------------------------------------------------------------------------- helpers
+#: ranges of the values the CLI takes (CLI units; stated in the README)
+ANGLE_MAX_DEG = 720.0    # |phi|, |theta|, |psi|, deg
+Z_MAX_M = 10.0           # |z|, m (Configuration III)
+RATE_MAX = 1e3           # |knot velocity|, rad/s or m/s
+ACCEL_MAX = 1e5          # |knot acceleration|, rad/s^2 or m/s^2
+JERK_MAX = 1e7           # |knot jerk|, rad/s^3 or m/s^3
+TIME_MAX_S = 3600.0      # knot times and --max-duration, s
+INTERVAL_MIN_S = 1e-3    # shortest time between knots, s
+VERIFY_MAX_S = 60.0      # longest motion 'rrps verify' simulates, s
+SYMBOLIC_MAX_S = 30      # longest 'rrps jacobian --symbolic' may run, s
+
+
 def _mechanism(config: str, alpha, beta, chart: str, params) -> Mechanism:
     from rrps.io import load_params
 
-    p = load_params(params) if params else Params()
+    p = load_params(params) if params is not None else Params()
     cfg = Configuration.named(
         config,
         alpha=None if alpha is None else math.radians(alpha),
@@ -42,19 +56,28 @@ def _coord_index(mech: Mechanism, name: str, field: str) -> int:
     names = mech.config.coordinate_names
     key = name.strip().lower()
     if key not in names:
-        raise InputError(f"{field} = {name!r} is out of range: one of {', '.join(names)} "
-                         f"in {mech.config.label()}")
+        raise BadValue(field, name, f"one of {', '.join(names)} in {mech.config.label()}")
     return names.index(key)
 
 
-def _number(text: str, field: str) -> float:
+def _number(text: str, field: str, limit: float | None = None, unit: str = "") -> float:
+    """A finite number from ``text``, with |value| <= ``limit`` when one is given."""
     try:
         v = float(text)
     except ValueError:
-        raise InputError(f"{field} = {text!r} is out of range: a number") from None
+        raise BadValue(field, text, "a number") from None
     if not math.isfinite(v):
-        raise InputError(f"{field} = {text!r} is out of range: a finite number")
+        raise BadValue(field, text, "a finite number")
+    if limit is not None and abs(v) > limit:
+        raise BadValue(field, text, f"-{limit:g} to {limit:g} {unit}".rstrip())
     return v
+
+
+def _coord(mech: Mechanism, idx: int, text: str, field: str) -> float:
+    """A coordinate value in CLI units (deg; m for z) -> SI, within its range."""
+    if mech.config.coordinate_names[idx] == "z":
+        return _number(text, field, Z_MAX_M, "m")
+    return _number(text, field, ANGLE_MAX_DEG, "deg") * math.pi / 180.0
 
 
 def _parse_x(mech: Mechanism, text: str) -> np.ndarray:
@@ -62,8 +85,8 @@ def _parse_x(mech: Mechanism, text: str) -> np.ndarray:
     names = mech.config.coordinate_names
     units = ", ".join(f"{n} ({'m' if n == 'z' else 'deg'})" for n in names)
     if len(parts) != 3 or any(not t.strip() for t in parts):
-        raise InputError(f"x = {text!r} is out of range: three comma-separated numbers, {units}")
-    return np.array([_number(t, "x") * _unit_factor(mech, i) for i, t in enumerate(parts)])
+        raise BadValue("x", text, f"three comma-separated numbers, {units}")
+    return np.array([_coord(mech, i, t, "x") for i, t in enumerate(parts)])
 
 
 def _parse_fix(mech: Mechanism, text: str | None, raw: bool = False) -> dict[int, object]:
@@ -72,13 +95,12 @@ def _parse_fix(mech: Mechanism, text: str | None, raw: bool = False) -> dict[int
         return out
     for item in text.split(","):
         if "=" not in item:
-            raise InputError(f"fix = {item!r} is out of range: name=value, e.g. phi=0")
+            raise BadValue("fix", item, "name=value, e.g. phi=0")
         k, v = item.split("=", 1)
         i = _coord_index(mech, k, "fix")
-        if raw:
-            out[i] = v.strip()
-        else:
-            out[i] = _number(v, f"fix {k.strip()}") * _unit_factor(mech, i)
+        if i in out:
+            raise BadValue("fix", text, "each coordinate at most once")
+        out[i] = v.strip() if raw else _coord(mech, i, v, f"fix {k.strip()}")
     return out
 
 
@@ -88,17 +110,19 @@ def _parse_vary(mech: Mechanism, text: str, need_range: bool = True):
     if not need_range:
         return i, None, None
     if ":" not in rng:
-        raise InputError(f"vary = {text!r} is out of range: name=lo:hi, e.g. theta=-90:90")
+        raise BadValue("vary", text, "name=lo:hi, e.g. theta=-90:90")
     lo, hi = rng.split(":", 1)
-    f = _unit_factor(mech, i)
-    lo_v, hi_v = _number(lo, "vary lo") * f, _number(hi, "vary hi") * f
+    lo_v, hi_v = _coord(mech, i, lo, "vary lo"), _coord(mech, i, hi, "vary hi")
     if not lo_v < hi_v:
-        raise InputError(f"vary = {text!r} is out of range: lo < hi")
+        raise BadValue("vary", text, "lo < hi")
     return i, lo_v, hi_v
 
 
 def _fixed_tuple(mech: Mechanism, fixed: dict[int, float], vary: int) -> tuple:
     names = mech.config.coordinate_names
+    if vary in fixed:
+        raise BadValue(f"fix {names[vary]}", _to_cli(mech, vary, fixed[vary]),
+                       "not the coordinate that --vary moves")
     vals = []
     for j in range(3):
         if j in fixed:
@@ -125,13 +149,11 @@ def _stroke_error(mech: Mechanism, q: np.ndarray, what: str) -> None:
     """Refuse leg lengths q (..., 3) outside the stroke [q_min, q_max]. ``what`` opens the
     message (with {row} filled in, 1-based, for a trajectory)."""
     p = mech.params
-    bad = np.argwhere((q < p.q_min) | (q > p.q_max))
+    bad = np.argwhere(~((q >= p.q_min) & (q <= p.q_max)))
     if len(bad):
         *row, i = (int(v) for v in bad[0])
         where = what.format(row=row[0] + 1) if row else what
-        raise InputError(f"{where}: leg {i + 1} length {q[tuple(bad[0])]:.4g} m "
-                         f"is outside the stroke [{p.q_min:g}, {p.q_max:g}] m "
-                         "(params q_min, q_max)")
+        raise Unreachable(where, i + 1, float(q[tuple(bad[0])]), p.q_min, p.q_max)
 
 
 def _to_cli(mech: Mechanism, idx: int, v: float) -> float:
@@ -262,6 +284,7 @@ def singularities(config, alpha, beta, chart, params, vary, fix, samples, as_jso
     pts = find_singularities(mech, path, samples=samples)
     name = mech.config.coordinate_names[i]
     unit = "m" if name == "z" else "deg"
+    _reachable_points(mech, pts, i, name, unit)
     out = {"configuration": mech.config.name, "chart": mech.config.chart, "vary": name,
            "unit": unit, "points": [_point_json(mech, p, i) for p in pts]}
     lines = [f"{mech.config.label()}, chart {mech.config.chart}: {len(pts)} singular point(s)"]
@@ -271,6 +294,16 @@ def singularities(config, alpha, beta, chart, params, vary, fix, samples, as_jso
                      + (" (chart also degenerate)" if p["chart_degenerate"] and
                         p["kind"] == "physical" else ""))
     _emit(out, as_json, "\n".join(lines))
+
+
+def _reachable_points(mech, pts, i, name, unit) -> None:
+    """Refuse singular points the actuators cannot reach (as 'rrps pose' refuses them)."""
+    from rrps import kinematics as kin
+
+    for p in pts:
+        q = kin.inverse_kinematics(mech, np.asarray(p.x, dtype=float))
+        _stroke_error(mech, q, f"singular point {name} = {_to_cli(mech, i, p.value):g} {unit} "
+                      "is unreachable (narrow --vary or change --fix)")
 
 
 # --------------------------------------------------------------------------- map
@@ -286,8 +319,10 @@ def singularities(config, alpha, beta, chart, params, vary, fix, samples, as_jso
 @click.option("--resolution", default=241, show_default=True, type=click.IntRange(21, 2001))
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 def map_cmd(config, alpha, beta, chart, params, vary, fix, against, resolution, out_dir):
+    from rrps.io import check_output
     from rrps.report import write_maps
 
+    check_output(out_dir, folder=True)
     mech = _mechanism(config, alpha, beta, chart, params)
     if vary is None:
         vary = "theta=30:90" if mech.config.name == "III" else "theta=-90:90"
@@ -301,6 +336,39 @@ def map_cmd(config, alpha, beta, chart, params, vary, fix, against, resolution, 
 
 
 # --------------------------------------------------------------------------- jacobian
+class _OutOfTime(Exception):
+    pass
+
+
+@contextmanager
+def _time_bound(seconds: float, what: str):
+    """Refuse (exit 2) work that runs longer than ``seconds`` (SIGALRM; the main thread on
+    POSIX only, elsewhere unbounded). SymPy's closed forms are quick at angles whose sines
+    are surds and can take minutes at others (e.g. alpha = 60, beta = 40 deg)."""
+    import signal
+    import threading
+
+    if not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _alarm(signum, frame):
+        raise _OutOfTime
+
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    except _OutOfTime:
+        raise InputError(f"symbolic = {what} is out of range: the closed form did not finish "
+                         f"within {seconds:g} s; angles such as 30, 45 or 60 deg (or "
+                         "Configuration I at beta = 54.7356 deg) finish in seconds; for "
+                         "other values use the numeric A of 'rrps pose'", "symbolic") from None
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
 @main.command(short_help="A and B in closed form along a one-DOF path.",
               help="A = dg/dx and B = dg/dq in closed form along a one-DOF path (SymPy), as "
                    "the paper prints them in Eqs. 23 and 34. Fixed values may be exact "
@@ -339,7 +407,8 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
         sc = 128 if mech.config.name == "I" else 64
     else:
         sc = exact(scale, "scale")
-    J = jacobians_along_path(mech, i, fixed, scale=sc)
+    with _time_bound(SYMBOLIC_MAX_S, f"{mech.config.label()} along {names[i]}"):
+        J = jacobians_along_path(mech, i, fixed, scale=sc)
     head = (f"% {mech.config.label()}, chart {mech.config.chart}; {describe_fixed(J.fixed)}"
             if latex else f"{mech.config.label()}, chart {mech.config.chart}; "
                           f"{describe_fixed(J.fixed)}; columns {', '.join(names)}")
@@ -352,9 +421,18 @@ def _trajectory(mech: Mechanism, path: str):
     from rrps import kinematics as kin
     from rrps.io import load_trajectory
 
+    from rrps.errors import SingularPose
+    from rrps.singularity import RANK_TOL, physical_measure
+
     t, x, xd, xdd = load_trajectory(path)
     _stroke_error(mech, kin.inverse_kinematics(mech, x),
                   "trajectory row {row}: the sample is outside the workspace")
+    phys = np.nonzero(~(physical_measure(mech, x) > RANK_TOL))[0]
+    if len(phys):
+        raise SingularPose(f"trajectory row {int(phys[0]) + 1} (t = {t[phys[0]]:g} s)",
+                           "physical", "the force there is a limit that samples of x, x-dot "
+                           "and x-ddot cannot give; sample around it, or plan the crossing "
+                           "with 'rrps plan'")
     return t, x, xd, xdd
 
 
@@ -373,15 +451,15 @@ _trajectory_option = click.option(
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
 def dynamics(config, alpha, beta, chart, params, traj_file, out_file):
     from rrps.dynamics import inverse_dynamics
-    from rrps.io import write_text
+    from rrps.io import check_output, write_text
 
+    check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params)
     t, x, xd, xdd = _trajectory(mech, traj_file)
     res = inverse_dynamics(mech, x, xd, xdd, t=t)
     bad = np.nonzero(~np.all(np.isfinite(res.tau), axis=1))[0]
-    if len(bad):
-        raise InputError(f"trajectory row {int(bad[0]) + 1}: det A = 0 there (a Type-2 "
-                         "singularity): the forces are unbounded; plan the crossing first")
+    if len(bad):  # not reached: _trajectory refuses physical singularities (kept as a guard)
+        raise CheckFailed(f"trajectory row {int(bad[0]) + 1}: tau is not finite")
     write_text(out_file, res.to_csv())
     click.echo(f"{out_file}: {len(t)} samples, max |tau| = "
                f"{np.round(np.max(np.abs(res.tau), axis=0), 4).tolist()} N")
@@ -400,9 +478,21 @@ def dynamics(config, alpha, beta, chart, params, traj_file, out_file):
 def verify(config, alpha, beta, chart, params, traj_file, out_dir, as_json):
     from rrps.report import verify_report
 
+    from rrps.io import check_output
+
+    check_output(out_dir, folder=True)
     mech = _mechanism(config, alpha, beta, chart, params)
     t, x, xd, xdd = _trajectory(mech, traj_file)
+    if t[-1] - t[0] > VERIFY_MAX_S:
+        raise BadValue("trajectory duration", float(t[-1] - t[0]),
+                       f"at most {VERIFY_MAX_S:g} s for 'rrps verify' (the forward run takes "
+                       "steps of 1e-4 s)")
     out = verify_report(mech, t, x, xd, xdd, Path(out_dir))
+    from rrps.io import finite_json
+
+    if finite_json(out) != out:
+        raise CheckFailed("MuJoCo's run gave non-finite forces or drift (it diverged): "
+                          "the motion cannot be checked as given")
     text = "\n".join([
         f"{mech.config.label()}: {len(t)} samples",
         f"inverse: mean |tau_rrps - tau_mujoco| per leg = "
@@ -427,15 +517,25 @@ def export_mjcf(config, alpha, beta, chart, params, x_text, out_file):
     from rrps.io import write_text
     from rrps.verify import build_mjcf
 
+    from rrps import kinematics as kin
+    from rrps.io import check_output
+    from rrps.verify import default_reference
+
+    check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params)
-    x = None if x_text is None else _parse_x(mech, x_text)
+    x = default_reference(mech) if x_text is None else _parse_x(mech, x_text)
+    _stroke_error(mech, kin.inverse_kinematics(mech, x),
+                  f"x = {x_text!r} is unreachable" if x_text else
+                  "the default reference pose is unreachable (give --x)")
     write_text(out_file, build_mjcf(mech, x))
     click.echo(out_file)
 
 
 # --------------------------------------------------------------------------- plan
-def _list(text: str | None, field: str, n: int | None = None, allow_free: bool = False):
-    """Comma-separated numbers (``free`` or empty -> None where allowed)."""
+def _list(text: str | None, field: str, n: int | None = None, allow_free: bool = False,
+          limit: float | None = None, unit: str = ""):
+    """Comma-separated numbers (``free`` or empty -> None where allowed), each within
+    +-``limit``."""
     if text is None:
         return None
     out = []
@@ -444,9 +544,9 @@ def _list(text: str | None, field: str, n: int | None = None, allow_free: bool =
         if allow_free and item.lower() in ("", "free"):
             out.append(None)
         else:
-            out.append(_number(item, field))
+            out.append(_number(item, field, limit, unit))
     if n is not None and len(out) != n:
-        raise InputError(f"{field} = {text!r} is out of range: {n} comma-separated values")
+        raise BadValue(field, text, f"{n} comma-separated values")
     return out
 
 
@@ -459,11 +559,26 @@ def _parse_bounds(mech: Mechanism, text: str | None) -> dict | None:
         name, sep, rng = item.partition("=")
         lo, sep2, hi = rng.partition(":")
         if not sep or not sep2:
-            raise InputError(f"bounds = {item!r} is out of range: name=lo:hi, e.g. theta=0:120")
+            raise BadValue("bounds", item, "name=lo:hi, e.g. theta=0:120")
         i = _coord_index(mech, name, "bounds")
-        f = _unit_factor(mech, i)
-        out[i] = (_number(lo, f"bounds {name}") * f, _number(hi, f"bounds {name}") * f)
+        if i in out:
+            raise BadValue("bounds", text, "each coordinate at most once")
+        out[i] = (_coord(mech, i, lo, f"bounds {name}"), _coord(mech, i, hi, f"bounds {name}"))
+        if not out[i][0] < out[i][1]:
+            raise BadValue("bounds", item, "lo < hi")
     return out
+
+
+def _knot_times(times: str) -> list[float]:
+    """--times: at least three, from 0 <= t_0, increasing by at least INTERVAL_MIN_S, up to
+    TIME_MAX_S."""
+    ts = _list(times, "times", limit=TIME_MAX_S, unit="s")
+    if len(ts) < 3:
+        raise BadValue("times", times, "at least three knots (start, crossing, end)")
+    if ts[0] < 0 or any(b - a < INTERVAL_MIN_S for a, b in zip(ts, ts[1:])):
+        raise BadValue("times", times, f"0 <= t_0 < t_1 < ... <= {TIME_MAX_S:g} s, at least "
+                       f"{INTERVAL_MIN_S:g} s apart")
+    return ts
 
 
 def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
@@ -477,31 +592,31 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
     if len(through) != len(idx):
         raise InputError(f"through = {len(through)} lists is out of range: one per --vary "
                          f"({len(idx)})")
-    ts = _list(times, "times")
-    pos = [[v * _unit_factor(mech, i) for v in _list(t, "through", len(ts))]
+    ts = _knot_times(times)
+    pos = [[_coord(mech, i, v, "through") for v in _list(t, "through", len(ts))]
            for i, t in zip(idx, through)]
     fixed = _parse_fix(mech, fix)
     for i in idx:
         if i in fixed:
-            raise InputError(f"fix {mech.config.coordinate_names[i]} is out of range: it is "
-                             "the coordinate that varies")
+            raise BadValue(f"fix {mech.config.coordinate_names[i]}", _to_cli(mech, i, fixed[i]),
+                           "not a coordinate that --vary moves")
     if mech.config.chart_kind == "tilt" and 2 not in idx and 2 not in fixed:
         raise InputError("fix z is out of range: Configuration III needs z=<metres> (or "
-                         "--vary z), e.g. --fix phi=0,z=0.33802")
+                         "--vary z), e.g. --fix phi=0,z=0.33802", "fix")
     n_int = len(ts) - 2
-    if n_int < 1:
-        raise InputError(f"times = {times!r} is out of range: at least three knots (start, "
-                         "crossing, end)")
 
-    def per(opt, name):
+    def per(opt, name, limit):
         if not opt:
             return None
         if len(opt) != len(idx):
-            raise InputError(f"{name} is out of range: one --{name} per --vary ({len(idx)})")
-        return [_list(o, name, n_int, allow_free=True) for o in opt]
+            raise BadValue(name, len(opt), f"one --{name} per --vary ({len(idx)})")
+        unit = {"rate": "rad/s (m/s for z)", "accel": "rad/s^2 (m/s^2 for z)",
+                "jerk": "rad/s^3 (m/s^3 for z)"}[name]
+        return [_list(o, name, n_int, allow_free=True, limit=limit, unit=unit) for o in opt]
 
-    knots = path_knots([fixed.get(j, 0.0) for j in range(3)], idx, pos, ts, per(rate, "rate"),
-                       per(accel, "accel"), per(jerk, "jerk"))
+    knots = path_knots([fixed.get(j, 0.0) for j in range(3)], idx, pos, ts,
+                       per(rate, "rate", RATE_MAX), per(accel, "accel", ACCEL_MAX),
+                       per(jerk, "jerk", JERK_MAX))
     _stroke_error(mech, kin.inverse_kinematics(mech, np.array([k.x for k in knots])),
                   "knot {row}: the pose is outside the workspace")
     return idx, knots
@@ -590,10 +705,13 @@ def _plan_text(mech, p, d, idx) -> list[str]:
 def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, accel, jerk,
          family, objective, limits_file, bounds, free_ts, max_duration, rule, force,
          verify_, out_dir, as_json):
-    from rrps.io import load_limits
+    from rrps.io import check_output, load_limits
     from rrps.planning import PlanStatus, plan as make_plan
     from rrps.report import write_plan
 
+    check_output(out_dir, folder=True)
+    if max_duration is not None and not 0 < max_duration <= TIME_MAX_S:
+        raise BadValue("max_duration", max_duration, f"0 < s <= {TIME_MAX_S:g} s")
     mech = _mechanism(config, alpha, beta, chart, params)
     idx, knots = _plan_knots(mech, vary, fix, through, times, rate, accel, jerk)
     p = make_plan(mech, knots, idx, rule=rule, family=family, objective=objective,
@@ -638,18 +756,24 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
               help="TOML file of mechanism parameters; Table 1 by default.")
 @click.option("--quick", is_flag=True, help="Coarser maps (for tests).")
 def reproduce(out_dir, params, quick):
-    from rrps.io import load_params
+    from rrps.io import check_output, load_params
     from rrps.report import reproduce as run
 
-    p = load_params(params) if params else Params()
+    check_output(out_dir, folder=True)
+    p = load_params(params) if params is not None else Params()
     index = run(Path(out_dir), params=p, quick=quick)
     click.echo(f"report: {index}")
 
 
-def run(argv: list[str] | None = None) -> int:
-    """Entry point: one-line errors with exit code 2 for bad input."""
+def _dispatch(argv: list[str] | None) -> int:
+    """Run one command; its exit code (0, 1, 2 or 3) by the module docstring's rules."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    if not args:
+        with click.Context(main, info_name="rrps") as ctx:
+            click.echo(main.get_help(ctx))
+        return 0
     try:
-        main.main(args=argv, prog_name="rrps", standalone_mode=False)
+        main.main(args=args, prog_name="rrps", standalone_mode=False)
     except InputError as exc:
         click.echo(f"rrps: error: {exc}", err=True)
         return 2
@@ -660,12 +784,23 @@ def run(argv: list[str] | None = None) -> int:
         click.echo("rrps: aborted", err=True)
         return 1
     except click.ClickException as exc:
-        msg = exc.format_message().replace("\n", " ")
-        click.echo(f"rrps: error: {msg}", err=True)
+        click.echo(f"rrps: error: {one_line(exc.format_message())}", err=True)
         return 2
     except click.exceptions.Exit as exc:
         return exc.exit_code
     return 0
+
+
+def run(argv: list[str] | None = None) -> int:
+    """Entry point: one-line errors with exit code 2 for bad input, 3 for a failed check.
+    The files of a run are renamed into place only when it exits 0: a run that fails
+    leaves the file system as it was (:func:`rrps.io.transaction`)."""
+    from rrps.io import transaction
+
+    with transaction(commit=False) as tx:
+        code = _dispatch(argv)
+        tx.commit() if code == 0 else tx.rollback()
+    return code
 
 
 def entry() -> None:

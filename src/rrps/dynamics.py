@@ -26,7 +26,8 @@ from rrps import kinematics as kin
 from rrps.model import InputError, Mechanism
 from rrps.tables import csv_text
 
-__all__ = ["InverseDynamics", "energy", "inertia_parameters", "inverse_dynamics"]
+__all__ = ["InverseDynamics", "chart_free_tau", "energy", "inertia_parameters",
+           "inverse_dynamics"]
 
 
 def inertia_parameters(mech: Mechanism) -> dict[str, float]:
@@ -131,29 +132,24 @@ def _dot(a, b):
     return jnp.sum(a * b, axis=-1)
 
 
-def _wa_projected(geom, ip, x, xd, xdd, kind):
-    """W_a as the generalised inertia and gravity forces of the bodies (Lagrange's equations
-    in the form of d'Alembert's principle): for each x_j,
-    W_a,j = sum_bodies v_b(e_j) . m_b (a_b + g e_z) + omega_b(e_j) . (I_b alpha_b + omega_b x I_b omega_b),
-    with v_b(e_j), omega_b(e_j) the velocities for x-dot = e_j. Identical to
-    d/dt(dK/dx-dot) - dK/dx + dU/dx for the K and U of Eqs. 12-13 (tested), and much cheaper."""
-    def cfg(y):
-        return _config_vector(geom, y, kind)
-
-    c, cd, cdd = jax.lax.optimization_barrier(_second_order(cfg, x, xd, xdd))
-    virt = jax.lax.optimization_barrier(
-        [jax.jvp(cfg, (x,), (kin._unit_tangent(x, j),))[1] for j in range(3)])
+def _motion_terms(geom, ip, x, xd, xdd, kind):
+    """The d'Alembert forces of the motion: R (..., 3, 3); the platform's inertia and
+    gravity force (..., 3), N, and body-frame torque (..., 3), N m; per leg
+    (L, q, u, alpha, a1, a2) (leg vector, length, unit vector, angular acceleration, and
+    the accelerations of the two bodies' centres); and q, q-dot, q-ddot (..., 3).
+    Everything follows from the configuration vector and its time derivatives, which are
+    smooth in x even where the chart degenerates."""
+    c, cd, cdd = jax.lax.optimization_barrier(
+        _second_order(lambda y: _config_vector(geom, y, kind), x, xd, xdd))
     shp = c.shape[:-1]
     gz = jnp.array([0.0, 0.0, 1.0]) * ip["g"]
     R = c[..., 3:12].reshape(shp + (3, 3))
-    Rd = cd[..., 3:12].reshape(shp + (3, 3))
-    Rdd = cdd[..., 3:12].reshape(shp + (3, 3))
-    wb = _vee_RtM(R, Rd)  # body-frame angular velocity and acceleration of the platform
-    ab = _vee_RtM(R, Rdd)
+    wb = _vee_RtM(R, cd[..., 3:12].reshape(shp + (3, 3)))  # body-frame angular velocity
+    ab = _vee_RtM(R, cdd[..., 3:12].reshape(shp + (3, 3)))  # and acceleration
     Ip = jnp.stack([ip["I_u"], ip["I_u"], ip["I_w"]])
     torque_p = Ip * ab + _cross(wb, Ip * wb)
     force_p = ip["m_p"] * (cdd[..., 0:3] + gz)
-    legs, q_all, qd_all, qdd_all = [], [], [], []
+    legs, rates = [], []
     for i in range(3):
         sl = slice(12 + 3 * i, 15 + 3 * i)
         L, Ld, Ldd = c[..., sl], cd[..., sl], cdd[..., sl]
@@ -169,30 +165,72 @@ def _wa_projected(geom, ip, x, xd, xdd, kind):
         a1 = ip["e_1"] * udd
         a2 = qdd[..., None] * u + 2 * qd[..., None] * ud + (q - ip["e_2"])[..., None] * udd
         legs.append((L, q, u, alpha, a1, a2))
-        q_all.append(q)
-        qd_all.append(qd)
-        qdd_all.append(qdd)
-    cols, A_cols = [], []
-    for j in range(3):
-        v = virt[j]
-        # A = dh/dx with h_i = |L_i|^2: column j is 2 L_i . dL_i/dx_j
-        A_cols.append(jnp.stack([2 * _dot(legs[i][0], v[..., 12 + 3 * i:15 + 3 * i])
-                                 for i in range(3)], axis=-1))
-        Rv = v[..., 3:12].reshape(shp + (3, 3))
-        col = _dot(v[..., 0:3], force_p) + _dot(_vee_RtM(R, Rv), torque_p)
-        for i, (L, q, u, alpha, a1, a2) in enumerate(legs):
-            Lv = v[..., 12 + 3 * i:15 + 3 * i]
-            qv = _dot(u, Lv)
-            uv = (Lv - qv[..., None] * u) / q[..., None]
-            wv = _cross(L, Lv) / (q * q)[..., None]
-            v1 = ip["e_1"] * uv
-            v2 = qv[..., None] * u + (q - ip["e_2"])[..., None] * uv
-            col = col + ip["m_1"] * _dot(v1, a1 + gz) + ip["m_2"] * _dot(v2, a2 + gz)
-            col = col + (ip["I1_perp"] + ip["I2_perp"]) * _dot(wv, alpha)
-        cols.append(col)
-    kinem = (jnp.stack(A_cols, axis=-1), jnp.stack(q_all, axis=-1), jnp.stack(qd_all, axis=-1),
-             jnp.stack(qdd_all, axis=-1))
-    return jnp.stack(cols, axis=-1), kinem
+        rates.append((q, qd, qdd))
+    qs = tuple(jnp.stack([r[k] for r in rates], axis=-1) for k in range(3))
+    return R, force_p, torque_p, legs, qs
+
+
+def _virtual_work(ip, R, force_p, torque_p, legs, v):
+    """Virtual work of the d'Alembert forces for one virtual velocity ``v`` of the
+    configuration vector (..., 21): p (3), R (9, row-major), L_i (3 x 3)."""
+    shp = v.shape[:-1]
+    gz = jnp.array([0.0, 0.0, 1.0]) * ip["g"]
+    Rv = v[..., 3:12].reshape(shp + (3, 3))
+    col = _dot(v[..., 0:3], force_p) + _dot(_vee_RtM(R, Rv), torque_p)
+    for i, (L, q, u, alpha, a1, a2) in enumerate(legs):
+        Lv = v[..., 12 + 3 * i:15 + 3 * i]
+        qv = _dot(u, Lv)
+        uv = (Lv - qv[..., None] * u) / q[..., None]
+        wv = _cross(L, Lv) / (q * q)[..., None]
+        v1 = ip["e_1"] * uv
+        v2 = qv[..., None] * u + (q - ip["e_2"])[..., None] * uv
+        col = col + ip["m_1"] * _dot(v1, a1 + gz) + ip["m_2"] * _dot(v2, a2 + gz)
+        col = col + (ip["I1_perp"] + ip["I2_perp"]) * _dot(wv, alpha)
+    return col
+
+
+def _wa_projected(geom, ip, x, xd, xdd, kind):
+    """W_a as the generalised inertia and gravity forces of the bodies (Lagrange's equations
+    in the form of d'Alembert's principle): for each x_j,
+    W_a,j = sum_bodies v_b(e_j) . m_b (a_b + g e_z) + omega_b(e_j) . (I_b alpha_b + omega_b x I_b omega_b),
+    with v_b(e_j), omega_b(e_j) the velocities for x-dot = e_j. Identical to
+    d/dt(dK/dx-dot) - dK/dx + dU/dx for the K and U of Eqs. 12-13 (tested), and much cheaper.
+    Also returns (A, q, q-dot, q-ddot), A = dh/dx with h_i = |L_i|^2."""
+    R, force_p, torque_p, legs, (q, qd, qdd) = _motion_terms(geom, ip, x, xd, xdd, kind)
+    virt = jax.lax.optimization_barrier(
+        [jax.jvp(lambda y: _config_vector(geom, y, kind), (x,), (kin._unit_tangent(x, j),))[1]
+         for j in range(3)])
+    cols = [_virtual_work(ip, R, force_p, torque_p, legs, v) for v in virt]
+    # column j of A is 2 L_i . dL_i/dx_j
+    A = jnp.stack([jnp.stack([2 * _dot(legs[i][0], v[..., 12 + 3 * i:15 + 3 * i])
+                              for i in range(3)], axis=-1) for v in virt], axis=-1)
+    return jnp.stack(cols, axis=-1), (A, q, qd, qdd)
+
+
+def _twist_virtuals(geom, x, kind):
+    """Virtual velocities of the configuration vector (..., 21) for the six unit platform
+    twists (omega; v_P): p-dot = v, R-dot = [omega]x R, L_i-dot = v + omega x R b_i."""
+    cfg = _config_vector(geom, x, kind)
+    shp = cfg.shape[:-1]
+    R = cfg[..., 3:12].reshape(shp + (3, 3))
+    r = jnp.einsum("...kj,ij->...ik", R, geom["b"])  # r_i = R b_i, (..., 3 legs, 3)
+    out = []
+    for k in range(6):
+        e = jnp.zeros(shp + (3,)).at[..., k % 3].set(1.0)
+        w, v = (e, jnp.zeros_like(e)) if k < 3 else (jnp.zeros_like(e), e)
+        Rd = jnp.stack([_cross(w, R[..., :, j]) for j in range(3)], axis=-1)
+        Ld = [v + _cross(w, r[..., i, :]) for i in range(3)]
+        out.append(jnp.concatenate([v, Rd.reshape(shp + (9,))] + Ld, axis=-1))
+    return out
+
+
+def _w_twist(geom, ip, x, xd, xdd, kind):
+    """W (..., 6): the d'Alembert forces' virtual work for the six unit twists (omega; v_P).
+    With the chart-free J of :func:`rrps.kinematics.twist_jacobian`, J^T (tau; mu) = W
+    (mu: the leg-plane constraints' reactions), whatever the chart does."""
+    R, force_p, torque_p, legs, _ = _motion_terms(geom, ip, x, xd, xdd, kind)
+    return jnp.stack([_virtual_work(ip, R, force_p, torque_p, legs, v)
+                      for v in _twist_virtuals(geom, x, kind)], axis=-1)
 
 
 def _wa_lagrange(geom, ip, x, xd, xdd, kind):
@@ -246,6 +284,8 @@ def _energy_kernel(geom, ip, x, xd, kind):
 def _jitted(name: str, kind: str, method: str = ""):
     if name == "inverse":
         return jax.jit(lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method))
+    if name == "twist":
+        return jax.jit(lambda geom, ip, *a: _w_twist(geom, ip, *a, kind))
     return jax.jit(lambda geom, ip, *a: _energy_kernel(geom, ip, *a, kind))
 
 
@@ -261,6 +301,31 @@ def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
     return K.reshape(lead), U.reshape(lead)
 
 
+def chart_free_tau(mech: Mechanism, x, xd, xdd) -> np.ndarray:
+    """Actuator forces tau (N, 3), N, from the chart-free formulation: J^T (tau; mu) = W,
+    J the (6, 6) Jacobian of the platform twist (:func:`rrps.kinematics.twist_jacobian`),
+    W the d'Alembert forces' virtual work for the unit twists. The same tau as Eq. 16
+    wherever both are defined (tested), and finite at chart singularities (det A = 0, J
+    regular), where Eq. 16 is 0/0. Not finite at physical singularities (J singular).
+    x, xd, xdd (N, 3)."""
+    x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
+    W = kin.batched(_jitted("twist", mech.config.kernel), [x, xd, xdd], kin._geom(mech),
+                    _ip(mech))
+    J = kin.twist_jacobian(mech, x)
+    out = np.full((len(x), 3), np.nan)
+    for n in range(len(x)):
+        try:
+            out[n] = np.linalg.solve(J[n].T, W[n])[:3]
+        except np.linalg.LinAlgError:
+            pass
+    return out
+
+
+#: sigma_min/sigma_max of A below which Eq. 16's 0/0 loses its digits and tau comes from
+#: the chart-free formulation instead (when J is regular there)
+CHART_FREE_BELOW = 1e-6
+
+
 @dataclass(frozen=True)
 class InverseDynamics:
     """Inverse dynamics along samples (N of them).
@@ -268,7 +333,10 @@ class InverseDynamics:
     t (N,) s; x, xd, xdd (N, 3) the motion; q, qd, qdd (N, 3) m, m/s, m/s^2; W_a (N, 3)
     generalised forces on x (N m per rad, N for z); sigma (N, 3) = adj(A)^T W_a and
     delta (N,) = det A, so lambda = sigma / delta; tau (N, 3) actuator forces, N (positive
-    extends the leg). Where delta = 0 tau is not finite (see the crossing stage).
+    extends the leg). ``chart_free`` (N,) marks the samples on or next to a chart
+    singularity, where tau comes from :func:`chart_free_tau`; ``physical`` (N,) the samples
+    on a physical singularity (the chart-free J singular too), where tau is not finite or
+    is rounding (see the crossing stage). Empty masks (all False) when not computed.
     """
 
     t: np.ndarray
@@ -282,6 +350,8 @@ class InverseDynamics:
     sigma: np.ndarray
     delta: np.ndarray
     tau: np.ndarray
+    chart_free: np.ndarray | None = None
+    physical: np.ndarray | None = None
 
     COLUMNS = ("t", "q1", "q2", "q3", "qd1", "qd2", "qd3", "qdd1", "qdd2", "qdd3",
                "tau1", "tau2", "tau3")
@@ -297,6 +367,20 @@ class InverseDynamics:
 METHODS = ("compiled", "projected", "lagrange")
 
 
+def _singular_rows(mech: Mechanism, x: np.ndarray, tau: np.ndarray):
+    """(chart, physical) masks (N,): samples where A is (nearly) singular or tau is not
+    finite, split by whether the chart-free J is regular there."""
+    from rrps.singularity import RANK_TOL, physical_measure
+
+    sv = np.linalg.svd(kin.jacobian_A(mech, x), compute_uv=False)
+    near = ~(sv[:, -1] > CHART_FREE_BELOW * sv[:, 0]) | ~np.all(np.isfinite(tau), axis=1)
+    chart, phys = np.zeros(len(x), bool), np.zeros(len(x), bool)
+    if np.any(near):
+        regular = physical_measure(mech, x[near]) > RANK_TOL
+        chart[near], phys[near] = regular, ~regular
+    return chart, phys
+
+
 def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
                      method: str = "compiled") -> InverseDynamics:
     """Actuator forces for a motion given as samples (paper Eqs. 10-16).
@@ -306,7 +390,8 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
     'compiled' (default: numba, the d'Alembert formulas with analytic pose derivatives,
     :mod:`rrps._fast`), 'projected' (the same formulas, pose derivatives by JAX automatic
     differentiation) or 'lagrange' (W_a by differentiating K and U directly, JAX); all
-    three agree to rounding (tested). Returns :class:`InverseDynamics` with tau = 2 q sigma / delta.
+    three agree to rounding (tested). Returns :class:`InverseDynamics` with
+    tau = 2 q sigma / delta, or the chart-free tau on samples at a chart singularity.
     """
     if method not in METHODS:
         raise InputError(f"method = {method!r} is out of range: one of {', '.join(METHODS)}")
@@ -326,7 +411,10 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
         fn = _jitted("inverse", mech.config.kernel, method)
         Wa, sigma, delta, q, qd, qdd = kin.batched(fn, [x, xd, xdd], kin._geom(mech),
                                                    _ip(mech))
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         tau = 2.0 * q * sigma / delta[:, None]
+    chart, phys = _singular_rows(mech, x, tau)
+    if np.any(chart):
+        tau[chart] = chart_free_tau(mech, x[chart], xd[chart], xdd[chart])
     tt = np.arange(len(x), dtype=float) if t is None else np.asarray(t, dtype=float)
-    return InverseDynamics(tt, x, xd, xdd, q, qd, qdd, Wa, sigma, delta, tau)
+    return InverseDynamics(tt, x, xd, xdd, q, qd, qdd, Wa, sigma, delta, tau, chart, phys)

@@ -16,15 +16,55 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from rrps.model import InputError, Params
+from rrps.errors import BadFile, BadValue, InputError, Unwritable
+from rrps.model import Params, finite_number
 
-__all__ = ["LIMIT_KEYS", "TRAJECTORY_COLUMNS", "atomic_path", "finite_json", "json_text",
-           "load_limits", "load_params", "load_trajectory", "write_json", "write_text"]
+__all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "TRAJECTORY_COLUMNS", "Transaction", "atomic_path",
+           "adopt", "check_output", "finite_json", "json_text", "load_limits", "load_params",
+           "make_dirs",
+           "load_trajectory", "transaction", "write_json", "write_text"]
+
+
+#: largest input file read, bytes (a parameter, limits or trajectory file)
+MAX_FILE_BYTES = 64 * 2 ** 20
+
+
+def _read(path: str | os.PathLike, field: str) -> str:
+    """The text of an input file (UTF-8, a byte-order mark dropped), refused as
+    :class:`BadFile` when missing, not a regular file, too large or not UTF-8."""
+    p = Path(path)
+    if not str(path).strip():
+        raise BadFile(field, path, "an empty path")
+    try:
+        if not p.is_file():
+            raise BadFile(field, p, "not a readable file" if not p.exists() else
+                          "not a regular file")
+        if p.stat().st_size > MAX_FILE_BYTES:
+            raise BadFile(field, p, f"larger than {MAX_FILE_BYTES // 2 ** 20} MiB")
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise BadFile(field, p, f"cannot read ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise BadFile(field, p, f"not UTF-8 text (byte {exc.start})") from None
+    if "\x00" in text:
+        raise BadFile(field, p, "holds a NUL byte: not a text file")
+    return text
+
+
+def _toml(path: str | os.PathLike, field: str) -> dict:
+    text = _read(path, field)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise BadFile(field, path, f"not valid TOML ({str(exc).splitlines()[0]})") from None
 
 
 def load_params(path: str | os.PathLike) -> Params:
     """Parameters from a TOML file: the :class:`rrps.model.Params` field names as top-level
-    keys or in a ``[params]`` table, SI units; missing keys keep Table 1's values.
+    keys or in a ``[params]`` table, SI units; missing keys keep Table 1's values. Each
+    value must lie in :data:`rrps.model.PARAM_RANGES`.
 
     Example::
 
@@ -32,45 +72,26 @@ def load_params(path: str | os.PathLike) -> Params:
         b = 0.125    # m
         m_p = 1.5    # kg
     """
-    p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise InputError(f"params = {str(p)!r} is out of range: cannot read ({exc.strerror})") from exc
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"params = {str(p)!r} is not valid TOML: {exc}") from exc
+    data = _toml(path, "params")
     if "params" in data and isinstance(data["params"], dict):
         extra = set(data) - {"params"}
         if extra:
-            raise InputError(f"params key {sorted(extra)[0]!r} is out of range: put every key in [params]")
+            raise InputError(f"params key {sorted(extra)[0]!r} is out of range: put every "
+                             "key in [params]", "params")
         data = data["params"]
     allowed = Params.field_names()
     for k, v in data.items():
         if k not in allowed:
-            raise InputError(f"params key {k!r} is out of range: one of {', '.join(allowed)}")
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise InputError(f"{k} = {v!r} is out of range: a number")
-    return Params(**data)
+            raise BadValue("params key", k, f"one of {', '.join(allowed)}")
+        if not finite_number(v):
+            raise BadValue(k, v, "a finite number (see PARAM_RANGES in the README)")
+    return Params(**{k: float(v) for k, v in data.items()})
 
 
 #: keys of a limits file and their units
 LIMIT_KEYS = {"qd_max": "m/s", "qdd_max": "m/s^2", "tau_max": "N"}
-
-
-def _toml(path: str | os.PathLike, field: str) -> dict:
-    p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{field} = {str(p)!r} is out of range: cannot read "
-                         f"({exc.strerror})") from exc
-    try:
-        return tomllib.loads(raw.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{field} = {str(p)!r} is not valid TOML: "
-                         f"{str(exc).splitlines()[0]}") from exc
+#: largest value a limit may take (in its unit)
+LIMIT_MAX = 1e9
 
 
 def load_limits(path: str | os.PathLike):
@@ -90,10 +111,9 @@ def load_limits(path: str | os.PathLike):
         if k not in LIMIT_KEYS:
             raise InputError(f"limits key {k!r} is out of range: one of {', '.join(LIMIT_KEYS)}")
         vals = v if isinstance(v, list) else [v] * 3
-        if len(vals) != 3 or not all(isinstance(a, (int, float)) and not isinstance(a, bool)
-                                     and math.isfinite(a) and a > 0 for a in vals):
-            raise InputError(f"limits {k} = {v!r} is out of range: a positive number or three "
-                             f"({LIMIT_KEYS[k]})")
+        if len(vals) != 3 or not all(finite_number(a) and 0 < a <= LIMIT_MAX for a in vals):
+            raise BadValue(f"limits {k}", v, f"a number in (0, {LIMIT_MAX:g}] or a list of "
+                           f"three ({LIMIT_KEYS[k]})")
         out[k] = tuple(float(a) for a in vals)
     if not out:
         raise InputError(f"limits = {str(path)!r} is out of range: at least one of "
@@ -101,22 +121,165 @@ def load_limits(path: str | os.PathLike):
     return Limits(qd=out.get("qd_max"), qdd=out.get("qdd_max"), tau=out.get("tau_max"))
 
 
+class Transaction:
+    """Files of one run, held back until the run succeeds.
+
+    While a transaction is open, :func:`atomic_path` writes each file to a temporary name
+    beside its target and the rename waits for :meth:`commit`; :meth:`rollback` deletes
+    the temporary files and the folders the run created, so that a failed run leaves the
+    file system as it was. ``pending`` (temporary, target) pairs can be handed from a
+    worker process to its parent with :meth:`adopt`.
+    """
+
+    def __init__(self) -> None:
+        self.pending: list[tuple[str, str]] = []
+        self.created: list[str] = []
+
+    def adopt(self, pending, created=()) -> None:
+        self.pending += [tuple(p) for p in pending]
+        self.created += list(created)
+
+    def commit(self) -> None:
+        for tmp, target in self.pending:
+            os.replace(tmp, target)
+        self.pending, self.created = [], []
+
+    def rollback(self) -> None:
+        for tmp, _ in self.pending:
+            Path(tmp).unlink(missing_ok=True)
+        for d in reversed(self.created):
+            try:
+                os.rmdir(d)
+            except OSError:
+                pass
+        self.pending, self.created = [], []
+
+
+_ACTIVE: list[Transaction] = []
+
+
 @contextmanager
-def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``target``; rename it onto ``target`` on success,
-    delete it on error."""
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix or ".tmp",
-                               dir=target.parent)
+def transaction(commit: bool = True) -> Iterator[Transaction]:
+    """Open a :class:`Transaction`: committed when the block ends normally (unless
+    ``commit`` is False: then the caller hands ``pending`` on), rolled back on an
+    exception. Nested calls join the outer transaction."""
+    if _ACTIVE:
+        yield _ACTIVE[-1]
+        return
+    tx = Transaction()
+    _ACTIVE.append(tx)
+    try:
+        yield tx
+        if commit:
+            tx.commit()
+    except BaseException:
+        tx.rollback()
+        raise
+    finally:
+        _ACTIVE.remove(tx)
+
+
+def adopt(pending, created=()) -> None:
+    """Take over a worker process's uncommitted files (its :attr:`Transaction.pending` and
+    ``created``): into the open transaction, or renamed into place now if none is open."""
+    if _ACTIVE:
+        _ACTIVE[-1].adopt(pending, created)
+    else:
+        tx = Transaction()
+        tx.adopt(pending, created)
+        tx.commit()
+
+
+def _file_mode() -> int:
+    """0666 less the process's umask: the mode ``open`` would give a new file."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _resolved(target: str | os.PathLike, field: str) -> Path:
+    """The real path to write for ``target`` (through a symlink), refusing the empty path."""
+    if not str(target).strip():
+        raise Unwritable(field, target, "an empty path")
+    return Path(os.path.realpath(target)) if os.path.islink(target) else Path(target)
+
+
+def make_dirs(folder: str | os.PathLike, field: str = "out") -> None:
+    """Create ``folder`` and its missing parents, recording them in the open transaction."""
+    missing = []
+    folder = Path(folder)
+    d = folder
+    while not d.exists():
+        if os.path.lexists(d):
+            raise Unwritable(field, folder, f"{d} is a broken link")
+        missing.append(d)
+        d = d.parent
+    if not d.is_dir():
+        raise Unwritable(field, folder, f"{d} is a file, not a folder")
+    for m in reversed(missing):
+        try:
+            m.mkdir()
+        except OSError as exc:
+            raise Unwritable(field, folder, exc.strerror or str(exc)) from None
+        if _ACTIVE:
+            _ACTIVE[-1].created.append(str(m))
+
+
+def check_output(target: str | os.PathLike, field: str = "out", folder: bool = False) -> Path:
+    """Refuse an output path before any work starts: empty, an existing folder where a
+    file is wanted (or a file where a folder is), a FIFO or device, a parent that is a
+    file, or a place where no file can be created (tested by creating and deleting one).
+    Returns the path to write (a symlink's target). Changes nothing on disk."""
+    p = _resolved(target, field)
+    if p.exists():
+        if folder and not p.is_dir():
+            raise Unwritable(field, target, "it exists and is not a folder")
+        if not folder and not p.is_file():
+            raise Unwritable(field, target, "it exists and is not a regular file "
+                             "(a folder, FIFO or device)")
+    d = p if folder else p.parent
+    while not d.exists():
+        if os.path.lexists(d):
+            raise Unwritable(field, target, f"{d} is a broken link")
+        d = d.parent
+    if not d.is_dir():
+        raise Unwritable(field, target, f"{d} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".rrps-probe.", dir=d)
+    except OSError as exc:
+        raise Unwritable(field, target, exc.strerror or str(exc)) from None
+    os.close(fd)
+    os.unlink(probe)
+    return p
+
+
+@contextmanager
+def atomic_path(target: str | os.PathLike, field: str = "out") -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; rename it onto ``target`` on success
+    (at the end of the open :func:`transaction`, if any), delete it on error. The file
+    gets the umask's mode; a symlink is written through to its target; a target that
+    is not a regular file is refused (:class:`rrps.errors.Unwritable`)."""
+    target = _resolved(target, field)
+    if target.exists() and not target.is_file():
+        raise Unwritable(field, target, "it exists and is not a regular file")
+    make_dirs(target.parent, field)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix or ".tmp",
+                                   dir=target.parent)
+    except OSError as exc:
+        raise Unwritable(field, target, exc.strerror or str(exc)) from None
     os.close(fd)
     tmp_path = Path(tmp)
+    os.chmod(tmp_path, _file_mode())
     try:
         yield tmp_path
-        os.replace(tmp_path, target)
-    finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
+        if _ACTIVE:
+            _ACTIVE[-1].pending.append((str(tmp_path), str(target)))
+        else:
+            os.replace(tmp_path, target)
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise
 
 
 def write_text(target: str | os.PathLike, text: str) -> Path:
@@ -151,52 +314,67 @@ def write_json(target: str | os.PathLike, obj) -> Path:
 TRAJECTORY_COLUMNS = ("t", "x1", "x2", "x3", "xd1", "xd2", "xd3", "xdd1", "xdd2", "xdd3")
 
 
-def load_trajectory(path: str | os.PathLike):
-    """A motion from CSV: columns t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 (s; rad, or m for
-    Config III's z; per s; per s^2), any order, extra columns ignored.
+#: most samples a trajectory file may hold, and the largest |t| in it, s
+MAX_SAMPLES = 200_000
+MAX_TIME_S = 1e6
 
-    Returns (t (N,), x, xd, xdd (N, 3)). Refuses missing columns, non-numbers, NaN or inf,
-    and t not strictly increasing, naming the data row (1 = the first line after the header).
-    """
+
+def _trajectory_rows(text: str, p: Path) -> list[list[str]]:
     import csv
 
+    try:
+        rows = list(csv.reader(text.splitlines()))
+    except csv.Error as exc:
+        raise BadFile("trajectory", p, f"not valid CSV ({exc})") from None
+    if not rows:
+        raise BadFile("trajectory", p, "the file is empty")
+    if len(rows) - 1 > MAX_SAMPLES:
+        raise BadFile("trajectory", p, f"{len(rows) - 1} rows: at most {MAX_SAMPLES} samples")
+    return rows
+
+
+def _trajectory_value(raw: str, p: Path, r: int, c: str) -> float:
+    try:
+        v = float(raw)
+    except ValueError:
+        raise BadFile("trajectory", p, "a number", r, c, raw) from None
+    if not math.isfinite(v):
+        raise BadFile("trajectory", p, "a finite number", r, c, v)
+    if c == "t" and abs(v) > MAX_TIME_S:
+        raise BadFile("trajectory", p, f"|t| <= {MAX_TIME_S:g} s", r, c, v)
+    return v
+
+
+def load_trajectory(path: str | os.PathLike):
+    """A motion from CSV: columns t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 (s; rad, or m for
+    Config III's z; per s; per s^2), any order, extra columns ignored; UTF-8 with or
+    without a byte-order mark.
+
+    Returns (t (N,), x, xd, xdd (N, 3)). Refuses (:class:`rrps.errors.BadFile`) missing
+    columns, non-numbers, NaN or inf, t not strictly increasing, more than MAX_SAMPLES
+    rows or |t| > MAX_TIME_S, naming the data row (1 = the first line after the header).
+    """
     import numpy as np
 
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"trajectory = {str(p)!r} is out of range: cannot read ({exc})") from exc
-    rows = list(csv.reader(text.splitlines()))
-    if not rows:
-        raise InputError(f"trajectory = {str(p)!r} is out of range: the file is empty")
+    rows = _trajectory_rows(_read(p, "trajectory"), p)
     header = [h.strip() for h in rows[0]]
     for c in TRAJECTORY_COLUMNS:
         if c not in header:
-            raise InputError(f"trajectory column {c!r} is missing: need "
-                             f"{','.join(TRAJECTORY_COLUMNS)}")
+            raise BadFile("trajectory", p, f"column {c!r} is missing: need "
+                          f"{','.join(TRAJECTORY_COLUMNS)}")
     idx = [header.index(c) for c in TRAJECTORY_COLUMNS]
     data = []
     for r, row in enumerate(rows[1:], start=1):
         if not row or all(not v.strip() for v in row):
             continue
-        vals = []
-        for c, k in zip(TRAJECTORY_COLUMNS, idx):
-            raw = row[k].strip() if k < len(row) else ""
-            try:
-                v = float(raw)
-            except ValueError:
-                raise InputError(f"trajectory row {r}: {c} = {raw!r} is out of range: a "
-                                 "number") from None
-            if not math.isfinite(v):
-                raise InputError(f"trajectory row {r}: {c} = {raw} is out of range: a finite "
-                                 "number")
-            vals.append(v)
+        vals = [_trajectory_value(row[k].strip() if k < len(row) else "", p, r, c)
+                for c, k in zip(TRAJECTORY_COLUMNS, idx)]
         if data and not vals[0] > data[-1][0]:
-            raise InputError(f"trajectory row {r}: t = {vals[0]:g} is out of range: t must "
-                             f"increase (previous {data[-1][0]:g})")
+            raise BadFile("trajectory", p, f"t must increase (previous {data[-1][0]:g} s)", r,
+                          "t", vals[0])
         data.append(vals)
     if len(data) < 2:
-        raise InputError(f"trajectory = {str(p)!r} is out of range: at least two samples")
+        raise BadFile("trajectory", p, "fewer than two samples")
     a = np.array(data)
     return a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10]

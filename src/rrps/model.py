@@ -17,12 +17,19 @@ from functools import cached_property
 
 import numpy as np
 
+from rrps.errors import BadValue, CheckFailed, InputError
+
 __all__ = [
+    "ALPHA_II_RANGE_DEG",
     "BETA_ORTHOGONAL",
+    "BETA_RANGE_DEG",
+    "CheckFailed",
     "Configuration",
     "InputError",
     "Mechanism",
+    "PARAM_RANGES",
     "Params",
+    "finite_number",
 ]
 
 #: beta = atan(sqrt 2) = 54.7356 deg: in Configuration I the three revolute axes t_i are
@@ -30,18 +37,36 @@ __all__ = [
 BETA_ORTHOGONAL = math.atan(math.sqrt(2.0))
 
 
-class InputError(ValueError):
-    """A user-supplied value is out of range. The message is one line naming the field."""
+#: allowed range (lo, hi, unit) of every parameter: every model inside it is one that MuJoCo
+#: accepts (masses and inertias above its minimum, a platform mesh of positive volume) and
+#: whose numbers stay far from overflow. Stated in the README.
+PARAM_RANGES = {
+    "a": (0.01, 10.0, "m"), "b": (0.005, 10.0, "m"), "m_p": (1e-4, 1e4, "kg"),
+    "t_p": (1e-4, 1.0, "m"), "m_1": (1e-4, 1e4, "kg"), "m_2": (1e-4, 1e4, "kg"),
+    "e_1": (1e-3, 10.0, "m"), "e_2": (1e-3, 10.0, "m"), "d_1": (1e-3, 1.0, "m"),
+    "d_2": (1e-3, 1.0, "m"), "g": (0.0, 100.0, "m/s^2"), "q_min": (0.0, 10.0, "m"),
+    "q_max": (0.0, 10.0, "m"),
+}
+
+#: Configuration II's alpha, deg: closer to 0 or 90 it would be Configurations I or III
+#: in all but name. beta, deg: at 0 or 90 the leg planes' normals t_i are dependent.
+ALPHA_II_RANGE_DEG = (0.01, 89.99)
+BETA_RANGE_DEG = (1.0, 89.0)
 
 
-class CheckFailed(RuntimeError):
-    """A computation ran and failed its check (the CLI exits 3). One line saying what."""
+def finite_number(v) -> bool:
+    """A real number a float can hold: not bool, not NaN or inf, not an int too large."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
 
 
 def _check(cond: bool, name: str, value: object, allowed: str) -> None:
     if not cond:
-        shown = f"{value:.10g}" if isinstance(value, float) else repr(value)
-        raise InputError(f"{name} = {shown} is out of range: {allowed}")
+        raise BadValue(name, value, allowed)
 
 
 @dataclass(frozen=True)
@@ -84,19 +109,11 @@ class Params:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            _check(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
-                f.name,
-                v,
-                "a finite number",
-            )
+            _check(finite_number(v), f.name, v, "a finite number")
             object.__setattr__(self, f.name, float(v))
-        for name in ("a", "b", "t_p", "e_1", "e_2", "d_1", "d_2"):
-            _check(getattr(self, name) > 0, name, getattr(self, name), "a length > 0 m")
-        for name in ("m_p", "m_1", "m_2"):
-            _check(getattr(self, name) >= 0, name, getattr(self, name), "a mass >= 0 kg")
-        _check(self.g >= 0, "g", self.g, "g >= 0 m/s^2")
-        _check(self.q_min >= 0, "q_min", self.q_min, "q_min >= 0 m")
+        for name, (lo, hi, unit) in PARAM_RANGES.items():
+            v = getattr(self, name)
+            _check(lo <= v <= hi, name, v, f"{lo:g} to {hi:g} {unit}")
         _check(self.q_max > self.q_min, "q_max", self.q_max, f"q_max > q_min = {self.q_min} m")
 
     @classmethod
@@ -132,21 +149,21 @@ class Configuration:
     def __post_init__(self) -> None:
         for name in ("alpha", "beta"):
             v = getattr(self, name)
-            _check(isinstance(v, (int, float)) and math.isfinite(v), name, v, "a finite angle")
+            _check(finite_number(v), name, v, "a finite angle")
             object.__setattr__(self, name, float(v))
-        _check(
-            -1e-12 <= self.alpha <= math.pi / 2 + 1e-12,
-            "alpha",
-            math.degrees(self.alpha),
-            "0 <= alpha <= 90 deg",
-        )
-        _check(0 < self.beta < math.pi / 2, "beta", math.degrees(self.beta), "0 < beta < 90 deg")
-        _check(self.chart in CHARTS, "chart", self.chart, f"one of {', '.join(CHARTS)}")
         # Snap the end values so that "III" is exactly alpha = pi/2.
         if abs(self.alpha) <= 1e-12:
             object.__setattr__(self, "alpha", 0.0)
         if abs(self.alpha - math.pi / 2) <= 1e-12:
             object.__setattr__(self, "alpha", math.pi / 2)
+        deg = math.degrees(self.alpha)
+        lo, hi = ALPHA_II_RANGE_DEG
+        _check(self.alpha in (0.0, math.pi / 2) or lo <= deg <= hi, "alpha", deg,
+               f"0 (I), {lo:g} to {hi:g} (II) or 90 (III) deg")
+        lo, hi = BETA_RANGE_DEG
+        _check(lo <= math.degrees(self.beta) <= hi, "beta", math.degrees(self.beta),
+               f"{lo:g} to {hi:g} deg")
+        _check(self.chart in CHARTS, "chart", self.chart, f"one of {', '.join(CHARTS)}")
         if self.chart == "paper" and self.name == "II":
             raise InputError(
                 "chart = 'paper' is out of range: the paper's chart is defined for "
@@ -162,6 +179,8 @@ class Configuration:
         III: alpha = 90 deg (beta is kept but plays no part).
         """
         key = str(name).strip().upper()
+        for field_name, v in (("alpha", alpha), ("beta", beta)):
+            _check(v is None or finite_number(v), field_name, v, "a finite angle")
         if key == "I":
             if alpha is not None and abs(alpha) > 1e-12:
                 raise InputError(
@@ -171,8 +190,9 @@ class Configuration:
             return cls(0.0, BETA_ORTHOGONAL if beta is None else beta, chart)
         if key == "II":
             a = math.radians(30.0) if alpha is None else alpha
-            _check(0 < a < math.pi / 2, "alpha", math.degrees(a),
-                   "Configuration II has 0 < alpha < 90 deg")
+            lo, hi = ALPHA_II_RANGE_DEG
+            _check(lo <= math.degrees(a) <= hi, "alpha", math.degrees(a),
+                   f"Configuration II has {lo:g} to {hi:g} deg")
             return cls(a, math.radians(30.0) if beta is None else beta, chart)
         if key == "III":
             if alpha is not None and abs(alpha - math.pi / 2) > 1e-12:

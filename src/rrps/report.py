@@ -16,7 +16,7 @@ import numpy as np
 
 from rrps import kinematics as kin
 from rrps import paper
-from rrps.io import write_json, write_text
+from rrps.io import adopt, make_dirs, write_json, write_text
 from rrps.tables import csv_text
 from rrps.model import Configuration, Mechanism, Params
 from rrps.singularity import (
@@ -188,10 +188,14 @@ CROSSING_GROUPS = (("I_54.7_paper", "I_60", "II_30_30"), ("II_45_45", "III"))
 
 def _crossings_job(out: str, params: Params, quick: bool, keys):
     """Part of the crossing stage in a worker process (see :func:`_start_crossings`)."""
+    from rrps.io import transaction
+
     t0 = time.perf_counter()
-    rows, figs, summ = _crossings(Path(out), params, quick, lambda: None, keys)
+    with transaction(commit=False) as tx:  # the parent renames the files when it succeeds
+        rows, figs, summ = _crossings(Path(out), params, quick, lambda: None, keys)
+        files = (list(tx.pending), list(tx.created))
     summ["seconds_worker"] = {",".join(keys): time.perf_counter() - t0}
-    return rows, figs, summ
+    return rows, figs, summ, files
 
 
 def _start_crossings(out: Path, params: Params, quick: bool):
@@ -215,7 +219,8 @@ def _merge_crossings(parts, params: Params):
     """Rows, figures and summary of the crossing stage from its parts, in case order,
     with the rows that compare cases."""
     rows, figs, summ = [], [], {"families": [], "seconds_worker": {}}
-    for r, f, sm in parts:
+    for r, f, sm, files in parts:
+        adopt(*files)
         rows += r
         figs += f
         summ["families"] += sm.pop("families")
@@ -244,7 +249,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
 
     params = params or Params()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_dirs(out, "out")
     t0 = time.perf_counter()
     cases = paper.paper_paths()
     rows: list[dict] = []
@@ -347,7 +352,8 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
         summary["seconds_main_stages"] = time.perf_counter() - t0
         progress.update(task, description="crossings: conditions, plans, MuJoCo")
         if futs is None:
-            parts = [_crossings(out, params, quick, advance, keys) for keys in CROSSING_GROUPS]
+            parts = [_crossings(out, params, quick, advance, keys) + (((), ()),)
+                     for keys in CROSSING_GROUPS]
         else:
             try:
                 parts = [f.result() for f in futs]
@@ -481,7 +487,7 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
     plan's dict (:meth:`rrps.planning.Plan.to_dict`) with ``files``."""
     plotting = _plotting()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_dirs(out, "out")
     d = plan.to_dict(varied)
     s = plan.samples
     names = [(c, plan.mech.config.coordinate_names[c]) for c in varied]

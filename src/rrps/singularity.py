@@ -19,7 +19,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from rrps import kinematics as kin
-from rrps.model import InputError, Mechanism
+from rrps.errors import InputError, SingularPose
+from rrps.model import Mechanism
 from rrps.tables import csv_text
 
 __all__ = [
@@ -230,6 +231,17 @@ def root_cluster(c: np.ndarray, radius: float, window: float) -> tuple[float, in
     return float(np.mean(near).real), int(len(near))
 
 
+def _refuse_singular_path(mech: Mechanism, path: LinePath, xs: np.ndarray) -> None:
+    """Refuse a path that lies in det A = 0 (sigma_min/sigma_max of A below RANK_TOL at
+    every grid point, e.g. theta = 0 in a ZXZ chart), naming the kind there."""
+    sv = np.linalg.svd(kin.jacobian_A(mech, xs), compute_uv=False)
+    if np.all(sv[:, -1] <= RANK_TOL * sv[:, 0]):
+        kind = classify(mech, xs[len(xs) // 2]).kind
+        raise SingularPose("the whole path", kind, "det A = 0 at every point of it (rank A < "
+                           "3), so it has no isolated singular points; vary another "
+                           "coordinate or fix this one elsewhere")
+
+
 def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001) -> list[SingularPoint]:
     """Every zero of det A along ``path`` with its order, null vector and kind.
 
@@ -243,8 +255,7 @@ def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001) -> 
     xs = path.x(s)
     d = kin.det_A(mech, xs)
     scale = float(np.max(np.abs(d)))
-    if scale == 0.0:
-        raise InputError("path is singular everywhere: det A = 0 along the whole path")
+    _refuse_singular_path(mech, path, xs)
     e = np.broadcast_to(path.direction, xs.shape)
     dd = kin.det_A_derivative(mech, xs, e)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from typing import Iterable, Sequence
 
 __all__ = ["csv_text"]
@@ -11,10 +12,11 @@ __all__ = ["csv_text"]
 
 def csv_text(columns: Sequence[str], rows: Iterable[Iterable[float]], digits: int = 12) -> str:
     """Header ``columns`` then one line per row, each value with ``digits`` significant
-    digits ('%.{digits}g')."""
+    digits ('%.{digits}g'). A non-finite value (an unbounded force at a singular instant)
+    is an empty cell: no file rrps writes holds 'nan' or 'inf'."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns)
     for row in rows:
-        w.writerow([f"{float(v):.{digits}g}" for v in row])
+        w.writerow([f"{float(v):.{digits}g}" if math.isfinite(float(v)) else "" for v in row])
     return buf.getvalue()
