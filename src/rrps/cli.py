@@ -391,12 +391,18 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
     if not symbolic:
         raise InputError("symbolic = off is out of range: add --symbolic (numeric A at a "
                          "pose: rrps pose --x ...)")
+    if "=" in vary:
+        raise BadValue("vary", vary, f"a coordinate name, one of "
+                       f"{', '.join(mech.config.coordinate_names)} (no range)")
     i, _, _ = _parse_vary(mech, vary, need_range=False)
     raw = _parse_fix(mech, fix, raw=True)
     fixed: dict[int, object] = {}
     names = mech.config.coordinate_names
     for j, v in raw.items():
         e = exact(v, f"fix {names[j]}")
+        if j == i:
+            raise BadValue(f"fix {names[j]}", v, "not the coordinate that --vary frees")
+        _coord(mech, j, repr(float(e)), f"fix {names[j]}")  # the range check
         fixed[j] = e if names[j] == "z" else e * sp.pi / 180
     for j in range(3):
         if j != i and j not in fixed:
@@ -407,6 +413,8 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
         sc = 128 if mech.config.name == "I" else 64
     else:
         sc = exact(scale, "scale")
+        if sc == 0:
+            raise BadValue("scale", scale, "a nonzero number (A would vanish)")
     with _time_bound(SYMBOLIC_MAX_S, f"{mech.config.label()} along {names[i]}"):
         J = jacobians_along_path(mech, i, fixed, scale=sc)
     head = (f"% {mech.config.label()}, chart {mech.config.chart}; {describe_fixed(J.fixed)}"

@@ -11,6 +11,11 @@ directions are functions of x), so that
 (Eq. 10 with the spec's A^T; the split of L between x and q changes lambda, never tau).
 lambda = adj(A)^T W_a / det A = sigma / delta. Every derivative is exact (JAX automatic
 differentiation). Units: N for tau, m and rad for x, SI throughout.
+
+Where only the chart degenerates (det A = 0 but the platform-twist Jacobian J regular),
+Eq. 16 is 0/0 although tau is finite: there tau comes from the chart-free form
+J^T (tau; mu) = W (:func:`chart_free_tau`), the same d'Alembert forces projected on the six
+unit twists instead of the chart's coordinate directions.
 """
 
 from __future__ import annotations

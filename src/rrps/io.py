@@ -1,8 +1,12 @@
-"""File input and output: parameter files (TOML) and atomic writes.
+"""File input and output: parameter, limits and trajectory files, and atomic writes.
 
 The numeric core (model, kinematics, singularity, symbolic) never imports this module.
-Every file is written to a temporary file in the target folder and renamed into place, so
-an interrupted or failed run leaves no half-written output.
+Input files are refused as :class:`rrps.errors.BadFile` (with the row and column) when
+they cannot be read, parsed or hold values out of range. Outputs are checked before any
+work (:func:`check_output`); every file is written to a temporary file beside its target
+and renamed into place, at the end of the open :func:`transaction` when there is one (the
+CLI opens one per run and commits it only on exit 0), so a failed run leaves the file
+system as it was.
 """
 
 from __future__ import annotations

@@ -197,6 +197,10 @@ def path_taylor(mech: Mechanism, x0, direction, order: int = MAX_ORDER,
 
 #: zeros of det A closer than this fraction of the path's half-length count as one
 CLUSTER = 0.05
+#: the half-length the local analysis (Cauchy circle, cluster window) uses at most: det A
+#: is entire but grows like exp(|Im s|) off the real line, so on a wider circle rounding
+#: swamps its Taylor coefficients (a +-720 deg path used to report no zero at all)
+HALF_CAP = math.pi / 2
 
 
 def _refine_zero(mech: Mechanism, path: LinePath, s0: float, half: float) -> tuple[float, int]:
@@ -278,7 +282,7 @@ def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001) -> 
             cands.append(brentq(fd, s[j], s[j + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
         else:
             cands.append(float(s[j] if abs(d[j]) < abs(d[j + 1]) else s[j + 1]))
-    half = 0.5 * (path.hi - path.lo)
+    half = min(0.5 * (path.hi - path.lo), HALF_CAP)
     found: list[tuple[float, int]] = []
     for c in sorted(cands):
         if found and abs(c - found[-1][0]) < CLUSTER * half:
