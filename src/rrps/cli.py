@@ -475,32 +475,42 @@ def dynamics(config, alpha, beta, chart, params, traj_file, out_file):
 
 @main.command(short_help="Check rrps' forces against MuJoCo.",
               help="Check rrps' forces against MuJoCo: the inverse check (per-leg mean "
-                   "absolute and maximum error) and a forward simulation driven by rrps' "
-                   "forces (drift from the planned motion); writes a figure overlaying both "
-                   "force curves. Trajectory columns as for 'rrps dynamics'.")
+                   "absolute and maximum error) and a forward simulation driven open loop by "
+                   "rrps' forces, which passes when it stays within --tol-q and --tol-r of the "
+                   "planned motion (exit 3 when it does not, with the open-loop growth rate "
+                   "that explains it); writes the force overlay and the tracking figure. "
+                   "Trajectory columns as for 'rrps dynamics'.")
 @_mech_options
 @_trajectory_option
 @click.option("--out", "out_dir", default="rrps-verify", show_default=True,
               type=click.Path(file_okay=False), help="Folder for the figure and CSV.")
+@click.option("--tol-q", type=click.FloatRange(min=0, min_open=True, max=1.0), default=1e-3,
+              show_default=True, help="Forward check: largest leg drift, m.")
+@click.option("--tol-r", "tol_r", type=click.FloatRange(min=0, min_open=True, max=math.pi),
+              default=0.01, show_default=True, help="Forward check: largest rotation error, rad.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def verify(config, alpha, beta, chart, params, traj_file, out_dir, as_json):
+def verify(config, alpha, beta, chart, params, traj_file, out_dir, tol_q, tol_r, as_json):
     from rrps.report import verify_report
 
     from rrps.io import check_output
 
     check_output(out_dir, folder=True)
+    for name, v, hi in (("tol-q", tol_q, "1 m"), ("tol-r", tol_r, "pi rad")):
+        if not math.isfinite(v):
+            raise BadValue(name, v, f"a number in (0, {hi}]")
     mech = _mechanism(config, alpha, beta, chart, params)
     t, x, xd, xdd = _trajectory(mech, traj_file)
     if t[-1] - t[0] > VERIFY_MAX_S:
         raise BadValue("trajectory duration", float(t[-1] - t[0]),
                        f"at most {VERIFY_MAX_S:g} s for 'rrps verify' (the forward run takes "
                        "steps of 1e-4 s)")
-    out = verify_report(mech, t, x, xd, xdd, Path(out_dir))
+    out = verify_report(mech, t, x, xd, xdd, Path(out_dir), tol_q=tol_q, tol_R=tol_r)
     from rrps.io import finite_json
 
     if finite_json(out) != out:
         raise CheckFailed("MuJoCo's run gave non-finite forces or drift (it diverged): "
                           "the motion cannot be checked as given")
+    fw = out["forward"]
     text = "\n".join([
         f"{mech.config.label()}: {len(t)} samples",
         f"inverse: mean |tau_rrps - tau_mujoco| per leg = "
@@ -508,10 +518,19 @@ def verify(config, alpha, beta, chart, params, traj_file, out_dir, as_json):
         f"{[f'{v:.3e}' for v in out['inverse']['max_N']]} N",
         f"forward ({out['forward']['integrator']}, dt = {out['forward']['timestep_s']:g} s, "
         f"{out['forward']['duration_s']:g} s): drift q {out['forward']['drift_q_m']:.3e} m, "
-        f"p {out['forward']['drift_p_m']:.3e} m, R {out['forward']['drift_R_rad']:.3e} rad",
-        f"figure: {out['files'][0]}",
+        f"p {out['forward']['drift_p_m']:.3e} m, R {out['forward']['drift_R_rad']:.3e} rad: "
+        f"{'pass' if fw['passed'] else 'FAIL'} (tolerances {tol_q:g} m, {tol_r:g} rad); "
+        f"open-loop growth rate up to {fw['open_loop_growth_rate_1_s']:.3g} 1/s",
+        f"figures: {out['files'][0]}, {out['files'][2]}",
     ])
     _emit(out, as_json, text)
+    if not fw["passed"]:
+        raise CheckFailed(
+            f"forward check failed: drift q {fw['drift_q_m']:.3g} m (tolerance {tol_q:g} m), "
+            f"R {fw['drift_R_rad']:.3g} rad (tolerance {tol_r:g} rad)" + (
+                f"; the open-loop dynamics along this motion are unstable (errors grow like "
+                f"exp({fw['open_loop_growth_rate_1_s']:.3g} t), physics, see the README): "
+                "open-loop forces cannot hold it" if fw["open_loop_growth_rate_1_s"] > 1 else ""))
 
 
 @main.command(short_help="Write the MuJoCo model (MJCF).",

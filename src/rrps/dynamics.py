@@ -32,7 +32,7 @@ from rrps.model import InputError, Mechanism
 from rrps.tables import csv_text
 
 __all__ = ["InverseDynamics", "chart_free_tau", "energy", "inertia_parameters",
-           "inverse_dynamics"]
+           "inverse_dynamics", "open_loop_rates"]
 
 
 def inertia_parameters(mech: Mechanism) -> dict[str, float]:
@@ -423,3 +423,33 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
         tau[chart] = chart_free_tau(mech, x[chart], xd[chart], xdd[chart])
     tt = np.arange(len(x), dtype=float) if t is None else np.asarray(t, dtype=float)
     return InverseDynamics(tt, x, xd, xdd, q, qd, qdd, Wa, sigma, delta, tau, chart, phys)
+
+
+#: step of the central differences in :func:`open_loop_rates` (rad, m; per s; per s^2)
+RATE_STEP = 1e-6
+
+
+def open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
+    """Eigenvalues (N, 6), 1/s, of the open-loop dynamics linearised about each state of a
+    motion, with the actuator forces held at the values that produce it.
+
+    With tau fixed, tau(x + dx, x-dot + dx-dot, x-ddot + dx-ddot) = tau gives
+    dx-ddot = -T_xdd^-1 (T_x dx + T_xd dx-dot), T_* the partial derivatives of the inverse
+    dynamics (central differences of :func:`inverse_dynamics`, step RATE_STEP); the
+    eigenvalues are those of [[0, I], [-T_xdd^-1 T_x, -T_xdd^-1 T_xd]]. An eigenvalue
+    with a positive real part r means that a motion driven by its own forces, open loop,
+    leaves itself like exp(r t): physics, not a numerical defect. x, xd, xdd (N, 3), away
+    from singularities (T_xdd is the actuator-space inertia)."""
+    x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
+    n, h = len(x), RATE_STEP
+    steps = np.concatenate([np.eye(9), -np.eye(9)]) * h  # (18, 9): +-h on x, xd, xdd
+    state = np.concatenate([x, xd, xdd], axis=1)[:, None, :] + steps[None]  # (N, 18, 9)
+    s = state.reshape(-1, 9)
+    tau = inverse_dynamics(mech, s[:, :3], s[:, 3:6], s[:, 6:]).tau.reshape(n, 18, 3)
+    T = np.swapaxes((tau[:, :9] - tau[:, 9:]) / (2 * h), 1, 2)  # (N, 3, 9)
+    out = np.empty((n, 6), dtype=complex)
+    for k in range(n):
+        Mi = np.linalg.inv(T[k, :, 6:])
+        lin = np.block([[np.zeros((3, 3)), np.eye(3)], [-Mi @ T[k, :, :3], -Mi @ T[k, :, 3:6]]])
+        out[k] = np.linalg.eigvals(lin)
+    return out

@@ -177,6 +177,32 @@ def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", c
     return fig
 
 
+def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None):
+    """A forward run against its plan: planned (solid) and simulated (dashed) leg lengths,
+    m, and the drift |q_sim - q_plan| (m) and the platform's rotation error (rad) on a log
+    axis, with the tolerances as horizontal lines."""
+    fig, axs = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True, constrained_layout=True)
+    colors = ("tab:blue", "tab:orange", "tab:green")
+    for i in range(3):
+        axs[0].plot(t, q_plan[:, i], color=colors[i], lw=1.6, label=f"leg {i + 1} planned")
+        axs[0].plot(t, q_sim[:, i], color="k", lw=1.0, ls="--",
+                    label="MuJoCo" if i == 0 else None)
+    axs[0].set_ylabel("q (m)")
+    axs[0].legend(fontsize=8)
+    tiny = 1e-16
+    axs[1].semilogy(t, np.max(np.abs(q_sim - q_plan), axis=1) + tiny, label="max |q drift| (m)")
+    axs[1].semilogy(t, np.asarray(angle) + tiny, label="rotation error (rad)")
+    for v, ls in ((tol_q, ":"), (tol_R, "-.")):
+        if v is not None:
+            axs[1].axhline(v, color="r", ls=ls, lw=1.0)
+    axs[1].set_xlabel("t (s)")
+    axs[1].legend(fontsize=8)
+    for ax in axs:
+        ax.grid(alpha=0.3)
+    axs[0].set_title(title, fontsize=9)
+    return fig
+
+
 def plot_actuators(t, q, qd, qdd, title: str):
     """Actuator displacement, velocity and acceleration (Figs. 8-10)."""
     fig, axs = plt.subplots(3, 1, figsize=(6.4, 6.4), sharex=True, constrained_layout=True)

@@ -442,10 +442,20 @@ mechanism is regular.</p>
 """
 
 
-def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path) -> dict:
-    """MuJoCo inverse and forward checks of one motion, with the overlay figure and CSV."""
+#: default tolerances of the forward check (rrps verify): leg drift, m; rotation, rad
+VERIFY_TOL_Q = 1e-3
+VERIFY_TOL_R = 0.01
+
+
+def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float = VERIFY_TOL_Q,
+                  tol_R: float = VERIFY_TOL_R) -> dict:
+    """MuJoCo inverse and forward checks of one motion, with the overlay and tracking
+    figures and the CSV. The forward check passes when the open-loop run stays within
+    ``tol_q`` (m) of the planned leg lengths and ``tol_R`` (rad) of the planned rotation;
+    the largest growth rate of the open-loop dynamics along the motion
+    (:func:`rrps.dynamics.open_loop_rates`, 1/s) says whether a miss is physics."""
     from rrps import verify as ver
-    from rrps.dynamics import inverse_dynamics
+    from rrps.dynamics import inverse_dynamics, open_loop_rates
     from rrps.trajectory import hermite_motion
 
     pl = _plotting()
@@ -454,10 +464,18 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path) -> dict:
     t0 = float(t[0])
     motion = hermite_motion(np.asarray(t) - t0, x, xd, xdd)
     fw = ver.mujoco_forward(mech, motion, float(t[-1] - t0))
+    idx = np.unique(np.linspace(0, len(t) - 1, 5).round().astype(int))
+    rate = float(np.max(open_loop_rates(mech, x[idx], xd[idx], xdd[idx]).real))
+    passed = bool(fw.drift_q <= tol_q and fw.drift_R <= tol_R)
     out = Path(out)
     fig = pl.plot_forces(t, res.tau, f"{mech.config.label()}: rrps (solid) and MuJoCo (dashed); "
                          f"MAE {np.array2string(chk.mae, precision=2)} N", reference=chk.tau_mujoco)
     files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
+    fig = pl.plot_tracking(fw.t + t0, fw.q_plan, fw.q_sim, fw.angle,
+                           f"{mech.config.label()}\nopen-loop MuJoCo run against the plan: "
+                           f"{'pass' if passed else 'FAIL'} (growth rate {rate:.3g} 1/s)",
+                           tol_q, tol_R)
+    files += [str(f) for f in pl.save_figure(fig, out / "tracking")]
     table = np.column_stack([t, res.tau, chk.tau_mujoco])
     cols = ("t", "tau1", "tau2", "tau3", "tau1_mujoco", "tau2_mujoco", "tau3_mujoco")
     files.append(str(write_text(out / "forces_rrps_mujoco.csv", csv_text(cols, table, 15))))
@@ -469,7 +487,9 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path) -> dict:
         "forward": {"integrator": fw.integrator, "timestep_s": fw.timestep,
                     "duration_s": float(t[-1] - t0), "drift_q_m": fw.drift_q,
                     "drift_p_m": fw.drift_p, "drift_R_rad": fw.drift_R,
-                    "drive": "open loop: motors set to rrps' tau at each step's midpoint"},
+                    "drive": "open loop: motors set to rrps' tau at each step's midpoint",
+                    "tolerance_q_m": tol_q, "tolerance_R_rad": tol_R, "passed": passed,
+                    "open_loop_growth_rate_1_s": rate},
         "files": files,
     }
 

@@ -267,7 +267,8 @@ class ForwardResult:
     """Forward simulation driven by rrps' forces. t (M,) s; x_sim (M, 3) the platform's
     chart coordinates; q_sim (M, 3) m; drift_q, drift_p: max |q_sim - q_plan| and
     max |p_sim - p_plan|, m; drift_R: largest rotation angle between R_sim and R_plan, rad;
-    integrator, timestep."""
+    integrator, timestep; q_plan (M, 3) m and angle (M,) rad, the planned leg lengths and
+    the rotation angle between R_sim and R_plan at each recorded instant."""
 
     t: np.ndarray
     q_sim: np.ndarray
@@ -277,6 +278,8 @@ class ForwardResult:
     drift_R: float
     integrator: str
     timestep: float
+    q_plan: np.ndarray | None = None
+    angle: np.ndarray | None = None
 
 
 def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMESTEP,
@@ -335,6 +338,33 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
     qplan = kin.inverse_kinematics(mech, xp)
     qs, ps, Rs = np.array(qs), np.array(ps), np.array(Rs)
     cosang = (np.einsum("nij,nij->n", Rs, P.R) - 1) / 2
+    angle = np.arccos(np.clip(cosang, -1, 1))
     return ForwardResult(ts, qs, ps, float(np.max(np.abs(qs - qplan))),
-                         float(np.max(np.abs(ps - P.p))),
-                         float(np.max(np.arccos(np.clip(cosang, -1, 1)))), "RK4", timestep)
+                         float(np.max(np.abs(ps - P.p))), float(np.max(angle)), "RK4", timestep,
+                         qplan, angle)
+
+
+def mujoco_open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
+    """Growth rates (N, 2 nv), 1/s, sorted, of MuJoCo's own linearisation about each state
+    of a motion with the motors at rrps' forces: log|mu| / dt for the eigenvalues mu of
+    ``mjd_transitionFD``'s transition matrix (implicit integrator, centred differences).
+    The independent reference for :func:`rrps.dynamics.open_loop_rates`: the mechanism's
+    modes appear at the same rates; the stiff connect-constraint modes decay."""
+    import mujoco
+
+    x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
+    m = _load(mech, x_ref=x[0])
+    model = m.model
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICIT  # FD does not take RK4
+    data = mujoco.MjData(model)
+    qpos, qvel, _ = tree_state(mech, m, x, xd, xdd)
+    tau = dyn.inverse_dynamics(mech, x, xd, xdd).tau
+    n = 2 * model.nv + model.na
+    out = np.empty((len(x), n))
+    for k in range(len(x)):
+        data.qpos[:], data.qvel[:], data.ctrl[:] = qpos[k], qvel[k], tau[k]
+        mujoco.mj_forward(model, data)
+        A = np.zeros((n, n))
+        mujoco.mjd_transitionFD(model, data, 1e-6, True, A, None, None, None)
+        out[k] = np.sort(np.log(np.abs(np.linalg.eigvals(A))) / model.opt.timestep)
+    return out
