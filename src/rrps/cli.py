@@ -511,6 +511,8 @@ def verify(config, alpha, beta, chart, params, traj_file, out_dir, tol_q, tol_r,
         raise CheckFailed("MuJoCo's run gave non-finite forces or drift (it diverged): "
                           "the motion cannot be checked as given")
     fw = out["forward"]
+    rate = fw["open_loop_growth_rate_1_s"]
+    rate = float("nan") if rate is None else rate  # None: every sample checked is singular
     text = "\n".join([
         f"{mech.config.label()}: {len(t)} samples",
         f"inverse: mean |tau_rrps - tau_mujoco| per leg = "
@@ -520,7 +522,7 @@ def verify(config, alpha, beta, chart, params, traj_file, out_dir, tol_q, tol_r,
         f"{out['forward']['duration_s']:g} s): drift q {out['forward']['drift_q_m']:.3e} m, "
         f"p {out['forward']['drift_p_m']:.3e} m, R {out['forward']['drift_R_rad']:.3e} rad: "
         f"{'pass' if fw['passed'] else 'FAIL'} (tolerances {tol_q:g} m, {tol_r:g} rad); "
-        f"open-loop growth rate up to {fw['open_loop_growth_rate_1_s']:.3g} 1/s",
+        f"open-loop growth rate up to {rate:.3g} 1/s",
         f"figures: {out['files'][0]}, {out['files'][2]}",
     ])
     _emit(out, as_json, text)
@@ -529,8 +531,8 @@ def verify(config, alpha, beta, chart, params, traj_file, out_dir, tol_q, tol_r,
             f"forward check failed: drift q {fw['drift_q_m']:.3g} m (tolerance {tol_q:g} m), "
             f"R {fw['drift_R_rad']:.3g} rad (tolerance {tol_r:g} rad)" + (
                 f"; the open-loop dynamics along this motion are unstable (errors grow like "
-                f"exp({fw['open_loop_growth_rate_1_s']:.3g} t), physics, see the README): "
-                "open-loop forces cannot hold it" if fw["open_loop_growth_rate_1_s"] > 1 else ""))
+                f"exp({rate:.3g} t), physics, see the README): "
+                "open-loop forces cannot hold it" if rate > 1 else ""))
 
 
 @main.command(short_help="Write the MuJoCo model (MJCF).",

@@ -438,8 +438,8 @@ def open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     dynamics (central differences of :func:`inverse_dynamics`, step RATE_STEP); the
     eigenvalues are those of [[0, I], [-T_xdd^-1 T_x, -T_xdd^-1 T_xd]]. An eigenvalue
     with a positive real part r means that a motion driven by its own forces, open loop,
-    leaves itself like exp(r t): physics, not a numerical defect. x, xd, xdd (N, 3), away
-    from singularities (T_xdd is the actuator-space inertia)."""
+    leaves itself like exp(r t): physics, not a numerical defect. x, xd, xdd (N, 3); a row
+    on a singularity, where T_xdd (the inertia in x) is singular, is NaN."""
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
     n, h = len(x), RATE_STEP
     steps = np.concatenate([np.eye(9), -np.eye(9)]) * h  # (18, 9): +-h on x, xd, xdd
@@ -447,8 +447,10 @@ def open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     s = state.reshape(-1, 9)
     tau = inverse_dynamics(mech, s[:, :3], s[:, 3:6], s[:, 6:]).tau.reshape(n, 18, 3)
     T = np.swapaxes((tau[:, :9] - tau[:, 9:]) / (2 * h), 1, 2)  # (N, 3, 9)
-    out = np.empty((n, 6), dtype=complex)
+    out = np.full((n, 6), np.nan, dtype=complex)
     for k in range(n):
+        if not np.all(np.isfinite(T[k])) or np.linalg.cond(T[k, :, 6:]) > 1e12:
+            continue  # on a (chart or physical) singularity: no linearisation in x there
         Mi = np.linalg.inv(T[k, :, 6:])
         lin = np.block([[np.zeros((3, 3)), np.eye(3)], [-Mi @ T[k, :, :3], -Mi @ T[k, :, 3:6]]])
         out[k] = np.linalg.eigvals(lin)

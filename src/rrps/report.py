@@ -464,8 +464,9 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float = VERI
     t0 = float(t[0])
     motion = hermite_motion(np.asarray(t) - t0, x, xd, xdd)
     fw = ver.mujoco_forward(mech, motion, float(t[-1] - t0))
-    idx = np.unique(np.linspace(0, len(t) - 1, 5).round().astype(int))
-    rate = float(np.max(open_loop_rates(mech, x[idx], xd[idx], xdd[idx]).real))
+    idx = np.unique(np.linspace(0, len(t) - 1, 7).round().astype(int))
+    rates = open_loop_rates(mech, x[idx], xd[idx], xdd[idx]).real
+    rate = float(np.max(rates[np.isfinite(rates)])) if np.isfinite(rates).any() else None
     passed = bool(fw.drift_q <= tol_q and fw.drift_R <= tol_R)
     out = Path(out)
     fig = pl.plot_forces(t, res.tau, f"{mech.config.label()}: rrps (solid) and MuJoCo (dashed); "
@@ -473,7 +474,8 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float = VERI
     files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
     fig = pl.plot_tracking(fw.t + t0, fw.q_plan, fw.q_sim, fw.angle,
                            f"{mech.config.label()}\nopen-loop MuJoCo run against the plan: "
-                           f"{'pass' if passed else 'FAIL'} (growth rate {rate:.3g} 1/s)",
+                           f"{'pass' if passed else 'FAIL'} (growth rate "
+                           f"{'undefined' if rate is None else f'{rate:.3g} 1/s'})",
                            tol_q, tol_R)
     files += [str(f) for f in pl.save_figure(fig, out / "tracking")]
     table = np.column_stack([t, res.tau, chk.tau_mujoco])
