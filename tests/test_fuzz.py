@@ -418,6 +418,54 @@ def test_fuzz_reproduce(data):
         box.close()
 
 
+@pytest.fixture(scope="module")
+def fast_plan(tmp_path_factory):
+    """plan.json of a short Configuration III crossing (1 s), for the simulate fuzz."""
+    out = tmp_path_factory.mktemp("fuzzplan") / "p"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert run(["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
+                    "--through", "30,60,90", "--times", "0,0.634,1", "--out", str(out)]) == 0
+    return str(out / "plan.json")
+
+
+SIM_FIELDS = [
+    ("--controller", ["pd", "crossing", "ff", "computed"], ["lqr", ""]),
+    ("--perturb", [None, "0", "0.05"], ["nan", "-0.1", "0.9", "a", ""]),
+    ("--geometry", [None, "0", "0.0005"], ["-1", "1", "nan", "0,0,0"]),
+    ("--draws", [None, "1", "2"], ["0", "-1", "x", "100000"]),
+    ("--seed", [None, "1"], ["-1", "x"]),
+    ("--omega", [None, "60"], ["0", "nan", "1e9"]),
+    ("--zeta", [None, "1"], ["0", "nan"]),
+    ("--noise", [None, "0,0", "1e-6,1e-5"], ["1", "a,b", "-1,0", "nan,0"]),
+    ("--delay", [None, "0", "2"], ["-1", "1000"]),
+    ("--tau-limit", [None, "500"], ["0", "-5", "nan"]),
+    ("--tol-q", [None], ["0", "nan", "5"]),
+    ("--json", [None, "<flag>"], []),
+]
+
+
+@_settings(300)
+@given(data=st.data())
+def test_fuzz_simulate(data, fast_plan):
+    data = Draw(data)
+    box = Box()
+    try:
+        argv, bad = ["simulate"], False
+        v, b = pick(data, [fast_plan], ["", "missing", "junk", "other"], 0.2)
+        bad |= b
+        argv += ["--plan", {"": "", "missing": str(box.root / "none.json"),
+                            "junk": box.file("j.json", "{not json"),
+                            "other": box.file("o.json", '{"a": 1}')}.get(v, v)]
+        for opt, good, badv in SIM_FIELDS:
+            v, b = pick(data, good, badv, 0.12)
+            bad |= b
+            argv += [opt] if v == "<flag>" else [] if v is None else [opt, v]
+        o, b = out_path(data, box, True, 0.1)
+        invoke("simulate", argv + ["--out", o], box, bad | b)
+    finally:
+        box.close()
+
+
 TOKENS = ["pose", "map", "--help", "--version", "bogus", "--x", "0,10,0", "--json", "-h",
           "--config", "IV", "", "--", "plan", "reproduce"]
 
@@ -449,7 +497,7 @@ def test_fuzz_counts():
             {"total": total, "counts": per,
              "slowest_s": {k: round(v, 2) for k, v in sorted(SLOWEST.items())}}, indent=2))
     commands = {c for c, _ in COUNTS}
-    if len(commands) == 10 and "RRPS_FUZZ_SCALE" not in os.environ:
+    if len(commands) == 11 and "RRPS_FUZZ_SCALE" not in os.environ:
         assert total >= 10_000, per
 
 

@@ -772,6 +772,96 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
             f"{d['solver']['violation']:.3g} on '{d['solver']['violated'] or 'the fine check'}')"))
 
 
+# --------------------------------------------------------------------------- simulate
+def _levels(perturb: str, geometry: str):
+    """(rel, geometry m) pairs from --perturb and --geometry (lists of one or many)."""
+    rel = _list(perturb, "perturb", limit=0.5, unit="(relative)")
+    geo = _list(geometry, "geometry", limit=0.01, unit="m")
+    if any(v < 0 for v in rel + geo):
+        raise BadValue("perturb", f"{perturb} / {geometry}", ">= 0")
+    if len(geo) == 1:
+        geo = geo * len(rel)
+    if len(geo) != len(rel):
+        raise BadValue("geometry", geometry, f"one value, or one per --perturb ({len(rel)})")
+    return list(zip(rel, geo))
+
+
+@main.command(short_help="Run a plan in closed loop in MuJoCo, with model errors.",
+              help="Run a planned crossing (DIR/plan.json from 'rrps plan') in closed loop in "
+                   "MuJoCo: the controller (ff, pd, computed or crossing; see rrps.control) "
+                   "sees measured q, q-dot and the platform pose, with optional noise, delay "
+                   "and force limits; the simulated mechanism can differ from the model "
+                   "(--perturb: relative error of masses, inertias and centres of mass; "
+                   "--geometry: error of a and b, m). One run exits 3 when it fails; a study "
+                   "(--draws > 1) exits 0 and reports the success rate.")
+@click.option("--plan", "plan_file", required=True, type=click.Path(dir_okay=False),
+              help="plan.json written by 'rrps plan'.")
+@click.option("--controller", type=click.Choice(["ff", "pd", "computed", "crossing"]),
+              default="crossing", show_default=True)
+@click.option("--perturb", default="0", show_default=True,
+              help="Relative model error, or a comma-separated list (a study per level).")
+@click.option("--geometry", default="0", show_default=True,
+              help="Geometry error of a and b, m (one value, or one per --perturb level).")
+@click.option("--draws", type=click.IntRange(1, 10000), default=1, show_default=True)
+@click.option("--seed", type=click.IntRange(0, 2 ** 31 - 1), default=1, show_default=True)
+@click.option("--omega", type=click.FloatRange(1.0, 1e4), default=60.0, show_default=True,
+              help="Natural frequency of the error dynamics, rad/s.")
+@click.option("--zeta", type=click.FloatRange(0.05, 10.0), default=1.0, show_default=True)
+@click.option("--noise", default="0,0", show_default=True,
+              help="Sensor noise std: q (m), q-dot (m/s).")
+@click.option("--delay", type=click.IntRange(0, 100), default=0, show_default=True,
+              help="Control periods of delay.")
+@click.option("--tau-limit", type=click.FloatRange(0, 1e6, min_open=True), default=None,
+              help="Actuator force limit, N.")
+@click.option("--tol-q", type=click.FloatRange(0, 1.0, min_open=True), default=1e-3,
+              show_default=True, help="Leg tracking tolerance, m.")
+@click.option("--out", "out_dir", default="rrps-simulate", show_default=True,
+              type=click.Path(file_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta, noise, delay,
+             tau_limit, tol_q, out_dir, as_json):
+    from rrps import control as ctl
+    from rrps.io import check_output, load_plan
+    from rrps.report import write_study
+    from rrps.verify import study
+
+    check_output(out_dir, folder=True)
+    levels = _levels(perturb, geometry)
+    nz = _list(noise, "noise", 2, limit=1.0, unit="m, m/s")
+    if any(v < 0 for v in nz):
+        raise BadValue("noise", noise, "two values >= 0 (m, m/s)")
+    for name, v in (("omega", omega), ("zeta", zeta), ("tau-limit", tau_limit),
+                    ("tol-q", tol_q)):
+        if v is not None and not math.isfinite(v):
+            raise BadValue(name, v, "a finite number (see --help)")
+    mech, ref = load_plan(plan_file)
+    law = ctl.make(controller, ref, omega, zeta)
+    res = _with_progress(len(levels) * draws, lambda adv: study(
+        law, levels, draws, seed, adv, noise=tuple(nz), delay=delay, tau_limit=tau_limit,
+        tol_q=tol_q))
+    d = write_study(res, controller, Path(out_dir), mech)
+    rates = ", ".join(f"{lv['success_rate']:.0%} at {lv['rel']:g} / {lv['geometry']:g} m"
+                      for lv in d["levels"])
+    one = d["per_draw"][0]
+    text = (f"{mech.config.label()}: controller {controller}, {draws} draw(s) per level; "
+            f"success {rates}; first draw: {one['reason']}, RMS error {one['rms_error']:.3g} m"
+            f", peak |tau| {one['peak_tau']:.4g} N\n  files: {', '.join(d['files'])}")
+    _emit(d, as_json, text)
+    if draws == 1 and len(levels) == 1 and not one["success"]:
+        raise CheckFailed(f"the closed-loop run failed: {one['reason']}")
+
+
+def _with_progress(total: int, work):
+    """``work(advance)`` under a progress bar on stderr (shown on a terminal only)."""
+    from rich.console import Console
+    from rich.progress import Progress
+
+    console = Console(stderr=True)
+    with Progress(console=console, disable=not console.is_terminal) as bar:
+        task = bar.add_task("closed-loop runs", total=total)
+        return work(lambda: bar.advance(task))
+
+
 # --------------------------------------------------------------------------- reproduce
 @main.command(short_help="Reproduce the paper's Section 5 into an HTML report.",
               help="Reproduce the paper's Section 5 on its Table 1 parameters: singularity "

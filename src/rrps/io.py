@@ -26,7 +26,7 @@ from rrps.model import Params, finite_number
 __all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "TRAJECTORY_COLUMNS", "Transaction", "atomic_path",
            "adopt", "check_output", "finite_json", "json_text", "load_limits", "load_params",
            "make_dirs",
-           "load_trajectory", "transaction", "write_json", "write_text"]
+           "load_plan", "load_trajectory", "transaction", "write_json", "write_text"]
 
 
 #: largest input file read, bytes (a parameter, limits or trajectory file)
@@ -382,3 +382,41 @@ def load_trajectory(path: str | os.PathLike):
         raise BadFile("trajectory", p, "fewer than two samples")
     a = np.array(data)
     return a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10]
+
+
+def load_plan(path: str | os.PathLike):
+    """A plan written by ``rrps plan`` (DIR/plan.json) as what a controller needs:
+    ``(mech, reference)``, :class:`rrps.control.Reference` with the piecewise motion, the
+    forces (exact near each t_s: the Taylor series of each piece, as the planner computes
+    them) and the crossing times. Refuses a file that is not such a plan (BadFile)."""
+    import numpy as np
+
+    from rrps import crossing as cr
+    from rrps.control import Reference
+    from rrps.model import Configuration, Mechanism
+    from rrps.planning.result import forces
+    from rrps.planning.settings import SERIES_ORDER
+    from rrps.trajectory import PiecewiseMotion
+
+    try:
+        d = json.loads(_read(path, "plan"))
+        c, pw, names = d["configuration"], d["piecewise"], d["piecewise"]["coordinates"]
+        mech = Mechanism(Params(**d["params"]), Configuration.named(
+            c["name"], math.radians(c["alpha_deg"]), math.radians(c["beta_deg"]), c["chart"]))
+        idx = [mech.config.coordinate_names.index(n) for n in names]
+        coef = np.zeros((len(pw["coefficients"]), len(pw["coefficients"][0][0]), 3))
+        coef[:, 0, :] = np.asarray(d["knots"][0]["x"], float)
+        for k, j in enumerate(idx):
+            coef[:, :, j] = np.asarray([seg[k] for seg in pw["coefficients"]], float)
+        motion = PiecewiseMotion(np.asarray(pw["breakpoints"], float), coef)
+        bnd = d["boundary"] if isinstance(d["boundary"], list) else [d["boundary"]]
+        t_s = tuple(float(b["t_s"]) for b in bnd)
+    except (KeyError, TypeError, ValueError, IndexError, json.JSONDecodeError) as exc:
+        raise BadFile("plan", path, f"not a plan.json written by 'rrps plan' ({exc!s:.80})") from None
+    series = {ts: tuple(cr.motion_taylor(mech, motion.segment(ts, side), ts, order=SERIES_ORDER)
+                        for side in (-1, 1)) + (bool(d["bounded"]),) for ts in t_s}
+
+    def tau(t):
+        return forces(mech, motion, np.asarray(t, float), series).tau
+
+    return mech, Reference(mech, motion, tau, t_s, float(motion.t_end - motion.t_start))

@@ -428,13 +428,16 @@ def _wrap(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
-def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None) -> np.ndarray | None:
+def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None,
+                tol: float | None = 1e-7) -> np.ndarray | None:
     """Chart coordinates x of a pose (R, p), or None where the chart cannot represent it.
 
     ZXZ (Configs I, II): theta in [0, pi]; at theta = 0 the split of phi + psi is
     arbitrary and psi = 0 is taken. Tilt (Config III): theta in [0, pi], None for the
     half-turn assembly modes that are not tilts (rotation axis not horizontal). ``near``
-    picks, of the equivalent representations, the one closest to a given x.
+    picks, of the equivalent representations, the one closest to a given x. ``tol``: the
+    largest mismatch (R entries, p in m) between the pose and the pose of the returned x;
+    None skips the check (a measured pose, whose p the chart does not hold exactly).
     """
     R = np.asarray(R, dtype=float)
     if mech.config.chart_kind == "tilt":
@@ -472,8 +475,10 @@ def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None) -> np.
         x = best.copy()
         for k in range(3 if mech.config.chart_kind == "zxz" else 2):
             x[k] = near[k] + _wrap(best[k] - near[k])
+    if tol is None:
+        return x
     P = pose(mech, x)
-    if np.max(np.abs(P.R - R)) > 1e-7 or np.max(np.abs(P.p - p)) > 1e-7:
+    if np.max(np.abs(P.R - R)) > tol or np.max(np.abs(P.p - p)) > tol:
         return None
     return x
 

@@ -30,6 +30,7 @@ __all__ = [
     "PARAM_RANGES",
     "Params",
     "finite_number",
+    "perturbed",
 ]
 
 #: beta = atan(sqrt 2) = 54.7356 deg: in Configuration I the three revolute axes t_i are
@@ -326,3 +327,23 @@ class Mechanism:
             "bpar": np.array(self.params.b),
             "F": self.chart_frame,
         }
+
+
+#: the parameters a perturbed mechanism draws anew: relative (masses, the sizes behind the
+#: inertias, the centres of mass) and absolute in m (the joint circles' radii)
+PERTURB_RELATIVE = ("m_p", "m_1", "m_2", "t_p", "d_1", "d_2", "e_1", "e_2")
+PERTURB_GEOMETRY = ("a", "b")
+
+
+def perturbed(params: Params, rng: np.random.Generator, rel: float, geometry: float) -> Params:
+    """A mechanism as built, not as modelled: each of PERTURB_RELATIVE times (1 + rel u),
+    each of PERTURB_GEOMETRY plus ``geometry`` u (m), u uniform in [-1, 1], independent;
+    clipped to PARAM_RANGES."""
+    kw = dict(params.__dict__)
+    for k in PERTURB_RELATIVE:
+        kw[k] = kw[k] * (1 + rel * rng.uniform(-1, 1))
+    for k in PERTURB_GEOMETRY:
+        kw[k] = kw[k] + geometry * rng.uniform(-1, 1)
+    for k, (lo, hi, _) in PARAM_RANGES.items():
+        kw[k] = min(max(kw[k], lo), hi)
+    return Params(**kw)

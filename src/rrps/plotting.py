@@ -7,6 +7,7 @@ Each ``plot_*`` function takes a result record and returns a matplotlib Figure;
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -245,4 +246,50 @@ def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None):
     for a in axs:
         a.grid(alpha=0.3)
     axs[0].set_title(title, fontsize=9)
+    return fig
+
+
+def _padded(arrays) -> np.ndarray:
+    n = max(len(a) for a in arrays)
+    return np.array([np.concatenate([a, np.full(n - len(a), np.nan)]) for a in arrays])
+
+
+def plot_study_bands(levels, title: str):
+    """Closed-loop study: per level, the median and range over the draws of the leg
+    tracking error max_i |q_i - q_ref,i| (m, log axis) and of max_i |tau_i| (N)."""
+    fig, axs = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True, constrained_layout=True)
+    for lv in levels:
+        runs = lv["runs"]
+        t = max((r.t for r in runs), key=len)
+        err = _padded([np.max(np.abs(r.q_sim - r.q_ref), axis=1) for r in runs]) + 1e-16
+        tau = _padded([np.max(np.abs(r.tau), axis=1) for r in runs])
+        lab = f"{lv['rel']:g} rel, {lv['geometry'] * 1e3:g} mm"
+        for ax, v in ((axs[0], err), (axs[1], tau)):
+            with warnings.catch_warnings():  # instants after every draw has stopped
+                warnings.simplefilter("ignore", RuntimeWarning)
+                med, lo, hi = (np.nanmedian(v, 0), np.nanmin(v, 0), np.nanmax(v, 0))
+            line, = ax.plot(t, med, lw=1.4, label=lab)
+            ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2)
+    axs[0].set_yscale("log")
+    axs[0].set_ylabel("leg tracking error (m)")
+    axs[1].set_ylabel(r"max $|\tau|$ (N)")
+    axs[1].set_xlabel("t (s)")
+    axs[0].legend(fontsize=8)
+    for ax in axs:
+        ax.grid(alpha=0.3)
+    axs[0].set_title(title + ": median and range over the draws", fontsize=9)
+    return fig
+
+
+def plot_success(levels, controller: str):
+    """Success rate (0 to 1) against the relative model error, one point per level."""
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
+    ax.plot([lv["rel"] for lv in levels], [lv["success_rate"] for lv in levels], "o-")
+    for lv in levels:
+        ax.annotate(f"{lv['geometry'] * 1e3:g} mm", (lv["rel"], lv["success_rate"]), fontsize=7)
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel("relative error of masses, inertias, centres of mass")
+    ax.set_ylabel("success rate")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"controller {controller}", fontsize=9)
     return fig

@@ -895,3 +895,28 @@ def _native_I_row(params: Params) -> dict:
                      "there with bounded forces (tau ~ r / (t - t_s)^2)",
                 diff="-", note="the paper's path (about leg 2's revolute axis) crosses; this "
                                "one cannot")
+
+
+def write_study(levels: list, controller: str, out: Path, mech: Mechanism) -> dict:
+    """Write a closed-loop study (:func:`rrps.verify.study`) into ``out``: study.json,
+    bands.png/svg (median and range over the draws of the leg tracking error and of
+    max |tau|, per level) and success.png/svg (success rate against the model error).
+    Returns the JSON: controller, perturb, geometry_m, draws, success_rate (all draws),
+    levels [{rel, geometry, success_rate}], per_draw [{success, reason, rms_error,
+    error_at_ts, peak_tau, max_error, rel, geometry}] (m, N), files."""
+    pl = _plotting()
+    out = Path(out)
+    per = [dict(r.to_dict(), rel=lv["rel"], geometry=lv["geometry"])
+           for lv in levels for r in lv["runs"]]
+    files = [str(f) for f in pl.save_figure(pl.plot_study_bands(levels, mech.config.label()),
+                                            out / "bands")]
+    files += [str(f) for f in pl.save_figure(pl.plot_success(levels, controller), out / "success")]
+    d = {"controller": controller, "configuration": mech.config.name,
+         "perturb": [lv["rel"] for lv in levels], "geometry_m": [lv["geometry"] for lv in levels],
+         "draws": len(levels[0]["runs"]),
+         "success_rate": float(np.mean([p["success"] for p in per])),
+         "levels": [{"rel": lv["rel"], "geometry": lv["geometry"],
+                     "success_rate": lv["success_rate"]} for lv in levels],
+         "per_draw": per, "files": files + [str(out / "study.json")]}
+    write_json(out / "study.json", d)
+    return d

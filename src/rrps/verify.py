@@ -15,6 +15,7 @@ joints) with an explicit stiff ``solref``. Two checks:
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -367,4 +368,189 @@ def mujoco_open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
         A = np.zeros((n, n))
         mujoco.mjd_transitionFD(model, data, 1e-6, True, A, None, None, None)
         out[k] = np.sort(np.log(np.abs(np.linalg.eigvals(A))) / model.opt.timestep)
+    return out
+
+
+# --------------------------------------------------------------------------- closed loop
+#: defaults of a closed-loop run: control period, s; success tolerances: leg tracking, m;
+#: platform off its planned branch (position m, rotation rad); connect-constraint gap, m
+CONTROL_DT = 1e-3
+TRACK_TOL_Q = 1e-3
+BRANCH_TOL_P = 5e-3
+BRANCH_TOL_R = 0.05
+GAP_TOL = 1e-3
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """One closed-loop MuJoCo run. t (M,) s at each control instant; q_ref, q_sim (M, 3) m;
+    p_err (M,) m and R_err (M,) rad, the platform's distance from its planned pose; tau
+    (M, 3) N applied; gap (M,) m, the largest connect-constraint violation. ``success``:
+    every value finite, leg tracking within ``tol_q``, the platform on its planned branch
+    (within BRANCH_TOL_P, BRANCH_TOL_R) and the joints closed (gap within GAP_TOL)
+    throughout; ``reason`` says what failed first. rms_error, error_at_ts (m, the leg
+    tracking error), peak_tau (N)."""
+
+    t: np.ndarray
+    q_ref: np.ndarray
+    q_sim: np.ndarray
+    p_err: np.ndarray
+    R_err: np.ndarray
+    tau: np.ndarray
+    gap: np.ndarray
+    success: bool
+    reason: str
+    rms_error: float
+    error_at_ts: float | None
+    peak_tau: float
+
+    def to_dict(self) -> dict:
+        return {"success": self.success, "reason": self.reason, "rms_error": self.rms_error,
+                "error_at_ts": self.error_at_ts, "peak_tau": self.peak_tau,
+                "max_error": float(np.max(np.abs(self.q_sim - self.q_ref)))
+                if np.all(np.isfinite(self.q_sim)) else None}
+
+
+def _measure(m: _Model, data, ids, rng, noise) -> tuple:
+    """(q, q-dot, (R, p)) as sensors give them: leg lengths and rates with Gaussian noise
+    of std ``noise`` = (m, m/s), and the platform pose."""
+    slides, dslides, pid = ids
+    q = data.qpos[slides] + m.q_ref
+    qd = data.qvel[dslides].copy()
+    if noise[0] or noise[1]:
+        q = q + rng.normal(0, noise[0], 3)
+        qd = qd + rng.normal(0, noise[1], 3)
+    return q, qd, (data.xmat[pid].reshape(3, 3).copy(), data.xpos[pid].copy())
+
+
+def _ids(model):
+    import mujoco
+
+    jnt = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"slide{i + 1}") for i in range(3)]
+    return ([model.jnt_qposadr[j] for j in jnt], [model.jnt_dofadr[j] for j in jnt],
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "platform"))
+
+
+def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: float = CONTROL_DT,
+                noise=(0.0, 0.0), delay: int = 0, tau_limit: float | None = None,
+                tol_q: float = TRACK_TOL_Q, seed: int = 0,
+                timestep: float = TIMESTEP) -> ClosedLoopResult:
+    """Run ``controller`` (:class:`rrps.control.Controller`) on MuJoCo's model of
+    ``true_mech`` (default: the controller's own model) from the planned state at t = 0.
+
+    The controller runs every ``control_dt`` s on measured q, q-dot (noise std (m, m/s))
+    and the platform pose, ``delay`` control periods late, its forces clipped to
+    +-``tau_limit`` N and held between updates (RK4, ``timestep``)."""
+    import mujoco
+
+    ref = controller.ref
+    mech = true_mech or ref.mech
+    x0, xd0, xdd0 = ref.motion(np.array([0.0]))
+    m = _load(mech, x_ref=x0[0], timestep=timestep)
+    data = mujoco.MjData(m.model)
+    qpos, qvel, _ = tree_state(mech, m, x0, xd0, xdd0)
+    data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
+    mujoco.mj_forward(m.model, data)
+    ids, rng = _ids(m.model), np.random.default_rng(seed)
+    with _quiet_mujoco():
+        rec = _run_loop(controller, m, data, ids, rng, control_dt, noise, delay, tau_limit,
+                        timestep)
+    return _judge(ref, rec, tol_q)
+
+
+@contextmanager
+def _quiet_mujoco():
+    """MuJoCo's warnings (printed by its C library) kept off stderr; the run records
+    divergence itself (data.warning)."""
+    import mujoco
+
+    old = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda msg: None)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(old)
+
+
+def _run_loop(controller, m, data, ids, rng, control_dt, noise, delay, tau_limit, timestep):
+    """The control loop of :func:`closed_loop`; returns the record."""
+    import mujoco
+
+    ref = controller.ref
+    bad = mujoco.mjtWarning.mjWARN_BADQACC
+    n_sub = max(1, int(round(control_dt / timestep)))
+    n = int(round(ref.duration / (n_sub * timestep)))
+    rec = {k: [] for k in ("t", "q", "pose", "tau", "gap")}
+    queue = []
+    for k in range(n):
+        q, qd, pose = _measure(m, data, ids, rng, noise)
+        rec["t"].append(data.time)
+        rec["q"].append(data.qpos[ids[0]] + m.q_ref)
+        rec["pose"].append(pose)
+        rec["gap"].append(float(np.max(np.abs(data.efc_pos[:data.nefc]))) if data.nefc else 0.0)
+        queue.append(controller(data.time, q, qd, pose))
+        u = queue.pop(0) if len(queue) > delay else ref.forces(np.array([data.time]))[0]
+        u = u if tau_limit is None else np.clip(u, -tau_limit, tau_limit)
+        rec["tau"].append(u)
+        if not np.all(np.isfinite(u)):
+            break
+        data.ctrl[:] = u
+        for _ in range(n_sub):
+            mujoco.mj_step(m.model, data)
+        if data.warning[bad].number:
+            rec["tau"][-1] = np.full(3, np.nan)  # MuJoCo reset a diverged state
+            break
+    return rec
+
+
+def _judge(ref, rec, tol_q) -> ClosedLoopResult:
+    """The record of a closed-loop run against the reference, and its verdict."""
+    t = np.array(rec["t"])
+    xr = ref.motion(t)[0]
+    P = kin.pose(ref.mech, xr)
+    q_ref = kin.inverse_kinematics(ref.mech, xr)
+    q = np.array(rec["q"])
+    R = np.array([r for r, _ in rec["pose"]])
+    p = np.array([v for _, v in rec["pose"]])
+    p_err = np.linalg.norm(p - P.p, axis=1)
+    R_err = np.arccos(np.clip((np.einsum("nij,nij->n", R, P.R) - 1) / 2, -1, 1))
+    tau, gap = np.array(rec["tau"]), np.array(rec["gap"])
+    err = np.max(np.abs(q - q_ref), axis=1)
+    checks = [(np.all(np.isfinite(tau)) and np.all(np.isfinite(q)) and len(t) > 0,
+               "a force or state became non-finite (the law is undefined there)"),
+              (np.all(err <= tol_q), f"leg tracking error {np.max(err):.3g} m > {tol_q:g} m"),
+              (np.all(p_err <= BRANCH_TOL_P) and np.all(R_err <= BRANCH_TOL_R),
+               f"platform off its planned branch (up to {np.max(p_err):.3g} m, "
+               f"{np.max(R_err):.3g} rad)"),
+              (np.all(gap <= GAP_TOL), f"a joint opened ({np.max(gap):.3g} m)")]
+    failed = [why for ok, why in checks if not ok]
+    at_ts = None
+    if ref.t_s and len(t):
+        at_ts = float(max(err[np.argmin(np.abs(t - ts))] for ts in ref.t_s))
+    fin = np.isfinite(tau)
+    return ClosedLoopResult(t, q_ref, q, p_err, R_err, tau, gap, not failed,
+                            failed[0] if failed else "crossed", float(np.sqrt(np.mean(err ** 2))),
+                            at_ts, float(np.max(np.abs(tau[fin]))) if fin.any() else float("nan"))
+
+
+def study(controller, levels, draws: int, seed: int = 0, progress=None, **run_kw) -> list:
+    """A Monte-Carlo robustness study: for each (rel, geometry) of ``levels``, ``draws``
+    closed-loop runs of ``controller`` on mechanisms perturbed by
+    :func:`rrps.model.perturbed` (draw 0 of a level with rel = geometry = 0 is the nominal
+    model). Returns [{'rel', 'geometry', 'success_rate', 'runs': [ClosedLoopResult]}];
+    ``progress()`` is called after each run."""
+    from rrps.model import perturbed
+
+    out = []
+    for li, (rel, geo) in enumerate(levels):
+        rng = np.random.default_rng([seed, li])
+        runs = []
+        for _ in range(draws):
+            p = perturbed(controller.ref.mech.params, rng, rel, geo)
+            runs.append(closed_loop(controller, Mechanism(p, controller.ref.mech.config),
+                                    seed=int(rng.integers(2 ** 31)), **run_kw))
+            if progress:
+                progress()
+        out.append({"rel": rel, "geometry": geo, "runs": runs,
+                    "success_rate": float(np.mean([r.success for r in runs]))})
     return out

@@ -12,6 +12,7 @@ condition, planned anyway with ``force``).
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -159,8 +160,12 @@ class Plan:
         pw["coefficients"] = [[seg[c] for c in varied] for seg in pw["coefficients"]]
         pw["coordinates"] = [names[c] for c in varied]
         finite = bool(np.all(np.isfinite(self.tau_max)))
+        cfg = self.mech.config
         d = {
-            "mechanism": self.mech.config.label(), "chart": self.mech.config.chart,
+            "mechanism": cfg.label(), "chart": cfg.chart,
+            "configuration": {"name": cfg.name, "alpha_deg": math.degrees(cfg.alpha),
+                              "beta_deg": math.degrees(cfg.beta), "chart": cfg.chart},
+            "params": dict(self.mech.params.__dict__),
             "family": self.family, "rule": self.rule, "status": self.status.value,
             "degree": self.motion.degree, "duration_s": self.duration,
             "knots": [{"t": k.t, "x": [float(v) for v in k.x]} for k in self.knots],

@@ -1,0 +1,108 @@
+"""Issue 10: closed-loop runs in MuJoCo (rrps.control, rrps.verify.closed_loop, rrps simulate).
+
+The issue's Configuration II motion is held to well under 1 mm by pd and computed; the
+Configuration III crossing plan (the reproduction's, 2 s) crosses with pd and crossing,
+tracking within 0.1 mm and 0.1 deg at t_s; computed force, which ignores the degeneracy,
+fails through t_s, and open loop fails everywhere: the check can fail.
+"""
+
+import contextlib
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+
+from rrps import control as ctl
+from rrps import verify as ver
+from rrps.cli import run
+from rrps.model import PARAM_RANGES, Configuration, Mechanism, Params, perturbed
+from rrps.trajectory import rest_to_rest
+
+D = math.radians
+pytestmark = pytest.mark.simulator
+
+
+@pytest.fixture(scope="module")
+def plan_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plan") / "p"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert run(["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
+                    "--through", "30,60,90", "--times", "0,1,2", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(plan_dir):
+    from rrps.io import load_plan
+
+    return load_plan(plan_dir / "plan.json")[1]
+
+
+def test_configuration_II_motion_is_held_in_closed_loop():
+    mech = Mechanism(config=Configuration.named("II", alpha=D(30), beta=D(30)))
+    motion = rest_to_rest(np.array([0, D(-20), 0]), np.array([0, D(-10), 0]), 1.0)
+    ref = ctl.reference_from_motion(mech, motion, 1.0)
+    for law in ("pd", "computed"):
+        r = ver.closed_loop(ctl.make(law, ref))
+        assert r.success and np.max(np.abs(r.q_sim - r.q_ref)) < 1e-3 and np.max(r.p_err) < 1e-3
+    r = ver.closed_loop(ctl.make("ff", ref))
+    assert not r.success and "leg tracking error" in r.reason
+
+
+def test_load_plan_gives_the_plans_forces(plan_dir, reference):
+    """plan.json -> the same motion and forces (the series near t_s) as plan.csv holds."""
+    tab = np.loadtxt(plan_dir / "plan.csv", delimiter=",", skiprows=1)
+    t = tab[::97, 0]
+    assert np.allclose(reference.motion(t)[0], tab[::97, 1:4], atol=1e-12)
+    assert np.allclose(reference.forces(t), tab[::97, 13:16], rtol=1e-7, atol=1e-7)
+    assert reference.t_s == (1.0,)
+
+
+def test_the_crossing_plan_crosses_with_pd_and_crossing(reference):
+    """Both cross; the best law (crossing) tracks within 0.1 mm and 0.1 deg at t_s. pd's
+    legs are as close (23 um) but its platform is 0.3 deg off there: near t_s the leg
+    lengths hardly fix the pose, and pd only sees the legs."""
+    for law in ("crossing", "pd"):
+        r = ver.closed_loop(ctl.make(law, reference))
+        k = int(np.argmin(np.abs(r.t - 1.0)))
+        assert r.success, (law, r.reason)
+        assert r.error_at_ts <= 1e-4
+        if law == "crossing":
+            assert r.R_err[k] <= D(0.1) and r.p_err[k] <= 1e-4
+
+
+def test_computed_force_fails_through_the_singularity(reference, plan_dir, tmp_path):
+    """A law that ignores the degeneracy fails, and rrps says so (exit 3, one line)."""
+    r = ver.closed_loop(ctl.make("computed", reference))
+    assert not r.success and r.t[-1] < 1.1  # it breaks down at t_s = 1 s
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--controller",
+                    "computed", "--out", str(tmp_path / "s")])
+    assert code == 3 and err.getvalue().count("\n") == 1 and not (tmp_path / "s").exists()
+
+
+def test_a_small_study_from_the_command_line(plan_dir, tmp_path):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--controller", "pd",
+                    "--perturb", "0.05", "--geometry", "0.0005", "--draws", "2", "--seed", "3",
+                    "--out", str(tmp_path / "s"), "--json"])
+    d = json.loads(out.getvalue())
+    assert code == 0 and d["controller"] == "pd" and d["draws"] == 2
+    assert 0 <= d["success_rate"] <= 1 and len(d["per_draw"]) == 2
+    assert {"success", "rms_error", "error_at_ts", "peak_tau"} <= set(d["per_draw"][0])
+    assert (tmp_path / "s" / "bands.png").exists() and (tmp_path / "s" / "success.png").exists()
+
+
+def test_perturbed_mechanisms():
+    p = Params()
+    assert perturbed(p, np.random.default_rng(0), 0.0, 0.0) == p
+    a = perturbed(p, np.random.default_rng(5), 0.1, 1e-3)
+    b = perturbed(p, np.random.default_rng(5), 0.1, 1e-3)
+    assert a == b and a != p
+    assert abs(a.a - p.a) <= 1e-3 and abs(a.m_p / p.m_p - 1) <= 0.1 + 1e-12
+    for k, (lo, hi, _) in PARAM_RANGES.items():
+        assert lo <= getattr(a, k) <= hi
