@@ -6,7 +6,8 @@ actuator forces tau (3,), N. Every law follows a :class:`Reference`: the planned
 x(t) and its feedforward forces (the plan's, exact near each t_s). Gains follow one rule:
 error dynamics e-ddot + 2 zeta omega e-dot + omega^2 e = 0, natural frequency ``omega``
 (rad/s) and damping ``zeta``; in actuator space the matrices are scaled by the inertia
-M_q = d tau / d q-ddot of the model at the start pose, so the rule holds per mode.
+M_q = d tau / d q-ddot of the model along the reference (scheduled on a grid of
+SCHEDULE_POINTS instants), so the rule holds per mode wherever the robot is.
 
 Laws (``CONTROLLERS``):
 
@@ -84,6 +85,31 @@ def actuator_inertia(mech: Mechanism, x, xd, xdd, h: float = 1e-6) -> np.ndarray
     return T @ np.linalg.inv(Jq)
 
 
+#: grid of the gain schedule, instants over the duration; and the largest condition
+#: number of dq/dx at which M_q is trusted (nearer a singularity the schedule holds the
+#: nearest trusted value)
+SCHEDULE_POINTS = 801
+SCHEDULE_COND = 1e6
+#: the gains at t use the softest M_q within this many grid instants of t: M_q grows
+#: without bound towards a physical singularity, and gains stiffer than the local inertia
+#: go unstable at a 1 ms control period
+SCHEDULE_SPREAD = 3
+
+
+def _inertia_schedule(ref: Reference):
+    """(t (K,), M_q (K, 3, 3)) along the reference, singular instants left out."""
+    t = np.linspace(0.0, ref.duration, SCHEDULE_POINTS)
+    x, xd, xdd = ref.motion(t)
+    keep, Ms = [], []
+    for k in range(len(t)):
+        q = kin.inverse_kinematics(ref.mech, x[k])
+        if np.linalg.cond(kin.jacobian_A(ref.mech, x[k]) / (2 * q[:, None])) > SCHEDULE_COND:
+            continue
+        keep.append(t[k])
+        Ms.append(actuator_inertia(ref.mech, x[k], xd[k], xdd[k]))
+    return np.array(keep), np.array(Ms)
+
+
 @dataclass
 class Controller:
     """A law of ``CONTROLLERS`` bound to a reference; call it as
@@ -99,8 +125,16 @@ class Controller:
     def __post_init__(self):
         if self.law not in CONTROLLERS:
             raise BadValue("controller", self.law, f"one of {', '.join(CONTROLLERS)}")
-        x0, xd0, xdd0 = (a[0] for a in self.ref.motion(np.array([0.0])))
-        M = actuator_inertia(self.ref.mech, x0, xd0, xdd0)
+        self._t, self._M = _inertia_schedule(self.ref)
+        self._gains_at(0.0)
+
+    def _gains_at(self, t: float) -> None:
+        """K_p = omega^2 M_q, K_d = 2 zeta omega M_q with M_q of the reference at the
+        nearest grid instant (gain scheduling: M_q changes by an order of magnitude along
+        a crossing, and fixed gains from one pose go unstable at a 1 ms control period)."""
+        k = int(np.argmin(np.abs(self._t - t)))
+        near = self._M[max(0, k - SCHEDULE_SPREAD):k + SCHEDULE_SPREAD + 1]
+        M = min(near, key=lambda m: np.linalg.norm(m, 2))  # the softest nearby: never too stiff
         w, z = self.gains.omega, self.gains.zeta
         self.Kp, self.Kd = w * w * M, 2 * z * w * M
 
@@ -112,6 +146,7 @@ class Controller:
         if self.law == "ff":
             return self.ref.forces(np.array([t]))[0]
         if self.law == "pd" or (self.law == "crossing" and self._near_crossing(t)):
+            self._gains_at(t)
             mech = self.ref.mech
             q_ref = kin.inverse_kinematics(mech, x)
             qd_ref = kin.q_velocity(mech, x, xd)
