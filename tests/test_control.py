@@ -106,3 +106,25 @@ def test_perturbed_mechanisms():
     assert abs(a.a - p.a) <= 1e-3 and abs(a.m_p / p.m_p - 1) <= 0.1 + 1e-12
     for k, (lo, hi, _) in PARAM_RANGES.items():
         assert lo <= getattr(a, k) <= hi
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("key", ["I_54.7_paper", "I_60", "II_30_30", "III"])
+def test_every_reproduction_crossing_in_closed_loop(key):
+    """The reproduction's crossings (rrps' plans at 2 s), nominal model, the crossing
+    law: each crosses, legs within 0.1 mm and platform within 0.1 deg at every t_s.
+    (II_45_45's plan, whose q-ddot peaks at 448 m/s^2 and which the planner already flags,
+    is not tracked at a 1 ms control period: see the README.)"""
+    from rrps import paper
+    from rrps.report import CROSSING_CASES, _case_knots, _timed_plan
+
+    paths = {c["key"]: c for c in paper.paper_paths()}
+    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
+    mech = Mechanism(Params(), paths[key]["config"])
+    p, _ = _timed_plan(mech, _case_knots(mech, paths[key], paper.PAPER_PLANS[pkey], how))
+    ref = ctl.reference_from_plan(p)
+    r = ver.closed_loop(ctl.make("crossing", ref))
+    assert r.success, r.reason
+    for ts in ref.t_s:
+        k = int(np.argmin(np.abs(r.t - ts)))
+        assert np.max(np.abs(r.q_sim[k] - r.q_ref[k])) <= 1e-4 and r.R_err[k] <= D(0.1)

@@ -119,23 +119,34 @@ class Controller:
     ref: Reference
     gains: Gains = field(default_factory=Gains)
     window: float = 0.05
+    control_dt: float = 1e-3
     Kp: np.ndarray = field(init=False)
     Kd: np.ndarray = field(init=False)
 
     def __post_init__(self):
         if self.law not in CONTROLLERS:
             raise BadValue("controller", self.law, f"one of {', '.join(CONTROLLERS)}")
-        self._t, self._M = _inertia_schedule(self.ref)
-        self._gains_at(0.0)
+        if self.law in ("pd", "crossing"):  # the laws with feedback on q
+            self._t, self._M = _inertia_schedule(self.ref)
+            self._gains_at(0.0)
+        else:
+            self.Kp = self.Kd = np.zeros((3, 3))
 
     def _gains_at(self, t: float) -> None:
-        """K_p = omega^2 M_q, K_d = 2 zeta omega M_q with M_q of the reference at the
-        nearest grid instant (gain scheduling: M_q changes by an order of magnitude along
-        a crossing, and fixed gains from one pose go unstable at a 1 ms control period)."""
+        """K_p = omega^2 M, K_d = 2 zeta omega M with M the start pose's M_q, scaled down
+        where the reference's local M_q (the softest within SCHEDULE_SPREAD grid instants)
+        is so much lighter that K_d dt / M_local would exceed 1 at the control period dt.
+        Measured on the Configuration III plan, 20 draws at 5 % model error: following
+        M_q(t) itself gave 38 % success and median peaks of 540 N (it grows without bound
+        towards t_s); capping it at the start's norm 15 %; the start's gains 94 %, but they
+        go unstable after I_60's crossing at 1 ms, which this limit prevents."""
         k = int(np.argmin(np.abs(self._t - t)))
         near = self._M[max(0, k - SCHEDULE_SPREAD):k + SCHEDULE_SPREAD + 1]
-        M = min(near, key=lambda m: np.linalg.norm(m, 2))  # the softest nearby: never too stiff
+        local = min(near, key=lambda m: np.linalg.norm(m, 2))  # the softest nearby
         w, z = self.gains.omega, self.gains.zeta
+        ratio = np.linalg.norm(np.linalg.solve(local, self._M[0]), 2)
+        limit = 1.0 / (2 * z * w * self.control_dt)  # K_d dt / M_local <= 1
+        M = self._M[0] * min(1.0, limit / ratio)
         self.Kp, self.Kd = w * w * M, 2 * z * w * M
 
     def _near_crossing(self, t: float) -> bool:
