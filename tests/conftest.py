@@ -36,3 +36,17 @@ def random_x(mech, rng, n=None):
     if mech.config.name == "III":
         x[..., 2] = rng.uniform(0.2, 0.45, shape[:-1])
     return x
+
+
+def plan_iii(folder, times: str):
+    """``rrps plan`` of Configuration III's crossing (theta 30 -> 60 -> 90 deg at the
+    paper's z) at ``times`` into ``folder``; returns the folder."""
+    import contextlib
+    import io
+
+    from rrps.cli import run
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert run(["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
+                    "--through", "30,60,90", "--times", times, "--out", str(folder)]) == 0
+    return folder

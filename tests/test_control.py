@@ -20,17 +20,15 @@ from rrps.cli import run
 from rrps.model import PARAM_RANGES, Configuration, Mechanism, Params, perturbed
 from rrps.trajectory import rest_to_rest
 
+from .conftest import plan_iii
+
 D = math.radians
 pytestmark = pytest.mark.simulator
 
 
 @pytest.fixture(scope="module")
 def plan_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("plan") / "p"
-    with contextlib.redirect_stdout(io.StringIO()):
-        assert run(["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
-                    "--through", "30,60,90", "--times", "0,1,2", "--out", str(out)]) == 0
-    return out
+    return plan_iii(tmp_path_factory.mktemp("plan") / "p", "0,1,2")
 
 
 @pytest.fixture(scope="module")

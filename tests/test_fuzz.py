@@ -35,6 +35,8 @@ from hypothesis import strategies as st
 
 from rrps.cli import run
 
+from .conftest import plan_iii
+
 pytestmark = pytest.mark.slow
 
 #: longest a single invocation may take before it counts as a hang, s
@@ -421,11 +423,7 @@ def test_fuzz_reproduce(data):
 @pytest.fixture(scope="module")
 def fast_plan(tmp_path_factory):
     """plan.json of a short Configuration III crossing (1 s), for the simulate fuzz."""
-    out = tmp_path_factory.mktemp("fuzzplan") / "p"
-    with contextlib.redirect_stdout(io.StringIO()):
-        assert run(["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
-                    "--through", "30,60,90", "--times", "0,0.634,1", "--out", str(out)]) == 0
-    return str(out / "plan.json")
+    return str(plan_iii(tmp_path_factory.mktemp("fuzzplan") / "p", "0,0.634,1") / "plan.json")
 
 
 SIM_FIELDS = [
