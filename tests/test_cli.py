@@ -139,6 +139,6 @@ def test_help_lists_every_command_with_a_whole_sentence(capsys):
     assert run(["--help"]) == 0
     out = capsys.readouterr().out
     commands = out.split("Commands:")[1].strip().splitlines()
-    assert len(commands) == 9
+    assert len(commands) == 10
     for line in commands:
         assert line.rstrip().endswith(".") and not line.rstrip().endswith("..."), line

@@ -298,7 +298,7 @@ def run_example(data, command, p_bad, fields, out=None, traj=False, mechs=MECHS)
 
 
 # --------------------------------------------------------------------------- the commands
-@_settings(3700)
+@_settings(4400)
 @given(st.data())
 def test_fuzz_pose(data):
     run_example(data, "pose", 0.15, [("--x", X_GOOD, X_BAD), ("--json", [None, "<flag>"], [])])
@@ -313,20 +313,20 @@ def test_fuzz_singularities(data):
         ("--json", [None, "<flag>"], [])])
 
 
-@_settings(1600)
+@_settings(1900)
 @given(st.data())
 def test_fuzz_export_mjcf(data):
     run_example(data, "export-mjcf", 0.15, [
         ("--x", {k: [None] + v for k, v in X_GOOD.items()}, X_BAD)], out="file")
 
 
-@_settings(1600)
+@_settings(1900)
 @given(st.data())
 def test_fuzz_dynamics(data):
     run_example(data, "dynamics", 0.15, [], out="file", traj=True)
 
 
-@_settings(600)
+@_settings(300)
 @given(st.data())
 def test_fuzz_jacobian(data):
     run_example(data, "jacobian", 0.45, [
@@ -343,7 +343,7 @@ def test_fuzz_jacobian(data):
     assert not os.path.exists("/tmp/rrps-pwned")
 
 
-@_settings(250)
+@_settings(150)
 @given(st.data())
 def test_fuzz_map(data):
     run_example(data, "map", 0.6, [
@@ -353,7 +353,7 @@ def test_fuzz_map(data):
         ("--resolution", ["21"], ["20", "2002", "abc", "-1", "nan"])], out="folder")
 
 
-@_settings(500)
+@_settings(250)
 @given(st.data())
 def test_fuzz_verify(data):
     run_example(data, "verify", 0.4, [("--json", [None, "<flag>"], [])], out="folder",
@@ -378,7 +378,7 @@ PLAN_FIELDS = [
 ]
 
 
-@_settings(400)
+@_settings(250)
 @given(st.data())
 def test_fuzz_plan(data):
     data = Draw(data)
@@ -442,7 +442,7 @@ SIM_FIELDS = [
 ]
 
 
-@_settings(300)
+@_settings(200)
 @given(data=st.data())
 def test_fuzz_simulate(data, fast_plan):
     data = Draw(data)

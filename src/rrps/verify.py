@@ -452,10 +452,41 @@ def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: floa
     data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
     mujoco.mj_forward(m.model, data)
     ids, rng = _ids(m.model), np.random.default_rng(seed)
-    with _quiet_mujoco():
-        rec = _run_loop(controller, m, data, ids, rng, control_dt, noise, delay, tau_limit,
-                        timestep)
+    n_sub = max(1, int(round(control_dt / timestep)))
+    controller.ref = _on_grid(ref, n_sub * timestep)  # the reference, evaluated once
+    try:
+        with _quiet_mujoco():
+            rec = _run_loop(controller, m, data, ids, rng, control_dt, noise, delay,
+                            tau_limit, timestep)
+    finally:
+        controller.ref = ref
     return _judge(ref, rec, tol_q)
+
+
+class _Grid:
+    """``f(t)`` looked up on a grid of control instants (computed in one batch), and
+    computed at any other t."""
+
+    def __init__(self, f, grid: np.ndarray):
+        self.f, self.grid, self.dt = f, grid, float(grid[1] - grid[0]) if len(grid) > 1 else 1.0
+        self.values = f(grid)
+
+    def __call__(self, t):
+        t = np.asarray(t, float)
+        k = np.rint(t / self.dt).astype(int)
+        if np.all((k >= 0) & (k < len(self.grid))) and np.allclose(self.grid[np.clip(
+                k, 0, len(self.grid) - 1)], t, rtol=0, atol=1e-9):
+            v = self.values
+            return tuple(a[k] for a in v) if isinstance(v, tuple) else v[k]
+        return self.f(t)
+
+
+def _on_grid(ref, dt: float):
+    """``ref`` with its motion and forces precomputed at the control instants."""
+    from dataclasses import replace
+
+    grid = np.arange(int(round(ref.duration / dt)) + 1) * dt
+    return replace(ref, motion=_Grid(ref.motion, grid), forces=_Grid(ref.forces, grid))
 
 
 @contextmanager
