@@ -297,10 +297,8 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
     """
     import mujoco
 
-    m = _load(mech, x_ref=traj(np.array([0.0]))[0][0])
+    m, data = _start(mech, traj, timestep)
     model = m.model
-    model.opt.timestep = timestep
-    data = mujoco.MjData(model)
     steps = int(round(t_end / timestep))
     tm = (np.arange(steps) + 0.5) * timestep
     x, xd, xdd = traj(tm)
@@ -310,17 +308,8 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
         xs, xds, _ = traj(t_start)
         q_ref = kin.inverse_kinematics(mech, xs)
         qd_ref = kin.q_velocity(mech, xs, xds)
-    x0, xd0, xdd0 = traj(np.array([0.0]))
-    qpos, qvel, _ = tree_state(mech, m, x0, xd0, xdd0)
-    data.qpos[:] = qpos[0]
-    data.qvel[:] = qvel[0]
-    mujoco.mj_forward(model, data)
-    slides = [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"slide{i + 1}")]
-              for i in range(3)]
-    pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "platform")
+    slides, dslides, pid = _ids(model)
     ts, qs, ps, Rs = [], [], [], []
-    dslides = [model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
-                                                  f"slide{i + 1}")] for i in range(3)]
     for k in range(steps):
         u = tau[k]
         if kp or kd:
@@ -423,6 +412,19 @@ def _measure(m: _Model, data, ids, rng, noise) -> tuple:
     return q, qd, (data.xmat[pid].reshape(3, 3).copy(), data.xpos[pid].copy())
 
 
+def _start(mech: Mechanism, traj, timestep: float):
+    """(model, data): MuJoCo's model of ``mech`` at the planned state of ``traj`` at t = 0."""
+    import mujoco
+
+    x0, xd0, xdd0 = traj(np.array([0.0]))
+    m = _load(mech, x_ref=x0[0], timestep=timestep)
+    data = mujoco.MjData(m.model)
+    qpos, qvel, _ = tree_state(mech, m, x0, xd0, xdd0)
+    data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
+    mujoco.mj_forward(m.model, data)
+    return m, data
+
+
 def _ids(model):
     import mujoco
 
@@ -444,20 +446,14 @@ def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: floa
     import mujoco
 
     ref = controller.ref
-    mech = true_mech or ref.mech
-    x0, xd0, xdd0 = ref.motion(np.array([0.0]))
-    m = _load(mech, x_ref=x0[0], timestep=timestep)
-    data = mujoco.MjData(m.model)
-    qpos, qvel, _ = tree_state(mech, m, x0, xd0, xdd0)
-    data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
-    mujoco.mj_forward(m.model, data)
+    m, data = _start(true_mech or ref.mech, ref.motion, timestep)
     ids, rng = _ids(m.model), np.random.default_rng(seed)
     n_sub = max(1, int(round(control_dt / timestep)))
     controller.ref = _on_grid(ref, n_sub * timestep)  # the reference, evaluated once
     try:
         with _quiet_mujoco():
-            rec = _run_loop(controller, m, data, ids, rng, control_dt, noise, delay,
-                            tau_limit, timestep)
+            rec = _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit,
+                            timestep)
     finally:
         controller.ref = ref
     return _judge(ref, rec, tol_q)
@@ -503,13 +499,13 @@ def _quiet_mujoco():
         mujoco.set_mju_user_warning(old)
 
 
-def _run_loop(controller, m, data, ids, rng, control_dt, noise, delay, tau_limit, timestep):
-    """The control loop of :func:`closed_loop`; returns the record."""
+def _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit, timestep):
+    """The control loop of :func:`closed_loop` (``n_sub`` steps per control period);
+    returns the record."""
     import mujoco
 
     ref = controller.ref
     bad = mujoco.mjtWarning.mjWARN_BADQACC
-    n_sub = max(1, int(round(control_dt / timestep)))
     n = int(round(ref.duration / (n_sub * timestep)))
     rec = {k: [] for k in ("t", "q", "pose", "tau", "gap")}
     queue = []
