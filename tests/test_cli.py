@@ -129,8 +129,15 @@ def test_reproduce_quick(tmp_path, capsys):
     assert "Eq. 23" in html and "Eq. 34" in html
     pts = summary["cases"]["III"]["points"]
     assert any(p["kind"] == "physical" and abs(p["value"] - math.pi / 3) < 1e-9 for p in pts)
-    for f in ("III_cartesian.png", "I_54.7_paper_workspace.png", "II_30_30_orientation.svg"):
+    for f in ("III_cartesian.png", "I_54.7_paper_workspace.png", "II_30_30_orientation.svg",
+              "III_closed_loop.png", "robustness_success.png", "robustness_pd/bands.png"):
         assert (tmp_path / f).exists()
+    cr = summary["crossings"]
+    for key in ("I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"):  # issue 10, item 6
+        assert cr[key]["mujoco"]["closed_loop"]["tracked"], key
+    rob = cr["robustness"]
+    assert set(rob) == {"ff", "pd", "computed", "crossing"} and "Robustness" in html
+    assert rob["ff"]["success_rate"] == rob["computed"]["success_rate"] == 0
 
 
 def test_help_lists_every_command_with_a_whole_sentence(capsys):

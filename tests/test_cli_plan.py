@@ -189,11 +189,12 @@ def test_multi_dof_plan(tmp_path, capsys):
 @pytest.mark.simulator
 def test_plan_verify(tmp_path, capsys):
     """--verify: MuJoCo's inverse dynamics agree on the crossing (MAE < 0.01 N per leg) and
-    the forward run crosses following the plan."""
+    the closed-loop run (the crossing law) crosses following the plan."""
     assert run(["plan", *FAST, "--family", "polynomial", "--bounds", "theta=0.5:120",
                 "--verify", "--out", str(tmp_path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     mj = d["mujoco"]
     assert max(mj["mae_N"]) < 0.01 and mj["excluded_s"] == [d["boundary"]["t_s"]]
-    assert mj["forward"]["drift_q_m"] < 1e-3
+    assert mj["closed_loop"]["success"] and mj["closed_loop"]["rms_error_m"] < 1e-3
     assert (tmp_path / "plan_forces_after_mujoco.png").exists()
+    assert (tmp_path / "plan_closed_loop.png").exists()

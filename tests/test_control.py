@@ -1,10 +1,9 @@
 """Issue 10: closed-loop runs in MuJoCo (rrps.control, rrps.verify.closed_loop, rrps simulate).
 
-The issue's Configuration II motion is held to well under 1 mm by pd and computed; the
-Configuration III crossing plan (the reproduction's, 2 s) crosses with pd and crossing,
-tracking within 0.1 mm and 0.1 deg at t_s; computed force, which ignores the degeneracy,
-fails through t_s, and open loop fails everywhere: the check can fail.
-"""
+The issue's Configuration II motion is held to well under 1 mm by pd and computed; every
+crossing of the reproduction crosses with the crossing law (damped least-squares computed
+force), tracking within 0.1 mm and 0.1 deg at t_s; computed force, which ignores the
+degeneracy, fails through t_s, and open loop fails everywhere: the check can fail."""
 
 import contextlib
 import io
@@ -18,6 +17,7 @@ from rrps import control as ctl
 from rrps import verify as ver
 from rrps.cli import run
 from rrps.model import PARAM_RANGES, Configuration, Mechanism, Params, perturbed
+from rrps.paper import PAPER_PLANS, paper_paths
 from rrps.trajectory import rest_to_rest
 
 from .conftest import plan_iii
@@ -60,8 +60,8 @@ def test_load_plan_gives_the_plans_forces(plan_dir, reference):
 
 def test_the_crossing_plan_crosses_with_pd_and_crossing(reference):
     """Both cross; the best law (crossing) tracks within 0.1 mm and 0.1 deg at t_s. pd's
-    legs are as close (23 um) but its platform is 0.3 deg off there: near t_s the leg
-    lengths hardly fix the pose, and pd only sees the legs."""
+    legs are close too but its platform is further off there: near t_s the leg lengths
+    hardly fix the pose, and pd only sees the legs."""
     for law in ("crossing", "pd"):
         r = ver.closed_loop(ctl.make(law, reference))
         k = int(np.argmin(np.abs(r.t - 1.0)))
@@ -107,26 +107,48 @@ def test_perturbed_mechanisms():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("key", ["I_54.7_paper", "I_60", pytest.param(
-    "II_30_30", marks=pytest.mark.xfail(strict=True, reason="it crosses, legs within 0.07 "
-                                        "mm, but the platform is 0.133 deg off at t_s: the "
-                                        "issue's 0.1 deg target is missed")), "III"])
+@pytest.mark.parametrize("key", ["I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"])
 def test_every_reproduction_crossing_in_closed_loop(key):
     """The reproduction's crossings (rrps' plans at 2 s), nominal model, the crossing
-    law: each crosses, legs within 0.1 mm and platform within 0.1 deg at every t_s
-    (II_30_30 misses the rotation target: a strict xfail, so meeting it will be noticed).
-    (II_45_45's plan, whose q-ddot peaks at 448 m/s^2 and which the planner already flags,
-    is not tracked at a 1 ms control period: see the README.)"""
-    from rrps import paper
-    from rrps.report import CROSSING_CASES, _case_knots, _timed_plan
+    law: each crosses, legs within 0.1 mm and platform within 0.1 deg at every t_s."""
+    from rrps.report import case_plan, closed_loop_check
 
-    paths = {c["key"]: c for c in paper.paper_paths()}
-    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
-    mech = Mechanism(Params(), paths[key]["config"])
-    p, _ = _timed_plan(mech, _case_knots(mech, paths[key], paper.PAPER_PLANS[pkey], how))
-    ref = ctl.reference_from_plan(p)
-    r = ver.closed_loop(ctl.make("crossing", ref))
+    paths = {c["key"]: c for c in paper_paths()}
+    p, _ = case_plan(Mechanism(Params(), paths[key]["config"]), key)
+    r, d = closed_loop_check(p)
     assert r.success, r.reason
-    for ts in ref.t_s:
+    assert d["tracked"] and len(d["t_s"]) == len(p.crossings) > 0
+    for ts in d["t_s"]:
         k = int(np.argmin(np.abs(r.t - ts)))
         assert np.max(np.abs(r.q_sim[k] - r.q_ref[k])) <= 1e-4 and r.R_err[k] <= D(0.1)
+
+
+@pytest.mark.slow
+def test_the_at_ts_check_can_fail():
+    """The same check on II_45_45 at the planner's default tie-break (legs at 448 m/s^2)
+    misses: the closed loop loses 1.2 mm of leg tracking, and the check says so."""
+    from rrps.report import CROSSING_CASES, _case_knots, _timed_plan, closed_loop_check
+
+    case = next(c for c in paper_paths() if c["key"] == "II_45_45")
+    mech = Mechanism(Params(), case["config"])
+    how = next(c[2] for c in CROSSING_CASES if c[0] == "II_45_45")
+    p, _ = _timed_plan(mech, _case_knots(mech, case, PAPER_PLANS["II_45_45"], how))
+    r, d = closed_loop_check(p)
+    assert not r.success and not d["tracked"] and "leg tracking error" in r.reason
+
+
+def test_the_crossing_law_is_computed_force_away_from_singularities():
+    """Far from any singularity the damped solve changes computed force by about
+    DAMPING^2 (the Config II motion of issue 10, measured pose = planned pose)."""
+    mech = Mechanism(config=Configuration.named("II", alpha=D(30), beta=D(30)))
+    motion = rest_to_rest(np.array([0, D(-20), 0]), np.array([0, D(-10), 0]), 1.0)
+    ref = ctl.reference_from_motion(mech, motion, 1.0)
+    from rrps import kinematics as kin
+
+    x = motion(np.array([0.4]))[0][0] + np.array([0.0, 1e-3, 0.0])  # 1 mrad off
+    P = kin.pose(mech, x[None])
+    pose = (P.R[0], P.p[0])
+    q, qd = kin.inverse_kinematics(mech, x), np.zeros(3)
+    a, b = (ctl.make(law, ref)(0.4, q, qd, pose) for law in ("computed", "crossing"))
+    assert np.all(np.isfinite(a)) and np.linalg.norm(a - b) <= 1e-3 * np.linalg.norm(a)
+    assert np.linalg.norm(a - b) > 0  # the damping does act

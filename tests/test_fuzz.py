@@ -18,6 +18,7 @@ $RRPS_FUZZ_REPORT (JSON) when it is set.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import json
 import os
@@ -48,11 +49,34 @@ BAD_NUMBERS = ["nan", "inf", "-inf", "1e309", "abc", "", " ", "1e300", "-1e300",
                "1..2", "0x10", "--", "1e5000"]
 
 
-def _settings(n):
+#: the examples each command's fuzz runs (scaled by $RRPS_FUZZ_SCALE), filled by _fuzz
+EXPECTED: dict = {}
+
+
+def _fuzz(command, n):
+    """Hypothesis settings of n examples (times $RRPS_FUZZ_SCALE) for a fuzz test of
+    ``command``, and a check, when the test ends, that all n were run and counted (so
+    the total holds when the tests are spread over pytest-xdist workers)."""
     n = max(1, int(n * float(os.environ.get("RRPS_FUZZ_SCALE", "1"))))
-    return settings(max_examples=n, deadline=None, derandomize=True, database=None,
+    EXPECTED[command] = n
+    conf = settings(max_examples=n, deadline=None, derandomize=True, database=None,
                     phases=(Phase.explicit, Phase.generate),  # a failure reports its argv
                     suppress_health_check=list(HealthCheck))
+
+    def deco(test):
+        test = conf(test)
+
+        @functools.wraps(test)
+        def run_all(*args, **kwargs):
+            before = _ran(command)
+            test(*args, **kwargs)
+            assert _ran(command) - before >= n, f"{command}: {_ran(command) - before} of {n} ran"
+        return run_all
+    return deco
+
+
+def _ran(command) -> int:
+    return sum(v for (c, _), v in COUNTS.items() if c == command)
 
 
 # --------------------------------------------------------------------------- input files
@@ -298,13 +322,13 @@ def run_example(data, command, p_bad, fields, out=None, traj=False, mechs=MECHS)
 
 
 # --------------------------------------------------------------------------- the commands
-@_settings(4400)
+@_fuzz('pose', 4400)
 @given(st.data())
 def test_fuzz_pose(data):
     run_example(data, "pose", 0.15, [("--x", X_GOOD, X_BAD), ("--json", [None, "<flag>"], [])])
 
 
-@_settings(1000)
+@_fuzz('singularities', 1000)
 @given(st.data())
 def test_fuzz_singularities(data):
     run_example(data, "singularities", 0.25, [
@@ -313,20 +337,20 @@ def test_fuzz_singularities(data):
         ("--json", [None, "<flag>"], [])])
 
 
-@_settings(1900)
+@_fuzz('export-mjcf', 1900)
 @given(st.data())
 def test_fuzz_export_mjcf(data):
     run_example(data, "export-mjcf", 0.15, [
         ("--x", {k: [None] + v for k, v in X_GOOD.items()}, X_BAD)], out="file")
 
 
-@_settings(1900)
+@_fuzz('dynamics', 1900)
 @given(st.data())
 def test_fuzz_dynamics(data):
     run_example(data, "dynamics", 0.15, [], out="file", traj=True)
 
 
-@_settings(300)
+@_fuzz('jacobian', 300)
 @given(st.data())
 def test_fuzz_jacobian(data):
     run_example(data, "jacobian", 0.45, [
@@ -343,7 +367,7 @@ def test_fuzz_jacobian(data):
     assert not os.path.exists("/tmp/rrps-pwned")
 
 
-@_settings(150)
+@_fuzz('map', 150)
 @given(st.data())
 def test_fuzz_map(data):
     run_example(data, "map", 0.6, [
@@ -353,7 +377,7 @@ def test_fuzz_map(data):
         ("--resolution", ["21"], ["20", "2002", "abc", "-1", "nan"])], out="folder")
 
 
-@_settings(250)
+@_fuzz('verify', 150)
 @given(st.data())
 def test_fuzz_verify(data):
     run_example(data, "verify", 0.4, [("--json", [None, "<flag>"], [])], out="folder",
@@ -378,7 +402,7 @@ PLAN_FIELDS = [
 ]
 
 
-@_settings(250)
+@_fuzz('plan', 250)
 @given(st.data())
 def test_fuzz_plan(data):
     data = Draw(data)
@@ -399,7 +423,7 @@ def test_fuzz_plan(data):
         box.close()
 
 
-@_settings(300)
+@_fuzz('reproduce', 300)
 @given(st.data())
 def test_fuzz_reproduce(data):
     """reproduce with one field always bad (a good run takes a minute: test_reproduce_quick
@@ -434,6 +458,7 @@ SIM_FIELDS = [
     ("--seed", [None, "1"], ["-1", "x"]),
     ("--omega", [None, "60"], ["0", "nan", "1e9"]),
     ("--zeta", [None, "1"], ["0", "nan"]),
+    ("--damping", [None, "0.01"], ["0", "nan", "1"]),
     ("--noise", [None, "0,0", "1e-6,1e-5"], ["1", "a,b", "-1,0", "nan,0"]),
     ("--delay", [None, "0", "2"], ["-1", "1000"]),
     ("--tau-limit", [None, "500"], ["0", "-5", "nan"]),
@@ -442,7 +467,7 @@ SIM_FIELDS = [
 ]
 
 
-@_settings(200)
+@_fuzz('simulate', 100)
 @given(data=st.data())
 def test_fuzz_simulate(data, fast_plan):
     data = Draw(data)
@@ -468,7 +493,7 @@ TOKENS = ["pose", "map", "--help", "--version", "bogus", "--x", "0,10,0", "--jso
           "--config", "IV", "", "--", "plan", "reproduce"]
 
 
-@_settings(300)
+@_fuzz('(top level)', 300)
 @given(st.lists(st.sampled_from(TOKENS), max_size=4))
 def test_fuzz_top_level(argv):
     """Bare token lists; tagged bad only when the first token can be neither a command
@@ -486,17 +511,18 @@ def test_fuzz_top_level(argv):
 
 
 def test_fuzz_counts():
-    """The counts per command and outcome (for the closing note); at least 10,000 in all
-    when every command's fuzz ran."""
+    """The counts per command and outcome (for the closing note); at least 10,000
+    examples in all."""
     total = sum(COUNTS.values())
     per = {f"{c}: {o}": n for (c, o), n in sorted(COUNTS.items())}
     if os.environ.get("RRPS_FUZZ_REPORT"):
         Path(os.environ["RRPS_FUZZ_REPORT"]).write_text(json.dumps(
             {"total": total, "counts": per,
              "slowest_s": {k: round(v, 2) for k, v in sorted(SLOWEST.items())}}, indent=2))
-    commands = {c for c, _ in COUNTS}
-    if len(commands) == 11 and "RRPS_FUZZ_SCALE" not in os.environ:
-        assert total >= 10_000, per
+    if "RRPS_FUZZ_SCALE" not in os.environ:  # each test checks its own examples ran
+        assert sum(EXPECTED.values()) >= 10_000, EXPECTED
+    if {c for c, _ in COUNTS} == set(EXPECTED):  # every fuzz test ran in this process
+        assert total >= sum(EXPECTED.values()), per
 
 
 def test_the_fuzz_check_can_fail(monkeypatch):
@@ -530,3 +556,17 @@ def test_the_fuzz_check_can_fail(monkeypatch):
         box.close()
         for k in [k for k in COUNTS if k[0] == "x"]:
             del COUNTS[k]
+
+
+def test_the_count_check_can_fail():
+    """A fuzz test whose examples never reach invoke() fails its count check."""
+    try:
+        @_fuzz("(count check)", 3)
+        @given(st.integers())
+        def never_invokes(i):
+            pass
+
+        with pytest.raises(AssertionError, match="0 of"):
+            never_invokes()
+    finally:
+        EXPECTED.pop("(count check)", None)

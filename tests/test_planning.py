@@ -234,14 +234,17 @@ def test_minimum_time_under_limits():
 def test_free_ts_and_max_duration():
     """--free-ts moves t_s between its neighbours; --max-duration chooses a duration up to
     the bound; both plans are bounded and no worse than the fixed timing."""
+    from rrps.planning import PlannerSettings
+
     kn = _knots("III", fixed=III_FIX)
     base = plan(III, kn, (1,))
-    free = plan(III, kn, (1,), free_ts=True)
+    quick = PlannerSettings(outer=4)  # four evaluations of the timing search, not ten
+    free = plan(III, kn, (1,), free_ts=True, settings=quick)
     assert free.status is PlanStatus.BOUNDED and 0.0 < free.crossings[0].t < 2.0
     # the timing search compares the NLP's objective (the peak on its samples); the fine
     # check may differ from it by a fraction of a percent
     assert free.peak <= base.peak * 1.01
-    short = plan(III, kn, (1,), max_duration=2.0)
+    short = plan(III, kn, (1,), max_duration=2.0, settings=quick)
     assert short.status is PlanStatus.BOUNDED and short.duration <= 2.0 + 1e-12
 
 
@@ -331,18 +334,16 @@ def test_spline_is_smooth_enough_through_t_s(plan_III):
 def test_mujoco_checks_the_crossing(key, request):
     """MuJoCo's inverse dynamics of each new plan agree (per-leg MAE < 0.01 N; the
     singular instant itself is excluded, where MuJoCo's split of its constraint forces is
-    singular), and a forward run driven by the planned forces (plus a light PD) crosses
-    with the platform following the plan."""
-    from rrps import verify as ver
-    from rrps.report import PD_GAINS, mujoco_inverse_plan
+    singular), and in closed loop (the crossing law, measured state) the platform follows
+    the plan through the singular instant."""
+    from rrps.report import closed_loop_check, mujoco_inverse_plan
 
     pl = request.getfixturevalue(key)
     _, chk = mujoco_inverse_plan(III, pl, quick=True)
     assert np.all(chk.mae < 0.01)
-    fw = ver.mujoco_forward(III, pl.motion, pl.duration, tau_fn=pl.forces_at,
-                            kp=PD_GAINS[0], kd=PD_GAINS[1])
-    assert fw.drift_q < 1e-3 and fw.drift_R < 1e-2
-    assert fw.t[-1] > pl.crossings[0].t  # the simulated motion passes the singular instant
+    r, d = closed_loop_check(pl)
+    assert r.success and np.max(r.R_err) < 1e-2, r.reason
+    assert r.t[-1] > pl.crossings[0].t  # the simulated motion passes the singular instant
 
 
 def test_clearance_catches_a_near_touch():

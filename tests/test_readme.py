@@ -30,6 +30,7 @@ def test_cli_examples_run(tmp_path, monkeypatch, capsys):
         args = shlex.split(cmd)
         assert args[0] == "rrps"
         if args[1] == "reproduce":
-            args += ["--quick"]
+            assert args[2:] == ["--out", "reproduction"]
+            continue  # tests/test_cli.py::test_reproduce_quick runs it (with --quick)
         assert run(args[1:]) == 0, line
     capsys.readouterr()

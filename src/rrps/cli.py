@@ -755,15 +755,19 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
         from rrps.report import mujoco_crossing
 
         d["mujoco"] = mujoco_crossing(mech, p, out, "plan", quick=False)
-        d["files"] += [str(out / "plan_forces_after_mujoco.png"),
-                       str(out / "plan_forces_after_mujoco.csv")]
+        d["files"] += [str(out / f"plan_{f}") for f in (
+            "forces_after_mujoco.png", "forces_after_mujoco.csv", "closed_loop.png")]
         write_json(out / "plan.json", d)
-        mj = d["mujoco"]
+        mj, cl = d["mujoco"], d["mujoco"]["closed_loop"]
         lines.append("  MuJoCo inverse: per-leg MAE " + ", ".join(f"{v:.3g}" for v in mj["mae_N"])
-                     + f" N ({mj['samples']} samples, the singular instants excluded); forward: "
-                     f"{mj['forward']['drive']}; drift q {mj['forward']['drift_q_m']:.3g} m")
+                     + f" N ({mj['samples']} samples, the singular instants excluded); closed "
+                     f"loop ({cl['law']} law): {cl['reason']}, RMS leg error "
+                     f"{cl['rms_error_m']:.3g} m, peak |tau| {cl['peak_tau_N']:.4g} N")
     lines.append("  files: " + ", ".join(d["files"]))
     _emit(d, as_json, "\n".join(lines))
+    if verify_ and p.status is PlanStatus.BOUNDED and not d["mujoco"]["closed_loop"]["success"]:
+        raise CheckFailed("the plan fails in closed loop in MuJoCo: "
+                          + d["mujoco"]["closed_loop"]["reason"])
     if p.status is not PlanStatus.BOUNDED:
         raise CheckFailed(f"plan is {p.status.value}: " + (
             "values the user fixed break the crossing conditions (forced)"
@@ -807,6 +811,8 @@ def _levels(perturb: str, geometry: str):
 @click.option("--omega", type=click.FloatRange(1.0, 1e4), default=60.0, show_default=True,
               help="Natural frequency of the error dynamics, rad/s.")
 @click.option("--zeta", type=click.FloatRange(0.05, 10.0), default=1.0, show_default=True)
+@click.option("--damping", type=click.FloatRange(1e-4, 0.5), default=0.01, show_default=True,
+              help="The crossing law's damping, a fraction of sigma_max (rrps.control).")
 @click.option("--noise", default="0,0", show_default=True,
               help="Sensor noise std: q (m), q-dot (m/s).")
 @click.option("--delay", type=click.IntRange(0, 100), default=0, show_default=True,
@@ -818,8 +824,8 @@ def _levels(perturb: str, geometry: str):
 @click.option("--out", "out_dir", default="rrps-simulate", show_default=True,
               type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta, noise, delay,
-             tau_limit, tol_q, out_dir, as_json):
+def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta, damping, noise,
+             delay, tau_limit, tol_q, out_dir, as_json):
     from rrps import control as ctl
     from rrps.io import check_output, load_plan
     from rrps.report import write_study
@@ -830,12 +836,12 @@ def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta,
     nz = _list(noise, "noise", 2, limit=1.0, unit="m, m/s")
     if any(v < 0 for v in nz):
         raise BadValue("noise", noise, "two values >= 0 (m, m/s)")
-    for name, v in (("omega", omega), ("zeta", zeta), ("tau-limit", tau_limit),
-                    ("tol-q", tol_q)):
+    for name, v in (("omega", omega), ("zeta", zeta), ("damping", damping),
+                    ("tau-limit", tau_limit), ("tol-q", tol_q)):
         if v is not None and not math.isfinite(v):
             raise BadValue(name, v, "a finite number (see --help)")
     mech, ref = load_plan(plan_file)
-    law = ctl.make(controller, ref, omega, zeta)
+    law = ctl.make(controller, ref, omega, zeta, damping)
     res = _with_progress(len(levels) * draws, lambda adv: study(
         law, levels, draws, seed, adv, noise=tuple(nz), delay=delay, tau_limit=tau_limit,
         tol_q=tol_q))

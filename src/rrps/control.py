@@ -5,9 +5,10 @@ A controller is called at each control instant with the time and what a robot me
 actuator forces tau (3,), N. Every law follows a :class:`Reference`: the planned motion
 x(t) and its feedforward forces (the plan's, exact near each t_s). Gains follow one rule:
 error dynamics e-ddot + 2 zeta omega e-dot + omega^2 e = 0, natural frequency ``omega``
-(rad/s) and damping ``zeta``; in actuator space the matrices are scaled by the inertia
-M_q = d tau / d q-ddot of the model along the reference (scheduled on a grid of
-SCHEDULE_POINTS instants), so the rule holds per mode wherever the robot is.
+(rad/s) and damping ``zeta``, in the output coordinates x for the computed-force laws;
+for ``pd``, in actuator space, the matrices are scaled by the inertia M_q = d tau /
+d q-ddot of the model along the reference (scheduled on a grid of SCHEDULE_POINTS
+instants).
 
 Laws (``CONTROLLERS``):
 
@@ -18,10 +19,19 @@ Laws (``CONTROLLERS``):
   x-dot = (dq/dx)^-1 q-dot. Ill-defined at a physical singularity (dq/dx and det A vanish
   there): it is expected to fail through t_s, which is what the literature reports of
   computed-torque control at Type-2 singularities.
-* ``crossing``: ``computed`` away from every planned crossing, and within a window of
-  ``window`` (fraction of the duration) around each t_s the reference forces (the exact
-  series limit) plus the ``pd`` feedback, which stay well-defined through t_s. A switched
-  law, rrps' own; it uses nothing but the plan and the model.
+* ``crossing``: computed force made robust at Type-2 singularities by damped least
+  squares (Nakamura and Hanafusa 1986, "Inverse kinematic solutions with singularity
+  robustness for robot manipulator control", J. Dyn. Syst. Meas. Control 108:163-171;
+  Wampler 1986, IEEE Trans. SMC 16:93-101), applied here to the force solve of the
+  inverse dynamics, which is rrps' own use of it. The feedforward multipliers lambda_ff =
+  tau_ref / 2q (exact through t_s, from the plan's series) are kept, and only the
+  feedback's residual W_a(x, x-dot, x-ddot_cmd) - A^T lambda_ff is solved for, by
+  (A A^T + mu^2 I)^-1 A with mu = DAMPING sigma_max(A): away from a singularity this is
+  ``computed`` (to (DAMPING sigma_max / sigma)^2 relative in the direction of each singular
+  value sigma of A); at t_s the feedback along the direction the
+  actuators cannot push in is dropped (its force would be unbounded) while the planned
+  forces still carry the crossing. x-dot is estimated the same way: the part q-dot sees,
+  by the damped solve of (dq/dx) x-dot = q-dot, the rest from the reference.
 
 The numeric core only: no MuJoCo here (:func:`rrps.verify.closed_loop` runs it).
 """
@@ -34,11 +44,11 @@ from typing import Callable
 import numpy as np
 
 from rrps import kinematics as kin
-from rrps.dynamics import inverse_dynamics
+from rrps.dynamics import inertia_parameters, inverse_dynamics
 from rrps.errors import BadValue
 from rrps.model import Mechanism
 
-__all__ = ["CONTROLLERS", "Controller", "Gains", "Reference", "actuator_inertia", "make",
+__all__ = ["CONTROLLERS", "Controller", "Gains", "Reference", "DAMPING", "actuator_inertia", "make",
            "reference_from_motion", "reference_from_plan"]
 
 CONTROLLERS = ("ff", "pd", "computed", "crossing")
@@ -73,16 +83,21 @@ class Gains:
 
 
 def actuator_inertia(mech: Mechanism, x, xd, xdd, h: float = 1e-6) -> np.ndarray:
-    """M_q = d tau / d q-ddot (3, 3), kg, at one state: d tau / d x-ddot (central
-    differences of the inverse dynamics) times (dq/dx)^-1."""
-    x, xd, xdd = (np.asarray(a, float) for a in (x, xd, xdd))
-    e = np.eye(3) * h
-    s = np.concatenate([xdd + e, xdd - e])
-    tau = inverse_dynamics(mech, np.tile(x, (6, 1)), np.tile(xd, (6, 1)), s).tau
-    T = ((tau[:3] - tau[3:]) / (2 * h)).T
+    """M_q = d tau / d q-ddot, kg, at states x, xd, xdd (3,) or (N, 3) -> (3, 3) or
+    (N, 3, 3): d tau / d x-ddot (central differences of the inverse dynamics, step h)
+    times (dq/dx)^-1."""
+    single = np.ndim(x) == 1
+    x, xd, xdd = (np.atleast_2d(np.asarray(a, float)) for a in (x, xd, xdd))
+    n = len(x)
+    e = np.concatenate([np.eye(3), -np.eye(3)]) * h  # (6, 3)
+    s = (xdd[:, None, :] + e[None]).reshape(-1, 3)
+    tau = inverse_dynamics(mech, np.repeat(x, 6, 0), np.repeat(xd, 6, 0), s).tau
+    tau = tau.reshape(n, 6, 3)
+    T = np.swapaxes((tau[:, :3] - tau[:, 3:]) / (2 * h), 1, 2)  # T[k, i, j] = dtau_i/dxdd_j
     q = kin.inverse_kinematics(mech, x)
-    Jq = kin.jacobian_A(mech, x) / (2 * q[:, None])  # dq/dx
-    return T @ np.linalg.inv(Jq)
+    Jq = kin.jacobian_A(mech, x) / (2 * q[..., None])  # dq/dx
+    M = T @ np.linalg.inv(Jq)
+    return M[0] if single else M
 
 
 #: grid of the gain schedule, instants over the duration; and the largest condition
@@ -100,14 +115,34 @@ def _inertia_schedule(ref: Reference):
     """(t (K,), M_q (K, 3, 3)) along the reference, singular instants left out."""
     t = np.linspace(0.0, ref.duration, SCHEDULE_POINTS)
     x, xd, xdd = ref.motion(t)
-    keep, Ms = [], []
-    for k in range(len(t)):
-        q = kin.inverse_kinematics(ref.mech, x[k])
-        if np.linalg.cond(kin.jacobian_A(ref.mech, x[k]) / (2 * q[:, None])) > SCHEDULE_COND:
-            continue
-        keep.append(t[k])
-        Ms.append(actuator_inertia(ref.mech, x[k], xd[k], xdd[k]))
-    return np.array(keep), np.array(Ms)
+    q = kin.inverse_kinematics(ref.mech, x)
+    keep = np.linalg.cond(kin.jacobian_A(ref.mech, x) / (2 * q[..., None])) <= SCHEDULE_COND
+    return t[keep], actuator_inertia(ref.mech, x[keep], xd[keep], xdd[keep])
+
+
+#: the crossing law's damping: mu = DAMPING sigma_max in its least-squares solves.
+#: Measured on the reproduction's crossings (nominal model, 1 ms): 0.01 tracks every one
+#: within 0.1 mm and 0.1 deg at t_s; 0.05 puts Config III 0.22 deg off at t_s, 0.2 loses
+#: II_30_30 after its crossing, 0.003 loses II_45_45
+DAMPING = 0.01
+
+
+def _damped_solve(M: np.ndarray, r: np.ndarray, damping: float) -> np.ndarray:
+    """argmin_v |M v - r|^2 + mu^2 |v|^2 with mu = damping sigma_max(M), by the SVD."""
+    U, S, Vt = np.linalg.svd(M)
+    mu = damping * S[0]
+    return Vt.T @ (S / (S * S + mu * mu) * (U.T @ r))
+
+
+def _state_terms(mech: Mechanism, x, xd, xdd):
+    """(W_a (3,), A (3, 3), q (3,), q-dot (3,)) at one state, from the compiled kernel."""
+    from rrps._fast import inverse_fast
+
+    Wa, _, _, q, qd, _, A = inverse_fast(mech.geometry(), mech.chart_frame,
+                                         mech.config.chart_kind == "tilt",
+                                         inertia_parameters(mech), x[None], xd[None],
+                                         xdd[None], with_A=True)
+    return Wa[0], A[0], q[0], qd[0]
 
 
 @dataclass
@@ -118,7 +153,7 @@ class Controller:
     law: str
     ref: Reference
     gains: Gains = field(default_factory=Gains)
-    window: float = 0.05
+    damping: float = DAMPING
     control_dt: float = 1e-3
     Kp: np.ndarray = field(init=False)
     Kd: np.ndarray = field(init=False)
@@ -126,8 +161,11 @@ class Controller:
     def __post_init__(self):
         if self.law not in CONTROLLERS:
             raise BadValue("controller", self.law, f"one of {', '.join(CONTROLLERS)}")
-        if self.law in ("pd", "crossing"):  # the laws with feedback on q
+        if not (0 < self.damping < 1):
+            raise BadValue("damping", self.damping, "a fraction in (0, 1)")
+        if self.law == "pd":  # the law with feedback on q
             self._t, self._M = _inertia_schedule(self.ref)
+            self._K = {}  # the gains per schedule instant, as they are first needed
             self._gains_at(0.0)
         else:
             self.Kp = self.Kd = np.zeros((3, 3))
@@ -141,50 +179,67 @@ class Controller:
         towards t_s); capping it at the start's norm 15 %; the start's gains 94 %, but they
         go unstable after I_60's crossing at 1 ms, which this limit prevents."""
         k = int(np.argmin(np.abs(self._t - t)))
+        if k in self._K:
+            self.Kp, self.Kd = self._K[k]
+            return
         near = self._M[max(0, k - SCHEDULE_SPREAD):k + SCHEDULE_SPREAD + 1]
         local = min(near, key=lambda m: np.linalg.norm(m, 2))  # the softest nearby
         w, z = self.gains.omega, self.gains.zeta
         ratio = np.linalg.norm(np.linalg.solve(local, self._M[0]), 2)
         limit = 1.0 / (2 * z * w * self.control_dt)  # K_d dt / M_local <= 1
         M = self._M[0] * min(1.0, limit / ratio)
-        self.Kp, self.Kd = w * w * M, 2 * z * w * M
-
-    def _near_crossing(self, t: float) -> bool:
-        return any(abs(t - ts) < self.window * self.ref.duration for ts in self.ref.t_s)
+        self.Kp, self.Kd = self._K[k] = w * w * M, 2 * z * w * M
 
     def __call__(self, t: float, q, qd, pose=None) -> np.ndarray:
         x, xd, xdd = (a[0] for a in self.ref.motion(np.array([t])))
+        ff = self.ref.forces(np.array([t]))[0]
         if self.law == "ff":
-            return self.ref.forces(np.array([t]))[0]
-        if self.law == "pd" or (self.law == "crossing" and self._near_crossing(t)):
+            return ff
+        if self.law == "pd":
             self._gains_at(t)
-            mech = self.ref.mech
-            q_ref = kin.inverse_kinematics(mech, x)
-            qd_ref = kin.q_velocity(mech, x, xd)
-            ff = self.ref.forces(np.array([t]))[0]
+            _, _, q_ref, qd_ref = _state_terms(self.ref.mech, x, xd, xdd)
             return ff + self.Kp @ (q_ref - q) + self.Kd @ (qd_ref - qd)
-        return self._computed(x, xd, xdd, q, qd, pose)
-
-    def _computed(self, x, xd, xdd, q, qd, pose) -> np.ndarray:
-        mech = self.ref.mech
-        xm = kin.x_from_pose(mech, pose[0], pose[1], near=x, tol=None)
+        xm = kin.x_from_pose(self.ref.mech, pose[0], pose[1], near=x, tol=None)
         if xm is None:
             return np.full(3, np.nan)
+        if self.law == "computed":
+            return self._computed(x, xd, xdd, xm, qd)
+        return self._crossing(x, xd, xdd, xm, qd, ff)
+
+    def _command(self, x, xd, xdd, xm, xdm) -> np.ndarray:
+        """The commanded x-ddot of the computed-force laws."""
+        w, z = self.gains.omega, self.gains.zeta
+        return xdd + 2 * z * w * (xd - xdm) + w * w * (x - xm)
+
+    def _computed(self, x, xd, xdd, xm, qd) -> np.ndarray:
+        mech = self.ref.mech
         qm = kin.inverse_kinematics(mech, xm)
         Jq = kin.jacobian_A(mech, xm) / (2 * qm[:, None])
         try:
             xdm = np.linalg.solve(Jq, qd)
         except np.linalg.LinAlgError:
             return np.full(3, np.nan)
-        w, z = self.gains.omega, self.gains.zeta
-        cmd = xdd + 2 * z * w * (xd - xdm) + w * w * (x - xm)
+        cmd = self._command(x, xd, xdd, xm, xdm)
         return inverse_dynamics(mech, xm[None], xdm[None], cmd[None]).tau[0]
+
+    def _crossing(self, x, xd, xdd, xm, qd, ff) -> np.ndarray:
+        """The damped least-squares computed force (see the module): tau = 2 q lambda,
+        lambda = lambda_ff + the damped solve of A^T d lambda = W_a(cmd) - A^T lambda_ff."""
+        mech = self.ref.mech
+        _, A, qm, _ = _state_terms(mech, xm, xd, xdd)
+        Jq = A / (2 * qm[:, None])
+        xdm = xd + _damped_solve(Jq, qd - Jq @ xd, self.damping)
+        Wa = _state_terms(mech, xm, xdm, self._command(x, xd, xdd, xm, xdm))[0]
+        lam_ff = ff / (2 * qm)
+        return 2 * qm * (lam_ff + _damped_solve(A.T, Wa - A.T @ lam_ff, self.damping))
 
 
 def make(law: str, ref: Reference, omega: float = 60.0, zeta: float = 1.0,
-         window: float = 0.05) -> Controller:
-    """A controller ``law`` tracking ``ref`` with the gain rule (omega rad/s, zeta)."""
-    return Controller(law, ref, Gains(omega, zeta), window)
+         damping: float = DAMPING, control_dt: float = 1e-3) -> Controller:
+    """A controller ``law`` tracking ``ref`` with the gain rule (omega rad/s, zeta);
+    ``damping`` is the crossing law's (DAMPING), ``control_dt`` (s) the period the pd
+    gains are limited for."""
+    return Controller(law, ref, Gains(omega, zeta), damping, control_dt)
 
 
 def reference_from_plan(plan) -> Reference:

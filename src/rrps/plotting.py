@@ -281,15 +281,21 @@ def plot_study_bands(levels, title: str):
     return fig
 
 
-def plot_success(levels, controller: str):
-    """Success rate (0 to 1) against the relative model error, one point per level."""
+def plot_success(studies: dict):
+    """Success rate (0 to 1) against the relative model error, a line per controller:
+    ``studies`` {controller: [{'rel', 'geometry', 'success_rate'}, ...]}."""
     fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
-    ax.plot([lv["rel"] for lv in levels], [lv["success_rate"] for lv in levels], "o-")
-    for lv in levels:
-        ax.annotate(f"{lv['geometry'] * 1e3:g} mm", (lv["rel"], lv["success_rate"]), fontsize=7)
-    ax.set_ylim(-0.05, 1.05)
+    for law, levels in studies.items():
+        ax.plot([lv["rel"] for lv in levels], [lv["success_rate"] for lv in levels], "o-",
+                label=law)
+    first = next(iter(studies.values()))
+    for lv in first:
+        ax.annotate(f"{lv['geometry'] * 1e3:g} mm geometry", (lv["rel"], -0.02), fontsize=7,
+                    ha="center", va="top")
+    ax.set_ylim(-0.12, 1.05)
     ax.set_xlabel("relative error of masses, inertias, centres of mass")
     ax.set_ylabel("success rate")
     ax.grid(alpha=0.3)
-    ax.set_title(f"controller {controller}", fontsize=9)
+    ax.legend(fontsize=8, title="controller", title_fontsize=8)
+    ax.set_title("closed-loop crossings on perturbed mechanisms", fontsize=9)
     return fig

@@ -184,6 +184,67 @@ def _case_rows(case: dict, pts) -> list[dict]:
 
 #: the crossing cases split between the two worker processes (about equal work each)
 CROSSING_GROUPS = (("I_54.7_paper", "I_60", "II_30_30"), ("II_45_45", "III"))
+#: the robustness section (issue 10): a case's crossing plan in closed loop with every
+#: controller, on ROBUSTNESS_DRAWS perturbed mechanisms per level (relative error of the
+#: masses, inertias and centres of mass; geometry error, m) from seed ROBUSTNESS_SEED;
+#: ``rrps simulate --draws 100`` runs the full study; the controllers are split between
+#: the workers as ROBUSTNESS_GROUPS
+ROBUSTNESS_KEY = "III"
+ROBUSTNESS_LEVELS = ((0.05, 5e-4), (0.1, 1e-3))
+ROBUSTNESS_DRAWS = 10
+ROBUSTNESS_DRAWS_QUICK = 2
+ROBUSTNESS_SEED = 1
+ROBUSTNESS_GROUPS = (("crossing", "ff"), ("pd", "computed"))
+
+
+def _robustness(out: Path, params: Params, quick: bool, laws) -> tuple[list, list, dict]:
+    """The robustness study for the controllers ``laws``: (rows, figures, summary)."""
+    from rrps import control as ctl
+    from rrps.verify import study
+
+    case = next(c for c in paper.paper_paths() if c["key"] == ROBUSTNESS_KEY)
+    mech = Mechanism(params, case["config"])
+    pl, _ = case_plan(mech, ROBUSTNESS_KEY)
+    ref = ctl.reference_from_plan(pl)
+    draws = ROBUSTNESS_DRAWS_QUICK if quick else ROBUSTNESS_DRAWS
+    rows, figs, summ = [], [], {}
+    for law in laws:
+        levels = study(ctl.make(law, ref), ROBUSTNESS_LEVELS, draws, ROBUSTNESS_SEED)
+        d = write_study(levels, law, out / f"robustness_{law}", mech)
+        summ[law] = {k: d[k] for k in ("levels", "draws", "success_rate")}
+        rows.append(_robustness_row(mech, law, d, pl))
+        figs.append((f"robustness_{law}/bands.png", f"{mech.config.label()}: controller "
+                     f"{law} on {draws} perturbed mechanisms per level: leg tracking error "
+                     "and max |tau|, median and range over the draws"))
+    return rows, figs, {"robustness": summ}
+
+
+def _robustness_row(mech, law: str, d: dict, pl) -> dict:
+    per = d["per_draw"]
+    rates = ", ".join(f"{lv['success_rate']:.0%} at {lv['rel']:.0%} / {lv['geometry'] * 1e3:g}"
+                      " mm" for lv in d["levels"])
+    fin = [p for p in per if p["max_error"] is not None]
+    med = (f"; median RMS leg error {np.median([p['rms_error'] for p in fin]):.2g} m, "
+           f"median peak |tau| {np.median([p['peak_tau'] for p in fin]):.4g} N "
+           f"(planned {float(np.max(pl.tau_max)):.4g} N)") if fin else ""
+    fails = sorted({p["reason"].split(" (")[0].split(" 0")[0] for p in per if not p["success"]})
+    return dict(item=f"Robustness, {mech.config.label()} crossing in closed loop: "
+                     f"controller {law}",
+                paper="- (the paper has no closed-loop or model-error study)",
+                ours=f"success {rates} ({d['draws']} draws per level, seed "
+                     f"{ROBUSTNESS_SEED}){med}",
+                diff=f"{d['success_rate']:.0%} of all draws",
+                note=("failures: " + "; ".join(fails)) if fails else "")
+
+
+def _robustness_job(out: str, params: Params, quick: bool, laws):
+    """The robustness study of ``laws`` in a worker process (see :func:`_start_crossings`)."""
+    from rrps.io import transaction
+
+    with transaction(commit=False) as tx:  # the parent renames the files when it succeeds
+        rows, figs, summ = _robustness(Path(out), params, quick, laws)
+        files = (list(tx.pending), list(tx.created))
+    return rows, figs, summ, files
 
 
 def _crossings_job(out: str, params: Params, quick: bool, keys):
@@ -211,11 +272,13 @@ def _start_crossings(out: Path, params: Params, quick: bool):
 
     pool = ProcessPoolExecutor(max_workers=len(CROSSING_GROUPS),
                                mp_context=mp.get_context("spawn"))
-    return pool, [pool.submit(_crossings_job, str(out), params, quick, keys)
-                  for keys in CROSSING_GROUPS]
+    return pool, ([pool.submit(_crossings_job, str(out), params, quick, keys)
+                   for keys in CROSSING_GROUPS]
+                  + [pool.submit(_robustness_job, str(out), params, quick, laws)
+                     for laws in ROBUSTNESS_GROUPS])
 
 
-def _merge_crossings(parts, params: Params):
+def _merge_crossings(parts, params: Params, out: Path):
     """Rows, figures and summary of the crossing stage from its parts, in case order,
     with the rows that compare cases."""
     rows, figs, summ = [], [], {"families": [], "seconds_worker": {}}
@@ -223,8 +286,9 @@ def _merge_crossings(parts, params: Params):
         adopt(*files)
         rows += r
         figs += f
-        summ["families"] += sm.pop("families")
+        summ["families"] += sm.pop("families", [])
         summ["seconds_worker"].update(sm.pop("seconds_worker", {}))
+        summ.setdefault("robustness", {}).update(sm.pop("robustness", {}))
         summ.update(sm)
     peaks = {k: summ[k]["rrps"]["peak_N"] for k in ("I_54.7_paper", "I_60") if k in summ}
     if len(peaks) == 2:
@@ -235,6 +299,12 @@ def _merge_crossings(parts, params: Params):
                               "same knots, times and rate",
                          diff="agrees" if b > a else "differs", note=""))
     rows.append(_native_I_row(params))
+    if summ["robustness"]:
+        pl = _plotting()
+        pl.save_figure(pl.plot_success({k: v["levels"] for k, v in summ["robustness"].items()}),
+                       out / "robustness_success")
+        figs.append(("robustness_success.png", "Robustness: success rate against the model "
+                     f"error for each controller ({ROBUSTNESS_KEY} crossing plan, closed loop)"))
     return rows, figs, summ
 
 
@@ -352,15 +422,17 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
         summary["seconds_main_stages"] = time.perf_counter() - t0
         progress.update(task, description="crossings: conditions, plans, MuJoCo")
         if futs is None:
-            parts = [_crossings(out, params, quick, advance, keys) + (((), ()),)
-                     for keys in CROSSING_GROUPS]
+            parts = ([_crossings(out, params, quick, advance, keys) + (((), ()),)
+                      for keys in CROSSING_GROUPS]
+                     + [_robustness(out, params, quick, laws) + (((), ()),)
+                        for laws in ROBUSTNESS_GROUPS])
         else:
             try:
                 parts = [f.result() for f in futs]
             finally:
                 pool.shutdown()
             progress.advance(task, len(CROSSING_CASES))
-        c_rows, c_figs, c_sum = _merge_crossings(parts, params)
+        c_rows, c_figs, c_sum = _merge_crossings(parts, params, out)
         rows += c_rows
         figures += c_figs
         summary["crossings"] = c_sum
@@ -541,6 +613,23 @@ CROSSING_CASES = (("I_54.7_paper", "I_54.7_paper", "paper-rate"),
                   ("III", "III", "free"))
 #: the duration every crossing of the report is planned over (the paper's Configs I, III)
 CROSSING_DURATION = 2.0
+#: planner settings per case where the defaults give a plan a user would not run: at
+#: II_45_45 the default 2 % tie-break (smooth_slack) keeps the legs at up to 448 m/s^2
+#: (peak 236.7 N); 10 % finds 221 m/s^2 at a lower peak, 217.4 N (the static floor is
+#: 217.3 N), which the crossing law tracks at 1 ms (the first does not: 1.2 mm)
+CASE_SETTINGS = {"II_45_45": {"smooth_slack": 0.1}}
+
+
+def case_plan(mech, key: str, family: str = "spline", **kw):
+    """(plan, wall time s) of a crossing case of CROSSING_CASES (its knots, over
+    CROSSING_DURATION, with CASE_SETTINGS)."""
+    from rrps.planning import PlannerSettings
+
+    case = next(c for c in paper.paper_paths() if c["key"] == key)
+    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
+    knots = _case_knots(mech, case, paper.PAPER_PLANS[pkey], how)
+    return _timed_plan(mech, knots, family=family,
+                       settings=PlannerSettings(**CASE_SETTINGS.get(key, {})), **kw)
 
 
 def _fmt3(v) -> str:
@@ -550,11 +639,6 @@ def _fmt3(v) -> str:
 def _residual_text(conds) -> str:
     return "; ".join(f"{c.name}: {c.residual:.3g} {c.units}" + ("" if c.met else " (NOT met)")
                      for c in conds)
-
-
-#: a forward run that drifts more than this (m) is repeated with the light PD below
-PD_NEEDED = 1e-3
-PD_GAINS = (2000.0, 50.0)
 
 
 def mujoco_inverse_plan(mech, pl, quick: bool = False):
@@ -574,24 +658,42 @@ def mujoco_inverse_plan(mech, pl, quick: bool = False):
     return idx, ver.mujoco_inverse(mech, s.x[idx], s.xd[idx], s.xdd[idx], tau_rrps=s.tau[idx])
 
 
+#: the closed-loop check of every planned crossing: the best law, and what counts as
+#: tracking the crossing at t_s (issue 10: 0.1 mm on the legs, 0.1 deg on the platform)
+CLOSED_LOOP_LAW = "crossing"
+AT_TS_TOL_Q = 1e-4
+AT_TS_TOL_DEG = 0.1
+
+
+def closed_loop_check(pl, law: str = CLOSED_LOOP_LAW) -> tuple:
+    """A planned crossing run in closed loop in MuJoCo (:func:`rrps.verify.closed_loop`,
+    nominal model, 1 ms control period). Returns (result, summary dict: success, reason,
+    errors at each t_s (legs m, platform m and deg), RMS, peak |tau| N, and ``tracked``:
+    success with the errors at t_s within AT_TS_TOL_Q and AT_TS_TOL_DEG)."""
+    from rrps import control as ctl
+    from rrps import verify as ver
+
+    ref = ctl.reference_from_plan(pl)
+    r = ver.closed_loop(ctl.make(law, ref))
+    ks = [int(np.argmin(np.abs(r.t - ts))) for ts in ref.t_s]
+    legs = [float(np.max(np.abs(r.q_sim[k] - r.q_ref[k]))) for k in ks]
+    rot = [math.degrees(float(r.R_err[k])) for k in ks]
+    d = {"law": law, "success": r.success, "reason": r.reason, "t_s": list(ref.t_s),
+         "leg_error_at_ts_m": legs, "platform_error_at_ts_m": [float(r.p_err[k]) for k in ks],
+         "rotation_error_at_ts_deg": rot, "rms_error_m": r.rms_error, "peak_tau_N": r.peak_tau,
+         "control_dt_s": ver.CONTROL_DT}
+    d["tracked"] = bool(r.success and all(v <= AT_TS_TOL_Q for v in legs)
+                        and all(v <= AT_TS_TOL_DEG for v in rot))
+    return r, d
+
+
 def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
-    """MuJoCo inverse check of a planned crossing (:func:`mujoco_inverse_plan`) and a
-    forward run driven open loop by the planned forces through the singularity."""
+    """MuJoCo inverse check of a planned crossing (:func:`mujoco_inverse_plan`) and its
+    closed-loop run (:func:`closed_loop_check`), with their figures."""
     from rrps import verify as ver
 
     s = pl.samples
     idx, chk = mujoco_inverse_plan(mech, pl, quick)
-    T = pl.duration
-    fw = ver.mujoco_forward(mech, pl.motion, T, tau_fn=pl.forces_at)
-    drive = ("computed-force feedforward, open loop (no PD): motors set to the planned tau "
-             "at each RK4 step's midpoint")
-    if fw.drift_q > PD_NEEDED:
-        open_loop = fw
-        fw = ver.mujoco_forward(mech, pl.motion, T, tau_fn=pl.forces_at, kp=PD_GAINS[0],
-                                kd=PD_GAINS[1])
-        drive = (f"open loop drifted {open_loop.drift_q:.2e} m, so computed-force "
-                 f"feedforward plus a light PD on q (kp = {PD_GAINS[0]:g} N/m, kd = "
-                 f"{PD_GAINS[1]:g} N s/m)")
     pl_ = _plotting()
     title = (f"{mech.config.label()}: planned crossing, rrps (solid) and MuJoCo inverse "
              f"dynamics (dashed); MAE {np.array2string(chk.mae, precision=2)} N")
@@ -600,11 +702,13 @@ def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
     write_text(out / f"{key}_forces_after_mujoco.csv", csv_text(
         ("t", "tau1", "tau2", "tau3", "tau1_mujoco", "tau2_mujoco", "tau3_mujoco"),
         np.column_stack([s.t[idx], s.tau[idx], chk.tau_mujoco]), 15))
+    r, cl = closed_loop_check(pl)
+    pl_.save_figure(pl_.plot_tracking(
+        r.t, r.q_ref, r.q_sim, r.R_err, f"{mech.config.label()}: closed loop in MuJoCo, "
+        f"law {cl['law']}: {r.reason}", tol_q=ver.TRACK_TOL_Q, tol_R=ver.BRANCH_TOL_R),
+        out / f"{key}_closed_loop")
     return {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(), "samples": int(len(idx)),
-            "excluded_s": [c.t for c in pl.crossings],
-            "forward": {"drift_q_m": fw.drift_q, "drift_p_m": fw.drift_p,
-                        "drift_R_rad": fw.drift_R, "timestep_s": fw.timestep,
-                        "drive": drive}}
+            "excluded_s": [c.t for c in pl.crossings], "closed_loop": cl}
 
 
 def _physical_knots(mech, case, duration: float = 1.0) -> tuple[list[float], list[float]]:
@@ -738,20 +842,24 @@ def _crossing_row(key, how, P, mine, d_plan) -> dict:
 
 
 def _mujoco_row(key, pkey, P, mj) -> dict:
-    mae = np.array(mj["mae_N"])
+    mae, cl = np.array(mj["mae_N"]), mj["closed_loop"]
+    at = "; ".join(f"at t_s = {t:.4g} s legs {q:.2g} m, platform {r:.2g} deg"
+                   for t, q, r in zip(cl["t_s"], cl["leg_error_at_ts_m"],
+                                      cl["rotation_error_at_ts_deg"]))
     return dict(
         item=f"{key}: simulator check of the crossing",
-        paper=f"ADAMS MAE per leg {_fmt3(P['adams_mae'])} N (ADAMS stops before the "
-              "singularity in Fig. 17a)" if pkey == key else "-",
+        paper=f"ADAMS MAE per leg {_fmt3(P['adams_mae'])} N" if pkey == key else "-",
         ours=f"MuJoCo inverse dynamics, MAE per leg {_fmt3(mae)} N, max "
              f"{_fmt3(mj['max_N'])} N on {mj['samples']} samples (the singular instants "
-             f"{_fmt3(mj['excluded_s'])} s excluded: there MuJoCo's split of its "
-             "constraint forces is singular); forward run through the crossing, "
-             f"{mj['forward']['drive']}: drift q {mj['forward']['drift_q_m']:.2e} m, "
-             f"R {mj['forward']['drift_R_rad']:.2e} rad",
-        diff="below 0.01 N" if np.all(mae < 0.01) else "ABOVE 0.01 N",
-        note="the paper's MAE is against ADAMS on its model; ours against MuJoCo on "
-             "the spec's bodies")
+             f"{_fmt3(mj['excluded_s'])} s excluded); closed loop in MuJoCo (law "
+             f"{cl['law']}, {cl['control_dt_s'] * 1e3:g} ms, measured q, q-dot and pose): "
+             f"{cl['reason']}; {at}; RMS leg error {cl['rms_error_m']:.2g} m, peak |tau| "
+             f"{cl['peak_tau_N']:.4g} N",
+        diff=("MAE below 0.01 N" if np.all(mae < 0.01) else "MAE ABOVE 0.01 N") + "; "
+             + ("crosses in closed loop" if cl["tracked"] else "closed loop MISSES "
+                f"{AT_TS_TOL_Q * 1e3:g} mm / {AT_TS_TOL_DEG:g} deg at t_s"),
+        note="the paper's MAE is against ADAMS on its model (ADAMS stops before the "
+             "singularity in Fig. 17a); ours against MuJoCo on the spec's bodies")
 
 
 def _config_III_rows(mech, case, P, gc) -> list[dict]:
@@ -817,8 +925,7 @@ def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[l
             clip=_force_clip(given)), out / f"{key}_forces_paper_values")
         figures.append((f"{key}_forces_paper_values.png",
                         f"{mech.config.label()}: forces with the paper's {P['bc_eq']} values"))
-        knots = _case_knots(mech, case, P, how)
-        plans = {f: _timed_plan(mech, knots, family=f) for f in FAMILIES}
+        plans = {f: case_plan(mech, key, family=f) for f in FAMILIES}
         mine = plans["spline"][0]
         summary["families"] += [_family_row(key, mech, p, w, quick) for p, w in plans.values()]
         d_plan = write_plan(mine, (1,), out / f"{key}_after",
@@ -910,7 +1017,7 @@ def write_study(levels: list, controller: str, out: Path, mech: Mechanism) -> di
            for lv in levels for r in lv["runs"]]
     files = [str(f) for f in pl.save_figure(pl.plot_study_bands(levels, mech.config.label()),
                                             out / "bands")]
-    files += [str(f) for f in pl.save_figure(pl.plot_success(levels, controller), out / "success")]
+    files += [str(f) for f in pl.save_figure(pl.plot_success({controller: levels}), out / "success")]
     d = {"controller": controller, "configuration": mech.config.name,
          "perturb": [lv["rel"] for lv in levels], "geometry_m": [lv["geometry"] for lv in levels],
          "draws": len(levels[0]["runs"]),

@@ -470,8 +470,8 @@ class _Grid:
     def __call__(self, t):
         t = np.asarray(t, float)
         k = np.rint(t / self.dt).astype(int)
-        if np.all((k >= 0) & (k < len(self.grid))) and np.allclose(self.grid[np.clip(
-                k, 0, len(self.grid) - 1)], t, rtol=0, atol=1e-9):
+        if k.min() >= 0 and k.max() < len(self.grid) and np.abs(
+                self.grid[k] - t).max() <= 1e-9:
             v = self.values
             return tuple(a[k] for a in v) if isinstance(v, tuple) else v[k]
         return self.f(t)
