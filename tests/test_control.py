@@ -152,3 +152,26 @@ def test_the_crossing_law_is_computed_force_away_from_singularities():
     a, b = (ctl.make(law, ref)(0.4, q, qd, pose) for law in ("computed", "crossing"))
     assert np.all(np.isfinite(a)) and np.linalg.norm(a - b) <= 1e-3 * np.linalg.norm(a)
     assert np.linalg.norm(a - b) > 0  # the damping does act
+
+
+@pytest.mark.slow
+def test_a_study_on_a_local_cluster_equals_the_serial_study(reference):
+    """The same draws on a 2-worker Dask LocalCluster give the same runs, bit for bit."""
+    from rrps.cluster import dask_client
+
+    law = ctl.make("crossing", reference)
+    serial = ver.study(law, [(0.05, 5e-4)], 3, seed=2)
+    with dask_client(2) as client:
+        par = ver.study(law, [(0.05, 5e-4)], 3, seed=2, client=client)
+    assert par[0]["success_rate"] == serial[0]["success_rate"]
+    for a, b in zip(serial[0]["runs"], par[0]["runs"]):
+        assert a.success == b.success and a.peak_tau == b.peak_tau
+        assert np.array_equal(a.q_sim, b.q_sim) and np.array_equal(a.tau, b.tau)
+
+
+def test_a_bad_scheduler_address_is_refused(plan_dir, tmp_path):
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--scheduler",
+                    "nonsense", "--out", str(tmp_path / "s")])
+    assert code == 2 and "scheduler" in err.getvalue() and not (tmp_path / "s").exists()

@@ -463,6 +463,8 @@ SIM_FIELDS = [
     ("--delay", [None, "0", "2"], ["-1", "1000"]),
     ("--tau-limit", [None, "500"], ["0", "-5", "nan"]),
     ("--tol-q", [None], ["0", "nan", "5"]),
+    ("--workers", [None, "1"], ["0", "x", "65"]),
+    ("--scheduler", [None], ["nonsense", "", "localhost:8786"]),
     ("--json", [None, "<flag>"], []),
 ]
 

@@ -819,14 +819,19 @@ def _levels(perturb: str, geometry: str):
               help="Control periods of delay.")
 @click.option("--tau-limit", type=click.FloatRange(0, 1e6, min_open=True), default=None,
               help="Actuator force limit, N.")
+@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
+              help="Run the draws on a Dask LocalCluster of this many worker processes.")
+@click.option("--scheduler", default=None,
+              help="Run the draws on the Dask scheduler at this address (tcp://host:port).")
 @click.option("--tol-q", type=click.FloatRange(0, 1.0, min_open=True), default=1e-3,
               show_default=True, help="Leg tracking tolerance, m.")
 @click.option("--out", "out_dir", default="rrps-simulate", show_default=True,
               type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta, damping, noise,
-             delay, tau_limit, tol_q, out_dir, as_json):
+             delay, tau_limit, workers, scheduler, tol_q, out_dir, as_json):
     from rrps import control as ctl
+    from rrps.cluster import dask_client
     from rrps.io import check_output, load_plan
     from rrps.report import write_study
     from rrps.verify import study
@@ -842,9 +847,10 @@ def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta,
             raise BadValue(name, v, "a finite number (see --help)")
     mech, ref = load_plan(plan_file)
     law = ctl.make(controller, ref, omega, zeta, damping)
-    res = _with_progress(len(levels) * draws, lambda adv: study(
-        law, levels, draws, seed, adv, noise=tuple(nz), delay=delay, tau_limit=tau_limit,
-        tol_q=tol_q))
+    with dask_client(workers, scheduler) as client:
+        res = _with_progress(len(levels) * draws, lambda adv: study(
+            law, levels, draws, seed, adv, client=client, noise=tuple(nz), delay=delay,
+            tau_limit=tau_limit, tol_q=tol_q))
     d = write_study(res, controller, Path(out_dir), mech)
     rates = ", ".join(f"{lv['success_rate']:.0%} at {lv['rel']:g} / {lv['geometry']:g} m"
                       for lv in d["levels"])

@@ -445,17 +445,17 @@ def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: floa
     +-``tau_limit`` N and held between updates (RK4, ``timestep``)."""
     import mujoco
 
+    import copy
+
     ref = controller.ref
     m, data = _start(true_mech or ref.mech, ref.motion, timestep)
     ids, rng = _ids(m.model), np.random.default_rng(seed)
     n_sub = max(1, int(round(control_dt / timestep)))
+    controller = copy.copy(controller)  # a run of its own: the caller's is left as it was
     controller.ref = _on_grid(ref, n_sub * timestep)  # the reference, evaluated once
-    try:
-        with _quiet_mujoco():
-            rec = _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit,
-                            timestep)
-    finally:
-        controller.ref = ref
+    with _quiet_mujoco():
+        rec = _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit,
+                        timestep)
     return _judge(ref, rec, tol_q)
 
 
@@ -560,24 +560,53 @@ def _judge(ref, rec, tol_q) -> ClosedLoopResult:
                             at_ts, float(np.max(np.abs(tau[fin]))) if fin.any() else float("nan"))
 
 
-def study(controller, levels, draws: int, seed: int = 0, progress=None, **run_kw) -> list:
+def _draw(controller, params, config, seed: int, run_kw: dict) -> ClosedLoopResult:
+    """One draw of :func:`study`: ``controller`` on the mechanism ``params`` (a task that
+    runs in the caller's process or on a Dask worker)."""
+    return closed_loop(controller, Mechanism(params, config), seed=seed, **run_kw)
+
+
+def study(controller, levels, draws: int, seed: int = 0, progress=None, client=None,
+          **run_kw) -> list:
     """A Monte-Carlo robustness study: for each (rel, geometry) of ``levels``, ``draws``
     closed-loop runs of ``controller`` on mechanisms perturbed by
-    :func:`rrps.model.perturbed` (draw 0 of a level with rel = geometry = 0 is the nominal
-    model). Returns [{'rel', 'geometry', 'success_rate', 'runs': [ClosedLoopResult]}];
-    ``progress()`` is called after each run."""
+    :func:`rrps.model.perturbed` (the perturbations and each run's seed are drawn here,
+    in order, so the result does not depend on where the runs go). ``client``: a Dask
+    ``distributed.Client`` to run the draws on its workers (default: one after another in
+    this process). Returns [{'rel', 'geometry', 'success_rate', 'runs':
+    [ClosedLoopResult]}]; ``progress()`` is called after each run."""
     from rrps.model import perturbed
 
-    out = []
+    tasks = []
     for li, (rel, geo) in enumerate(levels):
         rng = np.random.default_rng([seed, li])
-        runs = []
         for _ in range(draws):
             p = perturbed(controller.ref.mech.params, rng, rel, geo)
-            runs.append(closed_loop(controller, Mechanism(p, controller.ref.mech.config),
-                                    seed=int(rng.integers(2 ** 31)), **run_kw))
+            tasks.append((li, p, int(rng.integers(2 ** 31))))
+    config = controller.ref.mech.config
+    if client is None:
+        runs = []
+        for _, p, s in tasks:
+            runs.append(_draw(controller, p, config, s, run_kw))
             if progress:
                 progress()
-        out.append({"rel": rel, "geometry": geo, "runs": runs,
-                    "success_rate": float(np.mean([r.success for r in runs]))})
+    else:
+        runs = _on_cluster(client, controller, config, tasks, run_kw, progress)
+    out = []
+    for li, (rel, geo) in enumerate(levels):
+        mine = [r for (lj, _, _), r in zip(tasks, runs) if lj == li]
+        out.append({"rel": rel, "geometry": geo, "runs": mine,
+                    "success_rate": float(np.mean([r.success for r in mine]))})
     return out
+
+
+def _on_cluster(client, controller, config, tasks, run_kw, progress) -> list:
+    """The draws of :func:`study` on a Dask client's workers, in task order."""
+    from distributed import as_completed
+
+    ctl = client.scatter(controller, broadcast=True)
+    futs = [client.submit(_draw, ctl, p, config, s, run_kw, pure=False) for _, p, s in tasks]
+    for _ in as_completed(futs):
+        if progress:
+            progress()
+    return client.gather(futs)

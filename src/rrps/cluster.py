@@ -1,0 +1,50 @@
+"""Where independent runs go: one process, a Dask ``LocalCluster`` on this machine, or a
+running Dask scheduler elsewhere (the same code either way).
+
+Workers of a remote scheduler need rrps installed (the same version): each task is
+shipped as a pickled call into rrps.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+from rrps.errors import BadValue
+
+__all__ = ["MAX_WORKERS", "dask_client"]
+
+#: the most local worker processes a LocalCluster is started with
+MAX_WORKERS = 64
+
+
+@contextmanager
+def dask_client(workers: int = 1, scheduler: str | None = None):
+    """A ``distributed.Client`` for the duration of the block, or None for one process.
+
+    ``scheduler``: the address of a running Dask scheduler (``tcp://host:8786``); else
+    ``workers`` > 1 starts a LocalCluster of that many single-threaded worker processes
+    (spawned: JAX and numba are not fork-safe), closed when the block ends."""
+    if scheduler is None and workers == 1:
+        yield None
+        return
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        if not (isinstance(scheduler, str) and "://" in scheduler and len(scheduler) < 200):
+            raise BadValue("scheduler", scheduler, "a Dask scheduler address, tcp://host:port")
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise BadValue("scheduler", scheduler,
+                           f"a running Dask scheduler ({exc!s:.60})") from None
+        with client:
+            yield client
+        return
+    if not (1 <= workers <= MAX_WORKERS):
+        raise BadValue("workers", workers, f"1 to {MAX_WORKERS}")
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        yield client
