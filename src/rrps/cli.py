@@ -926,8 +926,10 @@ def run(argv: list[str] | None = None) -> int:
     """Entry point: one-line errors with exit code 2 for bad input, 3 for a failed check.
     The files of a run are renamed into place only when it exits 0: a run that fails
     leaves the file system as it was (:func:`rrps.io.transaction`)."""
+    from rrps.config import configure
     from rrps.io import transaction
 
+    configure()
     with transaction(commit=False) as tx:
         code = _dispatch(argv)
         tx.commit() if code == 0 else tx.rollback()

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rrps import kinematics as kin
+from rrps.config import jit
 from rrps.model import InputError, Mechanism
 from rrps.tables import csv_text
 
@@ -288,10 +289,10 @@ def _energy_kernel(geom, ip, x, xd, kind):
 @lru_cache(maxsize=None)
 def _jitted(name: str, kind: str, method: str = ""):
     if name == "inverse":
-        return jax.jit(lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method))
+        return jit(lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method))
     if name == "twist":
-        return jax.jit(lambda geom, ip, *a: _w_twist(geom, ip, *a, kind))
-    return jax.jit(lambda geom, ip, *a: _energy_kernel(geom, ip, *a, kind))
+        return jit(lambda geom, ip, *a: _w_twist(geom, ip, *a, kind))
+    return jit(lambda geom, ip, *a: _energy_kernel(geom, ip, *a, kind))
 
 
 def _ip(mech):

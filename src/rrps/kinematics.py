@@ -13,7 +13,7 @@ Implements, per ``../shared/spec/model.md``:
 Units: metres and radians. Arrays of poses have shape (..., 3); every function accepts one
 pose (3,) or a batch (N, 3) and returns matching leading dimensions.
 
-JAX runs in float64: importing this module sets ``jax_enable_x64``.
+JAX runs in float64: the first kernel compiled calls :func:`rrps.config.configure`.
 """
 
 from __future__ import annotations
@@ -26,29 +26,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rrps.config import jit
 from rrps.model import InputError, Mechanism
 
-jax.config.update("jax_enable_x64", True)
-
-
-def _enable_compilation_cache() -> None:
-    """Keep compiled kernels between runs (``$RRPS_CACHE_DIR`` or ~/.cache/rrps/jax;
-    RRPS_CACHE_DIR=off disables it). Only XLA's compiled code is stored, never results."""
-    import os
-
-    where = os.environ.get("RRPS_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache",
-                                                          "rrps", "jax"))
-    if where.lower() in ("off", "0", "none", ""):
-        return
-    try:
-        os.makedirs(where, exist_ok=True)
-    except OSError:
-        return
-    jax.config.update("jax_compilation_cache_dir", where)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
-
-
-_enable_compilation_cache()
 
 __all__ = [
     "AssemblyMode",
@@ -260,11 +240,11 @@ def _jitted(name: str, kind: str) -> Callable:
     def many(geom, *xs):
         return fn(geom, *xs, kind)
 
-    return jax.jit(many)
+    return jit(many)
 
 
 def _geom(mech: Mechanism):
-    return {k: jnp.asarray(v) for k, v in mech.geometry().items()}
+    return {k: np.asarray(v, float) for k, v in mech.geometry().items()}
 
 
 def _as_batch(*arrays, dtype=float):

@@ -10,14 +10,18 @@ import math
 import warnings
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from rrps.io import atomic_path
+from rrps.singularity import MapData
 
-from rrps.io import atomic_path  # noqa: E402
-from rrps.singularity import MapData  # noqa: E402
+
+def _subplots(*grid, figsize, **kw):
+    """(Figure, axes) on a bare matplotlib Figure, constrained layout: no pyplot, so no
+    backend is chosen or changed (a notebook keeps its own; files are drawn by Agg)."""
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.subplots(*grid, **kw)
 
 __all__ = ["plot_det_along_path", "plot_map", "save_figure"]
 
@@ -45,7 +49,7 @@ def plot_orientation(data: MapData):
     V = data.table[:, 1].reshape(n1, n0) * fv
     dA = data.table[:, 2].reshape(n1, n0)
     dJ = data.table[:, 3].reshape(n1, n0)
-    fig, ax = plt.subplots(figsize=(6.4, 5.0), constrained_layout=True)
+    fig, ax = _subplots(figsize=(6.4, 5.0))
     mag = np.log10(np.abs(dJ) + 1e-300)
     pc = ax.pcolormesh(U, V, mag, shading="auto", cmap="Greys_r", alpha=0.35, rasterized=True)
     fig.colorbar(pc, ax=ax, label=r"$\log_{10}|\det J|$ (chart-free, scaled)")
@@ -89,7 +93,7 @@ def _scatter3d(ax, P: np.ndarray) -> None:
 def _surface_figure(data: MapData, subtitle: str):
     """A singularity surface as a 3-D scatter, the path (``meta['path_xyz']``) in blue and,
     for the workspace map, the tetrahedron's edges (``meta['vertices']``) in black."""
-    fig = plt.figure(figsize=(6.4, 5.6), constrained_layout=True)
+    fig = Figure(figsize=(6.4, 5.6), layout="constrained")
     ax = fig.add_subplot(projection="3d")
     _scatter3d(ax, data.table)
     if "vertices" in data.meta:
@@ -127,7 +131,7 @@ def plot_map(data: MapData):
 def plot_det_along_path(s, detA, measure, name: str, points, title: str):
     """det A (normalised) and the chart-free measure sigma_min/sigma_max of J along a path."""
     f, _ = _axis_scale(name)
-    fig, ax = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True, constrained_layout=True)
+    fig, ax = _subplots(2, 1, figsize=(6.4, 5.0), sharex=True)
     ax[0].plot(np.asarray(s) * f, np.asarray(detA) / np.max(np.abs(detA)), color="k")
     ax[0].axhline(0, color="0.6", lw=0.8)
     ax[0].set_ylabel(r"$\det A / \max|\det A|$")
@@ -153,7 +157,7 @@ def save_figure(fig, base: str | Path) -> list[Path]:
                 fig.savefig(tmp, format=ext, dpi=150)
             out.append(target)
     finally:
-        plt.close(fig)
+        fig.clear()
     return out
 
 
@@ -161,7 +165,7 @@ def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", c
     """Actuator forces tau_i(t), N (Figs. 7, 11b-15, 17): solid rrps, dashed the
     reference (as the paper's dashed ADAMS curves). ``clip`` limits the y-axis (forces
     that grow without bound near a singularity)."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
+    fig, ax = _subplots(figsize=(6.4, 4.2))
     colors = ("tab:blue", "tab:orange", "tab:green")
     for i in range(3):
         ax.plot(t, tau[:, i], color=colors[i], lw=1.6, label=f"leg {i + 1} (rrps)")
@@ -182,7 +186,7 @@ def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None):
     """A forward run against its plan: planned (solid) and simulated (dashed) leg lengths,
     m, and the drift |q_sim - q_plan| (m) and the platform's rotation error (rad) on a log
     axis, with the tolerances as horizontal lines."""
-    fig, axs = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True, constrained_layout=True)
+    fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
     colors = ("tab:blue", "tab:orange", "tab:green")
     for i in range(3):
         axs[0].plot(t, q_plan[:, i], color=colors[i], lw=1.6, label=f"leg {i + 1} planned")
@@ -206,7 +210,7 @@ def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None):
 
 def plot_actuators(t, q, qd, qdd, title: str):
     """Actuator displacement, velocity and acceleration (Figs. 8-10)."""
-    fig, axs = plt.subplots(3, 1, figsize=(6.4, 6.4), sharex=True, constrained_layout=True)
+    fig, axs = _subplots(3, 1, figsize=(6.4, 6.4), sharex=True)
     for ax, v, lab in zip(axs, (q, qd, qdd), ("q (m)", r"$\dot q$ (m/s)", r"$\ddot q$ (m/s$^2$)")):
         for i in range(3):
             ax.plot(t, v[:, i], lw=1.4, label=f"leg {i + 1}")
@@ -221,7 +225,7 @@ def plot_actuators(t, q, qd, qdd, title: str):
 def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None):
     """A planned crossing: the moving coordinates (deg, or m for z), det A normalised, and
     tau (N) against t, with each planned knot t_s marked (red: physical, grey: chart)."""
-    fig, axs = plt.subplots(3, 1, figsize=(6.4, 7.0), sharex=True, constrained_layout=True)
+    fig, axs = _subplots(3, 1, figsize=(6.4, 7.0), sharex=True)
     for j, nm in names:
         f, _ = _axis_scale(nm)
         axs[0].plot(t, x[:, j] * f, lw=1.5, label=_label(nm))
@@ -257,7 +261,7 @@ def _padded(arrays) -> np.ndarray:
 def plot_study_bands(levels, title: str):
     """Closed-loop study: per level, the median and range over the draws of the leg
     tracking error max_i |q_i - q_ref,i| (m, log axis) and of max_i |tau_i| (N)."""
-    fig, axs = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True, constrained_layout=True)
+    fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
     for lv in levels:
         runs = lv["runs"]
         t = max((r.t for r in runs), key=len)
@@ -284,7 +288,7 @@ def plot_study_bands(levels, title: str):
 def plot_success(studies: dict):
     """Success rate (0 to 1) against the relative model error, a line per controller:
     ``studies`` {controller: [{'rel', 'geometry', 'success_rate'}, ...]}."""
-    fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
+    fig, ax = _subplots(figsize=(5.2, 3.6))
     for law, levels in studies.items():
         ax.plot([lv["rel"] for lv in levels], [lv["success_rate"] for lv in levels], "o-",
                 label=law)

@@ -198,9 +198,9 @@ def jax_second_order(mech: Mechanism):
 
 @lru_cache(maxsize=None)
 def _second_order_fn(kind: str):
-    import jax
+    from rrps.config import jit
 
-    return jax.jit(lambda g, x, xd, xdd: dyn._second_order(
+    return jit(lambda g, x, xd, xdd: dyn._second_order(
         lambda y: dyn._config_vector(g, y, kind), x, xd, xdd))
 
 
