@@ -18,6 +18,8 @@ import numpy as np
 from rrps.errors import BadValue, CheckFailed, InputError, Unreachable, one_line
 from rrps.model import Configuration, Mechanism, Params
 
+__all__ = ["CLI_UNITS", "entry", "main", "run"]
+
 CLI_UNITS = "Angles in degrees, lengths in metres (the Python API uses radians)."
 
 

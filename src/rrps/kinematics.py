@@ -30,23 +30,11 @@ from rrps.config import jit
 from rrps.model import InputError, Mechanism
 
 
-__all__ = [
-    "AssemblyMode",
-    "Pose",
-    "chart_jacobian",
-    "closure",
-    "det_A",
-    "forward_kinematics",
-    "inverse_kinematics",
-    "jacobian_A",
-    "jacobian_B",
-    "leg_plane_residual",
-    "pose",
-    "q_acceleration",
-    "q_velocity",
-    "twist_jacobian",
-    "x_from_pose",
-]
+__all__ = ["AssemblyMode", "batched", "bucket", "chart_jacobian", "closure", "det3",
+           "det_A", "det_A_complex", "det_A_derivative", "forward_kinematics",
+           "inverse_kinematics", "jacobian_A", "jacobian_B", "leg_plane_residual",
+           "pad_rows", "Pose", "pose", "q_acceleration", "q_velocity", "twist_jacobian",
+           "x_from_pose"]
 
 
 # --------------------------------------------------------------------------- JAX kernels

@@ -16,18 +16,9 @@ import numpy as np
 from rrps import kinematics as kin
 from rrps.model import Configuration, Mechanism
 
-__all__ = [
-    "EQ23_SCALE",
-    "EQ34_SCALE",
-    "EQ34_Z",
-    "PAPER_LEG_ORDER",
-    "EntryDiff",
-    "compare_eq23",
-    "compare_eq34",
-    "eq23",
-    "eq34",
-    "paper_paths",
-]
+__all__ = ["compare_eq23", "compare_eq34", "EntryDiff", "eq23", "EQ23_SCALE", "eq34",
+           "EQ34_SCALE", "EQ34_Z", "ours_eq23_layout", "ours_eq34_layout",
+           "PAPER_LEG_ORDER", "paper_paths", "plan_polynomial", "printed_polynomial_check"]
 
 #: The paper's leg j is our leg j + 1: paper rows (1, 2, 3) are our rows (2, 3, 1).
 PAPER_LEG_ORDER = (1, 2, 0)

@@ -23,7 +23,9 @@ def _subplots(*grid, figsize, **kw):
     fig = Figure(figsize=figsize, layout="constrained")
     return fig, fig.subplots(*grid, **kw)
 
-__all__ = ["plot_det_along_path", "plot_map", "save_figure"]
+__all__ = ["plot_actuators", "plot_cartesian", "plot_crossing", "plot_det_along_path",
+           "plot_forces", "plot_map", "plot_orientation", "plot_study_bands",
+           "plot_success", "plot_tracking", "plot_workspace", "save_figure"]
 
 
 def _axis_scale(name: str) -> tuple[float, str]:

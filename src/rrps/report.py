@@ -29,7 +29,8 @@ from rrps.singularity import (
     workspace_map,
 )
 
-__all__ = ["mujoco_crossing", "reproduce", "write_maps", "write_plan"]
+__all__ = ["case_plan", "closed_loop_check", "mujoco_crossing", "mujoco_inverse_plan",
+           "reproduce", "verify_report", "write_maps", "write_plan", "write_study"]
 
 
 def _plotting():

@@ -23,20 +23,10 @@ from rrps.errors import InputError, SingularPose
 from rrps.model import Mechanism
 from rrps.tables import csv_text
 
-__all__ = [
-    "LinePath",
-    "MapData",
-    "SingularPoint",
-    "cartesian_map",
-    "classify",
-    "find_singularities",
-    "orientation_map",
-    "path_taylor",
-    "physical_det",
-    "physical_det_gradient",
-    "physical_measure",
-    "workspace_map",
-]
+__all__ = ["cartesian_map", "classify", "find_singularities", "LinePath", "MapData",
+           "orientation_map", "path_taylor", "physical_det", "physical_det_gradient",
+           "physical_measure", "root_cluster", "SingularPoint", "tetra_coordinates",
+           "tetra_vertices", "workspace_map"]
 
 #: relative smallest singular value below which J (or A, or E) counts as rank-deficient
 RANK_TOL = 1e-7

@@ -25,8 +25,9 @@ from rrps import dynamics as dyn
 from rrps import kinematics as kin
 from rrps.model import Mechanism
 
-__all__ = ["ForwardResult", "InverseCheck", "build_mjcf", "default_reference", "mujoco_forward",
-           "mujoco_inverse", "tree_state"]
+__all__ = ["build_mjcf", "closed_loop", "ClosedLoopResult", "default_reference",
+           "ForwardResult", "InverseCheck", "jax_second_order", "mujoco_forward",
+           "mujoco_inverse", "mujoco_open_loop_rates", "study", "tree_state"]
 
 #: connect constraints: time constant 0.5 ms, critical damping (and solimp near 1)
 SOLREF = (0.0005, 1.0)
