@@ -342,3 +342,22 @@ def test_a_wide_path_finds_the_same_zeros():
     inner = [v for v in wide if D(-359.9) < v < D(359.9)]
     assert len(wide) >= 19 and len(inner) == len([v for v in narrow if abs(v) < D(359.9)])
     assert np.allclose(inner, [v for v in narrow if abs(v) < D(359.9)], atol=1e-9)
+
+
+def test_the_python_api_refuses_poses_outside_the_stroke():
+    """Issue 11, item 8: the stroke refusal lives in the API (rrps.kinematics.check_stroke,
+    and rrps.planning.plan for its knots), so Python users get it too."""
+    from rrps import kinematics as kin
+    from rrps.errors import Unreachable
+    from rrps.planning import plan, single_dof_knots
+
+    mech = Mechanism(config=Configuration.named("III"))
+    ok = np.array([0.0, math.radians(60), 0.33799])
+    assert np.allclose(kin.check_stroke(mech, ok), kin.inverse_kinematics(mech, ok))
+    far = np.array([0.0, math.radians(60), 2.0])  # 2 m up: every leg beyond q_max
+    with pytest.raises(Unreachable, match="leg 1"):
+        kin.check_stroke(mech, far)
+    knots = single_dof_knots((0.0, 0.0, 2.0), 1, [math.radians(v) for v in (30, 60, 90)],
+                             [0.0, 1.0, 2.0])
+    with pytest.raises(Unreachable, match="knot 1"):
+        plan(mech, knots, (1,))

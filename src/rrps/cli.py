@@ -15,7 +15,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from rrps.errors import BadValue, CheckFailed, InputError, Unreachable, one_line
+from rrps.errors import BadValue, CheckFailed, InputError, one_line
 from rrps.model import Configuration, Mechanism, Params
 
 __all__ = ["CLI_UNITS", "entry", "main", "run"]
@@ -147,17 +147,6 @@ def _path(mech: Mechanism, vary: str, fix: str | None):
     return LinePath(i, lo, hi, _fixed_tuple(mech, _parse_fix(mech, fix), i))
 
 
-def _stroke_error(mech: Mechanism, q: np.ndarray, what: str) -> None:
-    """Refuse leg lengths q (..., 3) outside the stroke [q_min, q_max]. ``what`` opens the
-    message (with {row} filled in, 1-based, for a trajectory)."""
-    p = mech.params
-    bad = np.argwhere(~((q >= p.q_min) & (q <= p.q_max)))
-    if len(bad):
-        *row, i = (int(v) for v in bad[0])
-        where = what.format(row=row[0] + 1) if row else what
-        raise Unreachable(where, i + 1, float(q[tuple(bad[0])]), p.q_min, p.q_max)
-
-
 def _to_cli(mech: Mechanism, idx: int, v: float) -> float:
     """SI -> CLI units, rounded to 12 significant digits (60.0, not 59.99999999999999)."""
     return float(f"{v / _unit_factor(mech, idx):.12g}")
@@ -210,8 +199,7 @@ def pose(config, alpha, beta, chart, params, x_text, as_json):
     mech = _mechanism(config, alpha, beta, chart, params)
     x = _parse_x(mech, x_text)
     P = kin.pose(mech, x)
-    q = kin.inverse_kinematics(mech, x)
-    _stroke_error(mech, q, f"x = {x_text!r} is unreachable")
+    q = kin.check_stroke(mech, x, f"x = {x_text!r} is unreachable")
     A = kin.jacobian_A(mech, x)
     B = kin.jacobian_B(q)
     sv = np.linalg.svd(A, compute_uv=False)
@@ -303,9 +291,9 @@ def _reachable_points(mech, pts, i, name, unit) -> None:
     from rrps import kinematics as kin
 
     for p in pts:
-        q = kin.inverse_kinematics(mech, np.asarray(p.x, dtype=float))
-        _stroke_error(mech, q, f"singular point {name} = {_to_cli(mech, i, p.value):g} {unit} "
-                      "is unreachable (narrow --vary or change --fix)")
+        kin.check_stroke(mech, np.asarray(p.x, dtype=float),
+                         f"singular point {name} = {_to_cli(mech, i, p.value):g} {unit} "
+                         "is unreachable (narrow --vary or change --fix)")
 
 
 # --------------------------------------------------------------------------- map
@@ -435,8 +423,7 @@ def _trajectory(mech: Mechanism, path: str):
     from rrps.singularity import RANK_TOL, physical_measure
 
     t, x, xd, xdd = load_trajectory(path)
-    _stroke_error(mech, kin.inverse_kinematics(mech, x),
-                  "trajectory row {row}: the sample is outside the workspace")
+    kin.check_stroke(mech, x, "trajectory row {row}: the sample is outside the workspace")
     phys = np.nonzero(~(physical_measure(mech, x) > RANK_TOL))[0]
     if len(phys):
         raise SingularPose(f"trajectory row {int(phys[0]) + 1} (t = {t[phys[0]]:g} s)",
@@ -555,9 +542,8 @@ def export_mjcf(config, alpha, beta, chart, params, x_text, out_file):
     check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params)
     x = default_reference(mech) if x_text is None else _parse_x(mech, x_text)
-    _stroke_error(mech, kin.inverse_kinematics(mech, x),
-                  f"x = {x_text!r} is unreachable" if x_text else
-                  "the default reference pose is unreachable (give --x)")
+    kin.check_stroke(mech, x, f"x = {x_text!r} is unreachable" if x_text else
+                     "the default reference pose is unreachable (give --x)")
     write_text(out_file, build_mjcf(mech, x))
     click.echo(out_file)
 
@@ -648,9 +634,7 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
     knots = path_knots([fixed.get(j, 0.0) for j in range(3)], idx, pos, ts,
                        per(rate, "rate", RATE_MAX), per(accel, "accel", ACCEL_MAX),
                        per(jerk, "jerk", JERK_MAX))
-    _stroke_error(mech, kin.inverse_kinematics(mech, np.array([k.x for k in knots])),
-                  "knot {row}: the pose is outside the workspace")
-    return idx, knots
+    return idx, knots  # rrps.planning.plan refuses a knot outside the stroke
 
 
 def _plan_text(mech, p, d, idx) -> list[str]:

@@ -30,8 +30,8 @@ from rrps.config import jit
 from rrps.model import InputError, Mechanism
 
 
-__all__ = ["AssemblyMode", "batched", "bucket", "chart_jacobian", "closure", "det3",
-           "det_A", "det_A_complex", "det_A_derivative", "forward_kinematics",
+__all__ = ["AssemblyMode", "batched", "bucket", "chart_jacobian", "check_stroke", "closure",
+           "det3", "det_A", "det_A_complex", "det_A_derivative", "forward_kinematics",
            "inverse_kinematics", "jacobian_A", "jacobian_B", "leg_plane_residual",
            "pad_rows", "Pose", "pose", "q_acceleration", "q_velocity", "twist_jacobian",
            "x_from_pose"]
@@ -322,6 +322,23 @@ def pose(mech: Mechanism, x) -> Pose:
 def inverse_kinematics(mech: Mechanism, x) -> np.ndarray:
     """q_i = |p + R b_i - A_i| (paper Eq. 2), m. x (..., 3) -> q (..., 3)."""
     return _call(mech, "q", x)
+
+
+def check_stroke(mech: Mechanism, x, what: str = "x is unreachable") -> np.ndarray:
+    """The leg lengths q (..., 3), m, of poses x (..., 3), or
+    :class:`rrps.errors.Unreachable` naming the first leg outside the stroke
+    [q_min, q_max]. ``what`` opens the message; for a batch of poses, ``{row}`` in it is
+    filled with the first bad pose's 1-based index."""
+    from rrps.errors import Unreachable
+
+    q = inverse_kinematics(mech, x)
+    p = mech.params
+    bad = np.argwhere(~((q >= p.q_min) & (q <= p.q_max)))
+    if len(bad):
+        *row, i = (int(v) for v in bad[0])
+        where = what.format(row=row[0] + 1) if row else what
+        raise Unreachable(where, i + 1, float(q[tuple(bad[0])]), p.q_min, p.q_max)
+    return q
 
 
 def closure(mech: Mechanism, x, q) -> np.ndarray:

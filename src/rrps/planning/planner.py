@@ -17,6 +17,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from rrps import crossing as cr
+from rrps import kinematics as kin
 from rrps.dynamics import inverse_dynamics
 from rrps.model import InputError, Mechanism
 from rrps.planning.conditions import (Site, classify_dependence, jet_order, refuse_broken,
@@ -333,8 +334,11 @@ def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "s
     Raises
     ------
     InputError
-        Bad input, or fixed values that break a condition (unless ``force``).
+        Bad input, or fixed values that break a condition (unless ``force``);
+        :class:`rrps.errors.Unreachable` for a knot outside the stroke.
     """
+    kin.check_stroke(mech, np.array([k.x for k in knots], float),
+                     "knot {row}: the pose is outside the workspace")
     with np.errstate(all="ignore"):  # non-finite trial points are handled as violations
         return _plan(mech, knots, varied, rule, family, objective, limits, bounds, force,
                      optimise, free_ts, max_duration, solver, settings)
