@@ -47,6 +47,9 @@ def test_configuration_II_motion_is_held_in_closed_loop():
         assert r.success and np.max(np.abs(r.q_sim - r.q_ref)) < 1e-3 and np.max(r.p_err) < 1e-3
     r = ver.closed_loop(ctl.make("ff", ref))
     assert not r.success and "leg tracking error" in r.reason
+    short = ver.closed_loop(ctl.make("ff", ref), stop_on_failure=True)  # same verdict, sooner
+    assert not short.success and short.reason.startswith("leg tracking error")
+    assert len(short.t) < len(r.t) and np.array_equal(short.q_sim, r.q_sim[:len(short.t)])
 
 
 def test_load_plan_gives_the_plans_forces(plan_dir, reference):

@@ -7,6 +7,7 @@ Each ``plot_*`` function takes a result record and returns a matplotlib Figure;
 from __future__ import annotations
 
 import math
+import textwrap
 import warnings
 from pathlib import Path
 
@@ -184,29 +185,35 @@ def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", c
     return fig
 
 
-def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None):
+def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t_s=()):
     """A forward run against its plan: planned (solid) and simulated (dashed) leg lengths,
-    m, and the drift |q_sim - q_plan| (m) and the platform's rotation error (rad) on a log
-    axis, with the tolerances as horizontal lines."""
+    m, and the leg error max_i |q_sim - q_plan| (m) and the platform's rotation error
+    (rad) on a log axis, with the tolerances as horizontal lines and each planned crossing
+    t_s (s) as a vertical line."""
     fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
     colors = ("tab:blue", "tab:orange", "tab:green")
     for i in range(3):
         axs[0].plot(t, q_plan[:, i], color=colors[i], lw=1.6, label=f"leg {i + 1} planned")
+    for i in range(3):
         axs[0].plot(t, q_sim[:, i], color="k", lw=1.0, ls="--",
-                    label="MuJoCo" if i == 0 else None)
-    axs[0].set_ylabel("q (m)")
+                    label="MuJoCo (each leg)" if i == 0 else None)
+    axs[0].set_ylabel("leg length q (m)")
     axs[0].legend(fontsize=8)
-    tiny = 1e-16
-    axs[1].semilogy(t, np.max(np.abs(q_sim - q_plan), axis=1) + tiny, label="max |q drift| (m)")
-    axs[1].semilogy(t, np.asarray(angle) + tiny, label="rotation error (rad)")
-    for v, ls in ((tol_q, ":"), (tol_R, "-.")):
+    floor = 1e-9  # below a nanometre (or nanoradian) the errors are rounding
+    axs[1].semilogy(t, np.maximum(np.max(np.abs(q_sim - q_plan), axis=1), floor),
+                    label="leg error (m)")
+    axs[1].semilogy(t, np.maximum(np.asarray(angle), floor), label="platform rotation error (rad)")
+    for v, ls, what in ((tol_q, ":", "leg tolerance (m)"), (tol_R, "-.", "branch limit (rad)")):
         if v is not None:
-            axs[1].axhline(v, color="r", ls=ls, lw=1.0)
-    axs[1].set_xlabel("t (s)")
-    axs[1].legend(fontsize=8)
+            axs[1].axhline(v, color="r", ls=ls, lw=1.0, label=what)
     for ax in axs:
+        for k, ts in enumerate(t_s):
+            ax.axvline(ts, color="0.4", lw=0.8, label="t_s" if k == 0 and ax is axs[1] else None)
         ax.grid(alpha=0.3)
-    axs[0].set_title(title, fontsize=9)
+    axs[1].set_xlabel("t (s)")
+    axs[1].set_ylabel("error (m, rad)")
+    axs[1].legend(fontsize=7, ncol=2)
+    axs[0].set_title(textwrap.fill(title, 75), fontsize=9)
     return fig
 
 
@@ -291,9 +298,11 @@ def plot_success(studies: dict):
     """Success rate (0 to 1) against the relative model error, a line per controller:
     ``studies`` {controller: [{'rel', 'geometry', 'success_rate'}, ...]}."""
     fig, ax = _subplots(figsize=(5.2, 3.6))
-    for law, levels in studies.items():
-        ax.plot([lv["rel"] for lv in levels], [lv["success_rate"] for lv in levels], "o-",
-                label=law)
+    styles = zip(("o", "s", "^", "D", "v", "P"), (9, 7.5, 6, 4.5, 4, 4), ("-", "--", "-.", ":",
+                                                                       "-", "--"))
+    for (law, levels), (mk, size, ls) in zip(studies.items(), styles):  # overlaps stay visible
+        ax.plot([lv["rel"] for lv in levels], [lv["success_rate"] for lv in levels], ls,
+                marker=mk, ms=size, mfc="none", mew=1.4, label=law)
     first = next(iter(studies.values()))
     for lv in first:
         ax.annotate(f"{lv['geometry'] * 1e3:g} mm geometry", (lv["rel"], -0.02), fontsize=7,

@@ -189,7 +189,7 @@ CROSSING_GROUPS = (("I_54.7_paper", "I_60", "II_30_30"), ("II_45_45", "III"))
 #: controller, on ROBUSTNESS_DRAWS perturbed mechanisms per level (relative error of the
 #: masses, inertias and centres of mass; geometry error, m) from seed ROBUSTNESS_SEED;
 #: ``rrps simulate --draws 100`` runs the full study; the controllers are split between
-#: the workers as ROBUSTNESS_GROUPS
+#: the workers as ROBUSTNESS_GROUPS; each run stops at its first failure
 ROBUSTNESS_KEY = "III"
 ROBUSTNESS_LEVELS = ((0.05, 5e-4), (0.1, 1e-3))
 ROBUSTNESS_DRAWS = 10
@@ -210,7 +210,8 @@ def _robustness(out: Path, params: Params, quick: bool, laws) -> tuple[list, lis
     draws = ROBUSTNESS_DRAWS_QUICK if quick else ROBUSTNESS_DRAWS
     rows, figs, summ = [], [], {}
     for law in laws:
-        levels = study(ctl.make(law, ref), ROBUSTNESS_LEVELS, draws, ROBUSTNESS_SEED)
+        levels = study(ctl.make(law, ref), ROBUSTNESS_LEVELS, draws, ROBUSTNESS_SEED,
+                       stop_on_failure=True)
         d = write_study(levels, law, out / f"robustness_{law}", mech)
         summ[law] = {k: d[k] for k in ("levels", "draws", "success_rate")}
         rows.append(_robustness_row(mech, law, d, pl))
@@ -235,7 +236,9 @@ def _robustness_row(mech, law: str, d: dict, pl) -> dict:
                 ours=f"success {rates} ({d['draws']} draws per level, seed "
                      f"{ROBUSTNESS_SEED}){med}",
                 diff=f"{d['success_rate']:.0%} of all draws",
-                note=("failures: " + "; ".join(fails)) if fails else "")
+                note="each run stops at its first failure (RMS and peak are up to then); "
+                     + (("failures: " + "; ".join(fails)) if fails else "no failures")
+                     + "; the full study: rrps simulate --draws 100")
 
 
 def _robustness_job(out: str, params: Params, quick: bool, laws):
@@ -706,7 +709,8 @@ def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
     r, cl = closed_loop_check(pl)
     pl_.save_figure(pl_.plot_tracking(
         r.t, r.q_ref, r.q_sim, r.R_err, f"{mech.config.label()}: closed loop in MuJoCo, "
-        f"law {cl['law']}: {r.reason}", tol_q=ver.TRACK_TOL_Q, tol_R=ver.BRANCH_TOL_R),
+        f"law {cl['law']}: {r.reason}", tol_q=ver.TRACK_TOL_Q, tol_R=ver.BRANCH_TOL_R,
+        t_s=cl["t_s"]),
         out / f"{key}_closed_loop")
     return {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(), "samples": int(len(idx)),
             "excluded_s": [c.t for c in pl.crossings], "closed_loop": cl}

@@ -436,14 +436,16 @@ def _ids(model):
 
 def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: float = CONTROL_DT,
                 noise=(0.0, 0.0), delay: int = 0, tau_limit: float | None = None,
-                tol_q: float = TRACK_TOL_Q, seed: int = 0,
-                timestep: float = TIMESTEP) -> ClosedLoopResult:
+                tol_q: float = TRACK_TOL_Q, seed: int = 0, timestep: float = TIMESTEP,
+                stop_on_failure: bool = False) -> ClosedLoopResult:
     """Run ``controller`` (:class:`rrps.control.Controller`) on MuJoCo's model of
     ``true_mech`` (default: the controller's own model) from the planned state at t = 0.
 
     The controller runs every ``control_dt`` s on measured q, q-dot (noise std (m, m/s))
     and the platform pose, ``delay`` control periods late, its forces clipped to
-    +-``tau_limit`` N and held between updates (RK4, ``timestep``)."""
+    +-``tau_limit`` N and held between updates (RK4, ``timestep``). ``stop_on_failure``
+    ends the run at the first instant the legs are more than ``tol_q`` off (the verdict
+    is the same; the record stops there)."""
     import mujoco
 
     import copy
@@ -454,9 +456,12 @@ def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: floa
     n_sub = max(1, int(round(control_dt / timestep)))
     controller = copy.copy(controller)  # a run of its own: the caller's is left as it was
     controller.ref = _on_grid(ref, n_sub * timestep)  # the reference, evaluated once
+    q_stop = None
+    if stop_on_failure:
+        q_stop = (kin.inverse_kinematics(ref.mech, controller.ref.motion.values[0]), tol_q)
     with _quiet_mujoco():
         rec = _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit,
-                        timestep)
+                        timestep, q_stop)
     return _judge(ref, rec, tol_q)
 
 
@@ -500,9 +505,11 @@ def _quiet_mujoco():
         mujoco.set_mju_user_warning(old)
 
 
-def _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit, timestep):
+def _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit, timestep,
+              q_stop=None):
     """The control loop of :func:`closed_loop` (``n_sub`` steps per control period);
-    returns the record."""
+    returns the record. ``q_stop``: (q_ref at each control instant, tol): stop once the
+    legs are further off than tol."""
     import mujoco
 
     ref = controller.ref
@@ -516,6 +523,9 @@ def _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit, tim
         rec["q"].append(data.qpos[ids[0]] + m.q_ref)
         rec["pose"].append(pose)
         rec["gap"].append(float(np.max(np.abs(data.efc_pos[:data.nefc]))) if data.nefc else 0.0)
+        if q_stop is not None and np.max(np.abs(rec["q"][-1] - q_stop[0][k])) > q_stop[1]:
+            rec["tau"].append(rec["tau"][-1] if rec["tau"] else np.zeros(3))  # failed: stop
+            break
         queue.append(controller(data.time, q, qd, pose))
         u = queue.pop(0) if len(queue) > delay else ref.forces(np.array([data.time]))[0]
         u = u if tau_limit is None else np.clip(u, -tau_limit, tau_limit)
