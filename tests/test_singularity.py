@@ -156,3 +156,31 @@ def test_maps_have_data():
         cartesian_map(mech)
     with pytest.raises(InputError):
         workspace_map(Mechanism(config=Configuration.named("III")))
+
+
+def test_tolerances_live_in_one_record_and_can_be_overridden_per_call():
+    """Issue 11, item 6: the modules read rrps.config.TOLERANCES, and a call can take
+    its own (here a rank tolerance so strict that the physical zero reads as chart)."""
+    import dataclasses
+    import math
+
+    from rrps import crossing, dynamics, verify
+    from rrps import singularity as sg
+    from rrps.config import TOLERANCES, Tolerances
+    from rrps.errors import BadValue
+    from rrps.model import Configuration, Mechanism
+    from rrps.planning import settings
+
+    assert sg.RANK_TOL == TOLERANCES.rank and sg.CLUSTER == TOLERANCES.cluster
+    assert crossing.MET_REL == TOLERANCES.met_rel and settings.SNAP == TOLERANCES.snap
+    assert dynamics.CHART_FREE_BELOW == TOLERANCES.chart_free_below
+    assert verify.TRACK_TOL_Q == TOLERANCES.track_q
+    mech = Mechanism(config=Configuration.named("III"))
+    path = sg.LinePath(1, 0.5, 1.6, (0.0, 0.0, 3 * math.sqrt(13) / 32))
+    (p,) = sg.find_singularities(mech, path)
+    assert p.kind == "physical" and abs(p.value - math.pi / 3) < 1e-9
+    strict = dataclasses.replace(TOLERANCES, rank=1e-300)
+    (q,) = sg.find_singularities(mech, path, tol=strict)
+    assert q.kind == "chart" and q.value == p.value
+    with pytest.raises(BadValue, match="rank"):
+        Tolerances(rank=0.0)

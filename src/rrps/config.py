@@ -1,4 +1,5 @@
-"""Process-wide set-up, done once and only when asked for (nothing happens at import).
+"""Process-wide set-up, done once and only when asked for (nothing happens at import), and
+the numerical tolerances of rrps in one documented record (:class:`Tolerances`).
 
 :func:`configure` turns on JAX's float64 (rrps' kernels need it) and its persistent
 compilation cache. The command line calls it first; in Python the first rrps kernel that
@@ -8,8 +9,66 @@ is compiled calls it with the defaults, unless the user has called it already.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
-__all__ = ["configure", "default_cache_dir", "jit"]
+__all__ = ["TOLERANCES", "Tolerances", "configure", "default_cache_dir", "jit"]
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Every numerical tolerance rrps judges by (dimensionless unless a unit is given).
+
+    The modules read their defaults from :data:`TOLERANCES` (``rrps.singularity.RANK_TOL``
+    is ``TOLERANCES.rank``, and so on); functions that take ``tol=`` accept a
+    ``dataclasses.replace(TOLERANCES, ...)`` to override them for one call.
+
+    Singularities (:mod:`rrps.singularity`, :mod:`rrps.planning`, :mod:`rrps.dynamics`):
+
+    * rank: sigma_min / sigma_max below which J (or A, or E) is rank-deficient; a zero of
+      det A is physical when J's is below it.
+    * cluster: zeros of det A closer than this fraction of the path's half-length are one.
+    * physical_knot: the planner's test of a zero away from its knots (sigma ratio of J).
+    * chart_sin: |sin theta| below which the ZXZ or tilt chart degenerates.
+    * chart_free_below: sigma ratio of A below which tau comes from the chart-free form.
+    * snap: a knot within this distance (rad or m) of a zero of det A is put on it.
+
+    Crossing conditions (:mod:`rrps.crossing`):
+
+    * zero_rel: Taylor coefficients below this fraction of the largest are zero.
+    * met_rel: a condition is met below this fraction of the weight times T^(k - j).
+
+    Closed-loop verdicts (:mod:`rrps.verify`, :mod:`rrps.report`), SI units:
+
+    * track_q (m): leg tracking; branch_p (m), branch_r (rad): the platform on its planned
+      branch; gap (m): a connect constraint open; at_ts_q (m), at_ts_deg (deg): the errors
+      at t_s the report calls a tracked crossing.
+    """
+
+    rank: float = 1e-7
+    cluster: float = 0.05
+    physical_knot: float = 1e-6
+    chart_sin: float = 1e-2
+    chart_free_below: float = 1e-6
+    snap: float = 0.005
+    zero_rel: float = 1e-9
+    met_rel: float = 1e-7
+    track_q: float = 1e-3
+    branch_p: float = 5e-3
+    branch_r: float = 0.05
+    gap: float = 1e-3
+    at_ts_q: float = 1e-4
+    at_ts_deg: float = 0.1
+
+    def __post_init__(self):
+        for name, v in self.__dict__.items():
+            if not (isinstance(v, (int, float)) and 0 < v < float("inf")):
+                from rrps.errors import BadValue
+
+                raise BadValue(name, v, "a finite tolerance > 0")
+
+
+#: the defaults every module reads
+TOLERANCES = Tolerances()
 
 _DONE = False
 

@@ -30,6 +30,7 @@ import numpy as np
 from rrps.dynamics import inertia_parameters
 from rrps.model import InputError, Mechanism
 from rrps.trajectory import PolynomialMotion
+from rrps.config import TOLERANCES
 
 __all__ = [
     "RULES",
@@ -45,10 +46,10 @@ __all__ = [
 
 RULES = ("general", "paper")
 #: coefficients below this fraction of the largest (each scaled by r^j) count as zero
-ZERO_REL = 1e-9
+ZERO_REL = TOLERANCES.zero_rel
 #: a condition is met when its residual is below this fraction of the mechanism's weight
 #: times T^(k - j) (T: the motion's duration)
-MET_REL = 1e-7
+MET_REL = TOLERANCES.met_rel
 POINTS = 64
 
 

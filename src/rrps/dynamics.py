@@ -28,9 +28,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from rrps import kinematics as kin
-from rrps.config import jit
 from rrps.model import InputError, Mechanism
 from rrps.tables import csv_text
+from rrps.config import TOLERANCES, jit
 
 __all__ = ["InverseDynamics", "chart_free_tau", "energy", "inertia_parameters",
            "inverse_dynamics", "open_loop_rates"]
@@ -329,7 +329,7 @@ def chart_free_tau(mech: Mechanism, x, xd, xdd) -> np.ndarray:
 
 #: sigma_min/sigma_max of A below which Eq. 16's 0/0 loses its digits and tau comes from
 #: the chart-free formulation instead (when J is regular there)
-CHART_FREE_BELOW = 1e-6
+CHART_FREE_BELOW = TOLERANCES.chart_free_below
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from rrps.singularity import (
     tetra_coordinates,
     workspace_map,
 )
+from rrps.config import TOLERANCES
 
 __all__ = ["case_plan", "closed_loop_check", "mujoco_crossing", "mujoco_inverse_plan",
            "reproduce", "verify_report", "write_maps", "write_plan", "write_study"]
@@ -665,8 +666,8 @@ def mujoco_inverse_plan(mech, pl, quick: bool = False):
 #: the closed-loop check of every planned crossing: the best law, and what counts as
 #: tracking the crossing at t_s (issue 10: 0.1 mm on the legs, 0.1 deg on the platform)
 CLOSED_LOOP_LAW = "crossing"
-AT_TS_TOL_Q = 1e-4
-AT_TS_TOL_DEG = 0.1
+AT_TS_TOL_Q = TOLERANCES.at_ts_q
+AT_TS_TOL_DEG = TOLERANCES.at_ts_deg
 
 
 def closed_loop_check(pl, law: str = CLOSED_LOOP_LAW) -> tuple:

@@ -22,6 +22,7 @@ from rrps import kinematics as kin
 from rrps.errors import InputError, SingularPose
 from rrps.model import Mechanism
 from rrps.tables import csv_text
+from rrps.config import TOLERANCES, Tolerances
 
 __all__ = ["cartesian_map", "classify", "find_singularities", "LinePath", "MapData",
            "orientation_map", "path_taylor", "physical_det", "physical_det_gradient",
@@ -29,7 +30,7 @@ __all__ = ["cartesian_map", "classify", "find_singularities", "LinePath", "MapDa
            "tetra_vertices", "workspace_map"]
 
 #: relative smallest singular value below which J (or A, or E) counts as rank-deficient
-RANK_TOL = 1e-7
+RANK_TOL = TOLERANCES.rank
 MAX_ORDER = 8
 
 
@@ -142,15 +143,18 @@ def _chart_measure(mech: Mechanism, x) -> float:
     return float(s[-1] / s[0])
 
 
-def classify(mech: Mechanism, x, order: int = 1, value: float | None = None) -> SingularPoint:
-    """Rank, null vector and kind of A at x (paper Eq. 9), x shape (3,)."""
+def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
+             tol: Tolerances | None = None) -> SingularPoint:
+    """Rank, null vector and kind of A at x (paper Eq. 9), x shape (3,); ``tol.rank``
+    (default TOLERANCES) decides rank and kind."""
+    rank_tol = (tol or TOLERANCES).rank
     x = np.asarray(x, dtype=float)
     A = kin.jacobian_A(mech, x)
     _, s, vt = np.linalg.svd(A)
-    nullity = int(np.sum(s <= RANK_TOL * max(s[0], 1e-300))) if s[0] > 0 else 3
+    nullity = int(np.sum(s <= rank_tol * max(s[0], 1e-300))) if s[0] > 0 else 3
     n = _signed_unit(vt[-1])
     meas = float(physical_measure(mech, x))
-    physical = meas < RANK_TOL
+    physical = meas < rank_tol
     null_twist: tuple[float, ...] = ()
     if physical:
         _, _, vtJ = np.linalg.svd(_scaled_twist(mech, x))
@@ -162,7 +166,7 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None) -> 
         kind="physical" if physical else "chart",
         null_vector=tuple(float(c) for c in n),
         nullity=max(nullity, 1),
-        chart_degenerate=_chart_measure(mech, x) < RANK_TOL,
+        chart_degenerate=_chart_measure(mech, x) < rank_tol,
         twist_measure=meas,
         null_twist=null_twist,
     )
@@ -186,14 +190,15 @@ def path_taylor(mech: Mechanism, x0, direction, order: int = MAX_ORDER,
 
 
 #: zeros of det A closer than this fraction of the path's half-length count as one
-CLUSTER = 0.05
+CLUSTER = TOLERANCES.cluster
 #: the half-length the local analysis (Cauchy circle, cluster window) uses at most: det A
 #: is entire but grows like exp(|Im s|) off the real line, so on a wider circle rounding
 #: swamps its Taylor coefficients (a +-720 deg path used to report no zero at all)
 HALF_CAP = math.pi / 2
 
 
-def _refine_zero(mech: Mechanism, path: LinePath, s0: float, half: float) -> tuple[float, int]:
+def _refine_zero(mech: Mechanism, path: LinePath, s0: float, half: float,
+                 cluster: float = CLUSTER) -> tuple[float, int]:
     """(s*, k): the zero of det A near s0 and its order k (0: no zero there).
 
     The Taylor polynomial at s0 (degree MAX_ORDER) has, for a zero of order k, a cluster of
@@ -202,7 +207,7 @@ def _refine_zero(mech: Mechanism, path: LinePath, s0: float, half: float) -> tup
     """
     r = 0.5 * half
     ds, k = root_cluster(path_taylor(mech, path.x(s0), path.direction, radius=r), r,
-                         CLUSTER * half)
+                         cluster * half)
     return s0 + ds, k
 
 
@@ -225,31 +230,34 @@ def root_cluster(c: np.ndarray, radius: float, window: float) -> tuple[float, in
     return float(np.mean(near).real), int(len(near))
 
 
-def _refuse_singular_path(mech: Mechanism, path: LinePath, xs: np.ndarray) -> None:
-    """Refuse a path that lies in det A = 0 (sigma_min/sigma_max of A below RANK_TOL at
-    every grid point, e.g. theta = 0 in a ZXZ chart), naming the kind there."""
+def _refuse_singular_path(mech: Mechanism, path: LinePath, xs: np.ndarray, tol) -> None:
+    """Refuse a path that lies in det A = 0 (sigma_min/sigma_max of A below ``tol.rank``
+    at every grid point, e.g. theta = 0 in a ZXZ chart), naming the kind there."""
     sv = np.linalg.svd(kin.jacobian_A(mech, xs), compute_uv=False)
-    if np.all(sv[:, -1] <= RANK_TOL * sv[:, 0]):
-        kind = classify(mech, xs[len(xs) // 2]).kind
+    if np.all(sv[:, -1] <= tol.rank * sv[:, 0]):
+        kind = classify(mech, xs[len(xs) // 2], tol=tol).kind
         raise SingularPose("the whole path", kind, "det A = 0 at every point of it (rank A < "
                            "3), so it has no isolated singular points; vary another "
                            "coordinate or fix this one elsewhere")
 
 
-def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001) -> list[SingularPoint]:
+def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001,
+                       tol: Tolerances | None = None) -> list[SingularPoint]:
     """Every zero of det A along ``path`` with its order, null vector and kind.
 
     Candidates: grid points where det A is exactly 0, sign changes of det A on a grid of
     ``samples`` points (refined by Brent's method), and, for zeros of even order, sign
     changes of d(det A)/ds where |det A| < 1e-3 max|det A|. Each candidate's order and exact
     location come from the Taylor polynomial of det A there (:func:`_refine_zero`);
-    candidates within ``CLUSTER`` of the half-length of each other are one zero.
+    candidates within ``tol.cluster`` of the half-length of each other are one zero, and
+    ``tol.rank`` classifies them (``tol``: default :data:`rrps.config.TOLERANCES`).
     """
+    tol = tol or TOLERANCES
     s = np.linspace(path.lo, path.hi, samples)
     xs = path.x(s)
     d = kin.det_A(mech, xs)
     scale = float(np.max(np.abs(d)))
-    _refuse_singular_path(mech, path, xs)
+    _refuse_singular_path(mech, path, xs, tol)
     e = np.broadcast_to(path.direction, xs.shape)
     dd = kin.det_A_derivative(mech, xs, e)
 
@@ -275,19 +283,19 @@ def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001) -> 
     half = min(0.5 * (path.hi - path.lo), HALF_CAP)
     found: list[tuple[float, int]] = []
     for c in sorted(cands):
-        if found and abs(c - found[-1][0]) < CLUSTER * half:
+        if found and abs(c - found[-1][0]) < tol.cluster * half:
             continue
-        s_star, k = _refine_zero(mech, path, c, half)
+        s_star, k = _refine_zero(mech, path, c, half, tol.cluster)
         if k == 0 or abs(f(s_star)) > 1e-9 * scale:
             continue
         if not path.lo - 1e-12 <= s_star <= path.hi + 1e-12:
             continue
-        if found and abs(s_star - found[-1][0]) < CLUSTER * half:
+        if found and abs(s_star - found[-1][0]) < tol.cluster * half:
             continue
         if abs(s_star) < 1e-13 * half:
             s_star = 0.0  # below the location's accuracy: print 0, not -1e-17
         found.append((s_star, k))
-    return [classify(mech, path.x(v), order=k, value=v) for v, k in found]
+    return [classify(mech, path.x(v), order=k, value=v, tol=tol) for v, k in found]
 
 
 # --------------------------------------------------------------------------- maps

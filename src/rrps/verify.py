@@ -24,6 +24,7 @@ import numpy as np
 from rrps import dynamics as dyn
 from rrps import kinematics as kin
 from rrps.model import Mechanism
+from rrps.config import TOLERANCES
 
 __all__ = ["build_mjcf", "closed_loop", "ClosedLoopResult", "default_reference",
            "ForwardResult", "InverseCheck", "jax_second_order", "mujoco_forward",
@@ -365,10 +366,10 @@ def mujoco_open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
 #: defaults of a closed-loop run: control period, s; success tolerances: leg tracking, m;
 #: platform off its planned branch (position m, rotation rad); connect-constraint gap, m
 CONTROL_DT = 1e-3
-TRACK_TOL_Q = 1e-3
-BRANCH_TOL_P = 5e-3
-BRANCH_TOL_R = 0.05
-GAP_TOL = 1e-3
+TRACK_TOL_Q = TOLERANCES.track_q
+BRANCH_TOL_P = TOLERANCES.branch_p
+BRANCH_TOL_R = TOLERANCES.branch_r
+GAP_TOL = TOLERANCES.gap
 
 
 @dataclass(frozen=True)

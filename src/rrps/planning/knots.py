@@ -18,6 +18,7 @@ from rrps.model import InputError, Mechanism
 from rrps.planning.settings import SNAP
 from rrps.singularity import CLUSTER, RANK_TOL, physical_measure, root_cluster
 from rrps.trajectory import PolynomialMotion
+from rrps.config import TOLERANCES
 
 __all__ = ["Knot", "is_physical", "knot_kind", "path_knots", "single_dof_knots", "snap"]
 
@@ -119,7 +120,7 @@ def snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, b
 
 
 #: |sin theta| below this: the ZXZ or tilt chart degenerates (its only singular points)
-CHART_SIN = 1e-2
+CHART_SIN = TOLERANCES.chart_sin
 
 
 def is_physical(mech: Mechanism, x, tol: float = RANK_TOL) -> np.ndarray:

@@ -9,13 +9,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rrps.singularity import COMPLEX_STEP
+from rrps.config import TOLERANCES
 
 __all__ = ["BOUND_REL", "COMPLEX_STEP", "FEASIBLE", "FINAL_REL", "GN_STOP", "MAX_LOCATED",
            "PHYSICAL_TOL", "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "SERIES_ORDER",
            "SERIES_WINDOW", "SNAP"]
 
 #: a knot within this distance (rad, or m) of a zero of det A along its line is snapped to it
-SNAP = 0.005
+SNAP = TOLERANCES.snap
 #: samples of the final plan (plus t_s and t_s +/- 1e-6 s at each crossing)
 REPORT_SAMPLES = 4001
 #: the neighbourhood of t_s (fraction of the Cauchy radius) where forces come from the series
@@ -29,7 +30,7 @@ RANK_REL = 1e-5
 #: other zeros of det A located and classified one by one (the rest: grid interval only)
 MAX_LOCATED = 24
 #: a zero of det A away from the knots is physical when sigma_min/sigma_max of J is below
-PHYSICAL_TOL = 1e-6
+PHYSICAL_TOL = TOLERANCES.physical_knot
 #: COMPLEX_STEP (imported above): the complex step for the derivatives of the compiled
 #: kernel, the same as the twist kernel's in :mod:`rrps.singularity` (exact to rounding)
 #: constraint rows count as met down to this (scaled, dimensionless) violation
