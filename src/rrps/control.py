@@ -27,10 +27,10 @@ Laws (``CONTROLLERS``):
   tau_ref / 2q (exact through t_s, from the plan's series) are kept, and only the
   feedback's residual W_a(x, x-dot, x-ddot_cmd) - A^T lambda_ff is solved for, by
   (A A^T + mu^2 I)^-1 A with mu = DAMPING sigma_max(A): away from a singularity this is
-  ``computed`` (to (DAMPING sigma_max / sigma)^2 relative in the direction of each singular
-  value sigma of A); at t_s the feedback along the direction the
-  actuators cannot push in is dropped (its force would be unbounded) while the planned
-  forces still carry the crossing. x-dot is estimated the same way: the part q-dot sees,
+  ``computed`` (to (DAMPING sigma_max / sigma)^2 relative in the direction of each
+  singular value sigma of A); at t_s the feedback along the direction the actuators
+  cannot push in is dropped (its force would be unbounded) while the planned forces
+  still carry the crossing. x-dot is estimated the same way: the part q-dot sees,
   by the damped solve of (dq/dx) x-dot = q-dot, the rest from the reference.
 
 The numeric core only: no MuJoCo here (:func:`rrps.verify.closed_loop` runs it).
@@ -48,8 +48,8 @@ from rrps.dynamics import inertia_parameters, inverse_dynamics
 from rrps.errors import BadValue
 from rrps.model import Mechanism
 
-__all__ = ["CONTROLLERS", "Controller", "Gains", "Reference", "DAMPING", "actuator_inertia", "make",
-           "reference_from_motion", "reference_from_plan"]
+__all__ = ["CONTROLLERS", "Controller", "DAMPING", "Gains", "Reference", "actuator_inertia",
+           "make", "reference_from_motion", "reference_from_plan"]
 
 CONTROLLERS = ("ff", "pd", "computed", "crossing")
 
