@@ -26,6 +26,17 @@ def _mm(A, B, out):
 @njit(cache=True)
 def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt, q_o, qd_o, qdd_o,
             A_o):
+    """W_a, sigma = adj(A)^T W_a, delta = det A, q, q-dot, q-ddot and A for each sample
+    (paper Eqs. 2, 7, 10-16), written into the output arrays.
+
+    One long loop on purpose: numba compiles it to a single pass over the samples with
+    every 3x3 scratch matrix allocated once, outside the loop (helpers returning arrays
+    would allocate them per sample); its length is that of the formulas. Inputs:
+    x, xd, xdd (N, 3), real or complex; the geometry (Ab, bb, tt base points, platform
+    points, axes; Ti the leg-plane solve; F the chart frame, ``framed`` if not I; ``tilt``
+    for Config III; bpar) and ip, the inertia parameters in the order of
+    :func:`inverse_fast`.
+    """
     mp, Iu, Iw, m1, m2, e1, e2, Ie, g = ip[0], ip[1], ip[2], ip[3], ip[4], ip[5], ip[6], ip[7], ip[8]
     N = x.shape[0]
     dt = x.dtype  # float64, or complex128 for evaluation at complex times

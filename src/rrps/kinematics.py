@@ -599,6 +599,23 @@ def forward_kinematics(mech: Mechanism, q, near=None) -> list[AssemblyMode]:
     if q.shape != (3,) or not np.all(np.isfinite(q)) or np.any(q <= 0):
         raise InputError(f"q = {q.tolist()} is out of range: three leg lengths > 0 m")
     w1, w2 = _circle_bases(mech)
+    modes: list[AssemblyMode] = []
+    for rho in _fk_solutions(mech, q, w1, w2):
+        m = _assembly_mode(mech, q, w1, w2, rho, near)
+        if not any(np.max(np.abs(m.B - o.B)) < 1e-8 for o in modes):
+            modes.append(m)
+    if near is not None:
+        nearP = pose(mech, np.asarray(near, dtype=float))
+        modes.sort(key=lambda m: float(np.max(np.abs(m.B - nearP.B))))
+    else:
+        modes.sort(key=lambda m: -m.p[2])
+    return modes
+
+
+def _fk_solutions(mech: Mechanism, q, w1, w2) -> list[np.ndarray]:
+    """The circle angles rho (3,) of every real solution of the distance conditions for
+    leg lengths q: roots of the degree-16 eliminant, back-substituted and Newton-polished
+    (see :func:`forward_kinematics`), possibly repeated."""
     C = {}
     for i, j in ((0, 1), (0, 2), (1, 2)):
         C[(i, j)] = _V.T @ _pair_matrix(mech, q, w1, w2, i, j) @ _V
@@ -626,25 +643,21 @@ def forward_kinematics(mech: Mechanism, q, near=None) -> list[AssemblyMode]:
                 if res < tol:
                     found.append(rho)
     # Seeds from the previous solutions' neighbourhood are not needed: D has every root.
-    modes: list[AssemblyMode] = []
-    for rho in found:
-        B = _points(mech, q, w1, w2, rho)
-        if any(np.max(np.abs(B - m.B)) < 1e-8 for m in modes):
-            continue
-        p = B.mean(axis=0)
-        b = mech.params.b
-        c1 = (B[0] - p) / b
-        c2 = (B[1] - B[2]) / (np.sqrt(3) * b)
-        R = np.stack([c1, c2, np.cross(c1, c2)], axis=1)
-        u, _, vt = np.linalg.svd(R)
-        R = u @ vt
-        x = x_from_pose(mech, R, p, near=near)
-        res_plane = float(np.max(np.abs(np.sum((B - mech.base_points) * mech.t_axes, axis=1))))
-        res_len = float(np.max(np.abs(np.linalg.norm(B - mech.base_points, axis=1) - q)))
-        modes.append(AssemblyMode(R, p, B, x, max(res_plane, res_len)))
-    if near is not None:
-        nearP = pose(mech, np.asarray(near, dtype=float))
-        modes.sort(key=lambda m: float(np.max(np.abs(m.B - nearP.B))))
-    else:
-        modes.sort(key=lambda m: -m.p[2])
-    return modes
+    return found
+
+
+def _assembly_mode(mech: Mechanism, q, w1, w2, rho, near) -> AssemblyMode:
+    """The :class:`AssemblyMode` of circle angles rho: B, the platform pose (R made
+    orthonormal by the SVD), its chart x and the residual of the conditions, m."""
+    B = _points(mech, q, w1, w2, rho)
+    p = B.mean(axis=0)
+    b = mech.params.b
+    c1 = (B[0] - p) / b
+    c2 = (B[1] - B[2]) / (np.sqrt(3) * b)
+    R = np.stack([c1, c2, np.cross(c1, c2)], axis=1)
+    u, _, vt = np.linalg.svd(R)
+    R = u @ vt
+    x = x_from_pose(mech, R, p, near=near)
+    res_plane = float(np.max(np.abs(np.sum((B - mech.base_points) * mech.t_axes, axis=1))))
+    res_len = float(np.max(np.abs(np.linalg.norm(B - mech.base_points, axis=1) - q)))
+    return AssemblyMode(R, p, B, x, max(res_plane, res_len))

@@ -318,7 +318,10 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
 
     The folder receives per case: ``<key>_orientation.{png,svg,csv}``,
     ``<key>_det_along_path.{png,svg,csv}``, and the workspace (Configs I, II) or Cartesian
-    (III) surface; plus ``summary.json`` and ``index.html``.
+    (III) surface; the crossings' plans, MuJoCo checks and closed-loop runs; the
+    robustness study; ``summary.json`` and ``index.html``. Stages: :func:`_paths_stage`,
+    :func:`_jacobians_stage`, :func:`_dynamics_stage` in this process while the crossing
+    stage (:func:`_crossings`, :func:`_robustness`) runs in two more.
     """
     from rich.progress import Progress
 
@@ -334,98 +337,19 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
     with Progress(transient=False) as progress:
         task = progress.add_task("reproducing Section 5",
                                  total=len(cases) + 2 + len(CROSSING_CASES))
-        for case in cases:
-            mech = Mechanism(params, case["config"])
-            path = LinePath(1, case["lo"], case["hi"], case["fixed"])
-            progress.update(task, description=f"case {case['key']}")
-            pts = find_singularities(mech, path)
-            write_maps(mech, path, out, prefix=f"{case['key']}_",
-                       resolution=121 if quick else 201, quick=quick)
-            summary["cases"][case["key"]] = {
-                "label": mech.config.label(), "chart": mech.config.chart,
-                "path": {"vary": "theta", "lo_deg": math.degrees(case["lo"]),
-                         "hi_deg": math.degrees(case["hi"]), "fixed": list(case["fixed"])},
-                "points": [p.to_dict() for p in pts],
-            }
-            rows += _case_rows(case, pts)
-            for kind in ("orientation", "det_along_path",
-                         "workspace" if mech.config.chart_kind == "zxz" else "cartesian"):
-                figures.append((f"{case['key']}_{kind}.png",
-                                f"{mech.config.label()}, chart {mech.config.chart}: {kind}"))
-            progress.advance(task)
-        progress.update(task, description="paper's printed Jacobians")
-        # Eq. 24: the null vector in the paper's chart, columns (theta, phi, psi)
-        pI = summary["cases"]["I_54.7_paper"]["points"]
-        p0 = [p for p in pI if abs(p["value"]) < 1e-9]
-        if p0:
-            n = np.array(p0[0]["null_vector"])[[1, 0, 2]]
-            ref = np.array([0.0, -1.0, 1.0]) / math.sqrt(2)
-            ang = math.degrees(math.atan2(float(np.linalg.norm(np.cross(n, ref))),
-                                          abs(float(n @ ref))))
-            twist = p0[0]["null_twist"]
-            rows.append(dict(
-                item="Eq. 24: null vector of A at theta = 0 (paper's chart)",
-                paper="n = [0, -1, 1] (theta, phi, psi)",
-                ours=f"n = {np.round(n, 6).tolist()}; physical null twist (omega b; v) = "
-                     f"{np.round(twist, 6).tolist()}",
-                diff=f"same line (angle {ang:.2e} deg)",
-                note="n is the chart's own degenerate direction (phi-dot = -psi-dot moves "
-                     "nothing at theta = 0); the mechanism's uncontrollable motion is the "
-                     "rotation about the vertical axis, which the chart cannot express there"))
-        for label, diffs, eq in (("Eq. 23", paper.compare_eq23(), "23"),
-                                 ("Eq. 34", paper.compare_eq34(), "34")):
-            if not diffs:
-                rows.append(dict(item=f"{label}: A along the paper's path", paper="printed",
-                                 ours="every entry agrees", diff="< 1e-9 relative", note=""))
-            for d in diffs:
-                rows.append(dict(
-                    item=f"{label}: entry ({d.row}, {d.col}) (paper's rows and columns)",
-                    paper="printed expression", ours="rrps (automatic differentiation, "
-                    "checked against SymPy and finite differences)",
-                    diff=f"max |difference| {d.max_abs_diff:.4f} at theta = {_deg(d.at_theta)}"
-                         f" ({d.rel_to_entry_scale:.1%} of the largest entry)",
-                    note=_EQ_NOTES.get((eq, d.row, d.col), "")))
-            summary[f"eq{eq}_differences"] = [d.__dict__ for d in diffs]
-        progress.advance(task)
-        progress.update(task, description="inverse dynamics before the conditions")
-        dyn_rows = _dynamics_before(out, params, quick)
-        summary["dynamics_before"] = dyn_rows
-        for d in dyn_rows:
-            far = d["tau_max_away_N"]
-            grow = "; ".join(f"t = {k} s: max|tau| {v[0]:.3g} N at 1e-3 s before, "
-                             f"{v[1]:.3g} N at 1e-5 s before" for k, v in
-                             d["tau_near_singularity_N"].items())
-            verdict = "; ".join(
-                f"t = {ts:.4f} s ({kind}): {'unbounded' if u else 'bounded'}"
-                for ts, kind, u in zip(d["singular_times_s"], d["singular_kinds"], d["unbounded"]))
-            rows.append(dict(
-                item=f"{d['key']}: forces with no crossing condition ({d['figs']})",
-                paper="unbounded at the singularity",
-                ours=f"{verdict}. max |tau| {far:.3g} N away from the singular instants; {grow}",
-                diff="agrees" if all(d["unbounded"]) else "differs: "
-                     + ", ".join(f"bounded at t = {ts:.4f} s" for ts, u in
-                                 zip(d["singular_times_s"], d["unbounded"]) if not u),
-                note=f"quintic rest-to-rest over {d['duration_s']:g} s; MuJoCo inverse check "
-                     f"away from the singular instants: per-leg MAE "
-                     f"{np.array2string(np.array(d['mujoco_mae_N']), precision=2)} N "
-                     f"({d['mujoco_samples']} samples)"))
-            if d["key"] == "I_54.7_paper":
-                rows.append(dict(
-                    item="Figs. 8a-10a: actuator q, q-dot, q-ddot before the conditions",
-                    paper="discontinuous as the mechanism reaches the singularity",
-                    ours="continuous: q(t) = |B_i(x(t)) - A_i| is a smooth function of a smooth "
-                         f"motion; largest sample-to-sample step of q-ddot "
-                         f"{d['qdd_max_step']:.3g} m/s^2 (of {d['qdd_range']:.3g} m/s^2)",
-                    diff="differs", note="only the forces depend on A^-1"))
-            for kind in ("forces_before", "actuators_before"):
-                figures.append((f"{d['key']}_{kind}.png", f"{d['label']}: {kind}"))
-        progress.advance(task)
 
-        def advance():
-            progress.advance(task)
+        def advance(what: str | None = None, n: int = 1):
+            progress.advance(task, n)
+            if what:
+                progress.update(task, description=what)
 
+        _paths_stage(out, params, quick, cases, rows, figures, summary, advance)
+        advance("paper's printed Jacobians", 0)
+        _jacobians_stage(rows, summary)
+        advance("inverse dynamics before the conditions")
+        _dynamics_stage(out, params, quick, rows, figures, summary)
+        advance("crossings: conditions, plans, MuJoCo")
         summary["seconds_main_stages"] = time.perf_counter() - t0
-        progress.update(task, description="crossings: conditions, plans, MuJoCo")
         if futs is None:
             parts = ([_crossings(out, params, quick, advance, keys) + (((), ()),)
                       for keys in CROSSING_GROUPS]
@@ -436,7 +360,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
                 parts = [f.result() for f in futs]
             finally:
                 pool.shutdown()
-            progress.advance(task, len(CROSSING_CASES))
+            advance(n=len(CROSSING_CASES))
         c_rows, c_figs, c_sum = _merge_crossings(parts, params, out)
         rows += c_rows
         figures += c_figs
@@ -444,8 +368,101 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
     summary["seconds"] = time.perf_counter() - t0
     summary["table"] = rows
     write_json(out / "summary.json", summary)
-    index = write_text(out / "index.html", _html(rows, figures, summary))
-    return index
+    return write_text(out / "index.html", _html(rows, figures, summary))
+
+
+def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> None:
+    """Per case: the singular points on its path, its maps, rows and figures."""
+    for case in cases:
+        advance(f"case {case['key']}", 0)
+        mech = Mechanism(params, case["config"])
+        path = LinePath(1, case["lo"], case["hi"], case["fixed"])
+        pts = find_singularities(mech, path)
+        write_maps(mech, path, out, prefix=f"{case['key']}_",
+                   resolution=121 if quick else 201, quick=quick)
+        summary["cases"][case["key"]] = {
+            "label": mech.config.label(), "chart": mech.config.chart,
+            "path": {"vary": "theta", "lo_deg": math.degrees(case["lo"]),
+                     "hi_deg": math.degrees(case["hi"]), "fixed": list(case["fixed"])},
+            "points": [p.to_dict() for p in pts],
+        }
+        rows += _case_rows(case, pts)
+        for kind in ("orientation", "det_along_path",
+                     "workspace" if mech.config.chart_kind == "zxz" else "cartesian"):
+            figures.append((f"{case['key']}_{kind}.png",
+                            f"{mech.config.label()}, chart {mech.config.chart}: {kind}"))
+        advance()
+
+
+def _jacobians_stage(rows, summary) -> None:
+    """Rows: the null vector of Eq. 24 and the printed Jacobians of Eqs. 23 and 34."""
+    # Eq. 24: the null vector in the paper's chart, columns (theta, phi, psi)
+    pI = summary["cases"]["I_54.7_paper"]["points"]
+    p0 = [p for p in pI if abs(p["value"]) < 1e-9]
+    if p0:
+        n = np.array(p0[0]["null_vector"])[[1, 0, 2]]
+        ref = np.array([0.0, -1.0, 1.0]) / math.sqrt(2)
+        ang = math.degrees(math.atan2(float(np.linalg.norm(np.cross(n, ref))),
+                                      abs(float(n @ ref))))
+        twist = p0[0]["null_twist"]
+        rows.append(dict(
+            item="Eq. 24: null vector of A at theta = 0 (paper's chart)",
+            paper="n = [0, -1, 1] (theta, phi, psi)",
+            ours=f"n = {np.round(n, 6).tolist()}; physical null twist (omega b; v) = "
+                 f"{np.round(twist, 6).tolist()}",
+            diff=f"same line (angle {ang:.2e} deg)",
+            note="n is the chart's own degenerate direction (phi-dot = -psi-dot moves "
+                 "nothing at theta = 0); the mechanism's uncontrollable motion is the "
+                 "rotation about the vertical axis, which the chart cannot express there"))
+    for label, diffs, eq in (("Eq. 23", paper.compare_eq23(), "23"),
+                             ("Eq. 34", paper.compare_eq34(), "34")):
+        if not diffs:
+            rows.append(dict(item=f"{label}: A along the paper's path", paper="printed",
+                             ours="every entry agrees", diff="< 1e-9 relative", note=""))
+        for d in diffs:
+            rows.append(dict(
+                item=f"{label}: entry ({d.row}, {d.col}) (paper's rows and columns)",
+                paper="printed expression", ours="rrps (automatic differentiation, "
+                "checked against SymPy and finite differences)",
+                diff=f"max |difference| {d.max_abs_diff:.4f} at theta = {_deg(d.at_theta)}"
+                     f" ({d.rel_to_entry_scale:.1%} of the largest entry)",
+                note=_EQ_NOTES.get((eq, d.row, d.col), "")))
+        summary[f"eq{eq}_differences"] = [d.__dict__ for d in diffs]
+
+
+def _dynamics_stage(out, params, quick, rows, figures, summary) -> None:
+    """Rows and figures: the inverse dynamics before the crossing conditions."""
+    dyn_rows = _dynamics_before(out, params, quick)
+    summary["dynamics_before"] = dyn_rows
+    for d in dyn_rows:
+        far = d["tau_max_away_N"]
+        grow = "; ".join(f"t = {k} s: max|tau| {v[0]:.3g} N at 1e-3 s before, "
+                         f"{v[1]:.3g} N at 1e-5 s before" for k, v in
+                         d["tau_near_singularity_N"].items())
+        verdict = "; ".join(
+            f"t = {ts:.4f} s ({kind}): {'unbounded' if u else 'bounded'}"
+            for ts, kind, u in zip(d["singular_times_s"], d["singular_kinds"], d["unbounded"]))
+        rows.append(dict(
+            item=f"{d['key']}: forces with no crossing condition ({d['figs']})",
+            paper="unbounded at the singularity",
+            ours=f"{verdict}. max |tau| {far:.3g} N away from the singular instants; {grow}",
+            diff="agrees" if all(d["unbounded"]) else "differs: "
+                 + ", ".join(f"bounded at t = {ts:.4f} s" for ts, u in
+                             zip(d["singular_times_s"], d["unbounded"]) if not u),
+            note=f"quintic rest-to-rest over {d['duration_s']:g} s; MuJoCo inverse check "
+                 f"away from the singular instants: per-leg MAE "
+                 f"{np.array2string(np.array(d['mujoco_mae_N']), precision=2)} N "
+                 f"({d['mujoco_samples']} samples)"))
+        if d["key"] == "I_54.7_paper":
+            rows.append(dict(
+                item="Figs. 8a-10a: actuator q, q-dot, q-ddot before the conditions",
+                paper="discontinuous as the mechanism reaches the singularity",
+                ours="continuous: q(t) = |B_i(x(t)) - A_i| is a smooth function of a smooth "
+                     f"motion; largest sample-to-sample step of q-ddot "
+                     f"{d['qdd_max_step']:.3g} m/s^2 (of {d['qdd_range']:.3g} m/s^2)",
+                diff="differs", note="only the forces depend on A^-1"))
+        for kind in ("forces_before", "actuators_before"):
+            figures.append((f"{d['key']}_{kind}.png", f"{d['label']}: {kind}"))
 
 
 _EQ_NOTES = {
