@@ -16,7 +16,7 @@ import click
 import numpy as np
 
 from rrps.errors import BadValue, CheckFailed, InputError, one_line
-from rrps.model import Configuration, Mechanism, Params
+from rrps.model import ChartKind, Configuration, Mechanism, Params
 
 __all__ = ["CLI_UNITS", "entry", "main", "run"]
 
@@ -617,7 +617,7 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
         if i in fixed:
             raise BadValue(f"fix {mech.config.coordinate_names[i]}", _to_cli(mech, i, fixed[i]),
                            "not a coordinate that --vary moves")
-    if mech.config.chart_kind == "tilt" and 2 not in idx and 2 not in fixed:
+    if mech.config.chart_kind is ChartKind.TILT and 2 not in idx and 2 not in fixed:
         raise InputError("fix z is out of range: Configuration III needs z=<metres> (or "
                          "--vary z), e.g. --fix phi=0,z=0.33802", "fix")
     n_int = len(ts) - 2

@@ -44,7 +44,8 @@ from typing import Callable
 import numpy as np
 
 from rrps import kinematics as kin
-from rrps.dynamics import inertia_parameters, inverse_dynamics
+from rrps.crossing import evaluate
+from rrps.dynamics import inverse_dynamics
 from rrps.errors import BadValue
 from rrps.model import Mechanism
 
@@ -135,13 +136,9 @@ def _damped_solve(M: np.ndarray, r: np.ndarray, damping: float) -> np.ndarray:
 
 
 def _state_terms(mech: Mechanism, x, xd, xdd):
-    """(W_a (3,), A (3, 3), q (3,), q-dot (3,)) at one state, from the compiled kernel."""
-    from rrps._fast import inverse_fast
-
-    Wa, _, _, q, qd, _, A = inverse_fast(mech.geometry(), mech.chart_frame,
-                                         mech.config.chart_kind == "tilt",
-                                         inertia_parameters(mech), x[None], xd[None],
-                                         xdd[None], with_A=True)
+    """(W_a (3,), A (3, 3), q (3,), q-dot (3,)) at one state, from the compiled kernel
+    (:func:`rrps.crossing.evaluate`)."""
+    Wa, _, _, q, qd, _, A = evaluate(mech, x[None], xd[None], xdd[None], with_A=True)
     return Wa[0], A[0], q[0], qd[0]
 
 

@@ -28,7 +28,7 @@ from functools import lru_cache
 import numpy as np
 
 from rrps.dynamics import inertia_parameters
-from rrps.model import InputError, Mechanism
+from rrps.model import ChartKind, InputError, Mechanism
 from rrps.trajectory import PolynomialMotion
 from rrps.config import TOLERANCES
 
@@ -64,7 +64,8 @@ def evaluate(mech: Mechanism, x, xd, xdd, with_A: bool = False):
     compiled kernel (:func:`rrps._fast.inverse_fast`), real or complex (holomorphic)."""
     from rrps._fast import inverse_fast
 
-    return inverse_fast(mech.geometry(), mech.chart_frame, mech.config.name == "III",
+    return inverse_fast(mech.geometry(), mech.chart_frame,
+                        mech.config.chart_kind is ChartKind.TILT,
                         inertia_parameters(mech), x, xd, xdd, with_A)
 
 

@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rrps import kinematics as kin
-from rrps.model import InputError, Mechanism
+from rrps.model import ChartKind, InputError, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, jit
 
@@ -411,7 +411,7 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
         from rrps._fast import inverse_fast
 
         Wa, sigma, delta, q, qd, qdd = inverse_fast(
-            mech.geometry(), mech.chart_frame, mech.config.name == "III",
+            mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT,
             inertia_parameters(mech), x, xd, xdd)
     else:
         fn = _jitted("inverse", mech.config.kernel, method)

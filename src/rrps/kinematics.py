@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rrps.config import jit
-from rrps.model import InputError, Mechanism
+from rrps.model import ChartKind, InputError, Mechanism
 
 
 __all__ = ["AssemblyMode", "batched", "bucket", "chart_jacobian", "check_stroke", "closure",
@@ -425,7 +425,7 @@ def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None,
     None skips the check (a measured pose, whose p the chart does not hold exactly).
     """
     R = np.asarray(R, dtype=float)
-    if mech.config.chart_kind == "tilt":
+    if mech.config.chart_kind is ChartKind.TILT:
         Rp = R
     else:
         F = mech.chart_frame
@@ -439,7 +439,7 @@ def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None,
     else:
         phi = float(np.arctan2(Rp[1, 0], Rp[0, 0])) if c > 0 else float(np.arctan2(-Rp[1, 0], -Rp[0, 0]))
         third = 0.0
-    if mech.config.chart_kind == "tilt":
+    if mech.config.chart_kind is ChartKind.TILT:
         x = np.array([phi, theta, float(p[2])])
         cands = [x, np.array([_wrap(phi + np.pi), -theta, x[2]])]
     else:
@@ -451,14 +451,14 @@ def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None,
         def dist(c):
             d = c - near
             d[:2] = _wrap(d[:2])
-            if mech.config.chart_kind == "zxz":
+            if mech.config.chart_kind is ChartKind.ZXZ:
                 d[2] = _wrap(d[2])
             return float(np.linalg.norm(d))
 
         best = min(cands, key=dist)
         # carry the angle branch of `near` (no jumps of 2 pi)
         x = best.copy()
-        for k in range(3 if mech.config.chart_kind == "zxz" else 2):
+        for k in range(3 if mech.config.chart_kind is ChartKind.ZXZ else 2):
             x[k] = near[k] + _wrap(best[k] - near[k])
     if tol is None:
         return x

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from enum import Enum
 from functools import cached_property
 
 import numpy as np
@@ -23,6 +24,7 @@ __all__ = [
     "ALPHA_II_RANGE_DEG",
     "BETA_ORTHOGONAL",
     "BETA_RANGE_DEG",
+    "ChartKind",
     "CheckFailed",
     "Configuration",
     "InputError",
@@ -125,6 +127,18 @@ class Params:
 CHARTS = ("native", "paper")
 
 
+class ChartKind(str, Enum):
+    """The output chart's kind (one spelling of the fact): ``ZXZ`` (Configurations I and
+    II: x = phi, theta, psi, R = F Rz Rx Rz F^T) or ``TILT`` (III: x = phi, theta, z). A
+    str enum, so it compares equal to 'zxz' and 'tilt' and serialises as them."""
+
+    ZXZ = "zxz"
+    TILT = "tilt"
+
+    def __str__(self) -> str:  # 'tilt' in text on every Python version, not 'ChartKind.TILT'
+        return self.value
+
+
 @dataclass(frozen=True)
 class Configuration:
     """The metamorphic joint's setting and the output chart (spec, "Frames and geometry").
@@ -214,20 +228,21 @@ class Configuration:
         return "II"
 
     @property
-    def chart_kind(self) -> str:
-        """'zxz' (Configurations I, II: x = phi, theta, psi) or 'tilt' (III: phi, theta, z)."""
-        return "tilt" if self.name == "III" else "zxz"
+    def chart_kind(self) -> ChartKind:
+        """:class:`ChartKind`: TILT in Configuration III, ZXZ otherwise."""
+        return ChartKind.TILT if self.name == "III" else ChartKind.ZXZ
 
     @property
     def kernel(self) -> str:
-        """Which compiled kernel serves this chart: 'zxz' (both ZXZ charts: the chart
-        frame F of :attr:`Mechanism.chart_frame` is an input, identity for the native one)
-        or 'tilt'. One kernel per kind keeps the number of compilations down."""
-        return "tilt" if self.chart_kind == "tilt" else "zxz"
+        """The key of the kernels that serve this chart: the chart kind's value ('zxz' for
+        both ZXZ charts, whose frame F of :attr:`Mechanism.chart_frame` is an input, or
+        'tilt'). One kernel per kind keeps the number of compilations down."""
+        return self.chart_kind.value
 
     @property
     def coordinate_names(self) -> tuple[str, str, str]:
-        return ("phi", "theta", "z") if self.chart_kind == "tilt" else ("phi", "theta", "psi")
+        return (("phi", "theta", "z") if self.chart_kind is ChartKind.TILT
+                else ("phi", "theta", "psi"))
 
     def label(self) -> str:
         if self.name == "III":

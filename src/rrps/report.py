@@ -18,7 +18,7 @@ from rrps import kinematics as kin
 from rrps import paper
 from rrps.io import adopt, make_dirs, write_json, write_text
 from rrps.tables import csv_text
-from rrps.model import Configuration, Mechanism, Params
+from rrps.model import ChartKind, Configuration, Mechanism, Params
 from rrps.singularity import (
     LinePath,
     cartesian_map,
@@ -62,7 +62,7 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
     files.append(write_text(out / f"{prefix}det_along_path.csv",
                             csv_text(("s", "detA", "twist_measure"), zip(s, d, meas))))
     n3 = 24 if quick else 32
-    if mech.config.chart_kind == "zxz":
+    if mech.config.chart_kind is ChartKind.ZXZ:
         wm = workspace_map(mech, n=n3)
         wm.meta["path_xyz"] = tetra_coordinates(mech, xs[::10]).tolist()
         files.append(write_text(out / f"{prefix}workspace.csv", wm.to_csv()))
@@ -388,7 +388,7 @@ def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> 
         }
         rows += _case_rows(case, pts)
         for kind in ("orientation", "det_along_path",
-                     "workspace" if mech.config.chart_kind == "zxz" else "cartesian"):
+                     "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"):
             figures.append((f"{case['key']}_{kind}.png",
                             f"{mech.config.label()}, chart {mech.config.chart}: {kind}"))
         advance()

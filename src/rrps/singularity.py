@@ -20,7 +20,7 @@ from scipy.optimize import brentq
 
 from rrps import kinematics as kin
 from rrps.errors import InputError, SingularPose
-from rrps.model import Mechanism
+from rrps.model import ChartKind, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, Tolerances
 
@@ -333,7 +333,7 @@ def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
         raise InputError(f"map axis = {other} is out of range: must differ from the path's")
     if other_range is None:
         c = path.fixed[other]
-        if mech.config.chart_kind == "tilt" and other == 2:
+        if mech.config.chart_kind is ChartKind.TILT and other == 2:
             other_range = (max(1e-3, c - 0.15), c + 0.15)
         else:
             other_range = (c - math.pi / 2, c + math.pi / 2)
@@ -418,7 +418,7 @@ def workspace_map(mech: Mechanism, n: int = 48) -> MapData:
     Samples SO(3) on a ZXZ grid (2n x n x 2n), finds sign changes of det J (chart-free)
     and maps them to :func:`tetra_coordinates`. Columns: x, y, z (m, the paper's axes).
     """
-    if mech.config.chart_kind != "zxz":
+    if mech.config.chart_kind is not ChartKind.ZXZ:
         raise InputError("workspace map is out of range: Configurations I and II only")
     X = _so3_grid(n)
     dJ = physical_det(mech, X)
@@ -439,7 +439,7 @@ def cartesian_map(mech: Mechanism, z_range: tuple[float, float] = (0.05, 0.45),
     Samples (phi, theta, z) on a grid (2n x n x n; theta in (0, pi/2]), finds sign changes
     of det J and maps them to the platform centre p = (x, y, z), m.
     """
-    if mech.config.chart_kind != "tilt":
+    if mech.config.chart_kind is not ChartKind.TILT:
         raise InputError("cartesian map is out of range: Configuration III only")
     phi = np.linspace(-math.pi, math.pi, 2 * n)
     theta = np.linspace(1e-3, math.pi / 2, n)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import sympy as sp
 from sympy.simplify.fu import TR8
 
-from rrps.model import BETA_ORTHOGONAL, InputError, Mechanism
+from rrps.model import BETA_ORTHOGONAL, ChartKind, InputError, Mechanism
 
 __all__ = ["SymbolicJacobians", "describe_fixed", "exact", "jacobians_along_path",
            "parse_expression"]
@@ -196,7 +196,7 @@ def jacobians_along_path(mech: Mechanism, vary: int, fixed: dict[int, object],
     ez = sp.Matrix([0, 0, 1])
     Ai = [a * e for e in er]
     bi = [b * e for e in er]
-    if cfg.chart_kind == "tilt":
+    if cfg.chart_kind is ChartKind.TILT:
         phi, theta, z = X
         k = sp.Matrix([sp.cos(phi), sp.sin(phi), 0])
         K = sp.Matrix([[0, 0, k[1]], [0, 0, -k[0]], [-k[1], k[0], 0]])
