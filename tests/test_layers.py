@@ -53,3 +53,38 @@ def test_the_layer_check_can_fail():
     assert {"verify", "planning", "control"} <= _imports(SRC / "report.py")
     assert "crossing" in _imports(SRC / "control.py")
     assert len(_violations(STAGES[::-1])) > 10
+
+
+def _private_uses(path: Path) -> list[str]:
+    """``from rrps.m import _x`` and ``alias._x`` where alias is an imported rrps module."""
+    tree = ast.parse(path.read_text())
+    aliases, out = {}, []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rrps"):
+            for a in node.names:
+                if a.name.startswith("_"):
+                    out.append(f"from {node.module} import {a.name}")
+                if node.module == "rrps":
+                    aliases[a.asname or a.name] = a.name
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("rrps.") and a.asname:
+                    aliases[a.asname] = a.name
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id in aliases and node.attr.startswith("_")
+                and not node.attr.startswith("__")):
+            out.append(f"{node.value.id}.{node.attr}")
+    return out
+
+
+def test_no_module_uses_another_modules_private_names(tmp_path):
+    """Issue 11, item 4: no private imports across modules (the compiled kernel, the
+    private module _fast, is imported by name on purpose)."""
+    wrong = {str(p.relative_to(SRC)): _private_uses(p) for p in sorted(SRC.rglob("*.py"))}
+    wrong = {k: v for k, v in wrong.items() if v}
+    assert not wrong, wrong
+    probe = tmp_path / "probe.py"  # and the scan does see one
+    probe.write_text("from rrps import kinematics as kin\nkin._KERNELS\n"
+                     "from rrps.singularity import _refine_zero\n")
+    assert len(_private_uses(probe)) == 2

@@ -32,17 +32,8 @@ from rrps.model import ChartKind, InputError, Mechanism
 from rrps.trajectory import PolynomialMotion
 from rrps.config import TOLERANCES
 
-__all__ = [
-    "RULES",
-    "Condition",
-    "Taylor",
-    "conditions",
-    "evaluate",
-    "force_limit",
-    "jet_motion",
-    "motion_taylor",
-    "weight_force",
-]
+__all__ = ["Condition", "conditions", "evaluate", "force_limit", "jet_motion",
+           "motion_taylor", "null_vector", "RULES", "Taylor", "weight_force"]
 
 RULES = ("general", "paper")
 #: coefficients below this fraction of the largest (each scaled by r^j) count as zero
@@ -171,7 +162,7 @@ class Condition:
         return "N" if self.power == 0 else ("N s" if self.power == 1 else f"N s^{self.power}")
 
 
-def _null_vector(mech: Mechanism, x) -> np.ndarray:
+def null_vector(mech: Mechanism, x) -> np.ndarray:
     """Unit n with A(x) n = 0 (the last right singular vector; paper Eq. 9)."""
     return _null_cached(mech, tuple(float(v) for v in np.asarray(x, float)))
 
@@ -209,7 +200,7 @@ def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
         return [sigma_cond(f"sigma_{j} = 0", j) for j in range(k)]
     if x_s is None:
         raise InputError("x_s is out of range: the paper's rule needs the singular pose")
-    w = float(_null_vector(mech, x_s) @ tay.W_a[0])
+    w = float(null_vector(mech, x_s) @ tay.W_a[0])
     scale = MET_REL * Fw * mech.params.b
     out = [Condition("Eq. 14: n^T W_a(t_s) = 0", abs(w), 0, scale, values=(w,)),
            sigma_cond("Eq. 18: sigma(t_s) = 0", 0)]

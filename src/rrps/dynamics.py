@@ -32,8 +32,8 @@ from rrps.model import ChartKind, InputError, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, jit
 
-__all__ = ["InverseDynamics", "chart_free_tau", "energy", "inertia_parameters",
-           "inverse_dynamics", "open_loop_rates"]
+__all__ = ["chart_free_tau", "config_vector", "energy", "inertia_parameters",
+           "inverse_dynamics", "InverseDynamics", "open_loop_rates", "second_order"]
 
 
 def inertia_parameters(mech: Mechanism) -> dict[str, float]:
@@ -61,10 +61,10 @@ def inertia_parameters(mech: Mechanism) -> dict[str, float]:
     }
 
 
-def _config_vector(geom, x, kind):
+def config_vector(geom, x, kind):
     """p (3), R (9, row-major) and the leg vectors L_i (9): everything K and U need."""
-    R, p = kin._pose_lists(geom, x, kind)
-    _, L = kin._legs_lists(geom, x, kind)
+    R, p = kin.pose_lists(geom, x, kind)
+    _, L = kin.legs_lists(geom, x, kind)
     shape = jnp.shape(x)[:-1]
     flat = list(p) + [R[i][j] for i in range(3) for j in range(3)] + \
         [L[i][k] for i in range(3) for k in range(3)]
@@ -73,7 +73,7 @@ def _config_vector(geom, x, kind):
 
 def _kinetic(geom, ip, x, xd, kind):
     """K (Eq. 13) per sample, J."""
-    c, cd = jax.jvp(lambda y: _config_vector(geom, y, kind), (x,), (xd,))
+    c, cd = jax.jvp(lambda y: config_vector(geom, y, kind), (x,), (xd,))
     # barrier: stops XLA from fusing (and so recomputing) the pose into every use
     c, cd = jax.lax.optimization_barrier((c, cd))
     v = cd[..., 0:3]
@@ -97,7 +97,7 @@ def _kinetic(geom, ip, x, xd, kind):
 
 def _potential(geom, ip, x, kind):
     """U (Eq. 12) per sample, J; heights measured from the base plane z = 0."""
-    c = jax.lax.optimization_barrier(_config_vector(geom, x, kind))
+    c = jax.lax.optimization_barrier(config_vector(geom, x, kind))
     U = ip["m_p"] * c[..., 2]
     A = geom["A"]
     for i in range(3):
@@ -108,7 +108,7 @@ def _potential(geom, ip, x, kind):
     return ip["g"] * U
 
 
-def _second_order(f, x, xd, xdd):
+def second_order(f, x, xd, xdd):
     """f, its first and second time derivatives along x(t) (forward mode)."""
     def first(y):
         return jax.jvp(f, (y,), (xd,))[1]
@@ -146,7 +146,7 @@ def _motion_terms(geom, ip, x, xd, xdd, kind):
     Everything follows from the configuration vector and its time derivatives, which are
     smooth in x even where the chart degenerates."""
     c, cd, cdd = jax.lax.optimization_barrier(
-        _second_order(lambda y: _config_vector(geom, y, kind), x, xd, xdd))
+        second_order(lambda y: config_vector(geom, y, kind), x, xd, xdd))
     shp = c.shape[:-1]
     gz = jnp.array([0.0, 0.0, 1.0]) * ip["g"]
     R = c[..., 3:12].reshape(shp + (3, 3))
@@ -204,7 +204,7 @@ def _wa_projected(geom, ip, x, xd, xdd, kind):
     Also returns (A, q, q-dot, q-ddot), A = dh/dx with h_i = |L_i|^2."""
     R, force_p, torque_p, legs, (q, qd, qdd) = _motion_terms(geom, ip, x, xd, xdd, kind)
     virt = jax.lax.optimization_barrier(
-        [jax.jvp(lambda y: _config_vector(geom, y, kind), (x,), (kin._unit_tangent(x, j),))[1]
+        [jax.jvp(lambda y: config_vector(geom, y, kind), (x,), (kin.unit_tangent(x, j),))[1]
          for j in range(3)])
     cols = [_virtual_work(ip, R, force_p, torque_p, legs, v) for v in virt]
     # column j of A is 2 L_i . dL_i/dx_j
@@ -216,7 +216,7 @@ def _wa_projected(geom, ip, x, xd, xdd, kind):
 def _twist_virtuals(geom, x, kind):
     """Virtual velocities of the configuration vector (..., 21) for the six unit platform
     twists (omega; v_P): p-dot = v, R-dot = [omega]x R, L_i-dot = v + omega x R b_i."""
-    cfg = _config_vector(geom, x, kind)
+    cfg = config_vector(geom, x, kind)
     shp = cfg.shape[:-1]
     R = cfg[..., 3:12].reshape(shp + (3, 3))
     r = jnp.einsum("...kj,ij->...ik", R, geom["b"])  # r_i = R b_i, (..., 3 legs, 3)
@@ -262,8 +262,8 @@ def _inverse_kernel(geom, ip, x, xd, xdd, kind, method):
         Wa, (A, q, qd, qdd) = _wa_projected(geom, ip, x, xd, xdd, kind)
     else:
         Wa = _wa_lagrange(geom, ip, x, xd, xdd, kind)
-        A = kin._A_kernel(geom, x, kind)
-        q, qd, qdd = _second_order(lambda y: kin._q_kernel(geom, y, kind), x, xd, xdd)
+        A = kin.A_kernel(geom, x, kind)
+        q, qd, qdd = second_order(lambda y: kin.q_kernel(geom, y, kind), x, xd, xdd)
     Wa, A = jax.lax.optimization_barrier((Wa, A))
     sigma = jnp.einsum("...ij,...j->...i", _adjugate_T(A), Wa)
     delta = kin.det3(A)
@@ -301,8 +301,8 @@ def _ip(mech):
 
 def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
     """(K, U): kinetic and potential energy (Eqs. 12-13), J, for x, xd of shape (..., 3)."""
-    lead, (xf, xdf) = kin._as_batch(x, xd)
-    K, U = kin.batched(_jitted("energy", mech.config.kernel), [xf, xdf], kin._geom(mech),
+    lead, (xf, xdf) = kin.as_batch(x, xd)
+    K, U = kin.batched(_jitted("energy", mech.config.kernel), [xf, xdf], kin.geom_arrays(mech),
                        _ip(mech))
     return K.reshape(lead), U.reshape(lead)
 
@@ -315,7 +315,7 @@ def chart_free_tau(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     regular), where Eq. 16 is 0/0. Not finite at physical singularities (J singular).
     x, xd, xdd (N, 3)."""
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    W = kin.batched(_jitted("twist", mech.config.kernel), [x, xd, xdd], kin._geom(mech),
+    W = kin.batched(_jitted("twist", mech.config.kernel), [x, xd, xdd], kin.geom_arrays(mech),
                     _ip(mech))
     J = kin.twist_jacobian(mech, x)
     out = np.full((len(x), 3), np.nan)
@@ -415,7 +415,7 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
             inertia_parameters(mech), x, xd, xdd)
     else:
         fn = _jitted("inverse", mech.config.kernel, method)
-        Wa, sigma, delta, q, qd, qdd = kin.batched(fn, [x, xd, xdd], kin._geom(mech),
+        Wa, sigma, delta, q, qd, qdd = kin.batched(fn, [x, xd, xdd], kin.geom_arrays(mech),
                                                    _ip(mech))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         tau = 2.0 * q * sigma / delta[:, None]

@@ -30,11 +30,12 @@ from rrps.config import jit
 from rrps.model import ChartKind, InputError, Mechanism
 
 
-__all__ = ["AssemblyMode", "batched", "bucket", "chart_jacobian", "check_stroke", "closure",
-           "det3", "det_A", "det_A_complex", "det_A_derivative", "forward_kinematics",
-           "inverse_kinematics", "jacobian_A", "jacobian_B", "leg_plane_residual",
-           "pad_rows", "Pose", "pose", "q_acceleration", "q_velocity", "twist_jacobian",
-           "x_from_pose"]
+__all__ = ["A_kernel", "as_batch", "AssemblyMode", "batched", "bucket", "chart_jacobian",
+           "check_stroke", "closure", "det3", "det_A", "det_A_complex", "det_A_derivative",
+           "forward_kinematics", "geom_arrays", "inverse_kinematics", "jacobian_A",
+           "jacobian_B", "leg_plane_residual", "legs_lists", "pad_rows", "Pose", "pose",
+           "pose_lists", "q_acceleration", "q_kernel", "q_velocity", "twist_jacobian",
+           "unit_tangent", "x_from_pose"]
 
 
 # --------------------------------------------------------------------------- JAX kernels
@@ -70,7 +71,7 @@ def _tilt(phi, theta):
             [-s * ky, s * kx, c]]
 
 
-def _pose_lists(geom, x, kind):
+def pose_lists(geom, x, kind):
     """(R, p) from x as nested lists; ``kind``: 'zxz' (Configs I, II; R = F Rz Rx Rz F^T
     with F = geom['F'], the chart frame) or 'tilt' (III)."""
     x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
@@ -93,9 +94,9 @@ def _pose_lists(geom, x, kind):
     return jax.lax.optimization_barrier((R, p))
 
 
-def _legs_lists(geom, x, kind):
+def legs_lists(geom, x, kind):
     """r_i = R b_i and the leg vectors L_i = B_i - A_i, nested [leg][component]."""
-    R, p = _pose_lists(geom, x, kind)
+    R, p = pose_lists(geom, x, kind)
     A, b = geom["A"], geom["b"]
     r = [[R[k][0] * b[i, 0] + R[k][1] * b[i, 1] + R[k][2] * b[i, 2] for k in range(3)]
          for i in range(3)]
@@ -104,7 +105,7 @@ def _legs_lists(geom, x, kind):
 
 
 def _pose_kernel(geom, x, kind):
-    R, p = _pose_lists(geom, x, kind)
+    R, p = pose_lists(geom, x, kind)
     shape = jnp.shape(x)[:-1]
     Rm = jnp.stack([jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1) for row in R],
                    axis=-2)
@@ -114,7 +115,7 @@ def _pose_kernel(geom, x, kind):
 
 def _legs_kernel(geom, x, kind):
     """Leg vectors B_i - A_i, shape (..., 3, 3), rows per leg."""
-    _, L = _legs_lists(geom, x, kind)
+    _, L = legs_lists(geom, x, kind)
     shape = jnp.shape(x)[:-1]
     return jnp.stack([jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1) for row in L],
                      axis=-2)
@@ -122,21 +123,23 @@ def _legs_kernel(geom, x, kind):
 
 def _h_kernel(geom, x, kind):
     """|B_i - A_i|^2, the x-part of g (paper Eq. 2), shape (..., 3)."""
-    _, L = _legs_lists(geom, x, kind)
+    _, L = legs_lists(geom, x, kind)
     return jnp.stack([L[i][0] ** 2 + L[i][1] ** 2 + L[i][2] ** 2 for i in range(3)], axis=-1)
 
 
-def _q_kernel(geom, x, kind):
+def q_kernel(geom, x, kind):
+    """Leg lengths q (..., 3), m, of poses x (..., 3) (JAX-traceable; Eq. 2)."""
     return jnp.sqrt(_h_kernel(geom, x, kind))
 
 
-def _unit_tangent(x, j):
+def unit_tangent(x, j):
+    """The unit vector along coordinate j, shaped like x (a JAX tangent for jvp)."""
     return jnp.zeros_like(x).at[..., j].set(1.0)
 
 
-def _A_kernel(geom, x, kind):
+def A_kernel(geom, x, kind):
     """A = dh/dx by forward mode, one column per coordinate, shape (..., 3, 3)."""
-    cols = [jax.jvp(lambda y: _h_kernel(geom, y, kind), (x,), (_unit_tangent(x, j),))[1]
+    cols = [jax.jvp(lambda y: _h_kernel(geom, y, kind), (x,), (unit_tangent(x, j),))[1]
             for j in range(3)]
     return jnp.stack(cols, axis=-1)
 
@@ -153,7 +156,7 @@ def det3(M):
 def _detA_kernel(geom, x, kind):
     # The barrier keeps XLA from fusing det3 into A's computation, which would recompute
     # every entry of A once per use (10x slower on the CPU).
-    return det3(jax.lax.optimization_barrier(_A_kernel(geom, x, kind)))
+    return det3(jax.lax.optimization_barrier(A_kernel(geom, x, kind)))
 
 
 def _ddetA_kernel(geom, x, e, kind):
@@ -161,7 +164,7 @@ def _ddetA_kernel(geom, x, e, kind):
 
 
 def _qd_kernel(geom, x, xd, kind):
-    return jax.jvp(lambda y: _q_kernel(geom, y, kind), (x,), (xd,))[1]
+    return jax.jvp(lambda y: q_kernel(geom, y, kind), (x,), (xd,))[1]
 
 
 def _qdd_kernel(geom, x, xd, xdd, kind):
@@ -179,7 +182,7 @@ def _cross(a, b):
 def _twist_kernel(geom, x, kind):
     """6x6 chart-free Jacobian. Rows 0-2: q-dot_i = [ (r_i x u_i)^T  u_i^T ] (omega; v);
     rows 3-5: d/dt((B_i - A_i) . t_i) = [ (r_i x t_i)^T  t_i^T ] (omega; v) = 0."""
-    r, L = _legs_lists(geom, x, kind)
+    r, L = legs_lists(geom, x, kind)
     t = geom["t"]
     shape = jnp.shape(x)[:-1]
     rows = []
@@ -199,7 +202,7 @@ def _chart_kernel(geom, x, kind):
     R, _ = _pose_kernel(geom, x, kind)
     cols = []
     for j in range(3):
-        dR, dp = jax.jvp(lambda y: _pose_kernel(geom, y, kind), (x,), (_unit_tangent(x, j),))[1]
+        dR, dp = jax.jvp(lambda y: _pose_kernel(geom, y, kind), (x,), (unit_tangent(x, j),))[1]
         W = jnp.einsum("...ij,...kj->...ik", dR, R)
         om = jnp.stack([W[..., 2, 1], W[..., 0, 2], W[..., 1, 0]], axis=-1)
         cols.append(jnp.concatenate([om, dp], axis=-1))
@@ -210,8 +213,8 @@ _KERNELS = {
     "pose": _pose_kernel,
     "legs": _legs_kernel,
     "h": _h_kernel,
-    "q": _q_kernel,
-    "A": _A_kernel,
+    "q": q_kernel,
+    "A": A_kernel,
     "detA": _detA_kernel,
     "ddetA": _ddetA_kernel,
     "qd": _qd_kernel,
@@ -231,11 +234,15 @@ def _jitted(name: str, kind: str) -> Callable:
     return jit(many)
 
 
-def _geom(mech: Mechanism):
+def geom_arrays(mech: Mechanism):
+    """The mechanism's geometry (:meth:`rrps.model.Mechanism.geometry`) as float arrays,
+    the first argument of every JAX kernel."""
     return {k: np.asarray(v, float) for k, v in mech.geometry().items()}
 
 
-def _as_batch(*arrays, dtype=float):
+def as_batch(*arrays, dtype=float):
+    """(leading shape, [each array as (N, 3)]) of arrays of shape (..., 3), all alike;
+    InputError otherwise."""
     arrs = [np.asarray(a, dtype=dtype) for a in arrays]
     shape = arrs[0].shape
     for a in arrs:
@@ -287,8 +294,8 @@ def batched(fn, arrays, *args):
 
 
 def _call(mech: Mechanism, name: str, *xs, dtype=float):
-    lead, flat = _as_batch(*xs, dtype=dtype)
-    out = batched(_jitted(name, mech.config.kernel), flat, _geom(mech))
+    lead, flat = as_batch(*xs, dtype=dtype)
+    out = batched(_jitted(name, mech.config.kernel), flat, geom_arrays(mech))
     if isinstance(out, tuple):
         return tuple(o.reshape(lead + o.shape[1:]) for o in out)
     return out.reshape(lead + out.shape[1:])

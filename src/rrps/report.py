@@ -985,7 +985,7 @@ def _gravity_note(mech, gc) -> str:
     from rrps.dynamics import inverse_dynamics
 
     x = np.array(gc.x)
-    n = cr._null_vector(mech, x)
+    n = cr.null_vector(mech, x)
     e = np.zeros(3)
     e[1] = 1.0
     z = np.zeros(3)

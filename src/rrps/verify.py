@@ -148,7 +148,7 @@ def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
     f = jax_second_order(mech)
     N = len(x)
     c, cd, cdd = kin.batched(f, [np.asarray(a, float) for a in (x, xd, xdd)],
-                             kin._geom(mech))
+                             kin.geom_arrays(mech))
     qpos = np.zeros((N, model.nq))
     qvel = np.zeros((N, model.nv))
     qacc = np.zeros((N, model.nv))
@@ -202,8 +202,8 @@ def jax_second_order(mech: Mechanism):
 def _second_order_fn(kind: str):
     from rrps.config import jit
 
-    return jit(lambda g, x, xd, xdd: dyn._second_order(
-        lambda y: dyn._config_vector(g, y, kind), x, xd, xdd))
+    return jit(lambda g, x, xd, xdd: dyn.second_order(
+        lambda y: dyn.config_vector(g, y, kind), x, xd, xdd))
 
 
 @dataclass(frozen=True)
