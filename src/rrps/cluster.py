@@ -21,9 +21,24 @@ MAX_WORKERS = 64
 def dask_client(workers: int = 1, scheduler: str | None = None):
     """A ``distributed.Client`` for the duration of the block, or None for one process.
 
-    ``scheduler``: the address of a running Dask scheduler (``tcp://host:8786``); else
-    ``workers`` > 1 starts a LocalCluster of that many single-threaded worker processes
-    (spawned: JAX and numba are not fork-safe), closed when the block ends."""
+    Parameters
+    ----------
+    workers : int
+        With no scheduler: 1 for one process (None is yielded), more to start a
+        LocalCluster of that many single-threaded worker processes (spawned: JAX and
+        numba are not fork-safe), closed when the block ends.
+    scheduler : str, optional
+        The address of a running Dask scheduler, ``tcp://host:8786``.
+
+    Returns
+    -------
+    contextmanager of distributed.Client or None
+
+    Raises
+    ------
+    rrps.errors.BadValue
+        A malformed or unreachable scheduler address, or workers out of range.
+    """
     if scheduler is None and workers == 1:
         yield None
         return

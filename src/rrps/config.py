@@ -74,18 +74,35 @@ _DONE = False
 
 
 def default_cache_dir() -> str | None:
-    """Where compiled JAX kernels are kept: ``$RRPS_CACHE_DIR`` (``off`` for nowhere), else
-    ~/.cache/rrps/jax."""
+    """Where compiled JAX kernels are kept by default.
+
+    Returns
+    -------
+    str or None
+        ``$RRPS_CACHE_DIR`` (None if it is ``off``), else ~/.cache/rrps/jax.
+    """
     where = os.environ.get("RRPS_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache",
                                                           "rrps", "jax"))
     return None if where.lower() in ("off", "0", "none", "") else where
 
 
 def configure(cache_dir: str | None | bool = True) -> None:
-    """Set JAX to float64 and keep its compiled code in ``cache_dir`` (True: the
-    :func:`default_cache_dir`; None or False: no persistent cache). Only XLA's compiled
-    code is stored, never results. Safe to call more than once; later calls change the
-    cache folder only."""
+    """Set JAX to float64 and keep its compiled code between runs.
+
+    Parameters
+    ----------
+    cache_dir : str, bool or None
+        Where compiled XLA code is kept: True for :func:`default_cache_dir`; None or
+        False for no persistent cache. Only compiled code is stored, never results.
+
+    Returns
+    -------
+    None
+
+    Notes
+    -----
+    Safe to call more than once; later calls change the cache folder only.
+    """
     global _DONE
     import jax
 
@@ -103,7 +120,18 @@ def configure(cache_dir: str | None | bool = True) -> None:
 
 
 def jit(fn):
-    """``jax.jit(fn)``, after :func:`configure` (with its defaults) if nobody called it."""
+    """``jax.jit(fn)``, after :func:`configure` (with its defaults) if nobody called it.
+
+    Parameters
+    ----------
+    fn : callable
+        A JAX-traceable function.
+
+    Returns
+    -------
+    callable
+        The compiled function.
+    """
     import jax
 
     if not _DONE:

@@ -84,9 +84,23 @@ class Gains:
 
 
 def actuator_inertia(mech: Mechanism, x, xd, xdd, h: float = 1e-6) -> np.ndarray:
-    """M_q = d tau / d q-ddot, kg, at states x, xd, xdd (3,) or (N, 3) -> (3, 3) or
-    (N, 3, 3): d tau / d x-ddot (central differences of the inverse dynamics, step h)
-    times (dq/dx)^-1."""
+    """The actuator-space inertia M_q = d tau / d q-ddot of the model.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The model.
+    x, xd, xdd : array_like, shape (3,) or (N, 3)
+        States (rad, m; per s; per s^2).
+    h : float
+        Step of the central differences in x-ddot.
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
+        M_q, kg: d tau / d x-ddot (central differences of the inverse dynamics) times
+        (dq/dx)^-1.
+    """
     single = np.ndim(x) == 1
     x, xd, xdd = (np.atleast_2d(np.asarray(a, float)) for a in (x, xd, xdd))
     n = len(x)
@@ -233,22 +247,68 @@ class Controller:
 
 def make(law: str, ref: Reference, omega: float = 60.0, zeta: float = 1.0,
          damping: float = DAMPING, control_dt: float = 1e-3) -> Controller:
-    """A controller ``law`` tracking ``ref`` with the gain rule (omega rad/s, zeta);
-    ``damping`` is the crossing law's (DAMPING), ``control_dt`` (s) the period the pd
-    gains are limited for."""
+    """A controller of law ``law`` tracking ``ref``, with gains from the rule.
+
+    Parameters
+    ----------
+    law : {'ff', 'pd', 'computed', 'crossing'}
+        See the module.
+    ref : Reference
+        The motion, its forces and its crossings.
+    omega : float
+        Natural frequency of the error dynamics, rad/s.
+    zeta : float
+        Their damping ratio.
+    damping : float
+        The crossing law's damping, a fraction of sigma_max (DAMPING).
+    control_dt : float
+        The control period the pd gains are limited for, s.
+
+    Returns
+    -------
+    Controller
+
+    Raises
+    ------
+    rrps.errors.BadValue
+        An unknown law, or a gain or damping out of range.
+    """
     return Controller(law, ref, Gains(omega, zeta), damping, control_dt)
 
 
 def reference_from_plan(plan) -> Reference:
-    """The :class:`Reference` of a :class:`rrps.planning.Plan`: its motion, its forces
-    (exact near each t_s) and its crossings."""
+    """The :class:`Reference` of a planned crossing.
+
+    Parameters
+    ----------
+    plan : rrps.planning.Plan
+
+    Returns
+    -------
+    Reference
+        The plan's motion, its forces (exact near each t_s) and its crossings.
+    """
     return Reference(plan.mech, plan.motion, plan.forces_at,
                      tuple(c.t for c in plan.crossings), plan.duration)
 
 
 def reference_from_motion(mech: Mechanism, motion, duration: float) -> Reference:
-    """The :class:`Reference` of a motion with no planned crossing (forces from the
-    inverse dynamics)."""
+    """The :class:`Reference` of a motion with no planned crossing.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The model the controller believes in.
+    motion : callable
+        t (N,) -> (x, xd, xdd), each (N, 3).
+    duration : float
+        s.
+
+    Returns
+    -------
+    Reference
+        With the forces from the inverse dynamics.
+    """
     def forces(t):
         return inverse_dynamics(mech, *motion(np.asarray(t, float))).tau
 

@@ -37,8 +37,20 @@ __all__ = ["chart_free_tau", "config_vector", "energy", "inertia_parameters",
 
 
 def inertia_parameters(mech: Mechanism) -> dict[str, float]:
-    """Masses and principal inertias of the spec's bodies (kg, kg m^2).
+    """Masses and principal inertias of the spec's bodies.
 
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+
+    Returns
+    -------
+    dict of str to float
+        m_p, m_1, m_2 (kg); I_u, I_w, I1_perp, I2_perp (kg m^2); e_1, e_2 (m); g (m/s^2).
+
+    Notes
+    -----
     Platform: I_u = I_v = m_p (b^2/8 + t_p^2/12), I_w = m_p b^2/4. Rods of mass m, radius
     r, length L: m (3 r^2 + L^2)/12 normal to u_i, m r^2/2 about u_i; the lower rod has
     L = 2 e_1, the upper L = 2 e_2.
@@ -300,7 +312,20 @@ def _ip(mech):
 
 
 def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
-    """(K, U): kinetic and potential energy (Eqs. 12-13), J, for x, xd of shape (..., 3)."""
+    """Kinetic and potential energy of the mechanism (paper Eqs. 12-13).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x, xd : array_like, shape (..., 3)
+        Output coordinates and their rates.
+
+    Returns
+    -------
+    K, U : ndarray, shape (...)
+        J; U measured from the base plane.
+    """
     lead, (xf, xdf) = kin.as_batch(x, xd)
     K, U = kin.batched(_jitted("energy", mech.config.kernel), [xf, xdf], kin.geom_arrays(mech),
                        _ip(mech))
@@ -308,12 +333,28 @@ def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
 
 
 def chart_free_tau(mech: Mechanism, x, xd, xdd) -> np.ndarray:
-    """Actuator forces tau (N, 3), N, from the chart-free formulation: J^T (tau; mu) = W,
-    J the (6, 6) Jacobian of the platform twist (:func:`rrps.kinematics.twist_jacobian`),
+    """Actuator forces from the chart-free formulation J^T (tau; mu) = W.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x, xd, xdd : array_like, shape (N, 3)
+        Output coordinates and their first and second time derivatives (rad, m; per
+        s; per s^2).
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        tau, N; NaN where J is singular (a physical singularity).
+
+    Notes
+    -----
+    J is the (6, 6) Jacobian of the platform twist (:func:`rrps.kinematics.twist_jacobian`),
     W the d'Alembert forces' virtual work for the unit twists. The same tau as Eq. 16
     wherever both are defined (tested), and finite at chart singularities (det A = 0, J
-    regular), where Eq. 16 is 0/0. Not finite at physical singularities (J singular).
-    x, xd, xdd (N, 3)."""
+    regular), where Eq. 16 is 0/0.
+    """
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
     W = kin.batched(_jitted("twist", mech.config.kernel), [x, xd, xdd], kin.geom_arrays(mech),
                     _ip(mech))
@@ -391,13 +432,31 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
                      method: str = "compiled") -> InverseDynamics:
     """Actuator forces for a motion given as samples (paper Eqs. 10-16).
 
-    x, xd, xdd: (N, 3) positions, velocities, accelerations of the output coordinates
-    (rad, m; per s, per s^2). t: (N,) times, s (only carried along). ``method``:
-    'compiled' (default: numba, the d'Alembert formulas with analytic pose derivatives,
-    :mod:`rrps._fast`), 'projected' (the same formulas, pose derivatives by JAX automatic
-    differentiation) or 'lagrange' (W_a by differentiating K and U directly, JAX); all
-    three agree to rounding (tested). Returns :class:`InverseDynamics` with
-    tau = 2 q sigma / delta, or the chart-free tau on samples at a chart singularity.
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x, xd, xdd : array_like, shape (N, 3)
+        Output coordinates and their first and second time derivatives (rad, m; per
+        s; per s^2).
+    t : array_like, shape (N,), optional
+        Times, s (only carried along).
+    method : {'compiled', 'projected', 'lagrange'}
+        'compiled' (default: numba, the d'Alembert formulas with analytic pose
+        derivatives, :mod:`rrps._fast`), 'projected' (the same formulas, pose derivatives
+        by JAX automatic differentiation) or 'lagrange' (W_a by differentiating K and U
+        directly, JAX); all three agree to rounding (tested).
+
+    Returns
+    -------
+    InverseDynamics
+        tau = 2 q sigma / delta, N, or the chart-free tau on samples at a chart
+        singularity (masks ``chart_free`` and ``physical``).
+
+    Raises
+    ------
+    InputError
+        An unknown method, or arrays not all of shape (N, 3).
     """
     if method not in METHODS:
         raise InputError(f"method = {method!r} is out of range: one of {', '.join(METHODS)}")
@@ -431,16 +490,31 @@ RATE_STEP = 1e-6
 
 
 def open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
-    """Eigenvalues (N, 6), 1/s, of the open-loop dynamics linearised about each state of a
+    """Eigenvalues of the open-loop dynamics linearised about each state of a
     motion, with the actuator forces held at the values that produce it.
 
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x, xd, xdd : array_like, shape (N, 3)
+        Output coordinates and their first and second time derivatives (rad, m; per
+        s; per s^2).
+
+    Returns
+    -------
+    ndarray of complex, shape (N, 6)
+        1/s; NaN on a row at a singularity, where the inertia in x is singular.
+
+    Notes
+    -----
     With tau fixed, tau(x + dx, x-dot + dx-dot, x-ddot + dx-ddot) = tau gives
     dx-ddot = -T_xdd^-1 (T_x dx + T_xd dx-dot), T_* the partial derivatives of the inverse
     dynamics (central differences of :func:`inverse_dynamics`, step RATE_STEP); the
-    eigenvalues are those of [[0, I], [-T_xdd^-1 T_x, -T_xdd^-1 T_xd]]. An eigenvalue
-    with a positive real part r means that a motion driven by its own forces, open loop,
-    leaves itself like exp(r t): physics, not a numerical defect. x, xd, xdd (N, 3); a row
-    on a singularity, where T_xdd (the inertia in x) is singular, is NaN."""
+    eigenvalues are those of [[0, I], [-T_xdd^-1 T_x, -T_xdd^-1 T_xd]]. A positive real
+    part r means that a motion driven by its own forces, open loop, leaves itself like
+    exp(r t): physics, not a numerical defect.
+    """
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
     n, h = len(x), RATE_STEP
     steps = np.concatenate([np.eye(9), -np.eye(9)]) * h  # (18, 9): +-h on x, xd, xdd

@@ -315,11 +315,25 @@ class Pose:
 def pose(mech: Mechanism, x) -> Pose:
     """Platform pose from x (spec "Output coordinates"; paper Eqs. 22, 27, 32).
 
-    Configs I/II: x = (phi, theta, psi), rad, R = F Rz(phi) Rx(theta) Rz(psi) F^T, p from
-    the leg-plane constraints t_i . p = t_i . (A_i - R b_i). Config III: x = (phi, theta, z)
-    (rad, rad, m), R the tilt by theta about (cos phi, sin phi, 0) and
-    p = (-(b/2)(cos theta - 1) cos 2 phi, (b/2)(cos theta - 1) sin 2 phi, z).
-    Shapes: x (..., 3) -> R (..., 3, 3), p (..., 3), B (..., 3, 3).
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+
+    Returns
+    -------
+    Pose
+        R (..., 3, 3), p (..., 3), m, and the platform joints B (..., 3, 3), m.
+
+    Notes
+    -----
+    Configs I/II: R = F Rz(phi) Rx(theta) Rz(psi) F^T, p from the leg-plane constraints
+    t_i . p = t_i . (A_i - R b_i). Config III: R the tilt by theta about
+    (cos phi, sin phi, 0) and p = (-(b/2)(cos theta - 1) cos 2 phi,
+    (b/2)(cos theta - 1) sin 2 phi, z).
     """
     R, p = _call(mech, "pose", x)
     B = p[..., None, :] + np.einsum("...jk,ik->...ij", R, mech.platform_points)
@@ -327,15 +341,48 @@ def pose(mech: Mechanism, x) -> Pose:
 
 
 def inverse_kinematics(mech: Mechanism, x) -> np.ndarray:
-    """q_i = |p + R b_i - A_i| (paper Eq. 2), m. x (..., 3) -> q (..., 3)."""
+    """Leg lengths q_i = |p + R b_i - A_i| (paper Eq. 2).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        q, m.
+    """
     return _call(mech, "q", x)
 
 
 def check_stroke(mech: Mechanism, x, what: str = "x is unreachable") -> np.ndarray:
-    """The leg lengths q (..., 3), m, of poses x (..., 3), or
-    :class:`rrps.errors.Unreachable` naming the first leg outside the stroke
-    [q_min, q_max]. ``what`` opens the message; for a batch of poses, ``{row}`` in it is
-    filled with the first bad pose's 1-based index."""
+    """The leg lengths of poses x, refusing any leg outside the stroke [q_min, q_max].
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+    what : str
+        Opens the error message; for a batch of poses ``{row}`` in it is filled with the
+        first bad pose's 1-based index.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        q, m.
+
+    Raises
+    ------
+    rrps.errors.Unreachable
+        Naming the first leg outside the stroke, its length and the stroke.
+    """
     from rrps.errors import Unreachable
 
     q = inverse_kinematics(mech, x)
@@ -349,12 +396,42 @@ def check_stroke(mech: Mechanism, x, what: str = "x is unreachable") -> np.ndarr
 
 
 def closure(mech: Mechanism, x, q) -> np.ndarray:
-    """g_i(x, q) = |p(x) + R(x) b_i - A_i|^2 - q_i^2 (paper Eqs. 1-2), m^2, shape (..., 3)."""
+    """The closure equations g_i(x, q) = |p(x) + R(x) b_i - A_i|^2 - q_i^2 (paper Eqs. 1-2).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+    q : array_like, shape (..., 3)
+        Leg lengths, m.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        g, m^2 (zero where x and q belong together).
+    """
     return _call(mech, "h", x) - np.asarray(q, dtype=float) ** 2
 
 
 def leg_plane_residual(mech: Mechanism, x) -> np.ndarray:
-    """(B_i - A_i) . t_i for each leg, m (zero on a valid pose), shape (..., 3)."""
+    """(B_i - A_i) . t_i for each leg: zero on a valid pose.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        The residual, m.
+    """
     legs = _call(mech, "legs", x)
     return np.einsum("...ij,ij->...i", legs, mech.t_axes)
 
@@ -362,56 +439,178 @@ def leg_plane_residual(mech: Mechanism, x) -> np.ndarray:
 def jacobian_A(mech: Mechanism, x) -> np.ndarray:
     """Direct Jacobian A = dg/dx (paper Eq. 7), p's dependence on x included.
 
-    Units m^2/rad (m for the z column of Config III). x (..., 3) -> (..., 3, 3), rows per leg.
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        A, one row per leg; m^2/rad (m for the z column of Config III).
     """
     return _call(mech, "A", x)
 
 
 def jacobian_B(q) -> np.ndarray:
-    """Inverse Jacobian B = dg/dq = -2 diag(q) (paper Eq. 7), m. q (..., 3) -> (..., 3, 3)."""
+    """Inverse Jacobian B = dg/dq = -2 diag(q) (paper Eq. 7).
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 3)
+        Leg lengths, m.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        B, m.
+    """
     q = np.asarray(q, dtype=float)
     return -2.0 * q[..., :, None] * np.eye(3)
 
 
 def det_A(mech: Mechanism, x) -> np.ndarray:
-    """det A (paper Eq. 8); zero at Type-2 (and chart) singularities. x (..., 3) -> (...)."""
+    """det A (paper Eq. 8): zero at Type-2 (and chart) singularities.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        det A, m^6/rad^3 (m^5/rad^2 in Config III, whose z column is in m).
+    """
     return _call(mech, "detA", x)
 
 
 def det_A_derivative(mech: Mechanism, x, e) -> np.ndarray:
-    """Directional derivative d/ds det A(x + s e) at s = 0 (forward mode). x, e (..., 3)."""
+    """Directional derivative d/ds det A(x + s e) at s = 0 (JAX forward mode).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+    e : array_like, shape (..., 3)
+        The direction.
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
     return _call(mech, "ddetA", x, e)
 
 
 def det_A_complex(mech: Mechanism, x) -> np.ndarray:
-    """det A at complex x (..., 3): det A is an entire function of x (sines and cosines),
-    so this is its analytic continuation, used for Taylor coefficients by Cauchy's formula."""
+    """det A at complex x: det A is an entire function of x (sines and cosines), so
+    this is its analytic continuation, used for Taylor coefficients by Cauchy's formula.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like of complex, shape (..., 3)
+
+    Returns
+    -------
+    ndarray of complex, shape (...)
+    """
     return _call(mech, "detA", x, dtype=complex)
 
 
 def q_velocity(mech: Mechanism, x, xd) -> np.ndarray:
-    """q-dot = -B^{-1} A x-dot (paper Eq. 7), m/s. x, xd (..., 3) -> (..., 3)."""
+    """Leg rates q-dot = -B^-1 A x-dot (paper Eq. 7).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+    xd : array_like, shape (..., 3)
+        x-dot, rad/s (m/s for z).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        q-dot, m/s.
+    """
     return _call(mech, "qd", x, xd)
 
 
 def q_acceleration(mech: Mechanism, x, xd, xdd) -> np.ndarray:
-    """q-ddot = d/dt q-dot along x(t), m/s^2. x, xd, xdd (..., 3) -> (..., 3)."""
+    """Leg accelerations q-ddot = d/dt q-dot along x(t).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+    xd, xdd : array_like, shape (..., 3)
+        x-dot and x-ddot, rad/s and rad/s^2 (m/s, m/s^2 for z).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        q-ddot, m/s^2.
+    """
     return _call(mech, "qdd", x, xd, xdd)
 
 
 def twist_jacobian(mech: Mechanism, x) -> np.ndarray:
-    """Chart-free Jacobian J (..., 6, 6) acting on the platform twist (omega; v_P).
+    """Chart-free Jacobian J acting on the platform twist (omega; v_P).
 
-    Rows 0-2 give q-dot_i = u_i . (v + omega x r_i), r_i = R b_i; rows 3-5 are the time
-    derivatives of the leg-plane constraints (B_i - A_i) . t_i = 0. rank J < 6 is a
-    physical Type-2 (actuation or constraint) singularity whatever chart x uses. Complex x
-    gives the holomorphic extension (for complex-step derivatives).
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III. Complex x gives the holomorphic extension (for complex-step derivatives).
+
+    Returns
+    -------
+    ndarray, shape (..., 6, 6)
+        J: rows 0-2 give q-dot_i = u_i . (v + omega x r_i), r_i = R b_i; rows 3-5 are
+        the time derivatives of the leg-plane constraints (B_i - A_i) . t_i = 0.
+
+    Notes
+    -----
+    rank J < 6 is a physical Type-2 (actuation or constraint) singularity whatever chart
+    x uses.
     """
     return _call(mech, "twist", x, dtype=complex if np.iscomplexobj(x) else float)
 
 
 def chart_jacobian(mech: Mechanism, x) -> np.ndarray:
-    """E (..., 6, 3): twist (omega; v_P) = E x-dot. A = 2 diag(q) J[:3] E on valid poses."""
+    """The chart's Jacobian E: twist (omega; v_P) = E x-dot.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
+        (phi, theta, z) rad, rad, m in III.
+
+    Returns
+    -------
+    ndarray, shape (..., 6, 3)
+        E; A = 2 diag(q) J[:3] E on valid poses.
+    """
     return _call(mech, "chart", x)
 
 
@@ -424,12 +623,31 @@ def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None,
                 tol: float | None = 1e-7) -> np.ndarray | None:
     """Chart coordinates x of a pose (R, p), or None where the chart cannot represent it.
 
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    R : ndarray, shape (3, 3)
+        Platform rotation.
+    p : ndarray, shape (3,)
+        Platform centre, m.
+    near : array_like, shape (3,), optional
+        Of the equivalent representations, the one closest to this x is returned.
+    tol : float or None
+        The largest mismatch (R entries, p in m) between the pose and the pose of the
+        returned x; None skips the check (a measured pose, whose p the chart does not
+        hold exactly).
+
+    Returns
+    -------
+    ndarray, shape (3,), or None
+        x (rad; m for z); None for a pose the chart cannot hold.
+
+    Notes
+    -----
     ZXZ (Configs I, II): theta in [0, pi]; at theta = 0 the split of phi + psi is
     arbitrary and psi = 0 is taken. Tilt (Config III): theta in [0, pi], None for the
-    half-turn assembly modes that are not tilts (rotation axis not horizontal). ``near``
-    picks, of the equivalent representations, the one closest to a given x. ``tol``: the
-    largest mismatch (R entries, p in m) between the pose and the pose of the returned x;
-    None skips the check (a measured pose, whose p the chart does not hold exactly).
+    half-turn assembly modes that are not tilts (rotation axis not horizontal).
     """
     R = np.asarray(R, dtype=float)
     if mech.config.chart_kind is ChartKind.TILT:
@@ -591,16 +809,36 @@ def _eliminant(C12, C13, C23, z):
 
 
 def forward_kinematics(mech: Mechanism, q, near=None) -> list[AssemblyMode]:
-    """Every real assembly mode for leg lengths q (m), shape (3,).
+    """Every real assembly mode for given leg lengths.
 
-    Method: each B_i lies on the circle of radius q_i about A_i in the plane normal to t_i.
-    With the half-angle substitution the three distance conditions |B_i - B_j| = sqrt(3) b
-    are biquadratic; two nested resultants give one polynomial of degree 16 in the first
-    leg's half-angle (evaluated at 64 roots of unity and interpolated by FFT). Its roots are
-    back-substituted and polished by Newton on the full system; solutions are kept when the
-    distance residual is below 1e-12 b^2 and deduplicated. ``near`` selects the chart
-    representation of x (see :func:`x_from_pose`).
-    Returns the modes ordered by distance from ``near`` (if given) else by p_z, descending.
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    q : array_like, shape (3,)
+        Leg lengths, m, each > 0.
+    near : array_like, shape (3,), optional
+        Selects the chart representation of each mode's x (:func:`x_from_pose`) and
+        orders the modes by their distance from it.
+
+    Returns
+    -------
+    list of AssemblyMode
+        Ordered by distance from ``near`` if given, else by p_z, descending.
+
+    Raises
+    ------
+    InputError
+        q not three finite lengths > 0.
+
+    Notes
+    -----
+    Each B_i lies on the circle of radius q_i about A_i in the plane normal to t_i. With
+    the half-angle substitution the three distance conditions |B_i - B_j| = sqrt(3) b are
+    biquadratic; two nested resultants give one polynomial of degree 16 in the first
+    leg's half-angle (evaluated at 64 roots of unity and interpolated by FFT). Its roots
+    are back-substituted and polished by Newton on the full system; solutions are kept
+    when the distance residual is below 1e-12 b^2 and deduplicated.
     """
     q = np.asarray(q, dtype=float)
     if q.shape != (3,) or not np.all(np.isfinite(q)) or np.any(q <= 0):

@@ -1,0 +1,58 @@
+"""Issue 11, item 9 (in part): the public functions of the documented modules carry
+numpydoc docstrings that name every parameter (as python-control's docstrings_test.py
+checks). DOCUMENTED lists the modules done so far; the rest are listed in the issue."""
+
+import importlib
+import inspect
+import re
+
+import pytest
+
+#: module -> public functions exempt (internal kernel helpers, documented inline)
+DOCUMENTED = {
+    "rrps.kinematics": {"A_kernel", "as_batch", "batched", "bucket", "det3", "geom_arrays",
+                        "legs_lists", "pad_rows", "pose_lists", "q_kernel", "unit_tangent"},
+    "rrps.control": set(),
+    "rrps.dynamics": {"config_vector", "second_order"},
+    "rrps.config": set(),
+    "rrps.cluster": set(),
+}
+
+
+def _problems(fn) -> list[str]:
+    doc = inspect.getdoc(fn) or ""
+    names = [p for p in inspect.signature(fn).parameters if p not in ("self", "args", "kwargs")]
+    out = [] if "Parameters\n----------" in doc or not names else ["no Parameters section"]
+    if "Returns\n-------" not in doc:
+        out.append("no Returns section")
+    section = doc.split("Parameters\n----------")[-1].split("\n\n")[0:20]
+    text = "\n".join(section)
+    out += [f"parameter {p} undocumented" for p in names
+            if not re.search(rf"^{re.escape(p)}\b|, {re.escape(p)}\b", text, re.M)]
+    return out
+
+
+@pytest.mark.parametrize("module", sorted(DOCUMENTED))
+def test_public_functions_document_their_parameters(module):
+    mod = importlib.import_module(module)
+    bad = {}
+    for name in mod.__all__:
+        fn = getattr(mod, name)
+        if inspect.isfunction(fn) and name not in DOCUMENTED[module]:
+            if problems := _problems(fn):
+                bad[name] = problems
+    assert not bad, bad
+
+
+def test_the_docstring_check_can_fail():
+    def f(a, b):
+        """Parameters
+        ----------
+        a : int
+
+        Returns
+        -------
+        int
+        """
+
+    assert _problems(f) == ["parameter b undocumented"]
