@@ -16,6 +16,8 @@ DOCUMENTED = {
     "rrps.dynamics": {"config_vector", "second_order"},
     "rrps.config": set(),
     "rrps.cluster": set(),
+    "rrps.singularity": set(),
+    "rrps.crossing": set(),
 }
 
 

@@ -45,14 +45,40 @@ POINTS = 64
 
 
 def weight_force(mech: Mechanism) -> float:
-    """The whole mechanism's weight, N: the force scale residuals are judged against."""
+    """The whole mechanism's weight: the force scale residuals are judged against.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+
+    Returns
+    -------
+    float
+        N.
+    """
     ip = inertia_parameters(mech)
     return (ip["m_p"] + 3 * (ip["m_1"] + ip["m_2"])) * ip["g"]
 
 
 def evaluate(mech: Mechanism, x, xd, xdd, with_A: bool = False):
-    """(W_a, sigma, delta, q, q-dot, q-ddot[, A]) at samples x, xd, xdd (N, 3) from the
-    compiled kernel (:func:`rrps._fast.inverse_fast`), real or complex (holomorphic)."""
+    """W_a, sigma, delta, q and its rates (and A) at samples, from the compiled kernel.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x, xd, xdd : array_like, shape (N, 3)
+        A motion's samples (rad, m; per s; per s^2). Complex samples give the holomorphic extension.
+    with_A : bool
+        Also return A.
+
+    Returns
+    -------
+    tuple of ndarray
+        (W_a (N, 3), sigma = adj(A)^T W_a (N, 3), delta = det A (N,), q, q-dot, q-ddot
+        (N, 3)[, A (N, 3, 3)]) (:func:`rrps._fast.inverse_fast`).
+    """
     from rrps._fast import inverse_fast
 
     return inverse_fast(mech.geometry(), mech.chart_frame,
@@ -102,10 +128,29 @@ def _radius(motion: PolynomialMotion, t_s: float) -> float:
 
 def motion_taylor(mech: Mechanism, motion: PolynomialMotion, t_s: float, order: int = 6,
                   radius: float | None = None, points: int = POINTS) -> Taylor:
-    """Taylor coefficients of delta, sigma, W_a and q at t_s along ``motion``, 0..order.
+    """Taylor coefficients of delta, sigma, W_a and q at t_s along a motion.
 
-    Cauchy's formula on |t - t_s| = r (trapezoid rule, ``points`` nodes, one FFT); the
-    aliasing error falls like (r/R)^points, the rounding error is about 1e-16 max|f| / r^j.
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    motion : PolynomialMotion
+    t_s : float
+        s.
+    order : int
+    radius : float, optional
+        Cauchy's circle |t - t_s| = r, s.
+    points : int
+        Trapezoid nodes (one FFT).
+
+    Returns
+    -------
+    Taylor
+
+    Notes
+    -----
+    The aliasing error falls like (r/R)^points, the rounding error is about
+    1e-16 max|f| / r^j.
     """
     r = _radius(motion, t_s) if radius is None else float(radius)
     z = t_s + r * np.exp(2j * np.pi * np.arange(points) / points)
@@ -122,8 +167,20 @@ def motion_taylor(mech: Mechanism, motion: PolynomialMotion, t_s: float, order: 
 
 
 def jet_motion(t_s: float, jet) -> PolynomialMotion:
-    """The Taylor polynomial at t_s of a motion with x^(j)(t_s) = jet[j] (jet: (m+1, 3)),
-    as a :class:`PolynomialMotion` centred at t_s (for :func:`motion_taylor`)."""
+    """The Taylor polynomial at t_s of a motion with given derivatives there.
+
+    Parameters
+    ----------
+    t_s : float
+        s.
+    jet : array_like, shape (m + 1, 3)
+        x^(j)(t_s), j = 0..m.
+
+    Returns
+    -------
+    PolynomialMotion
+        Centred at t_s (for :func:`motion_taylor`).
+    """
     jet = np.asarray(jet, float)
     a = jet / np.array([math.factorial(j) for j in range(len(jet))])[:, None]
     return PolynomialMotion(a, t_s - 1.0, t_s + 1.0, float(t_s))
@@ -163,7 +220,19 @@ class Condition:
 
 
 def null_vector(mech: Mechanism, x) -> np.ndarray:
-    """Unit n with A(x) n = 0 (the last right singular vector; paper Eq. 9)."""
+    """The unit n with A(x) n = 0 (paper Eq. 9).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (3,)
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        The last right singular vector of A.
+    """
     return _null_cached(mech, tuple(float(v) for v in np.asarray(x, float)))
 
 
@@ -179,9 +248,25 @@ def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
                x_s=None, k: int | None = None) -> list[Condition]:
     """The crossing conditions at t_s with their residuals (see the module).
 
-    ``k``: the order of the zero of delta to judge against (default: the order found in
-    ``tay``). The general rule gives k conditions sigma_j = 0, j < k; the paper's rule gives
-    Eqs. 14, 18 and 20 (``x_s`` is needed for Eq. 14's null vector n of A(t_s))."""
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    tay : Taylor
+        The Taylor coefficients at t_s (:func:`motion_taylor`).
+    rule : {'general', 'paper'}
+        k conditions sigma_j = 0, j < k; or the paper's Eqs. 14, 18 and 20.
+    duration : float
+        The motion's duration T, s (scales the residuals).
+    x_s : array_like, shape (3,), optional
+        The pose at t_s (Eq. 14's null vector of A(t_s)).
+    k : int, optional
+        The order of the zero of delta to judge against (default: found in ``tay``).
+
+    Returns
+    -------
+    list of Condition
+    """
     if rule not in RULES:
         raise InputError(f"rule = {rule!r} is out of range: one of {', '.join(RULES)}")
     k = tay.order if k is None else k
@@ -210,7 +295,18 @@ def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
 
 
 def force_limit(tay: Taylor, k: int | None = None) -> np.ndarray:
-    """tau(t_s) = 2 q(t_s) sigma_k / delta_k, N (3,): the exact limit when sigma_j = 0 for
-    every j < k (L'Hopital's rule k times, Eqs. 19 and 21 for k = 1, 2)."""
+    """The exact force at t_s, tau(t_s) = 2 q(t_s) sigma_k / delta_k (Eqs. 19, 21).
+
+    Parameters
+    ----------
+    tay : Taylor
+    k : int, optional
+        The order of the zero (default: found in ``tay``).
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        N; the limit when sigma_j = 0 for every j < k (L'Hopital's rule k times).
+    """
     k = tay.order if k is None else k
     return 2 * tay.q[0] * tay.sigma[k] / tay.delta[k]

@@ -107,16 +107,38 @@ def _scaled_twist(mech: Mechanism, x) -> np.ndarray:
 
 
 def physical_measure(mech: Mechanism, x) -> np.ndarray:
-    """sigma_min / sigma_max of the chart-free Jacobian J with omega scaled by b.
+    """sigma_min / sigma_max of the chart-free Jacobian J, with omega scaled by b.
 
-    Zero exactly at physical Type-2 singularities; shape (...) for x (..., 3).
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates (rad; m for Config III's z).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Zero exactly at physical Type-2 singularities.
     """
     s = np.linalg.svd(_scaled_twist(mech, x), compute_uv=False)
     return s[..., -1] / s[..., 0]
 
 
 def physical_det(mech: Mechanism, x) -> np.ndarray:
-    """det of the scaled chart-free Jacobian (sign changes across physical singularities)."""
+    """det of the scaled chart-free Jacobian: it changes sign across physical singularities.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates (rad; m for Config III's z). Complex x gives the holomorphic extension.
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
     return np.linalg.det(_scaled_twist(mech, x))
 
 
@@ -125,8 +147,20 @@ COMPLEX_STEP = 1e-20
 
 
 def physical_det_gradient(mech: Mechanism, x) -> tuple[np.ndarray, np.ndarray]:
-    """(D, dD/dx): :func:`physical_det` at x (N, 3) and its gradient (N, 3), by complex-step
-    differentiation of the holomorphic twist kernel (exact to rounding)."""
+    """:func:`physical_det` and its gradient, by complex-step differentiation.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (N, 3)
+
+    Returns
+    -------
+    D : ndarray, shape (N,)
+    dD_dx : ndarray, shape (N, 3)
+        Exact to rounding (no subtraction).
+    """
     x = np.atleast_2d(np.asarray(x, float))
     n = len(x)
     X = np.repeat(x[None], 4, axis=0).astype(complex)
@@ -145,8 +179,26 @@ def _chart_measure(mech: Mechanism, x) -> float:
 
 def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
              tol: Tolerances | None = None) -> SingularPoint:
-    """Rank, null vector and kind of A at x (paper Eq. 9), x shape (3,); ``tol.rank``
-    (default TOLERANCES) decides rank and kind."""
+    """Rank, null vector and kind of A at one pose (paper Eq. 9).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (3,)
+    order : int
+        The zero's order along its path (carried along).
+    value : float, optional
+        The path coordinate's value (default x[0]).
+    tol : Tolerances, optional
+        ``tol.rank`` decides rank and kind (default TOLERANCES).
+
+    Returns
+    -------
+    SingularPoint
+        Physical when the chart-free J loses rank (sigma ratio below ``tol.rank``), else
+        chart.
+    """
     rank_tol = (tol or TOLERANCES).rank
     x = np.asarray(x, dtype=float)
     A = kin.jacobian_A(mech, x)
@@ -174,13 +226,30 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
 
 def path_taylor(mech: Mechanism, x0, direction, order: int = MAX_ORDER,
                 radius: float = 0.5, points: int = 64) -> np.ndarray:
-    """Taylor coefficients c_k = (1/k!) d^k/ds^k det A(x0 + s e) at s = 0, k = 0..order.
+    """Taylor coefficients of det A along a line through x0.
 
-    det A along a line is an entire function of s (a polynomial in sines and cosines), so
-    Cauchy's integral formula on the circle |s| = ``radius``, by the trapezoid rule with
-    ``points`` nodes (one FFT), gives each coefficient to rounding: the aliasing error falls
-    like radius^points / points!, the rounding error is about 1e-16 max|det A| on the
-    circle / radius^k. Shape (order + 1,).
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x0 : array_like, shape (3,)
+    direction : array_like, shape (3,)
+    order : int
+        The highest coefficient, k = 0..order.
+    radius : float
+        Radius of Cauchy's circle in s.
+    points : int
+        Trapezoid nodes on it (one FFT).
+
+    Returns
+    -------
+    ndarray, shape (order + 1,)
+        c_k = (1/k!) d^k/ds^k det A(x0 + s e) at s = 0.
+
+    Notes
+    -----
+    det A along a line is entire in s, so the aliasing error falls like
+    radius^points / points!; the rounding error is about 1e-16 max|det A| / radius^k.
     """
     m = np.arange(points)
     z = radius * np.exp(2j * np.pi * m / points)
@@ -212,12 +281,29 @@ def _refine_zero(mech: Mechanism, path: LinePath, s0: float, half: float,
 
 
 def root_cluster(c: np.ndarray, radius: float, window: float) -> tuple[float, int]:
-    """(ds, k): the mean and the number of the roots within ``window`` of 0 of the
-    polynomial sum_j c_j s^j whose coefficients came from a circle of ``radius``
-    (coefficients below 1e-13 of the largest, each scaled by radius^j, are rounding and
-    dropped). For a zero of order k the roots form a cluster of k (a multiple root splits
-    under rounding); their mean, far more accurate than any single one, locates it.
-    (0, 0) where there is none."""
+    """The mean and the number of the roots of a polynomial near 0.
+
+    Parameters
+    ----------
+    c : ndarray
+        Coefficients, ascending powers, from a circle of ``radius``.
+    radius : float
+    window : float
+        Roots within this distance of 0 count.
+
+    Returns
+    -------
+    ds : float
+        Their mean (0 if none).
+    k : int
+        Their number: the order of the zero (0 if none).
+
+    Notes
+    -----
+    Coefficients below 1e-13 of the largest, each scaled by radius^j, are dropped. For a
+    zero of order k the roots form a cluster of k (a multiple root splits under
+    rounding); their mean, far more accurate than any one, locates it.
+    """
     w = np.abs(c) * radius ** np.arange(len(c))
     c = np.where(w < 1e-13 * np.max(w), 0.0, c)
     nz = np.nonzero(c)[0]
@@ -243,14 +329,36 @@ def _refuse_singular_path(mech: Mechanism, path: LinePath, xs: np.ndarray, tol) 
 
 def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001,
                        tol: Tolerances | None = None) -> list[SingularPoint]:
-    """Every zero of det A along ``path`` with its order, null vector and kind.
+    """Every zero of det A along a one-coordinate path, with its order, null vector and kind.
 
-    Candidates: grid points where det A is exactly 0, sign changes of det A on a grid of
-    ``samples`` points (refined by Brent's method), and, for zeros of even order, sign
-    changes of d(det A)/ds where |det A| < 1e-3 max|det A|. Each candidate's order and exact
-    location come from the Taylor polynomial of det A there (:func:`_refine_zero`);
-    candidates within ``tol.cluster`` of the half-length of each other are one zero, and
-    ``tol.rank`` classifies them (``tol``: default :data:`rrps.config.TOLERANCES`).
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    path : LinePath
+        The coordinate that varies, its range and the fixed values.
+    samples : int
+        Grid points of the scan.
+    tol : Tolerances, optional
+        ``tol.cluster`` (zeros closer than this fraction of the half-length are one) and
+        ``tol.rank`` (the kind); default :data:`rrps.config.TOLERANCES`.
+
+    Returns
+    -------
+    list of SingularPoint
+        In path order.
+
+    Raises
+    ------
+    rrps.errors.SingularPose
+        The whole path lies in det A = 0.
+
+    Notes
+    -----
+    Candidates: grid points where det A is exactly 0, sign changes of det A (refined by
+    Brent's method) and, for zeros of even order, sign changes of d(det A)/ds where
+    |det A| < 1e-3 max|det A|. Each candidate's order and location come from the Taylor
+    polynomial of det A there (Cauchy's formula, :func:`path_taylor`).
     """
     tol = tol or TOLERANCES
     s = np.linspace(path.lo, path.hi, samples)
@@ -320,12 +428,25 @@ class MapData:
 
 def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
                     other_range: tuple[float, float] | None = None, n: int = 241) -> MapData:
-    """det A and the physical det J on a 2-D slice: the path coordinate against ``other``.
+    """det A and the physical det J on a 2-D slice: the path coordinate against another.
 
-    The paper's Figs. 6b, 11a, 12a, 13a, 14a (singularity curve and path in the orientation
-    workspace). Columns: u (path coordinate), v (other coordinate), detA, detJ (scaled J),
-    rad/m. The zero set of detA is every Type-2 and chart singularity, that of detJ only the
-    physical ones.
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    path : LinePath
+    other : int, optional
+        The second coordinate (default psi; z in Config III).
+    other_range : (float, float), optional
+        Its range (default the path's, or a stroke-wide z range).
+    n : int
+        Grid points per axis.
+
+    Returns
+    -------
+    MapData
+        Columns u, v, detA, detJ; the zero set of detA holds every Type-2 and chart
+        singularity, that of detJ only the physical ones (paper Figs. 6b, 11a-14a).
     """
     if other is None:  # psi (Configs I, II) or z (III) against the path; phi if z varies
         other = 2 if path.index != 2 else 0
@@ -383,14 +504,26 @@ def _zero_crossings(values: np.ndarray, coords: np.ndarray) -> np.ndarray:
 
 
 def tetra_coordinates(mech: Mechanism, x) -> np.ndarray:
-    """Coordinates of the paper's moving-frame origin P' = P - R (0, 0, b cot beta) (the
-    platform's counterpart of Q, at depth b cot beta below P) along the paper's axes (our
-    t_2, t_3, t_1), origin Q: c_j = t_j . (P' - Q), m, shape (..., 3).
+    """Coordinates of the paper's moving-frame origin P' = P - R (0, 0, b cot beta)
+    along the paper's axes (our t_2, t_3, t_1), origin Q.
 
-    At beta = atan(sqrt 2) they are (a - b R'_jj)/sin(beta) (R' = R in the t-frame), so by
-    Horn's theorem on the diagonals of rotation matrices the workspace is exactly the
-    tetrahedron with vertices (a - b v)/sin(beta), v in {(1,1,1), (1,-1,-1), (-1,1,-1),
-    (-1,-1,1)}: the paper's "tetrahedron workspace" (Fig. 5).
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates (rad; m for Config III's z).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        c_j = t_j . (P' - Q), m.
+
+    Notes
+    -----
+    At beta = atan(sqrt 2) they are (a - b R'_jj)/sin(beta), so by Horn's theorem on the
+    diagonals of rotation matrices the workspace is exactly the tetrahedron with vertices
+    (a - b v)/sin(beta), v in {(1,1,1), (1,-1,-1), (-1,1,-1), (-1,-1,1)} (Fig. 5).
     """
     P = kin.pose(mech, x)
     h = mech.params.b / math.tan(mech.config.beta)
@@ -400,7 +533,18 @@ def tetra_coordinates(mech: Mechanism, x) -> np.ndarray:
 
 
 def tetra_vertices(mech: Mechanism) -> np.ndarray:
-    """The workspace tetrahedron's vertices in :func:`tetra_coordinates`, (4, 3), m."""
+    """The workspace tetrahedron's vertices in :func:`tetra_coordinates`.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+
+    Returns
+    -------
+    ndarray, shape (4, 3)
+        m.
+    """
     v = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float)
     return (mech.params.a - mech.params.b * v) / math.sin(mech.config.beta)
 
@@ -415,8 +559,18 @@ def _so3_grid(n: int):
 def workspace_map(mech: Mechanism, n: int = 48) -> MapData:
     """The physical singularity surface of Configs I/II inside the workspace (paper Fig. 5).
 
-    Samples SO(3) on a ZXZ grid (2n x n x 2n), finds sign changes of det J (chart-free)
-    and maps them to :func:`tetra_coordinates`. Columns: x, y, z (m, the paper's axes).
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    n : int
+        Grid size: SO(3) is sampled on a 2n x n x 2n ZXZ grid.
+
+    Returns
+    -------
+    MapData
+        Points x, y, z (m, the paper's axes, :func:`tetra_coordinates`) where det J
+        changes sign.
     """
     if mech.config.chart_kind is not ChartKind.ZXZ:
         raise InputError("workspace map is out of range: Configurations I and II only")
@@ -436,8 +590,19 @@ def cartesian_map(mech: Mechanism, z_range: tuple[float, float] = (0.05, 0.45),
                   n: int = 64) -> MapData:
     """Config III's physical singularity surface in Cartesian space (paper Fig. 16a).
 
-    Samples (phi, theta, z) on a grid (2n x n x n; theta in (0, pi/2]), finds sign changes
-    of det J and maps them to the platform centre p = (x, y, z), m.
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    z_range : (float, float)
+        m.
+    n : int
+        Grid size: (phi, theta, z) on 2n x n x n, theta in (0, pi/2].
+
+    Returns
+    -------
+    MapData
+        Platform centres p = (x, y, z), m, where det J changes sign.
     """
     if mech.config.chart_kind is not ChartKind.TILT:
         raise InputError("cartesian map is out of range: Configuration III only")
