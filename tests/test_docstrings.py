@@ -18,12 +18,15 @@ DOCUMENTED = {
     "rrps.cluster": set(),
     "rrps.singularity": set(),
     "rrps.crossing": set(),
+    "rrps.verify": set(),
 }
 
 
 def _problems(fn) -> list[str]:
     doc = inspect.getdoc(fn) or ""
     names = [p for p in inspect.signature(fn).parameters if p not in ("self", "args", "kwargs")]
+    names = [p for p in names if inspect.signature(fn).parameters[p].kind
+             is not inspect.Parameter.VAR_KEYWORD or f"**{p}" not in doc]
     out = [] if "Parameters\n----------" in doc or not names else ["no Parameters section"]
     if "Returns\n-------" not in doc:
         out.append("no Returns section")

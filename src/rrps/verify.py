@@ -62,14 +62,40 @@ def _quat(R: np.ndarray) -> np.ndarray:
 
 
 def default_reference(mech: Mechanism) -> np.ndarray:
-    """The pose the MuJoCo model is assembled at: theta = 0.3 rad (Config III: z = 0.3 m)."""
+    """The pose the MuJoCo model is assembled at by default.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        theta = 0.3 rad (Config III: z = 0.3 m).
+    """
     return np.array([0.0, 0.3, 0.3]) if mech.config.name == "III" else np.array([0.0, 0.3, 0.0])
 
 
 def build_mjcf(mech: Mechanism, x_ref=None, timestep: float = TIMESTEP) -> str:
-    """MJCF text of the mechanism, assembled at the reference pose ``x_ref`` (rad, m;
-    default: theta = 0.3 rad, or Config III at z = 0.3 m). Bodies follow the spec's masses
-    and inertias (:func:`rrps.dynamics.inertia_parameters`); geoms are visual only."""
+    """MJCF text of the mechanism, assembled at a reference pose.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x_ref : array_like, shape (3,), optional
+        The pose (rad, m; default :func:`default_reference`).
+    timestep : float
+        MuJoCo's timestep, s (RK4).
+
+    Returns
+    -------
+    str
+        The model: the spec's masses and inertias (:func:`rrps.dynamics.inertia_parameters`),
+        slides driven by motors (gear 1), connect constraints with an explicit solref;
+        geoms are visual only.
+    """
     x_ref = default_reference(mech) if x_ref is None else np.asarray(x_ref, dtype=float)
     ip = dyn.inertia_parameters(mech)
     frames, q_ref = _leg_frames(mech, x_ref)
@@ -141,7 +167,22 @@ def _load(mech: Mechanism, x_ref=None, timestep: float = TIMESTEP) -> _Model:
 
 
 def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
-    """qpos (N, nq), qvel (N, nv), qacc (N, nv) of the MuJoCo tree for the motion samples."""
+    """MuJoCo's state of its tree for the motion samples.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    m : _Model
+        The loaded model (:func:`build_mjcf`).
+    x, xd, xdd : array_like, shape (N, 3)
+        A motion's samples (rad, m; per s; per s^2).
+
+    Returns
+    -------
+    qpos : ndarray, shape (N, nq)
+    qvel, qacc : ndarray, shape (N, nv)
+    """
     import mujoco
 
     model = m.model
@@ -194,7 +235,18 @@ def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
 
 
 def jax_second_order(mech: Mechanism):
-    """Jitted (geom, x, xd, xdd) -> (c, c-dot, c-ddot) of the configuration vector."""
+    """The configuration vector and its first two time derivatives, compiled.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+
+    Returns
+    -------
+    callable
+        (geom, x, xd, xdd) -> (c, c-dot, c-ddot).
+    """
     return _second_order_fn(mech.config.kernel)
 
 
@@ -221,7 +273,22 @@ class InverseCheck:
 
 
 def mujoco_inverse(mech: Mechanism, x, xd, xdd, tau_rrps=None) -> InverseCheck:
-    """Actuator forces from MuJoCo for each sample (see the module docstring)."""
+    """Actuator forces from MuJoCo's inverse dynamics for each sample (see the module).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x, xd, xdd : array_like, shape (N, 3)
+        A motion's samples (rad, m; per s; per s^2).
+    tau_rrps : ndarray, shape (N, 3), optional
+        rrps' forces to compare with (default: computed).
+
+    Returns
+    -------
+    InverseCheck
+        MuJoCo's tau, N, and the per-leg mean and largest differences.
+    """
     import mujoco
 
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
@@ -290,12 +357,29 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
                    kd: float = 0.0) -> ForwardResult:
     """Integrate MuJoCo from the planned state at t = 0 with the motors set to rrps' tau.
 
-    ``traj(t)`` returns (x, xd, xdd) as arrays (len(t), 3) for an array of times. The motor
-    force over each step is tau at the step's midpoint (RK4 holds ctrl constant in a step):
-    ``tau_fn(t)`` (N, 3) if given (e.g. a planned crossing's forces, exact near t_s), else
-    the inverse dynamics of ``traj``. ``kp`` (N/m), ``kd`` (N s/m): an optional PD on the
-    leg lengths added to that feedforward, ctrl = tau + kp (q_plan - q) + kd (q-dot_plan -
-    q-dot), evaluated at the start of each step; 0 (the default) is open loop.
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    traj : callable
+        t (N,) -> (x, xd, xdd), each (N, 3).
+    t_end : float
+        s.
+    timestep : float
+        s (RK4).
+    record_every : int
+        Steps between records.
+    tau_fn : callable, optional
+        t (N,) -> tau (N, 3), N (e.g. a planned crossing's forces, exact near t_s);
+        default the inverse dynamics of ``traj``. Evaluated at each step's midpoint.
+    kp, kd : float
+        An optional PD on the leg lengths, N/m and N s/m, added to the feedforward;
+        0 (the default) is open loop.
+
+    Returns
+    -------
+    ForwardResult
+        Simulated against planned q and pose, and the drifts.
     """
     import mujoco
 
@@ -337,11 +421,27 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
 
 
 def mujoco_open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
-    """Growth rates (N, 2 nv), 1/s, sorted, of MuJoCo's own linearisation about each state
-    of a motion with the motors at rrps' forces: log|mu| / dt for the eigenvalues mu of
-    ``mjd_transitionFD``'s transition matrix (implicit integrator, centred differences).
-    The independent reference for :func:`rrps.dynamics.open_loop_rates`: the mechanism's
-    modes appear at the same rates; the stiff connect-constraint modes decay."""
+    """Growth rates of MuJoCo's own linearisation about each state of a motion.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x, xd, xdd : array_like, shape (N, 3)
+        A motion's samples (rad, m; per s; per s^2).
+
+    Returns
+    -------
+    ndarray, shape (N, 2 nv)
+        1/s, sorted: log|mu| / dt for the eigenvalues mu of ``mjd_transitionFD``'s
+        transition matrix (implicit integrator, centred differences), with the motors at
+        rrps' forces.
+
+    Notes
+    -----
+    The independent reference for :func:`rrps.dynamics.open_loop_rates`: the
+    mechanism's modes appear at the same rates; the stiff connect-constraint modes decay.
+    """
     import mujoco
 
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
@@ -439,14 +539,42 @@ def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: floa
                 noise=(0.0, 0.0), delay: int = 0, tau_limit: float | None = None,
                 tol_q: float = TRACK_TOL_Q, seed: int = 0, timestep: float = TIMESTEP,
                 stop_on_failure: bool = False) -> ClosedLoopResult:
-    """Run ``controller`` (:class:`rrps.control.Controller`) on MuJoCo's model of
-    ``true_mech`` (default: the controller's own model) from the planned state at t = 0.
+    """Run a controller on MuJoCo's model of a (possibly different) mechanism.
 
-    The controller runs every ``control_dt`` s on measured q, q-dot (noise std (m, m/s))
-    and the platform pose, ``delay`` control periods late, its forces clipped to
-    +-``tau_limit`` N and held between updates (RK4, ``timestep``). ``stop_on_failure``
-    ends the run at the first instant the legs are more than ``tol_q`` off (the verdict
-    is the same; the record stops there)."""
+    Parameters
+    ----------
+    controller : rrps.control.Controller
+        The law and the reference it tracks (left unchanged).
+    true_mech : Mechanism, optional
+        The simulated mechanism (default: the controller's own model).
+    control_dt : float
+        The control period, s; forces are held between updates.
+    noise : (float, float)
+        Gaussian noise std on the measured q (m) and q-dot (m/s).
+    delay : int
+        Control periods of delay.
+    tau_limit : float, optional
+        Forces clipped to +-tau_limit, N.
+    tol_q : float
+        The leg tracking tolerance, m.
+    seed : int
+        Seed of the noise.
+    timestep : float
+        MuJoCo's timestep, s (RK4).
+    stop_on_failure : bool
+        End the run at the first instant the legs are more than ``tol_q`` off (the
+        verdict is the same; the record stops there).
+
+    Returns
+    -------
+    ClosedLoopResult
+        The record and the verdict (``success``, ``reason``).
+
+    Notes
+    -----
+    The run starts from the planned state at t = 0; the controller sees the measured q,
+    q-dot and the platform pose.
+    """
     import mujoco
 
     import copy
@@ -580,13 +708,35 @@ def _draw(controller, params, config, seed: int, run_kw: dict) -> ClosedLoopResu
 
 def study(controller, levels, draws: int, seed: int = 0, progress=None, client=None,
           **run_kw) -> list:
-    """A Monte-Carlo robustness study: for each (rel, geometry) of ``levels``, ``draws``
-    closed-loop runs of ``controller`` on mechanisms perturbed by
-    :func:`rrps.model.perturbed` (the perturbations and each run's seed are drawn here,
-    in order, so the result does not depend on where the runs go). ``client``: a Dask
-    ``distributed.Client`` to run the draws on its workers (default: one after another in
-    this process). Returns [{'rel', 'geometry', 'success_rate', 'runs':
-    [ClosedLoopResult]}]; ``progress()`` is called after each run."""
+    """A Monte-Carlo robustness study over perturbed mechanisms.
+
+    Parameters
+    ----------
+    controller : rrps.control.Controller
+    levels : sequence of (float, float)
+        (relative error of masses, inertias and centres of mass; geometry error, m)
+        (:func:`rrps.model.perturbed`).
+    draws : int
+        Runs per level.
+    seed : int
+        Seed of the perturbations and of each run's noise.
+    progress : callable, optional
+        Called after each run.
+    client : distributed.Client, optional
+        Run the draws on its workers (default: one after another in this process).
+    **run_kw
+        Passed to :func:`closed_loop`.
+
+    Returns
+    -------
+    list of dict
+        Per level: 'rel', 'geometry', 'success_rate', 'runs' (ClosedLoopResult).
+
+    Notes
+    -----
+    The perturbations and each run's seed are drawn here, in order, so the result does
+    not depend on where the runs go.
+    """
     from rrps.model import perturbed
 
     tasks = []
