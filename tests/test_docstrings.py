@@ -19,6 +19,11 @@ DOCUMENTED = {
     "rrps.singularity": set(),
     "rrps.crossing": set(),
     "rrps.verify": set(),
+    "rrps.planning.knots": set(),
+    "rrps.trajectory": set(),
+    "rrps.model": set(),
+    "rrps.tables": set(),
+    "rrps.errors": set(),
 }
 
 

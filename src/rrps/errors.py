@@ -31,9 +31,20 @@ PATH_CHARS = 240
 
 
 def shown(value, limit: int = SHOWN_CHARS) -> str:
-    """A value as an error message quotes it: floats to 10 significant digits (15 where 10
-    would round it onto another value), text in quotes, anything longer than SHOWN_CHARS
-    cut."""
+    """A value as an error message quotes it.
+
+    Parameters
+    ----------
+    value : object
+    limit : int
+        The longest text shown, characters.
+
+    Returns
+    -------
+    str
+        Floats to 10 significant digits (15 where 10 would round them onto another
+        value), text in quotes, anything longer than ``limit`` cut.
+    """
     if isinstance(value, float):
         text = f"{value:.10g}" if math.isfinite(value) else str(value)
         if math.isfinite(value) and float(text) != value:
@@ -44,7 +55,17 @@ def shown(value, limit: int = SHOWN_CHARS) -> str:
 
 
 def one_line(text: str) -> str:
-    """``text`` on one line (whitespace runs, newlines included, become one space)."""
+    """Text on one line.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    str
+        Whitespace runs, newlines included, become one space.
+    """
     return " ".join(str(text).split())
 
 

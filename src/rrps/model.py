@@ -58,7 +58,17 @@ BETA_RANGE_DEG = (1.0, 89.0)
 
 
 def finite_number(v) -> bool:
-    """A real number a float can hold: not bool, not NaN or inf, not an int too large."""
+    """Whether v is a real number a float can hold.
+
+    Parameters
+    ----------
+    v : object
+
+    Returns
+    -------
+    bool
+        False for bool, NaN, inf, non-numbers and ints too large for a float.
+    """
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         return False
     try:
@@ -351,9 +361,24 @@ PERTURB_GEOMETRY = ("a", "b")
 
 
 def perturbed(params: Params, rng: np.random.Generator, rel: float, geometry: float) -> Params:
-    """A mechanism as built, not as modelled: each of PERTURB_RELATIVE times (1 + rel u),
-    each of PERTURB_GEOMETRY plus ``geometry`` u (m), u uniform in [-1, 1], independent;
-    clipped to PARAM_RANGES."""
+    """A mechanism as built, not as modelled.
+
+    Parameters
+    ----------
+    params : Params
+        The model's parameters.
+    rng : numpy.random.Generator
+    rel : float
+        Each of PERTURB_RELATIVE (masses, the sizes behind the inertias, the centres of
+        mass) is multiplied by (1 + rel u).
+    geometry : float
+        Each of PERTURB_GEOMETRY (a, b) gets geometry u added, m.
+
+    Returns
+    -------
+    Params
+        u uniform in [-1, 1], independent; clipped to PARAM_RANGES.
+    """
     kw = dict(params.__dict__)
     for k in PERTURB_RELATIVE:
         kw[k] = kw[k] * (1 + rel * rng.uniform(-1, 1))

@@ -11,9 +11,21 @@ __all__ = ["csv_text"]
 
 
 def csv_text(columns: Sequence[str], rows: Iterable[Iterable[float]], digits: int = 12) -> str:
-    """Header ``columns`` then one line per row, each value with ``digits`` significant
-    digits ('%.{digits}g'). A non-finite value (an unbounded force at a singular instant)
-    is an empty cell: no file rrps writes holds 'nan' or 'inf'."""
+    """CSV text: a header, then one line per row.
+
+    Parameters
+    ----------
+    columns : sequence of str
+    rows : iterable of iterables of float
+    digits : int
+        Significant digits ('%.{digits}g').
+
+    Returns
+    -------
+    str
+        A non-finite value (an unbounded force at a singular instant) is an empty cell:
+        no file rrps writes holds 'nan' or 'inf'.
+    """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns)

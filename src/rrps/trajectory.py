@@ -25,9 +25,20 @@ __all__ = ["Constraint", "PiecewiseMotion", "PolynomialMotion", "hermite_motion"
 
 
 def hermite_motion(t, x, xd, xdd):
-    """The C^2 motion through samples of position, velocity and acceleration: on each
-    interval the quintic Hermite polynomial matching all six values. Exact at the samples.
-    Times outside [t_0, t_N] are clamped. Returns ``traj``."""
+    """The C^2 motion through samples of position, velocity and acceleration.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        s, increasing.
+    x, xd, xdd : array_like, shape (N, 3)
+
+    Returns
+    -------
+    callable
+        ``traj(t)`` -> (x, xd, xdd): on each interval the quintic Hermite polynomial
+        matching all six values; exact at the samples; times outside [t_0, t_N] clamped.
+    """
     t = np.asarray(t, float)
     x, xd, xdd = (np.asarray(a, float) for a in (x, xd, xdd))
 
@@ -59,9 +70,21 @@ def hermite_motion(t, x, xd, xdd):
 
 
 def rest_to_rest(x0, x1, t_f: float):
-    """Quintic rest-to-rest motion from x0 to x1 in t_f s (zero velocity and acceleration
-    at both ends): the time law rrps uses for the paper's paths before any crossing
-    condition is imposed (Figs. 7, 8a-10a, 17a). Returns ``traj``."""
+    """Quintic rest-to-rest motion (zero velocity and acceleration at both ends).
+
+    Parameters
+    ----------
+    x0, x1 : array_like, shape (3,)
+        Start and end (rad, m).
+    t_f : float
+        Duration, s.
+
+    Returns
+    -------
+    callable
+        ``traj(t)`` -> (x, xd, xdd): the time law rrps uses for the paper's paths before
+        any crossing condition is imposed (Figs. 7, 8a-10a, 17a).
+    """
     x0, x1 = np.asarray(x0, float), np.asarray(x1, float)
     d = x1 - x0
 
@@ -170,12 +193,28 @@ def _shift(a: np.ndarray, t0: float, T: float) -> np.ndarray:
 
 
 def polynomial_through(constraints: list[Constraint]) -> PolynomialMotion:
-    """The polynomial of least degree (number of conditions minus one) through every
-    condition: position, velocity, acceleration, jerk... at each knot (paper Section 4.2:
-    the 11th-degree polynomial through 12 conditions, Eqs. 25-26). Solved in the scaled
-    time s = (t - t_mid)/(T/2) in [-1, 1], which keeps the system well conditioned, with
-    one step of iterative refinement; held in powers of t - t_mid
-    (:meth:`PolynomialMotion.power_coefficients` gives powers of t). Raises InputError if two conditions fix the same derivative at the same time.
+    """The polynomial of least degree through every condition (paper Section 4.2).
+
+    Parameters
+    ----------
+    constraints : list of Constraint
+        Position, velocity, acceleration, jerk... at each knot.
+
+    Returns
+    -------
+    PolynomialMotion
+        Of degree (number of conditions - 1), e.g. the 11th-degree polynomial through 12
+        conditions (Eqs. 25-26), held in powers of t - t_mid.
+
+    Raises
+    ------
+    InputError
+        Two conditions fix the same derivative at the same time.
+
+    Notes
+    -----
+    Solved in the scaled time s = (t - t_mid)/(T/2) in [-1, 1], which keeps the system
+    well conditioned, with one step of iterative refinement.
     """
     if not constraints:
         raise InputError("constraints = [] is out of range: at least one condition")
@@ -287,10 +326,26 @@ class PiecewiseMotion:
 
 
 def hermite_spline(breakpoints, jets) -> PiecewiseMotion:
-    """The C^m piecewise polynomial through jets at breakpoints: on each interval the
-    polynomial of degree 2m+1 that takes x and its first m derivatives ``jets[i]`` at both
-    ends. breakpoints (M+1,) s, strictly increasing; jets (M+1, m+1, 3). Linear in the
-    jets. Raises InputError for non-increasing breakpoints or non-finite jets."""
+    """The C^m piecewise polynomial through jets at breakpoints.
+
+    Parameters
+    ----------
+    breakpoints : array_like, shape (M + 1,)
+        s, strictly increasing.
+    jets : array_like, shape (M + 1, m + 1, 3)
+        x and its first m derivatives at each breakpoint.
+
+    Returns
+    -------
+    PiecewiseMotion
+        On each interval the polynomial of degree 2m + 1 matching the jets at both ends
+        (linear in the jets).
+
+    Raises
+    ------
+    InputError
+        Non-increasing breakpoints or non-finite jets.
+    """
     tb = np.asarray(breakpoints, float)
     J = np.asarray(jets, float)
     if tb.ndim != 1 or len(tb) < 2 or np.any(np.diff(tb) <= 0):

@@ -42,12 +42,27 @@ def _check_times(ts) -> list[float]:
 
 def path_knots(fixed, varied, through, times, rates=None, accels=None,
                jerks=None) -> list[Knot]:
-    """Knots of a path on which the coordinates ``varied`` move.
+    """Knots of a path on which several coordinates move.
 
-    fixed (3,): values of the other coordinates (entries at ``varied`` ignored); through:
-    one list of positions per varied coordinate (rad or m), at ``times`` (s); rates,
-    accels, jerks: one list per varied coordinate over the interior knots (None or nan =
-    free), or None (all free). Rest (zero velocity, acceleration, jerk) at both ends."""
+    Parameters
+    ----------
+    fixed : sequence of 3 float
+        Values of the other coordinates (entries at ``varied`` ignored).
+    varied : sequence of int
+        The coordinates that move.
+    through : list of lists
+        One list of positions per varied coordinate (rad or m), at ``times``.
+    times : sequence of float
+        s, increasing.
+    rates, accels, jerks : list of lists, optional
+        One list per varied coordinate over the interior knots (None or nan = free);
+        None: all free.
+
+    Returns
+    -------
+    list of Knot
+        At rest (zero velocity, acceleration, jerk) at both ends.
+    """
     varied = [int(v) for v in varied]
     ts = _check_times(times)
     if len(through) != len(varied):
@@ -92,20 +107,56 @@ def path_knots(fixed, varied, through, times, rates=None, accels=None,
 
 def single_dof_knots(fixed, index: int, positions, times, rates=None, accels=None,
                      jerks=None) -> list[Knot]:
-    """Knots for a one-coordinate path (the paper's): coordinate ``index`` passes through
-    ``positions`` (rad or m) at ``times`` (s), the others stay at ``fixed``; rest at both
-    ends; at each interior knot the rate, acceleration and jerk given (lists over the
-    interior knots, None/nan = free)."""
+    """Knots for a one-coordinate path (the paper's).
+
+    Parameters
+    ----------
+    fixed : sequence of 3 float
+        The other coordinates' values.
+    index : int
+        The coordinate that moves.
+    positions : sequence of float
+        rad or m, at ``times``.
+    times : sequence of float
+        s, increasing.
+    rates, accels, jerks : sequence of float, optional
+        At each interior knot (None or nan = free).
+
+    Returns
+    -------
+    list of Knot
+        At rest at both ends.
+    """
     wrap = (lambda v: None if v is None else [v])
     return path_knots(fixed, [index], [positions], times, wrap(rates), wrap(accels),
                       wrap(jerks))
 
 
 def snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, bool]:
-    """(x*, k, moved): the zero of det A along coordinate ``index`` within SNAP of x (k its
-    order along that line; k = 0 and x unchanged if there is none): the root cluster
-    (:func:`rrps.singularity.root_cluster`) of det A's Taylor polynomial along the line,
-    its coefficients by Cauchy's formula over the compiled kernel."""
+    """The zero of det A along one coordinate within SNAP of a pose.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : ndarray, shape (3,)
+    index : int
+        The coordinate along which to look.
+
+    Returns
+    -------
+    x_star : ndarray, shape (3,)
+        x unchanged if there is no zero.
+    k : int
+        Its order along the line (0: none).
+    moved : bool
+
+    Notes
+    -----
+    The root cluster (:func:`rrps.singularity.root_cluster`) of det A's Taylor
+    polynomial along the line, its coefficients by Cauchy's formula over the compiled
+    kernel.
+    """
     e = np.zeros(3)
     e[index] = 1.0
     half = SNAP / CLUSTER
@@ -124,9 +175,27 @@ CHART_SIN = TOLERANCES.chart_sin
 
 
 def is_physical(mech: Mechanism, x, tol: float = RANK_TOL) -> np.ndarray:
-    """Whether each zero of det A at x (n, 3) is physical. Both charts degenerate only at
-    sin theta = 0; elsewhere E has full rank, so det A = 0 means J has lost rank (A = 2
-    diag(q) J_act E): physical, no need to compute J. Near sin theta = 0, J decides."""
+    """Whether each zero of det A at the poses x is physical.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (n, 3)
+        Poses on det A = 0.
+    tol : float
+        The sigma ratio of J below which a zero is physical (near sin theta = 0).
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+
+    Notes
+    -----
+    Both charts degenerate only at sin theta = 0; elsewhere E has full rank, so det A = 0
+    means J has lost rank (A = 2 diag(q) J_act E): physical, with no need to compute J.
+    Near sin theta = 0, J decides.
+    """
     x = np.atleast_2d(x)
     out = np.ones(len(x), bool)
     near = np.abs(np.sin(x[:, 1])) < CHART_SIN
@@ -136,5 +205,17 @@ def is_physical(mech: Mechanism, x, tol: float = RANK_TOL) -> np.ndarray:
 
 
 def knot_kind(mech: Mechanism, x) -> str:
-    """'physical' or 'chart' for a zero of det A at x (3,)."""
+    """The kind of a zero of det A at one pose.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (3,)
+
+    Returns
+    -------
+    str
+        'physical' or 'chart'.
+    """
     return "physical" if is_physical(mech, np.asarray(x)[None])[0] else "chart"
