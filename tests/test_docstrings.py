@@ -24,6 +24,8 @@ DOCUMENTED = {
     "rrps.model": set(),
     "rrps.tables": set(),
     "rrps.errors": set(),
+    "rrps.io": set(),
+    "rrps.plotting": set(),
 }
 
 

@@ -66,10 +66,25 @@ def _toml(path: str | os.PathLike, field: str) -> dict:
 
 
 def load_params(path: str | os.PathLike) -> Params:
-    """Parameters from a TOML file: the :class:`rrps.model.Params` field names as top-level
-    keys or in a ``[params]`` table, SI units; missing keys keep Table 1's values. Each
-    value must lie in :data:`rrps.model.PARAM_RANGES`.
+    """Parameters from a TOML file.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The :class:`rrps.model.Params` field names as top-level keys or in a
+        ``[params]`` table, SI units; missing keys keep Table 1's values.
+
+    Returns
+    -------
+    Params
+
+    Raises
+    ------
+    rrps.errors.BadFile, rrps.errors.BadValue
+        Not TOML, an unknown key, or a value outside :data:`rrps.model.PARAM_RANGES`.
+
+    Notes
+    -----
     Example::
 
         a = 0.25     # m
@@ -99,8 +114,23 @@ LIMIT_MAX = 1e9
 
 
 def load_limits(path: str | os.PathLike):
-    """Per-leg actuator limits from TOML for the planner (:class:`rrps.planning.Limits`).
+    """Per-leg actuator limits from a TOML file, for the planner.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    rrps.planning.Limits
+
+    Raises
+    ------
+    rrps.errors.BadFile
+        Not TOML, an unknown key, or a limit outside (0, LIMIT_MAX].
+
+    Notes
+    -----
     Keys (each optional, a positive number or a list of three, one per leg)::
 
         qd_max = 0.5            # m/s
@@ -164,9 +194,18 @@ _ACTIVE: list[Transaction] = []
 
 @contextmanager
 def transaction(commit: bool = True) -> Iterator[Transaction]:
-    """Open a :class:`Transaction`: committed when the block ends normally (unless
-    ``commit`` is False: then the caller hands ``pending`` on), rolled back on an
-    exception. Nested calls join the outer transaction."""
+    """Open a :class:`Transaction` of files written together.
+
+    Parameters
+    ----------
+    commit : bool
+        Commit when the block ends normally; False: the caller hands ``pending`` on.
+
+    Returns
+    -------
+    contextmanager of Transaction
+        Rolled back on an exception; nested calls join the outer transaction.
+    """
     if _ACTIVE:
         yield _ACTIVE[-1]
         return
@@ -184,8 +223,20 @@ def transaction(commit: bool = True) -> Iterator[Transaction]:
 
 
 def adopt(pending, created=()) -> None:
-    """Take over a worker process's uncommitted files (its :attr:`Transaction.pending` and
-    ``created``): into the open transaction, or renamed into place now if none is open."""
+    """Take over a worker process's uncommitted files.
+
+    Parameters
+    ----------
+    pending : sequence
+        Its :attr:`Transaction.pending` (temporary path, target) pairs.
+    created : sequence
+        The folders it created.
+
+    Returns
+    -------
+    None
+        Into the open transaction, or renamed into place now if none is open.
+    """
     if _ACTIVE:
         _ACTIVE[-1].adopt(pending, created)
     else:
@@ -209,7 +260,18 @@ def _resolved(target: str | os.PathLike, field: str) -> Path:
 
 
 def make_dirs(folder: str | os.PathLike, field: str = "out") -> None:
-    """Create ``folder`` and its missing parents, recording them in the open transaction."""
+    """Create a folder and its missing parents, recorded in the open transaction.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+    field : str
+        The option the path came from, named in errors.
+
+    Returns
+    -------
+    None
+    """
     missing = []
     folder = Path(folder)
     d = folder
@@ -230,10 +292,28 @@ def make_dirs(folder: str | os.PathLike, field: str = "out") -> None:
 
 
 def check_output(target: str | os.PathLike, field: str = "out", folder: bool = False) -> Path:
-    """Refuse an output path before any work starts: empty, an existing folder where a
-    file is wanted (or a file where a folder is), a FIFO or device, a parent that is a
-    file, or a place where no file can be created (tested by creating and deleting one).
-    Returns the path to write (a symlink's target). Changes nothing on disk."""
+    """Refuse an output path before any work starts.
+
+    Parameters
+    ----------
+    target : str or os.PathLike
+    field : str
+        The option the path came from, named in errors.
+    folder : bool
+        A folder is wanted (else a file).
+
+    Returns
+    -------
+    Path
+        The path to write (a symlink's target). Nothing on disk changes.
+
+    Raises
+    ------
+    rrps.errors.Unwritable
+        Empty; an existing folder where a file is wanted (or the reverse); a FIFO or
+        device; a parent that is a file; a place where no file can be created (tested by
+        creating and deleting one).
+    """
     p = _resolved(target, field)
     if p.exists():
         if folder and not p.is_dir():
@@ -259,10 +339,29 @@ def check_output(target: str | os.PathLike, field: str = "out", folder: bool = F
 
 @contextmanager
 def atomic_path(target: str | os.PathLike, field: str = "out") -> Iterator[Path]:
-    """Yield a temporary path beside ``target``; rename it onto ``target`` on success
-    (at the end of the open :func:`transaction`, if any), delete it on error. The file
-    gets the umask's mode; a symlink is written through to its target; a target that
-    is not a regular file is refused (:class:`rrps.errors.Unwritable`)."""
+    """A temporary path beside ``target``, renamed onto it on success.
+
+    Parameters
+    ----------
+    target : str or os.PathLike
+    field : str
+        The option the path came from, named in errors.
+
+    Returns
+    -------
+    contextmanager of Path
+        Renamed onto ``target`` at the end of the block (or of the open
+        :func:`transaction`, if any), deleted on error.
+
+    Raises
+    ------
+    rrps.errors.Unwritable
+        A target that is not a regular file.
+
+    Notes
+    -----
+    The file gets the umask's mode; a symlink is written through to its target.
+    """
     target = _resolved(target, field)
     if target.exists() and not target.is_file():
         raise Unwritable(field, target, "it exists and is not a regular file")
@@ -287,14 +386,35 @@ def atomic_path(target: str | os.PathLike, field: str = "out") -> Iterator[Path]
 
 
 def write_text(target: str | os.PathLike, text: str) -> Path:
+    """Write text atomically (:func:`atomic_path`).
+
+    Parameters
+    ----------
+    target : str or os.PathLike
+    text : str
+
+    Returns
+    -------
+    Path
+    """
     with atomic_path(target) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(target)
 
 
 def finite_json(obj):
-    """``obj`` with every non-finite float (NaN, inf) as None (JSON null), numpy scalars
-    and arrays as plain numbers and lists: what RFC 8259 JSON can hold."""
+    """An object as RFC 8259 JSON can hold it.
+
+    Parameters
+    ----------
+    obj : object
+
+    Returns
+    -------
+    object
+        Every non-finite float as None (JSON null), numpy scalars and arrays as plain
+        numbers and lists.
+    """
     if isinstance(obj, dict):
         return {k: finite_json(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -307,11 +427,33 @@ def finite_json(obj):
 
 
 def json_text(obj) -> str:
-    """Valid JSON (no NaN or Infinity: non-finite numbers are written as null)."""
+    """Valid JSON text.
+
+    Parameters
+    ----------
+    obj : object
+
+    Returns
+    -------
+    str
+        No NaN or Infinity: non-finite numbers are written as null.
+    """
     return json.dumps(finite_json(obj), indent=2, allow_nan=False)
 
 
 def write_json(target: str | os.PathLike, obj) -> Path:
+    """Write JSON atomically (:func:`atomic_path`).
+
+    Parameters
+    ----------
+    target : str or os.PathLike
+    obj : object
+        Written as :func:`json_text` writes it.
+
+    Returns
+    -------
+    Path
+    """
     return write_text(target, json_text(obj) + "\n")
 
 
@@ -350,13 +492,26 @@ def _trajectory_value(raw: str, p: Path, r: int, c: str) -> float:
 
 
 def load_trajectory(path: str | os.PathLike):
-    """A motion from CSV: columns t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 (s; rad, or m for
-    Config III's z; per s; per s^2), any order, extra columns ignored; UTF-8 with or
-    without a byte-order mark.
+    """A motion from CSV.
 
-    Returns (t (N,), x, xd, xdd (N, 3)). Refuses (:class:`rrps.errors.BadFile`) missing
-    columns, non-numbers, NaN or inf, t not strictly increasing, more than MAX_SAMPLES
-    rows or |t| > MAX_TIME_S, naming the data row (1 = the first line after the header).
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Columns t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 (s; rad, or m for Config III's z;
+        per s; per s^2), any order, extra columns ignored; UTF-8 with or without a
+        byte-order mark.
+
+    Returns
+    -------
+    t : ndarray, shape (N,)
+    x, xd, xdd : ndarray, shape (N, 3)
+
+    Raises
+    ------
+    rrps.errors.BadFile
+        Missing columns, non-numbers, NaN or inf, t not strictly increasing, more than
+        MAX_SAMPLES rows or |t| > MAX_TIME_S, naming the data row (1 = the first line
+        after the header).
     """
     import numpy as np
 
@@ -385,10 +540,24 @@ def load_trajectory(path: str | os.PathLike):
 
 
 def load_plan(path: str | os.PathLike):
-    """A plan written by ``rrps plan`` (DIR/plan.json) as what a controller needs:
-    ``(mech, reference)``, :class:`rrps.control.Reference` with the piecewise motion, the
-    forces (exact near each t_s: the Taylor series of each piece, as the planner computes
-    them) and the crossing times. Refuses a file that is not such a plan (BadFile)."""
+    """A plan written by ``rrps plan`` (DIR/plan.json), as a controller needs it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    mech : Mechanism
+    reference : rrps.control.Reference
+        The piecewise motion, the forces (exact near each t_s: the Taylor series of
+        each piece, as the planner computes them) and the crossing times.
+
+    Raises
+    ------
+    rrps.errors.BadFile
+        A file that is not such a plan.
+    """
     import numpy as np
 
     from rrps import crossing as cr

@@ -41,9 +41,19 @@ def _label(name: str) -> str:
 
 
 def plot_orientation(data: MapData):
-    """Singularity curves and the path in a 2-D slice of the workspace (Figs. 6b, 11a,
-    12a, 13a, 14a, 16b): black, det A = 0 (every Type-2 and chart singularity); red
-    dashed, det J = 0 (physical only); blue, the path; markers, the singular points on it."""
+    """Singularity curves and the path in a 2-D slice (Figs. 6b, 11a-14a, 16b).
+
+    Parameters
+    ----------
+    data : MapData
+        From :func:`rrps.singularity.orientation_map`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Black, det A = 0 (every Type-2 and chart singularity); red dashed, det J = 0
+        (physical only); blue, the path; markers, the singular points on it.
+    """
     n0, n1 = data.meta["shape"]
     un, vn = data.meta["u_name"], data.meta["v_name"]
     fu, _ = _axis_scale(un)
@@ -115,24 +125,71 @@ def _surface_figure(data: MapData, subtitle: str):
 
 
 def plot_workspace(data: MapData):
-    """Physical singularity surface inside the tetrahedral workspace (Fig. 5), in the
-    paper's axes (the moving-frame origin's coordinates along t_2, t_3, t_1, origin Q)."""
+    """Physical singularity surface inside the tetrahedral workspace (Fig. 5).
+
+    Parameters
+    ----------
+    data : MapData
+        From :func:`rrps.singularity.workspace_map` (the paper's axes: the moving-frame
+        origin's coordinates along t_2, t_3, t_1, origin Q).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     return _surface_figure(data, "physical singularity surface in the workspace")
 
 
 def plot_cartesian(data: MapData):
-    """Config III's physical singularity surface in Cartesian space (Fig. 16a)."""
+    """Config III's physical singularity surface in Cartesian space (Fig. 16a).
+
+    Parameters
+    ----------
+    data : MapData
+        From :func:`rrps.singularity.cartesian_map`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     return _surface_figure(data, "physical singularity surface, platform centre")
 
 
 def plot_map(data: MapData):
-    """Dispatch on the map's kind."""
+    """The figure of a map, by its kind.
+
+    Parameters
+    ----------
+    data : MapData
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     return {"orientation": plot_orientation, "workspace": plot_workspace,
             "cartesian": plot_cartesian}[data.kind](data)
 
 
 def plot_det_along_path(s, detA, measure, name: str, points, title: str):
-    """det A (normalised) and the chart-free measure sigma_min/sigma_max of J along a path."""
+    """det A (normalised) and the chart-free measure along a path.
+
+    Parameters
+    ----------
+    s : array_like, shape (N,)
+        The path coordinate.
+    detA : array_like, shape (N,)
+    measure : array_like, shape (N,)
+        sigma_min / sigma_max of J.
+    name : str
+        The path coordinate's name.
+    points : sequence of SingularPoint
+        Marked.
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     f, _ = _axis_scale(name)
     fig, ax = _subplots(2, 1, figsize=(6.4, 5.0), sharex=True)
     ax[0].plot(np.asarray(s) * f, np.asarray(detA) / np.max(np.abs(detA)), color="k")
@@ -150,7 +207,19 @@ def plot_det_along_path(s, detA, measure, name: str, points, title: str):
 
 
 def save_figure(fig, base: str | Path) -> list[Path]:
-    """Write ``base``.png (150 dpi) and ``base``.svg atomically; close the figure."""
+    """Write a figure as PNG (150 dpi) and SVG, atomically, and release it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    base : str or Path
+        The files' path without the extension.
+
+    Returns
+    -------
+    list of Path
+        base.png, base.svg.
+    """
     base = Path(base)
     out = []
     try:
@@ -165,9 +234,26 @@ def save_figure(fig, base: str | Path) -> list[Path]:
 
 
 def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", clip=None):
-    """Actuator forces tau_i(t), N (Figs. 7, 11b-15, 17): solid rrps, dashed the
-    reference (as the paper's dashed ADAMS curves). ``clip`` limits the y-axis (forces
-    that grow without bound near a singularity)."""
+    """Actuator forces tau_i(t) (Figs. 7, 11b-15, 17).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        s.
+    tau : array_like, shape (N, 3)
+        N, rrps' (solid).
+    title : str
+    reference : array_like, shape (N, 3), optional
+        Another source's forces (dashed, as the paper's ADAMS curves).
+    ref_label : str
+        Its name.
+    clip : float, optional
+        The y-axis limit, N (forces that grow without bound near a singularity).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = _subplots(figsize=(6.4, 4.2))
     colors = ("tab:blue", "tab:orange", "tab:green")
     for i in range(3):
@@ -186,10 +272,26 @@ def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", c
 
 
 def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t_s=()):
-    """A forward run against its plan: planned (solid) and simulated (dashed) leg lengths,
-    m, and the leg error max_i |q_sim - q_plan| (m) and the platform's rotation error
-    (rad) on a log axis, with the tolerances as horizontal lines and each planned crossing
-    t_s (s) as a vertical line."""
+    """A forward or closed-loop run against its plan.
+
+    Parameters
+    ----------
+    t : array_like, shape (M,)
+        s.
+    q_plan, q_sim : array_like, shape (M, 3)
+        Planned (solid) and simulated (dashed) leg lengths, m.
+    angle : array_like, shape (M,)
+        The platform's rotation error, rad.
+    title : str
+    tol_q, tol_R : float, optional
+        The tolerances (m, rad), drawn as horizontal lines.
+    t_s : sequence of float
+        The planned crossings, s, drawn as vertical lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
     colors = ("tab:blue", "tab:orange", "tab:green")
     for i in range(3):
@@ -218,7 +320,20 @@ def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t
 
 
 def plot_actuators(t, q, qd, qdd, title: str):
-    """Actuator displacement, velocity and acceleration (Figs. 8-10)."""
+    """Actuator displacement, velocity and acceleration against t (Figs. 8-10).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        s.
+    q, qd, qdd : array_like, shape (N, 3)
+        m, m/s, m/s^2.
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, axs = _subplots(3, 1, figsize=(6.4, 6.4), sharex=True)
     for ax, v, lab in zip(axs, (q, qd, qdd), ("q (m)", r"$\dot q$ (m/s)", r"$\ddot q$ (m/s$^2$)")):
         for i in range(3):
@@ -232,8 +347,29 @@ def plot_actuators(t, q, qd, qdd, title: str):
 
 
 def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None):
-    """A planned crossing: the moving coordinates (deg, or m for z), det A normalised, and
-    tau (N) against t, with each planned knot t_s marked (red: physical, grey: chart)."""
+    """A planned crossing against t.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        s.
+    x : array_like, shape (N, 3)
+    names : sequence of str
+        The moving coordinates (plotted in deg, or m for z).
+    delta : array_like, shape (N,)
+        det A (normalised for the plot).
+    tau : array_like, shape (N, 3)
+        N.
+    crossings : sequence
+        The planned knots on det A = 0, each marked (red: physical, grey: chart).
+    title : str
+    clip : float, optional
+        The force axis' limit, N.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, axs = _subplots(3, 1, figsize=(6.4, 7.0), sharex=True)
     for j, nm in names:
         f, _ = _axis_scale(nm)
@@ -268,8 +404,20 @@ def _padded(arrays) -> np.ndarray:
 
 
 def plot_study_bands(levels, title: str):
-    """Closed-loop study: per level, the median and range over the draws of the leg
-    tracking error max_i |q_i - q_ref,i| (m, log axis) and of max_i |tau_i| (N)."""
+    """A closed-loop study's bands over the draws.
+
+    Parameters
+    ----------
+    levels : list of dict
+        From :func:`rrps.verify.study`.
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Per level, the median and range over the draws of the leg tracking error
+        max_i |q_i - q_ref,i| (m, log axis) and of max_i |tau_i| (N).
+    """
     fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
     for lv in levels:
         runs = lv["runs"]
@@ -295,8 +443,17 @@ def plot_study_bands(levels, title: str):
 
 
 def plot_success(studies: dict):
-    """Success rate (0 to 1) against the relative model error, a line per controller:
-    ``studies`` {controller: [{'rel', 'geometry', 'success_rate'}, ...]}."""
+    """Success rate against the relative model error, a line per controller.
+
+    Parameters
+    ----------
+    studies : dict
+        {controller: [{'rel', 'geometry', 'success_rate'}, ...]}.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = _subplots(figsize=(5.2, 3.6))
     styles = zip(("o", "s", "^", "D", "v", "P"), (9, 7.5, 6, 4.5, 4, 4), ("-", "--", "-.", ":",
                                                                        "-", "--"))
