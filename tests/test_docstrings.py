@@ -26,6 +26,10 @@ DOCUMENTED = {
     "rrps.errors": set(),
     "rrps.io": set(),
     "rrps.plotting": set(),
+    "rrps.report": set(),
+    "rrps.paper": set(),
+    "rrps.symbolic": set(),
+    "rrps._fast": set(),
 }
 
 

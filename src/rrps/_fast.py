@@ -260,12 +260,29 @@ def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt,
 
 def inverse_fast(geom: dict, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
                  with_A: bool = False):
-    """(W_a, sigma, delta, q, qd, qdd) for samples x, xd, xdd (N, 3), and A (N, 3, 3) too
-    if ``with_A``. See the module.
+    """The compiled inverse-dynamics kernel at samples (see the module).
 
-    Real inputs give real outputs; complex inputs (a motion evaluated at complex times, for
-    Cauchy's integral formula in :mod:`rrps.crossing`) give the holomorphic extension: the
-    kernel uses no conjugates or absolute values, so every quantity is analytic in x."""
+    Parameters
+    ----------
+    geom : dict
+        :meth:`rrps.model.Mechanism.geometry`.
+    F : ndarray, shape (3, 3)
+        The chart frame (identity for the native chart).
+    tilt : bool
+        The tilt chart (Config III).
+    ip : dict
+        :func:`rrps.dynamics.inertia_parameters`.
+    x, xd, xdd : array_like, shape (N, 3)
+        Real, or complex (a motion at complex times, for Cauchy's formula).
+    with_A : bool
+        Also return A.
+
+    Returns
+    -------
+    tuple of ndarray
+        (W_a, sigma, delta, q, qd, qdd[, A]); complex inputs give the holomorphic
+        extension (the kernel uses no conjugates or absolute values).
+    """
     cplx = any(np.iscomplexobj(a) for a in (x, xd, xdd))
     dt = complex if cplx else float
     N = len(x)

@@ -30,8 +30,18 @@ EQ34_Z = 3.0 * math.sqrt(13.0) / 32.0
 
 
 def eq23(theta) -> np.ndarray:
-    """Paper Eq. 23: A along phi = psi = 0 (Config I, beta = 54.7 deg, paper's chart),
-    rows = paper legs 1-3, columns (theta, phi, psi). Shape (..., 3, 3)."""
+    """Paper Eq. 23: A along phi = psi = 0 (Config I, beta = 54.7 deg, the paper's chart).
+
+    Parameters
+    ----------
+    theta : array_like
+        rad.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        Rows: the paper's legs 1-3; columns (theta, phi, psi).
+    """
     t = np.asarray(theta, dtype=float)
     s, c, s2, c2 = np.sin(t), np.cos(t), np.sin(2 * t), np.cos(2 * t)
     z = np.zeros_like(t)
@@ -44,8 +54,18 @@ def eq23(theta) -> np.ndarray:
 
 
 def eq34(theta) -> np.ndarray:
-    """Paper Eq. 34: the two printed rows of A along phi = 0, z = 3 sqrt(13)/32 (Config
-    III), rows = paper legs 1, 2 (our legs 2, 3), columns (phi, theta, z). (..., 2, 3)."""
+    """Paper Eq. 34: the two printed rows of A along phi = 0, z = 3 sqrt(13)/32 (Config III).
+
+    Parameters
+    ----------
+    theta : array_like
+        rad.
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 3)
+        Rows: the paper's legs 1, 2 (our legs 2, 3); columns (phi, theta, z).
+    """
     t = np.asarray(theta, dtype=float)
     s, c, s2, c2 = np.sin(t), np.cos(t), np.sin(2 * t), np.cos(2 * t)
     r3, r13, r39 = math.sqrt(3), math.sqrt(13), math.sqrt(39)
@@ -83,7 +103,17 @@ def _diffs(P: np.ndarray, O: np.ndarray, th: np.ndarray, tol: float) -> list[Ent
 
 
 def ours_eq23_layout(theta) -> np.ndarray:
-    """rrps' A along the paper's Config I path, scaled by 128, in Eq. 23's layout."""
+    """rrps' A along the paper's Config I path, scaled by 128, in Eq. 23's layout.
+
+    Parameters
+    ----------
+    theta : array_like
+        rad.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
     mech = Mechanism(config=Configuration.named("I", chart="paper"))
     t = np.atleast_1d(np.asarray(theta, dtype=float))
     x = np.stack([0 * t, t, 0 * t], axis=-1)
@@ -92,7 +122,17 @@ def ours_eq23_layout(theta) -> np.ndarray:
 
 
 def ours_eq34_layout(theta) -> np.ndarray:
-    """rrps' A rows for our legs 2 and 3 along the Config III path, scaled by 64."""
+    """rrps' A rows for our legs 2 and 3 along the Config III path, scaled by 64.
+
+    Parameters
+    ----------
+    theta : array_like
+        rad.
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 3)
+    """
     mech = Mechanism(config=Configuration.named("III"))
     t = np.atleast_1d(np.asarray(theta, dtype=float))
     x = np.stack([0 * t, t, 0 * t + EQ34_Z], axis=-1)
@@ -100,21 +140,50 @@ def ours_eq34_layout(theta) -> np.ndarray:
 
 
 def compare_eq23(n: int = 721, tol: float = 1e-9) -> list[EntryDiff]:
-    """Entries of Eq. 23 that differ from rrps over theta in [-pi, pi]."""
+    """Entries of the printed Eq. 23 that differ from rrps' A.
+
+    Parameters
+    ----------
+    n : int
+        Sample points over theta in [-pi, pi].
+    tol : float
+        Relative difference below which an entry agrees.
+
+    Returns
+    -------
+    list of EntryDiff
+    """
     th = np.linspace(-math.pi, math.pi, n)
     return _diffs(eq23(th), ours_eq23_layout(th), th, tol)
 
 
 def compare_eq34(n: int = 721, tol: float = 1e-9) -> list[EntryDiff]:
-    """Entries of Eq. 34 that differ from rrps over theta in [-pi, pi]."""
+    """Entries of the printed Eq. 34 that differ from rrps' A.
+
+    Parameters
+    ----------
+    n : int
+        Sample points over theta in [-pi, pi].
+    tol : float
+        Relative difference below which an entry agrees.
+
+    Returns
+    -------
+    list of EntryDiff
+    """
     th = np.linspace(-math.pi, math.pi, n)
     return _diffs(eq34(th), ours_eq34_layout(th), th, tol)
 
 
 def paper_paths() -> list[dict]:
-    """The paper's Section 5 test paths: name, configuration, chart, the varying
-    coordinate (index 1 = theta) with its range in rad, the fixed values, and what the
-    paper says of the singularity on it."""
+    """The paper's Section 5 test paths.
+
+    Returns
+    -------
+    list of dict
+        key, configuration, chart, the varying coordinate (index 1 = theta) with its
+        range in rad, the fixed values, and what the paper says of the singularity on it.
+    """
     d = math.radians
     return [
         dict(key="I_54.7_paper", config=Configuration.named("I", chart="paper"),
@@ -172,10 +241,23 @@ PAPER_PLANS = {
 
 
 def plan_polynomial(key: str, boundary=None, through=None) -> np.ndarray:
-    """Ascending coefficients (rad, powers of t in s) of the 11th-degree polynomial through
-    the paper's knots (or ``through``, deg) with zero rate, acceleration and jerk at both
-    ends and ``boundary`` (rate, accel, jerk; default the paper's) at t_s: what its Eqs. 26,
-    30, 31, 36 should be."""
+    """The 11th-degree polynomial the paper's Eqs. 26, 30, 31, 36 should be.
+
+    Parameters
+    ----------
+    key : str
+        A key of PAPER_PLANS.
+    boundary : (float, float, float), optional
+        Rate, accel, jerk at t_s (default: the paper's).
+    through : sequence of float, optional
+        The knots, deg (default: the paper's).
+
+    Returns
+    -------
+    ndarray, shape (12,)
+        Ascending coefficients (rad, powers of t in s), with zero rate, acceleration
+        and jerk at both ends.
+    """
     from rrps.trajectory import Constraint, polynomial_through
 
     p = PAPER_PLANS[key]
@@ -190,10 +272,21 @@ def plan_polynomial(key: str, boundary=None, through=None) -> np.ndarray:
 
 
 def printed_polynomial_check(key: str) -> dict:
-    """How the printed polynomial meets its own stated conditions: theta at the knots (deg)
-    and rate, accel, jerk at t_s from the printed coefficients, beside the stated values;
-    and the boundary values (rate, accel, jerk) whose polynomial is closest to the printed
-    one in least squares over the coefficients of t^4..t^11 (linear in them)."""
+    """How a printed polynomial meets its own stated conditions.
+
+    Parameters
+    ----------
+    key : str
+        A key of PAPER_PLANS.
+
+    Returns
+    -------
+    dict
+        theta at the knots (deg) and rate, accel, jerk at t_s from the printed
+        coefficients, beside the stated values; and the boundary values whose polynomial
+        is closest to the printed one in least squares over the coefficients of
+        t^4..t^11 (linear in them).
+    """
     p = PAPER_PLANS[key]
     c = np.array(p["printed"], float)
     poly = np.polynomial.Polynomial(c)

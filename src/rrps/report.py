@@ -42,8 +42,29 @@ def _plotting():
 
 def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = None,
                resolution: int = 241, prefix: str = "", quick: bool = False) -> list[Path]:
-    """The figures of ``rrps map``: orientation slice (always), workspace surface (Configs
-    I, II) or Cartesian surface (III), det A along the path; each as PNG, SVG and CSV."""
+    """The figures of ``rrps map``, each as PNG, SVG and CSV.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    path : LinePath
+    out : Path
+    other : int, optional
+        The slice's second coordinate.
+    resolution : int
+        Grid points per axis of the slice.
+    prefix : str
+        Of the file names.
+    quick : bool
+        Coarser surfaces.
+
+    Returns
+    -------
+    list of Path
+        The orientation slice (always), the workspace surface (Configs I, II) or the
+        Cartesian surface (III), and det A along the path.
+    """
     pl = _plotting()
     out = Path(out)
     files: list[Path] = []
@@ -314,14 +335,31 @@ def _merge_crossings(parts, params: Params, out: Path):
 
 
 def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> Path:
-    """Run the paper's Section 5 cases and write ``out``/index.html; returns its path.
+    """Run the paper's Section 5 cases and write the report.
 
+    Parameters
+    ----------
+    out : Path
+        The report's folder.
+    params : Params, optional
+        Default: Table 1.
+    quick : bool
+        Coarser maps and fewer samples and draws (for tests).
+
+    Returns
+    -------
+    Path
+        ``out``/index.html.
+
+    Notes
+    -----
     The folder receives per case: ``<key>_orientation.{png,svg,csv}``,
-    ``<key>_det_along_path.{png,svg,csv}``, and the workspace (Configs I, II) or Cartesian
-    (III) surface; the crossings' plans, MuJoCo checks and closed-loop runs; the
-    robustness study; ``summary.json`` and ``index.html``. Stages: :func:`_paths_stage`,
-    :func:`_jacobians_stage`, :func:`_dynamics_stage` in this process while the crossing
-    stage (:func:`_crossings`, :func:`_robustness`) runs in two more.
+    ``<key>_det_along_path.{png,svg,csv}``, and the workspace (Configs I, II) or
+    Cartesian (III) surface; the crossings' plans, MuJoCo checks and closed-loop runs;
+    the robustness study; ``summary.json`` and ``index.html``. Stages:
+    :func:`_paths_stage`, :func:`_jacobians_stage`, :func:`_dynamics_stage` in this
+    process while the crossing stage (:func:`_crossings`, :func:`_robustness`) runs in
+    two more.
     """
     from rich.progress import Progress
 
@@ -543,11 +581,29 @@ VERIFY_TOL_R = 0.01
 
 def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float = VERIFY_TOL_Q,
                   tol_R: float = VERIFY_TOL_R) -> dict:
-    """MuJoCo inverse and forward checks of one motion, with the overlay and tracking
-    figures and the CSV. The forward check passes when the open-loop run stays within
-    ``tol_q`` (m) of the planned leg lengths and ``tol_R`` (rad) of the planned rotation;
-    the largest growth rate of the open-loop dynamics along the motion
-    (:func:`rrps.dynamics.open_loop_rates`, 1/s) says whether a miss is physics."""
+    """MuJoCo inverse and forward checks of one motion, with figures and the CSV.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    t : array_like, shape (N,)
+        s.
+    x, xd, xdd : array_like, shape (N, 3)
+    out : Path
+        The folder.
+    tol_q, tol_R : float
+        The forward check passes when the open-loop run stays within tol_q (m) of the
+        planned leg lengths and tol_R (rad) of the planned rotation.
+
+    Returns
+    -------
+    dict
+        The inverse check and ``forward``: the drifts, the tolerances, ``passed`` and
+        ``open_loop_growth_rate_1_s``, the largest growth rate of the open-loop dynamics
+        along the motion (:func:`rrps.dynamics.open_loop_rates`), which says whether a
+        miss is physics.
+    """
     from rrps import verify as ver
     from rrps.dynamics import inverse_dynamics, open_loop_rates
     from rrps.trajectory import hermite_motion
@@ -598,9 +654,23 @@ def _force_clip(plan) -> float | None:
 
 
 def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
-    """Write a plan's files into ``out``: plan.csv (t, x, q, tau), crossing.png/svg (x,
-    det A and tau against t), actuators.png/svg (q, q-dot, q-ddot), plan.json. Returns the
-    plan's dict (:meth:`rrps.planning.Plan.to_dict`) with ``files``."""
+    """Write a plan's files.
+
+    Parameters
+    ----------
+    plan : rrps.planning.Plan
+    varied : sequence of int
+        The moving coordinates.
+    out : Path
+        The folder: plan.csv (t, x, q, tau), crossing.png/svg (x, det A and tau against
+        t), actuators.png/svg (q, q-dot, q-ddot), plan.json.
+    title : str, optional
+
+    Returns
+    -------
+    dict
+        :meth:`rrps.planning.Plan.to_dict` with ``files``.
+    """
     plotting = _plotting()
     out = Path(out)
     make_dirs(out, "out")
@@ -643,8 +713,25 @@ CASE_SETTINGS = {"II_45_45": {"smooth_slack": 0.1}}
 
 
 def case_plan(mech, key: str, family: str = "spline", **kw):
-    """(plan, wall time s) of a crossing case of CROSSING_CASES (its knots, over
-    CROSSING_DURATION, with CASE_SETTINGS)."""
+    """Plan one crossing case of the reproduction.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    key : str
+        A key of CROSSING_CASES.
+    family : {'spline', 'polynomial'}
+    **kw
+        Passed to :func:`rrps.planning.plan`.
+
+    Returns
+    -------
+    plan : rrps.planning.Plan
+        Through the case's knots over CROSSING_DURATION, with CASE_SETTINGS.
+    wall : float
+        The planning time, s.
+    """
     from rrps.planning import PlannerSettings
 
     case = next(c for c in paper.paper_paths() if c["key"] == key)
@@ -664,9 +751,26 @@ def _residual_text(conds) -> str:
 
 
 def mujoco_inverse_plan(mech, pl, quick: bool = False):
-    """MuJoCo inverse dynamics on a plan's samples (every 4th, 8th if quick, plus t_s +/-
-    1e-6 s), the singular instants excluded (there MuJoCo's split of its constraint forces
-    is singular). Returns (sample indices, :class:`rrps.verify.InverseCheck`)."""
+    """MuJoCo inverse dynamics on a plan's samples, the singular instants excluded.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    pl : rrps.planning.Plan
+        A planned crossing.
+    quick : bool
+        Every 8th sample instead of every 4th (always with t_s +/- 1e-6 s).
+
+    Returns
+    -------
+    idx : ndarray of int
+        The sample indices.
+    check : rrps.verify.InverseCheck
+
+    Notes
+    -----
+    At the singular instants MuJoCo's split of its constraint forces is singular.
+    """
     from rrps import verify as ver
 
     s = pl.samples
@@ -688,10 +792,22 @@ AT_TS_TOL_DEG = TOLERANCES.at_ts_deg
 
 
 def closed_loop_check(pl, law: str = CLOSED_LOOP_LAW) -> tuple:
-    """A planned crossing run in closed loop in MuJoCo (:func:`rrps.verify.closed_loop`,
-    nominal model, 1 ms control period). Returns (result, summary dict: success, reason,
-    errors at each t_s (legs m, platform m and deg), RMS, peak |tau| N, and ``tracked``:
-    success with the errors at t_s within AT_TS_TOL_Q and AT_TS_TOL_DEG)."""
+    """A planned crossing run in closed loop in MuJoCo (nominal model, 1 ms).
+
+    Parameters
+    ----------
+    pl : rrps.planning.Plan
+    law : str
+        The controller (:data:`rrps.control.CONTROLLERS`).
+
+    Returns
+    -------
+    result : rrps.verify.ClosedLoopResult
+    summary : dict
+        success, reason, the errors at each t_s (legs m, platform m and deg), RMS, peak
+        |tau| N, and ``tracked``: success with the errors at t_s within AT_TS_TOL_Q and
+        AT_TS_TOL_DEG.
+    """
     from rrps import control as ctl
     from rrps import verify as ver
 
@@ -710,8 +826,25 @@ def closed_loop_check(pl, law: str = CLOSED_LOOP_LAW) -> tuple:
 
 
 def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
-    """MuJoCo inverse check of a planned crossing (:func:`mujoco_inverse_plan`) and its
-    closed-loop run (:func:`closed_loop_check`), with their figures."""
+    """MuJoCo's inverse check of a planned crossing and its closed-loop run, with figures.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    pl : rrps.planning.Plan
+        A planned crossing.
+    out : Path
+        The folder of the figures and the CSV.
+    key : str
+        The files' prefix.
+    quick : bool
+        Fewer inverse samples (:func:`mujoco_inverse_plan`).
+
+    Returns
+    -------
+    dict
+        mae_N, max_N, samples, excluded_s and closed_loop (:func:`closed_loop_check`).
+    """
     from rrps import verify as ver
 
     s = pl.samples
@@ -1028,12 +1161,23 @@ def _native_I_row(params: Params) -> dict:
 
 
 def write_study(levels: list, controller: str, out: Path, mech: Mechanism) -> dict:
-    """Write a closed-loop study (:func:`rrps.verify.study`) into ``out``: study.json,
-    bands.png/svg (median and range over the draws of the leg tracking error and of
-    max |tau|, per level) and success.png/svg (success rate against the model error).
-    Returns the JSON: controller, perturb, geometry_m, draws, success_rate (all draws),
-    levels [{rel, geometry, success_rate}], per_draw [{success, reason, rms_error,
-    error_at_ts, peak_tau, max_error, rel, geometry}] (m, N), files."""
+    """Write a closed-loop study (:func:`rrps.verify.study`).
+
+    Parameters
+    ----------
+    levels : list of dict
+    controller : str
+    out : Path
+        The folder: study.json, bands.png/svg, success.png/svg.
+    mech : Mechanism
+
+    Returns
+    -------
+    dict
+        controller, perturb, geometry_m, draws, success_rate (all draws), levels
+        [{rel, geometry, success_rate}], per_draw [{success, reason, rms_error,
+        error_at_ts, peak_tau, max_error, rel, geometry}] (m, N), files.
+    """
     pl = _plotting()
     out = Path(out)
     per = [dict(r.to_dict(), rel=lv["rel"], geometry=lv["geometry"])

@@ -92,12 +92,30 @@ def _node(n, text: str, depth: int, field: str):
 
 
 def parse_expression(text: str, field: str = "value"):
-    """An exact SymPy number from ``text`` by a safe grammar: numbers (decimals taken
-    exactly as written), + - * /, ** with an integer exponent of at most EXPR_MAX_POWER,
-    sqrt( ), pi and parentheses; at most EXPR_MAX_CHARS characters and EXPR_MAX_DEPTH
-    levels, every intermediate value within 1e-100 .. 1e100 (or 0). Nothing is evaluated
-    as code (Python's ``ast`` is only parsed, never run). ``field`` names the input in
-    the error."""
+    """An exact SymPy number from text, by a safe grammar.
+
+    Parameters
+    ----------
+    text : str
+        Numbers (decimals taken exactly as written), + - * /, ** with an integer
+        exponent of at most EXPR_MAX_POWER, sqrt( ), pi and parentheses; at most
+        EXPR_MAX_CHARS characters and EXPR_MAX_DEPTH levels.
+    field : str
+        The input's name in errors.
+
+    Returns
+    -------
+    sympy.Expr
+
+    Raises
+    ------
+    rrps.errors.BadValue
+        Anything outside the grammar, or an intermediate value outside 1e-100 .. 1e100.
+
+    Notes
+    -----
+    Nothing is evaluated as code: Python's ``ast`` is only parsed, never run.
+    """
     if not isinstance(text, str) or not text.strip() or len(text) > EXPR_MAX_CHARS:
         raise _expr_error(str(text)[:40], field)
     try:
@@ -108,10 +126,21 @@ def parse_expression(text: str, field: str = "value"):
 
 
 def exact(value, field: str = "value"):
-    """A SymPy number for ``value``: a string is parsed exactly by the safe grammar of
-    :func:`parse_expression` ('3*sqrt(13)/32', 'pi/3'); a float is the exact rational of
-    its shortest decimal form (0.33799 -> 33799/100000). No guessing of surds: write them
-    out to get the paper's closed forms."""
+    """A SymPy number for a value.
+
+    Parameters
+    ----------
+    value : str or float
+        A string is parsed exactly by :func:`parse_expression` ('3*sqrt(13)/32',
+        'pi/3'); a float is the exact rational of its shortest decimal form
+        (0.33799 -> 33799/100000). No guessing of surds.
+    field : str
+        The input's name in errors.
+
+    Returns
+    -------
+    sympy.Expr
+    """
     if isinstance(value, sp.Basic):
         return value
     if isinstance(value, str):
@@ -121,7 +150,18 @@ def exact(value, field: str = "value"):
 
 
 def describe_fixed(fixed: dict) -> str:
-    """'phi = 0, z = 3*sqrt(13)/32 (= 0.338021)': the exact values a symbolic result used."""
+    """The exact values a symbolic result used, as text.
+
+    Parameters
+    ----------
+    fixed : dict
+        Coordinate name -> SymPy value.
+
+    Returns
+    -------
+    str
+        e.g. 'phi = 0, z = 3*sqrt(13)/32 (= 0.338021)'.
+    """
     parts = []
     for k, v in fixed.items():
         parts.append(f"{k} = {sp.sstr(v)}" + ("" if v.is_Rational else f" (= {float(v):.6g})"))
@@ -179,10 +219,23 @@ class SymbolicJacobians:
 
 def jacobians_along_path(mech: Mechanism, vary: int, fixed: dict[int, object],
                          scale=1) -> SymbolicJacobians:
-    """A = dg/dx and B = dg/dq along x_vary free, the other coordinates fixed.
+    """A = dg/dx and B = dg/dq in closed form along a one-coordinate path.
 
-    ``fixed`` maps coordinate index -> value (SI units, rad; strings allowed, see
-    :func:`exact`). Returns entries in terms of the varying coordinate's symbol.
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    vary : int
+        The free coordinate.
+    fixed : dict of int to object
+        Coordinate index -> value (SI units, rad; strings allowed, see :func:`exact`).
+    scale : object
+        A factor applied to g (the paper's 128 or 64).
+
+    Returns
+    -------
+    SymbolicJacobians
+        Entries in terms of the varying coordinate's symbol.
     """
     cfg = mech.config
     names = cfg.coordinate_names
