@@ -1,6 +1,7 @@
 """Issue 11, item 9 (in part): the public functions of the documented modules carry
 numpydoc docstrings that name every parameter (as python-control's docstrings_test.py
-checks). DOCUMENTED lists the modules done so far; the rest are listed in the issue."""
+checks). DOCUMENTED lists every module but rrps.cli (whose commands are documented by their
+--help, tested elsewhere)."""
 
 import importlib
 import inspect
@@ -30,6 +31,9 @@ DOCUMENTED = {
     "rrps.paper": set(),
     "rrps.symbolic": set(),
     "rrps._fast": set(),
+    **{f"rrps.planning{m}": set() for m in ("", ".conditions", ".families", ".finish",
+                                            ".knots", ".planner", ".problem", ".result",
+                                            ".settings", ".solve")},
 }
 
 

@@ -24,19 +24,47 @@ __all__ = ["Site", "classify_dependence", "condition_vector", "fd_jacobian", "je
 
 
 def jet_order(rule: str, k: int, family: str = "polynomial") -> int:
-    """Highest derivative pinned at a zero of order k. sigma_j needs x^(j+2), so the
-    conditions need x^(k+1) and the limit tau(t_s) x^(k+2). The single polynomial is
-    smooth, so it pins max(3, k+1) (at least the jerk, as the paper); a spline must be
-    C^(k+2) there for tau to be continuous through t_s: max(3, k+2) (C3 at a simple zero)."""
+    """The highest derivative pinned at a zero of order k.
+
+    Parameters
+    ----------
+    rule : {'general', 'paper'}
+    k : int
+        The order of the zero of det A.
+    family : {'polynomial', 'spline'}
+
+    Returns
+    -------
+    int
+        max(3, k + 1) for the single polynomial (at least the jerk, as the paper);
+        max(3, k + 2) for a spline, which must be C^(k+2) there for tau to be
+        continuous through t_s.
+
+    Notes
+    -----
+    sigma_j needs x^(j+2), so the conditions need x^(k+1) and the limit tau(t_s)
+    x^(k+2).
+    """
     if rule != "general":
         return 3
     return max(3, k + 2) if family == "spline" else max(3, k + 1)
 
 
 def relevant_rows(rule: str, k: int) -> int:
-    """Highest jet row the conditions depend on: sigma_j needs x^(j+2) and delta_k x^(k),
-    so the general rule's sigma_0..sigma_{k-1} need rows up to k + 1; the paper's Eq. 20
-    (sigma') needs the jerk."""
+    """The highest jet row the conditions depend on.
+
+    Parameters
+    ----------
+    rule : {'general', 'paper'}
+    k : int
+        The order of the zero.
+
+    Returns
+    -------
+    int
+        k + 1 for the general rule (sigma_j needs x^(j+2), delta_k x^(k)); the paper's
+        Eq. 20 (sigma') needs the jerk.
+    """
     return k + 1 if rule == "general" else 3
 
 
@@ -67,7 +95,25 @@ class Site:
 
 
 def condition_vector(mech: Mechanism, site: Site, jet, rule, duration):
-    """(every condition component scaled by its tolerance, the conditions) for a jet."""
+    """The conditions at a site for a jet, each component scaled by its tolerance.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    site : Site
+        A knot on det A = 0.
+    jet : ndarray, shape (m + 1, 3)
+        x and its derivatives at the site (nan = free).
+    rule : {'general', 'paper'}
+        The crossing rule.
+    duration : float
+        The motion's duration T, s (scales the residuals).
+
+    Returns
+    -------
+    vector : ndarray
+    conditions : list of Condition
+    """
     tay = cr.motion_taylor(mech, cr.jet_motion(site.t, jet), site.t, order=site.k + 1)
     conds = cr.conditions(mech, tay, rule, duration, x_s=site.x, k=site.k)
     vec = [v / c.tolerance for c in conds for v in c.values]
@@ -82,14 +128,51 @@ def _set(jet, entries, values):
 
 
 def fd_jacobian(F, u: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Forward-difference Jacobian of F at u (f = F(u)), steps 1e-6 max(1, |u_i|)."""
+    """Forward-difference Jacobian of F at u.
+
+    Parameters
+    ----------
+    F : callable
+        u -> ndarray.
+    u : ndarray
+    f : ndarray
+        F(u).
+
+    Returns
+    -------
+    ndarray, shape (len(f), len(u))
+        Steps 1e-6 max(1, |u_i|).
+    """
     h = 1e-6 * np.maximum(1.0, np.abs(u))
     return np.column_stack([(F(u + h[i] * np.eye(len(u))[i]) - f) / h[i] for i in range(len(u))])
 
 
 def solve_site(mech, site: Site, jet, rule, duration, entries):
-    """Solve the conditions at a site for the jet entries ``entries`` (Gauss-Newton from
-    the values in ``jet``, least squares if it stalls); returns (jet, conditions)."""
+    """Solve the conditions at a site for chosen jet entries.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    site : Site
+        A knot on det A = 0.
+    jet : ndarray, shape (m + 1, 3)
+        x and its derivatives at the site (nan = free).
+    rule : {'general', 'paper'}
+        The crossing rule.
+    duration : float
+        The motion's duration T, s (scales the residuals).
+    entries : sequence of (int, int)
+        The entries (row, col) to solve for.
+
+    Returns
+    -------
+    jet : ndarray
+    conditions : list of Condition
+
+    Notes
+    -----
+    Gauss-Newton from the values in ``jet``, least squares if it stalls.
+    """
     last = {}
 
     def F(u):
@@ -121,10 +204,28 @@ def solve_site(mech, site: Site, jet, rule, duration, entries):
 
 
 def sensitivity(mech, site: Site, jet, rule, duration, choice) -> np.ndarray:
-    """d(dependent entries)/d(choice entries) at a solved jet (implicit function theorem,
-    least-squares form): -pinv(dC/d dep) dC/d choice, C the scaled conditions; central
-    differences of the exact Taylor machinery. ``choice``: the choice entries (row, col)
-    to differentiate by. Shape (n_dep, len(choice))."""
+    """d(dependent entries)/d(choice entries) at a solved jet (implicit function theorem).
+
+    Parameters
+    ----------
+    mech : Mechanism
+    site : Site
+        A knot on det A = 0.
+    jet : ndarray, shape (m + 1, 3)
+        x and its derivatives at the site (nan = free).
+    rule : {'general', 'paper'}
+        The crossing rule.
+    duration : float
+        The motion's duration T, s (scales the residuals).
+    choice : sequence of (int, int)
+        The choice entries (row, col) to differentiate by.
+
+    Returns
+    -------
+    ndarray, shape (n_dep, len(choice))
+        -pinv(dC/d dep) dC/d choice, C the scaled conditions (central differences of the
+        exact Taylor machinery).
+    """
     ent = site.dependent + list(choice)
     u0 = np.array([jet[r, c] for r, c in ent], float)
 
@@ -139,8 +240,24 @@ def sensitivity(mech, site: Site, jet, rule, duration, choice) -> np.ndarray:
 
 
 def classify_dependence(mech, site: Site, rule, duration) -> None:
-    """Split the free entries into those the conditions determine (dependent, highest
-    derivative first) and those left to choose; mark conditions met whatever the jet."""
+    """Split a site's free entries into those its conditions determine and those left to choose.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    site : Site
+        A knot on det A = 0.
+    rule : {'general', 'paper'}
+        The crossing rule.
+    duration : float
+        The motion's duration T, s (scales the residuals).
+
+    Returns
+    -------
+    None
+        ``site`` is updated: dependent entries (highest derivative first), choice
+        entries, and the conditions met whatever the jet.
+    """
     rng = np.random.default_rng(0)
     vecs = []
     for _ in range(3):  # a condition met at random jets is met by the path itself
@@ -170,7 +287,24 @@ def classify_dependence(mech, site: Site, rule, duration) -> None:
 
 
 def refuse_broken(mech, site: Site, conds) -> None:
-    """InputError naming the conditions the given values break at a physical site."""
+    """Refuse given values that break the conditions at a physical site.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    site : Site
+        A knot on det A = 0.
+    conds : list of Condition
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputError
+        Naming the conditions broken.
+    """
     bad = [c for c in conds if not c.met]
     if not bad:
         return

@@ -87,8 +87,22 @@ class Layout:
 
 
 def knot_jet(kn, interior: bool, m: int, varied: np.ndarray) -> np.ndarray:
-    """(m+1, 3) jet of a knot: x, the given derivatives, then nan (free) for the varied
-    coordinates at interior knots and 0 elsewhere (rest at the ends)."""
+    """The jet of a knot.
+
+    Parameters
+    ----------
+    kn : Knot
+    interior : bool
+    m : int
+        The highest derivative.
+    varied : ndarray of int
+
+    Returns
+    -------
+    ndarray, shape (m + 1, 3)
+        x, the given derivatives, then nan (free) for the varied coordinates at interior
+        knots and 0 elsewhere (rest at the ends).
+    """
     jet = np.zeros((m + 1, 3))
     jet[0] = kn.x
     for j, d in enumerate(kn.derivatives[:m], start=1):
@@ -100,11 +114,27 @@ def knot_jet(kn, interior: bool, m: int, varied: np.ndarray) -> np.ndarray:
 
 def build_layout(knots, sites, varied, family: str, breaks: int, window: float = 0.5
                  ) -> Layout:
-    """The layout of a family over ``knots`` (singular ones in ``sites``, their jets and
-    dependent/choice split set). Free entries start at the chord rate of the neighbouring
-    knots (rates) and 0 (higher derivatives); the spline's extra breakpoints as
-    :func:`_with_breaks` places them (``window``: the crossing window, a fraction of the
-    interval)."""
+    """The layout of a trajectory family over the knots.
+
+    Parameters
+    ----------
+    knots : list of Knot
+    sites : dict
+        The singular knots, with their jets and dependent/choice split.
+    varied : sequence of int
+    family : {'spline', 'polynomial'}
+    breaks : int
+        Extra spline breakpoints per interval.
+    window : float
+        The crossing window, a fraction of the interval, for the extra breakpoints next
+        to a singular knot.
+
+    Returns
+    -------
+    Layout
+        Free entries start at the chord rate of the neighbouring knots (rates) and 0
+        (higher derivatives).
+    """
     if family not in FAMILIES:
         raise InputError(f"family = {family!r} is out of range: one of {', '.join(FAMILIES)}")
     n = len(knots)
@@ -189,8 +219,23 @@ def _with_breaks(lay: Layout, sites, vm, breaks: int, window: float) -> Layout:
 
 
 def sample_basis(layout: Layout, t: np.ndarray, free: np.ndarray):
-    """(S0, S): the motion's samples at t as S0 + S @ v[free]. S0 (3, N, 3): x, x-dot,
-    x-ddot with every free entry at 0; S (3, N, 3, n_free): each free entry's column."""
+    """The motion's samples as an affine function of the free values.
+
+    Parameters
+    ----------
+    layout : Layout
+    t : ndarray, shape (N,)
+        s.
+    free : ndarray of bool
+        The free entries of the layout's values v.
+
+    Returns
+    -------
+    S0 : ndarray, shape (3, N, 3)
+        x, x-dot, x-ddot with every free entry at 0.
+    S : ndarray, shape (3, N, 3, n_free)
+        Each free entry's column.
+    """
     v = layout.vector().copy()
     v[free] = 0.0
 
@@ -218,8 +263,23 @@ def _pieces(motion):
 
 
 def coefficient_basis(layout: Layout, free: np.ndarray):
-    """(C0, C, origins, ends): the pieces' coefficients as C0 + C @ v[free] (C0 (P, K, 3),
-    C (P, K, 3, n_free)), powers of (t - origins[p]) on [ends[p], ends[p+1]]."""
+    """The pieces' coefficients as an affine function of the free values.
+
+    Parameters
+    ----------
+    layout : Layout
+    free : ndarray of bool
+        The free entries of the layout's values v.
+
+    Returns
+    -------
+    C0 : ndarray, shape (P, K, 3)
+    C : ndarray, shape (P, K, 3, n_free)
+        Coefficients C0 + C @ v[free], powers of (t - origins[p]).
+    origins : ndarray, shape (P,)
+    ends : ndarray, shape (P + 1,)
+        Piece p lies on [ends[p], ends[p + 1]].
+    """
     v = layout.vector().copy()
     v[free] = 0.0
     C0, org, ends = _pieces(layout.motion(v))

@@ -80,7 +80,28 @@ def _checks(ctx, samples, notes) -> tuple[bool, bool, bool]:
 
 
 def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
-    """The plan at the solver's point (see the module)."""
+    """The checked plan at the solver's point (see the module).
+
+    Parameters
+    ----------
+    ctx : _Context
+        The planning question.
+    prob : Problem
+        The NLP of the best point.
+    res : SolveResult
+    info : dict
+        The solver's record.
+    forced : bool
+        User-fixed values break a condition.
+    static : float or array_like
+        The static lower bound of the peak force, N.
+    notes : list of str
+
+    Returns
+    -------
+    Plan
+        Checked on REPORT_SAMPLES samples, with its status and notes.
+    """
     mech = ctx.mech
     v, _, _ = prob.entries(res.u)
     lay = prob.layout.with_vector(v)

@@ -368,8 +368,21 @@ def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, o
 
 
 def problems(mech: Mechanism, knots, varied, **kw) -> list[Problem]:
-    """The NLPs :func:`plan` solves at the knots' own times (same keywords as
-    :func:`plan`), for inspection and for brute-force checks of the optimiser."""
+    """The NLPs :func:`plan` solves at the knots' own times.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    knots : list of Knot
+    varied : sequence of int
+    **kw
+        The keywords of :func:`plan`.
+
+    Returns
+    -------
+    list of Problem
+        For inspection and for brute-force checks of the optimiser.
+    """
     kw.pop("free_ts", None)
     ctx = _context(mech, knots, varied, **{"force": True, "optimise": True,
                                            "max_duration": None, **kw})[0]

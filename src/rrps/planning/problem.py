@@ -51,9 +51,21 @@ class Limits:
 
 
 def kernel_with_gradient(mech, x, xd, xdd, grad: bool = True):
-    """tau, q, qd, qdd (N, 3) at the samples and their Jacobians (N, 3, 9) with respect to
-    (x, x-dot, x-ddot) per sample, by complex steps through the compiled kernel (with
-    ``grad`` False, Jacobians of shape (N, 3, 0) and real arithmetic only)."""
+    """tau, q, q-dot, q-ddot at samples and their Jacobians, by complex steps.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    x, xd, xdd : ndarray, shape (N, 3)
+    grad : bool
+        False: Jacobians of shape (N, 3, 0) and real arithmetic only.
+
+    Returns
+    -------
+    list of (ndarray, ndarray)
+        For tau, q, qd, qdd: the values (N, 3) and their Jacobians (N, 3, 9) with respect
+        to (x, x-dot, x-ddot) per sample, through the compiled kernel.
+    """
     n = len(x)
     if not grad:
         Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, x, xd, xdd)

@@ -199,7 +199,17 @@ ORDERS = ("rate", "accel", "jerk", "snap", "crackle", "pop")
 
 
 def order_name(j: int) -> str:
-    """Name of the j-th time derivative: 'position', 'rate', 'accel', ... 'd7'."""
+    """The name of the j-th time derivative.
+
+    Parameters
+    ----------
+    j : int
+
+    Returns
+    -------
+    str
+        'position', 'rate', 'accel', 'jerk', ... 'd7'.
+    """
     if j == 0:
         return "position"
     return ORDERS[j - 1] if j <= len(ORDERS) else f"d{j}"
@@ -223,12 +233,25 @@ def _tau_ts(crossings):
 
 # --------------------------------------------------------------------------- forces
 def forces(mech: Mechanism, motion, t, singular: dict | None = None) -> InverseDynamics:
-    """Inverse dynamics along ``motion`` at times t (N,) (paper Eqs. 10-16).
+    """Inverse dynamics along a motion, exact near each singular time (Eqs. 10-16).
 
-    ``singular`` maps each singular time t_s to (Taylor before, Taylor after, bounded):
-    the :class:`rrps.crossing.Taylor` of the pieces on each side of t_s (the same for one
-    polynomial) and whether the conditions hold. Within SERIES_WINDOW of the Cauchy radius
-    of t_s, tau comes from the series with (t - t_s)^k divided out (:func:`series_force`)."""
+    Parameters
+    ----------
+    mech : Mechanism
+    motion : callable
+        t -> (x, xd, xdd).
+    t : ndarray, shape (N,)
+        s.
+    singular : dict, optional
+        t_s -> (Taylor before, Taylor after, bounded): the :class:`rrps.crossing.Taylor`
+        of the pieces on each side of t_s and whether the conditions hold.
+
+    Returns
+    -------
+    InverseDynamics
+        Within SERIES_WINDOW of the Cauchy radius of t_s, tau comes from the series with
+        (t - t_s)^k divided out (:func:`series_force`).
+    """
     t = np.asarray(t, float)
     x, xd, xdd = motion(t)
     res = inverse_dynamics(mech, x, xd, xdd, t=t)
@@ -243,11 +266,23 @@ def forces(mech: Mechanism, motion, t, singular: dict | None = None) -> InverseD
 
 
 def series_force(tay: cr.Taylor, dt, bounded: bool) -> np.ndarray:
-    """tau = 2 q sigma / delta at t_s + dt (dt (N,), s) from the Taylor coefficients at
-    t_s, with (t - t_s)^k divided out of sigma and delta (k the order of delta's zero).
-    ``bounded``: the conditions hold (sigma_j = 0 for j < k, to their tolerance); then the
-    terms j < k are rounding and are dropped, and tau(t_s) = 2 q sigma_k / delta_k, the
-    limit. Otherwise they are kept: tau grows like (t - t_s)^(j - k), and is inf at t_s."""
+    """tau = 2 q sigma / delta near t_s from the Taylor coefficients at t_s.
+
+    Parameters
+    ----------
+    tay : rrps.crossing.Taylor
+    dt : ndarray, shape (N,)
+        t - t_s, s.
+    bounded : bool
+        The conditions hold (sigma_j = 0 for j < k, to their tolerance): then the terms
+        j < k are rounding and are dropped, and tau(t_s) = 2 q sigma_k / delta_k.
+        Otherwise they are kept: tau grows like (t - t_s)^(j - k), inf at t_s.
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        N, with (t - t_s)^k divided out of sigma and delta (k the order of delta's zero).
+    """
     dt = np.asarray(dt, float)
     k = tay.order
     pw = np.arange(len(tay.delta))
@@ -287,9 +322,21 @@ def _sign_changes(delta, t, singular_times) -> np.ndarray:
 
 
 def other_crossings(mech, motion, singular_times) -> list[OtherCrossing]:
-    """Every zero of det A on the motion away from the planned knots, located (Brent's
-    method on delta(t), or the minimum of |delta| for zeros of even order), with its kind
-    and its order along the motion."""
+    """Every zero of det A on the motion away from the planned knots.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    motion : callable
+    singular_times : sequence of float
+        The planned crossings, s.
+
+    Returns
+    -------
+    list of OtherCrossing
+        Located by Brent's method on delta(t), or the minimum of |delta| for zeros of
+        even order, with kind and order along the motion.
+    """
     def delta(tt):
         x, xd, xdd = motion(np.atleast_1d(tt))
         return cr.evaluate(mech, x, xd, xdd)[2]

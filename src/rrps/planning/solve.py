@@ -149,7 +149,20 @@ def _local(prob: Problem, u0, solver: str, maxiter: int | None = None, w0=None):
 
 
 def optimality(prob: Problem, w) -> tuple[float, list]:
-    """(first-order residual, active groups) at w."""
+    """The first-order optimality residual at a point.
+
+    Parameters
+    ----------
+    prob : Problem
+    w : ndarray
+        The NLP's variables.
+
+    Returns
+    -------
+    residual : float
+    active : list
+        The active constraint groups.
+    """
     f, df = prob.objective_value(w)
     g, G, groups = prob.rows(w, elastic=False)
     df, G = df[:-1], G[:, :-1]
@@ -163,9 +176,22 @@ def optimality(prob: Problem, w) -> tuple[float, list]:
 
 
 def solve(probs, solver: str = "slsqp", optimise: bool = True):
-    """Multi-start local solves over one or more layouts of the same question (see the
-    module); returns (the problem of the best point, SolveResult). With ``optimise`` False,
-    the first problem's starting point only (the values given, dependents solved)."""
+    """Multi-start local solves over one or more layouts of the same question.
+
+    Parameters
+    ----------
+    probs : list of Problem
+    solver : {'slsqp', 'trust-constr'}
+    optimise : bool
+        False: the first problem's starting point only (the values given, dependents
+        solved).
+
+    Returns
+    -------
+    prob : Problem
+        The problem of the best point.
+    result : SolveResult
+    """
     prob = probs[0]
     nu = len(prob.choice)
     if not optimise or nu == 0:
@@ -237,7 +263,17 @@ def _smoothest(pr: Problem, u, solver: str, slack: float):
 
 
 def choice_names(prob: Problem) -> list[str]:
-    """Readable names of the choices: 'knot 1 rate theta', 'break 0.2 s accel theta'."""
+    """Readable names of a problem's choices.
+
+    Parameters
+    ----------
+    prob : Problem
+
+    Returns
+    -------
+    list of str
+        e.g. 'knot 1 rate theta', 'break 0.2 s accel theta'.
+    """
     lay = prob.layout
     out = []
     n = lay.jets.size
