@@ -1,7 +1,7 @@
 """Issue 11, item 9 (in part): the public functions of the documented modules carry
 numpydoc docstrings that name every parameter (as python-control's docstrings_test.py
-checks). DOCUMENTED lists every module but rrps.cli (whose commands are documented by their
---help, tested elsewhere)."""
+checks). DOCUMENTED lists every module (the CLI's commands document themselves in --help,
+tested in tests/test_cli.py)."""
 
 import importlib
 import inspect
@@ -31,6 +31,7 @@ DOCUMENTED = {
     "rrps.paper": set(),
     "rrps.symbolic": set(),
     "rrps._fast": set(),
+    "rrps.cli": set(),
     **{f"rrps.planning{m}": set() for m in ("", ".conditions", ".families", ".finish",
                                             ".knots", ".planner", ".problem", ".result",
                                             ".settings", ".solve")},
@@ -76,3 +77,13 @@ def test_the_docstring_check_can_fail():
         """
 
     assert _problems(f) == ["parameter b undocumented"]
+
+
+def test_every_module_is_checked():
+    import pkgutil
+
+    import rrps
+
+    mods = {m.name for m in pkgutil.walk_packages(rrps.__path__, "rrps.")
+            if not m.name.endswith("__main__")}
+    assert mods == set(DOCUMENTED), mods ^ set(DOCUMENTED)

@@ -909,9 +909,24 @@ def _dispatch(argv: list[str] | None) -> int:
 
 
 def run(argv: list[str] | None = None) -> int:
-    """Entry point: one-line errors with exit code 2 for bad input, 3 for a failed check.
+    """Run one rrps command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``rrps`` (default: sys.argv[1:]).
+
+    Returns
+    -------
+    int
+        The exit code: 0 success, 2 bad input (one line on stderr), 3 a computation that
+        ran and failed its check.
+
+    Notes
+    -----
     The files of a run are renamed into place only when it exits 0: a run that fails
-    leaves the file system as it was (:func:`rrps.io.transaction`)."""
+    leaves the file system as it was (:func:`rrps.io.transaction`).
+    """
     from rrps.config import configure
     from rrps.io import transaction
 
@@ -923,4 +938,11 @@ def run(argv: list[str] | None = None) -> int:
 
 
 def entry() -> None:
+    """The ``rrps`` console script: :func:`run` on sys.argv, then exit with its code.
+
+    Returns
+    -------
+    None
+        It exits the process.
+    """
     sys.exit(run())
