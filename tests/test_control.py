@@ -178,3 +178,16 @@ def test_a_bad_scheduler_address_is_refused(plan_dir, tmp_path):
         code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--scheduler",
                     "nonsense", "--out", str(tmp_path / "s")])
     assert code == 2 and "scheduler" in err.getvalue() and not (tmp_path / "s").exists()
+
+
+def test_the_verdicts_tolerances_can_be_set_per_call(reference):
+    """A branch limit of 1e-9 rad (rrps.config.Tolerances) fails the run that crosses
+    with the defaults."""
+    import dataclasses
+
+    from rrps.config import TOLERANCES
+
+    law = ctl.make("crossing", reference)
+    assert ver.closed_loop(law).success
+    r = ver.closed_loop(law, tol=dataclasses.replace(TOLERANCES, branch_r=1e-9))
+    assert not r.success and r.reason.startswith("platform off its planned branch")

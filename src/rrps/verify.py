@@ -538,7 +538,7 @@ def _ids(model):
 def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: float = CONTROL_DT,
                 noise=(0.0, 0.0), delay: int = 0, tau_limit: float | None = None,
                 tol_q: float = TRACK_TOL_Q, seed: int = 0, timestep: float = TIMESTEP,
-                stop_on_failure: bool = False) -> ClosedLoopResult:
+                stop_on_failure: bool = False, tol=None) -> ClosedLoopResult:
     """Run a controller on MuJoCo's model of a (possibly different) mechanism.
 
     Parameters
@@ -564,6 +564,8 @@ def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: floa
     stop_on_failure : bool
         End the run at the first instant the legs are more than ``tol_q`` off (the
         verdict is the same; the record stops there).
+    tol : Tolerances, optional
+        ``branch_p``, ``branch_r`` and ``gap`` of the verdict (default TOLERANCES).
 
     Returns
     -------
@@ -591,7 +593,7 @@ def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: floa
     with _quiet_mujoco():
         rec = _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit,
                         timestep, q_stop)
-    return _judge(ref, rec, tol_q)
+    return _judge(ref, rec, tol_q, tol or TOLERANCES)
 
 
 class _Grid:
@@ -670,7 +672,7 @@ def _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit, tim
     return rec
 
 
-def _judge(ref, rec, tol_q) -> ClosedLoopResult:
+def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
     """The record of a closed-loop run against the reference, and its verdict."""
     t = np.array(rec["t"])
     xr = ref.motion(t)[0]
@@ -686,10 +688,10 @@ def _judge(ref, rec, tol_q) -> ClosedLoopResult:
     checks = [(np.all(np.isfinite(tau)) and np.all(np.isfinite(q)) and len(t) > 0,
                "a force or state became non-finite (the law is undefined there)"),
               (np.all(err <= tol_q), f"leg tracking error {np.max(err):.3g} m > {tol_q:g} m"),
-              (np.all(p_err <= BRANCH_TOL_P) and np.all(R_err <= BRANCH_TOL_R),
+              (np.all(p_err <= tol.branch_p) and np.all(R_err <= tol.branch_r),
                f"platform off its planned branch (up to {np.max(p_err):.3g} m, "
                f"{np.max(R_err):.3g} rad)"),
-              (np.all(gap <= GAP_TOL), f"a joint opened ({np.max(gap):.3g} m)")]
+              (np.all(gap <= tol.gap), f"a joint opened ({np.max(gap):.3g} m)")]
     failed = [why for ok, why in checks if not ok]
     at_ts = None
     if ref.t_s and len(t):
