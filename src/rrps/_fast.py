@@ -258,13 +258,13 @@ def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt,
                   + Am[0, 2] * (Am[1, 0] * Am[2, 1] - Am[1, 1] * Am[2, 0]))
 
 
-def inverse_fast(geom: dict, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
+def inverse_fast(geom, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
                  with_A: bool = False):
     """The compiled inverse-dynamics kernel at samples (see the module).
 
     Parameters
     ----------
-    geom : dict
+    geom : rrps.model.Geometry
         :meth:`rrps.model.Mechanism.geometry`.
     F : ndarray, shape (3, 3)
         The chart frame (identity for the native chart).
@@ -291,11 +291,11 @@ def inverse_fast(geom: dict, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
     A = np.empty((N, 3, 3), dt)
     ipv = np.array([ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"],
                     ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
-    Ti = geom["Tinv"] if not tilt else np.zeros((3, 3))
+    Ti = geom.plane_inv if not tilt else np.zeros((3, 3))
     _kernel(np.ascontiguousarray(x, dt), np.ascontiguousarray(xd, dt),
-            np.ascontiguousarray(xdd, dt), np.ascontiguousarray(geom["A"]),
-            np.ascontiguousarray(geom["b"]), np.ascontiguousarray(geom["t"]),
+            np.ascontiguousarray(xdd, dt), np.ascontiguousarray(geom.base),
+            np.ascontiguousarray(geom.platform), np.ascontiguousarray(geom.axes),
             np.ascontiguousarray(Ti), np.ascontiguousarray(F),
-            bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom["bpar"]),
+            bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom.radius),
             ipv, Wa, sig, dlt, q, qd, qdd, A)
     return (Wa, sig, dlt, q, qd, qdd, A) if with_A else (Wa, sig, dlt, q, qd, qdd)

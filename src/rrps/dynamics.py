@@ -111,7 +111,7 @@ def _potential(geom, ip, x, kind):
     """U (Eq. 12) per sample, J; heights measured from the base plane z = 0."""
     c = jax.lax.optimization_barrier(config_vector(geom, x, kind))
     U = ip["m_p"] * c[..., 2]
-    A = geom["A"]
+    A = geom.base
     for i in range(3):
         L = c[..., 12 + 3 * i:15 + 3 * i]
         q = jnp.sqrt(jnp.sum(L * L, axis=-1))
@@ -231,7 +231,7 @@ def _twist_virtuals(geom, x, kind):
     cfg = config_vector(geom, x, kind)
     shp = cfg.shape[:-1]
     R = cfg[..., 3:12].reshape(shp + (3, 3))
-    r = jnp.einsum("...kj,ij->...ik", R, geom["b"])  # r_i = R b_i, (..., 3 legs, 3)
+    r = jnp.einsum("...kj,ij->...ik", R, geom.platform)  # r_i = R b_i, (..., 3 legs, 3)
     out = []
     for k in range(6):
         e = jnp.zeros(shp + (3,)).at[..., k % 3].set(1.0)

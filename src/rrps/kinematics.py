@@ -73,17 +73,17 @@ def _tilt(phi, theta):
 
 def pose_lists(geom, x, kind):
     """(R, p) from x as nested lists; ``kind``: 'zxz' (Configs I, II; R = F Rz Rx Rz F^T
-    with F = geom['F'], the chart frame) or 'tilt' (III)."""
+    with F = geom.frame, the chart frame) or 'tilt' (III)."""
     x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
     if kind == "tilt":
         R = _tilt(x0, x1)
-        hb = 0.5 * geom["bpar"]
+        hb = 0.5 * geom.radius
         c1 = jnp.cos(x1) - 1.0
         p = [-hb * c1 * jnp.cos(2 * x0), hb * c1 * jnp.sin(2 * x0), x2 + 0.0 * x0]
         return R, p
-    F = geom["F"]
+    F = geom.frame
     R = _mm(_mm(_const(F), _zxz(x0, x1, x2)), _const(F.T))
-    A, b, t, Ti = geom["A"], geom["b"], geom["t"], geom["Tinv"]
+    A, b, t, Ti = geom.base, geom.platform, geom.axes, geom.plane_inv
     rhs = []
     for i in range(3):
         rb = [R[k][0] * b[i, 0] + R[k][1] * b[i, 1] + R[k][2] * b[i, 2] for k in range(3)]
@@ -97,7 +97,7 @@ def pose_lists(geom, x, kind):
 def legs_lists(geom, x, kind):
     """r_i = R b_i and the leg vectors L_i = B_i - A_i, nested [leg][component]."""
     R, p = pose_lists(geom, x, kind)
-    A, b = geom["A"], geom["b"]
+    A, b = geom.base, geom.platform
     r = [[R[k][0] * b[i, 0] + R[k][1] * b[i, 1] + R[k][2] * b[i, 2] for k in range(3)]
          for i in range(3)]
     L = [[p[k] + r[i][k] - A[i, k] for k in range(3)] for i in range(3)]
@@ -183,7 +183,7 @@ def _twist_kernel(geom, x, kind):
     """6x6 chart-free Jacobian. Rows 0-2: q-dot_i = [ (r_i x u_i)^T  u_i^T ] (omega; v);
     rows 3-5: d/dt((B_i - A_i) . t_i) = [ (r_i x t_i)^T  t_i^T ] (omega; v) = 0."""
     r, L = legs_lists(geom, x, kind)
-    t = geom["t"]
+    t = geom.axes
     shape = jnp.shape(x)[:-1]
     rows = []
     for i in range(3):
@@ -237,7 +237,8 @@ def _jitted(name: str, kind: str) -> Callable:
 def geom_arrays(mech: Mechanism):
     """The mechanism's geometry (:meth:`rrps.model.Mechanism.geometry`) as float arrays,
     the first argument of every JAX kernel."""
-    return {k: np.asarray(v, float) for k, v in mech.geometry().items()}
+    g = mech.geometry()
+    return type(g)(*(np.asarray(v, float) for v in g))
 
 
 def as_batch(*arrays, dtype=float):

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass, field, fields
 from enum import Enum
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -25,6 +26,7 @@ __all__ = [
     "BETA_ORTHOGONAL",
     "BETA_RANGE_DEG",
     "ChartKind",
+    "Geometry",
     "CheckFailed",
     "Configuration",
     "InputError",
@@ -267,6 +269,20 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
+class Geometry(NamedTuple):
+    """What the numeric kernels know of a mechanism (base frame, m), one row per leg.
+
+    A NamedTuple, so JAX treats it as a pytree of arrays and numba-facing code reads it
+    by name."""
+
+    base: np.ndarray        #: (3, 3) base joints A_i
+    platform: np.ndarray    #: (3, 3) platform joints b_i in the platform frame
+    axes: np.ndarray        #: (3, 3) the revolute axes t_i
+    plane_inv: np.ndarray   #: (3, 3) inverse of the leg-plane system (rows t_i)
+    radius: np.ndarray      #: () the platform radius b
+    frame: np.ndarray       #: (3, 3) the chart frame F (identity for the native chart)
+
+
 @dataclass(frozen=True)
 class Mechanism:
     """A mechanism: parameters plus configuration, with the geometry derived from them.
@@ -342,16 +358,10 @@ class Mechanism:
         """Q = (0, 0, -a cot beta), where the t_i lines meet in Configuration I."""
         return np.array([0.0, 0.0, -self.params.a / math.tan(self.config.beta)])
 
-    def geometry(self) -> dict[str, np.ndarray]:
-        """The arrays the numeric kernels take (a pytree of float64 arrays)."""
-        return {
-            "A": self.base_points,
-            "b": self.platform_points,
-            "t": self.t_axes,
-            "Tinv": self.plane_matrix_inv,
-            "bpar": np.array(self.params.b),
-            "F": self.chart_frame,
-        }
+    def geometry(self) -> Geometry:
+        """The arrays the numeric kernels take (:class:`Geometry`, a JAX pytree)."""
+        return Geometry(self.base_points, self.platform_points, self.t_axes,
+                        self.plane_matrix_inv, np.array(self.params.b), self.chart_frame)
 
 
 #: the parameters a perturbed mechanism draws anew: relative (masses, the sizes behind the
