@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,8 +33,9 @@ from rrps.model import ChartKind, InputError, Mechanism
 from rrps.trajectory import PolynomialMotion
 from rrps.config import TOLERANCES
 
-__all__ = ["Condition", "conditions", "evaluate", "force_limit", "jet_motion",
-           "motion_taylor", "null_vector", "RULES", "Taylor", "weight_force"]
+__all__ = ["Condition", "KernelTerms", "KernelTermsA", "conditions", "evaluate",
+           "force_limit", "jet_motion", "motion_taylor", "null_vector", "RULES", "Taylor",
+           "weight_force"]
 
 RULES = ("general", "paper")
 #: coefficients below this fraction of the largest (each scaled by r^j) count as zero
@@ -61,6 +63,29 @@ def weight_force(mech: Mechanism) -> float:
     return (ip["m_p"] + 3 * (ip["m_1"] + ip["m_2"])) * ip["g"]
 
 
+class KernelTerms(NamedTuple):
+    """The compiled kernel's outputs at N samples (:func:`evaluate`), by name."""
+
+    Wa: np.ndarray      #: (N, 3) the generalised forces W_a, N m or N
+    sigma: np.ndarray   #: (N, 3) adj(A)^T W_a
+    delta: np.ndarray   #: (N,) det A
+    q: np.ndarray       #: (N, 3) leg lengths, m
+    qd: np.ndarray      #: (N, 3) m/s
+    qdd: np.ndarray     #: (N, 3) m/s^2
+
+
+class KernelTermsA(NamedTuple):
+    """:class:`KernelTerms` and A (N, 3, 3)."""
+
+    Wa: np.ndarray
+    sigma: np.ndarray
+    delta: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    A: np.ndarray
+
+
 def evaluate(mech: Mechanism, x, xd, xdd, with_A: bool = False):
     """W_a, sigma, delta, q and its rates (and A) at samples, from the compiled kernel.
 
@@ -69,21 +94,24 @@ def evaluate(mech: Mechanism, x, xd, xdd, with_A: bool = False):
     mech : Mechanism
         Parameters and configuration.
     x, xd, xdd : array_like, shape (N, 3)
-        A motion's samples (rad, m; per s; per s^2). Complex samples give the holomorphic extension.
+        A motion's samples (rad, m; per s; per s^2); complex samples give the
+        holomorphic extension.
     with_A : bool
         Also return A.
 
     Returns
     -------
-    tuple of ndarray
-        (W_a (N, 3), sigma = adj(A)^T W_a (N, 3), delta = det A (N,), q, q-dot, q-ddot
-        (N, 3)[, A (N, 3, 3)]) (:func:`rrps._fast.inverse_fast`).
+    KernelTerms or KernelTermsA
+        W_a (N, 3), sigma = adj(A)^T W_a (N, 3), delta = det A (N,), q, q-dot, q-ddot
+        (N, 3)[, A (N, 3, 3)] (:func:`rrps._fast.inverse_fast`); a tuple, by name or in
+        that order.
     """
     from rrps._fast import inverse_fast
 
-    return inverse_fast(mech.geometry(), mech.chart_frame,
-                        mech.config.chart_kind is ChartKind.TILT,
-                        inertia_parameters(mech), x, xd, xdd, with_A)
+    out = inverse_fast(mech.geometry(), mech.chart_frame,
+                       mech.config.chart_kind is ChartKind.TILT,
+                       inertia_parameters(mech), x, xd, xdd, with_A)
+    return KernelTermsA(*out) if with_A else KernelTerms(*out)
 
 
 @dataclass(frozen=True)
@@ -239,7 +267,7 @@ def null_vector(mech: Mechanism, x) -> np.ndarray:
 @lru_cache(maxsize=256)
 def _null_cached(mech: Mechanism, x: tuple) -> np.ndarray:
     z = np.zeros((1, 3))
-    A = evaluate(mech, np.array([x]), z, z, with_A=True)[6][0]
+    A = evaluate(mech, np.array([x]), z, z, with_A=True).A[0]
     _, _, vt = np.linalg.svd(A)
     return vt[-1]
 

@@ -880,11 +880,11 @@ def _physical_knots(mech, case, duration: float = 1.0) -> tuple[list[float], lis
     z = np.zeros((1, 3))
 
     def det(v):
-        return float(evaluate(mech, path.x(np.array([v])), z, z)[2][0])
+        return float(evaluate(mech, path.x(np.array([v])), z, z).delta[0])
 
     s = np.linspace(path.lo, path.hi, 2001)
     X = path.x(s)
-    d = evaluate(mech, X, 0 * X, 0 * X)[2]
+    d = evaluate(mech, X, 0 * X, 0 * X).delta
     vals = []
     for j in np.nonzero(d[:-1] * d[1:] < 0)[0]:
         v = brentq(det, s[j], s[j + 1], xtol=1e-15, rtol=1e-15)

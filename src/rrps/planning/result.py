@@ -339,7 +339,7 @@ def other_crossings(mech, motion, singular_times) -> list[OtherCrossing]:
     """
     def delta(tt):
         x, xd, xdd = motion(np.atleast_1d(tt))
-        return cr.evaluate(mech, x, xd, xdd)[2]
+        return cr.evaluate(mech, x, xd, xdd).delta
 
     t = np.linspace(motion.t_start, motion.t_end, REPORT_SAMPLES)
     d = delta(t)
