@@ -317,7 +317,9 @@ def map_cmd(config, alpha, beta, chart, params, vary, fix, against, resolution, 
     if vary is None:
         vary = "theta=30:90" if mech.config.name == "III" else "theta=-90:90"
         if fix is None and mech.config.name == "III":
-            fix = f"phi=0,z={3 * math.sqrt(13) / 32!r}"
+            from rrps.paper import EQ34_Z
+
+            fix = f"phi=0,z={EQ34_Z!r}"  # the paper's Config III path
     path = _path(mech, vary, fix)
     other = None if against is None else _coord_index(mech, against, "against")
     files = write_maps(mech, path, Path(out_dir), other=other, resolution=resolution)
@@ -400,7 +402,9 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
                 raise InputError("fix z is out of range: Configuration III needs z=<metres>")
             fixed[j] = sp.Integer(0)
     if scale == "paper":
-        sc = 128 if mech.config.name == "I" else 64
+        from rrps.paper import EQ23_SCALE, EQ34_SCALE
+
+        sc = int(EQ23_SCALE if mech.config.name == "I" else EQ34_SCALE)
     else:
         sc = exact(scale, "scale")
         if sc == 0:
