@@ -84,6 +84,12 @@ def test_limit_equals_the_cauchy_mean_of_tau():
     tay = cr.motion_taylor(I_PAPER, mo, 1.0, order=8)
     conds = cr.conditions(I_PAPER, tay, "general", 2.0)
     assert all(c.met for c in conds)
+    import dataclasses
+
+    from rrps.config import TOLERANCES
+
+    strict = dataclasses.replace(TOLERANCES, met_rel=1e-300)  # tol= per call (issue 11)
+    assert not all(c.met for c in cr.conditions(I_PAPER, tay, "general", 2.0, tol=strict))
     lim = cr.force_limit(tay)
     z = 1.0 + 0.02 * np.exp(2j * np.pi * np.arange(64) / 64)
     Wa, sig, dlt, q, _, _ = cr.evaluate(I_PAPER, *mo(z))

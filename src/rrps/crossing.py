@@ -273,7 +273,7 @@ def _null_cached(mech: Mechanism, x: tuple) -> np.ndarray:
 
 
 def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
-               x_s=None, k: int | None = None) -> list[Condition]:
+               x_s=None, k: int | None = None, tol=None) -> list[Condition]:
     """The crossing conditions at t_s with their residuals (see the module).
 
     Parameters
@@ -290,11 +290,15 @@ def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
         The pose at t_s (Eq. 14's null vector of A(t_s)).
     k : int, optional
         The order of the zero of delta to judge against (default: found in ``tay``).
+    tol : Tolerances, optional
+        ``tol.met_rel``: a condition is met below this fraction of the weight times
+        T^(k - j) (default TOLERANCES).
 
     Returns
     -------
     list of Condition
     """
+    met_rel = (tol or TOLERANCES).met_rel
     if rule not in RULES:
         raise InputError(f"rule = {rule!r} is out of range: one of {', '.join(RULES)}")
     k = tay.order if k is None else k
@@ -307,14 +311,14 @@ def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
     def sigma_cond(name, j):
         v = 2 * q0 * tay.sigma[j] / dk
         return Condition(name, float(np.max(np.abs(v))), k - j,
-                         MET_REL * Fw * duration ** (k - j), values=tuple(v))
+                         met_rel * Fw * duration ** (k - j), values=tuple(v))
 
     if rule == "general":
         return [sigma_cond(f"sigma_{j} = 0", j) for j in range(k)]
     if x_s is None:
         raise InputError("x_s is out of range: the paper's rule needs the singular pose")
     w = float(null_vector(mech, x_s) @ tay.W_a[0])
-    scale = MET_REL * Fw * mech.params.b
+    scale = met_rel * Fw * mech.params.b
     out = [Condition("Eq. 14: n^T W_a(t_s) = 0", abs(w), 0, scale, values=(w,)),
            sigma_cond("Eq. 18: sigma(t_s) = 0", 0)]
     if len(tay.sigma) > 1:
