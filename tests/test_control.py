@@ -47,6 +47,7 @@ def test_configuration_II_motion_is_held_in_closed_loop():
         assert r.success and np.max(np.abs(r.q_sim - r.q_ref)) < 1e-3 and np.max(r.p_err) < 1e-3
     r = ver.closed_loop(ctl.make("ff", ref))
     assert not r.success and "leg tracking error" in r.reason
+    assert r.failure == "leg tracking error" and r.to_dict()["failure"] == r.failure
     short = ver.closed_loop(ctl.make("ff", ref), stop_on_failure=True)  # same verdict, sooner
     assert not short.success and short.reason.startswith("leg tracking error")
     assert len(short.t) < len(r.t) and np.array_equal(short.q_sim, r.q_sim[:len(short.t)])
@@ -191,3 +192,4 @@ def test_the_verdicts_tolerances_can_be_set_per_call(reference):
     assert ver.closed_loop(law).success
     r = ver.closed_loop(law, tol=dataclasses.replace(TOLERANCES, branch_r=1e-9))
     assert not r.success and r.reason.startswith("platform off its planned branch")
+    assert r.failure == "platform off its planned branch"

@@ -251,7 +251,7 @@ def _robustness_row(mech, law: str, d: dict, pl) -> dict:
     med = (f"; median RMS leg error {np.median([p['rms_error'] for p in fin]):.2g} m, "
            f"median peak |tau| {np.median([p['peak_tau'] for p in fin]):.4g} N "
            f"(planned {float(np.max(pl.tau_max)):.4g} N)") if fin else ""
-    fails = sorted({p["reason"].split(" (")[0].split(" 0")[0] for p in per if not p["success"]})
+    fails = sorted({p["failure"] for p in per if not p["success"]})
     return dict(item=f"Robustness, {mech.config.label()} crossing in closed loop: "
                      f"controller {law}",
                 paper="- (the paper has no closed-loop or model-error study)",

@@ -26,7 +26,7 @@ from rrps import kinematics as kin
 from rrps.model import Mechanism
 from rrps.config import TOLERANCES
 
-__all__ = ["build_mjcf", "closed_loop", "ClosedLoopResult", "default_reference",
+__all__ = ["build_mjcf", "closed_loop", "ClosedLoopResult", "default_reference", "FAILURES",
            "ForwardResult", "InverseCheck", "jax_second_order", "mujoco_forward",
            "mujoco_inverse", "mujoco_open_loop_rates", "study", "tree_state"]
 
@@ -470,6 +470,9 @@ TRACK_TOL_Q = TOLERANCES.track_q
 BRANCH_TOL_P = TOLERANCES.branch_p
 BRANCH_TOL_R = TOLERANCES.branch_r
 GAP_TOL = TOLERANCES.gap
+#: the checks of a closed-loop verdict, in the order they are judged
+FAILURES = ("a force or state became non-finite", "leg tracking error",
+            "platform off its planned branch", "a joint opened")
 
 
 @dataclass(frozen=True)
@@ -479,7 +482,8 @@ class ClosedLoopResult:
     (M, 3) N applied; gap (M,) m, the largest connect-constraint violation. ``success``:
     every value finite, leg tracking within ``tol_q``, the platform on its planned branch
     (within BRANCH_TOL_P, BRANCH_TOL_R) and the joints closed (gap within GAP_TOL)
-    throughout; ``reason`` says what failed first. rms_error, error_at_ts (m, the leg
+    throughout; ``reason`` says what failed first, with its numbers, and ``failure`` names
+    that check alone (FAILURES; '' on success). rms_error, error_at_ts (m, the leg
     tracking error), peak_tau (N)."""
 
     t: np.ndarray
@@ -494,9 +498,11 @@ class ClosedLoopResult:
     rms_error: float
     error_at_ts: float | None
     peak_tau: float
+    failure: str = ""
 
     def to_dict(self) -> dict:
-        return {"success": self.success, "reason": self.reason, "rms_error": self.rms_error,
+        return {"success": self.success, "reason": self.reason, "failure": self.failure,
+                "rms_error": self.rms_error,
                 "error_at_ts": self.error_at_ts, "peak_tau": self.peak_tau,
                 "max_error": float(np.max(np.abs(self.q_sim - self.q_ref)))
                 if np.all(np.isfinite(self.q_sim)) else None}
@@ -685,21 +691,23 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
     R_err = np.arccos(np.clip((np.einsum("nij,nij->n", R, P.R) - 1) / 2, -1, 1))
     tau, gap = np.array(rec["tau"]), np.array(rec["gap"])
     err = np.max(np.abs(q - q_ref), axis=1)
-    checks = [(np.all(np.isfinite(tau)) and np.all(np.isfinite(q)) and len(t) > 0,
-               "a force or state became non-finite (the law is undefined there)"),
-              (np.all(err <= tol_q), f"leg tracking error {np.max(err):.3g} m > {tol_q:g} m"),
-              (np.all(p_err <= tol.branch_p) and np.all(R_err <= tol.branch_r),
-               f"platform off its planned branch (up to {np.max(p_err):.3g} m, "
-               f"{np.max(R_err):.3g} rad)"),
-              (np.all(gap <= tol.gap), f"a joint opened ({np.max(gap):.3g} m)")]
-    failed = [why for ok, why in checks if not ok]
+    finite, tracking, branch, joint = FAILURES
+    checks = [(np.all(np.isfinite(tau)) and np.all(np.isfinite(q)) and len(t) > 0, finite,
+               f"{finite} (the law is undefined there)"),
+              (np.all(err <= tol_q), tracking, f"{tracking} {np.max(err):.3g} m > {tol_q:g} m"),
+              (np.all(p_err <= tol.branch_p) and np.all(R_err <= tol.branch_r), branch,
+               f"{branch} (up to {np.max(p_err):.3g} m, {np.max(R_err):.3g} rad)"),
+              (np.all(gap <= tol.gap), joint, f"{joint} ({np.max(gap):.3g} m)")]
+    failed = [(name, why) for ok, name, why in checks if not ok]
     at_ts = None
     if ref.t_s and len(t):
         at_ts = float(max(err[np.argmin(np.abs(t - ts))] for ts in ref.t_s))
     fin = np.isfinite(tau)
     return ClosedLoopResult(t, q_ref, q, p_err, R_err, tau, gap, not failed,
-                            failed[0] if failed else "crossed", float(np.sqrt(np.mean(err ** 2))),
-                            at_ts, float(np.max(np.abs(tau[fin]))) if fin.any() else float("nan"))
+                            failed[0][1] if failed else "crossed",
+                            float(np.sqrt(np.mean(err ** 2))), at_ts,
+                            float(np.max(np.abs(tau[fin]))) if fin.any() else float("nan"),
+                            failed[0][0] if failed else "")
 
 
 def _draw(controller, params, config, seed: int, run_kw: dict) -> ClosedLoopResult:
