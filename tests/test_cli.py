@@ -3,8 +3,10 @@
 import json
 import math
 import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -138,6 +140,30 @@ def test_reproduce_quick(tmp_path, capsys):
     rob = cr["robustness"]
     assert set(rob) == {"ff", "pd", "computed", "crossing"} and "Robustness" in html
     assert rob["ff"]["success_rate"] == rob["computed"]["success_rate"] == 0
+    # issue 11: the restructuring keeps every row; tests/data/reproduce_quick_rows.json is
+    # this run's table before it (session 5). Numbers below 1e-8 (the MuJoCo-vs-rrps MAE
+    # of two exact computations, rounding noise that any reordering of a sum changes) are
+    # masked; every other character of every row is pinned.
+    pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")
+                        .read_text())
+    assert _rounding_masked(summary["table"]) == pinned
+
+
+_NOISE = re.compile(r"\d(?:\.\d+)?e-(?:0?9|[1-9]\d)\b")
+
+
+def _rounding_masked(rows):
+    return [{k: _NOISE.sub("~0", v) if isinstance(v, str) else v for k, v in r.items()}
+            for r in rows]
+
+
+def test_row_pin_masks_only_rounding_noise():
+    """The pin's mask hides values below 1e-8 and nothing else: a changed force, time or
+    error in a row is still caught."""
+    row = {"ours": "MAE (9.83e-12, 2.1e-15) N, max 9.811e-09 N; peak |tau| 13.26 N, 1.3e-06 m"}
+    assert _rounding_masked([row])[0]["ours"] == "MAE (~0, ~0) N, max ~0 N; peak |tau| 13.26 N, 1.3e-06 m"
+    changed = {"ours": row["ours"].replace("13.26", "13.27")}
+    assert _rounding_masked([changed]) != _rounding_masked([row])
 
 
 def test_help_lists_every_command_with_a_whole_sentence(capsys):

@@ -5,7 +5,7 @@ import ast
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "rrps"
-STAGES = ["model", "kinematics", "symbolic", "singularity", "dynamics", "trajectory",
+STAGES = ["model", "mechanics", "kinematics", "symbolic", "singularity", "dynamics", "trajectory",
           "crossing", "planning", "control", "verify", "paper", "plotting", "report", "cli"]
 SIDE = {"config", "errors", "io", "tables", "cluster", "_fast", "__init__", "__main__"}
 

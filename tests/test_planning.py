@@ -13,6 +13,7 @@ from rrps.paper import EQ34_Z, PAPER_PLANS
 from rrps.planning import Limits, PlanStatus, plan, single_dof_knots
 from rrps.planning.planner import problems
 from rrps.planning.settings import FEASIBLE
+from rrps.singularity import LinePath
 from rrps.trajectory import rest_to_rest
 
 D = math.radians
@@ -252,11 +253,11 @@ def test_free_ts_and_max_duration():
 def test_config_II_two_physical_crossings_bounded():
     """The paper's Config II path crosses two physical singularities (not theta = 0): one
     knot on each over 2 s, planned together with bounded forces."""
-    from rrps.report import _physical_knots
     from rrps.paper import paper_paths
+    from rrps.planning import physical_knots
 
     case = [c for c in paper_paths() if c["key"] == "II_30_30"][0]
-    pos, times = _physical_knots(II_30, case, 2.0)
+    pos, times = physical_knots(II_30, LinePath(1, case["lo"], case["hi"], case["fixed"]), 2.0)
     assert [round(math.degrees(v), 3) for v in pos[1:-1]] == [-31.209, 32.087]
     n = len(pos) - 2
     pl = plan(II_30, single_dof_knots((0, 0, 0), 1, pos, times, [None] * n, [None] * n,

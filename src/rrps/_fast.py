@@ -13,6 +13,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from rrps.mechanics import (adjugate_T_dot_nb, det3_nb, dot_nb, euler_torque_nb, leg_motion_nb,
+                            leg_work_nb, vee_RtM_nb, work_nb)
+
 __all__ = ["inverse_fast"]
 
 
@@ -51,11 +54,8 @@ def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt,
     rhs = np.zeros(3, dt); r1 = np.zeros((3, 3), dt); r2 = np.zeros((3, 3, 3), dt)
     Rd = np.zeros((3, 3), dt); Rdd = np.zeros((3, 3), dt)
     pd = np.zeros(3, dt); pdd = np.zeros(3, dt)
-    wb = np.zeros(3, dt); ab = np.zeros(3, dt); Iwb = np.zeros(3, dt); torque = np.zeros(3, dt)
-    force = np.zeros(3, dt); col = np.zeros(3, dt); Am = np.zeros((3, 3), dt)
+    col = np.zeros(3, dt); Am = np.zeros((3, 3), dt)
     L = np.zeros(3, dt); Ld = np.zeros(3, dt); Ldd = np.zeros(3, dt); Lv = np.zeros((3, 3), dt)
-    u = np.zeros(3, dt); ud = np.zeros(3, dt); udd = np.zeros(3, dt); w = np.zeros(3, dt); alpha = np.zeros(3, dt)
-    a1 = np.zeros(3, dt); a2 = np.zeros(3, dt)
     for n in range(N):  # scratch arrays above are allocated once
         y0 = x[n, 0]
         y1 = x[n, 1]
@@ -171,32 +171,12 @@ def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt,
             pd[k] = acc
             pdd[k] = acc2
         # platform: body-frame angular velocity and acceleration
-        for (o, i, j) in ((0, 2, 1), (1, 0, 2), (2, 1, 0)):
-            e_ij = R[0, i] * Rd[0, j] + R[1, i] * Rd[1, j] + R[2, i] * Rd[2, j]
-            e_ji = R[0, j] * Rd[0, i] + R[1, j] * Rd[1, i] + R[2, j] * Rd[2, i]
-            wb[o] = 0.5 * (e_ij - e_ji)
-            e_ij = R[0, i] * Rdd[0, j] + R[1, i] * Rdd[1, j] + R[2, i] * Rdd[2, j]
-            e_ji = R[0, j] * Rdd[0, i] + R[1, j] * Rdd[1, i] + R[2, j] * Rdd[2, i]
-            ab[o] = 0.5 * (e_ij - e_ji)
-        Ip = (Iu, Iu, Iw)
-        for k in range(3):
-            Iwb[k] = Ip[k] * wb[k]
-        torque[0] = Ip[0] * ab[0] + wb[1] * Iwb[2] - wb[2] * Iwb[1]
-        torque[1] = Ip[1] * ab[1] + wb[2] * Iwb[0] - wb[0] * Iwb[2]
-        torque[2] = Ip[2] * ab[2] + wb[0] * Iwb[1] - wb[1] * Iwb[0]
-        force[0] = mp * pdd[0]
-        force[1] = mp * pdd[1]
-        force[2] = mp * (pdd[2] + g)
-        for a in range(3):
-            # platform virtual velocities for x-dot = e_a
-            wv0 = 0.5 * ((R[0, 2] * Rx1[a, 0, 1] + R[1, 2] * Rx1[a, 1, 1] + R[2, 2] * Rx1[a, 2, 1])
-                         - (R[0, 1] * Rx1[a, 0, 2] + R[1, 1] * Rx1[a, 1, 2] + R[2, 1] * Rx1[a, 2, 2]))
-            wv1 = 0.5 * ((R[0, 0] * Rx1[a, 0, 2] + R[1, 0] * Rx1[a, 1, 2] + R[2, 0] * Rx1[a, 2, 2])
-                         - (R[0, 2] * Rx1[a, 0, 0] + R[1, 2] * Rx1[a, 1, 0] + R[2, 2] * Rx1[a, 2, 0]))
-            wv2 = 0.5 * ((R[0, 1] * Rx1[a, 0, 0] + R[1, 1] * Rx1[a, 1, 0] + R[2, 1] * Rx1[a, 2, 0])
-                         - (R[0, 0] * Rx1[a, 0, 1] + R[1, 0] * Rx1[a, 1, 1] + R[2, 0] * Rx1[a, 2, 1]))
-            col[a] = (p1[0, a] * force[0] + p1[1, a] * force[1] + p1[2, a] * force[2]
-                      + wv0 * torque[0] + wv1 * torque[1] + wv2 * torque[2])
+        wb = vee_RtM_nb(R, Rd)
+        ab = vee_RtM_nb(R, Rdd)
+        torque = euler_torque_nb((Iu, Iu, Iw), wb, ab)
+        force = (mp * pdd[0], mp * pdd[1], mp * (pdd[2] + g))
+        for a in range(3):  # platform virtual velocities for x-dot = e_a
+            col[a] = work_nb((p1[0, a], p1[1, a], p1[2, a]), vee_RtM_nb(R, Rx1[a]), force, torque)
         for i in range(3):
             for k in range(3):
                 L[k] = p[k] + R[k, 0] * bb[i, 0] + R[k, 1] * bb[i, 1] + R[k, 2] * bb[i, 2] - Ab[i, k]
@@ -205,57 +185,27 @@ def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt,
                 for a in range(3):
                     Lv[a, k] = (p1[k, a] + Rx1[a, k, 0] * bb[i, 0] + Rx1[a, k, 1] * bb[i, 1]
                                 + Rx1[a, k, 2] * bb[i, 2])
-            q2 = L[0] * L[0] + L[1] * L[1] + L[2] * L[2]
-            q = np.sqrt(q2)
-            for k in range(3):
-                u[k] = L[k] / q
-            qd = u[0] * Ld[0] + u[1] * Ld[1] + u[2] * Ld[2]
-            qdd = (Ld[0] ** 2 + Ld[1] ** 2 + Ld[2] ** 2 - qd * qd
-                   + L[0] * Ldd[0] + L[1] * Ldd[1] + L[2] * Ldd[2]) / q
-            for k in range(3):
-                ud[k] = (Ld[k] - qd * u[k]) / q
-            for k in range(3):
-                udd[k] = (Ldd[k] - qdd * u[k] - 2 * qd * ud[k]) / q
-            for k in range(3):
-                k1, k2 = (k + 1) % 3, (k + 2) % 3
-                w[k] = (L[k1] * Ld[k2] - L[k2] * Ld[k1]) / q2
-            for k in range(3):
-                k1, k2 = (k + 1) % 3, (k + 2) % 3
-                alpha[k] = (L[k1] * Ldd[k2] - L[k2] * Ldd[k1]) / q2 - 2 * (qd / q) * w[k]
-                a1[k] = e1 * udd[k]
-                a2[k] = qdd * u[k] + 2 * qd * ud[k] + (q - e2) * udd[k]
-            a1[2] += g
-            a2[2] += g
+            q = np.sqrt(dot_nb(L, L))
+            mo = leg_motion_nb(L, Ld, Ldd, q, e1, e2)
+            a1g = (mo.a1[0], mo.a1[1], mo.a1[2] + g)
+            a2g = (mo.a2[0], mo.a2[1], mo.a2[2] + g)
             q_o[n, i] = q
-            qd_o[n, i] = qd
-            qdd_o[n, i] = qdd
+            qd_o[n, i] = mo.qd
+            qdd_o[n, i] = mo.qdd
             for a in range(3):
                 Lva = Lv[a]  # a view, not a copy
-                Am[i, a] = 2 * (L[0] * Lva[0] + L[1] * Lva[1] + L[2] * Lva[2])
-                qv = u[0] * Lva[0] + u[1] * Lva[1] + u[2] * Lva[2]
-                acc = 0.0
-                for k in range(3):
-                    k1, k2 = (k + 1) % 3, (k + 2) % 3
-                    uvk = (Lva[k] - qv * u[k]) / q
-                    wvk = (L[k1] * Lva[k2] - L[k2] * Lva[k1]) / q2
-                    v2k = qv * u[k] + (q - e2) * uvk
-                    acc += m1 * e1 * uvk * a1[k] + m2 * v2k * a2[k] + Ie * wvk * alpha[k]
-                col[a] += acc
+                Am[i, a] = 2 * dot_nb(L, Lva)
+                col[a] += leg_work_nb(L, Lva, q, mo.q2, mo.u, a1g, a2g, mo.alpha,
+                                      m1, m2, e1, e2, Ie)
         for a in range(3):
             Wa[n, a] = col[a]
             for i in range(3):
                 A_o[n, i, a] = Am[i, a]
         # sigma = adj(A)^T W_a (the cofactor matrix times W_a), delta = det A
+        sg = adjugate_T_dot_nb(Am, col)
         for i in range(3):
-            acc = 0.0
-            for j in range(3):
-                cof = (Am[(i + 1) % 3, (j + 1) % 3] * Am[(i + 2) % 3, (j + 2) % 3]
-                       - Am[(i + 1) % 3, (j + 2) % 3] * Am[(i + 2) % 3, (j + 1) % 3])
-                acc += cof * col[j]
-            sig[n, i] = acc
-        dlt[n] = (Am[0, 0] * (Am[1, 1] * Am[2, 2] - Am[1, 2] * Am[2, 1])
-                  - Am[0, 1] * (Am[1, 0] * Am[2, 2] - Am[1, 2] * Am[2, 0])
-                  + Am[0, 2] * (Am[1, 0] * Am[2, 1] - Am[1, 1] * Am[2, 0]))
+            sig[n, i] = sg[i]
+        dlt[n] = det3_nb(Am)
 
 
 def inverse_fast(geom, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,

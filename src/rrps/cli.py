@@ -193,19 +193,12 @@ def main() -> None:
               help="phi,theta,psi in deg (Configs I, II) or phi,theta,z in deg,deg,m (III).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def pose(config, alpha, beta, chart, params, x_text, as_json):
-    from rrps import kinematics as kin
-    from rrps.singularity import RANK_TOL, classify
+    from rrps.singularity import analyse_pose
 
     mech = _mechanism(config, alpha, beta, chart, params)
     x = _parse_x(mech, x_text)
-    P = kin.pose(mech, x)
-    q = kin.check_stroke(mech, x, f"x = {x_text!r} is unreachable")
-    A = kin.jacobian_A(mech, x)
-    B = kin.jacobian_B(q)
-    sv = np.linalg.svd(A, compute_uv=False)
-    rank = int(np.sum(sv > RANK_TOL * sv[0]))
-    info = classify(mech, x)
-    kind = "regular" if rank == 3 else info.kind
+    an = analyse_pose(mech, x, what=f"x = {x_text!r} is unreachable")
+    P, q, A, B, rank, kind, info = an.pose, an.q, an.A, an.B, an.rank_A, an.kind, an.point
     out = {
         "configuration": mech.config.name,
         "alpha_deg": math.degrees(mech.config.alpha),
@@ -218,11 +211,11 @@ def pose(config, alpha, beta, chart, params, x_text, as_json):
         "q": q.tolist(),
         "A": A.tolist(),
         "B": B.tolist(),
-        "det_A": float(np.linalg.det(A)),
+        "det_A": an.det_A,
         "rank_A": rank,
         "kind": kind,
         "twist_measure": info.twist_measure,
-        "leg_plane_residual": float(np.max(np.abs(kin.leg_plane_residual(mech, x)))),
+        "leg_plane_residual": an.leg_plane_residual,
     }
     if kind != "regular":
         out["null_vector"] = list(info.null_vector)

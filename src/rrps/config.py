@@ -25,10 +25,10 @@ class Tolerances:
     Singularities (:mod:`rrps.singularity`, :mod:`rrps.planning`, :mod:`rrps.dynamics`):
 
     * rank: sigma_min / sigma_max below which J (or A, or E) is rank-deficient; a zero of
-      det A is physical when J's is below it.
-    * cluster: zeros of det A closer than this fraction of the path's half-length are one.
-    * physical_knot: the planner's test of a zero away from its knots (sigma ratio of J).
-    * chart_sin: |sin theta| below which the ZXZ or tilt chart degenerates.
+      det A is physical when J's is below it (:func:`rrps.singularity.is_physical`, the one
+      test, used for the paths, the planner's knots and the zeros found on its motions).
+    * cluster: zeros of det A closer than this fraction of the path's half-length are one
+      (:func:`rrps.singularity.scan_zeros`, the one zero scanner).
     * chart_free_below: sigma ratio of A below which tau comes from the chart-free form.
     * snap: a knot within this distance (rad or m) of a zero of det A is put on it.
 
@@ -46,8 +46,6 @@ class Tolerances:
 
     rank: float = 1e-7
     cluster: float = 0.05
-    physical_knot: float = 1e-6
-    chart_sin: float = 1e-2
     chart_free_below: float = 1e-6
     snap: float = 0.005
     zero_rel: float = 1e-9

@@ -35,7 +35,7 @@ from rrps.config import TOLERANCES
 
 __all__ = ["Condition", "KernelTerms", "KernelTermsA", "conditions", "evaluate",
            "force_limit", "jet_motion", "motion_taylor", "null_vector", "RULES", "Taylor",
-           "weight_force"]
+           "taylor_radius", "weight_force"]
 
 RULES = ("general", "paper")
 #: coefficients below this fraction of the largest (each scaled by r^j) count as zero
@@ -138,10 +138,22 @@ class Taylor:
         return getattr(self, name)[j] * math.factorial(j)
 
 
-def _radius(motion: PolynomialMotion, t_s: float) -> float:
-    """A circle small enough that x stays within 0.3 (rad, or m) of x(t_s) on it, so that
-    the kernel stays far from the branch points of q = sqrt(...): the largest r <= T/10
-    with sum_j |a_j| r^j <= 0.3 (a_j the coefficients in powers of t - t_s, j >= 1)."""
+def taylor_radius(motion: PolynomialMotion, t_s: float) -> float:
+    """The radius of :func:`motion_taylor`'s default circle.
+
+    Parameters
+    ----------
+    motion : PolynomialMotion
+    t_s : float
+        The circle's centre, s.
+
+    Returns
+    -------
+    float
+        s: the largest r <= T/10 with sum_j |a_j| r^j <= 0.3 (a_j the coefficients in
+        powers of t - t_s, j >= 1), so that x stays within 0.3 (rad, or m) of x(t_s) on the
+        circle and the kernel far from the branch points of q = sqrt(...).
+    """
     T = max(motion.t_end - motion.t_start, 1e-6)
     a = (motion.coefficients if motion.center == t_s
          else motion.recentred(t_s).coefficients)
@@ -180,7 +192,7 @@ def motion_taylor(mech: Mechanism, motion: PolynomialMotion, t_s: float, order: 
     The aliasing error falls like (r/R)^points, the rounding error is about
     1e-16 max|f| / r^j.
     """
-    r = _radius(motion, t_s) if radius is None else float(radius)
+    r = taylor_radius(motion, t_s) if radius is None else float(radius)
     z = t_s + r * np.exp(2j * np.pi * np.arange(points) / points)
     x, xd, xdd = motion(z)
     Wa, sig, dlt, q, _, _ = evaluate(mech, x, xd, xdd)

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rrps import kinematics as kin
+from rrps import mechanics as core
 from rrps.model import ChartKind, InputError, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, jit
@@ -130,60 +131,44 @@ def second_order(f, x, xd, xdd):
     return c, cd, cdd
 
 
-def _vee_RtM(R, M):
-    """vee of the skew part of R^T M, written out entry by entry (batched 3x3 matmuls are
-    slow on the CPU; this fuses)."""
-    def e(i, j):
-        return (R[..., 0, i] * M[..., 0, j] + R[..., 1, i] * M[..., 1, j]
-                + R[..., 2, i] * M[..., 2, j])
-
-    return 0.5 * jnp.stack([e(2, 1) - e(1, 2), e(0, 2) - e(2, 0), e(1, 0) - e(0, 1)], axis=-1)
+def _parts(a):
+    """Components of vectors (..., 3) or rows of matrices (..., 3, 3), for the element-wise
+    formulas of :mod:`rrps.mechanics` (XLA fuses them into one loop)."""
+    if a.ndim >= 2 and a.shape[-2:] == (3, 3):
+        return [[a[..., i, j] for j in range(3)] for i in range(3)]
+    return [a[..., k] for k in range(3)]
 
 
-def _cross(a, b):
-    return jnp.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-                      a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
-def _dot(a, b):
-    return jnp.sum(a * b, axis=-1)
+def _stack(parts):
+    """The inverse of :func:`_parts` for vectors: components -> (..., 3)."""
+    return jnp.stack(jnp.broadcast_arrays(*parts), axis=-1)
 
 
 def _motion_terms(geom, ip, x, xd, xdd, kind):
-    """The d'Alembert forces of the motion: R (..., 3, 3); the platform's inertia and
-    gravity force (..., 3), N, and body-frame torque (..., 3), N m; per leg
-    (L, q, u, alpha, a1, a2) (leg vector, length, unit vector, angular acceleration, and
-    the accelerations of the two bodies' centres); and q, q-dot, q-ddot (..., 3).
+    """The d'Alembert forces of the motion, as components: R (3 rows); the platform's
+    inertia and gravity force (3), N, and body-frame torque (3), N m; per leg
+    (L, q, LegMotion, a1 + g e_z, a2 + g e_z); and q, q-dot, q-ddot (..., 3).
     Everything follows from the configuration vector and its time derivatives, which are
     smooth in x even where the chart degenerates."""
     c, cd, cdd = jax.lax.optimization_barrier(
         second_order(lambda y: config_vector(geom, y, kind), x, xd, xdd))
     shp = c.shape[:-1]
-    gz = jnp.array([0.0, 0.0, 1.0]) * ip["g"]
-    R = c[..., 3:12].reshape(shp + (3, 3))
-    wb = _vee_RtM(R, cd[..., 3:12].reshape(shp + (3, 3)))  # body-frame angular velocity
-    ab = _vee_RtM(R, cdd[..., 3:12].reshape(shp + (3, 3)))  # and acceleration
-    Ip = jnp.stack([ip["I_u"], ip["I_u"], ip["I_w"]])
-    torque_p = Ip * ab + _cross(wb, Ip * wb)
-    force_p = ip["m_p"] * (cdd[..., 0:3] + gz)
+    R = _parts(c[..., 3:12].reshape(shp + (3, 3)))
+    wb = core.vee_RtM(R, _parts(cd[..., 3:12].reshape(shp + (3, 3))))  # body-frame omega
+    ab = core.vee_RtM(R, _parts(cdd[..., 3:12].reshape(shp + (3, 3))))  # and alpha
+    torque_p = core.euler_torque((ip["I_u"], ip["I_u"], ip["I_w"]), wb, ab)
+    pdd = _parts(cdd[..., 0:3])
+    force_p = (ip["m_p"] * pdd[0], ip["m_p"] * pdd[1], ip["m_p"] * (pdd[2] + ip["g"]))
     legs, rates = [], []
     for i in range(3):
         sl = slice(12 + 3 * i, 15 + 3 * i)
-        L, Ld, Ldd = c[..., sl], cd[..., sl], cdd[..., sl]
-        q2 = _dot(L, L)
-        q = jnp.sqrt(q2)
-        u = L / q[..., None]
-        qd = _dot(u, Ld)
-        qdd = (_dot(Ld, Ld) - qd * qd + _dot(L, Ldd)) / q
-        ud = (Ld - qd[..., None] * u) / q[..., None]
-        udd = (Ldd - qdd[..., None] * u - 2 * qd[..., None] * ud) / q[..., None]
-        w = _cross(L, Ld) / q2[..., None]
-        alpha = _cross(L, Ldd) / q2[..., None] - 2 * (qd / q)[..., None] * w
-        a1 = ip["e_1"] * udd
-        a2 = qdd[..., None] * u + 2 * qd[..., None] * ud + (q - ip["e_2"])[..., None] * udd
-        legs.append((L, q, u, alpha, a1, a2))
-        rates.append((q, qd, qdd))
+        L, Ld, Ldd = _parts(c[..., sl]), _parts(cd[..., sl]), _parts(cdd[..., sl])
+        q = jnp.sqrt(core.dot(L, L))
+        mo = core.leg_motion(L, Ld, Ldd, q, ip["e_1"], ip["e_2"])
+        a1g = (mo.a1[0], mo.a1[1], mo.a1[2] + ip["g"])
+        a2g = (mo.a2[0], mo.a2[1], mo.a2[2] + ip["g"])
+        legs.append((L, q, mo, a1g, a2g))
+        rates.append((q, mo.qd, mo.qdd))
     qs = tuple(jnp.stack([r[k] for r in rates], axis=-1) for k in range(3))
     return R, force_p, torque_p, legs, qs
 
@@ -192,18 +177,13 @@ def _virtual_work(ip, R, force_p, torque_p, legs, v):
     """Virtual work of the d'Alembert forces for one virtual velocity ``v`` of the
     configuration vector (..., 21): p (3), R (9, row-major), L_i (3 x 3)."""
     shp = v.shape[:-1]
-    gz = jnp.array([0.0, 0.0, 1.0]) * ip["g"]
-    Rv = v[..., 3:12].reshape(shp + (3, 3))
-    col = _dot(v[..., 0:3], force_p) + _dot(_vee_RtM(R, Rv), torque_p)
-    for i, (L, q, u, alpha, a1, a2) in enumerate(legs):
-        Lv = v[..., 12 + 3 * i:15 + 3 * i]
-        qv = _dot(u, Lv)
-        uv = (Lv - qv[..., None] * u) / q[..., None]
-        wv = _cross(L, Lv) / (q * q)[..., None]
-        v1 = ip["e_1"] * uv
-        v2 = qv[..., None] * u + (q - ip["e_2"])[..., None] * uv
-        col = col + ip["m_1"] * _dot(v1, a1 + gz) + ip["m_2"] * _dot(v2, a2 + gz)
-        col = col + (ip["I1_perp"] + ip["I2_perp"]) * _dot(wv, alpha)
+    Rv = _parts(v[..., 3:12].reshape(shp + (3, 3)))
+    col = core.work(_parts(v[..., 0:3]), core.vee_RtM(R, Rv), force_p, torque_p)
+    Ie = ip["I1_perp"] + ip["I2_perp"]
+    for i, (L, q, mo, a1g, a2g) in enumerate(legs):
+        Lv = _parts(v[..., 12 + 3 * i:15 + 3 * i])
+        col = col + core.leg_work(L, Lv, q, mo.q2, mo.u, a1g, a2g, mo.alpha,
+                                  ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"], Ie)
     return col
 
 
@@ -220,7 +200,7 @@ def _wa_projected(geom, ip, x, xd, xdd, kind):
          for j in range(3)])
     cols = [_virtual_work(ip, R, force_p, torque_p, legs, v) for v in virt]
     # column j of A is 2 L_i . dL_i/dx_j
-    A = jnp.stack([jnp.stack([2 * _dot(legs[i][0], v[..., 12 + 3 * i:15 + 3 * i])
+    A = jnp.stack([jnp.stack([2 * core.dot(legs[i][0], _parts(v[..., 12 + 3 * i:15 + 3 * i]))
                               for i in range(3)], axis=-1) for v in virt], axis=-1)
     return jnp.stack(cols, axis=-1), (A, q, qd, qdd)
 
@@ -236,8 +216,9 @@ def _twist_virtuals(geom, x, kind):
     for k in range(6):
         e = jnp.zeros(shp + (3,)).at[..., k % 3].set(1.0)
         w, v = (e, jnp.zeros_like(e)) if k < 3 else (jnp.zeros_like(e), e)
-        Rd = jnp.stack([_cross(w, R[..., :, j]) for j in range(3)], axis=-1)
-        Ld = [v + _cross(w, r[..., i, :]) for i in range(3)]
+        Rd = jnp.stack([_stack(core.cross(_parts(w), _parts(R[..., :, j]))) for j in range(3)],
+                       axis=-1)
+        Ld = [v + _stack(core.cross(_parts(w), _parts(r[..., i, :]))) for i in range(3)]
         out.append(jnp.concatenate([v, Rd.reshape(shp + (9,))] + Ld, axis=-1))
     return out
 
@@ -277,21 +258,10 @@ def _inverse_kernel(geom, ip, x, xd, xdd, kind, method):
         A = kin.A_kernel(geom, x, kind)
         q, qd, qdd = second_order(lambda y: kin.q_kernel(geom, y, kind), x, xd, xdd)
     Wa, A = jax.lax.optimization_barrier((Wa, A))
-    sigma = jnp.einsum("...ij,...j->...i", _adjugate_T(A), Wa)
-    delta = kin.det3(A)
+    Am, W = _parts(A), _parts(Wa)
+    sigma = _stack(core.adjugate_T_dot(Am, W))
+    delta = core.det3(Am)
     return Wa, sigma, delta, q, qd, qdd
-
-
-def _adjugate_T(M):
-    """adj(M)^T = cofactor matrix of M, so that M^{-T} = adj(M)^T / det M. (..., 3, 3)."""
-    def m(i, j):
-        return M[..., i % 3, j % 3]
-
-    rows = []
-    for i in range(3):
-        rows.append(jnp.stack([m(i + 1, j + 1) * m(i + 2, j + 2) - m(i + 1, j + 2) * m(i + 2, j + 1)
-                               for j in range(3)], axis=-1))
-    return jnp.stack(rows, axis=-2)
 
 
 def _energy_kernel(geom, ip, x, xd, kind):

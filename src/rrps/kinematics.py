@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rrps import mechanics as core
 from rrps.config import jit
 from rrps.model import ChartKind, InputError, Mechanism
 
@@ -145,12 +146,9 @@ def A_kernel(geom, x, kind):
 
 
 def det3(M):
-    """Determinant of 3x3 matrices (..., 3, 3) by cofactors (fused, Taylor-mode friendly)."""
-    return (
-        M[..., 0, 0] * (M[..., 1, 1] * M[..., 2, 2] - M[..., 1, 2] * M[..., 2, 1])
-        - M[..., 0, 1] * (M[..., 1, 0] * M[..., 2, 2] - M[..., 1, 2] * M[..., 2, 0])
-        + M[..., 0, 2] * (M[..., 1, 0] * M[..., 2, 1] - M[..., 1, 1] * M[..., 2, 0])
-    )
+    """Determinant of 3x3 matrices (..., 3, 3) (:func:`rrps.mechanics.det3`, by cofactors:
+    fused, Taylor-mode friendly)."""
+    return core.det3([[M[..., i, j] for j in range(3)] for i in range(3)])
 
 
 def _detA_kernel(geom, x, kind):
@@ -175,10 +173,6 @@ def _qdd_kernel(geom, x, xd, xdd, kind):
     return curv + _qd_kernel(geom, x, xdd, kind)
 
 
-def _cross(a, b):
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
 def _twist_kernel(geom, x, kind):
     """6x6 chart-free Jacobian. Rows 0-2: q-dot_i = [ (r_i x u_i)^T  u_i^T ] (omega; v);
     rows 3-5: d/dt((B_i - A_i) . t_i) = [ (r_i x t_i)^T  t_i^T ] (omega; v) = 0."""
@@ -189,10 +183,10 @@ def _twist_kernel(geom, x, kind):
     for i in range(3):
         n = jnp.sqrt(L[i][0] ** 2 + L[i][1] ** 2 + L[i][2] ** 2)
         u = [L[i][k] / n for k in range(3)]
-        rows.append(_cross(r[i], u) + u)
+        rows.append(list(core.cross(r[i], u)) + u)
     for i in range(3):
         ti = [t[i, k] for k in range(3)]
-        rows.append(_cross(r[i], ti) + ti)
+        rows.append(list(core.cross(r[i], ti)) + ti)
     return jnp.stack([jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1)
                       for row in rows], axis=-2)
 

@@ -867,40 +867,12 @@ def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
             "excluded_s": [c.t for c in pl.crossings], "closed_loop": cl}
 
 
-def _physical_knots(mech, case, duration: float = 1.0) -> tuple[list[float], list[float]]:
-    """Knots (rad) on every physical singularity of the path where det A changes sign
-    (Brent's method on det A from the compiled kernel), with times proportional to the
-    distance along the path, over ``duration`` s (the paper's Config II paths: 1 s)."""
-    from scipy.optimize import brentq
-
-    from rrps.planning import is_physical
-    from rrps.crossing import evaluate
-
-    path = LinePath(1, case["lo"], case["hi"], case["fixed"])
-    z = np.zeros((1, 3))
-
-    def det(v):
-        return float(evaluate(mech, path.x(np.array([v])), z, z).delta[0])
-
-    s = np.linspace(path.lo, path.hi, 2001)
-    X = path.x(s)
-    d = evaluate(mech, X, 0 * X, 0 * X).delta
-    vals = []
-    for j in np.nonzero(d[:-1] * d[1:] < 0)[0]:
-        v = brentq(det, s[j], s[j + 1], xtol=1e-15, rtol=1e-15)
-        if is_physical(mech, path.x(np.array([v])), 1e-7)[0]:
-            vals.append(v)
-    pos = [case["lo"]] + vals + [case["hi"]]
-    times = [duration * (v - case["lo"]) / (case["hi"] - case["lo"]) for v in pos]
-    return pos, times
-
-
 def _case_knots(mech, case, P, how: str, T: float = CROSSING_DURATION):
     """The knots rrps plans a case's crossing through (see CROSSING_CASES), over T s."""
-    from rrps.planning import single_dof_knots
+    from rrps.planning import physical_knots, single_dof_knots
 
     if how == "physical-knots":
-        pos, times = _physical_knots(mech, case, T)
+        pos, times = physical_knots(mech, LinePath(1, case["lo"], case["hi"], case["fixed"]), T)
         rates = [None] * (len(pos) - 2)
     else:
         pos = [math.radians(v) for v in P["through"]]

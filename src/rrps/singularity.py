@@ -13,6 +13,7 @@ All functions take a :class:`rrps.model.Mechanism`; angles in rad, lengths in m.
 from __future__ import annotations
 
 import math
+from typing import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -24,10 +25,11 @@ from rrps.model import ChartKind, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, Tolerances
 
-__all__ = ["cartesian_map", "classify", "find_singularities", "LinePath", "MapData",
-           "orientation_map", "path_taylor", "physical_det", "physical_det_gradient",
-           "physical_measure", "root_cluster", "SingularPoint", "tetra_coordinates",
-           "tetra_vertices", "workspace_map"]
+__all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singularities", "is_physical", "line_along",
+           "LinePath", "MapData", "orientation_map", "path_taylor", "physical_det",
+           "physical_det_gradient", "physical_measure", "PoseAnalysis", "root_cluster",
+           "scan_zeros",
+           "SingularPoint", "tetra_coordinates", "tetra_vertices", "workspace_map"]
 
 #: relative smallest singular value below which J (or A, or E) counts as rank-deficient
 RANK_TOL = TOLERANCES.rank
@@ -125,6 +127,26 @@ def physical_measure(mech: Mechanism, x) -> np.ndarray:
     return s[..., -1] / s[..., 0]
 
 
+def is_physical(mech: Mechanism, x, tol: Tolerances | None = None) -> np.ndarray:
+    """Whether the chart-free J has lost rank at each pose: the one test of a zero of
+    det A's kind (:func:`classify` uses it).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+    tol : Tolerances, optional
+        ``tol.rank``: :func:`physical_measure` below it is physical; default
+        :data:`rrps.config.TOLERANCES`.
+
+    Returns
+    -------
+    ndarray of bool, shape (...)
+    """
+    return physical_measure(mech, x) < (tol or TOLERANCES).rank
+
+
 def physical_det(mech: Mechanism, x) -> np.ndarray:
     """det of the scaled chart-free Jacobian: it changes sign across physical singularities.
 
@@ -206,7 +228,7 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
     nullity = int(np.sum(s <= rank_tol * max(s[0], 1e-300))) if s[0] > 0 else 3
     n = _signed_unit(vt[-1])
     meas = float(physical_measure(mech, x))
-    physical = meas < rank_tol
+    physical = bool(is_physical(mech, x, tol))
     null_twist: tuple[float, ...] = ()
     if physical:
         _, _, vtJ = np.linalg.svd(_scaled_twist(mech, x))
@@ -222,6 +244,58 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
         twist_measure=meas,
         null_twist=null_twist,
     )
+
+
+@dataclass(frozen=True)
+class PoseAnalysis:
+    """Everything rrps says about one pose (:func:`analyse_pose`): the pose (R, p), leg
+    lengths q (m), A and B (paper Eq. 7), det A, rank A, the kind ('regular', 'physical'
+    or 'chart'), the classification and the leg-plane residual (m, 0 on valid poses)."""
+
+    pose: kin.Pose
+    q: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    det_A: float
+    rank_A: int
+    kind: str
+    point: SingularPoint
+    leg_plane_residual: float
+
+
+def analyse_pose(mech: Mechanism, x, tol: Tolerances | None = None,
+                 what: str = "x is unreachable") -> PoseAnalysis:
+    """Pose, legs, Jacobians and singularity kind at one x.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (3,)
+        Output coordinates (rad; m for Config III's z).
+    tol : Tolerances, optional
+        ``tol.rank`` for rank A and the kind.
+    what : str
+        Opens the error message of an unreachable x.
+
+    Returns
+    -------
+    PoseAnalysis
+
+    Raises
+    ------
+    rrps.errors.InputError
+        x is outside the actuators' strokes (:func:`rrps.kinematics.check_stroke`).
+    """
+    x = np.asarray(x, float)
+    q = kin.check_stroke(mech, x, what)
+    A = kin.jacobian_A(mech, x)
+    sv = np.linalg.svd(A, compute_uv=False)
+    rank = int(np.sum(sv > (tol or TOLERANCES).rank * sv[0]))
+    info = classify(mech, x, tol=tol)
+    return PoseAnalysis(kin.pose(mech, x), q, A, kin.jacobian_B(q), float(np.linalg.det(A)),
+                        rank, "regular" if rank == 3 else info.kind, info,
+                        float(np.max(np.abs(kin.leg_plane_residual(mech, x)))))
 
 
 def path_taylor(mech: Mechanism, x0, direction, order: int = MAX_ORDER,
@@ -266,18 +340,6 @@ CLUSTER = TOLERANCES.cluster
 HALF_CAP = math.pi / 2
 
 
-def _refine_zero(mech: Mechanism, path: LinePath, s0: float, half: float,
-                 cluster: float = CLUSTER) -> tuple[float, int]:
-    """(s*, k): the zero of det A near s0 and its order k (0: no zero there).
-
-    The Taylor polynomial at s0 (degree MAX_ORDER) has, for a zero of order k, a cluster of
-    k roots near 0 (a multiple root splits under rounding): their count is the order and
-    their mean, far more accurate than any single one of them, the location.
-    """
-    r = 0.5 * half
-    ds, k = root_cluster(path_taylor(mech, path.x(s0), path.direction, radius=r), r,
-                         cluster * half)
-    return s0 + ds, k
 
 
 def root_cluster(c: np.ndarray, radius: float, window: float) -> tuple[float, int]:
@@ -327,6 +389,156 @@ def _refuse_singular_path(mech: Mechanism, path: LinePath, xs: np.ndarray, tol) 
                            "coordinate or fix this one elsewhere")
 
 
+@dataclass(frozen=True)
+class Along:
+    """A motion s -> x(s), s in [lo, hi], as the zero scanner (:func:`scan_zeros`) sees it.
+
+    Attributes
+    ----------
+    lo, hi : float
+        The range of s (a path coordinate, rad or m; or time, s).
+    x : callable
+        s (N,) -> poses (N, 3).
+    det : callable
+        s (N,) -> det A at x(s), (N,).
+    slope : callable
+        s (N,) -> d(det A)/ds, (N,).
+    taylor : callable
+        (s0, r) -> the Taylor coefficients of det A in powers of s - s0, from a Cauchy
+        circle of radius r (ascending, at least MAX_ORDER + 1 of them).
+    radius : callable
+        s0 -> that radius r; zeros within 2 ``tol.cluster`` r of each other are one
+        (``tol.cluster`` of the half-length on a line path, where r is half of it).
+    """
+
+    lo: float
+    hi: float
+    x: Callable
+    det: Callable
+    slope: Callable
+    taylor: Callable
+    radius: Callable
+
+
+def line_along(mech: Mechanism, path: LinePath, det: Callable | None = None) -> Along:
+    """The :class:`Along` of a one-coordinate path (s: the coordinate).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    path : LinePath
+    det : callable, optional
+        Poses (N, 3) -> det A (N,), if not the kinematics kernel's (the planner passes the
+        compiled kernel's, so that its knots sit on that kernel's zeros).
+
+    Returns
+    -------
+    Along
+        det A by the kinematics kernel, its Taylor coefficients by :func:`path_taylor` on
+        a circle of half the path's half-length (at most HALF_CAP / 2).
+    """
+    half = min(0.5 * (path.hi - path.lo), HALF_CAP)
+
+    def slope(v):
+        xs = path.x(v)
+        return kin.det_A_derivative(mech, xs, np.broadcast_to(path.direction, xs.shape))
+
+    det = det or (lambda xs: kin.det_A(mech, xs))
+    return Along(path.lo, path.hi, path.x, lambda v: det(path.x(v)), slope,
+                 lambda s0, r: path_taylor(mech, path.x(s0), path.direction, radius=r),
+                 lambda s0: 0.5 * half)
+
+
+def _candidates(al: Along, s: np.ndarray, d: np.ndarray) -> list[tuple[float, bool]]:
+    """Where det A may vanish: (s, located by a sign change of det A)."""
+    def f(v: float) -> float:
+        return float(al.det(np.array([v]))[0])
+
+    def fd(v: float) -> float:
+        return float(al.slope(np.array([v]))[0])
+
+    scale = float(np.max(np.abs(d)))
+    out = [(float(v), False) for v in s[d == 0.0]]
+    for j in np.nonzero(d[:-1] * d[1:] < 0)[0]:
+        if f(s[j]) * f(s[j + 1]) < 0:
+            out.append((brentq(f, s[j], s[j + 1], xtol=1e-15, rtol=1e-15, maxiter=200), True))
+        else:  # a sign change of rounding noise at a zero of even order
+            out.append((float(s[j] if abs(d[j]) < abs(d[j + 1]) else s[j + 1]), False))
+    dd = al.slope(s)
+    for j in np.nonzero(dd[:-1] * dd[1:] < 0)[0]:  # zeros of even order: |det A| minimal
+        if min(abs(d[j]), abs(d[j + 1])) > 1e-3 * scale:
+            continue
+        if fd(s[j]) * fd(s[j + 1]) < 0:
+            out.append((brentq(fd, s[j], s[j + 1], xtol=1e-15, rtol=1e-15, maxiter=200), False))
+        else:
+            out.append((float(s[j] if abs(d[j]) < abs(d[j + 1]) else s[j + 1]), False))
+    return sorted(out)
+
+
+def scan_zeros(al: Along, samples: int = 4001, tol: Tolerances | None = None,
+               skip: Callable[[float], bool] | None = None,
+               max_located: int | None = None) -> list[tuple[float, int]]:
+    """Every zero of det A along a motion, with its order: rrps' one zero scanner (used by
+    :func:`find_singularities`, the planner's check of its motions and the report).
+
+    Parameters
+    ----------
+    al : Along
+        The motion.
+    samples : int
+        Grid points of the scan over [lo, hi].
+    tol : Tolerances, optional
+        ``tol.cluster`` (see :class:`Along`); default :data:`rrps.config.TOLERANCES`.
+    skip : callable, optional
+        s -> True for candidates to leave out (the planner's own knots).
+    max_located : int, optional
+        Locate at most this many; the rest are returned at their grid point, order 0.
+
+    Returns
+    -------
+    list of (float, int)
+        (s, order) in increasing s.
+
+    Notes
+    -----
+    Candidates: grid points where det A is exactly 0, sign changes of det A and, for zeros
+    of even order, sign changes of d(det A)/ds where |det A| < 1e-3 max|det A|. The order
+    is the number of roots of the Taylor polynomial of det A in the cluster window
+    (:func:`root_cluster`); a simple zero is located by Brent's method on det A (to
+    1e-15), any other by the cluster's mean (Brent's root of a flat multiple zero is off
+    by rounding^(1/k)). A candidate with no root in its
+    window, or with |det A| > 1e-9 max|det A| at the zero, is not a zero.
+    """
+    tol = tol or TOLERANCES
+    s = np.linspace(al.lo, al.hi, samples)
+    d = al.det(s)
+    scale = float(np.max(np.abs(d)))
+    found: list[tuple[float, int]] = []
+    for c, bracketed in _candidates(al, s, d):
+        if skip is not None and skip(c):
+            continue
+        r = al.radius(c)
+        window = 2 * tol.cluster * r
+        if found and abs(c - found[-1][0]) < window:
+            continue
+        if max_located is not None and len(found) >= max_located:
+            found.append((c, 0))
+            continue
+        ds, k = root_cluster(al.taylor(c, r), r, window)
+        s_star = c if bracketed and k == 1 else c + ds  # Brent is exact at simple zeros
+        if k == 0 or abs(float(al.det(np.array([s_star]))[0])) > 1e-9 * scale:
+            continue
+        if not al.lo - 1e-12 <= s_star <= al.hi + 1e-12:
+            continue
+        if found and abs(s_star - found[-1][0]) < window:
+            continue
+        if abs(s_star) < 2e-13 * r:
+            s_star = 0.0  # below the location's accuracy: print 0, not -1e-17
+        found.append((s_star, k))
+    return found
+
+
 def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001,
                        tol: Tolerances | None = None) -> list[SingularPoint]:
     """Every zero of det A along a one-coordinate path, with its order, null vector and kind.
@@ -355,54 +567,11 @@ def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001,
 
     Notes
     -----
-    Candidates: grid points where det A is exactly 0, sign changes of det A (refined by
-    Brent's method) and, for zeros of even order, sign changes of d(det A)/ds where
-    |det A| < 1e-3 max|det A|. Each candidate's order and location come from the Taylor
-    polynomial of det A there (Cauchy's formula, :func:`path_taylor`).
+    :func:`scan_zeros` on :func:`line_along`, then :func:`classify` at each zero.
     """
     tol = tol or TOLERANCES
-    s = np.linspace(path.lo, path.hi, samples)
-    xs = path.x(s)
-    d = kin.det_A(mech, xs)
-    scale = float(np.max(np.abs(d)))
-    _refuse_singular_path(mech, path, xs, tol)
-    e = np.broadcast_to(path.direction, xs.shape)
-    dd = kin.det_A_derivative(mech, xs, e)
-
-    def f(v: float) -> float:
-        return float(kin.det_A(mech, path.x(v)))
-
-    def fd(v: float) -> float:
-        return float(kin.det_A_derivative(mech, path.x(v), path.direction))
-
-    cands: list[float] = [float(v) for v in s[d == 0.0]]
-    for j in np.nonzero(d[:-1] * d[1:] < 0)[0]:
-        if f(s[j]) * f(s[j + 1]) < 0:
-            cands.append(brentq(f, s[j], s[j + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
-        else:  # a sign change of rounding noise at a zero of even order
-            cands.append(float(s[j] if abs(d[j]) < abs(d[j + 1]) else s[j + 1]))
-    for j in np.nonzero(dd[:-1] * dd[1:] < 0)[0]:
-        if min(abs(d[j]), abs(d[j + 1])) > 1e-3 * scale:
-            continue
-        if fd(s[j]) * fd(s[j + 1]) < 0:
-            cands.append(brentq(fd, s[j], s[j + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
-        else:
-            cands.append(float(s[j] if abs(d[j]) < abs(d[j + 1]) else s[j + 1]))
-    half = min(0.5 * (path.hi - path.lo), HALF_CAP)
-    found: list[tuple[float, int]] = []
-    for c in sorted(cands):
-        if found and abs(c - found[-1][0]) < tol.cluster * half:
-            continue
-        s_star, k = _refine_zero(mech, path, c, half, tol.cluster)
-        if k == 0 or abs(f(s_star)) > 1e-9 * scale:
-            continue
-        if not path.lo - 1e-12 <= s_star <= path.hi + 1e-12:
-            continue
-        if found and abs(s_star - found[-1][0]) < tol.cluster * half:
-            continue
-        if abs(s_star) < 1e-13 * half:
-            s_star = 0.0  # below the location's accuracy: print 0, not -1e-17
-        found.append((s_star, k))
+    _refuse_singular_path(mech, path, path.x(np.linspace(path.lo, path.hi, samples)), tol)
+    found = scan_zeros(line_along(mech, path), samples, tol)
     return [classify(mech, path.x(v), order=k, value=v, tol=tol) for v, k in found]
 
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from rrps import dynamics as dyn
 from rrps import kinematics as kin
+from rrps import mechanics as core
 from rrps.model import Mechanism
 from rrps.config import TOLERANCES
 
@@ -166,6 +167,11 @@ def _load(mech: Mechanism, x_ref=None, timestep: float = TIMESTEP) -> _Model:
     return _Model(model, q_ref, frames, np.asarray(x_ref, float))
 
 
+def _rows(flat: np.ndarray):
+    """Rows of (N, 9) row-major matrices as component arrays (:mod:`rrps.mechanics`)."""
+    return [[flat[:, 3 * i + j] for j in range(3)] for i in range(3)]
+
+
 def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
     """MuJoCo's state of its tree for the motion samples.
 
@@ -193,33 +199,25 @@ def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
     qpos = np.zeros((N, model.nq))
     qvel = np.zeros((N, model.nv))
     qacc = np.zeros((N, model.nv))
-    R = c[:, 3:12].reshape(N, 3, 3)
-    Rd = cd[:, 3:12].reshape(N, 3, 3)
-    Rdd = cdd[:, 3:12].reshape(N, 3, 3)
-
-    def vee(W):
-        return 0.5 * np.stack([W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0],
-                               W[:, 1, 0] - W[:, 0, 1]], axis=1)
-
-    RT = np.swapaxes(R, 1, 2)
+    R, Rd, Rdd = (_rows(a[:, 3:12]) for a in (c, cd, cdd))
     jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "platform")
     qa, va = model.jnt_qposadr[jid], model.jnt_dofadr[jid]
     qpos[:, qa:qa + 3] = c[:, 0:3]
+    Rn = c[:, 3:12].reshape(N, 3, 3)
     for n in range(N):
-        mujoco.mju_mat2Quat(qpos[n, qa + 3:qa + 7], np.ascontiguousarray(R[n]).ravel())
+        mujoco.mju_mat2Quat(qpos[n, qa + 3:qa + 7], np.ascontiguousarray(Rn[n]).ravel())
+    # MuJoCo's free-joint angular velocity is in the local (body) frame
     qvel[:, va:va + 3] = cd[:, 0:3]
-    qvel[:, va + 3:va + 6] = vee(RT @ Rd)  # MuJoCo: free-joint angular velocity, local frame
+    qvel[:, va + 3:va + 6] = np.stack(core.vee_RtM(R, Rd), axis=1)
     qacc[:, va:va + 3] = cdd[:, 0:3]
-    qacc[:, va + 3:va + 6] = vee(RT @ Rdd)
+    qacc[:, va + 3:va + 6] = np.stack(core.vee_RtM(R, Rdd), axis=1)
     for i in range(3):
         sl = slice(12 + 3 * i, 15 + 3 * i)
-        L, Ld, Ldd = c[:, sl], cd[:, sl], cdd[:, sl]
-        q = np.linalg.norm(L, axis=1)
-        u = L / q[:, None]
-        qd = np.sum(u * Ld, axis=1)
-        qdd = (np.sum(Ld * Ld, axis=1) - qd ** 2 + np.sum(L * Ldd, axis=1)) / q
-        w = np.cross(L, Ld) / (q ** 2)[:, None]
-        al = np.cross(L, Ldd) / (q ** 2)[:, None] - 2 * (qd / q)[:, None] * w
+        L, Ld, Ldd = c[:, sl].T, cd[:, sl].T, cdd[:, sl].T
+        q = np.sqrt(core.dot(L, L))
+        mo = core.leg_motion(L, Ld, Ldd, q, 0.0, 0.0)
+        qd, qdd = mo.qd, mo.qdd
+        u, w, al = (np.stack(v, axis=1) for v in (mo.u, mo.omega, mo.alpha))
         t = mech.t_axes[i]
         u0 = m.frames[i][:, 2]
         ang = np.arctan2(np.cross(u0, u) @ t, u @ u0)

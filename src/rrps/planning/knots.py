@@ -16,11 +16,13 @@ import numpy as np
 from rrps import crossing as cr
 from rrps.model import InputError, Mechanism
 from rrps.planning.settings import SNAP
-from rrps.singularity import CLUSTER, RANK_TOL, physical_measure, root_cluster
+from rrps.singularity import (CLUSTER, LinePath, classify, is_physical, line_along, root_cluster,
+                              scan_zeros)
 from rrps.trajectory import PolynomialMotion
-from rrps.config import TOLERANCES
+from rrps.config import Tolerances
 
-__all__ = ["Knot", "is_physical", "knot_kind", "path_knots", "single_dof_knots", "snap"]
+__all__ = ["Knot", "KNOT_SCAN", "knot_kind", "path_knots", "physical_knots", "single_dof_knots",
+           "snap"]
 
 
 @dataclass(frozen=True)
@@ -132,6 +134,47 @@ def single_dof_knots(fixed, index: int, positions, times, rates=None, accels=Non
                       wrap(jerks))
 
 
+#: grid points of :func:`physical_knots`' scan
+KNOT_SCAN = 2001
+
+
+def physical_knots(mech: Mechanism, path: LinePath, duration: float,
+                   tol: Tolerances | None = None) -> tuple[list[float], list[float]]:
+    """Knot positions on every physical singularity of a line path where det A changes sign,
+    with times proportional to the distance along it.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    path : LinePath
+        The path; its ends are the first and last knots.
+    duration : float
+        s, the time at the last knot.
+    tol : Tolerances, optional
+        ``tol.cluster`` and ``tol.rank`` (:func:`rrps.singularity.scan_zeros`, ``classify``).
+
+    Returns
+    -------
+    positions : list of float
+        The path coordinate at each knot (rad, or m).
+    times : list of float
+        s.
+
+    Notes
+    -----
+    The zeros are those of det A from the compiled kernel (:func:`rrps.crossing.evaluate`),
+    which the planner's conditions use, scanned on KNOT_SCAN points.
+    """
+    def det(xs):
+        return cr.evaluate(mech, xs, 0 * xs, 0 * xs).delta
+
+    zeros = scan_zeros(line_along(mech, path, det=det), KNOT_SCAN, tol)
+    vals = [v for v, k in zeros if k % 2 == 1 and is_physical(mech, path.x(v)[None], tol)[0]]
+    pos = [path.lo] + vals + [path.hi]
+    return pos, [duration * (v - path.lo) / (path.hi - path.lo) for v in pos]
+
+
 def snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, bool]:
     """The zero of det A along one coordinate within SNAP of a pose.
 
@@ -170,52 +213,20 @@ def snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, b
     return xs, k, abs(s) > 1e-12
 
 
-#: |sin theta| below this: the ZXZ or tilt chart degenerates (its only singular points)
-CHART_SIN = TOLERANCES.chart_sin
-
-
-def is_physical(mech: Mechanism, x, tol: float = RANK_TOL) -> np.ndarray:
-    """Whether each zero of det A at the poses x is physical.
-
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (n, 3)
-        Poses on det A = 0.
-    tol : float
-        The sigma ratio of J below which a zero is physical (near sin theta = 0).
-
-    Returns
-    -------
-    ndarray of bool, shape (n,)
-
-    Notes
-    -----
-    Both charts degenerate only at sin theta = 0; elsewhere E has full rank, so det A = 0
-    means J has lost rank (A = 2 diag(q) J_act E): physical, with no need to compute J.
-    Near sin theta = 0, J decides.
-    """
-    x = np.atleast_2d(x)
-    out = np.ones(len(x), bool)
-    near = np.abs(np.sin(x[:, 1])) < CHART_SIN
-    if np.any(near):
-        out[near] = physical_measure(mech, x[near]) < tol
-    return out
-
-
-def knot_kind(mech: Mechanism, x) -> str:
-    """The kind of a zero of det A at one pose.
+def knot_kind(mech: Mechanism, x, tol: Tolerances | None = None) -> str:
+    """The kind of a zero of det A at one pose (:func:`rrps.singularity.classify`).
 
     Parameters
     ----------
     mech : Mechanism
         Parameters and configuration.
     x : array_like, shape (3,)
+    tol : Tolerances, optional
+        ``tol.rank``; default :data:`rrps.config.TOLERANCES`.
 
     Returns
     -------
     str
         'physical' or 'chart'.
     """
-    return "physical" if is_physical(mech, np.asarray(x)[None])[0] else "chart"
+    return "physical" if is_physical(mech, np.asarray(x, float)[None], tol)[0] else "chart"

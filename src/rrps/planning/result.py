@@ -16,17 +16,18 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from rrps import crossing as cr
 from rrps.dynamics import InverseDynamics, inverse_dynamics
+from rrps.kinematics import det_A_derivative
 from rrps.model import Mechanism
-from rrps.planning.knots import Knot, is_physical
-from rrps.planning.settings import (MAX_LOCATED, PHYSICAL_TOL, REPORT_SAMPLES, SERIES_WINDOW)
+from rrps.planning.knots import Knot
+from rrps.planning.settings import MAX_LOCATED, REPORT_SAMPLES, SERIES_WINDOW
+from rrps.singularity import MAX_ORDER, Along, is_physical, scan_zeros
 from rrps.tables import csv_text
 
 __all__ = ["ORDERS", "CrossingResult", "OtherCrossing", "Plan", "PlanStatus", "forces",
-           "order_name", "other_crossings", "series_force"]
+           "motion_along", "order_name", "other_crossings", "series_force"]
 
 
 class PlanStatus(str, enum.Enum):
@@ -302,26 +303,36 @@ def series_force(tay: cr.Taylor, dt, bounded: bool) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- other zeros
-def _sign_changes(delta, t, singular_times) -> np.ndarray:
-    """Indices j where delta changes sign between t_j and t_j+1, or has a near-zero local
-    minimum of |delta|, away from the planned singular times."""
-    d = np.asarray(delta)
-    idx = list(np.nonzero(d[:-1] * d[1:] <= 0)[0])
-    a = np.abs(d)
-    scale = np.max(a) if len(a) else 1.0
-    loc = np.nonzero((a[1:-1] <= a[:-2]) & (a[1:-1] <= a[2:]) & (a[1:-1] < 1e-4 * scale))[0]
-    idx += list(loc + 1)
-    out = []
-    for j in sorted(set(idx)):
-        tj, tn = t[j], t[min(j + 1, len(t) - 1)]
-        if any(min(tj, tn) - 1e-9 <= ts <= max(tj, tn) + 1e-9 or abs(tj - ts) < 2 * (t[1] - t[0])
-               for ts in singular_times):
-            continue
-        out.append(j)
-    return np.array(out, int)
+def motion_along(mech, motion) -> Along:
+    """A planned motion as the zero scanner sees it (s: time, s).
+
+    Parameters
+    ----------
+    mech : Mechanism
+    motion : PolynomialMotion or PiecewiseMotion
+
+    Returns
+    -------
+    Along
+        delta(t) from the compiled kernel, its slope grad(det A) . x-dot, and its Taylor
+        coefficients on the circle of :func:`rrps.crossing.taylor_radius`.
+    """
+    def delta(tt):
+        x, xd, xdd = motion(np.atleast_1d(tt))
+        return cr.evaluate(mech, x, xd, xdd).delta
+
+    def slope(tt):
+        x, xd, _ = motion(np.atleast_1d(tt))
+        return det_A_derivative(mech, x, xd)
+
+    def taylor(t0, r):
+        return cr.motion_taylor(mech, motion.segment(t0), t0, order=MAX_ORDER, radius=r).delta
+
+    return Along(motion.t_start, motion.t_end, lambda tt: motion(np.atleast_1d(tt))[0], delta,
+                 slope, taylor, lambda t0: cr.taylor_radius(motion.segment(t0), t0))
 
 
-def other_crossings(mech, motion, singular_times) -> list[OtherCrossing]:
+def other_crossings(mech, motion, singular_times, tol=None) -> list[OtherCrossing]:
     """Every zero of det A on the motion away from the planned knots.
 
     Parameters
@@ -330,41 +341,24 @@ def other_crossings(mech, motion, singular_times) -> list[OtherCrossing]:
     motion : callable
     singular_times : sequence of float
         The planned crossings, s.
+    tol : Tolerances, optional
+        ``tol.cluster`` and ``tol.rank`` (:func:`rrps.singularity.scan_zeros`).
 
     Returns
     -------
     list of OtherCrossing
-        Located by Brent's method on delta(t), or the minimum of |delta| for zeros of
-        even order, with kind and order along the motion.
+        From :func:`rrps.singularity.scan_zeros` on REPORT_SAMPLES points, with kind and
+        order along the motion; beyond the first MAX_LOCATED, 'unclassified' at their grid
+        point.
     """
-    def delta(tt):
-        x, xd, xdd = motion(np.atleast_1d(tt))
-        return cr.evaluate(mech, x, xd, xdd).delta
-
-    t = np.linspace(motion.t_start, motion.t_end, REPORT_SAMPLES)
-    d = delta(t)
-    scale = float(np.max(np.abs(d)))
-    f = (lambda v: float(delta(v)[0]))
-    found = []
-    cand = _sign_changes(d, t, singular_times)
-    for j in cand[:MAX_LOCATED]:
-        a, b = t[max(j - 1, 0)], t[min(j + 1, len(t) - 1)]
-        if d[j] * d[min(j + 1, len(t) - 1)] < 0:
-            ts = brentq(f, t[j], t[j + 1], xtol=1e-14, rtol=1e-14)
-        else:
-            ts = minimize_scalar(lambda v: abs(f(v)), bounds=(a, b), method="bounded",
-                                 options={"xatol": 1e-12}).x
-            if abs(f(ts)) > 1e-8 * scale:
-                continue
-        if not found or abs(ts - found[-1]) >= 1e-6:
-            found.append(float(ts))
+    step = 2 * (motion.t_end - motion.t_start) / (REPORT_SAMPLES - 1)
+    zeros = scan_zeros(motion_along(mech, motion), REPORT_SAMPLES, tol,
+                       skip=lambda c: any(abs(c - ts) < step for ts in singular_times),
+                       max_located=MAX_LOCATED)
     out = []
-    for ts in found:
+    for ts, k in zeros:
         xs = motion(np.array([ts]))[0][0]
-        k = max(cr.motion_taylor(mech, motion.segment(ts), ts, order=8).order, 1)
-        kind = "physical" if is_physical(mech, xs[None], PHYSICAL_TOL)[0] else "chart"
-        out.append(OtherCrossing(ts, tuple(float(v) for v in xs), kind, k))
-    for j in cand[MAX_LOCATED:]:  # beyond the first MAX_LOCATED: the grid interval only
-        xs = motion(np.array([t[j]]))[0][0]
-        out.append(OtherCrossing(float(t[j]), tuple(float(v) for v in xs), "unclassified", 0))
+        kind = ("unclassified" if k == 0 else
+                "physical" if is_physical(mech, xs[None], tol)[0] else "chart")
+        out.append(OtherCrossing(float(ts), tuple(float(v) for v in xs), kind, k))
     return out

@@ -12,7 +12,7 @@ from rrps.singularity import COMPLEX_STEP
 from rrps.config import TOLERANCES
 
 __all__ = ["BOUND_REL", "COMPLEX_STEP", "FEASIBLE", "FINAL_REL", "GN_STOP", "MAX_LOCATED",
-           "PHYSICAL_TOL", "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "SERIES_ORDER",
+           "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "SERIES_ORDER",
            "SERIES_WINDOW", "SNAP"]
 
 #: a knot within this distance (rad, or m) of a zero of det A along its line is snapped to it
@@ -29,8 +29,6 @@ GN_STOP = 1e-3
 RANK_REL = 1e-5
 #: other zeros of det A located and classified one by one (the rest: grid interval only)
 MAX_LOCATED = 24
-#: a zero of det A away from the knots is physical when sigma_min/sigma_max of J is below
-PHYSICAL_TOL = TOLERANCES.physical_knot
 #: COMPLEX_STEP (imported above): the complex step for the derivatives of the compiled
 #: kernel, the same as the twist kernel's in :mod:`rrps.singularity` (exact to rounding)
 #: constraint rows count as met down to this (scaled, dimensionless) violation
