@@ -14,6 +14,8 @@ DOCUMENTED = {
     "rrps.kinematics": {"A_kernel", "as_batch", "batched", "bucket", "det3", "geom_arrays",
                         "legs_lists", "pad_rows", "pose_lists", "q_kernel", "unit_tangent"},
     "rrps.control": set(),
+    "rrps.protocol": set(),
+    "rrps.builtin": set(),
     "rrps.mechanics": {"adjugate_T_dot", "cofactor", "cross", "det3", "dot", "euler_torque",
                        "vee_RtM", "work"},
     "rrps.dynamics": {"config_vector", "second_order"},

@@ -5,9 +5,10 @@ import ast
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "rrps"
-STAGES = ["model", "mechanics", "kinematics", "symbolic", "singularity", "dynamics", "trajectory",
-          "crossing", "planning", "control", "verify", "paper", "plotting", "report", "cli"]
-SIDE = {"config", "errors", "io", "tables", "cluster", "_fast", "__init__", "__main__"}
+STAGES = ["model", "mechanics", "kinematics", "symbolic", "singularity", "dynamics", "builtin",
+          "trajectory", "crossing", "planning", "control", "verify", "paper", "plotting", "report", "cli"]
+SIDE = {"config", "errors", "io", "tables", "cluster", "_fast", "protocol", "__init__",
+        "__main__"}
 
 
 def _stage(name: str) -> str:

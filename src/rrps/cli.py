@@ -597,7 +597,6 @@ def _knot_times(times: str) -> list[float]:
 
 def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
     """(varied indices, knots) from the plan command's options (CLI units in, SI out)."""
-    from rrps import kinematics as kin
     from rrps.planning import path_knots
 
     idx = [_coord_index(mech, v, "vary") for v in vary]

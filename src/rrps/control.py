@@ -45,7 +45,7 @@ import numpy as np
 
 from rrps import kinematics as kin
 from rrps.crossing import evaluate
-from rrps.dynamics import inverse_dynamics
+from rrps.builtin import as_model
 from rrps.errors import BadValue
 from rrps.model import Mechanism
 
@@ -106,11 +106,11 @@ def actuator_inertia(mech: Mechanism, x, xd, xdd, h: float = 1e-6) -> np.ndarray
     n = len(x)
     e = np.concatenate([np.eye(3), -np.eye(3)]) * h  # (6, 3)
     s = (xdd[:, None, :] + e[None]).reshape(-1, 3)
-    tau = inverse_dynamics(mech, np.repeat(x, 6, 0), np.repeat(xd, 6, 0), s).tau
+    tau = as_model(mech).inverse_dynamics(np.repeat(x, 6, 0), np.repeat(xd, 6, 0), s).tau
     tau = tau.reshape(n, 6, 3)
     T = np.swapaxes((tau[:, :3] - tau[:, 3:]) / (2 * h), 1, 2)  # T[k, i, j] = dtau_i/dxdd_j
-    q = kin.inverse_kinematics(mech, x)
-    Jq = kin.jacobian_A(mech, x) / (2 * q[..., None])  # dq/dx
+    q = as_model(mech).inverse_kinematics(x)
+    Jq = as_model(mech).jacobian_A(x) / (2 * q[..., None])  # dq/dx
     M = T @ np.linalg.inv(Jq)
     return M[0] if single else M
 
@@ -130,8 +130,8 @@ def _inertia_schedule(ref: Reference):
     """(t (K,), M_q (K, 3, 3)) along the reference, singular instants left out."""
     t = np.linspace(0.0, ref.duration, SCHEDULE_POINTS)
     x, xd, xdd = ref.motion(t)
-    q = kin.inverse_kinematics(ref.mech, x)
-    keep = np.linalg.cond(kin.jacobian_A(ref.mech, x) / (2 * q[..., None])) <= SCHEDULE_COND
+    q = as_model(ref.mech).inverse_kinematics(x)
+    keep = np.linalg.cond(as_model(ref.mech).jacobian_A(x) / (2 * q[..., None])) <= SCHEDULE_COND
     return t[keep], actuator_inertia(ref.mech, x[keep], xd[keep], xdd[keep])
 
 
@@ -224,14 +224,14 @@ class Controller:
 
     def _computed(self, x, xd, xdd, xm, qd) -> np.ndarray:
         mech = self.ref.mech
-        qm = kin.inverse_kinematics(mech, xm)
-        Jq = kin.jacobian_A(mech, xm) / (2 * qm[:, None])
+        qm = as_model(mech).inverse_kinematics(xm)
+        Jq = as_model(mech).jacobian_A(xm) / (2 * qm[:, None])
         try:
             xdm = np.linalg.solve(Jq, qd)
         except np.linalg.LinAlgError:
             return np.full(3, np.nan)
         cmd = self._command(x, xd, xdd, xm, xdm)
-        return inverse_dynamics(mech, xm[None], xdm[None], cmd[None]).tau[0]
+        return as_model(mech).inverse_dynamics(xm[None], xdm[None], cmd[None]).tau[0]
 
     def _crossing(self, x, xd, xdd, xm, qd, ff) -> np.ndarray:
         """The damped least-squares computed force (see the module): tau = 2 q lambda,
@@ -310,6 +310,6 @@ def reference_from_motion(mech: Mechanism, motion, duration: float) -> Reference
         With the forces from the inverse dynamics.
     """
     def forces(t):
-        return inverse_dynamics(mech, *motion(np.asarray(t, float))).tau
+        return as_model(mech).inverse_dynamics(*motion(np.asarray(t, float))).tau
 
     return Reference(mech, motion, forces, (), float(duration))

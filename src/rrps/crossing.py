@@ -24,12 +24,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import NamedTuple
 
 import numpy as np
 
-from rrps.dynamics import inertia_parameters
-from rrps.model import ChartKind, InputError, Mechanism
+from rrps.builtin import as_model
+from rrps.model import InputError, Mechanism
+from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel
 from rrps.trajectory import PolynomialMotion
 from rrps.config import TOLERANCES
 
@@ -46,53 +46,29 @@ MET_REL = TOLERANCES.met_rel
 POINTS = 64
 
 
-def weight_force(mech: Mechanism) -> float:
+def weight_force(mech: Mechanism | MechanismModel) -> float:
     """The whole mechanism's weight: the force scale residuals are judged against.
 
     Parameters
     ----------
-    mech : Mechanism
-        Parameters and configuration.
+    mech : Mechanism or MechanismModel
+        The mechanism (:func:`rrps.builtin.as_model`).
 
     Returns
     -------
     float
         N.
     """
-    ip = inertia_parameters(mech)
-    return (ip["m_p"] + 3 * (ip["m_1"] + ip["m_2"])) * ip["g"]
+    return as_model(mech).weight_force()
 
 
-class KernelTerms(NamedTuple):
-    """The compiled kernel's outputs at N samples (:func:`evaluate`), by name."""
-
-    Wa: np.ndarray      #: (N, 3) the generalised forces W_a, N m or N
-    sigma: np.ndarray   #: (N, 3) adj(A)^T W_a
-    delta: np.ndarray   #: (N,) det A
-    q: np.ndarray       #: (N, 3) leg lengths, m
-    qd: np.ndarray      #: (N, 3) m/s
-    qdd: np.ndarray     #: (N, 3) m/s^2
-
-
-class KernelTermsA(NamedTuple):
-    """:class:`KernelTerms` and A (N, 3, 3)."""
-
-    Wa: np.ndarray
-    sigma: np.ndarray
-    delta: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-    A: np.ndarray
-
-
-def evaluate(mech: Mechanism, x, xd, xdd, with_A: bool = False):
+def evaluate(mech: Mechanism | MechanismModel, x, xd, xdd, with_A: bool = False):
     """W_a, sigma, delta, q and its rates (and A) at samples, from the compiled kernel.
 
     Parameters
     ----------
-    mech : Mechanism
-        Parameters and configuration.
+    mech : Mechanism or MechanismModel
+        The mechanism (:func:`rrps.builtin.as_model`).
     x, xd, xdd : array_like, shape (N, 3)
         A motion's samples (rad, m; per s; per s^2); complex samples give the
         holomorphic extension.
@@ -106,12 +82,7 @@ def evaluate(mech: Mechanism, x, xd, xdd, with_A: bool = False):
         (N, 3)[, A (N, 3, 3)] (:func:`rrps._fast.inverse_fast`); a tuple, by name or in
         that order.
     """
-    from rrps._fast import inverse_fast
-
-    out = inverse_fast(mech.geometry(), mech.chart_frame,
-                       mech.config.chart_kind is ChartKind.TILT,
-                       inertia_parameters(mech), x, xd, xdd, with_A)
-    return KernelTermsA(*out) if with_A else KernelTerms(*out)
+    return as_model(mech).terms(x, xd, xdd, with_A)
 
 
 @dataclass(frozen=True)
@@ -166,14 +137,15 @@ def taylor_radius(motion: PolynomialMotion, t_s: float) -> float:
     return r
 
 
-def motion_taylor(mech: Mechanism, motion: PolynomialMotion, t_s: float, order: int = 6,
+def motion_taylor(mech: Mechanism | MechanismModel, motion: PolynomialMotion, t_s: float,
+                  order: int = 6,
                   radius: float | None = None, points: int = POINTS) -> Taylor:
     """Taylor coefficients of delta, sigma, W_a and q at t_s along a motion.
 
     Parameters
     ----------
-    mech : Mechanism
-        Parameters and configuration.
+    mech : Mechanism or MechanismModel
+        The mechanism (:func:`rrps.builtin.as_model`).
     motion : PolynomialMotion
     t_s : float
         s.
@@ -259,13 +231,13 @@ class Condition:
         return "N" if self.power == 0 else ("N s" if self.power == 1 else f"N s^{self.power}")
 
 
-def null_vector(mech: Mechanism, x) -> np.ndarray:
+def null_vector(mech: Mechanism | MechanismModel, x) -> np.ndarray:
     """The unit n with A(x) n = 0 (paper Eq. 9).
 
     Parameters
     ----------
-    mech : Mechanism
-        Parameters and configuration.
+    mech : Mechanism or MechanismModel
+        The mechanism (:func:`rrps.builtin.as_model`).
     x : array_like, shape (3,)
 
     Returns
@@ -277,21 +249,21 @@ def null_vector(mech: Mechanism, x) -> np.ndarray:
 
 
 @lru_cache(maxsize=256)
-def _null_cached(mech: Mechanism, x: tuple) -> np.ndarray:
+def _null_cached(mech: Mechanism | MechanismModel, x: tuple) -> np.ndarray:
     z = np.zeros((1, 3))
     A = evaluate(mech, np.array([x]), z, z, with_A=True).A[0]
     _, _, vt = np.linalg.svd(A)
     return vt[-1]
 
 
-def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
+def conditions(mech: Mechanism | MechanismModel, tay: Taylor, rule: str, duration: float,
                x_s=None, k: int | None = None, tol=None) -> list[Condition]:
     """The crossing conditions at t_s with their residuals (see the module).
 
     Parameters
     ----------
-    mech : Mechanism
-        Parameters and configuration.
+    mech : Mechanism or MechanismModel
+        The mechanism (:func:`rrps.builtin.as_model`).
     tay : Taylor
         The Taylor coefficients at t_s (:func:`motion_taylor`).
     rule : {'general', 'paper'}
@@ -330,7 +302,7 @@ def conditions(mech: Mechanism, tay: Taylor, rule: str, duration: float,
     if x_s is None:
         raise InputError("x_s is out of range: the paper's rule needs the singular pose")
     w = float(null_vector(mech, x_s) @ tay.W_a[0])
-    scale = met_rel * Fw * mech.params.b
+    scale = met_rel * Fw * as_model(mech).length_scale
     out = [Condition("Eq. 14: n^T W_a(t_s) = 0", abs(w), 0, scale, values=(w,)),
            sigma_cond("Eq. 18: sigma(t_s) = 0", 0)]
     if len(tay.sigma) > 1:

@@ -24,11 +24,12 @@ from rrps.errors import InputError, SingularPose
 from rrps.model import ChartKind, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, Tolerances
+from rrps.protocol import complex_step_gradient, sigma_ratio
 
-__all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singularities", "is_physical", "line_along",
-           "LinePath", "MapData", "orientation_map", "path_taylor", "physical_det",
-           "physical_det_gradient", "physical_measure", "PoseAnalysis", "root_cluster",
-           "scan_zeros",
+__all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singularities",
+           "is_physical", "line_along", "line_taylor", "LinePath", "MapData", "orientation_map",
+           "path_taylor", "physical_det", "physical_det_gradient", "physical_measure",
+           "PoseAnalysis", "root_cluster", "scaled_twist_jacobian", "scan_zeros",
            "SingularPoint", "tetra_coordinates", "tetra_vertices", "workspace_map"]
 
 #: relative smallest singular value below which J (or A, or E) counts as rank-deficient
@@ -102,7 +103,22 @@ def _signed_unit(v: np.ndarray) -> np.ndarray:
     return np.where(np.abs(v) < 1e-13, 0.0, v)
 
 
-def _scaled_twist(mech: Mechanism, x) -> np.ndarray:
+def scaled_twist_jacobian(mech: Mechanism, x) -> np.ndarray:
+    """The chart-free twist Jacobian J with omega scaled by b: dimensionless columns.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    x : array_like, shape (..., 3)
+        Output coordinates (rad; m for Config III's z); complex x gives the holomorphic
+        extension.
+
+    Returns
+    -------
+    ndarray, shape (..., 6, 6)
+        :func:`rrps.kinematics.twist_jacobian` with its omega columns divided by b.
+    """
     J = kin.twist_jacobian(mech, x).copy()
     J[..., :3] /= mech.params.b  # omega scaled by the platform radius: dimensionless columns
     return J
@@ -123,8 +139,7 @@ def physical_measure(mech: Mechanism, x) -> np.ndarray:
     ndarray, shape (...)
         Zero exactly at physical Type-2 singularities.
     """
-    s = np.linalg.svd(_scaled_twist(mech, x), compute_uv=False)
-    return s[..., -1] / s[..., 0]
+    return sigma_ratio(scaled_twist_jacobian(mech, x))
 
 
 def is_physical(mech: Mechanism, x, tol: Tolerances | None = None) -> np.ndarray:
@@ -161,11 +176,7 @@ def physical_det(mech: Mechanism, x) -> np.ndarray:
     -------
     ndarray, shape (...)
     """
-    return np.linalg.det(_scaled_twist(mech, x))
-
-
-#: complex step for :func:`physical_det_gradient` (exact to rounding: no subtraction)
-COMPLEX_STEP = 1e-20
+    return np.linalg.det(scaled_twist_jacobian(mech, x))
 
 
 def physical_det_gradient(mech: Mechanism, x) -> tuple[np.ndarray, np.ndarray]:
@@ -181,15 +192,9 @@ def physical_det_gradient(mech: Mechanism, x) -> tuple[np.ndarray, np.ndarray]:
     -------
     D : ndarray, shape (N,)
     dD_dx : ndarray, shape (N, 3)
-        Exact to rounding (no subtraction).
+        Exact to rounding (no subtraction; :func:`rrps.protocol.complex_step_gradient`).
     """
-    x = np.atleast_2d(np.asarray(x, float))
-    n = len(x)
-    X = np.repeat(x[None], 4, axis=0).astype(complex)
-    for j in range(3):
-        X[j + 1, :, j] += 1j * COMPLEX_STEP
-    D = physical_det(mech, X.reshape(-1, 3)).reshape(4, n)
-    return np.real(D[0]), (np.imag(D[1:]) / COMPLEX_STEP).T
+    return complex_step_gradient(lambda X: physical_det(mech, X), x)
 
 
 def _chart_measure(mech: Mechanism, x) -> float:
@@ -231,7 +236,7 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
     physical = bool(is_physical(mech, x, tol))
     null_twist: tuple[float, ...] = ()
     if physical:
-        _, _, vtJ = np.linalg.svd(_scaled_twist(mech, x))
+        _, _, vtJ = np.linalg.svd(scaled_twist_jacobian(mech, x))
         null_twist = tuple(float(c) for c in _signed_unit(vtJ[-1]))
     return SingularPoint(
         value=float(x[0] if value is None else value),
@@ -325,10 +330,29 @@ def path_taylor(mech: Mechanism, x0, direction, order: int = MAX_ORDER,
     det A along a line is entire in s, so the aliasing error falls like
     radius^points / points!; the rounding error is about 1e-16 max|det A| / radius^k.
     """
-    m = np.arange(points)
-    z = radius * np.exp(2j * np.pi * m / points)
+    return line_taylor(lambda xs: kin.det_A_complex(mech, xs), x0, direction, order, radius,
+                       points)
+
+
+def line_taylor(det, x0, direction, order: int = MAX_ORDER, radius: float = 0.5,
+                points: int = 64) -> np.ndarray:
+    """Taylor coefficients of any det along a line (:func:`path_taylor`'s formula).
+
+    Parameters
+    ----------
+    det : callable
+        Complex poses (M, n) -> complex det A (M,), holomorphic.
+    x0, direction : array_like, shape (n,)
+    order, radius, points
+        As in :func:`path_taylor`.
+
+    Returns
+    -------
+    ndarray, shape (order + 1,)
+    """
+    z = radius * np.exp(2j * np.pi * np.arange(points) / points)
     xs = np.asarray(x0, dtype=complex)[None, :] + z[:, None] * np.asarray(direction, float)
-    c = np.fft.fft(kin.det_A_complex(mech, xs)) / points
+    c = np.fft.fft(det(xs)) / points
     return np.real(c[: order + 1]) / radius ** np.arange(order + 1)
 
 
@@ -420,13 +444,14 @@ class Along:
     radius: Callable
 
 
-def line_along(mech: Mechanism, path: LinePath, det: Callable | None = None) -> Along:
+def line_along(mech, path: LinePath, det: Callable | None = None) -> Along:
     """The :class:`Along` of a one-coordinate path (s: the coordinate).
 
     Parameters
     ----------
-    mech : Mechanism
-        Parameters and configuration.
+    mech : Mechanism or rrps.protocol.MechanismModel
+        A Mechanism (its kinematics kernels) or any model (its ``det_A`` and
+        ``det_A_derivative``).
     path : LinePath
     det : callable, optional
         Poses (N, 3) -> det A (N,), if not the kinematics kernel's (the planner passes the
@@ -439,14 +464,20 @@ def line_along(mech: Mechanism, path: LinePath, det: Callable | None = None) -> 
         a circle of half the path's half-length (at most HALF_CAP / 2).
     """
     half = min(0.5 * (path.hi - path.lo), HALF_CAP)
+    if isinstance(mech, Mechanism):
+        det_any = (lambda xs: kin.det_A_complex(mech, xs) if np.iscomplexobj(xs)
+                   else kin.det_A(mech, xs))
+        deriv = (lambda xs, e: kin.det_A_derivative(mech, xs, e))
+    else:
+        det_any, deriv = mech.det_A, mech.det_A_derivative
 
     def slope(v):
         xs = path.x(v)
-        return kin.det_A_derivative(mech, xs, np.broadcast_to(path.direction, xs.shape))
+        return deriv(xs, np.broadcast_to(path.direction, xs.shape))
 
-    det = det or (lambda xs: kin.det_A(mech, xs))
+    det = det or det_any
     return Along(path.lo, path.hi, path.x, lambda v: det(path.x(v)), slope,
-                 lambda s0, r: path_taylor(mech, path.x(s0), path.direction, radius=r),
+                 lambda s0, r: line_taylor(det_any, path.x(s0), path.direction, radius=r),
                  lambda s0: 0.5 * half)
 
 

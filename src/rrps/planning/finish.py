@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 from rrps import crossing as cr
+from rrps.builtin import as_model
 from rrps.planning.knots import Knot
 from rrps.planning.result import (CrossingResult, Plan, PlanStatus, forces, order_name,
                                   other_crossings)
@@ -16,7 +17,7 @@ from rrps.planning.settings import BOUND_REL, FINAL_REL, REPORT_SAMPLES, SERIES_
 __all__ = ["finish"]
 
 def _entry_name(mech, r, c) -> str:
-    return f"{order_name(r)} {mech.config.coordinate_names[c]}"
+    return f"{order_name(r)} {as_model(mech).coordinate_names[c]}"
 
 
 def _crossing(ctx, motion, s, jet, T, notes):
@@ -49,19 +50,20 @@ def _crossing(ctx, motion, s, jet, T, notes):
 
 def _checks(ctx, samples, notes) -> tuple[bool, bool, bool]:
     """(stroke, bounds, limits) met on the fine samples, with notes where not."""
-    p = ctx.mech.params
-    eps = FINAL_REL * (p.q_max - p.q_min)
-    stroke = bool(np.all((samples.q >= p.q_min - eps) & (samples.q <= p.q_max + eps)))
+    model = as_model(ctx.mech)
+    q_min, q_max = model.stroke
+    eps = FINAL_REL * (q_max - q_min)
+    stroke = bool(np.all((samples.q >= q_min - eps) & (samples.q <= q_max + eps)))
     if not stroke:
-        notes.append(f"the legs leave their stroke [{p.q_min:g}, {p.q_max:g}] m on this motion")
-    names = ctx.mech.config.coordinate_names
+        notes.append(f"the legs leave their stroke [{q_min:g}, {q_max:g}] m on this motion")
+    names = model.coordinate_names
     inside = True
     for c, (lo, hi) in ctx.bounds.items():
         tol = BOUND_REL * (hi - lo)
         x = samples.x[:, c]
         if np.min(x) < lo - tol or np.max(x) > hi + tol:
             inside = False
-            unit = "m" if names[c] == "z" else "rad"
+            unit = model.coordinate_units[c]
             notes.append(f"{names[c]} leaves its bounds [{lo:.6g}, {hi:.6g}] {unit} (reaches "
                          f"{np.min(x):.6g} to {np.max(x):.6g} {unit})")
     within = True
@@ -151,7 +153,7 @@ def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
     pl = Plan(mech, motion, lay.family, tuple(knots), tuple(crossings), tuple(others),
               samples, tau_max, ctx.rule, stroke, status, np.asarray(static, float), info,
               objective, ctx.limits.to_dict(),
-              {mech.config.coordinate_names[c]: list(b) for c, b in ctx.bounds.items()},
+              {as_model(mech).coordinate_names[c]: list(b) for c, b in ctx.bounds.items()},
               tuple(notes), singular)
     return replace(pl, notes=pl.notes + tuple(_practical(pl)))
 

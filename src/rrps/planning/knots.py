@@ -16,8 +16,9 @@ import numpy as np
 from rrps import crossing as cr
 from rrps.model import InputError, Mechanism
 from rrps.planning.settings import SNAP
-from rrps.singularity import (CLUSTER, LinePath, classify, is_physical, line_along, root_cluster,
-                              scan_zeros)
+from rrps.builtin import as_model
+from rrps.protocol import is_physical
+from rrps.singularity import CLUSTER, LinePath, line_along, root_cluster, scan_zeros
 from rrps.trajectory import PolynomialMotion
 from rrps.config import Tolerances
 
@@ -169,8 +170,9 @@ def physical_knots(mech: Mechanism, path: LinePath, duration: float,
     def det(xs):
         return cr.evaluate(mech, xs, 0 * xs, 0 * xs).delta
 
-    zeros = scan_zeros(line_along(mech, path, det=det), KNOT_SCAN, tol)
-    vals = [v for v, k in zeros if k % 2 == 1 and is_physical(mech, path.x(v)[None], tol)[0]]
+    model = as_model(mech)
+    zeros = scan_zeros(line_along(model, path, det=det), KNOT_SCAN, tol)
+    vals = [v for v, k in zeros if k % 2 == 1 and is_physical(model, path.x(v)[None], tol)[0]]
     pos = [path.lo] + vals + [path.hi]
     return pos, [duration * (v - path.lo) / (path.hi - path.lo) for v in pos]
 
@@ -229,4 +231,5 @@ def knot_kind(mech: Mechanism, x, tol: Tolerances | None = None) -> str:
     str
         'physical' or 'chart'.
     """
-    return "physical" if is_physical(mech, np.asarray(x, float)[None], tol)[0] else "chart"
+    return ("physical" if is_physical(as_model(mech), np.asarray(x, float)[None], tol)[0]
+            else "chart")

@@ -17,8 +17,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from rrps import crossing as cr
-from rrps import kinematics as kin
-from rrps.dynamics import inverse_dynamics
+from rrps.builtin import as_model
 from rrps.model import InputError, Mechanism
 from rrps.planning.conditions import (Site, classify_dependence, jet_order, refuse_broken,
                                       solve_site)
@@ -29,7 +28,7 @@ from rrps.planning.result import Plan, PlanStatus
 from rrps.planning.settings import PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
 from rrps.planning.finish import finish
-from rrps.singularity import physical_det
+from rrps.protocol import physical_det
 
 __all__ = ["OBJECTIVES", "plan", "problems"]
 
@@ -109,8 +108,8 @@ def _sites(mech, knots, varied, vmask, rule, family, duration, notes):
         if not kpath:
             continue
         if moved:
-            name = mech.config.coordinate_names[varied[0]]
-            unit = "m" if name == "z" else "rad"
+            model = as_model(mech)
+            name, unit = model.coordinate_names[varied[0]], model.coordinate_units[varied[0]]
             notes.append(f"knot {i} (t = {kn.t:g} s) moved onto the zero of det A: "
                          f"{name} = {xs[varied[0]]:.10g} {unit} "
                          f"(given {x[varied[0]]:.10g} {unit})")
@@ -132,7 +131,7 @@ def _sites(mech, knots, varied, vmask, rule, family, duration, notes):
 def _bounds(mech, knots, varied, given) -> dict:
     """{coordinate: (lo, hi)}: the range the knots span, or the user's (which must hold
     every knot)."""
-    names = mech.config.coordinate_names
+    names = as_model(mech).coordinate_names
     out = {}
     for c in varied:
         vals = [k.x[c] for k in knots]
@@ -157,7 +156,7 @@ def _static(mech, knots) -> np.ndarray:
     """max |tau| per leg at rest at the first and last knots, N (3,)."""
     x = np.array([knots[0].x, knots[-1].x], float)
     z = np.zeros_like(x)
-    return np.max(np.abs(inverse_dynamics(mech, x, z, z).tau), axis=0)
+    return np.max(np.abs(as_model(mech).inverse_dynamics(x, z, z).tau), axis=0)
 
 
 def _check_given(ctx: _Context, force: bool, duration: float) -> bool:
@@ -177,7 +176,7 @@ def _check_given(ctx: _Context, force: bool, duration: float) -> bool:
 def _clearance_reference(mech, knots, sites, margin: float) -> tuple[float, float, list]:
     """(sign of det J at the first knot, |det J| scale at the knots, notes)."""
     on_site = {s.index for s in sites}
-    D = physical_det(mech, np.array([k.x for k in knots], float))
+    D = physical_det(as_model(mech), np.array([k.x for k in knots], float))
     Dref = float(np.max(np.abs([d for i, d in enumerate(D) if i not in on_site])))
     notes, side = [], float(np.sign(D[0]) or 1.0)
     flips = 0
@@ -337,8 +336,8 @@ def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "s
         Bad input, or fixed values that break a condition (unless ``force``);
         :class:`rrps.errors.Unreachable` for a knot outside the stroke.
     """
-    kin.check_stroke(mech, np.array([k.x for k in knots], float),
-                     "knot {row}: the pose is outside the workspace")
+    as_model(mech).check_stroke(np.array([k.x for k in knots], float),
+                                "knot {row}: the pose is outside the workspace")
     with np.errstate(all="ignore"):  # non-finite trial points are handled as violations
         return _plan(mech, knots, varied, rule, family, objective, limits, bounds, force,
                      optimise, free_ts, max_duration, solver, settings)

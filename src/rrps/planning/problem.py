@@ -29,7 +29,8 @@ from rrps import crossing as cr
 from rrps.planning.conditions import relevant_rows, sensitivity, solve_site
 from rrps.planning.families import CHOICE, DEP, Layout, coefficient_basis, sample_basis
 from rrps.planning.settings import COMPLEX_STEP, FEASIBLE, PlannerSettings
-from rrps.singularity import physical_det, physical_det_gradient
+from rrps.builtin import as_model
+from rrps.protocol import physical_det, physical_det_gradient
 
 __all__ = ["Limits", "Problem", "kernel_with_gradient"]
 
@@ -239,9 +240,9 @@ class Problem:
             self.mech, samp[0], samp[1], samp[2], grad)
         din = np.concatenate([dsamp[0], dsamp[1], dsamp[2]], axis=1)  # (N, 9, nu)
         if grad:
-            D, dD = physical_det_gradient(self.mech, samp[0])
+            D, dD = physical_det_gradient(as_model(self.mech), samp[0])
         else:
-            D, dD = physical_det(self.mech, samp[0]), np.zeros((len(samp[0]), 3))
+            D, dD = physical_det(as_model(self.mech), samp[0]), np.zeros((len(samp[0]), 3))
             Jt = Jq = Jqd = Jqdd = np.zeros((len(samp[0]), 3, 9))
         ev = dict(v=v, conds=conds, x=samp[0], dx=dsamp[0], xdd=samp[2], dxdd=dsamp[2], tau=tau,
                   extremes=self._extremes(vf, dvu),
@@ -314,20 +315,20 @@ class Problem:
                 G.append(np.concatenate(grads) / scale)
             groups[name] = slice(start, start + len(g[-1]))
 
-        p = self.mech.params
+        q_min, q_max = as_model(self.mech).stroke
         tau, dtau = ev["tau"], ev["dtau"]
         n = np.arange(len(self.t))
         if self.objective in ("peak", "smooth"):
             s = (w[nu] if self.objective == "peak" else self.cap) * self.F0
             add("peak", s - tau, -dtau, s + tau, dtau, self.F0)
         i_lo, i_hi = np.argmin(ev["q"], axis=1), np.argmax(ev["q"], axis=1)
-        add("stroke", ev["q"][n, i_lo] - p.q_min, ev["dq"][n, i_lo], p.q_max - ev["q"][n, i_hi],
-            -ev["dq"][n, i_hi], p.q_max - p.q_min)
+        add("stroke", ev["q"][n, i_lo] - q_min, ev["dq"][n, i_lo], q_max - ev["q"][n, i_hi],
+            -ev["dq"][n, i_hi], q_max - q_min)
         sg = self._signs / self.Dref
         add("clearance", sg * ev["D"] - self._margin, sg[:, None] * ev["dD"])
         for c, (lo, hi) in self.bounds.items():
             (mn, dmn), (mx, dmx) = ev["extremes"][c]
-            add(f"bounds {self.mech.config.coordinate_names[c]}", mn - lo, dmn, hi - mx, -dmx,
+            add(f"bounds {as_model(self.mech).coordinate_names[c]}", mn - lo, dmn, hi - mx, -dmx,
                 max(hi - lo, 1e-9))
         for name, lim, f in (("limit q-dot", self.limits.qd, "qd"),
                              ("limit q-ddot", self.limits.qdd, "qdd"),

@@ -12,18 +12,18 @@ condition, planned anyway with ``force``).
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from rrps import crossing as cr
-from rrps.dynamics import InverseDynamics, inverse_dynamics
-from rrps.kinematics import det_A_derivative
+from rrps.builtin import as_model
+from rrps.dynamics import InverseDynamics
 from rrps.model import Mechanism
 from rrps.planning.knots import Knot
 from rrps.planning.settings import MAX_LOCATED, REPORT_SAMPLES, SERIES_WINDOW
-from rrps.singularity import MAX_ORDER, Along, is_physical, scan_zeros
+from rrps.protocol import is_physical
+from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text
 
 __all__ = ["ORDERS", "CrossingResult", "OtherCrossing", "Plan", "PlanStatus", "forces",
@@ -152,7 +152,7 @@ class Plan:
         only): ascending powers of t. ``piecewise``: every family, {'breakpoints',
         'coefficients' [segment][moving coordinate][power]} in powers of t - breakpoint.
         Unbounded values are null."""
-        names = self.mech.config.coordinate_names
+        names = as_model(self.mech).coordinate_names
         varied = tuple(varied)
         val = (lambda row: float(row[varied[0]]) if len(varied) == 1
                else {names[c]: float(row[c]) for c in varied})
@@ -161,12 +161,8 @@ class Plan:
         pw["coefficients"] = [[seg[c] for c in varied] for seg in pw["coefficients"]]
         pw["coordinates"] = [names[c] for c in varied]
         finite = bool(np.all(np.isfinite(self.tau_max)))
-        cfg = self.mech.config
         d = {
-            "mechanism": cfg.label(), "chart": cfg.chart,
-            "configuration": {"name": cfg.name, "alpha_deg": math.degrees(cfg.alpha),
-                              "beta_deg": math.degrees(cfg.beta), "chart": cfg.chart},
-            "params": dict(self.mech.params.__dict__),
+            **as_model(self.mech).describe(),
             "family": self.family, "rule": self.rule, "status": self.status.value,
             "degree": self.motion.degree, "duration_s": self.duration,
             "knots": [{"t": k.t, "x": [float(v) for v in k.x]} for k in self.knots],
@@ -255,7 +251,7 @@ def forces(mech: Mechanism, motion, t, singular: dict | None = None) -> InverseD
     """
     t = np.asarray(t, float)
     x, xd, xdd = motion(t)
-    res = inverse_dynamics(mech, x, xd, xdd, t=t)
+    res = as_model(mech).inverse_dynamics(x, xd, xdd, t=t)
     tau = res.tau.copy()
     for ts, (left, right, bounded) in (singular or {}).items():
         for tay, side in ((left, t < ts), (right, t >= ts)):
@@ -323,7 +319,7 @@ def motion_along(mech, motion) -> Along:
 
     def slope(tt):
         x, xd, _ = motion(np.atleast_1d(tt))
-        return det_A_derivative(mech, x, xd)
+        return as_model(mech).det_A_derivative(x, xd)
 
     def taylor(t0, r):
         return cr.motion_taylor(mech, motion.segment(t0), t0, order=MAX_ORDER, radius=r).delta
@@ -359,6 +355,6 @@ def other_crossings(mech, motion, singular_times, tol=None) -> list[OtherCrossin
     for ts, k in zeros:
         xs = motion(np.array([ts]))[0][0]
         kind = ("unclassified" if k == 0 else
-                "physical" if is_physical(mech, xs[None], tol)[0] else "chart")
+                "physical" if is_physical(as_model(mech), xs[None], tol)[0] else "chart")
         out.append(OtherCrossing(float(ts), tuple(float(v) for v in xs), kind, k))
     return out

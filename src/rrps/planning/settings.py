@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rrps.singularity import COMPLEX_STEP
+from rrps.protocol import COMPLEX_STEP
 from rrps.config import TOLERANCES
 
 __all__ = ["BOUND_REL", "COMPLEX_STEP", "FEASIBLE", "FINAL_REL", "GN_STOP", "MAX_LOCATED",

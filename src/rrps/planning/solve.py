@@ -29,6 +29,7 @@ import numpy as np
 from scipy.optimize import Bounds, NonlinearConstraint, minimize, nnls
 from scipy.stats import qmc
 
+from rrps.builtin import as_model
 from rrps.planning.problem import Problem
 from rrps.planning.result import order_name
 from rrps.planning.settings import FEASIBLE
@@ -278,7 +279,7 @@ def choice_names(prob: Problem) -> list[str]:
     out = []
     n = lay.jets.size
     te = lay.extra_times()
-    coords = prob.mech.config.coordinate_names
+    coords = as_model(prob.mech).coordinate_names
     for idx in prob.choice:
         if idx < n:
             k, r, c = np.unravel_index(idx, lay.jets.shape)

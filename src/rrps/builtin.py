@@ -1,0 +1,132 @@
+"""The 3-(rR)PS as a :class:`rrps.protocol.MechanismModel`: the one implementation rrps
+ships, in all three configurations.
+
+Each member delegates to the modules that define it: the compiled kernel
+(:mod:`rrps._fast`) for the generalised forces, the JAX kernels (:mod:`rrps.kinematics`,
+:mod:`rrps.dynamics`) for the kinematics and the inverse dynamics, and the twist Jacobian
+with omega scaled by b (:func:`rrps.singularity.scaled_twist_jacobian`) for the physical
+test. :func:`as_model` is how the later stages accept either a
+:class:`~rrps.model.Mechanism` or any other model.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from rrps import dynamics as dyn
+from rrps import kinematics as kin
+from rrps.model import ChartKind, Mechanism
+from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel
+from rrps.singularity import scaled_twist_jacobian
+
+__all__ = ["ThreeRRPS", "as_model"]
+
+
+class ThreeRRPS:
+    """A :class:`~rrps.model.Mechanism` seen through the protocol.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration.
+    """
+
+    def __init__(self, mech: Mechanism):
+        self.mech = mech
+        self.coordinate_names = tuple(mech.config.coordinate_names)
+        self.coordinate_units = ("rad", "rad", "m") if mech.config.chart_kind is \
+            ChartKind.TILT else ("rad", "rad", "rad")
+        self.stroke = (float(mech.params.q_min), float(mech.params.q_max))
+        self.length_scale = float(mech.params.b)
+        self._ip = dyn.inertia_parameters(mech)
+
+    def __repr__(self) -> str:
+        return f"ThreeRRPS({self.mech.config.label()})"
+
+    def weight_force(self) -> float:
+        """The whole mechanism's weight, N."""
+        ip = self._ip
+        return (ip["m_p"] + 3 * (ip["m_1"] + ip["m_2"])) * ip["g"]
+
+    def terms(self, x, xd, xdd, with_A: bool = False):
+        """W_a, sigma, delta, q and its rates (and A) from the compiled kernel
+        (:func:`rrps._fast.inverse_fast`); complex samples give the holomorphic extension."""
+        from rrps._fast import inverse_fast
+
+        m = self.mech
+        out = inverse_fast(m.geometry(), m.chart_frame, m.config.chart_kind is ChartKind.TILT,
+                           self._ip, x, xd, xdd, with_A)
+        return KernelTermsA(*out) if with_A else KernelTerms(*out)
+
+    def inverse_kinematics(self, x) -> np.ndarray:
+        """q(x), m (:func:`rrps.kinematics.inverse_kinematics`)."""
+        return kin.inverse_kinematics(self.mech, x)
+
+    def check_stroke(self, x, what: str = "x is unreachable") -> np.ndarray:
+        """q(x), refusing poses outside the stroke (:func:`rrps.kinematics.check_stroke`)."""
+        return kin.check_stroke(self.mech, x, what)
+
+    def jacobian_A(self, x) -> np.ndarray:
+        """A = dg/dx (paper Eq. 7)."""
+        return kin.jacobian_A(self.mech, x)
+
+    def det_A(self, x) -> np.ndarray:
+        """det A, real or complex x."""
+        x = np.asarray(x)
+        return kin.det_A_complex(self.mech, x) if np.iscomplexobj(x) else kin.det_A(self.mech, x)
+
+    def det_A_derivative(self, x, e) -> np.ndarray:
+        """d(det A)/ds along x + s e."""
+        return kin.det_A_derivative(self.mech, x, e)
+
+    def inverse_dynamics(self, x, xd, xdd, t=None):
+        """:func:`rrps.dynamics.inverse_dynamics` (compiled, chart-free at chart zeros)."""
+        return dyn.inverse_dynamics(self.mech, x, xd, xdd, t=t)
+
+    def physical_jacobian(self, x) -> np.ndarray:
+        """The 6x6 chart-free twist Jacobian, omega scaled by b (dimensionless)."""
+        return scaled_twist_jacobian(self.mech, x)
+
+    def describe(self) -> dict:
+        """The mechanism, configuration and parameters, JSON-ready."""
+        cfg = self.mech.config
+        return {"mechanism": cfg.label(), "chart": cfg.chart,
+                "configuration": {"name": cfg.name, "alpha_deg": math.degrees(cfg.alpha),
+                                  "beta_deg": math.degrees(cfg.beta), "chart": cfg.chart},
+                "params": dict(self.mech.params.__dict__)}
+
+
+@lru_cache(maxsize=64)
+def _wrapped(mech: Mechanism) -> ThreeRRPS:
+    return ThreeRRPS(mech)
+
+
+def as_model(mech) -> MechanismModel:
+    """The protocol view of a mechanism.
+
+    Parameters
+    ----------
+    mech : Mechanism or MechanismModel
+        A :class:`~rrps.model.Mechanism` (wrapped in :class:`ThreeRRPS`, once per
+        mechanism) or any object with the protocol's members (returned as it is).
+
+    Returns
+    -------
+    MechanismModel
+
+    Raises
+    ------
+    TypeError
+        Neither.
+    """
+    if isinstance(mech, Mechanism):
+        return _wrapped(mech)
+    if isinstance(mech, MechanismModel):
+        return mech
+    missing = [n for n in ("terms", "physical_jacobian", "inverse_dynamics", "describe")
+               if not hasattr(mech, n)]
+    raise TypeError(f"{type(mech).__name__} is not a mechanism: it lacks {', '.join(missing)} "
+                    "(see rrps.protocol.MechanismModel)")

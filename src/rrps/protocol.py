@@ -1,0 +1,212 @@
+"""The mechanism seam: what crossing, planning and their checks need of a mechanism.
+
+Crossing (:mod:`rrps.crossing`), planning (:mod:`rrps.planning`) and the planner's checks
+use a mechanism only through :class:`MechanismModel`. The 3-(rR)PS in its three
+configurations is one implementation (:class:`rrps.builtin.ThreeRRPS`, which
+:func:`rrps.builtin.as_model` wraps a :class:`~rrps.model.Mechanism` in); any object with
+these members is another, and plugs in without a change to those layers (the tests plan
+a crossing for a deliberately different one, a point mass on three legs).
+
+Contract (n = 3 output coordinates x and n actuated lengths q; SI units; arrays of samples
+have a leading dimension N; every method that takes x accepts complex x where the contract
+says so, and then returns the holomorphic extension, for the Taylor machinery):
+
+* ``coordinate_names`` (n str) and ``coordinate_units`` (n str: 'rad' or 'm').
+* ``stroke``: (q_min, q_max), m, every leg's allowed length.
+* ``length_scale``: m, a length that turns the moment-like entries of W_a (N m) into
+  forces (the 3-(rR)PS: the platform radius b).
+* ``weight_force()``: N, the whole mechanism's weight; residuals are judged against it.
+* ``terms(x, xd, xdd, with_A=False)``: :class:`KernelTerms` (or :class:`KernelTermsA`):
+  W_a (the generalised forces of paper Eq. 10, d/dt dL/dx-dot - dL/dx), sigma =
+  adj(A)^T W_a, delta = det A, q, q-dot, q-ddot; real or complex samples (N, n).
+  The closure equations are g_i = h_i(x) - q_i^2, so B = -2 diag(q) and the actuator
+  forces are tau = 2 q sigma / delta (paper Eqs. 15-16).
+* ``inverse_kinematics(x)`` -> q (..., n); ``check_stroke(x, what)`` -> q, raising
+  :class:`rrps.errors.Unreachable` outside the stroke.
+* ``jacobian_A(x)`` (..., n, n); ``det_A(x)`` (...), real or complex;
+  ``det_A_derivative(x, e)``: d(det A)/ds along x + s e.
+* ``inverse_dynamics(x, xd, xdd, t=None)`` -> :class:`rrps.dynamics.InverseDynamics`,
+  finite wherever only the chart degenerates.
+* ``physical_jacobian(x)`` (..., m, m): a dimensionless chart-free Jacobian of the
+  output twist (real or complex); it loses rank exactly at physical Type-2 singularities.
+  Where det A = 0 but it has full rank, only the chart degenerates.
+* ``describe()``: a JSON-ready dict naming the mechanism and its parameters.
+* ``mujoco()`` (optional): the MJCF binding :mod:`rrps.verify` checks against.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+
+from rrps.config import TOLERANCES, Tolerances
+
+__all__ = ["COMPLEX_STEP", "complex_step_gradient", "KernelTerms", "KernelTermsA",
+           "MechanismModel", "is_physical", "physical_det", "physical_det_gradient",
+           "physical_measure", "sigma_ratio"]
+
+
+class KernelTerms(NamedTuple):
+    """A mechanism's kernel outputs at N samples (``MechanismModel.terms``), by name."""
+
+    Wa: np.ndarray      #: (N, n) the generalised forces W_a, N m or N
+    sigma: np.ndarray   #: (N, n) adj(A)^T W_a
+    delta: np.ndarray   #: (N,) det A
+    q: np.ndarray       #: (N, n) leg lengths, m
+    qd: np.ndarray      #: (N, n) m/s
+    qdd: np.ndarray     #: (N, n) m/s^2
+
+
+class KernelTermsA(NamedTuple):
+    """:class:`KernelTerms` and A (N, n, n)."""
+
+    Wa: np.ndarray
+    sigma: np.ndarray
+    delta: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    A: np.ndarray
+
+
+@runtime_checkable
+class MechanismModel(Protocol):
+    """What crossing and planning need of a mechanism (the module docstring is the
+    contract)."""
+
+    coordinate_names: tuple[str, ...]
+    coordinate_units: tuple[str, ...]
+    stroke: tuple[float, float]
+    length_scale: float
+
+    def weight_force(self) -> float: ...
+
+    def terms(self, x, xd, xdd, with_A: bool = False): ...
+
+    def inverse_kinematics(self, x) -> np.ndarray: ...
+
+    def check_stroke(self, x, what: str = "x is unreachable") -> np.ndarray: ...
+
+    def jacobian_A(self, x) -> np.ndarray: ...
+
+    def det_A(self, x) -> np.ndarray: ...
+
+    def det_A_derivative(self, x, e) -> np.ndarray: ...
+
+    def inverse_dynamics(self, x, xd, xdd, t=None): ...
+
+    def physical_jacobian(self, x) -> np.ndarray: ...
+
+    def describe(self) -> dict: ...
+
+
+def physical_measure(model: MechanismModel, x) -> np.ndarray:
+    """sigma_min / sigma_max of the model's chart-free Jacobian.
+
+    Parameters
+    ----------
+    model : MechanismModel
+    x : array_like, shape (..., n)
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Zero exactly at physical Type-2 singularities.
+    """
+    return sigma_ratio(model.physical_jacobian(x))
+
+
+def sigma_ratio(J: np.ndarray) -> np.ndarray:
+    """sigma_min / sigma_max of matrices (..., m, m).
+
+    Parameters
+    ----------
+    J : ndarray, shape (..., m, m)
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
+    s = np.linalg.svd(J, compute_uv=False)
+    return s[..., -1] / s[..., 0]
+
+
+def is_physical(model: MechanismModel, x, tol: Tolerances | None = None) -> np.ndarray:
+    """Whether the chart-free Jacobian has lost rank at each pose: the one test of a zero
+    of det A's kind.
+
+    Parameters
+    ----------
+    model : MechanismModel
+    x : array_like, shape (..., n)
+    tol : Tolerances, optional
+        ``tol.rank``: :func:`physical_measure` below it is physical; default
+        :data:`rrps.config.TOLERANCES`.
+
+    Returns
+    -------
+    ndarray of bool, shape (...)
+    """
+    return physical_measure(model, x) < (tol or TOLERANCES).rank
+
+
+def physical_det(model: MechanismModel, x) -> np.ndarray:
+    """det of the model's chart-free Jacobian: it changes sign across physical
+    singularities.
+
+    Parameters
+    ----------
+    model : MechanismModel
+    x : array_like, shape (..., n)
+        Complex x gives the holomorphic extension.
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
+    return np.linalg.det(model.physical_jacobian(x))
+
+
+#: complex step for :func:`physical_det_gradient` (exact to rounding: no subtraction)
+COMPLEX_STEP = 1e-20
+
+
+def complex_step_gradient(f, x) -> tuple[np.ndarray, np.ndarray]:
+    """f(x) and its gradient by complex-step differentiation (exact to rounding).
+
+    Parameters
+    ----------
+    f : callable
+        Holomorphic in x: complex (M, n) -> complex (M,).
+    x : array_like, shape (N, n)
+
+    Returns
+    -------
+    value : ndarray, shape (N,)
+    gradient : ndarray, shape (N, n)
+    """
+    x = np.atleast_2d(np.asarray(x, float))
+    n, dof = x.shape
+    X = np.repeat(x[None], dof + 1, axis=0).astype(complex)
+    for j in range(dof):
+        X[j + 1, :, j] += 1j * COMPLEX_STEP
+    D = np.asarray(f(X.reshape(-1, dof))).reshape(dof + 1, n)
+    return np.real(D[0]), (np.imag(D[1:]) / COMPLEX_STEP).T
+
+
+def physical_det_gradient(model: MechanismModel, x) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`physical_det` and its gradient, by complex-step differentiation.
+
+    Parameters
+    ----------
+    model : MechanismModel
+    x : array_like, shape (N, n)
+
+    Returns
+    -------
+    D : ndarray, shape (N,)
+    dD_dx : ndarray, shape (N, n)
+        Exact to rounding (no subtraction).
+    """
+    return complex_step_gradient(lambda X: physical_det(model, X), x)
