@@ -24,14 +24,14 @@ from rrps.model import Mechanism, Params
 from rrps.planning import PlannerSettings, plan, single_dof_knots
 from rrps.planning import solve as S
 from rrps.planning.planner import problems
-from rrps.report import CROSSING_CASES, _case_knots
+from rrps.reproduction import CROSSING_CASES, case_knots
 
 
 def cases():
     paths = {c["key"]: c for c in paper.paper_paths()}
     for key, pkey, how in CROSSING_CASES:
         mech = Mechanism(Params(), paths[key]["config"])
-        yield key, mech, _case_knots(mech, paths[key], paper.PAPER_PLANS[pkey], how)
+        yield key, mech, case_knots(mech, paths[key], paper.PAPER_PLANS[pkey], how)
     mech = Mechanism(Params(), paths["III"]["config"])
     D = math.radians
     kn = single_dof_knots(paths["III"]["fixed"], 1, [D(30), D(60), D(90)], (0, 0.634, 1.0))

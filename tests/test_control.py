@@ -115,7 +115,7 @@ def test_perturbed_mechanisms():
 def test_every_reproduction_crossing_in_closed_loop(key):
     """The reproduction's crossings (rrps' plans at 2 s), nominal model, the crossing
     law: each crosses, legs within 0.1 mm and platform within 0.1 deg at every t_s."""
-    from rrps.report import case_plan, closed_loop_check
+    from rrps.reproduction import case_plan, closed_loop_check
 
     paths = {c["key"]: c for c in paper_paths()}
     p, _ = case_plan(Mechanism(Params(), paths[key]["config"]), key)
@@ -131,12 +131,12 @@ def test_every_reproduction_crossing_in_closed_loop(key):
 def test_the_at_ts_check_can_fail():
     """The same check on II_45_45 at the planner's default tie-break (legs at 448 m/s^2)
     misses: the closed loop loses 1.2 mm of leg tracking, and the check says so."""
-    from rrps.report import CROSSING_CASES, _case_knots, _timed_plan, closed_loop_check
+    from rrps.reproduction import CROSSING_CASES, case_knots, closed_loop_check, timed_plan
 
     case = next(c for c in paper_paths() if c["key"] == "II_45_45")
     mech = Mechanism(Params(), case["config"])
     how = next(c[2] for c in CROSSING_CASES if c[0] == "II_45_45")
-    p, _ = _timed_plan(mech, _case_knots(mech, case, PAPER_PLANS["II_45_45"], how))
+    p, _ = timed_plan(mech, case_knots(mech, case, PAPER_PLANS["II_45_45"], how))
     r, d = closed_loop_check(p)
     assert not r.success and not d["tracked"] and "leg tracking error" in r.reason
 

@@ -6,8 +6,9 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "rrps"
 STAGES = ["model", "mechanics", "kinematics", "symbolic", "singularity", "dynamics", "builtin",
-          "trajectory", "crossing", "planning", "control", "verify", "paper", "plotting", "report", "cli"]
-SIDE = {"config", "errors", "io", "tables", "cluster", "_fast", "protocol", "__init__",
+          "trajectory", "crossing", "planning", "control", "verify", "paper", "reproduction",
+          "plotting", "report", "cli"]
+SIDE = {"config", "errors", "io", "tables", "cluster", "_fast", "_doc", "protocol", "__init__",
         "__main__"}
 
 
@@ -51,9 +52,19 @@ def test_every_stage_imports_only_earlier_stages():
 
 def test_the_layer_check_can_fail():
     """The import scan sees function-level imports, and a wrong order is caught."""
-    assert {"verify", "planning", "control"} <= _imports(SRC / "report.py")
+    assert {"verify", "planning", "control"} <= _imports(SRC / "reproduction.py")
     assert "crossing" in _imports(SRC / "control.py")
     assert len(_violations(STAGES[::-1])) > 10
+
+
+def test_the_report_only_formats():
+    """Issue 11, item 4: the report formats typed results (rrps.reproduction, the maps of
+    rrps.singularity.path_maps, rrps.verify.check_motion) and computes nothing itself: it
+    imports none of the numeric stages."""
+    numeric = {"kinematics", "mechanics", "dynamics", "builtin", "crossing", "planning",
+               "control", "_fast", "symbolic"}
+    assert not _imports(SRC / "report.py") & numeric, _imports(SRC / "report.py") & numeric
+    assert {"dynamics", "planning"} <= _imports(SRC / "reproduction.py")  # the check can fail
 
 
 def _private_uses(path: Path) -> list[str]:

@@ -14,7 +14,7 @@ from rrps import paper
 
 def test_eq23_agrees_except_one_entry():
     # Machines 2023, 11(3), 361, Eq. 23 (Config I, beta = 54.7 deg, phi = psi = 0)
-    diffs = paper.compare_eq23()
+    diffs = paper.compare_printed("23")
     assert [(d.row, d.col) for d in diffs] == [(2, 1)]
 
 
@@ -32,7 +32,7 @@ def test_eq23_entry_2_1_correct_value():
 
 def test_eq34_agrees_except_one_entry():
     # Machines 2023, 11(3), 361, Eq. 34 (Config III, phi = 0, z = 3 sqrt(13)/32)
-    diffs = paper.compare_eq34()
+    diffs = paper.compare_printed("34")
     assert [(d.row, d.col) for d in diffs] == [(2, 1)]
 
 

@@ -337,7 +337,7 @@ def test_mujoco_checks_the_crossing(key, request):
     singular instant itself is excluded, where MuJoCo's split of its constraint forces is
     singular), and in closed loop (the crossing law, measured state) the platform follows
     the plan through the singular instant."""
-    from rrps.report import closed_loop_check, mujoco_inverse_plan
+    from rrps.reproduction import closed_loop_check, mujoco_inverse_plan
 
     pl = request.getfixturevalue(key)
     _, chk = mujoco_inverse_plan(III, pl, quick=True)
@@ -374,3 +374,45 @@ def test_stroke_is_a_constraint_that_can_fail():
     assert pl.status is PlanStatus.NO_BOUNDED_PLAN and not pl.stroke_ok
     assert any("leave their stroke" in n for n in pl.notes)
     assert np.min(pl.samples.q) < 0.307
+
+
+def test_tolerances_are_overridden_per_call():
+    """Issue 11, item 6: PlannerSettings(tol=...) overrides rrps.config.TOLERANCES for one
+    call. A knot 0.05 deg from Config III's physical zero (theta = 60 deg) is snapped onto
+    it by default (snap 0.005 rad); with snap = 1e-6 rad it is not, and the plan then
+    crosses det A = 0 where no condition holds."""
+    import dataclasses
+
+    from rrps.config import TOLERANCES
+    from rrps.planning import PlannerSettings
+
+    kn = single_dof_knots((0, 0, EQ34_Z), 1, [D(30), D(60.05), D(90)], (0.0, 1.0, 2.0))
+    quick = dict(candidates=16, starts=2, finals=1, maxiter=40)
+    snapped = plan(III, kn, (1,), settings=PlannerSettings(**quick))
+    assert any("moved onto the zero of det A" in n for n in snapped.notes)
+    assert snapped.crossings and snapped.status is PlanStatus.BOUNDED
+    tight = dataclasses.replace(TOLERANCES, snap=1e-6)
+    missed = plan(III, kn, (1,), settings=PlannerSettings(**quick, tol=tight))
+    assert not missed.crossings and not any("moved onto" in n for n in missed.notes)
+    assert missed.status is not PlanStatus.BOUNDED
+    assert any(o.kind == "physical" for o in missed.other)
+    assert TOLERANCES.snap == 0.005  # the defaults are untouched
+
+
+def test_knot_ranges_are_refused_by_the_api():
+    """Issue 11, item 8: the ranges the command line enforces live in the API, so Python
+    users get the same one-line errors naming the field."""
+    from rrps.errors import BadValue
+    from rrps.planning import path_knots
+
+    good = dict(fixed=(0, 0, 0), varied=[1], through=[[0.0, 0.5, 1.0]], times=[0, 1, 2])
+    assert len(path_knots(**good)) == 3
+    for change, field in ((dict(rates=[[1e4]]), "rate"), (dict(accels=[[-2e5]]), "accel"),
+                          (dict(varied=[1, 1], through=[[0, 1, 2]] * 2), "vary"),
+                          (dict(times=[0, 1, 1.0005]), "times"),
+                          (dict(times=[-1, 1, 2]), "times")):
+        with pytest.raises(BadValue) as e:
+            path_knots(**{**good, **change})
+        assert e.value.field == field and "\n" not in str(e.value), str(e.value)
+    with pytest.raises(InputError, match="outside the stroke"):  # the stroke refusal
+        plan(III, single_dof_knots((0, 0, 0.9), 1, [D(30), D(60), D(90)], (0, 1, 2)), (1,))

@@ -27,11 +27,6 @@ CLI_UNITS = "Angles in degrees, lengths in metres (the Python API uses radians).
 #: ranges of the values the CLI takes (CLI units; stated in the README)
 ANGLE_MAX_DEG = 720.0    # |phi|, |theta|, |psi|, deg
 Z_MAX_M = 10.0           # |z|, m (Configuration III)
-RATE_MAX = 1e3           # |knot velocity|, rad/s or m/s
-ACCEL_MAX = 1e5          # |knot acceleration|, rad/s^2 or m/s^2
-JERK_MAX = 1e7           # |knot jerk|, rad/s^3 or m/s^3
-TIME_MAX_S = 3600.0      # knot times and --max-duration, s
-INTERVAL_MIN_S = 1e-3    # shortest time between knots, s
 VERIFY_MAX_S = 60.0      # longest motion 'rrps verify' simulates, s
 SYMBOLIC_MAX_S = 30      # longest 'rrps jacobian --symbolic' may run, s
 
@@ -178,6 +173,15 @@ def _mech_options(f):
     return f
 
 
+def _path_options(vary: dict, fix_help: str):
+    """The mechanism's options, then --vary (click keywords ``vary``) and --fix."""
+    def wrap(f):
+        f = click.option("--fix", default=None, help=fix_help)(f)
+        return _mech_options(click.option("--vary", **vary)(f))
+
+    return wrap
+
+
 @click.group(help="rrps: kinematics, singularities and dynamics of the 3-(rR)PS "
                   f"metamorphic parallel mechanism. {CLI_UNITS}")
 @click.version_option(package_name="rrps")
@@ -295,9 +299,8 @@ def _reachable_points(mech, pts, i, name, unit) -> None:
                                "around a path (Figs. 6b, 11a-14a); Config I/II's surface in the "
                                "tetrahedral workspace (Fig. 5); Config III's surface in "
                                f"Cartesian space (Fig. 16a). {CLI_UNITS}")
-@_mech_options
-@click.option("--vary", default=None, help="name=lo:hi; default theta over the paper's range.")
-@click.option("--fix", default=None, help="The other coordinates, e.g. phi=0,psi=0.")
+@_path_options(dict(default=None, help="name=lo:hi; default theta over the paper's range."),
+               "The other coordinates, e.g. phi=0,psi=0.")
 @click.option("--against", default=None, help="Second axis of the slice (default psi; z in III).")
 @click.option("--resolution", default=241, show_default=True, type=click.IntRange(21, 2001))
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
@@ -359,9 +362,8 @@ def _time_bound(seconds: float, what: str):
                    "the paper prints them in Eqs. 23 and 34. Fixed values may be exact "
                    "expressions, e.g. z=3*sqrt(13)/32 or phi=0; a decimal is taken exactly "
                    f"as written. {CLI_UNITS}")
-@_mech_options
-@click.option("--vary", required=True, help="The free coordinate, e.g. theta.")
-@click.option("--fix", default=None, help="The other coordinates, e.g. phi=0,z=3*sqrt(13)/32.")
+@_path_options(dict(required=True, help="The free coordinate, e.g. theta."),
+               "The other coordinates, e.g. phi=0,z=3*sqrt(13)/32.")
 @click.option("--symbolic", is_flag=True, help="Closed form (required: the numeric A is "
                                                "printed by 'rrps pose').")
 @click.option("--latex", is_flag=True, help="Print LaTeX.")
@@ -584,14 +586,11 @@ def _parse_bounds(mech: Mechanism, text: str | None) -> dict | None:
 
 
 def _knot_times(times: str) -> list[float]:
-    """--times: at least three, from 0 <= t_0, increasing by at least INTERVAL_MIN_S, up to
-    TIME_MAX_S."""
-    ts = _list(times, "times", limit=TIME_MAX_S, unit="s")
+    """--times: at least three (start, crossing, end); their range is the API's
+    (:func:`rrps.planning.path_knots`)."""
+    ts = _list(times, "times", unit="s")
     if len(ts) < 3:
         raise BadValue("times", times, "at least three knots (start, crossing, end)")
-    if ts[0] < 0 or any(b - a < INTERVAL_MIN_S for a, b in zip(ts, ts[1:])):
-        raise BadValue("times", times, f"0 <= t_0 < t_1 < ... <= {TIME_MAX_S:g} s, at least "
-                       f"{INTERVAL_MIN_S:g} s apart")
     return ts
 
 
@@ -600,11 +599,6 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
     from rrps.planning import path_knots
 
     idx = [_coord_index(mech, v, "vary") for v in vary]
-    if len(set(idx)) != len(idx):
-        raise InputError(f"vary = {list(vary)} is out of range: distinct coordinates")
-    if len(through) != len(idx):
-        raise InputError(f"through = {len(through)} lists is out of range: one per --vary "
-                         f"({len(idx)})")
     ts = _knot_times(times)
     pos = [[_coord(mech, i, v, "through") for v in _list(t, "through", len(ts))]
            for i, t in zip(idx, through)]
@@ -618,19 +612,18 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
                          "--vary z), e.g. --fix phi=0,z=0.33802", "fix")
     n_int = len(ts) - 2
 
-    def per(opt, name, limit):
+    def per(opt, name):
         if not opt:
             return None
         if len(opt) != len(idx):
             raise BadValue(name, len(opt), f"one --{name} per --vary ({len(idx)})")
-        unit = {"rate": "rad/s (m/s for z)", "accel": "rad/s^2 (m/s^2 for z)",
-                "jerk": "rad/s^3 (m/s^3 for z)"}[name]
-        return [_list(o, name, n_int, allow_free=True, limit=limit, unit=unit) for o in opt]
+        return [_list(o, name, n_int, allow_free=True) for o in opt]
 
+    # path_knots refuses values out of range (distinct coordinates, times, knot
+    # derivatives) and rrps.planning.plan a knot outside the stroke
     knots = path_knots([fixed.get(j, 0.0) for j in range(3)], idx, pos, ts,
-                       per(rate, "rate", RATE_MAX), per(accel, "accel", ACCEL_MAX),
-                       per(jerk, "jerk", JERK_MAX))
-    return idx, knots  # rrps.planning.plan refuses a knot outside the stroke
+                       per(rate, "rate"), per(accel, "accel"), per(jerk, "jerk"))
+    return idx, knots
 
 
 def _plan_text(mech, p, d, idx) -> list[str]:
@@ -721,6 +714,8 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
     from rrps.report import write_plan
 
     check_output(out_dir, folder=True)
+    from rrps.planning import TIME_MAX_S
+
     if max_duration is not None and not 0 < max_duration <= TIME_MAX_S:
         raise BadValue("max_duration", max_duration, f"0 < s <= {TIME_MAX_S:g} s")
     mech = _mechanism(config, alpha, beta, chart, params)
@@ -734,9 +729,9 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
     lines = _plan_text(mech, p, d, idx)
     if verify_:
         from rrps.io import write_json
-        from rrps.report import mujoco_crossing
+        from rrps.report import mujoco_check
 
-        d["mujoco"] = mujoco_crossing(mech, p, out, "plan", quick=False)
+        d["mujoco"] = mujoco_check(mech, p, out, "plan")
         d["files"] += [str(out / f"plan_{f}") for f in (
             "forces_after_mujoco.png", "forces_after_mujoco.csv", "closed_loop.png")]
         write_json(out / "plan.json", d)

@@ -48,6 +48,7 @@ from rrps.crossing import evaluate
 from rrps.builtin import as_model
 from rrps.errors import BadValue
 from rrps.model import Mechanism
+from rrps._doc import shared
 
 __all__ = ["CONTROLLERS", "Controller", "DAMPING", "Gains", "Reference", "actuator_inertia",
            "make", "reference_from_motion", "reference_from_plan"]
@@ -83,12 +84,11 @@ class Gains:
             raise BadValue("zeta", self.zeta, "a damping ratio > 0")
 
 
+@shared
 def actuator_inertia(mech: Mechanism, x, xd, xdd, h: float = 1e-6) -> np.ndarray:
     """The actuator-space inertia M_q = d tau / d q-ddot of the model.
 
-    Parameters
-    ----------
-    mech : Mechanism
+    @@mech_only
         The model.
     x, xd, xdd : array_like, shape (3,) or (N, 3)
         States (rad, m; per s; per s^2).
@@ -292,12 +292,11 @@ def reference_from_plan(plan) -> Reference:
                      tuple(c.t for c in plan.crossings), plan.duration)
 
 
+@shared
 def reference_from_motion(mech: Mechanism, motion, duration: float) -> Reference:
     """The :class:`Reference` of a motion with no planned crossing.
 
-    Parameters
-    ----------
-    mech : Mechanism
+    @@mech_only
         The model the controller believes in.
     motion : callable
         t (N,) -> (x, xd, xdd), each (N, 3).

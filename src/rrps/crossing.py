@@ -32,6 +32,7 @@ from rrps.model import InputError, Mechanism
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel
 from rrps.trajectory import PolynomialMotion
 from rrps.config import TOLERANCES
+from rrps._doc import shared
 
 __all__ = ["Condition", "KernelTerms", "KernelTermsA", "conditions", "evaluate",
            "force_limit", "jet_motion", "motion_taylor", "null_vector", "RULES", "Taylor",
@@ -46,13 +47,11 @@ MET_REL = TOLERANCES.met_rel
 POINTS = 64
 
 
+@shared
 def weight_force(mech: Mechanism | MechanismModel) -> float:
     """The whole mechanism's weight: the force scale residuals are judged against.
 
-    Parameters
-    ----------
-    mech : Mechanism or MechanismModel
-        The mechanism (:func:`rrps.builtin.as_model`).
+    @@model
 
     Returns
     -------
@@ -62,13 +61,11 @@ def weight_force(mech: Mechanism | MechanismModel) -> float:
     return as_model(mech).weight_force()
 
 
+@shared
 def evaluate(mech: Mechanism | MechanismModel, x, xd, xdd, with_A: bool = False):
     """W_a, sigma, delta, q and its rates (and A) at samples, from the compiled kernel.
 
-    Parameters
-    ----------
-    mech : Mechanism or MechanismModel
-        The mechanism (:func:`rrps.builtin.as_model`).
+    @@model
     x, xd, xdd : array_like, shape (N, 3)
         A motion's samples (rad, m; per s; per s^2); complex samples give the
         holomorphic extension.
@@ -137,15 +134,13 @@ def taylor_radius(motion: PolynomialMotion, t_s: float) -> float:
     return r
 
 
+@shared
 def motion_taylor(mech: Mechanism | MechanismModel, motion: PolynomialMotion, t_s: float,
                   order: int = 6,
                   radius: float | None = None, points: int = POINTS) -> Taylor:
     """Taylor coefficients of delta, sigma, W_a and q at t_s along a motion.
 
-    Parameters
-    ----------
-    mech : Mechanism or MechanismModel
-        The mechanism (:func:`rrps.builtin.as_model`).
+    @@model
     motion : PolynomialMotion
     t_s : float
         s.
@@ -231,13 +226,11 @@ class Condition:
         return "N" if self.power == 0 else ("N s" if self.power == 1 else f"N s^{self.power}")
 
 
+@shared
 def null_vector(mech: Mechanism | MechanismModel, x) -> np.ndarray:
     """The unit n with A(x) n = 0 (paper Eq. 9).
 
-    Parameters
-    ----------
-    mech : Mechanism or MechanismModel
-        The mechanism (:func:`rrps.builtin.as_model`).
+    @@model
     x : array_like, shape (3,)
 
     Returns
@@ -256,20 +249,17 @@ def _null_cached(mech: Mechanism | MechanismModel, x: tuple) -> np.ndarray:
     return vt[-1]
 
 
+@shared
 def conditions(mech: Mechanism | MechanismModel, tay: Taylor, rule: str, duration: float,
                x_s=None, k: int | None = None, tol=None) -> list[Condition]:
     """The crossing conditions at t_s with their residuals (see the module).
 
-    Parameters
-    ----------
-    mech : Mechanism or MechanismModel
-        The mechanism (:func:`rrps.builtin.as_model`).
+    @@model
     tay : Taylor
         The Taylor coefficients at t_s (:func:`motion_taylor`).
     rule : {'general', 'paper'}
         k conditions sigma_j = 0, j < k; or the paper's Eqs. 14, 18 and 20.
-    duration : float
-        The motion's duration T, s (scales the residuals).
+    @duration
     x_s : array_like, shape (3,), optional
         The pose at t_s (Eq. 14's null vector of A(t_s)).
     k : int, optional

@@ -32,18 +32,17 @@ from rrps import mechanics as core
 from rrps.model import ChartKind, InputError, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, jit
+from rrps._doc import shared
 
 __all__ = ["chart_free_tau", "config_vector", "energy", "inertia_parameters",
            "inverse_dynamics", "InverseDynamics", "open_loop_rates", "second_order"]
 
 
+@shared
 def inertia_parameters(mech: Mechanism) -> dict[str, float]:
     """Masses and principal inertias of the spec's bodies.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
 
     Returns
     -------
@@ -281,13 +280,11 @@ def _ip(mech):
     return {k: jnp.asarray(v) for k, v in inertia_parameters(mech).items()}
 
 
+@shared
 def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
     """Kinetic and potential energy of the mechanism (paper Eqs. 12-13).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x, xd : array_like, shape (..., 3)
         Output coordinates and their rates.
 
@@ -302,16 +299,11 @@ def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
     return K.reshape(lead), U.reshape(lead)
 
 
+@shared
 def chart_free_tau(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     """Actuator forces from the chart-free formulation J^T (tau; mu) = W.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x, xd, xdd : array_like, shape (N, 3)
-        Output coordinates and their first and second time derivatives (rad, m; per
-        s; per s^2).
+    @@mech,xdd
 
     Returns
     -------
@@ -398,17 +390,12 @@ def _singular_rows(mech: Mechanism, x: np.ndarray, tau: np.ndarray):
     return chart, phys
 
 
+@shared
 def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
                      method: str = "compiled") -> InverseDynamics:
     """Actuator forces for a motion given as samples (paper Eqs. 10-16).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x, xd, xdd : array_like, shape (N, 3)
-        Output coordinates and their first and second time derivatives (rad, m; per
-        s; per s^2).
+    @@mech,xdd
     t : array_like, shape (N,), optional
         Times, s (only carried along).
     method : {'compiled', 'projected', 'lagrange'}
@@ -459,17 +446,12 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
 RATE_STEP = 1e-6
 
 
+@shared
 def open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     """Eigenvalues of the open-loop dynamics linearised about each state of a
     motion, with the actuator forces held at the values that produce it.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x, xd, xdd : array_like, shape (N, 3)
-        Output coordinates and their first and second time derivatives (rad, m; per
-        s; per s^2).
+    @@mech,xdd
 
     Returns
     -------

@@ -22,6 +22,7 @@ from typing import Iterator
 
 from rrps.errors import BadFile, BadValue, InputError, Unwritable
 from rrps.model import Params, finite_number
+from rrps._doc import shared
 
 __all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "TRAJECTORY_COLUMNS", "Transaction", "atomic_path",
            "adopt", "check_output", "finite_json", "json_text", "load_limits", "load_params",
@@ -539,6 +540,7 @@ def load_trajectory(path: str | os.PathLike):
     return a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10]
 
 
+@shared
 def load_plan(path: str | os.PathLike):
     """A plan written by ``rrps plan`` (DIR/plan.json), as a controller needs it.
 
@@ -548,7 +550,7 @@ def load_plan(path: str | os.PathLike):
 
     Returns
     -------
-    mech : Mechanism
+    @mech_only
     reference : rrps.control.Reference
         The piecewise motion, the forces (exact near each t_s: the Taylor series of
         each piece, as the planner computes them) and the crossing times.

@@ -29,6 +29,7 @@ import numpy as np
 from rrps import mechanics as core
 from rrps.config import jit
 from rrps.model import ChartKind, InputError, Mechanism
+from rrps._doc import shared
 
 
 __all__ = ["A_kernel", "as_batch", "AssemblyMode", "batched", "bucket", "chart_jacobian",
@@ -307,16 +308,11 @@ class Pose:
     B: np.ndarray
 
 
+@shared
 def pose(mech: Mechanism, x) -> Pose:
     """Platform pose from x (spec "Output coordinates"; paper Eqs. 22, 27, 32).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
 
     Returns
     -------
@@ -335,16 +331,11 @@ def pose(mech: Mechanism, x) -> Pose:
     return Pose(R, p, B)
 
 
+@shared
 def inverse_kinematics(mech: Mechanism, x) -> np.ndarray:
     """Leg lengths q_i = |p + R b_i - A_i| (paper Eq. 2).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
 
     Returns
     -------
@@ -354,16 +345,11 @@ def inverse_kinematics(mech: Mechanism, x) -> np.ndarray:
     return _call(mech, "q", x)
 
 
+@shared
 def check_stroke(mech: Mechanism, x, what: str = "x is unreachable") -> np.ndarray:
     """The leg lengths of poses x, refusing any leg outside the stroke [q_min, q_max].
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
     what : str
         Opens the error message; for a batch of poses ``{row}`` in it is filled with the
         first bad pose's 1-based index.
@@ -390,16 +376,11 @@ def check_stroke(mech: Mechanism, x, what: str = "x is unreachable") -> np.ndarr
     return q
 
 
+@shared
 def closure(mech: Mechanism, x, q) -> np.ndarray:
     """The closure equations g_i(x, q) = |p(x) + R(x) b_i - A_i|^2 - q_i^2 (paper Eqs. 1-2).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
     q : array_like, shape (..., 3)
         Leg lengths, m.
 
@@ -411,16 +392,11 @@ def closure(mech: Mechanism, x, q) -> np.ndarray:
     return _call(mech, "h", x) - np.asarray(q, dtype=float) ** 2
 
 
+@shared
 def leg_plane_residual(mech: Mechanism, x) -> np.ndarray:
     """(B_i - A_i) . t_i for each leg: zero on a valid pose.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
 
     Returns
     -------
@@ -431,16 +407,11 @@ def leg_plane_residual(mech: Mechanism, x) -> np.ndarray:
     return np.einsum("...ij,ij->...i", legs, mech.t_axes)
 
 
+@shared
 def jacobian_A(mech: Mechanism, x) -> np.ndarray:
     """Direct Jacobian A = dg/dx (paper Eq. 7), p's dependence on x included.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
 
     Returns
     -------
@@ -467,16 +438,11 @@ def jacobian_B(q) -> np.ndarray:
     return -2.0 * q[..., :, None] * np.eye(3)
 
 
+@shared
 def det_A(mech: Mechanism, x) -> np.ndarray:
     """det A (paper Eq. 8): zero at Type-2 (and chart) singularities.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
 
     Returns
     -------
@@ -486,16 +452,11 @@ def det_A(mech: Mechanism, x) -> np.ndarray:
     return _call(mech, "detA", x)
 
 
+@shared
 def det_A_derivative(mech: Mechanism, x, e) -> np.ndarray:
     """Directional derivative d/ds det A(x + s e) at s = 0 (JAX forward mode).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
     e : array_like, shape (..., 3)
         The direction.
 
@@ -506,14 +467,12 @@ def det_A_derivative(mech: Mechanism, x, e) -> np.ndarray:
     return _call(mech, "ddetA", x, e)
 
 
+@shared
 def det_A_complex(mech: Mechanism, x) -> np.ndarray:
     """det A at complex x: det A is an entire function of x (sines and cosines), so
     this is its analytic continuation, used for Taylor coefficients by Cauchy's formula.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like of complex, shape (..., 3)
 
     Returns
@@ -523,16 +482,11 @@ def det_A_complex(mech: Mechanism, x) -> np.ndarray:
     return _call(mech, "detA", x, dtype=complex)
 
 
+@shared
 def q_velocity(mech: Mechanism, x, xd) -> np.ndarray:
     """Leg rates q-dot = -B^-1 A x-dot (paper Eq. 7).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
     xd : array_like, shape (..., 3)
         x-dot, rad/s (m/s for z).
 
@@ -544,16 +498,11 @@ def q_velocity(mech: Mechanism, x, xd) -> np.ndarray:
     return _call(mech, "qd", x, xd)
 
 
+@shared
 def q_acceleration(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     """Leg accelerations q-ddot = d/dt q-dot along x(t).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
     xd, xdd : array_like, shape (..., 3)
         x-dot and x-ddot, rad/s and rad/s^2 (m/s, m/s^2 for z).
 
@@ -565,13 +514,11 @@ def q_acceleration(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     return _call(mech, "qdd", x, xd, xdd)
 
 
+@shared
 def twist_jacobian(mech: Mechanism, x) -> np.ndarray:
     """Chart-free Jacobian J acting on the platform twist (omega; v_P).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (..., 3)
         Output coordinates: (phi, theta, psi) rad in Configurations I and II,
         (phi, theta, z) rad, rad, m in III. Complex x gives the holomorphic extension (for complex-step derivatives).
@@ -590,16 +537,11 @@ def twist_jacobian(mech: Mechanism, x) -> np.ndarray:
     return _call(mech, "twist", x, dtype=complex if np.iscomplexobj(x) else float)
 
 
+@shared
 def chart_jacobian(mech: Mechanism, x) -> np.ndarray:
     """The chart's Jacobian E: twist (omega; v_P) = E x-dot.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x : array_like, shape (..., 3)
-        Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III.
+    @@mech,x
 
     Returns
     -------
@@ -614,14 +556,12 @@ def _wrap(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
+@shared
 def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None,
                 tol: float | None = 1e-7) -> np.ndarray | None:
     """Chart coordinates x of a pose (R, p), or None where the chart cannot represent it.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     R : ndarray, shape (3, 3)
         Platform rotation.
     p : ndarray, shape (3,)
@@ -803,13 +743,11 @@ def _eliminant(C12, C13, C23, z):
     return np.linalg.det(S)
 
 
+@shared
 def forward_kinematics(mech: Mechanism, q, near=None) -> list[AssemblyMode]:
     """Every real assembly mode for given leg lengths.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     q : array_like, shape (3,)
         Leg lengths, m, each > 0.
     near : array_like, shape (3,), optional

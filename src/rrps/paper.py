@@ -15,8 +15,9 @@ import numpy as np
 
 from rrps import kinematics as kin
 from rrps.model import Configuration, Mechanism
+from rrps._doc import shared
 
-__all__ = ["compare_eq23", "compare_eq34", "EntryDiff", "eq23", "EQ23_SCALE", "eq34",
+__all__ = ["compare_printed", "EntryDiff", "eq23", "EQ23_SCALE", "eq34",
            "EQ34_SCALE", "EQ34_Z", "ours_eq23_layout", "ours_eq34_layout",
            "PAPER_LEG_ORDER", "paper_paths", "plan_polynomial", "printed_polynomial_check"]
 
@@ -29,13 +30,11 @@ EQ34_SCALE = 64.0
 EQ34_Z = 3.0 * math.sqrt(13.0) / 32.0
 
 
+@shared
 def eq23(theta) -> np.ndarray:
     """Paper Eq. 23: A along phi = psi = 0 (Config I, beta = 54.7 deg, the paper's chart).
 
-    Parameters
-    ----------
-    theta : array_like
-        rad.
+    @@theta
 
     Returns
     -------
@@ -53,13 +52,11 @@ def eq23(theta) -> np.ndarray:
     return 3 * np.moveaxis(np.array(m), (0, 1), (-2, -1))
 
 
+@shared
 def eq34(theta) -> np.ndarray:
     """Paper Eq. 34: the two printed rows of A along phi = 0, z = 3 sqrt(13)/32 (Config III).
 
-    Parameters
-    ----------
-    theta : array_like
-        rad.
+    @@theta
 
     Returns
     -------
@@ -102,13 +99,11 @@ def _diffs(P: np.ndarray, O: np.ndarray, th: np.ndarray, tol: float) -> list[Ent
     return out
 
 
+@shared
 def ours_eq23_layout(theta) -> np.ndarray:
     """rrps' A along the paper's Config I path, scaled by 128, in Eq. 23's layout.
 
-    Parameters
-    ----------
-    theta : array_like
-        rad.
+    @@theta
 
     Returns
     -------
@@ -121,13 +116,11 @@ def ours_eq23_layout(theta) -> np.ndarray:
     return A[:, list(PAPER_LEG_ORDER)][:, :, [1, 0, 2]]
 
 
+@shared
 def ours_eq34_layout(theta) -> np.ndarray:
     """rrps' A rows for our legs 2 and 3 along the Config III path, scaled by 64.
 
-    Parameters
-    ----------
-    theta : array_like
-        rad.
+    @@theta
 
     Returns
     -------
@@ -139,40 +132,23 @@ def ours_eq34_layout(theta) -> np.ndarray:
     return (kin.jacobian_A(mech, x) * EQ34_SCALE)[:, [1, 2]]
 
 
-def compare_eq23(n: int = 721, tol: float = 1e-9) -> list[EntryDiff]:
-    """Entries of the printed Eq. 23 that differ from rrps' A.
+@shared
+def compare_printed(eq: str, n: int = 721, tol: float = 1e-9) -> list[EntryDiff]:
+    """Entries of the printed Eq. 23 or Eq. 34 that differ from rrps' A.
 
     Parameters
     ----------
-    n : int
-        Sample points over theta in [-pi, pi].
-    tol : float
-        Relative difference below which an entry agrees.
+    eq : {'23', '34'}
+        The paper's equation (Configuration I's A, or Configuration III's).
+    @n_theta,tol_entry
 
     Returns
     -------
     list of EntryDiff
     """
+    printed, ours = {"23": (eq23, ours_eq23_layout), "34": (eq34, ours_eq34_layout)}[eq]
     th = np.linspace(-math.pi, math.pi, n)
-    return _diffs(eq23(th), ours_eq23_layout(th), th, tol)
-
-
-def compare_eq34(n: int = 721, tol: float = 1e-9) -> list[EntryDiff]:
-    """Entries of the printed Eq. 34 that differ from rrps' A.
-
-    Parameters
-    ----------
-    n : int
-        Sample points over theta in [-pi, pi].
-    tol : float
-        Relative difference below which an entry agrees.
-
-    Returns
-    -------
-    list of EntryDiff
-    """
-    th = np.linspace(-math.pi, math.pi, n)
-    return _diffs(eq34(th), ours_eq34_layout(th), th, tol)
+    return _diffs(printed(th), ours(th), th, tol)
 
 
 def paper_paths() -> list[dict]:

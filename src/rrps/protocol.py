@@ -41,6 +41,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from rrps.config import TOLERANCES, Tolerances
+from rrps._doc import shared
 
 __all__ = ["COMPLEX_STEP", "complex_step_gradient", "KernelTerms", "KernelTermsA",
            "MechanismModel", "is_physical", "physical_det", "physical_det_gradient",
@@ -132,6 +133,7 @@ def sigma_ratio(J: np.ndarray) -> np.ndarray:
     return s[..., -1] / s[..., 0]
 
 
+@shared
 def is_physical(model: MechanismModel, x, tol: Tolerances | None = None) -> np.ndarray:
     """Whether the chart-free Jacobian has lost rank at each pose: the one test of a zero
     of det A's kind.
@@ -140,9 +142,7 @@ def is_physical(model: MechanismModel, x, tol: Tolerances | None = None) -> np.n
     ----------
     model : MechanismModel
     x : array_like, shape (..., n)
-    tol : Tolerances, optional
-        ``tol.rank``: :func:`physical_measure` below it is physical; default
-        :data:`rrps.config.TOLERANCES`.
+    @tol_rank
 
     Returns
     -------

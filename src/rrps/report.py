@@ -14,24 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from rrps import kinematics as kin
 from rrps import paper
+from rrps import reproduction as rp
 from rrps.io import adopt, make_dirs, write_json, write_text
 from rrps.tables import csv_text
-from rrps.model import ChartKind, Configuration, Mechanism, Params
-from rrps.singularity import (
-    LinePath,
-    cartesian_map,
-    find_singularities,
-    orientation_map,
-    physical_measure,
-    tetra_coordinates,
-    workspace_map,
-)
-from rrps.config import TOLERANCES
+from rrps.model import ChartKind, Mechanism, Params
+from rrps.singularity import LinePath, path_maps
+from rrps._doc import shared
 
-__all__ = ["case_plan", "closed_loop_check", "mujoco_crossing", "mujoco_inverse_plan",
-           "reproduce", "verify_report", "write_maps", "write_plan", "write_study"]
+__all__ = ["mujoco_check", "reproduce", "verify_report", "write_maps", "write_plan", "write_study"]
 
 
 def _plotting():
@@ -40,14 +31,12 @@ def _plotting():
     return plotting
 
 
+@shared
 def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = None,
                resolution: int = 241, prefix: str = "", quick: bool = False) -> list[Path]:
     """The figures of ``rrps map``, each as PNG, SVG and CSV.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     path : LinePath
     out : Path
     other : int, optional
@@ -67,103 +56,38 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
     """
     pl = _plotting()
     out = Path(out)
-    files: list[Path] = []
-    om = orientation_map(mech, path, other=other, n=resolution)
-    files.append(write_text(out / f"{prefix}orientation.csv", om.to_csv()))
-    files += pl.save_figure(pl.plot_map(om), out / f"{prefix}orientation")
-    s = np.linspace(path.lo, path.hi, 1201)
-    xs = path.x(s)
-    d = kin.det_A(mech, xs)
-    meas = physical_measure(mech, xs)
+    m = path_maps(mech, path, other, resolution, quick)
+    files: list[Path] = [write_text(out / f"{prefix}orientation.csv", m.orientation.to_csv())]
+    files += pl.save_figure(pl.plot_map(m.orientation), out / f"{prefix}orientation")
     name = mech.config.coordinate_names[path.index]
     files += pl.save_figure(
-        pl.plot_det_along_path(s, d, meas, name, om.meta["points"],
+        pl.plot_det_along_path(m.s, m.det, m.measure, name, m.orientation.meta["points"],
                                mech.config.label() + f", chart {mech.config.chart}"),
         out / f"{prefix}det_along_path")
-    files.append(write_text(out / f"{prefix}det_along_path.csv",
-                            csv_text(("s", "detA", "twist_measure"), zip(s, d, meas))))
-    n3 = 24 if quick else 32
-    if mech.config.chart_kind is ChartKind.ZXZ:
-        wm = workspace_map(mech, n=n3)
-        wm.meta["path_xyz"] = tetra_coordinates(mech, xs[::10]).tolist()
-        files.append(write_text(out / f"{prefix}workspace.csv", wm.to_csv()))
-        files += pl.save_figure(pl.plot_map(wm), out / f"{prefix}workspace")
-    else:
-        cm = cartesian_map(mech, n=40 if quick else 48)
-        cm.meta["path_xyz"] = kin.pose(mech, xs[::10]).p.tolist()
-        files.append(write_text(out / f"{prefix}cartesian.csv", cm.to_csv()))
-        files += pl.save_figure(pl.plot_map(cm), out / f"{prefix}cartesian")
+    files.append(write_text(out / f"{prefix}det_along_path.csv", csv_text(
+        ("s", "detA", "twist_measure"), zip(m.s, m.det, m.measure))))
+    kind = "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"
+    files.append(write_text(out / f"{prefix}{kind}.csv", m.surface.to_csv()))
+    files += pl.save_figure(pl.plot_map(m.surface), out / f"{prefix}{kind}")
     return files
 
 
-#: the paper's three test motions before any crossing condition (Sections 5.1-5.3):
-#: key of the path in paper.paper_paths(), duration (s); quintic rest-to-rest time law
-DYNAMICS_CASES = (("I_54.7_paper", 2.0, "Figs. 7, 8a, 9a, 10a"),
-                  ("I_60", 2.0, "Fig. 12b"),
-                  ("II_30_30", 1.0, "Figs. 13b (before the conditions)"),
-                  ("II_45_45", 1.0, "Fig. 14b (before the conditions)"),
-                  ("III", 2.0, "Fig. 17a"))
-
-
 def _dynamics_before(out: Path, params: Params, quick: bool) -> list[dict]:
-    """Inverse dynamics of the paper's paths with no crossing condition: the forces grow
-    without bound at the singular instants. Figures of tau and of q, q-dot, q-ddot."""
-    from rrps import verify as ver
-    from rrps.dynamics import inverse_dynamics
-    from rrps.trajectory import rest_to_rest
-
+    """Figures and CSV of the inverse dynamics of the paper's paths with no crossing
+    condition (:func:`rrps.reproduction.dynamics_before`); their summaries."""
     pl = _plotting()
-    paths = {c["key"]: c for c in paper.paper_paths()}
     results = []
-    n = 800 if quick else 2000  # even: no midpoint falls on the middle instant
-    for key, T, figs in DYNAMICS_CASES:
-        case = paths[key]
-        mech = Mechanism(params, case["config"])
-        x0 = np.array(case["fixed"], float)
-        x1 = x0.copy()
-        x0[1], x1[1] = case["lo"], case["hi"]
-        motion = rest_to_rest(x0, x1, T)
-        t = (np.arange(n) + 0.5) * T / n  # midpoints: no sample exactly at a singular instant
-        x, xd, xdd = motion(t)
-        res = inverse_dynamics(mech, x, xd, xdd, t=t)
-        pts = find_singularities(mech, LinePath(1, case["lo"], case["hi"], case["fixed"]))
-        phys = [p for p in pts if p.kind == "physical"]
-        s = (np.array([p.value for p in pts]) - case["lo"]) / (case["hi"] - case["lo"])
-        # the instants where theta(t) passes each zero of det A (quintic time law)
-        tgrid = np.linspace(0, T, 20001)
-        th = motion(tgrid)[0][:, 1]
-        t_s = [float(tgrid[np.argmin(np.abs(th - p.value))]) for p in pts]
-        far = np.ones(n, bool)
-        for ts in t_s:
-            far &= np.abs(t - ts) > 0.05 * T
-        tau_far = float(np.max(np.abs(res.tau[far])))
-        near = {}
-        growth = []
-        for ts in t_s:
-            xs, xds, xdds = motion(np.array([ts - 1e-3, ts - 1e-5]))
-            r2 = inverse_dynamics(mech, xs, xds, xdds)
-            peak = np.max(np.abs(r2.tau), axis=1)
-            near[f"{ts:.4f}"] = peak.tolist()
-            growth.append(bool(peak[1] > 10 * peak[0]))  # ~1/distance: 100x over 1e-3 -> 1e-5
-        idx = np.nonzero(far)[0][:: max(1, n // 400)]
-        chk = ver.mujoco_inverse(mech, x[idx], xd[idx], xdd[idx], tau_rrps=res.tau[idx])
+    for key, T, figs in rp.DYNAMICS_CASES:
+        d = rp.dynamics_before(params, key, T, figs, quick)
+        mech, res = d.mech, d.res
         title = (f"{mech.config.label()}, chart {mech.config.chart}\nno crossing condition; "
-                 f"det A = 0 at t = {', '.join(f'{v:.3f}' for v in t_s)} s")
-        pl.save_figure(pl.plot_forces(t, res.tau, title, clip=4 * tau_far),
+                 f"det A = 0 at t = {', '.join(f'{v:.3f}' for v in d.t_s)} s")
+        pl.save_figure(pl.plot_forces(res.t, res.tau, title, clip=4 * d.tau_far),
                        out / f"{key}_forces_before")
-        pl.save_figure(pl.plot_actuators(t, res.q, res.qd, res.qdd, title),
+        pl.save_figure(pl.plot_actuators(res.t, res.q, res.qd, res.qdd, title),
                        out / f"{key}_actuators_before")
         write_text(out / f"{key}_dynamics_before.csv", res.to_csv())
-        results.append({
-            "key": key, "label": mech.config.label(), "duration_s": T, "figs": figs,
-            "singular_times_s": t_s, "singular_kinds": [p.kind for p in pts],
-            "unbounded": growth,
-            "physical_count": len(phys), "path_fraction": s.tolist(),
-            "tau_max_away_N": tau_far, "tau_near_singularity_N": near,
-            "mujoco_mae_N": chk.mae.tolist(), "mujoco_samples": int(len(idx)),
-            "qdd_max_step": float(np.max(np.abs(np.diff(res.qdd, axis=0)))),
-            "qdd_range": float(np.ptp(res.qdd)),
-        })
+        results.append(d.summary())
     return results
 
 
@@ -207,39 +131,21 @@ def _case_rows(case: dict, pts) -> list[dict]:
 
 #: the crossing cases split between the two worker processes (about equal work each)
 CROSSING_GROUPS = (("I_54.7_paper", "I_60", "II_30_30"), ("II_45_45", "III"))
-#: the robustness section (issue 10): a case's crossing plan in closed loop with every
-#: controller, on ROBUSTNESS_DRAWS perturbed mechanisms per level (relative error of the
-#: masses, inertias and centres of mass; geometry error, m) from seed ROBUSTNESS_SEED;
-#: ``rrps simulate --draws 100`` runs the full study; the controllers are split between
-#: the workers as ROBUSTNESS_GROUPS; each run stops at its first failure
-ROBUSTNESS_KEY = "III"
-ROBUSTNESS_LEVELS = ((0.05, 5e-4), (0.1, 1e-3))
-ROBUSTNESS_DRAWS = 10
-ROBUSTNESS_DRAWS_QUICK = 2
-ROBUSTNESS_SEED = 1
+#: the robustness study's controllers, split between the two workers
 ROBUSTNESS_GROUPS = (("crossing", "ff"), ("pd", "computed"))
 
 
 def _robustness(out: Path, params: Params, quick: bool, laws) -> tuple[list, list, dict]:
     """The robustness study for the controllers ``laws``: (rows, figures, summary)."""
-    from rrps import control as ctl
-    from rrps.verify import study
-
-    case = next(c for c in paper.paper_paths() if c["key"] == ROBUSTNESS_KEY)
-    mech = Mechanism(params, case["config"])
-    pl, _ = case_plan(mech, ROBUSTNESS_KEY)
-    ref = ctl.reference_from_plan(pl)
-    draws = ROBUSTNESS_DRAWS_QUICK if quick else ROBUSTNESS_DRAWS
+    mech, pl, studies = rp.robustness(params, laws, quick)
     rows, figs, summ = [], [], {}
-    for law in laws:
-        levels = study(ctl.make(law, ref), ROBUSTNESS_LEVELS, draws, ROBUSTNESS_SEED,
-                       stop_on_failure=True)
+    for law, levels in studies.items():
         d = write_study(levels, law, out / f"robustness_{law}", mech)
         summ[law] = {k: d[k] for k in ("levels", "draws", "success_rate")}
         rows.append(_robustness_row(mech, law, d, pl))
         figs.append((f"robustness_{law}/bands.png", f"{mech.config.label()}: controller "
-                     f"{law} on {draws} perturbed mechanisms per level: leg tracking error "
-                     "and max |tau|, median and range over the draws"))
+                     f"{law} on {d['draws']} perturbed mechanisms per level: leg tracking "
+                     "error and max |tau|, median and range over the draws"))
     return rows, figs, {"robustness": summ}
 
 
@@ -256,7 +162,7 @@ def _robustness_row(mech, law: str, d: dict, pl) -> dict:
                      f"controller {law}",
                 paper="- (the paper has no closed-loop or model-error study)",
                 ours=f"success {rates} ({d['draws']} draws per level, seed "
-                     f"{ROBUSTNESS_SEED}){med}",
+                     f"{rp.ROBUSTNESS_SEED}){med}",
                 diff=f"{d['success_rate']:.0%} of all draws",
                 note="each run stops at its first failure (RMS and peak are up to then); "
                      + (("failures: " + "; ".join(fails)) if fails else "no failures")
@@ -330,7 +236,7 @@ def _merge_crossings(parts, params: Params, out: Path):
         pl.save_figure(pl.plot_success({k: v["levels"] for k, v in summ["robustness"].items()}),
                        out / "robustness_success")
         figs.append(("robustness_success.png", "Robustness: success rate against the model "
-                     f"error for each controller ({ROBUSTNESS_KEY} crossing plan, closed loop)"))
+                     f"error for each controller ({rp.ROBUSTNESS_KEY} crossing plan, closed loop)"))
     return rows, figs, summ
 
 
@@ -374,7 +280,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
     pool, futs = _start_crossings(out, params, quick)
     with Progress(transient=False) as progress:
         task = progress.add_task("reproducing Section 5",
-                                 total=len(cases) + 2 + len(CROSSING_CASES))
+                                 total=len(cases) + 2 + len(rp.CROSSING_CASES))
 
         def advance(what: str | None = None, n: int = 1):
             progress.advance(task, n)
@@ -398,7 +304,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
                 parts = [f.result() for f in futs]
             finally:
                 pool.shutdown()
-            advance(n=len(CROSSING_CASES))
+            advance(n=len(rp.CROSSING_CASES))
         c_rows, c_figs, c_sum = _merge_crossings(parts, params, out)
         rows += c_rows
         figures += c_figs
@@ -413,9 +319,7 @@ def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> 
     """Per case: the singular points on its path, its maps, rows and figures."""
     for case in cases:
         advance(f"case {case['key']}", 0)
-        mech = Mechanism(params, case["config"])
-        path = LinePath(1, case["lo"], case["hi"], case["fixed"])
-        pts = find_singularities(mech, path)
+        mech, path, pts = rp.path_points(params, case)
         write_maps(mech, path, out, prefix=f"{case['key']}_",
                    resolution=121 if quick else 201, quick=quick)
         summary["cases"][case["key"]] = {
@@ -452,8 +356,8 @@ def _jacobians_stage(rows, summary) -> None:
             note="n is the chart's own degenerate direction (phi-dot = -psi-dot moves "
                  "nothing at theta = 0); the mechanism's uncontrollable motion is the "
                  "rotation about the vertical axis, which the chart cannot express there"))
-    for label, diffs, eq in (("Eq. 23", paper.compare_eq23(), "23"),
-                             ("Eq. 34", paper.compare_eq34(), "34")):
+    printed = rp.printed_jacobians()
+    for label, diffs, eq in (("Eq. 23", printed["23"], "23"), ("Eq. 34", printed["34"], "34")):
         if not diffs:
             rows.append(dict(item=f"{label}: A along the paper's path", paper="printed",
                              ours="every entry agrees", diff="< 1e-9 relative", note=""))
@@ -574,76 +478,47 @@ mechanism is regular.</p>
 """
 
 
-#: default tolerances of the forward check (rrps verify): leg drift, m; rotation, rad
-VERIFY_TOL_Q = 1e-3
-VERIFY_TOL_R = 0.01
+@shared
+def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float | None = None,
+                  tol_R: float | None = None) -> dict:
+    """MuJoCo inverse and forward checks of one motion (:func:`rrps.verify.check_motion`),
+    with figures and the CSV.
 
-
-def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float = VERIFY_TOL_Q,
-                  tol_R: float = VERIFY_TOL_R) -> dict:
-    """MuJoCo inverse and forward checks of one motion, with figures and the CSV.
-
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     t : array_like, shape (N,)
         s.
     x, xd, xdd : array_like, shape (N, 3)
     out : Path
         The folder.
-    tol_q, tol_R : float
-        The forward check passes when the open-loop run stays within tol_q (m) of the
-        planned leg lengths and tol_R (rad) of the planned rotation.
+    tol_q, tol_R : float, optional
+        m and rad; default :data:`rrps.verify.VERIFY_TOL_Q`, ``VERIFY_TOL_R``.
 
     Returns
     -------
     dict
-        The inverse check and ``forward``: the drifts, the tolerances, ``passed`` and
-        ``open_loop_growth_rate_1_s``, the largest growth rate of the open-loop dynamics
-        along the motion (:func:`rrps.dynamics.open_loop_rates`), which says whether a
-        miss is physics.
+        :meth:`rrps.verify.MotionCheck.summary` with ``files``.
     """
     from rrps import verify as ver
-    from rrps.dynamics import inverse_dynamics, open_loop_rates
-    from rrps.trajectory import hermite_motion
 
     pl = _plotting()
-    res = inverse_dynamics(mech, x, xd, xdd, t=t)
-    chk = ver.mujoco_inverse(mech, x, xd, xdd, tau_rrps=res.tau)
+    c = ver.check_motion(mech, t, x, xd, xdd, ver.VERIFY_TOL_Q if tol_q is None else tol_q,
+                         ver.VERIFY_TOL_R if tol_R is None else tol_R)
+    t, res, chk, fw, rate = c.t, c.res, c.inverse, c.forward, c.growth_rate
     t0 = float(t[0])
-    motion = hermite_motion(np.asarray(t) - t0, x, xd, xdd)
-    fw = ver.mujoco_forward(mech, motion, float(t[-1] - t0))
-    idx = np.unique(np.linspace(0, len(t) - 1, 7).round().astype(int))
-    rates = open_loop_rates(mech, x[idx], xd[idx], xdd[idx]).real
-    rate = float(np.max(rates[np.isfinite(rates)])) if np.isfinite(rates).any() else None
-    passed = bool(fw.drift_q <= tol_q and fw.drift_R <= tol_R)
     out = Path(out)
     fig = pl.plot_forces(t, res.tau, f"{mech.config.label()}: rrps (solid) and MuJoCo (dashed); "
                          f"MAE {np.array2string(chk.mae, precision=2)} N", reference=chk.tau_mujoco)
     files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
     fig = pl.plot_tracking(fw.t + t0, fw.q_plan, fw.q_sim, fw.angle,
                            f"{mech.config.label()}\nopen-loop MuJoCo run against the plan: "
-                           f"{'pass' if passed else 'FAIL'} (growth rate "
+                           f"{'pass' if c.passed else 'FAIL'} (growth rate "
                            f"{'undefined' if rate is None else f'{rate:.3g} 1/s'})",
-                           tol_q, tol_R)
+                           c.tol_q, c.tol_R)
     files += [str(f) for f in pl.save_figure(fig, out / "tracking")]
     table = np.column_stack([t, res.tau, chk.tau_mujoco])
     cols = ("t", "tau1", "tau2", "tau3", "tau1_mujoco", "tau2_mujoco", "tau3_mujoco")
     files.append(str(write_text(out / "forces_rrps_mujoco.csv", csv_text(cols, table, 15))))
-    return {
-        "configuration": mech.config.name,
-        "samples": int(len(t)),
-        "inverse": {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(),
-                    "closure_residual_m": chk.residual},
-        "forward": {"integrator": fw.integrator, "timestep_s": fw.timestep,
-                    "duration_s": float(t[-1] - t0), "drift_q_m": fw.drift_q,
-                    "drift_p_m": fw.drift_p, "drift_R_rad": fw.drift_R,
-                    "drive": "open loop: motors set to rrps' tau at each step's midpoint",
-                    "tolerance_q_m": tol_q, "tolerance_R_rad": tol_R, "passed": passed,
-                    "open_loop_growth_rate_1_s": rate},
-        "files": files,
-    }
+    return {**c.summary(mech), "files": files}
 
 
 def _force_clip(plan) -> float | None:
@@ -691,56 +566,6 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
 
 
 # --------------------------------------------------------------------------- crossings
-#: the crossing cases of Section 5: key of the path in paper.paper_paths(), the paper's plan
-#: it follows (paper.PAPER_PLANS; Config I at 60 deg reuses the 54.7 deg plan, the paper
-#: giving none), and the knots rrps plans through, all over the paper's 2 s:
-#: 'paper-rate' keeps the paper's knots, times and rate and lets the planner choose the
-#: rest; 'physical-knots' puts one knot on every physical singularity of the path (times in
-#: proportion to the distance along it); 'free' keeps the paper's knots and times and lets
-#: the planner choose every value.
-CROSSING_CASES = (("I_54.7_paper", "I_54.7_paper", "paper-rate"),
-                  ("I_60", "I_54.7_paper", "paper-rate"),
-                  ("II_30_30", "II_30_30", "physical-knots"),
-                  ("II_45_45", "II_45_45", "physical-knots"),
-                  ("III", "III", "free"))
-#: the duration every crossing of the report is planned over (the paper's Configs I, III)
-CROSSING_DURATION = 2.0
-#: planner settings per case where the defaults give a plan a user would not run: at
-#: II_45_45 the default 2 % tie-break (smooth_slack) keeps the legs at up to 448 m/s^2
-#: (peak 236.7 N); 10 % finds 221 m/s^2 at a lower peak, 217.4 N (the static floor is
-#: 217.3 N), which the crossing law tracks at 1 ms (the first does not: 1.2 mm)
-CASE_SETTINGS = {"II_45_45": {"smooth_slack": 0.1}}
-
-
-def case_plan(mech, key: str, family: str = "spline", **kw):
-    """Plan one crossing case of the reproduction.
-
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    key : str
-        A key of CROSSING_CASES.
-    family : {'spline', 'polynomial'}
-    **kw
-        Passed to :func:`rrps.planning.plan`.
-
-    Returns
-    -------
-    plan : rrps.planning.Plan
-        Through the case's knots over CROSSING_DURATION, with CASE_SETTINGS.
-    wall : float
-        The planning time, s.
-    """
-    from rrps.planning import PlannerSettings
-
-    case = next(c for c in paper.paper_paths() if c["key"] == key)
-    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
-    knots = _case_knots(mech, case, paper.PAPER_PLANS[pkey], how)
-    return _timed_plan(mech, knots, family=family,
-                       settings=PlannerSettings(**CASE_SETTINGS.get(key, {})), **kw)
-
-
 def _fmt3(v) -> str:
     return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
 
@@ -750,105 +575,12 @@ def _residual_text(conds) -> str:
                      for c in conds)
 
 
-def mujoco_inverse_plan(mech, pl, quick: bool = False):
-    """MuJoCo inverse dynamics on a plan's samples, the singular instants excluded.
-
-    Parameters
-    ----------
-    mech : Mechanism
-    pl : rrps.planning.Plan
-        A planned crossing.
-    quick : bool
-        Every 8th sample instead of every 4th (always with t_s +/- 1e-6 s).
-
-    Returns
-    -------
-    idx : ndarray of int
-        The sample indices.
-    check : rrps.verify.InverseCheck
-
-    Notes
-    -----
-    At the singular instants MuJoCo's split of its constraint forces is singular.
-    """
+def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> None:
+    """The figures and CSV of a crossing's MuJoCo check: rrps and MuJoCo's forces, and the
+    closed-loop run."""
     from rrps import verify as ver
 
-    s = pl.samples
-    keep = np.ones(len(s.t), bool)
-    for c in pl.crossings:
-        keep &= s.t != c.t
-    idx = np.nonzero(keep)[0][:: 8 if quick else 4]
-    beside = [c.t + d for c in pl.crossings for d in (-1e-6, 1e-6)]
-    near = np.nonzero(keep & np.isin(s.t, beside))[0]
-    idx = np.union1d(idx, near)
-    return idx, ver.mujoco_inverse(mech, s.x[idx], s.xd[idx], s.xdd[idx], tau_rrps=s.tau[idx])
-
-
-#: the closed-loop check of every planned crossing: the best law, and what counts as
-#: tracking the crossing at t_s (issue 10: 0.1 mm on the legs, 0.1 deg on the platform)
-CLOSED_LOOP_LAW = "crossing"
-AT_TS_TOL_Q = TOLERANCES.at_ts_q
-AT_TS_TOL_DEG = TOLERANCES.at_ts_deg
-
-
-def closed_loop_check(pl, law: str = CLOSED_LOOP_LAW) -> tuple:
-    """A planned crossing run in closed loop in MuJoCo (nominal model, 1 ms).
-
-    Parameters
-    ----------
-    pl : rrps.planning.Plan
-    law : str
-        The controller (:data:`rrps.control.CONTROLLERS`).
-
-    Returns
-    -------
-    result : rrps.verify.ClosedLoopResult
-    summary : dict
-        success, reason, the errors at each t_s (legs m, platform m and deg), RMS, peak
-        |tau| N, and ``tracked``: success with the errors at t_s within AT_TS_TOL_Q and
-        AT_TS_TOL_DEG.
-    """
-    from rrps import control as ctl
-    from rrps import verify as ver
-
-    ref = ctl.reference_from_plan(pl)
-    r = ver.closed_loop(ctl.make(law, ref))
-    ks = [int(np.argmin(np.abs(r.t - ts))) for ts in ref.t_s]
-    legs = [float(np.max(np.abs(r.q_sim[k] - r.q_ref[k]))) for k in ks]
-    rot = [math.degrees(float(r.R_err[k])) for k in ks]
-    d = {"law": law, "success": r.success, "reason": r.reason, "t_s": list(ref.t_s),
-         "leg_error_at_ts_m": legs, "platform_error_at_ts_m": [float(r.p_err[k]) for k in ks],
-         "rotation_error_at_ts_deg": rot, "rms_error_m": r.rms_error, "peak_tau_N": r.peak_tau,
-         "control_dt_s": ver.CONTROL_DT}
-    d["tracked"] = bool(r.success and all(v <= AT_TS_TOL_Q for v in legs)
-                        and all(v <= AT_TS_TOL_DEG for v in rot))
-    return r, d
-
-
-def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
-    """MuJoCo's inverse check of a planned crossing and its closed-loop run, with figures.
-
-    Parameters
-    ----------
-    mech : Mechanism
-    pl : rrps.planning.Plan
-        A planned crossing.
-    out : Path
-        The folder of the figures and the CSV.
-    key : str
-        The files' prefix.
-    quick : bool
-        Fewer inverse samples (:func:`mujoco_inverse_plan`).
-
-    Returns
-    -------
-    dict
-        mae_N, max_N, samples, excluded_s and closed_loop (:func:`closed_loop_check`).
-    """
-    from rrps import verify as ver
-
-    s = pl.samples
-    idx, chk = mujoco_inverse_plan(mech, pl, quick)
+    s, idx, chk, r, cl = pl.samples, mj.idx, mj.inverse, mj.closed, mj.closed_summary
     pl_ = _plotting()
     title = (f"{mech.config.label()}: planned crossing, rrps (solid) and MuJoCo inverse "
              f"dynamics (dashed); MAE {np.array2string(chk.mae, precision=2)} N")
@@ -857,54 +589,36 @@ def mujoco_crossing(mech, pl, out: Path, key: str, quick: bool) -> dict:
     write_text(out / f"{key}_forces_after_mujoco.csv", csv_text(
         ("t", "tau1", "tau2", "tau3", "tau1_mujoco", "tau2_mujoco", "tau3_mujoco"),
         np.column_stack([s.t[idx], s.tau[idx], chk.tau_mujoco]), 15))
-    r, cl = closed_loop_check(pl)
     pl_.save_figure(pl_.plot_tracking(
         r.t, r.q_ref, r.q_sim, r.R_err, f"{mech.config.label()}: closed loop in MuJoCo, "
         f"law {cl['law']}: {r.reason}", tol_q=ver.TRACK_TOL_Q, tol_R=ver.BRANCH_TOL_R,
         t_s=cl["t_s"]),
         out / f"{key}_closed_loop")
-    return {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(), "samples": int(len(idx)),
-            "excluded_s": [c.t for c in pl.crossings], "closed_loop": cl}
 
 
-def _case_knots(mech, case, P, how: str, T: float = CROSSING_DURATION):
-    """The knots rrps plans a case's crossing through (see CROSSING_CASES), over T s."""
-    from rrps.planning import physical_knots, single_dof_knots
+@shared
+def mujoco_check(mech, pl, out: Path, key: str, quick: bool = False) -> dict:
+    """MuJoCo's inverse check of a planned crossing and its closed-loop run
+    (:func:`rrps.reproduction.mujoco_crossing`), with its figures and CSV.
 
-    if how == "physical-knots":
-        pos, times = physical_knots(mech, LinePath(1, case["lo"], case["hi"], case["fixed"]), T)
-        rates = [None] * (len(pos) - 2)
-    else:
-        pos = [math.radians(v) for v in P["through"]]
-        times = [T * t / P["times"][-1] for t in P["times"]]
-        rates = [P["boundary"][0] if how == "paper-rate" else None]
-    n = len(pos) - 2
-    return single_dof_knots(case["fixed"], 1, pos, times, rates, [None] * n, [None] * n)
+    @@mech_only
+    pl : rrps.planning.Plan
+    out : Path
+        The folder of ``<key>_forces_after_mujoco.{png,svg,csv}`` and
+        ``<key>_closed_loop.{png,svg}``.
+    key : str
+        The files' prefix.
+    quick : bool
+        Fewer inverse samples.
 
-
-def _timed_plan(mech, knots, **kw):
-    """(plan, wall time in s)."""
-    from rrps.planning import plan
-
-    t0 = time.perf_counter()
-    p = plan(mech, knots, (1,), **kw)
-    return p, time.perf_counter() - t0
-
-
-def _family_row(key, mech, pl, wall: float, quick: bool) -> dict:
-    """One row of the families table: status, peak beside its lower bound, q-ddot, time,
-    and the MuJoCo inverse check of every bounded plan."""
-    row = {"case": key, "label": mech.config.label(), "family": pl.family,
-           "status": pl.status.value, "duration_s": pl.duration,
-           "peak_N": pl.peak if pl.bounded else None, "static_lower_bound_N": pl.lower_bound,
-           "peak_qdd_m_s2": float(np.max(np.abs(pl.samples.qdd))) if pl.bounded else None,
-           "planning_s": wall,
-           "violation": pl.solver.get("violation"), "violated": pl.solver.get("violated")}
-    row["ratio"] = row["peak_N"] / pl.lower_bound if row["peak_N"] else None
-    if pl.bounded:
-        _, chk = mujoco_inverse_plan(mech, pl, quick=True)
-        row["mujoco_mae_N"] = chk.mae.tolist()
-    return row
+    Returns
+    -------
+    dict
+        :meth:`rrps.reproduction.MujocoCrossing.summary`.
+    """
+    mj = rp.mujoco_crossing(mech, pl, quick)
+    _mujoco_figures(mech, pl, mj, Path(out), key)
+    return mj.summary(pl)
 
 
 def _paper_values_row(key, mech, P, given) -> dict:
@@ -926,25 +640,21 @@ def _paper_values_row(key, mech, P, given) -> dict:
         note="paper's rule on the same values: " + _residual_text(gc.other_rule))
 
 
-def _polynomial_row(key, pkey, P, mech) -> dict | None:
+def _polynomial_row(key, P, pp: rp.PaperPolynomial | None) -> dict | None:
     """Row: the paper's printed polynomial against the one its boundary values give."""
-    if pkey != key:
+    if pp is None:
         return None
-    ours_poly = paper.plan_polynomial(pkey)
-    printed = np.array(P["printed"], float)
+    ours_poly, printed, chk = pp.ours, pp.printed, pp.check
     rel = np.abs(ours_poly[4:] - printed[4:]) / np.abs(printed[4:])
-    chk = paper.printed_polynomial_check(pkey)
     note = (f"the printed polynomial, evaluated, gives theta = "
             f"{_fmt3(chk['theta_at_knots_deg'])} deg at the knots (stated "
             f"{_fmt3(chk['stated_knots_deg'])}): its 3-figure coefficients cannot hold "
             f"the conditions. Boundary values closest to the printed coefficients: "
             f"{_fmt3(chk['fitted_boundary'])} (fit within {chk['fit_max_rel']:.2%})")
-    if mech.config.name == "II":
-        ra = paper.plan_polynomial(pkey, through=(-90.0, 0.0, 90.0))
-        rel_alt = float(np.max(np.abs(ra[4:] - printed[4:]) / np.abs(printed[4:])))
+    if pp.rel_90 is not None:
         note = (f"the constant -1.57 is -90 deg, not the stated -60 deg: with theta from "
                 f"-90 to 90 deg and the stated boundary values the coefficients agree "
-                f"within {rel_alt:.2%}, so {P['poly_eq']} is for a +/-90 deg path. " + note)
+                f"within {pp.rel_90:.2%}, so {P['poly_eq']} is for a +/-90 deg path. " + note)
     return dict(item=f"{key}: {P['poly_eq']} (11th-degree polynomial from {P['bc_eq']})",
                 paper=", ".join(f"{v:.4g}" for v in printed[[0] + list(range(4, 12))]),
                 ours=", ".join(f"{v:.4g}" for v in ours_poly[[0] + list(range(4, 12))]),
@@ -985,28 +695,16 @@ def _mujoco_row(key, pkey, P, mj) -> dict:
              f"{cl['peak_tau_N']:.4g} N",
         diff=("MAE below 0.01 N" if np.all(mae < 0.01) else "MAE ABOVE 0.01 N") + "; "
              + ("crosses in closed loop" if cl["tracked"] else "closed loop MISSES "
-                f"{AT_TS_TOL_Q * 1e3:g} mm / {AT_TS_TOL_DEG:g} deg at t_s"),
+                f"{rp.AT_TS_TOL_Q * 1e3:g} mm / {rp.AT_TS_TOL_DEG:g} deg at t_s"),
         note="the paper's MAE is against ADAMS on its model (ADAMS stops before the "
              "singularity in Fig. 17a); ours against MuJoCo on the spec's bodies")
 
 
-def _config_III_rows(mech, case, P, gc) -> list[dict]:
+def _config_III_rows(c: rp.CrossingCase) -> list[dict]:
     """Config III at the paper's rate and times: the polynomial, the spline, and the
     polynomial at times 0, 0.634, 1 s with theta in [0.5, 120] deg."""
-    from rrps.planning import single_dof_knots
-
-    d = math.radians
-    thr = [d(v) for v in P["through"]]
-    rate = [P["boundary"][0]]
-    kn = single_dof_knots(case["fixed"], 1, thr, P["times"], rate, [None], [None])
-    poly, _ = _timed_plan(mech, kn, family="polynomial")
-    wide = {1: (d(0.5), d(120.0))}
-    spl, _ = _timed_plan(mech, kn, family="spline")
-    widened = not spl.bounded
-    if widened:
-        spl, _ = _timed_plan(mech, kn, family="spline", bounds=wide)
-    kn2 = single_dof_knots(case["fixed"], 1, thr, (0.0, 0.634, 1.0), [None], [None], [None])
-    fast, _ = _timed_plan(mech, kn2, family="polynomial", bounds=wide)
+    P, r = c.paper, c.config_III
+    poly, spl, fast = r.poly, r.spline, r.fast
     ac = poly.crossings[0]
     bc = P["boundary"]
     return [dict(
@@ -1017,11 +715,11 @@ def _config_III_rows(mech, case, P, gc) -> list[dict]:
              f"Single polynomial: {poly.status.value} "
              f"({sum(o.kind != 'chart' for o in poly.other)} other physical crossings). "
              + ("Spline with theta in [0.5, 120] deg (the default bounds, 30-90 deg, leave no "
-                "bounded plan): " if widened else "Spline: ")
+                "bounded plan): " if r.widened else "Spline: ")
              + f"{spl.status.value}, peak {spl.peak:.4g} N (static lower bound "
              f"{spl.lower_bound:.4g} N), crossing det A = 0 only at t_s: "
              f"{not [o for o in spl.other if o.kind != 'chart']}",
-        diff="differs", note=_gravity_note(mech, gc)),
+        diff="differs", note=_gravity_note(c.gravity)),
         dict(item="III: single polynomial at times 0, 0.634, 1 s, theta in [0.5, 120] deg",
              paper="-",
              ours=f"{fast.status.value}: peak {fast.peak:.4g} N, theta from "
@@ -1032,95 +730,67 @@ def _config_III_rows(mech, case, P, gc) -> list[dict]:
 
 
 def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[list, list, dict]:
-    """Section 5's crossings: the paper's boundary values, and rrps' planned crossings per
-    trajectory family at the paper's duration (forces, q, MuJoCo) for the cases of
-    CROSSING_CASES named in ``keys``."""
-    from rrps.planning import FAMILIES, single_dof_knots
-
-    pl_ = _plotting()
-    paths = {c["key"]: c for c in paper.paper_paths()}
+    """Figures, rows and summary of Section 5's crossings (:func:`rrps.reproduction.
+    crossing_case`) for the cases of rp.CROSSING_CASES named in ``keys``."""
     rows, figures, summary = [], [], {"families": []}
-    for key, pkey, how in (c for c in CROSSING_CASES if c[0] in keys):
-        case, P = paths[key], paper.PAPER_PLANS[pkey]
-        mech = Mechanism(params, case["config"])
-        thr = [math.radians(v) for v in P["through"]]
-        kn = single_dof_knots(case["fixed"], 1, thr, P["times"], [P["boundary"][0]],
-                              [P["boundary"][1]], [P["boundary"][2]])
-        given, _ = _timed_plan(mech, kn, family="polynomial", force=True, optimise=False)
-        s = given.samples
-        pl_.save_figure(pl_.plot_forces(
-            s.t, s.tau, f"{mech.config.label()}: the paper's boundary values ({P['bc_eq']})",
-            clip=_force_clip(given)), out / f"{key}_forces_paper_values")
-        figures.append((f"{key}_forces_paper_values.png",
-                        f"{mech.config.label()}: forces with the paper's {P['bc_eq']} values"))
-        plans = {f: case_plan(mech, key, family=f) for f in FAMILIES}
-        mine = plans["spline"][0]
-        summary["families"] += [_family_row(key, mech, p, w, quick) for p, w in plans.values()]
-        d_plan = write_plan(mine, (1,), out / f"{key}_after",
-                            title=f"{mech.config.label()}: rrps' crossing (spline)")
-        for f in ("crossing", "actuators"):
-            figures.append((f"{key}_after/{f}.png",
-                            f"{mech.config.label()}: rrps' planned crossing, {f} "
-                            + ("(Figs. 8b-10b)" if f == "actuators" and key.startswith("I_54")
-                               else "")))
-        poly = plans["polynomial"][0]
-        write_plan(poly, (1,), out / f"{key}_polynomial",
-                   title=f"{mech.config.label()}: single polynomial ({poly.status.value})")
-        figures.append((f"{key}_polynomial/crossing.png",
-                        f"{mech.config.label()}: the paper's single polynomial at the same "
-                        f"knots and times ({poly.status.value})"))
-        mj = mujoco_crossing(mech, mine, out, key, quick)
-        figures.append((f"{key}_forces_after_mujoco.png",
-                        f"{mech.config.label()}: rrps and MuJoCo through the crossing"))
-        summary[key] = {"paper_values": given.to_dict((1,)), "rrps": d_plan, "mujoco": mj,
-                        "polynomial": poly.to_dict((1,))}
+    for key, _, _ in (c for c in rp.CROSSING_CASES if c[0] in keys):
+        c = rp.crossing_case(params, key, quick)
+        figs, d_plan = _crossing_files(c, out)
+        figures += figs
+        summary["families"] += c.families
+        summary[key] = {"paper_values": c.given.to_dict((1,)), "rrps": d_plan,
+                        "mujoco": c.mujoco.summary(c.spline),
+                        "polynomial": c.plans["polynomial"][0].to_dict((1,))}
         advance()
-        rows.append(_paper_values_row(key, mech, P, given))
-        rows += [r for r in [_polynomial_row(key, pkey, P, mech)] if r]
-        rows.append(_crossing_row(key, how, P, mine, d_plan))
-        rows.append(_mujoco_row(key, pkey, P, mj))
-        if how == "free":
-            rows += _config_III_rows(mech, case, P, given.crossings[0])
+        rows.append(_paper_values_row(key, c.mech, c.paper, c.given))
+        rows += [r for r in [_polynomial_row(key, c.paper, c.polynomial)] if r]
+        rows.append(_crossing_row(key, c.how, c.paper, c.spline, d_plan))
+        rows.append(_mujoco_row(key, c.pkey, c.paper, summary[key]["mujoco"]))
+        if c.config_III is not None:
+            rows += _config_III_rows(c)
     return rows, figures, summary
 
 
-def _gravity_note(mech, gc) -> str:
+def _crossing_files(c: rp.CrossingCase, out: Path) -> tuple[list[tuple[str, str]], dict]:
+    """A crossing case's files: the paper's values' forces, rrps' spline and the single
+    polynomial (:func:`write_plan`), and the MuJoCo check; (file, caption) per figure, and
+    the spline's plan dict."""
+    pl_, key, mech, P, given = _plotting(), c.key, c.mech, c.paper, c.given
+    lab = mech.config.label()
+    pl_.save_figure(pl_.plot_forces(
+        given.samples.t, given.samples.tau, f"{lab}: the paper's boundary values "
+        f"({P['bc_eq']})", clip=_force_clip(given)), out / f"{key}_forces_paper_values")
+    figures = [(f"{key}_forces_paper_values.png",
+                f"{lab}: forces with the paper's {P['bc_eq']} values")]
+    d_plan = write_plan(c.spline, (1,), out / f"{key}_after",
+                        title=f"{lab}: rrps' crossing (spline)")
+    for f in ("crossing", "actuators"):
+        figures.append((f"{key}_after/{f}.png", f"{lab}: rrps' planned crossing, {f} "
+                        + ("(Figs. 8b-10b)" if f == "actuators" and key.startswith("I_54")
+                           else "")))
+    poly = c.plans["polynomial"][0]
+    write_plan(poly, (1,), out / f"{key}_polynomial",
+               title=f"{lab}: single polynomial ({poly.status.value})")
+    figures.append((f"{key}_polynomial/crossing.png", f"{lab}: the paper's single polynomial "
+                    f"at the same knots and times ({poly.status.value})"))
+    _mujoco_figures(mech, c.spline, c.mujoco, out, key)
+    figures.append((f"{key}_forces_after_mujoco.png", f"{lab}: rrps and MuJoCo through the "
+                    "crossing"))
+    return figures, d_plan
+
+
+def _gravity_note(g: rp.Gravity) -> str:
     """Why the accelerations at t_s are large: the gained motion n lifts the platform."""
-    from rrps import crossing as cr
-    from rrps.dynamics import inverse_dynamics
-
-    x = np.array(gc.x)
-    n = cr.null_vector(mech, x)
-    e = np.zeros(3)
-    e[1] = 1.0
-    z = np.zeros(3)
-
-    def wa(xd, xdd):
-        return inverse_dynamics(mech, x[None], xd[None], xdd[None]).W_a[0]
-
-    G = wa(z, z)
-    M = wa(z, e) - G
-    h = wa(e, z) - G
-    rate = gc.jet[1][1]
-    a0 = float(-(n @ h) * rate ** 2 / (n @ M))
-    return (f"n^T W_a = 0 is linear in the acceleration: n^T G = {n @ G:.4g} N m (gravity along "
-            f"the gained motion n, which lifts the platform), n^T M e_theta = {n @ M:.4g} kg m^2; "
-            f"with g = 0 it would need accel = {a0:.3g} rad/s^2 at rate {rate:g} rad/s, close "
-            "in size to the paper's value: the paper's values look as if gravity were left out "
-            "of the condition")
+    return (f"n^T W_a = 0 is linear in the acceleration: n^T G = {g.nG:.4g} N m (gravity along "
+            f"the gained motion n, which lifts the platform), n^T M e_theta = {g.nM:.4g} kg m^2; "
+            f"with g = 0 it would need accel = {g.accel_without_g:.3g} rad/s^2 at rate "
+            f"{g.rate:g} rad/s, close in size to the paper's value: the paper's values look as "
+            "if gravity were left out of the condition")
 
 
 def _native_I_row(params: Params) -> dict:
     """Config I in the native chart (theta about the base x axis through the home pose)."""
-    from rrps import crossing as cr
-
-    mech = Mechanism(params, Configuration.named("I", beta=math.radians(60)))
-    res = []
-    for rate, acc in ((1.0, 0.0), (2.46, 3.86), (5.0, -20.0)):
-        jet = np.zeros((6, 3))
-        jet[1, 1], jet[2, 1] = rate, acc
-        tay = cr.motion_taylor(mech, cr.jet_motion(1.0, jet), 1.0, order=6, radius=0.1 / rate)
-        res.append(cr.conditions(mech, tay, "general", 2.0)[2].residual)
+    res = rp.native_I_residuals(params)
     return dict(item="Config I, beta = 60 deg, native chart: theta about the base x axis "
                      "through the home pose",
                 paper="-",
@@ -1132,6 +802,7 @@ def _native_I_row(params: Params) -> dict:
                                "one cannot")
 
 
+@shared
 def write_study(levels: list, controller: str, out: Path, mech: Mechanism) -> dict:
     """Write a closed-loop study (:func:`rrps.verify.study`).
 
@@ -1141,7 +812,7 @@ def write_study(levels: list, controller: str, out: Path, mech: Mechanism) -> di
     controller : str
     out : Path
         The folder: study.json, bands.png/svg, success.png/svg.
-    mech : Mechanism
+    @mech_only
 
     Returns
     -------

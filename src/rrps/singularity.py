@@ -25,10 +25,11 @@ from rrps.model import ChartKind, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, Tolerances
 from rrps.protocol import complex_step_gradient, sigma_ratio
+from rrps._doc import shared
 
 __all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singularities",
            "is_physical", "line_along", "line_taylor", "LinePath", "MapData", "orientation_map",
-           "path_taylor", "physical_det", "physical_det_gradient", "physical_measure",
+           "path_maps", "PathMaps", "path_taylor", "physical_det", "physical_det_gradient", "physical_measure",
            "PoseAnalysis", "root_cluster", "scaled_twist_jacobian", "scan_zeros",
            "SingularPoint", "tetra_coordinates", "tetra_vertices", "workspace_map"]
 
@@ -103,13 +104,11 @@ def _signed_unit(v: np.ndarray) -> np.ndarray:
     return np.where(np.abs(v) < 1e-13, 0.0, v)
 
 
+@shared
 def scaled_twist_jacobian(mech: Mechanism, x) -> np.ndarray:
     """The chart-free twist Jacobian J with omega scaled by b: dimensionless columns.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (..., 3)
         Output coordinates (rad; m for Config III's z); complex x gives the holomorphic
         extension.
@@ -124,13 +123,11 @@ def scaled_twist_jacobian(mech: Mechanism, x) -> np.ndarray:
     return J
 
 
+@shared
 def physical_measure(mech: Mechanism, x) -> np.ndarray:
     """sigma_min / sigma_max of the chart-free Jacobian J, with omega scaled by b.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (..., 3)
         Output coordinates (rad; m for Config III's z).
 
@@ -142,18 +139,14 @@ def physical_measure(mech: Mechanism, x) -> np.ndarray:
     return sigma_ratio(scaled_twist_jacobian(mech, x))
 
 
+@shared
 def is_physical(mech: Mechanism, x, tol: Tolerances | None = None) -> np.ndarray:
     """Whether the chart-free J has lost rank at each pose: the one test of a zero of
     det A's kind (:func:`classify` uses it).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (..., 3)
-    tol : Tolerances, optional
-        ``tol.rank``: :func:`physical_measure` below it is physical; default
-        :data:`rrps.config.TOLERANCES`.
+    @tol_rank
 
     Returns
     -------
@@ -162,13 +155,11 @@ def is_physical(mech: Mechanism, x, tol: Tolerances | None = None) -> np.ndarray
     return physical_measure(mech, x) < (tol or TOLERANCES).rank
 
 
+@shared
 def physical_det(mech: Mechanism, x) -> np.ndarray:
     """det of the scaled chart-free Jacobian: it changes sign across physical singularities.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (..., 3)
         Output coordinates (rad; m for Config III's z). Complex x gives the holomorphic extension.
 
@@ -179,13 +170,11 @@ def physical_det(mech: Mechanism, x) -> np.ndarray:
     return np.linalg.det(scaled_twist_jacobian(mech, x))
 
 
+@shared
 def physical_det_gradient(mech: Mechanism, x) -> tuple[np.ndarray, np.ndarray]:
     """:func:`physical_det` and its gradient, by complex-step differentiation.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (N, 3)
 
     Returns
@@ -204,14 +193,12 @@ def _chart_measure(mech: Mechanism, x) -> float:
     return float(s[-1] / s[0])
 
 
+@shared
 def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
              tol: Tolerances | None = None) -> SingularPoint:
     """Rank, null vector and kind of A at one pose (paper Eq. 9).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (3,)
     order : int
         The zero's order along its path (carried along).
@@ -268,14 +255,12 @@ class PoseAnalysis:
     leg_plane_residual: float
 
 
+@shared
 def analyse_pose(mech: Mechanism, x, tol: Tolerances | None = None,
                  what: str = "x is unreachable") -> PoseAnalysis:
     """Pose, legs, Jacobians and singularity kind at one x.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (3,)
         Output coordinates (rad; m for Config III's z).
     tol : Tolerances, optional
@@ -303,14 +288,12 @@ def analyse_pose(mech: Mechanism, x, tol: Tolerances | None = None,
                         float(np.max(np.abs(kin.leg_plane_residual(mech, x)))))
 
 
+@shared
 def path_taylor(mech: Mechanism, x0, direction, order: int = MAX_ORDER,
                 radius: float = 0.5, points: int = 64) -> np.ndarray:
     """Taylor coefficients of det A along a line through x0.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x0 : array_like, shape (3,)
     direction : array_like, shape (3,)
     order : int
@@ -570,14 +553,12 @@ def scan_zeros(al: Along, samples: int = 4001, tol: Tolerances | None = None,
     return found
 
 
+@shared
 def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001,
                        tol: Tolerances | None = None) -> list[SingularPoint]:
     """Every zero of det A along a one-coordinate path, with its order, null vector and kind.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     path : LinePath
         The coordinate that varies, its range and the fixed values.
     samples : int
@@ -626,14 +607,12 @@ class MapData:
         return csv_text(self.columns, self.table)
 
 
+@shared
 def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
                     other_range: tuple[float, float] | None = None, n: int = 241) -> MapData:
     """det A and the physical det J on a 2-D slice: the path coordinate against another.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     path : LinePath
     other : int, optional
         The second coordinate (default psi; z in Config III).
@@ -687,6 +666,50 @@ def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
     )
 
 
+@dataclass(frozen=True)
+class PathMaps:
+    """The maps of one path (:func:`path_maps`): the orientation slice, det A and the
+    chart-free measure along the path (``s``, ``det``, ``measure`` on 1201 points), and
+    the workspace (Configs I, II) or Cartesian (III) surface, with the path drawn on it
+    (``surface.meta['path_xyz']``)."""
+
+    orientation: MapData
+    s: np.ndarray
+    det: np.ndarray
+    measure: np.ndarray
+    surface: MapData
+
+
+@shared
+def path_maps(mech: Mechanism, path: LinePath, other: int | None = None,
+              resolution: int = 241, quick: bool = False) -> PathMaps:
+    """Every map of a path (``rrps map``).
+
+    @@mech
+    path : LinePath
+    other : int, optional
+        The slice's second coordinate.
+    resolution : int
+        Grid points per axis of the slice.
+    quick : bool
+        Coarser surfaces (24 or 40 points per axis instead of 32 or 48).
+
+    Returns
+    -------
+    PathMaps
+    """
+    om = orientation_map(mech, path, other=other, n=resolution)
+    s = np.linspace(path.lo, path.hi, 1201)
+    xs = path.x(s)
+    if mech.config.chart_kind is ChartKind.ZXZ:
+        surf = workspace_map(mech, n=24 if quick else 32)
+        surf.meta["path_xyz"] = tetra_coordinates(mech, xs[::10]).tolist()
+    else:
+        surf = cartesian_map(mech, n=40 if quick else 48)
+        surf.meta["path_xyz"] = kin.pose(mech, xs[::10]).p.tolist()
+    return PathMaps(om, s, kin.det_A(mech, xs), physical_measure(mech, xs), surf)
+
+
 def _zero_crossings(values: np.ndarray, coords: np.ndarray) -> np.ndarray:
     """Linear interpolation of the sign changes of ``values`` along each grid axis.
 
@@ -703,14 +726,12 @@ def _zero_crossings(values: np.ndarray, coords: np.ndarray) -> np.ndarray:
     return np.concatenate(out, axis=0) if out else np.zeros((0, coords.shape[-1]))
 
 
+@shared
 def tetra_coordinates(mech: Mechanism, x) -> np.ndarray:
     """Coordinates of the paper's moving-frame origin P' = P - R (0, 0, b cot beta)
     along the paper's axes (our t_2, t_3, t_1), origin Q.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (..., 3)
         Output coordinates (rad; m for Config III's z).
 
@@ -732,13 +753,11 @@ def tetra_coordinates(mech: Mechanism, x) -> np.ndarray:
     return (Pp - mech.intersection_point) @ t.T
 
 
+@shared
 def tetra_vertices(mech: Mechanism) -> np.ndarray:
     """The workspace tetrahedron's vertices in :func:`tetra_coordinates`.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
 
     Returns
     -------
@@ -756,13 +775,11 @@ def _so3_grid(n: int):
     return np.stack(np.meshgrid(phi, theta, psi, indexing="ij"), axis=-1)
 
 
+@shared
 def workspace_map(mech: Mechanism, n: int = 48) -> MapData:
     """The physical singularity surface of Configs I/II inside the workspace (paper Fig. 5).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     n : int
         Grid size: SO(3) is sampled on a 2n x n x 2n ZXZ grid.
 
@@ -786,14 +803,12 @@ def workspace_map(mech: Mechanism, n: int = 48) -> MapData:
     )
 
 
+@shared
 def cartesian_map(mech: Mechanism, z_range: tuple[float, float] = (0.05, 0.45),
                   n: int = 64) -> MapData:
     """Config III's physical singularity surface in Cartesian space (paper Fig. 16a).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     z_range : (float, float)
         m.
     n : int

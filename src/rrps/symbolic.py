@@ -17,6 +17,7 @@ import sympy as sp
 from sympy.simplify.fu import TR8
 
 from rrps.model import BETA_ORTHOGONAL, ChartKind, InputError, Mechanism
+from rrps._doc import shared
 
 __all__ = ["SymbolicJacobians", "describe_fixed", "exact", "jacobians_along_path",
            "parse_expression"]
@@ -217,14 +218,12 @@ class SymbolicJacobians:
         return "\n".join(lines)
 
 
+@shared
 def jacobians_along_path(mech: Mechanism, vary: int, fixed: dict[int, object],
                          scale=1) -> SymbolicJacobians:
     """A = dg/dx and B = dg/dq in closed form along a one-coordinate path.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     vary : int
         The free coordinate.
     fixed : dict of int to object

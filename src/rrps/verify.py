@@ -26,10 +26,12 @@ from rrps import kinematics as kin
 from rrps import mechanics as core
 from rrps.model import Mechanism
 from rrps.config import TOLERANCES
+from rrps._doc import shared
 
-__all__ = ["build_mjcf", "closed_loop", "ClosedLoopResult", "default_reference", "FAILURES",
-           "ForwardResult", "InverseCheck", "jax_second_order", "mujoco_forward",
-           "mujoco_inverse", "mujoco_open_loop_rates", "study", "tree_state"]
+__all__ = ["build_mjcf", "check_motion", "closed_loop", "ClosedLoopResult", "default_reference",
+           "FAILURES", "ForwardResult", "InverseCheck", "jax_second_order", "MotionCheck",
+           "mujoco_forward", "mujoco_inverse", "mujoco_open_loop_rates", "study",
+           "tree_state", "VERIFY_TOL_Q", "VERIFY_TOL_R"]
 
 #: connect constraints: time constant 0.5 ms, critical damping (and solimp near 1)
 SOLREF = (0.0005, 1.0)
@@ -62,13 +64,11 @@ def _quat(R: np.ndarray) -> np.ndarray:
     return qv
 
 
+@shared
 def default_reference(mech: Mechanism) -> np.ndarray:
     """The pose the MuJoCo model is assembled at by default.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
 
     Returns
     -------
@@ -78,13 +78,11 @@ def default_reference(mech: Mechanism) -> np.ndarray:
     return np.array([0.0, 0.3, 0.3]) if mech.config.name == "III" else np.array([0.0, 0.3, 0.0])
 
 
+@shared
 def build_mjcf(mech: Mechanism, x_ref=None, timestep: float = TIMESTEP) -> str:
     """MJCF text of the mechanism, assembled at a reference pose.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x_ref : array_like, shape (3,), optional
         The pose (rad, m; default :func:`default_reference`).
     timestep : float
@@ -172,17 +170,14 @@ def _rows(flat: np.ndarray):
     return [[flat[:, 3 * i + j] for j in range(3)] for i in range(3)]
 
 
+@shared
 def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
     """MuJoCo's state of its tree for the motion samples.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     m : _Model
         The loaded model (:func:`build_mjcf`).
-    x, xd, xdd : array_like, shape (N, 3)
-        A motion's samples (rad, m; per s; per s^2).
+    @motion
 
     Returns
     -------
@@ -232,13 +227,11 @@ def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
     return qpos, qvel, qacc
 
 
+@shared
 def jax_second_order(mech: Mechanism):
     """The configuration vector and its first two time derivatives, compiled.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
 
     Returns
     -------
@@ -270,15 +263,11 @@ class InverseCheck:
     residual: float
 
 
+@shared
 def mujoco_inverse(mech: Mechanism, x, xd, xdd, tau_rrps=None) -> InverseCheck:
     """Actuator forces from MuJoCo's inverse dynamics for each sample (see the module).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x, xd, xdd : array_like, shape (N, 3)
-        A motion's samples (rad, m; per s; per s^2).
+    @@mech,motion
     tau_rrps : ndarray, shape (N, 3), optional
         rrps' forces to compare with (default: computed).
 
@@ -350,15 +339,13 @@ class ForwardResult:
     angle: np.ndarray | None = None
 
 
+@shared
 def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMESTEP,
                    record_every: int = 10, tau_fn=None, kp: float = 0.0,
                    kd: float = 0.0) -> ForwardResult:
     """Integrate MuJoCo from the planned state at t = 0 with the motors set to rrps' tau.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     traj : callable
         t (N,) -> (x, xd, xdd), each (N, 3).
     t_end : float
@@ -418,15 +405,11 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
                          qplan, angle)
 
 
+@shared
 def mujoco_open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     """Growth rates of MuJoCo's own linearisation about each state of a motion.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
-    x, xd, xdd : array_like, shape (N, 3)
-        A motion's samples (rad, m; per s; per s^2).
+    @@mech,motion
 
     Returns
     -------
@@ -780,3 +763,79 @@ def _on_cluster(client, controller, config, tasks, run_kw, progress) -> list:
         if progress:
             progress()
     return client.gather(futs)
+
+
+#: default tolerances of the forward check (rrps verify): leg drift, m; rotation, rad
+VERIFY_TOL_Q = 1e-3
+VERIFY_TOL_R = 0.01
+
+
+@dataclass(frozen=True)
+class MotionCheck:
+    """MuJoCo's inverse and forward checks of one motion (:func:`check_motion`).
+
+    ``res`` rrps' inverse dynamics, ``inverse`` MuJoCo's (:class:`InverseCheck`),
+    ``forward`` the open-loop run (:class:`ForwardResult`), ``growth_rate`` the largest
+    growth rate of the open-loop dynamics along the motion (1/s, None if undefined),
+    ``passed``: the run within ``tol_q`` (m) and ``tol_R`` (rad) of the plan.
+    """
+
+    t: np.ndarray
+    res: object
+    inverse: "InverseCheck"
+    forward: "ForwardResult"
+    growth_rate: float | None
+    tol_q: float
+    tol_R: float
+    passed: bool
+
+    def summary(self, mech: Mechanism) -> dict:
+        """JSON-ready: the inverse check and ``forward`` (drifts, tolerances, ``passed``
+        and ``open_loop_growth_rate_1_s``)."""
+        chk, fw, t = self.inverse, self.forward, self.t
+        return {
+            "configuration": mech.config.name,
+            "samples": int(len(t)),
+            "inverse": {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(),
+                        "closure_residual_m": chk.residual},
+            "forward": {"integrator": fw.integrator, "timestep_s": fw.timestep,
+                        "duration_s": float(t[-1] - t[0]), "drift_q_m": fw.drift_q,
+                        "drift_p_m": fw.drift_p, "drift_R_rad": fw.drift_R,
+                        "drive": "open loop: motors set to rrps' tau at each step's midpoint",
+                        "tolerance_q_m": self.tol_q, "tolerance_R_rad": self.tol_R,
+                        "passed": self.passed, "open_loop_growth_rate_1_s": self.growth_rate},
+        }
+
+
+@shared
+def check_motion(mech: Mechanism, t, x, xd, xdd, tol_q: float = VERIFY_TOL_Q,
+                 tol_R: float = VERIFY_TOL_R) -> MotionCheck:
+    """MuJoCo inverse and forward checks of one motion (``rrps verify``).
+
+    @@mech
+    t : array_like, shape (N,)
+        s.
+    x, xd, xdd : array_like, shape (N, 3)
+    tol_q, tol_R : float
+        The forward check passes when the open-loop run stays within tol_q (m) of the
+        planned leg lengths and tol_R (rad) of the planned rotation.
+
+    Returns
+    -------
+    MotionCheck
+        With the growth rate of the open-loop dynamics
+        (:func:`rrps.dynamics.open_loop_rates`), which says whether a miss is physics.
+    """
+    from rrps.trajectory import hermite_motion
+
+    t = np.asarray(t, float)
+    res = dyn.inverse_dynamics(mech, x, xd, xdd, t=t)
+    chk = mujoco_inverse(mech, x, xd, xdd, tau_rrps=res.tau)
+    t0 = float(t[0])
+    fw = mujoco_forward(mech, hermite_motion(t - t0, x, xd, xdd), float(t[-1] - t0))
+    idx = np.unique(np.linspace(0, len(t) - 1, 7).round().astype(int))
+    rates = dyn.open_loop_rates(mech, x[idx], xd[idx], xdd[idx]).real
+    rate = float(np.max(rates[np.isfinite(rates)])) if np.isfinite(rates).any() else None
+    passed = bool(fw.drift_q <= tol_q and fw.drift_R <= tol_R)
+    return MotionCheck(t, res, chk, fw, rate, tol_q, tol_R, passed)
+

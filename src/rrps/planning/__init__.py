@@ -18,7 +18,8 @@ search (``free_ts``, ``max_duration``, ``objective='time'``). Units: s, rad (m f
 Config III's z), N. Settings: :mod:`~rrps.planning.settings`.
 """
 
-from rrps.planning.knots import Knot, knot_kind, path_knots, physical_knots, single_dof_knots
+from rrps.planning.knots import (KNOT_LIMITS, TIME_MAX_S, Knot, knot_kind, path_knots,
+                                 physical_knots, single_dof_knots)
 from rrps.planning.planner import OBJECTIVES, plan
 from rrps.planning.problem import Limits
 from rrps.planning.result import (CrossingResult, OtherCrossing, Plan, PlanStatus, forces,
@@ -27,7 +28,7 @@ from rrps.planning.families import FAMILIES
 from rrps.planning.settings import PlannerSettings
 from rrps.planning.solve import SOLVERS
 
-__all__ = ["FAMILIES", "OBJECTIVES", "SOLVERS", "CrossingResult", "Knot", "Limits",
+__all__ = ["FAMILIES", "KNOT_LIMITS", "OBJECTIVES", "SOLVERS", "TIME_MAX_S", "CrossingResult", "Knot", "Limits",
            "OtherCrossing", "Plan", "PlanStatus", "PlannerSettings", "forces",
            "knot_kind", "path_knots", "physical_knots", "plan", "series_force",
            "single_dof_knots"]

@@ -18,6 +18,7 @@ from scipy.optimize import least_squares
 from rrps import crossing as cr
 from rrps.model import InputError, Mechanism
 from rrps.planning.settings import GN_STOP, RANK_REL
+from rrps._doc import shared
 
 __all__ = ["Site", "classify_dependence", "condition_vector", "fd_jacobian", "jet_order",
            "refuse_broken", "relevant_rows", "sensitivity", "solve_site"]
@@ -88,26 +89,19 @@ class Site:
     dependent: list = field(default_factory=list)
     choice: list = field(default_factory=list)
     automatic: list = field(default_factory=list)
+    tol: object = None  #: the call's Tolerances (None: the defaults)
 
     @property
     def physical(self) -> bool:
         return self.kind == "physical"
 
 
+@shared
 def condition_vector(mech: Mechanism, site: Site, jet, rule, duration):
     """The conditions at a site for a jet, each component scaled by its tolerance.
 
-    Parameters
-    ----------
-    mech : Mechanism
-    site : Site
-        A knot on det A = 0.
-    jet : ndarray, shape (m + 1, 3)
-        x and its derivatives at the site (nan = free).
-    rule : {'general', 'paper'}
-        The crossing rule.
-    duration : float
-        The motion's duration T, s (scales the residuals).
+    @@mech_only
+    @site,jet,rule,duration
 
     Returns
     -------
@@ -115,7 +109,7 @@ def condition_vector(mech: Mechanism, site: Site, jet, rule, duration):
     conditions : list of Condition
     """
     tay = cr.motion_taylor(mech, cr.jet_motion(site.t, jet), site.t, order=site.k + 1)
-    conds = cr.conditions(mech, tay, rule, duration, x_s=site.x, k=site.k)
+    conds = cr.conditions(mech, tay, rule, duration, x_s=site.x, k=site.k, tol=site.tol)
     vec = [v / c.tolerance for c in conds for v in c.values]
     return np.array(vec, float), conds
 
@@ -147,20 +141,12 @@ def fd_jacobian(F, u: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.column_stack([(F(u + h[i] * np.eye(len(u))[i]) - f) / h[i] for i in range(len(u))])
 
 
+@shared
 def solve_site(mech, site: Site, jet, rule, duration, entries):
     """Solve the conditions at a site for chosen jet entries.
 
-    Parameters
-    ----------
-    mech : Mechanism
-    site : Site
-        A knot on det A = 0.
-    jet : ndarray, shape (m + 1, 3)
-        x and its derivatives at the site (nan = free).
-    rule : {'general', 'paper'}
-        The crossing rule.
-    duration : float
-        The motion's duration T, s (scales the residuals).
+    @@mech_only
+    @site,jet,rule,duration
     entries : sequence of (int, int)
         The entries (row, col) to solve for.
 
@@ -203,20 +189,12 @@ def solve_site(mech, site: Site, jet, rule, duration, entries):
     return _set(jet, entries, u), conds
 
 
+@shared
 def sensitivity(mech, site: Site, jet, rule, duration, choice) -> np.ndarray:
     """d(dependent entries)/d(choice entries) at a solved jet (implicit function theorem).
 
-    Parameters
-    ----------
-    mech : Mechanism
-    site : Site
-        A knot on det A = 0.
-    jet : ndarray, shape (m + 1, 3)
-        x and its derivatives at the site (nan = free).
-    rule : {'general', 'paper'}
-        The crossing rule.
-    duration : float
-        The motion's duration T, s (scales the residuals).
+    @@mech_only
+    @site,jet,rule,duration
     choice : sequence of (int, int)
         The choice entries (row, col) to differentiate by.
 
@@ -239,18 +217,12 @@ def sensitivity(mech, site: Site, jet, rule, duration, choice) -> np.ndarray:
     return -np.linalg.pinv(J[:, :nd]) @ J[:, nd:]
 
 
+@shared
 def classify_dependence(mech, site: Site, rule, duration) -> None:
     """Split a site's free entries into those its conditions determine and those left to choose.
 
-    Parameters
-    ----------
-    mech : Mechanism
-    site : Site
-        A knot on det A = 0.
-    rule : {'general', 'paper'}
-        The crossing rule.
-    duration : float
-        The motion's duration T, s (scales the residuals).
+    @@mech_only
+    @site,rule,duration
 
     Returns
     -------
@@ -286,14 +258,12 @@ def classify_dependence(mech, site: Site, rule, duration) -> None:
     site.choice = [site.free[i] for i in range(len(site.free)) if i not in chosen]
 
 
+@shared
 def refuse_broken(mech, site: Site, conds) -> None:
     """Refuse given values that break the conditions at a physical site.
 
-    Parameters
-    ----------
-    mech : Mechanism
-    site : Site
-        A knot on det A = 0.
+    @@mech_only
+    @site
     conds : list of Condition
 
     Returns

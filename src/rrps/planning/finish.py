@@ -27,7 +27,7 @@ def _crossing(ctx, motion, s, jet, T, notes):
                              order=SERIES_ORDER) for side in (-1, 1)]
     tay = tays[1]
     k = tay.order
-    both = {r: cr.conditions(mech, tay, r, T, x_s=s.x, k=k) for r in cr.RULES}
+    both = {r: cr.conditions(mech, tay, r, T, x_s=s.x, k=k, tol=s.tol) for r in cr.RULES}
     both[ctx.rule] = [replace(c, automatic=bool(i < len(s.automatic) and s.automatic[i]))
                       for i, c in enumerate(both[ctx.rule])]
     ok = all(c.met for c in both["general"])
@@ -121,7 +121,7 @@ def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
     extra = [ts + d for ts in singular for d in (-1e-6, 0.0, 1e-6)]
     samples = forces(mech, motion, np.unique(np.concatenate([fine, extra])), singular)
     tau_max = np.max(np.abs(samples.tau), axis=0)
-    others = other_crossings(mech, motion, list(singular))
+    others = other_crossings(mech, motion, list(singular), ctx.settings.tol)
     phys = [o for o in others if o.kind != "chart"]
     if phys:
         notes.append("the motion crosses det A = 0 away from the planned knots, where no "

@@ -1,7 +1,7 @@
 """Stage 1 of planning: the knots a user gives, and the singular ones among them.
 
 A knot is a time, a pose and derivative values (nan = chosen by the planner). Interior
-knots within SNAP of a zero of det A along the first moving coordinate are moved onto it
+knots within Tolerances.snap of a zero of det A along the first moving coordinate are moved onto it
 and classified: ``physical`` (the chart-free J loses rank: crossing conditions needed) or
 ``chart`` (only the chart degenerates: no condition). Units: s, rad (m for z).
 """
@@ -14,16 +14,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from rrps import crossing as cr
+from rrps.errors import BadValue
 from rrps.model import InputError, Mechanism
-from rrps.planning.settings import SNAP
 from rrps.builtin import as_model
 from rrps.protocol import is_physical
-from rrps.singularity import CLUSTER, LinePath, line_along, root_cluster, scan_zeros
+from rrps.singularity import LinePath, line_along, root_cluster, scan_zeros
 from rrps.trajectory import PolynomialMotion
-from rrps.config import Tolerances
+from rrps.config import TOLERANCES, Tolerances
+from rrps._doc import shared
 
-__all__ = ["Knot", "KNOT_SCAN", "knot_kind", "path_knots", "physical_knots", "single_dof_knots",
-           "snap"]
+__all__ = ["INTERVAL_MIN_S", "Knot", "KNOT_LIMITS", "KNOT_SCAN", "TIME_MAX_S", "knot_kind",
+           "path_knots", "physical_knots", "single_dof_knots", "snap"]
 
 
 @dataclass(frozen=True)
@@ -36,11 +37,30 @@ class Knot:
     derivatives: tuple[tuple[float, float, float], ...] = ((0.0,) * 3,) * 3
 
 
+#: the ranges of knot values the planner accepts (the API refuses others, so the command
+#: line and Python give the same one-line error): |velocity| rad/s or m/s, |acceleration|
+#: rad/s^2 or m/s^2, |jerk| rad/s^3 or m/s^3, times s, and the shortest interval, s
+KNOT_LIMITS = {"rate": 1e3, "accel": 1e5, "jerk": 1e7}
+KNOT_UNITS = {"rate": "rad/s (m/s for z)", "accel": "rad/s^2 (m/s^2 for z)",
+              "jerk": "rad/s^3 (m/s^3 for z)"}
+TIME_MAX_S = 3600.0
+INTERVAL_MIN_S = 1e-3
+
+
 def _check_times(ts) -> list[float]:
     ts = [float(v) for v in ts]
-    if not all(math.isfinite(v) for v in ts) or any(b <= a for a, b in zip(ts, ts[1:])):
-        raise InputError(f"times = {ts} are out of range: finite, strictly increasing")
+    if (not all(math.isfinite(v) for v in ts) or ts[0] < 0 or ts[-1] > TIME_MAX_S
+            or any(b - a < INTERVAL_MIN_S for a, b in zip(ts, ts[1:]))):
+        raise BadValue("times", ts, f"0 <= t_0 < t_1 < ... <= {TIME_MAX_S:g} s, at least "
+                       f"{INTERVAL_MIN_S:g} s apart")
     return ts
+
+
+def _check_varied(varied) -> list[int]:
+    out = [int(v) for v in varied]
+    if not out or len(set(out)) != len(out) or not all(0 <= v <= 2 for v in out):
+        raise BadValue("vary", list(varied), "distinct coordinate indices 0, 1, 2 (at least one)")
+    return out
 
 
 def path_knots(fixed, varied, through, times, rates=None, accels=None,
@@ -66,7 +86,7 @@ def path_knots(fixed, varied, through, times, rates=None, accels=None,
     list of Knot
         At rest (zero velocity, acceleration, jerk) at both ends.
     """
-    varied = [int(v) for v in varied]
+    varied = _check_varied(varied)
     ts = _check_times(times)
     if len(through) != len(varied):
         raise InputError(f"through = {len(through)} lists is out of range: one per varied "
@@ -91,6 +111,10 @@ def path_knots(fixed, varied, through, times, rates=None, accels=None,
             if len(row) != n_int:
                 raise InputError(f"{name} = {len(row)} values is out of range: one per "
                                  f"interior knot ({n_int})")
+            bad = [v for v in row if not (math.isnan(v) or abs(v) <= KNOT_LIMITS[name])]
+            if bad:
+                raise BadValue(name, bad[0], f"|{name}| <= {KNOT_LIMITS[name]:g} "
+                               f"{KNOT_UNITS[name]}, or free")
             out.append(row)
         return out
 
@@ -139,15 +163,13 @@ def single_dof_knots(fixed, index: int, positions, times, rates=None, accels=Non
 KNOT_SCAN = 2001
 
 
+@shared
 def physical_knots(mech: Mechanism, path: LinePath, duration: float,
                    tol: Tolerances | None = None) -> tuple[list[float], list[float]]:
     """Knot positions on every physical singularity of a line path where det A changes sign,
     with times proportional to the distance along it.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     path : LinePath
         The path; its ends are the first and last knots.
     duration : float
@@ -177,16 +199,17 @@ def physical_knots(mech: Mechanism, path: LinePath, duration: float,
     return pos, [duration * (v - path.lo) / (path.hi - path.lo) for v in pos]
 
 
-def snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, bool]:
-    """The zero of det A along one coordinate within SNAP of a pose.
+@shared
+def snap(mech: Mechanism, x: np.ndarray, index: int,
+         tol: Tolerances | None = None) -> tuple[np.ndarray, int, bool]:
+    """The zero of det A along one coordinate within ``tol.snap`` of a pose.
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : ndarray, shape (3,)
     index : int
         The coordinate along which to look.
+    tol : Tolerances, optional
+        ``snap`` (rad or m) and ``cluster``; default :data:`rrps.config.TOLERANCES`.
 
     Returns
     -------
@@ -204,10 +227,12 @@ def snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, b
     """
     e = np.zeros(3)
     e[index] = 1.0
-    half = SNAP / CLUSTER
+    tol = tol or TOLERANCES
+    half = tol.snap / tol.cluster
     line = PolynomialMotion(np.array([x, e]), -1.0, 1.0, 0.0)
     r = 0.5 * half
-    s, k = root_cluster(cr.motion_taylor(mech, line, 0.0, order=8, radius=r).delta, r, SNAP)
+    s, k = root_cluster(cr.motion_taylor(mech, line, 0.0, order=8, radius=r).delta, r,
+                        tol.snap)
     if k == 0:
         return x, 0, False
     xs = x.copy()
@@ -215,13 +240,11 @@ def snap(mech: Mechanism, x: np.ndarray, index: int) -> tuple[np.ndarray, int, b
     return xs, k, abs(s) > 1e-12
 
 
+@shared
 def knot_kind(mech: Mechanism, x, tol: Tolerances | None = None) -> str:
     """The kind of a zero of det A at one pose (:func:`rrps.singularity.classify`).
 
-    Parameters
-    ----------
-    mech : Mechanism
-        Parameters and configuration.
+    @@mech
     x : array_like, shape (3,)
     tol : Tolerances, optional
         ``tol.rank``; default :data:`rrps.config.TOLERANCES`.

@@ -29,6 +29,7 @@ from rrps.planning.settings import PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
 from rrps.planning.finish import finish
 from rrps.protocol import physical_det
+from rrps._doc import shared
 
 __all__ = ["OBJECTIVES", "plan", "problems"]
 
@@ -99,12 +100,12 @@ def _path_order(mech, xs, kn, varied, kpath) -> int:
     return max(tay.order, 1)
 
 
-def _sites(mech, knots, varied, vmask, rule, family, duration, notes):
+def _sites(mech, knots, varied, vmask, rule, family, duration, notes, tol):
     """Snap interior knots onto zeros of det A, classify them, split their free values."""
     sites, out = [], list(knots)
     for i, kn in enumerate(knots[1:-1], start=1):
         x = np.array(kn.x, float)
-        xs, kpath, moved = snap(mech, x, varied[0])
+        xs, kpath, moved = snap(mech, x, varied[0], tol)
         if not kpath:
             continue
         if moved:
@@ -121,8 +122,8 @@ def _sites(mech, knots, varied, vmask, rule, family, duration, notes):
         a, b = knots[i - 1], knots[i + 1]
         for (r, c) in free:
             jet[r, c] = (b.x[c] - a.x[c]) / (b.t - a.t) if r == 1 else 0.0
-        site = Site(i, kn.t, xs, knot_kind(mech, xs), k, m, jet, free, vmask,
-                    snapped_from=x if moved else None)
+        site = Site(i, kn.t, xs, knot_kind(mech, xs, tol), k, m, jet, free, vmask,
+                    snapped_from=x if moved else None, tol=tol)
         classify_dependence(mech, site, rule, duration)
         sites.append(site)
     return out, sites
@@ -287,6 +288,7 @@ def _min_time(ctx: _Context, c_hi: float, static):
     return best
 
 
+@shared
 def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "spline",
          objective: str = "peak", limits: Limits | None = None, bounds: dict | None = None,
          force: bool = False, optimise: bool = True, free_ts: bool = False,
@@ -295,13 +297,11 @@ def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "s
     """Plan a motion through ``knots`` that crosses every Type-2 singularity at an interior
     knot with bounded forces (paper Section 4.2, generalised; see the module).
 
-    Parameters
-    ----------
-    mech : Mechanism
+    @@mech_only
     knots : list of Knot
         Times (s), poses and derivative values (nan = the planner's choice). Interior
-        knots within SNAP of a zero of det A along the first varied coordinate are
-        snapped onto it.
+        knots within ``settings.tolerances.snap`` of a zero of det A along the first
+        varied coordinate are snapped onto it.
     varied : sequence of int
         The coordinates that move (0, 1, 2).
     rule : {'general', 'paper'}
@@ -366,12 +366,11 @@ def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, o
     return finish(ctx, prob, res, info, forced, static, notes)
 
 
+@shared
 def problems(mech: Mechanism, knots, varied, **kw) -> list[Problem]:
     """The NLPs :func:`plan` solves at the knots' own times.
 
-    Parameters
-    ----------
-    mech : Mechanism
+    @@mech_only
     knots : list of Knot
     varied : sequence of int
     **kw
@@ -402,7 +401,8 @@ def _context(mech, knots, varied, rule="general", family="spline", objective="pe
         raise InputError("objective = time is out of range without limits: give --limits "
                          "(q-dot, q-ddot or tau), or the shortest motion has unbounded forces")
     notes: list[str] = []
-    knots, sites = _sites(mech, knots, varied, vmask, rule, family, duration, notes)
+    knots, sites = _sites(mech, knots, varied, vmask, rule, family, duration, notes,
+                          settings.tolerances)
     side0, Dref, cnotes = _clearance_reference(mech, knots, sites, settings.clearance)
     notes += cnotes
     static = _static(mech, knots)

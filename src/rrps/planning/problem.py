@@ -31,6 +31,7 @@ from rrps.planning.families import CHOICE, DEP, Layout, coefficient_basis, sampl
 from rrps.planning.settings import COMPLEX_STEP, FEASIBLE, PlannerSettings
 from rrps.builtin import as_model
 from rrps.protocol import physical_det, physical_det_gradient
+from rrps._doc import shared
 
 __all__ = ["Limits", "Problem", "kernel_with_gradient"]
 
@@ -51,12 +52,11 @@ class Limits:
         return any(v is not None for v in (self.qd, self.qdd, self.tau))
 
 
+@shared
 def kernel_with_gradient(mech, x, xd, xdd, grad: bool = True):
     """tau, q, q-dot, q-ddot at samples and their Jacobians, by complex steps.
 
-    Parameters
-    ----------
-    mech : Mechanism
+    @@mech_only
     x, xd, xdd : ndarray, shape (N, 3)
     grad : bool
         False: Jacobians of shape (N, 3, 0) and real arithmetic only.

@@ -25,6 +25,7 @@ from rrps.planning.settings import MAX_LOCATED, REPORT_SAMPLES, SERIES_WINDOW
 from rrps.protocol import is_physical
 from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text
+from rrps._doc import shared
 
 __all__ = ["ORDERS", "CrossingResult", "OtherCrossing", "Plan", "PlanStatus", "forces",
            "motion_along", "order_name", "other_crossings", "series_force"]
@@ -229,12 +230,11 @@ def _tau_ts(crossings):
 
 
 # --------------------------------------------------------------------------- forces
+@shared
 def forces(mech: Mechanism, motion, t, singular: dict | None = None) -> InverseDynamics:
     """Inverse dynamics along a motion, exact near each singular time (Eqs. 10-16).
 
-    Parameters
-    ----------
-    mech : Mechanism
+    @@mech_only
     motion : callable
         t -> (x, xd, xdd).
     t : ndarray, shape (N,)
@@ -299,12 +299,11 @@ def series_force(tay: cr.Taylor, dt, bounded: bool) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- other zeros
+@shared
 def motion_along(mech, motion) -> Along:
     """A planned motion as the zero scanner sees it (s: time, s).
 
-    Parameters
-    ----------
-    mech : Mechanism
+    @@mech_only
     motion : PolynomialMotion or PiecewiseMotion
 
     Returns
@@ -328,12 +327,11 @@ def motion_along(mech, motion) -> Along:
                  slope, taylor, lambda t0: cr.taylor_radius(motion.segment(t0), t0))
 
 
+@shared
 def other_crossings(mech, motion, singular_times, tol=None) -> list[OtherCrossing]:
     """Every zero of det A on the motion away from the planned knots.
 
-    Parameters
-    ----------
-    mech : Mechanism
+    @@mech_only
     motion : callable
     singular_times : sequence of float
         The planned crossings, s.

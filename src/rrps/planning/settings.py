@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rrps.protocol import COMPLEX_STEP
-from rrps.config import TOLERANCES
+from rrps.config import TOLERANCES, Tolerances
 
 __all__ = ["BOUND_REL", "COMPLEX_STEP", "FEASIBLE", "FINAL_REL", "GN_STOP", "MAX_LOCATED",
            "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "SERIES_ORDER",
@@ -64,7 +64,9 @@ class PlannerSettings:
       what happens between its samples stays within the limit (the final check holds the
       limit itself);
     * outer: evaluations of the timing search (``free_ts``, ``max_duration``);
-      time_steps: bisection steps for ``objective='time'``.
+      time_steps: bisection steps for ``objective='time'``;
+    * tol: the numerical tolerances of this call (:class:`rrps.config.Tolerances`:
+      ``snap``, ``cluster``, ``rank``, ``met_rel``); None: :data:`rrps.config.TOLERANCES`.
     """
 
     samples: int = 61
@@ -83,3 +85,9 @@ class PlannerSettings:
     limit_margin: float = 0.01
     outer: int = 10
     time_steps: int = 5
+    tol: Tolerances | None = None
+
+    @property
+    def tolerances(self) -> Tolerances:
+        """``tol``, or the defaults."""
+        return self.tol or TOLERANCES

@@ -1,0 +1,668 @@
+"""The paper's Section 5, computed: each case as a typed result (the report formats them).
+
+:mod:`rrps.report` writes the figures, rows and HTML of ``rrps reproduce`` from these
+results and computes nothing of its own; this module writes nothing. The cases:
+
+* :func:`dynamics_before` (Sections 5.1-5.3, Figs. 7-10a, 12b, 13b, 14b, 17a): the paper's
+  paths at a quintic rest-to-rest timing with no crossing condition;
+* :func:`crossing_case` (Figs. 8b-10b, 11, 13-17): the paper's boundary values planned as
+  stated, rrps' planned crossing per trajectory family, MuJoCo's inverse check and a
+  closed-loop run; Configuration III also :func:`config_III_plans` and
+  :func:`gravity_terms`;
+* :func:`native_I_residuals`: Configuration I in the native chart;
+* :func:`robustness`: the crossing plan of ROBUSTNESS_KEY in closed loop on
+  perturbed mechanisms.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rrps import paper
+from rrps.model import Configuration, Mechanism, Params
+from rrps.singularity import LinePath, find_singularities
+from rrps.config import TOLERANCES
+from rrps._doc import shared
+
+__all__ = ["AT_TS_TOL_DEG", "AT_TS_TOL_Q", "CASE_SETTINGS", "CLOSED_LOOP_LAW", "CROSSING_CASES",
+           "CROSSING_DURATION", "ConfigIII", "CrossingCase", "DYNAMICS_CASES", "DynamicsBefore",
+           "Gravity", "MujocoCrossing", "ROBUSTNESS_DRAWS", "ROBUSTNESS_DRAWS_QUICK",
+           "ROBUSTNESS_KEY", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED", "case_knots", "case_plan",
+           "closed_loop_check", "config_III_plans", "crossing_case", "dynamics_before",
+           "family_summary", "gravity_terms", "mujoco_crossing", "mujoco_inverse_plan",
+           "native_I_residuals", "paper_case", "path_points", "PaperPolynomial", "printed_jacobians", "paper_polynomial", "robustness", "timed_plan"]
+
+
+def paper_case(key: str) -> dict:
+    """The paper's path ``key`` (:func:`rrps.paper.paper_paths`)."""
+    return next(c for c in paper.paper_paths() if c["key"] == key)
+
+
+@shared
+def path_points(params: Params, case: dict):
+    """The paper's path of ``case`` and the zeros of det A on it.
+
+    Parameters
+    ----------
+    params : Params
+    case : dict
+        A path of :func:`rrps.paper.paper_paths`.
+
+    Returns
+    -------
+    @mech_only
+    path : LinePath
+        theta over the paper's range, the other coordinates fixed.
+    points : list of SingularPoint
+        :func:`rrps.singularity.find_singularities`.
+    """
+    mech = Mechanism(params, case["config"])
+    path = LinePath(1, case["lo"], case["hi"], case["fixed"])
+    return mech, path, find_singularities(mech, path)
+
+
+def printed_jacobians() -> dict:
+    """The entries of the paper's printed Jacobians that differ from rrps' A.
+
+    Returns
+    -------
+    dict
+        {'23': ..., '34': ...}, :func:`rrps.paper.compare_printed` of each.
+    """
+    return {eq: paper.compare_printed(eq) for eq in ("23", "34")}
+
+
+# --------------------------------------------------------------------------- before
+#: the paper's three test motions before any crossing condition (Sections 5.1-5.3):
+#: key of the path in paper.paper_paths(), duration (s); quintic rest-to-rest time law
+DYNAMICS_CASES = (("I_54.7_paper", 2.0, "Figs. 7, 8a, 9a, 10a"),
+                  ("I_60", 2.0, "Fig. 12b"),
+                  ("II_30_30", 1.0, "Figs. 13b (before the conditions)"),
+                  ("II_45_45", 1.0, "Fig. 14b (before the conditions)"),
+                  ("III", 2.0, "Fig. 17a"))
+
+
+@dataclass(frozen=True)
+class DynamicsBefore:
+    """A paper path's forces with no crossing condition (:func:`dynamics_before`).
+
+    ``res`` the inverse dynamics on midpoint samples; ``points`` the zeros of det A on the
+    path and ``t_s`` the instants the motion passes them (s); ``unbounded`` per instant,
+    |tau| grew over 10x from 1e-3 s to 1e-5 s before it (``near``: the two peaks, N);
+    ``mujoco`` MuJoCo's inverse check on ``mujoco_idx``, away from the instants.
+    """
+
+    key: str
+    mech: Mechanism
+    duration: float
+    figs: str
+    res: object
+    points: list
+    t_s: list
+    unbounded: list
+    near: dict
+    tau_far: float
+    mujoco: object
+    mujoco_idx: np.ndarray
+
+    def summary(self) -> dict:
+        """The JSON-ready record of ``summary.json``'s ``dynamics_before``."""
+        phys = [p for p in self.points if p.kind == "physical"]
+        case = paper_case(self.key)
+        s = (np.array([p.value for p in self.points]) - case["lo"]) / (case["hi"] - case["lo"])
+        return {
+            "key": self.key, "label": self.mech.config.label(), "duration_s": self.duration,
+            "figs": self.figs, "singular_times_s": self.t_s,
+            "singular_kinds": [p.kind for p in self.points], "unbounded": self.unbounded,
+            "physical_count": len(phys), "path_fraction": s.tolist(),
+            "tau_max_away_N": self.tau_far, "tau_near_singularity_N": self.near,
+            "mujoco_mae_N": self.mujoco.mae.tolist(), "mujoco_samples": int(len(self.mujoco_idx)),
+            "qdd_max_step": float(np.max(np.abs(np.diff(self.res.qdd, axis=0)))),
+            "qdd_range": float(np.ptp(self.res.qdd)),
+        }
+
+
+def dynamics_before(params: Params, key: str, T: float, figs: str = "",
+                    quick: bool = False) -> DynamicsBefore:
+    """Inverse dynamics of a paper path with no crossing condition.
+
+    Parameters
+    ----------
+    params : Params
+    key : str
+        A path of :func:`rrps.paper.paper_paths`.
+    T : float
+        s, the quintic rest-to-rest duration.
+    figs : str
+        The paper's figures it stands for.
+    quick : bool
+        800 samples instead of 2000.
+
+    Returns
+    -------
+    DynamicsBefore
+        The forces grow without bound at each singular instant.
+    """
+    from rrps import verify as ver
+    from rrps.dynamics import inverse_dynamics
+    from rrps.trajectory import rest_to_rest
+
+    case = paper_case(key)
+    mech = Mechanism(params, case["config"])
+    x0 = np.array(case["fixed"], float)
+    x1 = x0.copy()
+    x0[1], x1[1] = case["lo"], case["hi"]
+    motion = rest_to_rest(x0, x1, T)
+    n = 800 if quick else 2000  # even: no midpoint falls on the middle instant
+    t = (np.arange(n) + 0.5) * T / n  # midpoints: no sample exactly at a singular instant
+    x, xd, xdd = motion(t)
+    res = inverse_dynamics(mech, x, xd, xdd, t=t)
+    pts = find_singularities(mech, LinePath(1, case["lo"], case["hi"], case["fixed"]))
+    # the instants where theta(t) passes each zero of det A (quintic time law)
+    tgrid = np.linspace(0, T, 20001)
+    th = motion(tgrid)[0][:, 1]
+    t_s = [float(tgrid[np.argmin(np.abs(th - p.value))]) for p in pts]
+    far = np.ones(n, bool)
+    for ts in t_s:
+        far &= np.abs(t - ts) > 0.05 * T
+    near, growth = {}, []
+    for ts in t_s:
+        xs, xds, xdds = motion(np.array([ts - 1e-3, ts - 1e-5]))
+        peak = np.max(np.abs(inverse_dynamics(mech, xs, xds, xdds).tau), axis=1)
+        near[f"{ts:.4f}"] = peak.tolist()
+        growth.append(bool(peak[1] > 10 * peak[0]))  # ~1/distance: 100x over 1e-3 -> 1e-5
+    idx = np.nonzero(far)[0][:: max(1, n // 400)]
+    chk = ver.mujoco_inverse(mech, x[idx], xd[idx], xdd[idx], tau_rrps=res.tau[idx])
+    return DynamicsBefore(key, mech, T, figs, res, pts, t_s, growth, near,
+                          float(np.max(np.abs(res.tau[far]))), chk, idx)
+
+
+# --------------------------------------------------------------------------- crossings
+#: the crossing cases of Section 5: key of the path in paper.paper_paths(), the paper's plan
+#: it follows (paper.PAPER_PLANS; Config I at 60 deg reuses the 54.7 deg plan, the paper
+#: giving none), and the knots rrps plans through, all over the paper's 2 s:
+#: 'paper-rate' keeps the paper's knots, times and rate and lets the planner choose the
+#: rest; 'physical-knots' puts one knot on every physical singularity of the path (times in
+#: proportion to the distance along it); 'free' keeps the paper's knots and times and lets
+#: the planner choose every value.
+CROSSING_CASES = (("I_54.7_paper", "I_54.7_paper", "paper-rate"),
+                  ("I_60", "I_54.7_paper", "paper-rate"),
+                  ("II_30_30", "II_30_30", "physical-knots"),
+                  ("II_45_45", "II_45_45", "physical-knots"),
+                  ("III", "III", "free"))
+#: the duration every crossing of the report is planned over (the paper's Configs I, III)
+CROSSING_DURATION = 2.0
+#: planner settings per case where the defaults give a plan a user would not run: at
+#: II_45_45 the default 2 % tie-break (smooth_slack) keeps the legs at up to 448 m/s^2
+#: (peak 236.7 N); 10 % finds 221 m/s^2 at a lower peak, 217.4 N (the static floor is
+#: 217.3 N), which the crossing law tracks at 1 ms (the first does not: 1.2 mm)
+CASE_SETTINGS = {"II_45_45": {"smooth_slack": 0.1}}
+#: the closed-loop check of every planned crossing: the best law, and what counts as
+#: tracking the crossing at t_s (issue 10: 0.1 mm on the legs, 0.1 deg on the platform)
+CLOSED_LOOP_LAW = "crossing"
+AT_TS_TOL_Q = TOLERANCES.at_ts_q
+AT_TS_TOL_DEG = TOLERANCES.at_ts_deg
+
+
+@shared
+def case_knots(mech, case: dict, P: dict, how: str, T: float = CROSSING_DURATION):
+    """The knots rrps plans a case's crossing through (see CROSSING_CASES).
+
+    @@mech_only
+    case : dict
+        The paper's path (:func:`paper_case`).
+    P : dict
+        The paper's plan (:data:`rrps.paper.PAPER_PLANS`).
+    how : {'paper-rate', 'physical-knots', 'free'}
+    T : float
+        s, the duration.
+
+    Returns
+    -------
+    list of rrps.planning.Knot
+    """
+    from rrps.planning import physical_knots, single_dof_knots
+
+    if how == "physical-knots":
+        pos, times = physical_knots(mech, LinePath(1, case["lo"], case["hi"], case["fixed"]), T)
+        rates = [None] * (len(pos) - 2)
+    else:
+        pos = [math.radians(v) for v in P["through"]]
+        times = [T * t / P["times"][-1] for t in P["times"]]
+        rates = [P["boundary"][0] if how == "paper-rate" else None]
+    n = len(pos) - 2
+    return single_dof_knots(case["fixed"], 1, pos, times, rates, [None] * n, [None] * n)
+
+
+@shared
+def timed_plan(mech, knots, **kw):
+    """:func:`rrps.planning.plan` along theta, and its wall time.
+
+    @@mech_only
+    knots : list of rrps.planning.Knot
+    **kw
+        Passed to the planner.
+
+    Returns
+    -------
+    plan : rrps.planning.Plan
+    wall : float
+        s.
+    """
+    from rrps.planning import plan
+
+    t0 = time.perf_counter()
+    p = plan(mech, knots, (1,), **kw)
+    return p, time.perf_counter() - t0
+
+
+@shared
+def case_plan(mech, key: str, family: str = "spline", **kw):
+    """Plan one crossing case of the reproduction.
+
+    @@mech
+    key : str
+        A key of CROSSING_CASES.
+    family : {'spline', 'polynomial'}
+    **kw
+        Passed to :func:`rrps.planning.plan`.
+
+    Returns
+    -------
+    plan : rrps.planning.Plan
+        Through the case's knots over CROSSING_DURATION, with CASE_SETTINGS.
+    wall : float
+        The planning time, s.
+    """
+    from rrps.planning import PlannerSettings
+
+    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
+    knots = case_knots(mech, paper_case(key), paper.PAPER_PLANS[pkey], how)
+    return timed_plan(mech, knots, family=family,
+                      settings=PlannerSettings(**CASE_SETTINGS.get(key, {})), **kw)
+
+
+@shared
+def mujoco_inverse_plan(mech, pl, quick: bool = False):
+    """MuJoCo inverse dynamics on a plan's samples, the singular instants excluded.
+
+    @@mech_only,plan
+    quick : bool
+        Every 8th sample instead of every 4th (always with t_s +/- 1e-6 s).
+
+    Returns
+    -------
+    idx : ndarray of int
+        The sample indices.
+    check : rrps.verify.InverseCheck
+
+    Notes
+    -----
+    At the singular instants MuJoCo's split of its constraint forces is singular.
+    """
+    from rrps import verify as ver
+
+    s = pl.samples
+    keep = np.ones(len(s.t), bool)
+    for c in pl.crossings:
+        keep &= s.t != c.t
+    idx = np.nonzero(keep)[0][:: 8 if quick else 4]
+    beside = [c.t + d for c in pl.crossings for d in (-1e-6, 1e-6)]
+    near = np.nonzero(keep & np.isin(s.t, beside))[0]
+    idx = np.union1d(idx, near)
+    return idx, ver.mujoco_inverse(mech, s.x[idx], s.xd[idx], s.xdd[idx], tau_rrps=s.tau[idx])
+
+
+def closed_loop_check(pl, law: str = CLOSED_LOOP_LAW) -> tuple:
+    """A planned crossing run in closed loop in MuJoCo (nominal model, 1 ms).
+
+    Parameters
+    ----------
+    pl : rrps.planning.Plan
+    law : str
+        The controller (:data:`rrps.control.CONTROLLERS`).
+
+    Returns
+    -------
+    result : rrps.verify.ClosedLoopResult
+    summary : dict
+        success, reason, the errors at each t_s (legs m, platform m and deg), RMS, peak
+        |tau| N, and ``tracked``: success with the errors at t_s within AT_TS_TOL_Q and
+        AT_TS_TOL_DEG.
+    """
+    from rrps import control as ctl
+    from rrps import verify as ver
+
+    ref = ctl.reference_from_plan(pl)
+    r = ver.closed_loop(ctl.make(law, ref))
+    ks = [int(np.argmin(np.abs(r.t - ts))) for ts in ref.t_s]
+    legs = [float(np.max(np.abs(r.q_sim[k] - r.q_ref[k]))) for k in ks]
+    rot = [math.degrees(float(r.R_err[k])) for k in ks]
+    d = {"law": law, "success": r.success, "reason": r.reason, "t_s": list(ref.t_s),
+         "leg_error_at_ts_m": legs, "platform_error_at_ts_m": [float(r.p_err[k]) for k in ks],
+         "rotation_error_at_ts_deg": rot, "rms_error_m": r.rms_error, "peak_tau_N": r.peak_tau,
+         "control_dt_s": ver.CONTROL_DT}
+    d["tracked"] = bool(r.success and all(v <= AT_TS_TOL_Q for v in legs)
+                        and all(v <= AT_TS_TOL_DEG for v in rot))
+    return r, d
+
+
+@dataclass(frozen=True)
+class MujocoCrossing:
+    """MuJoCo's check of a planned crossing (:func:`mujoco_crossing`): the inverse check
+    on the samples ``idx`` and the closed-loop run with its summary."""
+
+    idx: np.ndarray
+    inverse: object
+    closed: object
+    closed_summary: dict
+
+    def summary(self, pl) -> dict:
+        """mae_N, max_N, samples, excluded_s and closed_loop, JSON-ready."""
+        return {"mae_N": self.inverse.mae.tolist(), "max_N": self.inverse.max_err.tolist(),
+                "samples": int(len(self.idx)), "excluded_s": [c.t for c in pl.crossings],
+                "closed_loop": self.closed_summary}
+
+
+@shared
+def mujoco_crossing(mech, pl, quick: bool = False) -> MujocoCrossing:
+    """MuJoCo's inverse check of a planned crossing and its closed-loop run.
+
+    @@mech_only,plan
+    quick : bool
+        Fewer inverse samples (:func:`mujoco_inverse_plan`).
+
+    Returns
+    -------
+    MujocoCrossing
+    """
+    idx, chk = mujoco_inverse_plan(mech, pl, quick)
+    r, cl = closed_loop_check(pl)
+    return MujocoCrossing(idx, chk, r, cl)
+
+
+@shared
+def family_summary(key, mech, pl, wall: float) -> dict:
+    """One row of the families table: status, peak beside its lower bound, q-ddot, time,
+    and the MuJoCo inverse check of every bounded plan.
+
+    Parameters
+    ----------
+    key : str
+    @mech_only
+    pl : rrps.planning.Plan
+    wall : float
+        Its planning time, s.
+
+    Returns
+    -------
+    dict
+        JSON-ready (N, m/s^2, s).
+    """
+    row = {"case": key, "label": mech.config.label(), "family": pl.family,
+           "status": pl.status.value, "duration_s": pl.duration,
+           "peak_N": pl.peak if pl.bounded else None, "static_lower_bound_N": pl.lower_bound,
+           "peak_qdd_m_s2": float(np.max(np.abs(pl.samples.qdd))) if pl.bounded else None,
+           "planning_s": wall,
+           "violation": pl.solver.get("violation"), "violated": pl.solver.get("violated")}
+    row["ratio"] = row["peak_N"] / pl.lower_bound if row["peak_N"] else None
+    if pl.bounded:
+        _, chk = mujoco_inverse_plan(mech, pl, quick=True)
+        row["mujoco_mae_N"] = chk.mae.tolist()
+    return row
+
+
+@dataclass(frozen=True)
+class ConfigIII:
+    """Configuration III at the paper's rate and times (:func:`config_III_plans`): the
+    single polynomial, the spline (``widened``: with theta in [0.5, 120] deg, the default
+    bounds leaving no bounded plan) and the polynomial at times 0, 0.634, 1 s."""
+
+    poly: object
+    spline: object
+    widened: bool
+    fast: object
+
+
+@shared
+def config_III_plans(mech, case: dict, P: dict) -> ConfigIII:
+    """Plans of Configuration III at the paper's rate and times.
+
+    @@mech_only
+    case, P : dict
+        The paper's path and plan.
+
+    Returns
+    -------
+    ConfigIII
+    """
+    from rrps.planning import single_dof_knots
+
+    d = math.radians
+    thr = [d(v) for v in P["through"]]
+    kn = single_dof_knots(case["fixed"], 1, thr, P["times"], [P["boundary"][0]], [None], [None])
+    poly, _ = timed_plan(mech, kn, family="polynomial")
+    wide = {1: (d(0.5), d(120.0))}
+    spl, _ = timed_plan(mech, kn, family="spline")
+    widened = not spl.bounded
+    if widened:
+        spl, _ = timed_plan(mech, kn, family="spline", bounds=wide)
+    kn2 = single_dof_knots(case["fixed"], 1, thr, (0.0, 0.634, 1.0), [None], [None], [None])
+    fast, _ = timed_plan(mech, kn2, family="polynomial", bounds=wide)
+    return ConfigIII(poly, spl, widened, fast)
+
+
+@dataclass(frozen=True)
+class Gravity:
+    """The terms of Eq. 14 at a crossing (:func:`gravity_terms`): n^T G (N m, gravity along
+    the gained motion n), n^T M e_theta (kg m^2), and the acceleration (rad/s^2) n^T W_a = 0
+    would need at ``rate`` (rad/s) with g = 0."""
+
+    nG: float
+    nM: float
+    accel_without_g: float
+    rate: float
+
+
+@shared
+def gravity_terms(mech, gc) -> Gravity:
+    """Why the accelerations at t_s are large: the gained motion n lifts the platform.
+
+    @@mech_only
+    gc : rrps.planning.CrossingResult
+        The crossing of the paper's own values.
+
+    Returns
+    -------
+    Gravity
+    """
+    from rrps import crossing as cr
+    from rrps.dynamics import inverse_dynamics
+
+    x = np.array(gc.x)
+    n = cr.null_vector(mech, x)
+    e = np.zeros(3)
+    e[1] = 1.0
+    z = np.zeros(3)
+
+    def wa(xd, xdd):
+        return inverse_dynamics(mech, x[None], xd[None], xdd[None]).W_a[0]
+
+    G = wa(z, z)
+    M = wa(z, e) - G
+    h = wa(e, z) - G
+    rate = gc.jet[1][1]
+    return Gravity(float(n @ G), float(n @ M), float(-(n @ h) * rate ** 2 / (n @ M)), rate)
+
+
+@dataclass(frozen=True)
+class PaperPolynomial:
+    """The paper's printed 11th-degree polynomial against the one its boundary values give
+    (:func:`paper_polynomial`): coefficients in ascending powers of t (``ours``,
+    ``printed``), :func:`rrps.paper.printed_polynomial_check`, and in Configuration II the
+    largest relative difference of t^4..t^11 for a +/-90 deg path (``rel_90``)."""
+
+    ours: np.ndarray
+    printed: np.ndarray
+    check: dict
+    rel_90: float | None
+
+
+@shared
+def paper_polynomial(pkey: str, mech) -> PaperPolynomial:
+    """The paper's polynomial of plan ``pkey`` recomputed from its boundary values.
+
+    Parameters
+    ----------
+    pkey : str
+        A key of :data:`rrps.paper.PAPER_PLANS`.
+    @mech_only
+
+    Returns
+    -------
+    PaperPolynomial
+    """
+    P = paper.PAPER_PLANS[pkey]
+    ours = paper.plan_polynomial(pkey)
+    printed = np.array(P["printed"], float)
+    rel_90 = None
+    if mech.config.name == "II":
+        ra = paper.plan_polynomial(pkey, through=(-90.0, 0.0, 90.0))
+        rel_90 = float(np.max(np.abs(ra[4:] - printed[4:]) / np.abs(printed[4:])))
+    return PaperPolynomial(ours, printed, paper.printed_polynomial_check(pkey), rel_90)
+
+
+@dataclass(frozen=True)
+class CrossingCase:
+    """One crossing case of Section 5 (:func:`crossing_case`).
+
+    ``given``: the paper's boundary values planned as stated (forced, not optimised);
+    ``plans``: {family: (plan, wall time s)} through the case's knots; ``mujoco``: the
+    spline's MuJoCo check; ``families``: the families table's rows; ``config_III`` and
+    ``gravity`` for the 'free' case (Configuration III); ``polynomial`` where the case is
+    the paper's own plan; ``paper``: the paper's plan (:data:`rrps.paper.PAPER_PLANS`).
+    """
+
+    key: str
+    pkey: str
+    how: str
+    mech: Mechanism
+    given: object
+    plans: dict
+    mujoco: MujocoCrossing
+    families: list
+    config_III: ConfigIII | None = None
+    gravity: Gravity | None = None
+    polynomial: PaperPolynomial | None = None
+    paper: dict = field(default_factory=dict)
+
+    @property
+    def spline(self):
+        """rrps' crossing: the spline plan."""
+        return self.plans["spline"][0]
+
+
+def crossing_case(params: Params, key: str, quick: bool = False) -> CrossingCase:
+    """Plan and check one crossing case of CROSSING_CASES.
+
+    Parameters
+    ----------
+    params : Params
+    key : str
+    quick : bool
+        Fewer MuJoCo inverse samples.
+
+    Returns
+    -------
+    CrossingCase
+    """
+    from rrps.planning import FAMILIES, single_dof_knots
+
+    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
+    case, P = paper_case(key), paper.PAPER_PLANS[pkey]
+    mech = Mechanism(params, case["config"])
+    thr = [math.radians(v) for v in P["through"]]
+    kn = single_dof_knots(case["fixed"], 1, thr, P["times"], [P["boundary"][0]],
+                          [P["boundary"][1]], [P["boundary"][2]])
+    given, _ = timed_plan(mech, kn, family="polynomial", force=True, optimise=False)
+    plans = {f: case_plan(mech, key, family=f) for f in FAMILIES}
+    families = [family_summary(key, mech, p, w) for p, w in plans.values()]
+    mj = mujoco_crossing(mech, plans["spline"][0], quick)
+    free = how == "free"
+    return CrossingCase(key, pkey, how, mech, given, plans, mj, families,
+                        config_III_plans(mech, case, P) if free else None,
+                        gravity_terms(mech, given.crossings[0]) if free else None,
+                        paper_polynomial(pkey, mech) if pkey == key else None, P)
+
+
+def native_I_residuals(params: Params) -> list[float]:
+    """Configuration I, beta = 60 deg, native chart: the residual of sigma_2 = 0 (N s^2) at
+    (rate, accel) = (1, 0), (2.46, 3.86), (5, -20) (rad/s, rad/s^2) along theta.
+
+    Parameters
+    ----------
+    params : Params
+
+    Returns
+    -------
+    list of float
+        Independent of every derivative: no motion of theta alone crosses there with
+        bounded forces.
+    """
+    from rrps import crossing as cr
+
+    mech = Mechanism(params, Configuration.named("I", beta=math.radians(60)))
+    res = []
+    for rate, acc in ((1.0, 0.0), (2.46, 3.86), (5.0, -20.0)):
+        jet = np.zeros((6, 3))
+        jet[1, 1], jet[2, 1] = rate, acc
+        tay = cr.motion_taylor(mech, cr.jet_motion(1.0, jet), 1.0, order=6, radius=0.1 / rate)
+        res.append(cr.conditions(mech, tay, "general", 2.0)[2].residual)
+    return res
+
+
+# --------------------------------------------------------------------------- robustness
+#: the robustness section (issue 10): a case's crossing plan in closed loop with every
+#: controller, on ROBUSTNESS_DRAWS perturbed mechanisms per level (relative error of the
+#: masses, inertias and centres of mass; geometry error, m) from seed ROBUSTNESS_SEED;
+#: ``rrps simulate --draws 100`` runs the full study; each run stops at its first failure
+ROBUSTNESS_KEY = "III"
+ROBUSTNESS_LEVELS = ((0.05, 5e-4), (0.1, 1e-3))
+ROBUSTNESS_DRAWS = 10
+ROBUSTNESS_DRAWS_QUICK = 2
+ROBUSTNESS_SEED = 1
+
+
+@shared
+def robustness(params: Params, laws, quick: bool = False):
+    """The robustness study of the controllers ``laws``.
+
+    Parameters
+    ----------
+    params : Params
+    laws : sequence of str
+        Controllers (:data:`rrps.control.CONTROLLERS`).
+    quick : bool
+        ROBUSTNESS_DRAWS_QUICK draws per level instead of ROBUSTNESS_DRAWS.
+
+    Returns
+    -------
+    @mech_only
+    plan : rrps.planning.Plan
+        ROBUSTNESS_KEY's crossing plan (planned once).
+    levels : dict
+        {law: :func:`rrps.verify.study` at ROBUSTNESS_LEVELS}.
+    """
+    from rrps import control as ctl
+    from rrps.verify import study
+
+    mech = Mechanism(params, paper_case(ROBUSTNESS_KEY)["config"])
+    pl, _ = case_plan(mech, ROBUSTNESS_KEY)
+    ref = ctl.reference_from_plan(pl)
+    draws = ROBUSTNESS_DRAWS_QUICK if quick else ROBUSTNESS_DRAWS
+    return mech, pl, {law: study(ctl.make(law, ref), ROBUSTNESS_LEVELS, draws, ROBUSTNESS_SEED,
+                                 stop_on_failure=True) for law in laws}
