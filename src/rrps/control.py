@@ -223,15 +223,15 @@ class Controller:
         return xdd + 2 * z * w * (xd - xdm) + w * w * (x - xm)
 
     def _computed(self, x, xd, xdd, xm, qd) -> np.ndarray:
-        mech = self.ref.mech
-        qm = as_model(mech).inverse_kinematics(xm)
-        Jq = as_model(mech).jacobian_A(xm) / (2 * qm[:, None])
+        model = as_model(self.ref.mech)
+        qm = model.inverse_kinematics(xm)
+        Jq = model.jacobian_A(xm) / (2 * qm[:, None])
         try:
             xdm = np.linalg.solve(Jq, qd)
         except np.linalg.LinAlgError:
             return np.full(3, np.nan)
         cmd = self._command(x, xd, xdd, xm, xdm)
-        return as_model(mech).inverse_dynamics(xm[None], xdm[None], cmd[None]).tau[0]
+        return model.inverse_dynamics(xm[None], xdm[None], cmd[None]).tau[0]
 
     def _crossing(self, x, xd, xdd, xm, qd, ff) -> np.ndarray:
         """The damped least-squares computed force (see the module): tau = 2 q lambda,

@@ -15,6 +15,11 @@ inputs they agree to the last bit where their inputs do (complex division, used 
 times, is rounded by each back end's own algorithm: the last bit may differ). Square roots are taken by the caller (each back
 end has its own ``sqrt``); everything else is + - * /.
 
+numba caches the compiled kernel beside :mod:`rrps._fast` and checks only that file's
+time stamp: after editing this module, touch ``_fast.py`` (or delete its ``__pycache__``)
+so that the kernel is compiled again; the tests comparing the compiled kernel with the JAX
+paths catch a stale one.
+
 Notation (``../shared/spec/model.md``, "Bodies"): L_i = B_i - A_i is leg i's vector,
 q_i = |L_i| its length, u_i = L_i / q_i its direction; omega_i and alpha_i are the angular
 velocity and acceleration the leg's two bodies share (omega_i normal to u_i).
