@@ -171,3 +171,19 @@ def test_planner_crosses_the_tripod_singularity():
     ref = TRIPOD.inverse_dynamics(*pl.motion(t)).tau
     assert np.allclose(pl.forces_at(t), ref, rtol=1e-9, atol=1e-9)
     assert pl.to_dict((2,))["mechanism"] == "point mass on three legs"
+
+
+def test_plan_files_for_any_mechanism(tmp_path):
+    """rrps.report.write_plan formats a plan of the new mechanism too (plan.json, plan.csv
+    and the figures), with its own coordinate names and label."""
+    import json
+
+    from rrps.report import write_plan
+
+    pl = plan(TRIPOD, KNOTS, (2,))
+    d = write_plan(pl, (2,), tmp_path)
+    saved = json.loads((tmp_path / "plan.json").read_text())
+    assert saved["mechanism"] == "point mass on three legs" and saved["status"] == "bounded"
+    assert saved["piecewise"]["coordinates"] == ["z"]
+    assert all((tmp_path / f).exists() for f in ("plan.csv", "crossing.png", "actuators.png"))
+    assert len(d["files"]) >= 4

@@ -551,8 +551,8 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
     make_dirs(out, "out")
     d = plan.to_dict(varied)
     s = plan.samples
-    names = [(c, plan.mech.config.coordinate_names[c]) for c in varied]
-    title = title or f"{plan.mech.config.label()}: planned crossing ({plan.rule} rule)"
+    names = list(zip(varied, d["piecewise"]["coordinates"]))  # any mechanism's plan
+    title = title or f"{d['mechanism']}: planned crossing ({plan.rule} rule)"
     files = [out / "plan.csv"]
     write_text(files[0], plan.to_csv())
     files += plotting.save_figure(plotting.plot_crossing(
