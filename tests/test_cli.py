@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rrps.cli import run
@@ -61,6 +62,35 @@ def test_jacobian_symbolic(capsys):
     code, out, _ = call(capsys, "jacobian", "--config", "III", "--vary", "theta", "--fix",
                         "phi=0,z=0.33799", "--symbolic", "--latex")
     assert code == 0 and r"\mathbf{A}" in out and "33799/100000" in out
+
+
+def test_jacobian_in_the_papers_order_compares_with_eq23(capsys):
+    """Issue 12, item 5: --order paper prints A in Eq. 23's rows (paper leg j = our leg
+    j + 1) and columns (theta, phi, psi): every entry then equals the printed one but the
+    known wrong entry (2, 1) (tests/test_paper.py), evaluated at several theta."""
+    import sympy as sp
+
+    from rrps import paper
+
+    code, out, err = call(capsys, "jacobian", "--config", "I", "--chart", "paper", "--vary",
+                          "theta", "--symbolic", "--scale", "paper", "--order", "paper")
+    assert code == 0, err
+    assert "columns theta, phi, psi" in out and "the paper's legs 1, 2, 3 (our legs 2, 3, 1)" in out
+    theta = sp.Symbol("theta", real=True)
+    entries = {}
+    for line in out.splitlines():
+        m = re.match(r"\s+A\[(\d),(\d)\] = (.*)", line)
+        if m:
+            entries[(int(m[1]), int(m[2]))] = sp.sympify(m[3], locals={"theta": theta})
+    assert len(entries) == 9
+    for th in (-2.0, -0.4, 0.3, 1.7):
+        printed = paper.eq23(np.array([th]))[0]
+        for (i, j), e in entries.items():
+            v = float(e.subs(theta, th))
+            if (i, j) == (2, 1):
+                assert abs(v - printed[i - 1, j - 1]) > 1e-3  # the paper's misprint
+            else:
+                assert v == pytest.approx(printed[i - 1, j - 1], abs=1e-9), (i, j, th)
 
 
 def test_map_writes_figures(tmp_path, capsys):

@@ -369,7 +369,12 @@ def _time_bound(seconds: float, what: str):
 @click.option("--latex", is_flag=True, help="Print LaTeX.")
 @click.option("--scale", default="1", show_default=True,
               help="Multiply g by this (the paper: 128 in Eq. 23, 64 in Eq. 34), or 'paper'.")
-def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, scale):
+@click.option("--order", type=click.Choice(["rrps", "paper"]), default="rrps",
+              show_default=True,
+              help="Rows and columns: rrps' (legs 1-3, x in order) or the paper's (paper leg "
+                   "j = our leg j + 1; Config I's columns theta, phi, psi as in Eq. 23), so "
+                   "Eqs. 23 and 34 compare entry by entry.")
+def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, scale, order):
     import sympy as sp
 
     from rrps.symbolic import describe_fixed, exact, jacobians_along_path
@@ -406,9 +411,17 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
             raise BadValue("scale", scale, "a nonzero number (A would vanish)")
     with _time_bound(SYMBOLIC_MAX_S, f"{mech.config.label()} along {names[i]}"):
         J = jacobians_along_path(mech, i, fixed, scale=sc)
+    cols = [0, 1, 2]
+    if order == "paper":
+        from rrps.paper import PAPER_LEG_ORDER
+
+        cols = [1, 0, 2] if mech.config.name == "I" else cols  # Eq. 23: (theta, phi, psi)
+        J = J.in_order(PAPER_LEG_ORDER, cols, "the paper's legs 1, 2, 3 (our legs "
+                       + ", ".join(str(k + 1) for k in PAPER_LEG_ORDER) + ")")
     head = (f"% {mech.config.label()}, chart {mech.config.chart}; {describe_fixed(J.fixed)}"
             if latex else f"{mech.config.label()}, chart {mech.config.chart}; "
-                          f"{describe_fixed(J.fixed)}; columns {', '.join(names)}")
+                          f"{describe_fixed(J.fixed)}; columns "
+                          f"{', '.join(names[c] for c in cols)}")
     click.echo(head)
     click.echo(J.to_text(latex=latex))
 

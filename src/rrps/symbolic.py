@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import ast
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import sympy as sp
 from sympy.simplify.fu import TR8
@@ -203,6 +203,26 @@ class SymbolicJacobians:
     B: sp.Matrix
     scale: sp.Expr
     fixed: dict
+    rows: str = "legs 1, 2, 3"
+
+    def in_order(self, rows, cols, label: str) -> "SymbolicJacobians":
+        """The same matrices with rows (legs) and A's columns permuted.
+
+        Parameters
+        ----------
+        rows, cols : sequence of int
+            New row i is old row rows[i] (B's rows and columns both), new column j of A is
+            old column cols[j].
+        label : str
+            What the rows are, for :meth:`to_text`.
+
+        Returns
+        -------
+        SymbolicJacobians
+        """
+        rows, cols = list(rows), list(cols)
+        return replace(self, A=self.A.extract(rows, cols), B=self.B.extract(rows, rows),
+                       rows=label)
 
     def to_text(self, latex: bool = False) -> str:
         lines = []
@@ -210,7 +230,7 @@ class SymbolicJacobians:
             lines.append(r"\mathbf{A} = " + sp.latex(self.A))
             lines.append(r"\mathbf{B} = " + sp.latex(self.B))
         else:
-            lines.append(f"A (g scaled by {self.scale}; rows: legs 1, 2, 3):")
+            lines.append(f"A (g scaled by {self.scale}; rows: {self.rows}):")
             for i in range(3):
                 for j in range(3):
                     lines.append(f"  A[{i + 1},{j + 1}] = {sp.sstr(self.A[i, j])}")
