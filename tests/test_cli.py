@@ -176,7 +176,17 @@ def test_reproduce_quick(tmp_path, capsys):
     # masked; every other character of every row is pinned.
     pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")
                         .read_text())
-    assert _rounding_masked(summary["table"]) == pinned
+    assert _rounding_masked([{k: r[k] for k in PINNED} for r in summary["table"]]) == pinned
+    # issue 12: every row says whether it agrees with the paper; the run ends with the count
+    # and the most important differences, first the paper's boundary values
+    st = summary["statements"]
+    assert {r["verdict"] for r in summary["table"]} <= {"agrees", "differs", "rrps"}
+    assert st["agrees"] >= 8 and st["differs"] >= 15 and len(st["top"]) == 5
+    assert "boundary values" in st["top"][0] and "(and 4 more like it)" in st["top"][0]
+    assert st["top"][0] in out and "Summary" in html and "differ (" in out
+
+
+PINNED = ("item", "paper", "ours", "diff", "note")
 
 
 _NOISE = re.compile(r"\d(?:\.\d+)?e-(?:0?9|[1-9]\d)\b")
@@ -185,6 +195,19 @@ _NOISE = re.compile(r"\d(?:\.\d+)?e-(?:0?9|[1-9]\d)\b")
 def _rounding_masked(rows):
     return [{k: _NOISE.sub("~0", v) if isinstance(v, str) else v for k, v in r.items()}
             for r in rows]
+
+
+def test_statement_summary_counts_and_orders():
+    """The summary counts verdicts and lists one headline per kind of difference in the
+    order of report.FINDINGS, at most five; rows without a verdict are rrps' own."""
+    from rrps.report import FINDINGS, statement_summary
+
+    rows = ([{"verdict": "agrees"}] * 3 + [{}] * 2
+            + [{"verdict": "differs", "finding": k, "headline": f"{k} {i}"}
+               for k in reversed(FINDINGS) for i in range(2)])
+    st = statement_summary(rows)
+    assert (st["agrees"], st["differs"], st["rrps_only"]) == (3, 2 * len(FINDINGS), 2)
+    assert st["top"] == [f"{k} 0 (and 1 more like it)" for k in FINDINGS[:5]]
 
 
 def test_row_pin_masks_only_rounding_noise():

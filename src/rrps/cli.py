@@ -882,8 +882,11 @@ def reproduce(out_dir, params, quick):
 
     check_output(out_dir, folder=True)
     p = load_params(params) if params is not None else Params()
-    index = run(Path(out_dir), params=p, quick=quick)
-    click.echo(f"report: {index}")
+    from rrps.report import summary_lines
+
+    done = run(Path(out_dir), params=p, quick=quick)
+    click.echo("\n".join(summary_lines(done.summary["statements"])))
+    click.echo(f"report: {done.index}")
 
 
 def _dispatch(argv: list[str] | None) -> int:

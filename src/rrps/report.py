@@ -11,6 +11,7 @@ import html
 import math
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -22,7 +23,8 @@ from rrps.model import ChartKind, Mechanism, Params
 from rrps.singularity import LinePath, path_maps
 from rrps._doc import shared
 
-__all__ = ["mujoco_check", "reproduce", "verify_report", "write_maps", "write_plan", "write_study"]
+__all__ = ["FINDINGS", "mujoco_check", "reproduce", "Reproduced", "statement_summary", "summary_lines",
+           "verify_report", "write_maps", "write_plan", "write_study"]
 
 
 def _plotting():
@@ -101,6 +103,47 @@ def _points_text(points) -> str:
     return "; ".join(f"theta = {_deg(p.value)} ({p.kind}, order {p.order})" for p in points)
 
 
+#: the kinds of difference from the paper, most important first: the run's summary lists
+#: the first rows of the first five kinds found
+FINDINGS = ("boundary values", "unmentioned", "chart only", "bounded before",
+            "polynomial path", "printed entry", "gravity", "continuous", "effort",
+            "simulator", "crossing")
+
+
+def _finding(differs: bool, kind: str, headline: str) -> dict:
+    """A row's verdict: 'differs' with its kind (FINDINGS) and a one-line headline, or
+    'agrees'."""
+    return ({"verdict": "differs", "finding": kind, "headline": headline} if differs
+            else {"verdict": "agrees"})
+
+
+def statement_summary(rows: list[dict]) -> dict:
+    """How many of the paper's statements agree and differ, and the most important
+    differences.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The report's rows; ``verdict`` 'agrees', 'differs' or 'rrps' (rrps' own result,
+        no statement of the paper to compare).
+
+    Returns
+    -------
+    dict
+        agrees, differs, rrps_only (counts) and top: up to five headlines, one per kind
+        of difference in FINDINGS order (with how many rows share the kind).
+    """
+    v = [r.get("verdict", "rrps") for r in rows]
+    top = []
+    for kind in FINDINGS:
+        same = [r for r in rows if r.get("finding") == kind]
+        if same and len(top) < 5:
+            more = f" (and {len(same) - 1} more like it)" if len(same) > 1 else ""
+            top.append(same[0]["headline"] + more)
+    return {"agrees": v.count("agrees"), "differs": v.count("differs"),
+            "rrps_only": v.count("rrps"), "top": top}
+
+
 def _case_rows(case: dict, pts) -> list[dict]:
     rows = []
     claim_v = case["claim_value"]
@@ -115,17 +158,28 @@ def _case_rows(case: dict, pts) -> list[dict]:
                          f"rank J {'< 6' if p.kind == 'physical' else '= 6'}, "
                          f"chart degenerate: {p.chart_degenerate})",
                          diff="agrees" if p.kind == "physical" else "differs",
-                         note=case["figs"]))
+                         note=case["figs"],
+                         **_finding(p.kind != "physical", "chart only",
+                                    f"{case['key']}: the paper's singularity at theta = "
+                                    f"{_deg(claim_v)} is a chart singularity only (rank J = 6)")))
     else:
         rows.append(dict(item=f"{case['key']}: singularity at theta = {_deg(claim_v)}",
                          paper=case["claim"], ours="det A != 0 there", diff="differs",
-                         note=case["figs"]))
+                         note=case["figs"], **_finding(True, "chart only",
+                                                       f"{case['key']}: det A != 0 at the "
+                                                       "paper's singularity")))
     if others:
         rows.append(dict(item=f"{case['key']}: other zeros of det A on the paper's path",
                          paper="none mentioned", ours=_points_text(others),
                          diff=f"{sum(p.kind == 'physical' for p in others)} physical "
                               "singularit(ies) the paper's path crosses unmentioned",
-                         note="the conditions of Eqs. 14, 18, 20 are imposed at one point only"))
+                         note="the conditions of Eqs. 14, 18, 20 are imposed at one point only",
+                         **_finding(any(p.kind == "physical" for p in others), "unmentioned",
+                                    f"{case['key']}: the paper's path crosses "
+                                    f"{sum(p.kind == 'physical' for p in others)} physical "
+                                    "singularities it does not mention ("
+                                    + ", ".join(_deg(p.value) for p in others
+                                                if p.kind == "physical") + ")")))
     return rows
 
 
@@ -229,7 +283,9 @@ def _merge_crossings(parts, params: Params, out: Path):
                          paper="more effort is required by the motors when beta = 60 deg",
                          ours=f"max |tau| {b:.4g} N (60 deg) against {a:.4g} N (54.7 deg), "
                               "same knots, times and rate",
-                         diff="agrees" if b > a else "differs", note=""))
+                         diff="agrees" if b > a else "differs", note="",
+                         **_finding(b <= a, "effort", "Config I: less effort at beta = 60 deg "
+                                    "than at 54.7 deg")))
     rows.append(_native_I_row(params))
     if summ["robustness"]:
         pl = _plotting()
@@ -240,7 +296,14 @@ def _merge_crossings(parts, params: Params, out: Path):
     return rows, figs, summ
 
 
-def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> Path:
+class Reproduced(NamedTuple):
+    """What :func:`reproduce` wrote: the report's page and ``summary.json``'s content."""
+
+    index: Path
+    summary: dict
+
+
+def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> Reproduced:
     """Run the paper's Section 5 cases and write the report.
 
     Parameters
@@ -254,8 +317,8 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
 
     Returns
     -------
-    Path
-        ``out``/index.html.
+    Reproduced
+        ``out``/index.html and the summary (its ``statements``: :func:`statement_summary`).
 
     Notes
     -----
@@ -310,9 +373,12 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> P
         figures += c_figs
         summary["crossings"] = c_sum
     summary["seconds"] = time.perf_counter() - t0
+    for r in rows:  # rows that compare with no statement of the paper: rrps' own results
+        r.setdefault("verdict", "rrps")
+    summary["statements"] = statement_summary(rows)
     summary["table"] = rows
     write_json(out / "summary.json", summary)
-    return write_text(out / "index.html", _html(rows, figures, summary))
+    return Reproduced(write_text(out / "index.html", _html(rows, figures, summary)), summary)
 
 
 def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> None:
@@ -355,12 +421,14 @@ def _jacobians_stage(rows, summary) -> None:
             diff=f"same line (angle {ang:.2e} deg)",
             note="n is the chart's own degenerate direction (phi-dot = -psi-dot moves "
                  "nothing at theta = 0); the mechanism's uncontrollable motion is the "
-                 "rotation about the vertical axis, which the chart cannot express there"))
+                 "rotation about the vertical axis, which the chart cannot express there",
+            verdict="agrees"))
     printed = rp.printed_jacobians()
     for label, diffs, eq in (("Eq. 23", printed["23"], "23"), ("Eq. 34", printed["34"], "34")):
         if not diffs:
             rows.append(dict(item=f"{label}: A along the paper's path", paper="printed",
-                             ours="every entry agrees", diff="< 1e-9 relative", note=""))
+                             ours="every entry agrees", diff="< 1e-9 relative", note="",
+                             verdict="agrees"))
         for d in diffs:
             rows.append(dict(
                 item=f"{label}: entry ({d.row}, {d.col}) (paper's rows and columns)",
@@ -368,7 +436,10 @@ def _jacobians_stage(rows, summary) -> None:
                 "checked against SymPy and finite differences)",
                 diff=f"max |difference| {d.max_abs_diff:.4f} at theta = {_deg(d.at_theta)}"
                      f" ({d.rel_to_entry_scale:.1%} of the largest entry)",
-                note=_EQ_NOTES.get((eq, d.row, d.col), "")))
+                note=_EQ_NOTES.get((eq, d.row, d.col), ""),
+                **_finding(True, "printed entry", f"{label}: entry ({d.row}, {d.col}) is "
+                           f"misprinted, off by up to {d.max_abs_diff:.3g} "
+                           f"({d.rel_to_entry_scale:.0%} of the largest entry)")))
         summary[f"eq{eq}_differences"] = [d.__dict__ for d in diffs]
 
 
@@ -394,7 +465,13 @@ def _dynamics_stage(out, params, quick, rows, figures, summary) -> None:
             note=f"quintic rest-to-rest over {d['duration_s']:g} s; MuJoCo inverse check "
                  f"away from the singular instants: per-leg MAE "
                  f"{np.array2string(np.array(d['mujoco_mae_N']), precision=2)} N "
-                 f"({d['mujoco_samples']} samples)"))
+                 f"({d['mujoco_samples']} samples)",
+            **_finding(not all(d["unbounded"]), "bounded before",
+                       f"{d['key']}: with no crossing condition the forces stay bounded at "
+                       "t = " + ", ".join(
+                           f"{ts:.4g} s ({kind})" for ts, kind, u in zip(
+                               d["singular_times_s"], d["singular_kinds"], d["unbounded"])
+                           if not u) + ", where the paper calls them unbounded")))
         if d["key"] == "I_54.7_paper":
             rows.append(dict(
                 item="Figs. 8a-10a: actuator q, q-dot, q-ddot before the conditions",
@@ -402,7 +479,9 @@ def _dynamics_stage(out, params, quick, rows, figures, summary) -> None:
                 ours="continuous: q(t) = |B_i(x(t)) - A_i| is a smooth function of a smooth "
                      f"motion; largest sample-to-sample step of q-ddot "
                      f"{d['qdd_max_step']:.3g} m/s^2 (of {d['qdd_range']:.3g} m/s^2)",
-                diff="differs", note="only the forces depend on A^-1"))
+                diff="differs", note="only the forces depend on A^-1",
+                **_finding(True, "continuous", "Figs. 8a-10a: q, q-dot and q-ddot are "
+                           "continuous before the conditions, not discontinuous")))
         for kind in ("forces_before", "actuators_before"):
             figures.append((f"{d['key']}_{kind}.png", f"{d['label']}: {kind}"))
 
@@ -443,6 +522,32 @@ def _families_html(fam: list[dict]) -> str:
             + "".join(f"<th>{e(h)}</th>" for h in head) + f"</tr>\n{trs}\n</table>")
 
 
+def summary_lines(st: dict) -> list[str]:
+    """The statement summary as lines for the terminal and the page.
+
+    Parameters
+    ----------
+    st : dict
+        :func:`statement_summary`.
+
+    Returns
+    -------
+    list of str
+        The counts, then one line per leading difference.
+    """
+    head = (f"{st['agrees'] + st['differs']} of the paper's statements checked: "
+            f"{st['agrees']} agree, {st['differs']} differ ({st['rrps_only']} further rows are "
+            "rrps' own results)")
+    return [head] + [f"  {i + 1}. {t}" for i, t in enumerate(st["top"])]
+
+
+def _summary_html(st: dict) -> str:
+    e = html.escape
+    head, *top = summary_lines(st)
+    items = "".join(f"<li>{e(t.split('. ', 1)[1])}</li>" for t in top)
+    return f"<p>{e(head)}. The most important differences:</p><ol>{items}</ol>"
+
+
 def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> str:
     e = html.escape
     fam = _families_html(summary.get("crossings", {}).get("families", []))
@@ -466,6 +571,8 @@ font-size:90%}}figure{{display:inline-block;margin:6px}}</style></head><body>
 <p>Kinds: <b>physical</b>, the chart-free Jacobian J of the platform twist loses rank (a
 true Type-2 singularity); <b>chart</b>, only the Euler (ZXZ) or tilt chart degenerates and the
 mechanism is regular.</p>
+<h2>Summary</h2>
+{_summary_html(summary["statements"])}
 <h2>The paper's statements beside rrps</h2>
 <table><tr><th>item</th><th>paper</th><th>rrps</th><th>difference</th><th>note</th></tr>
 {trs}
@@ -637,7 +744,11 @@ def _paper_values_row(key, mech, P, given) -> dict:
                 + " s where no condition holds" if phys else ""),
         diff="consistent" if given.bounded else "inconsistent: the stated values violate "
              "the crossing conditions (or leave other crossings)",
-        note="paper's rule on the same values: " + _residual_text(gc.other_rule))
+        note="paper's rule on the same values: " + _residual_text(gc.other_rule),
+        **_finding(not given.bounded, "boundary values",
+                   f"{key}: the paper's boundary values ({P['bc_eq']}) give unbounded forces: "
+                   + ("they violate the crossing conditions at t_s" if not gc.bounded else
+                      "the path crosses other physical singularities with no condition")))
 
 
 def _polynomial_row(key, P, pp: rp.PaperPolynomial | None) -> dict | None:
@@ -659,7 +770,11 @@ def _polynomial_row(key, P, pp: rp.PaperPolynomial | None) -> dict | None:
                 paper=", ".join(f"{v:.4g}" for v in printed[[0] + list(range(4, 12))]),
                 ours=", ".join(f"{v:.4g}" for v in ours_poly[[0] + list(range(4, 12))]),
                 diff=f"constant {ours_poly[0] - printed[0]:+.4g} rad; t^4..t^11 within "
-                     f"{rel.max():.2%}", note=note)
+                     f"{rel.max():.2%}", note=note,
+                **_finding(pp.rel_90 is not None, "polynomial path",
+                           f"{key}: {P['poly_eq']} is the polynomial of a +/-90 deg path, not "
+                           f"the stated one (its constant is off by "
+                           f"{ours_poly[0] - printed[0]:+.3g} rad)"))
 
 
 def _crossing_row(key, how, P, mine, d_plan) -> dict:
@@ -676,7 +791,9 @@ def _crossing_row(key, how, P, mine, d_plan) -> dict:
         + "; max |tau| = " + (_fmt3(mine.tau_max) + " N" if mine.bounded else "unbounded")
         + f" (static lower bound {mine.lower_bound:.4g} N) on {len(mine.samples.t)} samples "
           f"incl. t_s +/- 1e-6 s; status {mine.status.value}",
-        diff=mine.status.value, note=" ".join(mine.notes))
+        diff=mine.status.value, note=" ".join(mine.notes),
+        **_finding(not mine.bounded, "crossing", f"{key}: rrps finds no bounded crossing "
+                   "at the paper's timing"))
 
 
 def _mujoco_row(key, pkey, P, mj) -> dict:
@@ -697,7 +814,10 @@ def _mujoco_row(key, pkey, P, mj) -> dict:
              + ("crosses in closed loop" if cl["tracked"] else "closed loop MISSES "
                 f"{rp.AT_TS_TOL_Q * 1e3:g} mm / {rp.AT_TS_TOL_DEG:g} deg at t_s"),
         note="the paper's MAE is against ADAMS on its model (ADAMS stops before the "
-             "singularity in Fig. 17a); ours against MuJoCo on the spec's bodies")
+             "singularity in Fig. 17a); ours against MuJoCo on the spec's bodies",
+        **(_finding(not (np.all(mae < 0.01) and cl["tracked"]), "simulator",
+                    f"{key}: MuJoCo does not confirm the crossing (MAE or closed loop)")
+           if pkey == key else {"verdict": "rrps"}))
 
 
 def _config_III_rows(c: rp.CrossingCase) -> list[dict]:
@@ -719,7 +839,10 @@ def _config_III_rows(c: rp.CrossingCase) -> list[dict]:
              + f"{spl.status.value}, peak {spl.peak:.4g} N (static lower bound "
              f"{spl.lower_bound:.4g} N), crossing det A = 0 only at t_s: "
              f"{not [o for o in spl.other if o.kind != 'chart']}",
-        diff="differs", note=_gravity_note(c.gravity)),
+        diff="differs", note=_gravity_note(c.gravity),
+        **_finding(True, "gravity", f"III: at the paper's rate the conditions need accel "
+                   f"{ac.jet[2][1]:.4g} rad/s^2, not the paper's {bc[1]:g}: its values look as "
+                   "if gravity were left out")),
         dict(item="III: single polynomial at times 0, 0.634, 1 s, theta in [0.5, 120] deg",
              paper="-",
              ours=f"{fast.status.value}: peak {fast.peak:.4g} N, theta from "
