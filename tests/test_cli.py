@@ -184,6 +184,61 @@ def test_reproduce_quick(tmp_path, capsys):
     assert st["agrees"] >= 8 and st["differs"] >= 15 and len(st["top"]) == 5
     assert "boundary values" in st["top"][0] and "(and 4 more like it)" in st["top"][0]
     assert st["top"][0] in out and "Summary" in html and "differ (" in out
+    # one section per configuration in the paper's order, then rrps' own study; every
+    # figure shown once, in its case's section; notes shared by rows become footnotes
+    pos = [html.index(f'id="s{s}"') for s in ("5.1", "5.2", "5.3", "beyond")]
+    assert pos == sorted(pos)
+    imgs = re.findall(r'<img src="([^"]+)"', html)
+    assert len(imgs) == len(set(imgs)) >= 30 and all((tmp_path / f).exists() for f in imgs)
+    s52 = html[pos[1]:pos[2]]
+    assert "II_30_30_orientation.png" in s52 and "III_cartesian.png" not in s52
+    assert re.search(r"see \[\d+\]", html) and 'class="fn">[1]' in html
+    _in_browser(tmp_path / "index.html")
+
+
+SECTIONS = ["s5.1", "s5.2", "s5.3", "sbeyond"]
+
+
+def _artefacts(tmp: Path) -> Path:
+    """Where screenshots go: $RRPS_ARTIFACTS (CI keeps it), else the test's folder."""
+    out = Path(os.environ.get("RRPS_ARTIFACTS", tmp))
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _need_browser():
+    from .browser import chromium
+
+    if chromium() is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI needs Debian's chromium for the browser test (.ci/run installs it)")
+        pytest.skip("no chromium on this machine (apt-get install chromium)")
+
+
+def _in_browser(index: Path):
+    """Issue 12, item 4: the report in headless Chromium, at laptop and phone width: no
+    console error, no broken image or video, every section there; screenshots kept."""
+    from .browser import inspect_page
+
+    _need_browser()
+    for width, name in ((1280, "report_desktop.png"), (420, "report_narrow.png")):
+        r = inspect_page(index, _artefacts(index.parent) / name, width)
+        assert not r["errors"] and not r["broken"], r
+        assert r["sections"] == SECTIONS, r["sections"]
+
+
+def test_browser_check_can_fail(tmp_path):
+    """The browser check sees a console error, a broken image and a missing section."""
+    from .browser import inspect_page
+
+    _need_browser()
+    page = tmp_path / "index.html"
+    page.write_text('<!DOCTYPE html><html><body><section id="s5.1"></section>'
+                    '<img src="missing.png"><script>console.error("boom")</script>'
+                    "</body></html>")
+    r = inspect_page(page, tmp_path / "shot.png")
+    assert r["errors"] and r["broken"] == ["missing.png"] and r["sections"] != SECTIONS
+    assert (tmp_path / "shot.png").stat().st_size > 1000
 
 
 PINNED = ("item", "paper", "ours", "diff", "note")

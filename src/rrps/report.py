@@ -144,6 +144,28 @@ def statement_summary(rows: list[dict]) -> dict:
             "rrps_only": v.count("rrps"), "top": top}
 
 
+#: the report's sections, in the paper's order, then rrps' own studies
+SECTIONS = (("5.1", "5.1 Configuration I (alpha = 0)"),
+            ("5.2", "5.2 Configuration II (0 < alpha < 90 deg)"),
+            ("5.3", "5.3 Configuration III (alpha = 90 deg)"),
+            ("beyond", "Beyond the paper: closed loop with model errors"))
+#: the case keys of paper.paper_paths(), longest first (figure files start with one)
+_KEYS = ("I_54.7_native", "I_54.7_paper", "II_30_30", "II_45_45", "I_60", "III")
+
+
+def _section_of(name: str) -> str:
+    """The section of a case key, or of a file named after one ('beyond' otherwise)."""
+    key = next((k for k in _KEYS if name.startswith(k)), "")
+    return {"I": "5.1", "II": "5.2", "III": "5.3"}.get(key.split("_")[0], "beyond")
+
+
+def _tag(rows: list[dict], section: str) -> list[dict]:
+    """Put rows without a section into ``section``."""
+    for r in rows:
+        r.setdefault("section", section)
+    return rows
+
+
 def _case_rows(case: dict, pts) -> list[dict]:
     rows = []
     claim_v = case["claim_value"]
@@ -196,7 +218,7 @@ def _robustness(out: Path, params: Params, quick: bool, laws) -> tuple[list, lis
     for law, levels in studies.items():
         d = write_study(levels, law, out / f"robustness_{law}", mech)
         summ[law] = {k: d[k] for k in ("levels", "draws", "success_rate")}
-        rows.append(_robustness_row(mech, law, d, pl))
+        rows.append(_tag([_robustness_row(mech, law, d, pl)], "beyond")[0])
         figs.append((f"robustness_{law}/bands.png", f"{mech.config.label()}: controller "
                      f"{law} on {d['draws']} perturbed mechanisms per level: leg tracking "
                      "error and max |tau|, median and range over the draws"))
@@ -279,14 +301,15 @@ def _merge_crossings(parts, params: Params, out: Path):
     peaks = {k: summ[k]["rrps"]["peak_N"] for k in ("I_54.7_paper", "I_60") if k in summ}
     if len(peaks) == 2:
         a, b = peaks["I_54.7_paper"], peaks["I_60"]
-        rows.append(dict(item="Config I: effort at beta = 60 deg against 54.7 deg (Fig. 12)",
+        rows.append(dict(section="5.1",
+                         item="Config I: effort at beta = 60 deg against 54.7 deg (Fig. 12)",
                          paper="more effort is required by the motors when beta = 60 deg",
                          ours=f"max |tau| {b:.4g} N (60 deg) against {a:.4g} N (54.7 deg), "
                               "same knots, times and rate",
                          diff="agrees" if b > a else "differs", note="",
                          **_finding(b <= a, "effort", "Config I: less effort at beta = 60 deg "
                                     "than at 54.7 deg")))
-    rows.append(_native_I_row(params))
+    rows.append(_tag([_native_I_row(params)], "5.1")[0])
     if summ["robustness"]:
         pl = _plotting()
         pl.save_figure(pl.plot_success({k: v["levels"] for k, v in summ["robustness"].items()}),
@@ -394,7 +417,7 @@ def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> 
                      "hi_deg": math.degrees(case["hi"]), "fixed": list(case["fixed"])},
             "points": [p.to_dict() for p in pts],
         }
-        rows += _case_rows(case, pts)
+        rows += _tag(_case_rows(case, pts), _section_of(case["key"]))
         for kind in ("orientation", "det_along_path",
                      "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"):
             figures.append((f"{case['key']}_{kind}.png",
@@ -414,7 +437,7 @@ def _jacobians_stage(rows, summary) -> None:
                                       abs(float(n @ ref))))
         twist = p0[0]["null_twist"]
         rows.append(dict(
-            item="Eq. 24: null vector of A at theta = 0 (paper's chart)",
+            section="5.1", item="Eq. 24: null vector of A at theta = 0 (paper's chart)",
             paper="n = [0, -1, 1] (theta, phi, psi)",
             ours=f"n = {np.round(n, 6).tolist()}; physical null twist (omega b; v) = "
                  f"{np.round(twist, 6).tolist()}",
@@ -424,14 +447,16 @@ def _jacobians_stage(rows, summary) -> None:
                  "rotation about the vertical axis, which the chart cannot express there",
             verdict="agrees"))
     printed = rp.printed_jacobians()
-    for label, diffs, eq in (("Eq. 23", printed["23"], "23"), ("Eq. 34", printed["34"], "34")):
+    for label, diffs, eq, sec in (("Eq. 23", printed["23"], "23", "5.1"),
+                                  ("Eq. 34", printed["34"], "34", "5.3")):
         if not diffs:
-            rows.append(dict(item=f"{label}: A along the paper's path", paper="printed",
+            rows.append(dict(section=sec, item=f"{label}: A along the paper's path",
+                             paper="printed",
                              ours="every entry agrees", diff="< 1e-9 relative", note="",
                              verdict="agrees"))
         for d in diffs:
             rows.append(dict(
-                item=f"{label}: entry ({d.row}, {d.col}) (paper's rows and columns)",
+                section=sec, item=f"{label}: entry ({d.row}, {d.col}) (paper's rows and columns)",
                 paper="printed expression", ours="rrps (automatic differentiation, "
                 "checked against SymPy and finite differences)",
                 diff=f"max |difference| {d.max_abs_diff:.4f} at theta = {_deg(d.at_theta)}"
@@ -456,6 +481,7 @@ def _dynamics_stage(out, params, quick, rows, figures, summary) -> None:
             f"t = {ts:.4f} s ({kind}): {'unbounded' if u else 'bounded'}"
             for ts, kind, u in zip(d["singular_times_s"], d["singular_kinds"], d["unbounded"]))
         rows.append(dict(
+            section=_section_of(d["key"]),
             item=f"{d['key']}: forces with no crossing condition ({d['figs']})",
             paper="unbounded at the singularity",
             ours=f"{verdict}. max |tau| {far:.3g} N away from the singular instants; {grow}",
@@ -474,7 +500,8 @@ def _dynamics_stage(out, params, quick, rows, figures, summary) -> None:
                            if not u) + ", where the paper calls them unbounded")))
         if d["key"] == "I_54.7_paper":
             rows.append(dict(
-                item="Figs. 8a-10a: actuator q, q-dot, q-ddot before the conditions",
+                section="5.1", item="Figs. 8a-10a: actuator q, q-dot, q-ddot before the "
+                "conditions",
                 paper="discontinuous as the mechanism reaches the singularity",
                 ours="continuous: q(t) = |B_i(x(t)) - A_i| is a smooth function of a smooth "
                      f"motion; largest sample-to-sample step of q-ddot "
@@ -548,38 +575,71 @@ def _summary_html(st: dict) -> str:
     return f"<p>{e(head)}. The most important differences:</p><ol>{items}</ol>"
 
 
+_CSS = """body{font-family:sans-serif;max-width:1400px;margin:auto;padding:1em;line-height:1.4}
+table{border-collapse:collapse;width:100%}td,th{border:1px solid #aaa;padding:4px;
+vertical-align:top;font-size:90%}th{background:#eee}.v-differs{background:#fde8e8}
+.v-agrees{background:#e8f6e8}.figs{display:grid;gap:12px;
+grid-template-columns:repeat(auto-fill,minmax(380px,1fr))}figure{margin:0}
+figure img{width:100%;height:auto}figcaption{font-size:90%}.fn{font-size:85%}
+@media print{.figs{grid-template-columns:1fr 1fr}figure,tr{break-inside:avoid}
+body{max-width:none}}"""
+
+
+def _footnotes(rows: list[dict]) -> dict:
+    """{note: number} for every note that more than one row shares."""
+    seen: dict = {}
+    for r in rows:
+        if r["note"]:
+            seen[r["note"]] = seen.get(r["note"], 0) + 1
+    return {n: i + 1 for i, n in enumerate(k for k, c in seen.items() if c > 1)}
+
+
+def _section_html(sec: str, title: str, rows, figures, notes: dict) -> str:
+    """One section: its statements (repeated notes as footnotes), then its figures."""
+    e = html.escape
+    mine = [r for r in rows if r.get("section") == sec]
+    cell = (lambda r: f"see [{notes[r['note']]}]" if r["note"] in notes else e(r["note"]))
+    trs = "\n".join(
+        f'<tr class="v-{e(r.get("verdict", "rrps"))}">'
+        + "".join(f"<td>{e(str(r[k]))}</td>" for k in ("item", "paper", "ours", "diff"))
+        + f"<td>{cell(r)}</td></tr>" for r in mine)
+    used = sorted({notes[r["note"]] for r in mine if r["note"] in notes})
+    fns = "".join(f'<p class="fn">[{i}] {e(n)}</p>' for n, i in notes.items() if i in used)
+    figs = "\n".join(
+        f'<figure><img src="{e(f)}" alt="{e(c)}" loading="lazy"><figcaption>{e(c)}'
+        f"</figcaption></figure>" for f, c in figures if _section_of(f) == sec)
+    table = ("<table><tr><th>item</th><th>paper</th><th>rrps</th><th>difference</th>"
+             f"<th>note</th></tr>\n{trs}\n</table>{fns}") if mine else ""
+    return (f'<section id="s{e(sec)}"><h2>{e(title)}</h2>{table}'
+            f'<div class="figs">{figs}</div></section>')
+
+
 def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> str:
+    """The report page: the summary, then one section per configuration in the paper's
+    order (statements, footnotes, figures), the trajectory families and rrps' own study."""
     e = html.escape
     fam = _families_html(summary.get("crossings", {}).get("families", []))
-    trs = "\n".join(
-        "<tr>" + "".join(f"<td>{e(str(r[k]))}</td>" for k in ("item", "paper", "ours", "diff",
-                                                             "note")) + "</tr>"
-        for r in rows)
-    figs = "\n".join(
-        f'<figure><img src="{e(f)}" alt="{e(c)}" width="560"><figcaption>{e(c)}'
-        f"</figcaption></figure>" for f, c in figures)
+    notes = _footnotes(rows)
+    parts = [_section_html(sec, title, rows, figures, notes) for sec, title in SECTIONS]
+    body = "\n".join(parts[:3] + [fam] + parts[3:])  # the families after Section 5.3
+    toc = " · ".join(f'<a href="#s{e(sec)}">{e(title)}</a>' for sec, title in SECTIONS)
     p = summary["params"]
     ptab = ", ".join(f"{k} = {v:g}" for k, v in p.items())
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
 <title>rrps reproduction: unified singularity crossing of the 3-(rR)PS</title>
-<style>body{{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}}
-table{{border-collapse:collapse}}td,th{{border:1px solid #aaa;padding:4px;vertical-align:top;
-font-size:90%}}figure{{display:inline-block;margin:6px}}</style></head><body>
+<style>{_CSS}</style></head><body>
 <h1>rrps reproduction of Machines 2023, 11(3), 361, Section 5</h1>
 <p>Parameters (SI): {e(ptab)}. Computed in {summary['seconds']:.1f} s.</p>
 <p>Kinds: <b>physical</b>, the chart-free Jacobian J of the platform twist loses rank (a
 true Type-2 singularity); <b>chart</b>, only the Euler (ZXZ) or tilt chart degenerates and the
-mechanism is regular.</p>
+mechanism is regular. Rows: green, rrps agrees with the paper; red, it differs; white,
+rrps' own result (the paper states none).</p>
 <h2>Summary</h2>
 {_summary_html(summary["statements"])}
-<h2>The paper's statements beside rrps</h2>
-<table><tr><th>item</th><th>paper</th><th>rrps</th><th>difference</th><th>note</th></tr>
-{trs}
-</table>
-{fam}
-<h2>Figures</h2>
-{figs}
+<nav>{toc}</nav>
+{body}
 <p>Data behind every figure: the CSV files beside it; all numbers: summary.json.</p>
 </body></html>
 """
@@ -865,12 +925,13 @@ def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[l
                         "mujoco": c.mujoco.summary(c.spline),
                         "polynomial": c.plans["polynomial"][0].to_dict((1,))}
         advance()
-        rows.append(_paper_values_row(key, c.mech, c.paper, c.given))
-        rows += [r for r in [_polynomial_row(key, c.paper, c.polynomial)] if r]
-        rows.append(_crossing_row(key, c.how, c.paper, c.spline, d_plan))
-        rows.append(_mujoco_row(key, c.pkey, c.paper, summary[key]["mujoco"]))
+        mine = [_paper_values_row(key, c.mech, c.paper, c.given)]
+        mine += [r for r in [_polynomial_row(key, c.paper, c.polynomial)] if r]
+        mine.append(_crossing_row(key, c.how, c.paper, c.spline, d_plan))
+        mine.append(_mujoco_row(key, c.pkey, c.paper, summary[key]["mujoco"]))
         if c.config_III is not None:
-            rows += _config_III_rows(c)
+            mine += _config_III_rows(c)
+        rows += _tag(mine, _section_of(key))
     return rows, figures, summary
 
 

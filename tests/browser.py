@@ -1,0 +1,49 @@
+"""Open a report page in headless Chromium (Debian's package, driven by Playwright) and
+report what a reader would see broken: console errors, images or videos that do not load,
+missing sections. Used by tests/test_cli.py on the quick reproduction."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+#: Chromium as this machine runs it: no sandbox as root, no background connections (the
+#: network is closed), a fresh profile
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def chromium() -> str | None:
+    """The Chromium executable, or None (then the browser test is skipped outside CI)."""
+    return os.environ.get("RRPS_CHROMIUM") or shutil.which("chromium")
+
+
+def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
+    """Load ``index`` from disk; return {'errors', 'broken', 'sections', 'height'} and
+    write a full-page screenshot at ``width`` CSS pixels."""
+    from playwright.sync_api import sync_playwright
+
+    errors: list[str] = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium(), args=FLAGS)
+        page = browser.new_page(viewport={"width": width, "height": 900})
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(index.resolve().as_uri(), wait_until="load")
+        # lazy images load only near the viewport: load every one now, and wait (at most
+        # 20 s) until each has loaded or failed
+        page.evaluate("""() => Promise.race([Promise.all([...document.images].map(i => {
+            i.loading = 'eager'; return i.decode().catch(() => null); })),
+            new Promise(r => setTimeout(r, 20000))])""")
+        page.wait_for_load_state("networkidle")
+        broken = page.evaluate(
+            "() => [...document.images].filter(i => !(i.complete && i.naturalWidth > 0))"
+            ".map(i => i.getAttribute('src')).concat([...document.querySelectorAll('video')]"
+            ".filter(v => v.error).map(v => v.currentSrc))")
+        sections = page.evaluate("() => [...document.querySelectorAll('section')]"
+                                 ".map(s => s.id)")
+        height = page.evaluate("() => document.body.scrollHeight")
+        page.screenshot(path=str(screenshot), full_page=True)
+        browser.close()
+    return {"errors": errors, "broken": broken, "sections": sections, "height": height}
