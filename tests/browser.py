@@ -20,8 +20,9 @@ def chromium() -> str | None:
 
 
 def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
-    """Load ``index`` from disk; return {'errors', 'broken', 'sections', 'height'} and
-    write a full-page screenshot at ``width`` CSS pixels."""
+    """Load ``index`` from disk; return {'errors', 'broken', 'sections', 'height',
+    'overflow' (px the page is wider than the window)} and write a full-page screenshot at
+    ``width`` CSS pixels."""
     from playwright.sync_api import sync_playwright
 
     errors: list[str] = []
@@ -44,6 +45,8 @@ def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
         sections = page.evaluate("() => [...document.querySelectorAll('section')]"
                                  ".map(s => s.id)")
         height = page.evaluate("() => document.body.scrollHeight")
+        overflow = page.evaluate("() => document.documentElement.scrollWidth - innerWidth")
         page.screenshot(path=str(screenshot), full_page=True)
         browser.close()
-    return {"errors": errors, "broken": broken, "sections": sections, "height": height}
+    return {"errors": errors, "broken": broken, "sections": sections, "height": height,
+            "overflow": overflow}

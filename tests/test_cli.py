@@ -225,6 +225,7 @@ def _in_browser(index: Path):
         r = inspect_page(index, _artefacts(index.parent) / name, width)
         assert not r["errors"] and not r["broken"], r
         assert r["sections"] == SECTIONS, r["sections"]
+        assert r["overflow"] <= 1, f"the page is {r['overflow']} px wider than {width} px"
 
 
 def test_browser_check_can_fail(tmp_path):
@@ -235,9 +236,10 @@ def test_browser_check_can_fail(tmp_path):
     page = tmp_path / "index.html"
     page.write_text('<!DOCTYPE html><html><body><section id="s5.1"></section>'
                     '<img src="missing.png"><script>console.error("boom")</script>'
-                    "</body></html>")
-    r = inspect_page(page, tmp_path / "shot.png")
+                    '<div style="width:3000px">wide</div></body></html>')
+    r = inspect_page(page, tmp_path / "shot.png", width=420)
     assert r["errors"] and r["broken"] == ["missing.png"] and r["sections"] != SECTIONS
+    assert r["overflow"] > 1000
     assert (tmp_path / "shot.png").stat().st_size > 1000
 
 

@@ -6,11 +6,13 @@ Each ``plot_*`` function takes a result record and returns a matplotlib Figure;
 
 from __future__ import annotations
 
+import functools
 import math
 import textwrap
 import warnings
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -18,11 +20,60 @@ from rrps.io import atomic_path
 from rrps.singularity import MapData
 
 
+#: the package's matplotlib style (rrps.mplstyle), applied to every figure drawn here
+STYLE = Path(__file__).with_name("rrps.mplstyle")
+#: titles wrap at this many characters, so that none is clipped
+TITLE_WIDTH = 72
+
+
+def _styled(fn):
+    """Draw ``fn``'s figure in the package style (the caller's rcParams are untouched)."""
+    @functools.wraps(fn)
+    def wrapper(*args, **kw):
+        with matplotlib.rc_context(fname=str(STYLE)):
+            return fn(*args, **kw)
+
+    return wrapper
+
+
 def _subplots(*grid, figsize, **kw):
     """(Figure, axes) on a bare matplotlib Figure, constrained layout: no pyplot, so no
     backend is chosen or changed (a notebook keeps its own; files are drawn by Agg)."""
     fig = Figure(figsize=figsize, layout="constrained")
     return fig, fig.subplots(*grid, **kw)
+
+
+def _title(ax, text: str) -> None:
+    """A title wrapped to TITLE_WIDTH characters per line (never clipped)."""
+    ax.set_title("\n".join(textwrap.fill(part, TITLE_WIDTH) for part in text.split("\n")))
+
+
+#: how a zero of det A is marked on figures against t, by kind
+MARKS = {"physical": dict(color="tab:red", ls="--", lw=1.0),
+         "chart": dict(color="0.45", ls=":", lw=1.0)}
+
+
+def _mark(axs, marks) -> list:
+    """Vertical lines at the zeros of det A, (t, kind) pairs (MARKS); legend proxies."""
+    from matplotlib.lines import Line2D
+
+    for t, kind in marks:
+        for a in np.atleast_1d(axs):
+            a.axvline(t, **MARKS.get(kind, MARKS["chart"]))
+    kinds = sorted({k for _, k in marks})
+    return [Line2D([], [], label=f"det A = 0 ({k})", **MARKS.get(k, MARKS["chart"]))
+            for k in kinds]
+
+
+def _source_legend(ax, sources, legs: int = 3, colors=None, extra=()) -> None:
+    """One legend: a colour per leg, then a line style per source (each named once)."""
+    from matplotlib.lines import Line2D
+
+    colors = colors or [f"C{i}" for i in range(legs)]
+    handles = [Line2D([], [], color=colors[i], label=f"leg {i + 1}") for i in range(legs)]
+    handles += [Line2D([], [], color="k", ls=ls, label=name) for name, ls in sources]
+    handles += list(extra)
+    ax.legend(handles=handles, ncol=2 if len(handles) > 4 else 1)
 
 __all__ = ["plot_actuators", "plot_cartesian", "plot_crossing", "plot_det_along_path",
            "plot_forces", "plot_map", "plot_orientation", "plot_study_bands",
@@ -36,10 +87,11 @@ def _axis_scale(name: str) -> tuple[float, str]:
 
 def _label(name: str) -> str:
     f, unit = _axis_scale(name)
-    sym = {"phi": r"$\phi$", "theta": r"$\theta$", "psi": r"$\psi$", "z": "$z$"}[name]
-    return f"{sym} ({unit})"
+    sym = {"phi": r"$\phi$", "theta": r"$\theta$", "psi": r"$\psi$", "z": "$z$"}.get(name)
+    return f"{sym} ({unit})" if sym else name
 
 
+@_styled
 def plot_orientation(data: MapData):
     """Singularity curves and the path in a 2-D slice (Figs. 6b, 11a-14a, 16b).
 
@@ -87,7 +139,7 @@ def plot_orientation(data: MapData):
     ax.set_xlabel(_label(un))
     ax.set_ylabel(_label(vn))
     chart = " (paper's chart)" if data.meta.get("chart") == "paper" else ""
-    ax.set_title(data.meta["title"] + chart, fontsize=9)
+    _title(ax, data.meta["title"] + chart)
     return fig
 
 
@@ -95,12 +147,14 @@ def plot_orientation(data: MapData):
 MAX_SCATTER = 12000
 
 
-def _scatter3d(ax, P: np.ndarray) -> None:
+def _scatter3d(ax, P: np.ndarray):
+    """The surface's points, coloured by height; the scatter (None if there are none)."""
     if len(P) > MAX_SCATTER:
         P = P[np.random.default_rng(0).choice(len(P), MAX_SCATTER, replace=False)]
-    if len(P):
-        ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=0.8, c=P[:, 2], cmap="viridis", alpha=0.5,
-                   depthshade=False, rasterized=True)
+    if not len(P):
+        return None
+    return ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=0.8, c=P[:, 2], cmap="viridis", alpha=0.5,
+                      depthshade=False, rasterized=True)
 
 
 def _surface_figure(data: MapData, subtitle: str):
@@ -108,7 +162,9 @@ def _surface_figure(data: MapData, subtitle: str):
     for the workspace map, the tetrahedron's edges (``meta['vertices']``) in black."""
     fig = Figure(figsize=(6.4, 5.6), layout="constrained")
     ax = fig.add_subplot(projection="3d")
-    _scatter3d(ax, data.table)
+    sc = _scatter3d(ax, data.table)
+    if sc is not None:
+        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.08, label="z of the surface point (m)")
     if "vertices" in data.meta:
         V = np.asarray(data.meta["vertices"])
         for i in range(4):
@@ -120,10 +176,11 @@ def _surface_figure(data: MapData, subtitle: str):
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title(data.meta["title"] + "\n" + subtitle, fontsize=9)
+    _title(ax, data.meta["title"] + "\n" + subtitle)
     return fig
 
 
+@_styled
 def plot_workspace(data: MapData):
     """Physical singularity surface inside the tetrahedral workspace (Fig. 5).
 
@@ -140,6 +197,7 @@ def plot_workspace(data: MapData):
     return _surface_figure(data, "physical singularity surface in the workspace")
 
 
+@_styled
 def plot_cartesian(data: MapData):
     """Config III's physical singularity surface in Cartesian space (Fig. 16a).
 
@@ -155,6 +213,7 @@ def plot_cartesian(data: MapData):
     return _surface_figure(data, "physical singularity surface, platform centre")
 
 
+@_styled
 def plot_map(data: MapData):
     """The figure of a map, by its kind.
 
@@ -170,6 +229,7 @@ def plot_map(data: MapData):
             "cartesian": plot_cartesian}[data.kind](data)
 
 
+@_styled
 def plot_det_along_path(s, detA, measure, name: str, points, title: str):
     """det A (normalised) and the chart-free measure along a path.
 
@@ -202,7 +262,7 @@ def plot_det_along_path(s, detA, measure, name: str, points, title: str):
             a.axvline(p["value"] * f, color="tab:red" if p["kind"] == "physical" else "0.3",
                       ls="--" if p["kind"] == "physical" else ":", lw=1)
     ax[1].set_xlabel(_label(name))
-    ax[0].set_title(title, fontsize=9)
+    _title(ax[0], title)
     return fig
 
 
@@ -233,7 +293,9 @@ def save_figure(fig, base: str | Path) -> list[Path]:
     return out
 
 
-def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", clip=None):
+@_styled
+def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", clip=None,
+                marks=()):
     """Actuator forces tau_i(t) (Figs. 7, 11b-15, 17).
 
     Parameters
@@ -249,28 +311,29 @@ def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", c
         Its name.
     clip : float, optional
         The y-axis limit, N (forces that grow without bound near a singularity).
+    marks : sequence of (float, str)
+        Zeros of det A on the motion, (t s, kind), marked by kind (MARKS).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     fig, ax = _subplots(figsize=(6.4, 4.2))
-    colors = ("tab:blue", "tab:orange", "tab:green")
     for i in range(3):
-        ax.plot(t, tau[:, i], color=colors[i], lw=1.6, label=f"leg {i + 1} (rrps)")
+        ax.plot(t, tau[:, i], color=f"C{i}", lw=1.6)
         if reference is not None:
-            ax.plot(t, reference[:, i], color="k", lw=1.0, ls="--",
-                    label=f"leg {i + 1} ({ref_label})" if i == 0 else None)
+            ax.plot(t, reference[:, i], color=f"C{i}", lw=1.0, ls="--")
     if clip is not None:
         ax.set_ylim(-clip, clip)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel(r"$\tau$ (N)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    ax.set_title(title, fontsize=9)
+    ax.set_ylabel(r"actuator force $\tau$ (N)")
+    _source_legend(ax, [("rrps", "-")] + ([(ref_label, "--")] if reference is not None else []),
+                   extra=_mark(ax, marks))
+    _title(ax, title)
     return fig
 
 
+@_styled
 def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t_s=()):
     """A forward or closed-loop run against its plan.
 
@@ -293,14 +356,11 @@ def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t
     matplotlib.figure.Figure
     """
     fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
-    colors = ("tab:blue", "tab:orange", "tab:green")
     for i in range(3):
-        axs[0].plot(t, q_plan[:, i], color=colors[i], lw=1.6, label=f"leg {i + 1} planned")
-    for i in range(3):
-        axs[0].plot(t, q_sim[:, i], color="k", lw=1.0, ls="--",
-                    label="MuJoCo (each leg)" if i == 0 else None)
+        axs[0].plot(t, q_plan[:, i], color=f"C{i}", lw=1.6)
+        axs[0].plot(t, q_sim[:, i], color=f"C{i}", lw=1.0, ls="--")
     axs[0].set_ylabel("leg length q (m)")
-    axs[0].legend(fontsize=8)
+    _source_legend(axs[0], [("planned (rrps)", "-"), ("MuJoCo", "--")])
     floor = 1e-9  # below a nanometre (or nanoradian) the errors are rounding
     axs[1].semilogy(t, np.maximum(np.max(np.abs(q_sim - q_plan), axis=1), floor),
                     label="leg error (m)")
@@ -315,11 +375,12 @@ def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t
     axs[1].set_xlabel("t (s)")
     axs[1].set_ylabel("error (m, rad)")
     axs[1].legend(fontsize=7, ncol=2)
-    axs[0].set_title(textwrap.fill(title, 75), fontsize=9)
+    _title(axs[0], title)
     return fig
 
 
-def plot_actuators(t, q, qd, qdd, title: str):
+@_styled
+def plot_actuators(t, q, qd, qdd, title: str, marks=()):
     """Actuator displacement, velocity and acceleration against t (Figs. 8-10).
 
     Parameters
@@ -329,6 +390,8 @@ def plot_actuators(t, q, qd, qdd, title: str):
     q, qd, qdd : array_like, shape (N, 3)
         m, m/s, m/s^2.
     title : str
+    marks : sequence of (float, str)
+        Zeros of det A on the motion, (t s, kind).
 
     Returns
     -------
@@ -339,14 +402,14 @@ def plot_actuators(t, q, qd, qdd, title: str):
         for i in range(3):
             ax.plot(t, v[:, i], lw=1.4, label=f"leg {i + 1}")
         ax.set_ylabel(lab)
-        ax.grid(alpha=0.3)
-    axs[0].legend(fontsize=8)
-    axs[0].set_title(title, fontsize=9)
+    _source_legend(axs[0], [], extra=_mark(axs, marks))
+    _title(axs[0], title)
     axs[-1].set_xlabel("t (s)")
     return fig
 
 
-def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None):
+@_styled
+def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None, others=()):
     """A planned crossing against t.
 
     Parameters
@@ -365,6 +428,8 @@ def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None):
     title : str
     clip : float, optional
         The force axis' limit, N.
+    others : sequence of (float, str)
+        The motion's other zeros of det A, (t s, kind), marked by kind too.
 
     Returns
     -------
@@ -374,8 +439,8 @@ def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None):
     for j, nm in names:
         f, _ = _axis_scale(nm)
         axs[0].plot(t, x[:, j] * f, lw=1.5, label=_label(nm))
-    axs[0].legend(fontsize=8)
-    axs[0].set_ylabel("x")
+    axs[0].legend()
+    axs[0].set_ylabel(_label(names[0][1]) if len(names) == 1 else "moving coordinates")
     d = np.asarray(delta)
     axs[1].plot(t, d / np.max(np.abs(d)), color="k", lw=1.2)
     axs[1].axhline(0, color="0.6", lw=0.8)
@@ -387,14 +452,9 @@ def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None):
         axs[2].set_ylim(-clip, clip)
     axs[2].set_ylabel(r"$\tau$ (N)")
     axs[2].set_xlabel("t (s)")
-    axs[2].legend(fontsize=8)
-    for c in crossings:
-        for a in axs:
-            a.axvline(c["t_s"], color="tab:red" if c["kind"] == "physical" else "0.4",
-                      ls="--", lw=1)
-    for a in axs:
-        a.grid(alpha=0.3)
-    axs[0].set_title(title, fontsize=9)
+    marks = [(c["t_s"], c["kind"]) for c in crossings] + list(others)
+    _source_legend(axs[2], [], extra=_mark(axs, marks))
+    _title(axs[0], title)
     return fig
 
 
@@ -403,6 +463,7 @@ def _padded(arrays) -> np.ndarray:
     return np.array([np.concatenate([a, np.full(n - len(a), np.nan)]) for a in arrays])
 
 
+@_styled
 def plot_study_bands(levels, title: str):
     """A closed-loop study's bands over the draws.
 
@@ -438,10 +499,11 @@ def plot_study_bands(levels, title: str):
     axs[0].legend(fontsize=8)
     for ax in axs:
         ax.grid(alpha=0.3)
-    axs[0].set_title(title + ": median and range over the draws", fontsize=9)
+    _title(axs[0], title + ": median and range over the draws")
     return fig
 
 
+@_styled
 def plot_success(studies: dict):
     """Success rate against the relative model error, a line per controller.
 
@@ -469,5 +531,5 @@ def plot_success(studies: dict):
     ax.set_ylabel("success rate")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, title="controller", title_fontsize=8)
-    ax.set_title("closed-loop crossings on perturbed mechanisms", fontsize=9)
+    _title(ax, "closed-loop crossings on perturbed mechanisms")
     return fig

@@ -84,9 +84,10 @@ def _dynamics_before(out: Path, params: Params, quick: bool) -> list[dict]:
         mech, res = d.mech, d.res
         title = (f"{mech.config.label()}, chart {mech.config.chart}\nno crossing condition; "
                  f"det A = 0 at t = {', '.join(f'{v:.3f}' for v in d.t_s)} s")
-        pl.save_figure(pl.plot_forces(res.t, res.tau, title, clip=4 * d.tau_far),
+        marks = [(ts, p.kind) for ts, p in zip(d.t_s, d.points)]
+        pl.save_figure(pl.plot_forces(res.t, res.tau, title, clip=4 * d.tau_far, marks=marks),
                        out / f"{key}_forces_before")
-        pl.save_figure(pl.plot_actuators(res.t, res.q, res.qd, res.qdd, title),
+        pl.save_figure(pl.plot_actuators(res.t, res.q, res.qd, res.qdd, title, marks=marks),
                        out / f"{key}_actuators_before")
         write_text(out / f"{key}_dynamics_before.csv", res.to_csv())
         results.append(d.summary())
@@ -545,8 +546,8 @@ def _families_html(fam: list[dict]) -> str:
     return ("<h2>Crossing plans per trajectory family, at the paper's duration (2 s)</h2>"
             "<p>Same knots per case; the spline (C^m, free shape) is rrps' default, the single "
             "polynomial is the paper's method. No plan that starts and ends at rest can peak "
-            "below the static force at its end poses.</p><table><tr>"
-            + "".join(f"<th>{e(h)}</th>" for h in head) + f"</tr>\n{trs}\n</table>")
+            "below the static force at its end poses.</p><div class='tw'><table><tr>"
+            + "".join(f"<th>{e(h)}</th>" for h in head) + f"</tr>\n{trs}\n</table></div>")
 
 
 def summary_lines(st: dict) -> list[str]:
@@ -577,9 +578,9 @@ def _summary_html(st: dict) -> str:
 
 _CSS = """body{font-family:sans-serif;max-width:1400px;margin:auto;padding:1em;line-height:1.4}
 table{border-collapse:collapse;width:100%}td,th{border:1px solid #aaa;padding:4px;
-vertical-align:top;font-size:90%}th{background:#eee}.v-differs{background:#fde8e8}
+vertical-align:top;font-size:90%;overflow-wrap:anywhere}.tw{overflow-x:auto}th{background:#eee}.v-differs{background:#fde8e8}
 .v-agrees{background:#e8f6e8}.figs{display:grid;gap:12px;
-grid-template-columns:repeat(auto-fill,minmax(380px,1fr))}figure{margin:0}
+grid-template-columns:repeat(auto-fill,minmax(min(380px,100%),1fr))}figure{margin:0}
 figure img{width:100%;height:auto}figcaption{font-size:90%}.fn{font-size:85%}
 @media print{.figs{grid-template-columns:1fr 1fr}figure,tr{break-inside:avoid}
 body{max-width:none}}"""
@@ -608,8 +609,9 @@ def _section_html(sec: str, title: str, rows, figures, notes: dict) -> str:
     figs = "\n".join(
         f'<figure><img src="{e(f)}" alt="{e(c)}" loading="lazy"><figcaption>{e(c)}'
         f"</figcaption></figure>" for f, c in figures if _section_of(f) == sec)
-    table = ("<table><tr><th>item</th><th>paper</th><th>rrps</th><th>difference</th>"
-             f"<th>note</th></tr>\n{trs}\n</table>{fns}") if mine else ""
+    table = ('<div class="tw"><table><tr><th>item</th><th>paper</th><th>rrps</th>'
+             f"<th>difference</th><th>note</th></tr>\n{trs}\n</table></div>{fns}"
+             if mine else "")
     return (f'<section id="s{e(sec)}"><h2>{e(title)}</h2>{table}'
             f'<div class="figs">{figs}</div></section>')
 
@@ -724,7 +726,8 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
     write_text(files[0], plan.to_csv())
     files += plotting.save_figure(plotting.plot_crossing(
         s.t, s.x, names, s.delta, s.tau, d["boundary"] if isinstance(d["boundary"], list)
-        else [d["boundary"]], title, clip=_force_clip(plan)), out / "crossing")
+        else [d["boundary"]], title, clip=_force_clip(plan),
+        others=[(o.t, o.kind) for o in plan.other]), out / "crossing")
     files += plotting.save_figure(plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title),
                                   out / "actuators")
     d["files"] = [str(f) for f in files] + [str(out / "plan.json")]
@@ -742,6 +745,11 @@ def _residual_text(conds) -> str:
                      for c in conds)
 
 
+def _plan_marks(pl) -> list[tuple[float, str]]:
+    """Every zero of det A on a plan's motion: its crossings and the others, (t, kind)."""
+    return [(c.t, c.kind) for c in pl.crossings] + [(o.t, o.kind) for o in pl.other]
+
+
 def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> None:
     """The figures and CSV of a crossing's MuJoCo check: rrps and MuJoCo's forces, and the
     closed-loop run."""
@@ -751,7 +759,8 @@ def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> Non
     pl_ = _plotting()
     title = (f"{mech.config.label()}: planned crossing, rrps (solid) and MuJoCo inverse "
              f"dynamics (dashed); MAE {np.array2string(chk.mae, precision=2)} N")
-    pl_.save_figure(pl_.plot_forces(s.t[idx], s.tau[idx], title, reference=chk.tau_mujoco),
+    pl_.save_figure(pl_.plot_forces(s.t[idx], s.tau[idx], title, reference=chk.tau_mujoco,
+                                    marks=_plan_marks(pl)),
                     out / f"{key}_forces_after_mujoco")
     write_text(out / f"{key}_forces_after_mujoco.csv", csv_text(
         ("t", "tau1", "tau2", "tau3", "tau1_mujoco", "tau2_mujoco", "tau3_mujoco"),
@@ -943,7 +952,8 @@ def _crossing_files(c: rp.CrossingCase, out: Path) -> tuple[list[tuple[str, str]
     lab = mech.config.label()
     pl_.save_figure(pl_.plot_forces(
         given.samples.t, given.samples.tau, f"{lab}: the paper's boundary values "
-        f"({P['bc_eq']})", clip=_force_clip(given)), out / f"{key}_forces_paper_values")
+        f"({P['bc_eq']})", clip=_force_clip(given), marks=_plan_marks(given)),
+        out / f"{key}_forces_paper_values")
     figures = [(f"{key}_forces_paper_values.png",
                 f"{lab}: forces with the paper's {P['bc_eq']} values")]
     d_plan = write_plan(c.spline, (1,), out / f"{key}_after",

@@ -1,0 +1,85 @@
+"""Figures fit for a paper (issue 12, item 2): one package style, titles never clipped,
+one complete legend (a colour per leg, a line style per source), axes named with units."""
+
+import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+from rrps import plotting as pl
+
+LONG = ("Configuration III (alpha = 90 deg): planned crossing, rrps (solid) and MuJoCo inverse "
+        "dynamics (dashed); MAE [1.2e-11 3.3e-12 1.0e-11] N, a title far wider than the axes")
+
+
+def _drawn(fig):
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return canvas.get_renderer()
+
+
+def _inside(fig, artist, renderer) -> bool:
+    b, f = artist.get_window_extent(renderer), fig.bbox
+    return b.x0 >= f.x0 - 1 and b.x1 <= f.x1 + 1 and b.y0 >= f.y0 - 1 and b.y1 <= f.y1 + 1
+
+
+def test_forces_figure_title_legend_and_axes():
+    t = np.linspace(0, 2, 50)
+    tau = np.column_stack([np.sin(t), np.cos(t), t])
+    fig = pl.plot_forces(t, tau, LONG, reference=tau + 0.01)
+    ax = fig.axes[0]
+    r = _drawn(fig)
+    assert "\n" in ax.get_title() and _inside(fig, ax.title, r)
+    labels = [x.get_text() for x in ax.get_legend().get_texts()]
+    assert labels == ["leg 1", "leg 2", "leg 3", "rrps", "MuJoCo"]
+    styles = [h.get_linestyle() for h in ax.get_legend().legend_handles]
+    assert styles[3] == "-" and styles[4] == "--"
+    assert "(N)" in ax.get_ylabel() and ax.get_xlabel() == "t (s)"
+
+
+def test_tracking_legend_names_mujoco_once():
+    t = np.linspace(0, 1, 20)
+    q = np.full((20, 3), 0.3)
+    fig = pl.plot_tracking(t, q, q + 1e-4, np.full(20, 1e-4), LONG, 1e-3, 0.05, (0.5,))
+    labels = [x.get_text() for x in fig.axes[0].get_legend().get_texts()]
+    assert labels.count("MuJoCo") == 1 and "leg 3" in labels
+    assert _inside(fig, fig.axes[0].title, _drawn(fig))
+
+
+def test_the_style_is_applied_and_the_callers_rcparams_are_not():
+    before = matplotlib.rcParams["axes.spines.top"]
+    fig = pl.plot_forces(np.arange(3.0), np.zeros((3, 3)), "t")
+    assert fig.axes[0].spines["top"].get_visible() is False  # the package style
+    assert matplotlib.rcParams["axes.spines.top"] == before
+    assert pl.STYLE.exists()
+
+
+def test_coordinate_axis_is_named_with_its_unit():
+    t = np.linspace(0, 2, 30)
+    x = np.zeros((30, 3))
+    x[:, 1] = t
+    fig = pl.plot_crossing(t, x, [(1, "theta")], t - 1, np.zeros((30, 3)),
+                           [{"t_s": 1.0, "kind": "physical"}], "crossing")
+    assert fig.axes[0].get_ylabel() == r"$\theta$ (deg)"
+
+
+def test_zeros_of_det_A_are_marked_by_kind():
+    """Every figure against t marks the zeros of det A, each kind once in the legend."""
+    t = np.linspace(0, 2, 40)
+    q = np.zeros((40, 3))
+    marks = [(0.5, "physical"), (1.0, "chart"), (1.5, "physical")]
+    for fig in (pl.plot_forces(t, q, "f", marks=marks),
+                pl.plot_actuators(t, q, q, q, "a", marks=marks)):
+        ax = fig.axes[0]
+        vlines = [ln for ln in ax.get_lines() if len(set(ln.get_xdata())) == 1]
+        assert sorted(ln.get_xdata()[0] for ln in vlines) == [0.5, 1.0, 1.5]
+        labels = [x.get_text() for x in ax.get_legend().get_texts()]
+        assert labels.count("det A = 0 (physical)") == 1 and "det A = 0 (chart)" in labels
+
+
+def test_surface_maps_have_a_colour_bar():
+    from rrps.singularity import MapData
+
+    d = MapData("cartesian", ("x", "y", "z"), np.random.default_rng(0).random((50, 3)),
+                {"title": "surface", "path_xyz": [[0, 0, 0], [0, 0, 0.1]]})
+    fig = pl.plot_map(d)
+    assert len(fig.axes) == 2 and "(m)" in fig.axes[1].get_ylabel()
