@@ -93,6 +93,31 @@ def test_jacobian_in_the_papers_order_compares_with_eq23(capsys):
                 assert v == pytest.approx(printed[i - 1, j - 1], abs=1e-9), (i, j, th)
 
 
+def test_view_draws_the_mechanism(tmp_path, capsys):
+    """rrps view (issue 12, item 3): the mechanism at Config III's physical singularity,
+    with the gained twist drawn; a regular pose has no twist arrows; bad input exits 2 and
+    writes nothing."""
+    from rrps.model import Configuration, Mechanism
+    from rrps.plotting import plot_mechanism
+    from rrps.singularity import analyse_pose
+
+    out = tmp_path / "pose.png"
+    code, text, err = call(capsys, "view", "--config", "III", "--x", "0,60,0.33802",
+                           "--out", str(out))
+    assert code == 0, err
+    assert "physical" in text and out.stat().st_size > 10_000 and out.with_suffix(".svg").exists()
+    mech = Mechanism(config=Configuration.named("III"))
+    arrows = [len(plot_mechanism(mech, analyse_pose(mech, [0, math.radians(th), 0.33802]))
+                  .axes[0].collections) for th in (60, 45)]
+    assert arrows[0] >= arrows[1] + 1  # the gained twist's arrows at the singular pose
+    bad = tmp_path / "bad.png"
+    for argv in (["--x", "0,60"], ["--x", "0,60,0.9"]):
+        code, _, err = call(capsys, "view", "--config", "III", *argv, "--out", str(bad))
+        assert code == 2 and err.count("\n") == 1 and not bad.exists()
+    code, _, err = call(capsys, "view", "--x", "0,10,0", "--out", str(tmp_path / "a.jpg"))
+    assert code == 2 and "png" in err
+
+
 def test_map_writes_figures(tmp_path, capsys):
     code, out, err = call(capsys, "map", "--config", "II", "--vary", "theta=-60:60", "--fix",
                           "phi=0,psi=0", "--resolution", "41", "--out", str(tmp_path))
@@ -282,6 +307,6 @@ def test_help_lists_every_command_with_a_whole_sentence(capsys):
     assert run(["--help"]) == 0
     out = capsys.readouterr().out
     commands = out.split("Commands:")[1].strip().splitlines()
-    assert len(commands) == 10
+    assert len(commands) == 11
     for line in commands:
         assert line.rstrip().endswith(".") and not line.rstrip().endswith("..."), line

@@ -239,6 +239,32 @@ def pose(config, alpha, beta, chart, params, x_text, as_json):
     _emit(out, as_json, text)
 
 
+# --------------------------------------------------------------------------- view
+@main.command(short_help="Draw the mechanism at one x in 3-D (PNG and SVG).",
+              help="Draw the mechanism at one x in 3-D: base, legs, revolute axes t_i, "
+                   "platform and, at a physical singularity, the gained twist as arrows (the "
+                   f"counterpart of the paper's Fig. 4). {CLI_UNITS}")
+@_mech_options
+@click.option("--x", "x_text", required=True,
+              help="phi,theta,psi in deg (Configs I, II) or phi,theta,z in deg,deg,m (III).")
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False),
+              help="The figure, ending in .png (an .svg is written beside it).")
+def view(config, alpha, beta, chart, params, x_text, out_file):
+    from rrps.io import check_output
+    from rrps.plotting import plot_mechanism, save_figure
+    from rrps.singularity import analyse_pose
+
+    target = check_output(out_file)
+    if target.suffix.lower() != ".png":
+        raise BadValue("out", out_file, "a file name ending in .png")
+    mech = _mechanism(config, alpha, beta, chart, params)
+    x = _parse_x(mech, x_text)
+    an = analyse_pose(mech, x, what=f"x = {x_text!r} is unreachable")
+    files = save_figure(plot_mechanism(mech, an), target.with_suffix(""))
+    click.echo(f"{mech.config.label()} at x = {x_text}: {an.kind}; files: "
+               + ", ".join(str(f) for f in files))
+
+
 # --------------------------------------------------------------------------- singularities
 def _point_json(mech, p, vary):
     return {

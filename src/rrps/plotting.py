@@ -76,7 +76,7 @@ def _source_legend(ax, sources, legs: int = 3, colors=None, extra=()) -> None:
     ax.legend(handles=handles, ncol=2 if len(handles) > 4 else 1)
 
 __all__ = ["plot_actuators", "plot_cartesian", "plot_crossing", "plot_det_along_path",
-           "plot_forces", "plot_map", "plot_orientation", "plot_study_bands",
+           "plot_forces", "plot_map", "plot_mechanism", "plot_orientation", "plot_study_bands",
            "plot_success", "plot_tracking", "plot_workspace", "save_figure"]
 
 
@@ -533,3 +533,79 @@ def plot_success(studies: dict):
     ax.legend(fontsize=8, title="controller", title_fontsize=8)
     _title(ax, "closed-loop crossings on perturbed mechanisms")
     return fig
+
+
+@_styled
+def plot_mechanism(mech, analysis, title: str = ""):
+    """The mechanism at one pose in 3-D (the counterpart of the paper's Fig. 4): the base
+    and its joints A_i, the legs A_i B_i, each metamorphic joint's revolute axis t_i, the
+    platform, and at a physical singularity the gained twist as arrows.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Parameters and configuration (its base points, platform points and axes t_i).
+    analysis : rrps.singularity.PoseAnalysis
+        The pose and its kind (:func:`rrps.singularity.analyse_pose`).
+    title : str, optional
+        Default: the configuration, the pose's kind and det A.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Notes
+    -----
+    The gained twist (omega b; v) spans the kernel of the chart-free J: the platform can
+    move with it while the actuators are locked. It is drawn at the platform centre: omega
+    (purple, direction of the rotation axis) and v (red), scaled to the platform radius.
+    """
+    A, P = mech.base_points, analysis.pose
+    B = np.asarray(P.B)
+    fig = Figure(figsize=(6.4, 5.8), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    base = np.vstack([A, A[:1]])
+    ax.plot(*base.T, color="0.3", lw=2, label="base")
+    plat = np.vstack([B, B[:1]])
+    ax.plot(*plat.T, color="C0", lw=2.5, label="platform")
+    ax.add_collection3d(_triangle(B, "C0"))
+    r = float(mech.params.b)
+    for i in range(3):
+        ax.plot(*np.stack([A[i], B[i]]).T, color=f"C{i + 1}", lw=2, label=f"leg {i + 1}")
+        t = mech.t_axes[i] * 0.6 * r
+        ax.plot(*np.stack([A[i] - t, A[i] + t]).T, color="k", lw=1, ls="--",
+                label="revolute axes $t_i$" if i == 0 else None)
+    ax.scatter(*A.T, color="0.3", s=18)
+    ax.scatter(*B.T, color="C0", s=18)
+    tw = analysis.null_twist
+    if tw:
+        c = np.asarray(P.p)
+        w, v = np.asarray(tw[:3]), np.asarray(tw[3:])
+        for vec, col, lab in ((w, "purple", r"gained $\omega$ (axis)"), (v, "k", "gained $v$")):
+            if np.linalg.norm(vec) > 1e-6:
+                d = vec / np.linalg.norm(vec) * 1.5 * r
+                ax.quiver(*c, *d, color=col, lw=2, arrow_length_ratio=0.2, label=lab)
+    _equal_axes(ax, np.vstack([A, B]))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.legend(loc="upper left")
+    _title(ax, title or f"{mech.config.label()}: {analysis.kind} pose, det A = "
+           f"{analysis.det_A:.3g}")
+    return fig
+
+
+def _triangle(B: np.ndarray, color: str):
+    """The platform plate as a translucent triangle."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    return Poly3DCollection([B], facecolor=color, alpha=0.25, edgecolor="none")
+
+
+def _equal_axes(ax, pts: np.ndarray) -> None:
+    """Equal scales on the three axes, around the points (a true-shape view)."""
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.15
+    for set_lim, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
+        set_lim(m - half, m + half)
+    ax.set_box_aspect((1, 1, 1))

@@ -242,7 +242,9 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
 class PoseAnalysis:
     """Everything rrps says about one pose (:func:`analyse_pose`): the pose (R, p), leg
     lengths q (m), A and B (paper Eq. 7), det A, rank A, the kind ('regular', 'physical'
-    or 'chart'), the classification and the leg-plane residual (m, 0 on valid poses)."""
+    or 'chart'), the classification, the leg-plane residual (m, 0 on valid poses) and, at a
+    physical pose, the gained twist (omega b; v), unit, spanning J's smallest singular
+    direction (else empty)."""
 
     pose: kin.Pose
     q: np.ndarray
@@ -253,6 +255,7 @@ class PoseAnalysis:
     kind: str
     point: SingularPoint
     leg_plane_residual: float
+    null_twist: tuple = ()
 
 
 @shared
@@ -283,9 +286,18 @@ def analyse_pose(mech: Mechanism, x, tol: Tolerances | None = None,
     sv = np.linalg.svd(A, compute_uv=False)
     rank = int(np.sum(sv > (tol or TOLERANCES).rank * sv[0]))
     info = classify(mech, x, tol=tol)
+    # A = 2 diag(q) J_act E: with the chart E regular, a rank-deficient A means J is
+    # (near-)singular, even where J's own ratio is a few times the tolerance (A and J are
+    # scaled differently); only a degenerate chart makes it a chart singularity
+    kind = ("regular" if rank == 3 else "chart" if info.kind == "chart" and
+            info.chart_degenerate else "physical")
+    twist: tuple = ()
+    if kind == "physical":
+        _, _, vt = np.linalg.svd(scaled_twist_jacobian(mech, x))
+        twist = tuple(float(c) for c in _signed_unit(vt[-1]))
     return PoseAnalysis(kin.pose(mech, x), q, A, kin.jacobian_B(q), float(np.linalg.det(A)),
-                        rank, "regular" if rank == 3 else info.kind, info,
-                        float(np.max(np.abs(kin.leg_plane_residual(mech, x)))))
+                        rank, kind, info, float(np.max(np.abs(kin.leg_plane_residual(mech, x)))),
+                        twist)
 
 
 @shared
