@@ -5,6 +5,7 @@ import math
 import os
 import re
 import subprocess
+import warnings
 import sys
 from pathlib import Path
 
@@ -116,6 +117,35 @@ def test_view_draws_the_mechanism(tmp_path, capsys):
         assert code == 2 and err.count("\n") == 1 and not bad.exists()
     code, _, err = call(capsys, "view", "--x", "0,10,0", "--out", str(tmp_path / "a.jpg"))
     assert code == 2 and "png" in err
+
+
+def test_animate_writes_an_mp4(tmp_path, capsys):
+    """rrps animate (issue 12, item 3): a planned crossing as H.264 MP4; every frame of
+    the right size, t_s among them; bad input exits 2 and writes nothing."""
+    import imageio_ffmpeg
+
+    plan_dir = tmp_path / "p"
+    code, _, err = call(capsys, "plan", "--config", "III", "--vary", "theta", "--fix",
+                        "phi=0,z=0.33802", "--through", "30,60,90", "--times", "0,1,2",
+                        "--out", str(plan_dir))
+    assert code == 0, err
+    out = tmp_path / "crossing.mp4"
+    code, text, err = call(capsys, "animate", "--plan", str(plan_dir / "plan.json"), "--out",
+                           str(out), "--fps", "5")
+    assert code == 0, err
+    assert text.startswith("11 frames") or text.startswith("12 frames"), text
+    with warnings.catch_warnings():  # ffmpeg runs in a subprocess: JAX warns at the fork
+        warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called")
+        n, secs = imageio_ffmpeg.count_frames_and_secs(str(out))
+        probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(out)],
+                               capture_output=True, text=True).stderr
+    assert n == int(text.split()[0]) and "960x544" in probe and "h264" in probe
+    assert out.read_bytes()[4:8] == b"ftyp"  # an MP4 container
+    for argv, field in ((["--out", str(tmp_path / "a.gif")], "mp4"),
+                        (["--out", str(tmp_path / "b.mp4"), "--fps", "0"], "fps")):
+        code, _, err = call(capsys, "animate", "--plan", str(plan_dir / "plan.json"), *argv)
+        assert code == 2 and field in err
+    assert not (tmp_path / "b.mp4").exists()
 
 
 def test_map_writes_figures(tmp_path, capsys):
@@ -307,6 +337,6 @@ def test_help_lists_every_command_with_a_whole_sentence(capsys):
     assert run(["--help"]) == 0
     out = capsys.readouterr().out
     commands = out.split("Commands:")[1].strip().splitlines()
-    assert len(commands) == 11
+    assert len(commands) == 12
     for line in commands:
         assert line.rstrip().endswith(".") and not line.rstrip().endswith("..."), line

@@ -806,6 +806,31 @@ def _levels(perturb: str, geometry: str):
     return list(zip(rel, geo))
 
 
+@main.command(short_help="Animate a planned crossing (MP4).",
+              help="Animate a planned crossing: the mechanism moving through t_s, the legs "
+                   "coloured by their force (red pushes, blue pulls), the planned forces "
+                   "with a time cursor and the forces as bars. H.264 MP4 from imageio-"
+                   "ffmpeg's own encoder, 960 x 544 pixels.")
+@click.option("--plan", "plan_file", required=True, type=click.Path(dir_okay=False),
+              help="DIR/plan.json written by 'rrps plan'.")
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False),
+              help="The video, ending in .mp4.")
+@click.option("--fps", type=click.FloatRange(1, 60), default=25.0, show_default=True,
+              help="Frames per second of motion time (the video plays in real time).")
+def animate(plan_file, out_file, fps):
+    from rrps.control import frames
+    from rrps.io import check_output, load_plan
+    from rrps.plotting import write_animation
+
+    target = check_output(out_file)
+    if target.suffix.lower() != ".mp4":
+        raise BadValue("out", out_file, "a file name ending in .mp4")
+    mech, ref = load_plan(plan_file)
+    fr = frames(ref, fps)
+    write_animation(mech, fr, target, f"{mech.config.label()}: planned crossing", fps)
+    click.echo(f"{len(fr.t)} frames, {ref.duration:g} s at {fps:g} fps: {target}")
+
+
 @main.command(short_help="Run a plan in closed loop in MuJoCo, with model errors.",
               help="Run a planned crossing (DIR/plan.json from 'rrps plan') in closed loop in "
                    "MuJoCo: the controller (ff, pd, computed or crossing; see rrps.control) "

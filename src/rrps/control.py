@@ -50,8 +50,9 @@ from rrps.errors import BadValue
 from rrps.model import Mechanism
 from rrps._doc import shared
 
-__all__ = ["CONTROLLERS", "Controller", "DAMPING", "Gains", "Reference", "actuator_inertia",
-           "make", "reference_from_motion", "reference_from_plan"]
+__all__ = ["CONTROLLERS", "Controller", "DAMPING", "Frames", "Gains", "Reference",
+           "actuator_inertia", "frames", "make", "reference_from_motion",
+           "reference_from_plan"]
 
 CONTROLLERS = ("ff", "pd", "computed", "crossing")
 
@@ -312,3 +313,45 @@ def reference_from_motion(mech: Mechanism, motion, duration: float) -> Reference
         return as_model(mech).inverse_dynamics(*motion(np.asarray(t, float))).tau
 
     return Reference(mech, motion, forces, (), float(duration))
+
+
+@dataclass(frozen=True)
+class Frames:
+    """A reference sampled for an animation (:func:`frames`): times t (N,) s, the
+    platform joints B (N, 3, 3) and centre p (N, 3), m, the planned forces tau (N, 3), N,
+    the crossings t_s, s, and the forces on a fine grid for the force plot (t_fine,
+    tau_fine)."""
+
+    t: np.ndarray
+    B: np.ndarray
+    p: np.ndarray
+    tau: np.ndarray
+    t_s: tuple
+    t_fine: np.ndarray
+    tau_fine: np.ndarray
+
+
+def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None) -> Frames:
+    """A reference at ``fps`` frames per second of its own time (or ``seconds`` long).
+
+    Parameters
+    ----------
+    ref : Reference
+    fps : float
+        Frames per second of motion time.
+    seconds : float, optional
+        The whole motion in this many frames / fps instead.
+
+    Returns
+    -------
+    Frames
+        Every t_s is one of the frames.
+    """
+    n = max(int(round((seconds or ref.duration) * fps)), 2)
+    t = np.unique(np.concatenate([np.linspace(0.0, ref.duration, n), list(ref.t_s)]))
+    x = ref.motion(t)[0]
+    P = kin.pose(ref.mech, x)
+    fine = np.unique(np.concatenate([np.linspace(0.0, ref.duration, 1001), list(ref.t_s)]))
+    return Frames(t, np.asarray(P.B), np.asarray(P.p), np.asarray(ref.forces(t)),
+                  tuple(ref.t_s), fine, np.asarray(ref.forces(fine)))
+

@@ -75,9 +75,10 @@ def _source_legend(ax, sources, legs: int = 3, colors=None, extra=()) -> None:
     handles += list(extra)
     ax.legend(handles=handles, ncol=2 if len(handles) > 4 else 1)
 
-__all__ = ["plot_actuators", "plot_cartesian", "plot_crossing", "plot_det_along_path",
-           "plot_forces", "plot_map", "plot_mechanism", "plot_orientation", "plot_study_bands",
-           "plot_success", "plot_tracking", "plot_workspace", "save_figure"]
+__all__ = ["crossing_frame", "plot_actuators", "plot_cartesian", "plot_crossing",
+           "plot_det_along_path", "plot_forces", "plot_map", "plot_mechanism",
+           "plot_orientation", "plot_study_bands", "plot_success", "plot_tracking",
+           "plot_workspace", "save_figure", "write_animation"]
 
 
 def _axis_scale(name: str) -> tuple[float, str]:
@@ -560,39 +561,41 @@ def plot_mechanism(mech, analysis, title: str = ""):
     move with it while the actuators are locked. It is drawn at the platform centre: omega
     (purple, direction of the rotation axis) and v (red), scaled to the platform radius.
     """
-    A, P = mech.base_points, analysis.pose
-    B = np.asarray(P.B)
     fig = Figure(figsize=(6.4, 5.8), layout="constrained")
     ax = fig.add_subplot(projection="3d")
-    base = np.vstack([A, A[:1]])
-    ax.plot(*base.T, color="0.3", lw=2, label="base")
-    plat = np.vstack([B, B[:1]])
-    ax.plot(*plat.T, color="C0", lw=2.5, label="platform")
+    _draw_mechanism(ax, mech, np.asarray(analysis.pose.B), np.asarray(analysis.pose.p),
+                    analysis.null_twist)
+    ax.legend(loc="upper left")
+    _title(ax, title or f"{mech.config.label()}: {analysis.kind} pose, det A = "
+           f"{analysis.det_A:.3g}")
+    return fig
+
+
+def _draw_mechanism(ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=None) -> None:
+    """Base, legs (``colors``, default one per leg), revolute axes, platform and the gained
+    twist (arrows at p) on a 3-D axis, with equal scales."""
+    A, r = mech.base_points, float(mech.params.b)
+    colors = colors or [f"C{i + 1}" for i in range(3)]
+    ax.plot(*np.vstack([A, A[:1]]).T, color="0.3", lw=2, label="base")
+    ax.plot(*np.vstack([B, B[:1]]).T, color="C0", lw=2.5, label="platform")
     ax.add_collection3d(_triangle(B, "C0"))
-    r = float(mech.params.b)
     for i in range(3):
-        ax.plot(*np.stack([A[i], B[i]]).T, color=f"C{i + 1}", lw=2, label=f"leg {i + 1}")
+        ax.plot(*np.stack([A[i], B[i]]).T, color=colors[i], lw=2.5, label=f"leg {i + 1}")
         t = mech.t_axes[i] * 0.6 * r
         ax.plot(*np.stack([A[i] - t, A[i] + t]).T, color="k", lw=1, ls="--",
                 label="revolute axes $t_i$" if i == 0 else None)
     ax.scatter(*A.T, color="0.3", s=18)
     ax.scatter(*B.T, color="C0", s=18)
-    tw = analysis.null_twist
-    if tw:
-        c = np.asarray(P.p)
-        w, v = np.asarray(tw[:3]), np.asarray(tw[3:])
+    if twist:
+        w, v = np.asarray(twist[:3]), np.asarray(twist[3:])
         for vec, col, lab in ((w, "purple", r"gained $\omega$ (axis)"), (v, "k", "gained $v$")):
             if np.linalg.norm(vec) > 1e-6:
                 d = vec / np.linalg.norm(vec) * 1.5 * r
-                ax.quiver(*c, *d, color=col, lw=2, arrow_length_ratio=0.2, label=lab)
+                ax.quiver(*p, *d, color=col, lw=2, arrow_length_ratio=0.2, label=lab)
     _equal_axes(ax, np.vstack([A, B]))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.legend(loc="upper left")
-    _title(ax, title or f"{mech.config.label()}: {analysis.kind} pose, det A = "
-           f"{analysis.det_A:.3g}")
-    return fig
 
 
 def _triangle(B: np.ndarray, color: str):
@@ -609,3 +612,101 @@ def _equal_axes(ax, pts: np.ndarray) -> None:
     for set_lim, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
         set_lim(m - half, m + half)
     ax.set_box_aspect((1, 1, 1))
+
+
+#: the animation's frame size, pixels (even, as H.264 needs) and dpi
+FRAME_PX = (960, 544)
+FRAME_DPI = 96
+
+
+@_styled
+def crossing_frame(mech, fr, k: int, title: str):
+    """One frame of a crossing's animation: the mechanism at t_k (legs coloured by their
+    force: red pushes, tau > 0 extending the leg; blue pulls), the planned forces against
+    t with a time cursor, and the forces at t_k as bars.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    fr : rrps.control.Frames
+    k : int
+        The frame.
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib import colormaps
+
+    w, h = FRAME_PX
+    fig = Figure(figsize=(w / FRAME_DPI, h / FRAME_DPI), dpi=FRAME_DPI, layout="constrained")
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.25, 1))
+    ax3 = fig.add_subplot(grid[:, 0], projection="3d")
+    top = float(np.max(np.abs(fr.tau_fine))) or 1.0
+    cmap = colormaps["coolwarm"]
+    cols = [cmap(0.5 + 0.5 * float(v) / top) for v in fr.tau[k]]
+    _draw_mechanism(ax3, mech, fr.B[k], fr.p[k], colors=cols)
+    _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s")
+    axf, axb = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
+    for i in range(3):
+        axf.plot(fr.t_fine, fr.tau_fine[:, i], color=f"C{i + 1}", label=f"leg {i + 1}")
+    axf.axvline(fr.t[k], color="k", lw=1.2)
+    for ts in fr.t_s:
+        axf.axvline(ts, **MARKS["physical"])
+    axf.set_xlabel("t (s)")
+    axf.set_ylabel(r"$\tau$ (N)")
+    axf.legend(ncol=3)
+    axb.bar([f"leg {i + 1}" for i in range(3)], fr.tau[k], color=cols, edgecolor="k")
+    axb.set_ylim(-1.05 * top, 1.05 * top)
+    axb.set_ylabel(r"$\tau(t)$ (N)")
+    return fig
+
+
+def write_animation(mech, fr, path, title: str, fps: float = 25.0) -> Path:
+    """Write a crossing's animation as H.264 MP4 (imageio-ffmpeg's own encoder),
+    atomically.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    fr : rrps.control.Frames
+    path : str or Path
+        The .mp4 file.
+    title : str
+    fps : float
+        Frames per second of video.
+
+    Returns
+    -------
+    Path
+    """
+    import subprocess
+
+    import imageio_ffmpeg
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    path = Path(path)
+    w, h = FRAME_PX
+    with atomic_path(path) as tmp, warnings.catch_warnings():
+        # the encoder runs in a subprocess: JAX warns at its fork, which is benign here
+        # (the child execs ffmpeg at once and runs no JAX)
+        warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called",
+                                category=RuntimeWarning)
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "rawvideo",
+               "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-an",
+               "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", str(tmp)]
+        with subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE) as proc:
+            for k in range(len(fr.t)):
+                fig = crossing_frame(mech, fr, k, title)
+                canvas = FigureCanvasAgg(fig)
+                canvas.draw()
+                proc.stdin.write(np.ascontiguousarray(
+                    np.asarray(canvas.buffer_rgba())[:, :, :3]).tobytes())
+                fig.clear()
+            proc.stdin.close()
+            err = proc.stderr.read().decode(errors="replace")
+        if proc.returncode:
+            raise RuntimeError(f"ffmpeg failed ({proc.returncode}): {err.strip()[:300]}")
+    return path
