@@ -44,9 +44,12 @@ def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
             ".filter(v => v.error).map(v => v.currentSrc))")
         sections = page.evaluate("() => [...document.querySelectorAll('section')]"
                                  ".map(s => s.id)")
+        links = page.evaluate("() => [...document.querySelectorAll('a[href]')]"
+                              ".map(a => a.getAttribute('href'))")
+        plots = page.evaluate("() => document.querySelectorAll('.plotly-graph-div').length")
         height = page.evaluate("() => document.body.scrollHeight")
         overflow = page.evaluate("() => document.documentElement.scrollWidth - innerWidth")
         page.screenshot(path=str(screenshot), full_page=True)
         browser.close()
     return {"errors": errors, "broken": broken, "sections": sections, "height": height,
-            "overflow": overflow}
+            "overflow": overflow, "links": links, "plots": plots}

@@ -281,6 +281,11 @@ def _in_browser(index: Path):
         assert not r["errors"] and not r["broken"], r
         assert r["sections"] == SECTIONS, r["sections"]
         assert r["overflow"] <= 1, f"the page is {r['overflow']} px wider than {width} px"
+    local = [h for h in r["links"] if not h.startswith(("#", "http"))]
+    assert len(local) == 3 and all((index.parent / h).exists() for h in local), local
+    for h in local:  # the interactive 3-D views: plotly inlined, no error, offline
+        v = inspect_page(index.parent / h, _artefacts(index.parent) / f"view_{h}.png")
+        assert not v["errors"] and v["plots"] == 1, (h, v["errors"])
 
 
 def test_browser_check_can_fail(tmp_path):

@@ -83,3 +83,17 @@ def test_surface_maps_have_a_colour_bar():
                 {"title": "surface", "path_xyz": [[0, 0, 0], [0, 0, 0.1]]})
     fig = pl.plot_map(d)
     assert len(fig.axes) == 2 and "(m)" in fig.axes[1].get_ylabel()
+
+
+def test_interactive_surface_is_self_contained(tmp_path):
+    """The plotly view inlines its library (no network: no script src) and holds the
+    surface and the path."""
+    import re
+
+    from rrps.singularity import MapData
+
+    d = MapData("cartesian", ("x", "y", "z"), np.random.default_rng(1).random((40, 3)),
+                {"title": "surface", "path_xyz": [[0, 0, 0], [0, 0, 0.1]]})
+    page = pl.write_surface_html(d, tmp_path / "s.html").read_text()
+    assert len(page) > 1_000_000 and not re.search(r"<script[^>]+src=", page)
+    assert "physical singularity surface" in page and '"name":"path"' in page

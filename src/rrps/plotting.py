@@ -78,7 +78,7 @@ def _source_legend(ax, sources, legs: int = 3, colors=None, extra=()) -> None:
 __all__ = ["crossing_frame", "plot_actuators", "plot_cartesian", "plot_crossing",
            "plot_det_along_path", "plot_forces", "plot_map", "plot_mechanism",
            "plot_orientation", "plot_study_bands", "plot_success", "plot_tracking",
-           "plot_workspace", "save_figure", "write_animation"]
+           "plot_workspace", "save_figure", "write_animation", "write_surface_html"]
 
 
 def _axis_scale(name: str) -> tuple[float, str]:
@@ -709,4 +709,45 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0) -> Path:
             err = proc.stderr.read().decode(errors="replace")
         if proc.returncode:
             raise RuntimeError(f"ffmpeg failed ({proc.returncode}): {err.strip()[:300]}")
+    return path
+
+
+def write_surface_html(data: MapData, path, title: str = "") -> Path:
+    """An interactive 3-D view of a singularity surface and the path on it (plotly), as one
+    self-contained HTML file with plotly.js inlined, so that it opens offline.
+
+    Parameters
+    ----------
+    data : MapData
+        A workspace or Cartesian map (:func:`rrps.singularity.workspace_map`,
+        ``cartesian_map``), its path in ``meta['path_xyz']``.
+    path : str or Path
+        The .html file.
+    title : str, optional
+        Default: the map's title.
+
+    Returns
+    -------
+    Path
+    """
+    import plotly.graph_objects as go
+
+    P = np.asarray(data.table, float)
+    if len(P) > MAX_SCATTER:
+        P = P[np.random.default_rng(0).choice(len(P), MAX_SCATTER, replace=False)]
+    traces = [go.Scatter3d(x=P[:, 0], y=P[:, 1], z=P[:, 2], mode="markers",
+                           name="physical singularity surface",
+                           marker=dict(size=1.5, color=P[:, 2], colorscale="Viridis",
+                                       colorbar=dict(title="z (m)"), opacity=0.6))]
+    if "path_xyz" in data.meta:
+        Q = np.asarray(data.meta["path_xyz"], float)
+        traces.append(go.Scatter3d(x=Q[:, 0], y=Q[:, 1], z=Q[:, 2], mode="lines",
+                                   name="path", line=dict(color="royalblue", width=6)))
+    fig = go.Figure(traces)
+    fig.update_layout(title=title or data.meta.get("title", ""), scene=dict(
+        xaxis_title="x (m)", yaxis_title="y (m)", zaxis_title="z (m)", aspectmode="data"),
+        margin=dict(l=0, r=0, t=40, b=0), legend=dict(x=0.01, y=0.99))
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.write_html(str(tmp), include_plotlyjs=True, full_html=True)
     return path

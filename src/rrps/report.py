@@ -35,7 +35,8 @@ def _plotting():
 
 @shared
 def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = None,
-               resolution: int = 241, prefix: str = "", quick: bool = False) -> list[Path]:
+               resolution: int = 241, prefix: str = "", quick: bool = False,
+               interactive: bool = True) -> list[Path]:
     """The figures of ``rrps map``, each as PNG, SVG and CSV.
 
     @@mech
@@ -49,6 +50,9 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
         Of the file names.
     quick : bool
         Coarser surfaces.
+    interactive : bool
+        Also the surface as an interactive 3-D view, ``<prefix><kind>.html`` (plotly, the
+        library inlined: about 5 MB, opens offline).
 
     Returns
     -------
@@ -71,6 +75,8 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
     kind = "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"
     files.append(write_text(out / f"{prefix}{kind}.csv", m.surface.to_csv()))
     files += pl.save_figure(pl.plot_map(m.surface), out / f"{prefix}{kind}")
+    if interactive:
+        files.append(pl.write_surface_html(m.surface, out / f"{prefix}{kind}.html"))
     return files
 
 
@@ -152,6 +158,11 @@ SECTIONS = (("5.1", "5.1 Configuration I (alpha = 0)"),
             ("beyond", "Beyond the paper: closed loop with model errors"))
 #: the case keys of paper.paper_paths(), longest first (figure files start with one)
 _KEYS = ("I_54.7_native", "I_54.7_paper", "II_30_30", "II_45_45", "I_60", "III")
+
+
+#: the cases whose singularity surface the report also shows as an interactive 3-D view
+#: (one per configuration: each file inlines plotly.js, about 5 MB)
+INTERACTIVE = ("I_54.7_paper", "II_30_30", "III")
 
 
 def _section_of(name: str) -> str:
@@ -411,7 +422,8 @@ def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> 
         advance(f"case {case['key']}", 0)
         mech, path, pts = rp.path_points(params, case)
         write_maps(mech, path, out, prefix=f"{case['key']}_",
-                   resolution=121 if quick else 201, quick=quick)
+                   resolution=121 if quick else 201, quick=quick,
+                   interactive=case["key"] in INTERACTIVE)
         summary["cases"][case["key"]] = {
             "label": mech.config.label(), "chart": mech.config.chart,
             "path": {"vary": "theta", "lo_deg": math.degrees(case["lo"]),
@@ -423,6 +435,10 @@ def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> 
                      "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"):
             figures.append((f"{case['key']}_{kind}.png",
                             f"{mech.config.label()}, chart {mech.config.chart}: {kind}"))
+        if case["key"] in INTERACTIVE:
+            figures.append((f"{case['key']}_{kind}.html", f"{mech.config.label()}: the "
+                            f"singularity surface and the path, interactive 3-D view "
+                            "(plotly, opens offline)"))
         advance()
 
 
@@ -608,12 +624,16 @@ def _section_html(sec: str, title: str, rows, figures, notes: dict) -> str:
     fns = "".join(f'<p class="fn">[{i}] {e(n)}</p>' for n, i in notes.items() if i in used)
     figs = "\n".join(
         f'<figure><img src="{e(f)}" alt="{e(c)}" loading="lazy"><figcaption>{e(c)}'
-        f"</figcaption></figure>" for f, c in figures if _section_of(f) == sec)
+        f"</figcaption></figure>" for f, c in figures
+        if _section_of(f) == sec and f.endswith(".png"))
+    views = "".join(f'<li><a href="{e(f)}">{e(c)}</a></li>' for f, c in figures
+                    if _section_of(f) == sec and f.endswith(".html"))
     table = ('<div class="tw"><table><tr><th>item</th><th>paper</th><th>rrps</th>'
              f"<th>difference</th><th>note</th></tr>\n{trs}\n</table></div>{fns}"
              if mine else "")
     return (f'<section id="s{e(sec)}"><h2>{e(title)}</h2>{table}'
-            f'<div class="figs">{figs}</div></section>')
+            f'<div class="figs">{figs}</div>' + (f"<ul>{views}</ul>" if views else "")
+            + "</section>")
 
 
 def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> str:
