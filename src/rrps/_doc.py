@@ -34,6 +34,7 @@ ENTRIES = {
                  "``tol.rank``: :func:`physical_measure` below it is physical; default",
                  ":data:`rrps.config.TOLERANCES`."),
     "mech_only": ("mech : Mechanism",),
+    "field": ("field : str", "The option the path came from, named in errors."),
     "n_theta": ("n : int", "Sample points over theta in [-pi, pi]."),
     "tol_entry": ("tol : float", "Relative difference below which an entry agrees."),
 }

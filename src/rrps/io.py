@@ -260,14 +260,14 @@ def _resolved(target: str | os.PathLike, field: str) -> Path:
     return Path(os.path.realpath(target)) if os.path.islink(target) else Path(target)
 
 
+@shared
 def make_dirs(folder: str | os.PathLike, field: str = "out") -> None:
     """Create a folder and its missing parents, recorded in the open transaction.
 
     Parameters
     ----------
     folder : str or os.PathLike
-    field : str
-        The option the path came from, named in errors.
+    @field
 
     Returns
     -------
@@ -292,14 +292,14 @@ def make_dirs(folder: str | os.PathLike, field: str = "out") -> None:
             _ACTIVE[-1].created.append(str(m))
 
 
+@shared
 def check_output(target: str | os.PathLike, field: str = "out", folder: bool = False) -> Path:
     """Refuse an output path before any work starts.
 
     Parameters
     ----------
     target : str or os.PathLike
-    field : str
-        The option the path came from, named in errors.
+    @field
     folder : bool
         A folder is wanted (else a file).
 

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 
 from rrps.io import atomic_path
 from rrps.singularity import MapData
+from rrps._doc import shared
 
 
 #: the package's matplotlib style (rrps.mplstyle), applied to every figure drawn here
@@ -663,13 +664,12 @@ def crossing_frame(mech, fr, k: int, title: str):
     return fig
 
 
+@shared
 def write_animation(mech, fr, path, title: str, fps: float = 25.0) -> Path:
     """Write a crossing's animation as H.264 MP4 (imageio-ffmpeg's own encoder),
     atomically.
 
-    Parameters
-    ----------
-    mech : Mechanism
+    @@mech_only
     fr : rrps.control.Frames
     path : str or Path
         The .mp4 file.
