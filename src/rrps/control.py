@@ -107,11 +107,12 @@ def actuator_inertia(mech: Mechanism, x, xd, xdd, h: float = 1e-6) -> np.ndarray
     n = len(x)
     e = np.concatenate([np.eye(3), -np.eye(3)]) * h  # (6, 3)
     s = (xdd[:, None, :] + e[None]).reshape(-1, 3)
-    tau = as_model(mech).inverse_dynamics(np.repeat(x, 6, 0), np.repeat(xd, 6, 0), s).tau
+    model = as_model(mech)
+    tau = model.inverse_dynamics(np.repeat(x, 6, 0), np.repeat(xd, 6, 0), s).tau
     tau = tau.reshape(n, 6, 3)
     T = np.swapaxes((tau[:, :3] - tau[:, 3:]) / (2 * h), 1, 2)  # T[k, i, j] = dtau_i/dxdd_j
-    q = as_model(mech).inverse_kinematics(x)
-    Jq = as_model(mech).jacobian_A(x) / (2 * q[..., None])  # dq/dx
+    q = model.inverse_kinematics(x)
+    Jq = model.jacobian_A(x) / (2 * q[..., None])  # dq/dx
     M = T @ np.linalg.inv(Jq)
     return M[0] if single else M
 
@@ -131,8 +132,9 @@ def _inertia_schedule(ref: Reference):
     """(t (K,), M_q (K, 3, 3)) along the reference, singular instants left out."""
     t = np.linspace(0.0, ref.duration, SCHEDULE_POINTS)
     x, xd, xdd = ref.motion(t)
-    q = as_model(ref.mech).inverse_kinematics(x)
-    keep = np.linalg.cond(as_model(ref.mech).jacobian_A(x) / (2 * q[..., None])) <= SCHEDULE_COND
+    model = as_model(ref.mech)
+    q = model.inverse_kinematics(x)
+    keep = np.linalg.cond(model.jacobian_A(x) / (2 * q[..., None])) <= SCHEDULE_COND
     return t[keep], actuator_inertia(ref.mech, x[keep], xd[keep], xdd[keep])
 
 
