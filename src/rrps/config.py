@@ -25,7 +25,7 @@ class Tolerances:
     Singularities (:mod:`rrps.singularity`, :mod:`rrps.planning`, :mod:`rrps.dynamics`):
 
     * rank: sigma_min / sigma_max below which J (or A, or E) is rank-deficient; a zero of
-      det A is physical when J's is below it (:func:`rrps.singularity.is_physical`, the one
+      det A is physical when J's is below it (:func:`rrps.protocol.is_physical`, the one
       test, used for the paths, the planner's knots and the zeros found on its motions).
     * cluster: zeros of det A closer than this fraction of the path's half-length are one
       (:func:`rrps.singularity.scan_zeros`, the one zero scanner).

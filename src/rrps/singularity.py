@@ -28,10 +28,11 @@ from rrps.protocol import complex_step_gradient, sigma_ratio
 from rrps._doc import shared
 
 __all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singularities",
-           "is_physical", "line_along", "line_taylor", "LinePath", "MapData", "orientation_map",
-           "path_maps", "PathMaps", "path_taylor", "physical_det", "physical_det_gradient", "physical_measure",
-           "PoseAnalysis", "root_cluster", "scaled_twist_jacobian", "scan_zeros",
-           "SingularPoint", "tetra_coordinates", "tetra_vertices", "workspace_map"]
+           "line_along", "line_taylor", "LinePath", "MapData", "orientation_map",
+           "path_maps", "PathMaps", "path_taylor", "physical_det",
+           "physical_det_gradient", "physical_measure", "PoseAnalysis", "root_cluster",
+           "scaled_twist_jacobian", "scan_zeros", "SingularPoint", "tetra_coordinates",
+           "tetra_vertices", "workspace_map"]
 
 #: relative smallest singular value below which J (or A, or E) counts as rank-deficient
 RANK_TOL = TOLERANCES.rank
@@ -140,22 +141,6 @@ def physical_measure(mech: Mechanism, x) -> np.ndarray:
 
 
 @shared
-def is_physical(mech: Mechanism, x, tol: Tolerances | None = None) -> np.ndarray:
-    """Whether the chart-free J has lost rank at each pose: the one test of a zero of
-    det A's kind (:func:`classify` uses it).
-
-    @@mech
-    x : array_like, shape (..., 3)
-    @tol_rank
-
-    Returns
-    -------
-    ndarray of bool, shape (...)
-    """
-    return physical_measure(mech, x) < (tol or TOLERANCES).rank
-
-
-@shared
 def physical_det(mech: Mechanism, x) -> np.ndarray:
     """det of the scaled chart-free Jacobian: it changes sign across physical singularities.
 
@@ -220,11 +205,7 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
     nullity = int(np.sum(s <= rank_tol * max(s[0], 1e-300))) if s[0] > 0 else 3
     n = _signed_unit(vt[-1])
     meas = float(physical_measure(mech, x))
-    physical = bool(is_physical(mech, x, tol))
-    null_twist: tuple[float, ...] = ()
-    if physical:
-        _, _, vtJ = np.linalg.svd(scaled_twist_jacobian(mech, x))
-        null_twist = tuple(float(c) for c in _signed_unit(vtJ[-1]))
+    physical = meas < rank_tol  # rrps.protocol.is_physical's test
     return SingularPoint(
         value=float(x[0] if value is None else value),
         x=tuple(float(c) for c in x),
@@ -234,8 +215,14 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
         nullity=max(nullity, 1),
         chart_degenerate=_chart_measure(mech, x) < rank_tol,
         twist_measure=meas,
-        null_twist=null_twist,
+        null_twist=_null_twist(mech, x) if physical else (),
     )
+
+
+def _null_twist(mech: Mechanism, x) -> tuple[float, ...]:
+    """The unit (omega b; v) along the scaled J's smallest singular direction."""
+    _, _, vt = np.linalg.svd(scaled_twist_jacobian(mech, x))
+    return tuple(float(c) for c in _signed_unit(vt[-1]))
 
 
 @dataclass(frozen=True)
@@ -291,10 +278,7 @@ def analyse_pose(mech: Mechanism, x, tol: Tolerances | None = None,
     # scaled differently); only a degenerate chart makes it a chart singularity
     kind = ("regular" if rank == 3 else "chart" if info.kind == "chart" and
             info.chart_degenerate else "physical")
-    twist: tuple = ()
-    if kind == "physical":
-        _, _, vt = np.linalg.svd(scaled_twist_jacobian(mech, x))
-        twist = tuple(float(c) for c in _signed_unit(vt[-1]))
+    twist = (info.null_twist or _null_twist(mech, x)) if kind == "physical" else ()
     return PoseAnalysis(kin.pose(mech, x), q, A, kin.jacobian_B(q), float(np.linalg.det(A)),
                         rank, kind, info, float(np.max(np.abs(kin.leg_plane_residual(mech, x)))),
                         twist)
