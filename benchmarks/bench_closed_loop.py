@@ -14,6 +14,7 @@ import numpy as np
 
 from rrps import control as ctl
 from rrps import verify as ver
+from rrps.builtin import as_model
 from rrps.model import Configuration, Mechanism
 from rrps.planning import plan, single_dof_knots
 
@@ -24,7 +25,7 @@ def main() -> None:
     p = plan(mech, single_dof_knots((0, 0, 0.33799), 1, [D(30), D(60), D(90)], [0, 1, 2]), (1,))
     ref = ctl.reference_from_plan(p)
     steps = int(round(p.duration / ver.TIMESTEP))
-    m = ver._load(mech, x_ref=p.motion(np.array([0.0]))[0][0])
+    m = as_model(mech).mujoco().load(x_ref=p.motion(np.array([0.0]))[0][0])
     data = mujoco.MjData(m.model)
     t0 = time.perf_counter()
     for _ in range(steps):

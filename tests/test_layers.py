@@ -5,9 +5,9 @@ import ast
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "rrps"
-STAGES = ["model", "mechanics", "kinematics", "symbolic", "singularity", "dynamics", "builtin",
-          "trajectory", "crossing", "planning", "control", "verify", "paper", "reproduction",
-          "plotting", "report", "cli"]
+STAGES = ["model", "mechanics", "kinematics", "symbolic", "singularity", "dynamics", "mjcf",
+          "builtin", "generic", "mechanisms", "trajectory", "crossing", "planning", "control",
+          "verify", "paper", "reproduction", "plotting", "report", "cli"]
 SIDE = {"config", "errors", "io", "tables", "cluster", "_fast", "_doc", "protocol", "__init__",
         "__main__"}
 

@@ -97,6 +97,16 @@ class PointMassTripod:
         t = np.arange(len(x), dtype=float) if t is None else np.asarray(t, float)
         return InverseDynamics(t, x, xd, xdd, T.q, T.qd, T.qdd, T.Wa, T.sigma, T.delta, tau)
 
+    def force_factor(self, x, q):
+        return 2 * q
+
+    def x_from_pose(self, R, p, near=None):
+        return np.asarray(p, float)
+
+    def q_velocity(self, x, xd):
+        L, q = self._legs(x)
+        return np.einsum("...ik,...k->...i", L, xd) / q
+
     def physical_jacobian(self, x):
         L, q = self._legs(x)
         return L / q[..., None]                             # unit leg directions u_i

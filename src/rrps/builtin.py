@@ -90,6 +90,31 @@ class ThreeRRPS:
         """The 6x6 chart-free twist Jacobian, omega scaled by b (dimensionless)."""
         return scaled_twist_jacobian(self.mech, x)
 
+    def force_factor(self, x, q) -> np.ndarray:
+        """beta = -dg_i/dq_i = 2 q (g_i = h_i(x) - q_i^2), m: tau = beta sigma / delta."""
+        return 2 * q
+
+    def x_from_pose(self, R, p, near=None):
+        """x of a measured platform pose (:func:`rrps.kinematics.x_from_pose`), or None."""
+        return kin.x_from_pose(self.mech, R, p, near=near, tol=None)
+
+    def q_velocity(self, x, xd) -> np.ndarray:
+        """q-dot, m/s (:func:`rrps.kinematics.q_velocity`)."""
+        return kin.q_velocity(self.mech, x, xd)
+
+    def mujoco(self):
+        """The MuJoCo binding (:class:`rrps.mjcf.ThreeRRPSBinding`)."""
+        from rrps.mjcf import ThreeRRPSBinding
+
+        return ThreeRRPSBinding(self.mech)
+
+    def perturbed(self, rng, rel: float, geometry: float) -> "ThreeRRPS":
+        """The same configuration with perturbed parameters (:func:`rrps.model.perturbed`)."""
+        from rrps.model import perturbed
+
+        return ThreeRRPS(Mechanism(perturbed(self.mech.params, rng, rel, geometry),
+                                   self.mech.config))
+
     def describe(self) -> dict:
         """The mechanism, configuration and parameters, JSON-ready."""
         cfg = self.mech.config

@@ -30,7 +30,8 @@ class Tolerances:
     * cluster: zeros of det A closer than this fraction of the path's half-length are one
       (:func:`rrps.singularity.scan_zeros`, the one zero scanner).
     * chart_free_below: sigma ratio of A below which tau comes from the chart-free form.
-    * snap: a knot within this distance (rad or m) of a zero of det A is put on it.
+    * snap: a knot within this distance (rad or m, times the model's ``taylor_scale``,
+      :func:`rrps.crossing.taylor_scale`) of a zero of det A is put on it.
 
     Crossing conditions (:mod:`rrps.crossing`):
 

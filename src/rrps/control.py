@@ -104,15 +104,15 @@ def actuator_inertia(mech: Mechanism, x, xd, xdd, h: float = 1e-6) -> np.ndarray
     """
     single = np.ndim(x) == 1
     x, xd, xdd = (np.atleast_2d(np.asarray(a, float)) for a in (x, xd, xdd))
-    n = len(x)
-    e = np.concatenate([np.eye(3), -np.eye(3)]) * h  # (6, 3)
-    s = (xdd[:, None, :] + e[None]).reshape(-1, 3)
+    n, dof = x.shape
+    e = np.concatenate([np.eye(dof), -np.eye(dof)]) * h  # (2 n, n)
+    s = (xdd[:, None, :] + e[None]).reshape(-1, dof)
     model = as_model(mech)
-    tau = model.inverse_dynamics(np.repeat(x, 6, 0), np.repeat(xd, 6, 0), s).tau
-    tau = tau.reshape(n, 6, 3)
-    T = np.swapaxes((tau[:, :3] - tau[:, 3:]) / (2 * h), 1, 2)  # T[k, i, j] = dtau_i/dxdd_j
+    tau = model.inverse_dynamics(np.repeat(x, 2 * dof, 0), np.repeat(xd, 2 * dof, 0), s).tau
+    tau = tau.reshape(n, 2 * dof, dof)
+    T = np.swapaxes((tau[:, :dof] - tau[:, dof:]) / (2 * h), 1, 2)  # T[k,i,j] = dtau_i/dxdd_j
     q = model.inverse_kinematics(x)
-    Jq = model.jacobian_A(x) / (2 * q[..., None])  # dq/dx
+    Jq = model.jacobian_A(x) / model.force_factor(x, q)[..., None]  # dq/dx = -B^-1 A
     M = T @ np.linalg.inv(Jq)
     return M[0] if single else M
 
@@ -182,7 +182,8 @@ class Controller:
             self._K = {}  # the gains per schedule instant, as they are first needed
             self._gains_at(0.0)
         else:
-            self.Kp = self.Kd = np.zeros((3, 3))
+            dof = len(as_model(self.ref.mech).coordinate_names)
+            self.Kp = self.Kd = np.zeros((dof, dof))
 
     def _gains_at(self, t: float) -> None:
         """K_p = omega^2 M, K_d = 2 zeta omega M with M the start pose's M_q, scaled down
@@ -213,9 +214,9 @@ class Controller:
             self._gains_at(t)
             _, _, q_ref, qd_ref = _state_terms(self.ref.mech, x, xd, xdd)
             return ff + self.Kp @ (q_ref - q) + self.Kd @ (qd_ref - qd)
-        xm = kin.x_from_pose(self.ref.mech, pose[0], pose[1], near=x, tol=None)
+        xm = as_model(self.ref.mech).x_from_pose(pose[0], pose[1], near=x)
         if xm is None:
-            return np.full(3, np.nan)
+            return np.full(len(x), np.nan)
         if self.law == "computed":
             return self._computed(x, xd, xdd, xm, qd)
         return self._crossing(x, xd, xdd, xm, qd, ff)
@@ -228,24 +229,26 @@ class Controller:
     def _computed(self, x, xd, xdd, xm, qd) -> np.ndarray:
         model = as_model(self.ref.mech)
         qm = model.inverse_kinematics(xm)
-        Jq = model.jacobian_A(xm) / (2 * qm[:, None])
+        Jq = model.jacobian_A(xm) / model.force_factor(xm, qm)[:, None]
         try:
             xdm = np.linalg.solve(Jq, qd)
         except np.linalg.LinAlgError:
-            return np.full(3, np.nan)
+            return np.full(len(x), np.nan)
         cmd = self._command(x, xd, xdd, xm, xdm)
         return model.inverse_dynamics(xm[None], xdm[None], cmd[None]).tau[0]
 
     def _crossing(self, x, xd, xdd, xm, qd, ff) -> np.ndarray:
-        """The damped least-squares computed force (see the module): tau = 2 q lambda,
-        lambda = lambda_ff + the damped solve of A^T d lambda = W_a(cmd) - A^T lambda_ff."""
+        """The damped least-squares computed force (see the module): tau = beta lambda
+        (beta = 2 q for the 3-(rR)PS), lambda = lambda_ff + the damped solve of
+        A^T d lambda = W_a(cmd) - A^T lambda_ff."""
         mech = self.ref.mech
         _, A, qm, _ = _state_terms(mech, xm, xd, xdd)
-        Jq = A / (2 * qm[:, None])
+        beta = as_model(mech).force_factor(xm, qm)
+        Jq = A / beta[:, None]
         xdm = xd + _damped_solve(Jq, qd - Jq @ xd, self.damping)
         Wa = _state_terms(mech, xm, xdm, self._command(x, xd, xdd, xm, xdm))[0]
-        lam_ff = ff / (2 * qm)
-        return 2 * qm * (lam_ff + _damped_solve(A.T, Wa - A.T @ lam_ff, self.damping))
+        lam_ff = ff / beta
+        return beta * (lam_ff + _damped_solve(A.T, Wa - A.T @ lam_ff, self.damping))
 
 
 def make(law: str, ref: Reference, omega: float = 60.0, zeta: float = 1.0,

@@ -36,7 +36,7 @@ from rrps._doc import shared
 
 __all__ = ["Condition", "KernelTerms", "KernelTermsA", "conditions", "evaluate",
            "force_limit", "jet_motion", "motion_taylor", "null_vector", "RULES", "Taylor",
-           "taylor_radius", "weight_force"]
+           "taylor_radius", "taylor_scale", "weight_force"]
 
 RULES = ("general", "paper")
 #: coefficients below this fraction of the largest (each scaled by r^j) count as zero
@@ -85,7 +85,8 @@ def evaluate(mech: Mechanism | MechanismModel, x, xd, xdd, with_A: bool = False)
 @dataclass(frozen=True)
 class Taylor:
     """Taylor coefficients at t_s (ascending powers of t - t_s, s): delta (K+1,), sigma,
-    W_a, q (K+1, 3); radius r (s) of the circle they came from."""
+    W_a, q (K+1, n); radius r (s) of the circle they came from; beta (K+1, n), the force
+    factor -dg_i/dq_i (the 3-(rR)PS: 2 q), so that tau = beta sigma / delta."""
 
     t_s: float
     delta: np.ndarray
@@ -93,6 +94,7 @@ class Taylor:
     W_a: np.ndarray
     q: np.ndarray
     radius: float
+    beta: np.ndarray | None = None
 
     @property
     def order(self) -> int:
@@ -106,7 +108,7 @@ class Taylor:
         return getattr(self, name)[j] * math.factorial(j)
 
 
-def taylor_radius(motion: PolynomialMotion, t_s: float) -> float:
+def taylor_radius(motion: PolynomialMotion, t_s: float, scale: float = 1.0) -> float:
     """The radius of :func:`motion_taylor`'s default circle.
 
     Parameters
@@ -114,6 +116,8 @@ def taylor_radius(motion: PolynomialMotion, t_s: float) -> float:
     motion : PolynomialMotion
     t_s : float
         The circle's centre, s.
+    scale : float
+        The model's ``taylor_scale`` (:func:`taylor_scale`): the excursion is 0.3 scale.
 
     Returns
     -------
@@ -128,10 +132,27 @@ def taylor_radius(motion: PolynomialMotion, t_s: float) -> float:
     w = np.max(np.abs(np.asarray(a)[1:]), axis=1)
     r = 0.1 * T
     for _ in range(80):
-        if np.sum(w * r ** np.arange(1, len(w) + 1)) <= 0.3:
+        if np.sum(w * r ** np.arange(1, len(w) + 1)) <= 0.3 * scale:
             break
         r *= 0.8
     return r
+
+
+def taylor_scale(mech) -> float:
+    """How far, in the units of x (rad or m), the model's holomorphic extension may be taken
+    from a real pose for the Taylor circles: the model's ``taylor_scale`` (optional in the
+    protocol; a mechanism much smaller than a metre sets it to keep the circles inside its
+    workspace, away from the branch points of its inverse kinematics), default 1.
+
+    Parameters
+    ----------
+    mech : Mechanism or MechanismModel
+
+    Returns
+    -------
+    float
+    """
+    return float(getattr(as_model(mech), "taylor_scale", 1.0))
 
 
 @shared
@@ -159,10 +180,11 @@ def motion_taylor(mech: Mechanism | MechanismModel, motion: PolynomialMotion, t_
     The aliasing error falls like (r/R)^points, the rounding error is about
     1e-16 max|f| / r^j.
     """
-    r = taylor_radius(motion, t_s) if radius is None else float(radius)
+    r = taylor_radius(motion, t_s, taylor_scale(mech)) if radius is None else float(radius)
     z = t_s + r * np.exp(2j * np.pi * np.arange(points) / points)
     x, xd, xdd = motion(z)
     Wa, sig, dlt, q, _, _ = evaluate(mech, x, xd, xdd)
+    beta = as_model(mech).force_factor(x, q)
     scale = r ** np.arange(order + 1)
 
     def coef(f):
@@ -170,7 +192,7 @@ def motion_taylor(mech: Mechanism | MechanismModel, motion: PolynomialMotion, t_
         c = c[: order + 1]
         return np.real(c) / (scale if c.ndim == 1 else scale[:, None])
 
-    return Taylor(float(t_s), coef(dlt), coef(sig), coef(Wa), coef(q), r)
+    return Taylor(float(t_s), coef(dlt), coef(sig), coef(Wa), coef(q), r, coef(beta))
 
 
 def jet_motion(t_s: float, jet) -> PolynomialMotion:
@@ -243,7 +265,7 @@ def null_vector(mech: Mechanism | MechanismModel, x) -> np.ndarray:
 
 @lru_cache(maxsize=256)
 def _null_cached(mech: Mechanism | MechanismModel, x: tuple) -> np.ndarray:
-    z = np.zeros((1, 3))
+    z = np.zeros((1, len(x)))
     A = evaluate(mech, np.array([x]), z, z, with_A=True).A[0]
     _, _, vt = np.linalg.svd(A)
     return vt[-1]
@@ -279,11 +301,11 @@ def conditions(mech: Mechanism | MechanismModel, tay: Taylor, rule: str, duratio
     if k == 0:
         return []
     dk = tay.delta[k]
-    q0 = tay.q[0]
+    b0 = tay.beta[0]
     Fw = weight_force(mech)
 
     def sigma_cond(name, j):
-        v = 2 * q0 * tay.sigma[j] / dk
+        v = b0 * tay.sigma[j] / dk
         return Condition(name, float(np.max(np.abs(v))), k - j,
                          met_rel * Fw * duration ** (k - j), values=tuple(v))
 
@@ -301,7 +323,8 @@ def conditions(mech: Mechanism | MechanismModel, tay: Taylor, rule: str, duratio
 
 
 def force_limit(tay: Taylor, k: int | None = None) -> np.ndarray:
-    """The exact force at t_s, tau(t_s) = 2 q(t_s) sigma_k / delta_k (Eqs. 19, 21).
+    """The exact force at t_s, tau(t_s) = beta(t_s) sigma_k / delta_k (Eqs. 19, 21; the
+    3-(rR)PS: beta = 2 q).
 
     Parameters
     ----------
@@ -315,4 +338,4 @@ def force_limit(tay: Taylor, k: int | None = None) -> np.ndarray:
         N; the limit when sigma_j = 0 for every j < k (L'Hopital's rule k times).
     """
     k = tay.order if k is None else k
-    return 2 * tay.q[0] * tay.sigma[k] / tay.delta[k]
+    return tay.beta[0] * tay.sigma[k] / tay.delta[k]

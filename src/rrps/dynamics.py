@@ -447,15 +447,20 @@ RATE_STEP = 1e-6
 
 
 @shared
-def open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
+def open_loop_rates(mech, x, xd, xdd) -> np.ndarray:
     """Eigenvalues of the open-loop dynamics linearised about each state of a
     motion, with the actuator forces held at the values that produce it.
 
-    @@mech,xdd
+    Parameters
+    ----------
+    mech : Mechanism or MechanismModel
+        A mechanism, or any model with ``inverse_dynamics`` (:mod:`rrps.protocol`).
+    x, xd, xdd : array_like, shape (N, n)
+        Output coordinates and their first and second time derivatives.
 
     Returns
     -------
-    ndarray of complex, shape (N, 6)
+    ndarray of complex, shape (N, 2 n)
         1/s; NaN on a row at a singularity, where the inertia in x is singular.
 
     Notes
@@ -468,17 +473,20 @@ def open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     exp(r t): physics, not a numerical defect.
     """
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    n, h = len(x), RATE_STEP
-    steps = np.concatenate([np.eye(9), -np.eye(9)]) * h  # (18, 9): +-h on x, xd, xdd
-    state = np.concatenate([x, xd, xdd], axis=1)[:, None, :] + steps[None]  # (N, 18, 9)
-    s = state.reshape(-1, 9)
-    tau = inverse_dynamics(mech, s[:, :3], s[:, 3:6], s[:, 6:]).tau.reshape(n, 18, 3)
-    T = np.swapaxes((tau[:, :9] - tau[:, 9:]) / (2 * h), 1, 2)  # (N, 3, 9)
-    out = np.full((n, 6), np.nan, dtype=complex)
-    for k in range(n):
-        if not np.all(np.isfinite(T[k])) or np.linalg.cond(T[k, :, 6:]) > 1e12:
+    inv = mech.inverse_dynamics if hasattr(mech, "inverse_dynamics") else (
+        lambda *a: inverse_dynamics(mech, *a))
+    N, n, h = len(x), x.shape[1], RATE_STEP
+    steps = np.concatenate([np.eye(3 * n), -np.eye(3 * n)]) * h  # +-h on x, xd, xdd
+    state = np.concatenate([x, xd, xdd], axis=1)[:, None, :] + steps[None]  # (N, 6n, 3n)
+    s = state.reshape(-1, 3 * n)
+    tau = inv(s[:, :n], s[:, n:2 * n], s[:, 2 * n:]).tau.reshape(N, 6 * n, n)
+    T = np.swapaxes((tau[:, :3 * n] - tau[:, 3 * n:]) / (2 * h), 1, 2)  # (N, n, 3n)
+    out = np.full((N, 2 * n), np.nan, dtype=complex)
+    for k in range(N):
+        if not np.all(np.isfinite(T[k])) or np.linalg.cond(T[k, :, 2 * n:]) > 1e12:
             continue  # on a (chart or physical) singularity: no linearisation in x there
-        Mi = np.linalg.inv(T[k, :, 6:])
-        lin = np.block([[np.zeros((3, 3)), np.eye(3)], [-Mi @ T[k, :, :3], -Mi @ T[k, :, 3:6]]])
+        Mi = np.linalg.inv(T[k, :, 2 * n:])
+        lin = np.block([[np.zeros((n, n)), np.eye(n)],
+                        [-Mi @ T[k, :, :n], -Mi @ T[k, :, n:2 * n]]])
         out[k] = np.linalg.eigvals(lin)
     return out

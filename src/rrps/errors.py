@@ -91,12 +91,15 @@ class BadValue(InputError):
 
 
 class Unreachable(InputError):
-    """A pose (``where``) that needs leg ``leg`` (1-3) to be ``length`` m long, outside the
-    stroke [q_min, q_max] m."""
+    """A pose (``where``) that needs leg ``leg`` (1-n) to be ``length`` long (``unit``: m for
+    legs, rad for a revolute ``joint``), outside the stroke [q_min, q_max]."""
 
-    def __init__(self, where: str, leg: int, length: float, q_min: float, q_max: float) -> None:
-        super().__init__(f"{where}: leg {leg} length {length:.4g} m is outside the stroke "
-                         f"[{q_min:g}, {q_max:g}] m (params q_min, q_max)", "stroke")
+    def __init__(self, where: str, leg: int, length: float, q_min: float, q_max: float,
+                 unit: str = "m", joint: str = "leg") -> None:
+        what = "length" if unit == "m" else "angle"
+        super().__init__(f"{where}: {joint} {leg} {what} {length:.4g} {unit} is outside the "
+                         f"stroke [{q_min:g}, {q_max:g}] {unit} (params q_min, q_max)",
+                         "stroke")
         self.leg, self.length = leg, length
 
 

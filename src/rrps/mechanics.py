@@ -8,7 +8,7 @@ array or a JAX tracer. So the same source serves three back ends:
   that are arrays over the samples (XLA fuses the whole expression into one loop);
 * the compiled kernel (:mod:`rrps._fast`) calls the numba-compiled copies (``*_nb``,
   inlined) on float or complex scalars and 1-D/2-D scratch arrays;
-* the MuJoCo state mapping (:func:`rrps.verify.tree_state`) calls it on NumPy arrays.
+* the MuJoCo state mapping (:func:`rrps.mjcf.tree_state`) calls it on NumPy arrays.
 
 The order of the floating-point operations is the same in every back end, so on real
 inputs they agree to the last bit where their inputs do (complex division, used at complex

@@ -7,7 +7,7 @@ configurations is one implementation (:class:`rrps.builtin.ThreeRRPS`, which
 these members is another, and plugs in without a change to those layers (the tests plan
 a crossing for a deliberately different one, a point mass on three legs).
 
-Contract (n = 3 output coordinates x and n actuated lengths q; SI units; arrays of samples
+Contract (n output coordinates x and n actuated coordinates q (the 3-(rR)PS: n = 3); SI units; arrays of samples
 have a leading dimension N; every method that takes x accepts complex x where the contract
 says so, and then returns the holomorphic extension, for the Taylor machinery):
 
@@ -19,8 +19,7 @@ says so, and then returns the holomorphic extension, for the Taylor machinery):
 * ``terms(x, xd, xdd, with_A=False)``: :class:`KernelTerms` (or :class:`KernelTermsA`):
   W_a (the generalised forces of paper Eq. 10, d/dt dL/dx-dot - dL/dx), sigma =
   adj(A)^T W_a, delta = det A, q, q-dot, q-ddot; real or complex samples (N, n).
-  The closure equations are g_i = h_i(x) - q_i^2, so B = -2 diag(q) and the actuator
-  forces are tau = 2 q sigma / delta (paper Eqs. 15-16).
+  The actuator forces are tau = beta sigma / delta (paper Eqs. 15-16; ``force_factor``).
 * ``inverse_kinematics(x)`` -> q (..., n); ``check_stroke(x, what)`` -> q, raising
   :class:`rrps.errors.Unreachable` outside the stroke.
 * ``jacobian_A(x)`` (..., n, n); ``det_A(x)`` (...), real or complex;
@@ -30,8 +29,30 @@ says so, and then returns the holomorphic extension, for the Taylor machinery):
 * ``physical_jacobian(x)`` (..., m, m): a dimensionless chart-free Jacobian of the
   output twist (real or complex); it loses rank exactly at physical Type-2 singularities.
   Where det A = 0 but it has full rank, only the chart degenerates.
+* ``force_factor(x, q)`` -> beta (..., n) = -dg_i/dq_i, so that tau = beta sigma / delta
+  (the closure equations g_i depend on q through q_i alone: B = -diag(beta); the
+  3-(rR)PS's g_i = h_i(x) - q_i^2 gives beta = 2 q); real or complex.
+* ``q_velocity(x, xd)`` -> q-dot (..., n).
+* ``x_from_pose(R, p, near)`` (for the controllers of :mod:`rrps.control`): x of a
+  measured pose of the output body (the one nearest ``near``), or None.
 * ``describe()``: a JSON-ready dict naming the mechanism and its parameters.
-* ``mujoco()`` (optional): the MJCF binding :mod:`rrps.verify` checks against.
+* ``mujoco()`` (for :mod:`rrps.verify`): the mechanism's :class:`SimulationBinding`.
+* ``perturbed(rng, rel, geometry)`` (for :func:`rrps.verify.study`): the same kind of
+  model as built rather than as modelled: masses, inertias and centres of mass scaled by
+  (1 + rel u), the geometry moved by geometry u (m), u drawn from the NumPy ``Generator``
+  ``rng`` (the 3-(rR)PS: :func:`rrps.model.perturbed`).
+
+A :class:`SimulationBinding` is what the MuJoCo checks need of a mechanism
+(:mod:`rrps.mjcf`):
+
+* ``default_reference()`` -> x (n,), the pose the model is assembled at by default;
+* ``mjcf(x_ref=None, timestep=1e-4)`` -> the MJCF text: an open tree, its loop closures
+  as ``<connect>`` equalities with an explicit ``solref``, one motor (gear 1) per
+  actuated joint in the order of q;
+* ``load(x_ref=None, timestep=1e-4)`` -> :class:`rrps.mjcf.Loaded`: the compiled model
+  and its addresses (actuated joints, q offsets, connects, the output body);
+* ``state(loaded, x, xd, xdd)`` -> (qpos, qvel, qacc) of the tree along a motion;
+* ``output_pose(x)`` -> (p (N, 3) m, R (N, 3, 3)), the planned pose of the output body.
 """
 
 from __future__ import annotations
@@ -44,7 +65,7 @@ from rrps.config import TOLERANCES, Tolerances
 from rrps._doc import shared
 
 __all__ = ["COMPLEX_STEP", "complex_step_gradient", "KernelTerms", "KernelTermsA",
-           "MechanismModel", "is_physical", "physical_det", "physical_det_gradient",
+           "MechanismModel", "SimulationBinding", "is_physical", "physical_det", "physical_det_gradient",
            "physical_measure", "sigma_ratio"]
 
 
@@ -99,7 +120,27 @@ class MechanismModel(Protocol):
 
     def physical_jacobian(self, x) -> np.ndarray: ...
 
+    def q_velocity(self, x, xd) -> np.ndarray: ...
+
+    def force_factor(self, x, q) -> np.ndarray: ...
+
     def describe(self) -> dict: ...
+
+
+@runtime_checkable
+class SimulationBinding(Protocol):
+    """What the MuJoCo checks need of a mechanism (the module docstring is the
+    contract)."""
+
+    def default_reference(self) -> np.ndarray: ...
+
+    def mjcf(self, x_ref=None, timestep: float = 1e-4) -> str: ...
+
+    def load(self, x_ref=None, timestep: float = 1e-4): ...
+
+    def state(self, loaded, x, xd, xdd): ...
+
+    def output_pose(self, x): ...
 
 
 def physical_measure(model: MechanismModel, x) -> np.ndarray:

@@ -137,13 +137,13 @@ class PolynomialMotion:
         c = np.asarray(self.coefficients)
         n = len(c)
         if order >= n:
-            return np.zeros(t.shape + (3,), dtype=np.result_type(t, float))
+            return np.zeros(t.shape + c.shape[1:], dtype=np.result_type(t, float))
         k = np.arange(order, n)
         fall = np.ones(len(k))
         for j in range(order):
             fall = fall * (k - j)
         d = c[order:] * fall[:, None]  # coefficients of the derivative, ascending
-        out = np.zeros(t.shape + (3,), dtype=np.result_type(t, float))
+        out = np.zeros(t.shape + c.shape[1:], dtype=np.result_type(t, float))
         for row in d[::-1]:  # Horner
             out = out * t[:, None] + row
         return out
@@ -246,7 +246,7 @@ def _hermite_segment(jet0: np.ndarray, jet1: np.ndarray, h: float) -> np.ndarray
     m = len(jet0) - 1
     n = 2 * m + 2
     fact = np.array([math.factorial(j) for j in range(m + 1)], float)
-    a = np.zeros((n, 3))
+    a = np.zeros((n,) + np.shape(jet0)[1:])
     a[: m + 1] = jet0 * (h ** np.arange(m + 1) / fact)[:, None]  # in powers of s
     rhs = jet1 * (h ** np.arange(m + 1))[:, None]
     V = np.zeros((m + 1, m + 1))
@@ -303,7 +303,8 @@ class PiecewiseMotion:
         """d^order x / dt^order at times t (N,), (N, 3); piece by piece."""
         t = np.atleast_1d(np.asarray(t))
         idx = self._index(t)
-        out = np.zeros(t.shape + (3,), dtype=np.result_type(t, float))
+        out = np.zeros(t.shape + np.shape(self.coefficients)[2:],
+                       dtype=np.result_type(t, float))
         for i in np.unique(idx):
             sel = idx == i
             piece = PolynomialMotion(np.asarray(self.coefficients[i]), 0.0, 0.0,
@@ -351,8 +352,8 @@ def hermite_spline(breakpoints, jets) -> PiecewiseMotion:
     if tb.ndim != 1 or len(tb) < 2 or np.any(np.diff(tb) <= 0):
         raise InputError(f"breakpoints = {tb.tolist()} are out of range: at least two, "
                          "strictly increasing")
-    if J.shape[0] != len(tb) or J.ndim != 3 or J.shape[2] != 3 or not np.all(np.isfinite(J)):
-        raise InputError(f"jets of shape {J.shape} are out of range: ({len(tb)}, m+1, 3), "
+    if J.shape[0] != len(tb) or J.ndim != 3 or not np.all(np.isfinite(J)):
+        raise InputError(f"jets of shape {J.shape} are out of range: ({len(tb)}, m+1, n), "
                          "finite")
     coef = np.array([_hermite_segment(J[i], J[i + 1], tb[i + 1] - tb[i])
                      for i in range(len(tb) - 1)])

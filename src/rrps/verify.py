@@ -1,16 +1,19 @@
-"""Independent check of the forces in MuJoCo (``mujoco==4.0.1``).
+"""Independent check of the forces and the motion in MuJoCo (``mujoco==4.0.1``).
 
-:func:`build_mjcf` writes the mechanism as an open tree (three legs: a hinge about t_i and a
-slide along u_i; a free platform) closed by three ``<connect>`` equalities (the spherical
-joints) with an explicit stiff ``solref``. Two checks:
+Every check here works on any mechanism through its :class:`rrps.protocol.SimulationBinding`
+(``model.mujoco()``; :mod:`rrps.mjcf` has the 3-(rR)PS's): an open tree closed by
+``<connect>`` equalities with an explicit stiff ``solref``. The checks:
 
 * :func:`mujoco_inverse`: per sample, the tree's full state (positions, velocities,
   accelerations of every joint) is set from rrps' kinematics; ``mj_inverse`` with
   constraints disabled gives the generalised forces the motion needs; these are split into
-  actuator forces (on the slides) and loop-closure forces (the connect Jacobian, from
-  ``mj_jac``) by solving  qfrc = S tau + J_c^T f  exactly (12 equations, 12 unknowns).
-* :func:`mujoco_forward`: the slides are driven with rrps' tau(t) (motors, gear 1), the
-  model is integrated with RK4, and the platform's drift from the planned x(t) is measured.
+  actuator forces (on the actuated joints) and loop-closure forces (the connect Jacobian,
+  from ``mj_jac``) by solving  qfrc = S tau + J_c^T f  (exactly where the system is square,
+  as the 3-(rR)PS's 12 equations in 12 unknowns; by least squares where a planar
+  mechanism's connects repeat the out-of-plane equations).
+* :func:`mujoco_forward`: the actuated joints are driven with rrps' tau(t) (motors, gear
+  1), the model is integrated with RK4, and the drift from the plan is measured.
+* :func:`closed_loop` and :func:`study`: a controller in the loop, with model errors.
 """
 
 from __future__ import annotations
@@ -22,232 +25,18 @@ from functools import lru_cache
 import numpy as np
 
 from rrps import dynamics as dyn
-from rrps import kinematics as kin
-from rrps import mechanics as core
-from rrps.model import Mechanism
+from rrps.builtin import as_model
 from rrps.config import TOLERANCES
+from rrps.mjcf import (SOLIMP, SOLREF, TIMESTEP, Loaded, build_mjcf, default_reference,
+                       jax_second_order, tree_state)
+from rrps.model import Mechanism
+from rrps.protocol import MechanismModel
 from rrps._doc import shared
 
 __all__ = ["build_mjcf", "check_motion", "closed_loop", "ClosedLoopResult", "default_reference",
            "FAILURES", "ForwardResult", "InverseCheck", "jax_second_order", "MotionCheck",
-           "mujoco_forward", "mujoco_inverse", "mujoco_open_loop_rates", "study",
-           "tree_state", "VERIFY_TOL_Q", "VERIFY_TOL_R"]
-
-#: connect constraints: time constant 0.5 ms, critical damping (and solimp near 1)
-SOLREF = (0.0005, 1.0)
-SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
-TIMESTEP = 1e-4
-
-
-def _fmt(v) -> str:
-    return " ".join(f"{float(c):.17g}" for c in np.ravel(v))
-
-
-def _leg_frames(mech: Mechanism, x_ref: np.ndarray):
-    """Per leg the body frame at the reference pose: x along t_i (the hinge), z along u_i."""
-    L = kin.pose(mech, x_ref).B - mech.base_points
-    q = np.linalg.norm(L, axis=1)
-    frames = []
-    for i in range(3):
-        t = mech.t_axes[i]
-        z = L[i] / q[i]
-        y = np.cross(z, t)
-        frames.append(np.stack([t, y, z], axis=1))
-    return frames, q
-
-
-def _quat(R: np.ndarray) -> np.ndarray:
-    import mujoco
-
-    qv = np.zeros(4)
-    mujoco.mju_mat2Quat(qv, np.ascontiguousarray(R).ravel())
-    return qv
-
-
-@shared
-def default_reference(mech: Mechanism) -> np.ndarray:
-    """The pose the MuJoCo model is assembled at by default.
-
-    @@mech
-
-    Returns
-    -------
-    ndarray, shape (3,)
-        theta = 0.3 rad (Config III: z = 0.3 m).
-    """
-    return np.array([0.0, 0.3, 0.3]) if mech.config.name == "III" else np.array([0.0, 0.3, 0.0])
-
-
-@shared
-def build_mjcf(mech: Mechanism, x_ref=None, timestep: float = TIMESTEP) -> str:
-    """MJCF text of the mechanism, assembled at a reference pose.
-
-    @@mech
-    x_ref : array_like, shape (3,), optional
-        The pose (rad, m; default :func:`default_reference`).
-    timestep : float
-        MuJoCo's timestep, s (RK4).
-
-    Returns
-    -------
-    str
-        The model: the spec's masses and inertias (:func:`rrps.dynamics.inertia_parameters`),
-        slides driven by motors (gear 1), connect constraints with an explicit solref;
-        geoms are visual only.
-    """
-    x_ref = default_reference(mech) if x_ref is None else np.asarray(x_ref, dtype=float)
-    ip = dyn.inertia_parameters(mech)
-    frames, q_ref = _leg_frames(mech, x_ref)
-    P = kin.pose(mech, x_ref)
-    p = mech.params
-    legs = []
-    for i in range(3):
-        legs.append(f"""
-    <body name="lower{i + 1}" pos="{_fmt(mech.base_points[i])}" quat="{_fmt(_quat(frames[i]))}">
-      <joint name="hinge{i + 1}" type="hinge" axis="1 0 0"/>
-      <inertial pos="0 0 {p.e_1:.17g}" mass="{p.m_1:.17g}" diaginertia="{ip['I1_perp']:.17g} {ip['I1_perp']:.17g} {ip['I1_axial']:.17g}"/>
-      <geom type="capsule" fromto="0 0 0 0 0 {2 * p.e_1:.17g}" size="{p.d_1 / 2:.17g}" rgba="0.3 0.3 0.8 1"/>
-      <body name="upper{i + 1}">
-        <joint name="slide{i + 1}" type="slide" axis="0 0 1"/>
-        <inertial pos="0 0 {q_ref[i] - p.e_2:.17g}" mass="{p.m_2:.17g}" diaginertia="{ip['I2_perp']:.17g} {ip['I2_perp']:.17g} {ip['I2_axial']:.17g}"/>
-        <geom type="capsule" fromto="0 0 {q_ref[i] - 2 * p.e_2:.17g} 0 0 {q_ref[i]:.17g}" size="{p.d_2 / 2:.17g}" rgba="0.8 0.5 0.2 1"/>
-        <site name="tip{i + 1}" pos="0 0 {q_ref[i]:.17g}" size="0.006"/>
-      </body>
-    </body>""")
-    tri = " ".join(_fmt(mech.platform_points[i]) for i in range(3))
-    eq = "\n".join(
-        f'    <connect name="sphere{i + 1}" body1="platform" body2="upper{i + 1}" '
-        f'anchor="{_fmt(mech.platform_points[i])}" solref="{SOLREF[0]:g} {SOLREF[1]:g}" '
-        f'solimp="{_fmt(SOLIMP)}"/>' for i in range(3))
-    act = "\n".join(f'    <motor name="motor{i + 1}" joint="slide{i + 1}" gear="1"/>'
-                    for i in range(3))
-    return f"""<mujoco model="rrps 3-(rR)PS, {mech.config.label()}">
-  <compiler angle="radian" inertiafromgeom="false"/>
-  <option timestep="{timestep:g}" gravity="0 0 {-p.g:.17g}" integrator="RK4">
-    <flag contact="disable"/>
-  </option>
-  <default><geom contype="0" conaffinity="0"/></default>
-  <worldbody>
-    <geom type="cylinder" pos="0 0 -0.005" size="{p.a:.17g} 0.005" rgba="0.7 0.7 0.7 0.5"/>{''.join(legs)}
-    <body name="platform" pos="{_fmt(P.p)}" quat="{_fmt(_quat(P.R))}">
-      <freejoint name="platform"/>
-      <inertial pos="0 0 0" mass="{p.m_p:.17g}" diaginertia="{ip['I_u']:.17g} {ip['I_u']:.17g} {ip['I_w']:.17g}"/>
-      <geom type="mesh" mesh="plate" rgba="0.2 0.7 0.3 1"/>
-    </body>
-  </worldbody>
-  <asset>
-    <mesh name="plate" vertex="{tri} {_fmt(mech.platform_points[0] + [0, 0, p.t_p])} {_fmt(mech.platform_points[1] + [0, 0, p.t_p])} {_fmt(mech.platform_points[2] + [0, 0, p.t_p])}"/>
-  </asset>
-  <equality>
-{eq}
-  </equality>
-  <actuator>
-{act}
-  </actuator>
-</mujoco>
-"""
-
-
-@dataclass(frozen=True)
-class _Model:
-    model: object
-    q_ref: np.ndarray
-    frames: list
-    x_ref: np.ndarray
-
-
-def _load(mech: Mechanism, x_ref=None, timestep: float = TIMESTEP) -> _Model:
-    import mujoco
-
-    x_ref = default_reference(mech) if x_ref is None else np.asarray(x_ref, dtype=float)
-    model = mujoco.MjModel.from_xml_string(build_mjcf(mech, x_ref, timestep))
-    frames, q_ref = _leg_frames(mech, np.asarray(x_ref, float))
-    return _Model(model, q_ref, frames, np.asarray(x_ref, float))
-
-
-def _rows(flat: np.ndarray):
-    """Rows of (N, 9) row-major matrices as component arrays (:mod:`rrps.mechanics`)."""
-    return [[flat[:, 3 * i + j] for j in range(3)] for i in range(3)]
-
-
-@shared
-def tree_state(mech: Mechanism, m: _Model, x, xd, xdd):
-    """MuJoCo's state of its tree for the motion samples.
-
-    @@mech
-    m : _Model
-        The loaded model (:func:`build_mjcf`).
-    @motion
-
-    Returns
-    -------
-    qpos : ndarray, shape (N, nq)
-    qvel, qacc : ndarray, shape (N, nv)
-    """
-    import mujoco
-
-    model = m.model
-    f = jax_second_order(mech)
-    N = len(x)
-    c, cd, cdd = kin.batched(f, [np.asarray(a, float) for a in (x, xd, xdd)],
-                             kin.geom_arrays(mech))
-    qpos = np.zeros((N, model.nq))
-    qvel = np.zeros((N, model.nv))
-    qacc = np.zeros((N, model.nv))
-    R, Rd, Rdd = (_rows(a[:, 3:12]) for a in (c, cd, cdd))
-    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "platform")
-    qa, va = model.jnt_qposadr[jid], model.jnt_dofadr[jid]
-    qpos[:, qa:qa + 3] = c[:, 0:3]
-    Rn = c[:, 3:12].reshape(N, 3, 3)
-    for n in range(N):
-        mujoco.mju_mat2Quat(qpos[n, qa + 3:qa + 7], np.ascontiguousarray(Rn[n]).ravel())
-    # MuJoCo's free-joint angular velocity is in the local (body) frame
-    qvel[:, va:va + 3] = cd[:, 0:3]
-    qvel[:, va + 3:va + 6] = np.stack(core.vee_RtM(R, Rd), axis=1)
-    qacc[:, va:va + 3] = cdd[:, 0:3]
-    qacc[:, va + 3:va + 6] = np.stack(core.vee_RtM(R, Rdd), axis=1)
-    for i in range(3):
-        sl = slice(12 + 3 * i, 15 + 3 * i)
-        L, Ld, Ldd = c[:, sl].T, cd[:, sl].T, cdd[:, sl].T
-        q = np.sqrt(core.dot(L, L))
-        mo = core.leg_motion(L, Ld, Ldd, q, 0.0, 0.0)
-        qd, qdd = mo.qd, mo.qdd
-        u, w, al = (np.stack(v, axis=1) for v in (mo.u, mo.omega, mo.alpha))
-        t = mech.t_axes[i]
-        u0 = m.frames[i][:, 2]
-        ang = np.arctan2(np.cross(u0, u) @ t, u @ u0)
-        h = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"hinge{i + 1}")
-        s = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"slide{i + 1}")
-        qpos[:, model.jnt_qposadr[h]] = ang
-        qvel[:, model.jnt_dofadr[h]] = w @ t
-        qacc[:, model.jnt_dofadr[h]] = al @ t
-        qpos[:, model.jnt_qposadr[s]] = q - m.q_ref[i]
-        qvel[:, model.jnt_dofadr[s]] = qd
-        qacc[:, model.jnt_dofadr[s]] = qdd
-    return qpos, qvel, qacc
-
-
-@shared
-def jax_second_order(mech: Mechanism):
-    """The configuration vector and its first two time derivatives, compiled.
-
-    @@mech
-
-    Returns
-    -------
-    callable
-        (geom, x, xd, xdd) -> (c, c-dot, c-ddot).
-    """
-    return _second_order_fn(mech.config.kernel)
-
-
-@lru_cache(maxsize=None)
-def _second_order_fn(kind: str):
-    from rrps.config import jit
-
-    return jit(lambda g, x, xd, xdd: dyn.second_order(
-        lambda y: dyn.config_vector(g, y, kind), x, xd, xdd))
-
+           "mujoco_forward", "mujoco_inverse", "mujoco_open_loop_rates", "rotation_angle",
+           "study", "tree_state", "VERIFY_TOL_Q", "VERIFY_TOL_R"]
 
 @dataclass(frozen=True)
 class InverseCheck:
@@ -264,59 +53,81 @@ class InverseCheck:
 
 
 @shared
-def mujoco_inverse(mech: Mechanism, x, xd, xdd, tau_rrps=None) -> InverseCheck:
+def mujoco_inverse(mech: Mechanism | MechanismModel, x, xd, xdd, tau_rrps=None) -> InverseCheck:
     """Actuator forces from MuJoCo's inverse dynamics for each sample (see the module).
 
-    @@mech,motion
-    tau_rrps : ndarray, shape (N, 3), optional
+    @@model
+    x, xd, xdd : array_like, shape (N, n)
+        A motion's samples (the model's units; per s; per s^2).
+    tau_rrps : ndarray, shape (N, n), optional
         rrps' forces to compare with (default: computed).
 
     Returns
     -------
     InverseCheck
-        MuJoCo's tau, N, and the per-leg mean and largest differences.
+        MuJoCo's tau (N or N m), and the per-actuator mean and largest differences; NaN
+        on samples where the split is not determined (a Type-2 singularity).
     """
     import mujoco
 
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    m = _load(mech)
-    model = m.model
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
-    data = mujoco.MjData(model)
-    qpos, qvel, qacc = tree_state(mech, m, x, xd, xdd)
+    model = as_model(mech)
+    L = model.mujoco().load()
+    mj = L.model
+    mj.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    data = mujoco.MjData(mj)
+    qpos, qvel, qacc = L.state(x, xd, xdd)
     if tau_rrps is None:
-        tau_rrps = dyn.inverse_dynamics(mech, x, xd, xdd).tau
-    nv = model.nv
-    slides = [model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"slide{i + 1}")]
-              for i in range(3)]
-    pid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "platform")
-    uid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"upper{i + 1}") for i in range(3)]
-    sid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"tip{i + 1}") for i in range(3)]
-    out = np.zeros((len(x), 3))
-    closure = np.zeros((len(x), 9))
+        tau_rrps = model.inverse_dynamics(x, xd, xdd).tau
+    n, nc = len(L.actuated_dof), len(L.closures)
+    out, closure = np.zeros((len(x), n)), np.zeros((len(x), 3 * nc))
     worst = 0.0
-    jp1, jp2 = np.zeros((3, nv)), np.zeros((3, nv))
-    for n in range(len(x)):
-        data.qpos[:], data.qvel[:], data.qacc[:] = qpos[n], qvel[n], qacc[n]
-        mujoco.mj_inverse(model, data)
-        G = np.zeros((nv, 12))
-        for i in range(3):
-            G[slides[i], i] = 1.0
-            tip = data.site_xpos[sid[i]].copy()
-            mujoco.mj_jac(model, data, jp1, None, tip, pid)
-            mujoco.mj_jac(model, data, jp2, None, tip, uid[i])
-            G[:, 3 + 3 * i:6 + 3 * i] = (jp1 - jp2).T
-            anchor = data.xpos[pid] + data.xmat[pid].reshape(3, 3) @ mech.platform_points[i]
-            worst = max(worst, float(np.max(np.abs(anchor - tip))))
-        try:
-            sol = np.linalg.solve(G, data.qfrc_inverse)
-        except np.linalg.LinAlgError:  # a Type-2 singularity: the forces are not determined
-            sol = np.full(12, np.nan)
-        out[n] = sol[:3]
-        closure[n] = sol[3:]
+    for k in range(len(x)):
+        data.qpos[:], data.qvel[:], data.qacc[:] = qpos[k], qvel[k], qacc[k]
+        mujoco.mj_inverse(mj, data)
+        G, gap = _split_matrix(L, data)
+        worst = max(worst, gap)
+        sol = _split(G, data.qfrc_inverse, n)
+        out[k], closure[k] = sol[:n], sol[n:]
     err = np.abs(out - tau_rrps)
     return InverseCheck(np.asarray(tau_rrps), out, closure, err.mean(axis=0), err.max(axis=0),
                         worst)
+
+
+def _split_matrix(L: Loaded, data) -> tuple[np.ndarray, float]:
+    """G = [S, J_c^T] (nv, n + 3 n_c) of qfrc = S tau + J_c^T f at ``data``'s state, and the
+    largest connect gap, m."""
+    import mujoco
+
+    mj = L.model
+    n = len(L.actuated_dof)
+    G = np.zeros((mj.nv, n + 3 * len(L.closures)))
+    G[L.actuated_dof, np.arange(n)] = 1.0
+    jp1, jp2 = np.zeros((3, mj.nv)), np.zeros((3, mj.nv))
+    worst = 0.0
+    for i, c in enumerate(L.closures):
+        tip = data.site_xpos[c.site].copy()
+        mujoco.mj_jac(mj, data, jp1, None, tip, c.body1)
+        mujoco.mj_jac(mj, data, jp2, None, tip, c.body2)
+        G[:, n + 3 * i:n + 3 + 3 * i] = (jp1 - jp2).T
+        anchor = data.xpos[c.body1] + data.xmat[c.body1].reshape(3, 3) @ c.point
+        worst = max(worst, float(np.max(np.abs(anchor - tip))))
+    return G, worst
+
+
+def _split(G: np.ndarray, qfrc: np.ndarray, n: int) -> np.ndarray:
+    """(tau, f) with G (tau, f) = qfrc: solved exactly when G is square, else by least
+    squares (redundant connect rows); NaN where tau is not determined (the actuated
+    columns depend on the connect columns: a Type-2 singularity)."""
+    if G.shape[0] == G.shape[1]:
+        try:
+            return np.linalg.solve(G, qfrc)
+        except np.linalg.LinAlgError:
+            return np.full(G.shape[1], np.nan)
+    tol = TOLERANCES.rank * np.max(np.abs(G))
+    if np.linalg.matrix_rank(G, tol) < n + np.linalg.matrix_rank(G[:, n:], tol):
+        return np.full(G.shape[1], np.nan)
+    return np.linalg.lstsq(G, qfrc, rcond=None)[0]
 
 
 @dataclass(frozen=True)
@@ -340,14 +151,14 @@ class ForwardResult:
 
 
 @shared
-def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMESTEP,
-                   record_every: int = 10, tau_fn=None, kp: float = 0.0,
-                   kd: float = 0.0) -> ForwardResult:
+def mujoco_forward(mech: Mechanism | MechanismModel, traj, t_end: float,
+                   timestep: float = TIMESTEP, record_every: int = 10, tau_fn=None,
+                   kp: float = 0.0, kd: float = 0.0) -> ForwardResult:
     """Integrate MuJoCo from the planned state at t = 0 with the motors set to rrps' tau.
 
-    @@mech
+    @@model
     traj : callable
-        t (N,) -> (x, xd, xdd), each (N, 3).
+        t (N,) -> (x, xd, xdd), each (N, n).
     t_end : float
         s.
     timestep : float
@@ -355,11 +166,11 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
     record_every : int
         Steps between records.
     tau_fn : callable, optional
-        t (N,) -> tau (N, 3), N (e.g. a planned crossing's forces, exact near t_s);
-        default the inverse dynamics of ``traj``. Evaluated at each step's midpoint.
+        t (N,) -> tau (N, n), N or N m (e.g. a planned crossing's forces, exact near
+        t_s); default the inverse dynamics of ``traj``. Evaluated at each step's midpoint.
     kp, kd : float
-        An optional PD on the leg lengths, N/m and N s/m, added to the feedforward;
-        0 (the default) is open loop.
+        An optional PD on the actuated coordinates (N/m and N s/m for legs), added to the
+        feedforward; 0 (the default) is open loop.
 
     Returns
     -------
@@ -368,48 +179,62 @@ def mujoco_forward(mech: Mechanism, traj, t_end: float, timestep: float = TIMEST
     """
     import mujoco
 
-    m, data = _start(mech, traj, timestep)
-    model = m.model
+    model = as_model(mech)
+    L, data = _start(model, traj, timestep)
     steps = int(round(t_end / timestep))
     tm = (np.arange(steps) + 0.5) * timestep
     x, xd, xdd = traj(tm)
-    tau = dyn.inverse_dynamics(mech, x, xd, xdd).tau if tau_fn is None else tau_fn(tm)
+    tau = model.inverse_dynamics(x, xd, xdd).tau if tau_fn is None else tau_fn(tm)
     if kp or kd:
-        t_start = np.arange(steps) * timestep
-        xs, xds, _ = traj(t_start)
-        q_ref = kin.inverse_kinematics(mech, xs)
-        qd_ref = kin.q_velocity(mech, xs, xds)
-    slides, dslides, pid = _ids(model)
+        xs, xds, _ = traj(np.arange(steps) * timestep)
+        q_ref, qd_ref = model.inverse_kinematics(xs), model.q_velocity(xs, xds)
+    act, dof, out = L.actuated_qpos, L.actuated_dof, L.output_body
     ts, qs, ps, Rs = [], [], [], []
     for k in range(steps):
         u = tau[k]
         if kp or kd:
-            u = u + kp * (q_ref[k] - data.qpos[slides] - m.q_ref) + kd * (
-                qd_ref[k] - data.qvel[dslides])
+            u = u + kp * (q_ref[k] - data.qpos[act] - L.q_offset) + kd * (
+                qd_ref[k] - data.qvel[dof])
         data.ctrl[:] = u
-        mujoco.mj_step(model, data)
+        mujoco.mj_step(L.model, data)
         if (k + 1) % record_every == 0 or k == steps - 1:
             ts.append(data.time)
-            qs.append(data.qpos[slides] + m.q_ref)
-            ps.append(data.xpos[pid].copy())
-            Rs.append(data.xmat[pid].reshape(3, 3).copy())
+            qs.append(L.q_of(data))
+            ps.append(data.xpos[out].copy())
+            Rs.append(data.xmat[out].reshape(3, 3).copy())
     ts = np.array(ts)
     xp = traj(ts)[0]
-    P = kin.pose(mech, xp)
-    qplan = kin.inverse_kinematics(mech, xp)
+    p_plan, R_plan = L.output_pose(xp)
+    qplan = model.inverse_kinematics(xp)
     qs, ps, Rs = np.array(qs), np.array(ps), np.array(Rs)
-    cosang = (np.einsum("nij,nij->n", Rs, P.R) - 1) / 2
-    angle = np.arccos(np.clip(cosang, -1, 1))
+    angle = rotation_angle(Rs, R_plan)
     return ForwardResult(ts, qs, ps, float(np.max(np.abs(qs - qplan))),
-                         float(np.max(np.abs(ps - P.p))), float(np.max(angle)), "RK4", timestep,
-                         qplan, angle)
+                         float(np.max(np.abs(ps - p_plan))), float(np.max(angle)), "RK4",
+                         timestep, qplan, angle)
+
+
+def rotation_angle(R1: np.ndarray, R2: np.ndarray) -> np.ndarray:
+    """The angle of R1^T R2.
+
+    Parameters
+    ----------
+    R1, R2 : ndarray, shape (N, 3, 3)
+        Rotation matrices.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        rad.
+    """
+    cosang = (np.einsum("nij,nij->n", R1, R2) - 1) / 2
+    return np.arccos(np.clip(cosang, -1, 1))
 
 
 @shared
-def mujoco_open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
+def mujoco_open_loop_rates(mech: Mechanism | MechanismModel, x, xd, xdd) -> np.ndarray:
     """Growth rates of MuJoCo's own linearisation about each state of a motion.
 
-    @@mech,motion
+    @@model,motion
 
     Returns
     -------
@@ -426,12 +251,13 @@ def mujoco_open_loop_rates(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     import mujoco
 
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    m = _load(mech, x_ref=x[0])
-    model = m.model
+    mdl = as_model(mech)
+    L = mdl.mujoco().load(x_ref=x[0])
+    model = L.model
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICIT  # FD does not take RK4
     data = mujoco.MjData(model)
-    qpos, qvel, _ = tree_state(mech, m, x, xd, xdd)
-    tau = dyn.inverse_dynamics(mech, x, xd, xdd).tau
+    qpos, qvel, _ = L.state(x, xd, xdd)
+    tau = mdl.inverse_dynamics(x, xd, xdd).tau
     n = 2 * model.nv + model.na
     out = np.empty((len(x), n))
     for k in range(len(x)):
@@ -489,40 +315,33 @@ class ClosedLoopResult:
                 if np.all(np.isfinite(self.q_sim)) else None}
 
 
-def _measure(m: _Model, data, ids, rng, noise) -> tuple:
-    """(q, q-dot, (R, p)) as sensors give them: leg lengths and rates with Gaussian noise
-    of std ``noise`` = (m, m/s), and the platform pose."""
-    slides, dslides, pid = ids
-    q = data.qpos[slides] + m.q_ref
-    qd = data.qvel[dslides].copy()
+def _measure(L: Loaded, data, rng, noise) -> tuple:
+    """(q, q-dot, (R, p)) as sensors give them: the actuated coordinates and rates with
+    Gaussian noise of std ``noise`` = (m, m/s; rad, rad/s for revolute actuators), and the
+    output body's pose."""
+    q = L.q_of(data)
+    qd = data.qvel[L.actuated_dof].copy()
     if noise[0] or noise[1]:
-        q = q + rng.normal(0, noise[0], 3)
-        qd = qd + rng.normal(0, noise[1], 3)
-    return q, qd, (data.xmat[pid].reshape(3, 3).copy(), data.xpos[pid].copy())
+        q = q + rng.normal(0, noise[0], len(q))
+        qd = qd + rng.normal(0, noise[1], len(q))
+    out = L.output_body
+    return q, qd, (data.xmat[out].reshape(3, 3).copy(), data.xpos[out].copy())
 
 
-def _start(mech: Mechanism, traj, timestep: float):
-    """(model, data): MuJoCo's model of ``mech`` at the planned state of ``traj`` at t = 0."""
+def _start(model: MechanismModel, traj, timestep: float):
+    """(Loaded, data): MuJoCo's model at the planned state of ``traj`` at t = 0."""
     import mujoco
 
     x0, xd0, xdd0 = traj(np.array([0.0]))
-    m = _load(mech, x_ref=x0[0], timestep=timestep)
-    data = mujoco.MjData(m.model)
-    qpos, qvel, _ = tree_state(mech, m, x0, xd0, xdd0)
+    L = model.mujoco().load(x_ref=x0[0], timestep=timestep)
+    data = mujoco.MjData(L.model)
+    qpos, qvel, _ = L.state(x0, xd0, xdd0)
     data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
-    mujoco.mj_forward(m.model, data)
-    return m, data
+    mujoco.mj_forward(L.model, data)
+    return L, data
 
 
-def _ids(model):
-    import mujoco
-
-    jnt = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"slide{i + 1}") for i in range(3)]
-    return ([model.jnt_qposadr[j] for j in jnt], [model.jnt_dofadr[j] for j in jnt],
-            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "platform"))
-
-
-def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: float = CONTROL_DT,
+def closed_loop(controller, true_mech=None, control_dt: float = CONTROL_DT,
                 noise=(0.0, 0.0), delay: int = 0, tau_limit: float | None = None,
                 tol_q: float = TRACK_TOL_Q, seed: int = 0, timestep: float = TIMESTEP,
                 stop_on_failure: bool = False, tol=None) -> ClosedLoopResult:
@@ -532,8 +351,9 @@ def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: floa
     ----------
     controller : rrps.control.Controller
         The law and the reference it tracks (left unchanged).
-    true_mech : Mechanism, optional
-        The simulated mechanism (default: the controller's own model).
+    true_mech : Mechanism or MechanismModel, optional
+        The simulated mechanism (default: the controller's own model); its
+        ``mujoco()`` binding is run.
     control_dt : float
         The control period, s; forces are held between updates.
     noise : (float, float)
@@ -569,17 +389,18 @@ def closed_loop(controller, true_mech: Mechanism | None = None, control_dt: floa
     import copy
 
     ref = controller.ref
-    m, data = _start(true_mech or ref.mech, ref.motion, timestep)
-    ids, rng = _ids(m.model), np.random.default_rng(seed)
+    L, data = _start(as_model(true_mech or ref.mech), ref.motion, timestep)
+    rng = np.random.default_rng(seed)
     n_sub = max(1, int(round(control_dt / timestep)))
     controller = copy.copy(controller)  # a run of its own: the caller's is left as it was
     controller.ref = _on_grid(ref, n_sub * timestep)  # the reference, evaluated once
     q_stop = None
     if stop_on_failure:
-        q_stop = (kin.inverse_kinematics(ref.mech, controller.ref.motion.values[0]), tol_q)
+        q_stop = (as_model(ref.mech).inverse_kinematics(controller.ref.motion.values[0]),
+                  tol_q)
     with _quiet_mujoco():
-        rec = _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit,
-                        timestep, q_stop)
+        rec = _run_loop(controller, L, data, rng, n_sub, noise, delay, tau_limit, timestep,
+                        q_stop)
     return _judge(ref, rec, tol_q, tol or TOLERANCES)
 
 
@@ -623,7 +444,7 @@ def _quiet_mujoco():
         mujoco.set_mju_user_warning(old)
 
 
-def _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit, timestep,
+def _run_loop(controller, L: Loaded, data, rng, n_sub, noise, delay, tau_limit, timestep,
               q_stop=None):
     """The control loop of :func:`closed_loop` (``n_sub`` steps per control period);
     returns the record. ``q_stop``: (q_ref at each control instant, tol): stop once the
@@ -636,13 +457,13 @@ def _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit, tim
     rec = {k: [] for k in ("t", "q", "pose", "tau", "gap")}
     queue = []
     for k in range(n):
-        q, qd, pose = _measure(m, data, ids, rng, noise)
+        q, qd, pose = _measure(L, data, rng, noise)
         rec["t"].append(data.time)
-        rec["q"].append(data.qpos[ids[0]] + m.q_ref)
+        rec["q"].append(L.q_of(data))
         rec["pose"].append(pose)
         rec["gap"].append(float(np.max(np.abs(data.efc_pos[:data.nefc]))) if data.nefc else 0.0)
         if q_stop is not None and np.max(np.abs(rec["q"][-1] - q_stop[0][k])) > q_stop[1]:
-            rec["tau"].append(rec["tau"][-1] if rec["tau"] else np.zeros(3))  # failed: stop
+            rec["tau"].append(rec["tau"][-1] if rec["tau"] else np.zeros(len(q)))  # stop
             break
         queue.append(controller(data.time, q, qd, pose))
         u = queue.pop(0) if len(queue) > delay else ref.forces(np.array([data.time]))[0]
@@ -652,9 +473,9 @@ def _run_loop(controller, m, data, ids, rng, n_sub, noise, delay, tau_limit, tim
             break
         data.ctrl[:] = u
         for _ in range(n_sub):
-            mujoco.mj_step(m.model, data)
+            mujoco.mj_step(L.model, data)
         if data.warning[bad].number:
-            rec["tau"][-1] = np.full(3, np.nan)  # MuJoCo reset a diverged state
+            rec["tau"][-1] = np.full(len(q), np.nan)  # MuJoCo reset a diverged state
             break
     return rec
 
@@ -663,13 +484,13 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
     """The record of a closed-loop run against the reference, and its verdict."""
     t = np.array(rec["t"])
     xr = ref.motion(t)[0]
-    P = kin.pose(ref.mech, xr)
-    q_ref = kin.inverse_kinematics(ref.mech, xr)
+    p_plan, R_plan = as_model(ref.mech).mujoco().output_pose(xr)
+    q_ref = as_model(ref.mech).inverse_kinematics(xr)
     q = np.array(rec["q"])
     R = np.array([r for r, _ in rec["pose"]])
     p = np.array([v for _, v in rec["pose"]])
-    p_err = np.linalg.norm(p - P.p, axis=1)
-    R_err = np.arccos(np.clip((np.einsum("nij,nij->n", R, P.R) - 1) / 2, -1, 1))
+    p_err = np.linalg.norm(p - p_plan, axis=1)
+    R_err = rotation_angle(R, R_plan)
     tau, gap = np.array(rec["tau"]), np.array(rec["gap"])
     err = np.max(np.abs(q - q_ref), axis=1)
     finite, tracking, branch, joint = FAILURES
@@ -691,10 +512,10 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
                             failed[0][0] if failed else "")
 
 
-def _draw(controller, params, config, seed: int, run_kw: dict) -> ClosedLoopResult:
-    """One draw of :func:`study`: ``controller`` on the mechanism ``params`` (a task that
-    runs in the caller's process or on a Dask worker)."""
-    return closed_loop(controller, Mechanism(params, config), seed=seed, **run_kw)
+def _draw(controller, true_model, seed: int, run_kw: dict) -> ClosedLoopResult:
+    """One draw of :func:`study`: ``controller`` on the perturbed ``true_model`` (a task
+    that runs in the caller's process or on a Dask worker)."""
+    return closed_loop(controller, true_model, seed=seed, **run_kw)
 
 
 def study(controller, levels, draws: int, seed: int = 0, progress=None, client=None,
@@ -706,7 +527,7 @@ def study(controller, levels, draws: int, seed: int = 0, progress=None, client=N
     controller : rrps.control.Controller
     levels : sequence of (float, float)
         (relative error of masses, inertias and centres of mass; geometry error, m)
-        (:func:`rrps.model.perturbed`).
+        (the model's ``perturbed``; the 3-(rR)PS: :func:`rrps.model.perturbed`).
     draws : int
         Runs per level.
     seed : int
@@ -728,23 +549,21 @@ def study(controller, levels, draws: int, seed: int = 0, progress=None, client=N
     The perturbations and each run's seed are drawn here, in order, so the result does
     not depend on where the runs go.
     """
-    from rrps.model import perturbed
-
+    model = as_model(controller.ref.mech)
     tasks = []
     for li, (rel, geo) in enumerate(levels):
         rng = np.random.default_rng([seed, li])
         for _ in range(draws):
-            p = perturbed(controller.ref.mech.params, rng, rel, geo)
+            p = model.perturbed(rng, rel, geo)
             tasks.append((li, p, int(rng.integers(2 ** 31))))
-    config = controller.ref.mech.config
     if client is None:
         runs = []
         for _, p, s in tasks:
-            runs.append(_draw(controller, p, config, s, run_kw))
+            runs.append(_draw(controller, p, s, run_kw))
             if progress:
                 progress()
     else:
-        runs = _on_cluster(client, controller, config, tasks, run_kw, progress)
+        runs = _on_cluster(client, controller, tasks, run_kw, progress)
     out = []
     for li, (rel, geo) in enumerate(levels):
         mine = [r for (lj, _, _), r in zip(tasks, runs) if lj == li]
@@ -753,12 +572,12 @@ def study(controller, levels, draws: int, seed: int = 0, progress=None, client=N
     return out
 
 
-def _on_cluster(client, controller, config, tasks, run_kw, progress) -> list:
+def _on_cluster(client, controller, tasks, run_kw, progress) -> list:
     """The draws of :func:`study` on a Dask client's workers, in task order."""
     from distributed import as_completed
 
     ctl = client.scatter(controller, broadcast=True)
-    futs = [client.submit(_draw, ctl, p, config, s, run_kw, pure=False) for _, p, s in tasks]
+    futs = [client.submit(_draw, ctl, p, s, run_kw, pure=False) for _, p, s in tasks]
     for _ in as_completed(futs):
         if progress:
             progress()
@@ -789,12 +608,13 @@ class MotionCheck:
     tol_R: float
     passed: bool
 
-    def summary(self, mech: Mechanism) -> dict:
+    def summary(self, mech) -> dict:
         """JSON-ready: the inverse check and ``forward`` (drifts, tolerances, ``passed``
         and ``open_loop_growth_rate_1_s``)."""
         chk, fw, t = self.inverse, self.forward, self.t
+        d = as_model(mech).describe()
         return {
-            "configuration": mech.config.name,
+            "configuration": d.get("configuration", {}).get("name", d["mechanism"]),
             "samples": int(len(t)),
             "inverse": {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(),
                         "closure_residual_m": chk.residual},
@@ -808,14 +628,14 @@ class MotionCheck:
 
 
 @shared
-def check_motion(mech: Mechanism, t, x, xd, xdd, tol_q: float = VERIFY_TOL_Q,
-                 tol_R: float = VERIFY_TOL_R) -> MotionCheck:
+def check_motion(mech: Mechanism | MechanismModel, t, x, xd, xdd,
+                 tol_q: float = VERIFY_TOL_Q, tol_R: float = VERIFY_TOL_R) -> MotionCheck:
     """MuJoCo inverse and forward checks of one motion (``rrps verify``).
 
-    @@mech
+    @@model
     t : array_like, shape (N,)
         s.
-    x, xd, xdd : array_like, shape (N, 3)
+    x, xd, xdd : array_like, shape (N, n)
     tol_q, tol_R : float
         The forward check passes when the open-loop run stays within tol_q (m) of the
         planned leg lengths and tol_R (rad) of the planned rotation.
@@ -829,7 +649,8 @@ def check_motion(mech: Mechanism, t, x, xd, xdd, tol_q: float = VERIFY_TOL_Q,
     from rrps.trajectory import hermite_motion
 
     t = np.asarray(t, float)
-    res = dyn.inverse_dynamics(mech, x, xd, xdd, t=t)
+    mech = as_model(mech)
+    res = mech.inverse_dynamics(x, xd, xdd, t=t)
     chk = mujoco_inverse(mech, x, xd, xdd, tau_rrps=res.tau)
     t0 = float(t[0])
     fw = mujoco_forward(mech, hermite_motion(t - t0, x, xd, xdd), float(t[-1] - t0))

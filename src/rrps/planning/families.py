@@ -103,7 +103,7 @@ def knot_jet(kn, interior: bool, m: int, varied: np.ndarray) -> np.ndarray:
         x, the given derivatives, then nan (free) for the varied coordinates at interior
         knots and 0 elsewhere (rest at the ends).
     """
-    jet = np.zeros((m + 1, 3))
+    jet = np.zeros((m + 1, len(kn.x)))
     jet[0] = kn.x
     for j, d in enumerate(kn.derivatives[:m], start=1):
         jet[j] = d
@@ -137,13 +137,13 @@ def build_layout(knots, sites, varied, family: str, breaks: int, window: float =
     """
     if family not in FAMILIES:
         raise InputError(f"family = {family!r} is out of range: one of {', '.join(FAMILIES)}")
-    n = len(knots)
-    vm = np.zeros(3, bool)
+    n, dof = len(knots), len(knots[0].x)
+    vm = np.zeros(dof, bool)
     vm[list(varied)] = True
     by_index = {s.index: s for s in sites}
     M = max([3] + [s.m for s in sites])
-    jets = np.zeros((n, M + 1, 3))
-    role = np.full((n, M + 1, 3), FIXED)
+    jets = np.zeros((n, M + 1, dof))
+    role = np.full((n, M + 1, dof), FIXED)
     for i, kn in enumerate(knots):
         s = by_index.get(i)
         m = M if family == "spline" else (s.m if s else 3)
@@ -156,7 +156,7 @@ def build_layout(knots, sites, varied, family: str, breaks: int, window: float =
             jet = knot_jet(kn, 0 < i < n - 1, m, vm)
             free = np.isnan(jet)
         if len(jet) < m + 1:  # a spline of higher order than this site needs: free rows
-            extra = np.zeros((m + 1 - len(jet), 3))
+            extra = np.zeros((m + 1 - len(jet), dof))
             jet = np.vstack([jet, extra])
             free = np.vstack([free, np.zeros_like(extra, bool)])
             free[len(s.jet):, vm] = True
@@ -168,7 +168,7 @@ def build_layout(knots, sites, varied, family: str, breaks: int, window: float =
         role[i, m + 1:] = UNUSED
         for (r, c) in (s.dependent if s else []):
             role[i, r, c] = DEP
-    none = np.zeros((0, M + 1, 3))
+    none = np.zeros((0, M + 1, dof))
     lay = Layout(family, np.array([k.t for k in knots], float), jets, role,
                  np.zeros(0, int), np.zeros(0), none, none.astype(int))
     return lay if family == "polynomial" else _with_breaks(lay, sites, vm, breaks, window)
@@ -203,12 +203,13 @@ def _with_breaks(lay: Layout, sites, vm, breaks: int, window: float) -> Layout:
     interval = np.array([i for i, _, _ in spec], int)
     frac = np.array([f for _, f, _ in spec])
     M = lay.order
-    extra = np.zeros((len(spec), M + 1, 3))
+    dof = lay.jets.shape[2]
+    extra = np.zeros((len(spec), M + 1, dof))
     rest = [k for k, (_, _, d) in enumerate(spec) if d is not None]
     for k in rest:
         extra[k, 0] = spec[k][2]
     first = replace(lay, interval=interval[rest], frac=frac[rest], extra=extra[rest],
-                    extra_role=np.zeros((len(rest), M + 1, 3), int)).motion()
+                    extra_role=np.zeros((len(rest), M + 1, dof), int)).motion()
     te = lay.times[interval] + frac * (lay.times[interval + 1] - lay.times[interval])
     for k, t in enumerate(te):
         if k not in rest:

@@ -128,7 +128,7 @@ def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
                      "condition holds, at t = " + ", ".join(f"{o.t:.6g}" for o in phys[:6])
                      + (f" and {len(phys) - 6} more" if len(phys) > 6 else "")
                      + " s (physical): the forces are unbounded there")
-        tau_max = np.full(3, np.inf)
+        tau_max = np.full(samples.tau.shape[1], np.inf)
     stroke, inside, within = _checks(ctx, samples, notes)
     bounded = bool(np.all(np.isfinite(tau_max))) and all(c.bounded for c in crossings)
     if forced and not bounded:

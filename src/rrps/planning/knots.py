@@ -29,8 +29,9 @@ __all__ = ["INTERVAL_MIN_S", "Knot", "KNOT_LIMITS", "KNOT_SCAN", "TIME_MAX_S", "
 
 @dataclass(frozen=True)
 class Knot:
-    """One knot of a planned motion: time t (s), position x (3,), and x^(j)(t) for
-    j = 1..len(derivatives) (each (3,); nan = free, chosen by the planner)."""
+    """One knot of a planned motion: time t (s), position x (n,), and x^(j)(t) for
+    j = 1..len(derivatives) (each (n,); nan = free, chosen by the planner). The default
+    derivatives (rest) are the 3-(rR)PS's n = 3; :func:`path_knots` makes them for any n."""
 
     t: float
     x: tuple[float, float, float]
@@ -56,10 +57,11 @@ def _check_times(ts) -> list[float]:
     return ts
 
 
-def _check_varied(varied) -> list[int]:
+def _check_varied(varied, dof: int = 3) -> list[int]:
     out = [int(v) for v in varied]
-    if not out or len(set(out)) != len(out) or not all(0 <= v <= 2 for v in out):
-        raise BadValue("vary", list(varied), "distinct coordinate indices 0, 1, 2 (at least one)")
+    if not out or len(set(out)) != len(out) or not all(0 <= v < dof for v in out):
+        raise BadValue("vary", list(varied), "distinct coordinate indices "
+                       f"{', '.join(map(str, range(dof)))} (at least one)")
     return out
 
 
@@ -86,7 +88,7 @@ def path_knots(fixed, varied, through, times, rates=None, accels=None,
     list of Knot
         At rest (zero velocity, acceleration, jerk) at both ends.
     """
-    varied = _check_varied(varied)
+    varied = _check_varied(varied, len(fixed))
     ts = _check_times(times)
     if len(through) != len(varied):
         raise InputError(f"through = {len(through)} lists is out of range: one per varied "
@@ -122,7 +124,7 @@ def path_knots(fixed, varied, through, times, rates=None, accels=None,
     knots = []
     for j, t in enumerate(ts):
         x = [float(v) for v in fixed]
-        rows = [[0.0, 0.0, 0.0] for _ in range(3)]
+        rows = [[0.0] * len(x) for _ in range(3)]  # rate, accel, jerk
         for a, i in enumerate(varied):
             x[i] = float(through[a][j])
             if 0 < j < len(ts) - 1:
@@ -225,14 +227,15 @@ def snap(mech: Mechanism, x: np.ndarray, index: int,
     polynomial along the line, its coefficients by Cauchy's formula over the compiled
     kernel.
     """
-    e = np.zeros(3)
+    e = np.zeros(len(x))
     e[index] = 1.0
     tol = tol or TOLERANCES
-    half = tol.snap / tol.cluster
+    snap_dist = tol.snap * cr.taylor_scale(mech)
+    half = snap_dist / tol.cluster
     line = PolynomialMotion(np.array([x, e]), -1.0, 1.0, 0.0)
     r = 0.5 * half
     s, k = root_cluster(cr.motion_taylor(mech, line, 0.0, order=8, radius=r).delta, r,
-                        tol.snap)
+                        snap_dist)
     if k == 0:
         return x, 0, False
     xs = x.copy()

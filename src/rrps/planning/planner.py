@@ -68,15 +68,20 @@ def _validate(mech, knots, varied, rule, family, objective, solver):
     if solver not in SOLVERS:
         raise InputError(f"solver = {solver!r} is out of range: one of {', '.join(SOLVERS)}")
     varied = tuple(int(v) for v in varied)
-    if not varied or any(v not in (0, 1, 2) for v in varied) or len(set(varied)) != len(varied):
-        raise InputError(f"vary = {varied} is out of range: distinct coordinates 0, 1, 2")
     knots = list(knots)
     if len(knots) < 2:
         raise InputError(f"knots = {len(knots)} is out of range: at least 2")
+    dof = len(as_model(mech).coordinate_names)
+    if any(len(k.x) != dof or any(len(d) != dof for d in k.derivatives) for k in knots):
+        raise InputError(f"knots are out of range: each x and derivative needs {dof} values "
+                         f"({', '.join(as_model(mech).coordinate_names)})")
+    if not varied or any(not 0 <= v < dof for v in varied) or len(set(varied)) != len(varied):
+        raise InputError(f"vary = {varied} is out of range: distinct coordinates "
+                         f"{', '.join(map(str, range(dof)))}")
     ts = [k.t for k in knots]
     if any(b <= a for a, b in zip(ts, ts[1:])):
         raise InputError(f"times = {ts} are out of range: strictly increasing")
-    vmask = np.zeros(3, bool)
+    vmask = np.zeros(dof, bool)
     vmask[list(varied)] = True
     for kn in knots:
         for d in kn.derivatives:
@@ -93,7 +98,7 @@ def _path_order(mech, xs, kn, varied, kpath) -> int:
         return kpath
     d = np.array([0.0 if np.isnan(v) else v for v in kn.derivatives[0]])
     if not np.any(d):
-        d = np.zeros(3)
+        d = np.zeros(len(xs))
         d[varied[0]] = 1.0
     tay = cr.motion_taylor(mech, cr.jet_motion(0.0, np.array([xs, d])), 0.0, order=8,
                            radius=0.05)
@@ -154,7 +159,7 @@ def _bounds(mech, knots, varied, given) -> dict:
 
 
 def _static(mech, knots) -> np.ndarray:
-    """max |tau| per leg at rest at the first and last knots, N (3,)."""
+    """max |tau| per actuator at rest at the first and last knots, N (n,)."""
     x = np.array([knots[0].x, knots[-1].x], float)
     z = np.zeros_like(x)
     return np.max(np.abs(as_model(mech).inverse_dynamics(x, z, z).tau), axis=0)

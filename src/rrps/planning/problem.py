@@ -67,22 +67,24 @@ def kernel_with_gradient(mech, x, xd, xdd, grad: bool = True):
         For tau, q, qd, qdd: the values (N, 3) and their Jacobians (N, 3, 9) with respect
         to (x, x-dot, x-ddot) per sample, through the compiled kernel.
     """
-    n = len(x)
+    n, dof = x.shape
+    model = as_model(mech)
     if not grad:
         Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, x, xd, xdd)
         with np.errstate(divide="ignore", invalid="ignore"):
-            tau = 2 * q * sig / dlt[:, None]
-        return [(f, np.zeros((n, 3, 0))) for f in (tau, q, qd, qdd)]
-    base = np.concatenate([x, xd, xdd], axis=1)  # (N, 9)
-    Z = np.repeat(base[None], 10, axis=0).astype(complex)
-    for d in range(9):
+            tau = model.force_factor(x, q) * sig / dlt[:, None]
+        return [(f, np.zeros((n, dof, 0))) for f in (tau, q, qd, qdd)]
+    base = np.concatenate([x, xd, xdd], axis=1)  # (N, 3 n)
+    Z = np.repeat(base[None], 3 * dof + 1, axis=0).astype(complex)
+    for d in range(3 * dof):
         Z[d + 1, :, d] += 1j * COMPLEX_STEP
-    Z = Z.reshape(-1, 9)
-    Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, Z[:, :3], Z[:, 3:6], Z[:, 6:])
-    tau = 2 * q * sig / dlt[:, None]
+    Z = Z.reshape(-1, 3 * dof)
+    zx = Z[:, :dof]
+    Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, zx, Z[:, dof:2 * dof], Z[:, 2 * dof:])
+    tau = model.force_factor(zx, q) * sig / dlt[:, None]
     out = []
     for f in (tau, q, qd, qdd):
-        f = f.reshape(10, n, 3)
+        f = f.reshape(3 * dof + 1, n, dof)
         out.append((np.real(f[0]), np.moveaxis(np.imag(f[1:]) / COMPLEX_STEP, 0, -1)))
     return out
 
@@ -242,8 +244,9 @@ class Problem:
         if grad:
             D, dD = physical_det_gradient(as_model(self.mech), samp[0])
         else:
-            D, dD = physical_det(as_model(self.mech), samp[0]), np.zeros((len(samp[0]), 3))
-            Jt = Jq = Jqd = Jqdd = np.zeros((len(samp[0]), 3, 9))
+            N, dof = samp[0].shape
+            D, dD = physical_det(as_model(self.mech), samp[0]), np.zeros((N, dof))
+            Jt = Jq = Jqd = Jqdd = np.zeros((N, dof, 3 * dof))
         ev = dict(v=v, conds=conds, x=samp[0], dx=dsamp[0], xdd=samp[2], dxdd=dsamp[2], tau=tau,
                   extremes=self._extremes(vf, dvu),
                   dtau=np.einsum("noi,niu->nou", Jt, din), q=q,

@@ -263,7 +263,8 @@ def forces(mech: Mechanism, motion, t, singular: dict | None = None) -> InverseD
 
 
 def series_force(tay: cr.Taylor, dt, bounded: bool) -> np.ndarray:
-    """tau = 2 q sigma / delta near t_s from the Taylor coefficients at t_s.
+    """tau = beta sigma / delta near t_s from the Taylor coefficients at t_s (the
+    3-(rR)PS: beta = 2 q).
 
     Parameters
     ----------
@@ -272,7 +273,7 @@ def series_force(tay: cr.Taylor, dt, bounded: bool) -> np.ndarray:
         t - t_s, s.
     bounded : bool
         The conditions hold (sigma_j = 0 for j < k, to their tolerance): then the terms
-        j < k are rounding and are dropped, and tau(t_s) = 2 q sigma_k / delta_k.
+        j < k are rounding and are dropped, and tau(t_s) = beta sigma_k / delta_k.
         Otherwise they are kept: tau grows like (t - t_s)^(j - k), inf at t_s.
 
     Returns
@@ -291,8 +292,8 @@ def series_force(tay: cr.Taylor, dt, bounded: bool) -> np.ndarray:
         Pn = P if not bounded else np.where(pw[None, :] < k, 0.0, P)
         den = P[:, k:] @ tay.delta[k:]
         num = Pn @ sig
-        q = (dt[:, None] ** pw[None, :]) @ tay.q
-        tau = 2 * q * num / den[:, None]
+        beta = (dt[:, None] ** pw[None, :]) @ tay.beta
+        tau = beta * num / den[:, None]
     if not bounded and k:
         tau[dt == 0] = np.inf
     return tau
@@ -324,7 +325,8 @@ def motion_along(mech, motion) -> Along:
         return cr.motion_taylor(mech, motion.segment(t0), t0, order=MAX_ORDER, radius=r).delta
 
     return Along(motion.t_start, motion.t_end, lambda tt: motion(np.atleast_1d(tt))[0], delta,
-                 slope, taylor, lambda t0: cr.taylor_radius(motion.segment(t0), t0))
+                 slope, taylor, lambda t0: cr.taylor_radius(motion.segment(t0), t0,
+                                                   cr.taylor_scale(mech)))
 
 
 @shared

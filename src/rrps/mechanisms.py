@@ -1,0 +1,205 @@
+"""Built-in mechanisms beside the 3-(rR)PS, described through :mod:`rrps.generic`.
+
+* :func:`five_bar`: the planar five-bar (2 DOF; the two base revolutes actuated). Default
+  dimensions: the teaching-lab twin of the DexTAR prototype as issue 14 gives them, links
+  l = 0.09 m (proximal and distal) and base half-distance d = 0.118 m; its masses are
+  rrps' assumption (aluminium links of 0.05 kg), stated in ``describe()``. It moves in a
+  horizontal plane (gravity along -z does no work).
+* :func:`three_rpr`: the planar 3-RPR (3 DOF; the three prismatic legs actuated).
+
+Each returns a :class:`rrps.generic.GenericModel`; :data:`BUILTIN` names them for the
+command line's ``--mechanism``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from rrps.generic import Body, Description, GenericModel, Loop, angle, planar_rotation
+
+__all__ = ["BUILTIN", "five_bar", "five_bar_locus", "three_rpr"]
+
+
+def _rod(mass: float, length: float, radius: float = 0.005) -> tuple:
+    """Principal inertias (axial along x, then y, z) of a solid rod, kg m^2."""
+    perp = mass * (3 * radius ** 2 + length ** 2) / 12
+    return (mass * radius ** 2 / 2, perp, perp)
+
+
+def five_bar(l1: float = 0.09, l2: float = 0.09, d: float = 0.118, m1: float = 0.05,
+             m2: float = 0.05, m_ee: float = 0.02, modes: tuple = (1, -1)) -> GenericModel:
+    """The planar five-bar: bases B_1,2 = (-+d, 0), proximal links l1 to the elbows C_i,
+    distal links l2 to the end effector P = x = (x, y), m.
+
+    Parameters
+    ----------
+    l1, l2, d : float
+        m.
+    m1, m2 : float
+        Proximal and distal link masses, kg (uniform rods).
+    m_ee : float
+        A point-like end-effector mass at P, carried by distal link 1, kg.
+    modes : (int, int)
+        The working mode of each leg: +1 puts the elbow counter-clockwise of B_i -> P.
+        The default (+1, -1) has both elbows outward of P on the symmetry axis, where the
+        mechanism crosses its Type-2 singularity (distal links aligned) at
+        y = sqrt(l1^2 - (d - l2)^2) (:func:`five_bar_locus`).
+
+    Returns
+    -------
+    GenericModel
+        x = (x, y) m; q = (theta_1, theta_2) rad, the proximal links' angles from +x.
+    """
+    import jax.numpy as jnp
+
+    base = [(-d, 0.0), (d, 0.0)]
+
+    def elbows(x, q):
+        return [(bx + l1 * jnp.cos(q[i]), by + l1 * jnp.sin(q[i])) for i, (bx, by) in
+                enumerate(base)]
+
+    def closure(x, q):
+        return jnp.stack([(x[0] - cx) ** 2 + (x[1] - cy) ** 2 - l2 ** 2
+                          for cx, cy in elbows(x, q)])
+
+    def inverse(x):
+        out = []
+        for (bx, by), s in zip(base, modes):
+            dx, dy = x[0] - bx, x[1] - by
+            r2 = dx * dx + dy * dy
+            u = (l1 * l1 + r2 - l2 * l2) / (2 * l1 * jnp.sqrt(r2))
+            out.append(angle(dx, dy) + s * angle(u, jnp.sqrt(1 - u * u)))
+        return jnp.stack(out)
+
+    def poses(x, q):
+        out = []
+        for i, (bx, by) in enumerate(base):
+            out.append((jnp.stack([bx + 0 * x[0], by + 0 * x[0], 0 * x[0]]),
+                        planar_rotation(jnp.cos(q[i]), jnp.sin(q[i]))))
+        for cx, cy in elbows(x, q):
+            out.append((jnp.stack([cx, cy, 0 * x[0]]),
+                        planar_rotation((x[0] - cx) / l2, (x[1] - cy) / l2)))
+        return out
+
+    I_ee = 0.4 * m_ee * 0.01 ** 2
+    prox = [Body(f"proximal{i + 1}", m1, _rod(m1, l1), (l1 / 2, 0, 0), "world", "hinge",
+                 actuated=i) for i in range(2)]
+    com1 = (m2 * l2 / 2 + m_ee * l2) / (m2 + m_ee)
+    rod1 = _rod(m2, l2)
+    dist = [Body("distal1", m2 + m_ee, (rod1[0] + I_ee, rod1[1] + m2 * (l2 / 2 - com1) ** 2
+                                        + m_ee * (l2 - com1) ** 2 + I_ee,
+                                        rod1[2] + m2 * (l2 / 2 - com1) ** 2
+                                        + m_ee * (l2 - com1) ** 2 + I_ee),
+                 (com1, 0, 0), "proximal1", "hinge"),
+            Body("distal2", m2, _rod(m2, l2), (l2 / 2, 0, 0), "proximal2", "hinge")]
+    y_s = five_bar_locus(l1, l2, d)
+    return GenericModel(Description(
+        name="five-bar", x_names=("x", "y"), x_units=("m", "m"),
+        q_names=("theta_1", "theta_2"), q_units=("rad", "rad"), closure=closure,
+        inverse=inverse, poses=poses, bodies=tuple(prox + dist),
+        loops=(Loop("distal1", (l2, 0, 0), "distal2", (l2, 0, 0)),),
+        stroke=(-math.pi / 2, 3 * math.pi / 2),
+        reference=(0.0, 0.8 * y_s if y_s == y_s else 0.1), output_body="distal1",
+        length_scale=l1, taylor_scale=l1,
+        params={"l1_m": l1, "l2_m": l2, "d_m": d, "m1_kg": m1, "m2_kg": m2, "m_ee_kg": m_ee,
+                "modes": list(modes),
+                "source": "l = 0.09 m, d = 0.118 m: the DexTAR teaching twin (issue 14); "
+                          "masses assumed by rrps"}))
+
+
+def five_bar_locus(l1: float = 0.09, l2: float = 0.09, d: float = 0.118) -> float:
+    """y of the five-bar's Type-2 singularity on its symmetry axis x = 0, m: the distal links
+    aligned along y = const, the elbows at (-+l2, y), so (d - l2)^2 + y^2 = l1^2.
+
+    Parameters
+    ----------
+    l1, l2, d : float
+        m.
+
+    Returns
+    -------
+    float
+        m (NaN if the links are too short to align there).
+    """
+    h = l1 * l1 - (d - l2) ** 2
+    return math.sqrt(h) if h >= 0 else float("nan")
+
+
+def three_rpr(ra: float = 0.5, rb: float = 0.2, m_p: float = 1.0, m_lower: float = 0.3,
+              m_upper: float = 0.2, l_lower: float = 0.25, l_upper: float = 0.25,
+              stroke: tuple = (0.1, 0.9)) -> GenericModel:
+    """The planar 3-RPR: base joints A_i on a circle of radius ``ra`` at 90 + 120 i degrees,
+    platform joints b_i at radius ``rb`` at the same angles in the platform frame; each leg
+    a passive revolute at A_i, an actuated prismatic, a passive revolute at the platform.
+
+    Parameters
+    ----------
+    ra, rb : float
+        m.
+    m_p : float
+        Platform mass, kg (a disc of radius rb).
+    m_lower, m_upper : float
+        The two parts of each leg, kg (rods): the cylinder hinged at A_i and the rod that
+        slides in it and ends at the platform joint.
+    l_lower, l_upper : float
+        Their lengths, m.
+    stroke : (float, float)
+        Leg length range, m.
+
+    Returns
+    -------
+    GenericModel
+        x = (x, y, phi) (m, m, rad), the platform's centre and rotation; q the leg lengths,
+        m. At x = 0 the three legs are radial and meet at the centre: a Type-2 singularity
+        (the platform can turn about it), crossed by a rotation through phi = 0.
+    """
+    import jax.numpy as jnp
+
+    ang = [math.pi / 2 + 2 * math.pi * i / 3 for i in range(3)]
+    A = [(ra * math.cos(a), ra * math.sin(a)) for a in ang]
+    b = [(rb * math.cos(a), rb * math.sin(a)) for a in ang]
+
+    def tips(x):
+        c, s = jnp.cos(x[2]), jnp.sin(x[2])
+        return [(x[0] + c * bx - s * by, x[1] + s * bx + c * by) for bx, by in b]
+
+    def closure(x, q):
+        return jnp.stack([(px - ax) ** 2 + (py - ay) ** 2 - q[i] ** 2
+                          for i, ((px, py), (ax, ay)) in enumerate(zip(tips(x), A))])
+
+    def inverse(x):
+        return jnp.stack([jnp.sqrt((px - ax) ** 2 + (py - ay) ** 2)
+                          for (px, py), (ax, ay) in zip(tips(x), A)])
+
+    def poses(x, q):
+        z = 0 * x[0]
+        legs, ups = [], []
+        for i, ((px, py), (ax, ay)) in enumerate(zip(tips(x), A)):
+            R = planar_rotation((px - ax) / q[i], (py - ay) / q[i])
+            legs.append((jnp.stack([ax + z, ay + z, z]), R))
+            ups.append((jnp.stack([px, py, z]), R))
+        plat = (jnp.stack([x[0], x[1], z]), planar_rotation(jnp.cos(x[2]), jnp.sin(x[2])))
+        return legs + ups + [plat]
+
+    disc = (m_p * rb ** 2 / 4, m_p * rb ** 2 / 4, m_p * rb ** 2 / 2)
+    bodies = ([Body(f"cylinder{i + 1}", m_lower, _rod(m_lower, l_lower, 0.01),
+                    (l_lower / 2, 0, 0), "world", "hinge") for i in range(3)]
+              + [Body(f"rod{i + 1}", m_upper, _rod(m_upper, l_upper), (-l_upper / 2, 0, 0),
+                      f"cylinder{i + 1}", "slide", (1.0, 0.0, 0.0), actuated=i)
+                 for i in range(3)]
+              + [Body("platform", m_p, disc, (0, 0, 0), "world", "free")])
+    loops = tuple(Loop("platform", (bx, by, 0.0), f"rod{i + 1}", (0.0, 0.0, 0.0))
+                  for i, (bx, by) in enumerate(b))
+    return GenericModel(Description(
+        name="3-RPR", x_names=("x", "y", "phi"), x_units=("m", "m", "rad"),
+        q_names=("q_1", "q_2", "q_3"), q_units=("m", "m", "m"), closure=closure,
+        inverse=inverse, poses=poses, bodies=tuple(bodies), loops=loops, stroke=stroke,
+        reference=(0.02, -0.01, 0.3), output_body="platform", length_scale=rb,
+        taylor_scale=rb,
+        params={"ra_m": ra, "rb_m": rb, "m_p_kg": m_p, "m_lower_kg": m_lower,
+                "m_upper_kg": m_upper, "l_lower_m": l_lower, "l_upper_m": l_upper,
+                "stroke_m": list(stroke), "source": "rrps' example dimensions"}))
+
+
+#: the built-in mechanisms of ``--mechanism`` (the 3-(rR)PS is rrps.builtin's)
+BUILTIN = {"five-bar": five_bar, "3-rpr": three_rpr}

@@ -1,0 +1,134 @@
+"""Issue 14: mechanisms described through rrps.generic run the same pipeline. The five-bar
+(rrps.mechanisms.five_bar) is checked against its closed forms, against an energy balance,
+planned through its Type-2 singularity, and checked in MuJoCo through the same
+rrps.verify functions as the 3-(rR)PS (issue 11's simulation seam)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from rrps.errors import InputError
+from rrps.generic import Body, GenericModel
+from rrps.mechanisms import five_bar, five_bar_locus, three_rpr
+from rrps.planning import PlanStatus, path_knots, plan
+from rrps.protocol import MechanismModel, SimulationBinding, is_physical
+
+FB = five_bar()
+Y_S = five_bar_locus()
+
+
+def _elbows(x, q, l1=0.09, d=0.118):
+    return [np.stack([bx + l1 * np.cos(q[:, i]), l1 * np.sin(q[:, i])], 1)
+            for i, bx in enumerate((-d, d))]
+
+
+def test_five_bar_is_a_model_with_a_binding():
+    assert isinstance(FB, MechanismModel) and isinstance(FB.mujoco(), SimulationBinding)
+    x = np.array([[0.01, 0.07], [-0.02, 0.1]])
+    q = FB.inverse_kinematics(x)
+    for C in _elbows(x, q):  # the distal links are l2 long: IK and closure agree
+        assert np.allclose(np.linalg.norm(x - C, axis=1), 0.09, rtol=0, atol=1e-14)
+
+
+def test_five_bar_singular_locus_matches_the_closed_form():
+    """det A = 0 exactly where the distal links align, (P - C_1) x (P - C_2) = 0 (to 1e-9),
+    at sampled points; the symmetric point y_s is physical, others are not singular."""
+    rng = np.random.default_rng(0)
+    x = np.column_stack([rng.uniform(-0.02, 0.02, 40), rng.uniform(0.05, 0.11, 40)])
+    q = FB.inverse_kinematics(x)
+    C1, C2 = _elbows(x, q)
+    u, v = x - C1, x - C2
+    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    assert np.allclose(FB.det_A(x), 4 * cross, rtol=1e-9, atol=1e-15)
+    assert abs(FB.det_A(np.array([0.0, Y_S]))) < 1e-15
+    assert np.all(is_physical(FB, np.array([[0.0, Y_S]])))
+    assert not np.any(is_physical(FB, x[np.abs(cross) > 1e-4]))
+
+
+def test_five_bar_energy_balance():
+    """The generic dynamics path against energy: x-dot . W_a = dE/dt, E the bodies'
+    kinetic energy (gravity does no work in the horizontal plane), by central differences
+    of E along a motion (independent of W_a's virtual-work formula)."""
+    t = np.linspace(0.0, 1.0, 9)[1:-1]
+    x0, a = np.array([0.0, 0.07]), np.array([0.02, 0.03])
+
+    def motion(t):
+        w = 2.0
+        return (x0 + a * np.sin(w * t)[:, None], a * w * np.cos(w * t)[:, None],
+                -a * w * w * np.sin(w * t)[:, None])
+
+    def energy(t):
+        x, xd, _ = motion(t)
+        Z = np.zeros_like(x)
+        # E = 1/2 x-dot^T M x-dot with M from W_a's dependence on x-ddot (W_a is linear in
+        # it): M e_j = W_a(x, 0, e_j) - W_a(x, 0, 0)
+        W0 = FB.terms(x, Z, Z).Wa
+        M = np.stack([FB.terms(x, Z, Z + e).Wa - W0 for e in np.eye(2)], axis=2)
+        return 0.5 * np.einsum("ni,nij,nj->n", xd, M, xd)
+
+    h = 1e-5
+    dE = (energy(t + h) - energy(t - h)) / (2 * h)
+    x, xd, xdd = motion(t)
+    P = np.sum(FB.terms(x, xd, xdd).Wa * xd, axis=1)
+    assert np.allclose(P, dE, rtol=1e-6, atol=1e-9 * np.max(np.abs(P)))
+
+
+def _crossing_plan():
+    kn = path_knots((0.0, 0.0), [1], [[0.06, Y_S, 0.11]], [0.0, 1.0, 2.0])
+    return plan(FB, kn, (1,), family="polynomial")
+
+
+def test_five_bar_planned_crossing_is_bounded():
+    """The classic crossing: the end effector up the symmetry axis through y_s, where the
+    distal links align. The plan is bounded through t_s, and its peak is of the order of
+    the torque that accelerates the links at all. (The single-polynomial family: the
+    default spline family finds no bounded plan here yet, see issue 14's note.)"""
+    p = _crossing_plan()
+    assert p.status is PlanStatus.BOUNDED, p.notes
+    assert p.bounded and np.all(np.isfinite(p.tau_max))
+    assert p.crossings[0].kind == "physical" and abs(p.crossings[0].t - 1.0) < 1e-12
+    assert np.max(p.tau_max) < 0.05  # N m; the links weigh 0.05 kg at 0.09 m
+
+
+@pytest.mark.simulator
+def test_five_bar_in_mujoco():
+    """MuJoCo's inverse dynamics of the planned crossing agrees with the generic path to
+    0.01 N m (mean), and the open-loop forward run with rrps' torques crosses: it ends on
+    the planned branch past the singularity."""
+    from rrps.verify import mujoco_forward, mujoco_inverse
+
+    p = _crossing_plan()
+    t = np.linspace(0.0, 2.0, 41)
+    t = t[np.abs(t - 1.0) > 0.02]
+    x, xd, xdd = p.motion(t)
+    chk = mujoco_inverse(FB, x, xd, xdd)
+    assert np.all(chk.mae < 0.01) and chk.residual < 1e-9, chk.mae
+    assert np.max(chk.mae) < 1e-6, chk.mae  # the same rigid bodies: rounding and solref
+    fw = mujoco_forward(FB, p.motion, 2.0, tau_fn=p.forces_at)
+    assert fw.drift_q < 1e-6 and fw.drift_p < 1e-6, (fw.drift_q, fw.drift_p)
+    C1 = fw.p_sim[-1][:2]  # distal link 1's frame is at elbow 1; the run ends past y_s:
+    assert np.allclose(C1, _elbows(np.array([[0.0, 0.11]]),
+                                   FB.inverse_kinematics(np.array([[0.0, 0.11]])))[0][0],
+                       atol=1e-6)
+    # the check can fail: 20 % too much torque leaves the plan
+    bad = mujoco_forward(FB, p.motion, 2.0, tau_fn=lambda t: 1.2 * p.forces_at(t))
+    assert bad.drift_q > 1e-3, bad.drift_q
+
+
+def test_description_errors_name_the_field():
+    d = FB.desc
+    bad = Body("proximal1", 0.0, (1e-5, 1e-5, 1e-5), actuated=0)
+    with pytest.raises(InputError, match="mass = 0.0"):
+        GenericModel(dataclasses.replace(d, bodies=(bad,) + d.bodies[1:]))
+    with pytest.raises(InputError, match="stroke"):
+        GenericModel(dataclasses.replace(d, stroke=(1.0, 0.0)))
+    with pytest.raises(InputError, match="inverse and closure disagree"):
+        GenericModel(dataclasses.replace(d, inverse=lambda x: d.inverse(x) + 0.01))
+
+
+def test_three_rpr_singular_at_the_centre():
+    r = three_rpr()
+    assert abs(r.det_A(np.array([0.0, 0.0, 0.0]))) < 1e-15
+    assert np.all(is_physical(r, np.array([[0.0, 0.0, 0.0]])))
+    assert not np.any(is_physical(r, np.array([[0.0, 0.0, 0.3]])))
