@@ -4,13 +4,14 @@ planned through its Type-2 singularity, and checked in MuJoCo through the same
 rrps.verify functions as the 3-(rR)PS (issue 11's simulation seam)."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 from rrps.errors import InputError
 from rrps.generic import Body, GenericModel
-from rrps.mechanisms import five_bar, five_bar_locus, three_rpr
+from rrps.mechanisms import five_bar, five_bar_locus, three_rpr, three_rrps
 from rrps.planning import PlanStatus, path_knots, plan
 from rrps.protocol import MechanismModel, SimulationBinding, is_physical
 
@@ -132,3 +133,83 @@ def test_three_rpr_singular_at_the_centre():
     assert abs(r.det_A(np.array([0.0, 0.0, 0.0]))) < 1e-15
     assert np.all(is_physical(r, np.array([[0.0, 0.0, 0.0]])))
     assert not np.any(is_physical(r, np.array([[0.0, 0.0, 0.3]])))
+
+
+@pytest.mark.parametrize("name", ["I", "II", "III"])
+def test_generic_three_rrps_matches_the_hand_written_kernels(name):
+    """Issue 14: the 3-(rR)PS through the generic path reproduces the compiled kernel's tau
+    to 1e-10 relative on random motions, and its det A (so its singular points)."""
+    from rrps.builtin import as_model
+    from rrps.model import Configuration, Mechanism
+
+    mech = Mechanism(config=Configuration.named(name))
+    gen, ref = three_rrps(mech), as_model(mech)
+    rng = np.random.default_rng(5)
+    x = np.asarray(ref.mujoco().default_reference()) + rng.uniform(-0.15, 0.15, (30, 3)) * (
+        [1, 1, 0.1] if name == "III" else 1)
+    xd, xdd = rng.normal(size=(30, 3)), rng.normal(size=(30, 3))
+    a, b = gen.terms(x, xd, xdd), ref.terms(x, xd, xdd)
+    for f in ("Wa", "delta", "q", "qd", "qdd"):
+        va, vb = getattr(a, f), getattr(b, f)
+        assert np.allclose(va, vb, rtol=1e-10, atol=1e-10 * np.max(np.abs(vb))), f
+    ta, tb = gen.inverse_dynamics(x, xd, xdd).tau, ref.inverse_dynamics(x, xd, xdd).tau
+    ok = np.abs(b.delta) > 1e-6
+    assert np.allclose(ta[ok], tb[ok], rtol=1e-10, atol=1e-10 * np.max(np.abs(tb[ok])))
+
+
+@pytest.mark.parametrize("name, path", [
+    ("I", (1, -1.4, 1.4, (0.3, 0.0, 0.2))),
+    ("II", (1, -1.4, 1.4, (0.3, 0.0, 0.2))),
+    ("III", (1, 0.8, 1.3, (0.0, 0.0, 3 * math.sqrt(13) / 32)))])
+def test_generic_three_rrps_singular_points(name, path):
+    """The zeros of det A along a path that the one scanner finds on the generic path agree
+    with the hand-written path's to 1e-9 rad, in every configuration; in III that is the
+    physical singularity theta = pi/3 at z = 3 sqrt(13)/32 (paper Section 5.3)."""
+    from rrps.model import Configuration, Mechanism
+    from rrps.singularity import LinePath, find_singularities, line_along, scan_zeros
+
+    mech = Mechanism(config=Configuration.named(name))
+    path = LinePath(*path)
+    a = [v for v, _ in scan_zeros(line_along(three_rrps(mech), path), 4001)]
+    b = [p.value for p in find_singularities(mech, path)]
+    assert len(a) == len(b) >= 1 and np.allclose(a, b, rtol=0, atol=1e-9), (a, b)
+    if name == "III":
+        assert abs(a[0] - math.pi / 3) < 1e-9
+
+
+@pytest.mark.simulator
+def test_three_rpr_crossing_in_mujoco():
+    """Issue 14: the 3-RPR's Type-2 singularity at the centre (the legs meet at x = 0) is
+    found by the scanner, crossed by a rotation with bounded forces, and MuJoCo agrees:
+    inverse forces to 1e-6 N, and the open-loop run follows the plan through phi = 0."""
+    from rrps.singularity import LinePath, line_along, scan_zeros
+    from rrps.verify import mujoco_forward, mujoco_inverse
+
+    r = three_rpr()
+    found = scan_zeros(line_along(r, LinePath(2, -0.3, 0.3, (0.0, 0.0, 0.0))), 801)
+    assert len(found) == 1 and abs(found[0][0]) < 1e-9
+    kn = path_knots((0.0, 0.0, 0.0), [2], [[-0.3, 0.0, 0.3]], [0.0, 1.0, 2.0])
+    p = plan(r, kn, (2,), family="polynomial")
+    assert p.status is PlanStatus.BOUNDED and np.max(p.tau_max) < 1.0, p.tau_max  # N
+    t = np.linspace(0.0, 2.0, 41)
+    t = t[np.abs(t - 1.0) > 0.02]
+    chk = mujoco_inverse(r, *p.motion(t))
+    assert np.max(chk.mae) < 1e-6, chk.mae
+    fw = mujoco_forward(r, p.motion, 2.0, tau_fn=p.forces_at)
+    assert fw.drift_q < 1e-6 and fw.drift_R < 1e-5, (fw.drift_q, fw.drift_R)
+
+
+def test_forward_kinematics_finds_the_assembly_modes():
+    """Five-bar: the two assembly modes of given motor angles (the two intersections of the
+    distal links' circles, the closed form), one of them the pose q came from."""
+    x = np.array([0.01, 0.07])
+    q = FB.inverse_kinematics(x)
+    sols = FB.forward_kinematics(q)
+    C1, C2 = _elbows(x[None], q[None])
+    c1, c2 = C1[0], C2[0]
+    mid, d = (c1 + c2) / 2, np.linalg.norm(c2 - c1)
+    h = math.sqrt(0.09 ** 2 - (d / 2) ** 2)
+    perp = np.array([-(c2 - c1)[1], (c2 - c1)[0]]) / d
+    want = sorted([tuple(mid + h * perp), tuple(mid - h * perp)])
+    assert len(sols) == 2 and np.allclose(sols, want, atol=1e-12)
+    assert np.min(np.max(np.abs(sols - x), axis=1)) < 1e-12

@@ -31,9 +31,24 @@ VERIFY_MAX_S = 60.0      # longest motion 'rrps verify' simulates, s
 SYMBOLIC_MAX_S = 30      # longest 'rrps jacobian --symbolic' may run, s
 
 
-def _mechanism(config: str, alpha, beta, chart: str, params) -> Mechanism:
+#: --mechanism values: the 3-(rR)PS and rrps.mechanisms.BUILTIN
+MECHANISMS = ("rrps", "five-bar", "3-rpr")
+
+
+def _mechanism(config: str, alpha, beta, chart: str, params, mechanism: str = "rrps"):
+    """The 3-(rR)PS (a Mechanism) or a built-in GenericModel (``--mechanism``)."""
     from rrps.io import load_params
 
+    if mechanism != "rrps":
+        from rrps.mechanisms import BUILTIN
+
+        given = [n for n, v, d in (("config", config, "I"), ("alpha", alpha, None),
+                                   ("beta", beta, None), ("chart", chart, "native"),
+                                   ("params", params, None)) if v != d]
+        if given:
+            raise BadValue(given[0], locals()[given[0]], "the 3-(rR)PS's option: leave it "
+                           f"out with --mechanism {mechanism}")
+        return BUILTIN[mechanism]()
     p = load_params(params) if params is not None else Params()
     cfg = Configuration.named(
         config,
@@ -44,16 +59,50 @@ def _mechanism(config: str, alpha, beta, chart: str, params) -> Mechanism:
     return Mechanism(p, cfg)
 
 
-def _unit_factor(mech: Mechanism, idx: int) -> float:
+def _names(mech) -> tuple[str, ...]:
+    """The output coordinates' names (a Mechanism's configuration, or any model's)."""
+    from rrps.builtin import as_model
+
+    return tuple(as_model(mech).coordinate_names)
+
+
+def _is_length(mech, idx: int) -> bool:
+    """Whether coordinate ``idx`` is a length (m at the CLI), not an angle (deg)."""
+    from rrps.builtin import as_model
+
+    return as_model(mech).coordinate_units[idx] == "m"
+
+
+def _force_unit(mech) -> str:
+    """N for legs, N m for revolute actuators (a described mechanism's q in rad)."""
+    if isinstance(mech, Mechanism):
+        return "N"
+    return "N m" if all(u == "rad" for u in mech.desc.q_units) else "N"
+
+
+def _q_unit(mech) -> str:
+    """m for legs, rad for revolute actuators."""
+    return "rad" if _force_unit(mech) == "N m" else "m"
+
+
+def _label(mech) -> str:
+    """The mechanism and configuration, for output."""
+    from rrps.builtin import as_model
+
+    return mech.config.label() if isinstance(mech, Mechanism) else \
+        as_model(mech).describe()["mechanism"]
+
+
+def _unit_factor(mech, idx: int) -> float:
     """SI value = CLI value * factor."""
-    return 1.0 if mech.config.coordinate_names[idx] == "z" else math.pi / 180.0
+    return 1.0 if _is_length(mech, idx) else math.pi / 180.0
 
 
-def _coord_index(mech: Mechanism, name: str, field: str) -> int:
-    names = mech.config.coordinate_names
+def _coord_index(mech, name: str, field: str) -> int:
+    names = _names(mech)
     key = name.strip().lower()
     if key not in names:
-        raise BadValue(field, name, f"one of {', '.join(names)} in {mech.config.label()}")
+        raise BadValue(field, name, f"one of {', '.join(names)} in {_label(mech)}")
     return names.index(key)
 
 
@@ -70,19 +119,21 @@ def _number(text: str, field: str, limit: float | None = None, unit: str = "") -
     return v
 
 
-def _coord(mech: Mechanism, idx: int, text: str, field: str) -> float:
-    """A coordinate value in CLI units (deg; m for z) -> SI, within its range."""
-    if mech.config.coordinate_names[idx] == "z":
+def _coord(mech, idx: int, text: str, field: str) -> float:
+    """A coordinate value in CLI units (deg; m for lengths) -> SI, within its range."""
+    if _is_length(mech, idx):
         return _number(text, field, Z_MAX_M, "m")
     return _number(text, field, ANGLE_MAX_DEG, "deg") * math.pi / 180.0
 
 
-def _parse_x(mech: Mechanism, text: str) -> np.ndarray:
+def _parse_x(mech, text: str) -> np.ndarray:
     parts = [t for t in text.split(",")]
-    names = mech.config.coordinate_names
-    units = ", ".join(f"{n} ({'m' if n == 'z' else 'deg'})" for n in names)
-    if len(parts) != 3 or any(not t.strip() for t in parts):
-        raise BadValue("x", text, f"three comma-separated numbers, {units}")
+    names = _names(mech)
+    units = ", ".join(f"{n} ({'m' if _is_length(mech, i) else 'deg'})"
+                      for i, n in enumerate(names))
+    if len(parts) != len(names) or any(not t.strip() for t in parts):
+        count = {1: "one", 2: "two", 3: "three"}.get(len(names), str(len(names)))
+        raise BadValue("x", text, f"{count} comma-separated numbers, {units}")
     return np.array([_coord(mech, i, t, "x") for i, t in enumerate(parts)])
 
 
@@ -115,18 +166,18 @@ def _parse_vary(mech: Mechanism, text: str, need_range: bool = True):
     return i, lo_v, hi_v
 
 
-def _fixed_tuple(mech: Mechanism, fixed: dict[int, float], vary: int) -> tuple:
-    names = mech.config.coordinate_names
+def _fixed_tuple(mech, fixed: dict[int, float], vary: int) -> tuple:
+    names = _names(mech)
     if vary in fixed:
         raise BadValue(f"fix {names[vary]}", _to_cli(mech, vary, fixed[vary]),
                        "not the coordinate that --vary moves")
     vals = []
-    for j in range(3):
+    for j in range(len(names)):
         if j in fixed:
             vals.append(float(fixed[j]))
         elif j == vary:
             vals.append(0.0)
-        elif names[j] == "z":
+        elif isinstance(mech, Mechanism) and names[j] == "z":
             raise InputError("fix z is out of range: Configuration III needs z=<metres>, "
                              "e.g. --fix phi=0,z=0.33802")
         else:
@@ -167,6 +218,11 @@ def _mech_options(f):
                           "beta = 54.7356 deg; Config III, where they coincide)."),
         click.option("--params", type=click.Path(dir_okay=False), default=None,
                      help="TOML file of mechanism parameters (SI units); Table 1 by default."),
+        click.option("--mechanism", type=click.Choice(MECHANISMS), default="rrps",
+                     show_default=True,
+                     help="The 3-(rR)PS (rrps; the options above apply to it), the planar "
+                          "five-bar (x, y in m; motors theta_1, theta_2) or the planar 3-RPR "
+                          "(x, y in m, phi in deg; legs q_1..q_3)."),
     ]
     for o in reversed(opts):
         f = o(f)
@@ -196,11 +252,13 @@ def main() -> None:
 @click.option("--x", "x_text", required=True,
               help="phi,theta,psi in deg (Configs I, II) or phi,theta,z in deg,deg,m (III).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def pose(config, alpha, beta, chart, params, x_text, as_json):
+def pose(config, alpha, beta, chart, params, mechanism, x_text, as_json):
     from rrps.singularity import analyse_pose
 
-    mech = _mechanism(config, alpha, beta, chart, params)
+    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     x = _parse_x(mech, x_text)
+    if not isinstance(mech, Mechanism):
+        return _pose_model(mech, x, x_text, as_json)
     an = analyse_pose(mech, x, what=f"x = {x_text!r} is unreachable")
     P, q, A, B, rank, kind, info = an.pose, an.q, an.A, an.B, an.rank_A, an.kind, an.point
     out = {
@@ -229,14 +287,58 @@ def pose(config, alpha, beta, chart, params, x_text, as_json):
         f"p = {np.array2string(P.p, precision=6)} m",
         "R =\n" + np.array2string(P.R, precision=6),
         f"q = {np.array2string(q, precision=6)} m",
-        "A = dg/dx =\n" + np.array2string(A, precision=6),
-        "B = dg/dq =\n" + np.array2string(B, precision=6),
-        f"det A = {out['det_A']:.6e}, rank A = {rank}, kind = {kind}",
-        f"sigma_min/sigma_max of the chart-free J = {info.twist_measure:.3e} "
-        "(0 at a physical singularity)",
-    ] + ([f"null vector n = {np.round(info.null_vector, 6).tolist()} (SI units of x)"]
-         if kind != "regular" else []))
+    ] + _jacobian_lines(A, B, out["det_A"], rank, kind, info.twist_measure,
+                        info.null_vector))
     _emit(out, as_json, text)
+
+
+def _jacobian_lines(A, B, det: float, rank: int, kind: str, measure: float, null) -> list:
+    """The lines of ``rrps pose`` from A on: A, B, det A, rank, kind, the chart-free
+    measure and (off regular poses) the null vector."""
+    return [
+        "A = dg/dx =\n" + np.array2string(np.asarray(A), precision=6),
+        "B = dg/dq =\n" + np.array2string(np.asarray(B), precision=6),
+        f"det A = {det:.6e}, rank A = {rank}, kind = {kind}",
+        f"sigma_min/sigma_max of the chart-free J = {measure:.3e} "
+        "(0 at a physical singularity)",
+    ] + ([f"null vector n = {np.round(null, 6).tolist()} (SI units of x)"]
+         if kind != "regular" else [])
+
+
+def _pose_model(model, x, x_text, as_json) -> None:
+    """``rrps pose`` for a described mechanism: q, A, B, det A and the kind."""
+    from rrps.crossing import null_vector
+    from rrps.protocol import is_physical, physical_measure
+
+    q = model.check_stroke(x[None], f"x = {x_text!r} is unreachable")[0]
+    A = model.jacobian_A(x[None])[0]
+    B = -np.diag(model.force_factor(x[None], q[None])[0])
+    det = float(model.det_A(x[None])[0])
+    rank = int(np.linalg.matrix_rank(A, tol=1e-7 * np.max(np.abs(A))))
+    kind = "regular" if rank == len(x) else (
+        "physical" if bool(is_physical(model, x[None])[0]) else "chart")
+    names, qn = _names(model), model.desc.q_names
+    out = {"mechanism": _label(model), "coordinates": list(names),
+           "x": [_to_cli(model, i, v) for i, v in enumerate(x)], "q": q.tolist(),
+           "q_names": list(qn), "q_units": list(model.desc.q_units), "A": A.tolist(),
+           "B": B.tolist(), "det_A": det, "rank_A": rank, "kind": kind,
+           "twist_measure": float(physical_measure(model, x[None])[0])}
+    if kind != "regular":
+        out["null_vector"] = null_vector(model, x).tolist()
+    units = ", ".join("m" if _is_length(model, i) else "deg" for i in range(len(x)))
+    text = "\n".join([
+        f"{_label(model)}",
+        f"x = {out['x']}  ({', '.join(names)}; {units})",
+        "q = " + ", ".join(f"{n} {v:.6g} {u}" for n, v, u in zip(qn, q, model.desc.q_units)),
+    ] + _jacobian_lines(A, B, det, rank, kind, out["twist_measure"], out.get("null_vector")))
+    _emit(out, as_json, text)
+
+
+def _only_rrps(mech, command: str) -> None:
+    """Refuse a command that is the 3-(rR)PS's alone for another mechanism."""
+    if not isinstance(mech, Mechanism):
+        raise BadValue("mechanism", _label(mech), f"rrps: '{command}' draws or derives the "
+                       "3-(rR)PS only")
 
 
 # --------------------------------------------------------------------------- view
@@ -249,7 +351,7 @@ def pose(config, alpha, beta, chart, params, x_text, as_json):
               help="phi,theta,psi in deg (Configs I, II) or phi,theta,z in deg,deg,m (III).")
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False),
               help="The figure, ending in .png (an .svg is written beside it).")
-def view(config, alpha, beta, chart, params, x_text, out_file):
+def view(config, alpha, beta, chart, params, mechanism, x_text, out_file):
     from rrps.io import check_output
     from rrps.plotting import plot_mechanism, save_figure
     from rrps.singularity import analyse_pose
@@ -257,7 +359,8 @@ def view(config, alpha, beta, chart, params, x_text, out_file):
     target = check_output(out_file)
     if target.suffix.lower() != ".png":
         raise BadValue("out", out_file, "a file name ending in .png")
-    mech = _mechanism(config, alpha, beta, chart, params)
+    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
+    _only_rrps(mech, "view")
     x = _parse_x(mech, x_text)
     an = analyse_pose(mech, x, what=f"x = {x_text!r} is unreachable")
     files = save_figure(plot_mechanism(mech, an), target.with_suffix(""))
@@ -288,12 +391,14 @@ def _point_json(mech, p, vary):
 @click.option("--samples", default=4001, show_default=True, type=click.IntRange(11, 10**6),
               help="Grid points for the sign scan before refinement.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def singularities(config, alpha, beta, chart, params, vary, fix, samples, as_json):
+def singularities(config, alpha, beta, chart, params, mechanism, vary, fix, samples, as_json):
     from rrps.singularity import find_singularities
 
-    mech = _mechanism(config, alpha, beta, chart, params)
+    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     path = _path(mech, vary, fix)
     i = path.index
+    if not isinstance(mech, Mechanism):
+        return _singularities_model(mech, path, samples, as_json)
     pts = find_singularities(mech, path, samples=samples)
     name = mech.config.coordinate_names[i]
     unit = "m" if name == "z" else "deg"
@@ -306,6 +411,31 @@ def singularities(config, alpha, beta, chart, params, vary, fix, samples, as_jso
                      f", null vector {np.round(p['null_vector'], 6).tolist()}"
                      + (" (chart also degenerate)" if p["chart_degenerate"] and
                         p["kind"] == "physical" else ""))
+    _emit(out, as_json, "\n".join(lines))
+
+
+def _singularities_model(model, path, samples: int, as_json: bool) -> None:
+    """``rrps singularities`` for a described mechanism: the one scanner, the kind from the
+    chart-free Jacobian, the null vector of A."""
+    from rrps.crossing import null_vector
+    from rrps.protocol import is_physical, physical_measure
+    from rrps.singularity import line_along, scan_zeros
+
+    i = path.index
+    name, unit = _names(model)[i], "m" if _is_length(model, i) else "deg"
+    pts = []
+    for v, k in scan_zeros(line_along(model, path), samples):
+        x = path.x(np.array([v]))[0]
+        model.check_stroke(x[None], f"singular point {name} = {_to_cli(model, i, v):g} {unit} "
+                           "is unreachable (narrow --vary or change --fix)")
+        pts.append({"value": _to_cli(model, i, v), "order": int(k),
+                    "kind": "physical" if bool(is_physical(model, x[None])[0]) else "chart",
+                    "null_vector": null_vector(model, x).tolist(),
+                    "twist_measure": float(physical_measure(model, x[None])[0])})
+    out = {"mechanism": _label(model), "vary": name, "unit": unit, "points": pts}
+    lines = [f"{_label(model)}: {len(pts)} singular point(s)"] + [
+        f"  {name} = {p['value']:.6f} {unit}: order {p['order']}, {p['kind']}, null vector "
+        f"{np.round(p['null_vector'], 6).tolist()}" for p in pts]
     _emit(out, as_json, "\n".join(lines))
 
 
@@ -330,12 +460,23 @@ def _reachable_points(mech, pts, i, name, unit) -> None:
 @click.option("--against", default=None, help="Second axis of the slice (default psi; z in III).")
 @click.option("--resolution", default=241, show_default=True, type=click.IntRange(21, 2001))
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
-def map_cmd(config, alpha, beta, chart, params, vary, fix, against, resolution, out_dir):
+def map_cmd(config, alpha, beta, chart, params, mechanism, vary, fix, against, resolution, out_dir):
     from rrps.io import check_output
     from rrps.report import write_maps
 
     check_output(out_dir, folder=True)
-    mech = _mechanism(config, alpha, beta, chart, params)
+    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
+    if not isinstance(mech, Mechanism):
+        from rrps.report import write_model_map
+
+        if vary is None:
+            raise BadValue("vary", None, f"name=lo:hi for {_label(mech)}, e.g. "
+                           f"{_names(mech)[0]}=-0.05:0.05")
+        path = _path(mech, vary, fix)
+        other = None if against is None else _coord_index(mech, against, "against")
+        for f in write_model_map(mech, path, Path(out_dir), other, resolution=resolution):
+            click.echo(str(f))
+        return
     if vary is None:
         vary = "theta=30:90" if mech.config.name == "III" else "theta=-90:90"
         if fix is None and mech.config.name == "III":
@@ -400,12 +541,14 @@ def _time_bound(seconds: float, what: str):
               help="Rows and columns: rrps' (legs 1-3, x in order) or the paper's (paper leg "
                    "j = our leg j + 1; Config I's columns theta, phi, psi as in Eq. 23), so "
                    "Eqs. 23 and 34 compare entry by entry.")
-def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, scale, order):
+def jacobian(config, alpha, beta, chart, params, mechanism, vary, fix, symbolic, latex, scale,
+             order):
     import sympy as sp
 
     from rrps.symbolic import describe_fixed, exact, jacobians_along_path
 
-    mech = _mechanism(config, alpha, beta, chart, params)
+    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
+    _only_rrps(mech, "jacobian")
     if not symbolic:
         raise InputError("symbolic = off is out of range: add --symbolic (numeric A at a "
                          "pose: rrps pose --x ...)")
@@ -453,16 +596,18 @@ def jacobian(config, alpha, beta, chart, params, vary, fix, symbolic, latex, sca
 
 
 # --------------------------------------------------------------------------- dynamics
-def _trajectory(mech: Mechanism, path: str):
-    from rrps import kinematics as kin
+def _trajectory(mech, path: str):
+    from rrps.builtin import as_model
     from rrps.io import load_trajectory
 
     from rrps.errors import SingularPose
-    from rrps.singularity import RANK_TOL, physical_measure
+    from rrps.protocol import physical_measure
+    from rrps.singularity import RANK_TOL
 
-    t, x, xd, xdd = load_trajectory(path)
-    kin.check_stroke(mech, x, "trajectory row {row}: the sample is outside the workspace")
-    phys = np.nonzero(~(physical_measure(mech, x) > RANK_TOL))[0]
+    model = as_model(mech)
+    t, x, xd, xdd = load_trajectory(path, len(model.coordinate_names))
+    model.check_stroke(x, "trajectory row {row}: the sample is outside the workspace")
+    phys = np.nonzero(~(physical_measure(model, x) > RANK_TOL))[0]
     if len(phys):
         raise SingularPose(f"trajectory row {int(phys[0]) + 1} (t = {t[phys[0]]:g} s)",
                            "physical", "the force there is a limit that samples of x, x-dot "
@@ -484,20 +629,21 @@ _trajectory_option = click.option(
 @_mech_options
 @_trajectory_option
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
-def dynamics(config, alpha, beta, chart, params, traj_file, out_file):
+def dynamics(config, alpha, beta, chart, params, mechanism, traj_file, out_file):
     from rrps.dynamics import inverse_dynamics
     from rrps.io import check_output, write_text
 
     check_output(out_file)
-    mech = _mechanism(config, alpha, beta, chart, params)
+    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     t, x, xd, xdd = _trajectory(mech, traj_file)
-    res = inverse_dynamics(mech, x, xd, xdd, t=t)
+    res = inverse_dynamics(mech, x, xd, xdd, t=t) if isinstance(mech, Mechanism) else \
+        mech.inverse_dynamics(x, xd, xdd, t=t)
     bad = np.nonzero(~np.all(np.isfinite(res.tau), axis=1))[0]
     if len(bad):  # not reached: _trajectory refuses physical singularities (kept as a guard)
         raise CheckFailed(f"trajectory row {int(bad[0]) + 1}: tau is not finite")
     write_text(out_file, res.to_csv())
     click.echo(f"{out_file}: {len(t)} samples, max |tau| = "
-               f"{np.round(np.max(np.abs(res.tau), axis=0), 4).tolist()} N")
+               f"{np.round(np.max(np.abs(res.tau), axis=0), 4).tolist()} {_force_unit(mech)}")
 
 
 @main.command(short_help="Check rrps' forces against MuJoCo.",
@@ -512,11 +658,12 @@ def dynamics(config, alpha, beta, chart, params, traj_file, out_file):
 @click.option("--out", "out_dir", default="rrps-verify", show_default=True,
               type=click.Path(file_okay=False), help="Folder for the figure and CSV.")
 @click.option("--tol-q", type=click.FloatRange(min=0, min_open=True, max=1.0), default=1e-3,
-              show_default=True, help="Forward check: largest leg drift, m.")
+              show_default=True, help="Forward check: largest leg drift, m (rad for "
+                                      "revolute actuators).")
 @click.option("--tol-r", "tol_r", type=click.FloatRange(min=0, min_open=True, max=math.pi),
               default=0.01, show_default=True, help="Forward check: largest rotation error, rad.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def verify(config, alpha, beta, chart, params, traj_file, out_dir, tol_q, tol_r, as_json):
+def verify(config, alpha, beta, chart, params, mechanism, traj_file, out_dir, tol_q, tol_r, as_json):
     from rrps.report import verify_report
 
     from rrps.io import check_output
@@ -525,7 +672,7 @@ def verify(config, alpha, beta, chart, params, traj_file, out_dir, tol_q, tol_r,
     for name, v, hi in (("tol-q", tol_q, "1 m"), ("tol-r", tol_r, "pi rad")):
         if not math.isfinite(v):
             raise BadValue(name, v, f"a number in (0, {hi}]")
-    mech = _mechanism(config, alpha, beta, chart, params)
+    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     t, x, xd, xdd = _trajectory(mech, traj_file)
     if t[-1] - t[0] > VERIFY_MAX_S:
         raise BadValue("trajectory duration", float(t[-1] - t[0]),
@@ -541,21 +688,23 @@ def verify(config, alpha, beta, chart, params, traj_file, out_dir, tol_q, tol_r,
     rate = fw["open_loop_growth_rate_1_s"]
     rate = float("nan") if rate is None else rate  # None: every sample checked is singular
     text = "\n".join([
-        f"{mech.config.label()}: {len(t)} samples",
-        f"inverse: mean |tau_rrps - tau_mujoco| per leg = "
-        f"{[f'{v:.3e}' for v in out['inverse']['mae_N']]} N, max = "
-        f"{[f'{v:.3e}' for v in out['inverse']['max_N']]} N",
+        f"{_label(mech)}: {len(t)} samples",
+        f"inverse: mean |tau_rrps - tau_mujoco| per actuator = "
+        f"{[f'{v:.3e}' for v in out['inverse']['mae_N']]} {_force_unit(mech)}, max = "
+        f"{[f'{v:.3e}' for v in out['inverse']['max_N']]} {_force_unit(mech)}",
         f"forward ({out['forward']['integrator']}, dt = {out['forward']['timestep_s']:g} s, "
-        f"{out['forward']['duration_s']:g} s): drift q {out['forward']['drift_q_m']:.3e} m, "
-        f"p {out['forward']['drift_p_m']:.3e} m, R {out['forward']['drift_R_rad']:.3e} rad: "
-        f"{'pass' if fw['passed'] else 'FAIL'} (tolerances {tol_q:g} m, {tol_r:g} rad); "
+        f"{out['forward']['duration_s']:g} s): drift q {out['forward']['drift_q_m']:.3e} "
+        f"{_q_unit(mech)}, p {out['forward']['drift_p_m']:.3e} m, R "
+        f"{out['forward']['drift_R_rad']:.3e} rad: {'pass' if fw['passed'] else 'FAIL'} "
+        f"(tolerances {tol_q:g} {_q_unit(mech)}, {tol_r:g} rad); "
         f"open-loop growth rate up to {rate:.3g} 1/s",
         f"figures: {out['files'][0]}, {out['files'][2]}",
     ])
     _emit(out, as_json, text)
     if not fw["passed"]:
         raise CheckFailed(
-            f"forward check failed: drift q {fw['drift_q_m']:.3g} m (tolerance {tol_q:g} m), "
+            f"forward check failed: drift q {fw['drift_q_m']:.3g} {_q_unit(mech)} (tolerance "
+            f"{tol_q:g} {_q_unit(mech)}), "
             f"R {fw['drift_R_rad']:.3g} rad (tolerance {tol_r:g} rad)" + (
                 f"; the open-loop dynamics along this motion are unstable (errors grow like "
                 f"exp({rate:.3g} t), physics, see the README): "
@@ -569,7 +718,7 @@ def verify(config, alpha, beta, chart, params, traj_file, out_dir, tol_q, tol_r,
 @click.option("--x", "x_text", default=None, help="Reference pose (CLI units); default "
                                                   "theta = 17.19 deg (III: z = 0.3 m).")
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
-def export_mjcf(config, alpha, beta, chart, params, x_text, out_file):
+def export_mjcf(config, alpha, beta, chart, params, mechanism, x_text, out_file):
     from rrps.io import write_text
     from rrps.verify import build_mjcf
 
@@ -578,7 +727,15 @@ def export_mjcf(config, alpha, beta, chart, params, x_text, out_file):
     from rrps.verify import default_reference
 
     check_output(out_file)
-    mech = _mechanism(config, alpha, beta, chart, params)
+    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
+    if not isinstance(mech, Mechanism):
+        b = mech.mujoco()
+        x = b.default_reference() if x_text is None else _parse_x(mech, x_text)
+        mech.check_stroke(x[None], f"x = {x_text!r} is unreachable" if x_text else
+                          "the default reference pose is unreachable (give --x)")
+        write_text(out_file, b.mjcf(x))
+        click.echo(out_file)
+        return
     x = default_reference(mech) if x_text is None else _parse_x(mech, x_text)
     kin.check_stroke(mech, x, f"x = {x_text!r} is unreachable" if x_text else
                      "the default reference pose is unreachable (give --x)")
@@ -644,9 +801,10 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
     fixed = _parse_fix(mech, fix)
     for i in idx:
         if i in fixed:
-            raise BadValue(f"fix {mech.config.coordinate_names[i]}", _to_cli(mech, i, fixed[i]),
+            raise BadValue(f"fix {_names(mech)[i]}", _to_cli(mech, i, fixed[i]),
                            "not a coordinate that --vary moves")
-    if mech.config.chart_kind is ChartKind.TILT and 2 not in idx and 2 not in fixed:
+    if isinstance(mech, Mechanism) and mech.config.chart_kind is ChartKind.TILT and \
+            2 not in idx and 2 not in fixed:
         raise InputError("fix z is out of range: Configuration III needs z=<metres> (or "
                          "--vary z), e.g. --fix phi=0,z=0.33802", "fix")
     n_int = len(ts) - 2
@@ -660,7 +818,7 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
 
     # path_knots refuses values out of range (distinct coordinates, times, knot
     # derivatives) and rrps.planning.plan a knot outside the stroke
-    knots = path_knots([fixed.get(j, 0.0) for j in range(3)], idx, pos, ts,
+    knots = path_knots([fixed.get(j, 0.0) for j in range(len(_names(mech)))], idx, pos, ts,
                        per(rate, "rate"), per(accel, "accel"), per(jerk, "jerk"))
     return idx, knots
 
@@ -669,11 +827,11 @@ def _plan_text(mech, p, d, idx) -> list[str]:
     """The plan as lines for the terminal (names and units on every value)."""
     from rrps.planning.result import order_name
 
-    names = mech.config.coordinate_names
-    unit = (lambda c, j: ("m" if names[c] == "z" else "rad") + ("/s" if j == 1 else
-                                                                 f"/s^{j}" if j else ""))
+    names = _names(mech)
+    unit = (lambda c, j: ("m" if _is_length(mech, c) else "rad") + ("/s" if j == 1 else
+                                                                    f"/s^{j}" if j else ""))
     sv = d["solver"]
-    lines = [f"{mech.config.label()}: {p.family} (degree {p.motion.degree}), {p.rule} rule, "
+    lines = [f"{_label(mech)}: {p.family} (degree {p.motion.degree}), {p.rule} rule, "
              f"{p.duration:.4g} s: {p.status.value}",
              f"  solver {sv['name']}: {sv['starts']} starts from {sv['candidates']} "
              f"candidates, {sv['iterations']} iterations, first-order optimality "
@@ -688,11 +846,13 @@ def _plan_text(mech, p, d, idx) -> list[str]:
                          f"({'met' if cnd.met else 'NOT met'}"
                          f"{', automatic' if cnd.automatic else ''})")
         lines.append("    tau(t_s) = " + ("unbounded" if c.tau_ts is None else
-                                         ", ".join(f"{v:.6g}" for v in c.tau_ts) + " N"))
+                                         ", ".join(f"{v:.6g}" for v in c.tau_ts)
+                                         + f" {_force_unit(mech)}"))
     lines.append("  max |tau| = " + ("unbounded" if d["tau_max"] is None else
-                                     ", ".join(f"{v:.6g}" for v in d["tau_max"]) + " N")
-                 + f"; static lower bound {d['static_lower_bound_N']:.4g} N; peak q-ddot "
-                 f"{d['peak_qdd_m_s2']:.4g} m/s^2")
+                                     ", ".join(f"{v:.6g}" for v in d["tau_max"])
+                                     + f" {_force_unit(mech)}")
+                 + f"; static lower bound {d['static_lower_bound_N']:.4g} {_force_unit(mech)}; "
+                 f"peak q-ddot {d['peak_qdd_m_s2']:.4g} {_q_unit(mech)}/s^2")
     lines += [f"  note: {n}" for n in p.notes]
     return lines
 
@@ -745,8 +905,8 @@ def _plan_text(mech, p, d, idx) -> list[str]:
 @click.option("--out", "out_dir", default="rrps-plan", show_default=True,
               type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, accel, jerk,
-         family, objective, limits_file, bounds, free_ts, max_duration, rule, force,
+def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, times, rate, accel,
+         jerk, family, objective, limits_file, bounds, free_ts, max_duration, rule, force,
          verify_, out_dir, as_json):
     from rrps.io import check_output, load_limits
     from rrps.planning import PlanStatus, plan as make_plan
@@ -757,7 +917,7 @@ def plan(config, alpha, beta, chart, params, vary, fix, through, times, rate, ac
 
     if max_duration is not None and not 0 < max_duration <= TIME_MAX_S:
         raise BadValue("max_duration", max_duration, f"0 < s <= {TIME_MAX_S:g} s")
-    mech = _mechanism(config, alpha, beta, chart, params)
+    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     idx, knots = _plan_knots(mech, vary, fix, through, times, rate, accel, jerk)
     p = make_plan(mech, knots, idx, rule=rule, family=family, objective=objective,
                   limits=load_limits(limits_file) if limits_file else None,

@@ -365,12 +365,20 @@ class InverseDynamics:
     COLUMNS = ("t", "q1", "q2", "q3", "qd1", "qd2", "qd3", "qdd1", "qdd2", "qdd3",
                "tau1", "tau2", "tau3")
 
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The CSV columns for n actuators (:data:`COLUMNS` when n = 3)."""
+        n = np.shape(self.q)[1]
+        return ("t",) + tuple(f"{k}{i + 1}" for k in ("q", "qd", "qdd", "tau")
+                              for i in range(n))
+
     def table(self) -> np.ndarray:
         return np.column_stack([self.t, self.q, self.qd, self.qdd, self.tau])
 
     def to_csv(self) -> str:
-        """Columns t,q1..q3,qd1..qd3,qdd1..qdd3,tau1..tau3 (s, m, m/s, m/s^2, N)."""
-        return csv_text(self.COLUMNS, self.table(), digits=15)
+        """Columns t,q1..qn,qd1..qdn,qdd1..qddn,tau1..taun (s, m, m/s, m/s^2, N; rad and
+        N m for revolute actuators)."""
+        return csv_text(self.columns, self.table(), digits=15)
 
 
 METHODS = ("compiled", "projected", "lagrange")

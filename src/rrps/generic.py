@@ -284,6 +284,9 @@ class GenericModel:
         self.stroke = (float(desc.stroke[0]), float(desc.stroke[1]))
         self.length_scale = float(desc.length_scale)
         self.taylor_scale = float(desc.taylor_scale)
+        qu = set(desc.q_units)
+        self.actuator_units = ("rad", "N m") if qu == {"rad"} else (
+            ("m", "N") if qu == {"m"} else ("m or rad", "N or N m"))
         _validate(desc)
         self._check_reference()
 
@@ -301,6 +304,8 @@ class GenericModel:
         return {"terms": terms, "inverse": jit(jax.vmap(d.inverse)),
                 "A": jit(jax.vmap(lambda x: _jacobians(d, x)[0])),
                 "beta": jit(jax.vmap(lambda x: _jacobians(d, x)[1])),
+                "closure_A": jit(jax.vmap(lambda x, q: (d.closure(x, q),
+                                                        _jacobians(d, x, q)[0]))),
                 "det": jit(jax.vmap(lambda x: _det(_jacobians(d, x)[0]))),
                 "qd": jit(jax.vmap(lambda x, xd: jax.jvp(d.inverse, (x,), (xd,))[1])),
                 "twist": jit(jax.vmap(d.twist or self._default_twist))}
@@ -410,6 +415,57 @@ class GenericModel:
         t = np.arange(len(x), dtype=float) if t is None else np.asarray(t, float)
         none = np.zeros(len(x), bool)
         return InverseDynamics(t, x, xd, xdd, q, qd, qdd, Wa, sig, dlt, tau, none, none)
+
+    def forward_kinematics(self, q, box=None, seeds: int = 64, iterations: int = 40):
+        """Every assembly mode x with g(x, q) = 0 that Newton's method reaches from a grid
+        of seeds (the closure equations in x, q held; A = dg/dx as the Jacobian).
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            The actuated coordinates (m or rad).
+        box : sequence of (float, float), optional
+            The seeds' range per coordinate (default the reference +- 3 taylor_scale for a
+            length, +- pi for an angle).
+        seeds : int
+            About this many seeds (a scrambled Sobol set, fixed seed).
+        iterations : int
+
+        Returns
+        -------
+        ndarray, shape (M, n)
+            The distinct solutions found (to 1e-9; angles within pi of the reference's),
+            sorted; ``inverse`` need not give back q at all of them (another working mode).
+        """
+        from scipy.stats import qmc
+
+        d = self.desc
+        q = np.asarray(q, float)
+        n = len(q)
+        ref = np.asarray(d.reference, float)
+        if box is None:
+            box = [(r - 3 * self.taylor_scale, r + 3 * self.taylor_scale) if u == "m"
+                   else (r - np.pi, r + np.pi) for r, u in zip(ref, d.x_units)]
+        lo, hi = np.array(box, float).T
+        m = 2 ** int(np.ceil(np.log2(max(seeds, 2))))
+        X = lo + qmc.Sobol(n, scramble=True, seed=2).random(m) * (hi - lo)
+        Q = np.broadcast_to(q, X.shape)
+        for _ in range(iterations):
+            g, A = (np.asarray(v) for v in self._fns["closure_A"](X, Q))
+            try:
+                X = X - np.linalg.solve(A, g[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                X = X - np.array([np.linalg.lstsq(a, r, rcond=None)[0] for a, r in zip(A, g)])
+        g = np.asarray(self._fns["closure_A"](X, Q)[0])
+        scale = 1.0 + np.max(np.abs(q)) ** 2
+        good = X[np.all(np.isfinite(X), axis=1) & (np.max(np.abs(g), axis=1) < 1e-12 * scale)]
+        rad = np.array([u == "rad" for u in d.x_units])
+        good[:, rad] = ref[rad] + (good[:, rad] - ref[rad] + np.pi) % (2 * np.pi) - np.pi
+        out = []
+        for x in good[np.lexsort(good.T[::-1])]:
+            if not any(np.max(np.abs(x - y)) < 1e-9 for y in out):
+                out.append(x)
+        return np.array(out).reshape(-1, n)
 
     def physical_jacobian(self, x) -> np.ndarray:
         """The chart-free Jacobian (``desc.twist``, or A scaled: see :class:`Description`)."""

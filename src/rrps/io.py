@@ -26,8 +26,8 @@ from rrps._doc import shared
 
 __all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "TRAJECTORY_COLUMNS", "Transaction", "atomic_path",
            "adopt", "check_output", "finite_json", "json_text", "load_limits", "load_params",
-           "make_dirs",
-           "load_plan", "load_trajectory", "transaction", "write_json", "write_text"]
+           "make_dirs", "load_plan", "load_trajectory", "trajectory_columns", "transaction",
+           "write_json", "write_text"]
 
 
 #: largest input file read, bytes (a parameter, limits or trajectory file)
@@ -492,20 +492,36 @@ def _trajectory_value(raw: str, p: Path, r: int, c: str) -> float:
     return v
 
 
-def load_trajectory(path: str | os.PathLike):
+def trajectory_columns(n: int = 3) -> tuple[str, ...]:
+    """The columns of a trajectory CSV for n coordinates.
+
+    Parameters
+    ----------
+    n : int
+
+    Returns
+    -------
+    tuple of str
+        t, x1..xn, xd1..xdn, xdd1..xddn (:data:`TRAJECTORY_COLUMNS` when n = 3).
+    """
+    return ("t",) + tuple(f"{k}{i + 1}" for k in ("x", "xd", "xdd") for i in range(n))
+
+
+def load_trajectory(path: str | os.PathLike, n: int = 3):
     """A motion from CSV.
 
     Parameters
     ----------
     path : str or os.PathLike
-        Columns t,x1,x2,x3,xd1,xd2,xd3,xdd1,xdd2,xdd3 (s; rad, or m for Config III's z;
-        per s; per s^2), any order, extra columns ignored; UTF-8 with or without a
-        byte-order mark.
+        Columns t,x1..xn,xd1..xdn,xdd1..xddn (s; rad or m; per s; per s^2), any order,
+        extra columns ignored; UTF-8 with or without a byte-order mark.
+    n : int
+        The number of coordinates (3 for the 3-(rR)PS).
 
     Returns
     -------
     t : ndarray, shape (N,)
-    x, xd, xdd : ndarray, shape (N, 3)
+    x, xd, xdd : ndarray, shape (N, n)
 
     Raises
     ------
@@ -519,17 +535,18 @@ def load_trajectory(path: str | os.PathLike):
     p = Path(path)
     rows = _trajectory_rows(_read(p, "trajectory"), p)
     header = [h.strip() for h in rows[0]]
-    for c in TRAJECTORY_COLUMNS:
+    columns = trajectory_columns(n)
+    for c in columns:
         if c not in header:
             raise BadFile("trajectory", p, f"column {c!r} is missing: need "
-                          f"{','.join(TRAJECTORY_COLUMNS)}")
-    idx = [header.index(c) for c in TRAJECTORY_COLUMNS]
+                          f"{','.join(columns)}")
+    idx = [header.index(c) for c in columns]
     data = []
     for r, row in enumerate(rows[1:], start=1):
         if not row or all(not v.strip() for v in row):
             continue
         vals = [_trajectory_value(row[k].strip() if k < len(row) else "", p, r, c)
-                for c, k in zip(TRAJECTORY_COLUMNS, idx)]
+                for c, k in zip(columns, idx)]
         if data and not vals[0] > data[-1][0]:
             raise BadFile("trajectory", p, f"t must increase (previous {data[-1][0]:g} s)", r,
                           "t", vals[0])
@@ -537,7 +554,7 @@ def load_trajectory(path: str | os.PathLike):
     if len(data) < 2:
         raise BadFile("trajectory", p, "fewer than two samples")
     a = np.array(data)
-    return a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10]
+    return a[:, 0], a[:, 1:1 + n], a[:, 1 + n:1 + 2 * n], a[:, 1 + 2 * n:1 + 3 * n]
 
 
 @shared

@@ -6,6 +6,8 @@
   rrps' assumption (aluminium links of 0.05 kg), stated in ``describe()``. It moves in a
   horizontal plane (gravity along -z does no work).
 * :func:`three_rpr`: the planar 3-RPR (3 DOF; the three prismatic legs actuated).
+* :func:`three_rrps`: the 3-(rR)PS itself, described the same way (the reference its
+  hand-written kernels are tested against).
 
 Each returns a :class:`rrps.generic.GenericModel`; :data:`BUILTIN` names them for the
 command line's ``--mechanism``.
@@ -17,7 +19,7 @@ import math
 
 from rrps.generic import Body, Description, GenericModel, Loop, angle, planar_rotation
 
-__all__ = ["BUILTIN", "five_bar", "five_bar_locus", "three_rpr"]
+__all__ = ["BUILTIN", "five_bar", "five_bar_locus", "three_rpr", "three_rrps"]
 
 
 def _rod(mass: float, length: float, radius: float = 0.005) -> tuple:
@@ -50,6 +52,25 @@ def five_bar(l1: float = 0.09, l2: float = 0.09, d: float = 0.118, m1: float = 0
     GenericModel
         x = (x, y) m; q = (theta_1, theta_2) rad, the proximal links' angles from +x.
     """
+    closure, inverse, poses = _five_bar_kinematics(l1, l2, d, modes)
+    y_s = five_bar_locus(l1, l2, d)
+    return GenericModel(Description(
+        name="five-bar", x_names=("x", "y"), x_units=("m", "m"),
+        q_names=("theta_1", "theta_2"), q_units=("rad", "rad"), closure=closure,
+        inverse=inverse, poses=poses, bodies=_five_bar_bodies(l1, l2, m1, m2, m_ee),
+        loops=(Loop("distal1", (l2, 0, 0), "distal2", (l2, 0, 0)),),
+        stroke=(-math.pi / 2, 3 * math.pi / 2),
+        reference=(0.0, 0.8 * y_s if y_s == y_s else 0.1), output_body="distal1",
+        length_scale=l1, taylor_scale=l1,
+        params={"l1_m": l1, "l2_m": l2, "d_m": d, "m1_kg": m1, "m2_kg": m2, "m_ee_kg": m_ee,
+                "modes": list(modes),
+                "source": "l = 0.09 m, d = 0.118 m: the DexTAR teaching twin (issue 14); "
+                          "masses assumed by rrps"}))
+
+
+def _five_bar_kinematics(l1: float, l2: float, d: float, modes: tuple):
+    """(closure, inverse, poses) of :func:`five_bar`: g_i = |P - C_i|^2 - l2^2 with the
+    elbow C_i = B_i + l1 (cos theta_i, sin theta_i); bodies proximal1, 2, distal1, 2."""
     import jax.numpy as jnp
 
     base = [(-d, 0.0), (d, 0.0)]
@@ -81,6 +102,11 @@ def five_bar(l1: float = 0.09, l2: float = 0.09, d: float = 0.118, m1: float = 0
                         planar_rotation((x[0] - cx) / l2, (x[1] - cy) / l2)))
         return out
 
+    return closure, inverse, poses
+
+
+def _five_bar_bodies(l1: float, l2: float, m1: float, m2: float, m_ee: float) -> tuple:
+    """The five-bar's links as uniform rods; distal link 1 carries the end-effector mass."""
     I_ee = 0.4 * m_ee * 0.01 ** 2
     prox = [Body(f"proximal{i + 1}", m1, _rod(m1, l1), (l1 / 2, 0, 0), "world", "hinge",
                  actuated=i) for i in range(2)]
@@ -92,19 +118,7 @@ def five_bar(l1: float = 0.09, l2: float = 0.09, d: float = 0.118, m1: float = 0
                                         + m_ee * (l2 - com1) ** 2 + I_ee),
                  (com1, 0, 0), "proximal1", "hinge"),
             Body("distal2", m2, _rod(m2, l2), (l2 / 2, 0, 0), "proximal2", "hinge")]
-    y_s = five_bar_locus(l1, l2, d)
-    return GenericModel(Description(
-        name="five-bar", x_names=("x", "y"), x_units=("m", "m"),
-        q_names=("theta_1", "theta_2"), q_units=("rad", "rad"), closure=closure,
-        inverse=inverse, poses=poses, bodies=tuple(prox + dist),
-        loops=(Loop("distal1", (l2, 0, 0), "distal2", (l2, 0, 0)),),
-        stroke=(-math.pi / 2, 3 * math.pi / 2),
-        reference=(0.0, 0.8 * y_s if y_s == y_s else 0.1), output_body="distal1",
-        length_scale=l1, taylor_scale=l1,
-        params={"l1_m": l1, "l2_m": l2, "d_m": d, "m1_kg": m1, "m2_kg": m2, "m_ee_kg": m_ee,
-                "modes": list(modes),
-                "source": "l = 0.09 m, d = 0.118 m: the DexTAR teaching twin (issue 14); "
-                          "masses assumed by rrps"}))
+    return tuple(prox + dist)
 
 
 def five_bar_locus(l1: float = 0.09, l2: float = 0.09, d: float = 0.118) -> float:
@@ -153,11 +167,35 @@ def three_rpr(ra: float = 0.5, rb: float = 0.2, m_p: float = 1.0, m_lower: float
         m. At x = 0 the three legs are radial and meet at the centre: a Type-2 singularity
         (the platform can turn about it), crossed by a rotation through phi = 0.
     """
-    import jax.numpy as jnp
-
     ang = [math.pi / 2 + 2 * math.pi * i / 3 for i in range(3)]
-    A = [(ra * math.cos(a), ra * math.sin(a)) for a in ang]
     b = [(rb * math.cos(a), rb * math.sin(a)) for a in ang]
+    closure, inverse, poses = _three_rpr_kinematics(
+        [(ra * math.cos(a), ra * math.sin(a)) for a in ang], b)
+    disc = (m_p * rb ** 2 / 4, m_p * rb ** 2 / 4, m_p * rb ** 2 / 2)
+    bodies = ([Body(f"cylinder{i + 1}", m_lower, _rod(m_lower, l_lower, 0.01),
+                    (l_lower / 2, 0, 0), "world", "hinge") for i in range(3)]
+              + [Body(f"rod{i + 1}", m_upper, _rod(m_upper, l_upper), (-l_upper / 2, 0, 0),
+                      f"cylinder{i + 1}", "slide", (1.0, 0.0, 0.0), actuated=i)
+                 for i in range(3)]
+              + [Body("platform", m_p, disc, (0, 0, 0), "world", "free")])
+    loops = tuple(Loop("platform", (bx, by, 0.0), f"rod{i + 1}", (0.0, 0.0, 0.0))
+                  for i, (bx, by) in enumerate(b))
+    return GenericModel(Description(
+        name="3-RPR", x_names=("x", "y", "phi"), x_units=("m", "m", "rad"),
+        q_names=("q_1", "q_2", "q_3"), q_units=("m", "m", "m"), closure=closure,
+        inverse=inverse, poses=poses, bodies=tuple(bodies), loops=loops, stroke=stroke,
+        reference=(0.02, -0.01, 0.3), output_body="platform", length_scale=rb,
+        taylor_scale=rb,
+        params={"ra_m": ra, "rb_m": rb, "m_p_kg": m_p, "m_lower_kg": m_lower,
+                "m_upper_kg": m_upper, "l_lower_m": l_lower, "l_upper_m": l_upper,
+                "stroke_m": list(stroke), "source": "rrps' example dimensions"}))
+
+
+def _three_rpr_kinematics(A: list, b: list):
+    """(closure, inverse, poses) of :func:`three_rpr` for base joints A_i and platform joints
+    b_i (platform frame): g_i = |p + R b_i - A_i|^2 - q_i^2; bodies cylinder1-3, rod1-3
+    (frames at the platform joint), platform."""
+    import jax.numpy as jnp
 
     def tips(x):
         c, s = jnp.cos(x[2]), jnp.sin(x[2])
@@ -181,24 +219,99 @@ def three_rpr(ra: float = 0.5, rb: float = 0.2, m_p: float = 1.0, m_lower: float
         plat = (jnp.stack([x[0], x[1], z]), planar_rotation(jnp.cos(x[2]), jnp.sin(x[2])))
         return legs + ups + [plat]
 
-    disc = (m_p * rb ** 2 / 4, m_p * rb ** 2 / 4, m_p * rb ** 2 / 2)
-    bodies = ([Body(f"cylinder{i + 1}", m_lower, _rod(m_lower, l_lower, 0.01),
-                    (l_lower / 2, 0, 0), "world", "hinge") for i in range(3)]
-              + [Body(f"rod{i + 1}", m_upper, _rod(m_upper, l_upper), (-l_upper / 2, 0, 0),
-                      f"cylinder{i + 1}", "slide", (1.0, 0.0, 0.0), actuated=i)
-                 for i in range(3)]
-              + [Body("platform", m_p, disc, (0, 0, 0), "world", "free")])
-    loops = tuple(Loop("platform", (bx, by, 0.0), f"rod{i + 1}", (0.0, 0.0, 0.0))
-                  for i, (bx, by) in enumerate(b))
+    return closure, inverse, poses
+
+
+def three_rrps(mech=None) -> GenericModel:
+    """The 3-(rR)PS described through :mod:`rrps.generic`: the reference the hand-written
+    kernels (:class:`rrps.builtin.ThreeRRPS`) are tested against, and a worked example of
+    a spatial description (legs hinged about t_i, sliding along u_i, spherical joints).
+
+    Parameters
+    ----------
+    mech : Mechanism, optional
+        Parameters and configuration (default: the paper's Table 1, Configuration I).
+
+    Returns
+    -------
+    GenericModel
+        The same x, q, bodies and inertias as :func:`rrps.dynamics.inertia_parameters`;
+        its chart-free Jacobian is the default (A scaled), so its zeros of det A are all
+        called physical, chart ones included.
+    """
+    from rrps.dynamics import inertia_parameters
+    from rrps.mjcf import default_reference
+    from rrps.model import ChartKind, Mechanism
+
+    mech = Mechanism() if mech is None else mech
+    p = mech.params
+    closure, inverse, poses = _three_rrps_kinematics(mech)
+    bodies, loops = _three_rrps_bodies(mech, inertia_parameters(mech))
+    tilt = mech.config.chart_kind is ChartKind.TILT
     return GenericModel(Description(
-        name="3-RPR", x_names=("x", "y", "phi"), x_units=("m", "m", "rad"),
+        name=f"3-(rR)PS generic, {mech.config.label()}",
+        x_names=tuple(mech.config.coordinate_names),
+        x_units=("rad", "rad", "m") if tilt else ("rad", "rad", "rad"),
         q_names=("q_1", "q_2", "q_3"), q_units=("m", "m", "m"), closure=closure,
-        inverse=inverse, poses=poses, bodies=tuple(bodies), loops=loops, stroke=stroke,
-        reference=(0.02, -0.01, 0.3), output_body="platform", length_scale=rb,
-        taylor_scale=rb,
-        params={"ra_m": ra, "rb_m": rb, "m_p_kg": m_p, "m_lower_kg": m_lower,
-                "m_upper_kg": m_upper, "l_lower_m": l_lower, "l_upper_m": l_upper,
-                "stroke_m": list(stroke), "source": "rrps' example dimensions"}))
+        inverse=inverse, poses=poses, bodies=bodies, loops=loops,
+        stroke=(p.q_min, p.q_max), reference=tuple(default_reference(mech)),
+        output_body="platform", length_scale=p.b, gravity=(0.0, 0.0, -p.g),
+        params=dict(p.__dict__)))
+
+
+def _three_rrps_kinematics(mech):
+    """(closure, inverse, poses) of :func:`three_rrps` from the JAX configuration vector
+    (:func:`rrps.dynamics.config_vector`): g_i = |L_i|^2 - q_i^2; bodies platform, then per
+    leg lower_i (at A_i) and upper_i (at B_i), framed (t_i, u_i x t_i, u_i)."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from rrps import kinematics as kin
+    from rrps.dynamics import config_vector
+
+    geom, kind = kin.geom_arrays(mech), mech.config.kernel
+    t_axes = [np.asarray(t, float) for t in mech.t_axes]
+
+    def legs(x):
+        c = config_vector(geom, x, kind)
+        return c[0:3], c[3:12].reshape(3, 3), [c[12 + 3 * i:15 + 3 * i] for i in range(3)]
+
+    def closure(x, q):
+        return jnp.stack([L @ L for L in legs(x)[2]]) - q * q
+
+    def inverse(x):
+        return jnp.stack([jnp.sqrt(L @ L) for L in legs(x)[2]])
+
+    def poses(x, q):
+        pc, R, Ls = legs(x)
+        out = [(pc, R)]
+        for i, L in enumerate(Ls):
+            u = L / q[i]
+            t = jnp.asarray(t_axes[i])
+            F = jnp.stack([t, jnp.cross(u, t), u], axis=1)     # columns t, u x t, u
+            out.append((jnp.asarray(mech.base_points[i], float) + 0 * L, F))
+            out.append((jnp.asarray(mech.base_points[i], float) + L, F))
+        return out
+
+    return closure, inverse, poses
+
+
+def _three_rrps_bodies(mech, ip: dict) -> tuple:
+    """(bodies, loops) of :func:`three_rrps`: the spec's masses and inertias
+    (:func:`rrps.dynamics.inertia_parameters`), the spherical joints as loops."""
+    bodies = [Body("platform", ip["m_p"], (ip["I_u"], ip["I_u"], ip["I_w"]), (0, 0, 0),
+                   "world", "free")]
+    loops = []
+    for i in range(3):
+        bodies.append(Body(f"lower{i + 1}", ip["m_1"],
+                           (ip["I1_perp"], ip["I1_perp"], ip["I1_axial"]), (0, 0, ip["e_1"]),
+                           "world", "hinge", (1.0, 0.0, 0.0)))
+        bodies.append(Body(f"upper{i + 1}", ip["m_2"],
+                           (ip["I2_perp"], ip["I2_perp"], ip["I2_axial"]), (0, 0, -ip["e_2"]),
+                           f"lower{i + 1}", "slide", (0.0, 0.0, 1.0), actuated=i))
+        loops.append(Loop("platform", tuple(mech.platform_points[i]), f"upper{i + 1}",
+                          (0.0, 0.0, 0.0)))
+    return tuple(bodies), tuple(loops)
 
 
 #: the built-in mechanisms of ``--mechanism`` (the 3-(rR)PS is rrps.builtin's)

@@ -82,15 +82,16 @@ __all__ = ["crossing_frame", "plot_actuators", "plot_cartesian", "plot_crossing"
            "plot_workspace", "save_figure", "write_animation", "write_surface_html"]
 
 
-def _axis_scale(name: str) -> tuple[float, str]:
-    """Display factor and unit for a coordinate: degrees for angles, m for z."""
-    return (1.0, "m") if name == "z" else (180.0 / math.pi, "deg")
+def _axis_scale(name: str, lengths=("z",)) -> tuple[float, str]:
+    """Display factor and unit for a coordinate: degrees for angles, m for lengths (the
+    3-(rR)PS's z; a described mechanism's ``lengths``)."""
+    return (1.0, "m") if name in lengths else (180.0 / math.pi, "deg")
 
 
-def _label(name: str) -> str:
-    f, unit = _axis_scale(name)
+def _label(name: str, lengths=("z",)) -> str:
+    f, unit = _axis_scale(name, lengths)
     sym = {"phi": r"$\phi$", "theta": r"$\theta$", "psi": r"$\psi$", "z": "$z$"}.get(name)
-    return f"{sym} ({unit})" if sym else name
+    return f"{sym or '$' + name + '$'} ({unit})"
 
 
 @_styled
@@ -110,8 +111,9 @@ def plot_orientation(data: MapData):
     """
     n0, n1 = data.meta["shape"]
     un, vn = data.meta["u_name"], data.meta["v_name"]
-    fu, _ = _axis_scale(un)
-    fv, _ = _axis_scale(vn)
+    lengths = tuple(data.meta.get("lengths", ("z",)))
+    fu, _ = _axis_scale(un, lengths)
+    fv, _ = _axis_scale(vn, lengths)
     U = data.table[:, 0].reshape(n1, n0) * fu
     V = data.table[:, 1].reshape(n1, n0) * fv
     dA = data.table[:, 2].reshape(n1, n0)
@@ -138,8 +140,8 @@ def plot_orientation(data: MapData):
         Line2D([], [], color="k", marker="x", mew=2, ls="none", label="chart singularity"),
     ]
     ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85)
-    ax.set_xlabel(_label(un))
-    ax.set_ylabel(_label(vn))
+    ax.set_xlabel(_label(un, lengths))
+    ax.set_ylabel(_label(vn, lengths))
     chart = " (paper's chart)" if data.meta.get("chart") == "paper" else ""
     _title(ax, data.meta["title"] + chart)
     return fig
@@ -297,7 +299,7 @@ def save_figure(fig, base: str | Path) -> list[Path]:
 
 @_styled
 def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", clip=None,
-                marks=()):
+                marks=(), units=("m", "N")):
     """Actuator forces tau_i(t) (Figs. 7, 11b-15, 17).
 
     Parameters
@@ -315,28 +317,31 @@ def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", c
         The y-axis limit, N (forces that grow without bound near a singularity).
     marks : sequence of (float, str)
         Zeros of det A on the motion, (t s, kind), marked by kind (MARKS).
+    units : (str, str)
+        The actuated coordinate's and the force's units (a revolute motor: rad, N m).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     fig, ax = _subplots(figsize=(6.4, 4.2))
-    for i in range(3):
+    for i in range(np.shape(tau)[1]):
         ax.plot(t, tau[:, i], color=f"C{i}", lw=1.6)
         if reference is not None:
             ax.plot(t, reference[:, i], color=f"C{i}", lw=1.0, ls="--")
     if clip is not None:
         ax.set_ylim(-clip, clip)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel(r"actuator force $\tau$ (N)")
+    ax.set_ylabel(rf"actuator force $\tau$ ({units[1]})")
     _source_legend(ax, [("rrps", "-")] + ([(ref_label, "--")] if reference is not None else []),
-                   extra=_mark(ax, marks))
+                   legs=np.shape(tau)[1], extra=_mark(ax, marks))
     _title(ax, title)
     return fig
 
 
 @_styled
-def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t_s=()):
+def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t_s=(),
+                  units=("m", "N")):
     """A forward or closed-loop run against its plan.
 
     Parameters
@@ -352,22 +357,26 @@ def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t
         The tolerances (m, rad), drawn as horizontal lines.
     t_s : sequence of float
         The planned crossings, s, drawn as vertical lines.
+    units : (str, str)
+        The actuated coordinate's and the force's units.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
-    for i in range(3):
+    qu = units[0]
+    for i in range(np.shape(q_plan)[1]):
         axs[0].plot(t, q_plan[:, i], color=f"C{i}", lw=1.6)
         axs[0].plot(t, q_sim[:, i], color=f"C{i}", lw=1.0, ls="--")
-    axs[0].set_ylabel("leg length q (m)")
-    _source_legend(axs[0], [("planned (rrps)", "-"), ("MuJoCo", "--")])
+    axs[0].set_ylabel("leg length q (m)" if qu == "m" else f"joint angle q ({qu})")
+    _source_legend(axs[0], [("planned (rrps)", "-"), ("MuJoCo", "--")], legs=np.shape(q_plan)[1])
     floor = 1e-9  # below a nanometre (or nanoradian) the errors are rounding
     axs[1].semilogy(t, np.maximum(np.max(np.abs(q_sim - q_plan), axis=1), floor),
-                    label="leg error (m)")
+                    label=f"{'leg' if qu == 'm' else 'joint'} error ({qu})")
     axs[1].semilogy(t, np.maximum(np.asarray(angle), floor), label="platform rotation error (rad)")
-    for v, ls, what in ((tol_q, ":", "leg tolerance (m)"), (tol_R, "-.", "branch limit (rad)")):
+    for v, ls, what in ((tol_q, ":", f"{'leg' if qu == 'm' else 'joint'} tolerance ({qu})"),
+                        (tol_R, "-.", "branch limit (rad)")):
         if v is not None:
             axs[1].axhline(v, color="r", ls=ls, lw=1.0, label=what)
     for ax in axs:
@@ -382,7 +391,7 @@ def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t
 
 
 @_styled
-def plot_actuators(t, q, qd, qdd, title: str, marks=()):
+def plot_actuators(t, q, qd, qdd, title: str, marks=(), units=("m", "N")):
     """Actuator displacement, velocity and acceleration against t (Figs. 8-10).
 
     Parameters
@@ -394,24 +403,29 @@ def plot_actuators(t, q, qd, qdd, title: str, marks=()):
     title : str
     marks : sequence of (float, str)
         Zeros of det A on the motion, (t s, kind).
+    units : (str, str)
+        The actuated coordinate's and the force's units.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     fig, axs = _subplots(3, 1, figsize=(6.4, 6.4), sharex=True)
-    for ax, v, lab in zip(axs, (q, qd, qdd), ("q (m)", r"$\dot q$ (m/s)", r"$\ddot q$ (m/s$^2$)")):
-        for i in range(3):
-            ax.plot(t, v[:, i], lw=1.4, label=f"leg {i + 1}")
+    u = units[0]
+    labels = (f"q ({u})", rf"$\dot q$ ({u}/s)", rf"$\ddot q$ ({u}/s$^2$)")
+    for ax, v, lab in zip(axs, (q, qd, qdd), labels):
+        for i in range(np.shape(v)[1]):
+            ax.plot(t, v[:, i], lw=1.4, label=f"{'leg' if u == 'm' else 'joint'} {i + 1}")
         ax.set_ylabel(lab)
-    _source_legend(axs[0], [], extra=_mark(axs, marks))
+    _source_legend(axs[0], [], legs=np.shape(q)[1], extra=_mark(axs, marks))
     _title(axs[0], title)
     axs[-1].set_xlabel("t (s)")
     return fig
 
 
 @_styled
-def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None, others=()):
+def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None, others=(),
+                  lengths=("z",), units=("m", "N")):
     """A planned crossing against t.
 
     Parameters
@@ -432,6 +446,10 @@ def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None, oth
         The force axis' limit, N.
     others : sequence of (float, str)
         The motion's other zeros of det A, (t s, kind), marked by kind too.
+    lengths : sequence of str
+        The coordinates in m (the others are drawn in deg).
+    units : (str, str)
+        The actuated coordinate's and the force's units.
 
     Returns
     -------
@@ -439,23 +457,25 @@ def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None, oth
     """
     fig, axs = _subplots(3, 1, figsize=(6.4, 7.0), sharex=True)
     for j, nm in names:
-        f, _ = _axis_scale(nm)
-        axs[0].plot(t, x[:, j] * f, lw=1.5, label=_label(nm))
+        f, _ = _axis_scale(nm, lengths)
+        axs[0].plot(t, x[:, j] * f, lw=1.5, label=_label(nm, lengths))
     axs[0].legend()
-    axs[0].set_ylabel(_label(names[0][1]) if len(names) == 1 else "moving coordinates")
+    axs[0].set_ylabel(_label(names[0][1], lengths) if len(names) == 1 else
+                      "moving coordinates")
     d = np.asarray(delta)
     axs[1].plot(t, d / np.max(np.abs(d)), color="k", lw=1.2)
     axs[1].axhline(0, color="0.6", lw=0.8)
     axs[1].set_ylabel(r"$\det A / \max|\det A|$")
-    colors = ("tab:blue", "tab:orange", "tab:green")
-    for i in range(3):
-        axs[2].plot(t, tau[:, i], color=colors[i], lw=1.5, label=f"leg {i + 1}")
+    colors = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
+    for i in range(np.shape(tau)[1]):
+        axs[2].plot(t, tau[:, i], color=colors[i % 6], lw=1.5, label=f"leg {i + 1}")
     if clip is not None:
         axs[2].set_ylim(-clip, clip)
-    axs[2].set_ylabel(r"$\tau$ (N)")
+    axs[2].set_ylabel(rf"$\tau$ ({units[1]})")
     axs[2].set_xlabel("t (s)")
     marks = [(c["t_s"], c["kind"]) for c in crossings] + list(others)
-    _source_legend(axs[2], [], extra=_mark(axs, marks))
+    _source_legend(axs[2], [], legs=np.shape(tau)[1], colors=list(colors),
+                   extra=_mark(axs, marks))
     _title(axs[0], title)
     return fig
 

@@ -36,6 +36,8 @@ says so, and then returns the holomorphic extension, for the Taylor machinery):
 * ``x_from_pose(R, p, near)`` (for the controllers of :mod:`rrps.control`): x of a
   measured pose of the output body (the one nearest ``near``), or None.
 * ``describe()``: a JSON-ready dict naming the mechanism and its parameters.
+* ``actuator_units`` (optional, default ('m', 'N')): the units of q and of tau
+  (:func:`actuator_units`; a revolute motor's are ('rad', 'N m')).
 * ``mujoco()`` (for :mod:`rrps.verify`): the mechanism's :class:`SimulationBinding`.
 * ``perturbed(rng, rel, geometry)`` (for :func:`rrps.verify.study`): the same kind of
   model as built rather than as modelled: masses, inertias and centres of mass scaled by
@@ -64,7 +66,7 @@ import numpy as np
 from rrps.config import TOLERANCES, Tolerances
 from rrps._doc import shared
 
-__all__ = ["COMPLEX_STEP", "complex_step_gradient", "KernelTerms", "KernelTermsA",
+__all__ = ["actuator_units", "COMPLEX_STEP", "complex_step_gradient", "KernelTerms", "KernelTermsA",
            "MechanismModel", "SimulationBinding", "is_physical", "physical_det", "physical_det_gradient",
            "physical_measure", "sigma_ratio"]
 
@@ -141,6 +143,21 @@ class SimulationBinding(Protocol):
     def state(self, loaded, x, xd, xdd): ...
 
     def output_pose(self, x): ...
+
+
+def actuator_units(model) -> tuple[str, str]:
+    """(unit of q, unit of tau) of a model: its optional ``actuator_units``, else the
+    3-(rR)PS's legs, ('m', 'N').
+
+    Parameters
+    ----------
+    model : MechanismModel or Mechanism
+
+    Returns
+    -------
+    (str, str)
+    """
+    return tuple(getattr(model, "actuator_units", ("m", "N")))
 
 
 def physical_measure(model: MechanismModel, x) -> np.ndarray:

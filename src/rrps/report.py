@@ -20,17 +20,54 @@ from rrps import reproduction as rp
 from rrps.io import adopt, make_dirs, write_json, write_text
 from rrps.tables import csv_text
 from rrps.model import ChartKind, Mechanism, Params
+from rrps.protocol import actuator_units
 from rrps.singularity import LinePath, path_maps
 from rrps._doc import shared
 
 __all__ = ["FINDINGS", "mujoco_check", "reproduce", "Reproduced", "statement_summary", "summary_lines",
-           "verify_report", "write_maps", "write_plan", "write_study"]
+           "verify_report", "write_maps", "write_model_map", "write_plan", "write_study"]
 
 
 def _plotting():
     from rrps import plotting
 
     return plotting
+
+
+def write_model_map(model, path: LinePath, out: Path, other: int | None = None,
+                    other_range=None, resolution: int = 241) -> list[Path]:
+    """``rrps map`` for a described mechanism: det A = 0 in the workspace on a 2-D slice
+    (:func:`rrps.singularity.model_map`), as PNG, SVG and CSV.
+
+    Parameters
+    ----------
+    model : rrps.protocol.MechanismModel
+    path : LinePath
+    out : Path
+    other : int, optional
+        The second axis (default the next coordinate).
+    other_range : (float, float), optional
+        Its range (default: about its fixed value, as wide as the path for a length,
+        +-pi/2 for an angle).
+    resolution : int
+
+    Returns
+    -------
+    list of Path
+    """
+    from rrps.singularity import model_map
+
+    pl = _plotting()
+    out = Path(out)
+    other = (path.index + 1) % len(path.fixed) if other is None else other
+    if other_range is None:
+        c, units = path.fixed[other], model.coordinate_units
+        half = 0.5 * (path.hi - path.lo) if units[other] == "m" else np.pi / 2
+        other_range = (c - half, c + half)
+    m = model_map(model, path, other, other_range, resolution)
+    files: list[Path] = [write_text(out / "workspace_slice.csv", m.to_csv())]
+    files += pl.save_figure(pl.plot_map(m), out / "workspace_slice")
+    return files
 
 
 @shared
@@ -695,17 +732,22 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float | None
     t, res, chk, fw, rate = c.t, c.res, c.inverse, c.forward, c.growth_rate
     t0 = float(t[0])
     out = Path(out)
-    fig = pl.plot_forces(t, res.tau, f"{mech.config.label()}: rrps (solid) and MuJoCo (dashed); "
-                         f"MAE {np.array2string(chk.mae, precision=2)} N", reference=chk.tau_mujoco)
+    label = mech.config.label() if hasattr(mech, "config") else mech.describe()["mechanism"]
+    units = actuator_units(mech)
+    fig = pl.plot_forces(t, res.tau, f"{label}: rrps (solid) and MuJoCo (dashed); MAE "
+                         f"{np.array2string(chk.mae, precision=2)} {units[1]}",
+                         reference=chk.tau_mujoco, units=units)
     files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
     fig = pl.plot_tracking(fw.t + t0, fw.q_plan, fw.q_sim, fw.angle,
-                           f"{mech.config.label()}\nopen-loop MuJoCo run against the plan: "
+                           f"{label}\nopen-loop MuJoCo run against the plan: "
                            f"{'pass' if c.passed else 'FAIL'} (growth rate "
                            f"{'undefined' if rate is None else f'{rate:.3g} 1/s'})",
-                           c.tol_q, c.tol_R)
+                           c.tol_q, c.tol_R, units=units)
     files += [str(f) for f in pl.save_figure(fig, out / "tracking")]
     table = np.column_stack([t, res.tau, chk.tau_mujoco])
-    cols = ("t", "tau1", "tau2", "tau3", "tau1_mujoco", "tau2_mujoco", "tau3_mujoco")
+    n = res.tau.shape[1]
+    cols = (("t",) + tuple(f"tau{i + 1}" for i in range(n))
+            + tuple(f"tau{i + 1}_mujoco" for i in range(n)))
     files.append(str(write_text(out / "forces_rrps_mujoco.csv", csv_text(cols, table, 15))))
     return {**c.summary(mech), "files": files}
 
@@ -744,12 +786,16 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
     title = title or f"{d['mechanism']}: planned crossing ({plan.rule} rule)"
     files = [out / "plan.csv"]
     write_text(files[0], plan.to_csv())
+    lengths = [n for n, u in zip(d["piecewise"]["coordinates"], d["piecewise"]["units"])
+               if u == "m"]
+    units = tuple(d["actuator_units"])
     files += plotting.save_figure(plotting.plot_crossing(
         s.t, s.x, names, s.delta, s.tau, d["boundary"] if isinstance(d["boundary"], list)
         else [d["boundary"]], title, clip=_force_clip(plan),
-        others=[(o.t, o.kind) for o in plan.other]), out / "crossing")
-    files += plotting.save_figure(plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title),
-                                  out / "actuators")
+        others=[(o.t, o.kind) for o in plan.other], lengths=lengths, units=units),
+        out / "crossing")
+    files += plotting.save_figure(plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title,
+                                                          units=units), out / "actuators")
     d["files"] = [str(f) for f in files] + [str(out / "plan.json")]
     write_json(out / "plan.json", d)
     return d

@@ -28,7 +28,7 @@ from rrps.protocol import complex_step_gradient, sigma_ratio
 from rrps._doc import shared
 
 __all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singularities",
-           "line_along", "line_taylor", "LinePath", "MapData", "orientation_map",
+           "line_along", "line_taylor", "LinePath", "MapData", "model_map", "orientation_map",
            "path_maps", "PathMaps", "path_taylor", "physical_det",
            "physical_det_gradient", "physical_measure", "PoseAnalysis", "root_cluster",
            "scaled_twist_jacobian", "scan_zeros", "SingularPoint", "tetra_coordinates",
@@ -43,31 +43,34 @@ MAX_ORDER = 8
 class LinePath:
     """A one-DOF path: x(s) = fixed with coordinate ``index`` replaced by s, s in [lo, hi].
 
-    ``fixed`` (3,) holds the values of the other coordinates (its entry at ``index`` is
-    ignored). Units: rad, or m for Config III's z.
+    ``fixed`` (n,) holds the values of the other coordinates (its entry at ``index`` is
+    ignored). Units: rad, or m for Config III's z (a described mechanism's own).
     """
 
     index: int
     lo: float
     hi: float
-    fixed: tuple[float, float, float]
+    fixed: tuple[float, ...]
 
     def __post_init__(self) -> None:
-        if self.index not in (0, 1, 2):
-            raise InputError(f"vary index = {self.index} is out of range: 0, 1 or 2")
+        n = len(self.fixed)
+        if not 0 <= self.index < n:
+            raise InputError(f"vary index = {self.index} is out of range: "
+                             f"{', '.join(map(str, range(n)))}")
         if not (math.isfinite(self.lo) and math.isfinite(self.hi) and self.lo < self.hi):
             raise InputError(f"vary range = {self.lo}:{self.hi} is out of range: lo < hi")
 
     def x(self, s) -> np.ndarray:
-        """x(s), shape (..., 3) for s of shape (...)."""
+        """x(s), shape (..., n) for s of shape (...)."""
         s = np.asarray(s, dtype=float)
-        out = np.broadcast_to(np.asarray(self.fixed, dtype=float), s.shape + (3,)).copy()
+        out = np.broadcast_to(np.asarray(self.fixed, dtype=float),
+                              s.shape + (len(self.fixed),)).copy()
         out[..., self.index] = s
         return out
 
     @property
     def direction(self) -> np.ndarray:
-        e = np.zeros(3)
+        e = np.zeros(len(self.fixed))
         e[self.index] = 1.0
         return e
 
@@ -660,6 +663,63 @@ def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
             "chart": mech.config.chart,
         },
     )
+
+
+@shared
+def model_map(model, path: LinePath, other: int, other_range: tuple[float, float],
+              n: int = 241, tol: Tolerances | None = None) -> MapData:
+    """det A and the chart-free det J of any model on a 2-D slice, with its workspace: the
+    ``orientation`` map of a described mechanism (the five-bar's or the 3-RPR's singular
+    loci).
+
+    Parameters
+    ----------
+    model : rrps.protocol.MechanismModel
+    path : LinePath
+        The first axis and the other coordinates' values.
+    other : int
+        The second axis.
+    other_range : (float, float)
+        Its range (rad or m).
+    n : int
+        Grid points per axis.
+    @tol_rank
+
+    Returns
+    -------
+    MapData
+        Kind 'orientation' (u, v, detA, detJ; NaN outside the workspace or the stroke);
+        ``meta['points']``: the zeros of det A on the path and their kinds;
+        ``meta['lengths']``: the coordinates in m.
+    """
+    from rrps.protocol import is_physical, physical_det as model_det
+
+    if other == path.index:
+        raise InputError(f"map axis = {other} is out of range: must differ from the path's")
+    u = np.linspace(path.lo, path.hi, n)
+    v = np.linspace(other_range[0], other_range[1], n)
+    U, Vv = np.meshgrid(u, v, indexing="xy")
+    X = np.broadcast_to(np.asarray(path.fixed, float), U.shape + (len(path.fixed),)).copy()
+    X[..., path.index], X[..., other] = U, Vv
+    flat = X.reshape(-1, X.shape[-1])
+    q = model.inverse_kinematics(flat)
+    inside = np.all(np.isfinite(q) & (q >= model.stroke[0]) & (q <= model.stroke[1]), axis=1)
+    dA, dJ = np.full(len(flat), np.nan), np.full(len(flat), np.nan)
+    dA[inside], dJ[inside] = model.det_A(flat[inside]), model_det(model, flat[inside])
+    names = tuple(model.coordinate_names)
+    pts = []
+    for val, k in scan_zeros(line_along(model, path), 4001, tol):
+        x = path.x(np.array([val]))
+        pts.append({"value": float(val), "order": int(k),
+                    "kind": "physical" if bool(is_physical(model, x, tol)[0]) else "chart"})
+    return MapData("orientation", ("u", "v", "detA", "detJ"),
+                   np.column_stack([U.ravel(), Vv.ravel(), dA, dJ]),
+                   {"shape": (n, n), "u_name": names[path.index], "v_name": names[other],
+                    "u_index": path.index, "v_index": other,
+                    "path_other_value": path.fixed[other], "points": pts,
+                    "title": model.describe()["mechanism"] + ": det A = 0 in the workspace",
+                    "lengths": [c for c, un in zip(names, model.coordinate_units)
+                                if un == "m"]})
 
 
 @dataclass(frozen=True)

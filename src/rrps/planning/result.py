@@ -22,7 +22,7 @@ from rrps.dynamics import InverseDynamics
 from rrps.model import Mechanism
 from rrps.planning.knots import Knot
 from rrps.planning.settings import MAX_LOCATED, REPORT_SAMPLES, SERIES_WINDOW
-from rrps.protocol import is_physical
+from rrps.protocol import actuator_units, is_physical
 from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text
 from rrps._doc import shared
@@ -161,6 +161,7 @@ class Plan:
         pw = self.motion.piecewise()
         pw["coefficients"] = [[seg[c] for c in varied] for seg in pw["coefficients"]]
         pw["coordinates"] = [names[c] for c in varied]
+        pw["units"] = [as_model(self.mech).coordinate_units[c] for c in varied]
         finite = bool(np.all(np.isfinite(self.tau_max)))
         d = {
             **as_model(self.mech).describe(),
@@ -183,6 +184,7 @@ class Plan:
             "peak_qdd_m_s2": float(np.max(np.abs(self.samples.qdd))),
             "other_singular_crossings": [{"t": o.t, "kind": o.kind, "order": o.order,
                                           "x": list(o.x)} for o in self.other],
+            "actuator_units": list(actuator_units(self.mech)),
             "stroke_ok": self.stroke_ok, "solver": self.solver, "objective": self.objective,
             "limits": self.limits, "bounds": self.bounds, "notes": list(self.notes),
         }

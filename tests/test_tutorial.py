@@ -1,0 +1,28 @@
+"""Issue 14, item 4: docs/tutorial.md describes a new mechanism from scratch in a file
+(docs/examples/two_leg.py) and plans a crossing for it; its Python blocks run here, in
+order, from the repository's root, so the tutorial cannot rot."""
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TUTORIAL = (ROOT / "docs" / "tutorial.md").read_text()
+
+
+@pytest.mark.simulator
+def test_tutorial_runs(monkeypatch):
+    blocks = re.findall(r"```python\n(.*?)```", TUTORIAL, re.S)
+    assert len(blocks) == 4
+    monkeypatch.chdir(ROOT)
+    env = {}
+    for code in blocks:
+        exec(compile(code, "docs/tutorial.md", "exec"), env)
+    assert env["p"].bounded and env["fw"].drift_q < 2e-3
+
+
+def test_tutorial_mechanism_file_is_the_one_described():
+    assert os.path.exists(ROOT / "docs" / "examples" / "two_leg.py")
+    assert "docs/examples/two_leg.py" in TUTORIAL
