@@ -80,26 +80,23 @@ def _crossing_plan():
     return plan(FB, kn, (1,), family="polynomial")
 
 
-def test_five_bar_planned_crossing_is_bounded():
+@pytest.mark.simulator
+def test_five_bar_crossing_planned_and_checked_in_mujoco():
     """The classic crossing: the end effector up the symmetry axis through y_s, where the
-    distal links align. The plan is bounded through t_s, and its peak is of the order of
-    the torque that accelerates the links at all. (The single-polynomial family: the
-    default spline family finds no bounded plan here yet, see issue 14's note.)"""
+    distal links align. The plan is bounded through t_s, its peak of the order of the torque
+    that accelerates the links at all. (The single-polynomial family: the default spline
+    family finds no bounded plan here yet, see issue 14's note.)
+
+    MuJoCo's inverse dynamics of the plan agrees with the generic path to 0.01 N m (mean;
+    in fact to rounding), and the open-loop forward run with rrps' torques crosses: it ends
+    on the planned branch past the singularity. 20 % more torque does not."""
+    from rrps.verify import mujoco_forward, mujoco_inverse
+
     p = _crossing_plan()
     assert p.status is PlanStatus.BOUNDED, p.notes
     assert p.bounded and np.all(np.isfinite(p.tau_max))
     assert p.crossings[0].kind == "physical" and abs(p.crossings[0].t - 1.0) < 1e-12
     assert np.max(p.tau_max) < 0.05  # N m; the links weigh 0.05 kg at 0.09 m
-
-
-@pytest.mark.simulator
-def test_five_bar_in_mujoco():
-    """MuJoCo's inverse dynamics of the planned crossing agrees with the generic path to
-    0.01 N m (mean), and the open-loop forward run with rrps' torques crosses: it ends on
-    the planned branch past the singularity."""
-    from rrps.verify import mujoco_forward, mujoco_inverse
-
-    p = _crossing_plan()
     t = np.linspace(0.0, 2.0, 41)
     t = t[np.abs(t - 1.0) > 0.02]
     x, xd, xdd = p.motion(t)
@@ -112,7 +109,6 @@ def test_five_bar_in_mujoco():
     assert np.allclose(C1, _elbows(np.array([[0.0, 0.11]]),
                                    FB.inverse_kinematics(np.array([[0.0, 0.11]])))[0][0],
                        atol=1e-6)
-    # the check can fail: 20 % too much torque leaves the plan
     bad = mujoco_forward(FB, p.motion, 2.0, tau_fn=lambda t: 1.2 * p.forces_at(t))
     assert bad.drift_q > 1e-3, bad.drift_q
 

@@ -33,6 +33,7 @@ from typing import Callable
 import numpy as np
 
 from rrps import mechanics as core
+from rrps.kinematics import pad_rows
 from rrps.errors import InputError, Unreachable
 from rrps.mjcf import SOLIMP, SOLREF, TIMESTEP, load
 from rrps.protocol import KernelTerms, KernelTermsA
@@ -264,6 +265,29 @@ def _sample_terms(desc: Description, x, xd, xdd):
     return Wa, _cofactor(A) @ Wa, _det(A), q, qd, qdd, A, beta
 
 
+#: rows per call of a compiled generic kernel: one shape per dtype, so one compilation
+#: (a described mechanism's kernels are large; each new shape would cost seconds)
+GENERIC_CHUNK = 256
+
+
+def _chunked(fn, arrays):
+    """fn on GENERIC_CHUNK-row slices of the (m, n) ``arrays`` (the last padded), outputs
+    (a tuple or one array with leading m) concatenated."""
+    import jax
+
+    m = len(arrays[0])
+    outs = []
+    for lo in range(0, max(m, 1), GENERIC_CHUNK):
+        part = [a[lo:lo + GENERIC_CHUNK] if m else np.zeros((1,) + a.shape[1:], a.dtype)
+                for a in arrays]
+        k = len(part[0]) if m else 0
+        res = fn(*[pad_rows(a, GENERIC_CHUNK) for a in part])
+        outs.append(jax.tree_util.tree_map(lambda o, k=k: np.asarray(o)[:k], res))
+    if len(outs) == 1:
+        return outs[0]
+    return jax.tree_util.tree_map(lambda *o: np.concatenate(o, axis=0), *outs)
+
+
 class GenericModel:
     """A :class:`Description` as a :class:`rrps.protocol.MechanismModel`.
 
@@ -327,7 +351,7 @@ class GenericModel:
             raise InputError(f"x has shape {arrays[0].shape}: expected ({n},) or (N, {n}) "
                              f"({', '.join(self.coordinate_names)})", "x")
         flat = [np.broadcast_to(a, lead + (n,)).reshape(-1, n) for a in arrays]
-        out = self._fns[name](*flat)
+        out = _chunked(self._fns[name], flat)
         if isinstance(out, tuple):
             return tuple(np.asarray(o).reshape(lead + o.shape[1:]) for o in out)
         return np.asarray(out).reshape(lead + out.shape[1:])
@@ -690,7 +714,7 @@ class GenericBinding:
     def state(self, loaded, x, xd, xdd):
         """(qpos, qvel, qacc) of the tree along a motion (see the module)."""
         x, xd, xdd = (np.atleast_2d(np.asarray(v, float)) for v in (x, xd, xdd))
-        c, cd, cdd = (np.asarray(v) for v in self._rel_fn(x, xd, xdd))
+        c, cd, cdd = (np.asarray(v) for v in _chunked(self._rel_fn, [x, xd, xdd]))
         mj, N = loaded.model, len(x)
         qpos, qvel, qacc = np.zeros((N, mj.nq)), np.zeros((N, mj.nv)), np.zeros((N, mj.nv))
         for k, b in enumerate(self.desc.bodies):
