@@ -186,13 +186,13 @@ def motion_taylor(mech: Mechanism | MechanismModel, motion: PolynomialMotion, t_
     Wa, sig, dlt, q, _, _ = evaluate(mech, x, xd, xdd)
     beta = as_model(mech).force_factor(x, q)
     scale = r ** np.arange(order + 1)
-
-    def coef(f):
-        c = np.fft.fft(f, axis=0) / points
-        c = c[: order + 1]
-        return np.real(c) / (scale if c.ndim == 1 else scale[:, None])
-
-    return Taylor(float(t_s), coef(dlt), coef(sig), coef(Wa), coef(q), r, coef(beta))
+    # one FFT over every column (each column's transform is computed alone, as before)
+    c = np.fft.fft(np.column_stack([dlt, sig, Wa, q, beta]), axis=0) / points
+    c = np.real(c[: order + 1]) / scale[:, None]
+    d, sig, Wa, q, beta = (np.ascontiguousarray(v) for v in
+                           np.split(c, np.cumsum([1, sig.shape[1], Wa.shape[1], q.shape[1]]),
+                                    axis=1))
+    return Taylor(float(t_s), d[:, 0], sig, Wa, q, r, beta)
 
 
 def jet_motion(t_s: float, jet) -> PolynomialMotion:
