@@ -504,9 +504,14 @@ class GenericModel:
         return {"mechanism": self.desc.name, "coordinates": list(self.coordinate_names),
                 "units": list(self.coordinate_units), "params": dict(self.desc.params)}
 
-    def mujoco(self) -> "GenericBinding":
-        """The MuJoCo binding (:class:`GenericBinding`)."""
+    @cached_property
+    def _binding(self) -> "GenericBinding":
         return GenericBinding(self)
+
+    def mujoco(self) -> "GenericBinding":
+        """The MuJoCo binding (:class:`GenericBinding`; one per model, its kernels compiled
+        once)."""
+        return self._binding
 
     def _check_reference(self) -> None:
         """g(x_ref, q(x_ref)) = 0 to rounding, and B diagonal there."""
@@ -743,11 +748,26 @@ class GenericBinding:
         """:meth:`output_vector_jax` at one pose, as NumPy (12,)."""
         return np.asarray(self.output_vector_jax(np.asarray(x, float)))
 
+    @cached_property
+    def _output_fn(self):
+        """x (N, n) -> the output body's (p (N, 3), R (N, 3, 3)), compiled."""
+        import jax
+        import jax.numpy as jnp
+
+        from rrps.config import jit
+
+        d = self.desc
+        k = [b.name for b in d.bodies].index(d.output_body)
+
+        def frame(x):
+            p, R = d.poses(x, d.inverse(x))[k]
+            return jnp.asarray(p), jnp.asarray(R)
+
+        return jit(jax.vmap(frame))
+
     def output_pose(self, x):
         """The output body's planned world frame (p (N, 3), R (N, 3, 3))."""
-        k = [b.name for b in self.desc.bodies].index(self.desc.output_body)
-        P = [self._world(xi) for xi in np.atleast_2d(np.asarray(x, float))]
-        return np.array([p[k] for p, _ in P]), np.array([R[k] for _, R in P])
+        return _chunked(self._output_fn, [np.atleast_2d(np.asarray(x, float))])
 
 
 def _vee(M):

@@ -606,6 +606,18 @@ class MapData:
         return csv_text(self.columns, self.table)
 
 
+def _slice_grid(path: LinePath, other: int, other_range, n: int):
+    """(U, V, X) of a 2-D slice: the path coordinate against ``other`` on an n x n grid,
+    the remaining coordinates at the path's fixed values; X (n, n, dim)."""
+    u = np.linspace(path.lo, path.hi, n)
+    v = np.linspace(other_range[0], other_range[1], n)
+    U, Vv = np.meshgrid(u, v, indexing="xy")
+    X = np.broadcast_to(np.asarray(path.fixed, float), U.shape + (len(path.fixed),)).copy()
+    X[..., path.index] = U
+    X[..., other] = Vv
+    return U, Vv, X
+
+
 @shared
 def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
                     other_range: tuple[float, float] | None = None, n: int = 241) -> MapData:
@@ -636,12 +648,7 @@ def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
             other_range = (max(1e-3, c - 0.15), c + 0.15)
         else:
             other_range = (c - math.pi / 2, c + math.pi / 2)
-    u = np.linspace(path.lo, path.hi, n)
-    v = np.linspace(other_range[0], other_range[1], n)
-    U, Vv = np.meshgrid(u, v, indexing="xy")
-    X = np.broadcast_to(np.asarray(path.fixed, float), U.shape + (3,)).copy()
-    X[..., path.index] = U
-    X[..., other] = Vv
+    U, Vv, X = _slice_grid(path, other, other_range, n)
     dA = kin.det_A(mech, X)
     dJ = physical_det(mech, X)
     table = np.column_stack([U.ravel(), Vv.ravel(), dA.ravel(), dJ.ravel()])
@@ -696,11 +703,7 @@ def model_map(model, path: LinePath, other: int, other_range: tuple[float, float
 
     if other == path.index:
         raise InputError(f"map axis = {other} is out of range: must differ from the path's")
-    u = np.linspace(path.lo, path.hi, n)
-    v = np.linspace(other_range[0], other_range[1], n)
-    U, Vv = np.meshgrid(u, v, indexing="xy")
-    X = np.broadcast_to(np.asarray(path.fixed, float), U.shape + (len(path.fixed),)).copy()
-    X[..., path.index], X[..., other] = U, Vv
+    U, Vv, X = _slice_grid(path, other, other_range, n)
     flat = X.reshape(-1, X.shape[-1])
     q = model.inverse_kinematics(flat)
     inside = np.all(np.isfinite(q) & (q >= model.stroke[0]) & (q <= model.stroke[1]), axis=1)
