@@ -34,3 +34,13 @@ def test_cli_examples_run(tmp_path, monkeypatch, capsys):
             continue  # tests/test_cli.py::test_reproduce_quick runs it (with --quick)
         assert run(args[1:]) == 0, line
     capsys.readouterr()
+
+
+def test_exactly_two_set_up_commands():
+    """The README keeps two set-up commands, one line each: the main job (rrps reproduce on
+    Table 1's defaults) and the tests."""
+    section = re.search(r"## Set-up: the two commands\n(.*?)\n## ", README, re.S).group(1)
+    blocks = re.findall(r"```bash\n(.*?)```", section, re.S)
+    assert len(blocks) == 2 and all(len(b.strip().splitlines()) == 1 for b in blocks), blocks
+    assert blocks[0].strip().endswith("rrps reproduce --out reproduction")
+    assert blocks[1].strip().endswith("python -m pytest")
