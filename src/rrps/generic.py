@@ -25,7 +25,6 @@ equalities, a motor on each actuated joint.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable

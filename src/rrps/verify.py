@@ -20,15 +20,14 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
 from rrps import dynamics as dyn
 from rrps.builtin import as_model
 from rrps.config import TOLERANCES
-from rrps.mjcf import (SOLIMP, SOLREF, TIMESTEP, Loaded, build_mjcf, default_reference,
-                       jax_second_order, tree_state)
+from rrps.mjcf import (TIMESTEP, Loaded, build_mjcf, default_reference, jax_second_order,
+                       tree_state)
 from rrps.model import Mechanism
 from rrps.protocol import MechanismModel
 from rrps._doc import shared
@@ -384,8 +383,6 @@ def closed_loop(controller, true_mech=None, control_dt: float = CONTROL_DT,
     The run starts from the planned state at t = 0; the controller sees the measured q,
     q-dot and the platform pose.
     """
-    import mujoco
-
     import copy
 
     ref = controller.ref
