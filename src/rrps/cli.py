@@ -74,15 +74,19 @@ def _is_length(mech, idx: int) -> bool:
 
 
 def _force_unit(mech) -> str:
-    """N for legs, N m for revolute actuators (a described mechanism's q in rad)."""
-    if isinstance(mech, Mechanism):
-        return "N"
-    return "N m" if all(u == "rad" for u in mech.desc.q_units) else "N"
+    """tau's unit: N for legs, N m for revolute actuators (rrps.protocol.actuator_units)."""
+    from rrps.builtin import as_model
+    from rrps.protocol import actuator_units
+
+    return actuator_units(as_model(mech))[1]
 
 
 def _q_unit(mech) -> str:
-    """m for legs, rad for revolute actuators."""
-    return "rad" if _force_unit(mech) == "N m" else "m"
+    """q's unit: m for legs, rad for revolute actuators (rrps.protocol.actuator_units)."""
+    from rrps.builtin import as_model
+    from rrps.protocol import actuator_units
+
+    return actuator_units(as_model(mech))[0]
 
 
 def _label(mech) -> str:
