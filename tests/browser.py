@@ -37,11 +37,16 @@ def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
         page.evaluate("""() => Promise.race([Promise.all([...document.images].map(i => {
             i.loading = 'eager'; return i.decode().catch(() => null); })),
             new Promise(r => setTimeout(r, 20000))])""")
+        # every video: its metadata loaded (the file is there and decodes) or an error
+        page.evaluate("""() => Promise.race([Promise.all([...document.querySelectorAll(
+            'video')].map(v => v.readyState >= 1 || v.error ? null : new Promise(r => {
+            v.addEventListener('loadedmetadata', r); v.addEventListener('error', r);
+            v.load(); }))), new Promise(r => setTimeout(r, 20000))])""")
         page.wait_for_load_state("networkidle")
         broken = page.evaluate(
             "() => [...document.images].filter(i => !(i.complete && i.naturalWidth > 0))"
             ".map(i => i.getAttribute('src')).concat([...document.querySelectorAll('video')]"
-            ".filter(v => v.error).map(v => v.currentSrc))")
+            ".filter(v => v.error || v.readyState < 1).map(v => v.getAttribute('src')))")
         sections = page.evaluate("() => [...document.querySelectorAll('section')]"
                                  ".map(s => s.id)")
         links = page.evaluate("() => [...document.querySelectorAll('a[href]')]"

@@ -248,6 +248,22 @@ def test_reproduce_quick(tmp_path, capsys):
     s52 = html[pos[1]:pos[2]]
     assert "II_30_30_orientation.png" in s52 and "III_cartesian.png" not in s52
     assert re.search(r"see \[\d+\]", html) and 'class="fn">[1]' in html
+    # the paper's figures in its order, each with rrps' panels, sentences and statements;
+    # the mechanism at its singular poses (Fig. 4), the projection (Fig. 6a), and the five
+    # crossings animated
+    nums = re.findall(r'<article class="pf" id="[^"]+"><h3>(Figs?\. [\d-]+)', html)
+    assert nums == ["Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Figs. 8-10"] + [
+        f"Fig. {k}" for k in range(11, 18)], nums
+    assert "Not produced" not in html and "holds no data" not in html
+    assert "the vertex (0.153, 0.153, 0.153) m" in html  # Fig. 5's sentence, from the run
+    assert summary["cases"]["I_54.7_paper"]["projection"]["path_off_plane_m"] < 1e-12
+    for f in ("I_54.7_paper_mechanism.png", "II_30_30_mechanism.png", "III_mechanism.png",
+              "I_54.7_paper_projection.png", "I_54.7_paper_projection.csv"):
+        assert (tmp_path / f).exists(), f
+    for key in ("I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"):
+        assert (tmp_path / f"{key}_crossing.mp4").stat().st_size > 10_000, key
+        assert html.count(f'<video controls muted preload="metadata" src="{key}_crossing.mp4"')\
+            == 1
     _in_browser(tmp_path / "index.html")
 
 
@@ -281,7 +297,7 @@ def _in_browser(index: Path):
         assert not r["errors"] and not r["broken"], r
         assert r["sections"] == SECTIONS, r["sections"]
         assert r["overflow"] <= 1, f"the page is {r['overflow']} px wider than {width} px"
-    local = [h for h in r["links"] if not h.startswith(("#", "http"))]
+    local = [h for h in r["links"] if h.endswith(".html")]
     assert len(local) == 3 and all((index.parent / h).exists() for h in local), local
     for h in local:  # the interactive 3-D views: plotly inlined, no error, offline
         v = inspect_page(index.parent / h, _artefacts(index.parent) / f"view_{h}.png")
@@ -295,10 +311,12 @@ def test_browser_check_can_fail(tmp_path):
     _need_browser()
     page = tmp_path / "index.html"
     page.write_text('<!DOCTYPE html><html><body><section id="s5.1"></section>'
-                    '<img src="missing.png"><script>console.error("boom")</script>'
+                    '<img src="missing.png"><video src="missing.mp4"></video>'
+                    '<script>console.error("boom")</script>'
                     '<div style="width:3000px">wide</div></body></html>')
     r = inspect_page(page, tmp_path / "shot.png", width=420)
-    assert r["errors"] and r["broken"] == ["missing.png"] and r["sections"] != SECTIONS
+    assert r["errors"] and r["broken"] == ["missing.png", "missing.mp4"]
+    assert r["sections"] != SECTIONS
     assert r["overflow"] > 1000
     assert (tmp_path / "shot.png").stat().st_size > 1000
 
@@ -345,3 +363,19 @@ def test_help_lists_every_command_with_a_whole_sentence(capsys):
     assert len(commands) == 12
     for line in commands:
         assert line.rstrip().endswith(".") and not line.rstrip().endswith("..."), line
+
+
+def test_paper_figures_cover_section_5_and_say_when_data_are_missing():
+    """rrps.sections lists Figs. 4-17 in the paper's order, each in its section; a figure
+    whose data the summary lacks says so instead of inventing text."""
+    from rrps.sections import FIGURES, figure_text
+
+    nums = []
+    for f in FIGURES:
+        lo, _, hi = f.number.split(" ", 1)[1].partition("-")
+        nums += list(range(int(lo), int(hi or lo) + 1))
+    assert nums == list(range(4, 18))
+    assert [f.section for f in FIGURES] == sorted(f.section for f in FIGURES)
+    for f in FIGURES:
+        assert figure_text(f, {"params": {"a": 0.25, "b": 0.125}}).startswith(
+            "(the reproduction holds no data")

@@ -20,6 +20,7 @@ DOCUMENTED = {
     "rrps.mjcf": set(),
     "rrps.generic": set(),
     "rrps.mechanisms": set(),
+    "rrps.sections": set(),
     "rrps.reproduction": {"paper_case"},
     "rrps.mechanics": {"adjugate_T_dot", "cofactor", "cross", "det3", "dot", "euler_torque",
                        "vee_RtM", "work"},

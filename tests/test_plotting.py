@@ -97,3 +97,62 @@ def test_interactive_surface_is_self_contained(tmp_path):
     page = pl.write_surface_html(d, tmp_path / "s.html").read_text()
     assert len(page) > 1_000_000 and not re.search(r"<script[^>]+src=", page)
     assert "physical singularity surface" in page and '"name":"path"' in page
+
+
+def test_surface_is_drawn_as_a_mesh_with_the_singular_points():
+    """A map with a mesh is drawn as triangles (not a scatter), with the path and its
+    singular points in the legend and a colour bar."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from rrps.singularity import MapData, iso_mesh
+
+    ax = tuple(np.linspace(-0.5, 0.5, 21) for _ in range(3))
+    X, Y, Z = np.meshgrid(*ax, indexing="ij")
+    v, f = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax)
+    d = MapData("cartesian", ("x", "y", "z"), v, {"title": "sphere", "mesh": (v, f),
+                "path_xyz": [[0, 0, -0.4], [0, 0, 0.4]], "singular_xyz": [[0, 0, 0.3]]})
+    fig = pl.plot_map(d)
+    polys = [c for c in fig.axes[0].collections if isinstance(c, Poly3DCollection)]
+    assert len(polys) == 1 and len(fig.axes) == 2
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["path", "physical singular point on the path"]
+
+
+def test_projection_figure_names_the_plane_axes():
+    from rrps.singularity import MapData, iso_mesh, plane_projection
+
+    ax = tuple(np.linspace(-0.5, 0.5, 21) for _ in range(3))
+    X, Y, Z = np.meshgrid(*ax, indexing="ij")
+    v, f = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax)
+    d = MapData("workspace", ("x", "y", "z"), v, {"title": "sphere", "mesh": (v, f),
+                "path_xyz": [[0, 0, 0], [0.1, 0.1, 0.1]], "singular_xyz": []})
+    fig = pl.plot_projection(plane_projection(d, (0, 1, -1)), "sphere", "y - z = 0")
+    assert fig.axes[0].get_xlabel() == "along x (m)"
+    assert fig.axes[0].get_ylabel() == "along (y + z)/sqrt 2 (m)"
+    assert "y - z = 0" in fig.axes[0].get_title()
+
+
+def test_animation_frames_share_one_layout(tmp_path):
+    """The animation draws one figure and moves it: frame k shows t_k, the cursor sits at
+    t_k, the bars hold tau(t_k); the MP4 has one frame per time."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    from rrps.control import Frames
+    from rrps.model import Mechanism
+
+    mech = Mechanism()
+    t = np.linspace(0, 1, 4)
+    B = np.repeat(mech.base_points[None] * 0.5 + [0, 0, 0.3], 4, axis=0)
+    tau = np.outer(t, [1.0, -2.0, 3.0])
+    fr = Frames(t, B, B.mean(axis=1), tau, (0.5,), t, tau)
+    fig, draw = pl._frame_figure(mech, fr, "test", (320, 240))
+    draw(2)
+    axf, axb = fig.axes[1], fig.axes[2]
+    assert axf.lines[3].get_xdata()[0] == t[2]
+    assert [b.get_height() for b in axb.patches] == list(tau[2])
+    out = pl.write_animation(mech, fr, tmp_path / "a.mp4", "test", fps=4, px=(320, 240))
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(out), "-map", "0:v",
+                            "-f", "null", "-"], capture_output=True, text=True)
+    assert "frame=    4" in probe.stderr or "frame=4" in probe.stderr.replace(" ", "")

@@ -184,3 +184,45 @@ def test_tolerances_live_in_one_record_and_can_be_overridden_per_call():
     assert q.kind == "chart" and q.value == p.value
     with pytest.raises(BadValue, match="rank"):
         Tolerances(rank=0.0)
+
+
+def test_iso_mesh_is_the_zero_set_and_empty_without_one():
+    """Issue 12, item 2: marching cubes gives the zero level set as triangles. On a sphere
+    of radius 0.3 sampled at h = 0.025, every vertex lies on it within h^2 (the linear
+    interpolation error); a function with no zero gives no mesh."""
+    import numpy as np
+
+    from rrps.singularity import iso_mesh
+
+    ax = tuple(np.linspace(-0.5, 0.5, 41) for _ in range(3))
+    X, Y, Z = np.meshgrid(*ax, indexing="ij")
+    v, f = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax)
+    r = np.linalg.norm(v, axis=1)
+    assert len(f) > 1000 and f.max() < len(v) and np.max(np.abs(r - 0.3)) < 0.025 ** 2
+    v2, f2 = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax, step=2)
+    assert 0.15 < len(f2) / len(f) < 0.4  # about a quarter of the triangles
+    v0, f0 = iso_mesh(X ** 2 + 1.0, ax)
+    assert v0.shape == (0, 3) and f0.shape == (0, 3)
+
+
+def test_plane_section_lies_in_the_plane_and_projection_keeps_the_path():
+    """The section of a sphere's mesh by z = 0.1 lies in that plane, on the circle of
+    radius sqrt(0.3^2 - 0.1^2); a path in the plane is 0 from it, one off it is not."""
+    import numpy as np
+
+    from rrps.singularity import MapData, iso_mesh, plane_projection, plane_section
+
+    ax = tuple(np.linspace(-0.5, 0.5, 41) for _ in range(3))
+    X, Y, Z = np.meshgrid(*ax, indexing="ij")
+    v, f = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax)
+    seg = plane_section(v, f, (0, 0, 2.0), 0.2)  # 2 z = 0.2
+    assert len(seg) > 50 and np.max(np.abs(seg[..., 2] - 0.1)) < 1e-12
+    rho = np.linalg.norm(seg[..., :2], axis=-1)
+    assert np.max(np.abs(rho - np.sqrt(0.08))) < 2e-3
+    surf = MapData("cartesian", ("x", "y", "z"), v, {"mesh": (v, f), "title": "s",
+                   "path_xyz": [[0, 0, 0.1], [0.2, 0.1, 0.1]], "singular_xyz": [[0, 0, 0.1]]})
+    pr = plane_projection(surf, (0, 0, 1), 0.1)
+    assert pr["path_off_plane_m"] < 1e-15 and pr["section"].shape[1:] == (2, 2)
+    assert np.allclose(pr["path"][1], [0.2, 0.1]) or np.allclose(pr["path"][1], [0.1, 0.2])
+    surf.meta["path_xyz"][1][2] = 0.15
+    assert abs(plane_projection(surf, (0, 0, 1), 0.1)["path_off_plane_m"] - 0.05) < 1e-15

@@ -16,6 +16,7 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
+from rrps.errors import InputError
 from rrps.io import atomic_path
 from rrps.singularity import MapData
 from rrps._doc import shared
@@ -77,6 +78,7 @@ def _source_legend(ax, sources, legs: int = 3, colors=None, extra=()) -> None:
     ax.legend(handles=handles, ncol=2 if len(handles) > 4 else 1)
 
 __all__ = ["crossing_frame", "plot_actuators", "plot_cartesian", "plot_crossing",
+           "plot_projection",
            "plot_det_along_path", "plot_forces", "plot_map", "plot_mechanism",
            "plot_orientation", "plot_study_bands", "plot_success", "plot_tracking",
            "plot_workspace", "save_figure", "write_animation", "write_surface_html"]
@@ -161,14 +163,38 @@ def _scatter3d(ax, P: np.ndarray):
                       depthshade=False, rasterized=True)
 
 
+def _mesh3d(ax, verts: np.ndarray, faces: np.ndarray):
+    """The surface's triangles, coloured by height; a mappable for the colour bar."""
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    tri = verts[faces]
+    norm = Normalize(float(verts[:, 2].min()), float(verts[:, 2].max()))
+    colours = colormaps["viridis"](norm(tri[:, :, 2].mean(axis=1)))
+    colours[:, 3] = 0.55
+    ax.add_collection3d(Poly3DCollection(tri, facecolors=colours, edgecolors="none",
+                                         rasterized=True))
+    lo, hi = verts.min(axis=0), verts.max(axis=0)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    return ScalarMappable(norm=norm, cmap="viridis")
+
+
 def _surface_figure(data: MapData, subtitle: str):
-    """A singularity surface as a 3-D scatter, the path (``meta['path_xyz']``) in blue and,
-    for the workspace map, the tetrahedron's edges (``meta['vertices']``) in black."""
+    """A singularity surface as a triangle mesh (``meta['mesh']``; a scatter of its points
+    without one), the path (``meta['path_xyz']``) in blue, its physical singular points
+    (``meta['singular_xyz']``) in red and, for the workspace map, the tetrahedron's edges
+    (``meta['vertices']``) in black."""
     fig = Figure(figsize=(6.4, 5.6), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    sc = _scatter3d(ax, data.table)
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    verts, faces = data.meta.get("mesh", (np.zeros((0, 3)), np.zeros((0, 3), int)))
+    sc = (_mesh3d(ax, np.asarray(verts), np.asarray(faces)) if len(faces)
+          else _scatter3d(ax, data.table))
     if sc is not None:
-        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.08, label="z of the surface point (m)")
+        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.08, label="z of the surface (m)")
     if "vertices" in data.meta:
         V = np.asarray(data.meta["vertices"])
         for i in range(4):
@@ -176,6 +202,11 @@ def _surface_figure(data: MapData, subtitle: str):
                 ax.plot(*np.stack([V[i], V[j]]).T, color="k", lw=0.8)
     if "path_xyz" in data.meta:
         ax.plot(*np.asarray(data.meta["path_xyz"]).T, color="tab:blue", lw=2.5, label="path")
+    S = np.asarray(data.meta.get("singular_xyz", []), float).reshape(-1, 3)
+    if len(S):
+        ax.scatter(*S.T, color="tab:red", s=40, edgecolors="k", depthshade=False,
+                   label="physical singular point on the path")
+    if "path_xyz" in data.meta:
         ax.legend(loc="upper left", fontsize=8)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -215,6 +246,61 @@ def plot_cartesian(data: MapData):
     matplotlib.figure.Figure
     """
     return _surface_figure(data, "physical singularity surface, platform centre")
+
+
+def _vector_name(e) -> str:
+    """'x', or '(y + z)/sqrt 2' for a unit vector along the axes."""
+    names, parts = "xyz", []
+    nz = [(names[i], float(c)) for i, c in enumerate(e) if abs(c) > 1e-9]
+    if len(nz) == 1:
+        return nz[0][0] if nz[0][1] > 0 else "-" + nz[0][0]
+    for name, c in nz:
+        parts.append(("- " if c < 0 else "+ ") + name)
+    k = round(1 / abs(nz[0][1]) ** 2)
+    return "(" + " ".join(parts).lstrip("+ ") + f")/sqrt {k}"
+
+
+@_styled
+def plot_projection(proj: dict, title: str, plane: str):
+    """A singularity surface seen on a plane (paper Fig. 6a): its section by the plane,
+    the path and its physical singular points projected on it, and the tetrahedron's
+    vertices.
+
+    Parameters
+    ----------
+    proj : dict
+        :func:`rrps.singularity.plane_projection`.
+    title : str
+    plane : str
+        The plane, e.g. 'y - z = 0'.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.collections import LineCollection
+
+    fig, ax = _subplots(figsize=(6.4, 5.2))
+    if len(proj["section"]):
+        ax.add_collection(LineCollection(proj["section"], colors="k", lw=1.2,
+                                         label="physical singularity curve (det J = 0)"))
+    V = np.asarray(proj["vertices"])
+    if len(V):
+        ax.scatter(*V.T, marker="^", color="0.4", s=30, label="tetrahedron vertices "
+                   "(projected)")
+    P = np.asarray(proj["path"])
+    ax.plot(*P.T, color="tab:blue", lw=2.5, label="path")
+    S = np.asarray(proj["singular"])
+    if len(S):
+        ax.scatter(*S.T, color="tab:red", s=50, edgecolors="k", zorder=5,
+                   label="physical singular point")
+    ax.autoscale_view()
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(f"along {_vector_name(proj['e_u'])} (m)")
+    ax.set_ylabel(f"along {_vector_name(proj['e_v'])} (m)")
+    ax.legend(loc="best", fontsize=7)
+    _title(ax, f"{title}\nsection by the plane {plane}, the path projected on it")
+    return fig
 
 
 @_styled
@@ -292,6 +378,7 @@ def save_figure(fig, base: str | Path) -> list[Path]:
             with atomic_path(target) as tmp:
                 fig.savefig(tmp, format=ext, dpi=150)
             out.append(target)
+            fig.set_layout_engine("none")  # laid out once: the SVG keeps the PNG's layout
     finally:
         fig.clear()
     return out
@@ -640,8 +727,48 @@ FRAME_PX = (960, 544)
 FRAME_DPI = 96
 
 
+def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
+    """The animation's figure and ``draw(k)``, which moves it to frame k: the 3-D view is
+    redrawn, the time cursor and the bars are updated. The layout is computed once, at
+    frame 0, and then frozen so that no frame moves the panels."""
+    from matplotlib import colormaps
+
+    w, h = px
+    fig = Figure(figsize=(w / FRAME_DPI, h / FRAME_DPI), dpi=FRAME_DPI, layout="constrained")
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.25, 1))
+    ax3 = fig.add_subplot(grid[:, 0], projection="3d")
+    top = float(np.max(np.abs(fr.tau_fine))) or 1.0
+    cmap = colormaps["coolwarm"]
+    axf, axb = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
+    for i in range(3):
+        axf.plot(fr.t_fine, fr.tau_fine[:, i], color=f"C{i + 1}", label=f"leg {i + 1}")
+    cursor = axf.axvline(fr.t[0], color="k", lw=1.2)
+    for ts in fr.t_s:
+        axf.axvline(ts, **MARKS["physical"])
+    axf.set_xlabel("t (s)")
+    axf.set_ylabel(r"$\tau$ (N)")
+    axf.legend(ncol=3)
+    bars = axb.bar([f"leg {i + 1}" for i in range(3)], fr.tau[0], edgecolor="k")
+    axb.set_ylim(-1.05 * top, 1.05 * top)
+    axb.set_ylabel(r"$\tau(t)$ (N)")
+
+    def draw(k: int):
+        cols = [cmap(0.5 + 0.5 * float(v) / top) for v in fr.tau[k]]
+        ax3.cla()
+        _draw_mechanism(ax3, mech, fr.B[k], fr.p[k], colors=cols)
+        _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s")
+        cursor.set_xdata([fr.t[k], fr.t[k]])
+        for b, v, c in zip(bars, fr.tau[k], cols):
+            b.set_height(float(v))
+            b.set_facecolor(c)
+        return fig
+
+    draw(0)
+    return fig, draw
+
+
 @_styled
-def crossing_frame(mech, fr, k: int, title: str):
+def crossing_frame(mech, fr, k: int, title: str, px: tuple[int, int] | None = None):
     """One frame of a crossing's animation: the mechanism at t_k (legs coloured by their
     force: red pushes, tau > 0 extending the leg; blue pulls), the planned forces against
     t with a time cursor, and the forces at t_k as bars.
@@ -653,41 +780,21 @@ def crossing_frame(mech, fr, k: int, title: str):
     k : int
         The frame.
     title : str
+    px : (int, int), optional
+        Width and height, pixels (even); default :data:`FRAME_PX`.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    from matplotlib import colormaps
-
-    w, h = FRAME_PX
-    fig = Figure(figsize=(w / FRAME_DPI, h / FRAME_DPI), dpi=FRAME_DPI, layout="constrained")
-    grid = fig.add_gridspec(2, 2, width_ratios=(1.25, 1))
-    ax3 = fig.add_subplot(grid[:, 0], projection="3d")
-    top = float(np.max(np.abs(fr.tau_fine))) or 1.0
-    cmap = colormaps["coolwarm"]
-    cols = [cmap(0.5 + 0.5 * float(v) / top) for v in fr.tau[k]]
-    _draw_mechanism(ax3, mech, fr.B[k], fr.p[k], colors=cols)
-    _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s")
-    axf, axb = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
-    for i in range(3):
-        axf.plot(fr.t_fine, fr.tau_fine[:, i], color=f"C{i + 1}", label=f"leg {i + 1}")
-    axf.axvline(fr.t[k], color="k", lw=1.2)
-    for ts in fr.t_s:
-        axf.axvline(ts, **MARKS["physical"])
-    axf.set_xlabel("t (s)")
-    axf.set_ylabel(r"$\tau$ (N)")
-    axf.legend(ncol=3)
-    axb.bar([f"leg {i + 1}" for i in range(3)], fr.tau[k], color=cols, edgecolor="k")
-    axb.set_ylim(-1.05 * top, 1.05 * top)
-    axb.set_ylabel(r"$\tau(t)$ (N)")
-    return fig
+    return _frame_figure(mech, fr, title, px or FRAME_PX)[1](k)
 
 
 @shared
-def write_animation(mech, fr, path, title: str, fps: float = 25.0) -> Path:
+def write_animation(mech, fr, path, title: str, fps: float = 25.0,
+                    px: tuple[int, int] | None = None) -> Path:
     """Write a crossing's animation as H.264 MP4 (imageio-ffmpeg's own encoder),
-    atomically.
+    atomically. One figure is drawn and updated frame by frame.
 
     @@mech_only
     fr : rrps.control.Frames
@@ -696,6 +803,8 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0) -> Path:
     title : str
     fps : float
         Frames per second of video.
+    px : (int, int), optional
+        Width and height, pixels (even, as H.264 needs); default :data:`FRAME_PX`.
 
     Returns
     -------
@@ -707,8 +816,10 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     path = Path(path)
-    w, h = FRAME_PX
-    with atomic_path(path) as tmp, warnings.catch_warnings():
+    w, h = px or FRAME_PX
+    if w % 2 or h % 2:
+        raise InputError(f"px = {w}x{h} is out of range: both must be even")
+    with matplotlib.rc_context(fname=str(STYLE)), atomic_path(path) as tmp, warnings.catch_warnings():
         # the encoder runs in a subprocess: JAX warns at its fork, which is benign here
         # (the child execs ffmpeg at once and runs no JAX)
         warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called",
@@ -716,17 +827,20 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0) -> Path:
         cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "rawvideo",
                "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-an",
                "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", str(tmp)]
+        fig, draw = _frame_figure(mech, fr, title, (w, h))
+        canvas = FigureCanvasAgg(fig)
         with subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                               stderr=subprocess.PIPE) as proc:
             for k in range(len(fr.t)):
-                fig = crossing_frame(mech, fr, k, title)
-                canvas = FigureCanvasAgg(fig)
+                draw(k)
                 canvas.draw()
+                if k == 0:
+                    fig.set_layout_engine("none")
                 proc.stdin.write(np.ascontiguousarray(
                     np.asarray(canvas.buffer_rgba())[:, :, :3]).tobytes())
-                fig.clear()
             proc.stdin.close()
             err = proc.stderr.read().decode(errors="replace")
+        fig.clear()
         if proc.returncode:
             raise RuntimeError(f"ffmpeg failed ({proc.returncode}): {err.strip()[:300]}")
     return path
@@ -752,17 +866,30 @@ def write_surface_html(data: MapData, path, title: str = "") -> Path:
     """
     import plotly.graph_objects as go
 
-    P = np.asarray(data.table, float)
-    if len(P) > MAX_SCATTER:
-        P = P[np.random.default_rng(0).choice(len(P), MAX_SCATTER, replace=False)]
-    traces = [go.Scatter3d(x=P[:, 0], y=P[:, 1], z=P[:, 2], mode="markers",
-                           name="physical singularity surface",
-                           marker=dict(size=1.5, color=P[:, 2], colorscale="Viridis",
-                                       colorbar=dict(title="z (m)"), opacity=0.6))]
+    verts, faces = data.meta.get("mesh", (np.zeros((0, 3)), np.zeros((0, 3), int)))
+    if len(faces):
+        V, F = np.asarray(verts, float), np.asarray(faces, int)
+        traces = [go.Mesh3d(x=V[:, 0], y=V[:, 1], z=V[:, 2], i=F[:, 0], j=F[:, 1], k=F[:, 2],
+                            intensity=V[:, 2], colorscale="Viridis", opacity=0.6,
+                            colorbar=dict(title="z (m)"), showlegend=True,
+                            name="physical singularity surface")]
+    else:
+        P = np.asarray(data.table, float)
+        if len(P) > MAX_SCATTER:
+            P = P[np.random.default_rng(0).choice(len(P), MAX_SCATTER, replace=False)]
+        traces = [go.Scatter3d(x=P[:, 0], y=P[:, 1], z=P[:, 2], mode="markers",
+                               name="physical singularity surface",
+                               marker=dict(size=1.5, color=P[:, 2], colorscale="Viridis",
+                                           colorbar=dict(title="z (m)"), opacity=0.6))]
     if "path_xyz" in data.meta:
         Q = np.asarray(data.meta["path_xyz"], float)
         traces.append(go.Scatter3d(x=Q[:, 0], y=Q[:, 1], z=Q[:, 2], mode="lines",
                                    name="path", line=dict(color="royalblue", width=6)))
+    S = np.asarray(data.meta.get("singular_xyz", []), float).reshape(-1, 3)
+    if len(S):
+        traces.append(go.Scatter3d(x=S[:, 0], y=S[:, 1], z=S[:, 2], mode="markers",
+                                   name="physical singular point on the path",
+                                   marker=dict(size=6, color="red")))
     fig = go.Figure(traces)
     fig.update_layout(title=title or data.meta.get("title", ""), scene=dict(
         xaxis_title="x (m)", yaxis_title="y (m)", zaxis_title="z (m)", aspectmode="data"),

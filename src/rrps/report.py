@@ -17,11 +17,12 @@ import numpy as np
 
 from rrps import paper
 from rrps import reproduction as rp
+from rrps import sections
 from rrps.io import adopt, make_dirs, write_json, write_text
 from rrps.tables import csv_text
 from rrps.model import ChartKind, Mechanism, Params
 from rrps.protocol import actuator_units
-from rrps.singularity import LinePath, path_maps
+from rrps.singularity import LinePath, analyse_pose, path_maps, plane_projection
 from rrps._doc import shared
 
 __all__ = ["FINDINGS", "mujoco_check", "reproduce", "Reproduced", "statement_summary", "summary_lines",
@@ -97,9 +98,14 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
         The orientation slice (always), the workspace surface (Configs I, II) or the
         Cartesian surface (III), and det A along the path.
     """
-    pl = _plotting()
-    out = Path(out)
     m = path_maps(mech, path, other, resolution, quick)
+    return _write_path_maps(m, mech, path, Path(out), prefix, interactive)
+
+
+def _write_path_maps(m, mech: Mechanism, path: LinePath, out: Path, prefix: str,
+                     interactive: bool) -> list[Path]:
+    """The files of :func:`write_maps` from its maps (:func:`rrps.singularity.path_maps`)."""
+    pl = _plotting()
     files: list[Path] = [write_text(out / f"{prefix}orientation.csv", m.orientation.to_csv())]
     files += pl.save_figure(pl.plot_map(m.orientation), out / f"{prefix}orientation")
     name = mech.config.coordinate_names[path.index]
@@ -215,6 +221,10 @@ def _tag(rows: list[dict], section: str) -> list[dict]:
     return rows
 
 
+def _count(n: int, one: str, many: str) -> str:
+    return f"{n} {one if n == 1 else many}"
+
+
 def _case_rows(case: dict, pts) -> list[dict]:
     rows = []
     claim_v = case["claim_value"]
@@ -242,8 +252,9 @@ def _case_rows(case: dict, pts) -> list[dict]:
     if others:
         rows.append(dict(item=f"{case['key']}: other zeros of det A on the paper's path",
                          paper="none mentioned", ours=_points_text(others),
-                         diff=f"{sum(p.kind == 'physical' for p in others)} physical "
-                              "singularit(ies) the paper's path crosses unmentioned",
+                         diff=_count(sum(p.kind == "physical" for p in others),
+                                     "physical singularity", "physical singularities")
+                              + " the paper's path crosses unmentioned",
                          note="the conditions of Eqs. 14, 18, 20 are imposed at one point only",
                          **_finding(any(p.kind == "physical" for p in others), "unmentioned",
                                     f"{case['key']}: the paper's path crosses "
@@ -298,6 +309,7 @@ def _robustness_job(out: str, params: Params, quick: bool, laws):
     """The robustness study of ``laws`` in a worker process (see :func:`_start_crossings`)."""
     from rrps.io import transaction
 
+    rp.compile_kernels_once(params)
     with transaction(commit=False) as tx:  # the parent renames the files when it succeeds
         rows, figs, summ = _robustness(Path(out), params, quick, laws)
         files = (list(tx.pending), list(tx.created))
@@ -309,10 +321,12 @@ def _crossings_job(out: str, params: Params, quick: bool, keys):
     from rrps.io import transaction
 
     t0 = time.perf_counter()
+    waited = rp.compile_kernels_once(params)
     with transaction(commit=False) as tx:  # the parent renames the files when it succeeds
         rows, figs, summ = _crossings(Path(out), params, quick, lambda: None, keys)
         files = (list(tx.pending), list(tx.created))
-    summ["seconds_worker"] = {",".join(keys): time.perf_counter() - t0}
+    summ["seconds_worker"] = {",".join(keys): time.perf_counter() - t0,
+                              ",".join(keys) + " (kernel compile or wait)": waited}
     return rows, figs, summ, files
 
 
@@ -426,6 +440,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> R
         advance("paper's printed Jacobians", 0)
         _jacobians_stage(rows, summary)
         advance("inverse dynamics before the conditions")
+        rp.compile_kernels_once(params)  # or load it, once a worker has compiled it
         _dynamics_stage(out, params, quick, rows, figures, summary)
         advance("crossings: conditions, plans, MuJoCo")
         summary["seconds_main_stages"] = time.perf_counter() - t0
@@ -458,15 +473,24 @@ def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> 
     for case in cases:
         advance(f"case {case['key']}", 0)
         mech, path, pts = rp.path_points(params, case)
-        write_maps(mech, path, out, prefix=f"{case['key']}_",
-                   resolution=121 if quick else 201, quick=quick,
-                   interactive=case["key"] in INTERACTIVE)
-        summary["cases"][case["key"]] = {
+        key = case["key"]
+        maps = path_maps(mech, path, None, 121 if quick else 201, quick)
+        _write_path_maps(maps, mech, path, out, f"{key}_", key in INTERACTIVE)
+        summary["cases"][key] = {
             "label": mech.config.label(), "chart": mech.config.chart,
             "path": {"vary": "theta", "lo_deg": math.degrees(case["lo"]),
                      "hi_deg": math.degrees(case["hi"]), "fixed": list(case["fixed"])},
             "points": [p.to_dict() for p in pts],
+            "singular_xyz": maps.surface.meta["singular_xyz"],
         }
+        if key in MECHANISM_VIEWS and _mechanism_view(mech, pts, out / f"{key}_mechanism"):
+            figures.append((f"{key}_mechanism.png", f"{mech.config.label()}: the mechanism "
+                            "at its singular pose"))
+        if key in PROJECTIONS:
+            summary["cases"][key]["projection"] = _projection(
+                mech, maps.surface, *PROJECTIONS[key], out / f"{key}_projection")
+            figures.append((f"{key}_projection.png", f"{mech.config.label()}: the surface "
+                            f"on the plane {PROJECTIONS[key][0]}"))
         rows += _tag(_case_rows(case, pts), _section_of(case["key"]))
         for kind in ("orientation", "det_along_path",
                      "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"):
@@ -477,6 +501,37 @@ def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> 
                             f"singularity surface and the path, interactive 3-D view "
                             "(plotly, opens offline)"))
         advance()
+
+
+#: the cases drawn at a physical singular pose (the counterpart of the paper's Fig. 4)
+MECHANISM_VIEWS = ("I_54.7_paper", "II_30_30", "III")
+#: the cases whose singularity surface is also seen on a plane: {key: (plane, normal)}
+#: (Fig. 6a: the plane y - z = 0 of the paper's axes, which holds the path)
+PROJECTIONS = {"I_54.7_paper": ("y - z = 0", (0.0, 1.0, -1.0))}
+
+
+def _mechanism_view(mech: Mechanism, pts, base: Path) -> bool:
+    """The mechanism at the path's first physical singular point (PNG, SVG); False when
+    the path has none."""
+    pl = _plotting()
+    ph = [p for p in pts if p.kind == "physical"]
+    if ph:
+        an = analyse_pose(mech, ph[0].x)
+        pl.save_figure(pl.plot_mechanism(mech, an, f"{mech.config.label()}: singular pose "
+                                         f"theta = {_deg(ph[0].value)}"), base)
+    return bool(ph)
+
+
+def _projection(mech: Mechanism, surface, plane: str, normal, base: Path) -> dict:
+    """Fig. 6a: the surface's section by ``plane`` and the path on it (PNG, SVG, CSV of
+    the section's segments); returns the path's distance from the plane."""
+    pl = _plotting()
+    pr = plane_projection(surface, normal)
+    write_text(base.parent / f"{base.name}.csv", csv_text(
+        ("u0_m", "v0_m", "u1_m", "v1_m"), pr["section"].reshape(-1, 4)))
+    pl.save_figure(pl.plot_projection(pr, mech.config.label(), plane), base)
+    return {"plane": plane, "path_off_plane_m": pr["path_off_plane_m"],
+            "segments": len(pr["section"])}
 
 
 def _jacobians_stage(rows, summary) -> None:
@@ -634,8 +689,9 @@ table{border-collapse:collapse;width:100%}td,th{border:1px solid #aaa;padding:4p
 vertical-align:top;font-size:90%;overflow-wrap:anywhere}.tw{overflow-x:auto}th{background:#eee}.v-differs{background:#fde8e8}
 .v-agrees{background:#e8f6e8}.figs{display:grid;gap:12px;
 grid-template-columns:repeat(auto-fill,minmax(min(380px,100%),1fr))}figure{margin:0}
-figure img{width:100%;height:auto}figcaption{font-size:90%}.fn{font-size:85%}
-@media print{.figs{grid-template-columns:1fr 1fr}figure,tr{break-inside:avoid}
+figure img,figure video{width:100%;height:auto}figcaption{font-size:90%}.fn{font-size:85%}
+.cmp td:last-child{white-space:nowrap}article.pf{border-top:1px solid #ccc;margin:1.2em 0;padding-top:.4em}h3{margin:.4em 0}
+@media print{.figs{grid-template-columns:1fr 1fr}figure,tr{break-inside:avoid}video{display:none}
 body{max-width:none}}"""
 
 
@@ -648,8 +704,49 @@ def _footnotes(rows: list[dict]) -> dict:
     return {n: i + 1 for i, n in enumerate(k for k, c in seen.items() if c > 1)}
 
 
-def _section_html(sec: str, title: str, rows, figures, notes: dict) -> str:
-    """One section: its statements (repeated notes as footnotes), then its figures."""
+def _panel_html(f: str, c: str) -> str:
+    """One panel of a figure block: an image, a video or a link to an interactive view."""
+    e = html.escape
+    if f.endswith(".mp4"):
+        body = (f'<video controls muted preload="metadata" src="{e(f)}" aria-label="{e(c)}">'
+                f'<a href="{e(f)}">{e(c)}</a></video>')
+    elif f.endswith(".html"):
+        return f'<figure><p class="iv"><a href="{e(f)}">Open {e(c)}</a></p></figure>'
+    else:
+        body = f'<img src="{e(f)}" alt="{e(c)}" loading="lazy">'
+    return f"<figure>{body}<figcaption>{e(c)}</figcaption></figure>"
+
+
+def _compare_html(fig, rows) -> str:
+    """The statements a paper figure carries: the paper and rrps side by side."""
+    e = html.escape
+    mine = [r for r in rows if fig.rows and r["item"].startswith(fig.rows)]
+    if not mine:
+        return ""
+    trs = "".join(f'<tr class="v-{e(r.get("verdict", "rrps"))}"><td>{e(r["item"])}</td>'
+                  f'<td>{e(str(r["paper"]))}</td><td>{e(str(r["ours"]))}</td>'
+                  f'<td>{e(r.get("verdict", "rrps"))}</td></tr>' for r in mine)
+    return ('<div class="tw"><table class="cmp"><tr><th>statement</th><th>paper</th>'
+            f"<th>rrps</th><th>verdict</th></tr>{trs}</table></div>")
+
+
+def _paper_figure_html(fig, rows, files: set, summary: dict) -> str:
+    """One paper figure: its number and caption, rrps' panels, the sentences, the
+    statements it carries."""
+    e = html.escape
+    anchor = fig.number.replace(". ", "").replace(" ", "").lower()
+    panels = "".join(_panel_html(f, c) for f, c in fig.panels if f in files)
+    missing = [f for f, _ in fig.panels if f not in files]
+    miss = (f'<p class="fn">Not produced in this run: {e(", ".join(missing))}</p>'
+            if missing else "")
+    return (f'<article class="pf" id="{e(anchor)}"><h3>{e(fig.number)}: {e(fig.shows)}</h3>'
+            f'<p>{e(sections.figure_text(fig, summary))}</p><div class="figs">{panels}</div>'
+            f"{miss}{_compare_html(fig, rows)}</article>")
+
+
+def _section_html(sec: str, title: str, rows, figures, notes: dict, summary: dict) -> str:
+    """One section: the paper's figures in order (:data:`rrps.sections.FIGURES`), its
+    statements (repeated notes as footnotes), then rrps' further figures."""
     e = html.escape
     mine = [r for r in rows if r.get("section") == sec]
     cell = (lambda r: f"see [{notes[r['note']]}]" if r["note"] in notes else e(r["note"]))
@@ -659,18 +756,18 @@ def _section_html(sec: str, title: str, rows, figures, notes: dict) -> str:
         + f"<td>{cell(r)}</td></tr>" for r in mine)
     used = sorted({notes[r["note"]] for r in mine if r["note"] in notes})
     fns = "".join(f'<p class="fn">[{i}] {e(n)}</p>' for n, i in notes.items() if i in used)
-    figs = "\n".join(
-        f'<figure><img src="{e(f)}" alt="{e(c)}" loading="lazy"><figcaption>{e(c)}'
-        f"</figcaption></figure>" for f, c in figures
-        if _section_of(f) == sec and f.endswith(".png"))
-    views = "".join(f'<li><a href="{e(f)}">{e(c)}</a></li>' for f, c in figures
-                    if _section_of(f) == sec and f.endswith(".html"))
-    table = ('<div class="tw"><table><tr><th>item</th><th>paper</th><th>rrps</th>'
-             f"<th>difference</th><th>note</th></tr>\n{trs}\n</table></div>{fns}"
-             if mine else "")
-    return (f'<section id="s{e(sec)}"><h2>{e(title)}</h2>{table}'
-            f'<div class="figs">{figs}</div>' + (f"<ul>{views}</ul>" if views else "")
-            + "</section>")
+    files = {f for f, _ in figures}
+    paper_figs = [f for f in sections.FIGURES if f.section == sec]
+    shown = {f for pf in sections.FIGURES for f, _ in pf.panels}
+    blocks = "".join(_paper_figure_html(f, rows, files, summary) for f in paper_figs)
+    further = "\n".join(_panel_html(f, c) for f, c in figures
+                        if _section_of(f) == sec and f not in shown
+                        and f.endswith((".png", ".html", ".mp4")))
+    table = ('<h3>Every statement of this section</h3><div class="tw"><table><tr>'
+             "<th>item</th><th>paper</th><th>rrps</th><th>difference</th><th>note</th></tr>"
+             f"\n{trs}\n</table></div>{fns}" if mine else "")
+    extra = (f'<h3>Further figures</h3><div class="figs">{further}</div>' if further else "")
+    return f'<section id="s{e(sec)}"><h2>{e(title)}</h2>{blocks}{table}{extra}</section>'
 
 
 def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> str:
@@ -679,7 +776,8 @@ def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> st
     e = html.escape
     fam = _families_html(summary.get("crossings", {}).get("families", []))
     notes = _footnotes(rows)
-    parts = [_section_html(sec, title, rows, figures, notes) for sec, title in SECTIONS]
+    parts = [_section_html(sec, title, rows, figures, notes, summary)
+             for sec, title in SECTIONS]
     body = "\n".join(parts[:3] + [fam] + parts[3:])  # the families after Section 5.3
     toc = " · ".join(f'<a href="#s{e(sec)}">{e(title)}</a>' for sec, title in SECTIONS)
     p = summary["params"]
@@ -1034,6 +1132,9 @@ def _crossing_files(c: rp.CrossingCase, out: Path) -> tuple[list[tuple[str, str]
     figures.append((f"{key}_polynomial/crossing.png", f"{lab}: the paper's single polynomial "
                     f"at the same knots and times ({poly.status.value})"))
     _mujoco_figures(mech, c.spline, c.mujoco, out, key)
+    pl_.write_animation(mech, rp.crossing_frames(c), out / f"{key}_crossing.mp4",
+                        f"{lab}: rrps' crossing", rp.ANIMATION_FPS, rp.ANIMATION_PX)
+    figures.append((f"{key}_crossing.mp4", f"{lab}: rrps' crossing animated"))
     figures.append((f"{key}_forces_after_mujoco.png", f"{lab}: rrps and MuJoCo through the "
                     "crossing"))
     return figures, d_plan

@@ -28,13 +28,54 @@ from rrps.singularity import LinePath, find_singularities
 from rrps.config import TOLERANCES
 from rrps._doc import shared
 
-__all__ = ["AT_TS_TOL_DEG", "AT_TS_TOL_Q", "CASE_SETTINGS", "CLOSED_LOOP_LAW", "CROSSING_CASES",
+__all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "CASE_SETTINGS", "CLOSED_LOOP_LAW", "CROSSING_CASES",
            "CROSSING_DURATION", "ConfigIII", "CrossingCase", "DYNAMICS_CASES", "DynamicsBefore",
            "Gravity", "MujocoCrossing", "ROBUSTNESS_DRAWS", "ROBUSTNESS_DRAWS_QUICK",
            "ROBUSTNESS_KEY", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED", "case_knots", "case_plan",
-           "closed_loop_check", "config_III_plans", "crossing_case", "dynamics_before",
+           "closed_loop_check", "compile_kernels_once", "config_III_plans", "crossing_case", "crossing_frames", "dynamics_before",
            "family_summary", "gravity_terms", "mujoco_crossing", "mujoco_inverse_plan",
            "native_I_residuals", "paper_case", "path_points", "PaperPolynomial", "printed_jacobians", "paper_polynomial", "robustness", "timed_plan"]
+
+
+def compile_kernels_once(params: Params | None = None) -> float:
+    """Compile the inverse-dynamics kernel (:mod:`rrps._fast`, real and complex) in one
+    process at a time: the first to take the lock compiles it into numba's cache (about
+    15 s), the others wait and then load it (well under a second). Without the lock the
+    reproduction's processes compile it side by side on a cold start.
+
+    Parameters
+    ----------
+    params : Params, optional
+        Default: Table 1.
+
+    Returns
+    -------
+    float
+        Seconds spent, waiting included.
+    """
+    import os
+    import tempfile
+
+    from rrps import crossing as cr
+
+    t0 = time.perf_counter()
+    mech = Mechanism(params or Params(), Configuration.named("III"))
+    x = np.array([[0.0, 0.9, 0.33]])
+    lock = os.path.join(tempfile.gettempdir(), "rrps-kernel-compile.lock")
+    try:
+        import fcntl
+    except ImportError:  # no POSIX locks: compile without waiting
+        fcntl = None
+    with open(lock, "a") as fh:
+        if fcntl is not None:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            for dt in (float, complex):
+                cr.evaluate(mech, x.astype(dt), x.astype(dt), x.astype(dt))
+        finally:
+            if fcntl is not None:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+    return time.perf_counter() - t0
 
 
 def paper_case(key: str) -> dict:
@@ -597,6 +638,31 @@ def crossing_case(params: Params, key: str, quick: bool = False) -> CrossingCase
                         config_III_plans(mech, case, P) if free else None,
                         gravity_terms(mech, given.crossings[0]) if free else None,
                         paper_polynomial(pkey, mech) if pkey == key else None, P)
+
+
+#: the report's animations: frames per second of motion time and size (pixels); 12.5 fps
+#: at 800 x 448 keeps the five crossings' videos within the reproduction's time budget
+#: (``rrps animate`` defaults to 25 fps at 960 x 544)
+ANIMATION_FPS = 12.5
+ANIMATION_PX = (800, 448)
+
+
+def crossing_frames(c: CrossingCase, fps: float = ANIMATION_FPS):
+    """The frames of a case's animation: rrps' crossing (the spline plan).
+
+    Parameters
+    ----------
+    c : CrossingCase
+    fps : float
+        Frames per second of motion time.
+
+    Returns
+    -------
+    rrps.control.Frames
+    """
+    from rrps.control import frames, reference_from_plan
+
+    return frames(reference_from_plan(c.spline), fps)
 
 
 def native_I_residuals(params: Params) -> list[float]:

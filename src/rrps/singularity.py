@@ -32,11 +32,14 @@ __all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singulari
            "path_maps", "PathMaps", "path_taylor", "physical_det",
            "physical_det_gradient", "physical_measure", "PoseAnalysis", "root_cluster",
            "scaled_twist_jacobian", "scan_zeros", "SingularPoint", "tetra_coordinates",
-           "tetra_vertices", "workspace_map"]
+           "tetra_vertices", "workspace_map", "iso_mesh", "plane_projection",
+           "plane_section"]
 
 #: relative smallest singular value below which J (or A, or E) counts as rank-deficient
 RANK_TOL = TOLERANCES.rank
 MAX_ORDER = 8
+#: marching cubes' step (samples) for the drawn singularity surfaces (about 10,000 triangles)
+MESH_STEP = 2
 
 
 @dataclass(frozen=True)
@@ -760,12 +763,15 @@ def path_maps(mech: Mechanism, path: LinePath, other: int | None = None,
     om = orientation_map(mech, path, other=other, n=resolution)
     s = np.linspace(path.lo, path.hi, 1201)
     xs = path.x(s)
+    physical = np.array([p["x"] for p in om.meta["points"] if p["kind"] == "physical"])
     if mech.config.chart_kind is ChartKind.ZXZ:
         surf = workspace_map(mech, n=24 if quick else 32)
-        surf.meta["path_xyz"] = tetra_coordinates(mech, xs[::10]).tolist()
+        where = (lambda x: tetra_coordinates(mech, x))
     else:
         surf = cartesian_map(mech, n=40 if quick else 48)
-        surf.meta["path_xyz"] = kin.pose(mech, xs[::10]).p.tolist()
+        where = (lambda x: kin.pose(mech, x).p)
+    surf.meta["path_xyz"] = where(xs[::10]).tolist()
+    surf.meta["singular_xyz"] = where(physical).tolist() if len(physical) else []
     return PathMaps(om, s, kin.det_A(mech, xs), physical_measure(mech, xs), surf)
 
 
@@ -783,6 +789,77 @@ def _zero_crossings(values: np.ndarray, coords: np.ndarray) -> np.ndarray:
         w = v0[mask] / (v0[mask] - v1[mask])
         out.append(c[:-1][mask] + w[:, None] * (c[1:][mask] - c[:-1][mask]))
     return np.concatenate(out, axis=0) if out else np.zeros((0, coords.shape[-1]))
+
+
+def plane_section(verts: np.ndarray, faces: np.ndarray, normal, offset: float = 0.0
+                  ) -> np.ndarray:
+    """Where a triangle mesh crosses the plane normal . p = offset.
+
+    Parameters
+    ----------
+    verts : ndarray, shape (V, 3)
+    faces : ndarray of int, shape (F, 3)
+    normal : array_like, shape (3,)
+        The plane's normal (any length).
+    offset : float
+        In units of ``verts`` times |normal|.
+
+    Returns
+    -------
+    ndarray, shape (S, 2, 3)
+        One segment per triangle that the plane cuts (linear interpolation on its edges).
+    """
+    d = np.asarray(verts, float) @ np.asarray(normal, float) - offset
+    F = np.asarray(faces, int)
+    pts, cut = [], []
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        da, db = d[F[:, a]], d[F[:, b]]
+        m = da * db < 0
+        w = np.where(m, da / np.where(m, da - db, 1.0), 0.0)
+        pts.append(verts[F[:, a]] + w[:, None] * (verts[F[:, b]] - verts[F[:, a]]))
+        cut.append(m)
+    cut, pts = np.stack(cut, axis=1), np.stack(pts, axis=1)
+    two = cut.sum(axis=1) == 2
+    return np.stack([p[c][:2] for p, c in zip(pts[two], cut[two])]) if two.any() \
+        else np.zeros((0, 2, 3))
+
+
+def plane_projection(surface: MapData, normal, offset: float = 0.0) -> dict:
+    """A surface map seen on a plane (paper Fig. 6a: the plane y - z = 0): the mesh's
+    section by it, and the path, its singular points and the tetrahedron's vertices
+    projected onto it, in plane coordinates (u, v) along two unit vectors e_u, e_v.
+
+    Parameters
+    ----------
+    surface : MapData
+        A workspace or Cartesian map (:func:`workspace_map`, :func:`cartesian_map`) with
+        ``meta['mesh']`` and ``meta['path_xyz']``.
+    normal : array_like, shape (3,)
+    offset : float
+        The plane is normal . p = offset, m (with ``normal`` normalised).
+
+    Returns
+    -------
+    dict
+        ``section`` (S, 2, 2), ``path`` (N, 2), ``singular`` (K, 2), ``vertices`` (4, 2) or
+        (0, 2), all m; ``e_u``, ``e_v`` (3,); ``path_off_plane_m``: the path's largest
+        distance from the plane.
+    """
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    e_u = np.eye(3)[int(np.argmin(np.abs(n)))]
+    e_u = e_u - (e_u @ n) * n
+    e_u /= np.linalg.norm(e_u)
+    e_v = np.cross(n, e_u)
+    e_v = -e_v if e_v.sum() < 0 else e_v
+    uv = lambda P: np.asarray(P, float).reshape(-1, 3) @ np.stack([e_u, e_v]).T  # noqa: E731
+    verts, faces = surface.meta["mesh"]
+    seg = plane_section(np.asarray(verts), np.asarray(faces), n, offset)
+    path = np.asarray(surface.meta.get("path_xyz", []), float).reshape(-1, 3)
+    return {"section": uv(seg.reshape(-1, 3)).reshape(-1, 2, 2), "path": uv(path),
+            "singular": uv(surface.meta.get("singular_xyz", [])),
+            "vertices": uv(surface.meta.get("vertices", [])), "e_u": e_u, "e_v": e_v,
+            "path_off_plane_m": float(np.max(np.abs(path @ n - offset))) if len(path)
+            else float("nan")}
 
 
 @shared
@@ -827,11 +904,46 @@ def tetra_vertices(mech: Mechanism) -> np.ndarray:
     return (mech.params.a - mech.params.b * v) / math.sin(mech.config.beta)
 
 
-def _so3_grid(n: int):
-    phi = np.linspace(-math.pi, math.pi, 2 * n)
-    theta = np.linspace(1e-3, math.pi - 1e-3, n)
-    psi = np.linspace(-math.pi, math.pi, 2 * n)
-    return np.stack(np.meshgrid(phi, theta, psi, indexing="ij"), axis=-1)
+def _so3_axes(n: int) -> tuple[np.ndarray, ...]:
+    return (np.linspace(-math.pi, math.pi, 2 * n), np.linspace(1e-3, math.pi - 1e-3, n),
+            np.linspace(-math.pi, math.pi, 2 * n))
+
+
+def _grid(axes: tuple[np.ndarray, ...]) -> np.ndarray:
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+
+
+def iso_mesh(values: np.ndarray, axes: tuple[np.ndarray, ...],
+             step: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The zero level set of a function sampled on a uniform grid, as a triangle mesh
+    (marching cubes, :func:`skimage.measure.marching_cubes`).
+
+    Parameters
+    ----------
+    values : ndarray, shape (n0, n1, n2)
+        The samples, e.g. det J (:func:`physical_det`).
+    axes : tuple of three ndarray
+        The grid's coordinates along each axis (uniform spacing), shapes (n0,), (n1,), (n2,).
+    step : int
+        Marching cubes' step in samples: 2 gives about a quarter of the triangles.
+
+    Returns
+    -------
+    verts : ndarray, shape (V, 3)
+        The vertices in the grid's coordinates (linear interpolation between samples).
+    faces : ndarray of int, shape (F, 3)
+        Vertex indices of each triangle. Both are empty when ``values`` has no zero.
+    """
+    from skimage.measure import marching_cubes
+
+    v = np.asarray(values, float)
+    if not (np.nanmin(v) < 0 < np.nanmax(v)):
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=int)
+    lo = np.array([a[0] for a in axes])
+    h = np.array([a[1] - a[0] for a in axes])
+    verts, faces, _, _ = marching_cubes(v, level=0.0, spacing=tuple(h),
+                                        step_size=step)
+    return verts + lo, faces.astype(int)
 
 
 @shared
@@ -846,19 +958,24 @@ def workspace_map(mech: Mechanism, n: int = 48) -> MapData:
     -------
     MapData
         Points x, y, z (m, the paper's axes, :func:`tetra_coordinates`) where det J
-        changes sign.
+        changes sign; ``meta['mesh']``, the surface as a triangle mesh (vertices (V, 3) in
+        the same axes, faces (F, 3), :func:`iso_mesh`).
     """
     if mech.config.chart_kind is not ChartKind.ZXZ:
         raise InputError("workspace map is out of range: Configurations I and II only")
-    X = _so3_grid(n)
+    axes = _so3_axes(n)
+    X = _grid(axes)
     dJ = physical_det(mech, X)
     pts_x = _zero_crossings(dJ, X)
     coords = tetra_coordinates(mech, pts_x) if len(pts_x) else np.zeros((0, 3))
+    verts, faces = iso_mesh(dJ, axes, step=MESH_STEP)
+    mesh = (tetra_coordinates(mech, verts) if len(verts) else verts, faces)
     return MapData(
         "workspace",
         ("x", "y", "z"),
         coords,
-        {"title": mech.config.label(), "vertices": tetra_vertices(mech).tolist()},
+        {"title": mech.config.label(), "vertices": tetra_vertices(mech).tolist(),
+         "mesh": mesh},
     )
 
 
@@ -876,15 +993,18 @@ def cartesian_map(mech: Mechanism, z_range: tuple[float, float] = (0.05, 0.45),
     Returns
     -------
     MapData
-        Platform centres p = (x, y, z), m, where det J changes sign.
+        Platform centres p = (x, y, z), m, where det J changes sign; ``meta['mesh']``,
+        the surface as a triangle mesh of platform centres (:func:`iso_mesh`).
     """
     if mech.config.chart_kind is not ChartKind.TILT:
         raise InputError("cartesian map is out of range: Configuration III only")
-    phi = np.linspace(-math.pi, math.pi, 2 * n)
-    theta = np.linspace(1e-3, math.pi / 2, n)
-    z = np.linspace(z_range[0], z_range[1], n)
-    X = np.stack(np.meshgrid(phi, theta, z, indexing="ij"), axis=-1)
+    axes = (np.linspace(-math.pi, math.pi, 2 * n), np.linspace(1e-3, math.pi / 2, n),
+            np.linspace(z_range[0], z_range[1], n))
+    X = _grid(axes)
     dJ = physical_det(mech, X)
     pts_x = _zero_crossings(dJ, X)
     p = kin.pose(mech, pts_x).p if len(pts_x) else np.zeros((0, 3))
-    return MapData("cartesian", ("x", "y", "z"), p, {"title": mech.config.label()})
+    verts, faces = iso_mesh(dJ, axes, step=MESH_STEP)
+    mesh = (kin.pose(mech, verts).p if len(verts) else verts, faces)
+    return MapData("cartesian", ("x", "y", "z"), p, {"title": mech.config.label(),
+                                                      "mesh": mesh})
