@@ -379,3 +379,26 @@ def test_paper_figures_cover_section_5_and_say_when_data_are_missing():
     for f in FIGURES:
         assert figure_text(f, {"params": {"a": 0.25, "b": 0.125}}).startswith(
             "(the reproduction holds no data")
+
+
+def test_per_leg_alpha_on_the_command_line_and_in_toml(capsys, tmp_path):
+    """--alpha 0,90,90 (or alpha = [0, 90, 90] in the params file) gives the mixed
+    configuration; a wrong count, or a named configuration with mixed alphas, exits 2
+    with one line naming the field."""
+    code, out, _ = call(capsys, "pose", "--alpha", "0,90,90", "--x", "0,20,10", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["configuration"] == "mixed" and d["alphas_deg"] == [0, 90, 90]
+    f = tmp_path / "p.toml"
+    f.write_text("a = 0.25\nalpha = [0, 90, 90]\nbeta = 50\n")
+    code, out, _ = call(capsys, "pose", "--params", str(f), "--x", "0,20,10", "--json")
+    d2 = json.loads(out)
+    assert code == 0 and d2["alphas_deg"] == [0, 90, 90] and d2["beta_deg"] == 50
+    assert d2["p"] != d["p"]  # beta 50 deg, not 54.7
+    for args, field in ((["--alpha", "0,90"], "alpha"), (["--config", "II", "--alpha",
+                                                          "0,90,90"], "config"),
+                        (["--config", "mixed", "--alpha", "30"], "alpha")):
+        code, _, err = call(capsys, "pose", *args, "--x", "0,20,10")
+        assert code == 2 and err.count("\n") == 1 and f"{field} = " in err, err
+    f.write_text("alpha = [0, 90]\n")
+    code, _, err = call(capsys, "pose", "--params", str(f), "--x", "0,20,10")
+    assert code == 2 and "alpha = " in err

@@ -198,3 +198,30 @@ def test_plan_verify(tmp_path, capsys):
     assert mj["closed_loop"]["success"] and mj["closed_loop"]["rms_error_m"] < 1e-3
     assert (tmp_path / "plan_forces_after_mujoco.png").exists()
     assert (tmp_path / "plan_closed_loop.png").exists()
+
+
+@pytest.mark.simulator
+def test_mixed_configuration_is_planned_and_crosses_in_mujoco(tmp_path):
+    """Issue 13, item 1: one alpha per leg (0, 90, 90 deg) through the planner and MuJoCo.
+    theta about the horizontal axis at phi = 30 deg meets a physical singularity at
+    theta = -29.4962 deg; the plan is bounded, MuJoCo's inverse dynamics agrees and the
+    closed loop crosses (--verify: exit 3 otherwise). The plan file keeps the per-leg
+    alphas, and loading it gives the same mechanism."""
+    import contextlib
+    import io
+
+    from rrps.io import load_plan
+
+    out = tmp_path / "p"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = run(["plan", "--alpha", "0,90,90", "--vary", "theta", "--fix",
+                    "phi=30,psi=-30", "--through", "-50,-29.4962,-10", "--times", "0,1,2",
+                    "--verify", "--out", str(out), "--json"])
+    d = strict_json(buf.getvalue())
+    assert code == 0 and d["bounded"], d["status"]
+    assert d["configuration"]["name"] == "mixed"
+    assert d["configuration"]["alphas_deg"] == [0.0, 90.0, 90.0]
+    assert max(d["mujoco"]["mae_N"]) < 1e-6 and d["mujoco"]["closed_loop"]["success"]
+    mech, _ = load_plan(out / "plan.json")
+    assert mech.config.name == "mixed" and mech.config.leg_alphas[1] == np.pi / 2

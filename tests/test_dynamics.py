@@ -181,7 +181,7 @@ def test_mujoco_inverse_agreement(key):
 
 
 @pytest.mark.simulator
-@pytest.mark.parametrize("key", ["I", "II_30", "III"])
+@pytest.mark.parametrize("key", ["I", "II_30", "III", "mixed_0_90_90"])
 def test_mujoco_forward_drift(key):
     """Driven open loop by rrps' forces, MuJoCo (RK4, dt = 1e-4 s) follows the plan: after
     0.5 s the leg lengths are within 1 mm and the orientation within 0.01 rad."""

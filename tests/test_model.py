@@ -100,3 +100,27 @@ def test_toml_refused(tmp_path, text, match):
     f.write_text(text)
     with pytest.raises(InputError, match=match):
         load_params(f)
+
+
+def test_per_leg_alpha_configurations():
+    """Issue 13, item 1: one alpha per leg. Three equal values are Configuration I, II or
+    III; different ones a mixed configuration whose axes are, leg by leg, those of the
+    configuration each alpha names; dependent axes, the paper's chart, a wrong count or an
+    angle outside [0, 90] deg are refused, naming alpha."""
+    d = math.radians
+    assert Configuration.per_leg([0.0] * 3) == Configuration.named("I")
+    assert Configuration.per_leg([d(30)] * 3, d(30)) == Configuration.named("II", d(30), d(30))
+    assert Configuration.per_leg([d(90)] * 3).name == "III"
+    mixed = Configuration.per_leg([0.0, d(90), d(90)])
+    assert mixed.name == "mixed" and mixed.chart_kind.value == "zxz"
+    assert mixed.label() == "Mixed configuration (alpha = 0, 90, 90 deg, beta = 54.7356 deg)"
+    t = Mechanism(config=mixed).t_axes
+    assert np.array_equal(t[0], Mechanism(config=Configuration.named("I")).t_axes[0])
+    assert np.array_equal(t[1:], Mechanism(config=Configuration.named("III")).t_axes[1:])
+    with pytest.raises(InputError, match="alpha = 90, 90, 89.99 is out of range"):
+        Configuration.per_leg([d(90), d(90), d(89.99)])
+    with pytest.raises(InputError, match="chart"):
+        Configuration.per_leg([0.0, d(90), d(90)], chart="paper")
+    for bad in ([0.0, 0.0], [0.0, d(100), 0.0], [0.0, float("nan"), 0.0]):
+        with pytest.raises(InputError, match="alpha"):
+            Configuration.per_leg(bad)

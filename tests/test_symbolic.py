@@ -16,6 +16,7 @@ from rrps.symbolic import exact, jacobians_along_path
     (Configuration.named("III"), {0: 0, 2: "3*sqrt(13)/32"}),
     (Configuration.named("I", chart="paper"), {0: 0, 2: 0}),
     (Configuration.named("II", alpha=math.radians(30), beta=math.radians(30)), {0: 0.2, 2: -0.1}),
+    (Configuration.per_leg((0.0, math.pi / 2, math.pi / 2)), {0: 0.5, 2: -0.5}),  # issue 13
 ])
 def test_symbolic_matches_numeric(cfg, fixed):
     mech = Mechanism(config=cfg)

@@ -120,6 +120,7 @@ class ThreeRRPS:
         cfg = self.mech.config
         return {"mechanism": cfg.label(), "chart": cfg.chart,
                 "configuration": {"name": cfg.name, "alpha_deg": math.degrees(cfg.alpha),
+                                  "alphas_deg": [math.degrees(a) for a in cfg.leg_alphas],
                                   "beta_deg": math.degrees(cfg.beta), "chart": cfg.chart},
                 "params": dict(self.mech.params.__dict__)}
 

@@ -49,14 +49,35 @@ def _mechanism(config: str, alpha, beta, chart: str, params, mechanism: str = "r
             raise BadValue(given[0], locals()[given[0]], "the 3-(rR)PS's option: leave it "
                            f"out with --mechanism {mechanism}")
         return BUILTIN[mechanism]()
-    p = load_params(params) if params is not None else Params()
+    p, given = load_params(params, with_config=True) if params is not None else (Params(), {})
+    alpha = _alphas(alpha) if alpha is not None else given.get("alpha")
+    beta = beta if beta is not None else given.get("beta")
+    be = None if beta is None else math.radians(beta)
+    if alpha is not None and len(alpha) == 3 and len(set(alpha)) > 1:
+        if config.strip().upper() not in ("I", "MIXED"):
+            raise BadValue("config", config, "mixed (or left out) with one alpha per leg")
+        return Mechanism(p, Configuration.per_leg([math.radians(a) for a in alpha], be, chart))
+    if config.strip().upper() == "MIXED":
+        raise BadValue("alpha", alpha, "three different angles, one per leg, with --config "
+                       "mixed")
     cfg = Configuration.named(
-        config,
-        alpha=None if alpha is None else math.radians(alpha),
-        beta=None if beta is None else math.radians(beta),
-        chart=chart,
-    )
+        config, alpha=None if alpha is None else math.radians(alpha[0]), beta=be, chart=chart)
     return Mechanism(p, cfg)
+
+
+def _alphas(text) -> tuple[float, ...]:
+    """--alpha: one angle, or one per leg ('0,90,90'), deg."""
+    if isinstance(text, (int, float)):
+        return (float(text),)
+    parts = [v.strip() for v in str(text).split(",")]
+    try:
+        vals = tuple(float(v) for v in parts)
+    except ValueError:
+        vals = ()
+    if len(vals) not in (1, 3) or not all(math.isfinite(v) for v in vals):
+        raise BadValue("alpha", text, "one angle or three comma-separated angles (one per "
+                       "leg), deg")
+    return vals
 
 
 def _names(mech) -> tuple[str, ...]:
@@ -211,9 +232,11 @@ def _emit(obj, as_json: bool, text: str) -> None:
 def _mech_options(f):
     opts = [
         click.option("--config", "config", type=str, default="I", show_default=True,
-                     help="Configuration I (alpha = 0), II (0 < alpha < 90) or III (alpha = 90)."),
-        click.option("--alpha", type=float, default=None,
-                     help="alpha, deg (Config II; default 30)."),
+                     help="Configuration I (alpha = 0), II (0 < alpha < 90), III (alpha = 90) or "
+                          "mixed (--alpha per leg)."),
+        click.option("--alpha", default=None,
+                     help="alpha, deg (Config II; default 30), or one per leg, e.g. "
+                          "0,90,90 (a mixed configuration)."),
         click.option("--beta", type=float, default=None,
                      help="beta, deg (Config I default 54.7356, Config II default 30)."),
         click.option("--chart", type=click.Choice(["native", "paper"]), default="native",
@@ -268,6 +291,7 @@ def pose(config, alpha, beta, chart, params, mechanism, x_text, as_json):
     out = {
         "configuration": mech.config.name,
         "alpha_deg": math.degrees(mech.config.alpha),
+        "alphas_deg": [math.degrees(a) for a in mech.config.leg_alphas],
         "beta_deg": math.degrees(mech.config.beta),
         "chart": mech.config.chart,
         "coordinates": list(mech.config.coordinate_names),

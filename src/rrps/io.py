@@ -66,18 +66,24 @@ def _toml(path: str | os.PathLike, field: str) -> dict:
         raise BadFile(field, path, f"not valid TOML ({str(exc).splitlines()[0]})") from None
 
 
-def load_params(path: str | os.PathLike) -> Params:
+def load_params(path: str | os.PathLike, with_config: bool = False):
     """Parameters from a TOML file.
 
     Parameters
     ----------
     path : str or os.PathLike
         The :class:`rrps.model.Params` field names as top-level keys or in a
-        ``[params]`` table, SI units; missing keys keep Table 1's values.
+        ``[params]`` table, SI units; missing keys keep Table 1's values. Optional keys
+        ``alpha`` (deg: one angle, or a list of three, one per leg) and ``beta`` (deg) set
+        the configuration where the command line leaves it out.
+    with_config : bool
+        Also return the configuration keys.
 
     Returns
     -------
     Params
+        Or (Params, {'alpha': tuple of 1 or 3 float, 'beta': float}, the keys given) when
+        ``with_config``.
 
     Raises
     ------
@@ -88,9 +94,10 @@ def load_params(path: str | os.PathLike) -> Params:
     -----
     Example::
 
-        a = 0.25     # m
-        b = 0.125    # m
-        m_p = 1.5    # kg
+        a = 0.25            # m
+        b = 0.125           # m
+        m_p = 1.5           # kg
+        alpha = [0, 90, 90] # deg, one per leg (a mixed configuration)
     """
     data = _toml(path, "params")
     if "params" in data and isinstance(data["params"], dict):
@@ -99,13 +106,32 @@ def load_params(path: str | os.PathLike) -> Params:
             raise InputError(f"params key {sorted(extra)[0]!r} is out of range: put every "
                              "key in [params]", "params")
         data = data["params"]
+    config = _config_keys(data)
     allowed = Params.field_names()
     for k, v in data.items():
         if k not in allowed:
-            raise BadValue("params key", k, f"one of {', '.join(allowed)}")
+            raise BadValue("params key", k, f"one of {', '.join(allowed + ('alpha', 'beta'))}")
         if not finite_number(v):
             raise BadValue(k, v, "a finite number (see PARAM_RANGES in the README)")
-    return Params(**{k: float(v) for k, v in data.items()})
+    params = Params(**{k: float(v) for k, v in data.items()})
+    return (params, config) if with_config else params
+
+
+def _config_keys(data: dict) -> dict:
+    """Pop ``alpha`` (deg, one or three) and ``beta`` (deg) from a params table."""
+    out = {}
+    if "alpha" in data:
+        a = data.pop("alpha")
+        vals = tuple(a) if isinstance(a, list) else (a,)
+        if len(vals) not in (1, 3) or not all(finite_number(v) for v in vals):
+            raise BadValue("alpha", a, "one angle or a list of three (one per leg), deg")
+        out["alpha"] = tuple(float(v) for v in vals)
+    if "beta" in data:
+        b = data.pop("beta")
+        if not finite_number(b):
+            raise BadValue("beta", b, "a finite angle, deg")
+        out["beta"] = float(b)
+    return out
 
 
 #: keys of a limits file and their units
@@ -589,8 +615,12 @@ def load_plan(path: str | os.PathLike):
     try:
         d = json.loads(_read(path, "plan"))
         c, pw, names = d["configuration"], d["piecewise"], d["piecewise"]["coordinates"]
-        mech = Mechanism(Params(**d["params"]), Configuration.named(
-            c["name"], math.radians(c["alpha_deg"]), math.radians(c["beta_deg"]), c["chart"]))
+        cfg = (Configuration.per_leg([math.radians(a) for a in c["alphas_deg"]],
+                                     math.radians(c["beta_deg"]), c["chart"])
+               if c["name"] == "mixed" else Configuration.named(
+                   c["name"], math.radians(c["alpha_deg"]), math.radians(c["beta_deg"]),
+                   c["chart"]))
+        mech = Mechanism(Params(**d["params"]), cfg)
         idx = [mech.config.coordinate_names.index(n) for n in names]
         coef = np.zeros((len(pw["coefficients"]), len(pw["coefficients"][0][0]), 3))
         coef[:, 0, :] = np.asarray(d["knots"][0]["x"], float)

@@ -23,6 +23,8 @@ from rrps.errors import BadValue, CheckFailed, InputError
 
 __all__ = [
     "ALPHA_II_RANGE_DEG",
+    "leg_axes",
+    "MIXED_DET_MIN",
     "BETA_ORTHOGONAL",
     "BETA_RANGE_DEG",
     "ChartKind",
@@ -167,13 +169,22 @@ class Configuration:
             column t_2, second t_3 made orthogonal to t_2 (Gram-Schmidt), third their cross
             product, so theta along phi = psi = 0 is again a rotation about leg 2's revolute
             axis (the paper's path), and at atan(sqrt 2) F is exactly [t_2, t_3, t_1].
+        alphas: one alpha per leg, rad, each in [0, pi/2] (issue 13), or None. Three equal
+            values give that configuration (alphas becomes None); otherwise the
+            configuration is ``mixed``: name 'mixed', the native ZXZ chart (x = (phi, theta,
+            psi), p from the three leg-plane constraints, which needs the t_i independent,
+            |det [t_i]| >= MIXED_DET_MIN), and ``alpha`` holds leg 1's value. Build one with
+            :meth:`per_leg`.
     """
 
     alpha: float = 0.0
     beta: float = BETA_ORTHOGONAL
     chart: str = "native"
+    alphas: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
+        if self.alphas is not None:
+            self._set_alphas()
         for name in ("alpha", "beta"):
             v = getattr(self, name)
             _check(finite_number(v), name, v, "a finite angle")
@@ -185,17 +196,77 @@ class Configuration:
             object.__setattr__(self, "alpha", math.pi / 2)
         deg = math.degrees(self.alpha)
         lo, hi = ALPHA_II_RANGE_DEG
-        _check(self.alpha in (0.0, math.pi / 2) or lo <= deg <= hi, "alpha", deg,
-               f"0 (I), {lo:g} to {hi:g} (II) or 90 (III) deg")
+        _check(self.alphas is not None or self.alpha in (0.0, math.pi / 2)
+               or lo <= deg <= hi, "alpha", deg, f"0 (I), {lo:g} to {hi:g} (II) or 90 (III) deg")
         lo, hi = BETA_RANGE_DEG
         _check(lo <= math.degrees(self.beta) <= hi, "beta", math.degrees(self.beta),
                f"{lo:g} to {hi:g} deg")
         _check(self.chart in CHARTS, "chart", self.chart, f"one of {', '.join(CHARTS)}")
+        if self.alphas is not None:
+            self._check_mixed()
         if self.chart == "paper" and self.name == "II":
             raise InputError(
                 "chart = 'paper' is out of range: the paper's chart is defined for "
                 "Configurations I and III only"
             )
+
+    def _set_alphas(self) -> None:
+        """Per-leg alphas: each in [0, pi/2] (ends snapped); all equal collapses to that
+        configuration (alphas None), otherwise alpha holds leg 1's value."""
+        v = tuple(self.alphas)
+        _check(len(v) == 3 and all(finite_number(a) for a in v), "alpha", v,
+               "three finite angles, one per leg")
+        snap = tuple(0.0 if abs(a) <= 1e-12 else math.pi / 2 if abs(a - math.pi / 2) <= 1e-12
+                     else float(a) for a in v)
+        for a in snap:
+            _check(0.0 <= a <= math.pi / 2, "alpha", math.degrees(a), "0 to 90 deg per leg")
+        same = max(snap) - min(snap) <= 1e-12
+        object.__setattr__(self, "alphas", None if same else snap)
+        object.__setattr__(self, "alpha", snap[0])
+
+    def _check_mixed(self) -> None:
+        """A mixed configuration: the native chart, and revolute axes t_i that span space
+        (p follows from the leg-plane constraints, which need them independent)."""
+        if self.chart != "native":
+            raise InputError(f"chart = {self.chart!r} is out of range: a mixed configuration "
+                             "(per-leg alpha) has the native chart only")
+        g = 2 * np.pi * np.arange(3) / 3
+        e_r = np.stack([np.cos(g), np.sin(g), np.zeros(3)], axis=1)
+        e_t = np.stack([-np.sin(g), np.cos(g), np.zeros(3)], axis=1)
+        t = leg_axes(np.array(self.alphas), self.beta, e_r, e_t)
+        if abs(np.linalg.det(t)) < MIXED_DET_MIN:
+            deg = ", ".join(f"{math.degrees(a):g}" for a in self.alphas)
+            raise InputError(f"alpha = {deg} is out of range: its revolute axes t_i are "
+                             f"(nearly) dependent, |det [t_i]| < {MIXED_DET_MIN:g}")
+
+    @classmethod
+    def per_leg(cls, alphas, beta: float | None = None,
+                chart: str = "native") -> "Configuration":
+        """A configuration from one alpha per leg (rad): Configuration I, II or III when the
+        three are equal, a mixed one otherwise (native chart, beta default atan(sqrt 2)).
+
+        Parameters
+        ----------
+        alphas : sequence of three float
+            rad, each in [0, pi/2].
+        beta : float, optional
+            rad.
+        chart : str
+
+        Returns
+        -------
+        Configuration
+        """
+        c = cls(0.0, BETA_ORTHOGONAL if beta is None else beta, chart, tuple(alphas))
+        if c.alphas is not None:
+            return c
+        name = "I" if c.alpha == 0.0 else "III" if c.alpha == math.pi / 2 else "II"
+        return cls.named(name, c.alpha, beta, chart)
+
+    @property
+    def leg_alphas(self) -> tuple[float, float, float]:
+        """alpha_i per leg, rad (three equal values outside a mixed configuration)."""
+        return self.alphas if self.alphas is not None else (self.alpha,) * 3
 
     @classmethod
     def named(cls, name: str, alpha: float | None = None, beta: float | None = None,
@@ -232,7 +303,9 @@ class Configuration:
 
     @property
     def name(self) -> str:
-        """'I', 'II' or 'III'."""
+        """'I', 'II', 'III', or 'mixed' (per-leg alpha, not all equal)."""
+        if self.alphas is not None:
+            return "mixed"
         if self.alpha == 0.0:
             return "I"
         if self.alpha == math.pi / 2:
@@ -257,12 +330,47 @@ class Configuration:
                 else ("phi", "theta", "psi"))
 
     def label(self) -> str:
+        if self.alphas is not None:
+            deg = ", ".join(f"{math.degrees(a):.4g}" for a in self.alphas)
+            return (f"Mixed configuration (alpha = {deg} deg, beta = "
+                    f"{math.degrees(self.beta):.6g} deg)")
         if self.name == "III":
             return "Configuration III (alpha = 90 deg)"
         return (
             f"Configuration {self.name} (alpha = {math.degrees(self.alpha):.4g} deg, "
             f"beta = {math.degrees(self.beta):.6g} deg)"
         )
+
+
+#: smallest |det [t_1; t_2; t_3]| of a mixed configuration (unit t_i): below it the
+#: leg-plane constraints no longer fix the platform centre
+MIXED_DET_MIN = 1e-3
+
+
+def leg_axes(alphas: np.ndarray, beta: float, e_r: np.ndarray, e_t: np.ndarray) -> np.ndarray:
+    """t_i = cos(alpha_i) (sin(beta) e_r,i + cos(beta) e_z) + sin(alpha_i) e_t,i (spec),
+    exactly e_t,i where alpha_i = pi/2.
+
+    Parameters
+    ----------
+    alphas : ndarray, shape (3,)
+        rad.
+    beta : float
+        rad.
+    e_r, e_t : ndarray, shape (3, 3)
+        Radial and tangential unit vectors of the legs (rows).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        One unit axis per row.
+    """
+    ez = np.array([0.0, 0.0, 1.0])
+    c, s_ = np.cos(alphas)[:, None], np.sin(alphas)[:, None]
+    t = c * (np.sin(beta) * e_r + np.cos(beta) * ez) + s_ * e_t
+    right = np.asarray(alphas) == np.pi / 2
+    t[right] = e_t[right]
+    return t
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -328,12 +436,9 @@ class Mechanism:
 
     @cached_property
     def t_axes(self) -> np.ndarray:
-        """Revolute axes t_i(alpha, beta), unit, shape (3, 3)."""
-        al, be = self.config.alpha, self.config.beta
-        ez = np.array([0.0, 0.0, 1.0])
-        if self.config.name == "III":
-            return self.e_t.copy()
-        return np.cos(al) * (np.sin(be) * self.e_r + np.cos(be) * ez) + np.sin(al) * self.e_t
+        """Revolute axes t_i(alpha_i, beta), unit, shape (3, 3) (:func:`leg_axes`)."""
+        return leg_axes(np.array(self.config.leg_alphas), self.config.beta, self.e_r,
+                        self.e_t)
 
     @cached_property
     def chart_frame(self) -> np.ndarray:

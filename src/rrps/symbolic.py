@@ -276,8 +276,9 @@ def jacobians_along_path(mech: Mechanism, vary: int, fixed: dict[int, object],
         p = sp.Matrix([-(b * half) * (sp.cos(theta) - 1) * sp.cos(2 * phi),
                        (b * half) * (sp.cos(theta) - 1) * sp.sin(2 * phi), z])
     else:
-        al, be = _angle(cfg.alpha), _angle(cfg.beta)
-        t = [sp.cos(al) * (sp.sin(be) * er[i] + sp.cos(be) * ez) + sp.sin(al) * et[i]
+        be = _angle(cfg.beta)
+        al = [_angle(a) for a in cfg.leg_alphas]
+        t = [sp.cos(al[i]) * (sp.sin(be) * er[i] + sp.cos(be) * ez) + sp.sin(al[i]) * et[i]
              for i in range(3)]
         t = [sp.simplify(v) for v in t]
         if cfg.chart == "paper":
