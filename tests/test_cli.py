@@ -360,7 +360,7 @@ def test_help_lists_every_command_with_a_whole_sentence(capsys):
     assert run(["--help"]) == 0
     out = capsys.readouterr().out
     commands = out.split("Commands:")[1].strip().splitlines()
-    assert len(commands) == 12
+    assert len(commands) == 13
     for line in commands:
         assert line.rstrip().endswith(".") and not line.rstrip().endswith("..."), line
 

@@ -21,6 +21,8 @@ DOCUMENTED = {
     "rrps.generic": set(),
     "rrps.mechanisms": set(),
     "rrps.sections": set(),
+    "rrps.design": set(),
+    "rrps.design_report": set(),
     "rrps.reproduction": {"paper_case"},
     "rrps.mechanics": {"adjugate_T_dot", "cofactor", "cross", "det3", "dot", "euler_torque",
                        "vee_RtM", "work"},

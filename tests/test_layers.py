@@ -7,7 +7,8 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "rrps"
 STAGES = ["model", "mechanics", "kinematics", "symbolic", "singularity", "dynamics", "mjcf",
           "builtin", "generic", "mechanisms", "trajectory", "crossing", "planning", "control",
-          "verify", "paper", "reproduction", "plotting", "sections", "report", "cli"]
+          "verify", "design", "paper", "reproduction", "plotting", "sections", "report",
+          "design_report", "cli"]
 SIDE = {"config", "errors", "io", "tables", "cluster", "_fast", "_doc", "protocol", "__init__",
         "__main__"}
 

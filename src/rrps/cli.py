@@ -75,8 +75,8 @@ def _alphas(text) -> tuple[float, ...]:
     except ValueError:
         vals = ()
     if len(vals) not in (1, 3) or not all(math.isfinite(v) for v in vals):
-        raise BadValue("alpha", text, "one angle or three comma-separated angles (one per "
-                       "leg), deg")
+        raise BadValue("alpha", vals[0] if len(vals) == 1 else text, "one angle or three "
+                       "comma-separated angles (one per leg), deg")
     return vals
 
 
@@ -1092,15 +1092,72 @@ def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta,
         raise CheckFailed(f"the closed-loop run failed: {one['reason']}")
 
 
-def _with_progress(total: int, work):
-    """``work(advance)`` under a progress bar on stderr (shown on a terminal only)."""
+def _with_progress(total: int, work, what: str = "closed-loop runs"):
+    """``work(advance)`` under a progress bar on stderr (shown on a terminal only);
+    ``advance(n=1)``."""
     from rich.console import Console
     from rich.progress import Progress
 
     console = Console(stderr=True)
     with Progress(console=console, disable=not console.is_terminal) as bar:
-        task = bar.add_task("closed-loop runs", total=total)
-        return work(lambda: bar.advance(task))
+        task = bar.add_task(what, total=total)
+        return work(lambda n=1: bar.advance(task, n))
+
+
+# --------------------------------------------------------------------------- sweep
+@main.command(short_help="Sweep designs (alpha per leg, beta, a, b, masses) on Dask.",
+              help="Evaluate a grid of designs (the TOML file's [design] table: alpha per "
+                   "leg or shared, beta, a, b, the masses) for the metrics it asks for: "
+                   "the singularity-free fraction of a workspace grid, the physical "
+                   "singular points on a reference path, a reference crossing's peak force, "
+                   "the moving mass (rrps.design). Runs on a Dask LocalCluster of --workers "
+                   "processes, or on the scheduler at --scheduler; each finished chunk is "
+                   "written at once (DIR/parts), so --resume continues an interrupted sweep "
+                   "without computing a design twice. Writes DIR/results.parquet, "
+                   "DIR/results.csv, the design maps and DIR/index.html.")
+@click.option("--grid", "grid_file", required=True, type=click.Path(dir_okay=False),
+              help="The sweep's TOML file (see examples/sweep_small.toml).")
+@click.option("--out", "out_dir", default="rrps-sweep", show_default=True,
+              type=click.Path(file_okay=False))
+@click.option("--workers", type=click.IntRange(1, 64), default=None,
+              help="Worker processes of the LocalCluster [default: the machine's cores]; "
+                   "1 runs in this process.")
+@click.option("--scheduler", default=None,
+              help="Run on the Dask scheduler at this address (tcp://host:port) instead.")
+@click.option("--resume", is_flag=True, help="Continue the sweep already in DIR.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
+    import os
+    import time
+
+    from rrps import design
+    from rrps.cluster import dask_client
+    from rrps.design_report import collect, open_sweep, write_part, write_results
+    from rrps.io import check_output, load_toml
+
+    tables = load_toml(grid_file, "grid")
+    grid = design.grid_from_dict(tables)
+    check_output(out_dir, folder=True)
+    out = Path(out_dir)
+    done = open_sweep(out, tables, resume)
+    todo = sum(d.design_id not in done for d in grid.designs)
+    workers = workers or max(os.cpu_count() or 1, 1)
+    t0 = time.perf_counter()
+    with dask_client(workers if todo else 1, scheduler if todo else None) as client:
+        _with_progress(todo, lambda adv: design.sweep(
+            grid, client, skip=done, on_chunk=lambda k, rows: write_part(out, rows),
+            progress=adv), "designs")
+    wall = time.perf_counter() - t0
+    df = collect(out, [d.design_id for d in grid.designs])
+    files = write_results(out, df)
+    d = {"designs": len(grid.designs), "computed": todo, "resumed": len(done),
+         "seconds": wall, "designs_per_s": todo / wall if todo and wall > 0 else None,
+         "workers": workers if scheduler is None else "scheduler",
+         "files": [str(f) for f in files]}
+    text = (f"{len(grid.designs)} designs ({todo} computed, {len(done)} from the earlier "
+            f"run) in {wall:.1f} s" + (f", {todo / wall:.3g} designs/s" if todo else "")
+            + f"\n  files: {', '.join(d['files'])}")
+    _emit(d, as_json, text)
 
 
 # --------------------------------------------------------------------------- reproduce

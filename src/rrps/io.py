@@ -26,6 +26,7 @@ from rrps._doc import shared
 
 __all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "TRAJECTORY_COLUMNS", "Transaction", "atomic_path",
            "adopt", "check_output", "finite_json", "json_text", "load_limits", "load_params",
+           "load_toml",
            "make_dirs", "load_plan", "load_trajectory", "trajectory_columns", "transaction",
            "write_json", "write_text"]
 
@@ -64,6 +65,27 @@ def _toml(path: str | os.PathLike, field: str) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise BadFile(field, path, f"not valid TOML ({str(exc).splitlines()[0]})") from None
+
+
+def load_toml(path: str | os.PathLike, field: str) -> dict:
+    """A TOML file's tables (never evaluated as code).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    field : str
+        The option that named the file, for the error.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    rrps.errors.BadFile
+        Missing, unreadable or not TOML.
+    """
+    return _toml(path, field)
 
 
 def load_params(path: str | os.PathLike, with_config: bool = False):

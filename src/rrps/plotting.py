@@ -78,7 +78,7 @@ def _source_legend(ax, sources, legs: int = 3, colors=None, extra=()) -> None:
     ax.legend(handles=handles, ncol=2 if len(handles) > 4 else 1)
 
 __all__ = ["crossing_frame", "plot_actuators", "plot_cartesian", "plot_crossing",
-           "plot_projection",
+           "plot_projection", "plot_design_map", "plot_pareto",
            "plot_det_along_path", "plot_forces", "plot_map", "plot_mechanism",
            "plot_orientation", "plot_study_bands", "plot_success", "plot_tracking",
            "plot_workspace", "save_figure", "write_animation", "write_surface_html"]
@@ -898,3 +898,80 @@ def write_surface_html(data: MapData, path, title: str = "") -> Path:
     with atomic_path(path) as tmp:
         fig.write_html(str(tmp), include_plotlyjs=True, full_html=True)
     return path
+
+
+#: how a design map aggregates a metric over the variables it does not show: the best
+#: design of each cell (largest fraction, smallest force or mass)
+MAP_BEST = {"free_fraction": "max", "reachable_fraction": "max", "peak_N": "min",
+            "moving_mass_kg": "min", "peak_over_lower_bound": "min"}
+#: the metrics' axis labels
+METRIC_LABELS = {"free_fraction": "singularity-free fraction of the workspace grid",
+                 "reachable_fraction": "reachable fraction of the workspace grid",
+                 "peak_N": "peak |tau| of the reference crossing (N)",
+                 "moving_mass_kg": "moving mass (kg)",
+                 "peak_over_lower_bound": "peak |tau| / static lower bound"}
+
+
+@_styled
+def plot_design_map(df, metric: str, xvar: str, yvar: str, units: dict):
+    """A heat map of a design metric over two design variables, each cell the best design
+    with those values (:data:`MAP_BEST`), its value written in the cell.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Sweep results (:func:`rrps.design.sweep`) with the variables as columns.
+    metric, xvar, yvar : str
+    units : dict
+        {variable: unit} for the axis labels.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tab = df.pivot_table(index=yvar, columns=xvar, values=metric,
+                         aggfunc=MAP_BEST.get(metric, "max"))
+    fig, ax = _subplots(figsize=(6.4, 4.8))
+    im = ax.imshow(tab.to_numpy(float), origin="lower", aspect="auto",
+                   cmap="viridis" if MAP_BEST.get(metric) == "max" else "viridis_r")
+    fig.colorbar(im, ax=ax, label=METRIC_LABELS.get(metric, metric))
+    ax.set_xticks(range(len(tab.columns)), [f"{v:g}" if isinstance(v, float) else str(v)
+                                             for v in tab.columns], rotation=30)
+    ax.set_yticks(range(len(tab.index)), [f"{v:g}" if isinstance(v, float) else str(v)
+                                          for v in tab.index])
+    if tab.size <= 144:  # values in the cells while they stay legible
+        for (i, j), v in np.ndenumerate(tab.to_numpy(float)):
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7, color="w")
+    ax.set_xlabel(f"{xvar} ({units.get(xvar, '-')})")
+    ax.set_ylabel(f"{yvar} ({units.get(yvar, '-')})")
+    ax.grid(False)
+    _title(ax, f"{METRIC_LABELS.get(metric, metric)}: best design per cell")
+    return fig
+
+
+@_styled
+def plot_pareto(df, front, x: str = "free_fraction", y: str = "peak_N"):
+    """Every design's peak force against its singularity-free fraction, the Pareto front
+    (:func:`rrps.design_report.pareto_front`) joined in red.
+
+    Parameters
+    ----------
+    df, front : pandas.DataFrame
+    x, y : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = _subplots(figsize=(6.4, 4.8))
+    for name, part in df.dropna(subset=[x, y]).groupby("configuration"):
+        ax.scatter(part[x], part[y], s=18, label=f"Configuration {name}"
+                   if name != "mixed" else "mixed alpha")
+    ax.plot(front[x], front[y], color="tab:red", marker="o", mfc="none", ms=9,
+            label="Pareto front")
+    ax.set_xlabel(METRIC_LABELS[x])
+    ax.set_ylabel(METRIC_LABELS[y])
+    ax.legend(fontsize=8)
+    _title(ax, "designs: peak crossing force against singularity-free workspace")
+    return fig
