@@ -96,6 +96,8 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     assert p.status is PlanStatus.BOUNDED, p.notes
     assert p.bounded and np.all(np.isfinite(p.tau_max))
     assert p.crossings[0].kind == "physical" and abs(p.crossings[0].t - 1.0) < 1e-12
+    # revolute motors: the residuals are in N m s^k (legs: N s^k)
+    assert [c.units for c in p.crossings[0].conditions] == ["N m s"]
     assert np.max(p.tau_max) < 0.05  # N m; the links weigh 0.05 kg at 0.09 m
     t = np.linspace(0.0, 2.0, 41)
     t = t[np.abs(t - 1.0) > 0.02]

@@ -29,7 +29,7 @@ import numpy as np
 
 from rrps.builtin import as_model
 from rrps.model import InputError, Mechanism
-from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel
+from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel, actuator_units
 from rrps.trajectory import PolynomialMotion
 from rrps.config import TOLERANCES
 from rrps._doc import shared
@@ -224,7 +224,9 @@ class Condition:
     tau ~ residual / (t - t_s)^power), N m for Eq. 14; power: that exponent; tolerance:
     the residual below which it counts as met; automatic: met whatever the values at t_s
     (set by the caller that knows, else False); values: the signed components whose
-    largest magnitude is the residual (what a solver drives to zero)."""
+    largest magnitude is the residual (what a solver drives to zero); force_unit: the
+    actuators' (N for legs, N m for revolute motors), the unit of the residual with
+    s^power."""
 
     name: str
     residual: float
@@ -232,6 +234,7 @@ class Condition:
     tolerance: float
     automatic: bool = False
     values: tuple = ()
+    force_unit: str = "N"
 
     @property
     def met(self) -> bool:
@@ -245,7 +248,8 @@ class Condition:
     def units(self) -> str:
         if self.name.startswith("Eq. 14"):
             return "N m"
-        return "N" if self.power == 0 else ("N s" if self.power == 1 else f"N s^{self.power}")
+        f = self.force_unit
+        return f if self.power == 0 else (f"{f} s" if self.power == 1 else f"{f} s^{self.power}")
 
 
 @shared
@@ -303,11 +307,13 @@ def conditions(mech: Mechanism | MechanismModel, tay: Taylor, rule: str, duratio
     dk = tay.delta[k]
     b0 = tay.beta[0]
     Fw = weight_force(mech)
+    unit = actuator_units(as_model(mech))[1]
 
     def sigma_cond(name, j):
         v = b0 * tay.sigma[j] / dk
         return Condition(name, float(np.max(np.abs(v))), k - j,
-                         met_rel * Fw * duration ** (k - j), values=tuple(v))
+                         met_rel * Fw * duration ** (k - j), values=tuple(v),
+                         force_unit=unit)
 
     if rule == "general":
         return [sigma_cond(f"sigma_{j} = 0", j) for j in range(k)]
