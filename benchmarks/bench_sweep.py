@@ -82,7 +82,7 @@ def _one_worker():
     @contextmanager
     def ctx():
         with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                          dashboard_address=None, silence_logs=logging.ERROR) as c, \
+                          dashboard_address=":0", silence_logs=logging.ERROR) as c, \
                 Client(c) as client:
             yield client
 

@@ -59,7 +59,9 @@ def dask_client(workers: int = 1, scheduler: str | None = None):
         return
     if not (1 <= workers <= MAX_WORKERS):
         raise BadValue("workers", workers, f"1 to {MAX_WORKERS}")
+    # the dashboard on a free port (":0"): a fixed one (8787) makes a second cluster on the
+    # machine warn, and fail where warnings are errors
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         yield client
