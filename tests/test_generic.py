@@ -77,15 +77,17 @@ def test_five_bar_energy_balance():
 
 def _crossing_plan():
     kn = path_knots((0.0, 0.0), [1], [[0.06, Y_S, 0.11]], [0.0, 1.0, 2.0])
-    return plan(FB, kn, (1,), family="polynomial")
+    return plan(FB, kn, (1,))
 
 
 @pytest.mark.simulator
 def test_five_bar_crossing_planned_and_checked_in_mujoco():
     """The classic crossing: the end effector up the symmetry axis through y_s, where the
     distal links align. The plan is bounded through t_s, its peak of the order of the torque
-    that accelerates the links at all. (The single-polynomial family: the default spline
-    family finds no bounded plan here yet, see issue 14's note.)
+    that accelerates the links at all. The default spline family: with its two extra
+    breakpoints per interval it found none (clearance 0.0177), and the planner now solves
+    such a spline again with plain Hermite pieces (1.13e-3 N m; the single polynomial
+    gives 1.31e-3).
 
     MuJoCo's inverse dynamics of the plan agrees with the generic path to 0.01 N m (mean;
     in fact to rounding), and the open-loop forward run with rrps' torques crosses: it ends
@@ -99,6 +101,7 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     # revolute motors: the residuals are in N m s^k (legs: N s^k)
     assert [c.units for c in p.crossings[0].conditions] == ["N m s"]
     assert np.max(p.tau_max) < 0.05  # N m; the links weigh 0.05 kg at 0.09 m
+    assert list(p.motion.breakpoints) == [0.0, 1.0, 2.0]  # the plain pieces won
     t = np.linspace(0.0, 2.0, 41)
     t = t[np.abs(t - 1.0) > 0.02]
     x, xd, xdd = p.motion(t)

@@ -186,9 +186,15 @@ def sigma_ratio(J: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (...)
+        NaN where J holds a non-finite entry (a pose the model cannot assemble).
     """
-    s = np.linalg.svd(J, compute_uv=False)
-    return s[..., -1] / s[..., 0]
+    J = np.asarray(J)
+    ok = np.all(np.isfinite(J), axis=(-2, -1))
+    out = np.full(J.shape[:-2], np.nan)
+    if np.any(ok):
+        s = np.linalg.svd(J[ok], compute_uv=False)
+        out[ok] = s[..., -1] / s[..., 0]
+    return out[()]  # a scalar for one matrix, as numpy's own reductions give
 
 
 @shared

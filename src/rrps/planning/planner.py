@@ -229,8 +229,19 @@ def _problems(ctx: _Context, times) -> list[Problem]:
 
 
 def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
-    """The NLPs at knot times ``times`` and their multi-start solution."""
-    return solve(_problems(ctx, times), ctx.solver, ctx.optimise)
+    """The NLPs at knot times ``times`` and their multi-start solution. A spline with extra
+    breakpoints that finds no feasible point is solved again without them (one Hermite
+    piece between knots): its fewer shape choices cannot wander back across the
+    singularity. On the five-bar's crossing (issue 14) the default (2 breaks) fails on
+    the clearance (0.0177) and the plain pieces give 1.13e-3 N m, below the single
+    polynomial's 1.31e-3 N m. Only a feasible re-solve is taken (otherwise the first
+    result and its violation stand), and feasible plans are never re-solved."""
+    prob, res = solve(_problems(ctx, times), ctx.solver, ctx.optimise)
+    if res.feasible or ctx.family != "spline" or not ctx.optimise or ctx.settings.breaks == 0:
+        return prob, res
+    plain = replace(ctx, settings=replace(ctx.settings, breaks=0))
+    alt = solve(_problems(plain, times), ctx.solver, ctx.optimise)
+    return alt if alt[1].feasible else (prob, res)
 
 
 def _key(res: SolveResult) -> tuple:

@@ -356,7 +356,8 @@ def other_crossings(mech, motion, singular_times, tol=None) -> list[OtherCrossin
     out = []
     for ts, k in zeros:
         xs = motion(np.array([ts]))[0][0]
-        kind = ("unclassified" if k == 0 else
+        finite = bool(np.all(np.isfinite(xs)))
+        kind = ("unclassified" if k == 0 or not finite else
                 "physical" if is_physical(as_model(mech), xs[None], tol)[0] else "chart")
         out.append(OtherCrossing(float(ts), tuple(float(v) for v in xs), kind, k))
     return out
