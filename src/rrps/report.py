@@ -690,7 +690,7 @@ vertical-align:top;font-size:90%;overflow-wrap:anywhere}.tw{overflow-x:auto}th{b
 .v-agrees{background:#e8f6e8}.figs{display:grid;gap:12px;
 grid-template-columns:repeat(auto-fill,minmax(min(380px,100%),1fr))}figure{margin:0}
 figure img,figure video{width:100%;height:auto}figcaption{font-size:90%}.fn{font-size:85%}
-.cmp td:last-child{white-space:nowrap}article.pf{border-top:1px solid #ccc;margin:1.2em 0;padding-top:.4em}h3{margin:.4em 0}
+.cmp td:last-child,.cmp th:last-child{white-space:nowrap}article.pf{border-top:1px solid #ccc;margin:1.2em 0;padding-top:.4em}h3{margin:.4em 0}
 @media print{.figs{grid-template-columns:1fr 1fr}figure,tr{break-inside:avoid}video{display:none}
 body{max-width:none}}"""
 
