@@ -129,11 +129,14 @@ def moving_mass(params: Params) -> float:
     return float(params.m_p + 3.0 * (params.m_1 + params.m_2))
 
 
+def _scale(kind: str) -> np.ndarray:
+    """rad (or m) per CLI unit of each chart coordinate: deg, and m for the tilt chart's z."""
+    return np.array([math.pi / 180, math.pi / 180, 1.0 if kind == "tilt" else math.pi / 180])
+
+
 def _to_chart(kind: str, values) -> np.ndarray:
     """CLI units (deg; m for z of the tilt chart) to rad / m, shape (..., 3)."""
-    v = np.array(values, float)
-    scale = np.array([math.pi / 180, math.pi / 180, 1.0 if kind == "tilt" else math.pi / 180])
-    return v * scale
+    return np.array(values, float) * _scale(kind)
 
 
 def _workspace(mech: Mechanism, spec, clearance: float) -> dict:
@@ -155,8 +158,8 @@ def _workspace(mech: Mechanism, spec, clearance: float) -> dict:
 
 
 def _path_unit(mech: Mechanism, idx: int) -> float:
-    """rad (or m) per CLI unit of the reference path's coordinate: deg, or m for z."""
-    return 1.0 if (mech.config.chart_kind.value == "tilt" and idx == 2) else math.pi / 180
+    """rad (or m) per CLI unit of the reference path's coordinate (:func:`_scale`)."""
+    return float(_scale(mech.config.chart_kind.value)[idx])
 
 
 def _reference_path(mech: Mechanism, paths: dict):

@@ -128,6 +128,8 @@ def collect(out: Path, order: list[str]):
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
+    """Write now, whole or not at all, outside the command's transaction: the sweep's
+    parts and grid.json must survive an interrupted run (``--resume`` reads them)."""
     tmp = path.with_name("." + path.name + ".tmp")
     tmp.write_bytes(data)
     os.replace(tmp, path)
@@ -206,12 +208,13 @@ def write_results(out: Path, df) -> list[Path]:
 
     from rrps import plotting as pl
 
+    from rrps.io import atomic_path, write_text
+
     out = Path(out)
     files = [out / "results.parquet", out / "results.csv"]
-    tmp = out / ".results.parquet.tmp"
-    df.to_parquet(tmp, index=False)
-    os.replace(tmp, files[0])
-    _atomic_bytes(files[1], df.to_csv(index=False, na_rep="").encode())
+    with atomic_path(files[0]) as tmp:  # like the figures: renamed when the command ends
+        df.to_parquet(tmp, index=False)
+    write_text(files[1], df.to_csv(index=False, na_rep=""))
     d = _with_alpha(df[df["status"] == "ok"])
     figs = []
     for metric in (m for m in MAP_METRICS if m in d and d[m].nunique() > 1):
@@ -222,8 +225,7 @@ def write_results(out: Path, df) -> list[Path]:
     if {"free_fraction", "peak_N"} <= set(d) and d["peak_N"].notna().any():
         files += pl.save_figure(pl.plot_pareto(d, pareto_front(d)), out / "pareto")
         figs.append(("pareto.png", "peak |tau| against the singularity-free fraction"))
-    files.append(out / "index.html")
-    _atomic_bytes(files[-1], _page(df, d, figs).encode())
+    files.append(write_text(out / "index.html", _page(df, d, figs)))
     return files
 
 
