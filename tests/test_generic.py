@@ -86,7 +86,7 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     distal links align. The plan is bounded through t_s, its peak of the order of the torque
     that accelerates the links at all. The default spline family: with its two extra
     breakpoints per interval it found none (clearance 0.0177), and the planner now solves
-    such a spline again with plain Hermite pieces (1.13e-3 N m; the single polynomial
+    such a spline again with plain Hermite pieces (1.07e-3 N m; the single polynomial
     gives 1.31e-3).
 
     MuJoCo's inverse dynamics of the plan agrees with the generic path to 0.01 N m (mean;

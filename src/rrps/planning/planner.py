@@ -219,8 +219,9 @@ def _problems(ctx: _Context, times) -> list[Problem]:
     knots = [Knot(float(t), k.x, k.derivatives) for k, t in zip(ctx.knots, times)]
     sites = [replace(s, t=float(times[s.index])) for s in ctx.sites]
     inner_obj = "peak" if ctx.objective == "time" else ctx.objective
-    windows = (ctx.settings.windows if ctx.family == "spline" and any(s.physical for s in sites)
-               else ctx.settings.windows[:1])
+    # the windows place the extra breakpoints: without them the layouts would be one
+    windows = (ctx.settings.windows if ctx.family == "spline" and ctx.settings.breaks
+               and any(s.physical for s in sites) else ctx.settings.windows[:1])
     probs = [Problem(ctx.mech, build_layout(knots, sites, ctx.varied, ctx.family,
                                             ctx.settings.breaks, w),
                      sites, ctx.rule, ctx.varied, ctx.limits, ctx.bounds, inner_obj,
@@ -233,7 +234,7 @@ def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
     breakpoints that finds no feasible point is solved again without them (one Hermite
     piece between knots): its fewer shape choices cannot wander back across the
     singularity. On the five-bar's crossing (issue 14) the default (2 breaks) fails on
-    the clearance (0.0177) and the plain pieces give 1.13e-3 N m, below the single
+    the clearance (0.0177) and the plain pieces give 1.07e-3 N m, below the single
     polynomial's 1.31e-3 N m. Only a feasible re-solve is taken (otherwise the first
     result and its violation stand), and feasible plans are never re-solved."""
     prob, res = solve(_problems(ctx, times), ctx.solver, ctx.optimise)
