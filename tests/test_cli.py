@@ -226,7 +226,10 @@ def test_reproduce_quick(tmp_path, capsys):
     assert set(rob) == {"ff", "pd", "computed", "crossing"} and "Robustness" in html
     assert rob["ff"]["success_rate"] == rob["computed"]["success_rate"] == 0
     # issue 11: the restructuring keeps every row; tests/data/reproduce_quick_rows.json is
-    # this run's table before it (session 5). Numbers below 1e-8 (the MuJoCo-vs-rrps MAE
+    # this run's table before it (session 5), re-pinned in session 9 when the planner moved
+    # to one BLAS thread (peaks moved by up to 2 %, rrps.config.one_blas_thread), the
+    # robustness study to MuJoCo's Euler integrator and the closed-loop rows gained the
+    # peak's ratio to the plan's. Numbers below 1e-8 (the MuJoCo-vs-rrps MAE
     # of two exact computations, rounding noise that any reordering of a sum changes) are
     # masked; every other character of every row is pinned.
     pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")

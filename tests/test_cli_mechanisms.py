@@ -54,10 +54,12 @@ def test_mechanism_input_errors(capsys, tmp_path):
     assert code == 2 and "two comma-separated numbers" in err
     code, _, err = call(capsys, "pose", "--mechanism", "five-bar", "--x", "0,0.5")
     assert code == 2 and "no real solution" in err
-    code, _, err = call(capsys, "view", "--mechanism", "3-rpr", "--x", "0,0,0",
-                        "--out", str(tmp_path / "v.png"))
+    code, _, err = call(capsys, "jacobian", "--mechanism", "3-rpr", "--vary", "phi=-10:10",
+                        "--fix", "x=0,y=0")
     assert code == 2 and "3-(rR)PS only" in err
-    assert not (tmp_path / "v.png").exists()
+    code, _, err = call(capsys, "view", "--mechanism", "3-rpr", "--x", "0,0,0",
+                        "--out", str(tmp_path / "v.png"))  # any mechanism is drawn
+    assert code == 0 and "physical" in _ and (tmp_path / "v.png").exists()
 
 
 def test_five_bar_export_and_map(capsys, tmp_path):
@@ -106,6 +108,28 @@ def test_five_bar_plan(capsys, tmp_path):
     d = json.loads((tmp_path / "p" / "plan.json").read_text())
     assert d["bounded"] and d["actuator_units"] == ["rad", "N m"]
     assert max(d["tau_max"]) < 0.05
+
+
+@pytest.mark.simulator
+def test_a_five_bar_plan_is_simulated_and_animated(capsys, tmp_path):
+    """plan.json keeps the built-in's arguments: simulate and animate rebuild it."""
+    code, out, err = call(capsys, "plan", "--mechanism", "five-bar", "--vary", "y", "--fix",
+                          "x=0", "--through", f"0.06,{Y_S},0.11", "--times", "0,1,2",
+                          "--family", "polynomial", "--out", str(tmp_path / "p"))
+    assert code == 0, err
+    plan = str(tmp_path / "p" / "plan.json")
+    code, out, err = call(capsys, "simulate", "--plan", plan, "--controller", "pd",
+                          "--perturb", "0.05", "--out", str(tmp_path / "s"), "--json")
+    assert code == 0, err
+    one = json.loads(out)["per_draw"][0]
+    assert one["success"] and one["peak_over_plan"] < 2
+    code, _, err = call(capsys, "simulate", "--plan", plan, "--geometry", "0.001",
+                        "--out", str(tmp_path / "g"))
+    assert code == 2 and "geometry" in err and not (tmp_path / "g").exists()
+    code, out, err = call(capsys, "animate", "--plan", plan, "--out", str(tmp_path / "a.mp4"),
+                          "--fps", "5")
+    assert code == 0, err
+    assert (tmp_path / "a.mp4").stat().st_size > 10_000 and "five-bar" not in err
 
 
 def test_three_rpr_at_the_command_line(capsys):

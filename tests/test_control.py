@@ -99,6 +99,29 @@ def test_a_small_study_from_the_command_line(plan_dir, tmp_path):
     assert (tmp_path / "s" / "bands.png").exists() and (tmp_path / "s" / "success.png").exists()
 
 
+def test_euler_gives_rk4s_verdicts_on_perturbed_mechanisms(reference, plan_dir, tmp_path):
+    """The robustness study's integrator (semi-implicit Euler, rrps.verify.INTEGRATORS)
+    against the model's RK4 on two perturbed mechanisms: the same verdicts, RMS leg error
+    within 2 % and peak force within 0.5 %; an unknown integrator is refused."""
+    from rrps.builtin import as_model
+
+    model = as_model(reference.mech)
+    for law, seed, rel in (("crossing", 3, 0.05), ("pd", 4, 0.1)):
+        true = model.perturbed(np.random.default_rng(seed), rel, 1e-3 * rel / 0.1)
+        a, b = (ver.closed_loop(ctl.make(law, reference), true, seed=seed, integrator=i)
+                for i in ("rk4", "euler"))
+        assert a.success == b.success and a.failure == b.failure, law
+        assert b.rms_error == pytest.approx(a.rms_error, rel=0.02), law
+        assert b.peak_tau == pytest.approx(a.peak_tau, rel=5e-3), law
+    with pytest.raises(ver.BadValue, match="integrator"):
+        ver.closed_loop(ctl.make("ff", reference), integrator="rk45")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--integrator", "rk45",
+                    "--out", str(tmp_path / "s")])
+    assert code == 2 and "integrator" in err.getvalue() and not (tmp_path / "s").exists()
+
+
 def test_perturbed_mechanisms():
     p = Params()
     assert perturbed(p, np.random.default_rng(0), 0.0, 0.0) == p
@@ -129,8 +152,11 @@ def test_every_reproduction_crossing_in_closed_loop(key):
 
 @pytest.mark.slow
 def test_the_at_ts_check_can_fail():
-    """The same check on II_45_45 at the planner's default tie-break (legs at 448 m/s^2)
-    misses: the closed loop loses 1.2 mm of leg tracking, and the check says so."""
+    """The same check on II_45_45 at the planner's default tie-break (legs at 253 m/s^2)
+    misses: the closed loop succeeds (the legs within 1 mm throughout) but is 0.24 mm off
+    at t_s, more than the 0.1 mm a tracked crossing needs, and the check says so. (With
+    two BLAS threads the planner's plan here lost 1.2 mm of tracking outright.)"""
+    from rrps.reproduction import AT_TS_TOL_Q
     from rrps.reproduction import CROSSING_CASES, case_knots, closed_loop_check, timed_plan
 
     case = next(c for c in paper_paths() if c["key"] == "II_45_45")
@@ -138,7 +164,7 @@ def test_the_at_ts_check_can_fail():
     how = next(c[2] for c in CROSSING_CASES if c[0] == "II_45_45")
     p, _ = timed_plan(mech, case_knots(mech, case, PAPER_PLANS["II_45_45"], how))
     r, d = closed_loop_check(p)
-    assert not r.success and not d["tracked"] and "leg tracking error" in r.reason
+    assert r.success and not d["tracked"] and d["leg_error_at_ts_m"][0] > AT_TS_TOL_Q
 
 
 def test_the_crossing_law_is_computed_force_away_from_singularities():

@@ -141,12 +141,10 @@ def test_sweep_on_two_workers_equals_a_serial_run_and_survives_a_killed_worker()
     ser, ser4 = ds.sweep(cheap), ds.sweep(four)
     assert killed and len(par) == len(cheap.designs) and par["design_id"].is_unique
     assert par.equals(ser)
-    # the planner's SLSQP result moves by ~1e-5 relative with the floating-point order of
-    # its sums (the workers' BLAS runs single-threaded, as Dask starts them): its
-    # columns agree to 1e-4, every other column exactly, the statuses exactly
-    plan_cols = TIMING + ["peak_N", "peak_over_lower_bound"]
-    assert par4.drop(columns=plan_cols).equals(ser4.drop(columns=plan_cols))
-    pd.testing.assert_frame_equal(par4[plan_cols[1:]], ser4[plan_cols[1:]], rtol=1e-4)
+    # the planner runs on one BLAS thread wherever it is (rrps.config.one_blas_thread), so
+    # the crossing columns are equal exactly too (they differed by ~1e-5 relative when the
+    # serial run's BLAS used two threads and the Dask workers' one); only timings differ
+    assert par4.drop(columns=TIMING).equals(ser4.drop(columns=TIMING))
     assert (par4["crossing_status"] == "bounded").sum() >= 2
 
 

@@ -20,6 +20,7 @@ DOCUMENTED = {
     "rrps.mjcf": set(),
     "rrps.generic": set(),
     "rrps.mechanisms": set(),
+    "rrps.linkage": set(),
     "rrps.sections": set(),
     "rrps.design": set(),
     "rrps.design_report": set(),

@@ -15,14 +15,17 @@ TUTORIAL = (ROOT / "docs" / "tutorial.md").read_text()
 @pytest.mark.simulator
 def test_tutorial_runs(monkeypatch):
     blocks = re.findall(r"```python\n(.*?)```", TUTORIAL, re.S)
-    assert len(blocks) == 4
+    assert len(blocks) == 5
     monkeypatch.chdir(ROOT)
     env = {}
     for code in blocks:
         exec(compile(code, "docs/tutorial.md", "exec"), env)
     assert env["p"].bounded and env["fw"].drift_q < 2e-3
+    assert env["rise"].bounded  # section 7: the tripod from its TOML file
 
 
 def test_tutorial_mechanism_file_is_the_one_described():
     assert os.path.exists(ROOT / "docs" / "examples" / "two_leg.py")
     assert "docs/examples/two_leg.py" in TUTORIAL
+    assert os.path.exists(ROOT / "docs" / "examples" / "tripod.toml")
+    assert "docs/examples/tripod.toml" in TUTORIAL

@@ -22,7 +22,10 @@ from rrps.model import ChartKind, Mechanism
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel
 from rrps.singularity import scaled_twist_jacobian
 
-__all__ = ["ThreeRRPS", "as_model"]
+__all__ = ["SMALL_BATCH", "ThreeRRPS", "as_model", "label"]
+
+#: batches up to this many samples go to the compiled kernel instead of JAX (per-call cost)
+SMALL_BATCH = 64
 
 
 class ThreeRRPS:
@@ -61,17 +64,34 @@ class ThreeRRPS:
                            self._ip, x, xd, xdd, with_A)
         return KernelTermsA(*out) if with_A else KernelTerms(*out)
 
+    def _small(self, x):
+        """The kernel's (q, A) at x (3,) or (N, 3) with N <= SMALL_BATCH real rows, else
+        None: the compiled kernel costs 18 us at N = 1 and 77 us at N = 64, where a
+        JAX call costs 114 and 179 us (Config I, one core); they agree to rounding
+        (tested)."""
+        x = np.asarray(x)
+        if np.iscomplexobj(x) or x.shape[-1:] != (3,) or x.ndim > 2 or \
+                x.size > 3 * SMALL_BATCH:
+            return None
+        xs = np.atleast_2d(x).astype(float)
+        z = np.zeros_like(xs)
+        out = self.terms(xs, z, z, with_A=True)
+        return (out.q, out.A) if x.ndim == 2 else (out.q[0], out.A[0])
+
     def inverse_kinematics(self, x) -> np.ndarray:
-        """q(x), m (:func:`rrps.kinematics.inverse_kinematics`)."""
-        return kin.inverse_kinematics(self.mech, x)
+        """q(x), m (:func:`rrps.kinematics.inverse_kinematics`; the compiled kernel for a
+        few samples)."""
+        small = self._small(x)
+        return kin.inverse_kinematics(self.mech, x) if small is None else small[0]
 
     def check_stroke(self, x, what: str = "x is unreachable") -> np.ndarray:
         """q(x), refusing poses outside the stroke (:func:`rrps.kinematics.check_stroke`)."""
         return kin.check_stroke(self.mech, x, what)
 
     def jacobian_A(self, x) -> np.ndarray:
-        """A = dg/dx (paper Eq. 7)."""
-        return kin.jacobian_A(self.mech, x)
+        """A = dg/dx (paper Eq. 7; the compiled kernel for a few samples)."""
+        small = self._small(x)
+        return kin.jacobian_A(self.mech, x) if small is None else small[1]
 
     def det_A(self, x) -> np.ndarray:
         """det A, real or complex x."""
@@ -156,3 +176,18 @@ def as_model(mech) -> MechanismModel:
                if not hasattr(mech, n)]
     raise TypeError(f"{type(mech).__name__} is not a mechanism: it lacks {', '.join(missing)} "
                     "(see rrps.protocol.MechanismModel)")
+
+
+def label(mech) -> str:
+    """A mechanism's name for titles and output: the 3-(rR)PS's configuration label, or a
+    described mechanism's name.
+
+    Parameters
+    ----------
+    mech : Mechanism or MechanismModel
+
+    Returns
+    -------
+    str
+    """
+    return as_model(mech).describe()["mechanism"]

@@ -40,15 +40,20 @@ def _mechanism(config: str, alpha, beta, chart: str, params, mechanism: str = "r
     from rrps.io import load_params
 
     if mechanism != "rrps":
+        from rrps.io import MECHANISM_FILES, load_mechanism
         from rrps.mechanisms import BUILTIN
 
+        is_file = mechanism.lower().endswith(MECHANISM_FILES)
+        if mechanism not in MECHANISMS and not is_file:
+            raise BadValue("mechanism", mechanism, ", ".join(MECHANISMS) + ", or a "
+                           + "/".join(MECHANISM_FILES) + " file of joints and links")
         given = [n for n, v, d in (("config", config, "I"), ("alpha", alpha, None),
                                    ("beta", beta, None), ("chart", chart, "native"),
                                    ("params", params, None)) if v != d]
         if given:
             raise BadValue(given[0], locals()[given[0]], "the 3-(rR)PS's option: leave it "
                            f"out with --mechanism {mechanism}")
-        return BUILTIN[mechanism]()
+        return load_mechanism(mechanism) if is_file else BUILTIN[mechanism]()
     p, given = load_params(params, with_config=True) if params is not None else (Params(), {})
     alpha = _alphas(alpha) if alpha is not None else given.get("alpha")
     beta = beta if beta is not None else given.get("beta")
@@ -112,10 +117,9 @@ def _q_unit(mech) -> str:
 
 def _label(mech) -> str:
     """The mechanism and configuration, for output."""
-    from rrps.builtin import as_model
+    from rrps.builtin import label
 
-    return mech.config.label() if isinstance(mech, Mechanism) else \
-        as_model(mech).describe()["mechanism"]
+    return label(mech)
 
 
 def _unit_factor(mech, idx: int) -> float:
@@ -245,11 +249,11 @@ def _mech_options(f):
                           "beta = 54.7356 deg; Config III, where they coincide)."),
         click.option("--params", type=click.Path(dir_okay=False), default=None,
                      help="TOML file of mechanism parameters (SI units); Table 1 by default."),
-        click.option("--mechanism", type=click.Choice(MECHANISMS), default="rrps",
-                     show_default=True,
+        click.option("--mechanism", default="rrps", show_default=True,
                      help="The 3-(rR)PS (rrps; the options above apply to it), the planar "
-                          "five-bar (x, y in m; motors theta_1, theta_2) or the planar 3-RPR "
-                          "(x, y in m, phi in deg; legs q_1..q_3)."),
+                          "five-bar (x, y in m; motors theta_1, theta_2), the planar 3-RPR "
+                          "(x, y in m, phi in deg; legs q_1..q_3), or a .toml/.yaml file of "
+                          "joints and links (docs/tutorial.md, section 7; read as data)."),
     ]
     for o in reversed(opts):
         f = o(f)
@@ -333,18 +337,26 @@ def _jacobian_lines(A, B, det: float, rank: int, kind: str, measure: float, null
          if kind != "regular" else [])
 
 
+def _model_kind(model, x) -> tuple:
+    """(A, det A, rank A, kind) of a described mechanism at one x: 'regular', or
+    'physical' / 'chart' by the chart-free test."""
+    from rrps.protocol import is_physical
+
+    A = model.jacobian_A(x[None])[0]
+    rank = int(np.linalg.matrix_rank(A, tol=1e-7 * np.max(np.abs(A))))
+    kind = "regular" if rank == len(x) else (
+        "physical" if bool(is_physical(model, x[None])[0]) else "chart")
+    return A, float(model.det_A(x[None])[0]), rank, kind
+
+
 def _pose_model(model, x, x_text, as_json) -> None:
     """``rrps pose`` for a described mechanism: q, A, B, det A and the kind."""
     from rrps.crossing import null_vector
     from rrps.protocol import is_physical, physical_measure
 
     q = model.check_stroke(x[None], f"x = {x_text!r} is unreachable")[0]
-    A = model.jacobian_A(x[None])[0]
+    A, det, rank, kind = _model_kind(model, x)
     B = -np.diag(model.force_factor(x[None], q[None])[0])
-    det = float(model.det_A(x[None])[0])
-    rank = int(np.linalg.matrix_rank(A, tol=1e-7 * np.max(np.abs(A))))
-    kind = "regular" if rank == len(x) else (
-        "physical" if bool(is_physical(model, x[None])[0]) else "chart")
     names, qn = _names(model), model.desc.q_names
     out = {"mechanism": _label(model), "coordinates": list(names),
            "x": [_to_cli(model, i, v) for i, v in enumerate(x)], "q": q.tolist(),
@@ -388,11 +400,24 @@ def view(config, alpha, beta, chart, params, mechanism, x_text, out_file):
     if target.suffix.lower() != ".png":
         raise BadValue("out", out_file, "a file name ending in .png")
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
-    _only_rrps(mech, "view")
     x = _parse_x(mech, x_text)
+    if not isinstance(mech, Mechanism):
+        return _view_model(mech, x, x_text, target)
     an = analyse_pose(mech, x, what=f"x = {x_text!r} is unreachable")
     files = save_figure(plot_mechanism(mech, an), target.with_suffix(""))
     click.echo(f"{mech.config.label()} at x = {x_text}: {an.kind}; files: "
+               + ", ".join(str(f) for f in files))
+
+
+def _view_model(model, x, x_text: str, target: Path) -> None:
+    """``rrps view`` for a described mechanism: its skeleton at x, with the pose's kind."""
+    from rrps.plotting import plot_skeleton, save_figure
+
+    model.check_stroke(x[None], f"x = {x_text!r} is unreachable")
+    _, det, _, kind = _model_kind(model, x)
+    files = save_figure(plot_skeleton(model, x, f"{_label(model)}: {kind} pose, det A = "
+                                      f"{det:.3g}"), target.with_suffix(""))
+    click.echo(f"{_label(model)} at x = {x_text}: {kind}; files: "
                + ", ".join(str(f) for f in files))
 
 
@@ -1015,7 +1040,7 @@ def animate(plan_file, out_file, fps):
         raise BadValue("out", out_file, "a file name ending in .mp4")
     mech, ref = load_plan(plan_file)
     fr = frames(ref, fps)
-    write_animation(mech, fr, target, f"{mech.config.label()}: planned crossing", fps)
+    write_animation(mech, fr, target, f"{_label(mech)}: planned crossing", fps)
     click.echo(f"{len(fr.t)} frames, {ref.duration:g} s at {fps:g} fps: {target}")
 
 
@@ -1054,13 +1079,23 @@ def animate(plan_file, out_file, fps):
               help="Run the draws on the Dask scheduler at this address (tcp://host:port).")
 @click.option("--tol-q", type=click.FloatRange(0, 1.0, min_open=True), default=1e-3,
               show_default=True, help="Leg tracking tolerance, m.")
+@click.option("--force-ratio", type=click.FloatRange(1.0, 1e6), default=None,
+              help="A run fails when its forces peak above this multiple of the plan's "
+                   "(default rrps.config.TOLERANCES.force_ratio, 10).")
+@click.option("--integrator", type=click.Choice(["rk4", "euler"]), default="rk4",
+              show_default=True, help="MuJoCo's integrator (euler: about 4x faster a step, "
+              "the same verdicts on the paper's plans; see rrps.verify.INTEGRATORS).")
 @click.option("--out", "out_dir", default="rrps-simulate", show_default=True,
               type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta, damping, noise,
-             delay, tau_limit, workers, scheduler, tol_q, out_dir, as_json):
+             delay, tau_limit, workers, scheduler, tol_q, force_ratio, integrator, out_dir,
+             as_json):
+    import dataclasses
+
     from rrps import control as ctl
     from rrps.cluster import dask_client
+    from rrps.config import TOLERANCES
     from rrps.io import check_output, load_plan
     from rrps.report import write_study
     from rrps.verify import study
@@ -1076,15 +1111,17 @@ def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta,
             raise BadValue(name, v, "a finite number (see --help)")
     mech, ref = load_plan(plan_file)
     law = ctl.make(controller, ref, omega, zeta, damping)
+    tol = None if force_ratio is None else dataclasses.replace(TOLERANCES,
+                                                               force_ratio=force_ratio)
     with dask_client(workers, scheduler) as client:
         res = _with_progress(len(levels) * draws, lambda adv: study(
             law, levels, draws, seed, adv, client=client, noise=tuple(nz), delay=delay,
-            tau_limit=tau_limit, tol_q=tol_q))
+            tau_limit=tau_limit, tol_q=tol_q, integrator=integrator, tol=tol))
     d = write_study(res, controller, Path(out_dir), mech)
     rates = ", ".join(f"{lv['success_rate']:.0%} at {lv['rel']:g} / {lv['geometry']:g} m"
                       for lv in d["levels"])
     one = d["per_draw"][0]
-    text = (f"{mech.config.label()}: controller {controller}, {draws} draw(s) per level; "
+    text = (f"{_label(mech)}: controller {controller}, {draws} draw(s) per level; "
             f"success {rates}; first draw: {one['reason']}, RMS error {one['rms_error']:.3g} m"
             f", peak |tau| {one['peak_tau']:.4g} N\n  files: {', '.join(d['files'])}")
     _emit(d, as_json, text)

@@ -9,9 +9,11 @@ is compiled calls it with the defaults, unless the user has called it already.
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass
 
-__all__ = ["TOLERANCES", "Tolerances", "configure", "default_cache_dir", "jit"]
+__all__ = ["TOLERANCES", "Tolerances", "configure", "default_cache_dir", "jit",
+           "one_blas_thread"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,13 @@ class Tolerances:
     * track_q (m): leg tracking; branch_p (m), branch_r (rad): the platform on its planned
       branch; gap (m): a connect constraint open; at_ts_q (m), at_ts_deg (deg): the errors
       at t_s the report calls a tracked crossing.
+    * force_ratio: the applied forces' peak may be at most this multiple of the plan's
+      (a run that tracks with actuator forces many times those planned is not one a
+      robot can follow: its drives saturate first). Measured with the crossing law: a
+      single 1 ms command of 3.2 x the plan's peak at t_s on the paper's Config I
+      crossing (26 N against 8.3 N, no model error), 52 x (2.5 kN) on the docs' tripod
+      with 0.5 mm of geometry error; 10 flags the second and not the first. A lab sets
+      it from its drives' margin (``rrps simulate --force-ratio``).
     """
 
     rank: float = 1e-7
@@ -57,6 +66,7 @@ class Tolerances:
     gap: float = 1e-3
     at_ts_q: float = 1e-4
     at_ts_deg: float = 0.1
+    force_ratio: float = 10.0
 
     def __post_init__(self):
         for name, v in self.__dict__.items():
@@ -136,3 +146,28 @@ def jit(fn):
     if not _DONE:
         configure()
     return jax.jit(fn)
+
+
+@contextmanager
+def one_blas_thread():
+    """BLAS and LAPACK (numpy's and SciPy's) on one thread inside the block, as before
+    after it.
+
+    The planner runs in it: its matrices are small (threads gain nothing), and a thread
+    count changes the rounding of LAPACK's sums, which moves a multi-start search's
+    winner. Measured on the quick reproduction: with two BLAS threads against one, peaks
+    moved by up to 2 % (24.66 N against 24.15 N on Configuration III), so the same plan
+    came out differently on machines with different core counts. With one thread the
+    plan no longer depends on the machine's cores. Beside other processes on few
+    cores it also saves the CPU time that waiting BLAS threads spend spinning.
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        Use as ``with one_blas_thread(): ...``.
+    """
+    import scipy.linalg  # noqa: F401  (SciPy's BLAS loaded, so that the limit reaches it)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1, user_api="blas"):
+        yield

@@ -323,9 +323,10 @@ def reference_from_motion(mech: Mechanism, motion, duration: float) -> Reference
 @dataclass(frozen=True)
 class Frames:
     """A reference sampled for an animation (:func:`frames`): times t (N,) s, the
-    platform joints B (N, 3, 3) and centre p (N, 3), m, the planned forces tau (N, 3), N,
-    the crossings t_s, s, and the forces on a fine grid for the force plot (t_fine,
-    tau_fine)."""
+    platform joints B (N, 3, 3) and centre p (N, 3), m (the 3-(rR)PS; empty for another
+    mechanism, which has ``skeletons`` instead: one :class:`rrps.generic.Skeleton` per
+    frame), the planned forces tau (N, n), N or N m, the crossings t_s, s, and the forces
+    on a fine grid for the force plot (t_fine, tau_fine)."""
 
     t: np.ndarray
     B: np.ndarray
@@ -334,6 +335,7 @@ class Frames:
     t_s: tuple
     t_fine: np.ndarray
     tau_fine: np.ndarray
+    skeletons: tuple = ()
 
 
 def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None) -> Frames:
@@ -355,8 +357,14 @@ def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None) -> F
     n = max(int(round((seconds or ref.duration) * fps)), 2)
     t = np.unique(np.concatenate([np.linspace(0.0, ref.duration, n), list(ref.t_s)]))
     x = ref.motion(t)[0]
-    P = kin.pose(ref.mech, x)
     fine = np.unique(np.concatenate([np.linspace(0.0, ref.duration, 1001), list(ref.t_s)]))
-    return Frames(t, np.asarray(P.B), np.asarray(P.p), np.asarray(ref.forces(t)),
-                  tuple(ref.t_s), fine, np.asarray(ref.forces(fine)))
+    if isinstance(ref.mech, Mechanism):
+        P = kin.pose(ref.mech, x)
+        B, p, sk = np.asarray(P.B), np.asarray(P.p), ()
+    else:
+        model = as_model(ref.mech)
+        B, p, sk = np.zeros((len(t), 0, 3)), np.zeros((len(t), 3)), tuple(
+            model.skeleton(xk) for xk in x)
+    return Frames(t, B, p, np.asarray(ref.forces(t)), tuple(ref.t_s), fine,
+                  np.asarray(ref.forces(fine)), sk)
 

@@ -384,12 +384,13 @@ class InverseDynamics:
 METHODS = ("compiled", "projected", "lagrange")
 
 
-def _singular_rows(mech: Mechanism, x: np.ndarray, tau: np.ndarray):
-    """(chart, physical) masks (N,): samples where A is (nearly) singular or tau is not
-    finite, split by whether the chart-free J is regular there."""
+def _singular_rows(mech: Mechanism, x: np.ndarray, tau: np.ndarray, A=None):
+    """(chart, physical) masks (N,): samples where A (N, 3, 3; default: computed) is
+    (nearly) singular or tau is not finite, split by whether the chart-free J is regular
+    there."""
     from rrps.singularity import RANK_TOL, physical_measure
 
-    sv = np.linalg.svd(kin.jacobian_A(mech, x), compute_uv=False)
+    sv = np.linalg.svd(kin.jacobian_A(mech, x) if A is None else A, compute_uv=False)
     near = ~(sv[:, -1] > CHART_FREE_BELOW * sv[:, 0]) | ~np.all(np.isfinite(tau), axis=1)
     chart, phys = np.zeros(len(x), bool), np.zeros(len(x), bool)
     if np.any(near):
@@ -434,16 +435,17 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
     if method == "compiled":
         from rrps._fast import inverse_fast
 
-        Wa, sigma, delta, q, qd, qdd = inverse_fast(
+        Wa, sigma, delta, q, qd, qdd, A = inverse_fast(
             mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT,
-            inertia_parameters(mech), x, xd, xdd)
+            inertia_parameters(mech), x, xd, xdd, with_A=True)
     else:
         fn = _jitted("inverse", mech.config.kernel, method)
         Wa, sigma, delta, q, qd, qdd = kin.batched(fn, [x, xd, xdd], kin.geom_arrays(mech),
                                                    _ip(mech))
+        A = None
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         tau = 2.0 * q * sigma / delta[:, None]
-    chart, phys = _singular_rows(mech, x, tau)
+    chart, phys = _singular_rows(mech, x, tau, A)
     if np.any(chart):
         tau[chart] = chart_free_tau(mech, x[chart], xd[chart], xdd[chart])
     tt = np.arange(len(x), dtype=float) if t is None else np.asarray(t, dtype=float)

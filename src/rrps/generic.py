@@ -38,10 +38,11 @@ from rrps.mjcf import SOLIMP, SOLREF, TIMESTEP, load
 from rrps.protocol import KernelTerms, KernelTermsA
 
 __all__ = ["angle", "Body", "Description", "GenericBinding", "GenericModel", "JOINTS", "Loop",
-           "planar_rotation", "rotation_z"]
+           "Skeleton", "planar_rotation", "rotation_z"]
 
-#: the joint types of :class:`Body` (MJCF names): R, P, S and a free body
-JOINTS = ("hinge", "slide", "ball", "free")
+#: the joint types of :class:`Body` (MJCF names, and 'universal': two hinges): R, P, S, a
+#: free body and U
+JOINTS = ("hinge", "slide", "ball", "free", "universal")
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,9 @@ class Body:
     along the body frame's axes; com: the centre of mass in the body frame, m; parent: the
     body it hangs from in MuJoCo's tree ('world' for the base); joint: its joint to the
     parent (:data:`JOINTS`), at ``anchor`` (body frame, m) about or along ``axis`` (body
-    frame); actuated: its index in q if that joint is actuated, else None.
+    frame); actuated: its index in q if that joint is actuated, else None. A 'universal'
+    joint turns about ``axis``, fixed in the parent's frame (given in that frame), then
+    about ``axis2``, fixed in the body's frame (normal to ``axis``); it is not actuated.
     """
 
     name: str
@@ -64,6 +67,7 @@ class Body:
     axis: tuple = (0.0, 0.0, 1.0)
     anchor: tuple = (0.0, 0.0, 0.0)
     actuated: int | None = None
+    axis2: tuple = (0.0, 1.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -87,8 +91,11 @@ class Description:
     model is assembled there by default); output_body: the body whose pose the MuJoCo
     checks compare; length_scale, m (turns rad columns of A into m ones); gravity, m/s^2;
     twist: optionally x -> a dimensionless chart-free Jacobian (m, m) (default: A with
-    length_scale on its rad columns and unit rows: every zero of det A is physical);
-    params: the numbers behind it, for ``describe``.
+    its rad columns divided by length_scale, the rates of g against (v, L omega), and unit
+    rows: every zero of det A is physical);
+    params: the numbers behind it, for ``describe``; perturb_geometry: optionally
+    (rng, geometry) -> this Description with each point of its geometry moved by up to
+    ``geometry`` m (for :meth:`GenericModel.perturbed`).
     """
 
     name: str
@@ -109,6 +116,7 @@ class Description:
     twist: Callable | None = None
     params: dict = field(default_factory=dict)
     taylor_scale: float = 1.0
+    perturb_geometry: Callable | None = None
 
 
 def angle(c, s):
@@ -170,8 +178,10 @@ def planar_rotation(c, s):
 
 
 def _cofactor(A):
-    """The cofactor matrix of A (n, n) (adj(A)^T), by explicit minors: exact and holomorphic
-    where A is singular (no inverse)."""
+    """The cofactor matrix of A (n, n) (adj(A)^T): exact and holomorphic where A is singular
+    (no inverse). Explicit minors up to n = 3; beyond, Faddeev-LeVerrier (adj(A) is a
+    polynomial in A: n matrix products, where minors would take n^2 (n - 1)! products and
+    XLA minutes to compile at n = 6)."""
     import jax.numpy as jnp
 
     n = A.shape[0]
@@ -179,6 +189,9 @@ def _cofactor(A):
         return jnp.ones_like(A)
     if n == 2:
         return jnp.stack([jnp.stack([A[1, 1], -A[1, 0]]), jnp.stack([-A[0, 1], A[0, 0]])])
+    if n > 3:
+        M, _ = _leverrier(A)
+        return (-1) ** (n + 1) * M.T
     rows = []
     for i in range(n):
         ri = [k for k in range(n) if k != i]
@@ -187,17 +200,32 @@ def _cofactor(A):
     return jnp.stack(rows)
 
 
+def _leverrier(A):
+    """Faddeev-LeVerrier: (M_n, c_0) with adj(A) = (-1)^(n+1) M_n, det A = (-1)^n c_0
+    (M_k = A M_(k-1) + c_(n-k+1) I, c_(n-k) = -tr(A M_k) / k, M_0 = 0, c_n = 1)."""
+    import jax.numpy as jnp
+
+    n = A.shape[0]
+    eye = jnp.eye(n, dtype=A.dtype)
+    M, c = jnp.zeros_like(A), 1.0 + 0.0 * A[0, 0]
+    for k in range(1, n + 1):
+        M = A @ M + c * eye
+        c = -jnp.trace(A @ M) / k
+    return M, c
+
+
 def _det(A):
-    """det A by cofactor expansion along the first row (holomorphic, no pivoting)."""
+    """det A: explicit up to n = 3, Faddeev-LeVerrier beyond (holomorphic, no pivoting)."""
     n = A.shape[0]
     if n == 1:
         return A[0, 0]
     if n == 2:
         return A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-    return sum(A[0, j] * _cofactor(A)[0, j] for j in range(n)) if n > 3 else (
-        A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
-        - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
-        + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+    if n > 3:
+        return (-1) ** n * _leverrier(A)[1]
+    return (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+            - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+            + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
 
 
 def _partials(f, x, n):
@@ -287,6 +315,37 @@ def _chunked(fn, arrays):
     return jax.tree_util.tree_map(lambda *o: np.concatenate(o, axis=0), *outs)
 
 
+@dataclass(frozen=True)
+class Skeleton:
+    """A mechanism at one pose as lines (:meth:`GenericModel.skeleton`), m: segments
+    (S, 2, 3) with ``leg`` (S,) the actuated joint each belongs to (-1: none), the output
+    body's polygon (M, 3), the base anchors (K, 3) and the output body's origin (3,)."""
+
+    segments: np.ndarray
+    leg: np.ndarray
+    plate: np.ndarray
+    base: np.ndarray
+    origin: np.ndarray
+
+
+def _leg_of(bodies, k: int, names: list) -> int:
+    """The actuated index on body k's chain: its own, an ancestor's, or a descendant's."""
+    j = k
+    while True:  # up to the world
+        if bodies[j].actuated is not None:
+            return int(bodies[j].actuated)
+        if bodies[j].parent == "world":
+            break
+        j = names.index(bodies[j].parent)
+    kids = [i for i, b in enumerate(bodies) if b.parent == bodies[k].name]
+    while kids:  # down the first child
+        i = kids[0]
+        if bodies[i].actuated is not None:
+            return int(bodies[i].actuated)
+        kids = [c for c, b in enumerate(bodies) if b.parent == bodies[i].name]
+    return -1
+
+
 class GenericModel:
     """A :class:`Description` as a :class:`rrps.protocol.MechanismModel`.
 
@@ -337,7 +396,9 @@ class GenericModel:
         import jax.numpy as jnp
 
         A = _jacobians(self.desc, x)[0]
-        s = jnp.asarray([self.length_scale if u == "rad" else 1.0 for u in self.desc.x_units])
+        # the rates of g against (v, L omega): an angle's column over L (m, like the rest)
+        s = jnp.asarray([1.0 / self.length_scale if u == "rad" else 1.0
+                         for u in self.desc.x_units])
         J = A * s[None, :]
         return J / jnp.sqrt(jnp.sum(J * J, axis=1))[:, None]
 
@@ -375,19 +436,94 @@ class GenericModel:
         """x of a measured pose (R, p) of the output body, by Gauss-Newton from ``near``
         (default the reference) on the output pose (p, and R scaled by length_scale);
         None if it does not converge to 1e-9 m."""
-        import jax
-
         b = self.mujoco()
         x = np.asarray(self.desc.reference if near is None else near, float)
         want = np.concatenate([np.asarray(p, float),
                                self.length_scale * np.asarray(R, float).ravel()])
         for _ in range(iterations):
-            res = b.output_vector(x) - want
+            v, J = (np.asarray(a) for a in b.output_vector_and_jacobian(x))
+            res = v - want
             if np.max(np.abs(res)) < 1e-9:
                 return x
-            J = np.asarray(jax.jacfwd(b.output_vector_jax)(x))
             x = x - np.linalg.lstsq(J, res, rcond=None)[0]
         return None
+
+    def perturbed(self, rng, rel: float, geometry: float) -> "GenericModel":
+        """The mechanism as built, not as modelled (for :func:`rrps.verify.study`).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+        rel : float
+            Each body's mass, inertias (one factor for the three) and centre of mass are
+            multiplied by (1 + rel u), u uniform in [-1, 1], independent.
+        geometry : float
+            m: the description's ``perturb_geometry`` moves its points by up to this
+            (a mechanism from a file of joints and links has one).
+
+        Returns
+        -------
+        GenericModel
+
+        Raises
+        ------
+        rrps.errors.BadValue
+            geometry > 0 for a description without ``perturb_geometry``.
+        """
+        from dataclasses import replace
+
+        from rrps.errors import BadValue
+
+        d = self.desc
+        if geometry:
+            if d.perturb_geometry is None:
+                raise BadValue("geometry", geometry, f"0 for {d.name}: its geometry is in "
+                               "its Python functions (a mechanism from a file of joints and "
+                               "links takes geometry errors)")
+            d = d.perturb_geometry(rng, geometry)
+        def scaled(v):
+            return tuple(float(c) for c in np.asarray(v, float) * (1 + rel * rng.uniform(-1, 1)))
+
+        bodies = tuple(replace(b, mass=scaled([b.mass])[0], inertia=scaled(b.inertia),
+                               com=scaled(b.com)) for b in d.bodies)
+        return GenericModel(replace(d, bodies=bodies))
+
+    def skeleton(self, x) -> "Skeleton":
+        """The mechanism at one pose as line segments, for drawing (``rrps view``,
+        ``rrps animate``).
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+
+        Returns
+        -------
+        Skeleton
+            Each body but the output one as the segment from its frame's origin to twice
+            its centre of mass (a uniform link's far end), m; ``leg``: the index of the
+            actuated joint on its chain (-1 for none); the output body as the polygon of
+            its loop points; the base: the world anchors of the bodies hung from the world.
+        """
+        d = self.desc
+        x = np.asarray(x, float)
+        frames = [(np.asarray(p, float), np.asarray(R, float))
+                  for p, R in d.poses(x, np.asarray(d.inverse(x)))]
+        names = [b.name for b in d.bodies]
+        segs, legs = [], []
+        for k, b in enumerate(d.bodies):
+            if b.name == d.output_body and b.joint == "free":
+                continue
+            p, R = frames[k]
+            segs.append((p, p + R @ (2 * np.asarray(b.com, float))))
+            legs.append(_leg_of(d.bodies, k, names))
+        out = names.index(d.output_body)
+        po, Ro = frames[out]
+        plate = [po + Ro @ np.asarray(lp.point1 if lp.body1 == d.output_body else lp.point2)
+                 for lp in d.loops if d.output_body in (lp.body1, lp.body2)]
+        base = [frames[k][0] + frames[k][1] @ np.asarray(b.anchor, float)
+                for k, b in enumerate(d.bodies) if b.parent == "world" and b.joint != "free"]
+        return Skeleton(np.array(segs).reshape(-1, 2, 3), np.array(legs, int),
+                        np.array(plate).reshape(-1, 3), np.array(base).reshape(-1, 3), po)
 
     def inverse_kinematics(self, x) -> np.ndarray:
         """q(x) (..., n) from the description's ``inverse``; NaN where it has no real
@@ -575,6 +711,9 @@ def _validate_body(mech: str, b: Body, names: list) -> None:
                          "listed before it", "bodies")
     if b.joint == "free" and b.parent != "world":
         raise InputError(f"{where}: a free joint needs parent = 'world'", "bodies")
+    if b.joint == "universal" and b.actuated is not None:
+        raise InputError(f"{where}: actuated = {b.actuated} is out of range: None for a "
+                         "universal joint (actuate a hinge or a slide)", "bodies")
     if not (b.mass > 0 and all(i > 0 for i in b.inertia)):
         raise InputError(f"{where}: mass = {b.mass} and inertia = {tuple(b.inertia)} are out "
                          "of range: each > 0 (MuJoCo moves only bodies with mass and inertia)",
@@ -640,9 +779,7 @@ class GenericBinding:
 
         def body(k, ind):
             b = d.bodies[k]
-            joint = ('<freejoint/>' if b.joint == "free" else
-                     f'<joint name="j_{b.name}" type="{b.joint}" pos="{_fmt(b.anchor)}"'
-                     + ('' if b.joint == "ball" else f' axis="{_fmt(b.axis)}"') + '/>')
+            joint = _joint_mjcf(b, Rr[k], ind + "  ")
             inner = "".join(body(c, ind + "  ") for c in kids.get(b.name, []))
             sites = "".join(f'\n{ind}  <site name="loop{i}" pos="{_fmt(lp.point2)}" '
                             'size="0.004"/>' for i, lp in enumerate(d.loops)
@@ -745,7 +882,17 @@ class GenericBinding:
 
     def output_vector(self, x) -> np.ndarray:
         """:meth:`output_vector_jax` at one pose, as NumPy (12,)."""
-        return np.asarray(self.output_vector_jax(np.asarray(x, float)))
+        return np.asarray(self.output_vector_and_jacobian(np.asarray(x, float))[0])
+
+    @cached_property
+    def output_vector_and_jacobian(self):
+        """x (n,) -> (:meth:`output_vector_jax` (12,), its Jacobian (12, n)), compiled once
+        (a closed loop calls it at every control step, from :meth:`GenericModel.x_from_pose`)."""
+        import jax
+
+        from rrps.config import jit
+
+        return jit(lambda x: (self.output_vector_jax(x), jax.jacfwd(self.output_vector_jax)(x)))
 
     @cached_property
     def _output_fn(self):
@@ -767,6 +914,30 @@ class GenericBinding:
     def output_pose(self, x):
         """The output body's planned world frame (p (N, 3), R (N, 3, 3))."""
         return _chunked(self._output_fn, [np.atleast_2d(np.asarray(x, float))])
+
+
+def _joint_mjcf(b: Body, R_rel, ind: str) -> str:
+    """A body's joint element(s); R_rel: its frame in its parent's at assembly (a
+    universal joint's first axis, fixed in the parent, is written in the body's frame
+    there, where both of its angles are 0)."""
+    if b.joint == "free":
+        return "<freejoint/>"
+    if b.joint == "universal":
+        a1 = np.asarray(R_rel).T @ _unit(b.axis)
+        if abs(a1 @ _unit(b.axis2)) > 1e-9:
+            raise InputError(f"body {b.name!r}: the universal joint's axes {tuple(b.axis)} "
+                             f"(parent) and {tuple(b.axis2)} (body) are not normal at the "
+                             "assembly pose", "bodies")
+        return "".join(f'{sep}<joint name="j_{b.name}{tag}" type="hinge" pos="{_fmt(b.anchor)}" '
+                       f'axis="{_fmt(a)}"/>' for sep, tag, a in
+                       (("", "", a1), ("\n" + ind, "_2", _unit(b.axis2))))
+    return (f'<joint name="j_{b.name}" type="{b.joint}" pos="{_fmt(b.anchor)}"'
+            + ('' if b.joint == "ball" else f' axis="{_fmt(b.axis)}"') + '/>')
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
 
 
 def _vee(M):
@@ -793,6 +964,10 @@ def _joint_state(b: Body, R0, p0, pos, rot, qpos, qvel, qacc) -> None:
             qpos[n, 0:4] = _quat(R0.T @ R[n])
         qvel[:, 0:3], qacc[:, 0:3] = _vee(w), _vee(a)
         return
+    if b.joint == "universal":
+        _universal_state(_unit(R0.T @ _unit(b.axis)), _unit(b.axis2), R0, R, w, a, qpos, qvel,
+                         qacc)
+        return
     ax = np.asarray(b.axis, float) / np.linalg.norm(b.axis)
     if b.joint == "hinge":
         Rj = np.einsum("ki,nkj->nij", R0, R)        # Rot(axis, angle)
@@ -801,3 +976,18 @@ def _joint_state(b: Body, R0, p0, pos, rot, qpos, qvel, qacc) -> None:
         return
     e = R0 @ ax                                      # slide: along the axis, parent frame
     qpos[:, 0], qvel[:, 0], qacc[:, 0] = (p - p0) @ e, pd @ e, pdd @ e
+
+
+def _universal_state(a1, a2, R0, R, w, a, qpos, qvel, qacc) -> None:
+    """The two hinge angles of a universal joint: R0^T R = Rot(a1, t1) Rot(a2, t2) with a1,
+    a2 (body frame at t = 0) normal. M a2 = cos t1 a2 + sin t1 (a1 x a2) and
+    c = M^T a1 = cos t2 a1 + sin t2 (a1 x a2); the body's angular velocity (body frame)
+    is t1' c + t2' a2, so t1' = w.c, t2' = w.a2, and likewise the accelerations (the
+    derivative of c is normal to c and to a2)."""
+    M = np.einsum("ki,nkj->nij", R0, R)
+    n = np.cross(a1, a2)
+    v, c = M @ a2, np.einsum("nki,k->ni", M, a1)
+    qpos[:, 0], qpos[:, 1] = np.arctan2(v @ n, v @ a2), np.arctan2(c @ n, c @ a1)
+    om, al = _vee(w), _vee(a)
+    qvel[:, 0], qvel[:, 1] = np.einsum("ni,ni->n", om, c), om @ a2
+    qacc[:, 0], qacc[:, 1] = np.einsum("ni,ni->n", al, c), al @ a2

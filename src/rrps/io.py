@@ -24,11 +24,11 @@ from rrps.errors import BadFile, BadValue, InputError, Unwritable
 from rrps.model import Params, finite_number
 from rrps._doc import shared
 
-__all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "TRAJECTORY_COLUMNS", "Transaction", "atomic_path",
-           "adopt", "check_output", "finite_json", "json_text", "load_limits", "load_params",
-           "load_toml",
-           "make_dirs", "load_plan", "load_trajectory", "trajectory_columns", "transaction",
-           "write_json", "write_text"]
+__all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "MECHANISM_FILES", "TRAJECTORY_COLUMNS",
+           "Transaction", "adopt", "atomic_path", "check_output", "finite_json", "json_text",
+           "load_limits", "load_mechanism", "load_params", "load_plan", "load_toml",
+           "load_trajectory", "make_dirs", "trajectory_columns", "transaction", "write_json",
+           "write_text"]
 
 
 #: largest input file read, bytes (a parameter, limits or trajectory file)
@@ -86,6 +86,53 @@ def load_toml(path: str | os.PathLike, field: str) -> dict:
         Missing, unreadable or not TOML.
     """
     return _toml(path, field)
+
+
+#: file name endings :func:`load_mechanism` reads
+MECHANISM_FILES = (".toml", ".yaml", ".yml")
+
+
+def load_mechanism(path: str | os.PathLike, field: str = "mechanism"):
+    """A mechanism from a TOML or YAML file of joints and links (:mod:`rrps.linkage`; the
+    file is data, never run as code).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Ending in .toml, .yaml or .yml.
+    field : str
+        The option that named the file, for the error.
+
+    Returns
+    -------
+    rrps.generic.GenericModel
+        Its description's ``params['table']`` holds the file's table (what a plan.json
+        keeps, to rebuild it).
+
+    Raises
+    ------
+    rrps.errors.BadFile
+        Missing, unreadable, not TOML or YAML, or not a table.
+    rrps.errors.BadValue
+        A field out of its range, named (e.g. ``tripod.toml: legs[2].type``).
+    """
+    from rrps.linkage import from_table
+
+    suffix = Path(path).suffix.lower()
+    if suffix not in MECHANISM_FILES:
+        raise BadFile(field, path, "not a .toml, .yaml or .yml file of joints and links")
+    if suffix == ".toml":
+        table = _toml(path, field)
+    else:
+        import yaml
+
+        try:
+            table = yaml.safe_load(_read(path, field))
+        except yaml.YAMLError as exc:
+            raise BadFile(field, path, f"not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(table, dict):
+        raise BadFile(field, path, "not a table of name, platform, actuators and legs")
+    return from_table(table, f"{Path(path).name}:")
 
 
 def load_params(path: str | os.PathLike, with_config: bool = False):
@@ -606,6 +653,34 @@ def load_trajectory(path: str | os.PathLike, n: int = 3):
 
 
 @shared
+def _plan_mechanism(d: dict, path):
+    """The mechanism a plan.json was planned for: the 3-(rR)PS from its configuration and
+    parameters, a built-in one from its arguments, or a file's from its table (kept in the
+    plan). A mechanism described in Python cannot be rebuilt from data: BadFile."""
+    from rrps.model import Configuration, Mechanism
+
+    if "configuration" in d:
+        c = d["configuration"]
+        cfg = (Configuration.per_leg([math.radians(a) for a in c["alphas_deg"]],
+                                     math.radians(c["beta_deg"]), c["chart"])
+               if c["name"] == "mixed" else Configuration.named(
+                   c["name"], math.radians(c["alpha_deg"]), math.radians(c["beta_deg"]),
+                   c["chart"]))
+        return Mechanism(Params(**d["params"]), cfg)
+    p = d["params"]
+    if "table" in p:
+        from rrps.linkage import from_table
+
+        return from_table(p["table"], "plan.json:params.table:")
+    if "builtin" in p:
+        from rrps.mechanisms import BUILTIN
+
+        return BUILTIN[p["builtin"]["name"]](**{k: tuple(v) if isinstance(v, list) else v
+                                                for k, v in p["builtin"]["args"].items()})
+    raise BadFile("plan", path, "a plan of a mechanism described in Python, which a file "
+                  "cannot rebuild: build it and use rrps.control.reference_from_plan")
+
+
 def load_plan(path: str | os.PathLike):
     """A plan written by ``rrps plan`` (DIR/plan.json), as a controller needs it.
 
@@ -628,23 +703,19 @@ def load_plan(path: str | os.PathLike):
     import numpy as np
 
     from rrps import crossing as cr
+    from rrps.builtin import as_model
     from rrps.control import Reference
-    from rrps.model import Configuration, Mechanism
     from rrps.planning.result import forces
     from rrps.planning.settings import SERIES_ORDER
     from rrps.trajectory import PiecewiseMotion
 
     try:
         d = json.loads(_read(path, "plan"))
-        c, pw, names = d["configuration"], d["piecewise"], d["piecewise"]["coordinates"]
-        cfg = (Configuration.per_leg([math.radians(a) for a in c["alphas_deg"]],
-                                     math.radians(c["beta_deg"]), c["chart"])
-               if c["name"] == "mixed" else Configuration.named(
-                   c["name"], math.radians(c["alpha_deg"]), math.radians(c["beta_deg"]),
-                   c["chart"]))
-        mech = Mechanism(Params(**d["params"]), cfg)
-        idx = [mech.config.coordinate_names.index(n) for n in names]
-        coef = np.zeros((len(pw["coefficients"]), len(pw["coefficients"][0][0]), 3))
+        pw, names = d["piecewise"], d["piecewise"]["coordinates"]
+        mech = _plan_mechanism(d, path)
+        idx = [as_model(mech).coordinate_names.index(n) for n in names]
+        n = len(d["knots"][0]["x"])
+        coef = np.zeros((len(pw["coefficients"]), len(pw["coefficients"][0][0]), n))
         coef[:, 0, :] = np.asarray(d["knots"][0]["x"], float)
         for k, j in enumerate(idx):
             coef[:, :, j] = np.asarray([seg[k] for seg in pw["coefficients"]], float)

@@ -226,6 +226,7 @@ def _jitted(name: str, kind: str) -> Callable:
     def many(geom, *xs):
         return fn(geom, *xs, kind)
 
+    many.__name__ = many.__qualname__ = f"{name}_{kind}"  # named in JAX's compile log
     return jit(many)
 
 

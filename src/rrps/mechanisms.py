@@ -65,7 +65,10 @@ def five_bar(l1: float = 0.09, l2: float = 0.09, d: float = 0.118, m1: float = 0
         params={"l1_m": l1, "l2_m": l2, "d_m": d, "m1_kg": m1, "m2_kg": m2, "m_ee_kg": m_ee,
                 "modes": list(modes),
                 "source": "l = 0.09 m, d = 0.118 m: the DexTAR teaching twin (issue 14); "
-                          "masses assumed by rrps"}))
+                          "masses assumed by rrps",
+                "builtin": {"name": "five-bar", "args": {
+                    "l1": l1, "l2": l2, "d": d, "m1": m1, "m2": m2, "m_ee": m_ee,
+                    "modes": list(modes)}}}))
 
 
 def _five_bar_kinematics(l1: float, l2: float, d: float, modes: tuple):
@@ -188,7 +191,10 @@ def three_rpr(ra: float = 0.5, rb: float = 0.2, m_p: float = 1.0, m_lower: float
         taylor_scale=rb,
         params={"ra_m": ra, "rb_m": rb, "m_p_kg": m_p, "m_lower_kg": m_lower,
                 "m_upper_kg": m_upper, "l_lower_m": l_lower, "l_upper_m": l_upper,
-                "stroke_m": list(stroke), "source": "rrps' example dimensions"}))
+                "stroke_m": list(stroke), "source": "rrps' example dimensions",
+                "builtin": {"name": "3-rpr", "args": {
+                    "ra": ra, "rb": rb, "m_p": m_p, "m_lower": m_lower, "m_upper": m_upper,
+                    "l_lower": l_lower, "l_upper": l_upper, "stroke": list(stroke)}}}))
 
 
 def _three_rpr_kinematics(A: list, b: list):

@@ -80,8 +80,8 @@ def _source_legend(ax, sources, legs: int = 3, colors=None, extra=()) -> None:
 __all__ = ["crossing_frame", "plot_actuators", "plot_cartesian", "plot_crossing",
            "plot_projection", "plot_design_map", "plot_pareto",
            "plot_det_along_path", "plot_forces", "plot_map", "plot_mechanism",
-           "plot_orientation", "plot_study_bands", "plot_success", "plot_tracking",
-           "plot_workspace", "save_figure", "write_animation", "write_surface_html"]
+           "plot_orientation", "plot_skeleton", "plot_study_bands", "plot_success",
+           "plot_tracking", "plot_workspace", "save_figure", "write_animation", "write_surface_html"]
 
 
 def _axis_scale(name: str, lengths=("z",)) -> tuple[float, str]:
@@ -706,6 +706,65 @@ def _draw_mechanism(ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=Non
     ax.set_zlabel("z (m)")
 
 
+@_styled
+def plot_skeleton(model, x, title: str):
+    """A described mechanism (:mod:`rrps.generic`) at one pose in 3-D: its bodies as links,
+    coloured by the actuated joint of their chain, the base joints and the output body.
+
+    Parameters
+    ----------
+    model : rrps.generic.GenericModel
+    x : array_like, shape (n,)
+        SI units (rad, m).
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(6.4, 5.8), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    sk = model.skeleton(x)
+    n = len(model.coordinate_names)
+    _draw_skeleton(ax, sk, [f"C{i + 1}" for i in range(n)], _skeleton_points([sk]))
+    ax.legend(loc="upper left")
+    _title(ax, title)
+    return fig
+
+
+def _skeleton_points(sks) -> np.ndarray:
+    """Every point of the skeletons (for one set of axis limits over an animation)."""
+    return np.vstack([np.vstack([sk.segments.reshape(-1, 3), sk.plate, sk.base,
+                                 sk.origin[None]]) for sk in sks])
+
+
+def _draw_skeleton(ax, sk, colors, points: np.ndarray) -> None:
+    """A :class:`rrps.generic.Skeleton` on a 3-D axis: links coloured by leg (``colors``,
+    one per actuated joint), the base joints, the output body; equal scales around
+    ``points``, seen from above when the mechanism is planar (z = 0)."""
+    ax.scatter(*sk.base.T, color="0.3", s=18, label="base joints")
+    seen = set()
+    for (a, b), leg in zip(sk.segments, sk.leg):
+        lab = f"leg {leg + 1}" if leg >= 0 and leg not in seen else None
+        seen.add(leg)
+        ax.plot(*np.stack([a, b]).T, color=colors[leg] if leg >= 0 else "0.5", lw=2.5,
+                label=lab)
+    if len(sk.plate) > 2:
+        ax.plot(*np.vstack([sk.plate, sk.plate[:1]]).T, color="C0", lw=2, label="platform")
+        ax.add_collection3d(_triangle(sk.plate, "C0"))
+    else:  # a point: where the loops close on the output body (or its origin)
+        ax.scatter(*(sk.plate if len(sk.plate) else sk.origin[None]).T, color="C0", s=30,
+                   label="output point", zorder=5)
+    _equal_axes(ax, points)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if np.ptp(points[:, 2]) < 1e-9:  # planar: the plane, from above
+        ax.view_init(elev=90, azim=-90)
+        ax.set_zticks([])
+    else:
+        ax.set_zlabel("z (m)")
+
+
 def _triangle(B: np.ndarray, color: str):
     """The platform plate as a translucent triangle."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
@@ -733,6 +792,8 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
     frame 0, and then frozen so that no frame moves the panels."""
     from matplotlib import colormaps
 
+    from rrps.protocol import actuator_units
+
     w, h = px
     fig = Figure(figsize=(w / FRAME_DPI, h / FRAME_DPI), dpi=FRAME_DPI, layout="constrained")
     grid = fig.add_gridspec(2, 2, width_ratios=(1.25, 1))
@@ -740,22 +801,27 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
     top = float(np.max(np.abs(fr.tau_fine))) or 1.0
     cmap = colormaps["coolwarm"]
     axf, axb = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
-    for i in range(3):
+    n, unit = fr.tau.shape[1], actuator_units(mech)[1]
+    for i in range(n):
         axf.plot(fr.t_fine, fr.tau_fine[:, i], color=f"C{i + 1}", label=f"leg {i + 1}")
     cursor = axf.axvline(fr.t[0], color="k", lw=1.2)
     for ts in fr.t_s:
         axf.axvline(ts, **MARKS["physical"])
     axf.set_xlabel("t (s)")
-    axf.set_ylabel(r"$\tau$ (N)")
+    axf.set_ylabel(rf"$\tau$ ({unit})")
     axf.legend(ncol=3)
-    bars = axb.bar([f"leg {i + 1}" for i in range(3)], fr.tau[0], edgecolor="k")
+    bars = axb.bar([f"leg {i + 1}" for i in range(n)], fr.tau[0], edgecolor="k")
     axb.set_ylim(-1.05 * top, 1.05 * top)
-    axb.set_ylabel(r"$\tau(t)$ (N)")
+    axb.set_ylabel(rf"$\tau(t)$ ({unit})")
+    pts = _skeleton_points(fr.skeletons) if fr.skeletons else None
 
     def draw(k: int):
         cols = [cmap(0.5 + 0.5 * float(v) / top) for v in fr.tau[k]]
         ax3.cla()
-        _draw_mechanism(ax3, mech, fr.B[k], fr.p[k], colors=cols)
+        if fr.skeletons:
+            _draw_skeleton(ax3, fr.skeletons[k], cols, pts)
+        else:
+            _draw_mechanism(ax3, mech, fr.B[k], fr.p[k], colors=cols)
         _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s")
         cursor.set_xdata([fr.t[k], fr.t[k]])
         for b, v, c in zip(bars, fr.tau[k], cols):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import html
 import math
 import time
+from contextlib import contextmanager
 from pathlib import Path
 from typing import NamedTuple
 
@@ -300,9 +301,11 @@ def _robustness_row(mech, law: str, d: dict, pl) -> dict:
                 ours=f"success {rates} ({d['draws']} draws per level, seed "
                      f"{rp.ROBUSTNESS_SEED}){med}",
                 diff=f"{d['success_rate']:.0%} of all draws",
-                note="each run stops at its first failure (RMS and peak are up to then); "
+                note=f"MuJoCo's {rp.ROBUSTNESS_INTEGRATOR} integrator at 0.1 ms; each run "
+                     "stops at its first failure (RMS and peak are up to then); "
                      + (("failures: " + "; ".join(fails)) if fails else "no failures")
-                     + "; the full study: rrps simulate --draws 100")
+                     + "; the full study: rrps simulate --draws 100 --integrator "
+                     + rp.ROBUSTNESS_INTEGRATOR)
 
 
 def _robustness_job(out: str, params: Params, quick: bool, laws):
@@ -343,10 +346,46 @@ def _start_crossings(out: Path, params: Params, quick: bool):
 
     pool = ProcessPoolExecutor(max_workers=len(CROSSING_GROUPS),
                                mp_context=mp.get_context("spawn"))
-    return pool, ([pool.submit(_crossings_job, str(out), params, quick, keys)
-                   for keys in CROSSING_GROUPS]
-                  + [pool.submit(_robustness_job, str(out), params, quick, laws)
-                     for laws in ROBUSTNESS_GROUPS])
+    with _env(**{k: "1" for k in BLAS_THREAD_VARS}):  # read as the workers load BLAS
+        return pool, ([pool.submit(_crossings_job, str(out), params, quick, keys)
+                       for keys in CROSSING_GROUPS]
+                      + [pool.submit(_robustness_job, str(out), params, quick, laws)
+                         for laws in ROBUSTNESS_GROUPS])
+
+
+#: the environment variables that set the BLAS libraries' thread counts
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def _env(**values):
+    """os.environ with ``values`` set, restored on exit (what spawned processes inherit)."""
+    import os
+
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@contextmanager
+def _one_blas_thread(on: bool):
+    """:func:`rrps.config.one_blas_thread` in this process while ``on`` (beside the two
+    workers, each of them also on one BLAS thread: with three processes on two cores,
+    BLAS threads that wait by spinning cost CPU time; measured on the full run, 184 s of
+    CPU fell to 159 s)."""
+    from contextlib import nullcontext
+
+    from rrps.config import one_blas_thread
+
+    with one_blas_thread() if on else nullcontext():
+        yield
 
 
 def _merge_crossings(parts, params: Params, out: Path):
@@ -427,7 +466,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> R
     summary: dict = {"params": params.__dict__, "cases": {}}
     figures: list[tuple[str, str]] = []
     pool, futs = _start_crossings(out, params, quick)
-    with Progress(transient=False) as progress:
+    with Progress(transient=False) as progress, _one_blas_thread(futs is not None):
         task = progress.add_task("reproducing Section 5",
                                  total=len(cases) + 2 + len(rp.CROSSING_CASES))
 
@@ -556,22 +595,22 @@ def _jacobians_stage(rows, summary) -> None:
                  "rotation about the vertical axis, which the chart cannot express there",
             verdict="agrees"))
     printed = rp.printed_jacobians()
-    for label, diffs, eq, sec in (("Eq. 23", printed["23"], "23", "5.1"),
+    for name, diffs, eq, sec in (("Eq. 23", printed["23"], "23", "5.1"),
                                   ("Eq. 34", printed["34"], "34", "5.3")):
         if not diffs:
-            rows.append(dict(section=sec, item=f"{label}: A along the paper's path",
+            rows.append(dict(section=sec, item=f"{name}: A along the paper's path",
                              paper="printed",
                              ours="every entry agrees", diff="< 1e-9 relative", note="",
                              verdict="agrees"))
         for d in diffs:
             rows.append(dict(
-                section=sec, item=f"{label}: entry ({d.row}, {d.col}) (paper's rows and columns)",
+                section=sec, item=f"{name}: entry ({d.row}, {d.col}) (paper's rows and columns)",
                 paper="printed expression", ours="rrps (automatic differentiation, "
                 "checked against SymPy and finite differences)",
                 diff=f"max |difference| {d.max_abs_diff:.4f} at theta = {_deg(d.at_theta)}"
                      f" ({d.rel_to_entry_scale:.1%} of the largest entry)",
                 note=_EQ_NOTES.get((eq, d.row, d.col), ""),
-                **_finding(True, "printed entry", f"{label}: entry ({d.row}, {d.col}) is "
+                **_finding(True, "printed entry", f"{name}: entry ({d.row}, {d.col}) is "
                            f"misprinted, off by up to {d.max_abs_diff:.3g} "
                            f"({d.rel_to_entry_scale:.0%} of the largest entry)")))
         summary[f"eq{eq}_differences"] = [d.__dict__ for d in diffs]
@@ -830,14 +869,14 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float | None
     t, res, chk, fw, rate = c.t, c.res, c.inverse, c.forward, c.growth_rate
     t0 = float(t[0])
     out = Path(out)
-    label = mech.config.label() if hasattr(mech, "config") else mech.describe()["mechanism"]
+    lab = _name(mech)
     units = actuator_units(mech)
-    fig = pl.plot_forces(t, res.tau, f"{label}: rrps (solid) and MuJoCo (dashed); MAE "
+    fig = pl.plot_forces(t, res.tau, f"{lab}: rrps (solid) and MuJoCo (dashed); MAE "
                          f"{np.array2string(chk.mae, precision=2)} {units[1]}",
                          reference=chk.tau_mujoco, units=units)
     files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
     fig = pl.plot_tracking(fw.t + t0, fw.q_plan, fw.q_sim, fw.angle,
-                           f"{label}\nopen-loop MuJoCo run against the plan: "
+                           f"{lab}\nopen-loop MuJoCo run against the plan: "
                            f"{'pass' if c.passed else 'FAIL'} (growth rate "
                            f"{'undefined' if rate is None else f'{rate:.3g} 1/s'})",
                            c.tol_q, c.tol_R, units=units)
@@ -914,6 +953,12 @@ def _plan_marks(pl) -> list[tuple[float, str]]:
     return [(c.t, c.kind) for c in pl.crossings] + [(o.t, o.kind) for o in pl.other]
 
 
+def _name(mech) -> str:
+    """A mechanism's name for titles: the 3-(rR)PS's configuration label, or a described
+    mechanism's name (:func:`rrps.builtin.label`, without importing the numeric core)."""
+    return mech.config.label() if hasattr(mech, "config") else mech.describe()["mechanism"]
+
+
 def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> None:
     """The figures and CSV of a crossing's MuJoCo check: rrps and MuJoCo's forces, and the
     closed-loop run."""
@@ -921,16 +966,19 @@ def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> Non
 
     s, idx, chk, r, cl = pl.samples, mj.idx, mj.inverse, mj.closed, mj.closed_summary
     pl_ = _plotting()
-    title = (f"{mech.config.label()}: planned crossing, rrps (solid) and MuJoCo inverse "
-             f"dynamics (dashed); MAE {np.array2string(chk.mae, precision=2)} N")
+    lab, units = _name(mech), actuator_units(mech)
+    title = (f"{lab}: planned crossing, rrps (solid) and MuJoCo inverse "
+             f"dynamics (dashed); MAE {np.array2string(chk.mae, precision=2)} {units[1]}")
     pl_.save_figure(pl_.plot_forces(s.t[idx], s.tau[idx], title, reference=chk.tau_mujoco,
-                                    marks=_plan_marks(pl)),
+                                    marks=_plan_marks(pl), units=units),
                     out / f"{key}_forces_after_mujoco")
+    n = s.tau.shape[1]
     write_text(out / f"{key}_forces_after_mujoco.csv", csv_text(
-        ("t", "tau1", "tau2", "tau3", "tau1_mujoco", "tau2_mujoco", "tau3_mujoco"),
+        ("t",) + tuple(f"tau{i + 1}" for i in range(n))
+        + tuple(f"tau{i + 1}_mujoco" for i in range(n)),
         np.column_stack([s.t[idx], s.tau[idx], chk.tau_mujoco]), 15))
     pl_.save_figure(pl_.plot_tracking(
-        r.t, r.q_ref, r.q_sim, r.R_err, f"{mech.config.label()}: closed loop in MuJoCo, "
+        r.t, r.q_ref, r.q_sim, r.R_err, f"{lab}: closed loop in MuJoCo, "
         f"law {cl['law']}: {r.reason}", tol_q=ver.TRACK_TOL_Q, tol_R=ver.BRANCH_TOL_R,
         t_s=cl["t_s"]),
         out / f"{key}_closed_loop")
@@ -1042,7 +1090,8 @@ def _mujoco_row(key, pkey, P, mj) -> dict:
              f"{_fmt3(mj['excluded_s'])} s excluded); closed loop in MuJoCo (law "
              f"{cl['law']}, {cl['control_dt_s'] * 1e3:g} ms, measured q, q-dot and pose): "
              f"{cl['reason']}; {at}; RMS leg error {cl['rms_error_m']:.2g} m, peak |tau| "
-             f"{cl['peak_tau_N']:.4g} N",
+             f"{cl['peak_tau_N']:.4g} N" + (f" ({cl['peak_over_plan']:.2f} x the plan's)"
+                                            if cl.get("peak_over_plan") else ""),
         diff=("MAE below 0.01 N" if np.all(mae < 0.01) else "MAE ABOVE 0.01 N") + "; "
              + ("crosses in closed loop" if cl["tracked"] else "closed loop MISSES "
                 f"{rp.AT_TS_TOL_Q * 1e3:g} mm / {rp.AT_TS_TOL_DEG:g} deg at t_s"),
@@ -1186,10 +1235,11 @@ def write_study(levels: list, controller: str, out: Path, mech: Mechanism) -> di
     out = Path(out)
     per = [dict(r.to_dict(), rel=lv["rel"], geometry=lv["geometry"])
            for lv in levels for r in lv["runs"]]
-    files = [str(f) for f in pl.save_figure(pl.plot_study_bands(levels, mech.config.label()),
+    files = [str(f) for f in pl.save_figure(pl.plot_study_bands(levels, _name(mech)),
                                             out / "bands")]
     files += [str(f) for f in pl.save_figure(pl.plot_success({controller: levels}), out / "success")]
-    d = {"controller": controller, "configuration": mech.config.name,
+    d = {"controller": controller,
+         "configuration": mech.config.name if hasattr(mech, "config") else _name(mech),
          "perturb": [lv["rel"] for lv in levels], "geometry_m": [lv["geometry"] for lv in levels],
          "draws": len(levels[0]["runs"]),
          "success_rate": float(np.mean([p["success"] for p in per])),

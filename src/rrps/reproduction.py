@@ -386,7 +386,7 @@ def closed_loop_check(pl, law: str = CLOSED_LOOP_LAW) -> tuple:
     d = {"law": law, "success": r.success, "reason": r.reason, "t_s": list(ref.t_s),
          "leg_error_at_ts_m": legs, "platform_error_at_ts_m": [float(r.p_err[k]) for k in ks],
          "rotation_error_at_ts_deg": rot, "rms_error_m": r.rms_error, "peak_tau_N": r.peak_tau,
-         "control_dt_s": ver.CONTROL_DT}
+         "peak_over_plan": r.to_dict()["peak_over_plan"], "control_dt_s": ver.CONTROL_DT}
     d["tracked"] = bool(r.success and all(v <= AT_TS_TOL_Q for v in legs)
                         and all(v <= AT_TS_TOL_DEG for v in rot))
     return r, d
@@ -701,6 +701,9 @@ ROBUSTNESS_LEVELS = ((0.05, 5e-4), (0.1, 1e-3))
 ROBUSTNESS_DRAWS = 10
 ROBUSTNESS_DRAWS_QUICK = 2
 ROBUSTNESS_SEED = 1
+#: the study's MuJoCo integrator (:data:`rrps.verify.INTEGRATORS`: the same verdicts as
+#: RK4 at a quarter of the cost of a step)
+ROBUSTNESS_INTEGRATOR = "euler"
 
 
 @shared
@@ -731,4 +734,5 @@ def robustness(params: Params, laws, quick: bool = False):
     ref = ctl.reference_from_plan(pl)
     draws = ROBUSTNESS_DRAWS_QUICK if quick else ROBUSTNESS_DRAWS
     return mech, pl, {law: study(ctl.make(law, ref), ROBUSTNESS_LEVELS, draws, ROBUSTNESS_SEED,
-                                 stop_on_failure=True) for law in laws}
+                                 stop_on_failure=True, integrator=ROBUSTNESS_INTEGRATOR)
+                           for law in laws}

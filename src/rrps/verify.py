@@ -26,6 +26,7 @@ import numpy as np
 from rrps import dynamics as dyn
 from rrps.builtin import as_model
 from rrps.config import TOLERANCES
+from rrps.errors import BadValue
 from rrps.mjcf import (TIMESTEP, Loaded, build_mjcf, default_reference, jax_second_order,
                        tree_state)
 from rrps.model import Mechanism
@@ -276,9 +277,17 @@ TRACK_TOL_Q = TOLERANCES.track_q
 BRANCH_TOL_P = TOLERANCES.branch_p
 BRANCH_TOL_R = TOLERANCES.branch_r
 GAP_TOL = TOLERANCES.gap
+#: MuJoCo integrators a closed-loop run may use. 'rk4' is the model's own (as the
+#: open-loop checks use). 'euler' (MuJoCo's semi-implicit Euler) costs 5.1 us a step
+#: against 19 for RK4 on the 3-(rR)PS (0.1 ms steps). On the Configuration III plan,
+#: 32 draws (the four laws at 5 % and 10 % model error) gave the same verdict with
+#: each, and RMS leg errors and force peaks within 1 % (the computed-force law, which
+#: fails at the singularity either way, excepted; tested on two draws)
+INTEGRATORS = ("rk4", "euler")
 #: the checks of a closed-loop verdict, in the order they are judged
 FAILURES = ("a force or state became non-finite", "leg tracking error",
-            "platform off its planned branch", "a joint opened")
+            "platform off its planned branch", "a joint opened",
+            "forces far above the plan's")
 
 
 @dataclass(frozen=True)
@@ -287,10 +296,11 @@ class ClosedLoopResult:
     p_err (M,) m and R_err (M,) rad, the platform's distance from its planned pose; tau
     (M, 3) N applied; gap (M,) m, the largest connect-constraint violation. ``success``:
     every value finite, leg tracking within ``tol_q``, the platform on its planned branch
-    (within BRANCH_TOL_P, BRANCH_TOL_R) and the joints closed (gap within GAP_TOL)
-    throughout; ``reason`` says what failed first, with its numbers, and ``failure`` names
+    (within BRANCH_TOL_P, BRANCH_TOL_R), the joints closed (gap within GAP_TOL)
+    throughout, and the applied forces' peak within TOLERANCES.force_ratio times the
+    plan's; ``reason`` says what failed first, with its numbers, and ``failure`` names
     that check alone (FAILURES; '' on success). rms_error, error_at_ts (m, the leg
-    tracking error), peak_tau (N)."""
+    tracking error), peak_tau and planned_peak (N, the plan's over the same instants)."""
 
     t: np.ndarray
     q_ref: np.ndarray
@@ -305,11 +315,15 @@ class ClosedLoopResult:
     error_at_ts: float | None
     peak_tau: float
     failure: str = ""
+    planned_peak: float = float("nan")
 
     def to_dict(self) -> dict:
+        ratio = self.peak_tau / self.planned_peak if self.planned_peak > 0 else None
         return {"success": self.success, "reason": self.reason, "failure": self.failure,
                 "rms_error": self.rms_error,
                 "error_at_ts": self.error_at_ts, "peak_tau": self.peak_tau,
+                "planned_peak_tau": self.planned_peak,
+                "peak_over_plan": ratio if ratio is not None and np.isfinite(ratio) else None,
                 "max_error": float(np.max(np.abs(self.q_sim - self.q_ref)))
                 if np.all(np.isfinite(self.q_sim)) else None}
 
@@ -327,12 +341,17 @@ def _measure(L: Loaded, data, rng, noise) -> tuple:
     return q, qd, (data.xmat[out].reshape(3, 3).copy(), data.xpos[out].copy())
 
 
-def _start(model: MechanismModel, traj, timestep: float):
-    """(Loaded, data): MuJoCo's model at the planned state of ``traj`` at t = 0."""
+def _start(model: MechanismModel, traj, timestep: float, integrator: str = "rk4"):
+    """(Loaded, data): MuJoCo's model at the planned state of ``traj`` at t = 0, with
+    ``integrator`` (one of INTEGRATORS)."""
     import mujoco
 
+    if integrator not in INTEGRATORS:
+        raise BadValue("integrator", integrator, f"one of {', '.join(INTEGRATORS)}")
     x0, xd0, xdd0 = traj(np.array([0.0]))
     L = model.mujoco().load(x_ref=x0[0], timestep=timestep)
+    L.model.opt.integrator = (mujoco.mjtIntegrator.mjINT_RK4 if integrator == "rk4"
+                              else mujoco.mjtIntegrator.mjINT_EULER)
     data = mujoco.MjData(L.model)
     qpos, qvel, _ = L.state(x0, xd0, xdd0)
     data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
@@ -343,7 +362,8 @@ def _start(model: MechanismModel, traj, timestep: float):
 def closed_loop(controller, true_mech=None, control_dt: float = CONTROL_DT,
                 noise=(0.0, 0.0), delay: int = 0, tau_limit: float | None = None,
                 tol_q: float = TRACK_TOL_Q, seed: int = 0, timestep: float = TIMESTEP,
-                stop_on_failure: bool = False, tol=None) -> ClosedLoopResult:
+                stop_on_failure: bool = False, tol=None,
+                integrator: str = "rk4") -> ClosedLoopResult:
     """Run a controller on MuJoCo's model of a (possibly different) mechanism.
 
     Parameters
@@ -366,12 +386,14 @@ def closed_loop(controller, true_mech=None, control_dt: float = CONTROL_DT,
     seed : int
         Seed of the noise.
     timestep : float
-        MuJoCo's timestep, s (RK4).
+        MuJoCo's timestep, s.
     stop_on_failure : bool
         End the run at the first instant the legs are more than ``tol_q`` off (the
         verdict is the same; the record stops there).
     tol : Tolerances, optional
         ``branch_p``, ``branch_r`` and ``gap`` of the verdict (default TOLERANCES).
+    integrator : {'rk4', 'euler'}
+        MuJoCo's integrator (see INTEGRATORS).
 
     Returns
     -------
@@ -386,7 +408,7 @@ def closed_loop(controller, true_mech=None, control_dt: float = CONTROL_DT,
     import copy
 
     ref = controller.ref
-    L, data = _start(as_model(true_mech or ref.mech), ref.motion, timestep)
+    L, data = _start(as_model(true_mech or ref.mech), ref.motion, timestep, integrator)
     rng = np.random.default_rng(seed)
     n_sub = max(1, int(round(control_dt / timestep)))
     controller = copy.copy(controller)  # a run of its own: the caller's is left as it was
@@ -398,7 +420,7 @@ def closed_loop(controller, true_mech=None, control_dt: float = CONTROL_DT,
     with _quiet_mujoco():
         rec = _run_loop(controller, L, data, rng, n_sub, noise, delay, tau_limit, timestep,
                         q_stop)
-    return _judge(ref, rec, tol_q, tol or TOLERANCES)
+    return _judge(controller.ref, rec, tol_q, tol or TOLERANCES)  # looked up on its grid
 
 
 class _Grid:
@@ -490,23 +512,27 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
     R_err = rotation_angle(R, R_plan)
     tau, gap = np.array(rec["tau"]), np.array(rec["gap"])
     err = np.max(np.abs(q - q_ref), axis=1)
-    finite, tracking, branch, joint = FAILURES
+    finite, tracking, branch, joint, force = FAILURES
+    fin = np.isfinite(tau)
+    peak = float(np.max(np.abs(tau[fin]))) if fin.any() else float("nan")
+    planned = float(np.max(np.abs(ref.forces(t)))) if len(t) else float("nan")
     checks = [(np.all(np.isfinite(tau)) and np.all(np.isfinite(q)) and len(t) > 0, finite,
                f"{finite} (the law is undefined there)"),
               (np.all(err <= tol_q), tracking, f"{tracking} {np.max(err):.3g} m > {tol_q:g} m"),
               (np.all(p_err <= tol.branch_p) and np.all(R_err <= tol.branch_r), branch,
                f"{branch} (up to {np.max(p_err):.3g} m, {np.max(R_err):.3g} rad)"),
-              (np.all(gap <= tol.gap), joint, f"{joint} ({np.max(gap):.3g} m)")]
+              (np.all(gap <= tol.gap), joint, f"{joint} ({np.max(gap):.3g} m)"),
+              (not peak > tol.force_ratio * planned, force,
+               f"{force}: peak |tau| {peak:.4g} > {tol.force_ratio:g} x the planned "
+               f"{planned:.4g} (N or N m)")]
     failed = [(name, why) for ok, name, why in checks if not ok]
     at_ts = None
     if ref.t_s and len(t):
         at_ts = float(max(err[np.argmin(np.abs(t - ts))] for ts in ref.t_s))
-    fin = np.isfinite(tau)
     return ClosedLoopResult(t, q_ref, q, p_err, R_err, tau, gap, not failed,
                             failed[0][1] if failed else "crossed",
-                            float(np.sqrt(np.mean(err ** 2))), at_ts,
-                            float(np.max(np.abs(tau[fin]))) if fin.any() else float("nan"),
-                            failed[0][0] if failed else "")
+                            float(np.sqrt(np.mean(err ** 2))), at_ts, peak,
+                            failed[0][0] if failed else "", planned)
 
 
 def _draw(controller, true_model, seed: int, run_kw: dict) -> ClosedLoopResult:

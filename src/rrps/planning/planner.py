@@ -18,6 +18,7 @@ from scipy.optimize import minimize
 
 from rrps import crossing as cr
 from rrps.builtin import as_model
+from rrps.config import one_blas_thread
 from rrps.model import InputError, Mechanism
 from rrps.planning.conditions import (Site, classify_dependence, jet_order, refuse_broken,
                                       solve_site)
@@ -355,7 +356,9 @@ def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "s
     """
     as_model(mech).check_stroke(np.array([k.x for k in knots], float),
                                 "knot {row}: the pose is outside the workspace")
-    with np.errstate(all="ignore"):  # non-finite trial points are handled as violations
+    # non-finite trial points are handled as violations; one BLAS thread: the same plan on
+    # any machine (rrps.config.one_blas_thread)
+    with np.errstate(all="ignore"), one_blas_thread():
         return _plan(mech, knots, varied, rule, family, objective, limits, bounds, force,
                      optimise, free_ts, max_duration, solver, settings)
 

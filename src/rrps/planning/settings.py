@@ -12,7 +12,7 @@ from rrps.protocol import COMPLEX_STEP
 from rrps.config import TOLERANCES, Tolerances
 
 __all__ = ["BOUND_REL", "COMPLEX_STEP", "FEASIBLE", "FINAL_REL", "GN_STOP", "MAX_LOCATED",
-           "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "SERIES_ORDER",
+           "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "RESCUE", "SERIES_ORDER",
            "SERIES_WINDOW", "SNAP"]
 
 #: a knot within this distance (rad, or m) of a zero of det A along its line is snapped to it
@@ -35,6 +35,12 @@ MAX_LOCATED = 24
 FEASIBLE = 1e-6
 #: limits and strokes on the final 4001-sample check: met within this fraction
 FINAL_REL = 1e-6
+#: the other short runs also run on to convergence while the best final run misses
+#: feasibility by less than this (scaled violation): measured, the multi-DOF plan of
+#: tests/test_cli_plan.py missed by 0.00215 and its third start was feasible; the
+#: reproduction's hopeless cases (the single polynomial where no bounded plan exists)
+#: miss by 0.99 to 3.5e3 and cost 9 s more when they ran on too
+RESCUE = 0.1
 #: the moving coordinates' bounds on the final check: an overshoot below this fraction of
 #: the bound range counts as none (1e-4 of 60 deg is 0.006 deg, below an encoder's count)
 BOUND_REL = 1e-4
@@ -54,7 +60,11 @@ class PlannerSettings:
     * candidates: starts over the free boundary values screened by one evaluation each
       (shared among the layouts); starts: short SLSQP runs (probe_iter iterations) from the
       best of them, of which the best ``finals`` run on to convergence (maxiter
-      iterations; ftol, SLSQP's tolerance on the objective, peak / static force);
+      iterations; ftol, SLSQP's tolerance on the objective, peak / static force), and
+      the others too, in order, while the best final run misses feasibility by less
+      than RESCUE (a plan found from the third start is no longer lost: on
+      Configuration III's theta-z crossing in tests/test_cli_plan.py the two best
+      starts both ended just infeasible once BLAS ran on one thread);
     * smooth_slack: the final tie-break keeps the peak within this fraction of the best
       found while minimising the integral of |x-ddot|^2 (0: off);
     * breaks: extra spline breakpoints per interval between knots (free shape); windows:

@@ -11,8 +11,10 @@
   boundary values at the knots, u = (2 r - 1)^3 SPREAD^j scales for the j-th derivative
   (dense near the chord-rate start, reaching motions SPREAD times faster), plus the
   chord-rate start, are screened by one evaluation each (largest constraint violation
-  first, then peak |tau|); SLSQP runs from the best ``starts``. The best feasible result
-  wins; with none, the one of smallest violation is kept and reported.
+  first, then peak |tau|); short SLSQP runs from the best ``starts``, of which the best
+  ``finals`` run on to convergence (and the others, in order, while the best of those
+  misses feasibility by less than RESCUE). The best feasible result wins; with none, the
+  one of smallest violation is kept and reported.
 * **Tie-break**: the peak objective is flat in most directions (a few samples set the
   peak), so a last SLSQP run picks, among the points within ``smooth_slack`` (2 %) of the
   best peak that meet every constraint, the one of least integral of |x-ddot|^2 (no
@@ -32,7 +34,7 @@ from scipy.stats import qmc
 from rrps.builtin import as_model
 from rrps.planning.problem import Problem
 from rrps.planning.result import order_name
-from rrps.planning.settings import FEASIBLE
+from rrps.planning.settings import FEASIBLE, RESCUE
 
 __all__ = ["SOLVERS", "SolveResult", "choice_names", "optimality", "solve"]
 
@@ -218,7 +220,10 @@ def solve(probs, solver: str = "slsqp", optimise: bool = True):
         probes.append((_rank(pr, w), pr, w))
     probes.sort(key=lambda p: p[0])
     best = None
-    for _, pr, w0 in probes[: st.finals]:  # stage 2: the best run on to convergence
+    for k, (_, pr, w0) in enumerate(probes):  # stage 2: the best run on to convergence
+        near = best is not None and best[0][0] and best[0][1] < RESCUE
+        if k >= st.finals and best is not None and not near:
+            break  # the rest run on only while the best final run just misses feasibility
         try:
             w, nit, msg = _local(pr, None, solver, w0=w0)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
