@@ -1050,8 +1050,10 @@ def animate(plan_file, out_file, fps):
                    "sees measured q, q-dot and the platform pose, with optional noise, delay "
                    "and force limits; the simulated mechanism can differ from the model "
                    "(--perturb: relative error of masses, inertias and centres of mass; "
-                   "--geometry: error of a and b, m). One run exits 3 when it fails; a study "
-                   "(--draws > 1) exits 0 and reports the success rate.")
+                   "--geometry: error of a and b, m, or of the base and platform points of a "
+                   "mechanism from a file). One run exits 3 when it fails (forces above "
+                   "--force-ratio times the plan's included); a study (--draws > 1) exits 0 "
+                   "and reports the success rate.")
 @click.option("--plan", "plan_file", required=True, type=click.Path(dir_okay=False),
               help="plan.json written by 'rrps plan'.")
 @click.option("--controller", type=click.Choice(["ff", "pd", "computed", "crossing"]),
