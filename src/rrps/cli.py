@@ -989,9 +989,12 @@ def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, time
         write_json(out / "plan.json", d)
         mj, cl = d["mujoco"], d["mujoco"]["closed_loop"]
         lines.append("  MuJoCo inverse: per-leg MAE " + ", ".join(f"{v:.3g}" for v in mj["mae_N"])
-                     + f" N ({mj['samples']} samples, the singular instants excluded); closed "
+                     + f" {_force_unit(mech)} ({mj['samples']} samples, the singular instants excluded); closed "
                      f"loop ({cl['law']} law): {cl['reason']}, RMS leg error "
-                     f"{cl['rms_error_m']:.3g} m, peak |tau| {cl['peak_tau_N']:.4g} N")
+                     f"{cl['rms_error_m']:.3g} m, peak |tau| {cl['peak_tau_N']:.4g} "
+                     f"{_force_unit(mech)}"
+                     + (f" ({cl['peak_over_plan']:.2f} x the plan's)"
+                        if cl.get("peak_over_plan") else ""))
     lines.append("  files: " + ", ".join(d["files"]))
     _emit(d, as_json, "\n".join(lines))
     if verify_ and p.status is PlanStatus.BOUNDED and not d["mujoco"]["closed_loop"]["success"]:
