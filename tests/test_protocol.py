@@ -17,7 +17,7 @@ from rrps.builtin import ThreeRRPS, as_model
 from rrps.crossing import conditions, motion_taylor, null_vector
 from rrps.dynamics import InverseDynamics
 from rrps.errors import Unreachable
-from rrps.model import Mechanism
+from rrps.model import Configuration, Mechanism
 from rrps.planning import PlanStatus, plan, single_dof_knots
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel, is_physical
 from rrps.trajectory import rest_to_rest
@@ -197,3 +197,22 @@ def test_plan_files_for_any_mechanism(tmp_path):
     assert saved["piecewise"]["coordinates"] == ["z"]
     assert all((tmp_path / f).exists() for f in ("plan.csv", "crossing.png", "actuators.png"))
     assert len(d["files"]) >= 4
+
+
+def test_small_batches_take_the_compiled_kernel_and_agree_with_jax():
+    """ThreeRRPS.jacobian_A and inverse_kinematics answer up to SMALL_BATCH samples from the
+    compiled kernel (a JAX call costs ~6x more there); both paths give the same A and q."""
+    from rrps import kinematics as kin
+    from rrps.builtin import SMALL_BATCH, as_model
+    from rrps.mjcf import default_reference
+
+    for key in ("I", "III"):
+        mech = Mechanism(config=Configuration.named(key))
+        m = as_model(mech)
+        x = default_reference(mech) + np.random.default_rng(1).normal(0, 0.05, (SMALL_BATCH, 3))
+        for xs in (x[0], x[:5], x):
+            assert np.allclose(m.jacobian_A(xs), kin.jacobian_A(mech, xs), rtol=1e-12,
+                               atol=1e-14)
+            assert np.allclose(m.inverse_kinematics(xs), kin.inverse_kinematics(mech, xs),
+                               rtol=1e-12, atol=1e-14)
+            assert m.jacobian_A(xs).shape == xs.shape[:-1] + (3, 3)

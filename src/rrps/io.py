@@ -114,7 +114,7 @@ def load_mechanism(path: str | os.PathLike, field: str = "mechanism"):
     rrps.errors.BadFile
         Missing, unreadable, not TOML or YAML, or not a table.
     rrps.errors.BadValue
-        A field out of its range, named (e.g. ``tripod.toml: legs[2].type``).
+        A field out of its range, named (e.g. ``tripod.toml:legs[2].type``).
     """
     from rrps.linkage import from_table
 
