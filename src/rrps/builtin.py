@@ -18,7 +18,7 @@ import numpy as np
 
 from rrps import dynamics as dyn
 from rrps import kinematics as kin
-from rrps.model import ChartKind, Mechanism
+from rrps.model import ChartKind, Mechanism, moving_mass
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel
 from rrps.singularity import scaled_twist_jacobian
 
@@ -50,9 +50,8 @@ class ThreeRRPS:
         return f"ThreeRRPS({self.mech.config.label()})"
 
     def weight_force(self) -> float:
-        """The whole mechanism's weight, N."""
-        ip = self._ip
-        return (ip["m_p"] + 3 * (ip["m_1"] + ip["m_2"])) * ip["g"]
+        """The whole mechanism's weight, N (:func:`rrps.model.moving_mass` times g)."""
+        return moving_mass(self.mech.params) * self._ip["g"]
 
     def terms(self, x, xd, xdd, with_A: bool = False):
         """W_a, sigma, delta, q and its rates (and A) from the compiled kernel

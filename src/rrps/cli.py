@@ -988,11 +988,11 @@ def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, time
             "forces_after_mujoco.png", "forces_after_mujoco.csv", "closed_loop.png")]
         write_json(out / "plan.json", d)
         mj, cl = d["mujoco"], d["mujoco"]["closed_loop"]
+        unit = _force_unit(mech)
         lines.append("  MuJoCo inverse: per-leg MAE " + ", ".join(f"{v:.3g}" for v in mj["mae_N"])
-                     + f" {_force_unit(mech)} ({mj['samples']} samples, the singular instants excluded); closed "
-                     f"loop ({cl['law']} law): {cl['reason']}, RMS leg error "
-                     f"{cl['rms_error_m']:.3g} m, peak |tau| {cl['peak_tau_N']:.4g} "
-                     f"{_force_unit(mech)}"
+                     + f" {unit} ({mj['samples']} samples, the singular instants excluded); "
+                     f"closed loop ({cl['law']} law): {cl['reason']}, RMS leg error "
+                     f"{cl['rms_error_m']:.3g} m, peak |tau| {cl['peak_tau_N']:.4g} {unit}"
                      + (f" ({cl['peak_over_plan']:.2f} x the plan's)"
                         if cl.get("peak_over_plan") else ""))
     lines.append("  files: " + ", ".join(d["files"]))
@@ -1128,7 +1128,8 @@ def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta,
     one = d["per_draw"][0]
     text = (f"{_label(mech)}: controller {controller}, {draws} draw(s) per level; "
             f"success {rates}; first draw: {one['reason']}, RMS error {one['rms_error']:.3g} m"
-            f", peak |tau| {one['peak_tau']:.4g} N\n  files: {', '.join(d['files'])}")
+            f", peak |tau| {one['peak_tau']:.4g} {_force_unit(mech)}\n"
+            f"  files: {', '.join(d['files'])}")
     _emit(d, as_json, text)
     if draws == 1 and len(levels) == 1 and not one["success"]:
         raise CheckFailed(f"the closed-loop run failed: {one['reason']}")

@@ -41,10 +41,10 @@ from typing import Callable
 import numpy as np
 
 from rrps.errors import BadValue, InputError
-from rrps.model import Configuration, Mechanism, Params
+from rrps.model import Configuration, Mechanism, Params, moving_mass
 
 __all__ = ["DESIGN_VARIABLES", "Design", "Grid", "METRICS", "SWEEP_PLANNER", "chunks",
-           "evaluate", "grid_from_dict", "moving_mass", "sweep"]
+           "evaluate", "grid_from_dict", "sweep"]
 
 #: the metrics a grid may ask for
 METRICS = ("workspace", "singular_points", "crossing", "mass")
@@ -115,20 +115,6 @@ DEFAULT_PATHS = {"zxz": (1, -80.0, 80.0, (60.0, 0.0, -60.0)),
                  "tilt": (1, 5.0, 89.0, (0.0, 0.0, 0.33802))}
 
 
-def moving_mass(params: Params) -> float:
-    """m_p + 3 (m_1 + m_2): the platform and the three legs' two bodies, kg.
-
-    Parameters
-    ----------
-    params : Params
-
-    Returns
-    -------
-    float
-    """
-    return float(params.m_p + 3.0 * (params.m_1 + params.m_2))
-
-
 def _scale(kind: str) -> np.ndarray:
     """rad (or m) per CLI unit of each chart coordinate: deg, and m for the tilt chart's z."""
     return np.array([math.pi / 180, math.pi / 180, 1.0 if kind == "tilt" else math.pi / 180])
@@ -147,9 +133,7 @@ def _workspace(mech: Mechanism, spec, clearance: float) -> dict:
     kind = mech.config.chart_kind.value
     axes = [np.linspace(lo, hi, int(n)) for lo, hi, n in spec[kind]]
     X = _to_chart(kind, np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3))
-    q = kin.inverse_kinematics(mech, X)
-    p = mech.params
-    reach = np.all(np.isfinite(q) & (q >= p.q_min) & (q <= p.q_max), axis=1)
+    reach = np.all(kin.in_stroke(mech, kin.inverse_kinematics(mech, X)), axis=1)
     free = np.zeros(len(X), bool)
     if reach.any():
         free[reach] = physical_measure(mech, X[reach]) > clearance
@@ -172,23 +156,20 @@ def _reference_path(mech: Mechanism, paths: dict):
     return LinePath(int(idx), lo * unit, hi * unit, tuple(_to_chart(kind, fixed)))
 
 
-def _singular_points(mech: Mechanism, paths: dict) -> tuple[dict, list, list]:
+def _singular_points(mech: Mechanism, path) -> tuple[dict, list, list]:
     """The reachable physical singular points on the reference path: (columns, those
     points, the path coordinate of every zero of det A on it)."""
     from rrps import kinematics as kin
     from rrps.errors import SingularPose
     from rrps.singularity import find_singularities
 
-    path = _reference_path(mech, paths)
     try:
         pts = find_singularities(mech, path)
     except SingularPose:
         return {"path_status": "singular_path", "n_physical": None,
                 "first_physical": None}, [], []
-    p = mech.params
-    q = [kin.inverse_kinematics(mech, np.array(pt.x)) for pt in pts]
-    ok = [pt for pt, qi in zip(pts, q) if pt.kind == "physical"
-          and np.all((qi >= p.q_min) & (qi <= p.q_max))]
+    ok = [pt for pt in pts if pt.kind == "physical"
+          and np.all(kin.in_stroke(mech, kin.inverse_kinematics(mech, np.array(pt.x))))]
     first = float(ok[0].value / _path_unit(mech, path.index)) if ok else None
     return ({"path_status": "ok", "n_physical": len(ok), "first_physical": first}, ok,
             [pt.value for pt in pts])
@@ -201,14 +182,13 @@ _NO_PLAN = {"peak_N": None, "static_lower_bound_N": None, "peak_over_lower_bound
             "planning_s": None}
 
 
-def _crossing(mech: Mechanism, paths: dict, points: list, zeros: list, spec: dict) -> dict:
+def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> dict:
     """The reference crossing through the path's middle physical singular point (module
     docstring): status, peak |tau|, its static lower bound and their ratio."""
     from rrps.planning import PlannerSettings, plan, single_dof_knots
 
     if not points:
         return {"crossing_status": "no_crossing", **_NO_PLAN}
-    path = _reference_path(mech, paths)
     mid = 0.5 * (path.lo + path.hi)
     pt = min(points, key=lambda p: (p.chart_degenerate, abs(p.value - mid)))
     others = [abs(v - pt.value) for v in zeros if v != pt.value]
@@ -256,10 +236,11 @@ def evaluate(design: Design, grid: Grid) -> dict:
     if "workspace" in grid.metrics:
         row.update(_workspace(mech, grid.workspace, grid.clearance))
     if "singular_points" in grid.metrics or "crossing" in grid.metrics:
-        cols, pts, zeros = _singular_points(mech, grid.paths)
+        path = _reference_path(mech, grid.paths)
+        cols, pts, zeros = _singular_points(mech, path)
         row.update(cols)
         if "crossing" in grid.metrics:
-            row.update(_crossing(mech, grid.paths, pts, zeros, grid.crossing))
+            row.update(_crossing(mech, path, pts, zeros, grid.crossing))
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
             for k, v in row.items()}
 

@@ -52,7 +52,7 @@ def open_sweep(out: Path, tables: dict, resume: bool) -> set[str]:
             (out / "grid.json").read_text() != spec:
         raise BadValue("resume", str(out), "the same sweep file as the run it resumes")
     parts.mkdir(parents=True, exist_ok=True)
-    _atomic_bytes(out / "grid.json", spec.encode())
+    _write_now(out / "grid.json", lambda tmp: tmp.write_text(spec))
     return done_ids(out)
 
 
@@ -92,9 +92,7 @@ def write_part(out: Path, rows: list[dict]) -> Path:
     import pandas as pd
 
     path = Path(out) / "parts" / f"part-{time.time_ns()}-{os.getpid()}.parquet"
-    tmp = path.with_name("." + path.name + ".tmp")
-    pd.DataFrame(rows).to_parquet(tmp, index=False)
-    os.replace(tmp, path)
+    _write_now(path, lambda tmp: pd.DataFrame(rows).to_parquet(tmp, index=False))
     return path
 
 
@@ -127,11 +125,12 @@ def collect(out: Path, order: list[str]):
     return df.sort_values("design_id", key=lambda c: c.map(pos)).reset_index(drop=True)
 
 
-def _atomic_bytes(path: Path, data: bytes) -> None:
-    """Write now, whole or not at all, outside the command's transaction: the sweep's
-    parts and grid.json must survive an interrupted run (``--resume`` reads them)."""
+def _write_now(path: Path, write) -> None:
+    """``write(tmp)`` to a temporary name, renamed onto ``path`` at once: whole or not at
+    all, outside the command's transaction (the sweep's parts and grid.json must survive
+    an interrupted run: ``--resume`` reads them)."""
     tmp = path.with_name("." + path.name + ".tmp")
-    tmp.write_bytes(data)
+    write(tmp)
     os.replace(tmp, path)
 
 

@@ -880,10 +880,6 @@ class GenericBinding:
         p, R = d.poses(x, d.inverse(x))[k]
         return jnp.concatenate([jnp.asarray(p), d.length_scale * jnp.ravel(jnp.asarray(R))])
 
-    def output_vector(self, x) -> np.ndarray:
-        """:meth:`output_vector_jax` at one pose, as NumPy (12,)."""
-        return np.asarray(self.output_vector_and_jacobian(np.asarray(x, float))[0])
-
     @cached_property
     def output_vector_and_jacobian(self):
         """x (n,) -> (:meth:`output_vector_jax` (12,), its Jacobian (12, n)), compiled once
@@ -928,8 +924,8 @@ def _joint_mjcf(b: Body, R_rel, ind: str) -> str:
             raise InputError(f"body {b.name!r}: the universal joint's axes {tuple(b.axis)} "
                              f"(parent) and {tuple(b.axis2)} (body) are not normal at the "
                              "assembly pose", "bodies")
-        return "".join(f'{sep}<joint name="j_{b.name}{tag}" type="hinge" pos="{_fmt(b.anchor)}" '
-                       f'axis="{_fmt(a)}"/>' for sep, tag, a in
+        return "".join(f'{sep}<joint name="j_{b.name}{tag}" type="hinge" '
+                       f'pos="{_fmt(b.anchor)}" axis="{_fmt(a)}"/>' for sep, tag, a in
                        (("", "", a1), ("\n" + ind, "_2", _unit(b.axis2))))
     return (f'<joint name="j_{b.name}" type="{b.joint}" pos="{_fmt(b.anchor)}"'
             + ('' if b.joint == "ball" else f' axis="{_fmt(b.axis)}"') + '/>')
@@ -968,7 +964,7 @@ def _joint_state(b: Body, R0, p0, pos, rot, qpos, qvel, qacc) -> None:
         _universal_state(_unit(R0.T @ _unit(b.axis)), _unit(b.axis2), R0, R, w, a, qpos, qvel,
                          qacc)
         return
-    ax = np.asarray(b.axis, float) / np.linalg.norm(b.axis)
+    ax = _unit(b.axis)
     if b.joint == "hinge":
         Rj = np.einsum("ki,nkj->nij", R0, R)        # Rot(axis, angle)
         s, c = _vee(Rj) @ ax, (np.trace(Rj, axis1=1, axis2=2) - 1) / 2

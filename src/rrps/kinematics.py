@@ -34,7 +34,7 @@ from rrps._doc import shared
 
 __all__ = ["A_kernel", "as_batch", "AssemblyMode", "batched", "bucket", "chart_jacobian",
            "check_stroke", "closure", "det3", "det_A", "det_A_complex", "det_A_derivative",
-           "forward_kinematics", "geom_arrays", "inverse_kinematics", "jacobian_A",
+           "forward_kinematics", "geom_arrays", "in_stroke", "inverse_kinematics", "jacobian_A",
            "jacobian_B", "leg_plane_residual", "legs_lists", "pad_rows", "Pose", "pose",
            "pose_lists", "q_acceleration", "q_kernel", "q_velocity", "twist_jacobian",
            "unit_tangent", "x_from_pose"]
@@ -346,6 +346,23 @@ def inverse_kinematics(mech: Mechanism, x) -> np.ndarray:
     return _call(mech, "q", x)
 
 
+def in_stroke(mech: Mechanism, q) -> np.ndarray:
+    """Which leg lengths lie in the stroke [q_min, q_max] (NaN, no solution: False).
+
+    Parameters
+    ----------
+    mech : Mechanism
+    q : array_like, shape (..., 3)
+        m.
+
+    Returns
+    -------
+    ndarray of bool, shape (..., 3)
+    """
+    q, p = np.asarray(q), mech.params
+    return (q >= p.q_min) & (q <= p.q_max)
+
+
 @shared
 def check_stroke(mech: Mechanism, x, what: str = "x is unreachable") -> np.ndarray:
     """The leg lengths of poses x, refusing any leg outside the stroke [q_min, q_max].
@@ -369,7 +386,7 @@ def check_stroke(mech: Mechanism, x, what: str = "x is unreachable") -> np.ndarr
 
     q = inverse_kinematics(mech, x)
     p = mech.params
-    bad = np.argwhere(~((q >= p.q_min) & (q <= p.q_max)))
+    bad = np.argwhere(~in_stroke(mech, q))
     if len(bad):
         *row, i = (int(v) for v in bad[0])
         where = what.format(row=row[0] + 1) if row else what

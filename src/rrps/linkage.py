@@ -232,12 +232,10 @@ def _platform(plat: dict, field: str, coords: list, legs: list) -> dict:
     fixed = plat.get("fixed", {})
     if not isinstance(fixed, dict) or any(k not in COORDINATES or k in coords for k in fixed):
         raise BadValue(f"{field}.fixed", fixed, "a table of coordinates not listed")
-    held = {c: (_num(fixed.get(c, 0.0), f"{field}.fixed.{c}", -360, 360)
-                * (math.pi / 180 if COORDINATES[c] == "rad" else 1.0))
+    held = {c: _num(fixed.get(c, 0.0), f"{field}.fixed.{c}", -360, 360) * _si(c)
             for c in COORDINATES if c not in coords}
     ref = _vec(_get(plat, "reference", f"{field}.reference"), f"{field}.reference",
-               len(coords))
-    ref = ref * np.array([math.pi / 180 if COORDINATES[c] == "rad" else 1.0 for c in coords])
+               len(coords)) * np.array([_si(c) for c in coords])
     com = _vec(plat.get("com", [0.0, 0.0, 0.0]), f"{field}.com")
     if not any(COORDINATES[c] == "rad" for c in coords) and np.any(np.abs(com) > 0):
         raise BadValue(f"{field}.com", list(com), "[0, 0, 0] for a point platform")
@@ -251,6 +249,11 @@ def _platform(plat: dict, field: str, coords: list, legs: list) -> dict:
             "mass": _num(_get(plat, "mass", f"{field}.mass"), f"{field}.mass", 0.0, 1e4,
                          open_lo=True),
             "L": _num(L, f"{field}.length_scale", 0.0, 100.0, open_lo=True)}
+
+
+def _si(coordinate: str) -> float:
+    """SI units per table unit of a coordinate: rad per deg for an angle, 1 for a length."""
+    return math.pi / 180 if COORDINATES[coordinate] == "rad" else 1.0
 
 
 def _stroke(act: dict, field: str, kind: str) -> tuple:
@@ -314,13 +317,19 @@ def _frame(u, a, planar: bool):
     return jnp.stack([u, y, jnp.cross(u, y)], axis=1)
 
 
+def _joints(spec: dict, p, R) -> list:
+    """The platform joints P_i = p + R b_i (world, m) at the platform pose (p, R)."""
+    import jax.numpy as jnp
+
+    return [p + R @ jnp.asarray(lg["b"]) for lg in spec["legs"]]
+
+
 def _closure_at(spec: dict, p, R, q):
     """g (n,) at the platform pose (p, R) and the actuated coordinates q."""
     import jax.numpy as jnp
 
     out = []
-    for i, lg in enumerate(spec["legs"]):
-        P = p + R @ jnp.asarray(lg["b"])
+    for i, (lg, P) in enumerate(zip(spec["legs"], _joints(spec, p, R))):
         d = P - (jnp.asarray(lg["base"]) if lg["act"] == "P" else _elbow(lg, q[i])[0])
         out.append(d @ d - (q[i] ** 2 if lg["act"] == "P" else lg["link"][1] ** 2))
     return jnp.stack(out)
@@ -332,20 +341,17 @@ def _kinematics(spec: dict):
 
     legs, planar = spec["legs"], spec["planar"]
 
-    def points(x):
-        p, R = _platform_pose(spec, x)
-        return [p + R @ jnp.asarray(lg["b"]) for lg in legs], (p, R)
-
     def closure(x, q):
         return _closure_at(spec, *_platform_pose(spec, x), q)
 
     def inverse(x):
-        return jnp.stack([_leg_q(lg, P) for lg, P in zip(legs, points(x)[0])])
+        Ps = _joints(spec, *_platform_pose(spec, x))
+        return jnp.stack([_leg_q(lg, P) for lg, P in zip(legs, Ps)])
 
     def poses(x, q):
-        Ps, plat = points(x)
+        plat = _platform_pose(spec, x)
         lower, upper = [], []
-        for i, (lg, P) in enumerate(zip(legs, Ps)):
+        for i, (lg, P) in enumerate(zip(legs, _joints(spec, *plat))):
             A = jnp.asarray(lg["base"]) + 0 * x[0]
             if lg["act"] == "P":
                 R = _frame((P - A) / q[i], lg["axis"], planar)

@@ -36,6 +36,7 @@ __all__ = [
     "PARAM_RANGES",
     "Params",
     "finite_number",
+    "moving_mass",
     "perturbed",
 ]
 
@@ -467,6 +468,20 @@ class Mechanism:
         """The arrays the numeric kernels take (:class:`Geometry`, a JAX pytree)."""
         return Geometry(self.base_points, self.platform_points, self.t_axes,
                         self.plane_matrix_inv, np.array(self.params.b), self.chart_frame)
+
+
+def moving_mass(params: Params) -> float:
+    """m_p + 3 (m_1 + m_2): the platform and the three legs' two bodies, kg.
+
+    Parameters
+    ----------
+    params : Params
+
+    Returns
+    -------
+    float
+    """
+    return float(params.m_p + 3.0 * (params.m_1 + params.m_2))
 
 
 #: the parameters a perturbed mechanism draws anew: relative (masses, the sizes behind the

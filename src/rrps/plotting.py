@@ -81,7 +81,8 @@ __all__ = ["crossing_frame", "plot_actuators", "plot_cartesian", "plot_crossing"
            "plot_projection", "plot_design_map", "plot_pareto",
            "plot_det_along_path", "plot_forces", "plot_map", "plot_mechanism",
            "plot_orientation", "plot_skeleton", "plot_study_bands", "plot_success",
-           "plot_tracking", "plot_workspace", "save_figure", "write_animation", "write_surface_html"]
+           "plot_tracking", "plot_workspace", "save_figure", "write_animation",
+           "write_surface_html"]
 
 
 def _axis_scale(name: str, lengths=("z",)) -> tuple[float, str]:
@@ -1001,10 +1002,11 @@ def plot_design_map(df, metric: str, xvar: str, yvar: str, units: dict):
     im = ax.imshow(tab.to_numpy(float), origin="lower", aspect="auto",
                    cmap="viridis" if MAP_BEST.get(metric) == "max" else "viridis_r")
     fig.colorbar(im, ax=ax, label=METRIC_LABELS.get(metric, metric))
-    ax.set_xticks(range(len(tab.columns)), [f"{v:g}" if isinstance(v, float) else str(v)
-                                             for v in tab.columns], rotation=30)
-    ax.set_yticks(range(len(tab.index)), [f"{v:g}" if isinstance(v, float) else str(v)
-                                          for v in tab.index])
+    def ticks(values):
+        return [f"{v:g}" if isinstance(v, float) else str(v) for v in values]
+
+    ax.set_xticks(range(len(tab.columns)), ticks(tab.columns), rotation=30)
+    ax.set_yticks(range(len(tab.index)), ticks(tab.index))
     if tab.size <= 144:  # values in the cells while they stay legible
         for (i, j), v in np.ndenumerate(tab.to_numpy(float)):
             if np.isfinite(v):

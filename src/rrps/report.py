@@ -10,7 +10,7 @@ from __future__ import annotations
 import html
 import math
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import NamedTuple
 
@@ -19,6 +19,7 @@ import numpy as np
 from rrps import paper
 from rrps import reproduction as rp
 from rrps import sections
+from rrps.config import one_blas_thread
 from rrps.io import adopt, make_dirs, write_json, write_text
 from rrps.tables import csv_text
 from rrps.model import ChartKind, Mechanism, Params
@@ -374,20 +375,6 @@ def _env(**values):
                 os.environ[k] = v
 
 
-@contextmanager
-def _one_blas_thread(on: bool):
-    """:func:`rrps.config.one_blas_thread` in this process while ``on`` (beside the two
-    workers, each of them also on one BLAS thread: with three processes on two cores,
-    BLAS threads that wait by spinning cost CPU time; measured on the full run, 184 s of
-    CPU fell to 159 s)."""
-    from contextlib import nullcontext
-
-    from rrps.config import one_blas_thread
-
-    with one_blas_thread() if on else nullcontext():
-        yield
-
-
 def _merge_crossings(parts, params: Params, out: Path):
     """Rows, figures and summary of the crossing stage from its parts, in case order,
     with the rows that compare cases."""
@@ -466,7 +453,11 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> R
     summary: dict = {"params": params.__dict__, "cases": {}}
     figures: list[tuple[str, str]] = []
     pool, futs = _start_crossings(out, params, quick)
-    with Progress(transient=False) as progress, _one_blas_thread(futs is not None):
+    # BLAS on one thread here too while the two workers run, each on one: with three
+    # processes on two cores, BLAS threads that wait by spinning cost CPU time (measured
+    # on the full run: 184 s of CPU fell to 159 s)
+    with Progress(transient=False) as progress, \
+            (one_blas_thread() if futs is not None else nullcontext()):
         task = progress.add_task("reproducing Section 5",
                                  total=len(cases) + 2 + len(rp.CROSSING_CASES))
 
