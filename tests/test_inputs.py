@@ -323,6 +323,31 @@ def test_symbolic_work_has_a_time_bound(monkeypatch):
     assert time.perf_counter() - t0 < 10
 
 
+def test_the_time_bound_is_not_lost_in_a_gc_callback():
+    """Found in CI: the alarm landed in JAX's garbage-collector callback, where Python
+    ignores exceptions, and the symbolic work ran on to exit 0. The alarm now re-fires
+    until it lands outside such a callback."""
+    import gc
+    import time
+
+    from rrps import cli
+
+    def slow_callback(phase, info):
+        if phase == "start":
+            time.sleep(0.3)   # the alarm (at 0.1 s) fires in here
+
+    gc.callbacks.append(slow_callback)
+    try:
+        with pytest.raises(InputError, match="did not finish within 0.1 s"):
+            with cli._time_bound(0.1, "test"):
+                gc.collect()
+                t0 = time.perf_counter()
+                while time.perf_counter() - t0 < 3:
+                    pass
+    finally:
+        gc.callbacks.remove(slow_callback)
+
+
 def test_no_arguments_prints_the_help():
     code, out, err = call([])
     assert code == 0 and err == "" and "Commands:" in out and out.count("\n") > 5

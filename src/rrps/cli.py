@@ -548,9 +548,21 @@ class _OutOfTime(Exception):
     pass
 
 
+def _swallows(frame) -> bool:
+    """True in a frame whose exceptions Python ignores (a garbage-collector callback such
+    as JAX's, or a finaliser): raising there would be lost and the work would run on, so
+    the alarm waits for its next tick."""
+    import gc
+
+    code = frame.f_code if frame is not None else None
+    return code is not None and (code.co_name == "__del__" or any(
+        getattr(cb, "__code__", None) is code for cb in gc.callbacks))
+
+
 @contextmanager
 def _time_bound(seconds: float, what: str):
-    """Refuse (exit 2) work that runs longer than ``seconds`` (SIGALRM; the main thread on
+    """Refuse (exit 2) work that runs longer than ``seconds`` (SIGALRM, repeated every
+    50 ms until it lands outside a callback that would swallow it; the main thread on
     POSIX only, elsewhere unbounded). SymPy's closed forms are quick at angles whose sines
     are surds and can take minutes at others (e.g. alpha = 60, beta = 40 deg)."""
     import signal
@@ -561,10 +573,11 @@ def _time_bound(seconds: float, what: str):
         return
 
     def _alarm(signum, frame):
-        raise _OutOfTime
+        if not _swallows(frame):
+            raise _OutOfTime
 
     old = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
+    signal.setitimer(signal.ITIMER_REAL, seconds, 0.05)  # re-fires until the work stops
     try:
         yield
     except _OutOfTime:
