@@ -572,8 +572,11 @@ def _time_bound(seconds: float, what: str):
         yield
         return
 
+    fired = []
+
     def _alarm(signum, frame):
-        if not _swallows(frame):
+        if not fired and not _swallows(frame):
+            fired.append(True)   # once: later ticks must not hit the refusal itself
             raise _OutOfTime
 
     old = signal.signal(signal.SIGALRM, _alarm)
