@@ -147,7 +147,7 @@ def test_animation_frames_share_one_layout(tmp_path):
     B = np.repeat(mech.base_points[None] * 0.5 + [0, 0, 0.3], 4, axis=0)
     tau = np.outer(t, [1.0, -2.0, 3.0])
     fr = Frames(t, B, B.mean(axis=1), tau, (0.5,), t, tau)
-    fig, draw = pl._frame_figure(mech, fr, "test", (320, 240))
+    fig, draw, _ = pl._frame_figure(mech, fr, "test", (320, 240))
     draw(2)
     axf, axb = fig.axes[1], fig.axes[2]
     assert axf.lines[3].get_xdata()[0] == t[2]
@@ -156,3 +156,36 @@ def test_animation_frames_share_one_layout(tmp_path):
     probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(out), "-map", "0:v",
                             "-f", "null", "-"], capture_output=True, text=True)
     assert "frame=    4" in probe.stderr or "frame=4" in probe.stderr.replace(" ", "")
+
+
+def test_a_blitted_frame_is_the_full_draw():
+    """write_animation draws the static parts once and then only what moves (blitting):
+    each frame must be the figure a full draw gives, the mechanism moving across the 3-D
+    view, its title, the cursor and the bars included."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from rrps.control import Frames
+    from rrps.model import Mechanism
+
+    mech = Mechanism()
+    t = np.linspace(0, 1, 6)
+    B = (mech.base_points[None] * 0.5 + [0, 0, 0.3]
+         + 0.02 * np.sin(3 * t)[:, None, None] * np.array([1.0, 2.0, 0.5]))
+    tau = np.outer(t - 0.4, [1.0, -2.0, 3.0])
+    fr = Frames(t, B, B.mean(axis=1), tau, (0.5,), t, tau)
+    with matplotlib.rc_context(fname=str(pl.STYLE)):
+        fig, draw, moving = pl._frame_figure(mech, fr, "test", (640, 360))
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        fig.set_layout_engine("none")
+        background = pl._background(canvas, moving())
+        for k in (0, 3, 5):
+            draw(k)
+            pl._blit_frame(canvas, background, fig, moving())
+            blit = np.asarray(canvas.buffer_rgba())[:, :, :3].astype(int)
+            canvas.draw()
+            full = np.asarray(canvas.buffer_rgba())[:, :, :3].astype(int)
+            off = np.abs(blit - full).max(axis=2) > 2
+            assert off.mean() < 1e-3, (k, int(off.sum()))
+    assert not np.array_equal(B[0], B[5])  # the frames differ: the check compares motion

@@ -680,9 +680,11 @@ def plot_mechanism(mech, analysis, title: str = ""):
     return fig
 
 
-def _draw_mechanism(ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=None) -> None:
+def _draw_mechanism(ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=None,
+                    points: np.ndarray | None = None) -> None:
     """Base, legs (``colors``, default one per leg), revolute axes, platform and the gained
-    twist (arrows at p) on a 3-D axis, with equal scales."""
+    twist (arrows at p) on a 3-D axis, with equal scales around ``points`` (default the
+    base and platform points)."""
     A, r = mech.base_points, float(mech.params.b)
     colors = colors or [f"C{i + 1}" for i in range(3)]
     ax.plot(*np.vstack([A, A[:1]]).T, color="0.3", lw=2, label="base")
@@ -701,7 +703,7 @@ def _draw_mechanism(ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=Non
             if np.linalg.norm(vec) > 1e-6:
                 d = vec / np.linalg.norm(vec) * 1.5 * r
                 ax.quiver(*p, *d, color=col, lw=2, arrow_length_ratio=0.2, label=lab)
-    _equal_axes(ax, np.vstack([A, B]))
+    _equal_axes(ax, np.vstack([A, B]) if points is None else points)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -788,9 +790,11 @@ FRAME_DPI = 96
 
 
 def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
-    """The animation's figure and ``draw(k)``, which moves it to frame k: the 3-D view is
-    redrawn, the time cursor and the bars are updated. The layout is computed once, at
-    frame 0, and then frozen so that no frame moves the panels."""
+    """The animation's figure, ``draw(k)``, which moves it to frame k (the mechanism is
+    redrawn, the title, the time cursor and the bars are updated), and ``moving()``, the
+    artists that change from frame to frame. The layout is computed once, at frame 0, and
+    then frozen so that no frame moves the panels; the 3-D view keeps one set of axis
+    limits over the whole motion."""
     from matplotlib import colormaps
 
     from rrps.protocol import actuator_units
@@ -810,19 +814,25 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
         axf.axvline(ts, **MARKS["physical"])
     axf.set_xlabel("t (s)")
     axf.set_ylabel(rf"$\tau$ ({unit})")
-    axf.legend(ncol=3)
+    axf.legend(ncol=3, loc="lower center", bbox_to_anchor=(0.5, 1.0))  # above: no cursor
+    axb.set_axisbelow(True)  # the grid under the bars
     bars = axb.bar([f"leg {i + 1}" for i in range(n)], fr.tau[0], edgecolor="k")
     axb.set_ylim(-1.05 * top, 1.05 * top)
     axb.set_ylabel(rf"$\tau(t)$ ({unit})")
-    pts = _skeleton_points(fr.skeletons) if fr.skeletons else None
+    pts = (_skeleton_points(fr.skeletons) if fr.skeletons
+           else np.vstack([mech.base_points, np.reshape(fr.B, (-1, 3))]))
+    made: list = []  # the 3-D artists of the frame on show
 
     def draw(k: int):
         cols = [cmap(0.5 + 0.5 * float(v) / top) for v in fr.tau[k]]
-        ax3.cla()
+        for a in made:
+            a.remove()
+        before = set(ax3.get_children())
         if fr.skeletons:
             _draw_skeleton(ax3, fr.skeletons[k], cols, pts)
         else:
-            _draw_mechanism(ax3, mech, fr.B[k], fr.p[k], colors=cols)
+            _draw_mechanism(ax3, mech, fr.B[k], fr.p[k], colors=cols, points=pts)
+        made[:] = [a for a in ax3.get_children() if a not in before]
         _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s")
         cursor.set_xdata([fr.t[k], fr.t[k]])
         for b, v, c in zip(bars, fr.tau[k], cols):
@@ -831,7 +841,49 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
         return fig
 
     draw(0)
-    return fig, draw
+    return fig, draw, lambda: [*made, ax3.title, cursor, *bars]
+
+
+def _background(canvas, moving):
+    """The figure without its ``moving`` artists (drawn once; every frame starts from
+    it), and where the full draw puts the 3-D axes' title (axes coordinates)."""
+    canvas.draw()  # every artist in its final place (the title's is set in a draw)
+    where = canvas.figure.axes[0].title.get_position()
+    for a in moving:
+        a.set_visible(False)
+    canvas.draw()
+    for a in moving:
+        a.set_visible(True)
+    return canvas.copy_from_bbox(canvas.figure.bbox), where
+
+
+def _blit_frame(canvas, background, fig, moving) -> None:
+    """Draw one frame over the static ``background`` (:func:`_background`): the 3-D axes draws only its
+    mechanism and title (its panes, grid and ticks are in the background), as
+    ``Axes3D.draw`` orders them; the cursor and the bars are drawn on top."""
+    ax3 = fig.axes[0]
+    renderer = canvas.get_renderer()
+    pixels, where = background
+    canvas.restore_region(pixels)
+    # drawn without its axis, the 3-D axes would move its title: it keeps the place the
+    # full draw gave it and is drawn on its own
+    still = [a for a in ax3.get_children()
+             if a.get_visible() and (a not in moving or a is ax3.title)]
+    for a in still:
+        a.set_visible(False)
+    ax3.set_axis_off()
+    ax3.patch.set_visible(False)
+    try:
+        ax3.draw(renderer)
+    finally:
+        ax3.set_axis_on()
+        ax3.patch.set_visible(True)
+        for a in still:
+            a.set_visible(True)
+    ax3.title.set_position(where)
+    for a in moving:
+        if a.axes is not ax3 or a is ax3.title:
+            a.axes.draw_artist(a)
 
 
 @_styled
@@ -861,7 +913,8 @@ def crossing_frame(mech, fr, k: int, title: str, px: tuple[int, int] | None = No
 def write_animation(mech, fr, path, title: str, fps: float = 25.0,
                     px: tuple[int, int] | None = None) -> Path:
     """Write a crossing's animation as H.264 MP4 (imageio-ffmpeg's own encoder),
-    atomically. One figure is drawn and updated frame by frame.
+    atomically. One figure is drawn and updated frame by frame: its static parts once,
+    then per frame only what moves (blitting; the frames are those of a full draw).
 
     @@mech_only
     fr : rrps.control.Frames
@@ -894,15 +947,16 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0,
         cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "rawvideo",
                "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-an",
                "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", str(tmp)]
-        fig, draw = _frame_figure(mech, fr, title, (w, h))
+        fig, draw, moving = _frame_figure(mech, fr, title, (w, h))
         canvas = FigureCanvasAgg(fig)
+        canvas.draw()  # the layout, from frame 0, then frozen
+        fig.set_layout_engine("none")
+        background = _background(canvas, moving())
         with subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                               stderr=subprocess.PIPE) as proc:
             for k in range(len(fr.t)):
                 draw(k)
-                canvas.draw()
-                if k == 0:
-                    fig.set_layout_engine("none")
+                _blit_frame(canvas, background, fig, moving())
                 proc.stdin.write(np.ascontiguousarray(
                     np.asarray(canvas.buffer_rgba())[:, :, :3]).tobytes())
             proc.stdin.close()
