@@ -194,22 +194,14 @@ def _wa_projected(geom, ip, x, xd, xdd, kind):
     d/dt(dK/dx-dot) - dK/dx + dU/dx for the K and U of Eqs. 12-13 (tested), and much cheaper.
     Also returns (A, q, q-dot, q-ddot), A = dh/dx with h_i = |L_i|^2."""
     R, force_p, torque_p, legs, (q, qd, qdd) = _motion_terms(geom, ip, x, xd, xdd, kind)
-    units = jnp.stack([kin.unit_tangent(x, j) for j in range(3)])  # (3, ..., 3)
-    virt = jax.lax.optimization_barrier(jax.vmap(
-        lambda e: jax.jvp(lambda y: config_vector(geom, y, kind), (x,), (e,))[1])(units))
-    Wa = _works(ip, R, force_p, torque_p, legs, virt)
+    virt = jax.lax.optimization_barrier(
+        [jax.jvp(lambda y: config_vector(geom, y, kind), (x,), (kin.unit_tangent(x, j),))[1]
+         for j in range(3)])
+    cols = [_virtual_work(ip, R, force_p, torque_p, legs, v) for v in virt]
     # column j of A is 2 L_i . dL_i/dx_j
     A = jnp.stack([jnp.stack([2 * core.dot(legs[i][0], _parts(v[..., 12 + 3 * i:15 + 3 * i]))
                               for i in range(3)], axis=-1) for v in virt], axis=-1)
-    return Wa, (A, q, qd, qdd)
-
-
-def _works(ip, R, force_p, torque_p, legs, virt):
-    """:func:`_virtual_work` for each virtual velocity of ``virt`` (k, ..., 21), as
-    (..., k). vmapped, not unrolled: XLA then compiles the formulas once, not k times
-    (a cold start's compile time; the run time is the same)."""
-    w = jax.vmap(lambda v: _virtual_work(ip, R, force_p, torque_p, legs, v))(virt)
-    return jnp.moveaxis(w, 0, -1)
+    return jnp.stack(cols, axis=-1), (A, q, qd, qdd)
 
 
 def _twist_virtuals(geom, x, kind):
@@ -235,7 +227,8 @@ def _w_twist(geom, ip, x, xd, xdd, kind):
     With the chart-free J of :func:`rrps.kinematics.twist_jacobian`, J^T (tau; mu) = W
     (mu: the leg-plane constraints' reactions), whatever the chart does."""
     R, force_p, torque_p, legs, _ = _motion_terms(geom, ip, x, xd, xdd, kind)
-    return _works(ip, R, force_p, torque_p, legs, jnp.stack(_twist_virtuals(geom, x, kind)))
+    return jnp.stack([_virtual_work(ip, R, force_p, torque_p, legs, v)
+                      for v in _twist_virtuals(geom, x, kind)], axis=-1)
 
 
 def _wa_lagrange(geom, ip, x, xd, xdd, kind):
