@@ -278,7 +278,7 @@ def _robustness(out: Path, params: Params, quick: bool, laws) -> tuple[list, lis
     mech, pl, studies = rp.robustness(params, laws, quick)
     rows, figs, summ = [], [], {}
     for law, levels in studies.items():
-        d = write_study(levels, law, out / f"robustness_{law}", mech)
+        d = write_study(levels, law, out / f"robustness_{law}", mech, success=False)
         summ[law] = {k: d[k] for k in ("levels", "draws", "success_rate")}
         rows.append(_tag([_robustness_row(mech, law, d, pl)], "beyond")[0])
         figs.append((f"robustness_{law}/bands.png", f"{mech.config.label()}: controller "
@@ -887,7 +887,8 @@ def _force_clip(plan) -> float | None:
     return None if plan.bounded or not len(fin) else 10 * float(np.percentile(fin, 90))
 
 
-def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
+def write_plan(plan, varied, out: Path, title: str | None = None,
+               actuators: bool = True) -> dict:
     """Write a plan's files.
 
     Parameters
@@ -899,6 +900,8 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
         The folder: plan.csv (t, x, q, tau), crossing.png/svg (x, det A and tau against
         t), actuators.png/svg (q, q-dot, q-ddot), plan.json.
     title : str, optional
+    actuators : bool
+        Write actuators.png/svg (the report leaves it out where it does not show it).
 
     Returns
     -------
@@ -922,8 +925,9 @@ def write_plan(plan, varied, out: Path, title: str | None = None) -> dict:
         else [d["boundary"]], title, clip=_force_clip(plan),
         others=[(o.t, o.kind) for o in plan.other], lengths=lengths, units=units),
         out / "crossing")
-    files += plotting.save_figure(plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title,
-                                                          units=units), out / "actuators")
+    if actuators:
+        files += plotting.save_figure(plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title,
+                                                              units=units), out / "actuators")
     d["files"] = [str(f) for f in files] + [str(out / "plan.json")]
     write_json(out / "plan.json", d)
     return d
@@ -1167,7 +1171,7 @@ def _crossing_files(c: rp.CrossingCase, out: Path) -> tuple[list[tuple[str, str]
                         + ("(Figs. 8b-10b)" if f == "actuators" and key.startswith("I_54")
                            else "")))
     poly = c.plans["polynomial"][0]
-    write_plan(poly, (1,), out / f"{key}_polynomial",
+    write_plan(poly, (1,), out / f"{key}_polynomial", actuators=False,
                title=f"{lab}: single polynomial ({poly.status.value})")
     figures.append((f"{key}_polynomial/crossing.png", f"{lab}: the paper's single polynomial "
                     f"at the same knots and times ({poly.status.value})"))
@@ -1177,6 +1181,10 @@ def _crossing_files(c: rp.CrossingCase, out: Path) -> tuple[list[tuple[str, str]
     figures.append((f"{key}_crossing.mp4", f"{lab}: rrps' crossing animated"))
     figures.append((f"{key}_forces_after_mujoco.png", f"{lab}: rrps and MuJoCo through the "
                     "crossing"))
+    figures.append((f"{key}_closed_loop.png", f"{lab}: rrps' crossing in closed loop in "
+                    f"MuJoCo (law {c.mujoco.closed_summary['law']}): the leg lengths, "
+                    "planned and simulated, and the leg and platform-rotation errors against "
+                    "their limits"))
     return figures, d_plan
 
 
@@ -1204,7 +1212,8 @@ def _native_I_row(params: Params) -> dict:
 
 
 @shared
-def write_study(levels: list, controller: str, out: Path, mech: Mechanism) -> dict:
+def write_study(levels: list, controller: str, out: Path, mech: Mechanism,
+                success: bool = True) -> dict:
     """Write a closed-loop study (:func:`rrps.verify.study`).
 
     Parameters
@@ -1214,6 +1223,8 @@ def write_study(levels: list, controller: str, out: Path, mech: Mechanism) -> di
     out : Path
         The folder: study.json, bands.png/svg, success.png/svg.
     @mech_only
+    success : bool
+        Write success.png/svg (the report draws every law's success on one figure).
 
     Returns
     -------
@@ -1228,7 +1239,9 @@ def write_study(levels: list, controller: str, out: Path, mech: Mechanism) -> di
            for lv in levels for r in lv["runs"]]
     files = [str(f) for f in pl.save_figure(pl.plot_study_bands(levels, _name(mech)),
                                             out / "bands")]
-    files += [str(f) for f in pl.save_figure(pl.plot_success({controller: levels}), out / "success")]
+    if success:
+        files += [str(f) for f in pl.save_figure(pl.plot_success({controller: levels}),
+                                                 out / "success")]
     d = {"controller": controller,
          "configuration": mech.config.name if hasattr(mech, "config") else _name(mech),
          "perturb": [lv["rel"] for lv in levels], "geometry_m": [lv["geometry"] for lv in levels],
