@@ -16,7 +16,7 @@ from numba import njit
 from rrps.mechanics import (adjugate_T_dot_nb, det3_nb, dot_nb, euler_torque_nb, leg_motion_nb,
                             leg_work_nb, vee_RtM_nb, work_nb)
 
-__all__ = ["inverse_fast"]
+__all__ = ["COLUMNS", "constants", "inverse_fast"]
 
 
 @njit(cache=True, inline="always")
@@ -27,20 +27,20 @@ def _mm(A, B, out):
 
 
 @njit(cache=True)
-def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt, q_o, qd_o, qdd_o,
-            A_o):
+def _kernel(x, xd, xdd, G, framed, tilt, bpar, ip, out):
     """W_a, sigma = adj(A)^T W_a, delta = det A, q, q-dot, q-ddot and A for each sample
-    (paper Eqs. 2, 7, 10-16), written into the output arrays.
+    (paper Eqs. 2, 7, 10-16), written into the columns of ``out`` (N, 25) (:data:`COLUMNS`).
 
     One long loop on purpose: numba compiles it to a single pass over the samples with
     every 3x3 scratch matrix allocated once, outside the loop (helpers returning arrays
     would allocate them per sample); its length is that of the formulas. Inputs:
-    x, xd, xdd (N, 3), real or complex; the geometry (Ab, bb, tt base points, platform
-    points, axes; Ti the leg-plane solve; F the chart frame, ``framed`` if not I; ``tilt``
-    for Config III; bpar) and ip, the inertia parameters in the order of
-    :func:`inverse_fast`.
+    x, xd, xdd (N, 3), real or complex; the geometry G (5, 3, 3) (base points, platform
+    points, axes; the leg-plane solve; F the chart frame, ``framed`` if not I; ``tilt``
+    for Config III; bpar) and ip, the inertia parameters, as :func:`constants` packs
+    them (few arguments: numba's dispatch costs about half a microsecond per argument).
     """
     mp, Iu, Iw, m1, m2, e1, e2, Ie, g = ip[0], ip[1], ip[2], ip[3], ip[4], ip[5], ip[6], ip[7], ip[8]
+    Ab, bb, tt, Ti, F = G[0], G[1], G[2], G[3], G[4]
     N = x.shape[0]
     dt = x.dtype  # float64, or complex128 for evaluation at complex times
     Z1 = np.zeros((3, 3), dt); X = np.zeros((3, 3), dt); Z2 = np.zeros((3, 3), dt)
@@ -189,27 +189,58 @@ def _kernel(x, xd, xdd, Ab, bb, tt, Ti, F, framed, tilt, bpar, ip, Wa, sig, dlt,
             mo = leg_motion_nb(L, Ld, Ldd, q, e1, e2)
             a1g = (mo.a1[0], mo.a1[1], mo.a1[2] + g)
             a2g = (mo.a2[0], mo.a2[1], mo.a2[2] + g)
-            q_o[n, i] = q
-            qd_o[n, i] = mo.qd
-            qdd_o[n, i] = mo.qdd
+            out[n, 7 + i] = q
+            out[n, 10 + i] = mo.qd
+            out[n, 13 + i] = mo.qdd
             for a in range(3):
                 Lva = Lv[a]  # a view, not a copy
                 Am[i, a] = 2 * dot_nb(L, Lva)
                 col[a] += leg_work_nb(L, Lva, q, mo.q2, mo.u, a1g, a2g, mo.alpha,
                                       m1, m2, e1, e2, Ie)
         for a in range(3):
-            Wa[n, a] = col[a]
+            out[n, a] = col[a]
             for i in range(3):
-                A_o[n, i, a] = Am[i, a]
+                out[n, 16 + 3 * i + a] = Am[i, a]
         # sigma = adj(A)^T W_a (the cofactor matrix times W_a), delta = det A
         sg = adjugate_T_dot_nb(Am, col)
         for i in range(3):
-            sig[n, i] = sg[i]
-        dlt[n] = det3_nb(Am)
+            out[n, 3 + i] = sg[i]
+        out[n, 6] = det3_nb(Am)
+
+
+#: the kernel's output columns: W_a, sigma, delta, q, q-dot, q-ddot, A (row-major)
+COLUMNS = {"W_a": slice(0, 3), "sigma": slice(3, 6), "delta": 6, "q": slice(7, 10),
+           "qd": slice(10, 13), "qdd": slice(13, 16), "A": slice(16, 25)}
+
+
+def constants(geom, F: np.ndarray, tilt: bool, ip: dict) -> tuple:
+    """The kernel's per-mechanism inputs, packed once (see :func:`inverse_fast`).
+
+    Parameters
+    ----------
+    geom : rrps.model.Geometry
+    F : ndarray, shape (3, 3)
+        The chart frame.
+    tilt : bool
+        The tilt chart (Config III).
+    ip : dict
+        :func:`rrps.dynamics.inertia_parameters`.
+
+    Returns
+    -------
+    tuple
+        (G (5, 3, 3): base points, platform points, axes t_i, the leg-plane solve, F;
+        framed, tilt, b, the inertia parameters (9,)).
+    """
+    ipv = np.array([ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"],
+                    ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
+    Ti = geom.plane_inv if not tilt else np.zeros((3, 3))
+    G = np.ascontiguousarray(np.stack([geom.base, geom.platform, geom.axes, Ti, F]), float)
+    return G, bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom.radius), ipv
 
 
 def inverse_fast(geom, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
-                 with_A: bool = False):
+                 with_A: bool = False, packed: tuple | None = None):
     """The compiled inverse-dynamics kernel at samples (see the module).
 
     Parameters
@@ -226,26 +257,20 @@ def inverse_fast(geom, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
         Real, or complex (a motion at complex times, for Cauchy's formula).
     with_A : bool
         Also return A.
+    packed : tuple, optional
+        :func:`constants` of (geom, F, tilt, ip), if the caller keeps them (then geom,
+        F, tilt and ip are not read).
 
     Returns
     -------
     tuple of ndarray
-        (W_a, sigma, delta, q, qd, qdd[, A]); complex inputs give the holomorphic
-        extension (the kernel uses no conjugates or absolute values).
+        (W_a, sigma, delta, q, qd, qdd[, A]), views of one (N, 25) block; complex inputs
+        give the holomorphic extension (the kernel uses no conjugates or absolute values).
     """
     cplx = any(np.iscomplexobj(a) for a in (x, xd, xdd))
     dt = complex if cplx else float
-    N = len(x)
-    Wa, sig, q, qd, qdd = (np.empty((N, 3), dt) for _ in range(5))
-    dlt = np.empty(N, dt)
-    A = np.empty((N, 3, 3), dt)
-    ipv = np.array([ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"],
-                    ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
-    Ti = geom.plane_inv if not tilt else np.zeros((3, 3))
+    out = np.empty((len(x), 25), dt)
     _kernel(np.ascontiguousarray(x, dt), np.ascontiguousarray(xd, dt),
-            np.ascontiguousarray(xdd, dt), np.ascontiguousarray(geom.base),
-            np.ascontiguousarray(geom.platform), np.ascontiguousarray(geom.axes),
-            np.ascontiguousarray(Ti), np.ascontiguousarray(F),
-            bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom.radius),
-            ipv, Wa, sig, dlt, q, qd, qdd, A)
-    return (Wa, sig, dlt, q, qd, qdd, A) if with_A else (Wa, sig, dlt, q, qd, qdd)
+            np.ascontiguousarray(xdd, dt), *(packed or constants(geom, F, tilt, ip)), out)
+    res = tuple(out[:, COLUMNS[k]] for k in ("W_a", "sigma", "delta", "q", "qd", "qdd"))
+    return res + (out[:, COLUMNS["A"]].reshape(-1, 3, 3),) if with_A else res

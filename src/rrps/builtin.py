@@ -45,6 +45,7 @@ class ThreeRRPS:
         self.stroke = (float(mech.params.q_min), float(mech.params.q_max))
         self.length_scale = float(mech.params.b)
         self._ip = dyn.inertia_parameters(mech)
+        self._packed = None
 
     def __repr__(self) -> str:
         return f"ThreeRRPS({self.mech.config.label()})"
@@ -56,11 +57,13 @@ class ThreeRRPS:
     def terms(self, x, xd, xdd, with_A: bool = False):
         """W_a, sigma, delta, q and its rates (and A) from the compiled kernel
         (:func:`rrps._fast.inverse_fast`); complex samples give the holomorphic extension."""
-        from rrps._fast import inverse_fast
+        from rrps import _fast
 
-        m = self.mech
-        out = inverse_fast(m.geometry(), m.chart_frame, m.config.chart_kind is ChartKind.TILT,
-                           self._ip, x, xd, xdd, with_A)
+        if self._packed is None:  # the kernel's constant inputs, packed once
+            m = self.mech
+            self._packed = _fast.constants(m.geometry(), m.chart_frame,
+                                           m.config.chart_kind is ChartKind.TILT, self._ip)
+        out = _fast.inverse_fast(None, None, False, None, x, xd, xdd, with_A, self._packed)
         return KernelTermsA(*out) if with_A else KernelTerms(*out)
 
     def _small(self, x):

@@ -29,7 +29,7 @@ import numpy as np
 
 from rrps import kinematics as kin
 from rrps import mechanics as core
-from rrps.model import ChartKind, InputError, Mechanism
+from rrps.model import InputError, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, jit
 from rrps._doc import shared
@@ -433,11 +433,9 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
         raise InputError(f"trajectory shapes {x.shape}, {xd.shape}, {xdd.shape} are out of "
                          "range: three arrays of shape (N, 3)")
     if method == "compiled":
-        from rrps._fast import inverse_fast
+        from rrps.builtin import as_model
 
-        Wa, sigma, delta, q, qd, qdd, A = inverse_fast(
-            mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT,
-            inertia_parameters(mech), x, xd, xdd, with_A=True)
+        Wa, sigma, delta, q, qd, qdd, A = as_model(mech).terms(x, xd, xdd, with_A=True)
     else:
         fn = _jitted("inverse", mech.config.kernel, method)
         Wa, sigma, delta, q, qd, qdd = kin.batched(fn, [x, xd, xdd], kin.geom_arrays(mech),
