@@ -16,7 +16,7 @@ import pytest
 from rrps.builtin import ThreeRRPS, as_model
 from rrps.crossing import conditions, motion_taylor, null_vector
 from rrps.dynamics import InverseDynamics
-from rrps.errors import Unreachable
+from rrps.errors import InputError, Unreachable
 from rrps.model import Configuration, Mechanism
 from rrps.planning import PlanStatus, plan, single_dof_knots
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel, is_physical
@@ -199,20 +199,27 @@ def test_plan_files_for_any_mechanism(tmp_path):
     assert len(d["files"]) >= 4
 
 
-def test_small_batches_take_the_compiled_kernel_and_agree_with_jax():
-    """ThreeRRPS.jacobian_A and inverse_kinematics answer up to SMALL_BATCH samples from the
-    compiled kernel (a JAX call costs ~6x more there); both paths give the same A and q."""
+def test_the_compiled_kernel_gives_the_jax_kinematics():
+    """q, A and det A come from the compiled kernel (rrps._fast) for any batch, real or
+    complex (no JAX trace or XLA compile per size); the JAX kernels are the reference and
+    agree to rounding, in every configuration and chart."""
     from rrps import kinematics as kin
-    from rrps.builtin import SMALL_BATCH, as_model
+    from rrps.builtin import as_model
     from rrps.mjcf import default_reference
 
-    for key in ("I", "III"):
-        mech = Mechanism(config=Configuration.named(key))
-        m = as_model(mech)
-        x = default_reference(mech) + np.random.default_rng(1).normal(0, 0.05, (SMALL_BATCH, 3))
-        for xs in (x[0], x[:5], x):
-            assert np.allclose(m.jacobian_A(xs), kin.jacobian_A(mech, xs), rtol=1e-12,
-                               atol=1e-14)
-            assert np.allclose(m.inverse_kinematics(xs), kin.inverse_kinematics(mech, xs),
-                               rtol=1e-12, atol=1e-14)
-            assert m.jacobian_A(xs).shape == xs.shape[:-1] + (3, 3)
+    rng = np.random.default_rng(1)
+    for cfg in (Configuration.named("I"), Configuration.named("I", chart="paper"),
+                Configuration.named("II", np.radians(45), np.radians(45)),
+                Configuration.named("III"), Configuration.per_leg((0.0, 0.5, 1.0))):
+        mech = Mechanism(config=cfg)
+        x = default_reference(mech) + rng.normal(0, 0.05, (300, 3))
+        for xs in (x[0], x[:5], x, x.reshape(3, 100, 3)):
+            for f in (kin.jacobian_A, kin.inverse_kinematics, kin.det_A):
+                a, b = f(mech, xs), f(mech, xs, backend="jax")
+                assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-14)
+        z = x[:40] + 1j * rng.normal(0, 0.01, (40, 3))
+        assert np.allclose(kin.det_A_complex(mech, z), kin.det_A_complex(mech, z, backend="jax"),
+                           rtol=1e-12, atol=1e-14)
+        assert np.array_equal(as_model(mech).jacobian_A(x), kin.jacobian_A(mech, x))
+    with pytest.raises(InputError, match="backend = 'numpy' is out of range"):
+        kin.det_A(mech, x, backend="numpy")

@@ -223,8 +223,9 @@ def constants(geom, F: np.ndarray, tilt: bool, ip: dict) -> tuple:
         The chart frame.
     tilt : bool
         The tilt chart (Config III).
-    ip : dict
-        :func:`rrps.dynamics.inertia_parameters`.
+    ip : dict or None
+        :func:`rrps.dynamics.inertia_parameters`; None (unit values) where only q, A
+        and det A are wanted, which do not depend on them.
 
     Returns
     -------
@@ -232,8 +233,9 @@ def constants(geom, F: np.ndarray, tilt: bool, ip: dict) -> tuple:
         (G (5, 3, 3): base points, platform points, axes t_i, the leg-plane solve, F;
         framed, tilt, b, the inertia parameters (9,)).
     """
-    ipv = np.array([ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"],
-                    ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
+    ipv = np.ones(9) if ip is None else np.array(
+        [ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"],
+         ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
     Ti = geom.plane_inv if not tilt else np.zeros((3, 3))
     G = np.ascontiguousarray(np.stack([geom.base, geom.platform, geom.axes, Ti, F]), float)
     return G, bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom.radius), ipv

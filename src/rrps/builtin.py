@@ -22,11 +22,7 @@ from rrps.model import ChartKind, Mechanism, moving_mass
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel
 from rrps.singularity import scaled_twist_jacobian
 
-__all__ = ["SMALL_BATCH", "ThreeRRPS", "as_model", "label"]
-
-#: batches up to this many samples go to the compiled kernel instead of JAX (per-call cost)
-SMALL_BATCH = 64
-
+__all__ = ["ThreeRRPS", "as_model", "label"]
 
 class ThreeRRPS:
     """A :class:`~rrps.model.Mechanism` seen through the protocol.
@@ -45,7 +41,6 @@ class ThreeRRPS:
         self.stroke = (float(mech.params.q_min), float(mech.params.q_max))
         self.length_scale = float(mech.params.b)
         self._ip = dyn.inertia_parameters(mech)
-        self._packed = None
 
     def __repr__(self) -> str:
         return f"ThreeRRPS({self.mech.config.label()})"
@@ -57,43 +52,23 @@ class ThreeRRPS:
     def terms(self, x, xd, xdd, with_A: bool = False):
         """W_a, sigma, delta, q and its rates (and A) from the compiled kernel
         (:func:`rrps._fast.inverse_fast`); complex samples give the holomorphic extension."""
-        from rrps import _fast
+        from rrps._fast import inverse_fast
 
-        if self._packed is None:  # the kernel's constant inputs, packed once
-            m = self.mech
-            self._packed = _fast.constants(m.geometry(), m.chart_frame,
-                                           m.config.chart_kind is ChartKind.TILT, self._ip)
-        out = _fast.inverse_fast(None, None, False, None, x, xd, xdd, with_A, self._packed)
+        out = inverse_fast(None, None, False, None, x, xd, xdd, with_A,
+                           dyn.kernel_inputs(self.mech))
         return KernelTermsA(*out) if with_A else KernelTerms(*out)
 
-    def _small(self, x):
-        """The kernel's (q, A) at x (3,) or (N, 3) with N <= SMALL_BATCH real rows, else
-        None: the compiled kernel costs 18 us at N = 1 and 77 us at N = 64, where a
-        JAX call costs 114 and 179 us (Config I, one core); they agree to rounding
-        (tested)."""
-        x = np.asarray(x)
-        if np.iscomplexobj(x) or x.shape[-1:] != (3,) or x.ndim > 2 or \
-                x.size > 3 * SMALL_BATCH:
-            return None
-        xs = np.atleast_2d(x).astype(float)
-        z = np.zeros_like(xs)
-        out = self.terms(xs, z, z, with_A=True)
-        return (out.q, out.A) if x.ndim == 2 else (out.q[0], out.A[0])
-
     def inverse_kinematics(self, x) -> np.ndarray:
-        """q(x), m (:func:`rrps.kinematics.inverse_kinematics`; the compiled kernel for a
-        few samples)."""
-        small = self._small(x)
-        return kin.inverse_kinematics(self.mech, x) if small is None else small[0]
+        """q(x), m (:func:`rrps.kinematics.inverse_kinematics`)."""
+        return kin.inverse_kinematics(self.mech, x)
 
     def check_stroke(self, x, what: str = "x is unreachable") -> np.ndarray:
         """q(x), refusing poses outside the stroke (:func:`rrps.kinematics.check_stroke`)."""
         return kin.check_stroke(self.mech, x, what)
 
     def jacobian_A(self, x) -> np.ndarray:
-        """A = dg/dx (paper Eq. 7; the compiled kernel for a few samples)."""
-        small = self._small(x)
-        return kin.jacobian_A(self.mech, x) if small is None else small[1]
+        """A = dg/dx (paper Eq. 7; :func:`rrps.kinematics.jacobian_A`)."""
+        return kin.jacobian_A(self.mech, x)
 
     def det_A(self, x) -> np.ndarray:
         """det A, real or complex x."""

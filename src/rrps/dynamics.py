@@ -29,12 +29,12 @@ import numpy as np
 
 from rrps import kinematics as kin
 from rrps import mechanics as core
-from rrps.model import InputError, Mechanism
+from rrps.model import ChartKind, InputError, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, jit
 from rrps._doc import shared
 
-__all__ = ["chart_free_tau", "config_vector", "energy", "inertia_parameters",
+__all__ = ["chart_free_tau", "config_vector", "energy", "inertia_parameters", "kernel_inputs",
            "inverse_dynamics", "InverseDynamics", "open_loop_rates", "second_order"]
 
 
@@ -280,6 +280,23 @@ def _ip(mech):
     return {k: jnp.asarray(v) for k, v in inertia_parameters(mech).items()}
 
 
+@lru_cache(maxsize=64)
+def kernel_inputs(mech: Mechanism) -> tuple:
+    """The compiled kernel's constant inputs for ``mech``, packed once
+    (:func:`rrps._fast.constants`: geometry, chart frame, inertia parameters).
+
+    @@mech
+
+    Returns
+    -------
+    tuple
+    """
+    from rrps._fast import constants
+
+    return constants(mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT,
+                     inertia_parameters(mech))
+
+
 @shared
 def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
     """Kinetic and potential energy of the mechanism (paper Eqs. 12-13).
@@ -433,9 +450,10 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
         raise InputError(f"trajectory shapes {x.shape}, {xd.shape}, {xdd.shape} are out of "
                          "range: three arrays of shape (N, 3)")
     if method == "compiled":
-        from rrps.builtin import as_model
+        from rrps._fast import inverse_fast
 
-        Wa, sigma, delta, q, qd, qdd, A = as_model(mech).terms(x, xd, xdd, with_A=True)
+        Wa, sigma, delta, q, qd, qdd, A = inverse_fast(None, None, False, None, x, xd, xdd,
+                                                       True, kernel_inputs(mech))
     else:
         fn = _jitted("inverse", mech.config.kernel, method)
         Wa, sigma, delta, q, qd, qdd = kin.batched(fn, [x, xd, xdd], kin.geom_arrays(mech),

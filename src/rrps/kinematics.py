@@ -290,9 +290,39 @@ def batched(fn, arrays, *args):
     return jax.tree_util.tree_map(lambda *o: np.concatenate(o, axis=0), *outs)
 
 
-def _call(mech: Mechanism, name: str, *xs, dtype=float):
+#: where q, A and det A come from: ``compiled``, the compiled kernel (rrps._fast, for any
+#: number of samples, real or complex: no JAX trace per process or XLA compile per batch
+#: size, which a cold start pays), or ``jax``, the JAX kernels above (the reference it is
+#: tested against; every other kinematic quantity comes from them)
+BACKENDS = ("compiled", "jax")
+_COMPILED = {"q": 3, "detA": 2, "A": 6}  # the outputs of rrps._fast.inverse_fast
+
+
+@lru_cache(maxsize=64)
+def _packed(mech: Mechanism) -> tuple:
+    from rrps._fast import constants
+
+    return constants(mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT,
+                     None)
+
+
+def _compiled(mech: Mechanism, name: str, x: np.ndarray) -> np.ndarray:
+    """q, A or det A at x (N, 3) from the compiled kernel (a standing pose: x-dot = 0)."""
+    from rrps._fast import inverse_fast
+
+    z = np.zeros_like(x)
+    out = inverse_fast(None, None, False, None, x, z, z, name == "A", _packed(mech))
+    return np.ascontiguousarray(out[_COMPILED[name]])
+
+
+def _call(mech: Mechanism, name: str, *xs, dtype=float, backend: str = "jax"):
+    if backend not in BACKENDS:
+        raise InputError(f"backend = {backend!r} is out of range: one of {', '.join(BACKENDS)}")
     lead, flat = as_batch(*xs, dtype=dtype)
-    out = batched(_jitted(name, mech.config.kernel), flat, geom_arrays(mech))
+    if backend == "compiled" and name in _COMPILED and len(flat) == 1:
+        out = _compiled(mech, name, flat[0])
+    else:
+        out = batched(_jitted(name, mech.config.kernel), flat, geom_arrays(mech))
     if isinstance(out, tuple):
         return tuple(o.reshape(lead + o.shape[1:]) for o in out)
     return out.reshape(lead + out.shape[1:])
@@ -333,17 +363,19 @@ def pose(mech: Mechanism, x) -> Pose:
 
 
 @shared
-def inverse_kinematics(mech: Mechanism, x) -> np.ndarray:
+def inverse_kinematics(mech: Mechanism, x, backend: str = "compiled") -> np.ndarray:
     """Leg lengths q_i = |p + R b_i - A_i| (paper Eq. 2).
 
     @@mech,x
+    backend : {'compiled', 'jax'}
+        :data:`BACKENDS` (the two agree to rounding; tested).
 
     Returns
     -------
     ndarray, shape (..., 3)
         q, m.
     """
-    return _call(mech, "q", x)
+    return _call(mech, "q", x, backend=backend)
 
 
 def in_stroke(mech: Mechanism, q) -> np.ndarray:
@@ -426,17 +458,19 @@ def leg_plane_residual(mech: Mechanism, x) -> np.ndarray:
 
 
 @shared
-def jacobian_A(mech: Mechanism, x) -> np.ndarray:
+def jacobian_A(mech: Mechanism, x, backend: str = "compiled") -> np.ndarray:
     """Direct Jacobian A = dg/dx (paper Eq. 7), p's dependence on x included.
 
     @@mech,x
+    backend : {'compiled', 'jax'}
+        :data:`BACKENDS` (the two agree to rounding; tested).
 
     Returns
     -------
     ndarray, shape (..., 3, 3)
         A, one row per leg; m^2/rad (m for the z column of Config III).
     """
-    return _call(mech, "A", x)
+    return _call(mech, "A", x, backend=backend)
 
 
 def jacobian_B(q) -> np.ndarray:
@@ -457,17 +491,19 @@ def jacobian_B(q) -> np.ndarray:
 
 
 @shared
-def det_A(mech: Mechanism, x) -> np.ndarray:
+def det_A(mech: Mechanism, x, backend: str = "compiled") -> np.ndarray:
     """det A (paper Eq. 8): zero at Type-2 (and chart) singularities.
 
     @@mech,x
+    backend : {'compiled', 'jax'}
+        :data:`BACKENDS` (the two agree to rounding; tested).
 
     Returns
     -------
     ndarray, shape (...)
         det A, m^6/rad^3 (m^5/rad^2 in Config III, whose z column is in m).
     """
-    return _call(mech, "detA", x)
+    return _call(mech, "detA", x, backend=backend)
 
 
 @shared
@@ -486,18 +522,20 @@ def det_A_derivative(mech: Mechanism, x, e) -> np.ndarray:
 
 
 @shared
-def det_A_complex(mech: Mechanism, x) -> np.ndarray:
+def det_A_complex(mech: Mechanism, x, backend: str = "compiled") -> np.ndarray:
     """det A at complex x: det A is an entire function of x (sines and cosines), so
     this is its analytic continuation, used for Taylor coefficients by Cauchy's formula.
 
     @@mech
     x : array_like of complex, shape (..., 3)
+    backend : {'compiled', 'jax'}
+        :data:`BACKENDS` (the two agree to rounding; tested).
 
     Returns
     -------
     ndarray of complex, shape (...)
     """
-    return _call(mech, "detA", x, dtype=complex)
+    return _call(mech, "detA", x, dtype=complex, backend=backend)
 
 
 @shared
