@@ -200,9 +200,10 @@ def test_plan_files_for_any_mechanism(tmp_path):
 
 
 def test_the_compiled_kernel_gives_the_jax_kinematics():
-    """q, A and det A come from the compiled kernel (rrps._fast) for any batch, real or
-    complex (no JAX trace or XLA compile per size); the JAX kernels are the reference and
-    agree to rounding, in every configuration and chart."""
+    """q, A, det A and the pose come from the compiled kernel
+    (rrps._fast) for any batch, real or complex (no JAX trace or XLA compile per size);
+    the JAX kernels are the reference and agree to rounding, in every configuration and
+    chart."""
     from rrps import kinematics as kin
     from rrps.builtin import as_model
     from rrps.mjcf import default_reference
@@ -214,7 +215,8 @@ def test_the_compiled_kernel_gives_the_jax_kinematics():
         mech = Mechanism(config=cfg)
         x = default_reference(mech) + rng.normal(0, 0.05, (300, 3))
         for xs in (x[0], x[:5], x, x.reshape(3, 100, 3)):
-            for f in (kin.jacobian_A, kin.inverse_kinematics, kin.det_A):
+            for f in (kin.jacobian_A, kin.inverse_kinematics, kin.det_A,
+                      lambda m, v, **k: kin.pose(m, v, **k).B):
                 a, b = f(mech, xs), f(mech, xs, backend="jax")
                 assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-14)
         z = x[:40] + 1j * rng.normal(0, 0.01, (40, 3))

@@ -29,7 +29,8 @@ def _mm(A, B, out):
 @njit(cache=True)
 def _kernel(x, xd, xdd, G, framed, tilt, bpar, ip, out):
     """W_a, sigma = adj(A)^T W_a, delta = det A, q, q-dot, q-ddot and A for each sample
-    (paper Eqs. 2, 7, 10-16), written into the columns of ``out`` (N, 25) (:data:`COLUMNS`).
+    (paper Eqs. 2, 7, 10-16), and the pose (R, p),
+    written into the columns of ``out`` (N, 37) (:data:`COLUMNS`).
 
     One long loop on purpose: numba compiles it to a single pass over the samples with
     every 3x3 scratch matrix allocated once, outside the loop (helpers returning arrays
@@ -206,11 +207,16 @@ def _kernel(x, xd, xdd, G, framed, tilt, bpar, ip, out):
         for i in range(3):
             out[n, 3 + i] = sg[i]
         out[n, 6] = det3_nb(Am)
+        for i in range(3):  # the pose itself
+            out[n, 34 + i] = p[i]
+            for j in range(3):
+                out[n, 25 + 3 * i + j] = R[i, j]
 
 
-#: the kernel's output columns: W_a, sigma, delta, q, q-dot, q-ddot, A (row-major)
+#: the kernel's output columns: W_a, sigma, delta, q, q-dot, q-ddot, A and R (row-major), p
 COLUMNS = {"W_a": slice(0, 3), "sigma": slice(3, 6), "delta": 6, "q": slice(7, 10),
-           "qd": slice(10, 13), "qdd": slice(13, 16), "A": slice(16, 25)}
+           "qd": slice(10, 13), "qdd": slice(13, 16), "A": slice(16, 25), "R": slice(25, 34),
+           "p": slice(34, 37)}
 
 
 def constants(geom, F: np.ndarray, tilt: bool, ip: dict) -> tuple:
@@ -257,8 +263,8 @@ def inverse_fast(geom, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
         :func:`rrps.dynamics.inertia_parameters`.
     x, xd, xdd : array_like, shape (N, 3)
         Real, or complex (a motion at complex times, for Cauchy's formula).
-    with_A : bool
-        Also return A.
+    with_A : bool or 'pose'
+        Also return A; 'pose': A, R (N, 3, 3) and p (N, 3).
     packed : tuple, optional
         :func:`constants` of (geom, F, tilt, ip), if the caller keeps them (then geom,
         F, tilt and ip are not read).
@@ -266,13 +272,16 @@ def inverse_fast(geom, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
     Returns
     -------
     tuple of ndarray
-        (W_a, sigma, delta, q, qd, qdd[, A]), views of one (N, 25) block; complex inputs
+        (W_a, sigma, delta, q, qd, qdd[, A[, R, p]]), views of one (N, 37) block; complex inputs
         give the holomorphic extension (the kernel uses no conjugates or absolute values).
     """
     cplx = any(np.iscomplexobj(a) for a in (x, xd, xdd))
     dt = complex if cplx else float
-    out = np.empty((len(x), 25), dt)
+    out = np.empty((len(x), 37), dt)
     _kernel(np.ascontiguousarray(x, dt), np.ascontiguousarray(xd, dt),
             np.ascontiguousarray(xdd, dt), *(packed or constants(geom, F, tilt, ip)), out)
     res = tuple(out[:, COLUMNS[k]] for k in ("W_a", "sigma", "delta", "q", "qd", "qdd"))
+    if with_A == "pose":
+        return res + (out[:, COLUMNS["A"]].reshape(-1, 3, 3),
+                      out[:, COLUMNS["R"]].reshape(-1, 3, 3), out[:, COLUMNS["p"]])
     return res + (out[:, COLUMNS["A"]].reshape(-1, 3, 3),) if with_A else res

@@ -290,12 +290,12 @@ def batched(fn, arrays, *args):
     return jax.tree_util.tree_map(lambda *o: np.concatenate(o, axis=0), *outs)
 
 
-#: where q, A and det A come from: ``compiled``, the compiled kernel (rrps._fast, for any
-#: number of samples, real or complex: no JAX trace per process or XLA compile per batch
-#: size, which a cold start pays), or ``jax``, the JAX kernels above (the reference it is
-#: tested against; every other kinematic quantity comes from them)
+#: where q, A, det A and the pose come from: ``compiled``, the compiled kernel (rrps._fast,
+#: for any number of samples, real or complex: no JAX trace per process or XLA compile per
+#: batch size, which a cold start pays), or ``jax``, the JAX kernels above (the reference
+#: it is tested against; every other kinematic quantity comes from them)
 BACKENDS = ("compiled", "jax")
-_COMPILED = {"q": 3, "detA": 2, "A": 6}  # the outputs of rrps._fast.inverse_fast
+_COMPILED = ("q", "detA", "A", "pose")
 
 
 @lru_cache(maxsize=64)
@@ -306,13 +306,16 @@ def _packed(mech: Mechanism) -> tuple:
                      None)
 
 
-def _compiled(mech: Mechanism, name: str, x: np.ndarray) -> np.ndarray:
-    """q, A or det A at x (N, 3) from the compiled kernel (a standing pose: x-dot = 0)."""
+def _compiled(mech: Mechanism, name: str, x: np.ndarray):
+    """q, A, det A or the pose (R, p) at x (N, 3) from the compiled kernel (a standing
+    pose: x-dot = 0)."""
     from rrps._fast import inverse_fast
 
     z = np.zeros_like(x)
-    out = inverse_fast(None, None, False, None, x, z, z, name == "A", _packed(mech))
-    return np.ascontiguousarray(out[_COMPILED[name]])
+    _, _, delta, q, _, _, A, R, p = inverse_fast(None, None, False, None, x, z, z, "pose",
+                                                 _packed(mech))
+    out = {"q": q, "detA": delta, "A": A, "pose": (R, p)}[name]
+    return tuple(map(np.ascontiguousarray, out)) if name == "pose" else np.ascontiguousarray(out)
 
 
 def _call(mech: Mechanism, name: str, *xs, dtype=float, backend: str = "jax"):
@@ -340,10 +343,12 @@ class Pose:
 
 
 @shared
-def pose(mech: Mechanism, x) -> Pose:
+def pose(mech: Mechanism, x, backend: str = "compiled") -> Pose:
     """Platform pose from x (spec "Output coordinates"; paper Eqs. 22, 27, 32).
 
     @@mech,x
+    backend : {'compiled', 'jax'}
+        :data:`BACKENDS` (the two agree to rounding; tested).
 
     Returns
     -------
@@ -357,7 +362,7 @@ def pose(mech: Mechanism, x) -> Pose:
     (cos phi, sin phi, 0) and p = (-(b/2)(cos theta - 1) cos 2 phi,
     (b/2)(cos theta - 1) sin 2 phi, z).
     """
-    R, p = _call(mech, "pose", x)
+    R, p = _call(mech, "pose", x, backend=backend)
     B = p[..., None, :] + np.einsum("...jk,ik->...ij", R, mech.platform_points)
     return Pose(R, p, B)
 
@@ -577,7 +582,8 @@ def twist_jacobian(mech: Mechanism, x) -> np.ndarray:
     @@mech
     x : array_like, shape (..., 3)
         Output coordinates: (phi, theta, psi) rad in Configurations I and II,
-        (phi, theta, z) rad, rad, m in III. Complex x gives the holomorphic extension (for complex-step derivatives).
+        (phi, theta, z) rad, rad, m in III. Complex x gives the holomorphic extension
+        (for complex-step derivatives).
 
     Returns
     -------
