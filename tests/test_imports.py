@@ -15,9 +15,12 @@ out = {"same": before == after, "pyplot": "matplotlib.pyplot" in sys.modules,
        "mujoco": "mujoco" in sys.modules}
 from rrps import Mechanism, kinematics as kin
 import numpy as np
-q = kin.inverse_kinematics(Mechanism(), np.array([0.1, 0.2, 0.3]))
+x = np.array([0.1, 0.2, 0.3])
+q = kin.inverse_kinematics(Mechanism(), x)  # the compiled (numba) kernel: no JAX
+out["x64_before_jax"] = bool(jax.config.jax_enable_x64)
+J = kin.twist_jacobian(Mechanism(), x)  # the first JAX kernel configures JAX
 out["x64_after_first_kernel"] = bool(jax.config.jax_enable_x64)
-out["dtype"] = str(np.asarray(q).dtype)
+out["dtype"] = str(np.asarray(q).dtype) + "," + str(np.asarray(J).dtype)
 print(json.dumps(out))
 """
 
@@ -30,7 +33,8 @@ def test_import_changes_nothing_and_the_first_kernel_configures():
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout.strip().splitlines()[-1])
     assert d["same"] and not d["pyplot"] and not d["mujoco"]
-    assert d["x64_after_first_kernel"] and d["dtype"] == "float64"
+    assert not d["x64_before_jax"]  # the check can fail: nothing configured JAX so far
+    assert d["x64_after_first_kernel"] and d["dtype"] == "float64,float64"
 
 
 def test_configure_is_explicit_and_repeatable(tmp_path):

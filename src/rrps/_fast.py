@@ -16,7 +16,7 @@ from numba import njit
 from rrps.mechanics import (adjugate_T_dot_nb, det3_nb, dot_nb, euler_torque_nb, leg_motion_nb,
                             leg_work_nb, vee_RtM_nb, work_nb)
 
-__all__ = ["COLUMNS", "constants", "inverse_fast"]
+__all__ = ["COLUMNS", "constants", "inverse_fast", "run"]
 
 
 @njit(cache=True, inline="always")
@@ -248,7 +248,7 @@ def constants(geom, F: np.ndarray, tilt: bool, ip: dict) -> tuple:
 
 
 def inverse_fast(geom, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
-                 with_A: bool = False, packed: tuple | None = None):
+                 with_A: bool = False):
     """The compiled inverse-dynamics kernel at samples (see the module).
 
     Parameters
@@ -263,23 +263,42 @@ def inverse_fast(geom, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
         :func:`rrps.dynamics.inertia_parameters`.
     x, xd, xdd : array_like, shape (N, 3)
         Real, or complex (a motion at complex times, for Cauchy's formula).
-    with_A : bool or 'pose'
-        Also return A; 'pose': A, R (N, 3, 3) and p (N, 3).
-    packed : tuple, optional
-        :func:`constants` of (geom, F, tilt, ip), if the caller keeps them (then geom,
-        F, tilt and ip are not read).
+    with_A : bool
+        Also return A.
 
     Returns
     -------
     tuple of ndarray
-        (W_a, sigma, delta, q, qd, qdd[, A[, R, p]]), views of one (N, 37) block; complex inputs
-        give the holomorphic extension (the kernel uses no conjugates or absolute values).
+        (W_a, sigma, delta, q, qd, qdd[, A]) (:func:`run`).
+    """
+    return run(constants(geom, F, tilt, ip), x, xd, xdd, with_A)
+
+
+def run(packed: tuple, x, xd, xdd, with_A: bool | str = False):
+    """The kernel at samples, its constant inputs packed by :func:`constants` (a caller
+    that keeps them saves their packing at every call).
+
+    Parameters
+    ----------
+    packed : tuple
+        :func:`constants`.
+    x, xd, xdd : array_like, shape (N, 3)
+        Real, or complex (a motion at complex times, for Cauchy's formula).
+    with_A : bool or 'pose'
+        Also return A; 'pose': A, R (N, 3, 3) and p (N, 3).
+
+    Returns
+    -------
+    tuple of ndarray
+        (W_a, sigma, delta, q, qd, qdd[, A[, R, p]]), views of one (N, 37) block;
+        complex inputs give the holomorphic extension (the kernel uses no conjugates or
+        absolute values).
     """
     cplx = any(np.iscomplexobj(a) for a in (x, xd, xdd))
     dt = complex if cplx else float
     out = np.empty((len(x), 37), dt)
     _kernel(np.ascontiguousarray(x, dt), np.ascontiguousarray(xd, dt),
-            np.ascontiguousarray(xdd, dt), *(packed or constants(geom, F, tilt, ip)), out)
+            np.ascontiguousarray(xdd, dt), *packed, out)
     res = tuple(out[:, COLUMNS[k]] for k in ("W_a", "sigma", "delta", "q", "qd", "qdd"))
     if with_A == "pose":
         return res + (out[:, COLUMNS["A"]].reshape(-1, 3, 3),

@@ -24,6 +24,7 @@ from rrps.singularity import scaled_twist_jacobian
 
 __all__ = ["ThreeRRPS", "as_model", "label"]
 
+
 class ThreeRRPS:
     """A :class:`~rrps.model.Mechanism` seen through the protocol.
 
@@ -52,10 +53,9 @@ class ThreeRRPS:
     def terms(self, x, xd, xdd, with_A: bool = False):
         """W_a, sigma, delta, q and its rates (and A) from the compiled kernel
         (:func:`rrps._fast.inverse_fast`); complex samples give the holomorphic extension."""
-        from rrps._fast import inverse_fast
+        from rrps._fast import run
 
-        out = inverse_fast(None, None, False, None, x, xd, xdd, with_A,
-                           dyn.kernel_inputs(self.mech))
+        out = run(dyn.kernel_inputs(self.mech), x, xd, xdd, with_A)
         return KernelTermsA(*out) if with_A else KernelTerms(*out)
 
     def inverse_kinematics(self, x) -> np.ndarray:

@@ -450,10 +450,9 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
         raise InputError(f"trajectory shapes {x.shape}, {xd.shape}, {xdd.shape} are out of "
                          "range: three arrays of shape (N, 3)")
     if method == "compiled":
-        from rrps._fast import inverse_fast
+        from rrps._fast import run
 
-        Wa, sigma, delta, q, qd, qdd, A = inverse_fast(None, None, False, None, x, xd, xdd,
-                                                       True, kernel_inputs(mech))
+        Wa, sigma, delta, q, qd, qdd, A = run(kernel_inputs(mech), x, xd, xdd, True)
     else:
         fn = _jitted("inverse", mech.config.kernel, method)
         Wa, sigma, delta, q, qd, qdd = kin.batched(fn, [x, xd, xdd], kin.geom_arrays(mech),

@@ -309,11 +309,10 @@ def _packed(mech: Mechanism) -> tuple:
 def _compiled(mech: Mechanism, name: str, x: np.ndarray):
     """q, A, det A or the pose (R, p) at x (N, 3) from the compiled kernel (a standing
     pose: x-dot = 0)."""
-    from rrps._fast import inverse_fast
+    from rrps._fast import run
 
     z = np.zeros_like(x)
-    _, _, delta, q, _, _, A, R, p = inverse_fast(None, None, False, None, x, z, z, "pose",
-                                                 _packed(mech))
+    _, _, delta, q, _, _, A, R, p = run(_packed(mech), x, z, z, "pose")
     out = {"q": q, "detA": delta, "A": A, "pose": (R, p)}[name]
     return tuple(map(np.ascontiguousarray, out)) if name == "pose" else np.ascontiguousarray(out)
 

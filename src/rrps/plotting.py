@@ -858,9 +858,9 @@ def _background(canvas, moving):
 
 
 def _blit_frame(canvas, background, fig, moving) -> None:
-    """Draw one frame over the static ``background`` (:func:`_background`): the 3-D axes draws only its
-    mechanism and title (its panes, grid and ticks are in the background), as
-    ``Axes3D.draw`` orders them; the cursor and the bars are drawn on top."""
+    """Draw one frame over the static ``background`` (:func:`_background`): the 3-D axes
+    draws only its mechanism and title (its panes, grid and ticks are in the background),
+    as ``Axes3D.draw`` orders them; the cursor and the bars are drawn on top."""
     ax3 = fig.axes[0]
     renderer = canvas.get_renderer()
     pixels, where = background
