@@ -16,7 +16,7 @@ from numba import njit
 from rrps.mechanics import (adjugate_T_dot_nb, det3_nb, dot_nb, euler_torque_nb, leg_motion_nb,
                             leg_work_nb, vee_RtM_nb, work_nb)
 
-__all__ = ["COLUMNS", "constants", "inverse_fast", "run"]
+__all__ = ["COLUMNS", "constants", "inertia_vector", "run"]
 
 
 @njit(cache=True, inline="always")
@@ -220,7 +220,7 @@ COLUMNS = {"W_a": slice(0, 3), "sigma": slice(3, 6), "delta": 6, "q": slice(7, 1
 
 
 def constants(geom, F: np.ndarray, tilt: bool, ip: dict) -> tuple:
-    """The kernel's per-mechanism inputs, packed once (see :func:`inverse_fast`).
+    """The kernel's per-mechanism inputs, packed once (see :func:`run`).
 
     Parameters
     ----------
@@ -239,39 +239,29 @@ def constants(geom, F: np.ndarray, tilt: bool, ip: dict) -> tuple:
         (G (5, 3, 3): base points, platform points, axes t_i, the leg-plane solve, F;
         framed, tilt, b, the inertia parameters (9,)).
     """
-    ipv = np.ones(9) if ip is None else np.array(
-        [ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"],
-         ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
     Ti = geom.plane_inv if not tilt else np.zeros((3, 3))
     G = np.ascontiguousarray(np.stack([geom.base, geom.platform, geom.axes, Ti, F]), float)
-    return G, bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom.radius), ipv
+    return (G, bool(np.any(np.abs(F - np.eye(3)) > 0)), bool(tilt), float(geom.radius),
+            inertia_vector(ip))
 
 
-def inverse_fast(geom, F: np.ndarray, tilt: bool, ip: dict, x, xd, xdd,
-                 with_A: bool = False):
-    """The compiled inverse-dynamics kernel at samples (see the module).
+def inertia_vector(ip: dict | None) -> np.ndarray:
+    """The kernel's inertia parameters (9,), in its order.
 
     Parameters
     ----------
-    geom : rrps.model.Geometry
-        :meth:`rrps.model.Mechanism.geometry`.
-    F : ndarray, shape (3, 3)
-        The chart frame (identity for the native chart).
-    tilt : bool
-        The tilt chart (Config III).
-    ip : dict
-        :func:`rrps.dynamics.inertia_parameters`.
-    x, xd, xdd : array_like, shape (N, 3)
-        Real, or complex (a motion at complex times, for Cauchy's formula).
-    with_A : bool
-        Also return A.
+    ip : dict or None
+        :func:`rrps.dynamics.inertia_parameters`; None gives unit values.
 
     Returns
     -------
-    tuple of ndarray
-        (W_a, sigma, delta, q, qd, qdd[, A]) (:func:`run`).
+    ndarray, shape (9,)
+        m_p, I_u, I_w, m_1, m_2, e_1, e_2, I1_perp + I2_perp, g.
     """
-    return run(constants(geom, F, tilt, ip), x, xd, xdd, with_A)
+    if ip is None:
+        return np.ones(9)
+    return np.array([ip["m_p"], ip["I_u"], ip["I_w"], ip["m_1"], ip["m_2"], ip["e_1"],
+                     ip["e_2"], ip["I1_perp"] + ip["I2_perp"], ip["g"]], dtype=float)
 
 
 def run(packed: tuple, x, xd, xdd, with_A: bool | str = False):

@@ -52,7 +52,7 @@ class ThreeRRPS:
 
     def terms(self, x, xd, xdd, with_A: bool = False):
         """W_a, sigma, delta, q and its rates (and A) from the compiled kernel
-        (:func:`rrps._fast.inverse_fast`); complex samples give the holomorphic extension."""
+        (:func:`rrps._fast.run`); complex samples give the holomorphic extension."""
         from rrps._fast import run
 
         out = run(dyn.kernel_inputs(self.mech), x, xd, xdd, with_A)

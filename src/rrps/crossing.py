@@ -76,7 +76,7 @@ def evaluate(mech: Mechanism | MechanismModel, x, xd, xdd, with_A: bool = False)
     -------
     KernelTerms or KernelTermsA
         W_a (N, 3), sigma = adj(A)^T W_a (N, 3), delta = det A (N,), q, q-dot, q-ddot
-        (N, 3)[, A (N, 3, 3)] (:func:`rrps._fast.inverse_fast`); a tuple, by name or in
+        (N, 3)[, A (N, 3, 3)] (:func:`rrps._fast.run`); a tuple, by name or in
         that order.
     """
     return as_model(mech).terms(x, xd, xdd, with_A)

@@ -29,7 +29,7 @@ import numpy as np
 
 from rrps import kinematics as kin
 from rrps import mechanics as core
-from rrps.model import ChartKind, InputError, Mechanism
+from rrps.model import InputError, Mechanism
 from rrps.tables import csv_text
 from rrps.config import TOLERANCES, jit
 from rrps._doc import shared
@@ -282,8 +282,8 @@ def _ip(mech):
 
 @lru_cache(maxsize=64)
 def kernel_inputs(mech: Mechanism) -> tuple:
-    """The compiled kernel's constant inputs for ``mech``, packed once
-    (:func:`rrps._fast.constants`: geometry, chart frame, inertia parameters).
+    """The compiled kernel's constant inputs for ``mech``, packed once: those of
+    :func:`rrps.kinematics.kernel_geometry` with the mechanism's inertia parameters.
 
     @@mech
 
@@ -291,10 +291,9 @@ def kernel_inputs(mech: Mechanism) -> tuple:
     -------
     tuple
     """
-    from rrps._fast import constants
+    from rrps._fast import inertia_vector
 
-    return constants(mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT,
-                     inertia_parameters(mech))
+    return kin.kernel_geometry(mech)[:-1] + (inertia_vector(inertia_parameters(mech)),)
 
 
 @shared

@@ -35,9 +35,9 @@ from rrps._doc import shared
 __all__ = ["A_kernel", "as_batch", "AssemblyMode", "batched", "bucket", "chart_jacobian",
            "check_stroke", "closure", "det3", "det_A", "det_A_complex", "det_A_derivative",
            "forward_kinematics", "geom_arrays", "in_stroke", "inverse_kinematics", "jacobian_A",
-           "jacobian_B", "leg_plane_residual", "legs_lists", "pad_rows", "Pose", "pose",
-           "pose_lists", "q_acceleration", "q_kernel", "q_velocity", "twist_jacobian",
-           "unit_tangent", "x_from_pose"]
+           "jacobian_B", "kernel_geometry", "leg_plane_residual", "legs_lists", "pad_rows",
+           "Pose", "pose", "pose_lists", "q_acceleration", "q_kernel", "q_velocity",
+           "twist_jacobian", "unit_tangent", "x_from_pose"]
 
 
 # --------------------------------------------------------------------------- JAX kernels
@@ -299,7 +299,17 @@ _COMPILED = ("q", "detA", "A", "pose")
 
 
 @lru_cache(maxsize=64)
-def _packed(mech: Mechanism) -> tuple:
+def kernel_geometry(mech: Mechanism) -> tuple:
+    """The compiled kernel's constant inputs for ``mech``, packed once
+    (:func:`rrps._fast.constants`), with unit inertias: q, A, det A and the pose do not
+    depend on them (:func:`rrps.dynamics.kernel_inputs` puts in the mechanism's own).
+
+    @@mech
+
+    Returns
+    -------
+    tuple
+    """
     from rrps._fast import constants
 
     return constants(mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT,
@@ -312,7 +322,7 @@ def _compiled(mech: Mechanism, name: str, x: np.ndarray):
     from rrps._fast import run
 
     z = np.zeros_like(x)
-    _, _, delta, q, _, _, A, R, p = run(_packed(mech), x, z, z, "pose")
+    _, _, delta, q, _, _, A, R, p = run(kernel_geometry(mech), x, z, z, "pose")
     out = {"q": q, "detA": delta, "A": A, "pose": (R, p)}[name]
     return tuple(map(np.ascontiguousarray, out)) if name == "pose" else np.ascontiguousarray(out)
 
@@ -321,7 +331,7 @@ def _call(mech: Mechanism, name: str, *xs, dtype=float, backend: str = "jax"):
     if backend not in BACKENDS:
         raise InputError(f"backend = {backend!r} is out of range: one of {', '.join(BACKENDS)}")
     lead, flat = as_batch(*xs, dtype=dtype)
-    if backend == "compiled" and name in _COMPILED and len(flat) == 1:
+    if backend == "compiled" and name in _COMPILED:
         out = _compiled(mech, name, flat[0])
     else:
         out = batched(_jitted(name, mech.config.kernel), flat, geom_arrays(mech))
