@@ -118,6 +118,22 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     assert bad.drift_q > 1e-3, bad.drift_q
 
 
+@pytest.mark.simulator
+def test_mujoco_inverse_leaves_out_the_samples_it_cannot_split():
+    """At the aligned distal links MuJoCo's split of its constraint forces is singular: that
+    sample's MuJoCo torque is NaN and counted, and the MAE is over the others (it was NaN,
+    printed by rrps plan --verify with exit 0)."""
+    from rrps.verify import mujoco_inverse
+
+    x = np.array([[0.0, Y_S], [0.0, 0.07], [0.01, 0.1]])
+    xd, xdd = np.full_like(x, 0.01), np.full_like(x, 0.02)
+    chk = mujoco_inverse(FB, x, xd, xdd)
+    assert np.all(np.isnan(chk.tau_mujoco[0])) and chk.undetermined == 1
+    assert np.all(np.isfinite(chk.mae)) and np.all(chk.mae < 1e-9), chk.mae
+    regular = mujoco_inverse(FB, x[1:], xd[1:], xdd[1:])
+    assert regular.undetermined == 0 and np.allclose(regular.mae, chk.mae, rtol=0, atol=1e-15)
+
+
 def test_description_errors_name_the_field():
     d = FB.desc
     bad = Body("proximal1", 0.0, (1e-5, 1e-5, 1e-5), actuated=0)

@@ -1006,9 +1006,12 @@ def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, time
         mj, cl = d["mujoco"], d["mujoco"]["closed_loop"]
         unit = _force_unit(mech)
         lines.append("  MuJoCo inverse: per-leg MAE " + ", ".join(f"{v:.3g}" for v in mj["mae_N"])
-                     + f" {unit} ({mj['samples']} samples, the singular instants excluded); "
-                     f"closed loop ({cl['law']} law): {cl['reason']}, RMS leg error "
-                     f"{cl['rms_error_m']:.3g} m, peak |tau| {cl['peak_tau_N']:.4g} {unit}"
+                     + f" {unit} ({mj['samples']} samples, the singular instants excluded"
+                     + (f", {mj['undetermined']} beside them that MuJoCo's split leaves "
+                        "undetermined" if mj["undetermined"] else "") + "); "
+                     f"closed loop ({cl['law']} law): {cl['reason']}, RMS actuator error "
+                     f"{cl['rms_error_m']:.3g} {_q_unit(mech)}, peak |tau| "
+                     f"{cl['peak_tau_N']:.4g} {unit}"
                      + (f" ({cl['peak_over_plan']:.2f} x the plan's)"
                         if cl.get("peak_over_plan") else ""))
     lines.append("  files: " + ", ".join(d["files"]))

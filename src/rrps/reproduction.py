@@ -403,10 +403,11 @@ class MujocoCrossing:
     closed_summary: dict
 
     def summary(self, pl) -> dict:
-        """mae_N, max_N, samples, excluded_s and closed_loop, JSON-ready."""
+        """mae_N, max_N, samples, undetermined (samples MuJoCo's split leaves
+        undetermined, left out of the MAE), excluded_s and closed_loop, JSON-ready."""
         return {"mae_N": self.inverse.mae.tolist(), "max_N": self.inverse.max_err.tolist(),
-                "samples": int(len(self.idx)), "excluded_s": [c.t for c in pl.crossings],
-                "closed_loop": self.closed_summary}
+                "samples": int(len(self.idx)), "undetermined": self.inverse.undetermined,
+                "excluded_s": [c.t for c in pl.crossings], "closed_loop": self.closed_summary}
 
 
 @shared

@@ -41,8 +41,11 @@ __all__ = ["build_mjcf", "check_motion", "closed_loop", "ClosedLoopResult", "def
 @dataclass(frozen=True)
 class InverseCheck:
     """rrps against MuJoCo's inverse dynamics. tau_rrps, tau_mujoco (N, 3), N; closure
-    (N, 9) loop-closure forces, N; mae, max_err (3,) per leg, N; residual: the largest
-    |qpos constraint violation| of the state handed to MuJoCo, m."""
+    (N, 9) loop-closure forces, N; mae, max_err (3,) per leg, N, over the samples where
+    both are finite (NaN if there is none); residual: the largest |qpos constraint
+    violation| of the state handed to MuJoCo, m; undetermined: how many samples MuJoCo's
+    split leaves undetermined (on or next to a Type-2 singularity: tau_mujoco NaN there)
+    or rrps gives no finite tau for, left out of mae and max_err."""
 
     tau_rrps: np.ndarray
     tau_mujoco: np.ndarray
@@ -50,6 +53,7 @@ class InverseCheck:
     mae: np.ndarray
     max_err: np.ndarray
     residual: float
+    undetermined: int = 0
 
 
 @shared
@@ -65,8 +69,9 @@ def mujoco_inverse(mech: Mechanism | MechanismModel, x, xd, xdd, tau_rrps=None) 
     Returns
     -------
     InverseCheck
-        MuJoCo's tau (N or N m), and the per-actuator mean and largest differences; NaN
-        on samples where the split is not determined (a Type-2 singularity).
+        MuJoCo's tau (N or N m), NaN on samples where the split is not determined (a
+        Type-2 singularity); the per-actuator mean and largest differences over the
+        others, and how many were left out.
     """
     import mujoco
 
@@ -90,8 +95,11 @@ def mujoco_inverse(mech: Mechanism | MechanismModel, x, xd, xdd, tau_rrps=None) 
         sol = _split(G, data.qfrc_inverse, n)
         out[k], closure[k] = sol[:n], sol[n:]
     err = np.abs(out - tau_rrps)
-    return InverseCheck(np.asarray(tau_rrps), out, closure, err.mean(axis=0), err.max(axis=0),
-                        worst)
+    ok = np.all(np.isfinite(err), axis=1)
+    mae, top = ((err[ok].mean(axis=0), err[ok].max(axis=0)) if ok.any()
+                else (np.full(n, np.nan), np.full(n, np.nan)))
+    return InverseCheck(np.asarray(tau_rrps), out, closure, mae, top, worst,
+                        int(np.count_nonzero(~ok)))
 
 
 def _split_matrix(L: Loaded, data) -> tuple[np.ndarray, float]:
@@ -640,7 +648,7 @@ class MotionCheck:
             "configuration": d.get("configuration", {}).get("name", d["mechanism"]),
             "samples": int(len(t)),
             "inverse": {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(),
-                        "closure_residual_m": chk.residual},
+                        "undetermined": chk.undetermined, "closure_residual_m": chk.residual},
             "forward": {"integrator": fw.integrator, "timestep_s": fw.timestep,
                         "duration_s": float(t[-1] - t[0]), "drift_q_m": fw.drift_q,
                         "drift_p_m": fw.drift_p, "drift_R_rad": fw.drift_R,
