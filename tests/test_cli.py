@@ -405,3 +405,27 @@ def test_per_leg_alpha_on_the_command_line_and_in_toml(capsys, tmp_path):
     f.write_text("alpha = [0, 90]\n")
     code, _, err = call(capsys, "pose", "--params", str(f), "--x", "0,20,10")
     assert code == 2 and "alpha = " in err
+
+
+def test_the_reproductions_processes_plan_a_case_once(tmp_path, monkeypatch):
+    """rrps.reproduction.share_plans: a plan made by one process is loaded by the next that
+    asks for it (the crossing stage and the robustness study share ROBUSTNESS_KEY's plan);
+    without a shared folder each process plans again."""
+    from rrps import reproduction as rp
+
+    made = []
+    monkeypatch.setattr(rp, "_plan_case", lambda mech, key, family, **kw: made.append(key)
+                        or (f"plan of {key} {family}", 1.0))
+    monkeypatch.setattr(rp, "_PLANS", {})
+    rp.share_plans(str(tmp_path))
+    try:
+        first = rp.case_plan("mech", "III")
+        rp._PLANS.clear()  # as in another process
+        assert rp.case_plan("mech", "III") == first and made == ["III"]
+        assert rp.case_plan("mech", "III", family="polynomial") != first and len(made) == 2
+        rp.share_plans(None)
+        rp._PLANS.clear()
+        rp.case_plan("mech", "III")
+        assert len(made) == 3  # the check can fail: nothing shared, planned again
+    finally:
+        rp.share_plans(None)

@@ -50,3 +50,37 @@ def test_configure_is_explicit_and_repeatable(tmp_path):
         assert jax.config.jax_compilation_cache_dir == str(tmp_path / "cache")
     finally:
         jax.config.update("jax_compilation_cache_dir", old)
+
+
+SHARED = r"""
+import sys
+import numpy as np
+from rrps import config
+config.configure(cache_dir=sys.argv[1])
+import jax, jax.numpy as jnp
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+jax.config.update("jax_log_compiles", True)  # logs persistent cache hits
+
+def kernel(x):
+    for k in range(60):
+        x = jnp.sin(x) * jnp.cos(k * x) + x
+    return x
+
+print(float(np.sum(np.asarray(config.jit(kernel)(np.ones((64, 3)))))))
+"""
+
+
+def test_processes_sharing_the_cache_compile_a_kernel_once(tmp_path):
+    """rrps.config.SharedJit: two processes started together compile the same kernel
+    once; the other waits on the lock and loads it from the persistent cache."""
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "JAX_PLATFORMS": "cpu"}
+    cache = str(tmp_path / "cache")
+    procs = [subprocess.Popen([sys.executable, "-c", SHARED, cache], env=env, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+             for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [e for _, e in outs]
+    assert len({o for o, _ in outs}) == 1  # the same result
+    hits = [e.count("Persistent compilation cache hit for 'jit_kernel'") for _, e in outs]
+    assert sorted(hits) == [0, 1], hits  # one compiled it, the other loaded it
+    assert len(list((tmp_path / "cache" / "locks").iterdir())) == 1

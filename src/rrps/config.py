@@ -9,10 +9,11 @@ is compiled calls it with the defaults, unless the user has called it already.
 from __future__ import annotations
 
 import os
+import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-__all__ = ["TOLERANCES", "Tolerances", "configure", "default_cache_dir", "jit",
+__all__ = ["TOLERANCES", "SharedJit", "Tolerances", "configure", "default_cache_dir", "jit",
            "one_blas_thread"]
 
 
@@ -129,7 +130,8 @@ def configure(cache_dir: str | None | bool = True) -> None:
 
 
 def jit(fn):
-    """``jax.jit(fn)``, after :func:`configure` (with its defaults) if nobody called it.
+    """``jax.jit(fn)``, after :func:`configure` (with its defaults) if nobody called it,
+    compiled once across processes (:class:`SharedJit`).
 
     Parameters
     ----------
@@ -138,14 +140,90 @@ def jit(fn):
 
     Returns
     -------
-    callable
+    SharedJit
         The compiled function.
     """
-    import jax
-
     if not _DONE:
         configure()
-    return jax.jit(fn)
+    return SharedJit(fn)
+
+
+_HOLDING = threading.local()
+
+
+class SharedJit:
+    """``jax.jit(fn)`` whose first call at each argument signature (tree, shapes, dtypes)
+    holds a file lock in the persistent cache's folder, so that processes sharing the
+    cache compile a kernel once: the first compiles and writes it to the cache, the
+    others wait and then load it. Without the lock, the reproduction's three processes
+    each compiled the same kernels side by side on a cold start (48 XLA compilations,
+    about 117 s of CPU summed, against 24 and 46 s in one process).
+
+    Calls with tracers (inside another kernel's trace), calls while this thread holds
+    such a lock, and any call with no persistent cache or no POSIX locks go straight to
+    ``jax.jit(fn)``. Other attributes (``lower``, ...) are jax.jit's.
+
+    Parameters
+    ----------
+    fn : callable
+        A JAX-traceable function.
+    """
+
+    def __init__(self, fn):
+        import jax
+
+        self._jit = jax.jit(fn)
+        self._name = f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', '')}"
+        self._seen: set = set()
+
+    def __call__(self, *args):
+        import jax
+
+        leaves, tree = jax.tree_util.tree_flatten(args)
+        sig = (tree, tuple((getattr(v, "shape", ()), getattr(v, "dtype", type(v)))
+                           for v in leaves))
+        if sig in self._seen:
+            return self._jit(*args)
+        if getattr(_HOLDING, "on", False) or any(isinstance(v, jax.core.Tracer)
+                                                 for v in leaves):
+            return self._jit(*args)
+        with _compile_lock(self._name, sig):
+            out = self._jit(*args)
+        self._seen.add(sig)
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self._jit, name)
+
+
+@contextmanager
+def _compile_lock(name: str, sig):
+    """An exclusive lock on ``<cache>/locks/<hash of name and sig>`` while the block runs
+    (none without a persistent cache or POSIX locks)."""
+    import hashlib
+
+    import jax
+
+    where = jax.config.jax_compilation_cache_dir
+    try:
+        import fcntl
+    except ImportError:
+        fcntl = None
+    if not where or fcntl is None:
+        yield
+        return
+    key = hashlib.sha1(f"{name}|{sig}".encode()).hexdigest()[:20]
+    os.makedirs(os.path.join(where, "locks"), exist_ok=True)
+    _HOLDING.on = True
+    try:
+        with open(os.path.join(where, "locks", key), "a") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+    finally:
+        _HOLDING.on = False
 
 
 @contextmanager

@@ -309,10 +309,12 @@ def _robustness_row(mech, law: str, d: dict, pl) -> dict:
                      + rp.ROBUSTNESS_INTEGRATOR)
 
 
-def _robustness_job(out: str, params: Params, quick: bool, laws):
-    """The robustness study of ``laws`` in a worker process (see :func:`_start_crossings`)."""
+def _robustness_job(out: str, params: Params, quick: bool, laws, plans: str):
+    """The robustness study of ``laws`` in a worker process (see :func:`_start_crossings`),
+    its plan shared through the folder ``plans`` (:func:`rrps.reproduction.share_plans`)."""
     from rrps.io import transaction
 
+    rp.share_plans(plans)
     rp.compile_kernels_once(params)
     with transaction(commit=False) as tx:  # the parent renames the files when it succeeds
         rows, figs, summ = _robustness(Path(out), params, quick, laws)
@@ -320,10 +322,12 @@ def _robustness_job(out: str, params: Params, quick: bool, laws):
     return rows, figs, summ, files
 
 
-def _crossings_job(out: str, params: Params, quick: bool, keys):
-    """Part of the crossing stage in a worker process (see :func:`_start_crossings`)."""
+def _crossings_job(out: str, params: Params, quick: bool, keys, plans: str):
+    """Part of the crossing stage in a worker process (see :func:`_start_crossings`), its
+    plans shared through the folder ``plans`` (:func:`rrps.reproduction.share_plans`)."""
     from rrps.io import transaction
 
+    rp.share_plans(plans)
     t0 = time.perf_counter()
     waited = rp.compile_kernels_once(params)
     with transaction(commit=False) as tx:  # the parent renames the files when it succeeds
@@ -334,10 +338,11 @@ def _crossings_job(out: str, params: Params, quick: bool, keys):
     return rows, figs, summ, files
 
 
-def _start_crossings(out: Path, params: Params, quick: bool):
+def _start_crossings(out: Path, params: Params, quick: bool, plans: str):
     """Start the crossing stage in two more processes (spawned: JAX and numba are not
-    fork-safe), one per CROSSING_GROUPS entry, to run beside the maps; (None, None) when
-    $RRPS_WORKERS is 1 or the machine has one core. Returns (pool, futures)."""
+    fork-safe), one per CROSSING_GROUPS entry, to run beside the maps, sharing their
+    plans through the folder ``plans``; (None, None) when $RRPS_WORKERS is 1 or the
+    machine has one core. Returns (pool, futures)."""
     import os
 
     if os.environ.get("RRPS_WORKERS", "") == "1" or (os.cpu_count() or 1) < 2:
@@ -348,9 +353,9 @@ def _start_crossings(out: Path, params: Params, quick: bool):
     pool = ProcessPoolExecutor(max_workers=len(CROSSING_GROUPS),
                                mp_context=mp.get_context("spawn"))
     with _env(**{k: "1" for k in BLAS_THREAD_VARS}):  # read as the workers load BLAS
-        return pool, ([pool.submit(_crossings_job, str(out), params, quick, keys)
+        return pool, ([pool.submit(_crossings_job, str(out), params, quick, keys, plans)
                        for keys in CROSSING_GROUPS]
-                      + [pool.submit(_robustness_job, str(out), params, quick, laws)
+                      + [pool.submit(_robustness_job, str(out), params, quick, laws, plans)
                          for laws in ROBUSTNESS_GROUPS])
 
 
@@ -442,17 +447,29 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> R
     process while the crossing stage (:func:`_crossings`, :func:`_robustness`) runs in
     two more.
     """
-    from rich.progress import Progress
+    import tempfile
 
     params = params or Params()
     out = Path(out)
     make_dirs(out, "out")
+    with tempfile.TemporaryDirectory(prefix="rrps-plans-") as plans:
+        rp.share_plans(plans)
+        try:
+            return _reproduce(out, params, quick, plans)
+        finally:
+            rp.share_plans(None)
+
+
+def _reproduce(out: Path, params: Params, quick: bool, plans: str) -> Reproduced:
+    """:func:`reproduce` in ``out``, its processes sharing their plans through ``plans``."""
+    from rich.progress import Progress
+
     t0 = time.perf_counter()
     cases = paper.paper_paths()
     rows: list[dict] = []
     summary: dict = {"params": params.__dict__, "cases": {}}
     figures: list[tuple[str, str]] = []
-    pool, futs = _start_crossings(out, params, quick)
+    pool, futs = _start_crossings(out, params, quick, plans)
     # BLAS on one thread here too while the two workers run, each on one: with three
     # processes on two cores, BLAS threads that wait by spinning cost CPU time (measured
     # on the full run: 184 s of CPU fell to 159 s)

@@ -1,7 +1,9 @@
 """The paper's Section 5, computed: each case as a typed result (the report formats them).
 
 :mod:`rrps.report` writes the figures, rows and HTML of ``rrps reproduce`` from these
-results and computes nothing of its own; this module writes nothing. The cases:
+results and computes nothing of its own; this module writes none of the report's files
+(only, when asked by :func:`share_plans`, its plans into a folder of the run's, where
+its other processes load them). The cases:
 
 * :func:`dynamics_before` (Sections 5.1-5.3, Figs. 7-10a, 12b, 13b, 14b, 17a): the paper's
   paths at a quintic rest-to-rest timing with no crossing condition;
@@ -16,8 +18,12 @@ results and computes nothing of its own; this module writes nothing. The cases:
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import pickle
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,7 +40,8 @@ __all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "CAS
            "ROBUSTNESS_KEY", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED", "case_knots", "case_plan",
            "closed_loop_check", "compile_kernels_once", "config_III_plans", "crossing_case", "crossing_frames", "dynamics_before",
            "family_summary", "gravity_terms", "mujoco_crossing", "mujoco_inverse_plan",
-           "native_I_residuals", "paper_case", "path_points", "PaperPolynomial", "printed_jacobians", "paper_polynomial", "robustness", "timed_plan"]
+           "native_I_residuals", "paper_case", "path_points", "PaperPolynomial", "printed_jacobians", "paper_polynomial", "robustness", "share_plans",
+           "timed_plan"]
 
 
 def compile_kernels_once(params: Params | None = None) -> float:
@@ -319,12 +326,74 @@ def case_plan(mech, key: str, family: str = "spline", **kw):
     wall : float
         The planning time, s.
     """
+    memo = (mech, key, family, tuple(sorted(kw.items())))
+    if memo not in _PLANS:
+        with _plan_file(memo) as path:
+            if path is not None and os.path.exists(path):
+                with open(path, "rb") as fh:  # written by one of this run's processes
+                    _PLANS[memo] = pickle.load(fh)
+            else:
+                _PLANS[memo] = _plan_case(mech, key, family, **kw)
+                if path is not None:
+                    with open(path + ".part", "wb") as fh:
+                        pickle.dump(_PLANS[memo], fh)
+                    os.replace(path + ".part", path)
+    return _PLANS[memo]
+
+
+def _plan_case(mech, key: str, family: str, **kw):
+    """:func:`case_plan`'s planning."""
     from rrps.planning import PlannerSettings
 
     _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
     knots = case_knots(mech, paper_case(key), paper.PAPER_PLANS[pkey], how)
     return timed_plan(mech, knots, family=family,
                       settings=PlannerSettings(**CASE_SETTINGS.get(key, {})), **kw)
+
+
+#: the plans of :func:`case_plan` made in this process, and the folder where the
+#: reproduction's processes share theirs (:func:`share_plans`)
+_PLANS: dict = {}
+_PLAN_DIR: list = [None]
+
+
+def share_plans(folder: str | None) -> None:
+    """Let :func:`case_plan` share its plans through ``folder`` with other processes:
+    the first to plan a case plans it (holding a lock), the others load its plan. The
+    crossing stage and the robustness study both need ROBUSTNESS_KEY's plan, in
+    different processes; before, each planned it (about 4 s of CPU each time).
+
+    Parameters
+    ----------
+    folder : str or None
+        A folder of this run's (None: plans stay in their process).
+
+    Returns
+    -------
+    None
+    """
+    _PLAN_DIR[0] = folder
+
+
+@contextmanager
+def _plan_file(memo):
+    """The shared file of the plan ``memo`` (None when not sharing), locked while the
+    block runs."""
+    folder = _PLAN_DIR[0]
+    try:
+        import fcntl
+    except ImportError:
+        fcntl = None
+    if folder is None or fcntl is None:
+        yield None
+        return
+    path = os.path.join(folder, hashlib.sha1(repr(memo).encode()).hexdigest()[:20])
+    with open(path + ".lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield path
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 @shared
