@@ -322,14 +322,15 @@ def _robustness_job(out: str, params: Params, quick: bool, laws, plans: str):
     return rows, figs, summ, files
 
 
-def _crossings_job(out: str, params: Params, quick: bool, keys, plans: str):
+def _crossings_job(out: str, params: Params, quick: bool, keys, plans: str, dtypes):
     """Part of the crossing stage in a worker process (see :func:`_start_crossings`), its
-    plans shared through the folder ``plans`` (:func:`rrps.reproduction.share_plans`)."""
+    plans shared through the folder ``plans`` (:func:`rrps.reproduction.share_plans`),
+    the kernel compiled or loaded for ``dtypes`` in that order."""
     from rrps.io import transaction
 
     rp.share_plans(plans)
     t0 = time.perf_counter()
-    waited = rp.compile_kernels_once(params)
+    waited = rp.compile_kernels_once(params, dtypes)
     with transaction(commit=False) as tx:  # the parent renames the files when it succeeds
         rows, figs, summ = _crossings(Path(out), params, quick, lambda: None, keys)
         files = (list(tx.pending), list(tx.created))
@@ -353,8 +354,10 @@ def _start_crossings(out: Path, params: Params, quick: bool, plans: str):
     pool = ProcessPoolExecutor(max_workers=len(CROSSING_GROUPS),
                                mp_context=mp.get_context("spawn"))
     with _env(**{k: "1" for k in BLAS_THREAD_VARS}):  # read as the workers load BLAS
-        return pool, ([pool.submit(_crossings_job, str(out), params, quick, keys, plans)
-                       for keys in CROSSING_GROUPS]
+        # each worker first compiles (or loads) the kernel's dtype the other does not
+        return pool, ([pool.submit(_crossings_job, str(out), params, quick, keys, plans,
+                                   (complex, float) if i % 2 else (float, complex))
+                       for i, keys in enumerate(CROSSING_GROUPS)]
                       + [pool.submit(_robustness_job, str(out), params, quick, laws, plans)
                          for laws in ROBUSTNESS_GROUPS])
 
@@ -470,6 +473,8 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str) -> Reproduced
     summary: dict = {"params": params.__dict__, "cases": {}}
     figures: list[tuple[str, str]] = []
     pool, futs = _start_crossings(out, params, quick, plans)
+    if futs is not None:  # the maps need the real kernel; the workers, both
+        rp.compile_kernels_once(params, (float,))
     # BLAS on one thread here too while the two workers run, each on one: with three
     # processes on two cores, BLAS threads that wait by spinning cost CPU time (measured
     # on the full run: 184 s of CPU fell to 159 s)

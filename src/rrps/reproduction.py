@@ -44,23 +44,26 @@ __all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "CAS
            "timed_plan"]
 
 
-def compile_kernels_once(params: Params | None = None) -> float:
-    """Compile the inverse-dynamics kernel (:mod:`rrps._fast`, real and complex) in one
-    process at a time: the first to take the lock compiles it into numba's cache (about
-    15 s), the others wait and then load it (well under a second). Without the lock the
-    reproduction's processes compile it side by side on a cold start.
+def compile_kernels_once(params: Params | None = None, dtypes=(float, complex)) -> float:
+    """Compile the inverse-dynamics kernel (:mod:`rrps._fast`) for each of ``dtypes`` in
+    one process at a time: the first to take that dtype's lock compiles it into numba's
+    cache (measured: 8.9 s real, 14.5 s complex), the others wait and then load it (well
+    under a second). The reproduction's processes ask for the dtypes in different
+    orders, so that a cold start compiles the two side by side, each once; without the
+    locks every process compiled both.
 
     Parameters
     ----------
     params : Params, optional
         Default: Table 1.
+    dtypes : sequence of {float, complex}
+        In this order.
 
     Returns
     -------
     float
         Seconds spent, waiting included.
     """
-    import os
     import tempfile
 
     from rrps import crossing as cr
@@ -68,20 +71,20 @@ def compile_kernels_once(params: Params | None = None) -> float:
     t0 = time.perf_counter()
     mech = Mechanism(params or Params(), Configuration.named("III"))
     x = np.array([[0.0, 0.9, 0.33]])
-    lock = os.path.join(tempfile.gettempdir(), "rrps-kernel-compile.lock")
     try:
         import fcntl
     except ImportError:  # no POSIX locks: compile without waiting
         fcntl = None
-    with open(lock, "a") as fh:
-        if fcntl is not None:
-            fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            for dt in (float, complex):
-                cr.evaluate(mech, x.astype(dt), x.astype(dt), x.astype(dt))
-        finally:
+    for dt in dtypes:
+        lock = os.path.join(tempfile.gettempdir(), f"rrps-kernel-compile-{dt.__name__}.lock")
+        with open(lock, "a") as fh:
             if fcntl is not None:
-                fcntl.flock(fh, fcntl.LOCK_UN)
+                fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                cr.evaluate(mech, x.astype(dt), x.astype(dt), x.astype(dt))
+            finally:
+                if fcntl is not None:
+                    fcntl.flock(fh, fcntl.LOCK_UN)
     return time.perf_counter() - t0
 
 
