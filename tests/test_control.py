@@ -151,20 +151,23 @@ def test_every_reproduction_crossing_in_closed_loop(key):
 
 
 @pytest.mark.slow
-def test_the_at_ts_check_can_fail():
-    """The same check on II_45_45 at the planner's default tie-break (legs at 253 m/s^2)
-    misses: the closed loop succeeds (the legs within 1 mm throughout) but is 0.24 mm off
-    at t_s, more than the 0.1 mm a tracked crossing needs, and the check says so. (With
-    two BLAS threads the planner's plan here lost 1.2 mm of tracking outright.)"""
-    from rrps.reproduction import AT_TS_TOL_Q
-    from rrps.reproduction import CROSSING_CASES, case_knots, closed_loop_check, timed_plan
+def test_the_at_ts_check_can_fail(monkeypatch):
+    """The tracked-at-t_s check compares the errors at t_s with AT_TS_TOL_Q: on the same
+    II_45_45 run (which succeeds, the legs within 1 mm throughout), a tolerance below the
+    leg error measured at t_s makes it say not tracked. (Which plan the planner's default
+    tie-break gives here depends on the machine's rounding: once the default plan was
+    0.24 mm off at t_s, on an AVX-512 machine it is tracked; so the test no longer relies
+    on it.)"""
+    from rrps import reproduction as rp
 
     case = next(c for c in paper_paths() if c["key"] == "II_45_45")
-    mech = Mechanism(Params(), case["config"])
-    how = next(c[2] for c in CROSSING_CASES if c[0] == "II_45_45")
-    p, _ = timed_plan(mech, case_knots(mech, case, PAPER_PLANS["II_45_45"], how))
-    r, d = closed_loop_check(p)
-    assert r.success and not d["tracked"] and d["leg_error_at_ts_m"][0] > AT_TS_TOL_Q
+    p, _ = rp.case_plan(Mechanism(Params(), case["config"]), "II_45_45")
+    r, d = rp.closed_loop_check(p)
+    err = d["leg_error_at_ts_m"][0]
+    assert r.success and d["tracked"] and 0 < err <= rp.AT_TS_TOL_Q
+    monkeypatch.setattr(rp, "AT_TS_TOL_Q", err / 2)
+    r2, d2 = rp.closed_loop_check(p)
+    assert r2.success and not d2["tracked"] and d2["leg_error_at_ts_m"][0] == err
 
 
 def test_the_crossing_law_is_computed_force_away_from_singularities():

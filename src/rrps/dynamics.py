@@ -335,7 +335,7 @@ def chart_free_tau(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     """
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
     W = kin.batched(_jitted("twist", mech.config.kernel), [x, xd, xdd], kin.geom_arrays(mech),
-                    _ip(mech), chunk=kin.SMALL_CHUNK)
+                    _ip(mech))
     J = kin.twist_jacobian(mech, x)
     out = np.full((len(x), 3), np.nan)
     for n in range(len(x)):

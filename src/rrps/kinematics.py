@@ -253,20 +253,14 @@ def as_batch(*arrays, dtype=float):
 CHUNK = 16384
 
 
-#: rows of the kernels that are called with few samples and cost XLA most to compile (the
-#: chart-free W, d(det A)/ds): one batch size each, so one compilation each (a cold
-#: start compiled the chart-free W at three sizes, 4 to 8 s each)
-SMALL_CHUNK = 16
-
-
-def bucket(n: int, chunk: int = CHUNK) -> int:
+def bucket(n: int) -> int:
     """Batch size a kernel is compiled for: the next power of four (at least 16, at most
-    ``chunk``). Each distinct shape costs XLA a compilation; a few sizes keep that bounded
-    and let the persistent cache serve every later run."""
+    CHUNK). Each distinct shape costs XLA a compilation; a few sizes keep that bounded and
+    let the persistent cache serve every later run."""
     b = 16
-    while b < n and b < chunk:
+    while b < n and b < CHUNK:
         b *= 4
-    return min(b, max(chunk, 16))
+    return b
 
 
 def pad_rows(a: np.ndarray, n: int) -> np.ndarray:
@@ -276,19 +270,19 @@ def pad_rows(a: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([a, np.repeat(a[-1:], n - len(a), axis=0)], axis=0)
 
 
-def batched(fn, arrays, *args, chunk: int = CHUNK):
+def batched(fn, arrays, *args):
     """fn(*args, *arrays) on row-batches of the (m, ...) ``arrays``: padded to a bucket
-    size, in chunks of ``chunk`` rows; outputs (a tree of arrays with leading m)
-    concatenated and cut back to m rows."""
+    size, in chunks of CHUNK rows; outputs (a tree of arrays with leading m) concatenated
+    and cut back to m rows."""
     m = len(arrays[0])
     if m == 0:  # the outputs' shapes, with no rows
         res = fn(*args, *[np.zeros((1,) + np.shape(a)[1:], np.asarray(a).dtype) for a in arrays])
         return jax.tree_util.tree_map(lambda o: np.asarray(o)[:0], res)
     outs = []
-    for lo in range(0, m, chunk):
-        part = [a[lo:lo + chunk] for a in arrays]
+    for lo in range(0, m, CHUNK):
+        part = [a[lo:lo + CHUNK] for a in arrays]
         n = len(part[0])
-        nb = bucket(n, chunk)
+        nb = bucket(n)
         res = fn(*args, *[pad_rows(a, nb) for a in part])
         outs.append(jax.tree_util.tree_map(lambda o, n=n: np.asarray(o)[:n], res))
     if len(outs) == 1:
@@ -340,8 +334,7 @@ def _call(mech: Mechanism, name: str, *xs, dtype=float, backend: str = "jax"):
     if backend == "compiled" and name in _COMPILED:
         out = _compiled(mech, name, flat[0])
     else:
-        out = batched(_jitted(name, mech.config.kernel), flat, geom_arrays(mech),
-                      chunk=SMALL_CHUNK if name == "ddetA" else CHUNK)
+        out = batched(_jitted(name, mech.config.kernel), flat, geom_arrays(mech))
     if isinstance(out, tuple):
         return tuple(o.reshape(lead + o.shape[1:]) for o in out)
     return out.reshape(lead + out.shape[1:])

@@ -247,11 +247,16 @@ CROSSING_CASES = (("I_54.7_paper", "I_54.7_paper", "paper-rate"),
                   ("III", "III", "free"))
 #: the duration every crossing of the report is planned over (the paper's Configs I, III)
 CROSSING_DURATION = 2.0
-#: planner settings per case where the defaults give a plan a user would not run: at
-#: II_45_45 the default 2 % tie-break (smooth_slack) keeps the legs at up to 448 m/s^2
-#: (peak 236.7 N); 10 % finds 221 m/s^2 at a lower peak, 217.4 N (the static floor is
-#: 217.3 N), which the crossing law tracks at 1 ms (the first does not: 1.2 mm)
-CASE_SETTINGS = {"II_45_45": {"smooth_slack": 0.1}}
+#: planner settings per case where the defaults give a plan a user would not run. At
+#: II_45_45 the multi-start's best point peaks at 217.4 N on the NLP's samples but at
+#: 236.6 N between them, with the legs at up to 448 m/s^2; the crossing law misses it by
+#: 1.2 mm at 1 ms. The tie-break (smooth_slack) moves off it, but whether its SLSQP run
+#: ends feasible at a given slack depends on the machine's rounding: on one machine
+#: 10 % found 217.4 N at 221 m/s^2 and 2 % did not; on an AVX-512 machine 10 % and 5 %
+#: did not and 2 % found 225.9 N, both tracked. So 10 % is tried, then 2 %. At II_30_30
+#: the default 5 short runs gave 82.6 N on one machine and 101.8 N (legs at 116 m/s^2) on
+#: the AVX-512 one (numpy 2.4.6, SciPy 1.17.1); 8 give 82.6 N there.
+CASE_SETTINGS = {"II_45_45": {"smooth_slack": (0.1, 0.02)}, "II_30_30": {"starts": 8}}
 #: the closed-loop check of every planned crossing: the best law, and what counts as
 #: tracking the crossing at t_s (issue 10: 0.1 mm on the legs, 0.1 deg on the platform)
 CLOSED_LOOP_LAW = "crossing"

@@ -66,7 +66,8 @@ class PlannerSettings:
       Configuration III's theta-z crossing in tests/test_cli_plan.py the two best
       starts both ended just infeasible once BLAS ran on one thread);
     * smooth_slack: the final tie-break keeps the peak within this fraction of the best
-      found while minimising the integral of |x-ddot|^2 (0: off);
+      found while minimising the integral of |x-ddot|^2 (0: off); a tuple of fractions
+      is tried in order until one finds a point (its SLSQP run can end infeasible);
     * breaks: extra spline breakpoints per interval between knots (free shape); windows:
       the crossing windows tried (the extra breakpoints next to a physical singular knot
       lie within this fraction of the interval from it; one layout each);
@@ -89,7 +90,7 @@ class PlannerSettings:
     finals: int = 2
     maxiter: int = 100
     ftol: float = 1e-7
-    smooth_slack: float = 0.02
+    smooth_slack: float | tuple[float, ...] = 0.02
     breaks: int = 2
     windows: tuple = (0.5, 0.2, 0.08)
     limit_margin: float = 0.01

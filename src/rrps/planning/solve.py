@@ -241,14 +241,27 @@ def solve(probs, solver: str = "slsqp", optimise: bool = True):
         return prob, SolveResult(u, np.inf, False, viol, name, solver=solver,
                                  starts=len(picks), iterations=its, message="; ".join(msgs))
     _, pr, u, val, viol, name = best
-    if pr.objective == "peak" and viol <= FEASIBLE and st.smooth_slack > 0:
-        u, nit = _smoothest(pr, u, solver, st.smooth_slack)
+    if pr.objective == "peak" and viol <= FEASIBLE:
+        u, nit = _tie_break(pr, u, solver, st.smooth_slack)
         its += nit
         val = pr.peak(u) / pr.F0
     w = np.concatenate([u, [pr.peak(u) / pr.F0] if pr.objective == "peak" else [], [0.0]])
     opt, active = optimality(pr, w)
     return pr, SolveResult(u, val, viol <= FEASIBLE, viol, name, active, solver, len(picks),
                            its, opt, msgs[-1] if msgs else "")
+
+
+def _tie_break(pr: Problem, u, solver: str, slacks):
+    """:func:`_smoothest` at each of ``slacks`` (a float: that one; 0: none) in turn, until
+    one finds a point. Returns (u, iterations)."""
+    its = 0
+    for slack in np.atleast_1d(slacks):
+        if slack > 0:
+            u2, nit = _smoothest(pr, u, solver, float(slack))
+            its += nit
+            if u2 is not u:
+                return u2, its
+    return u, its
 
 
 def _smoothest(pr: Problem, u, solver: str, slack: float):
