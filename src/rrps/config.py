@@ -155,9 +155,9 @@ class SharedJit:
     """``jax.jit(fn)`` whose first call at each argument signature (tree, shapes, dtypes)
     holds a file lock in the persistent cache's folder, so that processes sharing the
     cache compile a kernel once: the first compiles and writes it to the cache, the
-    others wait and then load it. Without the lock, the reproduction's three processes
-    each compiled the same kernels side by side on a cold start (48 XLA compilations,
-    about 117 s of CPU summed, against 24 and 46 s in one process).
+    others wait and then load it. Without the lock, kernels that two of the
+    reproduction's three processes reached at once were compiled twice (measured from
+    empty caches: 30 compilations, against 24 in one process; 25 to 26 with the lock).
 
     Calls with tracers (inside another kernel's trace), calls while this thread holds
     such a lock, and any call with no persistent cache or no POSIX locks go straight to
