@@ -348,6 +348,58 @@ def test_the_time_bound_is_not_lost_in_a_gc_callback():
         gc.callbacks.remove(slow_callback)
 
 
+def test_the_time_bound_survives_a_swallowed_alarm():
+    """Found in CI: the alarm's exception was lost in the standard library's WeakSet
+    callback, and the bound raised only once, so the work ran on. Now the alarm re-fires
+    until its exception reaches the bound: here the work itself swallows the first one."""
+    import time
+
+    from rrps import cli
+
+    def busy(s):
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < s:
+            pass
+
+    with pytest.raises(InputError, match="did not finish within 0.1 s"):
+        with cli._time_bound(0.1, "test"):
+            try:
+                busy(0.3)
+            except Exception:   # code that catches everything loses the first alarm
+                pass
+            busy(3)
+
+
+def test_code_that_swallows_exceptions_is_found_at_any_depth():
+    """cli._swallows walks the stack: a helper called from a gc callback is inside it; a
+    finaliser and the stdlib's weakref callbacks count; plain code does not."""
+    import gc
+    import sys
+
+    from rrps import cli
+
+    seen = []
+
+    def helper():
+        seen.append(cli._swallows(sys._getframe()))
+
+    def callback(phase, info):
+        if phase == "start" and not seen:
+            helper()
+
+    class Finalised:
+        def __del__(self):
+            seen.append(cli._swallows(sys._getframe()))
+
+    gc.callbacks.append(callback)
+    try:
+        gc.collect()
+    finally:
+        gc.callbacks.remove(callback)
+    Finalised()  # dropped at once: __del__ runs
+    assert seen == [True, True] and not cli._swallows(sys._getframe())
+
+
 def test_no_arguments_prints_the_help():
     code, out, err = call([])
     assert code == 0 and err == "" and "Commands:" in out and out.count("\n") > 5

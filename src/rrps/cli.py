@@ -8,6 +8,7 @@ stderr, ``rrps: error: ...``, with exit code 2 and no output file left behind.
 from __future__ import annotations
 
 import math
+import os
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -549,22 +550,31 @@ class _OutOfTime(Exception):
 
 
 def _swallows(frame) -> bool:
-    """True in a frame whose exceptions Python ignores (a garbage-collector callback such
-    as JAX's, or a finaliser): raising there would be lost and the work would run on, so
-    the alarm waits for its next tick."""
+    """True inside code whose exceptions Python ignores: a garbage-collector callback (such
+    as JAX's), a finaliser (``__del__``) or the standard library's weak-reference
+    callbacks (``weakref``, ``_weakrefset``), at any depth of the stack. Raising there
+    would be lost, with an "Exception ignored" message, so the alarm waits for its next
+    tick."""
     import gc
 
-    code = frame.f_code if frame is not None else None
-    return code is not None and (code.co_name == "__del__" or any(
-        getattr(cb, "__code__", None) is code for cb in gc.callbacks))
+    callbacks = {getattr(cb, "__code__", None) for cb in gc.callbacks}
+    while frame is not None:
+        code = frame.f_code
+        if (code.co_name == "__del__" or code in callbacks
+                or os.path.basename(code.co_filename) in ("weakref.py", "_weakrefset.py")):
+            return True
+        frame = frame.f_back
+    return False
 
 
 @contextmanager
 def _time_bound(seconds: float, what: str):
-    """Refuse (exit 2) work that runs longer than ``seconds`` (SIGALRM, repeated every
-    50 ms until it lands outside a callback that would swallow it; the main thread on
-    POSIX only, elsewhere unbounded). SymPy's closed forms are quick at angles whose sines
-    are surds and can take minutes at others (e.g. alpha = 60, beta = 40 deg)."""
+    """Refuse (exit 2) work that runs longer than ``seconds`` (SIGALRM; the main thread on
+    POSIX only, elsewhere unbounded). The alarm re-fires every 50 ms until its exception
+    reaches this block: a tick inside code that would swallow it (:func:`_swallows`) waits,
+    and one that is swallowed anyway (an ``except Exception`` in the work) is followed by
+    the next. SymPy's closed forms are quick at angles whose sines are surds and can take
+    minutes at others (e.g. alpha = 60, beta = 40 deg)."""
     import signal
     import threading
 
@@ -572,11 +582,10 @@ def _time_bound(seconds: float, what: str):
         yield
         return
 
-    fired = []
+    caught = []
 
     def _alarm(signum, frame):
-        if not fired and not _swallows(frame):
-            fired.append(True)   # once: later ticks must not hit the refusal itself
+        if not caught and not _swallows(frame):
             raise _OutOfTime
 
     old = signal.signal(signal.SIGALRM, _alarm)
@@ -584,11 +593,14 @@ def _time_bound(seconds: float, what: str):
     try:
         yield
     except _OutOfTime:
+        caught.append(True)   # first: later ticks must not hit the refusal itself
+        signal.setitimer(signal.ITIMER_REAL, 0)
         raise InputError(f"symbolic = {what} is out of range: the closed form did not finish "
                          f"within {seconds:g} s; angles such as 30, 45 or 60 deg (or "
                          "Configuration I at beta = 54.7356 deg) finish in seconds; for "
                          "other values use the numeric A of 'rrps pose'", "symbolic") from None
     finally:
+        caught.append(True)
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
 
@@ -1189,7 +1201,6 @@ def _with_progress(total: int, work, what: str = "closed-loop runs"):
 @click.option("--resume", is_flag=True, help="Continue the sweep already in DIR.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
-    import os
     import time
 
     from rrps import design
