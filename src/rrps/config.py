@@ -13,8 +13,8 @@ import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-__all__ = ["TOLERANCES", "SharedJit", "Tolerances", "configure", "default_cache_dir", "jit",
-           "one_blas_thread"]
+__all__ = ["TOLERANCES", "SharedJit", "Tolerances", "configure", "default_cache_dir",
+           "file_lock", "jit", "one_blas_thread"]
 
 
 @dataclass(frozen=True)
@@ -159,9 +159,9 @@ class SharedJit:
     reproduction's three processes reached at once were compiled twice (measured from
     empty caches: 30 compilations, against 24 in one process; 25 to 26 with the lock).
 
-    Calls with tracers (inside another kernel's trace), calls while this thread holds
-    such a lock, and any call with no persistent cache or no POSIX locks go straight to
-    ``jax.jit(fn)``. Other attributes (``lower``, ...) are jax.jit's.
+    Calls with tracers (inside another kernel's trace) and calls while this thread holds
+    such a lock go straight to ``jax.jit(fn)``; with no persistent cache or no POSIX
+    locks nothing is locked. Other attributes (``lower``, ...) are jax.jit's.
 
     Parameters
     ----------
@@ -198,32 +198,52 @@ class SharedJit:
 
 @contextmanager
 def _compile_lock(name: str, sig):
-    """An exclusive lock on ``<cache>/locks/<hash of name and sig>`` while the block runs
-    (none without a persistent cache or POSIX locks)."""
+    """:func:`file_lock` on ``<cache>/locks/<hash of name and sig>`` while the block runs
+    (none without a persistent cache)."""
     import hashlib
 
     import jax
 
     where = jax.config.jax_compilation_cache_dir
-    try:
-        import fcntl
-    except ImportError:
-        fcntl = None
-    if not where or fcntl is None:
+    if not where:
         yield
         return
     key = hashlib.sha1(f"{name}|{sig}".encode()).hexdigest()[:20]
     os.makedirs(os.path.join(where, "locks"), exist_ok=True)
     _HOLDING.on = True
     try:
-        with open(os.path.join(where, "locks", key), "a") as fh:
-            fcntl.flock(fh, fcntl.LOCK_EX)
-            try:
-                yield
-            finally:
-                fcntl.flock(fh, fcntl.LOCK_UN)
+        with file_lock(os.path.join(where, "locks", key)):
+            yield
     finally:
         _HOLDING.on = False
+
+
+@contextmanager
+def file_lock(path: str):
+    """An exclusive POSIX lock on the file ``path`` (created if missing) while the block
+    runs, so that one process at a time does the work inside; no lock where the platform
+    has none (the work is then done without waiting).
+
+    Parameters
+    ----------
+    path : str
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        Use as ``with file_lock(path): ...``.
+    """
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 @contextmanager

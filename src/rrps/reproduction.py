@@ -31,7 +31,7 @@ import numpy as np
 from rrps import paper
 from rrps.model import Configuration, Mechanism, Params
 from rrps.singularity import LinePath, find_singularities
-from rrps.config import TOLERANCES
+from rrps.config import TOLERANCES, file_lock
 from rrps._doc import shared
 
 __all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "CASE_SETTINGS", "CLOSED_LOOP_LAW", "CROSSING_CASES",
@@ -71,20 +71,10 @@ def compile_kernels_once(params: Params | None = None, dtypes=(float, complex)) 
     t0 = time.perf_counter()
     mech = Mechanism(params or Params(), Configuration.named("III"))
     x = np.array([[0.0, 0.9, 0.33]])
-    try:
-        import fcntl
-    except ImportError:  # no POSIX locks: compile without waiting
-        fcntl = None
     for dt in dtypes:
-        lock = os.path.join(tempfile.gettempdir(), f"rrps-kernel-compile-{dt.__name__}.lock")
-        with open(lock, "a") as fh:
-            if fcntl is not None:
-                fcntl.flock(fh, fcntl.LOCK_EX)
-            try:
-                cr.evaluate(mech, x.astype(dt), x.astype(dt), x.astype(dt))
-            finally:
-                if fcntl is not None:
-                    fcntl.flock(fh, fcntl.LOCK_UN)
+        with file_lock(os.path.join(tempfile.gettempdir(),
+                                    f"rrps-kernel-compile-{dt.__name__}.lock")):
+            cr.evaluate(mech, x.astype(dt), x.astype(dt), x.astype(dt))
     return time.perf_counter() - t0
 
 
@@ -388,20 +378,12 @@ def _plan_file(memo):
     """The shared file of the plan ``memo`` (None when not sharing), locked while the
     block runs."""
     folder = _PLAN_DIR[0]
-    try:
-        import fcntl
-    except ImportError:
-        fcntl = None
-    if folder is None or fcntl is None:
+    if folder is None:
         yield None
         return
     path = os.path.join(folder, hashlib.sha1(repr(memo).encode()).hexdigest()[:20])
-    with open(path + ".lock", "a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield path
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+    with file_lock(path + ".lock"):
+        yield path
 
 
 @shared
