@@ -369,8 +369,10 @@ def share_plans(folder: str | None) -> None:
     Returns
     -------
     None
+        The plans this process kept are dropped (a new run, or its end).
     """
     _PLAN_DIR[0] = folder
+    _PLANS.clear()
 
 
 @contextmanager
