@@ -227,14 +227,13 @@ def test_reproduce_quick(tmp_path, capsys):
     assert rob["ff"]["success_rate"] == rob["computed"]["success_rate"] == 0
     # issue 11: the restructuring keeps every row; tests/data/reproduce_quick_rows.json is
     # this run's table before it (session 5), re-pinned in session 9 when the planner moved
-    # to one BLAS thread (peaks moved by up to 2 %, rrps.config.one_blas_thread), the
-    # robustness study to MuJoCo's Euler integrator and the closed-loop rows gained the
-    # peak's ratio to the plan's. Numbers below 1e-8 (the MuJoCo-vs-rrps MAE
-    # of two exact computations, rounding noise that any reordering of a sum changes) are
-    # masked; every other character of every row is pinned.
+    # to one BLAS thread, the robustness study to MuJoCo's Euler integrator and the
+    # closed-loop rows gained the peak's ratio to the plan's. Every row's text is pinned,
+    # and its numbers within the tolerances of _assert_rows_match (planned motions move
+    # between machines).
     pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")
                         .read_text())
-    assert _rounding_masked([{k: r[k] for k in PINNED} for r in summary["table"]]) == pinned
+    _assert_rows_match(pinned, [{k: r[k] for k in PINNED} for r in summary["table"]])
     # issue 12: every row says whether it agrees with the paper; the run ends with the count
     # and the most important differences, first the paper's boundary values
     st = summary["statements"]
@@ -335,6 +334,52 @@ def _rounding_masked(rows):
             for r in rows]
 
 
+_NUMBER = re.compile(r"(?<![A-Za-z_\d.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+_GROUP = re.compile(r"\(([^()]*)\)")
+#: rows on planned motions (their plans, the MuJoCo checks and closed-loop runs of them)
+_PLANNED = re.compile(r"rrps' crossing|simulator check|Robustness|effort at beta")
+#: a planned motion is a multi-start NLP's local optimum, and it moves between machines
+#: (CPU, BLAS, library builds) though it is the same on one machine run after run:
+#: measured between the pinning machine (session 11, AVX-512 EPYC) and a Zen 1 EPYC
+#: (session 12), its rows' numbers moved by up to 4.4 % of their scale (II_45_45's peak
+#: 222 -> 218 N), and the MuJoCo agreement of its plans (max error 2e-4 to 2e-3 N on
+#: 80 N, rounding and solref) by more. Their numbers must agree to PLAN_REL of their
+#: scale (a number's own size, or the largest in its parenthesised group), or both lie
+#: below PLAN_NOISE (in the row's unit: N, m, deg); the run's own checks (``tracked``,
+#: the MuJoCo agreement in tests/test_planning.py) hold their physics. Other rows are
+#: computed without an optimiser: their numbers agree to the printed digits (OTHER_REL).
+PLAN_REL, PLAN_NOISE, OTHER_REL = 0.10, 0.01, 2e-3
+
+
+def _numbers(text: str):
+    """(text with its numbers replaced by #, [(number, scale)]); ~0 (masked noise) is 0."""
+    text = re.sub(r"~(?=0)", "", text)
+    groups = [m.span() for m in _GROUP.finditer(text)]
+    vals = [(m.start(), float(m.group())) for m in _NUMBER.finditer(text)]
+    out = []
+    for pos, v in vals:
+        span = next(((a, b) for a, b in groups if a <= pos < b), None)
+        grp = [abs(w) for p, w in vals if span and span[0] <= p < span[1]] or [abs(v)]
+        out.append((v, max(grp)))
+    return _NUMBER.sub("#", text), out
+
+
+def _assert_rows_match(pinned, rows):
+    """Each row's text equal to its pin with numbers masked; its numbers within PLAN_REL
+    (rows on planned motions, or both below PLAN_NOISE) or OTHER_REL of their scale."""
+    assert len(rows) == len(pinned), (len(rows), len(pinned))
+    for want, got in zip(pinned, _rounding_masked(rows)):
+        planned = bool(_PLANNED.search(want["item"]))
+        rel = PLAN_REL if planned else OTHER_REL
+        for k in PINNED:
+            (tw, nw), (tg, ng) = _numbers(str(want[k])), _numbers(str(got[k]))
+            assert tg == tw, (want["item"], k, got[k], want[k])
+            for (a, sa), (b, sb) in zip(nw, ng):
+                if planned and max(abs(a), abs(b)) < PLAN_NOISE:
+                    continue
+                assert abs(a - b) <= rel * max(sa, sb), (want["item"], k, a, b, got[k])
+
+
 def test_statement_summary_counts_and_orders():
     """The summary counts verdicts and lists one headline per kind of difference in the
     order of report.FINDINGS, at most five; rows without a verdict are rrps' own."""
@@ -355,6 +400,25 @@ def test_row_pin_masks_only_rounding_noise():
     assert _rounding_masked([row])[0]["ours"] == "MAE (~0, ~0) N, max ~0 N; peak |tau| 13.26 N, 1.3e-06 m"
     changed = {"ours": row["ours"].replace("13.26", "13.27")}
     assert _rounding_masked([changed]) != _rounding_masked([row])
+
+
+def test_row_pin_fails_on_a_changed_row():
+    """The pin's tolerances: a planned row passes at 4.4 % off (the spread measured between
+    machines) and fails at 11 %, or on any change of its words; a row computed without an
+    optimiser fails at 0.5 %."""
+    def rows(peak, words="peak", item="II_45_45: rrps' crossing"):
+        return [dict({k: "-" for k in PINNED}, item=item,
+                     ours=f"{words} |tau| {peak} N at (0.48, 1.535) s; legs 1.2e-05 m")]
+
+    _assert_rows_match(rows(222.0), rows(212.2))
+    _assert_rows_match(rows(222.0), [dict(rows(222.0)[0], ours=rows(222.0)[0]["ours"]
+                                          .replace("1.2e-05", "3e-03"))])  # both ~0
+    for bad in (rows(197.0), rows(222.0, "mean"), rows(222.0) * 2):
+        with pytest.raises(AssertionError):
+            _assert_rows_match(rows(222.0), bad)
+    other = "III: singularity at theta = 60.0000 deg"
+    with pytest.raises(AssertionError):
+        _assert_rows_match(rows(222.0, item=other), rows(223.1, item=other))
 
 
 def test_help_lists_every_command_with_a_whole_sentence(capsys):

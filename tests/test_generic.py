@@ -87,7 +87,7 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     that accelerates the links at all. The default spline family: with its two extra
     breakpoints per interval it found none (clearance 0.0177), and the planner now solves
     such a spline again with plain Hermite pieces (1.07e-3 N m; the single polynomial
-    gives 1.31e-3).
+    gives 1.31e-3); where the spline stalls instead, the same.
 
     MuJoCo's inverse dynamics of the plan agrees with the generic path to 0.01 N m (mean;
     in fact to rounding), and the open-loop forward run with rrps' torques crosses: it ends
@@ -102,6 +102,9 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     assert [c.units for c in p.crossings[0].conditions] == ["N m s"]
     assert np.max(p.tau_max) < 0.05  # N m; the links weigh 0.05 kg at 0.09 m
     assert list(p.motion.breakpoints) == [0.0, 1.0, 2.0]  # the plain pieces won
+    # 1.069e-3 (AVX-512 EPYC) and 1.058e-3 N m (Zen 1 EPYC, where the spline stalled at
+    # 0.0234 N m and is now solved again with plain pieces: planner._inner)
+    assert np.max(p.tau_max) < 1.2e-3, p.tau_max
     t = np.linspace(0.0, 2.0, 41)
     t = t[np.abs(t - 1.0) > 0.02]
     x, xd, xdd = p.motion(t)

@@ -416,3 +416,40 @@ def test_knot_ranges_are_refused_by_the_api():
         assert e.value.field == field and "\n" not in str(e.value), str(e.value)
     with pytest.raises(InputError, match="outside the stroke"):  # the stroke refusal
         plan(III, single_dof_knots((0, 0, 0.9), 1, [D(30), D(60), D(90)], (0, 1, 2)), (1,))
+
+
+def test_a_stalled_spline_is_solved_again_with_plain_pieces(monkeypatch):
+    """planner._inner: a feasible spline result that stalled short of a local optimum
+    (optimality above STALLED) is re-solved with plain Hermite pieces, and the better
+    feasible result is kept; a converged one is not re-solved (the five-bar's crossing
+    stalled at 0.0234 N m on a Zen 1 EPYC, where the plain pieces give 1.06e-3)."""
+    from dataclasses import replace
+
+    from rrps.planning import planner as P
+    from rrps.planning.settings import STALLED
+    from rrps.planning.solve import SolveResult
+
+    def result(value, optimality, feasible=True):
+        return SolveResult(np.zeros(1), value, feasible, 0.0, "", optimality=optimality)
+
+    calls = []
+
+    def fake(first):
+        def solve(probs, solver, optimise):
+            calls.append(probs)
+            return (("spline", first) if len(calls) == 1 else ("plain", result(0.05, 1e-4)))
+        return solve
+
+    from dataclasses import fields
+
+    monkeypatch.setattr(P, "_problems", lambda ctx, times: ctx.settings.breaks)
+    ctx = P._Context(**{f.name: None for f in fields(P._Context)})
+    ctx = replace(ctx, family="spline", optimise=True, settings=P.PlannerSettings())
+    for first, want, solves in ((result(1.0, 10 * STALLED), "plain", 2),   # stalled
+                                (result(0.01, 10 * STALLED), "spline", 2),  # stalled, better
+                                (result(1.0, STALLED / 10), "spline", 1),   # converged
+                                (result(1.0, 1.0, False), "plain", 2)):     # infeasible
+        calls.clear()
+        monkeypatch.setattr(P, "solve", fake(first))
+        assert P._inner(ctx, [0.0, 1.0])[0] == want and len(calls) == solves
+        assert calls[-1] == (0 if solves == 2 else ctx.settings.breaks)

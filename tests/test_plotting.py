@@ -70,8 +70,11 @@ def test_zeros_of_det_A_are_marked_by_kind():
     for fig in (pl.plot_forces(t, q, "f", marks=marks),
                 pl.plot_actuators(t, q, q, q, "a", marks=marks)):
         ax = fig.axes[0]
-        vlines = [ln for ln in ax.get_lines() if len(set(ln.get_xdata())) == 1]
-        assert sorted(ln.get_xdata()[0] for ln in vlines) == [0.5, 1.0, 1.5]
+        from matplotlib.collections import LineCollection
+
+        drawn = [seg[0][0] for c in ax.collections if isinstance(c, LineCollection)
+                 for seg in c.get_segments() if seg[0][0] == seg[1][0]]
+        assert sorted(drawn) == [0.5, 1.0, 1.5]
         labels = [x.get_text() for x in ax.get_legend().get_texts()]
         assert labels.count("det A = 0 (physical)") == 1 and "det A = 0 (chart)" in labels
 

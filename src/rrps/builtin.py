@@ -122,6 +122,10 @@ class ThreeRRPS:
                 "params": dict(self.mech.params.__dict__)}
 
 
+#: classes whose instances passed the protocol check (their members are the class's own)
+_MODEL_TYPES: set = set()
+
+
 @lru_cache(maxsize=64)
 def _wrapped(mech: Mechanism) -> ThreeRRPS:
     return ThreeRRPS(mech)
@@ -147,7 +151,10 @@ def as_model(mech) -> MechanismModel:
     """
     if isinstance(mech, Mechanism):
         return _wrapped(mech)
-    if isinstance(mech, MechanismModel):
+    if type(mech) in _MODEL_TYPES:
+        return mech
+    if isinstance(mech, MechanismModel):  # a runtime Protocol check: 70 to 140 us a call
+        _MODEL_TYPES.add(type(mech))
         return mech
     missing = [n for n in ("terms", "physical_jacobian", "inverse_dynamics", "describe")
                if not hasattr(mech, n)]

@@ -56,13 +56,20 @@ MARKS = {"physical": dict(color="tab:red", ls="--", lw=1.0),
 
 
 def _mark(axs, marks) -> list:
-    """Vertical lines at the zeros of det A, (t, kind) pairs (MARKS); legend proxies."""
+    """Vertical lines at the zeros of det A, (t, kind) pairs (MARKS); legend proxies.
+
+    One line collection per kind and axes: a motion that winds through the singular
+    surface hundreds of times (a failed single polynomial) is drawn in a fraction of the
+    time of one line per zero (8 s for 763 zeros as lines)."""
     from matplotlib.lines import Line2D
 
-    for t, kind in marks:
-        for a in np.atleast_1d(axs):
-            a.axvline(t, **MARKS.get(kind, MARKS["chart"]))
     kinds = sorted({k for _, k in marks})
+    for kind in kinds:
+        st = MARKS.get(kind, MARKS["chart"])
+        ts = [t for t, k in marks if k == kind]
+        for a in np.atleast_1d(axs):
+            a.vlines(ts, 0, 1, transform=a.get_xaxis_transform(), colors=st["color"],
+                     linestyles=st["ls"], linewidths=st["lw"])
     return [Line2D([], [], label=f"det A = 0 ({k})", **MARKS.get(k, MARKS["chart"]))
             for k in kinds]
 

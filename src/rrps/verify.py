@@ -441,6 +441,12 @@ class _Grid:
 
     def __call__(self, t):
         t = np.asarray(t, float)
+        if t.shape == (1,):  # the control loop's call: the same lookup without array work
+            k = round(float(t[0]) / self.dt)  # half to even, as np.rint
+            if 0 <= k < len(self.grid) and abs(self.grid[k] - t[0]) <= 1e-9:
+                v = self.values
+                return tuple(a[[k]] for a in v) if isinstance(v, tuple) else v[[k]]
+            return self.f(t)
         k = np.rint(t / self.dt).astype(int)
         if k.min() >= 0 and k.max() < len(self.grid) and np.abs(
                 self.grid[k] - t).max() <= 1e-9:
@@ -499,8 +505,7 @@ def _run_loop(controller, L: Loaded, data, rng, n_sub, noise, delay, tau_limit, 
         if not np.all(np.isfinite(u)):
             break
         data.ctrl[:] = u
-        for _ in range(n_sub):
-            mujoco.mj_step(L.model, data)
+        mujoco.mj_step(L.model, data, nstep=n_sub)  # the control period's steps, in C
         if data.warning[bad].number:
             rec["tau"][-1] = np.full(len(q), np.nan)  # MuJoCo reset a diverged state
             break

@@ -26,7 +26,7 @@ from rrps.planning.families import FAMILIES, build_layout, knot_jet
 from rrps.planning.knots import Knot, knot_kind, snap
 from rrps.planning.problem import Limits, Problem
 from rrps.planning.result import Plan, PlanStatus
-from rrps.planning.settings import PlannerSettings
+from rrps.planning.settings import STALLED, PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
 from rrps.planning.finish import finish
 from rrps.protocol import physical_det
@@ -236,14 +236,20 @@ def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
     piece between knots): its fewer shape choices cannot wander back across the
     singularity. On the five-bar's crossing (issue 14) the default (2 breaks) fails on
     the clearance (0.0177) and the plain pieces give 1.07e-3 N m, below the single
-    polynomial's 1.31e-3 N m. Only a feasible re-solve is taken (otherwise the first
-    result and its violation stand), and feasible plans are never re-solved."""
+    polynomial's 1.31e-3 N m. A feasible spline plan that stalled short of a local optimum
+    (optimality residual above STALLED) is re-solved too: on a Zen 1 EPYC the same
+    crossing's spline stalled at 0.0234 N m. A re-solve is taken only where it is
+    feasible and, against a feasible first result, better."""
     prob, res = solve(_problems(ctx, times), ctx.solver, ctx.optimise)
-    if res.feasible or ctx.family != "spline" or not ctx.optimise or ctx.settings.breaks == 0:
+    stalled = res.feasible and not res.optimality <= STALLED
+    if (res.feasible and not stalled) or ctx.family != "spline" or not ctx.optimise \
+            or ctx.settings.breaks == 0:
         return prob, res
     plain = replace(ctx, settings=replace(ctx.settings, breaks=0))
     alt = solve(_problems(plain, times), ctx.solver, ctx.optimise)
-    return alt if alt[1].feasible else (prob, res)
+    if alt[1].feasible and (not res.feasible or alt[1].value < res.value):
+        return alt
+    return prob, res
 
 
 def _key(res: SolveResult) -> tuple:

@@ -13,7 +13,7 @@ from rrps.config import TOLERANCES, Tolerances
 
 __all__ = ["BOUND_REL", "COMPLEX_STEP", "FEASIBLE", "FINAL_REL", "GN_STOP", "MAX_LOCATED",
            "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "RESCUE", "SERIES_ORDER",
-           "SERIES_WINDOW", "SNAP"]
+           "SERIES_WINDOW", "SNAP", "STALLED"]
 
 #: a knot within this distance (rad, or m) of a zero of det A along its line is snapped to it
 SNAP = TOLERANCES.snap
@@ -44,6 +44,13 @@ RESCUE = 0.1
 #: the moving coordinates' bounds on the final check: an overshoot below this fraction of
 #: the bound range counts as none (1e-4 of 60 deg is 0.006 deg, below an encoder's count)
 BOUND_REL = 1e-4
+#: a spline plan whose first-order optimality residual (relative, rrps.planning.solve.
+#: optimality) exceeds this stopped short of a local optimum (SLSQP: "Positive directional
+#: derivative for linesearch"), and the plain Hermite pieces are tried too: measured, the
+#: converged plans of the reproduction end at 4e-4 to 1e-3, the stalled ones at 0.25 to
+#: 1.0 (the five-bar's crossing on a Zen 1 EPYC: 0.99999 at 0.0234 N m, where the plain
+#: pieces give 1.07e-3 N m)
+STALLED = 0.1
 
 
 @dataclass(frozen=True)
