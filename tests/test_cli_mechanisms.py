@@ -99,7 +99,11 @@ def test_five_bar_dynamics_verify(capsys, tmp_path):
     assert code == 3 and "forward check failed" in err and "rad" in err
 
 
-def test_five_bar_plan(capsys, tmp_path):
+@pytest.mark.simulator
+def test_a_five_bar_plan_is_simulated_and_animated(capsys, tmp_path):
+    """The five-bar's crossing planned at the command line (bounded, torques in N m), and
+    plan.json keeps the built-in's arguments: simulate and animate rebuild it (one test:
+    the plan costs 50 s on a slow CPU)."""
     code, out, err = call(capsys, "plan", "--mechanism", "five-bar", "--vary", "y", "--fix",
                           "x=0", "--through", f"0.06,{Y_S},0.11", "--times", "0,1,2",
                           "--family", "polynomial", "--out", str(tmp_path / "p"))
@@ -108,15 +112,6 @@ def test_five_bar_plan(capsys, tmp_path):
     d = json.loads((tmp_path / "p" / "plan.json").read_text())
     assert d["bounded"] and d["actuator_units"] == ["rad", "N m"]
     assert max(d["tau_max"]) < 0.05
-
-
-@pytest.mark.simulator
-def test_a_five_bar_plan_is_simulated_and_animated(capsys, tmp_path):
-    """plan.json keeps the built-in's arguments: simulate and animate rebuild it."""
-    code, out, err = call(capsys, "plan", "--mechanism", "five-bar", "--vary", "y", "--fix",
-                          "x=0", "--through", f"0.06,{Y_S},0.11", "--times", "0,1,2",
-                          "--family", "polynomial", "--out", str(tmp_path / "p"))
-    assert code == 0, err
     plan = str(tmp_path / "p" / "plan.json")
     code, out, err = call(capsys, "simulate", "--plan", plan, "--controller", "pd",
                           "--perturb", "0.05", "--out", str(tmp_path / "s"), "--json")

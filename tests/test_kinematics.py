@@ -138,14 +138,34 @@ def test_forward_inverse_round_trip(key, seed):
 
 
 def _multistart(mech, q, rng, starts):
+    """Every solution that Newton's method finds from ``starts`` random circle angles (40
+    steps; the least-squares step of kin._newton, by the pseudo-inverse), all starts at
+    once: an independent brute force of the same equations (|B_i - B_j|^2 = 3 b^2, B_i on
+    leg i's circle) that the forward kinematics solves by elimination."""
     w1, w2 = kin._circle_bases(mech)
+    rho = rng.uniform(-np.pi, np.pi, (starts, 3))  # the draws of one start after another
+    pairs = ((0, 1), (0, 2), (1, 2))
+
+    def residual(rho):
+        B = mech.base_points + q[:, None] * (np.cos(rho)[..., None] * w1
+                                             + np.sin(rho)[..., None] * w2)  # (S, 3, 3)
+        dB = q[:, None] * (-np.sin(rho)[..., None] * w1 + np.cos(rho)[..., None] * w2)
+        F = np.stack([np.sum((B[:, i] - B[:, j]) ** 2, -1) - 3 * mech.params.b ** 2
+                      for i, j in pairs], -1)
+        J = np.zeros((len(rho), 3, 3))
+        for r, (i, j) in enumerate(pairs):
+            J[:, r, i] = 2 * np.sum((B[:, i] - B[:, j]) * dB[:, i], -1)
+            J[:, r, j] = -2 * np.sum((B[:, i] - B[:, j]) * dB[:, j], -1)
+        return B, F, J
+
+    for _ in range(40):
+        _, F, J = residual(rho)
+        rho = rho - np.einsum("sij,sj->si", np.linalg.pinv(J), F)
+    B, F, _ = residual(rho)
     sols = []
-    for _ in range(starts):
-        rho, res = kin._newton(mech, q, w1, w2, rng.uniform(-np.pi, np.pi, 3), iters=40)
-        if res < 1e-12 * mech.params.b ** 2:
-            B = kin._points(mech, q, w1, w2, rho)
-            if not any(np.max(np.abs(B - s)) < 1e-7 for s in sols):
-                sols.append(B)
+    for k in np.nonzero(np.max(np.abs(F), -1) < 1e-12 * mech.params.b ** 2)[0]:
+        if not any(np.max(np.abs(B[k] - s)) < 1e-7 for s in sols):
+            sols.append(B[k])
     return sols
 
 
