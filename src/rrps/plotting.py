@@ -60,7 +60,7 @@ def _mark(axs, marks) -> list:
 
     One line collection per kind and axes: a motion that winds through the singular
     surface hundreds of times (a failed single polynomial) is drawn in a fraction of the
-    time of one line per zero (8 s for 763 zeros as lines)."""
+    time of one line per zero (a figure of 763 zeros: 2.7 s, against 10.1 s)."""
     from matplotlib.lines import Line2D
 
     kinds = sorted({k for _, k in marks})
