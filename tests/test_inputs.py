@@ -179,13 +179,15 @@ def test_output_files_follow_the_umask(tmp_path):
 
 
 def test_a_failed_run_leaves_an_existing_folder_as_it_was(tmp_path):
-    """A plan that fails its check (exit 3) writes nothing into a folder that exists."""
+    """A plan that fails its check (exit 3) writes nothing into a folder that exists (the
+    single polynomial at the paper's times 0, 1, 2 s: at 0, 0.634, 1 s it fails too, in
+    52 s against 10 s on a slow CPU)."""
     out = tmp_path / "p"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
     code, stdout, err = call(["plan", "--config", "III", "--vary", "theta", "--fix",
                               "phi=0,z=0.33799", "--through", "30,60,90", "--times",
-                              "0,0.634,1", "--family", "polynomial", "--out", str(out),
+                              "0,1,2", "--family", "polynomial", "--out", str(out),
                               "--json"])
     assert code == 3 and err.count("\n") == 1
     assert json.loads(stdout)["status"] == "no_bounded_plan"
