@@ -423,7 +423,7 @@ def test_a_stalled_spline_is_solved_again_with_plain_pieces(monkeypatch):
     (optimality above STALLED) is re-solved with plain Hermite pieces, and the better
     feasible result is kept; a converged one is not re-solved (the five-bar's crossing
     stalled at 0.0234 N m on a Zen 1 EPYC, where the plain pieces give 1.06e-3)."""
-    from dataclasses import replace
+    from dataclasses import fields, replace
 
     from rrps.planning import planner as P
     from rrps.planning.settings import STALLED
@@ -439,8 +439,6 @@ def test_a_stalled_spline_is_solved_again_with_plain_pieces(monkeypatch):
             calls.append(probs)
             return (("spline", first) if len(calls) == 1 else ("plain", result(0.05, 1e-4)))
         return solve
-
-    from dataclasses import fields
 
     monkeypatch.setattr(P, "_problems", lambda ctx, times: ctx.settings.breaks)
     ctx = P._Context(**{f.name: None for f in fields(P._Context)})

@@ -64,14 +64,14 @@ def test_coordinate_axis_is_named_with_its_unit():
 
 def test_zeros_of_det_A_are_marked_by_kind():
     """Every figure against t marks the zeros of det A, each kind once in the legend."""
+    from matplotlib.collections import LineCollection
+
     t = np.linspace(0, 2, 40)
     q = np.zeros((40, 3))
     marks = [(0.5, "physical"), (1.0, "chart"), (1.5, "physical")]
     for fig in (pl.plot_forces(t, q, "f", marks=marks),
                 pl.plot_actuators(t, q, q, q, "a", marks=marks)):
         ax = fig.axes[0]
-        from matplotlib.collections import LineCollection
-
         drawn = [seg[0][0] for c in ax.collections if isinstance(c, LineCollection)
                  for seg in c.get_segments() if seg[0][0] == seg[1][0]]
         assert sorted(drawn) == [0.5, 1.0, 1.5]

@@ -241,9 +241,8 @@ def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
     crossing's spline stalled at 0.0234 N m. A re-solve is taken only where it is
     feasible and, against a feasible first result, better."""
     prob, res = solve(_problems(ctx, times), ctx.solver, ctx.optimise)
-    stalled = res.feasible and not res.optimality <= STALLED
-    if (res.feasible and not stalled) or ctx.family != "spline" or not ctx.optimise \
-            or ctx.settings.breaks == 0:
+    converged = res.feasible and res.optimality <= STALLED
+    if converged or ctx.family != "spline" or not ctx.optimise or ctx.settings.breaks == 0:
         return prob, res
     plain = replace(ctx, settings=replace(ctx.settings, breaks=0))
     alt = solve(_problems(plain, times), ctx.solver, ctx.optimise)
