@@ -148,6 +148,24 @@ def test_description_errors_name_the_field():
         GenericModel(dataclasses.replace(d, inverse=lambda x: d.inverse(x) + 0.01))
 
 
+def test_equal_descriptions_share_their_compiled_kernels():
+    """Each command builds its mechanism again; a model equal to an earlier one (the same
+    factory and arguments, or the same table) reuses its traced kernels, while a changed
+    function, number or body gets its own."""
+    from rrps.linkage import from_table
+
+    from .test_linkage import rpr_table
+
+    again = five_bar()
+    assert again is not FB and again._fns is FB._fns
+    assert five_bar(m1=0.06)._fns is not FB._fns and five_bar(l1=0.1)._fns is not FB._fns
+    moved = dataclasses.replace(FB.desc, inverse=lambda x: FB.desc.inverse(x) * 1.0)
+    assert GenericModel(moved).trace_key != FB.trace_key
+    assert three_rrps()._fns is three_rrps()._fns
+    assert from_table(rpr_table())._fns is from_table(rpr_table())._fns
+    assert FB.mujoco()._output_fn is again.mujoco()._output_fn
+
+
 def test_three_rpr_singular_at_the_centre():
     r = three_rpr()
     assert abs(r.det_A(np.array([0.0, 0.0, 0.0]))) < 1e-15

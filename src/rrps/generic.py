@@ -25,6 +25,8 @@ equalities, a motor on each actuated joint.
 
 from __future__ import annotations
 
+import dataclasses
+import types
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable
@@ -297,6 +299,54 @@ def _sample_terms(desc: Description, x, xd, xdd):
 GENERIC_CHUNK = 256
 
 
+#: described models whose compiled kernels are kept for equal models made later (a
+#: trace of a described mechanism's kernels costs seconds; each command of a session, or
+#: each closed-loop run of a study, builds its model again)
+SHARED_MODELS = 32
+_SHARED: dict = {}
+
+
+def fingerprint(obj, depth: int = 0):
+    """A hashable stand-in for what a function computes: its code, and what its closure
+    holds (numbers, strings, arrays, containers, records, modules and other functions,
+    recursively); anything else by identity. Two closures a factory made with equal arguments have
+    equal fingerprints; a function replaced by another has another."""
+    if isinstance(obj, (bool, int, float, complex, str, bytes, type(None))):
+        return (type(obj).__name__, obj)
+    if depth > 8:
+        return ("id", id(obj))
+    if isinstance(obj, np.ndarray):
+        return ("array", obj.shape, obj.dtype.str, obj.tobytes())
+    if isinstance(obj, (tuple, list)):
+        return (type(obj).__name__,) + tuple(fingerprint(v, depth + 1) for v in obj)
+    if isinstance(obj, dict):
+        return ("dict",) + tuple(sorted((repr(k), fingerprint(v, depth + 1))
+                                        for k, v in obj.items()))
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return ("record", type(obj)) + tuple(fingerprint(getattr(obj, f.name), depth + 1)
+                                             for f in dataclasses.fields(obj))
+    if isinstance(obj, types.ModuleType):
+        return ("module", obj.__name__)
+    code = getattr(obj, "__code__", None)
+    if code is not None:
+        cells = tuple(fingerprint(c.cell_contents, depth + 1) for c in obj.__closure__ or ())
+        return ("fn", code, cells, fingerprint(obj.__defaults__, depth + 1))
+    return ("id", id(obj))
+
+
+def shared_kernel(model, name: str, build):
+    """``build()`` once per equal described model (:attr:`GenericModel.trace_key`), the
+    last SHARED_MODELS models kept."""
+    key = model.trace_key
+    slot = _SHARED.pop(key, None) or {}
+    _SHARED[key] = slot  # the most recent last
+    while len(_SHARED) > SHARED_MODELS:
+        del _SHARED[next(iter(_SHARED))]
+    if name not in slot:
+        slot[name] = build()
+    return slot[name]
+
+
 def _chunked(fn, arrays):
     """fn on GENERIC_CHUNK-row slices of the (m, n) ``arrays`` (the last padded), outputs
     (a tuple or one array with leading m) concatenated."""
@@ -376,7 +426,19 @@ class GenericModel:
         return f"GenericModel({self.desc.name})"
 
     @cached_property
+    def trace_key(self):
+        """What the compiled kernels depend on, hashable: the description's functions
+        (:func:`fingerprint`) and records."""
+        d = self.desc
+        return (fingerprint((d.closure, d.inverse, d.poses, d.twist)), d.x_names, d.x_units,
+                d.q_names, d.q_units, d.bodies, d.loops, tuple(d.gravity), d.output_body,
+                d.length_scale)
+
+    @cached_property
     def _fns(self):
+        return shared_kernel(self, "fns", self._build_fns)
+
+    def _build_fns(self):
         import jax
 
         from rrps.config import jit
@@ -830,6 +892,9 @@ class GenericBinding:
     def _rel_fn(self):
         """x -> each body's (p_rel, R_rel) flattened (12 B,), and its two time
         derivatives, compiled."""
+        return shared_kernel(self.gm, "rel", self._build_rel_fn)
+
+    def _build_rel_fn(self):
         import jax
         import jax.numpy as jnp
 
@@ -888,7 +953,9 @@ class GenericBinding:
 
         from rrps.config import jit
 
-        return jit(lambda x: (self.output_vector_jax(x), jax.jacfwd(self.output_vector_jax)(x)))
+        f = self.output_vector_jax
+        return shared_kernel(self.gm, "output_jac",
+                             lambda: jit(lambda x: (f(x), jax.jacfwd(f)(x))))
 
     @cached_property
     def _output_fn(self):
@@ -905,7 +972,7 @@ class GenericBinding:
             p, R = d.poses(x, d.inverse(x))[k]
             return jnp.asarray(p), jnp.asarray(R)
 
-        return jit(jax.vmap(frame))
+        return shared_kernel(self.gm, "output", lambda: jit(jax.vmap(frame)))
 
     def output_pose(self, x):
         """The output body's planned world frame (p (N, 3), R (N, 3, 3))."""
