@@ -49,6 +49,17 @@ BAD_NUMBERS = ["nan", "inf", "-inf", "1e309", "abc", "", " ", "1e300", "-1e300",
                "1..2", "0x10", "--", "1e5000"]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _png_only():
+    """The figures' SVG copies are left out here ($RRPS_FIGURE_FORMATS): the fuzz checks
+    exit codes, messages and the files written, and the PNG draws every artist of every
+    figure (the SVG is a second rendering of the same artists, 40 % of a figure's save
+    time). tests/test_inputs.py checks the variable itself."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("RRPS_FIGURE_FORMATS", "png")
+        yield
+
+
 #: the examples each command's fuzz runs (scaled by $RRPS_FUZZ_SCALE), filled by _fuzz
 EXPECTED: dict = {}
 

@@ -195,6 +195,35 @@ def test_a_failed_run_leaves_an_existing_folder_as_it_was(tmp_path):
 
 
 # --------------------------------------------------------------------------- files
+def test_figure_formats_come_from_the_environment(tmp_path, monkeypatch, capsys):
+    """$RRPS_FIGURE_FORMATS picks the files each figure is written as (PNG always, SVG by
+    default); a bad value is refused before any work, exit 2, naming the variable and
+    what it allows."""
+    from matplotlib.figure import Figure
+
+    from rrps.plotting import save_figure
+
+    def saved(name):
+        fig = Figure()
+        fig.add_subplot().plot([0, 1], [1, 0])
+        return sorted(p.name for p in save_figure(fig, tmp_path / name))
+
+    assert saved("a") == ["a.png", "a.svg"]
+    monkeypatch.setenv("RRPS_FIGURE_FORMATS", "png")
+    assert saved("b") == ["b.png"]
+    monkeypatch.setenv("RRPS_FIGURE_FORMATS", "pdf, PNG")
+    assert saved("c") == ["c.pdf", "c.png"] and (tmp_path / "c.pdf").stat().st_size > 500
+    for bad in ("svg", "png,jpeg", ""):
+        monkeypatch.setenv("RRPS_FIGURE_FORMATS", bad)
+        with pytest.raises(InputError, match="RRPS_FIGURE_FORMATS"):
+            saved("d")
+        assert run(["map", "--config", "I", "--out", str(tmp_path / "bad")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "RRPS_FIGURE_FORMATS" in err and "png" in err, err
+        assert not (tmp_path / "bad").exists()
+    assert not list(tmp_path.glob("d.*"))
+
+
 def test_csv_errors_and_repeated_times(tmp_path):
     good = motion_csv(tmp_path / "m.csv", [0, 0.1, 0], [0, 0.5, 0]).read_text()
     lines = good.splitlines()

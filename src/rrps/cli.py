@@ -274,7 +274,9 @@ def _path_options(vary: dict, fix_help: str):
                   f"metamorphic parallel mechanism. {CLI_UNITS}")
 @click.version_option(package_name="rrps")
 def main() -> None:
-    pass
+    from rrps.io import figure_formats
+
+    figure_formats()  # a bad $RRPS_FIGURE_FORMATS is refused before any work
 
 
 # --------------------------------------------------------------------------- pose

@@ -26,7 +26,8 @@ def dask_client(workers: int = 1, scheduler: str | None = None):
     workers : int
         With no scheduler: 1 for one process (None is yielded), more to start a
         LocalCluster of that many single-threaded worker processes (spawned: JAX and
-        numba are not fork-safe), closed when the block ends.
+        numba are not fork-safe; their statistical profiler off), closed when the block
+        ends.
     scheduler : str, optional
         The address of a running Dask scheduler, ``tcp://host:8786``.
 
@@ -59,9 +60,16 @@ def dask_client(workers: int = 1, scheduler: str | None = None):
         return
     if not (1 <= workers <= MAX_WORKERS):
         raise BadValue("workers", workers, f"1 to {MAX_WORKERS}")
+    import dask
+
     # the dashboard on a free port (":0"): a fixed one (8787) makes a second cluster on the
-    # machine warn, and fail where warnings are errors
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
+    # machine warn, and fail where warnings are errors. The workers' statistical profiler
+    # (the dashboard's Profile page, sampling every thread's stack each 10 ms) is off: in
+    # a py-spy profile of the test suite it held 8 % of the workers' CPU samples; on a
+    # sweep of 12 designs its cost is below the run-to-run spread (benchmarks/
+    # bench_cluster.py: 106.5 and 87.0 s on, 95.3 and 103.8 s off, Zen 1 EPYC)
+    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                         dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         yield client

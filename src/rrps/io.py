@@ -24,8 +24,9 @@ from rrps.errors import BadFile, BadValue, InputError, Unwritable
 from rrps.model import Params, finite_number
 from rrps._doc import shared
 
-__all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "MECHANISM_FILES", "TRAJECTORY_COLUMNS",
-           "Transaction", "adopt", "atomic_path", "check_output", "finite_json", "json_text",
+__all__ = ["FIGURE_FORMATS", "LIMIT_KEYS", "MAX_SAMPLES", "MECHANISM_FILES", "TRAJECTORY_COLUMNS",
+           "Transaction", "adopt", "atomic_path", "check_output", "figure_formats", "finite_json",
+           "json_text",
            "load_limits", "load_mechanism", "load_params", "load_plan", "load_toml",
            "load_trajectory", "make_dirs", "trajectory_columns", "transaction", "write_json",
            "write_text"]
@@ -65,6 +66,33 @@ def _toml(path: str | os.PathLike, field: str) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise BadFile(field, path, f"not valid TOML ({str(exc).splitlines()[0]})") from None
+
+
+#: the formats a figure may be saved in ($RRPS_FIGURE_FORMATS, comma-separated; PNG always:
+#: the report shows it)
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def figure_formats() -> tuple[str, ...]:
+    """The formats every figure is saved in: $RRPS_FIGURE_FORMATS (default ``png,svg``).
+
+    Returns
+    -------
+    tuple of str
+        In the order of :data:`FIGURE_FORMATS`.
+
+    Raises
+    ------
+    InputError
+        A value that is not a comma-separated list of FIGURE_FORMATS with png in it.
+    """
+    raw = os.environ.get("RRPS_FIGURE_FORMATS", "png,svg")
+    asked = {v.strip().lower() for v in raw.split(",") if v.strip()}
+    if "png" not in asked or not asked <= set(FIGURE_FORMATS):
+        raise InputError(f"RRPS_FIGURE_FORMATS = {raw!r} is out of range: png, optionally "
+                         f"with {', '.join(FIGURE_FORMATS[1:])} (comma-separated)",
+                         "RRPS_FIGURE_FORMATS")
+    return tuple(f for f in FIGURE_FORMATS if f in asked)
 
 
 def load_toml(path: str | os.PathLike, field: str) -> dict:

@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from rrps.errors import InputError
-from rrps.io import atomic_path
+from rrps.io import atomic_path, figure_formats
 from rrps.singularity import MapData
 from rrps._doc import shared
 
@@ -365,7 +365,8 @@ def plot_det_along_path(s, detA, measure, name: str, points, title: str):
 
 
 def save_figure(fig, base: str | Path) -> list[Path]:
-    """Write a figure as PNG (150 dpi) and SVG, atomically, and release it.
+    """Write a figure as PNG (150 dpi) and SVG (or the formats of $RRPS_FIGURE_FORMATS:
+    :func:`figure_formats`), atomically, and release it.
 
     Parameters
     ----------
@@ -381,7 +382,7 @@ def save_figure(fig, base: str | Path) -> list[Path]:
     base = Path(base)
     out = []
     try:
-        for ext in ("png", "svg"):
+        for ext in figure_formats():
             target = base.parent / f"{base.name}.{ext}"
             with atomic_path(target) as tmp:
                 fig.savefig(tmp, format=ext, dpi=150)
