@@ -85,9 +85,11 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     """The classic crossing: the end effector up the symmetry axis through y_s, where the
     distal links align. The plan is bounded through t_s, its peak of the order of the torque
     that accelerates the links at all. The default spline family: with its two extra
-    breakpoints per interval it found none (clearance 0.0177), and the planner now solves
-    such a spline again with plain Hermite pieces (1.07e-3 N m; the single polynomial
-    gives 1.31e-3); where the spline stalls instead, the same.
+    breakpoints per interval, and correct complex steps through :func:`rrps.generic.angle`
+    (session 13), it converges to 1.80e-3 N m; the plain Hermite pieces give 1.03e-3 and
+    the single polynomial 0.83e-3 (the multistart misses them: a known weakness).
+    Before, the gradients through the motors' angles were wrong and the spline stalled
+    or failed, so it was solved again with plain pieces (1.06e-3 to 1.07e-3 N m).
 
     MuJoCo's inverse dynamics of the plan agrees with the generic path to 0.01 N m (mean;
     in fact to rounding), and the open-loop forward run with rrps' torques crosses: it ends
@@ -101,10 +103,9 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     # revolute motors: the residuals are in N m s^k (legs: N s^k)
     assert [c.units for c in p.crossings[0].conditions] == ["N m s"]
     assert np.max(p.tau_max) < 0.05  # N m; the links weigh 0.05 kg at 0.09 m
-    assert list(p.motion.breakpoints) == [0.0, 1.0, 2.0]  # the plain pieces won
-    # 1.069e-3 (AVX-512 EPYC) and 1.058e-3 N m (Zen 1 EPYC, where the spline stalled at
-    # 0.0234 N m and is now solved again with plain pieces: planner._inner)
-    assert np.max(p.tau_max) < 1.2e-3, p.tau_max
+    # converged (first-order residual below STALLED), so kept; 1.803e-3 N m on a Zen 1 EPYC
+    assert p.solver["optimality"] < 0.1 and len(p.motion.breakpoints) > 3, p.solver
+    assert np.max(p.tau_max) < 2.0e-3, p.tau_max
     t = np.linspace(0.0, 2.0, 41)
     t = t[np.abs(t - 1.0) > 0.02]
     x, xd, xdd = p.motion(t)
@@ -164,6 +165,29 @@ def test_equal_descriptions_share_their_compiled_kernels():
     assert three_rrps()._fns is three_rrps()._fns
     assert from_table(rpr_table())._fns is from_table(rpr_table())._fns
     assert FB.mujoco()._output_fn is again.mujoco()._output_fn
+
+
+def test_complex_steps_through_a_description_are_exact():
+    """At real poses given as complex numbers every output of a described model is real
+    (imaginary part exactly 0), so a complex step of 1e-20 reads derivatives to rounding:
+    the five-bar's d theta / dx against central differences. Through the angle's old
+    form -i log(w / |w|) the log's rounding gave imaginary parts near 1e-17, which the
+    step read as d theta / dx = 942 rad/m where it is -11.5."""
+    from rrps.planning.problem import kernel_with_gradient
+
+    rng = np.random.default_rng(0)
+    x = np.array([0.0, 0.08]) + 0.005 * rng.normal(size=(6, 2))
+    xd, xdd = 0.1 * rng.normal(size=(6, 2)), rng.normal(size=(6, 2))
+    T = FB.terms(*(v.astype(complex) for v in (x, xd, xdd)))
+    assert all(np.all(np.imag(t) == 0.0) for t in T)
+    (_, Jt), (_, Jq), _, _ = kernel_with_gradient(FB, x, xd, xdd)
+    h = 1e-6
+    for a in range(2):
+        e = np.eye(2)[a] * h
+        dq = (FB.inverse_kinematics(x + e) - FB.inverse_kinematics(x - e)) / (2 * h)
+        assert np.allclose(Jq[:, :, a], dq, rtol=1e-6, atol=1e-9), (Jq[:, :, a], dq)
+        tp, tm = (FB.inverse_dynamics(x + s * e, xd, xdd).tau for s in (1, -1))
+        assert np.allclose(Jt[:, :, a], (tp - tm) / (2 * h), rtol=1e-5, atol=1e-9)
 
 
 def test_three_rpr_singular_at_the_centre():

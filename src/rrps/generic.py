@@ -123,8 +123,14 @@ class Description:
 
 def angle(c, s):
     """The angle of the direction (c, s), rad: arctan2(s, c) on real input, and its
-    holomorphic extension -i log((c + i s) / sqrt(c^2 + s^2)) on complex input (the branch
+    holomorphic extension 2 arctan(s / (c + sqrt(c^2 + s^2))) on complex input (the branch
     cut is at +-pi: keep described angles away from it).
+
+    The half-angle form is -i log((c + i s) / sqrt(c^2 + s^2)) without that form's
+    rounding: there the real part of the log, log 1 = 0 on real input, came out as
+    about 1e-16, an imaginary part of the angle that a complex step of 1e-20
+    (:data:`rrps.protocol.COMPLEX_STEP`) read as a derivative of about 1e4 (the
+    five-bar's d theta_i / dx came out 942 rad/m where it is -11.5).
 
     Parameters
     ----------
@@ -139,7 +145,7 @@ def angle(c, s):
     import jax.numpy as jnp
 
     if jnp.iscomplexobj(c) or jnp.iscomplexobj(s):
-        return -1j * jnp.log((c + 1j * s) / jnp.sqrt(c * c + s * s))
+        return 2.0 * jnp.arctan(s / (c + jnp.sqrt(c * c + s * s)))
     return jnp.arctan2(s, c)
 
 
