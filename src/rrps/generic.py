@@ -39,8 +39,9 @@ from rrps.errors import InputError, Unreachable
 from rrps.mjcf import SOLIMP, SOLREF, TIMESTEP, load
 from rrps.protocol import KernelTerms, KernelTermsA
 
-__all__ = ["angle", "Body", "Description", "GenericBinding", "GenericModel", "JOINTS", "Loop",
-           "Skeleton", "planar_rotation", "rotation_z"]
+__all__ = ["angle", "Body", "Description", "fingerprint", "GenericBinding", "GenericModel",
+           "JOINTS", "Loop", "SHARED_MODELS", "shared_kernel", "Skeleton", "planar_rotation",
+           "rotation_z"]
 
 #: the joint types of :class:`Body` (MJCF names, and 'universal': two hinges): R, P, S, a
 #: free body and U
@@ -315,8 +316,20 @@ _SHARED: dict = {}
 def fingerprint(obj, depth: int = 0):
     """A hashable stand-in for what a function computes: its code, and what its closure
     holds (numbers, strings, arrays, containers, records, modules and other functions,
-    recursively); anything else by identity. Two closures a factory made with equal arguments have
-    equal fingerprints; a function replaced by another has another."""
+    recursively); anything else by identity. Two closures a factory made with equal
+    arguments have equal fingerprints; a function replaced by another has another.
+
+    Parameters
+    ----------
+    obj : object
+    depth : int
+        The recursion's depth (beyond 8: by identity).
+
+    Returns
+    -------
+    tuple
+        Hashable.
+    """
     if isinstance(obj, (bool, int, float, complex, str, bytes, type(None))):
         return (type(obj).__name__, obj)
     if depth > 8:
@@ -342,7 +355,21 @@ def fingerprint(obj, depth: int = 0):
 
 def shared_kernel(model, name: str, build):
     """``build()`` once per equal described model (:attr:`GenericModel.trace_key`), the
-    last SHARED_MODELS models kept."""
+    last SHARED_MODELS models kept.
+
+    Parameters
+    ----------
+    model : GenericModel
+    name : str
+        Which kernel.
+    build : callable
+        () -> the compiled kernel.
+
+    Returns
+    -------
+    object
+        What ``build`` returned for the first equal model.
+    """
     key = model.trace_key
     slot = _SHARED.pop(key, None) or {}
     _SHARED[key] = slot  # the most recent last
