@@ -54,8 +54,7 @@ class Limits:
 
 @shared
 def kernel_with_gradient(mech, x, xd, xdd, grad: bool = True):
-    """tau, q, q-dot, q-ddot at samples and their Jacobians: complex steps in x, exact
-    differences in the rates.
+    """tau, q, q-dot, q-ddot at samples and their Jacobians, by complex steps.
 
     @@mech_only
     x, xd, xdd : ndarray, shape (N, 3)
@@ -67,53 +66,27 @@ def kernel_with_gradient(mech, x, xd, xdd, grad: bool = True):
     list of (ndarray, ndarray)
         For tau, q, qd, qdd: the values (N, 3) and their Jacobians (N, 3, 9) with respect
         to (x, x-dot, x-ddot) per sample, through the compiled kernel.
-
-    Notes
-    -----
-    The x columns come from complex steps (exact to rounding). Every output is a
-    polynomial of degree at most 2 in x-dot and 1 in x-ddot at fixed x (the inverse
-    dynamics M(x) x-ddot + h(x, x-dot) + g(x) of any rigid-body model; q-dot and
-    q-ddot likewise), so central differences in x-dot and forward ones in x-ddot, in real
-    arithmetic, are exact up to rounding whatever their step (one per coordinate, the
-    rate's largest magnitude, at least 1). The kernel runs at 3 complex copies of the
-    samples and 10 real ones instead of 10 complex ones (measured on a Zen 1 EPYC: a
-    complex sample costs 3 to 7 real ones; on 120 samples this function takes 14 ms
-    where 10 complex copies took 20 ms; both agree to 1e-16).
     """
     n, dof = x.shape
+    model = as_model(mech)
     if not grad:
-        return [(f, np.zeros((n, dof, 0))) for f in _kernel_outputs(mech, x, xd, xdd)]
-    eye = np.eye(dof)
-    hd = np.maximum(1.0, np.max(np.abs(xd), axis=0))    # (dof,)
-    hdd = np.maximum(1.0, np.max(np.abs(xdd), axis=0))
-    # real copies: base, x-ddot + hdd e_a, x-dot + hd e_a, x-dot - hd e_a
-    rd = [xd] + [xd] * dof + [xd + hd[a] * eye[a] for a in range(dof)] + \
-        [xd - hd[a] * eye[a] for a in range(dof)]
-    rdd = [xdd] + [xdd + hdd[a] * eye[a] for a in range(dof)] + [xdd] * (2 * dof)
-    R = _kernel_outputs(mech, np.tile(x, (3 * dof + 1, 1)), np.concatenate(rd),
-                        np.concatenate(rdd)).reshape(4, 3 * dof + 1, n, dof)
-    Zx = np.repeat(x[None], dof, axis=0).astype(complex)
-    for a in range(dof):
-        Zx[a, :, a] += 1j * COMPLEX_STEP
-    Zx = Zx.reshape(-1, dof)
-    C = _kernel_outputs(mech, Zx, np.tile(xd, (dof, 1)).astype(complex),
-                        np.tile(xdd, (dof, 1)).astype(complex)).reshape(4, dof, n, dof)
+        Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, x, xd, xdd)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = model.force_factor(x, q) * sig / dlt[:, None]
+        return [(f, np.zeros((n, dof, 0))) for f in (tau, q, qd, qdd)]
+    base = np.concatenate([x, xd, xdd], axis=1)  # (N, 3 n)
+    Z = np.repeat(base[None], 3 * dof + 1, axis=0).astype(complex)
+    for d in range(3 * dof):
+        Z[d + 1, :, d] += 1j * COMPLEX_STEP
+    Z = Z.reshape(-1, 3 * dof)
+    zx = Z[:, :dof]
+    Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, zx, Z[:, dof:2 * dof], Z[:, 2 * dof:])
+    tau = model.force_factor(zx, q) * sig / dlt[:, None]
     out = []
-    for f in range(4):  # tau, q, qd, qdd
-        base = R[f, 0]
-        jx = np.imag(C[f]) / COMPLEX_STEP                                   # (dof, N, dof)
-        jdd = (R[f, 1:1 + dof] - base) / hdd[:, None, None]
-        jd = (R[f, 1 + dof:1 + 2 * dof] - R[f, 1 + 2 * dof:]) / (2 * hd[:, None, None])
-        out.append((base, np.moveaxis(np.concatenate([jx, jd, jdd]), 0, -1)))
+    for f in (tau, q, qd, qdd):
+        f = f.reshape(3 * dof + 1, n, dof)
+        out.append((np.real(f[0]), np.moveaxis(np.imag(f[1:]) / COMPLEX_STEP, 0, -1)))
     return out
-
-
-def _kernel_outputs(mech, x, xd, xdd) -> np.ndarray:
-    """(4, N, dof): tau, q, q-dot, q-ddot of the compiled kernel (real or complex)."""
-    Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, x, xd, xdd)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tau = as_model(mech).force_factor(x, q) * sig / dlt[:, None]
-    return np.stack([tau, q, qd, qdd])
 
 
 class Problem:
