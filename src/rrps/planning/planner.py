@@ -234,11 +234,10 @@ def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
     """The NLPs at knot times ``times`` and their multi-start solution. A spline with extra
     breakpoints that finds no feasible point is solved again without them (one Hermite
     piece between knots): its fewer shape choices cannot wander back across the
-    singularity. On the five-bar's crossing (issue 14) the default (2 breaks) fails on
-    the clearance (0.0177) and the plain pieces give 1.07e-3 N m, below the single
-    polynomial's 1.31e-3 N m. A feasible spline plan that stalled short of a local optimum
-    (optimality residual above STALLED) is re-solved too: on a Zen 1 EPYC the same
-    crossing's spline stalled at 0.0234 N m. A re-solve is taken only where it is
+    singularity. A feasible spline plan that stalled short of a local optimum
+    (optimality residual above STALLED) is re-solved too. (The five-bar's cases that
+    motivated both, in sessions 11 and 12, had wrong gradients through its motor angles,
+    fixed in rrps.generic.angle; with them its spline converges, at 1.80e-3 N m.) A re-solve is taken only where it is
     feasible and, against a feasible first result, better."""
     prob, res = solve(_problems(ctx, times), ctx.solver, ctx.optimise)
     converged = res.feasible and res.optimality <= STALLED
