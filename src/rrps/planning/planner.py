@@ -237,8 +237,9 @@ def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
     singularity. A feasible spline plan that stalled short of a local optimum
     (optimality residual above STALLED) is re-solved too. (The five-bar's cases that
     motivated both, in sessions 11 and 12, had wrong gradients through its motor angles,
-    fixed in rrps.generic.angle; with them its spline converges, at 1.80e-3 N m.) A re-solve is taken only where it is
-    feasible and, against a feasible first result, better."""
+    fixed in rrps.generic.angle; with them its spline converges, at 1.80e-3 N m.) A
+    re-solve is taken only where it is feasible and, against a feasible first result,
+    better."""
     prob, res = solve(_problems(ctx, times), ctx.solver, ctx.optimise)
     converged = res.feasible and res.optimality <= STALLED
     if converged or ctx.family != "spline" or not ctx.optimise or ctx.settings.breaks == 0:
