@@ -25,6 +25,22 @@ CONFIGS = {
 }
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _shared_plans(tmp_path_factory, worker_id):
+    """The reproduction's plans (rrps.reproduction.case_plan) shared by every process of
+    this run, pytest-xdist's workers and the reproduction's own: a case that
+    tests/test_control.py planned is loaded by tests/test_cli.py::test_reproduce_quick,
+    not planned again (each costs 4 to 25 s of CPU). The folder is this run's alone."""
+    from rrps import reproduction as rp
+
+    base = tmp_path_factory.getbasetemp()
+    folder = (base if worker_id == "master" else base.parent) / "shared-plans"
+    folder.mkdir(exist_ok=True)
+    rp.share_plans(str(folder))
+    yield
+    rp.share_plans(None)
+
+
 @pytest.fixture(params=sorted(CONFIGS))
 def mech(request):
     return Mechanism(config=CONFIGS[request.param])

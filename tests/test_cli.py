@@ -483,7 +483,7 @@ def test_the_reproductions_processes_plan_a_case_once(tmp_path, monkeypatch):
     monkeypatch.setattr(rp, "_plan_case", lambda mech, key, family, **kw: made.append(key)
                         or (f"plan of {key} {family}", 1.0))
     monkeypatch.setattr(rp, "_PLANS", {})
-    rp.share_plans(str(tmp_path))
+    suite = rp.share_plans(str(tmp_path))  # the suite's shared folder (conftest.py)
     try:
         first = rp.case_plan("mech", "III")
         rp._PLANS.clear()  # as in another process
@@ -494,4 +494,4 @@ def test_the_reproductions_processes_plan_a_case_once(tmp_path, monkeypatch):
         rp.case_plan("mech", "III")
         assert len(made) == 3  # the check can fail: nothing shared, planned again
     finally:
-        rp.share_plans(None)
+        rp.share_plans(suite)

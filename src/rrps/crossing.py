@@ -130,12 +130,11 @@ def taylor_radius(motion: PolynomialMotion, t_s: float, scale: float = 1.0) -> f
     a = (motion.coefficients if motion.center == t_s
          else motion.recentred(t_s).coefficients)
     w = np.max(np.abs(np.asarray(a)[1:]), axis=1)
-    r = 0.1 * T
-    for _ in range(80):
-        if np.sum(w * r ** np.arange(1, len(w) + 1)) <= 0.3 * scale:
-            break
-        r *= 0.8
-    return r
+    # r = 0.1 T shrunk by 0.8 until the bound holds (at most 80 times), every candidate at
+    # once: cumprod multiplies in the loop's order, so r is the same to the last bit
+    rs = np.cumprod(np.r_[0.1 * T, np.full(80, 0.8)])
+    ok = np.sum(w * rs[:80, None] ** np.arange(1, len(w) + 1), axis=1) <= 0.3 * scale
+    return float(rs[np.argmax(ok)] if ok.any() else rs[80])
 
 
 def taylor_scale(mech) -> float:

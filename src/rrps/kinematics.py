@@ -254,10 +254,10 @@ CHUNK = 16384
 
 
 def bucket(n: int) -> int:
-    """Batch size a kernel is compiled for: the next power of four (at least 16, at most
+    """Batch size a kernel is compiled for: the next power of four (at least 64, at most
     CHUNK). Each distinct shape costs XLA a compilation; a few sizes keep that bounded and
     let the persistent cache serve every later run."""
-    b = 16
+    b = 64
     while b < n and b < CHUNK:
         b *= 4
     return b

@@ -455,12 +455,14 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> R
     params = params or Params()
     out = Path(out)
     make_dirs(out, "out")
-    with tempfile.TemporaryDirectory(prefix="rrps-plans-") as plans:
+    with tempfile.TemporaryDirectory(prefix="rrps-plans-") as tmp:
+        before = rp.share_plans(None)
+        plans = before or tmp  # a caller's shared folder (share_plans), if any
         rp.share_plans(plans)
         try:
             return _reproduce(out, params, quick, plans)
         finally:
-            rp.share_plans(None)
+            rp.share_plans(before)
 
 
 def _reproduce(out: Path, params: Params, quick: bool, plans: str) -> Reproduced:

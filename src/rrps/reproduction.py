@@ -368,11 +368,22 @@ def share_plans(folder: str | None) -> None:
 
     Returns
     -------
-    None
-        The plans this process kept are dropped (a new run, or its end).
+    str or None
+        The folder shared before. The plans this process kept are dropped (a new run,
+        or its end).
+
+    Notes
+    -----
+    :func:`rrps.report.reproduce` shares through a temporary folder of its own, unless
+    its caller already shares one: then the run plans only what is not in it. The test
+    suite shares one folder among its processes, so that a case the tests of
+    :mod:`rrps.reproduction` planned is loaded by the reproduction test, not planned
+    again. Plans are pickles: share only a folder that nobody else writes.
     """
+    before = _PLAN_DIR[0]
     _PLAN_DIR[0] = folder
     _PLANS.clear()
+    return before
 
 
 @contextmanager
