@@ -208,7 +208,11 @@ def test_console_script_exit_code():
 
 
 @pytest.mark.slow
-def test_reproduce_quick(tmp_path, capsys):
+def test_reproduce_quick(tmp_path, capsys, monkeypatch):
+    # PNG only ($RRPS_FIGURE_FORMATS, honoured by the run's worker processes too): the
+    # report shows the PNGs, and each SVG is a second rendering of the same artists (a
+    # tenth of this test's CPU); tests/test_inputs.py checks the default formats
+    monkeypatch.setenv("RRPS_FIGURE_FORMATS", "png")
     code, out, err = call(capsys, "reproduce", "--quick", "--out", str(tmp_path))
     assert code == 0, err
     html = (tmp_path / "index.html").read_text()
@@ -216,9 +220,10 @@ def test_reproduce_quick(tmp_path, capsys):
     assert "Eq. 23" in html and "Eq. 34" in html
     pts = summary["cases"]["III"]["points"]
     assert any(p["kind"] == "physical" and abs(p["value"] - math.pi / 3) < 1e-9 for p in pts)
-    for f in ("III_cartesian.png", "I_54.7_paper_workspace.png", "II_30_30_orientation.svg",
+    for f in ("III_cartesian.png", "I_54.7_paper_workspace.png", "II_30_30_orientation.png",
               "III_closed_loop.png", "robustness_success.png", "robustness_pd/bands.png"):
         assert (tmp_path / f).exists()
+    assert not list(tmp_path.rglob("*.svg"))
     cr = summary["crossings"]
     for key in ("I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"):  # issue 10, item 6
         assert cr[key]["mujoco"]["closed_loop"]["tracked"], key

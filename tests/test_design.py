@@ -115,9 +115,10 @@ def test_pareto_front_against_brute_force():
 def test_sweep_on_two_workers_equals_a_serial_run_and_survives_a_killed_worker():
     """examples/sweep_small.toml (48 designs, mixed alpha included) on a 2-worker
     LocalCluster equals a serial run of the same designs, column by column (the crossing
-    metric on four of them, the other metrics on all), although one worker is killed as
-    the first chunk comes back: the scheduler runs its chunk again elsewhere and every
-    design comes back exactly once."""
+    metric on two of them, one chunk per worker, the other metrics on all), although one
+    worker is killed as the first chunk comes back: the scheduler runs its chunk again
+    elsewhere and every design comes back exactly once. (Designs 18 and 46 plan in about
+    2 s each; 9 and 24, also used before, took 9 and 5 s and tested nothing more.)"""
     import pandas as pd
 
     from rrps.cluster import dask_client
@@ -125,10 +126,10 @@ def test_sweep_on_two_workers_equals_a_serial_run_and_survives_a_killed_worker()
     cheap = ds.grid_from_dict(_small(metrics={"compute": ["workspace", "singular_points",
                                                           "mass"]}, sweep={"chunk": 2}))
     full = ds.grid_from_dict(_small())
-    four = ds.Grid(tuple(full.designs[i] for i in (9, 18, 24, 46)), full.metrics,
-                   full.workspace, full.clearance, full.paths, full.crossing, chunk=2)
+    two = ds.Grid(tuple(full.designs[i] for i in (18, 46)), full.metrics,
+                  full.workspace, full.clearance, full.paths, full.crossing, chunk=1)
     with dask_client(2) as client:
-        par4 = ds.sweep(four, client)
+        par2 = ds.sweep(two, client)
         pids = list(client.run(os.getpid).values())
         killed = []
 
@@ -138,14 +139,14 @@ def test_sweep_on_two_workers_equals_a_serial_run_and_survives_a_killed_worker()
                 killed.append(pids[0])
 
         par = ds.sweep(cheap, client, on_chunk=kill_one)
-    ser, ser4 = ds.sweep(cheap), ds.sweep(four)
+    ser, ser2 = ds.sweep(cheap), ds.sweep(two)
     assert killed and len(par) == len(cheap.designs) and par["design_id"].is_unique
     assert par.equals(ser)
     # the planner runs on one BLAS thread wherever it is (rrps.config.one_blas_thread), so
     # the crossing columns are equal exactly too (they differed by ~1e-5 relative when the
     # serial run's BLAS used two threads and the Dask workers' one); only timings differ
-    assert par4.drop(columns=TIMING).equals(ser4.drop(columns=TIMING))
-    assert (par4["crossing_status"] == "bounded").sum() >= 2
+    assert par2.drop(columns=TIMING).equals(ser2.drop(columns=TIMING))
+    assert (par2["crossing_status"] == "bounded").sum() == 2
 
 
 @pytest.mark.slow

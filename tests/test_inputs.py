@@ -179,16 +179,18 @@ def test_output_files_follow_the_umask(tmp_path):
 
 
 def test_a_failed_run_leaves_an_existing_folder_as_it_was(tmp_path):
-    """A plan that fails its check (exit 3) writes nothing into a folder that exists (the
-    single polynomial at the paper's times 0, 1, 2 s: at 0, 0.634, 1 s it fails too, in
-    52 s against 10 s on a slow CPU)."""
+    """A plan that fails its check (exit 3) writes nothing into a folder that exists: a
+    limit of 10 N per leg, below the crossing's static lower bound (tests/test_cli_plan.py
+    ::test_limits_file). (Before: the single polynomial at the paper's times, which has no
+    bounded plan either but took 3 times as long to say so.)"""
     out = tmp_path / "p"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
+    (tmp_path / "lim.toml").write_text("tau_max = 10\n")
     code, stdout, err = call(["plan", "--config", "III", "--vary", "theta", "--fix",
                               "phi=0,z=0.33799", "--through", "30,60,90", "--times",
-                              "0,1,2", "--family", "polynomial", "--out", str(out),
-                              "--json"])
+                              "0,1,2", "--limits", str(tmp_path / "lim.toml"), "--out",
+                              str(out), "--json"])
     assert code == 3 and err.count("\n") == 1
     assert json.loads(stdout)["status"] == "no_bounded_plan"
     assert listing(out) == ["keep.txt"]

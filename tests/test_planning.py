@@ -232,13 +232,13 @@ def test_minimum_time_under_limits():
 
 
 @pytest.mark.slow
-def test_free_ts_and_max_duration():
+def test_free_ts_and_max_duration(plan_III):
     """--free-ts moves t_s between its neighbours; --max-duration chooses a duration up to
-    the bound; both plans are bounded and no worse than the fixed timing."""
+    the bound; both plans are bounded and no worse than the fixed timing (plan_III)."""
     from rrps.planning import PlannerSettings
 
     kn = _knots("III", fixed=III_FIX)
-    base = plan(III, kn, (1,))
+    base = plan_III
     quick = PlannerSettings(outer=4)  # four evaluations of the timing search, not ten
     free = plan(III, kn, (1,), free_ts=True, settings=quick)
     assert free.status is PlanStatus.BOUNDED and 0.0 < free.crossings[0].t < 2.0
