@@ -13,8 +13,15 @@ import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-__all__ = ["TOLERANCES", "SharedJit", "Tolerances", "configure", "default_cache_dir",
-           "file_lock", "jit", "one_blas_thread"]
+__all__ = ["TOLERANCES", "SharedJit", "Tolerances", "XLA_OPTIONS", "configure",
+           "default_cache_dir", "file_lock", "jit", "one_blas_thread"]
+
+#: XLA's options for every rrps kernel (jax.jit's ``compiler_options``, so the user's own
+#: JAX code is left as it is): the CPU back end's classic LLVM fusion emitters instead of
+#: its newer MLIR ones. Measured on a 2-core Zen 3 EPYC (benchmarks/bench_compile.py):
+#: compiles 40 to 50 % shorter, the kernels as fast within noise, and their values the
+#: same to rounding (at most 1e-13 relative).
+XLA_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
 @dataclass(frozen=True)
@@ -152,10 +159,10 @@ _HOLDING = threading.local()
 
 
 class SharedJit:
-    """``jax.jit(fn)`` whose first call at each argument signature (tree, shapes, dtypes)
-    holds a file lock in the persistent cache's folder, so that processes sharing the
-    cache compile a kernel once: the first compiles and writes it to the cache, the
-    others wait and then load it. Without the lock, kernels that two of the
+    """``jax.jit(fn)`` (with :data:`XLA_OPTIONS`) whose first call at each argument
+    signature (tree, shapes, dtypes) holds a file lock in the persistent cache's folder,
+    so that processes sharing the cache compile a kernel once: the first compiles and
+    writes it to the cache, the others wait and then load it. Without the lock, kernels that two of the
     reproduction's three processes reached at once were compiled twice (measured from
     empty caches: 30 compilations, against 24 in one process; 25 to 26 with the lock).
 
@@ -172,7 +179,7 @@ class SharedJit:
     def __init__(self, fn):
         import jax
 
-        self._jit = jax.jit(fn)
+        self._jit = jax.jit(fn, compiler_options=XLA_OPTIONS)
         self._name = f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', '')}"
         self._seen: set = set()
 
