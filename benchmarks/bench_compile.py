@@ -4,7 +4,8 @@
 Run: python benchmarks/bench_compile.py [--repeat 2]
 Each variant runs in a fresh process without a persistent cache, so every kernel is
 compiled: the 3-(rR)PS twist Jacobian (real and complex), d(det A), the Lagrangian inverse
-dynamics (JAX) and the five-bar's ``terms`` (the generic path, real and complex).
+dynamics (JAX) and the five-bar's ``terms`` (the generic path, real and complex, which
+keeps XLA's defaults in both variants: see rrps.config.XLA_OPTIONS).
 Reported: XLA compile seconds (jax.monitoring), the best of 5 warm calls per kernel, and
 the largest relative difference of their values between the two variants.
 """

@@ -16,11 +16,14 @@ from dataclasses import dataclass
 __all__ = ["TOLERANCES", "SharedJit", "Tolerances", "XLA_OPTIONS", "configure",
            "default_cache_dir", "file_lock", "jit", "one_blas_thread"]
 
-#: XLA's options for every rrps kernel (jax.jit's ``compiler_options``, so the user's own
-#: JAX code is left as it is): the CPU back end's classic LLVM fusion emitters instead of
-#: its newer MLIR ones. Measured on a 2-core Zen 3 EPYC (benchmarks/bench_compile.py):
-#: compiles 40 to 50 % shorter, the kernels as fast within noise, and their values the
-#: same to rounding (at most 1e-13 relative).
+#: XLA's options for the built-in kernels (jax.jit's ``compiler_options``, so the user's
+#: own JAX code is left as it is): the CPU back end's classic LLVM fusion emitters instead
+#: of its newer MLIR ones. Measured on a 2-core Zen 3 EPYC (benchmarks/bench_compile.py):
+#: compiles 40 to 50 % shorter, d(det A) 20 to 36 times and the Lagrangian kernel 4 to 7
+#: times faster, the others as fast within noise, their values the same to 2e-12 relative. Described
+#: mechanisms (:mod:`rrps.generic`) keep XLA's defaults for now: with the option the
+#: five-bar's default spline plan lands in another local optimum (3.07e-3 against 1.80e-3
+#: N m; the multistart's known weakness, which rounding tips either way).
 XLA_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
@@ -136,7 +139,7 @@ def configure(cache_dir: str | None | bool = True) -> None:
     _DONE = True
 
 
-def jit(fn):
+def jit(fn, options: dict | bool | None = True):
     """``jax.jit(fn)``, after :func:`configure` (with its defaults) if nobody called it,
     compiled once across processes (:class:`SharedJit`).
 
@@ -144,6 +147,9 @@ def jit(fn):
     ----------
     fn : callable
         A JAX-traceable function.
+    options : dict, bool or None
+        XLA's ``compiler_options``: True for :data:`XLA_OPTIONS`, None or False for XLA's
+        defaults.
 
     Returns
     -------
@@ -152,7 +158,7 @@ def jit(fn):
     """
     if not _DONE:
         configure()
-    return SharedJit(fn)
+    return SharedJit(fn, options)
 
 
 _HOLDING = threading.local()
@@ -174,12 +180,16 @@ class SharedJit:
     ----------
     fn : callable
         A JAX-traceable function.
+    options : dict, bool or None
+        XLA's ``compiler_options``: True for :data:`XLA_OPTIONS`, None or False for XLA's
+        defaults.
     """
 
-    def __init__(self, fn):
+    def __init__(self, fn, options: dict | bool | None = True):
         import jax
 
-        self._jit = jax.jit(fn, compiler_options=XLA_OPTIONS)
+        options = XLA_OPTIONS if options is True else options
+        self._jit = jax.jit(fn, compiler_options=options or None)
         self._name = f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', '')}"
         self._seen: set = set()
 

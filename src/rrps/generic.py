@@ -385,6 +385,13 @@ def shared_kernel(model, name: str, build):
     return slot[name]
 
 
+def _jit(fn):
+    """:func:`rrps.config.jit` with XLA's default options (see rrps.config.XLA_OPTIONS)."""
+    from rrps.config import jit
+
+    return jit(fn, options=None)
+
+
 def _chunked(fn, arrays):
     """fn on GENERIC_CHUNK-row slices of the (m, n) ``arrays`` (the last padded), outputs
     (a tuple or one array with leading m) concatenated."""
@@ -479,18 +486,17 @@ class GenericModel:
     def _build_fns(self):
         import jax
 
-        from rrps.config import jit
 
         d = self.desc
-        terms = jit(jax.vmap(lambda x, xd, xdd: _sample_terms(d, x, xd, xdd)))
-        return {"terms": terms, "inverse": jit(jax.vmap(d.inverse)),
-                "A": jit(jax.vmap(lambda x: _jacobians(d, x)[0])),
-                "beta": jit(jax.vmap(lambda x: _jacobians(d, x)[1])),
-                "closure_A": jit(jax.vmap(lambda x, q: (d.closure(x, q),
+        terms = _jit(jax.vmap(lambda x, xd, xdd: _sample_terms(d, x, xd, xdd)))
+        return {"terms": terms, "inverse": _jit(jax.vmap(d.inverse)),
+                "A": _jit(jax.vmap(lambda x: _jacobians(d, x)[0])),
+                "beta": _jit(jax.vmap(lambda x: _jacobians(d, x)[1])),
+                "closure_A": _jit(jax.vmap(lambda x, q: (d.closure(x, q),
                                                         _jacobians(d, x, q)[0]))),
-                "det": jit(jax.vmap(lambda x: _det(_jacobians(d, x)[0]))),
-                "qd": jit(jax.vmap(lambda x, xd: jax.jvp(d.inverse, (x,), (xd,))[1])),
-                "twist": jit(jax.vmap(d.twist or self._default_twist))}
+                "det": _jit(jax.vmap(lambda x: _det(_jacobians(d, x)[0]))),
+                "qd": _jit(jax.vmap(lambda x, xd: jax.jvp(d.inverse, (x,), (xd,))[1])),
+                "twist": _jit(jax.vmap(d.twist or self._default_twist))}
 
     def _default_twist(self, x):
         import jax.numpy as jnp
@@ -936,7 +942,6 @@ class GenericBinding:
         import jax
         import jax.numpy as jnp
 
-        from rrps.config import jit
         from rrps.dynamics import second_order
 
         d = self.desc
@@ -953,7 +958,7 @@ class GenericBinding:
                 out += [p, jnp.reshape(R, (9,))]
             return jnp.concatenate(out)
 
-        return jit(jax.vmap(lambda x, xd, xdd: second_order(rel, x, xd, xdd)))
+        return _jit(jax.vmap(lambda x, xd, xdd: second_order(rel, x, xd, xdd)))
 
     def state(self, loaded, x, xd, xdd):
         """(qpos, qvel, qacc) of the tree along a motion (see the module)."""
@@ -989,11 +994,10 @@ class GenericBinding:
         (a closed loop calls it at every control step, from :meth:`GenericModel.x_from_pose`)."""
         import jax
 
-        from rrps.config import jit
 
         f = self.output_vector_jax
         return shared_kernel(self.gm, "output_jac",
-                             lambda: jit(lambda x: (f(x), jax.jacfwd(f)(x))))
+                             lambda: _jit(lambda x: (f(x), jax.jacfwd(f)(x))))
 
     @cached_property
     def _output_fn(self):
@@ -1001,7 +1005,6 @@ class GenericBinding:
         import jax
         import jax.numpy as jnp
 
-        from rrps.config import jit
 
         d = self.desc
         k = [b.name for b in d.bodies].index(d.output_body)
@@ -1010,7 +1013,7 @@ class GenericBinding:
             p, R = d.poses(x, d.inverse(x))[k]
             return jnp.asarray(p), jnp.asarray(R)
 
-        return shared_kernel(self.gm, "output", lambda: jit(jax.vmap(frame)))
+        return shared_kernel(self.gm, "output", lambda: _jit(jax.vmap(frame)))
 
     def output_pose(self, x):
         """The output body's planned world frame (p (N, 3), R (N, 3, 3))."""
