@@ -20,10 +20,10 @@ __all__ = ["TOLERANCES", "SharedJit", "Tolerances", "XLA_OPTIONS", "configure",
 #: own JAX code is left as it is): the CPU back end's classic LLVM fusion emitters instead
 #: of its newer MLIR ones. Measured on a 2-core Zen 3 EPYC (benchmarks/bench_compile.py):
 #: compiles 40 to 50 % shorter, d(det A) 20 to 36 times and the Lagrangian kernel 4 to 7
-#: times faster, the others as fast within noise, their values the same to 2e-12 relative. Described
-#: mechanisms (:mod:`rrps.generic`) keep XLA's defaults for now: with the option the
-#: five-bar's default spline plan lands in another local optimum (3.07e-3 against 1.80e-3
-#: N m; the multistart's known weakness, which rounding tips either way).
+#: times faster, the others as fast within noise, their values the same to 2e-12
+#: relative. Described mechanisms (:mod:`rrps.generic`) keep XLA's defaults for now: with
+#: the option the five-bar's default spline plan lands in another local optimum (3.07e-3
+#: against 1.80e-3 N m; the multistart's known weakness, which rounding tips either way).
 XLA_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
@@ -168,9 +168,10 @@ class SharedJit:
     """``jax.jit(fn)`` (with :data:`XLA_OPTIONS`) whose first call at each argument
     signature (tree, shapes, dtypes) holds a file lock in the persistent cache's folder,
     so that processes sharing the cache compile a kernel once: the first compiles and
-    writes it to the cache, the others wait and then load it. Without the lock, kernels that two of the
-    reproduction's three processes reached at once were compiled twice (measured from
-    empty caches: 30 compilations, against 24 in one process; 25 to 26 with the lock).
+    writes it to the cache, the others wait and then load it. Without the lock, kernels
+    that two of the reproduction's three processes reached at once were compiled twice
+    (measured from empty caches: 30 compilations, against 24 in one process; 25 to 26
+    with the lock).
 
     Calls with tracers (inside another kernel's trace) and calls while this thread holds
     such a lock go straight to ``jax.jit(fn)``; with no persistent cache or no POSIX

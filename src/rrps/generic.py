@@ -486,7 +486,6 @@ class GenericModel:
     def _build_fns(self):
         import jax
 
-
         d = self.desc
         terms = _jit(jax.vmap(lambda x, xd, xdd: _sample_terms(d, x, xd, xdd)))
         return {"terms": terms, "inverse": _jit(jax.vmap(d.inverse)),
@@ -994,7 +993,6 @@ class GenericBinding:
         (a closed loop calls it at every control step, from :meth:`GenericModel.x_from_pose`)."""
         import jax
 
-
         f = self.output_vector_jax
         return shared_kernel(self.gm, "output_jac",
                              lambda: _jit(lambda x: (f(x), jax.jacfwd(f)(x))))
@@ -1004,7 +1002,6 @@ class GenericBinding:
         """x (N, n) -> the output body's (p (N, 3), R (N, 3, 3)), compiled."""
         import jax
         import jax.numpy as jnp
-
 
         d = self.desc
         k = [b.name for b in d.bodies].index(d.output_body)
