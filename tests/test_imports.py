@@ -84,3 +84,78 @@ def test_processes_sharing_the_cache_compile_a_kernel_once(tmp_path):
     hits = [e.count("Persistent compilation cache hit for 'jit_kernel'") for _, e in outs]
     assert sorted(hits) == [0, 1], hits  # one compiled it, the other loaded it
     assert len(list((tmp_path / "cache" / "locks").iterdir())) == 1
+
+
+EXPORTED = r"""
+import sys
+import numpy as np
+from rrps import config
+config.configure(cache_dir=sys.argv[1])
+import jax, jax.numpy as jnp
+
+def kernel(geom, x):
+    print("traced", file=sys.stderr)  # runs only while JAX traces it
+    return {"y": jnp.sin(x) * geom[0] + geom[1]}, jnp.sum(x)
+
+key = None if sys.argv[2] == "-" else sys.argv[2]
+args = ((np.full(3, 2.0), np.arange(3.0)), np.linspace(0, 1, 192).reshape(64, 3))
+out = config.jit(kernel, key=key)(*args)
+ref = jax.jit(lambda *a: kernel(*a), compiler_options=config.XLA_OPTIONS)(*args)
+same = all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in
+           zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(ref)))
+print(same, float(np.sum(np.asarray(out[0]["y"]))))
+"""
+
+
+def _run(code: str, *args, home) -> tuple[str, str]:
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(home), "JAX_PLATFORMS": "cpu"}
+    p = subprocess.run([sys.executable, "-c", code, *args], env=env, text=True,
+                       capture_output=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return p.stdout, p.stderr
+
+
+def test_a_keyed_kernel_is_traced_once_across_processes(tmp_path):
+    """rrps.config.SharedJit with a key: the first process traces the kernel and exports
+    it; a later one loads it without tracing and gets the same bits as jax.jit; a kernel
+    with no key (user code) is traced every time and nothing is kept for it."""
+    cache = str(tmp_path / "cache")
+    out1, err1 = _run(EXPORTED, cache, "test.kernel", home=tmp_path)
+    files = list((tmp_path / "cache" / "exported").iterdir())
+    out2, err2 = _run(EXPORTED, cache, "test.kernel", home=tmp_path)
+    # the first run traces kernel twice (rrps' export and the jax.jit reference); the
+    # second only for the reference
+    assert err1.count("traced") == 2 and err2.count("traced") == 1, (err1, err2)
+    assert out1 == out2 and out1.startswith("True "), (out1, out2)
+    assert len(files) == 1 and list((tmp_path / "cache" / "exported").iterdir()) == files
+    out3, err3 = _run(EXPORTED, cache, "-", home=tmp_path)
+    assert err3.count("traced") == 2 and out3 == out1
+    assert list((tmp_path / "cache" / "exported").iterdir()) == files
+
+
+def test_an_exported_kernel_of_an_older_source_is_replaced(tmp_path, monkeypatch):
+    """The exported file carries rrps' source digest: after an edit the kernel is traced
+    again and the stale file removed, so the folder does not grow with each change."""
+    import jax
+    import numpy as np
+
+    from rrps import config
+
+    old = jax.config.jax_compilation_cache_dir
+    calls = []
+
+    def kernel(x):
+        calls.append(1)
+        return x * 2.0
+
+    x = np.ones((4, 3))
+    try:
+        config.configure(str(tmp_path / "cache"))
+        for digest in ("a" * 40, "b" * 40, "b" * 40):
+            monkeypatch.setattr(config, "_DIGEST", [digest])
+            assert np.array_equal(np.asarray(config.jit(kernel, key="t.k")(x)), 2 * x)
+        files = list((tmp_path / "cache" / "exported").iterdir())
+    finally:
+        jax.config.update("jax_compilation_cache_dir", old)
+    assert len(calls) == 2, calls  # traced for "a" and for "b"; loaded for "b" again
+    assert len(files) == 1, files  # "a"'s file went when "b"'s was written

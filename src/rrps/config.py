@@ -139,7 +139,7 @@ def configure(cache_dir: str | None | bool = True) -> None:
     _DONE = True
 
 
-def jit(fn, options: dict | bool | None = True):
+def jit(fn, options: dict | bool | None = True, key: str | None = None):
     """``jax.jit(fn)``, after :func:`configure` (with its defaults) if nobody called it,
     compiled once across processes (:class:`SharedJit`).
 
@@ -150,6 +150,10 @@ def jit(fn, options: dict | bool | None = True):
     options : dict, bool or None
         XLA's ``compiler_options``: True for :data:`XLA_OPTIONS`, None or False for XLA's
         defaults.
+    key : str, optional
+        A name that, with rrps' source, fixes what ``fn`` computes (the kernel and the
+        values its closure holds): its traced form is then kept between processes
+        (:class:`SharedJit`). None for functions of user input.
 
     Returns
     -------
@@ -158,7 +162,7 @@ def jit(fn, options: dict | bool | None = True):
     """
     if not _DONE:
         configure()
-    return SharedJit(fn, options)
+    return SharedJit(fn, options, key)
 
 
 _HOLDING = threading.local()
@@ -173,9 +177,16 @@ class SharedJit:
     (measured from empty caches: 30 compilations, against 24 in one process; 25 to 26
     with the lock).
 
+    With a ``key``, the traced and lowered kernel is kept too (``jax.export``, in
+    ``<cache>/exported``, named by the key, the signature, rrps' source, JAX's version
+    and the options): a process that finds it skips JAX's trace, which XLA's cache does
+    not spare (measured on a 2-core Zen 1 EPYC: the Config III inverse dynamics' first
+    call 3.8 s traced, 1.2 s loaded, both from XLA's cache; the results are the same
+    bits). Where exporting fails, the kernel is traced as before.
+
     Calls with tracers (inside another kernel's trace) and calls while this thread holds
     such a lock go straight to ``jax.jit(fn)``; with no persistent cache or no POSIX
-    locks nothing is locked. Other attributes (``lower``, ...) are jax.jit's.
+    locks nothing is locked or kept. Other attributes (``lower``, ...) are jax.jit's.
 
     Parameters
     ----------
@@ -184,15 +195,19 @@ class SharedJit:
     options : dict, bool or None
         XLA's ``compiler_options``: True for :data:`XLA_OPTIONS`, None or False for XLA's
         defaults.
+    key : str, optional
+        See :func:`jit`.
     """
 
-    def __init__(self, fn, options: dict | bool | None = True):
+    def __init__(self, fn, options: dict | bool | None = True, key: str | None = None):
         import jax
 
         options = XLA_OPTIONS if options is True else options
-        self._jit = jax.jit(fn, compiler_options=options or None)
+        self._fn, self._options, self._key = fn, options or None, key
+        self._jit = jax.jit(fn, compiler_options=self._options)
         self._name = f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', '')}"
         self._seen: set = set()
+        self._loaded: dict = {}  # signature -> the exported kernel, jitted
 
     def __call__(self, *args):
         import jax
@@ -200,38 +215,113 @@ class SharedJit:
         leaves, tree = jax.tree_util.tree_flatten(args)
         sig = (tree, tuple((getattr(v, "shape", ()), getattr(v, "dtype", type(v)))
                            for v in leaves))
+        f = self._loaded.get(sig)
+        if f is not None:
+            return f(*leaves)
         if sig in self._seen:
             return self._jit(*args)
         if getattr(_HOLDING, "on", False) or any(isinstance(v, jax.core.Tracer)
                                                  for v in leaves):
             return self._jit(*args)
-        with _compile_lock(self._name, sig):
-            out = self._jit(*args)
-        self._seen.add(sig)
+        with _compile_lock(self._name, sig) as where:
+            f = _exported(self, tree, leaves, sig, where)
+            out = self._jit(*args) if f is None else f(*leaves)
+        if f is None:
+            self._seen.add(sig)
+        else:
+            self._loaded[sig] = f
         return out
 
     def __getattr__(self, name):
         return getattr(self._jit, name)
 
 
+def _exported(sj: SharedJit, tree, leaves, sig, where: str | None):
+    """``sj``'s kernel at ``sig`` from ``jax.export``: loaded from ``where``/exported, or
+    traced, exported and written there (replacing the file of an older rrps or JAX);
+    None without a key, a cache or array leaves, or where exporting fails (the caller
+    then traces it as usual)."""
+    import glob
+    import hashlib
+
+    if where is None or sj._key is None or not all(hasattr(v, "dtype") for v in leaves):
+        return None
+    import jax
+
+    def digest(*parts) -> str:
+        return hashlib.sha1(repr(parts).encode()).hexdigest()[:20]
+
+    stem = os.path.join(where, "exported", digest(sj._key, sig, sj._options,
+                                                  jax.config.jax_enable_x64))
+    path = f"{stem}-{digest(jax.__version__, _source_digest())}.bin"
+    try:
+        from jax import export
+
+        if os.path.exists(path):
+            with open(path, "rb") as fh:
+                exp = export.deserialize(bytearray(fh.read()))
+        else:
+            def flat(*lv):
+                return sj._fn(*jax.tree_util.tree_unflatten(tree, lv))
+
+            exp = export.export(jax.jit(flat))(*leaves)
+            _write_atomically(path, exp.serialize())
+            for old in set(glob.glob(f"{glob.escape(stem)}-*.bin")) - {path}:
+                os.unlink(old)
+        return jax.jit(exp.call, compiler_options=sj._options)
+    except Exception:  # noqa: BLE001  (no flatbuffers, an unserialisable tree, ...)
+        return None
+
+
+def _write_atomically(path: str, data: bytes) -> None:
+    """``data`` into ``path`` through a temporary file in its folder, then a rename."""
+    import tempfile
+
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+_DIGEST: list = []
+
+
+def _source_digest() -> str:
+    """A hash of rrps' Python source (what the built-in kernels compute), taken once."""
+    import hashlib
+    from pathlib import Path
+
+    if not _DIGEST:
+        h = hashlib.sha1()
+        for f in sorted(Path(__file__).parent.rglob("*.py")):
+            h.update(f.read_bytes())
+        _DIGEST.append(h.hexdigest())
+    return _DIGEST[0]
+
+
 @contextmanager
 def _compile_lock(name: str, sig):
     """:func:`file_lock` on ``<cache>/locks/<hash of name and sig>`` while the block runs
-    (none without a persistent cache)."""
+    (none without a persistent cache); yields the cache's folder, or None."""
     import hashlib
 
     import jax
 
     where = jax.config.jax_compilation_cache_dir
     if not where:
-        yield
+        yield None
         return
     key = hashlib.sha1(f"{name}|{sig}".encode()).hexdigest()[:20]
     os.makedirs(os.path.join(where, "locks"), exist_ok=True)
     _HOLDING.on = True
     try:
         with file_lock(os.path.join(where, "locks", key)):
-            yield
+            yield where
     finally:
         _HOLDING.on = False
 

@@ -270,10 +270,13 @@ def _energy_kernel(geom, ip, x, xd, kind):
 @lru_cache(maxsize=None)
 def _jitted(name: str, kind: str, method: str = ""):
     if name == "inverse":
-        return jit(lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method))
+        return jit(lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method),
+                   key=f"dynamics.inverse.{kind}.{method}")
     if name == "twist":
-        return jit(lambda geom, ip, *a: _w_twist(geom, ip, *a, kind))
-    return jit(lambda geom, ip, *a: _energy_kernel(geom, ip, *a, kind))
+        return jit(lambda geom, ip, *a: _w_twist(geom, ip, *a, kind),
+                   key=f"dynamics.twist.{kind}")
+    return jit(lambda geom, ip, *a: _energy_kernel(geom, ip, *a, kind),
+               key=f"dynamics.{name}.{kind}")
 
 
 def _ip(mech):

@@ -227,7 +227,7 @@ def _jitted(name: str, kind: str) -> Callable:
         return fn(geom, *xs, kind)
 
     many.__name__ = many.__qualname__ = f"{name}_{kind}"  # named in JAX's compile log
-    return jit(many)
+    return jit(many, key=f"kinematics.{name}.{kind}")
 
 
 def geom_arrays(mech: Mechanism):

@@ -307,7 +307,7 @@ def _second_order_fn(kind: str):
     from rrps.config import jit
 
     return jit(lambda g, x, xd, xdd: dyn.second_order(
-        lambda y: dyn.config_vector(g, y, kind), x, xd, xdd))
+        lambda y: dyn.config_vector(g, y, kind), x, xd, xdd), key=f"mjcf.second_order.{kind}")
 
 
 class ThreeRRPSBinding:

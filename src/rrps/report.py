@@ -475,8 +475,9 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str) -> Reproduced
     summary: dict = {"params": params.__dict__, "cases": {}}
     figures: list[tuple[str, str]] = []
     pool, futs = _start_crossings(out, params, quick, plans)
-    if futs is not None:  # the maps need the real kernel; the workers, both
-        rp.compile_kernels_once(params, (float,))
+    if futs is not None:  # the paths' singular points need both kernels (the Taylor
+        # machinery evaluates at complex times): compiled here or by a worker, not twice
+        summary["seconds_main_kernel"] = rp.compile_kernels_once(params, (float, complex))
     # BLAS on one thread here too while the two workers run, each on one: with three
     # processes on two cores, BLAS threads that wait by spinning cost CPU time (measured
     # on the full run: 184 s of CPU fell to 159 s)
