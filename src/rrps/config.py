@@ -180,9 +180,10 @@ class SharedJit:
     With a ``key``, the traced and lowered kernel is kept too (``jax.export``, in
     ``<cache>/exported``, named by the key, the signature, rrps' source, JAX's version
     and the options): a process that finds it skips JAX's trace, which XLA's cache does
-    not spare (measured on a 2-core Zen 1 EPYC: the Config III inverse dynamics' first
-    call 3.8 s traced, 1.2 s loaded, both from XLA's cache; the results are the same
-    bits). Where exporting fails, the kernel is traced as before.
+    not spare (benchmarks/bench_first_call.py on a 2-core Zen 1 EPYC: the first call
+    of the Lagrangian inverse dynamics on 4001 samples 6.6 s traced, 3.0 s loaded, of
+    d(det A) 1.1 s against 0.3 s, both from XLA's cache; the values are the same bits).
+    Where exporting fails, the kernel is traced as before.
 
     Calls with tracers (inside another kernel's trace) and calls while this thread holds
     such a lock go straight to ``jax.jit(fn)``; with no persistent cache or no POSIX
