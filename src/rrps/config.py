@@ -275,7 +275,11 @@ def _exported(sj: SharedJit, tree, leaves, sig, where: str | None):
 
 
 def _write_atomically(path: str, data: bytes) -> None:
-    """``data`` into ``path`` through a temporary file in its folder, then a rename."""
+    """``data`` into ``path`` through a temporary file in its folder, then a rename.
+
+    Not :func:`rrps.io.atomic_path`: that one joins an open :func:`rrps.io.transaction`,
+    so inside the reproduction's workers a cache file would become report output and be
+    renamed by the parent; a cache file is written at once."""
     import tempfile
 
     os.makedirs(os.path.dirname(path), exist_ok=True)
