@@ -3,8 +3,10 @@
     python benchmarks/bench_planner.py [--repeat 5]
 
 1. The median wall time of ``rrps.planning.plan`` per case of the reproduction (every
-   value free but Config I's rate, the paper's 2 s) and per trajectory family, with the
-   peak |tau| found, after one warm-up call (compilation).
+   value free but Config I's rate, the paper's 2 s): the convex planner (the default),
+   the multi-start NLP it replaced (``PlannerSettings(method='multistart')``) and the
+   paper's polynomial, with the peak |tau| found, the certified lower bound, the gap and
+   the force ripple, after one warm-up call (compilation).
 2. The local solver, measured and chosen: the whole planner with SLSQP (the default) and
    with trust-constr, and what a user would otherwise write, Nelder-Mead on a penalty
    (peak + 1e3 x the largest violation) from the best-screened start of the same NLP.
@@ -38,23 +40,35 @@ def cases():
     yield "III_0.634_wide", mech, kn
 
 
+def _runs(key):
+    """(label, keyword arguments) of the planner runs of one case: the convex planner
+    (the default) beside the multi-start NLP it replaced, and the paper's polynomial."""
+    if key == "III_0.634_wide":
+        return [("polynomial", {"family": "polynomial",
+                                "bounds": {1: (math.radians(0.5), math.radians(120))}})]
+    return [("convex", {}), ("multistart", {"settings": PlannerSettings(method="multistart")}),
+            ("polynomial", {"family": "polynomial"})]
+
+
 def planning_times(repeat: int) -> None:
-    print("case, family: median plan time (s) over", repeat, "runs; status; peak |tau| (N)")
+    print("case, method: median plan time (s) over", repeat, "runs (the convex core's own "
+          "share); status; peak |tau|, certified lower bound, gap (N, N, %); ripple")
     for key, mech, kn in cases():
-        for family in ("spline", "polynomial"):
-            kw = {"family": family}
-            if key == "III_0.634_wide":
-                if family == "spline":
-                    continue
-                kw["bounds"] = {1: (math.radians(0.5), math.radians(120))}
+        for label, kw in _runs(key):
             plan(mech, kn, (1,), **kw)
-            ts = []
+            ts, core = [], []
             for _ in range(repeat):
                 t0 = time.perf_counter()
                 p = plan(mech, kn, (1,), **kw)
                 ts.append(time.perf_counter() - t0)
-            print(f"{key:16s} {family:10s} {statistics.median(ts):6.2f} s  {p.status.value:16s}"
-                  f" {p.peak:9.4g}")
+                core.append(p.certificate.get("seconds", math.nan))
+            c = p.certificate
+            cert = (f"{c['lower_bound_N']:9.4g} {100 * c['gap_rel']:6.2f}"
+                    if c.get("gap_rel") is not None else f"{'-':>9s} {'-':>6s}")
+            rip = " ".join(f"{v:.2f}" for v in p.ripple)
+            print(f"{key:16s} {label:10s} {statistics.median(ts):6.2f} s "
+                  f"({statistics.median(core):5.2f} s)  {p.status.value:16s} {p.peak:9.4g} "
+                  f"{cert}  {rip}")
 
 
 def solvers() -> None:

@@ -235,7 +235,9 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     # to one BLAS thread, the robustness study to MuJoCo's Euler integrator and the
     # closed-loop rows gained the peak's ratio to the plan's, and in session 12 on a Zen 1
     # EPYC, when stalled spline plans were first solved again (I_54.7 and I_60 improved
-    # from 8.266 and 9.94 N to 8.203 and 9.874 N). Every row's text is pinned,
+    # from 8.266 and 9.94 N to 8.203 and 9.874 N), and when the spline family moved to the
+    # convex planner (III 24.15 -> 20.98 N, its certified optimum to 1.02 %). Every row's
+    # text is pinned,
     # and its numbers within the tolerances of _assert_rows_match (planned motions move
     # between machines).
     pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")

@@ -34,6 +34,12 @@ def spline_plan(tmp_path_factory):
     return code, strict_json(buf.getvalue()), out
 
 
+def _comments(out) -> int:
+    """plan.csv's certificate lines ('#') before its header."""
+    lines = (out / "plan.csv").read_text().splitlines()
+    return next(i for i, ln in enumerate(lines) if not ln.startswith("#"))
+
+
 def test_plan_json_schema(spline_plan):
     code, d, out = spline_plan
     assert code == 0 and d["status"] == "bounded" and d["bounded"]
@@ -43,8 +49,12 @@ def test_plan_json_schema(spline_plan):
         assert key in d
     assert d["family"] == "spline" and d["objective"]["name"] == "peak"
     sv = d["solver"]
-    assert sv["name"] == "SLSQP" and sv["starts"] >= 1 and sv["iterations"] > 0
-    assert np.isfinite(sv["optimality"]) and sv["feasible"]
+    assert sv["name"] == "convex (Clarabel)" and sv["grid_points"] > 100 and sv["feasible"]
+    c = d["certificate"]
+    assert c["status"] == "optimal" and c["lower_bound_N"] <= d["peak_N"]
+    assert c["gap_rel"] == pytest.approx(1 - c["lower_bound_N"] / d["peak_N"])
+    assert c["grid_change_rel"] < 1e-3 and c["static_floor_N"] == d["static_lower_bound_N"]
+    assert len(d["ripple"]) == 3 and all(r >= 0.5 for r in d["ripple"])
     b = d["boundary"]
     assert set(("t_s", "rate", "accel", "jerk")) <= set(b) and b["t_s"] == 1.0
     assert all(r["met"] for r in d["residuals"])
@@ -63,7 +73,7 @@ def test_piecewise_form_evaluates_to_the_plan(spline_plan):
     _, d, out = spline_plan
     pw = d["piecewise"]
     tb = np.array(pw["breakpoints"])
-    rows = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1)
+    rows = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1 + _comments(out))
     t, theta = rows[:, 0], rows[:, 2]
     seg = np.clip(np.searchsorted(tb, t, side="right") - 1, 0, len(tb) - 2)
     val = np.array([np.polyval(pw["coefficients"][s][0][::-1], tt - tb[s])
@@ -81,7 +91,7 @@ def test_plan_csv_feeds_dynamics(spline_plan, tmp_path, capsys):
     assert run(["dynamics", "--config", "III", "--trajectory", str(out / "plan.csv"),
                 "--out", str(dyn)]) == 0
     capsys.readouterr()
-    plan_rows = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1)
+    plan_rows = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1 + _comments(out))
     dyn_rows = np.loadtxt(dyn, delimiter=",", skiprows=1)
     gap = np.abs(plan_rows[:, 0] - d["boundary"]["t_s"])
     far = gap > 0.05  # outside the window where the plan's forces come from the series

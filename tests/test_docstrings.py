@@ -47,7 +47,7 @@ DOCUMENTED = {
     "rrps.cli": set(),
     **{f"rrps.planning{m}": set() for m in ("", ".conditions", ".families", ".finish",
                                             ".knots", ".planner", ".problem", ".result",
-                                            ".settings", ".solve")},
+                                            ".settings", ".solve", ".convex", ".timelaw")},
 }
 
 

@@ -211,7 +211,7 @@ def test_limits_are_a_constraint_and_the_check_fails_below_the_floor(plan_III):
     low = plan(III, kn, (1,), limits=Limits(tau=(10.0, 10.0, 10.0)))
     assert low.lower_bound > 10.0 and low.status is PlanStatus.NO_BOUNDED_PLAN
     assert any("limit on tau exceeded" in n for n in low.notes)
-    lim = 7.0
+    lim = 6.0
     assert np.max(np.abs(plan_III.samples.qdd)) > lim
     pl = plan(III, kn, (1,), limits=Limits(qdd=(lim,) * 3))
     assert pl.status is PlanStatus.BOUNDED

@@ -908,7 +908,7 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
 
 def _plan_text(mech, p, d, idx) -> list[str]:
     """The plan as lines for the terminal (names and units on every value)."""
-    from rrps.planning.result import order_name
+    from rrps.planning.result import certificate_lines, order_name
 
     names = _names(mech)
     unit = (lambda c, j: ("m" if _is_length(mech, c) else "rad") + ("/s" if j == 1 else
@@ -936,6 +936,7 @@ def _plan_text(mech, p, d, idx) -> list[str]:
                                      + f" {_force_unit(mech)}")
                  + f"; static lower bound {d['static_lower_bound_N']:.4g} {_force_unit(mech)}; "
                  f"peak q-ddot {d['peak_qdd_m_s2']:.4g} {_q_unit(mech)}/s^2")
+    lines += [f"  {line}" for line in certificate_lines(p)]
     lines += [f"  note: {n}" for n in p.notes]
     return lines
 

@@ -20,8 +20,10 @@ function of it:
   its middle (one where the chart is regular if there is one) at the stated timing
   (knots s* - span, s*, s* + span at 0, T/2, T; span at most 0.8 of the distance to the
   next zero of det A on the path), planned with the default
-  spline family at sweep settings (:data:`SWEEP_PLANNER`); its status, peak |tau| and the
-  static lower bound;
+  spline family (the convex planner; :data:`SWEEP_PLANNER` where it falls back to the
+  NLP); its status (``proved_infeasible`` where the certificate proves that no monotone
+  motion along the path crosses with bounded forces), peak |tau|, the static lower
+  bound, the certified lower bound and the gap;
 * ``mass``: the mass of the moving parts, m_p + 3 (m_1 + m_2), kg.
 
 :func:`sweep` runs the designs in chunks, on a Dask ``distributed.Client`` when given one
@@ -179,7 +181,7 @@ def _singular_points(mech: Mechanism, path) -> tuple[dict, list, list]:
 #: det A on the path, so that its end knots stay clear of every other singularity
 SPAN_GAP = 0.8
 _NO_PLAN = {"peak_N": None, "static_lower_bound_N": None, "peak_over_lower_bound": None,
-            "planning_s": None}
+            "certified_bound_N": None, "gap_rel": None, "planning_s": None}
 
 
 def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> dict:
@@ -202,9 +204,14 @@ def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> d
     except InputError as exc:
         return {"crossing_status": f"refused: {str(exc)[:80]}", **_NO_PLAN}
     d = pl.to_dict((path.index,))
-    return {"crossing_status": pl.status.value, "peak_N": d["peak_N"],
+    cert = d["certificate"] or {}
+    status = pl.status.value
+    if status != "bounded" and cert.get("status") == "infeasible":
+        status = "proved_infeasible"   # no monotone motion along the path crosses
+    return {"crossing_status": status, "peak_N": d["peak_N"],
             "static_lower_bound_N": d["static_lower_bound_N"],
             "peak_over_lower_bound": d["peak_over_lower_bound"],
+            "certified_bound_N": cert.get("lower_bound_N"), "gap_rel": cert.get("gap_rel"),
             "planning_s": time.perf_counter() - t0}
 
 

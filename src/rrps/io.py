@@ -592,8 +592,9 @@ MAX_TIME_S = 1e6
 def _trajectory_rows(text: str, p: Path) -> list[list[str]]:
     import csv
 
+    lines = [ln for ln in text.splitlines() if not ln.startswith("#")]  # a plan's header
     try:
-        rows = list(csv.reader(text.splitlines()))
+        rows = list(csv.reader(lines))
     except csv.Error as exc:
         raise BadFile("trajectory", p, f"not valid CSV ({exc})") from None
     if not rows:
@@ -637,7 +638,8 @@ def load_trajectory(path: str | os.PathLike, n: int = 3):
     ----------
     path : str or os.PathLike
         Columns t,x1..xn,xd1..xdn,xdd1..xddn (s; rad or m; per s; per s^2), any order,
-        extra columns ignored; UTF-8 with or without a byte-order mark.
+        extra columns ignored; lines starting with '#' (the certificate a plan.csv opens
+        with) skipped; UTF-8 with or without a byte-order mark.
     n : int
         The number of coordinates (3 for the 3-(rR)PS).
 

@@ -597,6 +597,7 @@ def _jacobians_stage(rows, summary) -> None:
     if p0:
         n = np.array(p0[0]["null_vector"])[[1, 0, 2]]
         ref = np.array([0.0, -1.0, 1.0]) / math.sqrt(2)
+        n = n if float(n @ ref) >= 0 else -n   # a null vector's sign is LAPACK's choice
         ang = math.degrees(math.atan2(float(np.linalg.norm(np.cross(n, ref))),
                                       abs(float(n @ ref))))
         twist = p0[0]["null_twist"]
@@ -693,8 +694,9 @@ def _families_html(fam: list[dict]) -> str:
     def num(v, f="{:.4g}"):
         return "-" if v is None else f.format(v)
 
-    head = ("case", "family", "status", "peak |tau| (N)", "static lower bound (N)", "ratio",
-            "peak q-ddot (m/s^2)", "duration (s)", "planning (s)", "MuJoCo MAE per leg (N)")
+    head = ("case", "family", "status", "peak |tau| (N)", "certified lower bound (N)", "gap",
+            "static lower bound (N)", "ratio", "force ripple per leg", "peak q-ddot (m/s^2)",
+            "duration (s)", "planning (s)", "MuJoCo MAE per leg (N)")
     def status(r):
         if r["status"] == "bounded":
             return r["status"]
@@ -703,13 +705,19 @@ def _families_html(fam: list[dict]) -> str:
 
     trs = "\n".join("<tr>" + "".join(f"<td>{e(str(v))}</td>" for v in (
         r["label"], r["family"], status(r),
-        num(r["peak_N"]), num(r["static_lower_bound_N"]), num(r["ratio"], "{:.3g}"),
+        num(r["peak_N"]), num(r.get("certified_bound_N")),
+        "-" if r.get("gap_rel") is None else f"{100 * r['gap_rel']:.2g} %",
+        num(r["static_lower_bound_N"]), num(r["ratio"], "{:.3g}"),
+        ", ".join(num(v, "{:.2f}") for v in r.get("ripple") or []) or "-",
         num(r["peak_qdd_m_s2"]), num(r["duration_s"], "{:.3g}"), num(r["planning_s"], "{:.2f}"),
         _fmt3(r["mujoco_mae_N"]) if r.get("mujoco_mae_N") else "-")) + "</tr>" for r in fam)
     return ("<h2>Crossing plans per trajectory family, at the paper's duration (2 s)</h2>"
-            "<p>Same knots per case; the spline (C^m, free shape) is rrps' default, the single "
-            "polynomial is the paper's method. No plan that starts and ends at rest can peak "
-            "below the static force at its end poses.</p><div class='tw'><table><tr>"
+            "<p>Same knots per case; the spline (C^m, planned by the convex core) is rrps' "
+            "default, the single polynomial is the paper's method. The certified lower bound: "
+            "no monotone motion along the knots' path at this timing peaks below it (the "
+            "gap is the plan's peak above it). No plan that starts and ends at rest can "
+            "peak below the static force at its end poses. Ripple: each leg's total "
+            "variation of tau over twice its range (1: one rise and fall).</p><div class='tw'><table><tr>"
             + "".join(f"<th>{e(h)}</th>" for h in head) + f"</tr>\n{trs}\n</table></div>")
 
 

@@ -522,7 +522,10 @@ def family_summary(key, mech, pl, wall: float) -> dict:
            "peak_N": pl.peak if pl.bounded else None, "static_lower_bound_N": pl.lower_bound,
            "peak_qdd_m_s2": float(np.max(np.abs(pl.samples.qdd))) if pl.bounded else None,
            "planning_s": wall,
-           "violation": pl.solver.get("violation"), "violated": pl.solver.get("violated")}
+           "violation": pl.solver.get("violation"), "violated": pl.solver.get("violated"),
+           "certified_bound_N": pl.certificate.get("lower_bound_N"),
+           "gap_rel": pl.certificate.get("gap_rel"),
+           "ripple": [float(v) if np.isfinite(v) else None for v in pl.ripple]}
     row["ratio"] = row["peak_N"] / pl.lower_bound if row["peak_N"] else None
     if pl.bounded:
         _, chk = mujoco_inverse_plan(mech, pl, quick=True)

@@ -8,8 +8,13 @@ Paper Section 4.2 and Section 5, as stages (each a module):
    knot, eliminated (dependent values solved, the rest left to choose);
 3. :mod:`~rrps.planning.families`: the trajectory families (``spline``, ``polynomial``),
    linear in their entries;
-4. :mod:`~rrps.planning.problem`: the NLP (constraints, objective, exact gradients);
-5. :mod:`~rrps.planning.solve`: multi-start SLSQP and its diagnostics;
+4. :mod:`~rrps.planning.timelaw` and :mod:`~rrps.planning.convex` (the default for the
+   spline family): the best time law along the knots' path as a convex program, its
+   certificate (a lower bound no monotone motion along the path beats), a turning point
+   searched where the bounds allow one, and the C^3 spline through it;
+5. :mod:`~rrps.planning.problem` and :mod:`~rrps.planning.solve`: the NLP over the
+   family's shape (constraints, objective, exact gradients) and multi-start SLSQP, for
+   the paper's polynomial and what the convex core cannot take;
 6. :mod:`~rrps.planning.result` and :mod:`~rrps.planning.finish`: the checked
    :class:`Plan` with its status;
 

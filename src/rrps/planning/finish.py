@@ -14,7 +14,7 @@ from rrps.planning.result import (CrossingResult, Plan, PlanStatus, forces, orde
                                   other_crossings)
 from rrps.planning.settings import BOUND_REL, FINAL_REL, REPORT_SAMPLES, SERIES_ORDER
 
-__all__ = ["finish"]
+__all__ = ["check_motion", "finish"]
 
 def _entry_name(mech, r, c) -> str:
     return f"{order_name(r)} {as_model(mech).coordinate_names[c]}"
@@ -104,17 +104,59 @@ def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
     Plan
         Checked on REPORT_SAMPLES samples, with its status and notes.
     """
-    mech = ctx.mech
     v, _, _ = prob.entries(res.u)
     lay = prob.layout.with_vector(v)
     motion = lay.motion()
-    T = float(lay.times[-1] - lay.times[0])
     sites = prob.sites
     if lay.family == "polynomial" and sites:  # held exactly at the first singular knot
         motion = motion.recentred(sites[0].t, lay.jets[sites[0].index, : sites[0].m + 1])
+    knots = [Knot(float(t), tuple(lay.jets[i, 0]), tuple(tuple(r) for r in lay.jets[i, 1:4]))
+             for i, t in enumerate(lay.times)]
+    failure = ("no bounded plan within the constraints: the smallest violation the "
+               f"global search found is {res.violation:.3g} on '{res.violated or 'none'}'"
+               " (scaled: fraction of the stroke, bound range or limit; of |det J| at "
+               "the knots for clearance)" if not res.feasible else None)
+    return check_motion(ctx, motion, lay.family, sites,
+                        [lay.jets[s.index, : s.m + 1] for s in sites], knots, info, forced,
+                        static, notes, failure)
+
+
+def check_motion(ctx, motion, family: str, sites, site_jets, knots, info, forced: bool,
+                 static, notes, failure: str | None = None, clear: bool = True) -> Plan:
+    """Any planned motion checked as a :class:`Plan` (see the module).
+
+    Parameters
+    ----------
+    ctx : _Context
+        The planning question.
+    motion : PolynomialMotion or PiecewiseMotion
+    family : str
+    sites : list of Site
+        The singular knots, their times as planned.
+    site_jets : list of ndarray
+        The planned jet (m+1, n) at each site (exact there).
+    knots : list of Knot
+    info : dict
+        The solver's record.
+    forced : bool
+    static : array_like
+        N.
+    notes : list of str
+    failure : str, optional
+        Why the solver found no feasible point (None: it did).
+    clear : bool
+        The motion keeps its clearance from the physical singularities it does not plan
+        to cross (False: no_bounded_plan, with ``failure`` saying why).
+
+    Returns
+    -------
+    Plan
+    """
+    mech = ctx.mech
+    T = float(motion.t_end - motion.t_start)
     crossings, singular = [], {}
-    for s in sites:
-        c, series = _crossing(ctx, motion, s, lay.jets[s.index, : s.m + 1], T, notes)
+    for s, jet in zip(sites, site_jets):
+        c, series = _crossing(ctx, motion, s, jet, T, notes)
         crossings.append(c)
         singular[s.t] = series
     fine = np.linspace(motion.t_start, motion.t_end, REPORT_SAMPLES)
@@ -133,24 +175,18 @@ def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
     bounded = bool(np.all(np.isfinite(tau_max))) and all(c.bounded for c in crossings)
     if forced and not bounded:
         status = PlanStatus.FORCED
-    elif bounded and stroke and inside and within:
+    elif bounded and stroke and inside and within and clear:
         status = PlanStatus.BOUNDED
     else:
         status = PlanStatus.NO_BOUNDED_PLAN
-        notes.append(f"no bounded plan within the constraints: the smallest violation the "
-                     f"global search found is {res.violation:.3g} on '{res.violated or 'none'}'"
-                     " (scaled: fraction of the stroke, bound range or limit; of |det J| at "
-                     "the knots for clearance)" if not res.feasible else
-                     "no bounded plan: the solver's point met every constraint on its samples "
-                     "but not on the fine check (see the notes above)")
-    knots = [Knot(float(t), tuple(lay.jets[i, 0]), tuple(tuple(r) for r in lay.jets[i, 1:4]))
-             for i, t in enumerate(lay.times)]
+        notes.append(failure or "no bounded plan: the solver's point met every constraint on "
+                     "its samples but not on the fine check (see the notes above)")
     objective = {"name": ctx.objective,
                  "value": (float(np.max(tau_max)) if ctx.objective == "peak" else
                            T if ctx.objective == "time" else
                            float(np.trapezoid(np.sum(samples.tau ** 2, axis=1), samples.t))),
                  "units": {"peak": "N", "time": "s", "effort": "N^2 s"}[ctx.objective]}
-    pl = Plan(mech, motion, lay.family, tuple(knots), tuple(crossings), tuple(others),
+    pl = Plan(mech, motion, family, tuple(knots), tuple(crossings), tuple(others),
               samples, tau_max, ctx.rule, stroke, status, np.asarray(static, float), info,
               objective, ctx.limits.to_dict(),
               {as_model(mech).coordinate_names[c]: list(b) for c, b in ctx.bounds.items()},

@@ -1,4 +1,8 @@
-"""The planner: knots -> singular sites -> family layout -> NLP -> timing -> checked plan.
+"""The planner: knots -> singular sites -> convex time law or family layout and NLP ->
+timing -> checked plan.
+
+The spline family goes to the convex core (:mod:`rrps.planning.convex`) where it can take
+the question, and to the multi-start NLP below otherwise (a note says why).
 
 Paper Section 4.2 and Section 5, generalised: the crossing conditions at every knot on a
 physical zero of det A are equality constraints (eliminated), the legs' strokes, the
@@ -28,6 +32,7 @@ from rrps.planning.problem import Limits, Problem
 from rrps.planning.result import Plan, PlanStatus
 from rrps.planning.settings import STALLED, PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
+from rrps.planning.convex import convex_plan, unsupported
 from rrps.planning.finish import finish
 from rrps.protocol import physical_det
 from rrps._doc import shared
@@ -251,6 +256,17 @@ def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
     return prob, res
 
 
+def _convex_refused(ctx: _Context, free_ts: bool, max_duration) -> str | None:
+    """Why this question goes to the multi-start NLP (None: to the convex core)."""
+    if ctx.family != "spline" or ctx.settings.method != "convex" or not ctx.optimise:
+        return "not asked for"
+    if max_duration is not None:
+        return "a free duration (--max-duration)"
+    if ctx.solver != "slsqp":
+        return "another NLP solver asked for"
+    return unsupported(ctx)
+
+
 def _key(res: SolveResult) -> tuple:
     return (not res.feasible, res.violation if not res.feasible else res.value)
 
@@ -376,6 +392,16 @@ def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, o
                                           settings)
     duration = ctx.knots[-1].t - ctx.knots[0].t
     c_hi = 1.0 if max_duration is None else max_duration / duration
+    why, cert = _convex_refused(ctx, free_ts, max_duration), {}
+    if why is None:
+        pl, cert = convex_plan(ctx, static, forced, notes, started, free_ts)
+        if pl is not None:
+            return pl
+        notes.append((f"the convex core proves: {cert['reason']}; the multi-start NLP "
+                      "searched beyond monotone time laws") if cert["status"] == "infeasible"
+                     else f"{cert['reason']}: planned by multi-start SLSQP instead")
+    elif ctx.family == "spline" and ctx.settings.method == "convex" and optimise:
+        notes.append(f"planned by multi-start SLSQP, not the convex core: {why}")
     if objective == "time":
         prob, res = _min_time(ctx, c_hi, static)
     elif free_ts or max_duration is not None:
@@ -388,7 +414,11 @@ def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, o
             "message": res.message, "feasible": res.feasible,
             "violation": res.violation, "violated": res.violated, "active": res.active,
             "choices": choice_names(prob), "wall_s": time.perf_counter() - started}
-    return finish(ctx, prob, res, info, forced, static, notes)
+    pl = finish(ctx, prob, res, info, forced, static, notes)
+    if cert.get("lower_bound_N") is not None and np.all(np.isfinite(pl.tau_max)):
+        cert = {**cert, "peak_N": pl.peak, "gap_rel": (pl.peak - cert["lower_bound_N"])
+                / pl.peak}
+    return replace(pl, certificate=cert)
 
 
 @shared

@@ -27,7 +27,7 @@ from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text
 from rrps._doc import shared
 
-__all__ = ["ORDERS", "CrossingResult", "OtherCrossing", "Plan", "PlanStatus", "forces",
+__all__ = ["ORDERS", "CrossingResult", "certificate_lines", "OtherCrossing", "Plan", "PlanStatus", "forces",
            "motion_along", "order_name", "other_crossings", "series_force"]
 
 
@@ -108,6 +108,20 @@ class Plan:
     bounds: dict = field(default_factory=dict)
     notes: tuple[str, ...] = field(default=())
     series: dict = field(default_factory=dict, repr=False)
+    certificate: dict = field(default_factory=dict)
+
+    @property
+    def ripple(self) -> np.ndarray:
+        """Per actuator, the total variation of tau over twice its range (1: it rises and
+        falls once, or moves monotonically; each extra swing adds about 1), on the fine
+        samples; nan where tau is constant or unbounded."""
+        tau = self.samples.tau
+        ok = np.all(np.isfinite(tau), axis=1)
+        tau = tau[ok]
+        tv = np.sum(np.abs(np.diff(tau, axis=0)), axis=0)
+        rng = np.ptp(tau, axis=0) if len(tau) else np.zeros(tau.shape[1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(rng > 0, tv / (2 * rng), np.nan)
 
     def forces_at(self, t) -> np.ndarray:
         """tau (N, 3), N, at times t along the planned motion, exact near each t_s."""
@@ -136,13 +150,15 @@ class Plan:
         """Columns t, x1..x3, xd1..xd3, xdd1..xdd3 (the ``rrps dynamics`` input format),
         q1..q3, tau1..tau3 (s; rad or m; per s; per s^2; m; N). The singular instants
         themselves are left out (only the series gives tau there; see ``tau_ts``), so the
-        file feeds ``rrps dynamics`` and ``rrps verify`` as it is."""
+        file feeds ``rrps dynamics`` and ``rrps verify`` as it is. A convex plan's file
+        opens with its certificate as '#' lines (numpy's and pandas' ``comments='#'``)."""
         s = self.samples
         keep = ~np.isin(s.t, [c.t for c in self.crossings])
         cols = ("t", "x1", "x2", "x3", "xd1", "xd2", "xd3", "xdd1", "xdd2", "xdd3",
                 "q1", "q2", "q3", "tau1", "tau2", "tau3")
-        return csv_text(cols, np.column_stack([s.t, s.x, s.xd, s.xdd, s.q, s.tau])[keep],
+        body = csv_text(cols, np.column_stack([s.t, s.x, s.xd, s.xdd, s.q, s.tau])[keep],
                         digits=15)
+        return "".join(f"# {line}\n" for line in certificate_lines(self)) + body
 
     def to_dict(self, varied) -> dict:
         """The plan as JSON-ready data, SI units (rad, m, s, N); see ``rrps plan``.
@@ -185,6 +201,8 @@ class Plan:
             "other_singular_crossings": [{"t": o.t, "kind": o.kind, "order": o.order,
                                           "x": list(o.x)} for o in self.other],
             "actuator_units": list(actuator_units(self.mech)),
+            "certificate": self.certificate or None,
+            "ripple": [None if not np.isfinite(v) else float(v) for v in self.ripple],
             "stroke_ok": self.stroke_ok, "solver": self.solver, "objective": self.objective,
             "limits": self.limits, "bounds": self.bounds, "notes": list(self.notes),
         }
@@ -193,6 +211,42 @@ class Plan:
             d["coefficients"] = ([float(v) for v in pc[:, varied[0]]] if len(varied) == 1
                                  else {names[c]: [float(v) for v in pc[:, c]] for c in varied})
         return d
+
+
+def certificate_lines(pl: Plan) -> list[str]:
+    """The plan's certificate and ripple in words (the CLI, the CSV header, the report).
+
+    Parameters
+    ----------
+    pl : Plan
+
+    Returns
+    -------
+    list of str
+        Empty for a plan without a certificate and with unbounded forces.
+    """
+    c, out = pl.certificate, []
+    if c and c.get("status") == "optimal" and "shortest_duration_s" in c:
+        out.append(f"certificate: duration {pl.duration:.6g} s; no monotone time law along "
+                   f"this path within the limits is shorter than "
+                   f"{c['shortest_duration_s']:.6g} s; static floor "
+                   f"{c['static_floor_N']:.4g} N; grid {c['grid_points']} nodes")
+    elif c and c.get("status") == "optimal":
+        gap = c.get("gap_rel")
+        out.append(f"certificate: peak {pl.peak:.6g} N; no monotone time law along this path "
+                   f"and timing peaks below {c['lower_bound_N']:.6g} N"
+                   + (f" (gap {100 * gap:.3g} %)" if gap is not None else "")
+                   + f"; static floor {c['static_floor_N']:.4g} N; grid {c['grid_points']} "
+                   f"nodes (the last refinement moved the bound "
+                   f"{100 * c['grid_change_rel']:.2g} %)")
+    elif c:
+        out.append(f"certificate: {c['status']}: {c['reason']}")
+    rip = pl.ripple
+    if np.any(np.isfinite(rip)):
+        out.append("force ripple per actuator (total variation over twice the range; 1: one "
+                   "rise and fall): " + ", ".join("-" if not np.isfinite(v) else f"{v:.3g}"
+                                                  for v in rip))
+    return out
 
 
 ORDERS = ("rate", "accel", "jerk", "snap", "crackle", "pop")

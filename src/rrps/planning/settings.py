@@ -85,7 +85,12 @@ class PlannerSettings:
     * outer: evaluations of the timing search (``free_ts``, ``max_duration``);
       time_steps: bisection steps for ``objective='time'``;
     * tol: the numerical tolerances of this call (:class:`rrps.config.Tolerances`:
-      ``snap``, ``cluster``, ``rank``, ``met_rel``); None: :data:`rrps.config.TOLERANCES`.
+      ``snap``, ``cluster``, ``rank``, ``met_rel``); None: :data:`rrps.config.TOLERANCES`;
+    * method: 'convex' (the spline family along the knots' path, certified:
+      :mod:`rrps.planning.convex`) or 'multistart' (the NLP over the spline's shape,
+      :mod:`rrps.planning.solve`; what the convex core cannot take falls back to it);
+      peak_slack: the convex plan's second stage keeps the peak within this fraction of
+      its optimum while it smooths the forces.
     """
 
     samples: int = 61
@@ -105,6 +110,8 @@ class PlannerSettings:
     outer: int = 10
     time_steps: int = 5
     tol: Tolerances | None = None
+    method: str = "convex"
+    peak_slack: float = 0.01
 
     @property
     def tolerances(self) -> Tolerances:

@@ -1,0 +1,404 @@
+"""The convex planner: knots -> path -> certified time law -> C^3 spline -> checked plan.
+
+The knots fix a path (one moving coordinate; the motion reverses, at rest, at a knot
+where the knots turn back). :func:`rrps.planning.timelaw.best_time_law` finds the time law
+of least peak |tau| along it and the certificate (the lower bound no time law along that
+path and timing can beat). The law becomes a C^3 piecewise polynomial (degree 7) through its
+jets (x, x-dot, x-ddot, jerk) at every grid node, which holds it exactly on the end
+intervals (s ~ t^4 from rest) and to the grid's accuracy elsewhere; where the law reaches
+a station early it waits there at rest (the first and last knots only). The motion is then
+checked like every other plan (:func:`rrps.planning.finish.check_motion`): the crossing
+conditions and tau(t_s) from its Taylor series at each t_s, and the forces, strokes,
+bounds and limits on 4001 samples.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from rrps.builtin import as_model
+from rrps.errors import InputError
+from rrps.planning.finish import check_motion
+from rrps.planning.knots import Knot
+from rrps.planning.result import Plan
+from rrps.planning.settings import FINAL_REL
+from rrps.protocol import physical_det
+from rrps.planning.timelaw import (GRID_REL, GRID_START, Certificate, LawStatus, Station,
+                                   TimeLawPath, best_time_law, bound_peak, law_motion_jets)
+from rrps.trajectory import hermite_spline
+
+__all__ = ["convex_plan", "law_path", "unsupported", "with_turn"]
+
+
+def unsupported(ctx) -> str | None:
+    """Why the convex planner cannot take a question (None: it can).
+
+    Parameters
+    ----------
+    ctx : rrps.planning.planner._Context
+
+    Returns
+    -------
+    str or None
+    """
+    if len(ctx.varied) != 1:
+        return "several coordinates move (the convex core plans along one-coordinate paths)"
+    if ctx.objective == "effort":
+        return "the effort objective"
+    if any(s.physical and s.k != 1 for s in ctx.sites):
+        return "a zero of det A of order above 1 on the path"
+    c = ctx.varied[0]
+    for kn in ctx.knots[1:-1]:
+        if any(len(d) > c and np.isfinite(d[c]) for d in kn.derivatives[1:]):
+            return "an interior knot with a fixed acceleration or jerk"
+    return None
+
+
+def law_path(ctx, free_ts: bool = False) -> TimeLawPath:
+    """The path through the knots as straight runs along the moving coordinate.
+
+    Parameters
+    ----------
+    ctx : rrps.planning.planner._Context
+    free_ts : bool
+        The singular knots' times are free (only the first and last knots' are kept).
+
+    Returns
+    -------
+    TimeLawPath
+        Stations at every knot (times from the first knot; singular where the knot is on
+        a physical zero of det A; a turn where the knots turn back; a fixed rate where the
+        knot gives one).
+
+    Raises
+    ------
+    InputError
+        Two neighbouring knots at the same place, or a rate against the motion.
+    """
+    c = ctx.varied[0]
+    names = as_model(ctx.mech).coordinate_names
+    v = np.array([k.x[c] for k in ctx.knots], float)
+    steps = np.diff(v)
+    if np.any(steps == 0):
+        raise InputError(f"through {names[c]} is out of range: neighbouring knots at the "
+                         "same place (the convex planner needs the motion to move)")
+    sign = np.sign(steps)
+    phys = {s.index for s in ctx.sites if s.physical}
+    s = np.concatenate([[0.0], np.cumsum(np.abs(steps))])
+    t0 = ctx.knots[0].t
+    st = []
+    for i, kn in enumerate(ctx.knots):
+        interior = 0 < i < len(ctx.knots) - 1
+        turn = interior and sign[i - 1] != sign[i]
+        rate = kn.derivatives[0][c] if interior and kn.derivatives else math.nan
+        if interior and np.isfinite(rate):
+            if turn and rate != 0 or not turn and rate * sign[i] < 0:
+                raise InputError(f"rate {names[c]} at knot {i} = {rate:.6g} is out of range: "
+                                 "the path moves the other way there")
+            rate = abs(rate)
+        t = None if free_ts and i in phys else float(kn.t - t0)
+        st.append(Station(float(s[i]), t, i in phys, bool(turn),
+                          None if turn or not np.isfinite(rate) else float(rate)))
+    e = np.zeros(len(ctx.knots[0].x))
+    e[c] = sign[0]
+    return TimeLawPath(np.array(ctx.knots[0].x, float), e, tuple(st))
+
+
+def _motion(ctx, path: TimeLawPath, law):
+    """(motion, station times (s, absolute), pads (start, end) at rest) of a solved law."""
+    tn, jets = law_motion_jets(path, law)
+    t0, t1 = ctx.knots[0].t, ctx.knots[-1].t
+    nodes = law.nodes
+    st = path.stations
+    timed = [k for k, s in enumerate(st) if s.t is not None]
+    if ctx.objective == "time":
+        pad0, pad1 = 0.0, 0.0
+    else:
+        first = timed[1] if len(timed) > 2 else timed[-1]
+        pad0 = max(0.0, st[first].t - tn[nodes[first]])
+        pad1 = max(0.0, (t1 - t0) - (pad0 + tn[nodes[-1]]))
+    keep = np.ones(len(tn), bool)
+    keep[1:] = np.diff(tn) > 0   # a turn's second node: the same instant
+    tb = t0 + pad0 + tn[keep]
+    J = jets[keep]
+    if pad0 > 0:
+        tb = np.concatenate([[t0], tb])
+        J = np.concatenate([_rest(jets[0])[None], J])
+    if pad1 > 0:
+        tb = np.concatenate([tb, [tb[-1] + pad1]])
+        J = np.concatenate([J, _rest(jets[-1])[None]])
+    times = t0 + pad0 + tn[list(nodes)]
+    return hermite_spline(tb, J), times, (pad0, pad1), jets
+
+
+def _rest(jet: np.ndarray) -> np.ndarray:
+    out = np.zeros_like(jet)
+    out[0] = jet[0]
+    return out
+
+
+def _site_jet(jets: np.ndarray, site, node: int) -> np.ndarray:
+    """The law's jet (m+1, n) at a singular node (rows past the jerk: 0), x exactly the
+    site's."""
+    jet = np.zeros((site.m + 1, jets.shape[2]))
+    jet[: min(4, site.m + 1)] = jets[node][: site.m + 1]
+    jet[0] = site.x
+    return jet
+
+
+def _cross_checks(law, path, ctx, times) -> list[str]:
+    """Notes where the law's stations miss their times (a stretch between two crossings
+    whose time budget the optimum does not use up)."""
+    out = []
+    for k, st in enumerate(path.stations):
+        if st.t is None or k in (0, len(path.stations) - 1):
+            continue
+        want = ctx.knots[0].t + st.t
+        if abs(times[k] - want) > 1e-6 * max(1.0, abs(want)):
+            why = ("the least peak along this path comes sooner there, and a motion that "
+                   "waits cannot wait away from rest" if times[k] < want else
+                   "the program's estimate of the time to get there (its cones, on the grid) "
+                   f"is short by {(times[k] - want) / want:.2%}")
+            out.append(f"knot {k} is reached at t = {times[k]:.6g} s, not at {want:.6g} s: "
+                       + why)
+    return out
+
+
+def convex_plan(ctx, static, forced: bool, notes: list,
+                started: float, free_ts: bool = False) -> tuple[Plan | None, dict]:
+    """The convex planner's checked plan (see the module).
+
+    Parameters
+    ----------
+    ctx : rrps.planning.planner._Context
+    static : ndarray, shape (n,)
+        The largest static force per actuator at the end poses, N.
+    forced : bool
+    notes : list of str
+    started : float
+        ``time.perf_counter()`` at the call.
+    free_ts : bool
+        The singular knots' times are free.
+
+    Returns
+    -------
+    Plan or None
+        With ``certificate`` (the lower bound and the gap) and ``ripple``; None where no
+        monotone time law exists (the certificate then holds the proof) or the conic
+        solver stopped.
+    dict
+        The certificate (:func:`_certificate`).
+    """
+    lim = ctx.limits
+    limits = {"tau": lim.tau, "qd": lim.qd, "qdd": lim.qdd}
+    path = law_path(ctx, free_ts)
+    if ctx.objective == "peak":
+        path, found = _turn_search(ctx, path, float(np.max(static)), limits)
+        notes = list(notes) + found
+    cert = None
+    for _ in range(LIMIT_REPAIRS + 1):
+        first, law = best_time_law(as_model(ctx.mech), path, float(np.max(static)),
+                                   ctx.settings.peak_slack, limits, ctx.objective)
+        cert = cert or first   # the certificate holds for the limits as given
+        if law.status is not LawStatus.OPTIMAL:
+            return None, cert.to_dict()
+        pl = _checked(ctx, path, law, static, forced, notes, started)
+        early = _missed_time(ctx, path, law)
+        if early:
+            d = cert.to_dict()
+            d["reason"] = early
+            return None, d
+        limits, over = _tightened(limits, pl.samples)
+        if not over:
+            break
+    d = _certificate(pl, cert, ctx.objective)
+    return replace(pl, certificate=d), d
+
+
+#: a knot between two crossings may be reached this fraction of the duration off its time
+#: (with a note); further off, the NLP plans at the knots' times instead
+TIME_SLIP = 1e-3
+
+
+def _missed_time(ctx, path: TimeLawPath, law) -> str | None:
+    """Why the law cannot stand for the knots' timing (a stretch between two crossings
+    that the least peak runs through sooner than asked, by more than TIME_SLIP of the
+    duration), or None."""
+    if ctx.objective == "time":
+        return None
+    T = ctx.knots[-1].t - ctx.knots[0].t
+    _, times, _, _ = _motion(ctx, path, law)
+    for k, st in enumerate(path.stations[1:-1], start=1):
+        if st.t is not None and abs(times[k] - (ctx.knots[0].t + st.t)) > TIME_SLIP * T:
+            return (f"the least peak along this path reaches knot {k} at t = {times[k]:.6g} "
+                    f"s, not at {ctx.knots[0].t + st.t:.6g} s (a stretch between two "
+                    "crossings cannot wait); the certificate's bound still holds at the "
+                    "knots' times")
+    return None
+
+
+#: re-solves with the limits tightened where the plan's fine check finds them exceeded
+#: between grid nodes (the program holds them at the nodes)
+LIMIT_REPAIRS = 3
+
+
+def _tightened(limits: dict, samples) -> tuple[dict, bool]:
+    """The limits scaled down by how far the fine samples exceed them (by more than
+    FINAL_REL), and whether any was."""
+    out, over = dict(limits), False
+    for key, f in (("tau", samples.tau), ("qd", samples.qd), ("qdd", samples.qdd)):
+        if limits[key] is None:
+            continue
+        lim = np.asarray(limits[key], float)
+        peak = np.max(np.abs(f), axis=0)
+        if np.any(peak > lim * (1 + FINAL_REL)):
+            over = True
+            out[key] = tuple(np.where(peak > lim, lim * lim / peak * (1 - 1e-4), lim))
+    return out, over
+
+
+def _checked(ctx, path, law, static, forced, notes, started) -> Plan:
+    """A solved law as a checked plan (the motion, its crossings, clearance, limits)."""
+    motion, times, pads, jets = _motion(ctx, path, law)
+    sites = [replace(s, t=float(times[s.index])) for s in ctx.sites]
+    site_jets = [_site_jet(jets, s, law.nodes[s.index]) for s in sites]
+    last = len(path.stations) - 1   # the last knot is the last station (past a turn)
+    at = [law.nodes[min(k, last) if k < len(ctx.knots) - 1 else last]
+          for k in range(len(ctx.knots))]
+    knots = [Knot(float(times[k] if k < len(ctx.knots) - 1 else times[last]),
+                  tuple(jets[i, 0]), tuple(tuple(r) for r in jets[i, 1:4]))
+             for k, i in enumerate(at)]
+    info = {"name": "convex (Clarabel)", "starts": 0, "candidates": 0, "iterations": 0,
+            "optimality": 0.0, "message": law.message, "feasible": True, "violation": 0.0,
+            "violated": "", "active": [], "choices": [], "grid_points": len(law.s),
+            "waits_s": list(pads), "wall_s": time.perf_counter() - started}
+    notes = list(notes)
+    if ctx.objective != "time":
+        notes += _cross_checks(law, path, ctx, times)
+    close = _clearance(ctx, path, law)
+    if close:
+        info.update(feasible=False, violation=close[0], violated="clearance")
+    return check_motion(ctx, motion, "spline", sites, site_jets, knots, info, forced, static,
+                        notes, close[1] if close else None, clear=not close)
+
+
+#: points of the turning-point scan, and golden-section steps after it
+TURN_SCAN, TURN_STEPS = 5, 8
+
+
+def _room(ctx) -> float:
+    """How far the bounds let the motion run past its last knot (rad or m; 0: none)."""
+    c = ctx.varied[0]
+    v = [k.x[c] for k in ctx.knots]
+    lo, hi = ctx.bounds.get(c, (min(v), max(v)))
+    room = hi - v[-1] if v[-1] > v[-2] else v[-1] - lo
+    return max(0.0, float(room))
+
+
+def with_turn(path: TimeLawPath, over: float) -> TimeLawPath:
+    """The path run past its last knot, turning there at rest and coming back to it at
+    the last knot's time.
+
+    Parameters
+    ----------
+    path : TimeLawPath
+    over : float
+        How far past the last knot, rad or m (> 0).
+
+    Returns
+    -------
+    TimeLawPath
+        The last station replaced by a turn and the last knot again.
+    """
+    st = list(path.stations)
+    end = st[-1]
+    turn = Station(end.s + over, None, False, True)
+    back = Station(end.s + 2 * over, end.t)
+    return replace(path, stations=tuple(st[:-1] + [turn, back]))
+
+
+def _turn_search(ctx, path: TimeLawPath, F0: float, limits: dict):
+    """The path of least certified bound among the knots' own and those that run past the
+    last knot and back (a turning point within the bounds): a scan of TURN_SCAN points
+    over the room the bounds give, then golden-section steps about the best, each point
+    one bound program on GRID_START nodes. Deterministic (no random starts). Returns the
+    path and notes."""
+    room = _room(ctx)
+    if room <= 1e-9 or any(st.turn for st in path.stations):
+        return path, []
+    model = as_model(ctx.mech)
+
+    def peak(over):
+        return bound_peak(model, with_turn(path, over) if over > 0 else path, GRID_START,
+                          F0, limits)
+
+    u = np.linspace(0.0, 1.0, TURN_SCAN)
+    f = [peak(room * v) for v in u]
+    k = int(np.argmin(f))
+    a, b = u[max(k - 1, 0)], u[min(k + 1, TURN_SCAN - 1)]
+    g = (math.sqrt(5) - 1) / 2
+    x1, x2 = b - g * (b - a), a + g * (b - a)
+    f1, f2 = peak(room * x1), peak(room * x2)
+    for _ in range(TURN_STEPS):
+        if f1 <= f2:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - g * (b - a)
+            f1 = peak(room * x1)
+        else:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + g * (b - a)
+            f2 = peak(room * x2)
+    best, fb = min([(u[k], f[k]), (x1, f1), (x2, f2)], key=lambda q: (q[1], q[0]))
+    if not fb < f[0] * (1 - GRID_REL) or best <= 0:
+        return path, []
+    c = ctx.varied[0]
+    name = model.coordinate_names[c]
+    sign = 1.0 if ctx.knots[-1].x[c] > ctx.knots[-2].x[c] else -1.0
+    x_turn = ctx.knots[-1].x[c] + sign * room * best
+    return with_turn(path, room * best), [
+        f"the motion runs past its last knot to {name} = {x_turn:.6g} and back (a turning "
+        f"point, searched within the bounds): the least peak along that path is "
+        f"{fb / f[0]:.1%} of the knots' own path's on the search grid; the certificate "
+        "holds for that path"]
+
+
+def _clearance(ctx, path: TimeLawPath, law) -> tuple[float, str] | None:
+    """(shortfall, note) where the path comes within the clearance margin of a physical
+    singularity it does not plan to cross, else None. The margin is ``clearance`` times
+    |det J| at the knots, reduced linearly to 0 within ``funnel`` of the path's length of
+    each planned crossing (the NLP's rule, in s instead of t)."""
+    st = ctx.settings
+    D = physical_det(as_model(ctx.mech), path.position(law.s)) / ctx.Dref
+    margin = np.full(len(law.s), st.clearance)
+    for k, station in enumerate(path.stations):
+        if station.singular:
+            far = np.abs(law.s - station.s) / (st.funnel * path.length)
+            margin = np.minimum(margin, st.clearance * np.minimum(1.0, far))
+    short = margin - np.abs(D)
+    if np.max(short) <= 0:
+        return None
+    i = int(np.argmax(short))
+    c = ctx.varied[0]
+    x = path.position(law.s[i:i + 1])[0, c]
+    return float(short[i] / st.clearance), (
+        f"no bounded plan within the clearance margin: the path comes within "
+        f"{abs(D[i]):.2%} of |det J| at the knots of a physical singularity near "
+        f"{as_model(ctx.mech).coordinate_names[c]} = {x:.6g} without a knot on it (margin "
+        f"{st.clearance:.0%}): put a knot on the singularity to cross it, or move the knots "
+        "away")
+
+
+def _certificate(pl: Plan, cert: Certificate, objective: str) -> dict:
+    """The certificate as the plan reports it: the bound beside the plan's own peak."""
+    d = cert.to_dict()
+    if objective == "time":
+        d["shortest_duration_s"] = d.pop("lower_bound_N")
+        return d
+    finite = bool(np.all(np.isfinite(pl.tau_max)))
+    d["peak_N"] = pl.peak if finite else None
+    d["gap_rel"] = ((pl.peak - cert.bound) / pl.peak if finite and cert.bound else None)
+    return d

@@ -1,0 +1,945 @@
+"""The convex core of planning: the best time law along a fixed path, and its certificate.
+
+Along a path x(s) that the knots fix (one moving coordinate; s is that coordinate's
+distance along the path, rad or m), only the time law s(t) is free. With a = s-ddot and
+b = s-dot^2, x-dot = x' s-dot and x-ddot = x' a + x'' b, so the generalised forces W_a of
+paper Eq. 10 are affine in (a, b) and so is sigma = adj(A)^T W_a:
+
+    tau_i(s) = beta_i(s) (m_i(s) a + n_i(s) b + c_i(s)) / delta(s),    db/ds = 2 a,
+
+(paper Eqs. 15-16; beta = -dg_i/dq_i). Three kernel evaluations per sample give m, n and
+c exactly. "The least peak |tau| over every monotone time law of a given duration" is then
+a convex program (the time-scaling convexification of path following: Verscheure et al.,
+IEEE TAC 2009; Lipp and Boyd, IJC 2014; toppra's (u, x) = (s-ddot, s-dot^2)):
+
+* on a grid s_0 < ... < s_N with every knot and every physical zero of the chart-free
+  det J on the path a grid point, a_k and b_k at the grid points, a linear in s on each
+  interval (so b is quadratic: b_(k+1) - b_k = (a_k + a_(k+1)) h_k), and b >= 0 between
+  the samples (its middle Bernstein coefficient b_k + a_k h_k >= 0);
+* |beta_i sigma_i| <= F |delta| at the grid points, each row scaled to unit norm (linear
+  in a, b and F; the sign of delta does not matter; between the points the fine check of
+  the plan measures what the grid misses, and the grid is refined until it is small);
+* at a physical singular grid point the consistency condition as one linear equality
+  (the dominant left singular vector of the rank-one coefficient matrix [m n c]), and the
+  force there, the limit beta sigma'/delta' (L'Hopital, with the one-sided slopes of a),
+  bounded by F on both sides;
+* each half interval's duration h/(sqrt b_l + sqrt b_r) (exact where b is linear) as
+  second-order cones, through u <= sqrt b; each stretch between two timed knots takes at
+  most its time. Where the stretch begins or ends at rest this loses nothing: a plan that
+  is early waits at rest (provided the static forces there are below the peak, which is
+  checked); between two crossings it is checked to be tight.
+
+The optimum is global for the discretised program, and the conic solver's dual objective
+is a lower bound on the peak of every time law the program admits: the **certificate**.
+Two programs are solved: the *bound* program (rest ends with a free s-ddot, a jerk that may
+jump at t_s: the widest class) gives the certificate, and the *plan* program (the family's
+rest, s ~ t^(m+1) on the end intervals, and a continuous jerk through each t_s, so that the
+force is continuous there) gives the time law that becomes the plan, followed by a second
+stage that keeps the peak within a slack of its optimum and minimises the integral of the
+squared force rate along the path plus a speed term, so that the answer is unique and
+smooth. The grid is refined until the peak
+moves by less than ``GRID_REL``.
+
+Units: s, rad (m for Config III's z), N. The solver is Clarabel (interior point, conic,
+deterministic: no random starts, one thread, the QDLDL factorisation).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["GRID_REL", "Certificate", "LawStatus", "Station", "TimeLaw", "TimeLawPath",
+           "best_time_law", "bound_peak", "law_motion_jets", "node_times", "solve_law"]
+
+#: the grid is refined until the peak moves by less than this fraction
+GRID_REL = 1e-3
+#: grid points of the first solve, and the most the refinement goes to
+GRID_START, GRID_MAX = 160, 2560
+#: tie-break weight on the duration (scaled): picks one plan on a flat optimal face
+TIE_BREAK = 1e-6
+#: weight of the second stage's smoothing term (the integral of |d tau/ds~|^2 / F0^2, the
+#: force rate along the path) against its speed term (the integral of B ds~ relative to
+#: its value at the first stage's optimum, which makes the motion use the time it has)
+SMOOTH = 1.0
+#: the least speed through a physical singular point, as a fraction of the mean speed L/T
+#: (a law that stops there does not cross: det A would stay 0 to every order)
+CROSS_SPEED = 0.1
+#: samples per unit of scaled path length when scanning for zeros of det J
+SCAN = 801
+
+
+class LawStatus(str, enum.Enum):
+    """What a convex solve ended with (toppra-style return code)."""
+
+    OPTIMAL = "optimal"
+    INFEASIBLE = "infeasible"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class Station:
+    """A point of the path the grid must hold: its place s (rad or m, from the start),
+    the knot time t (s, or None when untimed), whether it is a physical singularity, a
+    turning point (the motion reverses there, at rest), and a fixed rate (|s-dot|, or
+    None)."""
+
+    s: float
+    t: float | None
+    singular: bool = False
+    turn: bool = False
+    rate: float | None = None
+
+
+@dataclass(frozen=True)
+class TimeLawPath:
+    """A path made of straight runs in the coordinates: ``x0`` (n,) the start, ``e`` (n,)
+    the unit direction of the moving coordinate(s), ``stations`` in increasing s. Between
+    turning points the pose is x0 + fold(s) e, fold(s) the signed distance, which reverses
+    at each turn."""
+
+    x0: np.ndarray
+    e: np.ndarray
+    stations: tuple[Station, ...]
+
+    @property
+    def length(self) -> float:
+        return float(self.stations[-1].s)
+
+    def direction(self, s) -> np.ndarray:
+        """+1 or -1 per s: the sign of dx/ds along e (flips at each turn)."""
+        s = np.asarray(s, float)
+        sign = np.ones_like(s)
+        for st in self.stations:
+            if st.turn:
+                sign = np.where(s > st.s, -sign, sign)
+        return sign
+
+    def position(self, s) -> np.ndarray:
+        """x(s), (N, n)."""
+        s = np.atleast_1d(np.asarray(s, float))
+        fold = np.zeros_like(s)
+        turns = [0.0] + [st.s for st in self.stations if st.turn] + [np.inf]
+        sign, base = 1.0, 0.0
+        for lo, hi in zip(turns[:-1], turns[1:]):
+            sel = (s >= lo) & (s <= hi) if lo == 0.0 else (s > lo) & (s <= hi)
+            fold[sel] = base + sign * (s[sel] - lo)
+            base += sign * (min(hi, self.length) - lo)
+            sign = -sign
+        return self.x0[None, :] + fold[:, None] * self.e[None, :]
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The convex core's answer about a path and its timing: ``bound`` the certified lower
+    bound on the peak |tau| over monotone time laws (N; None when none exists), ``status``,
+    grid points used and how far the last refinement moved the bound, ``static`` the
+    largest static force at the end poses (N), and ``reason`` in words where infeasible."""
+
+    status: LawStatus
+    bound: float | None
+    static: float
+    grid: int
+    grid_change: float
+    seconds: float
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        return {"status": self.status.value, "lower_bound_N": self.bound,
+                "static_floor_N": self.static, "grid_points": self.grid,
+                "grid_change_rel": self.grid_change, "seconds": self.seconds,
+                "reason": self.reason}
+
+
+@dataclass
+class TimeLaw:
+    """A solved time law on a grid: s (N,), a = s-ddot (N,) and b = s-dot^2 (N,) at the
+    grid points (per unit of s), the peak F (N), the dual bound (N), the node of each
+    station, and the rest law on the end intervals (p: s ~ t^p; 0 for the linear law)."""
+
+    status: LawStatus
+    s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    a: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    b: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    F: float = math.inf
+    bound: float = math.nan
+    nodes: tuple = ()
+    rest_power: int = 0
+    duration: float = math.nan
+    message: str = ""
+    grid: object = None       #: the _Grid solved on
+    laws: tuple = ()          #: per interval: 0 linear, +p / -p rest law (see _interval_laws)
+
+
+# --------------------------------------------------------------------------- the grid
+@dataclass(frozen=True)
+class _Grid:
+    """Nodes of the program: s (N,), the piece of each node (turns start a new piece),
+    the node of each station, and the intervals (i, i + 1) inside a piece."""
+
+    s: np.ndarray
+    piece: np.ndarray
+    station_nodes: tuple
+    intervals: np.ndarray
+
+
+def _grid(path: TimeLawPath, count: int, cluster: float = 0.8) -> _Grid:
+    """About ``count`` nodes: each stretch between stations gets a share by length (at
+    least 8 intervals), clustered towards its ends (spacing 1 - cluster of the mean there),
+    where singular points, rest and turns sit."""
+    st = path.stations
+    s, piece, nodes = [st[0].s], [0], [0]
+    p = 0
+    for a, b in zip(st[:-1], st[1:]):
+        n = max(8, int(round(count * (b.s - a.s) / path.length)))
+        u = np.linspace(0.0, 1.0, n + 1)[1:]
+        w = u - cluster * np.sin(2 * np.pi * u) / (2 * np.pi)
+        s.extend(a.s + (b.s - a.s) * w)
+        piece.extend([p] * n)
+        nodes.append(len(s) - 1)
+        if b.turn:  # the same place again, as the first node of the next piece
+            p += 1
+            s.append(b.s)
+            piece.append(p)
+    s, piece = np.array(s), np.array(piece)
+    i = np.arange(len(s) - 1)
+    intervals = i[piece[i] == piece[i + 1]]
+    return _Grid(s, piece, tuple(nodes), intervals)
+
+
+# --------------------------------------------------------------------------- coefficients
+@dataclass(frozen=True)
+class _Coeffs:
+    """At samples: K (N, n, 3) the force numerators beta_i (m_i, n_i, c_i) (so that
+    tau = K . (a, b, 1) / delta), delta (N,), and q' = dq/ds, q'' = d^2q/ds^2 (N, n)."""
+
+    K: np.ndarray
+    delta: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+
+
+def _coefficients(model, x, d) -> _Coeffs:
+    """Three kernel evaluations per sample: (x, 0, 0), (x, 0, x'), (x, x', 0) (x'' = 0 on a
+    straight run). x (N, n) real or complex, d (N, n) = x'."""
+    N = len(x)
+    z = np.zeros_like(d)
+    X = np.concatenate([x, x, x])
+    XD = np.concatenate([z, z, d])
+    XDD = np.concatenate([z, d, z])
+    t = model.terms(X, XD, XDD)
+    beta = model.force_factor(X, t.q)
+    num = beta * t.sigma
+    c, ca, cb = num[:N], num[N:2 * N], num[2 * N:]
+    K = np.stack([ca - c, cb - c, c], axis=-1)
+    return _Coeffs(K, t.delta[:N], t.qdd[N:2 * N], t.qdd[2 * N:])
+
+
+def _slope(model, x, d, h: float = 1e-20) -> tuple[np.ndarray, np.ndarray]:
+    """d K / ds and d delta / ds at samples, by complex steps along x' (exact to
+    rounding)."""
+    co = _coefficients(model, x + 1j * h * d, d.astype(complex))
+    return np.imag(co.K) / h, np.imag(co.delta) / h
+
+
+# --------------------------------------------------------------------------- the program
+class _Conic:
+    """A conic program for Clarabel: min 1/2 x'Px + q'x s.t. A x + s = b, s in K, built
+    row by row (rows given as {variable: coefficient} dicts)."""
+
+    def __init__(self, nvar: int):
+        self.nvar = nvar
+        self.eq: list = []
+        self.le: list = []
+        self.soc: list = []   # each a list of 3 rows (s_0 >= ||(s_1, s_2)||)
+        self.q = np.zeros(nvar)
+        self.squares: list = []   # (row, c, weight): + weight (row . x + c)^2 in the objective
+
+    def equal(self, row: dict, rhs: float = 0.0) -> None:
+        """sum row = rhs."""
+        self.eq.append((row, rhs))
+
+    def less(self, row: dict, rhs: float = 0.0) -> None:
+        """sum row <= rhs."""
+        self.le.append((row, rhs))
+
+    def cone(self, rows) -> None:
+        """(r_0, c_0), (r_1, c_1), (r_2, c_2): r_0 + c_0 >= ||(r_1 + c_1, r_2 + c_2)||."""
+        self.soc.append([({k: -v for k, v in r.items()}, c) for r, c in rows])
+
+    def hyperbolic(self, x: dict, y: dict, w2: float) -> None:
+        """x y >= w2 with x, y >= 0 (both affine rows, no constants)."""
+        s = _add(x, y)
+        dlt = _add(x, {k: -v for k, v in y.items()})
+        self.cone([(s, 0.0), (dlt, 0.0), ({}, 2.0 * math.sqrt(w2))])
+
+    def root(self, u: int, b: dict) -> None:
+        """u^2 <= b (b an affine row): ||(2u, b - 1)|| <= b + 1."""
+        self.cone([(b, 1.0), ({u: 2.0}, 0.0), (b, -1.0)])
+
+    def solve(self, verbose: bool = False):
+        import clarabel
+
+        rows, rhs, cones = [], [], []
+        if self.eq:
+            rows += [r for r, _ in self.eq]
+            rhs += [c for _, c in self.eq]
+            cones.append(clarabel.ZeroConeT(len(self.eq)))
+        if self.le:
+            rows += [r for r, _ in self.le]
+            rhs += [c for _, c in self.le]
+            cones.append(clarabel.NonnegativeConeT(len(self.le)))
+        for trio in self.soc:
+            rows += [r for r, _ in trio]
+            rhs += [c for _, c in trio]
+        if self.soc:
+            cones += [clarabel.SecondOrderConeT(3)] * len(self.soc)
+        A = _sparse(rows, self.nvar)
+        P = sp.csc_matrix((self.nvar, self.nvar))
+        q = self.q.copy()
+        if self.squares:
+            R = _sparse([r for r, _, _ in self.squares], self.nvar)
+            w = np.array([2.0 * wt for _, _, wt in self.squares])
+            c = np.array([c for _, c, _ in self.squares])
+            P = sp.triu(R.T @ sp.diags(w) @ R, format="csc")
+            q += R.T @ (w * c)
+        st = clarabel.DefaultSettings()
+        st.verbose = verbose
+        st.max_iter = 200
+        st.max_threads = 1              # the same arithmetic on every machine
+        st.direct_solve_method = "qdldl"
+        solver = clarabel.DefaultSolver(P, q, A, np.array(rhs, float), cones, st)
+        return solver.solve()
+
+
+def _add(x: dict, y: dict) -> dict:
+    out = dict(x)
+    for k, v in y.items():
+        out[k] = out.get(k, 0.0) + v
+    return out
+
+
+def _scale(row: dict, f: float) -> dict:
+    return {k: f * v for k, v in row.items()}
+
+
+def _sparse(rows, nvar: int) -> sp.csc_matrix:
+    r, c, v = [], [], []
+    for i, row in enumerate(rows):
+        for k, val in row.items():
+            r.append(i)
+            c.append(k)
+            v.append(val)
+    return sp.csc_matrix((v, (r, c)), shape=(len(rows), nvar))
+
+
+@dataclass(frozen=True)
+class _Scales:
+    """Scaled variables: a = a_ref A, b = b_ref B, sqrt b = u_ref U, time = T Theta,
+    tau = F0 Phi (L the path length, T the duration)."""
+
+    L: float
+    T: float
+    F0: float
+
+    @property
+    def a_ref(self) -> float:
+        return self.L / self.T ** 2
+
+    @property
+    def b_ref(self) -> float:
+        return (self.L / self.T) ** 2
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Variable indices of a program on a grid of N nodes and M intervals."""
+
+    N: int
+    M: int
+
+    def A(self, i): return int(i)
+    def B(self, i): return self.N + int(i)
+    def U(self, i): return 2 * self.N + int(i)
+    def Um(self, j): return 3 * self.N + int(j)
+    def T1(self, j): return 3 * self.N + self.M + int(j)
+    def T2(self, j): return 3 * self.N + 2 * self.M + int(j)
+
+    @property
+    def Phi(self) -> int:
+        return 3 * self.N + 3 * self.M
+
+    @property
+    def size(self) -> int:
+        return 3 * self.N + 3 * self.M + 1
+
+
+@dataclass(frozen=True)
+class _Spec:
+    """What a program asks: kind 'bound' or 'plan' (see the module), objective 'peak',
+    'effort' or 'time', rest power p on the end intervals of a plan, per-leg limits
+    (tau N, qd m/s, qdd m/s^2, or None), and the second stage's cap on Phi (or None)."""
+
+    kind: str = "bound"
+    objective: str = "peak"
+    rest_power: int = 4
+    tau: tuple | None = None
+    qd: tuple | None = None
+    qdd: tuple | None = None
+    cap: float | None = None        #: N
+    smooth_ref: tuple = (1.0, 1.0)   #: the second stage's (smoothing, speed) references
+    budget: tuple = ()               #: per timed stretch, a factor on its time (1: as given)
+
+
+def _interval_laws(grid: _Grid, path: TimeLawPath, spec: _Spec) -> list:
+    """Per interval: 0 (linear s-ddot), +p (rest at its start, s ~ t^p) or -p (at its
+    end), the plan program's rest law on the intervals next to the end stations."""
+    laws = [0] * len(grid.intervals)
+    if spec.kind != "plan" or spec.rest_power <= 2:
+        return laws
+    first, last = grid.station_nodes[0], grid.station_nodes[-1]
+    for j, i in enumerate(grid.intervals):
+        if i == first:
+            laws[j] = spec.rest_power
+        elif i + 1 == last:
+            laws[j] = -spec.rest_power
+    return laws
+
+
+def _force_rows(prob: _Conic, K, delta, a: dict, b: dict, bound) -> None:
+    """|K_i . (a, b, 1)| <= bound_i |delta| per leg i, each row scaled to unit norm; K (n, 3)
+    scaled (a, b rows of the program's variables, tau in F0); ``bound`` the index of Phi
+    or per-leg limits (n,) in F0."""
+    for leg, r in enumerate(K):
+        _limit_rows(prob, _add(_scale(a, r[0]), _scale(b, r[1])), r[2], abs(delta),
+                    _leg(bound, leg))
+
+
+def _leg(bound, leg: int):
+    return bound if isinstance(bound, int) else float(bound[leg])
+
+
+def _scaled(K: np.ndarray, sc: _Scales) -> np.ndarray:
+    return K * np.array([sc.a_ref, sc.b_ref, 1.0]) / sc.F0
+
+
+def _singular_rows(prob, grid, lay, sc, i, K, dK, ddelta, spec, bounds) -> None:
+    """At a physical singular node i: the consistency condition (one equality), and the
+    force limit beta sigma'/delta' on both sides bounded (continuous jerk in a plan)."""
+    Ks, dKs = _scaled(K, sc), _scaled(dK, sc)
+    U, sv, _ = np.linalg.svd(Ks)
+    ell = U[:, 0]
+    r = ell @ Ks
+    nu = float(np.linalg.norm(r[:2]))
+    prob.equal({lay.A(i): r[0] / nu, lay.B(i): r[1] / nu}, -r[2] / nu)
+    prob.less({lay.B(i): -1.0}, -CROSS_SPEED ** 2)
+    hl = (grid.s[i] - grid.s[i - 1]) / sc.L
+    hr = (grid.s[i + 1] - grid.s[i]) / sc.L
+    sides = [{lay.A(i + 1): 1.0 / hr, lay.A(i): -1.0 / hr}]
+    if spec.kind == "plan":
+        prob.equal(_add(sides[0], {lay.A(i): -1.0 / hl, lay.A(i - 1): 1.0 / hl}))
+    else:
+        sides.append({lay.A(i): 1.0 / hl, lay.A(i - 1): -1.0 / hl})
+    limit = []
+    for slope in sides:
+        # the limit's numerator times L: L dK . (A, B, 1) + K_a dA/ds~ + 2 K_b A, against
+        # Phi L |delta'| (s~ = s / L)
+        limit = []
+        for l in range(len(Ks)):
+            expr = _add({lay.A(i): sc.L * dKs[l, 0] + 2.0 * Ks[l, 1],
+                         lay.B(i): sc.L * dKs[l, 1]}, _scale(slope, Ks[l, 0]))
+            for bound in bounds:
+                _limit_rows(prob, expr, sc.L * dKs[l, 2], sc.L * abs(ddelta), _leg(bound, l))
+            g = 1.0 / (sc.L * ddelta)
+            limit.append((_scale(expr, g), sc.L * dKs[l, 2] * g))
+    return limit   # tau / F0 at the node, as affine rows (the right-hand limit)
+
+
+def _limit_rows(prob: _Conic, expr: dict, const: float, g: float, bound) -> None:
+    """|expr + const| <= bound g, scaled to unit norm (bound: Phi's index or a float)."""
+    nu = float(np.sqrt(sum(v * v for v in expr.values()) + const ** 2))
+    if not nu > 0:
+        return
+    e, c, g = _scale(expr, 1 / nu), const / nu, g / nu
+    if isinstance(bound, float):
+        prob.less(e, bound * g - c)
+        prob.less(_scale(e, -1.0), bound * g + c)
+    else:
+        prob.less(_add(e, {bound: -g}), -c)
+        prob.less(_add(_scale(e, -1.0), {bound: -g}), c)
+
+
+def _structure(prob: _Conic, grid: _Grid, lay: _Layout, laws, sc: _Scales,
+               resting: set) -> None:
+    """b' = 2a on every interval, b >= 0 between samples, sqrt b and the durations. At the
+    nodes at rest (``resting``) u = 0 is an equality: the cone u^2 <= b = 0 would hold only
+    on its boundary, where interior-point steps stall."""
+    for i in range(lay.N):
+        if i in resting:
+            prob.equal({lay.U(i): 1.0})
+        else:
+            prob.root(lay.U(i), {lay.B(i): 1.0})
+    for j, (i, p) in enumerate(zip(grid.intervals, laws)):
+        h = (grid.s[i + 1] - grid.s[i]) / sc.L
+        if p == 0:
+            prob.equal({lay.B(i + 1): 1.0, lay.B(i): -1.0, lay.A(i): -h, lay.A(i + 1): -h})
+            prob.less({lay.B(i): -1.0, lay.A(i): -h})
+            prob.root(lay.Um(j), {lay.B(i): 1.0, lay.A(i): 0.75 * h, lay.A(i + 1): 0.25 * h})
+            prob.hyperbolic({lay.T1(j): 1.0}, {lay.U(i): 1.0, lay.Um(j): 1.0}, h)
+            prob.hyperbolic({lay.T2(j): 1.0}, {lay.Um(j): 1.0, lay.U(i + 1): 1.0}, h)
+            continue
+        pa, k, rest = abs(p), (i + 1 if p > 0 else i), (i if p > 0 else i + 1)
+        sign = 1.0 if p > 0 else -1.0   # s-ddot > 0 leaving rest, < 0 arriving
+        prob.equal({lay.B(k): 1.0, lay.A(k): -sign * pa * h / (pa - 1)})
+        prob.equal({lay.A(rest): 1.0})
+        prob.equal({lay.Um(j): 1.0})
+        prob.equal({lay.T2(j): 1.0})
+        prob.hyperbolic({lay.T1(j): 1.0}, {lay.U(k): 1.0}, pa * h)
+
+
+def _resting(path: TimeLawPath, grid: _Grid) -> set:
+    """The nodes at rest: the ends and both nodes of every turn."""
+    nodes = grid.station_nodes
+    out = {nodes[0], nodes[-1]}
+    for k, st in enumerate(path.stations):
+        if st.turn:
+            out |= {nodes[k], nodes[k] + 1}
+    return out
+
+
+def _build(path: TimeLawPath, grid: _Grid, co: _Coeffs, slopes: dict, spec: _Spec,
+           sc: _Scales) -> tuple[_Conic, _Layout]:
+    """The conic program on a grid (see the module)."""
+    N, M = len(grid.s), len(grid.intervals)
+    lay = _Layout(N, M)
+    prob = _Conic(lay.size)
+    laws = _interval_laws(grid, path, spec)
+    _structure(prob, grid, lay, laws, sc, _resting(path, grid))
+    singular = {grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular}
+    bounds = [lay.Phi] + ([np.asarray(spec.tau, float) / sc.F0] if spec.tau is not None
+                          else [])
+    Ks = _scaled(co.K, sc)
+    taus = {}
+    for i in range(N):
+        if i in singular:
+            continue
+        a, b = {lay.A(i): 1.0}, {lay.B(i): 1.0}
+        for bound in bounds:
+            _force_rows(prob, Ks[i], co.delta[i], a, b, bound)
+        _motion_limits(prob, spec, co.dq[i], co.ddq[i], a, b, sc)
+        if abs(co.delta[i]) > 0:
+            taus[i] = [({lay.A(i): r[0] / co.delta[i], lay.B(i): r[1] / co.delta[i]},
+                        r[2] / co.delta[i]) for r in Ks[i]]
+    for i in sorted(singular):
+        dK, dd = slopes[i]
+        taus[i] = _singular_rows(prob, grid, lay, sc, i, co.K[i], dK, dd, spec, bounds)
+    _stations(prob, path, grid, lay, spec, sc)
+    _objective(prob, grid, lay, spec, sc, taus)
+    return prob, lay
+
+
+def _motion_limits(prob, spec: _Spec, dq, ddq, a: dict, b: dict, sc: _Scales) -> None:
+    """|q'| s-dot <= qd (as q'^2 b <= qd^2) and |q' a + q'' b| <= qdd, per leg."""
+    for leg in range(len(dq)):
+        if spec.qd is not None and dq[leg] ** 2 > 0:
+            prob.less(b, spec.qd[leg] ** 2 / (dq[leg] ** 2 * sc.b_ref))
+        if spec.qdd is not None:
+            expr = _add(_scale(a, dq[leg] * sc.a_ref), _scale(b, ddq[leg] * sc.b_ref))
+            prob.less(expr, spec.qdd[leg])
+            prob.less(_scale(expr, -1.0), spec.qdd[leg])
+
+
+def _stations(prob, path, grid, lay, spec, sc) -> None:
+    """Rest at the ends, turns (rest, s-ddot reversing), fixed rates, the time budgets."""
+    nodes = grid.station_nodes
+    for k, st in enumerate(path.stations):
+        i = nodes[k]
+        if k in (0, len(nodes) - 1) or st.turn:
+            prob.equal({lay.B(i): 1.0})
+        if st.turn:
+            prob.equal({lay.B(i + 1): 1.0})
+            prob.equal({lay.A(i + 1): 1.0, lay.A(i): 1.0})
+        if st.rate is not None:
+            prob.equal({lay.B(i): 1.0}, st.rate ** 2 / sc.b_ref)
+    timed = [k for k, st in enumerate(path.stations) if st.t is not None]
+    if spec.objective == "time":
+        return
+    for n, (ka, kb) in enumerate(zip(timed[:-1], timed[1:])):
+        lo, hi = nodes[ka], nodes[kb]
+        row = {}
+        for j, i in enumerate(grid.intervals):
+            if lo <= i < hi:
+                row[lay.T1(j)] = 1.0
+                row[lay.T2(j)] = 1.0
+        f = spec.budget[n] if spec.budget else 1.0
+        prob.less(row, f * (path.stations[kb].t - path.stations[ka].t) / sc.T)
+
+
+def _objective(prob, grid, lay, spec, sc, taus: dict) -> None:
+    """Peak (with a tie-break on the duration), or the duration; the second stage's cap,
+    its smoothing term (the integral of |d tau/ds~|^2 / F0^2, ``taus`` the force at each
+    node as affine rows) and its speed term (the integral of B ds~)."""
+    times = [lay.T1(j) for j in range(lay.M)] + [lay.T2(j) for j in range(lay.M)]
+    if spec.objective == "time":
+        prob.q[times] = 1.0
+        prob.q[lay.Phi] = TIE_BREAK
+        return
+    prob.q[lay.Phi] = 1.0
+    prob.q[times] = TIE_BREAK
+    if spec.cap is not None:
+        prob.q[lay.Phi] = 0.0
+        prob.less({lay.Phi: 1.0}, spec.cap / sc.F0)
+        wb = 1.0 / spec.smooth_ref[1]
+        for i in grid.intervals:
+            h = (grid.s[i + 1] - grid.s[i]) / sc.L
+            prob.q[lay.B(i)] += wb * h
+            if i in taus and i + 1 in taus:
+                for (r0, c0), (r1, c1) in zip(taus[i], taus[i + 1]):
+                    prob.squares.append((_add(r1, _scale(r0, -1.0)), c1 - c0, SMOOTH / h))
+
+
+# --------------------------------------------------------------------------- solving
+def _directions(path: TimeLawPath, grid: _Grid) -> np.ndarray:
+    """dx/ds at every node (N, n): e, reversed on every other piece."""
+    sign = np.where(grid.piece % 2 == 0, 1.0, -1.0)
+    return sign[:, None] * path.e[None, :]
+
+
+def _force_scale(co: _Coeffs, L: float, T: float, F0: float) -> float:
+    """The program's force unit, N: the static force, or where that is far smaller (no
+    gravity along the motion) the median force of the constant-acceleration reference
+    (a = L/T^2, b = (L/T)^2) over the grid."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.abs(co.K @ np.array([L / T ** 2, (L / T) ** 2, 1.0])) / np.abs(co.delta)[:, None]
+    f = f[np.all(np.isfinite(f), axis=1)]
+    ref = float(np.median(np.max(f, axis=1))) if len(f) else 0.0
+    return max(F0, 0.1 * ref, 1e-12)
+
+
+def solve_law(model, path: TimeLawPath, count: int, spec: _Spec, F0: float) -> TimeLaw:
+    """One convex solve on a grid of about ``count`` nodes.
+
+    Parameters
+    ----------
+    model : MechanismModel
+    path : TimeLawPath
+    count : int
+        Grid nodes (about).
+    spec : _Spec
+        The program (bound or plan, objective, limits, second-stage cap).
+    F0 : float
+        Force scale, N (the static force).
+
+    Returns
+    -------
+    TimeLaw
+        a, b per unit of s (rad or m), F and the dual bound in N.
+    """
+    grid = _grid(path, count)
+    laws = _interval_laws(grid, path, spec)
+    d = _directions(path, grid)
+    x = path.position(grid.s)
+    co = _coefficients(model, x, d)
+    sing = [grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular]
+    slopes = {}
+    if sing:
+        dK, dd = _slope(model, x[sing], d[sing])
+        slopes = {i: (dK[n], dd[n]) for n, i in enumerate(sing)}
+    timed = [st.t for st in path.stations if st.t is not None]
+    T = (timed[-1] - timed[0]) if len(timed) > 1 else 1.0
+    sc = _Scales(path.length, T, _force_scale(co, path.length, T, F0))
+    prob, lay = _build(path, grid, co, slopes, spec, sc)
+    sol = prob.solve()
+    status = str(sol.status)
+    nodes = tuple(grid.station_nodes)
+    if "Infeasible" in status:
+        return TimeLaw(LawStatus.INFEASIBLE, grid.s, nodes=nodes, message=status)
+    if status not in ("Solved", "AlmostSolved"):
+        return TimeLaw(LawStatus.FAILED, grid.s, nodes=nodes, message=status)
+    xv = np.array(sol.x)
+    N = lay.N
+    a, b = xv[:N] * sc.a_ref, np.maximum(xv[N:2 * N], 0.0) * sc.b_ref
+    times = xv[3 * N + lay.M:3 * N + 3 * lay.M]
+    tie = TIE_BREAK * float(np.sum(times)) if spec.objective == "peak" else 0.0
+    bound = (float(sol.obj_val_dual) - TIE_BREAK) * sc.F0 if spec.objective == "peak" \
+        and spec.cap is None else math.nan
+    return TimeLaw(LawStatus.OPTIMAL, grid.s, a, b, float(xv[lay.Phi]) * sc.F0, bound, nodes,
+                   spec.rest_power if spec.kind == "plan" else 0,
+                   float(np.sum(times)) * T, status + f" (tie {tie:.2e})", grid, tuple(laws))
+
+
+# --------------------------------------------------------------------------- the motion
+#: Gauss-Legendre nodes and weights on [0, 1] for the durations of the intervals
+_GL = np.polynomial.legendre.leggauss(12)
+_GL = (0.5 * (_GL[0] + 1.0), 0.5 * _GL[1])
+
+
+def _interval_time(sa, sb, a0, a1, b0, b1, law: int) -> float:
+    """The duration of one interval, s: p h / sqrt(b) on a rest law; else the integral of
+    ds / sqrt(b(s)), b quadratic, on each half with s = h/2 v^2 from its outer end
+    (smooth where b vanishes there)."""
+    h = sb - sa
+    if law:
+        bk = b1 if law > 0 else b0
+        return abs(law) * h / math.sqrt(bk) if bk > 0 else math.inf
+    v, w = _GL
+
+    def b(sig):
+        return b0 + 2 * a0 * sig + (a1 - a0) * sig ** 2 / h
+
+    left = np.sum(w * h * v / np.sqrt(np.maximum(b(0.5 * h * v ** 2), 1e-300)))
+    right = np.sum(w * h * v / np.sqrt(np.maximum(b(h - 0.5 * h * v ** 2), 1e-300)))
+    return float(left + right)
+
+
+def bound_peak(model, path: TimeLawPath, count: int, F0: float,
+               limits: dict | None = None) -> float:
+    """The least peak (N) of the bound program on about ``count`` nodes (inf where it has
+    no solution): a quick comparison of paths.
+
+    Parameters
+    ----------
+    model : MechanismModel
+    path : TimeLawPath
+    count : int
+    F0 : float
+        Force scale, N.
+    limits : dict, optional
+        'tau', 'qd', 'qdd' as in :func:`best_time_law`.
+
+    Returns
+    -------
+    float
+    """
+    lim = limits or {}
+    spec = _Spec(kind="bound", tau=lim.get("tau"), qd=lim.get("qd"), qdd=lim.get("qdd"))
+    law = solve_law(model, path, count, spec, F0)
+    return law.F if law.status is LawStatus.OPTIMAL else math.inf
+
+
+def node_times(law: TimeLaw) -> np.ndarray:
+    """t at every node of a solved law, by integrating dt = ds / s-dot
+    (:func:`_interval_time`).
+
+    Parameters
+    ----------
+    law : TimeLaw
+        Solved (status OPTIMAL).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        s from the law's start; a turn's two nodes share one time.
+    """
+    g = law.grid
+    t = np.zeros(len(law.s))
+    done = set()
+    for i, p in zip(g.intervals, law.laws):
+        t[i + 1] = t[i] + _interval_time(law.s[i], law.s[i + 1], law.a[i], law.a[i + 1],
+                                         law.b[i], law.b[i + 1], p)
+        done.add(i + 1)
+        if i + 2 < len(t) and g.piece[i + 2] != g.piece[i + 1]:
+            t[i + 2] = t[i + 1]
+    return t
+
+
+def _jerk_slopes(law: TimeLaw) -> np.ndarray:
+    """da/ds at each node: the mean of its intervals' slopes (a rest law's own slope on
+    that side)."""
+    g = law.grid
+    acc = np.zeros(len(law.s))
+    cnt = np.zeros(len(law.s))
+    for i, p in zip(g.intervals, law.laws):
+        h = law.s[i + 1] - law.s[i]
+        if p == 0:
+            sl = (law.a[i + 1] - law.a[i]) / h
+            for k in (i, i + 1):
+                acc[k] += sl
+                cnt[k] += 1
+        else:
+            k = i + 1 if p > 0 else i
+            pa = abs(p)
+            acc[k] += (1 if p > 0 else -1) * law.a[k] * (pa - 2) / (pa * h)
+            cnt[k] += 1
+    return acc / np.maximum(cnt, 1)
+
+
+def law_motion_jets(path: TimeLawPath, law: TimeLaw) -> tuple[np.ndarray, np.ndarray]:
+    """The jets (x, x-dot, x-ddot, jerk) of a solved law at its nodes, and their times.
+
+    Parameters
+    ----------
+    path : TimeLawPath
+    law : TimeLaw
+
+    Returns
+    -------
+    t : ndarray, shape (N,)
+        s from the start (a turn's two nodes share one instant).
+    jets : ndarray, shape (N, 4, n)
+        rad or m per s^j: x'(s) (sqrt b, a, a' sqrt b) times the direction.
+    """
+    g = law.grid
+    t = node_times(law)
+    sign = np.where(g.piece % 2 == 0, 1.0, -1.0)
+    u = np.sqrt(np.maximum(law.b, 0.0))
+    da = _jerk_slopes(law)
+    rows = np.stack([np.zeros_like(u), u, law.a, da * u], axis=1) * sign[:, None]
+    x = path.position(law.s)
+    jets = rows[:, :, None] * path.e[None, None, :]
+    jets[:, 0] = x
+    return t, jets
+
+
+def _smoothing_refs(law: TimeLaw, sc_L: float, sc_T: float) -> tuple[float, float]:
+    """(integral of (dA/ds~)^2, integral of B ds~) of a solved law, in the program's scaled
+    variables: the second stage's references (its objective is then O(1))."""
+    g = law.grid
+    i = g.intervals
+    h = (law.s[i + 1] - law.s[i]) / sc_L
+    A = law.a / (sc_L / sc_T ** 2)
+    B = law.b / (sc_L / sc_T) ** 2
+    return (max(float(np.sum((A[i + 1] - A[i]) ** 2 / h)), 1e-12),
+            max(float(np.sum(h * B[i])), 1e-12))
+
+
+# --------------------------------------------------------------------------- the driver
+def _refine(model, path: TimeLawPath, spec: _Spec, F0: float):
+    """Solve the bound program on grids of GRID_START, 2 GRID_START, ... nodes until the
+    peak (the duration, for the time objective) moves by less than GRID_REL (or
+    GRID_MAX): (last law, grid change, the value on each grid)."""
+    n, last, change, seen = GRID_START, None, math.inf, []
+    while True:
+        law = solve_law(model, path, n, spec, F0)
+        if law.status is not LawStatus.OPTIMAL:
+            return law, change, seen
+        seen.append(law.duration if spec.objective == "time" else law.F)
+        if last is not None:
+            change = abs(seen[-1] - seen[-2]) / max(seen[-1], 1e-300)
+            if change < GRID_REL:
+                return law, change, seen
+        if 2 * n > GRID_MAX:
+            return law, change, seen
+        last, n = law, 2 * n
+
+
+def _diverges(seen: list) -> bool:
+    """The least peak grows by half or more with every doubling of the grid (as 1/h: the
+    limit problem has no bounded motion)."""
+    return len(seen) >= 3 and all(b >= 1.5 * a for a, b in zip(seen[-3:], seen[-2:]))
+
+
+def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
+                  limits: dict | None = None, objective: str = "peak",
+                  rest_power: int = 4) -> tuple[Certificate, TimeLaw]:
+    """The certificate and the time law a plan follows (see the module).
+
+    Parameters
+    ----------
+    model : MechanismModel
+    path : TimeLawPath
+    F0 : float
+        The static force at the end poses, N (the force scale; also reported).
+    slack : float
+        The second stage keeps the peak within this fraction of the plan program's
+        optimum while it smooths the forces.
+    limits : dict, optional
+        'tau' (N), 'qd' (m/s), 'qdd' (m/s^2): per-leg tuples or None.
+    objective : {'peak', 'time'}
+    rest_power : int
+        s ~ t^p on the end intervals of the plan (p = m + 1 for a C^m family at rest).
+
+    Returns
+    -------
+    Certificate
+        The bound program's answer: the lower bound, or the proof that none exists.
+    TimeLaw
+        The plan's time law (status OPTIMAL), or the failed one.
+    """
+    started = time.perf_counter()
+    lim = limits or {}
+    base = dict(objective=objective, tau=lim.get("tau"), qd=lim.get("qd"), qdd=lim.get("qdd"))
+    F0 = float(F0)
+    law, change, seen = _refine(model, path, _Spec(kind="bound", **base), F0)
+    n = len(law.s) if law.grid is not None else GRID_START
+    if law.status is LawStatus.OPTIMAL and objective == "peak" and _diverges(seen):
+        return Certificate(LawStatus.INFEASIBLE, None, F0, n, change,
+                           time.perf_counter() - started,
+                           _infeasible_reason(path, objective, lim, F0) + " (the least peak "
+                           "grows as the grid is refined: " + ", ".join(
+                               f"{v:.4g}" for v in seen) + " N)"), replace(
+                                   law, status=LawStatus.INFEASIBLE)
+    if law.status is not LawStatus.OPTIMAL:
+        cert = Certificate(law.status, None, F0, n, change, time.perf_counter() - started,
+                           _infeasible_reason(path, objective, lim, F0) if law.status is
+                           LawStatus.INFEASIBLE else f"the conic solver stopped: {law.message}")
+        return cert, law
+    bound = law.bound if objective == "peak" else law.duration
+    cert = Certificate(LawStatus.OPTIMAL, bound, F0, n, change, 0.0)
+    plan1 = solve_law(model, path, n, _Spec(kind="plan", rest_power=rest_power, **base), F0)
+    if plan1.status is not LawStatus.OPTIMAL or objective != "peak" or slack <= 0:
+        return _timed(cert, started), plan1
+    spec2 = _Spec(kind="plan", rest_power=rest_power, **base)
+    law = plan1
+    for _ in range(BUDGET_REPAIRS + 1):
+        refs = _smoothing_refs(plan1, path.length, _duration(path))
+        spec2 = replace(spec2, cap=plan1.F * (1 + slack), smooth_ref=refs)
+        plan2 = solve_law(model, path, n, spec2, F0)
+        law = plan2 if plan2.status is LawStatus.OPTIMAL else plan1
+        budget = _budget_fix(path, law, spec2.budget)
+        if budget is None:
+            break
+        spec2 = replace(spec2, budget=budget, cap=None)
+        plan1 = solve_law(model, path, n, spec2, F0)
+        if plan1.status is not LawStatus.OPTIMAL:
+            break
+    return _timed(cert, started), law
+
+
+#: re-solves with a stretch's time budget shortened where the law's exact time (the
+#: integral of ds / s-dot) overruns it: the cones measure each half interval with s-dot
+#: linear in s, which is exact only to second order in the grid spacing
+BUDGET_REPAIRS = 3
+
+
+def _budget_fix(path: TimeLawPath, law: TimeLaw, budget: tuple) -> tuple | None:
+    """Per timed stretch, the budget factor that brings the law's exact time back to the
+    knot times (None: every stretch within 1e-9 of its time or early)."""
+    t = node_times(law)
+    timed = [k for k, st in enumerate(path.stations) if st.t is not None]
+    old = list(budget) if budget else [1.0] * (len(timed) - 1)
+    new, late = [], False
+    for f, ka, kb in zip(old, timed[:-1], timed[1:]):
+        want = path.stations[kb].t - path.stations[ka].t
+        got = t[law.nodes[kb]] - t[law.nodes[ka]]
+        over = got > want * (1 + 1e-9)
+        late |= bool(over)
+        new.append(f * want / got if over else f)
+    return tuple(new) if late else None
+
+
+def _timed(cert: Certificate, started: float) -> Certificate:
+    return replace(cert, seconds=time.perf_counter() - started)
+
+
+def _duration(path: TimeLawPath) -> float:
+    timed = [st.t for st in path.stations if st.t is not None]
+    return (timed[-1] - timed[0]) if len(timed) > 1 else 1.0
+
+
+def _infeasible_reason(path: TimeLawPath, objective: str, limits: dict, F0: float) -> str:
+    given = [f"{k} {list(v)}" for k, v in limits.items() if v is not None]
+    within = f" within the limits ({'; '.join(given)})" if given else " with bounded forces"
+    if objective == "time":
+        return f"no monotone motion along this path crosses{within}, however long it takes"
+    out = (f"no monotone motion along this path of duration {_duration(path):.6g} s (at the "
+           f"knot times given) crosses{within}")
+    tau = limits.get("tau")
+    if tau is not None and min(tau) < F0:
+        out += f"; the static force at the end poses alone is {F0:.4g} N"
+    return out

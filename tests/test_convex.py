@@ -1,0 +1,157 @@
+"""The convex planner (rrps.planning.timelaw, rrps.planning.convex): its certificate
+against brute force and against feasible plans, the targets it meets, its determinism, and
+its proof of infeasibility."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rrps.dynamics import inverse_dynamics
+from rrps.model import Configuration, Mechanism
+from rrps.paper import EQ34_Z
+from rrps.planning import Limits, PlannerSettings, PlanStatus, plan, single_dof_knots
+from rrps.planning.timelaw import LawStatus, Station, TimeLawPath, best_time_law
+from rrps.builtin import as_model
+
+D = math.radians
+III = Mechanism(config=Configuration.named("III"))
+III_FIX = (0.0, 0.0, EQ34_Z)
+
+
+def _paper_knots(times=(0.0, 1.0, 2.0), through=(30.0, 60.0, 90.0)):
+    return single_dof_knots(III_FIX, 1, [D(v) for v in through], times, [None], [None],
+                            [None])
+
+
+@pytest.fixture(scope="module")
+def convex_III():
+    return plan(III, _paper_knots(), (1,))
+
+
+def test_config_III_meets_its_target_with_a_tight_certificate(convex_III):
+    """Config III, 30 -> 60 -> 90 deg at 0, 1, 2 s inside [30, 90] deg: a plan of at most
+    21.0 N whose certified lower bound (over every monotone time law along this path and
+    timing) is within 1.2 % of it; the grid converged to 0.1 %; the crossing conditions
+    hold; the forces rise and fall about once per leg (the multi-start plan swung four
+    times)."""
+    pl = convex_III
+    c = pl.certificate
+    assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
+    assert pl.peak <= 21.0
+    assert c["status"] == "optimal" and c["lower_bound_N"] <= pl.peak
+    assert c["gap_rel"] <= 0.012 and c["grid_change_rel"] < 1e-3
+    assert all(r.met for cr in pl.crossings for r in cr.conditions)
+    assert np.all(pl.ripple < 1.5)
+    # monotone, 30 -> 60 -> 90 deg, never back (to 1e-6 rad: the spline's interpolation
+    # of the law near its ends)
+    th = pl.samples.x[:, 1]
+    assert D(30) - 1e-6 <= th.min() and th.max() <= D(90) + 1e-6
+    assert np.all(np.diff(th) >= -1e-6)
+
+
+def test_dual_bound_is_below_every_feasible_plan(convex_III):
+    """The certificate is a lower bound: the multi-start NLP's bounded plan of the same
+    question (another family member, found another way) never peaks below it."""
+    other = plan(III, _paper_knots(), (1,), settings=PlannerSettings(method="multistart"))
+    assert other.status is PlanStatus.BOUNDED
+    assert convex_III.certificate["lower_bound_N"] <= other.peak
+    assert convex_III.peak <= other.peak
+
+
+def _rest_to_rest(c1, c2, tau):
+    """s/L on [0, 1]: the quintic rest-to-rest law plus two shapes that keep rest at both
+    ends (zero rate and acceleration), and its first two derivatives."""
+    P = np.polynomial.Polynomial
+    base = P([0, 0, 0, 10, -15, 6])
+    w = P([0, 0, 0, 1]) * P([1, -1]) ** 3
+    law = base + c1 * w + c2 * w * P([0, 1])
+    return law(tau), law.deriv(1)(tau), law.deriv(2)(tau)
+
+
+def test_certificate_against_brute_force():
+    """A small case with no singularity, Config III 30 -> 50 deg in 1 s at rest at both
+    ends: a fine grid (41 x 41) over two free values of a rest-to-rest family. No monotone
+    member of it peaks below the certified bound, and the convex plan is at least as good
+    as the best member (to the grid's 0.1 %)."""
+    L, T = D(20), 1.0
+    path = TimeLawPath(np.array([0.0, D(30), EQ34_Z]), np.array([0.0, 1.0, 0.0]),
+                       (Station(0.0, 0.0), Station(L, T)))
+    tt = np.linspace(0.0, 1.0, 801)
+    best = math.inf
+    for c1 in np.linspace(-6.0, 6.0, 41):
+        for c2 in np.linspace(-6.0, 6.0, 41):
+            s, sd, sdd = _rest_to_rest(c1, c2, tt)
+            if np.any(sd < -1e-12):
+                continue
+            x = np.tile(path.x0, (len(tt), 1))
+            x[:, 1] += L * s
+            xd, xdd = np.zeros_like(x), np.zeros_like(x)
+            xd[:, 1], xdd[:, 1] = L * sd / T, L * sdd / T ** 2
+            best = min(best, float(np.max(np.abs(inverse_dynamics(III, x, xd, xdd).tau))))
+    static = float(np.max(np.abs(inverse_dynamics(III, path.x0[None], np.zeros((1, 3)),
+                                                  np.zeros((1, 3))).tau)))
+    cert, law = best_time_law(as_model(III), path, static, slack=0.0)
+    assert cert.status is LawStatus.OPTIMAL and law.status is LawStatus.OPTIMAL
+    assert cert.bound <= best
+    assert law.F <= best * (1 + 1e-3)
+    # the second stage (smoothing) gives up at most its slack, 1 %
+    _, smooth = best_time_law(as_model(III), path, static, slack=0.01)
+    assert law.F <= smooth.F <= law.F * 1.01 * (1 + 1e-9)
+
+
+@pytest.mark.slow
+def test_same_plan_in_two_processes_and_under_one_ulp():
+    """Deterministic by construction: the plan's peak and certificate agree to 1e-9 in a
+    fresh process, and a one-ulp change of the singular knot's time and of the last knot's
+    place moves the peak by at most 1e-6 relative."""
+    code = ("import json, math; from rrps.model import Configuration, Mechanism; "
+            "from rrps.paper import EQ34_Z; from rrps.planning import plan, single_dof_knots; "
+            "m = Mechanism(config=Configuration.named('III')); "
+            "k = single_dof_knots((0, 0, EQ34_Z), 1, [math.radians(v) for v in (30, 60, 90)],"
+            " (0, 1, 2), [None], [None], [None]); p = plan(m, k, (1,)); "
+            "print(json.dumps([p.peak, p.certificate['lower_bound_N']]))")
+    runs = [json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                      text=True, check=True).stdout) for _ in range(2)]
+    assert runs[0] == pytest.approx(runs[1], rel=1e-9)
+    ref = runs[0][0]
+    up = np.nextafter(1.0, 2.0)
+    moved_t = plan(III, _paper_knots(times=(0.0, up, 2.0)), (1,))
+    moved_x = plan(III, single_dof_knots(III_FIX, 1, [D(30), D(60), np.nextafter(D(90), 2)],
+                                         (0, 1, 2), [None], [None], [None]), (1,))
+    for pl in (moved_t, moved_x):
+        assert pl.peak == pytest.approx(ref, rel=1e-6)
+
+
+def test_a_limit_that_forbids_a_bounded_crossing_is_found():
+    """q-ddot <= 5 m/s^2 on the paper's path and timing: the least peak doubles with every
+    doubling of the grid (as 1/h), so no bounded monotone motion meets it; the plan says
+    so instead of reporting a kilonewton peak as bounded."""
+    pl = plan(III, _paper_knots(), (1,), limits=Limits(qdd=(5.0,) * 3))
+    assert pl.status is not PlanStatus.BOUNDED
+    assert pl.certificate["status"] == "infeasible"
+    assert "grows as the grid is refined" in pl.certificate["reason"]
+
+
+def test_infeasible_limits_get_a_proof():
+    """A tau limit below the static force: the convex core proves no monotone motion along
+    the path meets it, the plan says so and is not bounded (the CLI exits 3)."""
+    pl = plan(III, _paper_knots(), (1,), limits=Limits(tau=(10.0,) * 3))
+    assert pl.status is PlanStatus.NO_BOUNDED_PLAN
+    assert pl.certificate["status"] == "infeasible"
+    assert "static force at the end poses alone is 15.19 N" in pl.certificate["reason"]
+    assert any(n.startswith("the convex core proves") for n in pl.notes)
+
+
+def test_a_tightened_limit_holds_on_the_fine_check():
+    """A q-ddot limit the unconstrained plan breaks (6 m/s^2) is met on the 4001 samples,
+    and the certificate's bound rises above the unconstrained one (the limit costs)."""
+    free = plan(III, _paper_knots(), (1,))
+    pl = plan(III, _paper_knots(), (1,), limits=Limits(qdd=(6.0,) * 3))
+    assert np.max(np.abs(free.samples.qdd)) > 6.0
+    assert pl.status is PlanStatus.BOUNDED
+    assert np.max(np.abs(pl.samples.qdd)) <= 6.0 * (1 + 1e-3)
+    assert pl.certificate["lower_bound_N"] >= free.certificate["lower_bound_N"] * (1 - 1e-6)
