@@ -717,7 +717,8 @@ def _families_html(fam: list[dict]) -> str:
             "no monotone motion along the knots' path at this timing peaks below it (the "
             "gap is the plan's peak above it). No plan that starts and ends at rest can "
             "peak below the static force at its end poses. Ripple: each leg's total "
-            "variation of tau over twice its range (1: one rise and fall).</p><div class='tw'><table><tr>"
+            "variation of tau over twice its range (1: one rise and fall).</p>"
+            "<div class='tw'><table><tr>"
             + "".join(f"<th>{e(h)}</th>" for h in head) + f"</tr>\n{trs}\n</table></div>")
 
 

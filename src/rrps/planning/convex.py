@@ -22,16 +22,15 @@ import numpy as np
 
 from rrps.builtin import as_model
 from rrps.errors import InputError
-from rrps.planning.finish import check_motion
+from rrps.planning.finish import check_motion, exceeded_limits
 from rrps.planning.knots import Knot
 from rrps.planning.result import Plan
-from rrps.planning.settings import FINAL_REL
 from rrps.protocol import physical_det
-from rrps.planning.timelaw import (GRID_REL, GRID_START, Certificate, LawStatus, Station,
-                                   TimeLawPath, best_time_law, bound_peak, law_motion_jets)
+from rrps.planning.timelaw import (GRID_REL, GRID_START, LawStatus, Station, TimeLawPath,
+                                   best_time_law, bound_peak, law_motion_jets)
 from rrps.trajectory import hermite_spline
 
-__all__ = ["convex_plan", "law_path", "unsupported", "with_turn"]
+__all__ = ["certified", "convex_plan", "law_path", "unsupported", "with_turn"]
 
 
 def unsupported(ctx) -> str | None:
@@ -150,21 +149,31 @@ def _site_jet(jets: np.ndarray, site, node: int) -> np.ndarray:
     return jet
 
 
-def _cross_checks(law, path, ctx, times) -> list[str]:
-    """Notes where the law's stations miss their times (a stretch between two crossings
-    whose time budget the optimum does not use up)."""
+def _time_misses(ctx, path: TimeLawPath, times) -> list[tuple[int, float, float]]:
+    """(knot, reached at, asked for), s, for each interior timed knot the law's motion
+    does not reach at its time (to 1e-6 s, relative above 1 s); none for the time
+    objective, whose times are the solver's."""
+    if ctx.objective == "time":
+        return []
     out = []
-    for k, st in enumerate(path.stations):
-        if st.t is None or k in (0, len(path.stations) - 1):
-            continue
-        want = ctx.knots[0].t + st.t
-        if abs(times[k] - want) > 1e-6 * max(1.0, abs(want)):
-            why = ("the least peak along this path comes sooner there, and a motion that "
-                   "waits cannot wait away from rest" if times[k] < want else
-                   "the program's estimate of the time to get there (its cones, on the grid) "
-                   f"is short by {(times[k] - want) / want:.2%}")
-            out.append(f"knot {k} is reached at t = {times[k]:.6g} s, not at {want:.6g} s: "
-                       + why)
+    for k, st in enumerate(path.stations[1:-1], start=1):
+        want = ctx.knots[0].t + st.t if st.t is not None else None
+        if want is not None and abs(times[k] - want) > 1e-6 * max(1.0, abs(want)):
+            out.append((k, float(times[k]), want))
+    return out
+
+
+def _time_notes(misses) -> list[str]:
+    """Notes for the knots reached off their times (a stretch between two crossings whose
+    time budget the optimum does not use up, or the cones' estimate of a stretch's time
+    falling short)."""
+    out = []
+    for k, got, want in misses:
+        why = ("the least peak along this path comes sooner there, and a motion that waits "
+               "cannot wait away from rest" if got < want else
+               "the program's estimate of the time to get there (its cones, on the grid) "
+               f"is short by {(got - want) / want:.2%}")
+        out.append(f"knot {k} is reached at t = {got:.6g} s, not at {want:.6g} s: {why}")
     return out
 
 
@@ -191,7 +200,7 @@ def convex_plan(ctx, static, forced: bool, notes: list,
         monotone time law exists (the certificate then holds the proof) or the conic
         solver stopped.
     dict
-        The certificate (:func:`_certificate`).
+        The certificate (:func:`certified`).
     """
     lim = ctx.limits
     limits = {"tau": lim.tau, "qd": lim.qd, "qdd": lim.qdd}
@@ -206,16 +215,17 @@ def convex_plan(ctx, static, forced: bool, notes: list,
         cert = cert or first   # the certificate holds for the limits as given
         if law.status is not LawStatus.OPTIMAL:
             return None, cert.to_dict()
-        pl = _checked(ctx, path, law, static, forced, notes, started)
-        early = _missed_time(ctx, path, law)
-        if early:
-            d = cert.to_dict()
-            d["reason"] = early
-            return None, d
+        built = _motion(ctx, path, law)
+        misses = _time_misses(ctx, path, built[1])
+        slipped = _slipped(ctx, misses)
+        if slipped:
+            return None, {**cert.to_dict(), "reason": slipped}
+        pl = _checked(ctx, path, law, built, _time_notes(misses), static, forced, notes,
+                      started)
         limits, over = _tightened(limits, pl.samples)
         if not over:
             break
-    d = _certificate(pl, cert, ctx.objective)
+    d = certified(pl, cert.to_dict(), ctx.objective)
     return replace(pl, certificate=d), d
 
 
@@ -224,20 +234,16 @@ def convex_plan(ctx, static, forced: bool, notes: list,
 TIME_SLIP = 1e-3
 
 
-def _missed_time(ctx, path: TimeLawPath, law) -> str | None:
-    """Why the law cannot stand for the knots' timing (a stretch between two crossings
-    that the least peak runs through sooner than asked, by more than TIME_SLIP of the
-    duration), or None."""
-    if ctx.objective == "time":
-        return None
+def _slipped(ctx, misses) -> str | None:
+    """Why the law cannot stand for the knots' timing (a knot reached off its time by more
+    than TIME_SLIP of the duration: a stretch between two crossings that the least peak
+    runs through sooner than asked), or None."""
     T = ctx.knots[-1].t - ctx.knots[0].t
-    _, times, _, _ = _motion(ctx, path, law)
-    for k, st in enumerate(path.stations[1:-1], start=1):
-        if st.t is not None and abs(times[k] - (ctx.knots[0].t + st.t)) > TIME_SLIP * T:
-            return (f"the least peak along this path reaches knot {k} at t = {times[k]:.6g} "
-                    f"s, not at {ctx.knots[0].t + st.t:.6g} s (a stretch between two "
-                    "crossings cannot wait); the certificate's bound still holds at the "
-                    "knots' times")
+    for k, got, want in misses:
+        if abs(got - want) > TIME_SLIP * T:
+            return (f"the least peak along this path reaches knot {k} at t = {got:.6g} s, "
+                    f"not at {want:.6g} s (a stretch between two crossings cannot wait); "
+                    "the certificate's bound still holds at the knots' times")
     return None
 
 
@@ -248,42 +254,35 @@ LIMIT_REPAIRS = 3
 
 def _tightened(limits: dict, samples) -> tuple[dict, bool]:
     """The limits scaled down by how far the fine samples exceed them (by more than
-    FINAL_REL), and whether any was."""
-    out, over = dict(limits), False
-    for key, f in (("tau", samples.tau), ("qd", samples.qd), ("qdd", samples.qdd)):
-        if limits[key] is None:
-            continue
-        lim = np.asarray(limits[key], float)
-        peak = np.max(np.abs(f), axis=0)
-        if np.any(peak > lim * (1 + FINAL_REL)):
-            over = True
-            out[key] = tuple(np.where(peak > lim, lim * lim / peak * (1 - 1e-4), lim))
-    return out, over
+    FINAL_REL, :func:`rrps.planning.finish.exceeded_limits`), and whether any was."""
+    out = dict(limits)
+    over = exceeded_limits(limits, samples)
+    for key, (peak, lim) in over.items():
+        out[key] = tuple(np.where(peak > lim, lim * lim / peak * (1 - 1e-4), lim))
+    return out, bool(over)
 
 
-def _checked(ctx, path, law, static, forced, notes, started) -> Plan:
-    """A solved law as a checked plan (the motion, its crossings, clearance, limits)."""
-    motion, times, pads, jets = _motion(ctx, path, law)
+def _checked(ctx, path, law, built, time_notes, static, forced, notes, started) -> Plan:
+    """A solved law as a checked plan: ``built`` its :func:`_motion`, ``time_notes`` what
+    :func:`_time_notes` says of its timing; the crossings, clearance, limits checked."""
+    motion, times, pads, jets = built
     sites = [replace(s, t=float(times[s.index])) for s in ctx.sites]
     site_jets = [_site_jet(jets, s, law.nodes[s.index]) for s in sites]
-    last = len(path.stations) - 1   # the last knot is the last station (past a turn)
-    at = [law.nodes[min(k, last) if k < len(ctx.knots) - 1 else last]
-          for k in range(len(ctx.knots))]
-    knots = [Knot(float(times[k] if k < len(ctx.knots) - 1 else times[last]),
-                  tuple(jets[i, 0]), tuple(tuple(r) for r in jets[i, 1:4]))
-             for k, i in enumerate(at)]
+    # the station of each knot: its own, but the last knot's is the last station (past a
+    # turn the path has one station more than the knots)
+    at = list(range(len(ctx.knots) - 1)) + [len(path.stations) - 1]
+    knots = [Knot(float(times[k]), tuple(jets[law.nodes[k], 0]),
+                  tuple(tuple(r) for r in jets[law.nodes[k], 1:4])) for k in at]
     info = {"name": "convex (Clarabel)", "starts": 0, "candidates": 0, "iterations": 0,
             "optimality": 0.0, "message": law.message, "feasible": True, "violation": 0.0,
             "violated": "", "active": [], "choices": [], "grid_points": len(law.s),
             "waits_s": list(pads), "wall_s": time.perf_counter() - started}
-    notes = list(notes)
-    if ctx.objective != "time":
-        notes += _cross_checks(law, path, ctx, times)
     close = _clearance(ctx, path, law)
     if close:
         info.update(feasible=False, violation=close[0], violated="clearance")
     return check_motion(ctx, motion, "spline", sites, site_jets, knots, info, forced, static,
-                        notes, close[1] if close else None, clear=not close)
+                        list(notes) + time_notes, close[1] if close else None,
+                        clear=not close)
 
 
 #: points of the turning-point scan, and golden-section steps after it
@@ -374,7 +373,7 @@ def _clearance(ctx, path: TimeLawPath, law) -> tuple[float, str] | None:
     st = ctx.settings
     D = physical_det(as_model(ctx.mech), path.position(law.s)) / ctx.Dref
     margin = np.full(len(law.s), st.clearance)
-    for k, station in enumerate(path.stations):
+    for station in path.stations:
         if station.singular:
             far = np.abs(law.s - station.s) / (st.funnel * path.length)
             margin = np.minimum(margin, st.clearance * np.minimum(1.0, far))
@@ -392,13 +391,29 @@ def _clearance(ctx, path: TimeLawPath, law) -> tuple[float, str] | None:
         "away")
 
 
-def _certificate(pl: Plan, cert: Certificate, objective: str) -> dict:
-    """The certificate as the plan reports it: the bound beside the plan's own peak."""
-    d = cert.to_dict()
+def certified(pl: Plan, cert: dict, objective: str) -> dict:
+    """The certificate as a plan reports it: the bound beside the plan's own peak.
+
+    Parameters
+    ----------
+    pl : Plan
+        The plan (the convex one, or the NLP's where the convex law could not stand).
+    cert : dict
+        :meth:`rrps.planning.timelaw.Certificate.to_dict`.
+    objective : str
+
+    Returns
+    -------
+    dict
+        With ``peak_N`` and ``gap_rel`` (None where unbounded or no bound); for the time
+        objective the bound, a duration, as ``shortest_duration_s``.
+    """
+    d = dict(cert)
     if objective == "time":
         d["shortest_duration_s"] = d.pop("lower_bound_N")
         return d
     finite = bool(np.all(np.isfinite(pl.tau_max)))
+    bound = d["lower_bound_N"]
     d["peak_N"] = pl.peak if finite else None
-    d["gap_rel"] = ((pl.peak - cert.bound) / pl.peak if finite and cert.bound else None)
+    d["gap_rel"] = (pl.peak - bound) / pl.peak if finite and bound else None
     return d

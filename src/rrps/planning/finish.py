@@ -14,7 +14,7 @@ from rrps.planning.result import (CrossingResult, Plan, PlanStatus, forces, orde
                                   other_crossings)
 from rrps.planning.settings import BOUND_REL, FINAL_REL, REPORT_SAMPLES, SERIES_ORDER
 
-__all__ = ["check_motion", "finish"]
+__all__ = ["check_motion", "exceeded_limits", "finish"]
 
 def _entry_name(mech, r, c) -> str:
     return f"{order_name(r)} {as_model(mech).coordinate_names[c]}"
@@ -66,19 +66,41 @@ def _checks(ctx, samples, notes) -> tuple[bool, bool, bool]:
             unit = model.coordinate_units[c]
             notes.append(f"{names[c]} leaves its bounds [{lo:.6g}, {hi:.6g}] {unit} (reaches "
                          f"{np.min(x):.6g} to {np.max(x):.6g} {unit})")
-    within = True
-    for name, lim, f in (("q-dot", ctx.limits.qd, samples.qd), ("q-ddot", ctx.limits.qdd,
-                                                                  samples.qdd),
-                         ("tau", ctx.limits.tau, samples.tau)):
-        if lim is None:
+    lim = {"qd": ctx.limits.qd, "qdd": ctx.limits.qdd, "tau": ctx.limits.tau}
+    over = exceeded_limits(lim, samples)
+    for key, (peak, _) in over.items():
+        notes.append(f"limit on {_LIMIT_NAMES[key]} exceeded: peaks "
+                     f"{np.round(peak, 4).tolist()} against {list(lim[key])}")
+    return stroke, inside, not over
+
+
+_LIMIT_NAMES = {"qd": "q-dot", "qdd": "q-ddot", "tau": "tau"}
+
+
+def exceeded_limits(limits: dict, samples) -> dict:
+    """The per-actuator limits the samples exceed by more than FINAL_REL.
+
+    Parameters
+    ----------
+    limits : dict
+        'qd' (m/s), 'qdd' (m/s^2), 'tau' (N): per-actuator sequences, or None.
+    samples : InverseDynamics
+
+    Returns
+    -------
+    dict
+        {key: (peak |value| per actuator, limit)} for each exceeded limit, arrays (n,),
+        in the order qd, qdd, tau.
+    """
+    out = {}
+    for key in ("qd", "qdd", "tau"):
+        if limits.get(key) is None:
             continue
-        peak = np.max(np.abs(f), axis=0)
-        over = peak > np.asarray(lim) * (1 + FINAL_REL)
-        if np.any(over):
-            within = False
-            notes.append(f"limit on {name} exceeded: peaks {np.round(peak, 4).tolist()} "
-                         f"against {list(lim)}")
-    return stroke, inside, within
+        bound = np.asarray(limits[key], float)
+        peak = np.max(np.abs(getattr(samples, key)), axis=0)
+        if np.any(peak > bound * (1 + FINAL_REL)):
+            out[key] = (peak, bound)
+    return out
 
 
 def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:

@@ -32,7 +32,7 @@ from rrps.planning.problem import Limits, Problem
 from rrps.planning.result import Plan, PlanStatus
 from rrps.planning.settings import STALLED, PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
-from rrps.planning.convex import convex_plan, unsupported
+from rrps.planning.convex import certified, convex_plan, unsupported
 from rrps.planning.finish import finish
 from rrps.protocol import physical_det
 from rrps._doc import shared
@@ -415,10 +415,7 @@ def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, o
             "violation": res.violation, "violated": res.violated, "active": res.active,
             "choices": choice_names(prob), "wall_s": time.perf_counter() - started}
     pl = finish(ctx, prob, res, info, forced, static, notes)
-    if cert.get("lower_bound_N") is not None and np.all(np.isfinite(pl.tau_max)):
-        cert = {**cert, "peak_N": pl.peak, "gap_rel": (pl.peak - cert["lower_bound_N"])
-                / pl.peak}
-    return replace(pl, certificate=cert)
+    return replace(pl, certificate=certified(pl, cert, objective) if cert else {})
 
 
 @shared

@@ -27,8 +27,9 @@ from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text
 from rrps._doc import shared
 
-__all__ = ["ORDERS", "CrossingResult", "certificate_lines", "OtherCrossing", "Plan", "PlanStatus", "forces",
-           "motion_along", "order_name", "other_crossings", "series_force"]
+__all__ = ["ORDERS", "CrossingResult", "OtherCrossing", "Plan", "PlanStatus",
+           "certificate_lines", "forces", "motion_along", "order_name", "other_crossings",
+           "series_force"]
 
 
 class PlanStatus(str, enum.Enum):

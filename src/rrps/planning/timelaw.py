@@ -70,8 +70,6 @@ SMOOTH = 1.0
 #: the least speed through a physical singular point, as a fraction of the mean speed L/T
 #: (a law that stops there does not cross: det A would stay 0 to every order)
 CROSS_SPEED = 0.1
-#: samples per unit of scaled path length when scanning for zeros of det J
-SCAN = 801
 
 
 class LawStatus(str, enum.Enum):
@@ -392,7 +390,7 @@ class _Spec:
     qd: tuple | None = None
     qdd: tuple | None = None
     cap: float | None = None        #: N
-    smooth_ref: tuple = (1.0, 1.0)   #: the second stage's (smoothing, speed) references
+    speed_ref: float = 1.0           #: the second stage's speed reference (scaled)
     budget: tuple = ()               #: per timed stretch, a factor on its time (1: as given)
 
 
@@ -428,11 +426,11 @@ def _scaled(K: np.ndarray, sc: _Scales) -> np.ndarray:
     return K * np.array([sc.a_ref, sc.b_ref, 1.0]) / sc.F0
 
 
-def _singular_rows(prob, grid, lay, sc, i, K, dK, ddelta, spec, bounds) -> None:
+def _singular_rows(prob, grid, lay, sc, i, K, dK, ddelta, spec, bounds) -> list:
     """At a physical singular node i: the consistency condition (one equality), and the
     force limit beta sigma'/delta' on both sides bounded (continuous jerk in a plan)."""
     Ks, dKs = _scaled(K, sc), _scaled(dK, sc)
-    U, sv, _ = np.linalg.svd(Ks)
+    U, _, _ = np.linalg.svd(Ks)
     ell = U[:, 0]
     r = ell @ Ks
     nu = float(np.linalg.norm(r[:2]))
@@ -445,7 +443,6 @@ def _singular_rows(prob, grid, lay, sc, i, K, dK, ddelta, spec, bounds) -> None:
         prob.equal(_add(sides[0], {lay.A(i): -1.0 / hl, lay.A(i - 1): 1.0 / hl}))
     else:
         sides.append({lay.A(i): 1.0 / hl, lay.A(i - 1): -1.0 / hl})
-    limit = []
     for slope in sides:
         # the limit's numerator times L: L dK . (A, B, 1) + K_a dA/ds~ + 2 K_b A, against
         # Phi L |delta'| (s~ = s / L)
@@ -457,7 +454,9 @@ def _singular_rows(prob, grid, lay, sc, i, K, dK, ddelta, spec, bounds) -> None:
                 _limit_rows(prob, expr, sc.L * dKs[l, 2], sc.L * abs(ddelta), _leg(bound, l))
             g = 1.0 / (sc.L * ddelta)
             limit.append((_scale(expr, g), sc.L * dKs[l, 2] * g))
-    return limit   # tau / F0 at the node, as affine rows (the right-hand limit)
+    # tau / F0 at the node as affine rows, from the last side: in a plan (the only program
+    # whose second stage uses them) the one slope, both sides being equal there
+    return limit
 
 
 def _limit_rows(prob: _Conic, expr: dict, const: float, g: float, bound) -> None:
@@ -512,13 +511,13 @@ def _resting(path: TimeLawPath, grid: _Grid) -> set:
     return out
 
 
-def _build(path: TimeLawPath, grid: _Grid, co: _Coeffs, slopes: dict, spec: _Spec,
-           sc: _Scales) -> tuple[_Conic, _Layout]:
-    """The conic program on a grid (see the module)."""
+def _build(path: TimeLawPath, grid: _Grid, laws: list, co: _Coeffs, slopes: dict,
+           spec: _Spec, sc: _Scales) -> tuple[_Conic, _Layout]:
+    """The conic program on a grid (see the module); ``laws`` per interval
+    (:func:`_interval_laws`)."""
     N, M = len(grid.s), len(grid.intervals)
     lay = _Layout(N, M)
     prob = _Conic(lay.size)
-    laws = _interval_laws(grid, path, spec)
     _structure(prob, grid, lay, laws, sc, _resting(path, grid))
     singular = {grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular}
     bounds = [lay.Phi] + ([np.asarray(spec.tau, float) / sc.F0] if spec.tau is not None
@@ -594,7 +593,7 @@ def _objective(prob, grid, lay, spec, sc, taus: dict) -> None:
     if spec.cap is not None:
         prob.q[lay.Phi] = 0.0
         prob.less({lay.Phi: 1.0}, spec.cap / sc.F0)
-        wb = 1.0 / spec.smooth_ref[1]
+        wb = 1.0 / spec.speed_ref
         for i in grid.intervals:
             h = (grid.s[i + 1] - grid.s[i]) / sc.L
             prob.q[lay.B(i)] += wb * h
@@ -621,7 +620,33 @@ def _force_scale(co: _Coeffs, L: float, T: float, F0: float) -> float:
     return max(F0, 0.1 * ref, 1e-12)
 
 
-def solve_law(model, path: TimeLawPath, count: int, spec: _Spec, F0: float) -> TimeLaw:
+@dataclass(frozen=True)
+class _Sampled:
+    """A path sampled on a grid: the grid, the force coefficients at its nodes and their
+    slopes at the physical singular nodes (what every program on that grid shares)."""
+
+    grid: _Grid
+    co: _Coeffs
+    slopes: dict
+
+
+def _sample(model, path: TimeLawPath, count: int) -> _Sampled:
+    """The grid of about ``count`` nodes and the coefficients on it (3 kernel evaluations
+    per node, and complex steps at the singular nodes)."""
+    grid = _grid(path, count)
+    d = _directions(path, grid)
+    x = path.position(grid.s)
+    co = _coefficients(model, x, d)
+    sing = [grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular]
+    slopes = {}
+    if sing:
+        dK, dd = _slope(model, x[sing], d[sing])
+        slopes = {i: (dK[n], dd[n]) for n, i in enumerate(sing)}
+    return _Sampled(grid, co, slopes)
+
+
+def solve_law(model, path: TimeLawPath, count: int, spec: _Spec, F0: float,
+              sampled: _Sampled | None = None) -> TimeLaw:
     """One convex solve on a grid of about ``count`` nodes.
 
     Parameters
@@ -633,27 +658,22 @@ def solve_law(model, path: TimeLawPath, count: int, spec: _Spec, F0: float) -> T
     spec : _Spec
         The program (bound or plan, objective, limits, second-stage cap).
     F0 : float
-        Force scale, N (the static force).
+        Force scale, N (the static force; raised to a tenth of the reference motion's
+        median force where that is larger, :func:`_force_scale`).
+    sampled : _Sampled, optional
+        :func:`_sample` of this path and count, where the caller has it already.
 
     Returns
     -------
     TimeLaw
         a, b per unit of s (rad or m), F and the dual bound in N.
     """
-    grid = _grid(path, count)
+    smp = sampled or _sample(model, path, count)
+    grid, co, slopes = smp.grid, smp.co, smp.slopes
     laws = _interval_laws(grid, path, spec)
-    d = _directions(path, grid)
-    x = path.position(grid.s)
-    co = _coefficients(model, x, d)
-    sing = [grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular]
-    slopes = {}
-    if sing:
-        dK, dd = _slope(model, x[sing], d[sing])
-        slopes = {i: (dK[n], dd[n]) for n, i in enumerate(sing)}
-    timed = [st.t for st in path.stations if st.t is not None]
-    T = (timed[-1] - timed[0]) if len(timed) > 1 else 1.0
+    T = _duration(path)
     sc = _Scales(path.length, T, _force_scale(co, path.length, T, F0))
-    prob, lay = _build(path, grid, co, slopes, spec, sc)
+    prob, lay = _build(path, grid, laws, co, slopes, spec, sc)
     sol = prob.solve()
     status = str(sol.status)
     nodes = tuple(grid.station_nodes)
@@ -796,16 +816,13 @@ def law_motion_jets(path: TimeLawPath, law: TimeLaw) -> tuple[np.ndarray, np.nda
     return t, jets
 
 
-def _smoothing_refs(law: TimeLaw, sc_L: float, sc_T: float) -> tuple[float, float]:
-    """(integral of (dA/ds~)^2, integral of B ds~) of a solved law, in the program's scaled
-    variables: the second stage's references (its objective is then O(1))."""
-    g = law.grid
-    i = g.intervals
+def _speed_ref(law: TimeLaw, sc_L: float, sc_T: float) -> float:
+    """The integral of B ds~ of a solved law in the program's scaled variables: the second
+    stage's speed reference (its speed term is then O(1))."""
+    i = law.grid.intervals
     h = (law.s[i + 1] - law.s[i]) / sc_L
-    A = law.a / (sc_L / sc_T ** 2)
     B = law.b / (sc_L / sc_T) ** 2
-    return (max(float(np.sum((A[i + 1] - A[i]) ** 2 / h)), 1e-12),
-            max(float(np.sum(h * B[i])), 1e-12))
+    return max(float(np.sum(h * B[i])), 1e-12)
 
 
 # --------------------------------------------------------------------------- the driver
@@ -881,21 +898,23 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
         return cert, law
     bound = law.bound if objective == "peak" else law.duration
     cert = Certificate(LawStatus.OPTIMAL, bound, F0, n, change, 0.0)
-    plan1 = solve_law(model, path, n, _Spec(kind="plan", rest_power=rest_power, **base), F0)
+    smp = _sample(model, path, n)   # every plan program below solves on this grid
+    plan1 = solve_law(model, path, n, _Spec(kind="plan", rest_power=rest_power, **base), F0,
+                      smp)
     if plan1.status is not LawStatus.OPTIMAL or objective != "peak" or slack <= 0:
         return _timed(cert, started), plan1
     spec2 = _Spec(kind="plan", rest_power=rest_power, **base)
     law = plan1
     for _ in range(BUDGET_REPAIRS + 1):
-        refs = _smoothing_refs(plan1, path.length, _duration(path))
-        spec2 = replace(spec2, cap=plan1.F * (1 + slack), smooth_ref=refs)
-        plan2 = solve_law(model, path, n, spec2, F0)
+        spec2 = replace(spec2, cap=plan1.F * (1 + slack),
+                        speed_ref=_speed_ref(plan1, path.length, _duration(path)))
+        plan2 = solve_law(model, path, n, spec2, F0, smp)
         law = plan2 if plan2.status is LawStatus.OPTIMAL else plan1
         budget = _budget_fix(path, law, spec2.budget)
         if budget is None:
             break
         spec2 = replace(spec2, budget=budget, cap=None)
-        plan1 = solve_law(model, path, n, spec2, F0)
+        plan1 = solve_law(model, path, n, spec2, F0, smp)
         if plan1.status is not LawStatus.OPTIMAL:
             break
     return _timed(cert, started), law
