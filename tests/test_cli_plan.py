@@ -151,6 +151,8 @@ def test_limits_file(tmp_path, capsys):
     code = run(["plan", *III, "--limits", str(lim), "--out", str(tmp_path / "a"), "--json"])
     d = json.loads(capsys.readouterr().out)
     assert code == 3 and d["limits"]["tau_max_N"] == [10.0, 10.0, 10.0]
+    # the convex core's proof rides along: no monotone motion meets the limit
+    assert d["certificate"]["status"] == "infeasible" and "15.19 N" in d["certificate"]["reason"]
     bad = tmp_path / "bad.toml"
     bad.write_text("tau_max = -1\n")
     assert run(["plan", *III, "--limits", str(bad), "--out", str(tmp_path / "b")]) == 2
