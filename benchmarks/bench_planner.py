@@ -2,11 +2,11 @@
 
     python benchmarks/bench_planner.py [--repeat 5]
 
-1. The median wall time of ``rrps.planning.plan`` per case of the reproduction (every
-   value free but Config I's rate, the paper's 2 s): the convex planner (the default),
-   the multi-start NLP it replaced (``PlannerSettings(method='multistart')``) and the
-   paper's polynomial, with the peak |tau| found, the certified lower bound, the gap and
-   the force ripple, after one warm-up call (compilation).
+1. The median wall time of ``rrps.planning.plan`` per case (:func:`cases`): the convex
+   planner (the default) beside the multi-start NLP it replaced
+   (``PlannerSettings(method='multistart')``, one timed run: it takes seconds), with the
+   peak |tau| found (the duration for the time objective), the certified bound, the gap,
+   the static floor and the force ripple, after one warm-up call (compilation).
 2. The local solver, measured and chosen: the whole planner with SLSQP (the default) and
    with trust-constr, and what a user would otherwise write, Nelder-Mead on a penalty
    (peak + 1e3 x the largest violation) from the best-screened start of the same NLP.
@@ -23,52 +23,85 @@ from scipy.optimize import minimize
 
 from rrps import paper
 from rrps.model import Mechanism, Params
-from rrps.planning import PlannerSettings, plan, single_dof_knots
+from rrps.mechanisms import BUILTIN, five_bar_locus
+from rrps.planning import Limits, PlannerSettings, plan, single_dof_knots
 from rrps.planning import solve as S
 from rrps.planning.planner import problems
 from rrps.reproduction import CROSSING_CASES, case_knots
 
 
 def cases():
+    """(key, mechanism, knots, varied, the convex run's keyword arguments): the
+    reproduction's five crossings, Config III past its goal (theta up to 120 deg) and at the
+    paper's rate 1.42 rad/s, II 30/30 at the knot times of the best plan, the shortest
+    crossings of Config III under 30 N and 50 N, the five-bar, and the paper's polynomial."""
     paths = {c["key"]: c for c in paper.paper_paths()}
     for key, pkey, how in CROSSING_CASES:
         mech = Mechanism(Params(), paths[key]["config"])
-        yield key, mech, case_knots(mech, paths[key], paper.PAPER_PLANS[pkey], how)
-    mech = Mechanism(Params(), paths["III"]["config"])
+        yield key, mech, case_knots(mech, paths[key], paper.PAPER_PLANS[pkey], how), (1,), {}
     D = math.radians
-    kn = single_dof_knots(paths["III"]["fixed"], 1, [D(30), D(60), D(90)], (0, 0.634, 1.0))
-    yield "III_0.634_wide", mech, kn
+    iii = Mechanism(Params(), paths["III"]["config"])
+    fix = paths["III"]["fixed"]
+    kn = single_dof_knots(fix, 1, [D(30), D(60), D(90)], (0, 1, 2))
+    yield "III_wide", iii, kn, (1,), {"bounds": {1: (D(0.5), D(120))}}
+    yield "III_rate_1.42", iii, single_dof_knots(fix, 1, [D(30), D(60), D(90)], (0, 1, 2),
+                                                  [1.42]), (1,), {}
+    ii = Mechanism(Params(), paths["II_30_30"]["config"])
+    yield "II_30_30_best", ii, single_dof_knots(
+        paths["II_30_30"]["fixed"], 1, [D(v) for v in (-60, -31.2089822351, 32.0869632876, 60)],
+        (0, 0.875, 1.209, 2)), (1,), {}
+    for lim in (30.0, 50.0):
+        yield f"III_time_{lim:g}N", iii, kn, (1,), {"objective": "time",
+                                                     "limits": Limits(tau=(lim,) * 3)}
+    fb = BUILTIN["five-bar"]()
+    x0 = np.zeros(2)
+    yield "five_bar", fb, single_dof_knots(x0, 1, [0.06, five_bar_locus(), 0.11], (0, 1, 2)), \
+        (1,), {}
+    kn = single_dof_knots(fix, 1, [D(30), D(60), D(90)], (0, 0.634, 1.0))
+    yield "III_0.634_wide", iii, kn, (1,), {"family": "polynomial",
+                                             "bounds": {1: (D(0.5), D(120))}}
 
 
-def _runs(key):
+def _runs(key, kw):
     """(label, keyword arguments) of the planner runs of one case: the convex planner
-    (the default) beside the multi-start NLP it replaced, and the paper's polynomial."""
-    if key == "III_0.634_wide":
-        return [("polynomial", {"family": "polynomial",
-                                "bounds": {1: (math.radians(0.5), math.radians(120))}})]
-    return [("convex", {}), ("multistart", {"settings": PlannerSettings(method="multistart")}),
-            ("polynomial", {"family": "polynomial"})]
+    (the default) beside the multi-start NLP it replaced (the time objective's and the
+    polynomial's only)."""
+    if kw.get("family") == "polynomial":
+        return [("polynomial", kw)]
+    return [("convex", kw), ("multistart", {**kw, "settings": PlannerSettings(
+        method="multistart")})]
+
+
+def _value(p, c):
+    """(the plan's figure, the certified bound, the gap %) as text: N, or s for the time
+    objective."""
+    if "shortest_duration_s" in c:
+        bound, own = c["shortest_duration_s"], p.duration
+    else:
+        bound, own = c.get("lower_bound_N"), p.peak
+    gap = c.get("gap_rel")
+    return (f"{own:9.4g}", f"{bound:9.4g}" if bound else f"{'-':>9s}",
+            f"{100 * gap:6.2f}" if gap is not None else f"{'-':>6s}")
 
 
 def planning_times(repeat: int) -> None:
     print("case, method: median plan time (s) over", repeat, "runs (the convex core's own "
-          "share); status; peak |tau|, certified lower bound, gap (N, N, %); ripple")
-    for key, mech, kn in cases():
-        for label, kw in _runs(key):
-            plan(mech, kn, (1,), **kw)
+          "share); status; peak |tau| (duration s for the time objective), certified bound, "
+          "gap (%); static floor; ripple")
+    for key, mech, kn, varied, kw in cases():
+        for label, args in _runs(key, kw):
+            plan(mech, kn, varied, **args)
             ts, core = [], []
-            for _ in range(repeat):
+            for _ in range(repeat if label != "multistart" else 1):
                 t0 = time.perf_counter()
-                p = plan(mech, kn, (1,), **kw)
+                p = plan(mech, kn, varied, **args)
                 ts.append(time.perf_counter() - t0)
                 core.append(p.certificate.get("seconds", math.nan))
-            c = p.certificate
-            cert = (f"{c['lower_bound_N']:9.4g} {100 * c['gap_rel']:6.2f}"
-                    if c.get("gap_rel") is not None else f"{'-':>9s} {'-':>6s}")
+            own, bound, gap = _value(p, p.certificate)
             rip = " ".join(f"{v:.2f}" for v in p.ripple)
             print(f"{key:16s} {label:10s} {statistics.median(ts):6.2f} s "
-                  f"({statistics.median(core):5.2f} s)  {p.status.value:16s} {p.peak:9.4g} "
-                  f"{cert}  {rip}")
+                  f"({statistics.median(core):5.2f} s)  {p.status.value:16s} {own} {bound} "
+                  f"{gap}  {p.lower_bound:8.4g}  {rip}", flush=True)
 
 
 def solvers() -> None:

@@ -20,7 +20,7 @@ CONFIGS = {
     "II_30": Configuration.named("II", alpha=D(30), beta=D(30)),
     "II_45": Configuration.named("II", alpha=D(45), beta=D(45)),
     "III": Configuration.named("III"),
-    # issue 13: per-leg alpha, leg 1 as Configuration I, legs 2 and 3 as Configuration III
+    # per-leg alpha, leg 1 as Configuration I, legs 2 and 3 as Configuration III
     "mixed_0_90_90": Configuration.per_leg((0.0, D(90), D(90))),
 }
 

@@ -1,4 +1,4 @@
-"""Issue 11, item 5: every module's ``__all__`` is right: each name it lists exists, and
+"""Every module's ``__all__`` is right: each name it lists exists, and
 every public function or class the module defines is listed."""
 
 import importlib

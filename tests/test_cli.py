@@ -66,7 +66,7 @@ def test_jacobian_symbolic(capsys):
 
 
 def test_jacobian_in_the_papers_order_compares_with_eq23(capsys):
-    """Issue 12, item 5: --order paper prints A in Eq. 23's rows (paper leg j = our leg
+    """--order paper prints A in Eq. 23's rows (paper leg j = our leg
     j + 1) and columns (theta, phi, psi): every entry then equals the printed one but the
     known wrong entry (2, 1) (tests/test_paper.py), evaluated at several theta."""
     import sympy as sp
@@ -95,7 +95,7 @@ def test_jacobian_in_the_papers_order_compares_with_eq23(capsys):
 
 
 def test_view_draws_the_mechanism(tmp_path, capsys):
-    """rrps view (issue 12, item 3): the mechanism at Config III's physical singularity,
+    """rrps view: the mechanism at Config III's physical singularity,
     with the gained twist drawn; a regular pose has no twist arrows; bad input exits 2 and
     writes nothing."""
     from rrps.model import Configuration, Mechanism
@@ -120,7 +120,7 @@ def test_view_draws_the_mechanism(tmp_path, capsys):
 
 
 def test_animate_writes_an_mp4(tmp_path, capsys):
-    """rrps animate (issue 12, item 3): a planned crossing as H.264 MP4; every frame of
+    """rrps animate: a planned crossing as H.264 MP4; every frame of
     the right size, t_s among them; bad input exits 2 and writes nothing."""
     import imageio_ffmpeg
 
@@ -225,25 +225,29 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
         assert (tmp_path / f).exists()
     assert not list(tmp_path.rglob("*.svg"))
     cr = summary["crossings"]
-    for key in ("I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"):  # issue 10, item 6
+    for key in ("I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"):
         assert cr[key]["mujoco"]["closed_loop"]["tracked"], key
     rob = cr["robustness"]
     assert set(rob) == {"ff", "pd", "computed", "crossing"} and "Robustness" in html
     assert rob["ff"]["success_rate"] == rob["computed"]["success_rate"] == 0
-    # issue 11: the restructuring keeps every row; tests/data/reproduce_quick_rows.json is
+    # the restructuring keeps every row; tests/data/reproduce_quick_rows.json is
     # this run's table before it (session 5), re-pinned in session 9 when the planner moved
     # to one BLAS thread, the robustness study to MuJoCo's Euler integrator and the
     # closed-loop rows gained the peak's ratio to the plan's, and in session 12 on a Zen 1
     # EPYC, when stalled spline plans were first solved again (I_54.7 and I_60 improved
     # from 8.266 and 9.94 N to 8.203 and 9.874 N), and when the spline family moved to the
-    # convex planner (III 24.15 -> 20.98 N, its certified optimum to 1.02 %). Every row's
-    # text is pinned,
+    # convex planner (III 24.15 -> 20.98 N, its certified optimum to 1.02 %), and when it
+    # kept the time between two crossings and pulled every stretch towards its time
+    # (II_30_30 85.21 -> 69.79 N from the convex core instead of the NLP; II_45_45 217.7 ->
+    # 217.6 N with the legs at 70 instead of 310 m/s^2), and the crossing law's x-dot
+    # estimate was damped at 0.02 (rrps.control.VELOCITY_DAMPING). Every row's text is
+    # pinned,
     # and its numbers within the tolerances of _assert_rows_match (planned motions move
     # between machines).
     pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")
                         .read_text())
     _assert_rows_match(pinned, [{k: r[k] for k in PINNED} for r in summary["table"]])
-    # issue 12: every row says whether it agrees with the paper; the run ends with the count
+    # every row says whether it agrees with the paper; the run ends with the count
     # and the most important differences, first the paper's boundary values
     st = summary["statements"]
     assert {r["verdict"] for r in summary["table"]} <= {"agrees", "differs", "rrps"}
@@ -298,7 +302,7 @@ def _need_browser():
 
 
 def _in_browser(index: Path):
-    """Issue 12, item 4: the report in headless Chromium, at laptop and phone width: no
+    """The report in headless Chromium, at laptop and phone width: no
     console error, no broken image or video, every section there; screenshots kept."""
     from .browser import inspect_page
 
@@ -431,7 +435,7 @@ def test_row_pin_fails_on_a_changed_row():
 
 
 def test_help_lists_every_command_with_a_whole_sentence(capsys):
-    """`rrps --help` describes each command in a complete short sentence (issue 12: the
+    """`rrps --help` describes each command in a complete short sentence (the
     descriptions were cut mid-sentence)."""
     assert run(["--help"]) == 0
     out = capsys.readouterr().out

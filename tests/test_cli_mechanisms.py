@@ -1,4 +1,4 @@
-"""Issue 14, item 3: the command line runs the whole pipeline for the built-in five-bar and
+"""The command line runs the whole pipeline for the built-in five-bar and
 3-RPR (``--mechanism``): pose, singularities, map, dynamics, verify, plan, export-mjcf;
 their checks fail when they should (exit 3) and bad input is refused (exit 2)."""
 

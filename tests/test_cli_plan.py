@@ -214,7 +214,7 @@ def test_plan_verify(tmp_path, capsys):
 
 @pytest.mark.simulator
 def test_mixed_configuration_is_planned_and_crosses_in_mujoco(tmp_path):
-    """Issue 13, item 1: one alpha per leg (0, 90, 90 deg) through the planner and MuJoCo.
+    """One alpha per leg (0, 90, 90 deg) through the planner and MuJoCo.
     theta about the horizontal axis at phi = 30 deg meets a physical singularity at
     theta = -29.4962 deg; the plan is bounded, MuJoCo's inverse dynamics agrees and the
     closed loop crosses (--verify: exit 3 otherwise). The plan file keeps the per-leg

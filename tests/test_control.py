@@ -1,4 +1,4 @@
-"""Issue 10: closed-loop runs in MuJoCo (rrps.control, rrps.verify.closed_loop, rrps simulate).
+"""Closed-loop runs in MuJoCo (rrps.control, rrps.verify.closed_loop, rrps simulate).
 
 The issue's Configuration II motion is held to well under 1 mm by pd and computed; every
 crossing of the reproduction crosses with the crossing law (damped least-squares computed
@@ -78,9 +78,14 @@ def test_the_crossing_plan_crosses_with_pd_and_crossing(reference):
 
 
 def test_computed_force_fails_through_the_singularity(reference, plan_dir, tmp_path):
-    """A law that ignores the degeneracy fails, and rrps says so (exit 3, one line)."""
+    """A law that ignores the degeneracy fails, and rrps says so (exit 3, one line). It
+    breaks down at t_s = 1 s: the run stops there on a non-finite force, or its force
+    first leaves ten times the plan's peak there."""
     r = ver.closed_loop(ctl.make("computed", reference))
-    assert not r.success and r.t[-1] < 1.1  # it breaks down at t_s = 1 s
+    assert not r.success
+    big = np.nonzero(~(np.max(np.abs(r.tau), axis=1) <= 10 * r.planned_peak))[0]
+    broke = r.t[-1] if r.t[-1] < 1.1 else r.t[big[0]]
+    assert 0.9 < broke < 1.1
     err = io.StringIO()
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
         code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--controller",
@@ -175,8 +180,10 @@ def test_the_at_ts_check_can_fail(monkeypatch):
 
 
 def test_the_crossing_law_is_computed_force_away_from_singularities():
-    """Far from any singularity the damped solve changes computed force by about
-    DAMPING^2 (the Config II motion of issue 10, measured pose = planned pose)."""
+    """Far from any singularity the damped solves change computed force by about the
+    square of their damping, DAMPING (the force) and VELOCITY_DAMPING (the x-dot
+    estimate), times (sigma_max / sigma)^2 (the Config II closed-loop motion, 1 mrad off
+    the planned pose)."""
     mech = Mechanism(config=Configuration.named("II", alpha=D(30), beta=D(30)))
     motion = rest_to_rest(np.array([0, D(-20), 0]), np.array([0, D(-10), 0]), 1.0)
     ref = ctl.reference_from_motion(mech, motion, 1.0)
@@ -187,7 +194,8 @@ def test_the_crossing_law_is_computed_force_away_from_singularities():
     pose = (P.R[0], P.p[0])
     q, qd = kin.inverse_kinematics(mech, x), np.zeros(3)
     a, b = (ctl.make(law, ref)(0.4, q, qd, pose) for law in ("computed", "crossing"))
-    assert np.all(np.isfinite(a)) and np.linalg.norm(a - b) <= 1e-3 * np.linalg.norm(a)
+    damp = max(ctl.DAMPING, ctl.VELOCITY_DAMPING)
+    assert np.all(np.isfinite(a)) and np.linalg.norm(a - b) <= 10 * damp ** 2 * np.linalg.norm(a)
     assert np.linalg.norm(a - b) > 0  # the damping does act
 
 

@@ -155,3 +155,100 @@ def test_a_tightened_limit_holds_on_the_fine_check():
     assert pl.status is PlanStatus.BOUNDED
     assert np.max(np.abs(pl.samples.qdd)) <= 6.0 * (1 + 1e-3)
     assert pl.certificate["lower_bound_N"] >= free.certificate["lower_bound_N"] * (1 - 1e-6)
+
+
+def _shortest_member(tau_1s, G, limit):
+    """The least duration T at which a rest-to-rest member's samples stay within the force
+    limit: tau(T) = G + (tau(1 s) - G) / T^2 (rates scale as 1/T, accelerations 1/T^2)."""
+    inertial = tau_1s - G
+    need = np.where(inertial > 0, inertial / (limit - G), -inertial / (limit + G))
+    return float(np.sqrt(np.max(need)))
+
+
+def test_shortest_duration_against_brute_force():
+    """The time objective's certificate on the small case of the brute force above (Config
+    III 30 -> 50 deg at rest, |tau| <= 1.3 x the largest static force on the path): the
+    shortest duration of
+    every monotone member of the 41 x 41 rest-to-rest family (computed exactly: forces are
+    static + inertial / T^2) is never below the certified shortest duration, and the convex
+    plan's law is at least as fast as the fastest member (to the grid's 0.1 %)."""
+    L = D(20)
+    path = TimeLawPath(np.array([0.0, D(30), EQ34_Z]), np.array([0.0, 1.0, 0.0]),
+                       (Station(0.0, 0.0), Station(L, 1.0)))
+    tt = np.linspace(0.0, 1.0, 801)
+    x = np.tile(path.x0, (len(tt), 1))
+    zero = np.zeros_like(x)
+    x[:, 1] += L * tt
+    static = float(np.max(np.abs(inverse_dynamics(III, x, zero, zero).tau)))
+    limit, best = 1.3 * static, math.inf
+    for c1 in np.linspace(-6.0, 6.0, 41):
+        for c2 in np.linspace(-6.0, 6.0, 41):
+            s, sd, sdd = _rest_to_rest(c1, c2, tt)
+            if np.any(sd < -1e-12):
+                continue
+            x[:, 1] = path.x0[1] + L * s
+            xd, xdd = zero.copy(), zero.copy()
+            xd[:, 1], xdd[:, 1] = L * sd, L * sdd
+            tau = inverse_dynamics(III, x, xd, xdd).tau
+            G = inverse_dynamics(III, x, zero, zero).tau
+            best = min(best, _shortest_member(tau, G, limit))
+    cert, law = best_time_law(as_model(III), path, static, slack=0.0,
+                              limits={"tau": (limit,) * 3}, objective="time")
+    assert cert.status is LawStatus.OPTIMAL and law.status is LawStatus.OPTIMAL
+    assert cert.bound <= best
+    assert law.duration <= best * (1 + 1e-3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("limit", [30.0, 50.0])
+def test_minimum_time_crossing(limit):
+    """Config III 30 -> 60 -> 90 deg, at rest at both ends, as fast as |tau| <= limit
+    allows: bounded, the crossing conditions met, the limit held on the 4001-sample check,
+    the duration above the certified shortest and within 3 % (30 N) or 4 % (50 N) of it
+    (measured 2.6 % and 3.4 %: the re-solves that hold the limit between the grid's nodes
+    cost most of it), and
+    MuJoCo's inverse dynamics of the motion agree to 0.01 N per leg."""
+    from rrps.reproduction import mujoco_inverse_plan
+
+    pl = plan(III, _paper_knots(), (1,), objective="time", limits=Limits(tau=(limit,) * 3))
+    c = pl.certificate
+    assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
+    assert all(r.met for cr in pl.crossings for r in cr.conditions)
+    assert np.max(np.abs(pl.samples.tau)) <= limit * (1 + 1e-3)
+    assert c["status"] == "optimal" and c["shortest_duration_s"] <= pl.duration
+    assert c["gap_rel"] <= (0.03 if limit == 30.0 else 0.04)
+    _, chk = mujoco_inverse_plan(III, pl)
+    assert np.all(chk.mae < 0.01)
+
+
+def test_a_free_duration_is_planned_by_the_convex_core(convex_III):
+    """--max-duration 2 s on the paper's path: the knots' times are free, so the program
+    is a relaxation of the one at 0, 1, 2 s: its certified bound is no higher, the plan
+    takes at most 2 s (the least time among the plans of least peak) and no longer waits
+    at rest, and it peaks within its slack of the fixed-time plan's optimum."""
+    pl = plan(III, _paper_knots(), (1,), max_duration=2.0)
+    c, fixed = pl.certificate, convex_III.certificate
+    assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
+    assert c["lower_bound_N"] <= fixed["lower_bound_N"] * (1 + 1e-6)
+    assert pl.duration <= 2.0 and pl.solver["waits_s"] == [0.0, 0.0]
+    assert pl.peak <= convex_III.peak * (1 + 1e-3)
+
+
+II_30 = Mechanism(config=Configuration.named("II"))
+II_KNOTS = [D(v) for v in (-60.0, -31.2089822351, 32.0869632876, 60.0)]
+
+
+@pytest.mark.parametrize("times", [(0.0, 0.875, 1.209, 2.0), (0.0, 0.48, 1.535, 2.0)])
+def test_two_crossings_at_their_times(times):
+    """Config II 30/30 through both physical singularities: the stretch between the two
+    crossings cannot wait at rest, so it must take its time although the least peak would
+    run through it sooner (at the reproduction's times 0.48 and 1.535 s it reaches the
+    second crossing at 1.003 s). The convex plan crosses each at its time (to 1e-3 of the
+    duration), at most 71.2 N (the target at the first timing), within 2 % of the
+    certified bound."""
+    pl = plan(II_30, single_dof_knots((0.0, 0.0, 0.0), 1, II_KNOTS, times, [None] * 2,
+                                      [None] * 2, [None] * 2), (1,))
+    assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
+    got = sorted(c.t for c in pl.crossings)
+    assert got == pytest.approx(times[1:3], abs=2e-3)
+    assert pl.peak <= 71.2 and pl.certificate["gap_rel"] <= 0.02

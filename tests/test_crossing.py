@@ -88,7 +88,7 @@ def test_limit_equals_the_cauchy_mean_of_tau():
 
     from rrps.config import TOLERANCES
 
-    strict = dataclasses.replace(TOLERANCES, met_rel=1e-300)  # tol= per call (issue 11)
+    strict = dataclasses.replace(TOLERANCES, met_rel=1e-300)  # tol= per call
     assert not all(c.met for c in cr.conditions(I_PAPER, tay, "general", 2.0, tol=strict))
     lim = cr.force_limit(tay)
     z = 1.0 + 0.02 * np.exp(2j * np.pi * np.arange(64) / 64)

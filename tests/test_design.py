@@ -1,4 +1,4 @@
-"""Design studies (issue 13): the metrics, the sweep file, Dask against a serial run, a
+"""Design studies: the metrics, the sweep file, Dask against a serial run, a
 worker killed mid-sweep, an interrupted sweep resumed, and the design maps."""
 
 import math

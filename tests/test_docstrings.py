@@ -1,4 +1,4 @@
-"""Issue 11, item 9 (in part): the public functions of the documented modules carry
+"""The public functions of the documented modules carry
 numpydoc docstrings that name every parameter (as python-control's docstrings_test.py
 checks). DOCUMENTED lists every module (the CLI's commands document themselves in --help,
 tested in tests/test_cli.py)."""

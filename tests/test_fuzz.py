@@ -1,4 +1,4 @@
-"""Every input answered (issue 9): generated invocations of every command, run in process.
+"""Every input answered: generated invocations of every command, run in process.
 
 Each invocation is built field by field from a pool of values that rrps must accept in
 some context ("good") and a pool it must refuse in every context ("bad", tagged). The

@@ -1,7 +1,7 @@
-"""Issue 14: mechanisms described through rrps.generic run the same pipeline. The five-bar
+"""Mechanisms described through rrps.generic run the same pipeline. The five-bar
 (rrps.mechanisms.five_bar) is checked against its closed forms, against an energy balance,
 planned through its Type-2 singularity, and checked in MuJoCo through the same
-rrps.verify functions as the 3-(rR)PS (issue 11's simulation seam)."""
+rrps.verify functions as the 3-(rR)PS."""
 
 import dataclasses
 import math
@@ -199,7 +199,7 @@ def test_three_rpr_singular_at_the_centre():
 
 @pytest.mark.parametrize("name", ["I", "II", "III"])
 def test_generic_three_rrps_matches_the_hand_written_kernels(name):
-    """Issue 14: the 3-(rR)PS through the generic path reproduces the compiled kernel's tau
+    """The 3-(rR)PS through the generic path reproduces the compiled kernel's tau
     to 1e-10 relative on random motions, and its det A (so its singular points)."""
     from rrps.builtin import as_model
     from rrps.model import Configuration, Mechanism
@@ -241,7 +241,7 @@ def test_generic_three_rrps_singular_points(name, path):
 
 @pytest.mark.simulator
 def test_three_rpr_crossing_in_mujoco():
-    """Issue 14: the 3-RPR's Type-2 singularity at the centre (the legs meet at x = 0) is
+    """The 3-RPR's Type-2 singularity at the centre (the legs meet at x = 0) is
     found by the scanner, crossed by a rotation with bounded forces, and MuJoCo agrees:
     inverse forces to 1e-6 N, and the open-loop run follows the plan through phi = 0."""
     from rrps.singularity import LinePath, line_along, scan_zeros

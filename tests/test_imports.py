@@ -1,4 +1,4 @@
-"""Issue 11, item 7: importing rrps has no side effects; rrps.configure() is explicit."""
+"""Importing rrps has no side effects; rrps.configure() is explicit."""
 
 import json
 import subprocess

@@ -1,4 +1,4 @@
-"""Issue 9: every example of the issue, answered, as a regression test.
+"""Every bad-input example, answered, as a regression test.
 
 Outcomes: exit 2 with one stderr line naming the field (and nothing written), or exit 0
 with finite output. The generated invocations are in test_fuzz.py.
@@ -456,7 +456,7 @@ def test_a_wide_path_finds_the_same_zeros():
 
 
 def test_the_python_api_refuses_poses_outside_the_stroke():
-    """Issue 11, item 8: the stroke refusal lives in the API (rrps.kinematics.check_stroke,
+    """The stroke refusal lives in the API (rrps.kinematics.check_stroke,
     and rrps.planning.plan for its knots), so Python users get it too."""
     from rrps import kinematics as kin
     from rrps.errors import Unreachable

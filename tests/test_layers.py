@@ -59,7 +59,7 @@ def test_the_layer_check_can_fail():
 
 
 def test_the_report_only_formats():
-    """Issue 11, item 4: the report formats typed results (rrps.reproduction, the maps of
+    """The report formats typed results (rrps.reproduction, the maps of
     rrps.singularity.path_maps, rrps.verify.check_motion) and computes nothing itself: it
     imports none of the numeric stages."""
     numeric = {"kinematics", "mechanics", "dynamics", "builtin", "crossing", "planning",
@@ -92,7 +92,7 @@ def _private_uses(path: Path) -> list[str]:
 
 
 def test_no_module_uses_another_modules_private_names(tmp_path):
-    """Issue 11, item 4: no private imports across modules (the compiled kernel, the
+    """No private imports across modules (the compiled kernel, the
     private module _fast, is imported by name on purpose)."""
     wrong = {str(p.relative_to(SRC)): _private_uses(p) for p in sorted(SRC.rglob("*.py"))}
     wrong = {k: v for k, v in wrong.items() if v}

@@ -1,4 +1,4 @@
-"""Issue 14, item 1: a mechanism from a TOML or YAML file of joints and links
+"""A mechanism from a TOML or YAML file of joints and links
 (rrps.linkage, rrps.io.load_mechanism, ``--mechanism FILE``), with R, P, U and S joints.
 
 The file path is checked against what it must equal: a table that describes the built-in
@@ -154,22 +154,23 @@ def test_the_tripod_is_planned_through_its_singularity(tripod_plan):
 def test_the_tripod_crosses_in_mujoco_and_the_force_check_can_fail(tripod_plan, tmp_path,
                                                                     capsys):
     """pd crosses with 0.5 mm of geometry error at the forces planned; the crossing law
-    also tracks but commands kilonewtons just after t_s (its damped inverse amplifies the
-    model error near the singularity), and the force check says so: exit 3."""
+    also tracks, commanding about twice the planned peak just after t_s (its damped
+    inverse amplifies the model error near the singularity): within the default force
+    ratio (10), and the force check fails it at a ratio of 1.5 (exit 3)."""
     plan = str(tripod_plan / "plan.json")
     args = ["simulate", "--plan", plan, "--geometry", "0.0005", "--seed", "1", "--json"]
     assert run(args + ["--controller", "pd", "--out", str(tmp_path / "pd")]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["per_draw"][0]["success"] and d["per_draw"][0]["peak_tau"] < 60
-    assert run(args + ["--controller", "crossing", "--out", str(tmp_path / "c")]) == 3
+    assert run(args + ["--controller", "crossing", "--out", str(tmp_path / "c")]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert 1.5 < d["per_draw"][0]["peak_over_plan"] < 10
+    assert run(args + ["--controller", "crossing", "--force-ratio", "1.5",
+                       "--out", str(tmp_path / "c15")]) == 3  # the ratio is the user's
     out, err = capsys.readouterr()
     d = json.loads(out)
     assert d["per_draw"][0]["failure"] == "forces far above the plan's"
-    assert d["per_draw"][0]["peak_tau"] > 1000 and "forces far above" in err
-    assert d["per_draw"][0]["peak_over_plan"] > 10
-    assert run(args + ["--controller", "crossing", "--force-ratio", "100",
-                       "--out", str(tmp_path / "c100")]) == 0  # the ratio is the user's
-    capsys.readouterr()
+    assert d["per_draw"][0]["peak_over_plan"] > 1.5 and "forces far above" in err
 
 
 def test_geometry_errors_need_a_table(capsys, tmp_path):

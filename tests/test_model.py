@@ -103,7 +103,7 @@ def test_toml_refused(tmp_path, text, match):
 
 
 def test_per_leg_alpha_configurations():
-    """Issue 13, item 1: one alpha per leg. Three equal values are Configuration I, II or
+    """One alpha per leg. Three equal values are Configuration I, II or
     III; different ones a mixed configuration whose axes are, leg by leg, those of the
     configuration each alpha names; dependent axes, the paper's chart, a wrong count or an
     angle outside [0, 90] deg are refused, naming alpha."""

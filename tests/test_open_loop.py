@@ -1,4 +1,4 @@
-"""Issue 10 (part): why open-loop MuJoCo runs drift, and a forward check that can fail.
+"""Why open-loop MuJoCo runs drift, and a forward check that can fail.
 
 Open loop, a parallel mechanism driven by the forces of its own motion is a saddle in
 Configurations II and III (real eigenvalue pairs +-r: gravity tips the platform like an

@@ -377,7 +377,7 @@ def test_stroke_is_a_constraint_that_can_fail():
 
 
 def test_tolerances_are_overridden_per_call():
-    """Issue 11, item 6: PlannerSettings(tol=...) overrides rrps.config.TOLERANCES for one
+    """PlannerSettings(tol=...) overrides rrps.config.TOLERANCES for one
     call. A knot 0.05 deg from Config III's physical zero (theta = 60 deg) is snapped onto
     it by default (snap 0.005 rad); with snap = 1e-6 rad it is not, and the plan then
     crosses det A = 0 where no condition holds."""
@@ -400,7 +400,7 @@ def test_tolerances_are_overridden_per_call():
 
 
 def test_knot_ranges_are_refused_by_the_api():
-    """Issue 11, item 8: the ranges the command line enforces live in the API, so Python
+    """The ranges the command line enforces live in the API, so Python
     users get the same one-line errors naming the field."""
     from rrps.errors import BadValue
     from rrps.planning import path_knots

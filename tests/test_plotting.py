@@ -1,4 +1,4 @@
-"""Figures fit for a paper (issue 12, item 2): one package style, titles never clipped,
+"""Figures fit for a paper: one package style, titles never clipped,
 one complete legend (a colour per leg, a line style per source), axes named with units."""
 
 import matplotlib

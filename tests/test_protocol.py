@@ -1,4 +1,4 @@
-"""The mechanism seam (issue 11, item 3): crossing and planning run on any
+"""The mechanism seam: crossing and planning run on any
 rrps.protocol.MechanismModel. The test mechanism is deliberately unlike the 3-(rR)PS: a
 point mass on three massless legs from anchors in the plane z = 0 (a translational
 tripod), in Cartesian coordinates with no chart, written here with NumPy only.

@@ -159,7 +159,7 @@ def test_maps_have_data():
 
 
 def test_tolerances_live_in_one_record_and_can_be_overridden_per_call():
-    """Issue 11, item 6: the modules read rrps.config.TOLERANCES, and a call can take
+    """The modules read rrps.config.TOLERANCES, and a call can take
     its own (here a rank tolerance so strict that the physical zero reads as chart)."""
     import dataclasses
     import math
@@ -187,7 +187,7 @@ def test_tolerances_live_in_one_record_and_can_be_overridden_per_call():
 
 
 def test_iso_mesh_is_the_zero_set_and_empty_without_one():
-    """Issue 12, item 2: marching cubes gives the zero level set as triangles. On a sphere
+    """Marching cubes gives the zero level set as triangles. On a sphere
     of radius 0.3 sampled at h = 0.025, every vertex lies on it within h^2 (the linear
     interpolation error); a function with no zero gives no mesh."""
     import numpy as np

@@ -16,7 +16,7 @@ from rrps.symbolic import exact, jacobians_along_path
     (Configuration.named("III"), {0: 0, 2: "3*sqrt(13)/32"}),
     (Configuration.named("I", chart="paper"), {0: 0, 2: 0}),
     (Configuration.named("II", alpha=math.radians(30), beta=math.radians(30)), {0: 0.2, 2: -0.1}),
-    (Configuration.per_leg((0.0, math.pi / 2, math.pi / 2)), {0: 0.5, 2: -0.5}),  # issue 13
+    (Configuration.per_leg((0.0, math.pi / 2, math.pi / 2)), {0: 0.5, 2: -0.5}),
 ])
 def test_symbolic_matches_numeric(cfg, fixed):
     mech = Mechanism(config=cfg)
@@ -51,7 +51,7 @@ def test_exact_values():
 
 
 def test_expressions_are_parsed_never_evaluated(tmp_path, monkeypatch, capsys):
-    """--fix and --scale go through a safe grammar: the code-execution example of issue 9
+    """--fix and --scale go through a safe grammar: the code-execution example
     is refused with exit 2 and runs nothing (the marker file it would write never
     appears); an exponent tower is refused at once instead of hanging."""
     from rrps.cli import run

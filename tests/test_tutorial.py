@@ -1,4 +1,4 @@
-"""Issue 14, item 4: docs/tutorial.md describes a new mechanism from scratch in a file
+"""docs/tutorial.md describes a new mechanism from scratch in a file
 (docs/examples/two_leg.py) and plans a crossing for it; its Python blocks run here, in
 order, from the repository's root, so the tutorial cannot rot."""
 

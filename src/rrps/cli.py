@@ -941,14 +941,34 @@ def _plan_text(mech, p, d, idx) -> list[str]:
     return lines
 
 
+def _limits(mech, limits_file, tau_limit):
+    """The planner's limits from --limits and --tau-limit (None: neither given)."""
+    from dataclasses import replace
+
+    from rrps.builtin import as_model
+    from rrps.io import LIMIT_MAX, load_limits
+    from rrps.planning import Limits
+
+    lim = load_limits(limits_file) if limits_file else None
+    if tau_limit is None:
+        return lim
+    if not (math.isfinite(tau_limit) and 0 < tau_limit <= LIMIT_MAX):
+        raise BadValue("tau_limit", tau_limit, f"0 < N <= {LIMIT_MAX:g}")
+    n = len(as_model(mech).coordinate_names)
+    return replace(lim or Limits(), tau=(float(tau_limit),) * n)
+
+
 @main.command(short_help="Plan a crossing of Type-2 singularities with bounded forces.",
               help="Plan a motion that crosses Type-2 singularities with bounded forces "
                    "(paper Section 4.2, generalised): the crossing conditions at each "
                    "interior knot on det A = 0 are equality constraints, the strokes, the "
                    "clearance from other singularities, the coordinates' bounds and optional "
-                   "actuator limits are inequalities, and SLSQP (multi-start) minimises the "
-                   "peak |tau|, the effort or the duration over a C^m spline (default) or the "
-                   "paper's single polynomial. Positions in deg (m for z); rates in rad/s, "
+                   "actuator limits are inequalities. For the C^m spline (default) a convex "
+                   "program (Clarabel) finds the time law of least peak |tau| (or least "
+                   "duration) along the knots' path, with a certified lower bound that no "
+                   "monotone motion beats; the effort objective, several moving coordinates "
+                   "and the paper's single polynomial use multi-start SLSQP. Positions in deg "
+                   "(m for z); rates in rad/s, "
                    "rad/s^2, rad/s^3. Writes DIR/plan.csv, plan.json and figures; exits 3 "
                    "when no bounded plan within the limits exists.")
 @_mech_options
@@ -969,9 +989,12 @@ def _plan_text(mech, p, d, idx) -> list[str]:
                                       "polynomial.")
 @click.option("--objective", type=click.Choice(["peak", "effort", "time"]), default="peak",
               show_default=True, help="Minimise max |tau|, the integral of tau^2, or the "
-                                      "duration (needs --limits).")
+                                      "duration (needs --limits or --tau-limit).")
 @click.option("--limits", "limits_file", type=click.Path(dir_okay=False), default=None,
               help="TOML file of per-leg limits: qd_max (m/s), qdd_max (m/s^2), tau_max (N).")
+@click.option("--tau-limit", type=float, default=None,
+              help="Force limit on every actuator, N (N m for a motor); overrides tau_max of "
+                   "--limits.")
 @click.option("--bounds", default=None, help="Ranges of the moving coordinates (deg, m for z), "
               "e.g. theta=0.5:120; default the range the knots span.")
 @click.option("--free-ts", is_flag=True, help="Let each singular knot's time move between its "
@@ -990,9 +1013,9 @@ def _plan_text(mech, p, d, idx) -> list[str]:
               type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, times, rate, accel,
-         jerk, family, objective, limits_file, bounds, free_ts, max_duration, rule, force,
-         verify_, out_dir, as_json):
-    from rrps.io import check_output, load_limits
+         jerk, family, objective, limits_file, tau_limit, bounds, free_ts, max_duration, rule,
+         force, verify_, out_dir, as_json):
+    from rrps.io import check_output
     from rrps.planning import PlanStatus, plan as make_plan
     from rrps.report import write_plan
 
@@ -1004,7 +1027,7 @@ def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, time
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     idx, knots = _plan_knots(mech, vary, fix, through, times, rate, accel, jerk)
     p = make_plan(mech, knots, idx, rule=rule, family=family, objective=objective,
-                  limits=load_limits(limits_file) if limits_file else None,
+                  limits=_limits(mech, limits_file, tau_limit),
                   bounds=_parse_bounds(mech, bounds), force=force, free_ts=free_ts,
                   max_duration=max_duration)
     out = Path(out_dir)

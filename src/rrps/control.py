@@ -1,4 +1,4 @@
-"""Control laws for running a planned motion on a (simulated) robot (issue 10).
+"""Control laws for running a planned motion on a (simulated) robot.
 
 A controller is called at each control instant with the time and what a robot measures
 (leg lengths q and rates q-dot; the platform pose where the law needs it) and returns the
@@ -31,7 +31,8 @@ Laws (``CONTROLLERS``):
   singular value sigma of A); at t_s the feedback along the direction the actuators
   cannot push in is dropped (its force would be unbounded) while the planned forces
   still carry the crossing. x-dot is estimated the same way: the part q-dot sees,
-  by the damped solve of (dq/dx) x-dot = q-dot, the rest from the reference.
+  by the damped solve of (dq/dx) x-dot = q-dot (damping VELOCITY_DAMPING), the rest from
+  the reference.
 
 The numeric core only: no MuJoCo here (:func:`rrps.verify.closed_loop` runs it).
 """
@@ -51,7 +52,7 @@ from rrps.model import Mechanism
 from rrps._doc import shared
 
 __all__ = ["CONTROLLERS", "Controller", "DAMPING", "Frames", "Gains", "Reference",
-           "actuator_inertia", "frames", "make", "reference_from_motion",
+           "VELOCITY_DAMPING", "actuator_inertia", "frames", "make", "reference_from_motion",
            "reference_from_plan"]
 
 CONTROLLERS = ("ff", "pd", "computed", "crossing")
@@ -143,6 +144,14 @@ def _inertia_schedule(ref: Reference):
 #: within 0.1 mm and 0.1 deg at t_s; 0.05 puts Config III 0.22 deg off at t_s, 0.2 loses
 #: II_30_30 after its crossing, 0.003 loses II_45_45
 DAMPING = 0.01
+#: the damping of the x-dot estimate's solve (dq/dx) x-dot = q-dot in the crossing law.
+#: Past t_s, as sigma_min / sigma_max of dq/dx grows through DAMPING, the estimate starts
+#: trusting q-dot along the direction that was blind, amplified by 1/sigma. Closed-loop
+#: peak over the plan's (nominal model, 1 ms): at 0.01, the mixed configuration (0, 90,
+#: 90 deg, crossing at 4.2 rad/s) chattered there to 13 x, II_30_30 1.46 x, I_54.7 1.21 x;
+#: at 0.02 they are 1.01, 1.02 and 1.56 x (I_60, II_45_45, III 1.00 x); at 0.03, 1.02,
+#: 1.02 and 1.88 x; 0.1 loses the mixed crossing after t_s (11 mm)
+VELOCITY_DAMPING = 0.02
 
 
 def _damped_solve(M: np.ndarray, r: np.ndarray, damping: float) -> np.ndarray:
@@ -245,7 +254,7 @@ class Controller:
         _, A, qm, _ = _state_terms(mech, xm, xd, xdd)
         beta = as_model(mech).force_factor(xm, qm)
         Jq = A / beta[:, None]
-        xdm = xd + _damped_solve(Jq, qd - Jq @ xd, self.damping)
+        xdm = xd + _damped_solve(Jq, qd - Jq @ xd, VELOCITY_DAMPING)
         Wa = _state_terms(mech, xm, xdm, self._command(x, xd, xdd, xm, xdm))[0]
         lam_ff = ff / beta
         return beta * (lam_ff + _damped_solve(A.T, Wa - A.T @ lam_ff, self.damping))

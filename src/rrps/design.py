@@ -1,4 +1,4 @@
-"""Design studies: metrics of one 3-(rR)PS design and sweeps over many on Dask (issue 13).
+"""Design studies: metrics of one 3-(rR)PS design and sweeps over many on Dask.
 
 A *design* is one alpha per leg, beta and the parameters that a sweep varies (a, b, the
 masses, ...; the rest keep Table 1). A *grid* (:class:`Grid`, from a TOML file with

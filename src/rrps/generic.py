@@ -1,4 +1,4 @@
-"""Any mechanism from a description: rrps derives the rest (issue 14).
+"""Any mechanism from a description: rrps derives the rest.
 
 A user describes a parallel mechanism with n output coordinates x and n actuated joint
 coordinates q in a :class:`Description`, with JAX-traceable Python functions and plain

@@ -1,4 +1,4 @@
-"""A mechanism from a table of joints and links (issue 14): what a TOML or YAML file
+"""A mechanism from a table of joints and links: what a TOML or YAML file
 describes, made into a :class:`rrps.generic.Description` with no code from the user.
 
 The mechanism is a platform held by n legs, one per output coordinate. Each leg runs from a

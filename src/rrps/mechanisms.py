@@ -1,7 +1,7 @@
 """Built-in mechanisms beside the 3-(rR)PS, described through :mod:`rrps.generic`.
 
 * :func:`five_bar`: the planar five-bar (2 DOF; the two base revolutes actuated). Default
-  dimensions: the teaching-lab twin of the DexTAR prototype as issue 14 gives them, links
+  dimensions: the teaching-lab twin of the DexTAR prototype, links
   l = 0.09 m (proximal and distal) and base half-distance d = 0.118 m; its masses are
   rrps' assumption (aluminium links of 0.05 kg), stated in ``describe()``. It moves in a
   horizontal plane (gravity along -z does no work).
@@ -64,7 +64,7 @@ def five_bar(l1: float = 0.09, l2: float = 0.09, d: float = 0.118, m1: float = 0
         length_scale=l1, taylor_scale=l1,
         params={"l1_m": l1, "l2_m": l2, "d_m": d, "m1_kg": m1, "m2_kg": m2, "m_ee_kg": m_ee,
                 "modes": list(modes),
-                "source": "l = 0.09 m, d = 0.118 m: the DexTAR teaching twin (issue 14); "
+                "source": "l = 0.09 m, d = 0.118 m: the DexTAR teaching twin; "
                           "masses assumed by rrps",
                 "builtin": {"name": "five-bar", "args": {
                     "l1": l1, "l2": l2, "d": d, "m1": m1, "m2": m2, "m_ee": m_ee,

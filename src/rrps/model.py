@@ -170,7 +170,7 @@ class Configuration:
             column t_2, second t_3 made orthogonal to t_2 (Gram-Schmidt), third their cross
             product, so theta along phi = psi = 0 is again a rotation about leg 2's revolute
             axis (the paper's path), and at atan(sqrt 2) F is exactly [t_2, t_3, t_1].
-        alphas: one alpha per leg, rad, each in [0, pi/2] (issue 13), or None. Three equal
+        alphas: one alpha per leg, rad, each in [0, pi/2], or None. Three equal
             values give that configuration (alphas becomes None); otherwise the
             configuration is ``mixed``: name 'mixed', the native ZXZ chart (x = (phi, theta,
             psi), p from the three leg-plane constraints, which needs the t_i independent,

@@ -248,7 +248,7 @@ CROSSING_DURATION = 2.0
 #: the AVX-512 one (numpy 2.4.6, SciPy 1.17.1); 8 give 82.6 N there.
 CASE_SETTINGS = {"II_45_45": {"smooth_slack": (0.1, 0.02)}, "II_30_30": {"starts": 8}}
 #: the closed-loop check of every planned crossing: the best law, and what counts as
-#: tracking the crossing at t_s (issue 10: 0.1 mm on the legs, 0.1 deg on the platform)
+#: tracking the crossing at t_s (0.1 mm on the legs, 0.1 deg on the platform)
 CLOSED_LOOP_LAW = "crossing"
 AT_TS_TOL_Q = TOLERANCES.at_ts_q
 AT_TS_TOL_DEG = TOLERANCES.at_ts_deg
@@ -768,7 +768,7 @@ def native_I_residuals(params: Params) -> list[float]:
 
 
 # --------------------------------------------------------------------------- robustness
-#: the robustness section (issue 10): a case's crossing plan in closed loop with every
+#: the robustness section: a case's crossing plan in closed loop with every
 #: controller, on ROBUSTNESS_DRAWS perturbed mechanisms per level (relative error of the
 #: masses, inertias and centres of mass; geometry error, m) from seed ROBUSTNESS_SEED;
 #: ``rrps simulate --draws 100`` runs the full study; each run stops at its first failure

@@ -57,7 +57,7 @@ def unsupported(ctx) -> str | None:
     return None
 
 
-def law_path(ctx, free_ts: bool = False) -> TimeLawPath:
+def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> TimeLawPath:
     """The path through the knots as straight runs along the moving coordinate.
 
     Parameters
@@ -65,6 +65,8 @@ def law_path(ctx, free_ts: bool = False) -> TimeLawPath:
     ctx : rrps.planning.planner._Context
     free_ts : bool
         The singular knots' times are free (only the first and last knots' are kept).
+    max_duration : float, optional
+        s: every interior knot's time is free and the motion takes at most this long.
 
     Returns
     -------
@@ -99,7 +101,9 @@ def law_path(ctx, free_ts: bool = False) -> TimeLawPath:
                 raise InputError(f"rate {names[c]} at knot {i} = {rate:.6g} is out of range: "
                                  "the path moves the other way there")
             rate = abs(rate)
-        t = None if free_ts and i in phys else float(kn.t - t0)
+        t = None if (free_ts and i in phys or max_duration and interior) else float(kn.t - t0)
+        if max_duration and i == len(ctx.knots) - 1:
+            t = float(max_duration)
         st.append(Station(float(s[i]), t, i in phys, bool(turn),
                           None if turn or not np.isfinite(rate) else float(rate)))
     e = np.zeros(len(ctx.knots[0].x))
@@ -107,14 +111,15 @@ def law_path(ctx, free_ts: bool = False) -> TimeLawPath:
     return TimeLawPath(np.array(ctx.knots[0].x, float), e, tuple(st))
 
 
-def _motion(ctx, path: TimeLawPath, law):
-    """(motion, station times (s, absolute), pads (start, end) at rest) of a solved law."""
+def _motion(ctx, path: TimeLawPath, law, wait: bool = True):
+    """(motion, station times (s, absolute), pads (start, end) at rest) of a solved law;
+    with ``wait`` False (the time objective, a free duration) it never waits."""
     tn, jets = law_motion_jets(path, law)
     t0, t1 = ctx.knots[0].t, ctx.knots[-1].t
     nodes = law.nodes
     st = path.stations
     timed = [k for k, s in enumerate(st) if s.t is not None]
-    if ctx.objective == "time":
+    if ctx.objective == "time" or not wait:
         pad0, pad1 = 0.0, 0.0
     else:
         first = timed[1] if len(timed) > 2 else timed[-1]
@@ -149,16 +154,21 @@ def _site_jet(jets: np.ndarray, site, node: int) -> np.ndarray:
     return jet
 
 
+#: a knot reached off its time by more than this fraction of the duration gets a note
+TIME_NOTE = 1e-4
+
+
 def _time_misses(ctx, path: TimeLawPath, times) -> list[tuple[int, float, float]]:
     """(knot, reached at, asked for), s, for each interior timed knot the law's motion
-    does not reach at its time (to 1e-6 s, relative above 1 s); none for the time
+    does not reach at its time (to TIME_NOTE of the duration); none for the time
     objective, whose times are the solver's."""
     if ctx.objective == "time":
         return []
     out = []
+    T = ctx.knots[-1].t - ctx.knots[0].t
     for k, st in enumerate(path.stations[1:-1], start=1):
         want = ctx.knots[0].t + st.t if st.t is not None else None
-        if want is not None and abs(times[k] - want) > 1e-6 * max(1.0, abs(want)):
+        if want is not None and abs(times[k] - want) > TIME_NOTE * T:
             out.append((k, float(times[k]), want))
     return out
 
@@ -173,12 +183,15 @@ def _time_notes(misses) -> list[str]:
                "cannot wait away from rest" if got < want else
                "the program's estimate of the time to get there (its cones, on the grid) "
                f"is short by {(got - want) / want:.2%}")
-        out.append(f"knot {k} is reached at t = {got:.6g} s, not at {want:.6g} s: {why}")
+        out.append(f"knot {k} is reached {1e3 * abs(got - want):.3g} ms "
+                   f"{'early' if got < want else 'late'} (t = {got:.9g} s, not {want:.9g} s): "
+                   f"{why}")
     return out
 
 
-def convex_plan(ctx, static, forced: bool, notes: list,
-                started: float, free_ts: bool = False) -> tuple[Plan | None, dict]:
+def convex_plan(ctx, static, forced: bool, notes: list, started: float,
+                free_ts: bool = False, max_duration: float | None = None
+                ) -> tuple[Plan | None, dict]:
     """The convex planner's checked plan (see the module).
 
     Parameters
@@ -192,6 +205,8 @@ def convex_plan(ctx, static, forced: bool, notes: list,
         ``time.perf_counter()`` at the call.
     free_ts : bool
         The singular knots' times are free.
+    max_duration : float, optional
+        s: the duration is free up to this (and so are the interior knots' times).
 
     Returns
     -------
@@ -204,18 +219,23 @@ def convex_plan(ctx, static, forced: bool, notes: list,
     """
     lim = ctx.limits
     limits = {"tau": lim.tau, "qd": lim.qd, "qdd": lim.qdd}
-    path = law_path(ctx, free_ts)
+    path = law_path(ctx, free_ts, max_duration)
+    if max_duration:
+        notes = list(notes) + [f"--max-duration {max_duration:g} s: the knots' times are "
+                               "free (their order and places kept); the plan takes the "
+                               "least time among the plans of least peak"]
     if ctx.objective == "peak":
         path, found = _turn_search(ctx, path, float(np.max(static)), limits)
         notes = list(notes) + found
     cert = None
     for _ in range(LIMIT_REPAIRS + 1):
         first, law = best_time_law(as_model(ctx.mech), path, float(np.max(static)),
-                                   ctx.settings.peak_slack, limits, ctx.objective)
+                                   ctx.settings.peak_slack, limits, ctx.objective,
+                                   use_time=not max_duration)
         cert = cert or first   # the certificate holds for the limits as given
         if law.status is not LawStatus.OPTIMAL:
             return None, cert.to_dict()
-        built = _motion(ctx, path, law)
+        built = _motion(ctx, path, law, wait=not max_duration)
         misses = _time_misses(ctx, path, built[1])
         slipped = _slipped(ctx, misses)
         if slipped:
@@ -406,13 +426,16 @@ def certified(pl: Plan, cert: dict, objective: str) -> dict:
     -------
     dict
         With ``peak_N`` and ``gap_rel`` (None where unbounded or no bound); for the time
-        objective the bound, a duration, as ``shortest_duration_s``.
+        objective the bound, a duration, as ``shortest_duration_s``, beside the plan's
+        ``duration_s`` (``gap_rel`` then relative to that).
     """
     d = dict(cert)
-    if objective == "time":
-        d["shortest_duration_s"] = d.pop("lower_bound_N")
-        return d
     finite = bool(np.all(np.isfinite(pl.tau_max)))
+    if objective == "time":
+        bound = d["shortest_duration_s"] = d.pop("lower_bound_N")
+        d["duration_s"] = pl.duration
+        d["gap_rel"] = (pl.duration - bound) / pl.duration if finite and bound else None
+        return d
     bound = d["lower_bound_N"]
     d["peak_N"] = pl.peak if finite else None
     d["gap_rel"] = (pl.peak - bound) / pl.peak if finite and bound else None

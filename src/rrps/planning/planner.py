@@ -256,12 +256,10 @@ def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
     return prob, res
 
 
-def _convex_refused(ctx: _Context, free_ts: bool, max_duration) -> str | None:
+def _convex_refused(ctx: _Context) -> str | None:
     """Why this question goes to the multi-start NLP (None: to the convex core)."""
     if ctx.family != "spline" or ctx.settings.method != "convex" or not ctx.optimise:
         return "not asked for"
-    if max_duration is not None:
-        return "a free duration (--max-duration)"
     if ctx.solver != "slsqp":
         return "another NLP solver asked for"
     return unsupported(ctx)
@@ -392,9 +390,9 @@ def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, o
                                           settings)
     duration = ctx.knots[-1].t - ctx.knots[0].t
     c_hi = 1.0 if max_duration is None else max_duration / duration
-    why, cert = _convex_refused(ctx, free_ts, max_duration), {}
+    why, cert = _convex_refused(ctx), {}
     if why is None:
-        pl, cert = convex_plan(ctx, static, forced, notes, started, free_ts)
+        pl, cert = convex_plan(ctx, static, forced, notes, started, free_ts, max_duration)
         if pl is not None:
             return pl
         notes.append((f"the convex core proves: {cert['reason']}; the multi-start NLP "

@@ -115,8 +115,11 @@ class Plan:
     def ripple(self) -> np.ndarray:
         """Per actuator, the total variation of tau over twice its range (1: it rises and
         falls once, or moves monotonically; each extra swing adds about 1), on the fine
-        samples; nan where tau is constant or unbounded."""
+        samples; nan where tau is constant, and for a plan whose forces are unbounded
+        (its ripple would measure the blow-up at t_s)."""
         tau = self.samples.tau
+        if not self.bounded:
+            return np.full(tau.shape[1], np.nan)
         ok = np.all(np.isfinite(tau), axis=1)
         tau = tau[ok]
         tv = np.sum(np.abs(np.diff(tau, axis=0)), axis=0)
@@ -228,10 +231,13 @@ def certificate_lines(pl: Plan) -> list[str]:
     """
     c, out = pl.certificate, []
     if c and c.get("status") == "optimal" and "shortest_duration_s" in c:
+        gap = c.get("gap_rel")
         out.append(f"certificate: duration {pl.duration:.6g} s; no monotone time law along "
                    f"this path within the limits is shorter than "
-                   f"{c['shortest_duration_s']:.6g} s; static floor "
-                   f"{c['static_floor_N']:.4g} N; grid {c['grid_points']} nodes")
+                   f"{c['shortest_duration_s']:.6g} s"
+                   + (f" (gap {100 * gap:.3g} %)" if gap is not None else "")
+                   + f"; static floor {c['static_floor_N']:.4g} N; grid {c['grid_points']} "
+                   "nodes")
     elif c and c.get("status") == "optimal":
         gap = c.get("gap_rel")
         out.append(f"certificate: peak {pl.peak:.6g} N; no monotone time law along this path "

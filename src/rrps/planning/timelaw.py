@@ -27,7 +27,8 @@ IEEE TAC 2009; Lipp and Boyd, IJC 2014; toppra's (u, x) = (s-ddot, s-dot^2)):
   second-order cones, through u <= sqrt b; each stretch between two timed knots takes at
   most its time. Where the stretch begins or ends at rest this loses nothing: a plan that
   is early waits at rest (provided the static forces there are below the peak, which is
-  checked); between two crossings it is checked to be tight.
+  checked); between two crossings the second stage pulls the stretch to its time
+  (:func:`_exact`).
 
 The optimum is global for the discretised program, and the conic solver's dual objective
 is a lower bound on the peak of every time law the program admits: the **certificate**.
@@ -37,8 +38,9 @@ rest, s ~ t^(m+1) on the end intervals, and a continuous jerk through each t_s, 
 force is continuous there) gives the time law that becomes the plan, followed by a second
 stage that keeps the peak within a slack of its optimum and minimises the integral of the
 squared force rate along the path plus a speed term, so that the answer is unique and
-smooth. The grid is refined until the peak
-moves by less than ``GRID_REL``.
+smooth, and pulls each stretch towards its mean speed. The grid is refined until the peak
+moves by less than ``GRID_REL``. The time objective (least duration within force and
+motion limits) solves the same programs with the roles of F and the duration exchanged.
 
 Units: s, rad (m for Config III's z), N. The solver is Clarabel (interior point, conic,
 deterministic: no random starts, one thread, the QDLDL factorisation).
@@ -186,10 +188,11 @@ class _Grid:
     intervals: np.ndarray
 
 
-def _grid(path: TimeLawPath, count: int, cluster: float = 0.8) -> _Grid:
+def _grid(path: TimeLawPath, count: int, cluster: float = 0.8, ends: int = 0) -> _Grid:
     """About ``count`` nodes: each stretch between stations gets a share by length (at
     least 8 intervals), clustered towards its ends (spacing 1 - cluster of the mean there),
-    where singular points, rest and turns sit."""
+    where singular points, rest and turns sit; with ``ends`` > 0 the first and last
+    intervals are split again at 4^-1 ... 4^-ends of their length (:data:`END_LEVELS`)."""
     st = path.stations
     s, piece, nodes = [st[0].s], [0], [0]
     p = 0
@@ -204,10 +207,33 @@ def _grid(path: TimeLawPath, count: int, cluster: float = 0.8) -> _Grid:
             p += 1
             s.append(b.s)
             piece.append(p)
-    s, piece = np.array(s), np.array(piece)
+    s, piece, nodes = _split_ends(np.array(s), np.array(piece), nodes, ends)
     i = np.arange(len(s) - 1)
     intervals = i[piece[i] == piece[i + 1]]
     return _Grid(s, piece, tuple(nodes), intervals)
+
+
+#: levels of geometric refinement at the rest ends for the time objective: the plan's
+#: rest law (s ~ t^p) spends a time that scales as h^(1/p) on the end interval h, against
+#: h^(1/2) for the bound program's widest class, so the end interval is what the plan
+#: loses to the bound; 6 levels (h / 4096) bring that loss below about 0.5 % of the
+#: duration on Configuration III (tests/test_convex.py)
+END_LEVELS = 3
+
+
+def _split_ends(s, piece, nodes, ends: int):
+    """``s`` with the first and last intervals split at 4^-k of their length, k = 1..ends
+    (nodes: the station nodes, shifted)."""
+    if ends <= 0:
+        return s, piece, tuple(nodes)
+    k = 4.0 ** -np.arange(ends, 0, -1)
+    head = s[0] + (s[1] - s[0]) * k
+    tail = s[-1] - (s[-1] - s[-2]) * k[::-1]
+    s = np.concatenate([s[:1], head, s[1:-1], tail, s[-1:]])
+    piece = np.concatenate([piece[:1], np.full(ends, piece[0]), piece[1:-1],
+                            np.full(ends, piece[-1]), piece[-1:]])
+    nodes = [0] + [n + ends for n in nodes[1:-1]] + [len(s) - 1]
+    return s, piece, tuple(nodes)
 
 
 # --------------------------------------------------------------------------- coefficients
@@ -258,6 +284,14 @@ class _Conic:
         self.q = np.zeros(nvar)
         self.squares: list = []   # (row, c, weight): + weight (row . x + c)^2 in the objective
 
+    def copy(self) -> "_Conic":
+        """Another program with the same rows (the rows themselves shared: never changed
+        once added)."""
+        out = _Conic(self.nvar)
+        out.eq, out.le, out.soc = list(self.eq), list(self.le), list(self.soc)
+        out.q, out.squares = self.q.copy(), list(self.squares)
+        return out
+
     def equal(self, row: dict, rhs: float = 0.0) -> None:
         """sum row = rhs."""
         self.eq.append((row, rhs))
@@ -306,13 +340,25 @@ class _Conic:
             c = np.array([c for _, c, _ in self.squares])
             P = sp.triu(R.T @ sp.diags(w) @ R, format="csc")
             q += R.T @ (w * c)
-        st = clarabel.DefaultSettings()
-        st.verbose = verbose
-        st.max_iter = 200
-        st.max_threads = 1              # the same arithmetic on every machine
-        st.direct_solve_method = "qdldl"
-        solver = clarabel.DefaultSolver(P, q, A, np.array(rhs, float), cones, st)
-        return solver.solve()
+        sol = None
+        for reg in RETRY_REGULARISATION:
+            st = clarabel.DefaultSettings()
+            st.verbose = verbose
+            st.max_iter = 200
+            st.max_threads = 1              # the same arithmetic on every machine
+            st.direct_solve_method = "qdldl"
+            st.static_regularization_constant = reg
+            sol = clarabel.DefaultSolver(P, q, A, np.array(rhs, float), cones, st).solve()
+            if str(sol.status) in ("Solved", "AlmostSolved") or "Infeasible" in str(sol.status):
+                break
+        return sol
+
+
+#: Clarabel's static regularisation, then the one tried again where it stops on a
+#: numerical error or without progress (the plan programs with the rest law and the jerk
+#: continuity at t_s sometimes stall at the default 1e-8; 1e-7 solves them to the same
+#: optimum, on Configuration II 30/30 to 1e-6 of it)
+RETRY_REGULARISATION = (1e-8, 1e-7)
 
 
 def _add(x: dict, y: dict) -> dict:
@@ -392,6 +438,11 @@ class _Spec:
     cap: float | None = None        #: N
     speed_ref: float = 1.0           #: the second stage's speed reference (scaled)
     budget: tuple = ()               #: per timed stretch, a factor on its time (1: as given)
+    T_ref: float | None = None       #: the time scale, s (None: the knots' duration, or
+    #: for the time objective :func:`_time_estimate`)
+    pull_weight: float = 0.0        #: the weight of the pull towards each stretch's
+    #: mean speed on the stretches ``pull`` (:func:`_exact`)
+    pull: tuple = ()                 #: (station, next timed station) pairs pulled
 
 
 def _interval_laws(grid: _Grid, path: TimeLawPath, spec: _Spec) -> list:
@@ -512,9 +563,28 @@ def _resting(path: TimeLawPath, grid: _Grid) -> set:
 
 
 def _build(path: TimeLawPath, grid: _Grid, laws: list, co: _Coeffs, slopes: dict,
-           spec: _Spec, sc: _Scales) -> tuple[_Conic, _Layout]:
+           spec: _Spec, sc: _Scales, cache: dict | None = None) -> tuple[_Conic, _Layout]:
     """The conic program on a grid (see the module); ``laws`` per interval
-    (:func:`_interval_laws`)."""
+    (:func:`_interval_laws`). Its body (:func:`_body`: every row but the stations' and
+    the objective's) is taken from ``cache`` where a program of the same kind, limits
+    and scales on this grid built it already (the second stage solves several)."""
+    key = (spec.kind, spec.rest_power, spec.tau, spec.qd, spec.qdd, sc.T, sc.F0, tuple(laws))
+    hit = cache.get(key) if cache is not None else None
+    if hit is None:
+        hit = _body(path, grid, laws, co, slopes, spec, sc)
+        if cache is not None:
+            cache[key] = hit
+    body, lay, taus = hit
+    prob = body.copy()
+    _stations(prob, path, grid, lay, spec, sc)
+    _objective(prob, grid, lay, spec, sc, taus, _pulled_intervals(path, grid, spec.pull))
+    return prob, lay
+
+
+def _body(path: TimeLawPath, grid: _Grid, laws: list, co: _Coeffs, slopes: dict,
+          spec: _Spec, sc: _Scales) -> tuple[_Conic, _Layout, dict]:
+    """The program's structure, force and motion limits and singular rows, and the force
+    at each node as affine rows (for the second stage's smoothing)."""
     N, M = len(grid.s), len(grid.intervals)
     lay = _Layout(N, M)
     prob = _Conic(lay.size)
@@ -537,9 +607,7 @@ def _build(path: TimeLawPath, grid: _Grid, laws: list, co: _Coeffs, slopes: dict
     for i in sorted(singular):
         dK, dd = slopes[i]
         taus[i] = _singular_rows(prob, grid, lay, sc, i, co.K[i], dK, dd, spec, bounds)
-    _stations(prob, path, grid, lay, spec, sc)
-    _objective(prob, grid, lay, spec, sc, taus)
-    return prob, lay
+    return prob, lay, taus
 
 
 def _motion_limits(prob, spec: _Spec, dq, ddq, a: dict, b: dict, sc: _Scales) -> None:
@@ -575,31 +643,45 @@ def _stations(prob, path, grid, lay, spec, sc) -> None:
             if lo <= i < hi:
                 row[lay.T1(j)] = 1.0
                 row[lay.T2(j)] = 1.0
-        f = spec.budget[n] if spec.budget else 1.0
+        # the plan's margin (never the bound's, which must stay a relaxation)
+        f = spec.budget[n] if spec.budget else (BUDGET_MARGIN if spec.kind == "plan" else 1.0)
         prob.less(row, f * (path.stations[kb].t - path.stations[ka].t) / sc.T)
 
 
-def _objective(prob, grid, lay, spec, sc, taus: dict) -> None:
+def _pulled_intervals(path: TimeLawPath, grid: _Grid, pairs) -> dict:
+    """{interval (its first node): b of the stretch's mean speed, (rad/s)^2 or (m/s)^2}
+    on the stretches ``pairs`` ((station, next timed station))."""
+    nodes, st = grid.station_nodes, path.stations
+    return {i: ((st[kb].s - st[ka].s) / (st[kb].t - st[ka].t)) ** 2
+            for ka, kb in pairs for i in range(nodes[ka], nodes[kb])}
+
+
+def _objective(prob, grid, lay, spec, sc, taus: dict, pulled: dict) -> None:
     """Peak (with a tie-break on the duration), or the duration; the second stage's cap,
     its smoothing term (the integral of |d tau/ds~|^2 / F0^2, ``taus`` the force at each
-    node as affine rows) and its speed term (the integral of B ds~)."""
+    node as affine rows), its speed term (the integral of B ds~) and, with
+    ``spec.pull_weight`` > 0, the pull of b towards the mean speed's on the stretches
+    in ``pulled`` (:func:`_pulled_intervals`; the integral of (B - B_mean)^2 ds~)."""
     times = [lay.T1(j) for j in range(lay.M)] + [lay.T2(j) for j in range(lay.M)]
-    if spec.objective == "time":
-        prob.q[times] = 1.0
-        prob.q[lay.Phi] = TIE_BREAK
+    first, tie = (times, lay.Phi) if spec.objective == "time" else (lay.Phi, times)
+    prob.q[tie] = TIE_BREAK
+    if spec.cap is None:
+        prob.q[first] = 1.0
         return
-    prob.q[lay.Phi] = 1.0
-    prob.q[times] = TIE_BREAK
-    if spec.cap is not None:
-        prob.q[lay.Phi] = 0.0
+    if spec.objective == "time":   # the cap is on the duration, s
+        prob.less({t: 1.0 for t in times}, spec.cap / sc.T)
+    else:                          # on the peak, N; and a speed term
         prob.less({lay.Phi: 1.0}, spec.cap / sc.F0)
-        wb = 1.0 / spec.speed_ref
-        for i in grid.intervals:
-            h = (grid.s[i + 1] - grid.s[i]) / sc.L
-            prob.q[lay.B(i)] += wb * h
-            if i in taus and i + 1 in taus:
-                for (r0, c0), (r1, c1) in zip(taus[i], taus[i + 1]):
-                    prob.squares.append((_add(r1, _scale(r0, -1.0)), c1 - c0, SMOOTH / h))
+    wb = 0.0 if spec.objective == "time" else 1.0 / spec.speed_ref
+    for i in grid.intervals:
+        h = (grid.s[i + 1] - grid.s[i]) / sc.L
+        prob.q[lay.B(i)] += wb * h
+        if spec.pull_weight > 0 and i in pulled:
+            prob.squares.append(({lay.B(i): 1.0}, -pulled[i] / sc.b_ref,
+                                 spec.pull_weight * h))
+        if i in taus and i + 1 in taus:
+            for (r0, c0), (r1, c1) in zip(taus[i], taus[i + 1]):
+                prob.squares.append((_add(r1, _scale(r0, -1.0)), c1 - c0, SMOOTH / h))
 
 
 # --------------------------------------------------------------------------- solving
@@ -620,6 +702,20 @@ def _force_scale(co: _Coeffs, L: float, T: float, F0: float) -> float:
     return max(F0, 0.1 * ref, 1e-12)
 
 
+def _time_estimate(co: _Coeffs, L: float, tau, F0: float) -> float:
+    """The time scale of the time objective, s: the duration at which the median node's
+    inertial force at a = L/T^2, b = (L/T)^2 uses the room the force limit leaves above
+    the static force (the program is badly scaled with the knots' duration when the
+    shortest one is far shorter; a factor of a few off is harmless)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.abs(co.K[:, :, :2] @ np.array([L, L * L])) / np.abs(co.delta)[:, None]
+    f = f[np.all(np.isfinite(f), axis=1)]
+    if tau is None or not len(f):
+        return 1.0
+    room = max(min(tau) - F0, 0.1 * min(tau))
+    return float(np.sqrt(np.median(np.max(f, axis=1)) / room))
+
+
 @dataclass(frozen=True)
 class _Sampled:
     """A path sampled on a grid: the grid, the force coefficients at its nodes and their
@@ -628,12 +724,19 @@ class _Sampled:
     grid: _Grid
     co: _Coeffs
     slopes: dict
+    bodies: dict = field(default_factory=dict, compare=False, repr=False)  #: _build's cache
 
 
-def _sample(model, path: TimeLawPath, count: int) -> _Sampled:
-    """The grid of about ``count`` nodes and the coefficients on it (3 kernel evaluations
-    per node, and complex steps at the singular nodes)."""
-    grid = _grid(path, count)
+def _ends(spec: _Spec) -> int:
+    """The end refinement a program's grid gets (:data:`END_LEVELS`; the time objective
+    only: for the peak the end intervals, at the static force, cost nothing that counts)."""
+    return END_LEVELS if spec.objective == "time" else 0
+
+
+def _sample(model, path: TimeLawPath, count: int, ends: int = 0) -> _Sampled:
+    """The grid of about ``count`` nodes (``ends``: :func:`_grid`) and the coefficients on
+    it (3 kernel evaluations per node, and complex steps at the singular nodes)."""
+    grid = _grid(path, count, ends=ends)
     d = _directions(path, grid)
     x = path.position(grid.s)
     co = _coefficients(model, x, d)
@@ -668,12 +771,13 @@ def solve_law(model, path: TimeLawPath, count: int, spec: _Spec, F0: float,
     TimeLaw
         a, b per unit of s (rad or m), F and the dual bound in N.
     """
-    smp = sampled or _sample(model, path, count)
+    smp = sampled or _sample(model, path, count, _ends(spec))
     grid, co, slopes = smp.grid, smp.co, smp.slopes
     laws = _interval_laws(grid, path, spec)
-    T = _duration(path)
+    T = spec.T_ref or (_time_estimate(co, path.length, spec.tau, F0)
+                       if spec.objective == "time" else _duration(path))
     sc = _Scales(path.length, T, _force_scale(co, path.length, T, F0))
-    prob, lay = _build(path, grid, laws, co, slopes, spec, sc)
+    prob, lay = _build(path, grid, laws, co, slopes, spec, sc, smp.bodies)
     sol = prob.solve()
     status = str(sol.status)
     nodes = tuple(grid.station_nodes)
@@ -836,6 +940,8 @@ def _refine(model, path: TimeLawPath, spec: _Spec, F0: float):
         if law.status is not LawStatus.OPTIMAL:
             return law, change, seen
         seen.append(law.duration if spec.objective == "time" else law.F)
+        if spec.objective == "time" and spec.T_ref is None:
+            spec = replace(spec, T_ref=law.duration)   # the scale of every later solve
         if last is not None:
             change = abs(seen[-1] - seen[-2]) / max(seen[-1], 1e-300)
             if change < GRID_REL:
@@ -853,7 +959,7 @@ def _diverges(seen: list) -> bool:
 
 def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
                   limits: dict | None = None, objective: str = "peak",
-                  rest_power: int = 4) -> tuple[Certificate, TimeLaw]:
+                  rest_power: int = 4, use_time: bool = True) -> tuple[Certificate, TimeLaw]:
     """The certificate and the time law a plan follows (see the module).
 
     Parameters
@@ -870,6 +976,9 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
     objective : {'peak', 'time'}
     rest_power : int
         s ~ t^p on the end intervals of the plan (p = m + 1 for a C^m family at rest).
+    use_time : bool
+        The second stage pulls every stretch towards taking its time (False: only those
+        between two crossings, which must; :func:`_exact`).
 
     Returns
     -------
@@ -883,7 +992,8 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
     base = dict(objective=objective, tau=lim.get("tau"), qd=lim.get("qd"), qdd=lim.get("qdd"))
     F0 = float(F0)
     law, change, seen = _refine(model, path, _Spec(kind="bound", **base), F0)
-    n = len(law.s) if law.grid is not None else GRID_START
+    count = GRID_START * 2 ** max(len(seen) - 1, 0)   # asked of the last grid solved
+    n = len(law.s) if len(law.s) else count  # its nodes
     if law.status is LawStatus.OPTIMAL and objective == "peak" and _diverges(seen):
         return Certificate(LawStatus.INFEASIBLE, None, F0, n, change,
                            time.perf_counter() - started,
@@ -896,29 +1006,120 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
                            _infeasible_reason(path, objective, lim, F0) if law.status is
                            LawStatus.INFEASIBLE else f"the conic solver stopped: {law.message}")
         return cert, law
-    bound = law.bound if objective == "peak" else law.duration
+    # the program lets s-ddot jump at rest, so its dual bound can fall below the static
+    # force at the end poses, which every motion from and to rest holds there: the larger
+    bound = max(law.bound, F0) if objective == "peak" else law.duration
+    if objective == "time":
+        base["T_ref"] = law.duration   # the plan programs' time scale
     cert = Certificate(LawStatus.OPTIMAL, bound, F0, n, change, 0.0)
-    smp = _sample(model, path, n)   # every plan program below solves on this grid
-    plan1 = solve_law(model, path, n, _Spec(kind="plan", rest_power=rest_power, **base), F0,
-                      smp)
-    if plan1.status is not LawStatus.OPTIMAL or objective != "peak" or slack <= 0:
+    # every plan program below solves on the bound's last grid
+    smp = _sample(model, path, count, _ends(_Spec(**base)))
+    plan1 = solve_law(model, path, count, _Spec(kind="plan", rest_power=rest_power, **base),
+                      F0, smp)
+    if plan1.status is not LawStatus.OPTIMAL or slack <= 0:
         return _timed(cert, started), plan1
-    spec2 = _Spec(kind="plan", rest_power=rest_power, **base)
-    law = plan1
-    for _ in range(BUDGET_REPAIRS + 1):
-        spec2 = replace(spec2, cap=plan1.F * (1 + slack),
-                        speed_ref=_speed_ref(plan1, path.length, _duration(path)))
-        plan2 = solve_law(model, path, n, spec2, F0, smp)
-        law = plan2 if plan2.status is LawStatus.OPTIMAL else plan1
-        budget = _budget_fix(path, law, spec2.budget)
-        if budget is None:
-            break
-        spec2 = replace(spec2, budget=budget, cap=None)
-        plan1 = solve_law(model, path, n, spec2, F0, smp)
-        if plan1.status is not LawStatus.OPTIMAL:
-            break
+    if objective == "time":   # the second stage: within slack of the shortest, smooth
+        plan2 = solve_law(model, path, count, _Spec(kind="plan", rest_power=rest_power,
+                                                     cap=plan1.duration * (1 + slack),
+                                                     **base), F0, smp)
+        return _timed(cert, started), plan2 if plan2.status is LawStatus.OPTIMAL else plan1
+    law = _second_stage(model, path, count, F0, smp, plan1, slack,
+                        _Spec(kind="plan", rest_power=rest_power, **base), use_time)
     return _timed(cert, started), law
 
+
+def _second_stage(model, path, count, F0, smp, plan1, slack, spec, use_time):
+    """The peak capped at (1 + slack) times the plan program's, the forces smoothed and
+    each stretch pulled to its time (:func:`_exact`); where the law's exact time overruns
+    a budget, that budget shortened (:func:`_budget_fix`) and the stage solved again, the
+    plan program first only where the capped stage then has no solution."""
+    spec = replace(spec, cap=plan1.F * (1 + slack),
+                   speed_ref=_speed_ref(plan1, path.length, _duration(path)))
+    law = plan1
+    for _ in range(BUDGET_REPAIRS + 1):
+        spec, plan2 = _exact(model, path, count, F0, smp, spec, use_time)
+        if plan2.status is not LawStatus.OPTIMAL:
+            plan1 = solve_law(model, path, count, replace(spec, cap=None), F0, smp)
+            if plan1.status is not LawStatus.OPTIMAL or spec.cap >= plan1.F * (1 + slack):
+                break   # the cap was already the plan program's at these budgets
+            spec = replace(spec, cap=plan1.F * (1 + slack))
+            continue
+        law = plan2
+        budget = _budget_fix(path, law, spec.budget)
+        if budget is None:
+            break
+        spec = replace(spec, budget=budget)
+    if use_time and _late(path, law):
+        # the cones keep misjudging a pulled stretch: pull only those that cannot wait,
+        # so that the others arrive early and wait at rest
+        base = replace(spec, budget=(), cap=None, pull_weight=PULL_WEIGHTS[0], pull=())
+        return _second_stage(model, path, count, F0, smp, plan1, slack, base, False)
+    return law
+
+
+def _late(path: TimeLawPath, law: TimeLaw) -> bool:
+    """Whether the law reaches any timed station later than its time by more than
+    EXACT_REL of its stretch."""
+    t = node_times(law)
+    return any(t[law.nodes[kb]] - t[law.nodes[ka]] > (1 + EXACT_REL) * (
+        path.stations[kb].t - path.stations[ka].t) for ka, kb in _timed_stretches(path))
+
+
+#: the weights the second stage tries on its pull towards each stretch's mean speed
+#: (:func:`_exact`), and how close to its time each stretch must come (relative)
+PULL_WEIGHTS, EXACT_REL = (1.0, 10.0, 100.0, 1e3), 1e-4
+
+
+def _timed_stretches(path: TimeLawPath) -> list[tuple[int, int]]:
+    """(station, next timed station) for every stretch with a time."""
+    timed = [k for k, st in enumerate(path.stations) if st.t is not None]
+    return list(zip(timed[:-1], timed[1:]))
+
+
+def _exact_stretches(path: TimeLawPath) -> list[tuple[int, int]]:
+    """The timed stretches that cannot wait: both ends moving (interior, not a turn), so
+    the motion cannot arrive early and wait at rest."""
+    last = len(path.stations) - 1
+    return [(ka, kb) for ka, kb in _timed_stretches(path)
+            if 0 < ka and kb < last and not path.stations[ka].turn
+            and not path.stations[kb].turn]
+
+
+def _exact(model, path: TimeLawPath, count: int, F0: float, smp, spec: _Spec,
+           use_time: bool = True):
+    """The second stage, with each stretch brought to its time where it can be: the
+    budget is a <= (the >= is not convex), so where the law runs through a stretch early,
+    a pull of b towards the stretch's mean speed (weight 1) grows (PULL_WEIGHTS) while a
+    stretch between two crossings is early, until it takes its time to EXACT_REL (the
+    budget keeps it from taking more): a motion cannot wait away from rest. A stretch that
+    ends at rest may still arrive early and wait, but pulled it rarely does, and a motion
+    that uses its time is gentler than one that rushes and waits. With ``use_time`` False
+    (a free duration) only the stretches between crossings are pulled. Starts from the
+    weight ``spec`` has. Returns (the spec, its law); the law may still be early, which
+    the caller finds."""
+    exact = _exact_stretches(path)
+    pairs = tuple(_timed_stretches(path) if use_time else exact)
+    start = PULL_WEIGHTS.index(spec.pull_weight) if spec.pull_weight in PULL_WEIGHTS else 0
+    for w in PULL_WEIGHTS[start:] if exact else PULL_WEIGHTS[:1]:
+        spec = replace(spec, pull_weight=w, pull=pairs)
+        law = solve_law(model, path, count, spec, F0, smp)
+        if law.status is not LawStatus.OPTIMAL or not _early(path, law, exact):
+            break
+    return spec, law
+
+
+def _early(path: TimeLawPath, law: TimeLaw, pairs) -> bool:
+    """Whether the law runs through any of the stretches ``pairs`` early by more than
+    EXACT_REL of its time."""
+    t = node_times(law)
+    return any(t[law.nodes[kb]] - t[law.nodes[ka]] < (1 - EXACT_REL) * (
+        path.stations[kb].t - path.stations[ka].t) for ka, kb in pairs)
+
+
+#: each stretch's budget at first, a fraction of its time: the cones' estimate of a law's
+#: time falls short of its exact time by about 1e-5, and a law pulled to its budget would
+#: otherwise overrun it and be solved again
+BUDGET_MARGIN = 1.0 - 0.5 * EXACT_REL
 
 #: re-solves with a stretch's time budget shortened where the law's exact time (the
 #: integral of ds / s-dot) overruns it: the cones measure each half interval with s-dot
@@ -928,18 +1129,26 @@ BUDGET_REPAIRS = 3
 
 def _budget_fix(path: TimeLawPath, law: TimeLaw, budget: tuple) -> tuple | None:
     """Per timed stretch, the budget factor that brings the law's exact time back to the
-    knot times (None: every stretch within 1e-9 of its time or early)."""
+    knot times: smaller where it overruns (by the square of the overrun where the stretch
+    can wait at rest); larger again (up to 1) where a stretch between
+    two crossings, its budget shortened before, now comes early by more than EXACT_REL
+    (None: nothing to change)."""
     t = node_times(law)
     timed = [k for k, st in enumerate(path.stations) if st.t is not None]
-    old = list(budget) if budget else [1.0] * (len(timed) - 1)
-    new, late = [], False
+    exact = set(_exact_stretches(path))
+    old = list(budget) if budget else [BUDGET_MARGIN] * (len(timed) - 1)
+    new = []
     for f, ka, kb in zip(old, timed[:-1], timed[1:]):
         want = path.stations[kb].t - path.stations[ka].t
         got = t[law.nodes[kb]] - t[law.nodes[ka]]
-        over = got > want * (1 + 1e-9)
-        late |= bool(over)
-        new.append(f * want / got if over else f)
-    return tuple(new) if late else None
+        if got > want * (1 + 1e-9):
+            # overcorrected where the stretch can arrive early and wait at rest (the
+            # law, pulled to the new budget, misses it by a similar fraction again)
+            f = f * (want / got) ** (1 if (ka, kb) in exact else 2)
+        elif (ka, kb) in exact and f < 1 and got < want * (1 - EXACT_REL):
+            f = min(1.0, f * want / got)
+        new.append(f)
+    return tuple(new) if new != old else None
 
 
 def _timed(cert: Certificate, started: float) -> Certificate:
