@@ -7,7 +7,7 @@
    (``PlannerSettings(method='multistart')``, one timed run: it takes seconds), with the
    peak |tau| found (the duration for the time objective), the certified bound, the gap,
    the static floor and the force ripple, after one warm-up call (compilation).
-2. The local solver, measured and chosen: the whole planner with SLSQP (the default) and
+2. The local solver of the multi-start NLP, measured and chosen: SLSQP (its default) and
    with trust-constr, and what a user would otherwise write, Nelder-Mead on a penalty
    (peak + 1e3 x the largest violation) from the best-screened start of the same NLP.
 """
@@ -72,11 +72,11 @@ def _runs(key, kw):
         method="multistart")})]
 
 
-def _value(p, c):
+def _value(p, c, objective):
     """(the plan's figure, the certified bound, the gap %) as text: N, or s for the time
     objective."""
-    if "shortest_duration_s" in c:
-        bound, own = c["shortest_duration_s"], p.duration
+    if objective == "time":
+        bound, own = c.get("shortest_duration_s"), p.duration
     else:
         bound, own = c.get("lower_bound_N"), p.peak
     gap = c.get("gap_rel")
@@ -84,11 +84,13 @@ def _value(p, c):
             f"{100 * gap:6.2f}" if gap is not None else f"{'-':>6s}")
 
 
-def planning_times(repeat: int) -> None:
+def planning_times(repeat: int, only: set) -> None:
     print("case, method: median plan time (s) over", repeat, "runs (the convex core's own "
           "share); status; peak |tau| (duration s for the time objective), certified bound, "
           "gap (%); static floor; ripple")
     for key, mech, kn, varied, kw in cases():
+        if only and key not in only:
+            continue
         for label, args in _runs(key, kw):
             plan(mech, kn, varied, **args)
             ts, core = [], []
@@ -97,7 +99,7 @@ def planning_times(repeat: int) -> None:
                 p = plan(mech, kn, varied, **args)
                 ts.append(time.perf_counter() - t0)
                 core.append(p.certificate.get("seconds", math.nan))
-            own, bound, gap = _value(p, p.certificate)
+            own, bound, gap = _value(p, p.certificate, args.get("objective", "peak"))
             rip = " ".join(f"{v:.2f}" for v in p.ripple)
             print(f"{key:16s} {label:10s} {statistics.median(ts):6.2f} s "
                   f"({statistics.median(core):5.2f} s)  {p.status.value:16s} {own} {bound} "
@@ -108,9 +110,10 @@ def solvers() -> None:
     D = math.radians
     mech = Mechanism(Params(), [c for c in paper.paper_paths() if c["key"] == "III"][0]["config"])
     kn = single_dof_knots((0.0, 0.0, paper.EQ34_Z), 1, [D(30), D(60), D(90)], (0, 1, 2))
-    print("\nthe whole planner with each local solver (Config III spline, 0, 1, 2 s):")
-    for name, st in (("slsqp", PlannerSettings()),
-                     ("trust-constr", PlannerSettings(maxiter=25, probe_iter=6))):
+    print("\nthe multi-start NLP with each local solver (Config III spline, 0, 1, 2 s):")
+    for name, st in (("slsqp", PlannerSettings(method="multistart")),
+                     ("trust-constr", PlannerSettings(method="multistart", maxiter=25,
+                                                      probe_iter=6))):
         t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -138,9 +141,11 @@ def solvers() -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--cases", default="", help="comma-separated keys (default: all)")
     args = ap.parse_args()
-    planning_times(args.repeat)
-    solvers()
+    planning_times(args.repeat, {k for k in args.cases.split(",") if k})
+    if not args.cases:
+        solvers()
 
 
 if __name__ == "__main__":

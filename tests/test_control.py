@@ -234,3 +234,15 @@ def test_the_verdicts_tolerances_can_be_set_per_call(reference):
     r = ver.closed_loop(law, tol=dataclasses.replace(TOLERANCES, branch_r=1e-9))
     assert not r.success and r.reason.startswith("platform off its planned branch")
     assert r.failure == "platform off its planned branch"
+
+
+@pytest.mark.slow
+def test_the_convex_plan_crosses_at_five_percent_model_error(reference):
+    """The planner's Config III plan (the convex core's) crosses in closed loop with the
+    crossing law in at least 95 % of 20 draws of 5 % model error (measured: 20 of 20)."""
+    from rrps.cluster import dask_client
+
+    with dask_client(2) as client:
+        res = ver.study(ctl.make("crossing", reference), [(0.05, 0.0)], 20, seed=1,
+                        client=client)
+    assert res[0]["success_rate"] >= 0.95
