@@ -1039,10 +1039,10 @@ def _second_stage(model, path, count, F0, smp, plan1, slack, spec, use_time):
     for _ in range(BUDGET_REPAIRS + 1):
         spec, plan2 = _exact(model, path, count, F0, smp, spec, use_time)
         if plan2.status is not LawStatus.OPTIMAL:
-            plan1 = solve_law(model, path, count, replace(spec, cap=None), F0, smp)
-            if plan1.status is not LawStatus.OPTIMAL or spec.cap >= plan1.F * (1 + slack):
+            again = solve_law(model, path, count, replace(spec, cap=None), F0, smp)
+            if again.status is not LawStatus.OPTIMAL or spec.cap >= again.F * (1 + slack):
                 break   # the cap was already the plan program's at these budgets
-            spec = replace(spec, cap=plan1.F * (1 + slack))
+            plan1, spec = again, replace(spec, cap=again.F * (1 + slack))
             continue
         law = plan2
         budget = _budget_fix(path, law, spec.budget)
