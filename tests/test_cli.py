@@ -240,8 +240,8 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     # kept the time between two crossings and pulled every stretch towards its time
     # (II_30_30 85.21 -> 69.79 N from the convex core instead of the NLP; II_45_45 217.7 ->
     # 217.6 N with the legs at 70 instead of 310 m/s^2), and the crossing law's x-dot
-    # estimate was damped at 0.02 (rrps.control.VELOCITY_DAMPING). Every row's text is
-    # pinned,
+    # estimate was damped at 0.02 (rrps.control.VELOCITY_DAMPING), and plans said when
+    # they wait at rest. Every row's text is pinned,
     # and its numbers within the tolerances of _assert_rows_match (planned motions move
     # between machines).
     pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")

@@ -51,6 +51,9 @@ def test_config_III_meets_its_target_with_a_tight_certificate(convex_III):
     th = pl.samples.x[:, 1]
     assert D(30) - 1e-6 <= th.min() and th.max() <= D(90) + 1e-6
     assert np.all(np.diff(th) >= -1e-6)
+    # where the least peak needs less time than the knots give, the plan says so
+    waits = [w for w in pl.solver["waits_s"] if w > 0.01 * pl.duration]
+    assert bool(waits) == any("waits at rest" in n for n in pl.notes)
 
 
 def test_dual_bound_is_below_every_feasible_plan(convex_III):
@@ -205,7 +208,7 @@ def test_minimum_time_crossing(limit):
     """Config III 30 -> 60 -> 90 deg, at rest at both ends, as fast as |tau| <= limit
     allows: bounded, the crossing conditions met, the limit held on the 4001-sample check,
     the duration above the certified shortest and within 3 % (30 N) or 4 % (50 N) of it
-    (measured 2.6 % and 3.4 %: the re-solves that hold the limit between the grid's nodes
+    (measured 2.6 % and 3.3 %: the re-solves that hold the limit between the grid's nodes
     cost most of it), and
     MuJoCo's inverse dynamics of the motion agree to 0.01 N per leg."""
     from rrps.reproduction import mujoco_inverse_plan

@@ -297,12 +297,29 @@ def _checked(ctx, path, law, built, time_notes, static, forced, notes, started) 
             "optimality": 0.0, "message": law.message, "feasible": True, "violation": 0.0,
             "violated": "", "active": [], "choices": [], "grid_points": len(law.s),
             "waits_s": list(pads), "wall_s": time.perf_counter() - started}
+    time_notes = list(time_notes) + _wait_notes(ctx, pads)
     close = _clearance(ctx, path, law)
     if close:
         info.update(feasible=False, violation=close[0], violated="clearance")
     return check_motion(ctx, motion, "spline", sites, site_jets, knots, info, forced, static,
                         list(notes) + time_notes, close[1] if close else None,
                         clear=not close)
+
+
+#: a wait at rest longer than this fraction of the duration gets a note
+WAIT_NOTE = 0.01
+
+
+def _wait_notes(ctx, pads) -> list[str]:
+    """A note where the motion waits at rest at its start or end for more than WAIT_NOTE
+    of the duration (the least peak at this timing needs less time)."""
+    T = ctx.knots[-1].t - ctx.knots[0].t
+    where = [f"{w:.3g} s at the {end}" for w, end in zip(pads, ("start", "end"))
+             if w > WAIT_NOTE * T]
+    if not where:
+        return []
+    return ["the motion waits at rest " + " and ".join(where) + ": the least peak at this "
+            "timing takes less time (times shorter by the wait give the same plan)"]
 
 
 #: points of the turning-point scan, and golden-section steps after it
