@@ -230,22 +230,19 @@ def certificate_lines(pl: Plan) -> list[str]:
         Empty for a plan without a certificate and with unbounded forces.
     """
     c, out = pl.certificate, []
-    if c and c.get("status") == "optimal" and "shortest_duration_s" in c:
+    if c and c.get("status") == "optimal":
         gap = c.get("gap_rel")
-        out.append(f"certificate: duration {pl.duration:.6g} s; no monotone time law along "
-                   f"this path within the limits is shorter than "
-                   f"{c['shortest_duration_s']:.6g} s"
-                   + (f" (gap {100 * gap:.3g} %)" if gap is not None else "")
-                   + f"; static floor {c['static_floor_N']:.4g} N; grid {c['grid_points']} "
-                   "nodes")
-    elif c and c.get("status") == "optimal":
-        gap = c.get("gap_rel")
-        out.append(f"certificate: peak {pl.peak:.6g} N; no monotone time law along this path "
-                   f"and timing peaks below {c['lower_bound_N']:.6g} N"
-                   + (f" (gap {100 * gap:.3g} %)" if gap is not None else "")
-                   + f"; static floor {c['static_floor_N']:.4g} N; grid {c['grid_points']} "
-                   f"nodes (the last refinement moved the bound "
-                   f"{100 * c['grid_change_rel']:.2g} %)")
+        tail = ((f" (gap {100 * gap:.3g} %)" if gap is not None else "")
+                + f"; static floor {c['static_floor_N']:.4g} N; grid {c['grid_points']} nodes")
+        if "shortest_duration_s" in c:
+            out.append(f"certificate: duration {pl.duration:.6g} s; no monotone time law "
+                       f"along this path within the limits is shorter than "
+                       f"{c['shortest_duration_s']:.6g} s" + tail)
+        else:
+            out.append(f"certificate: peak {pl.peak:.6g} N; no monotone time law along this "
+                       f"path and timing peaks below {c['lower_bound_N']:.6g} N" + tail
+                       + f" (the last refinement moved the bound "
+                       f"{100 * c['grid_change_rel']:.2g} %)")
     elif c:
         out.append(f"certificate: {c['status']}: {c['reason']}")
     rip = pl.ripple

@@ -216,8 +216,10 @@ def _grid(path: TimeLawPath, count: int, cluster: float = 0.8, ends: int = 0) ->
 #: levels of geometric refinement at the rest ends for the time objective: the plan's
 #: rest law (s ~ t^p) spends a time that scales as h^(1/p) on the end interval h, against
 #: h^(1/2) for the bound program's widest class, so the end interval is what the plan
-#: loses to the bound; 6 levels (h / 4096) bring that loss below about 0.5 % of the
-#: duration on Configuration III (tests/test_convex.py)
+#: loses to the bound. On Configuration III at 30 N the plan program's duration is 4.9 %
+#: above the bound unsplit, 0.6 % with 3 levels (h / 64), 0.1 % with 6 (h / 4096); at 6 the
+#: end intervals are below Clarabel's accuracy (the smoothing stage's law then has b < 0
+#: between nodes and no finite time), so 3
 END_LEVELS = 3
 
 
@@ -1057,12 +1059,18 @@ def _second_stage(model, path, count, F0, smp, plan1, slack, spec, use_time):
     return law
 
 
+def _stretch_times(path: TimeLawPath, law: TimeLaw, pairs) -> list[tuple[float, float]]:
+    """(the law's exact time, the knots' time), s, of each stretch of ``pairs``."""
+    t = node_times(law)
+    return [(t[law.nodes[kb]] - t[law.nodes[ka]], path.stations[kb].t - path.stations[ka].t)
+            for ka, kb in pairs]
+
+
 def _late(path: TimeLawPath, law: TimeLaw) -> bool:
     """Whether the law reaches any timed station later than its time by more than
     EXACT_REL of its stretch."""
-    t = node_times(law)
-    return any(t[law.nodes[kb]] - t[law.nodes[ka]] > (1 + EXACT_REL) * (
-        path.stations[kb].t - path.stations[ka].t) for ka, kb in _timed_stretches(path))
+    return any(got > (1 + EXACT_REL) * want
+               for got, want in _stretch_times(path, law, _timed_stretches(path)))
 
 
 #: the weights the second stage tries on its pull towards each stretch's mean speed
@@ -1111,14 +1119,13 @@ def _exact(model, path: TimeLawPath, count: int, F0: float, smp, spec: _Spec,
 def _early(path: TimeLawPath, law: TimeLaw, pairs) -> bool:
     """Whether the law runs through any of the stretches ``pairs`` early by more than
     EXACT_REL of its time."""
-    t = node_times(law)
-    return any(t[law.nodes[kb]] - t[law.nodes[ka]] < (1 - EXACT_REL) * (
-        path.stations[kb].t - path.stations[ka].t) for ka, kb in pairs)
+    return any(got < (1 - EXACT_REL) * want for got, want in _stretch_times(path, law, pairs))
 
 
 #: each stretch's budget at first, a fraction of its time: the cones' estimate of a law's
-#: time falls short of its exact time by about 1e-5, and a law pulled to its budget would
-#: otherwise overrun it and be solved again
+#: time often falls short of its exact time by about 1e-5 (by up to 1 % where the law
+#: nearly stops: the five-bar), and a law pulled to its budget would otherwise overrun it
+#: and be solved again
 BUDGET_MARGIN = 1.0 - 0.5 * EXACT_REL
 
 #: re-solves with a stretch's time budget shortened where the law's exact time (the
@@ -1133,14 +1140,11 @@ def _budget_fix(path: TimeLawPath, law: TimeLaw, budget: tuple) -> tuple | None:
     can wait at rest); larger again (up to 1) where a stretch between
     two crossings, its budget shortened before, now comes early by more than EXACT_REL
     (None: nothing to change)."""
-    t = node_times(law)
-    timed = [k for k, st in enumerate(path.stations) if st.t is not None]
+    pairs = _timed_stretches(path)
     exact = set(_exact_stretches(path))
-    old = list(budget) if budget else [BUDGET_MARGIN] * (len(timed) - 1)
+    old = list(budget) if budget else [BUDGET_MARGIN] * len(pairs)
     new = []
-    for f, ka, kb in zip(old, timed[:-1], timed[1:]):
-        want = path.stations[kb].t - path.stations[ka].t
-        got = t[law.nodes[kb]] - t[law.nodes[ka]]
+    for f, (ka, kb), (got, want) in zip(old, pairs, _stretch_times(path, law, pairs)):
         if got > want * (1 + 1e-9):
             # overcorrected where the stretch can arrive early and wait at rest (the
             # law, pulled to the new budget, misses it by a similar fraction again)
