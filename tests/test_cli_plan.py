@@ -172,6 +172,8 @@ def test_limits_file(tmp_path, capsys):
     (["--bounds", "theta=40:80"], "bounds"),
     (["--bounds", "theta=0"], "bounds"),
     (["--max-duration", "-1"], "max_duration"),
+    (["--tau-limit", "-3"], "tau_limit"),
+    (["--tau-limit", "nan"], "tau_limit"),
 ])
 def test_bad_input_exit_2(tmp_path, capsys, args, field):
     base = dict(zip(III[::2], III[1::2]))

@@ -149,6 +149,17 @@ def test_infeasible_limits_get_a_proof():
     assert any(n.startswith("the convex core proves") for n in pl.notes)
 
 
+def test_a_time_limit_below_the_static_force_gets_a_proof():
+    """The shortest crossing under |tau| <= 10 N, below the 15.19 N the end poses hold:
+    the convex core proves no monotone motion along the path meets it, however long."""
+    path = TimeLawPath(np.array([0.0, D(30), EQ34_Z]), np.array([0.0, 1.0, 0.0]),
+                       (Station(0.0, 0.0), Station(D(30), 1.0, True), Station(D(60), 2.0)))
+    cert, law = best_time_law(as_model(III), path, 15.19, limits={"tau": (10.0,) * 3},
+                              objective="time")
+    assert cert.status is LawStatus.INFEASIBLE and law.status is not LawStatus.OPTIMAL
+    assert "however long it takes" in cert.reason
+
+
 def test_a_tightened_limit_holds_on_the_fine_check():
     """A q-ddot limit the unconstrained plan breaks (6 m/s^2) is met on the 4001 samples,
     and the certificate's bound rises above the unconstrained one (the limit costs)."""
