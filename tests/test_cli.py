@@ -241,7 +241,10 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     # (II_30_30 85.21 -> 69.79 N from the convex core instead of the NLP; II_45_45 217.7 ->
     # 217.6 N with the legs at 70 instead of 310 m/s^2), and the crossing law's x-dot
     # estimate was damped at 0.02 (rrps.control.VELOCITY_DAMPING), and plans said when
-    # they wait at rest. Every row's text is pinned,
+    # they wait at rest, and when the convex core took Configuration I's zero of order 2
+    # (I_54.7 8.178 -> 8.170 N, I_60 9.844 -> 9.839 N, both certified within 0.33 % of
+    # the static floor; the crossing's jerk 63.73 -> 43.21 and 38.92 rad/s^3). Every row's
+    # text is pinned,
     # and its numbers within the tolerances of _assert_rows_match (planned motions move
     # between machines).
     pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")

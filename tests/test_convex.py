@@ -266,3 +266,31 @@ def test_two_crossings_at_their_times(times):
     got = sorted(c.t for c in pl.crossings)
     assert got == pytest.approx(times[1:3], abs=2e-3)
     assert pl.peak <= 71.2 and pl.certificate["gap_rel"] <= 0.02
+
+
+I_PAPER = Mechanism(config=Configuration.named("I", chart="paper"))
+
+
+@pytest.mark.slow
+def test_a_zero_of_order_two_is_planned_by_the_convex_core():
+    """Configuration I (paper chart), -90 -> 0 -> 90 deg at 0, 1, 2 s: theta = 0 is a zero
+    of det A of order 2, whose conditions (sigma_0 = 0 holds by itself, sigma_1 = 0 needs
+    s-ddot = 0 there) and force limit depend on the law's jet only to the jerk, so the
+    convex core takes it: bounded, both conditions met on the motion's Taylor series, a
+    certified bound at least the static floor (8.143 N) and within 1 % of the peak, a peak
+    no higher than the multi-start NLP's in the same run, and MuJoCo's inverse dynamics
+    agreeing to 0.01 N per leg."""
+    from rrps.reproduction import mujoco_inverse_plan
+
+    kn = single_dof_knots((0.0, 0.0, 0.0), 1, [D(-90), 0.0, D(90)], (0.0, 1.0, 2.0), [None],
+                          [None], [None])
+    pl = plan(I_PAPER, kn, (1,))
+    c = pl.certificate
+    assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
+    assert pl.crossings[0].order == 2 and all(r.met for r in pl.crossings[0].conditions)
+    assert c["static_floor_N"] <= c["lower_bound_N"] * (1 + 1e-9) <= pl.peak
+    assert c["gap_rel"] <= 0.01
+    nlp = plan(I_PAPER, kn, (1,), settings=PlannerSettings(method="multistart"))
+    assert nlp.status is PlanStatus.BOUNDED and pl.peak <= nlp.peak
+    _, chk = mujoco_inverse_plan(I_PAPER, pl)
+    assert np.all(chk.mae < 0.01)

@@ -47,7 +47,8 @@ DOCUMENTED = {
     "rrps.cli": set(),
     **{f"rrps.planning{m}": set() for m in ("", ".conditions", ".families", ".finish",
                                             ".knots", ".planner", ".problem", ".result",
-                                            ".settings", ".solve", ".convex", ".timelaw")},
+                                            ".settings", ".solve", ".convex", ".timelaw",
+                                            ".jetrows")},
 }
 
 

@@ -77,7 +77,10 @@ def test_config_I_bounded_after_conditions(plan_I):
     assert c.kind == "physical" and c.order == 2
     assert all(x.met for x in c.conditions)
     assert abs(c.jet[2][1]) < 1e-6  # the condition: theta-ddot(t_s) = 0 (Eq. 25 says 3.86)
-    assert len(c.jet) == 5  # a C^(k+2) spline at an order-2 zero: the snap is pinned too
+    # planned by the convex core, whose C^3 spline pins the jet to the jerk: at this zero the
+    # conditions and tau(t_s) need no more (the numerators vanish there); the continuity
+    # of tau through t_s below checks it on the motion itself
+    assert len(c.jet) == 4 and plan_I.solver["name"] == "convex (Clarabel)"
     peak = _fine_check(plan_I)
     assert np.isfinite(peak) and peak < 1.2 * _static_floor(I_PAPER, plan_I)
     assert not [o for o in plan_I.other if o.kind != "chart"]

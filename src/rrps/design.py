@@ -22,8 +22,10 @@ function of it:
   next zero of det A on the path), planned with the default
   spline family (the convex planner; :data:`SWEEP_PLANNER` where it falls back to the
   NLP); its status (``proved_infeasible`` where the certificate proves that no monotone
-  motion along the path crosses with bounded forces), peak |tau|, the static lower
-  bound, the certified lower bound and the gap;
+  motion along the path crosses with bounded forces, or where the crossing conditions
+  admit no motion through the point at all, :class:`rrps.errors.NoCrossing`; the proof
+  in ``crossing_reason``), peak |tau|, the static lower bound, the certified lower bound
+  and the gap;
 * ``mass``: the mass of the moving parts, m_p + 3 (m_1 + m_2), kg.
 
 :func:`sweep` runs the designs in chunks, on a Dask ``distributed.Client`` when given one
@@ -42,7 +44,7 @@ from typing import Callable
 
 import numpy as np
 
-from rrps.errors import BadValue, InputError
+from rrps.errors import BadValue, InputError, NoCrossing
 from rrps.model import Configuration, Mechanism, Params, moving_mass
 
 __all__ = ["DESIGN_VARIABLES", "Design", "Grid", "METRICS", "SWEEP_PLANNER", "chunks",
@@ -181,7 +183,8 @@ def _singular_points(mech: Mechanism, path) -> tuple[dict, list, list]:
 #: det A on the path, so that its end knots stay clear of every other singularity
 SPAN_GAP = 0.8
 _NO_PLAN = {"peak_N": None, "static_lower_bound_N": None, "peak_over_lower_bound": None,
-            "certified_bound_N": None, "gap_rel": None, "planning_s": None}
+            "certified_bound_N": None, "gap_rel": None, "planning_s": None,
+            "crossing_reason": None}
 
 
 def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> dict:
@@ -201,18 +204,22 @@ def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> d
     t0 = time.perf_counter()
     try:
         pl = plan(mech, kn, [path.index], settings=PlannerSettings(**SWEEP_PLANNER))
+    except NoCrossing as exc:   # the conditions admit no motion through the point
+        return {**_NO_PLAN, "crossing_status": "proved_infeasible",
+                "crossing_reason": str(exc), "planning_s": time.perf_counter() - t0}
     except InputError as exc:
-        return {"crossing_status": f"refused: {str(exc)[:80]}", **_NO_PLAN}
+        return {**_NO_PLAN, "crossing_status": f"refused: {str(exc)[:80]}"}
     d = pl.to_dict((path.index,))
     cert = d["certificate"] or {}
-    status = pl.status.value
+    status, reason = pl.status.value, None
     if status != "bounded" and cert.get("status") == "infeasible":
         status = "proved_infeasible"   # no monotone motion along the path crosses
+        reason = cert.get("reason")
     return {"crossing_status": status, "peak_N": d["peak_N"],
             "static_lower_bound_N": d["static_lower_bound_N"],
             "peak_over_lower_bound": d["peak_over_lower_bound"],
             "certified_bound_N": cert.get("lower_bound_N"), "gap_rel": cert.get("gap_rel"),
-            "planning_s": time.perf_counter() - t0}
+            "planning_s": time.perf_counter() - t0, "crossing_reason": reason}
 
 
 def evaluate(design: Design, grid: Grid) -> dict:

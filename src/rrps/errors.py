@@ -15,6 +15,9 @@ class                 raised for
 :class:`Unwritable`   an output path that cannot be written (path, reason)
 ===================== ======================================================
 
+:class:`NoCrossing` is a :class:`CheckFailed`: the planner's proof that no motion along a
+path crosses its singularity with bounded forces.
+
 This module is plain Python: the numeric core imports it without side effects.
 """
 
@@ -22,8 +25,8 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["BadFile", "BadValue", "CheckFailed", "InputError", "SingularPose", "Unreachable",
-           "Unwritable", "one_line", "shown"]
+__all__ = ["BadFile", "BadValue", "CheckFailed", "InputError", "NoCrossing", "SingularPose",
+           "Unreachable", "Unwritable", "one_line", "shown"]
 
 #: longest value (and path) quoted in a message, characters (longer ones are cut)
 SHOWN_CHARS = 60
@@ -144,3 +147,14 @@ class CheckFailed(RuntimeError):
 
     def __init__(self, message: str) -> None:
         super().__init__(one_line(message))
+
+
+class NoCrossing(CheckFailed):
+    """A proof that no motion along the path asked for crosses its singularity with bounded
+    forces (CLI exit 3): the crossing conditions there admit no motion that moves through
+    it. ``certificate`` holds the proof as a plan's certificate would (status
+    'infeasible', reason)."""
+
+    def __init__(self, message: str, certificate: dict) -> None:
+        super().__init__(message)
+        self.certificate = dict(certificate)

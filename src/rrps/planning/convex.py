@@ -21,16 +21,28 @@ from dataclasses import replace
 import numpy as np
 
 from rrps.builtin import as_model
-from rrps.errors import InputError
+from rrps.config import TOLERANCES
+from rrps.errors import InputError, NoCrossing
 from rrps.planning.finish import check_motion, exceeded_limits
+from rrps.planning.jetrows import path_series, prove_no_crossing
 from rrps.planning.knots import Knot
 from rrps.planning.result import Plan
+from rrps.planning.timelaw import (
+    GRID_REL,
+    GRID_START,
+    LawStatus,
+    Station,
+    TimeLawPath,
+    best_time_law,
+    bound_peak,
+    high_jet_free,
+    law_motion_jets,
+)
 from rrps.protocol import physical_det
-from rrps.planning.timelaw import (GRID_REL, GRID_START, LawStatus, Station, TimeLawPath,
-                                   best_time_law, bound_peak, law_motion_jets)
 from rrps.trajectory import hermite_spline
 
-__all__ = ["certified", "convex_plan", "law_path", "unsupported", "with_turn"]
+__all__ = ["certified", "convex_plan", "law_path", "prove_crossings", "unsupported",
+           "with_turn"]
 
 
 def unsupported(ctx) -> str | None:
@@ -48,13 +60,68 @@ def unsupported(ctx) -> str | None:
         return "several coordinates move (the convex core plans along one-coordinate paths)"
     if ctx.objective == "effort":
         return "the effort objective"
-    if any(s.physical and s.k != 1 for s in ctx.sites):
-        return "a zero of det A of order above 1 on the path"
     c = ctx.varied[0]
+    model = as_model(ctx.mech)
+    L = float(np.sum(np.abs(np.diff([k.x[c] for k in ctx.knots]))))
+    T = ctx.knots[-1].t - ctx.knots[0].t
+    for s in ctx.sites:
+        if s.physical and s.k > 1 and not high_jet_free(
+                path_series(model, s.x, np.eye(len(s.x))[c], s.k), s.k, L, T):
+            return (f"a zero of det A of order {s.k} whose crossing conditions need the "
+                    "time law's s-ddot' or higher (the convex core holds the jet to the jerk)")
     for kn in ctx.knots[1:-1]:
         if any(len(d) > c and np.isfinite(d[c]) for d in kn.derivatives[1:]):
             return "an interior knot with a fixed acceleration or jerk"
     return None
+
+
+def prove_crossings(ctx) -> None:
+    """Raise the proof where no motion along a one-coordinate path crosses a singular knot
+    of order k >= 2 with bounded forces (:func:`rrps.planning.jetrows.prove_no_crossing`:
+    the conditions' linear rows in the time law's jet there; order 1 is the convex core's).
+
+    Parameters
+    ----------
+    ctx : rrps.planning.planner._Context
+
+    Returns
+    -------
+    None
+        Where every such knot admits a crossing (or the path is not one coordinate's).
+
+    Raises
+    ------
+    NoCrossing
+        Naming the knot, the conditions and why; its certificate the proof.
+    """
+    if len(ctx.varied) != 1:
+        return
+    c = ctx.varied[0]
+    model = as_model(ctx.mech)
+    v = np.array([k.x[c] for k in ctx.knots], float)
+    L, T = float(np.sum(np.abs(np.diff(v)))), ctx.knots[-1].t - ctx.knots[0].t
+    for site in ctx.sites:
+        if not site.physical or site.k < 2 or not L > 0:
+            continue
+        e = np.zeros(len(site.x))
+        e[c] = np.sign(v[site.index + 1] - v[site.index]) or 1.0
+        ser = path_series(model, site.x, e, site.k + 1)
+        found = prove_no_crossing(ser, site.k, L, T, model.weight_force(),
+                                  (site.tol or TOLERANCES).met_rel)
+        if found is None:
+            continue
+        name, unit = model.coordinate_names[c], model.coordinate_units[c]
+        why = (f"no motion along this path crosses det A = 0 at {name} = "
+               f"{_shown_coordinate(site.x[c], unit)} (knot {site.index}, t = {site.t:g} s, "
+               f"a zero of order {site.k}) with bounded forces: {found[1]}")
+        raise NoCrossing(why, {"status": "infeasible", "reason": why, "lower_bound_N": None,
+                               "peak_N": None, "gap_rel": None})
+
+
+def _shown_coordinate(value: float, unit: str) -> str:
+    """A coordinate as a message shows it: deg for an angle (rad in the model)."""
+    v = round(math.degrees(value) if unit == "rad" else value, 9) + 0.0   # no "-0"
+    return f"{v:.6g} deg" if unit == "rad" else f"{v:.6g} {unit}"
 
 
 def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> TimeLawPath:
@@ -88,7 +155,7 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
         raise InputError(f"through {names[c]} is out of range: neighbouring knots at the "
                          "same place (the convex planner needs the motion to move)")
     sign = np.sign(steps)
-    phys = {s.index for s in ctx.sites if s.physical}
+    phys = {s.index: s.k for s in ctx.sites if s.physical}
     s = np.concatenate([[0.0], np.cumsum(np.abs(steps))])
     t0 = ctx.knots[0].t
     st = []
@@ -105,7 +172,8 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
         if max_duration and i == len(ctx.knots) - 1:
             t = float(max_duration)
         st.append(Station(float(s[i]), t, i in phys, bool(turn),
-                          None if turn or not np.isfinite(rate) else float(rate)))
+                          None if turn or not np.isfinite(rate) else float(rate),
+                          phys.get(i, 1)))
     e = np.zeros(len(ctx.knots[0].x))
     e[c] = sign[0]
     return TimeLawPath(np.array(ctx.knots[0].x, float), e, tuple(st))
@@ -146,10 +214,10 @@ def _rest(jet: np.ndarray) -> np.ndarray:
 
 
 def _site_jet(jets: np.ndarray, site, node: int) -> np.ndarray:
-    """The law's jet (m+1, n) at a singular node (rows past the jerk: 0), x exactly the
-    site's."""
-    jet = np.zeros((site.m + 1, jets.shape[2]))
-    jet[: min(4, site.m + 1)] = jets[node][: site.m + 1]
+    """The law's jet (x to the jerk: (4, n), or (m+1, n) where m < 3) at a singular node, x
+    exactly the site's. Past the jerk the spline's own derivatives stand (a zero of order
+    k >= 2 is planned only where they do not enter the conditions)."""
+    jet = np.array(jets[node][: min(4, site.m + 1)], float)
     jet[0] = site.x
     return jet
 

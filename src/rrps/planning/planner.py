@@ -32,7 +32,7 @@ from rrps.planning.problem import Limits, Problem
 from rrps.planning.result import Plan, PlanStatus
 from rrps.planning.settings import STALLED, PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
-from rrps.planning.convex import certified, convex_plan, unsupported
+from rrps.planning.convex import certified, convex_plan, prove_crossings, unsupported
 from rrps.planning.finish import finish
 from rrps.protocol import physical_det
 from rrps._doc import shared
@@ -459,5 +459,7 @@ def _context(mech, knots, varied, rule="general", family="spline", objective="pe
     ctx = _Context(mech, knots, sites, varied, rule, family, objective, limits,
                    _bounds(mech, knots, varied, bounds), settings, solver, optimise,
                    side0, max(float(np.max(static)), 1e-3), Dref)
+    if not force:
+        prove_crossings(ctx)
     forced = _check_given(ctx, force, duration)
     return ctx, forced, static, notes

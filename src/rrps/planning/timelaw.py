@@ -22,7 +22,8 @@ IEEE TAC 2009; Lipp and Boyd, IJC 2014; toppra's (u, x) = (s-ddot, s-dot^2)):
 * at a physical singular grid point the consistency condition as one linear equality
   (the dominant left singular vector of the rank-one coefficient matrix [m n c]), and the
   force there, the limit beta sigma'/delta' (L'Hopital, with the one-sided slopes of a),
-  bounded by F on both sides;
+  bounded by F on both sides; at a zero of order k >= 2 the k conditions and the limit
+  N_k / delta_k as linear rows in (b, a, a') there (:mod:`rrps.planning.jetrows`);
 * each half interval's duration h/(sqrt b_l + sqrt b_r) (exact where b is linear) as
   second-order cones, through u <= sqrt b; each stretch between two timed knots takes at
   most its time. Where the stretch begins or ends at rest this loses nothing: a plan that
@@ -56,8 +57,18 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.sparse as sp
 
+from rrps.planning.jetrows import (
+    Coeffs,
+    PathSeries,
+    coefficients,
+    condition_rows,
+    force_rows,
+    path_series,
+)
+
 __all__ = ["GRID_REL", "Certificate", "LawStatus", "Station", "TimeLaw", "TimeLawPath",
-           "best_time_law", "bound_peak", "law_motion_jets", "node_times", "solve_law"]
+           "best_time_law", "bound_peak", "high_jet_free", "law_motion_jets", "node_times",
+           "solve_law"]
 
 #: the grid is refined until the peak moves by less than this fraction
 GRID_REL = 1e-3
@@ -86,14 +97,15 @@ class LawStatus(str, enum.Enum):
 class Station:
     """A point of the path the grid must hold: its place s (rad or m, from the start),
     the knot time t (s, or None when untimed), whether it is a physical singularity, a
-    turning point (the motion reverses there, at rest), and a fixed rate (|s-dot|, or
-    None)."""
+    turning point (the motion reverses there, at rest), a fixed rate (|s-dot|, or None),
+    and the order of delta's zero there (singular stations)."""
 
     s: float
     t: float | None
     singular: bool = False
     turn: bool = False
     rate: float | None = None
+    order: int = 1
 
 
 @dataclass(frozen=True)
@@ -239,37 +251,10 @@ def _split_ends(s, piece, nodes, ends: int):
 
 
 # --------------------------------------------------------------------------- coefficients
-@dataclass(frozen=True)
-class _Coeffs:
-    """At samples: K (N, n, 3) the force numerators beta_i (m_i, n_i, c_i) (so that
-    tau = K . (a, b, 1) / delta), delta (N,), and q' = dq/ds, q'' = d^2q/ds^2 (N, n)."""
-
-    K: np.ndarray
-    delta: np.ndarray
-    dq: np.ndarray
-    ddq: np.ndarray
-
-
-def _coefficients(model, x, d) -> _Coeffs:
-    """Three kernel evaluations per sample: (x, 0, 0), (x, 0, x'), (x, x', 0) (x'' = 0 on a
-    straight run). x (N, n) real or complex, d (N, n) = x'."""
-    N = len(x)
-    z = np.zeros_like(d)
-    X = np.concatenate([x, x, x])
-    XD = np.concatenate([z, z, d])
-    XDD = np.concatenate([z, d, z])
-    t = model.terms(X, XD, XDD)
-    beta = model.force_factor(X, t.q)
-    num = beta * t.sigma
-    c, ca, cb = num[:N], num[N:2 * N], num[2 * N:]
-    K = np.stack([ca - c, cb - c, c], axis=-1)
-    return _Coeffs(K, t.delta[:N], t.qdd[N:2 * N], t.qdd[2 * N:])
-
-
 def _slope(model, x, d, h: float = 1e-20) -> tuple[np.ndarray, np.ndarray]:
     """d K / ds and d delta / ds at samples, by complex steps along x' (exact to
     rounding)."""
-    co = _coefficients(model, x + 1j * h * d, d.astype(complex))
+    co = coefficients(model, x + 1j * h * d, d.astype(complex))
     return np.imag(co.K) / h, np.imag(co.delta) / h
 
 
@@ -512,6 +497,83 @@ def _singular_rows(prob, grid, lay, sc, i, K, dK, ddelta, spec, bounds) -> list:
     return limit
 
 
+def _singular_rows_k(prob, grid, lay, sc, i, ser: PathSeries, spec, bounds) -> list:
+    """At a physical singular node i where delta has a zero of order k >= 2: the
+    conditions N_j = 0, j < k (:func:`rrps.planning.jetrows.condition_rows`, reduced to
+    their independent rows) and the force there, N_k / delta_k, bounded on each side. The
+    rows hold (b, a, a') at the node; the convex planner takes a zero of order k only
+    where the law's higher derivatives do not enter them (:func:`high_jet_free`)."""
+    k = len(ser.delta) - 1
+    hl = (grid.s[i] - grid.s[i - 1]) / sc.L
+    hr = (grid.s[i + 1] - grid.s[i]) / sc.L
+    right = {lay.A(i + 1): 1.0 / hr, lay.A(i): -1.0 / hr}
+    left = {lay.A(i): 1.0 / hl, lay.A(i - 1): -1.0 / hl}
+    sides = [right]
+    if spec.kind == "plan":
+        prob.equal(_add(right, _scale(left, -1.0)))
+    else:
+        sides.append(left)
+    # z = (b, a, a') in real units from the scaled variables: b_ref B, a_ref A, a_ref/L dA/ds~
+    col = np.array([sc.b_ref, sc.a_ref, sc.a_ref / sc.L])
+    M, c = condition_rows(ser, k)
+    G, g = force_rows(ser, k)
+    limit = []
+    for slope in sides:
+        z = [{lay.B(i): 1.0}, {lay.A(i): 1.0}, slope]
+        Ms = M[:, :3] * col
+        U, S, _ = np.linalg.svd(Ms, full_matrices=False)
+        for r in range(int(np.count_nonzero(S > RANK_REL_ROWS * S[0]))):
+            w = U[:, r] @ Ms
+            row = {}
+            for zc, coef in zip(z, w):
+                row = _add(row, _scale(zc, coef / S[r]))
+            prob.equal(row, -(U[:, r] @ c) / S[r])
+        limit = []
+        for leg in range(len(G)):
+            expr = {}
+            for zc, coef in zip(z, G[leg, :3] * col / sc.F0):
+                expr = _add(expr, _scale(zc, coef))
+            for bound in bounds:
+                _limit_rows(prob, expr, g[leg] / sc.F0, 1.0, _leg(bound, leg))
+            limit.append((expr, g[leg] / sc.F0))
+    prob.less({lay.B(i): -1.0}, -CROSS_SPEED ** 2)
+    return limit
+
+
+#: the conditions' rows at a zero of order k >= 2 kept as equalities: singular values
+#: above this fraction of the largest (the rest vanish identically, to rounding)
+RANK_REL_ROWS = 1e-8
+
+
+def high_jet_free(ser: PathSeries, k: int, L: float, T: float) -> bool:
+    """Whether the conditions and the force at a zero of order k depend on the law's jet
+    only through (b, a, a') at the point (not on a'' or higher), to ``RANK_REL_ROWS`` of
+    the rows' scale: then the convex core's rows (:func:`_singular_rows_k`) and its C^3
+    spline hold them exactly.
+
+    Parameters
+    ----------
+    ser : PathSeries
+        To order k at least.
+    k : int
+    L, T : float
+        The path's length (rad or m) and duration (s): the jet's scales.
+
+    Returns
+    -------
+    bool
+    """
+    col = np.r_[L * L / T ** 2, [1.0 / (T * T * L ** (l - 1)) for l in range(k + 1)]]
+    M, _ = condition_rows(ser, k)
+    G, _ = force_rows(ser, k)
+    for X in (M, G):
+        Xs = X * col[: X.shape[1]]
+        big = float(np.max(np.abs(Xs))) if Xs.size else 0.0
+        if Xs.shape[1] > 3 and float(np.max(np.abs(Xs[:, 3:]))) > RANK_REL_ROWS * big:
+            return False
+    return True
+
+
 def _limit_rows(prob: _Conic, expr: dict, const: float, g: float, bound) -> None:
     """|expr + const| <= bound g, scaled to unit norm (bound: Phi's index or a float)."""
     nu = float(np.sqrt(sum(v * v for v in expr.values()) + const ** 2))
@@ -564,7 +626,7 @@ def _resting(path: TimeLawPath, grid: _Grid) -> set:
     return out
 
 
-def _build(path: TimeLawPath, grid: _Grid, laws: list, co: _Coeffs, slopes: dict,
+def _build(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
            spec: _Spec, sc: _Scales, cache: dict | None = None) -> tuple[_Conic, _Layout]:
     """The conic program on a grid (see the module); ``laws`` per interval
     (:func:`_interval_laws`). Its body (:func:`_body`: every row but the stations' and
@@ -583,7 +645,7 @@ def _build(path: TimeLawPath, grid: _Grid, laws: list, co: _Coeffs, slopes: dict
     return prob, lay
 
 
-def _body(path: TimeLawPath, grid: _Grid, laws: list, co: _Coeffs, slopes: dict,
+def _body(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
           spec: _Spec, sc: _Scales) -> tuple[_Conic, _Layout, dict]:
     """The program's structure, force and motion limits and singular rows, and the force
     at each node as affine rows (for the second stage's smoothing)."""
@@ -607,6 +669,9 @@ def _body(path: TimeLawPath, grid: _Grid, laws: list, co: _Coeffs, slopes: dict,
             taus[i] = [({lay.A(i): r[0] / co.delta[i], lay.B(i): r[1] / co.delta[i]},
                         r[2] / co.delta[i]) for r in Ks[i]]
     for i in sorted(singular):
+        if isinstance(slopes[i], PathSeries):
+            taus[i] = _singular_rows_k(prob, grid, lay, sc, i, slopes[i], spec, bounds)
+            continue
         dK, dd = slopes[i]
         taus[i] = _singular_rows(prob, grid, lay, sc, i, co.K[i], dK, dd, spec, bounds)
     return prob, lay, taus
@@ -693,7 +758,7 @@ def _directions(path: TimeLawPath, grid: _Grid) -> np.ndarray:
     return sign[:, None] * path.e[None, :]
 
 
-def _force_scale(co: _Coeffs, L: float, T: float, F0: float) -> float:
+def _force_scale(co: Coeffs, L: float, T: float, F0: float) -> float:
     """The program's force unit, N: the static force, or where that is far smaller (no
     gravity along the motion) the median force of the constant-acceleration reference
     (a = L/T^2, b = (L/T)^2) over the grid."""
@@ -704,7 +769,7 @@ def _force_scale(co: _Coeffs, L: float, T: float, F0: float) -> float:
     return max(F0, 0.1 * ref, 1e-12)
 
 
-def _time_estimate(co: _Coeffs, L: float, tau, F0: float) -> float:
+def _time_estimate(co: Coeffs, L: float, tau, F0: float) -> float:
     """The time scale of the time objective, s: the duration at which the median node's
     inertial force at a = L/T^2, b = (L/T)^2 uses the room the force limit leaves above
     the static force (the program is badly scaled with the knots' duration when the
@@ -724,7 +789,7 @@ class _Sampled:
     slopes at the physical singular nodes (what every program on that grid shares)."""
 
     grid: _Grid
-    co: _Coeffs
+    co: Coeffs
     slopes: dict
     bodies: dict = field(default_factory=dict, compare=False, repr=False)  #: _build's cache
 
@@ -741,12 +806,17 @@ def _sample(model, path: TimeLawPath, count: int, ends: int = 0) -> _Sampled:
     grid = _grid(path, count, ends=ends)
     d = _directions(path, grid)
     x = path.position(grid.s)
-    co = _coefficients(model, x, d)
-    sing = [grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular]
+    co = coefficients(model, x, d)
+    sing = [grid.station_nodes[k] for k, st in enumerate(path.stations)
+            if st.singular and st.order == 1]
     slopes = {}
     if sing:
         dK, dd = _slope(model, x[sing], d[sing])
         slopes = {i: (dK[n], dd[n]) for n, i in enumerate(sing)}
+    for k, st in enumerate(path.stations):     # higher orders: the Taylor series
+        if st.singular and st.order > 1:
+            i = grid.station_nodes[k]
+            slopes[i] = path_series(model, x[i], d[i], st.order)
     return _Sampled(grid, co, slopes)
 
 
