@@ -299,7 +299,7 @@ def convex_plan(ctx, static, forced: bool, notes: list, started: float,
     for _ in range(LIMIT_REPAIRS + 1):
         first, law = best_time_law(as_model(ctx.mech), path, float(np.max(static)),
                                    ctx.settings.peak_slack, limits, ctx.objective,
-                                   use_time=not max_duration)
+                                   use_time=not max_duration, known=cert)
         cert = cert or first   # the certificate holds for the limits as given
         if law.status is not LawStatus.OPTIMAL:
             return None, cert.to_dict()

@@ -50,6 +50,7 @@ deterministic: no random starts, one thread, the QDLDL factorisation).
 from __future__ import annotations
 
 import enum
+import itertools
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -151,7 +152,8 @@ class Certificate:
     """The convex core's answer about a path and its timing: ``bound`` the certified lower
     bound on the peak |tau| over monotone time laws (N; None when none exists), ``status``,
     grid points used and how far the last refinement moved the bound, ``static`` the
-    largest static force at the end poses (N), and ``reason`` in words where infeasible."""
+    largest static force at the end poses (N), ``reason`` in words where infeasible, and
+    ``count`` the grid asked of the last solve (the plan programs solve on it)."""
 
     status: LawStatus
     bound: float | None
@@ -160,6 +162,7 @@ class Certificate:
     grid_change: float
     seconds: float
     reason: str = ""
+    count: int = GRID_START
 
     def to_dict(self) -> dict:
         return {"status": self.status.value, "lower_bound_N": self.bound,
@@ -360,13 +363,13 @@ def _scale(row: dict, f: float) -> dict:
 
 
 def _sparse(rows, nvar: int) -> sp.csc_matrix:
-    r, c, v = [], [], []
-    for i, row in enumerate(rows):
-        for k, val in row.items():
-            r.append(i)
-            c.append(k)
-            v.append(val)
-    return sp.csc_matrix((v, (r, c)), shape=(len(rows), nvar))
+    """The rows (dicts {variable: coefficient}) as a sparse matrix (len(rows), nvar)."""
+    lens = np.fromiter((len(r) for r in rows), int, len(rows))
+    cols = np.fromiter(itertools.chain.from_iterable(rows), int, int(lens.sum()))
+    vals = np.fromiter(itertools.chain.from_iterable(r.values() for r in rows), float,
+                       int(lens.sum()))
+    return sp.csc_matrix((vals, (np.repeat(np.arange(len(rows)), lens), cols)),
+                         shape=(len(rows), nvar))
 
 
 @dataclass(frozen=True)
@@ -875,22 +878,30 @@ _GL = np.polynomial.legendre.leggauss(12)
 _GL = (0.5 * (_GL[0] + 1.0), 0.5 * _GL[1])
 
 
-def _interval_time(sa, sb, a0, a1, b0, b1, law: int) -> float:
-    """The duration of one interval, s: p h / sqrt(b) on a rest law; else the integral of
-    ds / sqrt(b(s)), b quadratic, on each half with s = h/2 v^2 from its outer end
-    (smooth where b vanishes there)."""
-    h = sb - sa
-    if law:
-        bk = b1 if law > 0 else b0
-        return abs(law) * h / math.sqrt(bk) if bk > 0 else math.inf
+def _interval_times(s, a, b, intervals, laws) -> np.ndarray:
+    """The duration of each interval, s (M,): p h / sqrt(b) on a rest law; else the
+    integral of ds / sqrt(b(s)), b quadratic, on each half with s = h/2 v^2 from its outer
+    end (smooth where b vanishes there), by 12-point Gauss-Legendre."""
+    i = np.asarray(intervals, int)
+    p = np.asarray(laws, int)
+    h = s[i + 1] - s[i]
+    a0, a1, b0, b1 = a[i], a[i + 1], b[i], b[i + 1]
     v, w = _GL
+    hv = 0.5 * h[:, None] * v[None, :] ** 2
 
-    def b(sig):
-        return b0 + 2 * a0 * sig + (a1 - a0) * sig ** 2 / h
+    def bq(sig):
+        return b0[:, None] + 2 * a0[:, None] * sig + ((a1 - a0) / h)[:, None] * sig ** 2
 
-    left = np.sum(w * h * v / np.sqrt(np.maximum(b(0.5 * h * v ** 2), 1e-300)))
-    right = np.sum(w * h * v / np.sqrt(np.maximum(b(h - 0.5 * h * v ** 2), 1e-300)))
-    return float(left + right)
+    f = w[None, :] * h[:, None] * v[None, :]
+    out = (np.sum(f / np.sqrt(np.maximum(bq(hv), 1e-300)), axis=1)
+           + np.sum(f / np.sqrt(np.maximum(bq(h[:, None] - hv), 1e-300)), axis=1))
+    rest = p != 0
+    if np.any(rest):
+        bk = np.where(p > 0, b1, b0)[rest]
+        with np.errstate(divide="ignore"):
+            out[rest] = np.where(bk > 0, np.abs(p[rest]) * h[rest] / np.sqrt(
+                np.where(bk > 0, bk, 1.0)), np.inf)
+    return out
 
 
 def bound_peak(model, path: TimeLawPath, count: int, F0: float,
@@ -920,7 +931,7 @@ def bound_peak(model, path: TimeLawPath, count: int, F0: float,
 
 def node_times(law: TimeLaw) -> np.ndarray:
     """t at every node of a solved law, by integrating dt = ds / s-dot
-    (:func:`_interval_time`).
+    (:func:`_interval_times`).
 
     Parameters
     ----------
@@ -933,15 +944,11 @@ def node_times(law: TimeLaw) -> np.ndarray:
         s from the law's start; a turn's two nodes share one time.
     """
     g = law.grid
-    t = np.zeros(len(law.s))
-    done = set()
-    for i, p in zip(g.intervals, law.laws):
-        t[i + 1] = t[i] + _interval_time(law.s[i], law.s[i + 1], law.a[i], law.a[i + 1],
-                                         law.b[i], law.b[i + 1], p)
-        done.add(i + 1)
-        if i + 2 < len(t) and g.piece[i + 2] != g.piece[i + 1]:
-            t[i + 2] = t[i + 1]
-    return t
+    # a turn's second node follows its first without an interval: no time between them
+    dt = np.zeros(max(len(law.s) - 1, 0))
+    dt[np.asarray(g.intervals, int)] = _interval_times(law.s, law.a, law.b, g.intervals,
+                                                       law.laws)
+    return np.concatenate([[0.0], np.cumsum(dt)])
 
 
 def _jerk_slopes(law: TimeLaw) -> np.ndarray:
@@ -1002,13 +1009,15 @@ def _speed_ref(law: TimeLaw, sc_L: float, sc_T: float) -> float:
 
 
 # --------------------------------------------------------------------------- the driver
-def _refine(model, path: TimeLawPath, spec: _Spec, F0: float):
+def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = ()):
     """Solve the bound program on grids of GRID_START, 2 GRID_START, ... nodes until the
     peak (the duration, for the time objective) moves by less than GRID_REL (or
-    GRID_MAX): (last law, grid change, the value on each grid)."""
+    GRID_MAX): (last law, grid change, the value on each grid). ``first``: the laws of
+    the first grids, solved already (:func:`_side_by_side`)."""
     n, last, change, seen = GRID_START, None, math.inf, []
+    first = list(first)
     while True:
-        law = solve_law(model, path, n, spec, F0)
+        law = first.pop(0) if first else solve_law(model, path, n, spec, F0)
         if law.status is not LawStatus.OPTIMAL:
             return law, change, seen
         seen.append(law.duration if spec.objective == "time" else law.F)
@@ -1023,6 +1032,29 @@ def _refine(model, path: TimeLawPath, spec: _Spec, F0: float):
         last, n = law, 2 * n
 
 
+#: solves run side by side (Clarabel releases the GIL; each solve keeps its one thread, so
+#: the results do not depend on this): the first two grids of the bound program and the
+#: plan program on the second, which is the last in the common case (measured on 2 cores,
+#: Configuration III: 70 ms for the three against 120 ms one after another)
+SIDE_BY_SIDE = 2
+
+
+def _side_by_side(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float):
+    """(the bound program's laws on GRID_START and 2 GRID_START nodes, the plan program's
+    on 2 GRID_START with its sample), solved at once on SIDE_BY_SIDE threads (the peak
+    objective, whose later solves do not need the first's time scale)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    n = 2 * GRID_START
+    smp = _sample(model, path, n, _ends(plan))
+    with ThreadPoolExecutor(SIDE_BY_SIDE) as ex:
+        jobs = [ex.submit(solve_law, model, path, GRID_START, bound, F0),
+                ex.submit(solve_law, model, path, n, bound, F0, smp),
+                ex.submit(solve_law, model, path, n, plan, F0, smp)]
+        laws = [j.result() for j in jobs]
+    return tuple(laws[:2]), laws[2], smp
+
+
 def _diverges(seen: list) -> bool:
     """The least peak grows by half or more with every doubling of the grid (as 1/h: the
     limit problem has no bounded motion)."""
@@ -1031,7 +1063,8 @@ def _diverges(seen: list) -> bool:
 
 def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
                   limits: dict | None = None, objective: str = "peak",
-                  rest_power: int = 4, use_time: bool = True) -> tuple[Certificate, TimeLaw]:
+                  rest_power: int = 4, use_time: bool = True,
+                  known: Certificate | None = None) -> tuple[Certificate, TimeLaw]:
     """The certificate and the time law a plan follows (see the module).
 
     Parameters
@@ -1051,6 +1084,10 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
     use_time : bool
         The second stage pulls every stretch towards taking its time (False: only those
         between two crossings, which must; :func:`_exact`).
+    known : Certificate, optional
+        An optimal certificate of this path (the limits as first given): the bound
+        program is not solved again, the plan programs solve on its grid (the planner's
+        re-solves with limits tightened between the grid's nodes).
 
     Returns
     -------
@@ -1063,7 +1100,17 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
     lim = limits or {}
     base = dict(objective=objective, tau=lim.get("tau"), qd=lim.get("qd"), qdd=lim.get("qdd"))
     F0 = float(F0)
-    law, change, seen = _refine(model, path, _Spec(kind="bound", **base), F0)
+    plan_spec = _Spec(kind="plan", rest_power=rest_power, **base)
+    if known is not None and known.status is LawStatus.OPTIMAL:
+        if objective == "time":
+            base["T_ref"] = known.bound
+        return known, _plans(model, path, known.count, F0, None, slack, base, rest_power,
+                             use_time)
+    first, guess = (), None
+    if objective == "peak" and 2 * GRID_START <= GRID_MAX:
+        first, guess, guess_smp = _side_by_side(model, path, _Spec(kind="bound", **base),
+                                                plan_spec, F0)
+    law, change, seen = _refine(model, path, _Spec(kind="bound", **base), F0, first)
     count = GRID_START * 2 ** max(len(seen) - 1, 0)   # asked of the last grid solved
     n = len(law.s) if len(law.s) else count  # its nodes
     if law.status is LawStatus.OPTIMAL and objective == "peak" and _diverges(seen):
@@ -1083,21 +1130,31 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
     bound = max(law.bound, F0) if objective == "peak" else law.duration
     if objective == "time":
         base["T_ref"] = law.duration   # the plan programs' time scale
-    cert = Certificate(LawStatus.OPTIMAL, bound, F0, n, change, 0.0)
+    cert = Certificate(LawStatus.OPTIMAL, bound, F0, n, change, 0.0, count=count)
     # every plan program below solves on the bound's last grid
-    smp = _sample(model, path, count, _ends(_Spec(**base)))
-    plan1 = solve_law(model, path, count, _Spec(kind="plan", rest_power=rest_power, **base),
-                      F0, smp)
-    if plan1.status is not LawStatus.OPTIMAL or slack <= 0:
-        return _timed(cert, started), plan1
-    if objective == "time":   # the second stage: within slack of the shortest, smooth
-        plan2 = solve_law(model, path, count, _Spec(kind="plan", rest_power=rest_power,
-                                                     cap=plan1.duration * (1 + slack),
-                                                     **base), F0, smp)
-        return _timed(cert, started), plan2 if plan2.status is LawStatus.OPTIMAL else plan1
-    law = _second_stage(model, path, count, F0, smp, plan1, slack,
-                        _Spec(kind="plan", rest_power=rest_power, **base), use_time)
+    first_plan = (guess_smp, guess) if guess is not None and count == 2 * GRID_START \
+        else None
+    law = _plans(model, path, count, F0, first_plan, slack, base, rest_power, use_time)
     return _timed(cert, started), law
+
+
+def _plans(model, path, count, F0, first_plan, slack, base, rest_power, use_time):
+    """The plan program on ``count`` nodes (``first_plan``: (sample, law) solved already,
+    or None) and its second stage: the time law a plan follows."""
+    plan_spec = _Spec(kind="plan", rest_power=rest_power, **base)
+    if first_plan is not None:
+        smp, plan1 = first_plan
+    else:
+        smp = _sample(model, path, count, _ends(plan_spec))
+        plan1 = solve_law(model, path, count, plan_spec, F0, smp)
+    if plan1.status is not LawStatus.OPTIMAL or slack <= 0:
+        return plan1
+    if base["objective"] == "time":   # the second stage: within slack of the shortest
+        plan2 = solve_law(model, path, count, replace(plan_spec,
+                                                      cap=plan1.duration * (1 + slack)),
+                          F0, smp)
+        return plan2 if plan2.status is LawStatus.OPTIMAL else plan1
+    return _second_stage(model, path, count, F0, smp, plan1, slack, plan_spec, use_time)
 
 
 def _second_stage(model, path, count, F0, smp, plan1, slack, spec, use_time):
