@@ -23,11 +23,10 @@ from scipy.optimize import minimize
 
 from rrps import paper
 from rrps.model import Mechanism, Params
-from rrps.mechanisms import BUILTIN, five_bar_locus
 from rrps.planning import Limits, PlannerSettings, plan, single_dof_knots
 from rrps.planning import solve as S
 from rrps.planning.planner import problems
-from rrps.reproduction import CROSSING_CASES, case_knots
+from rrps.reproduction import CROSSING_CASES, case_knots, planner_cases
 
 
 def cases():
@@ -40,12 +39,12 @@ def cases():
         mech = Mechanism(Params(), paths[key]["config"])
         yield key, mech, case_knots(mech, paths[key], paper.PAPER_PLANS[pkey], how), (1,), {}
     D = math.radians
+    further = {c[0]: c for c in planner_cases()}   # the report's planner table's
+    yield further["III_wide"]
+    yield further["III_rate_1.42"]
     iii = Mechanism(Params(), paths["III"]["config"])
     fix = paths["III"]["fixed"]
     kn = single_dof_knots(fix, 1, [D(30), D(60), D(90)], (0, 1, 2))
-    yield "III_wide", iii, kn, (1,), {"bounds": {1: (D(0.5), D(120))}}
-    yield "III_rate_1.42", iii, single_dof_knots(fix, 1, [D(30), D(60), D(90)], (0, 1, 2),
-                                                  [1.42]), (1,), {}
     ii = Mechanism(Params(), paths["II_30_30"]["config"])
     yield "II_30_30_best", ii, single_dof_knots(
         paths["II_30_30"]["fixed"], 1, [D(v) for v in (-60, -31.2089822351, 32.0869632876, 60)],
@@ -53,10 +52,7 @@ def cases():
     for lim in (30.0, 50.0):
         yield f"III_time_{lim:g}N", iii, kn, (1,), {"objective": "time",
                                                      "limits": Limits(tau=(lim,) * 3)}
-    fb = BUILTIN["five-bar"]()
-    x0 = np.zeros(2)
-    yield "five_bar", fb, single_dof_knots(x0, 1, [0.06, five_bar_locus(), 0.11], (0, 1, 2)), \
-        (1,), {}
+    yield further["five_bar"]
     kn = single_dof_knots(fix, 1, [D(30), D(60), D(90)], (0, 0.634, 1.0))
     yield "III_0.634_wide", iii, kn, (1,), {"family": "polynomial",
                                              "bounds": {1: (D(0.5), D(120))}}

@@ -227,6 +227,14 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     cr = summary["crossings"]
     for key in ("I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"):
         assert cr[key]["mujoco"]["closed_loop"]["tracked"], key
+    # the planner table: the five crossings and the further cases, each bounded with a
+    # certified bound at or below its peak (the five-bar's static floor is 0)
+    tab = summary["planner"]
+    assert [r["case"] for r in tab] == ["I_54.7_paper", "I_60", "II_30_30", "II_45_45",
+                                        "III", "III_wide", "III_rate_1.42", "five_bar"]
+    assert all(r["static_lower_bound_N"] <= r["certified_bound_N"] <= r["peak_N"]
+               for r in tab)
+    assert "certified optimum per case" in html and "--full" in html
     rob = cr["robustness"]
     assert set(rob) == {"ff", "pd", "computed", "crossing"} and "Robustness" in html
     assert rob["ff"]["success_rate"] == rob["computed"]["success_rate"] == 0

@@ -294,3 +294,17 @@ def test_a_zero_of_order_two_is_planned_by_the_convex_core():
     assert nlp.status is PlanStatus.BOUNDED and pl.peak <= nlp.peak
     _, chk = mujoco_inverse_plan(I_PAPER, pl)
     assert np.all(chk.mae < 0.01)
+
+
+def test_the_planner_table_row_puts_the_nlp_beside_the_certificate():
+    """The planner table's row of Configuration III at the paper's rate 1.42 rad/s (the
+    report's, with --full): the multi-start NLP's feasible plan peaks above the convex
+    core's certified bound (the certificate holds for it), and here higher than the convex
+    plan (the issue measured 216 to 221 N against about 146 N reachable)."""
+    from rrps import reproduction as rp
+
+    case = next(c for c in rp.planner_cases() if c[0] == "III_rate_1.42")
+    row = rp.planner_row(*case, compare=True)
+    assert row["certified_bound_N"] <= row["peak_N"] <= 149.0
+    assert row["multistart_peak_N"] >= row["certified_bound_N"]
+    assert row["multistart_peak_N"] > row["peak_N"] and row["multistart_s"] > 0

@@ -1271,7 +1271,10 @@ def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
 @click.option("--params", type=click.Path(dir_okay=False), default=None,
               help="TOML file of mechanism parameters; Table 1 by default.")
 @click.option("--quick", is_flag=True, help="Coarser maps (for tests).")
-def reproduce(out_dir, params, quick):
+@click.option("--full", is_flag=True,
+              help="Also the multi-start NLP beside every row of the planner table "
+                   "(about 40 s more).")
+def reproduce(out_dir, params, quick, full):
     from rrps.io import check_output, load_params
     from rrps.report import reproduce as run
 
@@ -1279,7 +1282,7 @@ def reproduce(out_dir, params, quick):
     p = load_params(params) if params is not None else Params()
     from rrps.report import summary_lines
 
-    done = run(Path(out_dir), params=p, quick=quick)
+    done = run(Path(out_dir), params=p, quick=quick, full=full)
     click.echo("\n".join(summary_lines(done.summary["statements"])))
     click.echo(f"report: {done.index}")
 

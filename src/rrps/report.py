@@ -423,7 +423,8 @@ class Reproduced(NamedTuple):
     summary: dict
 
 
-def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> Reproduced:
+def reproduce(out: Path, params: Params | None = None, quick: bool = False,
+              full: bool = False) -> Reproduced:
     """Run the paper's Section 5 cases and write the report.
 
     Parameters
@@ -434,6 +435,9 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> R
         Default: Table 1.
     quick : bool
         Coarser maps and fewer samples and draws (for tests).
+    full : bool
+        Also the multi-start NLP (the planner the convex core replaced) beside every row
+        of the planner table (about 40 s more).
 
     Returns
     -------
@@ -460,12 +464,13 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False) -> R
         plans = before or tmp  # a caller's shared folder (share_plans), if any
         rp.share_plans(plans)
         try:
-            return _reproduce(out, params, quick, plans)
+            return _reproduce(out, params, quick, plans, full)
         finally:
             rp.share_plans(before)
 
 
-def _reproduce(out: Path, params: Params, quick: bool, plans: str) -> Reproduced:
+def _reproduce(out: Path, params: Params, quick: bool, plans: str,
+               full: bool = False) -> Reproduced:
     """:func:`reproduce` in ``out``, its processes sharing their plans through ``plans``."""
     from rich.progress import Progress
 
@@ -497,6 +502,8 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str) -> Reproduced
         advance("inverse dynamics before the conditions")
         rp.compile_kernels_once(params)  # or load it, once a worker has compiled it
         _dynamics_stage(out, params, quick, rows, figures, summary)
+        advance("the planner on further cases", 0)
+        extra = _planner_stage(params, full)
         advance("crossings: conditions, plans, MuJoCo")
         summary["seconds_main_stages"] = time.perf_counter() - t0
         if futs is None:
@@ -514,6 +521,7 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str) -> Reproduced
         rows += c_rows
         figures += c_figs
         summary["crossings"] = c_sum
+        summary["planner"] = _planner_rows(c_sum["families"], extra, params, full)
     summary["seconds"] = time.perf_counter() - t0
     for r in rows:  # rows that compare with no statement of the paper: rrps' own results
         r.setdefault("verdict", "rrps")
@@ -722,6 +730,68 @@ def _families_html(fam: list[dict]) -> str:
             + "".join(f"<th>{e(h)}</th>" for h in head) + f"</tr>\n{trs}\n</table></div>")
 
 
+def _planner_stage(params: Params, full: bool) -> list[dict]:
+    """The planner table's further cases (:data:`rrps.reproduction.PLANNER_CASES`), in
+    this process while the crossing stage runs in the others."""
+    return [rp.planner_row(*c, compare=full) for c in rp.planner_cases(params)]
+
+
+def _planner_rows(families: list[dict], extra: list[dict], params: Params,
+                  full: bool) -> list[dict]:
+    """The planner table: the five crossings' spline rows (from the families), then the
+    further cases; with ``full`` the multi-start NLP of each crossing too."""
+    rows = []
+    for f in families:
+        if f["family"] != "spline":
+            continue
+        row = {k: f.get(k) for k in ("case", "label", "peak_N", "certified_bound_N",
+                                     "gap_rel", "static_lower_bound_N", "ripple",
+                                     "planning_s")}
+        row.update(multistart_peak_N=None, multistart_s=None)
+        if full:
+            mech, kn = rp.case_question(params, f["case"])
+            row.update(rp.multistart(mech, kn, (1,), {},
+                                     **rp.CASE_SETTINGS.get(f["case"], {})))
+        rows.append(row)
+    return rows + extra
+
+
+def _planner_html(rows: list[dict]) -> str:
+    """The planner table: per case the convex planner's peak, its certified lower bound,
+    the gap, the static floor, the ripple and the time, beside the multi-start NLP."""
+    if not rows:
+        return ""
+    e = html.escape
+
+    def num(v, f="{:.4g}"):
+        return "-" if v is None else f.format(v)
+
+    head = ("case", "peak |tau| (N; N m for the five-bar)", "certified lower bound", "gap",
+            "static floor", "force ripple per actuator", "planning (s)",
+            "multi-start NLP peak", "multi-start NLP (s)")
+    trs = "\n".join("<tr>" + "".join(f"<td>{e(str(v))}</td>" for v in (
+        r["case"], num(r["peak_N"]), num(r["certified_bound_N"]),
+        "-" if r["gap_rel"] is None else f"{100 * r['gap_rel']:.2g} %",
+        num(r["static_lower_bound_N"]),
+        ", ".join(num(v, "{:.2f}") for v in r["ripple"] or []) or "-",
+        num(r["planning_s"], "{:.2f}"), num(r["multistart_peak_N"]),
+        num(r["multistart_s"], "{:.2f}"))) + "</tr>" for r in rows)
+    compared = any(r["multistart_s"] is not None for r in rows)
+    return ("<h2>The planner: certified optimum per case</h2><p>The convex planner (rrps' "
+            "default for the spline family): its peak, the certified lower bound no "
+            "monotone time law along the knots' path at that timing beats, their gap, the "
+            "static floor (the largest static force at the end poses), each actuator's "
+            "force ripple and the time to plan (the first call of a mechanism includes "
+            "compiling its kernel). III_wide: theta may overshoot to 120 deg (the turning "
+            "point found by a one-dimensional search); III_rate_1.42: the paper's rate at "
+            "t_s fixed; five_bar: through its singular locus. "
+            + ("Beside each, the multi-start NLP the convex core replaced." if compared else
+               "<code>rrps reproduce --full</code> adds the multi-start NLP the convex core "
+               "replaced beside each row.")
+            + "</p><div class='tw'><table><tr>" + "".join(f"<th>{e(h)}</th>" for h in head)
+            + f"</tr>\n{trs}\n</table></div>")
+
+
 def summary_lines(st: dict) -> list[str]:
     """The statement summary as lines for the terminal and the page.
 
@@ -838,7 +908,8 @@ def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> st
     """The report page: the summary, then one section per configuration in the paper's
     order (statements, footnotes, figures), the trajectory families and rrps' own study."""
     e = html.escape
-    fam = _families_html(summary.get("crossings", {}).get("families", []))
+    fam = (_families_html(summary.get("crossings", {}).get("families", []))
+           + _planner_html(summary.get("planner", [])))
     notes = _footnotes(rows)
     parts = [_section_html(sec, title, rows, figures, notes, summary)
              for sec, title in SECTIONS]

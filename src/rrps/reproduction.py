@@ -41,6 +41,7 @@ __all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "CAS
            "closed_loop_check", "compile_kernels_once", "config_III_plans", "crossing_case", "crossing_frames", "dynamics_before",
            "family_summary", "gravity_terms", "mujoco_crossing", "mujoco_inverse_plan",
            "native_I_residuals", "paper_case", "path_points", "PaperPolynomial", "printed_jacobians", "paper_polynomial", "robustness", "share_plans",
+           "PLANNER_CASES", "case_question", "multistart", "planner_cases", "planner_row",
            "timed_plan"]
 
 
@@ -339,6 +340,24 @@ def case_plan(mech, key: str, family: str = "spline", **kw):
     return _PLANS[memo]
 
 
+def case_question(params: Params, key: str):
+    """The mechanism and the knots of one crossing case (CROSSING_CASES).
+
+    Parameters
+    ----------
+    params : Params
+    key : str
+
+    Returns
+    -------
+    mech : Mechanism
+    knots : list of rrps.planning.Knot
+    """
+    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
+    mech = Mechanism(params, paper_case(key)["config"])
+    return mech, case_knots(mech, paper_case(key), paper.PAPER_PLANS[pkey], how)
+
+
 def _plan_case(mech, key: str, family: str, **kw):
     """:func:`case_plan`'s planning."""
     from rrps.planning import PlannerSettings
@@ -531,6 +550,89 @@ def family_summary(key, mech, pl, wall: float) -> dict:
         _, chk = mujoco_inverse_plan(mech, pl, quick=True)
         row["mujoco_mae_N"] = chk.mae.tolist()
     return row
+
+
+#: the planner table's cases beside the reproduction's five crossings (their spline rows):
+#: Configuration III, 30 -> 60 -> 90 deg at 0, 1, 2 s, past its goal (theta up to 120 deg)
+#: and at the paper's rate 1.42 rad/s fixed at t_s; the five-bar, y 0.06 -> its singular
+#: locus -> 0.11 m at 0, 1, 2 s
+PLANNER_CASES = ("III_wide", "III_rate_1.42", "five_bar")
+
+
+def planner_cases(params: Params | None = None):
+    """The further cases of the planner table (:data:`PLANNER_CASES`).
+
+    Parameters
+    ----------
+    params : Params, optional
+        Table 1 by default (the five-bar keeps its own).
+
+    Returns
+    -------
+    list of (key, mechanism, knots, varied, keyword arguments of the planner)
+    """
+    from rrps.mechanisms import BUILTIN, five_bar_locus
+    from rrps.planning import single_dof_knots
+
+    d = math.radians
+    case = paper_case("III")
+    iii = Mechanism(params or Params(), case["config"])
+    thr = [d(30), d(60), d(90)]
+    return [("III_wide", iii, single_dof_knots(case["fixed"], 1, thr, (0, 1, 2)), (1,),
+             {"bounds": {1: (d(0.5), d(120))}}),
+            ("III_rate_1.42", iii, single_dof_knots(case["fixed"], 1, thr, (0, 1, 2), [1.42]),
+             (1,), {}),
+            ("five_bar", BUILTIN["five-bar"](),
+             single_dof_knots(np.zeros(2), 1, [0.06, five_bar_locus(), 0.11], (0, 1, 2)),
+             (1,), {})]
+
+
+def planner_row(key: str, mech, knots, varied, kw: dict, compare: bool = False) -> dict:
+    """One row of the planner table: the convex planner's plan and certificate, and with
+    ``compare`` the multi-start NLP's plan of the same question beside it.
+
+    Parameters
+    ----------
+    key : str
+    @mech_only
+    knots : list of rrps.planning.Knot
+    varied : tuple of int
+    kw : dict
+        Passed to the planner.
+    compare : bool
+
+    Returns
+    -------
+    dict
+        JSON-ready: case, peak_N, certified_bound_N, gap_rel, static_lower_bound_N,
+        ripple, planning_s; multistart_peak_N and multistart_s (None without compare).
+    """
+    from rrps.planning import plan
+
+    t0 = time.perf_counter()
+    pl = plan(mech, knots, varied, **kw)
+    row = {"case": key, "label": mech.config.label() if hasattr(mech, "config") else key,
+           "peak_N": pl.peak if pl.bounded else None,
+           "certified_bound_N": pl.certificate.get("lower_bound_N"),
+           "gap_rel": pl.certificate.get("gap_rel"), "static_lower_bound_N": pl.lower_bound,
+           "ripple": [float(v) if np.isfinite(v) else None for v in pl.ripple],
+           "planning_s": time.perf_counter() - t0, "multistart_peak_N": None,
+           "multistart_s": None}
+    if compare:
+        row.update(multistart(mech, knots, varied, kw))
+    return row
+
+
+def multistart(mech, knots, varied, kw: dict, **settings) -> dict:
+    """The multi-start NLP's peak (N, None when unbounded) and wall time on a question
+    (``settings``: PlannerSettings fields besides the method)."""
+    from rrps.planning import PlannerSettings, plan
+
+    t0 = time.perf_counter()
+    ms = plan(mech, knots, varied, **kw,
+              settings=PlannerSettings(method="multistart", **settings))
+    return {"multistart_peak_N": ms.peak if ms.bounded else None,
+            "multistart_s": time.perf_counter() - t0}
 
 
 @dataclass(frozen=True)
