@@ -10,12 +10,12 @@ import sys
 import numpy as np
 import pytest
 
+from rrps.builtin import as_model
 from rrps.dynamics import inverse_dynamics
 from rrps.model import Configuration, Mechanism
 from rrps.paper import EQ34_Z
 from rrps.planning import Limits, PlannerSettings, PlanStatus, plan, single_dof_knots
 from rrps.planning.timelaw import LawStatus, Station, TimeLawPath, best_time_law
-from rrps.builtin import as_model
 
 D = math.radians
 III = Mechanism(config=Configuration.named("III"))
@@ -308,3 +308,40 @@ def test_the_planner_table_row_puts_the_nlp_beside_the_certificate():
     assert row["certified_bound_N"] <= row["peak_N"] <= 149.0
     assert row["multistart_peak_N"] >= row["certified_bound_N"]
     assert row["multistart_peak_N"] > row["peak_N"] and row["multistart_s"] > 0
+
+
+def test_least_effort_against_brute_force():
+    """The effort objective on the small case of the brute force above (Config III
+    30 -> 50 deg in 1 s at rest at both ends): the certified least effort (the integral
+    of |tau|^2 dt over the motion; it counts no time at rest) is below every monotone
+    member of the 41 x 41 rest-to-rest family, and the convex plan's effort on its fine
+    samples (a wait at rest included) is at most the best member's (to 0.5 %: the
+    grid and the samples' trapezoid rule) and the multi-start NLP's (measured: 209.4
+    against 217.7 N^2 s, the bound 67.3 N^2 s)."""
+    L = D(20)
+    x0 = np.array([0.0, D(30), EQ34_Z])
+    tt = np.linspace(0.0, 1.0, 2001)
+    best = math.inf
+    for c1 in np.linspace(-6.0, 6.0, 41):
+        for c2 in np.linspace(-6.0, 6.0, 41):
+            s, sd, sdd = _rest_to_rest(c1, c2, tt)
+            if np.any(sd < -1e-12):
+                continue
+            x = np.tile(x0, (len(tt), 1))
+            x[:, 1] += L * s
+            xd, xdd = np.zeros_like(x), np.zeros_like(x)
+            xd[:, 1], xdd[:, 1] = L * sd, L * sdd
+            tau = inverse_dynamics(III, x, xd, xdd).tau
+            best = min(best, float(np.trapezoid(np.sum(tau ** 2, axis=1), tt)))
+    kn = single_dof_knots(x0, 1, [D(30), D(50)], (0.0, 1.0))
+    pl = plan(III, kn, (1,), objective="effort")
+    c = pl.certificate
+    assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
+    assert c["status"] == "optimal" and c["least_effort_N2s"] <= best
+    assert pl.objective["value"] <= best * 1.005
+    assert c["effort_N2s"] == pl.objective["value"]
+    # the planner made the multi-start NLP's plan too and kept the one of less effort;
+    # the certified bound is below that one as well
+    note = next(n for n in pl.notes if n.startswith("least effort: the multi-start NLP's"))
+    other = float(note.split("takes ")[1].split(" ")[0])
+    assert c["least_effort_N2s"] <= pl.objective["value"] <= other

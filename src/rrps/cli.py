@@ -966,8 +966,10 @@ def _limits(mech, limits_file, tau_limit):
                    "actuator limits are inequalities. For the C^m spline (default) a convex "
                    "program (Clarabel) finds the time law of least peak |tau| (or least "
                    "duration) along the knots' path, with a certified lower bound that no "
-                   "monotone motion beats; the effort objective, several moving coordinates "
-                   "and the paper's single polynomial use multi-start SLSQP. Positions in deg "
+                   "monotone motion beats; for the effort it gives the bound and one plan, "
+                   "and multi-start SLSQP another, the better kept; several moving "
+                   "coordinates and the paper's single polynomial use multi-start SLSQP. "
+                   "Positions in deg "
                    "(m for z); rates in rad/s, "
                    "rad/s^2, rad/s^3. Writes DIR/plan.csv, plan.json and figures; exits 3 "
                    "when no bounded plan within the limits exists.")

@@ -16,16 +16,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rrps import paper
+from rrps import paper, sections
 from rrps import reproduction as rp
-from rrps import sections
+from rrps._doc import shared
 from rrps.config import one_blas_thread
 from rrps.io import adopt, make_dirs, write_json, write_text
-from rrps.tables import csv_text
 from rrps.model import ChartKind, Mechanism, Params
 from rrps.protocol import actuator_units
 from rrps.singularity import LinePath, analyse_pose, path_maps, plane_projection
-from rrps._doc import shared
+from rrps.tables import csv_text
 
 __all__ = ["FINDINGS", "mujoco_check", "reproduce", "Reproduced", "statement_summary", "summary_lines",
            "verify_report", "write_maps", "write_model_map", "write_plan", "write_study"]

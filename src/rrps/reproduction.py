@@ -29,10 +29,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rrps import paper
+from rrps._doc import shared
+from rrps.config import TOLERANCES, file_lock
 from rrps.model import Configuration, Mechanism, Params
 from rrps.singularity import LinePath, find_singularities
-from rrps.config import TOLERANCES, file_lock
-from rrps._doc import shared
 
 __all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "CASE_SETTINGS", "CLOSED_LOOP_LAW", "CROSSING_CASES",
            "CROSSING_DURATION", "ConfigIII", "CrossingCase", "DYNAMICS_CASES", "DynamicsBefore",
@@ -587,6 +587,7 @@ def planner_cases(params: Params | None = None):
              (1,), {})]
 
 
+@shared
 def planner_row(key: str, mech, knots, varied, kw: dict, compare: bool = False) -> dict:
     """One row of the planner table: the convex planner's plan and certificate, and with
     ``compare`` the multi-start NLP's plan of the same question beside it.
@@ -623,9 +624,23 @@ def planner_row(key: str, mech, knots, varied, kw: dict, compare: bool = False) 
     return row
 
 
+@shared
 def multistart(mech, knots, varied, kw: dict, **settings) -> dict:
-    """The multi-start NLP's peak (N, None when unbounded) and wall time on a question
-    (``settings``: PlannerSettings fields besides the method)."""
+    """The multi-start NLP's plan of a question, for the planner table.
+
+    @@mech_only
+    knots : list of rrps.planning.Knot
+    varied : tuple of int
+    kw : dict
+        Passed to the planner.
+    **settings
+        PlannerSettings fields besides the method.
+
+    Returns
+    -------
+    dict
+        multistart_peak_N (N, None when unbounded) and multistart_s (wall time, s).
+    """
     from rrps.planning import PlannerSettings, plan
 
     t0 = time.perf_counter()

@@ -23,13 +23,26 @@ search (``free_ts``, ``max_duration``, ``objective='time'``). Units: s, rad (m f
 Config III's z), N. Settings: :mod:`~rrps.planning.settings`.
 """
 
-from rrps.planning.knots import (KNOT_LIMITS, TIME_MAX_S, Knot, knot_kind, path_knots,
-                                 physical_knots, single_dof_knots)
+from rrps.planning.families import FAMILIES
+from rrps.planning.knots import (
+                                 KNOT_LIMITS,
+                                 TIME_MAX_S,
+                                 Knot,
+                                 knot_kind,
+                                 path_knots,
+                                 physical_knots,
+                                 single_dof_knots,
+)
 from rrps.planning.planner import OBJECTIVES, plan
 from rrps.planning.problem import Limits
-from rrps.planning.result import (CrossingResult, OtherCrossing, Plan, PlanStatus, forces,
-                                  series_force)
-from rrps.planning.families import FAMILIES
+from rrps.planning.result import (
+                                 CrossingResult,
+                                 OtherCrossing,
+                                 Plan,
+                                 PlanStatus,
+                                 forces,
+                                 series_force,
+)
 from rrps.planning.settings import PlannerSettings
 from rrps.planning.solve import SOLVERS
 

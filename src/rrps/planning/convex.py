@@ -58,8 +58,10 @@ def unsupported(ctx) -> str | None:
     """
     if len(ctx.varied) != 1:
         return "several coordinates move (the convex core plans along one-coordinate paths)"
-    if ctx.objective == "effort":
-        return "the effort objective"
+    if ctx.objective == "effort" and sum(s.physical for s in ctx.sites) > 1:
+        return ("the effort objective through two crossings (the stretch between them "
+                "cannot wait at rest, and holding it to its time is not convex for the "
+                "effort, which favours crossing fast)")
     c = ctx.varied[0]
     model = as_model(ctx.mech)
     L = float(np.sum(np.abs(np.diff([k.x[c] for k in ctx.knots]))))
@@ -96,6 +98,10 @@ def prove_crossings(ctx) -> None:
     """
     if len(ctx.varied) != 1:
         return
+    if ctx.objective == "effort" and sum(s.physical for s in ctx.sites) > 1:
+        return ("the effort objective through two crossings (the stretch between them "
+                "cannot wait at rest, and holding it to its time is not convex for the "
+                "effort, which favours crossing fast)")
     c = ctx.varied[0]
     model = as_model(ctx.mech)
     v = np.array([k.x[c] for k in ctx.knots], float)
@@ -302,7 +308,9 @@ def convex_plan(ctx, static, forced: bool, notes: list, started: float,
                                    use_time=not max_duration, known=cert)
         cert = cert or first   # the certificate holds for the limits as given
         if law.status is not LawStatus.OPTIMAL:
-            return None, cert.to_dict()
+            d = cert.to_dict()
+            return None, {**d, "reason": d["reason"] or "the conic solver stopped on the "
+                          f"plan program ({law.message})"}
         built = _motion(ctx, path, law, wait=not max_duration)
         misses = _time_misses(ctx, path, built[1])
         slipped = _slipped(ctx, misses)
@@ -512,10 +520,17 @@ def certified(pl: Plan, cert: dict, objective: str) -> dict:
     dict
         With ``peak_N`` and ``gap_rel`` (None where unbounded or no bound); for the time
         objective the bound, a duration, as ``shortest_duration_s``, beside the plan's
-        ``duration_s`` (``gap_rel`` then relative to that).
+        ``duration_s`` (``gap_rel`` then relative to that); for the effort the bound as
+        ``least_effort_N2s`` beside the plan's ``effort_N2s`` (N^2 s).
     """
     d = dict(cert)
     finite = bool(np.all(np.isfinite(pl.tau_max)))
+    if objective == "effort":   # N^2 s: the plan's effort on its fine samples, waits included
+        # (a certificate given again, for another plan of the same question: its bound)
+        bound = d["least_effort_N2s"] = d.pop("lower_bound_N", d.get("least_effort_N2s"))
+        own = d["effort_N2s"] = pl.objective["value"] if finite else None
+        d["gap_rel"] = (own - bound) / own if finite and bound else None
+        return d
     if objective == "time":
         bound = d["shortest_duration_s"] = d.pop("lower_bound_N")
         d["duration_s"] = pl.duration

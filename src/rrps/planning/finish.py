@@ -10,8 +10,14 @@ import numpy as np
 from rrps import crossing as cr
 from rrps.builtin import as_model
 from rrps.planning.knots import Knot
-from rrps.planning.result import (CrossingResult, Plan, PlanStatus, forces, order_name,
-                                  other_crossings)
+from rrps.planning.result import (
+    CrossingResult,
+    Plan,
+    PlanStatus,
+    forces,
+    order_name,
+    other_crossings,
+)
 from rrps.planning.settings import BOUND_REL, FINAL_REL, REPORT_SAMPLES, SERIES_ORDER
 
 __all__ = ["check_motion", "exceeded_limits", "finish"]

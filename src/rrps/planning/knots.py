@@ -14,14 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from rrps import crossing as cr
+from rrps._doc import shared
+from rrps.builtin import as_model
+from rrps.config import TOLERANCES, Tolerances
 from rrps.errors import BadValue
 from rrps.model import InputError, Mechanism
-from rrps.builtin import as_model
 from rrps.protocol import is_physical
 from rrps.singularity import LinePath, line_along, root_cluster, scan_zeros
 from rrps.trajectory import PolynomialMotion
-from rrps.config import TOLERANCES, Tolerances
-from rrps._doc import shared
 
 __all__ = ["INTERVAL_MIN_S", "Knot", "KNOT_LIMITS", "KNOT_SCAN", "TIME_MAX_S", "knot_kind",
            "path_knots", "physical_knots", "single_dof_knots", "snap"]

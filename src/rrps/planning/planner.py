@@ -21,21 +21,26 @@ import numpy as np
 from scipy.optimize import minimize
 
 from rrps import crossing as cr
+from rrps._doc import shared
 from rrps.builtin import as_model
 from rrps.config import one_blas_thread
 from rrps.model import InputError, Mechanism
-from rrps.planning.conditions import (Site, classify_dependence, jet_order, refuse_broken,
-                                      solve_site)
+from rrps.planning.conditions import (
+    Site,
+    classify_dependence,
+    jet_order,
+    refuse_broken,
+    solve_site,
+)
+from rrps.planning.convex import certified, convex_plan, prove_crossings, unsupported
 from rrps.planning.families import FAMILIES, build_layout, knot_jet
+from rrps.planning.finish import finish
 from rrps.planning.knots import Knot, knot_kind, snap
 from rrps.planning.problem import Limits, Problem
 from rrps.planning.result import Plan, PlanStatus
 from rrps.planning.settings import STALLED, PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
-from rrps.planning.convex import certified, convex_plan, prove_crossings, unsupported
-from rrps.planning.finish import finish
 from rrps.protocol import physical_det
-from rrps._doc import shared
 
 __all__ = ["OBJECTIVES", "plan", "problems"]
 
@@ -391,29 +396,56 @@ def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, o
     duration = ctx.knots[-1].t - ctx.knots[0].t
     c_hi = 1.0 if max_duration is None else max_duration / duration
     why, cert = _convex_refused(ctx), {}
+    if why is None and objective == "effort" and (free_ts or max_duration is not None):
+        why = "the effort objective with free knot times"
+    convex = None
     if why is None:
-        pl, cert = convex_plan(ctx, static, forced, notes, started, free_ts, max_duration)
-        if pl is not None:
-            return pl
-        notes.append((f"the convex core proves: {cert['reason']}; the multi-start NLP "
-                      "searched beyond monotone time laws") if cert["status"] == "infeasible"
-                     else f"{cert['reason']}: planned by multi-start SLSQP instead")
+        convex, cert = convex_plan(ctx, static, forced, notes, started, free_ts, max_duration)
+        if convex is not None and objective != "effort":
+            return convex
+        if convex is None:
+            notes.append((f"the convex core proves: {cert['reason']}; the multi-start NLP "
+                          "searched beyond monotone time laws") if cert["status"] ==
+                         "infeasible" else f"{cert['reason']}: planned by multi-start SLSQP "
+                         "instead")
     elif ctx.family == "spline" and ctx.settings.method == "convex" and optimise:
         notes.append(f"planned by multi-start SLSQP, not the convex core: {why}")
-    if objective == "time":
+    pl = _nlp_plan(ctx, forced, static, notes, started, free_ts, max_duration, c_hi, solver)
+    pl = replace(pl, certificate=certified(pl, cert, objective) if cert else {})
+    return pl if convex is None else _less_effort(convex, pl)
+
+
+def _nlp_plan(ctx, forced, static, notes, started, free_ts, max_duration, c_hi, solver):
+    """The multi-start NLP's plan (the time objective, free times or the knots' times)."""
+    if ctx.objective == "time":
         prob, res = _min_time(ctx, c_hi, static)
     elif free_ts or max_duration is not None:
         prob, res = _outer(ctx, (c_hi / 16 if max_duration is not None else 1.0, c_hi), free_ts)
     else:
         prob, res = _inner(ctx, _times(ctx.knots, 1.0, {}))
     info = {"name": "SLSQP" if solver == "slsqp" else solver, "starts": res.starts,
-            "candidates": ctx.settings.candidates if optimise else 0,
+            "candidates": ctx.settings.candidates if ctx.optimise else 0,
             "iterations": res.iterations, "optimality": res.optimality,
             "message": res.message, "feasible": res.feasible,
             "violation": res.violation, "violated": res.violated, "active": res.active,
             "choices": choice_names(prob), "wall_s": time.perf_counter() - started}
-    pl = finish(ctx, prob, res, info, forced, static, notes)
-    return replace(pl, certificate=certified(pl, cert, objective) if cert else {})
+    return finish(ctx, prob, res, info, forced, static, notes)
+
+
+def _less_effort(convex: Plan, nlp: Plan) -> Plan:
+    """The effort objective's plan: the convex core's or the multi-start NLP's, whichever
+    takes less effort on its fine samples (the least effort at a fixed duration is not a
+    convex program: the convex law may finish early and wait at rest, holding its static
+    force, where the NLP's moves all the time), with the other's effort in a note; both
+    carry the convex core's certified bound."""
+    def value(p):
+        return p.objective["value"] if p.bounded else math.inf
+
+    win, other = (convex, nlp) if value(convex) <= value(nlp) else (nlp, convex)
+    what = "the convex core's" if other is convex else "the multi-start NLP's"
+    note = (f"least effort: {what} plan takes {value(other):.6g} N^2 s"
+            if math.isfinite(value(other)) else f"least effort: {what} plan is not bounded")
+    return replace(win, notes=win.notes + (note,))
 
 
 @shared

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rrps import crossing as cr
+from rrps._doc import shared
 from rrps.builtin import as_model
 from rrps.dynamics import InverseDynamics
 from rrps.model import Mechanism
@@ -25,7 +26,6 @@ from rrps.planning.settings import MAX_LOCATED, REPORT_SAMPLES, SERIES_WINDOW
 from rrps.protocol import actuator_units, is_physical
 from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text
-from rrps._doc import shared
 
 __all__ = ["ORDERS", "CrossingResult", "OtherCrossing", "Plan", "PlanStatus",
            "certificate_lines", "forces", "motion_along", "order_name", "other_crossings",
@@ -234,7 +234,12 @@ def certificate_lines(pl: Plan) -> list[str]:
         gap = c.get("gap_rel")
         tail = ((f" (gap {100 * gap:.3g} %)" if gap is not None else "")
                 + f"; static floor {c['static_floor_N']:.4g} N; grid {c['grid_points']} nodes")
-        if "shortest_duration_s" in c:
+        if "least_effort_N2s" in c:
+            own = c.get("effort_N2s")
+            out.append(f"certificate: effort {own:.6g} N^2 s; no monotone time law along "
+                       f"this path and timing takes less than {c['least_effort_N2s']:.6g} "
+                       "N^2 s" + tail)
+        elif "shortest_duration_s" in c:
             out.append(f"certificate: duration {pl.duration:.6g} s; no monotone time law "
                        f"along this path within the limits is shorter than "
                        f"{c['shortest_duration_s']:.6g} s" + tail)

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rrps.protocol import COMPLEX_STEP
 from rrps.config import TOLERANCES, Tolerances
+from rrps.protocol import COMPLEX_STEP
 
 __all__ = ["BOUND_REL", "COMPLEX_STEP", "FEASIBLE", "FINAL_REL", "GN_STOP", "MAX_LOCATED",
            "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "RESCUE", "SERIES_ORDER",

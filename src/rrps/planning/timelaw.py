@@ -174,8 +174,9 @@ class Certificate:
 @dataclass
 class TimeLaw:
     """A solved time law on a grid: s (N,), a = s-ddot (N,) and b = s-dot^2 (N,) at the
-    grid points (per unit of s), the peak F (N), the dual bound (N), the node of each
-    station, and the rest law on the end intervals (p: s ~ t^p; 0 for the linear law)."""
+    grid points (per unit of s), the peak F (N), the dual bound (N; N^2 s for the effort
+    objective), the node of each station, and the rest law on the end intervals (p:
+    s ~ t^p; 0 for the linear law)."""
 
     status: LawStatus
     s: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -189,6 +190,7 @@ class TimeLaw:
     message: str = ""
     grid: object = None       #: the _Grid solved on
     laws: tuple = ()          #: per interval: 0 linear, +p / -p rest law (see _interval_laws)
+    effort: float = math.nan  #: the program's effort, N^2 s (the effort objective)
 
 
 # --------------------------------------------------------------------------- the grid
@@ -291,7 +293,7 @@ class _Conic:
         self.le.append((row, rhs))
 
     def cone(self, rows) -> None:
-        """(r_0, c_0), (r_1, c_1), (r_2, c_2): r_0 + c_0 >= ||(r_1 + c_1, r_2 + c_2)||."""
+        """(r_0, c_0), (r_1, c_1), ...: r_0 + c_0 >= ||(r_1 + c_1, r_2 + c_2, ...)||."""
         self.soc.append([({k: -v for k, v in r.items()}, c) for r, c in rows])
 
     def hyperbolic(self, x: dict, y: dict, w2: float) -> None:
@@ -319,8 +321,7 @@ class _Conic:
         for trio in self.soc:
             rows += [r for r, _ in trio]
             rhs += [c for _, c in trio]
-        if self.soc:
-            cones += [clarabel.SecondOrderConeT(3)] * len(self.soc)
+        cones += [clarabel.SecondOrderConeT(len(trio)) for trio in self.soc]
         A = _sparse(rows, self.nvar)
         P = sp.csc_matrix((self.nvar, self.nvar))
         q = self.q.copy()
@@ -392,10 +393,12 @@ class _Scales:
 
 @dataclass(frozen=True)
 class _Layout:
-    """Variable indices of a program on a grid of N nodes and M intervals."""
+    """Variable indices of a program on a grid of N nodes and M intervals (with
+    ``effort``, an epigraph variable of the effort on each half interval)."""
 
     N: int
     M: int
+    effort: bool = False
 
     def A(self, i): return int(i)
     def B(self, i): return self.N + int(i)
@@ -408,9 +411,12 @@ class _Layout:
     def Phi(self) -> int:
         return 3 * self.N + 3 * self.M
 
+    def E1(self, j): return 3 * self.N + 3 * self.M + 1 + int(j)
+    def E2(self, j): return 3 * self.N + 4 * self.M + 1 + int(j)
+
     @property
     def size(self) -> int:
-        return 3 * self.N + 3 * self.M + 1
+        return 3 * self.N + (5 if self.effort else 3) * self.M + 1
 
 
 @dataclass(frozen=True)
@@ -635,7 +641,8 @@ def _build(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
     (:func:`_interval_laws`). Its body (:func:`_body`: every row but the stations' and
     the objective's) is taken from ``cache`` where a program of the same kind, limits
     and scales on this grid built it already (the second stage solves several)."""
-    key = (spec.kind, spec.rest_power, spec.tau, spec.qd, spec.qdd, sc.T, sc.F0, tuple(laws))
+    key = (spec.kind, spec.objective, spec.rest_power, spec.tau, spec.qd, spec.qdd, sc.T,
+           sc.F0, tuple(laws))
     hit = cache.get(key) if cache is not None else None
     if hit is None:
         hit = _body(path, grid, laws, co, slopes, spec, sc)
@@ -653,12 +660,14 @@ def _body(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
     """The program's structure, force and motion limits and singular rows, and the force
     at each node as affine rows (for the second stage's smoothing)."""
     N, M = len(grid.s), len(grid.intervals)
-    lay = _Layout(N, M)
+    effort = spec.objective == "effort"
+    lay = _Layout(N, M, effort)
     prob = _Conic(lay.size)
     _structure(prob, grid, lay, laws, sc, _resting(path, grid))
     singular = {grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular}
-    bounds = [lay.Phi] + ([np.asarray(spec.tau, float) / sc.F0] if spec.tau is not None
-                          else [])
+    # the peak's epigraph Phi (0 for the effort, which bounds no peak)
+    bounds = ([] if effort else [lay.Phi]) + (
+        [np.asarray(spec.tau, float) / sc.F0] if spec.tau is not None else [])
     Ks = _scaled(co.K, sc)
     taus = {}
     for i in range(N):
@@ -677,7 +686,36 @@ def _body(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
             continue
         dK, dd = slopes[i]
         taus[i] = _singular_rows(prob, grid, lay, sc, i, co.K[i], dK, dd, spec, bounds)
+    if effort:
+        prob.equal({lay.Phi: 1.0})
+        _effort_cones(prob, grid, lay, laws, sc, taus)
     return prob, lay, taus
+
+
+def _effort_cones(prob, grid, lay, laws, sc, taus) -> None:
+    """The effort, the integral of |tau|^2 dt, per half interval: |tau|^2 times the half's
+    time h / (u_l + u_m), through its rate per unit of s~, E (u_l + u_m) >= |tau|^2 (a
+    rotated cone; tau at the half's grid node, in F0; the objective sums h E, in F0^2 T),
+    which the minimum makes tight (u <= sqrt b then sqrt b). On a rest law's interval the
+    mean of its two nodes' forces over its whole time p h / u_k, E u_k >= |tau|^2 weighted
+    p h. E is per unit of s~ so that both sides of each cone are O(1)."""
+    for j, (i, p) in enumerate(zip(grid.intervals, laws)):
+        h = (grid.s[i + 1] - grid.s[i]) / sc.L
+        if p == 0:
+            halves = [(lay.E1(j), {lay.U(i): 1.0, lay.Um(j): 1.0}, taus[i], h),
+                      (lay.E2(j), {lay.Um(j): 1.0, lay.U(i + 1): 1.0}, taus[i + 1], h)]
+        else:
+            k = i + 1 if p > 0 else i
+            mean = [(_scale(_add(r0, r1), 0.5), 0.5 * (c0 + c1))
+                    for (r0, c0), (r1, c1) in zip(taus[i], taus[i + 1])]
+            halves = [(lay.E1(j), {lay.U(k): 1.0}, mean, abs(p) * h)]
+            prob.equal({lay.E2(j): 1.0})
+        for e, y, tau, w in halves:
+            prob.q[e] = w
+            # x y >= |z|^2 (x, y >= 0): ||(2 z, x - y)|| <= x + y
+            prob.cone([(_add({e: 1.0}, y), 0.0)]
+                      + [(_scale(r, 2.0), 2.0 * c) for r, c in tau]
+                      + [(_add({e: 1.0}, _scale(y, -1.0)), 0.0)])
 
 
 def _motion_limits(prob, spec: _Spec, dq, ddq, a: dict, b: dict, sc: _Scales) -> None:
@@ -733,6 +771,9 @@ def _objective(prob, grid, lay, spec, sc, taus: dict, pulled: dict) -> None:
     ``spec.pull_weight`` > 0, the pull of b towards the mean speed's on the stretches
     in ``pulled`` (:func:`_pulled_intervals`; the integral of (B - B_mean)^2 ds~)."""
     times = [lay.T1(j) for j in range(lay.M)] + [lay.T2(j) for j in range(lay.M)]
+    if spec.objective == "effort":   # the effort's weights are the body's (_effort_cones)
+        prob.q[times] = TIE_BREAK
+        return
     first, tie = (times, lay.Phi) if spec.objective == "time" else (lay.Phi, times)
     prob.q[tie] = TIE_BREAK
     if spec.cap is None:
@@ -864,12 +905,17 @@ def solve_law(model, path: TimeLawPath, count: int, spec: _Spec, F0: float,
     N = lay.N
     a, b = xv[:N] * sc.a_ref, np.maximum(xv[N:2 * N], 0.0) * sc.b_ref
     times = xv[3 * N + lay.M:3 * N + 3 * lay.M]
-    tie = TIE_BREAK * float(np.sum(times)) if spec.objective == "peak" else 0.0
-    bound = (float(sol.obj_val_dual) - TIE_BREAK) * sc.F0 if spec.objective == "peak" \
-        and spec.cap is None else math.nan
+    tie = TIE_BREAK * float(np.sum(times)) if spec.objective != "time" else 0.0
+    # the tie-break on the scaled duration adds at most TIE_BREAK (every stretch timed)
+    unit = {"peak": sc.F0, "effort": sc.F0 ** 2 * T}.get(spec.objective)
+    bound = (float(sol.obj_val_dual) - TIE_BREAK) * unit if unit and spec.cap is None \
+        else math.nan
+    E = slice(lay.E1(0), lay.E2(lay.M - 1) + 1)
+    effort = float(prob.q[E] @ xv[E]) * sc.F0 ** 2 * T if lay.effort else math.nan
     return TimeLaw(LawStatus.OPTIMAL, grid.s, a, b, float(xv[lay.Phi]) * sc.F0, bound, nodes,
                    spec.rest_power if spec.kind == "plan" else 0,
-                   float(np.sum(times)) * T, status + f" (tie {tie:.2e})", grid, tuple(laws))
+                   float(np.sum(times)) * T, status + f" (tie {tie:.2e})", grid, tuple(laws),
+                   effort)
 
 
 # --------------------------------------------------------------------------- the motion
@@ -1020,7 +1066,7 @@ def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = ())
         law = first.pop(0) if first else solve_law(model, path, n, spec, F0)
         if law.status is not LawStatus.OPTIMAL:
             return law, change, seen
-        seen.append(law.duration if spec.objective == "time" else law.F)
+        seen.append({"time": law.duration, "effort": law.effort}.get(spec.objective, law.F))
         if spec.objective == "time" and spec.T_ref is None:
             spec = replace(spec, T_ref=law.duration)   # the scale of every later solve
         if last is not None:
@@ -1078,7 +1124,7 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
         optimum while it smooths the forces.
     limits : dict, optional
         'tau' (N), 'qd' (m/s), 'qdd' (m/s^2): per-leg tuples or None.
-    objective : {'peak', 'time'}
+    objective : {'peak', 'effort', 'time'}
     rest_power : int
         s ~ t^p on the end intervals of the plan (p = m + 1 for a C^m family at rest).
     use_time : bool
@@ -1127,7 +1173,7 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
         return cert, law
     # the program lets s-ddot jump at rest, so its dual bound can fall below the static
     # force at the end poses, which every motion from and to rest holds there: the larger
-    bound = max(law.bound, F0) if objective == "peak" else law.duration
+    bound = {"peak": max(law.bound, F0), "effort": law.bound}.get(objective, law.duration)
     if objective == "time":
         base["T_ref"] = law.duration   # the plan programs' time scale
     cert = Certificate(LawStatus.OPTIMAL, bound, F0, n, change, 0.0, count=count)
@@ -1147,8 +1193,8 @@ def _plans(model, path, count, F0, first_plan, slack, base, rest_power, use_time
     else:
         smp = _sample(model, path, count, _ends(plan_spec))
         plan1 = solve_law(model, path, count, plan_spec, F0, smp)
-    if plan1.status is not LawStatus.OPTIMAL or slack <= 0:
-        return plan1
+    if plan1.status is not LawStatus.OPTIMAL or slack <= 0 or base["objective"] == "effort":
+        return plan1   # the least effort is unique and smooth already
     if base["objective"] == "time":   # the second stage: within slack of the shortest
         plan2 = solve_law(model, path, count, replace(plan_spec,
                                                       cap=plan1.duration * (1 + slack)),
