@@ -345,3 +345,25 @@ def test_least_effort_against_brute_force():
     note = next(n for n in pl.notes if n.startswith("least effort: the multi-start NLP's"))
     other = float(note.split("takes ")[1].split(" ")[0])
     assert c["least_effort_N2s"] <= pl.objective["value"] <= other
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_fixed_rate_accel_and_jerk_at_an_interior_knot(sign):
+    """Config III 30 -> 40 -> 50 deg (and back the other way) at 0, 1, 2 s with the rate,
+    acceleration and jerk of theta fixed at the middle knot: the convex core plans it
+    (s-ddot fixed is linear; the jerk, a' s-dot, is with the rate fixed) and the motion
+    has exactly those values at t = 1 s; a fixed jerk with a free rate goes to the NLP."""
+    thr = [D(30), D(40), D(50)][::int(sign)]
+    vals = (0.2 * sign, -0.1 * sign, 0.5 * sign)
+    kn = single_dof_knots(III_FIX, 1, thr, (0.0, 1.0, 2.0), [vals[0]], [vals[1]], [vals[2]])
+    pl = plan(III, kn, (1,))
+    assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
+    for j, want in enumerate(vals, start=1):
+        assert pl.motion.derivative(1.0, j)[0][1] == pytest.approx(want, abs=1e-9)
+    assert pl.certificate["lower_bound_N"] <= pl.peak
+    free_rate = single_dof_knots(III_FIX, 1, thr, (0.0, 1.0, 2.0), [None], [None], [vals[2]])
+    from rrps.planning.convex import unsupported
+    from rrps.planning.planner import _context
+
+    ctx = _context(III, free_rate, (1,))[0]
+    assert "a fixed jerk and a free rate" in unsupported(ctx)

@@ -72,8 +72,9 @@ def unsupported(ctx) -> str | None:
             return (f"a zero of det A of order {s.k} whose crossing conditions need the "
                     "time law's s-ddot' or higher (the convex core holds the jet to the jerk)")
     for kn in ctx.knots[1:-1]:
-        if any(len(d) > c and np.isfinite(d[c]) for d in kn.derivatives[1:]):
-            return "an interior knot with a fixed acceleration or jerk"
+        if np.isfinite(_fixed(kn, 2, c)) and not np.isfinite(_fixed(kn, 0, c)):
+            return ("an interior knot with a fixed jerk and a free rate (the jerk is "
+                    "s-ddot'(s) s-dot there, not linear in the time law)")
     return None
 
 
@@ -168,21 +169,33 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
     for i, kn in enumerate(ctx.knots):
         interior = 0 < i < len(ctx.knots) - 1
         turn = interior and sign[i - 1] != sign[i]
-        rate = kn.derivatives[0][c] if interior and kn.derivatives else math.nan
+        rate, acc, jerk = (_fixed(kn, r, c) if interior else math.nan for r in range(3))
         if interior and np.isfinite(rate):
             if turn and rate != 0 or not turn and rate * sign[i] < 0:
                 raise InputError(f"rate {names[c]} at knot {i} = {rate:.6g} is out of range: "
                                  "the path moves the other way there")
             rate = abs(rate)
+        if turn and (np.isfinite(acc) or np.isfinite(jerk)):
+            raise InputError(f"accel {names[c]} at knot {i} is out of range: the path turns "
+                             "back there (at rest); leave it free")
+        # along the path: s-ddot = x-ddot / x' and s-dddot = x-dddot / x' (x' = +/-1)
+        acc, jerk = (None if not np.isfinite(v) else float(v * sign[i]) for v in (acc, jerk))
         t = None if (free_ts and i in phys or max_duration and interior) else float(kn.t - t0)
         if max_duration and i == len(ctx.knots) - 1:
             t = float(max_duration)
         st.append(Station(float(s[i]), t, i in phys, bool(turn),
                           None if turn or not np.isfinite(rate) else float(rate),
-                          phys.get(i, 1)))
+                          phys.get(i, 1), acc, jerk))
     e = np.zeros(len(ctx.knots[0].x))
     e[c] = sign[0]
     return TimeLawPath(np.array(ctx.knots[0].x, float), e, tuple(st))
+
+
+def _fixed(kn, row: int, c: int) -> float:
+    """A knot's fixed derivative (row 0 the rate, 1 the acceleration, 2 the jerk) of
+    coordinate c, or nan where free."""
+    d = kn.derivatives
+    return float(d[row][c]) if d and len(d) > row and len(d[row]) > c else math.nan
 
 
 def _motion(ctx, path: TimeLawPath, law, wait: bool = True):

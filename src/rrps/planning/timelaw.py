@@ -41,7 +41,10 @@ stage that keeps the peak within a slack of its optimum and minimises the integr
 squared force rate along the path plus a speed term, so that the answer is unique and
 smooth, and pulls each stretch towards its mean speed. The grid is refined until the peak
 moves by less than ``GRID_REL``. The time objective (least duration within force and
-motion limits) solves the same programs with the roles of F and the duration exchanged.
+motion limits) solves the same programs with the roles of F and the duration exchanged;
+the effort (least integral of |tau|^2 dt) adds a rotated cone per half interval
+(:func:`_effort_cones`), and its bound counts no time waited at rest (the least effort at
+a fixed duration is not convex: the planner compares its plan with the NLP's).
 
 Units: s, rad (m for Config III's z), N. The solver is Clarabel (interior point, conic,
 deterministic: no random starts, one thread, the QDLDL factorisation).
@@ -99,7 +102,8 @@ class Station:
     """A point of the path the grid must hold: its place s (rad or m, from the start),
     the knot time t (s, or None when untimed), whether it is a physical singularity, a
     turning point (the motion reverses there, at rest), a fixed rate (|s-dot|, or None),
-    and the order of delta's zero there (singular stations)."""
+    the order of delta's zero there (singular stations), and a fixed s-ddot and s-dddot
+    (per s^2 and s^3 along the path; a jerk only with a rate: s-dddot = a'(s) s-dot)."""
 
     s: float
     t: float | None
@@ -107,6 +111,8 @@ class Station:
     turn: bool = False
     rate: float | None = None
     order: int = 1
+    accel: float | None = None
+    jerk: float | None = None
 
 
 @dataclass(frozen=True)
@@ -741,6 +747,13 @@ def _stations(prob, path, grid, lay, spec, sc) -> None:
             prob.equal({lay.A(i + 1): 1.0, lay.A(i): 1.0})
         if st.rate is not None:
             prob.equal({lay.B(i): 1.0}, st.rate ** 2 / sc.b_ref)
+        if st.accel is not None:
+            prob.equal({lay.A(i): 1.0}, st.accel / sc.a_ref)
+        if st.jerk is not None:   # a' = jerk / rate on both sides (scaled: dA/ds~)
+            slope = st.jerk / st.rate * sc.L / sc.a_ref
+            for lo in (i - 1, i):
+                h = (grid.s[lo + 1] - grid.s[lo]) / sc.L
+                prob.equal({lay.A(lo + 1): 1.0 / h, lay.A(lo): -1.0 / h}, slope)
     timed = [k for k, st in enumerate(path.stations) if st.t is not None]
     if spec.objective == "time":
         return
