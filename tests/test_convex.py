@@ -75,6 +75,21 @@ def _rest_to_rest(c1, c2, tau):
     return law(tau), law.deriv(1)(tau), law.deriv(2)(tau)
 
 
+def _members(x0, L, T, tt):
+    """(x, x-dot, x-ddot) on the samples tt (s / T) of every monotone member of the 41 x 41
+    rest-to-rest family (:func:`_rest_to_rest`) moving theta by L in T."""
+    for c1 in np.linspace(-6.0, 6.0, 41):
+        for c2 in np.linspace(-6.0, 6.0, 41):
+            s, sd, sdd = _rest_to_rest(c1, c2, tt)
+            if np.any(sd < -1e-12):
+                continue
+            x = np.tile(x0, (len(tt), 1))
+            x[:, 1] += L * s
+            xd, xdd = np.zeros_like(x), np.zeros_like(x)
+            xd[:, 1], xdd[:, 1] = L * sd / T, L * sdd / T ** 2
+            yield x, xd, xdd
+
+
 def test_certificate_against_brute_force():
     """A small case with no singularity, Config III 30 -> 50 deg in 1 s at rest at both
     ends: a fine grid (41 x 41) over two free values of a rest-to-rest family. No monotone
@@ -84,17 +99,8 @@ def test_certificate_against_brute_force():
     path = TimeLawPath(np.array([0.0, D(30), EQ34_Z]), np.array([0.0, 1.0, 0.0]),
                        (Station(0.0, 0.0), Station(L, T)))
     tt = np.linspace(0.0, 1.0, 801)
-    best = math.inf
-    for c1 in np.linspace(-6.0, 6.0, 41):
-        for c2 in np.linspace(-6.0, 6.0, 41):
-            s, sd, sdd = _rest_to_rest(c1, c2, tt)
-            if np.any(sd < -1e-12):
-                continue
-            x = np.tile(path.x0, (len(tt), 1))
-            x[:, 1] += L * s
-            xd, xdd = np.zeros_like(x), np.zeros_like(x)
-            xd[:, 1], xdd[:, 1] = L * sd / T, L * sdd / T ** 2
-            best = min(best, float(np.max(np.abs(inverse_dynamics(III, x, xd, xdd).tau))))
+    best = min(float(np.max(np.abs(inverse_dynamics(III, *m).tau)))
+               for m in _members(path.x0, L, T, tt))
     static = float(np.max(np.abs(inverse_dynamics(III, path.x0[None], np.zeros((1, 3)),
                                                   np.zeros((1, 3))).tau)))
     cert, law = best_time_law(as_model(III), path, static, slack=0.0)
@@ -321,18 +327,8 @@ def test_least_effort_against_brute_force():
     L = D(20)
     x0 = np.array([0.0, D(30), EQ34_Z])
     tt = np.linspace(0.0, 1.0, 2001)
-    best = math.inf
-    for c1 in np.linspace(-6.0, 6.0, 41):
-        for c2 in np.linspace(-6.0, 6.0, 41):
-            s, sd, sdd = _rest_to_rest(c1, c2, tt)
-            if np.any(sd < -1e-12):
-                continue
-            x = np.tile(x0, (len(tt), 1))
-            x[:, 1] += L * s
-            xd, xdd = np.zeros_like(x), np.zeros_like(x)
-            xd[:, 1], xdd[:, 1] = L * sd, L * sdd
-            tau = inverse_dynamics(III, x, xd, xdd).tau
-            best = min(best, float(np.trapezoid(np.sum(tau ** 2, axis=1), tt)))
+    best = min(float(np.trapezoid(np.sum(inverse_dynamics(III, *m).tau ** 2, axis=1), tt))
+               for m in _members(x0, L, 1.0, tt))
     kn = single_dof_knots(x0, 1, [D(30), D(50)], (0.0, 1.0))
     pl = plan(III, kn, (1,), objective="effort")
     c = pl.certificate

@@ -63,9 +63,7 @@ def unsupported(ctx) -> str | None:
                 "cannot wait at rest, and holding it to its time is not convex for the "
                 "effort, which favours crossing fast)")
     c = ctx.varied[0]
-    model = as_model(ctx.mech)
-    L = float(np.sum(np.abs(np.diff([k.x[c] for k in ctx.knots]))))
-    T = ctx.knots[-1].t - ctx.knots[0].t
+    model, L, T = _scales(ctx)
     for s in ctx.sites:
         if s.physical and s.k > 1 and not high_jet_free(
                 path_series(model, s.x, np.eye(len(s.x))[c], s.k), s.k, L, T):
@@ -76,6 +74,13 @@ def unsupported(ctx) -> str | None:
             return ("an interior knot with a fixed jerk and a free rate (the jerk is "
                     "s-ddot'(s) s-dot there, not linear in the time law)")
     return None
+
+
+def _scales(ctx):
+    """(model, path length L in rad or m, duration T in s) of a one-coordinate question."""
+    c = ctx.varied[0]
+    L = float(np.sum(np.abs(np.diff([k.x[c] for k in ctx.knots]))))
+    return as_model(ctx.mech), L, ctx.knots[-1].t - ctx.knots[0].t
 
 
 def prove_crossings(ctx) -> None:
@@ -99,14 +104,9 @@ def prove_crossings(ctx) -> None:
     """
     if len(ctx.varied) != 1:
         return
-    if ctx.objective == "effort" and sum(s.physical for s in ctx.sites) > 1:
-        return ("the effort objective through two crossings (the stretch between them "
-                "cannot wait at rest, and holding it to its time is not convex for the "
-                "effort, which favours crossing fast)")
     c = ctx.varied[0]
-    model = as_model(ctx.mech)
+    model, L, T = _scales(ctx)
     v = np.array([k.x[c] for k in ctx.knots], float)
-    L, T = float(np.sum(np.abs(np.diff(v)))), ctx.knots[-1].t - ctx.knots[0].t
     for site in ctx.sites:
         if not site.physical or site.k < 2 or not L > 0:
             continue
