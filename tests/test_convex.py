@@ -363,3 +363,20 @@ def test_fixed_rate_accel_and_jerk_at_an_interior_knot(sign):
 
     ctx = _context(III, free_rate, (1,))[0]
     assert "a fixed jerk and a free rate" in unsupported(ctx)
+
+
+def test_the_full_report_puts_the_nlp_beside_each_crossing():
+    """`rrps reproduce --full`: the planner table's row of a crossing (here III, from its
+    families row) gains the multi-start NLP's plan of the same knots, which peaks at or
+    above the certified bound."""
+    from rrps import reproduction as rp
+    from rrps.model import Params
+    from rrps.report import _planner_rows
+
+    mech, kn = rp.case_question(Params(), "III")
+    pl = plan(mech, kn, (1,))
+    fam = [{"case": "III", "label": "III", "family": "spline", "peak_N": pl.peak,
+            "certified_bound_N": pl.certificate["lower_bound_N"], "gap_rel": 0.0,
+            "static_lower_bound_N": pl.lower_bound, "ripple": [1.0] * 3, "planning_s": 0.1}]
+    row, = _planner_rows(fam, [], Params(), full=True)
+    assert row["multistart_peak_N"] >= row["certified_bound_N"] and row["multistart_s"] > 0
