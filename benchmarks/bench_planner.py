@@ -23,7 +23,7 @@ from scipy.optimize import minimize
 
 from rrps import paper
 from rrps.model import Mechanism, Params
-from rrps.planning import Limits, PlannerSettings, plan, single_dof_knots
+from rrps.planning import Limits, PlannerSettings, path_knots, plan, single_dof_knots
 from rrps.planning import solve as S
 from rrps.planning.planner import problems
 from rrps.reproduction import CROSSING_CASES, case_knots, planner_cases
@@ -53,6 +53,9 @@ def cases():
         yield f"III_time_{lim:g}N", iii, kn, (1,), {"objective": "time",
                                                      "limits": Limits(tau=(lim,) * 3)}
     yield further["five_bar"]
+    yield "III_theta_z", iii, path_knots((0.0, 0.0, 0.0), (1, 2), [[D(30), D(60), D(90)],
+                                                                [0.33799, 0.33799, 0.32]],
+                                         (0, 1, 2)), (1, 2), {}
     kn = single_dof_knots(fix, 1, [D(30), D(60), D(90)], (0, 0.634, 1.0))
     yield "III_0.634_wide", iii, kn, (1,), {"family": "polynomial",
                                              "bounds": {1: (D(0.5), D(120))}}

@@ -380,3 +380,32 @@ def test_the_full_report_puts_the_nlp_beside_each_crossing():
             "static_lower_bound_N": pl.lower_bound, "ripple": [1.0] * 3, "planning_s": 0.1}]
     row, = _planner_rows(fam, [], Params(), full=True)
     assert row["multistart_peak_N"] >= row["certified_bound_N"] and row["multistart_s"] > 0
+
+
+@pytest.mark.slow
+def test_several_coordinates_move_along_the_curve_through_the_knots():
+    """Config III, theta 30 -> 60 -> 90 deg and z 0.33799 -> 0.33799 -> 0.32 m at 0, 1, 2
+    s: the convex core plans along the C^3 curve through the knots (its note says the
+    certificate holds for that curve): bounded, the condition met, within 2 % of the
+    certified bound, z never outside the knots' range (the shape-preserving slopes; to
+    the planner's bounds tolerance, 1e-4 of the range: the motion follows the curve
+    between its grid nodes only to about 3e-9 m), and
+    MuJoCo's inverse dynamics agreeing to 0.01 N per leg (measured: 20.12 N, bound
+    19.91 N; the multi-start NLP 40.51 N in 14 s)."""
+    from rrps.planning import path_knots
+    from rrps.planning.convex import CURVE_NOTE
+    from rrps.reproduction import mujoco_inverse_plan
+
+    kn = path_knots((0.0, 0.0, 0.0), (1, 2), [[D(30), D(60), D(90)], [0.33799, 0.33799, 0.32]],
+                    (0.0, 1.0, 2.0))
+    pl = plan(III, kn, (1, 2))
+    assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
+    assert CURVE_NOTE in pl.notes and all(r.met for r in pl.crossings[0].conditions)
+    assert pl.certificate["lower_bound_N"] <= pl.peak
+    assert pl.certificate["gap_rel"] <= 0.02
+    from rrps.planning.settings import BOUND_REL
+
+    z, tol = pl.samples.x[:, 2], BOUND_REL * (0.33799 - 0.32)   # the planner's bounds check
+    assert 0.32 - tol <= z.min() and z.max() <= 0.33799 + tol
+    _, chk = mujoco_inverse_plan(III, pl)
+    assert np.all(chk.mae < 0.01)

@@ -1,7 +1,7 @@
 """The convex planner: knots -> path -> certified time law -> C^3 spline -> checked plan.
 
-The knots fix a path (one moving coordinate; the motion reverses, at rest, at a knot
-where the knots turn back). :func:`rrps.planning.timelaw.best_time_law` finds the time law
+The knots fix a path (one moving coordinate: the motion reverses, at rest, at a knot
+where the knots turn back; several: the C^3 curve through the knots, :func:`_curve_path`). :func:`rrps.planning.timelaw.best_time_law` finds the time law
 of least peak |tau| along it and the certificate (the lower bound no time law along that
 path and timing can beat). The law becomes a C^3 piecewise polynomial (degree 7) through its
 jets (x, x-dot, x-ddot, jerk) at every grid node, which holds it exactly on the end
@@ -56,8 +56,8 @@ def unsupported(ctx) -> str | None:
     -------
     str or None
     """
-    if len(ctx.varied) != 1:
-        return "several coordinates move (the convex core plans along one-coordinate paths)"
+    if len(ctx.varied) > 1:
+        return _curve_refused(ctx)
     if ctx.objective == "effort" and sum(s.physical for s in ctx.sites) > 1:
         return ("the effort objective through two crossings (the stretch between them "
                 "cannot wait at rest, and holding it to its time is not convex for the "
@@ -73,6 +73,27 @@ def unsupported(ctx) -> str | None:
         if np.isfinite(_fixed(kn, 2, c)) and not np.isfinite(_fixed(kn, 0, c)):
             return ("an interior knot with a fixed jerk and a free rate (the jerk is "
                     "s-ddot'(s) s-dot there, not linear in the time law)")
+    return None
+
+
+#: the note of a plan along the curve through the knots (several coordinates moving)
+CURVE_NOTE = ("several coordinates move: the path is the C^3 curve through the knots "
+              "(shape-preserving slopes, no bending at the knots; docs/planner.md), the "
+              "certificate holds for that path, and a motion off it may peak lower")
+
+
+def _curve_refused(ctx) -> str | None:
+    """Why the convex core cannot plan several moving coordinates along the curve through
+    the knots (:func:`_curve_path`), or None."""
+    if ctx.objective == "effort":
+        return "several coordinates move with the effort objective"
+    if any(s.physical and s.k != 1 for s in ctx.sites):
+        return "several coordinates move through a zero of det A of order above 1"
+    fixed = [np.isfinite(_fixed(kn, r, c)) for kn in ctx.knots[1:-1] for r in range(3)
+             for c in ctx.varied]
+    if any(fixed):
+        return ("several coordinates move with a fixed rate, acceleration or jerk (the "
+                "curve through the knots fixes their ratios)")
     return None
 
 
@@ -154,6 +175,8 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
     InputError
         Two neighbouring knots at the same place, or a rate against the motion.
     """
+    if len(ctx.varied) > 1:
+        return _curve_path(ctx, free_ts, max_duration)
     c = ctx.varied[0]
     names = as_model(ctx.mech).coordinate_names
     v = np.array([k.x[c] for k in ctx.knots], float)
@@ -189,6 +212,35 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
     e = np.zeros(len(ctx.knots[0].x))
     e[c] = sign[0]
     return TimeLawPath(np.array(ctx.knots[0].x, float), e, tuple(st))
+
+
+def _curve_path(ctx, free_ts: bool, max_duration: float | None) -> TimeLawPath:
+    """Several coordinates moving: the path through the knots as a C^3 curve in s (the
+    chord length over the moving coordinates, rad and m alike), degree-7 Hermite pieces
+    with the shape-preserving (PCHIP) slope of each coordinate at each knot and no
+    curvature or third derivative there, so that no coordinate runs past the knots' range
+    between two knots and each knot is a point of rest for the curve's bending."""
+    from scipy.interpolate import PchipInterpolator
+
+    X = np.array([k.x for k in ctx.knots], float)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(X[:, list(ctx.varied)],
+                                                               axis=0), axis=1))])
+    if np.any(np.diff(s) <= 0):
+        raise InputError("through is out of range: neighbouring knots at the same place "
+                         "(the convex planner needs the motion to move)")
+    jets = np.zeros((len(s), 4, X.shape[1]))
+    jets[:, 0] = X
+    for c in ctx.varied:
+        jets[:, 1, c] = PchipInterpolator(s, X[:, c]).derivative()(s)
+    phys = {site.index for site in ctx.sites if site.physical}
+    t0, last = ctx.knots[0].t, len(ctx.knots) - 1
+    st = []
+    for i, kn in enumerate(ctx.knots):
+        interior = 0 < i < last
+        t = None if (free_ts and i in phys or max_duration and interior) else float(kn.t - t0)
+        st.append(Station(float(s[i]), float(max_duration) if max_duration and i == last
+                          else t, i in phys))
+    return TimeLawPath(X[0], np.zeros(X.shape[1]), tuple(st), hermite_spline(s, jets))
 
 
 def _fixed(kn, row: int, c: int) -> float:
@@ -311,9 +363,11 @@ def convex_plan(ctx, static, forced: bool, notes: list, started: float,
         notes = list(notes) + [f"--max-duration {max_duration:g} s: the knots' times are "
                                "free (their order and places kept); the plan takes the "
                                "least time among the plans of least peak"]
-    if ctx.objective == "peak":
+    if ctx.objective == "peak" and path.curve is None:
         path, found = _turn_search(ctx, path, float(np.max(static)), limits)
         notes = list(notes) + found
+    if path.curve is not None:
+        notes = list(notes) + [CURVE_NOTE]
     cert = None
     for _ in range(LIMIT_REPAIRS + 1):
         first, law = best_time_law(as_model(ctx.mech), path, float(np.max(static)),

@@ -50,9 +50,9 @@ class Coeffs:
     ddq: np.ndarray
 
 
-def coefficients(model, x, d) -> Coeffs:
-    """The force coefficients at samples of a straight run, from three kernel evaluations
-    per sample: (x, 0, 0), (x, 0, x'), (x, x', 0) (x'' = 0 on a straight run).
+def coefficients(model, x, d, dd=None) -> Coeffs:
+    """The force coefficients at samples of a path, from three kernel evaluations per
+    sample: (x, 0, 0), (x, 0, x'), (x, x', x'') (x'' = 0 on a straight run).
 
     Parameters
     ----------
@@ -61,6 +61,8 @@ def coefficients(model, x, d) -> Coeffs:
         Poses (rad or m), real or complex (the holomorphic extension).
     d : ndarray, shape (N, n)
         x' = dx/ds there.
+    dd : ndarray, shape (N, n), optional
+        x'' = d^2x/ds^2 there (default 0: a straight run).
 
     Returns
     -------
@@ -70,7 +72,7 @@ def coefficients(model, x, d) -> Coeffs:
     z = np.zeros_like(d)
     X = np.concatenate([x, x, x])
     XD = np.concatenate([z, z, d])
-    XDD = np.concatenate([z, d, z])
+    XDD = np.concatenate([z, d, z if dd is None else dd])
     t = model.terms(X, XD, XDD)
     beta = model.force_factor(X, t.q)
     num = beta * t.sigma

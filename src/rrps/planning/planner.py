@@ -401,9 +401,14 @@ def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, o
     convex = None
     if why is None:
         convex, cert = convex_plan(ctx, static, forced, notes, started, free_ts, max_duration)
-        if convex is not None and objective != "effort":
+        if convex is not None and len(ctx.varied) > 1 and not convex.bounded:
+            # the curve through the knots is rrps' choice, not the user's: the NLP's shape
+            notes.append("the convex plan along the curve through the knots is "
+                         f"{convex.status.value}: planned by multi-start SLSQP instead")
+            convex, cert = None, {}
+        elif convex is not None and objective != "effort":
             return convex
-        if convex is None:
+        if convex is None and cert:
             notes.append((f"the convex core proves: {cert['reason']}; the multi-start NLP "
                           "searched beyond monotone time laws") if cert["status"] ==
                          "infeasible" else f"{cert['reason']}: planned by multi-start SLSQP "

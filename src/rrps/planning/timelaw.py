@@ -1,7 +1,8 @@
 """The convex core of planning: the best time law along a fixed path, and its certificate.
 
-Along a path x(s) that the knots fix (one moving coordinate; s is that coordinate's
-distance along the path, rad or m), only the time law s(t) is free. With a = s-ddot and
+Along a path x(s) that the knots fix (one moving coordinate: s is that coordinate's
+distance along the path, rad or m; several: a C^3 curve through the knots, s its chord
+length), only the time law s(t) is free. With a = s-ddot and
 b = s-dot^2, x-dot = x' s-dot and x-ddot = x' a + x'' b, so the generalised forces W_a of
 paper Eq. 10 are affine in (a, b) and so is sigma = adj(A)^T W_a:
 
@@ -120,11 +121,24 @@ class TimeLawPath:
     """A path made of straight runs in the coordinates: ``x0`` (n,) the start, ``e`` (n,)
     the unit direction of the moving coordinate(s), ``stations`` in increasing s. Between
     turning points the pose is x0 + fold(s) e, fold(s) the signed distance, which reverses
-    at each turn."""
+    at each turn. With ``curve`` (several coordinates moving) the pose is curve(s) instead:
+    a C^3 piecewise polynomial in s (:class:`rrps.trajectory.PiecewiseMotion`, evaluated
+    at real or complex s), without turns."""
 
     x0: np.ndarray
     e: np.ndarray
     stations: tuple[Station, ...]
+    curve: object = None
+
+    def derivatives(self, s, j: int) -> np.ndarray:
+        """d^j x / ds^j at s (N, n), j = 1, 2, 3 (real or complex s on a curve; on straight
+        runs e, reversed past each turn, and 0)."""
+        if self.curve is not None:
+            return self.curve.derivative(np.atleast_1d(s), j)
+        s = np.atleast_1d(np.asarray(s))
+        if j > 1:
+            return np.zeros((len(s), len(self.e)))
+        return self.direction(np.real(s))[:, None] * self.e[None, :]
 
     @property
     def length(self) -> float:
@@ -141,6 +155,8 @@ class TimeLawPath:
 
     def position(self, s) -> np.ndarray:
         """x(s), (N, n)."""
+        if self.curve is not None:
+            return np.real(self.curve.derivative(np.atleast_1d(np.asarray(s, float)), 0))
         s = np.atleast_1d(np.asarray(s, float))
         fold = np.zeros_like(s)
         turns = [0.0] + [st.s for st in self.stations if st.turn] + [np.inf]
@@ -262,10 +278,16 @@ def _split_ends(s, piece, nodes, ends: int):
 
 
 # --------------------------------------------------------------------------- coefficients
-def _slope(model, x, d, h: float = 1e-20) -> tuple[np.ndarray, np.ndarray]:
-    """d K / ds and d delta / ds at samples, by complex steps along x' (exact to
-    rounding)."""
-    co = coefficients(model, x + 1j * h * d, d.astype(complex))
+def _slope(model, path: TimeLawPath, s, x, d, h: float = 1e-20) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """d K / ds and d delta / ds at samples s, by complex steps along the path (exact to
+    rounding): x + i h x' on a straight run, the curve's own x, x', x'' at s + i h."""
+    if path.curve is None:
+        co = coefficients(model, x + 1j * h * d, d.astype(complex))
+    else:
+        sc = np.asarray(s, float) + 1j * h
+        co = coefficients(model, path.curve.derivative(sc, 0), path.derivatives(sc, 1),
+                          path.derivatives(sc, 2))
     return np.imag(co.K) / h, np.imag(co.delta) / h
 
 
@@ -810,7 +832,9 @@ def _objective(prob, grid, lay, spec, sc, taus: dict, pulled: dict) -> None:
 
 # --------------------------------------------------------------------------- solving
 def _directions(path: TimeLawPath, grid: _Grid) -> np.ndarray:
-    """dx/ds at every node (N, n): e, reversed on every other piece."""
+    """dx/ds at every node (N, n): e, reversed on every other piece (or the curve's)."""
+    if path.curve is not None:
+        return np.real(path.derivatives(grid.s, 1))
     sign = np.where(grid.piece % 2 == 0, 1.0, -1.0)
     return sign[:, None] * path.e[None, :]
 
@@ -863,12 +887,13 @@ def _sample(model, path: TimeLawPath, count: int, ends: int = 0) -> _Sampled:
     grid = _grid(path, count, ends=ends)
     d = _directions(path, grid)
     x = path.position(grid.s)
-    co = coefficients(model, x, d)
+    co = coefficients(model, x, d, None if path.curve is None else
+                      np.real(path.derivatives(grid.s, 2)))
     sing = [grid.station_nodes[k] for k, st in enumerate(path.stations)
             if st.singular and st.order == 1]
     slopes = {}
     if sing:
-        dK, dd = _slope(model, x[sing], d[sing])
+        dK, dd = _slope(model, path, grid.s[sing], x[sing], d[sing])
         slopes = {i: (dK[n], dd[n]) for n, i in enumerate(sing)}
     for k, st in enumerate(path.stations):     # higher orders: the Taylor series
         if st.singular and st.order > 1:
@@ -1051,8 +1076,14 @@ def law_motion_jets(path: TimeLawPath, law: TimeLaw) -> tuple[np.ndarray, np.nda
     sign = np.where(g.piece % 2 == 0, 1.0, -1.0)
     u = np.sqrt(np.maximum(law.b, 0.0))
     da = _jerk_slopes(law)
-    rows = np.stack([np.zeros_like(u), u, law.a, da * u], axis=1) * sign[:, None]
     x = path.position(law.s)
+    if path.curve is not None:   # x-dot = x' u, x-ddot = x' a + x'' b, and the jerk
+        d1, d2, d3 = (np.real(path.derivatives(law.s, j)) for j in (1, 2, 3))
+        col = [v[:, None] for v in (u, law.a, da * u)]
+        jets = np.stack([x, d1 * col[0], d1 * col[1] + d2 * col[0] ** 2,
+                         d1 * col[2] + 3 * d2 * col[0] * col[1] + d3 * col[0] ** 3], axis=1)
+        return t, jets
+    rows = np.stack([np.zeros_like(u), u, law.a, da * u], axis=1) * sign[:, None]
     jets = rows[:, :, None] * path.e[None, None, :]
     jets[:, 0] = x
     return t, jets
