@@ -235,6 +235,9 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     assert all(r["static_lower_bound_N"] <= r["certified_bound_N"] <= r["peak_N"]
                for r in tab)
     assert "certified optimum per case" in html and "--full" in html
+    # the paper's single polynomial finds no bounded plan where the spline does: the family
+    # is the reason, and the families table says so
+    assert "the family is the reason" in html
     rob = cr["robustness"]
     assert set(rob) == {"ff", "pd", "computed", "crossing"} and "Robustness" in html
     assert rob["ff"]["success_rate"] == rob["computed"]["success_rate"] == 0

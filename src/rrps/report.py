@@ -704,11 +704,18 @@ def _families_html(fam: list[dict]) -> str:
     head = ("case", "family", "status", "peak |tau| (N)", "certified lower bound (N)", "gap",
             "static lower bound (N)", "ratio", "force ripple per leg", "peak q-ddot (m/s^2)",
             "duration (s)", "planning (s)", "MuJoCo MAE per leg (N)")
+    spline = {r["case"]: r for r in fam if r["family"] == "spline" and r["status"] == "bounded"}
+
     def status(r):
         if r["status"] == "bounded":
             return r["status"]
-        return (f"{r['status']} (smallest violation {num(r['violation'], '{:.3g}')} on "
-                f"{r['violated'] or 'the fine check'})")
+        out = (f"{r['status']} (smallest violation {num(r['violation'], '{:.3g}')} on "
+               f"{r['violated'] or 'the fine check'})")
+        ok = spline.get(r["case"])
+        if ok is not None and r["family"] != "spline":
+            out += (f": the family is the reason, a bounded crossing of these knots at this "
+                    f"timing exists (the spline's, {num(ok['peak_N'])} N)")
+        return out
 
     trs = "\n".join("<tr>" + "".join(f"<td>{e(str(v))}</td>" for v in (
         r["label"], r["family"], status(r),
