@@ -364,6 +364,7 @@ class _Conic:
             st = clarabel.DefaultSettings()
             st.verbose = verbose
             st.max_iter = 200
+            st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = SOLVER_TOL
             st.max_threads = 1              # the same arithmetic on every machine
             st.direct_solve_method = "qdldl"
             st.static_regularization_constant = reg
@@ -372,6 +373,12 @@ class _Conic:
                 break
         return sol
 
+
+#: Clarabel's gap and feasibility tolerances (its default: 1e-8). The certificate is
+#: reported to 4 digits and the grid converges to GRID_REL = 1e-3; at 1e-7 the bounds
+#: move by at most 7e-7 relative and Configuration III's core took 0.16 s against 0.24 s
+#: (2026-12-24, benchmarks/README.md)
+SOLVER_TOL = 1e-7
 
 #: Clarabel's static regularisation, then the one tried again where it stops on a
 #: numerical error or without progress (the plan programs with the rest law and the jerk
