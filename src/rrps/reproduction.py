@@ -34,15 +34,16 @@ from rrps.config import TOLERANCES, file_lock
 from rrps.model import Configuration, Mechanism, Params
 from rrps.singularity import LinePath, find_singularities
 
-__all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "CASE_SETTINGS", "CLOSED_LOOP_LAW", "CROSSING_CASES",
-           "CROSSING_DURATION", "ConfigIII", "CrossingCase", "DYNAMICS_CASES", "DynamicsBefore",
-           "Gravity", "MujocoCrossing", "ROBUSTNESS_DRAWS", "ROBUSTNESS_DRAWS_QUICK",
-           "ROBUSTNESS_KEY", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED", "case_knots", "case_plan",
-           "closed_loop_check", "compile_kernels_once", "config_III_plans", "crossing_case", "crossing_frames", "dynamics_before",
-           "family_summary", "gravity_terms", "mujoco_crossing", "mujoco_inverse_plan",
-           "native_I_residuals", "paper_case", "path_points", "PaperPolynomial", "printed_jacobians", "paper_polynomial", "robustness", "share_plans",
-           "PLANNER_CASES", "case_question", "multistart", "planner_cases", "planner_row",
-           "timed_plan"]
+__all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "case_knots",
+           "case_plan", "case_question", "CASE_SETTINGS", "closed_loop_check", "CLOSED_LOOP_LAW",
+           "compile_kernels_once", "config_III_plans", "ConfigIII", "crossing_case",
+           "CROSSING_CASES", "CROSSING_DURATION", "crossing_frames", "CrossingCase",
+           "dynamics_before", "DYNAMICS_CASES", "DynamicsBefore", "family_summary", "Gravity",
+           "gravity_terms", "mujoco_crossing", "mujoco_inverse_plan", "MujocoCrossing",
+           "multistart", "native_I_residuals", "paper_case", "paper_polynomial",
+           "PaperPolynomial", "path_points", "planner_cases", "PLANNER_CASES", "planner_row",
+           "printed_jacobians", "robustness", "ROBUSTNESS_DRAWS", "ROBUSTNESS_DRAWS_QUICK",
+           "ROBUSTNESS_KEY", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED", "share_plans", "timed_plan"]
 
 
 def compile_kernels_once(params: Params | None = None, dtypes=(float, complex)) -> float:

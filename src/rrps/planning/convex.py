@@ -1,9 +1,10 @@
 """The convex planner: knots -> path -> certified time law -> C^3 spline -> checked plan.
 
 The knots fix a path (one moving coordinate: the motion reverses, at rest, at a knot
-where the knots turn back; several: the C^3 curve through the knots, :func:`_curve_path`). :func:`rrps.planning.timelaw.best_time_law` finds the time law
-of least peak |tau| along it and the certificate (the lower bound no time law along that
-path and timing can beat). The law becomes a C^3 piecewise polynomial (degree 7) through its
+where the knots turn back; several: the C^3 curve through the knots, :func:`_curve_path`).
+:func:`rrps.planning.timelaw.best_time_law` finds the time law of least peak |tau| along
+it and the certificate (the lower bound no time law along that path and timing can
+beat). The law becomes a C^3 piecewise polynomial (degree 7) through its
 jets (x, x-dot, x-ddot, jerk) at every grid node, which holds it exactly on the end
 intervals (s ~ t^4 from rest) and to the grid's accuracy elsewhere; where the law reaches
 a station early it waits there at rest (the first and last knots only). The motion is then
@@ -153,7 +154,8 @@ def _shown_coordinate(value: float, unit: str) -> str:
 
 
 def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> TimeLawPath:
-    """The path through the knots as straight runs along the moving coordinate.
+    """The path through the knots as straight runs along the moving coordinate (several
+    moving: the curve of :func:`_curve_path`).
 
     Parameters
     ----------
