@@ -159,3 +159,24 @@ def test_an_exported_kernel_of_an_older_source_is_replaced(tmp_path, monkeypatch
         jax.config.update("jax_compilation_cache_dir", old)
     assert len(calls) == 2, calls  # traced for "a" and for "b"; loaded for "b" again
     assert len(files) == 1, files  # "a"'s file went when "b"'s was written
+
+
+HELP_PROBE = r"""
+import json, sys
+from rrps.cli import run
+codes = [run(["--help"]), run(["plan", "--help"]), run(["--version"])]
+heavy = sorted(m for m in ("jax", "mujoco", "matplotlib", "dask", "plotly", "numba")
+               if m in sys.modules)
+print(json.dumps({"codes": codes, "heavy": heavy}))
+"""
+
+
+def test_help_and_version_import_nothing_heavy():
+    """`rrps --help`, `rrps plan --help` and `rrps --version` answer without loading JAX,
+    MuJoCo, matplotlib, Dask, plotly or numba (the command line configures JAX only for a
+    command that computes)."""
+    r = subprocess.run([sys.executable, "-c", HELP_PROBE], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    assert d["codes"] == [0, 0, 0] and d["heavy"] == []

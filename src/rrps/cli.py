@@ -1338,11 +1338,18 @@ def run(argv: list[str] | None = None) -> int:
     from rrps.config import configure
     from rrps.io import transaction
 
-    configure()
+    args = sys.argv[1:] if argv is None else list(argv)
+    if not _help_only(args):   # --help and --version compute nothing: no JAX to load
+        configure()
     with transaction(commit=False) as tx:
         code = _dispatch(argv)
         tx.commit() if code == 0 else tx.rollback()
     return code
+
+
+def _help_only(args: list[str]) -> bool:
+    """Whether a command line only asks for help or the version (or gives no command)."""
+    return not args or any(a in ("--help", "--version") for a in args)
 
 
 def entry() -> None:
