@@ -1,10 +1,15 @@
 import math
+import os
 
 import numpy as np
 import pytest
 from hypothesis import settings
 
 from rrps.model import Configuration, Mechanism
+
+# the tests compute every report: the reproduction's results cache is off unless a test
+# turns it on in a folder of its own (read by this process and the ones it starts)
+os.environ["RRPS_REPORT_CACHE"] = "off"
 
 settings.register_profile("rrps", max_examples=40, deadline=None, derandomize=True)
 settings.load_profile("rrps")

@@ -520,3 +520,41 @@ def test_the_reproductions_processes_plan_a_case_once(tmp_path, monkeypatch):
         assert len(made) == 3  # the check can fail: nothing shared, planned again
     finally:
         rp.share_plans(suite)
+
+
+@pytest.mark.slow
+def test_an_unchanged_rerun_comes_from_the_results_cache(tmp_path, capsys, monkeypatch):
+    """`rrps reproduce` twice with nothing changed: the second run copies the report from
+    the results cache, every file byte for byte the first run's; a cache entry with an
+    altered file is not used (the report is computed again, its table the same as the
+    first run's) and is replaced; --no-cache computes afresh."""
+    import filecmp
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("RRPS_REPORT_CACHE", str(cache))
+    monkeypatch.setenv("RRPS_FIGURE_FORMATS", "png")
+
+    def reproduce(name, *extra):
+        code, out, err = call(capsys, "reproduce", "--quick", "--out", str(tmp_path / name),
+                              *extra)
+        assert code == 0, err
+        return "from the results cache" in out
+
+    def same(a, b):
+        files = [{p.relative_to(tmp_path / d) for p in (tmp_path / d).rglob("*")
+                  if p.is_file()} for d in (a, b)]
+        _, mismatch, errors = filecmp.cmpfiles(tmp_path / a, tmp_path / b, sorted(files[0]),
+                                               shallow=False)
+        return files[0] == files[1] and not mismatch and not errors
+
+    assert not reproduce("first")
+    assert reproduce("second") and same("first", "second")
+    entry, = [p for p in cache.iterdir() if not p.name.startswith(".")]
+    with open(entry / "III_orientation.csv", "a") as fh:
+        fh.write("0,0,0\n")
+    assert not reproduce("third")
+    table = [json.loads((tmp_path / d / "summary.json").read_text())["table"]
+             for d in ("first", "third")]
+    assert table[0] == table[1]
+    assert reproduce("fourth") and same("third", "fourth")
+    assert not reproduce("fifth", "--no-cache")

@@ -41,6 +41,7 @@ DOCUMENTED = {
     "rrps.io": set(),
     "rrps.plotting": set(),
     "rrps.report": set(),
+    "rrps.report_cache": set(),
     "rrps.paper": set(),
     "rrps.symbolic": set(),
     "rrps._fast": set(),

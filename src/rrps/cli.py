@@ -1277,7 +1277,12 @@ def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
 @click.option("--full", is_flag=True,
               help="Also the multi-start NLP beside every row of the planner table "
                    "(about 40 s more).")
-def reproduce(out_dir, params, quick, full):
+@click.option("--no-cache", "no_cache", is_flag=True,
+              help="Compute the report afresh instead of copying it from the results cache "
+                   "(kept in $RRPS_REPORT_CACHE, default ~/.cache/rrps/reports, 'off' for "
+                   "none; an entry is reused only when nothing that makes the report "
+                   "changed, every file's hash checked).")
+def reproduce(out_dir, params, quick, full, no_cache):
     from rrps.io import check_output, load_params
     from rrps.report import reproduce as run
 
@@ -1285,9 +1290,11 @@ def reproduce(out_dir, params, quick, full):
     p = load_params(params) if params is not None else Params()
     from rrps.report import summary_lines
 
-    done = run(Path(out_dir), params=p, quick=quick, full=full)
+    done = run(Path(out_dir), params=p, quick=quick, full=full, cache=not no_cache)
     click.echo("\n".join(summary_lines(done.summary["statements"])))
-    click.echo(f"report: {done.index}")
+    click.echo(f"report: {done.index}" + (" (from the results cache: nothing that makes it "
+                                           "changed; --no-cache computes it afresh)"
+                                           if done.from_cache else ""))
 
 
 def _dispatch(argv: list[str] | None) -> int:

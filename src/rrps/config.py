@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 __all__ = ["TOLERANCES", "SharedJit", "Tolerances", "XLA_OPTIONS", "configure",
-           "default_cache_dir", "file_lock", "jit", "one_blas_thread"]
+           "default_cache_dir", "file_lock", "jit", "one_blas_thread", "source_digest"]
 
 #: XLA's options for the built-in kernels (jax.jit's ``compiler_options``, so the user's
 #: own JAX code is left as it is): the CPU back end's classic LLVM fusion emitters instead
@@ -254,7 +254,7 @@ def _exported(sj: SharedJit, tree, leaves, sig, where: str | None):
 
     stem = os.path.join(where, "exported", digest(sj._key, sig, sj._options,
                                                   jax.config.jax_enable_x64))
-    path = f"{stem}-{digest(jax.__version__, _source_digest())}.bin"
+    path = f"{stem}-{digest(jax.__version__, source_digest())}.bin"
     try:
         from jax import export
 
@@ -296,8 +296,14 @@ def _write_atomically(path: str, data: bytes) -> None:
 _DIGEST: list = []
 
 
-def _source_digest() -> str:
-    """A hash of rrps' Python source (what the built-in kernels compute), taken once."""
+def source_digest() -> str:
+    """A hash of rrps' Python source (what the built-in kernels compute), taken once.
+
+    Returns
+    -------
+    str
+        SHA-1 of every ``*.py`` file of the package, in path order (hex).
+    """
     import hashlib
     from pathlib import Path
 

@@ -8,6 +8,7 @@ writes figures (PNG, SVG), the data behind them (CSV), ``summary.json`` and an H
 from __future__ import annotations
 
 import html
+import json
 import math
 import time
 from contextlib import contextmanager, nullcontext
@@ -416,14 +417,16 @@ def _merge_crossings(parts, params: Params, out: Path):
 
 
 class Reproduced(NamedTuple):
-    """What :func:`reproduce` wrote: the report's page and ``summary.json``'s content."""
+    """What :func:`reproduce` wrote: the report's page, ``summary.json``'s content, and
+    whether it came whole from the results cache (:mod:`rrps.report_cache`)."""
 
     index: Path
     summary: dict
+    from_cache: bool = False
 
 
 def reproduce(out: Path, params: Params | None = None, quick: bool = False,
-              full: bool = False) -> Reproduced:
+              full: bool = False, cache: bool = True) -> Reproduced:
     """Run the paper's Section 5 cases and write the report.
 
     Parameters
@@ -437,6 +440,9 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
     full : bool
         Also the multi-start NLP (the planner the convex core replaced) beside every row
         of the planner table (about 40 s more).
+    cache : bool
+        Reuse the report from the results cache where nothing that makes it changed, and
+        keep this one there (:mod:`rrps.report_cache`; False: compute afresh, and keep).
 
     Returns
     -------
@@ -455,17 +461,33 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
     """
     import tempfile
 
+    from rrps import report_cache
+    from rrps.io import figure_formats, transaction
+
     params = params or Params()
     out = Path(out)
     make_dirs(out, "out")
-    with tempfile.TemporaryDirectory(prefix="rrps-plans-") as tmp:
-        before = rp.share_plans(None)
-        plans = before or tmp  # a caller's shared folder (share_plans), if any
-        rp.share_plans(plans)
-        try:
-            return _reproduce(out, params, quick, plans, full)
-        finally:
-            rp.share_plans(before)
+    where = report_cache.cache_dir()
+    entry = None if where is None else where / report_cache.cache_key(
+        {"params": params.__dict__, "quick": quick, "full": full,
+         "formats": list(figure_formats())})
+    with transaction() as tx:
+        if cache and entry is not None and report_cache.load(entry, out):
+            summary = json.loads((entry / "summary.json").read_text())
+            return Reproduced(out / "index.html", summary, True)
+        with tempfile.TemporaryDirectory(prefix="rrps-plans-") as tmp:
+            before = rp.share_plans(None)
+            plans = before or tmp  # a caller's shared folder (share_plans), if any
+            rp.share_plans(plans)
+            try:
+                done = _reproduce(out, params, quick, plans, full)
+            finally:
+                rp.share_plans(before)
+        if entry is not None:
+            root = out.resolve()
+            report_cache.store(entry, [(Path(t), str(Path(g).relative_to(root)))
+                                       for t, g in tx.pending if Path(g).is_relative_to(root)])
+        return done
 
 
 def _reproduce(out: Path, params: Params, quick: bool, plans: str,
