@@ -533,10 +533,10 @@ def test_an_unchanged_rerun_comes_from_the_results_cache(tmp_path, capsys, monke
     cache = tmp_path / "cache"
     monkeypatch.setenv("RRPS_REPORT_CACHE", str(cache))
     monkeypatch.setenv("RRPS_FIGURE_FORMATS", "png")
+    monkeypatch.chdir(tmp_path)   # --out relative, as the README's command gives it
 
     def reproduce(name, *extra):
-        code, out, err = call(capsys, "reproduce", "--quick", "--out", str(tmp_path / name),
-                              *extra)
+        code, out, err = call(capsys, "reproduce", "--quick", "--out", name, *extra)
         assert code == 0, err
         return "from the results cache" in out
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import html
 import json
 import math
+import os
 import time
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
@@ -483,10 +484,10 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
                 done = _reproduce(out, params, quick, plans, full)
             finally:
                 rp.share_plans(before)
-        if entry is not None:
-            root = out.resolve()
-            report_cache.store(entry, [(Path(t), str(Path(g).relative_to(root)))
-                                       for t, g in tx.pending if Path(g).is_relative_to(root)])
+        if entry is not None:   # the run's files, their targets relative or absolute
+            root = os.path.realpath(out)
+            rels = [(Path(t), os.path.relpath(os.path.realpath(g), root)) for t, g in tx.pending]
+            report_cache.store(entry, [(t, r) for t, r in rels if not r.startswith("..")])
         return done
 
 

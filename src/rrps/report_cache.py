@@ -141,6 +141,8 @@ def store(entry: Path, files: list[tuple[Path, str]]) -> None:
         Best effort: a cache that cannot be written does not fail the run.
     """
     parent = entry.parent
+    if not files:
+        return
     try:
         parent.mkdir(parents=True, exist_ok=True)
         for stale in parent.glob(".*.tmp-*"):   # left by killed runs
