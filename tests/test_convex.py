@@ -378,7 +378,8 @@ def test_the_full_report_puts_the_nlp_beside_each_crossing():
     fam = [{"case": "III", "label": "III", "family": "spline", "peak_N": pl.peak,
             "certified_bound_N": pl.certificate["lower_bound_N"], "gap_rel": 0.0,
             "static_lower_bound_N": pl.lower_bound, "ripple": [1.0] * 3, "planning_s": 0.1}]
-    row, = _planner_rows(fam, [], Params(), full=True)
+    nlp = {"III": rp.multistart(mech, kn, (1,), {}, **rp.CASE_SETTINGS.get("III", {}))}
+    row, = _planner_rows(fam, [], nlp)
     assert row["multistart_peak_N"] >= row["certified_bound_N"] and row["multistart_s"] > 0
 
 

@@ -969,10 +969,8 @@ def _limits(mech, limits_file, tau_limit):
                    "monotone motion beats; for the effort it gives the bound and one plan, "
                    "and multi-start SLSQP another, the better kept; several moving "
                    "coordinates follow the C^3 curve through the knots; the paper's single "
-                   "polynomial uses multi-start SLSQP. "
-                   "Positions in deg "
-                   "(m for z); rates in rad/s, "
-                   "rad/s^2, rad/s^3. Writes DIR/plan.csv, plan.json and figures; exits 3 "
+                   "polynomial uses multi-start SLSQP. Positions in deg (m for z); rates in "
+                   "rad/s, rad/s^2, rad/s^3. Writes DIR/plan.csv, plan.json and figures; exits 3 "
                    "when no bounded plan within the limits exists.")
 @_mech_options
 @click.option("--vary", "vary", multiple=True, required=True,

@@ -14,7 +14,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 __all__ = ["TOLERANCES", "SharedJit", "Tolerances", "XLA_OPTIONS", "configure",
-           "default_cache_dir", "file_lock", "jit", "one_blas_thread", "source_digest"]
+           "default_cache_dir", "file_lock", "jit", "one_blas_thread", "source_digest",
+           "user_cache"]
 
 #: XLA's options for the built-in kernels (jax.jit's ``compiler_options``, so the user's
 #: own JAX code is left as it is): the CPU back end's classic LLVM fusion emitters instead
@@ -101,8 +102,26 @@ def default_cache_dir() -> str | None:
     str or None
         ``$RRPS_CACHE_DIR`` (None if it is ``off``), else ~/.cache/rrps/jax.
     """
-    where = os.environ.get("RRPS_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache",
-                                                          "rrps", "jax"))
+    return user_cache("RRPS_CACHE_DIR", "jax")
+
+
+def user_cache(variable: str, name: str) -> str | None:
+    """A cache folder of rrps': ``$variable``, else ~/.cache/rrps/``name``.
+
+    Parameters
+    ----------
+    variable : str
+        The environment variable that sets it.
+    name : str
+        The folder's name under ~/.cache/rrps.
+
+    Returns
+    -------
+    str or None
+        None where the variable says ``off``, ``0``, ``none`` or is empty.
+    """
+    where = os.environ.get(variable, os.path.join(os.path.expanduser("~"), ".cache", "rrps",
+                                                  name))
     return None if where.lower() in ("off", "0", "none", "") else where
 
 

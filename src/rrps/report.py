@@ -525,7 +525,7 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str,
         rp.compile_kernels_once(params)  # or load it, once a worker has compiled it
         _dynamics_stage(out, params, quick, rows, figures, summary)
         advance("the planner on further cases", 0)
-        extra = _planner_stage(params, full)
+        extra, nlp = _planner_stage(params, full)
         advance("crossings: conditions, plans, MuJoCo")
         summary["seconds_main_stages"] = time.perf_counter() - t0
         if futs is None:
@@ -543,7 +543,7 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str,
         rows += c_rows
         figures += c_figs
         summary["crossings"] = c_sum
-        summary["planner"] = _planner_rows(c_sum["families"], extra, params, full)
+        summary["planner"] = _planner_rows(c_sum["families"], extra, nlp)
     summary["seconds"] = time.perf_counter() - t0
     for r in rows:  # rows that compare with no statement of the paper: rrps' own results
         r.setdefault("verdict", "rrps")
@@ -759,16 +759,21 @@ def _families_html(fam: list[dict]) -> str:
             + "".join(f"<th>{e(h)}</th>" for h in head) + f"</tr>\n{trs}\n</table></div>")
 
 
-def _planner_stage(params: Params, full: bool) -> list[dict]:
-    """The planner table's further cases (:data:`rrps.reproduction.PLANNER_CASES`), in
-    this process while the crossing stage runs in the others."""
-    return [rp.planner_row(*c, compare=full) for c in rp.planner_cases(params)]
+def _planner_stage(params: Params, full: bool) -> tuple[list[dict], dict]:
+    """The planner table's further cases (:data:`rrps.reproduction.PLANNER_CASES`), and
+    with ``full`` the multi-start NLP of each crossing (case: its columns), in this
+    process while the crossing stage runs in the others."""
+    extra = [rp.planner_row(*c, compare=full) for c in rp.planner_cases(params)]
+    nlp = {}
+    for key, _, _ in rp.CROSSING_CASES if full else ():
+        mech, kn = rp.case_question(params, key)
+        nlp[key] = rp.multistart(mech, kn, (1,), {}, **rp.CASE_SETTINGS.get(key, {}))
+    return extra, nlp
 
 
-def _planner_rows(families: list[dict], extra: list[dict], params: Params,
-                  full: bool) -> list[dict]:
-    """The planner table: the five crossings' spline rows (from the families), then the
-    further cases; with ``full`` the multi-start NLP of each crossing too."""
+def _planner_rows(families: list[dict], extra: list[dict], nlp: dict) -> list[dict]:
+    """The planner table: the five crossings' spline rows (from the families), with the
+    multi-start NLP's columns where ``nlp`` has them, then the further cases."""
     rows = []
     for f in families:
         if f["family"] != "spline":
@@ -776,11 +781,7 @@ def _planner_rows(families: list[dict], extra: list[dict], params: Params,
         row = {k: f.get(k) for k in ("case", "label", "peak_N", "certified_bound_N",
                                      "gap_rel", "static_lower_bound_N", "ripple",
                                      "planning_s")}
-        row.update(multistart_peak_N=None, multistart_s=None)
-        if full:
-            mech, kn = rp.case_question(params, f["case"])
-            row.update(rp.multistart(mech, kn, (1,), {},
-                                     **rp.CASE_SETTINGS.get(f["case"], {})))
+        row.update(nlp.get(f["case"], {"multistart_peak_N": None, "multistart_s": None}))
         rows.append(row)
     return rows + extra
 

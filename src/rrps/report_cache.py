@@ -41,9 +41,10 @@ def cache_dir() -> Path | None:
     Path or None
         ``$RRPS_REPORT_CACHE`` (None when it is ``off``), else ~/.cache/rrps/reports.
     """
-    where = os.environ.get("RRPS_REPORT_CACHE",
-                           os.path.join(os.path.expanduser("~"), ".cache", "rrps", "reports"))
-    return None if where.lower() in ("off", "0", "none", "") else Path(where)
+    from rrps.config import user_cache
+
+    where = user_cache("RRPS_REPORT_CACHE", "reports")
+    return None if where is None else Path(where)
 
 
 def _version(name: str) -> str:

@@ -131,14 +131,9 @@ class TimeLawPath:
     curve: object = None
 
     def derivatives(self, s, j: int) -> np.ndarray:
-        """d^j x / ds^j at s (N, n), j = 1, 2, 3 (real or complex s on a curve; on straight
-        runs e, reversed past each turn, and 0)."""
-        if self.curve is not None:
-            return self.curve.derivative(np.atleast_1d(s), j)
-        s = np.atleast_1d(np.asarray(s))
-        if j > 1:
-            return np.zeros((len(s), len(self.e)))
-        return self.direction(np.real(s))[:, None] * self.e[None, :]
+        """d^j x / ds^j of the curve at s (N, n), real or complex s (a path with a curve
+        only: straight runs take e from :func:`_directions`)."""
+        return self.curve.derivative(np.atleast_1d(s), j)
 
     @property
     def length(self) -> float:
@@ -376,8 +371,8 @@ class _Conic:
 
 #: Clarabel's gap and feasibility tolerances (its default: 1e-8). The certificate is
 #: reported to 4 digits and the grid converges to GRID_REL = 1e-3; at 1e-7 the bounds
-#: move by at most 7e-7 relative and Configuration III's core took 0.16 s against 0.24 s
-#: (2026-12-24, benchmarks/README.md)
+#: move by at most 7e-7 relative and Configuration III's core took a third less time
+#: (benchmarks/README.md)
 SOLVER_TOL = 1e-7
 
 #: Clarabel's static regularisation, then the one tried again where it stops on a
@@ -561,11 +556,10 @@ def _singular_rows_k(prob, grid, lay, sc, i, ser: PathSeries, spec, bounds) -> l
     col = np.array([sc.b_ref, sc.a_ref, sc.a_ref / sc.L])
     M, c = condition_rows(ser, k)
     G, g = force_rows(ser, k)
-    limit = []
+    Ms = M[:, :3] * col
+    U, S, _ = np.linalg.svd(Ms, full_matrices=False)   # the same rows on either side
     for slope in sides:
         z = [{lay.B(i): 1.0}, {lay.A(i): 1.0}, slope]
-        Ms = M[:, :3] * col
-        U, S, _ = np.linalg.svd(Ms, full_matrices=False)
         for r in range(int(np.count_nonzero(S > RANK_REL_ROWS * S[0]))):
             w = U[:, r] @ Ms
             row = {}
