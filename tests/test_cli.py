@@ -1,5 +1,6 @@
 """The command line: outputs, units, and one-line errors with exit code 2."""
 
+import html
 import json
 import math
 import os
@@ -209,10 +210,9 @@ def test_console_script_exit_code():
 
 @pytest.mark.slow
 def test_reproduce_quick(tmp_path, capsys, monkeypatch):
-    # PNG only ($RRPS_FIGURE_FORMATS, honoured by the run's worker processes too): the
-    # report shows the PNGs, and each SVG is a second rendering of the same artists (a
-    # tenth of this test's CPU); tests/test_inputs.py checks the default formats
-    monkeypatch.setenv("RRPS_FIGURE_FORMATS", "png")
+    # the default report: PNG only (--full or --formats add SVG and PDF), and one small
+    # robustness study
+    monkeypatch.delenv("RRPS_FIGURE_FORMATS", raising=False)
     code, out, err = call(capsys, "reproduce", "--quick", "--out", str(tmp_path))
     assert code == 0, err
     html = (tmp_path / "index.html").read_text()
@@ -221,9 +221,10 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     pts = summary["cases"]["III"]["points"]
     assert any(p["kind"] == "physical" and abs(p["value"] - math.pi / 3) < 1e-9 for p in pts)
     for f in ("III_cartesian.png", "I_54.7_paper_workspace.png", "II_30_30_orientation.png",
-              "III_closed_loop.png", "robustness_success.png", "robustness_pd/bands.png"):
+              "III_closed_loop.png", "robustness_crossing/bands.png"):
         assert (tmp_path / f).exists()
-    assert not list(tmp_path.rglob("*.svg"))
+    assert not list(tmp_path.rglob("*.svg")) and not list(tmp_path.rglob("*.pdf"))
+    assert not (tmp_path / "robustness_success.png").exists()   # one level: no line
     cr = summary["crossings"]
     for key in ("I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"):
         assert cr[key]["mujoco"]["closed_loop"]["tracked"], key
@@ -239,8 +240,10 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     # is the reason, and the families table says so
     assert "the family is the reason" in html
     rob = cr["robustness"]
-    assert set(rob) == {"ff", "pd", "computed", "crossing"} and "Robustness" in html
-    assert rob["ff"]["success_rate"] == rob["computed"]["success_rate"] == 0
+    assert set(rob) == {"crossing"} and [lv["rel"] for lv in rob["crossing"]["levels"]] == [
+        0.05] and "Robustness" in html and "95% interval" in html
+    assert "The default report" in html and "rrps reproduce --full</code> adds" in html
+    assert summary["formats"] == ["png"] and summary["full"] is False
     # the restructuring keeps every row; tests/data/reproduce_quick_rows.json is
     # this run's table before it (session 5), re-pinned in session 9 when the planner moved
     # to one BLAS thread, the robustness study to MuJoCo's Euler integrator and the
@@ -254,8 +257,10 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     # estimate was damped at 0.02 (rrps.control.VELOCITY_DAMPING), and plans said when
     # they wait at rest, and when the convex core took Configuration I's zero of order 2
     # (I_54.7 8.178 -> 8.170 N, I_60 9.844 -> 9.839 N, both certified within 0.33 % of
-    # the static floor; the crossing's jerk 63.73 -> 43.21 and 38.92 rad/s^3). Every row's
-    # text is pinned,
+    # the static floor; the crossing's jerk 63.73 -> 43.21 and 38.92 rad/s^3), and when
+    # the default report kept one robustness study (the crossing controller at 5 %, its
+    # rate with a Wilson interval; the other controllers and the 10 % level: --full).
+    # Every row's text is pinned,
     # and its numbers within the tolerances of _assert_rows_match (planned motions move
     # between machines).
     pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")
@@ -446,6 +451,29 @@ def test_row_pin_fails_on_a_changed_row():
     other = "III: singularity at theta = 60.0000 deg"
     with pytest.raises(AssertionError):
         _assert_rows_match(rows(222.0, item=other), rows(223.1, item=other))
+
+
+def test_full_adds_every_controller_level_and_format(monkeypatch):
+    """What `rrps reproduce --full` adds to the default report: every controller of the
+    robustness study (each in one worker's group) at every level, the SVG and PDF copies;
+    the page says which report it is. --formats, then $RRPS_FIGURE_FORMATS, win over
+    both defaults."""
+    from rrps import report
+    from rrps import reproduction as rp
+
+    assert report._robustness_groups(False) == (rp.ROBUSTNESS_LAWS[:1],)
+    groups = report._robustness_groups(True)
+    assert len(groups) == 2 and sorted(sum(groups, ())) == sorted(rp.ROBUSTNESS_LAWS)
+    monkeypatch.delenv("RRPS_FIGURE_FORMATS", raising=False)
+    assert report.report_formats(None, False) == ("png",)
+    assert report.report_formats(None, True) == ("png", "svg", "pdf")
+    assert report.report_formats(("png", "pdf"), True) == ("png", "pdf")
+    monkeypatch.setenv("RRPS_FIGURE_FORMATS", "png,svg")
+    assert report.report_formats(None, True) == ("png", "svg")
+    page = [report._full_html({"full": f, "formats": ["png"]}) for f in (False, True)]
+    assert "The default report" in page[0] and "--full</code> adds" in page[0]
+    assert "The full report" in page[1]
+    assert all(all(html.escape(a) in p for a in report.FULL_ADDS) for p in page)
 
 
 def test_help_lists_every_command_with_a_whole_sentence(capsys):

@@ -103,7 +103,22 @@ def test_a_small_study_from_the_command_line(plan_dir, tmp_path):
     assert code == 0 and d["controller"] == "pd" and d["draws"] == 2
     assert 0 <= d["success_rate"] <= 1 and len(d["per_draw"]) == 2
     assert {"success", "rms_error", "error_at_ts", "peak_tau"} <= set(d["per_draw"][0])
-    assert (tmp_path / "s" / "bands.png").exists() and (tmp_path / "s" / "success.png").exists()
+    lv = d["levels"][0]
+    assert lv["successes"] == round(2 * lv["success_rate"])
+    assert lv["interval95"] == list(ver.wilson_interval(lv["successes"], 2))
+    # two draws make a band; one level draws no success-against-error line
+    assert (tmp_path / "s" / "bands.png").exists() and not (tmp_path / "s" / "success.png").exists()
+
+
+def test_the_success_interval_is_wilsons():
+    """The 95 % interval of a success rate against the Wilson score formula written out
+    (z = 1.959964), including the ends at 0 and n successes."""
+    z = 1.959963984540054
+    for k, n in ((19, 20), (20, 20), (0, 2), (7, 13)):
+        p = k / n
+        mid = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+        assert ver.wilson_interval(k, n) == pytest.approx((mid - half, mid + half), abs=1e-12)
 
 
 def test_euler_gives_rk4s_verdicts_on_perturbed_mechanisms(reference, plan_dir, tmp_path):

@@ -225,6 +225,12 @@ def test_figure_formats_come_from_the_environment(tmp_path, monkeypatch, capsys)
         assert err.count("\n") == 1 and "RRPS_FIGURE_FORMATS" in err and "png" in err, err
         assert not (tmp_path / "bad").exists()
     assert not list(tmp_path.glob("d.*"))
+    monkeypatch.delenv("RRPS_FIGURE_FORMATS")
+    for bad in ("svg", "png,gif"):
+        assert run(["reproduce", "--formats", bad, "--out", str(tmp_path / "bad")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--formats" in err and "png" in err, err
+        assert not (tmp_path / "bad").exists()
 
 
 def test_csv_errors_and_repeated_times(tmp_path):

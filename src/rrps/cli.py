@@ -1160,7 +1160,7 @@ def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta,
     from rrps.cluster import dask_client
     from rrps.config import TOLERANCES
     from rrps.io import check_output, load_plan
-    from rrps.report import write_study
+    from rrps.report import success_text, write_study
     from rrps.verify import study
 
     check_output(out_dir, folder=True)
@@ -1181,8 +1181,8 @@ def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta,
             law, levels, draws, seed, adv, client=client, noise=tuple(nz), delay=delay,
             tau_limit=tau_limit, tol_q=tol_q, integrator=integrator, tol=tol))
     d = write_study(res, controller, Path(out_dir), mech)
-    rates = ", ".join(f"{lv['success_rate']:.0%} at {lv['rel']:g} / {lv['geometry']:g} m"
-                      for lv in d["levels"])
+    rates = ", ".join(f"{success_text(lv['successes'], draws, lv['interval95'])} at "
+                      f"{lv['rel']:g} / {lv['geometry']:g} m" for lv in d["levels"])
     one = d["per_draw"][0]
     text = (f"{_label(mech)}: controller {controller}, {draws} draw(s) per level; "
             f"success {rates}; first draw: {one['reason']}, RMS error {one['rms_error']:.3g} m"
@@ -1273,22 +1273,29 @@ def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
               help="TOML file of mechanism parameters; Table 1 by default.")
 @click.option("--quick", is_flag=True, help="Coarser maps (for tests).")
 @click.option("--full", is_flag=True,
-              help="Also the multi-start NLP beside every row of the planner table "
-                   "(about 40 s more).")
+              help="Also what a reader rarely looks at: the robustness study of every "
+                   "controller at every model-error level (the default: one study, 20 "
+                   "draws at 5 % error), SVG and PDF copies of the figures, and the "
+                   "multi-start NLP beside every row of the planner table.")
+@click.option("--formats", default=None, metavar="LIST",
+              help="Figure formats, comma-separated: png, optionally with svg and pdf "
+                   "(default png; with --full png,svg,pdf; $RRPS_FIGURE_FORMATS where set).")
 @click.option("--no-cache", "no_cache", is_flag=True,
               help="Compute the report afresh instead of copying it from the results cache "
                    "(kept in $RRPS_REPORT_CACHE, default ~/.cache/rrps/reports, 'off' for "
                    "none; an entry is reused only when nothing that makes the report "
                    "changed, every file's hash checked).")
-def reproduce(out_dir, params, quick, full, no_cache):
-    from rrps.io import check_output, load_params
+def reproduce(out_dir, params, quick, full, no_cache, formats):
+    from rrps.io import check_output, figure_formats, load_params
     from rrps.report import reproduce as run
 
+    fmts = None if formats is None else figure_formats(formats, "--formats")
     check_output(out_dir, folder=True)
     p = load_params(params) if params is not None else Params()
     from rrps.report import summary_lines
 
-    done = run(Path(out_dir), params=p, quick=quick, full=full, cache=not no_cache)
+    done = run(Path(out_dir), params=p, quick=quick, full=full, cache=not no_cache,
+               formats=fmts)
     click.echo("\n".join(summary_lines(done.summary["statements"])))
     click.echo(f"report: {done.index}" + (" (from the results cache: nothing that makes it "
                                            "changed; --no-cache computes it afresh)"

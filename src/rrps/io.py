@@ -73,8 +73,17 @@ def _toml(path: str | os.PathLike, field: str) -> dict:
 FIGURE_FORMATS = ("png", "svg", "pdf")
 
 
-def figure_formats() -> tuple[str, ...]:
-    """The formats every figure is saved in: $RRPS_FIGURE_FORMATS (default ``png,svg``).
+def figure_formats(raw: str | None = None, field: str = "RRPS_FIGURE_FORMATS"
+                   ) -> tuple[str, ...]:
+    """The formats every figure is saved in: ``raw``, or $RRPS_FIGURE_FORMATS (default
+    ``png,svg``).
+
+    Parameters
+    ----------
+    raw : str, optional
+        Comma-separated formats (a command's option).
+    field : str
+        The option or variable named in an error.
 
     Returns
     -------
@@ -86,12 +95,12 @@ def figure_formats() -> tuple[str, ...]:
     InputError
         A value that is not a comma-separated list of FIGURE_FORMATS with png in it.
     """
-    raw = os.environ.get("RRPS_FIGURE_FORMATS", "png,svg")
+    if raw is None:
+        raw = os.environ.get("RRPS_FIGURE_FORMATS", "png,svg")
     asked = {v.strip().lower() for v in raw.split(",") if v.strip()}
     if "png" not in asked or not asked <= set(FIGURE_FORMATS):
-        raise InputError(f"RRPS_FIGURE_FORMATS = {raw!r} is out of range: png, optionally "
-                         f"with {', '.join(FIGURE_FORMATS[1:])} (comma-separated)",
-                         "RRPS_FIGURE_FORMATS")
+        raise InputError(f"{field} = {raw!r} is out of range: png, optionally "
+                         f"with {', '.join(FIGURE_FORMATS[1:])} (comma-separated)", field)
     return tuple(f for f in FIGURE_FORMATS if f in asked)
 
 

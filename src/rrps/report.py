@@ -28,8 +28,9 @@ from rrps.protocol import actuator_units
 from rrps.singularity import LinePath, analyse_pose, path_maps, plane_projection
 from rrps.tables import csv_text
 
-__all__ = ["FINDINGS", "mujoco_check", "reproduce", "Reproduced", "statement_summary", "summary_lines",
-           "verify_report", "write_maps", "write_model_map", "write_plan", "write_study"]
+__all__ = ["FINDINGS", "mujoco_check", "reproduce", "Reproduced", "statement_summary",
+           "success_text", "summary_lines", "verify_report", "write_maps", "write_model_map",
+           "write_plan", "write_study"]
 
 
 def _plotting():
@@ -270,13 +271,17 @@ def _case_rows(case: dict, pts) -> list[dict]:
 
 #: the crossing cases split between the two worker processes (about equal work each)
 CROSSING_GROUPS = (("I_54.7_paper", "I_60", "II_30_30"), ("II_45_45", "III"))
-#: the robustness study's controllers, split between the two workers
-ROBUSTNESS_GROUPS = (("crossing", "ff"), ("pd", "computed"))
+def _robustness_groups(full: bool) -> tuple:
+    """The robustness study's controllers per worker: the default report's one study, or
+    with ``full`` every controller, split between the two workers."""
+    laws = rp.ROBUSTNESS_LAWS
+    return (laws[:2], laws[2:]) if full else (laws[:1],)
 
 
-def _robustness(out: Path, params: Params, quick: bool, laws) -> tuple[list, list, dict]:
+def _robustness(out: Path, params: Params, quick: bool, laws,
+                full: bool = False) -> tuple[list, list, dict]:
     """The robustness study for the controllers ``laws``: (rows, figures, summary)."""
-    mech, pl, studies = rp.robustness(params, laws, quick)
+    mech, pl, studies = rp.robustness(params, laws, quick, full)
     rows, figs, summ = [], [], {}
     for law, levels in studies.items():
         d = write_study(levels, law, out / f"robustness_{law}", mech, success=False)
@@ -290,8 +295,8 @@ def _robustness(out: Path, params: Params, quick: bool, laws) -> tuple[list, lis
 
 def _robustness_row(mech, law: str, d: dict, pl) -> dict:
     per = d["per_draw"]
-    rates = ", ".join(f"{lv['success_rate']:.0%} at {lv['rel']:.0%} / {lv['geometry'] * 1e3:g}"
-                      " mm" for lv in d["levels"])
+    rates = ", ".join(f"{success_text(lv['successes'], d['draws'], lv['interval95'])} at "
+                      f"{lv['rel']:.0%} / {lv['geometry'] * 1e3:g} mm" for lv in d["levels"])
     fin = [p for p in per if p["max_error"] is not None]
     med = (f"; median RMS leg error {np.median([p['rms_error'] for p in fin]):.2g} m, "
            f"median peak |tau| {np.median([p['peak_tau'] for p in fin]):.4g} N "
@@ -300,17 +305,23 @@ def _robustness_row(mech, law: str, d: dict, pl) -> dict:
     return dict(item=f"Robustness, {mech.config.label()} crossing in closed loop: "
                      f"controller {law}",
                 paper="- (the paper has no closed-loop or model-error study)",
-                ours=f"success {rates} ({d['draws']} draws per level, seed "
-                     f"{rp.ROBUSTNESS_SEED}){med}",
+                ours=f"success {rates} (seed {rp.ROBUSTNESS_SEED}){med}",
                 diff=f"{d['success_rate']:.0%} of all draws",
                 note=f"MuJoCo's {rp.ROBUSTNESS_INTEGRATOR} integrator at 0.1 ms; each run "
                      "stops at its first failure (RMS and peak are up to then); "
                      + (("failures: " + "; ".join(fails)) if fails else "no failures")
-                     + "; the full study: rrps simulate --draws 100 --integrator "
-                     + rp.ROBUSTNESS_INTEGRATOR)
+                     + "; every controller at every level: rrps reproduce --full; a larger "
+                     "study: rrps simulate --draws 100 --integrator " + rp.ROBUSTNESS_INTEGRATOR)
 
 
-def _robustness_job(out: str, params: Params, quick: bool, laws, plans: str):
+def success_text(k: int, n: int, interval) -> str:
+    """A success rate with its count and its 95 % (Wilson) interval: '95% (19 of 20; 95%
+    interval 76% to 99%)'."""
+    lo, hi = interval
+    return f"{k / n:.0%} ({k} of {n}; 95% interval {lo:.0%} to {hi:.0%})"
+
+
+def _robustness_job(out: str, params: Params, quick: bool, laws, plans: str, full: bool):
     """The robustness study of ``laws`` in a worker process (see :func:`_start_crossings`),
     its plan shared through the folder ``plans`` (:func:`rrps.reproduction.share_plans`)."""
     from rrps.io import transaction
@@ -318,7 +329,7 @@ def _robustness_job(out: str, params: Params, quick: bool, laws, plans: str):
     rp.share_plans(plans)
     rp.compile_kernels_once(params)
     with transaction(commit=False) as tx:  # the parent renames the files when it succeeds
-        rows, figs, summ = _robustness(Path(out), params, quick, laws)
+        rows, figs, summ = _robustness(Path(out), params, quick, laws, full)
         files = (list(tx.pending), list(tx.created))
     return rows, figs, summ, files
 
@@ -340,7 +351,7 @@ def _crossings_job(out: str, params: Params, quick: bool, keys, plans: str, dtyp
     return rows, figs, summ, files
 
 
-def _start_crossings(out: Path, params: Params, quick: bool, plans: str):
+def _start_crossings(out: Path, params: Params, quick: bool, plans: str, full: bool):
     """Start the crossing stage in two more processes (spawned: JAX and numba are not
     fork-safe), one per CROSSING_GROUPS entry, to run beside the maps, sharing their
     plans through the folder ``plans``; (None, None) when $RRPS_WORKERS is 1 or the
@@ -359,8 +370,8 @@ def _start_crossings(out: Path, params: Params, quick: bool, plans: str):
         return pool, ([pool.submit(_crossings_job, str(out), params, quick, keys, plans,
                                    (complex, float) if i % 2 else (float, complex))
                        for i, keys in enumerate(CROSSING_GROUPS)]
-                      + [pool.submit(_robustness_job, str(out), params, quick, laws, plans)
-                         for laws in ROBUSTNESS_GROUPS])
+                      + [pool.submit(_robustness_job, str(out), params, quick, laws, plans,
+                                     full) for laws in _robustness_groups(full)])
 
 
 #: the environment variables that set the BLAS libraries' thread counts
@@ -408,8 +419,8 @@ def _merge_crossings(parts, params: Params, out: Path):
                          **_finding(b <= a, "effort", "Config I: less effort at beta = 60 deg "
                                     "than at 54.7 deg")))
     rows.append(_tag([_native_I_row(params)], "5.1")[0])
-    if summ["robustness"]:
-        pl = _plotting()
+    if len(next(iter(summ["robustness"].values()), {}).get("levels", ())) > 1:
+        pl = _plotting()   # a line per controller: drawn where there are levels to join
         pl.save_figure(pl.plot_success({k: v["levels"] for k, v in summ["robustness"].items()}),
                        out / "robustness_success")
         figs.append(("robustness_success.png", "Robustness: success rate against the model "
@@ -427,7 +438,8 @@ class Reproduced(NamedTuple):
 
 
 def reproduce(out: Path, params: Params | None = None, quick: bool = False,
-              full: bool = False, cache: bool = True) -> Reproduced:
+              full: bool = False, cache: bool = True,
+              formats: tuple[str, ...] | None = None) -> Reproduced:
     """Run the paper's Section 5 cases and write the report.
 
     Parameters
@@ -439,11 +451,16 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
     quick : bool
         Coarser maps and fewer samples and draws (for tests).
     full : bool
-        Also the multi-start NLP (the planner the convex core replaced) beside every row
-        of the planner table (about 40 s more).
+        Also what a reader of the report rarely looks at (:data:`FULL_ADDS`): the
+        robustness study of every controller at every level, the SVG and PDF copies of
+        the figures, and the multi-start NLP (the planner the convex core replaced) beside
+        every row of the planner table.
     cache : bool
         Reuse the report from the results cache where nothing that makes it changed, and
         keep this one there (:mod:`rrps.report_cache`; False: compute afresh, and keep).
+    formats : tuple of str, optional
+        The figures' formats (:data:`rrps.io.FIGURE_FORMATS`, PNG always). Default:
+        $RRPS_FIGURE_FORMATS where set, else PNG (with ``full``: PNG, SVG and PDF).
 
     Returns
     -------
@@ -452,8 +469,8 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
 
     Notes
     -----
-    The folder receives per case: ``<key>_orientation.{png,svg,csv}``,
-    ``<key>_det_along_path.{png,svg,csv}``, and the workspace (Configs I, II) or
+    The folder receives per case: ``<key>_orientation.{png,csv}``,
+    ``<key>_det_along_path.{png,csv}`` (and the figures' other ``formats``), the workspace (Configs I, II) or
     Cartesian (III) surface; the crossings' plans, MuJoCo checks and closed-loop runs;
     the robustness study; ``summary.json`` and ``index.html``. Stages:
     :func:`_paths_stage`, :func:`_jacobians_stage`, :func:`_dynamics_stage` in this
@@ -463,16 +480,16 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
     import tempfile
 
     from rrps import report_cache
-    from rrps.io import figure_formats, transaction
+    from rrps.io import transaction
 
     params = params or Params()
     out = Path(out)
+    formats = report_formats(formats, full)
     make_dirs(out, "out")
     where = report_cache.cache_dir()
     entry = None if where is None else where / report_cache.cache_key(
-        {"params": params.__dict__, "quick": quick, "full": full,
-         "formats": list(figure_formats())})
-    with transaction() as tx:
+        {"params": params.__dict__, "quick": quick, "full": full, "formats": list(formats)})
+    with transaction() as tx, _env(RRPS_FIGURE_FORMATS=",".join(formats)):
         if cache and entry is not None and report_cache.load(entry, out):
             summary = json.loads((entry / "summary.json").read_text())
             return Reproduced(out / "index.html", summary, True)
@@ -491,17 +508,32 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
         return done
 
 
+def report_formats(formats: tuple[str, ...] | None, full: bool) -> tuple[str, ...]:
+    """The report's figure formats: ``formats`` where given, else $RRPS_FIGURE_FORMATS
+    where set, else PNG (with ``full``: every one of :data:`rrps.io.FIGURE_FORMATS`)."""
+    from rrps.io import FIGURE_FORMATS, figure_formats
+
+    if formats is not None:
+        return tuple(formats)
+    if os.environ.get("RRPS_FIGURE_FORMATS"):
+        return figure_formats()
+    return FIGURE_FORMATS if full else ("png",)
+
+
 def _reproduce(out: Path, params: Params, quick: bool, plans: str,
                full: bool = False) -> Reproduced:
     """:func:`reproduce` in ``out``, its processes sharing their plans through ``plans``."""
     from rich.progress import Progress
 
+    from rrps.io import figure_formats
+
     t0 = time.perf_counter()
     cases = paper.paper_paths()
     rows: list[dict] = []
-    summary: dict = {"params": params.__dict__, "cases": {}}
+    summary: dict = {"params": params.__dict__, "cases": {}, "full": full,
+                     "formats": list(figure_formats())}
     figures: list[tuple[str, str]] = []
-    pool, futs = _start_crossings(out, params, quick, plans)
+    pool, futs = _start_crossings(out, params, quick, plans, full)
     if futs is not None:  # the paths' singular points need both kernels (the Taylor
         # machinery evaluates at complex times): compiled here or by a worker, not twice
         summary["seconds_main_kernel"] = rp.compile_kernels_once(params, (float, complex))
@@ -531,8 +563,8 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str,
         if futs is None:
             parts = ([_crossings(out, params, quick, advance, keys) + (((), ()),)
                       for keys in CROSSING_GROUPS]
-                     + [_robustness(out, params, quick, laws) + (((), ()),)
-                        for laws in ROBUSTNESS_GROUPS])
+                     + [_robustness(out, params, quick, laws, full) + (((), ()),)
+                        for laws in _robustness_groups(full)])
         else:
             try:
                 parts = [f.result() for f in futs]
@@ -934,6 +966,26 @@ def _section_html(sec: str, title: str, rows, figures, notes: dict, summary: dic
     return f'<section id="s{e(sec)}"><h2>{e(title)}</h2>{blocks}{table}{extra}</section>'
 
 
+#: what ``rrps reproduce --full`` adds to the default report
+FULL_ADDS = (f"the robustness study of every controller ({', '.join(rp.ROBUSTNESS_LAWS)}) at "
+             "every model-error level (the default: the first controller at the first "
+             "level)",
+             "SVG and PDF copies of every figure (the default: PNG; --formats chooses)",
+             "the multi-start NLP, the planner the convex core replaced, beside every row "
+             "of the planner table")
+
+
+def _full_html(summary: dict) -> str:
+    """The paragraph that says what the report holds beside ``rrps reproduce --full``."""
+    items = "".join(f"<li>{html.escape(a)}</li>" for a in FULL_ADDS)
+    fmts = ", ".join(summary.get("formats", ["png"])).upper()
+    if summary.get("full"):
+        return (f"<p>The full report (<code>rrps reproduce --full</code>; figures as {fmts}),"
+                f" with</p><ul>{items}</ul>")
+    return (f"<p>The default report (figures as {fmts}); <code>rrps reproduce --full</code>"
+            f" adds</p><ul>{items}</ul>")
+
+
 def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> str:
     """The report page: the summary, then one section per configuration in the paper's
     order (statements, footnotes, figures), the trajectory families and rrps' own study."""
@@ -954,6 +1006,7 @@ def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> st
 <style>{_CSS}</style></head><body>
 <h1>rrps reproduction of Machines 2023, 11(3), 361, Section 5</h1>
 <p>Parameters (SI): {e(ptab)}. Computed in {summary['seconds']:.1f} s.</p>
+{_full_html(summary)}
 <p>Kinds: <b>physical</b>, the chart-free Jacobian J of the platform twist loses rank (a
 true Type-2 singularity); <b>chart</b>, only the Euler (ZXZ) or tilt chart degenerates and the
 mechanism is regular. Rows: green, rrps agrees with the paper; red, it differs; white,
@@ -1356,25 +1409,28 @@ def write_study(levels: list, controller: str, out: Path, mech: Mechanism,
     levels : list of dict
     controller : str
     out : Path
-        The folder: study.json, bands.png/svg, success.png/svg.
+        The folder: study.json, bands.png (with two or more draws per level), success.png
+        (with two or more levels), each figure also in the other formats asked.
     @mech_only
     success : bool
-        Write success.png/svg (the report draws every law's success on one figure).
+        Write success.png (the report draws every law's success on one figure).
 
     Returns
     -------
     dict
         controller, perturb, geometry_m, draws, success_rate (all draws), levels
-        [{rel, geometry, success_rate}], per_draw [{success, reason, rms_error,
+        [{rel, geometry, success_rate, successes, interval95 (Wilson, fractions)}], per_draw [{success, reason, rms_error,
         error_at_ts, peak_tau, max_error, rel, geometry}] (m, N), files.
     """
     pl = _plotting()
     out = Path(out)
     per = [dict(r.to_dict(), rel=lv["rel"], geometry=lv["geometry"])
            for lv in levels for r in lv["runs"]]
-    files = [str(f) for f in pl.save_figure(pl.plot_study_bands(levels, _name(mech)),
-                                            out / "bands")]
-    if success:
+    files = []   # a band needs two draws, a success line two levels
+    if len(levels[0]["runs"]) > 1:
+        files += [str(f) for f in pl.save_figure(pl.plot_study_bands(levels, _name(mech)),
+                                                 out / "bands")]
+    if success and len(levels) > 1:
         files += [str(f) for f in pl.save_figure(pl.plot_success({controller: levels}),
                                                  out / "success")]
     d = {"controller": controller,
@@ -1382,8 +1438,8 @@ def write_study(levels: list, controller: str, out: Path, mech: Mechanism,
          "perturb": [lv["rel"] for lv in levels], "geometry_m": [lv["geometry"] for lv in levels],
          "draws": len(levels[0]["runs"]),
          "success_rate": float(np.mean([p["success"] for p in per])),
-         "levels": [{"rel": lv["rel"], "geometry": lv["geometry"],
-                     "success_rate": lv["success_rate"]} for lv in levels],
+         "levels": [{k: lv[k] for k in ("rel", "geometry", "success_rate", "successes",
+                                        "interval95")} for lv in levels],
          "per_draw": per, "files": files + [str(out / "study.json")]}
     write_json(out / "study.json", d)
     return d

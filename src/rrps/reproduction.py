@@ -43,7 +43,7 @@ __all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "cas
            "multistart", "native_I_residuals", "paper_case", "paper_polynomial",
            "PaperPolynomial", "path_points", "planner_cases", "PLANNER_CASES", "planner_row",
            "printed_jacobians", "robustness", "ROBUSTNESS_DRAWS", "ROBUSTNESS_DRAWS_QUICK",
-           "ROBUSTNESS_KEY", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED", "share_plans", "timed_plan"]
+           "ROBUSTNESS_KEY", "ROBUSTNESS_LAWS", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED", "share_plans", "timed_plan"]
 
 
 def compile_kernels_once(params: Params | None = None, dtypes=(float, complex)) -> float:
@@ -886,13 +886,16 @@ def native_I_residuals(params: Params) -> list[float]:
 
 
 # --------------------------------------------------------------------------- robustness
-#: the robustness section: a case's crossing plan in closed loop with every
-#: controller, on ROBUSTNESS_DRAWS perturbed mechanisms per level (relative error of the
-#: masses, inertias and centres of mass; geometry error, m) from seed ROBUSTNESS_SEED;
-#: ``rrps simulate --draws 100`` runs the full study; each run stops at its first failure
+#: the robustness section: a case's crossing plan in closed loop on ROBUSTNESS_DRAWS
+#: perturbed mechanisms per level (relative error of the masses, inertias and centres of
+#: mass; geometry error, m) from seed ROBUSTNESS_SEED, each run stopping at its first
+#: failure. The default report keeps one small study, the first controller at the first
+#: level; ``rrps reproduce --full`` runs every controller of ROBUSTNESS_LAWS at every
+#: level (``rrps simulate --draws 100`` a larger study of one)
 ROBUSTNESS_KEY = "III"
+ROBUSTNESS_LAWS = ("crossing", "ff", "pd", "computed")
 ROBUSTNESS_LEVELS = ((0.05, 5e-4), (0.1, 1e-3))
-ROBUSTNESS_DRAWS = 10
+ROBUSTNESS_DRAWS = 20
 ROBUSTNESS_DRAWS_QUICK = 2
 ROBUSTNESS_SEED = 1
 #: the study's MuJoCo integrator (:data:`rrps.verify.INTEGRATORS`: the same verdicts as
@@ -901,7 +904,7 @@ ROBUSTNESS_INTEGRATOR = "euler"
 
 
 @shared
-def robustness(params: Params, laws, quick: bool = False):
+def robustness(params: Params, laws, quick: bool = False, full: bool = False):
     """The robustness study of the controllers ``laws``.
 
     Parameters
@@ -911,6 +914,8 @@ def robustness(params: Params, laws, quick: bool = False):
         Controllers (:data:`rrps.control.CONTROLLERS`).
     quick : bool
         ROBUSTNESS_DRAWS_QUICK draws per level instead of ROBUSTNESS_DRAWS.
+    full : bool
+        Every level of ROBUSTNESS_LEVELS (default: the first).
 
     Returns
     -------
@@ -927,6 +932,7 @@ def robustness(params: Params, laws, quick: bool = False):
     pl, _ = case_plan(mech, ROBUSTNESS_KEY)
     ref = ctl.reference_from_plan(pl)
     draws = ROBUSTNESS_DRAWS_QUICK if quick else ROBUSTNESS_DRAWS
-    return mech, pl, {law: study(ctl.make(law, ref), ROBUSTNESS_LEVELS, draws, ROBUSTNESS_SEED,
+    levels = ROBUSTNESS_LEVELS if full else ROBUSTNESS_LEVELS[:1]
+    return mech, pl, {law: study(ctl.make(law, ref), levels, draws, ROBUSTNESS_SEED,
                                  stop_on_failure=True, integrator=ROBUSTNESS_INTEGRATOR)
                            for law in laws}

@@ -36,7 +36,7 @@ from rrps._doc import shared
 __all__ = ["build_mjcf", "check_motion", "closed_loop", "ClosedLoopResult", "default_reference",
            "FAILURES", "ForwardResult", "InverseCheck", "jax_second_order", "MotionCheck",
            "mujoco_forward", "mujoco_inverse", "mujoco_open_loop_rates", "rotation_angle",
-           "study", "tree_state", "VERIFY_TOL_Q", "VERIFY_TOL_R"]
+           "study", "tree_state", "VERIFY_TOL_Q", "VERIFY_TOL_R", "wilson_interval"]
 
 @dataclass(frozen=True)
 class InverseCheck:
@@ -603,9 +603,30 @@ def study(controller, levels, draws: int, seed: int = 0, progress=None, client=N
     out = []
     for li, (rel, geo) in enumerate(levels):
         mine = [r for (lj, _, _), r in zip(tasks, runs) if lj == li]
+        k = sum(bool(r.success) for r in mine)
         out.append({"rel": rel, "geometry": geo, "runs": mine,
-                    "success_rate": float(np.mean([r.success for r in mine]))})
+                    "success_rate": k / len(mine), "successes": k,
+                    "interval95": wilson_interval(k, len(mine))})
     return out
+
+
+def wilson_interval(successes: int, draws: int, confidence: float = 0.95) -> tuple:
+    """The Wilson score interval of a success rate (SciPy's ``binomtest``).
+
+    Parameters
+    ----------
+    successes, draws : int
+    confidence : float
+
+    Returns
+    -------
+    (float, float)
+        Its lower and upper ends, fractions in [0, 1].
+    """
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(successes), int(draws)).proportion_ci(confidence, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def _on_cluster(client, controller, tasks, run_kw, progress) -> list:

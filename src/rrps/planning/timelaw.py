@@ -680,7 +680,8 @@ def _build(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
     body, lay, taus = hit
     prob = body.copy()
     _stations(prob, path, grid, lay, spec, sc)
-    _objective(prob, grid, lay, spec, sc, taus, _pulled_intervals(path, grid, spec.pull))
+    _objective(prob, grid, lay, spec, sc, taus, _pulled_intervals(path, grid, spec.pull),
+               _weightless_ends(grid, laws, taus, spec, sc))
     return prob, lay
 
 
@@ -800,10 +801,36 @@ def _pulled_intervals(path: TimeLawPath, grid: _Grid, pairs) -> dict:
             for ka, kb in pairs for i in range(nodes[ka], nodes[kb])}
 
 
-def _objective(prob, grid, lay, spec, sc, taus: dict, pulled: dict) -> None:
+def _weightless_ends(grid: _Grid, laws: list, taus: dict, spec: _Spec, sc: _Scales) -> set:
+    """The rest intervals the second stage's smoothing leaves out: those of a peak plan
+    whose rest node's static force is below WEIGHTLESS of the cap. There the force must
+    rise from about 0 to near the peak across the end interval (the five-bar: no gravity),
+    a difference the smoothing weighs by 1 / h on the grid's shortest interval; Clarabel
+    stalled on it at 200 iterations (ripple 1.95: the force swung to make up). Elsewhere
+    the term stays: it keeps the force between a rest interval's nodes, which the force
+    rows do not see, under the cap (left out everywhere, Configuration I's plan rose 0.7 %
+    within its slack and the shortest crossing at 30 N took 1.2 % longer)."""
+    if spec.objective != "peak" or spec.cap is None:
+        return set()
+    cap = spec.cap / sc.F0
+    out = set()
+    for i, law in zip(grid.intervals, laws):
+        rest = i if law > 0 else i + 1
+        if law and rest in taus and max(abs(c) for _, c in taus[rest]) < WEIGHTLESS * cap:
+            out.add(int(i))
+    return out
+
+
+#: a rest node's static force, as a fraction of the second stage's cap, below which its
+#: rest interval is left out of the smoothing (:func:`_weightless_ends`)
+WEIGHTLESS = 0.02
+
+
+def _objective(prob, grid, lay, spec, sc, taus: dict, pulled: dict, rough=()) -> None:
     """Peak (with a tie-break on the duration), or the duration; the second stage's cap,
     its smoothing term (the integral of |d tau/ds~|^2 / F0^2, ``taus`` the force at each
-    node as affine rows), its speed term (the integral of B ds~) and, with
+    node as affine rows, on every interval but those in ``rough``:
+    :func:`_weightless_ends`), its speed term (the integral of B ds~) and, with
     ``spec.pull_weight`` > 0, the pull of b towards the mean speed's on the stretches
     in ``pulled`` (:func:`_pulled_intervals`; the integral of (B - B_mean)^2 ds~)."""
     times = [lay.T1(j) for j in range(lay.M)] + [lay.T2(j) for j in range(lay.M)]
@@ -826,7 +853,7 @@ def _objective(prob, grid, lay, spec, sc, taus: dict, pulled: dict) -> None:
         if spec.pull_weight > 0 and i in pulled:
             prob.squares.append(({lay.B(i): 1.0}, -pulled[i] / sc.b_ref,
                                  spec.pull_weight * h))
-        if i in taus and i + 1 in taus:
+        if i in taus and i + 1 in taus and i not in rough:
             for (r0, c0), (r1, c1) in zip(taus[i], taus[i + 1]):
                 prob.squares.append((_add(r1, _scale(r0, -1.0)), c1 - c0, SMOOTH / h))
 
@@ -1100,26 +1127,34 @@ def _speed_ref(law: TimeLaw, sc_L: float, sc_T: float) -> float:
 
 
 # --------------------------------------------------------------------------- the driver
-def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = ()):
+def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = (),
+            plan: _Spec | None = None):
     """Solve the bound program on grids of GRID_START, 2 GRID_START, ... nodes until the
     peak (the duration, for the time objective) moves by less than GRID_REL (or
-    GRID_MAX): (last law, grid change, the value on each grid). ``first``: the laws of
-    the first grids, solved already (:func:`_side_by_side`)."""
-    n, last, change, seen = GRID_START, None, math.inf, []
+    GRID_MAX): (last law, grid change, the value on each grid, the plan). ``first``: the
+    laws of the first grids, solved already (:func:`_side_by_side`). With ``plan`` (the
+    peak objective), each later grid's plan program is solved beside its bound program
+    (:func:`_pair`), and the plan is (sample, law) of the last grid; else None."""
+    n, last, change, seen, pair = GRID_START, None, math.inf, [], None
     first = list(first)
     while True:
-        law = first.pop(0) if first else solve_law(model, path, n, spec, F0)
+        if first:
+            law = first.pop(0)
+        elif plan is not None:
+            law, pair = _pair(model, path, n, spec, plan, F0)
+        else:
+            law = solve_law(model, path, n, spec, F0)
         if law.status is not LawStatus.OPTIMAL:
-            return law, change, seen
+            return law, change, seen, None
         seen.append({"time": law.duration, "effort": law.effort}.get(spec.objective, law.F))
         if spec.objective == "time" and spec.T_ref is None:
             spec = replace(spec, T_ref=law.duration)   # the scale of every later solve
         if last is not None:
             change = abs(seen[-1] - seen[-2]) / max(seen[-1], 1e-300)
             if change < GRID_REL:
-                return law, change, seen
+                return law, change, seen, pair
         if 2 * n > GRID_MAX:
-            return law, change, seen
+            return law, change, seen, pair
         last, n = law, 2 * n
 
 
@@ -1130,20 +1165,36 @@ def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = ())
 SIDE_BY_SIDE = 2
 
 
-def _side_by_side(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float):
-    """(the bound program's laws on GRID_START and 2 GRID_START nodes, the plan program's
-    on 2 GRID_START with its sample), solved at once on SIDE_BY_SIDE threads (the peak
-    objective, whose later solves do not need the first's time scale)."""
+def _at_once(*jobs) -> list:
+    """Run the calls ``jobs`` ((function, *args) each) on SIDE_BY_SIDE threads: their
+    results, in order."""
     from concurrent.futures import ThreadPoolExecutor
 
+    with ThreadPoolExecutor(SIDE_BY_SIDE) as ex:
+        futures = [ex.submit(*job) for job in jobs]
+        return [f.result() for f in futures]
+
+
+def _side_by_side(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float):
+    """(the bound program's laws on GRID_START and 2 GRID_START nodes, the plan program's
+    on 2 GRID_START with its sample), solved at once (the peak objective, whose later
+    solves do not need the first's time scale)."""
     n = 2 * GRID_START
     smp = _sample(model, path, n, _ends(plan))
-    with ThreadPoolExecutor(SIDE_BY_SIDE) as ex:
-        jobs = [ex.submit(solve_law, model, path, GRID_START, bound, F0),
-                ex.submit(solve_law, model, path, n, bound, F0, smp),
-                ex.submit(solve_law, model, path, n, plan, F0, smp)]
-        laws = [j.result() for j in jobs]
+    laws = _at_once((solve_law, model, path, GRID_START, bound, F0),
+                    (solve_law, model, path, n, bound, F0, smp),
+                    (solve_law, model, path, n, plan, F0, smp))
     return tuple(laws[:2]), laws[2], smp
+
+
+def _pair(model, path: TimeLawPath, n: int, bound: _Spec, plan: _Spec, F0: float):
+    """The bound program on n nodes and beside it the plan program on the same grid, in
+    case this grid is the last (where it is not, the plan is wasted, but in no one's wall
+    time): (bound law, (sample, plan law))."""
+    smp = _sample(model, path, n, _ends(plan))
+    law, plan_law = _at_once((solve_law, model, path, n, bound, F0, smp),
+                             (solve_law, model, path, n, plan, F0, smp))
+    return law, (smp, plan_law)
 
 
 def _diverges(seen: list) -> bool:
@@ -1197,11 +1248,12 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
             base["T_ref"] = known.bound
         return known, _plans(model, path, known.count, F0, None, slack, base, rest_power,
                              use_time)
-    first, guess = (), None
-    if objective == "peak" and 2 * GRID_START <= GRID_MAX:
+    first, guess, ahead = (), None, objective == "peak" and 2 * GRID_START <= GRID_MAX
+    if ahead:
         first, guess, guess_smp = _side_by_side(model, path, _Spec(kind="bound", **base),
                                                 plan_spec, F0)
-    law, change, seen = _refine(model, path, _Spec(kind="bound", **base), F0, first)
+    law, change, seen, pair = _refine(model, path, _Spec(kind="bound", **base), F0, first,
+                                      plan_spec if ahead else None)
     count = GRID_START * 2 ** max(len(seen) - 1, 0)   # asked of the last grid solved
     n = len(law.s) if len(law.s) else count  # its nodes
     if law.status is LawStatus.OPTIMAL and objective == "peak" and _diverges(seen):
@@ -1224,7 +1276,7 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
     cert = Certificate(LawStatus.OPTIMAL, bound, F0, n, change, 0.0, count=count)
     # every plan program below solves on the bound's last grid
     first_plan = (guess_smp, guess) if guess is not None and count == 2 * GRID_START \
-        else None
+        else pair
     law = _plans(model, path, count, F0, first_plan, slack, base, rest_power, use_time)
     return _timed(cert, started), law
 
