@@ -316,6 +316,26 @@ def test_the_planner_table_row_puts_the_nlp_beside_the_certificate():
     assert row["multistart_peak_N"] > row["peak_N"] and row["multistart_s"] > 0
 
 
+def test_the_five_bars_forces_rise_and_fall_once():
+    """The five-bar, which has no static force at its rest ends: the convex plan is
+    bounded, certified within 12 % (measured 11.0 %), and each motor's torque rises and
+    falls about once (ripple at most 1.2; measured 1.03). Its second stage smooths the
+    torque everywhere but across the rest intervals, where the torque must rise from 0 to
+    near the peak over the grid's shortest interval: weighed there, Clarabel stopped at
+    its iteration limit and the torque swung (ripple 1.95), which this test catches; the
+    rows of the Configuration III plans, whose rest ends hold the static force, keep the
+    term (their peaks are pinned in the reproduction's rows)."""
+    from rrps import reproduction as rp
+
+    _, mech, knots, varied, kw = next(c for c in rp.planner_cases() if c[0] == "five_bar")
+    pl = plan(mech, knots, varied, **kw)
+    c = pl.certificate
+    assert pl.status is PlanStatus.BOUNDED and c["status"] == "optimal"
+    assert c["lower_bound_N"] <= pl.peak and c["gap_rel"] <= 0.12
+    assert np.all(np.asarray(pl.ripple) <= 1.2), pl.ripple
+    assert c["static_floor_N"] == 0.0   # the rest ends' static torque
+
+
 def test_least_effort_against_brute_force():
     """The effort objective on the small case of the brute force above (Config III
     30 -> 50 deg in 1 s at rest at both ends): the certified least effort (the integral

@@ -161,6 +161,43 @@ def test_an_exported_kernel_of_an_older_source_is_replaced(tmp_path, monkeypatch
     assert len(files) == 1, files  # "a"'s file went when "b"'s was written
 
 
+def test_a_damaged_exported_kernel_is_traced_again_not_trusted(tmp_path, monkeypatch):
+    """An exported kernel's file carries the SHA-256 of its content: a file cut short or
+    with one byte altered is not loaded (the kernel is traced again, its values right)
+    and is written whole again; a whole file is loaded without tracing."""
+    import jax
+    import numpy as np
+
+    from rrps import config
+
+    old = jax.config.jax_compilation_cache_dir
+    calls = []
+
+    def kernel(x):
+        calls.append(1)
+        return x * 2.0
+
+    x = np.ones((4, 3))
+    try:
+        config.configure(str(tmp_path / "cache"))
+        monkeypatch.setattr(config, "_DIGEST", ["c" * 40])
+        assert np.array_equal(np.asarray(config.jit(kernel, key="t.d")(x)), 2 * x)
+        f, = (tmp_path / "cache" / "exported").iterdir()
+        data = f.read_bytes()
+        assert data.startswith(config.SEAL) and config._load_exported(str(f)) is not None
+        for damaged in (data[:-7], data[:-1] + bytes([data[-1] ^ 1])):
+            f.write_bytes(damaged)
+            before = len(calls)
+            assert np.array_equal(np.asarray(config.jit(kernel, key="t.d")(x)), 2 * x)
+            assert len(calls) == before + 1   # traced again: the file was not trusted
+            assert config._load_exported(str(f)) is not None   # and is whole again
+        before = len(calls)
+        config.jit(kernel, key="t.d")(x)
+        assert len(calls) == before   # a whole file: loaded, not traced
+    finally:
+        jax.config.update("jax_compilation_cache_dir", old)
+
+
 HELP_PROBE = r"""
 import json, sys
 from rrps.cli import run

@@ -277,20 +277,54 @@ def _exported(sj: SharedJit, tree, leaves, sig, where: str | None):
     try:
         from jax import export
 
-        if os.path.exists(path):
-            with open(path, "rb") as fh:
-                exp = export.deserialize(bytearray(fh.read()))
-        else:
+        exp = _load_exported(path)
+        if exp is None:
             def flat(*lv):
                 return sj._fn(*jax.tree_util.tree_unflatten(tree, lv))
 
             exp = export.export(jax.jit(flat))(*leaves)
-            _write_atomically(path, exp.serialize())
+            _write_atomically(path, _sealed(exp.serialize()))
             for old in set(glob.glob(f"{glob.escape(stem)}-*.bin")) - {path}:
                 os.unlink(old)
         return jax.jit(exp.call, compiler_options=sj._options)
     except Exception:  # noqa: BLE001  (no flatbuffers, an unserialisable tree, ...)
         return None
+
+
+#: the first bytes of an exported kernel's file: this tag, then the SHA-256 of the rest
+SEAL = b"rrps-exported-1\n"
+
+
+def _sealed(payload: bytes) -> bytes:
+    """``payload`` behind SEAL and its SHA-256 (what :func:`_load_exported` checks)."""
+    import hashlib
+
+    return SEAL + hashlib.sha256(payload).digest() + bytes(payload)
+
+
+def _load_exported(path: str):
+    """The exported kernel in ``path``, or None where there is none or the file is not
+    whole (a wrong tag or hash: cut short, altered, or of an older rrps), which is then
+    removed so that the caller writes it again. Never trusted unchecked: a kernel that
+    deserialised from a damaged file could compute wrong numbers."""
+    import hashlib
+
+    from jax import export
+
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except FileNotFoundError:
+        return None
+    head, digest, payload = data[:len(SEAL)], data[len(SEAL):len(SEAL) + 32], \
+        data[len(SEAL) + 32:]
+    if head == SEAL and hashlib.sha256(payload).digest() == digest:
+        try:
+            return export.deserialize(bytearray(payload))
+        except Exception:  # noqa: BLE001  (a whole file JAX cannot read: written again)
+            pass
+    os.unlink(path)
+    return None
 
 
 def _write_atomically(path: str, data: bytes) -> None:

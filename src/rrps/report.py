@@ -28,9 +28,9 @@ from rrps.protocol import actuator_units
 from rrps.singularity import LinePath, analyse_pose, path_maps, plane_projection
 from rrps.tables import csv_text
 
-__all__ = ["FINDINGS", "mujoco_check", "reproduce", "Reproduced", "statement_summary",
-           "success_text", "summary_lines", "verify_report", "write_maps", "write_model_map",
-           "write_plan", "write_study"]
+__all__ = ["FINDINGS", "mujoco_check", "report_formats", "reproduce", "Reproduced",
+           "statement_summary", "success_text", "summary_lines", "verify_report",
+           "write_maps", "write_model_map", "write_plan", "write_study"]
 
 
 def _plotting():
@@ -315,8 +315,20 @@ def _robustness_row(mech, law: str, d: dict, pl) -> dict:
 
 
 def success_text(k: int, n: int, interval) -> str:
-    """A success rate with its count and its 95 % (Wilson) interval: '95% (19 of 20; 95%
-    interval 76% to 99%)'."""
+    """A success rate with its count and its 95 % (Wilson) interval.
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and draws.
+    interval : (float, float)
+        The rate's 95 % interval, fractions (:func:`rrps.verify.wilson_interval`).
+
+    Returns
+    -------
+    str
+        For example '95% (19 of 20; 95% interval 76% to 99%)'.
+    """
     lo, hi = interval
     return f"{k / n:.0%} ({k} of {n}; 95% interval {lo:.0%} to {hi:.0%})"
 
@@ -509,8 +521,21 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
 
 
 def report_formats(formats: tuple[str, ...] | None, full: bool) -> tuple[str, ...]:
-    """The report's figure formats: ``formats`` where given, else $RRPS_FIGURE_FORMATS
-    where set, else PNG (with ``full``: every one of :data:`rrps.io.FIGURE_FORMATS`)."""
+    """The report's figure formats.
+
+    Parameters
+    ----------
+    formats : tuple of str or None
+        Asked for (``rrps reproduce --formats``), already checked.
+    full : bool
+        ``rrps reproduce --full``.
+
+    Returns
+    -------
+    tuple of str
+        ``formats`` where given, else $RRPS_FIGURE_FORMATS where set, else PNG (with
+        ``full``: every one of :data:`rrps.io.FIGURE_FORMATS`).
+    """
     from rrps.io import FIGURE_FORMATS, figure_formats
 
     if formats is not None:

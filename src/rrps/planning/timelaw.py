@@ -54,9 +54,11 @@ deterministic: no random starts, one thread, the QDLDL factorisation).
 from __future__ import annotations
 
 import enum
+import gc
 import itertools
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -208,6 +210,22 @@ class TimeLaw:
     grid: object = None       #: the _Grid solved on
     laws: tuple = ()          #: per interval: 0 linear, +p / -p rest law (see _interval_laws)
     effort: float = math.nan  #: the program's effort, N^2 s (the effort objective)
+
+
+@contextmanager
+def _paused_gc():
+    """Python's cyclic garbage collector paused, and restored on exit (a decorator too).
+    A program's rows are tens of thousands of small dicts, alive until its solve, which
+    the collector would scan again and again: a third of the core's time on Configuration
+    III at the rate 1.42 rad/s (benchmarks/README.md). Reference counting still frees
+    everything at once; only cycles wait for the next collection."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 # --------------------------------------------------------------------------- the grid
@@ -1016,6 +1034,7 @@ def _interval_times(s, a, b, intervals, laws) -> np.ndarray:
     return out
 
 
+@_paused_gc()
 def bound_peak(model, path: TimeLawPath, count: int, F0: float,
                limits: dict | None = None) -> float:
     """The least peak (N) of the bound program on about ``count`` nodes (inf where it has
@@ -1127,34 +1146,26 @@ def _speed_ref(law: TimeLaw, sc_L: float, sc_T: float) -> float:
 
 
 # --------------------------------------------------------------------------- the driver
-def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = (),
-            plan: _Spec | None = None):
+def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = ()):
     """Solve the bound program on grids of GRID_START, 2 GRID_START, ... nodes until the
     peak (the duration, for the time objective) moves by less than GRID_REL (or
-    GRID_MAX): (last law, grid change, the value on each grid, the plan). ``first``: the
-    laws of the first grids, solved already (:func:`_side_by_side`). With ``plan`` (the
-    peak objective), each later grid's plan program is solved beside its bound program
-    (:func:`_pair`), and the plan is (sample, law) of the last grid; else None."""
-    n, last, change, seen, pair = GRID_START, None, math.inf, [], None
+    GRID_MAX): (last law, grid change, the value on each grid). ``first``: the laws of
+    the first grids, solved already (:func:`_side_by_side`)."""
+    n, last, change, seen = GRID_START, None, math.inf, []
     first = list(first)
     while True:
-        if first:
-            law = first.pop(0)
-        elif plan is not None:
-            law, pair = _pair(model, path, n, spec, plan, F0)
-        else:
-            law = solve_law(model, path, n, spec, F0)
+        law = first.pop(0) if first else solve_law(model, path, n, spec, F0)
         if law.status is not LawStatus.OPTIMAL:
-            return law, change, seen, None
+            return law, change, seen
         seen.append({"time": law.duration, "effort": law.effort}.get(spec.objective, law.F))
         if spec.objective == "time" and spec.T_ref is None:
             spec = replace(spec, T_ref=law.duration)   # the scale of every later solve
         if last is not None:
             change = abs(seen[-1] - seen[-2]) / max(seen[-1], 1e-300)
             if change < GRID_REL:
-                return law, change, seen, pair
+                return law, change, seen
         if 2 * n > GRID_MAX:
-            return law, change, seen, pair
+            return law, change, seen
         last, n = law, 2 * n
 
 
@@ -1187,14 +1198,28 @@ def _side_by_side(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float
     return tuple(laws[:2]), laws[2], smp
 
 
-def _pair(model, path: TimeLawPath, n: int, bound: _Spec, plan: _Spec, F0: float):
-    """The bound program on n nodes and beside it the plan program on the same grid, in
-    case this grid is the last (where it is not, the plan is wasted, but in no one's wall
-    time): (bound law, (sample, plan law))."""
-    smp = _sample(model, path, n, _ends(plan))
-    law, plan_law = _at_once((solve_law, model, path, n, bound, F0, smp),
-                             (solve_law, model, path, n, plan, F0, smp))
-    return law, (smp, plan_law)
+def _peak_solves(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float,
+                 stages: tuple):
+    """The peak objective's bound refinement with the plan beside it: the first two grids
+    (:func:`_side_by_side`), then, where they disagree, the bound's further grids and the
+    plan's stages (:func:`_plans` with ``stages``: slack, base, rest_power, use_time) on
+    the second grid, side by side. Returns (bound law, change, seen, (sample, plan
+    program's law) on the second grid, the stages' law there or None)."""
+    first, guess, smp = _side_by_side(model, path, bound, plan, F0)
+    F = [law.F for law in first if law.status is LawStatus.OPTIMAL]
+    if len(F) < 2 or abs(F[1] - F[0]) < GRID_REL * F[1]:
+        return (*_refine(model, path, bound, F0, first), (smp, guess), None)
+    (law, change, seen), early = _at_once(
+        (_refine, model, path, bound, F0, first),
+        (_plans, model, path, 2 * GRID_START, F0, (smp, guess)) + tuple(stages))
+    return law, change, seen, (smp, guess), early
+
+
+#: where the bound program needs a grid finer than the second, the plan's stages on the
+#: second grid stand when its plan program's peak is within this fraction of the bound
+#: program's on the last grid (the plan's peak is measured on the fine samples all the
+#: same; Configuration III at the rate 1.42 rad/s: 0.09 %, the plan 146.0 N either way)
+PLAN_GRID_REL = 2e-3
 
 
 def _diverges(seen: list) -> bool:
@@ -1203,6 +1228,7 @@ def _diverges(seen: list) -> bool:
     return len(seen) >= 3 and all(b >= 1.5 * a for a, b in zip(seen[-3:], seen[-2:]))
 
 
+@_paused_gc()
 def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
                   limits: dict | None = None, objective: str = "peak",
                   rest_power: int = 4, use_time: bool = True,
@@ -1248,12 +1274,13 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
             base["T_ref"] = known.bound
         return known, _plans(model, path, known.count, F0, None, slack, base, rest_power,
                              use_time)
-    first, guess, ahead = (), None, objective == "peak" and 2 * GRID_START <= GRID_MAX
-    if ahead:
-        first, guess, guess_smp = _side_by_side(model, path, _Spec(kind="bound", **base),
-                                                plan_spec, F0)
-    law, change, seen, pair = _refine(model, path, _Spec(kind="bound", **base), F0, first,
-                                      plan_spec if ahead else None)
+    stages = (slack, base, rest_power, use_time)
+    first_plan, early = None, None
+    if objective == "peak" and 2 * GRID_START <= GRID_MAX:
+        law, change, seen, first_plan, early = _peak_solves(
+            model, path, _Spec(kind="bound", **base), plan_spec, F0, stages)
+    else:
+        law, change, seen = _refine(model, path, _Spec(kind="bound", **base), F0)
     count = GRID_START * 2 ** max(len(seen) - 1, 0)   # asked of the last grid solved
     n = len(law.s) if len(law.s) else count  # its nodes
     if law.status is LawStatus.OPTIMAL and objective == "peak" and _diverges(seen):
@@ -1274,10 +1301,12 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
     if objective == "time":
         base["T_ref"] = law.duration   # the plan programs' time scale
     cert = Certificate(LawStatus.OPTIMAL, bound, F0, n, change, 0.0, count=count)
-    # every plan program below solves on the bound's last grid
-    first_plan = (guess_smp, guess) if guess is not None and count == 2 * GRID_START \
-        else pair
-    law = _plans(model, path, count, F0, first_plan, slack, base, rest_power, use_time)
+    if early is not None and early.status is LawStatus.OPTIMAL and \
+            first_plan[1].F <= law.F * (1 + PLAN_GRID_REL):
+        return _timed(cert, started), early   # the plan on the second grid stands
+    # else the plan programs solve on the bound's last grid
+    law = _plans(model, path, count, F0, first_plan if count == 2 * GRID_START else None,
+                 *stages)
     return _timed(cert, started), law
 
 
