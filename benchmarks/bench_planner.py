@@ -1,6 +1,6 @@
 """Planner benchmarks (never timed in tests).
 
-    python benchmarks/bench_planner.py [--repeat 5]
+    python benchmarks/bench_planner.py [--repeat 5] [--cases KEY,...] [--slack]
 
 1. The median wall time of ``rrps.planning.plan`` per case (:func:`cases`): the convex
    planner (the default) beside the multi-start NLP it replaced
@@ -10,6 +10,8 @@
 2. The local solver of the multi-start NLP, measured and chosen: SLSQP (its default) and
    with trust-constr, and what a user would otherwise write, Nelder-Mead on a penalty
    (peak + 1e3 x the largest violation) from the best-screened start of the same NLP.
+3. The peak slack (``--slack`` alone): each convex peak plan at the default slack and at
+   0, its gap to the certified bound (what a local polish could still gain) and ripple.
 """
 
 import argparse
@@ -137,14 +139,39 @@ def solvers() -> None:
           f"{pr.peak(res.x):8.4g} N, violation {pr.violation(res.x)[0]:.2g}")
 
 
+def without_slack(only: set) -> None:
+    """What a local polish could still gain: each convex peak plan at the default
+    peak_slack (1 %, spent on a smoother force) and at 0 (the plan program's optimum as
+    it is), its gap to the certified bound and its ripple."""
+    print("\nthe peak slack (convex peak plans): peak and gap at 1 % | at 0; ripple")
+    for key, mech, kn, varied, kw in cases():
+        if (only and key not in only) or kw.get("family") or kw.get("objective"):
+            continue
+        row = []
+        for slack in (0.01, 0.0):
+            p = plan(mech, kn, varied, settings=PlannerSettings(peak_slack=slack), **kw)
+            row.append((p.peak, p.certificate.get("gap_rel", math.nan), p.ripple))
+        (a, ga, ra), (b, gb, rb) = row
+        rips = " -> ".join(" ".join(f"{v:.2f}" for v in r) for r in (ra, rb))
+        print(f"{key:16s} {a:9.4g} ({100 * ga:5.2f} %) | {b:9.4g} ({100 * gb:5.2f} %)  "
+              f"{rips}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--cases", default="", help="comma-separated keys (default: all)")
+    ap.add_argument("--slack", action="store_true",
+                    help="only the peak-slack comparison (3.)")
     args = ap.parse_args()
-    planning_times(args.repeat, {k for k in args.cases.split(",") if k})
+    only = {k for k in args.cases.split(",") if k}
+    if args.slack:
+        without_slack(only)
+        return
+    planning_times(args.repeat, only)
     if not args.cases:
         solvers()
+        without_slack(only)
 
 
 if __name__ == "__main__":

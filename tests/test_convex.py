@@ -274,6 +274,25 @@ def test_two_crossings_at_their_times(times):
     assert pl.peak <= 71.2 and pl.certificate["gap_rel"] <= 0.02
 
 
+def test_without_slack_the_plan_meets_its_bound_and_still_takes_its_times():
+    """--peak-slack 0: no smoothing stage, so the plan is the plan program's optimum on
+    the fine samples, within 0.5 % of the certified bound (Configuration III: measured
+    0.20 %; with the default 1 % slack, spent on a smoother force, 1.02 %): what a local
+    polish could still gain. Through two crossings the stretch between them must still
+    take its time, so the second stage runs there with a slack of 1e-6: Configuration II
+    30/30 stays with the convex core, within 1 % of its bound (before, the plan ran
+    through that stretch early, was refused, and the NLP gave 101.8 N)."""
+    flat = PlannerSettings(peak_slack=0.0)
+    pl = plan(III, _paper_knots(), (1,), settings=flat)
+    assert pl.status is PlanStatus.BOUNDED and pl.certificate["gap_rel"] <= 0.005
+    times = (0.0, 0.48, 1.535, 2.0)
+    two = plan(II_30, single_dof_knots((0.0, 0.0, 0.0), 1, II_KNOTS, times, [None] * 2,
+                                       [None] * 2, [None] * 2), (1,), settings=flat)
+    assert two.status is PlanStatus.BOUNDED and two.solver["name"] == "convex (Clarabel)"
+    assert sorted(c.t for c in two.crossings) == pytest.approx(times[1:3], abs=2e-3)
+    assert two.certificate["gap_rel"] <= 0.01, two.certificate
+
+
 I_PAPER = Mechanism(config=Configuration.named("I", chart="paper"))
 
 

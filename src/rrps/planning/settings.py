@@ -90,7 +90,8 @@ class PlannerSettings:
       :mod:`rrps.planning.convex`) or 'multistart' (the NLP over the spline's shape,
       :mod:`rrps.planning.solve`; what the convex core cannot take falls back to it);
       peak_slack: the convex plan's second stage keeps the peak within this fraction of
-      its optimum while it smooths the forces.
+      its optimum while it smooths the forces (0: no second stage, except between two
+      crossings, whose stretch it must bring to its time: there within 1e-6).
     """
 
     samples: int = 61

@@ -1319,6 +1319,8 @@ def _plans(model, path, count, F0, first_plan, slack, base, rest_power, use_time
     else:
         smp = _sample(model, path, count, _ends(plan_spec))
         plan1 = solve_law(model, path, count, plan_spec, F0, smp)
+    if slack <= 0 and _exact_stretches(path):
+        slack = MIN_SLACK   # a stretch between two crossings must take its time
     if plan1.status is not LawStatus.OPTIMAL or slack <= 0 or base["objective"] == "effort":
         return plan1   # the least effort is unique and smooth already
     if base["objective"] == "time":   # the second stage: within slack of the shortest
@@ -1327,6 +1329,11 @@ def _plans(model, path, count, F0, first_plan, slack, base, rest_power, use_time
                           F0, smp)
         return plan2 if plan2.status is LawStatus.OPTIMAL else plan1
     return _second_stage(model, path, count, F0, smp, plan1, slack, plan_spec, use_time)
+
+
+#: the second stage's slack where none is asked but a stretch lies between two crossings
+#: (the plan program alone may run through it early, and a motion cannot wait there)
+MIN_SLACK = 1e-6
 
 
 def _second_stage(model, path, count, F0, smp, plan1, slack, spec, use_time):
