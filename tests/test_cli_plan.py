@@ -174,6 +174,8 @@ def test_limits_file(tmp_path, capsys):
     (["--max-duration", "-1"], "max_duration"),
     (["--tau-limit", "-3"], "tau_limit"),
     (["--tau-limit", "nan"], "tau_limit"),
+    (["--peak-slack", "2"], "peak-slack"),
+    (["--peak-slack", "-0.1"], "peak-slack"),
 ])
 def test_bad_input_exit_2(tmp_path, capsys, args, field):
     base = dict(zip(III[::2], III[1::2]))
@@ -184,6 +186,18 @@ def test_bad_input_exit_2(tmp_path, capsys, args, field):
     err = capsys.readouterr().err
     assert field in err and err.count("\n") == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_peak_slack_sets_the_smoothing_room(spline_plan, tmp_path, capsys):
+    """--peak-slack 0: the least peak as it is, within 0.5 % of the certified bound
+    (0.20 % measured) and below the default plan's, whose 1 % goes to a smoother force."""
+    code = run(["plan", *III, "--peak-slack", "0", "--out", str(tmp_path / "p"), "--json"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    out = strict_json(captured.out)
+    flat, smooth = out["certificate"], spline_plan[1]["certificate"]
+    assert flat["gap_rel"] <= 0.005 and flat["peak_N"] < smooth["peak_N"]
+    assert max(spline_plan[1]["ripple"]) < max(out["ripple"])
 
 
 def test_multi_dof_plan(tmp_path, capsys):

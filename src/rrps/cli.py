@@ -1005,6 +1005,10 @@ def _limits(mech, limits_file, tau_limit):
 @click.option("--rule", type=click.Choice(["general", "paper"]), default="general",
               show_default=True, help="Crossing conditions: the order-k rule or the paper's "
                                       "Eqs. 14, 18, 20.")
+@click.option("--peak-slack", type=click.FloatRange(0.0, 0.5), default=0.01,
+              show_default=True, help="The convex plan's second stage keeps the peak within "
+              "this fraction of the least peak while it smooths the forces (0: the least "
+              "peak as it is; through two crossings within 1e-6).")
 @click.option("--force", is_flag=True, help="Plan values that violate a condition anyway and "
                                             "report the unbounded forces (exit 3).")
 @click.option("--verify", "verify_", is_flag=True, help="Check the planned crossing in MuJoCo: "
@@ -1015,9 +1019,9 @@ def _limits(mech, limits_file, tau_limit):
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, times, rate, accel,
          jerk, family, objective, limits_file, tau_limit, bounds, free_ts, max_duration, rule,
-         force, verify_, out_dir, as_json):
+         peak_slack, force, verify_, out_dir, as_json):
     from rrps.io import check_output
-    from rrps.planning import PlanStatus, plan as make_plan
+    from rrps.planning import PlannerSettings, PlanStatus, plan as make_plan
     from rrps.report import write_plan
 
     check_output(out_dir, folder=True)
@@ -1030,7 +1034,7 @@ def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, time
     p = make_plan(mech, knots, idx, rule=rule, family=family, objective=objective,
                   limits=_limits(mech, limits_file, tau_limit),
                   bounds=_parse_bounds(mech, bounds), force=force, free_ts=free_ts,
-                  max_duration=max_duration)
+                  max_duration=max_duration, settings=PlannerSettings(peak_slack=peak_slack))
     out = Path(out_dir)
     d = write_plan(p, idx, out)
     lines = _plan_text(mech, p, d, idx)
