@@ -24,6 +24,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from rrps import paper
+from rrps.mechanisms import three_rpr
 from rrps.model import Mechanism, Params
 from rrps.planning import Limits, PlannerSettings, path_knots, plan, single_dof_knots
 from rrps.planning import solve as S
@@ -35,7 +36,8 @@ def cases():
     """(key, mechanism, knots, varied, the convex run's keyword arguments): the
     reproduction's five crossings, Config III past its goal (theta up to 120 deg) and at the
     paper's rate 1.42 rad/s, II 30/30 at the knot times of the best plan, the shortest
-    crossings of Config III under 30 N and 50 N, the five-bar, and the paper's polynomial."""
+    crossings of Config III under 30 N and 50 N, the five-bar, the 3-RPR (phi through 0),
+    and the paper's polynomial."""
     paths = {c["key"]: c for c in paper.paper_paths()}
     for key, pkey, how in CROSSING_CASES:
         mech = Mechanism(Params(), paths[key]["config"])
@@ -55,6 +57,8 @@ def cases():
         yield f"III_time_{lim:g}N", iii, kn, (1,), {"objective": "time",
                                                      "limits": Limits(tau=(lim,) * 3)}
     yield further["five_bar"]
+    yield "three_rpr", three_rpr(), path_knots((0.0, 0.0, 0.0), [2], [[-0.3, 0.0, 0.3]],
+                                               [0.0, 1.0, 2.0]), (2,), {}
     yield "III_theta_z", iii, path_knots((0.0, 0.0, 0.0), (1, 2), [[D(30), D(60), D(90)],
                                                                 [0.33799, 0.33799, 0.32]],
                                          (0, 1, 2)), (1, 2), {}
