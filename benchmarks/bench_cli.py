@@ -1,11 +1,12 @@
 """How long the command line makes a user wait (never timed in tests).
 
-    python benchmarks/bench_cli.py [--repeat 3]
+    python benchmarks/bench_cli.py [--repeat 3] [--before REV]
 
 Each command runs in a fresh process (``rrps`` as installed, caches warm: run once first),
 the median wall time over ``--repeat`` runs beside its budget and beside the host's speed,
 the time of a plain Python loop (``x += i * i`` for i < 10^7) in the same run: the budgets
-hold on a host where that loop takes 1.6 s or less.
+hold on a host where that loop takes 1.6 s or less. With ``--before REV`` each command
+also runs from that git revision's source (``benchmarks/_revision.py``), in the same run.
 """
 
 import argparse
@@ -14,6 +15,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+from _revision import checkout, rrps_command, short
 
 LOOP = "x = 0\nfor i in range(10**7):\n    x += i * i"
 
@@ -29,28 +32,38 @@ COMMANDS = (
 )
 
 
-def wall(argv: list[str]) -> float:
+def wall(argv: list[str], env: dict | None = None) -> float:
     """Seconds of one fresh process running ``argv``; exits on a failed command."""
     t0 = time.perf_counter()
-    r = subprocess.run(argv, capture_output=True, text=True)
+    r = subprocess.run(argv, capture_output=True, text=True, env=env)
     if r.returncode != 0:
         sys.exit(f"{' '.join(argv)} failed ({r.returncode}): {r.stderr.strip()[:200]}")
     return time.perf_counter() - t0
 
 
+def median_wall(prefix, env, args, out: str, n: int) -> float:
+    """The median of ``n`` fresh runs of ``prefix + args`` after one to warm the caches."""
+    argv = prefix + [a.replace("{out}", out) for a in args]
+    wall(argv, env)
+    return statistics.median(wall(argv, env) for _ in range(n))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
-    n = ap.parse_args().repeat
+    ap.add_argument("--before", default=None, help="a git revision to time beside")
+    a = ap.parse_args()
     loop = wall([sys.executable, "-c", LOOP])
     print(f"host: the plain loop takes {loop:.2f} s (budgets hold at 1.6 s or less)")
     with tempfile.TemporaryDirectory() as out:
+        runs = [("now", None)]
+        if a.before:
+            runs.insert(0, (f"before ({short(a.before)})", checkout(a.before, out)))
+        print(f"{'command':45s} " + " ".join(f"{lab:>16s}" for lab, _ in runs) + "  budget")
         for label, args, budget in COMMANDS:
-            argv = ["rrps"] + [a.replace("{out}", out) for a in args]
-            wall(argv)   # warm the caches
-            t = statistics.median(wall(argv) for _ in range(n))
-            print(f"{label:45s} {t:6.2f} s  (budget {budget:g} s: "
-                  f"{'met' if t <= budget else 'MISSED'})", flush=True)
+            ts = [median_wall(*rrps_command(src), args, out, a.repeat) for _, src in runs]
+            print(f"{label:45s} " + " ".join(f"{t:14.2f} s" for t in ts)
+                  + f"  {budget:g} s: {'met' if ts[-1] <= budget else 'MISSED'}", flush=True)
 
 
 if __name__ == "__main__":

@@ -52,9 +52,41 @@ def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
         links = page.evaluate("() => [...document.querySelectorAll('a[href]')]"
                               ".map(a => a.getAttribute('href'))")
         plots = page.evaluate("() => document.querySelectorAll('.plotly-graph-div').length")
+        figures = page.evaluate(FIGURES_JS)
+        split = page.evaluate(SPLIT_WORDS_JS)
         height = page.evaluate("() => document.body.scrollHeight")
         overflow = page.evaluate("() => document.documentElement.scrollWidth - innerWidth")
         page.screenshot(path=str(screenshot), full_page=True)
         browser.close()
     return {"errors": errors, "broken": broken, "sections": sections, "height": height,
-            "overflow": overflow, "links": links, "plots": plots}
+            "overflow": overflow, "links": links, "plots": plots, "figures": figures,
+            "split_words": split}
+
+
+#: per figure element: its image's or video's source, rendered and natural width (CSS px),
+#: whether the image links to its file, the video's poster, and the caption's text
+FIGURES_JS = """() => [...document.querySelectorAll('figure')].map(f => {
+    const img = f.querySelector('img'), vid = f.querySelector('video');
+    const cap = f.querySelector('figcaption');
+    const a = img && img.closest('a');
+    return {src: img ? img.getAttribute('src') : vid ? vid.getAttribute('src') : null,
+            kind: img ? 'img' : vid ? 'video' : 'other',
+            width: img ? img.clientWidth : vid ? vid.clientWidth : 0,
+            natural: img ? img.naturalWidth : vid ? vid.videoWidth : 0,
+            linked: !!(a && a.getAttribute('href') === img.getAttribute('src')),
+            poster: vid ? vid.getAttribute('poster') : null,
+            caption: cap ? cap.textContent.trim() : ''};
+})"""
+
+#: the words of table cells laid out on more than one line (a word: a run of characters
+#: without a space, a hyphen or a slash, where a line may break)
+SPLIT_WORDS_JS = """() => { const bad = [], range = document.createRange();
+  for (const cell of document.querySelectorAll('td, th')) {
+    const walk = document.createTreeWalker(cell, NodeFilter.SHOW_TEXT); let n;
+    while ((n = walk.nextNode())) { const re = /[^\\s\\-\\/]+/g; let m;
+      while ((m = re.exec(n.data))) {
+        range.setStart(n, m.index); range.setEnd(n, m.index + m[0].length);
+        const tops = new Set([...range.getClientRects()].filter(r => r.width > 0)
+                             .map(r => Math.round(r.top)));
+        if (tops.size > 1) bad.push(m[0]); } } }
+  return bad.slice(0, 20); }"""

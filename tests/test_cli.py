@@ -142,6 +142,8 @@ def test_animate_writes_an_mp4(tmp_path, capsys):
                                capture_output=True, text=True).stderr
     assert n == int(text.split()[0]) and "960x544" in probe and "h264" in probe
     assert out.read_bytes()[4:8] == b"ftyp"  # an MP4 container
+    poster = tmp_path / "crossing_poster.png"   # the frame at t_s, the video's poster
+    assert poster.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and str(poster) in text
     for argv, field in ((["--out", str(tmp_path / "a.gif")], "mp4"),
                         (["--out", str(tmp_path / "b.mp4"), "--fps", "0"], "fps")):
         code, _, err = call(capsys, "animate", "--plan", str(plan_dir / "plan.json"), *argv)
@@ -331,11 +333,42 @@ def _in_browser(index: Path):
         assert not r["errors"] and not r["broken"], r
         assert r["sections"] == SECTIONS, r["sections"]
         assert r["overflow"] <= 1, f"the page is {r['overflow']} px wider than {width} px"
+        assert not _legibility_faults(r, width, index.parent), _legibility_faults(r, width,
+                                                                                  index.parent)
     local = [h for h in r["links"] if h.endswith(".html")]
     assert len(local) == 3 and all((index.parent / h).exists() for h in local), local
     for h in local:  # the interactive 3-D views: plotly inlined, no error, offline
         v = inspect_page(index.parent / h, _artefacts(index.parent) / f"view_{h}.png")
         assert not v["errors"] and v["plots"] == 1, (h, v["errors"])
+
+
+#: the smallest rendered share of a figure's pixel width: the figures' 12 pt text, saved
+#: at 150 dpi (25 px), renders no smaller than the page's 16 px body text
+LEGIBLE_SCALE = 0.64
+
+
+def _legibility_faults(r: dict, width: int, folder: Path) -> list[str]:
+    """What a reader could not read or use in :func:`tests.browser.inspect_page`'s answer
+    at ``width`` px: figures more than two to a row at 1280 px (one at 420 px) or shown
+    below LEGIBLE_SCALE of their pixel width, images not linked to their file, videos
+    without a poster, captions that are not sentences, words split inside table cells."""
+    faults = [f"split in a table: {w}" for w in r["split_words"]]
+    wide = 540 if width >= 1280 else 0.8 * (width - 40)
+    for f in r["figures"]:
+        if f["kind"] == "other":
+            continue
+        if f["width"] < wide:
+            faults.append(f"{f['src']}: {f['width']} px wide at {width} px")
+        if f["kind"] == "img" and width >= 1280 and f["width"] < LEGIBLE_SCALE * f["natural"]:
+            faults.append(f"{f['src']}: shown at {f['width']} of {f['natural']} px")
+        if f["kind"] == "img" and not f["linked"]:
+            faults.append(f"{f['src']}: not linked to its file")
+        if f["kind"] == "video" and not (f["poster"] and (folder / f["poster"]).exists()):
+            faults.append(f"{f['src']}: no poster")
+        c = f["caption"]
+        if not (re.match(r"[A-Z(0-9]|det", c) and c.endswith(".") and len(c.split()) >= 6):
+            faults.append(f"{f['src']}: caption not a sentence: {c!r}")
+    return faults
 
 
 def test_browser_check_can_fail(tmp_path):
@@ -353,6 +386,27 @@ def test_browser_check_can_fail(tmp_path):
     assert r["sections"] != SECTIONS
     assert r["overflow"] > 1000
     assert (tmp_path / "shot.png").stat().st_size > 1000
+    # the legibility checks, on what the old report did: three figures to a row, words
+    # broken anywhere in narrow cells, phrases for captions, videos without posters
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.8))
+    fig.add_subplot().plot([0, 1])
+    fig.savefig(tmp_path / "a.png", dpi=150)
+    page.write_text(
+        '<!DOCTYPE html><html><head><style>figure{margin:0}figure img,figure video'
+        '{width:100%}</style></head><body style="width:1248px">'
+        '<div style="display:grid;grid-template-columns:repeat(3,1fr)">'
+        '<figure><img src="a.png"><figcaption>forces_before</figcaption></figure>'
+        '<figure><video src="v.mp4"></video><figcaption>The crossing, animated over two '
+        'seconds.</figcaption></figure></div>'
+        '<table><tr><td style="width:40px;max-width:40px;overflow-wrap:anywhere">'
+        'polynomial ratio 1.0001</td></tr></table></body></html>')
+    r = inspect_page(page, tmp_path / "shot.png", width=1280)
+    faults = " | ".join(_legibility_faults(r, 1280, tmp_path))
+    for want in ("a.png: 4", "shown at", "not linked", "v.mp4: no poster",
+                 "caption not a sentence: 'forces_before'", "split in a table: polynomial"):
+        assert want in faults, (want, faults)
 
 
 PINNED = ("item", "paper", "ours", "diff", "note")

@@ -91,6 +91,23 @@ def test_bad_sweep_files_name_the_field(tables, field):
         ds.grid_from_dict(tables)
 
 
+def test_best_designs_are_only_those_that_cross():
+    """The sweep page's ranking holds only designs whose reference crossing is bounded: a
+    design with a larger singularity-free fraction but no bounded plan is left out, and a
+    sweep with none says so."""
+    import pandas as pd
+
+    from rrps.design_report import _best_table
+
+    d = pd.DataFrame({"free_fraction": [0.9, 0.5, 0.4], "peak_N": [None, 30.0, 20.0],
+                      "crossing_status": ["no_bounded_plan", "bounded", "bounded"],
+                      "configuration": ["fails", "second", "third"]})
+    page = _best_table(d)
+    assert "fails" not in page and page.index("second") < page.index("third")
+    none = _best_table(d.assign(crossing_status="proved_infeasible"))
+    assert "No design crosses" in none and "<table" not in none
+
+
 def test_pareto_front_against_brute_force():
     """The front is exactly the designs no other design beats on both counts."""
     import pandas as pd

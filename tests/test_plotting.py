@@ -1,6 +1,8 @@
 """Figures fit for a paper: one package style, titles never clipped,
 one complete legend (a colour per leg, a line style per source), axes named with units."""
 
+from pathlib import Path
+
 import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -192,3 +194,38 @@ def test_a_blitted_frame_is_the_full_draw():
             off = np.abs(blit - full).max(axis=2) > 2
             assert off.mean() < 1e-3, (k, int(off.sum()))
     assert not np.array_equal(B[0], B[5])  # the frames differ: the check compares motion
+
+
+def test_a_failed_familys_panel_stays_inside_the_coordinates_range(tmp_path):
+    """Configuration III's single polynomial at the paper's times 0, 1, 2 s finds no
+    bounded plan; its candidate motion leaves [30, 90] deg. The report's panel of it draws
+    no coordinate outside that range (the axes are the range, widened by 5 %), marks the
+    stretches outside and counts the further zeros of det A, and says why in its title;
+    write_plan draws that panel for such a plan and no actuator figure."""
+    import math
+
+    from rrps.model import Configuration, Mechanism
+    from rrps.paper import EQ34_Z
+    from rrps.planning import PlanStatus, plan, single_dof_knots
+    from rrps.report import write_plan
+
+    III = Mechanism(config=Configuration.named("III"))
+    kn = single_dof_knots((0.0, 0.0, EQ34_Z), 1, [math.radians(v) for v in (30, 60, 90)],
+                          (0.0, 1.0, 2.0))
+    p = plan(III, kn, (1,), family="polynomial")
+    assert p.status is PlanStatus.NO_BOUNDED_PLAN
+    assert np.degrees(np.max(np.abs(p.samples.x[:, 1]))) > 90.5   # it does leave the range
+    fig = pl.plot_failed_plan(p.samples.t, p.samples.x, [(1, "theta")], p.bounds,
+                              [(k.t, np.asarray(k.x)) for k in p.knots],
+                              [(o.t, o.kind) for o in p.other], "reason", "title")
+    lo, hi = np.degrees(p.bounds["theta"])
+    ax = fig.axes[0]
+    for line in ax.get_lines():
+        y = np.asarray(line.get_ydata(), float)
+        y = y[np.isfinite(y)]
+        assert np.all((y >= lo - 1e-9) & (y <= hi + 1e-9)) or not len(y), line.get_label()
+    b, t = ax.get_ylim()
+    assert lo - 0.051 * (hi - lo) <= b and t <= hi + 0.051 * (hi - lo)
+    assert "no bounded plan: reason" in ax.get_title()
+    files = [Path(f).name for f in write_plan(p, (1,), tmp_path / "poly")["files"]]
+    assert "crossing.png" in files and "actuators.png" not in files

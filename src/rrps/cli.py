@@ -781,7 +781,9 @@ def verify(config, alpha, beta, chart, params, mechanism, traj_file, out_dir, to
         f"{out['forward']['drift_R_rad']:.3e} rad: {'pass' if fw['passed'] else 'FAIL'} "
         f"(tolerances {tol_q:g} {_q_unit(mech)}, {tol_r:g} rad); "
         f"open-loop growth rate up to {rate:.3g} 1/s",
-        f"figures: {out['files'][0]}, {out['files'][2]}",
+        # a failed check writes nothing (exit 3): list files only when they stay
+        f"figures: {out['files'][0]}, {out['files'][2]}" if fw["passed"] else
+        "files: none (the check failed, exit 3)",
     ])
     _emit(out, as_json, text)
     if not fw["passed"]:
@@ -1012,8 +1014,9 @@ def _limits(mech, limits_file, tau_limit):
 @click.option("--force", is_flag=True, help="Plan values that violate a condition anyway and "
                                             "report the unbounded forces (exit 3).")
 @click.option("--verify", "verify_", is_flag=True, help="Check the planned crossing in MuJoCo: "
-              "inverse dynamics (per-leg MAE, the singular instants excluded) and a forward "
-              "run driven by the planned forces through the crossing.")
+              "inverse dynamics (per-leg MAE, the singular instants excluded) and a "
+              "closed-loop run (the crossing controller, 1 ms, measured state) through the "
+              "crossing; exit 3 when the closed loop fails.")
 @click.option("--out", "out_dir", default="rrps-plan", show_default=True,
               type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
@@ -1085,10 +1088,11 @@ def _levels(perturb: str, geometry: str):
 
 
 @main.command(short_help="Animate a planned crossing (MP4).",
-              help="Animate a planned crossing: the mechanism moving through t_s, the legs "
-                   "coloured by their force (red pushes, blue pulls), the planned forces "
-                   "with a time cursor and the forces as bars. H.264 MP4 from imageio-"
-                   "ffmpeg's own encoder, 960 x 544 pixels.")
+              help="Animate a planned crossing: the mechanism moving through t_s, each leg "
+                   "in its colour of every figure (leg 1 blue, 2 orange, 3 green), the "
+                   "planned forces with a time cursor and the forces as bars. H.264 MP4 "
+                   "from imageio-ffmpeg's own encoder, 960 x 544 pixels, and beside it "
+                   "NAME_poster.png, the frame at the first crossing.")
 @click.option("--plan", "plan_file", required=True, type=click.Path(dir_okay=False),
               help="DIR/plan.json written by 'rrps plan'.")
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False),
@@ -1098,7 +1102,7 @@ def _levels(perturb: str, geometry: str):
 def animate(plan_file, out_file, fps):
     from rrps.control import frames
     from rrps.io import check_output, load_plan
-    from rrps.plotting import write_animation
+    from rrps.plotting import poster_path, write_animation
 
     target = check_output(out_file)
     if target.suffix.lower() != ".mp4":
@@ -1106,7 +1110,8 @@ def animate(plan_file, out_file, fps):
     mech, ref = load_plan(plan_file)
     fr = frames(ref, fps)
     write_animation(mech, fr, target, f"{_label(mech)}: planned crossing", fps)
-    click.echo(f"{len(fr.t)} frames, {ref.duration:g} s at {fps:g} fps: {target}")
+    click.echo(f"{len(fr.t)} frames, {ref.duration:g} s at {fps:g} fps: {target} "
+               f"(poster frame {poster_path(target)})")
 
 
 @main.command(short_help="Run a plan in closed loop in MuJoCo, with model errors.",

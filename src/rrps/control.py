@@ -345,10 +345,36 @@ class Frames:
     t_fine: np.ndarray
     tau_fine: np.ndarray
     skeletons: tuple = ()
+    #: per frame, frames per second of motion time there (more near t_s in slow motion)
+    density: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
-def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None) -> Frames:
-    """A reference at ``fps`` frames per second of its own time (or ``seconds`` long).
+def _frame_times(T: float, dt: float, t_s: list, slow: float, window: float):
+    """Frame times on [0, T], dt apart, and ``slow`` times closer within ``window`` of each
+    t_s (centred on it, so t_s is a frame); (times, the slow-down of each)."""
+    if slow <= 1:
+        t = np.unique(np.concatenate([np.linspace(0.0, T, int(round(T / dt)) + 1), t_s]))
+        return t, np.ones(len(t))
+    h = dt / slow
+    k = int(round(window / h))
+    edges, parts, marks = 0.0, [], []
+    for ts in t_s:
+        a, b = max(ts - k * h, edges), min(ts + k * h, T)
+        seg = np.linspace(edges, a, max(int(round((a - edges) / dt)), 1) + 1)
+        win = ts + h * np.arange(-int(round((ts - a) / h)), int(round((b - ts) / h)) + 1)
+        parts += [seg, win]
+        marks += [np.ones(len(seg)), np.full(len(win), slow)]
+        edges = b
+    parts.append(np.linspace(edges, T, max(int(round((T - edges) / dt)), 1) + 1))
+    marks.append(np.ones(len(parts[-1])))
+    t, i = np.unique(np.concatenate(parts), return_index=True)
+    return t, np.concatenate(marks)[i]
+
+
+def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None,
+           slow: float = 1.0, window: float = 0.0) -> Frames:
+    """A reference at ``fps`` frames per second of its own time (or ``seconds`` long),
+    ``slow`` times as many within ``window`` s of each crossing (slow motion there).
 
     Parameters
     ----------
@@ -357,14 +383,21 @@ def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None) -> F
         Frames per second of motion time.
     seconds : float, optional
         The whole motion in this many frames / fps instead.
+    slow : float
+        The slow-down around each t_s (1: none).
+    window : float
+        s either side of each t_s.
 
     Returns
     -------
     Frames
-        Every t_s is one of the frames.
+        Every t_s is one of the frames; ``density`` per frame.
     """
-    n = max(int(round((seconds or ref.duration) * fps)), 2)
-    t = np.unique(np.concatenate([np.linspace(0.0, ref.duration, n), list(ref.t_s)]))
+    T = ref.duration
+    n = max(int(round((seconds or T) * fps)), 2)
+    dt = T / (n - 1)
+    t, factor = _frame_times(T, dt, sorted(ref.t_s), slow if window > 0 else 1.0, window)
+    factor = factor * fps   # frames per second of motion time, nominal
     x = ref.motion(t)[0]
     fine = np.unique(np.concatenate([np.linspace(0.0, ref.duration, 1001), list(ref.t_s)]))
     if isinstance(ref.mech, Mechanism):
@@ -375,5 +408,5 @@ def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None) -> F
         B, p, sk = np.zeros((len(t), 0, 3)), np.zeros((len(t), 3)), tuple(
             model.skeleton(xk) for xk in x)
     return Frames(t, B, p, np.asarray(ref.forces(t)), tuple(ref.t_s), fine,
-                  np.asarray(ref.forces(fine)), sk)
+                  np.asarray(ref.forces(fine)), sk, factor)
 

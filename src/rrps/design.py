@@ -207,8 +207,8 @@ def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> d
     except NoCrossing as exc:   # the conditions admit no motion through the point
         return {**_NO_PLAN, "crossing_status": "proved_infeasible",
                 "crossing_reason": str(exc), "planning_s": time.perf_counter() - t0}
-    except InputError as exc:
-        return {**_NO_PLAN, "crossing_status": f"refused: {str(exc)[:80]}"}
+    except InputError as exc:   # the whole message, never cut: in crossing_reason
+        return {**_NO_PLAN, "crossing_status": "refused", "crossing_reason": str(exc)}
     d = pl.to_dict((path.index,))
     cert = d["certificate"] or {}
     status, reason = pl.status.value, None

@@ -229,8 +229,13 @@ def write_results(out: Path, df) -> list[Path]:
 
 
 def _best_table(d) -> str:
-    """The ten best designs: the largest singularity-free fraction, then the lowest peak."""
+    """The ten best designs among those that meet the goal, a bounded crossing of their
+    reference path: the largest singularity-free fraction, then the lowest peak."""
     e = html.escape
+    if "crossing_status" in d:
+        d = d[d["crossing_status"] == "bounded"]
+    if not len(d):
+        return "<p>No design crosses its reference path with bounded forces.</p>"
     keys = [k for k in ("free_fraction", "peak_N") if k in d]
     top = d.sort_values(keys, ascending=[False, True][:len(keys)]).head(10) if keys else d.head(10)
     cols = [c for c in ("alpha", "beta", "a", "b", "m_p", "configuration", "free_fraction",
@@ -262,7 +267,7 @@ figure{{margin:0}}img{{width:100%}}</style></head><body>
 {e(", ".join(_varied(d)) or "none")}. Data: <a href="results.csv">results.csv</a>,
 <a href="results.parquet">results.parquet</a>. Each map cell is the best design with those
 two values (largest fraction, lowest force or mass) over the variables it does not show.</p>
-<h2>Best designs</h2>{_best_table(d)}
+<h2>Best designs (of those with a bounded crossing)</h2>{_best_table(d)}
 <h2>Design maps</h2><div class="figs">{imgs}</div>
 </body></html>
 """

@@ -25,7 +25,7 @@ from rrps._doc import shared
 #: the package's matplotlib style (rrps.mplstyle), applied to every figure drawn here
 STYLE = Path(__file__).with_name("rrps.mplstyle")
 #: titles wrap at this many characters, so that none is clipped
-TITLE_WIDTH = 72
+TITLE_WIDTH = 60
 
 
 def _styled(fn):
@@ -45,9 +45,9 @@ def _subplots(*grid, figsize, **kw):
     return fig, fig.subplots(*grid, **kw)
 
 
-def _title(ax, text: str) -> None:
-    """A title wrapped to TITLE_WIDTH characters per line (never clipped)."""
-    ax.set_title("\n".join(textwrap.fill(part, TITLE_WIDTH) for part in text.split("\n")))
+def _title(ax, text: str, width: int = TITLE_WIDTH) -> None:
+    """A title wrapped to ``width`` characters per line (never clipped)."""
+    ax.set_title("\n".join(textwrap.fill(part, width) for part in text.split("\n")))
 
 
 #: how a zero of det A is marked on figures against t, by kind
@@ -82,13 +82,18 @@ def _source_legend(ax, sources, legs: int = 3, colors=None, extra=()) -> None:
     handles = [Line2D([], [], color=colors[i], label=f"leg {i + 1}") for i in range(legs)]
     handles += [Line2D([], [], color="k", ls=ls, label=name) for name, ls in sources]
     handles += list(extra)
-    ax.legend(handles=handles, ncol=2 if len(handles) > 4 else 1)
+    _legend_beside(ax, handles=handles)
+
+
+def _legend_beside(ax, **kw) -> None:
+    """The axes' legend to their right, outside the data (constrained layout makes room)."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
 
 __all__ = ["crossing_frame", "plot_actuators", "plot_cartesian", "plot_crossing",
-           "plot_projection", "plot_design_map", "plot_pareto",
+           "plot_failed_plan", "plot_projection", "plot_design_map", "plot_pareto",
            "plot_det_along_path", "plot_forces", "plot_map", "plot_mechanism",
            "plot_orientation", "plot_skeleton", "plot_study_bands", "plot_success",
-           "plot_tracking", "plot_workspace", "save_figure", "write_animation",
+           "plot_tracking", "plot_workspace", "poster_path", "save_figure", "write_animation",
            "write_surface_html"]
 
 
@@ -149,7 +154,7 @@ def plot_orientation(data: MapData):
         Line2D([], [], color="tab:red", marker="o", ls="none", label="physical singularity"),
         Line2D([], [], color="k", marker="x", mew=2, ls="none", label="chart singularity"),
     ]
-    ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85)
+    ax.figure.legend(handles=handles, loc="outside lower center", ncol=2)
     ax.set_xlabel(_label(un, lengths))
     ax.set_ylabel(_label(vn, lengths))
     chart = " (paper's chart)" if data.meta.get("chart") == "paper" else ""
@@ -215,7 +220,7 @@ def _surface_figure(data: MapData, subtitle: str):
         ax.scatter(*S.T, color="tab:red", s=40, edgecolors="k", depthshade=False,
                    label="physical singular point on the path")
     if "path_xyz" in data.meta:
-        ax.legend(loc="upper left", fontsize=8)
+        ax.legend(loc="upper left")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -306,7 +311,7 @@ def plot_projection(proj: dict, title: str, plane: str):
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"along {_vector_name(proj['e_u'])} (m)")
     ax.set_ylabel(f"along {_vector_name(proj['e_v'])} (m)")
-    ax.legend(loc="best", fontsize=7)
+    ax.legend(loc="best")
     _title(ax, f"{title}\nsection by the plane {plane}, the path projected on it")
     return fig
 
@@ -481,7 +486,7 @@ def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t
         ax.grid(alpha=0.3)
     axs[1].set_xlabel("t (s)")
     axs[1].set_ylabel("error (m, rad)")
-    axs[1].legend(fontsize=7, ncol=2)
+    axs[1].legend(ncol=2)
     _title(axs[0], title)
     return fig
 
@@ -576,6 +581,75 @@ def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None, oth
     return fig
 
 
+@_styled
+def plot_failed_plan(t, x, names, bounds: dict, knots, others, reason: str, title: str,
+                     lengths=("z",)):
+    """A family's failed plan, drawn as a failure and never as a motion: the asked knots,
+    the candidate motion only where it stays inside its coordinate's range (the axes are
+    that range), the stretches where it leaves it shaded, and the further zeros of det A
+    it would meet as a rug with their count.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        s.
+    x : array_like, shape (N, n)
+    names : sequence of (int, str)
+        The moving coordinates' columns and names (deg, or m for those in ``lengths``).
+    bounds : dict
+        {name: (lo, hi)} in rad or m: each coordinate's allowed range.
+    knots : sequence of (float, ndarray)
+        (t, x) of the asked knots.
+    others : sequence of (float, str)
+        The candidate motion's other zeros of det A, (t s, kind).
+    reason : str
+        Why the family found no bounded plan (one sentence).
+    title : str
+    lengths : sequence of str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True,
+                         gridspec_kw={"height_ratios": (3, 1)})
+    t = np.asarray(t, float)
+    for j, nm in names:
+        f, _ = _axis_scale(nm, lengths)
+        span = [k[1][j] for k in knots]   # the knots' range where no bounds are given
+        lo, hi = (v * f for v in bounds.get(nm, (min(span), max(span))))
+        y = np.asarray(x[:, j], float) * f
+        out = (y < lo) | (y > hi) | ~np.isfinite(y)
+        line, = axs[0].plot(t, np.where(out, np.nan, y), lw=1.5,
+                            label=f"{_label(nm, lengths)}, where inside its range")
+        axs[0].plot([k[0] for k in knots], [k[1][j] * f for k in knots], "o",
+                    color=line.get_color(), ms=7, label="asked knots")
+        for a, b in _runs(t, out):
+            axs[0].axvspan(a, b, color="tab:red", alpha=0.12, lw=0)
+        pad = 0.05 * (hi - lo or 1.0)
+        axs[0].set_ylim(lo - pad, hi + pad)
+        axs[0].axhline(lo, color="0.5", lw=0.8, ls=":")
+        axs[0].axhline(hi, color="0.5", lw=0.8, ls=":")
+    axs[0].plot([], [], color="tab:red", alpha=0.3, lw=8, label="outside the range")
+    axs[0].legend(loc="best")
+    axs[0].set_ylabel("moving coordinate")
+    ts = [o[0] for o in others]
+    axs[1].eventplot([ts] if ts else [[]], colors="tab:red", lineoffsets=0.5, linelengths=0.8)
+    axs[1].set_yticks([])
+    axs[1].set_ylim(0, 1)
+    axs[1].set_ylabel(f"{len(ts)} more\ndet A = 0")
+    axs[1].set_xlabel("t (s)")
+    axs[1].set_xlim(t[0], t[-1])
+    _title(axs[0], f"{title}\nno bounded plan: {reason}")
+    return fig
+
+
+def _runs(t, mask) -> list[tuple[float, float]]:
+    """The (start, end) times of each run of True in ``mask`` along ``t``."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+    return [(t[a], t[min(b, len(t) - 1)]) for a, b in zip(edges[::2], edges[1::2])]
+
+
 def _padded(arrays) -> np.ndarray:
     n = max(len(a) for a in arrays)
     return np.array([np.concatenate([a, np.full(n - len(a), np.nan)]) for a in arrays])
@@ -614,7 +688,7 @@ def plot_study_bands(levels, title: str):
     axs[0].set_ylabel("leg tracking error (m)")
     axs[1].set_ylabel(r"max $|\tau|$ (N)")
     axs[1].set_xlabel("t (s)")
-    axs[0].legend(fontsize=8)
+    axs[0].legend()
     for ax in axs:
         ax.grid(alpha=0.3)
     _title(axs[0], title + ": median and range over the draws")
@@ -623,33 +697,43 @@ def plot_study_bands(levels, title: str):
 
 @_styled
 def plot_success(studies: dict):
-    """Success rate against the relative model error, a line per controller.
+    """Success rate against the relative model error, a line per controller, each rate
+    with its 95 % interval as a bar.
 
     Parameters
     ----------
     studies : dict
-        {controller: [{'rel', 'geometry', 'success_rate'}, ...]}.
+        {controller: [{'rel', 'geometry', 'success_rate', 'interval95'}, ...]} (a level
+        without 'interval95' gets no bar).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    fig, ax = _subplots(figsize=(5.2, 3.6))
+    fig, ax = _subplots(figsize=(6.4, 4.6))
     styles = zip(("o", "s", "^", "D", "v", "P"), (9, 7.5, 6, 4.5, 4, 4), ("-", "--", "-.", ":",
                                                                        "-", "--"))
-    for (law, levels), (mk, size, ls) in zip(studies.items(), styles):  # overlaps stay visible
-        ax.plot([lv["rel"] for lv in levels], [lv["success_rate"] for lv in levels], ls,
-                marker=mk, ms=size, mfc="none", mew=1.4, label=law)
     first = next(iter(studies.values()))
+    step = 0.06 * (max(lv["rel"] for lv in first) - min(lv["rel"] for lv in first) or 1.0)
+    for k, ((law, levels), (mk, size, ls)) in enumerate(zip(studies.items(), styles)):
+        # each controller a little to the side, so the 95 % intervals do not overlap
+        shift = (k - (len(studies) - 1) / 2) * step / len(studies)
+        x = [lv["rel"] + shift for lv in levels]
+        y = [lv["success_rate"] for lv in levels]
+        ci = [lv.get("interval95", (lv["success_rate"],) * 2) for lv in levels]
+        err = [[yi - c[0] for yi, c in zip(y, ci)], [c[1] - yi for yi, c in zip(y, ci)]]
+        ax.errorbar(x, y, yerr=err, fmt=ls, marker=mk, ms=size, mfc="none", mew=1.4,
+                    capsize=3, label=law)
     for lv in first:
-        ax.annotate(f"{lv['geometry'] * 1e3:g} mm geometry", (lv["rel"], -0.02), fontsize=7,
-                    ha="center", va="top")
+        ax.annotate(f"{lv['geometry'] * 1e3:g} mm geometry", (lv["rel"], -0.02),
+                    fontsize="small", ha="center", va="top")
     ax.set_ylim(-0.12, 1.05)
     ax.set_xlabel("relative error of masses, inertias, centres of mass")
     ax.set_ylabel("success rate")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, title="controller", title_fontsize=8)
-    _title(ax, "closed-loop crossings on perturbed mechanisms")
+    ax.legend(title="controller")
+    _title(ax, "closed-loop crossings on perturbed mechanisms (bars: 95 % Wilson "
+               "intervals)")
     return fig
 
 
@@ -676,7 +760,8 @@ def plot_mechanism(mech, analysis, title: str = ""):
     -----
     The gained twist (omega b; v) spans the kernel of the chart-free J: the platform can
     move with it while the actuators are locked. It is drawn at the platform centre: omega
-    (purple, direction of the rotation axis) and v (red), scaled to the platform radius.
+    (red, direction of the rotation axis) and v (black), scaled to the platform radius; the
+    platform is purple, the legs in their colours of every figure.
     """
     fig = Figure(figsize=(6.4, 5.8), layout="constrained")
     ax = fig.add_subplot(projection="3d")
@@ -688,26 +773,30 @@ def plot_mechanism(mech, analysis, title: str = ""):
     return fig
 
 
+#: the platform's colour in the 3-D views: none of the legs' (C0, C1, C2)
+PLATFORM = "tab:purple"
+
+
 def _draw_mechanism(ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=None,
                     points: np.ndarray | None = None) -> None:
     """Base, legs (``colors``, default one per leg), revolute axes, platform and the gained
     twist (arrows at p) on a 3-D axis, with equal scales around ``points`` (default the
     base and platform points)."""
     A, r = mech.base_points, float(mech.params.b)
-    colors = colors or [f"C{i + 1}" for i in range(3)]
+    colors = colors or [f"C{i}" for i in range(3)]   # the legs' colours of every figure
     ax.plot(*np.vstack([A, A[:1]]).T, color="0.3", lw=2, label="base")
-    ax.plot(*np.vstack([B, B[:1]]).T, color="C0", lw=2.5, label="platform")
-    ax.add_collection3d(_triangle(B, "C0"))
+    ax.plot(*np.vstack([B, B[:1]]).T, color=PLATFORM, lw=2.5, label="platform")
+    ax.add_collection3d(_triangle(B, PLATFORM))
     for i in range(3):
         ax.plot(*np.stack([A[i], B[i]]).T, color=colors[i], lw=2.5, label=f"leg {i + 1}")
         t = mech.t_axes[i] * 0.6 * r
         ax.plot(*np.stack([A[i] - t, A[i] + t]).T, color="k", lw=1, ls="--",
                 label="revolute axes $t_i$" if i == 0 else None)
     ax.scatter(*A.T, color="0.3", s=18)
-    ax.scatter(*B.T, color="C0", s=18)
+    ax.scatter(*B.T, color=PLATFORM, s=18)
     if twist:
         w, v = np.asarray(twist[:3]), np.asarray(twist[3:])
-        for vec, col, lab in ((w, "purple", r"gained $\omega$ (axis)"), (v, "k", "gained $v$")):
+        for vec, col, lab in ((w, "tab:red", r"gained $\omega$ (axis)"), (v, "k", "gained $v$")):
             if np.linalg.norm(vec) > 1e-6:
                 d = vec / np.linalg.norm(vec) * 1.5 * r
                 ax.quiver(*p, *d, color=col, lw=2, arrow_length_ratio=0.2, label=lab)
@@ -737,7 +826,7 @@ def plot_skeleton(model, x, title: str):
     ax = fig.add_subplot(projection="3d")
     sk = model.skeleton(x)
     n = len(model.coordinate_names)
-    _draw_skeleton(ax, sk, [f"C{i + 1}" for i in range(n)], _skeleton_points([sk]))
+    _draw_skeleton(ax, sk, [f"C{i}" for i in range(n)], _skeleton_points([sk]))
     ax.legend(loc="upper left")
     _title(ax, title)
     return fig
@@ -797,14 +886,12 @@ FRAME_PX = (960, 544)
 FRAME_DPI = 96
 
 
-def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
+def _frame_figure(mech, fr, title: str, px: tuple[int, int], play_fps: float | None = None):
     """The animation's figure, ``draw(k)``, which moves it to frame k (the mechanism is
     redrawn, the title, the time cursor and the bars are updated), and ``moving()``, the
     artists that change from frame to frame. The layout is computed once, at frame 0, and
     then frozen so that no frame moves the panels; the 3-D view keeps one set of axis
     limits over the whole motion."""
-    from matplotlib import colormaps
-
     from rrps.protocol import actuator_units
 
     w, h = px
@@ -812,11 +899,11 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
     grid = fig.add_gridspec(2, 2, width_ratios=(1.25, 1))
     ax3 = fig.add_subplot(grid[:, 0], projection="3d")
     top = float(np.max(np.abs(fr.tau_fine))) or 1.0
-    cmap = colormaps["coolwarm"]
     axf, axb = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
     n, unit = fr.tau.shape[1], actuator_units(mech)[1]
+    cols = [f"C{i}" for i in range(n)]   # each leg in its colour of every static figure
     for i in range(n):
-        axf.plot(fr.t_fine, fr.tau_fine[:, i], color=f"C{i + 1}", label=f"leg {i + 1}")
+        axf.plot(fr.t_fine, fr.tau_fine[:, i], color=cols[i], label=f"leg {i + 1}")
     cursor = axf.axvline(fr.t[0], color="k", lw=1.2)
     for ts in fr.t_s:
         axf.axvline(ts, **MARKS["physical"])
@@ -824,7 +911,7 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
     axf.set_ylabel(rf"$\tau$ ({unit})")
     axf.legend(ncol=3, loc="lower center", bbox_to_anchor=(0.5, 1.0))  # above: no cursor
     axb.set_axisbelow(True)  # the grid under the bars
-    bars = axb.bar([f"leg {i + 1}" for i in range(n)], fr.tau[0], edgecolor="k")
+    bars = axb.bar([f"leg {i + 1}" for i in range(n)], fr.tau[0], color=cols, edgecolor="k")
     axb.set_ylim(-1.05 * top, 1.05 * top)
     axb.set_ylabel(rf"$\tau(t)$ ({unit})")
     pts = (_skeleton_points(fr.skeletons) if fr.skeletons
@@ -832,7 +919,6 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
     made: list = []  # the 3-D artists of the frame on show
 
     def draw(k: int):
-        cols = [cmap(0.5 + 0.5 * float(v) / top) for v in fr.tau[k]]
         for a in made:
             a.remove()
         before = set(ax3.get_children())
@@ -841,11 +927,12 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int]):
         else:
             _draw_mechanism(ax3, mech, fr.B[k], fr.p[k], colors=cols, points=pts)
         made[:] = [a for a in ax3.get_children() if a not in before]
-        _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s")
+        rate = fr.density[k] / play_fps if play_fps and len(fr.density) else 1.0
+        slow = f", {rate:.2g}x slower than real time" if rate > 1.001 else ""
+        _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s{slow}", 40)   # the 3-D panel's width
         cursor.set_xdata([fr.t[k], fr.t[k]])
-        for b, v, c in zip(bars, fr.tau[k], cols):
+        for b, v in zip(bars, fr.tau[k]):
             b.set_height(float(v))
-            b.set_facecolor(c)
         return fig
 
     draw(0)
@@ -896,9 +983,9 @@ def _blit_frame(canvas, background, fig, moving) -> None:
 
 @_styled
 def crossing_frame(mech, fr, k: int, title: str, px: tuple[int, int] | None = None):
-    """One frame of a crossing's animation: the mechanism at t_k (legs coloured by their
-    force: red pushes, tau > 0 extending the leg; blue pulls), the planned forces against
-    t with a time cursor, and the forces at t_k as bars.
+    """One frame of a crossing's animation: the mechanism at t_k (each leg in its colour of
+    the static figures: leg 1 blue, 2 orange, 3 green), the planned forces against t with
+    a time cursor, and the forces at t_k as bars in the same colours.
 
     Parameters
     ----------
@@ -914,7 +1001,18 @@ def crossing_frame(mech, fr, k: int, title: str, px: tuple[int, int] | None = No
     -------
     matplotlib.figure.Figure
     """
-    return _frame_figure(mech, fr, title, px or FRAME_PX)[1](k)
+    px = px or FRAME_PX
+    with matplotlib.rc_context(_frame_fonts(px[1])):
+        return _frame_figure(mech, fr, title, px)[1](k)
+
+
+def _frame_fonts(h: int) -> dict:
+    """rcParams for a video frame ``h`` pixels high: its text scaled with the frame (the
+    figures' 12 pt on a 448 px frame shown at its size is as large as the page's body
+    text; a thumbnail's would not fit), between 6 and 12 pt."""
+    size = float(np.clip(h / 40.0, 6.0, 12.0))
+    return {k: size for k in ("font.size", "axes.titlesize", "axes.labelsize",
+                              "legend.fontsize", "xtick.labelsize", "ytick.labelsize")}
 
 
 @shared
@@ -937,17 +1035,23 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0,
     Returns
     -------
     Path
+        The video; beside it ``<stem>_poster.png``, its frame nearest the first crossing
+        (the page shows it before the video plays).
     """
     import subprocess
 
     import imageio_ffmpeg
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.image import imsave
 
     path = Path(path)
     w, h = px or FRAME_PX
+    at = float(fr.t_s[0]) if len(fr.t_s) else float(fr.t[len(fr.t) // 2])
+    k_poster = int(np.argmin(np.abs(np.asarray(fr.t) - at)))
     if w % 2 or h % 2:
         raise InputError(f"px = {w}x{h} is out of range: both must be even")
-    with matplotlib.rc_context(fname=str(STYLE)), atomic_path(path) as tmp, warnings.catch_warnings():
+    with matplotlib.rc_context(fname=str(STYLE)), matplotlib.rc_context(_frame_fonts(h)), \
+            atomic_path(path) as tmp, warnings.catch_warnings():
         # the encoder runs in a subprocess: JAX warns at its fork, which is benign here
         # (the child execs ffmpeg at once and runs no JAX)
         warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called",
@@ -955,7 +1059,7 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0,
         cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "rawvideo",
                "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-an",
                "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", str(tmp)]
-        fig, draw, moving = _frame_figure(mech, fr, title, (w, h))
+        fig, draw, moving = _frame_figure(mech, fr, title, (w, h), fps)
         canvas = FigureCanvasAgg(fig)
         canvas.draw()  # the layout, from frame 0, then frozen
         fig.set_layout_engine("none")
@@ -965,14 +1069,34 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0,
             for k in range(len(fr.t)):
                 draw(k)
                 _blit_frame(canvas, background, fig, moving())
-                proc.stdin.write(np.ascontiguousarray(
-                    np.asarray(canvas.buffer_rgba())[:, :, :3]).tobytes())
+                rgb = np.ascontiguousarray(np.asarray(canvas.buffer_rgba())[:, :, :3])
+                proc.stdin.write(rgb.tobytes())
+                if k == k_poster:
+                    with atomic_path(poster_path(path)) as pt:
+                        imsave(pt, rgb, format="png")
             proc.stdin.close()
             err = proc.stderr.read().decode(errors="replace")
         fig.clear()
         if proc.returncode:
             raise RuntimeError(f"ffmpeg failed ({proc.returncode}): {err.strip()[:300]}")
     return path
+
+
+def poster_path(video) -> Path:
+    """The poster frame's file of a video written by :func:`write_animation`.
+
+    Parameters
+    ----------
+    video : str or Path
+        The .mp4 file.
+
+    Returns
+    -------
+    Path
+        ``<stem>_poster.png`` beside it.
+    """
+    video = Path(video)
+    return video.with_name(video.stem + "_poster.png")
 
 
 def write_surface_html(data: MapData, path, title: str = "") -> Path:
@@ -1071,8 +1195,12 @@ def plot_design_map(df, metric: str, xvar: str, yvar: str, units: dict):
     ax.set_yticks(range(len(tab.index)), ticks(tab.index))
     if tab.size <= 144:  # values in the cells while they stay legible
         for (i, j), v in np.ndenumerate(tab.to_numpy(float)):
-            if np.isfinite(v):
-                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7, color="w")
+            if np.isfinite(v):   # black on the light end of the map, white on the dark
+                r, g, b, _ = im.cmap(im.norm(v))
+                light = 0.2126 * r + 0.7152 * g + 0.0722 * b > 0.45
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center",
+                        fontsize="small" if tab.size > 36 else None,
+                        color="k" if light else "w")
     ax.set_xlabel(f"{xvar} ({units.get(xvar, '-')})")
     ax.set_ylabel(f"{yvar} ({units.get(yvar, '-')})")
     ax.grid(False)
@@ -1102,6 +1230,6 @@ def plot_pareto(df, front, x: str = "free_fraction", y: str = "peak_N"):
             label="Pareto front")
     ax.set_xlabel(METRIC_LABELS[x])
     ax.set_ylabel(METRIC_LABELS[y])
-    ax.legend(fontsize=8)
+    ax.legend()
     _title(ax, "designs: peak crossing force against singularity-free workspace")
     return fig

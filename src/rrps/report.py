@@ -288,8 +288,9 @@ def _robustness(out: Path, params: Params, quick: bool, laws,
         summ[law] = {k: d[k] for k in ("levels", "draws", "success_rate")}
         rows.append(_tag([_robustness_row(mech, law, d, pl)], "beyond")[0])
         figs.append((f"robustness_{law}/bands.png", f"{mech.config.label()}: controller "
-                     f"{law} on {d['draws']} perturbed mechanisms per level: leg tracking "
-                     "error and max |tau|, median and range over the draws"))
+                     f"{law} on {d['draws']} perturbed mechanisms per level, the leg tracking "
+                     "error and max |tau| against t (median and range over the draws); the "
+                     "spread at t_s shows how the model error acts at the crossing."))
     return rows, figs, {"robustness": summ}
 
 
@@ -435,8 +436,10 @@ def _merge_crossings(parts, params: Params, out: Path):
         pl = _plotting()   # a line per controller: drawn where there are levels to join
         pl.save_figure(pl.plot_success({k: v["levels"] for k, v in summ["robustness"].items()}),
                        out / "robustness_success")
-        figs.append(("robustness_success.png", "Robustness: success rate against the model "
-                     f"error for each controller ({rp.ROBUSTNESS_KEY} crossing plan, closed loop)"))
+        figs.append(("robustness_success.png", "Robustness: each controller's success rate "
+                     f"against the model error ({rp.ROBUSTNESS_KEY} crossing plan, closed "
+                     "loop), with 95 % Wilson intervals; a line at 1 crossed on every "
+                     "perturbed mechanism drawn."))
     return rows, figs, summ
 
 
@@ -627,23 +630,45 @@ def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> 
         }
         if key in MECHANISM_VIEWS and _mechanism_view(mech, pts, out / f"{key}_mechanism"):
             figures.append((f"{key}_mechanism.png", f"{mech.config.label()}: the mechanism "
-                            "at its singular pose"))
+                            "at its singular pose, with the twist it gains there."))
         if key in PROJECTIONS:
             summary["cases"][key]["projection"] = _projection(
                 mech, maps.surface, *PROJECTIONS[key], out / f"{key}_projection")
-            figures.append((f"{key}_projection.png", f"{mech.config.label()}: the surface "
-                            f"on the plane {PROJECTIONS[key][0]}"))
+            figures.append((f"{key}_projection.png", f"{mech.config.label()}: the "
+                            f"singularity surface cut by the plane {PROJECTIONS[key][0]}, "
+                            "with the path."))
         rows += _tag(_case_rows(case, pts), _section_of(case["key"]))
         for kind in ("orientation", "det_along_path",
                      "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"):
             figures.append((f"{case['key']}_{kind}.png",
-                            f"{mech.config.label()}, chart {mech.config.chart}: {kind}"))
+                            f"{mech.config.label()}, {mech.config.chart} chart: "
+                            f"{MAP_CAPTIONS[kind]}"))
         if case["key"] in INTERACTIVE:
             figures.append((f"{case['key']}_{kind}.html", f"{mech.config.label()}: the "
-                            f"singularity surface and the path, interactive 3-D view "
-                            "(plotly, opens offline)"))
+                            "singularity surface and the path in an interactive 3-D view "
+                            "(plotly, opens offline)."))
         advance()
 
+
+#: what each map figure of a case shows, its caption after the configuration
+MAP_CAPTIONS = {
+    "orientation": "the orientation slice around the path, det A = 0 (black) and the "
+                   "chart-free det J = 0 (red); where only det A vanishes, the chart is "
+                   "singular and the mechanism is not.",
+    "det_along_path": "det A and the chart-free measure along the path; their common zeros "
+                      "are the physical singular points a crossing must pass.",
+    "workspace": "the singularity surface in the orientation workspace, with the path and "
+                 "its singular points.",
+    "cartesian": "the singularity surface of platform centres, with the path and its "
+                 "singular point.",
+}
+#: the figures of the motion before any crossing condition, their captions
+BEFORE_CAPTIONS = {
+    "forces_before": "the forces along the paper's motion before the crossing conditions; "
+                     "they diverge at the singular instant.",
+    "actuators_before": "the actuators' q, q-dot and q-ddot along the same motion; they stay "
+                        "continuous (only the forces depend on A^-1).",
+}
 
 #: the cases drawn at a physical singular pose (the counterpart of the paper's Fig. 4)
 MECHANISM_VIEWS = ("I_54.7_paper", "II_30_30", "III")
@@ -762,7 +787,7 @@ def _dynamics_stage(out, params, quick, rows, figures, summary) -> None:
                 **_finding(True, "continuous", "Figs. 8a-10a: q, q-dot and q-ddot are "
                            "continuous before the conditions, not discontinuous")))
         for kind in ("forces_before", "actuators_before"):
-            figures.append((f"{d['key']}_{kind}.png", f"{d['label']}: {kind}"))
+            figures.append((f"{d['key']}_{kind}.png", f"{d['label']}: {BEFORE_CAPTIONS[kind]}"))
 
 
 _EQ_NOTES = {
@@ -905,13 +930,17 @@ def _summary_html(st: dict) -> str:
     return f"<p>{e(head)}. The most important differences:</p><ol>{items}</ol>"
 
 
-_CSS = """body{font-family:sans-serif;max-width:1400px;margin:auto;padding:1em;line-height:1.4}
-table{border-collapse:collapse;width:100%}td,th{border:1px solid #aaa;padding:4px;
-vertical-align:top;font-size:90%;overflow-wrap:anywhere}.tw{overflow-x:auto}th{background:#eee}.v-differs{background:#fde8e8}
-.v-agrees{background:#e8f6e8}.figs{display:grid;gap:12px;
-grid-template-columns:repeat(auto-fill,minmax(min(380px,100%),1fr))}figure{margin:0}
-figure img,figure video{width:100%;height:auto}figcaption{font-size:90%}.fn{font-size:85%}
-.cmp td:last-child,.cmp th:last-child{white-space:nowrap}article.pf{border-top:1px solid #ccc;margin:1.2em 0;padding-top:.4em}h3{margin:.4em 0}
+_CSS = """body{font-family:sans-serif;font-size:16px;max-width:1400px;margin:auto;padding:1em;
+line-height:1.4}table{border-collapse:collapse;width:100%}td,th{border:1px solid #aaa;
+padding:4px;vertical-align:top;font-size:90%;overflow-wrap:normal;word-break:normal;
+hyphens:none}.tw{overflow-x:auto}.tw table{min-width:760px}th{background:#eee}
+.v-differs{background:#fde8e8}.v-agrees{background:#e8f6e8}.figs{display:grid;gap:12px;
+grid-template-columns:repeat(2,minmax(0,1fr))}figure{margin:0}
+figure img,figure video{width:100%;height:auto;display:block}figcaption{font-size:90%}
+.fn{font-size:85%}.cmp td:last-child,.cmp th:last-child{white-space:nowrap}
+article.pf{border-top:1px solid #ccc;margin:1.2em 0;padding-top:.4em}h3{margin:.4em 0}
+.ids td:first-child{white-space:nowrap;font-family:monospace}
+@media (max-width:760px){.figs{grid-template-columns:1fr}}
 @media print{.figs{grid-template-columns:1fr 1fr}figure,tr{break-inside:avoid}video{display:none}
 body{max-width:none}}"""
 
@@ -928,13 +957,14 @@ def _footnotes(rows: list[dict]) -> dict:
 def _panel_html(f: str, c: str) -> str:
     """One panel of a figure block: an image, a video or a link to an interactive view."""
     e = html.escape
-    if f.endswith(".mp4"):
-        body = (f'<video controls muted preload="metadata" src="{e(f)}" aria-label="{e(c)}">'
-                f'<a href="{e(f)}">{e(c)}</a></video>')
+    if f.endswith(".mp4"):   # the poster: write_animation's frame at the crossing
+        poster = f[:-len(".mp4")] + "_poster.png"
+        body = (f'<video controls muted preload="metadata" src="{e(f)}" '
+                f'poster="{e(poster)}" aria-label="{e(c)}"><a href="{e(f)}">{e(c)}</a></video>')
     elif f.endswith(".html"):
         return f'<figure><p class="iv"><a href="{e(f)}">Open {e(c)}</a></p></figure>'
-    else:
-        body = f'<img src="{e(f)}" alt="{e(c)}" loading="lazy">'
+    else:   # the full-size file one click away
+        body = f'<a href="{e(f)}"><img src="{e(f)}" alt="{e(c)}" loading="lazy"></a>'
     return f"<figure>{body}<figcaption>{e(c)}</figcaption></figure>"
 
 
@@ -991,6 +1021,21 @@ def _section_html(sec: str, title: str, rows, figures, notes: dict, summary: dic
     return f'<section id="s{e(sec)}"><h2>{e(title)}</h2>{blocks}{table}{extra}</section>'
 
 
+def _case_ids_html() -> str:
+    """The legend of the case ids the report uses: each paper path's configuration, its
+    moving coordinate's range and the paper's figures of it."""
+    e = html.escape
+    rows = []
+    for c in paper.paper_paths():
+        chart = {"_paper": "; in the paper's ZXZ chart", "_native": "; in rrps' own chart"}
+        how = next((v for k, v in chart.items() if c["key"].endswith(k)), "")
+        rows.append(f"<tr><td>{e(c['key'])}</td><td>{e(c['config'].label())}: theta from "
+                    f"{math.degrees(c['lo']):g} to {math.degrees(c['hi']):g} deg, the other "
+                    f"coordinates fixed{e(how)} (the paper's {e(c['figs'])})</td></tr>")
+    return ('<details open><summary>Case ids</summary><div class="tw"><table class="ids">'
+            + "".join(rows) + "</table></div></details>")
+
+
 #: what ``rrps reproduce --full`` adds to the default report
 FULL_ADDS = (f"the robustness study of every controller ({', '.join(rp.ROBUSTNESS_LAWS)}) at "
              "every model-error level (the default: the first controller at the first "
@@ -1036,6 +1081,7 @@ def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> st
 true Type-2 singularity); <b>chart</b>, only the Euler (ZXZ) or tilt chart degenerates and the
 mechanism is regular. Rows: green, rrps agrees with the paper; red, it differs; white,
 rrps' own result (the paper states none).</p>
+{_case_ids_html()}
 <h2>Summary</h2>
 {_summary_html(summary["statements"])}
 <nav>{toc}</nav>
@@ -1133,17 +1179,40 @@ def write_plan(plan, varied, out: Path, title: str | None = None,
     lengths = [n for n, u in zip(d["piecewise"]["coordinates"], d["piecewise"]["units"])
                if u == "m"]
     units = tuple(d["actuator_units"])
-    files += plotting.save_figure(plotting.plot_crossing(
-        s.t, s.x, names, s.delta, s.tau, d["boundary"] if isinstance(d["boundary"], list)
-        else [d["boundary"]], title, clip=_force_clip(plan),
-        others=[(o.t, o.kind) for o in plan.other], lengths=lengths, units=units),
-        out / "crossing")
-    if actuators:
+    failed = plan.status.value == "no_bounded_plan"
+    if failed:   # drawn as a failure, not as a motion
+        files += plotting.save_figure(plotting.plot_failed_plan(
+            s.t, s.x, names, plan.bounds, [(k.t, np.asarray(k.x)) for k in plan.knots],
+            [(o.t, o.kind) for o in plan.other], _failure_reason(d), title,
+            lengths=lengths), out / "crossing")
+    else:
+        files += _crossing_figure(plotting, plan, d, names, title, lengths, units, out)
+    if actuators and not failed:
         files += plotting.save_figure(plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title,
                                                               units=units), out / "actuators")
     d["files"] = [str(f) for f in files] + [str(out / "plan.json")]
     write_json(out / "plan.json", d)
     return d
+
+
+def _failure_reason(d: dict) -> str:
+    """One clause: the failed plan's smallest violation and where, and its extra zeros."""
+    sol = d.get("solver") or {}
+    where = sol.get("violated") or "the fine check"
+    v = sol.get("violation")
+    extra = len(d.get("other_singular_crossings") or [])
+    return (f"smallest violation {v:.3g} on {where}" if v is not None else
+            f"violated on {where}") + (f"; {extra} more zeros of det A" if extra else "")
+
+
+def _crossing_figure(plotting, plan, d, names, title, lengths, units, out) -> list:
+    """The crossing figure of a plan that is a motion (bounded, or forced)."""
+    s = plan.samples
+    return plotting.save_figure(plotting.plot_crossing(
+        s.t, s.x, names, s.delta, s.tau, d["boundary"] if isinstance(d["boundary"], list)
+        else [d["boundary"]], title, clip=_force_clip(plan),
+        others=[(o.t, o.kind) for o in plan.other], lengths=lengths, units=units),
+        out / "crossing")
 
 
 # --------------------------------------------------------------------------- crossings
@@ -1376,28 +1445,38 @@ def _crossing_files(c: rp.CrossingCase, out: Path) -> tuple[list[tuple[str, str]
         f"({P['bc_eq']})", clip=_force_clip(given), marks=_plan_marks(given)),
         out / f"{key}_forces_paper_values")
     figures = [(f"{key}_forces_paper_values.png",
-                f"{lab}: forces with the paper's {P['bc_eq']} values")]
+                f"{lab}: the forces with the paper's {P['bc_eq']} values at t_s; where they "
+                "leave the plot, those values break a crossing condition.")]
     d_plan = write_plan(c.spline, (1,), out / f"{key}_after",
                         title=f"{lab}: rrps' crossing (spline)")
     for f in ("crossing", "actuators"):
-        figures.append((f"{key}_after/{f}.png", f"{lab}: rrps' planned crossing, {f} "
-                        + ("(Figs. 8b-10b)" if f == "actuators" and key.startswith("I_54")
-                           else "")))
+        figures.append((f"{key}_after/{f}.png", f"{lab}: rrps' planned crossing, "
+                        + {"crossing": "the motion, det A and the forces against t; the "
+                           "forces stay bounded through each det A = 0 line.",
+                           "actuators": "the actuators' q, q-dot and q-ddot, smooth "
+                           "through t_s."}[f]))
     poly = c.plans["polynomial"][0]
     write_plan(poly, (1,), out / f"{key}_polynomial", actuators=False,
                title=f"{lab}: single polynomial ({poly.status.value})")
     figures.append((f"{key}_polynomial/crossing.png", f"{lab}: the paper's single polynomial "
-                    f"at the same knots and times ({poly.status.value})"))
+                    "at the same knots and times, " + (
+                        "bounded; compare its peak with the spline's."
+                        if poly.status.value == "bounded" else
+                        f"{poly.status.value}: the panel says why, inside the coordinate's "
+                        "range, instead of drawing a motion.")))
     _mujoco_figures(mech, c.spline, c.mujoco, out, key)
     pl_.write_animation(mech, rp.crossing_frames(c), out / f"{key}_crossing.mp4",
-                        f"{lab}: rrps' crossing", rp.ANIMATION_FPS, rp.ANIMATION_PX)
-    figures.append((f"{key}_crossing.mp4", f"{lab}: rrps' crossing animated"))
-    figures.append((f"{key}_forces_after_mujoco.png", f"{lab}: rrps and MuJoCo through the "
-                    "crossing"))
+                        f"{lab}: rrps' crossing", rp.ANIMATION_PLAY_FPS, rp.ANIMATION_PX)
+    figures.append((f"{key}_crossing.mp4", f"{lab}: rrps' crossing animated at half speed "
+                    "and 8 times slower near t_s, each leg in its colour, the forces as "
+                    "bars; the poster is the singular instant."))
+    figures.append((f"{key}_forces_after_mujoco.png", f"{lab}: rrps' forces (solid) and "
+                    "MuJoCo's inverse dynamics of the same motion (dashed), through the "
+                    "crossing."))
     figures.append((f"{key}_closed_loop.png", f"{lab}: rrps' crossing in closed loop in "
                     f"MuJoCo (law {c.mujoco.closed_summary['law']}): the leg lengths, "
                     "planned and simulated, and the leg and platform-rotation errors against "
-                    "their limits"))
+                    "their limits; it crosses when every error stays below its limit."))
     return figures, d_plan
 
 
@@ -1444,8 +1523,9 @@ def write_study(levels: list, controller: str, out: Path, mech: Mechanism,
     -------
     dict
         controller, perturb, geometry_m, draws, success_rate (all draws), levels
-        [{rel, geometry, success_rate, successes, interval95 (Wilson, fractions)}], per_draw [{success, reason, rms_error,
-        error_at_ts, peak_tau, max_error, rel, geometry}] (m, N), files.
+        [{rel, geometry, success_rate, successes, interval95 (Wilson, fractions)}],
+        per_draw [{success, reason, rms_error, error_at_ts, peak_tau, max_error, rel,
+        geometry}] (m, N), files.
     """
     pl = _plotting()
     out = Path(out)

@@ -34,7 +34,8 @@ from rrps.config import TOLERANCES, file_lock
 from rrps.model import Configuration, Mechanism, Params
 from rrps.singularity import LinePath, find_singularities
 
-__all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "case_knots",
+__all__ = ["ANIMATION_FPS", "ANIMATION_PLAY_FPS", "ANIMATION_PX", "ANIMATION_SLOW",
+           "ANIMATION_WINDOW", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "case_knots",
            "case_plan", "case_question", "CASE_SETTINGS", "closed_loop_check", "CLOSED_LOOP_LAW",
            "compile_kernels_once", "config_III_plans", "ConfigIII", "crossing_case",
            "CROSSING_CASES", "CROSSING_DURATION", "crossing_frames", "CrossingCase",
@@ -43,7 +44,8 @@ __all__ = ["ANIMATION_FPS", "ANIMATION_PX", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "cas
            "multistart", "native_I_residuals", "paper_case", "paper_polynomial",
            "PaperPolynomial", "path_points", "planner_cases", "PLANNER_CASES", "planner_row",
            "printed_jacobians", "robustness", "ROBUSTNESS_DRAWS", "ROBUSTNESS_DRAWS_QUICK",
-           "ROBUSTNESS_KEY", "ROBUSTNESS_LAWS", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED", "share_plans", "timed_plan"]
+           "ROBUSTNESS_KEY", "ROBUSTNESS_LAWS", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED",
+           "share_plans", "timed_plan"]
 
 
 def compile_kernels_once(params: Params | None = None, dtypes=(float, complex)) -> float:
@@ -834,10 +836,15 @@ def crossing_case(params: Params, key: str, quick: bool = False) -> CrossingCase
                         paper_polynomial(pkey, mech) if pkey == key else None, P)
 
 
-#: the report's animations: frames per second of motion time and size (pixels); 12.5 fps
-#: at 800 x 448 keeps the five crossings' videos within the reproduction's time budget
-#: (``rrps animate`` defaults to 25 fps at 960 x 544)
-ANIMATION_FPS = 12.5
+#: the report's animations: frames per second of motion time, played at ANIMATION_PLAY_FPS
+#: (half speed), and ANIMATION_SLOW times as many within ANIMATION_WINDOW s of each t_s
+#: (8x slower than real time there: a 2 s crossing plays in about 6 s, the singular
+#: instant long enough to follow); 800 x 448 pixels (``rrps animate``: 25 fps in real
+#: time at 960 x 544)
+ANIMATION_FPS = 20.0
+ANIMATION_PLAY_FPS = 10.0
+ANIMATION_SLOW = 4.0
+ANIMATION_WINDOW = 0.15
 ANIMATION_PX = (800, 448)
 
 
@@ -856,7 +863,8 @@ def crossing_frames(c: CrossingCase, fps: float = ANIMATION_FPS):
     """
     from rrps.control import frames, reference_from_plan
 
-    return frames(reference_from_plan(c.spline), fps)
+    return frames(reference_from_plan(c.spline), fps, slow=ANIMATION_SLOW,
+                  window=ANIMATION_WINDOW)
 
 
 def native_I_residuals(params: Params) -> list[float]:

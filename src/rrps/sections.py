@@ -250,74 +250,99 @@ def _text_fig17(s: dict) -> str:
 
 
 def _crossing_panels(key: str, what: str) -> tuple[tuple[str, str], ...]:
-    return ((f"{key}_forces_paper_values.png", f"{what}: forces with the paper's boundary "
-             "values (unbounded where they violate the conditions)"),
-            (f"{key}_after/crossing.png", f"{what}: rrps' planned crossing (spline) with the "
-             "conditions met: the motion, det A and the forces"),
-            (f"{key}_crossing.mp4", f"{what}: the crossing animated (legs coloured by force, "
-             "time cursor on the forces)"),
-            (f"{key}_forces_after_mujoco.png", f"{what}: rrps (solid) and MuJoCo (dashed) "
-             "through the crossing"),
-            (f"{key}_polynomial/crossing.png", f"{what}: the paper's method (one 11th-degree "
-             "polynomial) at the same knots and times"))
+    return ((f"{key}_forces_paper_values.png", f"{what}: the forces with the paper's "
+             "boundary values at t_s; where they leave the plot at t_s, those values break "
+             "a crossing condition."),
+            (f"{key}_after/crossing.png", f"{what}: rrps' planned crossing (spline), the "
+             "motion, det A and the forces against t; the forces stay bounded through each "
+             "det A = 0 line."),
+            (f"{key}_crossing.mp4", f"{what}: the crossing animated at half speed and 8 "
+             "times slower near t_s, each leg in its colour and its force as a bar; the "
+             "poster is the singular instant."),
+            (f"{key}_forces_after_mujoco.png", f"{what}: rrps' forces (solid) and MuJoCo's "
+             "inverse dynamics of the same motion (dashed); the two lie on each other."),
+            (f"{key}_closed_loop.png", f"{what}: the crossing in closed loop in MuJoCo, the "
+             "legs planned and simulated and the tracking errors against their limits; it "
+             "crosses when every error stays below its limit."),
+            (f"{key}_polynomial/crossing.png", f"{what}: the paper's method, one "
+             "11th-degree polynomial, at the same knots and times; where it finds no "
+             "bounded plan the panel says why instead of drawing a motion."))
 
 
 FIGURES: tuple[PaperFigure, ...] = (
     PaperFigure("Fig. 4", "5.1", "ADAMS multibody model of the 3-(rR)PS mechanism",
-                (("I_54.7_paper_mechanism.png", "Config I at its singular pose"),
-                 ("II_30_30_mechanism.png", "Config II (30 deg) at a physical singular pose"),
-                 ("III_mechanism.png", "Config III at its singular pose")),
+                (("I_54.7_paper_mechanism.png", "Configuration I at its singular pose, with the "
+                  "twist it gains there while the actuators are locked."),
+                 ("II_30_30_mechanism.png", "Configuration II (30 deg) at a physical singular "
+                  "pose, with its gained twist."),
+                 ("III_mechanism.png", "Configuration III at its singular pose, with its gained "
+                  "twist.")),
                 (), _text_fig4),
     PaperFigure("Fig. 5", "5.1", "Configuration I (beta = 54.7 deg): singularity surface "
                 "inside the tetrahedron workspace",
-                (("I_54.7_paper_workspace.png", "the physical singularity surface, the "
-                  "tetrahedron, the path and its singular point"),
-                 ("I_54.7_paper_workspace.html", "the surface and the path as an interactive 3-D view (plotly, offline)")),
+                (("I_54.7_paper_workspace.png", "The physical singularity surface inside the "
+                  "tetrahedron workspace, with the path and the singular point where it "
+                  "meets the surface."),
+                 ("I_54.7_paper_workspace.html", "The surface and the path in an interactive "
+                  "3-D view (plotly, offline): turn it to see the path pierce the surface.")),
                 ("I_54.7_paper: singularity",), _text_fig5),
     PaperFigure("Fig. 6", "5.1", "Configuration I (beta = 54.7 deg): (a) projection along "
                 "the motion path, (b) trajectory passing through the singularity",
-                (("I_54.7_paper_projection.png", "(a) section of the surface by the plane "
-                  "y - z = 0, with the path"),
-                 ("I_54.7_paper_orientation.png", "(b) the (theta, psi) slice, paper's chart"),
-                 ("I_54.7_native_orientation.png", "(b) the same in the native chart"),
+                (("I_54.7_paper_projection.png", "(a) The section of the surface by the plane "
+                  "y - z = 0, with the path lying in it."),
+                 ("I_54.7_paper_orientation.png", "(b) The (theta, psi) slice in the paper's "
+                  "chart: det A = 0 (black), det J = 0 (red); the path crosses both at "
+                  "theta = 0."),
+                 ("I_54.7_native_orientation.png", "(b) The same slice in rrps' own chart, "
+                  "with the same singular point at theta = 0."),
                  ("I_54.7_paper_det_along_path.png", "det A and the chart-free measure along "
-                  "the path")),
+                  "the path; both vanish where the singularity is physical.")),
                 ("I_54.7_native: singularity", "Eq. 24", "Eq. 23"), _text_fig6),
     PaperFigure("Fig. 7", "5.1", "Configuration I: motor forces passing through the "
                 "singularity (no crossing condition)",
-                (("I_54.7_paper_forces_before.png", "forces along a quintic rest-to-rest "
-                  "motion, no condition imposed"),),
+                (("I_54.7_paper_forces_before.png", "The forces along a quintic rest-to-rest "
+                  "motion with no condition imposed: they diverge at the singular instant."),),
                 ("I_54.7_paper: forces with no",), _text_fig7),
     PaperFigure("Figs. 8-10", "5.1", "Actuator displacement, velocity and acceleration at "
                 "beta = 54.7 deg, (a) before and (b) after the three conditions",
-                (("I_54.7_paper_actuators_before.png", "(a) q, q-dot, q-ddot before"),
-                 ("I_54.7_paper_after/actuators.png", "(b) after: rrps' spline crossing")),
+                (("I_54.7_paper_actuators_before.png", "(a) The actuators' q, q-dot and q-ddot "
+                  "before the conditions: continuous through the singular instant."),
+                 ("I_54.7_paper_after/actuators.png", "(b) The same after, along rrps' "
+                  "spline crossing: smooth, with no jump at t_s.")),
                 ("Figs. 8a-10a",), _text_fig8_10),
     PaperFigure("Fig. 11", "5.1", "Configuration I (beta = 54.7 deg): (a) singularity curve "
                 "and (b) forces with the three conditions",
-                _crossing_panels("I_54.7_paper", "beta = 54.7 deg"),
+                _crossing_panels("I_54.7_paper", "At beta = 54.7 deg"),
                 ("I_54.7_paper: boundary", "I_54.7_paper: Eq. 26", "I_54.7_paper: rrps'",
                  "I_54.7_paper: simulator"), _text_fig11),
     PaperFigure("Fig. 12", "5.1", "Configuration I (beta = 60 deg): (a) singularity curve and "
                 "(b) forces with the three conditions",
-                (("I_60_orientation.png", "(a) the (theta, psi) slice"),
-                 ("I_60_forces_before.png", "forces with no condition"))
-                + _crossing_panels("I_60", "beta = 60 deg"),
+                (("I_60_orientation.png", "(a) The (theta, psi) slice at beta = 60 deg, det A = "
+                  "0 and det J = 0 with the path."),
+                 ("I_60_forces_before.png", "The forces with no condition imposed: they "
+                  "diverge at the singular instant."))
+                + _crossing_panels("I_60", "At beta = 60 deg"),
                 ("I_60:", "Config I: effort", "Config I, beta = 60 deg, native"), _text_fig12),
     PaperFigure("Fig. 13", "5.2", "Configuration II (alpha = beta = 30 deg): (a) singularity "
                 "curve and trajectory, (b) forces during the singularity",
-                (("II_30_30_orientation.png", "(a) the (theta, psi) slice and the path"),
-                 ("II_30_30_workspace.png", "the surface in the workspace, the path and its "
-                  "physical singular points"),
-                 ("II_30_30_workspace.html", "the surface and the path as an interactive 3-D view (plotly, offline)"),
-                 ("II_30_30_forces_before.png", "(b) forces with no condition")),
+                (("II_30_30_orientation.png", "(a) The (theta, psi) slice and the path: it "
+                  "meets det J = 0 twice; the paper's one singularity at theta = 0 is the "
+                  "chart's."),
+                 ("II_30_30_workspace.png", "The surface in the workspace, the path and its "
+                  "physical singular points."),
+                 ("II_30_30_workspace.html", "The surface and the path in an interactive 3-D "
+                  "view (plotly, offline)."),
+                 ("II_30_30_forces_before.png", "(b) The forces with no condition imposed, "
+                  "diverging at each physical singular instant.")),
                 ("II_30_30: singularity", "II_30_30: other", "II_30_30: forces with no"),
                 _text_fig13_14("II_30_30", "30")),
     PaperFigure("Fig. 14", "5.2", "Configuration II (alpha = beta = 45 deg): (a) singularity "
                 "curve and trajectory, (b) forces during the singularity",
-                (("II_45_45_orientation.png", "(a) the (theta, psi) slice and the path"),
-                 ("II_45_45_workspace.png", "the surface in the workspace"),
-                 ("II_45_45_forces_before.png", "(b) forces with no condition")),
+                (("II_45_45_orientation.png", "(a) The (theta, psi) slice and the path, with "
+                  "its physical singular point."),
+                 ("II_45_45_workspace.png", "The surface in the workspace, with the path."),
+                 ("II_45_45_forces_before.png", "(b) The forces with no condition imposed, "
+                  "diverging at the singular instant.")),
                 ("II_45_45: singularity", "II_45_45: other", "II_45_45: forces with no"),
                 _text_fig13_14("II_45_45", "45")),
     PaperFigure("Fig. 15", "5.2", "Configuration II: forces with the three conditions, "
@@ -329,16 +354,19 @@ FIGURES: tuple[PaperFigure, ...] = (
                  "II_45_45: rrps'", "II_45_45: simulator"), _text_fig15),
     PaperFigure("Fig. 16", "5.3", "Configuration III: (a) singularity surface, (b) trajectory "
                 "passing through the singularity",
-                (("III_cartesian.png", "(a) the surface of platform centres, the path and "
-                  "its singular point"),
-                 ("III_cartesian.html", "the surface and the path as an interactive 3-D view (plotly, offline)"),
-                 ("III_orientation.png", "(b) the (theta, z) slice and the path"),
+                (("III_cartesian.png", "(a) The surface of singular platform centres, the path "
+                  "and its singular point at theta = 60 deg."),
+                 ("III_cartesian.html", "The surface and the path in an interactive 3-D view "
+                  "(plotly, offline)."),
+                 ("III_orientation.png", "(b) The (theta, z) slice and the path, crossing "
+                  "det A = 0 once."),
                  ("III_det_along_path.png", "det A and the chart-free measure along the "
-                  "path")),
+                  "path, both zero at theta = 60 deg.")),
                 ("III: singularity", "Eq. 34"), _text_fig16),
     PaperFigure("Fig. 17", "5.3", "Configuration III: (a) forces near and at the "
                 "singularity, (b) forces with the three conditions",
-                (("III_forces_before.png", "(a) forces with no condition"),)
+                (("III_forces_before.png", "(a) The forces with no condition imposed, diverging "
+                  "at the singular instant."),)
                 + _crossing_panels("III", "(b)"),
                 ("III: forces with no", "III: boundary", "III: Eq. 36", "III: rrps'",
                  "III: simulator", "III: the conditions", "III: single polynomial"),
