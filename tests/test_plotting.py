@@ -119,8 +119,12 @@ def test_surface_is_drawn_as_a_mesh_with_the_singular_points():
     fig = pl.plot_map(d)
     polys = [c for c in fig.axes[0].collections if isinstance(c, Poly3DCollection)]
     assert len(polys) == 1 and len(fig.axes) == 2
-    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]   # below the view
     assert labels == ["path", "physical singular point on the path"]
+    # the box holds the whole surface and path: nothing drawn reaches past the axes
+    (x0, x1), (y0, y1), (z0, z1) = (fig.axes[0].get_xlim(), fig.axes[0].get_ylim(),
+                                    fig.axes[0].get_zlim())
+    assert x0 <= v[:, 0].min() and v[:, 0].max() <= x1 and z0 <= -0.4 and 0.4 <= z1
 
 
 def test_projection_figure_names_the_plane_axes():

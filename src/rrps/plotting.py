@@ -7,6 +7,7 @@ Each ``plot_*`` function takes a result record and returns a matplotlib Figure;
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import textwrap
 import warnings
@@ -135,7 +136,13 @@ def plot_orientation(data: MapData):
     dJ = data.table[:, 3].reshape(n1, n0)
     fig, ax = _subplots(figsize=(6.4, 5.0))
     mag = np.log10(np.abs(dJ) + 1e-300)
-    pc = ax.pcolormesh(U, V, mag, shading="auto", cmap="Greys_r", alpha=0.35, rasterized=True)
+    # the shading over the six decades below the largest |det J| (exact zeros, at -300,
+    # would stretch it white)
+    top = float(np.max(mag))
+    low = max(float(np.percentile(mag[mag > -290], 1)) if np.any(mag > -290) else top - 6,
+              top - 6)
+    pc = ax.pcolormesh(U, V, mag, shading="auto", cmap="Greys_r", alpha=0.35, rasterized=True,
+                       vmin=low, vmax=top)
     fig.colorbar(pc, ax=ax, label=r"$\log_{10}|\det J|$ (chart-free, scaled)")
     ax.contour(U, V, dA, levels=[0.0], colors="k", linewidths=1.4)
     ax.contour(U, V, dJ, levels=[0.0], colors="tab:red", linewidths=1.4, linestyles="--")
@@ -147,13 +154,19 @@ def plot_orientation(data: MapData):
         ax.plot([p["value"] * fu], [v0], ls="none", **style)
     from matplotlib.lines import Line2D
 
-    handles = [
-        Line2D([], [], color="k", lw=1.4, label=r"$\det A = 0$ (chart + physical)"),
-        Line2D([], [], color="tab:red", lw=1.4, ls="--", label=r"$\det J = 0$ (physical)"),
+    kinds = {p["kind"] for p in data.meta["points"]}   # legend entries only for what is drawn
+    def crosses(v):   # a zero contour is drawn
+        return bool(np.nanmin(v) < 0 < np.nanmax(v))
+
+    handles = ([Line2D([], [], color="k", lw=1.4, label=r"$\det A = 0$ (chart + physical)")]
+               if crosses(dA) else []) + ([Line2D(
+                   [], [], color="tab:red", lw=1.4, ls="--", label=r"$\det J = 0$ (physical)")]
+                   if crosses(dJ) else []) + [
         Line2D([], [], color="tab:blue", lw=2, label="path"),
-        Line2D([], [], color="tab:red", marker="o", ls="none", label="physical singularity"),
-        Line2D([], [], color="k", marker="x", mew=2, ls="none", label="chart singularity"),
-    ]
+    ] + ([Line2D([], [], color="tab:red", marker="o", ls="none",
+                 label="physical singularity")] if "physical" in kinds else []) + (
+        [Line2D([], [], color="k", marker="x", mew=2, ls="none", label="chart singularity")]
+        if kinds - {"physical"} else [])
     ax.figure.legend(handles=handles, loc="outside lower center", ncol=2)
     ax.set_xlabel(_label(un, lengths))
     ax.set_ylabel(_label(vn, lengths))
@@ -220,7 +233,17 @@ def _surface_figure(data: MapData, subtitle: str):
         ax.scatter(*S.T, color="tab:red", s=40, edgecolors="k", depthshade=False,
                    label="physical singular point on the path")
     if "path_xyz" in data.meta:
-        ax.legend(loc="upper left")
+        fig.legend(loc="outside lower center", ncol=2)
+    # the box holds everything drawn: the surface, the tetrahedron, the path
+    inside = [np.asarray(verts, float).reshape(-1, 3), S,
+              np.asarray(data.meta.get("vertices", []), float).reshape(-1, 3),
+              np.asarray(data.meta.get("path_xyz", []), float).reshape(-1, 3)]
+    if not len(faces):
+        inside.append(np.asarray(data.table, float)[:, :3])
+    inside = np.vstack([a for a in inside if len(a)])
+    for lim, v in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), inside.T):
+        pad = 0.02 * (np.ptp(v) or 1.0)
+        lim(np.min(v) - pad, np.max(v) + pad)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -1123,7 +1146,7 @@ def write_surface_html(data: MapData, path, title: str = "") -> Path:
     if len(faces):
         V, F = np.asarray(verts, float), np.asarray(faces, int)
         traces = [go.Mesh3d(x=V[:, 0], y=V[:, 1], z=V[:, 2], i=F[:, 0], j=F[:, 1], k=F[:, 2],
-                            intensity=V[:, 2], colorscale="Viridis", opacity=0.6,
+                            intensity=V[:, 2], colorscale="Viridis", opacity=0.45,
                             colorbar=dict(title="z (m)"), showlegend=True,
                             name="physical singularity surface")]
     else:
@@ -1143,9 +1166,19 @@ def write_surface_html(data: MapData, path, title: str = "") -> Path:
         traces.append(go.Scatter3d(x=S[:, 0], y=S[:, 1], z=S[:, 2], mode="markers",
                                    name="physical singular point on the path",
                                    marker=dict(size=6, color="red")))
+    if "vertices" in data.meta:   # the tetrahedron workspace's edges
+        T = np.asarray(data.meta["vertices"], float)
+        e = [T[i] if i >= 0 else [np.nan] * 3 for a, b in itertools.combinations(range(4), 2)
+             for i in (a, b, -1)]
+        E = np.asarray(e, float)
+        traces.append(go.Scatter3d(x=E[:, 0], y=E[:, 1], z=E[:, 2], mode="lines",
+                                   name="workspace tetrahedron",
+                                   line=dict(color="black", width=2)))
     fig = go.Figure(traces)
+    # the camera further out than plotly's default, so that the whole box is in view
     fig.update_layout(title=title or data.meta.get("title", ""), scene=dict(
-        xaxis_title="x (m)", yaxis_title="y (m)", zaxis_title="z (m)", aspectmode="data"),
+        xaxis_title="x (m)", yaxis_title="y (m)", zaxis_title="z (m)", aspectmode="data",
+        camera=dict(eye=dict(x=1.9, y=1.9, z=1.3))),
         margin=dict(l=0, r=0, t=40, b=0), legend=dict(x=0.01, y=0.99))
     path = Path(path)
     with atomic_path(path) as tmp:
