@@ -5,7 +5,8 @@ against traced again in every process (the XLA cache alone), in one run.
 Run: python benchmarks/bench_first_call.py [--repeat 3]
 Each variant gets its own cache folder, filled by one process first; then fresh
 processes time each kernel's first call (trace or load, then XLA's cache, then the run)
-on 4001 samples, then the best of 5 warm calls: the 3-(rR)PS twist Jacobian (real and complex), d(det A) and the
+on 4001 samples, then the best of 5 warm calls: the 3-(rR)PS twist Jacobian (real and
+complex), d(det A) and the
 Lagrangian inverse dynamics. Reported: seconds per first call and milliseconds per warm
 call (best over the repeats), and whether the two variants' values are the same bits.
 """

@@ -1,7 +1,6 @@
 import math
 import os
 
-import numpy as np
 import pytest
 from hypothesis import settings
 

@@ -6,8 +6,8 @@ import math
 import os
 import re
 import subprocess
-import warnings
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -483,7 +483,8 @@ def test_row_pin_masks_only_rounding_noise():
     """The pin's mask hides values below 1e-8 and nothing else: a changed force, time or
     error in a row is still caught."""
     row = {"ours": "MAE (9.83e-12, 2.1e-15) N, max 9.811e-09 N; peak |tau| 13.26 N, 1.3e-06 m"}
-    assert _rounding_masked([row])[0]["ours"] == "MAE (~0, ~0) N, max ~0 N; peak |tau| 13.26 N, 1.3e-06 m"
+    assert _rounding_masked([row])[0]["ours"] == \
+        "MAE (~0, ~0) N, max ~0 N; peak |tau| 13.26 N, 1.3e-06 m"
     changed = {"ours": row["ours"].replace("13.26", "13.27")}
     assert _rounding_masked([changed]) != _rounding_masked([row])
 

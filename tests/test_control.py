@@ -17,7 +17,7 @@ from rrps import control as ctl
 from rrps import verify as ver
 from rrps.cli import run
 from rrps.model import PARAM_RANGES, Configuration, Mechanism, Params, perturbed
-from rrps.paper import PAPER_PLANS, paper_paths
+from rrps.paper import paper_paths
 from rrps.trajectory import rest_to_rest
 
 from .conftest import plan_iii

@@ -136,7 +136,6 @@ def test_sweep_on_two_workers_equals_a_serial_run_and_survives_a_killed_worker()
     worker is killed as the first chunk comes back: the scheduler runs its chunk again
     elsewhere and every design comes back exactly once. (Designs 18 and 46 plan in about
     2 s each; 9 and 24, also used before, took 9 and 5 s and tested nothing more.)"""
-    import pandas as pd
 
     from rrps.cluster import dask_client
 

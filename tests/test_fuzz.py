@@ -280,9 +280,9 @@ def mech_args(data, box, p_bad, mechs=MECHS):
 def traj_args(data, box, p_bad):
     v, b = pick(data, ["good"], ["bad", "", "missing", "dir"], p_bad)
     if v == "good":
-        return ["--trajectory", box.file("m.csv", data.draw((GOOD_TRAJ)))], b
+        return ["--trajectory", box.file("m.csv", data.draw(GOOD_TRAJ))], b
     if v == "bad":
-        return ["--trajectory", box.file("m.csv", data.draw((BAD_TRAJ)))], b
+        return ["--trajectory", box.file("m.csv", data.draw(BAD_TRAJ))], b
     return ["--trajectory", {"": "", "missing": str(box.root / "none.csv"),
                              "dir": str(box.root / "adir")}[v]], b
 
@@ -426,7 +426,7 @@ def test_fuzz_plan(data):
             argv += [opt] if v == "<flag>" else [] if v is None else [opt, v]
         v, b = pick(data, [None], ["bad", "missing"], 0.1)
         if v:
-            argv += ["--limits", box.file("l.toml", data.draw((BAD_LIMITS)))
+            argv += ["--limits", box.file("l.toml", data.draw(BAD_LIMITS))
                      if v == "bad" else str(box.root / "none.toml")]
         o, b2 = out_path(data, box, True, 0.1)
         invoke("plan", argv + ["--out", o], box, bad | b | b2)
@@ -442,12 +442,12 @@ def test_fuzz_reproduce(data):
     data = Draw(data)
     box = Box()
     try:
-        which = data.draw((["out", "params"]))
+        which = data.draw(["out", "params"])
         o, _ = out_path(data, box, True, 1.0 if which == "out" else 0.0)
         argv = ["reproduce", "--out", o, "--quick"]
         if which == "params":
-            v = data.draw((["bad", "", "missing", "dir"]))
-            argv += ["--params", box.file("p.toml", data.draw((BAD_PARAMS)))
+            v = data.draw(["bad", "", "missing", "dir"])
+            argv += ["--params", box.file("p.toml", data.draw(BAD_PARAMS))
                      if v == "bad" else {"": "", "missing": str(box.root / "no.toml"),
                                          "dir": str(box.root / "adir")}[v]]
         invoke("reproduce", argv, box, True)

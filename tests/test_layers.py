@@ -1,4 +1,5 @@
-"""The README's architecture holds: each stage of src/rrps imports (at module level or
+"""The architecture of docs/architecture.md holds: each stage of src/rrps imports (at module
+level or
 inside a function) only itself, earlier stages and the side modules."""
 
 import ast

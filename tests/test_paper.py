@@ -47,9 +47,7 @@ def test_eq34_entry_2_1_is_off_by_a_constant():
 # Machines 2023, 11(3), 361: the 11th-degree polynomials of Eqs. 26, 30, 31, 36, printed to
 # three significant figures, against the polynomial through the boundary values the paper
 # states (Eqs. 25, 28, 29, 35) with rest at both ends.
-import numpy as np  # noqa: E402
 
-from rrps import paper  # noqa: E402
 
 
 @pytest.mark.parametrize("key, tol", [("I_54.7_paper", 0.045), ("III", 0.008)])

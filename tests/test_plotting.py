@@ -124,7 +124,8 @@ def test_surface_is_drawn_as_a_mesh_with_the_singular_points():
     # the box holds the whole surface and path: nothing drawn reaches past the axes
     (x0, x1), (y0, y1), (z0, z1) = (fig.axes[0].get_xlim(), fig.axes[0].get_ylim(),
                                     fig.axes[0].get_zlim())
-    assert x0 <= v[:, 0].min() and v[:, 0].max() <= x1 and z0 <= -0.4 and 0.4 <= z1
+    assert x0 <= v[:, 0].min() and v[:, 0].max() <= x1 and y0 <= v[:, 1].min()
+    assert v[:, 1].max() <= y1 and z0 <= -0.4 and 0.4 <= z1
 
 
 def test_projection_figure_names_the_plane_axes():

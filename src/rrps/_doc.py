@@ -1,8 +1,9 @@
 """Shared numpydoc entries: the parameters many functions take, defined once.
 
 A docstring line ``@name`` (or ``@a,b``) is replaced by the entries of :data:`ENTRIES`
-(``@@a,b``: the Parameters header and the entries), indented like it (scipy's ``doccer`` does the same with ``%(name)s``). :func:`shared`
-does it at import; ``help()``, Sphinx and the docstring test see the filled text.
+(``@@a,b``: the Parameters header and the entries), indented like it (scipy's ``doccer``
+does the same with ``%(name)s``). :func:`shared` does it at import; ``help()``, Sphinx and
+the docstring test see the filled text.
 """
 
 from __future__ import annotations

@@ -13,8 +13,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rrps.mechanics import (adjugate_T_dot_nb, det3_nb, dot_nb, euler_torque_nb, leg_motion_nb,
-                            leg_work_nb, vee_RtM_nb, work_nb)
+from rrps.mechanics import (
+    adjugate_T_dot_nb,
+    det3_nb,
+    dot_nb,
+    euler_torque_nb,
+    leg_motion_nb,
+    leg_work_nb,
+    vee_RtM_nb,
+    work_nb,
+)
 
 __all__ = ["COLUMNS", "constants", "inertia_vector", "run"]
 

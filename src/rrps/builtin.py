@@ -105,7 +105,7 @@ class ThreeRRPS:
 
         return ThreeRRPSBinding(self.mech)
 
-    def perturbed(self, rng, rel: float, geometry: float) -> "ThreeRRPS":
+    def perturbed(self, rng, rel: float, geometry: float) -> ThreeRRPS:
         """The same configuration with perturbed parameters (:func:`rrps.model.perturbed`)."""
         from rrps.model import perturbed
 

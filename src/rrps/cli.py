@@ -25,7 +25,7 @@ CLI_UNITS = "Angles in degrees, lengths in metres (the Python API uses radians).
 
 
 # --------------------------------------------------------------------------- helpers
-#: ranges of the values the CLI takes (CLI units; stated in the README)
+#: ranges of the values the CLI takes (CLI units; stated in docs/commands.md)
 ANGLE_MAX_DEG = 720.0    # |phi|, |theta|, |psi|, deg
 Z_MAX_M = 10.0           # |z|, m (Configuration III)
 VERIFY_MAX_S = 60.0      # longest motion 'rrps verify' simulates, s
@@ -355,7 +355,7 @@ def _model_kind(model, x) -> tuple:
 def _pose_model(model, x, x_text, as_json) -> None:
     """``rrps pose`` for a described mechanism: q, A, B, det A and the kind."""
     from rrps.crossing import null_vector
-    from rrps.protocol import is_physical, physical_measure
+    from rrps.protocol import physical_measure
 
     q = model.check_stroke(x[None], f"x = {x_text!r} is unreachable")[0]
     A, det, rank, kind = _model_kind(model, x)
@@ -580,7 +580,8 @@ def _time_bound(seconds: float, what: str):
     import signal
     import threading
 
-    if not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
+    if not hasattr(signal, "setitimer") or \
+            threading.current_thread() is not threading.main_thread():
         yield
         return
 
@@ -681,9 +682,8 @@ def jacobian(config, alpha, beta, chart, params, mechanism, vary, fix, symbolic,
 # --------------------------------------------------------------------------- dynamics
 def _trajectory(mech, path: str):
     from rrps.builtin import as_model
-    from rrps.io import load_trajectory
-
     from rrps.errors import SingularPose
+    from rrps.io import load_trajectory
     from rrps.protocol import physical_measure
     from rrps.singularity import RANK_TOL
 
@@ -746,10 +746,10 @@ def dynamics(config, alpha, beta, chart, params, mechanism, traj_file, out_file)
 @click.option("--tol-r", "tol_r", type=click.FloatRange(min=0, min_open=True, max=math.pi),
               default=0.01, show_default=True, help="Forward check: largest rotation error, rad.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def verify(config, alpha, beta, chart, params, mechanism, traj_file, out_dir, tol_q, tol_r, as_json):
-    from rrps.report import verify_report
-
+def verify(config, alpha, beta, chart, params, mechanism, traj_file, out_dir, tol_q, tol_r,
+           as_json):
     from rrps.io import check_output
+    from rrps.report import verify_report
 
     check_output(out_dir, folder=True)
     for name, v, hi in (("tol-q", tol_q, "1 m"), ("tol-r", tol_r, "pi rad")):
@@ -792,7 +792,7 @@ def verify(config, alpha, beta, chart, params, mechanism, traj_file, out_dir, to
             f"{tol_q:g} {_q_unit(mech)}), "
             f"R {fw['drift_R_rad']:.3g} rad (tolerance {tol_r:g} rad)" + (
                 f"; the open-loop dynamics along this motion are unstable (errors grow like "
-                f"exp({rate:.3g} t), physics, see the README): "
+                f"exp({rate:.3g} t), physics, see docs/commands.md): "
                 "open-loop forces cannot hold it" if rate > 1 else ""))
 
 
@@ -804,12 +804,9 @@ def verify(config, alpha, beta, chart, params, mechanism, traj_file, out_dir, to
                                                   "theta = 17.19 deg (III: z = 0.3 m).")
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
 def export_mjcf(config, alpha, beta, chart, params, mechanism, x_text, out_file):
-    from rrps.io import write_text
-    from rrps.verify import build_mjcf
-
     from rrps import kinematics as kin
-    from rrps.io import check_output
-    from rrps.verify import default_reference
+    from rrps.io import check_output, write_text
+    from rrps.verify import build_mjcf, default_reference
 
     check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
@@ -1024,7 +1021,8 @@ def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, time
          jerk, family, objective, limits_file, tau_limit, bounds, free_ts, max_duration, rule,
          peak_slack, force, verify_, out_dir, as_json):
     from rrps.io import check_output
-    from rrps.planning import PlannerSettings, PlanStatus, plan as make_plan
+    from rrps.planning import PlannerSettings, PlanStatus
+    from rrps.planning import plan as make_plan
     from rrps.report import write_plan
 
     check_output(out_dir, folder=True)

@@ -39,17 +39,17 @@ The numeric core only: no MuJoCo here (:func:`rrps.verify.closed_loop` runs it).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
 from rrps import kinematics as kin
-from rrps.crossing import evaluate
+from rrps._doc import shared
 from rrps.builtin import as_model
+from rrps.crossing import evaluate
 from rrps.errors import BadValue
 from rrps.model import Mechanism
-from rrps._doc import shared
 
 __all__ = ["CONTROLLERS", "Controller", "DAMPING", "Frames", "Gains", "Reference",
            "VELOCITY_DAMPING", "actuator_inertia", "frames", "make", "reference_from_motion",

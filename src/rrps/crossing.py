@@ -27,12 +27,12 @@ from functools import lru_cache
 
 import numpy as np
 
+from rrps._doc import shared
 from rrps.builtin import as_model
+from rrps.config import TOLERANCES
 from rrps.model import InputError, Mechanism
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel, actuator_units
 from rrps.trajectory import PolynomialMotion
-from rrps.config import TOLERANCES
-from rrps._doc import shared
 
 __all__ = ["Condition", "KernelTerms", "KernelTermsA", "conditions", "evaluate",
            "force_limit", "jet_motion", "motion_taylor", "null_vector", "RULES", "Taylor",

@@ -206,7 +206,6 @@ def write_results(out: Path, df) -> list[Path]:
     import itertools
 
     from rrps import plotting as pl
-
     from rrps.io import atomic_path, write_text
 
     out = Path(out)

@@ -21,7 +21,7 @@ unit twists instead of the chart's coordinate directions.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import jax
 import jax.numpy as jnp
@@ -29,10 +29,10 @@ import numpy as np
 
 from rrps import kinematics as kin
 from rrps import mechanics as core
+from rrps._doc import shared
+from rrps.config import TOLERANCES, jit
 from rrps.model import InputError, Mechanism
 from rrps.tables import csv_text
-from rrps.config import TOLERANCES, jit
-from rrps._doc import shared
 
 __all__ = ["chart_free_tau", "config_vector", "energy", "inertia_parameters", "kernel_inputs",
            "inverse_dynamics", "InverseDynamics", "open_loop_rates", "second_order"]
@@ -116,7 +116,8 @@ def _potential(geom, ip, x, kind):
         L = c[..., 12 + 3 * i:15 + 3 * i]
         q = jnp.sqrt(jnp.sum(L * L, axis=-1))
         uz = L[..., 2] / q
-        U = U + ip["m_1"] * (A[i, 2] + ip["e_1"] * uz) + ip["m_2"] * (A[i, 2] + (q - ip["e_2"]) * uz)
+        U = U + ip["m_1"] * (A[i, 2] + ip["e_1"] * uz) \
+            + ip["m_2"] * (A[i, 2] + (q - ip["e_2"]) * uz)
     return ip["g"] * U
 
 
@@ -189,7 +190,8 @@ def _virtual_work(ip, R, force_p, torque_p, legs, v):
 def _wa_projected(geom, ip, x, xd, xdd, kind):
     """W_a as the generalised inertia and gravity forces of the bodies (Lagrange's equations
     in the form of d'Alembert's principle): for each x_j,
-    W_a,j = sum_bodies v_b(e_j) . m_b (a_b + g e_z) + omega_b(e_j) . (I_b alpha_b + omega_b x I_b omega_b),
+    W_a,j = sum_bodies v_b(e_j) . m_b (a_b + g e_z)
+            + omega_b(e_j) . (I_b alpha_b + omega_b x I_b omega_b),
     with v_b(e_j), omega_b(e_j) the velocities for x-dot = e_j. Identical to
     d/dt(dK/dx-dot) - dK/dx + dU/dx for the K and U of Eqs. 12-13 (tested), and much cheaper.
     Also returns (A, q, q-dot, q-ddot), A = dh/dx with h_i = |L_i|^2."""
@@ -267,7 +269,7 @@ def _energy_kernel(geom, ip, x, xd, kind):
     return _kinetic(geom, ip, x, xd, kind), _potential(geom, ip, x, kind)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _jitted(name: str, kind: str, method: str = ""):
     if name == "inverse":
         return jit(lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method),

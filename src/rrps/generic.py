@@ -27,15 +27,15 @@ from __future__ import annotations
 
 import dataclasses
 import types
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable
 
 import numpy as np
 
 from rrps import mechanics as core
-from rrps.kinematics import pad_rows
 from rrps.errors import InputError, Unreachable
+from rrps.kinematics import pad_rows
 from rrps.mjcf import SOLIMP, SOLREF, TIMESTEP, load
 from rrps.protocol import KernelTerms, KernelTermsA
 
@@ -553,7 +553,7 @@ class GenericModel:
             x = x - np.linalg.lstsq(J, res, rcond=None)[0]
         return None
 
-    def perturbed(self, rng, rel: float, geometry: float) -> "GenericModel":
+    def perturbed(self, rng, rel: float, geometry: float) -> GenericModel:
         """The mechanism as built, not as modelled (for :func:`rrps.verify.study`).
 
         Parameters
@@ -593,7 +593,7 @@ class GenericModel:
                                com=scaled(b.com)) for b in d.bodies)
         return GenericModel(replace(d, bodies=bodies))
 
-    def skeleton(self, x) -> "Skeleton":
+    def skeleton(self, x) -> Skeleton:
         """The mechanism at one pose as line segments, for drawing (``rrps view``,
         ``rrps animate``).
 
@@ -745,10 +745,10 @@ class GenericModel:
                 "units": list(self.coordinate_units), "params": dict(self.desc.params)}
 
     @cached_property
-    def _binding(self) -> "GenericBinding":
+    def _binding(self) -> GenericBinding:
         return GenericBinding(self)
 
-    def mujoco(self) -> "GenericBinding":
+    def mujoco(self) -> GenericBinding:
         """The MuJoCo binding (:class:`GenericBinding`; one per model, its kernels compiled
         once)."""
         return self._binding

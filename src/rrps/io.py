@@ -16,13 +16,13 @@ import math
 import os
 import tempfile
 import tomllib
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
+from rrps._doc import shared
 from rrps.errors import BadFile, BadValue, InputError, Unwritable
 from rrps.model import Params, finite_number
-from rrps._doc import shared
 
 __all__ = ["FIGURE_FORMATS", "LIMIT_KEYS", "MAX_SAMPLES", "MECHANISM_FILES", "TRAJECTORY_COLUMNS",
            "Transaction", "adopt", "atomic_path", "check_output", "figure_formats", "finite_json",
@@ -218,7 +218,7 @@ def load_params(path: str | os.PathLike, with_config: bool = False):
         if k not in allowed:
             raise BadValue("params key", k, f"one of {', '.join(allowed + ('alpha', 'beta'))}")
         if not finite_number(v):
-            raise BadValue(k, v, "a finite number (see PARAM_RANGES in the README)")
+            raise BadValue(k, v, "a finite number (see PARAM_RANGES in docs/commands.md)")
     params = Params(**{k: float(v) for k, v in data.items()})
     return (params, config) if with_config else params
 
@@ -762,7 +762,8 @@ def load_plan(path: str | os.PathLike):
         bnd = d["boundary"] if isinstance(d["boundary"], list) else [d["boundary"]]
         t_s = tuple(float(b["t_s"]) for b in bnd)
     except (KeyError, TypeError, ValueError, IndexError, json.JSONDecodeError) as exc:
-        raise BadFile("plan", path, f"not a plan.json written by 'rrps plan' ({exc!s:.80})") from None
+        raise BadFile("plan", path,
+                      f"not a plan.json written by 'rrps plan' ({exc!s:.80})") from None
     series = {ts: tuple(cr.motion_taylor(mech, motion.segment(ts, side), ts, order=SERIES_ORDER)
                         for side in (-1, 1)) + (bool(d["bounded"]),) for ts in t_s}
 

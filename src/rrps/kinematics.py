@@ -18,19 +18,18 @@ JAX runs in float64: the first kernel compiled calls :func:`rrps.config.configur
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import Callable
+from functools import cache, lru_cache
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from rrps import mechanics as core
+from rrps._doc import shared
 from rrps.config import jit
 from rrps.model import ChartKind, InputError, Mechanism
-from rrps._doc import shared
-
 
 __all__ = ["A_kernel", "as_batch", "AssemblyMode", "batched", "bucket", "chart_jacobian",
            "check_stroke", "closure", "det3", "det_A", "det_A_complex", "det_A_derivative",
@@ -97,7 +96,8 @@ def pose_lists(geom, x, kind):
 
 
 def legs_lists(geom, x, kind):
-    """r_i = R b_i and the leg vectors L_i = B_i - A_i, nested [leg][component]."""
+    """r_i = R b_i and the leg vectors L_i = B_i - A_i, nested lists indexed by leg, then
+    component."""
     R, p = pose_lists(geom, x, kind)
     A, b = geom.base, geom.platform
     r = [[R[k][0] * b[i, 0] + R[k][1] * b[i, 1] + R[k][2] * b[i, 2] for k in range(3)]
@@ -219,7 +219,7 @@ _KERNELS = {
 }
 
 
-@lru_cache(maxsize=None)
+@cache
 def _jitted(name: str, kind: str) -> Callable:
     fn = _KERNELS[name]
 
@@ -668,7 +668,8 @@ def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None,
         phi = float(np.arctan2(Rp[0, 2], -Rp[1, 2]))
         third = float(np.arctan2(Rp[2, 0], Rp[2, 1]))
     else:
-        phi = float(np.arctan2(Rp[1, 0], Rp[0, 0])) if c > 0 else float(np.arctan2(-Rp[1, 0], -Rp[0, 0]))
+        phi = float(np.arctan2(Rp[1, 0], Rp[0, 0])) if c > 0 else \
+            float(np.arctan2(-Rp[1, 0], -Rp[0, 0]))
         third = 0.0
     if mech.config.chart_kind is ChartKind.TILT:
         x = np.array([phi, theta, float(p[2])])

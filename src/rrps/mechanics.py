@@ -12,8 +12,8 @@ array or a JAX tracer. So the same source serves three back ends:
 
 The order of the floating-point operations is the same in every back end, so on real
 inputs they agree to the last bit where their inputs do (complex division, used at complex
-times, is rounded by each back end's own algorithm: the last bit may differ). Square roots are taken by the caller (each back
-end has its own ``sqrt``); everything else is + - * /.
+times, is rounded by each back end's own algorithm: the last bit may differ). Square roots
+are taken by the caller (each back end has its own ``sqrt``); everything else is + - * /.
 
 numba caches the compiled kernel beside :mod:`rrps._fast` and checks only that file's
 time stamp: after editing this module, touch ``_fast.py`` (or delete its ``__pycache__``)
@@ -32,8 +32,8 @@ from typing import NamedTuple
 
 from numba import njit
 
-__all__ = ["adjugate_T_dot", "cofactor", "cross", "det3", "dot", "euler_torque", "leg_motion", "leg_work",
-           "LegMotion", "vee_RtM", "work"]
+__all__ = ["adjugate_T_dot", "cofactor", "cross", "det3", "dot", "euler_torque", "leg_motion",
+           "leg_work", "LegMotion", "vee_RtM", "work"]
 
 
 def dot(a, b):
@@ -189,7 +189,8 @@ def leg_work(L, Lv, q, q2, u, a1g, a2g, alpha, m1, m2, e1, e2, Ie):
     acc = 0.0
     for k in range(3):
         uvk = (Lv[k] - qv * u[k]) / q
-        acc += m1 * e1 * uvk * a1g[k] + m2 * (qv * u[k] + h * uvk) * a2g[k] + Ie * (c[k] / q2) * alpha[k]
+        acc += (m1 * e1 * uvk * a1g[k] + m2 * (qv * u[k] + h * uvk) * a2g[k]
+                + Ie * (c[k] / q2) * alpha[k])
     return acc
 
 

@@ -12,15 +12,15 @@ spherical joints) with an explicit stiff ``solref``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
 from rrps import dynamics as dyn
 from rrps import kinematics as kin
 from rrps import mechanics as core
-from rrps.model import Mechanism
 from rrps._doc import shared
+from rrps.model import Mechanism
 
 __all__ = ["build_mjcf", "Closure", "default_reference", "jax_second_order", "load", "Loaded",
            "SOLIMP", "SOLREF", "ThreeRRPSBinding", "TIMESTEP", "tree_state"]
@@ -302,7 +302,7 @@ def jax_second_order(mech: Mechanism):
     return _second_order_fn(mech.config.kernel)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _second_order_fn(kind: str):
     from rrps.config import jit
 

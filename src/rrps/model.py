@@ -47,7 +47,7 @@ BETA_ORTHOGONAL = math.atan(math.sqrt(2.0))
 
 #: allowed range (lo, hi, unit) of every parameter: every model inside it is one that MuJoCo
 #: accepts (masses and inertias above its minimum, a platform mesh of positive volume) and
-#: whose numbers stay far from overflow. Stated in the README.
+#: whose numbers stay far from overflow. Stated in docs/commands.md.
 PARAM_RANGES = {
     "a": (0.01, 10.0, "m"), "b": (0.005, 10.0, "m"), "m_p": (1e-4, 1e4, "kg"),
     "t_p": (1e-4, 1.0, "m"), "m_1": (1e-4, 1e4, "kg"), "m_2": (1e-4, 1e4, "kg"),
@@ -242,7 +242,7 @@ class Configuration:
 
     @classmethod
     def per_leg(cls, alphas, beta: float | None = None,
-                chart: str = "native") -> "Configuration":
+                chart: str = "native") -> Configuration:
         """A configuration from one alpha per leg (rad): Configuration I, II or III when the
         three are equal, a mixed one otherwise (native chart, beta default atan(sqrt 2)).
 
@@ -271,7 +271,7 @@ class Configuration:
 
     @classmethod
     def named(cls, name: str, alpha: float | None = None, beta: float | None = None,
-              chart: str = "native") -> "Configuration":
+              chart: str = "native") -> Configuration:
         """Configuration I, II or III by name (angles in rad).
 
         I: alpha = 0, beta defaults to atan(sqrt 2). II: alpha and beta default to 30 deg.

@@ -17,11 +17,10 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
+from rrps._doc import shared
 from rrps.errors import InputError
 from rrps.io import atomic_path, figure_formats
 from rrps.singularity import MapData
-from rrps._doc import shared
-
 
 #: the package's matplotlib style (rrps.mplstyle), applied to every figure drawn here
 STYLE = Path(__file__).with_name("rrps.mplstyle")

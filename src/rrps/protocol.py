@@ -7,9 +7,10 @@ configurations is one implementation (:class:`rrps.builtin.ThreeRRPS`, which
 these members is another, and plugs in without a change to those layers (the tests plan
 a crossing for a deliberately different one, a point mass on three legs).
 
-Contract (n output coordinates x and n actuated coordinates q (the 3-(rR)PS: n = 3); SI units; arrays of samples
-have a leading dimension N; every method that takes x accepts complex x where the contract
-says so, and then returns the holomorphic extension, for the Taylor machinery):
+Contract (n output coordinates x and n actuated coordinates q (the 3-(rR)PS: n = 3); SI
+units; arrays of samples have a leading dimension N; every method that takes x accepts
+complex x where the contract says so, and then returns the holomorphic extension, for the
+Taylor machinery):
 
 * ``coordinate_names`` (n str) and ``coordinate_units`` (n str: 'rad' or 'm').
 * ``stroke``: (q_min, q_max), m, every leg's allowed length.
@@ -63,12 +64,12 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from rrps.config import TOLERANCES, Tolerances
 from rrps._doc import shared
+from rrps.config import TOLERANCES, Tolerances
 
 __all__ = ["actuator_units", "COMPLEX_STEP", "complex_step_gradient", "KernelTerms", "KernelTermsA",
-           "MechanismModel", "SimulationBinding", "is_physical", "physical_det", "physical_det_gradient",
-           "physical_measure", "sigma_ratio"]
+           "MechanismModel", "SimulationBinding", "is_physical", "physical_det",
+           "physical_det_gradient", "physical_measure", "sigma_ratio"]
 
 
 class KernelTerms(NamedTuple):

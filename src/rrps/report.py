@@ -485,7 +485,8 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
     Notes
     -----
     The folder receives per case: ``<key>_orientation.{png,csv}``,
-    ``<key>_det_along_path.{png,csv}`` (and the figures' other ``formats``), the workspace (Configs I, II) or
+    ``<key>_det_along_path.{png,csv}`` (and the figures' other ``formats``), the workspace
+    (Configs I, II) or
     Cartesian (III) surface; the crossings' plans, MuJoCo checks and closed-loop runs;
     the robustness study; ``summary.json`` and ``index.html``. Stages:
     :func:`_paths_stage`, :func:`_jacobians_stage`, :func:`_dynamics_stage` in this

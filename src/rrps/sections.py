@@ -10,8 +10,8 @@ here computes mechanics. Units: N, m, s, deg.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 __all__ = ["FIGURES", "PaperFigure", "figure_text"]
 

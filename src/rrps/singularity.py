@@ -13,19 +13,19 @@ All functions take a :class:`rrps.model.Mechanism`; angles in rad, lengths in m.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq
 
 from rrps import kinematics as kin
+from rrps._doc import shared
+from rrps.config import TOLERANCES, Tolerances
 from rrps.errors import InputError, SingularPose
 from rrps.model import ChartKind, Mechanism
-from rrps.tables import csv_text
-from rrps.config import TOLERANCES, Tolerances
 from rrps.protocol import complex_step_gradient, sigma_ratio
-from rrps._doc import shared
+from rrps.tables import csv_text
 
 __all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singularities",
            "line_along", "line_taylor", "LinePath", "MapData", "model_map", "orientation_map",
@@ -702,7 +702,8 @@ def model_map(model, path: LinePath, other: int, other_range: tuple[float, float
         ``meta['points']``: the zeros of det A on the path and their kinds;
         ``meta['lengths']``: the coordinates in m.
     """
-    from rrps.protocol import is_physical, physical_det as model_det
+    from rrps.protocol import is_physical
+    from rrps.protocol import physical_det as model_det
 
     if other == path.index:
         raise InputError(f"map axis = {other} is out of range: must differ from the path's")

@@ -16,8 +16,8 @@ from dataclasses import dataclass, replace
 import sympy as sp
 from sympy.simplify.fu import TR8
 
-from rrps.model import BETA_ORTHOGONAL, ChartKind, InputError, Mechanism
 from rrps._doc import shared
+from rrps.model import BETA_ORTHOGONAL, ChartKind, InputError, Mechanism
 
 __all__ = ["SymbolicJacobians", "describe_fixed", "exact", "jacobians_along_path",
            "parse_expression"]
@@ -205,7 +205,7 @@ class SymbolicJacobians:
     fixed: dict
     rows: str = "legs 1, 2, 3"
 
-    def in_order(self, rows, cols, label: str) -> "SymbolicJacobians":
+    def in_order(self, rows, cols, label: str) -> SymbolicJacobians:
         """The same matrices with rows (legs) and A's columns permuted.
 
         Parameters

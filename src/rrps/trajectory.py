@@ -155,7 +155,7 @@ class PolynomialMotion:
         """(order + 1, 3): x and its derivatives 1..order at the time t."""
         return np.array([self.derivative(t, j)[0] for j in range(order + 1)])
 
-    def recentred(self, t_c: float, jet=None) -> "PolynomialMotion":
+    def recentred(self, t_c: float, jet=None) -> PolynomialMotion:
         """The same polynomial in powers of (t - t_c); with ``jet`` ((m+1, 3), the values
         it was planned to take at t_c), its first m+1 coefficients are set to exactly those
         (they agree to the rounding of the solve)."""
@@ -170,12 +170,12 @@ class PolynomialMotion:
         """(degree + 1, 3): coefficients of ascending powers of t itself."""
         return _shift(np.asarray(self.coefficients, float), self.center, 1.0)
 
-    def segment(self, t: float, side: int = 1) -> "PolynomialMotion":
+    def segment(self, t: float, side: int = 1) -> PolynomialMotion:
         """The polynomial piece holding t: the motion itself (one piece)."""
         return self
 
     def piecewise(self) -> dict:
-        """{'breakpoints': [t_start, t_end], 'coefficients': [[coordinate][power]]}: one
+        """{'breakpoints': [t_start, t_end], 'coefficients': coefficients[coordinate, power]}: one
         segment, ascending powers of (t - t_start)."""
         a = self.recentred(self.t_start).coefficients
         return {"breakpoints": [float(self.t_start), float(self.t_end)],
@@ -220,7 +220,8 @@ def polynomial_through(constraints: list[Constraint]) -> PolynomialMotion:
         raise InputError("constraints = [] is out of range: at least one condition")
     keys = [(round(c.t, 12), c.order) for c in constraints]
     if len(set(keys)) != len(keys):
-        raise InputError("constraints are out of range: two conditions on one derivative at one time")
+        raise InputError("constraints are out of range: two conditions on one derivative at "
+                         "one time")
     ts = np.array([c.t for c in constraints], float)
     lo, hi = float(ts.min()), float(ts.max())
     tc, h = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-300)
@@ -320,7 +321,8 @@ class PiecewiseMotion:
         return self.segment(t).jet(t, order)
 
     def piecewise(self) -> dict:
-        """{'breakpoints': [...], 'coefficients': [segment][coordinate][power]}, ascending
+        """{'breakpoints': [...], 'coefficients': coefficients[segment, coordinate, power]},
+        ascending
         powers of (t - breakpoints[segment])."""
         return {"breakpoints": [float(v) for v in self.breakpoints],
                 "coefficients": [np.asarray(c, float).T.tolist() for c in self.coefficients]}

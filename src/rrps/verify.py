@@ -24,14 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from rrps import dynamics as dyn
+from rrps._doc import shared
 from rrps.builtin import as_model
 from rrps.config import TOLERANCES
 from rrps.errors import BadValue
-from rrps.mjcf import (TIMESTEP, Loaded, build_mjcf, default_reference, jax_second_order,
-                       tree_state)
+from rrps.mjcf import TIMESTEP, Loaded, build_mjcf, default_reference, jax_second_order, tree_state
 from rrps.model import Mechanism
 from rrps.protocol import MechanismModel
-from rrps._doc import shared
 
 __all__ = ["build_mjcf", "check_motion", "closed_loop", "ClosedLoopResult", "default_reference",
            "FAILURES", "ForwardResult", "InverseCheck", "jax_second_order", "MotionCheck",
@@ -658,8 +657,8 @@ class MotionCheck:
 
     t: np.ndarray
     res: object
-    inverse: "InverseCheck"
-    forward: "ForwardResult"
+    inverse: InverseCheck
+    forward: ForwardResult
     growth_rate: float | None
     tol_q: float
     tol_R: float

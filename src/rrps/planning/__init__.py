@@ -46,7 +46,7 @@ from rrps.planning.result import (
 from rrps.planning.settings import PlannerSettings
 from rrps.planning.solve import SOLVERS
 
-__all__ = ["FAMILIES", "KNOT_LIMITS", "OBJECTIVES", "SOLVERS", "TIME_MAX_S", "CrossingResult", "Knot", "Limits",
-           "OtherCrossing", "Plan", "PlanStatus", "PlannerSettings", "forces",
+__all__ = ["FAMILIES", "KNOT_LIMITS", "OBJECTIVES", "SOLVERS", "TIME_MAX_S", "CrossingResult",
+           "Knot", "Limits", "OtherCrossing", "Plan", "PlanStatus", "PlannerSettings", "forces",
            "knot_kind", "path_knots", "physical_knots", "plan", "series_force",
            "single_dof_knots"]

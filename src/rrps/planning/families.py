@@ -53,7 +53,7 @@ class Layout:
     def roles(self) -> np.ndarray:
         return np.concatenate([self.role.ravel(), self.extra_role.ravel()])
 
-    def with_vector(self, v) -> "Layout":
+    def with_vector(self, v) -> Layout:
         v = np.asarray(v, float)
         n = self.jets.size
         return replace(self, jets=v[:n].reshape(self.jets.shape),

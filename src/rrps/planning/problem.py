@@ -358,7 +358,7 @@ class Problem:
             g = np.append(g, w[-1])
             G = np.vstack([G, np.eye(self.n)[-1]])
         return g, G, groups
-    def with_cap(self, cap: float, u) -> "Problem":
+    def with_cap(self, cap: float, u) -> Problem:
         """The same NLP with the objective 'smooth': the least integral of |x-ddot|^2 with
         |tau| <= cap * F0, scaled to 1 at u (so the elastic weight dominates it); the
         caches are shared."""

@@ -171,7 +171,8 @@ class Plan:
         for a single singular knot, else a list; values are numbers for one moving
         coordinate and {name: value} for several. ``coefficients`` (single polynomial
         only): ascending powers of t. ``piecewise``: every family, {'breakpoints',
-        'coefficients' [segment][moving coordinate][power]} in powers of t - breakpoint.
+        'coefficients' indexed by segment, moving coordinate, power} in powers of
+        t - breakpoint.
         Unbounded values are null."""
         names = as_model(self.mech).coordinate_names
         varied = tuple(varied)

@@ -317,7 +317,7 @@ class _Conic:
         self.q = np.zeros(nvar)
         self.squares: list = []   # (row, c, weight): + weight (row . x + c)^2 in the objective
 
-    def copy(self) -> "_Conic":
+    def copy(self) -> _Conic:
         """Another program with the same rows (the rows themselves shared: never changed
         once added)."""
         out = _Conic(self.nvar)

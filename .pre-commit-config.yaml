@@ -1,0 +1,16 @@
+# pre-commit install: the checks CI runs, on each commit (the tools come from the
+# project's test extras, so the hook needs no network)
+repos:
+  - repo: local
+    hooks:
+      - id: ruff
+        name: ruff check
+        entry: ruff check --force-exclude
+        language: system
+        types: [python]
+      - id: command-reference
+        name: docs/cli.md from the commands' --help
+        entry: python docs/gen_cli.py
+        language: system
+        pass_filenames: false
+        files: ^src/rrps/cli\.py$
