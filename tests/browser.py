@@ -21,8 +21,8 @@ def chromium() -> str | None:
 
 def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
     """Load ``index`` from disk; return {'errors', 'broken', 'sections', 'height',
-    'overflow' (px the page is wider than the window)} and write a full-page screenshot at
-    ``width`` CSS pixels."""
+    'overflow' (px the page is wider than the window), ...} and write a full-page screenshot
+    at ``width`` CSS pixels, and beside it one of each of :data:`PARTS` present."""
     from playwright.sync_api import sync_playwright
 
     errors: list[str] = []
@@ -57,11 +57,24 @@ def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
         height = page.evaluate("() => document.body.scrollHeight")
         overflow = page.evaluate("() => document.documentElement.scrollWidth - innerWidth")
         page.screenshot(path=str(screenshot), full_page=True)
+        page.evaluate("() => window.scrollTo(0, 0)")
+        page.screenshot(path=str(screenshot.with_name(f"{screenshot.stem}_top.png")))
+        for part in PARTS:   # the parts a reviewer looks at first, one file each
+            where = page.locator(part)
+            box = where.first.bounding_box() if where.count() else None
+            if box and box["width"] > 0 and box["height"] > 0:   # an empty one has no image
+                name = part.lstrip("#").replace("\\", "").replace(".", "_")
+                where.first.screenshot(path=str(screenshot.with_name(
+                    f"{screenshot.stem}_{name}.png")))
         browser.close()
     return {"errors": errors, "broken": broken, "sections": sections, "height": height,
             "overflow": overflow, "links": links, "plots": plots, "figures": figures,
             "split_words": split}
 
+
+#: the page's parts saved as screenshots of their own beside the full page and its top
+#: (the first screen: title, parameters, case ids): each configuration's section, Fig. 15
+PARTS = ("#s5\\.1", "#s5\\.2", "#s5\\.3", "#fig15")
 
 #: per figure element: its image's or video's source, rendered and natural width (CSS px),
 #: whether the image links to its file, the video's poster, and the caption's text

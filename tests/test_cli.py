@@ -335,6 +335,9 @@ def _in_browser(index: Path):
         assert r["overflow"] <= 1, f"the page is {r['overflow']} px wider than {width} px"
         assert not _legibility_faults(r, width, index.parent), _legibility_faults(r, width,
                                                                                   index.parent)
+        shots = _artefacts(index.parent)   # the top, each configuration, Fig. 15
+        for part in ("top", "s5_1", "s5_2", "s5_3", "fig15"):
+            assert (shots / f"{name[:-4]}_{part}.png").stat().st_size > 1000, part
     local = [h for h in r["links"] if h.endswith(".html")]
     assert len(local) == 3 and all((index.parent / h).exists() for h in local), local
     for h in local:  # the interactive 3-D views: plotly inlined, no error, offline
