@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 PROBE = r"""
 import json, sys
 import jax, matplotlib
@@ -133,69 +135,70 @@ def test_a_keyed_kernel_is_traced_once_across_processes(tmp_path):
     assert list((tmp_path / "cache" / "exported").iterdir()) == files
 
 
-def test_an_exported_kernel_of_an_older_source_is_replaced(tmp_path, monkeypatch):
-    """The exported file carries rrps' source digest: after an edit the kernel is traced
-    again and the stale file removed, so the folder does not grow with each change."""
+@pytest.fixture
+def counted_kernel(tmp_path):
+    """(calls, kernel, x): x -> 2 x, counting its traces, with rrps' kernel cache in
+    tmp_path/cache for the test (JAX's own cache folder restored after)."""
     import jax
     import numpy as np
 
     from rrps import config
 
     old = jax.config.jax_compilation_cache_dir
-    calls = []
+    calls: list = []
 
     def kernel(x):
         calls.append(1)
         return x * 2.0
 
-    x = np.ones((4, 3))
+    config.configure(str(tmp_path / "cache"))
     try:
-        config.configure(str(tmp_path / "cache"))
-        for digest in ("a" * 40, "b" * 40, "b" * 40):
-            monkeypatch.setattr(config, "_DIGEST", [digest])
-            assert np.array_equal(np.asarray(config.jit(kernel, key="t.k")(x)), 2 * x)
-        files = list((tmp_path / "cache" / "exported").iterdir())
+        yield calls, kernel, np.ones((4, 3))
     finally:
         jax.config.update("jax_compilation_cache_dir", old)
+
+
+def test_an_exported_kernel_of_an_older_source_is_replaced(tmp_path, monkeypatch,
+                                                           counted_kernel):
+    """The exported file carries rrps' source digest: after an edit the kernel is traced
+    again and the stale file removed, so the folder does not grow with each change."""
+    import numpy as np
+
+    from rrps import config
+
+    calls, kernel, x = counted_kernel
+    for digest in ("a" * 40, "b" * 40, "b" * 40):
+        monkeypatch.setattr(config, "_DIGEST", [digest])
+        assert np.array_equal(np.asarray(config.jit(kernel, key="t.k")(x)), 2 * x)
+    files = list((tmp_path / "cache" / "exported").iterdir())
     assert len(calls) == 2, calls  # traced for "a" and for "b"; loaded for "b" again
     assert len(files) == 1, files  # "a"'s file went when "b"'s was written
 
 
-def test_a_damaged_exported_kernel_is_traced_again_not_trusted(tmp_path, monkeypatch):
+def test_a_damaged_exported_kernel_is_traced_again_not_trusted(tmp_path, monkeypatch,
+                                                               counted_kernel):
     """An exported kernel's file carries the SHA-256 of its content: a file cut short or
     with one byte altered is not loaded (the kernel is traced again, its values right)
     and is written whole again; a whole file is loaded without tracing."""
-    import jax
     import numpy as np
 
     from rrps import config
 
-    old = jax.config.jax_compilation_cache_dir
-    calls = []
-
-    def kernel(x):
-        calls.append(1)
-        return x * 2.0
-
-    x = np.ones((4, 3))
-    try:
-        config.configure(str(tmp_path / "cache"))
-        monkeypatch.setattr(config, "_DIGEST", ["c" * 40])
-        assert np.array_equal(np.asarray(config.jit(kernel, key="t.d")(x)), 2 * x)
-        f, = (tmp_path / "cache" / "exported").iterdir()
-        data = f.read_bytes()
-        assert data.startswith(config.SEAL) and config._load_exported(str(f)) is not None
-        for damaged in (data[:-7], data[:-1] + bytes([data[-1] ^ 1])):
-            f.write_bytes(damaged)
-            before = len(calls)
-            assert np.array_equal(np.asarray(config.jit(kernel, key="t.d")(x)), 2 * x)
-            assert len(calls) == before + 1   # traced again: the file was not trusted
-            assert config._load_exported(str(f)) is not None   # and is whole again
+    calls, kernel, x = counted_kernel
+    monkeypatch.setattr(config, "_DIGEST", ["c" * 40])
+    assert np.array_equal(np.asarray(config.jit(kernel, key="t.d")(x)), 2 * x)
+    f, = (tmp_path / "cache" / "exported").iterdir()
+    data = f.read_bytes()
+    assert data.startswith(config.SEAL) and config._load_exported(str(f)) is not None
+    for damaged in (data[:-7], data[:-1] + bytes([data[-1] ^ 1])):
+        f.write_bytes(damaged)
         before = len(calls)
-        config.jit(kernel, key="t.d")(x)
-        assert len(calls) == before   # a whole file: loaded, not traced
-    finally:
-        jax.config.update("jax_compilation_cache_dir", old)
+        assert np.array_equal(np.asarray(config.jit(kernel, key="t.d")(x)), 2 * x)
+        assert len(calls) == before + 1   # traced again: the file was not trusted
+        assert config._load_exported(str(f)) is not None   # and is whole again
+    before = len(calls)
+    config.jit(kernel, key="t.d")(x)
+    assert len(calls) == before   # a whole file: loaded, not traced
 
 
 HELP_PROBE = r"""
