@@ -29,7 +29,7 @@ from rrps.model import Mechanism, Params
 from rrps.planning import Limits, PlannerSettings, path_knots, plan, single_dof_knots
 from rrps.planning import solve as S
 from rrps.planning.planner import problems
-from rrps.reproduction import CROSSING_CASES, case_knots, planner_cases
+from rrps.reproduction import CROSSING_CASES, case_question, planner_cases
 
 
 def cases():
@@ -39,9 +39,8 @@ def cases():
     crossings of Config III under 30 N and 50 N, the five-bar, the 3-RPR (phi through 0),
     and the paper's polynomial."""
     paths = {c["key"]: c for c in paper.paper_paths()}
-    for key, pkey, how in CROSSING_CASES:
-        mech = Mechanism(Params(), paths[key]["config"])
-        yield key, mech, case_knots(mech, paths[key], paper.PAPER_PLANS[pkey], how), (1,), {}
+    for key, _, _ in CROSSING_CASES:
+        yield (key, *case_question(Params(), key), (1,), {})
     D = math.radians
     further = {c[0]: c for c in planner_cases()}   # the report's planner table's
     yield further["III_wide"]

@@ -153,19 +153,21 @@ def plot_orientation(data: MapData):
         ax.plot([p["value"] * fu], [v0], ls="none", **style)
     from matplotlib.lines import Line2D
 
-    kinds = {p["kind"] for p in data.meta["points"]}   # legend entries only for what is drawn
-    def crosses(v):   # a zero contour is drawn
-        return bool(np.nanmin(v) < 0 < np.nanmax(v))
-
-    handles = ([Line2D([], [], color="k", lw=1.4, label=r"$\det A = 0$ (chart + physical)")]
-               if crosses(dA) else []) + ([Line2D(
-                   [], [], color="tab:red", lw=1.4, ls="--", label=r"$\det J = 0$ (physical)")]
-                   if crosses(dJ) else []) + [
-        Line2D([], [], color="tab:blue", lw=2, label="path"),
-    ] + ([Line2D([], [], color="tab:red", marker="o", ls="none",
-                 label="physical singularity")] if "physical" in kinds else []) + (
-        [Line2D([], [], color="k", marker="x", mew=2, ls="none", label="chart singularity")]
-        if kinds - {"physical"} else [])
+    # legend entries only for what is drawn: a zero contour where the values change sign
+    kinds = {p["kind"] for p in data.meta["points"]}
+    handles = []
+    if np.nanmin(dA) < 0 < np.nanmax(dA):
+        handles.append(Line2D([], [], color="k", lw=1.4, label=r"$\det A = 0$ (chart + physical)"))
+    if np.nanmin(dJ) < 0 < np.nanmax(dJ):
+        handles.append(Line2D([], [], color="tab:red", lw=1.4, ls="--",
+                              label=r"$\det J = 0$ (physical)"))
+    handles.append(Line2D([], [], color="tab:blue", lw=2, label="path"))
+    if "physical" in kinds:
+        handles.append(Line2D([], [], color="tab:red", marker="o", ls="none",
+                              label="physical singularity"))
+    if kinds - {"physical"}:
+        handles.append(Line2D([], [], color="k", marker="x", mew=2, ls="none",
+                              label="chart singularity"))
     ax.figure.legend(handles=handles, loc="outside lower center", ncol=2)
     ax.set_xlabel(_label(un, lengths))
     ax.set_ylabel(_label(vn, lengths))

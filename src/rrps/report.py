@@ -271,6 +271,8 @@ def _case_rows(case: dict, pts) -> list[dict]:
 
 #: the crossing cases split between the two worker processes (about equal work each)
 CROSSING_GROUPS = (("I_54.7_paper", "I_60", "II_30_30"), ("II_45_45", "III"))
+
+
 def _robustness_groups(full: bool) -> tuple:
     """The robustness study's controllers per worker: the default report's one study, or
     with ``full`` every controller, split between the two workers."""
@@ -432,10 +434,10 @@ def _merge_crossings(parts, params: Params, out: Path):
                          **_finding(b <= a, "effort", "Config I: less effort at beta = 60 deg "
                                     "than at 54.7 deg")))
     rows.append(_tag([_native_I_row(params)], "5.1")[0])
-    if len(next(iter(summ["robustness"].values()), {}).get("levels", ())) > 1:
-        pl = _plotting()   # a line per controller: drawn where there are levels to join
-        pl.save_figure(pl.plot_success({k: v["levels"] for k, v in summ["robustness"].items()}),
-                       out / "robustness_success")
+    levels = {law: v["levels"] for law, v in summ["robustness"].items()}
+    if any(len(lv) > 1 for lv in levels.values()):   # a line needs two levels to join
+        pl = _plotting()
+        pl.save_figure(pl.plot_success(levels), out / "robustness_success")
         figs.append(("robustness_success.png", "Robustness: each controller's success rate "
                      f"against the model error ({rp.ROBUSTNESS_KEY} crossing plan, closed "
                      "loop), with 95 % Wilson intervals; a line at 1 crossed on every "
@@ -1468,9 +1470,9 @@ def _crossing_files(c: rp.CrossingCase, out: Path) -> tuple[list[tuple[str, str]
     _mujoco_figures(mech, c.spline, c.mujoco, out, key)
     pl_.write_animation(mech, rp.crossing_frames(c), out / f"{key}_crossing.mp4",
                         f"{lab}: rrps' crossing", rp.ANIMATION_PLAY_FPS, rp.ANIMATION_PX)
-    figures.append((f"{key}_crossing.mp4", f"{lab}: rrps' crossing animated at half speed "
-                    "and 8 times slower near t_s, each leg in its colour, the forces as "
-                    "bars; the poster is the singular instant."))
+    figures.append((f"{key}_crossing.mp4", f"{lab}: rrps' crossing animated "
+                    f"({rp.ANIMATION_PACE}), each leg in its colour, the forces as bars; "
+                    "the poster is the singular instant."))
     figures.append((f"{key}_forces_after_mujoco.png", f"{lab}: rrps' forces (solid) and "
                     "MuJoCo's inverse dynamics of the same motion (dashed), through the "
                     "crossing."))

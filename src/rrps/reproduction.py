@@ -34,7 +34,8 @@ from rrps.config import TOLERANCES, file_lock
 from rrps.model import Configuration, Mechanism, Params
 from rrps.singularity import LinePath, find_singularities
 
-__all__ = ["ANIMATION_FPS", "ANIMATION_PLAY_FPS", "ANIMATION_PX", "ANIMATION_SLOW",
+__all__ = ["ANIMATION_FPS", "ANIMATION_PACE", "ANIMATION_PLAY_FPS", "ANIMATION_PX",
+           "ANIMATION_SLOW",
            "ANIMATION_WINDOW", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "case_knots",
            "case_plan", "case_question", "CASE_SETTINGS", "closed_loop_check", "CLOSED_LOOP_LAW",
            "compile_kernels_once", "config_III_plans", "ConfigIII", "crossing_case",
@@ -356,18 +357,21 @@ def case_question(params: Params, key: str):
     mech : Mechanism
     knots : list of rrps.planning.Knot
     """
-    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
     mech = Mechanism(params, paper_case(key)["config"])
-    return mech, case_knots(mech, paper_case(key), paper.PAPER_PLANS[pkey], how)
+    return mech, _case_knots(mech, key)
+
+
+def _case_knots(mech, key: str):
+    """The knots of crossing case ``key`` (CROSSING_CASES) for ``mech``."""
+    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
+    return case_knots(mech, paper_case(key), paper.PAPER_PLANS[pkey], how)
 
 
 def _plan_case(mech, key: str, family: str, **kw):
     """:func:`case_plan`'s planning."""
     from rrps.planning import PlannerSettings
 
-    _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
-    knots = case_knots(mech, paper_case(key), paper.PAPER_PLANS[pkey], how)
-    return timed_plan(mech, knots, family=family,
+    return timed_plan(mech, _case_knots(mech, key), family=family,
                       settings=PlannerSettings(**CASE_SETTINGS.get(key, {})), **kw)
 
 
@@ -846,6 +850,10 @@ ANIMATION_PLAY_FPS = 10.0
 ANIMATION_SLOW = 4.0
 ANIMATION_WINDOW = 0.15
 ANIMATION_PX = (800, 448)
+#: the animations' pace in words, from the constants above (the report's captions)
+ANIMATION_PACE = (f"{ANIMATION_FPS / ANIMATION_PLAY_FPS:g} times slower than real time, "
+                  f"{ANIMATION_SLOW * ANIMATION_FPS / ANIMATION_PLAY_FPS:g} times within "
+                  f"{ANIMATION_WINDOW:g} s of t_s")
 
 
 def crossing_frames(c: CrossingCase, fps: float = ANIMATION_FPS):

@@ -256,9 +256,9 @@ def _crossing_panels(key: str, what: str) -> tuple[tuple[str, str], ...]:
             (f"{key}_after/crossing.png", f"{what}: rrps' planned crossing (spline), the "
              "motion, det A and the forces against t; the forces stay bounded through each "
              "det A = 0 line."),
-            (f"{key}_crossing.mp4", f"{what}: the crossing animated at half speed and 8 "
-             "times slower near t_s, each leg in its colour and its force as a bar; the "
-             "poster is the singular instant."),
+            (f"{key}_crossing.mp4", f"{what}: the crossing animated in slow motion, slowest "
+             "near t_s (each frame's title gives its pace), each leg in its colour and its "
+             "force as a bar; the poster is the singular instant."),
             (f"{key}_forces_after_mujoco.png", f"{what}: rrps' forces (solid) and MuJoCo's "
              "inverse dynamics of the same motion (dashed); the two lie on each other."),
             (f"{key}_closed_loop.png", f"{what}: the crossing in closed loop in MuJoCo, the "

@@ -521,6 +521,20 @@ def _scaled(K: np.ndarray, sc: _Scales) -> np.ndarray:
     return K * np.array([sc.a_ref, sc.b_ref, 1.0]) / sc.F0
 
 
+def _side_slopes(prob, grid, lay, sc, i, spec) -> list[dict]:
+    """dA/ds~ at node i as rows, from the right and from the left: both in the bound
+    program (the jerk may jump there); in a plan the right one only, the two made equal
+    (a continuous jerk, so that the force is continuous through the node)."""
+    hl = (grid.s[i] - grid.s[i - 1]) / sc.L
+    hr = (grid.s[i + 1] - grid.s[i]) / sc.L
+    right = {lay.A(i + 1): 1.0 / hr, lay.A(i): -1.0 / hr}
+    left = {lay.A(i): 1.0 / hl, lay.A(i - 1): -1.0 / hl}
+    if spec.kind == "plan":
+        prob.equal(_add(right, _scale(left, -1.0)))
+        return [right]
+    return [right, left]
+
+
 def _singular_rows(prob, grid, lay, sc, i, K, dK, ddelta, spec, bounds) -> list:
     """At a physical singular node i: the consistency condition (one equality), and the
     force limit beta sigma'/delta' on both sides bounded (continuous jerk in a plan)."""
@@ -531,14 +545,7 @@ def _singular_rows(prob, grid, lay, sc, i, K, dK, ddelta, spec, bounds) -> list:
     nu = float(np.linalg.norm(r[:2]))
     prob.equal({lay.A(i): r[0] / nu, lay.B(i): r[1] / nu}, -r[2] / nu)
     prob.less({lay.B(i): -1.0}, -CROSS_SPEED ** 2)
-    hl = (grid.s[i] - grid.s[i - 1]) / sc.L
-    hr = (grid.s[i + 1] - grid.s[i]) / sc.L
-    sides = [{lay.A(i + 1): 1.0 / hr, lay.A(i): -1.0 / hr}]
-    if spec.kind == "plan":
-        prob.equal(_add(sides[0], {lay.A(i): -1.0 / hl, lay.A(i - 1): 1.0 / hl}))
-    else:
-        sides.append({lay.A(i): 1.0 / hl, lay.A(i - 1): -1.0 / hl})
-    for slope in sides:
+    for slope in _side_slopes(prob, grid, lay, sc, i, spec):
         # the limit's numerator times L: L dK . (A, B, 1) + K_a dA/ds~ + 2 K_b A, against
         # Phi L |delta'| (s~ = s / L)
         limit = []
@@ -561,15 +568,7 @@ def _singular_rows_k(prob, grid, lay, sc, i, ser: PathSeries, spec, bounds) -> l
     rows hold (b, a, a') at the node; the convex planner takes a zero of order k only
     where the law's higher derivatives do not enter them (:func:`high_jet_free`)."""
     k = len(ser.delta) - 1
-    hl = (grid.s[i] - grid.s[i - 1]) / sc.L
-    hr = (grid.s[i + 1] - grid.s[i]) / sc.L
-    right = {lay.A(i + 1): 1.0 / hr, lay.A(i): -1.0 / hr}
-    left = {lay.A(i): 1.0 / hl, lay.A(i - 1): -1.0 / hl}
-    sides = [right]
-    if spec.kind == "plan":
-        prob.equal(_add(right, _scale(left, -1.0)))
-    else:
-        sides.append(left)
+    sides = _side_slopes(prob, grid, lay, sc, i, spec)
     # z = (b, a, a') in real units from the scaled variables: b_ref B, a_ref A, a_ref/L dA/ds~
     col = np.array([sc.b_ref, sc.a_ref, sc.a_ref / sc.L])
     M, c = condition_rows(ser, k)
