@@ -2,10 +2,12 @@
 
     python benchmarks/bench_reproduce.py [--quick] [--before REV]
 
-Runs ``rrps reproduce`` three times in fresh processes: first with empty caches (a new
+Runs ``rrps reproduce`` four times in fresh processes: first with empty caches (a new
 ``RRPS_CACHE_DIR`` for JAX's compiled and exported kernels, a new ``NUMBA_CACHE_DIR`` and a
 new ``RRPS_REPORT_CACHE``), then again with nothing changed (the report comes from the
-results cache), then with ``--no-cache`` (computed afresh, the compiled kernels cached).
+results cache), then with ``--formats png,svg`` (the report is not cached in those
+formats: its computed stages come from the cache, the figures are drawn), then with
+``--no-cache`` (computed afresh, the compiled kernels cached).
 For each: the wall time, the CPU time of the whole process tree, and the stages the report
 records in ``summary.json`` (the main process's maps, Jacobians and dynamics; each crossing
 worker's cases and its kernel compile or wait), beside the host's speed: a plain Python
@@ -28,8 +30,9 @@ from _revision import checkout, rrps_command, short
 
 LOOP = "x = 0\nfor i in range(10**7):\n    x += i * i"
 
-#: (run, extra arguments, budget s)
+#: (run, extra arguments, budget s or None)
 RUNS = (("from empty caches", [], 120.0), ("again, nothing changed", [], 10.0),
+        ("--formats png,svg, the stages cached", ["--formats", "png,svg"], None),
         ("--no-cache, compiled kernels cached", ["--no-cache"], 60.0))
 
 
@@ -69,7 +72,8 @@ def series(label: str, src: str | None, tmp: str, quick: bool, cached: bool) -> 
                           + (["--quick"] if quick else []), env)
         with open(os.path.join(out, "summary.json")) as fh:
             summary = json.load(fh)
-        verdict = f"budget {budget:g} s: {'met' if wall <= budget else 'MISSED'}"
+        verdict = ("no budget" if budget is None else
+                   f"budget {budget:g} s: {'met' if wall <= budget else 'MISSED'}")
         print(f"{label}: rrps reproduce{' --quick' if quick else ''}, {run}: {wall:.1f} s "
               f"wall, {cpu:.1f} s CPU ({verdict})", flush=True)
         if i != 1 or not cached:   # a copied report records the run it was made by

@@ -612,8 +612,9 @@ def test_the_reproductions_processes_plan_a_case_once(tmp_path, monkeypatch):
 def test_an_unchanged_rerun_comes_from_the_results_cache(tmp_path, capsys, monkeypatch):
     """`rrps reproduce` twice with nothing changed: the second run copies the report from
     the results cache, every file byte for byte the first run's; a cache entry with an
-    altered file is not used (the report is computed again, its table the same as the
-    first run's) and is replaced; --no-cache computes afresh."""
+    altered file is not used (the report is computed again from the kept stages, its table
+    the same as the first run's, a damaged stage file computed again) and is replaced;
+    --no-cache computes every stage afresh."""
     import filecmp
 
     cache = tmp_path / "cache"
@@ -633,14 +634,28 @@ def test_an_unchanged_rerun_comes_from_the_results_cache(tmp_path, capsys, monke
                                                shallow=False)
         return files[0] == files[1] and not mismatch and not errors
 
+    def stages():   # {stage file: its inode} (a file written again gets a new one)
+        return {p.name: p.stat().st_ino for p in (cache / "stages").glob("*.pickle")}
+
     assert not reproduce("first")
     assert reproduce("second") and same("first", "second")
-    entry, = [p for p in cache.iterdir() if not p.name.startswith(".")]
+    kept = stages()
+    assert sorted({n.split("-")[0] for n in kept}) == ["crossing_case", "planner",
+                                                      "robustness"]
+    assert len(kept) == 7                      # five cases, one study, the planner table
+    entry, = [p for p in cache.iterdir() if not p.name.startswith(".") and p.name != "stages"]
     with open(entry / "III_orientation.csv", "a") as fh:
         fh.write("0,0,0\n")
+    damaged = sorted(n for n in kept if n.startswith("crossing_case"))[0]
+    with open(cache / "stages" / damaged, "r+b") as fh:
+        fh.seek(-3, 2)
+        fh.write(b"\x00\x01\x02")
     assert not reproduce("third")
     table = [json.loads((tmp_path / d / "summary.json").read_text())["table"]
              for d in ("first", "third")]
     assert table[0] == table[1]
+    again = stages()
+    assert [n for n in kept if again[n] != kept[n]] == [damaged]
     assert reproduce("fourth") and same("third", "fourth")
     assert not reproduce("fifth", "--no-cache")
+    assert not set(stages().items()) & set(again.items())   # every stage computed afresh

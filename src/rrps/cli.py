@@ -1288,10 +1288,11 @@ def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
               help="Figure formats, comma-separated: png, optionally with svg and pdf "
                    "(default png; with --full png,svg,pdf; $RRPS_FIGURE_FORMATS where set).")
 @click.option("--no-cache", "no_cache", is_flag=True,
-              help="Compute the report afresh instead of copying it from the results cache "
-                   "(kept in $RRPS_REPORT_CACHE, default ~/.cache/rrps/reports, 'off' for "
-                   "none; an entry is reused only when nothing that makes the report "
-                   "changed, every file's hash checked).")
+              help="Compute every stage afresh instead of taking the report, or its "
+                   "computed stages (plans, MuJoCo checks, closed-loop runs, the "
+                   "robustness study), from the results cache (kept in $RRPS_REPORT_CACHE, "
+                   "default ~/.cache/rrps/reports, 'off' for none; an entry is reused only "
+                   "when nothing that makes it changed, its hash checked).")
 def reproduce(out_dir, params, quick, full, no_cache, formats):
     from rrps.io import check_output, figure_formats, load_params
     from rrps.report import reproduce as run

@@ -13,6 +13,7 @@ import math
 import os
 import time
 from contextlib import contextmanager, nullcontext
+from functools import partial
 from pathlib import Path
 from typing import NamedTuple
 
@@ -283,7 +284,8 @@ def _robustness_groups(full: bool) -> tuple:
 def _robustness(out: Path, params: Params, quick: bool, laws,
                 full: bool = False) -> tuple[list, list, dict]:
     """The robustness study for the controllers ``laws``: (rows, figures, summary)."""
-    mech, pl, studies = rp.robustness(params, laws, quick, full)
+    mech, pl, studies = _stage("robustness", params, partial(
+        rp.robustness, params, laws, quick, full), laws=list(laws), quick=quick, full=full)
     rows, figs, summ = [], [], {}
     for law, levels in studies.items():
         d = write_study(levels, law, out / f"robustness_{law}", mech, success=False)
@@ -410,6 +412,14 @@ def _env(**values):
                 os.environ[k] = v
 
 
+def _stage(name: str, params: Params, compute, **inputs):
+    """A computed stage of the reproduction, from the results cache where it holds the
+    stage for ``params`` and ``inputs`` (:func:`rrps.report_cache.stage`)."""
+    from rrps import report_cache
+
+    return report_cache.stage(name, {"params": params.__dict__, **inputs}, compute)
+
+
 def _merge_crossings(parts, params: Params, out: Path):
     """Rows, figures and summary of the crossing stage from its parts, in case order,
     with the rows that compare cases."""
@@ -473,8 +483,10 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
         the figures, and the multi-start NLP (the planner the convex core replaced) beside
         every row of the planner table.
     cache : bool
-        Reuse the report from the results cache where nothing that makes it changed, and
-        keep this one there (:mod:`rrps.report_cache`; False: compute afresh, and keep).
+        Reuse the report from the results cache where nothing that makes it changed, else
+        each computed stage (crossing cases, robustness study, planner table) it holds,
+        and keep them there (:mod:`rrps.report_cache`; False: compute every stage afresh,
+        and keep).
     formats : tuple of str, optional
         The figures' formats (:data:`rrps.io.FIGURE_FORMATS`, PNG always). Default:
         $RRPS_FIGURE_FORMATS where set, else PNG (with ``full``: PNG, SVG and PDF).
@@ -507,7 +519,8 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
     where = report_cache.cache_dir()
     entry = None if where is None else where / report_cache.cache_key(
         {"params": params.__dict__, "quick": quick, "full": full, "formats": list(formats)})
-    with transaction() as tx, _env(RRPS_FIGURE_FORMATS=",".join(formats)):
+    with transaction() as tx, _env(RRPS_FIGURE_FORMATS=",".join(formats),
+                                   RRPS_CACHE_REFRESH="0" if cache else "1"):
         if cache and entry is not None and report_cache.load(entry, out):
             summary = json.loads((entry / "summary.json").read_text())
             return Reproduced(out / "index.html", summary, True)
@@ -588,7 +601,8 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str,
         rp.compile_kernels_once(params)  # or load it, once a worker has compiled it
         _dynamics_stage(out, params, quick, rows, figures, summary)
         advance("the planner on further cases", 0)
-        extra, nlp = _planner_stage(params, full)
+        extra, nlp = _stage("planner", params, partial(_planner_stage, params, full),
+                            full=full)
         advance("crossings: conditions, plans, MuJoCo")
         summary["seconds_main_stages"] = time.perf_counter() - t0
         if futs is None:
@@ -1419,7 +1433,8 @@ def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[l
     crossing_case`) for the cases of rp.CROSSING_CASES named in ``keys``."""
     rows, figures, summary = [], [], {"families": []}
     for key, _, _ in (c for c in rp.CROSSING_CASES if c[0] in keys):
-        c = rp.crossing_case(params, key, quick)
+        c = _stage("crossing_case", params, partial(rp.crossing_case, params, key, quick),
+                   key=key, quick=quick)
         figs, d_plan = _crossing_files(c, out)
         figures += figs
         summary["families"] += c.families
