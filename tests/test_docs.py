@@ -12,6 +12,8 @@ import pytest
 
 from rrps.cli import run
 
+from .test_doc_numbers import CHECKED_ELSEWHERE, check_claim
+
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 DOCS = ROOT / "docs"
@@ -42,6 +44,9 @@ def test_the_docs_python_examples_run(page, monkeypatch):
     env: dict = {}
     for code in blocks:
         exec(compile(code, f"docs/{page}", "exec"), env)
+    if page == "python.md":   # the numbers its comments state
+        check_claim("docs/python.md", CHECKED_ELSEWHERE["docs/python.md"]["five-bar"],
+                    [max(env["p"].tau_max)])
 
 
 def test_every_page_with_python_is_run():

@@ -157,14 +157,19 @@ def test_the_tripod_crosses_in_mujoco_and_the_force_check_can_fail(tripod_plan, 
     also tracks, commanding about twice the planned peak just after t_s (its damped
     inverse amplifies the model error near the singularity): within the default force
     ratio (10), and the force check fails it at a ratio of 1.5 (exit 3)."""
+    from .test_doc_numbers import CHECKED_ELSEWHERE, check_claim
+
+    claim = CHECKED_ELSEWHERE["docs/tutorial.md"]
     plan = str(tripod_plan / "plan.json")
     args = ["simulate", "--plan", plan, "--geometry", "0.0005", "--seed", "1", "--json"]
     assert run(args + ["--controller", "pd", "--out", str(tmp_path / "pd")]) == 0
-    d = json.loads(capsys.readouterr().out)
-    assert d["per_draw"][0]["success"] and d["per_draw"][0]["peak_tau"] < 60
+    d = json.loads(capsys.readouterr().out)["per_draw"][0]
+    assert d["success"] and d["peak_tau"] < 60
+    check_claim("docs/tutorial.md", claim["pd"], [d["peak_tau"], d["planned_peak_tau"]])
     assert run(args + ["--controller", "crossing", "--out", str(tmp_path / "c")]) == 0
-    d = json.loads(capsys.readouterr().out)
-    assert 1.5 < d["per_draw"][0]["peak_over_plan"] < 10
+    d = json.loads(capsys.readouterr().out)["per_draw"][0]
+    assert 1.5 < d["peak_over_plan"] < 10
+    check_claim("docs/tutorial.md", claim["crossing"], [d["peak_tau"], d["peak_over_plan"]])
     assert run(args + ["--controller", "crossing", "--force-ratio", "1.5",
                        "--out", str(tmp_path / "c15")]) == 3  # the ratio is the user's
     out, err = capsys.readouterr()

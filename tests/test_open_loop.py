@@ -19,6 +19,8 @@ from rrps.cli import run
 from rrps.model import Configuration, Mechanism
 from rrps.trajectory import rest_to_rest
 
+from .test_doc_numbers import CHECKED_ELSEWHERE, check_claim
+
 D = math.radians
 CASES = {  # the Configuration II motion, and one each in I and III
     "II": (Configuration.named("II", alpha=D(30), beta=D(30)), [0, D(-20), 0], [0, D(-10), 0]),
@@ -42,6 +44,10 @@ def test_open_loop_rates_agree_with_mujoco(key):
     theirs = mujoco_open_loop_rates(mech, x, xd, xdd)[:, -1]
     assert np.all(ours > 15)  # unstable: errors grow e-fold in under 70 ms
     assert np.allclose(ours, theirs, rtol=0.02)
+    claim = CHECKED_ELSEWHERE["docs/commands.md"]   # the rates the page states
+    check_claim("docs/commands.md", claim[key], [ours.min(), ours.max()])
+    if key == "II":
+        check_claim("docs/commands.md", claim["mujoco"], [theirs[0], ours[0]])
 
 
 def test_configuration_I_is_marginally_stable_open_loop():

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from .test_doc_numbers import CHECKED_ELSEWHERE, check_claim
+
 ROOT = Path(__file__).resolve().parents[1]
 TUTORIAL = (ROOT / "docs" / "tutorial.md").read_text()
 
@@ -22,6 +24,10 @@ def test_tutorial_runs(monkeypatch):
         exec(compile(code, "docs/tutorial.md", "exec"), env)
     assert env["p"].bounded and env["fw"].drift_q < 2e-3
     assert env["rise"].bounded  # section 7: the tripod from its TOML file
+    p, rise, claim = env["p"], env["rise"], CHECKED_ELSEWHERE["docs/tutorial.md"]
+    check_claim("docs/tutorial.md", claim["plan"], [p.peak, max(p.static)])
+    check_claim("docs/tutorial.md", claim["falling"], [p.crossings[0].jet[2, 1]])
+    check_claim("docs/tutorial.md", claim["rise"], [rise.peak, rise.lower_bound])
 
 
 def test_tutorial_mechanism_file_is_the_one_described():
