@@ -191,6 +191,14 @@ def _animations() -> list[float]:
             fps, *FRAME_PX]
 
 
+def _report_pace() -> list[float]:
+    """How much slower than real time the report's videos play near t_s, and within what
+    time of it."""
+    from rrps import reproduction as rp
+
+    return [rp.ANIMATION_SLOW * rp.ANIMATION_FPS / rp.ANIMATION_PLAY_FPS, rp.ANIMATION_WINDOW]
+
+
 def _cert(key: str) -> dict:
     return _case_plan(key).certificate
 
@@ -206,7 +214,8 @@ CLAIMS = {
          lambda: [_case_plan("II_30_30").peak, _cert("II_30_30")["lower_bound_N"]]),
         ("| 30 N | {} s | {} s | {} % |", lambda: _shortest(30.0)),
         ("| 50 N | {} s | {} s | {} % |", lambda: _shortest(50.0)),
-        ("gets the bound {} N, its static floor", lambda: [_mixed()["certificate"]["lower_bound_N"]]),
+        ("gets the bound {} N, its static floor",
+         lambda: [_mixed()["certificate"]["lower_bound_N"]]),
         ("0.32 m at 0, 1, 2 s: {} N (bound {} N, gap {} %)", _theta_z),
     ],
     "docs/planning.md": [
@@ -219,6 +228,11 @@ CLAIMS = {
     "docs/conventions.md": [
         ("plans to {} N against a static bound of {} N",
          lambda: [_mixed()["peak_N"], _mixed()["static_lower_bound_N"]]),
+    ],
+    "docs/commands.md": [
+        ("bars; {} x {} pixels, `--fps` frames per second of motion time (default {}, real "
+         "time)", lambda: [_animations()[i] for i in (6, 7, 5)]),
+        ("{} times slower within {} s of each t_s.", _report_pace),
     ],
     "docs/report.md": [
         ("{} frames per second of motion time, {} times as many near each t_s, played at {} "
@@ -242,7 +256,8 @@ CLAIMS = {
         ("with a peak of {} N against a static lower bound of {} N",
          lambda: [_case_plan("III").peak, max(_case_plan("III").static)]),
         ("it still crosses, but at {} N (the motion must dwell and then turn hard to meet {} "
-         "rad/s^2)", lambda: [_config_III().spline.peak, _config_III().poly.crossings[0].jet[2][1]]),
+         "rad/s^2)",
+         lambda: [_config_III().spline.peak, _config_III().poly.crossings[0].jet[2][1]]),
         ("theta in 0.5-120 deg ({} N)", lambda: [_config_III().fast.peak]),
         ("(30/30: {} N, two crossings; 45/45: {} N against a static floor of {} N)",
          lambda: [_case_plan("II_30_30").peak, _case_plan("II_45_45").peak,
@@ -302,7 +317,7 @@ GIVEN = {
     "docs/closed-loop.md": {                       # defaults, tolerances, study levels
         "0.5 mm", "1 mm", "1 ms", "10 %", "5 %", "5 mm", "50 N", "60 rad/s", "95 %"} | _AT_TS,
     "docs/commands.md": {                          # inputs, defaults, allowed ranges
-        "-10 deg", "0.1 s", "0.15 s", "0.33 m", "1 %", "1 m", "1 mm", "1 s", "10 m",
+        "-10 deg", "0.1 s", "0.33 m", "1 %", "1 m", "1 mm", "1 s", "10 m",
         "100 m/s^2", "1e-3 s", "1e-4 s", "1e6 s", "2 %", "30 deg", "30 s", "3600 s",
         "50 deg", "54.7356 deg", "60 deg", "60 s", "720 deg", "89 deg"},
 }
