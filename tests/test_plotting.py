@@ -1,5 +1,6 @@
-"""Figures fit for a paper: one package style, titles never clipped,
-one complete legend (a colour per leg, a line style per source), axes named with units."""
+"""Figures fit for a paper: one package style, titles never clipped and in lines of about
+equal length, one complete legend (a colour per leg, a line style per source, no entry for
+an absent line), axes named with units."""
 
 from pathlib import Path
 
@@ -30,7 +31,9 @@ def test_forces_figure_title_legend_and_axes():
     fig = pl.plot_forces(t, tau, LONG, reference=tau + 0.01)
     ax = fig.axes[0]
     r = _drawn(fig)
-    assert "\n" in ax.get_title() and _inside(fig, ax.title, r)
+    title = fig.get_suptitle()
+    assert "\n" in title and _inside(fig, fig._suptitle, r)
+    assert all(len(ln.split()) > 1 for ln in title.split("\n"))   # no orphan word
     labels = [x.get_text() for x in ax.get_legend().get_texts()]
     assert labels == ["leg 1", "leg 2", "leg 3", "rrps", "MuJoCo"]
     styles = [h.get_linestyle() for h in ax.get_legend().legend_handles]
@@ -44,7 +47,22 @@ def test_tracking_legend_names_mujoco_once():
     fig = pl.plot_tracking(t, q, q + 1e-4, np.full(20, 1e-4), LONG, 1e-3, 0.05, (0.5,))
     labels = [x.get_text() for x in fig.axes[0].get_legend().get_texts()]
     assert labels.count("MuJoCo") == 1 and "leg 3" in labels
-    assert _inside(fig, fig.axes[0].title, _drawn(fig))
+    assert _inside(fig, fig._suptitle, _drawn(fig))
+
+
+def test_a_title_over_a_legend_stays_on_the_figure_and_names_no_absent_line():
+    """A legend beside the axes narrows them: the title is centred over the figure, inside
+    it; without a second source the legend has no line style entry for one."""
+    t = np.linspace(0, 1, 50)
+    tau = np.column_stack([np.sin(t), np.cos(t), t])
+    fig = pl.plot_forces(t, tau, "Configuration II (alpha = 30 deg, beta = 30 deg), chart "
+                         "native\nno crossing condition; det A = 0 at t = 0.353, 0.500, "
+                         "0.652 s", marks=[(0.353, "physical")])
+    r = _drawn(fig)
+    assert _inside(fig, fig._suptitle, r)
+    assert fig.get_suptitle().count("\n") == 1       # each part on one line: it fits
+    labels = [x.get_text() for x in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["leg 1", "leg 2", "leg 3", "det A = 0 (physical)"]
 
 
 def test_the_style_is_applied_and_the_callers_rcparams_are_not():
@@ -139,7 +157,7 @@ def test_projection_figure_names_the_plane_axes():
     fig = pl.plot_projection(plane_projection(d, (0, 1, -1)), "sphere", "y - z = 0")
     assert fig.axes[0].get_xlabel() == "along x (m)"
     assert fig.axes[0].get_ylabel() == "along (y + z)/sqrt 2 (m)"
-    assert "y - z = 0" in fig.axes[0].get_title()
+    assert "y - z = 0" in fig.get_suptitle()
 
 
 def test_animation_frames_share_one_layout(tmp_path):
@@ -231,6 +249,6 @@ def test_a_failed_familys_panel_stays_inside_the_coordinates_range(tmp_path):
         assert np.all((y >= lo - 1e-9) & (y <= hi + 1e-9)) or not len(y), line.get_label()
     b, t = ax.get_ylim()
     assert lo - 0.051 * (hi - lo) <= b and t <= hi + 0.051 * (hi - lo)
-    assert "no bounded plan: reason" in ax.get_title()
+    assert "no bounded plan: reason" in fig.get_suptitle()
     files = [Path(f).name for f in write_plan(p, (1,), tmp_path / "poly")["files"]]
     assert "crossing.png" in files and "actuators.png" not in files

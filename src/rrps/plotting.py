@@ -24,9 +24,6 @@ from rrps.singularity import MapData
 
 #: the package's matplotlib style (rrps.mplstyle), applied to every figure drawn here
 STYLE = Path(__file__).with_name("rrps.mplstyle")
-#: titles wrap at this many characters, so that none is clipped
-TITLE_WIDTH = 60
-
 
 def _styled(fn):
     """Draw ``fn``'s figure in the package style (the caller's rcParams are untouched)."""
@@ -45,9 +42,33 @@ def _subplots(*grid, figsize, **kw):
     return fig, fig.subplots(*grid, **kw)
 
 
-def _title(ax, text: str, width: int = TITLE_WIDTH) -> None:
-    """A title wrapped to ``width`` characters per line (never clipped)."""
-    ax.set_title("\n".join(textwrap.fill(part, width) for part in text.split("\n")))
+def _title(ax, text: str, width: int | None = None, panel: bool = False) -> None:
+    """A title in lines of about equal length: the figure's, centred over the whole figure
+    (a title centred over axes narrowed by a legend beside them runs off the figure's
+    edge), or with ``panel`` the axes' own; at most ``width`` characters per line (default:
+    what the figure's width holds at the title's size, half an em per character)."""
+    from matplotlib.font_manager import FontProperties
+
+    size = FontProperties(size=matplotlib.rcParams["axes.titlesize"]).get_size_in_points()
+    width = width or max(20, int(ax.figure.get_figwidth() * 72 / (0.5 * size)))
+    wrapped = "\n".join(_balanced(part, width) for part in text.split("\n"))
+    if panel:
+        ax.set_title(wrapped)
+    else:
+        ax.figure.suptitle(wrapped, fontsize=size)
+
+
+def _balanced(line: str, width: int) -> str:
+    """``line`` wrapped in as few lines of at most ``width`` characters as it needs, of
+    about equal length (no last line of one word)."""
+    lines = textwrap.wrap(line, width)
+    if len(lines) < 2:
+        return line
+    for w in range(-(-len(line) // len(lines)), width + 1):
+        even = textwrap.wrap(line, w)
+        if len(even) <= len(lines):
+            return "\n".join(even)
+    return "\n".join(lines)
 
 
 #: how a zero of det A is marked on figures against t, by kind
@@ -217,6 +238,9 @@ def _surface_figure(data: MapData, subtitle: str):
     (``meta['vertices']``) in black."""
     fig = Figure(figsize=(6.4, 5.6), layout="constrained")
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    # the orientation workspace's surface folds over itself inside the tetrahedron, many
+    # layers deep: drawn fainter there, so that the path and its singular point inside it
+    # show through
     verts, faces = data.meta.get("mesh", (np.zeros((0, 3)), np.zeros((0, 3), int)))
     sc = (_mesh3d(ax, np.asarray(verts), np.asarray(faces)) if len(faces)
           else _scatter3d(ax, data.table))
@@ -458,8 +482,8 @@ def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", c
         ax.set_ylim(-clip, clip)
     ax.set_xlabel("t (s)")
     ax.set_ylabel(rf"actuator force $\tau$ ({units[1]})")
-    _source_legend(ax, [("rrps", "-")] + ([(ref_label, "--")] if reference is not None else []),
-                   legs=np.shape(tau)[1], extra=_mark(ax, marks))
+    sources = [("rrps", "-"), (ref_label, "--")] if reference is not None else []
+    _source_legend(ax, sources, legs=np.shape(tau)[1], extra=_mark(ax, marks))
     _title(ax, title)
     return fig
 
@@ -953,7 +977,7 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int], play_fps: float | N
         made[:] = [a for a in ax3.get_children() if a not in before]
         rate = fr.density[k] / play_fps if play_fps and len(fr.density) else 1.0
         slow = f", {rate:.2g}x slower than real time" if rate > 1.001 else ""
-        _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s{slow}", 40)   # the 3-D panel's width
+        _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s{slow}", 40, panel=True)   # its width
         cursor.set_xdata([fr.t[k], fr.t[k]])
         for b, v in zip(bars, fr.tau[k]):
             b.set_height(float(v))
@@ -1143,11 +1167,15 @@ def write_surface_html(data: MapData, path, title: str = "") -> Path:
     """
     import plotly.graph_objects as go
 
+    # the orientation workspace's surface folds over itself inside the tetrahedron, many
+    # layers deep: drawn fainter there, so that the path and its singular point inside it
+    # show through
     verts, faces = data.meta.get("mesh", (np.zeros((0, 3)), np.zeros((0, 3), int)))
     if len(faces):
         V, F = np.asarray(verts, float), np.asarray(faces, int)
         traces = [go.Mesh3d(x=V[:, 0], y=V[:, 1], z=V[:, 2], i=F[:, 0], j=F[:, 1], k=F[:, 2],
-                            intensity=V[:, 2], colorscale="Viridis", opacity=0.45,
+                            intensity=V[:, 2], colorscale="Viridis",
+                            opacity=0.15 if "vertices" in data.meta else 0.45,
                             colorbar=dict(title="z (m)"), showlegend=True,
                             name="physical singularity surface")]
     else:
@@ -1166,7 +1194,8 @@ def write_surface_html(data: MapData, path, title: str = "") -> Path:
     if len(S):
         traces.append(go.Scatter3d(x=S[:, 0], y=S[:, 1], z=S[:, 2], mode="markers",
                                    name="physical singular point on the path",
-                                   marker=dict(size=6, color="red")))
+                                   marker=dict(size=8, color="red",
+                                               line=dict(color="black", width=2))))
     if "vertices" in data.meta:   # the tetrahedron workspace's edges
         T = np.asarray(data.meta["vertices"], float)
         e = [T[i] if i >= 0 else [np.nan] * 3 for a, b in itertools.combinations(range(4), 2)
