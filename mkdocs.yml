@@ -57,4 +57,5 @@ nav:
       - "API: support": api/support.md
   - Developers:
       - Architecture: architecture.md
+      - Import graph: imports.md
       - Development: development.md

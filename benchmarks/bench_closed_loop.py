@@ -12,11 +12,11 @@ import time
 import mujoco
 import numpy as np
 
-from rrps import control as ctl
-from rrps import verify as ver
-from rrps.builtin import as_model
-from rrps.model import Configuration, Mechanism
 from rrps.planning import plan, single_dof_knots
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.model import Configuration, Mechanism
+from rrps.sim import control as ctl
+from rrps.sim import verify as ver
 
 
 def main() -> None:

@@ -4,7 +4,7 @@ Run: python benchmarks/bench_cluster.py [--designs 8]
 Reported: the seconds of one design sweep with the crossing metric (the planner's work)
 on a one-worker LocalCluster with Dask's statistical profiler on (Dask's default: every
 worker samples its threads' stacks each 10 ms, for the dashboard's Profile page), then off
-(what :func:`rrps.cluster.dask_client` starts), twice in turn, and the worker's CPU
+(what :func:`rrps.sweeps.cluster.dask_client` starts), twice in turn, and the worker's CPU
 seconds in each. A warm-up sweep of two designs runs first on each cluster, so start-up
 and compilation are left out.
 """
@@ -23,7 +23,7 @@ import dask
 import psutil
 from distributed import Client, LocalCluster
 
-from rrps import design as ds
+from rrps.sweeps import design as ds
 
 SMALL = Path(__file__).resolve().parents[1] / "examples" / "sweep_small.toml"
 

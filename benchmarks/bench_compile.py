@@ -29,10 +29,10 @@ C.configure(None)
 import jax.monitoring as m
 tot = collections.Counter()
 m.register_event_duration_secs_listener(lambda n, d, **k: tot.__setitem__(n, tot[n] + d))
-from rrps.builtin import as_model
-from rrps.dynamics import inverse_dynamics
-from rrps.mechanisms import five_bar
-from rrps.model import Configuration, Mechanism
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.dynamics import inverse_dynamics
+from rrps.described.mechanisms import five_bar
+from rrps.rrps3.model import Configuration, Mechanism
 rng = np.random.default_rng(0)
 mech = Mechanism(config=Configuration.named("II", alpha=0.5, beta=0.5))
 model, fb = as_model(mech), five_bar()

@@ -9,9 +9,9 @@ import time
 import numpy as np
 
 from rrps import crossing as cr
-from rrps.model import Configuration, Mechanism
 from rrps.paper import EQ34_Z
 from rrps.planning import plan, single_dof_knots
+from rrps.rrps3.model import Configuration, Mechanism
 
 
 def best(fn, n=5):

@@ -15,9 +15,9 @@ import time
 
 import numpy as np
 
-from rrps.dynamics import inverse_dynamics
-from rrps.model import Configuration, Mechanism
-from rrps.verify import mujoco_inverse
+from rrps.rrps3.dynamics import inverse_dynamics
+from rrps.rrps3.model import Configuration, Mechanism
+from rrps.sim.verify import mujoco_inverse
 
 TARGET_S, TARGET_RATIO = 0.1, 20.0
 

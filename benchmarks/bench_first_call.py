@@ -26,9 +26,9 @@ import rrps.config as C
 if sys.argv[1] == "traced":
     C._exported = lambda *a: None  # the kernels traced in every process
 C.configure(sys.argv[2])
-from rrps.builtin import as_model
-from rrps.dynamics import inverse_dynamics
-from rrps.model import Configuration, Mechanism
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.dynamics import inverse_dynamics
+from rrps.rrps3.model import Configuration, Mechanism
 rng = np.random.default_rng(0)
 mech = Mechanism(config=Configuration.named("II", alpha=0.5, beta=0.5))
 model = as_model(mech)

@@ -1,5 +1,5 @@
-"""Benchmark: the generic path (rrps.generic, the description traced by JAX) against the
-hand-written kernels of the 3-(rR)PS (rrps.builtin.ThreeRRPS: the numba kernel), on the same
+"""Benchmark: the generic path (rrps.described.generic, the description traced by JAX) against the
+hand-written kernels of the 3-(rR)PS (rrps.rrps3.builtin.ThreeRRPS: the numba kernel), on the same
 samples, in one run; and the built-in five-bar and 3-RPR on the generic path.
 
 Run: python benchmarks/bench_generic.py [--n 100000] [--config II]
@@ -15,9 +15,9 @@ import time
 
 import numpy as np
 
-from rrps.builtin import as_model
-from rrps.mechanisms import five_bar, three_rpr, three_rrps
-from rrps.model import Configuration, Mechanism
+from rrps.described.mechanisms import five_bar, three_rpr, three_rrps
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.model import Configuration, Mechanism
 
 
 def _rate(f, repeat: int) -> tuple[float, float]:

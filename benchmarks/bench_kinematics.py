@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from rrps import kinematics as kin
-from rrps.model import Configuration, Mechanism
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.model import Configuration, Mechanism
 
 TARGET_S = 1.0
 

@@ -24,12 +24,12 @@ import numpy as np
 from scipy.optimize import minimize
 
 from rrps import paper
-from rrps.mechanisms import three_rpr
-from rrps.model import Mechanism, Params
+from rrps.described.mechanisms import three_rpr
 from rrps.planning import Limits, PlannerSettings, path_knots, plan, single_dof_knots
 from rrps.planning import solve as S
 from rrps.planning.planner import problems
-from rrps.reproduction import CROSSING_CASES, case_question, planner_cases
+from rrps.report.reproduction import CROSSING_CASES, case_question, planner_cases
+from rrps.rrps3.model import Mechanism, Params
 
 
 def cases():

@@ -1,4 +1,4 @@
-"""Benchmark: a design sweep (rrps.design.sweep) in one process, and on Dask LocalClusters
+"""Benchmark: a design sweep (rrps.sweeps.design.sweep) in one process, and on Dask LocalClusters
 of 1 and 2 worker processes, on the same designs, in one run.
 
 Run: python benchmarks/bench_sweep.py [--designs 240] [--crossing] [--cores]
@@ -22,8 +22,8 @@ import tomllib
 from dataclasses import replace
 from pathlib import Path
 
-from rrps import design as ds
-from rrps.cluster import dask_client
+from rrps.sweeps import design as ds
+from rrps.sweeps.cluster import dask_client
 
 SMALL = Path(__file__).resolve().parents[1] / "examples" / "sweep_small.toml"
 
@@ -73,7 +73,7 @@ def main() -> None:
 
 
 def _one_worker():
-    """A LocalCluster of one worker process (rrps.cluster.dask_client(1) runs in-process)."""
+    """A LocalCluster of one worker process (rrps.sweeps.cluster.dask_client(1) runs in-process)."""
     import logging
     from contextlib import contextmanager
 

@@ -4,7 +4,7 @@ import os
 import pytest
 from hypothesis import settings
 
-from rrps.model import Configuration, Mechanism
+from rrps.rrps3.model import Configuration, Mechanism
 
 # the tests compute every report: the reproduction's results cache is off unless a test
 # turns it on in a folder of its own (read by this process and the ones it starts)
@@ -31,11 +31,11 @@ CONFIGS = {
 
 @pytest.fixture(scope="session", autouse=True)
 def _shared_plans(tmp_path_factory, worker_id):
-    """The reproduction's plans (rrps.reproduction.case_plan) shared by every process of
+    """The reproduction's plans (rrps.report.reproduction.case_plan) shared by every process of
     this run, pytest-xdist's workers and the reproduction's own: a case that
     tests/test_control.py planned is loaded by tests/test_cli.py::test_reproduce_quick,
     not planned again (each costs 4 to 25 s of CPU). The folder is this run's alone."""
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     base = tmp_path_factory.getbasetemp()
     folder = (base if worker_id == "master" else base.parent) / "shared-plans"

@@ -99,8 +99,8 @@ def test_view_draws_the_mechanism(tmp_path, capsys):
     """rrps view: the mechanism at Config III's physical singularity,
     with the gained twist drawn; a regular pose has no twist arrows; bad input exits 2 and
     writes nothing."""
-    from rrps.model import Configuration, Mechanism
     from rrps.plotting import plot_mechanism
+    from rrps.rrps3.model import Configuration, Mechanism
     from rrps.singularity import analyse_pose
 
     out = tmp_path / "pose.png"
@@ -246,25 +246,10 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
         0.05] and "Robustness" in html and "95% interval" in html
     assert "The default report" in html and "rrps reproduce --full</code> adds" in html
     assert summary["formats"] == ["png"] and summary["full"] is False
-    # the restructuring keeps every row; tests/data/reproduce_quick_rows.json is
-    # this run's table before it (session 5), re-pinned in session 9 when the planner moved
-    # to one BLAS thread, the robustness study to MuJoCo's Euler integrator and the
-    # closed-loop rows gained the peak's ratio to the plan's, and in session 12 on a Zen 1
-    # EPYC, when stalled spline plans were first solved again (I_54.7 and I_60 improved
-    # from 8.266 and 9.94 N to 8.203 and 9.874 N), and when the spline family moved to the
-    # convex planner (III 24.15 -> 20.98 N, its certified optimum to 1.02 %), and when it
-    # kept the time between two crossings and pulled every stretch towards its time
-    # (II_30_30 85.21 -> 69.79 N from the convex core instead of the NLP; II_45_45 217.7 ->
-    # 217.6 N with the legs at 70 instead of 310 m/s^2), and the crossing law's x-dot
-    # estimate was damped at 0.02 (rrps.control.VELOCITY_DAMPING), and plans said when
-    # they wait at rest, and when the convex core took Configuration I's zero of order 2
-    # (I_54.7 8.178 -> 8.170 N, I_60 9.844 -> 9.839 N, both certified within 0.33 % of
-    # the static floor; the crossing's jerk 63.73 -> 43.21 and 38.92 rad/s^3), and when
-    # the default report kept one robustness study (the crossing controller at 5 %, its
-    # rate with a Wilson interval; the other controllers and the 10 % level: --full).
-    # Every row's text is pinned,
-    # and its numbers within the tolerances of _assert_rows_match (planned motions move
-    # between machines).
+    # tests/data/reproduce_quick_rows.json is the quick run's table, re-pinned only when a
+    # result changes on purpose (CHANGELOG.md, "Pinned reproduction rows", says when and
+    # why). Every row's text is pinned, and its numbers within the tolerances of
+    # _assert_rows_match.
     pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")
                         .read_text())
     _assert_rows_match(pinned, [{k: r[k] for k in PINNED} for r in summary["table"]])
@@ -427,12 +412,10 @@ _NUMBER = re.compile(r"(?<![A-Za-z_\d.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
 _GROUP = re.compile(r"\(([^()]*)\)")
 #: rows on planned motions (their plans, the MuJoCo checks and closed-loop runs of them)
 _PLANNED = re.compile(r"rrps' crossing|simulator check|Robustness|effort at beta")
-#: a planned motion is a multi-start NLP's local optimum, and it moves between machines
-#: (CPU, BLAS, library builds) though it is the same on one machine run after run:
-#: measured between the pinning machine (session 11, AVX-512 EPYC) and a Zen 1 EPYC
-#: (session 12), its rows' numbers moved by up to 4.4 % of their scale (II_45_45's peak
-#: 222 -> 218 N), and the MuJoCo agreement of its plans (max error 2e-4 to 2e-3 N on
-#: 80 N, rounding and solref) by more. Their numbers must agree to PLAN_REL of their
+#: a planned motion that a multi-start NLP makes is a local optimum, which moves between
+#: machines (CPU, BLAS, library builds) though it is the same on one machine run after
+#: run: such rows' numbers have moved by up to 4.4 % of their scale between two hosts,
+#: and the MuJoCo agreement of their plans (rounding and solref) by more. Their numbers must agree to PLAN_REL of their
 #: scale (a number's own size, or the largest in its parenthesised group), or both lie
 #: below PLAN_NOISE (in the row's unit: N, m, deg); the run's own checks (``tracked``,
 #: the MuJoCo agreement in tests/test_planning.py) hold their physics. Other rows are
@@ -517,7 +500,7 @@ def test_full_adds_every_controller_level_and_format(monkeypatch):
     the page says which report it is. --formats, then $RRPS_FIGURE_FORMATS, win over
     both defaults."""
     from rrps import report
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     assert report._robustness_groups(False) == (rp.ROBUSTNESS_LAWS[:1],)
     groups = report._robustness_groups(True)
@@ -546,9 +529,9 @@ def test_help_lists_every_command_with_a_whole_sentence(capsys):
 
 
 def test_paper_figures_cover_section_5_and_say_when_data_are_missing():
-    """rrps.sections lists Figs. 4-17 in the paper's order, each in its section; a figure
+    """rrps.report.sections lists Figs. 4-17 in the paper's order, each in its section; a figure
     whose data the summary lacks says so instead of inventing text."""
-    from rrps.sections import FIGURES, figure_text
+    from rrps.report.sections import FIGURES, figure_text
 
     nums = []
     for f in FIGURES:
@@ -585,10 +568,10 @@ def test_per_leg_alpha_on_the_command_line_and_in_toml(capsys, tmp_path):
 
 
 def test_the_reproductions_processes_plan_a_case_once(tmp_path, monkeypatch):
-    """rrps.reproduction.share_plans: a plan made by one process is loaded by the next that
+    """rrps.report.reproduction.share_plans: a plan made by one process is loaded by the next that
     asks for it (the crossing stage and the robustness study share ROBUSTNESS_KEY's plan);
     without a shared folder each process plans again."""
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     made = []
     monkeypatch.setattr(rp, "_plan_case", lambda mech, key, family, **kw: made.append(key)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rrps.cli import run
-from rrps.io import TRAJECTORY_COLUMNS
+from rrps.inputs import TRAJECTORY_COLUMNS
 
 
 def write_traj(path, t=None, mutate=None, header=None):

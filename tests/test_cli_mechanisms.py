@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from rrps.cli import run
-from rrps.io import trajectory_columns
-from rrps.mechanisms import five_bar_locus
+from rrps.described.mechanisms import five_bar_locus
+from rrps.inputs import trajectory_columns
 
 Y_S = repr(five_bar_locus())
 

@@ -238,7 +238,7 @@ def test_mixed_configuration_is_planned_and_crosses_in_mujoco(tmp_path):
     import contextlib
     import io
 
-    from rrps.io import load_plan
+    from rrps.inputs import load_plan
 
     out = tmp_path / "p"
     buf = io.StringIO()

@@ -1,4 +1,4 @@
-"""Closed-loop runs in MuJoCo (rrps.control, rrps.verify.closed_loop, rrps simulate).
+"""Closed-loop runs in MuJoCo (rrps.sim.control, rrps.sim.verify.closed_loop, rrps simulate).
 
 The issue's Configuration II motion is held to well under 1 mm by pd and computed; every
 crossing of the reproduction crosses with the crossing law (damped least-squares computed
@@ -13,11 +13,11 @@ import math
 import numpy as np
 import pytest
 
-from rrps import control as ctl
-from rrps import verify as ver
 from rrps.cli import run
-from rrps.model import PARAM_RANGES, Configuration, Mechanism, Params, perturbed
 from rrps.paper import paper_paths
+from rrps.rrps3.model import PARAM_RANGES, Configuration, Mechanism, Params, perturbed
+from rrps.sim import control as ctl
+from rrps.sim import verify as ver
 from rrps.trajectory import rest_to_rest
 
 from .conftest import plan_iii
@@ -33,7 +33,7 @@ def plan_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(plan_dir):
-    from rrps.io import load_plan
+    from rrps.inputs import load_plan
 
     return load_plan(plan_dir / "plan.json")[1]
 
@@ -122,12 +122,12 @@ def test_the_success_interval_is_wilsons():
 
 
 def test_euler_gives_rk4s_verdicts_on_perturbed_mechanisms(reference, plan_dir, tmp_path):
-    """The robustness study's integrator (semi-implicit Euler, rrps.verify.INTEGRATORS)
+    """The robustness study's integrator (semi-implicit Euler, rrps.sim.verify.INTEGRATORS)
     against the model's RK4 on two perturbed mechanisms: the same verdicts, RMS leg error
-    within 2 % and peak force within 1 % (rrps.verify.INTEGRATORS' claim; 0.65 % on the
+    within 2 % and peak force within 1 % (rrps.sim.verify.INTEGRATORS' claim; 0.65 % on the
     convex plan, whose leg 3 force swings faster through t_s); an unknown integrator is
     refused."""
-    from rrps.builtin import as_model
+    from rrps.rrps3.builtin import as_model
 
     model = as_model(reference.mech)
     for law, seed, rel in (("crossing", 3, 0.05), ("pd", 4, 0.1)):
@@ -162,7 +162,7 @@ def test_perturbed_mechanisms():
 def test_every_reproduction_crossing_in_closed_loop(key):
     """The reproduction's crossings (rrps' plans at 2 s), nominal model, the crossing
     law: each crosses, legs within 0.1 mm and platform within 0.1 deg at every t_s."""
-    from rrps.reproduction import case_plan, closed_loop_check
+    from rrps.report.reproduction import case_plan, closed_loop_check
 
     paths = {c["key"]: c for c in paper_paths()}
     p, _ = case_plan(Mechanism(Params(), paths[key]["config"]), key)
@@ -178,11 +178,9 @@ def test_every_reproduction_crossing_in_closed_loop(key):
 def test_the_at_ts_check_can_fail(monkeypatch):
     """The tracked-at-t_s check compares the errors at t_s with AT_TS_TOL_Q: on the same
     II_45_45 run (which succeeds, the legs within 1 mm throughout), a tolerance below the
-    leg error measured at t_s makes it say not tracked. (Which plan the planner's default
-    tie-break gives here depends on the machine's rounding: once the default plan was
-    0.24 mm off at t_s, on an AVX-512 machine it is tracked; so the test no longer relies
-    on it.)"""
-    from rrps import reproduction as rp
+    leg error measured at t_s makes it say not tracked (the test sets the tolerance from
+    the run's own error rather than relying on the plan to miss it)."""
+    from rrps.report import reproduction as rp
 
     case = next(c for c in paper_paths() if c["key"] == "II_45_45")
     p, _ = rp.case_plan(Mechanism(Params(), case["config"]), "II_45_45")
@@ -202,7 +200,7 @@ def test_the_crossing_law_is_computed_force_away_from_singularities():
     mech = Mechanism(config=Configuration.named("II", alpha=D(30), beta=D(30)))
     motion = rest_to_rest(np.array([0, D(-20), 0]), np.array([0, D(-10), 0]), 1.0)
     ref = ctl.reference_from_motion(mech, motion, 1.0)
-    from rrps import kinematics as kin
+    from rrps.rrps3 import kinematics as kin
 
     x = motion(np.array([0.4]))[0][0] + np.array([0.0, 1e-3, 0.0])  # 1 mrad off
     P = kin.pose(mech, x[None])
@@ -217,7 +215,7 @@ def test_the_crossing_law_is_computed_force_away_from_singularities():
 @pytest.mark.slow
 def test_a_study_on_a_local_cluster_equals_the_serial_study(reference):
     """The same draws on a 2-worker Dask LocalCluster give the same runs, bit for bit."""
-    from rrps.cluster import dask_client
+    from rrps.sweeps.cluster import dask_client
 
     law = ctl.make("crossing", reference)
     serial = ver.study(law, [(0.05, 5e-4)], 3, seed=2)
@@ -255,7 +253,7 @@ def test_the_verdicts_tolerances_can_be_set_per_call(reference):
 def test_the_convex_plan_crosses_at_five_percent_model_error(reference):
     """The planner's Config III plan (the convex core's) crosses in closed loop with the
     crossing law in at least 95 % of 20 draws of 5 % model error (measured: 20 of 20)."""
-    from rrps.cluster import dask_client
+    from rrps.sweeps.cluster import dask_client
 
     with dask_client(2) as client:
         res = ver.study(ctl.make("crossing", reference), [(0.05, 0.0)], 20, seed=1,

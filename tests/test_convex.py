@@ -10,12 +10,12 @@ import sys
 import numpy as np
 import pytest
 
-from rrps.builtin import as_model
-from rrps.dynamics import inverse_dynamics
-from rrps.model import Configuration, Mechanism
 from rrps.paper import EQ34_Z
 from rrps.planning import Limits, PlannerSettings, PlanStatus, plan, single_dof_knots
 from rrps.planning.timelaw import LawStatus, Station, TimeLawPath, best_time_law
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.dynamics import inverse_dynamics
+from rrps.rrps3.model import Configuration, Mechanism
 
 D = math.radians
 III = Mechanism(config=Configuration.named("III"))
@@ -117,7 +117,7 @@ def test_same_plan_in_two_processes_and_under_one_ulp():
     """Deterministic by construction: the plan's peak and certificate agree to 1e-9 in a
     fresh process, and a one-ulp change of the singular knot's time and of the last knot's
     place moves the peak by at most 1e-6 relative."""
-    code = ("import json, math; from rrps.model import Configuration, Mechanism; "
+    code = ("import json, math; from rrps.rrps3.model import Configuration, Mechanism; "
             "from rrps.paper import EQ34_Z; from rrps.planning import plan, single_dof_knots; "
             "m = Mechanism(config=Configuration.named('III')); "
             "k = single_dof_knots((0, 0, EQ34_Z), 1, [math.radians(v) for v in (30, 60, 90)],"
@@ -228,7 +228,7 @@ def test_minimum_time_crossing(limit):
     (measured 2.6 % and 3.3 %: the re-solves that hold the limit between the grid's nodes
     cost most of it), and
     MuJoCo's inverse dynamics of the motion agree to 0.01 N per leg."""
-    from rrps.reproduction import mujoco_inverse_plan
+    from rrps.report.reproduction import mujoco_inverse_plan
 
     pl = plan(III, _paper_knots(), (1,), objective="time", limits=Limits(tau=(limit,) * 3))
     c = pl.certificate
@@ -305,7 +305,7 @@ def test_a_zero_of_order_two_is_planned_by_the_convex_core():
     certified bound at least the static floor (8.143 N) and within 1 % of the peak, a peak
     no higher than the multi-start NLP's in the same run, and MuJoCo's inverse dynamics
     agreeing to 0.01 N per leg."""
-    from rrps.reproduction import mujoco_inverse_plan
+    from rrps.report.reproduction import mujoco_inverse_plan
 
     kn = single_dof_knots((0.0, 0.0, 0.0), 1, [D(-90), 0.0, D(90)], (0.0, 1.0, 2.0), [None],
                           [None], [None])
@@ -326,7 +326,7 @@ def test_the_planner_table_row_puts_the_nlp_beside_the_certificate():
     report's, with --full): the multi-start NLP's feasible plan peaks above the convex
     core's certified bound (the certificate holds for it), and here higher than the convex
     plan (the issue measured 216 to 221 N against about 146 N reachable)."""
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     case = next(c for c in rp.planner_cases() if c[0] == "III_rate_1.42")
     row = rp.planner_row(*case, compare=True)
@@ -344,7 +344,7 @@ def test_the_five_bars_forces_rise_and_fall_once():
     its iteration limit and the torque swung (ripple 1.95), which this test catches; the
     rows of the Configuration III plans, whose rest ends hold the static force, keep the
     term (their peaks are pinned in the reproduction's rows)."""
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     _, mech, knots, varied, kw = next(c for c in rp.planner_cases() if c[0] == "five_bar")
     pl = plan(mech, knots, varied, **kw)
@@ -408,9 +408,9 @@ def test_the_full_report_puts_the_nlp_beside_each_crossing():
     """`rrps reproduce --full`: the planner table's row of a crossing (here III, from its
     families row) gains the multi-start NLP's plan of the same knots, which peaks at or
     above the certified bound."""
-    from rrps import reproduction as rp
-    from rrps.model import Params
     from rrps.report import _planner_rows
+    from rrps.report import reproduction as rp
+    from rrps.rrps3.model import Params
 
     mech, kn = rp.case_question(Params(), "III")
     pl = plan(mech, kn, (1,))
@@ -434,7 +434,7 @@ def test_several_coordinates_move_along_the_curve_through_the_knots():
     19.91 N; the multi-start NLP 40.51 N in 14 s)."""
     from rrps.planning import path_knots
     from rrps.planning.convex import CURVE_NOTE
-    from rrps.reproduction import mujoco_inverse_plan
+    from rrps.report.reproduction import mujoco_inverse_plan
 
     kn = path_knots((0.0, 0.0, 0.0), (1, 2), [[D(30), D(60), D(90)], [0.33799, 0.33799, 0.32]],
                     (0.0, 1.0, 2.0))

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from rrps import crossing as cr
-from rrps.dynamics import inverse_dynamics
-from rrps.model import Configuration, Mechanism
 from rrps.paper import EQ34_Z
 from rrps.planning import series_force
+from rrps.rrps3.dynamics import inverse_dynamics
+from rrps.rrps3.model import Configuration, Mechanism
 from rrps.trajectory import PolynomialMotion
 
 D = math.radians

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rrps import design as ds
 from rrps.errors import BadValue
+from rrps.sweeps import design as ds
 
 SMALL = Path(__file__).resolve().parents[1] / "examples" / "sweep_small.toml"
 #: columns that hold wall times: they differ from run to run
@@ -40,8 +40,9 @@ def test_metrics_of_one_design_against_plain_loops():
     fractions equal a point-by-point loop; the reference path meets the paper's physical
     singularity at theta = 60 deg (z = 0.33802 m, not exactly 3 sqrt(13)/32, so within
     1e-3 deg); a larger clearance frees fewer points."""
-    from rrps import kinematics as kin
-    from rrps.singularity import physical_measure
+    from rrps.protocol import physical_measure
+    from rrps.rrps3 import kinematics as kin
+    from rrps.rrps3.builtin import as_model
 
     grid = ds.grid_from_dict({"design": {"alpha": [90]},
                               "metrics": {"compute": ["workspace", "singular_points", "mass"]}})
@@ -58,7 +59,7 @@ def test_metrics_of_one_design_against_plain_loops():
                 q = kin.inverse_kinematics(mech, x)
                 ok = bool(np.all((q >= p.q_min) & (q <= p.q_max)))
                 reach += ok
-                free += ok and float(physical_measure(mech, x)) > grid.clearance
+                free += ok and float(physical_measure(as_model(mech), x)) > grid.clearance
     n = row["workspace_points"]
     assert (row["reachable_fraction"], row["free_fraction"]) == (reach / n, free / n)
     assert row["n_physical"] == 1 and abs(row["first_physical"] - 60.0) < 1e-3
@@ -97,7 +98,7 @@ def test_best_designs_are_only_those_that_cross():
     sweep with none says so."""
     import pandas as pd
 
-    from rrps.design_report import _best_table
+    from rrps.report.sweep import _best_table
 
     d = pd.DataFrame({"free_fraction": [0.9, 0.5, 0.4], "peak_N": [None, 30.0, 20.0],
                       "crossing_status": ["no_bounded_plan", "bounded", "bounded"],
@@ -112,7 +113,7 @@ def test_pareto_front_against_brute_force():
     """The front is exactly the designs no other design beats on both counts."""
     import pandas as pd
 
-    from rrps.design_report import pareto_front
+    from rrps.report.sweep import pareto_front
 
     rng = np.random.default_rng(3)
     free = rng.integers(0, 40, 200) / 40  # ties included
@@ -137,7 +138,7 @@ def test_sweep_on_two_workers_equals_a_serial_run_and_survives_a_killed_worker()
     elsewhere and every design comes back exactly once. (Designs 18 and 46 plan in about
     2 s each; 9 and 24, also used before, took 9 and 5 s and tested nothing more.)"""
 
-    from rrps.cluster import dask_client
+    from rrps.sweeps.cluster import dask_client
 
     cheap = ds.grid_from_dict(_small(metrics={"compute": ["workspace", "singular_points",
                                                           "mass"]}, sweep={"chunk": 2}))

@@ -64,15 +64,15 @@ def check_claim(page: str, template: str, values) -> None:
 # ------------------------------------------------------------------ what rrps computes
 @functools.cache
 def _mech(key: str):
-    from rrps import reproduction as rp
-    from rrps.model import Mechanism, Params
+    from rrps.report import reproduction as rp
+    from rrps.rrps3.model import Mechanism, Params
 
     return Mechanism(Params(), rp.paper_case(key)["config"])
 
 
 @functools.cache
 def _case_plan(key: str):
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     return rp.case_plan(_mech(key), key)[0]
 
@@ -81,8 +81,8 @@ def _case_plan(key: str):
 def _given(key: str):
     """The paper's own boundary values planned as stated (forced)."""
     from rrps import paper
-    from rrps import reproduction as rp
     from rrps.planning import single_dof_knots
+    from rrps.report import reproduction as rp
 
     _, pkey, _ = next(c for c in rp.CROSSING_CASES if c[0] == key)
     case, P = rp.paper_case(key), paper.PAPER_PLANS[pkey]
@@ -95,15 +95,15 @@ def _given(key: str):
 @functools.cache
 def _config_III():
     from rrps import paper
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     return rp.config_III_plans(_mech("III"), rp.paper_case("III"), paper.PAPER_PLANS["III"])
 
 
 def _physical_points_deg(key: str) -> list[float]:
     from rrps import paper
-    from rrps import reproduction as rp
-    from rrps.model import Params
+    from rrps.report import reproduction as rp
+    from rrps.rrps3.model import Params
 
     case = next(c for c in paper.paper_paths() if c["key"] == key)
     _, _, pts = rp.path_points(Params(), case)
@@ -113,14 +113,14 @@ def _physical_points_deg(key: str) -> list[float]:
 def _polynomial_rel(pkey: str) -> float:
     """The printed polynomial's largest relative difference, t^4..t^11, from the one its
     boundary values give."""
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     pp = rp.paper_polynomial(pkey, _mech(pkey))
     return float(np.max(np.abs(pp.ours[4:] - pp.printed[4:]) / np.abs(pp.printed[4:])))
 
 
 def _rel_90(pkey: str) -> float:
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     return rp.paper_polynomial(pkey, _mech(pkey)).rel_90
 
@@ -132,14 +132,14 @@ def _printed_at(pkey: str, k: int) -> float:
 
 
 def _gravity():
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     return rp.gravity_terms(_mech("III"), _given("III").crossings[0])
 
 
 @functools.cache
 def _III_knots():
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     return rp.case_question(_mech("III").params, "III")[1]
 
@@ -182,9 +182,9 @@ def _mixed() -> dict:
 
 
 def _animations() -> list[float]:
-    from rrps import reproduction as rp
     from rrps.cli import animate
     from rrps.plotting import FRAME_PX
+    from rrps.report import reproduction as rp
 
     fps = next(o.default for o in animate.params if o.name == "fps")
     return [rp.ANIMATION_FPS, rp.ANIMATION_SLOW, rp.ANIMATION_PLAY_FPS, *rp.ANIMATION_PX,
@@ -194,7 +194,7 @@ def _animations() -> list[float]:
 def _report_pace() -> list[float]:
     """How much slower than real time the report's videos play near t_s, and within what
     time of it."""
-    from rrps import reproduction as rp
+    from rrps.report import reproduction as rp
 
     return [rp.ANIMATION_SLOW * rp.ANIMATION_FPS / rp.ANIMATION_PLAY_FPS, rp.ANIMATION_WINDOW]
 

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from rrps import kinematics as kin
-from rrps.dynamics import energy, inverse_dynamics
-from rrps.model import Configuration, InputError, Mechanism
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.dynamics import energy, inverse_dynamics
+from rrps.rrps3.model import Configuration, InputError, Mechanism
 
 from .conftest import CONFIGS
 
@@ -170,7 +170,7 @@ def test_unbounded_near_a_singularity():
 def test_mujoco_inverse_agreement(key):
     """MuJoCo's inverse dynamics of the same motion: per-leg mean absolute error < 0.01 N
     (the issue's bound; the agreement is in fact at rounding level, asserted < 1e-9 N)."""
-    from rrps.verify import mujoco_inverse
+    from rrps.sim.verify import mujoco_inverse
 
     mech = Mechanism(config=CONFIGS[key])
     x, xd, xdd = smooth_motion(mech, 7)(np.linspace(0, 2, 120))
@@ -185,7 +185,7 @@ def test_mujoco_inverse_agreement(key):
 def test_mujoco_forward_drift(key):
     """Driven open loop by rrps' forces, MuJoCo (RK4, dt = 1e-4 s) follows the plan: after
     0.5 s the leg lengths are within 1 mm and the orientation within 0.01 rad."""
-    from rrps.verify import mujoco_forward
+    from rrps.sim.verify import mujoco_forward
 
     mech = Mechanism(config=CONFIGS[key])
     fw = mujoco_forward(mech, smooth_motion(mech, 7), 0.5)

@@ -1,7 +1,7 @@
-"""Mechanisms described through rrps.generic run the same pipeline. The five-bar
-(rrps.mechanisms.five_bar) is checked against its closed forms, against an energy balance,
+"""Mechanisms described through rrps.described.generic run the same pipeline. The five-bar
+(rrps.described.mechanisms.five_bar) is checked against its closed forms, against an energy balance,
 planned through its Type-2 singularity, and checked in MuJoCo through the same
-rrps.verify functions as the 3-(rR)PS."""
+rrps.sim.verify functions as the 3-(rR)PS."""
 
 import dataclasses
 import math
@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
+from rrps.described.generic import Body, GenericModel
+from rrps.described.mechanisms import five_bar, five_bar_locus, three_rpr, three_rrps
 from rrps.errors import InputError
-from rrps.generic import Body, GenericModel
-from rrps.mechanisms import five_bar, five_bar_locus, three_rpr, three_rrps
 from rrps.planning import PlanStatus, path_knots, plan
 from rrps.protocol import MechanismModel, SimulationBinding, is_physical
 
@@ -84,17 +84,13 @@ def _crossing_plan():
 def test_five_bar_crossing_planned_and_checked_in_mujoco():
     """The classic crossing: the end effector up the symmetry axis through y_s, where the
     distal links align. The plan is bounded through t_s, its peak of the order of the torque
-    that accelerates the links at all. The default spline family: with its two extra
-    breakpoints per interval, and correct complex steps through :func:`rrps.generic.angle`
-    (session 13), it converges to 1.80e-3 N m; the plain Hermite pieces give 1.03e-3 and
-    the single polynomial 0.83e-3 (the multistart misses them: a known weakness).
-    Before, the gradients through the motors' angles were wrong and the spline stalled
-    or failed, so it was solved again with plain pieces (1.06e-3 to 1.07e-3 N m).
+    that accelerates the links at all (the default spline family, planned by the convex
+    core).
 
     MuJoCo's inverse dynamics of the plan agrees with the generic path to 0.01 N m (mean;
     in fact to rounding), and the open-loop forward run with rrps' torques crosses: it ends
     on the planned branch past the singularity. 20 % more torque does not."""
-    from rrps.verify import mujoco_forward, mujoco_inverse
+    from rrps.sim.verify import mujoco_forward, mujoco_inverse
 
     p = _crossing_plan()
     assert p.status is PlanStatus.BOUNDED, p.notes
@@ -103,7 +99,7 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     # revolute motors: the residuals are in N m s^k (legs: N s^k)
     assert [c.units for c in p.crossings[0].conditions] == ["N m s"]
     assert np.max(p.tau_max) < 0.05  # N m; the links weigh 0.05 kg at 0.09 m
-    # converged (first-order residual below STALLED), so kept; 1.803e-3 N m on a Zen 1 EPYC
+    # converged (first-order residual below STALLED), so kept
     assert p.solver["optimality"] < 0.1 and len(p.motion.breakpoints) > 3, p.solver
     assert np.max(p.tau_max) < 2.0e-3, p.tau_max
     t = np.linspace(0.0, 2.0, 41)
@@ -127,7 +123,7 @@ def test_mujoco_inverse_leaves_out_the_samples_it_cannot_split():
     """At the aligned distal links MuJoCo's split of its constraint forces is singular: that
     sample's MuJoCo torque is NaN and counted, and the MAE is over the others (it was NaN,
     printed by rrps plan --verify with exit 0)."""
-    from rrps.verify import mujoco_inverse
+    from rrps.sim.verify import mujoco_inverse
 
     x = np.array([[0.0, Y_S], [0.0, 0.07], [0.01, 0.1]])
     xd, xdd = np.full_like(x, 0.01), np.full_like(x, 0.02)
@@ -153,7 +149,7 @@ def test_equal_descriptions_share_their_compiled_kernels():
     """Each command builds its mechanism again; a model equal to an earlier one (the same
     factory and arguments, or the same table) reuses its traced kernels, while a changed
     function, number or body gets its own."""
-    from rrps.linkage import from_table
+    from rrps.described.linkage import from_table
 
     from .test_linkage import rpr_table
 
@@ -201,8 +197,8 @@ def test_three_rpr_singular_at_the_centre():
 def test_generic_three_rrps_matches_the_hand_written_kernels(name):
     """The 3-(rR)PS through the generic path reproduces the compiled kernel's tau
     to 1e-10 relative on random motions, and its det A (so its singular points)."""
-    from rrps.builtin import as_model
-    from rrps.model import Configuration, Mechanism
+    from rrps.rrps3.builtin import as_model
+    from rrps.rrps3.model import Configuration, Mechanism
 
     mech = Mechanism(config=Configuration.named(name))
     gen, ref = three_rrps(mech), as_model(mech)
@@ -227,7 +223,7 @@ def test_generic_three_rrps_singular_points(name, path):
     """The zeros of det A along a path that the one scanner finds on the generic path agree
     with the hand-written path's to 1e-9 rad, in every configuration; in III that is the
     physical singularity theta = pi/3 at z = 3 sqrt(13)/32 (paper Section 5.3)."""
-    from rrps.model import Configuration, Mechanism
+    from rrps.rrps3.model import Configuration, Mechanism
     from rrps.singularity import LinePath, find_singularities, line_along, scan_zeros
 
     mech = Mechanism(config=Configuration.named(name))
@@ -244,8 +240,8 @@ def test_three_rpr_crossing_in_mujoco():
     """The 3-RPR's Type-2 singularity at the centre (the legs meet at x = 0) is
     found by the scanner, crossed by a rotation with bounded forces, and MuJoCo agrees:
     inverse forces to 1e-6 N, and the open-loop run follows the plan through phi = 0."""
+    from rrps.sim.verify import mujoco_forward, mujoco_inverse
     from rrps.singularity import LinePath, line_along, scan_zeros
-    from rrps.verify import mujoco_forward, mujoco_inverse
 
     r = three_rpr()
     found = scan_zeros(line_along(r, LinePath(2, -0.3, 0.3, (0.0, 0.0, 0.0))), 801)
@@ -275,3 +271,20 @@ def test_forward_kinematics_finds_the_assembly_modes():
     want = sorted([tuple(mid + h * perp), tuple(mid - h * perp)])
     assert len(sols) == 2 and np.allclose(sols, want, atol=1e-12)
     assert np.min(np.max(np.abs(sols - x), axis=1)) < 1e-12
+
+
+def test_a_plans_csv_has_a_column_per_coordinate_and_actuator(tmp_path):
+    """Plan.to_csv for two coordinates and two motors: t, x1, x2, their rates and
+    accelerations, q1, q2, tau1, tau2; the file reads back as a two-coordinate motion."""
+    from rrps.inputs import load_trajectory
+
+    p = _crossing_plan()
+    text = p.to_csv()
+    header = next(ln for ln in text.splitlines() if not ln.startswith("#"))
+    assert header.split(",") == ["t", "x1", "x2", "xd1", "xd2", "xdd1", "xdd2", "q1", "q2",
+                                 "tau1", "tau2"]
+    f = tmp_path / "plan.csv"
+    f.write_text(text)
+    t, x = load_trajectory(f, n=2)[:2]
+    keep = ~np.isin(p.samples.t, [c.t for c in p.crossings])
+    assert np.allclose(t, p.samples.t[keep]) and np.allclose(x, p.samples.x[keep])

@@ -10,12 +10,13 @@ PROBE = r"""
 import json, sys
 import jax, matplotlib
 before = (jax.config.jax_enable_x64, jax.config.jax_compilation_cache_dir)
-import rrps, rrps.kinematics, rrps.dynamics, rrps.singularity, rrps.crossing, rrps.planning
-import rrps.control, rrps.verify, rrps.plotting, rrps.report, rrps.cli
+import rrps, rrps.rrps3.kinematics, rrps.rrps3.dynamics, rrps.singularity, rrps.crossing
+import rrps.planning, rrps.sim.control, rrps.sim.verify, rrps.plotting, rrps.report, rrps.cli
 after = (jax.config.jax_enable_x64, jax.config.jax_compilation_cache_dir)
 out = {"same": before == after, "pyplot": "matplotlib.pyplot" in sys.modules,
        "mujoco": "mujoco" in sys.modules}
-from rrps import Mechanism, kinematics as kin
+from rrps import Mechanism
+from rrps.rrps3 import kinematics as kin
 import numpy as np
 x = np.array([0.1, 0.2, 0.3])
 q = kin.inverse_kinematics(Mechanism(), x)  # the compiled (numba) kernel: no JAX

@@ -16,7 +16,7 @@ import pytest
 
 from rrps.cli import run
 from rrps.errors import BadValue, InputError
-from rrps.model import PARAM_RANGES, Configuration, Mechanism, Params
+from rrps.rrps3.model import PARAM_RANGES, Configuration, Mechanism, Params
 
 D = math.radians
 III_Z = 0.33802
@@ -93,8 +93,8 @@ def test_dynamics_gives_bounded_forces_on_a_chart_singularity(tmp_path):
 def test_chart_free_tau_is_eq_16_and_balances_energy():
     """The chart-free tau equals Eq. 16 at regular poses (every configuration), and at a
     chart-singular pose its power tau . q-dot equals d(K + U)/dt (energy balance)."""
-    from rrps import dynamics as dyn
-    from rrps import kinematics as kin
+    from rrps.rrps3 import dynamics as dyn
+    from rrps.rrps3 import kinematics as kin
     from rrps.trajectory import rest_to_rest
 
     rng = np.random.default_rng(3)
@@ -279,7 +279,7 @@ def test_every_allowed_parameter_set_makes_a_model_mujoco_accepts():
     PARAM_RANGES (each parameter at its low or high end, others at Table 1) all load."""
     import mujoco
 
-    from rrps.verify import build_mjcf
+    from rrps.sim.verify import build_mjcf
 
     for name, (lo, hi, _) in PARAM_RANGES.items():
         for v in (lo, hi):
@@ -462,11 +462,11 @@ def test_a_wide_path_finds_the_same_zeros():
 
 
 def test_the_python_api_refuses_poses_outside_the_stroke():
-    """The stroke refusal lives in the API (rrps.kinematics.check_stroke,
+    """The stroke refusal lives in the API (rrps.rrps3.kinematics.check_stroke,
     and rrps.planning.plan for its knots), so Python users get it too."""
-    from rrps import kinematics as kin
     from rrps.errors import Unreachable
     from rrps.planning import plan, single_dof_knots
+    from rrps.rrps3 import kinematics as kin
 
     mech = Mechanism(config=Configuration.named("III"))
     ok = np.array([0.0, math.radians(60), 0.33799])

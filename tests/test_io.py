@@ -2,7 +2,7 @@ import os
 
 import pytest
 
-from rrps.io import atomic_path, write_text
+from rrps.atomic import atomic_path, write_text
 
 
 def test_atomic_write_leaves_nothing_on_error(tmp_path):

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from rrps import crossing as cr
-from rrps.builtin import as_model
 from rrps.cli import run
-from rrps.design import Design
 from rrps.errors import NoCrossing
-from rrps.model import Configuration, Mechanism
 from rrps.planning import plan, single_dof_knots
 from rrps.planning.jetrows import condition_rows, path_series, prove_no_crossing
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.model import Configuration, Mechanism
+from rrps.sweeps.design import Design
 
 D = math.radians
 E_THETA = np.array([0.0, 1.0, 0.0])
@@ -114,7 +114,7 @@ def _params(tmp_path):
 
 def test_the_sweep_reports_the_proof():
     """A sweep's row for that design: proved_infeasible, with the proof as its reason."""
-    from rrps import design as ds
+    from rrps.sweeps import design as ds
 
     grid = ds.grid_from_dict({"design": {"alpha": [0], "beta": [45], "a": [0.22]},
                               "metrics": {"compute": ["singular_points", "crossing"]}})

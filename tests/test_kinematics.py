@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rrps import kinematics as kin
-from rrps.model import Configuration, Mechanism
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.model import Configuration, Mechanism
 
 from .conftest import CONFIGS, random_x
 

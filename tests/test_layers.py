@@ -1,72 +1,67 @@
-"""The architecture of docs/architecture.md holds: each stage of src/rrps imports (at module
-level or
-inside a function) only itself, earlier stages and the side modules."""
+"""The layout of docs/architecture.md holds: every module of src/rrps (inputs and atomic
+writes included, none exempt) imports, at module level or inside a function, only the side
+modules before it, its own stage and earlier stages; no modules import each other in a
+cycle; docs/imports.md, the graph written by docs/gen_imports.py, is current."""
 
 import ast
+import importlib.util
 from pathlib import Path
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "rrps"
-STAGES = ["model", "mechanics", "kinematics", "symbolic", "singularity", "dynamics", "mjcf",
-          "builtin", "generic", "mechanisms", "trajectory", "crossing", "planning", "control",
-          "verify", "design", "paper", "reproduction", "plotting", "sections", "report",
-          "design_report", "cli"]
-SIDE = {"config", "errors", "io", "tables", "cluster", "_fast", "_doc", "protocol", "__init__",
-        "__main__"}
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src" / "rrps"
+_spec = importlib.util.spec_from_file_location("gen_imports", ROOT / "docs" / "gen_imports.py")
+gi = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(gi)
 
 
-def _stage(name: str) -> str:
-    return name.split(".")[0]
+def test_no_module_imports_a_later_stage_or_the_package_root():
+    assert not gi.upward(gi.graph()), gi.upward(gi.graph())
 
 
-def _imports(path: Path) -> set[str]:
-    out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rrps"):
-            mod = node.module.split(".")
-            if len(mod) > 1:
-                out.add(mod[1])
-            else:  # from rrps import kinematics as kin
-                out.update(a.name for a in node.names)
-        elif isinstance(node, ast.Import):
-            out.update(a.name.split(".")[1] for a in node.names
-                       if a.name.startswith("rrps.") and "." in a.name)
-    return out
+def test_no_import_cycles():
+    assert gi.cycles(gi.graph()) == []
 
 
-def _violations(stages):
-    wrong = []
-    for path in sorted(SRC.rglob("*.py")):
-        rel = path.relative_to(SRC).with_suffix("")
-        me = _stage(".".join(rel.parts))
-        if me in SIDE:
-            continue
-        for dep in _imports(path):
-            if dep in SIDE or dep == me:
-                continue
-            if dep in stages and me in stages and stages.index(dep) > stages.index(me):
-                wrong.append(f"{rel}: imports {dep}, a later stage")
-    return wrong
+def test_every_module_is_in_a_stage():
+    stages = set(gi.SIDE) | set(gi.STAGES) | gi.ROOTS
+    assert {gi.stage(m) for m in gi.modules()} <= stages
+    assert set(gi.STAGES) | set(gi.SIDE) <= {gi.stage(m) for m in gi.modules()}
 
 
-def test_every_stage_imports_only_earlier_stages():
-    assert not _violations(STAGES), _violations(STAGES)
+def test_the_import_graph_page_is_current():
+    assert (ROOT / "docs" / "imports.md").read_text() == gi.page(), \
+        "run python docs/gen_imports.py"
 
 
 def test_the_layer_check_can_fail():
-    """The import scan sees function-level imports, and a wrong order is caught."""
-    assert {"verify", "planning", "control"} <= _imports(SRC / "reproduction.py")
-    assert "crossing" in _imports(SRC / "control.py")
-    assert len(_violations(STAGES[::-1])) > 10
+    """The scan sees function-level imports; a reversed order, an import of the package
+    root and a cycle are each caught."""
+    g = gi.graph()
+    assert {"rrps.sim.verify", "rrps.planning", "rrps.sim.control"} <= \
+        g["rrps.report.reproduction"]
+    assert "rrps.crossing" in g["rrps.sim.control"]
+    saved = gi.STAGES[:]
+    try:
+        gi.STAGES[:] = saved[::-1]
+        assert len(gi.upward(g)) > 10
+    finally:
+        gi.STAGES[:] = saved
+    bad = dict(g, **{"rrps.crossing": g["rrps.crossing"] | {"rrps", "rrps.planning"}})
+    assert any("package root" in w for w in gi.upward(bad))
+    assert gi.cycles(dict(g, **{"rrps.rrps3.kinematics": {"rrps.planning.convex"}}))
 
 
 def test_the_report_only_formats():
-    """The report formats typed results (rrps.reproduction, the maps of
-    rrps.singularity.path_maps, rrps.verify.check_motion) and computes nothing itself: it
-    imports none of the numeric stages."""
-    numeric = {"kinematics", "mechanics", "dynamics", "builtin", "crossing", "planning",
-               "control", "_fast", "symbolic"}
-    assert not _imports(SRC / "report.py") & numeric, _imports(SRC / "report.py") & numeric
-    assert {"dynamics", "planning"} <= _imports(SRC / "reproduction.py")  # the check can fail
+    """The report's pages and writers format typed results (rrps.report.reproduction
+    computes them; the records of rrps.rrps3.model and rrps.sim.verify are read) and
+    import none of the numeric modules."""
+    numeric = ("rrps.core", "rrps.rrps3.kinematics", "rrps.rrps3.dynamics",
+               "rrps.rrps3.builtin", "rrps.rrps3._fast", "rrps.rrps3.symbolic",
+               "rrps.described", "rrps.crossing", "rrps.planning", "rrps.sim.control")
+    g = gi.graph()
+    for m in ("rrps.report", "rrps.report.sections", "rrps.report.sweep"):
+        assert not [d for d in g[m] if d.startswith(numeric)], (m, g[m])
+    assert {"rrps.rrps3.dynamics", "rrps.planning"} <= g["rrps.report.reproduction"]
 
 
 def _private_uses(path: Path) -> list[str]:
@@ -76,9 +71,9 @@ def _private_uses(path: Path) -> list[str]:
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rrps"):
             for a in node.names:
-                if a.name.startswith("_"):
+                if a.name.startswith("_") and not _is_module(f"{node.module}.{a.name}"):
                     out.append(f"from {node.module} import {a.name}")
-                if node.module == "rrps":
+                if _is_module(f"{node.module}.{a.name}"):
                     aliases[a.asname or a.name] = a.name
         elif isinstance(node, ast.Import):
             for a in node.names:
@@ -92,13 +87,17 @@ def _private_uses(path: Path) -> list[str]:
     return out
 
 
+def _is_module(dotted: str) -> bool:
+    return dotted in gi.modules()
+
+
 def test_no_module_uses_another_modules_private_names(tmp_path):
-    """No private imports across modules (the compiled kernel, the
-    private module _fast, is imported by name on purpose)."""
+    """No private imports across modules (the compiled kernel, the private module
+    rrps.rrps3._fast, is imported by name on purpose)."""
     wrong = {str(p.relative_to(SRC)): _private_uses(p) for p in sorted(SRC.rglob("*.py"))}
     wrong = {k: v for k, v in wrong.items() if v}
     assert not wrong, wrong
     probe = tmp_path / "probe.py"  # and the scan does see one
-    probe.write_text("from rrps import kinematics as kin\nkin._KERNELS\n"
+    probe.write_text("from rrps.rrps3 import kinematics as kin\nkin._KERNELS\n"
                      "from rrps.singularity import _refine_zero\n")
     assert len(_private_uses(probe)) == 2

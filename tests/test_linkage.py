@@ -1,5 +1,6 @@
 """A mechanism from a TOML or YAML file of joints and links
-(rrps.linkage, rrps.io.load_mechanism, ``--mechanism FILE``), with R, P, U and S joints.
+(rrps.described.linkage, rrps.inputs.load_mechanism, ``--mechanism FILE``), with R, P, U and S
+joints.
 
 The file path is checked against what it must equal: a table that describes the built-in
 3-RPR gives its forces to rounding; the spatial legs' universal joints agree with MuJoCo's
@@ -14,17 +15,17 @@ import numpy as np
 import pytest
 
 from rrps.cli import run
+from rrps.described.linkage import from_table
+from rrps.described.mechanisms import three_rpr
 from rrps.errors import BadValue, InputError
-from rrps.io import load_mechanism
-from rrps.linkage import from_table
-from rrps.mechanisms import three_rpr
+from rrps.inputs import load_mechanism
 
 TRIPOD = Path(__file__).parent.parent / "docs" / "examples" / "tripod.toml"
 ANG = [math.pi / 2 + 2 * math.pi * i / 3 for i in range(3)]
 
 
 def rpr_table():
-    """The built-in 3-RPR's defaults as a table (rrps.mechanisms.three_rpr)."""
+    """The built-in 3-RPR's defaults as a table (rrps.described.mechanisms.three_rpr)."""
     legs = [{"type": "RPR", "base": [0.5 * math.cos(a), 0.5 * math.sin(a), 0.0],
              "platform": [0.2 * math.cos(a), 0.2 * math.sin(a), 0.0],
              "lower": {"mass": 0.3, "length": 0.25, "radius": 0.01},
@@ -72,7 +73,7 @@ def test_a_table_of_the_3rpr_gives_the_built_in_forces():
 def test_spatial_legs_agree_with_mujoco(table):
     """The universal joints (at the base of UPS legs, at the elbow of RUS ones) in MuJoCo's
     tree: its inverse dynamics give rrps' forces to 1e-9 N (or N m)."""
-    from rrps.verify import mujoco_inverse
+    from rrps.sim.verify import mujoco_inverse
 
     m = load_mechanism(TRIPOD) if table == "tripod" else from_table(rus_table())
     x0 = np.asarray(m.desc.reference)
@@ -180,7 +181,7 @@ def test_the_tripod_crosses_in_mujoco_and_the_force_check_can_fail(tripod_plan, 
 
 def test_geometry_errors_need_a_table(capsys, tmp_path):
     """A mechanism described in Python keeps its geometry in its functions."""
-    from rrps.mechanisms import five_bar
+    from rrps.described.mechanisms import five_bar
 
     with pytest.raises(InputError, match="geometry"):
         five_bar().perturbed(np.random.default_rng(0), 0.0, 1e-3)
@@ -207,7 +208,7 @@ def test_the_skeleton_joins_the_base_to_the_platform():
 
 def test_the_default_chart_free_jacobian_is_against_v_and_L_omega():
     """Rows of dg/d(v, L omega), unit norm: an angle's column of A divided by L (m like
-    the others; multiplying by L, as before session 9, weighed it L^2 = 1/25 too little)."""
+    the others; multiplying by L instead would weigh it L^2 = 1/25 too little)."""
     m = from_table(rpr_table())
     x = np.array([0.03, -0.02, 0.2])
     A = m.jacobian_A(x[None])[0]
@@ -238,7 +239,7 @@ def test_a_stewart_platform_tells_its_chart_singularity_apart():
     while the platform is not (the chart-free Jacobian against (v, L omega) is regular);
     MuJoCo's inverse dynamics on a motion of all six coordinates agree to 1e-9 N."""
     from rrps.protocol import is_physical
-    from rrps.verify import mujoco_inverse
+    from rrps.sim.verify import mujoco_inverse
 
     m = from_table(stewart_table())
     x0 = np.asarray(m.desc.reference)

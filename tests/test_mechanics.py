@@ -1,11 +1,11 @@
-"""rrps.mechanics: the one definition of vee, det3/adjugate, Euler's equations and the leg
+"""rrps.core.mechanics: the one definition of vee, det3/adjugate, Euler's equations and the leg
 state, checked against NumPy and against finite differences, and its numba copies against
 the Python source bit for bit (so the JAX, compiled and MuJoCo-mapping paths share it)."""
 
 import numpy as np
 import pytest
 
-from rrps import mechanics as core
+from rrps.core import mechanics as core
 
 RNG = np.random.default_rng(7)
 

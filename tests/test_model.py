@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from rrps.io import load_params
-from rrps.model import BETA_ORTHOGONAL, Configuration, InputError, Mechanism, Params
+from rrps.inputs import load_params
+from rrps.rrps3.model import BETA_ORTHOGONAL, Configuration, InputError, Mechanism, Params
 
 
 def test_table1_defaults():

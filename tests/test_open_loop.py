@@ -14,9 +14,9 @@ import math
 import numpy as np
 import pytest
 
-from rrps import dynamics as dyn
 from rrps.cli import run
-from rrps.model import Configuration, Mechanism
+from rrps.rrps3 import dynamics as dyn
+from rrps.rrps3.model import Configuration, Mechanism
 from rrps.trajectory import rest_to_rest
 
 from .test_doc_numbers import CHECKED_ELSEWHERE, check_claim
@@ -37,7 +37,7 @@ def samples(key, t):
 @pytest.mark.simulator
 @pytest.mark.parametrize("key", ["II", "III"])
 def test_open_loop_rates_agree_with_mujoco(key):
-    from rrps.verify import mujoco_open_loop_rates
+    from rrps.sim.verify import mujoco_open_loop_rates
 
     mech, (x, xd, xdd) = samples(key, [0.0, 0.5, 1.0])
     ours = np.max(dyn.open_loop_rates(mech, x, xd, xdd).real, axis=1)

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from rrps.dynamics import energy, inverse_dynamics
-from rrps.model import Configuration, InputError, Mechanism
 from rrps.paper import EQ34_Z, PAPER_PLANS
 from rrps.planning import Limits, PlanStatus, plan, single_dof_knots
 from rrps.planning.planner import problems
 from rrps.planning.settings import FEASIBLE
+from rrps.rrps3.dynamics import energy, inverse_dynamics
+from rrps.rrps3.model import Configuration, InputError, Mechanism
 from rrps.singularity import LinePath
 from rrps.trajectory import rest_to_rest
 
@@ -340,7 +340,7 @@ def test_mujoco_checks_the_crossing(key, request):
     singular instant itself is excluded, where MuJoCo's split of its constraint forces is
     singular), and in closed loop (the crossing law, measured state) the platform follows
     the plan through the singular instant."""
-    from rrps.reproduction import closed_loop_check, mujoco_inverse_plan
+    from rrps.report.reproduction import closed_loop_check, mujoco_inverse_plan
 
     pl = request.getfixturevalue(key)
     _, chk = mujoco_inverse_plan(III, pl, quick=True)
@@ -370,7 +370,7 @@ def test_stroke_is_a_constraint_that_can_fail():
     """Leg 3 shortens to 0.3064 m near theta = 52 deg on the paper's path, between knots
     where it is longer (0.3173 m at 30 deg, 0.3079 m at 60 deg): with q_min = 0.307 m every
     motion along the path leaves the stroke, and the plan says so."""
-    from rrps.model import Params
+    from rrps.rrps3.model import Params
 
     mech = Mechanism(Params(q_min=0.307), Configuration.named("III"))
     pl = plan(mech, _knots("III", fixed=III_FIX), (1,))
@@ -424,8 +424,7 @@ def test_knot_ranges_are_refused_by_the_api():
 def test_a_stalled_spline_is_solved_again_with_plain_pieces(monkeypatch):
     """planner._inner: a feasible spline result that stalled short of a local optimum
     (optimality above STALLED) is re-solved with plain Hermite pieces, and the better
-    feasible result is kept; a converged one is not re-solved (the five-bar's crossing
-    stalled at 0.0234 N m on a Zen 1 EPYC, where the plain pieces give 1.06e-3)."""
+    feasible result is kept; a converged one is not re-solved."""
     from dataclasses import fields, replace
 
     from rrps.planning import planner as P

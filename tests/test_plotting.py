@@ -167,8 +167,8 @@ def test_animation_frames_share_one_layout(tmp_path):
 
     import imageio_ffmpeg
 
-    from rrps.control import Frames
-    from rrps.model import Mechanism
+    from rrps.rrps3.model import Mechanism
+    from rrps.sim.control import Frames
 
     mech = Mechanism()
     t = np.linspace(0, 1, 4)
@@ -193,8 +193,8 @@ def test_a_blitted_frame_is_the_full_draw():
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from rrps.control import Frames
-    from rrps.model import Mechanism
+    from rrps.rrps3.model import Mechanism
+    from rrps.sim.control import Frames
 
     mech = Mechanism()
     t = np.linspace(0, 1, 6)
@@ -227,10 +227,10 @@ def test_a_failed_familys_panel_stays_inside_the_coordinates_range(tmp_path):
     write_plan draws that panel for such a plan and no actuator figure."""
     import math
 
-    from rrps.model import Configuration, Mechanism
     from rrps.paper import EQ34_Z
     from rrps.planning import PlanStatus, plan, single_dof_knots
     from rrps.report import write_plan
+    from rrps.rrps3.model import Configuration, Mechanism
 
     III = Mechanism(config=Configuration.named("III"))
     kn = single_dof_knots((0.0, 0.0, EQ34_Z), 1, [math.radians(v) for v in (30, 60, 90)],

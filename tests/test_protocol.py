@@ -13,13 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from rrps.builtin import ThreeRRPS, as_model
 from rrps.crossing import conditions, motion_taylor, null_vector
-from rrps.dynamics import InverseDynamics
 from rrps.errors import InputError, Unreachable
-from rrps.model import Configuration, Mechanism
 from rrps.planning import PlanStatus, plan, single_dof_knots
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel, is_physical
+from rrps.rrps3.builtin import ThreeRRPS, as_model
+from rrps.rrps3.dynamics import InverseDynamics
+from rrps.rrps3.model import Configuration, Mechanism
 from rrps.trajectory import rest_to_rest
 
 G = 9.81
@@ -201,12 +201,12 @@ def test_plan_files_for_any_mechanism(tmp_path):
 
 def test_the_compiled_kernel_gives_the_jax_kinematics():
     """q, A, det A and the pose come from the compiled kernel
-    (rrps._fast) for any batch, real or complex (no JAX trace or XLA compile per size);
+    (rrps.rrps3._fast) for any batch, real or complex (no JAX trace or XLA compile per size);
     the JAX kernels are the reference and agree to rounding, in every configuration and
     chart."""
-    from rrps import kinematics as kin
-    from rrps.builtin import as_model
-    from rrps.mjcf import default_reference
+    from rrps.rrps3 import kinematics as kin
+    from rrps.rrps3.builtin import as_model
+    from rrps.rrps3.mjcf import default_reference
 
     rng = np.random.default_rng(1)
     for cfg in (Configuration.named("I"), Configuration.named("I", chart="paper"),

@@ -1,4 +1,4 @@
-"""The results cache (rrps.report_cache): stage entries sealed by their digest, refreshed
+"""The results cache (rrps.report.cache): stage entries sealed by their digest, refreshed
 when asked, pruned to the most recently used; temporary entries of killed runs removed."""
 
 import os
@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from rrps import report_cache
+from rrps.report import cache as report_cache
 
 
 @pytest.fixture

@@ -5,8 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from rrps import kinematics as kin
-from rrps.model import Configuration, InputError, Mechanism
+from rrps.protocol import physical_measure
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.model import Configuration, InputError, Mechanism
 from rrps.singularity import (
     LinePath,
     cartesian_map,
@@ -14,7 +16,6 @@ from rrps.singularity import (
     find_singularities,
     orientation_map,
     path_taylor,
-    physical_measure,
     tetra_coordinates,
     tetra_vertices,
     workspace_map,
@@ -113,8 +114,8 @@ def test_orders_by_scaling(cfg, order):
 
 def test_physical_measure_vanishes_only_at_physical_points():
     mech = Mechanism(config=Configuration.named("III"))
-    assert physical_measure(mech, np.array([0, D(60), Z_III])) < 1e-14
-    assert physical_measure(mech, np.array([0, 0.0, Z_III])) > 0.1
+    assert physical_measure(as_model(mech), np.array([0, D(60), Z_III])) < 1e-14
+    assert physical_measure(as_model(mech), np.array([0, 0.0, Z_III])) > 0.1
 
 
 def test_path_validation():
@@ -164,12 +165,14 @@ def test_tolerances_live_in_one_record_and_can_be_overridden_per_call():
     import dataclasses
     import math
 
-    from rrps import crossing, dynamics, verify
+    from rrps import crossing
     from rrps import singularity as sg
     from rrps.config import TOLERANCES, Tolerances
     from rrps.errors import BadValue
-    from rrps.model import Configuration, Mechanism
     from rrps.planning import settings
+    from rrps.rrps3 import dynamics
+    from rrps.rrps3.model import Configuration, Mechanism
+    from rrps.sim import verify
 
     assert sg.RANK_TOL == TOLERANCES.rank and sg.CLUSTER == TOLERANCES.cluster
     assert crossing.MET_REL == TOLERANCES.met_rel and settings.SNAP == TOLERANCES.snap

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from rrps import kinematics as kin
-from rrps.model import Configuration, InputError, Mechanism
-from rrps.symbolic import exact, jacobians_along_path
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.model import Configuration, InputError, Mechanism
+from rrps.rrps3.symbolic import exact, jacobians_along_path
 
 
 @pytest.mark.parametrize("cfg,fixed", [
@@ -72,8 +72,8 @@ def test_safe_grammar_values():
     """What the grammar accepts, exactly, and what it refuses."""
     import sympy as sp
 
-    from rrps.model import InputError
-    from rrps.symbolic import parse_expression
+    from rrps.rrps3.model import InputError
+    from rrps.rrps3.symbolic import parse_expression
 
     assert parse_expression("3*sqrt(13)/32") == 3 * sp.sqrt(13) / 32
     assert parse_expression("0.33799") == sp.Rational(33799, 100000)

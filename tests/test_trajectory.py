@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rrps.model import InputError
+from rrps.rrps3.model import InputError
 from rrps.trajectory import Constraint, PolynomialMotion, polynomial_through
 
 

@@ -10,7 +10,7 @@ fall there along z (paper Eq. 14 with n = e_z), less what the legs' own inertia 
 
 import jax.numpy as jnp
 
-from rrps.generic import Body, Description, GenericModel, Loop
+from rrps.described.generic import Body, Description, GenericModel, Loop
 
 A_HALF = 0.4            # m, half the distance between the anchors
 MASS = 1.5              # kg, the mass at P (a small sphere of radius 0.03 m)

@@ -14,7 +14,7 @@ __all__ = ["ENTRIES", "shared"]
 ENTRIES = {
     "mech": ("mech : Mechanism", "Parameters and configuration."),
     "model": ("mech : Mechanism or MechanismModel",
-              "The mechanism (:func:`rrps.builtin.as_model`)."),
+              "The mechanism (:func:`rrps.rrps3.builtin.as_model`)."),
     "x": ("x : array_like, shape (..., 3)",
           "Output coordinates: (phi, theta, psi) rad in Configurations I and II,",
           "(phi, theta, z) rad, rad, m in III."),

@@ -13,18 +13,19 @@ import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-__all__ = ["TOLERANCES", "SharedJit", "Tolerances", "XLA_OPTIONS", "configure",
-           "default_cache_dir", "file_lock", "jit", "one_blas_thread", "source_digest",
-           "user_cache"]
+from rrps.atomic import file_lock, write_now
+from rrps.errors import InputError
+
+__all__ = ["FIGURE_FORMATS", "TOLERANCES", "SharedJit", "Tolerances", "XLA_OPTIONS",
+           "configure", "default_cache_dir", "figure_formats", "jit", "one_blas_thread",
+           "source_digest", "user_cache"]
 
 #: XLA's options for the built-in kernels (jax.jit's ``compiler_options``, so the user's
 #: own JAX code is left as it is): the CPU back end's classic LLVM fusion emitters instead
-#: of its newer MLIR ones. Measured on a 2-core Zen 3 EPYC (benchmarks/bench_compile.py):
-#: compiles 40 to 50 % shorter, d(det A) 20 to 36 times and the Lagrangian kernel 4 to 7
-#: times faster, the others as fast within noise, their values the same to 2e-12
-#: relative. Described mechanisms (:mod:`rrps.generic`) keep XLA's defaults for now: with
-#: the option the five-bar's default spline plan lands in another local optimum (3.07e-3
-#: against 1.80e-3 N m; the multistart's known weakness, which rounding tips either way).
+#: of its newer MLIR ones: shorter compiles and faster kernels, the values the same to
+#: rounding (``python benchmarks/bench_compile.py`` measures both against XLA's defaults).
+#: Described mechanisms (:mod:`rrps.described.generic`) keep XLA's defaults: the option
+#: changes their rounding, and an NLP plan's local optimum with it.
 XLA_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
@@ -36,7 +37,7 @@ class Tolerances:
     is ``TOLERANCES.rank``, and so on); functions that take ``tol=`` accept a
     ``dataclasses.replace(TOLERANCES, ...)`` to override them for one call.
 
-    Singularities (:mod:`rrps.singularity`, :mod:`rrps.planning`, :mod:`rrps.dynamics`):
+    Singularities (:mod:`rrps.singularity`, :mod:`rrps.planning`, :mod:`rrps.rrps3.dynamics`):
 
     * rank: sigma_min / sigma_max below which J (or A, or E) is rank-deficient; a zero of
       det A is physical when J's is below it (:func:`rrps.protocol.is_physical`, the one
@@ -52,7 +53,7 @@ class Tolerances:
     * zero_rel: Taylor coefficients below this fraction of the largest are zero.
     * met_rel: a condition is met below this fraction of the weight times T^(k - j).
 
-    Closed-loop verdicts (:mod:`rrps.verify`, :mod:`rrps.report`), SI units:
+    Closed-loop verdicts (:mod:`rrps.sim.verify`, :mod:`rrps.report`), SI units:
 
     * track_q (m): leg tracking; branch_p (m), branch_r (rad): the platform on its planned
       branch; gap (m): a connect constraint open; at_ts_q (m), at_ts_deg (deg): the errors
@@ -90,6 +91,42 @@ class Tolerances:
 
 #: the defaults every module reads
 TOLERANCES = Tolerances()
+
+#: the formats a figure may be saved in ($RRPS_FIGURE_FORMATS, comma-separated; PNG always:
+#: the report shows it)
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def figure_formats(raw: str | None = None, field: str = "RRPS_FIGURE_FORMATS"
+                   ) -> tuple[str, ...]:
+    """The formats every figure is saved in: ``raw``, or $RRPS_FIGURE_FORMATS (default
+    ``png,svg``).
+
+    Parameters
+    ----------
+    raw : str, optional
+        Comma-separated formats (a command's option).
+    field : str
+        The option or variable named in an error.
+
+    Returns
+    -------
+    tuple of str
+        In the order of :data:`FIGURE_FORMATS`.
+
+    Raises
+    ------
+    InputError
+        A value that is not a comma-separated list of FIGURE_FORMATS with png in it.
+    """
+    if raw is None:
+        raw = os.environ.get("RRPS_FIGURE_FORMATS", "png,svg")
+    asked = {v.strip().lower() for v in raw.split(",") if v.strip()}
+    if "png" not in asked or not asked <= set(FIGURE_FORMATS):
+        raise InputError(f"{field} = {raw!r} is out of range: png, optionally "
+                         f"with {', '.join(FIGURE_FORMATS[1:])} (comma-separated)", field)
+    return tuple(f for f in FIGURE_FORMATS if f in asked)
+
 
 _DONE = False
 
@@ -199,9 +236,8 @@ class SharedJit:
     With a ``key``, the traced and lowered kernel is kept too (``jax.export``, in
     ``<cache>/exported``, named by the key, the signature, rrps' source, JAX's version
     and the options): a process that finds it skips JAX's trace, which XLA's cache does
-    not spare (benchmarks/bench_first_call.py on a 2-core Zen 1 EPYC: the first call
-    of the Lagrangian inverse dynamics on 4001 samples 6.6 s traced, 3.0 s loaded, of
-    d(det A) 1.1 s against 0.3 s, both from XLA's cache; the values are the same bits).
+    not spare (``python benchmarks/bench_first_call.py`` measures the first call traced
+    and loaded; the values are the same bits).
     Where exporting fails, the kernel is traced as before.
 
     Calls with tracers (inside another kernel's trace) and calls while this thread holds
@@ -283,7 +319,7 @@ def _exported(sj: SharedJit, tree, leaves, sig, where: str | None):
                 return sj._fn(*jax.tree_util.tree_unflatten(tree, lv))
 
             exp = export.export(jax.jit(flat))(*leaves)
-            _write_atomically(path, _sealed(exp.serialize()))
+            write_now(path, _sealed(exp.serialize()))
             for old in set(glob.glob(f"{glob.escape(stem)}-*.bin")) - {path}:
                 os.unlink(old)
         return jax.jit(exp.call, compiler_options=sj._options)
@@ -325,25 +361,6 @@ def _load_exported(path: str):
             pass
     os.unlink(path)
     return None
-
-
-def _write_atomically(path: str, data: bytes) -> None:
-    """``data`` into ``path`` through a temporary file in its folder, then a rename.
-
-    Not :func:`rrps.io.atomic_path`: that one joins an open :func:`rrps.io.transaction`,
-    so inside the reproduction's workers a cache file would become report output and be
-    renamed by the parent; a cache file is written at once."""
-    import tempfile
-
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 _DIGEST: list = []
@@ -391,44 +408,15 @@ def _compile_lock(name: str, sig):
 
 
 @contextmanager
-def file_lock(path: str):
-    """An exclusive POSIX lock on the file ``path`` (created if missing) while the block
-    runs, so that one process at a time does the work inside; no lock where the platform
-    has none (the work is then done without waiting).
-
-    Parameters
-    ----------
-    path : str
-
-    Returns
-    -------
-    contextlib.AbstractContextManager
-        Use as ``with file_lock(path): ...``.
-    """
-    try:
-        import fcntl
-    except ImportError:
-        yield
-        return
-    with open(path, "a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
-@contextmanager
 def one_blas_thread():
     """BLAS and LAPACK (numpy's and SciPy's) on one thread inside the block, as before
     after it.
 
     The planner runs in it: its matrices are small (threads gain nothing), and a thread
     count changes the rounding of LAPACK's sums, which moves a multi-start search's
-    winner. Measured on the quick reproduction: with two BLAS threads against one, peaks
-    moved by up to 2 % (24.66 N against 24.15 N on Configuration III), so the same plan
-    came out differently on machines with different core counts. With one thread the
-    plan no longer depends on the machine's cores. Beside other processes on few
+    winner, so the same plan came out differently on machines with different core
+    counts (CHANGELOG.md has the case). With one thread the plan no longer depends on the
+    machine's cores. Beside other processes on few
     cores it also saves the CPU time that waiting BLAS threads spend spinning.
 
     Returns

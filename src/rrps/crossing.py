@@ -28,10 +28,10 @@ from functools import lru_cache
 import numpy as np
 
 from rrps._doc import shared
-from rrps.builtin import as_model
 from rrps.config import TOLERANCES
-from rrps.model import InputError, Mechanism
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel, actuator_units
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.model import InputError, Mechanism
 from rrps.trajectory import PolynomialMotion
 
 __all__ = ["Condition", "KernelTerms", "KernelTermsA", "conditions", "evaluate",
@@ -76,7 +76,7 @@ def evaluate(mech: Mechanism | MechanismModel, x, xd, xdd, with_A: bool = False)
     -------
     KernelTerms or KernelTermsA
         W_a (N, 3), sigma = adj(A)^T W_a (N, 3), delta = det A (N,), q, q-dot, q-ddot
-        (N, 3)[, A (N, 3, 3)] (:func:`rrps._fast.run`); a tuple, by name or in
+        (N, 3)[, A (N, 3, 3)] (:func:`rrps.rrps3._fast.run`); a tuple, by name or in
         that order.
     """
     return as_model(mech).terms(x, xd, xdd, with_A)

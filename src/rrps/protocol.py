@@ -2,9 +2,9 @@
 
 Crossing (:mod:`rrps.crossing`), planning (:mod:`rrps.planning`) and the planner's checks
 use a mechanism only through :class:`MechanismModel`. The 3-(rR)PS in its three
-configurations is one implementation (:class:`rrps.builtin.ThreeRRPS`, which
-:func:`rrps.builtin.as_model` wraps a :class:`~rrps.model.Mechanism` in); any object with
-these members is another, and plugs in without a change to those layers (the tests plan
+configurations is one implementation (:class:`rrps.rrps3.builtin.ThreeRRPS`, which
+:func:`rrps.rrps3.builtin.as_model` wraps a :class:`~rrps.rrps3.model.Mechanism` in); any
+object with these members is another, and plugs in without a change to those layers (the tests plan
 a crossing for a deliberately different one, a point mass on three legs).
 
 Contract (n output coordinates x and n actuated coordinates q (the 3-(rR)PS: n = 3); SI
@@ -25,7 +25,7 @@ Taylor machinery):
   :class:`rrps.errors.Unreachable` outside the stroke.
 * ``jacobian_A(x)`` (..., n, n); ``det_A(x)`` (...), real or complex;
   ``det_A_derivative(x, e)``: d(det A)/ds along x + s e.
-* ``inverse_dynamics(x, xd, xdd, t=None)`` -> :class:`rrps.dynamics.InverseDynamics`,
+* ``inverse_dynamics(x, xd, xdd, t=None)`` -> :class:`rrps.rrps3.dynamics.InverseDynamics`,
   finite wherever only the chart degenerates.
 * ``physical_jacobian(x)`` (..., m, m): a dimensionless chart-free Jacobian of the
   output twist (real or complex); it loses rank exactly at physical Type-2 singularities.
@@ -34,25 +34,25 @@ Taylor machinery):
   (the closure equations g_i depend on q through q_i alone: B = -diag(beta); the
   3-(rR)PS's g_i = h_i(x) - q_i^2 gives beta = 2 q); real or complex.
 * ``q_velocity(x, xd)`` -> q-dot (..., n).
-* ``x_from_pose(R, p, near)`` (for the controllers of :mod:`rrps.control`): x of a
+* ``x_from_pose(R, p, near)`` (for the controllers of :mod:`rrps.sim.control`): x of a
   measured pose of the output body (the one nearest ``near``), or None.
 * ``describe()``: a JSON-ready dict naming the mechanism and its parameters.
 * ``actuator_units`` (optional, default ('m', 'N')): the units of q and of tau
   (:func:`actuator_units`; a revolute motor's are ('rad', 'N m')).
-* ``mujoco()`` (for :mod:`rrps.verify`): the mechanism's :class:`SimulationBinding`.
-* ``perturbed(rng, rel, geometry)`` (for :func:`rrps.verify.study`): the same kind of
+* ``mujoco()`` (for :mod:`rrps.sim.verify`): the mechanism's :class:`SimulationBinding`.
+* ``perturbed(rng, rel, geometry)`` (for :func:`rrps.sim.verify.study`): the same kind of
   model as built rather than as modelled: masses, inertias and centres of mass scaled by
   (1 + rel u), the geometry moved by geometry u (m), u drawn from the NumPy ``Generator``
-  ``rng`` (the 3-(rR)PS: :func:`rrps.model.perturbed`).
+  ``rng`` (the 3-(rR)PS: :func:`rrps.rrps3.model.perturbed`).
 
 A :class:`SimulationBinding` is what the MuJoCo checks need of a mechanism
-(:mod:`rrps.mjcf`):
+(:mod:`rrps.rrps3.mjcf`):
 
 * ``default_reference()`` -> x (n,), the pose the model is assembled at by default;
 * ``mjcf(x_ref=None, timestep=1e-4)`` -> the MJCF text: an open tree, its loop closures
   as ``<connect>`` equalities with an explicit ``solref``, one motor (gear 1) per
   actuated joint in the order of q;
-* ``load(x_ref=None, timestep=1e-4)`` -> :class:`rrps.mjcf.Loaded`: the compiled model
+* ``load(x_ref=None, timestep=1e-4)`` -> :class:`rrps.rrps3.mjcf.Loaded`: the compiled model
   and its addresses (actuated joints, q offsets, connects, the output body);
 * ``state(loaded, x, xd, xdd)`` -> (qpos, qvel, qacc) of the tree along a motion;
 * ``output_pose(x)`` -> (p (N, 3) m, R (N, 3, 3)), the planned pose of the output body.

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rrps.model import InputError
+from rrps.rrps3.model import InputError
 
 __all__ = ["Constraint", "PiecewiseMotion", "PolynomialMotion", "hermite_motion",
            "hermite_spline", "polynomial_through", "rest_to_rest"]

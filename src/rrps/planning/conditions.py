@@ -17,8 +17,8 @@ from scipy.optimize import least_squares
 
 from rrps import crossing as cr
 from rrps._doc import shared
-from rrps.model import InputError, Mechanism
 from rrps.planning.settings import GN_STOP, RANK_REL
+from rrps.rrps3.model import InputError, Mechanism
 
 __all__ = ["Site", "classify_dependence", "condition_vector", "fd_jacobian", "jet_order",
            "refuse_broken", "relevant_rows", "sensitivity", "solve_site"]

@@ -21,7 +21,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from rrps.builtin import as_model
 from rrps.config import TOLERANCES
 from rrps.errors import InputError, NoCrossing
 from rrps.planning.finish import check_motion, exceeded_limits
@@ -40,6 +39,7 @@ from rrps.planning.timelaw import (
     law_motion_jets,
 )
 from rrps.protocol import physical_det
+from rrps.rrps3.builtin import as_model
 from rrps.trajectory import hermite_spline
 
 __all__ = ["certified", "convex_plan", "law_path", "prove_crossings", "unsupported",

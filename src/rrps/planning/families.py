@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rrps.model import InputError
+from rrps.rrps3.model import InputError
 from rrps.trajectory import Constraint, hermite_spline, polynomial_through
 
 __all__ = ["CHOICE", "DEP", "FAMILIES", "FIXED", "UNUSED", "Layout", "build_layout",

@@ -8,7 +8,6 @@ from dataclasses import replace
 import numpy as np
 
 from rrps import crossing as cr
-from rrps.builtin import as_model
 from rrps.planning.knots import Knot
 from rrps.planning.result import (
     CrossingResult,
@@ -19,6 +18,7 @@ from rrps.planning.result import (
     other_crossings,
 )
 from rrps.planning.settings import BOUND_REL, FINAL_REL, REPORT_SAMPLES, SERIES_ORDER
+from rrps.rrps3.builtin import as_model
 
 __all__ = ["check_motion", "exceeded_limits", "finish"]
 

@@ -15,11 +15,11 @@ import numpy as np
 
 from rrps import crossing as cr
 from rrps._doc import shared
-from rrps.builtin import as_model
 from rrps.config import TOLERANCES, Tolerances
 from rrps.errors import BadValue
-from rrps.model import InputError, Mechanism
 from rrps.protocol import is_physical
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.model import InputError, Mechanism
 from rrps.singularity import LinePath, line_along, root_cluster, scan_zeros
 from rrps.trajectory import PolynomialMotion
 

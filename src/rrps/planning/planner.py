@@ -22,9 +22,7 @@ from scipy.optimize import minimize
 
 from rrps import crossing as cr
 from rrps._doc import shared
-from rrps.builtin import as_model
 from rrps.config import one_blas_thread
-from rrps.model import InputError, Mechanism
 from rrps.planning.conditions import (
     Site,
     classify_dependence,
@@ -41,6 +39,8 @@ from rrps.planning.result import Plan, PlanStatus
 from rrps.planning.settings import STALLED, PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
 from rrps.protocol import physical_det
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.model import InputError, Mechanism
 
 __all__ = ["OBJECTIVES", "plan", "problems"]
 
@@ -247,7 +247,7 @@ def _inner(ctx: _Context, times) -> tuple[Problem, SolveResult]:
     singularity. A feasible spline plan that stalled short of a local optimum
     (optimality residual above STALLED) is re-solved too. (The five-bar's cases that
     motivated both, in sessions 11 and 12, had wrong gradients through its motor angles,
-    fixed in rrps.generic.angle; with them its spline converges, at 1.80e-3 N m.) A
+    fixed in rrps.described.generic.angle; with them its spline converges, at 1.80e-3 N m.) A
     re-solve is taken only where it is feasible and, against a feasible first result,
     better."""
     prob, res = solve(_problems(ctx, times), ctx.solver, ctx.optimise)

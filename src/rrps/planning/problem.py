@@ -27,11 +27,11 @@ import numpy as np
 
 from rrps import crossing as cr
 from rrps._doc import shared
-from rrps.builtin import as_model
 from rrps.planning.conditions import relevant_rows, sensitivity, solve_site
 from rrps.planning.families import CHOICE, DEP, Layout, coefficient_basis, sample_basis
 from rrps.planning.settings import COMPLEX_STEP, FEASIBLE, PlannerSettings
 from rrps.protocol import physical_det, physical_det_gradient
+from rrps.rrps3.builtin import as_model
 
 __all__ = ["Limits", "Problem", "kernel_with_gradient"]
 

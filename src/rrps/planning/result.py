@@ -18,12 +18,12 @@ import numpy as np
 
 from rrps import crossing as cr
 from rrps._doc import shared
-from rrps.builtin import as_model
-from rrps.dynamics import InverseDynamics
-from rrps.model import Mechanism
 from rrps.planning.knots import Knot
 from rrps.planning.settings import MAX_LOCATED, REPORT_SAMPLES, SERIES_WINDOW
 from rrps.protocol import actuator_units, is_physical
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.dynamics import InverseDynamics
+from rrps.rrps3.model import Mechanism
 from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text
 
@@ -151,15 +151,17 @@ class Plan:
         return float(np.max(self.static))
 
     def to_csv(self) -> str:
-        """Columns t, x1..x3, xd1..xd3, xdd1..xdd3 (the ``rrps dynamics`` input format),
-        q1..q3, tau1..tau3 (s; rad or m; per s; per s^2; m; N). The singular instants
-        themselves are left out (only the series gives tau there; see ``tau_ts``), so the
-        file feeds ``rrps dynamics`` and ``rrps verify`` as it is. A convex plan's file
-        opens with its certificate as '#' lines (numpy's and pandas' ``comments='#'``)."""
+        """Columns t, x1..xn, xd1..xdn, xdd1..xddn (the ``rrps dynamics`` input format),
+        q1..qm, tau1..taum for n coordinates and m actuators (s; rad or m; per s; per
+        s^2; m or rad; N or N m). The singular instants themselves are left out (only the
+        series gives tau there; see ``tau_ts``), so the file feeds ``rrps dynamics`` and
+        ``rrps verify`` as it is. A convex plan's file opens with its certificate as '#'
+        lines (numpy's and pandas' ``comments='#'``)."""
         s = self.samples
         keep = ~np.isin(s.t, [c.t for c in self.crossings])
-        cols = ("t", "x1", "x2", "x3", "xd1", "xd2", "xd3", "xdd1", "xdd2", "xdd3",
-                "q1", "q2", "q3", "tau1", "tau2", "tau3")
+        n, m = s.x.shape[1], s.q.shape[1]
+        cols = ("t", *(f"{p}{i + 1}" for p in ("x", "xd", "xdd") for i in range(n)),
+                *(f"{p}{i + 1}" for p in ("q", "tau") for i in range(m)))
         body = csv_text(cols, np.column_stack([s.t, s.x, s.xd, s.xdd, s.q, s.tau])[keep],
                         digits=15)
         return "".join(f"# {line}\n" for line in certificate_lines(self)) + body

@@ -46,11 +46,8 @@ RESCUE = 0.1
 BOUND_REL = 1e-4
 #: a spline plan whose first-order optimality residual (relative, rrps.planning.solve.
 #: optimality) exceeds this stopped short of a local optimum (SLSQP: "Positive directional
-#: derivative for linesearch"), and the plain Hermite pieces are tried too: measured, the
-#: converged plans of the reproduction end at 4e-4 to 1e-3, the stalled ones at 0.25 to
-#: 1.0 (the five-bar's crossing on a Zen 1 EPYC: 0.99999 at 0.0234 N m, where the plain
-#: pieces gave 1.06e-3 N m; its gradients through the motor angles were then wrong, fixed
-#: in rrps.generic.angle)
+#: derivative for linesearch"), and the plain Hermite pieces are tried too: converged NLP
+#: plans end well below it, stalled ones near 1
 STALLED = 0.1
 
 

@@ -31,10 +31,10 @@ import numpy as np
 from scipy.optimize import Bounds, NonlinearConstraint, minimize, nnls
 from scipy.stats import qmc
 
-from rrps.builtin import as_model
 from rrps.planning.problem import Problem
 from rrps.planning.result import order_name
 from rrps.planning.settings import FEASIBLE, RESCUE
+from rrps.rrps3.builtin import as_model
 
 __all__ = ["SOLVERS", "SolveResult", "choice_names", "optimality", "solve"]
 

@@ -1170,8 +1170,8 @@ def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = ())
 
 #: solves run side by side (Clarabel releases the GIL; each solve keeps its one thread, so
 #: the results do not depend on this): the first two grids of the bound program and the
-#: plan program on the second, which is the last in the common case (measured on 2 cores,
-#: Configuration III: 70 ms for the three against 120 ms one after another)
+#: plan program on the second, which is the last in the common case (the time saved:
+#: ``python benchmarks/bench_planner.py``)
 SIDE_BY_SIDE = 2
 
 
@@ -1217,7 +1217,7 @@ def _peak_solves(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float,
 #: where the bound program needs a grid finer than the second, the plan's stages on the
 #: second grid stand when its plan program's peak is within this fraction of the bound
 #: program's on the last grid (the plan's peak is measured on the fine samples all the
-#: same; Configuration III at the rate 1.42 rad/s: 0.09 %, the plan 146.0 N either way)
+#: same)
 PLAN_GRID_REL = 2e-3
 
 

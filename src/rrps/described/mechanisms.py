@@ -1,4 +1,4 @@
-"""Built-in mechanisms beside the 3-(rR)PS, described through :mod:`rrps.generic`.
+"""Built-in mechanisms beside the 3-(rR)PS, described through :mod:`rrps.described.generic`.
 
 * :func:`five_bar`: the planar five-bar (2 DOF; the two base revolutes actuated). Default
   dimensions: the teaching-lab twin of the DexTAR prototype, links
@@ -9,7 +9,7 @@
 * :func:`three_rrps`: the 3-(rR)PS itself, described the same way (the reference its
   hand-written kernels are tested against).
 
-Each returns a :class:`rrps.generic.GenericModel`; :data:`BUILTIN` names them for the
+Each returns a :class:`rrps.described.generic.GenericModel`; :data:`BUILTIN` names them for the
 command line's ``--mechanism``.
 """
 
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from rrps.generic import Body, Description, GenericModel, Loop, angle, planar_rotation
+from rrps.described.generic import Body, Description, GenericModel, Loop, angle, planar_rotation
 
 __all__ = ["BUILTIN", "five_bar", "five_bar_locus", "three_rpr", "three_rrps"]
 
@@ -229,8 +229,8 @@ def _three_rpr_kinematics(A: list, b: list):
 
 
 def three_rrps(mech=None) -> GenericModel:
-    """The 3-(rR)PS described through :mod:`rrps.generic`: the reference the hand-written
-    kernels (:class:`rrps.builtin.ThreeRRPS`) are tested against, and a worked example of
+    """The 3-(rR)PS described through :mod:`rrps.described.generic`: the reference the hand-written
+    kernels (:class:`rrps.rrps3.builtin.ThreeRRPS`) are tested against, and a worked example of
     a spatial description (legs hinged about t_i, sliding along u_i, spherical joints).
 
     Parameters
@@ -241,13 +241,13 @@ def three_rrps(mech=None) -> GenericModel:
     Returns
     -------
     GenericModel
-        The same x, q, bodies and inertias as :func:`rrps.dynamics.inertia_parameters`;
+        The same x, q, bodies and inertias as :func:`rrps.rrps3.dynamics.inertia_parameters`;
         its chart-free Jacobian is the default (A scaled), so its zeros of det A are all
         called physical, chart ones included.
     """
-    from rrps.dynamics import inertia_parameters
-    from rrps.mjcf import default_reference
-    from rrps.model import ChartKind, Mechanism
+    from rrps.rrps3.dynamics import inertia_parameters
+    from rrps.rrps3.mjcf import default_reference
+    from rrps.rrps3.model import ChartKind, Mechanism
 
     mech = Mechanism() if mech is None else mech
     p = mech.params
@@ -267,13 +267,13 @@ def three_rrps(mech=None) -> GenericModel:
 
 def _three_rrps_kinematics(mech):
     """(closure, inverse, poses) of :func:`three_rrps` from the JAX configuration vector
-    (:func:`rrps.dynamics.config_vector`): g_i = |L_i|^2 - q_i^2; bodies platform, then per
+    (:func:`rrps.rrps3.dynamics.config_vector`): g_i = |L_i|^2 - q_i^2; bodies platform, then per
     leg lower_i (at A_i) and upper_i (at B_i), framed (t_i, u_i x t_i, u_i)."""
     import jax.numpy as jnp
     import numpy as np
 
-    from rrps import kinematics as kin
-    from rrps.dynamics import config_vector
+    from rrps.rrps3 import kinematics as kin
+    from rrps.rrps3.dynamics import config_vector
 
     geom, kind = kin.geom_arrays(mech), mech.config.kernel
     t_axes = [np.asarray(t, float) for t in mech.t_axes]
@@ -304,7 +304,7 @@ def _three_rrps_kinematics(mech):
 
 def _three_rrps_bodies(mech, ip: dict) -> tuple:
     """(bodies, loops) of :func:`three_rrps`: the spec's masses and inertias
-    (:func:`rrps.dynamics.inertia_parameters`), the spherical joints as loops."""
+    (:func:`rrps.rrps3.dynamics.inertia_parameters`), the spherical joints as loops."""
     bodies = [Body("platform", ip["m_p"], (ip["I_u"], ip["I_u"], ip["I_w"]), (0, 0, 0),
                    "world", "free")]
     loops = []
@@ -320,5 +320,5 @@ def _three_rrps_bodies(mech, ip: dict) -> tuple:
     return tuple(bodies), tuple(loops)
 
 
-#: the built-in mechanisms of ``--mechanism`` (the 3-(rR)PS is rrps.builtin's)
+#: the built-in mechanisms of ``--mechanism`` (the 3-(rR)PS is rrps.rrps3.builtin's)
 BUILTIN = {"five-bar": five_bar, "3-rpr": three_rpr}

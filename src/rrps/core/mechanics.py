@@ -4,18 +4,18 @@ Every function here is pure arithmetic on *components*: a vector is any sequence
 components and a matrix any sequence of three rows, and a component is a float, a NumPy
 array or a JAX tracer. So the same source serves three back ends:
 
-* the JAX kernels (:mod:`rrps.dynamics`, :mod:`rrps.kinematics`) trace it with components
-  that are arrays over the samples (XLA fuses the whole expression into one loop);
-* the compiled kernel (:mod:`rrps._fast`) calls the numba-compiled copies (``*_nb``,
+* the JAX kernels (:mod:`rrps.rrps3.dynamics`, :mod:`rrps.rrps3.kinematics`) trace it with
+  components that are arrays over the samples (XLA fuses the whole expression into one loop);
+* the compiled kernel (:mod:`rrps.rrps3._fast`) calls the numba-compiled copies (``*_nb``,
   inlined) on float or complex scalars and 1-D/2-D scratch arrays;
-* the MuJoCo state mapping (:func:`rrps.mjcf.tree_state`) calls it on NumPy arrays.
+* the MuJoCo state mapping (:func:`rrps.rrps3.mjcf.tree_state`) calls it on NumPy arrays.
 
 The order of the floating-point operations is the same in every back end, so on real
 inputs they agree to the last bit where their inputs do (complex division, used at complex
 times, is rounded by each back end's own algorithm: the last bit may differ). Square roots
 are taken by the caller (each back end has its own ``sqrt``); everything else is + - * /.
 
-numba caches the compiled kernel beside :mod:`rrps._fast` and checks only that file's
+numba caches the compiled kernel beside :mod:`rrps.rrps3._fast` and checks only that file's
 time stamp: after editing this module, touch ``_fast.py`` (or delete its ``__pycache__``)
 so that the kernel is compiled again; the tests comparing the compiled kernel with the JAX
 paths catch a stale one.

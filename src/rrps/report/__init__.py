@@ -19,13 +19,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rrps import paper, sections
-from rrps import reproduction as rp
+from rrps import paper
 from rrps._doc import shared
+from rrps.atomic import adopt, make_dirs, write_json, write_text
 from rrps.config import one_blas_thread
-from rrps.io import adopt, make_dirs, write_json, write_text
-from rrps.model import ChartKind, Mechanism, Params
 from rrps.protocol import actuator_units
+from rrps.report import reproduction as rp
+from rrps.report import sections
+from rrps.rrps3.model import ChartKind, Mechanism, Params
 from rrps.singularity import LinePath, analyse_pose, path_maps, plane_projection
 from rrps.tables import csv_text
 
@@ -130,7 +131,7 @@ def _write_path_maps(m, mech: Mechanism, path: LinePath, out: Path, prefix: str,
 
 def _dynamics_before(out: Path, params: Params, quick: bool) -> list[dict]:
     """Figures and CSV of the inverse dynamics of the paper's paths with no crossing
-    condition (:func:`rrps.reproduction.dynamics_before`); their summaries."""
+    condition (:func:`rrps.report.reproduction.dynamics_before`); their summaries."""
     pl = _plotting()
     results = []
     for key, T, figs in rp.DYNAMICS_CASES:
@@ -327,7 +328,7 @@ def success_text(k: int, n: int, interval) -> str:
     k, n : int
         Successes and draws.
     interval : (float, float)
-        The rate's 95 % interval, fractions (:func:`rrps.verify.wilson_interval`).
+        The rate's 95 % interval, fractions (:func:`rrps.sim.verify.wilson_interval`).
 
     Returns
     -------
@@ -340,8 +341,8 @@ def success_text(k: int, n: int, interval) -> str:
 
 def _robustness_job(out: str, params: Params, quick: bool, laws, plans: str, full: bool):
     """The robustness study of ``laws`` in a worker process (see :func:`_start_crossings`),
-    its plan shared through the folder ``plans`` (:func:`rrps.reproduction.share_plans`)."""
-    from rrps.io import transaction
+    its plan shared through the folder ``plans`` (:func:`rrps.report.reproduction.share_plans`)."""
+    from rrps.atomic import transaction
 
     rp.share_plans(plans)
     rp.compile_kernels_once(params)
@@ -353,9 +354,9 @@ def _robustness_job(out: str, params: Params, quick: bool, laws, plans: str, ful
 
 def _crossings_job(out: str, params: Params, quick: bool, keys, plans: str, dtypes):
     """Part of the crossing stage in a worker process (see :func:`_start_crossings`), its
-    plans shared through the folder ``plans`` (:func:`rrps.reproduction.share_plans`),
+    plans shared through the folder ``plans`` (:func:`rrps.report.reproduction.share_plans`),
     the kernel compiled or loaded for ``dtypes`` in that order."""
-    from rrps.io import transaction
+    from rrps.atomic import transaction
 
     rp.share_plans(plans)
     t0 = time.perf_counter()
@@ -414,8 +415,8 @@ def _env(**values):
 
 def _stage(name: str, params: Params, compute, **inputs):
     """A computed stage of the reproduction, from the results cache where it holds the
-    stage for ``params`` and ``inputs`` (:func:`rrps.report_cache.stage`)."""
-    from rrps import report_cache
+    stage for ``params`` and ``inputs`` (:func:`rrps.report.cache.stage`)."""
+    from rrps.report import cache as report_cache
 
     return report_cache.stage(name, {"params": params.__dict__, **inputs}, compute)
 
@@ -457,7 +458,7 @@ def _merge_crossings(parts, params: Params, out: Path):
 
 class Reproduced(NamedTuple):
     """What :func:`reproduce` wrote: the report's page, ``summary.json``'s content, and
-    whether it came whole from the results cache (:mod:`rrps.report_cache`)."""
+    whether it came whole from the results cache (:mod:`rrps.report.cache`)."""
 
     index: Path
     summary: dict
@@ -485,10 +486,10 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
     cache : bool
         Reuse the report from the results cache where nothing that makes it changed, else
         each computed stage (crossing cases, robustness study, planner table) it holds,
-        and keep them there (:mod:`rrps.report_cache`; False: compute every stage afresh,
+        and keep them there (:mod:`rrps.report.cache`; False: compute every stage afresh,
         and keep).
     formats : tuple of str, optional
-        The figures' formats (:data:`rrps.io.FIGURE_FORMATS`, PNG always). Default:
+        The figures' formats (:data:`rrps.config.FIGURE_FORMATS`, PNG always). Default:
         $RRPS_FIGURE_FORMATS where set, else PNG (with ``full``: PNG, SVG and PDF).
 
     Returns
@@ -509,8 +510,8 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
     """
     import tempfile
 
-    from rrps import report_cache
-    from rrps.io import transaction
+    from rrps.atomic import transaction
+    from rrps.report import cache as report_cache
 
     params = params or Params()
     out = Path(out)
@@ -553,9 +554,9 @@ def report_formats(formats: tuple[str, ...] | None, full: bool) -> tuple[str, ..
     -------
     tuple of str
         ``formats`` where given, else $RRPS_FIGURE_FORMATS where set, else PNG (with
-        ``full``: every one of :data:`rrps.io.FIGURE_FORMATS`).
+        ``full``: every one of :data:`rrps.config.FIGURE_FORMATS`).
     """
-    from rrps.io import FIGURE_FORMATS, figure_formats
+    from rrps.config import FIGURE_FORMATS, figure_formats
 
     if formats is not None:
         return tuple(formats)
@@ -569,7 +570,7 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str,
     """:func:`reproduce` in ``out``, its processes sharing their plans through ``plans``."""
     from rich.progress import Progress
 
-    from rrps.io import figure_formats
+    from rrps.config import figure_formats
 
     t0 = time.perf_counter()
     cases = paper.paper_paths()
@@ -859,7 +860,7 @@ def _families_html(fam: list[dict]) -> str:
 
 
 def _planner_stage(params: Params, full: bool) -> tuple[list[dict], dict]:
-    """The planner table's further cases (:data:`rrps.reproduction.PLANNER_CASES`), and
+    """The planner table's further cases (:data:`rrps.report.reproduction.PLANNER_CASES`), and
     with ``full`` the multi-start NLP of each crossing (case: its columns), in this
     process while the crossing stage runs in the others."""
     extra = [rp.planner_row(*c, compare=full) for c in rp.planner_cases(params)]
@@ -1013,7 +1014,7 @@ def _paper_figure_html(fig, rows, files: set, summary: dict) -> str:
 
 
 def _section_html(sec: str, title: str, rows, figures, notes: dict, summary: dict) -> str:
-    """One section: the paper's figures in order (:data:`rrps.sections.FIGURES`), its
+    """One section: the paper's figures in order (:data:`rrps.report.sections.FIGURES`), its
     statements (repeated notes as footnotes), then rrps' further figures."""
     e = html.escape
     mine = [r for r in rows if r.get("section") == sec]
@@ -1111,7 +1112,7 @@ rrps' own result (the paper states none).</p>
 @shared
 def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float | None = None,
                   tol_R: float | None = None) -> dict:
-    """MuJoCo inverse and forward checks of one motion (:func:`rrps.verify.check_motion`),
+    """MuJoCo inverse and forward checks of one motion (:func:`rrps.sim.verify.check_motion`),
     with figures and the CSV.
 
     @@mech
@@ -1121,14 +1122,14 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float | None
     out : Path
         The folder.
     tol_q, tol_R : float, optional
-        m and rad; default :data:`rrps.verify.VERIFY_TOL_Q`, ``VERIFY_TOL_R``.
+        m and rad; default :data:`rrps.sim.verify.VERIFY_TOL_Q`, ``VERIFY_TOL_R``.
 
     Returns
     -------
     dict
-        :meth:`rrps.verify.MotionCheck.summary` with ``files``.
+        :meth:`rrps.sim.verify.MotionCheck.summary` with ``files``.
     """
-    from rrps import verify as ver
+    from rrps.sim import verify as ver
 
     pl = _plotting()
     c = ver.check_motion(mech, t, x, xd, xdd, ver.VERIFY_TOL_Q if tol_q is None else tol_q,
@@ -1249,14 +1250,14 @@ def _plan_marks(pl) -> list[tuple[float, str]]:
 
 def _name(mech) -> str:
     """A mechanism's name for titles: the 3-(rR)PS's configuration label, or a described
-    mechanism's name (:func:`rrps.builtin.label`, without importing the numeric core)."""
+    mechanism's name (:func:`rrps.rrps3.builtin.label`, without importing the numeric core)."""
     return mech.config.label() if hasattr(mech, "config") else mech.describe()["mechanism"]
 
 
 def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> None:
     """The figures and CSV of a crossing's MuJoCo check: rrps and MuJoCo's forces, and the
     closed-loop run."""
-    from rrps import verify as ver
+    from rrps.sim import verify as ver
 
     s, idx, chk, r, cl = pl.samples, mj.idx, mj.inverse, mj.closed, mj.closed_summary
     pl_ = _plotting()
@@ -1281,7 +1282,7 @@ def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> Non
 @shared
 def mujoco_check(mech, pl, out: Path, key: str, quick: bool = False) -> dict:
     """MuJoCo's inverse check of a planned crossing and its closed-loop run
-    (:func:`rrps.reproduction.mujoco_crossing`), with its figures and CSV.
+    (:func:`rrps.report.reproduction.mujoco_crossing`), with its figures and CSV.
 
     @@mech_only
     pl : rrps.planning.Plan
@@ -1296,7 +1297,7 @@ def mujoco_check(mech, pl, out: Path, key: str, quick: bool = False) -> dict:
     Returns
     -------
     dict
-        :meth:`rrps.reproduction.MujocoCrossing.summary`.
+        :meth:`rrps.report.reproduction.MujocoCrossing.summary`.
     """
     mj = rp.mujoco_crossing(mech, pl, quick)
     _mujoco_figures(mech, pl, mj, Path(out), key)
@@ -1429,7 +1430,7 @@ def _config_III_rows(c: rp.CrossingCase) -> list[dict]:
 
 
 def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[list, list, dict]:
-    """Figures, rows and summary of Section 5's crossings (:func:`rrps.reproduction.
+    """Figures, rows and summary of Section 5's crossings (:func:`rrps.report.reproduction.
     crossing_case`) for the cases of rp.CROSSING_CASES named in ``keys``."""
     rows, figures, summary = [], [], {"families": []}
     for key, _, _ in (c for c in rp.CROSSING_CASES if c[0] in keys):
@@ -1524,7 +1525,7 @@ def _native_I_row(params: Params) -> dict:
 @shared
 def write_study(levels: list, controller: str, out: Path, mech: Mechanism,
                 success: bool = True) -> dict:
-    """Write a closed-loop study (:func:`rrps.verify.study`).
+    """Write a closed-loop study (:func:`rrps.sim.verify.study`).
 
     Parameters
     ----------

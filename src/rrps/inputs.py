@@ -1,12 +1,8 @@
-"""File input and output: parameter, limits and trajectory files, and atomic writes.
+"""The files a user gives: parameters, limits, mechanisms, trajectories and plans.
 
-The numeric core (model, kinematics, singularity, symbolic) never imports this module.
 Input files are refused as :class:`rrps.errors.BadFile` (with the row and column) when
-they cannot be read, parsed or hold values out of range. Outputs are checked before any
-work (:func:`check_output`); every file is written to a temporary file beside its target
-and renamed into place, at the end of the open :func:`transaction` when there is one (the
-CLI opens one per run and commits it only on exit 0), so a failed run leaves the file
-system as it was.
+they cannot be read, parsed or hold values out of range. The numeric core never imports
+this module: it reads files into the records the pipeline takes, at the boundary.
 """
 
 from __future__ import annotations
@@ -14,22 +10,16 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import tomllib
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 from rrps._doc import shared
-from rrps.errors import BadFile, BadValue, InputError, Unwritable
-from rrps.model import Params, finite_number
+from rrps.errors import BadFile, BadValue, InputError
+from rrps.rrps3.model import Params, finite_number
 
-__all__ = ["FIGURE_FORMATS", "LIMIT_KEYS", "MAX_SAMPLES", "MECHANISM_FILES", "TRAJECTORY_COLUMNS",
-           "Transaction", "adopt", "atomic_path", "check_output", "figure_formats", "finite_json",
-           "json_text",
-           "load_limits", "load_mechanism", "load_params", "load_plan", "load_toml",
-           "load_trajectory", "make_dirs", "trajectory_columns", "transaction", "write_json",
-           "write_text"]
+__all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "MECHANISM_FILES", "TRAJECTORY_COLUMNS", "load_limits",
+           "load_mechanism", "load_params", "load_plan", "load_toml", "load_trajectory",
+           "trajectory_columns"]
 
 
 #: largest input file read, bytes (a parameter, limits or trajectory file)
@@ -68,42 +58,6 @@ def _toml(path: str | os.PathLike, field: str) -> dict:
         raise BadFile(field, path, f"not valid TOML ({str(exc).splitlines()[0]})") from None
 
 
-#: the formats a figure may be saved in ($RRPS_FIGURE_FORMATS, comma-separated; PNG always:
-#: the report shows it)
-FIGURE_FORMATS = ("png", "svg", "pdf")
-
-
-def figure_formats(raw: str | None = None, field: str = "RRPS_FIGURE_FORMATS"
-                   ) -> tuple[str, ...]:
-    """The formats every figure is saved in: ``raw``, or $RRPS_FIGURE_FORMATS (default
-    ``png,svg``).
-
-    Parameters
-    ----------
-    raw : str, optional
-        Comma-separated formats (a command's option).
-    field : str
-        The option or variable named in an error.
-
-    Returns
-    -------
-    tuple of str
-        In the order of :data:`FIGURE_FORMATS`.
-
-    Raises
-    ------
-    InputError
-        A value that is not a comma-separated list of FIGURE_FORMATS with png in it.
-    """
-    if raw is None:
-        raw = os.environ.get("RRPS_FIGURE_FORMATS", "png,svg")
-    asked = {v.strip().lower() for v in raw.split(",") if v.strip()}
-    if "png" not in asked or not asked <= set(FIGURE_FORMATS):
-        raise InputError(f"{field} = {raw!r} is out of range: png, optionally "
-                         f"with {', '.join(FIGURE_FORMATS[1:])} (comma-separated)", field)
-    return tuple(f for f in FIGURE_FORMATS if f in asked)
-
-
 def load_toml(path: str | os.PathLike, field: str) -> dict:
     """A TOML file's tables (never evaluated as code).
 
@@ -130,7 +84,7 @@ MECHANISM_FILES = (".toml", ".yaml", ".yml")
 
 
 def load_mechanism(path: str | os.PathLike, field: str = "mechanism"):
-    """A mechanism from a TOML or YAML file of joints and links (:mod:`rrps.linkage`; the
+    """A mechanism from a TOML or YAML file of joints and links (:mod:`rrps.described.linkage`; the
     file is data, never run as code).
 
     Parameters
@@ -142,7 +96,7 @@ def load_mechanism(path: str | os.PathLike, field: str = "mechanism"):
 
     Returns
     -------
-    rrps.generic.GenericModel
+    rrps.described.generic.GenericModel
         Its description's ``params['table']`` holds the file's table (what a plan.json
         keeps, to rebuild it).
 
@@ -153,7 +107,7 @@ def load_mechanism(path: str | os.PathLike, field: str = "mechanism"):
     rrps.errors.BadValue
         A field out of its range, named (e.g. ``tripod.toml:legs[2].type``).
     """
-    from rrps.linkage import from_table
+    from rrps.described.linkage import from_table
 
     suffix = Path(path).suffix.lower()
     if suffix not in MECHANISM_FILES:
@@ -178,7 +132,7 @@ def load_params(path: str | os.PathLike, with_config: bool = False):
     Parameters
     ----------
     path : str or os.PathLike
-        The :class:`rrps.model.Params` field names as top-level keys or in a
+        The :class:`rrps.rrps3.model.Params` field names as top-level keys or in a
         ``[params]`` table, SI units; missing keys keep Table 1's values. Optional keys
         ``alpha`` (deg: one angle, or a list of three, one per leg) and ``beta`` (deg) set
         the configuration where the command line leaves it out.
@@ -194,7 +148,7 @@ def load_params(path: str | os.PathLike, with_config: bool = False):
     Raises
     ------
     rrps.errors.BadFile, rrps.errors.BadValue
-        Not TOML, an unknown key, or a value outside :data:`rrps.model.PARAM_RANGES`.
+        Not TOML, an unknown key, or a value outside :data:`rrps.rrps3.model.PARAM_RANGES`.
 
     Notes
     -----
@@ -286,308 +240,6 @@ def load_limits(path: str | os.PathLike):
         raise InputError(f"limits = {str(path)!r} is out of range: at least one of "
                          f"{', '.join(LIMIT_KEYS)}")
     return Limits(qd=out.get("qd_max"), qdd=out.get("qdd_max"), tau=out.get("tau_max"))
-
-
-class Transaction:
-    """Files of one run, held back until the run succeeds.
-
-    While a transaction is open, :func:`atomic_path` writes each file to a temporary name
-    beside its target and the rename waits for :meth:`commit`; :meth:`rollback` deletes
-    the temporary files and the folders the run created, so that a failed run leaves the
-    file system as it was. ``pending`` (temporary, target) pairs can be handed from a
-    worker process to its parent with :meth:`adopt`.
-    """
-
-    def __init__(self) -> None:
-        self.pending: list[tuple[str, str]] = []
-        self.created: list[str] = []
-
-    def adopt(self, pending, created=()) -> None:
-        self.pending += [tuple(p) for p in pending]
-        self.created += list(created)
-
-    def commit(self) -> None:
-        for tmp, target in self.pending:
-            os.replace(tmp, target)
-        self.pending, self.created = [], []
-
-    def rollback(self) -> None:
-        for tmp, _ in self.pending:
-            Path(tmp).unlink(missing_ok=True)
-        for d in reversed(self.created):
-            try:
-                os.rmdir(d)
-            except OSError:
-                pass
-        self.pending, self.created = [], []
-
-
-_ACTIVE: list[Transaction] = []
-
-
-@contextmanager
-def transaction(commit: bool = True) -> Iterator[Transaction]:
-    """Open a :class:`Transaction` of files written together.
-
-    Parameters
-    ----------
-    commit : bool
-        Commit when the block ends normally; False: the caller hands ``pending`` on.
-
-    Returns
-    -------
-    contextmanager of Transaction
-        Rolled back on an exception; nested calls join the outer transaction.
-    """
-    if _ACTIVE:
-        yield _ACTIVE[-1]
-        return
-    tx = Transaction()
-    _ACTIVE.append(tx)
-    try:
-        yield tx
-        if commit:
-            tx.commit()
-    except BaseException:
-        tx.rollback()
-        raise
-    finally:
-        _ACTIVE.remove(tx)
-
-
-def adopt(pending, created=()) -> None:
-    """Take over a worker process's uncommitted files.
-
-    Parameters
-    ----------
-    pending : sequence
-        Its :attr:`Transaction.pending` (temporary path, target) pairs.
-    created : sequence
-        The folders it created.
-
-    Returns
-    -------
-    None
-        Into the open transaction, or renamed into place now if none is open.
-    """
-    if _ACTIVE:
-        _ACTIVE[-1].adopt(pending, created)
-    else:
-        tx = Transaction()
-        tx.adopt(pending, created)
-        tx.commit()
-
-
-def _file_mode() -> int:
-    """0666 less the process's umask: the mode ``open`` would give a new file."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def _resolved(target: str | os.PathLike, field: str) -> Path:
-    """The real path to write for ``target`` (through a symlink), refusing the empty path."""
-    if not str(target).strip():
-        raise Unwritable(field, target, "an empty path")
-    return Path(os.path.realpath(target)) if os.path.islink(target) else Path(target)
-
-
-@shared
-def make_dirs(folder: str | os.PathLike, field: str = "out") -> None:
-    """Create a folder and its missing parents, recorded in the open transaction.
-
-    Parameters
-    ----------
-    folder : str or os.PathLike
-    @field
-
-    Returns
-    -------
-    None
-    """
-    missing = []
-    folder = Path(folder)
-    d = folder
-    while not d.exists():
-        if os.path.lexists(d):
-            raise Unwritable(field, folder, f"{d} is a broken link")
-        missing.append(d)
-        d = d.parent
-    if not d.is_dir():
-        raise Unwritable(field, folder, f"{d} is a file, not a folder")
-    for m in reversed(missing):
-        try:
-            m.mkdir()
-        except OSError as exc:
-            raise Unwritable(field, folder, exc.strerror or str(exc)) from None
-        if _ACTIVE:
-            _ACTIVE[-1].created.append(str(m))
-
-
-@shared
-def check_output(target: str | os.PathLike, field: str = "out", folder: bool = False) -> Path:
-    """Refuse an output path before any work starts.
-
-    Parameters
-    ----------
-    target : str or os.PathLike
-    @field
-    folder : bool
-        A folder is wanted (else a file).
-
-    Returns
-    -------
-    Path
-        The path to write (a symlink's target). Nothing on disk changes.
-
-    Raises
-    ------
-    rrps.errors.Unwritable
-        Empty; an existing folder where a file is wanted (or the reverse); a FIFO or
-        device; a parent that is a file; a place where no file can be created (tested by
-        creating and deleting one).
-    """
-    p = _resolved(target, field)
-    if p.exists():
-        if folder and not p.is_dir():
-            raise Unwritable(field, target, "it exists and is not a folder")
-        if not folder and not p.is_file():
-            raise Unwritable(field, target, "it exists and is not a regular file "
-                             "(a folder, FIFO or device)")
-    d = p if folder else p.parent
-    while not d.exists():
-        if os.path.lexists(d):
-            raise Unwritable(field, target, f"{d} is a broken link")
-        d = d.parent
-    if not d.is_dir():
-        raise Unwritable(field, target, f"{d} is a file, not a folder")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".rrps-probe.", dir=d)
-    except OSError as exc:
-        raise Unwritable(field, target, exc.strerror or str(exc)) from None
-    os.close(fd)
-    os.unlink(probe)
-    return p
-
-
-@contextmanager
-def atomic_path(target: str | os.PathLike, field: str = "out") -> Iterator[Path]:
-    """A temporary path beside ``target``, renamed onto it on success.
-
-    Parameters
-    ----------
-    target : str or os.PathLike
-    field : str
-        The option the path came from, named in errors.
-
-    Returns
-    -------
-    contextmanager of Path
-        Renamed onto ``target`` at the end of the block (or of the open
-        :func:`transaction`, if any), deleted on error.
-
-    Raises
-    ------
-    rrps.errors.Unwritable
-        A target that is not a regular file.
-
-    Notes
-    -----
-    The file gets the umask's mode; a symlink is written through to its target.
-    """
-    target = _resolved(target, field)
-    if target.exists() and not target.is_file():
-        raise Unwritable(field, target, "it exists and is not a regular file")
-    make_dirs(target.parent, field)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix or ".tmp",
-                                   dir=target.parent)
-    except OSError as exc:
-        raise Unwritable(field, target, exc.strerror or str(exc)) from None
-    os.close(fd)
-    tmp_path = Path(tmp)
-    os.chmod(tmp_path, _file_mode())
-    try:
-        yield tmp_path
-        if _ACTIVE:
-            _ACTIVE[-1].pending.append((str(tmp_path), str(target)))
-        else:
-            os.replace(tmp_path, target)
-    except BaseException:
-        tmp_path.unlink(missing_ok=True)
-        raise
-
-
-def write_text(target: str | os.PathLike, text: str) -> Path:
-    """Write text atomically (:func:`atomic_path`).
-
-    Parameters
-    ----------
-    target : str or os.PathLike
-    text : str
-
-    Returns
-    -------
-    Path
-    """
-    with atomic_path(target) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    return Path(target)
-
-
-def finite_json(obj):
-    """An object as RFC 8259 JSON can hold it.
-
-    Parameters
-    ----------
-    obj : object
-
-    Returns
-    -------
-    object
-        Every non-finite float as None (JSON null), numpy scalars and arrays as plain
-        numbers and lists.
-    """
-    if isinstance(obj, dict):
-        return {k: finite_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [finite_json(v) for v in obj]
-    if hasattr(obj, "tolist") and not isinstance(obj, (str, bytes)):
-        return finite_json(obj.tolist())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
-def json_text(obj) -> str:
-    """Valid JSON text.
-
-    Parameters
-    ----------
-    obj : object
-
-    Returns
-    -------
-    str
-        No NaN or Infinity: non-finite numbers are written as null.
-    """
-    return json.dumps(finite_json(obj), indent=2, allow_nan=False)
-
-
-def write_json(target: str | os.PathLike, obj) -> Path:
-    """Write JSON atomically (:func:`atomic_path`).
-
-    Parameters
-    ----------
-    target : str or os.PathLike
-    obj : object
-        Written as :func:`json_text` writes it.
-
-    Returns
-    -------
-    Path
-    """
-    return write_text(target, json_text(obj) + "\n")
 
 
 TRAJECTORY_COLUMNS = ("t", "x1", "x2", "x3", "xd1", "xd2", "xd3", "xdd1", "xdd2", "xdd3")
@@ -696,7 +348,7 @@ def _plan_mechanism(d: dict, path):
     """The mechanism a plan.json was planned for: the 3-(rR)PS from its configuration and
     parameters, a built-in one from its arguments, or a file's from its table (kept in the
     plan). A mechanism described in Python cannot be rebuilt from data: BadFile."""
-    from rrps.model import Configuration, Mechanism
+    from rrps.rrps3.model import Configuration, Mechanism
 
     if "configuration" in d:
         c = d["configuration"]
@@ -708,16 +360,16 @@ def _plan_mechanism(d: dict, path):
         return Mechanism(Params(**d["params"]), cfg)
     p = d["params"]
     if "table" in p:
-        from rrps.linkage import from_table
+        from rrps.described.linkage import from_table
 
         return from_table(p["table"], "plan.json:params.table:")
     if "builtin" in p:
-        from rrps.mechanisms import BUILTIN
+        from rrps.described.mechanisms import BUILTIN
 
         return BUILTIN[p["builtin"]["name"]](**{k: tuple(v) if isinstance(v, list) else v
                                                 for k, v in p["builtin"]["args"].items()})
     raise BadFile("plan", path, "a plan of a mechanism described in Python, which a file "
-                  "cannot rebuild: build it and use rrps.control.reference_from_plan")
+                  "cannot rebuild: build it and use rrps.sim.control.reference_from_plan")
 
 
 def load_plan(path: str | os.PathLike):
@@ -730,7 +382,7 @@ def load_plan(path: str | os.PathLike):
     Returns
     -------
     @mech_only
-    reference : rrps.control.Reference
+    reference : rrps.sim.control.Reference
         The piecewise motion, the forces (exact near each t_s: the Taylor series of
         each piece, as the planner computes them) and the crossing times.
 
@@ -742,10 +394,10 @@ def load_plan(path: str | os.PathLike):
     import numpy as np
 
     from rrps import crossing as cr
-    from rrps.builtin import as_model
-    from rrps.control import Reference
     from rrps.planning.result import forces
     from rrps.planning.settings import SERIES_ORDER
+    from rrps.rrps3.builtin import as_model
+    from rrps.sim.control import Reference
     from rrps.trajectory import PiecewiseMotion
 
     try:

@@ -1,5 +1,5 @@
 """A mechanism from a table of joints and links: what a TOML or YAML file
-describes, made into a :class:`rrps.generic.Description` with no code from the user.
+describes, made into a :class:`rrps.described.generic.Description` with no code from the user.
 
 The mechanism is a platform held by n legs, one per output coordinate. Each leg runs from a
 base point A_i to a platform point b_i and puts one constraint on the platform:
@@ -34,8 +34,8 @@ import math
 
 import numpy as np
 
+from rrps.described.generic import Body, Description, GenericModel, Loop, angle, planar_rotation
 from rrps.errors import BadValue
-from rrps.generic import Body, Description, GenericModel, Loop, angle, planar_rotation
 
 __all__ = ["COORDINATES", "LEG_TYPES", "from_table"]
 

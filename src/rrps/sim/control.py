@@ -34,7 +34,7 @@ Laws (``CONTROLLERS``):
   by the damped solve of (dq/dx) x-dot = q-dot (damping VELOCITY_DAMPING), the rest from
   the reference.
 
-The numeric core only: no MuJoCo here (:func:`rrps.verify.closed_loop` runs it).
+The numeric core only: no MuJoCo here (:func:`rrps.sim.verify.closed_loop` runs it).
 """
 
 from __future__ import annotations
@@ -44,12 +44,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rrps import kinematics as kin
 from rrps._doc import shared
-from rrps.builtin import as_model
 from rrps.crossing import evaluate
 from rrps.errors import BadValue
-from rrps.model import Mechanism
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.model import Mechanism
 
 __all__ = ["CONTROLLERS", "Controller", "DAMPING", "Frames", "Gains", "Reference",
            "VELOCITY_DAMPING", "actuator_inertia", "frames", "make", "reference_from_motion",
@@ -74,7 +74,7 @@ class Reference:
 @dataclass(frozen=True)
 class Gains:
     """omega (rad/s) and zeta of the error dynamics; the default 60 rad/s is well above
-    the open-loop growth rates (about 25 1/s, see rrps.dynamics.open_loop_rates)."""
+    the open-loop growth rates (about 25 1/s, see rrps.rrps3.dynamics.open_loop_rates)."""
 
     omega: float = 60.0
     zeta: float = 1.0
@@ -333,7 +333,7 @@ def reference_from_motion(mech: Mechanism, motion, duration: float) -> Reference
 class Frames:
     """A reference sampled for an animation (:func:`frames`): times t (N,) s, the
     platform joints B (N, 3, 3) and centre p (N, 3), m (the 3-(rR)PS; empty for another
-    mechanism, which has ``skeletons`` instead: one :class:`rrps.generic.Skeleton` per
+    mechanism, which has ``skeletons`` instead: one :class:`rrps.described.generic.Skeleton` per
     frame), the planned forces tau (N, n), N or N m, the crossings t_s, s, and the forces
     on a fine grid for the force plot (t_fine, tau_fine)."""
 

@@ -130,11 +130,11 @@ def load(entry: Path, out: Path) -> bool:
     Returns
     -------
     bool
-        True when copied (each file through :func:`rrps.io.atomic_path`); False when
+        True when copied (each file through :func:`rrps.atomic.atomic_path`); False when
         there is no entry, or a damaged one (a file missing or its hash changed), which is
         deleted, and nothing is written.
     """
-    from rrps.io import atomic_path
+    from rrps.atomic import atomic_path
 
     if not entry.is_dir():
         return False

@@ -18,8 +18,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from rrps._doc import shared
+from rrps.atomic import atomic_path
+from rrps.config import figure_formats
 from rrps.errors import InputError
-from rrps.io import atomic_path, figure_formats
 from rrps.singularity import MapData
 
 #: the package's matplotlib style (rrps.mplstyle), applied to every figure drawn here
@@ -710,7 +711,7 @@ def plot_study_bands(levels, title: str):
     Parameters
     ----------
     levels : list of dict
-        From :func:`rrps.verify.study`.
+        From :func:`rrps.sim.verify.study`.
     title : str
 
     Returns
@@ -856,12 +857,12 @@ def _draw_mechanism(ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=Non
 
 @_styled
 def plot_skeleton(model, x, title: str):
-    """A described mechanism (:mod:`rrps.generic`) at one pose in 3-D: its bodies as links,
-    coloured by the actuated joint of their chain, the base joints and the output body.
+    """A described mechanism (:mod:`rrps.described.generic`) at one pose in 3-D: its bodies
+    as links, coloured by the actuated joint of their chain, the base joints and the output body.
 
     Parameters
     ----------
-    model : rrps.generic.GenericModel
+    model : rrps.described.generic.GenericModel
     x : array_like, shape (n,)
         SI units (rad, m).
     title : str
@@ -887,7 +888,7 @@ def _skeleton_points(sks) -> np.ndarray:
 
 
 def _draw_skeleton(ax, sk, colors, points: np.ndarray) -> None:
-    """A :class:`rrps.generic.Skeleton` on a 3-D axis: links coloured by leg (``colors``,
+    """A :class:`rrps.described.generic.Skeleton` on a 3-D axis: links coloured by leg (``colors``,
     one per actuated joint), the base joints, the output body; equal scales around
     ``points``, seen from above when the mechanism is planar (z = 0)."""
     ax.scatter(*sk.base.T, color="0.3", s=18, label="base joints")
@@ -1038,7 +1039,7 @@ def crossing_frame(mech, fr, k: int, title: str, px: tuple[int, int] | None = No
     Parameters
     ----------
     mech : Mechanism
-    fr : rrps.control.Frames
+    fr : rrps.sim.control.Frames
     k : int
         The frame.
     title : str
@@ -1071,7 +1072,7 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0,
     then per frame only what moves (blitting; the frames are those of a full draw).
 
     @@mech_only
-    fr : rrps.control.Frames
+    fr : rrps.sim.control.Frames
     path : str or Path
         The .mp4 file.
     title : str
@@ -1236,7 +1237,7 @@ def plot_design_map(df, metric: str, xvar: str, yvar: str, units: dict):
     Parameters
     ----------
     df : pandas.DataFrame
-        Sweep results (:func:`rrps.design.sweep`) with the variables as columns.
+        Sweep results (:func:`rrps.sweeps.design.sweep`) with the variables as columns.
     metric, xvar, yvar : str
     units : dict
         {variable: unit} for the axis labels.
@@ -1274,7 +1275,7 @@ def plot_design_map(df, metric: str, xvar: str, yvar: str, units: dict):
 @_styled
 def plot_pareto(df, front, x: str = "free_fraction", y: str = "peak_N"):
     """Every design's peak force against its singularity-free fraction, the Pareto front
-    (:func:`rrps.design_report.pareto_front`) joined in red.
+    (:func:`rrps.report.sweep.pareto_front`) joined in red.
 
     Parameters
     ----------

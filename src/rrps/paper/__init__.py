@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rrps import kinematics as kin
 from rrps._doc import shared
-from rrps.model import Configuration, Mechanism
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.model import Configuration, Mechanism
 
 __all__ = ["compare_printed", "EntryDiff", "eq23", "EQ23_SCALE", "eq34",
            "EQ34_SCALE", "EQ34_Z", "ours_eq23_layout", "ours_eq34_layout",

@@ -1,6 +1,6 @@
 """The mechanism in MuJoCo: MJCF text, and the map from rrps' motion to MuJoCo's tree.
 
-A :class:`rrps.protocol.SimulationBinding` is what :mod:`rrps.verify` needs of a mechanism
+A :class:`rrps.protocol.SimulationBinding` is what :mod:`rrps.sim.verify` needs of a mechanism
 to check it in MuJoCo: the MJCF at a reference pose, the loaded model's addresses
 (:class:`Loaded`: the actuated joints, the loop-closure connects, the output body), the
 tree's full state along a motion, and the output body's planned pose.
@@ -16,11 +16,11 @@ from functools import cache
 
 import numpy as np
 
-from rrps import dynamics as dyn
-from rrps import kinematics as kin
-from rrps import mechanics as core
 from rrps._doc import shared
-from rrps.model import Mechanism
+from rrps.core import mechanics as core
+from rrps.rrps3 import dynamics as dyn
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.model import Mechanism
 
 __all__ = ["build_mjcf", "Closure", "default_reference", "jax_second_order", "load", "Loaded",
            "SOLIMP", "SOLREF", "ThreeRRPSBinding", "TIMESTEP", "tree_state"]
@@ -83,7 +83,7 @@ def build_mjcf(mech: Mechanism, x_ref=None, timestep: float = TIMESTEP) -> str:
     Returns
     -------
     str
-        The model: the spec's masses and inertias (:func:`rrps.dynamics.inertia_parameters`),
+        The model: the spec's masses and inertias (:func:`rrps.rrps3.dynamics.inertia_parameters`),
         slides driven by motors (gear 1), connect constraints with an explicit solref;
         geoms are visual only.
     """
@@ -227,7 +227,7 @@ def load(binding, text: str, x_ref, q_offset, actuated, closures, output_body: s
 
 
 def _rows(flat: np.ndarray):
-    """Rows of (N, 9) row-major matrices as component arrays (:mod:`rrps.mechanics`)."""
+    """Rows of (N, 9) row-major matrices as component arrays (:mod:`rrps.core.mechanics`)."""
     return [[flat[:, 3 * i + j] for j in range(3)] for i in range(3)]
 
 
@@ -345,6 +345,6 @@ class ThreeRRPSBinding:
         return tree_state(self.mech, loaded, x, xd, xdd)
 
     def output_pose(self, x):
-        """The platform's planned pose (p (N, 3), R (N, 3, 3)), :func:`rrps.kinematics.pose`."""
+        """The platform's planned pose (p (N, 3), R (N, 3, 3)), :func:`rrps.rrps3.kinematics.pose`."""
         P = kin.pose(self.mech, x)
         return P.p, P.R

@@ -1,7 +1,7 @@
 """Closed-form Jacobians along a one-DOF path (SymPy), for holding against the paper.
 
 :func:`jacobians_along_path` rebuilds the spec's kinematics symbolically (the same
-conventions as :mod:`rrps.kinematics`, no shared code, so it doubles as an independent
+conventions as :mod:`rrps.rrps3.kinematics`, no shared code, so it doubles as an independent
 check) and returns A = dg/dx and B = dg/dq as functions of the varying coordinate, the
 others fixed, in the paper's multiple-angle form (s_theta, c_theta, s_2theta, c_2theta).
 The paper prints A with g scaled (by 128 in Eq. 23, 64 in Eq. 34); ``scale`` does the same.
@@ -17,7 +17,7 @@ import sympy as sp
 from sympy.simplify.fu import TR8
 
 from rrps._doc import shared
-from rrps.model import BETA_ORTHOGONAL, ChartKind, InputError, Mechanism
+from rrps.rrps3.model import BETA_ORTHOGONAL, ChartKind, InputError, Mechanism
 
 __all__ = ["SymbolicJacobians", "describe_fixed", "exact", "jacobians_along_path",
            "parse_expression"]

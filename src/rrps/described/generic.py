@@ -19,7 +19,7 @@ direction use :func:`angle` or :func:`planar_rotation`, not arctan2): the Taylor
 :class:`GenericModel` derives from it the members of :class:`rrps.protocol.MechanismModel`
 (A = dg/dx, B, det A, W_a by the principle of virtual work over the bodies, sigma, q and
 its rates, the chart-free Jacobian), and :class:`GenericBinding` the MuJoCo model of
-:mod:`rrps.verify`: the bodies as a tree of the given joints, the loops as ``<connect>``
+:mod:`rrps.sim.verify`: the bodies as a tree of the given joints, the loops as ``<connect>``
 equalities, a motor on each actuated joint.
 """
 
@@ -33,11 +33,11 @@ from functools import cached_property
 
 import numpy as np
 
-from rrps import mechanics as core
+from rrps.core import mechanics as core
 from rrps.errors import InputError, Unreachable
-from rrps.kinematics import pad_rows
-from rrps.mjcf import SOLIMP, SOLREF, TIMESTEP, load
 from rrps.protocol import KernelTerms, KernelTermsA
+from rrps.rrps3.kinematics import pad_rows
+from rrps.rrps3.mjcf import SOLIMP, SOLREF, TIMESTEP, load
 
 __all__ = ["angle", "Body", "Description", "fingerprint", "GenericBinding", "GenericModel",
            "JOINTS", "Loop", "SHARED_MODELS", "shared_kernel", "Skeleton", "planar_rotation",
@@ -242,9 +242,7 @@ def _partials(f, x, n):
     (len f(x),)), complex x allowed.
 
     One jvp batched over the directions (jax.vmap), not n copies of it: the traced graph
-    is n times smaller, so XLA compiles it faster (measured from an empty cache on a Zen 3
-    EPYC: the Stewart table's test spent 22.7 s compiling against 29.0 s, the RUS and
-    tripod MuJoCo tests 28.7 s against 37.0 s); the values are the same to rounding."""
+    is n times smaller, so XLA compiles it faster; the values are the same to rounding."""
     import jax
     import jax.numpy as jnp
 
@@ -258,7 +256,7 @@ def _virtual_work(desc: Description, x, xd, xdd):
     work: the same generalised forces as Lagrange's equations of a holonomic system)."""
     import jax.numpy as jnp
 
-    from rrps.dynamics import second_order
+    from rrps.rrps3.dynamics import second_order
 
     n = x.shape[0]
     coms = [jnp.asarray(b.com, float) for b in desc.bodies]
@@ -298,7 +296,7 @@ def _jacobians(desc: Description, x, q=None):
 
 def _sample_terms(desc: Description, x, xd, xdd):
     """(W_a, sigma, delta, q, q-dot, q-ddot, A, beta) at one sample."""
-    from rrps.dynamics import second_order
+    from rrps.rrps3.dynamics import second_order
 
     q, qd, qdd = second_order(desc.inverse, x, xd, xdd)
     A, beta = _jacobians(desc, x, q)
@@ -554,7 +552,7 @@ class GenericModel:
         return None
 
     def perturbed(self, rng, rel: float, geometry: float) -> GenericModel:
-        """The mechanism as built, not as modelled (for :func:`rrps.verify.study`).
+        """The mechanism as built, not as modelled (for :func:`rrps.sim.verify.study`).
 
         Parameters
         ----------
@@ -669,8 +667,8 @@ class GenericModel:
         return np.imag(self.det_A(z)) / COMPLEX_STEP
 
     def inverse_dynamics(self, x, xd, xdd, t=None):
-        """:class:`rrps.dynamics.InverseDynamics`: tau = beta sigma / delta (N or N m)."""
-        from rrps.dynamics import InverseDynamics
+        """:class:`rrps.rrps3.dynamics.InverseDynamics`: tau = beta sigma / delta (N or N m)."""
+        from rrps.rrps3.dynamics import InverseDynamics
 
         x, xd, xdd = (np.atleast_2d(np.asarray(v, float)) for v in (x, xd, xdd))
         Wa, sig, dlt, q, qd, qdd, _, beta = self._call("terms", x, xd, xdd)
@@ -920,7 +918,7 @@ class GenericBinding:
 """
 
     def load(self, x_ref=None, timestep: float = TIMESTEP):
-        """The compiled model (:class:`rrps.mjcf.Loaded`); q_offset = q(x_ref)."""
+        """The compiled model (:class:`rrps.rrps3.mjcf.Loaded`); q_offset = q(x_ref)."""
         d = self.desc
         x_ref = self.default_reference() if x_ref is None else np.asarray(x_ref, float)
         q_ref = np.asarray(d.inverse(x_ref), float)
@@ -941,7 +939,7 @@ class GenericBinding:
         import jax
         import jax.numpy as jnp
 
-        from rrps.dynamics import second_order
+        from rrps.rrps3.dynamics import second_order
 
         d = self.desc
         names = [b.name for b in d.bodies]

@@ -1,7 +1,7 @@
 """Independent check of the forces and the motion in MuJoCo (``mujoco==4.0.1``).
 
 Every check here works on any mechanism through its :class:`rrps.protocol.SimulationBinding`
-(``model.mujoco()``; :mod:`rrps.mjcf` has the 3-(rR)PS's): an open tree closed by
+(``model.mujoco()``; :mod:`rrps.rrps3.mjcf` has the 3-(rR)PS's): an open tree closed by
 ``<connect>`` equalities with an explicit stiff ``solref``. The checks:
 
 * :func:`mujoco_inverse`: per sample, the tree's full state (positions, velocities,
@@ -23,14 +23,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rrps import dynamics as dyn
 from rrps._doc import shared
-from rrps.builtin import as_model
 from rrps.config import TOLERANCES
 from rrps.errors import BadValue
-from rrps.mjcf import TIMESTEP, Loaded, build_mjcf, default_reference, jax_second_order, tree_state
-from rrps.model import Mechanism
 from rrps.protocol import MechanismModel
+from rrps.rrps3 import dynamics as dyn
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.mjcf import (
+    TIMESTEP,
+    Loaded,
+    build_mjcf,
+    default_reference,
+    jax_second_order,
+    tree_state,
+)
+from rrps.rrps3.model import Mechanism
 
 __all__ = ["build_mjcf", "check_motion", "closed_loop", "ClosedLoopResult", "default_reference",
            "FAILURES", "ForwardResult", "InverseCheck", "jax_second_order", "MotionCheck",
@@ -252,7 +259,7 @@ def mujoco_open_loop_rates(mech: Mechanism | MechanismModel, x, xd, xdd) -> np.n
 
     Notes
     -----
-    The independent reference for :func:`rrps.dynamics.open_loop_rates`: the
+    The independent reference for :func:`rrps.rrps3.dynamics.open_loop_rates`: the
     mechanism's modes appear at the same rates; the stiff connect-constraint modes decay.
     """
     import mujoco
@@ -375,7 +382,7 @@ def closed_loop(controller, true_mech=None, control_dt: float = CONTROL_DT,
 
     Parameters
     ----------
-    controller : rrps.control.Controller
+    controller : rrps.sim.control.Controller
         The law and the reference it tracks (left unchanged).
     true_mech : Mechanism or MechanismModel, optional
         The simulated mechanism (default: the controller's own model); its
@@ -559,10 +566,10 @@ def study(controller, levels, draws: int, seed: int = 0, progress=None, client=N
 
     Parameters
     ----------
-    controller : rrps.control.Controller
+    controller : rrps.sim.control.Controller
     levels : sequence of (float, float)
         (relative error of masses, inertias and centres of mass; geometry error, m)
-        (the model's ``perturbed``; the 3-(rR)PS: :func:`rrps.model.perturbed`).
+        (the model's ``perturbed``; the 3-(rR)PS: :func:`rrps.rrps3.model.perturbed`).
     draws : int
         Runs per level.
     seed : int
@@ -700,7 +707,7 @@ def check_motion(mech: Mechanism | MechanismModel, t, x, xd, xdd,
     -------
     MotionCheck
         With the growth rate of the open-loop dynamics
-        (:func:`rrps.dynamics.open_loop_rates`), which says whether a miss is physics.
+        (:func:`rrps.rrps3.dynamics.open_loop_rates`), which says whether a miss is physics.
     """
     from rrps.trajectory import hermite_motion
 

@@ -2,12 +2,12 @@
 
 Paper Section 3.3 (Eqs. 8-9). A point with det A = 0 is classified as
 
-* ``physical``: the chart-free Jacobian J (:func:`rrps.kinematics.twist_jacobian`) loses
+* ``physical``: the chart-free Jacobian J (:func:`rrps.rrps3.kinematics.twist_jacobian`) loses
   rank, so the platform gains a motion with the actuators locked, whatever chart x uses;
 * ``chart``: J keeps full rank and only the Euler (ZXZ) or tilt chart degenerates (the
   chart Jacobian E loses rank), e.g. ZXZ at theta = 0, where phi and psi turn about one axis.
 
-All functions take a :class:`rrps.model.Mechanism`; angles in rad, lengths in m.
+All functions take a :class:`rrps.rrps3.model.Mechanism`; angles in rad, lengths in m.
 """
 
 from __future__ import annotations
@@ -19,19 +19,19 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from rrps import kinematics as kin
 from rrps._doc import shared
 from rrps.config import TOLERANCES, Tolerances
 from rrps.errors import InputError, SingularPose
-from rrps.model import ChartKind, Mechanism
-from rrps.protocol import complex_step_gradient, sigma_ratio
+from rrps.protocol import physical_det, physical_measure
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.builtin import as_model
+from rrps.rrps3.model import ChartKind, Mechanism
 from rrps.tables import csv_text
 
 __all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singularities",
            "line_along", "line_taylor", "LinePath", "MapData", "model_map", "orientation_map",
-           "path_maps", "PathMaps", "path_taylor", "physical_det",
-           "physical_det_gradient", "physical_measure", "PoseAnalysis", "root_cluster",
-           "scaled_twist_jacobian", "scan_zeros", "SingularPoint", "tetra_coordinates",
+           "path_maps", "PathMaps", "path_taylor",
+           "PoseAnalysis", "root_cluster", "scan_zeros", "SingularPoint", "tetra_coordinates",
            "tetra_vertices", "workspace_map", "iso_mesh", "plane_projection",
            "plane_section"]
 
@@ -111,72 +111,6 @@ def _signed_unit(v: np.ndarray) -> np.ndarray:
     return np.where(np.abs(v) < 1e-13, 0.0, v)
 
 
-@shared
-def scaled_twist_jacobian(mech: Mechanism, x) -> np.ndarray:
-    """The chart-free twist Jacobian J with omega scaled by b: dimensionless columns.
-
-    @@mech
-    x : array_like, shape (..., 3)
-        Output coordinates (rad; m for Config III's z); complex x gives the holomorphic
-        extension.
-
-    Returns
-    -------
-    ndarray, shape (..., 6, 6)
-        :func:`rrps.kinematics.twist_jacobian` with its omega columns divided by b.
-    """
-    J = kin.twist_jacobian(mech, x).copy()
-    J[..., :3] /= mech.params.b  # omega scaled by the platform radius: dimensionless columns
-    return J
-
-
-@shared
-def physical_measure(mech: Mechanism, x) -> np.ndarray:
-    """sigma_min / sigma_max of the chart-free Jacobian J, with omega scaled by b.
-
-    @@mech
-    x : array_like, shape (..., 3)
-        Output coordinates (rad; m for Config III's z).
-
-    Returns
-    -------
-    ndarray, shape (...)
-        Zero exactly at physical Type-2 singularities.
-    """
-    return sigma_ratio(scaled_twist_jacobian(mech, x))
-
-
-@shared
-def physical_det(mech: Mechanism, x) -> np.ndarray:
-    """det of the scaled chart-free Jacobian: it changes sign across physical singularities.
-
-    @@mech
-    x : array_like, shape (..., 3)
-        Output coordinates (rad; m for Config III's z). Complex x gives the holomorphic extension.
-
-    Returns
-    -------
-    ndarray, shape (...)
-    """
-    return np.linalg.det(scaled_twist_jacobian(mech, x))
-
-
-@shared
-def physical_det_gradient(mech: Mechanism, x) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`physical_det` and its gradient, by complex-step differentiation.
-
-    @@mech
-    x : array_like, shape (N, 3)
-
-    Returns
-    -------
-    D : ndarray, shape (N,)
-    dD_dx : ndarray, shape (N, 3)
-        Exact to rounding (no subtraction; :func:`rrps.protocol.complex_step_gradient`).
-    """
-    return complex_step_gradient(lambda X: physical_det(mech, X), x)
-
-
 def _chart_measure(mech: Mechanism, x) -> float:
     E = kin.chart_jacobian(mech, x).copy()
     E[:3] *= mech.params.b  # omega rows in m/rad, like the v rows
@@ -210,7 +144,7 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
     _, s, vt = np.linalg.svd(A)
     nullity = int(np.sum(s <= rank_tol * max(s[0], 1e-300))) if s[0] > 0 else 3
     n = _signed_unit(vt[-1])
-    meas = float(physical_measure(mech, x))
+    meas = float(physical_measure(as_model(mech), x))
     physical = meas < rank_tol  # rrps.protocol.is_physical's test
     return SingularPoint(
         value=float(x[0] if value is None else value),
@@ -227,7 +161,7 @@ def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
 
 def _null_twist(mech: Mechanism, x) -> tuple[float, ...]:
     """The unit (omega b; v) along the scaled J's smallest singular direction."""
-    _, _, vt = np.linalg.svd(scaled_twist_jacobian(mech, x))
+    _, _, vt = np.linalg.svd(kin.scaled_twist_jacobian(mech, x))
     return tuple(float(c) for c in _signed_unit(vt[-1]))
 
 
@@ -271,7 +205,7 @@ def analyse_pose(mech: Mechanism, x, tol: Tolerances | None = None,
     Raises
     ------
     rrps.errors.InputError
-        x is outside the actuators' strokes (:func:`rrps.kinematics.check_stroke`).
+        x is outside the actuators' strokes (:func:`rrps.rrps3.kinematics.check_stroke`).
     """
     x = np.asarray(x, float)
     q = kin.check_stroke(mech, x, what)
@@ -653,7 +587,7 @@ def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
             other_range = (c - math.pi / 2, c + math.pi / 2)
     U, Vv, X = _slice_grid(path, other, other_range, n)
     dA = kin.det_A(mech, X)
-    dJ = physical_det(mech, X)
+    dJ = physical_det(as_model(mech), X)
     table = np.column_stack([U.ravel(), Vv.ravel(), dA.ravel(), dJ.ravel()])
     names = mech.config.coordinate_names
     pts = find_singularities(mech, path)
@@ -703,7 +637,6 @@ def model_map(model, path: LinePath, other: int, other_range: tuple[float, float
         ``meta['lengths']``: the coordinates in m.
     """
     from rrps.protocol import is_physical
-    from rrps.protocol import physical_det as model_det
 
     if other == path.index:
         raise InputError(f"map axis = {other} is out of range: must differ from the path's")
@@ -712,7 +645,7 @@ def model_map(model, path: LinePath, other: int, other_range: tuple[float, float
     q = model.inverse_kinematics(flat)
     inside = np.all(np.isfinite(q) & (q >= model.stroke[0]) & (q <= model.stroke[1]), axis=1)
     dA, dJ = np.full(len(flat), np.nan), np.full(len(flat), np.nan)
-    dA[inside], dJ[inside] = model.det_A(flat[inside]), model_det(model, flat[inside])
+    dA[inside], dJ[inside] = model.det_A(flat[inside]), physical_det(model, flat[inside])
     names = tuple(model.coordinate_names)
     pts = []
     for val, k in scan_zeros(line_along(model, path), 4001, tol):
@@ -773,7 +706,7 @@ def path_maps(mech: Mechanism, path: LinePath, other: int | None = None,
         where = (lambda x: kin.pose(mech, x).p)
     surf.meta["path_xyz"] = where(xs[::10]).tolist()
     surf.meta["singular_xyz"] = where(physical).tolist() if len(physical) else []
-    return PathMaps(om, s, kin.det_A(mech, xs), physical_measure(mech, xs), surf)
+    return PathMaps(om, s, kin.det_A(mech, xs), physical_measure(as_model(mech), xs), surf)
 
 
 def _zero_crossings(values: np.ndarray, coords: np.ndarray) -> np.ndarray:
@@ -922,7 +855,7 @@ def iso_mesh(values: np.ndarray, axes: tuple[np.ndarray, ...],
     Parameters
     ----------
     values : ndarray, shape (n0, n1, n2)
-        The samples, e.g. det J (:func:`physical_det`).
+        The samples, e.g. det J (:func:`rrps.protocol.physical_det`).
     axes : tuple of three ndarray
         The grid's coordinates along each axis (uniform spacing), shapes (n0,), (n1,), (n2,).
     step : int
@@ -966,7 +899,7 @@ def workspace_map(mech: Mechanism, n: int = 48) -> MapData:
         raise InputError("workspace map is out of range: Configurations I and II only")
     axes = _so3_axes(n)
     X = _grid(axes)
-    dJ = physical_det(mech, X)
+    dJ = physical_det(as_model(mech), X)
     pts_x = _zero_crossings(dJ, X)
     coords = tetra_coordinates(mech, pts_x) if len(pts_x) else np.zeros((0, 3))
     verts, faces = iso_mesh(dJ, axes, step=MESH_STEP)
@@ -1002,7 +935,7 @@ def cartesian_map(mech: Mechanism, z_range: tuple[float, float] = (0.05, 0.45),
     axes = (np.linspace(-math.pi, math.pi, 2 * n), np.linspace(1e-3, math.pi / 2, n),
             np.linspace(z_range[0], z_range[1], n))
     X = _grid(axes)
-    dJ = physical_det(mech, X)
+    dJ = physical_det(as_model(mech), X)
     pts_x = _zero_crossings(dJ, X)
     p = kin.pose(mech, pts_x).p if len(pts_x) else np.zeros((0, 3))
     verts, faces = iso_mesh(dJ, axes, step=MESH_STEP)

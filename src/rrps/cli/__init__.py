@@ -17,7 +17,7 @@ import click
 import numpy as np
 
 from rrps.errors import BadValue, CheckFailed, InputError, one_line
-from rrps.model import ChartKind, Configuration, Mechanism, Params
+from rrps.rrps3.model import ChartKind, Configuration, Mechanism, Params
 
 __all__ = ["CLI_UNITS", "entry", "main", "run"]
 
@@ -32,17 +32,17 @@ VERIFY_MAX_S = 60.0      # longest motion 'rrps verify' simulates, s
 SYMBOLIC_MAX_S = 30      # longest 'rrps jacobian --symbolic' may run, s
 
 
-#: --mechanism values: the 3-(rR)PS and rrps.mechanisms.BUILTIN
+#: --mechanism values: the 3-(rR)PS and rrps.described.mechanisms.BUILTIN
 MECHANISMS = ("rrps", "five-bar", "3-rpr")
 
 
 def _mechanism(config: str, alpha, beta, chart: str, params, mechanism: str = "rrps"):
     """The 3-(rR)PS (a Mechanism) or a built-in GenericModel (``--mechanism``)."""
-    from rrps.io import load_params
+    from rrps.inputs import load_params
 
     if mechanism != "rrps":
-        from rrps.io import MECHANISM_FILES, load_mechanism
-        from rrps.mechanisms import BUILTIN
+        from rrps.described.mechanisms import BUILTIN
+        from rrps.inputs import MECHANISM_FILES, load_mechanism
 
         is_file = mechanism.lower().endswith(MECHANISM_FILES)
         if mechanism not in MECHANISMS and not is_file:
@@ -88,37 +88,37 @@ def _alphas(text) -> tuple[float, ...]:
 
 def _names(mech) -> tuple[str, ...]:
     """The output coordinates' names (a Mechanism's configuration, or any model's)."""
-    from rrps.builtin import as_model
+    from rrps.rrps3.builtin import as_model
 
     return tuple(as_model(mech).coordinate_names)
 
 
 def _is_length(mech, idx: int) -> bool:
     """Whether coordinate ``idx`` is a length (m at the CLI), not an angle (deg)."""
-    from rrps.builtin import as_model
+    from rrps.rrps3.builtin import as_model
 
     return as_model(mech).coordinate_units[idx] == "m"
 
 
 def _force_unit(mech) -> str:
     """tau's unit: N for legs, N m for revolute actuators (rrps.protocol.actuator_units)."""
-    from rrps.builtin import as_model
     from rrps.protocol import actuator_units
+    from rrps.rrps3.builtin import as_model
 
     return actuator_units(as_model(mech))[1]
 
 
 def _q_unit(mech) -> str:
     """q's unit: m for legs, rad for revolute actuators (rrps.protocol.actuator_units)."""
-    from rrps.builtin import as_model
     from rrps.protocol import actuator_units
+    from rrps.rrps3.builtin import as_model
 
     return actuator_units(as_model(mech))[0]
 
 
 def _label(mech) -> str:
     """The mechanism and configuration, for output."""
-    from rrps.builtin import label
+    from rrps.rrps3.builtin import label
 
     return label(mech)
 
@@ -229,7 +229,7 @@ def _to_cli(mech: Mechanism, idx: int, v: float) -> float:
 
 
 def _emit(obj, as_json: bool, text: str) -> None:
-    from rrps.io import json_text
+    from rrps.atomic import json_text
 
     click.echo(json_text(obj) if as_json else text)
 
@@ -274,7 +274,7 @@ def _path_options(vary: dict, fix_help: str):
                   f"metamorphic parallel mechanism. {CLI_UNITS}")
 @click.version_option(package_name="rrps")
 def main() -> None:
-    from rrps.io import figure_formats
+    from rrps.config import figure_formats
 
     figure_formats()  # a bad $RRPS_FIGURE_FORMATS is refused before any work
 
@@ -395,7 +395,7 @@ def _only_rrps(mech, command: str) -> None:
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False),
               help="The figure, ending in .png (an .svg is written beside it).")
 def view(config, alpha, beta, chart, params, mechanism, x_text, out_file):
-    from rrps.io import check_output
+    from rrps.atomic import check_output
     from rrps.plotting import plot_mechanism, save_figure
     from rrps.singularity import analyse_pose
 
@@ -497,7 +497,7 @@ def _singularities_model(model, path, samples: int, as_json: bool) -> None:
 
 def _reachable_points(mech, pts, i, name, unit) -> None:
     """Refuse singular points the actuators cannot reach (as 'rrps pose' refuses them)."""
-    from rrps import kinematics as kin
+    from rrps.rrps3 import kinematics as kin
 
     for p in pts:
         kin.check_stroke(mech, np.asarray(p.x, dtype=float),
@@ -517,7 +517,7 @@ def _reachable_points(mech, pts, i, name, unit) -> None:
 @click.option("--resolution", default=241, show_default=True, type=click.IntRange(21, 2001))
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 def map_cmd(config, alpha, beta, chart, params, mechanism, vary, fix, against, resolution, out_dir):
-    from rrps.io import check_output
+    from rrps.atomic import check_output
     from rrps.report import write_maps
 
     check_output(out_dir, folder=True)
@@ -629,7 +629,7 @@ def jacobian(config, alpha, beta, chart, params, mechanism, vary, fix, symbolic,
              order):
     import sympy as sp
 
-    from rrps.symbolic import describe_fixed, exact, jacobians_along_path
+    from rrps.rrps3.symbolic import describe_fixed, exact, jacobians_along_path
 
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     _only_rrps(mech, "jacobian")
@@ -681,10 +681,10 @@ def jacobian(config, alpha, beta, chart, params, mechanism, vary, fix, symbolic,
 
 # --------------------------------------------------------------------------- dynamics
 def _trajectory(mech, path: str):
-    from rrps.builtin import as_model
     from rrps.errors import SingularPose
-    from rrps.io import load_trajectory
+    from rrps.inputs import load_trajectory
     from rrps.protocol import physical_measure
+    from rrps.rrps3.builtin import as_model
     from rrps.singularity import RANK_TOL
 
     model = as_model(mech)
@@ -713,8 +713,8 @@ _trajectory_option = click.option(
 @_trajectory_option
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
 def dynamics(config, alpha, beta, chart, params, mechanism, traj_file, out_file):
-    from rrps.dynamics import inverse_dynamics
-    from rrps.io import check_output, write_text
+    from rrps.atomic import check_output, write_text
+    from rrps.rrps3.dynamics import inverse_dynamics
 
     check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
@@ -748,7 +748,7 @@ def dynamics(config, alpha, beta, chart, params, mechanism, traj_file, out_file)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def verify(config, alpha, beta, chart, params, mechanism, traj_file, out_dir, tol_q, tol_r,
            as_json):
-    from rrps.io import check_output
+    from rrps.atomic import check_output
     from rrps.report import verify_report
 
     check_output(out_dir, folder=True)
@@ -762,7 +762,7 @@ def verify(config, alpha, beta, chart, params, mechanism, traj_file, out_dir, to
                        f"at most {VERIFY_MAX_S:g} s for 'rrps verify' (the forward run takes "
                        "steps of 1e-4 s)")
     out = verify_report(mech, t, x, xd, xdd, Path(out_dir), tol_q=tol_q, tol_R=tol_r)
-    from rrps.io import finite_json
+    from rrps.atomic import finite_json
 
     if finite_json(out) != out:
         raise CheckFailed("MuJoCo's run gave non-finite forces or drift (it diverged): "
@@ -804,9 +804,9 @@ def verify(config, alpha, beta, chart, params, mechanism, traj_file, out_dir, to
                                                   "theta = 17.19 deg (III: z = 0.3 m).")
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
 def export_mjcf(config, alpha, beta, chart, params, mechanism, x_text, out_file):
-    from rrps import kinematics as kin
-    from rrps.io import check_output, write_text
-    from rrps.verify import build_mjcf, default_reference
+    from rrps.atomic import check_output, write_text
+    from rrps.rrps3 import kinematics as kin
+    from rrps.sim.verify import build_mjcf, default_reference
 
     check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
@@ -944,9 +944,9 @@ def _limits(mech, limits_file, tau_limit):
     """The planner's limits from --limits and --tau-limit (None: neither given)."""
     from dataclasses import replace
 
-    from rrps.builtin import as_model
-    from rrps.io import LIMIT_MAX, load_limits
+    from rrps.inputs import LIMIT_MAX, load_limits
     from rrps.planning import Limits
+    from rrps.rrps3.builtin import as_model
 
     lim = load_limits(limits_file) if limits_file else None
     if tau_limit is None:
@@ -1020,7 +1020,7 @@ def _limits(mech, limits_file, tau_limit):
 def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, times, rate, accel,
          jerk, family, objective, limits_file, tau_limit, bounds, free_ts, max_duration, rule,
          peak_slack, force, verify_, out_dir, as_json):
-    from rrps.io import check_output
+    from rrps.atomic import check_output
     from rrps.planning import PlannerSettings, PlanStatus
     from rrps.planning import plan as make_plan
     from rrps.report import write_plan
@@ -1040,7 +1040,7 @@ def plan(config, alpha, beta, chart, params, mechanism, vary, fix, through, time
     d = write_plan(p, idx, out)
     lines = _plan_text(mech, p, d, idx)
     if verify_:
-        from rrps.io import write_json
+        from rrps.atomic import write_json
         from rrps.report import mujoco_check
 
         d["mujoco"] = mujoco_check(mech, p, out, "plan")
@@ -1098,9 +1098,10 @@ def _levels(perturb: str, geometry: str):
 @click.option("--fps", type=click.FloatRange(1, 60), default=25.0, show_default=True,
               help="Frames per second of motion time (the video plays in real time).")
 def animate(plan_file, out_file, fps):
-    from rrps.control import frames
-    from rrps.io import check_output, load_plan
+    from rrps.atomic import check_output
+    from rrps.inputs import load_plan
     from rrps.plotting import poster_path, write_animation
+    from rrps.sim.control import frames
 
     target = check_output(out_file)
     if target.suffix.lower() != ".mp4":
@@ -1114,7 +1115,7 @@ def animate(plan_file, out_file, fps):
 
 @main.command(short_help="Run a plan in closed loop in MuJoCo, with model errors.",
               help="Run a planned crossing (DIR/plan.json from 'rrps plan') in closed loop in "
-                   "MuJoCo: the controller (ff, pd, computed or crossing; see rrps.control) "
+                   "MuJoCo: the controller (ff, pd, computed or crossing; see rrps.sim.control) "
                    "sees measured q, q-dot and the platform pose, with optional noise, delay "
                    "and force limits; the simulated mechanism can differ from the model "
                    "(--perturb: relative error of masses, inertias and centres of mass; "
@@ -1136,7 +1137,7 @@ def animate(plan_file, out_file, fps):
               help="Natural frequency of the error dynamics, rad/s.")
 @click.option("--zeta", type=click.FloatRange(0.05, 10.0), default=1.0, show_default=True)
 @click.option("--damping", type=click.FloatRange(1e-4, 0.5), default=0.01, show_default=True,
-              help="The crossing law's damping, a fraction of sigma_max (rrps.control).")
+              help="The crossing law's damping, a fraction of sigma_max (rrps.sim.control).")
 @click.option("--noise", default="0,0", show_default=True,
               help="Sensor noise std: q (m), q-dot (m/s).")
 @click.option("--delay", type=click.IntRange(0, 100), default=0, show_default=True,
@@ -1154,7 +1155,7 @@ def animate(plan_file, out_file, fps):
                    "(default rrps.config.TOLERANCES.force_ratio, 10).")
 @click.option("--integrator", type=click.Choice(["rk4", "euler"]), default="rk4",
               show_default=True, help="MuJoCo's integrator (euler: about 4x faster a step, "
-              "the same verdicts on the paper's plans; see rrps.verify.INTEGRATORS).")
+              "the same verdicts on the paper's plans; see rrps.sim.verify.INTEGRATORS).")
 @click.option("--out", "out_dir", default="rrps-simulate", show_default=True,
               type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
@@ -1163,12 +1164,13 @@ def simulate(plan_file, controller, perturb, geometry, draws, seed, omega, zeta,
              as_json):
     import dataclasses
 
-    from rrps import control as ctl
-    from rrps.cluster import dask_client
+    from rrps.atomic import check_output
     from rrps.config import TOLERANCES
-    from rrps.io import check_output, load_plan
+    from rrps.inputs import load_plan
     from rrps.report import success_text, write_study
-    from rrps.verify import study
+    from rrps.sim import control as ctl
+    from rrps.sim.verify import study
+    from rrps.sweeps.cluster import dask_client
 
     check_output(out_dir, folder=True)
     levels = _levels(perturb, geometry)
@@ -1218,7 +1220,7 @@ def _with_progress(total: int, work, what: str = "closed-loop runs"):
                    "leg or shared, beta, a, b, the masses) for the metrics it asks for: "
                    "the singularity-free fraction of a workspace grid, the physical "
                    "singular points on a reference path, a reference crossing's peak force, "
-                   "the moving mass (rrps.design). Runs on a Dask LocalCluster of --workers "
+                   "the moving mass (rrps.sweeps.design). Runs on a Dask LocalCluster of --workers "
                    "processes, or on the scheduler at --scheduler; each finished chunk is "
                    "written at once (DIR/parts), so --resume continues an interrupted sweep "
                    "without computing a design twice. Writes DIR/results.parquet, "
@@ -1237,10 +1239,11 @@ def _with_progress(total: int, work, what: str = "closed-loop runs"):
 def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
     import time
 
-    from rrps import design
-    from rrps.cluster import dask_client
-    from rrps.design_report import collect, open_sweep, write_part, write_results
-    from rrps.io import check_output, load_toml
+    from rrps.atomic import check_output
+    from rrps.inputs import load_toml
+    from rrps.report.sweep import collect, open_sweep, write_part, write_results
+    from rrps.sweeps import design
+    from rrps.sweeps.cluster import dask_client
 
     tables = load_toml(grid_file, "grid")
     grid = design.grid_from_dict(tables)
@@ -1294,7 +1297,9 @@ def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
                    "default ~/.cache/rrps/reports, 'off' for none; an entry is reused only "
                    "when nothing that makes it changed, its hash checked).")
 def reproduce(out_dir, params, quick, full, no_cache, formats):
-    from rrps.io import check_output, figure_formats, load_params
+    from rrps.atomic import check_output
+    from rrps.config import figure_formats
+    from rrps.inputs import load_params
     from rrps.report import reproduce as run
 
     fmts = None if formats is None else figure_formats(formats, "--formats")
@@ -1353,10 +1358,10 @@ def run(argv: list[str] | None = None) -> int:
     Notes
     -----
     The files of a run are renamed into place only when it exits 0: a run that fails
-    leaves the file system as it was (:func:`rrps.io.transaction`).
+    leaves the file system as it was (:func:`rrps.atomic.transaction`).
     """
+    from rrps.atomic import transaction
     from rrps.config import configure
-    from rrps.io import transaction
 
     args = sys.argv[1:] if argv is None else list(argv)
     if not _help_only(args):   # --help and --version compute nothing: no JAX to load

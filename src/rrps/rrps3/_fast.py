@@ -1,5 +1,5 @@
 """Compiled (numba) inverse dynamics: the d'Alembert formulas of
-:func:`rrps.dynamics._wa_projected` with the pose derivatives written out analytically.
+:func:`rrps.rrps3.dynamics._wa_projected` with the pose derivatives written out analytically.
 
 R = F Rz(phi) Rx(theta) Rz(psi) F^T (Configs I, II; F = I or the paper's frame) or the tilt
 Rz(phi) Rx(theta) Rz(-phi) (Config III); p from the leg-plane constraints (linear in R) or
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rrps.mechanics import (
+from rrps.core.mechanics import (
     adjugate_T_dot_nb,
     det3_nb,
     dot_nb,
@@ -232,13 +232,13 @@ def constants(geom, F: np.ndarray, tilt: bool, ip: dict) -> tuple:
 
     Parameters
     ----------
-    geom : rrps.model.Geometry
+    geom : rrps.rrps3.model.Geometry
     F : ndarray, shape (3, 3)
         The chart frame.
     tilt : bool
         The tilt chart (Config III).
     ip : dict or None
-        :func:`rrps.dynamics.inertia_parameters`; None (unit values) where only q, A
+        :func:`rrps.rrps3.dynamics.inertia_parameters`; None (unit values) where only q, A
         and det A are wanted, which do not depend on them.
 
     Returns
@@ -259,7 +259,7 @@ def inertia_vector(ip: dict | None) -> np.ndarray:
     Parameters
     ----------
     ip : dict or None
-        :func:`rrps.dynamics.inertia_parameters`; None gives unit values.
+        :func:`rrps.rrps3.dynamics.inertia_parameters`; None gives unit values.
 
     Returns
     -------

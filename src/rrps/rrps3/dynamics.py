@@ -27,11 +27,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rrps import kinematics as kin
-from rrps import mechanics as core
 from rrps._doc import shared
 from rrps.config import TOLERANCES, jit
-from rrps.model import InputError, Mechanism
+from rrps.core import mechanics as core
+from rrps.rrps3 import kinematics as kin
+from rrps.rrps3.model import InputError, Mechanism
 from rrps.tables import csv_text
 
 __all__ = ["chart_free_tau", "config_vector", "energy", "inertia_parameters", "kernel_inputs",
@@ -133,7 +133,7 @@ def second_order(f, x, xd, xdd):
 
 def _parts(a):
     """Components of vectors (..., 3) or rows of matrices (..., 3, 3), for the element-wise
-    formulas of :mod:`rrps.mechanics` (XLA fuses them into one loop)."""
+    formulas of :mod:`rrps.core.mechanics` (XLA fuses them into one loop)."""
     if a.ndim >= 2 and a.shape[-2:] == (3, 3):
         return [[a[..., i, j] for j in range(3)] for i in range(3)]
     return [a[..., k] for k in range(3)]
@@ -226,7 +226,7 @@ def _twist_virtuals(geom, x, kind):
 
 def _w_twist(geom, ip, x, xd, xdd, kind):
     """W (..., 6): the d'Alembert forces' virtual work for the six unit twists (omega; v_P).
-    With the chart-free J of :func:`rrps.kinematics.twist_jacobian`, J^T (tau; mu) = W
+    With the chart-free J of :func:`rrps.rrps3.kinematics.twist_jacobian`, J^T (tau; mu) = W
     (mu: the leg-plane constraints' reactions), whatever the chart does."""
     R, force_p, torque_p, legs, _ = _motion_terms(geom, ip, x, xd, xdd, kind)
     return jnp.stack([_virtual_work(ip, R, force_p, torque_p, legs, v)
@@ -288,7 +288,7 @@ def _ip(mech):
 @lru_cache(maxsize=64)
 def kernel_inputs(mech: Mechanism) -> tuple:
     """The compiled kernel's constant inputs for ``mech``, packed once: those of
-    :func:`rrps.kinematics.kernel_geometry` with the mechanism's inertia parameters.
+    :func:`rrps.rrps3.kinematics.kernel_geometry` with the mechanism's inertia parameters.
 
     @@mech
 
@@ -296,7 +296,7 @@ def kernel_inputs(mech: Mechanism) -> tuple:
     -------
     tuple
     """
-    from rrps._fast import inertia_vector
+    from rrps.rrps3._fast import inertia_vector
 
     return kin.kernel_geometry(mech)[:-1] + (inertia_vector(inertia_parameters(mech)),)
 
@@ -333,7 +333,7 @@ def chart_free_tau(mech: Mechanism, x, xd, xdd) -> np.ndarray:
 
     Notes
     -----
-    J is the (6, 6) Jacobian of the platform twist (:func:`rrps.kinematics.twist_jacobian`),
+    J is the (6, 6) Jacobian of the platform twist (:func:`rrps.rrps3.kinematics.twist_jacobian`),
     W the d'Alembert forces' virtual work for the unit twists. The same tau as Eq. 16
     wherever both are defined (tested), and finite at chart singularities (det A = 0, J
     regular), where Eq. 16 is 0/0.
@@ -409,13 +409,14 @@ def _singular_rows(mech: Mechanism, x: np.ndarray, tau: np.ndarray, A=None):
     """(chart, physical) masks (N,): samples where A (N, 3, 3; default: computed) is
     (nearly) singular or tau is not finite, split by whether the chart-free J is regular
     there."""
-    from rrps.singularity import RANK_TOL, physical_measure
+    from rrps.protocol import sigma_ratio
+    from rrps.rrps3.kinematics import scaled_twist_jacobian
 
     sv = np.linalg.svd(kin.jacobian_A(mech, x) if A is None else A, compute_uv=False)
     near = ~(sv[:, -1] > CHART_FREE_BELOW * sv[:, 0]) | ~np.all(np.isfinite(tau), axis=1)
     chart, phys = np.zeros(len(x), bool), np.zeros(len(x), bool)
     if np.any(near):
-        regular = physical_measure(mech, x[near]) > RANK_TOL
+        regular = sigma_ratio(scaled_twist_jacobian(mech, x[near])) > TOLERANCES.rank
         chart[near], phys[near] = regular, ~regular
     return chart, phys
 
@@ -430,7 +431,7 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
         Times, s (only carried along).
     method : {'compiled', 'projected', 'lagrange'}
         'compiled' (default: numba, the d'Alembert formulas with analytic pose
-        derivatives, :mod:`rrps._fast`), 'projected' (the same formulas, pose derivatives
+        derivatives, :mod:`rrps.rrps3._fast`), 'projected' (the same formulas, pose derivatives
         by JAX automatic differentiation) or 'lagrange' (W_a by differentiating K and U
         directly, JAX); all three agree to rounding (tested).
 
@@ -454,7 +455,7 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
         raise InputError(f"trajectory shapes {x.shape}, {xd.shape}, {xdd.shape} are out of "
                          "range: three arrays of shape (N, 3)")
     if method == "compiled":
-        from rrps._fast import run
+        from rrps.rrps3._fast import run
 
         Wa, sigma, delta, q, qd, qdd, A = run(kernel_inputs(mech), x, xd, xdd, True)
     else:

@@ -83,7 +83,7 @@ def write_part(out: Path, rows: list[dict]) -> Path:
     ----------
     out : Path
     rows : list of dict
-        :func:`rrps.design.evaluate` rows.
+        :func:`rrps.sweeps.design.evaluate` rows.
 
     Returns
     -------
@@ -206,7 +206,7 @@ def write_results(out: Path, df) -> list[Path]:
     import itertools
 
     from rrps import plotting as pl
-    from rrps.io import atomic_path, write_text
+    from rrps.atomic import atomic_path, write_text
 
     out = Path(out)
     files = [out / "results.parquet", out / "results.csv"]

@@ -65,9 +65,8 @@ def dask_client(workers: int = 1, scheduler: str | None = None):
     # the dashboard on a free port (":0"): a fixed one (8787) makes a second cluster on the
     # machine warn, and fail where warnings are errors. The workers' statistical profiler
     # (the dashboard's Profile page, sampling every thread's stack each 10 ms) is off: in
-    # a py-spy profile of the test suite it held 8 % of the workers' CPU samples; on a
-    # sweep of 12 designs its cost is below the run-to-run spread (benchmarks/
-    # bench_cluster.py: 106.5 and 87.0 s on, 95.3 and 103.8 s off, Zen 1 EPYC)
+    # a profile of the test suite it held a noticeable share of the workers' CPU; on a
+    # sweep its cost is below the run-to-run spread (``python benchmarks/bench_cluster.py``)
     with dask.config.set({"distributed.worker.profile.enabled": False}), \
             LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                          dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \

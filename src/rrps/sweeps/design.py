@@ -10,7 +10,7 @@ function of it:
   Configurations I, II and mixed ones; (phi, theta, z) for Configuration III), the
   fraction of points that are reachable (every leg within [q_min, q_max]) and the fraction
   that are reachable and free of physical singularities with a clearance margin: the
-  chart-free measure sigma_min / sigma_max of J (:func:`rrps.singularity.physical_measure`)
+  chart-free measure sigma_min / sigma_max of J (:func:`rrps.protocol.physical_measure`)
   above ``clearance`` (default 0.02: on Table 1's geometry it leaves out the 5-25 % of
   the grid nearest a physical singularity). The measure does not depend on the chart, so
   chart singularities (theta = 0 in ZXZ) do not count against a design;
@@ -45,7 +45,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from rrps.errors import BadValue, InputError, NoCrossing
-from rrps.model import Configuration, Mechanism, Params, moving_mass
+from rrps.rrps3.model import Configuration, Mechanism, Params, moving_mass
 
 __all__ = ["DESIGN_VARIABLES", "Design", "Grid", "METRICS", "SWEEP_PLANNER", "chunks",
            "evaluate", "grid_from_dict", "sweep"]
@@ -68,7 +68,7 @@ class Design:
     params: tuple[tuple[str, float], ...] = ()
 
     def mechanism(self) -> Mechanism:
-        """The design as a :class:`rrps.model.Mechanism` (InputError if it is not one)."""
+        """The design as a :class:`rrps.rrps3.model.Mechanism` (InputError if it is not one)."""
         cfg = Configuration.per_leg([math.radians(a) for a in self.alphas_deg],
                                     math.radians(self.beta_deg))
         return Mechanism(Params(**dict(self.params)), cfg)
@@ -131,8 +131,9 @@ def _to_chart(kind: str, values) -> np.ndarray:
 
 def _workspace(mech: Mechanism, spec, clearance: float) -> dict:
     """Reachable and singularity-free fractions of the workspace grid (module docstring)."""
-    from rrps import kinematics as kin
-    from rrps.singularity import physical_measure
+    from rrps.protocol import physical_measure
+    from rrps.rrps3 import kinematics as kin
+    from rrps.rrps3.builtin import as_model
 
     kind = mech.config.chart_kind.value
     axes = [np.linspace(lo, hi, int(n)) for lo, hi, n in spec[kind]]
@@ -140,7 +141,7 @@ def _workspace(mech: Mechanism, spec, clearance: float) -> dict:
     reach = np.all(kin.in_stroke(mech, kin.inverse_kinematics(mech, X)), axis=1)
     free = np.zeros(len(X), bool)
     if reach.any():
-        free[reach] = physical_measure(mech, X[reach]) > clearance
+        free[reach] = physical_measure(as_model(mech), X[reach]) > clearance
     return {"workspace_points": int(len(X)), "reachable_fraction": float(reach.mean()),
             "free_fraction": float(free.mean())}
 
@@ -163,8 +164,8 @@ def _reference_path(mech: Mechanism, paths: dict):
 def _singular_points(mech: Mechanism, path) -> tuple[dict, list, list]:
     """The reachable physical singular points on the reference path: (columns, those
     points, the path coordinate of every zero of det A on it)."""
-    from rrps import kinematics as kin
     from rrps.errors import SingularPose
+    from rrps.rrps3 import kinematics as kin
     from rrps.singularity import find_singularities
 
     try:
@@ -261,9 +262,9 @@ def evaluate(design: Design, grid: Grid) -> dict:
 
 def _evaluate_chunk(designs: tuple[Design, ...], grid: Grid) -> list[dict]:
     """The rows of one chunk (a Dask task): with the process's kernels configured."""
-    import rrps
+    from rrps.config import configure
 
-    rrps.configure()
+    configure()
     return [evaluate(d, grid) for d in designs]
 
 

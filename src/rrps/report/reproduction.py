@@ -30,8 +30,9 @@ import numpy as np
 
 from rrps import paper
 from rrps._doc import shared
-from rrps.config import TOLERANCES, file_lock
-from rrps.model import Configuration, Mechanism, Params
+from rrps.atomic import file_lock
+from rrps.config import TOLERANCES
+from rrps.rrps3.model import Configuration, Mechanism, Params
 from rrps.singularity import LinePath, find_singularities
 
 __all__ = ["ANIMATION_FPS", "ANIMATION_PACE", "ANIMATION_PLAY_FPS", "ANIMATION_PX",
@@ -50,7 +51,7 @@ __all__ = ["ANIMATION_FPS", "ANIMATION_PACE", "ANIMATION_PLAY_FPS", "ANIMATION_P
 
 
 def compile_kernels_once(params: Params | None = None, dtypes=(float, complex)) -> float:
-    """Compile the inverse-dynamics kernel (:mod:`rrps._fast`) for each of ``dtypes`` in
+    """Compile the inverse-dynamics kernel (:mod:`rrps.rrps3._fast`) for each of ``dtypes`` in
     one process at a time: the first to take that dtype's lock compiles it into numba's
     cache (measured: 8.9 s real, 14.5 s complex), the others wait and then load it (well
     under a second). The reproduction's processes ask for the dtypes in different
@@ -193,8 +194,8 @@ def dynamics_before(params: Params, key: str, T: float, figs: str = "",
     DynamicsBefore
         The forces grow without bound at each singular instant.
     """
-    from rrps import verify as ver
-    from rrps.dynamics import inverse_dynamics
+    from rrps.rrps3.dynamics import inverse_dynamics
+    from rrps.sim import verify as ver
     from rrps.trajectory import rest_to_rest
 
     case = paper_case(key)
@@ -242,15 +243,11 @@ CROSSING_CASES = (("I_54.7_paper", "I_54.7_paper", "paper-rate"),
                   ("III", "III", "free"))
 #: the duration every crossing of the report is planned over (the paper's Configs I, III)
 CROSSING_DURATION = 2.0
-#: planner settings per case where the defaults give a plan a user would not run. At
-#: II_45_45 the multi-start's best point peaks at 217.4 N on the NLP's samples but at
-#: 236.6 N between them, with the legs at up to 448 m/s^2; the crossing law misses it by
-#: 1.2 mm at 1 ms. The tie-break (smooth_slack) moves off it, but whether its SLSQP run
-#: ends feasible at a given slack depends on the machine's rounding: on one machine
-#: 10 % found 217.4 N at 221 m/s^2 and 2 % did not; on an AVX-512 machine 10 % and 5 %
-#: did not and 2 % found 225.9 N, both tracked. So 10 % is tried, then 2 %. At II_30_30
-#: the default 5 short runs gave 82.6 N on one machine and 101.8 N (legs at 116 m/s^2) on
-#: the AVX-512 one (numpy 2.4.6, SciPy 1.17.1); 8 give 82.6 N there.
+#: the multi-start NLP's settings per case where its defaults gave a plan a user would not
+#: run (they apply where the NLP plans: the polynomial family, ``--full``'s comparison):
+#: II_45_45's smoothness tie-break is tried at 10 %, then 2 % (whether its run ends
+#: feasible at a given slack turned on the machine's rounding), II_30_30 takes 8 starts
+#: (CHANGELOG.md, "Pinned reproduction rows", has the cases)
 CASE_SETTINGS = {"II_45_45": {"smooth_slack": (0.1, 0.02)}, "II_30_30": {"starts": 8}}
 #: the closed-loop check of every planned crossing: the best law, and what counts as
 #: tracking the crossing at t_s (0.1 mm on the legs, 0.1 deg on the platform)
@@ -403,7 +400,7 @@ def share_plans(folder: str | None) -> None:
     :func:`rrps.report.reproduce` shares through a temporary folder of its own, unless
     its caller already shares one: then the run plans only what is not in it. The test
     suite shares one folder among its processes, so that a case the tests of
-    :mod:`rrps.reproduction` planned is loaded by the reproduction test, not planned
+    :mod:`rrps.report.reproduction` planned is loaded by the reproduction test, not planned
     again. Plans are pickles: share only a folder that nobody else writes.
     """
     before = _PLAN_DIR[0]
@@ -437,13 +434,13 @@ def mujoco_inverse_plan(mech, pl, quick: bool = False):
     -------
     idx : ndarray of int
         The sample indices.
-    check : rrps.verify.InverseCheck
+    check : rrps.sim.verify.InverseCheck
 
     Notes
     -----
     At the singular instants MuJoCo's split of its constraint forces is singular.
     """
-    from rrps import verify as ver
+    from rrps.sim import verify as ver
 
     s = pl.samples
     keep = np.ones(len(s.t), bool)
@@ -463,18 +460,18 @@ def closed_loop_check(pl, law: str = CLOSED_LOOP_LAW) -> tuple:
     ----------
     pl : rrps.planning.Plan
     law : str
-        The controller (:data:`rrps.control.CONTROLLERS`).
+        The controller (:data:`rrps.sim.control.CONTROLLERS`).
 
     Returns
     -------
-    result : rrps.verify.ClosedLoopResult
+    result : rrps.sim.verify.ClosedLoopResult
     summary : dict
         success, reason, the errors at each t_s (legs m, platform m and deg), RMS, peak
         |tau| N, and ``tracked``: success with the errors at t_s within AT_TS_TOL_Q and
         AT_TS_TOL_DEG.
     """
-    from rrps import control as ctl
-    from rrps import verify as ver
+    from rrps.sim import control as ctl
+    from rrps.sim import verify as ver
 
     ref = ctl.reference_from_plan(pl)
     r = ver.closed_loop(ctl.make(law, ref))
@@ -578,7 +575,7 @@ def planner_cases(params: Params | None = None):
     -------
     list of (key, mechanism, knots, varied, keyword arguments of the planner)
     """
-    from rrps.mechanisms import BUILTIN, five_bar_locus
+    from rrps.described.mechanisms import BUILTIN, five_bar_locus
     from rrps.planning import single_dof_knots
 
     d = math.radians
@@ -722,7 +719,7 @@ def gravity_terms(mech, gc) -> Gravity:
     Gravity
     """
     from rrps import crossing as cr
-    from rrps.dynamics import inverse_dynamics
+    from rrps.rrps3.dynamics import inverse_dynamics
 
     x = np.array(gc.x)
     n = cr.null_vector(mech, x)
@@ -867,9 +864,9 @@ def crossing_frames(c: CrossingCase, fps: float = ANIMATION_FPS):
 
     Returns
     -------
-    rrps.control.Frames
+    rrps.sim.control.Frames
     """
-    from rrps.control import frames, reference_from_plan
+    from rrps.sim.control import frames, reference_from_plan
 
     return frames(reference_from_plan(c.spline), fps, slow=ANIMATION_SLOW,
                   window=ANIMATION_WINDOW)
@@ -914,7 +911,7 @@ ROBUSTNESS_LEVELS = ((0.05, 5e-4), (0.1, 1e-3))
 ROBUSTNESS_DRAWS = 20
 ROBUSTNESS_DRAWS_QUICK = 2
 ROBUSTNESS_SEED = 1
-#: the study's MuJoCo integrator (:data:`rrps.verify.INTEGRATORS`: the same verdicts as
+#: the study's MuJoCo integrator (:data:`rrps.sim.verify.INTEGRATORS`: the same verdicts as
 #: RK4 at a quarter of the cost of a step)
 ROBUSTNESS_INTEGRATOR = "euler"
 
@@ -927,7 +924,7 @@ def robustness(params: Params, laws, quick: bool = False, full: bool = False):
     ----------
     params : Params
     laws : sequence of str
-        Controllers (:data:`rrps.control.CONTROLLERS`).
+        Controllers (:data:`rrps.sim.control.CONTROLLERS`).
     quick : bool
         ROBUSTNESS_DRAWS_QUICK draws per level instead of ROBUSTNESS_DRAWS.
     full : bool
@@ -939,10 +936,10 @@ def robustness(params: Params, laws, quick: bool = False, full: bool = False):
     plan : rrps.planning.Plan
         ROBUSTNESS_KEY's crossing plan (planned once).
     levels : dict
-        {law: :func:`rrps.verify.study` at ROBUSTNESS_LEVELS}.
+        {law: :func:`rrps.sim.verify.study` at ROBUSTNESS_LEVELS}.
     """
-    from rrps import control as ctl
-    from rrps.verify import study
+    from rrps.sim import control as ctl
+    from rrps.sim.verify import study
 
     mech = Mechanism(params, paper_case(ROBUSTNESS_KEY)["config"])
     pl, _ = case_plan(mech, ROBUSTNESS_KEY)

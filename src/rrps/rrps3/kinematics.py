@@ -26,17 +26,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rrps import mechanics as core
 from rrps._doc import shared
 from rrps.config import jit
-from rrps.model import ChartKind, InputError, Mechanism
+from rrps.core import mechanics as core
+from rrps.rrps3.model import ChartKind, InputError, Mechanism
 
 __all__ = ["A_kernel", "as_batch", "AssemblyMode", "batched", "bucket", "chart_jacobian",
            "check_stroke", "closure", "det3", "det_A", "det_A_complex", "det_A_derivative",
            "forward_kinematics", "geom_arrays", "in_stroke", "inverse_kinematics", "jacobian_A",
            "jacobian_B", "kernel_geometry", "leg_plane_residual", "legs_lists", "pad_rows",
            "Pose", "pose", "pose_lists", "q_acceleration", "q_kernel", "q_velocity",
-           "twist_jacobian", "unit_tangent", "x_from_pose"]
+           "scaled_twist_jacobian", "twist_jacobian", "unit_tangent", "x_from_pose"]
 
 
 # --------------------------------------------------------------------------- JAX kernels
@@ -147,7 +147,7 @@ def A_kernel(geom, x, kind):
 
 
 def det3(M):
-    """Determinant of 3x3 matrices (..., 3, 3) (:func:`rrps.mechanics.det3`, by cofactors:
+    """Determinant of 3x3 matrices (..., 3, 3) (:func:`rrps.core.mechanics.det3`, by cofactors:
     fused, Taylor-mode friendly)."""
     return core.det3([[M[..., i, j] for j in range(3)] for i in range(3)])
 
@@ -231,7 +231,7 @@ def _jitted(name: str, kind: str) -> Callable:
 
 
 def geom_arrays(mech: Mechanism):
-    """The mechanism's geometry (:meth:`rrps.model.Mechanism.geometry`) as float arrays,
+    """The mechanism's geometry (:meth:`rrps.rrps3.model.Mechanism.geometry`) as float arrays,
     the first argument of every JAX kernel."""
     g = mech.geometry()
     return type(g)(*(np.asarray(v, float) for v in g))
@@ -290,7 +290,7 @@ def batched(fn, arrays, *args):
     return jax.tree_util.tree_map(lambda *o: np.concatenate(o, axis=0), *outs)
 
 
-#: where q, A, det A and the pose come from: ``compiled``, the compiled kernel (rrps._fast,
+#: where q, A, det A and the pose come from: ``compiled``, the compiled kernel (rrps.rrps3._fast,
 #: for any number of samples, real or complex: no JAX trace per process or XLA compile per
 #: batch size, which a cold start pays), or ``jax``, the JAX kernels above (the reference
 #: it is tested against; every other kinematic quantity comes from them)
@@ -301,8 +301,8 @@ _COMPILED = ("q", "detA", "A", "pose")
 @lru_cache(maxsize=64)
 def kernel_geometry(mech: Mechanism) -> tuple:
     """The compiled kernel's constant inputs for ``mech``, packed once
-    (:func:`rrps._fast.constants`), with unit inertias: q, A, det A and the pose do not
-    depend on them (:func:`rrps.dynamics.kernel_inputs` puts in the mechanism's own).
+    (:func:`rrps.rrps3._fast.constants`), with unit inertias: q, A, det A and the pose do not
+    depend on them (:func:`rrps.rrps3.dynamics.kernel_inputs` puts in the mechanism's own).
 
     @@mech
 
@@ -310,7 +310,7 @@ def kernel_geometry(mech: Mechanism) -> tuple:
     -------
     tuple
     """
-    from rrps._fast import constants
+    from rrps.rrps3._fast import constants
 
     return constants(mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT,
                      None)
@@ -319,7 +319,7 @@ def kernel_geometry(mech: Mechanism) -> tuple:
 def _compiled(mech: Mechanism, name: str, x: np.ndarray):
     """q, A, det A or the pose (R, p) at x (N, 3) from the compiled kernel (a standing
     pose: x-dot = 0)."""
-    from rrps._fast import run
+    from rrps.rrps3._fast import run
 
     z = np.zeros_like(x)
     _, _, delta, q, _, _, A, R, p = run(kernel_geometry(mech), x, z, z, "pose")
@@ -911,3 +911,22 @@ def _assembly_mode(mech: Mechanism, q, w1, w2, rho, near) -> AssemblyMode:
     res_plane = float(np.max(np.abs(np.sum((B - mech.base_points) * mech.t_axes, axis=1))))
     res_len = float(np.max(np.abs(np.linalg.norm(B - mech.base_points, axis=1) - q)))
     return AssemblyMode(R, p, B, x, max(res_plane, res_len))
+
+
+@shared
+def scaled_twist_jacobian(mech: Mechanism, x) -> np.ndarray:
+    """The chart-free twist Jacobian J with omega scaled by b: dimensionless columns.
+
+    @@mech
+    x : array_like, shape (..., 3)
+        Output coordinates (rad; m for Config III's z); complex x gives the holomorphic
+        extension.
+
+    Returns
+    -------
+    ndarray, shape (..., 6, 6)
+        :func:`twist_jacobian` with its omega columns divided by b.
+    """
+    J = twist_jacobian(mech, x).copy()
+    J[..., :3] /= mech.params.b  # omega scaled by the platform radius: dimensionless columns
+    return J
