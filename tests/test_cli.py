@@ -415,8 +415,9 @@ _PLANNED = re.compile(r"rrps' crossing|simulator check|Robustness|effort at beta
 #: a planned motion that a multi-start NLP makes is a local optimum, which moves between
 #: machines (CPU, BLAS, library builds) though it is the same on one machine run after
 #: run: such rows' numbers have moved by up to 4.4 % of their scale between two hosts,
-#: and the MuJoCo agreement of their plans (rounding and solref) by more. Their numbers must agree to PLAN_REL of their
-#: scale (a number's own size, or the largest in its parenthesised group), or both lie
+#: and the MuJoCo agreement of their plans (rounding and solref) by more. Their numbers
+#: must agree to PLAN_REL of their scale (a number's own size, or the largest in its
+#: parenthesised group), or both lie
 #: below PLAN_NOISE (in the row's unit: N, m, deg); the run's own checks (``tracked``,
 #: the MuJoCo agreement in tests/test_planning.py) hold their physics. Other rows are
 #: computed without an optimiser: their numbers agree to the printed digits (OTHER_REL).
