@@ -8,9 +8,20 @@ repos:
         entry: ruff check --force-exclude
         language: system
         types: [python]
+      - id: ruff-format
+        name: ruff format
+        entry: ruff format --force-exclude
+        language: system
+        types: [python]
+      - id: import-graph
+        name: docs/imports.md from the source
+        entry: python docs/gen_imports.py
+        language: system
+        pass_filenames: false
+        files: ^src/rrps/
       - id: command-reference
         name: docs/cli.md from the commands' --help
         entry: python docs/gen_cli.py
         language: system
         pass_filenames: false
-        files: ^src/rrps/cli\.py$
+        files: ^src/rrps/cli/

@@ -20,8 +20,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def checkout(rev: str, into: str) -> str:
     """``src/`` of git revision ``rev``, extracted under ``into``; its path."""
-    data = subprocess.run(["git", "archive", rev, "src"], cwd=ROOT, capture_output=True,
-                          check=True).stdout
+    data = subprocess.run(
+        ["git", "archive", rev, "src"], cwd=ROOT, capture_output=True, check=True
+    ).stdout
     with tarfile.open(fileobj=io.BytesIO(data)) as tar:
         tar.extractall(into, filter="data")
     return os.path.join(into, "src")
@@ -38,5 +39,6 @@ def rrps_command(src: str | None, env: dict | None = None) -> tuple[list[str], d
 
 def short(rev: str) -> str:
     """The abbreviated hash of ``rev``."""
-    return subprocess.run(["git", "rev-parse", "--short", rev], cwd=ROOT, capture_output=True,
-                          text=True, check=True).stdout.strip()
+    return subprocess.run(
+        ["git", "rev-parse", "--short", rev], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.strip()

@@ -26,9 +26,25 @@ COMMANDS = (
     ("rrps plan --help", ["plan", "--help"], 0.5),
     ("rrps --version", ["--version"], 0.5),
     ("rrps pose (one pose)", ["pose", "--config", "III", "--x", "0,60,0.33802"], 1.5),
-    ("rrps plan (Configuration III, 0, 1, 2 s)",
-     ["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33802", "--through",
-      "30,60,90", "--times", "0,1,2", "--out", "{out}/plan"], 5.0),
+    (
+        "rrps plan (Configuration III, 0, 1, 2 s)",
+        [
+            "plan",
+            "--config",
+            "III",
+            "--vary",
+            "theta",
+            "--fix",
+            "phi=0,z=0.33802",
+            "--through",
+            "30,60,90",
+            "--times",
+            "0,1,2",
+            "--out",
+            "{out}/plan",
+        ],
+        5.0,
+    ),
 )
 
 
@@ -62,8 +78,12 @@ def main() -> None:
         print(f"{'command':45s} " + " ".join(f"{lab:>16s}" for lab, _ in runs) + "  budget")
         for label, args, budget in COMMANDS:
             ts = [median_wall(*rrps_command(src), args, out, a.repeat) for _, src in runs]
-            print(f"{label:45s} " + " ".join(f"{t:14.2f} s" for t in ts)
-                  + f"  {budget:g} s: {'met' if ts[-1] <= budget else 'MISSED'}", flush=True)
+            print(
+                f"{label:45s} "
+                + " ".join(f"{t:14.2f} s" for t in ts)
+                + f"  {budget:g} s: {'met' if ts[-1] <= budget else 'MISSED'}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -38,8 +38,10 @@ def main() -> None:
         r = ver.closed_loop(c)
         dt = time.perf_counter() - t0
         done = len(r.t) * round(ver.CONTROL_DT / ver.TIMESTEP)
-        print(f"{law:9s}: {done / dt:,.0f} steps/s ({dt:.2f} s for {done} steps, "
-              f"{'crossed' if r.success else 'failed: ' + r.reason})")
+        print(
+            f"{law:9s}: {done / dt:,.0f} steps/s ({dt:.2f} s for {done} steps, "
+            f"{'crossed' if r.success else 'failed: ' + r.reason})"
+        )
 
 
 if __name__ == "__main__":

@@ -29,10 +29,17 @@ SMALL = Path(__file__).resolve().parents[1] / "examples" / "sweep_small.toml"
 
 
 def _run(grid, profile: bool) -> tuple[float, float]:
-    with dask.config.set({"distributed.worker.profile.enabled": profile}), \
-            LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                         dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
-            Client(cluster) as client:
+    with (
+        dask.config.set({"distributed.worker.profile.enabled": profile}),
+        LocalCluster(
+            n_workers=1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            silence_logs=logging.ERROR,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
         ds.sweep(replace(grid, designs=grid.designs[:2]), client)  # warm the worker
         proc = psutil.Process(next(iter(client.run(os.getpid).values())))
         c0, t0 = sum(proc.cpu_times()[:2]), time.perf_counter()
@@ -45,11 +52,13 @@ def main() -> None:
     ap.add_argument("--designs", type=int, default=8)
     a = ap.parse_args()
     grid = ds.grid_from_dict(tomllib.loads(SMALL.read_text()))
-    grid = replace(grid, designs=grid.designs[:a.designs], chunk=1)
+    grid = replace(grid, designs=grid.designs[: a.designs], chunk=1)
     for profile in (True, False, True, False):
         wall, cpu = _run(grid, profile)
-        print(f"profiler {'on ' if profile else 'off'}: {a.designs} designs in {wall:.1f} s "
-              f"(worker CPU {cpu:.1f} s)")
+        print(
+            f"profiler {'on ' if profile else 'off'}: {a.designs} designs in {wall:.1f} s "
+            f"(worker CPU {cpu:.1f} s)"
+        )
 
 
 if __name__ == "__main__":

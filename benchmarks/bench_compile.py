@@ -61,8 +61,9 @@ json.dump(out, sys.stdout)
 
 
 def _variant(name: str) -> dict:
-    res = subprocess.run([sys.executable, "-c", CHILD, name], capture_output=True, text=True,
-                         check=True)
+    res = subprocess.run(
+        [sys.executable, "-c", CHILD, name], capture_output=True, text=True, check=True
+    )
     return json.loads(res.stdout)
 
 

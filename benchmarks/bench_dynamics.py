@@ -49,11 +49,15 @@ def main() -> int:
     t_mj = time.perf_counter() - t0
     ratio = t_mj / best
     print(f"Config {mech.config.name}, {args.n:.0e} samples")
-    print(f"rrps inverse dynamics: best {best:.3f} s of {args.repeat} (first call with "
-          f"compilation {first:.2f} s) -> {'meets' if best <= TARGET_S else 'MISSES'} "
-          f"the {TARGET_S:g} s target")
-    print(f"MuJoCo per-sample path: {t_mj:.2f} s; rrps is {ratio:.1f}x faster -> "
-          f"{'meets' if ratio >= TARGET_RATIO else 'MISSES'} the {TARGET_RATIO:g}x target")
+    print(
+        f"rrps inverse dynamics: best {best:.3f} s of {args.repeat} (first call with "
+        f"compilation {first:.2f} s) -> {'meets' if best <= TARGET_S else 'MISSES'} "
+        f"the {TARGET_S:g} s target"
+    )
+    print(
+        f"MuJoCo per-sample path: {t_mj:.2f} s; rrps is {ratio:.1f}x faster -> "
+        f"{'meets' if ratio >= TARGET_RATIO else 'MISSES'} the {TARGET_RATIO:g}x target"
+    )
     print(f"agreement: per-leg mean |difference| {np.array2string(chk.mae, precision=2)} N")
     return 0 if best <= TARGET_S and ratio >= TARGET_RATIO else 1
 

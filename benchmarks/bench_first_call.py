@@ -54,8 +54,9 @@ json.dump(out, sys.stdout)
 
 
 def _child(variant: str, cache: str) -> dict:
-    p = subprocess.run([sys.executable, "-c", CHILD, variant, cache], capture_output=True,
-                       text=True, check=True)
+    p = subprocess.run(
+        [sys.executable, "-c", CHILD, variant, cache], capture_output=True, text=True, check=True
+    )
     return json.loads(p.stdout)
 
 
@@ -69,8 +70,10 @@ def main() -> None:
             cache = f"{tmp}/{variant}"
             _child(variant, cache)  # fills XLA's cache (and the exported files)
             runs = [_child(variant, cache) for _ in range(args.repeat)]
-            res[variant] = {m: {k: min(r[m][k] for r in runs) for k in runs[0][m]}
-                            for m in ("first_s", "run_ms")}
+            res[variant] = {
+                m: {k: min(r[m][k] for r in runs) for k in runs[0][m]}
+                for m in ("first_s", "run_ms")
+            }
             res[variant]["values"] = runs[0]["values"]
     print(f"{'kernel':32s} {'first call, s':>20s} {'warm call, ms':>20s} same bits")
     print(f"{'':32s} {'traced':>9s} {'exported':>10s} {'traced':>9s} {'exported':>10s}")

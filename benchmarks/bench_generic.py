@@ -51,8 +51,10 @@ def main() -> int:
     x, xd, xdd = _samples(hand, args.n, rng, 0.1)
     for name, m in (("hand-written (numba)", hand), ("generic (JAX)", gen)):
         first, best = _rate(lambda m=m: m.terms(x, xd, xdd), args.repeat)
-        print(f"3-(rR)PS {args.config}, {name:22s}: {args.n / best:12,.0f} samples/s "
-              f"(first call {first:.2f} s)")
+        print(
+            f"3-(rR)PS {args.config}, {name:22s}: {args.n / best:12,.0f} samples/s "
+            f"(first call {first:.2f} s)"
+        )
     ta, tb = gen.inverse_dynamics(x, xd, xdd).tau, hand.inverse_dynamics(x, xd, xdd).tau
     ok = np.all(np.isfinite(tb), axis=1)
     rel = np.max(np.abs(ta[ok] - tb[ok])) / np.max(np.abs(tb[ok]))
@@ -60,8 +62,9 @@ def main() -> int:
     for name, m, scale in (("five-bar", five_bar(), 0.01), ("3-RPR", three_rpr(), 0.05)):
         x, xd, xdd = _samples(m, args.n, rng, scale)
         first, best = _rate(lambda: m.terms(x, xd, xdd), args.repeat)
-        print(f"{name:8s} generic (JAX): {args.n / best:12,.0f} samples/s "
-              f"(first call {first:.2f} s)")
+        print(
+            f"{name:8s} generic (JAX): {args.n / best:12,.0f} samples/s (first call {first:.2f} s)"
+        )
     return 0
 
 

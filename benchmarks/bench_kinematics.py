@@ -48,9 +48,11 @@ def main() -> int:
         assert d.shape == (args.n,) and np.all(np.isfinite(d))
         met = best <= TARGET_S
         ok &= met
-        print(f"det A, {args.n:.0e} poses, Config {name}: best {best:.3f} s "
-              f"(first call with compilation {first:.2f} s) -> "
-              f"{'meets' if met else 'MISSES'} the {TARGET_S:g} s target")
+        print(
+            f"det A, {args.n:.0e} poses, Config {name}: best {best:.3f} s "
+            f"(first call with compilation {first:.2f} s) -> "
+            f"{'meets' if met else 'MISSES'} the {TARGET_S:g} s target"
+        )
     return 0 if ok else 1
 
 

@@ -31,9 +31,12 @@ from _revision import checkout, rrps_command, short
 LOOP = "x = 0\nfor i in range(10**7):\n    x += i * i"
 
 #: (run, extra arguments, budget s or None)
-RUNS = (("from empty caches", [], 120.0), ("again, nothing changed", [], 10.0),
-        ("--formats png,svg, the stages cached", ["--formats", "png,svg"], None),
-        ("--no-cache, compiled kernels cached", ["--no-cache"], 60.0))
+RUNS = (
+    ("from empty caches", [], 120.0),
+    ("again, nothing changed", [], 10.0),
+    ("--formats png,svg, the stages cached", ["--formats", "png,svg"], None),
+    ("--no-cache, compiled kernels cached", ["--no-cache"], 60.0),
+)
 
 
 def timed(argv: list[str], env: dict) -> tuple[float, float]:
@@ -60,23 +63,33 @@ def stages(summary: dict) -> list[str]:
 
 def series(label: str, src: str | None, tmp: str, quick: bool, cached: bool) -> None:
     """The three runs of one rrps (``src`` None: the installed one) in fresh caches."""
-    env = dict(os.environ, RRPS_CACHE_DIR=os.path.join(tmp, label, "jax"),
-               NUMBA_CACHE_DIR=os.path.join(tmp, label, "numba"),
-               RRPS_REPORT_CACHE=os.path.join(tmp, label, "reports"))
+    env = dict(
+        os.environ,
+        RRPS_CACHE_DIR=os.path.join(tmp, label, "jax"),
+        NUMBA_CACHE_DIR=os.path.join(tmp, label, "numba"),
+        RRPS_REPORT_CACHE=os.path.join(tmp, label, "reports"),
+    )
     prefix, env = rrps_command(src, env)
     for i, (run, extra, budget) in enumerate(RUNS):
         if not cached and extra:
-            continue   # an rrps without a results cache: its second run is this one
+            continue  # an rrps without a results cache: its second run is this one
         out = os.path.join(tmp, label, f"out{i}")
-        wall, cpu = timed(prefix + ["reproduce", "--out", out] + extra
-                          + (["--quick"] if quick else []), env)
+        wall, cpu = timed(
+            prefix + ["reproduce", "--out", out] + extra + (["--quick"] if quick else []), env
+        )
         with open(os.path.join(out, "summary.json")) as fh:
             summary = json.load(fh)
-        verdict = ("no budget" if budget is None else
-                   f"budget {budget:g} s: {'met' if wall <= budget else 'MISSED'}")
-        print(f"{label}: rrps reproduce{' --quick' if quick else ''}, {run}: {wall:.1f} s "
-              f"wall, {cpu:.1f} s CPU ({verdict})", flush=True)
-        if i != 1 or not cached:   # a copied report records the run it was made by
+        verdict = (
+            "no budget"
+            if budget is None
+            else f"budget {budget:g} s: {'met' if wall <= budget else 'MISSED'}"
+        )
+        print(
+            f"{label}: rrps reproduce{' --quick' if quick else ''}, {run}: {wall:.1f} s "
+            f"wall, {cpu:.1f} s CPU ({verdict})",
+            flush=True,
+        )
+        if i != 1 or not cached:  # a copied report records the run it was made by
             for line in stages(summary):
                 print(f"    {line}")
 

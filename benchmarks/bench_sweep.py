@@ -49,8 +49,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--designs", type=int, default=240)
     ap.add_argument("--crossing", action="store_true")
-    ap.add_argument("--cores", action="store_true",
-                    help="one core for one process or worker, two for two workers")
+    ap.add_argument(
+        "--cores",
+        action="store_true",
+        help="one core for one process or worker, two for two workers",
+    )
     a = ap.parse_args()
     grid = _grid(a.designs, a.crossing)
     cores = sorted(os.sched_getaffinity(0))
@@ -64,8 +67,10 @@ def main() -> None:
             os.sched_setaffinity(0, cores[:w])
         with dask_client(w) if w > 1 else _one_worker() as client:
             rates[w] = _rate(grid, client)
-    print(f"{len(grid.designs)} designs, metrics {', '.join(grid.metrics)}"
-          + (" (pinned: 1 core, 1 core, 2 cores)" if a.cores else ""))
+    print(
+        f"{len(grid.designs)} designs, metrics {', '.join(grid.metrics)}"
+        + (" (pinned: 1 core, 1 core, 2 cores)" if a.cores else "")
+    )
     print(f"  one process (no Dask): {serial:.3g} designs/s")
     for w, r in rates.items():
         print(f"  LocalCluster, {w} worker(s): {r:.3g} designs/s")
@@ -81,9 +86,16 @@ def _one_worker():
 
     @contextmanager
     def ctx():
-        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                          dashboard_address=":0", silence_logs=logging.ERROR) as c, \
-                Client(c) as client:
+        with (
+            LocalCluster(
+                n_workers=1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=logging.ERROR,
+            ) as c,
+            Client(c) as client,
+        ):
             yield client
 
     return ctx()

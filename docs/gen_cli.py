@@ -12,22 +12,24 @@ import click
 
 from rrps.cli import main
 
-WIDTH = 88   # the help texts wrapped at a fixed width, whatever the terminal
+WIDTH = 88  # the help texts wrapped at a fixed width, whatever the terminal
 
 
 def _help(cmd: click.Command, name: str, parent: click.Context | None = None) -> str:
-    ctx = click.Context(cmd, info_name=name, parent=parent, max_content_width=WIDTH,
-                        terminal_width=WIDTH)
+    ctx = click.Context(
+        cmd, info_name=name, parent=parent, max_content_width=WIDTH, terminal_width=WIDTH
+    )
     return cmd.get_help(ctx)
 
 
 def reference() -> str:
     """The page: ``rrps --help``, then each command's ``--help``, in the group's order."""
-    root = click.Context(main, info_name="rrps", max_content_width=WIDTH,
-                         terminal_width=WIDTH)
-    parts = ["# Command reference\n\nEvery command's `--help`, as the command line prints it "
-             "(this page is written by `python docs/gen_cli.py` and checked by the tests).\n",
-             f"## rrps\n\n```text\n{_help(main, 'rrps')}\n```\n"]
+    root = click.Context(main, info_name="rrps", max_content_width=WIDTH, terminal_width=WIDTH)
+    parts = [
+        "# Command reference\n\nEvery command's `--help`, as the command line prints it "
+        "(this page is written by `python docs/gen_cli.py` and checked by the tests).\n",
+        f"## rrps\n\n```text\n{_help(main, 'rrps')}\n```\n",
+    ]
     for name in main.list_commands(root):
         cmd = main.get_command(root, name)
         parts.append(f"## rrps {name}\n\n```text\n{_help(cmd, name, root)}\n```\n")

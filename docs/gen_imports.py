@@ -20,8 +20,22 @@ OUT = ROOT / "docs" / "imports.md"
 #: the side modules, in order: each imports only the ones before it
 SIDE = ["errors", "_doc", "atomic", "config", "tables", "protocol"]
 #: the pipeline's stages, in order: each imports only side modules, itself and earlier ones
-STAGES = ["core", "rrps3", "described", "singularity", "trajectory", "crossing", "planning",
-          "sim", "sweeps", "paper", "inputs", "plotting", "report", "cli"]
+STAGES = [
+    "core",
+    "rrps3",
+    "described",
+    "singularity",
+    "trajectory",
+    "crossing",
+    "planning",
+    "sim",
+    "sweeps",
+    "paper",
+    "inputs",
+    "plotting",
+    "report",
+    "cli",
+]
 #: the package's root (its public names) and entry point import from anywhere
 ROOTS = {"__init__", "__main__"}
 
@@ -135,17 +149,26 @@ def page() -> str:
     by_stage: dict[str, set[str]] = {}
     for m, deps in g.items():
         by_stage.setdefault(stage(m), set()).update(stage(d) for d in deps)
-    lines = ["# Import graph", "",
-             "Written by `python docs/gen_imports.py` from the source (imports at module level",
-             "and inside functions); `tests/test_layers.py` checks that it is current, that no",
-             "module imports a later stage and that no modules import each other in a cycle.",
-             "", "| stage | modules | imports (stages) |", "|---|---|---|"]
+    lines = [
+        "# Import graph",
+        "",
+        "Written by `python docs/gen_imports.py` from the source (imports at module level",
+        "and inside functions); `tests/test_layers.py` checks that it is current, that no",
+        "module imports a later stage and that no modules import each other in a cycle.",
+        "",
+        "| stage | modules | imports (stages) |",
+        "|---|---|---|",
+    ]
     for s in SIDE + STAGES + sorted(ROOTS):
         mods = sorted(m for m in g if stage(m) == s)
-        deps = sorted(by_stage.get(s, set()) - {s}, key=lambda d: (SIDE + STAGES).index(d)
-                      if d in SIDE + STAGES else 99)
-        lines.append(f"| `{s}` | {', '.join(f'`{m}`' for m in mods)} | "
-                     f"{', '.join(f'`{d}`' for d in deps) or '-'} |")
+        deps = sorted(
+            by_stage.get(s, set()) - {s},
+            key=lambda d: (SIDE + STAGES).index(d) if d in SIDE + STAGES else 99,
+        )
+        lines.append(
+            f"| `{s}` | {', '.join(f'`{m}`' for m in mods)} | "
+            f"{', '.join(f'`{d}`' for d in deps) or '-'} |"
+        )
     up, cyc = upward(g), cycles(g)
     lines += ["", f"Imports against the order: {len(up)}. Cycles among modules: {len(cyc)}."]
     lines += [f"* {w}" for w in up] + [f"* cycle: {' -> '.join(c)}" for c in cyc]

@@ -10,8 +10,16 @@ from pathlib import Path
 
 #: Chromium as this machine runs it: no sandbox as root, no background connections (the
 #: network is closed), a fresh profile
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 def chromium() -> str | None:
@@ -46,11 +54,12 @@ def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
         broken = page.evaluate(
             "() => [...document.images].filter(i => !(i.complete && i.naturalWidth > 0))"
             ".map(i => i.getAttribute('src')).concat([...document.querySelectorAll('video')]"
-            ".filter(v => v.error || v.readyState < 1).map(v => v.getAttribute('src')))")
-        sections = page.evaluate("() => [...document.querySelectorAll('section')]"
-                                 ".map(s => s.id)")
-        links = page.evaluate("() => [...document.querySelectorAll('a[href]')]"
-                              ".map(a => a.getAttribute('href'))")
+            ".filter(v => v.error || v.readyState < 1).map(v => v.getAttribute('src')))"
+        )
+        sections = page.evaluate("() => [...document.querySelectorAll('section')].map(s => s.id)")
+        links = page.evaluate(
+            "() => [...document.querySelectorAll('a[href]')].map(a => a.getAttribute('href'))"
+        )
         plots = page.evaluate("() => document.querySelectorAll('.plotly-graph-div').length")
         figures = page.evaluate(FIGURES_JS)
         split = page.evaluate(SPLIT_WORDS_JS)
@@ -59,17 +68,26 @@ def inspect_page(index: Path, screenshot: Path, width: int = 1280) -> dict:
         page.screenshot(path=str(screenshot), full_page=True)
         page.evaluate("() => window.scrollTo(0, 0)")
         page.screenshot(path=str(screenshot.with_name(f"{screenshot.stem}_top.png")))
-        for part in PARTS:   # the parts a reviewer looks at first, one file each
+        for part in PARTS:  # the parts a reviewer looks at first, one file each
             where = page.locator(part)
             box = where.first.bounding_box() if where.count() else None
-            if box and box["width"] > 0 and box["height"] > 0:   # an empty one has no image
+            if box and box["width"] > 0 and box["height"] > 0:  # an empty one has no image
                 name = part.lstrip("#").replace("\\", "").replace(".", "_")
-                where.first.screenshot(path=str(screenshot.with_name(
-                    f"{screenshot.stem}_{name}.png")))
+                where.first.screenshot(
+                    path=str(screenshot.with_name(f"{screenshot.stem}_{name}.png"))
+                )
         browser.close()
-    return {"errors": errors, "broken": broken, "sections": sections, "height": height,
-            "overflow": overflow, "links": links, "plots": plots, "figures": figures,
-            "split_words": split}
+    return {
+        "errors": errors,
+        "broken": broken,
+        "sections": sections,
+        "height": height,
+        "overflow": overflow,
+        "links": links,
+        "plots": plots,
+        "figures": figures,
+        "split_words": split,
+    }
 
 
 #: the page's parts saved as screenshots of their own beside the full page and its top

@@ -69,6 +69,24 @@ def plan_iii(folder, times: str):
     from rrps.cli import run
 
     with contextlib.redirect_stdout(io.StringIO()):
-        assert run(["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
-                    "--through", "30,60,90", "--times", times, "--out", str(folder)]) == 0
+        assert (
+            run(
+                [
+                    "plan",
+                    "--config",
+                    "III",
+                    "--vary",
+                    "theta",
+                    "--fix",
+                    "phi=0,z=0.33799",
+                    "--through",
+                    "30,60,90",
+                    "--times",
+                    times,
+                    "--out",
+                    str(folder),
+                ]
+            )
+            == 0
+        )
     return folder

@@ -21,9 +21,13 @@ def test_every_all_is_right():
         if names is None:
             wrong.append(f"{mod.__name__}: no __all__")
             continue
-        wrong += [f"{mod.__name__}: {n} listed, not defined" for n in names
-                  if not hasattr(mod, n)]
-        wrong += [f"{mod.__name__}: {n} defined, not listed" for n, v in vars(mod).items()
-                  if not n.startswith("_") and (inspect.isfunction(v) or inspect.isclass(v))
-                  and v.__module__ == mod.__name__ and n not in names]
+        wrong += [f"{mod.__name__}: {n} listed, not defined" for n in names if not hasattr(mod, n)]
+        wrong += [
+            f"{mod.__name__}: {n} defined, not listed"
+            for n, v in vars(mod).items()
+            if not n.startswith("_")
+            and (inspect.isfunction(v) or inspect.isclass(v))
+            and v.__module__ == mod.__name__
+            and n not in names
+        ]
     assert not wrong, wrong

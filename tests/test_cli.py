@@ -37,8 +37,21 @@ def test_pose_text_regular(capsys):
 
 
 def test_singularities_json_schema(capsys):
-    code, out, err = call(capsys, "singularities", "--config", "II", "--alpha", "30", "--beta",
-                          "30", "--vary", "theta=-90:90", "--fix", "phi=0,psi=0", "--json")
+    code, out, err = call(
+        capsys,
+        "singularities",
+        "--config",
+        "II",
+        "--alpha",
+        "30",
+        "--beta",
+        "30",
+        "--vary",
+        "theta=-90:90",
+        "--fix",
+        "phi=0,psi=0",
+        "--json",
+    )
     assert code == 0, err
     d = json.loads(out)
     pts = d["points"]
@@ -49,20 +62,50 @@ def test_singularities_json_schema(capsys):
 
 
 def test_singularities_config_I_paper_chart(capsys):
-    code, out, _ = call(capsys, "singularities", "--config", "I", "--chart", "paper",
-                        "--vary", "theta=-90:90", "--json")
+    code, out, _ = call(
+        capsys,
+        "singularities",
+        "--config",
+        "I",
+        "--chart",
+        "paper",
+        "--vary",
+        "theta=-90:90",
+        "--json",
+    )
     d = json.loads(out)
     assert code == 0 and len(d["points"]) == 1
     assert d["points"][0]["kind"] == "physical" and d["points"][0]["order"] == 2
 
 
 def test_jacobian_symbolic(capsys):
-    code, out, err = call(capsys, "jacobian", "--config", "III", "--vary", "theta", "--fix",
-                          "phi=0,z=3*sqrt(13)/32", "--symbolic", "--scale", "paper")
+    code, out, err = call(
+        capsys,
+        "jacobian",
+        "--config",
+        "III",
+        "--vary",
+        "theta",
+        "--fix",
+        "phi=0,z=3*sqrt(13)/32",
+        "--symbolic",
+        "--scale",
+        "paper",
+    )
     assert code == 0, err
     assert "A[2,3] = 8*sqrt(3)*sin(theta) + 12*sqrt(13)" in out
-    code, out, _ = call(capsys, "jacobian", "--config", "III", "--vary", "theta", "--fix",
-                        "phi=0,z=0.33799", "--symbolic", "--latex")
+    code, out, _ = call(
+        capsys,
+        "jacobian",
+        "--config",
+        "III",
+        "--vary",
+        "theta",
+        "--fix",
+        "phi=0,z=0.33799",
+        "--symbolic",
+        "--latex",
+    )
     assert code == 0 and r"\mathbf{A}" in out and "33799/100000" in out
 
 
@@ -74,8 +117,21 @@ def test_jacobian_in_the_papers_order_compares_with_eq23(capsys):
 
     from rrps import paper
 
-    code, out, err = call(capsys, "jacobian", "--config", "I", "--chart", "paper", "--vary",
-                          "theta", "--symbolic", "--scale", "paper", "--order", "paper")
+    code, out, err = call(
+        capsys,
+        "jacobian",
+        "--config",
+        "I",
+        "--chart",
+        "paper",
+        "--vary",
+        "theta",
+        "--symbolic",
+        "--scale",
+        "paper",
+        "--order",
+        "paper",
+    )
     assert code == 0, err
     assert "columns theta, phi, psi" in out and "the paper's legs 1, 2, 3 (our legs 2, 3, 1)" in out
     theta = sp.Symbol("theta", real=True)
@@ -104,13 +160,20 @@ def test_view_draws_the_mechanism(tmp_path, capsys):
     from rrps.singularity import analyse_pose
 
     out = tmp_path / "pose.png"
-    code, text, err = call(capsys, "view", "--config", "III", "--x", "0,60,0.33802",
-                           "--out", str(out))
+    code, text, err = call(
+        capsys, "view", "--config", "III", "--x", "0,60,0.33802", "--out", str(out)
+    )
     assert code == 0, err
     assert "physical" in text and out.stat().st_size > 10_000 and out.with_suffix(".svg").exists()
     mech = Mechanism(config=Configuration.named("III"))
-    arrows = [len(plot_mechanism(mech, analyse_pose(mech, [0, math.radians(th), 0.33802]))
-                  .axes[0].collections) for th in (60, 45)]
+    arrows = [
+        len(
+            plot_mechanism(mech, analyse_pose(mech, [0, math.radians(th), 0.33802]))
+            .axes[0]
+            .collections
+        )
+        for th in (60, 45)
+    ]
     assert arrows[0] >= arrows[1] + 1  # the gained twist's arrows at the singular pose
     bad = tmp_path / "bad.png"
     for argv in (["--x", "0,60"], ["--x", "0,60,0.9"]):
@@ -126,34 +189,63 @@ def test_animate_writes_an_mp4(tmp_path, capsys):
     import imageio_ffmpeg
 
     plan_dir = tmp_path / "p"
-    code, _, err = call(capsys, "plan", "--config", "III", "--vary", "theta", "--fix",
-                        "phi=0,z=0.33802", "--through", "30,60,90", "--times", "0,1,2",
-                        "--out", str(plan_dir))
+    code, _, err = call(
+        capsys,
+        "plan",
+        "--config",
+        "III",
+        "--vary",
+        "theta",
+        "--fix",
+        "phi=0,z=0.33802",
+        "--through",
+        "30,60,90",
+        "--times",
+        "0,1,2",
+        "--out",
+        str(plan_dir),
+    )
     assert code == 0, err
     out = tmp_path / "crossing.mp4"
-    code, text, err = call(capsys, "animate", "--plan", str(plan_dir / "plan.json"), "--out",
-                           str(out), "--fps", "5")
+    code, text, err = call(
+        capsys, "animate", "--plan", str(plan_dir / "plan.json"), "--out", str(out), "--fps", "5"
+    )
     assert code == 0, err
     assert text.startswith("11 frames") or text.startswith("12 frames"), text
     with warnings.catch_warnings():  # ffmpeg runs in a subprocess: JAX warns at the fork
         warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called")
         n, secs = imageio_ffmpeg.count_frames_and_secs(str(out))
-        probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(out)],
-                               capture_output=True, text=True).stderr
+        probe = subprocess.run(
+            [imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(out)], capture_output=True, text=True
+        ).stderr
     assert n == int(text.split()[0]) and "960x544" in probe and "h264" in probe
     assert out.read_bytes()[4:8] == b"ftyp"  # an MP4 container
-    poster = tmp_path / "crossing_poster.png"   # the frame at t_s, the video's poster
+    poster = tmp_path / "crossing_poster.png"  # the frame at t_s, the video's poster
     assert poster.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and str(poster) in text
-    for argv, field in ((["--out", str(tmp_path / "a.gif")], "mp4"),
-                        (["--out", str(tmp_path / "b.mp4"), "--fps", "0"], "fps")):
+    for argv, field in (
+        (["--out", str(tmp_path / "a.gif")], "mp4"),
+        (["--out", str(tmp_path / "b.mp4"), "--fps", "0"], "fps"),
+    ):
         code, _, err = call(capsys, "animate", "--plan", str(plan_dir / "plan.json"), *argv)
         assert code == 2 and field in err
     assert not (tmp_path / "b.mp4").exists()
 
 
 def test_map_writes_figures(tmp_path, capsys):
-    code, out, err = call(capsys, "map", "--config", "II", "--vary", "theta=-60:60", "--fix",
-                          "phi=0,psi=0", "--resolution", "41", "--out", str(tmp_path))
+    code, out, err = call(
+        capsys,
+        "map",
+        "--config",
+        "II",
+        "--vary",
+        "theta=-60:60",
+        "--fix",
+        "phi=0,psi=0",
+        "--resolution",
+        "41",
+        "--out",
+        str(tmp_path),
+    )
     assert code == 0, err
     names = sorted(os.listdir(tmp_path))
     for stem in ("orientation", "workspace", "det_along_path"):
@@ -161,18 +253,21 @@ def test_map_writes_figures(tmp_path, capsys):
     assert not [n for n in names if n.startswith(".")]  # no temporary files left
 
 
-@pytest.mark.parametrize("args,field", [
-    (["pose", "--config", "III", "--x", "0,60"], "x = '0,60'"),
-    (["pose", "--config", "II", "--alpha", "120", "--x", "0,0,0"], "alpha = 120"),
-    (["pose", "--config", "III", "--x", "0,10,2.0"], "unreachable"),
-    (["pose", "--config", "I", "--x", "a,b,c"], "x = 'a'"),
-    (["pose", "--config", "IV", "--x", "0,0,0"], "config = 'IV'"),
-    (["singularities", "--config", "I", "--vary", "theta=90:-90"], "vary"),
-    (["singularities", "--config", "I", "--vary", "omega=0:1"], "vary = 'omega'"),
-    (["singularities", "--config", "III", "--vary", "theta=0:90"], "fix z"),
-    (["jacobian", "--config", "III", "--vary", "theta", "--fix", "z=0.3"], "symbolic"),
-    (["pose", "--bogus"], "bogus"),
-])
+@pytest.mark.parametrize(
+    "args,field",
+    [
+        (["pose", "--config", "III", "--x", "0,60"], "x = '0,60'"),
+        (["pose", "--config", "II", "--alpha", "120", "--x", "0,0,0"], "alpha = 120"),
+        (["pose", "--config", "III", "--x", "0,10,2.0"], "unreachable"),
+        (["pose", "--config", "I", "--x", "a,b,c"], "x = 'a'"),
+        (["pose", "--config", "IV", "--x", "0,0,0"], "config = 'IV'"),
+        (["singularities", "--config", "I", "--vary", "theta=90:-90"], "vary"),
+        (["singularities", "--config", "I", "--vary", "omega=0:1"], "vary = 'omega'"),
+        (["singularities", "--config", "III", "--vary", "theta=0:90"], "fix z"),
+        (["jacobian", "--config", "III", "--vary", "theta", "--fix", "z=0.3"], "symbolic"),
+        (["pose", "--bogus"], "bogus"),
+    ],
+)
 def test_bad_input_one_line_exit_2(capsys, args, field):
     code, out, err = call(capsys, *args)
     assert code == 2
@@ -205,8 +300,9 @@ def test_help_states_units(capsys):
 
 def test_console_script_exit_code():
     """A real process: the installed entry point exits 2 with one line and no traceback."""
-    r = subprocess.run([sys.executable, "-m", "rrps", "pose", "--x", "1,2"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "rrps", "pose", "--x", "1,2"], capture_output=True, text=True
+    )
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
 
 
@@ -222,36 +318,51 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     assert "Eq. 23" in html and "Eq. 34" in html
     pts = summary["cases"]["III"]["points"]
     assert any(p["kind"] == "physical" and abs(p["value"] - math.pi / 3) < 1e-9 for p in pts)
-    for f in ("III_cartesian.png", "I_54.7_paper_workspace.png", "II_30_30_orientation.png",
-              "III_closed_loop.png", "robustness_crossing/bands.png"):
+    for f in (
+        "III_cartesian.png",
+        "I_54.7_paper_workspace.png",
+        "II_30_30_orientation.png",
+        "III_closed_loop.png",
+        "robustness_crossing/bands.png",
+    ):
         assert (tmp_path / f).exists()
     assert not list(tmp_path.rglob("*.svg")) and not list(tmp_path.rglob("*.pdf"))
-    assert not (tmp_path / "robustness_success.png").exists()   # one level: no line
+    assert not (tmp_path / "robustness_success.png").exists()  # one level: no line
     cr = summary["crossings"]
     for key in ("I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"):
         assert cr[key]["mujoco"]["closed_loop"]["tracked"], key
     # the planner table: the five crossings and the further cases, each bounded with a
     # certified bound at or below its peak (the five-bar's static floor is 0)
     tab = summary["planner"]
-    assert [r["case"] for r in tab] == ["I_54.7_paper", "I_60", "II_30_30", "II_45_45",
-                                        "III", "III_wide", "III_rate_1.42", "five_bar"]
-    assert all(r["static_lower_bound_N"] <= r["certified_bound_N"] <= r["peak_N"]
-               for r in tab)
+    assert [r["case"] for r in tab] == [
+        "I_54.7_paper",
+        "I_60",
+        "II_30_30",
+        "II_45_45",
+        "III",
+        "III_wide",
+        "III_rate_1.42",
+        "five_bar",
+    ]
+    assert all(r["static_lower_bound_N"] <= r["certified_bound_N"] <= r["peak_N"] for r in tab)
     assert "certified optimum per case" in html and "--full" in html
     # the paper's single polynomial finds no bounded plan where the spline does: the family
     # is the reason, and the families table says so
     assert "the family is the reason" in html
     rob = cr["robustness"]
-    assert set(rob) == {"crossing"} and [lv["rel"] for lv in rob["crossing"]["levels"]] == [
-        0.05] and "Robustness" in html and "95% interval" in html
+    assert (
+        set(rob) == {"crossing"}
+        and [lv["rel"] for lv in rob["crossing"]["levels"]] == [0.05]
+        and "Robustness" in html
+        and "95% interval" in html
+    )
     assert "The default report" in html and "rrps reproduce --full</code> adds" in html
     assert summary["formats"] == ["png"] and summary["full"] is False
     # tests/data/reproduce_quick_rows.json is the quick run's table, re-pinned only when a
     # result changes on purpose (CHANGELOG.md, "Pinned reproduction rows", says when and
     # why). Every row's text is pinned, and its numbers within the tolerances of
     # _assert_rows_match.
-    pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json")
-                        .read_text())
+    pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json").read_text())
     _assert_rows_match(pinned, [{k: r[k] for k in PINNED} for r in summary["table"]])
     # every row says whether it agrees with the paper; the run ends with the count
     # and the most important differences, first the paper's boundary values
@@ -266,7 +377,7 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     assert pos == sorted(pos)
     imgs = re.findall(r'<img src="([^"]+)"', html)
     assert len(imgs) == len(set(imgs)) >= 30 and all((tmp_path / f).exists() for f in imgs)
-    s52 = html[pos[1]:pos[2]]
+    s52 = html[pos[1] : pos[2]]
     assert "II_30_30_orientation.png" in s52 and "III_cartesian.png" not in s52
     assert re.search(r"see \[\d+\]", html) and 'class="fn">[1]' in html
     # the paper's figures in its order, each with rrps' panels, sentences and statements;
@@ -274,17 +385,22 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     # crossings animated
     nums = re.findall(r'<article class="pf" id="[^"]+"><h3>(Figs?\. [\d-]+)', html)
     assert nums == ["Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Figs. 8-10"] + [
-        f"Fig. {k}" for k in range(11, 18)], nums
+        f"Fig. {k}" for k in range(11, 18)
+    ], nums
     assert "Not produced" not in html and "holds no data" not in html
     assert "the vertex (0.153, 0.153, 0.153) m" in html  # Fig. 5's sentence, from the run
     assert summary["cases"]["I_54.7_paper"]["projection"]["path_off_plane_m"] < 1e-12
-    for f in ("I_54.7_paper_mechanism.png", "II_30_30_mechanism.png", "III_mechanism.png",
-              "I_54.7_paper_projection.png", "I_54.7_paper_projection.csv"):
+    for f in (
+        "I_54.7_paper_mechanism.png",
+        "II_30_30_mechanism.png",
+        "III_mechanism.png",
+        "I_54.7_paper_projection.png",
+        "I_54.7_paper_projection.csv",
+    ):
         assert (tmp_path / f).exists(), f
     for key in ("I_54.7_paper", "I_60", "II_30_30", "II_45_45", "III"):
         assert (tmp_path / f"{key}_crossing.mp4").stat().st_size > 10_000, key
-        assert html.count(f'<video controls muted preload="metadata" src="{key}_crossing.mp4"')\
-            == 1
+        assert html.count(f'<video controls muted preload="metadata" src="{key}_crossing.mp4"') == 1
     _in_browser(tmp_path / "index.html")
 
 
@@ -318,9 +434,10 @@ def _in_browser(index: Path):
         assert not r["errors"] and not r["broken"], r
         assert r["sections"] == SECTIONS, r["sections"]
         assert r["overflow"] <= 1, f"the page is {r['overflow']} px wider than {width} px"
-        assert not _legibility_faults(r, width, index.parent), _legibility_faults(r, width,
-                                                                                  index.parent)
-        shots = _artefacts(index.parent)   # the top, each configuration, Fig. 15
+        assert not _legibility_faults(r, width, index.parent), _legibility_faults(
+            r, width, index.parent
+        )
+        shots = _artefacts(index.parent)  # the top, each configuration, Fig. 15
         for part in ("top", "s5_1", "s5_2", "s5_3", "fig15"):
             assert (shots / f"{name[:-4]}_{part}.png").stat().st_size > 1000, part
     local = [h for h in r["links"] if h.endswith(".html")]
@@ -365,10 +482,12 @@ def test_browser_check_can_fail(tmp_path):
 
     _need_browser()
     page = tmp_path / "index.html"
-    page.write_text('<!DOCTYPE html><html><body><section id="s5.1"></section>'
-                    '<img src="missing.png"><video src="missing.mp4"></video>'
-                    '<script>console.error("boom")</script>'
-                    '<div style="width:3000px">wide</div></body></html>')
+    page.write_text(
+        '<!DOCTYPE html><html><body><section id="s5.1"></section>'
+        '<img src="missing.png"><video src="missing.mp4"></video>'
+        '<script>console.error("boom")</script>'
+        '<div style="width:3000px">wide</div></body></html>'
+    )
     r = inspect_page(page, tmp_path / "shot.png", width=420)
     assert r["errors"] and r["broken"] == ["missing.png", "missing.mp4"]
     assert r["sections"] != SECTIONS
@@ -382,18 +501,25 @@ def test_browser_check_can_fail(tmp_path):
     fig.add_subplot().plot([0, 1])
     fig.savefig(tmp_path / "a.png", dpi=150)
     page.write_text(
-        '<!DOCTYPE html><html><head><style>figure{margin:0}figure img,figure video'
+        "<!DOCTYPE html><html><head><style>figure{margin:0}figure img,figure video"
         '{width:100%}</style></head><body style="width:1248px">'
         '<div style="display:grid;grid-template-columns:repeat(3,1fr)">'
         '<figure><img src="a.png"><figcaption>forces_before</figcaption></figure>'
         '<figure><video src="v.mp4"></video><figcaption>The crossing, animated over two '
-        'seconds.</figcaption></figure></div>'
+        "seconds.</figcaption></figure></div>"
         '<table><tr><td style="width:40px;max-width:40px;overflow-wrap:anywhere">'
-        'polynomial ratio 1.0001</td></tr></table></body></html>')
+        "polynomial ratio 1.0001</td></tr></table></body></html>"
+    )
     r = inspect_page(page, tmp_path / "shot.png", width=1280)
     faults = " | ".join(_legibility_faults(r, 1280, tmp_path))
-    for want in ("a.png: 4", "shown at", "not linked", "v.mp4: no poster",
-                 "caption not a sentence: 'forces_before'", "split in a table: polynomial"):
+    for want in (
+        "a.png: 4",
+        "shown at",
+        "not linked",
+        "v.mp4: no poster",
+        "caption not a sentence: 'forces_before'",
+        "split in a table: polynomial",
+    ):
         assert want in faults, (want, faults)
 
 
@@ -404,8 +530,9 @@ _NOISE = re.compile(r"\d(?:\.\d+)?e-(?:0?9|[1-9]\d)\b")
 
 
 def _rounding_masked(rows):
-    return [{k: _NOISE.sub("~0", v) if isinstance(v, str) else v for k, v in r.items()}
-            for r in rows]
+    return [
+        {k: _NOISE.sub("~0", v) if isinstance(v, str) else v for k, v in r.items()} for r in rows
+    ]
 
 
 _NUMBER = re.compile(r"(?<![A-Za-z_\d.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
@@ -458,9 +585,15 @@ def test_statement_summary_counts_and_orders():
     order of report.FINDINGS, at most five; rows without a verdict are rrps' own."""
     from rrps.report import FINDINGS, statement_summary
 
-    rows = ([{"verdict": "agrees"}] * 3 + [{}] * 2
-            + [{"verdict": "differs", "finding": k, "headline": f"{k} {i}"}
-               for k in reversed(FINDINGS) for i in range(2)])
+    rows = (
+        [{"verdict": "agrees"}] * 3
+        + [{}] * 2
+        + [
+            {"verdict": "differs", "finding": k, "headline": f"{k} {i}"}
+            for k in reversed(FINDINGS)
+            for i in range(2)
+        ]
+    )
     st = statement_summary(rows)
     assert (st["agrees"], st["differs"], st["rrps_only"]) == (3, 2 * len(FINDINGS), 2)
     assert st["top"] == [f"{k} 0 (and 1 more like it)" for k in FINDINGS[:5]]
@@ -470,8 +603,10 @@ def test_row_pin_masks_only_rounding_noise():
     """The pin's mask hides values below 1e-8 and nothing else: a changed force, time or
     error in a row is still caught."""
     row = {"ours": "MAE (9.83e-12, 2.1e-15) N, max 9.811e-09 N; peak |tau| 13.26 N, 1.3e-06 m"}
-    assert _rounding_masked([row])[0]["ours"] == \
-        "MAE (~0, ~0) N, max ~0 N; peak |tau| 13.26 N, 1.3e-06 m"
+    assert (
+        _rounding_masked([row])[0]["ours"]
+        == "MAE (~0, ~0) N, max ~0 N; peak |tau| 13.26 N, 1.3e-06 m"
+    )
     changed = {"ours": row["ours"].replace("13.26", "13.27")}
     assert _rounding_masked([changed]) != _rounding_masked([row])
 
@@ -480,13 +615,20 @@ def test_row_pin_fails_on_a_changed_row():
     """The pin's tolerances: a planned row passes at 4.4 % off (the spread measured between
     machines) and fails at 11 %, or on any change of its words; a row computed without an
     optimiser fails at 0.5 %."""
+
     def rows(peak, words="peak", item="II_45_45: rrps' crossing"):
-        return [dict({k: "-" for k in PINNED}, item=item,
-                     ours=f"{words} |tau| {peak} N at (0.48, 1.535) s; legs 1.2e-05 m")]
+        return [
+            dict(
+                {k: "-" for k in PINNED},
+                item=item,
+                ours=f"{words} |tau| {peak} N at (0.48, 1.535) s; legs 1.2e-05 m",
+            )
+        ]
 
     _assert_rows_match(rows(222.0), rows(212.2))
-    _assert_rows_match(rows(222.0), [dict(rows(222.0)[0], ours=rows(222.0)[0]["ours"]
-                                          .replace("1.2e-05", "3e-03"))])  # both ~0
+    _assert_rows_match(
+        rows(222.0), [dict(rows(222.0)[0], ours=rows(222.0)[0]["ours"].replace("1.2e-05", "3e-03"))]
+    )  # both ~0
     for bad in (rows(197.0), rows(222.0, "mean"), rows(222.0) * 2):
         with pytest.raises(AssertionError):
             _assert_rows_match(rows(222.0), bad)
@@ -542,7 +684,8 @@ def test_paper_figures_cover_section_5_and_say_when_data_are_missing():
     assert [f.section for f in FIGURES] == sorted(f.section for f in FIGURES)
     for f in FIGURES:
         assert figure_text(f, {"params": {"a": 0.25, "b": 0.125}}).startswith(
-            "(the reproduction holds no data")
+            "(the reproduction holds no data"
+        )
 
 
 def test_per_leg_alpha_on_the_command_line_and_in_toml(capsys, tmp_path):
@@ -558,9 +701,11 @@ def test_per_leg_alpha_on_the_command_line_and_in_toml(capsys, tmp_path):
     d2 = json.loads(out)
     assert code == 0 and d2["alphas_deg"] == [0, 90, 90] and d2["beta_deg"] == 50
     assert d2["p"] != d["p"]  # beta 50 deg, not 54.7
-    for args, field in ((["--alpha", "0,90"], "alpha"), (["--config", "II", "--alpha",
-                                                          "0,90,90"], "config"),
-                        (["--config", "mixed", "--alpha", "30"], "alpha")):
+    for args, field in (
+        (["--alpha", "0,90"], "alpha"),
+        (["--config", "II", "--alpha", "0,90,90"], "config"),
+        (["--config", "mixed", "--alpha", "30"], "alpha"),
+    ):
         code, _, err = call(capsys, "pose", *args, "--x", "0,20,10")
         assert code == 2 and err.count("\n") == 1 and f"{field} = " in err, err
     f.write_text("alpha = [0, 90]\n")
@@ -575,8 +720,11 @@ def test_the_reproductions_processes_plan_a_case_once(tmp_path, monkeypatch):
     from rrps.report import reproduction as rp
 
     made = []
-    monkeypatch.setattr(rp, "_plan_case", lambda mech, key, family, **kw: made.append(key)
-                        or (f"plan of {key} {family}", 1.0))
+    monkeypatch.setattr(
+        rp,
+        "_plan_case",
+        lambda mech, key, family, **kw: made.append(key) or (f"plan of {key} {family}", 1.0),
+    )
     monkeypatch.setattr(rp, "_PLANS", {})
     suite = rp.share_plans(str(tmp_path))  # the suite's shared folder (conftest.py)
     try:
@@ -604,7 +752,7 @@ def test_an_unchanged_rerun_comes_from_the_results_cache(tmp_path, capsys, monke
     cache = tmp_path / "cache"
     monkeypatch.setenv("RRPS_REPORT_CACHE", str(cache))
     monkeypatch.setenv("RRPS_FIGURE_FORMATS", "png")
-    monkeypatch.chdir(tmp_path)   # --out relative, as the README's command gives it
+    monkeypatch.chdir(tmp_path)  # --out relative, as the README's command gives it
 
     def reproduce(name, *extra):
         code, out, err = call(capsys, "reproduce", "--quick", "--out", name, *extra)
@@ -612,22 +760,24 @@ def test_an_unchanged_rerun_comes_from_the_results_cache(tmp_path, capsys, monke
         return "from the results cache" in out
 
     def same(a, b):
-        files = [{p.relative_to(tmp_path / d) for p in (tmp_path / d).rglob("*")
-                  if p.is_file()} for d in (a, b)]
-        _, mismatch, errors = filecmp.cmpfiles(tmp_path / a, tmp_path / b, sorted(files[0]),
-                                               shallow=False)
+        files = [
+            {p.relative_to(tmp_path / d) for p in (tmp_path / d).rglob("*") if p.is_file()}
+            for d in (a, b)
+        ]
+        _, mismatch, errors = filecmp.cmpfiles(
+            tmp_path / a, tmp_path / b, sorted(files[0]), shallow=False
+        )
         return files[0] == files[1] and not mismatch and not errors
 
-    def stages():   # {stage file: its inode} (a file written again gets a new one)
+    def stages():  # {stage file: its inode} (a file written again gets a new one)
         return {p.name: p.stat().st_ino for p in (cache / "stages").glob("*.pickle")}
 
     assert not reproduce("first")
     assert reproduce("second") and same("first", "second")
     kept = stages()
-    assert sorted({n.split("-")[0] for n in kept}) == ["crossing_case", "planner",
-                                                      "robustness"]
-    assert len(kept) == 7                      # five cases, one study, the planner table
-    entry, = [p for p in cache.iterdir() if not p.name.startswith(".") and p.name != "stages"]
+    assert sorted({n.split("-")[0] for n in kept}) == ["crossing_case", "planner", "robustness"]
+    assert len(kept) == 7  # five cases, one study, the planner table
+    (entry,) = [p for p in cache.iterdir() if not p.name.startswith(".") and p.name != "stages"]
     with open(entry / "III_orientation.csv", "a") as fh:
         fh.write("0,0,0\n")
     damaged = sorted(n for n in kept if n.startswith("crossing_case"))[0]
@@ -635,11 +785,12 @@ def test_an_unchanged_rerun_comes_from_the_results_cache(tmp_path, capsys, monke
         fh.seek(-3, 2)
         fh.write(b"\x00\x01\x02")
     assert not reproduce("third")
-    table = [json.loads((tmp_path / d / "summary.json").read_text())["table"]
-             for d in ("first", "third")]
+    table = [
+        json.loads((tmp_path / d / "summary.json").read_text())["table"] for d in ("first", "third")
+    ]
     assert table[0] == table[1]
     again = stages()
     assert [n for n in kept if again[n] != kept[n]] == [damaged]
     assert reproduce("fourth") and same("third", "fourth")
     assert not reproduce("fifth", "--no-cache")
-    assert not set(stages().items()) & set(again.items())   # every stage computed afresh
+    assert not set(stages().items()) & set(again.items())  # every stage computed afresh

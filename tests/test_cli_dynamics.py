@@ -34,18 +34,22 @@ def test_dynamics_writes_columns(tmp_path, capsys):
     capsys.readouterr()
 
 
-@pytest.mark.parametrize("mutate,header,needle", [
-    (None, [c for c in TRAJECTORY_COLUMNS if c != "xd2"], "column 'xd2' is missing"),
-    (lambda r: r[4].__setitem__(3, "nan"), None, "row 5: x3 = nan"),
-    (lambda r: r[7].__setitem__(0, "0.0"), None, "row 8: t = 0"),
-    (lambda r: r[2].__setitem__(1, "abc"), None, "row 3: x1 = 'abc'"),
-])
+@pytest.mark.parametrize(
+    "mutate,header,needle",
+    [
+        (None, [c for c in TRAJECTORY_COLUMNS if c != "xd2"], "column 'xd2' is missing"),
+        (lambda r: r[4].__setitem__(3, "nan"), None, "row 5: x3 = nan"),
+        (lambda r: r[7].__setitem__(0, "0.0"), None, "row 8: t = 0"),
+        (lambda r: r[2].__setitem__(1, "abc"), None, "row 3: x1 = 'abc'"),
+    ],
+)
 def test_bad_trajectory_files(tmp_path, capsys, mutate, header, needle):
     if header is not None:
         traj = tmp_path / "in.csv"
         t = np.linspace(0, 1, 5)
-        traj.write_text(",".join(header) + "\n" + "\n".join(
-            ",".join(["0.1"] * len(header)) for _ in t) + "\n")
+        traj.write_text(
+            ",".join(header) + "\n" + "\n".join(",".join(["0.1"] * len(header)) for _ in t) + "\n"
+        )
     else:
         traj = write_traj(tmp_path / "in.csv", mutate=mutate)
     out = tmp_path / "out.csv"
@@ -59,9 +63,11 @@ def test_sample_outside_workspace(tmp_path, capsys):
     def far(rows):
         rows[9][3] = "0.5"  # z = 0.5 m with a tilt: a leg longer than the stroke
         rows[9][2] = "1.4"
+
     traj = write_traj(tmp_path / "in.csv", mutate=far)
-    code = run(["dynamics", "--config", "III", "--trajectory", str(traj), "--out",
-                str(tmp_path / "o.csv")])
+    code = run(
+        ["dynamics", "--config", "III", "--trajectory", str(traj), "--out", str(tmp_path / "o.csv")]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "row 10:" in err and "outside the workspace" in err
     assert not (tmp_path / "o.csv").exists()
@@ -70,8 +76,18 @@ def test_sample_outside_workspace(tmp_path, capsys):
 @pytest.mark.simulator
 def test_verify_json(tmp_path, capsys):
     traj = write_traj(tmp_path / "in.csv")
-    code = run(["verify", "--config", "II", "--trajectory", str(traj), "--out",
-                str(tmp_path / "v"), "--json"])
+    code = run(
+        [
+            "verify",
+            "--config",
+            "II",
+            "--trajectory",
+            str(traj),
+            "--out",
+            str(tmp_path / "v"),
+            "--json",
+        ]
+    )
     out = capsys.readouterr().out
     assert code == 0
     d = json.loads(out)

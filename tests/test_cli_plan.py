@@ -7,18 +7,41 @@ import pytest
 
 from rrps.cli import run
 
-III = ["--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
-       "--through", "30,60,90", "--times", "0,1,2"]
+III = [
+    "--config",
+    "III",
+    "--vary",
+    "theta",
+    "--fix",
+    "phi=0,z=0.33799",
+    "--through",
+    "30,60,90",
+    "--times",
+    "0,1,2",
+]
+
+
 def strict_json(text):
     """JSON as RFC 8259 has it: NaN and Infinity refused."""
+
     def refuse(name):
         raise ValueError(f"{name} in JSON output")
 
     return json.loads(text, parse_constant=refuse)
 
 
-FAST = ["--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
-        "--through", "30,60,90", "--times", "0,0.634,1"]
+FAST = [
+    "--config",
+    "III",
+    "--vary",
+    "theta",
+    "--fix",
+    "phi=0,z=0.33799",
+    "--through",
+    "30,60,90",
+    "--times",
+    "0,0.634,1",
+]
 
 
 @pytest.fixture(scope="module")
@@ -43,9 +66,23 @@ def _comments(out) -> int:
 def test_plan_json_schema(spline_plan):
     code, d, out = spline_plan
     assert code == 0 and d["status"] == "bounded" and d["bounded"]
-    for key in ("family", "solver", "objective", "status", "limits", "piecewise", "boundary",
-                "residuals", "tau_max", "tau_ts", "other_singular_crossings", "files",
-                "static_lower_bound_N", "peak_over_lower_bound", "peak_qdd_m_s2"):
+    for key in (
+        "family",
+        "solver",
+        "objective",
+        "status",
+        "limits",
+        "piecewise",
+        "boundary",
+        "residuals",
+        "tau_max",
+        "tau_ts",
+        "other_singular_crossings",
+        "files",
+        "static_lower_bound_N",
+        "peak_over_lower_bound",
+        "peak_qdd_m_s2",
+    ):
         assert key in d
     assert d["family"] == "spline" and d["objective"]["name"] == "peak"
     sv = d["solver"]
@@ -60,8 +97,9 @@ def test_plan_json_schema(spline_plan):
     assert all(r["met"] for r in d["residuals"])
     assert len(d["tau_max"]) == 3 and len(d["tau_ts"]) == 3
     assert not [o for o in d["other_singular_crossings"] if o["kind"] != "chart"]
-    assert 1.0 <= d["peak_over_lower_bound"] == pytest.approx(
-        d["peak_N"] / d["static_lower_bound_N"])
+    assert (
+        1.0 <= d["peak_over_lower_bound"] == pytest.approx(d["peak_N"] / d["static_lower_bound_N"])
+    )
     for f in d["files"]:
         assert (out / f.split("/")[-1]).exists() and "//" not in f
     # the knot was moved onto the zero of det A at z = 0.33799 (3e-5 m off the paper's z)
@@ -76,8 +114,9 @@ def test_piecewise_form_evaluates_to_the_plan(spline_plan):
     rows = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1 + _comments(out))
     t, theta = rows[:, 0], rows[:, 2]
     seg = np.clip(np.searchsorted(tb, t, side="right") - 1, 0, len(tb) - 2)
-    val = np.array([np.polyval(pw["coefficients"][s][0][::-1], tt - tb[s])
-                    for s, tt in zip(seg, t)])
+    val = np.array(
+        [np.polyval(pw["coefficients"][s][0][::-1], tt - tb[s]) for s, tt in zip(seg, t)]
+    )
     assert np.max(np.abs(val - theta)) < 1e-9
     assert pw["coordinates"] == ["theta"] and tb[0] == 0.0 and tb[-1] == 2.0
 
@@ -88,8 +127,20 @@ def test_plan_csv_feeds_dynamics(spline_plan, tmp_path, capsys):
     where the plan's come from the series, to the rounding of the direct formula."""
     _, d, out = spline_plan
     dyn = tmp_path / "forces.csv"
-    assert run(["dynamics", "--config", "III", "--trajectory", str(out / "plan.csv"),
-                "--out", str(dyn)]) == 0
+    assert (
+        run(
+            [
+                "dynamics",
+                "--config",
+                "III",
+                "--trajectory",
+                str(out / "plan.csv"),
+                "--out",
+                str(dyn),
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     plan_rows = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1 + _comments(out))
     dyn_rows = np.loadtxt(dyn, delimiter=",", skiprows=1)
@@ -115,12 +166,24 @@ def test_polynomial_at_the_papers_times_exits_3(tmp_path, capsys):
 
 
 def test_polynomial_fast_with_bounds_is_bounded(tmp_path, capsys):
-    code = run(["plan", *FAST, "--family", "polynomial", "--bounds", "theta=0.5:120",
-                "--out", str(tmp_path), "--json"])
+    code = run(
+        [
+            "plan",
+            *FAST,
+            "--family",
+            "polynomial",
+            "--bounds",
+            "theta=0.5:120",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
     d = json.loads(capsys.readouterr().out)
     assert code == 0 and d["status"] == "bounded"
-    assert d["bounds"] == {"theta": [pytest.approx(np.radians(0.5)),
-                                     pytest.approx(np.radians(120))]}
+    assert d["bounds"] == {
+        "theta": [pytest.approx(np.radians(0.5)), pytest.approx(np.radians(120))]
+    }
 
 
 def test_contradicting_values_exit_2_and_force_exits_3(tmp_path, capsys):
@@ -128,13 +191,31 @@ def test_contradicting_values_exit_2_and_force_exits_3(tmp_path, capsys):
     residual named, nothing written; --force plans them, reports unbounded forces on stdout,
     exit 3 and again nothing written."""
     out = tmp_path / "p"
-    code = run(["plan", *III, "--rate", "1.42", "--accel", "0.67", "--jerk", "9.1",
-                "--out", str(out)])
+    code = run(
+        ["plan", *III, "--rate", "1.42", "--accel", "0.67", "--jerk", "9.1", "--out", str(out)]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "sigma_0 = 0" in err and "residual 2.35" in err
     assert err.count("\n") == 1 and not out.exists()
-    assert run(["plan", *III, "--rate", "1.42", "--accel", "0.67", "--jerk", "9.1",
-                "--force", "--out", str(out), "--json"]) == 3
+    assert (
+        run(
+            [
+                "plan",
+                *III,
+                "--rate",
+                "1.42",
+                "--accel",
+                "0.67",
+                "--jerk",
+                "9.1",
+                "--force",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 3
+    )
     cap = capsys.readouterr()
     d = strict_json(cap.out)  # valid JSON even with unbounded forces (null, never inf)
     assert d["status"] == "forced" and not d["bounded"] and d["tau_ts"] is None
@@ -162,21 +243,24 @@ def test_limits_file(tmp_path, capsys):
     assert "speed" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("args, field", [
-    (["--through", "30,60"], "through"),
-    (["--rate", "1,2"], "rate"),
-    (["--rule", "mine"], "rule"),
-    (["--vary", "psi"], "vary"),
-    (["--family", "bezier"], "family"),
-    (["--objective", "time"], "objective"),
-    (["--bounds", "theta=40:80"], "bounds"),
-    (["--bounds", "theta=0"], "bounds"),
-    (["--max-duration", "-1"], "max_duration"),
-    (["--tau-limit", "-3"], "tau_limit"),
-    (["--tau-limit", "nan"], "tau_limit"),
-    (["--peak-slack", "2"], "peak-slack"),
-    (["--peak-slack", "-0.1"], "peak-slack"),
-])
+@pytest.mark.parametrize(
+    "args, field",
+    [
+        (["--through", "30,60"], "through"),
+        (["--rate", "1,2"], "rate"),
+        (["--rule", "mine"], "rule"),
+        (["--vary", "psi"], "vary"),
+        (["--family", "bezier"], "family"),
+        (["--objective", "time"], "objective"),
+        (["--bounds", "theta=40:80"], "bounds"),
+        (["--bounds", "theta=0"], "bounds"),
+        (["--max-duration", "-1"], "max_duration"),
+        (["--tau-limit", "-3"], "tau_limit"),
+        (["--tau-limit", "nan"], "tau_limit"),
+        (["--peak-slack", "2"], "peak-slack"),
+        (["--peak-slack", "-0.1"], "peak-slack"),
+    ],
+)
 def test_bad_input_exit_2(tmp_path, capsys, args, field):
     base = dict(zip(III[::2], III[1::2]))
     for k, v in zip(args[::2], args[1::2]):
@@ -203,9 +287,26 @@ def test_peak_slack_sets_the_smoothing_room(spline_plan, tmp_path, capsys):
 def test_multi_dof_plan(tmp_path, capsys):
     """theta and z move together (one --through per --vary): the crossing is planned in
     both coordinates and its boundary values are given per coordinate."""
-    argv = ["plan", "--config", "III", "--vary", "theta", "--vary", "z", "--fix", "phi=0",
-            "--through", "30,60,90", "--through", "0.33799,0.33799,0.32",
-            "--times", "0,1,2", "--out", str(tmp_path), "--json"]
+    argv = [
+        "plan",
+        "--config",
+        "III",
+        "--vary",
+        "theta",
+        "--vary",
+        "z",
+        "--fix",
+        "phi=0",
+        "--through",
+        "30,60,90",
+        "--through",
+        "0.33799,0.33799,0.32",
+        "--times",
+        "0,1,2",
+        "--out",
+        str(tmp_path),
+        "--json",
+    ]
     assert run(argv) == 0
     d = json.loads(capsys.readouterr().out)
     assert set(d["boundary"]["rate"]) == {"theta", "z"}
@@ -218,8 +319,23 @@ def test_multi_dof_plan(tmp_path, capsys):
 def test_plan_verify(tmp_path, capsys):
     """--verify: MuJoCo's inverse dynamics agree on the crossing (MAE < 0.01 N per leg) and
     the closed-loop run (the crossing law) crosses following the plan."""
-    assert run(["plan", *FAST, "--family", "polynomial", "--bounds", "theta=0.5:120",
-                "--verify", "--out", str(tmp_path), "--json"]) == 0
+    assert (
+        run(
+            [
+                "plan",
+                *FAST,
+                "--family",
+                "polynomial",
+                "--bounds",
+                "theta=0.5:120",
+                "--verify",
+                "--out",
+                str(tmp_path),
+                "--json",
+            ]
+        )
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
     mj = d["mujoco"]
     assert max(mj["mae_N"]) < 0.01 and mj["excluded_s"] == [d["boundary"]["t_s"]]
@@ -243,9 +359,25 @@ def test_mixed_configuration_is_planned_and_crosses_in_mujoco(tmp_path):
     out = tmp_path / "p"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        code = run(["plan", "--alpha", "0,90,90", "--vary", "theta", "--fix",
-                    "phi=30,psi=-30", "--through", "-50,-29.4962,-10", "--times", "0,1,2",
-                    "--verify", "--out", str(out), "--json"])
+        code = run(
+            [
+                "plan",
+                "--alpha",
+                "0,90,90",
+                "--vary",
+                "theta",
+                "--fix",
+                "phi=30,psi=-30",
+                "--through",
+                "-50,-29.4962,-10",
+                "--times",
+                "0,1,2",
+                "--verify",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
     d = strict_json(buf.getvalue())
     assert code == 0 and d["bounded"], d["status"]
     assert d["configuration"]["name"] == "mixed"

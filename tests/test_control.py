@@ -50,7 +50,7 @@ def test_configuration_II_motion_is_held_in_closed_loop():
     assert r.failure == "leg tracking error" and r.to_dict()["failure"] == r.failure
     short = ver.closed_loop(ctl.make("ff", ref), stop_on_failure=True)  # same verdict, sooner
     assert not short.success and short.reason.startswith("leg tracking error")
-    assert len(short.t) < len(r.t) and np.array_equal(short.q_sim, r.q_sim[:len(short.t)])
+    assert len(short.t) < len(r.t) and np.array_equal(short.q_sim, r.q_sim[: len(short.t)])
 
 
 def test_load_plan_gives_the_plans_forces(plan_dir, reference):
@@ -88,17 +88,43 @@ def test_computed_force_fails_through_the_singularity(reference, plan_dir, tmp_p
     assert 0.9 < broke < 1.1
     err = io.StringIO()
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
-        code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--controller",
-                    "computed", "--out", str(tmp_path / "s")])
+        code = run(
+            [
+                "simulate",
+                "--plan",
+                str(plan_dir / "plan.json"),
+                "--controller",
+                "computed",
+                "--out",
+                str(tmp_path / "s"),
+            ]
+        )
     assert code == 3 and err.getvalue().count("\n") == 1 and not (tmp_path / "s").exists()
 
 
 def test_a_small_study_from_the_command_line(plan_dir, tmp_path):
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--controller", "pd",
-                    "--perturb", "0.05", "--geometry", "0.0005", "--draws", "2", "--seed", "3",
-                    "--out", str(tmp_path / "s"), "--json"])
+        code = run(
+            [
+                "simulate",
+                "--plan",
+                str(plan_dir / "plan.json"),
+                "--controller",
+                "pd",
+                "--perturb",
+                "0.05",
+                "--geometry",
+                "0.0005",
+                "--draws",
+                "2",
+                "--seed",
+                "3",
+                "--out",
+                str(tmp_path / "s"),
+                "--json",
+            ]
+        )
     d = json.loads(out.getvalue())
     assert code == 0 and d["controller"] == "pd" and d["draws"] == 2
     assert 0 <= d["success_rate"] <= 1 and len(d["per_draw"]) == 2
@@ -132,8 +158,10 @@ def test_euler_gives_rk4s_verdicts_on_perturbed_mechanisms(reference, plan_dir, 
     model = as_model(reference.mech)
     for law, seed, rel in (("crossing", 3, 0.05), ("pd", 4, 0.1)):
         true = model.perturbed(np.random.default_rng(seed), rel, 1e-3 * rel / 0.1)
-        a, b = (ver.closed_loop(ctl.make(law, reference), true, seed=seed, integrator=i)
-                for i in ("rk4", "euler"))
+        a, b = (
+            ver.closed_loop(ctl.make(law, reference), true, seed=seed, integrator=i)
+            for i in ("rk4", "euler")
+        )
         assert a.success == b.success and a.failure == b.failure, law
         assert b.rms_error == pytest.approx(a.rms_error, rel=0.02), law
         assert b.peak_tau == pytest.approx(a.peak_tau, rel=1e-2), law
@@ -141,8 +169,17 @@ def test_euler_gives_rk4s_verdicts_on_perturbed_mechanisms(reference, plan_dir, 
         ver.closed_loop(ctl.make("ff", reference), integrator="rk45")
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--integrator", "rk45",
-                    "--out", str(tmp_path / "s")])
+        code = run(
+            [
+                "simulate",
+                "--plan",
+                str(plan_dir / "plan.json"),
+                "--integrator",
+                "rk45",
+                "--out",
+                str(tmp_path / "s"),
+            ]
+        )
     assert code == 2 and "integrator" in err.getvalue() and not (tmp_path / "s").exists()
 
 
@@ -208,7 +245,7 @@ def test_the_crossing_law_is_computed_force_away_from_singularities():
     q, qd = kin.inverse_kinematics(mech, x), np.zeros(3)
     a, b = (ctl.make(law, ref)(0.4, q, qd, pose) for law in ("computed", "crossing"))
     damp = max(ctl.DAMPING, ctl.VELOCITY_DAMPING)
-    assert np.all(np.isfinite(a)) and np.linalg.norm(a - b) <= 10 * damp ** 2 * np.linalg.norm(a)
+    assert np.all(np.isfinite(a)) and np.linalg.norm(a - b) <= 10 * damp**2 * np.linalg.norm(a)
     assert np.linalg.norm(a - b) > 0  # the damping does act
 
 
@@ -230,8 +267,17 @@ def test_a_study_on_a_local_cluster_equals_the_serial_study(reference):
 def test_a_bad_scheduler_address_is_refused(plan_dir, tmp_path):
     err = io.StringIO()
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
-        code = run(["simulate", "--plan", str(plan_dir / "plan.json"), "--scheduler",
-                    "nonsense", "--out", str(tmp_path / "s")])
+        code = run(
+            [
+                "simulate",
+                "--plan",
+                str(plan_dir / "plan.json"),
+                "--scheduler",
+                "nonsense",
+                "--out",
+                str(tmp_path / "s"),
+            ]
+        )
     assert code == 2 and "scheduler" in err.getvalue() and not (tmp_path / "s").exists()
 
 
@@ -256,6 +302,5 @@ def test_the_convex_plan_crosses_at_five_percent_model_error(reference):
     from rrps.sweeps.cluster import dask_client
 
     with dask_client(2) as client:
-        res = ver.study(ctl.make("crossing", reference), [(0.05, 0.0)], 20, seed=1,
-                        client=client)
+        res = ver.study(ctl.make("crossing", reference), [(0.05, 0.0)], 20, seed=1, client=client)
     assert res[0]["success_rate"] >= 0.95

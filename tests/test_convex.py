@@ -23,8 +23,7 @@ III_FIX = (0.0, 0.0, EQ34_Z)
 
 
 def _paper_knots(times=(0.0, 1.0, 2.0), through=(30.0, 60.0, 90.0)):
-    return single_dof_knots(III_FIX, 1, [D(v) for v in through], times, [None], [None],
-                            [None])
+    return single_dof_knots(III_FIX, 1, [D(v) for v in through], times, [None], [None], [None])
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +85,7 @@ def _members(x0, L, T, tt):
             x = np.tile(x0, (len(tt), 1))
             x[:, 1] += L * s
             xd, xdd = np.zeros_like(x), np.zeros_like(x)
-            xd[:, 1], xdd[:, 1] = L * sd / T, L * sdd / T ** 2
+            xd[:, 1], xdd[:, 1] = L * sd / T, L * sdd / T**2
             yield x, xd, xdd
 
 
@@ -96,13 +95,18 @@ def test_certificate_against_brute_force():
     member of it peaks below the certified bound, and the convex plan is at least as good
     as the best member (to the grid's 0.1 %)."""
     L, T = D(20), 1.0
-    path = TimeLawPath(np.array([0.0, D(30), EQ34_Z]), np.array([0.0, 1.0, 0.0]),
-                       (Station(0.0, 0.0), Station(L, T)))
+    path = TimeLawPath(
+        np.array([0.0, D(30), EQ34_Z]),
+        np.array([0.0, 1.0, 0.0]),
+        (Station(0.0, 0.0), Station(L, T)),
+    )
     tt = np.linspace(0.0, 1.0, 801)
-    best = min(float(np.max(np.abs(inverse_dynamics(III, *m).tau)))
-               for m in _members(path.x0, L, T, tt))
-    static = float(np.max(np.abs(inverse_dynamics(III, path.x0[None], np.zeros((1, 3)),
-                                                  np.zeros((1, 3))).tau)))
+    best = min(
+        float(np.max(np.abs(inverse_dynamics(III, *m).tau))) for m in _members(path.x0, L, T, tt)
+    )
+    static = float(
+        np.max(np.abs(inverse_dynamics(III, path.x0[None], np.zeros((1, 3)), np.zeros((1, 3))).tau))
+    )
     cert, law = best_time_law(as_model(III), path, static, slack=0.0)
     assert cert.status is LawStatus.OPTIMAL and law.status is LawStatus.OPTIMAL
     assert cert.bound <= best
@@ -117,20 +121,33 @@ def test_same_plan_in_two_processes_and_under_one_ulp():
     """Deterministic by construction: the plan's peak and certificate agree to 1e-9 in a
     fresh process, and a one-ulp change of the singular knot's time and of the last knot's
     place moves the peak by at most 1e-6 relative."""
-    code = ("import json, math; from rrps.rrps3.model import Configuration, Mechanism; "
-            "from rrps.paper import EQ34_Z; from rrps.planning import plan, single_dof_knots; "
-            "m = Mechanism(config=Configuration.named('III')); "
-            "k = single_dof_knots((0, 0, EQ34_Z), 1, [math.radians(v) for v in (30, 60, 90)],"
-            " (0, 1, 2), [None], [None], [None]); p = plan(m, k, (1,)); "
-            "print(json.dumps([p.peak, p.certificate['lower_bound_N']]))")
-    runs = [json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True,
-                                      text=True, check=True).stdout) for _ in range(2)]
+    code = (
+        "import json, math; from rrps.rrps3.model import Configuration, Mechanism; "
+        "from rrps.paper import EQ34_Z; from rrps.planning import plan, single_dof_knots; "
+        "m = Mechanism(config=Configuration.named('III')); "
+        "k = single_dof_knots((0, 0, EQ34_Z), 1, [math.radians(v) for v in (30, 60, 90)],"
+        " (0, 1, 2), [None], [None], [None]); p = plan(m, k, (1,)); "
+        "print(json.dumps([p.peak, p.certificate['lower_bound_N']]))"
+    )
+    runs = [
+        json.loads(
+            subprocess.run(
+                [sys.executable, "-c", code], capture_output=True, text=True, check=True
+            ).stdout
+        )
+        for _ in range(2)
+    ]
     assert runs[0] == pytest.approx(runs[1], rel=1e-9)
     ref = runs[0][0]
     up = np.nextafter(1.0, 2.0)
     moved_t = plan(III, _paper_knots(times=(0.0, up, 2.0)), (1,))
-    moved_x = plan(III, single_dof_knots(III_FIX, 1, [D(30), D(60), np.nextafter(D(90), 2)],
-                                         (0, 1, 2), [None], [None], [None]), (1,))
+    moved_x = plan(
+        III,
+        single_dof_knots(
+            III_FIX, 1, [D(30), D(60), np.nextafter(D(90), 2)], (0, 1, 2), [None], [None], [None]
+        ),
+        (1,),
+    )
     for pl in (moved_t, moved_x):
         assert pl.peak == pytest.approx(ref, rel=1e-6)
 
@@ -158,10 +175,14 @@ def test_infeasible_limits_get_a_proof():
 def test_a_time_limit_below_the_static_force_gets_a_proof():
     """The shortest crossing under |tau| <= 10 N, below the 15.19 N the end poses hold:
     the convex core proves no monotone motion along the path meets it, however long."""
-    path = TimeLawPath(np.array([0.0, D(30), EQ34_Z]), np.array([0.0, 1.0, 0.0]),
-                       (Station(0.0, 0.0), Station(D(30), 1.0, True), Station(D(60), 2.0)))
-    cert, law = best_time_law(as_model(III), path, 15.19, limits={"tau": (10.0,) * 3},
-                              objective="time")
+    path = TimeLawPath(
+        np.array([0.0, D(30), EQ34_Z]),
+        np.array([0.0, 1.0, 0.0]),
+        (Station(0.0, 0.0), Station(D(30), 1.0, True), Station(D(60), 2.0)),
+    )
+    cert, law = best_time_law(
+        as_model(III), path, 15.19, limits={"tau": (10.0,) * 3}, objective="time"
+    )
     assert cert.status is LawStatus.INFEASIBLE and law.status is not LawStatus.OPTIMAL
     assert "however long it takes" in cert.reason
 
@@ -193,8 +214,11 @@ def test_shortest_duration_against_brute_force():
     static + inertial / T^2) is never below the certified shortest duration, and the convex
     plan's law is at least as fast as the fastest member (to the grid's 0.1 %)."""
     L = D(20)
-    path = TimeLawPath(np.array([0.0, D(30), EQ34_Z]), np.array([0.0, 1.0, 0.0]),
-                       (Station(0.0, 0.0), Station(L, 1.0)))
+    path = TimeLawPath(
+        np.array([0.0, D(30), EQ34_Z]),
+        np.array([0.0, 1.0, 0.0]),
+        (Station(0.0, 0.0), Station(L, 1.0)),
+    )
     tt = np.linspace(0.0, 1.0, 801)
     x = np.tile(path.x0, (len(tt), 1))
     zero = np.zeros_like(x)
@@ -212,8 +236,9 @@ def test_shortest_duration_against_brute_force():
             tau = inverse_dynamics(III, x, xd, xdd).tau
             G = inverse_dynamics(III, x, zero, zero).tau
             best = min(best, _shortest_member(tau, G, limit))
-    cert, law = best_time_law(as_model(III), path, static, slack=0.0,
-                              limits={"tau": (limit,) * 3}, objective="time")
+    cert, law = best_time_law(
+        as_model(III), path, static, slack=0.0, limits={"tau": (limit,) * 3}, objective="time"
+    )
     assert cert.status is LawStatus.OPTIMAL and law.status is LawStatus.OPTIMAL
     assert cert.bound <= best
     assert law.duration <= best * (1 + 1e-3)
@@ -266,8 +291,11 @@ def test_two_crossings_at_their_times(times):
     second crossing at 1.003 s). The convex plan crosses each at its time (to 1e-3 of the
     duration), at most 71.2 N (the target at the first timing), within 2 % of the
     certified bound."""
-    pl = plan(II_30, single_dof_knots((0.0, 0.0, 0.0), 1, II_KNOTS, times, [None] * 2,
-                                      [None] * 2, [None] * 2), (1,))
+    pl = plan(
+        II_30,
+        single_dof_knots((0.0, 0.0, 0.0), 1, II_KNOTS, times, [None] * 2, [None] * 2, [None] * 2),
+        (1,),
+    )
     assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
     got = sorted(c.t for c in pl.crossings)
     assert got == pytest.approx(times[1:3], abs=2e-3)
@@ -286,8 +314,12 @@ def test_without_slack_the_plan_meets_its_bound_and_still_takes_its_times():
     pl = plan(III, _paper_knots(), (1,), settings=flat)
     assert pl.status is PlanStatus.BOUNDED and pl.certificate["gap_rel"] <= 0.005
     times = (0.0, 0.48, 1.535, 2.0)
-    two = plan(II_30, single_dof_knots((0.0, 0.0, 0.0), 1, II_KNOTS, times, [None] * 2,
-                                       [None] * 2, [None] * 2), (1,), settings=flat)
+    two = plan(
+        II_30,
+        single_dof_knots((0.0, 0.0, 0.0), 1, II_KNOTS, times, [None] * 2, [None] * 2, [None] * 2),
+        (1,),
+        settings=flat,
+    )
     assert two.status is PlanStatus.BOUNDED and two.solver["name"] == "convex (Clarabel)"
     assert sorted(c.t for c in two.crossings) == pytest.approx(times[1:3], abs=2e-3)
     assert two.certificate["gap_rel"] <= 0.01, two.certificate
@@ -307,8 +339,9 @@ def test_a_zero_of_order_two_is_planned_by_the_convex_core():
     agreeing to 0.01 N per leg."""
     from rrps.report.reproduction import mujoco_inverse_plan
 
-    kn = single_dof_knots((0.0, 0.0, 0.0), 1, [D(-90), 0.0, D(90)], (0.0, 1.0, 2.0), [None],
-                          [None], [None])
+    kn = single_dof_knots(
+        (0.0, 0.0, 0.0), 1, [D(-90), 0.0, D(90)], (0.0, 1.0, 2.0), [None], [None], [None]
+    )
     pl = plan(I_PAPER, kn, (1,))
     c = pl.certificate
     assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
@@ -352,7 +385,7 @@ def test_the_five_bars_forces_rise_and_fall_once():
     assert pl.status is PlanStatus.BOUNDED and c["status"] == "optimal"
     assert c["lower_bound_N"] <= pl.peak and c["gap_rel"] <= 0.12
     assert np.all(np.asarray(pl.ripple) <= 1.2), pl.ripple
-    assert c["static_floor_N"] == 0.0   # the rest ends' static torque
+    assert c["static_floor_N"] == 0.0  # the rest ends' static torque
 
 
 def test_least_effort_against_brute_force():
@@ -366,8 +399,10 @@ def test_least_effort_against_brute_force():
     L = D(20)
     x0 = np.array([0.0, D(30), EQ34_Z])
     tt = np.linspace(0.0, 1.0, 2001)
-    best = min(float(np.trapezoid(np.sum(inverse_dynamics(III, *m).tau ** 2, axis=1), tt))
-               for m in _members(x0, L, 1.0, tt))
+    best = min(
+        float(np.trapezoid(np.sum(inverse_dynamics(III, *m).tau ** 2, axis=1), tt))
+        for m in _members(x0, L, 1.0, tt)
+    )
     kn = single_dof_knots(x0, 1, [D(30), D(50)], (0.0, 1.0))
     pl = plan(III, kn, (1,), objective="effort")
     c = pl.certificate
@@ -388,7 +423,7 @@ def test_fixed_rate_accel_and_jerk_at_an_interior_knot(sign):
     acceleration and jerk of theta fixed at the middle knot: the convex core plans it
     (s-ddot fixed is linear; the jerk, a' s-dot, is with the rate fixed) and the motion
     has exactly those values at t = 1 s; a fixed jerk with a free rate goes to the NLP."""
-    thr = [D(30), D(40), D(50)][::int(sign)]
+    thr = [D(30), D(40), D(50)][:: int(sign)]
     vals = (0.2 * sign, -0.1 * sign, 0.5 * sign)
     kn = single_dof_knots(III_FIX, 1, thr, (0.0, 1.0, 2.0), [vals[0]], [vals[1]], [vals[2]])
     pl = plan(III, kn, (1,))
@@ -414,11 +449,21 @@ def test_the_full_report_puts_the_nlp_beside_each_crossing():
 
     mech, kn = rp.case_question(Params(), "III")
     pl = plan(mech, kn, (1,))
-    fam = [{"case": "III", "label": "III", "family": "spline", "peak_N": pl.peak,
-            "certified_bound_N": pl.certificate["lower_bound_N"], "gap_rel": 0.0,
-            "static_lower_bound_N": pl.lower_bound, "ripple": [1.0] * 3, "planning_s": 0.1}]
+    fam = [
+        {
+            "case": "III",
+            "label": "III",
+            "family": "spline",
+            "peak_N": pl.peak,
+            "certified_bound_N": pl.certificate["lower_bound_N"],
+            "gap_rel": 0.0,
+            "static_lower_bound_N": pl.lower_bound,
+            "ripple": [1.0] * 3,
+            "planning_s": 0.1,
+        }
+    ]
     nlp = {"III": rp.multistart(mech, kn, (1,), {}, **rp.CASE_SETTINGS.get("III", {}))}
-    row, = _planner_rows(fam, [], nlp)
+    (row,) = _planner_rows(fam, [], nlp)
     assert row["multistart_peak_N"] >= row["certified_bound_N"] and row["multistart_s"] > 0
 
 
@@ -436,8 +481,9 @@ def test_several_coordinates_move_along_the_curve_through_the_knots():
     from rrps.planning.convex import CURVE_NOTE
     from rrps.report.reproduction import mujoco_inverse_plan
 
-    kn = path_knots((0.0, 0.0, 0.0), (1, 2), [[D(30), D(60), D(90)], [0.33799, 0.33799, 0.32]],
-                    (0.0, 1.0, 2.0))
+    kn = path_knots(
+        (0.0, 0.0, 0.0), (1, 2), [[D(30), D(60), D(90)], [0.33799, 0.33799, 0.32]], (0.0, 1.0, 2.0)
+    )
     pl = plan(III, kn, (1, 2))
     assert pl.status is PlanStatus.BOUNDED and pl.solver["name"] == "convex (Clarabel)"
     assert CURVE_NOTE in pl.notes and all(r.met for r in pl.crossings[0].conditions)
@@ -445,7 +491,7 @@ def test_several_coordinates_move_along_the_curve_through_the_knots():
     assert pl.certificate["gap_rel"] <= 0.02
     from rrps.planning.settings import BOUND_REL
 
-    z, tol = pl.samples.x[:, 2], BOUND_REL * (0.33799 - 0.32)   # the planner's bounds check
+    z, tol = pl.samples.x[:, 2], BOUND_REL * (0.33799 - 0.32)  # the planner's bounds check
     assert 0.32 - tol <= z.min() and z.max() <= 0.33799 + tol
     _, chk = mujoco_inverse_plan(III, pl)
     assert np.all(chk.mae < 0.01)

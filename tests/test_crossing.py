@@ -27,8 +27,12 @@ def _line_jet(x0, rates):
 def test_taylor_coefficients_match_the_kernel():
     """The Cauchy-FFT coefficients of delta, sigma and q reproduce the kernel's values at
     nearby real times (an independent evaluation) to rounding."""
-    m = PolynomialMotion(np.array([[0.1, 0.9, 0.33], [0.2, 0.5, 0.01], [0.0, -0.3, 0.0],
-                                   [0.05, 0.1, 0.0]]), 0.0, 1.0, 0.0)
+    m = PolynomialMotion(
+        np.array([[0.1, 0.9, 0.33], [0.2, 0.5, 0.01], [0.0, -0.3, 0.0], [0.05, 0.1, 0.0]]),
+        0.0,
+        1.0,
+        0.0,
+    )
     tay = cr.motion_taylor(III, m, 0.4, order=30)
     for dt in (-0.02, 0.01, 0.03):
         x, xd, xdd = m(np.array([0.4 + dt]))
@@ -42,11 +46,13 @@ def test_taylor_coefficients_match_the_kernel():
 def test_order_of_the_zero():
     """Config III's theta = 60 deg (phi = 0, z = 3 sqrt(13)/32) is a simple zero of det A
     along theta; Config I's home pose in the paper's chart a double one (Section 5)."""
-    tay = cr.motion_taylor(III, cr.jet_motion(1.0, _line_jet([0, D(60), EQ34_Z], [1.4, 0, 0])),
-                           1.0, order=6)
+    tay = cr.motion_taylor(
+        III, cr.jet_motion(1.0, _line_jet([0, D(60), EQ34_Z], [1.4, 0, 0])), 1.0, order=6
+    )
     assert tay.order == 1
-    tay = cr.motion_taylor(I_PAPER, cr.jet_motion(1.0, _line_jet([0, 0, 0], [2.0, 0, 0])),
-                           1.0, order=6)
+    tay = cr.motion_taylor(
+        I_PAPER, cr.jet_motion(1.0, _line_jet([0, 0, 0], [2.0, 0, 0])), 1.0, order=6
+    )
     assert tay.order == 2
 
 

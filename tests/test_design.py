@@ -44,8 +44,12 @@ def test_metrics_of_one_design_against_plain_loops():
     from rrps.rrps3 import kinematics as kin
     from rrps.rrps3.builtin import as_model
 
-    grid = ds.grid_from_dict({"design": {"alpha": [90]},
-                              "metrics": {"compute": ["workspace", "singular_points", "mass"]}})
+    grid = ds.grid_from_dict(
+        {
+            "design": {"alpha": [90]},
+            "metrics": {"compute": ["workspace", "singular_points", "mass"]},
+        }
+    )
     row = ds.evaluate(grid.designs[0], grid)
     mech = grid.designs[0].mechanism()
     p = mech.params
@@ -76,17 +80,20 @@ def test_a_design_that_is_no_mechanism_is_reported_not_raised():
     assert "free_fraction" not in row
 
 
-@pytest.mark.parametrize("tables,field", [
-    ({"design": {"alpha": [[0, 90]]}}, "alpha"),
-    ({"design": {"gamma": [1]}}, "design key"),
-    ({"design": {}, "metrics": {"compute": ["speed"]}}, "metrics.compute"),
-    ({"design": {}, "metrics": {"clearance": 2}}, "metrics.clearance"),
-    ({"design": {}, "crossing": {"duration": 0}}, "crossing"),
-    ({"design": {"a": {"start": 0.2, "stop": 0.3}}}, "a"),
-    ({"design": {}, "workspace": {"zxz": {"phi": [0, 1, 2]}}}, "workspace.zxz"),
-    ({"design": {}, "paths": {"zxz": {"vary": "speed"}}}, "paths.zxz"),
-    ({"design": {}, "sweeps": {}}, "sweep table"),
-])
+@pytest.mark.parametrize(
+    "tables,field",
+    [
+        ({"design": {"alpha": [[0, 90]]}}, "alpha"),
+        ({"design": {"gamma": [1]}}, "design key"),
+        ({"design": {}, "metrics": {"compute": ["speed"]}}, "metrics.compute"),
+        ({"design": {}, "metrics": {"clearance": 2}}, "metrics.clearance"),
+        ({"design": {}, "crossing": {"duration": 0}}, "crossing"),
+        ({"design": {"a": {"start": 0.2, "stop": 0.3}}}, "a"),
+        ({"design": {}, "workspace": {"zxz": {"phi": [0, 1, 2]}}}, "workspace.zxz"),
+        ({"design": {}, "paths": {"zxz": {"vary": "speed"}}}, "paths.zxz"),
+        ({"design": {}, "sweeps": {}}, "sweep table"),
+    ],
+)
 def test_bad_sweep_files_name_the_field(tables, field):
     with pytest.raises(BadValue, match=f"^{field} = "):
         ds.grid_from_dict(tables)
@@ -100,9 +107,14 @@ def test_best_designs_are_only_those_that_cross():
 
     from rrps.report.sweep import _best_table
 
-    d = pd.DataFrame({"free_fraction": [0.9, 0.5, 0.4], "peak_N": [None, 30.0, 20.0],
-                      "crossing_status": ["no_bounded_plan", "bounded", "bounded"],
-                      "configuration": ["fails", "second", "third"]})
+    d = pd.DataFrame(
+        {
+            "free_fraction": [0.9, 0.5, 0.4],
+            "peak_N": [None, 30.0, 20.0],
+            "crossing_status": ["no_bounded_plan", "bounded", "bounded"],
+            "configuration": ["fails", "second", "third"],
+        }
+    )
     page = _best_table(d)
     assert "fails" not in page and page.index("second") < page.index("third")
     none = _best_table(d.assign(crossing_status="proved_infeasible"))
@@ -117,13 +129,19 @@ def test_pareto_front_against_brute_force():
 
     rng = np.random.default_rng(3)
     free = rng.integers(0, 40, 200) / 40  # ties included
-    df = pd.DataFrame({"free_fraction": free,
-                       "peak_N": np.round(100 * free + rng.normal(0, 10, 200))})
+    df = pd.DataFrame(
+        {"free_fraction": free, "peak_N": np.round(100 * free + rng.normal(0, 10, 200))}
+    )
     front = set(pareto_front(df).index)
-    brute = {i for i, r in df.iterrows() if not any(
-        (o.free_fraction >= r.free_fraction and o.peak_N <= r.peak_N)
-        and (o.free_fraction > r.free_fraction or o.peak_N < r.peak_N)
-        for _, o in df.iterrows())}
+    brute = {
+        i
+        for i, r in df.iterrows()
+        if not any(
+            (o.free_fraction >= r.free_fraction and o.peak_N <= r.peak_N)
+            and (o.free_fraction > r.free_fraction or o.peak_N < r.peak_N)
+            for _, o in df.iterrows()
+        )
+    }
     # equal points: the front keeps one of them
     assert {tuple(df.loc[i]) for i in front} == {tuple(df.loc[i]) for i in brute}
     assert len(front) >= 3
@@ -140,11 +158,19 @@ def test_sweep_on_two_workers_equals_a_serial_run_and_survives_a_killed_worker()
 
     from rrps.sweeps.cluster import dask_client
 
-    cheap = ds.grid_from_dict(_small(metrics={"compute": ["workspace", "singular_points",
-                                                          "mass"]}, sweep={"chunk": 2}))
+    cheap = ds.grid_from_dict(
+        _small(metrics={"compute": ["workspace", "singular_points", "mass"]}, sweep={"chunk": 2})
+    )
     full = ds.grid_from_dict(_small())
-    two = ds.Grid(tuple(full.designs[i] for i in (18, 46)), full.metrics,
-                  full.workspace, full.clearance, full.paths, full.crossing, chunk=1)
+    two = ds.Grid(
+        tuple(full.designs[i] for i in (18, 46)),
+        full.metrics,
+        full.workspace,
+        full.clearance,
+        full.paths,
+        full.crossing,
+        chunk=1,
+    )
     with dask_client(2) as client:
         par2 = ds.sweep(two, client)
         pids = list(client.run(os.getpid).values())
@@ -178,13 +204,31 @@ def test_an_interrupted_sweep_resumes_without_computing_a_design_twice(tmp_path,
     from rrps.cli import run
 
     grid = tmp_path / "grid.toml"
-    grid.write_text(SMALL.read_text().replace(
-        'compute = ["workspace", "singular_points", "crossing", "mass"]',
-        'compute = ["workspace", "singular_points", "mass"]').replace("chunk = 4", "chunk = 2"))
+    grid.write_text(
+        SMALL.read_text()
+        .replace(
+            'compute = ["workspace", "singular_points", "crossing", "mass"]',
+            'compute = ["workspace", "singular_points", "mass"]',
+        )
+        .replace("chunk = 4", "chunk = 2")
+    )
     out = tmp_path / "sweep"
-    proc = subprocess.Popen([sys.executable, "-m", "rrps", "sweep", "--grid", str(grid),
-                             "--out", str(out), "--workers", "1"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rrps",
+            "sweep",
+            "--grid",
+            str(grid),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "parts").glob("part-*"))) < 2:
         time.sleep(0.2)
@@ -194,8 +238,22 @@ def test_an_interrupted_sweep_resumes_without_computing_a_design_twice(tmp_path,
     assert 4 <= before < 48
     assert run(["sweep", "--grid", str(grid), "--out", str(out), "--workers", "1"]) == 2
     capsys.readouterr()
-    assert run(["sweep", "--grid", str(grid), "--out", str(out), "--workers", "1",
-                "--resume", "--json"]) == 0
+    assert (
+        run(
+            [
+                "sweep",
+                "--grid",
+                str(grid),
+                "--out",
+                str(out),
+                "--workers",
+                "1",
+                "--resume",
+                "--json",
+            ]
+        )
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
     assert (d["resumed"], d["computed"]) == (before, 48 - before)
     res = pd.read_csv(out / "results.csv")
@@ -208,7 +266,7 @@ def test_sweep_command_refuses_a_bad_grid_with_one_line(tmp_path, capsys):
     from rrps.cli import run
 
     g = tmp_path / "g.toml"
-    g.write_text('[design]\nalpha = [[0, 90]]\n')
+    g.write_text("[design]\nalpha = [[0, 90]]\n")
     assert run(["sweep", "--grid", str(g), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("rrps: error: alpha = ") and err.count("\n") == 1

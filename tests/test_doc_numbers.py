@@ -21,13 +21,16 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = ["README.md"] + sorted(f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md")
-                               if p.name != "cli.md")   # cli.md: generated from --help
+PAGES = ["README.md"] + sorted(
+    f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md") if p.name != "cli.md"
+)  # cli.md: generated from --help
 
 _NUM = r"-?\d+(?:\.\d+)?(?:e-?\d+)?"
 #: a number with a unit (or a percentage): what the pages state as a quantity
-TOKEN = re.compile(r"(?<![\w.])" + _NUM + r"\s?(?:\(N m\)\^2 s|N\^2 s|N m|kg m\^2|N s|N|ms|s"
-                   r"|%|deg|rad/s\^2|rad/s|m/s\^2|mm|m|fps|px|1/s|kN|MN)(?![\w^])")
+TOKEN = re.compile(
+    r"(?<![\w.])" + _NUM + r"\s?(?:\(N m\)\^2 s|N\^2 s|N m|kg m\^2|N s|N|ms|s"
+    r"|%|deg|rad/s\^2|rad/s|m/s\^2|mm|m|fps|px|1/s|kN|MN)(?![\w^])"
+)
 
 
 def text_of(page: str) -> str:
@@ -86,9 +89,15 @@ def _given(key: str):
 
     _, pkey, _ = next(c for c in rp.CROSSING_CASES if c[0] == key)
     case, P = rp.paper_case(key), paper.PAPER_PLANS[pkey]
-    kn = single_dof_knots(case["fixed"], 1, [math.radians(v) for v in P["through"]],
-                          P["times"], [P["boundary"][0]], [P["boundary"][1]],
-                          [P["boundary"][2]])
+    kn = single_dof_knots(
+        case["fixed"],
+        1,
+        [math.radians(v) for v in P["through"]],
+        P["times"],
+        [P["boundary"][0]],
+        [P["boundary"][1]],
+        [P["boundary"][2]],
+    )
     return rp.timed_plan(_mech(key), kn, family="polynomial", force=True, optimise=False)[0]
 
 
@@ -148,8 +157,7 @@ def _III_knots():
 def _shortest(limit: float):
     from rrps.planning import Limits, plan
 
-    pl = plan(_mech("III"), _III_knots(), (1,), objective="time",
-              limits=Limits(tau=(limit,) * 3))
+    pl = plan(_mech("III"), _III_knots(), (1,), objective="time", limits=Limits(tau=(limit,) * 3))
     c = pl.certificate
     return [pl.duration, c["shortest_duration_s"], 100 * c["gap_rel"]]
 
@@ -158,8 +166,12 @@ def _shortest(limit: float):
 def _theta_z():
     from rrps.planning import path_knots, plan
 
-    kn = path_knots((0.0, 0.0, 0.0), (1, 2), [[math.radians(v) for v in (30, 60, 90)],
-                                              [0.33799, 0.33799, 0.32]], (0, 1, 2))
+    kn = path_knots(
+        (0.0, 0.0, 0.0),
+        (1, 2),
+        [[math.radians(v) for v in (30, 60, 90)], [0.33799, 0.33799, 0.32]],
+        (0, 1, 2),
+    )
     pl = plan(_mech("III"), kn, (1, 2))
     return [pl.peak, pl.certificate["lower_bound_N"], 100 * pl.certificate["gap_rel"]]
 
@@ -175,9 +187,25 @@ def _mixed() -> dict:
 
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        assert run(["plan", "--alpha", "0,90,90", "--vary", "theta", "--fix",
-                    "phi=30,psi=-30", "--through", "-50,-29.4962,-10", "--times",
-                    "0,1,2", "--json"]) == 0
+        assert (
+            run(
+                [
+                    "plan",
+                    "--alpha",
+                    "0,90,90",
+                    "--vary",
+                    "theta",
+                    "--fix",
+                    "phi=30,psi=-30",
+                    "--through",
+                    "-50,-29.4962,-10",
+                    "--times",
+                    "0,1,2",
+                    "--json",
+                ]
+            )
+            == 0
+        )
     return json.loads(buf.getvalue())
 
 
@@ -187,8 +215,14 @@ def _animations() -> list[float]:
     from rrps.report import reproduction as rp
 
     fps = next(o.default for o in animate.params if o.name == "fps")
-    return [rp.ANIMATION_FPS, rp.ANIMATION_SLOW, rp.ANIMATION_PLAY_FPS, *rp.ANIMATION_PX,
-            fps, *FRAME_PX]
+    return [
+        rp.ANIMATION_FPS,
+        rp.ANIMATION_SLOW,
+        rp.ANIMATION_PLAY_FPS,
+        *rp.ANIMATION_PX,
+        fps,
+        *FRAME_PX,
+    ]
 
 
 def _report_pace() -> list[float]:
@@ -206,68 +240,118 @@ def _cert(key: str) -> dict:
 #: page -> [(template, the numbers it states)]
 CLAIMS = {
     "docs/planner.md": [
-        ("Configuration III at 0, 1, 2 s waits {} s at the end",
-         lambda: [_case_plan("III").solver["waits_s"][-1]]),
-        ("pulled, it crosses at {} N against the static floor {} N",
-         lambda: [_case_plan("II_45_45").peak, max(_case_plan("II_45_45").static)]),
-        ("it arrives on time at {} N, against the bound {} N.",
-         lambda: [_case_plan("II_30_30").peak, _cert("II_30_30")["lower_bound_N"]]),
+        (
+            "Configuration III at 0, 1, 2 s waits {} s at the end",
+            lambda: [_case_plan("III").solver["waits_s"][-1]],
+        ),
+        (
+            "pulled, it crosses at {} N against the static floor {} N",
+            lambda: [_case_plan("II_45_45").peak, max(_case_plan("II_45_45").static)],
+        ),
+        (
+            "it arrives on time at {} N, against the bound {} N.",
+            lambda: [_case_plan("II_30_30").peak, _cert("II_30_30")["lower_bound_N"]],
+        ),
         ("| 30 N | {} s | {} s | {} % |", lambda: _shortest(30.0)),
         ("| 50 N | {} s | {} s | {} % |", lambda: _shortest(50.0)),
-        ("gets the bound {} N, its static floor",
-         lambda: [_mixed()["certificate"]["lower_bound_N"]]),
+        (
+            "gets the bound {} N, its static floor",
+            lambda: [_mixed()["certificate"]["lower_bound_N"]],
+        ),
         ("0.32 m at 0, 1, 2 s: {} N (bound {} N, gap {} %)", _theta_z),
     ],
     "docs/planning.md": [
-        ("z = 3 sqrt(13)/32): {} N, certified bound {} N (gap {} %), static floor {} N.",
-         lambda: [_case_plan("III").peak, _cert("III")["lower_bound_N"],
-                  100 * _cert("III")["gap_rel"], max(_case_plan("III").static)]),
-        ("(Configuration III at rest at both ends: {} s, certified shortest {} s)",
-         lambda: _shortest(30.0)[:2]),
+        (
+            "z = 3 sqrt(13)/32): {} N, certified bound {} N (gap {} %), static floor {} N.",
+            lambda: [
+                _case_plan("III").peak,
+                _cert("III")["lower_bound_N"],
+                100 * _cert("III")["gap_rel"],
+                max(_case_plan("III").static),
+            ],
+        ),
+        (
+            "(Configuration III at rest at both ends: {} s, certified shortest {} s)",
+            lambda: _shortest(30.0)[:2],
+        ),
     ],
     "docs/conventions.md": [
-        ("plans to {} N against a static bound of {} N",
-         lambda: [_mixed()["peak_N"], _mixed()["static_lower_bound_N"]]),
+        (
+            "plans to {} N against a static bound of {} N",
+            lambda: [_mixed()["peak_N"], _mixed()["static_lower_bound_N"]],
+        ),
     ],
     "docs/commands.md": [
-        ("bars; {} x {} pixels, `--fps` frames per second of motion time (default {}, real "
-         "time)", lambda: [_animations()[i] for i in (6, 7, 5)]),
+        (
+            "bars; {} x {} pixels, `--fps` frames per second of motion time (default {}, real "
+            "time)",
+            lambda: [_animations()[i] for i in (6, 7, 5)],
+        ),
         ("{} times slower within {} s of each t_s.", _report_pace),
     ],
     "docs/report.md": [
-        ("{} frames per second of motion time, {} times as many near each t_s, played at {} "
-         "per second, at {} x {} pixels; `rrps animate` draws {} fps in real time at {} x {}",
-         _animations),
+        (
+            "{} frames per second of motion time, {} times as many near each t_s, played at {} "
+            "per second, at {} x {} pixels; `rrps animate` draws {} fps in real time at {} x {}",
+            _animations,
+        ),
     ],
     "docs/findings.md": [
-        ("at -{} and {} deg (30/30) and at -{} deg (45/45)",
-         lambda: [-_physical_points_deg("II_30_30")[0], _physical_points_deg("II_30_30")[1],
-                  -_physical_points_deg("II_45_45")[0]]),
-        ("(residual {} N s: tau ~ {}/(t - t_s) N)",
-         lambda: [_given("I_54.7_paper").crossings[0].conditions[1].residual] * 2),
-        ("needs theta-ddot = {} rad/s^2 at the paper's rate",
-         lambda: [_config_III().poly.crossings[0].jet[2][1]]),
-        ("leaves sigma = {} N s (tau ~ {}/(t - t_s) N)",
-         lambda: [_given("III").crossings[0].conditions[0].residual] * 2),
-        ("With g = 0 the same condition gives {} rad/s^2",
-         lambda: [_gravity().accel_without_g]),
-        ("the polynomial through {} rad/s^2 re-crosses",
-         lambda: [_config_III().poly.crossings[0].jet[2][1]]),
-        ("with a peak of {} N against a static lower bound of {} N",
-         lambda: [_case_plan("III").peak, max(_case_plan("III").static)]),
-        ("it still crosses, but at {} N (the motion must dwell and then turn hard to meet {} "
-         "rad/s^2)",
-         lambda: [_config_III().spline.peak, _config_III().poly.crossings[0].jet[2][1]]),
+        (
+            "at -{} and {} deg (30/30) and at -{} deg (45/45)",
+            lambda: [
+                -_physical_points_deg("II_30_30")[0],
+                _physical_points_deg("II_30_30")[1],
+                -_physical_points_deg("II_45_45")[0],
+            ],
+        ),
+        (
+            "(residual {} N s: tau ~ {}/(t - t_s) N)",
+            lambda: [_given("I_54.7_paper").crossings[0].conditions[1].residual] * 2,
+        ),
+        (
+            "needs theta-ddot = {} rad/s^2 at the paper's rate",
+            lambda: [_config_III().poly.crossings[0].jet[2][1]],
+        ),
+        (
+            "leaves sigma = {} N s (tau ~ {}/(t - t_s) N)",
+            lambda: [_given("III").crossings[0].conditions[0].residual] * 2,
+        ),
+        ("With g = 0 the same condition gives {} rad/s^2", lambda: [_gravity().accel_without_g]),
+        (
+            "the polynomial through {} rad/s^2 re-crosses",
+            lambda: [_config_III().poly.crossings[0].jet[2][1]],
+        ),
+        (
+            "with a peak of {} N against a static lower bound of {} N",
+            lambda: [_case_plan("III").peak, max(_case_plan("III").static)],
+        ),
+        (
+            "it still crosses, but at {} N (the motion must dwell and then turn hard to meet {} "
+            "rad/s^2)",
+            lambda: [_config_III().spline.peak, _config_III().poly.crossings[0].jet[2][1]],
+        ),
         ("theta in 0.5-120 deg ({} N)", lambda: [_config_III().fast.peak]),
-        ("(30/30: {} N, two crossings; 45/45: {} N against a static floor of {} N)",
-         lambda: [_case_plan("II_30_30").peak, _case_plan("II_45_45").peak,
-                  max(_case_plan("II_45_45").static)]),
-        ("the stated boundary values give their coefficients within {}-{} %",
-         lambda: sorted(100 * _rel_90(k) for k in ("II_30_30", "II_45_45"))),
-        ("Eqs. 26 and 36 follow from Eqs. 25 and 35 within {} % and {} %",
-         lambda: [100 * _polynomial_rel("I_54.7_paper"), 100 * _polynomial_rel("III")]),
-        ("(Eq. 26 evaluated at t = 1 s gives {} deg, not 0)",
-         lambda: [_printed_at("I_54.7_paper", 1)]),
+        (
+            "(30/30: {} N, two crossings; 45/45: {} N against a static floor of {} N)",
+            lambda: [
+                _case_plan("II_30_30").peak,
+                _case_plan("II_45_45").peak,
+                max(_case_plan("II_45_45").static),
+            ],
+        ),
+        (
+            "the stated boundary values give their coefficients within {}-{} %",
+            lambda: sorted(100 * _rel_90(k) for k in ("II_30_30", "II_45_45")),
+        ),
+        (
+            "Eqs. 26 and 36 follow from Eqs. 25 and 35 within {} % and {} %",
+            lambda: [100 * _polynomial_rel("I_54.7_paper"), 100 * _polynomial_rel("III")],
+        ),
+        (
+            "(Eq. 26 evaluated at t = 1 s gives {} deg, not 0)",
+            lambda: [_printed_at("I_54.7_paper", 1)],
+        ),
     ],
 }
 
@@ -276,7 +360,7 @@ CLAIMS = {
 CHECKED_ELSEWHERE = {
     "docs/tutorial.md": {
         "plan": "max(p.static)) # bounded, {} N against {} N",
-        "falling": "m/s^2\") # about {}: falling at t_s",
+        "falling": 'm/s^2") # about {}: falling at t_s',
         "rise": "rise.lower_bound) # bounded, {} N against {} N",
         "pd": "`pd` tracks the plan and peaks at {} N, near the planned {} N.",
         "crossing": "it commands {} N, {} times the planned peak.",
@@ -291,35 +375,116 @@ CHECKED_ELSEWHERE = {
 
 #: page -> the numbers with units it states that rrps does not compute (inputs, settings,
 #: tolerances, the paper's printed values)
-_FIGURE_CASE = {"1 s", "2 s", "60 deg", "90 deg"}   # the README's figure: its knots
-_AT_TS = {"0.1 mm", "0.1 deg"}                      # the closed loop's tolerances at t_s
+_FIGURE_CASE = {"1 s", "2 s", "60 deg", "90 deg"}  # the README's figure: its knots
+_AT_TS = {"0.1 mm", "0.1 deg"}  # the closed loop's tolerances at t_s
 GIVEN = {
     "README.md": _FIGURE_CASE,
     "docs/index.md": _FIGURE_CASE,
     "docs/findings.md": {
-        "60 deg", "0 deg", "30 deg", "45 deg", "-60 deg", "3.86 rad/s^2", "1.42 rad/s",
-        "0.67 rad/s^2", "90 deg", "2 s", "1 s", "-1.57 rad"} | _AT_TS,
-    "docs/install.md": {"5 %", "95 %"},            # the default study's level, Wilson's 95 %
-    "docs/planner.md": {                           # knots, settings, tolerances
-        "-10 deg", "60 deg", "90 deg", "2 s", "0.1 s", "0.01 N", "0.1 %", "0.2 %", "1 %",
-        "2 %"} | _AT_TS,
+        "60 deg",
+        "0 deg",
+        "30 deg",
+        "45 deg",
+        "-60 deg",
+        "3.86 rad/s^2",
+        "1.42 rad/s",
+        "0.67 rad/s^2",
+        "90 deg",
+        "2 s",
+        "1 s",
+        "-1.57 rad",
+    }
+    | _AT_TS,
+    "docs/install.md": {"5 %", "95 %"},  # the default study's level, Wilson's 95 %
+    "docs/planner.md": {  # knots, settings, tolerances
+        "-10 deg",
+        "60 deg",
+        "90 deg",
+        "2 s",
+        "0.1 s",
+        "0.01 N",
+        "0.1 %",
+        "0.2 %",
+        "1 %",
+        "2 %",
+    }
+    | _AT_TS,
     "docs/planning.md": {
-        "0.1 %", "1 mm", "1e-6 s", "2 %", "2 s", "20 %", "50 %", "8 %", "5 %", "99 %",
-        "1 %", "2m"} | _AT_TS,                     # 2m: a degree, 2m + 1
-    "docs/python.md": {"0.09 m", "0.118 m", "2 s"},    # the five-bar's links; the motion
+        "0.1 %",
+        "1 mm",
+        "1e-6 s",
+        "2 %",
+        "2 s",
+        "20 %",
+        "50 %",
+        "8 %",
+        "5 %",
+        "99 %",
+        "1 %",
+        "2m",
+    }
+    | _AT_TS,  # 2m: a degree, 2m + 1
+    "docs/python.md": {"0.09 m", "0.118 m", "2 s"},  # the five-bar's links; the motion
     "docs/sweeps.md": {"54.7 deg"},
     "docs/tutorial.md": {"0.5 mm", "1e-6 N", "2e-3 m"},  # an input; the bounds asserted
-    "docs/conventions.md": {                       # Table 1, the paper's poses, the knots
-        "-29.4962 deg", "-30 deg", "0.01 m", "0.015 m", "0.09 m", "0.1 m", "10 m/s^2",
-        "5 %", "54.7356 deg", "60 deg", "90 deg"},
-    "docs/development.md": {                       # tolerances, the browser test's widths
-        "1 mm", "5 %", "5 mm", "1280 px", "420 px", "64 %"} | _AT_TS,
-    "docs/closed-loop.md": {                       # defaults, tolerances, study levels
-        "0.5 mm", "1 mm", "1 ms", "10 %", "5 %", "5 mm", "50 N", "60 rad/s", "95 %"} | _AT_TS,
-    "docs/commands.md": {                          # inputs, defaults, allowed ranges
-        "-10 deg", "0.1 s", "0.33 m", "1 %", "1 m", "1 mm", "1 s", "10 m",
-        "100 m/s^2", "1e-3 s", "1e-4 s", "1e6 s", "2 %", "30 deg", "30 s", "3600 s",
-        "50 deg", "54.7356 deg", "60 deg", "60 s", "720 deg", "89 deg"},
+    "docs/conventions.md": {  # Table 1, the paper's poses, the knots
+        "-29.4962 deg",
+        "-30 deg",
+        "0.01 m",
+        "0.015 m",
+        "0.09 m",
+        "0.1 m",
+        "10 m/s^2",
+        "5 %",
+        "54.7356 deg",
+        "60 deg",
+        "90 deg",
+    },
+    "docs/development.md": {  # tolerances, the browser test's widths
+        "1 mm",
+        "5 %",
+        "5 mm",
+        "1280 px",
+        "420 px",
+        "64 %",
+    }
+    | _AT_TS,
+    "docs/closed-loop.md": {  # defaults, tolerances, study levels
+        "0.5 mm",
+        "1 mm",
+        "1 ms",
+        "10 %",
+        "5 %",
+        "5 mm",
+        "50 N",
+        "60 rad/s",
+        "95 %",
+    }
+    | _AT_TS,
+    "docs/commands.md": {  # inputs, defaults, allowed ranges
+        "-10 deg",
+        "0.1 s",
+        "0.33 m",
+        "1 %",
+        "1 m",
+        "1 mm",
+        "1 s",
+        "10 m",
+        "100 m/s^2",
+        "1e-3 s",
+        "1e-4 s",
+        "1e6 s",
+        "2 %",
+        "30 deg",
+        "30 s",
+        "3600 s",
+        "50 deg",
+        "54.7356 deg",
+        "60 deg",
+        "60 s",
+        "720 deg",
+        "89 deg",
+    },
 }
 
 
@@ -332,9 +497,10 @@ def test_every_number_is_checked_or_given(page):
     """Each number with a unit on a page lies in a checked claim or is given."""
     text = text_of(page)
     spans = [s for t, _ in _claims(page) for s, _ in claim_matches(text, t)]
-    loose = sorted({m.group() for m in TOKEN.finditer(text)
-                    if not any(a <= m.start() < b for a, b in spans)}
-                   - GIVEN.get(page, set()))
+    loose = sorted(
+        {m.group() for m in TOKEN.finditer(text) if not any(a <= m.start() < b for a, b in spans)}
+        - GIVEN.get(page, set())
+    )
     assert not loose, f"{page}: computed or given? {loose}"
 
 

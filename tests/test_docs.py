@@ -44,9 +44,12 @@ def test_the_docs_python_examples_run(page, monkeypatch):
     env: dict = {}
     for code in blocks:
         exec(compile(code, f"docs/{page}", "exec"), env)
-    if page == "python.md":   # the numbers its comments state
-        check_claim("docs/python.md", CHECKED_ELSEWHERE["docs/python.md"]["five-bar"],
-                    [max(env["p"].tau_max)])
+    if page == "python.md":  # the numbers its comments state
+        check_claim(
+            "docs/python.md",
+            CHECKED_ELSEWHERE["docs/python.md"]["five-bar"],
+            [max(env["p"].tau_max)],
+        )
 
 
 def test_every_page_with_python_is_run():
@@ -77,7 +80,7 @@ def test_the_command_examples_run(tmp_path, monkeypatch, capsys):
 
 def test_the_readmes_command_runs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    line, = re.findall(r"```bash\n(rrps plan .*?)\n```", README)
+    (line,) = re.findall(r"```bash\n(rrps plan .*?)\n```", README)
     assert run(shlex.split(line)[1:]) == 0 and (tmp_path / "rrps-plan" / "plan.json").exists()
     capsys.readouterr()
 
@@ -108,8 +111,9 @@ def test_the_command_reference_is_the_commands_help():
         import gen_cli
     finally:
         sys.path.remove(str(DOCS))
-    assert (DOCS / "cli.md").read_text() == gen_cli.reference(), \
+    assert (DOCS / "cli.md").read_text() == gen_cli.reference(), (
         "docs/cli.md is stale: run python docs/gen_cli.py"
+    )
 
 
 @pytest.mark.slow
@@ -117,9 +121,13 @@ def test_the_site_builds_strict(tmp_path):
     """`mkdocs build --strict` (MkDocs Material, mkdocstrings from the numpydoc
     docstrings): no warning, every page in the navigation, every public module in the API
     reference."""
-    r = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir",
-                        str(tmp_path / "site")], cwd=ROOT, capture_output=True, text=True,
-                       timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     nav = (ROOT / "mkdocs.yml").read_text()
     for page in DOCS.glob("*.md"):
@@ -129,7 +137,9 @@ def test_the_site_builds_strict(tmp_path):
 
     import rrps
 
-    public = [m.name for m in pkgutil.walk_packages(rrps.__path__, "rrps.")
-              if not any(part.startswith("_") for part in m.name.split(".")[1:])]
-    assert all(f"::: {m}\n" in api for m in public), [m for m in public
-                                                      if f"::: {m}\n" not in api]
+    public = [
+        m.name
+        for m in pkgutil.walk_packages(rrps.__path__, "rrps.")
+        if not any(part.startswith("_") for part in m.name.split(".")[1:])
+    ]
+    assert all(f"::: {m}\n" in api for m in public), [m for m in public if f"::: {m}\n" not in api]

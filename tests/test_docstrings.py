@@ -11,8 +11,19 @@ import pytest
 
 #: module -> public functions exempt (internal kernel helpers, documented inline)
 DOCUMENTED = {
-    "rrps.rrps3.kinematics": {"A_kernel", "as_batch", "batched", "bucket", "det3", "geom_arrays",
-                        "legs_lists", "pad_rows", "pose_lists", "q_kernel", "unit_tangent"},
+    "rrps.rrps3.kinematics": {
+        "A_kernel",
+        "as_batch",
+        "batched",
+        "bucket",
+        "det3",
+        "geom_arrays",
+        "legs_lists",
+        "pad_rows",
+        "pose_lists",
+        "q_kernel",
+        "unit_tangent",
+    },
     "rrps.sim.control": set(),
     "rrps.protocol": set(),
     "rrps._doc": set(),
@@ -25,8 +36,16 @@ DOCUMENTED = {
     "rrps.sweeps.design": set(),
     "rrps.report.sweep": set(),
     "rrps.report.reproduction": {"paper_case"},
-    "rrps.core.mechanics": {"adjugate_T_dot", "cofactor", "cross", "det3", "dot", "euler_torque",
-                       "vee_RtM", "work"},
+    "rrps.core.mechanics": {
+        "adjugate_T_dot",
+        "cofactor",
+        "cross",
+        "det3",
+        "dot",
+        "euler_torque",
+        "vee_RtM",
+        "work",
+    },
     "rrps.rrps3.dynamics": {"config_vector", "second_order"},
     "rrps.config": set(),
     "rrps.sweeps.cluster": set(),
@@ -48,25 +67,46 @@ DOCUMENTED = {
     "rrps.rrps3.symbolic": set(),
     "rrps.rrps3._fast": set(),
     "rrps.cli": set(),
-    **{f"rrps.planning{m}": set() for m in ("", ".conditions", ".families", ".finish",
-                                            ".knots", ".planner", ".problem", ".result",
-                                            ".settings", ".solve", ".convex", ".timelaw",
-                                            ".jetrows")},
+    **{
+        f"rrps.planning{m}": set()
+        for m in (
+            "",
+            ".conditions",
+            ".families",
+            ".finish",
+            ".knots",
+            ".planner",
+            ".problem",
+            ".result",
+            ".settings",
+            ".solve",
+            ".convex",
+            ".timelaw",
+            ".jetrows",
+        )
+    },
 }
 
 
 def _problems(fn) -> list[str]:
     doc = inspect.getdoc(fn) or ""
     names = [p for p in inspect.signature(fn).parameters if p not in ("self", "args", "kwargs")]
-    names = [p for p in names if inspect.signature(fn).parameters[p].kind
-             is not inspect.Parameter.VAR_KEYWORD or f"**{p}" not in doc]
+    names = [
+        p
+        for p in names
+        if inspect.signature(fn).parameters[p].kind is not inspect.Parameter.VAR_KEYWORD
+        or f"**{p}" not in doc
+    ]
     out = [] if "Parameters\n----------" in doc or not names else ["no Parameters section"]
     if "Returns\n-------" not in doc:
         out.append("no Returns section")
     section = doc.split("Parameters\n----------")[-1].split("\n\n")[0:20]
     text = "\n".join(section)
-    out += [f"parameter {p} undocumented" for p in names
-            if not re.search(rf"^{re.escape(p)}\b|, {re.escape(p)}\b", text, re.M)]
+    out += [
+        f"parameter {p} undocumented"
+        for p in names
+        if not re.search(rf"^{re.escape(p)}\b|, {re.escape(p)}\b", text, re.M)
+    ]
     return out
 
 
@@ -101,6 +141,9 @@ def test_every_module_is_checked():
 
     import rrps
 
-    mods = {m.name for m in pkgutil.walk_packages(rrps.__path__, "rrps.")
-            if not m.name.endswith("__main__")}
+    mods = {
+        m.name
+        for m in pkgutil.walk_packages(rrps.__path__, "rrps.")
+        if not m.name.endswith("__main__")
+    }
     assert mods == set(DOCUMENTED), mods ^ set(DOCUMENTED)

@@ -31,8 +31,9 @@ def smooth_motion(mech, seed):
             t = np.asarray(t, float)[:, None]
             x = x0 + amp * (np.sin(w[0] * t + ph[0]) + 0.5 * np.sin(w[1] * t + ph[1]))
             xd = amp * (w[0] * np.cos(w[0] * t + ph[0]) + 0.5 * w[1] * np.cos(w[1] * t + ph[1]))
-            xdd = -amp * (w[0] ** 2 * np.sin(w[0] * t + ph[0])
-                          + 0.5 * w[1] ** 2 * np.sin(w[1] * t + ph[1]))
+            xdd = -amp * (
+                w[0] ** 2 * np.sin(w[0] * t + ph[0]) + 0.5 * w[1] ** 2 * np.sin(w[1] * t + ph[1])
+            )
             return x, xd, xdd
 
         d = kin.det_A(mech, traj(np.linspace(0, 2, 2000))[0])
@@ -97,8 +98,16 @@ def test_static_holding_forces(key):
     zero = np.zeros((1, 3))
     tau = inverse_dynamics(mech, x[None], zero, zero).tau[0]
     h = 1e-6
-    dU = np.array([(energy(mech, (x + h * e)[None], zero)[1][0]
-                    - energy(mech, (x - h * e)[None], zero)[1][0]) / (2 * h) for e in np.eye(3)])
+    dU = np.array(
+        [
+            (
+                energy(mech, (x + h * e)[None], zero)[1][0]
+                - energy(mech, (x - h * e)[None], zero)[1][0]
+            )
+            / (2 * h)
+            for e in np.eye(3)
+        ]
+    )
     dq = kin.jacobian_A(mech, x) / (2 * kin.inverse_kinematics(mech, x))[:, None]
     assert np.allclose(dq.T @ tau, dU, rtol=1e-7, atol=1e-8)
 

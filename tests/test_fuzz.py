@@ -45,8 +45,22 @@ SLOW_S = 45.0
 COUNTS: Counter = Counter()
 SLOWEST: dict = {}
 
-BAD_NUMBERS = ["nan", "inf", "-inf", "1e309", "abc", "", " ", "1e300", "-1e300", "9" * 400,
-               "1..2", "0x10", "--", "1e5000"]
+BAD_NUMBERS = [
+    "nan",
+    "inf",
+    "-inf",
+    "1e309",
+    "abc",
+    "",
+    " ",
+    "1e300",
+    "-1e300",
+    "9" * 400,
+    "1..2",
+    "0x10",
+    "--",
+    "1e5000",
+]
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -70,9 +84,14 @@ def _fuzz(command, n):
     the total holds when the tests are spread over pytest-xdist workers)."""
     n = max(1, int(n * float(os.environ.get("RRPS_FUZZ_SCALE", "1"))))
     EXPECTED[command] = n
-    conf = settings(max_examples=n, deadline=None, derandomize=True, database=None,
-                    phases=(Phase.explicit, Phase.generate),  # a failure reports its argv
-                    suppress_health_check=list(HealthCheck))
+    conf = settings(
+        max_examples=n,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        phases=(Phase.explicit, Phase.generate),  # a failure reports its argv
+        suppress_health_check=list(HealthCheck),
+    )
 
     def deco(test):
         test = conf(test)
@@ -82,7 +101,9 @@ def _fuzz(command, n):
             before = _ran(command)
             test(*args, **kwargs)
             assert _ran(command) - before >= n, f"{command}: {_ran(command) - before} of {n} ran"
+
         return run_all
+
     return deco
 
 
@@ -102,7 +123,7 @@ def _motion_csv(x0, x1, n=21, T=1.0):
 
 D = np.radians
 T_SMALL = _motion_csv([0, 0.1, 0], [0, 0.5, 0])
-T_CHART = _motion_csv([0, D(-20), 0], [0, D(20), 0])       # passes theta = 0 exactly
+T_CHART = _motion_csv([0, D(-20), 0], [0, D(20), 0])  # passes theta = 0 exactly
 T_III = _motion_csv([0, D(40), 0.33802], [0, D(80), 0.33802])  # passes 60 deg exactly
 
 
@@ -114,22 +135,61 @@ def _mutate_row(text, row, col, value):
     return "\n".join(lines) + "\n"
 
 
-GOOD_TRAJ = [T_SMALL, T_CHART, T_III, "\ufeff" + T_SMALL, T_SMALL.replace("\n", "\r\n"),
-             T_SMALL.replace("xdd3\n", "xdd3,extra\n", 1)]
-BAD_TRAJ = [_mutate_row(T_SMALL, 5, 3, "nan"), _mutate_row(T_SMALL, 5, 3, "inf"),
-            T_SMALL.replace(",xd2", ",xdz"), _mutate_row(T_SMALL, 8, 0, "0.3"),
-            _mutate_row(T_SMALL, 3, 2, "abc"), T_SMALL.splitlines()[0] + "\n",
-            "\n".join(T_SMALL.splitlines()[:2]) + "\n", "", _mutate_row(T_SMALL, 21, 0, "1e300"),
-            T_SMALL.replace("0.1", "0.1\x00", 1), _mutate_row(T_SMALL, 4, 4, "x" * 200000),
-            _mutate_row(T_SMALL, 2, 0, "0")]  # t repeated
-GOOD_PARAMS = ["", "a = 0.25\n", "m_p = 2.0\nq_max = 0.7\n", "[params]\nb = 0.12\n",
-               "\ufeffe_1 = 0.08\n"]
-BAD_PARAMS = ["a = -1\n", "a = 1e400\n", "m_1 = 0\n", "a = 'x'\n", "zz = 1\n", "a = true\n",
-              "a = 1" + "0" * 400 + "\n", "a = nan\n", "not toml [", "q_min = 0.5\nq_max = 0.4\n",
-              "[params]\na = 0.25\n[other]\nb = 1\n", "t_p = 1e-9\n", "d_1 = 0\n", "g = 1e6\n"]
+GOOD_TRAJ = [
+    T_SMALL,
+    T_CHART,
+    T_III,
+    "\ufeff" + T_SMALL,
+    T_SMALL.replace("\n", "\r\n"),
+    T_SMALL.replace("xdd3\n", "xdd3,extra\n", 1),
+]
+BAD_TRAJ = [
+    _mutate_row(T_SMALL, 5, 3, "nan"),
+    _mutate_row(T_SMALL, 5, 3, "inf"),
+    T_SMALL.replace(",xd2", ",xdz"),
+    _mutate_row(T_SMALL, 8, 0, "0.3"),
+    _mutate_row(T_SMALL, 3, 2, "abc"),
+    T_SMALL.splitlines()[0] + "\n",
+    "\n".join(T_SMALL.splitlines()[:2]) + "\n",
+    "",
+    _mutate_row(T_SMALL, 21, 0, "1e300"),
+    T_SMALL.replace("0.1", "0.1\x00", 1),
+    _mutate_row(T_SMALL, 4, 4, "x" * 200000),
+    _mutate_row(T_SMALL, 2, 0, "0"),
+]  # t repeated
+GOOD_PARAMS = [
+    "",
+    "a = 0.25\n",
+    "m_p = 2.0\nq_max = 0.7\n",
+    "[params]\nb = 0.12\n",
+    "\ufeffe_1 = 0.08\n",
+]
+BAD_PARAMS = [
+    "a = -1\n",
+    "a = 1e400\n",
+    "m_1 = 0\n",
+    "a = 'x'\n",
+    "zz = 1\n",
+    "a = true\n",
+    "a = 1" + "0" * 400 + "\n",
+    "a = nan\n",
+    "not toml [",
+    "q_min = 0.5\nq_max = 0.4\n",
+    "[params]\na = 0.25\n[other]\nb = 1\n",
+    "t_p = 1e-9\n",
+    "d_1 = 0\n",
+    "g = 1e6\n",
+]
 GOOD_LIMITS = ["tau_max = 400\n", "qd_max = [1, 1, 1]\nqdd_max = 50\n"]
-BAD_LIMITS = ["tau_max = -1\n", "tau_max = [1, 2]\n", "speed = 1\n", "", "tau_max = 'x'\n",
-              "tau_max = nan\n", "tau_max = 1e400\n"]
+BAD_LIMITS = [
+    "tau_max = -1\n",
+    "tau_max = [1, 2]\n",
+    "speed = 1\n",
+    "",
+    "tau_max = 'x'\n",
+    "tau_max = nan\n",
+    "tau_max = 1e400\n",
+]
 
 
 class Box:
@@ -168,7 +228,7 @@ class Draw:
     field bad, and the same fields bad together)."""
 
     def __init__(self, data):
-        self.rnd = random.Random(data.draw(st.integers(0, 2 ** 63 - 1)))
+        self.rnd = random.Random(data.draw(st.integers(0, 2**63 - 1)))
 
     def draw(self, strategy_or_list):
         return self.rnd.choice(strategy_or_list)
@@ -183,8 +243,11 @@ def pick(data, good, bad, p_bad):
 
 def out_path(data, box, folder, p_bad):
     r = box.root
-    good = ([str(r / "new" / "run"), str(r / "emptydir"), str(r / "newdir")] if folder else
-            [str(r / "new" / "o.out"), str(r / "existing.out"), str(r / "link.out")])
+    good = (
+        [str(r / "new" / "run"), str(r / "emptydir"), str(r / "newdir")]
+        if folder
+        else [str(r / "new" / "o.out"), str(r / "existing.out"), str(r / "link.out")]
+    )
     bad = ["", str(r / "afile" / "x"), str(r / "fifo"), "/proc/rrps-fuzz/x"]
     bad += [str(r / "afile")] if folder else [str(r / "adir")]
     return pick(data, good, bad, p_bad)
@@ -248,12 +311,25 @@ def invoke(command, argv, box, bad):
 
 # --------------------------------------------------------------------------- argv builders
 #: coherent mechanism options: (config, alpha, beta, chart); None omits the option
-MECHS = [("I", None, None, None), ("I", None, "60", None), ("I", None, None, "paper"),
-         ("II", None, None, None), ("II", "45", "45", None), ("III", None, None, None),
-         ("ii", "30", "30", "native"), ("I", "0", "54.7356", None), ("III", "90", None, None),
-         ("II", "0.01", "1", None), ("II", "89.99", "89", None)]
-MECH_BAD = {"--config": ["IV", "", "0"], "--alpha": ["nan", "inf", "-5", "95", "abc", "1e309"],
-            "--beta": ["0", "90", "nan", "-1", "100", "89.999999999"], "--chart": ["other", ""]}
+MECHS = [
+    ("I", None, None, None),
+    ("I", None, "60", None),
+    ("I", None, None, "paper"),
+    ("II", None, None, None),
+    ("II", "45", "45", None),
+    ("III", None, None, None),
+    ("ii", "30", "30", "native"),
+    ("I", "0", "54.7356", None),
+    ("III", "90", None, None),
+    ("II", "0.01", "1", None),
+    ("II", "89.99", "89", None),
+]
+MECH_BAD = {
+    "--config": ["IV", "", "0"],
+    "--alpha": ["nan", "inf", "-5", "95", "abc", "1e309"],
+    "--beta": ["0", "90", "nan", "-1", "100", "89.999999999"],
+    "--chart": ["other", ""],
+}
 
 
 def mech_args(data, box, p_bad, mechs=MECHS):
@@ -272,8 +348,10 @@ def mech_args(data, box, p_bad, mechs=MECHS):
     elif v == "bad":
         args += ["--params", box.file("p.toml", data.draw(BAD_PARAMS))]
     elif v is not None:
-        args += ["--params", {"": "", "missing": str(box.root / "none.toml"),
-                              "dir": str(box.root / "adir")}[v]]
+        args += [
+            "--params",
+            {"": "", "missing": str(box.root / "none.toml"), "dir": str(box.root / "adir")}[v],
+        ]
     return args, bad, kind
 
 
@@ -283,22 +361,57 @@ def traj_args(data, box, p_bad):
         return ["--trajectory", box.file("m.csv", data.draw(GOOD_TRAJ))], b
     if v == "bad":
         return ["--trajectory", box.file("m.csv", data.draw(BAD_TRAJ))], b
-    return ["--trajectory", {"": "", "missing": str(box.root / "none.csv"),
-                             "dir": str(box.root / "adir")}[v]], b
+    return [
+        "--trajectory",
+        {"": "", "missing": str(box.root / "none.csv"), "dir": str(box.root / "adir")}[v],
+    ], b
 
 
-X_GOOD = {"zxz": ["0,10,0", "10,-20,5", "0,0,0", "0,90,0", "5,30,-5"],
-          "tilt": ["0,60,0.33802", "5,30,0.3", "0,0,0.3", "0,45,0.35"]}
-X_BAD = ["1,2", "1,2,3,4", "a,b,c", "nan,0,0", "0,1e300,0", ",,", "0,10," + "9" * 400,
-         "0;10;0", "0,10,inf"]
-FIX_GOOD = {"zxz": [None, "phi=0,psi=0", "psi=5", "phi=0"],
-            "tilt": ["phi=0,z=0.33802", "phi=0,z=0.3", "z=0.3"]}
-FIX_BAD = ["phi", "phi=nan", "phi=0,phi=1", "foo=1", "phi=1e300", "=", "phi=0;psi=0",
-           "phi=inf", "z=1e300"]
-VARY_GOOD = {"zxz": ["theta=-90:90", "psi=-30:30", "phi=-10:10", "theta=-20:20"],
-             "tilt": ["theta=30:90", "theta=-20:20", "z=0.25:0.45"]}
-VARY_BAD = ["theta", "theta=90:-90", "theta=0:0", "foo=0:1", "theta=a:b",
-            "theta=-1e300:1e300", "theta=nan:1", ":", ""]
+X_GOOD = {
+    "zxz": ["0,10,0", "10,-20,5", "0,0,0", "0,90,0", "5,30,-5"],
+    "tilt": ["0,60,0.33802", "5,30,0.3", "0,0,0.3", "0,45,0.35"],
+}
+X_BAD = [
+    "1,2",
+    "1,2,3,4",
+    "a,b,c",
+    "nan,0,0",
+    "0,1e300,0",
+    ",,",
+    "0,10," + "9" * 400,
+    "0;10;0",
+    "0,10,inf",
+]
+FIX_GOOD = {
+    "zxz": [None, "phi=0,psi=0", "psi=5", "phi=0"],
+    "tilt": ["phi=0,z=0.33802", "phi=0,z=0.3", "z=0.3"],
+}
+FIX_BAD = [
+    "phi",
+    "phi=nan",
+    "phi=0,phi=1",
+    "foo=1",
+    "phi=1e300",
+    "=",
+    "phi=0;psi=0",
+    "phi=inf",
+    "z=1e300",
+]
+VARY_GOOD = {
+    "zxz": ["theta=-90:90", "psi=-30:30", "phi=-10:10", "theta=-20:20"],
+    "tilt": ["theta=30:90", "theta=-20:20", "z=0.25:0.45"],
+}
+VARY_BAD = [
+    "theta",
+    "theta=90:-90",
+    "theta=0:0",
+    "foo=0:1",
+    "theta=a:b",
+    "theta=-1e300:1e300",
+    "theta=nan:1",
+    ":",
+    "",
+]
 
 
 def build(data, box, p_bad, fields, command, mechs=MECHS):
@@ -333,87 +446,137 @@ def run_example(data, command, p_bad, fields, out=None, traj=False, mechs=MECHS)
 
 
 # --------------------------------------------------------------------------- the commands
-@_fuzz('pose', 4400)
+@_fuzz("pose", 4400)
 @given(st.data())
 def test_fuzz_pose(data):
     run_example(data, "pose", 0.15, [("--x", X_GOOD, X_BAD), ("--json", [None, "<flag>"], [])])
 
 
-@_fuzz('singularities', 1000)
+@_fuzz("singularities", 1000)
 @given(st.data())
 def test_fuzz_singularities(data):
-    run_example(data, "singularities", 0.25, [
-        ("--vary", VARY_GOOD, VARY_BAD), ("--fix", FIX_GOOD, FIX_BAD),
-        ("--samples", ["11", "51", "101"], ["10", "0", "-1", "1e9", "abc", "1000001"]),
-        ("--json", [None, "<flag>"], [])])
+    run_example(
+        data,
+        "singularities",
+        0.25,
+        [
+            ("--vary", VARY_GOOD, VARY_BAD),
+            ("--fix", FIX_GOOD, FIX_BAD),
+            ("--samples", ["11", "51", "101"], ["10", "0", "-1", "1e9", "abc", "1000001"]),
+            ("--json", [None, "<flag>"], []),
+        ],
+    )
 
 
-@_fuzz('export-mjcf', 1900)
+@_fuzz("export-mjcf", 1900)
 @given(st.data())
 def test_fuzz_export_mjcf(data):
-    run_example(data, "export-mjcf", 0.15, [
-        ("--x", {k: [None] + v for k, v in X_GOOD.items()}, X_BAD)], out="file")
+    run_example(
+        data,
+        "export-mjcf",
+        0.15,
+        [("--x", {k: [None] + v for k, v in X_GOOD.items()}, X_BAD)],
+        out="file",
+    )
 
 
-@_fuzz('dynamics', 1900)
+@_fuzz("dynamics", 1900)
 @given(st.data())
 def test_fuzz_dynamics(data):
     run_example(data, "dynamics", 0.15, [], out="file", traj=True)
 
 
-@_fuzz('jacobian', 300)
+@_fuzz("jacobian", 300)
 @given(st.data())
 def test_fuzz_jacobian(data):
-    run_example(data, "jacobian", 0.45, [
-        ("--vary", {"zxz": ["theta", "phi", "psi"], "tilt": ["theta", "phi"]},
-         ["foo", "", "theta=0:1"]),
-        ("--fix", {"zxz": [None, "phi=0,psi=0", "psi=0"],
-                   "tilt": ["phi=0,z=3*sqrt(13)/32", "z=0.33799"]},
-         ["phi=__import__('os').system('touch /tmp/rrps-pwned') or 0", "psi={1:2}",
-          "phi=10**10**10", "phi=0,phi=0", "phi", "phi=nan", "z=10**40", "phi=1/0"]),
-        ("--symbolic", ["<flag>"], [None]), ("--latex", [None, "<flag>"], []),
-        ("--scale", [None, "1", "paper", "128", "3*sqrt(13)/32"],
-         ["10**10**10", "x", "", "nan", "1/0", "0", "9" * 300])],
-        mechs=MECHS[:9])  # alpha = 0.01 or 89.99 deg: SymPy meets its 30 s bound (exit 2)
+    run_example(
+        data,
+        "jacobian",
+        0.45,
+        [
+            (
+                "--vary",
+                {"zxz": ["theta", "phi", "psi"], "tilt": ["theta", "phi"]},
+                ["foo", "", "theta=0:1"],
+            ),
+            (
+                "--fix",
+                {
+                    "zxz": [None, "phi=0,psi=0", "psi=0"],
+                    "tilt": ["phi=0,z=3*sqrt(13)/32", "z=0.33799"],
+                },
+                [
+                    "phi=__import__('os').system('touch /tmp/rrps-pwned') or 0",
+                    "psi={1:2}",
+                    "phi=10**10**10",
+                    "phi=0,phi=0",
+                    "phi",
+                    "phi=nan",
+                    "z=10**40",
+                    "phi=1/0",
+                ],
+            ),
+            ("--symbolic", ["<flag>"], [None]),
+            ("--latex", [None, "<flag>"], []),
+            (
+                "--scale",
+                [None, "1", "paper", "128", "3*sqrt(13)/32"],
+                ["10**10**10", "x", "", "nan", "1/0", "0", "9" * 300],
+            ),
+        ],
+        mechs=MECHS[:9],
+    )  # alpha = 0.01 or 89.99 deg: SymPy meets its 30 s bound (exit 2)
     assert not os.path.exists("/tmp/rrps-pwned")
 
 
-@_fuzz('map', 150)
+@_fuzz("map", 150)
 @given(st.data())
 def test_fuzz_map(data):
-    run_example(data, "map", 0.6, [
-        ("--vary", {"zxz": [None, "theta=-90:90"], "tilt": [None, "theta=30:90"]}, VARY_BAD),
-        ("--fix", FIX_GOOD, FIX_BAD),
-        ("--against", {"zxz": [None, "psi", "phi"], "tilt": [None, "z", "phi"]}, ["foo", ""]),
-        ("--resolution", ["21"], ["20", "2002", "abc", "-1", "nan"])], out="folder")
+    run_example(
+        data,
+        "map",
+        0.6,
+        [
+            ("--vary", {"zxz": [None, "theta=-90:90"], "tilt": [None, "theta=30:90"]}, VARY_BAD),
+            ("--fix", FIX_GOOD, FIX_BAD),
+            ("--against", {"zxz": [None, "psi", "phi"], "tilt": [None, "z", "phi"]}, ["foo", ""]),
+            ("--resolution", ["21"], ["20", "2002", "abc", "-1", "nan"]),
+        ],
+        out="folder",
+    )
 
 
-@_fuzz('verify', 150)
+@_fuzz("verify", 150)
 @given(st.data())
 def test_fuzz_verify(data):
-    run_example(data, "verify", 0.4, [("--json", [None, "<flag>"], [])], out="folder",
-                traj=True)
+    run_example(data, "verify", 0.4, [("--json", [None, "<flag>"], [])], out="folder", traj=True)
 
 
 PLAN_FIELDS = [
     ("--vary", ["theta"], ["foo", ""]),
     ("--fix", ["phi=0,z=0.33799"], FIX_BAD),
     ("--through", ["30,60,90"], ["30,60", "a,b,c", "30,nan,90", "30,60,1e300", ""]),
-    ("--times", ["0,0.634,1"], ["0,1", "1,0.5,2", "0,0,1", "0,1,1e300", "-1,0,1", "0,nan,1",
-                                "0,0.0001,1"]),
+    (
+        "--times",
+        ["0,0.634,1"],
+        ["0,1", "1,0.5,2", "0,0,1", "0,1,1e300", "-1,0,1", "0,nan,1", "0,0.0001,1"],
+    ),
     ("--rate", [None, "free"], ["1e300", "nan", "1,2", "abc"]),
     ("--accel", [None], ["-1e308", "inf"]),
     ("--jerk", [None], ["1e308", "x"]),
     ("--family", [None, "spline", "polynomial"], ["bezier", ""]),
     ("--objective", [None, "peak"], ["fast", ""]),
-    ("--bounds", [None, "theta=0.5:120"], ["theta=120:0.5", "theta=0", "foo=1:2",
-                                          "theta=nan:1", "theta=1:2,theta=3:4"]),
+    (
+        "--bounds",
+        [None, "theta=0.5:120"],
+        ["theta=120:0.5", "theta=0", "foo=1:2", "theta=nan:1", "theta=1:2,theta=3:4"],
+    ),
     ("--max-duration", [None], ["-1", "0", "nan", "1e9"]),
     ("--json", [None, "<flag>"], []),
 ]
 
 
-@_fuzz('plan', 250)
+@_fuzz("plan", 250)
 @given(st.data())
 def test_fuzz_plan(data):
     data = Draw(data)
@@ -426,15 +589,19 @@ def test_fuzz_plan(data):
             argv += [opt] if v == "<flag>" else [] if v is None else [opt, v]
         v, b = pick(data, [None], ["bad", "missing"], 0.1)
         if v:
-            argv += ["--limits", box.file("l.toml", data.draw(BAD_LIMITS))
-                     if v == "bad" else str(box.root / "none.toml")]
+            argv += [
+                "--limits",
+                box.file("l.toml", data.draw(BAD_LIMITS))
+                if v == "bad"
+                else str(box.root / "none.toml"),
+            ]
         o, b2 = out_path(data, box, True, 0.1)
         invoke("plan", argv + ["--out", o], box, bad | b | b2)
     finally:
         box.close()
 
 
-@_fuzz('reproduce', 300)
+@_fuzz("reproduce", 300)
 @given(st.data())
 def test_fuzz_reproduce(data):
     """reproduce with one field always bad (a good run takes a minute: test_reproduce_quick
@@ -447,9 +614,14 @@ def test_fuzz_reproduce(data):
         argv = ["reproduce", "--out", o, "--quick"]
         if which == "params":
             v = data.draw(["bad", "", "missing", "dir"])
-            argv += ["--params", box.file("p.toml", data.draw(BAD_PARAMS))
-                     if v == "bad" else {"": "", "missing": str(box.root / "no.toml"),
-                                         "dir": str(box.root / "adir")}[v]]
+            argv += [
+                "--params",
+                box.file("p.toml", data.draw(BAD_PARAMS))
+                if v == "bad"
+                else {"": "", "missing": str(box.root / "no.toml"), "dir": str(box.root / "adir")}[
+                    v
+                ],
+            ]
         invoke("reproduce", argv, box, True)
     finally:
         box.close()
@@ -480,7 +652,7 @@ SIM_FIELDS = [
 ]
 
 
-@_fuzz('simulate', 100)
+@_fuzz("simulate", 100)
 @given(data=st.data())
 def test_fuzz_simulate(data, fast_plan):
     data = Draw(data)
@@ -489,9 +661,15 @@ def test_fuzz_simulate(data, fast_plan):
         argv, bad = ["simulate"], False
         v, b = pick(data, [fast_plan], ["", "missing", "junk", "other"], 0.2)
         bad |= b
-        argv += ["--plan", {"": "", "missing": str(box.root / "none.json"),
-                            "junk": box.file("j.json", "{not json"),
-                            "other": box.file("o.json", '{"a": 1}')}.get(v, v)]
+        argv += [
+            "--plan",
+            {
+                "": "",
+                "missing": str(box.root / "none.json"),
+                "junk": box.file("j.json", "{not json"),
+                "other": box.file("o.json", '{"a": 1}'),
+            }.get(v, v),
+        ]
         for opt, good, badv in SIM_FIELDS:
             v, b = pick(data, good, badv, 0.12)
             bad |= b
@@ -502,21 +680,47 @@ def test_fuzz_simulate(data, fast_plan):
         box.close()
 
 
-TOKENS = ["pose", "map", "--help", "--version", "bogus", "--x", "0,10,0", "--json", "-h",
-          "--config", "IV", "", "--", "plan", "reproduce"]
+TOKENS = [
+    "pose",
+    "map",
+    "--help",
+    "--version",
+    "bogus",
+    "--x",
+    "0,10,0",
+    "--json",
+    "-h",
+    "--config",
+    "IV",
+    "",
+    "--",
+    "plan",
+    "reproduce",
+]
 
 
-@_fuzz('(top level)', 300)
+@_fuzz("(top level)", 300)
 @given(st.lists(st.sampled_from(TOKENS), max_size=4))
 def test_fuzz_top_level(argv):
     """Bare token lists; tagged bad only when the first token can be neither a command
     nor an option rrps has."""
     box = Box()
     try:
-        bad = bool(argv) and argv[0] in ("bogus", "--x", "0,10,0", "--json", "--config",
-                                         "IV", "", "-h")
-        if any(a in ("map", "plan", "reproduce") for a in argv) and "--help" not in argv \
-                and "-h" not in argv:
+        bad = bool(argv) and argv[0] in (
+            "bogus",
+            "--x",
+            "0,10,0",
+            "--json",
+            "--config",
+            "IV",
+            "",
+            "-h",
+        )
+        if (
+            any(a in ("map", "plan", "reproduce") for a in argv)
+            and "--help" not in argv
+            and "-h" not in argv
+        ):
             argv = argv + ["--out", str(box.root / "afile" / "x")]  # never a long run
         invoke("(top level)", argv, box, bad)
     finally:
@@ -529,9 +733,16 @@ def test_fuzz_counts():
     total = sum(COUNTS.values())
     per = {f"{c}: {o}": n for (c, o), n in sorted(COUNTS.items())}
     if os.environ.get("RRPS_FUZZ_REPORT"):
-        Path(os.environ["RRPS_FUZZ_REPORT"]).write_text(json.dumps(
-            {"total": total, "counts": per,
-             "slowest_s": {k: round(v, 2) for k, v in sorted(SLOWEST.items())}}, indent=2))
+        Path(os.environ["RRPS_FUZZ_REPORT"]).write_text(
+            json.dumps(
+                {
+                    "total": total,
+                    "counts": per,
+                    "slowest_s": {k: round(v, 2) for k, v in sorted(SLOWEST.items())},
+                },
+                indent=2,
+            )
+        )
     if "RRPS_FUZZ_SCALE" not in os.environ:  # each test checks its own examples ran
         assert sum(EXPECTED.values()) >= 10_000, EXPECTED
     if {c for c, _ in COUNTS} == set(EXPECTED):  # every fuzz test ran in this process
@@ -574,6 +785,7 @@ def test_the_fuzz_check_can_fail(monkeypatch):
 def test_the_count_check_can_fail():
     """A fuzz test whose examples never reach invoke() fails its count check."""
     try:
+
         @_fuzz("(count check)", 3)
         @given(st.integers())
         def never_invokes(i):

@@ -20,8 +20,10 @@ Y_S = five_bar_locus()
 
 
 def _elbows(x, q, l1=0.09, d=0.118):
-    return [np.stack([bx + l1 * np.cos(q[:, i]), l1 * np.sin(q[:, i])], 1)
-            for i, bx in enumerate((-d, d))]
+    return [
+        np.stack([bx + l1 * np.cos(q[:, i]), l1 * np.sin(q[:, i])], 1)
+        for i, bx in enumerate((-d, d))
+    ]
 
 
 def test_five_bar_is_a_model_with_a_binding():
@@ -56,8 +58,11 @@ def test_five_bar_energy_balance():
 
     def motion(t):
         w = 2.0
-        return (x0 + a * np.sin(w * t)[:, None], a * w * np.cos(w * t)[:, None],
-                -a * w * w * np.sin(w * t)[:, None])
+        return (
+            x0 + a * np.sin(w * t)[:, None],
+            a * w * np.cos(w * t)[:, None],
+            -a * w * w * np.sin(w * t)[:, None],
+        )
 
     def energy(t):
         x, xd, _ = motion(t)
@@ -111,9 +116,11 @@ def test_five_bar_crossing_planned_and_checked_in_mujoco():
     fw = mujoco_forward(FB, p.motion, 2.0, tau_fn=p.forces_at)
     assert fw.drift_q < 1e-6 and fw.drift_p < 1e-6, (fw.drift_q, fw.drift_p)
     C1 = fw.p_sim[-1][:2]  # distal link 1's frame is at elbow 1; the run ends past y_s:
-    assert np.allclose(C1, _elbows(np.array([[0.0, 0.11]]),
-                                   FB.inverse_kinematics(np.array([[0.0, 0.11]])))[0][0],
-                       atol=1e-6)
+    assert np.allclose(
+        C1,
+        _elbows(np.array([[0.0, 0.11]]), FB.inverse_kinematics(np.array([[0.0, 0.11]])))[0][0],
+        atol=1e-6,
+    )
     bad = mujoco_forward(FB, p.motion, 2.0, tau_fn=lambda t: 1.2 * p.forces_at(t))
     assert bad.drift_q > 1e-3, bad.drift_q
 
@@ -204,7 +211,8 @@ def test_generic_three_rrps_matches_the_hand_written_kernels(name):
     gen, ref = three_rrps(mech), as_model(mech)
     rng = np.random.default_rng(5)
     x = np.asarray(ref.mujoco().default_reference()) + rng.uniform(-0.15, 0.15, (30, 3)) * (
-        [1, 1, 0.1] if name == "III" else 1)
+        [1, 1, 0.1] if name == "III" else 1
+    )
     xd, xdd = rng.normal(size=(30, 3)), rng.normal(size=(30, 3))
     a, b = gen.terms(x, xd, xdd), ref.terms(x, xd, xdd)
     for f in ("Wa", "delta", "q", "qd", "qdd"):
@@ -215,10 +223,14 @@ def test_generic_three_rrps_matches_the_hand_written_kernels(name):
     assert np.allclose(ta[ok], tb[ok], rtol=1e-10, atol=1e-10 * np.max(np.abs(tb[ok])))
 
 
-@pytest.mark.parametrize("name, path", [
-    ("I", (1, -1.4, 1.4, (0.3, 0.0, 0.2))),
-    ("II", (1, -1.4, 1.4, (0.3, 0.0, 0.2))),
-    ("III", (1, 0.8, 1.3, (0.0, 0.0, 3 * math.sqrt(13) / 32)))])
+@pytest.mark.parametrize(
+    "name, path",
+    [
+        ("I", (1, -1.4, 1.4, (0.3, 0.0, 0.2))),
+        ("II", (1, -1.4, 1.4, (0.3, 0.0, 0.2))),
+        ("III", (1, 0.8, 1.3, (0.0, 0.0, 3 * math.sqrt(13) / 32))),
+    ],
+)
 def test_generic_three_rrps_singular_points(name, path):
     """The zeros of det A along a path that the one scanner finds on the generic path agree
     with the hand-written path's to 1e-9 rad, in every configuration; in III that is the
@@ -266,7 +278,7 @@ def test_forward_kinematics_finds_the_assembly_modes():
     C1, C2 = _elbows(x[None], q[None])
     c1, c2 = C1[0], C2[0]
     mid, d = (c1 + c2) / 2, np.linalg.norm(c2 - c1)
-    h = math.sqrt(0.09 ** 2 - (d / 2) ** 2)
+    h = math.sqrt(0.09**2 - (d / 2) ** 2)
     perp = np.array([-(c2 - c1)[1], (c2 - c1)[0]]) / d
     want = sorted([tuple(mid + h * perp), tuple(mid - h * perp)])
     assert len(sols) == 2 and np.allclose(sols, want, atol=1e-12)
@@ -281,8 +293,19 @@ def test_a_plans_csv_has_a_column_per_coordinate_and_actuator(tmp_path):
     p = _crossing_plan()
     text = p.to_csv()
     header = next(ln for ln in text.splitlines() if not ln.startswith("#"))
-    assert header.split(",") == ["t", "x1", "x2", "xd1", "xd2", "xdd1", "xdd2", "q1", "q2",
-                                 "tau1", "tau2"]
+    assert header.split(",") == [
+        "t",
+        "x1",
+        "x2",
+        "xd1",
+        "xd2",
+        "xdd1",
+        "xdd2",
+        "q1",
+        "q2",
+        "tau1",
+        "tau2",
+    ]
     f = tmp_path / "plan.csv"
     f.write_text(text)
     t, x = load_trajectory(f, n=2)[:2]

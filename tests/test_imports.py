@@ -29,10 +29,10 @@ print(json.dumps(out))
 
 
 def test_import_changes_nothing_and_the_first_kernel_configures():
-    env = {"RRPS_CACHE_DIR": "off", "PATH": "/usr/bin:/bin", "HOME": "/tmp",
-           "JAX_PLATFORMS": "cpu"}
-    r = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, env=env,
-                       timeout=300)
+    env = {"RRPS_CACHE_DIR": "off", "PATH": "/usr/bin:/bin", "HOME": "/tmp", "JAX_PLATFORMS": "cpu"}
+    r = subprocess.run(
+        [sys.executable, "-c", PROBE], capture_output=True, text=True, env=env, timeout=300
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout.strip().splitlines()[-1])
     assert d["same"] and not d["pyplot"] and not d["mujoco"]
@@ -78,9 +78,16 @@ def test_processes_sharing_the_cache_compile_a_kernel_once(tmp_path):
     once; the other waits on the lock and loads it from the persistent cache."""
     env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "JAX_PLATFORMS": "cpu"}
     cache = str(tmp_path / "cache")
-    procs = [subprocess.Popen([sys.executable, "-c", SHARED, cache], env=env, text=True,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-             for _ in range(2)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", SHARED, cache],
+            env=env,
+            text=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
+        for _ in range(2)
+    ]
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), [e for _, e in outs]
     assert len({o for o, _ in outs}) == 1  # the same result
@@ -112,8 +119,9 @@ print(same, float(np.sum(np.asarray(out[0]["y"]))))
 
 def _run(code: str, *args, home) -> tuple[str, str]:
     env = {"PATH": "/usr/bin:/bin", "HOME": str(home), "JAX_PLATFORMS": "cpu"}
-    p = subprocess.run([sys.executable, "-c", code, *args], env=env, text=True,
-                       capture_output=True, timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-c", code, *args], env=env, text=True, capture_output=True, timeout=300
+    )
     assert p.returncode == 0, p.stderr
     return p.stdout, p.stderr
 
@@ -159,8 +167,7 @@ def counted_kernel(tmp_path):
         jax.config.update("jax_compilation_cache_dir", old)
 
 
-def test_an_exported_kernel_of_an_older_source_is_replaced(tmp_path, monkeypatch,
-                                                           counted_kernel):
+def test_an_exported_kernel_of_an_older_source_is_replaced(tmp_path, monkeypatch, counted_kernel):
     """The exported file carries rrps' source digest: after an edit the kernel is traced
     again and the stale file removed, so the folder does not grow with each change."""
     import numpy as np
@@ -176,8 +183,9 @@ def test_an_exported_kernel_of_an_older_source_is_replaced(tmp_path, monkeypatch
     assert len(files) == 1, files  # "a"'s file went when "b"'s was written
 
 
-def test_a_damaged_exported_kernel_is_traced_again_not_trusted(tmp_path, monkeypatch,
-                                                               counted_kernel):
+def test_a_damaged_exported_kernel_is_traced_again_not_trusted(
+    tmp_path, monkeypatch, counted_kernel
+):
     """An exported kernel's file carries the SHA-256 of its content: a file cut short or
     with one byte altered is not loaded (the kernel is traced again, its values right)
     and is written whole again; a whole file is loaded without tracing."""
@@ -188,18 +196,18 @@ def test_a_damaged_exported_kernel_is_traced_again_not_trusted(tmp_path, monkeyp
     calls, kernel, x = counted_kernel
     monkeypatch.setattr(config, "_DIGEST", ["c" * 40])
     assert np.array_equal(np.asarray(config.jit(kernel, key="t.d")(x)), 2 * x)
-    f, = (tmp_path / "cache" / "exported").iterdir()
+    (f,) = (tmp_path / "cache" / "exported").iterdir()
     data = f.read_bytes()
     assert data.startswith(config.SEAL) and config._load_exported(str(f)) is not None
     for damaged in (data[:-7], data[:-1] + bytes([data[-1] ^ 1])):
         f.write_bytes(damaged)
         before = len(calls)
         assert np.array_equal(np.asarray(config.jit(kernel, key="t.d")(x)), 2 * x)
-        assert len(calls) == before + 1   # traced again: the file was not trusted
-        assert config._load_exported(str(f)) is not None   # and is whole again
+        assert len(calls) == before + 1  # traced again: the file was not trusted
+        assert config._load_exported(str(f)) is not None  # and is whole again
     before = len(calls)
     config.jit(kernel, key="t.d")(x)
-    assert len(calls) == before   # a whole file: loaded, not traced
+    assert len(calls) == before  # a whole file: loaded, not traced
 
 
 HELP_PROBE = r"""
@@ -216,8 +224,9 @@ def test_help_and_version_import_nothing_heavy():
     """`rrps --help`, `rrps plan --help` and `rrps --version` answer without loading JAX,
     MuJoCo, matplotlib, Dask, plotly or numba (the command line configures JAX only for a
     command that computes)."""
-    r = subprocess.run([sys.executable, "-c", HELP_PROBE], capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-c", HELP_PROBE], capture_output=True, text=True, timeout=120
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout.strip().splitlines()[-1])
     assert d["codes"] == [0, 0, 0] and d["heavy"] == []

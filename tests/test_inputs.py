@@ -65,8 +65,11 @@ def test_dynamics_refuses_a_sample_on_a_physical_singularity(tmp_path):
     z = 3 * math.sqrt(13) / 32
     traj = motion_csv(tmp_path / "m.csv", [0, D(40), z], [0, D(80), z], mid=[0, D(60), z])
     out = tmp_path / "f.csv"
-    refused(["dynamics", "--config", "III", "--trajectory", str(traj), "--out", str(out)],
-            "row 11", "physical singularity")
+    refused(
+        ["dynamics", "--config", "III", "--trajectory", str(traj), "--out", str(out)],
+        "row 11",
+        "physical singularity",
+    )
     assert not out.exists()
 
 
@@ -77,8 +80,9 @@ def test_dynamics_gives_bounded_forces_on_a_chart_singularity(tmp_path):
     traj = motion_csv(tmp_path / "m.csv", [0, D(-20), 0], [0, D(20), 0], n=41)
     code, _, err = call(["pose", "--config", "II", "--x", "0,0,0", "--json"])
     out = tmp_path / "f.csv"
-    code, _, err = call(["dynamics", "--config", "II", "--trajectory", str(traj),
-                         "--out", str(out)])
+    code, _, err = call(
+        ["dynamics", "--config", "II", "--trajectory", str(traj), "--out", str(out)]
+    )
     assert code == 0 and err == ""
     tab = np.loadtxt(out, delimiter=",", skiprows=1)
     assert np.all(np.isfinite(tab))
@@ -98,8 +102,12 @@ def test_chart_free_tau_is_eq_16_and_balances_energy():
     from rrps.trajectory import rest_to_rest
 
     rng = np.random.default_rng(3)
-    for cfg in (Configuration.named("I"), Configuration.named("I", chart="paper"),
-                Configuration.named("II", alpha=D(45), beta=D(45)), Configuration.named("III")):
+    for cfg in (
+        Configuration.named("I"),
+        Configuration.named("I", chart="paper"),
+        Configuration.named("II", alpha=D(45), beta=D(45)),
+        Configuration.named("III"),
+    ):
         mech = Mechanism(config=cfg)
         x = rng.uniform(-0.5, 0.5, (6, 3))
         x[:, 1] = rng.uniform(0.3, 0.8, 6)
@@ -108,8 +116,7 @@ def test_chart_free_tau_is_eq_16_and_balances_energy():
         xd, xdd = rng.normal(size=(2, 6, 3))
         ref = dyn.inverse_dynamics(mech, x, xd, xdd)
         assert not ref.chart_free.any()
-        assert np.allclose(dyn.chart_free_tau(mech, x, xd, xdd), ref.tau, rtol=1e-9,
-                           atol=1e-9)
+        assert np.allclose(dyn.chart_free_tau(mech, x, xd, xdd), ref.tau, rtol=1e-9, atol=1e-9)
     mech = Mechanism(config=Configuration.named("II", alpha=D(30), beta=D(30)))
     motion = rest_to_rest(np.array([0.1, -0.3, 0.2]), np.array([-0.1, 0.3, -0.2]), 1.0)
     h = 1e-4
@@ -128,8 +135,11 @@ def test_chart_free_tau_is_eq_16_and_balances_energy():
 def test_singularities_on_a_path_that_is_singular_everywhere():
     """Issue: Config I, --vary psi with theta = 0 reported 0 points after 34 s; det A = 0
     along the whole path, and rrps says so."""
-    refused(["singularities", "--config", "I", "--vary", "psi=-60:60"],
-            "the whole path", "det A = 0 at every point")
+    refused(
+        ["singularities", "--config", "I", "--vary", "psi=-60:60"],
+        "the whole path",
+        "det A = 0 at every point",
+    )
 
 
 # --------------------------------------------------------------------------- outputs
@@ -140,18 +150,49 @@ def afile(tmp_path):
     return f
 
 
-@pytest.mark.parametrize("make", [
-    lambda t, f: ["export-mjcf", "--out", str(f / "model.xml")],
-    lambda t, f: ["export-mjcf", "--out", ""],
-    lambda t, f: ["export-mjcf", "--out", "/proc/rrps-test/x"],
-    lambda t, f: ["reproduce", "--out", str(f / "rep")],
-    lambda t, f: ["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
-                  "--through", "30,60,90", "--times", "0,1,2", "--out", "/proc/x", "--json"],
-    lambda t, f: ["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
-                  "--through", "30,60,90", "--times", "0,1,2", "--out", "", "--json"],
-    lambda t, f: ["map", "--out", str(f)],
-    lambda t, f: ["export-mjcf", "--out", str(t)],
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda t, f: ["export-mjcf", "--out", str(f / "model.xml")],
+        lambda t, f: ["export-mjcf", "--out", ""],
+        lambda t, f: ["export-mjcf", "--out", "/proc/rrps-test/x"],
+        lambda t, f: ["reproduce", "--out", str(f / "rep")],
+        lambda t, f: [
+            "plan",
+            "--config",
+            "III",
+            "--vary",
+            "theta",
+            "--fix",
+            "phi=0,z=0.33799",
+            "--through",
+            "30,60,90",
+            "--times",
+            "0,1,2",
+            "--out",
+            "/proc/x",
+            "--json",
+        ],
+        lambda t, f: [
+            "plan",
+            "--config",
+            "III",
+            "--vary",
+            "theta",
+            "--fix",
+            "phi=0,z=0.33799",
+            "--through",
+            "30,60,90",
+            "--times",
+            "0,1,2",
+            "--out",
+            "",
+            "--json",
+        ],
+        lambda t, f: ["map", "--out", str(f)],
+        lambda t, f: ["export-mjcf", "--out", str(t)],
+    ],
+)
 def test_unwritable_outputs_are_refused_before_any_work(tmp_path, afile, make):
     before = listing(tmp_path)
     err = refused(make(tmp_path, afile), "out")
@@ -188,10 +229,26 @@ def test_a_failed_run_leaves_an_existing_folder_as_it_was(tmp_path):
     out.mkdir()
     (out / "keep.txt").write_text("mine")
     (tmp_path / "lim.toml").write_text("tau_max = 10\n")
-    code, stdout, err = call(["plan", "--config", "III", "--vary", "theta", "--fix",
-                              "phi=0,z=0.33799", "--through", "30,60,90", "--times",
-                              "0,1,2", "--limits", str(tmp_path / "lim.toml"), "--out",
-                              str(out), "--json"])
+    code, stdout, err = call(
+        [
+            "plan",
+            "--config",
+            "III",
+            "--vary",
+            "theta",
+            "--fix",
+            "phi=0,z=0.33799",
+            "--through",
+            "30,60,90",
+            "--times",
+            "0,1,2",
+            "--limits",
+            str(tmp_path / "lim.toml"),
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     assert code == 3 and err.count("\n") == 1
     assert json.loads(stdout)["status"] == "no_bounded_plan"
     assert listing(out) == ["keep.txt"]
@@ -238,31 +295,52 @@ def test_csv_errors_and_repeated_times(tmp_path):
     lines = good.splitlines()
     huge = lines[:3] + [lines[3].replace(lines[3].split(",")[4], "1" * 200000, 1)] + lines[4:]
     (tmp_path / "huge.csv").write_text("\n".join(huge) + "\n")
-    refused(["dynamics", "--trajectory", str(tmp_path / "huge.csv"), "--out",
-             str(tmp_path / "o.csv")], "trajectory", "not valid CSV")
+    refused(
+        ["dynamics", "--trajectory", str(tmp_path / "huge.csv"), "--out", str(tmp_path / "o.csv")],
+        "trajectory",
+        "not valid CSV",
+    )
     rep = lines[:3] + [lines[2]] + lines[4:]  # row 3 repeats row 2's time
     (tmp_path / "rep.csv").write_text("\n".join(rep) + "\n")
-    refused(["dynamics", "--trajectory", str(tmp_path / "rep.csv"), "--out",
-             str(tmp_path / "o.csv")], "row 3", "t must increase")
+    refused(
+        ["dynamics", "--trajectory", str(tmp_path / "rep.csv"), "--out", str(tmp_path / "o.csv")],
+        "row 3",
+        "t must increase",
+    )
     (tmp_path / "bom.csv").write_text("\ufeff" + good, encoding="utf-8")
-    assert call(["dynamics", "--trajectory", str(tmp_path / "bom.csv"), "--out",
-                 str(tmp_path / "o.csv")])[0] == 0
+    assert (
+        call(
+            [
+                "dynamics",
+                "--trajectory",
+                str(tmp_path / "bom.csv"),
+                "--out",
+                str(tmp_path / "o.csv"),
+            ]
+        )[0]
+        == 0
+    )
 
 
 def test_a_long_motion_is_refused_before_allocation(tmp_path):
     """Issue: verify on a motion spanning a very long time tried to allocate 72.8 TiB."""
     traj = motion_csv(tmp_path / "m.csv", [0, 0.1, 0], [0, 0.5, 0], n=3, T=1e5)
-    refused(["verify", "--trajectory", str(traj), "--out", str(tmp_path / "v")],
-            "trajectory duration", "at most 60 s")
+    refused(
+        ["verify", "--trajectory", str(traj), "--out", str(tmp_path / "v")],
+        "trajectory duration",
+        "at most 60 s",
+    )
     far = tmp_path / "far.csv"
     far.write_text(traj.read_text().replace("\n100000.0,", "\n1e300,"))
-    refused(["dynamics", "--trajectory", str(far), "--out", str(tmp_path / "o.csv")],
-            "|t| <= 1e+06 s")
+    refused(
+        ["dynamics", "--trajectory", str(far), "--out", str(tmp_path / "o.csv")], "|t| <= 1e+06 s"
+    )
 
 
 # --------------------------------------------------------------------------- numbers
-@pytest.mark.parametrize("text", ["a = 1e400", "a = 1" + "0" * 400, "m_1 = 0", "t_p = 1e-9",
-                                  "g = 1e6"])
+@pytest.mark.parametrize(
+    "text", ["a = 1e400", "a = 1" + "0" * 400, "m_1 = 0", "t_p = 1e-9", "g = 1e6"]
+)
 def test_params_out_of_range_are_refused(tmp_path, text):
     f = tmp_path / "p.toml"
     f.write_text(text + "\n")
@@ -271,7 +349,7 @@ def test_params_out_of_range_are_refused(tmp_path, text):
 
 def test_params_api_refuses_huge_numbers():
     with pytest.raises(BadValue, match="a = .* is out of range"):
-        Params(a=10 ** 400)
+        Params(a=10**400)
 
 
 def test_every_allowed_parameter_set_makes_a_model_mujoco_accepts():
@@ -301,50 +379,95 @@ def test_every_allowed_parameter_set_makes_a_model_mujoco_accepts():
         mujoco.MjModel.from_xml_string(build_mjcf(mech, np.array([0.0, 0.3, 0.3])))
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["pose", "--x", "39.798,-16," + "9" * 400], "x = '"),
-    (["singularities", "--vary", "theta=-1e300:1e300"], "vary lo"),
-    (["pose", "--x", "0,10,0", "--alpha", "nan"], "alpha = nan"),
-    (["pose", "--x", "0,10,0", "--params", ""], "params = ''"),
-    (["pose", "--config", "II", "--alpha", "1e-11", "--x", "0,10,0"], "alpha = 1e-11"),
-    (["pose", "--config", "II", "--alpha", "89.99999999999999", "--x", "0,10,0.3"], "alpha"),
-    (["export-mjcf", "--config", "III", "--x", "49.69,58.9,-5", "--out", "OUT"], "unreachable"),
-    (["singularities", "--config", "III", "--vary", "z=0.25:0.45", "--fix",
-      "phi=5,theta=20,z=0.3"], "fix z"),
-    (["singularities", "--config", "III", "--vary", "theta=0:90", "--fix", "phi=0,z=5"],
-     "unreachable"),
-    (["map", "--vary", "theta", "--out", "OUT"], "name=lo:hi"),
-    (["map", "--vary", "theta=90:-90", "--out", "OUT"], "lo < hi"),
-    (["map", "--vary", "foo=0:1", "--out", "OUT"], "vary = 'foo'"),
-    (["jacobian", "--vary", "theta", "--fix", "psi={1:2}", "--symbolic"], "fix psi"),
-    (["jacobian", "--vary", "theta", "--fix", "psi=0", "--symbolic", "--beta",
-      "89.99999999999"], "beta = 89.99999999999"),
-    (["jacobian", "--symbolic", "--vary", "theta", "--scale", "10**10**10"], "scale"),
-    (["jacobian", "--symbolic", "--vary", "theta", "--scale", "0"], "scale"),
-    (["jacobian", "--symbolic", "--vary", "theta=0:1"], "vary"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["pose", "--x", "39.798,-16," + "9" * 400], "x = '"),
+        (["singularities", "--vary", "theta=-1e300:1e300"], "vary lo"),
+        (["pose", "--x", "0,10,0", "--alpha", "nan"], "alpha = nan"),
+        (["pose", "--x", "0,10,0", "--params", ""], "params = ''"),
+        (["pose", "--config", "II", "--alpha", "1e-11", "--x", "0,10,0"], "alpha = 1e-11"),
+        (["pose", "--config", "II", "--alpha", "89.99999999999999", "--x", "0,10,0.3"], "alpha"),
+        (["export-mjcf", "--config", "III", "--x", "49.69,58.9,-5", "--out", "OUT"], "unreachable"),
+        (
+            [
+                "singularities",
+                "--config",
+                "III",
+                "--vary",
+                "z=0.25:0.45",
+                "--fix",
+                "phi=5,theta=20,z=0.3",
+            ],
+            "fix z",
+        ),
+        (
+            ["singularities", "--config", "III", "--vary", "theta=0:90", "--fix", "phi=0,z=5"],
+            "unreachable",
+        ),
+        (["map", "--vary", "theta", "--out", "OUT"], "name=lo:hi"),
+        (["map", "--vary", "theta=90:-90", "--out", "OUT"], "lo < hi"),
+        (["map", "--vary", "foo=0:1", "--out", "OUT"], "vary = 'foo'"),
+        (["jacobian", "--vary", "theta", "--fix", "psi={1:2}", "--symbolic"], "fix psi"),
+        (
+            [
+                "jacobian",
+                "--vary",
+                "theta",
+                "--fix",
+                "psi=0",
+                "--symbolic",
+                "--beta",
+                "89.99999999999",
+            ],
+            "beta = 89.99999999999",
+        ),
+        (["jacobian", "--symbolic", "--vary", "theta", "--scale", "10**10**10"], "scale"),
+        (["jacobian", "--symbolic", "--vary", "theta", "--scale", "0"], "scale"),
+        (["jacobian", "--symbolic", "--vary", "theta=0:1"], "vary"),
+    ],
+)
 def test_issue_examples_are_refused(tmp_path, argv, needle):
     argv = [str(tmp_path / "o") if a == "OUT" else a for a in argv]
     refused(argv, needle)
     assert not (tmp_path / "o").exists()
 
 
-PLAN_III = ["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0,z=0.33799",
-            "--through", "30,60,90", "--times", "0,1,2", "--json"]
+PLAN_III = [
+    "plan",
+    "--config",
+    "III",
+    "--vary",
+    "theta",
+    "--fix",
+    "phi=0,z=0.33799",
+    "--through",
+    "30,60,90",
+    "--times",
+    "0,1,2",
+    "--json",
+]
 
 
-@pytest.mark.parametrize("extra, needle", [
-    (["--jerk", "1e308"], "jerk"),
-    (["--accel", "-1e308"], "accel"),
-    (["--rate", "1e300", "--free-ts"], "rate"),
-    (["--times", "0,1,1e300"], "times"),
-    (["--max-duration", "1e9"], "max_duration"),
-])
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--jerk", "1e308"], "jerk"),
+        (["--accel", "-1e308"], "accel"),
+        (["--rate", "1e300", "--free-ts"], "rate"),
+        (["--times", "0,1,1e300"], "times"),
+        (["--max-duration", "1e9"], "max_duration"),
+    ],
+)
 def test_plan_numbers_out_of_range(tmp_path, extra, needle):
     argv = PLAN_III + extra + ["--out", str(tmp_path / "p")]
     if "--times" in extra:
-        argv = [a for i, a in enumerate(argv) if not (argv[i - 1] == "--times" and a == "0,1,2")
-                and not (a == "--times" and argv[i + 1] == "0,1,2")]
+        argv = [
+            a
+            for i, a in enumerate(argv)
+            if not (argv[i - 1] == "--times" and a == "0,1,2")
+            and not (a == "--times" and argv[i + 1] == "0,1,2")
+        ]
     refused(argv, needle)
     assert not (tmp_path / "p").exists()
 
@@ -358,8 +481,23 @@ def test_symbolic_work_has_a_time_bound(monkeypatch):
 
     monkeypatch.setattr(cli, "SYMBOLIC_MAX_S", 1)
     t0 = time.perf_counter()
-    refused(["jacobian", "--config", "II", "--alpha", "60", "--beta", "40", "--vary", "theta",
-             "--fix", "psi=0", "--symbolic"], "did not finish within 1 s")
+    refused(
+        [
+            "jacobian",
+            "--config",
+            "II",
+            "--alpha",
+            "60",
+            "--beta",
+            "40",
+            "--vary",
+            "theta",
+            "--fix",
+            "psi=0",
+            "--symbolic",
+        ],
+        "did not finish within 1 s",
+    )
     assert time.perf_counter() - t0 < 10
 
 
@@ -374,7 +512,7 @@ def test_the_time_bound_is_not_lost_in_a_gc_callback():
 
     def slow_callback(phase, info):
         if phase == "start":
-            time.sleep(0.3)   # the alarm (at 0.1 s) fires in here
+            time.sleep(0.3)  # the alarm (at 0.1 s) fires in here
 
     gc.callbacks.append(slow_callback)
     try:
@@ -405,7 +543,7 @@ def test_the_time_bound_survives_a_swallowed_alarm():
         with cli._time_bound(0.1, "test"):
             try:
                 busy(0.3)
-            except Exception:   # code that catches everything loses the first alarm
+            except Exception:  # code that catches everything loses the first alarm
                 pass
             busy(3)
 
@@ -474,7 +612,8 @@ def test_the_python_api_refuses_poses_outside_the_stroke():
     far = np.array([0.0, math.radians(60), 2.0])  # 2 m up: every leg beyond q_max
     with pytest.raises(Unreachable, match="leg 1"):
         kin.check_stroke(mech, far)
-    knots = single_dof_knots((0.0, 0.0, 2.0), 1, [math.radians(v) for v in (30, 60, 90)],
-                             [0.0, 1.0, 2.0])
+    knots = single_dof_knots(
+        (0.0, 0.0, 2.0), 1, [math.radians(v) for v in (30, 60, 90)], [0.0, 1.0, 2.0]
+    )
     with pytest.raises(Unreachable, match="knot 1"):
         plan(mech, knots, (1,))

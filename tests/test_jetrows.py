@@ -43,7 +43,7 @@ def _time_jet(b0, alphas, m):
     s-dot^2 = b0 (power series of s(t), m derivatives)."""
     c = np.zeros(m + 1)
     c[1] = math.sqrt(b0)
-    for n in range(m - 1):     # (n+2)(n+1) c_(n+2) = [t^n] a(s(t))
+    for n in range(m - 1):  # (n+2)(n+1) c_(n+2) = [t^n] a(s(t))
         s_pow, acc = np.zeros(m + 1), np.zeros(m + 1)
         s_pow[0] = 1.0
         for al in alphas:
@@ -62,10 +62,10 @@ def test_the_rows_agree_with_the_time_domain_conditions():
     ser = path_series(model, np.zeros(3), E_THETA, 3)
     assert abs(ser.delta[2]) > 1e-6 and np.max(np.abs(ser.delta[:2])) < 1e-15
     M, c = condition_rows(ser, 2)
-    good = np.array([2.5 ** 2, 0.0, 0.3])        # b0, alpha_0, alpha_1
+    good = np.array([2.5**2, 0.0, 0.3])  # b0, alpha_0, alpha_1
     assert np.max(np.abs(M @ good + c)) < 1e-12 * np.max(np.abs(M))
     for alphas, met in (((0.0, 0.3), True), ((0.5, 0.3), False)):
-        conds = _time_conditions(I_PAPER, np.zeros(3), _time_jet(2.5 ** 2, alphas, 4), 2)
+        conds = _time_conditions(I_PAPER, np.zeros(3), _time_jet(2.5**2, alphas, 4), 2)
         assert [c.met for c in conds] == [True, met]
     assert prove_no_crossing(ser, 2, D(180), 2.0, model.weight_force()) is None
 
@@ -91,16 +91,33 @@ def test_no_motion_crosses_where_the_rows_need_rest():
 def test_the_planner_and_the_cli_give_the_proof(tmp_path, capsys):
     """plan() raises NoCrossing with the certificate's proof; `rrps plan` exits 3 with one
     line and writes nothing."""
-    kn = single_dof_knots(SWEEP_X, 1, [D(-20), 0.0, D(20)], [0.0, 1.0, 2.0], [None], [None],
-                          [None])
+    kn = single_dof_knots(SWEEP_X, 1, [D(-20), 0.0, D(20)], [0.0, 1.0, 2.0], [None], [None], [None])
     with pytest.raises(NoCrossing) as err:
         plan(SWEEP_I, kn, (1,))
     assert err.value.certificate["status"] == "infeasible"
     assert "theta = 0 deg" in str(err.value) and "order 4" in str(err.value)
     out = tmp_path / "p"
-    code = run(["plan", "--config", "I", "--beta", "45", "--params", str(_params(tmp_path)),
-                 "--vary", "theta", "--fix", "phi=60,psi=-60", "--through", "-20,0,20",
-                 "--times", "0,1,2", "--out", str(out)])
+    code = run(
+        [
+            "plan",
+            "--config",
+            "I",
+            "--beta",
+            "45",
+            "--params",
+            str(_params(tmp_path)),
+            "--vary",
+            "theta",
+            "--fix",
+            "phi=60,psi=-60",
+            "--through",
+            "-20,0,20",
+            "--times",
+            "0,1,2",
+            "--out",
+            str(out),
+        ]
+    )
     err_text = capsys.readouterr().err
     assert code == 3 and err_text.count("\n") == 1 and "no motion along this path" in err_text
     assert not out.exists()
@@ -116,8 +133,12 @@ def test_the_sweep_reports_the_proof():
     """A sweep's row for that design: proved_infeasible, with the proof as its reason."""
     from rrps.sweeps import design as ds
 
-    grid = ds.grid_from_dict({"design": {"alpha": [0], "beta": [45], "a": [0.22]},
-                              "metrics": {"compute": ["singular_points", "crossing"]}})
+    grid = ds.grid_from_dict(
+        {
+            "design": {"alpha": [0], "beta": [45], "a": [0.22]},
+            "metrics": {"compute": ["singular_points", "crossing"]},
+        }
+    )
     row = ds.evaluate(grid.designs[0], grid)
     assert row["crossing_status"] == "proved_infeasible"
     assert "stop on the singularity" in row["crossing_reason"] and row["peak_N"] is None

@@ -101,8 +101,15 @@ def test_config_III_centre_matches_spec_formula():
     x = np.array([0.4, 0.7, 0.3])
     p = kin.pose(mech, x).p
     b = mech.params.b
-    assert np.allclose(p, [-(b / 2) * (math.cos(0.7) - 1) * math.cos(0.8),
-                           (b / 2) * (math.cos(0.7) - 1) * math.sin(0.8), 0.3], atol=1e-15)
+    assert np.allclose(
+        p,
+        [
+            -(b / 2) * (math.cos(0.7) - 1) * math.cos(0.8),
+            (b / 2) * (math.cos(0.7) - 1) * math.sin(0.8),
+            0.3,
+        ],
+        atol=1e-15,
+    )
 
 
 def test_batch_shapes():
@@ -147,11 +154,13 @@ def _multistart(mech, q, rng, starts):
     pairs = ((0, 1), (0, 2), (1, 2))
 
     def residual(rho):
-        B = mech.base_points + q[:, None] * (np.cos(rho)[..., None] * w1
-                                             + np.sin(rho)[..., None] * w2)  # (S, 3, 3)
+        B = mech.base_points + q[:, None] * (
+            np.cos(rho)[..., None] * w1 + np.sin(rho)[..., None] * w2
+        )  # (S, 3, 3)
         dB = q[:, None] * (-np.sin(rho)[..., None] * w1 + np.cos(rho)[..., None] * w2)
-        F = np.stack([np.sum((B[:, i] - B[:, j]) ** 2, -1) - 3 * mech.params.b ** 2
-                      for i, j in pairs], -1)
+        F = np.stack(
+            [np.sum((B[:, i] - B[:, j]) ** 2, -1) - 3 * mech.params.b**2 for i, j in pairs], -1
+        )
         J = np.zeros((len(rho), 3, 3))
         for r, (i, j) in enumerate(pairs):
             J[:, r, i] = 2 * np.sum((B[:, i] - B[:, j]) * dB[:, i], -1)
@@ -163,7 +172,7 @@ def _multistart(mech, q, rng, starts):
         rho = rho - np.einsum("sij,sj->si", np.linalg.pinv(J), F)
     B, F, _ = residual(rho)
     sols = []
-    for k in np.nonzero(np.max(np.abs(F), -1) < 1e-12 * mech.params.b ** 2)[0]:
+    for k in np.nonzero(np.max(np.abs(F), -1) < 1e-12 * mech.params.b**2)[0]:
         if not any(np.max(np.abs(B[k] - s)) < 1e-7 for s in sols):
             sols.append(B[k])
     return sols

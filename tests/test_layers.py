@@ -29,16 +29,14 @@ def test_every_module_is_in_a_stage():
 
 
 def test_the_import_graph_page_is_current():
-    assert (ROOT / "docs" / "imports.md").read_text() == gi.page(), \
-        "run python docs/gen_imports.py"
+    assert (ROOT / "docs" / "imports.md").read_text() == gi.page(), "run python docs/gen_imports.py"
 
 
 def test_the_layer_check_can_fail():
     """The scan sees function-level imports; a reversed order, an import of the package
     root and a cycle are each caught."""
     g = gi.graph()
-    assert {"rrps.sim.verify", "rrps.planning", "rrps.sim.control"} <= \
-        g["rrps.report.reproduction"]
+    assert {"rrps.sim.verify", "rrps.planning", "rrps.sim.control"} <= g["rrps.report.reproduction"]
     assert "rrps.crossing" in g["rrps.sim.control"]
     saved = gi.STAGES[:]
     try:
@@ -55,9 +53,18 @@ def test_the_report_only_formats():
     """The report's pages and writers format typed results (rrps.report.reproduction
     computes them; the records of rrps.rrps3.model and rrps.sim.verify are read) and
     import none of the numeric modules."""
-    numeric = ("rrps.core", "rrps.rrps3.kinematics", "rrps.rrps3.dynamics",
-               "rrps.rrps3.builtin", "rrps.rrps3._fast", "rrps.rrps3.symbolic",
-               "rrps.described", "rrps.crossing", "rrps.planning", "rrps.sim.control")
+    numeric = (
+        "rrps.core",
+        "rrps.rrps3.kinematics",
+        "rrps.rrps3.dynamics",
+        "rrps.rrps3.builtin",
+        "rrps.rrps3._fast",
+        "rrps.rrps3.symbolic",
+        "rrps.described",
+        "rrps.crossing",
+        "rrps.planning",
+        "rrps.sim.control",
+    )
     g = gi.graph()
     for m in ("rrps.report", "rrps.report.sections", "rrps.report.sweep"):
         assert not [d for d in g[m] if d.startswith(numeric)], (m, g[m])
@@ -80,9 +87,13 @@ def _private_uses(path: Path) -> list[str]:
                 if a.name.startswith("rrps.") and a.asname:
                     aliases[a.asname] = a.name
     for node in ast.walk(tree):
-        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                and node.value.id in aliases and node.attr.startswith("_")
-                and not node.attr.startswith("__")):
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in aliases
+            and node.attr.startswith("_")
+            and not node.attr.startswith("__")
+        ):
             out.append(f"{node.value.id}.{node.attr}")
     return out
 
@@ -98,6 +109,8 @@ def test_no_module_uses_another_modules_private_names(tmp_path):
     wrong = {k: v for k, v in wrong.items() if v}
     assert not wrong, wrong
     probe = tmp_path / "probe.py"  # and the scan does see one
-    probe.write_text("from rrps.rrps3 import kinematics as kin\nkin._KERNELS\n"
-                     "from rrps.singularity import _refine_zero\n")
+    probe.write_text(
+        "from rrps.rrps3 import kinematics as kin\nkin._KERNELS\n"
+        "from rrps.singularity import _refine_zero\n"
+    )
     assert len(_private_uses(probe)) == 2

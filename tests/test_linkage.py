@@ -26,28 +26,55 @@ ANG = [math.pi / 2 + 2 * math.pi * i / 3 for i in range(3)]
 
 def rpr_table():
     """The built-in 3-RPR's defaults as a table (rrps.described.mechanisms.three_rpr)."""
-    legs = [{"type": "RPR", "base": [0.5 * math.cos(a), 0.5 * math.sin(a), 0.0],
-             "platform": [0.2 * math.cos(a), 0.2 * math.sin(a), 0.0],
-             "lower": {"mass": 0.3, "length": 0.25, "radius": 0.01},
-             "upper": {"mass": 0.2, "length": 0.25, "radius": 0.005}} for a in ANG]
-    return {"name": "3-RPR table",
-            "platform": {"coordinates": ["x", "y", "yaw"], "mass": 1.0,
-                         "inertia": [0.01, 0.01, 0.02], "length_scale": 0.2,
-                         "reference": [0.02, -0.01, math.degrees(0.3)]},
-            "actuators": {"stroke": [0.1, 0.9]}, "legs": legs}
+    legs = [
+        {
+            "type": "RPR",
+            "base": [0.5 * math.cos(a), 0.5 * math.sin(a), 0.0],
+            "platform": [0.2 * math.cos(a), 0.2 * math.sin(a), 0.0],
+            "lower": {"mass": 0.3, "length": 0.25, "radius": 0.01},
+            "upper": {"mass": 0.2, "length": 0.25, "radius": 0.005},
+        }
+        for a in ANG
+    ]
+    return {
+        "name": "3-RPR table",
+        "platform": {
+            "coordinates": ["x", "y", "yaw"],
+            "mass": 1.0,
+            "inertia": [0.01, 0.01, 0.02],
+            "length_scale": 0.2,
+            "reference": [0.02, -0.01, math.degrees(0.3)],
+        },
+        "actuators": {"stroke": [0.1, 0.9]},
+        "legs": legs,
+    }
 
 
 def rus_table():
     """A spatial 3-RUS with a point platform: cranks turned about horizontal axes, links on
     universal joints at the elbows."""
-    legs = [{"type": "RUS", "base": [0.4 * math.cos(a), 0.4 * math.sin(a), 0.0],
-             "axis": [-math.sin(a), math.cos(a), 0.0], "zero": [math.cos(a), math.sin(a), 0],
-             "crank": {"mass": 0.2, "length": 0.2}, "link": {"mass": 0.1, "length": 0.45}}
-            for a in ANG]
-    return {"name": "3-RUS", "platform": {"coordinates": ["x", "y", "z"], "mass": 1.0,
-                                          "inertia": [1e-4] * 3,
-                                          "reference": [0.02, 0.01, 0.25]},
-            "actuators": {"stroke": [-170, 170]}, "legs": legs}
+    legs = [
+        {
+            "type": "RUS",
+            "base": [0.4 * math.cos(a), 0.4 * math.sin(a), 0.0],
+            "axis": [-math.sin(a), math.cos(a), 0.0],
+            "zero": [math.cos(a), math.sin(a), 0],
+            "crank": {"mass": 0.2, "length": 0.2},
+            "link": {"mass": 0.1, "length": 0.45},
+        }
+        for a in ANG
+    ]
+    return {
+        "name": "3-RUS",
+        "platform": {
+            "coordinates": ["x", "y", "z"],
+            "mass": 1.0,
+            "inertia": [1e-4] * 3,
+            "reference": [0.02, 0.01, 0.25],
+        },
+        "actuators": {"stroke": [-170, 170]},
+        "legs": legs,
+    }
 
 
 def motion(x0, x1, n=41):
@@ -95,18 +122,21 @@ def test_yaml_and_toml_describe_the_same_mechanism(tmp_path):
     assert a.describe()["params"]["table"] == table
 
 
-@pytest.mark.parametrize("edit, field", [
-    (lambda t: t["legs"][1].update(type="RPS"), "legs[2].type"),
-    (lambda t: t["legs"].pop(), "legs"),
-    (lambda t: t["legs"][0].update(type="RPR"), "legs[1].type"),
-    (lambda t: t["legs"][2]["lower"].pop("mass"), "legs[3].lower.mass"),
-    (lambda t: t["legs"][0]["upper"].update(mass=-1), "legs[1].upper.mass"),
-    (lambda t: t["platform"].update(coordinates=["x", "y", "w"]), "platform.coordinates"),
-    (lambda t: t["legs"][0].update(platform=[0.1, 0, 0]), "legs[1].platform"),
-    (lambda t: t["actuators"].update(stroke=[0.5, 0.2]), "actuators.stroke"),
-    (lambda t: t["legs"][0].update(axis=[0, 0, 0]), "legs[1].axis"),
-    (lambda t: t.update(colour="red"), "colour"),
-])
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (lambda t: t["legs"][1].update(type="RPS"), "legs[2].type"),
+        (lambda t: t["legs"].pop(), "legs"),
+        (lambda t: t["legs"][0].update(type="RPR"), "legs[1].type"),
+        (lambda t: t["legs"][2]["lower"].pop("mass"), "legs[3].lower.mass"),
+        (lambda t: t["legs"][0]["upper"].update(mass=-1), "legs[1].upper.mass"),
+        (lambda t: t["platform"].update(coordinates=["x", "y", "w"]), "platform.coordinates"),
+        (lambda t: t["legs"][0].update(platform=[0.1, 0, 0]), "legs[1].platform"),
+        (lambda t: t["actuators"].update(stroke=[0.5, 0.2]), "actuators.stroke"),
+        (lambda t: t["legs"][0].update(axis=[0, 0, 0]), "legs[1].axis"),
+        (lambda t: t.update(colour="red"), "colour"),
+    ],
+)
 def test_bad_fields_are_refused_by_name(edit, field):
     import tomllib
 
@@ -120,9 +150,11 @@ def test_bad_fields_are_refused_by_name(edit, field):
 def test_a_bad_file_exits_2_with_one_line(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(TRIPOD.read_text().replace('type = "UPS"', 'type = "UPU"', 1))
-    for mech, words in ((str(bad), ["legs[1].type", "UPU", "RPR"]),
-                        (str(tmp_path / "none.toml"), ["none.toml"]),
-                        ("stewart", ["mechanism", "five-bar", ".toml"])):
+    for mech, words in (
+        (str(bad), ["legs[1].type", "UPU", "RPR"]),
+        (str(tmp_path / "none.toml"), ["none.toml"]),
+        ("stewart", ["mechanism", "five-bar", ".toml"]),
+    ):
         code = run(["pose", "--mechanism", mech, "--x", "0,0,-0.2"])
         err = capsys.readouterr().err
         assert code == 2 and err.count("\n") == 1 and all(w in err for w in words), err
@@ -134,8 +166,23 @@ def test_a_bad_file_exits_2_with_one_line(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def tripod_plan(tmp_path_factory):
     out = tmp_path_factory.mktemp("tripod") / "p"
-    code = run(["plan", "--mechanism", str(TRIPOD), "--vary", "z", "--fix", "x=0,y=0",
-                "--through", "-0.2,0,0.2", "--times", "0,1,2", "--out", str(out)])
+    code = run(
+        [
+            "plan",
+            "--mechanism",
+            str(TRIPOD),
+            "--vary",
+            "z",
+            "--fix",
+            "x=0,y=0",
+            "--through",
+            "-0.2,0,0.2",
+            "--times",
+            "0,1,2",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     return out
 
@@ -152,8 +199,7 @@ def test_the_tripod_is_planned_through_its_singularity(tripod_plan):
 
 
 @pytest.mark.simulator
-def test_the_tripod_crosses_in_mujoco_and_the_force_check_can_fail(tripod_plan, tmp_path,
-                                                                    capsys):
+def test_the_tripod_crosses_in_mujoco_and_the_force_check_can_fail(tripod_plan, tmp_path, capsys):
     """pd crosses with 0.5 mm of geometry error at the forces planned; the crossing law
     also tracks, commanding about twice the planned peak just after t_s (its damped
     inverse amplifies the model error near the singularity): within the default force
@@ -171,8 +217,13 @@ def test_the_tripod_crosses_in_mujoco_and_the_force_check_can_fail(tripod_plan, 
     d = json.loads(capsys.readouterr().out)["per_draw"][0]
     assert 1.5 < d["peak_over_plan"] < 10
     check_claim("docs/tutorial.md", claim["crossing"], [d["peak_tau"], d["peak_over_plan"]])
-    assert run(args + ["--controller", "crossing", "--force-ratio", "1.5",
-                       "--out", str(tmp_path / "c15")]) == 3  # the ratio is the user's
+    assert (
+        run(
+            args
+            + ["--controller", "crossing", "--force-ratio", "1.5", "--out", str(tmp_path / "c15")]
+        )
+        == 3
+    )  # the ratio is the user's
     out, err = capsys.readouterr()
     d = json.loads(out)
     assert d["per_draw"][0]["failure"] == "forces far above the plan's"
@@ -198,8 +249,16 @@ def test_the_skeleton_joins_the_base_to_the_platform():
     sk = m.skeleton(x)
     A = np.array([[0.5 * math.cos(a), 0.5 * math.sin(a), 0.0] for a in ANG])
     c, s = math.cos(0.2), math.sin(0.2)
-    P = np.array([[0.03 + 0.2 * (c * math.cos(a) - s * math.sin(a)),
-                   -0.02 + 0.2 * (s * math.cos(a) + c * math.sin(a)), 0.0] for a in ANG])
+    P = np.array(
+        [
+            [
+                0.03 + 0.2 * (c * math.cos(a) - s * math.sin(a)),
+                -0.02 + 0.2 * (s * math.cos(a) + c * math.sin(a)),
+                0.0,
+            ]
+            for a in ANG
+        ]
+    )
     assert np.allclose(sk.base, A, atol=1e-12) and np.allclose(sk.plate, P, atol=1e-12)
     assert sorted(sk.leg.tolist()) == [0, 0, 1, 1, 2, 2]
     rods = sk.segments[3:]  # each rod runs from the platform joint back along its leg
@@ -223,14 +282,27 @@ def stewart_table():
     for k in range(6):
         a = math.radians(120 * (k // 2) + (-10 if k % 2 == 0 else 10))
         b = math.radians(120 * (k // 2) + (-50 if k % 2 == 0 else 50))
-        legs.append({"type": "UPS", "base": [0.5 * math.cos(a), 0.5 * math.sin(a), 0.0],
-                     "platform": [0.2 * math.cos(b), 0.2 * math.sin(b), 0.0],
-                     "axis": [-math.sin(a), math.cos(a), 0.0],
-                     "lower": {"mass": 0.4, "length": 0.3}, "upper": {"mass": 0.3, "length": 0.3}})
-    return {"name": "6-UPS", "platform": {
-        "coordinates": ["x", "y", "z", "yaw", "pitch", "roll"], "mass": 2.0,
-        "inertia": [0.02, 0.02, 0.04], "reference": [0.01, 0.02, 0.45, 5, 3, -2]},
-        "actuators": {"stroke": [0.1, 1.2]}, "legs": legs}
+        legs.append(
+            {
+                "type": "UPS",
+                "base": [0.5 * math.cos(a), 0.5 * math.sin(a), 0.0],
+                "platform": [0.2 * math.cos(b), 0.2 * math.sin(b), 0.0],
+                "axis": [-math.sin(a), math.cos(a), 0.0],
+                "lower": {"mass": 0.4, "length": 0.3},
+                "upper": {"mass": 0.3, "length": 0.3},
+            }
+        )
+    return {
+        "name": "6-UPS",
+        "platform": {
+            "coordinates": ["x", "y", "z", "yaw", "pitch", "roll"],
+            "mass": 2.0,
+            "inertia": [0.02, 0.02, 0.04],
+            "reference": [0.01, 0.02, 0.45, 5, 3, -2],
+        },
+        "actuators": {"stroke": [0.1, 1.2]},
+        "legs": legs,
+    }
 
 
 @pytest.mark.simulator

@@ -12,7 +12,7 @@ RNG = np.random.default_rng(7)
 
 def _leg_path(t):
     """A smooth leg vector L(t) (m) for the finite-difference checks."""
-    return np.array([0.2 + 0.1 * np.sin(2 * t), -0.1 + 0.05 * t ** 2, 0.3 + 0.1 * np.cos(t)])
+    return np.array([0.2 + 0.1 * np.sin(2 * t), -0.1 + 0.05 * t**2, 0.3 + 0.1 * np.cos(t)])
 
 
 def test_det3_and_adjugate_match_numpy():
@@ -44,7 +44,7 @@ def test_leg_motion_matches_finite_differences():
     t, h = 0.4, 1e-4
     L = _leg_path(t)
     Ld = (_leg_path(t + h) - _leg_path(t - h)) / (2 * h)
-    Ldd = (_leg_path(t + h) - 2 * L + _leg_path(t - h)) / h ** 2
+    Ldd = (_leg_path(t + h) - 2 * L + _leg_path(t - h)) / h**2
     mo = core.leg_motion(L, Ld, Ldd, np.linalg.norm(L), 0.05, 0.1)
 
     def q(s):
@@ -54,15 +54,15 @@ def test_leg_motion_matches_finite_differences():
         return _leg_path(s) / q(s)
 
     assert mo.qd == pytest.approx((q(t + h) - q(t - h)) / (2 * h), rel=1e-7)
-    assert mo.qdd == pytest.approx((q(t + h) - 2 * q(t) + q(t - h)) / h ** 2, rel=1e-5)
+    assert mo.qdd == pytest.approx((q(t + h) - 2 * q(t) + q(t - h)) / h**2, rel=1e-5)
     assert np.allclose(mo.ud, (u(t + h) - u(t - h)) / (2 * h), atol=1e-7)
-    udd = (u(t + h) - 2 * u(t) + u(t - h)) / h ** 2
+    udd = (u(t + h) - 2 * u(t) + u(t - h)) / h**2
     assert np.allclose(mo.udd, udd, atol=1e-4)
     assert np.allclose(np.cross(mo.omega, mo.u), mo.ud, atol=1e-12)  # u-dot = omega x u
     assert abs(np.dot(mo.omega, mo.u)) < 1e-12
     # the upper body's centre (q - e2) u: its acceleration
     c = [(q(s) - 0.1) * u(s) for s in (t - h, t, t + h)]
-    assert np.allclose(mo.a2, (c[2] - 2 * c[1] + c[0]) / h ** 2, atol=1e-4)
+    assert np.allclose(mo.a2, (c[2] - 2 * c[1] + c[0]) / h**2, atol=1e-4)
 
 
 def test_leg_work_is_the_virtual_power():
@@ -89,8 +89,9 @@ def test_numba_copies_are_the_same_arithmetic(dtype):
     assert core.adjugate_T_dot_nb(M, v) == core.adjugate_T_dot(M, v)
     assert core.vee_RtM_nb(M, N) == core.vee_RtM(M, N)
     I3 = (0.1, 0.1, 0.2)
-    assert core.euler_torque_nb(I3, tuple(v), tuple(M[0])) == core.euler_torque(I3, tuple(v),
-                                                                                 tuple(M[0]))
+    assert core.euler_torque_nb(I3, tuple(v), tuple(M[0])) == core.euler_torque(
+        I3, tuple(v), tuple(M[0])
+    )
     L, Ld, Ldd = M[0], M[1], M[2]
     q = np.sqrt(core.dot(L, L))
     a, b = core.leg_motion(L, Ld, Ldd, q, 0.05, 0.1), core.leg_motion_nb(L, Ld, Ldd, q, 0.05, 0.1)

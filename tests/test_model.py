@@ -11,13 +11,31 @@ def test_table1_defaults():
     # Machines 2023, 11(3), 361, Table 1
     p = Params()
     assert (p.a, p.b, p.m_p, p.t_p) == (0.25, 0.125, 1.5, 0.01)
-    assert (p.m_1, p.m_2, p.e_1, p.e_2, p.d_1, p.d_2, p.g) == (0.166, 0.166, 0.09, 0.1, 0.01,
-                                                                0.015, 10.0)
+    assert (p.m_1, p.m_2, p.e_1, p.e_2, p.d_1, p.d_2, p.g) == (
+        0.166,
+        0.166,
+        0.09,
+        0.1,
+        0.01,
+        0.015,
+        10.0,
+    )
 
 
-@pytest.mark.parametrize("field,value", [("a", 0.0), ("b", -0.1), ("e_1", 0), ("d_2", -1),
-                                         ("m_p", -1.0), ("m_1", -0.1), ("g", -9.81),
-                                         ("a", float("nan")), ("q_max", 0.01)])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("a", 0.0),
+        ("b", -0.1),
+        ("e_1", 0),
+        ("d_2", -1),
+        ("m_p", -1.0),
+        ("m_1", -0.1),
+        ("g", -9.81),
+        ("a", float("nan")),
+        ("q_max", 0.01),
+    ],
+)
 def test_params_refused(field, value):
     with pytest.raises(InputError, match=field):
         Params(**{field: value})
@@ -31,8 +49,16 @@ def test_configuration_names():
     assert Configuration.named("III").coordinate_names == ("phi", "theta", "z")
 
 
-@pytest.mark.parametrize("kw", [dict(alpha=math.radians(120)), dict(alpha=-0.1),
-                                dict(beta=0.0), dict(beta=math.pi / 2), dict(chart="other")])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(alpha=math.radians(120)),
+        dict(alpha=-0.1),
+        dict(beta=0.0),
+        dict(beta=math.pi / 2),
+        dict(chart="other"),
+    ],
+)
 def test_configuration_refused(kw):
     with pytest.raises(InputError):
         Configuration(**kw)
@@ -92,9 +118,16 @@ def test_toml(tmp_path):
     assert load_params(f).b == 0.1
 
 
-@pytest.mark.parametrize("text,match", [("a = \n", "not valid TOML"), ("c = 1\n", "'c'"),
-                                        ("a = -1\n", "a = -1"), ("a = 'x'\n", "a = 'x'"),
-                                        ("[params]\na = 1\n[other]\n", "other")])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("a = \n", "not valid TOML"),
+        ("c = 1\n", "'c'"),
+        ("a = -1\n", "a = -1"),
+        ("a = 'x'\n", "a = 'x'"),
+        ("[params]\na = 1\n[other]\n", "other"),
+    ],
+)
 def test_toml_refused(tmp_path, text, match):
     f = tmp_path / "p.toml"
     f.write_text(text)

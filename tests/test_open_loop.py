@@ -44,7 +44,7 @@ def test_open_loop_rates_agree_with_mujoco(key):
     theirs = mujoco_open_loop_rates(mech, x, xd, xdd)[:, -1]
     assert np.all(ours > 15)  # unstable: errors grow e-fold in under 70 ms
     assert np.allclose(ours, theirs, rtol=0.02)
-    claim = CHECKED_ELSEWHERE["docs/commands.md"]   # the rates the page states
+    claim = CHECKED_ELSEWHERE["docs/commands.md"]  # the rates the page states
     check_claim("docs/commands.md", claim[key], [ours.min(), ours.max()])
     if key == "II":
         check_claim("docs/commands.md", claim["mujoco"], [theirs[0], ours[0]])
@@ -76,18 +76,49 @@ def test_verify_fails_open_loop_on_the_issues_motion(tmp_path):
     exits 3 with one line naming the drift, the tolerance and the growth rate, and writes
     nothing; Configuration I's passes."""
     out = tmp_path / "v"
-    code, stdout, err = _call(["verify", "--config", "II", "--trajectory",
-                               _csv(tmp_path / "m.csv", "II"), "--out", str(out), "--json"])
+    code, stdout, err = _call(
+        [
+            "verify",
+            "--config",
+            "II",
+            "--trajectory",
+            _csv(tmp_path / "m.csv", "II"),
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     d = json.loads(stdout)
     assert code == 3 and err.count("\n") == 1 and "forward check failed" in err
     assert "unstable" in err and not out.exists()
     assert d["forward"]["passed"] is False and d["forward"]["drift_q_m"] > 0.1
     assert d["forward"]["open_loop_growth_rate_1_s"] > 15
-    code, stdout, err = _call(["verify", "--config", "I", "--trajectory",
-                               _csv(tmp_path / "m1.csv", "I"), "--out", str(out), "--json"])
+    code, stdout, err = _call(
+        [
+            "verify",
+            "--config",
+            "I",
+            "--trajectory",
+            _csv(tmp_path / "m1.csv", "I"),
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     d = json.loads(stdout)
     assert code == 0 and d["forward"]["passed"] and d["forward"]["drift_q_m"] < 1e-5
     assert (out / "tracking.png").exists()
-    code, _, err = _call(["verify", "--config", "I", "--trajectory", str(tmp_path / "m1.csv"),
-                          "--out", str(tmp_path / "w"), "--tol-q", "1e-9"])
+    code, _, err = _call(
+        [
+            "verify",
+            "--config",
+            "I",
+            "--trajectory",
+            str(tmp_path / "m1.csv"),
+            "--out",
+            str(tmp_path / "w"),
+            "--tol-q",
+            "1e-9",
+        ]
+    )
     assert code == 3 and "tolerance 1e-09 m" in err  # the same run fails a tighter check

@@ -23,8 +23,7 @@ def test_eq23_entry_2_1_correct_value():
     3 (4 s + 4 c - 2 c2). They agree at theta = 0, so the singularity is unaffected."""
     th = np.linspace(-math.pi, math.pi, 101)
     ours = paper.ours_eq23_layout(th)[:, 1, 0]
-    assert np.allclose(ours, 3 * (4 * np.sin(th) + 4 * np.cos(th) - 2 * np.cos(2 * th)),
-                       atol=1e-12)
+    assert np.allclose(ours, 3 * (4 * np.sin(th) + 4 * np.cos(th) - 2 * np.cos(2 * th)), atol=1e-12)
     printed = paper.eq23(th)[:, 1, 0]
     assert abs(printed[50] - ours[50]) < 1e-12  # theta = 0
     assert np.max(np.abs(printed - ours)) == pytest.approx(3 * (1 + math.sqrt(2)), rel=1e-3)
@@ -47,7 +46,6 @@ def test_eq34_entry_2_1_is_off_by_a_constant():
 # Machines 2023, 11(3), 361: the 11th-degree polynomials of Eqs. 26, 30, 31, 36, printed to
 # three significant figures, against the polynomial through the boundary values the paper
 # states (Eqs. 25, 28, 29, 35) with rest at both ends.
-
 
 
 @pytest.mark.parametrize("key, tol", [("I_54.7_paper", 0.045), ("III", 0.008)])

@@ -26,8 +26,9 @@ WIDE = {1: (D(0.5), D(120.0))}  # --bounds theta=0.5:120
 
 def _knots(key, rate=None, accel=None, jerk=None, fixed=(0.0, 0.0, 0.0), times=None):
     P = PAPER_PLANS[key]
-    return single_dof_knots(fixed, 1, [D(v) for v in P["through"]], times or P["times"],
-                            [rate], [accel], [jerk])
+    return single_dof_knots(
+        fixed, 1, [D(v) for v in P["through"]], times or P["times"], [rate], [accel], [jerk]
+    )
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +45,13 @@ def plan_III():
 @pytest.fixture(scope="module")
 def plan_III_fast():
     """Single polynomial at times 0, 0.634, 1 s with theta in [0.5, 120] deg."""
-    return plan(III, _knots("III", fixed=III_FIX, times=(0.0, 0.634, 1.0)), (1,),
-                family="polynomial", bounds=WIDE)
+    return plan(
+        III,
+        _knots("III", fixed=III_FIX, times=(0.0, 0.634, 1.0)),
+        (1,),
+        family="polynomial",
+        bounds=WIDE,
+    )
 
 
 def _fine_check(pl):
@@ -93,8 +99,14 @@ def test_config_I_bounded_after_conditions(plan_I):
 def test_config_I_unbounded_with_the_papers_acceleration():
     """Eq. 25's theta-ddot = 3.86 rad/s^2 leaves sigma_1 != 0: tau ~ r/(t - t_s), and the
     plan's status says it was forced."""
-    pl = plan(I_PAPER, _knots("I_54.7_paper", 2.46, 3.86, -5.19), (1,), family="polynomial",
-              force=True, optimise=False)
+    pl = plan(
+        I_PAPER,
+        _knots("I_54.7_paper", 2.46, 3.86, -5.19),
+        (1,),
+        family="polynomial",
+        force=True,
+        optimise=False,
+    )
     assert not pl.bounded and pl.status is PlanStatus.FORCED
     c = pl.crossings[0]
     assert c.tau_ts is None and not c.conditions[1].met
@@ -158,14 +170,14 @@ def test_the_nlp_gradients_match_finite_differences(plan_III):
     compiled kernel, the implicit-function sensitivity of the eliminated conditions, the
     envelope rule for the bounds) against central differences."""
     rng = np.random.default_rng(3)
-    for family, kn in (("spline", _knots("III", fixed=III_FIX)),
-                       ("polynomial", _knots("III", fixed=III_FIX, times=(0, 0.634, 1)))):
+    for family, kn in (
+        ("spline", _knots("III", fixed=III_FIX)),
+        ("polynomial", _knots("III", fixed=III_FIX, times=(0, 0.634, 1))),
+    ):
         for objective in ("peak", "effort"):
-            prob = problems(III, kn, (1,), family=family, objective=objective,
-                            bounds=WIDE)[0]
+            prob = problems(III, kn, (1,), family=family, objective=objective, bounds=WIDE)[0]
             u = 0.05 * rng.normal(size=len(prob.choice))
-            w = np.concatenate([u, [prob.peak(u) / prob.F0] if objective == "peak" else [],
-                                [0.01]])
+            w = np.concatenate([u, [prob.peak(u) / prob.F0] if objective == "peak" else [], [0.01]])
             g, G, groups = prob.rows(w)
             f, df = prob.objective_value(w)
             for i in range(len(w)):
@@ -179,6 +191,7 @@ def test_the_nlp_gradients_match_finite_differences(plan_III):
 
 def _richardson(f, w, i, h=1e-5):
     """d f / d w_i by central differences with one Richardson step (error O(h^4))."""
+
     def central(hh):
         e = np.zeros(len(w))
         e[i] = hh
@@ -263,8 +276,9 @@ def test_config_II_two_physical_crossings_bounded():
     pos, times = physical_knots(II_30, LinePath(1, case["lo"], case["hi"], case["fixed"]), 2.0)
     assert [round(math.degrees(v), 3) for v in pos[1:-1]] == [-31.209, 32.087]
     n = len(pos) - 2
-    pl = plan(II_30, single_dof_knots((0, 0, 0), 1, pos, times, [None] * n, [None] * n,
-                                      [None] * n), (1,))
+    pl = plan(
+        II_30, single_dof_knots((0, 0, 0), 1, pos, times, [None] * n, [None] * n, [None] * n), (1,)
+    )
     assert len(pl.crossings) == 2 and all(c.bounded for c in pl.crossings)
     assert pl.status is PlanStatus.BOUNDED and np.isfinite(_fine_check(pl))
     # before: the same path at constant speed crosses them with unbounded forces
@@ -275,8 +289,14 @@ def test_config_II_two_physical_crossings_bounded():
 def test_chart_singularity_needs_no_condition():
     """Config II's theta = 0 is a chart singularity: the paper's own values (Eq. 28) give
     bounded forces there, and the planner says no condition was imposed."""
-    pl = plan(II_30, _knots("II_30_30", 2.64, 4.89, -251.2), (1,), family="polynomial",
-              force=True, optimise=False)
+    pl = plan(
+        II_30,
+        _knots("II_30_30", 2.64, 4.89, -251.2),
+        (1,),
+        family="polynomial",
+        force=True,
+        optimise=False,
+    )
     c = pl.crossings[0]
     assert c.kind == "chart" and c.bounded
     assert any("chart singularity" in n for n in pl.notes)
@@ -288,8 +308,11 @@ def test_chart_singularity_needs_no_condition():
 def test_contradicting_jerk_with_fixed_rate_and_accel_is_refused():
     """Config I: sigma_1 = 0 needs theta-ddot = 0; fixing 3.86 is refused, naming the
     condition and its residual; --force plans it and reports the unbounded forces."""
-    with pytest.raises(InputError, match=r"condition sigma_1 = 0 \(residual 0\.01\d+ N s, "
-                                         r"tolerance .*\) at t = 1 s cannot be met"):
+    with pytest.raises(
+        InputError,
+        match=r"condition sigma_1 = 0 \(residual 0\.01\d+ N s, "
+        r"tolerance .*\) at t = 1 s cannot be met",
+    ):
         plan(I_PAPER, _knots("I_54.7_paper", 2.46, 3.86, -5.19), (1,))
 
 
@@ -354,6 +377,7 @@ def test_clearance_catches_a_near_touch():
     """Up to 59 deg and back stays clear of the physical singularity at 60 deg (det J
     keeps its sign by its margin); up to 59.7 deg (0.96 % of |det J| at the start, within
     the 1 % margin) is a near-touch: no_bounded_plan, and a note says why."""
+
     def go(top):
         kn = single_dof_knots(III_FIX, 1, [D(30), D(top), D(30)], (0.0, 1.0, 2.0))
         return plan(III, kn, (1,), bounds={1: (D(20), D(59.95))})  # room above the knot
@@ -410,10 +434,13 @@ def test_knot_ranges_are_refused_by_the_api():
 
     good = dict(fixed=(0, 0, 0), varied=[1], through=[[0.0, 0.5, 1.0]], times=[0, 1, 2])
     assert len(path_knots(**good)) == 3
-    for change, field in ((dict(rates=[[1e4]]), "rate"), (dict(accels=[[-2e5]]), "accel"),
-                          (dict(varied=[1, 1], through=[[0, 1, 2]] * 2), "vary"),
-                          (dict(times=[0, 1, 1.0005]), "times"),
-                          (dict(times=[-1, 1, 2]), "times")):
+    for change, field in (
+        (dict(rates=[[1e4]]), "rate"),
+        (dict(accels=[[-2e5]]), "accel"),
+        (dict(varied=[1, 1], through=[[0, 1, 2]] * 2), "vary"),
+        (dict(times=[0, 1, 1.0005]), "times"),
+        (dict(times=[-1, 1, 2]), "times"),
+    ):
         with pytest.raises(BadValue) as e:
             path_knots(**{**good, **change})
         assert e.value.field == field and "\n" not in str(e.value), str(e.value)
@@ -439,16 +466,19 @@ def test_a_stalled_spline_is_solved_again_with_plain_pieces(monkeypatch):
     def fake(first):
         def solve(probs, solver, optimise):
             calls.append(probs)
-            return (("spline", first) if len(calls) == 1 else ("plain", result(0.05, 1e-4)))
+            return ("spline", first) if len(calls) == 1 else ("plain", result(0.05, 1e-4))
+
         return solve
 
     monkeypatch.setattr(P, "_problems", lambda ctx, times: ctx.settings.breaks)
     ctx = P._Context(**{f.name: None for f in fields(P._Context)})
     ctx = replace(ctx, family="spline", optimise=True, settings=P.PlannerSettings())
-    for first, want, solves in ((result(1.0, 10 * STALLED), "plain", 2),   # stalled
-                                (result(0.01, 10 * STALLED), "spline", 2),  # stalled, better
-                                (result(1.0, STALLED / 10), "spline", 1),   # converged
-                                (result(1.0, 1.0, False), "plain", 2)):     # infeasible
+    for first, want, solves in (
+        (result(1.0, 10 * STALLED), "plain", 2),  # stalled
+        (result(0.01, 10 * STALLED), "spline", 2),  # stalled, better
+        (result(1.0, STALLED / 10), "spline", 1),  # converged
+        (result(1.0, 1.0, False), "plain", 2),
+    ):  # infeasible
         calls.clear()
         monkeypatch.setattr(P, "solve", fake(first))
         assert P._inner(ctx, [0.0, 1.0])[0] == want and len(calls) == solves

@@ -10,8 +10,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from rrps import plotting as pl
 
-LONG = ("Configuration III (alpha = 90 deg): planned crossing, rrps (solid) and MuJoCo inverse "
-        "dynamics (dashed); MAE [1.2e-11 3.3e-12 1.0e-11] N, a title far wider than the axes")
+LONG = (
+    "Configuration III (alpha = 90 deg): planned crossing, rrps (solid) and MuJoCo inverse "
+    "dynamics (dashed); MAE [1.2e-11 3.3e-12 1.0e-11] N, a title far wider than the axes"
+)
 
 
 def _drawn(fig):
@@ -33,7 +35,7 @@ def test_forces_figure_title_legend_and_axes():
     r = _drawn(fig)
     title = fig.get_suptitle()
     assert "\n" in title and _inside(fig, fig._suptitle, r)
-    assert all(len(ln.split()) > 1 for ln in title.split("\n"))   # no orphan word
+    assert all(len(ln.split()) > 1 for ln in title.split("\n"))  # no orphan word
     labels = [x.get_text() for x in ax.get_legend().get_texts()]
     assert labels == ["leg 1", "leg 2", "leg 3", "rrps", "MuJoCo"]
     styles = [h.get_linestyle() for h in ax.get_legend().legend_handles]
@@ -55,12 +57,17 @@ def test_a_title_over_a_legend_stays_on_the_figure_and_names_no_absent_line():
     it; without a second source the legend has no line style entry for one."""
     t = np.linspace(0, 1, 50)
     tau = np.column_stack([np.sin(t), np.cos(t), t])
-    fig = pl.plot_forces(t, tau, "Configuration II (alpha = 30 deg, beta = 30 deg), chart "
-                         "native\nno crossing condition; det A = 0 at t = 0.353, 0.500, "
-                         "0.652 s", marks=[(0.353, "physical")])
+    fig = pl.plot_forces(
+        t,
+        tau,
+        "Configuration II (alpha = 30 deg, beta = 30 deg), chart "
+        "native\nno crossing condition; det A = 0 at t = 0.353, 0.500, "
+        "0.652 s",
+        marks=[(0.353, "physical")],
+    )
     r = _drawn(fig)
     assert _inside(fig, fig._suptitle, r)
-    assert fig.get_suptitle().count("\n") == 1       # each part on one line: it fits
+    assert fig.get_suptitle().count("\n") == 1  # each part on one line: it fits
     labels = [x.get_text() for x in fig.axes[0].get_legend().get_texts()]
     assert labels == ["leg 1", "leg 2", "leg 3", "det A = 0 (physical)"]
 
@@ -77,8 +84,15 @@ def test_coordinate_axis_is_named_with_its_unit():
     t = np.linspace(0, 2, 30)
     x = np.zeros((30, 3))
     x[:, 1] = t
-    fig = pl.plot_crossing(t, x, [(1, "theta")], t - 1, np.zeros((30, 3)),
-                           [{"t_s": 1.0, "kind": "physical"}], "crossing")
+    fig = pl.plot_crossing(
+        t,
+        x,
+        [(1, "theta")],
+        t - 1,
+        np.zeros((30, 3)),
+        [{"t_s": 1.0, "kind": "physical"}],
+        "crossing",
+    )
     assert fig.axes[0].get_ylabel() == r"$\theta$ (deg)"
 
 
@@ -89,11 +103,18 @@ def test_zeros_of_det_A_are_marked_by_kind():
     t = np.linspace(0, 2, 40)
     q = np.zeros((40, 3))
     marks = [(0.5, "physical"), (1.0, "chart"), (1.5, "physical")]
-    for fig in (pl.plot_forces(t, q, "f", marks=marks),
-                pl.plot_actuators(t, q, q, q, "a", marks=marks)):
+    for fig in (
+        pl.plot_forces(t, q, "f", marks=marks),
+        pl.plot_actuators(t, q, q, q, "a", marks=marks),
+    ):
         ax = fig.axes[0]
-        drawn = [seg[0][0] for c in ax.collections if isinstance(c, LineCollection)
-                 for seg in c.get_segments() if seg[0][0] == seg[1][0]]
+        drawn = [
+            seg[0][0]
+            for c in ax.collections
+            if isinstance(c, LineCollection)
+            for seg in c.get_segments()
+            if seg[0][0] == seg[1][0]
+        ]
         assert sorted(drawn) == [0.5, 1.0, 1.5]
         labels = [x.get_text() for x in ax.get_legend().get_texts()]
         assert labels.count("det A = 0 (physical)") == 1 and "det A = 0 (chart)" in labels
@@ -102,8 +123,12 @@ def test_zeros_of_det_A_are_marked_by_kind():
 def test_surface_maps_have_a_colour_bar():
     from rrps.singularity import MapData
 
-    d = MapData("cartesian", ("x", "y", "z"), np.random.default_rng(0).random((50, 3)),
-                {"title": "surface", "path_xyz": [[0, 0, 0], [0, 0, 0.1]]})
+    d = MapData(
+        "cartesian",
+        ("x", "y", "z"),
+        np.random.default_rng(0).random((50, 3)),
+        {"title": "surface", "path_xyz": [[0, 0, 0], [0, 0, 0.1]]},
+    )
     fig = pl.plot_map(d)
     assert len(fig.axes) == 2 and "(m)" in fig.axes[1].get_ylabel()
 
@@ -115,8 +140,12 @@ def test_interactive_surface_is_self_contained(tmp_path):
 
     from rrps.singularity import MapData
 
-    d = MapData("cartesian", ("x", "y", "z"), np.random.default_rng(1).random((40, 3)),
-                {"title": "surface", "path_xyz": [[0, 0, 0], [0, 0, 0.1]]})
+    d = MapData(
+        "cartesian",
+        ("x", "y", "z"),
+        np.random.default_rng(1).random((40, 3)),
+        {"title": "surface", "path_xyz": [[0, 0, 0], [0, 0, 0.1]]},
+    )
     page = pl.write_surface_html(d, tmp_path / "s.html").read_text()
     assert len(page) > 1_000_000 and not re.search(r"<script[^>]+src=", page)
     assert "physical singularity surface" in page and '"name":"path"' in page
@@ -131,17 +160,29 @@ def test_surface_is_drawn_as_a_mesh_with_the_singular_points():
 
     ax = tuple(np.linspace(-0.5, 0.5, 21) for _ in range(3))
     X, Y, Z = np.meshgrid(*ax, indexing="ij")
-    v, f = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax)
-    d = MapData("cartesian", ("x", "y", "z"), v, {"title": "sphere", "mesh": (v, f),
-                "path_xyz": [[0, 0, -0.4], [0, 0, 0.4]], "singular_xyz": [[0, 0, 0.3]]})
+    v, f = iso_mesh(X**2 + Y**2 + Z**2 - 0.09, ax)
+    d = MapData(
+        "cartesian",
+        ("x", "y", "z"),
+        v,
+        {
+            "title": "sphere",
+            "mesh": (v, f),
+            "path_xyz": [[0, 0, -0.4], [0, 0, 0.4]],
+            "singular_xyz": [[0, 0, 0.3]],
+        },
+    )
     fig = pl.plot_map(d)
     polys = [c for c in fig.axes[0].collections if isinstance(c, Poly3DCollection)]
     assert len(polys) == 1 and len(fig.axes) == 2
-    labels = [t.get_text() for t in fig.legends[0].get_texts()]   # below the view
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]  # below the view
     assert labels == ["path", "physical singular point on the path"]
     # the box holds the whole surface and path: nothing drawn reaches past the axes
-    (x0, x1), (y0, y1), (z0, z1) = (fig.axes[0].get_xlim(), fig.axes[0].get_ylim(),
-                                    fig.axes[0].get_zlim())
+    (x0, x1), (y0, y1), (z0, z1) = (
+        fig.axes[0].get_xlim(),
+        fig.axes[0].get_ylim(),
+        fig.axes[0].get_zlim(),
+    )
     assert x0 <= v[:, 0].min() and v[:, 0].max() <= x1 and y0 <= v[:, 1].min()
     assert v[:, 1].max() <= y1 and z0 <= -0.4 and 0.4 <= z1
 
@@ -151,9 +192,18 @@ def test_projection_figure_names_the_plane_axes():
 
     ax = tuple(np.linspace(-0.5, 0.5, 21) for _ in range(3))
     X, Y, Z = np.meshgrid(*ax, indexing="ij")
-    v, f = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax)
-    d = MapData("workspace", ("x", "y", "z"), v, {"title": "sphere", "mesh": (v, f),
-                "path_xyz": [[0, 0, 0], [0.1, 0.1, 0.1]], "singular_xyz": []})
+    v, f = iso_mesh(X**2 + Y**2 + Z**2 - 0.09, ax)
+    d = MapData(
+        "workspace",
+        ("x", "y", "z"),
+        v,
+        {
+            "title": "sphere",
+            "mesh": (v, f),
+            "path_xyz": [[0, 0, 0], [0.1, 0.1, 0.1]],
+            "singular_xyz": [],
+        },
+    )
     fig = pl.plot_projection(plane_projection(d, (0, 1, -1)), "sphere", "y - z = 0")
     assert fig.axes[0].get_xlabel() == "along x (m)"
     assert fig.axes[0].get_ylabel() == "along (y + z)/sqrt 2 (m)"
@@ -181,8 +231,11 @@ def test_animation_frames_share_one_layout(tmp_path):
     assert axf.lines[3].get_xdata()[0] == t[2]
     assert [b.get_height() for b in axb.patches] == list(tau[2])
     out = pl.write_animation(mech, fr, tmp_path / "a.mp4", "test", fps=4, px=(320, 240))
-    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(out), "-map", "0:v",
-                            "-f", "null", "-"], capture_output=True, text=True)
+    probe = subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(out), "-map", "0:v", "-f", "null", "-"],
+        capture_output=True,
+        text=True,
+    )
     assert "frame=    4" in probe.stderr or "frame=4" in probe.stderr.replace(" ", "")
 
 
@@ -198,8 +251,11 @@ def test_a_blitted_frame_is_the_full_draw():
 
     mech = Mechanism()
     t = np.linspace(0, 1, 6)
-    B = (mech.base_points[None] * 0.5 + [0, 0, 0.3]
-         + 0.02 * np.sin(3 * t)[:, None, None] * np.array([1.0, 2.0, 0.5]))
+    B = (
+        mech.base_points[None] * 0.5
+        + [0, 0, 0.3]
+        + 0.02 * np.sin(3 * t)[:, None, None] * np.array([1.0, 2.0, 0.5])
+    )
     tau = np.outer(t - 0.4, [1.0, -2.0, 3.0])
     fr = Frames(t, B, B.mean(axis=1), tau, (0.5,), t, tau)
     with matplotlib.rc_context(fname=str(pl.STYLE)):
@@ -233,14 +289,22 @@ def test_a_failed_familys_panel_stays_inside_the_coordinates_range(tmp_path):
     from rrps.rrps3.model import Configuration, Mechanism
 
     III = Mechanism(config=Configuration.named("III"))
-    kn = single_dof_knots((0.0, 0.0, EQ34_Z), 1, [math.radians(v) for v in (30, 60, 90)],
-                          (0.0, 1.0, 2.0))
+    kn = single_dof_knots(
+        (0.0, 0.0, EQ34_Z), 1, [math.radians(v) for v in (30, 60, 90)], (0.0, 1.0, 2.0)
+    )
     p = plan(III, kn, (1,), family="polynomial")
     assert p.status is PlanStatus.NO_BOUNDED_PLAN
-    assert np.degrees(np.max(np.abs(p.samples.x[:, 1]))) > 90.5   # it does leave the range
-    fig = pl.plot_failed_plan(p.samples.t, p.samples.x, [(1, "theta")], p.bounds,
-                              [(k.t, np.asarray(k.x)) for k in p.knots],
-                              [(o.t, o.kind) for o in p.other], "reason", "title")
+    assert np.degrees(np.max(np.abs(p.samples.x[:, 1]))) > 90.5  # it does leave the range
+    fig = pl.plot_failed_plan(
+        p.samples.t,
+        p.samples.x,
+        [(1, "theta")],
+        p.bounds,
+        [(k.t, np.asarray(k.x)) for k in p.knots],
+        [(o.t, o.kind) for o in p.other],
+        "reason",
+        "title",
+    )
     lo, hi = np.degrees(p.bounds["theta"])
     ax = fig.axes[0]
     for line in ax.get_lines():

@@ -43,7 +43,7 @@ class PointMassTripod:
         return self.m * G
 
     def _legs(self, x):
-        L = np.asarray(x)[..., None, :] - self.a          # (N, 3 legs, 3)
+        L = np.asarray(x)[..., None, :] - self.a  # (N, 3 legs, 3)
         return L, np.sqrt(np.sum(L * L, axis=-1))
 
     @staticmethod
@@ -56,10 +56,9 @@ class PointMassTripod:
         A = 2 * L
         Wa = self.m * (xdd + np.array([0.0, 0.0, G]))
         cof = np.stack([np.cross(A[:, (i + 1) % 3], A[:, (i + 2) % 3]) for i in range(3)], 1)
-        sigma = np.einsum("nij,nj->ni", cof, Wa)           # adj(A)^T W_a
+        sigma = np.einsum("nij,nj->ni", cof, Wa)  # adj(A)^T W_a
         qd = np.einsum("nik,nk->ni", L, xd) / q
-        qdd = (np.sum(xd * xd, axis=-1)[:, None] - qd ** 2
-               + np.einsum("nik,nk->ni", L, xdd)) / q
+        qdd = (np.sum(xd * xd, axis=-1)[:, None] - qd**2 + np.einsum("nik,nk->ni", L, xdd)) / q
         out = (Wa, sigma, self._det(A), q, qd, qdd)
         return KernelTermsA(*out, A) if with_A else KernelTerms(*out)
 
@@ -109,7 +108,7 @@ class PointMassTripod:
 
     def physical_jacobian(self, x):
         L, q = self._legs(x)
-        return L / q[..., None]                             # unit leg directions u_i
+        return L / q[..., None]  # unit leg directions u_i
 
     def describe(self):
         return {"mechanism": "point mass on three legs", "m": self.m}
@@ -209,19 +208,31 @@ def test_the_compiled_kernel_gives_the_jax_kinematics():
     from rrps.rrps3.mjcf import default_reference
 
     rng = np.random.default_rng(1)
-    for cfg in (Configuration.named("I"), Configuration.named("I", chart="paper"),
-                Configuration.named("II", np.radians(45), np.radians(45)),
-                Configuration.named("III"), Configuration.per_leg((0.0, 0.5, 1.0))):
+    for cfg in (
+        Configuration.named("I"),
+        Configuration.named("I", chart="paper"),
+        Configuration.named("II", np.radians(45), np.radians(45)),
+        Configuration.named("III"),
+        Configuration.per_leg((0.0, 0.5, 1.0)),
+    ):
         mech = Mechanism(config=cfg)
         x = default_reference(mech) + rng.normal(0, 0.05, (300, 3))
         for xs in (x[0], x[:5], x, x.reshape(3, 100, 3)):
-            for f in (kin.jacobian_A, kin.inverse_kinematics, kin.det_A,
-                      lambda m, v, **k: kin.pose(m, v, **k).B):
+            for f in (
+                kin.jacobian_A,
+                kin.inverse_kinematics,
+                kin.det_A,
+                lambda m, v, **k: kin.pose(m, v, **k).B,
+            ):
                 a, b = f(mech, xs), f(mech, xs, backend="jax")
                 assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-14)
         z = x[:40] + 1j * rng.normal(0, 0.01, (40, 3))
-        assert np.allclose(kin.det_A_complex(mech, z), kin.det_A_complex(mech, z, backend="jax"),
-                           rtol=1e-12, atol=1e-14)
+        assert np.allclose(
+            kin.det_A_complex(mech, z),
+            kin.det_A_complex(mech, z, backend="jax"),
+            rtol=1e-12,
+            atol=1e-14,
+        )
         assert np.array_equal(as_model(mech).jacobian_A(x), kin.jacobian_A(mech, x))
     with pytest.raises(InputError, match="backend = 'numpy' is out of range"):
         kin.det_A(mech, x, backend="numpy")

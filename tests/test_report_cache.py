@@ -23,6 +23,7 @@ def _counting(value):
     def compute():
         calls.append(1)
         return value
+
     return compute, calls
 
 
@@ -39,12 +40,12 @@ def test_a_stage_is_computed_once_then_loaded(cache):
 def test_a_damaged_stage_file_is_computed_again(cache):
     compute, calls = _counting(list(range(100)))
     report_cache.stage("case", {"key": "I"}, compute)
-    path, = (cache / report_cache.STAGES).glob("case-*.pickle")
+    (path,) = (cache / report_cache.STAGES).glob("case-*.pickle")
     data = bytearray(path.read_bytes())
-    data[-5] ^= 0xFF                    # one byte of the pickle changed
+    data[-5] ^= 0xFF  # one byte of the pickle changed
     path.write_bytes(bytes(data))
     assert report_cache.stage("case", {"key": "I"}, compute) == list(range(100))
-    assert len(calls) == 2              # the check can fail: a trusted file is not recomputed
+    assert len(calls) == 2  # the check can fail: a trusted file is not recomputed
     path.write_bytes(path.read_bytes()[:40])  # cut short, as by a full disk
     assert report_cache.stage("case", {"key": "I"}, compute) == list(range(100))
     assert len(calls) == 3
@@ -72,7 +73,7 @@ def test_the_stage_files_are_pruned_to_the_most_recently_used(cache, monkeypatch
         report_cache.stage("case", {"k": k}, lambda: k)
     folder = cache / report_cache.STAGES
     first = next(p for p in folder.glob("*.pickle") if report_cache._sealed_load(p) == (0,))
-    os.utime(first, (1e9, 1e9))        # k = 0 used long ago
+    os.utime(first, (1e9, 1e9))  # k = 0 used long ago
     report_cache.stage("case", {"k": 3}, lambda: 3)
     kept = sorted(report_cache._sealed_load(p)[0] for p in folder.glob("*.pickle"))
     assert kept == [1, 2, 3]
@@ -81,8 +82,12 @@ def test_the_stage_files_are_pruned_to_the_most_recently_used(cache, monkeypatch
 def test_a_killed_runs_temporary_files_go_a_running_ones_stay(cache):
     folder = cache / report_cache.STAGES
     folder.mkdir(parents=True)
-    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                          capture_output=True, text=True, check=True).stdout.strip()
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     dead = folder / f".case-x.pickle.tmp-{gone}"
     alive = folder / f".case-y.pickle.tmp-{os.getppid()}"
     dead.write_bytes(b"half")

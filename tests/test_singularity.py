@@ -37,14 +37,17 @@ def test_config_III_section_5_3():
     assert by_value[0.0].kind == "chart" and by_value[0.0].chart_degenerate
 
 
-@pytest.mark.parametrize("cfg,kind,order", [
-    # Configs I and II along phi = psi = 0, at theta = 0 (the paper's Sections 5.1, 5.2)
-    (Configuration.named("I"), "physical", 4),
-    (Configuration.named("I", chart="paper"), "physical", 2),
-    (Configuration.named("I", beta=D(60)), "physical", 4),
-    (Configuration.named("II", alpha=D(30), beta=D(30)), "chart", 1),
-    (Configuration.named("II", alpha=D(45), beta=D(45)), "chart", 1),
-])
+@pytest.mark.parametrize(
+    "cfg,kind,order",
+    [
+        # Configs I and II along phi = psi = 0, at theta = 0 (the paper's Sections 5.1, 5.2)
+        (Configuration.named("I"), "physical", 4),
+        (Configuration.named("I", chart="paper"), "physical", 2),
+        (Configuration.named("I", beta=D(60)), "physical", 4),
+        (Configuration.named("II", alpha=D(30), beta=D(30)), "chart", 1),
+        (Configuration.named("II", alpha=D(45), beta=D(45)), "chart", 1),
+    ],
+)
 def test_classification_at_theta_0(cfg, kind, order):
     mech = Mechanism(config=cfg)
     pts = find_singularities(mech, LinePath(1, D(-20), D(20), (0.0, 0.0, 0.0)))
@@ -99,17 +102,20 @@ def test_taylor_coefficients_match_finite_differences():
     assert c[2] == pytest.approx((f(h) - 2 * f(0) + f(-h)) / (2 * h * h), rel=1e-4)
 
 
-@pytest.mark.parametrize("cfg,order", [
-    (Configuration.named("I"), 4),
-    (Configuration.named("I", chart="paper"), 2),
-    (Configuration.named("II"), 1),
-])
+@pytest.mark.parametrize(
+    "cfg,order",
+    [
+        (Configuration.named("I"), 4),
+        (Configuration.named("I", chart="paper"), 2),
+        (Configuration.named("II"), 1),
+    ],
+)
 def test_orders_by_scaling(cfg, order):
     """Independent of the Taylor machinery: near a zero of order k, det A(2h)/det A(h) -> 2^k."""
     mech = Mechanism(config=cfg)
     f = lambda s: float(kin.det_A(mech, np.array([0.0, s, 0.0])))  # noqa: E731
     h = 1e-3
-    assert f(2 * h) / f(h) == pytest.approx(2.0 ** order, rel=1e-2)
+    assert f(2 * h) / f(h) == pytest.approx(2.0**order, rel=1e-2)
 
 
 def test_physical_measure_vanishes_only_at_physical_points():
@@ -130,8 +136,13 @@ def test_tetrahedral_workspace():
     every sample lies inside it and its vertices are reached (R = I and the half-turns)."""
     mech = Mechanism(config=Configuration.named("I"))
     rng = np.random.default_rng(0)
-    x = np.column_stack([rng.uniform(-np.pi, np.pi, 5000), np.arccos(rng.uniform(-1, 1, 5000)),
-                         rng.uniform(-np.pi, np.pi, 5000)])
+    x = np.column_stack(
+        [
+            rng.uniform(-np.pi, np.pi, 5000),
+            np.arccos(rng.uniform(-1, 1, 5000)),
+            rng.uniform(-np.pi, np.pi, 5000),
+        ]
+    )
     c = tetra_coordinates(mech, x)
     V = tetra_vertices(mech)
     M = np.vstack([V.T, np.ones(4)])
@@ -199,12 +210,12 @@ def test_iso_mesh_is_the_zero_set_and_empty_without_one():
 
     ax = tuple(np.linspace(-0.5, 0.5, 41) for _ in range(3))
     X, Y, Z = np.meshgrid(*ax, indexing="ij")
-    v, f = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax)
+    v, f = iso_mesh(X**2 + Y**2 + Z**2 - 0.09, ax)
     r = np.linalg.norm(v, axis=1)
-    assert len(f) > 1000 and f.max() < len(v) and np.max(np.abs(r - 0.3)) < 0.025 ** 2
-    v2, f2 = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax, step=2)
+    assert len(f) > 1000 and f.max() < len(v) and np.max(np.abs(r - 0.3)) < 0.025**2
+    v2, f2 = iso_mesh(X**2 + Y**2 + Z**2 - 0.09, ax, step=2)
     assert 0.15 < len(f2) / len(f) < 0.4  # about a quarter of the triangles
-    v0, f0 = iso_mesh(X ** 2 + 1.0, ax)
+    v0, f0 = iso_mesh(X**2 + 1.0, ax)
     assert v0.shape == (0, 3) and f0.shape == (0, 3)
 
 
@@ -217,13 +228,22 @@ def test_plane_section_lies_in_the_plane_and_projection_keeps_the_path():
 
     ax = tuple(np.linspace(-0.5, 0.5, 41) for _ in range(3))
     X, Y, Z = np.meshgrid(*ax, indexing="ij")
-    v, f = iso_mesh(X ** 2 + Y ** 2 + Z ** 2 - 0.09, ax)
+    v, f = iso_mesh(X**2 + Y**2 + Z**2 - 0.09, ax)
     seg = plane_section(v, f, (0, 0, 2.0), 0.2)  # 2 z = 0.2
     assert len(seg) > 50 and np.max(np.abs(seg[..., 2] - 0.1)) < 1e-12
     rho = np.linalg.norm(seg[..., :2], axis=-1)
     assert np.max(np.abs(rho - np.sqrt(0.08))) < 2e-3
-    surf = MapData("cartesian", ("x", "y", "z"), v, {"mesh": (v, f), "title": "s",
-                   "path_xyz": [[0, 0, 0.1], [0.2, 0.1, 0.1]], "singular_xyz": [[0, 0, 0.1]]})
+    surf = MapData(
+        "cartesian",
+        ("x", "y", "z"),
+        v,
+        {
+            "mesh": (v, f),
+            "title": "s",
+            "path_xyz": [[0, 0, 0.1], [0.2, 0.1, 0.1]],
+            "singular_xyz": [[0, 0, 0.1]],
+        },
+    )
     pr = plane_projection(surf, (0, 0, 1), 0.1)
     assert pr["path_off_plane_m"] < 1e-15 and pr["section"].shape[1:] == (2, 2)
     assert np.allclose(pr["path"][1], [0.2, 0.1]) or np.allclose(pr["path"][1], [0.1, 0.2])

@@ -12,8 +12,10 @@ from rrps.trajectory import Constraint, PolynomialMotion, polynomial_through
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.floats(0.2, 1.0), min_size=1, max_size=3),
-       st.lists(st.floats(-3, 3), min_size=24, max_size=24))
+@given(
+    st.lists(st.floats(0.2, 1.0), min_size=1, max_size=3),
+    st.lists(st.floats(-3, 3), min_size=24, max_size=24),
+)
 def test_polynomial_meets_every_condition(gaps, vals):
     """Position, velocity, acceleration and jerk at every knot are met, and the degree is
     the number of conditions minus one (paper Section 4.2: 12 conditions, degree 11)."""
@@ -27,7 +29,7 @@ def test_polynomial_meets_every_condition(gaps, vals):
     scale = max(1.0, max(abs(v) for v in vals))
     for c in cons:
         got = m.derivative(np.array([c.t]), c.order)[0]
-        assert np.allclose(got, c.value, atol=1e-8 * scale * 10 ** c.order)
+        assert np.allclose(got, c.value, atol=1e-8 * scale * 10**c.order)
 
 
 def test_recentred_and_power_coefficients_are_the_same_polynomial():
@@ -58,8 +60,11 @@ def test_duplicate_condition_is_refused():
 
 # --------------------------------------------------------------------------- splines
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.floats(0.05, 1.0), min_size=1, max_size=4), st.integers(1, 4),
-       st.integers(0, 2 ** 31 - 1))
+@given(
+    st.lists(st.floats(0.05, 1.0), min_size=1, max_size=4),
+    st.integers(1, 4),
+    st.integers(0, 2**31 - 1),
+)
 def test_hermite_spline_hits_every_jet_and_is_C_m(gaps, m, seed):
     """The C^m spline takes x .. x^(m) at every breakpoint from both sides, each piece has
     degree 2m+1, and it is linear in the jets."""
@@ -96,11 +101,17 @@ def test_piecewise_form_of_both_families():
     per piece: evaluating the coefficients reproduces the motion."""
     from rrps.trajectory import hermite_spline
 
-    cons = [Constraint(0.0, 0, (0.0, 1.0, 0.0)), Constraint(2.0, 0, (1.0, -1.0, 0.5)),
-            Constraint(0.0, 1, (0.0, 0.0, 0.0)), Constraint(2.0, 1, (0.0, 0.0, 0.0))]
+    cons = [
+        Constraint(0.0, 0, (0.0, 1.0, 0.0)),
+        Constraint(2.0, 0, (1.0, -1.0, 0.5)),
+        Constraint(0.0, 1, (0.0, 0.0, 0.0)),
+        Constraint(2.0, 1, (0.0, 0.0, 0.0)),
+    ]
     rng = np.random.default_rng(1)
-    for mo in (polynomial_through(cons),
-               hermite_spline([0.0, 0.7, 2.0], rng.normal(size=(3, 4, 3)))):
+    for mo in (
+        polynomial_through(cons),
+        hermite_spline([0.0, 0.7, 2.0], rng.normal(size=(3, 4, 3))),
+    ):
         pw = mo.piecewise()
         tb = np.array(pw["breakpoints"])
         t = np.linspace(0.0, 2.0, 23)

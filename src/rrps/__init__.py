@@ -14,6 +14,5 @@ is compiled.
 from rrps.config import configure
 from rrps.rrps3.model import BETA_ORTHOGONAL, Configuration, InputError, Mechanism, Params
 
-__all__ = ["BETA_ORTHOGONAL", "Configuration", "InputError", "Mechanism", "Params",
-           "configure"]
+__all__ = ["BETA_ORTHOGONAL", "Configuration", "InputError", "Mechanism", "Params", "configure"]
 __version__ = "0.1.0"

@@ -21,8 +21,20 @@ from pathlib import Path
 from rrps._doc import shared
 from rrps.errors import Unwritable
 
-__all__ = ["Transaction", "adopt", "atomic_path", "check_output", "file_lock", "finite_json",
-           "json_text", "make_dirs", "transaction", "write_json", "write_now", "write_text"]
+__all__ = [
+    "Transaction",
+    "adopt",
+    "atomic_path",
+    "check_output",
+    "file_lock",
+    "finite_json",
+    "json_text",
+    "make_dirs",
+    "transaction",
+    "write_json",
+    "write_now",
+    "write_text",
+]
 
 
 class Transaction:
@@ -189,8 +201,9 @@ def check_output(target: str | os.PathLike, field: str = "out", folder: bool = F
         if folder and not p.is_dir():
             raise Unwritable(field, target, "it exists and is not a folder")
         if not folder and not p.is_file():
-            raise Unwritable(field, target, "it exists and is not a regular file "
-                             "(a folder, FIFO or device)")
+            raise Unwritable(
+                field, target, "it exists and is not a regular file (a folder, FIFO or device)"
+            )
     d = p if folder else p.parent
     while not d.exists():
         if os.path.lexists(d):
@@ -237,8 +250,9 @@ def atomic_path(target: str | os.PathLike, field: str = "out") -> Iterator[Path]
         raise Unwritable(field, target, "it exists and is not a regular file")
     make_dirs(target.parent, field)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix or ".tmp",
-                                   dir=target.parent)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=target.suffix or ".tmp", dir=target.parent
+        )
     except OSError as exc:
         raise Unwritable(field, target, exc.strerror or str(exc)) from None
     os.close(fd)

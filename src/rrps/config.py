@@ -16,9 +16,20 @@ from dataclasses import dataclass
 from rrps.atomic import file_lock, write_now
 from rrps.errors import InputError
 
-__all__ = ["FIGURE_FORMATS", "TOLERANCES", "SharedJit", "Tolerances", "XLA_OPTIONS",
-           "configure", "default_cache_dir", "figure_formats", "jit", "one_blas_thread",
-           "source_digest", "user_cache"]
+__all__ = [
+    "FIGURE_FORMATS",
+    "TOLERANCES",
+    "SharedJit",
+    "Tolerances",
+    "XLA_OPTIONS",
+    "configure",
+    "default_cache_dir",
+    "figure_formats",
+    "jit",
+    "one_blas_thread",
+    "source_digest",
+    "user_cache",
+]
 
 #: XLA's options for the built-in kernels (jax.jit's ``compiler_options``, so the user's
 #: own JAX code is left as it is): the CPU back end's classic LLVM fusion emitters instead
@@ -97,8 +108,7 @@ TOLERANCES = Tolerances()
 FIGURE_FORMATS = ("png", "svg", "pdf")
 
 
-def figure_formats(raw: str | None = None, field: str = "RRPS_FIGURE_FORMATS"
-                   ) -> tuple[str, ...]:
+def figure_formats(raw: str | None = None, field: str = "RRPS_FIGURE_FORMATS") -> tuple[str, ...]:
     """The formats every figure is saved in: ``raw``, or $RRPS_FIGURE_FORMATS (default
     ``png,svg``).
 
@@ -123,8 +133,11 @@ def figure_formats(raw: str | None = None, field: str = "RRPS_FIGURE_FORMATS"
         raw = os.environ.get("RRPS_FIGURE_FORMATS", "png,svg")
     asked = {v.strip().lower() for v in raw.split(",") if v.strip()}
     if "png" not in asked or not asked <= set(FIGURE_FORMATS):
-        raise InputError(f"{field} = {raw!r} is out of range: png, optionally "
-                         f"with {', '.join(FIGURE_FORMATS[1:])} (comma-separated)", field)
+        raise InputError(
+            f"{field} = {raw!r} is out of range: png, optionally "
+            f"with {', '.join(FIGURE_FORMATS[1:])} (comma-separated)",
+            field,
+        )
     return tuple(f for f in FIGURE_FORMATS if f in asked)
 
 
@@ -157,8 +170,7 @@ def user_cache(variable: str, name: str) -> str | None:
     str or None
         None where the variable says ``off``, ``0``, ``none`` or is empty.
     """
-    where = os.environ.get(variable, os.path.join(os.path.expanduser("~"), ".cache", "rrps",
-                                                  name))
+    where = os.environ.get(variable, os.path.join(os.path.expanduser("~"), ".cache", "rrps", name))
     return None if where.lower() in ("off", "0", "none", "") else where
 
 
@@ -269,15 +281,13 @@ class SharedJit:
         import jax
 
         leaves, tree = jax.tree_util.tree_flatten(args)
-        sig = (tree, tuple((getattr(v, "shape", ()), getattr(v, "dtype", type(v)))
-                           for v in leaves))
+        sig = (tree, tuple((getattr(v, "shape", ()), getattr(v, "dtype", type(v))) for v in leaves))
         f = self._loaded.get(sig)
         if f is not None:
             return f(*leaves)
         if sig in self._seen:
             return self._jit(*args)
-        if getattr(_HOLDING, "on", False) or any(isinstance(v, jax.core.Tracer)
-                                                 for v in leaves):
+        if getattr(_HOLDING, "on", False) or any(isinstance(v, jax.core.Tracer) for v in leaves):
             return self._jit(*args)
         with _compile_lock(self._name, sig) as where:
             f = _exported(self, tree, leaves, sig, where)
@@ -307,14 +317,16 @@ def _exported(sj: SharedJit, tree, leaves, sig, where: str | None):
     def digest(*parts) -> str:
         return hashlib.sha1(repr(parts).encode()).hexdigest()[:20]
 
-    stem = os.path.join(where, "exported", digest(sj._key, sig, sj._options,
-                                                  jax.config.jax_enable_x64))
+    stem = os.path.join(
+        where, "exported", digest(sj._key, sig, sj._options, jax.config.jax_enable_x64)
+    )
     path = f"{stem}-{digest(jax.__version__, source_digest())}.bin"
     try:
         from jax import export
 
         exp = _load_exported(path)
         if exp is None:
+
             def flat(*lv):
                 return sj._fn(*jax.tree_util.tree_unflatten(tree, lv))
 
@@ -352,8 +364,11 @@ def _load_exported(path: str):
             data = fh.read()
     except FileNotFoundError:
         return None
-    head, digest, payload = data[:len(SEAL)], data[len(SEAL):len(SEAL) + 32], \
-        data[len(SEAL) + 32:]
+    head, digest, payload = (
+        data[: len(SEAL)],
+        data[len(SEAL) : len(SEAL) + 32],
+        data[len(SEAL) + 32 :],
+    )
     if head == SEAL and hashlib.sha256(payload).digest() == digest:
         try:
             return export.deserialize(bytearray(payload))

@@ -34,9 +34,22 @@ from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import InputError, Mechanism
 from rrps.trajectory import PolynomialMotion
 
-__all__ = ["Condition", "KernelTerms", "KernelTermsA", "conditions", "evaluate",
-           "force_limit", "jet_motion", "motion_taylor", "null_vector", "RULES", "Taylor",
-           "taylor_radius", "taylor_scale", "weight_force"]
+__all__ = [
+    "Condition",
+    "KernelTerms",
+    "KernelTermsA",
+    "conditions",
+    "evaluate",
+    "force_limit",
+    "jet_motion",
+    "motion_taylor",
+    "null_vector",
+    "RULES",
+    "Taylor",
+    "taylor_radius",
+    "taylor_scale",
+    "weight_force",
+]
 
 RULES = ("general", "paper")
 #: coefficients below this fraction of the largest (each scaled by r^j) count as zero
@@ -127,8 +140,7 @@ def taylor_radius(motion: PolynomialMotion, t_s: float, scale: float = 1.0) -> f
         circle and the kernel far from the branch points of q = sqrt(...).
     """
     T = max(motion.t_end - motion.t_start, 1e-6)
-    a = (motion.coefficients if motion.center == t_s
-         else motion.recentred(t_s).coefficients)
+    a = motion.coefficients if motion.center == t_s else motion.recentred(t_s).coefficients
     w = np.max(np.abs(np.asarray(a)[1:]), axis=1)
     # r = 0.1 T shrunk by 0.8 until the bound holds (at most 80 times), every candidate at
     # once: cumprod multiplies in the loop's order, so r is the same to the last bit
@@ -155,9 +167,14 @@ def taylor_scale(mech) -> float:
 
 
 @shared
-def motion_taylor(mech: Mechanism | MechanismModel, motion: PolynomialMotion, t_s: float,
-                  order: int = 6,
-                  radius: float | None = None, points: int = POINTS) -> Taylor:
+def motion_taylor(
+    mech: Mechanism | MechanismModel,
+    motion: PolynomialMotion,
+    t_s: float,
+    order: int = 6,
+    radius: float | None = None,
+    points: int = POINTS,
+) -> Taylor:
     """Taylor coefficients of delta, sigma, W_a and q at t_s along a motion.
 
     @@model
@@ -188,9 +205,10 @@ def motion_taylor(mech: Mechanism | MechanismModel, motion: PolynomialMotion, t_
     # one FFT over every column (each column's transform is computed alone, as before)
     c = np.fft.fft(np.column_stack([dlt, sig, Wa, q, beta]), axis=0) / points
     c = np.real(c[: order + 1]) / scale[:, None]
-    d, sig, Wa, q, beta = (np.ascontiguousarray(v) for v in
-                           np.split(c, np.cumsum([1, sig.shape[1], Wa.shape[1], q.shape[1]]),
-                                    axis=1))
+    d, sig, Wa, q, beta = (
+        np.ascontiguousarray(v)
+        for v in np.split(c, np.cumsum([1, sig.shape[1], Wa.shape[1], q.shape[1]]), axis=1)
+    )
     return Taylor(float(t_s), d[:, 0], sig, Wa, q, r, beta)
 
 
@@ -240,8 +258,14 @@ class Condition:
         return self.residual <= self.tolerance
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "residual": self.residual, "units": self.units,
-                "tolerance": self.tolerance, "met": self.met, "automatic": self.automatic}
+        return {
+            "name": self.name,
+            "residual": self.residual,
+            "units": self.units,
+            "tolerance": self.tolerance,
+            "met": self.met,
+            "automatic": self.automatic,
+        }
 
     @property
     def units(self) -> str:
@@ -275,8 +299,15 @@ def _null_cached(mech: Mechanism | MechanismModel, x: tuple) -> np.ndarray:
 
 
 @shared
-def conditions(mech: Mechanism | MechanismModel, tay: Taylor, rule: str, duration: float,
-               x_s=None, k: int | None = None, tol=None) -> list[Condition]:
+def conditions(
+    mech: Mechanism | MechanismModel,
+    tay: Taylor,
+    rule: str,
+    duration: float,
+    x_s=None,
+    k: int | None = None,
+    tol=None,
+) -> list[Condition]:
     """The crossing conditions at t_s with their residuals (see the module).
 
     @@model
@@ -310,9 +341,14 @@ def conditions(mech: Mechanism | MechanismModel, tay: Taylor, rule: str, duratio
 
     def sigma_cond(name, j):
         v = b0 * tay.sigma[j] / dk
-        return Condition(name, float(np.max(np.abs(v))), k - j,
-                         met_rel * Fw * duration ** (k - j), values=tuple(v),
-                         force_unit=unit)
+        return Condition(
+            name,
+            float(np.max(np.abs(v))),
+            k - j,
+            met_rel * Fw * duration ** (k - j),
+            values=tuple(v),
+            force_unit=unit,
+        )
 
     if rule == "general":
         return [sigma_cond(f"sigma_{j} = 0", j) for j in range(k)]
@@ -320,8 +356,10 @@ def conditions(mech: Mechanism | MechanismModel, tay: Taylor, rule: str, duratio
         raise InputError("x_s is out of range: the paper's rule needs the singular pose")
     w = float(null_vector(mech, x_s) @ tay.W_a[0])
     scale = met_rel * Fw * as_model(mech).length_scale
-    out = [Condition("Eq. 14: n^T W_a(t_s) = 0", abs(w), 0, scale, values=(w,)),
-           sigma_cond("Eq. 18: sigma(t_s) = 0", 0)]
+    out = [
+        Condition("Eq. 14: n^T W_a(t_s) = 0", abs(w), 0, scale, values=(w,)),
+        sigma_cond("Eq. 18: sigma(t_s) = 0", 0),
+    ]
     if len(tay.sigma) > 1:
         out.append(sigma_cond("Eq. 20: sigma'(t_s) = 0", 1))
     return out

@@ -25,8 +25,18 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["BadFile", "BadValue", "CheckFailed", "InputError", "NoCrossing", "SingularPose",
-           "Unreachable", "Unwritable", "one_line", "shown"]
+__all__ = [
+    "BadFile",
+    "BadValue",
+    "CheckFailed",
+    "InputError",
+    "NoCrossing",
+    "SingularPose",
+    "Unreachable",
+    "Unwritable",
+    "one_line",
+    "shown",
+]
 
 #: longest value (and path) quoted in a message, characters (longer ones are cut)
 SHOWN_CHARS = 60
@@ -54,7 +64,7 @@ def shown(value, limit: int = SHOWN_CHARS) -> str:
             text = f"{value:.15g}"  # 89.99999999999, not 90
     else:
         text = repr(value)
-    return text if len(text) <= limit else text[:limit - 4] + "...'"
+    return text if len(text) <= limit else text[: limit - 4] + "...'"
 
 
 def one_line(text: str) -> str:
@@ -97,12 +107,22 @@ class Unreachable(InputError):
     """A pose (``where``) that needs leg ``leg`` (1-n) to be ``length`` long (``unit``: m for
     legs, rad for a revolute ``joint``), outside the stroke [q_min, q_max]."""
 
-    def __init__(self, where: str, leg: int, length: float, q_min: float, q_max: float,
-                 unit: str = "m", joint: str = "leg") -> None:
+    def __init__(
+        self,
+        where: str,
+        leg: int,
+        length: float,
+        q_min: float,
+        q_max: float,
+        unit: str = "m",
+        joint: str = "leg",
+    ) -> None:
         what = "length" if unit == "m" else "angle"
-        super().__init__(f"{where}: {joint} {leg} {what} {length:.4g} {unit} is outside the "
-                         f"stroke [{q_min:g}, {q_max:g}] {unit} (params q_min, q_max)",
-                         "stroke")
+        super().__init__(
+            f"{where}: {joint} {leg} {what} {length:.4g} {unit} is outside the "
+            f"stroke [{q_min:g}, {q_max:g}] {unit} (params q_min, q_max)",
+            "stroke",
+        )
         self.leg, self.length = leg, length
 
 
@@ -122,8 +142,15 @@ class BadFile(InputError):
 
     _NO_VALUE = object()
 
-    def __init__(self, field: str, path, reason: str, row: int | None = None,
-                 column: str | None = None, value=_NO_VALUE) -> None:
+    def __init__(
+        self,
+        field: str,
+        path,
+        reason: str,
+        row: int | None = None,
+        column: str | None = None,
+        value=_NO_VALUE,
+    ) -> None:
         head = f"{field} = {shown(str(path), PATH_CHARS)}" + (f", row {row}" if row else "")
         if column is not None and value is not self._NO_VALUE:
             msg = f"{head}: {column} = {shown(value)} is out of range: {reason}"
@@ -137,8 +164,9 @@ class Unwritable(InputError):
     """An output path that cannot be written, and why."""
 
     def __init__(self, field: str, path, reason: str) -> None:
-        super().__init__(f"{field} = {shown(str(path), PATH_CHARS)} cannot be written: "
-                         f"{reason}", field)
+        super().__init__(
+            f"{field} = {shown(str(path), PATH_CHARS)} cannot be written: {reason}", field
+        )
         self.path = path
 
 

@@ -17,13 +17,23 @@ from rrps._doc import shared
 from rrps.errors import BadFile, BadValue, InputError
 from rrps.rrps3.model import Params, finite_number
 
-__all__ = ["LIMIT_KEYS", "MAX_SAMPLES", "MECHANISM_FILES", "TRAJECTORY_COLUMNS", "load_limits",
-           "load_mechanism", "load_params", "load_plan", "load_toml", "load_trajectory",
-           "trajectory_columns"]
+__all__ = [
+    "LIMIT_KEYS",
+    "MAX_SAMPLES",
+    "MECHANISM_FILES",
+    "TRAJECTORY_COLUMNS",
+    "load_limits",
+    "load_mechanism",
+    "load_params",
+    "load_plan",
+    "load_toml",
+    "load_trajectory",
+    "trajectory_columns",
+]
 
 
 #: largest input file read, bytes (a parameter, limits or trajectory file)
-MAX_FILE_BYTES = 64 * 2 ** 20
+MAX_FILE_BYTES = 64 * 2**20
 
 
 def _read(path: str | os.PathLike, field: str) -> str:
@@ -34,10 +44,11 @@ def _read(path: str | os.PathLike, field: str) -> str:
         raise BadFile(field, path, "an empty path")
     try:
         if not p.is_file():
-            raise BadFile(field, p, "not a readable file" if not p.exists() else
-                          "not a regular file")
+            raise BadFile(
+                field, p, "not a readable file" if not p.exists() else "not a regular file"
+            )
         if p.stat().st_size > MAX_FILE_BYTES:
-            raise BadFile(field, p, f"larger than {MAX_FILE_BYTES // 2 ** 20} MiB")
+            raise BadFile(field, p, f"larger than {MAX_FILE_BYTES // 2**20} MiB")
         raw = p.read_bytes()
     except OSError as exc:
         raise BadFile(field, p, f"cannot read ({exc.strerror})") from None
@@ -163,8 +174,10 @@ def load_params(path: str | os.PathLike, with_config: bool = False):
     if "params" in data and isinstance(data["params"], dict):
         extra = set(data) - {"params"}
         if extra:
-            raise InputError(f"params key {sorted(extra)[0]!r} is out of range: put every "
-                             "key in [params]", "params")
+            raise InputError(
+                f"params key {sorted(extra)[0]!r} is out of range: put every key in [params]",
+                "params",
+            )
         data = data["params"]
     config = _config_keys(data)
     allowed = Params.field_names()
@@ -233,12 +246,16 @@ def load_limits(path: str | os.PathLike):
             raise InputError(f"limits key {k!r} is out of range: one of {', '.join(LIMIT_KEYS)}")
         vals = v if isinstance(v, list) else [v] * 3
         if len(vals) != 3 or not all(finite_number(a) and 0 < a <= LIMIT_MAX for a in vals):
-            raise BadValue(f"limits {k}", v, f"a number in (0, {LIMIT_MAX:g}] or a list of "
-                           f"three ({LIMIT_KEYS[k]})")
+            raise BadValue(
+                f"limits {k}",
+                v,
+                f"a number in (0, {LIMIT_MAX:g}] or a list of three ({LIMIT_KEYS[k]})",
+            )
         out[k] = tuple(float(a) for a in vals)
     if not out:
-        raise InputError(f"limits = {str(path)!r} is out of range: at least one of "
-                         f"{', '.join(LIMIT_KEYS)}")
+        raise InputError(
+            f"limits = {str(path)!r} is out of range: at least one of {', '.join(LIMIT_KEYS)}"
+        )
     return Limits(qd=out.get("qd_max"), qdd=out.get("qdd_max"), tau=out.get("tau_max"))
 
 
@@ -324,23 +341,25 @@ def load_trajectory(path: str | os.PathLike, n: int = 3):
     columns = trajectory_columns(n)
     for c in columns:
         if c not in header:
-            raise BadFile("trajectory", p, f"column {c!r} is missing: need "
-                          f"{','.join(columns)}")
+            raise BadFile("trajectory", p, f"column {c!r} is missing: need {','.join(columns)}")
     idx = [header.index(c) for c in columns]
     data = []
     for r, row in enumerate(rows[1:], start=1):
         if not row or all(not v.strip() for v in row):
             continue
-        vals = [_trajectory_value(row[k].strip() if k < len(row) else "", p, r, c)
-                for c, k in zip(columns, idx)]
+        vals = [
+            _trajectory_value(row[k].strip() if k < len(row) else "", p, r, c)
+            for c, k in zip(columns, idx)
+        ]
         if data and not vals[0] > data[-1][0]:
-            raise BadFile("trajectory", p, f"t must increase (previous {data[-1][0]:g} s)", r,
-                          "t", vals[0])
+            raise BadFile(
+                "trajectory", p, f"t must increase (previous {data[-1][0]:g} s)", r, "t", vals[0]
+            )
         data.append(vals)
     if len(data) < 2:
         raise BadFile("trajectory", p, "fewer than two samples")
     a = np.array(data)
-    return a[:, 0], a[:, 1:1 + n], a[:, 1 + n:1 + 2 * n], a[:, 1 + 2 * n:1 + 3 * n]
+    return a[:, 0], a[:, 1 : 1 + n], a[:, 1 + n : 1 + 2 * n], a[:, 1 + 2 * n : 1 + 3 * n]
 
 
 @shared
@@ -352,11 +371,15 @@ def _plan_mechanism(d: dict, path):
 
     if "configuration" in d:
         c = d["configuration"]
-        cfg = (Configuration.per_leg([math.radians(a) for a in c["alphas_deg"]],
-                                     math.radians(c["beta_deg"]), c["chart"])
-               if c["name"] == "mixed" else Configuration.named(
-                   c["name"], math.radians(c["alpha_deg"]), math.radians(c["beta_deg"]),
-                   c["chart"]))
+        cfg = (
+            Configuration.per_leg(
+                [math.radians(a) for a in c["alphas_deg"]], math.radians(c["beta_deg"]), c["chart"]
+            )
+            if c["name"] == "mixed"
+            else Configuration.named(
+                c["name"], math.radians(c["alpha_deg"]), math.radians(c["beta_deg"]), c["chart"]
+            )
+        )
         return Mechanism(Params(**d["params"]), cfg)
     p = d["params"]
     if "table" in p:
@@ -366,10 +389,15 @@ def _plan_mechanism(d: dict, path):
     if "builtin" in p:
         from rrps.described.mechanisms import BUILTIN
 
-        return BUILTIN[p["builtin"]["name"]](**{k: tuple(v) if isinstance(v, list) else v
-                                                for k, v in p["builtin"]["args"].items()})
-    raise BadFile("plan", path, "a plan of a mechanism described in Python, which a file "
-                  "cannot rebuild: build it and use rrps.sim.control.reference_from_plan")
+        return BUILTIN[p["builtin"]["name"]](
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in p["builtin"]["args"].items()}
+        )
+    raise BadFile(
+        "plan",
+        path,
+        "a plan of a mechanism described in Python, which a file "
+        "cannot rebuild: build it and use rrps.sim.control.reference_from_plan",
+    )
 
 
 def load_plan(path: str | os.PathLike):
@@ -414,10 +442,17 @@ def load_plan(path: str | os.PathLike):
         bnd = d["boundary"] if isinstance(d["boundary"], list) else [d["boundary"]]
         t_s = tuple(float(b["t_s"]) for b in bnd)
     except (KeyError, TypeError, ValueError, IndexError, json.JSONDecodeError) as exc:
-        raise BadFile("plan", path,
-                      f"not a plan.json written by 'rrps plan' ({exc!s:.80})") from None
-    series = {ts: tuple(cr.motion_taylor(mech, motion.segment(ts, side), ts, order=SERIES_ORDER)
-                        for side in (-1, 1)) + (bool(d["bounded"]),) for ts in t_s}
+        raise BadFile(
+            "plan", path, f"not a plan.json written by 'rrps plan' ({exc!s:.80})"
+        ) from None
+    series = {
+        ts: tuple(
+            cr.motion_taylor(mech, motion.segment(ts, side), ts, order=SERIES_ORDER)
+            for side in (-1, 1)
+        )
+        + (bool(d["bounded"]),)
+        for ts in t_s
+    }
 
     def tau(t):
         return forces(mech, motion, np.asarray(t, float), series).tau

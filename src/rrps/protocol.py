@@ -67,20 +67,31 @@ import numpy as np
 from rrps._doc import shared
 from rrps.config import TOLERANCES, Tolerances
 
-__all__ = ["actuator_units", "COMPLEX_STEP", "complex_step_gradient", "KernelTerms", "KernelTermsA",
-           "MechanismModel", "SimulationBinding", "is_physical", "physical_det",
-           "physical_det_gradient", "physical_measure", "sigma_ratio"]
+__all__ = [
+    "actuator_units",
+    "COMPLEX_STEP",
+    "complex_step_gradient",
+    "KernelTerms",
+    "KernelTermsA",
+    "MechanismModel",
+    "SimulationBinding",
+    "is_physical",
+    "physical_det",
+    "physical_det_gradient",
+    "physical_measure",
+    "sigma_ratio",
+]
 
 
 class KernelTerms(NamedTuple):
     """A mechanism's kernel outputs at N samples (``MechanismModel.terms``), by name."""
 
-    Wa: np.ndarray      #: (N, n) the generalised forces W_a, N m or N
-    sigma: np.ndarray   #: (N, n) adj(A)^T W_a
-    delta: np.ndarray   #: (N,) det A
-    q: np.ndarray       #: (N, n) leg lengths, m
-    qd: np.ndarray      #: (N, n) m/s
-    qdd: np.ndarray     #: (N, n) m/s^2
+    Wa: np.ndarray  #: (N, n) the generalised forces W_a, N m or N
+    sigma: np.ndarray  #: (N, n) adj(A)^T W_a
+    delta: np.ndarray  #: (N,) det A
+    q: np.ndarray  #: (N, n) leg lengths, m
+    qd: np.ndarray  #: (N, n) m/s
+    qdd: np.ndarray  #: (N, n) m/s^2
 
 
 class KernelTermsA(NamedTuple):

@@ -20,8 +20,15 @@ import numpy as np
 
 from rrps.rrps3.model import InputError
 
-__all__ = ["Constraint", "PiecewiseMotion", "PolynomialMotion", "hermite_motion",
-           "hermite_spline", "polynomial_through", "rest_to_rest"]
+__all__ = [
+    "Constraint",
+    "PiecewiseMotion",
+    "PolynomialMotion",
+    "hermite_motion",
+    "hermite_spline",
+    "polynomial_through",
+    "rest_to_rest",
+]
 
 
 def hermite_motion(t, x, xd, xdd):
@@ -50,16 +57,31 @@ def hermite_motion(t, x, xd, xdd):
         p0, v0, a0 = x[k], xd[k] * h, xdd[k] * h * h
         p1, v1, a1 = x[k + 1], xd[k + 1] * h, xdd[k + 1] * h * h
         # quintic Hermite basis on [0, 1]: value, first and second derivative in s
-        s2, s3, s4, s5 = s * s, s ** 3, s ** 4, s ** 5
-        H = [1 - 10 * s3 + 15 * s4 - 6 * s5, s - 6 * s3 + 8 * s4 - 3 * s5,
-             0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5, 10 * s3 - 15 * s4 + 6 * s5,
-             -4 * s3 + 7 * s4 - 3 * s5, 0.5 * s3 - s4 + 0.5 * s5]
-        dH = [-30 * s2 + 60 * s3 - 30 * s4, 1 - 18 * s2 + 32 * s3 - 15 * s4,
-              s - 4.5 * s2 + 6 * s3 - 2.5 * s4, 30 * s2 - 60 * s3 + 30 * s4,
-              -12 * s2 + 28 * s3 - 15 * s4, 1.5 * s2 - 4 * s3 + 2.5 * s4]
-        ddH = [-60 * s + 180 * s2 - 120 * s3, -36 * s + 96 * s2 - 60 * s3,
-               1 - 9 * s + 18 * s2 - 10 * s3, 60 * s - 180 * s2 + 120 * s3,
-               -24 * s + 84 * s2 - 60 * s3, 3 * s - 12 * s2 + 10 * s3]
+        s2, s3, s4, s5 = s * s, s**3, s**4, s**5
+        H = [
+            1 - 10 * s3 + 15 * s4 - 6 * s5,
+            s - 6 * s3 + 8 * s4 - 3 * s5,
+            0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,
+            10 * s3 - 15 * s4 + 6 * s5,
+            -4 * s3 + 7 * s4 - 3 * s5,
+            0.5 * s3 - s4 + 0.5 * s5,
+        ]
+        dH = [
+            -30 * s2 + 60 * s3 - 30 * s4,
+            1 - 18 * s2 + 32 * s3 - 15 * s4,
+            s - 4.5 * s2 + 6 * s3 - 2.5 * s4,
+            30 * s2 - 60 * s3 + 30 * s4,
+            -12 * s2 + 28 * s3 - 15 * s4,
+            1.5 * s2 - 4 * s3 + 2.5 * s4,
+        ]
+        ddH = [
+            -60 * s + 180 * s2 - 120 * s3,
+            -36 * s + 96 * s2 - 60 * s3,
+            1 - 9 * s + 18 * s2 - 10 * s3,
+            60 * s - 180 * s2 + 120 * s3,
+            -24 * s + 84 * s2 - 60 * s3,
+            3 * s - 12 * s2 + 10 * s3,
+        ]
         coef = (p0, v0, a0, p1, v1, a1)
         pos = sum(b * c for b, c in zip(H, coef))
         vel = sum(b * c for b, c in zip(dH, coef)) / h
@@ -90,9 +112,9 @@ def rest_to_rest(x0, x1, t_f: float):
 
     def traj(t):
         s = np.clip(np.asarray(t, float) / t_f, 0.0, 1.0)[:, None]
-        pos = x0 + d * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
-        vel = d * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / t_f
-        acc = d * (60 * s - 180 * s ** 2 + 120 * s ** 3) / t_f ** 2
+        pos = x0 + d * (10 * s**3 - 15 * s**4 + 6 * s**5)
+        vel = d * (30 * s**2 - 60 * s**3 + 30 * s**4) / t_f
+        acc = d * (60 * s - 180 * s**2 + 120 * s**3) / t_f**2
         return pos, vel, acc
 
     return traj
@@ -178,8 +200,10 @@ class PolynomialMotion:
         """{'breakpoints': [t_start, t_end], 'coefficients': coefficients[coordinate, power]}: one
         segment, ascending powers of (t - t_start)."""
         a = self.recentred(self.t_start).coefficients
-        return {"breakpoints": [float(self.t_start), float(self.t_end)],
-                "coefficients": [np.asarray(a, float).T.tolist()]}
+        return {
+            "breakpoints": [float(self.t_start), float(self.t_end)],
+            "coefficients": [np.asarray(a, float).T.tolist()],
+        }
 
 
 def _shift(a: np.ndarray, t0: float, T: float) -> np.ndarray:
@@ -188,7 +212,7 @@ def _shift(a: np.ndarray, t0: float, T: float) -> np.ndarray:
     coef = np.zeros_like(a)
     for k in range(n):
         for j in range(k + 1):
-            coef[j] += a[k] * math.comb(k, j) * (-t0) ** (k - j) / T ** k
+            coef[j] += a[k] * math.comb(k, j) * (-t0) ** (k - j) / T**k
     return coef
 
 
@@ -220,8 +244,9 @@ def polynomial_through(constraints: list[Constraint]) -> PolynomialMotion:
         raise InputError("constraints = [] is out of range: at least one condition")
     keys = [(round(c.t, 12), c.order) for c in constraints]
     if len(set(keys)) != len(keys):
-        raise InputError("constraints are out of range: two conditions on one derivative at "
-                         "one time")
+        raise InputError(
+            "constraints are out of range: two conditions on one derivative at one time"
+        )
     ts = np.array([c.t for c in constraints], float)
     lo, hi = float(ts.min()), float(ts.max())
     tc, h = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-300)
@@ -232,7 +257,7 @@ def polynomial_through(constraints: list[Constraint]) -> PolynomialMotion:
         s = (c.t - tc) / h
         for k in range(c.order, n):
             fall = math.prod(range(k - c.order + 1, k + 1))
-            V[r, k] = fall * s ** (k - c.order) / h ** c.order
+            V[r, k] = fall * s ** (k - c.order) / h**c.order
     a = np.linalg.solve(V, Y)  # coefficients in powers of s = (t - tc)/h, s in [-1, 1]
     a = a + np.linalg.solve(V, Y - V @ a)  # one step of iterative refinement
     a = a / h ** np.arange(n)[:, None]  # in powers of t - tc
@@ -256,7 +281,7 @@ def _hermite_segment(jet0: np.ndarray, jet1: np.ndarray, h: float) -> np.ndarray
             V[j, c] = math.prod(range(k - j + 1, k + 1))
         for k in range(j, m + 1):
             rhs[j] -= math.prod(range(k - j + 1, k + 1)) * a[k]
-    a[m + 1:] = np.linalg.solve(V, rhs)
+    a[m + 1 :] = np.linalg.solve(V, rhs)
     return a / (h ** np.arange(n))[:, None]
 
 
@@ -287,29 +312,37 @@ class PiecewiseMotion:
 
     def _index(self, t) -> np.ndarray:
         tr = np.real(np.atleast_1d(np.asarray(t)))
-        return np.clip(np.searchsorted(self.breakpoints, tr, side="right") - 1, 0,
-                       len(self.breakpoints) - 2)
+        return np.clip(
+            np.searchsorted(self.breakpoints, tr, side="right") - 1, 0, len(self.breakpoints) - 2
+        )
 
     def segment(self, t: float, side: int = 1) -> PolynomialMotion:
         """The piece that holds t (at a breakpoint, the one after it for side = +1, before
         it for side = -1) as a :class:`PolynomialMotion` centred at its start."""
         i = int(self._index(t)[0])
-        if side < 0 and i > 0 and abs(float(t) - self.breakpoints[i]) <= 1e-12 * max(
-                1.0, abs(float(t))):
+        if (
+            side < 0
+            and i > 0
+            and abs(float(t) - self.breakpoints[i]) <= 1e-12 * max(1.0, abs(float(t)))
+        ):
             i -= 1
-        return PolynomialMotion(np.asarray(self.coefficients[i]), float(self.breakpoints[i]),
-                                float(self.breakpoints[i + 1]), float(self.breakpoints[i]))
+        return PolynomialMotion(
+            np.asarray(self.coefficients[i]),
+            float(self.breakpoints[i]),
+            float(self.breakpoints[i + 1]),
+            float(self.breakpoints[i]),
+        )
 
     def derivative(self, t, order: int = 0) -> np.ndarray:
         """d^order x / dt^order at times t (N,), (N, 3); piece by piece."""
         t = np.atleast_1d(np.asarray(t))
         idx = self._index(t)
-        out = np.zeros(t.shape + np.shape(self.coefficients)[2:],
-                       dtype=np.result_type(t, float))
+        out = np.zeros(t.shape + np.shape(self.coefficients)[2:], dtype=np.result_type(t, float))
         for i in np.unique(idx):
             sel = idx == i
-            piece = PolynomialMotion(np.asarray(self.coefficients[i]), 0.0, 0.0,
-                                     float(self.breakpoints[i]))
+            piece = PolynomialMotion(
+                np.asarray(self.coefficients[i]), 0.0, 0.0, float(self.breakpoints[i])
+            )
             out[sel] = piece.derivative(t[sel], order)
         return out
 
@@ -324,8 +357,10 @@ class PiecewiseMotion:
         """{'breakpoints': [...], 'coefficients': coefficients[segment, coordinate, power]},
         ascending
         powers of (t - breakpoints[segment])."""
-        return {"breakpoints": [float(v) for v in self.breakpoints],
-                "coefficients": [np.asarray(c, float).T.tolist() for c in self.coefficients]}
+        return {
+            "breakpoints": [float(v) for v in self.breakpoints],
+            "coefficients": [np.asarray(c, float).T.tolist() for c in self.coefficients],
+        }
 
 
 def hermite_spline(breakpoints, jets) -> PiecewiseMotion:
@@ -352,11 +387,12 @@ def hermite_spline(breakpoints, jets) -> PiecewiseMotion:
     tb = np.asarray(breakpoints, float)
     J = np.asarray(jets, float)
     if tb.ndim != 1 or len(tb) < 2 or np.any(np.diff(tb) <= 0):
-        raise InputError(f"breakpoints = {tb.tolist()} are out of range: at least two, "
-                         "strictly increasing")
+        raise InputError(
+            f"breakpoints = {tb.tolist()} are out of range: at least two, strictly increasing"
+        )
     if J.shape[0] != len(tb) or J.ndim != 3 or not np.all(np.isfinite(J)):
-        raise InputError(f"jets of shape {J.shape} are out of range: ({len(tb)}, m+1, n), "
-                         "finite")
-    coef = np.array([_hermite_segment(J[i], J[i + 1], tb[i + 1] - tb[i])
-                     for i in range(len(tb) - 1)])
+        raise InputError(f"jets of shape {J.shape} are out of range: ({len(tb)}, m+1, n), finite")
+    coef = np.array(
+        [_hermite_segment(J[i], J[i + 1], tb[i + 1] - tb[i]) for i in range(len(tb) - 1)]
+    )
     return PiecewiseMotion(tb, coef)

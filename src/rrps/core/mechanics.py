@@ -32,8 +32,19 @@ from typing import NamedTuple
 
 from numba import njit
 
-__all__ = ["adjugate_T_dot", "cofactor", "cross", "det3", "dot", "euler_torque", "leg_motion",
-           "leg_work", "LegMotion", "vee_RtM", "work"]
+__all__ = [
+    "adjugate_T_dot",
+    "cofactor",
+    "cross",
+    "det3",
+    "dot",
+    "euler_torque",
+    "leg_motion",
+    "leg_work",
+    "LegMotion",
+    "vee_RtM",
+    "work",
+]
 
 
 def dot(a, b):
@@ -48,9 +59,11 @@ def cross(a, b):
 
 def det3(M):
     """det M of a 3x3 matrix (rows M[0], M[1], M[2]) by cofactors along the first row."""
-    return (M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1])
-            - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0])
-            + M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]))
+    return (
+        M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1])
+        - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0])
+        + M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0])
+    )
 
 
 def cofactor(M, i, j):
@@ -63,6 +76,7 @@ def cofactor(M, i, j):
 def adjugate_T_dot(M, v):
     """adj(M)^T v, the cofactor matrix times v, a 3-tuple (paper Eq. 16: sigma =
     adj(A)^T W_a, so that lambda = sigma / det A without dividing by zero)."""
+
     def row(i):
         return cofactor(M, i, 0) * v[0] + cofactor(M, i, 1) * v[1] + cofactor(M, i, 2) * v[2]
 
@@ -76,6 +90,7 @@ def vee_RtM(R, M):
     body-frame angular acceleration (R^T R-ddot's skew part, since R^T R-dot is skew);
     with M = dR/dx_j the body-frame angular velocity for x-dot = e_j.
     """
+
     def e(i, j):
         return R[0][i] * M[0][j] + R[1][i] * M[1][j] + R[2][i] * M[2][j]
 
@@ -86,15 +101,24 @@ def euler_torque(I, w, a):
     """Euler's equations: I alpha + omega x (I omega) for principal inertias I, body-frame
     omega = w and alpha = a (3-tuples; kg m^2, rad/s, rad/s^2 -> N m)."""
     Iw = (I[0] * w[0], I[1] * w[1], I[2] * w[2])
-    return (I[0] * a[0] + w[1] * Iw[2] - w[2] * Iw[1], I[1] * a[1] + w[2] * Iw[0] - w[0] * Iw[2],
-            I[2] * a[2] + w[0] * Iw[1] - w[1] * Iw[0])
+    return (
+        I[0] * a[0] + w[1] * Iw[2] - w[2] * Iw[1],
+        I[1] * a[1] + w[2] * Iw[0] - w[0] * Iw[2],
+        I[2] * a[2] + w[0] * Iw[1] - w[1] * Iw[0],
+    )
 
 
 def work(v, w, force, torque):
     """Virtual work v . force + w . torque of a rigid body's d'Alembert force and torque for
     the virtual velocity v and angular velocity w (summed in this order)."""
-    return (v[0] * force[0] + v[1] * force[1] + v[2] * force[2]
-            + w[0] * torque[0] + w[1] * torque[1] + w[2] * torque[2])
+    return (
+        v[0] * force[0]
+        + v[1] * force[1]
+        + v[2] * force[2]
+        + w[0] * torque[0]
+        + w[1] * torque[1]
+        + w[2] * torque[2]
+    )
 
 
 class LegMotion(NamedTuple):
@@ -146,16 +170,25 @@ def leg_motion(L, Ld, Ldd, q, e1, e2):
     qd = dot(u, Ld)
     qdd = (dot(Ld, Ld) - qd * qd + L[0] * Ldd[0] + L[1] * Ldd[1] + L[2] * Ldd[2]) / q
     ud = _scaled((Ld[0] - qd * u[0], Ld[1] - qd * u[1], Ld[2] - qd * u[2]), q)
-    udd = _scaled((Ldd[0] - qdd * u[0] - 2 * qd * ud[0], Ldd[1] - qdd * u[1] - 2 * qd * ud[1],
-                   Ldd[2] - qdd * u[2] - 2 * qd * ud[2]), q)
+    udd = _scaled(
+        (
+            Ldd[0] - qdd * u[0] - 2 * qd * ud[0],
+            Ldd[1] - qdd * u[1] - 2 * qd * ud[1],
+            Ldd[2] - qdd * u[2] - 2 * qd * ud[2],
+        ),
+        q,
+    )
     w = _scaled(cross(L, Ld), q2)
     c = cross(L, Ldd)
     r = 2 * (qd / q)
     alpha = (c[0] / q2 - r * w[0], c[1] / q2 - r * w[1], c[2] / q2 - r * w[2])
     a1 = (e1 * udd[0], e1 * udd[1], e1 * udd[2])
     h = q - e2
-    a2 = (qdd * u[0] + 2 * qd * ud[0] + h * udd[0], qdd * u[1] + 2 * qd * ud[1] + h * udd[1],
-          qdd * u[2] + 2 * qd * ud[2] + h * udd[2])
+    a2 = (
+        qdd * u[0] + 2 * qd * ud[0] + h * udd[0],
+        qdd * u[1] + 2 * qd * ud[1] + h * udd[1],
+        qdd * u[2] + 2 * qd * ud[2] + h * udd[2],
+    )
     return LegMotion(q2, qd, qdd, u, ud, udd, w, alpha, a1, a2)
 
 
@@ -189,8 +222,11 @@ def leg_work(L, Lv, q, q2, u, a1g, a2g, alpha, m1, m2, e1, e2, Ie):
     acc = 0.0
     for k in range(3):
         uvk = (Lv[k] - qv * u[k]) / q
-        acc += (m1 * e1 * uvk * a1g[k] + m2 * (qv * u[k] + h * uvk) * a2g[k]
-                + Ie * (c[k] / q2) * alpha[k])
+        acc += (
+            m1 * e1 * uvk * a1g[k]
+            + m2 * (qv * u[k] + h * uvk) * a2g[k]
+            + Ie * (c[k] / q2) * alpha[k]
+        )
     return acc
 
 
@@ -198,8 +234,9 @@ def leg_work(L, Lv, q, q2, u, a1g, a2g, alpha, m1, m2, e1, e2, Ie):
 # are, for JAX and NumPy; each copy is the same code object with its helpers (dot, cross,
 # _scaled) bound to their compiled copies, so there is still one source.
 def _compiled(fn, helpers):
-    clone = types.FunctionType(fn.__code__, {**globals(), **helpers}, fn.__name__,
-                               fn.__defaults__, fn.__closure__)
+    clone = types.FunctionType(
+        fn.__code__, {**globals(), **helpers}, fn.__name__, fn.__defaults__, fn.__closure__
+    )
     return njit(inline="always", cache=True)(clone)
 
 

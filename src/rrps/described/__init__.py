@@ -2,4 +2,4 @@
 (:mod:`~rrps.described.generic`), a linkage file (:mod:`~rrps.described.linkage`) and the
 built-in library (:mod:`~rrps.described.mechanisms`)."""
 
-__all__: list[str] = []   # the modules are the API
+__all__: list[str] = []  # the modules are the API

@@ -39,9 +39,21 @@ from rrps.protocol import KernelTerms, KernelTermsA
 from rrps.rrps3.kinematics import pad_rows
 from rrps.rrps3.mjcf import SOLIMP, SOLREF, TIMESTEP, load
 
-__all__ = ["angle", "Body", "Description", "fingerprint", "GenericBinding", "GenericModel",
-           "JOINTS", "Loop", "SHARED_MODELS", "shared_kernel", "Skeleton", "planar_rotation",
-           "rotation_z"]
+__all__ = [
+    "angle",
+    "Body",
+    "Description",
+    "fingerprint",
+    "GenericBinding",
+    "GenericModel",
+    "JOINTS",
+    "Loop",
+    "SHARED_MODELS",
+    "shared_kernel",
+    "Skeleton",
+    "planar_rotation",
+    "rotation_z",
+]
 
 #: the joint types of :class:`Body` (MJCF names, and 'universal': two hinges): R, P, S, a
 #: free body and U
@@ -204,8 +216,15 @@ def _cofactor(A):
     rows = []
     for i in range(n):
         ri = [k for k in range(n) if k != i]
-        rows.append(jnp.stack([(-1) ** (i + j) * _det(A[jnp.array(ri)][:, jnp.array(
-            [k for k in range(n) if k != j])]) for j in range(n)]))
+        rows.append(
+            jnp.stack(
+                [
+                    (-1) ** (i + j)
+                    * _det(A[jnp.array(ri)][:, jnp.array([k for k in range(n) if k != j])])
+                    for j in range(n)
+                ]
+            )
+        )
     return jnp.stack(rows)
 
 
@@ -232,9 +251,11 @@ def _det(A):
         return A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
     if n > 3:
         return (-1) ** n * _leverrier(A)[1]
-    return (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
-            - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
-            + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+    return (
+        A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+        - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+        + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+    )
 
 
 def _partials(f, x, n):
@@ -273,13 +294,12 @@ def _virtual_work(desc: Description, x, xd, xdd):
     Wa = [0.0] * n
     for k, b in enumerate(desc.bodies):
         o = 12 * k
-        R, Rd, Rdd = (v[o + 3:o + 12].reshape(3, 3) for v in (c, cd, cdd))
-        force = b.mass * (cdd[o:o + 3] - g)
-        torque = jnp.stack(core.euler_torque(b.inertia, core.vee_RtM(R, Rd),
-                                             core.vee_RtM(R, Rdd)))
+        R, Rd, Rdd = (v[o + 3 : o + 12].reshape(3, 3) for v in (c, cd, cdd))
+        force = b.mass * (cdd[o : o + 3] - g)
+        torque = jnp.stack(core.euler_torque(b.inertia, core.vee_RtM(R, Rd), core.vee_RtM(R, Rdd)))
         for j in range(n):
-            rot = jnp.stack(core.vee_RtM(R, dc[j][o + 3:o + 12].reshape(3, 3)))
-            Wa[j] = Wa[j] + dc[j][o:o + 3] @ force + rot @ torque
+            rot = jnp.stack(core.vee_RtM(R, dc[j][o + 3 : o + 12].reshape(3, 3)))
+            Wa[j] = Wa[j] + dc[j][o : o + 3] @ force + rot @ torque
     return jnp.stack(Wa)
 
 
@@ -342,11 +362,13 @@ def fingerprint(obj, depth: int = 0):
     if isinstance(obj, (tuple, list)):
         return (type(obj).__name__,) + tuple(fingerprint(v, depth + 1) for v in obj)
     if isinstance(obj, dict):
-        return ("dict",) + tuple(sorted((repr(k), fingerprint(v, depth + 1))
-                                        for k, v in obj.items()))
+        return ("dict",) + tuple(
+            sorted((repr(k), fingerprint(v, depth + 1)) for k, v in obj.items())
+        )
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return ("record", type(obj)) + tuple(fingerprint(getattr(obj, f.name), depth + 1)
-                                             for f in dataclasses.fields(obj))
+        return ("record", type(obj)) + tuple(
+            fingerprint(getattr(obj, f.name), depth + 1) for f in dataclasses.fields(obj)
+        )
     if isinstance(obj, types.ModuleType):
         return ("module", obj.__name__)
     code = getattr(obj, "__code__", None)
@@ -398,8 +420,10 @@ def _chunked(fn, arrays):
     m = len(arrays[0])
     outs = []
     for lo in range(0, max(m, 1), GENERIC_CHUNK):
-        part = [a[lo:lo + GENERIC_CHUNK] if m else np.zeros((1,) + a.shape[1:], a.dtype)
-                for a in arrays]
+        part = [
+            a[lo : lo + GENERIC_CHUNK] if m else np.zeros((1,) + a.shape[1:], a.dtype)
+            for a in arrays
+        ]
         k = len(part[0]) if m else 0
         res = fn(*[pad_rows(a, GENERIC_CHUNK) for a in part])
         outs.append(jax.tree_util.tree_map(lambda o, k=k: np.asarray(o)[:k], res))
@@ -460,8 +484,11 @@ class GenericModel:
         self.length_scale = float(desc.length_scale)
         self.taylor_scale = float(desc.taylor_scale)
         qu = set(desc.q_units)
-        self.actuator_units = ("rad", "N m") if qu == {"rad"} else (
-            ("m", "N") if qu == {"m"} else ("m or rad", "N or N m"))
+        self.actuator_units = (
+            ("rad", "N m")
+            if qu == {"rad"}
+            else (("m", "N") if qu == {"m"} else ("m or rad", "N or N m"))
+        )
         _validate(desc)
         self._check_reference()
 
@@ -473,9 +500,18 @@ class GenericModel:
         """What the compiled kernels depend on, hashable: the description's functions
         (:func:`fingerprint`) and records."""
         d = self.desc
-        return (fingerprint((d.closure, d.inverse, d.poses, d.twist)), d.x_names, d.x_units,
-                d.q_names, d.q_units, d.bodies, d.loops, tuple(d.gravity), d.output_body,
-                d.length_scale)
+        return (
+            fingerprint((d.closure, d.inverse, d.poses, d.twist)),
+            d.x_names,
+            d.x_units,
+            d.q_names,
+            d.q_units,
+            d.bodies,
+            d.loops,
+            tuple(d.gravity),
+            d.output_body,
+            d.length_scale,
+        )
 
     @cached_property
     def _fns(self):
@@ -486,22 +522,23 @@ class GenericModel:
 
         d = self.desc
         terms = _jit(jax.vmap(lambda x, xd, xdd: _sample_terms(d, x, xd, xdd)))
-        return {"terms": terms, "inverse": _jit(jax.vmap(d.inverse)),
-                "A": _jit(jax.vmap(lambda x: _jacobians(d, x)[0])),
-                "beta": _jit(jax.vmap(lambda x: _jacobians(d, x)[1])),
-                "closure_A": _jit(jax.vmap(lambda x, q: (d.closure(x, q),
-                                                        _jacobians(d, x, q)[0]))),
-                "det": _jit(jax.vmap(lambda x: _det(_jacobians(d, x)[0]))),
-                "qd": _jit(jax.vmap(lambda x, xd: jax.jvp(d.inverse, (x,), (xd,))[1])),
-                "twist": _jit(jax.vmap(d.twist or self._default_twist))}
+        return {
+            "terms": terms,
+            "inverse": _jit(jax.vmap(d.inverse)),
+            "A": _jit(jax.vmap(lambda x: _jacobians(d, x)[0])),
+            "beta": _jit(jax.vmap(lambda x: _jacobians(d, x)[1])),
+            "closure_A": _jit(jax.vmap(lambda x, q: (d.closure(x, q), _jacobians(d, x, q)[0]))),
+            "det": _jit(jax.vmap(lambda x: _det(_jacobians(d, x)[0]))),
+            "qd": _jit(jax.vmap(lambda x, xd: jax.jvp(d.inverse, (x,), (xd,))[1])),
+            "twist": _jit(jax.vmap(d.twist or self._default_twist)),
+        }
 
     def _default_twist(self, x):
         import jax.numpy as jnp
 
         A = _jacobians(self.desc, x)[0]
         # the rates of g against (v, L omega): an angle's column over L (m, like the rest)
-        s = jnp.asarray([1.0 / self.length_scale if u == "rad" else 1.0
-                         for u in self.desc.x_units])
+        s = jnp.asarray([1.0 / self.length_scale if u == "rad" else 1.0 for u in self.desc.x_units])
         J = A * s[None, :]
         return J / jnp.sqrt(jnp.sum(J * J, axis=1))[:, None]
 
@@ -511,8 +548,11 @@ class GenericModel:
         arrays = [np.asarray(a, np.result_type(*arrays, float)) for a in arrays]
         lead = np.broadcast_shapes(*(a.shape for a in arrays))[:-1]
         if any(a.shape[-1:] != (n,) for a in arrays):
-            raise InputError(f"x has shape {arrays[0].shape}: expected ({n},) or (N, {n}) "
-                             f"({', '.join(self.coordinate_names)})", "x")
+            raise InputError(
+                f"x has shape {arrays[0].shape}: expected ({n},) or (N, {n}) "
+                f"({', '.join(self.coordinate_names)})",
+                "x",
+            )
         flat = [np.broadcast_to(a, lead + (n,)).reshape(-1, n) for a in arrays]
         out = _chunked(self._fns[name], flat)
         if isinstance(out, tuple):
@@ -527,8 +567,11 @@ class GenericModel:
         """:class:`rrps.protocol.KernelTerms` (and A) from the description, by JAX."""
         x, xd, xdd = (np.atleast_2d(v) for v in (x, xd, xdd))
         Wa, sig, dlt, q, qd, qdd, A, _ = self._call("terms", x, xd, xdd)
-        return KernelTermsA(Wa, sig, dlt, q, qd, qdd, A) if with_A else KernelTerms(
-            Wa, sig, dlt, q, qd, qdd)
+        return (
+            KernelTermsA(Wa, sig, dlt, q, qd, qdd, A)
+            if with_A
+            else KernelTerms(Wa, sig, dlt, q, qd, qdd)
+        )
 
     def force_factor(self, x, q=None) -> np.ndarray:
         """beta = -dg_i/dq_i (..., n) at q = inverse(x): tau = beta sigma / delta; real or
@@ -541,8 +584,9 @@ class GenericModel:
         None if it does not converge to 1e-9 m."""
         b = self.mujoco()
         x = np.asarray(self.desc.reference if near is None else near, float)
-        want = np.concatenate([np.asarray(p, float),
-                               self.length_scale * np.asarray(R, float).ravel()])
+        want = np.concatenate(
+            [np.asarray(p, float), self.length_scale * np.asarray(R, float).ravel()]
+        )
         for _ in range(iterations):
             v, J = (np.asarray(a) for a in b.output_vector_and_jacobian(x))
             res = v - want
@@ -580,15 +624,22 @@ class GenericModel:
         d = self.desc
         if geometry:
             if d.perturb_geometry is None:
-                raise BadValue("geometry", geometry, f"0 for {d.name}: its geometry is in "
-                               "its Python functions (a mechanism from a file of joints and "
-                               "links takes geometry errors)")
+                raise BadValue(
+                    "geometry",
+                    geometry,
+                    f"0 for {d.name}: its geometry is in "
+                    "its Python functions (a mechanism from a file of joints and "
+                    "links takes geometry errors)",
+                )
             d = d.perturb_geometry(rng, geometry)
+
         def scaled(v):
             return tuple(float(c) for c in np.asarray(v, float) * (1 + rel * rng.uniform(-1, 1)))
 
-        bodies = tuple(replace(b, mass=scaled([b.mass])[0], inertia=scaled(b.inertia),
-                               com=scaled(b.com)) for b in d.bodies)
+        bodies = tuple(
+            replace(b, mass=scaled([b.mass])[0], inertia=scaled(b.inertia), com=scaled(b.com))
+            for b in d.bodies
+        )
         return GenericModel(replace(d, bodies=bodies))
 
     def skeleton(self, x) -> Skeleton:
@@ -609,8 +660,10 @@ class GenericModel:
         """
         d = self.desc
         x = np.asarray(x, float)
-        frames = [(np.asarray(p, float), np.asarray(R, float))
-                  for p, R in d.poses(x, np.asarray(d.inverse(x)))]
+        frames = [
+            (np.asarray(p, float), np.asarray(R, float))
+            for p, R in d.poses(x, np.asarray(d.inverse(x)))
+        ]
         names = [b.name for b in d.bodies]
         segs, legs = [], []
         for k, b in enumerate(d.bodies):
@@ -621,12 +674,23 @@ class GenericModel:
             legs.append(_leg_of(d.bodies, k, names))
         out = names.index(d.output_body)
         po, Ro = frames[out]
-        plate = [po + Ro @ np.asarray(lp.point1 if lp.body1 == d.output_body else lp.point2)
-                 for lp in d.loops if d.output_body in (lp.body1, lp.body2)]
-        base = [frames[k][0] + frames[k][1] @ np.asarray(b.anchor, float)
-                for k, b in enumerate(d.bodies) if b.parent == "world" and b.joint != "free"]
-        return Skeleton(np.array(segs).reshape(-1, 2, 3), np.array(legs, int),
-                        np.array(plate).reshape(-1, 3), np.array(base).reshape(-1, 3), po)
+        plate = [
+            po + Ro @ np.asarray(lp.point1 if lp.body1 == d.output_body else lp.point2)
+            for lp in d.loops
+            if d.output_body in (lp.body1, lp.body2)
+        ]
+        base = [
+            frames[k][0] + frames[k][1] @ np.asarray(b.anchor, float)
+            for k, b in enumerate(d.bodies)
+            if b.parent == "world" and b.joint != "free"
+        ]
+        return Skeleton(
+            np.array(segs).reshape(-1, 2, 3),
+            np.array(legs, int),
+            np.array(plate).reshape(-1, 3),
+            np.array(base).reshape(-1, 3),
+            po,
+        )
 
     def inverse_kinematics(self, x) -> np.ndarray:
         """q(x) (..., n) from the description's ``inverse``; NaN where it has no real
@@ -640,13 +704,17 @@ class GenericModel:
         bad = np.argwhere(~np.isfinite(q))
         if len(bad):
             i = int(bad[0][-1])
-            raise InputError(f"{what}: the inverse kinematics of {d.name} has no real "
-                             f"solution for joint {i + 1} ({d.q_names[i]}) there", "x")
+            raise InputError(
+                f"{what}: the inverse kinematics of {d.name} has no real "
+                f"solution for joint {i + 1} ({d.q_names[i]}) there",
+                "x",
+            )
         bad = np.argwhere((q < self.stroke[0]) | (q > self.stroke[1]))
         if len(bad):
             i = int(bad[0][-1])
-            raise Unreachable(what, i + 1, float(q[tuple(bad[0])]), *self.stroke,
-                              unit=d.q_units[i], joint="joint")
+            raise Unreachable(
+                what, i + 1, float(q[tuple(bad[0])]), *self.stroke, unit=d.q_units[i], joint="joint"
+            )
         return q
 
     def jacobian_A(self, x) -> np.ndarray:
@@ -706,8 +774,12 @@ class GenericModel:
         n = len(q)
         ref = np.asarray(d.reference, float)
         if box is None:
-            box = [(r - 3 * self.taylor_scale, r + 3 * self.taylor_scale) if u == "m"
-                   else (r - np.pi, r + np.pi) for r, u in zip(ref, d.x_units)]
+            box = [
+                (r - 3 * self.taylor_scale, r + 3 * self.taylor_scale)
+                if u == "m"
+                else (r - np.pi, r + np.pi)
+                for r, u in zip(ref, d.x_units)
+            ]
         lo, hi = np.array(box, float).T
         m = 2 ** int(np.ceil(np.log2(max(seeds, 2))))
         X = lo + qmc.Sobol(n, scramble=True, seed=2).random(m) * (hi - lo)
@@ -739,8 +811,12 @@ class GenericModel:
 
     def describe(self) -> dict:
         """The mechanism's name and parameters, JSON-ready."""
-        return {"mechanism": self.desc.name, "coordinates": list(self.coordinate_names),
-                "units": list(self.coordinate_units), "params": dict(self.desc.params)}
+        return {
+            "mechanism": self.desc.name,
+            "coordinates": list(self.coordinate_names),
+            "units": list(self.coordinate_units),
+            "params": dict(self.desc.params),
+        }
 
     @cached_property
     def _binding(self) -> GenericBinding:
@@ -761,66 +837,94 @@ class GenericModel:
         g = np.asarray(d.closure(x, q))
         scale = 1.0 + np.max(np.abs(self.jacobian_A(x[None])[0]))
         if np.max(np.abs(g)) > 1e-9 * scale * max(1.0, float(np.max(np.abs(x)))):
-            raise InputError(f"{d.name}: closure(reference, inverse(reference)) = {g.tolist()} "
-                             "is not 0: inverse and closure disagree", "closure")
+            raise InputError(
+                f"{d.name}: closure(reference, inverse(reference)) = {g.tolist()} "
+                "is not 0: inverse and closure disagree",
+                "closure",
+            )
         B = np.asarray(jax.jacfwd(lambda r: d.closure(x, r))(q))
         off = B - np.diag(np.diag(B))
         if np.max(np.abs(off)) > 1e-12 * (1 + np.max(np.abs(B))):
-            raise InputError(f"{d.name}: dg/dq is not diagonal at the reference: g_i must "
-                             "depend on q through q_i only", "closure")
+            raise InputError(
+                f"{d.name}: dg/dq is not diagonal at the reference: g_i must "
+                "depend on q through q_i only",
+                "closure",
+            )
 
 
 def _validate(desc: Description) -> None:
     """Sizes, units, names and joints of a description; InputError naming the field."""
     n = len(desc.x_names)
-    for name, v in (("x_units", desc.x_units), ("q_names", desc.q_names),
-                    ("q_units", desc.q_units), ("reference", desc.reference)):
+    for name, v in (
+        ("x_units", desc.x_units),
+        ("q_names", desc.q_names),
+        ("q_units", desc.q_units),
+        ("reference", desc.reference),
+    ):
         if len(v) != n:
             raise InputError(f"{desc.name}: {name} has {len(v)} entries, x_names {n}", name)
     for name, v in (("x_units", desc.x_units), ("q_units", desc.q_units)):
         if any(u not in ("m", "rad") for u in v):
-            raise InputError(f"{desc.name}: {name} = {list(v)} is out of range: 'm' or 'rad' "
-                             "each", name)
+            raise InputError(
+                f"{desc.name}: {name} = {list(v)} is out of range: 'm' or 'rad' each", name
+            )
     if not desc.stroke[0] < desc.stroke[1]:
-        raise InputError(f"{desc.name}: stroke = {tuple(desc.stroke)} is out of range: "
-                         "q_min < q_max", "stroke")
+        raise InputError(
+            f"{desc.name}: stroke = {tuple(desc.stroke)} is out of range: q_min < q_max", "stroke"
+        )
     names = [b.name for b in desc.bodies]
     if len(set(names)) != len(names) or "world" in names:
-        raise InputError(f"{desc.name}: body names {names} must be unique and not 'world'",
-                         "bodies")
+        raise InputError(
+            f"{desc.name}: body names {names} must be unique and not 'world'", "bodies"
+        )
     for b in desc.bodies:
         _validate_body(desc.name, b, names)
     act = sorted(b.actuated for b in desc.bodies if b.actuated is not None)
     if act != list(range(n)):
-        raise InputError(f"{desc.name}: actuated joints {act} are out of range: each of "
-                         f"0..{n - 1} once", "bodies")
+        raise InputError(
+            f"{desc.name}: actuated joints {act} are out of range: each of 0..{n - 1} once",
+            "bodies",
+        )
     for lp in desc.loops:
         if lp.body1 not in names or lp.body2 not in names:
-            raise InputError(f"{desc.name}: loop {lp.body1}-{lp.body2} names a body that "
-                             f"is not one of {names}", "loops")
+            raise InputError(
+                f"{desc.name}: loop {lp.body1}-{lp.body2} names a body that is not one of {names}",
+                "loops",
+            )
     if desc.output_body not in names:
-        raise InputError(f"{desc.name}: output_body = {desc.output_body!r} is out of range: "
-                         f"one of {names}", "output_body")
+        raise InputError(
+            f"{desc.name}: output_body = {desc.output_body!r} is out of range: one of {names}",
+            "output_body",
+        )
 
 
 def _validate_body(mech: str, b: Body, names: list) -> None:
     where = f"{mech}: body {b.name!r}"
     if b.joint not in JOINTS:
-        raise InputError(f"{where}: joint = {b.joint!r} is out of range: one of "
-                         f"{', '.join(JOINTS)}", "bodies")
-    if b.parent != "world" and (b.parent not in names or names.index(b.parent) >=
-                                names.index(b.name)):
-        raise InputError(f"{where}: parent = {b.parent!r} is out of range: 'world' or a body "
-                         "listed before it", "bodies")
+        raise InputError(
+            f"{where}: joint = {b.joint!r} is out of range: one of {', '.join(JOINTS)}", "bodies"
+        )
+    if b.parent != "world" and (
+        b.parent not in names or names.index(b.parent) >= names.index(b.name)
+    ):
+        raise InputError(
+            f"{where}: parent = {b.parent!r} is out of range: 'world' or a body listed before it",
+            "bodies",
+        )
     if b.joint == "free" and b.parent != "world":
         raise InputError(f"{where}: a free joint needs parent = 'world'", "bodies")
     if b.joint == "universal" and b.actuated is not None:
-        raise InputError(f"{where}: actuated = {b.actuated} is out of range: None for a "
-                         "universal joint (actuate a hinge or a slide)", "bodies")
+        raise InputError(
+            f"{where}: actuated = {b.actuated} is out of range: None for a "
+            "universal joint (actuate a hinge or a slide)",
+            "bodies",
+        )
     if not (b.mass > 0 and all(i > 0 for i in b.inertia)):
-        raise InputError(f"{where}: mass = {b.mass} and inertia = {tuple(b.inertia)} are out "
-                         "of range: each > 0 (MuJoCo moves only bodies with mass and inertia)",
-                         "bodies")
+        raise InputError(
+            f"{where}: mass = {b.mass} and inertia = {tuple(b.inertia)} are out "
+            "of range: each > 0 (MuJoCo moves only bodies with mass and inertia)",
+            "bodies",
+        )
 
 
 def _fmt(v) -> str:
@@ -855,8 +959,10 @@ class GenericBinding:
         """World frames (p (B, 3), R (B, 3, 3)) of the bodies at one pose x."""
         d = self.desc
         poses = d.poses(x, np.asarray(d.inverse(x)))
-        return (np.array([np.asarray(p, float) for p, _ in poses]),
-                np.array([np.asarray(R, float) for _, R in poses]))
+        return (
+            np.array([np.asarray(p, float) for p, _ in poses]),
+            np.array([np.asarray(R, float) for _, R in poses]),
+        )
 
     def _relative(self, x_ref):
         """Each body's frame in its parent's at x_ref: (p_rel (B, 3), R_rel (B, 3, 3))."""
@@ -884,22 +990,30 @@ class GenericBinding:
             b = d.bodies[k]
             joint = _joint_mjcf(b, Rr[k], ind + "  ")
             inner = "".join(body(c, ind + "  ") for c in kids.get(b.name, []))
-            sites = "".join(f'\n{ind}  <site name="loop{i}" pos="{_fmt(lp.point2)}" '
-                            'size="0.004"/>' for i, lp in enumerate(d.loops)
-                            if lp.body2 == b.name)
-            return (f'\n{ind}<body name="{b.name}" pos="{_fmt(pr[k])}" '
-                    f'quat="{_fmt(_quat(Rr[k]))}">\n{ind}  {joint}\n{ind}  <inertial '
-                    f'pos="{_fmt(b.com)}" mass="{b.mass:.17g}" diaginertia="{_fmt(b.inertia)}"/>'
-                    f'\n{ind}  <geom type="sphere" pos="{_fmt(b.com)}" size="0.008"/>'
-                    f'{sites}{inner}\n{ind}</body>')
+            sites = "".join(
+                f'\n{ind}  <site name="loop{i}" pos="{_fmt(lp.point2)}" size="0.004"/>'
+                for i, lp in enumerate(d.loops)
+                if lp.body2 == b.name
+            )
+            return (
+                f'\n{ind}<body name="{b.name}" pos="{_fmt(pr[k])}" '
+                f'quat="{_fmt(_quat(Rr[k]))}">\n{ind}  {joint}\n{ind}  <inertial '
+                f'pos="{_fmt(b.com)}" mass="{b.mass:.17g}" diaginertia="{_fmt(b.inertia)}"/>'
+                f'\n{ind}  <geom type="sphere" pos="{_fmt(b.com)}" size="0.008"/>'
+                f"{sites}{inner}\n{ind}</body>"
+            )
 
         tree = "".join(body(k, "    ") for k in kids.get("world", []))
-        eq = "\n".join(f'    <connect name="loop{i}" body1="{lp.body1}" body2="{lp.body2}" '
-                       f'anchor="{_fmt(lp.point1)}" solref="{SOLREF[0]:g} {SOLREF[1]:g}" '
-                       f'solimp="{_fmt(SOLIMP)}"/>' for i, lp in enumerate(d.loops))
+        eq = "\n".join(
+            f'    <connect name="loop{i}" body1="{lp.body1}" body2="{lp.body2}" '
+            f'anchor="{_fmt(lp.point1)}" solref="{SOLREF[0]:g} {SOLREF[1]:g}" '
+            f'solimp="{_fmt(SOLIMP)}"/>'
+            for i, lp in enumerate(d.loops)
+        )
         act = sorted((b.actuated, b.name) for b in d.bodies if b.actuated is not None)
-        motors = "\n".join(f'    <motor name="motor{i + 1}" joint="j_{name}" gear="1"/>'
-                           for i, name in act)
+        motors = "\n".join(
+            f'    <motor name="motor{i + 1}" joint="j_{name}" gear="1"/>' for i, name in act
+        )
         return f"""<mujoco model="rrps {d.name}">
   <compiler angle="radian" inertiafromgeom="false"/>
   <option timestep="{timestep:g}" gravity="{_fmt(d.gravity)}" integrator="RK4">
@@ -925,9 +1039,16 @@ class GenericBinding:
         act = sorted((b.actuated, b.name) for b in d.bodies if b.actuated is not None)
         _, Rr = self._relative(x_ref)
         closures = [(lp.body1, lp.point1, lp.body2, f"loop{i}") for i, lp in enumerate(d.loops)]
-        return load(self, self.mjcf(x_ref, timestep), x_ref, q_ref,
-                    [f"j_{name}" for _, name in act], closures, d.output_body,
-                    {"R_rel0": Rr, "p_rel0": self._relative(x_ref)[0]})
+        return load(
+            self,
+            self.mjcf(x_ref, timestep),
+            x_ref,
+            q_ref,
+            [f"j_{name}" for _, name in act],
+            closures,
+            d.output_body,
+            {"R_rel0": Rr, "p_rel0": self._relative(x_ref)[0]},
+        )
 
     @cached_property
     def _rel_fn(self):
@@ -965,15 +1086,23 @@ class GenericBinding:
         qpos, qvel, qacc = np.zeros((N, mj.nq)), np.zeros((N, mj.nv)), np.zeros((N, mj.nv))
         for k, b in enumerate(self.desc.bodies):
             o = 12 * k
-            p, pd, pdd = c[:, o:o + 3], cd[:, o:o + 3], cdd[:, o:o + 3]
-            R, Rd, Rdd = (v[:, o + 3:o + 12].reshape(N, 3, 3) for v in (c, cd, cdd))
+            p, pd, pdd = c[:, o : o + 3], cd[:, o : o + 3], cdd[:, o : o + 3]
+            R, Rd, Rdd = (v[:, o + 3 : o + 12].reshape(N, 3, 3) for v in (c, cd, cdd))
             R0 = loaded.extra["R_rel0"][k]
-            w = np.einsum("nki,nkj->nij", R, Rd)    # R^T R-dot, body frame
+            w = np.einsum("nki,nkj->nij", R, Rd)  # R^T R-dot, body frame
             a = np.einsum("nki,nkj->nij", R, Rdd)
             jid = loaded.model.body_jntadr[loaded.model.body(b.name).id]
             qa, va = mj.jnt_qposadr[jid], mj.jnt_dofadr[jid]
-            _joint_state(b, R0, loaded.extra["p_rel0"][k], (p, pd, pdd), (R, w, a),
-                         qpos[:, qa:], qvel[:, va:], qacc[:, va:])
+            _joint_state(
+                b,
+                R0,
+                loaded.extra["p_rel0"][k],
+                (p, pd, pdd),
+                (R, w, a),
+                qpos[:, qa:],
+                qvel[:, va:],
+                qacc[:, va:],
+            )
         return qpos, qvel, qacc
 
     def output_vector_jax(self, x):
@@ -992,8 +1121,9 @@ class GenericBinding:
         import jax
 
         f = self.output_vector_jax
-        return shared_kernel(self.gm, "output_jac",
-                             lambda: _jit(lambda x: (f(x), jax.jacfwd(f)(x))))
+        return shared_kernel(
+            self.gm, "output_jac", lambda: _jit(lambda x: (f(x), jax.jacfwd(f)(x)))
+        )
 
     @cached_property
     def _output_fn(self):
@@ -1024,14 +1154,22 @@ def _joint_mjcf(b: Body, R_rel, ind: str) -> str:
     if b.joint == "universal":
         a1 = np.asarray(R_rel).T @ _unit(b.axis)
         if abs(a1 @ _unit(b.axis2)) > 1e-9:
-            raise InputError(f"body {b.name!r}: the universal joint's axes {tuple(b.axis)} "
-                             f"(parent) and {tuple(b.axis2)} (body) are not normal at the "
-                             "assembly pose", "bodies")
-        return "".join(f'{sep}<joint name="j_{b.name}{tag}" type="hinge" '
-                       f'pos="{_fmt(b.anchor)}" axis="{_fmt(a)}"/>' for sep, tag, a in
-                       (("", "", a1), ("\n" + ind, "_2", _unit(b.axis2))))
-    return (f'<joint name="j_{b.name}" type="{b.joint}" pos="{_fmt(b.anchor)}"'
-            + ('' if b.joint == "ball" else f' axis="{_fmt(b.axis)}"') + '/>')
+            raise InputError(
+                f"body {b.name!r}: the universal joint's axes {tuple(b.axis)} "
+                f"(parent) and {tuple(b.axis2)} (body) are not normal at the "
+                "assembly pose",
+                "bodies",
+            )
+        return "".join(
+            f'{sep}<joint name="j_{b.name}{tag}" type="hinge" '
+            f'pos="{_fmt(b.anchor)}" axis="{_fmt(a)}"/>'
+            for sep, tag, a in (("", "", a1), ("\n" + ind, "_2", _unit(b.axis2)))
+        )
+    return (
+        f'<joint name="j_{b.name}" type="{b.joint}" pos="{_fmt(b.anchor)}"'
+        + ("" if b.joint == "ball" else f' axis="{_fmt(b.axis)}"')
+        + "/>"
+    )
 
 
 def _unit(v) -> np.ndarray:
@@ -1041,8 +1179,9 @@ def _unit(v) -> np.ndarray:
 
 def _vee(M):
     """vee of the skew part of matrices (N, 3, 3) -> (N, 3)."""
-    return 0.5 * np.stack([M[:, 2, 1] - M[:, 1, 2], M[:, 0, 2] - M[:, 2, 0],
-                           M[:, 1, 0] - M[:, 0, 1]], axis=1)
+    return 0.5 * np.stack(
+        [M[:, 2, 1] - M[:, 1, 2], M[:, 0, 2] - M[:, 2, 0], M[:, 1, 0] - M[:, 0, 1]], axis=1
+    )
 
 
 def _joint_state(b: Body, R0, p0, pos, rot, qpos, qvel, qacc) -> None:
@@ -1064,16 +1203,15 @@ def _joint_state(b: Body, R0, p0, pos, rot, qpos, qvel, qacc) -> None:
         qvel[:, 0:3], qacc[:, 0:3] = _vee(w), _vee(a)
         return
     if b.joint == "universal":
-        _universal_state(_unit(R0.T @ _unit(b.axis)), _unit(b.axis2), R0, R, w, a, qpos, qvel,
-                         qacc)
+        _universal_state(_unit(R0.T @ _unit(b.axis)), _unit(b.axis2), R0, R, w, a, qpos, qvel, qacc)
         return
     ax = _unit(b.axis)
     if b.joint == "hinge":
-        Rj = np.einsum("ki,nkj->nij", R0, R)        # Rot(axis, angle)
+        Rj = np.einsum("ki,nkj->nij", R0, R)  # Rot(axis, angle)
         s, c = _vee(Rj) @ ax, (np.trace(Rj, axis1=1, axis2=2) - 1) / 2
         qpos[:, 0], qvel[:, 0], qacc[:, 0] = np.arctan2(s, c), _vee(w) @ ax, _vee(a) @ ax
         return
-    e = R0 @ ax                                      # slide: along the axis, parent frame
+    e = R0 @ ax  # slide: along the axis, parent frame
     qpos[:, 0], qvel[:, 0], qacc[:, 0] = (p - p0) @ e, pd @ e, pdd @ e
 
 

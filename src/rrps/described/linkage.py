@@ -42,8 +42,14 @@ __all__ = ["COORDINATES", "LEG_TYPES", "from_table"]
 #: the platform coordinates a table may list, with their units
 COORDINATES = {"x": "m", "y": "m", "z": "m", "yaw": "rad", "pitch": "rad", "roll": "rad"}
 #: leg types: (actuated joint 'P' or 'R', planar)
-LEG_TYPES = {"RPR": ("P", True), "UPS": ("P", False), "SPS": ("P", False),
-             "RRR": ("R", True), "RUS": ("R", False), "RSS": ("R", False)}
+LEG_TYPES = {
+    "RPR": ("P", True),
+    "UPS": ("P", False),
+    "SPS": ("P", False),
+    "RRR": ("R", True),
+    "RUS": ("R", False),
+    "RSS": ("R", False),
+}
 _PARTS = {"P": ("lower", "upper"), "R": ("crank", "link")}
 _DEFAULT_RADIUS = 0.01
 
@@ -80,17 +86,26 @@ def from_table(table: dict, where: str = "mechanism") -> GenericModel:
     # chart-free Jacobian tells them apart; with fewer the chart is regular (default twist)
     twist = _twist(spec, inverse) if len(spec["rot"]) == 3 else None
     desc = Description(
-        name=spec["name"], x_names=tuple(spec["coords"]),
+        name=spec["name"],
+        x_names=tuple(spec["coords"]),
         x_units=tuple(COORDINATES[c] for c in spec["coords"]),
         q_names=tuple(f"q_{i + 1}" for i in range(spec["n"])),
-        q_units=(("m" if spec["act"] == "P" else "rad"),) * spec["n"], closure=closure,
-        inverse=inverse, poses=poses, bodies=bodies, loops=loops, stroke=spec["stroke"],
-        reference=tuple(spec["reference"]), output_body="platform",
-        length_scale=spec["L"], gravity=tuple(spec["gravity"]), twist=twist,
+        q_units=(("m" if spec["act"] == "P" else "rad"),) * spec["n"],
+        closure=closure,
+        inverse=inverse,
+        poses=poses,
+        bodies=bodies,
+        loops=loops,
+        stroke=spec["stroke"],
+        reference=tuple(spec["reference"]),
+        output_body="platform",
+        length_scale=spec["L"],
+        gravity=tuple(spec["gravity"]),
+        twist=twist,
         params={"legs": [lg["type"] for lg in spec["legs"]], "table": table},
         taylor_scale=spec["L"],
-        perturb_geometry=lambda rng, geometry: from_table(_moved(table, rng, geometry),
-                                                          where).desc)
+        perturb_geometry=lambda rng, geometry: from_table(_moved(table, rng, geometry), where).desc,
+    )
     return GenericModel(desc)
 
 
@@ -142,30 +157,40 @@ def _spec(table: dict, where: str) -> dict:
     coords = _coordinates(plat, f"{where}platform.coordinates")
     legs = _get(table, "legs", f"{where}legs", kind=list)
     if len(legs) != len(coords):
-        raise BadValue(f"{where}legs", f"{len(legs)} legs",
-                       f"one leg per coordinate ({len(coords)}: {', '.join(coords)})")
+        raise BadValue(
+            f"{where}legs",
+            f"{len(legs)} legs",
+            f"one leg per coordinate ({len(coords)}: {', '.join(coords)})",
+        )
     rot = [c for c in coords if COORDINATES[c] == "rad"]
     planar = set(coords) <= {"x", "y", "yaw"}
-    spec = {"name": str(table.get("name", where.rstrip(":"))), "coords": coords, "n": len(coords),
-            "rot": rot, "planar": planar,
-            "gravity": _vec(table.get("gravity", [0.0, 0.0, -9.81]), f"{where}gravity")}
-    spec["legs"] = [_leg(lg, f"{where}legs[{i + 1}]", planar, bool(rot))
-                    for i, lg in enumerate(legs)]
+    spec = {
+        "name": str(table.get("name", where.rstrip(":"))),
+        "coords": coords,
+        "n": len(coords),
+        "rot": rot,
+        "planar": planar,
+        "gravity": _vec(table.get("gravity", [0.0, 0.0, -9.81]), f"{where}gravity"),
+    }
+    spec["legs"] = [
+        _leg(lg, f"{where}legs[{i + 1}]", planar, bool(rot)) for i, lg in enumerate(legs)
+    ]
     acts = {lg["act"] for lg in spec["legs"]}
     if len(acts) > 1:
-        raise BadValue(f"{where}legs", "prismatic and crank legs",
-                       "one kind of actuated joint for all legs (one stroke, one unit)")
+        raise BadValue(
+            f"{where}legs",
+            "prismatic and crank legs",
+            "one kind of actuated joint for all legs (one stroke, one unit)",
+        )
     spec["act"] = acts.pop()
     spec.update(_platform(plat, f"{where}platform", coords, spec["legs"]))
-    spec["stroke"] = _stroke(table.get("actuators", {}), f"{where}actuators.stroke",
-                             spec["act"])
+    spec["stroke"] = _stroke(table.get("actuators", {}), f"{where}actuators.stroke", spec["act"])
     return spec
 
 
 def _coordinates(plat: dict, field: str) -> list:
     coords = _get(plat, "coordinates", field, kind=list)
-    if not coords or len(set(coords)) != len(coords) or any(c not in COORDINATES
-                                                            for c in coords):
+    if not coords or len(set(coords)) != len(coords) or any(c not in COORDINATES for c in coords):
         raise BadValue(field, coords, "distinct names among " + ", ".join(COORDINATES))
     return [c for c in COORDINATES if c in coords]  # in the order x, y, z, yaw, pitch, roll
 
@@ -177,31 +202,59 @@ def _leg(lg: dict, field: str, planar: bool, turns: bool) -> dict:
         raise BadValue(f"{field}.type", kind, "one of " + ", ".join(LEG_TYPES))
     act, flat = LEG_TYPES[kind]
     if flat != planar:
-        raise BadValue(f"{field}.type", kind,
-                       ("RPR or RRR: the platform moves in the plane (coordinates among x, "
-                        "y, yaw)") if planar else "UPS, SPS, RUS or RSS: the platform "
-                       "moves in space (a coordinate z, roll or pitch)")
-    out = {"type": kind, "act": act, "base": _vec(_get(lg, "base", f"{field}.base"),
-                                                  f"{field}.base"),
-           "b": _vec(lg.get("platform", [0.0, 0.0, 0.0]), f"{field}.platform")}
+        raise BadValue(
+            f"{field}.type",
+            kind,
+            ("RPR or RRR: the platform moves in the plane (coordinates among x, y, yaw)")
+            if planar
+            else "UPS, SPS, RUS or RSS: the platform "
+            "moves in space (a coordinate z, roll or pitch)",
+        )
+    out = {
+        "type": kind,
+        "act": act,
+        "base": _vec(_get(lg, "base", f"{field}.base"), f"{field}.base"),
+        "b": _vec(lg.get("platform", [0.0, 0.0, 0.0]), f"{field}.platform"),
+    }
     if planar and (abs(out["base"][2]) > 0 or abs(out["b"][2]) > 0):
-        raise BadValue(f"{field}.base", list(out["base"]), "points in the plane z = 0 (a "
-                       "planar mechanism; its platform points too)")
+        raise BadValue(
+            f"{field}.base",
+            list(out["base"]),
+            "points in the plane z = 0 (a planar mechanism; its platform points too)",
+        )
     if not turns and np.any(np.abs(out["b"]) > 0):
-        raise BadValue(f"{field}.platform", list(out["b"]), "[0, 0, 0]: without a "
-                       "rotation coordinate the platform is a point and every leg meets it")
+        raise BadValue(
+            f"{field}.platform",
+            list(out["b"]),
+            "[0, 0, 0]: without a "
+            "rotation coordinate the platform is a point and every leg meets it",
+        )
     for part in _PARTS[act]:
         t = _get(lg, part, f"{field}.{part}", kind=dict)
-        out[part] = (_num(_get(t, "mass", f"{field}.{part}.mass"), f"{field}.{part}.mass",
-                          0.0, 1e4, open_lo=True),
-                     _num(_get(t, "length", f"{field}.{part}.length"),
-                          f"{field}.{part}.length", 0.0, 100.0, open_lo=True),
-                     _num(t.get("radius", _DEFAULT_RADIUS), f"{field}.{part}.radius", 0.0,
-                          1.0, open_lo=True))
+        out[part] = (
+            _num(
+                _get(t, "mass", f"{field}.{part}.mass"),
+                f"{field}.{part}.mass",
+                0.0,
+                1e4,
+                open_lo=True,
+            ),
+            _num(
+                _get(t, "length", f"{field}.{part}.length"),
+                f"{field}.{part}.length",
+                0.0,
+                100.0,
+                open_lo=True,
+            ),
+            _num(
+                t.get("radius", _DEFAULT_RADIUS), f"{field}.{part}.radius", 0.0, 1.0, open_lo=True
+            ),
+        )
     axis = _vec(lg.get("axis", [0.0, 0.0, 1.0]), f"{field}.axis", unit=True)
     if planar and np.linalg.norm(axis[:2]) > 1e-12:
-        raise BadValue(f"{field}.axis", list(axis), "[0, 0, 1]: a planar mechanism's R "
-                       "joints turn about z")
+        raise BadValue(
+            f"{field}.axis", list(axis), "[0, 0, 1]: a planar mechanism's R joints turn about z"
+        )
     out["axis"] = axis
     if act == "R":
         out.update(_crank(lg, field, axis))
@@ -210,7 +263,7 @@ def _leg(lg: dict, field: str, planar: bool, turns: bool) -> dict:
 
 def _crank(lg: dict, field: str, axis) -> dict:
     """A crank leg's zero direction e1 (unit, normal to the axis), e2 = axis x e1, mode."""
-    default = np.cross(axis, [0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1., 0, 0])
+    default = np.cross(axis, [0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0, 0])
     e1 = _vec(lg.get("zero", list(default)), f"{field}.zero")
     e1 = e1 - axis * (e1 @ axis)
     if np.linalg.norm(e1) < 1e-9:
@@ -225,17 +278,23 @@ def _crank(lg: dict, field: str, axis) -> dict:
 def _platform(plat: dict, field: str, coords: list, legs: list) -> dict:
     """The platform's body, the reference pose (rad), the fixed coordinates, L."""
     for k in plat:
-        if k not in ("coordinates", "fixed", "mass", "inertia", "com", "reference",
-                     "length_scale"):
-            raise BadValue(f"{field}.{k}", "given", "one of coordinates, fixed, mass, "
-                           "inertia, com, reference, length_scale")
+        if k not in ("coordinates", "fixed", "mass", "inertia", "com", "reference", "length_scale"):
+            raise BadValue(
+                f"{field}.{k}",
+                "given",
+                "one of coordinates, fixed, mass, inertia, com, reference, length_scale",
+            )
     fixed = plat.get("fixed", {})
     if not isinstance(fixed, dict) or any(k not in COORDINATES or k in coords for k in fixed):
         raise BadValue(f"{field}.fixed", fixed, "a table of coordinates not listed")
-    held = {c: _num(fixed.get(c, 0.0), f"{field}.fixed.{c}", -360, 360) * _si(c)
-            for c in COORDINATES if c not in coords}
-    ref = _vec(_get(plat, "reference", f"{field}.reference"), f"{field}.reference",
-               len(coords)) * np.array([_si(c) for c in coords])
+    held = {
+        c: _num(fixed.get(c, 0.0), f"{field}.fixed.{c}", -360, 360) * _si(c)
+        for c in COORDINATES
+        if c not in coords
+    }
+    ref = _vec(
+        _get(plat, "reference", f"{field}.reference"), f"{field}.reference", len(coords)
+    ) * np.array([_si(c) for c in coords])
     com = _vec(plat.get("com", [0.0, 0.0, 0.0]), f"{field}.com")
     if not any(COORDINATES[c] == "rad" for c in coords) and np.any(np.abs(com) > 0):
         raise BadValue(f"{field}.com", list(com), "[0, 0, 0] for a point platform")
@@ -243,12 +302,17 @@ def _platform(plat: dict, field: str, coords: list, legs: list) -> dict:
     for i, v in enumerate(inertia):
         _num(v, f"{field}.inertia[{i}]", 0.0, 1e4, open_lo=True)
     spread = max([float(np.linalg.norm(lg["b"])) for lg in legs] + [0.0])
-    L = plat.get("length_scale", spread if spread > 0 else
-                 max(lg[_PARTS[lg["act"]][0]][1] for lg in legs))
-    return {"held": held, "reference": ref, "com": com, "inertia": inertia,
-            "mass": _num(_get(plat, "mass", f"{field}.mass"), f"{field}.mass", 0.0, 1e4,
-                         open_lo=True),
-            "L": _num(L, f"{field}.length_scale", 0.0, 100.0, open_lo=True)}
+    L = plat.get(
+        "length_scale", spread if spread > 0 else max(lg[_PARTS[lg["act"]][0]][1] for lg in legs)
+    )
+    return {
+        "held": held,
+        "reference": ref,
+        "com": com,
+        "inertia": inertia,
+        "mass": _num(_get(plat, "mass", f"{field}.mass"), f"{field}.mass", 0.0, 1e4, open_lo=True),
+        "L": _num(L, f"{field}.length_scale", 0.0, 100.0, open_lo=True),
+    }
 
 
 def _si(coordinate: str) -> float:
@@ -258,10 +322,13 @@ def _si(coordinate: str) -> float:
 
 def _stroke(act: dict, field: str, kind: str) -> tuple:
     s = _get(act, "stroke", field)
-    lo, hi = (_vec(s, field, 2) * (math.pi / 180 if kind == "R" else 1.0))
+    lo, hi = _vec(s, field, 2) * (math.pi / 180 if kind == "R" else 1.0)
     if not lo < hi or (kind == "P" and lo <= 0):
-        raise BadValue(field, s, "[q_min, q_max] with q_min < q_max" +
-                       (", q_min > 0 (m)" if kind == "P" else " (deg)"))
+        raise BadValue(
+            field,
+            s,
+            "[q_min, q_max] with q_min < q_max" + (", q_min > 0 (m)" if kind == "P" else " (deg)"),
+        )
     return (float(lo), float(hi))
 
 
@@ -274,12 +341,20 @@ def _platform_pose(spec: dict, x):
     z = 0.0 * x[0]
     val = {c: v.get(c, spec["held"].get(c, 0.0) + z) for c in COORDINATES}
     p = jnp.stack([val["x"], val["y"], val["z"]])
-    cy, sy, cp, sp = jnp.cos(val["yaw"]), jnp.sin(val["yaw"]), jnp.cos(val["pitch"]), \
-        jnp.sin(val["pitch"])
+    cy, sy, cp, sp = (
+        jnp.cos(val["yaw"]),
+        jnp.sin(val["yaw"]),
+        jnp.cos(val["pitch"]),
+        jnp.sin(val["pitch"]),
+    )
     cr, sr = jnp.cos(val["roll"]), jnp.sin(val["roll"])
-    R = jnp.stack([jnp.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr]),
-                   jnp.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr]),
-                   jnp.stack([-sp, cp * sr, cp * cr])])
+    R = jnp.stack(
+        [
+            jnp.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr]),
+            jnp.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr]),
+            jnp.stack([-sp, cp * sr, cp * cr]),
+        ]
+    )
     return p, R
 
 
@@ -370,8 +445,8 @@ def _kinematics(spec: dict):
 # --------------------------------------------------------------------------- bodies
 def _rod(mass: float, length: float, radius: float) -> tuple:
     """Principal inertias (axial along x, then y, z) of a solid rod, kg m^2."""
-    perp = mass * (3 * radius ** 2 + length ** 2) / 12
-    return (mass * radius ** 2 / 2, perp, perp)
+    perp = mass * (3 * radius**2 + length**2) / 12
+    return (mass * radius**2 / 2, perp, perp)
 
 
 def _bodies(spec: dict) -> tuple:
@@ -382,24 +457,50 @@ def _bodies(spec: dict) -> tuple:
         if spec["planar"]:
             joint = {"joint": "hinge", "axis": (0.0, 0.0, 1.0)}
         else:  # first axis in the parent's frame (world, or the crank's z), second the body y
-            joint = {"joint": "universal", "axis": tuple(lg["axis"]) if lg["act"] == "P"
-                     else (0.0, 0.0, 1.0), "axis2": (0.0, 1.0, 0.0)}
+            joint = {
+                "joint": "universal",
+                "axis": tuple(lg["axis"]) if lg["act"] == "P" else (0.0, 0.0, 1.0),
+                "axis2": (0.0, 1.0, 0.0),
+            }
         if lg["act"] == "P":
             (m1, l1, r1), (m2, l2, r2) = lg["lower"], lg["upper"]
-            lower.append(Body(f"cylinder{k}", m1, _rod(m1, l1, r1), (l1 / 2, 0.0, 0.0),
-                              "world", **joint))
-            upper.append(Body(f"rod{k}", m2, _rod(m2, l2, r2), (-l2 / 2, 0.0, 0.0),
-                              f"cylinder{k}", "slide", (1.0, 0.0, 0.0), actuated=i))
+            lower.append(
+                Body(f"cylinder{k}", m1, _rod(m1, l1, r1), (l1 / 2, 0.0, 0.0), "world", **joint)
+            )
+            upper.append(
+                Body(
+                    f"rod{k}",
+                    m2,
+                    _rod(m2, l2, r2),
+                    (-l2 / 2, 0.0, 0.0),
+                    f"cylinder{k}",
+                    "slide",
+                    (1.0, 0.0, 0.0),
+                    actuated=i,
+                )
+            )
             loops.append(Loop("platform", tuple(lg["b"]), f"rod{k}", (0.0, 0.0, 0.0)))
         else:
             (m1, l1, r1), (m2, l2, r2) = lg["crank"], lg["link"]
-            lower.append(Body(f"crank{k}", m1, _rod(m1, l1, r1), (l1 / 2, 0.0, 0.0), "world",
-                              "hinge", (0.0, 0.0, 1.0), actuated=i))
-            upper.append(Body(f"link{k}", m2, _rod(m2, l2, r2), (l2 / 2, 0.0, 0.0),
-                              f"crank{k}", **joint))
+            lower.append(
+                Body(
+                    f"crank{k}",
+                    m1,
+                    _rod(m1, l1, r1),
+                    (l1 / 2, 0.0, 0.0),
+                    "world",
+                    "hinge",
+                    (0.0, 0.0, 1.0),
+                    actuated=i,
+                )
+            )
+            upper.append(
+                Body(f"link{k}", m2, _rod(m2, l2, r2), (l2 / 2, 0.0, 0.0), f"crank{k}", **joint)
+            )
             loops.append(Loop("platform", tuple(lg["b"]), f"link{k}", (l2, 0.0, 0.0)))
-    plat = Body("platform", spec["mass"], tuple(spec["inertia"]), tuple(spec["com"]),
-                "world", "free")
+    plat = Body(
+        "platform", spec["mass"], tuple(spec["inertia"]), tuple(spec["com"]), "world", "free"
+    )
     return tuple(lower + upper + [plat]), tuple(loops)
 
 
@@ -418,11 +519,13 @@ def _twist(spec: dict, inverse):
         q = inverse(x)
 
         def g(d):
-            dp = jnp.zeros(3, d.dtype).at[jnp.asarray(moved, int)].set(d[:len(moved)])
-            w = d[len(moved):] / L
-            W = jnp.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]) * w[2] + \
-                jnp.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]) * w[1] + \
-                jnp.array([[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]) * w[0]
+            dp = jnp.zeros(3, d.dtype).at[jnp.asarray(moved, int)].set(d[: len(moved)])
+            w = d[len(moved) :] / L
+            W = (
+                jnp.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]) * w[2]
+                + jnp.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]) * w[1]
+                + jnp.array([[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]) * w[0]
+            )
             return _closure_at(spec, p + dp, R + W @ R, q)
 
         J = jax.jacfwd(g)(jnp.zeros(len(coords), x.dtype))

@@ -24,12 +24,19 @@ __all__ = ["BUILTIN", "five_bar", "five_bar_locus", "three_rpr", "three_rrps"]
 
 def _rod(mass: float, length: float, radius: float = 0.005) -> tuple:
     """Principal inertias (axial along x, then y, z) of a solid rod, kg m^2."""
-    perp = mass * (3 * radius ** 2 + length ** 2) / 12
-    return (mass * radius ** 2 / 2, perp, perp)
+    perp = mass * (3 * radius**2 + length**2) / 12
+    return (mass * radius**2 / 2, perp, perp)
 
 
-def five_bar(l1: float = 0.09, l2: float = 0.09, d: float = 0.118, m1: float = 0.05,
-             m2: float = 0.05, m_ee: float = 0.02, modes: tuple = (1, -1)) -> GenericModel:
+def five_bar(
+    l1: float = 0.09,
+    l2: float = 0.09,
+    d: float = 0.118,
+    m1: float = 0.05,
+    m2: float = 0.05,
+    m_ee: float = 0.02,
+    modes: tuple = (1, -1),
+) -> GenericModel:
     """The planar five-bar: bases B_1,2 = (-+d, 0), proximal links l1 to the elbows C_i,
     distal links l2 to the end effector P = x = (x, y), m.
 
@@ -54,21 +61,48 @@ def five_bar(l1: float = 0.09, l2: float = 0.09, d: float = 0.118, m1: float = 0
     """
     closure, inverse, poses = _five_bar_kinematics(l1, l2, d, modes)
     y_s = five_bar_locus(l1, l2, d)
-    return GenericModel(Description(
-        name="five-bar", x_names=("x", "y"), x_units=("m", "m"),
-        q_names=("theta_1", "theta_2"), q_units=("rad", "rad"), closure=closure,
-        inverse=inverse, poses=poses, bodies=_five_bar_bodies(l1, l2, m1, m2, m_ee),
-        loops=(Loop("distal1", (l2, 0, 0), "distal2", (l2, 0, 0)),),
-        stroke=(-math.pi / 2, 3 * math.pi / 2),
-        reference=(0.0, 0.8 * y_s if y_s == y_s else 0.1), output_body="distal1",
-        length_scale=l1, taylor_scale=l1,
-        params={"l1_m": l1, "l2_m": l2, "d_m": d, "m1_kg": m1, "m2_kg": m2, "m_ee_kg": m_ee,
+    return GenericModel(
+        Description(
+            name="five-bar",
+            x_names=("x", "y"),
+            x_units=("m", "m"),
+            q_names=("theta_1", "theta_2"),
+            q_units=("rad", "rad"),
+            closure=closure,
+            inverse=inverse,
+            poses=poses,
+            bodies=_five_bar_bodies(l1, l2, m1, m2, m_ee),
+            loops=(Loop("distal1", (l2, 0, 0), "distal2", (l2, 0, 0)),),
+            stroke=(-math.pi / 2, 3 * math.pi / 2),
+            reference=(0.0, 0.8 * y_s if y_s == y_s else 0.1),
+            output_body="distal1",
+            length_scale=l1,
+            taylor_scale=l1,
+            params={
+                "l1_m": l1,
+                "l2_m": l2,
+                "d_m": d,
+                "m1_kg": m1,
+                "m2_kg": m2,
+                "m_ee_kg": m_ee,
                 "modes": list(modes),
                 "source": "l = 0.09 m, d = 0.118 m: the DexTAR teaching twin; "
-                          "masses assumed by rrps",
-                "builtin": {"name": "five-bar", "args": {
-                    "l1": l1, "l2": l2, "d": d, "m1": m1, "m2": m2, "m_ee": m_ee,
-                    "modes": list(modes)}}}))
+                "masses assumed by rrps",
+                "builtin": {
+                    "name": "five-bar",
+                    "args": {
+                        "l1": l1,
+                        "l2": l2,
+                        "d": d,
+                        "m1": m1,
+                        "m2": m2,
+                        "m_ee": m_ee,
+                        "modes": list(modes),
+                    },
+                },
+            },
+        )
+    )
 
 
 def _five_bar_kinematics(l1: float, l2: float, d: float, modes: tuple):
@@ -79,12 +113,12 @@ def _five_bar_kinematics(l1: float, l2: float, d: float, modes: tuple):
     base = [(-d, 0.0), (d, 0.0)]
 
     def elbows(x, q):
-        return [(bx + l1 * jnp.cos(q[i]), by + l1 * jnp.sin(q[i])) for i, (bx, by) in
-                enumerate(base)]
+        return [
+            (bx + l1 * jnp.cos(q[i]), by + l1 * jnp.sin(q[i])) for i, (bx, by) in enumerate(base)
+        ]
 
     def closure(x, q):
-        return jnp.stack([(x[0] - cx) ** 2 + (x[1] - cy) ** 2 - l2 ** 2
-                          for cx, cy in elbows(x, q)])
+        return jnp.stack([(x[0] - cx) ** 2 + (x[1] - cy) ** 2 - l2**2 for cx, cy in elbows(x, q)])
 
     def inverse(x):
         out = []
@@ -98,11 +132,16 @@ def _five_bar_kinematics(l1: float, l2: float, d: float, modes: tuple):
     def poses(x, q):
         out = []
         for i, (bx, by) in enumerate(base):
-            out.append((jnp.stack([bx + 0 * x[0], by + 0 * x[0], 0 * x[0]]),
-                        planar_rotation(jnp.cos(q[i]), jnp.sin(q[i]))))
+            out.append(
+                (
+                    jnp.stack([bx + 0 * x[0], by + 0 * x[0], 0 * x[0]]),
+                    planar_rotation(jnp.cos(q[i]), jnp.sin(q[i])),
+                )
+            )
         for cx, cy in elbows(x, q):
-            out.append((jnp.stack([cx, cy, 0 * x[0]]),
-                        planar_rotation((x[0] - cx) / l2, (x[1] - cy) / l2)))
+            out.append(
+                (jnp.stack([cx, cy, 0 * x[0]]), planar_rotation((x[0] - cx) / l2, (x[1] - cy) / l2))
+            )
         return out
 
     return closure, inverse, poses
@@ -110,17 +149,28 @@ def _five_bar_kinematics(l1: float, l2: float, d: float, modes: tuple):
 
 def _five_bar_bodies(l1: float, l2: float, m1: float, m2: float, m_ee: float) -> tuple:
     """The five-bar's links as uniform rods; distal link 1 carries the end-effector mass."""
-    I_ee = 0.4 * m_ee * 0.01 ** 2
-    prox = [Body(f"proximal{i + 1}", m1, _rod(m1, l1), (l1 / 2, 0, 0), "world", "hinge",
-                 actuated=i) for i in range(2)]
+    I_ee = 0.4 * m_ee * 0.01**2
+    prox = [
+        Body(f"proximal{i + 1}", m1, _rod(m1, l1), (l1 / 2, 0, 0), "world", "hinge", actuated=i)
+        for i in range(2)
+    ]
     com1 = (m2 * l2 / 2 + m_ee * l2) / (m2 + m_ee)
     rod1 = _rod(m2, l2)
-    dist = [Body("distal1", m2 + m_ee, (rod1[0] + I_ee, rod1[1] + m2 * (l2 / 2 - com1) ** 2
-                                        + m_ee * (l2 - com1) ** 2 + I_ee,
-                                        rod1[2] + m2 * (l2 / 2 - com1) ** 2
-                                        + m_ee * (l2 - com1) ** 2 + I_ee),
-                 (com1, 0, 0), "proximal1", "hinge"),
-            Body("distal2", m2, _rod(m2, l2), (l2 / 2, 0, 0), "proximal2", "hinge")]
+    dist = [
+        Body(
+            "distal1",
+            m2 + m_ee,
+            (
+                rod1[0] + I_ee,
+                rod1[1] + m2 * (l2 / 2 - com1) ** 2 + m_ee * (l2 - com1) ** 2 + I_ee,
+                rod1[2] + m2 * (l2 / 2 - com1) ** 2 + m_ee * (l2 - com1) ** 2 + I_ee,
+            ),
+            (com1, 0, 0),
+            "proximal1",
+            "hinge",
+        ),
+        Body("distal2", m2, _rod(m2, l2), (l2 / 2, 0, 0), "proximal2", "hinge"),
+    ]
     return tuple(prox + dist)
 
 
@@ -142,9 +192,16 @@ def five_bar_locus(l1: float = 0.09, l2: float = 0.09, d: float = 0.118) -> floa
     return math.sqrt(h) if h >= 0 else float("nan")
 
 
-def three_rpr(ra: float = 0.5, rb: float = 0.2, m_p: float = 1.0, m_lower: float = 0.3,
-              m_upper: float = 0.2, l_lower: float = 0.25, l_upper: float = 0.25,
-              stroke: tuple = (0.1, 0.9)) -> GenericModel:
+def three_rpr(
+    ra: float = 0.5,
+    rb: float = 0.2,
+    m_p: float = 1.0,
+    m_lower: float = 0.3,
+    m_upper: float = 0.2,
+    l_lower: float = 0.25,
+    l_upper: float = 0.25,
+    stroke: tuple = (0.1, 0.9),
+) -> GenericModel:
     """The planar 3-RPR: base joints A_i on a circle of radius ``ra`` at 90 + 120 i degrees,
     platform joints b_i at radius ``rb`` at the same angles in the platform frame; each leg
     a passive revolute at A_i, an actuated prismatic, a passive revolute at the platform.
@@ -173,28 +230,83 @@ def three_rpr(ra: float = 0.5, rb: float = 0.2, m_p: float = 1.0, m_lower: float
     ang = [math.pi / 2 + 2 * math.pi * i / 3 for i in range(3)]
     b = [(rb * math.cos(a), rb * math.sin(a)) for a in ang]
     closure, inverse, poses = _three_rpr_kinematics(
-        [(ra * math.cos(a), ra * math.sin(a)) for a in ang], b)
-    disc = (m_p * rb ** 2 / 4, m_p * rb ** 2 / 4, m_p * rb ** 2 / 2)
-    bodies = ([Body(f"cylinder{i + 1}", m_lower, _rod(m_lower, l_lower, 0.01),
-                    (l_lower / 2, 0, 0), "world", "hinge") for i in range(3)]
-              + [Body(f"rod{i + 1}", m_upper, _rod(m_upper, l_upper), (-l_upper / 2, 0, 0),
-                      f"cylinder{i + 1}", "slide", (1.0, 0.0, 0.0), actuated=i)
-                 for i in range(3)]
-              + [Body("platform", m_p, disc, (0, 0, 0), "world", "free")])
-    loops = tuple(Loop("platform", (bx, by, 0.0), f"rod{i + 1}", (0.0, 0.0, 0.0))
-                  for i, (bx, by) in enumerate(b))
-    return GenericModel(Description(
-        name="3-RPR", x_names=("x", "y", "phi"), x_units=("m", "m", "rad"),
-        q_names=("q_1", "q_2", "q_3"), q_units=("m", "m", "m"), closure=closure,
-        inverse=inverse, poses=poses, bodies=tuple(bodies), loops=loops, stroke=stroke,
-        reference=(0.02, -0.01, 0.3), output_body="platform", length_scale=rb,
-        taylor_scale=rb,
-        params={"ra_m": ra, "rb_m": rb, "m_p_kg": m_p, "m_lower_kg": m_lower,
-                "m_upper_kg": m_upper, "l_lower_m": l_lower, "l_upper_m": l_upper,
-                "stroke_m": list(stroke), "source": "rrps' example dimensions",
-                "builtin": {"name": "3-rpr", "args": {
-                    "ra": ra, "rb": rb, "m_p": m_p, "m_lower": m_lower, "m_upper": m_upper,
-                    "l_lower": l_lower, "l_upper": l_upper, "stroke": list(stroke)}}}))
+        [(ra * math.cos(a), ra * math.sin(a)) for a in ang], b
+    )
+    disc = (m_p * rb**2 / 4, m_p * rb**2 / 4, m_p * rb**2 / 2)
+    bodies = (
+        [
+            Body(
+                f"cylinder{i + 1}",
+                m_lower,
+                _rod(m_lower, l_lower, 0.01),
+                (l_lower / 2, 0, 0),
+                "world",
+                "hinge",
+            )
+            for i in range(3)
+        ]
+        + [
+            Body(
+                f"rod{i + 1}",
+                m_upper,
+                _rod(m_upper, l_upper),
+                (-l_upper / 2, 0, 0),
+                f"cylinder{i + 1}",
+                "slide",
+                (1.0, 0.0, 0.0),
+                actuated=i,
+            )
+            for i in range(3)
+        ]
+        + [Body("platform", m_p, disc, (0, 0, 0), "world", "free")]
+    )
+    loops = tuple(
+        Loop("platform", (bx, by, 0.0), f"rod{i + 1}", (0.0, 0.0, 0.0))
+        for i, (bx, by) in enumerate(b)
+    )
+    return GenericModel(
+        Description(
+            name="3-RPR",
+            x_names=("x", "y", "phi"),
+            x_units=("m", "m", "rad"),
+            q_names=("q_1", "q_2", "q_3"),
+            q_units=("m", "m", "m"),
+            closure=closure,
+            inverse=inverse,
+            poses=poses,
+            bodies=tuple(bodies),
+            loops=loops,
+            stroke=stroke,
+            reference=(0.02, -0.01, 0.3),
+            output_body="platform",
+            length_scale=rb,
+            taylor_scale=rb,
+            params={
+                "ra_m": ra,
+                "rb_m": rb,
+                "m_p_kg": m_p,
+                "m_lower_kg": m_lower,
+                "m_upper_kg": m_upper,
+                "l_lower_m": l_lower,
+                "l_upper_m": l_upper,
+                "stroke_m": list(stroke),
+                "source": "rrps' example dimensions",
+                "builtin": {
+                    "name": "3-rpr",
+                    "args": {
+                        "ra": ra,
+                        "rb": rb,
+                        "m_p": m_p,
+                        "m_lower": m_lower,
+                        "m_upper": m_upper,
+                        "l_lower": l_lower,
+                        "l_upper": l_upper,
+                        "stroke": list(stroke),
+                    },
+                },
+            },
+        )
+    )
 
 
 def _three_rpr_kinematics(A: list, b: list):
@@ -208,12 +320,17 @@ def _three_rpr_kinematics(A: list, b: list):
         return [(x[0] + c * bx - s * by, x[1] + s * bx + c * by) for bx, by in b]
 
     def closure(x, q):
-        return jnp.stack([(px - ax) ** 2 + (py - ay) ** 2 - q[i] ** 2
-                          for i, ((px, py), (ax, ay)) in enumerate(zip(tips(x), A))])
+        return jnp.stack(
+            [
+                (px - ax) ** 2 + (py - ay) ** 2 - q[i] ** 2
+                for i, ((px, py), (ax, ay)) in enumerate(zip(tips(x), A))
+            ]
+        )
 
     def inverse(x):
-        return jnp.stack([jnp.sqrt((px - ax) ** 2 + (py - ay) ** 2)
-                          for (px, py), (ax, ay) in zip(tips(x), A)])
+        return jnp.stack(
+            [jnp.sqrt((px - ax) ** 2 + (py - ay) ** 2) for (px, py), (ax, ay) in zip(tips(x), A)]
+        )
 
     def poses(x, q):
         z = 0 * x[0]
@@ -254,15 +371,26 @@ def three_rrps(mech=None) -> GenericModel:
     closure, inverse, poses = _three_rrps_kinematics(mech)
     bodies, loops = _three_rrps_bodies(mech, inertia_parameters(mech))
     tilt = mech.config.chart_kind is ChartKind.TILT
-    return GenericModel(Description(
-        name=f"3-(rR)PS generic, {mech.config.label()}",
-        x_names=tuple(mech.config.coordinate_names),
-        x_units=("rad", "rad", "m") if tilt else ("rad", "rad", "rad"),
-        q_names=("q_1", "q_2", "q_3"), q_units=("m", "m", "m"), closure=closure,
-        inverse=inverse, poses=poses, bodies=bodies, loops=loops,
-        stroke=(p.q_min, p.q_max), reference=tuple(default_reference(mech)),
-        output_body="platform", length_scale=p.b, gravity=(0.0, 0.0, -p.g),
-        params=dict(p.__dict__)))
+    return GenericModel(
+        Description(
+            name=f"3-(rR)PS generic, {mech.config.label()}",
+            x_names=tuple(mech.config.coordinate_names),
+            x_units=("rad", "rad", "m") if tilt else ("rad", "rad", "rad"),
+            q_names=("q_1", "q_2", "q_3"),
+            q_units=("m", "m", "m"),
+            closure=closure,
+            inverse=inverse,
+            poses=poses,
+            bodies=bodies,
+            loops=loops,
+            stroke=(p.q_min, p.q_max),
+            reference=tuple(default_reference(mech)),
+            output_body="platform",
+            length_scale=p.b,
+            gravity=(0.0, 0.0, -p.g),
+            params=dict(p.__dict__),
+        )
+    )
 
 
 def _three_rrps_kinematics(mech):
@@ -280,7 +408,7 @@ def _three_rrps_kinematics(mech):
 
     def legs(x):
         c = config_vector(geom, x, kind)
-        return c[0:3], c[3:12].reshape(3, 3), [c[12 + 3 * i:15 + 3 * i] for i in range(3)]
+        return c[0:3], c[3:12].reshape(3, 3), [c[12 + 3 * i : 15 + 3 * i] for i in range(3)]
 
     def closure(x, q):
         return jnp.stack([L @ L for L in legs(x)[2]]) - q * q
@@ -294,7 +422,7 @@ def _three_rrps_kinematics(mech):
         for i, L in enumerate(Ls):
             u = L / q[i]
             t = jnp.asarray(t_axes[i])
-            F = jnp.stack([t, jnp.cross(u, t), u], axis=1)     # columns t, u x t, u
+            F = jnp.stack([t, jnp.cross(u, t), u], axis=1)  # columns t, u x t, u
             out.append((jnp.asarray(mech.base_points[i], float) + 0 * L, F))
             out.append((jnp.asarray(mech.base_points[i], float) + L, F))
         return out
@@ -305,18 +433,37 @@ def _three_rrps_kinematics(mech):
 def _three_rrps_bodies(mech, ip: dict) -> tuple:
     """(bodies, loops) of :func:`three_rrps`: the spec's masses and inertias
     (:func:`rrps.rrps3.dynamics.inertia_parameters`), the spherical joints as loops."""
-    bodies = [Body("platform", ip["m_p"], (ip["I_u"], ip["I_u"], ip["I_w"]), (0, 0, 0),
-                   "world", "free")]
+    bodies = [
+        Body("platform", ip["m_p"], (ip["I_u"], ip["I_u"], ip["I_w"]), (0, 0, 0), "world", "free")
+    ]
     loops = []
     for i in range(3):
-        bodies.append(Body(f"lower{i + 1}", ip["m_1"],
-                           (ip["I1_perp"], ip["I1_perp"], ip["I1_axial"]), (0, 0, ip["e_1"]),
-                           "world", "hinge", (1.0, 0.0, 0.0)))
-        bodies.append(Body(f"upper{i + 1}", ip["m_2"],
-                           (ip["I2_perp"], ip["I2_perp"], ip["I2_axial"]), (0, 0, -ip["e_2"]),
-                           f"lower{i + 1}", "slide", (0.0, 0.0, 1.0), actuated=i))
-        loops.append(Loop("platform", tuple(mech.platform_points[i]), f"upper{i + 1}",
-                          (0.0, 0.0, 0.0)))
+        bodies.append(
+            Body(
+                f"lower{i + 1}",
+                ip["m_1"],
+                (ip["I1_perp"], ip["I1_perp"], ip["I1_axial"]),
+                (0, 0, ip["e_1"]),
+                "world",
+                "hinge",
+                (1.0, 0.0, 0.0),
+            )
+        )
+        bodies.append(
+            Body(
+                f"upper{i + 1}",
+                ip["m_2"],
+                (ip["I2_perp"], ip["I2_perp"], ip["I2_axial"]),
+                (0, 0, -ip["e_2"]),
+                f"lower{i + 1}",
+                "slide",
+                (0.0, 0.0, 1.0),
+                actuated=i,
+            )
+        )
+        loops.append(
+            Loop("platform", tuple(mech.platform_points[i]), f"upper{i + 1}", (0.0, 0.0, 0.0))
+        )
     return tuple(bodies), tuple(loops)
 
 

@@ -17,9 +17,21 @@ from rrps._doc import shared
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.model import Configuration, Mechanism
 
-__all__ = ["compare_printed", "EntryDiff", "eq23", "EQ23_SCALE", "eq34",
-           "EQ34_SCALE", "EQ34_Z", "ours_eq23_layout", "ours_eq34_layout",
-           "PAPER_LEG_ORDER", "paper_paths", "plan_polynomial", "printed_polynomial_check"]
+__all__ = [
+    "compare_printed",
+    "EntryDiff",
+    "eq23",
+    "EQ23_SCALE",
+    "eq34",
+    "EQ34_SCALE",
+    "EQ34_Z",
+    "ours_eq23_layout",
+    "ours_eq34_layout",
+    "PAPER_LEG_ORDER",
+    "paper_paths",
+    "plan_polynomial",
+    "printed_polynomial_check",
+]
 
 #: The paper's leg j is our leg j + 1: paper rows (1, 2, 3) are our rows (2, 3, 1).
 PAPER_LEG_ORDER = (1, 2, 0)
@@ -67,10 +79,16 @@ def eq34(theta) -> np.ndarray:
     s, c, s2, c2 = np.sin(t), np.cos(t), np.sin(2 * t), np.cos(2 * t)
     r3, r13, r39 = math.sqrt(3), math.sqrt(13), math.sqrt(39)
     m = [
-        [0.75 * r13 * s + 0.75 * r3 * c2 - 6 * r3 * c + 5.25 * r3,
-         0.75 * r39 * c - 0.25 * s2 + 4 * s, 8 * r3 * s + 12 * r13],
-        [0.75 * r13 * s - 0.75 * r3 * c2 + 6 * r3 * c + 5.25 * r3,
-         -0.75 * r39 * c - 0.25 * s2 + 4 * s, -8 * r3 * s + 12 * r13],
+        [
+            0.75 * r13 * s + 0.75 * r3 * c2 - 6 * r3 * c + 5.25 * r3,
+            0.75 * r39 * c - 0.25 * s2 + 4 * s,
+            8 * r3 * s + 12 * r13,
+        ],
+        [
+            0.75 * r13 * s - 0.75 * r3 * c2 + 6 * r3 * c + 5.25 * r3,
+            -0.75 * r39 * c - 0.25 * s2 + 4 * s,
+            -8 * r3 * s + 12 * r13,
+        ],
     ]
     return np.moveaxis(np.array(m), (0, 1), (-2, -1))
 
@@ -162,30 +180,68 @@ def paper_paths() -> list[dict]:
     """
     d = math.radians
     return [
-        dict(key="I_54.7_paper", config=Configuration.named("I", chart="paper"),
-             lo=d(-90), hi=d(90), fixed=(0.0, 0.0, 0.0),
-             claim="singular at theta = 0 with null vector n = [0, -1, 1] (Eq. 24), "
-                   "columns (theta, phi, psi)", claim_value=0.0, figs="Figs. 5, 6, 11"),
-        dict(key="I_54.7_native", config=Configuration.named("I"),
-             lo=d(-90), hi=d(90), fixed=(0.0, 0.0, 0.0),
-             claim="(our chart, same home pose) singular at theta = 0", claim_value=0.0,
-             figs="Fig. 6b"),
-        dict(key="I_60", config=Configuration.named("I", beta=d(60), chart="paper"),
-             lo=d(-90), hi=d(90), fixed=(0.0, 0.0, 0.0),
-             claim="singular at theta = 0 (the paper's chart generalised: rotation about "
-                   "leg 2's revolute axis)", claim_value=0.0, figs="Fig. 12a"),
-        dict(key="II_30_30", config=Configuration.named("II", alpha=d(30), beta=d(30)),
-             lo=d(-60), hi=d(60), fixed=(0.0, 0.0, 0.0),
-             claim="one singularity on the path, at theta = 0", claim_value=0.0,
-             figs="Fig. 13a"),
-        dict(key="II_45_45", config=Configuration.named("II", alpha=d(45), beta=d(45)),
-             lo=d(-60), hi=d(60), fixed=(0.0, 0.0, 0.0),
-             claim="one singularity on the path, at theta = 0", claim_value=0.0,
-             figs="Fig. 14a"),
-        dict(key="III", config=Configuration.named("III"),
-             lo=d(30), hi=d(90), fixed=(0.0, 0.0, EQ34_Z),
-             claim="singular at theta = 60 deg (phi = 0, z = 3 sqrt(13)/32)",
-             claim_value=d(60), figs="Figs. 16, 17"),
+        dict(
+            key="I_54.7_paper",
+            config=Configuration.named("I", chart="paper"),
+            lo=d(-90),
+            hi=d(90),
+            fixed=(0.0, 0.0, 0.0),
+            claim="singular at theta = 0 with null vector n = [0, -1, 1] (Eq. 24), "
+            "columns (theta, phi, psi)",
+            claim_value=0.0,
+            figs="Figs. 5, 6, 11",
+        ),
+        dict(
+            key="I_54.7_native",
+            config=Configuration.named("I"),
+            lo=d(-90),
+            hi=d(90),
+            fixed=(0.0, 0.0, 0.0),
+            claim="(our chart, same home pose) singular at theta = 0",
+            claim_value=0.0,
+            figs="Fig. 6b",
+        ),
+        dict(
+            key="I_60",
+            config=Configuration.named("I", beta=d(60), chart="paper"),
+            lo=d(-90),
+            hi=d(90),
+            fixed=(0.0, 0.0, 0.0),
+            claim="singular at theta = 0 (the paper's chart generalised: rotation about "
+            "leg 2's revolute axis)",
+            claim_value=0.0,
+            figs="Fig. 12a",
+        ),
+        dict(
+            key="II_30_30",
+            config=Configuration.named("II", alpha=d(30), beta=d(30)),
+            lo=d(-60),
+            hi=d(60),
+            fixed=(0.0, 0.0, 0.0),
+            claim="one singularity on the path, at theta = 0",
+            claim_value=0.0,
+            figs="Fig. 13a",
+        ),
+        dict(
+            key="II_45_45",
+            config=Configuration.named("II", alpha=d(45), beta=d(45)),
+            lo=d(-60),
+            hi=d(60),
+            fixed=(0.0, 0.0, 0.0),
+            claim="one singularity on the path, at theta = 0",
+            claim_value=0.0,
+            figs="Fig. 14a",
+        ),
+        dict(
+            key="III",
+            config=Configuration.named("III"),
+            lo=d(30),
+            hi=d(90),
+            fixed=(0.0, 0.0, EQ34_Z),
+            claim="singular at theta = 60 deg (phi = 0, z = 3 sqrt(13)/32)",
+            claim_value=d(60),
+            figs="Figs. 16, 17",
+        ),
     ]
 
 
@@ -195,24 +251,46 @@ def paper_paths() -> list[dict]:
 #: polynomials (Eqs. 26, 30, 31, 36; ascending powers of t, rad; the printed "1.22^5" of
 #: Eq. 30 read as 1.22e5) and the ADAMS mean absolute errors per leg (N) it reports.
 PAPER_PLANS = {
-    "I_54.7_paper": dict(through=(-90.0, 0.0, 90.0), times=(0.0, 1.0, 2.0),
-                         boundary=(2.46, 3.86, -5.19), bc_eq="Eq. 25", poly_eq="Eq. 26",
-                         printed=(-1.57, 0, 0, 0, 74, -284, 480, -450, 260, -86, 15.9, -1.30),
-                         adams_mae=(0.211, 0.518, 0.891), figs="Figs. 8b-11b"),
-    "II_30_30": dict(through=(-60.0, 0.0, 60.0), times=(0.0, 0.5, 1.0),
-                     boundary=(2.64, 4.89, -251.2), bc_eq="Eq. 28", poly_eq="Eq. 30",
-                     printed=(-1.57, 0, 0, 0, 3450, -31100, 1.22e5, -2.67e5, 3.51e5, -2.72e5,
-                              1.16e5, -21000),
-                     adams_mae=(0.546, 1.073, 1.657), figs="Figs. 13b, 15a"),
-    "II_45_45": dict(through=(-60.0, 0.0, 60.0), times=(0.0, 0.5, 1.0),
-                     boundary=(2.64, 4.51, -192.2), bc_eq="Eq. 29", poly_eq="Eq. 31",
-                     printed=(-1.57, 0, 0, 0, 3120, -27800, 1.08e5, -2.36e5, 3.09e5, -2.40e5,
-                              1.02e5, -18500),
-                     adams_mae=(0.546, 1.073, 1.657), figs="Figs. 14b, 15b"),
-    "III": dict(through=(30.0, 60.0, 90.0), times=(0.0, 1.0, 2.0),
-                boundary=(1.42, 0.67, 9.1), bc_eq="Eq. 35", poly_eq="Eq. 36",
-                printed=(0.524, 0, 0, 0, -57.3, 290, -616, 703, -477, 190, -41.2, 3.79),
-                adams_mae=(0.106, 0.381, 0.373), figs="Fig. 17b"),
+    "I_54.7_paper": dict(
+        through=(-90.0, 0.0, 90.0),
+        times=(0.0, 1.0, 2.0),
+        boundary=(2.46, 3.86, -5.19),
+        bc_eq="Eq. 25",
+        poly_eq="Eq. 26",
+        printed=(-1.57, 0, 0, 0, 74, -284, 480, -450, 260, -86, 15.9, -1.30),
+        adams_mae=(0.211, 0.518, 0.891),
+        figs="Figs. 8b-11b",
+    ),
+    "II_30_30": dict(
+        through=(-60.0, 0.0, 60.0),
+        times=(0.0, 0.5, 1.0),
+        boundary=(2.64, 4.89, -251.2),
+        bc_eq="Eq. 28",
+        poly_eq="Eq. 30",
+        printed=(-1.57, 0, 0, 0, 3450, -31100, 1.22e5, -2.67e5, 3.51e5, -2.72e5, 1.16e5, -21000),
+        adams_mae=(0.546, 1.073, 1.657),
+        figs="Figs. 13b, 15a",
+    ),
+    "II_45_45": dict(
+        through=(-60.0, 0.0, 60.0),
+        times=(0.0, 0.5, 1.0),
+        boundary=(2.64, 4.51, -192.2),
+        bc_eq="Eq. 29",
+        poly_eq="Eq. 31",
+        printed=(-1.57, 0, 0, 0, 3120, -27800, 1.08e5, -2.36e5, 3.09e5, -2.40e5, 1.02e5, -18500),
+        adams_mae=(0.546, 1.073, 1.657),
+        figs="Figs. 14b, 15b",
+    ),
+    "III": dict(
+        through=(30.0, 60.0, 90.0),
+        times=(0.0, 1.0, 2.0),
+        boundary=(1.42, 0.67, 9.1),
+        bc_eq="Eq. 35",
+        poly_eq="Eq. 36",
+        printed=(0.524, 0, 0, 0, -57.3, 290, -616, 703, -477, 190, -41.2, 3.79),
+        adams_mae=(0.106, 0.381, 0.373),
+        figs="Fig. 17b",
+    ),
 }
 
 
@@ -270,13 +348,19 @@ def printed_polynomial_check(key: str) -> dict:
     at_knots = [math.degrees(poly(t)) for t in p["times"]]
     ders = [float(poly.deriv(o)(ts)) for o in (1, 2, 3)]
     base = plan_polynomial(key, (0.0, 0.0, 0.0))
-    cols = [plan_polynomial(key, tuple(1.0 if i == j else 0.0 for i in range(3))) - base
-            for j in range(3)]
+    cols = [
+        plan_polynomial(key, tuple(1.0 if i == j else 0.0 for i in range(3))) - base
+        for j in range(3)
+    ]
     M = np.array(cols).T[4:]
     w = 1.0 / np.maximum(np.abs(c[4:]), 1e-12)  # relative least squares
     bc_fit = np.linalg.lstsq(M * w[:, None], (c[4:] - base[4:]) * w, rcond=None)[0]
     fit = base + np.array(cols).T @ bc_fit
-    return {"theta_at_knots_deg": at_knots, "stated_knots_deg": list(p["through"]),
-            "derivatives_at_ts": ders, "stated_boundary": list(p["boundary"]),
-            "fitted_boundary": bc_fit.tolist(),
-            "fit_max_rel": float(np.max(np.abs(fit[4:] - c[4:]) / np.abs(c[4:])))}
+    return {
+        "theta_at_knots_deg": at_knots,
+        "stated_knots_deg": list(p["through"]),
+        "derivatives_at_ts": ders,
+        "stated_boundary": list(p["boundary"]),
+        "fitted_boundary": bc_fit.tolist(),
+        "fit_max_rel": float(np.max(np.abs(fit[4:] - c[4:]) / np.abs(c[4:]))),
+    }

@@ -25,28 +25,45 @@ Config III's z), N. Settings: :mod:`~rrps.planning.settings`.
 
 from rrps.planning.families import FAMILIES
 from rrps.planning.knots import (
-                                 KNOT_LIMITS,
-                                 TIME_MAX_S,
-                                 Knot,
-                                 knot_kind,
-                                 path_knots,
-                                 physical_knots,
-                                 single_dof_knots,
+    KNOT_LIMITS,
+    TIME_MAX_S,
+    Knot,
+    knot_kind,
+    path_knots,
+    physical_knots,
+    single_dof_knots,
 )
 from rrps.planning.planner import OBJECTIVES, plan
 from rrps.planning.problem import Limits
 from rrps.planning.result import (
-                                 CrossingResult,
-                                 OtherCrossing,
-                                 Plan,
-                                 PlanStatus,
-                                 forces,
-                                 series_force,
+    CrossingResult,
+    OtherCrossing,
+    Plan,
+    PlanStatus,
+    forces,
+    series_force,
 )
 from rrps.planning.settings import PlannerSettings
 from rrps.planning.solve import SOLVERS
 
-__all__ = ["FAMILIES", "KNOT_LIMITS", "OBJECTIVES", "SOLVERS", "TIME_MAX_S", "CrossingResult",
-           "Knot", "Limits", "OtherCrossing", "Plan", "PlanStatus", "PlannerSettings", "forces",
-           "knot_kind", "path_knots", "physical_knots", "plan", "series_force",
-           "single_dof_knots"]
+__all__ = [
+    "FAMILIES",
+    "KNOT_LIMITS",
+    "OBJECTIVES",
+    "SOLVERS",
+    "TIME_MAX_S",
+    "CrossingResult",
+    "Knot",
+    "Limits",
+    "OtherCrossing",
+    "Plan",
+    "PlanStatus",
+    "PlannerSettings",
+    "forces",
+    "knot_kind",
+    "path_knots",
+    "physical_knots",
+    "plan",
+    "series_force",
+    "single_dof_knots",
+]

@@ -20,8 +20,17 @@ from rrps._doc import shared
 from rrps.planning.settings import GN_STOP, RANK_REL
 from rrps.rrps3.model import InputError, Mechanism
 
-__all__ = ["Site", "classify_dependence", "condition_vector", "fd_jacobian", "jet_order",
-           "refuse_broken", "relevant_rows", "sensitivity", "solve_site"]
+__all__ = [
+    "Site",
+    "classify_dependence",
+    "condition_vector",
+    "fd_jacobian",
+    "jet_order",
+    "refuse_broken",
+    "relevant_rows",
+    "sensitivity",
+    "solve_site",
+]
 
 
 def jet_order(rule: str, k: int, family: str = "polynomial") -> int:
@@ -162,8 +171,7 @@ def solve_site(mech, site: Site, jet, rule, duration, entries):
     last = {}
 
     def F(u):
-        vec, last["conds"] = condition_vector(mech, site, _set(jet, entries, u), rule,
-                                              duration)
+        vec, last["conds"] = condition_vector(mech, site, _set(jet, entries, u), rule, duration)
         return vec
 
     u = np.array([jet[r, c] for r, c in entries], float)
@@ -182,8 +190,9 @@ def solve_site(mech, site: Site, jet, rule, duration, entries):
         best = (u, f, last["conds"])
     u, f, conds = best
     if np.all(np.isfinite(f)) and np.max(np.abs(f), initial=0.0) >= GN_STOP:
-        u = least_squares(F, u, method="trf", x_scale="jac", xtol=1e-14, ftol=1e-14,
-                          gtol=1e-14, max_nfev=200).x
+        u = least_squares(
+            F, u, method="trf", x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=200
+        ).x
         F(u)
         conds = last["conds"]
     return _set(jet, entries, u), conds
@@ -211,8 +220,12 @@ def sensitivity(mech, site: Site, jet, rule, duration, choice) -> np.ndarray:
         return condition_vector(mech, site, _set(jet, ent, u), rule, duration)[0]
 
     h = 1e-6 * np.maximum(1.0, np.abs(u0))
-    J = np.column_stack([(F(u0 + h[i] * np.eye(len(u0))[i]) - F(u0 - h[i] * np.eye(len(u0))[i]))
-                         / (2 * h[i]) for i in range(len(u0))])
+    J = np.column_stack(
+        [
+            (F(u0 + h[i] * np.eye(len(u0))[i]) - F(u0 - h[i] * np.eye(len(u0))[i])) / (2 * h[i])
+            for i in range(len(u0))
+        ]
+    )
     nd = len(site.dependent)
     return -np.linalg.pinv(J[:, :nd]) @ J[:, nd:]
 
@@ -278,11 +291,17 @@ def refuse_broken(mech, site: Site, conds) -> None:
     bad = [c for c in conds if not c.met]
     if not bad:
         return
-    what = ("with the values given; leave a value free (rate, accel or jerk) or pass "
-            "--force to plan it anyway" if not site.dependent else
-            "by any values (least-squares best shown); pass --force to plan the best anyway")
+    what = (
+        "with the values given; leave a value free (rate, accel or jerk) or pass "
+        "--force to plan it anyway"
+        if not site.dependent
+        else "by any values (least-squares best shown); pass --force to plan the best anyway"
+    )
     raise InputError(
         f"condition{'s' if len(bad) > 1 else ''} "
-        + ", ".join(f"{c.name} (residual {c.residual:.4g} {c.units}, tolerance "
-                    f"{c.tolerance:.2g})" for c in bad)
-        + f" at t = {site.t:g} s cannot be met {what}")
+        + ", ".join(
+            f"{c.name} (residual {c.residual:.4g} {c.units}, tolerance {c.tolerance:.2g})"
+            for c in bad
+        )
+        + f" at t = {site.t:g} s cannot be met {what}"
+    )

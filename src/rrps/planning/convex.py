@@ -42,8 +42,7 @@ from rrps.protocol import physical_det
 from rrps.rrps3.builtin import as_model
 from rrps.trajectory import hermite_spline
 
-__all__ = ["certified", "convex_plan", "law_path", "prove_crossings", "unsupported",
-           "with_turn"]
+__all__ = ["certified", "convex_plan", "law_path", "prove_crossings", "unsupported", "with_turn"]
 
 
 def unsupported(ctx) -> str | None:
@@ -60,27 +59,38 @@ def unsupported(ctx) -> str | None:
     if len(ctx.varied) > 1:
         return _curve_refused(ctx)
     if ctx.objective == "effort" and sum(s.physical for s in ctx.sites) > 1:
-        return ("the effort objective through two crossings (the stretch between them "
-                "cannot wait at rest, and holding it to its time is not convex for the "
-                "effort, which favours crossing fast)")
+        return (
+            "the effort objective through two crossings (the stretch between them "
+            "cannot wait at rest, and holding it to its time is not convex for the "
+            "effort, which favours crossing fast)"
+        )
     c = ctx.varied[0]
     model, L, T = _scales(ctx)
     for s in ctx.sites:
-        if s.physical and s.k > 1 and not high_jet_free(
-                path_series(model, s.x, np.eye(len(s.x))[c], s.k), s.k, L, T):
-            return (f"a zero of det A of order {s.k} whose crossing conditions need the "
-                    "time law's s-ddot' or higher (the convex core holds the jet to the jerk)")
+        if (
+            s.physical
+            and s.k > 1
+            and not high_jet_free(path_series(model, s.x, np.eye(len(s.x))[c], s.k), s.k, L, T)
+        ):
+            return (
+                f"a zero of det A of order {s.k} whose crossing conditions need the "
+                "time law's s-ddot' or higher (the convex core holds the jet to the jerk)"
+            )
     for kn in ctx.knots[1:-1]:
         if np.isfinite(_fixed(kn, 2, c)) and not np.isfinite(_fixed(kn, 0, c)):
-            return ("an interior knot with a fixed jerk and a free rate (the jerk is "
-                    "s-ddot'(s) s-dot there, not linear in the time law)")
+            return (
+                "an interior knot with a fixed jerk and a free rate (the jerk is "
+                "s-ddot'(s) s-dot there, not linear in the time law)"
+            )
     return None
 
 
 #: the note of a plan along the curve through the knots (several coordinates moving)
-CURVE_NOTE = ("several coordinates move: the path is the C^3 curve through the knots "
-              "(shape-preserving slopes, no bending at the knots; docs/planner.md), the "
-              "certificate holds for that path, and a motion off it may peak lower")
+CURVE_NOTE = (
+    "several coordinates move: the path is the C^3 curve through the knots "
+    "(shape-preserving slopes, no bending at the knots; docs/planner.md), the "
+    "certificate holds for that path, and a motion off it may peak lower"
+)
 
 
 def _curve_refused(ctx) -> str | None:
@@ -90,11 +100,17 @@ def _curve_refused(ctx) -> str | None:
         return "several coordinates move with the effort objective"
     if any(s.physical and s.k != 1 for s in ctx.sites):
         return "several coordinates move through a zero of det A of order above 1"
-    fixed = [np.isfinite(_fixed(kn, r, c)) for kn in ctx.knots[1:-1] for r in range(3)
-             for c in ctx.varied]
+    fixed = [
+        np.isfinite(_fixed(kn, r, c))
+        for kn in ctx.knots[1:-1]
+        for r in range(3)
+        for c in ctx.varied
+    ]
     if any(fixed):
-        return ("several coordinates move with a fixed rate, acceleration or jerk (the "
-                "curve through the knots fixes their ratios)")
+        return (
+            "several coordinates move with a fixed rate, acceleration or jerk (the "
+            "curve through the knots fixes their ratios)"
+        )
     return None
 
 
@@ -135,21 +151,32 @@ def prove_crossings(ctx) -> None:
         e = np.zeros(len(site.x))
         e[c] = np.sign(v[site.index + 1] - v[site.index]) or 1.0
         ser = path_series(model, site.x, e, site.k + 1)
-        found = prove_no_crossing(ser, site.k, L, T, model.weight_force(),
-                                  (site.tol or TOLERANCES).met_rel)
+        found = prove_no_crossing(
+            ser, site.k, L, T, model.weight_force(), (site.tol or TOLERANCES).met_rel
+        )
         if found is None:
             continue
         name, unit = model.coordinate_names[c], model.coordinate_units[c]
-        why = (f"no motion along this path crosses det A = 0 at {name} = "
-               f"{_shown_coordinate(site.x[c], unit)} (knot {site.index}, t = {site.t:g} s, "
-               f"a zero of order {site.k}) with bounded forces: {found[1]}")
-        raise NoCrossing(why, {"status": "infeasible", "reason": why, "lower_bound_N": None,
-                               "peak_N": None, "gap_rel": None})
+        why = (
+            f"no motion along this path crosses det A = 0 at {name} = "
+            f"{_shown_coordinate(site.x[c], unit)} (knot {site.index}, t = {site.t:g} s, "
+            f"a zero of order {site.k}) with bounded forces: {found[1]}"
+        )
+        raise NoCrossing(
+            why,
+            {
+                "status": "infeasible",
+                "reason": why,
+                "lower_bound_N": None,
+                "peak_N": None,
+                "gap_rel": None,
+            },
+        )
 
 
 def _shown_coordinate(value: float, unit: str) -> str:
     """A coordinate as a message shows it: deg for an angle (rad in the model)."""
-    v = round(math.degrees(value) if unit == "rad" else value, 9) + 0.0   # no "-0"
+    v = round(math.degrees(value) if unit == "rad" else value, 9) + 0.0  # no "-0"
     return f"{v:.6g} deg" if unit == "rad" else f"{v:.6g} {unit}"
 
 
@@ -184,8 +211,10 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
     v = np.array([k.x[c] for k in ctx.knots], float)
     steps = np.diff(v)
     if np.any(steps == 0):
-        raise InputError(f"through {names[c]} is out of range: neighbouring knots at the "
-                         "same place (the convex planner needs the motion to move)")
+        raise InputError(
+            f"through {names[c]} is out of range: neighbouring knots at the "
+            "same place (the convex planner needs the motion to move)"
+        )
     sign = np.sign(steps)
     phys = {s.index: s.k for s in ctx.sites if s.physical}
     s = np.concatenate([[0.0], np.cumsum(np.abs(steps))])
@@ -197,20 +226,33 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
         rate, acc, jerk = (_fixed(kn, r, c) if interior else math.nan for r in range(3))
         if interior and np.isfinite(rate):
             if turn and rate != 0 or not turn and rate * sign[i] < 0:
-                raise InputError(f"rate {names[c]} at knot {i} = {rate:.6g} is out of range: "
-                                 "the path moves the other way there")
+                raise InputError(
+                    f"rate {names[c]} at knot {i} = {rate:.6g} is out of range: "
+                    "the path moves the other way there"
+                )
             rate = abs(rate)
         if turn and (np.isfinite(acc) or np.isfinite(jerk)):
-            raise InputError(f"accel {names[c]} at knot {i} is out of range: the path turns "
-                             "back there (at rest); leave it free")
+            raise InputError(
+                f"accel {names[c]} at knot {i} is out of range: the path turns "
+                "back there (at rest); leave it free"
+            )
         # along the path: s-ddot = x-ddot / x' and s-dddot = x-dddot / x' (x' = +/-1)
         acc, jerk = (None if not np.isfinite(v) else float(v * sign[i]) for v in (acc, jerk))
         t = None if (free_ts and i in phys or max_duration and interior) else float(kn.t - t0)
         if max_duration and i == len(ctx.knots) - 1:
             t = float(max_duration)
-        st.append(Station(float(s[i]), t, i in phys, bool(turn),
-                          None if turn or not np.isfinite(rate) else float(rate),
-                          phys.get(i, 1), acc, jerk))
+        st.append(
+            Station(
+                float(s[i]),
+                t,
+                i in phys,
+                bool(turn),
+                None if turn or not np.isfinite(rate) else float(rate),
+                phys.get(i, 1),
+                acc,
+                jerk,
+            )
+        )
     e = np.zeros(len(ctx.knots[0].x))
     e[c] = sign[0]
     return TimeLawPath(np.array(ctx.knots[0].x, float), e, tuple(st))
@@ -225,11 +267,14 @@ def _curve_path(ctx, free_ts: bool, max_duration: float | None) -> TimeLawPath:
     from scipy.interpolate import PchipInterpolator
 
     X = np.array([k.x for k in ctx.knots], float)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(X[:, list(ctx.varied)],
-                                                               axis=0), axis=1))])
+    s = np.concatenate(
+        [[0.0], np.cumsum(np.linalg.norm(np.diff(X[:, list(ctx.varied)], axis=0), axis=1))]
+    )
     if np.any(np.diff(s) <= 0):
-        raise InputError("through is out of range: neighbouring knots at the same place "
-                         "(the convex planner needs the motion to move)")
+        raise InputError(
+            "through is out of range: neighbouring knots at the same place "
+            "(the convex planner needs the motion to move)"
+        )
     jets = np.zeros((len(s), 4, X.shape[1]))
     jets[:, 0] = X
     for c in ctx.varied:
@@ -240,8 +285,11 @@ def _curve_path(ctx, free_ts: bool, max_duration: float | None) -> TimeLawPath:
     for i, kn in enumerate(ctx.knots):
         interior = 0 < i < last
         t = None if (free_ts and i in phys or max_duration and interior) else float(kn.t - t0)
-        st.append(Station(float(s[i]), float(max_duration) if max_duration and i == last
-                          else t, i in phys))
+        st.append(
+            Station(
+                float(s[i]), float(max_duration) if max_duration and i == last else t, i in phys
+            )
+        )
     return TimeLawPath(X[0], np.zeros(X.shape[1]), tuple(st), hermite_spline(s, jets))
 
 
@@ -267,7 +315,7 @@ def _motion(ctx, path: TimeLawPath, law, wait: bool = True):
         pad0 = max(0.0, st[first].t - tn[nodes[first]])
         pad1 = max(0.0, (t1 - t0) - (pad0 + tn[nodes[-1]]))
     keep = np.ones(len(tn), bool)
-    keep[1:] = np.diff(tn) > 0   # a turn's second node: the same instant
+    keep[1:] = np.diff(tn) > 0  # a turn's second node: the same instant
     tb = t0 + pad0 + tn[keep]
     J = jets[keep]
     if pad0 > 0:
@@ -320,19 +368,30 @@ def _time_notes(misses) -> list[str]:
     falling short)."""
     out = []
     for k, got, want in misses:
-        why = ("the least peak along this path comes sooner there, and a motion that waits "
-               "cannot wait away from rest" if got < want else
-               "the program's estimate of the time to get there (its cones, on the grid) "
-               f"is short by {(got - want) / want:.2%}")
-        out.append(f"knot {k} is reached {1e3 * abs(got - want):.3g} ms "
-                   f"{'early' if got < want else 'late'} (t = {got:.9g} s, not {want:.9g} s): "
-                   f"{why}")
+        why = (
+            "the least peak along this path comes sooner there, and a motion that waits "
+            "cannot wait away from rest"
+            if got < want
+            else "the program's estimate of the time to get there (its cones, on the grid) "
+            f"is short by {(got - want) / want:.2%}"
+        )
+        out.append(
+            f"knot {k} is reached {1e3 * abs(got - want):.3g} ms "
+            f"{'early' if got < want else 'late'} (t = {got:.9g} s, not {want:.9g} s): "
+            f"{why}"
+        )
     return out
 
 
-def convex_plan(ctx, static, forced: bool, notes: list, started: float,
-                free_ts: bool = False, max_duration: float | None = None
-                ) -> tuple[Plan | None, dict]:
+def convex_plan(
+    ctx,
+    static,
+    forced: bool,
+    notes: list,
+    started: float,
+    free_ts: bool = False,
+    max_duration: float | None = None,
+) -> tuple[Plan | None, dict]:
     """The convex planner's checked plan (see the module).
 
     Parameters
@@ -362,9 +421,11 @@ def convex_plan(ctx, static, forced: bool, notes: list, started: float,
     limits = {"tau": lim.tau, "qd": lim.qd, "qdd": lim.qdd}
     path = law_path(ctx, free_ts, max_duration)
     if max_duration:
-        notes = list(notes) + [f"--max-duration {max_duration:g} s: the knots' times are "
-                               "free (their order and places kept); the plan takes the "
-                               "least time among the plans of least peak"]
+        notes = list(notes) + [
+            f"--max-duration {max_duration:g} s: the knots' times are "
+            "free (their order and places kept); the plan takes the "
+            "least time among the plans of least peak"
+        ]
     if ctx.objective == "peak" and path.curve is None:
         path, found = _turn_search(ctx, path, float(np.max(static)), limits)
         notes = list(notes) + found
@@ -372,21 +433,30 @@ def convex_plan(ctx, static, forced: bool, notes: list, started: float,
         notes = list(notes) + [CURVE_NOTE]
     cert = None
     for _ in range(LIMIT_REPAIRS + 1):
-        first, law = best_time_law(as_model(ctx.mech), path, float(np.max(static)),
-                                   ctx.settings.peak_slack, limits, ctx.objective,
-                                   use_time=not max_duration, known=cert)
-        cert = cert or first   # the certificate holds for the limits as given
+        first, law = best_time_law(
+            as_model(ctx.mech),
+            path,
+            float(np.max(static)),
+            ctx.settings.peak_slack,
+            limits,
+            ctx.objective,
+            use_time=not max_duration,
+            known=cert,
+        )
+        cert = cert or first  # the certificate holds for the limits as given
         if law.status is not LawStatus.OPTIMAL:
             d = cert.to_dict()
-            return None, {**d, "reason": d["reason"] or "the conic solver stopped on the "
-                          f"plan program ({law.message})"}
+            return None, {
+                **d,
+                "reason": d["reason"]
+                or f"the conic solver stopped on the plan program ({law.message})",
+            }
         built = _motion(ctx, path, law, wait=not max_duration)
         misses = _time_misses(ctx, path, built[1])
         slipped = _slipped(ctx, misses)
         if slipped:
             return None, {**cert.to_dict(), "reason": slipped}
-        pl = _checked(ctx, path, law, built, _time_notes(misses), static, forced, notes,
-                      started)
+        pl = _checked(ctx, path, law, built, _time_notes(misses), static, forced, notes, started)
         limits, over = _tightened(limits, pl.samples)
         if not over:
             break
@@ -406,9 +476,11 @@ def _slipped(ctx, misses) -> str | None:
     T = ctx.knots[-1].t - ctx.knots[0].t
     for k, got, want in misses:
         if abs(got - want) > TIME_SLIP * T:
-            return (f"the least peak along this path reaches knot {k} at t = {got:.6g} s, "
-                    f"not at {want:.6g} s (a stretch between two crossings cannot wait); "
-                    "the certificate's bound still holds at the knots' times")
+            return (
+                f"the least peak along this path reaches knot {k} at t = {got:.6g} s, "
+                f"not at {want:.6g} s (a stretch between two crossings cannot wait); "
+                "the certificate's bound still holds at the knots' times"
+            )
     return None
 
 
@@ -436,19 +508,48 @@ def _checked(ctx, path, law, built, time_notes, static, forced, notes, started) 
     # the station of each knot: its own, but the last knot's is the last station (past a
     # turn the path has one station more than the knots)
     at = list(range(len(ctx.knots) - 1)) + [len(path.stations) - 1]
-    knots = [Knot(float(times[k]), tuple(jets[law.nodes[k], 0]),
-                  tuple(tuple(r) for r in jets[law.nodes[k], 1:4])) for k in at]
-    info = {"name": "convex (Clarabel)", "starts": 0, "candidates": 0, "iterations": 0,
-            "optimality": 0.0, "message": law.message, "feasible": True, "violation": 0.0,
-            "violated": "", "active": [], "choices": [], "grid_points": len(law.s),
-            "waits_s": list(pads), "wall_s": time.perf_counter() - started}
+    knots = [
+        Knot(
+            float(times[k]),
+            tuple(jets[law.nodes[k], 0]),
+            tuple(tuple(r) for r in jets[law.nodes[k], 1:4]),
+        )
+        for k in at
+    ]
+    info = {
+        "name": "convex (Clarabel)",
+        "starts": 0,
+        "candidates": 0,
+        "iterations": 0,
+        "optimality": 0.0,
+        "message": law.message,
+        "feasible": True,
+        "violation": 0.0,
+        "violated": "",
+        "active": [],
+        "choices": [],
+        "grid_points": len(law.s),
+        "waits_s": list(pads),
+        "wall_s": time.perf_counter() - started,
+    }
     time_notes = list(time_notes) + _wait_notes(ctx, pads)
     close = _clearance(ctx, path, law)
     if close:
         info.update(feasible=False, violation=close[0], violated="clearance")
-    return check_motion(ctx, motion, "spline", sites, site_jets, knots, info, forced, static,
-                        list(notes) + time_notes, close[1] if close else None,
-                        clear=not close)
+    return check_motion(
+        ctx,
+        motion,
+        "spline",
+        sites,
+        site_jets,
+        knots,
+        info,
+        forced,
+        static,
+        list(notes) + time_notes,
+        close[1] if close else None,
+        clear=not close,
+    )
 
 
 #: a wait at rest longer than this fraction of the duration gets a note
@@ -459,12 +560,15 @@ def _wait_notes(ctx, pads) -> list[str]:
     """A note where the motion waits at rest at its start or end for more than WAIT_NOTE
     of the duration (the least peak at this timing needs less time)."""
     T = ctx.knots[-1].t - ctx.knots[0].t
-    where = [f"{w:.3g} s at the {end}" for w, end in zip(pads, ("start", "end"))
-             if w > WAIT_NOTE * T]
+    where = [
+        f"{w:.3g} s at the {end}" for w, end in zip(pads, ("start", "end")) if w > WAIT_NOTE * T
+    ]
     if not where:
         return []
-    return ["the motion waits at rest " + " and ".join(where) + ": the least peak at this "
-            "timing takes less time (times shorter by the wait give the same plan)"]
+    return [
+        "the motion waits at rest " + " and ".join(where) + ": the least peak at this "
+        "timing takes less time (times shorter by the wait give the same plan)"
+    ]
 
 
 #: points of the turning-point scan, and golden-section steps after it
@@ -514,8 +618,9 @@ def _turn_search(ctx, path: TimeLawPath, F0: float, limits: dict):
     model = as_model(ctx.mech)
 
     def peak(over):
-        return bound_peak(model, with_turn(path, over) if over > 0 else path, GRID_START,
-                          F0, limits)
+        return bound_peak(
+            model, with_turn(path, over) if over > 0 else path, GRID_START, F0, limits
+        )
 
     u = np.linspace(0.0, 1.0, TURN_SCAN)
     f = [peak(room * v) for v in u]
@@ -544,7 +649,8 @@ def _turn_search(ctx, path: TimeLawPath, F0: float, limits: dict):
         f"the motion runs past its last knot to {name} = {x_turn:.6g} and back (a turning "
         f"point, searched within the bounds): the least peak along that path is "
         f"{fb / f[0]:.1%} of the knots' own path's on the search grid; the certificate "
-        "holds for that path"]
+        "holds for that path"
+    ]
 
 
 def _clearance(ctx, path: TimeLawPath, law) -> tuple[float, str] | None:
@@ -564,13 +670,14 @@ def _clearance(ctx, path: TimeLawPath, law) -> tuple[float, str] | None:
         return None
     i = int(np.argmax(short))
     c = ctx.varied[0]
-    x = path.position(law.s[i:i + 1])[0, c]
+    x = path.position(law.s[i : i + 1])[0, c]
     return float(short[i] / st.clearance), (
         f"no bounded plan within the clearance margin: the path comes within "
         f"{abs(D[i]):.2%} of |det J| at the knots of a physical singularity near "
         f"{as_model(ctx.mech).coordinate_names[c]} = {x:.6g} without a knot on it (margin "
         f"{st.clearance:.0%}): put a knot on the singularity to cross it, or move the knots "
-        "away")
+        "away"
+    )
 
 
 def certified(pl: Plan, cert: dict, objective: str) -> dict:
@@ -594,7 +701,7 @@ def certified(pl: Plan, cert: dict, objective: str) -> dict:
     """
     d = dict(cert)
     finite = bool(np.all(np.isfinite(pl.tau_max)))
-    if objective == "effort":   # N^2 s: the plan's effort on its fine samples, waits included
+    if objective == "effort":  # N^2 s: the plan's effort on its fine samples, waits included
         # (a certificate given again, for another plan of the same question: its bound)
         bound = d["least_effort_N2s"] = d.pop("lower_bound_N", d.get("least_effort_N2s"))
         own = d["effort_N2s"] = pl.objective["value"] if finite else None

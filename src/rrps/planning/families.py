@@ -23,8 +23,18 @@ import numpy as np
 from rrps.rrps3.model import InputError
 from rrps.trajectory import Constraint, hermite_spline, polynomial_through
 
-__all__ = ["CHOICE", "DEP", "FAMILIES", "FIXED", "UNUSED", "Layout", "build_layout",
-           "coefficient_basis", "knot_jet", "sample_basis"]
+__all__ = [
+    "CHOICE",
+    "DEP",
+    "FAMILIES",
+    "FIXED",
+    "UNUSED",
+    "Layout",
+    "build_layout",
+    "coefficient_basis",
+    "knot_jet",
+    "sample_basis",
+]
 
 FIXED, CHOICE, DEP, UNUSED = 0, 1, 2, -1
 FAMILIES = ("spline", "polynomial")
@@ -56,8 +66,9 @@ class Layout:
     def with_vector(self, v) -> Layout:
         v = np.asarray(v, float)
         n = self.jets.size
-        return replace(self, jets=v[:n].reshape(self.jets.shape),
-                       extra=v[n:].reshape(self.extra.shape))
+        return replace(
+            self, jets=v[:n].reshape(self.jets.shape), extra=v[n:].reshape(self.extra.shape)
+        )
 
     def entry(self, knot: int, row: int, col: int) -> int:
         """Index of jets[knot, row, col] in the flat vector."""
@@ -76,9 +87,12 @@ class Layout:
         """The family's motion for entries v (default the layout's own)."""
         lay = self if v is None else self.with_vector(v)
         if lay.family == "polynomial":
-            cons = [Constraint(float(lay.times[i]), r, tuple(lay.jets[i, r]))
-                    for i in range(len(lay.times)) for r in range(lay.order + 1)
-                    if lay.role[i, r, 0] != UNUSED]
+            cons = [
+                Constraint(float(lay.times[i]), r, tuple(lay.jets[i, r]))
+                for i in range(len(lay.times))
+                for r in range(lay.order + 1)
+                if lay.role[i, r, 0] != UNUSED
+            ]
             return polynomial_through(cons)
         tb = np.concatenate([lay.times, lay.extra_times()])
         J = np.concatenate([lay.jets, lay.extra])
@@ -108,12 +122,11 @@ def knot_jet(kn, interior: bool, m: int, varied: np.ndarray) -> np.ndarray:
     for j, d in enumerate(kn.derivatives[:m], start=1):
         jet[j] = d
     if interior:
-        jet[len(kn.derivatives) + 1:, varied] = np.nan
+        jet[len(kn.derivatives) + 1 :, varied] = np.nan
     return jet
 
 
-def build_layout(knots, sites, varied, family: str, breaks: int, window: float = 0.5
-                 ) -> Layout:
+def build_layout(knots, sites, varied, family: str, breaks: int, window: float = 0.5) -> Layout:
     """The layout of a trajectory family over the knots.
 
     Parameters
@@ -150,7 +163,7 @@ def build_layout(knots, sites, varied, family: str, breaks: int, window: float =
         if s:
             jet = s.jet.copy()
             free = np.zeros(jet.shape, bool)
-            for (r, c) in s.free:
+            for r, c in s.free:
                 free[r, c] = True
         else:
             jet = knot_jet(kn, 0 < i < n - 1, m, vm)
@@ -159,18 +172,26 @@ def build_layout(knots, sites, varied, family: str, breaks: int, window: float =
             extra = np.zeros((m + 1 - len(jet), dof))
             jet = np.vstack([jet, extra])
             free = np.vstack([free, np.zeros_like(extra, bool)])
-            free[len(s.jet):, vm] = True
+            free[len(s.jet) :, vm] = True
         a, b = knots[max(i - 1, 0)], knots[min(i + 1, n - 1)]
         guess = np.zeros_like(jet)
         guess[1] = (np.array(b.x) - np.array(a.x)) / (b.t - a.t)
         jets[i, : m + 1] = np.where(free & np.isnan(jet), guess, jet)
         role[i, : m + 1][free] = CHOICE
-        role[i, m + 1:] = UNUSED
-        for (r, c) in (s.dependent if s else []):
+        role[i, m + 1 :] = UNUSED
+        for r, c in s.dependent if s else []:
             role[i, r, c] = DEP
     none = np.zeros((0, M + 1, dof))
-    lay = Layout(family, np.array([k.t for k in knots], float), jets, role,
-                 np.zeros(0, int), np.zeros(0), none, none.astype(int))
+    lay = Layout(
+        family,
+        np.array([k.t for k in knots], float),
+        jets,
+        role,
+        np.zeros(0, int),
+        np.zeros(0),
+        none,
+        none.astype(int),
+    )
     return lay if family == "polynomial" else _with_breaks(lay, sites, vm, breaks, window)
 
 
@@ -183,8 +204,11 @@ def _interval_breaks(i: int, phys: set, breaks: int, window: float, jets):
     a, b = i in phys, i + 1 in phys
     if a and b:
         mid = 0.5 * (jets[i, 0] + jets[i + 1, 0])
-        return ([(0.5 * window * f, None) for f in j] + [(0.5, mid)]
-                + [(1 - 0.5 * window * f, None) for f in j[::-1]])
+        return (
+            [(0.5 * window * f, None) for f in j]
+            + [(0.5, mid)]
+            + [(1 - 0.5 * window * f, None) for f in j[::-1]]
+        )
     if b:
         return [(1 - window, jets[i, 0])] + [(1 - window * f, None) for f in j[::-1][1:]]
     if a:
@@ -198,8 +222,11 @@ def _with_breaks(lay: Layout, sites, vm, breaks: int, window: float) -> Layout:
     if not breaks:
         return lay
     phys = {s.index for s in sites if s.physical}
-    spec = [(i, f, d) for i in range(len(lay.times) - 1)
-            for f, d in _interval_breaks(i, phys, breaks, window, lay.jets)]
+    spec = [
+        (i, f, d)
+        for i in range(len(lay.times) - 1)
+        for f, d in _interval_breaks(i, phys, breaks, window, lay.jets)
+    ]
     interval = np.array([i for i, _, _ in spec], int)
     frac = np.array([f for _, f, _ in spec])
     M = lay.order
@@ -208,8 +235,13 @@ def _with_breaks(lay: Layout, sites, vm, breaks: int, window: float) -> Layout:
     rest = [k for k, (_, _, d) in enumerate(spec) if d is not None]
     for k in rest:
         extra[k, 0] = spec[k][2]
-    first = replace(lay, interval=interval[rest], frac=frac[rest], extra=extra[rest],
-                    extra_role=np.zeros((len(rest), M + 1, dof), int)).motion()
+    first = replace(
+        lay,
+        interval=interval[rest],
+        frac=frac[rest],
+        extra=extra[rest],
+        extra_role=np.zeros((len(rest), M + 1, dof), int),
+    ).motion()
     te = lay.times[interval] + frac * (lay.times[interval + 1] - lay.times[interval])
     for k, t in enumerate(te):
         if k not in rest:

@@ -28,8 +28,15 @@ import numpy as np
 
 from rrps.config import TOLERANCES
 
-__all__ = ["Coeffs", "PathSeries", "coefficients", "condition_rows", "force_rows", "path_series",
-           "prove_no_crossing"]
+__all__ = [
+    "Coeffs",
+    "PathSeries",
+    "coefficients",
+    "condition_rows",
+    "force_rows",
+    "path_series",
+    "prove_no_crossing",
+]
 
 #: nodes on the circle of the Taylor coefficients (one FFT)
 POINTS = 64
@@ -76,9 +83,9 @@ def coefficients(model, x, d, dd=None) -> Coeffs:
     t = model.terms(X, XD, XDD)
     beta = model.force_factor(X, t.q)
     num = beta * t.sigma
-    c, ca, cb = num[:N], num[N:2 * N], num[2 * N:]
+    c, ca, cb = num[:N], num[N : 2 * N], num[2 * N :]
     K = np.stack([ca - c, cb - c, c], axis=-1)
-    return Coeffs(K, t.delta[:N], t.qdd[N:2 * N], t.qdd[2 * N:])
+    return Coeffs(K, t.delta[:N], t.qdd[N : 2 * N], t.qdd[2 * N :])
 
 
 @dataclass(frozen=True)
@@ -126,10 +133,10 @@ def _jet_columns(K: np.ndarray, j: int, width: int) -> tuple[np.ndarray, np.ndar
     j-th Taylor coefficient of the numerators (see the module)."""
     n = K.shape[1]
     M, c = np.zeros((n, width)), K[j, :, 2].copy()
-    M[:, 0] = K[j, :, 1]                   # beta_0 = b_0, l = 0
+    M[:, 0] = K[j, :, 1]  # beta_0 = b_0, l = 0
     for l in range(j + 1):
-        M[:, 1 + l] += K[j - l, :, 0]      # alpha_l
-        if l >= 1:                         # beta_l = 2 alpha_(l-1) / l
+        M[:, 1 + l] += K[j - l, :, 0]  # alpha_l
+        if l >= 1:  # beta_l = 2 alpha_(l-1) / l
             M[:, l] += K[j - l, :, 1] * 2.0 / l
     return M, c
 
@@ -180,7 +187,7 @@ def _scaled_rows(ser: PathSeries, k: int, L: float, T: float, force: float):
     M, c = condition_rows(ser, k)
     n = ser.K.shape[1]
     row = np.repeat([1.0 / (ser.delta[k] * force * L ** (k - j)) for j in range(k)], n)
-    col = np.r_[L * L / T ** 2, [1.0 / (T * T * L ** (l - 1)) for l in range(k)]]
+    col = np.r_[L * L / T**2, [1.0 / (T * T * L ** (l - 1)) for l in range(k)]]
     return M * row[:, None] * col[None, :], c * row
 
 
@@ -199,8 +206,9 @@ def _least(M: np.ndarray, c: np.ndarray, ref: float) -> tuple[np.ndarray, float,
 AT_REST = 1e-6
 
 
-def prove_no_crossing(ser: PathSeries, k: int, L: float, T: float, force: float,
-                      met_rel: float = TOLERANCES.met_rel) -> tuple[int, str] | None:
+def prove_no_crossing(
+    ser: PathSeries, k: int, L: float, T: float, force: float, met_rel: float = TOLERANCES.met_rel
+) -> tuple[int, str] | None:
     """Whether the conditions at a zero of order k leave any crossing at s-dot > 0.
 
     Parameters
@@ -229,11 +237,15 @@ def prove_no_crossing(ser: PathSeries, k: int, L: float, T: float, force: float,
     for j in range(k):
         z, res, null = _least(M[: (j + 1) * n], c[: (j + 1) * n], ref)
         if res > met_rel:
-            return j, (f"sigma_0..sigma_{j} = 0 have no solution (least residual "
-                       f"{res:.3g} of the weight, tolerance {met_rel:.2g})")
+            return j, (
+                f"sigma_0..sigma_{j} = 0 have no solution (least residual "
+                f"{res:.3g} of the weight, tolerance {met_rel:.2g})"
+            )
         b_fixed = null.shape[1] == 0 or float(np.max(np.abs(null[0]))) < RANK_REL
         if b_fixed and z[0] < AT_REST:
-            what = ("zero to rounding" if abs(z[0]) < AT_REST else "below zero")
-            return j, (f"sigma_0..sigma_{j} = 0 hold only at s-dot^2 = {z[0]:.2g} (L/T)^2 "
-                       f"there ({what}): a motion must stop on the singularity to meet them")
+            what = "zero to rounding" if abs(z[0]) < AT_REST else "below zero"
+            return j, (
+                f"sigma_0..sigma_{j} = 0 hold only at s-dot^2 = {z[0]:.2g} (L/T)^2 "
+                f"there ({what}): a motion must stop on the singularity to meet them"
+            )
     return None

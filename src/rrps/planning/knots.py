@@ -23,8 +23,18 @@ from rrps.rrps3.model import InputError, Mechanism
 from rrps.singularity import LinePath, line_along, root_cluster, scan_zeros
 from rrps.trajectory import PolynomialMotion
 
-__all__ = ["INTERVAL_MIN_S", "Knot", "KNOT_LIMITS", "KNOT_SCAN", "TIME_MAX_S", "knot_kind",
-           "path_knots", "physical_knots", "single_dof_knots", "snap"]
+__all__ = [
+    "INTERVAL_MIN_S",
+    "Knot",
+    "KNOT_LIMITS",
+    "KNOT_SCAN",
+    "TIME_MAX_S",
+    "knot_kind",
+    "path_knots",
+    "physical_knots",
+    "single_dof_knots",
+    "snap",
+]
 
 
 @dataclass(frozen=True)
@@ -42,31 +52,43 @@ class Knot:
 #: line and Python give the same one-line error): |velocity| rad/s or m/s, |acceleration|
 #: rad/s^2 or m/s^2, |jerk| rad/s^3 or m/s^3, times s, and the shortest interval, s
 KNOT_LIMITS = {"rate": 1e3, "accel": 1e5, "jerk": 1e7}
-KNOT_UNITS = {"rate": "rad/s (m/s for z)", "accel": "rad/s^2 (m/s^2 for z)",
-              "jerk": "rad/s^3 (m/s^3 for z)"}
+KNOT_UNITS = {
+    "rate": "rad/s (m/s for z)",
+    "accel": "rad/s^2 (m/s^2 for z)",
+    "jerk": "rad/s^3 (m/s^3 for z)",
+}
 TIME_MAX_S = 3600.0
 INTERVAL_MIN_S = 1e-3
 
 
 def _check_times(ts) -> list[float]:
     ts = [float(v) for v in ts]
-    if (not all(math.isfinite(v) for v in ts) or ts[0] < 0 or ts[-1] > TIME_MAX_S
-            or any(b - a < INTERVAL_MIN_S for a, b in zip(ts, ts[1:]))):
-        raise BadValue("times", ts, f"0 <= t_0 < t_1 < ... <= {TIME_MAX_S:g} s, at least "
-                       f"{INTERVAL_MIN_S:g} s apart")
+    if (
+        not all(math.isfinite(v) for v in ts)
+        or ts[0] < 0
+        or ts[-1] > TIME_MAX_S
+        or any(b - a < INTERVAL_MIN_S for a, b in zip(ts, ts[1:]))
+    ):
+        raise BadValue(
+            "times",
+            ts,
+            f"0 <= t_0 < t_1 < ... <= {TIME_MAX_S:g} s, at least {INTERVAL_MIN_S:g} s apart",
+        )
     return ts
 
 
 def _check_varied(varied, dof: int = 3) -> list[int]:
     out = [int(v) for v in varied]
     if not out or len(set(out)) != len(out) or not all(0 <= v < dof for v in out):
-        raise BadValue("vary", list(varied), "distinct coordinate indices "
-                       f"{', '.join(map(str, range(dof)))} (at least one)")
+        raise BadValue(
+            "vary",
+            list(varied),
+            f"distinct coordinate indices {', '.join(map(str, range(dof)))} (at least one)",
+        )
     return out
 
 
-def path_knots(fixed, varied, through, times, rates=None, accels=None,
-               jerks=None) -> list[Knot]:
+def path_knots(fixed, varied, through, times, rates=None, accels=None, jerks=None) -> list[Knot]:
     """Knots of a path on which several coordinates move.
 
     Parameters
@@ -91,12 +113,16 @@ def path_knots(fixed, varied, through, times, rates=None, accels=None,
     varied = _check_varied(varied, len(fixed))
     ts = _check_times(times)
     if len(through) != len(varied):
-        raise InputError(f"through = {len(through)} lists is out of range: one per varied "
-                         f"coordinate ({len(varied)})")
+        raise InputError(
+            f"through = {len(through)} lists is out of range: one per varied "
+            f"coordinate ({len(varied)})"
+        )
     for pos in through:
         if len(pos) != len(ts):
-            raise InputError(f"through/times = {len(pos)}/{len(ts)} values are out of "
-                             "range: one time per position")
+            raise InputError(
+                f"through/times = {len(pos)}/{len(ts)} values are out of "
+                "range: one time per position"
+            )
     if len(ts) < 2:
         raise InputError(f"through = {len(ts)} positions is out of range: at least 2")
     n_int = len(ts) - 2
@@ -105,18 +131,21 @@ def path_knots(fixed, varied, through, times, rates=None, accels=None,
         if vals is None:
             return [[math.nan] * n_int for _ in varied]
         if len(vals) != len(varied):
-            raise InputError(f"{name} is out of range: one list per varied coordinate "
-                             f"({len(varied)})")
+            raise InputError(
+                f"{name} is out of range: one list per varied coordinate ({len(varied)})"
+            )
         out = []
         for row in vals:
             row = [math.nan if v is None else float(v) for v in row]
             if len(row) != n_int:
-                raise InputError(f"{name} = {len(row)} values is out of range: one per "
-                                 f"interior knot ({n_int})")
+                raise InputError(
+                    f"{name} = {len(row)} values is out of range: one per interior knot ({n_int})"
+                )
             bad = [v for v in row if not (math.isnan(v) or abs(v) <= KNOT_LIMITS[name])]
             if bad:
-                raise BadValue(name, bad[0], f"|{name}| <= {KNOT_LIMITS[name]:g} "
-                               f"{KNOT_UNITS[name]}, or free")
+                raise BadValue(
+                    name, bad[0], f"|{name}| <= {KNOT_LIMITS[name]:g} {KNOT_UNITS[name]}, or free"
+                )
             out.append(row)
         return out
 
@@ -134,8 +163,9 @@ def path_knots(fixed, varied, through, times, rates=None, accels=None,
     return knots
 
 
-def single_dof_knots(fixed, index: int, positions, times, rates=None, accels=None,
-                     jerks=None) -> list[Knot]:
+def single_dof_knots(
+    fixed, index: int, positions, times, rates=None, accels=None, jerks=None
+) -> list[Knot]:
     """Knots for a one-coordinate path (the paper's).
 
     Parameters
@@ -156,9 +186,8 @@ def single_dof_knots(fixed, index: int, positions, times, rates=None, accels=Non
     list of Knot
         At rest at both ends.
     """
-    wrap = (lambda v: None if v is None else [v])
-    return path_knots(fixed, [index], [positions], times, wrap(rates), wrap(accels),
-                      wrap(jerks))
+    wrap = lambda v: None if v is None else [v]
+    return path_knots(fixed, [index], [positions], times, wrap(rates), wrap(accels), wrap(jerks))
 
 
 #: grid points of :func:`physical_knots`' scan
@@ -166,8 +195,9 @@ KNOT_SCAN = 2001
 
 
 @shared
-def physical_knots(mech: Mechanism, path: LinePath, duration: float,
-                   tol: Tolerances | None = None) -> tuple[list[float], list[float]]:
+def physical_knots(
+    mech: Mechanism, path: LinePath, duration: float, tol: Tolerances | None = None
+) -> tuple[list[float], list[float]]:
     """Knot positions on every physical singularity of a line path where det A changes sign,
     with times proportional to the distance along it.
 
@@ -191,6 +221,7 @@ def physical_knots(mech: Mechanism, path: LinePath, duration: float,
     The zeros are those of det A from the compiled kernel (:func:`rrps.crossing.evaluate`),
     which the planner's conditions use, scanned on KNOT_SCAN points.
     """
+
     def det(xs):
         return cr.evaluate(mech, xs, 0 * xs, 0 * xs).delta
 
@@ -202,8 +233,9 @@ def physical_knots(mech: Mechanism, path: LinePath, duration: float,
 
 
 @shared
-def snap(mech: Mechanism, x: np.ndarray, index: int,
-         tol: Tolerances | None = None) -> tuple[np.ndarray, int, bool]:
+def snap(
+    mech: Mechanism, x: np.ndarray, index: int, tol: Tolerances | None = None
+) -> tuple[np.ndarray, int, bool]:
     """The zero of det A along one coordinate within ``tol.snap`` of a pose.
 
     @@mech
@@ -234,8 +266,7 @@ def snap(mech: Mechanism, x: np.ndarray, index: int,
     half = snap_dist / tol.cluster
     line = PolynomialMotion(np.array([x, e]), -1.0, 1.0, 0.0)
     r = 0.5 * half
-    s, k = root_cluster(cr.motion_taylor(mech, line, 0.0, order=8, radius=r).delta, r,
-                        snap_dist)
+    s, k = root_cluster(cr.motion_taylor(mech, line, 0.0, order=8, radius=r).delta, r, snap_dist)
     if k == 0:
         return x, 0, False
     xs = x.copy()
@@ -257,5 +288,6 @@ def knot_kind(mech: Mechanism, x, tol: Tolerances | None = None) -> str:
     str
         'physical' or 'chart'.
     """
-    return ("physical" if is_physical(as_model(mech), np.asarray(x, float)[None], tol)[0]
-            else "chart")
+    return (
+        "physical" if is_physical(as_model(mech), np.asarray(x, float)[None], tol)[0] else "chart"
+    )

@@ -74,8 +74,9 @@ def _validate(mech, knots, varied, rule, family, objective, solver):
     if family not in FAMILIES:
         raise InputError(f"family = {family!r} is out of range: one of {', '.join(FAMILIES)}")
     if objective not in OBJECTIVES:
-        raise InputError(f"objective = {objective!r} is out of range: one of "
-                         f"{', '.join(OBJECTIVES)}")
+        raise InputError(
+            f"objective = {objective!r} is out of range: one of {', '.join(OBJECTIVES)}"
+        )
     if solver not in SOLVERS:
         raise InputError(f"solver = {solver!r} is out of range: one of {', '.join(SOLVERS)}")
     varied = tuple(int(v) for v in varied)
@@ -84,11 +85,15 @@ def _validate(mech, knots, varied, rule, family, objective, solver):
         raise InputError(f"knots = {len(knots)} is out of range: at least 2")
     dof = len(as_model(mech).coordinate_names)
     if any(len(k.x) != dof or any(len(d) != dof for d in k.derivatives) for k in knots):
-        raise InputError(f"knots are out of range: each x and derivative needs {dof} values "
-                         f"({', '.join(as_model(mech).coordinate_names)})")
+        raise InputError(
+            f"knots are out of range: each x and derivative needs {dof} values "
+            f"({', '.join(as_model(mech).coordinate_names)})"
+        )
     if not varied or any(not 0 <= v < dof for v in varied) or len(set(varied)) != len(varied):
-        raise InputError(f"vary = {varied} is out of range: distinct coordinates "
-                         f"{', '.join(map(str, range(dof)))}")
+        raise InputError(
+            f"vary = {varied} is out of range: distinct coordinates "
+            f"{', '.join(map(str, range(dof)))}"
+        )
     ts = [k.t for k in knots]
     if any(b <= a for a, b in zip(ts, ts[1:])):
         raise InputError(f"times = {ts} are out of range: strictly increasing")
@@ -97,8 +102,10 @@ def _validate(mech, knots, varied, rule, family, objective, solver):
     for kn in knots:
         for d in kn.derivatives:
             if np.any(np.isnan(d) & ~vmask):
-                raise InputError("a free value is out of range: only the varied coordinates "
-                                 "have free derivatives")
+                raise InputError(
+                    "a free value is out of range: only the varied coordinates "
+                    "have free derivatives"
+                )
     return knots, varied, vmask
 
 
@@ -111,8 +118,7 @@ def _path_order(mech, xs, kn, varied, kpath) -> int:
     if not np.any(d):
         d = np.zeros(len(xs))
         d[varied[0]] = 1.0
-    tay = cr.motion_taylor(mech, cr.jet_motion(0.0, np.array([xs, d])), 0.0, order=8,
-                           radius=0.05)
+    tay = cr.motion_taylor(mech, cr.jet_motion(0.0, np.array([xs, d])), 0.0, order=8, radius=0.05)
     return max(tay.order, 1)
 
 
@@ -127,19 +133,32 @@ def _sites(mech, knots, varied, vmask, rule, family, duration, notes, tol):
         if moved:
             model = as_model(mech)
             name, unit = model.coordinate_names[varied[0]], model.coordinate_units[varied[0]]
-            notes.append(f"knot {i} (t = {kn.t:g} s) moved onto the zero of det A: "
-                         f"{name} = {xs[varied[0]]:.10g} {unit} "
-                         f"(given {x[varied[0]]:.10g} {unit})")
+            notes.append(
+                f"knot {i} (t = {kn.t:g} s) moved onto the zero of det A: "
+                f"{name} = {xs[varied[0]]:.10g} {unit} "
+                f"(given {x[varied[0]]:.10g} {unit})"
+            )
         out[i] = Knot(kn.t, tuple(xs), kn.derivatives)
         k = _path_order(mech, xs, kn, varied, kpath)
         m = jet_order(rule, k, family)
         jet = knot_jet(out[i], True, m, vmask)
         free = [(r, c) for r in range(1, m + 1) for c in varied if np.isnan(jet[r, c])]
         a, b = knots[i - 1], knots[i + 1]
-        for (r, c) in free:
+        for r, c in free:
             jet[r, c] = (b.x[c] - a.x[c]) / (b.t - a.t) if r == 1 else 0.0
-        site = Site(i, kn.t, xs, knot_kind(mech, xs, tol), k, m, jet, free, vmask,
-                    snapped_from=x if moved else None, tol=tol)
+        site = Site(
+            i,
+            kn.t,
+            xs,
+            knot_kind(mech, xs, tol),
+            k,
+            m,
+            jet,
+            free,
+            vmask,
+            snapped_from=x if moved else None,
+            tol=tol,
+        )
         classify_dependence(mech, site, rule, duration)
         sites.append(site)
     return out, sites
@@ -158,14 +177,17 @@ def _bounds(mech, knots, varied, given) -> dict:
             if not (math.isfinite(glo) and math.isfinite(ghi) and glo < ghi):
                 raise InputError(f"bounds {names[c]} = {glo}:{ghi} is out of range: lo < hi")
             if glo > lo + 1e-12 or ghi < hi - 1e-12:
-                raise InputError(f"bounds {names[c]} = {glo:.6g}:{ghi:.6g} is out of range: "
-                                 f"must hold every knot ({lo:.6g} to {hi:.6g})")
+                raise InputError(
+                    f"bounds {names[c]} = {glo:.6g}:{ghi:.6g} is out of range: "
+                    f"must hold every knot ({lo:.6g} to {hi:.6g})"
+                )
             lo, hi = glo, ghi
         out[c] = (lo, hi)
-    for c in (given or {}):
+    for c in given or {}:
         if c not in varied:
-            raise InputError(f"bounds {names[c]} is out of range: only moving coordinates "
-                             "have bounds")
+            raise InputError(
+                f"bounds {names[c]} is out of range: only moving coordinates have bounds"
+            )
     return out
 
 
@@ -199,19 +221,23 @@ def _clearance_reference(mech, knots, sites, margin: float) -> tuple[float, floa
     flips = 0
     for i, d in enumerate(D):
         if i not in on_site and abs(d) < margin * Dref:
-            notes.append(f"knot {i} lies within the clearance margin of a physical "
-                         f"singularity (|det J| {abs(d) / Dref:.2%} of its largest value at "
-                         f"the knots, margin {margin:.0%}): put the knot on the singularity "
-                         "to cross it, or move it away")
+            notes.append(
+                f"knot {i} lies within the clearance margin of a physical "
+                f"singularity (|det J| {abs(d) / Dref:.2%} of its largest value at "
+                f"the knots, margin {margin:.0%}): put the knot on the singularity "
+                "to cross it, or move it away"
+            )
     for i, d in enumerate(D[1:], start=1):
         if i in on_site:
             flips += next(s for s in sites if s.index == i).physical
             continue
         want = side * (-1) ** flips
         if np.sign(d) != want and abs(d) > 1e-9 * Dref:
-            notes.append(f"knot {i} lies across a physical singularity from the knots before "
-                         "it, with no knot on it: put a knot on that singularity (rrps "
-                         "singularities finds it), or no plan can cross it with bounded forces")
+            notes.append(
+                f"knot {i} lies across a physical singularity from the knots before "
+                "it, with no knot on it: put a knot on that singularity (rrps "
+                "singularities finds it), or no plan can cross it with bounded forces"
+            )
     return side, max(Dref, 1e-12), notes
 
 
@@ -231,12 +257,28 @@ def _problems(ctx: _Context, times) -> list[Problem]:
     sites = [replace(s, t=float(times[s.index])) for s in ctx.sites]
     inner_obj = "peak" if ctx.objective == "time" else ctx.objective
     # the windows place the extra breakpoints: without them the layouts would be one
-    windows = (ctx.settings.windows if ctx.family == "spline" and ctx.settings.breaks
-               and any(s.physical for s in sites) else ctx.settings.windows[:1])
-    probs = [Problem(ctx.mech, build_layout(knots, sites, ctx.varied, ctx.family,
-                                            ctx.settings.breaks, w),
-                     sites, ctx.rule, ctx.varied, ctx.limits, ctx.bounds, inner_obj,
-                     ctx.settings, ctx.side0, ctx.F0, ctx.Dref) for w in windows]
+    windows = (
+        ctx.settings.windows
+        if ctx.family == "spline" and ctx.settings.breaks and any(s.physical for s in sites)
+        else ctx.settings.windows[:1]
+    )
+    probs = [
+        Problem(
+            ctx.mech,
+            build_layout(knots, sites, ctx.varied, ctx.family, ctx.settings.breaks, w),
+            sites,
+            ctx.rule,
+            ctx.varied,
+            ctx.limits,
+            ctx.bounds,
+            inner_obj,
+            ctx.settings,
+            ctx.side0,
+            ctx.F0,
+            ctx.Dref,
+        )
+        for w in windows
+    ]
     return probs
 
 
@@ -291,18 +333,28 @@ def _outer(ctx: _Context, c_range, free_ts: bool):
             seen[p] = _inner(ctx, _times(kn, c, dict(zip(phys, p[1:]))))
         return seen[p]
 
-    grid = [(math.log(c),) + tuple(f) for c in cs
-            for f in ([f0] + ([[0.3] * len(phys), [0.7] * len(phys)] if phys else []))]
+    grid = [
+        (math.log(c),) + tuple(f)
+        for c in cs
+        for f in ([f0] + ([[0.3] * len(phys), [0.7] * len(phys)] if phys else []))
+    ]
     best = min(grid, key=lambda p: _key(run(p)[1]))
-    dims = ([(math.log(lo), math.log(hi))] if lo != hi else [(best[0], best[0])]) + \
-        [(0.1, 0.9)] * len(phys)
+    dims = ([(math.log(lo), math.log(hi))] if lo != hi else [(best[0], best[0])]) + [
+        (0.1, 0.9)
+    ] * len(phys)
     if ctx.optimise and any(a < b for a, b in dims):
+
         def f(p):
             r = run(p)[1]
             return (1e3 + r.violation) if not r.feasible else r.value
 
-        minimize(f, np.array(best), method="Nelder-Mead", bounds=dims,
-                 options={"maxfev": ctx.settings.outer, "xatol": 1e-3, "fatol": 1e-4})
+        minimize(
+            f,
+            np.array(best),
+            method="Nelder-Mead",
+            bounds=dims,
+            options={"maxfev": ctx.settings.outer, "xatol": 1e-3, "fatol": 1e-4},
+        )
     p = min(seen, key=lambda q: _key(seen[q][1]))
     return seen[p]
 
@@ -310,10 +362,13 @@ def _outer(ctx: _Context, c_range, free_ts: bool):
 def _min_time(ctx: _Context, c_hi: float, static):
     """The shortest duration (scale of the knot times, <= c_hi) whose plan passes the
     final check within every constraint and limit: bisection on the scale, from c_hi."""
+
     def run(c):
         prob, res = _inner(ctx, _times(ctx.knots, c, {}))
-        ok = res.feasible and finish(ctx, prob, res, {}, False, static, []).status \
-            is PlanStatus.BOUNDED
+        ok = (
+            res.feasible
+            and finish(ctx, prob, res, {}, False, static, []).status is PlanStatus.BOUNDED
+        )
         return ok, (prob, res)
 
     ok, best = run(c_hi)
@@ -331,11 +386,22 @@ def _min_time(ctx: _Context, c_hi: float, static):
 
 
 @shared
-def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "spline",
-         objective: str = "peak", limits: Limits | None = None, bounds: dict | None = None,
-         force: bool = False, optimise: bool = True, free_ts: bool = False,
-         max_duration: float | None = None, solver: str = "slsqp",
-         settings: PlannerSettings | None = None) -> Plan:
+def plan(
+    mech: Mechanism,
+    knots,
+    varied,
+    rule: str = "general",
+    family: str = "spline",
+    objective: str = "peak",
+    limits: Limits | None = None,
+    bounds: dict | None = None,
+    force: bool = False,
+    optimise: bool = True,
+    free_ts: bool = False,
+    max_duration: float | None = None,
+    solver: str = "slsqp",
+    settings: PlannerSettings | None = None,
+) -> Plan:
     """Plan a motion through ``knots`` that crosses every Type-2 singularity at an interior
     knot with bounded forces (paper Section 4.2, generalised; see the module).
 
@@ -378,21 +444,62 @@ def plan(mech: Mechanism, knots, varied, rule: str = "general", family: str = "s
         Bad input, or fixed values that break a condition (unless ``force``);
         :class:`rrps.errors.Unreachable` for a knot outside the stroke.
     """
-    as_model(mech).check_stroke(np.array([k.x for k in knots], float),
-                                "knot {row}: the pose is outside the workspace")
+    as_model(mech).check_stroke(
+        np.array([k.x for k in knots], float), "knot {row}: the pose is outside the workspace"
+    )
     # non-finite trial points are handled as violations; one BLAS thread: the same plan on
     # any machine (rrps.config.one_blas_thread)
     with np.errstate(all="ignore"), one_blas_thread():
-        return _plan(mech, knots, varied, rule, family, objective, limits, bounds, force,
-                     optimise, free_ts, max_duration, solver, settings)
+        return _plan(
+            mech,
+            knots,
+            varied,
+            rule,
+            family,
+            objective,
+            limits,
+            bounds,
+            force,
+            optimise,
+            free_ts,
+            max_duration,
+            solver,
+            settings,
+        )
 
 
-def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, optimise,
-          free_ts, max_duration, solver, settings) -> Plan:
+def _plan(
+    mech,
+    knots,
+    varied,
+    rule,
+    family,
+    objective,
+    limits,
+    bounds,
+    force,
+    optimise,
+    free_ts,
+    max_duration,
+    solver,
+    settings,
+) -> Plan:
     started = time.perf_counter()
-    ctx, forced, static, notes = _context(mech, knots, varied, rule, family, objective, limits,
-                                          bounds, force, optimise, max_duration, solver,
-                                          settings)
+    ctx, forced, static, notes = _context(
+        mech,
+        knots,
+        varied,
+        rule,
+        family,
+        objective,
+        limits,
+        bounds,
+        force,
+        optimise,
+        max_duration,
+        solver,
+        settings,
+    )
     duration = ctx.knots[-1].t - ctx.knots[0].t
     c_hi = 1.0 if max_duration is None else max_duration / duration
     why, cert = _convex_refused(ctx), {}
@@ -403,16 +510,22 @@ def _plan(mech, knots, varied, rule, family, objective, limits, bounds, force, o
         convex, cert = convex_plan(ctx, static, forced, notes, started, free_ts, max_duration)
         if convex is not None and len(ctx.varied) > 1 and not convex.bounded:
             # the curve through the knots is rrps' choice, not the user's: the NLP's shape
-            notes.append("the convex plan along the curve through the knots is "
-                         f"{convex.status.value}: planned by multi-start SLSQP instead")
+            notes.append(
+                "the convex plan along the curve through the knots is "
+                f"{convex.status.value}: planned by multi-start SLSQP instead"
+            )
             convex, cert = None, {}
         elif convex is not None and objective != "effort":
             return convex
         if convex is None and cert:
-            notes.append((f"the convex core proves: {cert['reason']}; the multi-start NLP "
-                          "searched beyond monotone time laws") if cert["status"] ==
-                         "infeasible" else f"{cert['reason']}: planned by multi-start SLSQP "
-                         "instead")
+            notes.append(
+                (
+                    f"the convex core proves: {cert['reason']}; the multi-start NLP "
+                    "searched beyond monotone time laws"
+                )
+                if cert["status"] == "infeasible"
+                else f"{cert['reason']}: planned by multi-start SLSQP instead"
+            )
     elif ctx.family == "spline" and ctx.settings.method == "convex" and optimise:
         notes.append(f"planned by multi-start SLSQP, not the convex core: {why}")
     pl = _nlp_plan(ctx, forced, static, notes, started, free_ts, max_duration, c_hi, solver)
@@ -428,12 +541,20 @@ def _nlp_plan(ctx, forced, static, notes, started, free_ts, max_duration, c_hi, 
         prob, res = _outer(ctx, (c_hi / 16 if max_duration is not None else 1.0, c_hi), free_ts)
     else:
         prob, res = _inner(ctx, _times(ctx.knots, 1.0, {}))
-    info = {"name": "SLSQP" if solver == "slsqp" else solver, "starts": res.starts,
-            "candidates": ctx.settings.candidates if ctx.optimise else 0,
-            "iterations": res.iterations, "optimality": res.optimality,
-            "message": res.message, "feasible": res.feasible,
-            "violation": res.violation, "violated": res.violated, "active": res.active,
-            "choices": choice_names(prob), "wall_s": time.perf_counter() - started}
+    info = {
+        "name": "SLSQP" if solver == "slsqp" else solver,
+        "starts": res.starts,
+        "candidates": ctx.settings.candidates if ctx.optimise else 0,
+        "iterations": res.iterations,
+        "optimality": res.optimality,
+        "message": res.message,
+        "feasible": res.feasible,
+        "violation": res.violation,
+        "violated": res.violated,
+        "active": res.active,
+        "choices": choice_names(prob),
+        "wall_s": time.perf_counter() - started,
+    }
     return finish(ctx, prob, res, info, forced, static, notes)
 
 
@@ -443,13 +564,17 @@ def _less_effort(convex: Plan, nlp: Plan) -> Plan:
     convex program: the convex law may finish early and wait at rest, holding its static
     force, where the NLP's moves all the time), with the other's effort in a note; both
     carry the convex core's certified bound."""
+
     def value(p):
         return p.objective["value"] if p.bounded else math.inf
 
     win, other = (convex, nlp) if value(convex) <= value(nlp) else (nlp, convex)
     what = "the convex core's" if other is convex else "the multi-start NLP's"
-    note = (f"least effort: {what} plan takes {value(other):.6g} N^2 s"
-            if math.isfinite(value(other)) else f"least effort: {what} plan is not bounded")
+    note = (
+        f"least effort: {what} plan takes {value(other):.6g} N^2 s"
+        if math.isfinite(value(other))
+        else f"least effort: {what} plan is not bounded"
+    )
     return replace(win, notes=win.notes + (note,))
 
 
@@ -469,14 +594,27 @@ def problems(mech: Mechanism, knots, varied, **kw) -> list[Problem]:
         For inspection and for brute-force checks of the optimiser.
     """
     kw.pop("free_ts", None)
-    ctx = _context(mech, knots, varied, **{"force": True, "optimise": True,
-                                           "max_duration": None, **kw})[0]
+    ctx = _context(
+        mech, knots, varied, **{"force": True, "optimise": True, "max_duration": None, **kw}
+    )[0]
     return _problems(ctx, _times(ctx.knots, 1.0, {}))
 
 
-def _context(mech, knots, varied, rule="general", family="spline", objective="peak",
-             limits=None, bounds=None, force=False, optimise=True, max_duration=None,
-             solver="slsqp", settings=None):
+def _context(
+    mech,
+    knots,
+    varied,
+    rule="general",
+    family="spline",
+    objective="peak",
+    limits=None,
+    bounds=None,
+    force=False,
+    optimise=True,
+    max_duration=None,
+    solver="slsqp",
+    settings=None,
+):
     """(context, forced, static forces, notes): everything the solves share."""
     settings = settings or PlannerSettings()
     knots, varied, vmask = _validate(mech, knots, varied, rule, family, objective, solver)
@@ -485,17 +623,34 @@ def _context(mech, knots, varied, rule="general", family="spline", objective="pe
         raise InputError(f"max_duration = {max_duration} is out of range: > 0 s")
     limits = limits or Limits()
     if objective == "time" and not limits.any:
-        raise InputError("objective = time is out of range without limits: give --limits "
-                         "(q-dot, q-ddot or tau), or the shortest motion has unbounded forces")
+        raise InputError(
+            "objective = time is out of range without limits: give --limits "
+            "(q-dot, q-ddot or tau), or the shortest motion has unbounded forces"
+        )
     notes: list[str] = []
-    knots, sites = _sites(mech, knots, varied, vmask, rule, family, duration, notes,
-                          settings.tolerances)
+    knots, sites = _sites(
+        mech, knots, varied, vmask, rule, family, duration, notes, settings.tolerances
+    )
     side0, Dref, cnotes = _clearance_reference(mech, knots, sites, settings.clearance)
     notes += cnotes
     static = _static(mech, knots)
-    ctx = _Context(mech, knots, sites, varied, rule, family, objective, limits,
-                   _bounds(mech, knots, varied, bounds), settings, solver, optimise,
-                   side0, max(float(np.max(static)), 1e-3), Dref)
+    ctx = _Context(
+        mech,
+        knots,
+        sites,
+        varied,
+        rule,
+        family,
+        objective,
+        limits,
+        _bounds(mech, knots, varied, bounds),
+        settings,
+        solver,
+        optimise,
+        side0,
+        max(float(np.max(static)), 1e-3),
+        Dref,
+    )
     if not force:
         prove_crossings(ctx)
     forced = _check_given(ctx, force, duration)

@@ -80,7 +80,7 @@ def kernel_with_gradient(mech, x, xd, xdd, grad: bool = True):
         Z[d + 1, :, d] += 1j * COMPLEX_STEP
     Z = Z.reshape(-1, 3 * dof)
     zx = Z[:, :dof]
-    Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, zx, Z[:, dof:2 * dof], Z[:, 2 * dof:])
+    Wa, sig, dlt, q, qd, qdd = cr.evaluate(mech, zx, Z[:, dof : 2 * dof], Z[:, 2 * dof :])
     tau = model.force_factor(zx, q) * sig / dlt[:, None]
     out = []
     for f in (tau, q, qd, qdd):
@@ -94,9 +94,21 @@ class Problem:
     dependent/choice split set); ``bounds`` {coordinate: (lo, hi)}; ``sides``: the sign
     det J must have before the first planned physical crossing (it flips at each)."""
 
-    def __init__(self, mech, layout: Layout, sites, rule, varied, limits: Limits, bounds,
-                 objective: str, settings: PlannerSettings, sides: float, F0: float,
-                 Dref: float):
+    def __init__(
+        self,
+        mech,
+        layout: Layout,
+        sites,
+        rule,
+        varied,
+        limits: Limits,
+        bounds,
+        objective: str,
+        settings: PlannerSettings,
+        sides: float,
+        F0: float,
+        Dref: float,
+    ):
         self.mech, self.layout, self.sites, self.rule = mech, layout, sites, rule
         self.varied, self.limits, self.bounds, self.objective = varied, limits, bounds, objective
         self.settings, self.F0, self.Dref = settings, F0, Dref
@@ -151,17 +163,21 @@ class Problem:
         cidx = {int(c): i for i, c in enumerate(self.choice)}
         rel = relevant_rows(self.rule, site.k)
         cho_rel = [lay.entry(site.index, r, c) for r, c in site.choice if r <= rel]
-        return dict(dep=np.array(dep, int), dep_free=np.array([pos[d] for d in dep], int),
-                    cho_z=np.array([cidx[c] for c in cho], int),
-                    cho_rel_z=np.array([cidx[c] for c in cho_rel], int))
+        return dict(
+            dep=np.array(dep, int),
+            dep_free=np.array([pos[d] for d in dep], int),
+            cho_z=np.array([cidx[c] for c in cho], int),
+            cho_rel_z=np.array([cidx[c] for c in cho_rel], int),
+        )
 
     def _scales(self):
         """Step scale of every entry: the knots' span per s^row (rates ~ span / T, ...)."""
         lay = self.layout
         span = np.maximum(np.ptp(lay.jets[:, 0], axis=0), 1e-3)
         per_row = span[None, :] / self.T ** np.arange(lay.order + 1)[:, None]  # (M+1, 3)
-        full = np.concatenate([np.broadcast_to(per_row, a.shape).ravel()
-                               for a in (lay.jets, lay.extra)])
+        full = np.concatenate(
+            [np.broadcast_to(per_row, a.shape).ravel() for a in (lay.jets, lay.extra)]
+        )
         return full[self.choice]
 
     def _clearance_pattern(self, side0):
@@ -173,8 +189,10 @@ class Problem:
         for site in self.sites:
             if site.physical:
                 signs[self.t > site.t] *= -1.0
-                margin = np.minimum(margin, s.clearance * np.minimum(
-                    1.0, np.abs(self.t - site.t) / (s.funnel * self.T)))
+                margin = np.minimum(
+                    margin,
+                    s.clearance * np.minimum(1.0, np.abs(self.t - site.t) / (s.funnel * self.T)),
+                )
         return signs, margin
 
     # ---------------------------------------------------------------- evaluation
@@ -236,10 +254,11 @@ class Problem:
             return self._cache[(key[0], True)]
         v, dvu, conds = self.entries(u, grad)
         vf = v[self.free]
-        samp = self.S0 + self.S @ vf                       # (3, N, 3)
-        dsamp = np.einsum("dncf,fu->dncu", self.S, dvu)    # (3, N, 3, nu)
+        samp = self.S0 + self.S @ vf  # (3, N, 3)
+        dsamp = np.einsum("dncf,fu->dncu", self.S, dvu)  # (3, N, 3, nu)
         (tau, Jt), (q, Jq), (qd, Jqd), (qdd, Jqdd) = kernel_with_gradient(
-            self.mech, samp[0], samp[1], samp[2], grad)
+            self.mech, samp[0], samp[1], samp[2], grad
+        )
         din = np.concatenate([dsamp[0], dsamp[1], dsamp[2]], axis=1)  # (N, 9, nu)
         if grad:
             D, dD = physical_det_gradient(as_model(self.mech), samp[0])
@@ -247,13 +266,25 @@ class Problem:
             N, dof = samp[0].shape
             D, dD = physical_det(as_model(self.mech), samp[0]), np.zeros((N, dof))
             Jt = Jq = Jqd = Jqdd = np.zeros((N, dof, 3 * dof))
-        ev = dict(v=v, conds=conds, x=samp[0], dx=dsamp[0], xdd=samp[2], dxdd=dsamp[2], tau=tau,
-                  extremes=self._extremes(vf, dvu),
-                  dtau=np.einsum("noi,niu->nou", Jt, din), q=q,
-                  dq=np.einsum("noi,niu->nou", Jq, din), qd=qd,
-                  dqd=np.einsum("noi,niu->nou", Jqd, din), qdd=qdd,
-                  dqdd=np.einsum("noi,niu->nou", Jqdd, din), D=D,
-                  dD=np.einsum("ni,niu->nu", dD, dsamp[0]))
+        ev = dict(
+            v=v,
+            conds=conds,
+            x=samp[0],
+            dx=dsamp[0],
+            xdd=samp[2],
+            dxdd=dsamp[2],
+            tau=tau,
+            extremes=self._extremes(vf, dvu),
+            dtau=np.einsum("noi,niu->nou", Jt, din),
+            q=q,
+            dq=np.einsum("noi,niu->nou", Jq, din),
+            qd=qd,
+            dqd=np.einsum("noi,niu->nou", Jqd, din),
+            qdd=qdd,
+            dqdd=np.einsum("noi,niu->nou", Jqdd, din),
+            D=D,
+            dD=np.einsum("ni,niu->nu", dD, dsamp[0]),
+        )
         self._cache = {key: ev}
         return ev
 
@@ -261,7 +292,7 @@ class Problem:
         """{coordinate: ((min per piece, its gradient), (max per piece, its gradient))}
         over the exact extremes of each polynomial piece (its ends and the real roots of
         x-dot inside it); the gradient of an extreme is that of x at its time (envelope)."""
-        coef = self.C0 + self.C @ vf                       # (P, K, 3)
+        coef = self.C0 + self.C @ vf  # (P, K, 3)
         K = coef.shape[1]
         out = {}
         for c in self.bounds:
@@ -272,7 +303,7 @@ class Problem:
                 d = (coef[p, 1:, c] * np.arange(1, K))[::-1]
                 nz = np.nonzero(np.abs(d) > 1e-300)[0]
                 if len(nz) > 1:
-                    r = np.roots(d[nz[0]:])
+                    r = np.roots(d[nz[0] :])
                     r = np.real(r[np.abs(np.imag(r)) <= 1e-9 * (1 + np.abs(r))]) + o
                     ts += [t for t in r if a < t < b]
                 tau = np.array(ts) - o
@@ -314,7 +345,8 @@ class Problem:
             g.append(np.concatenate(vals) / scale)
             if grad:
                 grads = [np.reshape(lo_grad, (-1, nu))] + (
-                    [] if hi_val is None else [np.reshape(hi_grad, (-1, nu))])
+                    [] if hi_val is None else [np.reshape(hi_grad, (-1, nu))]
+                )
                 G.append(np.concatenate(grads) / scale)
             groups[name] = slice(start, start + len(g[-1]))
 
@@ -325,17 +357,31 @@ class Problem:
             s = (w[nu] if self.objective == "peak" else self.cap) * self.F0
             add("peak", s - tau, -dtau, s + tau, dtau, self.F0)
         i_lo, i_hi = np.argmin(ev["q"], axis=1), np.argmax(ev["q"], axis=1)
-        add("stroke", ev["q"][n, i_lo] - q_min, ev["dq"][n, i_lo], q_max - ev["q"][n, i_hi],
-            -ev["dq"][n, i_hi], q_max - q_min)
+        add(
+            "stroke",
+            ev["q"][n, i_lo] - q_min,
+            ev["dq"][n, i_lo],
+            q_max - ev["q"][n, i_hi],
+            -ev["dq"][n, i_hi],
+            q_max - q_min,
+        )
         sg = self._signs / self.Dref
         add("clearance", sg * ev["D"] - self._margin, sg[:, None] * ev["dD"])
         for c, (lo, hi) in self.bounds.items():
             (mn, dmn), (mx, dmx) = ev["extremes"][c]
-            add(f"bounds {as_model(self.mech).coordinate_names[c]}", mn - lo, dmn, hi - mx, -dmx,
-                max(hi - lo, 1e-9))
-        for name, lim, f in (("limit q-dot", self.limits.qd, "qd"),
-                             ("limit q-ddot", self.limits.qdd, "qdd"),
-                             ("limit tau", self.limits.tau, "tau")):
+            add(
+                f"bounds {as_model(self.mech).coordinate_names[c]}",
+                mn - lo,
+                dmn,
+                hi - mx,
+                -dmx,
+                max(hi - lo, 1e-9),
+            )
+        for name, lim, f in (
+            ("limit q-dot", self.limits.qd, "qd"),
+            ("limit q-ddot", self.limits.qdd, "qdd"),
+            ("limit tau", self.limits.tau, "tau"),
+        ):
             if lim is not None:
                 lim = np.asarray(lim, float) * (1 - self.settings.limit_margin)
                 val, dval = ev[f] / lim, ev["d" + f] / lim[None, :, None]
@@ -358,6 +404,7 @@ class Problem:
             g = np.append(g, w[-1])
             G = np.vstack([G, np.eye(self.n)[-1]])
         return g, G, groups
+
     def with_cap(self, cap: float, u) -> Problem:
         """The same NLP with the objective 'smooth': the least integral of |x-ddot|^2 with
         |tau| <= cap * F0, scaled to 1 at u (so the elastic weight dominates it); the
@@ -389,8 +436,8 @@ class Problem:
             J, grad[:nu] = self._smoothness(ev)
             return (J + self.RHO * float(w[-1]), grad) if np.isfinite(J) else (1e12, 0 * grad)
         wt = np.gradient(self.t)  # trapezoid-like weights, s
-        E = float(np.sum(wt[:, None] * ev["tau"] ** 2)) / (self.F0 ** 2 * self.T)
-        dE = 2 * np.einsum("n,no,nou->u", wt, ev["tau"], ev["dtau"]) / (self.F0 ** 2 * self.T)
+        E = float(np.sum(wt[:, None] * ev["tau"] ** 2)) / (self.F0**2 * self.T)
+        dE = 2 * np.einsum("n,no,nou->u", wt, ev["tau"], ev["dtau"]) / (self.F0**2 * self.T)
         if not np.isfinite(E):
             return 1e12, np.zeros(self.n)
         grad[:nu] = dE

@@ -27,9 +27,19 @@ from rrps.rrps3.model import Mechanism
 from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text
 
-__all__ = ["ORDERS", "CrossingResult", "OtherCrossing", "Plan", "PlanStatus",
-           "certificate_lines", "forces", "motion_along", "order_name", "other_crossings",
-           "series_force"]
+__all__ = [
+    "ORDERS",
+    "CrossingResult",
+    "OtherCrossing",
+    "Plan",
+    "PlanStatus",
+    "certificate_lines",
+    "forces",
+    "motion_along",
+    "order_name",
+    "other_crossings",
+    "series_force",
+]
 
 
 class PlanStatus(str, enum.Enum):
@@ -160,10 +170,12 @@ class Plan:
         s = self.samples
         keep = ~np.isin(s.t, [c.t for c in self.crossings])
         n, m = s.x.shape[1], s.q.shape[1]
-        cols = ("t", *(f"{p}{i + 1}" for p in ("x", "xd", "xdd") for i in range(n)),
-                *(f"{p}{i + 1}" for p in ("q", "tau") for i in range(m)))
-        body = csv_text(cols, np.column_stack([s.t, s.x, s.xd, s.xdd, s.q, s.tau])[keep],
-                        digits=15)
+        cols = (
+            "t",
+            *(f"{p}{i + 1}" for p in ("x", "xd", "xdd") for i in range(n)),
+            *(f"{p}{i + 1}" for p in ("q", "tau") for i in range(m)),
+        )
+        body = csv_text(cols, np.column_stack([s.t, s.x, s.xd, s.xdd, s.q, s.tau])[keep], digits=15)
         return "".join(f"# {line}\n" for line in certificate_lines(self)) + body
 
     def to_dict(self, varied) -> dict:
@@ -178,8 +190,9 @@ class Plan:
         Unbounded values are null."""
         names = as_model(self.mech).coordinate_names
         varied = tuple(varied)
-        val = (lambda row: float(row[varied[0]]) if len(varied) == 1
-               else {names[c]: float(row[c]) for c in varied})
+        val = lambda row: (
+            float(row[varied[0]]) if len(varied) == 1 else {names[c]: float(row[c]) for c in varied}
+        )
         bnd = [_boundary(c, val) for c in self.crossings]
         pw = self.motion.piecewise()
         pw["coefficients"] = [[seg[c] for c in varied] for seg in pw["coefficients"]]
@@ -188,35 +201,49 @@ class Plan:
         finite = bool(np.all(np.isfinite(self.tau_max)))
         d = {
             **as_model(self.mech).describe(),
-            "family": self.family, "rule": self.rule, "status": self.status.value,
-            "degree": self.motion.degree, "duration_s": self.duration,
+            "family": self.family,
+            "rule": self.rule,
+            "status": self.status.value,
+            "degree": self.motion.degree,
+            "duration_s": self.duration,
             "knots": [{"t": k.t, "x": [float(v) for v in k.x]} for k in self.knots],
             "boundary": bnd[0] if len(bnd) == 1 else bnd,
             "piecewise": pw,
-            "residuals": [dict(t_s=c.t, **r.to_dict()) for c in self.crossings
-                          for r in c.conditions],
-            ("paper_rule" if self.rule == "general" else "general_rule"):
-                [dict(t_s=c.t, **r.to_dict()) for c in self.crossings for r in c.other_rule],
+            "residuals": [
+                dict(t_s=c.t, **r.to_dict()) for c in self.crossings for r in c.conditions
+            ],
+            ("paper_rule" if self.rule == "general" else "general_rule"): [
+                dict(t_s=c.t, **r.to_dict()) for c in self.crossings for r in c.other_rule
+            ],
             "bounded": self.status is PlanStatus.BOUNDED,
             "tau_max": [float(v) for v in self.tau_max] if finite else None,
             "tau_ts": _tau_ts(self.crossings),
             "peak_N": self.peak if finite else None,
             "static_lower_bound_N": self.lower_bound,
-            "peak_over_lower_bound": (self.peak / self.lower_bound if finite
-                                      and self.lower_bound > 0 else None),
+            "peak_over_lower_bound": (
+                self.peak / self.lower_bound if finite and self.lower_bound > 0 else None
+            ),
             "peak_qdd_m_s2": float(np.max(np.abs(self.samples.qdd))),
-            "other_singular_crossings": [{"t": o.t, "kind": o.kind, "order": o.order,
-                                          "x": list(o.x)} for o in self.other],
+            "other_singular_crossings": [
+                {"t": o.t, "kind": o.kind, "order": o.order, "x": list(o.x)} for o in self.other
+            ],
             "actuator_units": list(actuator_units(self.mech)),
             "certificate": self.certificate or None,
             "ripple": [None if not np.isfinite(v) else float(v) for v in self.ripple],
-            "stroke_ok": self.stroke_ok, "solver": self.solver, "objective": self.objective,
-            "limits": self.limits, "bounds": self.bounds, "notes": list(self.notes),
+            "stroke_ok": self.stroke_ok,
+            "solver": self.solver,
+            "objective": self.objective,
+            "limits": self.limits,
+            "bounds": self.bounds,
+            "notes": list(self.notes),
         }
         if self.family == "polynomial":
             pc = self.motion.power_coefficients()
-            d["coefficients"] = ([float(v) for v in pc[:, varied[0]]] if len(varied) == 1
-                                 else {names[c]: [float(v) for v in pc[:, c]] for c in varied})
+            d["coefficients"] = (
+                [float(v) for v in pc[:, varied[0]]]
+                if len(varied) == 1
+                else {names[c]: [float(v) for v in pc[:, c]] for c in varied}
+            )
         return d
 
 
@@ -235,29 +262,38 @@ def certificate_lines(pl: Plan) -> list[str]:
     c, out = pl.certificate, []
     if c and c.get("status") == "optimal":
         gap = c.get("gap_rel")
-        tail = ((f" (gap {100 * gap:.3g} %)" if gap is not None else "")
-                + f"; static floor {c['static_floor_N']:.4g} N; grid {c['grid_points']} nodes")
+        tail = (
+            f" (gap {100 * gap:.3g} %)" if gap is not None else ""
+        ) + f"; static floor {c['static_floor_N']:.4g} N; grid {c['grid_points']} nodes"
         if "least_effort_N2s" in c:
             own = c.get("effort_N2s")
-            out.append(f"certificate: effort {own:.6g} N^2 s; no monotone time law along "
-                       f"this path and timing takes less than {c['least_effort_N2s']:.6g} "
-                       "N^2 s" + tail)
+            out.append(
+                f"certificate: effort {own:.6g} N^2 s; no monotone time law along "
+                f"this path and timing takes less than {c['least_effort_N2s']:.6g} "
+                "N^2 s" + tail
+            )
         elif "shortest_duration_s" in c:
-            out.append(f"certificate: duration {pl.duration:.6g} s; no monotone time law "
-                       f"along this path within the limits is shorter than "
-                       f"{c['shortest_duration_s']:.6g} s" + tail)
+            out.append(
+                f"certificate: duration {pl.duration:.6g} s; no monotone time law "
+                f"along this path within the limits is shorter than "
+                f"{c['shortest_duration_s']:.6g} s" + tail
+            )
         else:
-            out.append(f"certificate: peak {pl.peak:.6g} N; no monotone time law along this "
-                       f"path and timing peaks below {c['lower_bound_N']:.6g} N" + tail
-                       + f" (the last refinement moved the bound "
-                       f"{100 * c['grid_change_rel']:.2g} %)")
+            out.append(
+                f"certificate: peak {pl.peak:.6g} N; no monotone time law along this "
+                f"path and timing peaks below {c['lower_bound_N']:.6g} N"
+                + tail
+                + f" (the last refinement moved the bound "
+                f"{100 * c['grid_change_rel']:.2g} %)"
+            )
     elif c:
         out.append(f"certificate: {c['status']}: {c['reason']}")
     rip = pl.ripple
     if np.any(np.isfinite(rip)):
-        out.append("force ripple per actuator (total variation over twice the range; 1: one "
-                   "rise and fall): " + ", ".join("-" if not np.isfinite(v) else f"{v:.3g}"
-                                                  for v in rip))
+        out.append(
+            "force ripple per actuator (total variation over twice the range; 1: one "
+            "rise and fall): " + ", ".join("-" if not np.isfinite(v) else f"{v:.3g}" for v in rip)
+        )
     return out
 
 
@@ -326,8 +362,9 @@ def forces(mech: Mechanism, motion, t, singular: dict | None = None) -> InverseD
             near = side & (np.abs(t - ts) <= SERIES_WINDOW * tay.radius)
             if np.any(near):
                 tau[near] = series_force(tay, t[near] - ts, bounded)
-    return InverseDynamics(res.t, res.x, res.xd, res.xdd, res.q, res.qd, res.qdd, res.W_a,
-                           res.sigma, res.delta, tau)
+    return InverseDynamics(
+        res.t, res.x, res.xd, res.xdd, res.q, res.qd, res.qdd, res.W_a, res.sigma, res.delta, tau
+    )
 
 
 def series_force(tay: cr.Taylor, dt, bounded: bool) -> np.ndarray:
@@ -381,6 +418,7 @@ def motion_along(mech, motion) -> Along:
         delta(t) from the compiled kernel, its slope grad(det A) . x-dot, and its Taylor
         coefficients on the circle of :func:`rrps.crossing.taylor_radius`.
     """
+
     def delta(tt):
         x, xd, xdd = motion(np.atleast_1d(tt))
         return cr.evaluate(mech, x, xd, xdd).delta
@@ -392,9 +430,15 @@ def motion_along(mech, motion) -> Along:
     def taylor(t0, r):
         return cr.motion_taylor(mech, motion.segment(t0), t0, order=MAX_ORDER, radius=r).delta
 
-    return Along(motion.t_start, motion.t_end, lambda tt: motion(np.atleast_1d(tt))[0], delta,
-                 slope, taylor, lambda t0: cr.taylor_radius(motion.segment(t0), t0,
-                                                   cr.taylor_scale(mech)))
+    return Along(
+        motion.t_start,
+        motion.t_end,
+        lambda tt: motion(np.atleast_1d(tt))[0],
+        delta,
+        slope,
+        taylor,
+        lambda t0: cr.taylor_radius(motion.segment(t0), t0, cr.taylor_scale(mech)),
+    )
 
 
 @shared
@@ -416,14 +460,23 @@ def other_crossings(mech, motion, singular_times, tol=None) -> list[OtherCrossin
         point.
     """
     step = 2 * (motion.t_end - motion.t_start) / (REPORT_SAMPLES - 1)
-    zeros = scan_zeros(motion_along(mech, motion), REPORT_SAMPLES, tol,
-                       skip=lambda c: any(abs(c - ts) < step for ts in singular_times),
-                       max_located=MAX_LOCATED)
+    zeros = scan_zeros(
+        motion_along(mech, motion),
+        REPORT_SAMPLES,
+        tol,
+        skip=lambda c: any(abs(c - ts) < step for ts in singular_times),
+        max_located=MAX_LOCATED,
+    )
     out = []
     for ts, k in zeros:
         xs = motion(np.array([ts]))[0][0]
         finite = bool(np.all(np.isfinite(xs)))
-        kind = ("unclassified" if k == 0 or not finite else
-                "physical" if is_physical(as_model(mech), xs[None], tol)[0] else "chart")
+        kind = (
+            "unclassified"
+            if k == 0 or not finite
+            else "physical"
+            if is_physical(as_model(mech), xs[None], tol)[0]
+            else "chart"
+        )
         out.append(OtherCrossing(float(ts), tuple(float(v) for v in xs), kind, k))
     return out

@@ -11,9 +11,22 @@ from dataclasses import dataclass
 from rrps.config import TOLERANCES, Tolerances
 from rrps.protocol import COMPLEX_STEP
 
-__all__ = ["BOUND_REL", "COMPLEX_STEP", "FEASIBLE", "FINAL_REL", "GN_STOP", "MAX_LOCATED",
-           "PlannerSettings", "RANK_REL", "REPORT_SAMPLES", "RESCUE", "SERIES_ORDER",
-           "SERIES_WINDOW", "SNAP", "STALLED"]
+__all__ = [
+    "BOUND_REL",
+    "COMPLEX_STEP",
+    "FEASIBLE",
+    "FINAL_REL",
+    "GN_STOP",
+    "MAX_LOCATED",
+    "PlannerSettings",
+    "RANK_REL",
+    "REPORT_SAMPLES",
+    "RESCUE",
+    "SERIES_ORDER",
+    "SERIES_WINDOW",
+    "SNAP",
+    "STALLED",
+]
 
 #: a knot within this distance (rad, or m) of a zero of det A along its line is snapped to it
 SNAP = TOLERANCES.snap

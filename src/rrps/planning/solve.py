@@ -92,7 +92,7 @@ def _candidates(prob: Problem, count: int) -> list[np.ndarray]:
         r = qmc.Sobol(d, scramble=True, seed=1).random(m)[:count]
     for row in r:
         u = np.zeros(nu)
-        u[mask] = (2 * row - 1) ** 3 * SPREAD ** rows
+        u[mask] = (2 * row - 1) ** 3 * SPREAD**rows
         starts.append(u)
     return starts
 
@@ -133,21 +133,30 @@ def _rank(pr: Problem, w) -> tuple:
 def _local(prob: Problem, u0, solver: str, maxiter: int | None = None, w0=None):
     """One local solve from u0 (or the full NLP point w0): (w, iterations, message)."""
     maxiter = maxiter or prob.settings.maxiter
-    fun = (lambda w: prob.objective_value(w)[0])
-    jac = (lambda w: prob.objective_value(w)[1])
-    cfun = (lambda w: prob.rows(w)[0])
-    cjac = (lambda w: prob.rows(w)[1])
+    fun = lambda w: prob.objective_value(w)[0]
+    jac = lambda w: prob.objective_value(w)[1]
+    cfun = lambda w: prob.rows(w)[0]
+    cjac = lambda w: prob.rows(w)[1]
     w0 = _w0(prob, u0) if w0 is None else w0
     if solver == "slsqp":
-        res = minimize(fun, w0, jac=jac, method="SLSQP",
-                       constraints=[{"type": "ineq", "fun": cfun, "jac": cjac}],
-                       options={"maxiter": maxiter, "ftol": prob.settings.ftol})
+        res = minimize(
+            fun,
+            w0,
+            jac=jac,
+            method="SLSQP",
+            constraints=[{"type": "ineq", "fun": cfun, "jac": cjac}],
+            options={"maxiter": maxiter, "ftol": prob.settings.ftol},
+        )
     else:
-        res = minimize(fun, w0, jac=jac, method="trust-constr",
-                       constraints=[NonlinearConstraint(cfun, 0.0, np.inf, jac=cjac)],
-                       bounds=Bounds(-np.inf, np.inf),
-                       options={"maxiter": 4 * maxiter, "gtol": 1e-8,
-                                "xtol": 1e-10})
+        res = minimize(
+            fun,
+            w0,
+            jac=jac,
+            method="trust-constr",
+            constraints=[NonlinearConstraint(cfun, 0.0, np.inf, jac=cjac)],
+            bounds=Bounds(-np.inf, np.inf),
+            options={"maxiter": 4 * maxiter, "gtol": 1e-8, "xtol": 1e-10},
+        )
     return np.asarray(res.x, float), int(getattr(res, "nit", 0)), str(res.message)
 
 
@@ -201,8 +210,9 @@ def solve(probs, solver: str = "slsqp", optimise: bool = True):
         u = np.zeros(nu)
         viol, name = prob.violation(u)
         w = _w0(prob, u)
-        return prob, SolveResult(u, prob.objective_value(w)[0], viol <= FEASIBLE, viol, name,
-                                 solver="none", starts=0)
+        return prob, SolveResult(
+            u, prob.objective_value(w)[0], viol <= FEASIBLE, viol, name, solver="none", starts=0
+        )
     per = max(8, prob.settings.candidates // len(probs))
     pool = [(pr, u) for pr in probs for u in _candidates(pr, per)]
     scores = [_screen(pr, u) for pr, u in pool]
@@ -238,8 +248,17 @@ def solve(probs, solver: str = "slsqp", optimise: bool = True):
     if best is None:
         u = np.zeros(nu)
         viol, name = prob.violation(u)
-        return prob, SolveResult(u, np.inf, False, viol, name, solver=solver,
-                                 starts=len(picks), iterations=its, message="; ".join(msgs))
+        return prob, SolveResult(
+            u,
+            np.inf,
+            False,
+            viol,
+            name,
+            solver=solver,
+            starts=len(picks),
+            iterations=its,
+            message="; ".join(msgs),
+        )
     _, pr, u, val, viol, name = best
     if pr.objective == "peak" and viol <= FEASIBLE:
         u, nit = _tie_break(pr, u, solver, st.smooth_slack)
@@ -247,8 +266,19 @@ def solve(probs, solver: str = "slsqp", optimise: bool = True):
         val = pr.peak(u) / pr.F0
     w = np.concatenate([u, [pr.peak(u) / pr.F0] if pr.objective == "peak" else [], [0.0]])
     opt, active = optimality(pr, w)
-    return pr, SolveResult(u, val, viol <= FEASIBLE, viol, name, active, solver, len(picks),
-                           its, opt, msgs[-1] if msgs else "")
+    return pr, SolveResult(
+        u,
+        val,
+        viol <= FEASIBLE,
+        viol,
+        name,
+        active,
+        solver,
+        len(picks),
+        its,
+        opt,
+        msgs[-1] if msgs else "",
+    )
 
 
 def _tie_break(pr: Problem, u, solver: str, slacks):
@@ -272,8 +302,9 @@ def _smoothest(pr: Problem, u, solver: str, slack: float):
     cap = pr.peak(u) / pr.F0 * (1 + slack)
     sm = pr.with_cap(cap, u)
     try:
-        w, nit, _ = _local(sm, None, solver, 3 * pr.settings.probe_iter,
-                           w0=np.concatenate([u, [0.0]]))
+        w, nit, _ = _local(
+            sm, None, solver, 3 * pr.settings.probe_iter, w0=np.concatenate([u, [0.0]])
+        )
     except (np.linalg.LinAlgError, ValueError, FloatingPointError):
         return u, 0
     u2 = w[: len(pr.choice)]
@@ -306,4 +337,3 @@ def choice_names(prob: Problem) -> list[str]:
             i, r, c = np.unravel_index(idx - n, lay.extra.shape)
             out.append(f"break t = {te[i]:.4g} s {order_name(r)} {coords[c]}")
     return out
-

@@ -73,9 +73,20 @@ from rrps.planning.jetrows import (
     path_series,
 )
 
-__all__ = ["GRID_REL", "Certificate", "LawStatus", "Station", "TimeLaw", "TimeLawPath",
-           "best_time_law", "bound_peak", "high_jet_free", "law_motion_jets", "node_times",
-           "solve_law"]
+__all__ = [
+    "GRID_REL",
+    "Certificate",
+    "LawStatus",
+    "Station",
+    "TimeLaw",
+    "TimeLawPath",
+    "best_time_law",
+    "bound_peak",
+    "high_jet_free",
+    "law_motion_jets",
+    "node_times",
+    "solve_law",
+]
 
 #: the grid is refined until the peak moves by less than this fraction
 GRID_REL = 1e-3
@@ -184,10 +195,15 @@ class Certificate:
     count: int = GRID_START
 
     def to_dict(self) -> dict:
-        return {"status": self.status.value, "lower_bound_N": self.bound,
-                "static_floor_N": self.static, "grid_points": self.grid,
-                "grid_change_rel": self.grid_change, "seconds": self.seconds,
-                "reason": self.reason}
+        return {
+            "status": self.status.value,
+            "lower_bound_N": self.bound,
+            "static_floor_N": self.static,
+            "grid_points": self.grid,
+            "grid_change_rel": self.grid_change,
+            "seconds": self.seconds,
+            "reason": self.reason,
+        }
 
 
 @dataclass
@@ -207,8 +223,8 @@ class TimeLaw:
     rest_power: int = 0
     duration: float = math.nan
     message: str = ""
-    grid: object = None       #: the _Grid solved on
-    laws: tuple = ()          #: per interval: 0 linear, +p / -p rest law (see _interval_laws)
+    grid: object = None  #: the _Grid solved on
+    laws: tuple = ()  #: per interval: 0 linear, +p / -p rest law (see _interval_laws)
     effort: float = math.nan  #: the program's effort, N^2 s (the effort objective)
 
 
@@ -284,23 +300,24 @@ def _split_ends(s, piece, nodes, ends: int):
     head = s[0] + (s[1] - s[0]) * k
     tail = s[-1] - (s[-1] - s[-2]) * k[::-1]
     s = np.concatenate([s[:1], head, s[1:-1], tail, s[-1:]])
-    piece = np.concatenate([piece[:1], np.full(ends, piece[0]), piece[1:-1],
-                            np.full(ends, piece[-1]), piece[-1:]])
+    piece = np.concatenate(
+        [piece[:1], np.full(ends, piece[0]), piece[1:-1], np.full(ends, piece[-1]), piece[-1:]]
+    )
     nodes = [0] + [n + ends for n in nodes[1:-1]] + [len(s) - 1]
     return s, piece, tuple(nodes)
 
 
 # --------------------------------------------------------------------------- coefficients
-def _slope(model, path: TimeLawPath, s, x, d, h: float = 1e-20) -> tuple[np.ndarray,
-                                                                           np.ndarray]:
+def _slope(model, path: TimeLawPath, s, x, d, h: float = 1e-20) -> tuple[np.ndarray, np.ndarray]:
     """d K / ds and d delta / ds at samples s, by complex steps along the path (exact to
     rounding): x + i h x' on a straight run, the curve's own x, x', x'' at s + i h."""
     if path.curve is None:
         co = coefficients(model, x + 1j * h * d, d.astype(complex))
     else:
         sc = np.asarray(s, float) + 1j * h
-        co = coefficients(model, path.curve.derivative(sc, 0), path.derivatives(sc, 1),
-                          path.derivatives(sc, 2))
+        co = coefficients(
+            model, path.curve.derivative(sc, 0), path.derivatives(sc, 1), path.derivatives(sc, 2)
+        )
     return np.imag(co.K) / h, np.imag(co.delta) / h
 
 
@@ -313,9 +330,9 @@ class _Conic:
         self.nvar = nvar
         self.eq: list = []
         self.le: list = []
-        self.soc: list = []   # each a list of 3 rows (s_0 >= ||(s_1, s_2)||)
+        self.soc: list = []  # each a list of 3 rows (s_0 >= ||(s_1, s_2)||)
         self.q = np.zeros(nvar)
-        self.squares: list = []   # (row, c, weight): + weight (row . x + c)^2 in the objective
+        self.squares: list = []  # (row, c, weight): + weight (row . x + c)^2 in the objective
 
     def copy(self) -> _Conic:
         """Another program with the same rows (the rows themselves shared: never changed
@@ -378,7 +395,7 @@ class _Conic:
             st.verbose = verbose
             st.max_iter = 200
             st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = SOLVER_TOL
-            st.max_threads = 1              # the same arithmetic on every machine
+            st.max_threads = 1  # the same arithmetic on every machine
             st.direct_solve_method = "qdldl"
             st.static_regularization_constant = reg
             sol = clarabel.DefaultSolver(P, q, A, np.array(rhs, float), cones, st).solve()
@@ -415,10 +432,12 @@ def _sparse(rows, nvar: int) -> sp.csc_matrix:
     """The rows (dicts {variable: coefficient}) as a sparse matrix (len(rows), nvar)."""
     lens = np.fromiter((len(r) for r in rows), int, len(rows))
     cols = np.fromiter(itertools.chain.from_iterable(rows), int, int(lens.sum()))
-    vals = np.fromiter(itertools.chain.from_iterable(r.values() for r in rows), float,
-                       int(lens.sum()))
-    return sp.csc_matrix((vals, (np.repeat(np.arange(len(rows)), lens), cols)),
-                         shape=(len(rows), nvar))
+    vals = np.fromiter(
+        itertools.chain.from_iterable(r.values() for r in rows), float, int(lens.sum())
+    )
+    return sp.csc_matrix(
+        (vals, (np.repeat(np.arange(len(rows)), lens), cols)), shape=(len(rows), nvar)
+    )
 
 
 @dataclass(frozen=True)
@@ -432,7 +451,7 @@ class _Scales:
 
     @property
     def a_ref(self) -> float:
-        return self.L / self.T ** 2
+        return self.L / self.T**2
 
     @property
     def b_ref(self) -> float:
@@ -448,19 +467,33 @@ class _Layout:
     M: int
     effort: bool = False
 
-    def A(self, i): return int(i)
-    def B(self, i): return self.N + int(i)
-    def U(self, i): return 2 * self.N + int(i)
-    def Um(self, j): return 3 * self.N + int(j)
-    def T1(self, j): return 3 * self.N + self.M + int(j)
-    def T2(self, j): return 3 * self.N + 2 * self.M + int(j)
+    def A(self, i):
+        return int(i)
+
+    def B(self, i):
+        return self.N + int(i)
+
+    def U(self, i):
+        return 2 * self.N + int(i)
+
+    def Um(self, j):
+        return 3 * self.N + int(j)
+
+    def T1(self, j):
+        return 3 * self.N + self.M + int(j)
+
+    def T2(self, j):
+        return 3 * self.N + 2 * self.M + int(j)
 
     @property
     def Phi(self) -> int:
         return 3 * self.N + 3 * self.M
 
-    def E1(self, j): return 3 * self.N + 3 * self.M + 1 + int(j)
-    def E2(self, j): return 3 * self.N + 4 * self.M + 1 + int(j)
+    def E1(self, j):
+        return 3 * self.N + 3 * self.M + 1 + int(j)
+
+    def E2(self, j):
+        return 3 * self.N + 4 * self.M + 1 + int(j)
 
     @property
     def size(self) -> int:
@@ -479,14 +512,14 @@ class _Spec:
     tau: tuple | None = None
     qd: tuple | None = None
     qdd: tuple | None = None
-    cap: float | None = None        #: N
-    speed_ref: float = 1.0           #: the second stage's speed reference (scaled)
-    budget: tuple = ()               #: per timed stretch, a factor on its time (1: as given)
-    T_ref: float | None = None       #: the time scale, s (None: the knots' duration, or
+    cap: float | None = None  #: N
+    speed_ref: float = 1.0  #: the second stage's speed reference (scaled)
+    budget: tuple = ()  #: per timed stretch, a factor on its time (1: as given)
+    T_ref: float | None = None  #: the time scale, s (None: the knots' duration, or
     #: for the time objective :func:`_time_estimate`)
-    pull_weight: float = 0.0        #: the weight of the pull towards each stretch's
+    pull_weight: float = 0.0  #: the weight of the pull towards each stretch's
     #: mean speed on the stretches ``pull`` (:func:`_exact`)
-    pull: tuple = ()                 #: (station, next timed station) pairs pulled
+    pull: tuple = ()  #: (station, next timed station) pairs pulled
 
 
 def _interval_laws(grid: _Grid, path: TimeLawPath, spec: _Spec) -> list:
@@ -509,8 +542,9 @@ def _force_rows(prob: _Conic, K, delta, a: dict, b: dict, bound) -> None:
     scaled (a, b rows of the program's variables, tau in F0); ``bound`` the index of Phi
     or per-leg limits (n,) in F0."""
     for leg, r in enumerate(K):
-        _limit_rows(prob, _add(_scale(a, r[0]), _scale(b, r[1])), r[2], abs(delta),
-                    _leg(bound, leg))
+        _limit_rows(
+            prob, _add(_scale(a, r[0]), _scale(b, r[1])), r[2], abs(delta), _leg(bound, leg)
+        )
 
 
 def _leg(bound, leg: int):
@@ -544,14 +578,16 @@ def _singular_rows(prob, grid, lay, sc, i, K, dK, ddelta, spec, bounds) -> list:
     r = ell @ Ks
     nu = float(np.linalg.norm(r[:2]))
     prob.equal({lay.A(i): r[0] / nu, lay.B(i): r[1] / nu}, -r[2] / nu)
-    prob.less({lay.B(i): -1.0}, -CROSS_SPEED ** 2)
+    prob.less({lay.B(i): -1.0}, -(CROSS_SPEED**2))
     for slope in _side_slopes(prob, grid, lay, sc, i, spec):
         # the limit's numerator times L: L dK . (A, B, 1) + K_a dA/ds~ + 2 K_b A, against
         # Phi L |delta'| (s~ = s / L)
         limit = []
         for l in range(len(Ks)):
-            expr = _add({lay.A(i): sc.L * dKs[l, 0] + 2.0 * Ks[l, 1],
-                         lay.B(i): sc.L * dKs[l, 1]}, _scale(slope, Ks[l, 0]))
+            expr = _add(
+                {lay.A(i): sc.L * dKs[l, 0] + 2.0 * Ks[l, 1], lay.B(i): sc.L * dKs[l, 1]},
+                _scale(slope, Ks[l, 0]),
+            )
             for bound in bounds:
                 _limit_rows(prob, expr, sc.L * dKs[l, 2], sc.L * abs(ddelta), _leg(bound, l))
             g = 1.0 / (sc.L * ddelta)
@@ -574,7 +610,7 @@ def _singular_rows_k(prob, grid, lay, sc, i, ser: PathSeries, spec, bounds) -> l
     M, c = condition_rows(ser, k)
     G, g = force_rows(ser, k)
     Ms = M[:, :3] * col
-    U, S, _ = np.linalg.svd(Ms, full_matrices=False)   # the same rows on either side
+    U, S, _ = np.linalg.svd(Ms, full_matrices=False)  # the same rows on either side
     for slope in sides:
         z = [{lay.B(i): 1.0}, {lay.A(i): 1.0}, slope]
         for r in range(int(np.count_nonzero(S > RANK_REL_ROWS * S[0]))):
@@ -591,7 +627,7 @@ def _singular_rows_k(prob, grid, lay, sc, i, ser: PathSeries, spec, bounds) -> l
             for bound in bounds:
                 _limit_rows(prob, expr, g[leg] / sc.F0, 1.0, _leg(bound, leg))
             limit.append((expr, g[leg] / sc.F0))
-    prob.less({lay.B(i): -1.0}, -CROSS_SPEED ** 2)
+    prob.less({lay.B(i): -1.0}, -(CROSS_SPEED**2))
     return limit
 
 
@@ -618,7 +654,7 @@ def high_jet_free(ser: PathSeries, k: int, L: float, T: float) -> bool:
     -------
     bool
     """
-    col = np.r_[L * L / T ** 2, [1.0 / (T * T * L ** (l - 1)) for l in range(k + 1)]]
+    col = np.r_[L * L / T**2, [1.0 / (T * T * L ** (l - 1)) for l in range(k + 1)]]
     M, _ = condition_rows(ser, k)
     G, _ = force_rows(ser, k)
     for X in (M, G):
@@ -631,7 +667,7 @@ def high_jet_free(ser: PathSeries, k: int, L: float, T: float) -> bool:
 
 def _limit_rows(prob: _Conic, expr: dict, const: float, g: float, bound) -> None:
     """|expr + const| <= bound g, scaled to unit norm (bound: Phi's index or a float)."""
-    nu = float(np.sqrt(sum(v * v for v in expr.values()) + const ** 2))
+    nu = float(np.sqrt(sum(v * v for v in expr.values()) + const**2))
     if not nu > 0:
         return
     e, c, g = _scale(expr, 1 / nu), const / nu, g / nu
@@ -643,8 +679,7 @@ def _limit_rows(prob: _Conic, expr: dict, const: float, g: float, bound) -> None
         prob.less(_add(_scale(e, -1.0), {bound: -g}), c)
 
 
-def _structure(prob: _Conic, grid: _Grid, lay: _Layout, laws, sc: _Scales,
-               resting: set) -> None:
+def _structure(prob: _Conic, grid: _Grid, lay: _Layout, laws, sc: _Scales, resting: set) -> None:
     """b' = 2a on every interval, b >= 0 between samples, sqrt b and the durations. At the
     nodes at rest (``resting``) u = 0 is an equality: the cone u^2 <= b = 0 would hold only
     on its boundary, where interior-point steps stall."""
@@ -663,7 +698,7 @@ def _structure(prob: _Conic, grid: _Grid, lay: _Layout, laws, sc: _Scales,
             prob.hyperbolic({lay.T2(j): 1.0}, {lay.Um(j): 1.0, lay.U(i + 1): 1.0}, h)
             continue
         pa, k, rest = abs(p), (i + 1 if p > 0 else i), (i if p > 0 else i + 1)
-        sign = 1.0 if p > 0 else -1.0   # s-ddot > 0 leaving rest, < 0 arriving
+        sign = 1.0 if p > 0 else -1.0  # s-ddot > 0 leaving rest, < 0 arriving
         prob.equal({lay.B(k): 1.0, lay.A(k): -sign * pa * h / (pa - 1)})
         prob.equal({lay.A(rest): 1.0})
         prob.equal({lay.Um(j): 1.0})
@@ -681,14 +716,31 @@ def _resting(path: TimeLawPath, grid: _Grid) -> set:
     return out
 
 
-def _build(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
-           spec: _Spec, sc: _Scales, cache: dict | None = None) -> tuple[_Conic, _Layout]:
+def _build(
+    path: TimeLawPath,
+    grid: _Grid,
+    laws: list,
+    co: Coeffs,
+    slopes: dict,
+    spec: _Spec,
+    sc: _Scales,
+    cache: dict | None = None,
+) -> tuple[_Conic, _Layout]:
     """The conic program on a grid (see the module); ``laws`` per interval
     (:func:`_interval_laws`). Its body (:func:`_body`: every row but the stations' and
     the objective's) is taken from ``cache`` where a program of the same kind, limits
     and scales on this grid built it already (the second stage solves several)."""
-    key = (spec.kind, spec.objective, spec.rest_power, spec.tau, spec.qd, spec.qdd, sc.T,
-           sc.F0, tuple(laws))
+    key = (
+        spec.kind,
+        spec.objective,
+        spec.rest_power,
+        spec.tau,
+        spec.qd,
+        spec.qdd,
+        sc.T,
+        sc.F0,
+        tuple(laws),
+    )
     hit = cache.get(key) if cache is not None else None
     if hit is None:
         hit = _body(path, grid, laws, co, slopes, spec, sc)
@@ -697,13 +749,22 @@ def _build(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
     body, lay, taus = hit
     prob = body.copy()
     _stations(prob, path, grid, lay, spec, sc)
-    _objective(prob, grid, lay, spec, sc, taus, _pulled_intervals(path, grid, spec.pull),
-               _weightless_ends(grid, laws, taus, spec, sc))
+    _objective(
+        prob,
+        grid,
+        lay,
+        spec,
+        sc,
+        taus,
+        _pulled_intervals(path, grid, spec.pull),
+        _weightless_ends(grid, laws, taus, spec, sc),
+    )
     return prob, lay
 
 
-def _body(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
-          spec: _Spec, sc: _Scales) -> tuple[_Conic, _Layout, dict]:
+def _body(
+    path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict, spec: _Spec, sc: _Scales
+) -> tuple[_Conic, _Layout, dict]:
     """The program's structure, force and motion limits and singular rows, and the force
     at each node as affine rows (for the second stage's smoothing)."""
     N, M = len(grid.s), len(grid.intervals)
@@ -714,7 +775,8 @@ def _body(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
     singular = {grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular}
     # the peak's epigraph Phi (0 for the effort, which bounds no peak)
     bounds = ([] if effort else [lay.Phi]) + (
-        [np.asarray(spec.tau, float) / sc.F0] if spec.tau is not None else [])
+        [np.asarray(spec.tau, float) / sc.F0] if spec.tau is not None else []
+    )
     Ks = _scaled(co.K, sc)
     taus = {}
     for i in range(N):
@@ -725,8 +787,10 @@ def _body(path: TimeLawPath, grid: _Grid, laws: list, co: Coeffs, slopes: dict,
             _force_rows(prob, Ks[i], co.delta[i], a, b, bound)
         _motion_limits(prob, spec, co.dq[i], co.ddq[i], a, b, sc)
         if abs(co.delta[i]) > 0:
-            taus[i] = [({lay.A(i): r[0] / co.delta[i], lay.B(i): r[1] / co.delta[i]},
-                        r[2] / co.delta[i]) for r in Ks[i]]
+            taus[i] = [
+                ({lay.A(i): r[0] / co.delta[i], lay.B(i): r[1] / co.delta[i]}, r[2] / co.delta[i])
+                for r in Ks[i]
+            ]
     for i in sorted(singular):
         if isinstance(slopes[i], PathSeries):
             taus[i] = _singular_rows_k(prob, grid, lay, sc, i, slopes[i], spec, bounds)
@@ -749,20 +813,26 @@ def _effort_cones(prob, grid, lay, laws, sc, taus) -> None:
     for j, (i, p) in enumerate(zip(grid.intervals, laws)):
         h = (grid.s[i + 1] - grid.s[i]) / sc.L
         if p == 0:
-            halves = [(lay.E1(j), {lay.U(i): 1.0, lay.Um(j): 1.0}, taus[i], h),
-                      (lay.E2(j), {lay.Um(j): 1.0, lay.U(i + 1): 1.0}, taus[i + 1], h)]
+            halves = [
+                (lay.E1(j), {lay.U(i): 1.0, lay.Um(j): 1.0}, taus[i], h),
+                (lay.E2(j), {lay.Um(j): 1.0, lay.U(i + 1): 1.0}, taus[i + 1], h),
+            ]
         else:
             k = i + 1 if p > 0 else i
-            mean = [(_scale(_add(r0, r1), 0.5), 0.5 * (c0 + c1))
-                    for (r0, c0), (r1, c1) in zip(taus[i], taus[i + 1])]
+            mean = [
+                (_scale(_add(r0, r1), 0.5), 0.5 * (c0 + c1))
+                for (r0, c0), (r1, c1) in zip(taus[i], taus[i + 1])
+            ]
             halves = [(lay.E1(j), {lay.U(k): 1.0}, mean, abs(p) * h)]
             prob.equal({lay.E2(j): 1.0})
         for e, y, tau, w in halves:
             prob.q[e] = w
             # x y >= |z|^2 (x, y >= 0): ||(2 z, x - y)|| <= x + y
-            prob.cone([(_add({e: 1.0}, y), 0.0)]
-                      + [(_scale(r, 2.0), 2.0 * c) for r, c in tau]
-                      + [(_add({e: 1.0}, _scale(y, -1.0)), 0.0)])
+            prob.cone(
+                [(_add({e: 1.0}, y), 0.0)]
+                + [(_scale(r, 2.0), 2.0 * c) for r, c in tau]
+                + [(_add({e: 1.0}, _scale(y, -1.0)), 0.0)]
+            )
 
 
 def _motion_limits(prob, spec: _Spec, dq, ddq, a: dict, b: dict, sc: _Scales) -> None:
@@ -787,10 +857,10 @@ def _stations(prob, path, grid, lay, spec, sc) -> None:
             prob.equal({lay.B(i + 1): 1.0})
             prob.equal({lay.A(i + 1): 1.0, lay.A(i): 1.0})
         if st.rate is not None:
-            prob.equal({lay.B(i): 1.0}, st.rate ** 2 / sc.b_ref)
+            prob.equal({lay.B(i): 1.0}, st.rate**2 / sc.b_ref)
         if st.accel is not None:
             prob.equal({lay.A(i): 1.0}, st.accel / sc.a_ref)
-        if st.jerk is not None:   # a' = jerk / rate on both sides (scaled: dA/ds~)
+        if st.jerk is not None:  # a' = jerk / rate on both sides (scaled: dA/ds~)
             slope = st.jerk / st.rate * sc.L / sc.a_ref
             for lo in (i - 1, i):
                 h = (grid.s[lo + 1] - grid.s[lo]) / sc.L
@@ -814,8 +884,11 @@ def _pulled_intervals(path: TimeLawPath, grid: _Grid, pairs) -> dict:
     """{interval (its first node): b of the stretch's mean speed, (rad/s)^2 or (m/s)^2}
     on the stretches ``pairs`` ((station, next timed station))."""
     nodes, st = grid.station_nodes, path.stations
-    return {i: ((st[kb].s - st[ka].s) / (st[kb].t - st[ka].t)) ** 2
-            for ka, kb in pairs for i in range(nodes[ka], nodes[kb])}
+    return {
+        i: ((st[kb].s - st[ka].s) / (st[kb].t - st[ka].t)) ** 2
+        for ka, kb in pairs
+        for i in range(nodes[ka], nodes[kb])
+    }
 
 
 def _weightless_ends(grid: _Grid, laws: list, taus: dict, spec: _Spec, sc: _Scales) -> set:
@@ -851,7 +924,7 @@ def _objective(prob, grid, lay, spec, sc, taus: dict, pulled: dict, rough=()) ->
     ``spec.pull_weight`` > 0, the pull of b towards the mean speed's on the stretches
     in ``pulled`` (:func:`_pulled_intervals`; the integral of (B - B_mean)^2 ds~)."""
     times = [lay.T1(j) for j in range(lay.M)] + [lay.T2(j) for j in range(lay.M)]
-    if spec.objective == "effort":   # the effort's weights are the body's (_effort_cones)
+    if spec.objective == "effort":  # the effort's weights are the body's (_effort_cones)
         prob.q[times] = TIE_BREAK
         return
     first, tie = (times, lay.Phi) if spec.objective == "time" else (lay.Phi, times)
@@ -859,17 +932,16 @@ def _objective(prob, grid, lay, spec, sc, taus: dict, pulled: dict, rough=()) ->
     if spec.cap is None:
         prob.q[first] = 1.0
         return
-    if spec.objective == "time":   # the cap is on the duration, s
+    if spec.objective == "time":  # the cap is on the duration, s
         prob.less({t: 1.0 for t in times}, spec.cap / sc.T)
-    else:                          # on the peak, N; and a speed term
+    else:  # on the peak, N; and a speed term
         prob.less({lay.Phi: 1.0}, spec.cap / sc.F0)
     wb = 0.0 if spec.objective == "time" else 1.0 / spec.speed_ref
     for i in grid.intervals:
         h = (grid.s[i + 1] - grid.s[i]) / sc.L
         prob.q[lay.B(i)] += wb * h
         if spec.pull_weight > 0 and i in pulled:
-            prob.squares.append(({lay.B(i): 1.0}, -pulled[i] / sc.b_ref,
-                                 spec.pull_weight * h))
+            prob.squares.append(({lay.B(i): 1.0}, -pulled[i] / sc.b_ref, spec.pull_weight * h))
         if i in taus and i + 1 in taus and i not in rough:
             for (r0, c0), (r1, c1) in zip(taus[i], taus[i + 1]):
                 prob.squares.append((_add(r1, _scale(r0, -1.0)), c1 - c0, SMOOTH / h))
@@ -889,7 +961,7 @@ def _force_scale(co: Coeffs, L: float, T: float, F0: float) -> float:
     gravity along the motion) the median force of the constant-acceleration reference
     (a = L/T^2, b = (L/T)^2) over the grid."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        f = np.abs(co.K @ np.array([L / T ** 2, (L / T) ** 2, 1.0])) / np.abs(co.delta)[:, None]
+        f = np.abs(co.K @ np.array([L / T**2, (L / T) ** 2, 1.0])) / np.abs(co.delta)[:, None]
     f = f[np.all(np.isfinite(f), axis=1)]
     ref = float(np.median(np.max(f, axis=1))) if len(f) else 0.0
     return max(F0, 0.1 * ref, 1e-12)
@@ -932,23 +1004,26 @@ def _sample(model, path: TimeLawPath, count: int, ends: int = 0) -> _Sampled:
     grid = _grid(path, count, ends=ends)
     d = _directions(path, grid)
     x = path.position(grid.s)
-    co = coefficients(model, x, d, None if path.curve is None else
-                      np.real(path.derivatives(grid.s, 2)))
-    sing = [grid.station_nodes[k] for k, st in enumerate(path.stations)
-            if st.singular and st.order == 1]
+    co = coefficients(
+        model, x, d, None if path.curve is None else np.real(path.derivatives(grid.s, 2))
+    )
+    sing = [
+        grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular and st.order == 1
+    ]
     slopes = {}
     if sing:
         dK, dd = _slope(model, path, grid.s[sing], x[sing], d[sing])
         slopes = {i: (dK[n], dd[n]) for n, i in enumerate(sing)}
-    for k, st in enumerate(path.stations):     # higher orders: the Taylor series
+    for k, st in enumerate(path.stations):  # higher orders: the Taylor series
         if st.singular and st.order > 1:
             i = grid.station_nodes[k]
             slopes[i] = path_series(model, x[i], d[i], st.order)
     return _Sampled(grid, co, slopes)
 
 
-def solve_law(model, path: TimeLawPath, count: int, spec: _Spec, F0: float,
-              sampled: _Sampled | None = None) -> TimeLaw:
+def solve_law(
+    model, path: TimeLawPath, count: int, spec: _Spec, F0: float, sampled: _Sampled | None = None
+) -> TimeLaw:
     """One convex solve on a grid of about ``count`` nodes.
 
     Parameters
@@ -973,8 +1048,11 @@ def solve_law(model, path: TimeLawPath, count: int, spec: _Spec, F0: float,
     smp = sampled or _sample(model, path, count, _ends(spec))
     grid, co, slopes = smp.grid, smp.co, smp.slopes
     laws = _interval_laws(grid, path, spec)
-    T = spec.T_ref or (_time_estimate(co, path.length, spec.tau, F0)
-                       if spec.objective == "time" else _duration(path))
+    T = spec.T_ref or (
+        _time_estimate(co, path.length, spec.tau, F0)
+        if spec.objective == "time"
+        else _duration(path)
+    )
     sc = _Scales(path.length, T, _force_scale(co, path.length, T, F0))
     prob, lay = _build(path, grid, laws, co, slopes, spec, sc, smp.bodies)
     sol = prob.solve()
@@ -986,19 +1064,29 @@ def solve_law(model, path: TimeLawPath, count: int, spec: _Spec, F0: float,
         return TimeLaw(LawStatus.FAILED, grid.s, nodes=nodes, message=status)
     xv = np.array(sol.x)
     N = lay.N
-    a, b = xv[:N] * sc.a_ref, np.maximum(xv[N:2 * N], 0.0) * sc.b_ref
-    times = xv[3 * N + lay.M:3 * N + 3 * lay.M]
+    a, b = xv[:N] * sc.a_ref, np.maximum(xv[N : 2 * N], 0.0) * sc.b_ref
+    times = xv[3 * N + lay.M : 3 * N + 3 * lay.M]
     tie = TIE_BREAK * float(np.sum(times)) if spec.objective != "time" else 0.0
     # the tie-break on the scaled duration adds at most TIE_BREAK (every stretch timed)
-    unit = {"peak": sc.F0, "effort": sc.F0 ** 2 * T}.get(spec.objective)
-    bound = (float(sol.obj_val_dual) - TIE_BREAK) * unit if unit and spec.cap is None \
-        else math.nan
+    unit = {"peak": sc.F0, "effort": sc.F0**2 * T}.get(spec.objective)
+    bound = (float(sol.obj_val_dual) - TIE_BREAK) * unit if unit and spec.cap is None else math.nan
     E = slice(lay.E1(0), lay.E2(lay.M - 1) + 1)
-    effort = float(prob.q[E] @ xv[E]) * sc.F0 ** 2 * T if lay.effort else math.nan
-    return TimeLaw(LawStatus.OPTIMAL, grid.s, a, b, float(xv[lay.Phi]) * sc.F0, bound, nodes,
-                   spec.rest_power if spec.kind == "plan" else 0,
-                   float(np.sum(times)) * T, status + f" (tie {tie:.2e})", grid, tuple(laws),
-                   effort)
+    effort = float(prob.q[E] @ xv[E]) * sc.F0**2 * T if lay.effort else math.nan
+    return TimeLaw(
+        LawStatus.OPTIMAL,
+        grid.s,
+        a,
+        b,
+        float(xv[lay.Phi]) * sc.F0,
+        bound,
+        nodes,
+        spec.rest_power if spec.kind == "plan" else 0,
+        float(np.sum(times)) * T,
+        status + f" (tie {tie:.2e})",
+        grid,
+        tuple(laws),
+        effort,
+    )
 
 
 # --------------------------------------------------------------------------- the motion
@@ -1019,23 +1107,26 @@ def _interval_times(s, a, b, intervals, laws) -> np.ndarray:
     hv = 0.5 * h[:, None] * v[None, :] ** 2
 
     def bq(sig):
-        return b0[:, None] + 2 * a0[:, None] * sig + ((a1 - a0) / h)[:, None] * sig ** 2
+        return b0[:, None] + 2 * a0[:, None] * sig + ((a1 - a0) / h)[:, None] * sig**2
 
     f = w[None, :] * h[:, None] * v[None, :]
-    out = (np.sum(f / np.sqrt(np.maximum(bq(hv), 1e-300)), axis=1)
-           + np.sum(f / np.sqrt(np.maximum(bq(h[:, None] - hv), 1e-300)), axis=1))
+    out = np.sum(f / np.sqrt(np.maximum(bq(hv), 1e-300)), axis=1) + np.sum(
+        f / np.sqrt(np.maximum(bq(h[:, None] - hv), 1e-300)), axis=1
+    )
     rest = p != 0
     if np.any(rest):
         bk = np.where(p > 0, b1, b0)[rest]
         with np.errstate(divide="ignore"):
-            out[rest] = np.where(bk > 0, np.abs(p[rest]) * h[rest] / np.sqrt(
-                np.where(bk > 0, bk, 1.0)), np.inf)
+            out[rest] = np.where(
+                bk > 0, np.abs(p[rest]) * h[rest] / np.sqrt(np.where(bk > 0, bk, 1.0)), np.inf
+            )
     return out
 
 
 @_paused_gc()
-def bound_peak(model, path: TimeLawPath, count: int, F0: float,
-               limits: dict | None = None) -> float:
+def bound_peak(
+    model, path: TimeLawPath, count: int, F0: float, limits: dict | None = None
+) -> float:
     """The least peak (N) of the bound program on about ``count`` nodes (inf where it has
     no solution): a quick comparison of paths.
 
@@ -1076,8 +1167,7 @@ def node_times(law: TimeLaw) -> np.ndarray:
     g = law.grid
     # a turn's second node follows its first without an interval: no time between them
     dt = np.zeros(max(len(law.s) - 1, 0))
-    dt[np.asarray(g.intervals, int)] = _interval_times(law.s, law.a, law.b, g.intervals,
-                                                       law.laws)
+    dt[np.asarray(g.intervals, int)] = _interval_times(law.s, law.a, law.b, g.intervals, law.laws)
     return np.concatenate([[0.0], np.cumsum(dt)])
 
 
@@ -1123,11 +1213,18 @@ def law_motion_jets(path: TimeLawPath, law: TimeLaw) -> tuple[np.ndarray, np.nda
     u = np.sqrt(np.maximum(law.b, 0.0))
     da = _jerk_slopes(law)
     x = path.position(law.s)
-    if path.curve is not None:   # x-dot = x' u, x-ddot = x' a + x'' b, and the jerk
+    if path.curve is not None:  # x-dot = x' u, x-ddot = x' a + x'' b, and the jerk
         d1, d2, d3 = (np.real(path.derivatives(law.s, j)) for j in (1, 2, 3))
         col = [v[:, None] for v in (u, law.a, da * u)]
-        jets = np.stack([x, d1 * col[0], d1 * col[1] + d2 * col[0] ** 2,
-                         d1 * col[2] + 3 * d2 * col[0] * col[1] + d3 * col[0] ** 3], axis=1)
+        jets = np.stack(
+            [
+                x,
+                d1 * col[0],
+                d1 * col[1] + d2 * col[0] ** 2,
+                d1 * col[2] + 3 * d2 * col[0] * col[1] + d3 * col[0] ** 3,
+            ],
+            axis=1,
+        )
         return t, jets
     rows = np.stack([np.zeros_like(u), u, law.a, da * u], axis=1) * sign[:, None]
     jets = rows[:, :, None] * path.e[None, None, :]
@@ -1158,7 +1255,7 @@ def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = ())
             return law, change, seen
         seen.append({"time": law.duration, "effort": law.effort}.get(spec.objective, law.F))
         if spec.objective == "time" and spec.T_ref is None:
-            spec = replace(spec, T_ref=law.duration)   # the scale of every later solve
+            spec = replace(spec, T_ref=law.duration)  # the scale of every later solve
         if last is not None:
             change = abs(seen[-1] - seen[-2]) / max(seen[-1], 1e-300)
             if change < GRID_REL:
@@ -1191,14 +1288,15 @@ def _side_by_side(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float
     solves do not need the first's time scale)."""
     n = 2 * GRID_START
     smp = _sample(model, path, n, _ends(plan))
-    laws = _at_once((solve_law, model, path, GRID_START, bound, F0),
-                    (solve_law, model, path, n, bound, F0, smp),
-                    (solve_law, model, path, n, plan, F0, smp))
+    laws = _at_once(
+        (solve_law, model, path, GRID_START, bound, F0),
+        (solve_law, model, path, n, bound, F0, smp),
+        (solve_law, model, path, n, plan, F0, smp),
+    )
     return tuple(laws[:2]), laws[2], smp
 
 
-def _peak_solves(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float,
-                 stages: tuple):
+def _peak_solves(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float, stages: tuple):
     """The peak objective's bound refinement with the plan beside it: the first two grids
     (:func:`_side_by_side`), then, where they disagree, the bound's further grids and the
     plan's stages (:func:`_plans` with ``stages``: slack, base, rest_power, use_time) on
@@ -1210,7 +1308,8 @@ def _peak_solves(model, path: TimeLawPath, bound: _Spec, plan: _Spec, F0: float,
         return (*_refine(model, path, bound, F0, first), (smp, guess), None)
     (law, change, seen), early = _at_once(
         (_refine, model, path, bound, F0, first),
-        (_plans, model, path, 2 * GRID_START, F0, (smp, guess)) + tuple(stages))
+        (_plans, model, path, 2 * GRID_START, F0, (smp, guess)) + tuple(stages),
+    )
     return law, change, seen, (smp, guess), early
 
 
@@ -1228,10 +1327,17 @@ def _diverges(seen: list) -> bool:
 
 
 @_paused_gc()
-def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
-                  limits: dict | None = None, objective: str = "peak",
-                  rest_power: int = 4, use_time: bool = True,
-                  known: Certificate | None = None) -> tuple[Certificate, TimeLaw]:
+def best_time_law(
+    model,
+    path: TimeLawPath,
+    F0: float,
+    slack: float = 0.01,
+    limits: dict | None = None,
+    objective: str = "peak",
+    rest_power: int = 4,
+    use_time: bool = True,
+    known: Certificate | None = None,
+) -> tuple[Certificate, TimeLaw]:
     """The certificate and the time law a plan follows (see the module).
 
     Parameters
@@ -1271,41 +1377,55 @@ def best_time_law(model, path: TimeLawPath, F0: float, slack: float = 0.01,
     if known is not None and known.status is LawStatus.OPTIMAL:
         if objective == "time":
             base["T_ref"] = known.bound
-        return known, _plans(model, path, known.count, F0, None, slack, base, rest_power,
-                             use_time)
+        return known, _plans(model, path, known.count, F0, None, slack, base, rest_power, use_time)
     stages = (slack, base, rest_power, use_time)
     first_plan, early = None, None
     if objective == "peak" and 2 * GRID_START <= GRID_MAX:
         law, change, seen, first_plan, early = _peak_solves(
-            model, path, _Spec(kind="bound", **base), plan_spec, F0, stages)
+            model, path, _Spec(kind="bound", **base), plan_spec, F0, stages
+        )
     else:
         law, change, seen = _refine(model, path, _Spec(kind="bound", **base), F0)
-    count = GRID_START * 2 ** max(len(seen) - 1, 0)   # asked of the last grid solved
+    count = GRID_START * 2 ** max(len(seen) - 1, 0)  # asked of the last grid solved
     n = len(law.s) if len(law.s) else count  # its nodes
     if law.status is LawStatus.OPTIMAL and objective == "peak" and _diverges(seen):
-        return Certificate(LawStatus.INFEASIBLE, None, F0, n, change,
-                           time.perf_counter() - started,
-                           _infeasible_reason(path, objective, lim, F0) + " (the least peak "
-                           "grows as the grid is refined: " + ", ".join(
-                               f"{v:.4g}" for v in seen) + " N)"), replace(
-                                   law, status=LawStatus.INFEASIBLE)
+        return Certificate(
+            LawStatus.INFEASIBLE,
+            None,
+            F0,
+            n,
+            change,
+            time.perf_counter() - started,
+            _infeasible_reason(path, objective, lim, F0) + " (the least peak "
+            "grows as the grid is refined: " + ", ".join(f"{v:.4g}" for v in seen) + " N)",
+        ), replace(law, status=LawStatus.INFEASIBLE)
     if law.status is not LawStatus.OPTIMAL:
-        cert = Certificate(law.status, None, F0, n, change, time.perf_counter() - started,
-                           _infeasible_reason(path, objective, lim, F0) if law.status is
-                           LawStatus.INFEASIBLE else f"the conic solver stopped: {law.message}")
+        cert = Certificate(
+            law.status,
+            None,
+            F0,
+            n,
+            change,
+            time.perf_counter() - started,
+            _infeasible_reason(path, objective, lim, F0)
+            if law.status is LawStatus.INFEASIBLE
+            else f"the conic solver stopped: {law.message}",
+        )
         return cert, law
     # the program lets s-ddot jump at rest, so its dual bound can fall below the static
     # force at the end poses, which every motion from and to rest holds there: the larger
     bound = {"peak": max(law.bound, F0), "effort": law.bound}.get(objective, law.duration)
     if objective == "time":
-        base["T_ref"] = law.duration   # the plan programs' time scale
+        base["T_ref"] = law.duration  # the plan programs' time scale
     cert = Certificate(LawStatus.OPTIMAL, bound, F0, n, change, 0.0, count=count)
-    if early is not None and early.status is LawStatus.OPTIMAL and \
-            first_plan[1].F <= law.F * (1 + PLAN_GRID_REL):
-        return _timed(cert, started), early   # the plan on the second grid stands
+    if (
+        early is not None
+        and early.status is LawStatus.OPTIMAL
+        and first_plan[1].F <= law.F * (1 + PLAN_GRID_REL)
+    ):
+        return _timed(cert, started), early  # the plan on the second grid stands
     # else the plan programs solve on the bound's last grid
-    law = _plans(model, path, count, F0, first_plan if count == 2 * GRID_START else None,
-                 *stages)
+    law = _plans(model, path, count, F0, first_plan if count == 2 * GRID_START else None, *stages)
     return _timed(cert, started), law
 
 
@@ -1319,13 +1439,13 @@ def _plans(model, path, count, F0, first_plan, slack, base, rest_power, use_time
         smp = _sample(model, path, count, _ends(plan_spec))
         plan1 = solve_law(model, path, count, plan_spec, F0, smp)
     if slack <= 0 and _exact_stretches(path):
-        slack = MIN_SLACK   # a stretch between two crossings must take its time
+        slack = MIN_SLACK  # a stretch between two crossings must take its time
     if plan1.status is not LawStatus.OPTIMAL or slack <= 0 or base["objective"] == "effort":
-        return plan1   # the least effort is unique and smooth already
-    if base["objective"] == "time":   # the second stage: within slack of the shortest
-        plan2 = solve_law(model, path, count, replace(plan_spec,
-                                                      cap=plan1.duration * (1 + slack)),
-                          F0, smp)
+        return plan1  # the least effort is unique and smooth already
+    if base["objective"] == "time":  # the second stage: within slack of the shortest
+        plan2 = solve_law(
+            model, path, count, replace(plan_spec, cap=plan1.duration * (1 + slack)), F0, smp
+        )
         return plan2 if plan2.status is LawStatus.OPTIMAL else plan1
     return _second_stage(model, path, count, F0, smp, plan1, slack, plan_spec, use_time)
 
@@ -1340,15 +1460,16 @@ def _second_stage(model, path, count, F0, smp, plan1, slack, spec, use_time):
     each stretch pulled to its time (:func:`_exact`); where the law's exact time overruns
     a budget, that budget shortened (:func:`_budget_fix`) and the stage solved again, the
     plan program first only where the capped stage then has no solution."""
-    spec = replace(spec, cap=plan1.F * (1 + slack),
-                   speed_ref=_speed_ref(plan1, path.length, _duration(path)))
+    spec = replace(
+        spec, cap=plan1.F * (1 + slack), speed_ref=_speed_ref(plan1, path.length, _duration(path))
+    )
     law = plan1
     for _ in range(BUDGET_REPAIRS + 1):
         spec, plan2 = _exact(model, path, count, F0, smp, spec, use_time)
         if plan2.status is not LawStatus.OPTIMAL:
             again = solve_law(model, path, count, replace(spec, cap=None), F0, smp)
             if again.status is not LawStatus.OPTIMAL or spec.cap >= again.F * (1 + slack):
-                break   # the cap was already the plan program's at these budgets
+                break  # the cap was already the plan program's at these budgets
             plan1, spec = again, replace(spec, cap=again.F * (1 + slack))
             continue
         law = plan2
@@ -1367,15 +1488,19 @@ def _second_stage(model, path, count, F0, smp, plan1, slack, spec, use_time):
 def _stretch_times(path: TimeLawPath, law: TimeLaw, pairs) -> list[tuple[float, float]]:
     """(the law's exact time, the knots' time), s, of each stretch of ``pairs``."""
     t = node_times(law)
-    return [(t[law.nodes[kb]] - t[law.nodes[ka]], path.stations[kb].t - path.stations[ka].t)
-            for ka, kb in pairs]
+    return [
+        (t[law.nodes[kb]] - t[law.nodes[ka]], path.stations[kb].t - path.stations[ka].t)
+        for ka, kb in pairs
+    ]
 
 
 def _late(path: TimeLawPath, law: TimeLaw) -> bool:
     """Whether the law reaches any timed station later than its time by more than
     EXACT_REL of its stretch."""
-    return any(got > (1 + EXACT_REL) * want
-               for got, want in _stretch_times(path, law, _timed_stretches(path)))
+    return any(
+        got > (1 + EXACT_REL) * want
+        for got, want in _stretch_times(path, law, _timed_stretches(path))
+    )
 
 
 #: the weights the second stage tries on its pull towards each stretch's mean speed
@@ -1393,13 +1518,16 @@ def _exact_stretches(path: TimeLawPath) -> list[tuple[int, int]]:
     """The timed stretches that cannot wait: both ends moving (interior, not a turn), so
     the motion cannot arrive early and wait at rest."""
     last = len(path.stations) - 1
-    return [(ka, kb) for ka, kb in _timed_stretches(path)
-            if 0 < ka and kb < last and not path.stations[ka].turn
-            and not path.stations[kb].turn]
+    return [
+        (ka, kb)
+        for ka, kb in _timed_stretches(path)
+        if 0 < ka and kb < last and not path.stations[ka].turn and not path.stations[kb].turn
+    ]
 
 
-def _exact(model, path: TimeLawPath, count: int, F0: float, smp, spec: _Spec,
-           use_time: bool = True):
+def _exact(
+    model, path: TimeLawPath, count: int, F0: float, smp, spec: _Spec, use_time: bool = True
+):
     """The second stage, with each stretch brought to its time where it can be: the
     budget is a <= (the >= is not convex), so where the law runs through a stretch early,
     a pull of b towards the stretch's mean speed (weight 1) grows (PULL_WEIGHTS) while a
@@ -1474,8 +1602,10 @@ def _infeasible_reason(path: TimeLawPath, objective: str, limits: dict, F0: floa
     within = f" within the limits ({'; '.join(given)})" if given else " with bounded forces"
     if objective == "time":
         return f"no monotone motion along this path crosses{within}, however long it takes"
-    out = (f"no monotone motion along this path of duration {_duration(path):.6g} s (at the "
-           f"knot times given) crosses{within}")
+    out = (
+        f"no monotone motion along this path of duration {_duration(path):.6g} s (at the "
+        f"knot times given) crosses{within}"
+    )
     tau = limits.get("tau")
     if tau is not None and min(tau) < F0:
         out += f"; the static force at the end poses alone is {F0:.4g} N"

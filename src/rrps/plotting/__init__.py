@@ -26,8 +26,10 @@ from rrps.singularity import MapData
 #: the package's matplotlib style (rrps.mplstyle), applied to every figure drawn here
 STYLE = Path(__file__).with_name("rrps.mplstyle")
 
+
 def _styled(fn):
     """Draw ``fn``'s figure in the package style (the caller's rcParams are untouched)."""
+
     @functools.wraps(fn)
     def wrapper(*args, **kw):
         with matplotlib.rc_context(fname=str(STYLE)):
@@ -73,8 +75,10 @@ def _balanced(line: str, width: int) -> str:
 
 
 #: how a zero of det A is marked on figures against t, by kind
-MARKS = {"physical": dict(color="tab:red", ls="--", lw=1.0),
-         "chart": dict(color="0.45", ls=":", lw=1.0)}
+MARKS = {
+    "physical": dict(color="tab:red", ls="--", lw=1.0),
+    "chart": dict(color="0.45", ls=":", lw=1.0),
+}
 
 
 def _mark(axs, marks) -> list:
@@ -90,10 +94,16 @@ def _mark(axs, marks) -> list:
         st = MARKS.get(kind, MARKS["chart"])
         ts = [t for t, k in marks if k == kind]
         for a in np.atleast_1d(axs):
-            a.vlines(ts, 0, 1, transform=a.get_xaxis_transform(), colors=st["color"],
-                     linestyles=st["ls"], linewidths=st["lw"])
-    return [Line2D([], [], label=f"det A = 0 ({k})", **MARKS.get(k, MARKS["chart"]))
-            for k in kinds]
+            a.vlines(
+                ts,
+                0,
+                1,
+                transform=a.get_xaxis_transform(),
+                colors=st["color"],
+                linestyles=st["ls"],
+                linewidths=st["lw"],
+            )
+    return [Line2D([], [], label=f"det A = 0 ({k})", **MARKS.get(k, MARKS["chart"])) for k in kinds]
 
 
 def _source_legend(ax, sources, legs: int = 3, colors=None, extra=()) -> None:
@@ -111,12 +121,31 @@ def _legend_beside(ax, **kw) -> None:
     """The axes' legend to their right, outside the data (constrained layout makes room)."""
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
 
-__all__ = ["crossing_frame", "plot_actuators", "plot_cartesian", "plot_crossing",
-           "plot_failed_plan", "plot_projection", "plot_design_map", "plot_pareto",
-           "plot_det_along_path", "plot_forces", "plot_map", "plot_mechanism",
-           "plot_orientation", "plot_skeleton", "plot_study_bands", "plot_success",
-           "plot_tracking", "plot_workspace", "poster_path", "save_figure", "write_animation",
-           "write_surface_html"]
+
+__all__ = [
+    "crossing_frame",
+    "plot_actuators",
+    "plot_cartesian",
+    "plot_crossing",
+    "plot_failed_plan",
+    "plot_projection",
+    "plot_design_map",
+    "plot_pareto",
+    "plot_det_along_path",
+    "plot_forces",
+    "plot_map",
+    "plot_mechanism",
+    "plot_orientation",
+    "plot_skeleton",
+    "plot_study_bands",
+    "plot_success",
+    "plot_tracking",
+    "plot_workspace",
+    "poster_path",
+    "save_figure",
+    "write_animation",
+    "write_surface_html",
+]
 
 
 def _axis_scale(name: str, lengths=("z",)) -> tuple[float, str]:
@@ -160,18 +189,21 @@ def plot_orientation(data: MapData):
     # the shading over the six decades below the largest |det J| (exact zeros, at -300,
     # would stretch it white)
     top = float(np.max(mag))
-    low = max(float(np.percentile(mag[mag > -290], 1)) if np.any(mag > -290) else top - 6,
-              top - 6)
-    pc = ax.pcolormesh(U, V, mag, shading="auto", cmap="Greys_r", alpha=0.35, rasterized=True,
-                       vmin=low, vmax=top)
+    low = max(float(np.percentile(mag[mag > -290], 1)) if np.any(mag > -290) else top - 6, top - 6)
+    pc = ax.pcolormesh(
+        U, V, mag, shading="auto", cmap="Greys_r", alpha=0.35, rasterized=True, vmin=low, vmax=top
+    )
     fig.colorbar(pc, ax=ax, label=r"$\log_{10}|\det J|$ (chart-free, scaled)")
     ax.contour(U, V, dA, levels=[0.0], colors="k", linewidths=1.4)
     ax.contour(U, V, dJ, levels=[0.0], colors="tab:red", linewidths=1.4, linestyles="--")
     v0 = data.meta["path_other_value"] * fv
     ax.plot([U.min(), U.max()], [v0, v0], color="tab:blue", lw=2.0)
     for p in data.meta["points"]:
-        style = dict(marker="o", color="tab:red", ms=8) if p["kind"] == "physical" else dict(
-            marker="x", color="k", ms=9, mew=2)
+        style = (
+            dict(marker="o", color="tab:red", ms=8)
+            if p["kind"] == "physical"
+            else dict(marker="x", color="k", ms=9, mew=2)
+        )
         ax.plot([p["value"] * fu], [v0], ls="none", **style)
     from matplotlib.lines import Line2D
 
@@ -181,15 +213,18 @@ def plot_orientation(data: MapData):
     if np.nanmin(dA) < 0 < np.nanmax(dA):
         handles.append(Line2D([], [], color="k", lw=1.4, label=r"$\det A = 0$ (chart + physical)"))
     if np.nanmin(dJ) < 0 < np.nanmax(dJ):
-        handles.append(Line2D([], [], color="tab:red", lw=1.4, ls="--",
-                              label=r"$\det J = 0$ (physical)"))
+        handles.append(
+            Line2D([], [], color="tab:red", lw=1.4, ls="--", label=r"$\det J = 0$ (physical)")
+        )
     handles.append(Line2D([], [], color="tab:blue", lw=2, label="path"))
     if "physical" in kinds:
-        handles.append(Line2D([], [], color="tab:red", marker="o", ls="none",
-                              label="physical singularity"))
+        handles.append(
+            Line2D([], [], color="tab:red", marker="o", ls="none", label="physical singularity")
+        )
     if kinds - {"physical"}:
-        handles.append(Line2D([], [], color="k", marker="x", mew=2, ls="none",
-                              label="chart singularity"))
+        handles.append(
+            Line2D([], [], color="k", marker="x", mew=2, ls="none", label="chart singularity")
+        )
     ax.figure.legend(handles=handles, loc="outside lower center", ncol=2)
     ax.set_xlabel(_label(un, lengths))
     ax.set_ylabel(_label(vn, lengths))
@@ -208,8 +243,17 @@ def _scatter3d(ax, P: np.ndarray):
         P = P[np.random.default_rng(0).choice(len(P), MAX_SCATTER, replace=False)]
     if not len(P):
         return None
-    return ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=0.8, c=P[:, 2], cmap="viridis", alpha=0.5,
-                      depthshade=False, rasterized=True)
+    return ax.scatter(
+        P[:, 0],
+        P[:, 1],
+        P[:, 2],
+        s=0.8,
+        c=P[:, 2],
+        cmap="viridis",
+        alpha=0.5,
+        depthshade=False,
+        rasterized=True,
+    )
 
 
 def _mesh3d(ax, verts: np.ndarray, faces: np.ndarray):
@@ -223,8 +267,9 @@ def _mesh3d(ax, verts: np.ndarray, faces: np.ndarray):
     norm = Normalize(float(verts[:, 2].min()), float(verts[:, 2].max()))
     colours = colormaps["viridis"](norm(tri[:, :, 2].mean(axis=1)))
     colours[:, 3] = 0.55
-    ax.add_collection3d(Poly3DCollection(tri, facecolors=colours, edgecolors="none",
-                                         rasterized=True))
+    ax.add_collection3d(
+        Poly3DCollection(tri, facecolors=colours, edgecolors="none", rasterized=True)
+    )
     lo, hi = verts.min(axis=0), verts.max(axis=0)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
@@ -243,8 +288,11 @@ def _surface_figure(data: MapData, subtitle: str):
     # layers deep: drawn fainter there, so that the path and its singular point inside it
     # show through
     verts, faces = data.meta.get("mesh", (np.zeros((0, 3)), np.zeros((0, 3), int)))
-    sc = (_mesh3d(ax, np.asarray(verts), np.asarray(faces)) if len(faces)
-          else _scatter3d(ax, data.table))
+    sc = (
+        _mesh3d(ax, np.asarray(verts), np.asarray(faces))
+        if len(faces)
+        else _scatter3d(ax, data.table)
+    )
     if sc is not None:
         fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.08, label="z of the surface (m)")
     if "vertices" in data.meta:
@@ -256,14 +304,23 @@ def _surface_figure(data: MapData, subtitle: str):
         ax.plot(*np.asarray(data.meta["path_xyz"]).T, color="tab:blue", lw=2.5, label="path")
     S = np.asarray(data.meta.get("singular_xyz", []), float).reshape(-1, 3)
     if len(S):
-        ax.scatter(*S.T, color="tab:red", s=40, edgecolors="k", depthshade=False,
-                   label="physical singular point on the path")
+        ax.scatter(
+            *S.T,
+            color="tab:red",
+            s=40,
+            edgecolors="k",
+            depthshade=False,
+            label="physical singular point on the path",
+        )
     if "path_xyz" in data.meta:
         fig.legend(loc="outside lower center", ncol=2)
     # the box holds everything drawn: the surface, the tetrahedron, the path
-    inside = [np.asarray(verts, float).reshape(-1, 3), S,
-              np.asarray(data.meta.get("vertices", []), float).reshape(-1, 3),
-              np.asarray(data.meta.get("path_xyz", []), float).reshape(-1, 3)]
+    inside = [
+        np.asarray(verts, float).reshape(-1, 3),
+        S,
+        np.asarray(data.meta.get("vertices", []), float).reshape(-1, 3),
+        np.asarray(data.meta.get("path_xyz", []), float).reshape(-1, 3),
+    ]
     if not len(faces):
         inside.append(np.asarray(data.table, float)[:, :3])
     inside = np.vstack([a for a in inside if len(a)])
@@ -344,18 +401,21 @@ def plot_projection(proj: dict, title: str, plane: str):
 
     fig, ax = _subplots(figsize=(6.4, 5.2))
     if len(proj["section"]):
-        ax.add_collection(LineCollection(proj["section"], colors="k", lw=1.2,
-                                         label="physical singularity curve (det J = 0)"))
+        ax.add_collection(
+            LineCollection(
+                proj["section"], colors="k", lw=1.2, label="physical singularity curve (det J = 0)"
+            )
+        )
     V = np.asarray(proj["vertices"])
     if len(V):
-        ax.scatter(*V.T, marker="^", color="0.4", s=30, label="tetrahedron vertices "
-                   "(projected)")
+        ax.scatter(*V.T, marker="^", color="0.4", s=30, label="tetrahedron vertices (projected)")
     P = np.asarray(proj["path"])
     ax.plot(*P.T, color="tab:blue", lw=2.5, label="path")
     S = np.asarray(proj["singular"])
     if len(S):
-        ax.scatter(*S.T, color="tab:red", s=50, edgecolors="k", zorder=5,
-                   label="physical singular point")
+        ax.scatter(
+            *S.T, color="tab:red", s=50, edgecolors="k", zorder=5, label="physical singular point"
+        )
     ax.autoscale_view()
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"along {_vector_name(proj['e_u'])} (m)")
@@ -377,8 +437,11 @@ def plot_map(data: MapData):
     -------
     matplotlib.figure.Figure
     """
-    return {"orientation": plot_orientation, "workspace": plot_workspace,
-            "cartesian": plot_cartesian}[data.kind](data)
+    return {
+        "orientation": plot_orientation,
+        "workspace": plot_workspace,
+        "cartesian": plot_cartesian,
+    }[data.kind](data)
 
 
 @_styled
@@ -411,8 +474,12 @@ def plot_det_along_path(s, detA, measure, name: str, points, title: str):
     ax[1].set_ylabel(r"$\sigma_{min}/\sigma_{max}$ of $J$")
     for p in points:
         for a in ax:
-            a.axvline(p["value"] * f, color="tab:red" if p["kind"] == "physical" else "0.3",
-                      ls="--" if p["kind"] == "physical" else ":", lw=1)
+            a.axvline(
+                p["value"] * f,
+                color="tab:red" if p["kind"] == "physical" else "0.3",
+                ls="--" if p["kind"] == "physical" else ":",
+                lw=1,
+            )
     ax[1].set_xlabel(_label(name))
     _title(ax[0], title)
     return fig
@@ -448,8 +515,16 @@ def save_figure(fig, base: str | Path) -> list[Path]:
 
 
 @_styled
-def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", clip=None,
-                marks=(), units=("m", "N")):
+def plot_forces(
+    t,
+    tau,
+    title: str,
+    reference=None,
+    ref_label: str = "MuJoCo",
+    clip=None,
+    marks=(),
+    units=("m", "N"),
+):
     """Actuator forces tau_i(t) (Figs. 7, 11b-15, 17).
 
     Parameters
@@ -490,8 +565,9 @@ def plot_forces(t, tau, title: str, reference=None, ref_label: str = "MuJoCo", c
 
 
 @_styled
-def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t_s=(),
-                  units=("m", "N")):
+def plot_tracking(
+    t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t_s=(), units=("m", "N")
+):
     """A forward or closed-loop run against its plan.
 
     Parameters
@@ -522,11 +598,16 @@ def plot_tracking(t, q_plan, q_sim, angle, title: str, tol_q=None, tol_R=None, t
     axs[0].set_ylabel("leg length q (m)" if qu == "m" else f"joint angle q ({qu})")
     _source_legend(axs[0], [("planned (rrps)", "-"), ("MuJoCo", "--")], legs=np.shape(q_plan)[1])
     floor = 1e-9  # below a nanometre (or nanoradian) the errors are rounding
-    axs[1].semilogy(t, np.maximum(np.max(np.abs(q_sim - q_plan), axis=1), floor),
-                    label=f"{'leg' if qu == 'm' else 'joint'} error ({qu})")
+    axs[1].semilogy(
+        t,
+        np.maximum(np.max(np.abs(q_sim - q_plan), axis=1), floor),
+        label=f"{'leg' if qu == 'm' else 'joint'} error ({qu})",
+    )
     axs[1].semilogy(t, np.maximum(np.asarray(angle), floor), label="platform rotation error (rad)")
-    for v, ls, what in ((tol_q, ":", f"{'leg' if qu == 'm' else 'joint'} tolerance ({qu})"),
-                        (tol_R, "-.", "branch limit (rad)")):
+    for v, ls, what in (
+        (tol_q, ":", f"{'leg' if qu == 'm' else 'joint'} tolerance ({qu})"),
+        (tol_R, "-.", "branch limit (rad)"),
+    ):
         if v is not None:
             axs[1].axhline(v, color="r", ls=ls, lw=1.0, label=what)
     for ax in axs:
@@ -574,8 +655,19 @@ def plot_actuators(t, q, qd, qdd, title: str, marks=(), units=("m", "N")):
 
 
 @_styled
-def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None, others=(),
-                  lengths=("z",), units=("m", "N")):
+def plot_crossing(
+    t,
+    x,
+    names,
+    delta,
+    tau,
+    crossings,
+    title: str,
+    clip=None,
+    others=(),
+    lengths=("z",),
+    units=("m", "N"),
+):
     """A planned crossing against t.
 
     Parameters
@@ -610,8 +702,7 @@ def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None, oth
         f, _ = _axis_scale(nm, lengths)
         axs[0].plot(t, x[:, j] * f, lw=1.5, label=_label(nm, lengths))
     axs[0].legend()
-    axs[0].set_ylabel(_label(names[0][1], lengths) if len(names) == 1 else
-                      "moving coordinates")
+    axs[0].set_ylabel(_label(names[0][1], lengths) if len(names) == 1 else "moving coordinates")
     d = np.asarray(delta)
     axs[1].plot(t, d / np.max(np.abs(d)), color="k", lw=1.2)
     axs[1].axhline(0, color="0.6", lw=0.8)
@@ -624,15 +715,15 @@ def plot_crossing(t, x, names, delta, tau, crossings, title: str, clip=None, oth
     axs[2].set_ylabel(rf"$\tau$ ({units[1]})")
     axs[2].set_xlabel("t (s)")
     marks = [(c["t_s"], c["kind"]) for c in crossings] + list(others)
-    _source_legend(axs[2], [], legs=np.shape(tau)[1], colors=list(colors),
-                   extra=_mark(axs, marks))
+    _source_legend(axs[2], [], legs=np.shape(tau)[1], colors=list(colors), extra=_mark(axs, marks))
     _title(axs[0], title)
     return fig
 
 
 @_styled
-def plot_failed_plan(t, x, names, bounds: dict, knots, others, reason: str, title: str,
-                     lengths=("z",)):
+def plot_failed_plan(
+    t, x, names, bounds: dict, knots, others, reason: str, title: str, lengths=("z",)
+):
     """A family's failed plan, drawn as a failure and never as a motion: the asked knots,
     the candidate motion only where it stays inside its coordinate's range (the axes are
     that range), the stretches where it leaves it shaded, and the further zeros of det A
@@ -660,19 +751,30 @@ def plot_failed_plan(t, x, names, bounds: dict, knots, others, reason: str, titl
     -------
     matplotlib.figure.Figure
     """
-    fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True,
-                         gridspec_kw={"height_ratios": (3, 1)})
+    fig, axs = _subplots(
+        2, 1, figsize=(6.4, 5.6), sharex=True, gridspec_kw={"height_ratios": (3, 1)}
+    )
     t = np.asarray(t, float)
     for j, nm in names:
         f, _ = _axis_scale(nm, lengths)
-        span = [k[1][j] for k in knots]   # the knots' range where no bounds are given
+        span = [k[1][j] for k in knots]  # the knots' range where no bounds are given
         lo, hi = (v * f for v in bounds.get(nm, (min(span), max(span))))
         y = np.asarray(x[:, j], float) * f
         out = (y < lo) | (y > hi) | ~np.isfinite(y)
-        line, = axs[0].plot(t, np.where(out, np.nan, y), lw=1.5,
-                            label=f"{_label(nm, lengths)}, where inside its range")
-        axs[0].plot([k[0] for k in knots], [k[1][j] * f for k in knots], "o",
-                    color=line.get_color(), ms=7, label="asked knots")
+        (line,) = axs[0].plot(
+            t,
+            np.where(out, np.nan, y),
+            lw=1.5,
+            label=f"{_label(nm, lengths)}, where inside its range",
+        )
+        axs[0].plot(
+            [k[0] for k in knots],
+            [k[1][j] * f for k in knots],
+            "o",
+            color=line.get_color(),
+            ms=7,
+            label="asked knots",
+        )
         for a, b in _runs(t, out):
             axs[0].axvspan(a, b, color="tab:red", alpha=0.12, lw=0)
         pad = 0.05 * (hi - lo or 1.0)
@@ -731,7 +833,7 @@ def plot_study_bands(levels, title: str):
             with warnings.catch_warnings():  # instants after every draw has stopped
                 warnings.simplefilter("ignore", RuntimeWarning)
                 med, lo, hi = (np.nanmedian(v, 0), np.nanmin(v, 0), np.nanmax(v, 0))
-            line, = ax.plot(t, med, lw=1.4, label=lab)
+            (line,) = ax.plot(t, med, lw=1.4, label=lab)
             ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2)
     axs[0].set_yscale("log")
     axs[0].set_ylabel("leg tracking error (m)")
@@ -760,8 +862,9 @@ def plot_success(studies: dict):
     matplotlib.figure.Figure
     """
     fig, ax = _subplots(figsize=(6.4, 4.6))
-    styles = zip(("o", "s", "^", "D", "v", "P"), (9, 7.5, 6, 4.5, 4, 4), ("-", "--", "-.", ":",
-                                                                       "-", "--"))
+    styles = zip(
+        ("o", "s", "^", "D", "v", "P"), (9, 7.5, 6, 4.5, 4, 4), ("-", "--", "-.", ":", "-", "--")
+    )
     first = next(iter(studies.values()))
     step = 0.06 * (max(lv["rel"] for lv in first) - min(lv["rel"] for lv in first) or 1.0)
     for k, ((law, levels), (mk, size, ls)) in enumerate(zip(studies.items(), styles)):
@@ -771,18 +874,23 @@ def plot_success(studies: dict):
         y = [lv["success_rate"] for lv in levels]
         ci = [lv.get("interval95", (lv["success_rate"],) * 2) for lv in levels]
         err = [[yi - c[0] for yi, c in zip(y, ci)], [c[1] - yi for yi, c in zip(y, ci)]]
-        ax.errorbar(x, y, yerr=err, fmt=ls, marker=mk, ms=size, mfc="none", mew=1.4,
-                    capsize=3, label=law)
+        ax.errorbar(
+            x, y, yerr=err, fmt=ls, marker=mk, ms=size, mfc="none", mew=1.4, capsize=3, label=law
+        )
     for lv in first:
-        ax.annotate(f"{lv['geometry'] * 1e3:g} mm geometry", (lv["rel"], -0.02),
-                    fontsize="small", ha="center", va="top")
+        ax.annotate(
+            f"{lv['geometry'] * 1e3:g} mm geometry",
+            (lv["rel"], -0.02),
+            fontsize="small",
+            ha="center",
+            va="top",
+        )
     ax.set_ylim(-0.12, 1.05)
     ax.set_xlabel("relative error of masses, inertias, centres of mass")
     ax.set_ylabel("success rate")
     ax.grid(alpha=0.3)
     ax.legend(title="controller")
-    _title(ax, "closed-loop crossings on perturbed mechanisms (bars: 95 % Wilson "
-               "intervals)")
+    _title(ax, "closed-loop crossings on perturbed mechanisms (bars: 95 % Wilson intervals)")
     return fig
 
 
@@ -814,11 +922,13 @@ def plot_mechanism(mech, analysis, title: str = ""):
     """
     fig = Figure(figsize=(6.4, 5.8), layout="constrained")
     ax = fig.add_subplot(projection="3d")
-    _draw_mechanism(ax, mech, np.asarray(analysis.pose.B), np.asarray(analysis.pose.p),
-                    analysis.null_twist)
+    _draw_mechanism(
+        ax, mech, np.asarray(analysis.pose.B), np.asarray(analysis.pose.p), analysis.null_twist
+    )
     ax.legend(loc="upper left")
-    _title(ax, title or f"{mech.config.label()}: {analysis.kind} pose, det A = "
-           f"{analysis.det_A:.3g}")
+    _title(
+        ax, title or f"{mech.config.label()}: {analysis.kind} pose, det A = {analysis.det_A:.3g}"
+    )
     return fig
 
 
@@ -826,21 +936,27 @@ def plot_mechanism(mech, analysis, title: str = ""):
 PLATFORM = "tab:purple"
 
 
-def _draw_mechanism(ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=None,
-                    points: np.ndarray | None = None) -> None:
+def _draw_mechanism(
+    ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=None, points: np.ndarray | None = None
+) -> None:
     """Base, legs (``colors``, default one per leg), revolute axes, platform and the gained
     twist (arrows at p) on a 3-D axis, with equal scales around ``points`` (default the
     base and platform points)."""
     A, r = mech.base_points, float(mech.params.b)
-    colors = colors or [f"C{i}" for i in range(3)]   # the legs' colours of every figure
+    colors = colors or [f"C{i}" for i in range(3)]  # the legs' colours of every figure
     ax.plot(*np.vstack([A, A[:1]]).T, color="0.3", lw=2, label="base")
     ax.plot(*np.vstack([B, B[:1]]).T, color=PLATFORM, lw=2.5, label="platform")
     ax.add_collection3d(_triangle(B, PLATFORM))
     for i in range(3):
         ax.plot(*np.stack([A[i], B[i]]).T, color=colors[i], lw=2.5, label=f"leg {i + 1}")
         t = mech.t_axes[i] * 0.6 * r
-        ax.plot(*np.stack([A[i] - t, A[i] + t]).T, color="k", lw=1, ls="--",
-                label="revolute axes $t_i$" if i == 0 else None)
+        ax.plot(
+            *np.stack([A[i] - t, A[i] + t]).T,
+            color="k",
+            lw=1,
+            ls="--",
+            label="revolute axes $t_i$" if i == 0 else None,
+        )
     ax.scatter(*A.T, color="0.3", s=18)
     ax.scatter(*B.T, color=PLATFORM, s=18)
     if twist:
@@ -883,8 +999,9 @@ def plot_skeleton(model, x, title: str):
 
 def _skeleton_points(sks) -> np.ndarray:
     """Every point of the skeletons (for one set of axis limits over an animation)."""
-    return np.vstack([np.vstack([sk.segments.reshape(-1, 3), sk.plate, sk.base,
-                                 sk.origin[None]]) for sk in sks])
+    return np.vstack(
+        [np.vstack([sk.segments.reshape(-1, 3), sk.plate, sk.base, sk.origin[None]]) for sk in sks]
+    )
 
 
 def _draw_skeleton(ax, sk, colors, points: np.ndarray) -> None:
@@ -896,14 +1013,18 @@ def _draw_skeleton(ax, sk, colors, points: np.ndarray) -> None:
     for (a, b), leg in zip(sk.segments, sk.leg):
         lab = f"leg {leg + 1}" if leg >= 0 and leg not in seen else None
         seen.add(leg)
-        ax.plot(*np.stack([a, b]).T, color=colors[leg] if leg >= 0 else "0.5", lw=2.5,
-                label=lab)
+        ax.plot(*np.stack([a, b]).T, color=colors[leg] if leg >= 0 else "0.5", lw=2.5, label=lab)
     if len(sk.plate) > 2:
         ax.plot(*np.vstack([sk.plate, sk.plate[:1]]).T, color="C0", lw=2, label="platform")
         ax.add_collection3d(_triangle(sk.plate, "C0"))
     else:  # a point: where the loops close on the output body (or its origin)
-        ax.scatter(*(sk.plate if len(sk.plate) else sk.origin[None]).T, color="C0", s=30,
-                   label="output point", zorder=5)
+        ax.scatter(
+            *(sk.plate if len(sk.plate) else sk.origin[None]).T,
+            color="C0",
+            s=30,
+            label="output point",
+            zorder=5,
+        )
     _equal_axes(ax, points)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -950,7 +1071,7 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int], play_fps: float | N
     top = float(np.max(np.abs(fr.tau_fine))) or 1.0
     axf, axb = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
     n, unit = fr.tau.shape[1], actuator_units(mech)[1]
-    cols = [f"C{i}" for i in range(n)]   # each leg in its colour of every static figure
+    cols = [f"C{i}" for i in range(n)]  # each leg in its colour of every static figure
     for i in range(n):
         axf.plot(fr.t_fine, fr.tau_fine[:, i], color=cols[i], label=f"leg {i + 1}")
     cursor = axf.axvline(fr.t[0], color="k", lw=1.2)
@@ -963,8 +1084,11 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int], play_fps: float | N
     bars = axb.bar([f"leg {i + 1}" for i in range(n)], fr.tau[0], color=cols, edgecolor="k")
     axb.set_ylim(-1.05 * top, 1.05 * top)
     axb.set_ylabel(rf"$\tau(t)$ ({unit})")
-    pts = (_skeleton_points(fr.skeletons) if fr.skeletons
-           else np.vstack([mech.base_points, np.reshape(fr.B, (-1, 3))]))
+    pts = (
+        _skeleton_points(fr.skeletons)
+        if fr.skeletons
+        else np.vstack([mech.base_points, np.reshape(fr.B, (-1, 3))])
+    )
     made: list = []  # the 3-D artists of the frame on show
 
     def draw(k: int):
@@ -978,7 +1102,7 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int], play_fps: float | N
         made[:] = [a for a in ax3.get_children() if a not in before]
         rate = fr.density[k] / play_fps if play_fps and len(fr.density) else 1.0
         slow = f", {rate:.2g}x slower than real time" if rate > 1.001 else ""
-        _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s{slow}", 40, panel=True)   # its width
+        _title(ax3, f"{title}\nt = {fr.t[k]:.3f} s{slow}", 40, panel=True)  # its width
         cursor.set_xdata([fr.t[k], fr.t[k]])
         for b, v in zip(bars, fr.tau[k]):
             b.set_height(float(v))
@@ -1011,8 +1135,9 @@ def _blit_frame(canvas, background, fig, moving) -> None:
     canvas.restore_region(pixels)
     # drawn without its axis, the 3-D axes would move its title: it keeps the place the
     # full draw gave it and is drawn on its own
-    still = [a for a in ax3.get_children()
-             if a.get_visible() and (a not in moving or a is ax3.title)]
+    still = [
+        a for a in ax3.get_children() if a.get_visible() and (a not in moving or a is ax3.title)
+    ]
     for a in still:
         a.set_visible(False)
     ax3.set_axis_off()
@@ -1060,13 +1185,23 @@ def _frame_fonts(h: int) -> dict:
     figures' 12 pt on a 448 px frame shown at its size is as large as the page's body
     text; a thumbnail's would not fit), between 6 and 12 pt."""
     size = float(np.clip(h / 40.0, 6.0, 12.0))
-    return {k: size for k in ("font.size", "axes.titlesize", "axes.labelsize",
-                              "legend.fontsize", "xtick.labelsize", "ytick.labelsize")}
+    return {
+        k: size
+        for k in (
+            "font.size",
+            "axes.titlesize",
+            "axes.labelsize",
+            "legend.fontsize",
+            "xtick.labelsize",
+            "ytick.labelsize",
+        )
+    }
 
 
 @shared
-def write_animation(mech, fr, path, title: str, fps: float = 25.0,
-                    px: tuple[int, int] | None = None) -> Path:
+def write_animation(
+    mech, fr, path, title: str, fps: float = 25.0, px: tuple[int, int] | None = None
+) -> Path:
     """Write a crossing's animation as H.264 MP4 (imageio-ffmpeg's own encoder),
     atomically. One figure is drawn and updated frame by frame: its static parts once,
     then per frame only what moves (blitting; the frames are those of a full draw).
@@ -1099,22 +1234,49 @@ def write_animation(mech, fr, path, title: str, fps: float = 25.0,
     k_poster = int(np.argmin(np.abs(np.asarray(fr.t) - at)))
     if w % 2 or h % 2:
         raise InputError(f"px = {w}x{h} is out of range: both must be even")
-    with matplotlib.rc_context(fname=str(STYLE)), matplotlib.rc_context(_frame_fonts(h)), \
-            atomic_path(path) as tmp, warnings.catch_warnings():
+    with (
+        matplotlib.rc_context(fname=str(STYLE)),
+        matplotlib.rc_context(_frame_fonts(h)),
+        atomic_path(path) as tmp,
+        warnings.catch_warnings(),
+    ):
         # the encoder runs in a subprocess: JAX warns at its fork, which is benign here
         # (the child execs ffmpeg at once and runs no JAX)
-        warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called",
-                                category=RuntimeWarning)
-        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "rawvideo",
-               "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-an",
-               "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", str(tmp)]
+        warnings.filterwarnings(
+            "ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning
+        )
+        cmd = [
+            imageio_ffmpeg.get_ffmpeg_exe(),
+            "-y",
+            "-loglevel",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{w}x{h}",
+            "-r",
+            f"{fps:g}",
+            "-i",
+            "-",
+            "-an",
+            "-c:v",
+            "libx264",
+            "-pix_fmt",
+            "yuv420p",
+            "-f",
+            "mp4",
+            str(tmp),
+        ]
         fig, draw, moving = _frame_figure(mech, fr, title, (w, h), fps)
         canvas = FigureCanvasAgg(fig)
         canvas.draw()  # the layout, from frame 0, then frozen
         fig.set_layout_engine("none")
         background = _background(canvas, moving())
-        with subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE) as proc:
+        with subprocess.Popen(
+            cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        ) as proc:
             for k in range(len(fr.t)):
                 draw(k)
                 _blit_frame(canvas, background, fig, moving())
@@ -1174,43 +1336,98 @@ def write_surface_html(data: MapData, path, title: str = "") -> Path:
     verts, faces = data.meta.get("mesh", (np.zeros((0, 3)), np.zeros((0, 3), int)))
     if len(faces):
         V, F = np.asarray(verts, float), np.asarray(faces, int)
-        traces = [go.Mesh3d(x=V[:, 0], y=V[:, 1], z=V[:, 2], i=F[:, 0], j=F[:, 1], k=F[:, 2],
-                            intensity=V[:, 2], colorscale="Viridis",
-                            opacity=0.15 if "vertices" in data.meta else 0.45,
-                            colorbar=dict(title="z (m)"), showlegend=True,
-                            name="physical singularity surface")]
+        traces = [
+            go.Mesh3d(
+                x=V[:, 0],
+                y=V[:, 1],
+                z=V[:, 2],
+                i=F[:, 0],
+                j=F[:, 1],
+                k=F[:, 2],
+                intensity=V[:, 2],
+                colorscale="Viridis",
+                opacity=0.15 if "vertices" in data.meta else 0.45,
+                colorbar=dict(title="z (m)"),
+                showlegend=True,
+                name="physical singularity surface",
+            )
+        ]
     else:
         P = np.asarray(data.table, float)
         if len(P) > MAX_SCATTER:
             P = P[np.random.default_rng(0).choice(len(P), MAX_SCATTER, replace=False)]
-        traces = [go.Scatter3d(x=P[:, 0], y=P[:, 1], z=P[:, 2], mode="markers",
-                               name="physical singularity surface",
-                               marker=dict(size=1.5, color=P[:, 2], colorscale="Viridis",
-                                           colorbar=dict(title="z (m)"), opacity=0.6))]
+        traces = [
+            go.Scatter3d(
+                x=P[:, 0],
+                y=P[:, 1],
+                z=P[:, 2],
+                mode="markers",
+                name="physical singularity surface",
+                marker=dict(
+                    size=1.5,
+                    color=P[:, 2],
+                    colorscale="Viridis",
+                    colorbar=dict(title="z (m)"),
+                    opacity=0.6,
+                ),
+            )
+        ]
     if "path_xyz" in data.meta:
         Q = np.asarray(data.meta["path_xyz"], float)
-        traces.append(go.Scatter3d(x=Q[:, 0], y=Q[:, 1], z=Q[:, 2], mode="lines",
-                                   name="path", line=dict(color="royalblue", width=6)))
+        traces.append(
+            go.Scatter3d(
+                x=Q[:, 0],
+                y=Q[:, 1],
+                z=Q[:, 2],
+                mode="lines",
+                name="path",
+                line=dict(color="royalblue", width=6),
+            )
+        )
     S = np.asarray(data.meta.get("singular_xyz", []), float).reshape(-1, 3)
     if len(S):
-        traces.append(go.Scatter3d(x=S[:, 0], y=S[:, 1], z=S[:, 2], mode="markers",
-                                   name="physical singular point on the path",
-                                   marker=dict(size=8, color="red",
-                                               line=dict(color="black", width=2))))
-    if "vertices" in data.meta:   # the tetrahedron workspace's edges
+        traces.append(
+            go.Scatter3d(
+                x=S[:, 0],
+                y=S[:, 1],
+                z=S[:, 2],
+                mode="markers",
+                name="physical singular point on the path",
+                marker=dict(size=8, color="red", line=dict(color="black", width=2)),
+            )
+        )
+    if "vertices" in data.meta:  # the tetrahedron workspace's edges
         T = np.asarray(data.meta["vertices"], float)
-        e = [T[i] if i >= 0 else [np.nan] * 3 for a, b in itertools.combinations(range(4), 2)
-             for i in (a, b, -1)]
+        e = [
+            T[i] if i >= 0 else [np.nan] * 3
+            for a, b in itertools.combinations(range(4), 2)
+            for i in (a, b, -1)
+        ]
         E = np.asarray(e, float)
-        traces.append(go.Scatter3d(x=E[:, 0], y=E[:, 1], z=E[:, 2], mode="lines",
-                                   name="workspace tetrahedron",
-                                   line=dict(color="black", width=2)))
+        traces.append(
+            go.Scatter3d(
+                x=E[:, 0],
+                y=E[:, 1],
+                z=E[:, 2],
+                mode="lines",
+                name="workspace tetrahedron",
+                line=dict(color="black", width=2),
+            )
+        )
     fig = go.Figure(traces)
     # the camera further out than plotly's default, so that the whole box is in view
-    fig.update_layout(title=title or data.meta.get("title", ""), scene=dict(
-        xaxis_title="x (m)", yaxis_title="y (m)", zaxis_title="z (m)", aspectmode="data",
-        camera=dict(eye=dict(x=1.9, y=1.9, z=1.3))),
-        margin=dict(l=0, r=0, t=40, b=0), legend=dict(x=0.01, y=0.99))
+    fig.update_layout(
+        title=title or data.meta.get("title", ""),
+        scene=dict(
+            xaxis_title="x (m)",
+            yaxis_title="y (m)",
+            zaxis_title="z (m)",
+            aspectmode="data",
+            camera=dict(eye=dict(x=1.9, y=1.9, z=1.3)),
+        ),
+        margin=dict(l=0, r=0, t=40, b=0),
+        legend=dict(x=0.01, y=0.99),
+    )
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.write_html(str(tmp), include_plotlyjs=True, full_html=True)
@@ -1219,14 +1436,21 @@ def write_surface_html(data: MapData, path, title: str = "") -> Path:
 
 #: how a design map aggregates a metric over the variables it does not show: the best
 #: design of each cell (largest fraction, smallest force or mass)
-MAP_BEST = {"free_fraction": "max", "reachable_fraction": "max", "peak_N": "min",
-            "moving_mass_kg": "min", "peak_over_lower_bound": "min"}
+MAP_BEST = {
+    "free_fraction": "max",
+    "reachable_fraction": "max",
+    "peak_N": "min",
+    "moving_mass_kg": "min",
+    "peak_over_lower_bound": "min",
+}
 #: the metrics' axis labels
-METRIC_LABELS = {"free_fraction": "singularity-free fraction of the workspace grid",
-                 "reachable_fraction": "reachable fraction of the workspace grid",
-                 "peak_N": "peak |tau| of the reference crossing (N)",
-                 "moving_mass_kg": "moving mass (kg)",
-                 "peak_over_lower_bound": "peak |tau| / static lower bound"}
+METRIC_LABELS = {
+    "free_fraction": "singularity-free fraction of the workspace grid",
+    "reachable_fraction": "reachable fraction of the workspace grid",
+    "peak_N": "peak |tau| of the reference crossing (N)",
+    "moving_mass_kg": "moving mass (kg)",
+    "peak_over_lower_bound": "peak |tau| / static lower bound",
+}
 
 
 @_styled
@@ -1246,12 +1470,18 @@ def plot_design_map(df, metric: str, xvar: str, yvar: str, units: dict):
     -------
     matplotlib.figure.Figure
     """
-    tab = df.pivot_table(index=yvar, columns=xvar, values=metric,
-                         aggfunc=MAP_BEST.get(metric, "max"))
+    tab = df.pivot_table(
+        index=yvar, columns=xvar, values=metric, aggfunc=MAP_BEST.get(metric, "max")
+    )
     fig, ax = _subplots(figsize=(6.4, 4.8))
-    im = ax.imshow(tab.to_numpy(float), origin="lower", aspect="auto",
-                   cmap="viridis" if MAP_BEST.get(metric) == "max" else "viridis_r")
+    im = ax.imshow(
+        tab.to_numpy(float),
+        origin="lower",
+        aspect="auto",
+        cmap="viridis" if MAP_BEST.get(metric) == "max" else "viridis_r",
+    )
     fig.colorbar(im, ax=ax, label=METRIC_LABELS.get(metric, metric))
+
     def ticks(values):
         return [f"{v:g}" if isinstance(v, float) else str(v) for v in values]
 
@@ -1259,12 +1489,18 @@ def plot_design_map(df, metric: str, xvar: str, yvar: str, units: dict):
     ax.set_yticks(range(len(tab.index)), ticks(tab.index))
     if tab.size <= 144:  # values in the cells while they stay legible
         for (i, j), v in np.ndenumerate(tab.to_numpy(float)):
-            if np.isfinite(v):   # black on the light end of the map, white on the dark
+            if np.isfinite(v):  # black on the light end of the map, white on the dark
                 r, g, b, _ = im.cmap(im.norm(v))
                 light = 0.2126 * r + 0.7152 * g + 0.0722 * b > 0.45
-                ax.text(j, i, f"{v:.3g}", ha="center", va="center",
-                        fontsize="small" if tab.size > 36 else None,
-                        color="k" if light else "w")
+                ax.text(
+                    j,
+                    i,
+                    f"{v:.3g}",
+                    ha="center",
+                    va="center",
+                    fontsize="small" if tab.size > 36 else None,
+                    color="k" if light else "w",
+                )
     ax.set_xlabel(f"{xvar} ({units.get(xvar, '-')})")
     ax.set_ylabel(f"{yvar} ({units.get(yvar, '-')})")
     ax.grid(False)
@@ -1288,10 +1524,13 @@ def plot_pareto(df, front, x: str = "free_fraction", y: str = "peak_N"):
     """
     fig, ax = _subplots(figsize=(6.4, 4.8))
     for name, part in df.dropna(subset=[x, y]).groupby("configuration"):
-        ax.scatter(part[x], part[y], s=18, label=f"Configuration {name}"
-                   if name != "mixed" else "mixed alpha")
-    ax.plot(front[x], front[y], color="tab:red", marker="o", mfc="none", ms=9,
-            label="Pareto front")
+        ax.scatter(
+            part[x],
+            part[y],
+            s=18,
+            label=f"Configuration {name}" if name != "mixed" else "mixed alpha",
+        )
+    ax.plot(front[x], front[y], color="tab:red", marker="o", mfc="none", ms=9, label="Pareto front")
     ax.set_xlabel(METRIC_LABELS[x])
     ax.set_ylabel(METRIC_LABELS[y])
     ax.legend()

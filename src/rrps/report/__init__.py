@@ -30,9 +30,21 @@ from rrps.rrps3.model import ChartKind, Mechanism, Params
 from rrps.singularity import LinePath, analyse_pose, path_maps, plane_projection
 from rrps.tables import csv_text
 
-__all__ = ["FINDINGS", "mujoco_check", "report_formats", "reproduce", "Reproduced",
-           "statement_summary", "success_text", "summary_lines", "verify_report",
-           "write_maps", "write_model_map", "write_plan", "write_study"]
+__all__ = [
+    "FINDINGS",
+    "mujoco_check",
+    "report_formats",
+    "reproduce",
+    "Reproduced",
+    "statement_summary",
+    "success_text",
+    "summary_lines",
+    "verify_report",
+    "write_maps",
+    "write_model_map",
+    "write_plan",
+    "write_study",
+]
 
 
 def _plotting():
@@ -41,8 +53,14 @@ def _plotting():
     return plotting
 
 
-def write_model_map(model, path: LinePath, out: Path, other: int | None = None,
-                    other_range=None, resolution: int = 241) -> list[Path]:
+def write_model_map(
+    model,
+    path: LinePath,
+    out: Path,
+    other: int | None = None,
+    other_range=None,
+    resolution: int = 241,
+) -> list[Path]:
     """``rrps map`` for a described mechanism: det A = 0 in the workspace on a 2-D slice
     (:func:`rrps.singularity.model_map`), as PNG, SVG and CSV.
 
@@ -78,9 +96,16 @@ def write_model_map(model, path: LinePath, out: Path, other: int | None = None,
 
 
 @shared
-def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = None,
-               resolution: int = 241, prefix: str = "", quick: bool = False,
-               interactive: bool = True) -> list[Path]:
+def write_maps(
+    mech: Mechanism,
+    path: LinePath,
+    out: Path,
+    other: int | None = None,
+    resolution: int = 241,
+    prefix: str = "",
+    quick: bool = False,
+    interactive: bool = True,
+) -> list[Path]:
     """The figures of ``rrps map``, each as PNG, SVG and CSV.
 
     @@mech
@@ -108,19 +133,31 @@ def write_maps(mech: Mechanism, path: LinePath, out: Path, other: int | None = N
     return _write_path_maps(m, mech, path, Path(out), prefix, interactive)
 
 
-def _write_path_maps(m, mech: Mechanism, path: LinePath, out: Path, prefix: str,
-                     interactive: bool) -> list[Path]:
+def _write_path_maps(
+    m, mech: Mechanism, path: LinePath, out: Path, prefix: str, interactive: bool
+) -> list[Path]:
     """The files of :func:`write_maps` from its maps (:func:`rrps.singularity.path_maps`)."""
     pl = _plotting()
     files: list[Path] = [write_text(out / f"{prefix}orientation.csv", m.orientation.to_csv())]
     files += pl.save_figure(pl.plot_map(m.orientation), out / f"{prefix}orientation")
     name = mech.config.coordinate_names[path.index]
     files += pl.save_figure(
-        pl.plot_det_along_path(m.s, m.det, m.measure, name, m.orientation.meta["points"],
-                               mech.config.label() + f", chart {mech.config.chart}"),
-        out / f"{prefix}det_along_path")
-    files.append(write_text(out / f"{prefix}det_along_path.csv", csv_text(
-        ("s", "detA", "twist_measure"), zip(m.s, m.det, m.measure))))
+        pl.plot_det_along_path(
+            m.s,
+            m.det,
+            m.measure,
+            name,
+            m.orientation.meta["points"],
+            mech.config.label() + f", chart {mech.config.chart}",
+        ),
+        out / f"{prefix}det_along_path",
+    )
+    files.append(
+        write_text(
+            out / f"{prefix}det_along_path.csv",
+            csv_text(("s", "detA", "twist_measure"), zip(m.s, m.det, m.measure)),
+        )
+    )
     kind = "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"
     files.append(write_text(out / f"{prefix}{kind}.csv", m.surface.to_csv()))
     files += pl.save_figure(pl.plot_map(m.surface), out / f"{prefix}{kind}")
@@ -137,13 +174,19 @@ def _dynamics_before(out: Path, params: Params, quick: bool) -> list[dict]:
     for key, T, figs in rp.DYNAMICS_CASES:
         d = rp.dynamics_before(params, key, T, figs, quick)
         mech, res = d.mech, d.res
-        title = (f"{mech.config.label()}, chart {mech.config.chart}\nno crossing condition; "
-                 f"det A = 0 at t = {', '.join(f'{v:.3f}' for v in d.t_s)} s")
+        title = (
+            f"{mech.config.label()}, chart {mech.config.chart}\nno crossing condition; "
+            f"det A = 0 at t = {', '.join(f'{v:.3f}' for v in d.t_s)} s"
+        )
         marks = [(ts, p.kind) for ts, p in zip(d.t_s, d.points)]
-        pl.save_figure(pl.plot_forces(res.t, res.tau, title, clip=4 * d.tau_far, marks=marks),
-                       out / f"{key}_forces_before")
-        pl.save_figure(pl.plot_actuators(res.t, res.q, res.qd, res.qdd, title, marks=marks),
-                       out / f"{key}_actuators_before")
+        pl.save_figure(
+            pl.plot_forces(res.t, res.tau, title, clip=4 * d.tau_far, marks=marks),
+            out / f"{key}_forces_before",
+        )
+        pl.save_figure(
+            pl.plot_actuators(res.t, res.q, res.qd, res.qdd, title, marks=marks),
+            out / f"{key}_actuators_before",
+        )
         write_text(out / f"{key}_dynamics_before.csv", res.to_csv())
         results.append(d.summary())
     return results
@@ -161,16 +204,29 @@ def _points_text(points) -> str:
 
 #: the kinds of difference from the paper, most important first: the run's summary lists
 #: the first rows of the first five kinds found
-FINDINGS = ("boundary values", "unmentioned", "chart only", "bounded before",
-            "polynomial path", "printed entry", "gravity", "continuous", "effort",
-            "simulator", "crossing")
+FINDINGS = (
+    "boundary values",
+    "unmentioned",
+    "chart only",
+    "bounded before",
+    "polynomial path",
+    "printed entry",
+    "gravity",
+    "continuous",
+    "effort",
+    "simulator",
+    "crossing",
+)
 
 
 def _finding(differs: bool, kind: str, headline: str) -> dict:
     """A row's verdict: 'differs' with its kind (FINDINGS) and a one-line headline, or
     'agrees'."""
-    return ({"verdict": "differs", "finding": kind, "headline": headline} if differs
-            else {"verdict": "agrees"})
+    return (
+        {"verdict": "differs", "finding": kind, "headline": headline}
+        if differs
+        else {"verdict": "agrees"}
+    )
 
 
 def statement_summary(rows: list[dict]) -> dict:
@@ -196,15 +252,21 @@ def statement_summary(rows: list[dict]) -> dict:
         if same and len(top) < 5:
             more = f" (and {len(same) - 1} more like it)" if len(same) > 1 else ""
             top.append(same[0]["headline"] + more)
-    return {"agrees": v.count("agrees"), "differs": v.count("differs"),
-            "rrps_only": v.count("rrps"), "top": top}
+    return {
+        "agrees": v.count("agrees"),
+        "differs": v.count("differs"),
+        "rrps_only": v.count("rrps"),
+        "top": top,
+    }
 
 
 #: the report's sections, in the paper's order, then rrps' own studies
-SECTIONS = (("5.1", "5.1 Configuration I (alpha = 0)"),
-            ("5.2", "5.2 Configuration II (0 < alpha < 90 deg)"),
-            ("5.3", "5.3 Configuration III (alpha = 90 deg)"),
-            ("beyond", "Beyond the paper: closed loop with model errors"))
+SECTIONS = (
+    ("5.1", "5.1 Configuration I (alpha = 0)"),
+    ("5.2", "5.2 Configuration II (0 < alpha < 90 deg)"),
+    ("5.3", "5.3 Configuration III (alpha = 90 deg)"),
+    ("beyond", "Beyond the paper: closed loop with model errors"),
+)
 #: the case keys of paper.paper_paths(), longest first (figure files start with one)
 _KEYS = ("I_54.7_native", "I_54.7_paper", "II_30_30", "II_45_45", "I_60", "III")
 
@@ -238,36 +300,65 @@ def _case_rows(case: dict, pts) -> list[dict]:
     others = [p for p in pts if abs(p.value - claim_v) >= 1e-6]
     if at:
         p = at[0]
-        verdict = ("physical Type-2 singularity" if p.kind == "physical"
-                   else "chart singularity only: the mechanism is not singular there")
-        rows.append(dict(item=f"{case['key']}: singularity at theta = {_deg(claim_v)}",
-                         paper=case["claim"], ours=f"{verdict} (order {p.order}, "
-                         f"rank J {'< 6' if p.kind == 'physical' else '= 6'}, "
-                         f"chart degenerate: {p.chart_degenerate})",
-                         diff="agrees" if p.kind == "physical" else "differs",
-                         note=case["figs"],
-                         **_finding(p.kind != "physical", "chart only",
-                                    f"{case['key']}: the paper's singularity at theta = "
-                                    f"{_deg(claim_v)} is a chart singularity only (rank J = 6)")))
+        verdict = (
+            "physical Type-2 singularity"
+            if p.kind == "physical"
+            else "chart singularity only: the mechanism is not singular there"
+        )
+        rows.append(
+            dict(
+                item=f"{case['key']}: singularity at theta = {_deg(claim_v)}",
+                paper=case["claim"],
+                ours=f"{verdict} (order {p.order}, "
+                f"rank J {'< 6' if p.kind == 'physical' else '= 6'}, "
+                f"chart degenerate: {p.chart_degenerate})",
+                diff="agrees" if p.kind == "physical" else "differs",
+                note=case["figs"],
+                **_finding(
+                    p.kind != "physical",
+                    "chart only",
+                    f"{case['key']}: the paper's singularity at theta = "
+                    f"{_deg(claim_v)} is a chart singularity only (rank J = 6)",
+                ),
+            )
+        )
     else:
-        rows.append(dict(item=f"{case['key']}: singularity at theta = {_deg(claim_v)}",
-                         paper=case["claim"], ours="det A != 0 there", diff="differs",
-                         note=case["figs"], **_finding(True, "chart only",
-                                                       f"{case['key']}: det A != 0 at the "
-                                                       "paper's singularity")))
+        rows.append(
+            dict(
+                item=f"{case['key']}: singularity at theta = {_deg(claim_v)}",
+                paper=case["claim"],
+                ours="det A != 0 there",
+                diff="differs",
+                note=case["figs"],
+                **_finding(
+                    True, "chart only", f"{case['key']}: det A != 0 at the paper's singularity"
+                ),
+            )
+        )
     if others:
-        rows.append(dict(item=f"{case['key']}: other zeros of det A on the paper's path",
-                         paper="none mentioned", ours=_points_text(others),
-                         diff=_count(sum(p.kind == "physical" for p in others),
-                                     "physical singularity", "physical singularities")
-                              + " the paper's path crosses unmentioned",
-                         note="the conditions of Eqs. 14, 18, 20 are imposed at one point only",
-                         **_finding(any(p.kind == "physical" for p in others), "unmentioned",
-                                    f"{case['key']}: the paper's path crosses "
-                                    f"{sum(p.kind == 'physical' for p in others)} physical "
-                                    "singularities it does not mention ("
-                                    + ", ".join(_deg(p.value) for p in others
-                                                if p.kind == "physical") + ")")))
+        rows.append(
+            dict(
+                item=f"{case['key']}: other zeros of det A on the paper's path",
+                paper="none mentioned",
+                ours=_points_text(others),
+                diff=_count(
+                    sum(p.kind == "physical" for p in others),
+                    "physical singularity",
+                    "physical singularities",
+                )
+                + " the paper's path crosses unmentioned",
+                note="the conditions of Eqs. 14, 18, 20 are imposed at one point only",
+                **_finding(
+                    any(p.kind == "physical" for p in others),
+                    "unmentioned",
+                    f"{case['key']}: the paper's path crosses "
+                    f"{sum(p.kind == 'physical' for p in others)} physical "
+                    "singularities it does not mention ("
+                    + ", ".join(_deg(p.value) for p in others if p.kind == "physical")
+                    + ")",
+                ),
+            )
+        )
     return rows
 
 
@@ -282,42 +373,64 @@ def _robustness_groups(full: bool) -> tuple:
     return (laws[:2], laws[2:]) if full else (laws[:1],)
 
 
-def _robustness(out: Path, params: Params, quick: bool, laws,
-                full: bool = False) -> tuple[list, list, dict]:
+def _robustness(
+    out: Path, params: Params, quick: bool, laws, full: bool = False
+) -> tuple[list, list, dict]:
     """The robustness study for the controllers ``laws``: (rows, figures, summary)."""
-    mech, pl, studies = _stage("robustness", params, partial(
-        rp.robustness, params, laws, quick, full), laws=list(laws), quick=quick, full=full)
+    mech, pl, studies = _stage(
+        "robustness",
+        params,
+        partial(rp.robustness, params, laws, quick, full),
+        laws=list(laws),
+        quick=quick,
+        full=full,
+    )
     rows, figs, summ = [], [], {}
     for law, levels in studies.items():
         d = write_study(levels, law, out / f"robustness_{law}", mech, success=False)
         summ[law] = {k: d[k] for k in ("levels", "draws", "success_rate")}
         rows.append(_tag([_robustness_row(mech, law, d, pl)], "beyond")[0])
-        figs.append((f"robustness_{law}/bands.png", f"{mech.config.label()}: controller "
-                     f"{law} on {d['draws']} perturbed mechanisms per level, the leg tracking "
-                     "error and max |tau| against t (median and range over the draws); the "
-                     "spread at t_s shows how the model error acts at the crossing."))
+        figs.append(
+            (
+                f"robustness_{law}/bands.png",
+                f"{mech.config.label()}: controller "
+                f"{law} on {d['draws']} perturbed mechanisms per level, the leg tracking "
+                "error and max |tau| against t (median and range over the draws); the "
+                "spread at t_s shows how the model error acts at the crossing.",
+            )
+        )
     return rows, figs, {"robustness": summ}
 
 
 def _robustness_row(mech, law: str, d: dict, pl) -> dict:
     per = d["per_draw"]
-    rates = ", ".join(f"{success_text(lv['successes'], d['draws'], lv['interval95'])} at "
-                      f"{lv['rel']:.0%} / {lv['geometry'] * 1e3:g} mm" for lv in d["levels"])
+    rates = ", ".join(
+        f"{success_text(lv['successes'], d['draws'], lv['interval95'])} at "
+        f"{lv['rel']:.0%} / {lv['geometry'] * 1e3:g} mm"
+        for lv in d["levels"]
+    )
     fin = [p for p in per if p["max_error"] is not None]
-    med = (f"; median RMS leg error {np.median([p['rms_error'] for p in fin]):.2g} m, "
-           f"median peak |tau| {np.median([p['peak_tau'] for p in fin]):.4g} N "
-           f"(planned {float(np.max(pl.tau_max)):.4g} N)") if fin else ""
+    med = (
+        (
+            f"; median RMS leg error {np.median([p['rms_error'] for p in fin]):.2g} m, "
+            f"median peak |tau| {np.median([p['peak_tau'] for p in fin]):.4g} N "
+            f"(planned {float(np.max(pl.tau_max)):.4g} N)"
+        )
+        if fin
+        else ""
+    )
     fails = sorted({p["failure"] for p in per if not p["success"]})
-    return dict(item=f"Robustness, {mech.config.label()} crossing in closed loop: "
-                     f"controller {law}",
-                paper="- (the paper has no closed-loop or model-error study)",
-                ours=f"success {rates} (seed {rp.ROBUSTNESS_SEED}){med}",
-                diff=f"{d['success_rate']:.0%} of all draws",
-                note=f"MuJoCo's {rp.ROBUSTNESS_INTEGRATOR} integrator at 0.1 ms; each run "
-                     "stops at its first failure (RMS and peak are up to then); "
-                     + (("failures: " + "; ".join(fails)) if fails else "no failures")
-                     + "; every controller at every level: rrps reproduce --full; a larger "
-                     "study: rrps simulate --draws 100 --integrator " + rp.ROBUSTNESS_INTEGRATOR)
+    return dict(
+        item=f"Robustness, {mech.config.label()} crossing in closed loop: controller {law}",
+        paper="- (the paper has no closed-loop or model-error study)",
+        ours=f"success {rates} (seed {rp.ROBUSTNESS_SEED}){med}",
+        diff=f"{d['success_rate']:.0%} of all draws",
+        note=f"MuJoCo's {rp.ROBUSTNESS_INTEGRATOR} integrator at 0.1 ms; each run "
+        "stops at its first failure (RMS and peak are up to then); "
+        + (("failures: " + "; ".join(fails)) if fails else "no failures")
+        + "; every controller at every level: rrps reproduce --full; a larger "
+        "study: rrps simulate --draws 100 --integrator " + rp.ROBUSTNESS_INTEGRATOR,
+    )
 
 
 def success_text(k: int, n: int, interval) -> str:
@@ -364,8 +477,10 @@ def _crossings_job(out: str, params: Params, quick: bool, keys, plans: str, dtyp
     with transaction(commit=False) as tx:  # the parent renames the files when it succeeds
         rows, figs, summ = _crossings(Path(out), params, quick, lambda: None, keys)
         files = (list(tx.pending), list(tx.created))
-    summ["seconds_worker"] = {",".join(keys): time.perf_counter() - t0,
-                              ",".join(keys) + " (kernel compile or wait)": waited}
+    summ["seconds_worker"] = {
+        ",".join(keys): time.perf_counter() - t0,
+        ",".join(keys) + " (kernel compile or wait)": waited,
+    }
     return rows, figs, summ, files
 
 
@@ -381,15 +496,27 @@ def _start_crossings(out: Path, params: Params, quick: bool, plans: str, full: b
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    pool = ProcessPoolExecutor(max_workers=len(CROSSING_GROUPS),
-                               mp_context=mp.get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=len(CROSSING_GROUPS), mp_context=mp.get_context("spawn"))
     with _env(**{k: "1" for k in BLAS_THREAD_VARS}):  # read as the workers load BLAS
         # each worker first compiles (or loads) the kernel's dtype the other does not
-        return pool, ([pool.submit(_crossings_job, str(out), params, quick, keys, plans,
-                                   (complex, float) if i % 2 else (float, complex))
-                       for i, keys in enumerate(CROSSING_GROUPS)]
-                      + [pool.submit(_robustness_job, str(out), params, quick, laws, plans,
-                                     full) for laws in _robustness_groups(full)])
+        return pool, (
+            [
+                pool.submit(
+                    _crossings_job,
+                    str(out),
+                    params,
+                    quick,
+                    keys,
+                    plans,
+                    (complex, float) if i % 2 else (float, complex),
+                )
+                for i, keys in enumerate(CROSSING_GROUPS)
+            ]
+            + [
+                pool.submit(_robustness_job, str(out), params, quick, laws, plans, full)
+                for laws in _robustness_groups(full)
+            ]
+        )
 
 
 #: the environment variables that set the BLAS libraries' thread counts
@@ -436,23 +563,34 @@ def _merge_crossings(parts, params: Params, out: Path):
     peaks = {k: summ[k]["rrps"]["peak_N"] for k in ("I_54.7_paper", "I_60") if k in summ}
     if len(peaks) == 2:
         a, b = peaks["I_54.7_paper"], peaks["I_60"]
-        rows.append(dict(section="5.1",
-                         item="Config I: effort at beta = 60 deg against 54.7 deg (Fig. 12)",
-                         paper="more effort is required by the motors when beta = 60 deg",
-                         ours=f"max |tau| {b:.4g} N (60 deg) against {a:.4g} N (54.7 deg), "
-                              "same knots, times and rate",
-                         diff="agrees" if b > a else "differs", note="",
-                         **_finding(b <= a, "effort", "Config I: less effort at beta = 60 deg "
-                                    "than at 54.7 deg")))
+        rows.append(
+            dict(
+                section="5.1",
+                item="Config I: effort at beta = 60 deg against 54.7 deg (Fig. 12)",
+                paper="more effort is required by the motors when beta = 60 deg",
+                ours=f"max |tau| {b:.4g} N (60 deg) against {a:.4g} N (54.7 deg), "
+                "same knots, times and rate",
+                diff="agrees" if b > a else "differs",
+                note="",
+                **_finding(
+                    b <= a, "effort", "Config I: less effort at beta = 60 deg than at 54.7 deg"
+                ),
+            )
+        )
     rows.append(_tag([_native_I_row(params)], "5.1")[0])
     levels = {law: v["levels"] for law, v in summ["robustness"].items()}
-    if any(len(lv) > 1 for lv in levels.values()):   # a line needs two levels to join
+    if any(len(lv) > 1 for lv in levels.values()):  # a line needs two levels to join
         pl = _plotting()
         pl.save_figure(pl.plot_success(levels), out / "robustness_success")
-        figs.append(("robustness_success.png", "Robustness: each controller's success rate "
-                     f"against the model error ({rp.ROBUSTNESS_KEY} crossing plan, closed "
-                     "loop), with 95 % Wilson intervals; a line at 1 crossed on every "
-                     "perturbed mechanism drawn."))
+        figs.append(
+            (
+                "robustness_success.png",
+                "Robustness: each controller's success rate "
+                f"against the model error ({rp.ROBUSTNESS_KEY} crossing plan, closed "
+                "loop), with 95 % Wilson intervals; a line at 1 crossed on every "
+                "perturbed mechanism drawn.",
+            )
+        )
     return rows, figs, summ
 
 
@@ -465,9 +603,14 @@ class Reproduced(NamedTuple):
     from_cache: bool = False
 
 
-def reproduce(out: Path, params: Params | None = None, quick: bool = False,
-              full: bool = False, cache: bool = True,
-              formats: tuple[str, ...] | None = None) -> Reproduced:
+def reproduce(
+    out: Path,
+    params: Params | None = None,
+    quick: bool = False,
+    full: bool = False,
+    cache: bool = True,
+    formats: tuple[str, ...] | None = None,
+) -> Reproduced:
     """Run the paper's Section 5 cases and write the report.
 
     Parameters
@@ -518,10 +661,18 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
     formats = report_formats(formats, full)
     make_dirs(out, "out")
     where = report_cache.cache_dir()
-    entry = None if where is None else where / report_cache.cache_key(
-        {"params": params.__dict__, "quick": quick, "full": full, "formats": list(formats)})
-    with transaction() as tx, _env(RRPS_FIGURE_FORMATS=",".join(formats),
-                                   RRPS_CACHE_REFRESH="0" if cache else "1"):
+    entry = (
+        None
+        if where is None
+        else where
+        / report_cache.cache_key(
+            {"params": params.__dict__, "quick": quick, "full": full, "formats": list(formats)}
+        )
+    )
+    with (
+        transaction() as tx,
+        _env(RRPS_FIGURE_FORMATS=",".join(formats), RRPS_CACHE_REFRESH="0" if cache else "1"),
+    ):
         if cache and entry is not None and report_cache.load(entry, out):
             summary = json.loads((entry / "summary.json").read_text())
             return Reproduced(out / "index.html", summary, True)
@@ -533,7 +684,7 @@ def reproduce(out: Path, params: Params | None = None, quick: bool = False,
                 done = _reproduce(out, params, quick, plans, full)
             finally:
                 rp.share_plans(before)
-        if entry is not None:   # the run's files, their targets relative or absolute
+        if entry is not None:  # the run's files, their targets relative or absolute
             root = os.path.realpath(out)
             rels = [(Path(t), os.path.relpath(os.path.realpath(g), root)) for t, g in tx.pending]
             report_cache.store(entry, [(t, r) for t, r in rels if not r.startswith("..")])
@@ -565,8 +716,9 @@ def report_formats(formats: tuple[str, ...] | None, full: bool) -> tuple[str, ..
     return FIGURE_FORMATS if full else ("png",)
 
 
-def _reproduce(out: Path, params: Params, quick: bool, plans: str,
-               full: bool = False) -> Reproduced:
+def _reproduce(
+    out: Path, params: Params, quick: bool, plans: str, full: bool = False
+) -> Reproduced:
     """:func:`reproduce` in ``out``, its processes sharing their plans through ``plans``."""
     from rich.progress import Progress
 
@@ -575,8 +727,12 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str,
     t0 = time.perf_counter()
     cases = paper.paper_paths()
     rows: list[dict] = []
-    summary: dict = {"params": params.__dict__, "cases": {}, "full": full,
-                     "formats": list(figure_formats())}
+    summary: dict = {
+        "params": params.__dict__,
+        "cases": {},
+        "full": full,
+        "formats": list(figure_formats()),
+    }
     figures: list[tuple[str, str]] = []
     pool, futs = _start_crossings(out, params, quick, plans, full)
     if futs is not None:  # the paths' singular points need both kernels (the Taylor
@@ -585,10 +741,13 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str,
     # BLAS on one thread here too while the two workers run, each on one: with three
     # processes on two cores, BLAS threads that wait by spinning cost CPU time (measured
     # on the full run: 184 s of CPU fell to 159 s)
-    with Progress(transient=False) as progress, \
-            (one_blas_thread() if futs is not None else nullcontext()):
-        task = progress.add_task("reproducing Section 5",
-                                 total=len(cases) + 2 + len(rp.CROSSING_CASES))
+    with (
+        Progress(transient=False) as progress,
+        one_blas_thread() if futs is not None else nullcontext(),
+    ):
+        task = progress.add_task(
+            "reproducing Section 5", total=len(cases) + 2 + len(rp.CROSSING_CASES)
+        )
 
         def advance(what: str | None = None, n: int = 1):
             progress.advance(task, n)
@@ -602,15 +761,17 @@ def _reproduce(out: Path, params: Params, quick: bool, plans: str,
         rp.compile_kernels_once(params)  # or load it, once a worker has compiled it
         _dynamics_stage(out, params, quick, rows, figures, summary)
         advance("the planner on further cases", 0)
-        extra, nlp = _stage("planner", params, partial(_planner_stage, params, full),
-                            full=full)
+        extra, nlp = _stage("planner", params, partial(_planner_stage, params, full), full=full)
         advance("crossings: conditions, plans, MuJoCo")
         summary["seconds_main_stages"] = time.perf_counter() - t0
         if futs is None:
-            parts = ([_crossings(out, params, quick, advance, keys) + (((), ()),)
-                      for keys in CROSSING_GROUPS]
-                     + [_robustness(out, params, quick, laws, full) + (((), ()),)
-                        for laws in _robustness_groups(full)])
+            parts = [
+                _crossings(out, params, quick, advance, keys) + (((), ()),)
+                for keys in CROSSING_GROUPS
+            ] + [
+                _robustness(out, params, quick, laws, full) + (((), ()),)
+                for laws in _robustness_groups(full)
+            ]
         else:
             try:
                 parts = [f.result() for f in futs]
@@ -640,52 +801,79 @@ def _paths_stage(out, params, quick, cases, rows, figures, summary, advance) -> 
         maps = path_maps(mech, path, None, 121 if quick else 201, quick)
         _write_path_maps(maps, mech, path, out, f"{key}_", key in INTERACTIVE)
         summary["cases"][key] = {
-            "label": mech.config.label(), "chart": mech.config.chart,
-            "path": {"vary": "theta", "lo_deg": math.degrees(case["lo"]),
-                     "hi_deg": math.degrees(case["hi"]), "fixed": list(case["fixed"])},
+            "label": mech.config.label(),
+            "chart": mech.config.chart,
+            "path": {
+                "vary": "theta",
+                "lo_deg": math.degrees(case["lo"]),
+                "hi_deg": math.degrees(case["hi"]),
+                "fixed": list(case["fixed"]),
+            },
             "points": [p.to_dict() for p in pts],
             "singular_xyz": maps.surface.meta["singular_xyz"],
         }
         if key in MECHANISM_VIEWS and _mechanism_view(mech, pts, out / f"{key}_mechanism"):
-            figures.append((f"{key}_mechanism.png", f"{mech.config.label()}: the mechanism "
-                            "at its singular pose, with the twist it gains there."))
+            figures.append(
+                (
+                    f"{key}_mechanism.png",
+                    f"{mech.config.label()}: the mechanism "
+                    "at its singular pose, with the twist it gains there.",
+                )
+            )
         if key in PROJECTIONS:
             summary["cases"][key]["projection"] = _projection(
-                mech, maps.surface, *PROJECTIONS[key], out / f"{key}_projection")
-            figures.append((f"{key}_projection.png", f"{mech.config.label()}: the "
-                            f"singularity surface cut by the plane {PROJECTIONS[key][0]}, "
-                            "with the path."))
+                mech, maps.surface, *PROJECTIONS[key], out / f"{key}_projection"
+            )
+            figures.append(
+                (
+                    f"{key}_projection.png",
+                    f"{mech.config.label()}: the "
+                    f"singularity surface cut by the plane {PROJECTIONS[key][0]}, "
+                    "with the path.",
+                )
+            )
         rows += _tag(_case_rows(case, pts), _section_of(case["key"]))
-        for kind in ("orientation", "det_along_path",
-                     "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"):
-            figures.append((f"{case['key']}_{kind}.png",
-                            f"{mech.config.label()}, {mech.config.chart} chart: "
-                            f"{MAP_CAPTIONS[kind]}"))
+        for kind in (
+            "orientation",
+            "det_along_path",
+            "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian",
+        ):
+            figures.append(
+                (
+                    f"{case['key']}_{kind}.png",
+                    f"{mech.config.label()}, {mech.config.chart} chart: {MAP_CAPTIONS[kind]}",
+                )
+            )
         if case["key"] in INTERACTIVE:
-            figures.append((f"{case['key']}_{kind}.html", f"{mech.config.label()}: the "
-                            "singularity surface and the path in an interactive 3-D view "
-                            "(plotly, opens offline)."))
+            figures.append(
+                (
+                    f"{case['key']}_{kind}.html",
+                    f"{mech.config.label()}: the "
+                    "singularity surface and the path in an interactive 3-D view "
+                    "(plotly, opens offline).",
+                )
+            )
         advance()
 
 
 #: what each map figure of a case shows, its caption after the configuration
 MAP_CAPTIONS = {
     "orientation": "the orientation slice around the path, det A = 0 (black) and the "
-                   "chart-free det J = 0 (red); where only det A vanishes, the chart is "
-                   "singular and the mechanism is not.",
+    "chart-free det J = 0 (red); where only det A vanishes, the chart is "
+    "singular and the mechanism is not.",
     "det_along_path": "det A and the chart-free measure along the path; their common zeros "
-                      "are the physical singular points a crossing must pass.",
+    "are the physical singular points a crossing must pass.",
     "workspace": "the singularity surface in the orientation workspace, with the path and "
-                 "its singular points.",
+    "its singular points.",
     "cartesian": "the singularity surface of platform centres, with the path and its "
-                 "singular point.",
+    "singular point.",
 }
 #: the figures of the motion before any crossing condition, their captions
 BEFORE_CAPTIONS = {
     "forces_before": "the forces along the paper's motion before the crossing conditions; "
-                     "they diverge at the singular instant.",
+    "they diverge at the singular instant.",
     "actuators_before": "the actuators' q, q-dot and q-ddot along the same motion; they stay "
-                        "continuous (only the forces depend on A^-1).",
+    "continuous (only the forces depend on A^-1).",
 }
 
 #: the cases drawn at a physical singular pose (the counterpart of the paper's Fig. 4)
@@ -702,8 +890,12 @@ def _mechanism_view(mech: Mechanism, pts, base: Path) -> bool:
     ph = [p for p in pts if p.kind == "physical"]
     if ph:
         an = analyse_pose(mech, ph[0].x)
-        pl.save_figure(pl.plot_mechanism(mech, an, f"{mech.config.label()}: singular pose "
-                                         f"theta = {_deg(ph[0].value)}"), base)
+        pl.save_figure(
+            pl.plot_mechanism(
+                mech, an, f"{mech.config.label()}: singular pose theta = {_deg(ph[0].value)}"
+            ),
+            base,
+        )
     return bool(ph)
 
 
@@ -712,11 +904,16 @@ def _projection(mech: Mechanism, surface, plane: str, normal, base: Path) -> dic
     the section's segments); returns the path's distance from the plane."""
     pl = _plotting()
     pr = plane_projection(surface, normal)
-    write_text(base.parent / f"{base.name}.csv", csv_text(
-        ("u0_m", "v0_m", "u1_m", "v1_m"), pr["section"].reshape(-1, 4)))
+    write_text(
+        base.parent / f"{base.name}.csv",
+        csv_text(("u0_m", "v0_m", "u1_m", "v1_m"), pr["section"].reshape(-1, 4)),
+    )
     pl.save_figure(pl.plot_projection(pr, mech.config.label(), plane), base)
-    return {"plane": plane, "path_off_plane_m": pr["path_off_plane_m"],
-            "segments": len(pr["section"])}
+    return {
+        "plane": plane,
+        "path_off_plane_m": pr["path_off_plane_m"],
+        "segments": len(pr["section"]),
+    }
 
 
 def _jacobians_stage(rows, summary) -> None:
@@ -727,39 +924,60 @@ def _jacobians_stage(rows, summary) -> None:
     if p0:
         n = np.array(p0[0]["null_vector"])[[1, 0, 2]]
         ref = np.array([0.0, -1.0, 1.0]) / math.sqrt(2)
-        n = n if float(n @ ref) >= 0 else -n   # a null vector's sign is LAPACK's choice
-        ang = math.degrees(math.atan2(float(np.linalg.norm(np.cross(n, ref))),
-                                      abs(float(n @ ref))))
+        n = n if float(n @ ref) >= 0 else -n  # a null vector's sign is LAPACK's choice
+        ang = math.degrees(math.atan2(float(np.linalg.norm(np.cross(n, ref))), abs(float(n @ ref))))
         twist = p0[0]["null_twist"]
-        rows.append(dict(
-            section="5.1", item="Eq. 24: null vector of A at theta = 0 (paper's chart)",
-            paper="n = [0, -1, 1] (theta, phi, psi)",
-            ours=f"n = {np.round(n, 6).tolist()}; physical null twist (omega b; v) = "
-                 f"{np.round(twist, 6).tolist()}",
-            diff=f"same line (angle {ang:.2e} deg)",
-            note="n is the chart's own degenerate direction (phi-dot = -psi-dot moves "
-                 "nothing at theta = 0); the mechanism's uncontrollable motion is the "
-                 "rotation about the vertical axis, which the chart cannot express there",
-            verdict="agrees"))
+        rows.append(
+            dict(
+                section="5.1",
+                item="Eq. 24: null vector of A at theta = 0 (paper's chart)",
+                paper="n = [0, -1, 1] (theta, phi, psi)",
+                ours=f"n = {np.round(n, 6).tolist()}; physical null twist (omega b; v) = "
+                f"{np.round(twist, 6).tolist()}",
+                diff=f"same line (angle {ang:.2e} deg)",
+                note="n is the chart's own degenerate direction (phi-dot = -psi-dot moves "
+                "nothing at theta = 0); the mechanism's uncontrollable motion is the "
+                "rotation about the vertical axis, which the chart cannot express there",
+                verdict="agrees",
+            )
+        )
     printed = rp.printed_jacobians()
-    for name, diffs, eq, sec in (("Eq. 23", printed["23"], "23", "5.1"),
-                                  ("Eq. 34", printed["34"], "34", "5.3")):
+    for name, diffs, eq, sec in (
+        ("Eq. 23", printed["23"], "23", "5.1"),
+        ("Eq. 34", printed["34"], "34", "5.3"),
+    ):
         if not diffs:
-            rows.append(dict(section=sec, item=f"{name}: A along the paper's path",
-                             paper="printed",
-                             ours="every entry agrees", diff="< 1e-9 relative", note="",
-                             verdict="agrees"))
+            rows.append(
+                dict(
+                    section=sec,
+                    item=f"{name}: A along the paper's path",
+                    paper="printed",
+                    ours="every entry agrees",
+                    diff="< 1e-9 relative",
+                    note="",
+                    verdict="agrees",
+                )
+            )
         for d in diffs:
-            rows.append(dict(
-                section=sec, item=f"{name}: entry ({d.row}, {d.col}) (paper's rows and columns)",
-                paper="printed expression", ours="rrps (automatic differentiation, "
-                "checked against SymPy and finite differences)",
-                diff=f"max |difference| {d.max_abs_diff:.4f} at theta = {_deg(d.at_theta)}"
-                     f" ({d.rel_to_entry_scale:.1%} of the largest entry)",
-                note=_EQ_NOTES.get((eq, d.row, d.col), ""),
-                **_finding(True, "printed entry", f"{name}: entry ({d.row}, {d.col}) is "
-                           f"misprinted, off by up to {d.max_abs_diff:.3g} "
-                           f"({d.rel_to_entry_scale:.0%} of the largest entry)")))
+            rows.append(
+                dict(
+                    section=sec,
+                    item=f"{name}: entry ({d.row}, {d.col}) (paper's rows and columns)",
+                    paper="printed expression",
+                    ours="rrps (automatic differentiation, "
+                    "checked against SymPy and finite differences)",
+                    diff=f"max |difference| {d.max_abs_diff:.4f} at theta = {_deg(d.at_theta)}"
+                    f" ({d.rel_to_entry_scale:.1%} of the largest entry)",
+                    note=_EQ_NOTES.get((eq, d.row, d.col), ""),
+                    **_finding(
+                        True,
+                        "printed entry",
+                        f"{name}: entry ({d.row}, {d.col}) is "
+                        f"misprinted, off by up to {d.max_abs_diff:.3g} "
+                        f"({d.rel_to_entry_scale:.0%} of the largest entry)",
+                    ),
+                )
+            )
         summary[f"eq{eq}_differences"] = [d.__dict__ for d in diffs]
 
 
@@ -769,51 +987,77 @@ def _dynamics_stage(out, params, quick, rows, figures, summary) -> None:
     summary["dynamics_before"] = dyn_rows
     for d in dyn_rows:
         far = d["tau_max_away_N"]
-        grow = "; ".join(f"t = {k} s: max|tau| {v[0]:.3g} N at 1e-3 s before, "
-                         f"{v[1]:.3g} N at 1e-5 s before" for k, v in
-                         d["tau_near_singularity_N"].items())
+        grow = "; ".join(
+            f"t = {k} s: max|tau| {v[0]:.3g} N at 1e-3 s before, {v[1]:.3g} N at 1e-5 s before"
+            for k, v in d["tau_near_singularity_N"].items()
+        )
         verdict = "; ".join(
             f"t = {ts:.4f} s ({kind}): {'unbounded' if u else 'bounded'}"
-            for ts, kind, u in zip(d["singular_times_s"], d["singular_kinds"], d["unbounded"]))
-        rows.append(dict(
-            section=_section_of(d["key"]),
-            item=f"{d['key']}: forces with no crossing condition ({d['figs']})",
-            paper="unbounded at the singularity",
-            ours=f"{verdict}. max |tau| {far:.3g} N away from the singular instants; {grow}",
-            diff="agrees" if all(d["unbounded"]) else "differs: "
-                 + ", ".join(f"bounded at t = {ts:.4f} s" for ts, u in
-                             zip(d["singular_times_s"], d["unbounded"]) if not u),
-            note=f"quintic rest-to-rest over {d['duration_s']:g} s; MuJoCo inverse check "
-                 f"away from the singular instants: per-leg MAE "
-                 f"{np.array2string(np.array(d['mujoco_mae_N']), precision=2)} N "
-                 f"({d['mujoco_samples']} samples)",
-            **_finding(not all(d["unbounded"]), "bounded before",
-                       f"{d['key']}: with no crossing condition the forces stay bounded at "
-                       "t = " + ", ".join(
-                           f"{ts:.4g} s ({kind})" for ts, kind, u in zip(
-                               d["singular_times_s"], d["singular_kinds"], d["unbounded"])
-                           if not u) + ", where the paper calls them unbounded")))
+            for ts, kind, u in zip(d["singular_times_s"], d["singular_kinds"], d["unbounded"])
+        )
+        rows.append(
+            dict(
+                section=_section_of(d["key"]),
+                item=f"{d['key']}: forces with no crossing condition ({d['figs']})",
+                paper="unbounded at the singularity",
+                ours=f"{verdict}. max |tau| {far:.3g} N away from the singular instants; {grow}",
+                diff="agrees"
+                if all(d["unbounded"])
+                else "differs: "
+                + ", ".join(
+                    f"bounded at t = {ts:.4f} s"
+                    for ts, u in zip(d["singular_times_s"], d["unbounded"])
+                    if not u
+                ),
+                note=f"quintic rest-to-rest over {d['duration_s']:g} s; MuJoCo inverse check "
+                f"away from the singular instants: per-leg MAE "
+                f"{np.array2string(np.array(d['mujoco_mae_N']), precision=2)} N "
+                f"({d['mujoco_samples']} samples)",
+                **_finding(
+                    not all(d["unbounded"]),
+                    "bounded before",
+                    f"{d['key']}: with no crossing condition the forces stay bounded at "
+                    "t = "
+                    + ", ".join(
+                        f"{ts:.4g} s ({kind})"
+                        for ts, kind, u in zip(
+                            d["singular_times_s"], d["singular_kinds"], d["unbounded"]
+                        )
+                        if not u
+                    )
+                    + ", where the paper calls them unbounded",
+                ),
+            )
+        )
         if d["key"] == "I_54.7_paper":
-            rows.append(dict(
-                section="5.1", item="Figs. 8a-10a: actuator q, q-dot, q-ddot before the "
-                "conditions",
-                paper="discontinuous as the mechanism reaches the singularity",
-                ours="continuous: q(t) = |B_i(x(t)) - A_i| is a smooth function of a smooth "
-                     f"motion; largest sample-to-sample step of q-ddot "
-                     f"{d['qdd_max_step']:.3g} m/s^2 (of {d['qdd_range']:.3g} m/s^2)",
-                diff="differs", note="only the forces depend on A^-1",
-                **_finding(True, "continuous", "Figs. 8a-10a: q, q-dot and q-ddot are "
-                           "continuous before the conditions, not discontinuous")))
+            rows.append(
+                dict(
+                    section="5.1",
+                    item="Figs. 8a-10a: actuator q, q-dot, q-ddot before the conditions",
+                    paper="discontinuous as the mechanism reaches the singularity",
+                    ours="continuous: q(t) = |B_i(x(t)) - A_i| is a smooth function of a smooth "
+                    f"motion; largest sample-to-sample step of q-ddot "
+                    f"{d['qdd_max_step']:.3g} m/s^2 (of {d['qdd_range']:.3g} m/s^2)",
+                    diff="differs",
+                    note="only the forces depend on A^-1",
+                    **_finding(
+                        True,
+                        "continuous",
+                        "Figs. 8a-10a: q, q-dot and q-ddot are "
+                        "continuous before the conditions, not discontinuous",
+                    ),
+                )
+            )
         for kind in ("forces_before", "actuators_before"):
             figures.append((f"{d['key']}_{kind}.png", f"{d['label']}: {BEFORE_CAPTIONS[kind]}"))
 
 
 _EQ_NOTES = {
     ("23", 2, 1): "the paper repeats its (1, 3) entry here; the correct entry is "
-                  "3 (4 s_theta + 4 c_theta - 2 c_2theta). Equal at theta = 0, so the "
-                  "singularity there is unaffected",
+    "3 (4 s_theta + 4 c_theta - 2 c_2theta). Equal at theta = 0, so the "
+    "singularity there is unaffected",
     ("34", 2, 1): "the paper has + 21 sqrt(3)/4 where the correct entry has - 21 sqrt(3)/4 "
-                  "(a constant 21 sqrt(3)/2 = 18.19 apart)",
+    "(a constant 21 sqrt(3)/2 = 18.19 apart)",
 }
 
 
@@ -824,39 +1068,73 @@ def _families_html(fam: list[dict]) -> str:
     def num(v, f="{:.4g}"):
         return "-" if v is None else f.format(v)
 
-    head = ("case", "family", "status", "peak |tau| (N)", "certified lower bound (N)", "gap",
-            "static lower bound (N)", "ratio", "force ripple per leg", "peak q-ddot (m/s^2)",
-            "duration (s)", "planning (s)", "MuJoCo MAE per leg (N)")
+    head = (
+        "case",
+        "family",
+        "status",
+        "peak |tau| (N)",
+        "certified lower bound (N)",
+        "gap",
+        "static lower bound (N)",
+        "ratio",
+        "force ripple per leg",
+        "peak q-ddot (m/s^2)",
+        "duration (s)",
+        "planning (s)",
+        "MuJoCo MAE per leg (N)",
+    )
     spline = {r["case"]: r for r in fam if r["family"] == "spline" and r["status"] == "bounded"}
 
     def status(r):
         if r["status"] == "bounded":
             return r["status"]
-        out = (f"{r['status']} (smallest violation {num(r['violation'], '{:.3g}')} on "
-               f"{r['violated'] or 'the fine check'})")
+        out = (
+            f"{r['status']} (smallest violation {num(r['violation'], '{:.3g}')} on "
+            f"{r['violated'] or 'the fine check'})"
+        )
         ok = spline.get(r["case"])
         if ok is not None and r["family"] != "spline":
-            out += (f": the family is the reason, a bounded crossing of these knots at this "
-                    f"timing exists (the spline's, {num(ok['peak_N'])} N)")
+            out += (
+                f": the family is the reason, a bounded crossing of these knots at this "
+                f"timing exists (the spline's, {num(ok['peak_N'])} N)"
+            )
         return out
 
-    trs = "\n".join("<tr>" + "".join(f"<td>{e(str(v))}</td>" for v in (
-        r["label"], r["family"], status(r),
-        num(r["peak_N"]), num(r.get("certified_bound_N")),
-        "-" if r.get("gap_rel") is None else f"{100 * r['gap_rel']:.2g} %",
-        num(r["static_lower_bound_N"]), num(r["ratio"], "{:.3g}"),
-        ", ".join(num(v, "{:.2f}") for v in r.get("ripple") or []) or "-",
-        num(r["peak_qdd_m_s2"]), num(r["duration_s"], "{:.3g}"), num(r["planning_s"], "{:.2f}"),
-        _fmt3(r["mujoco_mae_N"]) if r.get("mujoco_mae_N") else "-")) + "</tr>" for r in fam)
-    return ("<h2>Crossing plans per trajectory family, at the paper's duration (2 s)</h2>"
-            "<p>Same knots per case; the spline (C^m, planned by the convex core) is rrps' "
-            "default, the single polynomial is the paper's method. The certified lower bound: "
-            "no monotone motion along the knots' path at this timing peaks below it (the "
-            "gap is the plan's peak above it). No plan that starts and ends at rest can "
-            "peak below the static force at its end poses. Ripple: each leg's total "
-            "variation of tau over twice its range (1: one rise and fall).</p>"
-            "<div class='tw'><table><tr>"
-            + "".join(f"<th>{e(h)}</th>" for h in head) + f"</tr>\n{trs}\n</table></div>")
+    trs = "\n".join(
+        "<tr>"
+        + "".join(
+            f"<td>{e(str(v))}</td>"
+            for v in (
+                r["label"],
+                r["family"],
+                status(r),
+                num(r["peak_N"]),
+                num(r.get("certified_bound_N")),
+                "-" if r.get("gap_rel") is None else f"{100 * r['gap_rel']:.2g} %",
+                num(r["static_lower_bound_N"]),
+                num(r["ratio"], "{:.3g}"),
+                ", ".join(num(v, "{:.2f}") for v in r.get("ripple") or []) or "-",
+                num(r["peak_qdd_m_s2"]),
+                num(r["duration_s"], "{:.3g}"),
+                num(r["planning_s"], "{:.2f}"),
+                _fmt3(r["mujoco_mae_N"]) if r.get("mujoco_mae_N") else "-",
+            )
+        )
+        + "</tr>"
+        for r in fam
+    )
+    return (
+        "<h2>Crossing plans per trajectory family, at the paper's duration (2 s)</h2>"
+        "<p>Same knots per case; the spline (C^m, planned by the convex core) is rrps' "
+        "default, the single polynomial is the paper's method. The certified lower bound: "
+        "no monotone motion along the knots' path at this timing peaks below it (the "
+        "gap is the plan's peak above it). No plan that starts and ends at rest can "
+        "peak below the static force at its end poses. Ripple: each leg's total "
+        "variation of tau over twice its range (1: one rise and fall).</p>"
+        "<div class='tw'><table><tr>"
+        + "".join(f"<th>{e(h)}</th>" for h in head)
+        + f"</tr>\n{trs}\n</table></div>"
+    )
 
 
 def _planner_stage(params: Params, full: bool) -> tuple[list[dict], dict]:
@@ -878,9 +1156,19 @@ def _planner_rows(families: list[dict], extra: list[dict], nlp: dict) -> list[di
     for f in families:
         if f["family"] != "spline":
             continue
-        row = {k: f.get(k) for k in ("case", "label", "peak_N", "certified_bound_N",
-                                     "gap_rel", "static_lower_bound_N", "ripple",
-                                     "planning_s")}
+        row = {
+            k: f.get(k)
+            for k in (
+                "case",
+                "label",
+                "peak_N",
+                "certified_bound_N",
+                "gap_rel",
+                "static_lower_bound_N",
+                "ripple",
+                "planning_s",
+            )
+        }
         row.update(nlp.get(f["case"], {"multistart_peak_N": None, "multistart_s": None}))
         rows.append(row)
     return rows + extra
@@ -896,30 +1184,56 @@ def _planner_html(rows: list[dict]) -> str:
     def num(v, f="{:.4g}"):
         return "-" if v is None else f.format(v)
 
-    head = ("case", "peak |tau| (N; N m for the five-bar)", "certified lower bound", "gap",
-            "static floor", "force ripple per actuator", "planning (s)",
-            "multi-start NLP peak", "multi-start NLP (s)")
-    trs = "\n".join("<tr>" + "".join(f"<td>{e(str(v))}</td>" for v in (
-        r["case"], num(r["peak_N"]), num(r["certified_bound_N"]),
-        "-" if r["gap_rel"] is None else f"{100 * r['gap_rel']:.2g} %",
-        num(r["static_lower_bound_N"]),
-        ", ".join(num(v, "{:.2f}") for v in r["ripple"] or []) or "-",
-        num(r["planning_s"], "{:.2f}"), num(r["multistart_peak_N"]),
-        num(r["multistart_s"], "{:.2f}"))) + "</tr>" for r in rows)
+    head = (
+        "case",
+        "peak |tau| (N; N m for the five-bar)",
+        "certified lower bound",
+        "gap",
+        "static floor",
+        "force ripple per actuator",
+        "planning (s)",
+        "multi-start NLP peak",
+        "multi-start NLP (s)",
+    )
+    trs = "\n".join(
+        "<tr>"
+        + "".join(
+            f"<td>{e(str(v))}</td>"
+            for v in (
+                r["case"],
+                num(r["peak_N"]),
+                num(r["certified_bound_N"]),
+                "-" if r["gap_rel"] is None else f"{100 * r['gap_rel']:.2g} %",
+                num(r["static_lower_bound_N"]),
+                ", ".join(num(v, "{:.2f}") for v in r["ripple"] or []) or "-",
+                num(r["planning_s"], "{:.2f}"),
+                num(r["multistart_peak_N"]),
+                num(r["multistart_s"], "{:.2f}"),
+            )
+        )
+        + "</tr>"
+        for r in rows
+    )
     compared = any(r["multistart_s"] is not None for r in rows)
-    return ("<h2>The planner: certified optimum per case</h2><p>The convex planner (rrps' "
-            "default for the spline family): its peak, the certified lower bound no "
-            "monotone time law along the knots' path at that timing beats, their gap, the "
-            "static floor (the largest static force at the end poses), each actuator's "
-            "force ripple and the time to plan (the first call of a mechanism includes "
-            "compiling its kernel). III_wide: theta may overshoot to 120 deg (the turning "
-            "point found by a one-dimensional search); III_rate_1.42: the paper's rate at "
-            "t_s fixed; five_bar: through its singular locus. "
-            + ("Beside each, the multi-start NLP the convex core replaced." if compared else
-               "<code>rrps reproduce --full</code> adds the multi-start NLP the convex core "
-               "replaced beside each row.")
-            + "</p><div class='tw'><table><tr>" + "".join(f"<th>{e(h)}</th>" for h in head)
-            + f"</tr>\n{trs}\n</table></div>")
+    return (
+        "<h2>The planner: certified optimum per case</h2><p>The convex planner (rrps' "
+        "default for the spline family): its peak, the certified lower bound no "
+        "monotone time law along the knots' path at that timing beats, their gap, the "
+        "static floor (the largest static force at the end poses), each actuator's "
+        "force ripple and the time to plan (the first call of a mechanism includes "
+        "compiling its kernel). III_wide: theta may overshoot to 120 deg (the turning "
+        "point found by a one-dimensional search); III_rate_1.42: the paper's rate at "
+        "t_s fixed; five_bar: through its singular locus. "
+        + (
+            "Beside each, the multi-start NLP the convex core replaced."
+            if compared
+            else "<code>rrps reproduce --full</code> adds the multi-start NLP the convex core "
+            "replaced beside each row."
+        )
+        + "</p><div class='tw'><table><tr>"
+        + "".join(f"<th>{e(h)}</th>" for h in head)
+        + f"</tr>\n{trs}\n</table></div>"
+    )
 
 
 def summary_lines(st: dict) -> list[str]:
@@ -935,9 +1249,11 @@ def summary_lines(st: dict) -> list[str]:
     list of str
         The counts, then one line per leading difference.
     """
-    head = (f"{st['agrees'] + st['differs']} of the paper's statements checked: "
-            f"{st['agrees']} agree, {st['differs']} differ ({st['rrps_only']} further rows are "
-            "rrps' own results)")
+    head = (
+        f"{st['agrees'] + st['differs']} of the paper's statements checked: "
+        f"{st['agrees']} agree, {st['differs']} differ ({st['rrps_only']} further rows are "
+        "rrps' own results)"
+    )
     return [head] + [f"  {i + 1}. {t}" for i, t in enumerate(st["top"])]
 
 
@@ -975,13 +1291,15 @@ def _footnotes(rows: list[dict]) -> dict:
 def _panel_html(f: str, c: str) -> str:
     """One panel of a figure block: an image, a video or a link to an interactive view."""
     e = html.escape
-    if f.endswith(".mp4"):   # the poster: write_animation's frame at the crossing
-        poster = f[:-len(".mp4")] + "_poster.png"
-        body = (f'<video controls muted preload="metadata" src="{e(f)}" '
-                f'poster="{e(poster)}" aria-label="{e(c)}"><a href="{e(f)}">{e(c)}</a></video>')
+    if f.endswith(".mp4"):  # the poster: write_animation's frame at the crossing
+        poster = f[: -len(".mp4")] + "_poster.png"
+        body = (
+            f'<video controls muted preload="metadata" src="{e(f)}" '
+            f'poster="{e(poster)}" aria-label="{e(c)}"><a href="{e(f)}">{e(c)}</a></video>'
+        )
     elif f.endswith(".html"):
         return f'<figure><p class="iv"><a href="{e(f)}">Open {e(c)}</a></p></figure>'
-    else:   # the full-size file one click away
+    else:  # the full-size file one click away
         body = f'<a href="{e(f)}"><img src="{e(f)}" alt="{e(c)}" loading="lazy"></a>'
     return f"<figure>{body}<figcaption>{e(c)}</figcaption></figure>"
 
@@ -992,11 +1310,16 @@ def _compare_html(fig, rows) -> str:
     mine = [r for r in rows if fig.rows and r["item"].startswith(fig.rows)]
     if not mine:
         return ""
-    trs = "".join(f'<tr class="v-{e(r.get("verdict", "rrps"))}"><td>{e(r["item"])}</td>'
-                  f'<td>{e(str(r["paper"]))}</td><td>{e(str(r["ours"]))}</td>'
-                  f'<td>{e(r.get("verdict", "rrps"))}</td></tr>' for r in mine)
-    return ('<div class="tw"><table class="cmp"><tr><th>statement</th><th>paper</th>'
-            f"<th>rrps</th><th>verdict</th></tr>{trs}</table></div>")
+    trs = "".join(
+        f'<tr class="v-{e(r.get("verdict", "rrps"))}"><td>{e(r["item"])}</td>'
+        f"<td>{e(str(r['paper']))}</td><td>{e(str(r['ours']))}</td>"
+        f"<td>{e(r.get('verdict', 'rrps'))}</td></tr>"
+        for r in mine
+    )
+    return (
+        '<div class="tw"><table class="cmp"><tr><th>statement</th><th>paper</th>'
+        f"<th>rrps</th><th>verdict</th></tr>{trs}</table></div>"
+    )
 
 
 def _paper_figure_html(fig, rows, files: set, summary: dict) -> str:
@@ -1006,11 +1329,12 @@ def _paper_figure_html(fig, rows, files: set, summary: dict) -> str:
     anchor = fig.number.replace(". ", "").replace(" ", "").lower()
     panels = "".join(_panel_html(f, c) for f, c in fig.panels if f in files)
     missing = [f for f, _ in fig.panels if f not in files]
-    miss = (f'<p class="fn">Not produced in this run: {e(", ".join(missing))}</p>'
-            if missing else "")
-    return (f'<article class="pf" id="{e(anchor)}"><h3>{e(fig.number)}: {e(fig.shows)}</h3>'
-            f'<p>{e(sections.figure_text(fig, summary))}</p><div class="figs">{panels}</div>'
-            f"{miss}{_compare_html(fig, rows)}</article>")
+    miss = f'<p class="fn">Not produced in this run: {e(", ".join(missing))}</p>' if missing else ""
+    return (
+        f'<article class="pf" id="{e(anchor)}"><h3>{e(fig.number)}: {e(fig.shows)}</h3>'
+        f'<p>{e(sections.figure_text(fig, summary))}</p><div class="figs">{panels}</div>'
+        f"{miss}{_compare_html(fig, rows)}</article>"
+    )
 
 
 def _section_html(sec: str, title: str, rows, figures, notes: dict, summary: dict) -> str:
@@ -1018,24 +1342,32 @@ def _section_html(sec: str, title: str, rows, figures, notes: dict, summary: dic
     statements (repeated notes as footnotes), then rrps' further figures."""
     e = html.escape
     mine = [r for r in rows if r.get("section") == sec]
-    cell = (lambda r: f"see [{notes[r['note']]}]" if r["note"] in notes else e(r["note"]))
+    cell = lambda r: f"see [{notes[r['note']]}]" if r["note"] in notes else e(r["note"])
     trs = "\n".join(
         f'<tr class="v-{e(r.get("verdict", "rrps"))}">'
         + "".join(f"<td>{e(str(r[k]))}</td>" for k in ("item", "paper", "ours", "diff"))
-        + f"<td>{cell(r)}</td></tr>" for r in mine)
+        + f"<td>{cell(r)}</td></tr>"
+        for r in mine
+    )
     used = sorted({notes[r["note"]] for r in mine if r["note"] in notes})
     fns = "".join(f'<p class="fn">[{i}] {e(n)}</p>' for n, i in notes.items() if i in used)
     files = {f for f, _ in figures}
     paper_figs = [f for f in sections.FIGURES if f.section == sec]
     shown = {f for pf in sections.FIGURES for f, _ in pf.panels}
     blocks = "".join(_paper_figure_html(f, rows, files, summary) for f in paper_figs)
-    further = "\n".join(_panel_html(f, c) for f, c in figures
-                        if _section_of(f) == sec and f not in shown
-                        and f.endswith((".png", ".html", ".mp4")))
-    table = ('<h3>Every statement of this section</h3><div class="tw"><table><tr>'
-             "<th>item</th><th>paper</th><th>rrps</th><th>difference</th><th>note</th></tr>"
-             f"\n{trs}\n</table></div>{fns}" if mine else "")
-    extra = (f'<h3>Further figures</h3><div class="figs">{further}</div>' if further else "")
+    further = "\n".join(
+        _panel_html(f, c)
+        for f, c in figures
+        if _section_of(f) == sec and f not in shown and f.endswith((".png", ".html", ".mp4"))
+    )
+    table = (
+        '<h3>Every statement of this section</h3><div class="tw"><table><tr>'
+        "<th>item</th><th>paper</th><th>rrps</th><th>difference</th><th>note</th></tr>"
+        f"\n{trs}\n</table></div>{fns}"
+        if mine
+        else ""
+    )
+    extra = f'<h3>Further figures</h3><div class="figs">{further}</div>' if further else ""
     return f'<section id="s{e(sec)}"><h2>{e(title)}</h2>{blocks}{table}{extra}</section>'
 
 
@@ -1047,20 +1379,27 @@ def _case_ids_html() -> str:
     for c in paper.paper_paths():
         chart = {"_paper": "; in the paper's ZXZ chart", "_native": "; in rrps' own chart"}
         how = next((v for k, v in chart.items() if c["key"].endswith(k)), "")
-        rows.append(f"<tr><td>{e(c['key'])}</td><td>{e(c['config'].label())}: theta from "
-                    f"{math.degrees(c['lo']):g} to {math.degrees(c['hi']):g} deg, the other "
-                    f"coordinates fixed{e(how)} (the paper's {e(c['figs'])})</td></tr>")
-    return ('<details open><summary>Case ids</summary><div class="tw"><table class="ids">'
-            + "".join(rows) + "</table></div></details>")
+        rows.append(
+            f"<tr><td>{e(c['key'])}</td><td>{e(c['config'].label())}: theta from "
+            f"{math.degrees(c['lo']):g} to {math.degrees(c['hi']):g} deg, the other "
+            f"coordinates fixed{e(how)} (the paper's {e(c['figs'])})</td></tr>"
+        )
+    return (
+        '<details open><summary>Case ids</summary><div class="tw"><table class="ids">'
+        + "".join(rows)
+        + "</table></div></details>"
+    )
 
 
 #: what ``rrps reproduce --full`` adds to the default report
-FULL_ADDS = (f"the robustness study of every controller ({', '.join(rp.ROBUSTNESS_LAWS)}) at "
-             "every model-error level (the default: the first controller at the first "
-             "level)",
-             "SVG and PDF copies of every figure (the default: PNG; --formats chooses)",
-             "the multi-start NLP, the planner the convex core replaced, beside every row "
-             "of the planner table")
+FULL_ADDS = (
+    f"the robustness study of every controller ({', '.join(rp.ROBUSTNESS_LAWS)}) at "
+    "every model-error level (the default: the first controller at the first "
+    "level)",
+    "SVG and PDF copies of every figure (the default: PNG; --formats chooses)",
+    "the multi-start NLP, the planner the convex core replaced, beside every row "
+    "of the planner table",
+)
 
 
 def _full_html(summary: dict) -> str:
@@ -1068,21 +1407,25 @@ def _full_html(summary: dict) -> str:
     items = "".join(f"<li>{html.escape(a)}</li>" for a in FULL_ADDS)
     fmts = ", ".join(summary.get("formats", ["png"])).upper()
     if summary.get("full"):
-        return (f"<p>The full report (<code>rrps reproduce --full</code>; figures as {fmts}),"
-                f" with</p><ul>{items}</ul>")
-    return (f"<p>The default report (figures as {fmts}); <code>rrps reproduce --full</code>"
-            f" adds</p><ul>{items}</ul>")
+        return (
+            f"<p>The full report (<code>rrps reproduce --full</code>; figures as {fmts}),"
+            f" with</p><ul>{items}</ul>"
+        )
+    return (
+        f"<p>The default report (figures as {fmts}); <code>rrps reproduce --full</code>"
+        f" adds</p><ul>{items}</ul>"
+    )
 
 
 def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> str:
     """The report page: the summary, then one section per configuration in the paper's
     order (statements, footnotes, figures), the trajectory families and rrps' own study."""
     e = html.escape
-    fam = (_families_html(summary.get("crossings", {}).get("families", []))
-           + _planner_html(summary.get("planner", [])))
+    fam = _families_html(summary.get("crossings", {}).get("families", [])) + _planner_html(
+        summary.get("planner", [])
+    )
     notes = _footnotes(rows)
-    parts = [_section_html(sec, title, rows, figures, notes, summary)
-             for sec, title in SECTIONS]
+    parts = [_section_html(sec, title, rows, figures, notes, summary) for sec, title in SECTIONS]
     body = "\n".join(parts[:3] + [fam] + parts[3:])  # the families after Section 5.3
     toc = " · ".join(f'<a href="#s{e(sec)}">{e(title)}</a>' for sec, title in SECTIONS)
     p = summary["params"]
@@ -1093,7 +1436,7 @@ def _html(rows: list[dict], figures: list[tuple[str, str]], summary: dict) -> st
 <title>rrps reproduction: unified singularity crossing of the 3-(rR)PS</title>
 <style>{_CSS}</style></head><body>
 <h1>rrps reproduction of Machines 2023, 11(3), 361, Section 5</h1>
-<p>Parameters (SI): {e(ptab)}. Computed in {summary['seconds']:.1f} s.</p>
+<p>Parameters (SI): {e(ptab)}. Computed in {summary["seconds"]:.1f} s.</p>
 {_full_html(summary)}
 <p>Kinds: <b>physical</b>, the chart-free Jacobian J of the platform twist loses rank (a
 true Type-2 singularity); <b>chart</b>, only the Euler (ZXZ) or tilt chart degenerates and the
@@ -1110,8 +1453,16 @@ rrps' own result (the paper states none).</p>
 
 
 @shared
-def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float | None = None,
-                  tol_R: float | None = None) -> dict:
+def verify_report(
+    mech: Mechanism,
+    t,
+    x,
+    xd,
+    xdd,
+    out: Path,
+    tol_q: float | None = None,
+    tol_R: float | None = None,
+) -> dict:
     """MuJoCo inverse and forward checks of one motion (:func:`rrps.sim.verify.check_motion`),
     with figures and the CSV.
 
@@ -1132,27 +1483,49 @@ def verify_report(mech: Mechanism, t, x, xd, xdd, out: Path, tol_q: float | None
     from rrps.sim import verify as ver
 
     pl = _plotting()
-    c = ver.check_motion(mech, t, x, xd, xdd, ver.VERIFY_TOL_Q if tol_q is None else tol_q,
-                         ver.VERIFY_TOL_R if tol_R is None else tol_R)
+    c = ver.check_motion(
+        mech,
+        t,
+        x,
+        xd,
+        xdd,
+        ver.VERIFY_TOL_Q if tol_q is None else tol_q,
+        ver.VERIFY_TOL_R if tol_R is None else tol_R,
+    )
     t, res, chk, fw, rate = c.t, c.res, c.inverse, c.forward, c.growth_rate
     t0 = float(t[0])
     out = Path(out)
     lab = _name(mech)
     units = actuator_units(mech)
-    fig = pl.plot_forces(t, res.tau, f"{lab}: rrps (solid) and MuJoCo (dashed); MAE "
-                         f"{np.array2string(chk.mae, precision=2)} {units[1]}",
-                         reference=chk.tau_mujoco, units=units)
+    fig = pl.plot_forces(
+        t,
+        res.tau,
+        f"{lab}: rrps (solid) and MuJoCo (dashed); MAE "
+        f"{np.array2string(chk.mae, precision=2)} {units[1]}",
+        reference=chk.tau_mujoco,
+        units=units,
+    )
     files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
-    fig = pl.plot_tracking(fw.t + t0, fw.q_plan, fw.q_sim, fw.angle,
-                           f"{lab}\nopen-loop MuJoCo run against the plan: "
-                           f"{'pass' if c.passed else 'FAIL'} (growth rate "
-                           f"{'undefined' if rate is None else f'{rate:.3g} 1/s'})",
-                           c.tol_q, c.tol_R, units=units)
+    fig = pl.plot_tracking(
+        fw.t + t0,
+        fw.q_plan,
+        fw.q_sim,
+        fw.angle,
+        f"{lab}\nopen-loop MuJoCo run against the plan: "
+        f"{'pass' if c.passed else 'FAIL'} (growth rate "
+        f"{'undefined' if rate is None else f'{rate:.3g} 1/s'})",
+        c.tol_q,
+        c.tol_R,
+        units=units,
+    )
     files += [str(f) for f in pl.save_figure(fig, out / "tracking")]
     table = np.column_stack([t, res.tau, chk.tau_mujoco])
     n = res.tau.shape[1]
-    cols = (("t",) + tuple(f"tau{i + 1}" for i in range(n))
-            + tuple(f"tau{i + 1}_mujoco" for i in range(n)))
+    cols = (
+        ("t",)
+        + tuple(f"tau{i + 1}" for i in range(n))
+        + tuple(f"tau{i + 1}_mujoco" for i in range(n))
+    )
     files.append(str(write_text(out / "forces_rrps_mujoco.csv", csv_text(cols, table, 15))))
     return {**c.summary(mech), "files": files}
 
@@ -1164,8 +1537,7 @@ def _force_clip(plan) -> float | None:
     return None if plan.bounded or not len(fin) else 10 * float(np.percentile(fin, 90))
 
 
-def write_plan(plan, varied, out: Path, title: str | None = None,
-               actuators: bool = True) -> dict:
+def write_plan(plan, varied, out: Path, title: str | None = None, actuators: bool = True) -> dict:
     """Write a plan's files.
 
     Parameters
@@ -1194,20 +1566,32 @@ def write_plan(plan, varied, out: Path, title: str | None = None,
     title = title or f"{d['mechanism']}: planned crossing ({plan.rule} rule)"
     files = [out / "plan.csv"]
     write_text(files[0], plan.to_csv())
-    lengths = [n for n, u in zip(d["piecewise"]["coordinates"], d["piecewise"]["units"])
-               if u == "m"]
+    lengths = [
+        n for n, u in zip(d["piecewise"]["coordinates"], d["piecewise"]["units"]) if u == "m"
+    ]
     units = tuple(d["actuator_units"])
     failed = plan.status.value == "no_bounded_plan"
-    if failed:   # drawn as a failure, not as a motion
-        files += plotting.save_figure(plotting.plot_failed_plan(
-            s.t, s.x, names, plan.bounds, [(k.t, np.asarray(k.x)) for k in plan.knots],
-            [(o.t, o.kind) for o in plan.other], _failure_reason(d), title,
-            lengths=lengths), out / "crossing")
+    if failed:  # drawn as a failure, not as a motion
+        files += plotting.save_figure(
+            plotting.plot_failed_plan(
+                s.t,
+                s.x,
+                names,
+                plan.bounds,
+                [(k.t, np.asarray(k.x)) for k in plan.knots],
+                [(o.t, o.kind) for o in plan.other],
+                _failure_reason(d),
+                title,
+                lengths=lengths,
+            ),
+            out / "crossing",
+        )
     else:
         files += _crossing_figure(plotting, plan, d, names, title, lengths, units, out)
     if actuators and not failed:
-        files += plotting.save_figure(plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title,
-                                                              units=units), out / "actuators")
+        files += plotting.save_figure(
+            plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title, units=units), out / "actuators"
+        )
     d["files"] = [str(f) for f in files] + [str(out / "plan.json")]
     write_json(out / "plan.json", d)
     return d
@@ -1219,18 +1603,30 @@ def _failure_reason(d: dict) -> str:
     where = sol.get("violated") or "the fine check"
     v = sol.get("violation")
     extra = len(d.get("other_singular_crossings") or [])
-    return (f"smallest violation {v:.3g} on {where}" if v is not None else
-            f"violated on {where}") + (f"; {extra} more zeros of det A" if extra else "")
+    return (
+        f"smallest violation {v:.3g} on {where}" if v is not None else f"violated on {where}"
+    ) + (f"; {extra} more zeros of det A" if extra else "")
 
 
 def _crossing_figure(plotting, plan, d, names, title, lengths, units, out) -> list:
     """The crossing figure of a plan that is a motion (bounded, or forced)."""
     s = plan.samples
-    return plotting.save_figure(plotting.plot_crossing(
-        s.t, s.x, names, s.delta, s.tau, d["boundary"] if isinstance(d["boundary"], list)
-        else [d["boundary"]], title, clip=_force_clip(plan),
-        others=[(o.t, o.kind) for o in plan.other], lengths=lengths, units=units),
-        out / "crossing")
+    return plotting.save_figure(
+        plotting.plot_crossing(
+            s.t,
+            s.x,
+            names,
+            s.delta,
+            s.tau,
+            d["boundary"] if isinstance(d["boundary"], list) else [d["boundary"]],
+            title,
+            clip=_force_clip(plan),
+            others=[(o.t, o.kind) for o in plan.other],
+            lengths=lengths,
+            units=units,
+        ),
+        out / "crossing",
+    )
 
 
 # --------------------------------------------------------------------------- crossings
@@ -1239,8 +1635,9 @@ def _fmt3(v) -> str:
 
 
 def _residual_text(conds) -> str:
-    return "; ".join(f"{c.name}: {c.residual:.3g} {c.units}" + ("" if c.met else " (NOT met)")
-                     for c in conds)
+    return "; ".join(
+        f"{c.name}: {c.residual:.3g} {c.units}" + ("" if c.met else " (NOT met)") for c in conds
+    )
 
 
 def _plan_marks(pl) -> list[tuple[float, str]]:
@@ -1262,21 +1659,45 @@ def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> Non
     s, idx, chk, r, cl = pl.samples, mj.idx, mj.inverse, mj.closed, mj.closed_summary
     pl_ = _plotting()
     lab, units = _name(mech), actuator_units(mech)
-    title = (f"{lab}: planned crossing, rrps (solid) and MuJoCo inverse "
-             f"dynamics (dashed); MAE {np.array2string(chk.mae, precision=2)} {units[1]}")
-    pl_.save_figure(pl_.plot_forces(s.t[idx], s.tau[idx], title, reference=chk.tau_mujoco,
-                                    marks=_plan_marks(pl), units=units),
-                    out / f"{key}_forces_after_mujoco")
+    title = (
+        f"{lab}: planned crossing, rrps (solid) and MuJoCo inverse "
+        f"dynamics (dashed); MAE {np.array2string(chk.mae, precision=2)} {units[1]}"
+    )
+    pl_.save_figure(
+        pl_.plot_forces(
+            s.t[idx],
+            s.tau[idx],
+            title,
+            reference=chk.tau_mujoco,
+            marks=_plan_marks(pl),
+            units=units,
+        ),
+        out / f"{key}_forces_after_mujoco",
+    )
     n = s.tau.shape[1]
-    write_text(out / f"{key}_forces_after_mujoco.csv", csv_text(
-        ("t",) + tuple(f"tau{i + 1}" for i in range(n))
-        + tuple(f"tau{i + 1}_mujoco" for i in range(n)),
-        np.column_stack([s.t[idx], s.tau[idx], chk.tau_mujoco]), 15))
-    pl_.save_figure(pl_.plot_tracking(
-        r.t, r.q_ref, r.q_sim, r.R_err, f"{lab}: closed loop in MuJoCo, "
-        f"law {cl['law']}: {r.reason}", tol_q=ver.TRACK_TOL_Q, tol_R=ver.BRANCH_TOL_R,
-        t_s=cl["t_s"]),
-        out / f"{key}_closed_loop")
+    write_text(
+        out / f"{key}_forces_after_mujoco.csv",
+        csv_text(
+            ("t",)
+            + tuple(f"tau{i + 1}" for i in range(n))
+            + tuple(f"tau{i + 1}_mujoco" for i in range(n)),
+            np.column_stack([s.t[idx], s.tau[idx], chk.tau_mujoco]),
+            15,
+        ),
+    )
+    pl_.save_figure(
+        pl_.plot_tracking(
+            r.t,
+            r.q_ref,
+            r.q_sim,
+            r.R_err,
+            f"{lab}: closed loop in MuJoCo, law {cl['law']}: {r.reason}",
+            tol_q=ver.TRACK_TOL_Q,
+            tol_R=ver.BRANCH_TOL_R,
+            t_s=cl["t_s"],
+        ),
+        out / f"{key}_closed_loop",
+    )
 
 
 @shared
@@ -1312,19 +1733,33 @@ def _paper_values_row(key, mech, P, given) -> dict:
     return dict(
         item=f"{key}: boundary values at t_s ({P['bc_eq']})",
         paper=f"rate, accel, jerk = {_fmt3(bc)} at theta = {P['through'][1]:g} deg, "
-              f"t_s = {P['times'][1]:g} s",
+        f"t_s = {P['times'][1]:g} s",
         ours=f"the paper's values leave {_residual_text(gc.conditions)} (order-{gc.order} "
-             f"zero of det A, {gc.kind}); "
-             + ("forces bounded there" if gc.bounded else "forces unbounded at t_s")
-             + ("; the path also crosses det A = 0 at t = " + ", ".join(f"{o.t:.4f}" for o in phys)
-                + " s where no condition holds" if phys else ""),
-        diff="consistent" if given.bounded else "inconsistent: the stated values violate "
-             "the crossing conditions (or leave other crossings)",
+        f"zero of det A, {gc.kind}); "
+        + ("forces bounded there" if gc.bounded else "forces unbounded at t_s")
+        + (
+            "; the path also crosses det A = 0 at t = "
+            + ", ".join(f"{o.t:.4f}" for o in phys)
+            + " s where no condition holds"
+            if phys
+            else ""
+        ),
+        diff="consistent"
+        if given.bounded
+        else "inconsistent: the stated values violate "
+        "the crossing conditions (or leave other crossings)",
         note="paper's rule on the same values: " + _residual_text(gc.other_rule),
-        **_finding(not given.bounded, "boundary values",
-                   f"{key}: the paper's boundary values ({P['bc_eq']}) give unbounded forces: "
-                   + ("they violate the crossing conditions at t_s" if not gc.bounded else
-                      "the path crosses other physical singularities with no condition")))
+        **_finding(
+            not given.bounded,
+            "boundary values",
+            f"{key}: the paper's boundary values ({P['bc_eq']}) give unbounded forces: "
+            + (
+                "they violate the crossing conditions at t_s"
+                if not gc.bounded
+                else "the path crosses other physical singularities with no condition"
+            ),
+        ),
+    )
 
 
 def _polynomial_row(key, P, pp: rp.PaperPolynomial | None) -> dict | None:
@@ -1333,24 +1768,33 @@ def _polynomial_row(key, P, pp: rp.PaperPolynomial | None) -> dict | None:
         return None
     ours_poly, printed, chk = pp.ours, pp.printed, pp.check
     rel = np.abs(ours_poly[4:] - printed[4:]) / np.abs(printed[4:])
-    note = (f"the printed polynomial, evaluated, gives theta = "
-            f"{_fmt3(chk['theta_at_knots_deg'])} deg at the knots (stated "
-            f"{_fmt3(chk['stated_knots_deg'])}): its 3-figure coefficients cannot hold "
-            f"the conditions. Boundary values closest to the printed coefficients: "
-            f"{_fmt3(chk['fitted_boundary'])} (fit within {chk['fit_max_rel']:.2%})")
+    note = (
+        f"the printed polynomial, evaluated, gives theta = "
+        f"{_fmt3(chk['theta_at_knots_deg'])} deg at the knots (stated "
+        f"{_fmt3(chk['stated_knots_deg'])}): its 3-figure coefficients cannot hold "
+        f"the conditions. Boundary values closest to the printed coefficients: "
+        f"{_fmt3(chk['fitted_boundary'])} (fit within {chk['fit_max_rel']:.2%})"
+    )
     if pp.rel_90 is not None:
-        note = (f"the constant -1.57 is -90 deg, not the stated -60 deg: with theta from "
-                f"-90 to 90 deg and the stated boundary values the coefficients agree "
-                f"within {pp.rel_90:.2%}, so {P['poly_eq']} is for a +/-90 deg path. " + note)
-    return dict(item=f"{key}: {P['poly_eq']} (11th-degree polynomial from {P['bc_eq']})",
-                paper=", ".join(f"{v:.4g}" for v in printed[[0] + list(range(4, 12))]),
-                ours=", ".join(f"{v:.4g}" for v in ours_poly[[0] + list(range(4, 12))]),
-                diff=f"constant {ours_poly[0] - printed[0]:+.4g} rad; t^4..t^11 within "
-                     f"{rel.max():.2%}", note=note,
-                **_finding(pp.rel_90 is not None, "polynomial path",
-                           f"{key}: {P['poly_eq']} is the polynomial of a +/-90 deg path, not "
-                           f"the stated one (its constant is off by "
-                           f"{ours_poly[0] - printed[0]:+.3g} rad)"))
+        note = (
+            f"the constant -1.57 is -90 deg, not the stated -60 deg: with theta from "
+            f"-90 to 90 deg and the stated boundary values the coefficients agree "
+            f"within {pp.rel_90:.2%}, so {P['poly_eq']} is for a +/-90 deg path. " + note
+        )
+    return dict(
+        item=f"{key}: {P['poly_eq']} (11th-degree polynomial from {P['bc_eq']})",
+        paper=", ".join(f"{v:.4g}" for v in printed[[0] + list(range(4, 12))]),
+        ours=", ".join(f"{v:.4g}" for v in ours_poly[[0] + list(range(4, 12))]),
+        diff=f"constant {ours_poly[0] - printed[0]:+.4g} rad; t^4..t^11 within {rel.max():.2%}",
+        note=note,
+        **_finding(
+            pp.rel_90 is not None,
+            "polynomial path",
+            f"{key}: {P['poly_eq']} is the polynomial of a +/-90 deg path, not "
+            f"the stated one (its constant is off by "
+            f"{ours_poly[0] - printed[0]:+.3g} rad)",
+        ),
+    )
 
 
 def _crossing_row(key, how, P, mine, d_plan) -> dict:
@@ -1363,38 +1807,57 @@ def _crossing_row(key, how, P, mine, d_plan) -> dict:
             f"t_s = {b['t_s']:.4g} s ({b['kind']}, order {b['order']}): rate, accel, jerk "
             f"= {_fmt3((b['rate'], b['accel'], b['jerk']))}, tau(t_s) = "
             + (_fmt3(c.tau_ts) + " N" if c.tau_ts else "unbounded")
-            for b, c in zip(bnd, mine.crossings))
-        + "; max |tau| = " + (_fmt3(mine.tau_max) + " N" if mine.bounded else "unbounded")
+            for b, c in zip(bnd, mine.crossings)
+        )
+        + "; max |tau| = "
+        + (_fmt3(mine.tau_max) + " N" if mine.bounded else "unbounded")
         + f" (static lower bound {mine.lower_bound:.4g} N) on {len(mine.samples.t)} samples "
-          f"incl. t_s +/- 1e-6 s; status {mine.status.value}",
-        diff=mine.status.value, note=" ".join(mine.notes),
-        **_finding(not mine.bounded, "crossing", f"{key}: rrps finds no bounded crossing "
-                   "at the paper's timing"))
+        f"incl. t_s +/- 1e-6 s; status {mine.status.value}",
+        diff=mine.status.value,
+        note=" ".join(mine.notes),
+        **_finding(
+            not mine.bounded,
+            "crossing",
+            f"{key}: rrps finds no bounded crossing at the paper's timing",
+        ),
+    )
 
 
 def _mujoco_row(key, pkey, P, mj) -> dict:
     mae, cl = np.array(mj["mae_N"]), mj["closed_loop"]
-    at = "; ".join(f"at t_s = {t:.4g} s legs {q:.2g} m, platform {r:.2g} deg"
-                   for t, q, r in zip(cl["t_s"], cl["leg_error_at_ts_m"],
-                                      cl["rotation_error_at_ts_deg"]))
+    at = "; ".join(
+        f"at t_s = {t:.4g} s legs {q:.2g} m, platform {r:.2g} deg"
+        for t, q, r in zip(cl["t_s"], cl["leg_error_at_ts_m"], cl["rotation_error_at_ts_deg"])
+    )
     return dict(
         item=f"{key}: simulator check of the crossing",
         paper=f"ADAMS MAE per leg {_fmt3(P['adams_mae'])} N" if pkey == key else "-",
         ours=f"MuJoCo inverse dynamics, MAE per leg {_fmt3(mae)} N, max "
-             f"{_fmt3(mj['max_N'])} N on {mj['samples']} samples (the singular instants "
-             f"{_fmt3(mj['excluded_s'])} s excluded); closed loop in MuJoCo (law "
-             f"{cl['law']}, {cl['control_dt_s'] * 1e3:g} ms, measured q, q-dot and pose): "
-             f"{cl['reason']}; {at}; RMS leg error {cl['rms_error_m']:.2g} m, peak |tau| "
-             f"{cl['peak_tau_N']:.4g} N" + (f" ({cl['peak_over_plan']:.2f} x the plan's)"
-                                            if cl.get("peak_over_plan") else ""),
-        diff=("MAE below 0.01 N" if np.all(mae < 0.01) else "MAE ABOVE 0.01 N") + "; "
-             + ("crosses in closed loop" if cl["tracked"] else "closed loop MISSES "
-                f"{rp.AT_TS_TOL_Q * 1e3:g} mm / {rp.AT_TS_TOL_DEG:g} deg at t_s"),
+        f"{_fmt3(mj['max_N'])} N on {mj['samples']} samples (the singular instants "
+        f"{_fmt3(mj['excluded_s'])} s excluded); closed loop in MuJoCo (law "
+        f"{cl['law']}, {cl['control_dt_s'] * 1e3:g} ms, measured q, q-dot and pose): "
+        f"{cl['reason']}; {at}; RMS leg error {cl['rms_error_m']:.2g} m, peak |tau| "
+        f"{cl['peak_tau_N']:.4g} N"
+        + (f" ({cl['peak_over_plan']:.2f} x the plan's)" if cl.get("peak_over_plan") else ""),
+        diff=("MAE below 0.01 N" if np.all(mae < 0.01) else "MAE ABOVE 0.01 N")
+        + "; "
+        + (
+            "crosses in closed loop"
+            if cl["tracked"]
+            else f"closed loop MISSES {rp.AT_TS_TOL_Q * 1e3:g} mm / {rp.AT_TS_TOL_DEG:g} deg at t_s"
+        ),
         note="the paper's MAE is against ADAMS on its model (ADAMS stops before the "
-             "singularity in Fig. 17a); ours against MuJoCo on the spec's bodies",
-        **(_finding(not (np.all(mae < 0.01) and cl["tracked"]), "simulator",
-                    f"{key}: MuJoCo does not confirm the crossing (MAE or closed loop)")
-           if pkey == key else {"verdict": "rrps"}))
+        "singularity in Fig. 17a); ours against MuJoCo on the spec's bodies",
+        **(
+            _finding(
+                not (np.all(mae < 0.01) and cl["tracked"]),
+                "simulator",
+                f"{key}: MuJoCo does not confirm the crossing (MAE or closed loop)",
+            )
+            if pkey == key
+            else {"verdict": "rrps"}
+        ),
+    )
 
 
 def _config_III_rows(c: rp.CrossingCase) -> list[dict]:
@@ -1404,29 +1867,44 @@ def _config_III_rows(c: rp.CrossingCase) -> list[dict]:
     poly, spl, fast = r.poly, r.spline, r.fast
     ac = poly.crossings[0]
     bc = P["boundary"]
-    return [dict(
-        item=f"III: the conditions with the paper's rate and times ({bc[0]:g} rad/s, t_s = "
-             f"{P['times'][1]:g} s)",
-        paper=f"rate {bc[0]:g} rad/s, accel {bc[1]:g} rad/s^2",
-        ours=f"sigma_0 = 0 needs accel = {ac.jet[2][1]:.4g} rad/s^2 at rate {bc[0]:g} rad/s. "
-             f"Single polynomial: {poly.status.value} "
-             f"({sum(o.kind != 'chart' for o in poly.other)} other physical crossings). "
-             + ("Spline with theta in [0.5, 120] deg (the default bounds, 30-90 deg, leave no "
-                "bounded plan): " if r.widened else "Spline: ")
-             + f"{spl.status.value}, peak {spl.peak:.4g} N (static lower bound "
-             f"{spl.lower_bound:.4g} N), crossing det A = 0 only at t_s: "
-             f"{not [o for o in spl.other if o.kind != 'chart']}",
-        diff="differs", note=_gravity_note(c.gravity),
-        **_finding(True, "gravity", f"III: at the paper's rate the conditions need accel "
-                   f"{ac.jet[2][1]:.4g} rad/s^2, not the paper's {bc[1]:g}: its values look as "
-                   "if gravity were left out")),
-        dict(item="III: single polynomial at times 0, 0.634, 1 s, theta in [0.5, 120] deg",
-             paper="-",
-             ours=f"{fast.status.value}: peak {fast.peak:.4g} N, theta from "
-                  f"{math.degrees(fast.samples.x[:, 1].min()):.2f} to "
-                  f"{math.degrees(fast.samples.x[:, 1].max()):.2f} deg, rate "
-                  f"{fast.crossings[0].jet[1][1]:.4g} rad/s at t_s",
-             diff="-", note="a bounded single-polynomial crossing exists at this timing")]
+    return [
+        dict(
+            item=f"III: the conditions with the paper's rate and times ({bc[0]:g} rad/s, t_s = "
+            f"{P['times'][1]:g} s)",
+            paper=f"rate {bc[0]:g} rad/s, accel {bc[1]:g} rad/s^2",
+            ours=f"sigma_0 = 0 needs accel = {ac.jet[2][1]:.4g} rad/s^2 at rate {bc[0]:g} rad/s. "
+            f"Single polynomial: {poly.status.value} "
+            f"({sum(o.kind != 'chart' for o in poly.other)} other physical crossings). "
+            + (
+                "Spline with theta in [0.5, 120] deg (the default bounds, 30-90 deg, leave no "
+                "bounded plan): "
+                if r.widened
+                else "Spline: "
+            )
+            + f"{spl.status.value}, peak {spl.peak:.4g} N (static lower bound "
+            f"{spl.lower_bound:.4g} N), crossing det A = 0 only at t_s: "
+            f"{not [o for o in spl.other if o.kind != 'chart']}",
+            diff="differs",
+            note=_gravity_note(c.gravity),
+            **_finding(
+                True,
+                "gravity",
+                f"III: at the paper's rate the conditions need accel "
+                f"{ac.jet[2][1]:.4g} rad/s^2, not the paper's {bc[1]:g}: its values look as "
+                "if gravity were left out",
+            ),
+        ),
+        dict(
+            item="III: single polynomial at times 0, 0.634, 1 s, theta in [0.5, 120] deg",
+            paper="-",
+            ours=f"{fast.status.value}: peak {fast.peak:.4g} N, theta from "
+            f"{math.degrees(fast.samples.x[:, 1].min()):.2f} to "
+            f"{math.degrees(fast.samples.x[:, 1].max()):.2f} deg, rate "
+            f"{fast.crossings[0].jet[1][1]:.4g} rad/s at t_s",
+            diff="-",
+            note="a bounded single-polynomial crossing exists at this timing",
+        ),
+    ]
 
 
 def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[list, list, dict]:
@@ -1434,14 +1912,22 @@ def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[l
     crossing_case`) for the cases of rp.CROSSING_CASES named in ``keys``."""
     rows, figures, summary = [], [], {"families": []}
     for key, _, _ in (c for c in rp.CROSSING_CASES if c[0] in keys):
-        c = _stage("crossing_case", params, partial(rp.crossing_case, params, key, quick),
-                   key=key, quick=quick)
+        c = _stage(
+            "crossing_case",
+            params,
+            partial(rp.crossing_case, params, key, quick),
+            key=key,
+            quick=quick,
+        )
         figs, d_plan = _crossing_files(c, out)
         figures += figs
         summary["families"] += c.families
-        summary[key] = {"paper_values": c.given.to_dict((1,)), "rrps": d_plan,
-                        "mujoco": c.mujoco.summary(c.spline),
-                        "polynomial": c.plans["polynomial"][0].to_dict((1,))}
+        summary[key] = {
+            "paper_values": c.given.to_dict((1,)),
+            "rrps": d_plan,
+            "mujoco": c.mujoco.summary(c.spline),
+            "polynomial": c.plans["polynomial"][0].to_dict((1,)),
+        }
         advance()
         mine = [_paper_values_row(key, c.mech, c.paper, c.given)]
         mine += [r for r in [_polynomial_row(key, c.paper, c.polynomial)] if r]
@@ -1459,72 +1945,127 @@ def _crossing_files(c: rp.CrossingCase, out: Path) -> tuple[list[tuple[str, str]
     the spline's plan dict."""
     pl_, key, mech, P, given = _plotting(), c.key, c.mech, c.paper, c.given
     lab = mech.config.label()
-    pl_.save_figure(pl_.plot_forces(
-        given.samples.t, given.samples.tau, f"{lab}: the paper's boundary values "
-        f"({P['bc_eq']})", clip=_force_clip(given), marks=_plan_marks(given)),
-        out / f"{key}_forces_paper_values")
-    figures = [(f"{key}_forces_paper_values.png",
-                f"{lab}: the forces with the paper's {P['bc_eq']} values at t_s; where they "
-                "leave the plot, those values break a crossing condition.")]
-    d_plan = write_plan(c.spline, (1,), out / f"{key}_after",
-                        title=f"{lab}: rrps' crossing (spline)")
+    pl_.save_figure(
+        pl_.plot_forces(
+            given.samples.t,
+            given.samples.tau,
+            f"{lab}: the paper's boundary values ({P['bc_eq']})",
+            clip=_force_clip(given),
+            marks=_plan_marks(given),
+        ),
+        out / f"{key}_forces_paper_values",
+    )
+    figures = [
+        (
+            f"{key}_forces_paper_values.png",
+            f"{lab}: the forces with the paper's {P['bc_eq']} values at t_s; where they "
+            "leave the plot, those values break a crossing condition.",
+        )
+    ]
+    d_plan = write_plan(
+        c.spline, (1,), out / f"{key}_after", title=f"{lab}: rrps' crossing (spline)"
+    )
     for f in ("crossing", "actuators"):
-        figures.append((f"{key}_after/{f}.png", f"{lab}: rrps' planned crossing, "
-                        + {"crossing": "the motion, det A and the forces against t; the "
-                           "forces stay bounded through each det A = 0 line.",
-                           "actuators": "the actuators' q, q-dot and q-ddot, smooth "
-                           "through t_s."}[f]))
+        figures.append(
+            (
+                f"{key}_after/{f}.png",
+                f"{lab}: rrps' planned crossing, "
+                + {
+                    "crossing": "the motion, det A and the forces against t; the "
+                    "forces stay bounded through each det A = 0 line.",
+                    "actuators": "the actuators' q, q-dot and q-ddot, smooth through t_s.",
+                }[f],
+            )
+        )
     poly = c.plans["polynomial"][0]
-    write_plan(poly, (1,), out / f"{key}_polynomial", actuators=False,
-               title=f"{lab}: single polynomial ({poly.status.value})")
-    figures.append((f"{key}_polynomial/crossing.png", f"{lab}: the paper's single polynomial "
-                    "at the same knots and times, " + (
-                        "bounded; compare its peak with the spline's."
-                        if poly.status.value == "bounded" else
-                        f"{poly.status.value}: the panel says why, inside the coordinate's "
-                        "range, instead of drawing a motion.")))
+    write_plan(
+        poly,
+        (1,),
+        out / f"{key}_polynomial",
+        actuators=False,
+        title=f"{lab}: single polynomial ({poly.status.value})",
+    )
+    figures.append(
+        (
+            f"{key}_polynomial/crossing.png",
+            f"{lab}: the paper's single polynomial "
+            "at the same knots and times, "
+            + (
+                "bounded; compare its peak with the spline's."
+                if poly.status.value == "bounded"
+                else f"{poly.status.value}: the panel says why, inside the coordinate's "
+                "range, instead of drawing a motion."
+            ),
+        )
+    )
     _mujoco_figures(mech, c.spline, c.mujoco, out, key)
-    pl_.write_animation(mech, rp.crossing_frames(c), out / f"{key}_crossing.mp4",
-                        f"{lab}: rrps' crossing", rp.ANIMATION_PLAY_FPS, rp.ANIMATION_PX)
-    figures.append((f"{key}_crossing.mp4", f"{lab}: rrps' crossing animated "
-                    f"({rp.ANIMATION_PACE}), each leg in its colour, the forces as bars; "
-                    "the poster is the singular instant."))
-    figures.append((f"{key}_forces_after_mujoco.png", f"{lab}: rrps' forces (solid) and "
-                    "MuJoCo's inverse dynamics of the same motion (dashed), through the "
-                    "crossing."))
-    figures.append((f"{key}_closed_loop.png", f"{lab}: rrps' crossing in closed loop in "
-                    f"MuJoCo (law {c.mujoco.closed_summary['law']}): the leg lengths, "
-                    "planned and simulated, and the leg and platform-rotation errors against "
-                    "their limits; it crosses when every error stays below its limit."))
+    pl_.write_animation(
+        mech,
+        rp.crossing_frames(c),
+        out / f"{key}_crossing.mp4",
+        f"{lab}: rrps' crossing",
+        rp.ANIMATION_PLAY_FPS,
+        rp.ANIMATION_PX,
+    )
+    figures.append(
+        (
+            f"{key}_crossing.mp4",
+            f"{lab}: rrps' crossing animated "
+            f"({rp.ANIMATION_PACE}), each leg in its colour, the forces as bars; "
+            "the poster is the singular instant.",
+        )
+    )
+    figures.append(
+        (
+            f"{key}_forces_after_mujoco.png",
+            f"{lab}: rrps' forces (solid) and "
+            "MuJoCo's inverse dynamics of the same motion (dashed), through the "
+            "crossing.",
+        )
+    )
+    figures.append(
+        (
+            f"{key}_closed_loop.png",
+            f"{lab}: rrps' crossing in closed loop in "
+            f"MuJoCo (law {c.mujoco.closed_summary['law']}): the leg lengths, "
+            "planned and simulated, and the leg and platform-rotation errors against "
+            "their limits; it crosses when every error stays below its limit.",
+        )
+    )
     return figures, d_plan
 
 
 def _gravity_note(g: rp.Gravity) -> str:
     """Why the accelerations at t_s are large: the gained motion n lifts the platform."""
-    return (f"n^T W_a = 0 is linear in the acceleration: n^T G = {g.nG:.4g} N m (gravity along "
-            f"the gained motion n, which lifts the platform), n^T M e_theta = {g.nM:.4g} kg m^2; "
-            f"with g = 0 it would need accel = {g.accel_without_g:.3g} rad/s^2 at rate "
-            f"{g.rate:g} rad/s, close in size to the paper's value: the paper's values look as "
-            "if gravity were left out of the condition")
+    return (
+        f"n^T W_a = 0 is linear in the acceleration: n^T G = {g.nG:.4g} N m (gravity along "
+        f"the gained motion n, which lifts the platform), n^T M e_theta = {g.nM:.4g} kg m^2; "
+        f"with g = 0 it would need accel = {g.accel_without_g:.3g} rad/s^2 at rate "
+        f"{g.rate:g} rad/s, close in size to the paper's value: the paper's values look as "
+        "if gravity were left out of the condition"
+    )
 
 
 def _native_I_row(params: Params) -> dict:
     """Config I in the native chart (theta about the base x axis through the home pose)."""
     res = rp.native_I_residuals(params)
-    return dict(item="Config I, beta = 60 deg, native chart: theta about the base x axis "
-                     "through the home pose",
-                paper="-",
-                ours=f"det A has an order-4 zero; sigma_2 = 0 fails with residual "
-                     f"{_fmt3(res)} N s^2 at (rate, accel) = (1, 0), (2.46, 3.86), (5, -20): "
-                     "independent of every derivative, so no motion of theta alone crosses "
-                     "there with bounded forces (tau ~ r / (t - t_s)^2)",
-                diff="-", note="the paper's path (about leg 2's revolute axis) crosses; this "
-                               "one cannot")
+    return dict(
+        item="Config I, beta = 60 deg, native chart: theta about the base x axis "
+        "through the home pose",
+        paper="-",
+        ours=f"det A has an order-4 zero; sigma_2 = 0 fails with residual "
+        f"{_fmt3(res)} N s^2 at (rate, accel) = (1, 0), (2.46, 3.86), (5, -20): "
+        "independent of every derivative, so no motion of theta alone crosses "
+        "there with bounded forces (tau ~ r / (t - t_s)^2)",
+        diff="-",
+        note="the paper's path (about leg 2's revolute axis) crosses; this one cannot",
+    )
 
 
 @shared
-def write_study(levels: list, controller: str, out: Path, mech: Mechanism,
-                success: bool = True) -> dict:
+def write_study(
+    levels: list, controller: str, out: Path, mech: Mechanism, success: bool = True
+) -> dict:
     """Write a closed-loop study (:func:`rrps.sim.verify.study`).
 
     Parameters
@@ -1548,22 +2089,33 @@ def write_study(levels: list, controller: str, out: Path, mech: Mechanism,
     """
     pl = _plotting()
     out = Path(out)
-    per = [dict(r.to_dict(), rel=lv["rel"], geometry=lv["geometry"])
-           for lv in levels for r in lv["runs"]]
-    files = []   # a band needs two draws, a success line two levels
+    per = [
+        dict(r.to_dict(), rel=lv["rel"], geometry=lv["geometry"])
+        for lv in levels
+        for r in lv["runs"]
+    ]
+    files = []  # a band needs two draws, a success line two levels
     if len(levels[0]["runs"]) > 1:
-        files += [str(f) for f in pl.save_figure(pl.plot_study_bands(levels, _name(mech)),
-                                                 out / "bands")]
+        files += [
+            str(f) for f in pl.save_figure(pl.plot_study_bands(levels, _name(mech)), out / "bands")
+        ]
     if success and len(levels) > 1:
-        files += [str(f) for f in pl.save_figure(pl.plot_success({controller: levels}),
-                                                 out / "success")]
-    d = {"controller": controller,
-         "configuration": mech.config.name if hasattr(mech, "config") else _name(mech),
-         "perturb": [lv["rel"] for lv in levels], "geometry_m": [lv["geometry"] for lv in levels],
-         "draws": len(levels[0]["runs"]),
-         "success_rate": float(np.mean([p["success"] for p in per])),
-         "levels": [{k: lv[k] for k in ("rel", "geometry", "success_rate", "successes",
-                                        "interval95")} for lv in levels],
-         "per_draw": per, "files": files + [str(out / "study.json")]}
+        files += [
+            str(f) for f in pl.save_figure(pl.plot_success({controller: levels}), out / "success")
+        ]
+    d = {
+        "controller": controller,
+        "configuration": mech.config.name if hasattr(mech, "config") else _name(mech),
+        "perturb": [lv["rel"] for lv in levels],
+        "geometry_m": [lv["geometry"] for lv in levels],
+        "draws": len(levels[0]["runs"]),
+        "success_rate": float(np.mean([p["success"] for p in per])),
+        "levels": [
+            {k: lv[k] for k in ("rel", "geometry", "success_rate", "successes", "interval95")}
+            for lv in levels
+        ],
+        "per_draw": per,
+        "files": files + [str(out / "study.json")],
+    }
     write_json(out / "study.json", d)
     return d

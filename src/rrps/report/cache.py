@@ -45,8 +45,18 @@ __all__ = ["cache_dir", "cache_key", "load", "stage", "store"]
 T = TypeVar("T")
 
 #: the libraries whose versions enter the key (their arithmetic makes the numbers)
-LIBRARIES = ("numpy", "scipy", "jax", "jaxlib", "numba", "mujoco", "clarabel", "matplotlib",
-             "plotly", "imageio-ffmpeg")
+LIBRARIES = (
+    "numpy",
+    "scipy",
+    "jax",
+    "jaxlib",
+    "numba",
+    "mujoco",
+    "clarabel",
+    "matplotlib",
+    "plotly",
+    "imageio-ffmpeg",
+)
 MANIFEST = "MANIFEST.json"
 #: the stage entries' folder under the cache folder
 STAGES = "stages"
@@ -93,8 +103,11 @@ def cache_key(inputs: dict) -> str:
     """
     from rrps.config import source_digest
 
-    payload = {"inputs": inputs, "source": source_digest(),
-               "libraries": {n: _version(n) for n in LIBRARIES}}
+    payload = {
+        "inputs": inputs,
+        "source": source_digest(),
+        "libraries": {n: _version(n) for n in LIBRARIES},
+    }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:32]
 
 
@@ -110,8 +123,7 @@ def _verified(entry: Path) -> dict | None:
     """The entry's manifest where every file is there with its hash, else None."""
     try:
         manifest = json.loads((entry / MANIFEST).read_text())
-        ok = all((entry / rel).is_file() and _sha(entry / rel) == h
-                 for rel, h in manifest.items())
+        ok = all((entry / rel).is_file() and _sha(entry / rel) == h for rel, h in manifest.items())
     except (OSError, ValueError, AttributeError):
         return None
     return manifest if ok and manifest else None
@@ -233,7 +245,7 @@ def _sealed_load(path: Path) -> tuple | None:
         return None
     try:
         kept = (pickle.loads(body),)
-    except Exception:    # a class that changed shape since (the source digest guards it)
+    except Exception:  # a class that changed shape since (the source digest guards it)
         path.unlink(missing_ok=True)
         return None
     _touch(path)
@@ -273,12 +285,13 @@ def _abandoned(tmp: Path) -> bool:
     except ProcessLookupError:
         return True
     except (ValueError, IndexError, OSError):
-        return False     # not ours, or a process of another user's: alive
+        return False  # not ours, or a process of another user's: alive
     return False
 
 
 def _prune(entries: list[Path], keep: int) -> None:
     """Remove all but the ``keep`` most recently used of ``entries`` (files or folders)."""
+
     def used(p: Path) -> float:
         try:
             return p.stat().st_mtime

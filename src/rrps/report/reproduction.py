@@ -35,19 +35,58 @@ from rrps.config import TOLERANCES
 from rrps.rrps3.model import Configuration, Mechanism, Params
 from rrps.singularity import LinePath, find_singularities
 
-__all__ = ["ANIMATION_FPS", "ANIMATION_PACE", "ANIMATION_PLAY_FPS", "ANIMATION_PX",
-           "ANIMATION_SLOW",
-           "ANIMATION_WINDOW", "AT_TS_TOL_DEG", "AT_TS_TOL_Q", "case_knots",
-           "case_plan", "case_question", "CASE_SETTINGS", "closed_loop_check", "CLOSED_LOOP_LAW",
-           "compile_kernels_once", "config_III_plans", "ConfigIII", "crossing_case",
-           "CROSSING_CASES", "CROSSING_DURATION", "crossing_frames", "CrossingCase",
-           "dynamics_before", "DYNAMICS_CASES", "DynamicsBefore", "family_summary", "Gravity",
-           "gravity_terms", "mujoco_crossing", "mujoco_inverse_plan", "MujocoCrossing",
-           "multistart", "native_I_residuals", "paper_case", "paper_polynomial",
-           "PaperPolynomial", "path_points", "planner_cases", "PLANNER_CASES", "planner_row",
-           "printed_jacobians", "robustness", "ROBUSTNESS_DRAWS", "ROBUSTNESS_DRAWS_QUICK",
-           "ROBUSTNESS_KEY", "ROBUSTNESS_LAWS", "ROBUSTNESS_LEVELS", "ROBUSTNESS_SEED",
-           "share_plans", "timed_plan"]
+__all__ = [
+    "ANIMATION_FPS",
+    "ANIMATION_PACE",
+    "ANIMATION_PLAY_FPS",
+    "ANIMATION_PX",
+    "ANIMATION_SLOW",
+    "ANIMATION_WINDOW",
+    "AT_TS_TOL_DEG",
+    "AT_TS_TOL_Q",
+    "case_knots",
+    "case_plan",
+    "case_question",
+    "CASE_SETTINGS",
+    "closed_loop_check",
+    "CLOSED_LOOP_LAW",
+    "compile_kernels_once",
+    "config_III_plans",
+    "ConfigIII",
+    "crossing_case",
+    "CROSSING_CASES",
+    "CROSSING_DURATION",
+    "crossing_frames",
+    "CrossingCase",
+    "dynamics_before",
+    "DYNAMICS_CASES",
+    "DynamicsBefore",
+    "family_summary",
+    "Gravity",
+    "gravity_terms",
+    "mujoco_crossing",
+    "mujoco_inverse_plan",
+    "MujocoCrossing",
+    "multistart",
+    "native_I_residuals",
+    "paper_case",
+    "paper_polynomial",
+    "PaperPolynomial",
+    "path_points",
+    "planner_cases",
+    "PLANNER_CASES",
+    "planner_row",
+    "printed_jacobians",
+    "robustness",
+    "ROBUSTNESS_DRAWS",
+    "ROBUSTNESS_DRAWS_QUICK",
+    "ROBUSTNESS_KEY",
+    "ROBUSTNESS_LAWS",
+    "ROBUSTNESS_LEVELS",
+    "ROBUSTNESS_SEED",
+    "share_plans",
+    "timed_plan",
+]
 
 
 def compile_kernels_once(params: Params | None = None, dtypes=(float, complex)) -> float:
@@ -78,8 +117,9 @@ def compile_kernels_once(params: Params | None = None, dtypes=(float, complex)) 
     mech = Mechanism(params or Params(), Configuration.named("III"))
     x = np.array([[0.0, 0.9, 0.33]])
     for dt in dtypes:
-        with file_lock(os.path.join(tempfile.gettempdir(),
-                                    f"rrps-kernel-compile-{dt.__name__}.lock")):
+        with file_lock(
+            os.path.join(tempfile.gettempdir(), f"rrps-kernel-compile-{dt.__name__}.lock")
+        ):
             cr.evaluate(mech, x.astype(dt), x.astype(dt), x.astype(dt))
     return time.perf_counter() - t0
 
@@ -126,11 +166,13 @@ def printed_jacobians() -> dict:
 # --------------------------------------------------------------------------- before
 #: the paper's three test motions before any crossing condition (Sections 5.1-5.3):
 #: key of the path in paper.paper_paths(), duration (s); quintic rest-to-rest time law
-DYNAMICS_CASES = (("I_54.7_paper", 2.0, "Figs. 7, 8a, 9a, 10a"),
-                  ("I_60", 2.0, "Fig. 12b"),
-                  ("II_30_30", 1.0, "Figs. 13b (before the conditions)"),
-                  ("II_45_45", 1.0, "Fig. 14b (before the conditions)"),
-                  ("III", 2.0, "Fig. 17a"))
+DYNAMICS_CASES = (
+    ("I_54.7_paper", 2.0, "Figs. 7, 8a, 9a, 10a"),
+    ("I_60", 2.0, "Fig. 12b"),
+    ("II_30_30", 1.0, "Figs. 13b (before the conditions)"),
+    ("II_45_45", 1.0, "Fig. 14b (before the conditions)"),
+    ("III", 2.0, "Fig. 17a"),
+)
 
 
 @dataclass(frozen=True)
@@ -162,19 +204,27 @@ class DynamicsBefore:
         case = paper_case(self.key)
         s = (np.array([p.value for p in self.points]) - case["lo"]) / (case["hi"] - case["lo"])
         return {
-            "key": self.key, "label": self.mech.config.label(), "duration_s": self.duration,
-            "figs": self.figs, "singular_times_s": self.t_s,
-            "singular_kinds": [p.kind for p in self.points], "unbounded": self.unbounded,
-            "physical_count": len(phys), "path_fraction": s.tolist(),
-            "tau_max_away_N": self.tau_far, "tau_near_singularity_N": self.near,
-            "mujoco_mae_N": self.mujoco.mae.tolist(), "mujoco_samples": int(len(self.mujoco_idx)),
+            "key": self.key,
+            "label": self.mech.config.label(),
+            "duration_s": self.duration,
+            "figs": self.figs,
+            "singular_times_s": self.t_s,
+            "singular_kinds": [p.kind for p in self.points],
+            "unbounded": self.unbounded,
+            "physical_count": len(phys),
+            "path_fraction": s.tolist(),
+            "tau_max_away_N": self.tau_far,
+            "tau_near_singularity_N": self.near,
+            "mujoco_mae_N": self.mujoco.mae.tolist(),
+            "mujoco_samples": int(len(self.mujoco_idx)),
             "qdd_max_step": float(np.max(np.abs(np.diff(self.res.qdd, axis=0)))),
             "qdd_range": float(np.ptp(self.res.qdd)),
         }
 
 
-def dynamics_before(params: Params, key: str, T: float, figs: str = "",
-                    quick: bool = False) -> DynamicsBefore:
+def dynamics_before(
+    params: Params, key: str, T: float, figs: str = "", quick: bool = False
+) -> DynamicsBefore:
     """Inverse dynamics of a paper path with no crossing condition.
 
     Parameters
@@ -224,8 +274,20 @@ def dynamics_before(params: Params, key: str, T: float, figs: str = "",
         growth.append(bool(peak[1] > 10 * peak[0]))  # ~1/distance: 100x over 1e-3 -> 1e-5
     idx = np.nonzero(far)[0][:: max(1, n // 400)]
     chk = ver.mujoco_inverse(mech, x[idx], xd[idx], xdd[idx], tau_rrps=res.tau[idx])
-    return DynamicsBefore(key, mech, T, figs, res, pts, t_s, growth, near,
-                          float(np.max(np.abs(res.tau[far]))), chk, idx)
+    return DynamicsBefore(
+        key,
+        mech,
+        T,
+        figs,
+        res,
+        pts,
+        t_s,
+        growth,
+        near,
+        float(np.max(np.abs(res.tau[far]))),
+        chk,
+        idx,
+    )
 
 
 # --------------------------------------------------------------------------- crossings
@@ -236,11 +298,13 @@ def dynamics_before(params: Params, key: str, T: float, figs: str = "",
 #: rest; 'physical-knots' puts one knot on every physical singularity of the path (times in
 #: proportion to the distance along it); 'free' keeps the paper's knots and times and lets
 #: the planner choose every value.
-CROSSING_CASES = (("I_54.7_paper", "I_54.7_paper", "paper-rate"),
-                  ("I_60", "I_54.7_paper", "paper-rate"),
-                  ("II_30_30", "II_30_30", "physical-knots"),
-                  ("II_45_45", "II_45_45", "physical-knots"),
-                  ("III", "III", "free"))
+CROSSING_CASES = (
+    ("I_54.7_paper", "I_54.7_paper", "paper-rate"),
+    ("I_60", "I_54.7_paper", "paper-rate"),
+    ("II_30_30", "II_30_30", "physical-knots"),
+    ("II_45_45", "II_45_45", "physical-knots"),
+    ("III", "III", "free"),
+)
 #: the duration every crossing of the report is planned over (the paper's Configs I, III)
 CROSSING_DURATION = 2.0
 #: the multi-start NLP's settings per case where its defaults gave a plan a user would not
@@ -368,8 +432,13 @@ def _plan_case(mech, key: str, family: str, **kw):
     """:func:`case_plan`'s planning."""
     from rrps.planning import PlannerSettings
 
-    return timed_plan(mech, _case_knots(mech, key), family=family,
-                      settings=PlannerSettings(**CASE_SETTINGS.get(key, {})), **kw)
+    return timed_plan(
+        mech,
+        _case_knots(mech, key),
+        family=family,
+        settings=PlannerSettings(**CASE_SETTINGS.get(key, {})),
+        **kw,
+    )
 
 
 #: the plans of :func:`case_plan` made in this process, and the folder where the
@@ -478,12 +547,22 @@ def closed_loop_check(pl, law: str = CLOSED_LOOP_LAW) -> tuple:
     ks = [int(np.argmin(np.abs(r.t - ts))) for ts in ref.t_s]
     legs = [float(np.max(np.abs(r.q_sim[k] - r.q_ref[k]))) for k in ks]
     rot = [math.degrees(float(r.R_err[k])) for k in ks]
-    d = {"law": law, "success": r.success, "reason": r.reason, "t_s": list(ref.t_s),
-         "leg_error_at_ts_m": legs, "platform_error_at_ts_m": [float(r.p_err[k]) for k in ks],
-         "rotation_error_at_ts_deg": rot, "rms_error_m": r.rms_error, "peak_tau_N": r.peak_tau,
-         "peak_over_plan": r.to_dict()["peak_over_plan"], "control_dt_s": ver.CONTROL_DT}
-    d["tracked"] = bool(r.success and all(v <= AT_TS_TOL_Q for v in legs)
-                        and all(v <= AT_TS_TOL_DEG for v in rot))
+    d = {
+        "law": law,
+        "success": r.success,
+        "reason": r.reason,
+        "t_s": list(ref.t_s),
+        "leg_error_at_ts_m": legs,
+        "platform_error_at_ts_m": [float(r.p_err[k]) for k in ks],
+        "rotation_error_at_ts_deg": rot,
+        "rms_error_m": r.rms_error,
+        "peak_tau_N": r.peak_tau,
+        "peak_over_plan": r.to_dict()["peak_over_plan"],
+        "control_dt_s": ver.CONTROL_DT,
+    }
+    d["tracked"] = bool(
+        r.success and all(v <= AT_TS_TOL_Q for v in legs) and all(v <= AT_TS_TOL_DEG for v in rot)
+    )
     return r, d
 
 
@@ -500,9 +579,14 @@ class MujocoCrossing:
     def summary(self, pl) -> dict:
         """mae_N, max_N, samples, undetermined (samples MuJoCo's split leaves
         undetermined, left out of the MAE), excluded_s and closed_loop, JSON-ready."""
-        return {"mae_N": self.inverse.mae.tolist(), "max_N": self.inverse.max_err.tolist(),
-                "samples": int(len(self.idx)), "undetermined": self.inverse.undetermined,
-                "excluded_s": [c.t for c in pl.crossings], "closed_loop": self.closed_summary}
+        return {
+            "mae_N": self.inverse.mae.tolist(),
+            "max_N": self.inverse.max_err.tolist(),
+            "samples": int(len(self.idx)),
+            "undetermined": self.inverse.undetermined,
+            "excluded_s": [c.t for c in pl.crossings],
+            "closed_loop": self.closed_summary,
+        }
 
 
 @shared
@@ -540,15 +624,22 @@ def family_summary(key, mech, pl, wall: float) -> dict:
     dict
         JSON-ready (N, m/s^2, s).
     """
-    row = {"case": key, "label": mech.config.label(), "family": pl.family,
-           "status": pl.status.value, "duration_s": pl.duration,
-           "peak_N": pl.peak if pl.bounded else None, "static_lower_bound_N": pl.lower_bound,
-           "peak_qdd_m_s2": float(np.max(np.abs(pl.samples.qdd))) if pl.bounded else None,
-           "planning_s": wall,
-           "violation": pl.solver.get("violation"), "violated": pl.solver.get("violated"),
-           "certified_bound_N": pl.certificate.get("lower_bound_N"),
-           "gap_rel": pl.certificate.get("gap_rel"),
-           "ripple": [float(v) if np.isfinite(v) else None for v in pl.ripple]}
+    row = {
+        "case": key,
+        "label": mech.config.label(),
+        "family": pl.family,
+        "status": pl.status.value,
+        "duration_s": pl.duration,
+        "peak_N": pl.peak if pl.bounded else None,
+        "static_lower_bound_N": pl.lower_bound,
+        "peak_qdd_m_s2": float(np.max(np.abs(pl.samples.qdd))) if pl.bounded else None,
+        "planning_s": wall,
+        "violation": pl.solver.get("violation"),
+        "violated": pl.solver.get("violated"),
+        "certified_bound_N": pl.certificate.get("lower_bound_N"),
+        "gap_rel": pl.certificate.get("gap_rel"),
+        "ripple": [float(v) if np.isfinite(v) else None for v in pl.ripple],
+    }
     row["ratio"] = row["peak_N"] / pl.lower_bound if row["peak_N"] else None
     if pl.bounded:
         _, chk = mujoco_inverse_plan(mech, pl, quick=True)
@@ -582,13 +673,29 @@ def planner_cases(params: Params | None = None):
     case = paper_case("III")
     iii = Mechanism(params or Params(), case["config"])
     thr = [d(30), d(60), d(90)]
-    return [("III_wide", iii, single_dof_knots(case["fixed"], 1, thr, (0, 1, 2)), (1,),
-             {"bounds": {1: (d(0.5), d(120))}}),
-            ("III_rate_1.42", iii, single_dof_knots(case["fixed"], 1, thr, (0, 1, 2), [1.42]),
-             (1,), {}),
-            ("five_bar", BUILTIN["five-bar"](),
-             single_dof_knots(np.zeros(2), 1, [0.06, five_bar_locus(), 0.11], (0, 1, 2)),
-             (1,), {})]
+    return [
+        (
+            "III_wide",
+            iii,
+            single_dof_knots(case["fixed"], 1, thr, (0, 1, 2)),
+            (1,),
+            {"bounds": {1: (d(0.5), d(120))}},
+        ),
+        (
+            "III_rate_1.42",
+            iii,
+            single_dof_knots(case["fixed"], 1, thr, (0, 1, 2), [1.42]),
+            (1,),
+            {},
+        ),
+        (
+            "five_bar",
+            BUILTIN["five-bar"](),
+            single_dof_knots(np.zeros(2), 1, [0.06, five_bar_locus(), 0.11], (0, 1, 2)),
+            (1,),
+            {},
+        ),
+    ]
 
 
 @shared
@@ -616,13 +723,18 @@ def planner_row(key: str, mech, knots, varied, kw: dict, compare: bool = False) 
 
     t0 = time.perf_counter()
     pl = plan(mech, knots, varied, **kw)
-    row = {"case": key, "label": mech.config.label() if hasattr(mech, "config") else key,
-           "peak_N": pl.peak if pl.bounded else None,
-           "certified_bound_N": pl.certificate.get("lower_bound_N"),
-           "gap_rel": pl.certificate.get("gap_rel"), "static_lower_bound_N": pl.lower_bound,
-           "ripple": [float(v) if np.isfinite(v) else None for v in pl.ripple],
-           "planning_s": time.perf_counter() - t0, "multistart_peak_N": None,
-           "multistart_s": None}
+    row = {
+        "case": key,
+        "label": mech.config.label() if hasattr(mech, "config") else key,
+        "peak_N": pl.peak if pl.bounded else None,
+        "certified_bound_N": pl.certificate.get("lower_bound_N"),
+        "gap_rel": pl.certificate.get("gap_rel"),
+        "static_lower_bound_N": pl.lower_bound,
+        "ripple": [float(v) if np.isfinite(v) else None for v in pl.ripple],
+        "planning_s": time.perf_counter() - t0,
+        "multistart_peak_N": None,
+        "multistart_s": None,
+    }
     if compare:
         row.update(multistart(mech, knots, varied, kw))
     return row
@@ -648,10 +760,11 @@ def multistart(mech, knots, varied, kw: dict, **settings) -> dict:
     from rrps.planning import PlannerSettings, plan
 
     t0 = time.perf_counter()
-    ms = plan(mech, knots, varied, **kw,
-              settings=PlannerSettings(method="multistart", **settings))
-    return {"multistart_peak_N": ms.peak if ms.bounded else None,
-            "multistart_s": time.perf_counter() - t0}
+    ms = plan(mech, knots, varied, **kw, settings=PlannerSettings(method="multistart", **settings))
+    return {
+        "multistart_peak_N": ms.peak if ms.bounded else None,
+        "multistart_s": time.perf_counter() - t0,
+    }
 
 
 @dataclass(frozen=True)
@@ -734,7 +847,7 @@ def gravity_terms(mech, gc) -> Gravity:
     M = wa(z, e) - G
     h = wa(e, z) - G
     rate = gc.jet[1][1]
-    return Gravity(float(n @ G), float(n @ M), float(-(n @ h) * rate ** 2 / (n @ M)), rate)
+    return Gravity(float(n @ G), float(n @ M), float(-(n @ h) * rate**2 / (n @ M)), rate)
 
 
 @dataclass(frozen=True)
@@ -824,17 +937,34 @@ def crossing_case(params: Params, key: str, quick: bool = False) -> CrossingCase
     case, P = paper_case(key), paper.PAPER_PLANS[pkey]
     mech = Mechanism(params, case["config"])
     thr = [math.radians(v) for v in P["through"]]
-    kn = single_dof_knots(case["fixed"], 1, thr, P["times"], [P["boundary"][0]],
-                          [P["boundary"][1]], [P["boundary"][2]])
+    kn = single_dof_knots(
+        case["fixed"],
+        1,
+        thr,
+        P["times"],
+        [P["boundary"][0]],
+        [P["boundary"][1]],
+        [P["boundary"][2]],
+    )
     given, _ = timed_plan(mech, kn, family="polynomial", force=True, optimise=False)
     plans = {f: case_plan(mech, key, family=f) for f in FAMILIES}
     families = [family_summary(key, mech, p, w) for p, w in plans.values()]
     mj = mujoco_crossing(mech, plans["spline"][0], quick)
     free = how == "free"
-    return CrossingCase(key, pkey, how, mech, given, plans, mj, families,
-                        config_III_plans(mech, case, P) if free else None,
-                        gravity_terms(mech, given.crossings[0]) if free else None,
-                        paper_polynomial(pkey, mech) if pkey == key else None, P)
+    return CrossingCase(
+        key,
+        pkey,
+        how,
+        mech,
+        given,
+        plans,
+        mj,
+        families,
+        config_III_plans(mech, case, P) if free else None,
+        gravity_terms(mech, given.crossings[0]) if free else None,
+        paper_polynomial(pkey, mech) if pkey == key else None,
+        P,
+    )
 
 
 #: the report's animations: frames per second of motion time, played at ANIMATION_PLAY_FPS
@@ -848,9 +978,11 @@ ANIMATION_SLOW = 4.0
 ANIMATION_WINDOW = 0.15
 ANIMATION_PX = (800, 448)
 #: the animations' pace in words, from the constants above (the report's captions)
-ANIMATION_PACE = (f"{ANIMATION_FPS / ANIMATION_PLAY_FPS:g} times slower than real time, "
-                  f"{ANIMATION_SLOW * ANIMATION_FPS / ANIMATION_PLAY_FPS:g} times within "
-                  f"{ANIMATION_WINDOW:g} s of t_s")
+ANIMATION_PACE = (
+    f"{ANIMATION_FPS / ANIMATION_PLAY_FPS:g} times slower than real time, "
+    f"{ANIMATION_SLOW * ANIMATION_FPS / ANIMATION_PLAY_FPS:g} times within "
+    f"{ANIMATION_WINDOW:g} s of t_s"
+)
 
 
 def crossing_frames(c: CrossingCase, fps: float = ANIMATION_FPS):
@@ -868,8 +1000,7 @@ def crossing_frames(c: CrossingCase, fps: float = ANIMATION_FPS):
     """
     from rrps.sim.control import frames, reference_from_plan
 
-    return frames(reference_from_plan(c.spline), fps, slow=ANIMATION_SLOW,
-                  window=ANIMATION_WINDOW)
+    return frames(reference_from_plan(c.spline), fps, slow=ANIMATION_SLOW, window=ANIMATION_WINDOW)
 
 
 def native_I_residuals(params: Params) -> list[float]:
@@ -946,6 +1077,18 @@ def robustness(params: Params, laws, quick: bool = False, full: bool = False):
     ref = ctl.reference_from_plan(pl)
     draws = ROBUSTNESS_DRAWS_QUICK if quick else ROBUSTNESS_DRAWS
     levels = ROBUSTNESS_LEVELS if full else ROBUSTNESS_LEVELS[:1]
-    return mech, pl, {law: study(ctl.make(law, ref), levels, draws, ROBUSTNESS_SEED,
-                                 stop_on_failure=True, integrator=ROBUSTNESS_INTEGRATOR)
-                           for law in laws}
+    return (
+        mech,
+        pl,
+        {
+            law: study(
+                ctl.make(law, ref),
+                levels,
+                draws,
+                ROBUSTNESS_SEED,
+                stop_on_failure=True,
+                integrator=ROBUSTNESS_INTEGRATOR,
+            )
+            for law in laws
+        },
+    )

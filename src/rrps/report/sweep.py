@@ -18,8 +18,7 @@ from pathlib import Path
 
 from rrps.errors import BadFile, BadValue
 
-__all__ = ["collect", "done_ids", "open_sweep", "pareto_front", "write_part",
-           "write_results"]
+__all__ = ["collect", "done_ids", "open_sweep", "pareto_front", "write_part", "write_results"]
 
 
 def open_sweep(out: Path, tables: dict, resume: bool) -> set[str]:
@@ -48,8 +47,7 @@ def open_sweep(out: Path, tables: dict, resume: bool) -> set[str]:
     spec = json.dumps(tables, sort_keys=True)
     if have and not resume:
         raise BadValue("out", str(out), "a new folder, or --resume to continue its sweep")
-    if resume and (out / "grid.json").exists() and \
-            (out / "grid.json").read_text() != spec:
+    if resume and (out / "grid.json").exists() and (out / "grid.json").read_text() != spec:
         raise BadValue("resume", str(out), "the same sweep file as the run it resumes")
     parts.mkdir(parents=True, exist_ok=True)
     _write_now(out / "grid.json", lambda tmp: tmp.write_text(spec))
@@ -117,8 +115,11 @@ def collect(out: Path, order: list[str]):
     import pandas as pd
 
     files = sorted((Path(out) / "parts").glob("part-*.parquet"))
-    df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) if files else \
-        pd.DataFrame({"design_id": []})
+    df = (
+        pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+        if files
+        else pd.DataFrame({"design_id": []})
+    )
     pos = {d: i for i, d in enumerate(order)}
     if df["design_id"].duplicated().any() or not df["design_id"].isin(list(pos)).all():
         raise BadFile("out", str(out), "parts from one sweep, each design once")
@@ -158,10 +159,23 @@ def pareto_front(df, x: str = "free_fraction", y: str = "peak_N"):
 
 
 #: units of the design variables on the maps
-UNITS = {"alpha": "deg, per leg", "alpha_1": "deg", "alpha_2": "deg", "alpha_3": "deg",
-         "beta": "deg", "a": "m", "b": "m", "m_p": "kg",
-         "m_1": "kg", "m_2": "kg", "t_p": "m", "e_1": "m", "e_2": "m", "d_1": "m",
-         "d_2": "m"}
+UNITS = {
+    "alpha": "deg, per leg",
+    "alpha_1": "deg",
+    "alpha_2": "deg",
+    "alpha_3": "deg",
+    "beta": "deg",
+    "a": "m",
+    "b": "m",
+    "m_p": "kg",
+    "m_1": "kg",
+    "m_2": "kg",
+    "t_p": "m",
+    "e_1": "m",
+    "e_2": "m",
+    "d_1": "m",
+    "d_2": "m",
+}
 #: the metrics drawn as maps, where the sweep computed them
 MAP_METRICS = ("free_fraction", "peak_N", "moving_mass_kg")
 
@@ -169,8 +183,9 @@ MAP_METRICS = ("free_fraction", "peak_N", "moving_mass_kg")
 def _with_alpha(df):
     """The results with an ``alpha`` column: the per-leg triple as one label ('0,90,90')."""
     d = df.copy()
-    d["alpha"] = [",".join(f"{v:g}" for v in r) for r in
-                  zip(d["alpha_1"], d["alpha_2"], d["alpha_3"])]
+    d["alpha"] = [
+        ",".join(f"{v:g}" for v in r) for r in zip(d["alpha_1"], d["alpha_2"], d["alpha_3"])
+    ]
     return d
 
 
@@ -236,23 +251,47 @@ def _best_table(d) -> str:
     if not len(d):
         return "<p>No design crosses its reference path with bounded forces.</p>"
     keys = [k for k in ("free_fraction", "peak_N") if k in d]
-    top = d.sort_values(keys, ascending=[False, True][:len(keys)]).head(10) if keys else d.head(10)
-    cols = [c for c in ("alpha", "beta", "a", "b", "m_p", "configuration", "free_fraction",
-                        "reachable_fraction", "n_physical", "crossing_status", "peak_N",
-                        "static_lower_bound_N", "moving_mass_kg") if c in top]
-    fmt = (lambda v: "-" if v is None or (isinstance(v, float) and v != v)
-           else f"{v:.4g}" if isinstance(v, float) else str(v))
-    rows = "".join("<tr>" + "".join(f"<td>{e(fmt(r[c]))}</td>" for c in cols) + "</tr>"
-                   for _, r in top.iterrows())
-    return ("<table><tr>" + "".join(f"<th>{e(c)}</th>" for c in cols) + f"</tr>{rows}"
-            "</table>")
+    top = d.sort_values(keys, ascending=[False, True][: len(keys)]).head(10) if keys else d.head(10)
+    cols = [
+        c
+        for c in (
+            "alpha",
+            "beta",
+            "a",
+            "b",
+            "m_p",
+            "configuration",
+            "free_fraction",
+            "reachable_fraction",
+            "n_physical",
+            "crossing_status",
+            "peak_N",
+            "static_lower_bound_N",
+            "moving_mass_kg",
+        )
+        if c in top
+    ]
+    fmt = lambda v: (
+        "-"
+        if v is None or (isinstance(v, float) and v != v)
+        else f"{v:.4g}"
+        if isinstance(v, float)
+        else str(v)
+    )
+    rows = "".join(
+        "<tr>" + "".join(f"<td>{e(fmt(r[c]))}</td>" for c in cols) + "</tr>"
+        for _, r in top.iterrows()
+    )
+    return "<table><tr>" + "".join(f"<th>{e(c)}</th>" for c in cols) + f"</tr>{rows}</table>"
 
 
 def _page(df, d, figs) -> str:
     e = html.escape
     bad = int((df["status"] != "ok").sum())
-    imgs = "".join(f'<figure><img src="{e(f)}" alt="{e(c)}"><figcaption>{e(c)}'
-                   "</figcaption></figure>" for f, c in figs)
+    imgs = "".join(
+        f'<figure><img src="{e(f)}" alt="{e(c)}"><figcaption>{e(c)}</figcaption></figure>'
+        for f, c in figs
+    )
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">

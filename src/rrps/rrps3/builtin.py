@@ -36,8 +36,11 @@ class ThreeRRPS:
     def __init__(self, mech: Mechanism):
         self.mech = mech
         self.coordinate_names = tuple(mech.config.coordinate_names)
-        self.coordinate_units = ("rad", "rad", "m") if mech.config.chart_kind is \
-            ChartKind.TILT else ("rad", "rad", "rad")
+        self.coordinate_units = (
+            ("rad", "rad", "m")
+            if mech.config.chart_kind is ChartKind.TILT
+            else ("rad", "rad", "rad")
+        )
         self.stroke = (float(mech.params.q_min), float(mech.params.q_max))
         self.length_scale = float(mech.params.b)
         self._ip = dyn.inertia_parameters(mech)
@@ -108,17 +111,25 @@ class ThreeRRPS:
         """The same configuration with perturbed parameters (:func:`rrps.rrps3.model.perturbed`)."""
         from rrps.rrps3.model import perturbed
 
-        return ThreeRRPS(Mechanism(perturbed(self.mech.params, rng, rel, geometry),
-                                   self.mech.config))
+        return ThreeRRPS(
+            Mechanism(perturbed(self.mech.params, rng, rel, geometry), self.mech.config)
+        )
 
     def describe(self) -> dict:
         """The mechanism, configuration and parameters, JSON-ready."""
         cfg = self.mech.config
-        return {"mechanism": cfg.label(), "chart": cfg.chart,
-                "configuration": {"name": cfg.name, "alpha_deg": math.degrees(cfg.alpha),
-                                  "alphas_deg": [math.degrees(a) for a in cfg.leg_alphas],
-                                  "beta_deg": math.degrees(cfg.beta), "chart": cfg.chart},
-                "params": dict(self.mech.params.__dict__)}
+        return {
+            "mechanism": cfg.label(),
+            "chart": cfg.chart,
+            "configuration": {
+                "name": cfg.name,
+                "alpha_deg": math.degrees(cfg.alpha),
+                "alphas_deg": [math.degrees(a) for a in cfg.leg_alphas],
+                "beta_deg": math.degrees(cfg.beta),
+                "chart": cfg.chart,
+            },
+            "params": dict(self.mech.params.__dict__),
+        }
 
 
 #: classes whose instances passed the protocol check (their members are the class's own)
@@ -155,10 +166,15 @@ def as_model(mech) -> MechanismModel:
     if isinstance(mech, MechanismModel):  # a runtime Protocol check: 70 to 140 us a call
         _MODEL_TYPES.add(type(mech))
         return mech
-    missing = [n for n in ("terms", "physical_jacobian", "inverse_dynamics", "describe")
-               if not hasattr(mech, n)]
-    raise TypeError(f"{type(mech).__name__} is not a mechanism: it lacks {', '.join(missing)} "
-                    "(see rrps.protocol.MechanismModel)")
+    missing = [
+        n
+        for n in ("terms", "physical_jacobian", "inverse_dynamics", "describe")
+        if not hasattr(mech, n)
+    ]
+    raise TypeError(
+        f"{type(mech).__name__} is not a mechanism: it lacks {', '.join(missing)} "
+        "(see rrps.protocol.MechanismModel)"
+    )
 
 
 def label(mech) -> str:

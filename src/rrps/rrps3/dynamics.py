@@ -34,8 +34,17 @@ from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.model import InputError, Mechanism
 from rrps.tables import csv_text
 
-__all__ = ["chart_free_tau", "config_vector", "energy", "inertia_parameters", "kernel_inputs",
-           "inverse_dynamics", "InverseDynamics", "open_loop_rates", "second_order"]
+__all__ = [
+    "chart_free_tau",
+    "config_vector",
+    "energy",
+    "inertia_parameters",
+    "kernel_inputs",
+    "inverse_dynamics",
+    "InverseDynamics",
+    "open_loop_rates",
+    "second_order",
+]
 
 
 @shared
@@ -59,16 +68,16 @@ def inertia_parameters(mech: Mechanism) -> dict[str, float]:
     r1, r2 = p.d_1 / 2, p.d_2 / 2
     return {
         "m_p": p.m_p,
-        "I_u": p.m_p * (p.b ** 2 / 8 + p.t_p ** 2 / 12),
-        "I_w": p.m_p * p.b ** 2 / 4,
+        "I_u": p.m_p * (p.b**2 / 8 + p.t_p**2 / 12),
+        "I_w": p.m_p * p.b**2 / 4,
         "m_1": p.m_1,
         "m_2": p.m_2,
         "e_1": p.e_1,
         "e_2": p.e_2,
-        "I1_perp": p.m_1 * (3 * r1 ** 2 + (2 * p.e_1) ** 2) / 12,
-        "I1_axial": p.m_1 * r1 ** 2 / 2,
-        "I2_perp": p.m_2 * (3 * r2 ** 2 + (2 * p.e_2) ** 2) / 12,
-        "I2_axial": p.m_2 * r2 ** 2 / 2,
+        "I1_perp": p.m_1 * (3 * r1**2 + (2 * p.e_1) ** 2) / 12,
+        "I1_axial": p.m_1 * r1**2 / 2,
+        "I2_perp": p.m_2 * (3 * r2**2 + (2 * p.e_2) ** 2) / 12,
+        "I2_axial": p.m_2 * r2**2 / 2,
         "g": p.g,
     }
 
@@ -78,8 +87,11 @@ def config_vector(geom, x, kind):
     R, p = kin.pose_lists(geom, x, kind)
     _, L = kin.legs_lists(geom, x, kind)
     shape = jnp.shape(x)[:-1]
-    flat = list(p) + [R[i][j] for i in range(3) for j in range(3)] + \
-        [L[i][k] for i in range(3) for k in range(3)]
+    flat = (
+        list(p)
+        + [R[i][j] for i in range(3) for j in range(3)]
+        + [L[i][k] for i in range(3) for k in range(3)]
+    )
     return jnp.stack([jnp.broadcast_to(v, shape) for v in flat], axis=-1)
 
 
@@ -96,8 +108,8 @@ def _kinetic(geom, ip, x, xd, kind):
     K = 0.5 * ip["m_p"] * jnp.sum(v * v, axis=-1)
     K = K + 0.5 * (ip["I_u"] * (wb[..., 0] ** 2 + wb[..., 1] ** 2) + ip["I_w"] * wb[..., 2] ** 2)
     for i in range(3):
-        L = c[..., 12 + 3 * i:15 + 3 * i]
-        Ld = cd[..., 12 + 3 * i:15 + 3 * i]
+        L = c[..., 12 + 3 * i : 15 + 3 * i]
+        Ld = cd[..., 12 + 3 * i : 15 + 3 * i]
         q2 = jnp.sum(L * L, axis=-1)
         q = jnp.sqrt(q2)
         qd = jnp.sum(L * Ld, axis=-1) / q
@@ -113,16 +125,20 @@ def _potential(geom, ip, x, kind):
     U = ip["m_p"] * c[..., 2]
     A = geom.base
     for i in range(3):
-        L = c[..., 12 + 3 * i:15 + 3 * i]
+        L = c[..., 12 + 3 * i : 15 + 3 * i]
         q = jnp.sqrt(jnp.sum(L * L, axis=-1))
         uz = L[..., 2] / q
-        U = U + ip["m_1"] * (A[i, 2] + ip["e_1"] * uz) \
+        U = (
+            U
+            + ip["m_1"] * (A[i, 2] + ip["e_1"] * uz)
             + ip["m_2"] * (A[i, 2] + (q - ip["e_2"]) * uz)
+        )
     return ip["g"] * U
 
 
 def second_order(f, x, xd, xdd):
     """f, its first and second time derivatives along x(t) (forward mode)."""
+
     def first(y):
         return jax.jvp(f, (y,), (xd,))[1]
 
@@ -151,7 +167,8 @@ def _motion_terms(geom, ip, x, xd, xdd, kind):
     Everything follows from the configuration vector and its time derivatives, which are
     smooth in x even where the chart degenerates."""
     c, cd, cdd = jax.lax.optimization_barrier(
-        second_order(lambda y: config_vector(geom, y, kind), x, xd, xdd))
+        second_order(lambda y: config_vector(geom, y, kind), x, xd, xdd)
+    )
     shp = c.shape[:-1]
     R = _parts(c[..., 3:12].reshape(shp + (3, 3)))
     wb = core.vee_RtM(R, _parts(cd[..., 3:12].reshape(shp + (3, 3))))  # body-frame omega
@@ -181,9 +198,22 @@ def _virtual_work(ip, R, force_p, torque_p, legs, v):
     col = core.work(_parts(v[..., 0:3]), core.vee_RtM(R, Rv), force_p, torque_p)
     Ie = ip["I1_perp"] + ip["I2_perp"]
     for i, (L, q, mo, a1g, a2g) in enumerate(legs):
-        Lv = _parts(v[..., 12 + 3 * i:15 + 3 * i])
-        col = col + core.leg_work(L, Lv, q, mo.q2, mo.u, a1g, a2g, mo.alpha,
-                                  ip["m_1"], ip["m_2"], ip["e_1"], ip["e_2"], Ie)
+        Lv = _parts(v[..., 12 + 3 * i : 15 + 3 * i])
+        col = col + core.leg_work(
+            L,
+            Lv,
+            q,
+            mo.q2,
+            mo.u,
+            a1g,
+            a2g,
+            mo.alpha,
+            ip["m_1"],
+            ip["m_2"],
+            ip["e_1"],
+            ip["e_2"],
+            Ie,
+        )
     return col
 
 
@@ -197,12 +227,26 @@ def _wa_projected(geom, ip, x, xd, xdd, kind):
     Also returns (A, q, q-dot, q-ddot), A = dh/dx with h_i = |L_i|^2."""
     R, force_p, torque_p, legs, (q, qd, qdd) = _motion_terms(geom, ip, x, xd, xdd, kind)
     virt = jax.lax.optimization_barrier(
-        [jax.jvp(lambda y: config_vector(geom, y, kind), (x,), (kin.unit_tangent(x, j),))[1]
-         for j in range(3)])
+        [
+            jax.jvp(lambda y: config_vector(geom, y, kind), (x,), (kin.unit_tangent(x, j),))[1]
+            for j in range(3)
+        ]
+    )
     cols = [_virtual_work(ip, R, force_p, torque_p, legs, v) for v in virt]
     # column j of A is 2 L_i . dL_i/dx_j
-    A = jnp.stack([jnp.stack([2 * core.dot(legs[i][0], _parts(v[..., 12 + 3 * i:15 + 3 * i]))
-                              for i in range(3)], axis=-1) for v in virt], axis=-1)
+    A = jnp.stack(
+        [
+            jnp.stack(
+                [
+                    2 * core.dot(legs[i][0], _parts(v[..., 12 + 3 * i : 15 + 3 * i]))
+                    for i in range(3)
+                ],
+                axis=-1,
+            )
+            for v in virt
+        ],
+        axis=-1,
+    )
     return jnp.stack(cols, axis=-1), (A, q, qd, qdd)
 
 
@@ -217,8 +261,9 @@ def _twist_virtuals(geom, x, kind):
     for k in range(6):
         e = jnp.zeros(shp + (3,)).at[..., k % 3].set(1.0)
         w, v = (e, jnp.zeros_like(e)) if k < 3 else (jnp.zeros_like(e), e)
-        Rd = jnp.stack([_stack(core.cross(_parts(w), _parts(R[..., :, j]))) for j in range(3)],
-                       axis=-1)
+        Rd = jnp.stack(
+            [_stack(core.cross(_parts(w), _parts(R[..., :, j]))) for j in range(3)], axis=-1
+        )
         Ld = [v + _stack(core.cross(_parts(w), _parts(r[..., i, :]))) for i in range(3)]
         out.append(jnp.concatenate([v, Rd.reshape(shp + (9,))] + Ld, axis=-1))
     return out
@@ -229,13 +274,16 @@ def _w_twist(geom, ip, x, xd, xdd, kind):
     With the chart-free J of :func:`rrps.rrps3.kinematics.twist_jacobian`, J^T (tau; mu) = W
     (mu: the leg-plane constraints' reactions), whatever the chart does."""
     R, force_p, torque_p, legs, _ = _motion_terms(geom, ip, x, xd, xdd, kind)
-    return jnp.stack([_virtual_work(ip, R, force_p, torque_p, legs, v)
-                      for v in _twist_virtuals(geom, x, kind)], axis=-1)
+    return jnp.stack(
+        [_virtual_work(ip, R, force_p, torque_p, legs, v) for v in _twist_virtuals(geom, x, kind)],
+        axis=-1,
+    )
 
 
 def _wa_lagrange(geom, ip, x, xd, xdd, kind):
     """W_a = d/dt(dK/dx-dot) - dK/dx + dU/dx straight from the energies of Eqs. 12-13
     (automatic differentiation of K and U): the reference the fast path is tested against."""
+
     def Ksum(y, yd):
         return jnp.sum(_kinetic(geom, ip, y, yd, kind))
 
@@ -272,13 +320,15 @@ def _energy_kernel(geom, ip, x, xd, kind):
 @cache
 def _jitted(name: str, kind: str, method: str = ""):
     if name == "inverse":
-        return jit(lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method),
-                   key=f"dynamics.inverse.{kind}.{method}")
+        return jit(
+            lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method),
+            key=f"dynamics.inverse.{kind}.{method}",
+        )
     if name == "twist":
-        return jit(lambda geom, ip, *a: _w_twist(geom, ip, *a, kind),
-                   key=f"dynamics.twist.{kind}")
-    return jit(lambda geom, ip, *a: _energy_kernel(geom, ip, *a, kind),
-               key=f"dynamics.{name}.{kind}")
+        return jit(lambda geom, ip, *a: _w_twist(geom, ip, *a, kind), key=f"dynamics.twist.{kind}")
+    return jit(
+        lambda geom, ip, *a: _energy_kernel(geom, ip, *a, kind), key=f"dynamics.{name}.{kind}"
+    )
 
 
 def _ip(mech):
@@ -315,8 +365,9 @@ def energy(mech: Mechanism, x, xd) -> tuple[np.ndarray, np.ndarray]:
         J; U measured from the base plane.
     """
     lead, (xf, xdf) = kin.as_batch(x, xd)
-    K, U = kin.batched(_jitted("energy", mech.config.kernel), [xf, xdf], kin.geom_arrays(mech),
-                       _ip(mech))
+    K, U = kin.batched(
+        _jitted("energy", mech.config.kernel), [xf, xdf], kin.geom_arrays(mech), _ip(mech)
+    )
     return K.reshape(lead), U.reshape(lead)
 
 
@@ -339,8 +390,9 @@ def chart_free_tau(mech: Mechanism, x, xd, xdd) -> np.ndarray:
     regular), where Eq. 16 is 0/0.
     """
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    W = kin.batched(_jitted("twist", mech.config.kernel), [x, xd, xdd], kin.geom_arrays(mech),
-                    _ip(mech))
+    W = kin.batched(
+        _jitted("twist", mech.config.kernel), [x, xd, xdd], kin.geom_arrays(mech), _ip(mech)
+    )
     J = kin.twist_jacobian(mech, x)
     out = np.full((len(x), 3), np.nan)
     for n in range(len(x)):
@@ -383,15 +435,27 @@ class InverseDynamics:
     chart_free: np.ndarray | None = None
     physical: np.ndarray | None = None
 
-    COLUMNS = ("t", "q1", "q2", "q3", "qd1", "qd2", "qd3", "qdd1", "qdd2", "qdd3",
-               "tau1", "tau2", "tau3")
+    COLUMNS = (
+        "t",
+        "q1",
+        "q2",
+        "q3",
+        "qd1",
+        "qd2",
+        "qd3",
+        "qdd1",
+        "qdd2",
+        "qdd3",
+        "tau1",
+        "tau2",
+        "tau3",
+    )
 
     @property
     def columns(self) -> tuple[str, ...]:
         """The CSV columns for n actuators (:data:`COLUMNS` when n = 3)."""
         n = np.shape(self.q)[1]
-        return ("t",) + tuple(f"{k}{i + 1}" for k in ("q", "qd", "qdd", "tau")
-                              for i in range(n))
+        return ("t",) + tuple(f"{k}{i + 1}" for k in ("q", "qd", "qdd", "tau") for i in range(n))
 
     def table(self) -> np.ndarray:
         return np.column_stack([self.t, self.q, self.qd, self.qdd, self.tau])
@@ -422,8 +486,9 @@ def _singular_rows(mech: Mechanism, x: np.ndarray, tau: np.ndarray, A=None):
 
 
 @shared
-def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
-                     method: str = "compiled") -> InverseDynamics:
+def inverse_dynamics(
+    mech: Mechanism, x, xd, xdd, t=None, method: str = "compiled"
+) -> InverseDynamics:
     """Actuator forces for a motion given as samples (paper Eqs. 10-16).
 
     @@mech,xdd
@@ -452,16 +517,19 @@ def inverse_dynamics(mech: Mechanism, x, xd, xdd, t=None,
     xd = np.atleast_2d(np.asarray(xd, dtype=float))
     xdd = np.atleast_2d(np.asarray(xdd, dtype=float))
     if not (x.shape == xd.shape == xdd.shape) or x.shape[-1] != 3 or x.ndim != 2:
-        raise InputError(f"trajectory shapes {x.shape}, {xd.shape}, {xdd.shape} are out of "
-                         "range: three arrays of shape (N, 3)")
+        raise InputError(
+            f"trajectory shapes {x.shape}, {xd.shape}, {xdd.shape} are out of "
+            "range: three arrays of shape (N, 3)"
+        )
     if method == "compiled":
         from rrps.rrps3._fast import run
 
         Wa, sigma, delta, q, qd, qdd, A = run(kernel_inputs(mech), x, xd, xdd, True)
     else:
         fn = _jitted("inverse", mech.config.kernel, method)
-        Wa, sigma, delta, q, qd, qdd = kin.batched(fn, [x, xd, xdd], kin.geom_arrays(mech),
-                                                   _ip(mech))
+        Wa, sigma, delta, q, qd, qdd = kin.batched(
+            fn, [x, xd, xdd], kin.geom_arrays(mech), _ip(mech)
+        )
         A = None
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         tau = 2.0 * q * sigma / delta[:, None]
@@ -503,20 +571,24 @@ def open_loop_rates(mech, x, xd, xdd) -> np.ndarray:
     exp(r t): physics, not a numerical defect.
     """
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    inv = mech.inverse_dynamics if hasattr(mech, "inverse_dynamics") else (
-        lambda *a: inverse_dynamics(mech, *a))
+    inv = (
+        mech.inverse_dynamics
+        if hasattr(mech, "inverse_dynamics")
+        else (lambda *a: inverse_dynamics(mech, *a))
+    )
     N, n, h = len(x), x.shape[1], RATE_STEP
     steps = np.concatenate([np.eye(3 * n), -np.eye(3 * n)]) * h  # +-h on x, xd, xdd
     state = np.concatenate([x, xd, xdd], axis=1)[:, None, :] + steps[None]  # (N, 6n, 3n)
     s = state.reshape(-1, 3 * n)
-    tau = inv(s[:, :n], s[:, n:2 * n], s[:, 2 * n:]).tau.reshape(N, 6 * n, n)
-    T = np.swapaxes((tau[:, :3 * n] - tau[:, 3 * n:]) / (2 * h), 1, 2)  # (N, n, 3n)
+    tau = inv(s[:, :n], s[:, n : 2 * n], s[:, 2 * n :]).tau.reshape(N, 6 * n, n)
+    T = np.swapaxes((tau[:, : 3 * n] - tau[:, 3 * n :]) / (2 * h), 1, 2)  # (N, n, 3n)
     out = np.full((N, 2 * n), np.nan, dtype=complex)
     for k in range(N):
-        if not np.all(np.isfinite(T[k])) or np.linalg.cond(T[k, :, 2 * n:]) > 1e12:
+        if not np.all(np.isfinite(T[k])) or np.linalg.cond(T[k, :, 2 * n :]) > 1e12:
             continue  # on a (chart or physical) singularity: no linearisation in x there
-        Mi = np.linalg.inv(T[k, :, 2 * n:])
-        lin = np.block([[np.zeros((n, n)), np.eye(n)],
-                        [-Mi @ T[k, :, :n], -Mi @ T[k, :, n:2 * n]]])
+        Mi = np.linalg.inv(T[k, :, 2 * n :])
+        lin = np.block(
+            [[np.zeros((n, n)), np.eye(n)], [-Mi @ T[k, :, :n], -Mi @ T[k, :, n : 2 * n]]]
+        )
         out[k] = np.linalg.eigvals(lin)
     return out

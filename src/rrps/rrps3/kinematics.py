@@ -31,12 +31,40 @@ from rrps.config import jit
 from rrps.core import mechanics as core
 from rrps.rrps3.model import ChartKind, InputError, Mechanism
 
-__all__ = ["A_kernel", "as_batch", "AssemblyMode", "batched", "bucket", "chart_jacobian",
-           "check_stroke", "closure", "det3", "det_A", "det_A_complex", "det_A_derivative",
-           "forward_kinematics", "geom_arrays", "in_stroke", "inverse_kinematics", "jacobian_A",
-           "jacobian_B", "kernel_geometry", "leg_plane_residual", "legs_lists", "pad_rows",
-           "Pose", "pose", "pose_lists", "q_acceleration", "q_kernel", "q_velocity",
-           "scaled_twist_jacobian", "twist_jacobian", "unit_tangent", "x_from_pose"]
+__all__ = [
+    "A_kernel",
+    "as_batch",
+    "AssemblyMode",
+    "batched",
+    "bucket",
+    "chart_jacobian",
+    "check_stroke",
+    "closure",
+    "det3",
+    "det_A",
+    "det_A_complex",
+    "det_A_derivative",
+    "forward_kinematics",
+    "geom_arrays",
+    "in_stroke",
+    "inverse_kinematics",
+    "jacobian_A",
+    "jacobian_B",
+    "kernel_geometry",
+    "leg_plane_residual",
+    "legs_lists",
+    "pad_rows",
+    "Pose",
+    "pose",
+    "pose_lists",
+    "q_acceleration",
+    "q_kernel",
+    "q_velocity",
+    "scaled_twist_jacobian",
+    "twist_jacobian",
+    "unit_tangent",
+    "x_from_pose",
+]
 
 
 # --------------------------------------------------------------------------- JAX kernels
@@ -44,8 +72,10 @@ __all__ = ["A_kernel", "as_batch", "AssemblyMode", "batched", "bucket", "chart_j
 # 3x3 matrices are nested lists of arrays, so that XLA fuses each kernel into one loop over
 # the poses (vmapped tiny matmuls are an order of magnitude slower on the CPU).
 def _mm(X, Y):
-    return [[X[i][0] * Y[0][j] + X[i][1] * Y[1][j] + X[i][2] * Y[2][j] for j in range(3)]
-            for i in range(3)]
+    return [
+        [X[i][0] * Y[0][j] + X[i][1] * Y[1][j] + X[i][2] * Y[2][j] for j in range(3)]
+        for i in range(3)
+    ]
 
 
 def _const(M):
@@ -57,9 +87,11 @@ def _zxz(phi, theta, psi):
     cf, sf = jnp.cos(phi), jnp.sin(phi)
     ct, st = jnp.cos(theta), jnp.sin(theta)
     cp, sp_ = jnp.cos(psi), jnp.sin(psi)
-    return [[cf * cp - sf * ct * sp_, -cf * sp_ - sf * ct * cp, sf * st],
-            [sf * cp + cf * ct * sp_, -sf * sp_ + cf * ct * cp, -cf * st],
-            [st * sp_, st * cp, ct]]
+    return [
+        [cf * cp - sf * ct * sp_, -cf * sp_ - sf * ct * cp, sf * st],
+        [sf * cp + cf * ct * sp_, -sf * sp_ + cf * ct * cp, -cf * st],
+        [st * sp_, st * cp, ct],
+    ]
 
 
 def _tilt(phi, theta):
@@ -67,9 +99,11 @@ def _tilt(phi, theta):
     kx, ky = jnp.cos(phi), jnp.sin(phi)
     c, s = jnp.cos(theta), jnp.sin(theta)
     v = 1.0 - c
-    return [[c + v * kx * kx, v * kx * ky, s * ky],
-            [v * kx * ky, c + v * ky * ky, -s * kx],
-            [-s * ky, s * kx, c]]
+    return [
+        [c + v * kx * kx, v * kx * ky, s * ky],
+        [v * kx * ky, c + v * ky * ky, -s * kx],
+        [-s * ky, s * kx, c],
+    ]
 
 
 def pose_lists(geom, x, kind):
@@ -100,8 +134,10 @@ def legs_lists(geom, x, kind):
     component."""
     R, p = pose_lists(geom, x, kind)
     A, b = geom.base, geom.platform
-    r = [[R[k][0] * b[i, 0] + R[k][1] * b[i, 1] + R[k][2] * b[i, 2] for k in range(3)]
-         for i in range(3)]
+    r = [
+        [R[k][0] * b[i, 0] + R[k][1] * b[i, 1] + R[k][2] * b[i, 2] for k in range(3)]
+        for i in range(3)
+    ]
     L = [[p[k] + r[i][k] - A[i, k] for k in range(3)] for i in range(3)]
     return r, L
 
@@ -109,8 +145,9 @@ def legs_lists(geom, x, kind):
 def _pose_kernel(geom, x, kind):
     R, p = pose_lists(geom, x, kind)
     shape = jnp.shape(x)[:-1]
-    Rm = jnp.stack([jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1) for row in R],
-                   axis=-2)
+    Rm = jnp.stack(
+        [jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1) for row in R], axis=-2
+    )
     pv = jnp.stack([jnp.broadcast_to(v, shape) for v in p], axis=-1)
     return Rm, pv
 
@@ -119,8 +156,9 @@ def _legs_kernel(geom, x, kind):
     """Leg vectors B_i - A_i, shape (..., 3, 3), rows per leg."""
     _, L = legs_lists(geom, x, kind)
     shape = jnp.shape(x)[:-1]
-    return jnp.stack([jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1) for row in L],
-                     axis=-2)
+    return jnp.stack(
+        [jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1) for row in L], axis=-2
+    )
 
 
 def _h_kernel(geom, x, kind):
@@ -141,8 +179,10 @@ def unit_tangent(x, j):
 
 def A_kernel(geom, x, kind):
     """A = dh/dx by forward mode, one column per coordinate, shape (..., 3, 3)."""
-    cols = [jax.jvp(lambda y: _h_kernel(geom, y, kind), (x,), (unit_tangent(x, j),))[1]
-            for j in range(3)]
+    cols = [
+        jax.jvp(lambda y: _h_kernel(geom, y, kind), (x,), (unit_tangent(x, j),))[1]
+        for j in range(3)
+    ]
     return jnp.stack(cols, axis=-1)
 
 
@@ -188,8 +228,9 @@ def _twist_kernel(geom, x, kind):
     for i in range(3):
         ti = [t[i, k] for k in range(3)]
         rows.append(list(core.cross(r[i], ti)) + ti)
-    return jnp.stack([jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1)
-                      for row in rows], axis=-2)
+    return jnp.stack(
+        [jnp.stack([jnp.broadcast_to(v, shape) for v in row], axis=-1) for row in rows], axis=-2
+    )
 
 
 def _chart_kernel(geom, x, kind):
@@ -280,7 +321,7 @@ def batched(fn, arrays, *args):
         return jax.tree_util.tree_map(lambda o: np.asarray(o)[:0], res)
     outs = []
     for lo in range(0, m, CHUNK):
-        part = [a[lo:lo + CHUNK] for a in arrays]
+        part = [a[lo : lo + CHUNK] for a in arrays]
         n = len(part[0])
         nb = bucket(n)
         res = fn(*args, *[pad_rows(a, nb) for a in part])
@@ -312,8 +353,9 @@ def kernel_geometry(mech: Mechanism) -> tuple:
     """
     from rrps.rrps3._fast import constants
 
-    return constants(mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT,
-                     None)
+    return constants(
+        mech.geometry(), mech.chart_frame, mech.config.chart_kind is ChartKind.TILT, None
+    )
 
 
 def _compiled(mech: Mechanism, name: str, x: np.ndarray):
@@ -628,8 +670,9 @@ def _wrap(a):
 
 
 @shared
-def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None,
-                tol: float | None = 1e-7) -> np.ndarray | None:
+def x_from_pose(
+    mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None, tol: float | None = 1e-7
+) -> np.ndarray | None:
     """Chart coordinates x of a pose (R, p), or None where the chart cannot represent it.
 
     @@mech
@@ -668,8 +711,11 @@ def x_from_pose(mech: Mechanism, R: np.ndarray, p: np.ndarray, near=None,
         phi = float(np.arctan2(Rp[0, 2], -Rp[1, 2]))
         third = float(np.arctan2(Rp[2, 0], Rp[2, 1]))
     else:
-        phi = float(np.arctan2(Rp[1, 0], Rp[0, 0])) if c > 0 else \
-            float(np.arctan2(-Rp[1, 0], -Rp[0, 0]))
+        phi = (
+            float(np.arctan2(Rp[1, 0], Rp[0, 0]))
+            if c > 0
+            else float(np.arctan2(-Rp[1, 0], -Rp[0, 0]))
+        )
         third = 0.0
     if mech.config.chart_kind is ChartKind.TILT:
         x = np.array([phi, theta, float(p[2])])
@@ -757,7 +803,7 @@ def _points(mech, q, w1, w2, rho):
 
 def _distance_residual(mech, q, w1, w2, rho):
     B = _points(mech, q, w1, w2, rho)
-    L2 = 3 * mech.params.b ** 2
+    L2 = 3 * mech.params.b**2
     pairs = ((0, 1), (0, 2), (1, 2))
     F = np.array([(B[i] - B[j]) @ (B[i] - B[j]) - L2 for i, j in pairs])
     dB = q[:, None] * (-np.sin(rho)[:, None] * w1 + np.cos(rho)[:, None] * w2)
@@ -809,9 +855,9 @@ def _eliminant(C12, C13, C23, z):
     cc = c[::-1]
     S = np.zeros((6, 6), dtype=complex)
     for k in range(2):
-        S[k, k:k + 5] = r
+        S[k, k : k + 5] = r
     for k in range(4):
-        S[2 + k, k:k + 3] = cc
+        S[2 + k, k : k + 3] = cc
     return np.linalg.det(S)
 
 
@@ -877,7 +923,7 @@ def _fk_solutions(mech: Mechanism, q, w1, w2) -> list[np.ndarray]:
     scale = np.max(np.abs(coeffs)) if np.max(np.abs(coeffs)) > 0 else 1.0
     coeffs = np.where(np.abs(coeffs) < 1e-14 * scale, 0.0, coeffs)
     roots1 = _quad_roots(coeffs)
-    tol = 1e-12 * mech.params.b ** 2
+    tol = 1e-12 * mech.params.b**2
     found: list[np.ndarray] = []
     for z1 in roots1:
         x1 = z1.real

@@ -49,10 +49,18 @@ BETA_ORTHOGONAL = math.atan(math.sqrt(2.0))
 #: accepts (masses and inertias above its minimum, a platform mesh of positive volume) and
 #: whose numbers stay far from overflow. Stated in docs/commands.md.
 PARAM_RANGES = {
-    "a": (0.01, 10.0, "m"), "b": (0.005, 10.0, "m"), "m_p": (1e-4, 1e4, "kg"),
-    "t_p": (1e-4, 1.0, "m"), "m_1": (1e-4, 1e4, "kg"), "m_2": (1e-4, 1e4, "kg"),
-    "e_1": (1e-3, 10.0, "m"), "e_2": (1e-3, 10.0, "m"), "d_1": (1e-3, 1.0, "m"),
-    "d_2": (1e-3, 1.0, "m"), "g": (0.0, 100.0, "m/s^2"), "q_min": (0.0, 10.0, "m"),
+    "a": (0.01, 10.0, "m"),
+    "b": (0.005, 10.0, "m"),
+    "m_p": (1e-4, 1e4, "kg"),
+    "t_p": (1e-4, 1.0, "m"),
+    "m_1": (1e-4, 1e4, "kg"),
+    "m_2": (1e-4, 1e4, "kg"),
+    "e_1": (1e-3, 10.0, "m"),
+    "e_2": (1e-3, 10.0, "m"),
+    "d_1": (1e-3, 1.0, "m"),
+    "d_2": (1e-3, 1.0, "m"),
+    "g": (0.0, 100.0, "m/s^2"),
+    "q_min": (0.0, 10.0, "m"),
     "q_max": (0.0, 10.0, "m"),
 }
 
@@ -197,11 +205,19 @@ class Configuration:
             object.__setattr__(self, "alpha", math.pi / 2)
         deg = math.degrees(self.alpha)
         lo, hi = ALPHA_II_RANGE_DEG
-        _check(self.alphas is not None or self.alpha in (0.0, math.pi / 2)
-               or lo <= deg <= hi, "alpha", deg, f"0 (I), {lo:g} to {hi:g} (II) or 90 (III) deg")
+        _check(
+            self.alphas is not None or self.alpha in (0.0, math.pi / 2) or lo <= deg <= hi,
+            "alpha",
+            deg,
+            f"0 (I), {lo:g} to {hi:g} (II) or 90 (III) deg",
+        )
         lo, hi = BETA_RANGE_DEG
-        _check(lo <= math.degrees(self.beta) <= hi, "beta", math.degrees(self.beta),
-               f"{lo:g} to {hi:g} deg")
+        _check(
+            lo <= math.degrees(self.beta) <= hi,
+            "beta",
+            math.degrees(self.beta),
+            f"{lo:g} to {hi:g} deg",
+        )
         _check(self.chart in CHARTS, "chart", self.chart, f"one of {', '.join(CHARTS)}")
         if self.alphas is not None:
             self._check_mixed()
@@ -215,10 +231,16 @@ class Configuration:
         """Per-leg alphas: each in [0, pi/2] (ends snapped); all equal collapses to that
         configuration (alphas None), otherwise alpha holds leg 1's value."""
         v = tuple(self.alphas)
-        _check(len(v) == 3 and all(finite_number(a) for a in v), "alpha", v,
-               "three finite angles, one per leg")
-        snap = tuple(0.0 if abs(a) <= 1e-12 else math.pi / 2 if abs(a - math.pi / 2) <= 1e-12
-                     else float(a) for a in v)
+        _check(
+            len(v) == 3 and all(finite_number(a) for a in v),
+            "alpha",
+            v,
+            "three finite angles, one per leg",
+        )
+        snap = tuple(
+            0.0 if abs(a) <= 1e-12 else math.pi / 2 if abs(a - math.pi / 2) <= 1e-12 else float(a)
+            for a in v
+        )
         for a in snap:
             _check(0.0 <= a <= math.pi / 2, "alpha", math.degrees(a), "0 to 90 deg per leg")
         same = max(snap) - min(snap) <= 1e-12
@@ -229,20 +251,23 @@ class Configuration:
         """A mixed configuration: the native chart, and revolute axes t_i that span space
         (p follows from the leg-plane constraints, which need them independent)."""
         if self.chart != "native":
-            raise InputError(f"chart = {self.chart!r} is out of range: a mixed configuration "
-                             "(per-leg alpha) has the native chart only")
+            raise InputError(
+                f"chart = {self.chart!r} is out of range: a mixed configuration "
+                "(per-leg alpha) has the native chart only"
+            )
         g = 2 * np.pi * np.arange(3) / 3
         e_r = np.stack([np.cos(g), np.sin(g), np.zeros(3)], axis=1)
         e_t = np.stack([-np.sin(g), np.cos(g), np.zeros(3)], axis=1)
         t = leg_axes(np.array(self.alphas), self.beta, e_r, e_t)
         if abs(np.linalg.det(t)) < MIXED_DET_MIN:
             deg = ", ".join(f"{math.degrees(a):g}" for a in self.alphas)
-            raise InputError(f"alpha = {deg} is out of range: its revolute axes t_i are "
-                             f"(nearly) dependent, |det [t_i]| < {MIXED_DET_MIN:g}")
+            raise InputError(
+                f"alpha = {deg} is out of range: its revolute axes t_i are "
+                f"(nearly) dependent, |det [t_i]| < {MIXED_DET_MIN:g}"
+            )
 
     @classmethod
-    def per_leg(cls, alphas, beta: float | None = None,
-                chart: str = "native") -> Configuration:
+    def per_leg(cls, alphas, beta: float | None = None, chart: str = "native") -> Configuration:
         """A configuration from one alpha per leg (rad): Configuration I, II or III when the
         three are equal, a mixed one otherwise (native chart, beta default atan(sqrt 2)).
 
@@ -270,8 +295,9 @@ class Configuration:
         return self.alphas if self.alphas is not None else (self.alpha,) * 3
 
     @classmethod
-    def named(cls, name: str, alpha: float | None = None, beta: float | None = None,
-              chart: str = "native") -> Configuration:
+    def named(
+        cls, name: str, alpha: float | None = None, beta: float | None = None, chart: str = "native"
+    ) -> Configuration:
         """Configuration I, II or III by name (angles in rad).
 
         I: alpha = 0, beta defaults to atan(sqrt 2). II: alpha and beta default to 30 deg.
@@ -290,8 +316,12 @@ class Configuration:
         if key == "II":
             a = math.radians(30.0) if alpha is None else alpha
             lo, hi = ALPHA_II_RANGE_DEG
-            _check(lo <= math.degrees(a) <= hi, "alpha", math.degrees(a),
-                   f"Configuration II has {lo:g} to {hi:g} deg")
+            _check(
+                lo <= math.degrees(a) <= hi,
+                "alpha",
+                math.degrees(a),
+                f"Configuration II has {lo:g} to {hi:g} deg",
+            )
             return cls(a, math.radians(30.0) if beta is None else beta, chart)
         if key == "III":
             if alpha is not None and abs(alpha - math.pi / 2) > 1e-12:
@@ -327,14 +357,16 @@ class Configuration:
 
     @property
     def coordinate_names(self) -> tuple[str, str, str]:
-        return (("phi", "theta", "z") if self.chart_kind is ChartKind.TILT
-                else ("phi", "theta", "psi"))
+        return (
+            ("phi", "theta", "z") if self.chart_kind is ChartKind.TILT else ("phi", "theta", "psi")
+        )
 
     def label(self) -> str:
         if self.alphas is not None:
             deg = ", ".join(f"{math.degrees(a):.4g}" for a in self.alphas)
-            return (f"Mixed configuration (alpha = {deg} deg, beta = "
-                    f"{math.degrees(self.beta):.6g} deg)")
+            return (
+                f"Mixed configuration (alpha = {deg} deg, beta = {math.degrees(self.beta):.6g} deg)"
+            )
         if self.name == "III":
             return "Configuration III (alpha = 90 deg)"
         return (
@@ -384,12 +416,12 @@ class Geometry(NamedTuple):
     A NamedTuple, so JAX treats it as a pytree of arrays and numba-facing code reads it
     by name."""
 
-    base: np.ndarray        #: (3, 3) base joints A_i
-    platform: np.ndarray    #: (3, 3) platform joints b_i in the platform frame
-    axes: np.ndarray        #: (3, 3) the revolute axes t_i
-    plane_inv: np.ndarray   #: (3, 3) inverse of the leg-plane system (rows t_i)
-    radius: np.ndarray      #: () the platform radius b
-    frame: np.ndarray       #: (3, 3) the chart frame F (identity for the native chart)
+    base: np.ndarray  #: (3, 3) base joints A_i
+    platform: np.ndarray  #: (3, 3) platform joints b_i in the platform frame
+    axes: np.ndarray  #: (3, 3) the revolute axes t_i
+    plane_inv: np.ndarray  #: (3, 3) inverse of the leg-plane system (rows t_i)
+    radius: np.ndarray  #: () the platform radius b
+    frame: np.ndarray  #: (3, 3) the chart frame F (identity for the native chart)
 
 
 @dataclass(frozen=True)
@@ -438,8 +470,7 @@ class Mechanism:
     @cached_property
     def t_axes(self) -> np.ndarray:
         """Revolute axes t_i(alpha_i, beta), unit, shape (3, 3) (:func:`leg_axes`)."""
-        return leg_axes(np.array(self.config.leg_alphas), self.config.beta, self.e_r,
-                        self.e_t)
+        return leg_axes(np.array(self.config.leg_alphas), self.config.beta, self.e_r, self.e_t)
 
     @cached_property
     def chart_frame(self) -> np.ndarray:
@@ -466,8 +497,14 @@ class Mechanism:
 
     def geometry(self) -> Geometry:
         """The arrays the numeric kernels take (:class:`Geometry`, a JAX pytree)."""
-        return Geometry(self.base_points, self.platform_points, self.t_axes,
-                        self.plane_matrix_inv, np.array(self.params.b), self.chart_frame)
+        return Geometry(
+            self.base_points,
+            self.platform_points,
+            self.t_axes,
+            self.plane_matrix_inv,
+            np.array(self.params.b),
+            self.chart_frame,
+        )
 
 
 def moving_mass(params: Params) -> float:

@@ -19,9 +19,13 @@ from sympy.simplify.fu import TR8
 from rrps._doc import shared
 from rrps.rrps3.model import BETA_ORTHOGONAL, ChartKind, InputError, Mechanism
 
-__all__ = ["SymbolicJacobians", "describe_fixed", "exact", "jacobians_along_path",
-           "parse_expression"]
-
+__all__ = [
+    "SymbolicJacobians",
+    "describe_fixed",
+    "exact",
+    "jacobians_along_path",
+    "parse_expression",
+]
 
 
 #: the safe grammar's limits: characters, nesting depth, |integer exponent|, and the
@@ -30,21 +34,27 @@ EXPR_MAX_CHARS = 200
 EXPR_MAX_DEPTH = 20
 EXPR_MAX_POWER = 8
 EXPR_MAX_LOG10 = 100
-_BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
-           ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b}
+_BINOPS = {
+    ast.Add: lambda a, b: a + b,
+    ast.Sub: lambda a, b: a - b,
+    ast.Mult: lambda a, b: a * b,
+    ast.Div: lambda a, b: a / b,
+}
 
 
 def _expr_error(text: str, field: str = "value") -> InputError:
-    return InputError(f"{field} = {text!r} is out of range: a number or an expression of "
-                      "numbers, + - * /, ** with an integer exponent up to "
-                      f"{EXPR_MAX_POWER}, sqrt( ) and pi (e.g. 3*sqrt(13)/32), at most "
-                      f"{EXPR_MAX_CHARS} characters, values within 1e-100 to 1e100")
+    return InputError(
+        f"{field} = {text!r} is out of range: a number or an expression of "
+        "numbers, + - * /, ** with an integer exponent up to "
+        f"{EXPR_MAX_POWER}, sqrt( ) and pi (e.g. 3*sqrt(13)/32), at most "
+        f"{EXPR_MAX_CHARS} characters, values within 1e-100 to 1e100"
+    )
 
 
 def _bounded(v, text: str, field: str):
     """v if its magnitude is within the grammar's limits, else the input error."""
     f = abs(complex(sp.N(v, 20)))
-    if f != 0 and not (10.0 ** -EXPR_MAX_LOG10 <= f <= 10.0 ** EXPR_MAX_LOG10):
+    if f != 0 and not (10.0**-EXPR_MAX_LOG10 <= f <= 10.0**EXPR_MAX_LOG10):
         raise _expr_error(text, field)
     return v
 
@@ -73,16 +83,22 @@ def _node(n, text: str, depth: int, field: str):
     elif isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow):
         neg = isinstance(n.right, ast.UnaryOp) and isinstance(n.right.op, ast.USub)
         e = n.right.operand if isinstance(n.right, ast.UnaryOp) else n.right
-        if not (isinstance(e, ast.Constant) and type(e.value) is int
-                and abs(e.value) <= EXPR_MAX_POWER):
+        if not (
+            isinstance(e, ast.Constant) and type(e.value) is int and abs(e.value) <= EXPR_MAX_POWER
+        ):
             raise _expr_error(text, field)
         base = sub(n.left)
         fb = abs(complex(sp.N(base, 20)))
         if fb == 0 and neg or fb and abs(e.value * math.log10(fb)) > EXPR_MAX_LOG10:
             raise _expr_error(text, field)
         v = base ** (-e.value if neg else e.value)
-    elif (isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "sqrt"
-          and len(n.args) == 1 and not n.keywords):
+    elif (
+        isinstance(n, ast.Call)
+        and isinstance(n.func, ast.Name)
+        and n.func.id == "sqrt"
+        and len(n.args) == 1
+        and not n.keywords
+    ):
         a = sub(n.args[0])
         if a.is_negative:
             raise _expr_error(text, field)
@@ -188,8 +204,9 @@ def _multiple_angle(expr, s):
     """Rewrite in sin/cos of s and 2s (the paper's form) and simplify the radicals."""
     e = sp.expand(sp.expand_trig(sp.expand(expr)))
     e = sp.expand(TR8(e))
-    e = sp.collect(sp.radsimp(e), [sp.sin(2 * s), sp.cos(2 * s), sp.sin(s), sp.cos(s)],
-                   evaluate=True)
+    e = sp.collect(
+        sp.radsimp(e), [sp.sin(2 * s), sp.cos(2 * s), sp.sin(s), sp.cos(s)], evaluate=True
+    )
     return e
 
 
@@ -221,8 +238,7 @@ class SymbolicJacobians:
         SymbolicJacobians
         """
         rows, cols = list(rows), list(cols)
-        return replace(self, A=self.A.extract(rows, cols), B=self.B.extract(rows, rows),
-                       rows=label)
+        return replace(self, A=self.A.extract(rows, cols), B=self.B.extract(rows, rows), rows=label)
 
     def to_text(self, latex: bool = False) -> str:
         lines = []
@@ -239,8 +255,9 @@ class SymbolicJacobians:
 
 
 @shared
-def jacobians_along_path(mech: Mechanism, vary: int, fixed: dict[int, object],
-                         scale=1) -> SymbolicJacobians:
+def jacobians_along_path(
+    mech: Mechanism, vary: int, fixed: dict[int, object], scale=1
+) -> SymbolicJacobians:
     """A = dg/dx and B = dg/dq in closed form along a one-coordinate path.
 
     @@mech
@@ -273,13 +290,20 @@ def jacobians_along_path(mech: Mechanism, vary: int, fixed: dict[int, object],
         k = sp.Matrix([sp.cos(phi), sp.sin(phi), 0])
         K = sp.Matrix([[0, 0, k[1]], [0, 0, -k[0]], [-k[1], k[0], 0]])
         R = sp.cos(theta) * sp.eye(3) + sp.sin(theta) * K + (1 - sp.cos(theta)) * k * k.T
-        p = sp.Matrix([-(b * half) * (sp.cos(theta) - 1) * sp.cos(2 * phi),
-                       (b * half) * (sp.cos(theta) - 1) * sp.sin(2 * phi), z])
+        p = sp.Matrix(
+            [
+                -(b * half) * (sp.cos(theta) - 1) * sp.cos(2 * phi),
+                (b * half) * (sp.cos(theta) - 1) * sp.sin(2 * phi),
+                z,
+            ]
+        )
     else:
         be = _angle(cfg.beta)
         al = [_angle(a) for a in cfg.leg_alphas]
-        t = [sp.cos(al[i]) * (sp.sin(be) * er[i] + sp.cos(be) * ez) + sp.sin(al[i]) * et[i]
-             for i in range(3)]
+        t = [
+            sp.cos(al[i]) * (sp.sin(be) * er[i] + sp.cos(be) * ez) + sp.sin(al[i]) * et[i]
+            for i in range(3)
+        ]
         t = [sp.simplify(v) for v in t]
         if cfg.chart == "paper":
             F = sp.Matrix.hstack(t[1], t[2], t[0])

@@ -51,9 +51,20 @@ from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import Mechanism
 
-__all__ = ["CONTROLLERS", "Controller", "DAMPING", "Frames", "Gains", "Reference",
-           "VELOCITY_DAMPING", "actuator_inertia", "frames", "make", "reference_from_motion",
-           "reference_from_plan"]
+__all__ = [
+    "CONTROLLERS",
+    "Controller",
+    "DAMPING",
+    "Frames",
+    "Gains",
+    "Reference",
+    "VELOCITY_DAMPING",
+    "actuator_inertia",
+    "frames",
+    "make",
+    "reference_from_motion",
+    "reference_from_plan",
+]
 
 CONTROLLERS = ("ff", "pd", "computed", "crossing")
 
@@ -206,7 +217,7 @@ class Controller:
         if k in self._K:
             self.Kp, self.Kd = self._K[k]
             return
-        near = self._M[max(0, k - SCHEDULE_SPREAD):k + SCHEDULE_SPREAD + 1]
+        near = self._M[max(0, k - SCHEDULE_SPREAD) : k + SCHEDULE_SPREAD + 1]
         local = min(near, key=lambda m: np.linalg.norm(m, 2))  # the softest nearby
         w, z = self.gains.omega, self.gains.zeta
         ratio = np.linalg.norm(np.linalg.solve(local, self._M[0]), 2)
@@ -260,8 +271,14 @@ class Controller:
         return beta * (lam_ff + _damped_solve(A.T, Wa - A.T @ lam_ff, self.damping))
 
 
-def make(law: str, ref: Reference, omega: float = 60.0, zeta: float = 1.0,
-         damping: float = DAMPING, control_dt: float = 1e-3) -> Controller:
+def make(
+    law: str,
+    ref: Reference,
+    omega: float = 60.0,
+    zeta: float = 1.0,
+    damping: float = DAMPING,
+    control_dt: float = 1e-3,
+) -> Controller:
     """A controller of law ``law`` tracking ``ref``, with gains from the rule.
 
     Parameters
@@ -303,8 +320,9 @@ def reference_from_plan(plan) -> Reference:
     Reference
         The plan's motion, its forces (exact near each t_s) and its crossings.
     """
-    return Reference(plan.mech, plan.motion, plan.forces_at,
-                     tuple(c.t for c in plan.crossings), plan.duration)
+    return Reference(
+        plan.mech, plan.motion, plan.forces_at, tuple(c.t for c in plan.crossings), plan.duration
+    )
 
 
 @shared
@@ -323,6 +341,7 @@ def reference_from_motion(mech: Mechanism, motion, duration: float) -> Reference
     Reference
         With the forces from the inverse dynamics.
     """
+
     def forces(t):
         return as_model(mech).inverse_dynamics(*motion(np.asarray(t, float))).tau
 
@@ -371,8 +390,13 @@ def _frame_times(T: float, dt: float, t_s: list, slow: float, window: float):
     return t, np.concatenate(marks)[i]
 
 
-def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None,
-           slow: float = 1.0, window: float = 0.0) -> Frames:
+def frames(
+    ref: Reference,
+    fps: float = 25.0,
+    seconds: float | None = None,
+    slow: float = 1.0,
+    window: float = 0.0,
+) -> Frames:
     """A reference at ``fps`` frames per second of its own time (or ``seconds`` long),
     ``slow`` times as many within ``window`` s of each crossing (slow motion there).
 
@@ -397,7 +421,7 @@ def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None,
     n = max(int(round((seconds or T) * fps)), 2)
     dt = T / (n - 1)
     t, factor = _frame_times(T, dt, sorted(ref.t_s), slow if window > 0 else 1.0, window)
-    factor = factor * fps   # frames per second of motion time, nominal
+    factor = factor * fps  # frames per second of motion time, nominal
     x = ref.motion(t)[0]
     fine = np.unique(np.concatenate([np.linspace(0.0, ref.duration, 1001), list(ref.t_s)]))
     if isinstance(ref.mech, Mechanism):
@@ -405,8 +429,19 @@ def frames(ref: Reference, fps: float = 25.0, seconds: float | None = None,
         B, p, sk = np.asarray(P.B), np.asarray(P.p), ()
     else:
         model = as_model(ref.mech)
-        B, p, sk = np.zeros((len(t), 0, 3)), np.zeros((len(t), 3)), tuple(
-            model.skeleton(xk) for xk in x)
-    return Frames(t, B, p, np.asarray(ref.forces(t)), tuple(ref.t_s), fine,
-                  np.asarray(ref.forces(fine)), sk, factor)
-
+        B, p, sk = (
+            np.zeros((len(t), 0, 3)),
+            np.zeros((len(t), 3)),
+            tuple(model.skeleton(xk) for xk in x),
+        )
+    return Frames(
+        t,
+        B,
+        p,
+        np.asarray(ref.forces(t)),
+        tuple(ref.t_s),
+        fine,
+        np.asarray(ref.forces(fine)),
+        sk,
+        factor,
+    )

@@ -39,10 +39,28 @@ from rrps.rrps3.mjcf import (
 )
 from rrps.rrps3.model import Mechanism
 
-__all__ = ["build_mjcf", "check_motion", "closed_loop", "ClosedLoopResult", "default_reference",
-           "FAILURES", "ForwardResult", "InverseCheck", "jax_second_order", "MotionCheck",
-           "mujoco_forward", "mujoco_inverse", "mujoco_open_loop_rates", "rotation_angle",
-           "study", "tree_state", "VERIFY_TOL_Q", "VERIFY_TOL_R", "wilson_interval"]
+__all__ = [
+    "build_mjcf",
+    "check_motion",
+    "closed_loop",
+    "ClosedLoopResult",
+    "default_reference",
+    "FAILURES",
+    "ForwardResult",
+    "InverseCheck",
+    "jax_second_order",
+    "MotionCheck",
+    "mujoco_forward",
+    "mujoco_inverse",
+    "mujoco_open_loop_rates",
+    "rotation_angle",
+    "study",
+    "tree_state",
+    "VERIFY_TOL_Q",
+    "VERIFY_TOL_R",
+    "wilson_interval",
+]
+
 
 @dataclass(frozen=True)
 class InverseCheck:
@@ -102,10 +120,14 @@ def mujoco_inverse(mech: Mechanism | MechanismModel, x, xd, xdd, tau_rrps=None) 
         out[k], closure[k] = sol[:n], sol[n:]
     err = np.abs(out - tau_rrps)
     ok = np.all(np.isfinite(err), axis=1)
-    mae, top = ((err[ok].mean(axis=0), err[ok].max(axis=0)) if ok.any()
-                else (np.full(n, np.nan), np.full(n, np.nan)))
-    return InverseCheck(np.asarray(tau_rrps), out, closure, mae, top, worst,
-                        int(np.count_nonzero(~ok)))
+    mae, top = (
+        (err[ok].mean(axis=0), err[ok].max(axis=0))
+        if ok.any()
+        else (np.full(n, np.nan), np.full(n, np.nan))
+    )
+    return InverseCheck(
+        np.asarray(tau_rrps), out, closure, mae, top, worst, int(np.count_nonzero(~ok))
+    )
 
 
 def _split_matrix(L: Loaded, data) -> tuple[np.ndarray, float]:
@@ -123,7 +145,7 @@ def _split_matrix(L: Loaded, data) -> tuple[np.ndarray, float]:
         tip = data.site_xpos[c.site].copy()
         mujoco.mj_jac(mj, data, jp1, None, tip, c.body1)
         mujoco.mj_jac(mj, data, jp2, None, tip, c.body2)
-        G[:, n + 3 * i:n + 3 + 3 * i] = (jp1 - jp2).T
+        G[:, n + 3 * i : n + 3 + 3 * i] = (jp1 - jp2).T
         anchor = data.xpos[c.body1] + data.xmat[c.body1].reshape(3, 3) @ c.point
         worst = max(worst, float(np.max(np.abs(anchor - tip))))
     return G, worst
@@ -165,9 +187,16 @@ class ForwardResult:
 
 
 @shared
-def mujoco_forward(mech: Mechanism | MechanismModel, traj, t_end: float,
-                   timestep: float = TIMESTEP, record_every: int = 10, tau_fn=None,
-                   kp: float = 0.0, kd: float = 0.0) -> ForwardResult:
+def mujoco_forward(
+    mech: Mechanism | MechanismModel,
+    traj,
+    t_end: float,
+    timestep: float = TIMESTEP,
+    record_every: int = 10,
+    tau_fn=None,
+    kp: float = 0.0,
+    kd: float = 0.0,
+) -> ForwardResult:
     """Integrate MuJoCo from the planned state at t = 0 with the motors set to rrps' tau.
 
     @@model
@@ -207,8 +236,11 @@ def mujoco_forward(mech: Mechanism | MechanismModel, traj, t_end: float,
     for k in range(steps):
         u = tau[k]
         if kp or kd:
-            u = u + kp * (q_ref[k] - data.qpos[act] - L.q_offset) + kd * (
-                qd_ref[k] - data.qvel[dof])
+            u = (
+                u
+                + kp * (q_ref[k] - data.qpos[act] - L.q_offset)
+                + kd * (qd_ref[k] - data.qvel[dof])
+            )
         data.ctrl[:] = u
         mujoco.mj_step(L.model, data)
         if (k + 1) % record_every == 0 or k == steps - 1:
@@ -222,9 +254,18 @@ def mujoco_forward(mech: Mechanism | MechanismModel, traj, t_end: float,
     qplan = model.inverse_kinematics(xp)
     qs, ps, Rs = np.array(qs), np.array(ps), np.array(Rs)
     angle = rotation_angle(Rs, R_plan)
-    return ForwardResult(ts, qs, ps, float(np.max(np.abs(qs - qplan))),
-                         float(np.max(np.abs(ps - p_plan))), float(np.max(angle)), "RK4",
-                         timestep, qplan, angle)
+    return ForwardResult(
+        ts,
+        qs,
+        ps,
+        float(np.max(np.abs(qs - qplan))),
+        float(np.max(np.abs(ps - p_plan))),
+        float(np.max(angle)),
+        "RK4",
+        timestep,
+        qplan,
+        angle,
+    )
 
 
 def rotation_angle(R1: np.ndarray, R2: np.ndarray) -> np.ndarray:
@@ -299,9 +340,13 @@ GAP_TOL = TOLERANCES.gap
 #: fails at the singularity either way, excepted; tested on two draws)
 INTEGRATORS = ("rk4", "euler")
 #: the checks of a closed-loop verdict, in the order they are judged
-FAILURES = ("a force or state became non-finite", "leg tracking error",
-            "platform off its planned branch", "a joint opened",
-            "forces far above the plan's")
+FAILURES = (
+    "a force or state became non-finite",
+    "leg tracking error",
+    "platform off its planned branch",
+    "a joint opened",
+    "forces far above the plan's",
+)
 
 
 @dataclass(frozen=True)
@@ -333,13 +378,19 @@ class ClosedLoopResult:
 
     def to_dict(self) -> dict:
         ratio = self.peak_tau / self.planned_peak if self.planned_peak > 0 else None
-        return {"success": self.success, "reason": self.reason, "failure": self.failure,
-                "rms_error": self.rms_error,
-                "error_at_ts": self.error_at_ts, "peak_tau": self.peak_tau,
-                "planned_peak_tau": self.planned_peak,
-                "peak_over_plan": ratio if ratio is not None and np.isfinite(ratio) else None,
-                "max_error": float(np.max(np.abs(self.q_sim - self.q_ref)))
-                if np.all(np.isfinite(self.q_sim)) else None}
+        return {
+            "success": self.success,
+            "reason": self.reason,
+            "failure": self.failure,
+            "rms_error": self.rms_error,
+            "error_at_ts": self.error_at_ts,
+            "peak_tau": self.peak_tau,
+            "planned_peak_tau": self.planned_peak,
+            "peak_over_plan": ratio if ratio is not None and np.isfinite(ratio) else None,
+            "max_error": float(np.max(np.abs(self.q_sim - self.q_ref)))
+            if np.all(np.isfinite(self.q_sim))
+            else None,
+        }
 
 
 def _measure(L: Loaded, data, rng, noise) -> tuple:
@@ -364,8 +415,9 @@ def _start(model: MechanismModel, traj, timestep: float, integrator: str = "rk4"
         raise BadValue("integrator", integrator, f"one of {', '.join(INTEGRATORS)}")
     x0, xd0, xdd0 = traj(np.array([0.0]))
     L = model.mujoco().load(x_ref=x0[0], timestep=timestep)
-    L.model.opt.integrator = (mujoco.mjtIntegrator.mjINT_RK4 if integrator == "rk4"
-                              else mujoco.mjtIntegrator.mjINT_EULER)
+    L.model.opt.integrator = (
+        mujoco.mjtIntegrator.mjINT_RK4 if integrator == "rk4" else mujoco.mjtIntegrator.mjINT_EULER
+    )
     data = mujoco.MjData(L.model)
     qpos, qvel, _ = L.state(x0, xd0, xdd0)
     data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
@@ -373,11 +425,20 @@ def _start(model: MechanismModel, traj, timestep: float, integrator: str = "rk4"
     return L, data
 
 
-def closed_loop(controller, true_mech=None, control_dt: float = CONTROL_DT,
-                noise=(0.0, 0.0), delay: int = 0, tau_limit: float | None = None,
-                tol_q: float = TRACK_TOL_Q, seed: int = 0, timestep: float = TIMESTEP,
-                stop_on_failure: bool = False, tol=None,
-                integrator: str = "rk4") -> ClosedLoopResult:
+def closed_loop(
+    controller,
+    true_mech=None,
+    control_dt: float = CONTROL_DT,
+    noise=(0.0, 0.0),
+    delay: int = 0,
+    tau_limit: float | None = None,
+    tol_q: float = TRACK_TOL_Q,
+    seed: int = 0,
+    timestep: float = TIMESTEP,
+    stop_on_failure: bool = False,
+    tol=None,
+    integrator: str = "rk4",
+) -> ClosedLoopResult:
     """Run a controller on MuJoCo's model of a (possibly different) mechanism.
 
     Parameters
@@ -429,11 +490,9 @@ def closed_loop(controller, true_mech=None, control_dt: float = CONTROL_DT,
     controller.ref = _on_grid(ref, n_sub * timestep)  # the reference, evaluated once
     q_stop = None
     if stop_on_failure:
-        q_stop = (as_model(ref.mech).inverse_kinematics(controller.ref.motion.values[0]),
-                  tol_q)
+        q_stop = (as_model(ref.mech).inverse_kinematics(controller.ref.motion.values[0]), tol_q)
     with _quiet_mujoco():
-        rec = _run_loop(controller, L, data, rng, n_sub, noise, delay, tau_limit, timestep,
-                        q_stop)
+        rec = _run_loop(controller, L, data, rng, n_sub, noise, delay, tau_limit, timestep, q_stop)
     return _judge(controller.ref, rec, tol_q, tol or TOLERANCES)  # looked up on its grid
 
 
@@ -454,8 +513,7 @@ class _Grid:
                 return tuple(a[[k]] for a in v) if isinstance(v, tuple) else v[[k]]
             return self.f(t)
         k = np.rint(t / self.dt).astype(int)
-        if k.min() >= 0 and k.max() < len(self.grid) and np.abs(
-                self.grid[k] - t).max() <= 1e-9:
+        if k.min() >= 0 and k.max() < len(self.grid) and np.abs(self.grid[k] - t).max() <= 1e-9:
             v = self.values
             return tuple(a[k] for a in v) if isinstance(v, tuple) else v[k]
         return self.f(t)
@@ -483,8 +541,9 @@ def _quiet_mujoco():
         mujoco.set_mju_user_warning(old)
 
 
-def _run_loop(controller, L: Loaded, data, rng, n_sub, noise, delay, tau_limit, timestep,
-              q_stop=None):
+def _run_loop(
+    controller, L: Loaded, data, rng, n_sub, noise, delay, tau_limit, timestep, q_stop=None
+):
     """The control loop of :func:`closed_loop` (``n_sub`` steps per control period);
     returns the record. ``q_stop``: (q_ref at each control instant, tol): stop once the
     legs are further off than tol."""
@@ -500,7 +559,7 @@ def _run_loop(controller, L: Loaded, data, rng, n_sub, noise, delay, tau_limit, 
         rec["t"].append(data.time)
         rec["q"].append(L.q_of(data))
         rec["pose"].append(pose)
-        rec["gap"].append(float(np.max(np.abs(data.efc_pos[:data.nefc]))) if data.nefc else 0.0)
+        rec["gap"].append(float(np.max(np.abs(data.efc_pos[: data.nefc]))) if data.nefc else 0.0)
         if q_stop is not None and np.max(np.abs(rec["q"][-1] - q_stop[0][k])) > q_stop[1]:
             rec["tau"].append(rec["tau"][-1] if rec["tau"] else np.zeros(len(q)))  # stop
             break
@@ -535,23 +594,46 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
     fin = np.isfinite(tau)
     peak = float(np.max(np.abs(tau[fin]))) if fin.any() else float("nan")
     planned = float(np.max(np.abs(ref.forces(t)))) if len(t) else float("nan")
-    checks = [(np.all(np.isfinite(tau)) and np.all(np.isfinite(q)) and len(t) > 0, finite,
-               f"{finite} (the law is undefined there)"),
-              (np.all(err <= tol_q), tracking, f"{tracking} {np.max(err):.3g} m > {tol_q:g} m"),
-              (np.all(p_err <= tol.branch_p) and np.all(R_err <= tol.branch_r), branch,
-               f"{branch} (up to {np.max(p_err):.3g} m, {np.max(R_err):.3g} rad)"),
-              (np.all(gap <= tol.gap), joint, f"{joint} ({np.max(gap):.3g} m)"),
-              (not peak > tol.force_ratio * planned, force,
-               f"{force}: peak |tau| {peak:.4g} > {tol.force_ratio:g} x the planned "
-               f"{planned:.4g} (N or N m)")]
+    checks = [
+        (
+            np.all(np.isfinite(tau)) and np.all(np.isfinite(q)) and len(t) > 0,
+            finite,
+            f"{finite} (the law is undefined there)",
+        ),
+        (np.all(err <= tol_q), tracking, f"{tracking} {np.max(err):.3g} m > {tol_q:g} m"),
+        (
+            np.all(p_err <= tol.branch_p) and np.all(R_err <= tol.branch_r),
+            branch,
+            f"{branch} (up to {np.max(p_err):.3g} m, {np.max(R_err):.3g} rad)",
+        ),
+        (np.all(gap <= tol.gap), joint, f"{joint} ({np.max(gap):.3g} m)"),
+        (
+            not peak > tol.force_ratio * planned,
+            force,
+            f"{force}: peak |tau| {peak:.4g} > {tol.force_ratio:g} x the planned "
+            f"{planned:.4g} (N or N m)",
+        ),
+    ]
     failed = [(name, why) for ok, name, why in checks if not ok]
     at_ts = None
     if ref.t_s and len(t):
         at_ts = float(max(err[np.argmin(np.abs(t - ts))] for ts in ref.t_s))
-    return ClosedLoopResult(t, q_ref, q, p_err, R_err, tau, gap, not failed,
-                            failed[0][1] if failed else "crossed",
-                            float(np.sqrt(np.mean(err ** 2))), at_ts, peak,
-                            failed[0][0] if failed else "", planned)
+    return ClosedLoopResult(
+        t,
+        q_ref,
+        q,
+        p_err,
+        R_err,
+        tau,
+        gap,
+        not failed,
+        failed[0][1] if failed else "crossed",
+        float(np.sqrt(np.mean(err**2))),
+        at_ts,
+        peak,
+        failed[0][0] if failed else "",
+        planned,
+    )
 
 
 def _draw(controller, true_model, seed: int, run_kw: dict) -> ClosedLoopResult:
@@ -560,8 +642,9 @@ def _draw(controller, true_model, seed: int, run_kw: dict) -> ClosedLoopResult:
     return closed_loop(controller, true_model, seed=seed, **run_kw)
 
 
-def study(controller, levels, draws: int, seed: int = 0, progress=None, client=None,
-          **run_kw) -> list:
+def study(
+    controller, levels, draws: int, seed: int = 0, progress=None, client=None, **run_kw
+) -> list:
     """A Monte-Carlo robustness study over perturbed mechanisms.
 
     Parameters
@@ -597,7 +680,7 @@ def study(controller, levels, draws: int, seed: int = 0, progress=None, client=N
         rng = np.random.default_rng([seed, li])
         for _ in range(draws):
             p = model.perturbed(rng, rel, geo)
-            tasks.append((li, p, int(rng.integers(2 ** 31))))
+            tasks.append((li, p, int(rng.integers(2**31))))
     if client is None:
         runs = []
         for _, p, s in tasks:
@@ -610,9 +693,16 @@ def study(controller, levels, draws: int, seed: int = 0, progress=None, client=N
     for li, (rel, geo) in enumerate(levels):
         mine = [r for (lj, _, _), r in zip(tasks, runs) if lj == li]
         k = sum(bool(r.success) for r in mine)
-        out.append({"rel": rel, "geometry": geo, "runs": mine,
-                    "success_rate": k / len(mine), "successes": k,
-                    "interval95": wilson_interval(k, len(mine))})
+        out.append(
+            {
+                "rel": rel,
+                "geometry": geo,
+                "runs": mine,
+                "success_rate": k / len(mine),
+                "successes": k,
+                "interval95": wilson_interval(k, len(mine)),
+            }
+        )
     return out
 
 
@@ -679,20 +769,38 @@ class MotionCheck:
         return {
             "configuration": d.get("configuration", {}).get("name", d["mechanism"]),
             "samples": int(len(t)),
-            "inverse": {"mae_N": chk.mae.tolist(), "max_N": chk.max_err.tolist(),
-                        "undetermined": chk.undetermined, "closure_residual_m": chk.residual},
-            "forward": {"integrator": fw.integrator, "timestep_s": fw.timestep,
-                        "duration_s": float(t[-1] - t[0]), "drift_q_m": fw.drift_q,
-                        "drift_p_m": fw.drift_p, "drift_R_rad": fw.drift_R,
-                        "drive": "open loop: motors set to rrps' tau at each step's midpoint",
-                        "tolerance_q_m": self.tol_q, "tolerance_R_rad": self.tol_R,
-                        "passed": self.passed, "open_loop_growth_rate_1_s": self.growth_rate},
+            "inverse": {
+                "mae_N": chk.mae.tolist(),
+                "max_N": chk.max_err.tolist(),
+                "undetermined": chk.undetermined,
+                "closure_residual_m": chk.residual,
+            },
+            "forward": {
+                "integrator": fw.integrator,
+                "timestep_s": fw.timestep,
+                "duration_s": float(t[-1] - t[0]),
+                "drift_q_m": fw.drift_q,
+                "drift_p_m": fw.drift_p,
+                "drift_R_rad": fw.drift_R,
+                "drive": "open loop: motors set to rrps' tau at each step's midpoint",
+                "tolerance_q_m": self.tol_q,
+                "tolerance_R_rad": self.tol_R,
+                "passed": self.passed,
+                "open_loop_growth_rate_1_s": self.growth_rate,
+            },
         }
 
 
 @shared
-def check_motion(mech: Mechanism | MechanismModel, t, x, xd, xdd,
-                 tol_q: float = VERIFY_TOL_Q, tol_R: float = VERIFY_TOL_R) -> MotionCheck:
+def check_motion(
+    mech: Mechanism | MechanismModel,
+    t,
+    x,
+    xd,
+    xdd,
+    tol_q: float = VERIFY_TOL_Q,
+    tol_R: float = VERIFY_TOL_R,
+) -> MotionCheck:
     """MuJoCo inverse and forward checks of one motion (``rrps verify``).
 
     @@model
@@ -722,4 +830,3 @@ def check_motion(mech: Mechanism | MechanismModel, t, x, xd, xdd,
     rate = float(np.max(rates[np.isfinite(rates)])) if np.isfinite(rates).any() else None
     passed = bool(fw.drift_q <= tol_q and fw.drift_R <= tol_R)
     return MotionCheck(t, res, chk, fw, rate, tol_q, tol_R, passed)
-

@@ -28,12 +28,32 @@ from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import ChartKind, Mechanism
 from rrps.tables import csv_text
 
-__all__ = ["Along", "analyse_pose", "cartesian_map", "classify", "find_singularities",
-           "line_along", "line_taylor", "LinePath", "MapData", "model_map", "orientation_map",
-           "path_maps", "PathMaps", "path_taylor",
-           "PoseAnalysis", "root_cluster", "scan_zeros", "SingularPoint", "tetra_coordinates",
-           "tetra_vertices", "workspace_map", "iso_mesh", "plane_projection",
-           "plane_section"]
+__all__ = [
+    "Along",
+    "analyse_pose",
+    "cartesian_map",
+    "classify",
+    "find_singularities",
+    "line_along",
+    "line_taylor",
+    "LinePath",
+    "MapData",
+    "model_map",
+    "orientation_map",
+    "path_maps",
+    "PathMaps",
+    "path_taylor",
+    "PoseAnalysis",
+    "root_cluster",
+    "scan_zeros",
+    "SingularPoint",
+    "tetra_coordinates",
+    "tetra_vertices",
+    "workspace_map",
+    "iso_mesh",
+    "plane_projection",
+    "plane_section",
+]
 
 #: relative smallest singular value below which J (or A, or E) counts as rank-deficient
 RANK_TOL = TOLERANCES.rank
@@ -58,16 +78,18 @@ class LinePath:
     def __post_init__(self) -> None:
         n = len(self.fixed)
         if not 0 <= self.index < n:
-            raise InputError(f"vary index = {self.index} is out of range: "
-                             f"{', '.join(map(str, range(n)))}")
+            raise InputError(
+                f"vary index = {self.index} is out of range: {', '.join(map(str, range(n)))}"
+            )
         if not (math.isfinite(self.lo) and math.isfinite(self.hi) and self.lo < self.hi):
             raise InputError(f"vary range = {self.lo}:{self.hi} is out of range: lo < hi")
 
     def x(self, s) -> np.ndarray:
         """x(s), shape (..., n) for s of shape (...)."""
         s = np.asarray(s, dtype=float)
-        out = np.broadcast_to(np.asarray(self.fixed, dtype=float),
-                              s.shape + (len(self.fixed),)).copy()
+        out = np.broadcast_to(
+            np.asarray(self.fixed, dtype=float), s.shape + (len(self.fixed),)
+        ).copy()
         out[..., self.index] = s
         return out
 
@@ -119,8 +141,9 @@ def _chart_measure(mech: Mechanism, x) -> float:
 
 
 @shared
-def classify(mech: Mechanism, x, order: int = 1, value: float | None = None,
-             tol: Tolerances | None = None) -> SingularPoint:
+def classify(
+    mech: Mechanism, x, order: int = 1, value: float | None = None, tol: Tolerances | None = None
+) -> SingularPoint:
     """Rank, null vector and kind of A at one pose (paper Eq. 9).
 
     @@mech
@@ -186,8 +209,9 @@ class PoseAnalysis:
 
 
 @shared
-def analyse_pose(mech: Mechanism, x, tol: Tolerances | None = None,
-                 what: str = "x is unreachable") -> PoseAnalysis:
+def analyse_pose(
+    mech: Mechanism, x, tol: Tolerances | None = None, what: str = "x is unreachable"
+) -> PoseAnalysis:
     """Pose, legs, Jacobians and singularity kind at one x.
 
     @@mech
@@ -216,17 +240,32 @@ def analyse_pose(mech: Mechanism, x, tol: Tolerances | None = None,
     # A = 2 diag(q) J_act E: with the chart E regular, a rank-deficient A means J is
     # (near-)singular, even where J's own ratio is a few times the tolerance (A and J are
     # scaled differently); only a degenerate chart makes it a chart singularity
-    kind = ("regular" if rank == 3 else "chart" if info.kind == "chart" and
-            info.chart_degenerate else "physical")
+    kind = (
+        "regular"
+        if rank == 3
+        else "chart"
+        if info.kind == "chart" and info.chart_degenerate
+        else "physical"
+    )
     twist = (info.null_twist or _null_twist(mech, x)) if kind == "physical" else ()
-    return PoseAnalysis(kin.pose(mech, x), q, A, kin.jacobian_B(q), float(np.linalg.det(A)),
-                        rank, kind, info, float(np.max(np.abs(kin.leg_plane_residual(mech, x)))),
-                        twist)
+    return PoseAnalysis(
+        kin.pose(mech, x),
+        q,
+        A,
+        kin.jacobian_B(q),
+        float(np.linalg.det(A)),
+        rank,
+        kind,
+        info,
+        float(np.max(np.abs(kin.leg_plane_residual(mech, x)))),
+        twist,
+    )
 
 
 @shared
-def path_taylor(mech: Mechanism, x0, direction, order: int = MAX_ORDER,
-                radius: float = 0.5, points: int = 64) -> np.ndarray:
+def path_taylor(
+    mech: Mechanism, x0, direction, order: int = MAX_ORDER, radius: float = 0.5, points: int = 64
+) -> np.ndarray:
     """Taylor coefficients of det A along a line through x0.
 
     @@mech
@@ -249,12 +288,12 @@ def path_taylor(mech: Mechanism, x0, direction, order: int = MAX_ORDER,
     det A along a line is entire in s, so the aliasing error falls like
     radius^points / points!; the rounding error is about 1e-16 max|det A| / radius^k.
     """
-    return line_taylor(lambda xs: kin.det_A_complex(mech, xs), x0, direction, order, radius,
-                       points)
+    return line_taylor(lambda xs: kin.det_A_complex(mech, xs), x0, direction, order, radius, points)
 
 
-def line_taylor(det, x0, direction, order: int = MAX_ORDER, radius: float = 0.5,
-                points: int = 64) -> np.ndarray:
+def line_taylor(
+    det, x0, direction, order: int = MAX_ORDER, radius: float = 0.5, points: int = 64
+) -> np.ndarray:
     """Taylor coefficients of any det along a line (:func:`path_taylor`'s formula).
 
     Parameters
@@ -281,8 +320,6 @@ CLUSTER = TOLERANCES.cluster
 #: is entire but grows like exp(|Im s|) off the real line, so on a wider circle rounding
 #: swamps its Taylor coefficients (a +-720 deg path used to report no zero at all)
 HALF_CAP = math.pi / 2
-
-
 
 
 def root_cluster(c: np.ndarray, radius: float, window: float) -> tuple[float, int]:
@@ -327,9 +364,13 @@ def _refuse_singular_path(mech: Mechanism, path: LinePath, xs: np.ndarray, tol) 
     sv = np.linalg.svd(kin.jacobian_A(mech, xs), compute_uv=False)
     if np.all(sv[:, -1] <= tol.rank * sv[:, 0]):
         kind = classify(mech, xs[len(xs) // 2], tol=tol).kind
-        raise SingularPose("the whole path", kind, "det A = 0 at every point of it (rank A < "
-                           "3), so it has no isolated singular points; vary another "
-                           "coordinate or fix this one elsewhere")
+        raise SingularPose(
+            "the whole path",
+            kind,
+            "det A = 0 at every point of it (rank A < "
+            "3), so it has no isolated singular points; vary another "
+            "coordinate or fix this one elsewhere",
+        )
 
 
 @dataclass(frozen=True)
@@ -384,9 +425,10 @@ def line_along(mech, path: LinePath, det: Callable | None = None) -> Along:
     """
     half = min(0.5 * (path.hi - path.lo), HALF_CAP)
     if isinstance(mech, Mechanism):
-        det_any = (lambda xs: kin.det_A_complex(mech, xs) if np.iscomplexobj(xs)
-                   else kin.det_A(mech, xs))
-        deriv = (lambda xs, e: kin.det_A_derivative(mech, xs, e))
+        det_any = lambda xs: (
+            kin.det_A_complex(mech, xs) if np.iscomplexobj(xs) else kin.det_A(mech, xs)
+        )
+        deriv = lambda xs, e: kin.det_A_derivative(mech, xs, e)
     else:
         det_any, deriv = mech.det_A, mech.det_A_derivative
 
@@ -395,13 +437,20 @@ def line_along(mech, path: LinePath, det: Callable | None = None) -> Along:
         return deriv(xs, np.broadcast_to(path.direction, xs.shape))
 
     det = det or det_any
-    return Along(path.lo, path.hi, path.x, lambda v: det(path.x(v)), slope,
-                 lambda s0, r: line_taylor(det_any, path.x(s0), path.direction, radius=r),
-                 lambda s0: 0.5 * half)
+    return Along(
+        path.lo,
+        path.hi,
+        path.x,
+        lambda v: det(path.x(v)),
+        slope,
+        lambda s0, r: line_taylor(det_any, path.x(s0), path.direction, radius=r),
+        lambda s0: 0.5 * half,
+    )
 
 
 def _candidates(al: Along, s: np.ndarray, d: np.ndarray) -> list[tuple[float, bool]]:
     """Where det A may vanish: (s, located by a sign change of det A)."""
+
     def f(v: float) -> float:
         return float(al.det(np.array([v]))[0])
 
@@ -426,9 +475,13 @@ def _candidates(al: Along, s: np.ndarray, d: np.ndarray) -> list[tuple[float, bo
     return sorted(out)
 
 
-def scan_zeros(al: Along, samples: int = 4001, tol: Tolerances | None = None,
-               skip: Callable[[float], bool] | None = None,
-               max_located: int | None = None) -> list[tuple[float, int]]:
+def scan_zeros(
+    al: Along,
+    samples: int = 4001,
+    tol: Tolerances | None = None,
+    skip: Callable[[float], bool] | None = None,
+    max_located: int | None = None,
+) -> list[tuple[float, int]]:
     """Every zero of det A along a motion, with its order: rrps' one zero scanner (used by
     :func:`find_singularities`, the planner's check of its motions and the report).
 
@@ -490,8 +543,9 @@ def scan_zeros(al: Along, samples: int = 4001, tol: Tolerances | None = None,
 
 
 @shared
-def find_singularities(mech: Mechanism, path: LinePath, samples: int = 4001,
-                       tol: Tolerances | None = None) -> list[SingularPoint]:
+def find_singularities(
+    mech: Mechanism, path: LinePath, samples: int = 4001, tol: Tolerances | None = None
+) -> list[SingularPoint]:
     """Every zero of det A along a one-coordinate path, with its order, null vector and kind.
 
     @@mech
@@ -556,8 +610,13 @@ def _slice_grid(path: LinePath, other: int, other_range, n: int):
 
 
 @shared
-def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
-                    other_range: tuple[float, float] | None = None, n: int = 241) -> MapData:
+def orientation_map(
+    mech: Mechanism,
+    path: LinePath,
+    other: int | None = None,
+    other_range: tuple[float, float] | None = None,
+    n: int = 241,
+) -> MapData:
     """det A and the physical det J on a 2-D slice: the path coordinate against another.
 
     @@mech
@@ -610,8 +669,14 @@ def orientation_map(mech: Mechanism, path: LinePath, other: int | None = None,
 
 
 @shared
-def model_map(model, path: LinePath, other: int, other_range: tuple[float, float],
-              n: int = 241, tol: Tolerances | None = None) -> MapData:
+def model_map(
+    model,
+    path: LinePath,
+    other: int,
+    other_range: tuple[float, float],
+    n: int = 241,
+    tol: Tolerances | None = None,
+) -> MapData:
     """det A and the chart-free det J of any model on a 2-D slice, with its workspace: the
     ``orientation`` map of a described mechanism (the five-bar's or the 3-RPR's singular
     loci).
@@ -650,16 +715,29 @@ def model_map(model, path: LinePath, other: int, other_range: tuple[float, float
     pts = []
     for val, k in scan_zeros(line_along(model, path), 4001, tol):
         x = path.x(np.array([val]))
-        pts.append({"value": float(val), "order": int(k),
-                    "kind": "physical" if bool(is_physical(model, x, tol)[0]) else "chart"})
-    return MapData("orientation", ("u", "v", "detA", "detJ"),
-                   np.column_stack([U.ravel(), Vv.ravel(), dA, dJ]),
-                   {"shape": (n, n), "u_name": names[path.index], "v_name": names[other],
-                    "u_index": path.index, "v_index": other,
-                    "path_other_value": path.fixed[other], "points": pts,
-                    "title": model.describe()["mechanism"] + ": det A = 0 in the workspace",
-                    "lengths": [c for c, un in zip(names, model.coordinate_units)
-                                if un == "m"]})
+        pts.append(
+            {
+                "value": float(val),
+                "order": int(k),
+                "kind": "physical" if bool(is_physical(model, x, tol)[0]) else "chart",
+            }
+        )
+    return MapData(
+        "orientation",
+        ("u", "v", "detA", "detJ"),
+        np.column_stack([U.ravel(), Vv.ravel(), dA, dJ]),
+        {
+            "shape": (n, n),
+            "u_name": names[path.index],
+            "v_name": names[other],
+            "u_index": path.index,
+            "v_index": other,
+            "path_other_value": path.fixed[other],
+            "points": pts,
+            "title": model.describe()["mechanism"] + ": det A = 0 in the workspace",
+            "lengths": [c for c, un in zip(names, model.coordinate_units) if un == "m"],
+        },
+    )
 
 
 @dataclass(frozen=True)
@@ -677,8 +755,13 @@ class PathMaps:
 
 
 @shared
-def path_maps(mech: Mechanism, path: LinePath, other: int | None = None,
-              resolution: int = 241, quick: bool = False) -> PathMaps:
+def path_maps(
+    mech: Mechanism,
+    path: LinePath,
+    other: int | None = None,
+    resolution: int = 241,
+    quick: bool = False,
+) -> PathMaps:
     """Every map of a path (``rrps map``).
 
     @@mech
@@ -700,10 +783,10 @@ def path_maps(mech: Mechanism, path: LinePath, other: int | None = None,
     physical = np.array([p["x"] for p in om.meta["points"] if p["kind"] == "physical"])
     if mech.config.chart_kind is ChartKind.ZXZ:
         surf = workspace_map(mech, n=24 if quick else 32)
-        where = (lambda x: tetra_coordinates(mech, x))
+        where = lambda x: tetra_coordinates(mech, x)
     else:
         surf = cartesian_map(mech, n=40 if quick else 48)
-        where = (lambda x: kin.pose(mech, x).p)
+        where = lambda x: kin.pose(mech, x).p
     surf.meta["path_xyz"] = where(xs[::10]).tolist()
     surf.meta["singular_xyz"] = where(physical).tolist() if len(physical) else []
     return PathMaps(om, s, kin.det_A(mech, xs), physical_measure(as_model(mech), xs), surf)
@@ -719,14 +802,13 @@ def _zero_crossings(values: np.ndarray, coords: np.ndarray) -> np.ndarray:
         a = np.moveaxis(values, ax, 0)
         c = np.moveaxis(coords, ax, 0)
         v0, v1 = a[:-1], a[1:]
-        mask = (v0 * v1 < 0)
+        mask = v0 * v1 < 0
         w = v0[mask] / (v0[mask] - v1[mask])
         out.append(c[:-1][mask] + w[:, None] * (c[1:][mask] - c[:-1][mask]))
     return np.concatenate(out, axis=0) if out else np.zeros((0, coords.shape[-1]))
 
 
-def plane_section(verts: np.ndarray, faces: np.ndarray, normal, offset: float = 0.0
-                  ) -> np.ndarray:
+def plane_section(verts: np.ndarray, faces: np.ndarray, normal, offset: float = 0.0) -> np.ndarray:
     """Where a triangle mesh crosses the plane normal . p = offset.
 
     Parameters
@@ -754,8 +836,11 @@ def plane_section(verts: np.ndarray, faces: np.ndarray, normal, offset: float = 
         cut.append(m)
     cut, pts = np.stack(cut, axis=1), np.stack(pts, axis=1)
     two = cut.sum(axis=1) == 2
-    return np.stack([p[c][:2] for p, c in zip(pts[two], cut[two])]) if two.any() \
+    return (
+        np.stack([p[c][:2] for p, c in zip(pts[two], cut[two])])
+        if two.any()
         else np.zeros((0, 2, 3))
+    )
 
 
 def plane_projection(surface: MapData, normal, offset: float = 0.0) -> dict:
@@ -789,11 +874,15 @@ def plane_projection(surface: MapData, normal, offset: float = 0.0) -> dict:
     verts, faces = surface.meta["mesh"]
     seg = plane_section(np.asarray(verts), np.asarray(faces), n, offset)
     path = np.asarray(surface.meta.get("path_xyz", []), float).reshape(-1, 3)
-    return {"section": uv(seg.reshape(-1, 3)).reshape(-1, 2, 2), "path": uv(path),
-            "singular": uv(surface.meta.get("singular_xyz", [])),
-            "vertices": uv(surface.meta.get("vertices", [])), "e_u": e_u, "e_v": e_v,
-            "path_off_plane_m": float(np.max(np.abs(path @ n - offset))) if len(path)
-            else float("nan")}
+    return {
+        "section": uv(seg.reshape(-1, 3)).reshape(-1, 2, 2),
+        "path": uv(path),
+        "singular": uv(surface.meta.get("singular_xyz", [])),
+        "vertices": uv(surface.meta.get("vertices", [])),
+        "e_u": e_u,
+        "e_v": e_v,
+        "path_off_plane_m": float(np.max(np.abs(path @ n - offset))) if len(path) else float("nan"),
+    }
 
 
 @shared
@@ -839,16 +928,20 @@ def tetra_vertices(mech: Mechanism) -> np.ndarray:
 
 
 def _so3_axes(n: int) -> tuple[np.ndarray, ...]:
-    return (np.linspace(-math.pi, math.pi, 2 * n), np.linspace(1e-3, math.pi - 1e-3, n),
-            np.linspace(-math.pi, math.pi, 2 * n))
+    return (
+        np.linspace(-math.pi, math.pi, 2 * n),
+        np.linspace(1e-3, math.pi - 1e-3, n),
+        np.linspace(-math.pi, math.pi, 2 * n),
+    )
 
 
 def _grid(axes: tuple[np.ndarray, ...]) -> np.ndarray:
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
 
 
-def iso_mesh(values: np.ndarray, axes: tuple[np.ndarray, ...],
-             step: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def iso_mesh(
+    values: np.ndarray, axes: tuple[np.ndarray, ...], step: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
     """The zero level set of a function sampled on a uniform grid, as a triangle mesh
     (marching cubes, :func:`skimage.measure.marching_cubes`).
 
@@ -875,8 +968,7 @@ def iso_mesh(values: np.ndarray, axes: tuple[np.ndarray, ...],
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=int)
     lo = np.array([a[0] for a in axes])
     h = np.array([a[1] - a[0] for a in axes])
-    verts, faces, _, _ = marching_cubes(v, level=0.0, spacing=tuple(h),
-                                        step_size=step)
+    verts, faces, _, _ = marching_cubes(v, level=0.0, spacing=tuple(h), step_size=step)
     return verts + lo, faces.astype(int)
 
 
@@ -908,14 +1000,14 @@ def workspace_map(mech: Mechanism, n: int = 48) -> MapData:
         "workspace",
         ("x", "y", "z"),
         coords,
-        {"title": mech.config.label(), "vertices": tetra_vertices(mech).tolist(),
-         "mesh": mesh},
+        {"title": mech.config.label(), "vertices": tetra_vertices(mech).tolist(), "mesh": mesh},
     )
 
 
 @shared
-def cartesian_map(mech: Mechanism, z_range: tuple[float, float] = (0.05, 0.45),
-                  n: int = 64) -> MapData:
+def cartesian_map(
+    mech: Mechanism, z_range: tuple[float, float] = (0.05, 0.45), n: int = 64
+) -> MapData:
     """Config III's physical singularity surface in Cartesian space (paper Fig. 16a).
 
     @@mech
@@ -932,13 +1024,15 @@ def cartesian_map(mech: Mechanism, z_range: tuple[float, float] = (0.05, 0.45),
     """
     if mech.config.chart_kind is not ChartKind.TILT:
         raise InputError("cartesian map is out of range: Configuration III only")
-    axes = (np.linspace(-math.pi, math.pi, 2 * n), np.linspace(1e-3, math.pi / 2, n),
-            np.linspace(z_range[0], z_range[1], n))
+    axes = (
+        np.linspace(-math.pi, math.pi, 2 * n),
+        np.linspace(1e-3, math.pi / 2, n),
+        np.linspace(z_range[0], z_range[1], n),
+    )
     X = _grid(axes)
     dJ = physical_det(as_model(mech), X)
     pts_x = _zero_crossings(dJ, X)
     p = kin.pose(mech, pts_x).p if len(pts_x) else np.zeros((0, 3))
     verts, faces = iso_mesh(dJ, axes, step=MESH_STEP)
     mesh = (kin.pose(mech, verts).p if len(verts) else verts, faces)
-    return MapData("cartesian", ("x", "y", "z"), p, {"title": mech.config.label(),
-                                                      "mesh": mesh})
+    return MapData("cartesian", ("x", "y", "z"), p, {"title": mech.config.label(), "mesh": mesh})

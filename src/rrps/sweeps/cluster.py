@@ -53,8 +53,9 @@ def dask_client(workers: int = 1, scheduler: str | None = None):
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as exc:
-            raise BadValue("scheduler", scheduler,
-                           f"a running Dask scheduler ({exc!s:.60})") from None
+            raise BadValue(
+                "scheduler", scheduler, f"a running Dask scheduler ({exc!s:.60})"
+            ) from None
         with client:
             yield client
         return
@@ -67,8 +68,15 @@ def dask_client(workers: int = 1, scheduler: str | None = None):
     # (the dashboard's Profile page, sampling every thread's stack each 10 ms) is off: in
     # a profile of the test suite it held a noticeable share of the workers' CPU; on a
     # sweep its cost is below the run-to-run spread (``python benchmarks/bench_cluster.py``)
-    with dask.config.set({"distributed.worker.profile.enabled": False}), \
-            LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                         dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
-            Client(cluster) as client:
+    with (
+        dask.config.set({"distributed.worker.profile.enabled": False}),
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            silence_logs=logging.ERROR,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
         yield client

@@ -47,8 +47,17 @@ import numpy as np
 from rrps.errors import BadValue, InputError, NoCrossing
 from rrps.rrps3.model import Configuration, Mechanism, Params, moving_mass
 
-__all__ = ["DESIGN_VARIABLES", "Design", "Grid", "METRICS", "SWEEP_PLANNER", "chunks",
-           "evaluate", "grid_from_dict", "sweep"]
+__all__ = [
+    "DESIGN_VARIABLES",
+    "Design",
+    "Grid",
+    "METRICS",
+    "SWEEP_PLANNER",
+    "chunks",
+    "evaluate",
+    "grid_from_dict",
+    "sweep",
+]
 
 #: the metrics a grid may ask for
 METRICS = ("workspace", "singular_points", "crossing", "mass")
@@ -69,8 +78,9 @@ class Design:
 
     def mechanism(self) -> Mechanism:
         """The design as a :class:`rrps.rrps3.model.Mechanism` (InputError if it is not one)."""
-        cfg = Configuration.per_leg([math.radians(a) for a in self.alphas_deg],
-                                    math.radians(self.beta_deg))
+        cfg = Configuration.per_leg(
+            [math.radians(a) for a in self.alphas_deg], math.radians(self.beta_deg)
+        )
         return Mechanism(Params(**dict(self.params)), cfg)
 
     def row(self) -> dict:
@@ -111,12 +121,16 @@ class Grid:
 
 
 #: the default workspace grids (deg, and m for z)
-DEFAULT_WORKSPACE = {"zxz": ((-180.0, 180.0, 9), (5.0, 60.0, 6), (-180.0, 180.0, 9)),
-                     "tilt": ((-180.0, 180.0, 9), (5.0, 60.0, 6), (0.15, 0.45, 7))}
+DEFAULT_WORKSPACE = {
+    "zxz": ((-180.0, 180.0, 9), (5.0, 60.0, 6), (-180.0, 180.0, 9)),
+    "tilt": ((-180.0, 180.0, 9), (5.0, 60.0, 6), (0.15, 0.45, 7)),
+}
 #: the default reference paths: theta about the horizontal axis at phi = 60 deg (zxz;
 #: psi = -60 makes it a pure tilt), theta at z = 0.338 m (tilt, the paper's Fig. 16)
-DEFAULT_PATHS = {"zxz": (1, -80.0, 80.0, (60.0, 0.0, -60.0)),
-                 "tilt": (1, 5.0, 89.0, (0.0, 0.0, 0.33802))}
+DEFAULT_PATHS = {
+    "zxz": (1, -80.0, 80.0, (60.0, 0.0, -60.0)),
+    "tilt": (1, 5.0, 89.0, (0.0, 0.0, 0.33802)),
+}
 
 
 def _scale(kind: str) -> np.ndarray:
@@ -142,8 +156,11 @@ def _workspace(mech: Mechanism, spec, clearance: float) -> dict:
     free = np.zeros(len(X), bool)
     if reach.any():
         free[reach] = physical_measure(as_model(mech), X[reach]) > clearance
-    return {"workspace_points": int(len(X)), "reachable_fraction": float(reach.mean()),
-            "free_fraction": float(free.mean())}
+    return {
+        "workspace_points": int(len(X)),
+        "reachable_fraction": float(reach.mean()),
+        "free_fraction": float(free.mean()),
+    }
 
 
 def _path_unit(mech: Mechanism, idx: int) -> float:
@@ -171,21 +188,33 @@ def _singular_points(mech: Mechanism, path) -> tuple[dict, list, list]:
     try:
         pts = find_singularities(mech, path)
     except SingularPose:
-        return {"path_status": "singular_path", "n_physical": None,
-                "first_physical": None}, [], []
-    ok = [pt for pt in pts if pt.kind == "physical"
-          and np.all(kin.in_stroke(mech, kin.inverse_kinematics(mech, np.array(pt.x))))]
+        return {"path_status": "singular_path", "n_physical": None, "first_physical": None}, [], []
+    ok = [
+        pt
+        for pt in pts
+        if pt.kind == "physical"
+        and np.all(kin.in_stroke(mech, kin.inverse_kinematics(mech, np.array(pt.x))))
+    ]
     first = float(ok[0].value / _path_unit(mech, path.index)) if ok else None
-    return ({"path_status": "ok", "n_physical": len(ok), "first_physical": first}, ok,
-            [pt.value for pt in pts])
+    return (
+        {"path_status": "ok", "n_physical": len(ok), "first_physical": first},
+        ok,
+        [pt.value for pt in pts],
+    )
 
 
 #: the crossing's span is at most this fraction of the distance to the next zero of
 #: det A on the path, so that its end knots stay clear of every other singularity
 SPAN_GAP = 0.8
-_NO_PLAN = {"peak_N": None, "static_lower_bound_N": None, "peak_over_lower_bound": None,
-            "certified_bound_N": None, "gap_rel": None, "planning_s": None,
-            "crossing_reason": None}
+_NO_PLAN = {
+    "peak_N": None,
+    "static_lower_bound_N": None,
+    "peak_over_lower_bound": None,
+    "certified_bound_N": None,
+    "gap_rel": None,
+    "planning_s": None,
+    "crossing_reason": None,
+}
 
 
 def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> dict:
@@ -205,22 +234,31 @@ def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> d
     t0 = time.perf_counter()
     try:
         pl = plan(mech, kn, [path.index], settings=PlannerSettings(**SWEEP_PLANNER))
-    except NoCrossing as exc:   # the conditions admit no motion through the point
-        return {**_NO_PLAN, "crossing_status": "proved_infeasible",
-                "crossing_reason": str(exc), "planning_s": time.perf_counter() - t0}
-    except InputError as exc:   # the whole message, never cut: in crossing_reason
+    except NoCrossing as exc:  # the conditions admit no motion through the point
+        return {
+            **_NO_PLAN,
+            "crossing_status": "proved_infeasible",
+            "crossing_reason": str(exc),
+            "planning_s": time.perf_counter() - t0,
+        }
+    except InputError as exc:  # the whole message, never cut: in crossing_reason
         return {**_NO_PLAN, "crossing_status": "refused", "crossing_reason": str(exc)}
     d = pl.to_dict((path.index,))
     cert = d["certificate"] or {}
     status, reason = pl.status.value, None
     if status != "bounded" and cert.get("status") == "infeasible":
-        status = "proved_infeasible"   # no monotone motion along the path crosses
+        status = "proved_infeasible"  # no monotone motion along the path crosses
         reason = cert.get("reason")
-    return {"crossing_status": status, "peak_N": d["peak_N"],
-            "static_lower_bound_N": d["static_lower_bound_N"],
-            "peak_over_lower_bound": d["peak_over_lower_bound"],
-            "certified_bound_N": cert.get("lower_bound_N"), "gap_rel": cert.get("gap_rel"),
-            "planning_s": time.perf_counter() - t0, "crossing_reason": reason}
+    return {
+        "crossing_status": status,
+        "peak_N": d["peak_N"],
+        "static_lower_bound_N": d["static_lower_bound_N"],
+        "peak_over_lower_bound": d["peak_over_lower_bound"],
+        "certified_bound_N": cert.get("lower_bound_N"),
+        "gap_rel": cert.get("gap_rel"),
+        "planning_s": time.perf_counter() - t0,
+        "crossing_reason": reason,
+    }
 
 
 def evaluate(design: Design, grid: Grid) -> dict:
@@ -256,8 +294,9 @@ def evaluate(design: Design, grid: Grid) -> dict:
         row.update(cols)
         if "crossing" in grid.metrics:
             row.update(_crossing(mech, path, pts, zeros, grid.crossing))
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-            for k, v in row.items()}
+    return {
+        k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()
+    }
 
 
 def _evaluate_chunk(designs: tuple[Design, ...], grid: Grid) -> list[dict]:
@@ -281,11 +320,16 @@ def chunks(designs, size: int) -> list[tuple[Design, ...]]:
     list of tuple of Design
     """
     designs = tuple(designs)
-    return [designs[i:i + size] for i in range(0, len(designs), size)]
+    return [designs[i : i + size] for i in range(0, len(designs), size)]
 
 
-def sweep(grid: Grid, client=None, skip=(), on_chunk: Callable | None = None,
-          progress: Callable | None = None):
+def sweep(
+    grid: Grid,
+    client=None,
+    skip=(),
+    on_chunk: Callable | None = None,
+    progress: Callable | None = None,
+):
     """Evaluate every design of ``grid`` (:func:`evaluate`), in chunks of ``grid.chunk``.
 
     Parameters
@@ -328,8 +372,7 @@ def sweep(grid: Grid, client=None, skip=(), on_chunk: Callable | None = None,
     else:
         from distributed import as_completed
 
-        futs = {client.submit(_evaluate_chunk, c, grid, pure=False): k
-                for k, c in enumerate(parts)}
+        futs = {client.submit(_evaluate_chunk, c, grid, pure=False): k for k, c in enumerate(parts)}
         for fut in as_completed(futs):
             done(futs[fut], fut.result())
     rows.sort(key=lambda r: order[r["design_id"]])
@@ -361,13 +404,11 @@ def _alpha_triples(d: dict) -> list[tuple[float, float, float]]:
         out = []
         for v in _values("alpha", d["alpha"]):
             t = tuple(v) if isinstance(v, list) else (v, v, v)
-            if len(t) != 3 or not all(isinstance(a, (int, float)) and math.isfinite(a)
-                                      for a in t):
+            if len(t) != 3 or not all(isinstance(a, (int, float)) and math.isfinite(a) for a in t):
                 raise BadValue("alpha", v, "an angle or three (one per leg), deg")
             out.append(tuple(float(a) for a in t))
         return out
-    per = [[float(a) for a in _values(f"alpha_{i}", d.get(f"alpha_{i}", [0.0]))]
-           for i in (1, 2, 3)]
+    per = [[float(a) for a in _values(f"alpha_{i}", d.get(f"alpha_{i}", [0.0]))] for i in (1, 2, 3)]
     return list(itertools.product(*per))
 
 
@@ -408,15 +449,18 @@ def grid_from_dict(data: dict) -> Grid:
         if k not in allowed:
             raise BadValue("design key", k, f"one of {', '.join(sorted(allowed))}")
     alphas = _alpha_triples(d)
-    betas = [float(b) for b in _values("beta", d.get("beta", [math.degrees(
-        math.atan(math.sqrt(2)))]))]
+    betas = [
+        float(b) for b in _values("beta", d.get("beta", [math.degrees(math.atan(math.sqrt(2)))]))
+    ]
     names = [k for k in DESIGN_VARIABLES if k in d]
     values = [[float(v) for v in _values(k, d[k])] for k in names]
     n = len(alphas) * len(betas) * math.prod(len(v) for v in values)
     if n > MAX_DESIGNS:
         raise BadValue("design", f"{n} designs", f"at most {MAX_DESIGNS}")
-    designs = tuple(Design(a, b, tuple(zip(names, combo)))
-                    for a, b, *combo in itertools.product(alphas, betas, *values))
+    designs = tuple(
+        Design(a, b, tuple(zip(names, combo)))
+        for a, b, *combo in itertools.product(alphas, betas, *values)
+    )
     return _grid_options(Grid(designs), data)
 
 
@@ -434,8 +478,11 @@ def _grid_options(grid: Grid, data: dict) -> Grid:
     for kind, tab in data.get("workspace", {}).items():
         names = ("phi", "theta", "psi") if kind == "zxz" else ("phi", "theta", "z")
         if kind not in ("zxz", "tilt") or set(tab) != set(names):
-            raise BadValue(f"workspace.{kind}", sorted(tab), "zxz: phi, theta, psi; tilt: "
-                           "phi, theta, z, each [lo, hi, n]")
+            raise BadValue(
+                f"workspace.{kind}",
+                sorted(tab),
+                "zxz: phi, theta, psi; tilt: phi, theta, z, each [lo, hi, n]",
+            )
         ws[kind] = tuple(_axis(f"workspace.{kind}.{c}", tab[c]) for c in names)
     paths = dict(grid.paths)
     for kind, tab in data.get("paths", {}).items():
@@ -446,13 +493,24 @@ def _grid_options(grid: Grid, data: dict) -> Grid:
     chunk = data.get("sweep", {}).get("chunk", grid.chunk)
     if not (isinstance(chunk, int) and 1 <= chunk <= 1000):
         raise BadValue("sweep.chunk", chunk, "an integer 1 to 1000")
-    return replace(grid, metrics=metrics, workspace=ws, clearance=clearance, paths=paths,
-                   crossing={k: float(v) for k, v in cross.items()}, chunk=chunk)
+    return replace(
+        grid,
+        metrics=metrics,
+        workspace=ws,
+        clearance=clearance,
+        paths=paths,
+        crossing={k: float(v) for k, v in cross.items()},
+        chunk=chunk,
+    )
 
 
 def _axis(name: str, v) -> tuple[float, float, int]:
-    if not (isinstance(v, list) and len(v) == 3 and all(isinstance(x, (int, float))
-                                                         for x in v) and 1 <= v[2] <= 1000):
+    if not (
+        isinstance(v, list)
+        and len(v) == 3
+        and all(isinstance(x, (int, float)) for x in v)
+        and 1 <= v[2] <= 1000
+    ):
         raise BadValue(name, v, "[lo, hi, n] with n 1 to 1000")
     return float(v[0]), float(v[1]), int(v[2])
 
@@ -464,8 +522,11 @@ def _path(kind: str, tab: dict) -> tuple:
         lo, hi = (float(v) for v in tab["range"])
         fixed = tuple(float(v) for v in tab["fixed"])
     except (KeyError, ValueError, TypeError):
-        raise BadValue(f"paths.{kind}", tab, f"vary (one of {', '.join(names)}), range "
-                       "[lo, hi], fixed [3 values]") from None
+        raise BadValue(
+            f"paths.{kind}",
+            tab,
+            f"vary (one of {', '.join(names)}), range [lo, hi], fixed [3 values]",
+        ) from None
     if kind not in ("zxz", "tilt") or len(fixed) != 3 or not lo < hi:
         raise BadValue(f"paths.{kind}", tab, "zxz or tilt, lo < hi, three fixed values")
     return idx, lo, hi, fixed
