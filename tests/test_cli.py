@@ -643,10 +643,12 @@ def test_full_adds_every_controller_level_and_format(monkeypatch):
     the page says which report it is. --formats, then $RRPS_FIGURE_FORMATS, win over
     both defaults."""
     from rrps import report
+    from rrps.report import html as page_html
     from rrps.report import reproduction as rp
+    from rrps.report import run
 
-    assert report._robustness_groups(False) == (rp.ROBUSTNESS_LAWS[:1],)
-    groups = report._robustness_groups(True)
+    assert run._robustness_groups(False) == (rp.ROBUSTNESS_LAWS[:1],)
+    groups = run._robustness_groups(True)
     assert len(groups) == 2 and sorted(sum(groups, ())) == sorted(rp.ROBUSTNESS_LAWS)
     monkeypatch.delenv("RRPS_FIGURE_FORMATS", raising=False)
     assert report.report_formats(None, False) == ("png",)
@@ -654,10 +656,10 @@ def test_full_adds_every_controller_level_and_format(monkeypatch):
     assert report.report_formats(("png", "pdf"), True) == ("png", "pdf")
     monkeypatch.setenv("RRPS_FIGURE_FORMATS", "png,svg")
     assert report.report_formats(None, True) == ("png", "svg")
-    page = [report._full_html({"full": f, "formats": ["png"]}) for f in (False, True)]
+    page = [page_html._full_html({"full": f, "formats": ["png"]}) for f in (False, True)]
     assert "The default report" in page[0] and "--full</code> adds" in page[0]
     assert "The full report" in page[1]
-    assert all(all(html.escape(a) in p for a in report.FULL_ADDS) for p in page)
+    assert all(all(html.escape(a) in p for a in page_html.FULL_ADDS) for p in page)
 
 
 def test_help_lists_every_command_with_a_whole_sentence(capsys):

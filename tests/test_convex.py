@@ -443,8 +443,8 @@ def test_the_full_report_puts_the_nlp_beside_each_crossing():
     """`rrps reproduce --full`: the planner table's row of a crossing (here III, from its
     families row) gains the multi-start NLP's plan of the same knots, which peaks at or
     above the certified bound."""
-    from rrps.report import _planner_rows
     from rrps.report import reproduction as rp
+    from rrps.report.run import _planner_rows
     from rrps.rrps3.model import Params
 
     mech, kn = rp.case_question(Params(), "III")

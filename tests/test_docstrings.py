@@ -61,7 +61,7 @@ DOCUMENTED = {
     "rrps.inputs": set(),
     **{f"rrps.{pkg}": set() for pkg in ("core", "described", "rrps3", "sim", "sweeps")},
     "rrps.plotting": set(),
-    "rrps.report": set(),
+    **{f"rrps.report{m}": set() for m in ("", ".run", ".writers", ".rows", ".html")},
     "rrps.report.cache": set(),
     "rrps.paper": set(),
     "rrps.rrps3.symbolic": set(),

@@ -71,14 +71,32 @@ def test_the_report_only_formats():
     assert {"rrps.rrps3.dynamics", "rrps.planning"} <= g["rrps.report.reproduction"]
 
 
-def _private_uses(path: Path) -> list[str]:
-    """``from rrps.m import _x`` and ``alias._x`` where alias is an imported rrps module."""
+def _package(dotted: str) -> str:
+    """The package a module belongs to ('rrps.report.run' -> 'rrps.report'; a top-level
+    module is its own)."""
+    parts = dotted.split(".")
+    return ".".join(parts[:2]) if len(parts) > 2 or dotted in _packages() else dotted
+
+
+def _packages() -> set[str]:
+    return {m for m, p in gi.modules().items() if p.name == "__init__.py"}
+
+
+def _private_uses(path: Path, me: str = "") -> list[str]:
+    """``from rrps.m import _x`` and ``alias._x`` where alias is an imported rrps module,
+    unless rrps.m is in the same package as the importing module ``me`` (a package's
+    private names are shared by its modules, never beyond)."""
     tree = ast.parse(path.read_text())
     aliases, out = {}, []
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rrps"):
             for a in node.names:
-                if a.name.startswith("_") and not _is_module(f"{node.module}.{a.name}"):
+                inside = me and _package(node.module) == _package(me)
+                if (
+                    a.name.startswith("_")
+                    and not _is_module(f"{node.module}.{a.name}")
+                    and not inside
+                ):
                     out.append(f"from {node.module} import {a.name}")
                 if _is_module(f"{node.module}.{a.name}"):
                     aliases[a.asname or a.name] = a.name
@@ -102,10 +120,14 @@ def _is_module(dotted: str) -> bool:
     return dotted in gi.modules()
 
 
-def test_no_module_uses_another_modules_private_names(tmp_path):
-    """No private imports across modules (the compiled kernel, the private module
-    rrps.rrps3._fast, is imported by name on purpose)."""
-    wrong = {str(p.relative_to(SRC)): _private_uses(p) for p in sorted(SRC.rglob("*.py"))}
+def test_no_module_uses_another_packages_private_names(tmp_path):
+    """No private imports across packages (the compiled kernel, the private module
+    rrps.rrps3._fast, is imported by name on purpose); the modules of one package share
+    its private names."""
+    wrong = {
+        str(p.relative_to(SRC)): _private_uses(p, gi.module_name(p))
+        for p in sorted(SRC.rglob("*.py"))
+    }
     wrong = {k: v for k, v in wrong.items() if v}
     assert not wrong, wrong
     probe = tmp_path / "probe.py"  # and the scan does see one
@@ -114,3 +136,4 @@ def test_no_module_uses_another_modules_private_names(tmp_path):
         "from rrps.singularity import _refine_zero\n"
     )
     assert len(_private_uses(probe)) == 2
+    assert len(_private_uses(probe, "rrps.singularity")) == 1  # its own package's: allowed

@@ -1405,18 +1405,20 @@ def plan(
         settings=PlannerSettings(peak_slack=peak_slack),
     )
     out = Path(out_dir)
-    d = write_plan(p, idx, out)
-    lines = _plan_text(mech, p, d, idx)
+    extra = None
     if verify_:
-        from rrps.atomic import write_json
         from rrps.report import mujoco_check
 
-        d["mujoco"] = mujoco_check(mech, p, out, "plan")
-        d["files"] += [
-            str(out / f"plan_{f}")
-            for f in ("forces_after_mujoco.png", "forces_after_mujoco.csv", "closed_loop.png")
-        ]
-        write_json(out / "plan.json", d)
+        extra = {
+            "mujoco": mujoco_check(mech, p, out, "plan"),
+            "files": [
+                out / f"plan_{f}"
+                for f in ("forces_after_mujoco.png", "forces_after_mujoco.csv", "closed_loop.png")
+            ],
+        }
+    d = write_plan(p, idx, out, extra=extra)
+    lines = _plan_text(mech, p, d, idx)
+    if verify_:
         mj, cl = d["mujoco"], d["mujoco"]["closed_loop"]
         unit = _force_unit(mech)
         lines.append(

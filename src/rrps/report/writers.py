@@ -1,0 +1,481 @@
+"""The output writers of the commands: ``rrps map`` (:func:`write_maps`,
+:func:`write_model_map`), ``rrps verify`` (:func:`verify_report`), ``rrps plan``
+(:func:`write_plan`, :func:`mujoco_check`) and ``rrps simulate`` (:func:`write_study`):
+figures, CSV and JSON from typed results, written atomically."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rrps._doc import shared
+from rrps.atomic import make_dirs, write_json, write_text
+from rrps.protocol import actuator_units
+from rrps.report import reproduction as rp
+from rrps.rrps3.model import ChartKind, Mechanism
+from rrps.singularity import LinePath, path_maps
+from rrps.tables import csv_text
+
+__all__ = [
+    "mujoco_check",
+    "verify_report",
+    "write_maps",
+    "write_model_map",
+    "write_plan",
+    "write_study",
+]
+
+
+def _plotting():
+    from rrps import plotting
+
+    return plotting
+
+
+def write_model_map(
+    model,
+    path: LinePath,
+    out: Path,
+    other: int | None = None,
+    other_range=None,
+    resolution: int = 241,
+) -> list[Path]:
+    """``rrps map`` for a described mechanism: det A = 0 in the workspace on a 2-D slice
+    (:func:`rrps.singularity.model_map`), as PNG, SVG and CSV.
+
+    Parameters
+    ----------
+    model : rrps.protocol.MechanismModel
+    path : LinePath
+    out : Path
+    other : int, optional
+        The second axis (default the next coordinate).
+    other_range : (float, float), optional
+        Its range (default: about its fixed value, as wide as the path for a length,
+        +-pi/2 for an angle).
+    resolution : int
+
+    Returns
+    -------
+    list of Path
+    """
+    from rrps.singularity import model_map
+
+    pl = _plotting()
+    out = Path(out)
+    other = (path.index + 1) % len(path.fixed) if other is None else other
+    if other_range is None:
+        c, units = path.fixed[other], model.coordinate_units
+        half = 0.5 * (path.hi - path.lo) if units[other] == "m" else np.pi / 2
+        other_range = (c - half, c + half)
+    m = model_map(model, path, other, other_range, resolution)
+    files: list[Path] = [write_text(out / "workspace_slice.csv", m.to_csv())]
+    files += pl.save_figure(pl.plot_map(m), out / "workspace_slice")
+    return files
+
+
+@shared
+def write_maps(
+    mech: Mechanism,
+    path: LinePath,
+    out: Path,
+    other: int | None = None,
+    resolution: int = 241,
+    prefix: str = "",
+    quick: bool = False,
+    interactive: bool = True,
+) -> list[Path]:
+    """The figures of ``rrps map``, each as PNG, SVG and CSV.
+
+    @@mech
+    path : LinePath
+    out : Path
+    other : int, optional
+        The slice's second coordinate.
+    resolution : int
+        Grid points per axis of the slice.
+    prefix : str
+        Of the file names.
+    quick : bool
+        Coarser surfaces.
+    interactive : bool
+        Also the surface as an interactive 3-D view, ``<prefix><kind>.html`` (plotly, the
+        library inlined: about 5 MB, opens offline).
+
+    Returns
+    -------
+    list of Path
+        The orientation slice (always), the workspace surface (Configs I, II) or the
+        Cartesian surface (III), and det A along the path.
+    """
+    m = path_maps(mech, path, other, resolution, quick)
+    return _write_path_maps(m, mech, path, Path(out), prefix, interactive)
+
+
+def _write_path_maps(
+    m, mech: Mechanism, path: LinePath, out: Path, prefix: str, interactive: bool
+) -> list[Path]:
+    """The files of :func:`write_maps` from its maps (:func:`rrps.singularity.path_maps`)."""
+    pl = _plotting()
+    files: list[Path] = [write_text(out / f"{prefix}orientation.csv", m.orientation.to_csv())]
+    files += pl.save_figure(pl.plot_map(m.orientation), out / f"{prefix}orientation")
+    name = mech.config.coordinate_names[path.index]
+    files += pl.save_figure(
+        pl.plot_det_along_path(
+            m.s,
+            m.det,
+            m.measure,
+            name,
+            m.orientation.meta["points"],
+            mech.config.label() + f", chart {mech.config.chart}",
+        ),
+        out / f"{prefix}det_along_path",
+    )
+    files.append(
+        write_text(
+            out / f"{prefix}det_along_path.csv",
+            csv_text(("s", "detA", "twist_measure"), zip(m.s, m.det, m.measure)),
+        )
+    )
+    kind = "workspace" if mech.config.chart_kind is ChartKind.ZXZ else "cartesian"
+    files.append(write_text(out / f"{prefix}{kind}.csv", m.surface.to_csv()))
+    files += pl.save_figure(pl.plot_map(m.surface), out / f"{prefix}{kind}")
+    if interactive:
+        files.append(pl.write_surface_html(m.surface, out / f"{prefix}{kind}.html"))
+    return files
+
+
+@shared
+def verify_report(
+    mech: Mechanism,
+    t,
+    x,
+    xd,
+    xdd,
+    out: Path,
+    tol_q: float | None = None,
+    tol_R: float | None = None,
+) -> dict:
+    """MuJoCo inverse and forward checks of one motion (:func:`rrps.sim.verify.check_motion`),
+    with figures and the CSV.
+
+    @@mech
+    t : array_like, shape (N,)
+        s.
+    x, xd, xdd : array_like, shape (N, 3)
+    out : Path
+        The folder.
+    tol_q, tol_R : float, optional
+        m and rad; default :data:`rrps.sim.verify.VERIFY_TOL_Q`, ``VERIFY_TOL_R``.
+
+    Returns
+    -------
+    dict
+        :meth:`rrps.sim.verify.MotionCheck.summary` with ``files``.
+    """
+    from rrps.sim import verify as ver
+
+    pl = _plotting()
+    c = ver.check_motion(
+        mech,
+        t,
+        x,
+        xd,
+        xdd,
+        ver.VERIFY_TOL_Q if tol_q is None else tol_q,
+        ver.VERIFY_TOL_R if tol_R is None else tol_R,
+    )
+    t, res, chk, fw, rate = c.t, c.res, c.inverse, c.forward, c.growth_rate
+    t0 = float(t[0])
+    out = Path(out)
+    lab = _name(mech)
+    units = actuator_units(mech)
+    fig = pl.plot_forces(
+        t,
+        res.tau,
+        f"{lab}: rrps (solid) and MuJoCo (dashed); MAE "
+        f"{np.array2string(chk.mae, precision=2)} {units[1]}",
+        reference=chk.tau_mujoco,
+        units=units,
+    )
+    files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
+    fig = pl.plot_tracking(
+        fw.t + t0,
+        fw.q_plan,
+        fw.q_sim,
+        fw.angle,
+        f"{lab}\nopen-loop MuJoCo run against the plan: "
+        f"{'pass' if c.passed else 'FAIL'} (growth rate "
+        f"{'undefined' if rate is None else f'{rate:.3g} 1/s'})",
+        c.tol_q,
+        c.tol_R,
+        units=units,
+    )
+    files += [str(f) for f in pl.save_figure(fig, out / "tracking")]
+    table = np.column_stack([t, res.tau, chk.tau_mujoco])
+    n = res.tau.shape[1]
+    cols = (
+        ("t",)
+        + tuple(f"tau{i + 1}" for i in range(n))
+        + tuple(f"tau{i + 1}_mujoco" for i in range(n))
+    )
+    files.append(str(write_text(out / "forces_rrps_mujoco.csv", csv_text(cols, table, 15))))
+    return {**c.summary(mech), "files": files}
+
+
+def _force_clip(plan) -> float | None:
+    """y-limit for an unbounded plan's forces: 10 x the 90th percentile of the finite |tau|
+    (None, no limit, when bounded)."""
+    fin = np.abs(plan.samples.tau[np.isfinite(plan.samples.tau)])
+    return None if plan.bounded or not len(fin) else 10 * float(np.percentile(fin, 90))
+
+
+def write_plan(
+    plan,
+    varied,
+    out: Path,
+    title: str | None = None,
+    actuators: bool = True,
+    extra: dict | None = None,
+) -> dict:
+    """Write a plan's files.
+
+    Parameters
+    ----------
+    plan : rrps.planning.Plan
+    varied : sequence of int
+        The moving coordinates.
+    out : Path
+        The folder: plan.csv (t, x, q, tau), crossing.png/svg (x, det A and tau against
+        t), actuators.png/svg (q, q-dot, q-ddot), plan.json.
+    title : str, optional
+    actuators : bool
+        Write actuators.png/svg (the report leaves it out where it does not show it).
+    extra : dict, optional
+        More of plan.json (``rrps plan --verify``: ``mujoco``, from :func:`mujoco_check`),
+        with ``files``: the files it wrote, listed after the plan's.
+
+    Returns
+    -------
+    dict
+        :meth:`rrps.planning.Plan.to_dict` with ``files`` and ``extra``: what plan.json
+        holds, written once.
+    """
+    plotting = _plotting()
+    out = Path(out)
+    make_dirs(out, "out")
+    d = plan.to_dict(varied)
+    s = plan.samples
+    names = list(zip(varied, d["piecewise"]["coordinates"]))  # any mechanism's plan
+    title = title or f"{d['mechanism']}: planned crossing ({plan.rule} rule)"
+    files = [out / "plan.csv"]
+    write_text(files[0], plan.to_csv())
+    lengths = [
+        n for n, u in zip(d["piecewise"]["coordinates"], d["piecewise"]["units"]) if u == "m"
+    ]
+    units = tuple(d["actuator_units"])
+    failed = plan.status.value == "no_bounded_plan"
+    if failed:  # drawn as a failure, not as a motion
+        files += plotting.save_figure(
+            plotting.plot_failed_plan(
+                s.t,
+                s.x,
+                names,
+                plan.bounds,
+                [(k.t, np.asarray(k.x)) for k in plan.knots],
+                [(o.t, o.kind) for o in plan.other],
+                _failure_reason(d),
+                title,
+                lengths=lengths,
+            ),
+            out / "crossing",
+        )
+    else:
+        files += _crossing_figure(plotting, plan, d, names, title, lengths, units, out)
+    if actuators and not failed:
+        files += plotting.save_figure(
+            plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title, units=units), out / "actuators"
+        )
+    extra = dict(extra or {})
+    more = [str(f) for f in extra.pop("files", [])]
+    d.update(extra)
+    d["files"] = [str(f) for f in files] + [str(out / "plan.json")] + more
+    write_json(out / "plan.json", d)
+    return d
+
+
+def _failure_reason(d: dict) -> str:
+    """One clause: the failed plan's smallest violation and where, and its extra zeros."""
+    sol = d.get("solver") or {}
+    where = sol.get("violated") or "the fine check"
+    v = sol.get("violation")
+    extra = len(d.get("other_singular_crossings") or [])
+    return (
+        f"smallest violation {v:.3g} on {where}" if v is not None else f"violated on {where}"
+    ) + (f"; {extra} more zeros of det A" if extra else "")
+
+
+def _crossing_figure(plotting, plan, d, names, title, lengths, units, out) -> list:
+    """The crossing figure of a plan that is a motion (bounded, or forced)."""
+    s = plan.samples
+    return plotting.save_figure(
+        plotting.plot_crossing(
+            s.t,
+            s.x,
+            names,
+            s.delta,
+            s.tau,
+            d["boundary"] if isinstance(d["boundary"], list) else [d["boundary"]],
+            title,
+            clip=_force_clip(plan),
+            others=[(o.t, o.kind) for o in plan.other],
+            lengths=lengths,
+            units=units,
+        ),
+        out / "crossing",
+    )
+
+
+def _plan_marks(pl) -> list[tuple[float, str]]:
+    """Every zero of det A on a plan's motion: its crossings and the others, (t, kind)."""
+    return [(c.t, c.kind) for c in pl.crossings] + [(o.t, o.kind) for o in pl.other]
+
+
+def _name(mech) -> str:
+    """A mechanism's name for titles: the 3-(rR)PS's configuration label, or a described
+    mechanism's name (:func:`rrps.rrps3.builtin.label`, without importing the numeric core)."""
+    return mech.config.label() if hasattr(mech, "config") else mech.describe()["mechanism"]
+
+
+def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> None:
+    """The figures and CSV of a crossing's MuJoCo check: rrps and MuJoCo's forces, and the
+    closed-loop run."""
+    from rrps.sim import verify as ver
+
+    s, idx, chk, r, cl = pl.samples, mj.idx, mj.inverse, mj.closed, mj.closed_summary
+    pl_ = _plotting()
+    lab, units = _name(mech), actuator_units(mech)
+    title = (
+        f"{lab}: planned crossing, rrps (solid) and MuJoCo inverse "
+        f"dynamics (dashed); MAE {np.array2string(chk.mae, precision=2)} {units[1]}"
+    )
+    pl_.save_figure(
+        pl_.plot_forces(
+            s.t[idx],
+            s.tau[idx],
+            title,
+            reference=chk.tau_mujoco,
+            marks=_plan_marks(pl),
+            units=units,
+        ),
+        out / f"{key}_forces_after_mujoco",
+    )
+    n = s.tau.shape[1]
+    write_text(
+        out / f"{key}_forces_after_mujoco.csv",
+        csv_text(
+            ("t",)
+            + tuple(f"tau{i + 1}" for i in range(n))
+            + tuple(f"tau{i + 1}_mujoco" for i in range(n)),
+            np.column_stack([s.t[idx], s.tau[idx], chk.tau_mujoco]),
+            15,
+        ),
+    )
+    pl_.save_figure(
+        pl_.plot_tracking(
+            r.t,
+            r.q_ref,
+            r.q_sim,
+            r.R_err,
+            f"{lab}: closed loop in MuJoCo, law {cl['law']}: {r.reason}",
+            tol_q=ver.TRACK_TOL_Q,
+            tol_R=ver.BRANCH_TOL_R,
+            t_s=cl["t_s"],
+        ),
+        out / f"{key}_closed_loop",
+    )
+
+
+@shared
+def mujoco_check(mech, pl, out: Path, key: str, quick: bool = False) -> dict:
+    """MuJoCo's inverse check of a planned crossing and its closed-loop run
+    (:func:`rrps.report.reproduction.mujoco_crossing`), with its figures and CSV.
+
+    @@mech_only
+    pl : rrps.planning.Plan
+    out : Path
+        The folder of ``<key>_forces_after_mujoco.{png,svg,csv}`` and
+        ``<key>_closed_loop.{png,svg}``.
+    key : str
+        The files' prefix.
+    quick : bool
+        Fewer inverse samples.
+
+    Returns
+    -------
+    dict
+        :meth:`rrps.report.reproduction.MujocoCrossing.summary`.
+    """
+    mj = rp.mujoco_crossing(mech, pl, quick)
+    _mujoco_figures(mech, pl, mj, Path(out), key)
+    return mj.summary(pl)
+
+
+@shared
+def write_study(
+    levels: list, controller: str, out: Path, mech: Mechanism, success: bool = True
+) -> dict:
+    """Write a closed-loop study (:func:`rrps.sim.verify.study`).
+
+    Parameters
+    ----------
+    levels : list of dict
+    controller : str
+    out : Path
+        The folder: study.json, bands.png (with two or more draws per level), success.png
+        (with two or more levels), each figure also in the other formats asked.
+    @mech_only
+    success : bool
+        Write success.png (the report draws every law's success on one figure).
+
+    Returns
+    -------
+    dict
+        controller, perturb, geometry_m, draws, success_rate (all draws), levels
+        [{rel, geometry, success_rate, successes, interval95 (Wilson, fractions)}],
+        per_draw [{success, reason, rms_error, error_at_ts, peak_tau, max_error, rel,
+        geometry}] (m, N), files.
+    """
+    pl = _plotting()
+    out = Path(out)
+    per = [
+        dict(r.to_dict(), rel=lv["rel"], geometry=lv["geometry"])
+        for lv in levels
+        for r in lv["runs"]
+    ]
+    files = []  # a band needs two draws, a success line two levels
+    if len(levels[0]["runs"]) > 1:
+        files += [
+            str(f) for f in pl.save_figure(pl.plot_study_bands(levels, _name(mech)), out / "bands")
+        ]
+    if success and len(levels) > 1:
+        files += [
+            str(f) for f in pl.save_figure(pl.plot_success({controller: levels}), out / "success")
+        ]
+    d = {
+        "controller": controller,
+        "configuration": mech.config.name if hasattr(mech, "config") else _name(mech),
+        "perturb": [lv["rel"] for lv in levels],
+        "geometry_m": [lv["geometry"] for lv in levels],
+        "draws": len(levels[0]["runs"]),
+        "success_rate": float(np.mean([p["success"] for p in per])),
+        "levels": [
+            {k: lv[k] for k in ("rel", "geometry", "success_rate", "successes", "interval95")}
+            for lv in levels
+        ],
+        "per_draw": per,
+        "files": files + [str(out / "study.json")],
+    }
+    write_json(out / "study.json", d)
+    return d
