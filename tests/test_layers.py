@@ -49,6 +49,16 @@ def test_the_layer_check_can_fail():
     assert gi.cycles(dict(g, **{"rrps.rrps3.kinematics": {"rrps.planning.convex"}}))
 
 
+def test_the_generic_engine_borrows_nothing_from_the_3rrps():
+    """rrps.described.generic and .linkage take everything they share with the 3-(rR)PS
+    from core and protocol; only the built-in library's 3-(rR)PS description (a cross-check
+    of the hand-written kernels) reads rrps3."""
+    g = gi.graph()
+    for m in ("rrps.described.generic", "rrps.described.linkage"):
+        assert not [d for d in g[m] if d.startswith("rrps.rrps3")], (m, g[m])
+    assert any(d.startswith("rrps.rrps3") for d in g["rrps.described.mechanisms"])
+
+
 def test_the_report_only_formats():
     """The report's pages and writers format typed results (rrps.report.reproduction
     computes them; the records of rrps.rrps3.model and rrps.sim.verify are read) and

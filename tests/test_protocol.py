@@ -16,9 +16,8 @@ import pytest
 from rrps.crossing import conditions, motion_taylor, null_vector
 from rrps.errors import InputError, Unreachable
 from rrps.planning import PlanStatus, plan, single_dof_knots
-from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel, is_physical
+from rrps.protocol import InverseDynamics, KernelTerms, KernelTermsA, MechanismModel, is_physical
 from rrps.rrps3.builtin import ThreeRRPS, as_model
-from rrps.rrps3.dynamics import InverseDynamics
 from rrps.rrps3.model import Configuration, Mechanism
 from rrps.trajectory import rest_to_rest
 

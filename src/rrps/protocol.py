@@ -25,7 +25,7 @@ Taylor machinery):
   :class:`rrps.errors.Unreachable` outside the stroke.
 * ``jacobian_A(x)`` (..., n, n); ``det_A(x)`` (...), real or complex;
   ``det_A_derivative(x, e)``: d(det A)/ds along x + s e.
-* ``inverse_dynamics(x, xd, xdd, t=None)`` -> :class:`rrps.rrps3.dynamics.InverseDynamics`,
+* ``inverse_dynamics(x, xd, xdd, t=None)`` -> :class:`rrps.protocol.InverseDynamics`,
   finite wherever only the chart degenerates.
 * ``physical_jacobian(x)`` (..., m, m): a dimensionless chart-free Jacobian of the
   output twist (real or complex); it loses rank exactly at physical Type-2 singularities.
@@ -52,7 +52,7 @@ A :class:`SimulationBinding` is what the MuJoCo checks need of a mechanism
 * ``mjcf(x_ref=None, timestep=1e-4)`` -> the MJCF text: an open tree, its loop closures
   as ``<connect>`` equalities with an explicit ``solref``, one motor (gear 1) per
   actuated joint in the order of q;
-* ``load(x_ref=None, timestep=1e-4)`` -> :class:`rrps.rrps3.mjcf.Loaded`: the compiled model
+* ``load(x_ref=None, timestep=1e-4)`` -> :class:`rrps.core.mujoco.Loaded`: the compiled model
   and its addresses (actuated joints, q offsets, connects, the output body);
 * ``state(loaded, x, xd, xdd)`` -> (qpos, qvel, qacc) of the tree along a motion;
 * ``output_pose(x)`` -> (p (N, 3) m, R (N, 3, 3)), the planned pose of the output body.
@@ -60,14 +60,17 @@ A :class:`SimulationBinding` is what the MuJoCo checks need of a mechanism
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
 from rrps._doc import shared
 from rrps.config import TOLERANCES, Tolerances
+from rrps.tables import csv_text
 
 __all__ = [
+    "InverseDynamics",
     "actuator_units",
     "COMPLEX_STEP",
     "complex_step_gradient",
@@ -286,3 +289,61 @@ def physical_det_gradient(model: MechanismModel, x) -> tuple[np.ndarray, np.ndar
         Exact to rounding (no subtraction).
     """
     return complex_step_gradient(lambda X: physical_det(model, X), x)
+
+
+@dataclass(frozen=True)
+class InverseDynamics:
+    """Inverse dynamics along samples (N of them).
+
+    t (N,) s; x, xd, xdd (N, 3) the motion; q, qd, qdd (N, 3) m, m/s, m/s^2; W_a (N, 3)
+    generalised forces on x (N m per rad, N for z); sigma (N, 3) = adj(A)^T W_a and
+    delta (N,) = det A, so lambda = sigma / delta; tau (N, 3) actuator forces, N (positive
+    extends the leg). ``chart_free`` (N,) marks the samples on or next to a chart
+    singularity, where tau comes from :func:`chart_free_tau`; ``physical`` (N,) the samples
+    on a physical singularity (the chart-free J singular too), where tau is not finite or
+    is rounding (see the crossing stage). Empty masks (all False) when not computed.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
+    xdd: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    W_a: np.ndarray
+    sigma: np.ndarray
+    delta: np.ndarray
+    tau: np.ndarray
+    chart_free: np.ndarray | None = None
+    physical: np.ndarray | None = None
+
+    COLUMNS = (
+        "t",
+        "q1",
+        "q2",
+        "q3",
+        "qd1",
+        "qd2",
+        "qd3",
+        "qdd1",
+        "qdd2",
+        "qdd3",
+        "tau1",
+        "tau2",
+        "tau3",
+    )
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The CSV columns for n actuators (:data:`COLUMNS` when n = 3)."""
+        n = np.shape(self.q)[1]
+        return ("t",) + tuple(f"{k}{i + 1}" for k in ("q", "qd", "qdd", "tau") for i in range(n))
+
+    def table(self) -> np.ndarray:
+        return np.column_stack([self.t, self.q, self.qd, self.qdd, self.tau])
+
+    def to_csv(self) -> str:
+        """Columns t,q1..qn,qd1..qdn,qdd1..qddn,tau1..taun (s, m, m/s, m/s^2, N; rad and
+        N m for revolute actuators)."""
+        return csv_text(self.columns, self.table(), digits=15)

@@ -34,10 +34,10 @@ from functools import cached_property
 import numpy as np
 
 from rrps.core import mechanics as core
+from rrps.core.batching import pad_rows
+from rrps.core.mujoco import SOLIMP, SOLREF, TIMESTEP, load
 from rrps.errors import InputError, Unreachable
 from rrps.protocol import KernelTerms, KernelTermsA
-from rrps.rrps3.kinematics import pad_rows
-from rrps.rrps3.mjcf import SOLIMP, SOLREF, TIMESTEP, load
 
 __all__ = [
     "angle",
@@ -277,7 +277,7 @@ def _virtual_work(desc: Description, x, xd, xdd):
     work: the same generalised forces as Lagrange's equations of a holonomic system)."""
     import jax.numpy as jnp
 
-    from rrps.rrps3.dynamics import second_order
+    from rrps.core.jets import second_order
 
     n = x.shape[0]
     coms = [jnp.asarray(b.com, float) for b in desc.bodies]
@@ -316,7 +316,7 @@ def _jacobians(desc: Description, x, q=None):
 
 def _sample_terms(desc: Description, x, xd, xdd):
     """(W_a, sigma, delta, q, q-dot, q-ddot, A, beta) at one sample."""
-    from rrps.rrps3.dynamics import second_order
+    from rrps.core.jets import second_order
 
     q, qd, qdd = second_order(desc.inverse, x, xd, xdd)
     A, beta = _jacobians(desc, x, q)
@@ -735,8 +735,8 @@ class GenericModel:
         return np.imag(self.det_A(z)) / COMPLEX_STEP
 
     def inverse_dynamics(self, x, xd, xdd, t=None):
-        """:class:`rrps.rrps3.dynamics.InverseDynamics`: tau = beta sigma / delta (N or N m)."""
-        from rrps.rrps3.dynamics import InverseDynamics
+        """:class:`rrps.protocol.InverseDynamics`: tau = beta sigma / delta (N or N m)."""
+        from rrps.protocol import InverseDynamics
 
         x, xd, xdd = (np.atleast_2d(np.asarray(v, float)) for v in (x, xd, xdd))
         Wa, sig, dlt, q, qd, qdd, _, beta = self._call("terms", x, xd, xdd)
@@ -1032,7 +1032,7 @@ class GenericBinding:
 """
 
     def load(self, x_ref=None, timestep: float = TIMESTEP):
-        """The compiled model (:class:`rrps.rrps3.mjcf.Loaded`); q_offset = q(x_ref)."""
+        """The compiled model (:class:`rrps.core.mujoco.Loaded`); q_offset = q(x_ref)."""
         d = self.desc
         x_ref = self.default_reference() if x_ref is None else np.asarray(x_ref, float)
         q_ref = np.asarray(d.inverse(x_ref), float)
@@ -1060,7 +1060,7 @@ class GenericBinding:
         import jax
         import jax.numpy as jnp
 
-        from rrps.rrps3.dynamics import second_order
+        from rrps.core.jets import second_order
 
         d = self.desc
         names = [b.name for b in d.bodies]

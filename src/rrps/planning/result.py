@@ -20,9 +20,8 @@ from rrps import crossing as cr
 from rrps._doc import shared
 from rrps.planning.knots import Knot
 from rrps.planning.settings import MAX_LOCATED, REPORT_SAMPLES, SERIES_WINDOW
-from rrps.protocol import actuator_units, is_physical
+from rrps.protocol import InverseDynamics, actuator_units, is_physical
 from rrps.rrps3.builtin import as_model
-from rrps.rrps3.dynamics import InverseDynamics
 from rrps.rrps3.model import Mechanism
 from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text

@@ -20,7 +20,6 @@ unit twists instead of the chart's coordinate directions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cache, lru_cache
 
 import jax
@@ -30,9 +29,10 @@ import numpy as np
 from rrps._doc import shared
 from rrps.config import TOLERANCES, jit
 from rrps.core import mechanics as core
+from rrps.core.jets import second_order
+from rrps.protocol import InverseDynamics
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.model import InputError, Mechanism
-from rrps.tables import csv_text
 
 __all__ = [
     "chart_free_tau",
@@ -41,9 +41,7 @@ __all__ = [
     "inertia_parameters",
     "kernel_inputs",
     "inverse_dynamics",
-    "InverseDynamics",
     "open_loop_rates",
-    "second_order",
 ]
 
 
@@ -134,17 +132,6 @@ def _potential(geom, ip, x, kind):
             + ip["m_2"] * (A[i, 2] + (q - ip["e_2"]) * uz)
         )
     return ip["g"] * U
-
-
-def second_order(f, x, xd, xdd):
-    """f, its first and second time derivatives along x(t) (forward mode)."""
-
-    def first(y):
-        return jax.jvp(f, (y,), (xd,))[1]
-
-    c, cd = jax.jvp(f, (x,), (xd,))
-    cdd = jax.jvp(first, (x,), (xd,))[1] + jax.jvp(f, (x,), (xdd,))[1]
-    return c, cd, cdd
 
 
 def _parts(a):
@@ -406,64 +393,6 @@ def chart_free_tau(mech: Mechanism, x, xd, xdd) -> np.ndarray:
 #: sigma_min/sigma_max of A below which Eq. 16's 0/0 loses its digits and tau comes from
 #: the chart-free formulation instead (when J is regular there)
 CHART_FREE_BELOW = TOLERANCES.chart_free_below
-
-
-@dataclass(frozen=True)
-class InverseDynamics:
-    """Inverse dynamics along samples (N of them).
-
-    t (N,) s; x, xd, xdd (N, 3) the motion; q, qd, qdd (N, 3) m, m/s, m/s^2; W_a (N, 3)
-    generalised forces on x (N m per rad, N for z); sigma (N, 3) = adj(A)^T W_a and
-    delta (N,) = det A, so lambda = sigma / delta; tau (N, 3) actuator forces, N (positive
-    extends the leg). ``chart_free`` (N,) marks the samples on or next to a chart
-    singularity, where tau comes from :func:`chart_free_tau`; ``physical`` (N,) the samples
-    on a physical singularity (the chart-free J singular too), where tau is not finite or
-    is rounding (see the crossing stage). Empty masks (all False) when not computed.
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    xd: np.ndarray
-    xdd: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-    W_a: np.ndarray
-    sigma: np.ndarray
-    delta: np.ndarray
-    tau: np.ndarray
-    chart_free: np.ndarray | None = None
-    physical: np.ndarray | None = None
-
-    COLUMNS = (
-        "t",
-        "q1",
-        "q2",
-        "q3",
-        "qd1",
-        "qd2",
-        "qd3",
-        "qdd1",
-        "qdd2",
-        "qdd3",
-        "tau1",
-        "tau2",
-        "tau3",
-    )
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        """The CSV columns for n actuators (:data:`COLUMNS` when n = 3)."""
-        n = np.shape(self.q)[1]
-        return ("t",) + tuple(f"{k}{i + 1}" for k in ("q", "qd", "qdd", "tau") for i in range(n))
-
-    def table(self) -> np.ndarray:
-        return np.column_stack([self.t, self.q, self.qd, self.qdd, self.tau])
-
-    def to_csv(self) -> str:
-        """Columns t,q1..qn,qd1..qdn,qdd1..qddn,tau1..taun (s, m, m/s, m/s^2, N; rad and
-        N m for revolute actuators)."""
-        return csv_text(self.columns, self.table(), digits=15)
 
 
 METHODS = ("compiled", "projected", "lagrange")

@@ -29,6 +29,7 @@ import numpy as np
 from rrps._doc import shared
 from rrps.config import jit
 from rrps.core import mechanics as core
+from rrps.core.batching import pad_rows
 from rrps.rrps3.model import ChartKind, InputError, Mechanism
 
 __all__ = [
@@ -53,7 +54,6 @@ __all__ = [
     "kernel_geometry",
     "leg_plane_residual",
     "legs_lists",
-    "pad_rows",
     "Pose",
     "pose",
     "pose_lists",
@@ -302,13 +302,6 @@ def bucket(n: int) -> int:
     while b < n and b < CHUNK:
         b *= 4
     return b
-
-
-def pad_rows(a: np.ndarray, n: int) -> np.ndarray:
-    """``a`` (m, ...) padded to n rows by repeating its last row (m >= 1)."""
-    if len(a) == n:
-        return a
-    return np.concatenate([a, np.repeat(a[-1:], n - len(a), axis=0)], axis=0)
 
 
 def batched(fn, arrays, *args):

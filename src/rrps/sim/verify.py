@@ -25,18 +25,12 @@ import numpy as np
 
 from rrps._doc import shared
 from rrps.config import TOLERANCES
+from rrps.core.mujoco import TIMESTEP, Loaded
 from rrps.errors import BadValue
 from rrps.protocol import MechanismModel
 from rrps.rrps3 import dynamics as dyn
 from rrps.rrps3.builtin import as_model
-from rrps.rrps3.mjcf import (
-    TIMESTEP,
-    Loaded,
-    build_mjcf,
-    default_reference,
-    jax_second_order,
-    tree_state,
-)
+from rrps.rrps3.mjcf import build_mjcf, default_reference, jax_second_order, tree_state
 from rrps.rrps3.model import Mechanism
 
 __all__ = [
