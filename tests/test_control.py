@@ -47,7 +47,8 @@ def test_configuration_II_motion_is_held_in_closed_loop():
         assert r.success and np.max(np.abs(r.q_sim - r.q_ref)) < 1e-3 and np.max(r.p_err) < 1e-3
     r = ver.closed_loop(ctl.make("ff", ref))
     assert not r.success and "leg tracking error" in r.reason
-    assert r.failure == "leg tracking error" and r.to_dict()["failure"] == r.failure
+    assert r.failure is ver.Failure.TRACKING and r.to_dict()["failure"] == "leg tracking error"
+    assert ver.closed_loop(ctl.make("pd", ref)).failure is ver.Failure.NONE
     short = ver.closed_loop(ctl.make("ff", ref), stop_on_failure=True)  # same verdict, sooner
     assert not short.success and short.reason.startswith("leg tracking error")
     assert len(short.t) < len(r.t) and np.array_equal(short.q_sim, r.q_sim[: len(short.t)])

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
@@ -40,6 +41,7 @@ __all__ = [
     "ClosedLoopResult",
     "default_reference",
     "FAILURES",
+    "Failure",
     "ForwardResult",
     "InverseCheck",
     "jax_second_order",
@@ -333,14 +335,21 @@ GAP_TOL = TOLERANCES.gap
 #: each, and RMS leg errors and force peaks within 1 % (the computed-force law, which
 #: fails at the singularity either way, excepted; tested on two draws)
 INTEGRATORS = ("rk4", "euler")
-#: the checks of a closed-loop verdict, in the order they are judged
-FAILURES = (
-    "a force or state became non-finite",
-    "leg tracking error",
-    "platform off its planned branch",
-    "a joint opened",
-    "forces far above the plan's",
-)
+class Failure(str, Enum):
+    """What a closed-loop run failed first (:attr:`ClosedLoopResult.failure`), in the order
+    the checks are judged; ``NONE`` when it crossed. A str: its value is what JSON and the
+    study's tables hold."""
+
+    NONE = ""
+    NON_FINITE = "a force or state became non-finite"
+    TRACKING = "leg tracking error"
+    BRANCH = "platform off its planned branch"
+    JOINT = "a joint opened"
+    FORCE = "forces far above the plan's"
+
+
+#: the checks of a closed-loop verdict, in the order they are judged (Failure's values)
+FAILURES = tuple(f.value for f in Failure if f is not Failure.NONE)
 
 
 @dataclass(frozen=True)
@@ -352,8 +361,9 @@ class ClosedLoopResult:
     (within BRANCH_TOL_P, BRANCH_TOL_R), the joints closed (gap within GAP_TOL)
     throughout, and the applied forces' peak within TOLERANCES.force_ratio times the
     plan's; ``reason`` says what failed first, with its numbers, and ``failure`` names
-    that check alone (FAILURES; '' on success). rms_error, error_at_ts (m, the leg
-    tracking error), peak_tau and planned_peak (N, the plan's over the same instants)."""
+    that check alone (:class:`Failure`; ``Failure.NONE`` on success). rms_error,
+    error_at_ts (m, the leg tracking error), peak_tau and planned_peak (N, the plan's
+    over the same instants)."""
 
     t: np.ndarray
     q_ref: np.ndarray
@@ -367,7 +377,7 @@ class ClosedLoopResult:
     rms_error: float
     error_at_ts: float | None
     peak_tau: float
-    failure: str = ""
+    failure: Failure = Failure.NONE
     planned_peak: float = float("nan")
 
     def to_dict(self) -> dict:
@@ -375,7 +385,7 @@ class ClosedLoopResult:
         return {
             "success": self.success,
             "reason": self.reason,
-            "failure": self.failure,
+            "failure": Failure(self.failure).value,
             "rms_error": self.rms_error,
             "error_at_ts": self.error_at_ts,
             "peak_tau": self.peak_tau,
@@ -584,7 +594,7 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
     R_err = rotation_angle(R, R_plan)
     tau, gap = np.array(rec["tau"]), np.array(rec["gap"])
     err = np.max(np.abs(q - q_ref), axis=1)
-    finite, tracking, branch, joint, force = FAILURES
+    finite, tracking, branch, joint, force = (f.value for f in list(Failure)[1:])
     fin = np.isfinite(tau)
     peak = float(np.max(np.abs(tau[fin]))) if fin.any() else float("nan")
     planned = float(np.max(np.abs(ref.forces(t)))) if len(t) else float("nan")
@@ -625,7 +635,7 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
         float(np.sqrt(np.mean(err**2))),
         at_ts,
         peak,
-        failed[0][0] if failed else "",
+        Failure(failed[0][0]) if failed else Failure.NONE,
         planned,
     )
 
