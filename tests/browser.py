@@ -1,6 +1,6 @@
 """Open a report page in headless Chromium (Debian's package, driven by Playwright) and
 report what a reader would see broken: console errors, images or videos that do not load,
-missing sections. Used by tests/test_cli.py on the quick reproduction."""
+missing sections. Used by tests/cli/test_cli.py on the quick reproduction."""
 
 from __future__ import annotations
 

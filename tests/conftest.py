@@ -33,7 +33,7 @@ CONFIGS = {
 def _shared_plans(tmp_path_factory, worker_id):
     """The reproduction's plans (rrps.report.reproduction.case_plan) shared by every process of
     this run, pytest-xdist's workers and the reproduction's own: a case that
-    tests/test_control.py planned is loaded by tests/test_cli.py::test_reproduce_quick,
+    tests/sim/test_control.py planned is loaded by tests/cli/test_cli.py::test_reproduce_quick,
     not planned again (each costs 4 to 25 s of CPU). The folder is this run's alone."""
     from rrps.report import reproduction as rp
 

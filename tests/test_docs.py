@@ -11,8 +11,7 @@ from pathlib import Path
 import pytest
 
 from rrps.cli import run
-
-from .test_doc_numbers import CHECKED_ELSEWHERE, check_claim
+from tests.test_doc_numbers import CHECKED_ELSEWHERE, check_claim
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -61,7 +60,7 @@ def test_every_page_with_python_is_run():
 
 @pytest.mark.slow
 def test_the_command_examples_run(tmp_path, monkeypatch, capsys):
-    from .test_cli_dynamics import write_traj
+    from tests.cli.test_cli_dynamics import write_traj
 
     monkeypatch.chdir(tmp_path)
     write_traj(tmp_path / "motion.csv")  # the motion the dynamics examples read
@@ -73,7 +72,7 @@ def test_the_command_examples_run(tmp_path, monkeypatch, capsys):
         assert args[0] == "rrps"
         if args[1] == "reproduce":
             assert args[2:] == ["--out", "reproduction"]
-            continue  # tests/test_cli.py::test_reproduce_quick runs it (with --quick)
+            continue  # tests/cli/test_cli.py::test_reproduce_quick runs it (with --quick)
         assert run(args[1:]) == 0, line
     capsys.readouterr()
 

@@ -1,7 +1,7 @@
 """The public functions of the documented modules carry
 numpydoc docstrings that name every parameter (as python-control's docstrings_test.py
 checks). DOCUMENTED lists every module (the CLI's commands document themselves in --help,
-tested in tests/test_cli.py)."""
+tested in tests/cli/test_cli.py)."""
 
 import importlib
 import inspect

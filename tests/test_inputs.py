@@ -221,7 +221,7 @@ def test_output_files_follow_the_umask(tmp_path):
 
 def test_a_failed_run_leaves_an_existing_folder_as_it_was(tmp_path):
     """A plan that fails its check (exit 3) writes nothing into a folder that exists: a
-    limit of 10 N per leg, below the crossing's static lower bound (tests/test_cli_plan.py
+    limit of 10 N per leg, below the crossing's static lower bound (tests/cli/test_cli_plan.py
     ::test_limits_file). (Before: the single polynomial at the paper's times, which has no
     bounded plan either but searches longer before it says so: 44 s against 20 s, each
     measured beside other tests.)"""

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from .test_doc_numbers import CHECKED_ELSEWHERE, check_claim
+from tests.test_doc_numbers import CHECKED_ELSEWHERE, check_claim
 
 ROOT = Path(__file__).resolve().parents[1]
 TUTORIAL = (ROOT / "docs" / "tutorial.md").read_text()

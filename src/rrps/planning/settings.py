@@ -50,7 +50,7 @@ FEASIBLE = 1e-6
 FINAL_REL = 1e-6
 #: the other short runs also run on to convergence while the best final run misses
 #: feasibility by less than this (scaled violation): measured, the multi-DOF plan of
-#: tests/test_cli_plan.py missed by 0.00215 and its third start was feasible; the
+#: tests/cli/test_cli_plan.py missed by 0.00215 and its third start was feasible; the
 #: reproduction's hopeless cases (the single polynomial where no bounded plan exists)
 #: miss by 0.99 to 3.5e3 and cost 9 s more when they ran on too
 RESCUE = 0.1
@@ -81,7 +81,7 @@ class PlannerSettings:
       iterations; ftol, SLSQP's tolerance on the objective, peak / static force), and
       the others too, in order, while the best final run misses feasibility by less
       than RESCUE (a plan found from the third start is no longer lost: on
-      Configuration III's theta-z crossing in tests/test_cli_plan.py the two best
+      Configuration III's theta-z crossing in tests/cli/test_cli_plan.py the two best
       starts both ended just infeasible once BLAS ran on one thread);
     * smooth_slack: the final tie-break keeps the peak within this fraction of the best
       found while minimising the integral of |x-ddot|^2 (0: off); a tuple of fractions

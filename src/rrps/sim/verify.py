@@ -335,6 +335,8 @@ GAP_TOL = TOLERANCES.gap
 #: each, and RMS leg errors and force peaks within 1 % (the computed-force law, which
 #: fails at the singularity either way, excepted; tested on two draws)
 INTEGRATORS = ("rk4", "euler")
+
+
 class Failure(str, Enum):
     """What a closed-loop run failed first (:attr:`ClosedLoopResult.failure`), in the order
     the checks are judged; ``NONE`` when it crossed. A str: its value is what JSON and the

@@ -18,8 +18,7 @@ from rrps.cli import run
 from rrps.rrps3 import dynamics as dyn
 from rrps.rrps3.model import Configuration, Mechanism
 from rrps.trajectory import rest_to_rest
-
-from .test_doc_numbers import CHECKED_ELSEWHERE, check_claim
+from tests.test_doc_numbers import CHECKED_ELSEWHERE, check_claim
 
 D = math.radians
 CASES = {  # the Configuration II motion, and one each in I and III

@@ -8,8 +8,7 @@ import pytest
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.dynamics import energy, inverse_dynamics
 from rrps.rrps3.model import Configuration, InputError, Mechanism
-
-from .conftest import CONFIGS
+from tests.conftest import CONFIGS
 
 
 def smooth_motion(mech, seed):

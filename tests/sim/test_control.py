@@ -19,8 +19,7 @@ from rrps.rrps3.model import PARAM_RANGES, Configuration, Mechanism, Params, per
 from rrps.sim import control as ctl
 from rrps.sim import verify as ver
 from rrps.trajectory import rest_to_rest
-
-from .conftest import plan_iii
+from tests.conftest import plan_iii
 
 D = math.radians
 pytestmark = pytest.mark.simulator

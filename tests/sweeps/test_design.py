@@ -16,7 +16,7 @@ import pytest
 from rrps.errors import BadValue
 from rrps.sweeps import design as ds
 
-SMALL = Path(__file__).resolve().parents[1] / "examples" / "sweep_small.toml"
+SMALL = Path(__file__).resolve().parents[2] / "examples" / "sweep_small.toml"
 #: columns that hold wall times: they differ from run to run
 TIMING = ["planning_s"]
 

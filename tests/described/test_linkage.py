@@ -20,7 +20,7 @@ from rrps.described.mechanisms import three_rpr
 from rrps.errors import BadValue, InputError
 from rrps.inputs import load_mechanism
 
-TRIPOD = Path(__file__).parent.parent / "docs" / "examples" / "tripod.toml"
+TRIPOD = Path(__file__).parents[2] / "docs" / "examples" / "tripod.toml"
 ANG = [math.pi / 2 + 2 * math.pi * i / 3 for i in range(3)]
 
 
@@ -204,7 +204,7 @@ def test_the_tripod_crosses_in_mujoco_and_the_force_check_can_fail(tripod_plan, 
     also tracks, commanding about twice the planned peak just after t_s (its damped
     inverse amplifies the model error near the singularity): within the default force
     ratio (10), and the force check fails it at a ratio of 1.5 (exit 3)."""
-    from .test_doc_numbers import CHECKED_ELSEWHERE, check_claim
+    from tests.test_doc_numbers import CHECKED_ELSEWHERE, check_claim
 
     claim = CHECKED_ELSEWHERE["docs/tutorial.md"]
     plan = str(tripod_plan / "plan.json")

@@ -9,8 +9,7 @@ from hypothesis import strategies as st
 
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.model import Configuration, Mechanism
-
-from .conftest import CONFIGS, random_x
+from tests.conftest import CONFIGS, random_x
 
 seeds = st.integers(0, 2**31 - 1)
 

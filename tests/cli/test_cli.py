@@ -112,7 +112,7 @@ def test_jacobian_symbolic(capsys):
 def test_jacobian_in_the_papers_order_compares_with_eq23(capsys):
     """--order paper prints A in Eq. 23's rows (paper leg j = our leg
     j + 1) and columns (theta, phi, psi): every entry then equals the printed one but the
-    known wrong entry (2, 1) (tests/test_paper.py), evaluated at several theta."""
+    known wrong entry (2, 1) (tests/paper/test_paper.py), evaluated at several theta."""
     import sympy as sp
 
     from rrps import paper
@@ -362,7 +362,9 @@ def test_reproduce_quick(tmp_path, capsys, monkeypatch):
     # result changes on purpose (CHANGELOG.md, "Pinned reproduction rows", says when and
     # why). Every row's text is pinned, and its numbers within the tolerances of
     # _assert_rows_match.
-    pinned = json.loads((Path(__file__).parent / "data" / "reproduce_quick_rows.json").read_text())
+    pinned = json.loads(
+        (Path(__file__).parents[1] / "data" / "reproduce_quick_rows.json").read_text()
+    )
     _assert_rows_match(pinned, [{k: r[k] for k in PINNED} for r in summary["table"]])
     # every row says whether it agrees with the paper; the run ends with the count
     # and the most important differences, first the paper's boundary values
@@ -415,7 +417,7 @@ def _artefacts(tmp: Path) -> Path:
 
 
 def _need_browser():
-    from .browser import chromium
+    from tests.browser import chromium
 
     if chromium() is None:
         if os.environ.get("CI"):
@@ -426,7 +428,7 @@ def _need_browser():
 def _in_browser(index: Path):
     """The report in headless Chromium, at laptop and phone width: no
     console error, no broken image or video, every section there; screenshots kept."""
-    from .browser import inspect_page
+    from tests.browser import inspect_page
 
     _need_browser()
     for width, name in ((1280, "report_desktop.png"), (420, "report_narrow.png")):
@@ -478,7 +480,7 @@ def _legibility_faults(r: dict, width: int, folder: Path) -> list[str]:
 
 def test_browser_check_can_fail(tmp_path):
     """The browser check sees a console error, a broken image and a missing section."""
-    from .browser import inspect_page
+    from tests.browser import inspect_page
 
     _need_browser()
     page = tmp_path / "index.html"
@@ -546,7 +548,7 @@ _PLANNED = re.compile(r"rrps' crossing|simulator check|Robustness|effort at beta
 #: must agree to PLAN_REL of their scale (a number's own size, or the largest in its
 #: parenthesised group), or both lie
 #: below PLAN_NOISE (in the row's unit: N, m, deg); the run's own checks (``tracked``,
-#: the MuJoCo agreement in tests/test_planning.py) hold their physics. Other rows are
+#: the MuJoCo agreement in tests/planning/test_planning.py) hold their physics. Other rows are
 #: computed without an optimiser: their numbers agree to the printed digits (OTHER_REL).
 PLAN_REL, PLAN_NOISE, OTHER_REL = 0.10, 0.01, 2e-3
 

@@ -35,8 +35,7 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from rrps.cli import run
-
-from .conftest import plan_iii
+from tests.conftest import plan_iii
 
 pytestmark = pytest.mark.slow
 
@@ -752,7 +751,7 @@ def test_fuzz_counts():
 def test_the_fuzz_check_can_fail(monkeypatch):
     """invoke() flags a silent acceptance, a second stderr line, and a file left behind by
     a failed run (stand-ins for run())."""
-    import tests.test_fuzz as tf
+    import tests.cli.test_fuzz as tf
 
     box = Box()
     try:

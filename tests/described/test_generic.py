@@ -157,8 +157,7 @@ def test_equal_descriptions_share_their_compiled_kernels():
     factory and arguments, or the same table) reuses its traced kernels, while a changed
     function, number or body gets its own."""
     from rrps.described.linkage import from_table
-
-    from .test_linkage import rpr_table
+    from tests.described.test_linkage import rpr_table
 
     again = five_bar()
     assert again is not FB and again._fns is FB._fns
