@@ -343,7 +343,7 @@ def load_trajectory(path: str | os.PathLike, n: int = 3):
         if c not in header:
             raise BadFile("trajectory", p, f"column {c!r} is missing: need {','.join(columns)}")
     idx = [header.index(c) for c in columns]
-    data = []
+    data: list[list[float]] = []
     for r, row in enumerate(rows[1:], start=1):
         if not row or all(not v.strip() for v in row):
             continue

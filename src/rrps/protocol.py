@@ -172,7 +172,8 @@ def actuator_units(model) -> tuple[str, str]:
     -------
     (str, str)
     """
-    return tuple(getattr(model, "actuator_units", ("m", "N")))
+    u = tuple(getattr(model, "actuator_units", ("m", "N")))
+    return str(u[0]), str(u[1])
 
 
 def physical_measure(model: MechanismModel, x) -> np.ndarray:

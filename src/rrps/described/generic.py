@@ -795,7 +795,7 @@ class GenericModel:
         good = X[np.all(np.isfinite(X), axis=1) & (np.max(np.abs(g), axis=1) < 1e-12 * scale)]
         rad = np.array([u == "rad" for u in d.x_units])
         good[:, rad] = ref[rad] + (good[:, rad] - ref[rad] + np.pi) % (2 * np.pi) - np.pi
-        out = []
+        out: list[np.ndarray] = []
         for x in good[np.lexsort(good.T[::-1])]:
             if not any(np.max(np.abs(x - y)) < 1e-9 for y in out):
                 out.append(x)
@@ -982,7 +982,7 @@ class GenericBinding:
         d = self.desc
         x_ref = self.default_reference() if x_ref is None else np.asarray(x_ref, float)
         pr, Rr = self._relative(x_ref)
-        kids = {}
+        kids: dict = {}
         for k, b in enumerate(d.bodies):
             kids.setdefault(b.parent, []).append(k)
 

@@ -502,7 +502,8 @@ def _plan(
     )
     duration = ctx.knots[-1].t - ctx.knots[0].t
     c_hi = 1.0 if max_duration is None else max_duration / duration
-    why, cert = _convex_refused(ctx), {}
+    why = _convex_refused(ctx)
+    cert: dict = {}
     if why is None and objective == "effort" and (free_ts or max_duration is not None):
         why = "the effort objective with free knot times"
     convex = None

@@ -332,8 +332,8 @@ def choice_names(prob: Problem) -> list[str]:
     for idx in prob.choice:
         if idx < n:
             k, r, c = np.unravel_index(idx, lay.jets.shape)
-            out.append(f"knot {k} {order_name(r)} {coords[c]}")
+            out.append(f"knot {k} {order_name(int(r))} {coords[c]}")
         else:
             i, r, c = np.unravel_index(idx - n, lay.extra.shape)
-            out.append(f"break t = {te[i]:.4g} s {order_name(r)} {coords[c]}")
+            out.append(f"break t = {te[i]:.4g} s {order_name(int(r))} {coords[c]}")
     return out

@@ -230,6 +230,7 @@ class Configuration:
     def _set_alphas(self) -> None:
         """Per-leg alphas: each in [0, pi/2] (ends snapped); all equal collapses to that
         configuration (alphas None), otherwise alpha holds leg 1's value."""
+        assert self.alphas is not None  # set by the caller
         v = tuple(self.alphas)
         _check(
             len(v) == 3 and all(finite_number(a) for a in v),
