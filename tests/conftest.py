@@ -90,3 +90,11 @@ def plan_iii(folder, times: str):
             == 0
         )
     return folder
+
+
+#: the conventions page's mixed configuration (one alpha per leg, 0, 90, 90 deg) planned
+#: through its physical singularity at theta = -29.4962 deg: ``rrps plan``'s arguments
+MIXED_PLAN = (
+    "plan --alpha 0,90,90 --vary theta --fix phi=30,psi=-30 "
+    "--through -50,-29.4962,-10 --times 0,1,2"
+).split()

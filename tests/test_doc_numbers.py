@@ -184,28 +184,11 @@ def _mixed() -> dict:
     import json
 
     from rrps.cli import run
+    from tests.conftest import MIXED_PLAN
 
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        assert (
-            run(
-                [
-                    "plan",
-                    "--alpha",
-                    "0,90,90",
-                    "--vary",
-                    "theta",
-                    "--fix",
-                    "phi=30,psi=-30",
-                    "--through",
-                    "-50,-29.4962,-10",
-                    "--times",
-                    "0,1,2",
-                    "--json",
-                ]
-            )
-            == 0
-        )
+        assert run([*MIXED_PLAN, "--json"]) == 0
     return json.loads(buf.getvalue())
 
 

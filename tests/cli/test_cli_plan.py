@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from rrps.cli import run
+from tests.conftest import MIXED_PLAN
 
 III = [
     "--config",
@@ -359,25 +360,7 @@ def test_mixed_configuration_is_planned_and_crosses_in_mujoco(tmp_path):
     out = tmp_path / "p"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        code = run(
-            [
-                "plan",
-                "--alpha",
-                "0,90,90",
-                "--vary",
-                "theta",
-                "--fix",
-                "phi=30,psi=-30",
-                "--through",
-                "-50,-29.4962,-10",
-                "--times",
-                "0,1,2",
-                "--verify",
-                "--out",
-                str(out),
-                "--json",
-            ]
-        )
+        code = run([*MIXED_PLAN, "--verify", "--out", str(out), "--json"])
     d = strict_json(buf.getvalue())
     assert code == 0 and d["bounded"], d["status"]
     assert d["configuration"]["name"] == "mixed"
