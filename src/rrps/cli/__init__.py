@@ -137,10 +137,8 @@ def _q_unit(mech) -> str:
 
 
 def _label(mech) -> str:
-    """The mechanism and configuration, for output."""
-    from rrps.rrps3.builtin import label
-
-    return label(mech)
+    """The mechanism and configuration, for output (its ``describe()``)."""
+    return mech.describe()["mechanism"]
 
 
 def _unit_factor(mech, idx: int) -> float:

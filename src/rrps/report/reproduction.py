@@ -725,7 +725,7 @@ def planner_row(key: str, mech, knots, varied, kw: dict, compare: bool = False) 
     pl = plan(mech, knots, varied, **kw)
     row = {
         "case": key,
-        "label": mech.config.label() if hasattr(mech, "config") else key,
+        "label": mech.describe()["mechanism"],
         "peak_N": pl.peak if pl.bounded else None,
         "certified_bound_N": pl.certificate.get("lower_bound_N"),
         "gap_rel": pl.certificate.get("gap_rel"),

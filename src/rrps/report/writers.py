@@ -343,9 +343,9 @@ def _plan_marks(pl) -> list[tuple[float, str]]:
 
 
 def _name(mech) -> str:
-    """A mechanism's name for titles: the 3-(rR)PS's configuration label, or a described
-    mechanism's name (:func:`rrps.rrps3.builtin.label`, without importing the numeric core)."""
-    return mech.config.label() if hasattr(mech, "config") else mech.describe()["mechanism"]
+    """A mechanism's name for titles (its ``describe()``: the 3-(rR)PS's configuration
+    label, a described mechanism's name)."""
+    return mech.describe()["mechanism"]
 
 
 def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> None:
@@ -465,7 +465,7 @@ def write_study(
         ]
     d = {
         "controller": controller,
-        "configuration": mech.config.name if hasattr(mech, "config") else _name(mech),
+        "configuration": mech.describe().get("configuration", {}).get("name", _name(mech)),
         "perturb": [lv["rel"] for lv in levels],
         "geometry_m": [lv["geometry"] for lv in levels],
         "draws": len(levels[0]["runs"]),

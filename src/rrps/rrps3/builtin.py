@@ -11,7 +11,6 @@ test. :func:`as_model` is how the later stages accept either a
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
@@ -21,7 +20,7 @@ from rrps.rrps3 import dynamics as dyn
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.model import ChartKind, Mechanism, moving_mass
 
-__all__ = ["ThreeRRPS", "as_model", "label"]
+__all__ = ["ThreeRRPS", "as_model"]
 
 
 class ThreeRRPS:
@@ -116,20 +115,8 @@ class ThreeRRPS:
         )
 
     def describe(self) -> dict:
-        """The mechanism, configuration and parameters, JSON-ready."""
-        cfg = self.mech.config
-        return {
-            "mechanism": cfg.label(),
-            "chart": cfg.chart,
-            "configuration": {
-                "name": cfg.name,
-                "alpha_deg": math.degrees(cfg.alpha),
-                "alphas_deg": [math.degrees(a) for a in cfg.leg_alphas],
-                "beta_deg": math.degrees(cfg.beta),
-                "chart": cfg.chart,
-            },
-            "params": dict(self.mech.params.__dict__),
-        }
+        """:meth:`rrps.rrps3.model.Mechanism.describe`."""
+        return self.mech.describe()
 
 
 #: classes whose instances passed the protocol check (their members are the class's own)
@@ -175,18 +162,3 @@ def as_model(mech) -> MechanismModel:
         f"{type(mech).__name__} is not a mechanism: it lacks {', '.join(missing)} "
         "(see rrps.protocol.MechanismModel)"
     )
-
-
-def label(mech) -> str:
-    """A mechanism's name for titles and output: the 3-(rR)PS's configuration label, or a
-    described mechanism's name.
-
-    Parameters
-    ----------
-    mech : Mechanism or MechanismModel
-
-    Returns
-    -------
-    str
-    """
-    return as_model(mech).describe()["mechanism"]

@@ -496,6 +496,30 @@ class Mechanism:
         """Q = (0, 0, -a cot beta), where the t_i lines meet in Configuration I."""
         return np.array([0.0, 0.0, -self.params.a / math.tan(self.config.beta)])
 
+    def describe(self) -> dict:
+        """The mechanism, configuration and parameters, JSON-ready (the protocol's
+        ``describe``: ``mechanism`` is the name titles and outputs use).
+
+        Returns
+        -------
+        dict
+            ``mechanism`` (the configuration's label), ``chart``, ``configuration`` (name,
+            alpha_deg, alphas_deg, beta_deg, chart) and ``params`` (Table 1's fields).
+        """
+        cfg = self.config
+        return {
+            "mechanism": cfg.label(),
+            "chart": cfg.chart,
+            "configuration": {
+                "name": cfg.name,
+                "alpha_deg": math.degrees(cfg.alpha),
+                "alphas_deg": [math.degrees(a) for a in cfg.leg_alphas],
+                "beta_deg": math.degrees(cfg.beta),
+                "chart": cfg.chart,
+            },
+            "params": dict(self.params.__dict__),
+        }
+
     def geometry(self) -> Geometry:
         """The arrays the numeric kernels take (:class:`Geometry`, a JAX pytree)."""
         return Geometry(

@@ -410,8 +410,7 @@ def line_along(mech, path: LinePath, det: Callable | None = None) -> Along:
     Parameters
     ----------
     mech : Mechanism or rrps.protocol.MechanismModel
-        A Mechanism (its kinematics kernels) or any model (its ``det_A`` and
-        ``det_A_derivative``).
+        Its model's ``det_A`` (real or complex poses) and ``det_A_derivative``.
     path : LinePath
     det : callable, optional
         Poses (N, 3) -> det A (N,), if not the kinematics kernel's (the planner passes the
@@ -424,13 +423,8 @@ def line_along(mech, path: LinePath, det: Callable | None = None) -> Along:
         a circle of half the path's half-length (at most HALF_CAP / 2).
     """
     half = min(0.5 * (path.hi - path.lo), HALF_CAP)
-    if isinstance(mech, Mechanism):
-        det_any = lambda xs: (
-            kin.det_A_complex(mech, xs) if np.iscomplexobj(xs) else kin.det_A(mech, xs)
-        )
-        deriv = lambda xs, e: kin.det_A_derivative(mech, xs, e)
-    else:
-        det_any, deriv = mech.det_A, mech.det_A_derivative
+    model = as_model(mech)
+    det_any, deriv = model.det_A, model.det_A_derivative
 
     def slope(v):
         xs = path.x(v)
