@@ -1,11 +1,11 @@
-"""Benchmark: XLA compile time and run time of rrps' kernels with rrps.config.XLA_OPTIONS
+"""Benchmark: XLA compile time and run time of rrps' kernels with rrps.defaults.XLA_OPTIONS
 (the CPU back end's classic fusion emitters) against XLA's defaults, in one run.
 
 Run: python benchmarks/bench_compile.py [--repeat 2]
 Each variant runs in a fresh process without a persistent cache, so every kernel is
 compiled: the 3-(rR)PS twist Jacobian (real and complex), d(det A), the Lagrangian inverse
 dynamics (JAX) and the five-bar's ``terms`` (the generic path, real and complex, which
-keeps XLA's defaults in both variants: see rrps.config.XLA_OPTIONS).
+keeps XLA's defaults in both variants: see rrps.defaults.XLA_OPTIONS).
 Reported: XLA compile seconds (jax.monitoring), the best of 5 warm calls per kernel, and
 the largest relative difference of their values between the two variants.
 """
@@ -22,9 +22,10 @@ import numpy as np
 CHILD = r"""
 import json, sys, time, collections
 import numpy as np
-import rrps.config as C
+import rrps.defaults as D
+import rrps.runtime as C
 if sys.argv[1] == "default":
-    C.XLA_OPTIONS = {}
+    D.XLA_OPTIONS = {}
 C.configure(None)
 import jax.monitoring as m
 tot = collections.Counter()

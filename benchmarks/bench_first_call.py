@@ -1,5 +1,5 @@
 """Benchmark: the first call of rrps' JAX kernels in a new process whose caches are warm,
-with the traced kernels kept (rrps.config.SharedJit's ``jax.export`` files, the default)
+with the traced kernels kept (rrps.runtime.SharedJit's ``jax.export`` files, the default)
 against traced again in every process (the XLA cache alone), in one run.
 
 Run: python benchmarks/bench_first_call.py [--repeat 3]
@@ -22,7 +22,7 @@ import tempfile
 CHILD = r"""
 import json, sys, time
 import numpy as np
-import rrps.config as C
+import rrps.runtime as C
 if sys.argv[1] == "traced":
     C._exported = lambda *a: None  # the kernels traced in every process
 C.configure(sys.argv[2])

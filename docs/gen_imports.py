@@ -18,7 +18,7 @@ SRC = ROOT / "src" / "rrps"
 OUT = ROOT / "docs" / "imports.md"
 
 #: the side modules, in order: each imports only the ones before it
-SIDE = ["errors", "_doc", "atomic", "config", "tables", "protocol"]
+SIDE = ["errors", "_doc", "atomic", "defaults", "runtime", "tables", "protocol"]
 #: the pipeline's stages, in order: each imports only side modules, itself and earlier ones
 STAGES = [
     "core",

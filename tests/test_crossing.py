@@ -92,7 +92,7 @@ def test_limit_equals_the_cauchy_mean_of_tau():
     assert all(c.met for c in conds)
     import dataclasses
 
-    from rrps.config import TOLERANCES
+    from rrps.defaults import TOLERANCES
 
     strict = dataclasses.replace(TOLERANCES, met_rel=1e-300)  # tol= per call
     assert not all(c.met for c in cr.conditions(I_PAPER, tay, "general", 2.0, tol=strict))

@@ -43,7 +43,7 @@ def test_import_changes_nothing_and_the_first_kernel_configures():
 def test_configure_is_explicit_and_repeatable(tmp_path):
     import jax
 
-    from rrps.config import configure
+    from rrps.runtime import configure
 
     old = jax.config.jax_compilation_cache_dir
     try:
@@ -58,7 +58,7 @@ def test_configure_is_explicit_and_repeatable(tmp_path):
 SHARED = r"""
 import sys
 import numpy as np
-from rrps import config
+from rrps import runtime as config
 config.configure(cache_dir=sys.argv[1])
 import jax, jax.numpy as jnp
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
@@ -74,7 +74,7 @@ print(float(np.sum(np.asarray(config.jit(kernel)(np.ones((64, 3)))))))
 
 
 def test_processes_sharing_the_cache_compile_a_kernel_once(tmp_path):
-    """rrps.config.SharedJit: two processes started together compile the same kernel
+    """rrps.runtime.SharedJit: two processes started together compile the same kernel
     once; the other waits on the lock and loads it from the persistent cache."""
     env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "JAX_PLATFORMS": "cpu"}
     cache = str(tmp_path / "cache")
@@ -99,7 +99,7 @@ def test_processes_sharing_the_cache_compile_a_kernel_once(tmp_path):
 EXPORTED = r"""
 import sys
 import numpy as np
-from rrps import config
+from rrps import runtime as config
 config.configure(cache_dir=sys.argv[1])
 import jax, jax.numpy as jnp
 
@@ -109,8 +109,9 @@ def kernel(geom, x):
 
 key = None if sys.argv[2] == "-" else sys.argv[2]
 args = ((np.full(3, 2.0), np.arange(3.0)), np.linspace(0, 1, 192).reshape(64, 3))
+from rrps import defaults as rrps_defaults
 out = config.jit(kernel, key=key)(*args)
-ref = jax.jit(lambda *a: kernel(*a), compiler_options=config.XLA_OPTIONS)(*args)
+ref = jax.jit(lambda *a: kernel(*a), compiler_options=rrps_defaults.XLA_OPTIONS)(*args)
 same = all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in
            zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(ref)))
 print(same, float(np.sum(np.asarray(out[0]["y"]))))
@@ -127,7 +128,7 @@ def _run(code: str, *args, home) -> tuple[str, str]:
 
 
 def test_a_keyed_kernel_is_traced_once_across_processes(tmp_path):
-    """rrps.config.SharedJit with a key: the first process traces the kernel and exports
+    """rrps.runtime.SharedJit with a key: the first process traces the kernel and exports
     it; a later one loads it without tracing and gets the same bits as jax.jit; a kernel
     with no key (user code) is traced every time and nothing is kept for it."""
     cache = str(tmp_path / "cache")
@@ -151,7 +152,7 @@ def counted_kernel(tmp_path):
     import jax
     import numpy as np
 
-    from rrps import config
+    from rrps import runtime as config
 
     old = jax.config.jax_compilation_cache_dir
     calls: list = []
@@ -172,7 +173,7 @@ def test_an_exported_kernel_of_an_older_source_is_replaced(tmp_path, monkeypatch
     again and the stale file removed, so the folder does not grow with each change."""
     import numpy as np
 
-    from rrps import config
+    from rrps import runtime as config
 
     calls, kernel, x = counted_kernel
     for digest in ("a" * 40, "b" * 40, "b" * 40):
@@ -191,7 +192,7 @@ def test_a_damaged_exported_kernel_is_traced_again_not_trusted(
     and is written whole again; a whole file is loaded without tracing."""
     import numpy as np
 
-    from rrps import config
+    from rrps import runtime as config
 
     calls, kernel, x = counted_kernel
     monkeypatch.setattr(config, "_DIGEST", ["c" * 40])

@@ -11,8 +11,8 @@ compilation cache) is called by the command line, and otherwise by the first ker
 is compiled.
 """
 
-from rrps.config import configure
 from rrps.rrps3.model import BETA_ORTHOGONAL, Configuration, InputError, Mechanism, Params
+from rrps.runtime import configure
 
 __all__ = ["BETA_ORTHOGONAL", "Configuration", "InputError", "Mechanism", "Params", "configure"]
 __version__ = "0.1.0"

@@ -42,7 +42,7 @@ ENTRIES = {
     "tol_rank": (
         "tol : Tolerances, optional",
         "``tol.rank``: :func:`physical_measure` below it is physical; default",
-        ":data:`rrps.config.TOLERANCES`.",
+        ":data:`rrps.defaults.TOLERANCES`.",
     ),
     "mech_only": ("mech : Mechanism",),
     "field": ("field : str", "The option the path came from, named in errors."),

@@ -28,7 +28,7 @@ from functools import lru_cache
 import numpy as np
 
 from rrps._doc import shared
-from rrps.config import TOLERANCES
+from rrps.defaults import TOLERANCES
 from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel, actuator_units
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import InputError, Mechanism

@@ -66,7 +66,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from rrps._doc import shared
-from rrps.config import TOLERANCES, Tolerances
+from rrps.defaults import TOLERANCES, Tolerances
 from rrps.tables import csv_text
 
 __all__ = [

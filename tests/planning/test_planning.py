@@ -404,13 +404,13 @@ def test_stroke_is_a_constraint_that_can_fail():
 
 
 def test_tolerances_are_overridden_per_call():
-    """PlannerSettings(tol=...) overrides rrps.config.TOLERANCES for one
+    """PlannerSettings(tol=...) overrides rrps.defaults.TOLERANCES for one
     call. A knot 0.05 deg from Config III's physical zero (theta = 60 deg) is snapped onto
     it by default (snap 0.005 rad); with snap = 1e-6 rad it is not, and the plan then
     crosses det A = 0 where no condition holds."""
     import dataclasses
 
-    from rrps.config import TOLERANCES
+    from rrps.defaults import TOLERANCES
     from rrps.planning import PlannerSettings
 
     kn = single_dof_knots((0, 0, EQ34_Z), 1, [D(30), D(60.05), D(90)], (0.0, 1.0, 2.0))

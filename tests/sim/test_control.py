@@ -282,11 +282,11 @@ def test_a_bad_scheduler_address_is_refused(plan_dir, tmp_path):
 
 
 def test_the_verdicts_tolerances_can_be_set_per_call(reference):
-    """A branch limit of 1e-9 rad (rrps.config.Tolerances) fails the run that crosses
+    """A branch limit of 1e-9 rad (rrps.defaults.Tolerances) fails the run that crosses
     with the defaults."""
     import dataclasses
 
-    from rrps.config import TOLERANCES
+    from rrps.defaults import TOLERANCES
 
     law = ctl.make("crossing", reference)
     assert ver.closed_loop(law).success

@@ -171,14 +171,14 @@ def test_maps_have_data():
 
 
 def test_tolerances_live_in_one_record_and_can_be_overridden_per_call():
-    """The modules read rrps.config.TOLERANCES, and a call can take
+    """The modules read rrps.defaults.TOLERANCES, and a call can take
     its own (here a rank tolerance so strict that the physical zero reads as chart)."""
     import dataclasses
     import math
 
     from rrps import crossing
     from rrps import singularity as sg
-    from rrps.config import TOLERANCES, Tolerances
+    from rrps.defaults import TOLERANCES, Tolerances
     from rrps.errors import BadValue
     from rrps.planning import settings
     from rrps.rrps3 import dynamics

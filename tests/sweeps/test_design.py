@@ -185,7 +185,7 @@ def test_sweep_on_two_workers_equals_a_serial_run_and_survives_a_killed_worker()
     ser, ser2 = ds.sweep(cheap), ds.sweep(two)
     assert killed and len(par) == len(cheap.designs) and par["design_id"].is_unique
     assert par.equals(ser)
-    # the planner runs on one BLAS thread wherever it is (rrps.config.one_blas_thread), so
+    # the planner runs on one BLAS thread wherever it is (rrps.runtime.one_blas_thread), so
     # the crossing columns are equal exactly too (they differed by ~1e-5 relative when the
     # serial run's BLAS used two threads and the Dask workers' one); only timings differ
     assert par2.drop(columns=TIMING).equals(ser2.drop(columns=TIMING))

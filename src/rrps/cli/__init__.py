@@ -324,7 +324,7 @@ def _path_options(vary: dict, fix_help: str):
 )
 @click.version_option(package_name="rrps")
 def main() -> None:
-    from rrps.config import figure_formats
+    from rrps.defaults import figure_formats
 
     figure_formats()  # a bad $RRPS_FIGURE_FORMATS is refused before any work
 
@@ -1608,7 +1608,7 @@ def animate(plan_file, out_file, fps):
     type=click.FloatRange(1.0, 1e6),
     default=None,
     help="A run fails when its forces peak above this multiple of the plan's "
-    "(default rrps.config.TOLERANCES.force_ratio, 10).",
+    "(default rrps.defaults.TOLERANCES.force_ratio, 10).",
 )
 @click.option(
     "--integrator",
@@ -1646,7 +1646,7 @@ def simulate(
     import dataclasses
 
     from rrps.atomic import check_output
-    from rrps.config import TOLERANCES
+    from rrps.defaults import TOLERANCES
     from rrps.inputs import load_plan
     from rrps.report import success_text, write_study
     from rrps.sim import control as ctl
@@ -1855,7 +1855,7 @@ def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
 )
 def reproduce(out_dir, params, quick, full, no_cache, formats):
     from rrps.atomic import check_output
-    from rrps.config import figure_formats
+    from rrps.defaults import figure_formats
     from rrps.inputs import load_params
     from rrps.report import reproduce as run
 
@@ -1923,7 +1923,7 @@ def run(argv: list[str] | None = None) -> int:
     leaves the file system as it was (:func:`rrps.atomic.transaction`).
     """
     from rrps.atomic import transaction
-    from rrps.config import configure
+    from rrps.runtime import configure
 
     args = sys.argv[1:] if argv is None else list(argv)
     if not _help_only(args):  # --help and --version compute nothing: no JAX to load

@@ -406,8 +406,8 @@ def shared_kernel(model, name: str, build):
 
 
 def _jit(fn):
-    """:func:`rrps.config.jit` with XLA's default options (see rrps.config.XLA_OPTIONS)."""
-    from rrps.config import jit
+    """:func:`rrps.runtime.jit` with XLA's default options (see rrps.defaults.XLA_OPTIONS)."""
+    from rrps.runtime import jit
 
     return jit(fn, options=None)
 

@@ -21,7 +21,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from rrps.config import TOLERANCES
+from rrps.defaults import TOLERANCES
 from rrps.errors import InputError, NoCrossing
 from rrps.planning.finish import check_motion, exceeded_limits
 from rrps.planning.jetrows import path_series, prove_no_crossing

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rrps.config import TOLERANCES
+from rrps.defaults import TOLERANCES
 
 __all__ = [
     "Coeffs",

@@ -15,7 +15,7 @@ import numpy as np
 
 from rrps import crossing as cr
 from rrps._doc import shared
-from rrps.config import TOLERANCES, Tolerances
+from rrps.defaults import TOLERANCES, Tolerances
 from rrps.errors import BadValue
 from rrps.protocol import is_physical
 from rrps.rrps3.builtin import as_model
@@ -243,7 +243,7 @@ def snap(
     index : int
         The coordinate along which to look.
     tol : Tolerances, optional
-        ``snap`` (rad or m) and ``cluster``; default :data:`rrps.config.TOLERANCES`.
+        ``snap`` (rad or m) and ``cluster``; default :data:`rrps.defaults.TOLERANCES`.
 
     Returns
     -------
@@ -281,7 +281,7 @@ def knot_kind(mech: Mechanism, x, tol: Tolerances | None = None) -> str:
     @@mech
     x : array_like, shape (3,)
     tol : Tolerances, optional
-        ``tol.rank``; default :data:`rrps.config.TOLERANCES`.
+        ``tol.rank``; default :data:`rrps.defaults.TOLERANCES`.
 
     Returns
     -------

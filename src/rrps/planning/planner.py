@@ -22,7 +22,6 @@ from scipy.optimize import minimize
 
 from rrps import crossing as cr
 from rrps._doc import shared
-from rrps.config import one_blas_thread
 from rrps.planning.conditions import (
     Site,
     classify_dependence,
@@ -41,6 +40,7 @@ from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
 from rrps.protocol import physical_det
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import InputError, Mechanism
+from rrps.runtime import one_blas_thread
 
 __all__ = ["OBJECTIVES", "plan", "problems"]
 
@@ -448,7 +448,7 @@ def plan(
         np.array([k.x for k in knots], float), "knot {row}: the pose is outside the workspace"
     )
     # non-finite trial points are handled as violations; one BLAS thread: the same plan on
-    # any machine (rrps.config.one_blas_thread)
+    # any machine (rrps.runtime.one_blas_thread)
     with np.errstate(all="ignore"), one_blas_thread():
         return _plan(
             mech,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rrps.config import TOLERANCES, Tolerances
+from rrps.defaults import TOLERANCES, Tolerances
 from rrps.protocol import COMPLEX_STEP
 
 __all__ = [
@@ -94,8 +94,8 @@ class PlannerSettings:
       limit itself);
     * outer: evaluations of the timing search (``free_ts``, ``max_duration``);
       time_steps: bisection steps for ``objective='time'``;
-    * tol: the numerical tolerances of this call (:class:`rrps.config.Tolerances`:
-      ``snap``, ``cluster``, ``rank``, ``met_rel``); None: :data:`rrps.config.TOLERANCES`;
+    * tol: the numerical tolerances of this call (:class:`rrps.defaults.Tolerances`:
+      ``snap``, ``cluster``, ``rank``, ``met_rel``); None: :data:`rrps.defaults.TOLERANCES`;
     * method: 'convex' (the spline family along the knots' path, certified:
       :mod:`rrps.planning.convex`) or 'multistart' (the NLP over the spline's shape,
       :mod:`rrps.planning.solve`; what the convex core cannot take falls back to it);

@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 
 from rrps._doc import shared
 from rrps.atomic import atomic_path
-from rrps.config import figure_formats
+from rrps.defaults import figure_formats
 from rrps.errors import InputError
 from rrps.singularity import MapData
 

@@ -74,7 +74,7 @@ def cache_dir() -> Path | None:
     Path or None
         ``$RRPS_REPORT_CACHE`` (None when it is ``off``), else ~/.cache/rrps/reports.
     """
-    from rrps.config import user_cache
+    from rrps.runtime import user_cache
 
     where = user_cache("RRPS_REPORT_CACHE", "reports")
     return None if where is None else Path(where)
@@ -101,7 +101,7 @@ def cache_key(inputs: dict) -> str:
         32 hex digits of a SHA-256 of ``inputs``, rrps' source and :data:`LIBRARIES`'
         versions.
     """
-    from rrps.config import source_digest
+    from rrps.runtime import source_digest
 
     payload = {
         "inputs": inputs,

@@ -31,7 +31,7 @@ import numpy as np
 from rrps import paper
 from rrps._doc import shared
 from rrps.atomic import file_lock
-from rrps.config import TOLERANCES
+from rrps.defaults import TOLERANCES
 from rrps.rrps3.model import Configuration, Mechanism, Params
 from rrps.singularity import LinePath, find_singularities
 

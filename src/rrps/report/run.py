@@ -18,7 +18,6 @@ import numpy as np
 
 from rrps import paper
 from rrps.atomic import adopt, make_dirs, write_json, write_text
-from rrps.config import one_blas_thread
 from rrps.report import reproduction as rp
 from rrps.report.html import _EQ_NOTES, _html
 from rrps.report.rows import (
@@ -46,6 +45,7 @@ from rrps.report.writers import (
     write_study,
 )
 from rrps.rrps3.model import ChartKind, Mechanism, Params
+from rrps.runtime import one_blas_thread
 from rrps.singularity import analyse_pose, path_maps, plane_projection
 from rrps.tables import csv_text
 
@@ -303,7 +303,7 @@ def reproduce(
         and keep them there (:mod:`rrps.report.cache`; False: compute every stage afresh,
         and keep).
     formats : tuple of str, optional
-        The figures' formats (:data:`rrps.config.FIGURE_FORMATS`, PNG always). Default:
+        The figures' formats (:data:`rrps.defaults.FIGURE_FORMATS`, PNG always). Default:
         $RRPS_FIGURE_FORMATS where set, else PNG (with ``full``: PNG, SVG and PDF).
 
     Returns
@@ -376,9 +376,9 @@ def report_formats(formats: tuple[str, ...] | None, full: bool) -> tuple[str, ..
     -------
     tuple of str
         ``formats`` where given, else $RRPS_FIGURE_FORMATS where set, else PNG (with
-        ``full``: every one of :data:`rrps.config.FIGURE_FORMATS`).
+        ``full``: every one of :data:`rrps.defaults.FIGURE_FORMATS`).
     """
-    from rrps.config import FIGURE_FORMATS, figure_formats
+    from rrps.defaults import FIGURE_FORMATS, figure_formats
 
     if formats is not None:
         return tuple(formats)
@@ -393,7 +393,7 @@ def _reproduce(
     """:func:`reproduce` in ``out``, its processes sharing their plans through ``plans``."""
     from rich.progress import Progress
 
-    from rrps.config import figure_formats
+    from rrps.defaults import figure_formats
 
     t0 = time.perf_counter()
     cases = paper.paper_paths()

@@ -27,12 +27,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from rrps._doc import shared
-from rrps.config import TOLERANCES, jit
 from rrps.core import mechanics as core
 from rrps.core.jets import second_order
+from rrps.defaults import TOLERANCES
 from rrps.protocol import InverseDynamics
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.model import InputError, Mechanism
+from rrps.runtime import jit
 
 __all__ = [
     "chart_free_tau",

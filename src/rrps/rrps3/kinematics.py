@@ -13,7 +13,7 @@ Implements, per ``../shared/spec/model.md``:
 Units: metres and radians. Arrays of poses have shape (..., 3); every function accepts one
 pose (3,) or a batch (N, 3) and returns matching leading dimensions.
 
-JAX runs in float64: the first kernel compiled calls :func:`rrps.config.configure`.
+JAX runs in float64: the first kernel compiled calls :func:`rrps.runtime.configure`.
 """
 
 from __future__ import annotations
@@ -27,10 +27,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from rrps._doc import shared
-from rrps.config import jit
 from rrps.core import mechanics as core
 from rrps.core.batching import pad_rows
 from rrps.rrps3.model import ChartKind, InputError, Mechanism
+from rrps.runtime import jit
 
 __all__ = [
     "A_kernel",

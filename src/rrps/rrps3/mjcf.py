@@ -213,7 +213,7 @@ def jax_second_order(mech: Mechanism):
 
 @cache
 def _second_order_fn(kind: str):
-    from rrps.config import jit
+    from rrps.runtime import jit
 
     return jit(lambda g, x, xd, xdd: second_order(
         lambda y: dyn.config_vector(g, y, kind), x, xd, xdd), key=f"mjcf.second_order.{kind}")

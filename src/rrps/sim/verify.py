@@ -25,8 +25,8 @@ from enum import Enum
 import numpy as np
 
 from rrps._doc import shared
-from rrps.config import TOLERANCES
 from rrps.core.mujoco import TIMESTEP, Loaded
+from rrps.defaults import TOLERANCES
 from rrps.errors import BadValue
 from rrps.protocol import MechanismModel
 from rrps.rrps3 import dynamics as dyn

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from rrps._doc import shared
-from rrps.config import TOLERANCES, Tolerances
+from rrps.defaults import TOLERANCES, Tolerances
 from rrps.errors import InputError, SingularPose
 from rrps.protocol import physical_det, physical_measure
 from rrps.rrps3 import kinematics as kin
@@ -486,7 +486,7 @@ def scan_zeros(
     samples : int
         Grid points of the scan over [lo, hi].
     tol : Tolerances, optional
-        ``tol.cluster`` (see :class:`Along`); default :data:`rrps.config.TOLERANCES`.
+        ``tol.cluster`` (see :class:`Along`); default :data:`rrps.defaults.TOLERANCES`.
     skip : callable, optional
         s -> True for candidates to leave out (the planner's own knots).
     max_located : int, optional
@@ -549,7 +549,7 @@ def find_singularities(
         Grid points of the scan.
     tol : Tolerances, optional
         ``tol.cluster`` (zeros closer than this fraction of the half-length are one) and
-        ``tol.rank`` (the kind); default :data:`rrps.config.TOLERANCES`.
+        ``tol.rank`` (the kind); default :data:`rrps.defaults.TOLERANCES`.
 
     Returns
     -------

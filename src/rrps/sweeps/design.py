@@ -301,7 +301,7 @@ def evaluate(design: Design, grid: Grid) -> dict:
 
 def _evaluate_chunk(designs: tuple[Design, ...], grid: Grid) -> list[dict]:
     """The rows of one chunk (a Dask task): with the process's kernels configured."""
-    from rrps.config import configure
+    from rrps.runtime import configure
 
     configure()
     return [evaluate(d, grid) for d in designs]
