@@ -193,7 +193,7 @@ def _mixed() -> dict:
 
 
 def _animations() -> list[float]:
-    from rrps.cli import animate
+    from rrps.cli.planning import animate
     from rrps.plotting import FRAME_PX
     from rrps.report import reproduction as rp
 

@@ -70,7 +70,10 @@ DOCUMENTED = {
     "rrps.paper": set(),
     "rrps.rrps3.symbolic": set(),
     "rrps.rrps3._fast": set(),
-    "rrps.cli": set(),
+    **{
+        f"rrps.cli{m}": set()
+        for m in ("", ".app", ".geometry", ".dynamics", ".planning", ".studies")
+    },
     **{
         f"rrps.planning{m}": set()
         for m in (

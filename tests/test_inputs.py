@@ -477,7 +477,7 @@ def test_symbolic_work_has_a_time_bound(monkeypatch):
     refused with a message (the bound lowered to 1 s for the test)."""
     import time
 
-    from rrps import cli
+    from rrps.cli import geometry as cli
 
     monkeypatch.setattr(cli, "SYMBOLIC_MAX_S", 1)
     t0 = time.perf_counter()
@@ -508,7 +508,7 @@ def test_the_time_bound_is_not_lost_in_a_gc_callback():
     import gc
     import time
 
-    from rrps import cli
+    from rrps.cli import geometry as cli
 
     def slow_callback(phase, info):
         if phase == "start":
@@ -532,7 +532,7 @@ def test_the_time_bound_survives_a_swallowed_alarm():
     until its exception reaches the bound: here the work itself swallows the first one."""
     import time
 
-    from rrps import cli
+    from rrps.cli import geometry as cli
 
     def busy(s):
         t0 = time.perf_counter()
@@ -554,7 +554,7 @@ def test_code_that_swallows_exceptions_is_found_at_any_depth():
     import gc
     import sys
 
-    from rrps import cli
+    from rrps.cli import geometry as cli
 
     seen = []
 
