@@ -182,13 +182,14 @@ def _mixed() -> dict:
     import contextlib
     import io
     import json
+    import tempfile
 
     from rrps.cli import run
     from tests.conftest import MIXED_PLAN
 
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert run([*MIXED_PLAN, "--json"]) == 0
+    with tempfile.TemporaryDirectory() as out, contextlib.redirect_stdout(buf):
+        assert run([*MIXED_PLAN, "--json", "--out", f"{out}/plan"]) == 0
     return json.loads(buf.getvalue())
 
 

@@ -50,6 +50,7 @@ DOCUMENTED = {
     "rrps.core.jets": {"second_order"},
     "rrps.core.batching": set(),
     "rrps.core.mujoco": set(),
+    "rrps.core.lazy": set(),
     "rrps.defaults": set(),
     "rrps.runtime": set(),
     "rrps.sweeps.cluster": set(),

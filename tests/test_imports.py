@@ -21,7 +21,7 @@ import numpy as np
 x = np.array([0.1, 0.2, 0.3])
 q = kin.inverse_kinematics(Mechanism(), x)  # the compiled (numba) kernel: no JAX
 out["x64_before_jax"] = bool(jax.config.jax_enable_x64)
-J = kin.twist_jacobian(Mechanism(), x)  # the first JAX kernel configures JAX
+J = kin.twist_jacobian(Mechanism(), x, backend="jax")  # the first JAX kernel configures it
 out["x64_after_first_kernel"] = bool(jax.config.jax_enable_x64)
 out["dtype"] = str(np.asarray(q).dtype) + "," + str(np.asarray(J).dtype)
 print(json.dumps(out))
@@ -231,3 +231,34 @@ def test_help_and_version_import_nothing_heavy():
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout.strip().splitlines()[-1])
     assert d["codes"] == [0, 0, 0] and d["heavy"] == []
+
+
+POSE_PROBE = r"""
+import json, sys
+from rrps.cli import run
+code = run(["pose", "--config", "III", "--x", "0,60,0.33802", "--json"])
+print(json.dumps({"code": code, "jax": "jax" in sys.modules}))
+"""
+
+
+def test_a_pose_is_answered_without_jax():
+    """rrps pose of the 3-(rR)PS comes from the compiled kernel (q, A, det A, the twist and
+    chart Jacobians): JAX is never imported; a command that needs a JAX kernel imports and
+    configures it (the check can fail: rrps dynamics does import it)."""
+    env = {"PATH": "/usr/bin:/bin", "HOME": "/tmp", "JAX_PLATFORMS": "cpu"}
+    r = subprocess.run(
+        [sys.executable, "-c", POSE_PROBE], capture_output=True, text=True, env=env, timeout=300
+    )
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    assert d == {"code": 0, "jax": False}
+    probe = (
+        "import sys\nfrom rrps.rrps3 import kinematics as kin\nfrom rrps import Mechanism\n"
+        "import numpy as np\nkin.q_velocity(Mechanism(), np.array([0.1, 0.2, 0.3]), "
+        "np.array([0.0, 1.0, 0.0]))\nimport jax\nprint('jax' in sys.modules, "
+        "jax.config.jax_enable_x64)"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=300
+    )
+    assert r.stdout.split() == ["True", "True"], r.stderr[-2000:]

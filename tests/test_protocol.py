@@ -198,8 +198,9 @@ def test_plan_files_for_any_mechanism(tmp_path):
 
 
 def test_the_compiled_kernel_gives_the_jax_kinematics():
-    """q, A, det A and the pose come from the compiled kernel
-    (rrps.rrps3._fast) for any batch, real or complex (no JAX trace or XLA compile per size);
+    """q, A, det A, the pose, the twist Jacobian J, the chart's E and the leg vectors come
+    from the compiled kernel (rrps.rrps3._fast) for any batch, real or complex (no JAX
+    trace or XLA compile per size);
     the JAX kernels are the reference and agree to rounding, in every configuration and
     chart."""
     from rrps.rrps3 import kinematics as kin
@@ -222,6 +223,8 @@ def test_the_compiled_kernel_gives_the_jax_kinematics():
                 kin.inverse_kinematics,
                 kin.det_A,
                 lambda m, v, **k: kin.pose(m, v, **k).B,
+                kin.twist_jacobian,
+                kin.chart_jacobian,
             ):
                 a, b = f(mech, xs), f(mech, xs, backend="jax")
                 assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-14)
@@ -232,6 +235,11 @@ def test_the_compiled_kernel_gives_the_jax_kinematics():
             rtol=1e-12,
             atol=1e-14,
         )
+        assert np.allclose(
+            kin.twist_jacobian(mech, z), kin.twist_jacobian(mech, z, backend="jax"), atol=1e-14
+        )
+        legs = np.einsum("nij,ij->ni", kin._call(mech, "legs", x, backend="jax"), mech.t_axes)
+        assert np.allclose(kin.leg_plane_residual(mech, x), legs, atol=1e-14)
         assert np.array_equal(as_model(mech).jacobian_A(x), kin.jacobian_A(mech, x))
     with pytest.raises(InputError, match="backend = 'numpy' is out of range"):
         kin.det_A(mech, x, backend="numpy")

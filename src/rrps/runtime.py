@@ -17,11 +17,12 @@ from rrps import defaults
 from rrps.atomic import file_lock, write_now
 
 __all__ = [
-    "SharedJit",
     "configure",
+    "configured",
     "default_cache_dir",
     "jit",
     "one_blas_thread",
+    "SharedJit",
     "source_digest",
     "user_cache",
 ]
@@ -91,6 +92,16 @@ def configure(cache_dir: str | None | bool = True) -> None:
         jax.config.update("jax_compilation_cache_dir", where)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
     _DONE = True
+
+
+def configured() -> bool:
+    """Whether :func:`configure` has run in this process.
+
+    Returns
+    -------
+    bool
+    """
+    return _DONE
 
 
 def jit(fn, options: dict | bool | None = True, key: str | None = None):

@@ -67,12 +67,19 @@ def run(argv: list[str] | None = None) -> int:
     from rrps.runtime import configure
 
     args = sys.argv[1:] if argv is None else list(argv)
-    if not _help_only(args):  # --help and --version compute nothing: no JAX to load
+    if not (_help_only(args) or _compiled_only(args)):  # no JAX to load for those
         configure()
     with transaction(commit=False) as tx:
         code = _dispatch(argv)
         tx.commit() if code == 0 else tx.rollback()
     return code
+
+
+def _compiled_only(args: list[str]) -> bool:
+    """Whether the command is one the compiled kernel answers without JAX: a pose of the
+    3-(rR)PS (its kinematics modules import JAX, configured, only when a JAX kernel is
+    called: rrps.core.lazy)."""
+    return bool(args) and args[0] == "pose" and "--mechanism" not in args
 
 
 def _help_only(args: list[str]) -> bool:

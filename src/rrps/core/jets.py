@@ -3,9 +3,11 @@ mechanism's kernels (the 3-(rR)PS's and the described ones) take their rates fro
 
 from __future__ import annotations
 
-import jax
+from rrps.core.lazy import lazy_module
 
 __all__ = ["second_order"]
+
+jax = lazy_module("jax")
 
 
 def second_order(f, x, xd, xdd):

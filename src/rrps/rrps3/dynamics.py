@@ -22,18 +22,20 @@ from __future__ import annotations
 
 from functools import cache, lru_cache
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from rrps._doc import shared
 from rrps.core import mechanics as core
 from rrps.core.jets import second_order
+from rrps.core.lazy import lazy_module
 from rrps.defaults import TOLERANCES
 from rrps.protocol import InverseDynamics
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.model import InputError, Mechanism
 from rrps.runtime import jit
+
+jax = lazy_module("jax")
+jnp = lazy_module("jax.numpy")
 
 __all__ = [
     "chart_free_tau",

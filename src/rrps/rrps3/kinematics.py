@@ -22,15 +22,17 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache, lru_cache
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from rrps._doc import shared
 from rrps.core import mechanics as core
 from rrps.core.batching import pad_rows
+from rrps.core.lazy import lazy_module
 from rrps.rrps3.model import ChartKind, InputError, Mechanism
 from rrps.runtime import jit
+
+jax = lazy_module("jax")
+jnp = lazy_module("jax.numpy")
 
 __all__ = [
     "A_kernel",
@@ -324,12 +326,17 @@ def batched(fn, arrays, *args):
     return jax.tree_util.tree_map(lambda *o: np.concatenate(o, axis=0), *outs)
 
 
-#: where q, A, det A and the pose come from: ``compiled``, the compiled kernel (rrps.rrps3._fast,
-#: for any number of samples, real or complex: no JAX trace per process or XLA compile per
-#: batch size, which a cold start pays), or ``jax``, the JAX kernels above (the reference
-#: it is tested against; every other kinematic quantity comes from them)
+#: where q, A, det A, the pose, J, E and the legs come from: ``compiled``, the compiled
+#: kernel (rrps.rrps3._fast, for any number of samples, real or complex: no JAX trace per
+#: process or XLA compile per batch size, which a cold start pays), or ``jax``, the JAX
+#: kernels above (the reference it is tested against). The twist Jacobian J, the chart's E
+#: and the leg vectors follow from the compiled pose (E by a complex step through the
+#: kernel, exact to rounding), so a pose needs no JAX kernel at all; every other
+#: kinematic quantity comes from the JAX ones
 BACKENDS = ("compiled", "jax")
-_COMPILED = ("q", "detA", "A", "pose")
+_COMPILED = ("q", "detA", "A", "pose", "twist", "chart", "legs")
+#: the complex step of :func:`_compiled`'s E (no subtraction: exact to rounding)
+_CHART_STEP = 1e-30
 
 
 @lru_cache(maxsize=64)
@@ -352,14 +359,51 @@ def kernel_geometry(mech: Mechanism) -> tuple:
 
 
 def _compiled(mech: Mechanism, name: str, x: np.ndarray):
-    """q, A, det A or the pose (R, p) at x (N, 3) from the compiled kernel (a standing
-    pose: x-dot = 0)."""
+    """q, A, det A, the pose (R, p), the twist Jacobian J, the chart's E or the leg vectors
+    at x (N, 3) from the compiled kernel (a standing pose: x-dot = 0)."""
     from rrps.rrps3._fast import run
 
+    if name == "chart":
+        return _compiled_chart(mech, x)
     z = np.zeros_like(x)
     _, _, delta, q, _, _, A, R, p = run(kernel_geometry(mech), x, z, z, "pose")
+    if name in ("twist", "legs"):
+        return _from_pose(mech, name, R, p)
     out = {"q": q, "detA": delta, "A": A, "pose": (R, p)}[name]
     return tuple(map(np.ascontiguousarray, out)) if name == "pose" else np.ascontiguousarray(out)
+
+
+def _from_pose(mech: Mechanism, name: str, R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The leg vectors L_i = B_i - A_i (N, 3, 3), or the twist Jacobian J (N, 6, 6) (see
+    :func:`twist_jacobian`; the JAX kernel's formula), from the poses (R, p)."""
+    r = np.einsum("nkl,il->nik", R, mech.platform_points)  # r_i = R b_i
+    L = p[:, None, :] + r - mech.base_points
+    if name == "legs":
+        return L
+    u = L / np.sqrt(np.sum(L * L, axis=-1))[..., None]  # holomorphic: no abs
+    t = np.broadcast_to(mech.t_axes, L.shape)
+    top = np.concatenate([np.cross(r, u), u], axis=-1)
+    bottom = np.concatenate([np.cross(r, t), t], axis=-1)
+    return np.concatenate([top, bottom], axis=-2)
+
+
+def _compiled_chart(mech: Mechanism, x: np.ndarray) -> np.ndarray:
+    """E (N, 6, 3): column j the twist (omega; v) of x-dot = e_j, from a complex step of
+    the compiled pose: dR = Im R(x + i h e_j) / h, [omega]_x = dR R^T, v = dp."""
+    from rrps.rrps3._fast import run
+
+    x = np.asarray(x, float)
+    R, _ = _compiled(mech, "pose", x)
+    cols = []
+    for j in range(3):
+        xc = x.astype(complex)
+        xc[:, j] += 1j * _CHART_STEP
+        z = np.zeros_like(xc)
+        out = run(kernel_geometry(mech), xc, z, z, "pose")
+        dR, dp = out[7].imag / _CHART_STEP, out[8].imag / _CHART_STEP
+        W = np.einsum("nij,nkj->nik", dR, R)
+        cols.append(np.concatenate([np.stack([W[:, 2, 1], W[:, 0, 2], W[:, 1, 0]], -1), dp], -1))
+    return np.stack(cols, axis=-1)
 
 
 def _call(mech: Mechanism, name: str, *xs, dtype=float, backend: str = "jax"):
@@ -502,7 +546,7 @@ def leg_plane_residual(mech: Mechanism, x) -> np.ndarray:
     ndarray, shape (..., 3)
         The residual, m.
     """
-    legs = _call(mech, "legs", x)
+    legs = _call(mech, "legs", x, backend="compiled")
     return np.einsum("...ij,ij->...i", legs, mech.t_axes)
 
 
@@ -620,7 +664,7 @@ def q_acceleration(mech: Mechanism, x, xd, xdd) -> np.ndarray:
 
 
 @shared
-def twist_jacobian(mech: Mechanism, x) -> np.ndarray:
+def twist_jacobian(mech: Mechanism, x, backend: str = "compiled") -> np.ndarray:
     """Chart-free Jacobian J acting on the platform twist (omega; v_P).
 
     @@mech
@@ -628,6 +672,8 @@ def twist_jacobian(mech: Mechanism, x) -> np.ndarray:
         Output coordinates: (phi, theta, psi) rad in Configurations I and II,
         (phi, theta, z) rad, rad, m in III. Complex x gives the holomorphic extension
         (for complex-step derivatives).
+    backend : {'compiled', 'jax'}
+        :data:`BACKENDS` (the two agree to rounding; tested).
 
     Returns
     -------
@@ -640,21 +686,23 @@ def twist_jacobian(mech: Mechanism, x) -> np.ndarray:
     rank J < 6 is a physical Type-2 (actuation or constraint) singularity whatever chart
     x uses.
     """
-    return _call(mech, "twist", x, dtype=complex if np.iscomplexobj(x) else float)
+    return _call(mech, "twist", x, dtype=complex if np.iscomplexobj(x) else float, backend=backend)
 
 
 @shared
-def chart_jacobian(mech: Mechanism, x) -> np.ndarray:
+def chart_jacobian(mech: Mechanism, x, backend: str = "compiled") -> np.ndarray:
     """The chart's Jacobian E: twist (omega; v_P) = E x-dot.
 
     @@mech,x
+    backend : {'compiled', 'jax'}
+        :data:`BACKENDS` (the two agree to rounding; tested).
 
     Returns
     -------
     ndarray, shape (..., 6, 3)
         E; A = 2 diag(q) J[:3] E on valid poses.
     """
-    return _call(mech, "chart", x)
+    return _call(mech, "chart", x, backend=backend)
 
 
 # --------------------------------------------------------------------------- charts
