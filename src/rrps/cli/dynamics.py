@@ -20,7 +20,6 @@ from rrps.cli.app import (
     main,
 )
 from rrps.errors import BadValue, CheckFailed
-from rrps.rrps3.model import Mechanism
 
 __all__ = []
 
@@ -69,16 +68,12 @@ _trajectory_option = click.option(
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
 def dynamics(config, alpha, beta, chart, params, mechanism, traj_file, out_file):
     from rrps.atomic import check_output, write_text
-    from rrps.rrps3.dynamics import inverse_dynamics
+    from rrps.rrps3.builtin import as_model
 
     check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     t, x, xd, xdd = _trajectory(mech, traj_file)
-    res = (
-        inverse_dynamics(mech, x, xd, xdd, t=t)
-        if isinstance(mech, Mechanism)
-        else mech.inverse_dynamics(x, xd, xdd, t=t)
-    )
+    res = as_model(mech).inverse_dynamics(x, xd, xdd, t=t)
     bad = np.nonzero(~np.all(np.isfinite(res.tau), axis=1))[0]
     if len(bad):  # not reached: _trajectory refuses physical singularities (kept as a guard)
         raise CheckFailed(f"trajectory row {int(bad[0]) + 1}: tau is not finite")
@@ -203,30 +198,18 @@ def verify(
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
 def export_mjcf(config, alpha, beta, chart, params, mechanism, x_text, out_file):
     from rrps.atomic import check_output, write_text
-    from rrps.rrps3 import kinematics as kin
-    from rrps.sim.verify import build_mjcf, default_reference
+    from rrps.rrps3.builtin import as_model
 
     check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
-    if not isinstance(mech, Mechanism):
-        b = mech.mujoco()
-        x = b.default_reference() if x_text is None else _parse_x(mech, x_text)
-        mech.check_stroke(
-            x[None],
-            f"x = {x_text!r} is unreachable"
-            if x_text
-            else "the default reference pose is unreachable (give --x)",
-        )
-        write_text(out_file, b.mjcf(x))
-        click.echo(out_file)
-        return
-    x = default_reference(mech) if x_text is None else _parse_x(mech, x_text)
-    kin.check_stroke(
-        mech,
-        x,
+    model = as_model(mech)
+    b = model.mujoco()
+    x = b.default_reference() if x_text is None else _parse_x(mech, x_text)
+    model.check_stroke(
+        x[None],
         f"x = {x_text!r} is unreachable"
         if x_text
         else "the default reference pose is unreachable (give --x)",
     )
-    write_text(out_file, build_mjcf(mech, x))
+    write_text(out_file, b.mjcf(x))
     click.echo(out_file)
