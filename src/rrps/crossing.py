@@ -334,6 +334,7 @@ def conditions(
     k = tay.order if k is None else k
     if k == 0:
         return []
+    assert tay.beta is not None, "the motion's Taylor series carries beta"
     dk = tay.delta[k]
     b0 = tay.beta[0]
     Fw = weight_force(mech)
@@ -381,4 +382,5 @@ def force_limit(tay: Taylor, k: int | None = None) -> np.ndarray:
         N; the limit when sigma_j = 0 for every j < k (L'Hopital's rule k times).
     """
     k = tay.order if k is None else k
+    assert tay.beta is not None, "the motion's Taylor series carries beta"
     return tay.beta[0] * tay.sigma[k] / tay.delta[k]

@@ -192,7 +192,7 @@ def load_params(path: str | os.PathLike, with_config: bool = False):
 
 def _config_keys(data: dict) -> dict:
     """Pop ``alpha`` (deg, one or three) and ``beta`` (deg) from a params table."""
-    out = {}
+    out: dict[str, float | tuple[float, ...]] = {}
     if "alpha" in data:
         a = data.pop("alpha")
         vals = tuple(a) if isinstance(a, list) else (a,)

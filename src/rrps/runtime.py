@@ -228,7 +228,7 @@ def _exported(sj: SharedJit, tree, leaves, sig, where: str | None):
                 return sj._fn(*jax.tree_util.tree_unflatten(tree, lv))
 
             exp = export.export(jax.jit(flat))(*leaves)
-            write_now(path, _sealed(exp.serialize()))
+            write_now(path, _sealed(bytes(exp.serialize())))
             for old in set(glob.glob(f"{glob.escape(stem)}-*.bin")) - {path}:
                 os.unlink(old)
         return jax.jit(exp.call, compiler_options=sj._options)

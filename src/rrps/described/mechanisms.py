@@ -16,6 +16,7 @@ command line's ``--mechanism``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from rrps.described.generic import Body, Description, GenericModel, Loop, angle, planar_rotation
 
@@ -468,4 +469,4 @@ def _three_rrps_bodies(mech, ip: dict) -> tuple:
 
 
 #: the built-in mechanisms of ``--mechanism`` (the 3-(rR)PS is rrps.rrps3.builtin's)
-BUILTIN = {"five-bar": five_bar, "3-rpr": three_rpr}
+BUILTIN: dict[str, Callable[..., GenericModel]] = {"five-bar": five_bar, "3-rpr": three_rpr}

@@ -460,6 +460,7 @@ def convex_plan(
         limits, over = _tightened(limits, pl.samples)
         if not over:
             break
+    assert cert is not None  # the loop ran at least once
     d = certified(pl, cert.to_dict(), ctx.objective)
     return replace(pl, certificate=d), d
 

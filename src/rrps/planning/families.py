@@ -169,10 +169,11 @@ def build_layout(knots, sites, varied, family: str, breaks: int, window: float =
             jet = knot_jet(kn, 0 < i < n - 1, m, vm)
             free = np.isnan(jet)
         if len(jet) < m + 1:  # a spline of higher order than this site needs: free rows
-            extra = np.zeros((m + 1 - len(jet), dof))
+            given = len(jet)
+            extra = np.zeros((m + 1 - given, dof))
             jet = np.vstack([jet, extra])
             free = np.vstack([free, np.zeros_like(extra, bool)])
-            free[len(s.jet) :, vm] = True
+            free[given:, vm] = True
         a, b = knots[max(i - 1, 0)], knots[min(i + 1, n - 1)]
         guess = np.zeros_like(jet)
         guess[1] = (np.array(b.x) - np.array(a.x)) / (b.t - a.t)

@@ -44,7 +44,7 @@ class Knot:
     derivatives (rest) are the 3-(rR)PS's n = 3; :func:`path_knots` makes them for any n."""
 
     t: float
-    x: tuple[float, float, float]
+    x: tuple[float, ...]
     derivatives: tuple[tuple[float, float, float], ...] = ((0.0,) * 3,) * 3
 
 

@@ -35,7 +35,7 @@ class ThreeRRPS:
     def __init__(self, mech: Mechanism):
         self.mech = mech
         self.coordinate_names = tuple(mech.config.coordinate_names)
-        self.coordinate_units = (
+        self.coordinate_units: tuple[str, ...] = (
             ("rad", "rad", "m")
             if mech.config.chart_kind is ChartKind.TILT
             else ("rad", "rad", "rad")

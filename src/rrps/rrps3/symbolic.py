@@ -68,6 +68,7 @@ def _node(n, text: str, depth: int, field: str):
         return _node(m, text, depth + 1, field)
 
     if isinstance(n, ast.Constant) and type(n.value) in (int, float):
+        assert isinstance(n.value, (int, float))
         if not math.isfinite(n.value):
             raise _expr_error(text, field)
         v = sp.Integer(n.value) if type(n.value) is int else sp.Rational(repr(n.value))

@@ -113,7 +113,7 @@ class SingularPoint:
     """
 
     value: float
-    x: tuple[float, float, float]
+    x: tuple[float, ...]
     order: int
     kind: str
     null_vector: tuple[float, ...]
@@ -828,10 +828,10 @@ def plane_section(verts: np.ndarray, faces: np.ndarray, normal, offset: float = 
         w = np.where(m, da / np.where(m, da - db, 1.0), 0.0)
         pts.append(verts[F[:, a]] + w[:, None] * (verts[F[:, b]] - verts[F[:, a]]))
         cut.append(m)
-    cut, pts = np.stack(cut, axis=1), np.stack(pts, axis=1)
-    two = cut.sum(axis=1) == 2
+    crossed, pts_ = np.stack(cut, axis=1), np.stack(pts, axis=1)
+    two = crossed.sum(axis=1) == 2
     return (
-        np.stack([p[c][:2] for p, c in zip(pts[two], cut[two])])
+        np.stack([p[c][:2] for p, c in zip(pts_[two], crossed[two])])
         if two.any()
         else np.zeros((0, 2, 3))
     )
