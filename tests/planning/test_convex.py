@@ -495,3 +495,10 @@ def test_several_coordinates_move_along_the_curve_through_the_knots():
     assert 0.32 - tol <= z.min() and z.max() <= 0.33799 + tol
     _, chk = mujoco_inverse_plan(III, pl)
     assert np.all(chk.mae < 0.01)
+
+
+def test_a_plan_describes_its_own_moving_coordinates(convex_III):
+    """A plan keeps the coordinates it moves: to_dict() needs no index from its caller."""
+    d = convex_III.to_dict()
+    assert convex_III.varied == (1,) and d == convex_III.to_dict((1,))
+    assert d["piecewise"]["coordinates"] == ["theta"]

@@ -293,6 +293,7 @@ def check_motion(
         {as_model(mech).coordinate_names[c]: list(b) for c, b in ctx.bounds.items()},
         tuple(notes),
         singular,
+        varied=tuple(ctx.varied),
     )
     return replace(pl, notes=pl.notes + tuple(_practical(pl)))
 

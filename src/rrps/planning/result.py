@@ -98,7 +98,8 @@ class Plan:
     the exact limit); tau_max (3,) N per leg (inf when unbounded); status; solver,
     objective, limits, bounds: what was asked and how it went (dicts, SI units);
     static (3,): max |tau| per leg at rest at the end poses, N (no rest-to-rest plan can
-    peak lower); notes: plain-language findings."""
+    peak lower); notes: plain-language findings; varied: the moving coordinates' indices
+    (what :meth:`to_dict` and plan.json describe)."""
 
     mech: Mechanism
     motion: object
@@ -119,6 +120,7 @@ class Plan:
     notes: tuple[str, ...] = field(default=())
     series: dict = field(default_factory=dict, repr=False)
     certificate: dict = field(default_factory=dict)
+    varied: tuple[int, ...] = ()
 
     @property
     def ripple(self) -> np.ndarray:
@@ -177,8 +179,11 @@ class Plan:
         body = csv_text(cols, np.column_stack([s.t, s.x, s.xd, s.xdd, s.q, s.tau])[keep], digits=15)
         return "".join(f"# {line}\n" for line in certificate_lines(self)) + body
 
-    def to_dict(self, varied) -> dict:
+    def to_dict(self, varied=None) -> dict:
         """The plan as JSON-ready data, SI units (rad, m, s, N); see ``rrps plan``.
+
+        ``varied``: the moving coordinates described (default: the plan's own,
+        :attr:`varied`).
 
         ``boundary``: one dict (t_s, rate, accel, jerk and any higher derivative at t_s)
         for a single singular knot, else a list; values are numbers for one moving
@@ -188,7 +193,7 @@ class Plan:
         t - breakpoint.
         Unbounded values are null."""
         names = as_model(self.mech).coordinate_names
-        varied = tuple(varied)
+        varied = tuple(self.varied if varied is None else varied)
         val = lambda row: (
             float(row[varied[0]]) if len(varied) == 1 else {names[c]: float(row[c]) for c in varied}
         )

@@ -776,10 +776,10 @@ def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[l
         figures += figs
         summary["families"] += c.families
         summary[key] = {
-            "paper_values": c.given.to_dict((1,)),
+            "paper_values": c.given.to_dict(),
             "rrps": d_plan,
             "mujoco": c.mujoco.summary(c.spline),
-            "polynomial": c.plans["polynomial"][0].to_dict((1,)),
+            "polynomial": c.plans["polynomial"][0].to_dict(),
         }
         advance()
         mine = [_paper_values_row(key, c.mech, c.paper, c.given)]

@@ -243,7 +243,7 @@ def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> d
         }
     except InputError as exc:  # the whole message, never cut: in crossing_reason
         return {**_NO_PLAN, "crossing_status": "refused", "crossing_reason": str(exc)}
-    d = pl.to_dict((path.index,))
+    d = pl.to_dict()
     cert = d["certificate"] or {}
     status, reason = pl.status.value, None
     if status != "bounded" and cert.get("status") == "infeasible":
