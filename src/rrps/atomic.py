@@ -4,8 +4,9 @@ Outputs are checked before any work (:func:`check_output`); every file is writte
 temporary file beside its target and renamed into place, at the end of the open
 :func:`transaction` when there is one (the command line opens one per run and commits it
 only on exit 0), so a failed or killed run leaves the file system as it was. Files that
-must land at once whatever the run does (compiled-kernel caches) go through
-:func:`write_now`; :func:`file_lock` lets one process at a time do a piece of work.
+must land at once whatever the run does (compiled-kernel caches, the results cache, a
+sweep's parts) go through :func:`immediate_path` and :func:`write_now`;
+:func:`file_lock` lets one process at a time do a piece of work.
 """
 
 from __future__ import annotations
@@ -23,11 +24,14 @@ from rrps.errors import Unwritable
 
 __all__ = [
     "Transaction",
+    "abandoned",
     "adopt",
     "atomic_path",
     "check_output",
+    "clear_abandoned",
     "file_lock",
     "finite_json",
+    "immediate_path",
     "json_text",
     "make_dirs",
     "transaction",
@@ -369,31 +373,91 @@ def file_lock(path: str):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def write_now(path: str, data: bytes) -> None:
-    """``data`` into ``path`` through a temporary file in its folder, then a rename, at
-    once.
-
-    Not :func:`atomic_path`: that one joins an open :func:`transaction`, so inside the
-    reproduction's workers a cache file would become report output and be renamed by the
-    parent; a cache file is written at once.
+def abandoned(tmp: Path) -> bool:
+    """Whether a temporary file or folder ``.<name>.tmp-<pid>`` (:func:`immediate_path`'s
+    names) was left by a process that is gone: a killed run's (a running one's is kept).
 
     Parameters
     ----------
-    path : str
+    tmp : Path
+
+    Returns
+    -------
+    bool
+        False for a name without a pid, or a process of another user's (alive).
+    """
+    try:
+        pid = int(tmp.name.rsplit("-", 1)[1])
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except (ValueError, IndexError, OSError):
+        return False
+    return False
+
+
+def clear_abandoned(folder: Path) -> None:
+    """Remove the temporary files and folders killed processes left in ``folder``
+    (:func:`abandoned`).
+
+    Parameters
+    ----------
+    folder : Path
+
+    Returns
+    -------
+    None
+    """
+    import shutil
+
+    for stale in filter(abandoned, Path(folder).glob(".*.tmp-*")):
+        if stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+        else:
+            stale.unlink(missing_ok=True)
+
+
+@contextmanager
+def immediate_path(target: str | os.PathLike) -> Iterator[Path]:
+    """A temporary path beside ``target``, ``.<name>.tmp-<pid>``, renamed onto it at the end
+    of the block at once, outside any open :func:`transaction`; deleted on error. The
+    temporary files killed runs left in the folder are removed first.
+
+    Not :func:`atomic_path`: that one joins an open transaction, so inside the
+    reproduction's workers a cache file would become report output and be renamed by the
+    parent, and a sweep's parts must survive an interrupted run (``--resume`` reads them).
+
+    Parameters
+    ----------
+    target : str or os.PathLike
+
+    Returns
+    -------
+    contextmanager of Path
+    """
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    clear_abandoned(target.parent)
+    tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_now(path: str | os.PathLike, data: bytes) -> None:
+    """``data`` into ``path`` at once, whole or not at all (:func:`immediate_path`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
     data : bytes
 
     Returns
     -------
     None
     """
-    import tempfile
-
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with immediate_path(path) as tmp:
+        tmp.write_bytes(data)

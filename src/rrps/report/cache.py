@@ -40,6 +40,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import TypeVar
 
+from rrps.atomic import clear_abandoned, write_now
+
 __all__ = ["cache_dir", "cache_key", "load", "stage", "store"]
 
 T = TypeVar("T")
@@ -182,8 +184,7 @@ def store(entry: Path, files: list[tuple[Path, str]]) -> None:
         return
     try:
         parent.mkdir(parents=True, exist_ok=True)
-        for stale in filter(_abandoned, parent.glob(".*.tmp-*")):
-            shutil.rmtree(stale, ignore_errors=True)
+        clear_abandoned(parent)
         tmp = parent / f".{entry.name}.tmp-{os.getpid()}"
         shutil.rmtree(tmp, ignore_errors=True)
         manifest = {}
@@ -253,19 +254,14 @@ def _sealed_load(path: Path) -> tuple | None:
 
 
 def _sealed_store(path: Path, result) -> None:
-    """Pickle ``result`` behind its SHA-256 into ``path`` (through a temporary file);
+    """Pickle ``result`` behind its SHA-256 into ``path`` (:func:`rrps.atomic.write_now`);
     prune the stage files."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         body = pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)
-        tmp.write_bytes(hashlib.sha256(body).digest() + body)
-        os.replace(tmp, path)
-        for stale in filter(_abandoned, path.parent.glob(".*.tmp-*")):
-            stale.unlink(missing_ok=True)
+        write_now(path, hashlib.sha256(body).digest() + body)
         _prune(list(path.parent.glob("*.pickle")), KEEP_STAGES)
     except (OSError, pickle.PicklingError, TypeError, AttributeError):
-        tmp.unlink(missing_ok=True)
+        pass
 
 
 def _touch(path: Path) -> None:
@@ -274,19 +270,6 @@ def _touch(path: Path) -> None:
         os.utime(path)
     except OSError:
         pass
-
-
-def _abandoned(tmp: Path) -> bool:
-    """Whether a temporary entry ``.<name>.tmp-<pid>`` was left by a process that is gone
-    (a killed run's; a running one's is kept)."""
-    try:
-        pid = int(tmp.name.rsplit("-", 1)[1])
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    except (ValueError, IndexError, OSError):
-        return False  # not ours, or a process of another user's: alive
-    return False
 
 
 def _prune(entries: list[Path], keep: int) -> None:

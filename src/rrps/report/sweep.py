@@ -16,6 +16,7 @@ import os
 import time
 from pathlib import Path
 
+from rrps.atomic import immediate_path
 from rrps.errors import BadFile, BadValue
 
 __all__ = ["collect", "done_ids", "open_sweep", "pareto_front", "write_part", "write_results"]
@@ -50,7 +51,8 @@ def open_sweep(out: Path, tables: dict, resume: bool) -> set[str]:
     if resume and (out / "grid.json").exists() and (out / "grid.json").read_text() != spec:
         raise BadValue("resume", str(out), "the same sweep file as the run it resumes")
     parts.mkdir(parents=True, exist_ok=True)
-    _write_now(out / "grid.json", lambda tmp: tmp.write_text(spec))
+    with immediate_path(out / "grid.json") as tmp:
+        tmp.write_text(spec)
     return done_ids(out)
 
 
@@ -90,7 +92,8 @@ def write_part(out: Path, rows: list[dict]) -> Path:
     import pandas as pd
 
     path = Path(out) / "parts" / f"part-{time.time_ns()}-{os.getpid()}.parquet"
-    _write_now(path, lambda tmp: pd.DataFrame(rows).to_parquet(tmp, index=False))
+    with immediate_path(path) as tmp:
+        pd.DataFrame(rows).to_parquet(tmp, index=False)
     return path
 
 
@@ -124,15 +127,6 @@ def collect(out: Path, order: list[str]):
     if df["design_id"].duplicated().any() or not df["design_id"].isin(list(pos)).all():
         raise BadFile("out", str(out), "parts from one sweep, each design once")
     return df.sort_values("design_id", key=lambda c: c.map(pos)).reset_index(drop=True)
-
-
-def _write_now(path: Path, write) -> None:
-    """``write(tmp)`` to a temporary name, renamed onto ``path`` at once: whole or not at
-    all, outside the command's transaction (the sweep's parts and grid.json must survive
-    an interrupted run: ``--resume`` reads them)."""
-    tmp = path.with_name("." + path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
 
 
 def pareto_front(df, x: str = "free_fraction", y: str = "peak_N"):
