@@ -83,22 +83,9 @@ def _case_plan(key: str):
 @functools.cache
 def _given(key: str):
     """The paper's own boundary values planned as stated (forced)."""
-    from rrps import paper
-    from rrps.planning import single_dof_knots
     from rrps.report import reproduction as rp
 
-    _, pkey, _ = next(c for c in rp.CROSSING_CASES if c[0] == key)
-    case, P = rp.paper_case(key), paper.PAPER_PLANS[pkey]
-    kn = single_dof_knots(
-        case["fixed"],
-        1,
-        [math.radians(v) for v in P["through"]],
-        P["times"],
-        [P["boundary"][0]],
-        [P["boundary"][1]],
-        [P["boundary"][2]],
-    )
-    return rp.timed_plan(_mech(key), kn, family="polynomial", force=True, optimise=False)[0]
+    return rp.paper_values_plan(_mech(key), key)
 
 
 @functools.cache

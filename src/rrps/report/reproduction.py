@@ -71,6 +71,7 @@ __all__ = [
     "native_I_residuals",
     "paper_case",
     "paper_polynomial",
+    "paper_values_plan",
     "PaperPolynomial",
     "path_points",
     "planner_cases",
@@ -917,6 +918,36 @@ class CrossingCase:
         return self.plans["spline"][0]
 
 
+@shared
+def paper_values_plan(mech, key: str):
+    """Crossing case ``key``'s plan with the paper's own boundary values at t_s, planned as
+    stated (the single polynomial, forced: not optimised, whatever the conditions say).
+
+    @@mech_only
+    key : str
+        A key of CROSSING_CASES.
+
+    Returns
+    -------
+    rrps.planning.Plan
+    """
+    from rrps.planning import single_dof_knots
+
+    _, pkey, _ = next(c for c in CROSSING_CASES if c[0] == key)
+    case, P = paper_case(key), paper.PAPER_PLANS[pkey]
+    rate, accel, jerk = P["boundary"]
+    kn = single_dof_knots(
+        case["fixed"],
+        1,
+        [math.radians(v) for v in P["through"]],
+        P["times"],
+        [rate],
+        [accel],
+        [jerk],
+    )
+    return timed_plan(mech, kn, family="polynomial", force=True, optimise=False)[0]
+
+
 def crossing_case(params: Params, key: str, quick: bool = False) -> CrossingCase:
     """Plan and check one crossing case of CROSSING_CASES.
 
@@ -931,22 +962,12 @@ def crossing_case(params: Params, key: str, quick: bool = False) -> CrossingCase
     -------
     CrossingCase
     """
-    from rrps.planning import FAMILIES, single_dof_knots
+    from rrps.planning import FAMILIES
 
     _, pkey, how = next(c for c in CROSSING_CASES if c[0] == key)
     case, P = paper_case(key), paper.PAPER_PLANS[pkey]
     mech = Mechanism(params, case["config"])
-    thr = [math.radians(v) for v in P["through"]]
-    kn = single_dof_knots(
-        case["fixed"],
-        1,
-        thr,
-        P["times"],
-        [P["boundary"][0]],
-        [P["boundary"][1]],
-        [P["boundary"][2]],
-    )
-    given, _ = timed_plan(mech, kn, family="polynomial", force=True, optimise=False)
+    given = paper_values_plan(mech, key)
     plans = {f: case_plan(mech, key, family=f) for f in FAMILIES}
     families = [family_summary(key, mech, p, w) for p, w in plans.values()]
     mj = mujoco_crossing(mech, plans["spline"][0], quick)
