@@ -49,7 +49,11 @@ def test_tracking_legend_names_mujoco_once():
     fig = pl.plot_tracking(t, q, q + 1e-4, np.full(20, 1e-4), LONG, 1e-3, 0.05, (0.5,))
     labels = [x.get_text() for x in fig.axes[0].get_legend().get_texts()]
     assert labels.count("MuJoCo") == 1 and "leg 3" in labels
-    assert _inside(fig, fig._suptitle, _drawn(fig))
+    r = _drawn(fig)
+    assert _inside(fig, fig._suptitle, r)
+    for ax in fig.axes:  # each legend beside its data, inside the figure
+        leg, data = ax.get_legend(), ax.get_window_extent(r)
+        assert _inside(fig, leg, r) and leg.get_window_extent(r).x0 >= data.x1
 
 
 def test_a_title_over_a_legend_stays_on_the_figure_and_names_no_absent_line():
@@ -316,3 +320,24 @@ def test_a_failed_familys_panel_stays_inside_the_coordinates_range(tmp_path):
     assert "no bounded plan: reason" in fig.get_suptitle()
     files = [Path(f).name for f in write_plan(p, (1,), tmp_path / "poly")["files"]]
     assert "crossing.png" in files and "actuators.png" not in files
+
+
+def test_a_studys_bands_keep_their_legend_beside_the_data():
+    """The bands of a study fill their axes: the legend stands beside them, inside the
+    figure."""
+    from types import SimpleNamespace
+
+    t = np.linspace(0, 2, 50)
+    runs = [
+        SimpleNamespace(
+            t=t,
+            q_ref=np.zeros((50, 3)),
+            q_sim=np.full((50, 3), k * 1e-4),
+            tau=np.full((50, 3), 10.0 + k),
+        )
+        for k in (1, 2, 3)
+    ]
+    fig = pl.plot_study_bands([{"runs": runs, "rel": 0.05, "geometry": 5e-4}], "III")
+    r = _drawn(fig)
+    leg, data = fig.axes[0].get_legend(), fig.axes[0].get_window_extent(r)
+    assert _inside(fig, leg, r) and leg.get_window_extent(r).x0 >= data.x1

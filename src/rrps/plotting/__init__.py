@@ -616,7 +616,7 @@ def plot_tracking(
         ax.grid(alpha=0.3)
     axs[1].set_xlabel("t (s)")
     axs[1].set_ylabel("error (m, rad)")
-    axs[1].legend(ncol=2)
+    _legend_beside(axs[1])
     _title(axs[0], title)
     return fig
 
@@ -839,7 +839,7 @@ def plot_study_bands(levels, title: str):
     axs[0].set_ylabel("leg tracking error (m)")
     axs[1].set_ylabel(r"max $|\tau|$ (N)")
     axs[1].set_xlabel("t (s)")
-    axs[0].legend()
+    _legend_beside(axs[0])
     for ax in axs:
         ax.grid(alpha=0.3)
     _title(axs[0], title + ": median and range over the draws")
