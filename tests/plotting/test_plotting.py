@@ -212,6 +212,10 @@ def test_projection_figure_names_the_plane_axes():
     assert fig.axes[0].get_xlabel() == "along x (m)"
     assert fig.axes[0].get_ylabel() == "along (y + z)/sqrt 2 (m)"
     assert "y - z = 0" in fig.get_suptitle()
+    r = _drawn(fig)  # the section's curves reach the axes' corners: the legend is below
+    leg, data = fig.legends[0], fig.axes[0].get_window_extent(r)
+    assert fig.axes[0].get_legend() is None
+    assert _inside(fig, leg, r) and leg.get_window_extent(r).y1 <= data.y0
 
 
 def test_animation_frames_share_one_layout(tmp_path):

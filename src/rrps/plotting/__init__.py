@@ -420,7 +420,8 @@ def plot_projection(proj: dict, title: str, plane: str):
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"along {_vector_name(proj['e_u'])} (m)")
     ax.set_ylabel(f"along {_vector_name(proj['e_v'])} (m)")
-    ax.legend(loc="best")
+    # below the axes: beside them, the legend would squeeze the equal-aspect section
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=2)
     _title(ax, f"{title}\nsection by the plane {plane}, the path projected on it")
     return fig
 
