@@ -103,6 +103,15 @@ def test_the_readme_is_short_and_links_only_inside_the_repository():
         assert "../shared" not in page.read_text(), page
 
 
+def test_nothing_in_the_code_points_outside_the_repository():
+    """The code's docstrings cite the project's own pages (docs/conventions.md), not a
+    file beside the repository."""
+    for f in [*(ROOT / "src").rglob("*.py"), *(ROOT / "tests").rglob("*.py")]:
+        text = f.read_text()
+        if f.name != "test_docs.py":
+            assert "../shared" not in text and "shared/spec" not in text, f
+
+
 def test_the_command_reference_is_the_commands_help():
     """docs/cli.md is what `python docs/gen_cli.py` writes from the commands' --help."""
     sys.path.insert(0, str(DOCS))

@@ -1,7 +1,7 @@
 """Crossing a Type-2 singularity: the conditions at t_s and the exact forces there.
 
-Paper Section 4.1 (Eqs. 14-21) and ``../shared/spec/model.md`` ("Crossing a Type-2
-singularity at t_s"). Along a motion x(t), lambda(t) = sigma(t) / delta(t) with
+Paper Section 4.1 (Eqs. 14-21) and ``docs/conventions.md`` ("Lagrange's equations and
+the crossing"). Along a motion x(t), lambda(t) = sigma(t) / delta(t) with
 sigma = adj(A)^T W_a and delta = det A (Eqs. 15-17), and tau = 2 q lambda (N).
 
 Everything here works on Taylor coefficients at t_s. delta, sigma and q are analytic in t

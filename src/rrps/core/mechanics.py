@@ -20,7 +20,7 @@ time stamp: after editing this module, touch ``_fast.py`` (or delete its ``__pyc
 so that the kernel is compiled again; the tests comparing the compiled kernel with the JAX
 paths catch a stale one.
 
-Notation (``../shared/spec/model.md``, "Bodies"): L_i = B_i - A_i is leg i's vector,
+Notation (``docs/conventions.md``, "Bodies"): L_i = B_i - A_i is leg i's vector,
 q_i = |L_i| its length, u_i = L_i / q_i its direction; omega_i and alpha_i are the angular
 velocity and acceleration the leg's two bodies share (omega_i normal to u_i).
 """

@@ -1,6 +1,6 @@
 """Lagrangian inverse dynamics (paper Section 4, Eqs. 10-13), vectorised over samples.
 
-Per ``../shared/spec/model.md`` ("Bodies", "Dynamics"): the platform (a triangular plate),
+Per ``docs/conventions.md`` ("Bodies", "How rrps computes the dynamics"): the platform (a triangular plate),
 and per leg a lower body turning about t_i at A_i and an upper body sliding along u_i and
 carrying B_i; both leg bodies turn with omega_i = (u_i x v_Bi)/q_i. rrps writes the whole
 Lagrangian L = K - U (Eqs. 11-13) in the output coordinates x (the leg lengths and

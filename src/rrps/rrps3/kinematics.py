@@ -1,6 +1,6 @@
 """Kinematics of the 3-(rR)PS in all three configurations (paper Section 3).
 
-Implements, per ``../shared/spec/model.md``:
+Implements, per ``docs/conventions.md``:
 
 * the platform pose (R, p) from the output coordinates x (paper Eqs. 22, 27, 32);
 * inverse kinematics q(x) and the closure equations g(x, q) = 0 (paper Eqs. 1-2);

@@ -2,7 +2,7 @@
 
 Everything here is plain data: frozen dataclasses with the paper's Table 1 as defaults
 (Machines 2023, 11(3), 361), the configuration angles alpha and beta, and the base and
-platform geometry that follows from them (``../shared/spec/model.md``, "Frames and
+platform geometry that follows from them (``docs/conventions.md``, "Frames and
 geometry"). SI units and radians throughout; the CLI converts degrees at its edge.
 
 Loading parameters from TOML lives in :mod:`rrps.params_io`, so this module never touches
