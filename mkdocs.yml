@@ -58,4 +58,5 @@ nav:
   - Developers:
       - Architecture: architecture.md
       - Import graph: imports.md
+      - The mechanism's walk: walk.md
       - Development: development.md

@@ -7,6 +7,8 @@ import ast
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "rrps"
 _spec = importlib.util.spec_from_file_location("gen_imports", ROOT / "docs" / "gen_imports.py")
@@ -147,3 +149,41 @@ def test_no_module_uses_another_packages_private_names(tmp_path):
     )
     assert len(_private_uses(probe)) == 2
     assert len(_private_uses(probe, "rrps.singularity")) == 1  # its own package's: allowed
+
+
+def _gen_walk():
+    import sys
+
+    sys.path.insert(0, str(ROOT / "docs"))
+    spec = importlib.util.spec_from_file_location("gen_walk", ROOT / "docs" / "gen_walk.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.slow
+def test_the_mechanism_walks_one_way_and_its_page_is_current():
+    """docs/walk.md, the mechanism object's walk through `rrps plan --verify`, is what a
+    fresh process records now: it reaches the command line, planning, the simulator
+    checks and the report, and no call carries it to a later stage."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "docs" / "gen_walk.py"), "--print"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert "**0 calls carry the object against the order**" in out
+    for stage in ("cli", "planning", "sim", "report"):
+        assert f"| `{stage}` |" in out, stage
+    assert (ROOT / "docs" / "walk.md").read_text() == out, "run python docs/gen_walk.py"
+
+
+def test_the_walk_check_can_fail():
+    """A call that carries the object from planning into the report counts as against
+    the order; a call from the report into planning does not."""
+    gw = _gen_walk()
+    assert gw.against([("rrps.planning.planner", "rrps.report.writers", "f")])
+    assert not gw.against([("rrps.report.writers", "rrps.planning.planner", "f")])

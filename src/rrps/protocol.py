@@ -39,6 +39,19 @@ Taylor machinery):
 * ``describe()``: a JSON-ready dict naming the mechanism and its parameters.
 * ``actuator_units`` (optional, default ('m', 'N')): the units of q and of tau
   (:func:`actuator_units`; a revolute motor's are ('rad', 'N m')).
+* ``coordinate_defaults`` (optional, default 0 for every coordinate): the value a
+  coordinate a path does not move takes when the user does not fix it, or None where no
+  value makes sense (the 3-(rR)PS's height z in Configuration III) and the user must
+  (:func:`coordinate_defaults`).
+* ``chart_measure(x)`` (optional) -> float: sigma_min / sigma_max of the chart's
+  Jacobian at one pose x (n,), the map from x-dot to the output twist; it tells a chart
+  singularity (only the chart degenerates) from a physical one where the chart-free test
+  alone is close to its tolerance (:func:`chart_measure`; without it, unknown).
+* ``pose_details(x)`` (optional) -> dict: what the mechanism adds to the record of one
+  pose, JSON-ready (the 3-(rR)PS: its configuration, the platform's p and R, the
+  leg-plane residual; :func:`pose_details`).
+* ``skeleton(x)`` (for the drawings: ``rrps view``, ``rrps animate``) -> :class:`Skeleton`,
+  the mechanism at one pose as line segments.
 * ``mujoco()`` (for :mod:`rrps.sim.verify`): the mechanism's :class:`SimulationBinding`.
 * ``perturbed(rng, rel, geometry)`` (for :func:`rrps.sim.verify.study`): the same kind of
   model as built rather than as modelled: masses, inertias and centres of mass scaled by
@@ -60,7 +73,7 @@ A :class:`SimulationBinding` is what the MuJoCo checks need of a mechanism
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -72,6 +85,10 @@ from rrps.tables import csv_text
 __all__ = [
     "InverseDynamics",
     "actuator_units",
+    "chart_measure",
+    "coordinate_defaults",
+    "pose_details",
+    "Skeleton",
     "COMPLEX_STEP",
     "complex_step_gradient",
     "KernelTerms",
@@ -79,6 +96,7 @@ __all__ = [
     "MechanismModel",
     "SimulationBinding",
     "is_physical",
+    "open_loop_rates",
     "physical_det",
     "physical_det_gradient",
     "physical_measure",
@@ -174,6 +192,90 @@ def actuator_units(model) -> tuple[str, str]:
     """
     u = tuple(getattr(model, "actuator_units", ("m", "N")))
     return str(u[0]), str(u[1])
+
+
+def coordinate_defaults(model) -> tuple:
+    """The value each coordinate takes when a path neither moves nor fixes it: the
+    model's optional ``coordinate_defaults``, else 0 for every coordinate.
+
+    Parameters
+    ----------
+    model : MechanismModel
+
+    Returns
+    -------
+    tuple of (float or None), length n
+        SI units; None: the user must give that coordinate.
+    """
+    n = len(model.coordinate_names)
+    return tuple(getattr(model, "coordinate_defaults", (0.0,) * n))
+
+
+def chart_measure(model, x) -> float | None:
+    """sigma_min / sigma_max of the chart's Jacobian at one pose, or None where the model
+    does not say (its optional ``chart_measure``).
+
+    Parameters
+    ----------
+    model : MechanismModel
+    x : array_like, shape (n,)
+
+    Returns
+    -------
+    float or None
+        0 where the chart degenerates; None: unknown.
+    """
+    fn = getattr(model, "chart_measure", None)
+    return None if fn is None else float(fn(np.asarray(x, float)))
+
+
+def pose_details(model, x) -> dict:
+    """What a mechanism adds to the record of one pose (its optional ``pose_details``,
+    JSON-ready), else nothing.
+
+    Parameters
+    ----------
+    model : MechanismModel
+    x : array_like, shape (n,)
+
+    Returns
+    -------
+    dict
+    """
+    fn = getattr(model, "pose_details", None)
+    return {} if fn is None else dict(fn(np.asarray(x, float)))
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """A mechanism at one pose as lines, for drawing (the model's ``skeleton(x)``), m.
+
+    Attributes
+    ----------
+    segments : ndarray, shape (S, 2, 3)
+        The links, each from one end to the other.
+    leg : ndarray of int, shape (S,)
+        The actuated joint each link's chain holds (its colour; -1: none).
+    plate : ndarray, shape (M, 3)
+        The output body's polygon (one point or none: drawn as a point).
+    base : ndarray, shape (K, 3)
+        The joints fixed to the ground.
+    origin : ndarray, shape (3,)
+        The output body's reference point (where a gained twist is drawn).
+    axes : ndarray, shape (K, 2, 3)
+        Joint axes drawn as dashed lines through the base joints (the 3-(rR)PS's t_i;
+        may be empty).
+    base_outline : bool
+        Whether the base joints outline a plate (drawn closed) or stand alone.
+    """
+
+    segments: np.ndarray
+    leg: np.ndarray
+    plate: np.ndarray
+    base: np.ndarray
+    origin: np.ndarray
+    axes: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
+    base_outline: bool = False
 
 
 def physical_measure(model: MechanismModel, x) -> np.ndarray:
@@ -290,6 +392,55 @@ def physical_det_gradient(model: MechanismModel, x) -> tuple[np.ndarray, np.ndar
         Exact to rounding (no subtraction).
     """
     return complex_step_gradient(lambda X: physical_det(model, X), x)
+
+
+#: step of the central differences in :func:`open_loop_rates` (rad, m; per s; per s^2)
+RATE_STEP = 1e-6
+
+
+def open_loop_rates(model: MechanismModel, x, xd, xdd) -> np.ndarray:
+    """Eigenvalues of the open-loop dynamics linearised about each state of a
+    motion, with the actuator forces held at the values that produce it.
+
+    Parameters
+    ----------
+    model : MechanismModel
+        Its ``inverse_dynamics``.
+    x, xd, xdd : array_like, shape (N, n)
+        Output coordinates and their first and second time derivatives.
+
+    Returns
+    -------
+    ndarray of complex, shape (N, 2 n)
+        1/s; NaN on a row at a singularity, where the inertia in x is singular.
+
+    Notes
+    -----
+    With tau fixed, tau(x + dx, x-dot + dx-dot, x-ddot + dx-ddot) = tau gives
+    dx-ddot = -T_xdd^-1 (T_x dx + T_xd dx-dot), T_* the partial derivatives of the inverse
+    dynamics (central differences of the model's ``inverse_dynamics``, step RATE_STEP); the
+    eigenvalues are those of [[0, I], [-T_xdd^-1 T_x, -T_xdd^-1 T_xd]]. A positive real
+    part r means that a motion driven by its own forces, open loop, leaves itself like
+    exp(r t): physics, not a numerical defect.
+    """
+    x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
+    inv = model.inverse_dynamics
+    N, n, h = len(x), x.shape[1], RATE_STEP
+    steps = np.concatenate([np.eye(3 * n), -np.eye(3 * n)]) * h  # +-h on x, xd, xdd
+    state = np.concatenate([x, xd, xdd], axis=1)[:, None, :] + steps[None]  # (N, 6n, 3n)
+    s = state.reshape(-1, 3 * n)
+    tau = inv(s[:, :n], s[:, n : 2 * n], s[:, 2 * n :]).tau.reshape(N, 6 * n, n)
+    T = np.swapaxes((tau[:, : 3 * n] - tau[:, 3 * n :]) / (2 * h), 1, 2)  # (N, n, 3n)
+    out = np.full((N, 2 * n), np.nan, dtype=complex)
+    for k in range(N):
+        if not np.all(np.isfinite(T[k])) or np.linalg.cond(T[k, :, 2 * n :]) > 1e12:
+            continue  # on a (chart or physical) singularity: no linearisation in x there
+        Mi = np.linalg.inv(T[k, :, 2 * n :])
+        lin = np.block(
+            [[np.zeros((n, n)), np.eye(n)], [-Mi @ T[k, :, :n], -Mi @ T[k, :, n : 2 * n]]]
+        )
+        out[k] = np.linalg.eigvals(lin)
+    return out
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from rrps import plotting as pl
@@ -225,14 +226,15 @@ def test_animation_frames_share_one_layout(tmp_path):
 
     import imageio_ffmpeg
 
+    from rrps.rrps3.builtin import as_model
     from rrps.rrps3.model import Mechanism
     from rrps.sim.control import Frames
 
     mech = Mechanism()
     t = np.linspace(0, 1, 4)
-    B = np.repeat(mech.base_points[None] * 0.5 + [0, 0, 0.3], 4, axis=0)
+    x = np.array([0.0, 0.3, 0.0])
     tau = np.outer(t, [1.0, -2.0, 3.0])
-    fr = Frames(t, B, B.mean(axis=1), tau, (0.5,), t, tau)
+    fr = Frames(t, (as_model(mech).skeleton(x),) * 4, tau, (0.5,), t, tau)
     fig, draw, _ = pl._frame_figure(mech, fr, "test", (320, 240))
     draw(2)
     axf, axb = fig.axes[1], fig.axes[2]
@@ -254,18 +256,16 @@ def test_a_blitted_frame_is_the_full_draw():
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    from rrps.rrps3.builtin import as_model
     from rrps.rrps3.model import Mechanism
     from rrps.sim.control import Frames
 
     mech = Mechanism()
     t = np.linspace(0, 1, 6)
-    B = (
-        mech.base_points[None] * 0.5
-        + [0, 0, 0.3]
-        + 0.02 * np.sin(3 * t)[:, None, None] * np.array([1.0, 2.0, 0.5])
-    )
+    model = as_model(mech)
+    sk = tuple(model.skeleton(np.array([0.1 * s, 0.2 + 0.3 * np.sin(3 * s), 0.0])) for s in t)
     tau = np.outer(t - 0.4, [1.0, -2.0, 3.0])
-    fr = Frames(t, B, B.mean(axis=1), tau, (0.5,), t, tau)
+    fr = Frames(t, sk, tau, (0.5,), t, tau)
     with matplotlib.rc_context(fname=str(pl.STYLE)):
         fig, draw, moving = pl._frame_figure(mech, fr, "test", (640, 360))
         canvas = FigureCanvasAgg(fig)
@@ -280,7 +280,7 @@ def test_a_blitted_frame_is_the_full_draw():
             full = np.asarray(canvas.buffer_rgba())[:, :, :3].astype(int)
             off = np.abs(blit - full).max(axis=2) > 2
             assert off.mean() < 1e-3, (k, int(off.sum()))
-    assert not np.array_equal(B[0], B[5])  # the frames differ: the check compares motion
+    assert not np.array_equal(sk[0].plate, sk[5].plate)  # the frames differ: it compares motion
 
 
 def test_a_failed_familys_panel_stays_inside_the_coordinates_range(tmp_path):
@@ -345,3 +345,40 @@ def test_a_studys_bands_keep_their_legend_beside_the_data():
     r = _drawn(fig)
     leg, data = fig.axes[0].get_legend(), fig.axes[0].get_window_extent(r)
     assert _inside(fig, leg, r) and leg.get_window_extent(r).x0 >= data.x1
+
+
+@pytest.mark.parametrize(
+    "name, x, planar",
+    [("five-bar", (0.0, 0.08), True), ("3-rpr", (0.0, 0.0, 0.0), True), ("rrps", None, False)],
+)
+def test_a_mechanism_view_is_one_drawing_for_every_mechanism(name, x, planar):
+    """plot_mechanism draws any model from its skeleton: a planar mechanism on 2-D axes
+    (x, y at equal scales; seen from above in 3-D its labels crowded each other), the
+    3-(rR)PS in 3-D with its revolute axes and, at a physical pose, the gained twist; the
+    legend stays on the figure, and on the 2-D views covers no drawn point."""
+    import math
+
+    from rrps.described.mechanisms import BUILTIN
+    from rrps.rrps3.model import Configuration, Mechanism
+    from rrps.singularity import analyse_pose
+
+    if name == "rrps":
+        model = Mechanism(config=Configuration.named("III"))
+        x = (0.0, math.radians(60), 3 * math.sqrt(13) / 32)
+    else:
+        model = BUILTIN[name]()
+    an = analyse_pose(model, np.asarray(x))
+    fig = pl.plot_mechanism(model, an)
+    ax, r = fig.axes[0], _drawn(fig)
+    leg = ax.get_legend()
+    labels = [t.get_text() for t in leg.get_texts()]
+    assert (ax.name == "3d") is not planar and _inside(fig, leg, r)
+    assert "leg 1" in labels
+    if planar:
+        box = leg.get_window_extent(r)
+        for line in ax.lines:
+            for px, py in ax.transData.transform(np.asarray(line.get_xydata())):
+                assert not box.contains(px, py), (name, line.get_label())
+        assert ax.get_aspect() == 1.0 or ax.get_box_aspect() == 1
+    else:
+        assert "revolute axes $t_i$" in labels and "gained $v$" in labels

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from rrps.cli import run
-from rrps.rrps3 import dynamics as dyn
+from rrps.protocol import open_loop_rates
+from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import Configuration, Mechanism
 from rrps.trajectory import rest_to_rest
 from tests.test_doc_numbers import CHECKED_ELSEWHERE, check_claim
@@ -39,7 +40,7 @@ def test_open_loop_rates_agree_with_mujoco(key):
     from rrps.sim.verify import mujoco_open_loop_rates
 
     mech, (x, xd, xdd) = samples(key, [0.0, 0.5, 1.0])
-    ours = np.max(dyn.open_loop_rates(mech, x, xd, xdd).real, axis=1)
+    ours = np.max(open_loop_rates(as_model(mech), x, xd, xdd).real, axis=1)
     theirs = mujoco_open_loop_rates(mech, x, xd, xdd)[:, -1]
     assert np.all(ours > 15)  # unstable: errors grow e-fold in under 70 ms
     assert np.allclose(ours, theirs, rtol=0.02)
@@ -51,7 +52,7 @@ def test_open_loop_rates_agree_with_mujoco(key):
 
 def test_configuration_I_is_marginally_stable_open_loop():
     mech, (x, xd, xdd) = samples("I", [0.0, 0.5, 1.0])
-    assert np.max(dyn.open_loop_rates(mech, x, xd, xdd).real) < 0.1
+    assert np.max(open_loop_rates(as_model(mech), x, xd, xdd).real) < 0.1
 
 
 def _csv(path, key, n=201):

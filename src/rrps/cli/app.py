@@ -9,6 +9,7 @@ import click
 import numpy as np
 
 from rrps.errors import BadValue, InputError
+from rrps.protocol import coordinate_defaults
 from rrps.rrps3.model import Configuration, Mechanism, Params
 
 __all__ = ["ANGLE_MAX_DEG", "CLI_UNITS", "MECHANISMS", "SYMBOLIC_MAX_S", "VERIFY_MAX_S", "Z_MAX_M"]
@@ -29,41 +30,62 @@ MECHANISMS = ("rrps", "five-bar", "3-rpr")
 
 
 def _mechanism(config: str, alpha, beta, chart: str, params, mechanism: str = "rrps"):
-    """The 3-(rR)PS (a Mechanism) or a built-in GenericModel (``--mechanism``)."""
+    """The mechanism the options name, as the one :class:`rrps.protocol.MechanismModel`
+    every command works on: the 3-(rR)PS (:func:`_rrps`, wrapped by
+    :func:`rrps.rrps3.builtin.as_model`), a built-in mechanism or a mechanism file
+    (``--mechanism``). This is where the command line meets the pipeline: no command
+    looks at the mechanism's type after it."""
+    from rrps.rrps3.builtin import as_model
+
+    if mechanism == "rrps":
+        return as_model(_rrps(config, alpha, beta, chart, params, mechanism, ""))
+    return _described(config, alpha, beta, chart, params, mechanism)
+
+
+def _described(config: str, alpha, beta, chart: str, params, mechanism: str):
+    """A built-in GenericModel or one from a mechanism file, refusing the 3-(rR)PS's
+    options."""
+    from rrps.described.mechanisms import BUILTIN
+    from rrps.inputs import MECHANISM_FILES, load_mechanism
+
+    is_file = mechanism.lower().endswith(MECHANISM_FILES)
+    if mechanism not in MECHANISMS and not is_file:
+        raise BadValue(
+            "mechanism",
+            mechanism,
+            ", ".join(MECHANISMS)
+            + ", or a "
+            + "/".join(MECHANISM_FILES)
+            + " file of joints and links",
+        )
+    given = [
+        n
+        for n, v, d in (
+            ("config", config, "I"),
+            ("alpha", alpha, None),
+            ("beta", beta, None),
+            ("chart", chart, "native"),
+            ("params", params, None),
+        )
+        if v != d
+    ]
+    if given:
+        raise BadValue(
+            given[0],
+            locals()[given[0]],
+            f"the 3-(rR)PS's option: leave it out with --mechanism {mechanism}",
+        )
+    return load_mechanism(mechanism) if is_file else BUILTIN[mechanism]()
+
+
+def _rrps(config: str, alpha, beta, chart: str, params, mechanism: str, command: str):
+    """The 3-(rR)PS's :class:`~rrps.rrps3.model.Mechanism` from its options, for the
+    commands that are its alone (``command``; they refuse another ``--mechanism``)."""
     from rrps.inputs import load_params
 
     if mechanism != "rrps":
-        from rrps.described.mechanisms import BUILTIN
-        from rrps.inputs import MECHANISM_FILES, load_mechanism
-
-        is_file = mechanism.lower().endswith(MECHANISM_FILES)
-        if mechanism not in MECHANISMS and not is_file:
-            raise BadValue(
-                "mechanism",
-                mechanism,
-                ", ".join(MECHANISMS)
-                + ", or a "
-                + "/".join(MECHANISM_FILES)
-                + " file of joints and links",
-            )
-        given = [
-            n
-            for n, v, d in (
-                ("config", config, "I"),
-                ("alpha", alpha, None),
-                ("beta", beta, None),
-                ("chart", chart, "native"),
-                ("params", params, None),
-            )
-            if v != d
-        ]
-        if given:
-            raise BadValue(
-                given[0],
-                locals()[given[0]],
-                f"the 3-(rR)PS's option: leave it out with --mechanism {mechanism}",
-            )
-        return load_mechanism(mechanism) if is_file else BUILTIN[mechanism]()
+        label = _described(config, alpha, beta, chart, params, mechanism).describe()["mechanism"]
+        raise BadValue("mechanism", label, f"rrps: '{command}' derives the 3-(rR)PS only")
     p, given = load_params(params, with_config=True) if params is not None else (Params(), {})
     alpha = _alphas(alpha) if alpha is not None else given.get("alpha")
     beta = beta if beta is not None else given.get("beta")
@@ -213,20 +235,26 @@ def _fixed_tuple(mech, fixed: dict[int, float], vary: int) -> tuple:
             _to_cli(mech, vary, fixed[vary]),
             "not the coordinate that --vary moves",
         )
-    vals = []
-    for j in range(len(names)):
-        if j in fixed:
-            vals.append(float(fixed[j]))
-        elif j == vary:
-            vals.append(0.0)
-        elif isinstance(mech, Mechanism) and names[j] == "z":
+    _require_fixed(mech, set(fixed) | {vary})
+    defaults = coordinate_defaults(mech)
+    return tuple(
+        float(fixed[j]) if j in fixed else 0.0 if j == vary else float(defaults[j])
+        for j in range(len(names))
+    )
+
+
+def _require_fixed(mech, given: set, moved: str = "") -> None:
+    """Refuse a path that leaves out a coordinate with no default (the 3-(rR)PS's z in
+    Configuration III: :func:`rrps.protocol.coordinate_defaults`)."""
+    names = _names(mech)
+    for j, d in enumerate(coordinate_defaults(mech)):
+        if d is None and j not in given:
+            unit = "metres" if _is_length(mech, j) else "degrees"
             raise InputError(
-                "fix z is out of range: Configuration III needs z=<metres>, "
-                "e.g. --fix phi=0,z=0.33802"
+                f"fix {names[j]} is out of range: {_label(mech)} needs {names[j]}=<{unit}>"
+                f"{moved}, e.g. --fix {names[j]}=0.33802",
+                "fix",
             )
-        else:
-            vals.append(0.0)
-    return tuple(vals)
 
 
 def _path(mech: Mechanism, vary: str, fix: str | None):

@@ -3,7 +3,6 @@ and ``jacobian``."""
 
 from __future__ import annotations
 
-import math
 import os
 from contextlib import contextmanager
 from pathlib import Path
@@ -27,11 +26,12 @@ from rrps.cli.app import (
     _parse_x,
     _path,
     _path_options,
+    _rrps,
     _to_cli,
     main,
 )
 from rrps.errors import BadValue, InputError
-from rrps.rrps3.model import Mechanism
+from rrps.protocol import actuator_units
 
 __all__ = []
 
@@ -52,44 +52,52 @@ __all__ = []
 def pose(config, alpha, beta, chart, params, mechanism, x_text, as_json):
     from rrps.singularity import analyse_pose
 
-    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
-    x = _parse_x(mech, x_text)
-    if not isinstance(mech, Mechanism):
-        return _pose_model(mech, x, x_text, as_json)
-    an = analyse_pose(mech, x, what=f"x = {x_text!r} is unreachable")
-    P, q, A, B, rank, kind, info = an.pose, an.q, an.A, an.B, an.rank_A, an.kind, an.point
+    model = _mechanism(config, alpha, beta, chart, params, mechanism)
+    x = _parse_x(model, x_text)
+    an = analyse_pose(model, x, what=f"x = {x_text!r} is unreachable")
+    info, d = an.point, dict(an.details)
+    qn = d.pop("q_names", None) or [f"q_{i + 1}" for i in range(len(an.q))]
+    qu = d.pop("q_units", None) or [actuator_units(model)[0]] * len(an.q)
+    residual = d.pop("leg_plane_residual", None)
     out = {
-        "configuration": mech.config.name,
-        "alpha_deg": math.degrees(mech.config.alpha),
-        "alphas_deg": [math.degrees(a) for a in mech.config.leg_alphas],
-        "beta_deg": math.degrees(mech.config.beta),
-        "chart": mech.config.chart,
-        "coordinates": list(mech.config.coordinate_names),
-        "x": [_to_cli(mech, i, v) for i, v in enumerate(x)],
-        "p": P.p.tolist(),
-        "R": P.R.tolist(),
-        "q": q.tolist(),
-        "A": A.tolist(),
-        "B": B.tolist(),
+        "mechanism": _label(model),
+        **d,
+        "coordinates": list(_names(model)),
+        "x": [_to_cli(model, i, v) for i, v in enumerate(x)],
+        "q": an.q.tolist(),
+        "q_names": list(qn),
+        "q_units": list(qu),
+        "A": an.A.tolist(),
+        "B": an.B.tolist(),
         "det_A": an.det_A,
-        "rank_A": rank,
-        "kind": kind,
+        "rank_A": an.rank_A,
+        "kind": an.kind,
         "twist_measure": info.twist_measure,
-        "leg_plane_residual": an.leg_plane_residual,
     }
-    if kind != "regular":
+    if residual is not None:
+        out["leg_plane_residual"] = residual
+    if an.kind != "regular":
         out["null_vector"] = list(info.null_vector)
-    text = "\n".join(
-        [
-            f"{mech.config.label()}, chart {mech.config.chart}",
-            f"x = {out['x']}  ({', '.join(mech.config.coordinate_names)}; deg, m)",
-            f"p = {np.array2string(P.p, precision=6)} m",
-            "R =\n" + np.array2string(P.R, precision=6),
-            f"q = {np.array2string(q, precision=6)} m",
-        ]
-        + _jacobian_lines(A, B, out["det_A"], rank, kind, info.twist_measure, info.null_vector)
+    _emit(out, as_json, "\n".join(_pose_lines(model, an, out)))
+
+
+def _pose_lines(model, an, out: dict) -> list[str]:
+    """The text of ``rrps pose``: the mechanism, x, the output body's pose where the
+    mechanism gives it, q, then :func:`_jacobian_lines`."""
+    names = _names(model)
+    units = ", ".join("m" if _is_length(model, i) else "deg" for i in range(len(names)))
+    chart = f", chart {out['chart']}" if "chart" in out else ""
+    lines = [f"{out['mechanism']}{chart}", f"x = {out['x']}  ({', '.join(names)}; {units})"]
+    if "p" in out:
+        lines.append(f"p = {np.array2string(np.asarray(out['p']), precision=6)} m")
+    if "R" in out:
+        lines.append("R =\n" + np.array2string(np.asarray(out["R"]), precision=6))
+    q = zip(out["q_names"], an.q, out["q_units"])
+    lines.append("q = " + ", ".join(f"{n} {v:.6g} {u}" for n, v, u in q))
+    info = an.point
+    return lines + _jacobian_lines(
+        an.A, an.B, an.det_A, an.rank_A, an.kind, info.twist_measure, info.null_vector
     )
-    _emit(out, as_json, text)
 
 
 def _jacobian_lines(A, B, det: float, rank: int, kind: str, measure: float, null) -> list:
@@ -105,66 +113,6 @@ def _jacobian_lines(A, B, det: float, rank: int, kind: str, measure: float, null
         if kind != "regular"
         else []
     )
-
-
-def _model_kind(model, x) -> tuple:
-    """(A, det A, rank A, kind) of a described mechanism at one x: 'regular', or
-    'physical' / 'chart' by the chart-free test."""
-    from rrps.protocol import is_physical
-
-    A = model.jacobian_A(x[None])[0]
-    rank = int(np.linalg.matrix_rank(A, tol=1e-7 * np.max(np.abs(A))))
-    kind = (
-        "regular"
-        if rank == len(x)
-        else ("physical" if bool(is_physical(model, x[None])[0]) else "chart")
-    )
-    return A, float(model.det_A(x[None])[0]), rank, kind
-
-
-def _pose_model(model, x, x_text, as_json) -> None:
-    """``rrps pose`` for a described mechanism: q, A, B, det A and the kind."""
-    from rrps.crossing import null_vector
-    from rrps.protocol import physical_measure
-
-    q = model.check_stroke(x[None], f"x = {x_text!r} is unreachable")[0]
-    A, det, rank, kind = _model_kind(model, x)
-    B = -np.diag(model.force_factor(x[None], q[None])[0])
-    names, qn = _names(model), model.desc.q_names
-    out = {
-        "mechanism": _label(model),
-        "coordinates": list(names),
-        "x": [_to_cli(model, i, v) for i, v in enumerate(x)],
-        "q": q.tolist(),
-        "q_names": list(qn),
-        "q_units": list(model.desc.q_units),
-        "A": A.tolist(),
-        "B": B.tolist(),
-        "det_A": det,
-        "rank_A": rank,
-        "kind": kind,
-        "twist_measure": float(physical_measure(model, x[None])[0]),
-    }
-    if kind != "regular":
-        out["null_vector"] = null_vector(model, x).tolist()
-    units = ", ".join("m" if _is_length(model, i) else "deg" for i in range(len(x)))
-    text = "\n".join(
-        [
-            f"{_label(model)}",
-            f"x = {out['x']}  ({', '.join(names)}; {units})",
-            "q = " + ", ".join(f"{n} {v:.6g} {u}" for n, v, u in zip(qn, q, model.desc.q_units)),
-        ]
-        + _jacobian_lines(A, B, det, rank, kind, out["twist_measure"], out.get("null_vector"))
-    )
-    _emit(out, as_json, text)
-
-
-def _only_rrps(mech, command: str) -> None:
-    """Refuse a command that is the 3-(rR)PS's alone for another mechanism."""
-    if not isinstance(mech, Mechanism):
-        raise BadValue(
-            "mechanism", _label(mech), f"rrps: '{command}' draws or derives the 3-(rR)PS only"
-        )
 
 
 # --------------------------------------------------------------------------- view
@@ -196,30 +144,12 @@ def view(config, alpha, beta, chart, params, mechanism, x_text, out_file):
     target = check_output(out_file)
     if target.suffix.lower() != ".png":
         raise BadValue("out", out_file, "a file name ending in .png")
-    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
-    x = _parse_x(mech, x_text)
-    if not isinstance(mech, Mechanism):
-        return _view_model(mech, x, x_text, target)
-    an = analyse_pose(mech, x, what=f"x = {x_text!r} is unreachable")
-    files = save_figure(plot_mechanism(mech, an), target.with_suffix(""))
+    model = _mechanism(config, alpha, beta, chart, params, mechanism)
+    x = _parse_x(model, x_text)
+    an = analyse_pose(model, x, what=f"x = {x_text!r} is unreachable")
+    files = save_figure(plot_mechanism(model, an), target.with_suffix(""))
     click.echo(
-        f"{mech.config.label()} at x = {x_text}: {an.kind}; files: "
-        + ", ".join(str(f) for f in files)
-    )
-
-
-def _view_model(model, x, x_text: str, target: Path) -> None:
-    """``rrps view`` for a described mechanism: its skeleton at x, with the pose's kind."""
-    from rrps.plotting import plot_skeleton, save_figure
-
-    model.check_stroke(x[None], f"x = {x_text!r} is unreachable")
-    _, det, _, kind = _model_kind(model, x)
-    files = save_figure(
-        plot_skeleton(model, x, f"{_label(model)}: {kind} pose, det A = {det:.3g}"),
-        target.with_suffix(""),
-    )
-    click.echo(
-        f"{_label(model)} at x = {x_text}: {kind}; files: " + ", ".join(str(f) for f in files)
+        f"{_label(model)} at x = {x_text}: {an.kind}; files: " + ", ".join(str(f) for f in files)
     )
 
 
@@ -256,80 +186,40 @@ def _point_json(mech, p, vary):
 def singularities(config, alpha, beta, chart, params, mechanism, vary, fix, samples, as_json):
     from rrps.singularity import find_singularities
 
-    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
-    path = _path(mech, vary, fix)
+    model = _mechanism(config, alpha, beta, chart, params, mechanism)
+    path = _path(model, vary, fix)
     i = path.index
-    if not isinstance(mech, Mechanism):
-        return _singularities_model(mech, path, samples, as_json)
-    pts = find_singularities(mech, path, samples=samples)
-    name = mech.config.coordinate_names[i]
-    unit = "m" if name == "z" else "deg"
-    _reachable_points(mech, pts, i, name, unit)
+    pts = find_singularities(model, path, samples=samples)
+    name = _names(model)[i]
+    unit = "m" if _is_length(model, i) else "deg"
+    _reachable_points(model, pts, i, name, unit)
+    d = model.describe()
     out = {
-        "configuration": mech.config.name,
-        "chart": mech.config.chart,
+        "mechanism": _label(model),
+        **({"configuration": d["configuration"]["name"]} if "configuration" in d else {}),
+        **({"chart": d["chart"]} if "chart" in d else {}),
         "vary": name,
         "unit": unit,
-        "points": [_point_json(mech, p, i) for p in pts],
+        "points": [_point_json(model, p, i) for p in pts],
     }
-    lines = [f"{mech.config.label()}, chart {mech.config.chart}: {len(pts)} singular point(s)"]
+    chart = f", chart {out['chart']}" if "chart" in out else ""
+    lines = [f"{_label(model)}{chart}: {len(pts)} singular point(s)"]
     for p in out["points"]:
+        also = p["chart_degenerate"] and p["kind"] == "physical"
         lines.append(
             f"  {name} = {p['value']:.6f} {unit}: order {p['order']}, {p['kind']}"
             f", null vector {np.round(p['null_vector'], 6).tolist()}"
-            + (
-                " (chart also degenerate)"
-                if p["chart_degenerate"] and p["kind"] == "physical"
-                else ""
-            )
+            + (" (chart also degenerate)" if also else "")
         )
     _emit(out, as_json, "\n".join(lines))
 
 
-def _singularities_model(model, path, samples: int, as_json: bool) -> None:
-    """``rrps singularities`` for a described mechanism: the one scanner, the kind from the
-    chart-free Jacobian, the null vector of A."""
-    from rrps.crossing import null_vector
-    from rrps.protocol import is_physical, physical_measure
-    from rrps.singularity import line_along, scan_zeros
-
-    i = path.index
-    name, unit = _names(model)[i], "m" if _is_length(model, i) else "deg"
-    pts = []
-    for v, k in scan_zeros(line_along(model, path), samples):
-        x = path.x(np.array([v]))[0]
-        model.check_stroke(
-            x[None],
-            f"singular point {name} = {_to_cli(model, i, v):g} {unit} "
-            "is unreachable (narrow --vary or change --fix)",
-        )
-        pts.append(
-            {
-                "value": _to_cli(model, i, v),
-                "order": int(k),
-                "kind": "physical" if bool(is_physical(model, x[None])[0]) else "chart",
-                "null_vector": null_vector(model, x).tolist(),
-                "twist_measure": float(physical_measure(model, x[None])[0]),
-            }
-        )
-    out = {"mechanism": _label(model), "vary": name, "unit": unit, "points": pts}
-    lines = [f"{_label(model)}: {len(pts)} singular point(s)"] + [
-        f"  {name} = {p['value']:.6f} {unit}: order {p['order']}, {p['kind']}, null vector "
-        f"{np.round(p['null_vector'], 6).tolist()}"
-        for p in pts
-    ]
-    _emit(out, as_json, "\n".join(lines))
-
-
-def _reachable_points(mech, pts, i, name, unit) -> None:
+def _reachable_points(model, pts, i, name, unit) -> None:
     """Refuse singular points the actuators cannot reach (as 'rrps pose' refuses them)."""
-    from rrps.rrps3 import kinematics as kin
-
     for p in pts:
-        kin.check_stroke(
-            mech,
+        model.check_stroke(
             np.asarray(p.x, dtype=float),
-            f"singular point {name} = {_to_cli(mech, i, p.value):g} {unit} "
+            f"singular point {name} = {_to_cli(model, i, p.value):g} {unit} "
             "is unreachable (narrow --vary or change --fix)",
         )
 
@@ -352,33 +242,37 @@ def _reachable_points(mech, pts, i, name, unit) -> None:
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 def map_cmd(config, alpha, beta, chart, params, mechanism, vary, fix, against, resolution, out_dir):
     from rrps.atomic import check_output
-    from rrps.report import write_maps
+    from rrps.report import write_maps, write_model_map
 
     check_output(out_dir, folder=True)
-    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
-    if not isinstance(mech, Mechanism):
-        from rrps.report import write_model_map
-
-        if vary is None:
-            raise BadValue(
-                "vary", None, f"name=lo:hi for {_label(mech)}, e.g. {_names(mech)[0]}=-0.05:0.05"
-            )
-        path = _path(mech, vary, fix)
-        other = None if against is None else _coord_index(mech, against, "against")
-        for f in write_model_map(mech, path, Path(out_dir), other, resolution=resolution):
-            click.echo(str(f))
-        return
-    if vary is None:
-        vary = "theta=30:90" if mech.config.name == "III" else "theta=-90:90"
-        if fix is None and mech.config.name == "III":
-            from rrps.paper import EQ34_Z
-
-            fix = f"phi=0,z={EQ34_Z!r}"  # the paper's Config III path
-    path = _path(mech, vary, fix)
-    other = None if against is None else _coord_index(mech, against, "against")
-    files = write_maps(mech, path, Path(out_dir), other=other, resolution=resolution)
+    model = _mechanism(config, alpha, beta, chart, params, mechanism)
+    vary, fix = _map_path(model, vary, fix)
+    path = _path(model, vary, fix)
+    other = None if against is None else _coord_index(model, against, "against")
+    if mechanism == "rrps":  # the paper's maps, with the 3-(rR)PS's workspace surfaces
+        mech = _rrps(config, alpha, beta, chart, params, mechanism, "map")
+        files = write_maps(mech, path, Path(out_dir), other=other, resolution=resolution)
+    else:
+        files = write_model_map(model, path, Path(out_dir), other, resolution=resolution)
     for f in files:
         click.echo(str(f))
+
+
+def _map_path(model, vary: str | None, fix: str | None) -> tuple[str, str | None]:
+    """--vary and --fix of ``rrps map``: the user's, else the paper's path of the
+    mechanism's configuration (:data:`rrps.paper.MAP_PATHS`); a mechanism the paper does
+    not map needs --vary."""
+    from rrps.paper import MAP_PATHS
+
+    if vary is not None:
+        return vary, fix
+    name = model.describe().get("configuration", {}).get("name")
+    if name not in MAP_PATHS:
+        raise BadValue(
+            "vary", None, f"name=lo:hi for {_label(model)}, e.g. {_names(model)[0]}=-0.05:0.05"
+        )
+    vary, paper_fix = MAP_PATHS[name]
+    return vary, paper_fix if fix is None else fix
 
 
 # --------------------------------------------------------------------------- jacobian
@@ -490,8 +384,7 @@ def jacobian(
 
     from rrps.rrps3.symbolic import describe_fixed, exact, jacobians_along_path
 
-    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
-    _only_rrps(mech, "jacobian")
+    mech = _rrps(config, alpha, beta, chart, params, mechanism, "jacobian")
     if not symbolic:
         raise InputError(
             "symbolic = off is out of range: add --symbolic (numeric A at a "

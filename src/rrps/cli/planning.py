@@ -20,11 +20,12 @@ from rrps.cli.app import (
     _number,
     _parse_fix,
     _q_unit,
+    _require_fixed,
     _to_cli,
     main,
 )
-from rrps.errors import BadValue, CheckFailed, InputError
-from rrps.rrps3.model import ChartKind, Mechanism
+from rrps.errors import BadValue, CheckFailed
+from rrps.rrps3.model import Mechanism
 
 __all__ = []
 
@@ -100,17 +101,7 @@ def _plan_knots(mech, vary, fix, through, times, rate, accel, jerk):
                 _to_cli(mech, i, fixed[i]),
                 "not a coordinate that --vary moves",
             )
-    if (
-        isinstance(mech, Mechanism)
-        and mech.config.chart_kind is ChartKind.TILT
-        and 2 not in idx
-        and 2 not in fixed
-    ):
-        raise InputError(
-            "fix z is out of range: Configuration III needs z=<metres> (or "
-            "--vary z), e.g. --fix phi=0,z=0.33802",
-            "fix",
-        )
+    _require_fixed(mech, set(idx) | set(fixed), " (or --vary it)")
     n_int = len(ts) - 2
 
     def per(opt, name):

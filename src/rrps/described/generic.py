@@ -37,7 +37,7 @@ from rrps.core import mechanics as core
 from rrps.core.batching import pad_rows
 from rrps.core.mujoco import SOLIMP, SOLREF, TIMESTEP, load
 from rrps.errors import InputError, Unreachable
-from rrps.protocol import KernelTerms, KernelTermsA
+from rrps.protocol import KernelTerms, KernelTermsA, Skeleton
 
 __all__ = [
     "angle",
@@ -50,7 +50,6 @@ __all__ = [
     "Loop",
     "SHARED_MODELS",
     "shared_kernel",
-    "Skeleton",
     "planar_rotation",
     "rotation_z",
 ]
@@ -432,19 +431,6 @@ def _chunked(fn, arrays):
     return jax.tree_util.tree_map(lambda *o: np.concatenate(o, axis=0), *outs)
 
 
-@dataclass(frozen=True)
-class Skeleton:
-    """A mechanism at one pose as lines (:meth:`GenericModel.skeleton`), m: segments
-    (S, 2, 3) with ``leg`` (S,) the actuated joint each belongs to (-1: none), the output
-    body's polygon (M, 3), the base anchors (K, 3) and the output body's origin (3,)."""
-
-    segments: np.ndarray
-    leg: np.ndarray
-    plate: np.ndarray
-    base: np.ndarray
-    origin: np.ndarray
-
-
 def _leg_of(bodies, k: int, names: list) -> int:
     """The actuated index on body k's chain: its own, an ancestor's, or a descendant's."""
     j = k
@@ -652,7 +638,7 @@ class GenericModel:
 
         Returns
         -------
-        Skeleton
+        rrps.protocol.Skeleton
             Each body but the output one as the segment from its frame's origin to twice
             its centre of mass (a uniform link's far end), m; ``leg``: the index of the
             actuated joint on its chain (-1 for none); the output body as the polygon of
@@ -808,6 +794,10 @@ class GenericModel:
     def q_velocity(self, x, xd) -> np.ndarray:
         """q-dot (..., n)."""
         return self._call("qd", np.asarray(x), np.asarray(xd))
+
+    def pose_details(self, x) -> dict:
+        """The actuated joints' names and units, for the record of a pose (``rrps pose``)."""
+        return {"q_names": list(self.desc.q_names), "q_units": list(self.desc.q_units)}
 
     def describe(self) -> dict:
         """The mechanism's name and parameters, JSON-ready."""

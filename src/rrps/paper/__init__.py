@@ -18,6 +18,7 @@ from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.model import Configuration, Mechanism
 
 __all__ = [
+    "MAP_PATHS",
     "compare_printed",
     "EntryDiff",
     "eq23",
@@ -40,6 +41,14 @@ EQ23_SCALE = 128.0
 EQ34_SCALE = 64.0
 #: Section 5.3: the Config III path has phi = 0, z = 3 sqrt(13) / 32 m.
 EQ34_Z = 3.0 * math.sqrt(13.0) / 32.0
+#: ``rrps map``'s default path per configuration (--vary, --fix in CLI units: deg, m):
+#: theta over the paper's range (Figs. 6b, 11a-14a), Config III at the Section 5.3 height
+MAP_PATHS = {
+    "I": ("theta=-90:90", None),
+    "II": ("theta=-90:90", None),
+    "mixed": ("theta=-90:90", None),
+    "III": ("theta=30:90", f"phi=0,z={EQ34_Z!r}"),
+}
 
 
 @shared

@@ -136,7 +136,6 @@ __all__ = [
     "plot_map",
     "plot_mechanism",
     "plot_orientation",
-    "plot_skeleton",
     "plot_study_bands",
     "plot_success",
     "plot_tracking",
@@ -897,18 +896,19 @@ def plot_success(studies: dict):
 
 @_styled
 def plot_mechanism(mech, analysis, title: str = ""):
-    """The mechanism at one pose in 3-D (the counterpart of the paper's Fig. 4): the base
-    and its joints A_i, the legs A_i B_i, each metamorphic joint's revolute axis t_i, the
-    platform, and at a physical singularity the gained twist as arrows.
+    """The mechanism at one pose in 3-D (the 3-(rR)PS's is the counterpart of the paper's
+    Fig. 4): its base joints, links coloured by leg, joint axes, the output body, and at
+    a physical singularity the gained twist as arrows.
 
     Parameters
     ----------
-    mech : Mechanism
-        Parameters and configuration (its base points, platform points and axes t_i).
+    mech : Mechanism or rrps.protocol.MechanismModel
+        Its ``skeleton`` (:class:`rrps.protocol.Skeleton`; the 3-(rR)PS: base, legs A_i
+        B_i, revolute axes t_i, platform).
     analysis : rrps.singularity.PoseAnalysis
         The pose and its kind (:func:`rrps.singularity.analyse_pose`).
     title : str, optional
-        Default: the configuration, the pose's kind and det A.
+        Default: the mechanism, the pose's kind and det A.
 
     Returns
     -------
@@ -916,86 +916,33 @@ def plot_mechanism(mech, analysis, title: str = ""):
 
     Notes
     -----
-    The gained twist (omega b; v) spans the kernel of the chart-free J: the platform can
-    move with it while the actuators are locked. It is drawn at the platform centre: omega
-    (red, direction of the rotation axis) and v (black), scaled to the platform radius; the
-    platform is purple, the legs in their colours of every figure.
+    A gained twist (omega b; v) spans the kernel of the chart-free J: the platform can
+    move with it while the actuators are locked. It is drawn at the output body's origin:
+    omega (red, direction of the rotation axis) and v (black), 1.5 times the plate's
+    radius long; the platform is purple, the legs in their colours of every figure. A
+    mechanism whose chart-free J is not a 6-D twist gets no arrows.
     """
+    from rrps.rrps3.builtin import as_model
+
+    model = as_model(mech)
     fig = Figure(figsize=(6.4, 5.8), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    _draw_mechanism(
-        ax, mech, np.asarray(analysis.pose.B), np.asarray(analysis.pose.p), analysis.null_twist
-    )
+    sk = model.skeleton(np.asarray(analysis.point.x))
+    ax = _skeleton_axes(fig, _skeleton_points([sk]))
+    twist = analysis.null_twist if len(analysis.null_twist) == 6 else ()
+    _draw_skeleton(ax, sk, _leg_colors(sk), _skeleton_points([sk]), twist)
     ax.legend(loc="upper left")
-    _title(
-        ax, title or f"{mech.config.label()}: {analysis.kind} pose, det A = {analysis.det_A:.3g}"
-    )
+    label = model.describe()["mechanism"]
+    _title(ax, title or f"{label}: {analysis.kind} pose, det A = {analysis.det_A:.3g}")
     return fig
 
 
-#: the platform's colour in the 3-D views: none of the legs' (C0, C1, C2)
+#: the platform's colour in the 3-D views: none of the legs' (C0, C1, C2, ...)
 PLATFORM = "tab:purple"
 
 
-def _draw_mechanism(
-    ax, mech, B: np.ndarray, p: np.ndarray, twist=(), colors=None, points: np.ndarray | None = None
-) -> None:
-    """Base, legs (``colors``, default one per leg), revolute axes, platform and the gained
-    twist (arrows at p) on a 3-D axis, with equal scales around ``points`` (default the
-    base and platform points)."""
-    A, r = mech.base_points, float(mech.params.b)
-    colors = colors or [f"C{i}" for i in range(3)]  # the legs' colours of every figure
-    ax.plot(*np.vstack([A, A[:1]]).T, color="0.3", lw=2, label="base")
-    ax.plot(*np.vstack([B, B[:1]]).T, color=PLATFORM, lw=2.5, label="platform")
-    ax.add_collection3d(_triangle(B, PLATFORM))
-    for i in range(3):
-        ax.plot(*np.stack([A[i], B[i]]).T, color=colors[i], lw=2.5, label=f"leg {i + 1}")
-        t = mech.t_axes[i] * 0.6 * r
-        ax.plot(
-            *np.stack([A[i] - t, A[i] + t]).T,
-            color="k",
-            lw=1,
-            ls="--",
-            label="revolute axes $t_i$" if i == 0 else None,
-        )
-    ax.scatter(*A.T, color="0.3", s=18)
-    ax.scatter(*B.T, color=PLATFORM, s=18)
-    if twist:
-        w, v = np.asarray(twist[:3]), np.asarray(twist[3:])
-        for vec, col, lab in ((w, "tab:red", r"gained $\omega$ (axis)"), (v, "k", "gained $v$")):
-            if np.linalg.norm(vec) > 1e-6:
-                d = vec / np.linalg.norm(vec) * 1.5 * r
-                ax.quiver(*p, *d, color=col, lw=2, arrow_length_ratio=0.2, label=lab)
-    _equal_axes(ax, np.vstack([A, B]) if points is None else points)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
-
-
-@_styled
-def plot_skeleton(model, x, title: str):
-    """A described mechanism (:mod:`rrps.described.generic`) at one pose in 3-D: its bodies
-    as links, coloured by the actuated joint of their chain, the base joints and the output body.
-
-    Parameters
-    ----------
-    model : rrps.described.generic.GenericModel
-    x : array_like, shape (n,)
-        SI units (rad, m).
-    title : str
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    fig = Figure(figsize=(6.4, 5.8), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    sk = model.skeleton(x)
-    n = len(model.coordinate_names)
-    _draw_skeleton(ax, sk, [f"C{i}" for i in range(n)], _skeleton_points([sk]))
-    ax.legend(loc="upper left")
-    _title(ax, title)
-    return fig
+def _leg_colors(sk) -> list[str]:
+    """One colour per actuated joint: leg i in C(i) in every figure."""
+    return [f"C{i}" for i in range(int(np.max(sk.leg, initial=-1)) + 1)]
 
 
 def _skeleton_points(sks) -> np.ndarray:
@@ -1005,35 +952,78 @@ def _skeleton_points(sks) -> np.ndarray:
     )
 
 
-def _draw_skeleton(ax, sk, colors, points: np.ndarray) -> None:
-    """A :class:`rrps.described.generic.Skeleton` on a 3-D axis: links coloured by leg (``colors``,
-    one per actuated joint), the base joints, the output body; equal scales around
-    ``points``, seen from above when the mechanism is planar (z = 0)."""
-    ax.scatter(*sk.base.T, color="0.3", s=18, label="base joints")
+def _skeleton_axes(fig, points: np.ndarray, spec=None):
+    """The axes a skeleton is drawn on: 3-D, or 2-D (x, y) for a planar mechanism (every
+    point at z = 0), where a 3-D view seen from above would crowd its labels."""
+    args = () if spec is None else (spec,)
+    if np.ptp(points[:, 2]) < 1e-9:
+        return fig.add_subplot(*args)
+    return fig.add_subplot(*args, projection="3d")
+
+
+def _draw_skeleton(ax, sk, colors, points: np.ndarray, twist=()) -> None:
+    """A :class:`rrps.protocol.Skeleton` on a 3-D axis (or a 2-D one, x and y, for a planar
+    mechanism): the base joints (outlined when they form a plate), links coloured by leg
+    (``colors``, one per actuated joint), joint axes dashed, the output body, and a gained
+    twist (omega b; v) as arrows at its origin; equal scales around ``points``."""
+    k = 3 if ax.name == "3d" else 2  # coordinates drawn
+
+    def line(P, **kw):
+        return ax.plot(*np.asarray(P)[:, :k].T, **kw)
+
+    if sk.base_outline:
+        line(np.vstack([sk.base, sk.base[:1]]), color="0.3", lw=2, label="base")
+        ax.scatter(*sk.base[:, :k].T, color="0.3", s=18)
+    else:
+        ax.scatter(*sk.base[:, :k].T, color="0.3", s=18, label="base joints", zorder=4)
     seen = set()
     for (a, b), leg in zip(sk.segments, sk.leg):
         lab = f"leg {leg + 1}" if leg >= 0 and leg not in seen else None
         seen.add(leg)
-        ax.plot(*np.stack([a, b]).T, color=colors[leg] if leg >= 0 else "0.5", lw=2.5, label=lab)
+        line(np.stack([a, b]), color=colors[leg] if leg >= 0 else "0.5", lw=2.5, label=lab)
+    for j, (a, b) in enumerate(sk.axes):
+        line(
+            np.stack([a, b]),
+            color="k",
+            lw=1,
+            ls="--",
+            label="revolute axes $t_i$" if not j else None,
+        )
+    _draw_plate(ax, sk, k)
+    if len(twist) and k == 3:
+        r = float(np.max(np.linalg.norm(sk.plate - sk.origin, axis=1), initial=0.0))
+        r = r or 0.25 * float(np.max(np.ptp(points, axis=0)))
+        w, v = np.asarray(twist[:3]), np.asarray(twist[3:])
+        for vec, col, lab in ((w, "tab:red", r"gained $\omega$ (axis)"), (v, "k", "gained $v$")):
+            if np.linalg.norm(vec) > 1e-6:
+                d = vec / np.linalg.norm(vec) * 1.5 * r
+                ax.quiver(*sk.origin, *d, color=col, lw=2, arrow_length_ratio=0.2, label=lab)
+    _equal_axes(ax, points)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if k == 3:
+        ax.set_zlabel("z (m)")
+
+
+def _draw_plate(ax, sk, k: int) -> None:
+    """The output body: its polygon, filled, or a point where the loops close on it (``k``:
+    the coordinates drawn, 3 or 2)."""
     if len(sk.plate) > 2:
-        ax.plot(*np.vstack([sk.plate, sk.plate[:1]]).T, color="C0", lw=2, label="platform")
-        ax.add_collection3d(_triangle(sk.plate, "C0"))
-    else:  # a point: where the loops close on the output body (or its origin)
+        P = np.vstack([sk.plate, sk.plate[:1]])[:, :k]
+        ax.plot(*P.T, color=PLATFORM, lw=2.5, label="platform")
+        if k == 3:
+            ax.add_collection3d(_triangle(sk.plate, PLATFORM))
+        else:
+            ax.fill(*P.T, color=PLATFORM, alpha=0.25, lw=0)
+        ax.scatter(*sk.plate[:, :k].T, color=PLATFORM, s=18)
+    else:
         ax.scatter(
-            *(sk.plate if len(sk.plate) else sk.origin[None]).T,
-            color="C0",
+            *(sk.plate if len(sk.plate) else sk.origin[None])[:, :k].T,
+            color=PLATFORM,
             s=30,
             label="output point",
             zorder=5,
         )
-    _equal_axes(ax, points)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    if np.ptp(points[:, 2]) < 1e-9:  # planar: the plane, from above
-        ax.view_init(elev=90, azim=-90)
-        ax.set_zticks([])
-    else:
-        ax.set_zlabel("z (m)")
 
 
 def _triangle(B: np.ndarray, color: str):
@@ -1044,12 +1034,15 @@ def _triangle(B: np.ndarray, color: str):
 
 
 def _equal_axes(ax, pts: np.ndarray) -> None:
-    """Equal scales on the three axes, around the points (a true-shape view)."""
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    """Equal scales on the axes (three, or x and y on a 2-D axis), around the points (a
+    true-shape view)."""
+    k = 3 if ax.name == "3d" else 2
+    lo, hi = pts[:, :k].min(axis=0), pts[:, :k].max(axis=0)
     mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.15
-    for set_lim, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
+    setters = (ax.set_xlim, ax.set_ylim, getattr(ax, "set_zlim", None))[:k]
+    for set_lim, m in zip(setters, mid):
         set_lim(m - half, m + half)
-    ax.set_box_aspect((1, 1, 1))
+    ax.set_box_aspect((1, 1, 1) if k == 3 else 1)
 
 
 #: the animation's frame size, pixels (even, as H.264 needs) and dpi
@@ -1068,7 +1061,8 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int], play_fps: float | N
     w, h = px
     fig = Figure(figsize=(w / FRAME_DPI, h / FRAME_DPI), dpi=FRAME_DPI, layout="constrained")
     grid = fig.add_gridspec(2, 2, width_ratios=(1.25, 1))
-    ax3 = fig.add_subplot(grid[:, 0], projection="3d")
+    pts = _skeleton_points(fr.skeletons)
+    ax3 = _skeleton_axes(fig, pts, grid[:, 0])
     top = float(np.max(np.abs(fr.tau_fine))) or 1.0
     axf, axb = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
     n, unit = fr.tau.shape[1], actuator_units(mech)[1]
@@ -1085,21 +1079,13 @@ def _frame_figure(mech, fr, title: str, px: tuple[int, int], play_fps: float | N
     bars = axb.bar([f"leg {i + 1}" for i in range(n)], fr.tau[0], color=cols, edgecolor="k")
     axb.set_ylim(-1.05 * top, 1.05 * top)
     axb.set_ylabel(rf"$\tau(t)$ ({unit})")
-    pts = (
-        _skeleton_points(fr.skeletons)
-        if fr.skeletons
-        else np.vstack([mech.base_points, np.reshape(fr.B, (-1, 3))])
-    )
     made: list = []  # the 3-D artists of the frame on show
 
     def draw(k: int):
         for a in made:
             a.remove()
         before = set(ax3.get_children())
-        if fr.skeletons:
-            _draw_skeleton(ax3, fr.skeletons[k], cols, pts)
-        else:
-            _draw_mechanism(ax3, mech, fr.B[k], fr.p[k], colors=cols, points=pts)
+        _draw_skeleton(ax3, fr.skeletons[k], cols, pts)
         made[:] = [a for a in ax3.get_children() if a not in before]
         rate = fr.density[k] / play_fps if play_fps and len(fr.density) else 1.0
         slow = f", {rate:.2g}x slower than real time" if rate > 1.001 else ""

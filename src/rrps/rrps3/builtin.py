@@ -11,11 +11,12 @@ test. :func:`as_model` is how the later stages accept either a
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
 
-from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel
+from rrps.protocol import KernelTerms, KernelTermsA, MechanismModel, Skeleton
 from rrps.rrps3 import dynamics as dyn
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.model import ChartKind, Mechanism, moving_mass
@@ -42,6 +43,10 @@ class ThreeRRPS:
         )
         self.stroke = (float(mech.params.q_min), float(mech.params.q_max))
         self.length_scale = float(mech.params.b)
+        # the height z has no neutral value (0 is the base's plane): a path must fix it
+        self.coordinate_defaults: tuple[float | None, ...] = (
+            (0.0, 0.0, None) if mech.config.chart_kind is ChartKind.TILT else (0.0, 0.0, 0.0)
+        )
         self._ip = dyn.inertia_parameters(mech)
 
     def __repr__(self) -> str:
@@ -117,6 +122,49 @@ class ThreeRRPS:
     def describe(self) -> dict:
         """:meth:`rrps.rrps3.model.Mechanism.describe`."""
         return self.mech.describe()
+
+    def chart_measure(self, x) -> float:
+        """sigma_min / sigma_max of the chart's Jacobian E (omega rows times b, in m like
+        the v rows) at one pose x (3,): 0 where the ZXZ or tilt chart degenerates."""
+        E = kin.chart_jacobian(self.mech, x).copy()
+        E[:3] *= self.mech.params.b
+        s = np.linalg.svd(E, compute_uv=False)
+        return float(s[-1] / s[0])
+
+    def pose_details(self, x) -> dict:
+        """The configuration, the platform's pose (p, m; R) and the largest leg-plane
+        residual (m, 0 on a valid pose) at one x (3,), JSON-ready."""
+        cfg, P = self.mech.config, kin.pose(self.mech, x)
+        return {
+            "configuration": cfg.name,
+            "alpha_deg": math.degrees(cfg.alpha),
+            "alphas_deg": [math.degrees(a) for a in cfg.leg_alphas],
+            "beta_deg": math.degrees(cfg.beta),
+            "chart": cfg.chart,
+            "p": np.asarray(P.p).tolist(),
+            "R": np.asarray(P.R).tolist(),
+            "q_names": ["q_1", "q_2", "q_3"],
+            "q_units": ["m", "m", "m"],
+            "leg_plane_residual": float(np.max(np.abs(kin.leg_plane_residual(self.mech, x)))),
+        }
+
+    def skeleton(self, x) -> Skeleton:
+        """The mechanism at one pose x (3,) as lines (:class:`rrps.protocol.Skeleton`), m:
+        the legs A_i B_i, the platform B, the base A (a plate) and each metamorphic joint's
+        revolute axis t_i through A_i (1.2 b long)."""
+        m = self.mech
+        P = kin.pose(m, np.asarray(x, float))
+        A, B = np.asarray(m.base_points), np.asarray(P.B)
+        t = np.asarray(m.t_axes) * 0.6 * float(m.params.b)
+        return Skeleton(
+            np.stack([A, B], axis=1),
+            np.arange(3),
+            B,
+            A,
+            np.asarray(P.p),
+            np.stack([A - t, A + t], axis=1),
+            base_outline=True,
+        )
 
 
 #: classes whose instances passed the protocol check (their members are the class's own)

@@ -1,8 +1,9 @@
 """Lagrangian inverse dynamics (paper Section 4, Eqs. 10-13), vectorised over samples.
 
-Per ``docs/conventions.md`` ("Bodies", "How rrps computes the dynamics"): the platform (a triangular plate),
-and per leg a lower body turning about t_i at A_i and an upper body sliding along u_i and
-carrying B_i; both leg bodies turn with omega_i = (u_i x v_Bi)/q_i. rrps writes the whole
+Per ``docs/conventions.md`` ("Bodies", "How rrps computes the dynamics"): the platform (a
+triangular plate), and per leg a lower body turning about t_i at A_i and an upper body
+sliding along u_i and carrying B_i; both leg bodies turn with omega_i = (u_i x v_Bi)/q_i.
+rrps writes the whole
 Lagrangian L = K - U (Eqs. 11-13) in the output coordinates x (the leg lengths and
 directions are functions of x), so that
 
@@ -44,7 +45,6 @@ __all__ = [
     "inertia_parameters",
     "kernel_inputs",
     "inverse_dynamics",
-    "open_loop_rates",
 ]
 
 
@@ -470,57 +470,3 @@ def inverse_dynamics(
         tau[chart] = chart_free_tau(mech, x[chart], xd[chart], xdd[chart])
     tt = np.arange(len(x), dtype=float) if t is None else np.asarray(t, dtype=float)
     return InverseDynamics(tt, x, xd, xdd, q, qd, qdd, Wa, sigma, delta, tau, chart, phys)
-
-
-#: step of the central differences in :func:`open_loop_rates` (rad, m; per s; per s^2)
-RATE_STEP = 1e-6
-
-
-@shared
-def open_loop_rates(mech, x, xd, xdd) -> np.ndarray:
-    """Eigenvalues of the open-loop dynamics linearised about each state of a
-    motion, with the actuator forces held at the values that produce it.
-
-    Parameters
-    ----------
-    mech : Mechanism or MechanismModel
-        A mechanism, or any model with ``inverse_dynamics`` (:mod:`rrps.protocol`).
-    x, xd, xdd : array_like, shape (N, n)
-        Output coordinates and their first and second time derivatives.
-
-    Returns
-    -------
-    ndarray of complex, shape (N, 2 n)
-        1/s; NaN on a row at a singularity, where the inertia in x is singular.
-
-    Notes
-    -----
-    With tau fixed, tau(x + dx, x-dot + dx-dot, x-ddot + dx-ddot) = tau gives
-    dx-ddot = -T_xdd^-1 (T_x dx + T_xd dx-dot), T_* the partial derivatives of the inverse
-    dynamics (central differences of :func:`inverse_dynamics`, step RATE_STEP); the
-    eigenvalues are those of [[0, I], [-T_xdd^-1 T_x, -T_xdd^-1 T_xd]]. A positive real
-    part r means that a motion driven by its own forces, open loop, leaves itself like
-    exp(r t): physics, not a numerical defect.
-    """
-    x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    inv = (
-        mech.inverse_dynamics
-        if hasattr(mech, "inverse_dynamics")
-        else (lambda *a: inverse_dynamics(mech, *a))
-    )
-    N, n, h = len(x), x.shape[1], RATE_STEP
-    steps = np.concatenate([np.eye(3 * n), -np.eye(3 * n)]) * h  # +-h on x, xd, xdd
-    state = np.concatenate([x, xd, xdd], axis=1)[:, None, :] + steps[None]  # (N, 6n, 3n)
-    s = state.reshape(-1, 3 * n)
-    tau = inv(s[:, :n], s[:, n : 2 * n], s[:, 2 * n :]).tau.reshape(N, 6 * n, n)
-    T = np.swapaxes((tau[:, : 3 * n] - tau[:, 3 * n :]) / (2 * h), 1, 2)  # (N, n, 3n)
-    out = np.full((N, 2 * n), np.nan, dtype=complex)
-    for k in range(N):
-        if not np.all(np.isfinite(T[k])) or np.linalg.cond(T[k, :, 2 * n :]) > 1e12:
-            continue  # on a (chart or physical) singularity: no linearisation in x there
-        Mi = np.linalg.inv(T[k, :, 2 * n :])
-        lin = np.block(
-            [[np.zeros((n, n)), np.eye(n)], [-Mi @ T[k, :, :n], -Mi @ T[k, :, n : 2 * n]]]
-        )
-        out[k] = np.linalg.eigvals(lin)
-    return out

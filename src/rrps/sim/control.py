@@ -47,7 +47,6 @@ import numpy as np
 from rrps._doc import shared
 from rrps.crossing import evaluate
 from rrps.errors import BadValue
-from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import Mechanism
 
@@ -85,7 +84,7 @@ class Reference:
 @dataclass(frozen=True)
 class Gains:
     """omega (rad/s) and zeta of the error dynamics; the default 60 rad/s is well above
-    the open-loop growth rates (about 25 1/s, see rrps.rrps3.dynamics.open_loop_rates)."""
+    the open-loop growth rates (about 25 1/s, see rrps.protocol.open_loop_rates)."""
 
     omega: float = 60.0
     zeta: float = 1.0
@@ -351,19 +350,16 @@ def reference_from_motion(mech: Mechanism, motion, duration: float) -> Reference
 @dataclass(frozen=True)
 class Frames:
     """A reference sampled for an animation (:func:`frames`): times t (N,) s, the
-    platform joints B (N, 3, 3) and centre p (N, 3), m (the 3-(rR)PS; empty for another
-    mechanism, which has ``skeletons`` instead: one :class:`rrps.described.generic.Skeleton` per
-    frame), the planned forces tau (N, n), N or N m, the crossings t_s, s, and the forces
-    on a fine grid for the force plot (t_fine, tau_fine)."""
+    mechanism at each (``skeletons``: one :class:`rrps.protocol.Skeleton` per frame, m),
+    the planned forces tau (N, n), N or N m, the crossings t_s, s, and the forces on a fine
+    grid for the force plot (t_fine, tau_fine)."""
 
     t: np.ndarray
-    B: np.ndarray
-    p: np.ndarray
+    skeletons: tuple
     tau: np.ndarray
     t_s: tuple
     t_fine: np.ndarray
     tau_fine: np.ndarray
-    skeletons: tuple = ()
     #: per frame, frames per second of motion time there (more near t_s in slow motion)
     density: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -424,24 +420,13 @@ def frames(
     factor = factor * fps  # frames per second of motion time, nominal
     x = ref.motion(t)[0]
     fine = np.unique(np.concatenate([np.linspace(0.0, ref.duration, 1001), list(ref.t_s)]))
-    if isinstance(ref.mech, Mechanism):
-        P = kin.pose(ref.mech, x)
-        B, p, sk = np.asarray(P.B), np.asarray(P.p), ()
-    else:
-        model = as_model(ref.mech)
-        B, p, sk = (
-            np.zeros((len(t), 0, 3)),
-            np.zeros((len(t), 3)),
-            tuple(model.skeleton(xk) for xk in x),
-        )
+    model = as_model(ref.mech)
     return Frames(
         t,
-        B,
-        p,
+        tuple(model.skeleton(xk) for xk in x),
         np.asarray(ref.forces(t)),
         tuple(ref.t_s),
         fine,
         np.asarray(ref.forces(fine)),
-        sk,
         factor,
     )

@@ -28,8 +28,7 @@ from rrps._doc import shared
 from rrps.core.mujoco import TIMESTEP, Loaded
 from rrps.defaults import TOLERANCES
 from rrps.errors import BadValue
-from rrps.protocol import MechanismModel
-from rrps.rrps3 import dynamics as dyn
+from rrps.protocol import MechanismModel, open_loop_rates
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.mjcf import build_mjcf, default_reference, jax_second_order, tree_state
 from rrps.rrps3.model import Mechanism
@@ -296,7 +295,7 @@ def mujoco_open_loop_rates(mech: Mechanism | MechanismModel, x, xd, xdd) -> np.n
 
     Notes
     -----
-    The independent reference for :func:`rrps.rrps3.dynamics.open_loop_rates`: the
+    The independent reference for :func:`rrps.protocol.open_loop_rates`: the
     mechanism's modes appear at the same rates; the stiff connect-constraint modes decay.
     """
     import mujoco
@@ -821,7 +820,7 @@ def check_motion(
     -------
     MotionCheck
         With the growth rate of the open-loop dynamics
-        (:func:`rrps.rrps3.dynamics.open_loop_rates`), which says whether a miss is physics.
+        (:func:`rrps.protocol.open_loop_rates`), which says whether a miss is physics.
     """
     from rrps.trajectory import hermite_motion
 
@@ -832,7 +831,7 @@ def check_motion(
     t0 = float(t[0])
     fw = mujoco_forward(mech, hermite_motion(t - t0, x, xd, xdd), float(t[-1] - t0))
     idx = np.unique(np.linspace(0, len(t) - 1, 7).round().astype(int))
-    rates = dyn.open_loop_rates(mech, x[idx], xd[idx], xdd[idx]).real
+    rates = open_loop_rates(as_model(mech), x[idx], xd[idx], xdd[idx]).real
     rate = float(np.max(rates[np.isfinite(rates)])) if np.isfinite(rates).any() else None
     passed = bool(fw.drift_q <= tol_q and fw.drift_R <= tol_R)
     return MotionCheck(t, res, chk, fw, rate, tol_q, tol_R, passed)

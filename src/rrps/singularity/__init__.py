@@ -7,7 +7,12 @@ Paper Section 3.3 (Eqs. 8-9). A point with det A = 0 is classified as
 * ``chart``: J keeps full rank and only the Euler (ZXZ) or tilt chart degenerates (the
   chart Jacobian E loses rank), e.g. ZXZ at theta = 0, where phi and psi turn about one axis.
 
-All functions take a :class:`rrps.rrps3.model.Mechanism`; angles in rad, lengths in m.
+The pose analysis, the classification and the scan (:func:`analyse_pose`,
+:func:`classify`, :func:`find_singularities`, :func:`model_map`) take any
+:class:`rrps.protocol.MechanismModel` (or a :class:`rrps.rrps3.model.Mechanism`, which
+:func:`rrps.rrps3.builtin.as_model` wraps); the 3-(rR)PS's workspace and Cartesian
+surfaces (:func:`workspace_map`, :func:`cartesian_map`, :func:`path_maps`) take a
+Mechanism. Angles in rad, lengths in m.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from scipy.optimize import brentq
 from rrps._doc import shared
 from rrps.defaults import TOLERANCES, Tolerances
 from rrps.errors import InputError, SingularPose
-from rrps.protocol import physical_det, physical_measure
+from rrps.protocol import chart_measure, physical_det, physical_measure, pose_details
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import ChartKind, Mechanism
@@ -107,7 +112,8 @@ class SingularPoint:
     value: the path coordinate s (rad or m); order: order k of the zero of det A(x(s));
     kind: 'physical' or 'chart'; null_vector: unit n with A n = 0 (paper Eq. 9), sign
     chosen so that its largest component is positive; nullity: dim ker A;
-    chart_degenerate: the chart Jacobian E loses rank there too; twist_measure:
+    chart_degenerate: the chart Jacobian E loses rank there too (None: the model
+    does not say); twist_measure:
     sigma_min/sigma_max of the scaled J; null_twist: unit (omega b; v) spanning ker J where
     physical, else empty.
     """
@@ -118,7 +124,7 @@ class SingularPoint:
     kind: str
     null_vector: tuple[float, ...]
     nullity: int
-    chart_degenerate: bool
+    chart_degenerate: bool | None
     twist_measure: float
     null_twist: tuple[float, ...] = field(default=())
 
@@ -133,21 +139,14 @@ def _signed_unit(v: np.ndarray) -> np.ndarray:
     return np.where(np.abs(v) < 1e-13, 0.0, v)
 
 
-def _chart_measure(mech: Mechanism, x) -> float:
-    E = kin.chart_jacobian(mech, x).copy()
-    E[:3] *= mech.params.b  # omega rows in m/rad, like the v rows
-    s = np.linalg.svd(E, compute_uv=False)
-    return float(s[-1] / s[0])
-
-
 @shared
 def classify(
-    mech: Mechanism, x, order: int = 1, value: float | None = None, tol: Tolerances | None = None
+    mech, x, order: int = 1, value: float | None = None, tol: Tolerances | None = None
 ) -> SingularPoint:
     """Rank, null vector and kind of A at one pose (paper Eq. 9).
 
-    @@mech
-    x : array_like, shape (3,)
+    @@model
+    x : array_like, shape (n,)
     order : int
         The zero's order along its path (carried along).
     value : float, optional
@@ -159,44 +158,47 @@ def classify(
     -------
     SingularPoint
         Physical when the chart-free J loses rank (sigma ratio below ``tol.rank``), else
-        chart.
+        chart; ``chart_degenerate`` None where the model has no chart measure
+        (:func:`rrps.protocol.chart_measure`).
     """
+    model = as_model(mech)
     rank_tol = (tol or TOLERANCES).rank
     x = np.asarray(x, dtype=float)
-    A = kin.jacobian_A(mech, x)
-    _, s, vt = np.linalg.svd(A)
-    nullity = int(np.sum(s <= rank_tol * max(s[0], 1e-300))) if s[0] > 0 else 3
-    n = _signed_unit(vt[-1])
-    meas = float(physical_measure(as_model(mech), x))
+    _, s, vt = np.linalg.svd(model.jacobian_A(x))
+    nullity = int(np.sum(s <= rank_tol * max(s[0], 1e-300))) if s[0] > 0 else len(x)
+    meas = float(physical_measure(model, x))
     physical = meas < rank_tol  # rrps.protocol.is_physical's test
+    chart = chart_measure(model, x)
     return SingularPoint(
         value=float(x[0] if value is None else value),
         x=tuple(float(c) for c in x),
         order=int(order),
         kind="physical" if physical else "chart",
-        null_vector=tuple(float(c) for c in n),
+        null_vector=tuple(float(c) for c in _signed_unit(vt[-1])),
         nullity=max(nullity, 1),
-        chart_degenerate=_chart_measure(mech, x) < rank_tol,
+        chart_degenerate=None if chart is None else chart < rank_tol,
         twist_measure=meas,
-        null_twist=_null_twist(mech, x) if physical else (),
+        null_twist=_null_twist(model, x) if physical else (),
     )
 
 
-def _null_twist(mech: Mechanism, x) -> tuple[float, ...]:
-    """The unit (omega b; v) along the scaled J's smallest singular direction."""
-    _, _, vt = np.linalg.svd(kin.scaled_twist_jacobian(mech, x))
+def _null_twist(model, x) -> tuple[float, ...]:
+    """The unit vector along the chart-free J's smallest singular direction (the
+    3-(rR)PS: the twist (omega b; v))."""
+    _, _, vt = np.linalg.svd(model.physical_jacobian(x))
     return tuple(float(c) for c in _signed_unit(vt[-1]))
 
 
 @dataclass(frozen=True)
 class PoseAnalysis:
-    """Everything rrps says about one pose (:func:`analyse_pose`): the pose (R, p), leg
-    lengths q (m), A and B (paper Eq. 7), det A, rank A, the kind ('regular', 'physical'
-    or 'chart'), the classification, the leg-plane residual (m, 0 on valid poses) and, at a
-    physical pose, the gained twist (omega b; v), unit, spanning J's smallest singular
-    direction (else empty)."""
+    """Everything rrps says about one pose (:func:`analyse_pose`): the actuated
+    coordinates q, A and B (paper Eq. 7), det A, rank A, the kind ('regular', 'physical'
+    or 'chart'), the classification, what the mechanism adds
+    (:func:`rrps.protocol.pose_details`; the 3-(rR)PS: its platform's p and R and the
+    leg-plane residual) and, at a physical pose, the unit vector spanning the chart-free
+    J's smallest singular direction (the 3-(rR)PS: the gained twist (omega b; v); else
+    empty)."""
 
-    pose: kin.Pose
     q: np.ndarray
     A: np.ndarray
     B: np.ndarray
@@ -204,19 +206,33 @@ class PoseAnalysis:
     rank_A: int
     kind: str
     point: SingularPoint
-    leg_plane_residual: float
+    details: dict
     null_twist: tuple = ()
+
+
+def _kind(rank: int, n: int, point: SingularPoint) -> str:
+    """'regular' at full rank; else 'chart' where only the chart degenerates (or the
+    model cannot say it does not), else 'physical'.
+
+    A = -B J_act E: with the chart E regular, a rank-deficient A means J is
+    (near-)singular, even where J's own ratio is a few times the tolerance (A and J are
+    scaled differently); only a degenerate chart makes it a chart singularity.
+    """
+    if rank == n:
+        return "regular"
+    chart = point.kind == "chart" and point.chart_degenerate is not False
+    return "chart" if chart else "physical"
 
 
 @shared
 def analyse_pose(
-    mech: Mechanism, x, tol: Tolerances | None = None, what: str = "x is unreachable"
+    mech, x, tol: Tolerances | None = None, what: str = "x is unreachable"
 ) -> PoseAnalysis:
-    """Pose, legs, Jacobians and singularity kind at one x.
+    """Pose, actuated coordinates, Jacobians and singularity kind at one x.
 
-    @@mech
-    x : array_like, shape (3,)
-        Output coordinates (rad; m for Config III's z).
+    @@model
+    x : array_like, shape (n,)
+        Output coordinates (rad; m for lengths).
     tol : Tolerances, optional
         ``tol.rank`` for rank A and the kind.
     what : str
@@ -229,35 +245,26 @@ def analyse_pose(
     Raises
     ------
     rrps.errors.InputError
-        x is outside the actuators' strokes (:func:`rrps.rrps3.kinematics.check_stroke`).
+        x is outside the actuators' strokes (the model's ``check_stroke``).
     """
+    model = as_model(mech)
     x = np.asarray(x, float)
-    q = kin.check_stroke(mech, x, what)
-    A = kin.jacobian_A(mech, x)
+    q = np.asarray(model.check_stroke(x, what), float)
+    A = np.asarray(model.jacobian_A(x), float)
     sv = np.linalg.svd(A, compute_uv=False)
     rank = int(np.sum(sv > (tol or TOLERANCES).rank * sv[0]))
-    info = classify(mech, x, tol=tol)
-    # A = 2 diag(q) J_act E: with the chart E regular, a rank-deficient A means J is
-    # (near-)singular, even where J's own ratio is a few times the tolerance (A and J are
-    # scaled differently); only a degenerate chart makes it a chart singularity
-    kind = (
-        "regular"
-        if rank == 3
-        else "chart"
-        if info.kind == "chart" and info.chart_degenerate
-        else "physical"
-    )
-    twist = (info.null_twist or _null_twist(mech, x)) if kind == "physical" else ()
+    info = classify(model, x, tol=tol)
+    kind = _kind(rank, len(x), info)
+    twist = (info.null_twist or _null_twist(model, x)) if kind == "physical" else ()
     return PoseAnalysis(
-        kin.pose(mech, x),
         q,
         A,
-        kin.jacobian_B(q),
+        -np.diag(np.asarray(model.force_factor(x, q), float)),
         float(np.linalg.det(A)),
         rank,
         kind,
         info,
-        float(np.max(np.abs(kin.leg_plane_residual(mech, x)))),
+        pose_details(model, x),
         twist,
     )
 
@@ -358,17 +365,17 @@ def root_cluster(c: np.ndarray, radius: float, window: float) -> tuple[float, in
     return float(np.mean(near).real), int(len(near))
 
 
-def _refuse_singular_path(mech: Mechanism, path: LinePath, xs: np.ndarray, tol) -> None:
+def _refuse_singular_path(model, path: LinePath, xs: np.ndarray, tol) -> None:
     """Refuse a path that lies in det A = 0 (sigma_min/sigma_max of A below ``tol.rank``
     at every grid point, e.g. theta = 0 in a ZXZ chart), naming the kind there."""
-    sv = np.linalg.svd(kin.jacobian_A(mech, xs), compute_uv=False)
+    sv = np.linalg.svd(model.jacobian_A(xs), compute_uv=False)
     if np.all(sv[:, -1] <= tol.rank * sv[:, 0]):
-        kind = classify(mech, xs[len(xs) // 2], tol=tol).kind
+        kind = classify(model, xs[len(xs) // 2], tol=tol).kind
         raise SingularPose(
             "the whole path",
             kind,
-            "det A = 0 at every point of it (rank A < "
-            "3), so it has no isolated singular points; vary another "
+            f"det A = 0 at every point of it (rank A < {len(path.fixed)}), so it has no "
+            "isolated singular points; vary another "
             "coordinate or fix this one elsewhere",
         )
 
@@ -538,11 +545,11 @@ def scan_zeros(
 
 @shared
 def find_singularities(
-    mech: Mechanism, path: LinePath, samples: int = 4001, tol: Tolerances | None = None
+    mech, path: LinePath, samples: int = 4001, tol: Tolerances | None = None
 ) -> list[SingularPoint]:
     """Every zero of det A along a one-coordinate path, with its order, null vector and kind.
 
-    @@mech
+    @@model
     path : LinePath
         The coordinate that varies, its range and the fixed values.
     samples : int
@@ -565,10 +572,10 @@ def find_singularities(
     -----
     :func:`scan_zeros` on :func:`line_along`, then :func:`classify` at each zero.
     """
-    tol = tol or TOLERANCES
-    _refuse_singular_path(mech, path, path.x(np.linspace(path.lo, path.hi, samples)), tol)
-    found = scan_zeros(line_along(mech, path), samples, tol)
-    return [classify(mech, path.x(v), order=k, value=v, tol=tol) for v, k in found]
+    tol, model = tol or TOLERANCES, as_model(mech)
+    _refuse_singular_path(model, path, path.x(np.linspace(path.lo, path.hi, samples)), tol)
+    found = scan_zeros(line_along(model, path), samples, tol)
+    return [classify(model, path.x(v), order=k, value=v, tol=tol) for v, k in found]
 
 
 # --------------------------------------------------------------------------- maps
