@@ -80,7 +80,7 @@ import numpy as np
 
 from rrps._doc import shared
 from rrps.defaults import TOLERANCES, Tolerances
-from rrps.tables import csv_text
+from rrps.tables import csv_text, plotting
 
 __all__ = [
     "InverseDynamics",
@@ -499,3 +499,12 @@ class InverseDynamics:
         """Columns t,q1..qn,qd1..qdn,qdd1..qddn,tau1..taun (s, m, m/s, m/s^2, N; rad and
         N m for revolute actuators)."""
         return csv_text(self.columns, self.table(), digits=15)
+
+    def plot(self, title: str = "inverse dynamics", units: tuple[str, str] = ("m", "N")):
+        """tau_i(t) (:func:`rrps.plotting.plot_forces`; ``units``: of q and of tau).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        return plotting().plot_forces(self.t, self.tau, title, units=units)

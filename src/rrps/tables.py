@@ -7,7 +7,7 @@ import io
 import math
 from collections.abc import Iterable, Sequence
 
-__all__ = ["csv_text"]
+__all__ = ["csv_text", "plotting"]
 
 
 def csv_text(columns: Sequence[str], rows: Iterable[Iterable[float]], digits: int = 12) -> str:
@@ -32,3 +32,21 @@ def csv_text(columns: Sequence[str], rows: Iterable[Iterable[float]], digits: in
     for row in rows:
         w.writerow([f"{float(v):.{digits}g}" if math.isfinite(float(v)) else "" for v in row])
     return buf.getvalue()
+
+
+def plotting():
+    """The plotting back end, :mod:`rrps.plotting`, imported when a result record's
+    ``plot()`` is first called.
+
+    The records (a plan, an inverse-dynamics run, a map) sit in the numeric core, which
+    does not import plotting: their ``plot()`` asks for the back end here, by name, at
+    call time (as pandas' ``DataFrame.plot`` asks for its plotting back end), so that
+    importing the core never loads matplotlib.
+
+    Returns
+    -------
+    module
+    """
+    import importlib
+
+    return importlib.import_module("rrps.plotting")

@@ -319,7 +319,7 @@ def _time_bound(seconds: float, what: str):
         yield
         return
 
-    caught = []
+    caught: list[bool] = []
 
     def _alarm(signum, frame):
         if not caught and not _swallows(frame):

@@ -43,7 +43,7 @@ def _list(
     +-``limit``."""
     if text is None:
         return None
-    out = []
+    out: list[float | None] = []
     for item in text.split(","):
         item = item.strip()
         if allow_free and item.lower() in ("", "free"):

@@ -45,7 +45,7 @@ class Knot:
 
     t: float
     x: tuple[float, ...]
-    derivatives: tuple[tuple[float, float, float], ...] = ((0.0,) * 3,) * 3
+    derivatives: tuple[tuple[float, ...], ...] = ((0.0,) * 3,) * 3
 
 
 #: the ranges of knot values the planner accepts (the API refuses others, so the command

@@ -24,7 +24,7 @@ from rrps.protocol import InverseDynamics, actuator_units, is_physical
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import Mechanism
 from rrps.singularity import MAX_ORDER, Along, scan_zeros
-from rrps.tables import csv_text
+from rrps.tables import csv_text, plotting
 
 __all__ = [
     "ORDERS",
@@ -160,6 +160,16 @@ class Plan:
         """Largest static force at the end poses, N: a floor for the peak of any plan that
         starts and ends at rest."""
         return float(np.max(self.static))
+
+    def plot(self, title: str | None = None):
+        """The crossing figure: x, det A and tau against t, or the failure of a plan that
+        found no bounded motion (:func:`rrps.plotting.plot_plan`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        return plotting().plot_plan(self, title)
 
     def to_csv(self) -> str:
         """Columns t, x1..xn, xd1..xdn, xdd1..xddn (the ``rrps dynamics`` input format),

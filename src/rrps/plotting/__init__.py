@@ -134,7 +134,9 @@ __all__ = [
     "plot_det_along_path",
     "plot_forces",
     "plot_map",
+    "force_clip",
     "plot_mechanism",
+    "plot_plan",
     "plot_orientation",
     "plot_study_bands",
     "plot_success",
@@ -718,6 +720,78 @@ def plot_crossing(
     _source_legend(axs[2], [], legs=np.shape(tau)[1], colors=list(colors), extra=_mark(axs, marks))
     _title(axs[0], title)
     return fig
+
+
+def force_clip(plan) -> float | None:
+    """y-limit for an unbounded plan's forces: 10 x the 90th percentile of the finite |tau|
+    (None, no limit, when bounded).
+
+    Parameters
+    ----------
+    plan : rrps.planning.Plan
+
+    Returns
+    -------
+    float or None
+        N (or N m).
+    """
+    fin = np.abs(plan.samples.tau[np.isfinite(plan.samples.tau)])
+    return None if plan.bounded or not len(fin) else 10 * float(np.percentile(fin, 90))
+
+
+def _failure_reason(d: dict) -> str:
+    """One clause: the failed plan's smallest violation and where, and its extra zeros."""
+    sol = d.get("solver") or {}
+    where = sol.get("violated") or "the fine check"
+    v = sol.get("violation")
+    extra = len(d.get("other_singular_crossings") or [])
+    return (
+        f"smallest violation {v:.3g} on {where}" if v is not None else f"violated on {where}"
+    ) + (f"; {extra} more zeros of det A" if extra else "")
+
+
+@_styled
+def plot_plan(plan, title: str | None = None):
+    """A plan's crossing figure (:meth:`rrps.planning.Plan.plot`, ``crossing.png`` of
+    ``rrps plan``): the moving coordinates, det A and tau against t (:func:`plot_crossing`),
+    or, for a plan that found no bounded motion, the failure (:func:`plot_failed_plan`).
+
+    Parameters
+    ----------
+    plan : rrps.planning.Plan
+    title : str, optional
+        Default: the mechanism and the plan's rule.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    d, s = plan.to_dict(), plan.samples
+    varied = list(plan.varied)
+    names = list(zip(varied, d["piecewise"]["coordinates"]))
+    title = title or f"{d['mechanism']}: planned crossing ({plan.rule} rule)"
+    lengths = [
+        n for n, u in zip(d["piecewise"]["coordinates"], d["piecewise"]["units"]) if u == "m"
+    ]
+    others = [(o.t, o.kind) for o in plan.other]
+    if plan.status.value == "no_bounded_plan":  # drawn as a failure, not as a motion
+        knots = [(k.t, np.asarray(k.x)) for k in plan.knots]
+        return plot_failed_plan(
+            s.t, s.x, names, plan.bounds, knots, others, _failure_reason(d), title, lengths=lengths
+        )
+    return plot_crossing(
+        s.t,
+        s.x,
+        names,
+        s.delta,
+        s.tau,
+        d["boundary"] if isinstance(d["boundary"], list) else [d["boundary"]],
+        title,
+        clip=force_clip(plan),
+        others=others,
+        lengths=lengths,
+        units=tuple(d["actuator_units"]),
+    )
 
 
 @_styled

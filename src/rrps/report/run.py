@@ -36,7 +36,6 @@ from rrps.report.rows import (
     statement_summary,
 )
 from rrps.report.writers import (
-    _force_clip,
     _mujoco_figures,
     _plan_marks,
     _plotting,
@@ -803,7 +802,7 @@ def _crossing_files(c: rp.CrossingCase, out: Path) -> tuple[list[tuple[str, str]
             given.samples.t,
             given.samples.tau,
             f"{lab}: the paper's boundary values ({P['bc_eq']})",
-            clip=_force_clip(given),
+            clip=pl_.force_clip(given),
             marks=_plan_marks(given),
         ),
         out / f"{key}_forces_paper_values",

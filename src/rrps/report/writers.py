@@ -224,13 +224,6 @@ def verify_report(
     return {**c.summary(mech), "files": files}
 
 
-def _force_clip(plan) -> float | None:
-    """y-limit for an unbounded plan's forces: 10 x the 90th percentile of the finite |tau|
-    (None, no limit, when bounded)."""
-    fin = np.abs(plan.samples.tau[np.isfinite(plan.samples.tau)])
-    return None if plan.bounded or not len(fin) else 10 * float(np.percentile(fin, 90))
-
-
 def write_plan(
     plan,
     varied,
@@ -267,32 +260,12 @@ def write_plan(
     make_dirs(out, "out")
     d = plan.to_dict(varied)
     s = plan.samples
-    names = list(zip(varied, d["piecewise"]["coordinates"]))  # any mechanism's plan
     title = title or f"{d['mechanism']}: planned crossing ({plan.rule} rule)"
     files = [out / "plan.csv"]
     write_text(files[0], plan.to_csv())
-    lengths = [
-        n for n, u in zip(d["piecewise"]["coordinates"], d["piecewise"]["units"]) if u == "m"
-    ]
     units = tuple(d["actuator_units"])
     failed = plan.status.value == "no_bounded_plan"
-    if failed:  # drawn as a failure, not as a motion
-        files += plotting.save_figure(
-            plotting.plot_failed_plan(
-                s.t,
-                s.x,
-                names,
-                plan.bounds,
-                [(k.t, np.asarray(k.x)) for k in plan.knots],
-                [(o.t, o.kind) for o in plan.other],
-                _failure_reason(d),
-                title,
-                lengths=lengths,
-            ),
-            out / "crossing",
-        )
-    else:
-        files += _crossing_figure(plotting, plan, d, names, title, lengths, units, out)
+    files += plotting.save_figure(plotting.plot_plan(plan, title), out / "crossing")
     if actuators and not failed:
         files += plotting.save_figure(
             plotting.plot_actuators(s.t, s.q, s.qd, s.qdd, title, units=units), out / "actuators"
@@ -303,38 +276,6 @@ def write_plan(
     d["files"] = [str(f) for f in files] + [str(out / "plan.json")] + more
     write_json(out / "plan.json", d)
     return d
-
-
-def _failure_reason(d: dict) -> str:
-    """One clause: the failed plan's smallest violation and where, and its extra zeros."""
-    sol = d.get("solver") or {}
-    where = sol.get("violated") or "the fine check"
-    v = sol.get("violation")
-    extra = len(d.get("other_singular_crossings") or [])
-    return (
-        f"smallest violation {v:.3g} on {where}" if v is not None else f"violated on {where}"
-    ) + (f"; {extra} more zeros of det A" if extra else "")
-
-
-def _crossing_figure(plotting, plan, d, names, title, lengths, units, out) -> list:
-    """The crossing figure of a plan that is a motion (bounded, or forced)."""
-    s = plan.samples
-    return plotting.save_figure(
-        plotting.plot_crossing(
-            s.t,
-            s.x,
-            names,
-            s.delta,
-            s.tau,
-            d["boundary"] if isinstance(d["boundary"], list) else [d["boundary"]],
-            title,
-            clip=_force_clip(plan),
-            others=[(o.t, o.kind) for o in plan.other],
-            lengths=lengths,
-            units=units,
-        ),
-        out / "crossing",
-    )
 
 
 def _plan_marks(pl) -> list[tuple[float, str]]:

@@ -261,7 +261,7 @@ class Configuration:
         e_t = np.stack([-np.sin(g), np.cos(g), np.zeros(3)], axis=1)
         t = leg_axes(np.array(self.alphas), self.beta, e_r, e_t)
         if abs(np.linalg.det(t)) < MIXED_DET_MIN:
-            deg = ", ".join(f"{math.degrees(a):g}" for a in self.alphas)
+            deg = ", ".join(f"{math.degrees(a):g}" for a in self.alphas or ())
             raise InputError(
                 f"alpha = {deg} is out of range: its revolute axes t_i are "
                 f"(nearly) dependent, |det [t_i]| < {MIXED_DET_MIN:g}"

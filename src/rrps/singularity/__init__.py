@@ -31,7 +31,7 @@ from rrps.protocol import chart_measure, physical_det, physical_measure, pose_de
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import ChartKind, Mechanism
-from rrps.tables import csv_text
+from rrps.tables import csv_text, plotting
 
 __all__ = [
     "Along",
@@ -596,6 +596,15 @@ class MapData:
 
     def to_csv(self) -> str:
         return csv_text(self.columns, self.table)
+
+    def plot(self):
+        """The map as a figure (:func:`rrps.plotting.plot_map`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        return plotting().plot_map(self)
 
 
 def _slice_grid(path: LinePath, other: int, other_range, n: int):
