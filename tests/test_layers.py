@@ -11,9 +11,17 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "rrps"
-_spec = importlib.util.spec_from_file_location("gen_imports", ROOT / "docs" / "gen_imports.py")
-gi = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(gi)
+
+
+def _docs_script(name: str):
+    """A script of docs/ (gen_imports, gen_walk), loaded as a module."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "docs" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+gi = _docs_script("gen_imports")
 
 
 def test_no_module_imports_a_later_stage_or_the_package_root():
@@ -151,16 +159,6 @@ def test_no_module_uses_another_packages_private_names(tmp_path):
     assert len(_private_uses(probe, "rrps.singularity")) == 1  # its own package's: allowed
 
 
-def _gen_walk():
-    import sys
-
-    sys.path.insert(0, str(ROOT / "docs"))
-    spec = importlib.util.spec_from_file_location("gen_walk", ROOT / "docs" / "gen_walk.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 @pytest.mark.slow
 def test_the_mechanism_walks_one_way_and_its_page_is_current():
     """docs/walk.md, the mechanism object's walk through `rrps plan --verify`, is what a
@@ -184,6 +182,6 @@ def test_the_mechanism_walks_one_way_and_its_page_is_current():
 def test_the_walk_check_can_fail():
     """A call that carries the object from planning into the report counts as against
     the order; a call from the report into planning does not."""
-    gw = _gen_walk()
+    gw = _docs_script("gen_walk")
     assert gw.against([("rrps.planning.planner", "rrps.report.writers", "f")])
     assert not gw.against([("rrps.report.writers", "rrps.planning.planner", "f")])

@@ -48,8 +48,8 @@ Taylor machinery):
   singularity (only the chart degenerates) from a physical one where the chart-free test
   alone is close to its tolerance (:func:`chart_measure`; without it, unknown).
 * ``pose_details(x)`` (optional) -> dict: what the mechanism adds to the record of one
-  pose, JSON-ready (the 3-(rR)PS: its configuration, the platform's p and R, the
-  leg-plane residual; :func:`pose_details`).
+  pose, JSON-ready (the 3-(rR)PS: the platform's p and R, the leg-plane residual; a
+  described mechanism: its joints' names and units; :func:`pose_details`).
 * ``skeleton(x)`` (for the drawings: ``rrps view``, ``rrps animate``) -> :class:`Skeleton`,
   the mechanism at one pose as line segments.
 * ``mujoco()`` (for :mod:`rrps.sim.verify`): the mechanism's :class:`SimulationBinding`.

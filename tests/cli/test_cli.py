@@ -265,6 +265,15 @@ def test_map_writes_figures(tmp_path, capsys):
         (["singularities", "--config", "I", "--vary", "omega=0:1"], "vary = 'omega'"),
         (["singularities", "--config", "III", "--vary", "theta=0:90"], "fix z"),
         (["jacobian", "--config", "III", "--vary", "theta", "--fix", "z=0.3"], "symbolic"),
+        (
+            ["jacobian", "--config", "III", "--symbolic", "--vary", "theta", "--fix", "phi=0"],
+            "fix z",
+        ),
+        (
+            ["plan", "--config", "III", "--vary", "theta", "--fix", "phi=0"]
+            + ["--through", "30,60,90", "--times", "0,1,2"],
+            "fix z",
+        ),
         (["pose", "--bogus"], "bogus"),
     ],
 )

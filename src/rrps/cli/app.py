@@ -155,6 +155,16 @@ def _label(mech) -> str:
     return mech.describe()["mechanism"]
 
 
+def _header(model) -> dict:
+    """The head of a command's JSON: the mechanism's name and, where ``describe()`` has
+    one (the 3-(rR)PS), its configuration: ``configuration`` (its name), ``alpha_deg``,
+    ``alphas_deg``, ``beta_deg``, ``chart``."""
+    d = model.describe()
+    cfg = dict(d.get("configuration", {}))
+    named = {"configuration": cfg.pop("name")} if "name" in cfg else {}
+    return {"mechanism": d["mechanism"], **named, **cfg}
+
+
 def _unit_factor(mech, idx: int) -> float:
     """SI value = CLI value * factor."""
     return 1.0 if _is_length(mech, idx) else math.pi / 180.0
@@ -245,14 +255,18 @@ def _fixed_tuple(mech, fixed: dict[int, float], vary: int) -> tuple:
 
 def _require_fixed(mech, given: set, moved: str = "") -> None:
     """Refuse a path that leaves out a coordinate with no default (the 3-(rR)PS's z in
-    Configuration III: :func:`rrps.protocol.coordinate_defaults`)."""
-    names = _names(mech)
-    for j, d in enumerate(coordinate_defaults(mech)):
+    Configuration III: :func:`rrps.protocol.coordinate_defaults`); ``given``: the indices
+    the path moves or fixes, ``moved``: what else the message offers."""
+    from rrps.rrps3.builtin import as_model
+
+    model = as_model(mech)
+    names = _names(model)
+    for j, d in enumerate(coordinate_defaults(model)):
         if d is None and j not in given:
-            unit = "metres" if _is_length(mech, j) else "degrees"
+            unit = "metres" if _is_length(model, j) else "degrees"
             raise InputError(
-                f"fix {names[j]} is out of range: {_label(mech)} needs {names[j]}=<{unit}>"
-                f"{moved}, e.g. --fix {names[j]}=0.33802",
+                f"fix {names[j]} is out of range: {_label(model)} needs "
+                f"--fix {names[j]}=<{unit}>{moved}",
                 "fix",
             )
 

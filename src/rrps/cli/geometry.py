@@ -16,6 +16,7 @@ from rrps.cli.app import (
     _coord,
     _coord_index,
     _emit,
+    _header,
     _is_length,
     _label,
     _mech_options,
@@ -26,6 +27,7 @@ from rrps.cli.app import (
     _parse_x,
     _path,
     _path_options,
+    _require_fixed,
     _rrps,
     _to_cli,
     main,
@@ -60,7 +62,7 @@ def pose(config, alpha, beta, chart, params, mechanism, x_text, as_json):
     qu = d.pop("q_units", None) or [actuator_units(model)[0]] * len(an.q)
     residual = d.pop("leg_plane_residual", None)
     out = {
-        "mechanism": _label(model),
+        **_header(model),
         **d,
         "coordinates": list(_names(model)),
         "x": [_to_cli(model, i, v) for i, v in enumerate(x)],
@@ -193,11 +195,8 @@ def singularities(config, alpha, beta, chart, params, mechanism, vary, fix, samp
     name = _names(model)[i]
     unit = "m" if _is_length(model, i) else "deg"
     _reachable_points(model, pts, i, name, unit)
-    d = model.describe()
     out = {
-        "mechanism": _label(model),
-        **({"configuration": d["configuration"]["name"]} if "configuration" in d else {}),
-        **({"chart": d["chart"]} if "chart" in d else {}),
+        **_header(model),
         "vary": name,
         "unit": unit,
         "points": [_point_json(model, p, i) for p in pts],
@@ -243,14 +242,20 @@ def _reachable_points(model, pts, i, name, unit) -> None:
 def map_cmd(config, alpha, beta, chart, params, mechanism, vary, fix, against, resolution, out_dir):
     from rrps.atomic import check_output
     from rrps.report import write_maps, write_model_map
+    from rrps.rrps3.builtin import as_model
 
     check_output(out_dir, folder=True)
-    model = _mechanism(config, alpha, beta, chart, params, mechanism)
+    # the paper's maps of the 3-(rR)PS include its workspace surfaces, which take its
+    # Mechanism; another --mechanism gets the slice of det A = 0 in its workspace
+    if mechanism == "rrps":
+        mech = _rrps(config, alpha, beta, chart, params, mechanism, "map")
+        model = as_model(mech)
+    else:
+        mech, model = None, _mechanism(config, alpha, beta, chart, params, mechanism)
     vary, fix = _map_path(model, vary, fix)
     path = _path(model, vary, fix)
     other = None if against is None else _coord_index(model, against, "against")
-    if mechanism == "rrps":  # the paper's maps, with the 3-(rR)PS's workspace surfaces
-        mech = _rrps(config, alpha, beta, chart, params, mechanism, "map")
+    if mech is not None:
         files = write_maps(mech, path, Path(out_dir), other=other, resolution=resolution)
     else:
         files = write_model_map(model, path, Path(out_dir), other, resolution=resolution)
@@ -406,10 +411,9 @@ def jacobian(
             raise BadValue(f"fix {names[j]}", v, "not the coordinate that --vary frees")
         _coord(mech, j, repr(float(e)), f"fix {names[j]}")  # the range check
         fixed[j] = e if names[j] == "z" else e * sp.pi / 180
+    _require_fixed(mech, set(fixed) | {i})
     for j in range(3):
         if j != i and j not in fixed:
-            if names[j] == "z":
-                raise InputError("fix z is out of range: Configuration III needs z=<metres>")
             fixed[j] = sp.Integer(0)
     if scale == "paper":
         from rrps.paper import EQ23_SCALE, EQ34_SCALE

@@ -1001,9 +1001,10 @@ def plot_mechanism(mech, analysis, title: str = ""):
     model = as_model(mech)
     fig = Figure(figsize=(6.4, 5.8), layout="constrained")
     sk = model.skeleton(np.asarray(analysis.point.x))
-    ax = _skeleton_axes(fig, _skeleton_points([sk]))
+    pts = _skeleton_points([sk])
+    ax = _skeleton_axes(fig, pts)
     twist = analysis.null_twist if len(analysis.null_twist) == 6 else ()
-    _draw_skeleton(ax, sk, _leg_colors(sk), _skeleton_points([sk]), twist)
+    _draw_skeleton(ax, sk, _leg_colors(sk), pts, twist)
     ax.legend(loc="upper left")
     label = model.describe()["mechanism"]
     _title(ax, title or f"{label}: {analysis.kind} pose, det A = {analysis.det_A:.3g}")

@@ -11,7 +11,6 @@ test. :func:`as_model` is how the later stages accept either a
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
@@ -132,19 +131,12 @@ class ThreeRRPS:
         return float(s[-1] / s[0])
 
     def pose_details(self, x) -> dict:
-        """The configuration, the platform's pose (p, m; R) and the largest leg-plane
-        residual (m, 0 on a valid pose) at one x (3,), JSON-ready."""
-        cfg, P = self.mech.config, kin.pose(self.mech, x)
+        """The platform's pose (p, m; R) and the largest leg-plane residual (m, 0 on a
+        valid pose) at one x (3,), JSON-ready (the configuration is :meth:`describe`'s)."""
+        P = kin.pose(self.mech, x)
         return {
-            "configuration": cfg.name,
-            "alpha_deg": math.degrees(cfg.alpha),
-            "alphas_deg": [math.degrees(a) for a in cfg.leg_alphas],
-            "beta_deg": math.degrees(cfg.beta),
-            "chart": cfg.chart,
             "p": np.asarray(P.p).tolist(),
             "R": np.asarray(P.R).tolist(),
-            "q_names": ["q_1", "q_2", "q_3"],
-            "q_units": ["m", "m", "m"],
             "leg_plane_residual": float(np.max(np.abs(kin.leg_plane_residual(self.mech, x)))),
         }
 

@@ -3,9 +3,8 @@
 Per ``docs/conventions.md`` ("Bodies", "How rrps computes the dynamics"): the platform (a
 triangular plate), and per leg a lower body turning about t_i at A_i and an upper body
 sliding along u_i and carrying B_i; both leg bodies turn with omega_i = (u_i x v_Bi)/q_i.
-rrps writes the whole
-Lagrangian L = K - U (Eqs. 11-13) in the output coordinates x (the leg lengths and
-directions are functions of x), so that
+rrps writes the whole Lagrangian L = K - U (Eqs. 11-13) in the output coordinates x (the
+leg lengths and directions are functions of x), so that
 
     W_a = d/dt(dL/dx-dot) - dL/dx = A^T lambda,   W_b = 0,   tau = W_b - B^T lambda = 2 q lambda,
 

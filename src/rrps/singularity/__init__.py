@@ -112,10 +112,9 @@ class SingularPoint:
     value: the path coordinate s (rad or m); order: order k of the zero of det A(x(s));
     kind: 'physical' or 'chart'; null_vector: unit n with A n = 0 (paper Eq. 9), sign
     chosen so that its largest component is positive; nullity: dim ker A;
-    chart_degenerate: the chart Jacobian E loses rank there too (None: the model
-    does not say); twist_measure:
-    sigma_min/sigma_max of the scaled J; null_twist: unit (omega b; v) spanning ker J where
-    physical, else empty.
+    chart_degenerate: the chart Jacobian E loses rank there too (None: the model does not
+    say); twist_measure: sigma_min/sigma_max of the scaled J; null_twist: unit (omega b; v)
+    spanning ker J where physical, else empty.
     """
 
     value: float
