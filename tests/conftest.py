@@ -60,6 +60,21 @@ def random_x(mech, rng, n=None):
     return x
 
 
+#: ``rrps plan``'s arguments for Configuration III's crossing (theta 30 -> 60 -> 90 deg at
+#: the paper's z, Section 5.3), without its times; ``III_PLAN``: at the paper's 0, 1, 2 s
+III_PATH = [
+    "--config",
+    "III",
+    "--vary",
+    "theta",
+    "--fix",
+    "phi=0,z=0.33799",
+    "--through",
+    "30,60,90",
+]
+III_PLAN = [*III_PATH, "--times", "0,1,2"]
+
+
 def plan_iii(folder, times: str):
     """``rrps plan`` of Configuration III's crossing (theta 30 -> 60 -> 90 deg at the
     paper's z) at ``times`` into ``folder``; returns the folder."""
@@ -69,26 +84,7 @@ def plan_iii(folder, times: str):
     from rrps.cli import run
 
     with contextlib.redirect_stdout(io.StringIO()):
-        assert (
-            run(
-                [
-                    "plan",
-                    "--config",
-                    "III",
-                    "--vary",
-                    "theta",
-                    "--fix",
-                    "phi=0,z=0.33799",
-                    "--through",
-                    "30,60,90",
-                    "--times",
-                    times,
-                    "--out",
-                    str(folder),
-                ]
-            )
-            == 0
-        )
+        assert run(["plan", *III_PATH, "--times", times, "--out", str(folder)]) == 0
     return folder
 
 

@@ -17,6 +17,7 @@ import pytest
 from rrps.cli import run
 from rrps.errors import BadValue, InputError
 from rrps.rrps3.model import PARAM_RANGES, Configuration, Mechanism, Params
+from tests.conftest import III_PLAN
 
 D = math.radians
 III_Z = 0.33802
@@ -157,38 +158,8 @@ def afile(tmp_path):
         lambda t, f: ["export-mjcf", "--out", ""],
         lambda t, f: ["export-mjcf", "--out", "/proc/rrps-test/x"],
         lambda t, f: ["reproduce", "--out", str(f / "rep")],
-        lambda t, f: [
-            "plan",
-            "--config",
-            "III",
-            "--vary",
-            "theta",
-            "--fix",
-            "phi=0,z=0.33799",
-            "--through",
-            "30,60,90",
-            "--times",
-            "0,1,2",
-            "--out",
-            "/proc/x",
-            "--json",
-        ],
-        lambda t, f: [
-            "plan",
-            "--config",
-            "III",
-            "--vary",
-            "theta",
-            "--fix",
-            "phi=0,z=0.33799",
-            "--through",
-            "30,60,90",
-            "--times",
-            "0,1,2",
-            "--out",
-            "",
-            "--json",
-        ],
+        lambda t, f: ["plan", *III_PLAN, "--out", "/proc/x", "--json"],
+        lambda t, f: ["plan", *III_PLAN, "--out", "", "--json"],
         lambda t, f: ["map", "--out", str(f)],
         lambda t, f: ["export-mjcf", "--out", str(t)],
     ],
@@ -232,16 +203,7 @@ def test_a_failed_run_leaves_an_existing_folder_as_it_was(tmp_path):
     code, stdout, err = call(
         [
             "plan",
-            "--config",
-            "III",
-            "--vary",
-            "theta",
-            "--fix",
-            "phi=0,z=0.33799",
-            "--through",
-            "30,60,90",
-            "--times",
-            "0,1,2",
+            *III_PLAN,
             "--limits",
             str(tmp_path / "lim.toml"),
             "--out",
@@ -433,20 +395,7 @@ def test_issue_examples_are_refused(tmp_path, argv, needle):
     assert not (tmp_path / "o").exists()
 
 
-PLAN_III = [
-    "plan",
-    "--config",
-    "III",
-    "--vary",
-    "theta",
-    "--fix",
-    "phi=0,z=0.33799",
-    "--through",
-    "30,60,90",
-    "--times",
-    "0,1,2",
-    "--json",
-]
+PLAN_III = ["plan", *III_PLAN, "--json"]
 
 
 @pytest.mark.parametrize(

@@ -6,20 +6,9 @@ import numpy as np
 import pytest
 
 from rrps.cli import run
-from tests.conftest import MIXED_PLAN
+from tests.conftest import III_PLAN, MIXED_PLAN
 
-III = [
-    "--config",
-    "III",
-    "--vary",
-    "theta",
-    "--fix",
-    "phi=0,z=0.33799",
-    "--through",
-    "30,60,90",
-    "--times",
-    "0,1,2",
-]
+III = III_PLAN
 
 
 def strict_json(text):
