@@ -355,7 +355,8 @@ def test_a_mechanism_view_is_one_drawing_for_every_mechanism(name, x, planar):
     """plot_mechanism draws any model from its skeleton: a planar mechanism on 2-D axes
     (x, y at equal scales; seen from above in 3-D its labels crowded each other), the
     3-(rR)PS in 3-D with its revolute axes and, at a physical pose, the gained twist; the
-    legend stays on the figure, and on the 2-D views covers no drawn point."""
+    legend stays on the figure, below the axes (inside them, a corner held Configuration
+    II's gained-omega arrow), and covers no drawn point."""
     import math
 
     from rrps.described.mechanisms import BUILTIN
@@ -363,16 +364,19 @@ def test_a_mechanism_view_is_one_drawing_for_every_mechanism(name, x, planar):
     from rrps.singularity import analyse_pose
 
     if name == "rrps":
-        model = Mechanism(config=Configuration.named("III"))
-        x = (0.0, math.radians(60), 3 * math.sqrt(13) / 32)
+        model = Mechanism(
+            config=Configuration.named("II", alpha=math.radians(30), beta=math.radians(30))
+        )
+        x = (0.0, math.radians(-31.2089817), 0.0)  # physical (paper Section 5.2)
     else:
         model = BUILTIN[name]()
     an = analyse_pose(model, np.asarray(x))
     fig = pl.plot_mechanism(model, an)
     ax, r = fig.axes[0], _drawn(fig)
-    leg = ax.get_legend()
+    (leg,) = fig.legends
     labels = [t.get_text() for t in leg.get_texts()]
     assert (ax.name == "3d") is not planar and _inside(fig, leg, r)
+    assert ax.get_legend() is None and leg.get_window_extent(r).y1 <= ax.get_window_extent(r).y0
     assert "leg 1" in labels
     if planar:
         box = leg.get_window_extent(r)

@@ -119,10 +119,10 @@ def _jacobian_lines(A, B, det: float, rank: int, kind: str, measure: float, null
 
 # --------------------------------------------------------------------------- view
 @main.command(
-    short_help="Draw the mechanism at one x in 3-D (PNG and SVG).",
-    help="Draw the mechanism at one x in 3-D: base, legs, revolute axes t_i, "
-    "platform and, at a physical singularity, the gained twist as arrows (the "
-    f"counterpart of the paper's Fig. 4). {CLI_UNITS}",
+    short_help="Draw the mechanism at one x (PNG and SVG).",
+    help="Draw the mechanism at one x, in 3-D (a planar mechanism in its plane): base, "
+    "legs, revolute axes t_i, platform and, at a physical singularity, the gained twist "
+    f"as arrows (the counterpart of the paper's Fig. 4). {CLI_UNITS}",
 )
 @_mech_options
 @click.option(

@@ -1005,7 +1005,8 @@ def plot_mechanism(mech, analysis, title: str = ""):
     ax = _skeleton_axes(fig, pts)
     twist = analysis.null_twist if len(analysis.null_twist) == 6 else ()
     _draw_skeleton(ax, sk, _leg_colors(sk), pts, twist)
-    ax.legend(loc="upper left")
+    # below the axes: inside, a corner of the 3-D box holds the mechanism or its arrows
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=3)
     label = model.describe()["mechanism"]
     _title(ax, title or f"{label}: {analysis.kind} pose, det A = {analysis.det_A:.3g}")
     return fig
