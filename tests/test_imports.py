@@ -262,3 +262,51 @@ def test_a_pose_is_answered_without_jax():
         [sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=300
     )
     assert r.stdout.split() == ["True", "True"], r.stderr[-2000:]
+
+
+FIVE_BAR_PROBE = r"""
+import json, sys
+from rrps.cli import run
+code = run(["pose", "--mechanism", "five-bar", "--x", "0,0.08", "--json"])
+import jax
+print(json.dumps({"code": code, "x64": bool(jax.config.jax_enable_x64)}))
+"""
+
+
+def test_a_command_that_needs_jax_configures_it_on_first_use():
+    """The command line does not configure JAX ahead of a command: a described mechanism's
+    pose (JAX kernels) configures it when it first touches JAX, so its arithmetic is in
+    float64 all the same."""
+    env = {"PATH": "/usr/bin:/bin", "HOME": "/tmp", "JAX_PLATFORMS": "cpu"}
+    r = subprocess.run(
+        [sys.executable, "-c", FIVE_BAR_PROBE], capture_output=True, text=True, env=env,
+        timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert json.loads(r.stdout.strip().splitlines()[-1]) == {"code": 0, "x64": True}
+
+
+def test_jax_is_reached_only_through_the_configuring_stand_in():
+    """No module imports JAX itself (``import jax``, ``from jax ...``), outside the runtime
+    that configures it: every other use goes through rrps.core.lazy, which configures
+    JAX first, so no JAX array is made in float32."""
+    import ast
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "src" / "rrps"
+    bad = []
+    for f in sorted(src.rglob("*.py")):
+        if f.relative_to(src).as_posix() in ("runtime.py", "core/lazy.py"):
+            continue
+        for node in ast.walk(ast.parse(f.read_text())):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            bad += [
+                f"{f.relative_to(src)}:{node.lineno}" for n in names if n.split(".")[0] == "jax"
+            ]
+    assert bad == []

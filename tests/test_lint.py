@@ -39,47 +39,35 @@ def test_the_linter_and_the_formatter_can_fail(tmp_path):
 
 
 @pytest.mark.slow
-def test_mypy_is_clean_outside_its_listed_debt(tmp_path):
-    """mypy src/rrps, run without the list of not-yet-typed modules (pyproject.toml's
-    ignore_errors override): no error outside that list, and every module in it still has
-    one (a module that became clean must leave the list)."""
+def test_mypy_is_clean_with_no_module_excused(tmp_path):
+    """mypy src/rrps with the project's configuration (function bodies checked, typed or
+    not) finds nothing, and the configuration excuses no module (no ignore_errors
+    override); the check can fail."""
     conf = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mypy"]
-    listed = {m for o in conf.get("overrides", []) if o.get("ignore_errors") for m in o["module"]}
-    bare = tmp_path / "mypy.ini"
-    bare.write_text("[mypy]\npython_version = 3.11\nignore_missing_imports = True\n")
-    r = subprocess.run(
+    assert conf["check_untyped_defs"] is True
+    assert not [o for o in conf.get("overrides", []) if o.get("ignore_errors")]
+    r = _mypy(tmp_path, "src/rrps")
+    assert r.returncode == 0 and "Success" in r.stdout, r.stdout[-3000:]
+    bad = tmp_path / "bad.py"  # and the check can fail
+    bad.write_text('def f():\n    x: int = "one"\n    return x\n')  # an untyped body
+    r = _mypy(tmp_path, str(bad))
+    assert r.returncode == 1 and "incompatible types" in r.stdout.lower()
+
+
+def _mypy(tmp_path, target: str):
+    return subprocess.run(
         [
             sys.executable,
             "-m",
             "mypy",
             "--config-file",
-            str(bare),
+            str(ROOT / "pyproject.toml"),
             "--cache-dir",
             str(tmp_path / "cache"),
-            "src/rrps",
+            target,
         ],
         cwd=ROOT,
         capture_output=True,
         text=True,
         timeout=900,
     )
-    with_errors = {
-        _module(line.split(":")[0]) for line in r.stdout.splitlines() if ": error:" in line
-    }
-    assert with_errors - listed == set(), r.stdout[-3000:]
-    assert listed - with_errors == set(), "clean now, take them off the list"
-    assert r.returncode == (1 if with_errors else 0)
-    bad = tmp_path / "bad.py"  # and the check can fail
-    bad.write_text('x: int = "one"\n')
-    r = subprocess.run(
-        [sys.executable, "-m", "mypy", "--config-file", str(bare), str(bad)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert r.returncode == 1 and "incompatible types" in r.stdout.lower()
-
-
-def _module(path: str) -> str:
-    parts = Path(path).with_suffix("").parts[1:]  # src/rrps/a/b.py -> rrps.a.b
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)

@@ -287,7 +287,8 @@ def null_vector(mech: Mechanism | MechanismModel, x) -> np.ndarray:
     ndarray, shape (3,)
         The last right singular vector of A.
     """
-    return _null_cached(mech, tuple(float(v) for v in np.asarray(x, float)))
+    key = tuple(float(v) for v in np.asarray(x, float))
+    return _null_cached(mech, key)  # type: ignore[arg-type]  # models hash by identity
 
 
 @lru_cache(maxsize=256)

@@ -89,12 +89,15 @@ __all__ = [
     "coordinate_defaults",
     "pose_details",
     "Skeleton",
+    "skeleton",
     "COMPLEX_STEP",
     "complex_step_gradient",
     "KernelTerms",
     "KernelTermsA",
     "MechanismModel",
     "SimulationBinding",
+    "SimulatedModel",
+    "simulated",
     "is_physical",
     "open_loop_rates",
     "physical_det",
@@ -176,6 +179,45 @@ class SimulationBinding(Protocol):
     def state(self, loaded, x, xd, xdd): ...
 
     def output_pose(self, x): ...
+
+
+@runtime_checkable
+class SimulatedModel(MechanismModel, Protocol):
+    """A :class:`MechanismModel` with the members the MuJoCo checks and the controllers
+    need (``mujoco``, ``x_from_pose``, ``perturbed``; the module docstring is the
+    contract)."""
+
+    def mujoco(self) -> SimulationBinding: ...
+
+    def x_from_pose(self, R, p, near=None): ...
+
+    def perturbed(self, rng, rel: float, geometry: float) -> SimulatedModel: ...
+
+
+def simulated(model) -> SimulatedModel:
+    """``model`` as one the MuJoCo checks can run.
+
+    Parameters
+    ----------
+    model : MechanismModel
+
+    Returns
+    -------
+    SimulatedModel
+        ``model`` itself.
+
+    Raises
+    ------
+    TypeError
+        It lacks a member the checks need (named).
+    """
+    missing = [n for n in ("mujoco", "x_from_pose", "perturbed") if not hasattr(model, n)]
+    if missing:
+        raise TypeError(
+            f"{type(model).__name__} cannot be simulated: it lacks {', '.join(missing)} "
+            "(see rrps.protocol.SimulatedModel)"
+        )
+    return model
 
 
 def actuator_units(model) -> tuple[str, str]:
@@ -276,6 +318,29 @@ class Skeleton:
     origin: np.ndarray
     axes: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
     base_outline: bool = False
+
+
+def skeleton(model, x) -> Skeleton:
+    """The mechanism at one pose, for drawing (the model's ``skeleton``).
+
+    Parameters
+    ----------
+    model : MechanismModel
+    x : array_like, shape (n,)
+
+    Returns
+    -------
+    Skeleton
+
+    Raises
+    ------
+    TypeError
+        The model cannot be drawn: it has no ``skeleton``.
+    """
+    fn = getattr(model, "skeleton", None)
+    if fn is None:
+        raise TypeError(f"{type(model).__name__} cannot be drawn: it has no skeleton(x)")
+    return fn(np.asarray(x, float))
 
 
 def physical_measure(model: MechanismModel, x) -> np.ndarray:

@@ -214,8 +214,11 @@ def _exported(sj: SharedJit, tree, leaves, sig, where: str | None):
     def digest(*parts) -> str:
         return hashlib.sha1(repr(parts).encode()).hexdigest()[:20]
 
+    # (jax.config's flags are set at run time: its type stubs do not list them)
     stem = os.path.join(
-        where, "exported", digest(sj._key, sig, sj._options, jax.config.jax_enable_x64)
+        where,
+        "exported",
+        digest(sj._key, sig, sj._options, jax.config.jax_enable_x64),  # type: ignore[attr-defined]
     )
     path = f"{stem}-{digest(jax.__version__, source_digest())}.bin"
     try:
@@ -305,7 +308,7 @@ def _compile_lock(name: str, sig):
 
     import jax
 
-    where = jax.config.jax_compilation_cache_dir
+    where = jax.config.jax_compilation_cache_dir  # type: ignore[attr-defined]  # a run-time flag
     if not where:
         yield None
         return

@@ -138,8 +138,11 @@ def test_five_bar_dynamics_verify(capsys, tmp_path):
     assert code == 0, err
     d = json.loads(out)
     assert max(d["inverse"]["mae_N"]) < 1e-6 and d["forward"]["passed"]
+    assert d["forward"]["status"] == "passed"
+    head = (tmp_path / "v" / "forces_rrps_mujoco.csv").read_text().splitlines()[0]
+    assert head == "t,tau1,tau2,tau1_mujoco,tau2_mujoco"
     # the check can fail: a tolerance below what the run achieves exits 3
-    code, _, err = call(
+    code, out, err = call(
         capsys,
         "verify",
         "--mechanism",
@@ -150,8 +153,10 @@ def test_five_bar_dynamics_verify(capsys, tmp_path):
         str(tmp_path / "v2"),
         "--tol-q",
         "1e-15",
+        "--json",
     )
     assert code == 3 and "forward check failed" in err and "rad" in err
+    assert json.loads(out)["forward"]["status"] == "the legs drifted beyond tol_q"
 
 
 @pytest.mark.simulator
@@ -199,6 +204,13 @@ def test_a_five_bar_plan_is_simulated_and_animated(capsys, tmp_path):
     assert code == 0, err
     one = json.loads(out)["per_draw"][0]
     assert one["success"] and one["peak_over_plan"] < 2
+    # the run's table and figure: two joints, in rad and N m
+    lines = (tmp_path / "s" / "first_draw.csv").read_text().splitlines()
+    assert lines[0] == "t,q1_ref,q2_ref,q1_sim,q2_sim,tau1,tau2,p_err,R_err,gap"
+    tab = np.loadtxt(lines[1:], delimiter=",")
+    assert np.max(np.abs(tab[:, 3:5] - tab[:, 1:3])) == pytest.approx(one["max_error"], rel=1e-12)
+    assert np.max(np.abs(tab[:, 5:7])) == pytest.approx(one["peak_tau"], rel=1e-12)
+    assert (tmp_path / "s" / "first_draw.png").exists()
     code, _, err = call(
         capsys, "simulate", "--plan", plan, "--geometry", "0.001", "--out", str(tmp_path / "g")
     )

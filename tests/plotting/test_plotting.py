@@ -386,3 +386,31 @@ def test_a_mechanism_view_is_one_drawing_for_every_mechanism(name, x, planar):
         assert ax.get_aspect() == 1.0 or ax.get_box_aspect() == 1
     else:
         assert "revolute axes $t_i$" in labels and "gained $v$" in labels
+
+
+def test_a_success_plot_and_a_pareto_plot_keep_legend_and_title_on_the_figure():
+    """Rates anywhere in [0, 1] and designs anywhere in the plane: each legend stands beside
+    the axes, the title (too wide for one line at the figure's width) is wrapped onto the
+    figure, and the geometry errors label the ticks instead of lying over the rates at 0."""
+    import pandas as pd
+
+    from rrps.report.sweep import pareto_front
+
+    rates = {"crossing": [1.0, 0.95, 0.75], "ff": [0.9, 0.6, 0.2], "pd": [0.0, 0.0, 0.0]}
+    levels = [(0.02, 2e-4), (0.05, 5e-4), (0.1, 1e-3)]
+    studies = {
+        law: [dict(rel=r, geometry=g, success_rate=v) for (r, g), v in zip(levels, vs)]
+        for law, vs in rates.items()
+    }
+    rng = np.random.default_rng(1)
+    df = pd.DataFrame(
+        {"configuration": ["I", "II", "III", "mixed"] * 10, "free_fraction": rng.uniform(size=40)}
+    )
+    df["peak_N"] = 20 + 200 * df["free_fraction"] ** 2 + rng.uniform(0, 80, 40)
+    for fig in (pl.plot_success(studies), pl.plot_pareto(df, pareto_front(df))):
+        r = _drawn(fig)
+        leg, data = fig.axes[0].get_legend(), fig.axes[0].get_window_extent(r)
+        assert _inside(fig, leg, r) and leg.get_window_extent(r).x0 >= data.x1
+        assert _inside(fig, fig._suptitle, r)
+    ticks = [t.get_text() for t in pl.plot_success(studies).axes[0].get_xticklabels()]
+    assert ticks == ["0.02\n0.2 mm", "0.05\n0.5 mm", "0.1\n1 mm"]

@@ -1,12 +1,14 @@
-"""Every result record draws itself: ``plot()`` on a plan, an inverse-dynamics run and a
-map gives the figure rrps' writers save for it, through the plotting back end loaded when
-``plot()`` is called (the numeric core does not import plotting)."""
+"""Every result record draws itself: ``plot()`` on a plan, an inverse-dynamics run, a map,
+a closed-loop run and a MuJoCo check gives the figure rrps' writers save for it, through
+the plotting back end loaded when ``plot()`` is called (the numeric core does not import
+plotting); their ``to_csv()`` holds a column per actuator, for any number of them."""
 
 import math
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 from matplotlib.figure import Figure
 
 from rrps.paper import EQ34_Z
@@ -42,8 +44,68 @@ def test_an_inverse_dynamics_run_and_a_map_plot_themselves():
 
 def test_the_numeric_core_does_not_load_matplotlib():
     code = (
-        "import sys, rrps.planning, rrps.singularity, rrps.protocol;"
+        "import sys, rrps.planning, rrps.singularity, rrps.protocol, rrps.sim.verify;"
         "print('matplotlib' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def _closed_loop_record(n: int = 2):
+    from rrps.sim.verify import ClosedLoopResult, Failure
+
+    t = np.linspace(0, 1, 11)
+    q_ref = np.column_stack([np.sin(t + i) for i in range(n)])
+    q_sim = q_ref + 1e-4 * t[:, None]
+    tau = np.column_stack([np.cos(t * (i + 1)) for i in range(n)])
+    z = 0 * t
+    return ClosedLoopResult(
+        t, q_ref, q_sim, z, z, tau, z, True, "crossed", 1e-4, None, 1.0, Failure.NONE, 1.0,
+        units=("rad", "N m"), t_s=(0.5,), name="two joints",
+    )  # fmt: skip
+
+
+def test_a_closed_loop_run_tables_and_plots_itself_for_any_number_of_actuators():
+    r = _closed_loop_record(2)
+    lines = r.to_csv().splitlines()
+    assert lines[0] == "t,q1_ref,q2_ref,q1_sim,q2_sim,tau1,tau2,p_err,R_err,gap"
+    tab = np.loadtxt(lines[1:], delimiter=",")
+    assert tab.shape == (11, 10) and np.allclose(tab[:, 3:5], r.q_sim, rtol=1e-14)
+    fig = r.plot()
+    assert fig.axes[0].get_ylabel() == "joint angle q (rad)"
+    assert fig._suptitle.get_text() == "two joints: closed loop in MuJoCo: crossed"
+    assert len(_closed_loop_record(4).to_csv().splitlines()[0].split(",")) == 1 + 3 * 4 + 3
+
+
+def test_a_motion_check_tables_plots_and_names_the_check_that_failed():
+    """passed, or the first of non-finite, leg drift and rotation drift that failed: the
+    status enum can fail each way."""
+    from rrps.errors import BadValue
+    from rrps.sim.verify import ForwardResult, InverseCheck, MotionCheck, MotionStatus
+
+    t = np.linspace(0, 1, 5)
+    x = np.tile([0.0, 0.8, EQ34_Z], (5, 1))
+    res = as_model(III).inverse_dynamics(x, 0 * x, 0 * x, t=t)
+    e = np.full(3, 1e-3)
+    chk = InverseCheck(res.tau, res.tau + 1e-3, np.zeros((5, 9)), e, e, 0.0)
+
+    def check(dq, dR):
+        q = as_model(III).inverse_kinematics(x)
+        fw = ForwardResult(t, q, x, dq, 0.0, dR, "RK4", 1e-4, q, 0 * t)
+        return MotionCheck(t, res, chk, fw, None, 1e-3, 0.01, dq <= 1e-3 and dR <= 0.01, "III")
+
+    assert check(1e-4, 1e-3).status is MotionStatus.PASSED
+    assert check(2e-3, 1e-3).status is MotionStatus.LEG_DRIFT
+    assert check(1e-4, 0.02).status is MotionStatus.ROTATION_DRIFT
+    assert check(float("nan"), 0.0).status is MotionStatus.NON_FINITE
+    d = check(2e-3, 0.02).to_dict()
+    assert d["forward"]["status"] == "the legs drifted beyond tol_q" and not d["forward"]["passed"]
+    c = check(1e-4, 1e-3)
+    lines = c.to_csv().splitlines()
+    assert lines[0] == "t,tau1,tau2,tau3,tau1_mujoco,tau2_mujoco,tau3_mujoco"
+    tab = np.loadtxt(lines[1:], delimiter=",")
+    assert np.allclose(tab[:, 4:] - tab[:, 1:4], 1e-3, atol=1e-12)
+    assert len(c.plot("forces").axes[0].lines) == 6
+    assert "pass" in c.plot("tracking")._suptitle.get_text()
+    with pytest.raises(BadValue, match="which"):
+        c.plot("bad")

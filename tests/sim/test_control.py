@@ -134,6 +134,13 @@ def test_a_small_study_from_the_command_line(plan_dir, tmp_path):
     assert lv["interval95"] == list(ver.wilson_interval(lv["successes"], 2))
     # two draws make a band; one level draws no success-against-error line
     assert (tmp_path / "s" / "bands.png").exists() and not (tmp_path / "s" / "success.png").exists()
+    # the first draw's run, as a table and a figure
+    lines = (tmp_path / "s" / "first_draw.csv").read_text().splitlines()
+    assert lines[0].startswith("t,q1_ref,q2_ref,q3_ref,q1_sim,") and lines[0].endswith(",gap")
+    tab = np.loadtxt(lines[1:], delimiter=",")
+    one = d["per_draw"][0]
+    assert np.max(np.abs(tab[:, 4:7] - tab[:, 1:4])) == pytest.approx(one["max_error"], rel=1e-12)
+    assert str(tmp_path / "s" / "first_draw.png") in d["files"]
 
 
 def test_the_success_interval_is_wilsons():

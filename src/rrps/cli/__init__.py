@@ -61,30 +61,17 @@ def run(argv: list[str] | None = None) -> int:
     Notes
     -----
     The files of a run are renamed into place only when it exits 0: a run that fails
-    leaves the file system as it was (:func:`rrps.atomic.transaction`).
+    leaves the file system as it was (:func:`rrps.atomic.transaction`). JAX is imported,
+    and configured (:func:`rrps.runtime.configure`), when a command first needs a JAX
+    kernel (:mod:`rrps.core.lazy`): a 3-(rR)PS pose, answered by the compiled kernel, or
+    ``--help``, never imports it.
     """
     from rrps.atomic import transaction
-    from rrps.runtime import configure
 
-    args = sys.argv[1:] if argv is None else list(argv)
-    if not (_help_only(args) or _compiled_only(args)):  # no JAX to load for those
-        configure()
     with transaction(commit=False) as tx:
         code = _dispatch(argv)
         tx.commit() if code == 0 else tx.rollback()
     return code
-
-
-def _compiled_only(args: list[str]) -> bool:
-    """Whether the command is one the compiled kernel answers without JAX: a pose of the
-    3-(rR)PS (its kinematics modules import JAX, configured, only when a JAX kernel is
-    called: rrps.core.lazy)."""
-    return bool(args) and args[0] == "pose" and "--mechanism" not in args
-
-
-def _help_only(args: list[str]) -> bool:
-    """Whether a command line only asks for help or the version (or gives no command)."""
-    return not args or any(a in ("--help", "--version") for a in args)
 
 
 def entry() -> None:

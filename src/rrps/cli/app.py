@@ -9,7 +9,7 @@ import click
 import numpy as np
 
 from rrps.errors import BadValue, InputError
-from rrps.protocol import coordinate_defaults
+from rrps.protocol import MechanismModel, coordinate_defaults
 from rrps.rrps3.model import Configuration, Mechanism, Params
 
 __all__ = ["ANGLE_MAX_DEG", "CLI_UNITS", "MECHANISMS", "SYMBOLIC_MAX_S", "VERIFY_MAX_S", "Z_MAX_M"]
@@ -86,7 +86,9 @@ def _rrps(config: str, alpha, beta, chart: str, params, mechanism: str, command:
     if mechanism != "rrps":
         label = _described(config, alpha, beta, chart, params, mechanism).describe()["mechanism"]
         raise BadValue("mechanism", label, f"rrps: '{command}' derives the 3-(rR)PS only")
-    p, given = load_params(params, with_config=True) if params is not None else (Params(), {})
+    p, given = Params(), {}
+    if params is not None:
+        p, given = load_params(params, with_config=True)
     alpha = _alphas(alpha) if alpha is not None else given.get("alpha")
     beta = beta if beta is not None else given.get("beta")
     be = None if beta is None else math.radians(beta)
@@ -208,22 +210,27 @@ def _parse_x(mech, text: str) -> np.ndarray:
     return np.array([_coord(mech, i, t, "x") for i, t in enumerate(parts)])
 
 
-def _parse_fix(mech: Mechanism, text: str | None, raw: bool = False) -> dict[int, object]:
-    out: dict[int, object] = {}
-    if not text:
-        return out
-    for item in text.split(","):
+def _fix_text(mech: Mechanism | MechanismModel, text: str | None) -> dict[int, str]:
+    """--fix name=value,... as {coordinate index: the value's text}."""
+    out: dict[int, str] = {}
+    for item in text.split(",") if text else ():
         if "=" not in item:
             raise BadValue("fix", item, "name=value, e.g. phi=0")
         k, v = item.split("=", 1)
         i = _coord_index(mech, k, "fix")
         if i in out:
             raise BadValue("fix", text, "each coordinate at most once")
-        out[i] = v.strip() if raw else _coord(mech, i, v, f"fix {k.strip()}")
+        out[i] = v.strip()
     return out
 
 
-def _parse_vary(mech: Mechanism, text: str, need_range: bool = True):
+def _parse_fix(mech: Mechanism | MechanismModel, text: str | None) -> dict[int, float]:
+    """--fix name=value,... as {coordinate index: value, SI}."""
+    names = _names(mech)
+    return {i: _coord(mech, i, v, f"fix {names[i]}") for i, v in _fix_text(mech, text).items()}
+
+
+def _parse_vary(mech: Mechanism | MechanismModel, text: str, need_range: bool = True):
     name, _, rng = text.partition("=")
     i = _coord_index(mech, name, "vary")
     if not need_range:
@@ -271,7 +278,7 @@ def _require_fixed(mech, given: set, moved: str = "") -> None:
             )
 
 
-def _path(mech: Mechanism, vary: str, fix: str | None):
+def _path(mech: Mechanism | MechanismModel, vary: str, fix: str | None):
     """A LinePath from --vary name=lo:hi and --fix name=value,... (CLI units)."""
     from rrps.singularity import LinePath
 

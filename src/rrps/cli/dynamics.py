@@ -198,12 +198,13 @@ def verify(
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
 def export_mjcf(config, alpha, beta, chart, params, mechanism, x_text, out_file):
     from rrps.atomic import check_output, write_text
+    from rrps.protocol import simulated
     from rrps.rrps3.builtin import as_model
 
     check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     model = as_model(mech)
-    b = model.mujoco()
+    b = simulated(model).mujoco()
     x = b.default_reference() if x_text is None else _parse_x(mech, x_text)
     model.check_stroke(
         x[None],

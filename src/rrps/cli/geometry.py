@@ -16,13 +16,13 @@ from rrps.cli.app import (
     _coord,
     _coord_index,
     _emit,
+    _fix_text,
     _header,
     _is_length,
     _label,
     _mech_options,
     _mechanism,
     _names,
-    _parse_fix,
     _parse_vary,
     _parse_x,
     _path,
@@ -402,7 +402,7 @@ def jacobian(
             f"a coordinate name, one of {', '.join(mech.config.coordinate_names)} (no range)",
         )
     i, _, _ = _parse_vary(mech, vary, need_range=False)
-    raw = _parse_fix(mech, fix, raw=True)
+    raw = _fix_text(mech, fix)
     fixed: dict[int, object] = {}
     names = mech.config.coordinate_names
     for j, v in raw.items():

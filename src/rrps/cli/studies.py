@@ -96,7 +96,7 @@ def sweep(grid_file, out_dir, workers, scheduler, resume, as_json):
         f"{len(grid.designs)} designs ({todo} computed, {len(done)} from the earlier "
         f"run) in {wall:.1f} s"
         + (f", {todo / wall:.3g} designs/s" if todo else "")
-        + f"\n  files: {', '.join(d['files'])}"
+        + f"\n  files: {', '.join(str(f) for f in files)}"
     )
     _emit(d, as_json, text)
 
@@ -163,7 +163,7 @@ def reproduce(out_dir, params, quick, full, no_cache, formats):
     done = run(Path(out_dir), params=p, quick=quick, full=full, cache=not no_cache, formats=fmts)
     click.echo("\n".join(summary_lines(done.summary["statements"])))
     click.echo(
-        f"report: {done.index}"
+        f"report: {done.page}"
         + (
             " (from the results cache: nothing that makes it "
             "changed; --no-cache computes it afresh)"

@@ -6,6 +6,7 @@ alike."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -39,8 +40,8 @@ class Loaded:
     ``output_body`` the body whose pose the checks compare; ``extra`` the binding's own.
     """
 
-    model: object
-    binding: object
+    model: Any  # a mujoco.MjModel (mujoco is imported where a model is compiled)
+    binding: Any  # the SimulationBinding
     x_ref: np.ndarray
     actuated_qpos: np.ndarray
     actuated_dof: np.ndarray

@@ -35,9 +35,13 @@ import numpy as np
 
 from rrps.core import mechanics as core
 from rrps.core.batching import pad_rows
+from rrps.core.lazy import lazy_module
 from rrps.core.mujoco import SOLIMP, SOLREF, TIMESTEP, load
 from rrps.errors import InputError, Unreachable
 from rrps.protocol import KernelTerms, KernelTermsA, Skeleton
+
+jax = lazy_module("jax")
+jnp = lazy_module("jax.numpy")
 
 __all__ = [
     "angle",
@@ -154,7 +158,6 @@ def angle(c, s):
     scalar
         rad, in (-pi, pi] for real input.
     """
-    import jax.numpy as jnp
 
     if jnp.iscomplexobj(c) or jnp.iscomplexobj(s):
         return 2.0 * jnp.arctan(s / (c + jnp.sqrt(c * c + s * s)))
@@ -173,7 +176,6 @@ def rotation_z(theta):
     -------
     jax.Array, shape (3, 3)
     """
-    import jax.numpy as jnp
 
     return planar_rotation(jnp.cos(theta), jnp.sin(theta))
 
@@ -191,7 +193,6 @@ def planar_rotation(c, s):
     -------
     jax.Array, shape (3, 3)
     """
-    import jax.numpy as jnp
 
     z, o = 0.0 * c, 1.0 + 0.0 * c
     return jnp.stack([jnp.stack([c, -s, z]), jnp.stack([s, c, z]), jnp.stack([z, z, o])])
@@ -202,7 +203,6 @@ def _cofactor(A):
     (no inverse). Explicit minors up to n = 3; beyond, Faddeev-LeVerrier (adj(A) is a
     polynomial in A: n matrix products, where minors would take n^2 (n - 1)! products and
     XLA minutes to compile at n = 6)."""
-    import jax.numpy as jnp
 
     n = A.shape[0]
     if n == 1:
@@ -230,7 +230,6 @@ def _cofactor(A):
 def _leverrier(A):
     """Faddeev-LeVerrier: (M_n, c_0) with adj(A) = (-1)^(n+1) M_n, det A = (-1)^n c_0
     (M_k = A M_(k-1) + c_(n-k+1) I, c_(n-k) = -tr(A M_k) / k, M_0 = 0, c_n = 1)."""
-    import jax.numpy as jnp
 
     n = A.shape[0]
     eye = jnp.eye(n, dtype=A.dtype)
@@ -263,8 +262,6 @@ def _partials(f, x, n):
 
     One jvp batched over the directions (jax.vmap), not n copies of it: the traced graph
     is n times smaller, so XLA compiles it faster; the values are the same to rounding."""
-    import jax
-    import jax.numpy as jnp
 
     cols = jax.vmap(lambda v: jax.jvp(f, (x,), (v,))[1])(jnp.eye(n, dtype=x.dtype))
     return [cols[j] for j in range(n)]
@@ -274,7 +271,6 @@ def _virtual_work(desc: Description, x, xd, xdd):
     """W_a (n,): sum over the bodies of the d'Alembert force and torque, each on the virtual
     displacement of its body for x-dot = e_j (paper Eq. 10 by the principle of virtual
     work: the same generalised forces as Lagrange's equations of a holonomic system)."""
-    import jax.numpy as jnp
 
     from rrps.core.jets import second_order
 
@@ -304,7 +300,6 @@ def _virtual_work(desc: Description, x, xd, xdd):
 
 def _jacobians(desc: Description, x, q=None):
     """(A = dg/dx (n, n), beta = -dg_i/dq_i (n,)) at one pose, q = inverse(x) by default."""
-    import jax.numpy as jnp
 
     n = x.shape[0]
     q = desc.inverse(x) if q is None else q
@@ -414,7 +409,6 @@ def _jit(fn):
 def _chunked(fn, arrays):
     """fn on GENERIC_CHUNK-row slices of the (m, n) ``arrays`` (the last padded), outputs
     (a tuple or one array with leading m) concatenated."""
-    import jax
 
     m = len(arrays[0])
     outs = []
@@ -504,7 +498,6 @@ class GenericModel:
         return shared_kernel(self, "fns", self._build_fns)
 
     def _build_fns(self):
-        import jax
 
         d = self.desc
         terms = _jit(jax.vmap(lambda x, xd, xdd: _sample_terms(d, x, xd, xdd)))
@@ -520,7 +513,6 @@ class GenericModel:
         }
 
     def _default_twist(self, x):
-        import jax.numpy as jnp
 
         A = _jacobians(self.desc, x)[0]
         # the rates of g against (v, L omega): an angle's column over L (m, like the rest)
@@ -531,15 +523,15 @@ class GenericModel:
     def _call(self, name, *arrays):
         """A compiled function on samples (..., n) of each array, reshaped back."""
         n = len(self.coordinate_names)
-        arrays = [np.asarray(a, np.result_type(*arrays, float)) for a in arrays]
-        lead = np.broadcast_shapes(*(a.shape for a in arrays))[:-1]
-        if any(a.shape[-1:] != (n,) for a in arrays):
+        arr = [np.asarray(a, np.result_type(*arrays, float)) for a in arrays]
+        lead = np.broadcast_shapes(*(a.shape for a in arr))[:-1]
+        if any(a.shape[-1:] != (n,) for a in arr):
             raise InputError(
-                f"x has shape {arrays[0].shape}: expected ({n},) or (N, {n}) "
+                f"x has shape {arr[0].shape}: expected ({n},) or (N, {n}) "
                 f"({', '.join(self.coordinate_names)})",
                 "x",
             )
-        flat = [np.broadcast_to(a, lead + (n,)).reshape(-1, n) for a in arrays]
+        flat = [np.broadcast_to(a, lead + (n,)).reshape(-1, n) for a in arr]
         out = _chunked(self._fns[name], flat)
         if isinstance(out, tuple):
             return tuple(np.asarray(o).reshape(lead + o.shape[1:]) for o in out)
@@ -819,7 +811,6 @@ class GenericModel:
 
     def _check_reference(self) -> None:
         """g(x_ref, q(x_ref)) = 0 to rounding, and B diagonal there."""
-        import jax
 
         d = self.desc
         x = np.asarray(d.reference, float)
@@ -961,10 +952,12 @@ class GenericBinding:
         pr, Rr = [], []
         for k, b in enumerate(self.desc.bodies):
             if b.parent == "world":
-                pr.append(P[k]), Rr.append(R[k])
+                pr.append(P[k])
+                Rr.append(R[k])
             else:
                 j = names.index(b.parent)
-                pr.append(R[j].T @ (P[k] - P[j])), Rr.append(R[j].T @ R[k])
+                pr.append(R[j].T @ (P[k] - P[j]))
+                Rr.append(R[j].T @ R[k])
         return np.array(pr), np.array(Rr)
 
     def mjcf(self, x_ref=None, timestep: float = TIMESTEP) -> str:
@@ -1047,8 +1040,6 @@ class GenericBinding:
         return shared_kernel(self.gm, "rel", self._build_rel_fn)
 
     def _build_rel_fn(self):
-        import jax
-        import jax.numpy as jnp
 
         from rrps.core.jets import second_order
 
@@ -1097,7 +1088,6 @@ class GenericBinding:
 
     def output_vector_jax(self, x):
         """(p, length_scale R) of the output body, flattened (12,), JAX-traceable."""
-        import jax.numpy as jnp
 
         d = self.desc
         k = [b.name for b in d.bodies].index(d.output_body)
@@ -1108,7 +1098,6 @@ class GenericBinding:
     def output_vector_and_jacobian(self):
         """x (n,) -> (:meth:`output_vector_jax` (12,), its Jacobian (12, n)), compiled once
         (a closed loop calls it at every control step, from :meth:`GenericModel.x_from_pose`)."""
-        import jax
 
         f = self.output_vector_jax
         return shared_kernel(
@@ -1118,8 +1107,6 @@ class GenericBinding:
     @cached_property
     def _output_fn(self):
         """x (N, n) -> the output body's (p (N, 3), R (N, 3, 3)), compiled."""
-        import jax
-        import jax.numpy as jnp
 
         d = self.desc
         k = [b.name for b in d.bodies].index(d.output_body)

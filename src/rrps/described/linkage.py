@@ -31,11 +31,16 @@ builds take radians, like the rest of rrps' Python.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
+from rrps.core.lazy import lazy_module
 from rrps.described.generic import Body, Description, GenericModel, Loop, angle, planar_rotation
 from rrps.errors import BadValue
+
+jax = lazy_module("jax")
+jnp = lazy_module("jax.numpy")
 
 __all__ = ["COORDINATES", "LEG_TYPES", "from_table"]
 
@@ -164,7 +169,7 @@ def _spec(table: dict, where: str) -> dict:
         )
     rot = [c for c in coords if COORDINATES[c] == "rad"]
     planar = set(coords) <= {"x", "y", "yaw"}
-    spec = {
+    spec: dict[str, Any] = {
         "name": str(table.get("name", where.rstrip(":"))),
         "coords": coords,
         "n": len(coords),
@@ -335,7 +340,6 @@ def _stroke(act: dict, field: str, kind: str) -> tuple:
 # --------------------------------------------------------------------------- kinematics
 def _platform_pose(spec: dict, x):
     """p (3,) and R (3, 3) = Rz(yaw) Ry(pitch) Rx(roll) of the platform at x (holomorphic)."""
-    import jax.numpy as jnp
 
     v = {c: x[i] for i, c in enumerate(spec["coords"])}
     z = 0.0 * x[0]
@@ -360,7 +364,6 @@ def _platform_pose(spec: dict, x):
 
 def _elbow(lg: dict, qi):
     """C_i = A_i + l1 (cos q e1 + sin q e2), and the crank's direction."""
-    import jax.numpy as jnp
 
     d = jnp.cos(qi) * jnp.asarray(lg["e1"]) + jnp.sin(qi) * jnp.asarray(lg["e2"])
     return jnp.asarray(lg["base"]) + lg["crank"][1] * d, d
@@ -368,7 +371,6 @@ def _elbow(lg: dict, qi):
 
 def _leg_q(lg: dict, P):
     """The inverse kinematics of one leg at its platform point P (holomorphic)."""
-    import jax.numpy as jnp
 
     d = P - jnp.asarray(lg["base"])
     if lg["act"] == "P":
@@ -383,7 +385,6 @@ def _leg_q(lg: dict, P):
 def _frame(u, a, planar: bool):
     """A leg body's frame: x along the unit u; planar: z = world z; else y = u x a
     (normalised), the universal joint's second axis, z = x cross y."""
-    import jax.numpy as jnp
 
     if planar:
         return planar_rotation(u[0], u[1])
@@ -394,14 +395,12 @@ def _frame(u, a, planar: bool):
 
 def _joints(spec: dict, p, R) -> list:
     """The platform joints P_i = p + R b_i (world, m) at the platform pose (p, R)."""
-    import jax.numpy as jnp
 
     return [p + R @ jnp.asarray(lg["b"]) for lg in spec["legs"]]
 
 
 def _closure_at(spec: dict, p, R, q):
     """g (n,) at the platform pose (p, R) and the actuated coordinates q."""
-    import jax.numpy as jnp
 
     out = []
     for i, (lg, P) in enumerate(zip(spec["legs"], _joints(spec, p, R))):
@@ -412,12 +411,12 @@ def _closure_at(spec: dict, p, R, q):
 
 def _kinematics(spec: dict):
     """(closure, inverse, poses) of the described mechanism (see the module)."""
-    import jax.numpy as jnp
 
     legs, planar = spec["legs"], spec["planar"]
 
     def closure(x, q):
-        return _closure_at(spec, *_platform_pose(spec, x), q)
+        p, R = _platform_pose(spec, x)
+        return _closure_at(spec, p, R, q)
 
     def inverse(x):
         Ps = _joints(spec, *_platform_pose(spec, x))
@@ -455,7 +454,7 @@ def _bodies(spec: dict) -> tuple:
     for i, lg in enumerate(spec["legs"]):
         k = i + 1
         if spec["planar"]:
-            joint = {"joint": "hinge", "axis": (0.0, 0.0, 1.0)}
+            joint: dict[str, Any] = {"joint": "hinge", "axis": (0.0, 0.0, 1.0)}
         else:  # first axis in the parent's frame (world, or the crank's z), second the body y
             joint = {
                 "joint": "universal",
@@ -508,8 +507,6 @@ def _twist(spec: dict, inverse):
     """x -> the chart-free Jacobian dg/d(v, L omega) (n, n), rows normalised: the closure's
     rates against the platform's listed translations and its world angular velocity
     (scaled by the length scale L), for a table with all three angles."""
-    import jax
-    import jax.numpy as jnp
 
     coords, L = spec["coords"], spec["L"]
     moved = [i for i, c in enumerate(("x", "y", "z")) if c in coords]

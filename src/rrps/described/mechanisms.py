@@ -18,7 +18,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from rrps.core.lazy import lazy_module
 from rrps.described.generic import Body, Description, GenericModel, Loop, angle, planar_rotation
+
+jnp = lazy_module("jax.numpy")
 
 __all__ = ["BUILTIN", "five_bar", "five_bar_locus", "three_rpr", "three_rrps"]
 
@@ -109,7 +112,6 @@ def five_bar(
 def _five_bar_kinematics(l1: float, l2: float, d: float, modes: tuple):
     """(closure, inverse, poses) of :func:`five_bar`: g_i = |P - C_i|^2 - l2^2 with the
     elbow C_i = B_i + l1 (cos theta_i, sin theta_i); bodies proximal1, 2, distal1, 2."""
-    import jax.numpy as jnp
 
     base = [(-d, 0.0), (d, 0.0)]
 
@@ -314,7 +316,6 @@ def _three_rpr_kinematics(A: list, b: list):
     """(closure, inverse, poses) of :func:`three_rpr` for base joints A_i and platform joints
     b_i (platform frame): g_i = |p + R b_i - A_i|^2 - q_i^2; bodies cylinder1-3, rod1-3
     (frames at the platform joint), platform."""
-    import jax.numpy as jnp
 
     def tips(x):
         c, s = jnp.cos(x[2]), jnp.sin(x[2])
@@ -398,7 +399,6 @@ def _three_rrps_kinematics(mech):
     """(closure, inverse, poses) of :func:`three_rrps` from the JAX configuration vector
     (:func:`rrps.rrps3.dynamics.config_vector`): g_i = |L_i|^2 - q_i^2; bodies platform, then per
     leg lower_i (at A_i) and upper_i (at B_i), framed (t_i, u_i x t_i, u_i)."""
-    import jax.numpy as jnp
     import numpy as np
 
     from rrps.rrps3 import kinematics as kin

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -259,7 +260,7 @@ def paper_paths() -> list[dict]:
 #: t_s (rate rad/s, accel rad/s^2, jerk rad/s^3; Eqs. 25, 28, 29, 35), the printed 11th-degree
 #: polynomials (Eqs. 26, 30, 31, 36; ascending powers of t, rad; the printed "1.22^5" of
 #: Eq. 30 read as 1.22e5) and the ADAMS mean absolute errors per leg (N) it reports.
-PAPER_PLANS = {
+PAPER_PLANS: dict[str, dict[str, Any]] = {
     "I_54.7_paper": dict(
         through=(-90.0, 0.0, 90.0),
         times=(0.0, 1.0, 2.0),

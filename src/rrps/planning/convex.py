@@ -237,7 +237,7 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
                 "back there (at rest); leave it free"
             )
         # along the path: s-ddot = x-ddot / x' and s-dddot = x-dddot / x' (x' = +/-1)
-        acc, jerk = (None if not np.isfinite(v) else float(v * sign[i]) for v in (acc, jerk))
+        s_acc, s_jerk = (None if not np.isfinite(v) else float(v * sign[i]) for v in (acc, jerk))
         t = None if (free_ts and i in phys or max_duration and interior) else float(kn.t - t0)
         if max_duration and i == len(ctx.knots) - 1:
             t = float(max_duration)
@@ -249,8 +249,8 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
                 bool(turn),
                 None if turn or not np.isfinite(rate) else float(rate),
                 phys.get(i, 1),
-                acc,
-                jerk,
+                s_acc,
+                s_jerk,
             )
         )
     e = np.zeros(len(ctx.knots[0].x))

@@ -142,13 +142,13 @@ class Problem:
         (short pieces near a crossing move fast), two beside each singular knot, none
         within window * T of one."""
         s = self.settings
-        t = [np.linspace(t0, tf, s.samples)]
+        parts = [np.linspace(t0, tf, s.samples)]
         edges = np.sort(np.concatenate([self.layout.times, self.layout.extra_times()]))
         for a, b in zip(edges[:-1], edges[1:]):
-            t.append(np.linspace(a, b, self.PIECE_SAMPLES + 2)[1:-1])
+            parts.append(np.linspace(a, b, self.PIECE_SAMPLES + 2)[1:-1])
         for site in self.sites:
-            t.append([site.t - 4 * s.window * self.T, site.t + 4 * s.window * self.T])
-        t = np.unique(np.clip(np.concatenate(t), t0, tf))
+            parts.append(np.array([site.t - 4 * s.window * self.T, site.t + 4 * s.window * self.T]))
+        t = np.unique(np.clip(np.concatenate(parts), t0, tf))
         keep = np.ones(len(t), bool)
         for site in self.sites:
             keep &= np.abs(t - site.t) > s.window * self.T
@@ -205,7 +205,7 @@ class Problem:
         dvz = np.zeros((len(self.free), len(z) if grad else 0))
         if grad:
             dvz[self._free_of_choice, np.arange(len(z))] = 1.0
-        conds = []
+        conds: list = []
         for site, mp in zip(self.sites, self._site_maps):
             if not site.physical:
                 conds.append(None)
@@ -336,19 +336,21 @@ class Problem:
         None."""
         nu = len(self.choice)
         ev = self.evaluate(np.asarray(w[:nu], float), grad)
-        g, G, groups = [], [], {}
+        rows: list[np.ndarray] = []  # the blocks of g, and of G (jac_rows)
+        jac_rows: list[np.ndarray] = []
+        groups: dict[str, slice] = {}
 
         def add(name, lo_val, lo_grad, hi_val=None, hi_grad=None, scale=1.0):
             """Rows lo_val >= 0 (and hi_val >= 0), divided by scale."""
             vals = [np.ravel(lo_val)] + ([] if hi_val is None else [np.ravel(hi_val)])
-            start = sum(len(a) for a in g)
-            g.append(np.concatenate(vals) / scale)
+            start = sum(len(a) for a in rows)
+            rows.append(np.concatenate(vals) / scale)
             if grad:
                 grads = [np.reshape(lo_grad, (-1, nu))] + (
                     [] if hi_val is None else [np.reshape(hi_grad, (-1, nu))]
                 )
-                G.append(np.concatenate(grads) / scale)
-            groups[name] = slice(start, start + len(g[-1]))
+                jac_rows.append(np.concatenate(grads) / scale)
+            groups[name] = slice(start, start + len(rows[-1]))
 
         q_min, q_max = as_model(self.mech).stroke
         tau, dtau = ev["tau"], ev["dtau"]
@@ -386,11 +388,11 @@ class Problem:
                 lim = np.asarray(lim, float) * (1 - self.settings.limit_margin)
                 val, dval = ev[f] / lim, ev["d" + f] / lim[None, :, None]
                 add(name, 1 - val, -dval, 1 + val, dval)
-        g = np.concatenate(g) - self.row_margin
+        g = np.concatenate(rows) - self.row_margin
         g[~np.isfinite(g)] = -1e6
         if not grad:
             return g, None, groups
-        G = np.hstack([np.concatenate(G), np.zeros((len(g), self.n - nu))])
+        G = np.hstack([np.concatenate(jac_rows), np.zeros((len(g), self.n - nu))])
         G[~np.isfinite(G)] = 0.0
         if self.objective == "peak":
             G[groups["peak"], nu] = 1.0

@@ -20,11 +20,12 @@ from rrps import crossing as cr
 from rrps._doc import shared
 from rrps.planning.knots import Knot
 from rrps.planning.settings import MAX_LOCATED, REPORT_SAMPLES, SERIES_WINDOW
-from rrps.protocol import InverseDynamics, actuator_units, is_physical
+from rrps.protocol import InverseDynamics, MechanismModel, actuator_units, is_physical
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import Mechanism
 from rrps.singularity import MAX_ORDER, Along, scan_zeros
 from rrps.tables import csv_text, plotting
+from rrps.trajectory import PiecewiseMotion, PolynomialMotion
 
 __all__ = [
     "ORDERS",
@@ -101,8 +102,8 @@ class Plan:
     peak lower); notes: plain-language findings; varied: the moving coordinates' indices
     (what :meth:`to_dict` and plan.json describe)."""
 
-    mech: Mechanism
-    motion: object
+    mech: Mechanism | MechanismModel
+    motion: PolynomialMotion | PiecewiseMotion
     family: str
     knots: tuple[Knot, ...]
     crossings: tuple[CrossingResult, ...]
@@ -251,7 +252,7 @@ class Plan:
             "bounds": self.bounds,
             "notes": list(self.notes),
         }
-        if self.family == "polynomial":
+        if self.family == "polynomial" and isinstance(self.motion, PolynomialMotion):
             pc = self.motion.power_coefficients()
             d["coefficients"] = (
                 [float(v) for v in pc[:, varied[0]]]

@@ -60,6 +60,7 @@ import math
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -72,6 +73,9 @@ from rrps.planning.jetrows import (
     force_rows,
     path_series,
 )
+
+if TYPE_CHECKING:
+    from rrps.trajectory import PiecewiseMotion
 
 __all__ = [
     "GRID_REL",
@@ -141,11 +145,13 @@ class TimeLawPath:
     x0: np.ndarray
     e: np.ndarray
     stations: tuple[Station, ...]
-    curve: object = None
+    curve: PiecewiseMotion | None = None
 
     def derivatives(self, s, j: int) -> np.ndarray:
         """d^j x / ds^j of the curve at s (N, n), real or complex s (a path with a curve
         only: straight runs take e from :func:`_directions`)."""
+        if self.curve is None:
+            raise ValueError("a path of straight runs has no curve (see _directions)")
         return self.curve.derivative(np.atleast_1d(s), j)
 
     @property
@@ -223,9 +229,16 @@ class TimeLaw:
     rest_power: int = 0
     duration: float = math.nan
     message: str = ""
-    grid: object = None  #: the _Grid solved on
+    grid: _Grid | None = None  #: the _Grid solved on
     laws: tuple = ()  #: per interval: 0 linear, +p / -p rest law (see _interval_laws)
     effort: float = math.nan  #: the program's effort, N^2 s (the effort objective)
+
+    @property
+    def solved_grid(self) -> _Grid:
+        """The grid the law was solved on (a law that failed before any grid has none)."""
+        if self.grid is None:
+            raise ValueError(f"this time law ({self.status.value}) was solved on no grid")
+        return self.grid
 
 
 @contextmanager
@@ -615,13 +628,13 @@ def _singular_rows_k(prob, grid, lay, sc, i, ser: PathSeries, spec, bounds) -> l
         z = [{lay.B(i): 1.0}, {lay.A(i): 1.0}, slope]
         for r in range(int(np.count_nonzero(S > RANK_REL_ROWS * S[0]))):
             w = U[:, r] @ Ms
-            row = {}
+            row: dict = {}
             for zc, coef in zip(z, w):
                 row = _add(row, _scale(zc, coef / S[r]))
             prob.equal(row, -(U[:, r] @ c) / S[r])
         limit = []
         for leg in range(len(G)):
-            expr = {}
+            expr: dict = {}
             for zc, coef in zip(z, G[leg, :3] * col / sc.F0):
                 expr = _add(expr, _scale(zc, coef))
             for bound in bounds:
@@ -1010,7 +1023,7 @@ def _sample(model, path: TimeLawPath, count: int, ends: int = 0) -> _Sampled:
     sing = [
         grid.station_nodes[k] for k, st in enumerate(path.stations) if st.singular and st.order == 1
     ]
-    slopes = {}
+    slopes: dict[int, Any] = {}
     if sing:
         dK, dd = _slope(model, path, grid.s[sing], x[sing], d[sing])
         slopes = {i: (dK[n], dd[n]) for n, i in enumerate(sing)}
@@ -1164,7 +1177,7 @@ def node_times(law: TimeLaw) -> np.ndarray:
     ndarray, shape (N,)
         s from the law's start; a turn's two nodes share one time.
     """
-    g = law.grid
+    g = law.solved_grid
     # a turn's second node follows its first without an interval: no time between them
     dt = np.zeros(max(len(law.s) - 1, 0))
     dt[np.asarray(g.intervals, int)] = _interval_times(law.s, law.a, law.b, g.intervals, law.laws)
@@ -1174,7 +1187,7 @@ def node_times(law: TimeLaw) -> np.ndarray:
 def _jerk_slopes(law: TimeLaw) -> np.ndarray:
     """da/ds at each node: the mean of its intervals' slopes (a rest law's own slope on
     that side)."""
-    g = law.grid
+    g = law.solved_grid
     acc = np.zeros(len(law.s))
     cnt = np.zeros(len(law.s))
     for i, p in zip(g.intervals, law.laws):
@@ -1207,7 +1220,7 @@ def law_motion_jets(path: TimeLawPath, law: TimeLaw) -> tuple[np.ndarray, np.nda
     jets : ndarray, shape (N, 4, n)
         rad or m per s^j: x'(s) (sqrt b, a, a' sqrt b) times the direction.
     """
-    g = law.grid
+    g = law.solved_grid
     t = node_times(law)
     sign = np.where(g.piece % 2 == 0, 1.0, -1.0)
     u = np.sqrt(np.maximum(law.b, 0.0))
@@ -1235,7 +1248,7 @@ def law_motion_jets(path: TimeLawPath, law: TimeLaw) -> tuple[np.ndarray, np.nda
 def _speed_ref(law: TimeLaw, sc_L: float, sc_T: float) -> float:
     """The integral of B ds~ of a solved law in the program's scaled variables: the second
     stage's speed reference (its speed term is then O(1))."""
-    i = law.grid.intervals
+    i = law.solved_grid.intervals
     h = (law.s[i + 1] - law.s[i]) / sc_L
     B = law.b / (sc_L / sc_T) ** 2
     return max(float(np.sum(h * B[i])), 1e-12)
@@ -1247,10 +1260,11 @@ def _refine(model, path: TimeLawPath, spec: _Spec, F0: float, first: tuple = ())
     peak (the duration, for the time objective) moves by less than GRID_REL (or
     GRID_MAX): (last law, grid change, the value on each grid). ``first``: the laws of
     the first grids, solved already (:func:`_side_by_side`)."""
-    n, last, change, seen = GRID_START, None, math.inf, []
-    first = list(first)
+    n, last, change = GRID_START, None, math.inf
+    seen: list[float] = []
+    queue = list(first)
     while True:
-        law = first.pop(0) if first else solve_law(model, path, n, spec, F0)
+        law = queue.pop(0) if queue else solve_law(model, path, n, spec, F0)
         if law.status is not LawStatus.OPTIMAL:
             return law, change, seen
         seen.append({"time": law.duration, "effort": law.effort}.get(spec.objective, law.F))
@@ -1371,7 +1385,9 @@ def best_time_law(
     """
     started = time.perf_counter()
     lim = limits or {}
-    base = dict(objective=objective, tau=lim.get("tau"), qd=lim.get("qd"), qdd=lim.get("qdd"))
+    base: dict[str, Any] = dict(
+        objective=objective, tau=lim.get("tau"), qd=lim.get("qd"), qdd=lim.get("qdd")
+    )
     F0 = float(F0)
     plan_spec = _Spec(kind="plan", rest_power=rest_power, **base)
     if known is not None and known.status is LawStatus.OPTIMAL:
@@ -1421,6 +1437,7 @@ def best_time_law(
     if (
         early is not None
         and early.status is LawStatus.OPTIMAL
+        and first_plan is not None
         and first_plan[1].F <= law.F * (1 + PLAN_GRID_REL)
     ):
         return _timed(cert, started), early  # the plan on the second grid stands

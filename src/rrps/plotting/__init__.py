@@ -12,6 +12,7 @@ import math
 import textwrap
 import warnings
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 import numpy as np
@@ -21,6 +22,7 @@ from rrps._doc import shared
 from rrps.atomic import atomic_path
 from rrps.defaults import figure_formats
 from rrps.errors import InputError
+from rrps.protocol import skeleton
 from rrps.singularity import MapData
 
 #: the package's matplotlib style (rrps.mplstyle), applied to every figure drawn here
@@ -49,11 +51,17 @@ def _title(ax, text: str, width: int | None = None, panel: bool = False) -> None
     """A title in lines of about equal length: the figure's, centred over the whole figure
     (a title centred over axes narrowed by a legend beside them runs off the figure's
     edge), or with ``panel`` the axes' own; at most ``width`` characters per line (default:
-    what the figure's width holds at the title's size, half an em per character)."""
+    what 95 % of the figure's width holds at the title's size, the text's mean character
+    width measured in the style's font)."""
     from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import TextToPath
 
-    size = FontProperties(size=matplotlib.rcParams["axes.titlesize"]).get_size_in_points()
-    width = width or max(20, int(ax.figure.get_figwidth() * 72 / (0.5 * size)))
+    prop = FontProperties(size=matplotlib.rcParams["axes.titlesize"])
+    size = prop.get_size_in_points()
+    if width is None:
+        flat = text.replace("\n", " ")
+        em = TextToPath().get_text_width_height_descent(flat, prop, ismath=False)[0] / len(flat)
+        width = max(20, int(0.95 * ax.figure.get_figwidth() * 72 / em))
     wrapped = "\n".join(_balanced(part, width) for part in text.split("\n"))
     if panel:
         ax.set_title(wrapped)
@@ -75,7 +83,7 @@ def _balanced(line: str, width: int) -> str:
 
 
 #: how a zero of det A is marked on figures against t, by kind
-MARKS = {
+MARKS: dict[str, dict[str, Any]] = {
     "physical": dict(color="tab:red", ls="--", lw=1.0),
     "chart": dict(color="0.45", ls=":", lw=1.0),
 }
@@ -324,8 +332,8 @@ def _surface_figure(data: MapData, subtitle: str):
     ]
     if not len(faces):
         inside.append(np.asarray(data.table, float)[:, :3])
-    inside = np.vstack([a for a in inside if len(a)])
-    for lim, v in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), inside.T):
+    pts = np.vstack([a for a in inside if len(a)])
+    for lim, v in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), pts.T):
         pad = 0.02 * (np.ptp(v) or 1.0)
         lim(np.min(v) - pad, np.max(v) + pad)
     ax.set_xlabel("x (m)")
@@ -951,19 +959,16 @@ def plot_success(studies: dict):
         ax.errorbar(
             x, y, yerr=err, fmt=ls, marker=mk, ms=size, mfc="none", mew=1.4, capsize=3, label=law
         )
-    for lv in first:
-        ax.annotate(
-            f"{lv['geometry'] * 1e3:g} mm geometry",
-            (lv["rel"], -0.02),
-            fontsize="small",
-            ha="center",
-            va="top",
-        )
-    ax.set_ylim(-0.12, 1.05)
-    ax.set_xlabel("relative error of masses, inertias, centres of mass")
+    # each level's geometry error under its tick (inside the axes it lay over the rates at 0)
+    ax.set_xticks(
+        [lv["rel"] for lv in first],
+        [f"{lv['rel']:g}\n{lv['geometry'] * 1e3:g} mm" for lv in first],
+    )
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel("relative error of masses, inertias, centres of mass;\ngeometry error")
     ax.set_ylabel("success rate")
     ax.grid(alpha=0.3)
-    ax.legend(title="controller")
+    _legend_beside(ax, title="controller")  # inside, it covered the rates between 0 and 1
     _title(ax, "closed-loop crossings on perturbed mechanisms (bars: 95 % Wilson intervals)")
     return fig
 
@@ -1000,7 +1005,7 @@ def plot_mechanism(mech, analysis, title: str = ""):
 
     model = as_model(mech)
     fig = Figure(figsize=(6.4, 5.8), layout="constrained")
-    sk = model.skeleton(np.asarray(analysis.point.x))
+    sk = skeleton(model, analysis.point.x)
     pts = _skeleton_points([sk])
     ax = _skeleton_axes(fig, pts)
     twist = analysis.null_twist if len(analysis.null_twist) == 6 else ()
@@ -1115,7 +1120,7 @@ def _equal_axes(ax, pts: np.ndarray) -> None:
     k = 3 if ax.name == "3d" else 2
     lo, hi = pts[:, :k].min(axis=0), pts[:, :k].max(axis=0)
     mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.15
-    setters = (ax.set_xlim, ax.set_ylim, getattr(ax, "set_zlim", None))[:k]
+    setters = [ax.set_xlim, ax.set_ylim] + ([ax.set_zlim] if k == 3 else [])
     for set_lim, m in zip(setters, mid):
         set_lim(m - half, m + half)
     ax.set_box_aspect((1, 1, 1) if k == 3 else 1)
@@ -1340,6 +1345,7 @@ def write_animation(
         with subprocess.Popen(
             cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
         ) as proc:
+            assert proc.stdin is not None and proc.stderr is not None  # both PIPE
             for k in range(len(fr.t)):
                 draw(k)
                 _blit_frame(canvas, background, fig, moving())
@@ -1596,6 +1602,6 @@ def plot_pareto(df, front, x: str = "free_fraction", y: str = "peak_N"):
     ax.plot(front[x], front[y], color="tab:red", marker="o", mfc="none", ms=9, label="Pareto front")
     ax.set_xlabel(METRIC_LABELS[x])
     ax.set_ylabel(METRIC_LABELS[y])
-    ax.legend()
+    _legend_beside(ax)  # designs fill any corner inside the axes
     _title(ax, "designs: peak crossing force against singularity-free workspace")
     return fig

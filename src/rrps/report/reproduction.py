@@ -25,6 +25,7 @@ import pickle
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,6 +35,11 @@ from rrps.atomic import file_lock
 from rrps.defaults import TOLERANCES
 from rrps.rrps3.model import Configuration, Mechanism, Params
 from rrps.singularity import LinePath, find_singularities
+
+if TYPE_CHECKING:
+    from rrps.planning.result import Plan
+    from rrps.protocol import InverseDynamics
+    from rrps.sim.verify import ClosedLoopResult, InverseCheck
 
 __all__ = [
     "ANIMATION_FPS",
@@ -190,13 +196,13 @@ class DynamicsBefore:
     mech: Mechanism
     duration: float
     figs: str
-    res: object
+    res: InverseDynamics
     points: list
     t_s: list
     unbounded: list
     near: dict
     tau_far: float
-    mujoco: object
+    mujoco: InverseCheck
     mujoco_idx: np.ndarray
 
     def summary(self) -> dict:
@@ -313,7 +319,10 @@ CROSSING_DURATION = 2.0
 #: II_45_45's smoothness tie-break is tried at 10 %, then 2 % (whether its run ends
 #: feasible at a given slack turned on the machine's rounding), II_30_30 takes 8 starts
 #: (CHANGELOG.md, "Pinned reproduction rows", has the cases)
-CASE_SETTINGS = {"II_45_45": {"smooth_slack": (0.1, 0.02)}, "II_30_30": {"starts": 8}}
+CASE_SETTINGS: dict[str, dict[str, Any]] = {
+    "II_45_45": {"smooth_slack": (0.1, 0.02)},
+    "II_30_30": {"starts": 8},
+}
 #: the closed-loop check of every planned crossing: the best law, and what counts as
 #: tracking the crossing at t_s (0.1 mm on the legs, 0.1 deg on the platform)
 CLOSED_LOOP_LAW = "crossing"
@@ -448,7 +457,7 @@ _PLANS: dict = {}
 _PLAN_DIR: list = [None]
 
 
-def share_plans(folder: str | None) -> None:
+def share_plans(folder: str | None) -> str | None:
     """Let :func:`case_plan` share its plans through ``folder`` with other processes:
     the first to plan a case plans it (holding a lock), the others load its plan. The
     crossing stage and the robustness study both need ROBUSTNESS_KEY's plan, in
@@ -573,8 +582,8 @@ class MujocoCrossing:
     on the samples ``idx`` and the closed-loop run with its summary."""
 
     idx: np.ndarray
-    inverse: object
-    closed: object
+    inverse: InverseCheck
+    closed: ClosedLoopResult
     closed_summary: dict
 
     def summary(self, pl) -> dict:
@@ -774,10 +783,10 @@ class ConfigIII:
     single polynomial, the spline (``widened``: with theta in [0.5, 120] deg, the default
     bounds leaving no bounded plan) and the polynomial at times 0, 0.634, 1 s."""
 
-    poly: object
-    spline: object
+    poly: Plan
+    spline: Plan
     widened: bool
-    fast: object
+    fast: Plan
 
 
 @shared
@@ -903,7 +912,7 @@ class CrossingCase:
     pkey: str
     how: str
     mech: Mechanism
-    given: object
+    given: Plan
     plans: dict
     mujoco: MujocoCrossing
     families: list
@@ -913,7 +922,7 @@ class CrossingCase:
     paper: dict = field(default_factory=dict)
 
     @property
-    def spline(self):
+    def spline(self) -> Plan:
         """rrps' crossing: the spline plan."""
         return self.plans["spline"][0]
 

@@ -68,7 +68,7 @@ def statement_summary(rows: list[dict]) -> dict:
         of difference in FINDINGS order (with how many rows share the kind).
     """
     v = [r.get("verdict", "rrps") for r in rows]
-    top = []
+    top: list[str] = []
     for kind in FINDINGS:
         same = [r for r in rows if r.get("finding") == kind]
         if same and len(top) < 5:
@@ -400,6 +400,7 @@ def _config_III_rows(c: rp.CrossingCase) -> list[dict]:
     """Config III at the paper's rate and times: the polynomial, the spline, and the
     polynomial at times 0, 0.634, 1 s with theta in [0.5, 120] deg."""
     P, r = c.paper, c.config_III
+    assert r is not None and c.gravity is not None  # the free case carries both
     poly, spl, fast = r.poly, r.spline, r.fast
     ac = poly.crossings[0]
     bc = P["boundary"]

@@ -12,7 +12,7 @@ import time
 from contextlib import contextmanager, nullcontext
 from functools import partial
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -221,7 +221,8 @@ def _stage(name: str, params: Params, compute, **inputs):
 def _merge_crossings(parts, params: Params, out: Path):
     """Rows, figures and summary of the crossing stage from its parts, in case order,
     with the rows that compare cases."""
-    rows, figs, summ = [], [], {"families": [], "seconds_worker": {}}
+    rows, figs = [], []
+    summ: dict[str, Any] = {"families": [], "seconds_worker": {}}
     for r, f, sm, files in parts:
         adopt(*files)
         rows += r
@@ -265,10 +266,11 @@ def _merge_crossings(parts, params: Params, out: Path):
 
 
 class Reproduced(NamedTuple):
-    """What :func:`reproduce` wrote: the report's page, ``summary.json``'s content, and
-    whether it came whole from the results cache (:mod:`rrps.report.cache`)."""
+    """What :func:`reproduce` wrote: the report's page (``page``, its index.html),
+    ``summary.json``'s content, and whether it came whole from the results cache
+    (:mod:`rrps.report.cache`)."""
 
-    index: Path
+    page: Path
     summary: dict
     from_cache: bool = False
 
@@ -762,7 +764,8 @@ def _planner_rows(families: list[dict], extra: list[dict], nlp: dict) -> list[di
 def _crossings(out: Path, params: Params, quick: bool, advance, keys) -> tuple[list, list, dict]:
     """Figures, rows and summary of Section 5's crossings (:func:`rrps.report.reproduction.
     crossing_case`) for the cases of rp.CROSSING_CASES named in ``keys``."""
-    rows, figures, summary = [], [], {"families": []}
+    rows, figures = [], []
+    summary: dict[str, Any] = {"families": []}
     for key, _, _ in (c for c in rp.CROSSING_CASES if c[0] in keys):
         c = _stage(
             "crossing_case",

@@ -172,7 +172,7 @@ def verify_report(
     Returns
     -------
     dict
-        :meth:`rrps.sim.verify.MotionCheck.summary` with ``files``.
+        :meth:`rrps.sim.verify.MotionCheck.to_dict` with ``files``.
     """
     from rrps.sim import verify as ver
 
@@ -186,42 +186,11 @@ def verify_report(
         ver.VERIFY_TOL_Q if tol_q is None else tol_q,
         ver.VERIFY_TOL_R if tol_R is None else tol_R,
     )
-    t, res, chk, fw, rate = c.t, c.res, c.inverse, c.forward, c.growth_rate
-    t0 = float(t[0])
     out = Path(out)
-    lab = _name(mech)
-    units = actuator_units(mech)
-    fig = pl.plot_forces(
-        t,
-        res.tau,
-        f"{lab}: rrps (solid) and MuJoCo (dashed); MAE "
-        f"{np.array2string(chk.mae, precision=2)} {units[1]}",
-        reference=chk.tau_mujoco,
-        units=units,
-    )
-    files = [str(f) for f in pl.save_figure(fig, out / "forces_rrps_mujoco")]
-    fig = pl.plot_tracking(
-        fw.t + t0,
-        fw.q_plan,
-        fw.q_sim,
-        fw.angle,
-        f"{lab}\nopen-loop MuJoCo run against the plan: "
-        f"{'pass' if c.passed else 'FAIL'} (growth rate "
-        f"{'undefined' if rate is None else f'{rate:.3g} 1/s'})",
-        c.tol_q,
-        c.tol_R,
-        units=units,
-    )
-    files += [str(f) for f in pl.save_figure(fig, out / "tracking")]
-    table = np.column_stack([t, res.tau, chk.tau_mujoco])
-    n = res.tau.shape[1]
-    cols = (
-        ("t",)
-        + tuple(f"tau{i + 1}" for i in range(n))
-        + tuple(f"tau{i + 1}_mujoco" for i in range(n))
-    )
-    files.append(str(write_text(out / "forces_rrps_mujoco.csv", csv_text(cols, table, 15))))
-    return {**c.summary(mech), "files": files}
+    files = [str(f) for f in pl.save_figure(c.plot("forces"), out / "forces_rrps_mujoco")]
+    files += [str(f) for f in pl.save_figure(c.plot("tracking"), out / "tracking")]
+    files.append(str(write_text(out / "forces_rrps_mujoco.csv", c.to_csv())))
+    return {**c.to_dict(), "files": files}
 
 
 def write_plan(
@@ -312,28 +281,12 @@ def _mujoco_figures(mech, pl, mj: rp.MujocoCrossing, out: Path, key: str) -> Non
         ),
         out / f"{key}_forces_after_mujoco",
     )
-    n = s.tau.shape[1]
     write_text(
         out / f"{key}_forces_after_mujoco.csv",
-        csv_text(
-            ("t",)
-            + tuple(f"tau{i + 1}" for i in range(n))
-            + tuple(f"tau{i + 1}_mujoco" for i in range(n)),
-            np.column_stack([s.t[idx], s.tau[idx], chk.tau_mujoco]),
-            15,
-        ),
+        ver.forces_csv(s.t[idx], s.tau[idx], chk.tau_mujoco),
     )
     pl_.save_figure(
-        pl_.plot_tracking(
-            r.t,
-            r.q_ref,
-            r.q_sim,
-            r.R_err,
-            f"{lab}: closed loop in MuJoCo, law {cl['law']}: {r.reason}",
-            tol_q=ver.TRACK_TOL_Q,
-            tol_R=ver.BRANCH_TOL_R,
-            t_s=cl["t_s"],
-        ),
+        r.plot(f"{lab}: closed loop in MuJoCo, law {cl['law']}: {r.reason}"),
         out / f"{key}_closed_loop",
     )
 
@@ -374,8 +327,10 @@ def write_study(
     levels : list of dict
     controller : str
     out : Path
-        The folder: study.json, bands.png (with two or more draws per level), success.png
-        (with two or more levels), each figure also in the other formats asked.
+        The folder: study.json; first_draw.png and first_draw.csv, the first level's first
+        run (:meth:`rrps.sim.verify.ClosedLoopResult.plot`, ``to_csv``); bands.png (with
+        two or more draws per level), success.png (with two or more levels); each figure
+        also in the other formats asked.
     @mech_only
     success : bool
         Write success.png (the report draws every law's success on one figure).
@@ -395,7 +350,10 @@ def write_study(
         for lv in levels
         for r in lv["runs"]
     ]
-    files = []  # a band needs two draws, a success line two levels
+    first = levels[0]["runs"][0]
+    files = [str(f) for f in pl.save_figure(first.plot(), out / "first_draw")]
+    files.append(str(write_text(out / "first_draw.csv", first.to_csv())))
+    # a band needs two draws, a success line two levels
     if len(levels[0]["runs"]) > 1:
         files += [
             str(f) for f in pl.save_figure(pl.plot_study_bands(levels, _name(mech)), out / "bands")

@@ -222,12 +222,12 @@ def _kernel(x, xd, xdd, G, framed, tilt, bpar, ip, out):
 
 
 #: the kernel's output columns: W_a, sigma, delta, q, q-dot, q-ddot, A and R (row-major), p
-COLUMNS = {"W_a": slice(0, 3), "sigma": slice(3, 6), "delta": 6, "q": slice(7, 10),
+COLUMNS: dict[str, slice | int] = {"W_a": slice(0, 3), "sigma": slice(3, 6), "delta": 6, "q": slice(7, 10),
            "qd": slice(10, 13), "qdd": slice(13, 16), "A": slice(16, 25), "R": slice(25, 34),
            "p": slice(34, 37)}
 
 
-def constants(geom, F: np.ndarray, tilt: bool, ip: dict) -> tuple:
+def constants(geom, F: np.ndarray, tilt: bool, ip: dict | None) -> tuple:
     """The kernel's per-mechanism inputs, packed once (see :func:`run`).
 
     Parameters
@@ -295,8 +295,8 @@ def run(packed: tuple, x, xd, xdd, with_A: bool | str = False):
     cplx = any(np.iscomplexobj(a) for a in (x, xd, xdd))
     dt = complex if cplx else float
     out = np.empty((len(x), 37), dt)
-    _kernel(np.ascontiguousarray(x, dt), np.ascontiguousarray(xd, dt),
-            np.ascontiguousarray(xdd, dt), *packed, out)
+    _kernel(np.ascontiguousarray(x, dt), np.ascontiguousarray(xd, dt),  # type: ignore[call-arg]
+            np.ascontiguousarray(xdd, dt), *packed, out)  # (numba's stubs type no arguments)
     res = tuple(out[:, COLUMNS[k]] for k in ("W_a", "sigma", "delta", "q", "qd", "qdd"))
     if with_A == "pose":
         return res + (out[:, COLUMNS["A"]].reshape(-1, 3, 3),

@@ -310,13 +310,16 @@ def _energy_kernel(geom, ip, x, xd, kind):
 def _jitted(name: str, kind: str, method: str = ""):
     if name == "inverse":
         return jit(
-            lambda geom, ip, *a: _inverse_kernel(geom, ip, *a, kind, method),
+            lambda geom, ip, x, xd, xdd: _inverse_kernel(geom, ip, x, xd, xdd, kind, method),
             key=f"dynamics.inverse.{kind}.{method}",
         )
     if name == "twist":
-        return jit(lambda geom, ip, *a: _w_twist(geom, ip, *a, kind), key=f"dynamics.twist.{kind}")
+        return jit(
+            lambda geom, ip, x, xd, xdd: _w_twist(geom, ip, x, xd, xdd, kind),
+            key=f"dynamics.twist.{kind}",
+        )
     return jit(
-        lambda geom, ip, *a: _energy_kernel(geom, ip, *a, kind), key=f"dynamics.{name}.{kind}"
+        lambda geom, ip, x, xd: _energy_kernel(geom, ip, x, xd, kind), key=f"dynamics.{name}.{kind}"
     )
 
 

@@ -247,7 +247,7 @@ def _chart_kernel(geom, x, kind):
     return jnp.stack(cols, axis=-1)
 
 
-_KERNELS = {
+_KERNELS: dict[str, Callable] = {
     "pose": _pose_kernel,
     "legs": _legs_kernel,
     "h": _h_kernel,
@@ -888,8 +888,8 @@ def _eliminant(C12, C13, C23, z):
     t1 = a2 * b0 - a0 * b2
     t2 = a2 * b1 - a1 * b2
     t3 = a1 * b0 - a0 * b1
-    Rx3 = P.polysub(P.polymul(t1, t1), P.polymul(t2, t3))  # ascending, degree 4
-    Rx3 = np.concatenate([Rx3, np.zeros(5 - len(Rx3))])
+    r4: np.ndarray = P.polysub(P.polymul(t1, t1), P.polymul(t2, t3))  # ascending, degree 4
+    Rx3 = np.concatenate([r4, np.zeros(5 - len(r4))])
     c = zp @ C13
     # Sylvester matrix of R (deg 4) and c (deg 2), descending coefficients.
     r = Rx3[::-1]

@@ -47,6 +47,7 @@ import numpy as np
 from rrps._doc import shared
 from rrps.crossing import evaluate
 from rrps.errors import BadValue
+from rrps.protocol import simulated, skeleton
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import Mechanism
 
@@ -233,7 +234,7 @@ class Controller:
             self._gains_at(t)
             _, _, q_ref, qd_ref = _state_terms(self.ref.mech, x, xd, xdd)
             return ff + self.Kp @ (q_ref - q) + self.Kd @ (qd_ref - qd)
-        xm = as_model(self.ref.mech).x_from_pose(pose[0], pose[1], near=x)
+        xm = simulated(as_model(self.ref.mech)).x_from_pose(pose[0], pose[1], near=x)
         if xm is None:
             return np.full(len(x), np.nan)
         if self.law == "computed":
@@ -423,7 +424,7 @@ def frames(
     model = as_model(ref.mech)
     return Frames(
         t,
-        tuple(model.skeleton(xk) for xk in x),
+        tuple(skeleton(model, xk) for xk in x),
         np.asarray(ref.forces(t)),
         tuple(ref.t_s),
         fine,

@@ -28,10 +28,18 @@ from rrps._doc import shared
 from rrps.core.mujoco import TIMESTEP, Loaded
 from rrps.defaults import TOLERANCES
 from rrps.errors import BadValue
-from rrps.protocol import MechanismModel, open_loop_rates
+from rrps.protocol import (
+    InverseDynamics,
+    MechanismModel,
+    SimulatedModel,
+    actuator_units,
+    open_loop_rates,
+    simulated,
+)
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.mjcf import build_mjcf, default_reference, jax_second_order, tree_state
 from rrps.rrps3.model import Mechanism
+from rrps.tables import csv_text, plotting
 
 __all__ = [
     "build_mjcf",
@@ -40,11 +48,13 @@ __all__ = [
     "ClosedLoopResult",
     "default_reference",
     "FAILURES",
+    "forces_csv",
     "Failure",
     "ForwardResult",
     "InverseCheck",
     "jax_second_order",
     "MotionCheck",
+    "MotionStatus",
     "mujoco_forward",
     "mujoco_inverse",
     "mujoco_open_loop_rates",
@@ -75,6 +85,26 @@ class InverseCheck:
     undetermined: int = 0
 
 
+def forces_csv(t, tau, tau_mujoco) -> str:
+    """CSV of rrps' and MuJoCo's forces, for any number of actuators.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        s.
+    tau, tau_mujoco : array_like, shape (N, n)
+        rrps' and MuJoCo's forces, N or N m (NaN where MuJoCo's split is undetermined).
+
+    Returns
+    -------
+    str
+        Columns t, tau<i>, tau<i>_mujoco; a non-finite value is an empty cell.
+    """
+    n = np.shape(tau)[1]
+    cols = ["t", *(f"tau{i + 1}" for i in range(n)), *(f"tau{i + 1}_mujoco" for i in range(n))]
+    return csv_text(cols, np.column_stack([t, tau, tau_mujoco]), 15)
+
+
 @shared
 def mujoco_inverse(mech: Mechanism | MechanismModel, x, xd, xdd, tau_rrps=None) -> InverseCheck:
     """Actuator forces from MuJoCo's inverse dynamics for each sample (see the module).
@@ -95,7 +125,7 @@ def mujoco_inverse(mech: Mechanism | MechanismModel, x, xd, xdd, tau_rrps=None) 
     import mujoco
 
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    model = as_model(mech)
+    model = simulated(as_model(mech))
     L = model.mujoco().load()
     mj = L.model
     mj.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
@@ -217,7 +247,7 @@ def mujoco_forward(
     """
     import mujoco
 
-    model = as_model(mech)
+    model = simulated(as_model(mech))
     L, data = _start(model, traj, timestep)
     steps = int(round(t_end / timestep))
     tm = (np.arange(steps) + 0.5) * timestep
@@ -227,7 +257,7 @@ def mujoco_forward(
         xs, xds, _ = traj(np.arange(steps) * timestep)
         q_ref, qd_ref = model.inverse_kinematics(xs), model.q_velocity(xs, xds)
     act, dof, out = L.actuated_qpos, L.actuated_dof, L.output_body
-    ts, qs, ps, Rs = [], [], [], []
+    rec: dict[str, list] = {"t": [], "q": [], "p": [], "R": []}
     for k in range(steps):
         u = tau[k]
         if kp or kd:
@@ -239,15 +269,14 @@ def mujoco_forward(
         data.ctrl[:] = u
         mujoco.mj_step(L.model, data)
         if (k + 1) % record_every == 0 or k == steps - 1:
-            ts.append(data.time)
-            qs.append(L.q_of(data))
-            ps.append(data.xpos[out].copy())
-            Rs.append(data.xmat[out].reshape(3, 3).copy())
-    ts = np.array(ts)
+            rec["t"].append(data.time)
+            rec["q"].append(L.q_of(data))
+            rec["p"].append(data.xpos[out].copy())
+            rec["R"].append(data.xmat[out].reshape(3, 3).copy())
+    ts, qs, ps, Rs = (np.array(rec[k]) for k in ("t", "q", "p", "R"))
     xp = traj(ts)[0]
     p_plan, R_plan = L.output_pose(xp)
     qplan = model.inverse_kinematics(xp)
-    qs, ps, Rs = np.array(qs), np.array(ps), np.array(Rs)
     angle = rotation_angle(Rs, R_plan)
     return ForwardResult(
         ts,
@@ -301,7 +330,7 @@ def mujoco_open_loop_rates(mech: Mechanism | MechanismModel, x, xd, xdd) -> np.n
     import mujoco
 
     x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    mdl = as_model(mech)
+    mdl = simulated(as_model(mech))
     L = mdl.mujoco().load(x_ref=x[0])
     model = L.model
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICIT  # FD does not take RK4
@@ -364,7 +393,9 @@ class ClosedLoopResult:
     plan's; ``reason`` says what failed first, with its numbers, and ``failure`` names
     that check alone (:class:`Failure`; ``Failure.NONE`` on success). rms_error,
     error_at_ts (m, the leg tracking error), peak_tau and planned_peak (N, the plan's
-    over the same instants)."""
+    over the same instants). For its figure and table: tol_q (m) and tol_R (rad), the
+    tracking and branch tolerances judged; t_s (s) the planned crossings; units, the
+    actuated coordinate's and the force's; name, the mechanism's."""
 
     t: np.ndarray
     q_ref: np.ndarray
@@ -380,6 +411,52 @@ class ClosedLoopResult:
     peak_tau: float
     failure: Failure = Failure.NONE
     planned_peak: float = float("nan")
+    tol_q: float = TRACK_TOL_Q
+    tol_R: float = BRANCH_TOL_R
+    t_s: tuple = ()
+    units: tuple = ("m", "N")
+    name: str = ""
+
+    def to_csv(self) -> str:
+        """The run at each control instant: t (s); q<i>_ref, q<i>_sim (the actuated
+        coordinates' units); tau<i> (N or N m) applied; p_err (m), R_err (rad), gap (m);
+        one column per actuator, for any number of them."""
+        m, n = len(self.t), np.shape(self.q_ref)[-1]
+        cols = [np.reshape(np.asarray(a, float), (m, -1)) for a in (self.q_ref, self.q_sim)]
+        names = ["t", *(f"q{i + 1}_{k}" for k in ("ref", "sim") for i in range(n))]
+        names += [f"tau{i + 1}" for i in range(n)] + ["p_err", "R_err", "gap"]
+        table = np.column_stack(
+            [self.t, *cols, np.reshape(self.tau, (m, n)), self.p_err, self.R_err, self.gap]
+        )
+        return csv_text(names, table, 15)
+
+    def plot(self, title: str | None = None):
+        """The simulated against the planned actuated coordinates, and the platform's
+        rotation error, with the tolerances and the planned crossings
+        (:func:`rrps.plotting.plot_tracking`).
+
+        Parameters
+        ----------
+        title : str, optional
+            Default: the mechanism's name and the verdict.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        if title is None:
+            title = f"{self.name}: closed loop in MuJoCo: {self.reason}"
+        return plotting().plot_tracking(
+            self.t,
+            self.q_ref,
+            self.q_sim,
+            self.R_err,
+            title,
+            tol_q=self.tol_q,
+            tol_R=self.tol_R,
+            t_s=self.t_s,
+            units=self.units,
+        )
 
     def to_dict(self) -> dict:
         ratio = self.peak_tau / self.planned_peak if self.planned_peak > 0 else None
@@ -411,7 +488,7 @@ def _measure(L: Loaded, data, rng, noise) -> tuple:
     return q, qd, (data.xmat[out].reshape(3, 3).copy(), data.xpos[out].copy())
 
 
-def _start(model: MechanismModel, traj, timestep: float, integrator: str = "rk4"):
+def _start(model: SimulatedModel, traj, timestep: float, integrator: str = "rk4"):
     """(Loaded, data): MuJoCo's model at the planned state of ``traj`` at t = 0, with
     ``integrator`` (one of INTEGRATORS)."""
     import mujoco
@@ -488,7 +565,7 @@ def closed_loop(
     import copy
 
     ref = controller.ref
-    L, data = _start(as_model(true_mech or ref.mech), ref.motion, timestep, integrator)
+    L, data = _start(simulated(as_model(true_mech or ref.mech)), ref.motion, timestep, integrator)
     rng = np.random.default_rng(seed)
     n_sub = max(1, int(round(control_dt / timestep)))
     controller = copy.copy(controller)  # a run of its own: the caller's is left as it was
@@ -557,7 +634,7 @@ def _run_loop(
     ref = controller.ref
     bad = mujoco.mjtWarning.mjWARN_BADQACC
     n = int(round(ref.duration / (n_sub * timestep)))
-    rec = {k: [] for k in ("t", "q", "pose", "tau", "gap")}
+    rec: dict[str, list] = {k: [] for k in ("t", "q", "pose", "tau", "gap")}
     queue = []
     for k in range(n):
         q, qd, pose = _measure(L, data, rng, noise)
@@ -586,8 +663,9 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
     """The record of a closed-loop run against the reference, and its verdict."""
     t = np.array(rec["t"])
     xr = ref.motion(t)[0]
-    p_plan, R_plan = as_model(ref.mech).mujoco().output_pose(xr)
-    q_ref = as_model(ref.mech).inverse_kinematics(xr)
+    model = simulated(as_model(ref.mech))
+    p_plan, R_plan = model.mujoco().output_pose(xr)
+    q_ref = model.inverse_kinematics(xr)
     q = np.array(rec["q"])
     R = np.array([r for r, _ in rec["pose"]])
     p = np.array([v for _, v in rec["pose"]])
@@ -638,6 +716,11 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
         peak,
         Failure(failed[0][0]) if failed else Failure.NONE,
         planned,
+        tol_q,
+        tol.branch_r,
+        tuple(ref.t_s or ()),
+        actuator_units(model),
+        model.describe()["mechanism"],
     )
 
 
@@ -679,7 +762,7 @@ def study(
     The perturbations and each run's seed are drawn here, in order, so the result does
     not depend on where the runs go.
     """
-    model = as_model(controller.ref.mech)
+    model = simulated(as_model(controller.ref.mech))
     tasks = []
     for li, (rel, geo) in enumerate(levels):
         rng = np.random.default_rng([seed, li])
@@ -747,6 +830,16 @@ VERIFY_TOL_Q = 1e-3
 VERIFY_TOL_R = 0.01
 
 
+class MotionStatus(str, Enum):
+    """The verdict of :func:`check_motion`'s forward check (:attr:`MotionCheck.status`),
+    judged in this order. A str: its value is what JSON holds."""
+
+    PASSED = "passed"
+    NON_FINITE = "the open-loop run became non-finite"
+    LEG_DRIFT = "the legs drifted beyond tol_q"
+    ROTATION_DRIFT = "the platform turned beyond tol_R"
+
+
 @dataclass(frozen=True)
 class MotionCheck:
     """MuJoCo's inverse and forward checks of one motion (:func:`check_motion`).
@@ -754,25 +847,39 @@ class MotionCheck:
     ``res`` rrps' inverse dynamics, ``inverse`` MuJoCo's (:class:`InverseCheck`),
     ``forward`` the open-loop run (:class:`ForwardResult`), ``growth_rate`` the largest
     growth rate of the open-loop dynamics along the motion (1/s, None if undefined),
-    ``passed``: the run within ``tol_q`` (m) and ``tol_R`` (rad) of the plan.
+    ``passed``: the run within ``tol_q`` (the actuated coordinate's unit) and ``tol_R``
+    (rad) of the plan, ``status`` which check failed (:class:`MotionStatus`); ``name``
+    the mechanism's (for titles), ``configuration`` its short name (the 3-(rR)PS's
+    configuration), ``units`` its actuated coordinate's and force's.
     """
 
     t: np.ndarray
-    res: object
+    res: InverseDynamics
     inverse: InverseCheck
     forward: ForwardResult
     growth_rate: float | None
     tol_q: float
     tol_R: float
     passed: bool
+    name: str = ""
+    configuration: str = ""
+    units: tuple = ("m", "N")
 
-    def summary(self, mech) -> dict:
-        """JSON-ready: the inverse check and ``forward`` (drifts, tolerances, ``passed``
-        and ``open_loop_growth_rate_1_s``)."""
+    @property
+    def status(self) -> MotionStatus:
+        fw = self.forward
+        if not (np.isfinite(fw.drift_q) and np.isfinite(fw.drift_R)):
+            return MotionStatus.NON_FINITE
+        if fw.drift_q > self.tol_q:
+            return MotionStatus.LEG_DRIFT
+        return MotionStatus.ROTATION_DRIFT if fw.drift_R > self.tol_R else MotionStatus.PASSED
+
+    def to_dict(self) -> dict:
+        """JSON-ready: the inverse check and ``forward`` (drifts, tolerances, ``passed``,
+        ``status`` and ``open_loop_growth_rate_1_s``)."""
         chk, fw, t = self.inverse, self.forward, self.t
-        d = as_model(mech).describe()
         return {
-            "configuration": d.get("configuration", {}).get("name", d["mechanism"]),
+            "configuration": self.configuration,
             "samples": int(len(t)),
             "inverse": {
                 "mae_N": chk.mae.tolist(),
@@ -791,9 +898,54 @@ class MotionCheck:
                 "tolerance_q_m": self.tol_q,
                 "tolerance_R_rad": self.tol_R,
                 "passed": self.passed,
+                "status": self.status.value,
                 "open_loop_growth_rate_1_s": self.growth_rate,
             },
         }
+
+    def to_csv(self) -> str:
+        """rrps' and MuJoCo's forces at each sample: t (s), tau<i>, tau<i>_mujoco (N or
+        N m; empty where MuJoCo's split is undetermined), for any number of actuators."""
+        return forces_csv(self.t, self.res.tau, self.inverse.tau_mujoco)
+
+    def plot(self, which: str = "forces", title: str | None = None):
+        """A figure of the check.
+
+        Parameters
+        ----------
+        which : {'forces', 'tracking'}
+            'forces': rrps' (solid) and MuJoCo's (dashed) actuator forces
+            (:func:`rrps.plotting.plot_forces`); 'tracking': the open-loop run against the
+            plan, with the tolerances (:func:`rrps.plotting.plot_tracking`).
+        title : str, optional
+            Default: the mechanism and the check's result.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        pl, chk, fw, u = plotting(), self.inverse, self.forward, self.units
+        if which == "forces":
+            mae = np.array2string(chk.mae, precision=2)
+            title = title or f"{self.name}: rrps (solid) and MuJoCo (dashed); MAE {mae} {u[1]}"
+            return pl.plot_forces(
+                self.t,
+                self.res.tau,
+                title,
+                reference=chk.tau_mujoco,
+                units=u,
+            )
+        if which != "tracking":
+            raise BadValue("which", which, "'forces' or 'tracking'")
+        rate = "undefined" if self.growth_rate is None else f"{self.growth_rate:.3g} 1/s"
+        verdict = "pass" if self.passed else "FAIL"
+        title = title or (
+            f"{self.name}\nopen-loop MuJoCo run against the plan: {verdict} (growth rate {rate})"
+        )
+        t = fw.t + float(self.t[0])
+        return pl.plot_tracking(
+            t, fw.q_plan, fw.q_sim, fw.angle, title, self.tol_q, self.tol_R, units=u
+        )
 
 
 @shared
@@ -834,4 +986,7 @@ def check_motion(
     rates = open_loop_rates(as_model(mech), x[idx], xd[idx], xdd[idx]).real
     rate = float(np.max(rates[np.isfinite(rates)])) if np.isfinite(rates).any() else None
     passed = bool(fw.drift_q <= tol_q and fw.drift_R <= tol_R)
-    return MotionCheck(t, res, chk, fw, rate, tol_q, tol_R, passed)
+    d = mech.describe()
+    short = d.get("configuration", {}).get("name", d["mechanism"])
+    units = actuator_units(mech)
+    return MotionCheck(t, res, chk, fw, rate, tol_q, tol_R, passed, d["mechanism"], short, units)

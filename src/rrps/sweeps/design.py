@@ -41,6 +41,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -65,7 +66,9 @@ METRICS = ("workspace", "singular_points", "crossing", "mass")
 DESIGN_VARIABLES = ("a", "b", "m_p", "m_1", "m_2", "t_p", "e_1", "e_2", "d_1", "d_2")
 #: the planner's settings in a sweep: fewer starts than `rrps plan` (a design study
 #: compares designs; `rrps plan` refines the chosen one)
-SWEEP_PLANNER = dict(candidates=24, starts=2, finals=1, maxiter=60, smooth_slack=0.0)
+SWEEP_PLANNER: dict[str, Any] = dict(
+    candidates=24, starts=2, finals=1, maxiter=60, smooth_slack=0.0
+)
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,7 @@ class Design:
 
     def row(self) -> dict:
         """The design's columns: design_id, alpha_1..3, beta (deg), then each parameter."""
-        d = {"design_id": self.design_id}
+        d: dict[str, str | float] = {"design_id": self.design_id}
         d.update({f"alpha_{i + 1}": float(a) for i, a in enumerate(self.alphas_deg)})
         d["beta"] = float(self.beta_deg)
         d.update({k: float(v) for k, v in self.params})
@@ -121,13 +124,13 @@ class Grid:
 
 
 #: the default workspace grids (deg, and m for z)
-DEFAULT_WORKSPACE = {
+DEFAULT_WORKSPACE: dict[str, tuple] = {
     "zxz": ((-180.0, 180.0, 9), (5.0, 60.0, 6), (-180.0, 180.0, 9)),
     "tilt": ((-180.0, 180.0, 9), (5.0, 60.0, 6), (0.15, 0.45, 7)),
 }
 #: the default reference paths: theta about the horizontal axis at phi = 60 deg (zxz;
 #: psi = -60 makes it a pure tilt), theta at z = 0.338 m (tilt, the paper's Fig. 16)
-DEFAULT_PATHS = {
+DEFAULT_PATHS: dict[str, tuple] = {
     "zxz": (1, -80.0, 80.0, (60.0, 0.0, -60.0)),
     "tilt": (1, 5.0, 89.0, (0.0, 0.0, 0.33802)),
 }
@@ -406,10 +409,10 @@ def _alpha_triples(d: dict) -> list[tuple[float, float, float]]:
             t = tuple(v) if isinstance(v, list) else (v, v, v)
             if len(t) != 3 or not all(isinstance(a, (int, float)) and math.isfinite(a) for a in t):
                 raise BadValue("alpha", v, "an angle or three (one per leg), deg")
-            out.append(tuple(float(a) for a in t))
+            out.append((float(t[0]), float(t[1]), float(t[2])))
         return out
     per = [[float(a) for a in _values(f"alpha_{i}", d.get(f"alpha_{i}", [0.0]))] for i in (1, 2, 3)]
-    return list(itertools.product(*per))
+    return [(a, b, c) for a, b, c in itertools.product(*per)]
 
 
 #: the most designs one grid may hold
@@ -459,7 +462,7 @@ def grid_from_dict(data: dict) -> Grid:
         raise BadValue("design", f"{n} designs", f"at most {MAX_DESIGNS}")
     designs = tuple(
         Design(a, b, tuple(zip(names, combo)))
-        for a, b, *combo in itertools.product(alphas, betas, *values)
+        for a, b, combo in itertools.product(alphas, betas, itertools.product(*values))
     )
     return _grid_options(Grid(designs), data)
 
