@@ -58,6 +58,18 @@ def test_five_bar_pose_and_singularities(capsys):
     assert pts[0]["kind"] == "physical"
 
 
+def test_a_path_that_leaves_the_workspace_is_scanned_where_it_is_inside(capsys):
+    """The five-bar reaches y up to 0.135 m at x = 0: a path to 0.3 m still finds its
+    crossing (it failed in the SVD on the poses outside); one wholly outside exits 2."""
+    args = ("singularities", "--mechanism", "five-bar", "--fix", "x=0", "--json")
+    code, out, err = call(capsys, *args, "--vary", "y=0.0:0.3")
+    assert code == 0, err
+    pts = json.loads(out)["points"]
+    assert len(pts) == 1 and abs(pts[0]["value"] - float(Y_S)) < 1e-9
+    code, _, err = call(capsys, *args, "--vary", "y=0.3:0.4")
+    assert code == 2 and err.count("\n") == 1 and "outside the workspace" in err
+
+
 def test_mechanism_input_errors(capsys, tmp_path):
     code, _, err = call(
         capsys, "pose", "--mechanism", "five-bar", "--config", "II", "--x", "0,0.08"

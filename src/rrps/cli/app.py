@@ -349,6 +349,40 @@ def _mech_options(f):
     return f
 
 
+#: --x of the commands that take one pose
+_pose_option = click.option(
+    "--x",
+    "x_text",
+    required=True,
+    help="phi,theta,psi in deg (Configs I, II) or phi,theta,z in deg,deg,m (III).",
+)
+
+#: --plan of the commands that read a plan
+_plan_file_option = click.option(
+    "--plan",
+    "plan_file",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="DIR/plan.json written by 'rrps plan'.",
+)
+
+
+def _cluster_options(workers_default: int | None, workers_help: str, scheduler_help: str):
+    """--workers (a Dask LocalCluster's processes) and --scheduler (a scheduler's address)."""
+
+    def wrap(f):
+        f = click.option("--scheduler", default=None, help=scheduler_help)(f)
+        return click.option(
+            "--workers",
+            type=click.IntRange(1, 64),
+            default=workers_default,
+            show_default=workers_default is not None,
+            help=workers_help,
+        )(f)
+
+    return wrap
+
+
 def _path_options(vary: dict, fix_help: str):
     """The mechanism's options, then --vary (click keywords ``vary``) and --fix."""
 

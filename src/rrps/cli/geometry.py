@@ -27,6 +27,7 @@ from rrps.cli.app import (
     _parse_x,
     _path,
     _path_options,
+    _pose_option,
     _require_fixed,
     _rrps,
     _to_cli,
@@ -44,12 +45,7 @@ __all__ = []
     help=f"Pose, leg lengths, Jacobians and singularity kind at one x. {CLI_UNITS}",
 )
 @_mech_options
-@click.option(
-    "--x",
-    "x_text",
-    required=True,
-    help="phi,theta,psi in deg (Configs I, II) or phi,theta,z in deg,deg,m (III).",
-)
+@_pose_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def pose(config, alpha, beta, chart, params, mechanism, x_text, as_json):
     from rrps.singularity import analyse_pose
@@ -125,12 +121,7 @@ def _jacobian_lines(A, B, det: float, rank: int, kind: str, measure: float, null
     f"as arrows (the counterpart of the paper's Fig. 4). {CLI_UNITS}",
 )
 @_mech_options
-@click.option(
-    "--x",
-    "x_text",
-    required=True,
-    help="phi,theta,psi in deg (Configs I, II) or phi,theta,z in deg,deg,m (III).",
-)
+@_pose_option
 @click.option(
     "--out",
     "out_file",

@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from rrps.cli.app import (
+    _cluster_options,
     _coord,
     _coord_index,
     _emit,
@@ -19,6 +20,7 @@ from rrps.cli.app import (
     _names,
     _number,
     _parse_fix,
+    _plan_file_option,
     _q_unit,
     _require_fixed,
     _to_cli,
@@ -444,13 +446,7 @@ def _levels(perturb: str, geometry: str):
     "from imageio-ffmpeg's own encoder, 960 x 544 pixels, and beside it "
     "NAME_poster.png, the frame at the first crossing.",
 )
-@click.option(
-    "--plan",
-    "plan_file",
-    required=True,
-    type=click.Path(dir_okay=False),
-    help="DIR/plan.json written by 'rrps plan'.",
-)
+@_plan_file_option
 @click.option(
     "--out",
     "out_file",
@@ -495,13 +491,7 @@ def animate(plan_file, out_file, fps):
     "--force-ratio times the plan's included); a study (--draws > 1) exits 0 "
     "and reports the success rate.",
 )
-@click.option(
-    "--plan",
-    "plan_file",
-    required=True,
-    type=click.Path(dir_okay=False),
-    help="plan.json written by 'rrps plan'.",
-)
+@_plan_file_option
 @click.option(
     "--controller",
     type=click.Choice(["ff", "pd", "computed", "crossing"]),
@@ -553,17 +543,10 @@ def animate(plan_file, out_file, fps):
     default=None,
     help="Actuator force limit, N.",
 )
-@click.option(
-    "--workers",
-    type=click.IntRange(1, 64),
-    default=1,
-    show_default=True,
-    help="Run the draws on a Dask LocalCluster of this many worker processes.",
-)
-@click.option(
-    "--scheduler",
-    default=None,
-    help="Run the draws on the Dask scheduler at this address (tcp://host:port).",
+@_cluster_options(
+    1,
+    "Run the draws on a Dask LocalCluster of this many worker processes.",
+    "Run the draws on the Dask scheduler at this address (tcp://host:port).",
 )
 @click.option(
     "--tol-q",

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from rrps.cli.app import _emit, main
+from rrps.cli.app import _cluster_options, _emit, main
 from rrps.cli.planning import _with_progress
 from rrps.rrps3.model import Params
 
@@ -37,17 +37,10 @@ __all__ = []
 @click.option(
     "--out", "out_dir", default="rrps-sweep", show_default=True, type=click.Path(file_okay=False)
 )
-@click.option(
-    "--workers",
-    type=click.IntRange(1, 64),
-    default=None,
-    help="Worker processes of the LocalCluster [default: the machine's cores]; "
-    "1 runs in this process.",
-)
-@click.option(
-    "--scheduler",
-    default=None,
-    help="Run on the Dask scheduler at this address (tcp://host:port) instead.",
+@_cluster_options(
+    None,
+    "Worker processes of the LocalCluster [default: the machine's cores]; 1 runs in this process.",
+    "Run on the Dask scheduler at this address (tcp://host:port) instead.",
 )
 @click.option("--resume", is_flag=True, help="Continue the sweep already in DIR.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")

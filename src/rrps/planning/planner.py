@@ -450,7 +450,8 @@ def plan(
     # non-finite trial points are handled as violations; one BLAS thread: the same plan on
     # any machine (rrps.runtime.one_blas_thread)
     with np.errstate(all="ignore"), one_blas_thread():
-        return _plan(
+        started = time.perf_counter()
+        ctx, forced, static, notes = _context(
             mech,
             knots,
             varied,
@@ -461,49 +462,21 @@ def plan(
             bounds,
             force,
             optimise,
-            free_ts,
             max_duration,
             solver,
             settings,
         )
+        return _plan(ctx, forced, static, notes, started, free_ts, max_duration)
 
 
-def _plan(
-    mech,
-    knots,
-    varied,
-    rule,
-    family,
-    objective,
-    limits,
-    bounds,
-    force,
-    optimise,
-    free_ts,
-    max_duration,
-    solver,
-    settings,
-) -> Plan:
-    started = time.perf_counter()
-    ctx, forced, static, notes = _context(
-        mech,
-        knots,
-        varied,
-        rule,
-        family,
-        objective,
-        limits,
-        bounds,
-        force,
-        optimise,
-        max_duration,
-        solver,
-        settings,
-    )
+def _plan(ctx: _Context, forced, static, notes, started, free_ts, max_duration) -> Plan:
+    """The plan of a validated context: the convex core's where it applies (with its
+    certificate), else, or beside it, the multi-start NLP's."""
     duration = ctx.knots[-1].t - ctx.knots[0].t
     c_hi = 1.0 if max_duration is None else max_duration / duration
     why = _convex_refused(ctx)
     cert: dict = {}
+    objective = ctx.objective
     if why is None and objective == "effort" and (free_ts or max_duration is not None):
         why = "the effort objective with free knot times"
     convex = None
@@ -527,9 +500,9 @@ def _plan(
                 if cert["status"] == "infeasible"
                 else f"{cert['reason']}: planned by multi-start SLSQP instead"
             )
-    elif ctx.family == "spline" and ctx.settings.method == "convex" and optimise:
+    elif ctx.family == "spline" and ctx.settings.method == "convex" and ctx.optimise:
         notes.append(f"planned by multi-start SLSQP, not the convex core: {why}")
-    pl = _nlp_plan(ctx, forced, static, notes, started, free_ts, max_duration, c_hi, solver)
+    pl = _nlp_plan(ctx, forced, static, notes, started, free_ts, max_duration, c_hi, ctx.solver)
     pl = replace(pl, certificate=certified(pl, cert, objective) if cert else {})
     return pl if convex is None else _less_effort(convex, pl)
 

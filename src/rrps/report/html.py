@@ -23,12 +23,14 @@ _EQ_NOTES = {
 }
 
 
+def _num(v, f: str = "{:.4g}") -> str:
+    """A table cell: ``v`` formatted, or '-' where there is none."""
+    return "-" if v is None else f.format(v)
+
+
 def _families_html(fam: list[dict]) -> str:
     """The table of crossing plans per trajectory family (peak beside its lower bound)."""
     e = html.escape
-
-    def num(v, f="{:.4g}"):
-        return "-" if v is None else f.format(v)
 
     head = (
         "case",
@@ -51,14 +53,14 @@ def _families_html(fam: list[dict]) -> str:
         if r["status"] == "bounded":
             return r["status"]
         out = (
-            f"{r['status']} (smallest violation {num(r['violation'], '{:.3g}')} on "
+            f"{r['status']} (smallest violation {_num(r['violation'], '{:.3g}')} on "
             f"{r['violated'] or 'the fine check'})"
         )
         ok = spline.get(r["case"])
         if ok is not None and r["family"] != "spline":
             out += (
                 f": the family is the reason, a bounded crossing of these knots at this "
-                f"timing exists (the spline's, {num(ok['peak_N'])} N)"
+                f"timing exists (the spline's, {_num(ok['peak_N'])} N)"
             )
         return out
 
@@ -70,15 +72,15 @@ def _families_html(fam: list[dict]) -> str:
                 r["label"],
                 r["family"],
                 status(r),
-                num(r["peak_N"]),
-                num(r.get("certified_bound_N")),
+                _num(r["peak_N"]),
+                _num(r.get("certified_bound_N")),
                 "-" if r.get("gap_rel") is None else f"{100 * r['gap_rel']:.2g} %",
-                num(r["static_lower_bound_N"]),
-                num(r["ratio"], "{:.3g}"),
-                ", ".join(num(v, "{:.2f}") for v in r.get("ripple") or []) or "-",
-                num(r["peak_qdd_m_s2"]),
-                num(r["duration_s"], "{:.3g}"),
-                num(r["planning_s"], "{:.2f}"),
+                _num(r["static_lower_bound_N"]),
+                _num(r["ratio"], "{:.3g}"),
+                ", ".join(_num(v, "{:.2f}") for v in r.get("ripple") or []) or "-",
+                _num(r["peak_qdd_m_s2"]),
+                _num(r["duration_s"], "{:.3g}"),
+                _num(r["planning_s"], "{:.2f}"),
                 _fmt3(r["mujoco_mae_N"]) if r.get("mujoco_mae_N") else "-",
             )
         )
@@ -106,9 +108,6 @@ def _planner_html(rows: list[dict]) -> str:
         return ""
     e = html.escape
 
-    def num(v, f="{:.4g}"):
-        return "-" if v is None else f.format(v)
-
     head = (
         "case",
         "peak |tau| (N; N m for the five-bar)",
@@ -126,14 +125,14 @@ def _planner_html(rows: list[dict]) -> str:
             f"<td>{e(str(v))}</td>"
             for v in (
                 r["case"],
-                num(r["peak_N"]),
-                num(r["certified_bound_N"]),
+                _num(r["peak_N"]),
+                _num(r["certified_bound_N"]),
                 "-" if r["gap_rel"] is None else f"{100 * r['gap_rel']:.2g} %",
-                num(r["static_lower_bound_N"]),
-                ", ".join(num(v, "{:.2f}") for v in r["ripple"] or []) or "-",
-                num(r["planning_s"], "{:.2f}"),
-                num(r["multistart_peak_N"]),
-                num(r["multistart_s"], "{:.2f}"),
+                _num(r["static_lower_bound_N"]),
+                ", ".join(_num(v, "{:.2f}") for v in r["ripple"] or []) or "-",
+                _num(r["planning_s"], "{:.2f}"),
+                _num(r["multistart_peak_N"]),
+                _num(r["multistart_s"], "{:.2f}"),
             )
         )
         + "</tr>"

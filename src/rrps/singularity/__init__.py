@@ -366,10 +366,19 @@ def root_cluster(c: np.ndarray, radius: float, window: float) -> tuple[float, in
 
 def _refuse_singular_path(model, path: LinePath, xs: np.ndarray, tol) -> None:
     """Refuse a path that lies in det A = 0 (sigma_min/sigma_max of A below ``tol.rank``
-    at every grid point, e.g. theta = 0 in a ZXZ chart), naming the kind there."""
-    sv = np.linalg.svd(model.jacobian_A(xs), compute_uv=False)
+    at every grid point of the workspace, e.g. theta = 0 in a ZXZ chart), naming the kind
+    there, and a path wholly outside the workspace (A is NaN there)."""
+    A = model.jacobian_A(xs)
+    inside = np.all(np.isfinite(A), axis=(-2, -1))
+    if not inside.any():
+        raise InputError(
+            "vary is out of range: the whole path is outside the workspace; vary another "
+            "coordinate or fix this one elsewhere",
+            "vary",
+        )
+    sv = np.linalg.svd(A[inside], compute_uv=False)
     if np.all(sv[:, -1] <= tol.rank * sv[:, 0]):
-        kind = classify(model, xs[len(xs) // 2], tol=tol).kind
+        kind = classify(model, xs[inside][len(sv) // 2], tol=tol).kind
         raise SingularPose(
             "the whole path",
             kind,
@@ -645,36 +654,14 @@ def orientation_map(
     """
     if other is None:  # psi (Configs I, II) or z (III) against the path; phi if z varies
         other = 2 if path.index != 2 else 0
-    if other == path.index:
-        raise InputError(f"map axis = {other} is out of range: must differ from the path's")
     if other_range is None:
         c = path.fixed[other]
         if mech.config.chart_kind is ChartKind.TILT and other == 2:
             other_range = (max(1e-3, c - 0.15), c + 0.15)
         else:
             other_range = (c - math.pi / 2, c + math.pi / 2)
-    U, Vv, X = _slice_grid(path, other, other_range, n)
-    dA = kin.det_A(mech, X)
-    dJ = physical_det(as_model(mech), X)
-    table = np.column_stack([U.ravel(), Vv.ravel(), dA.ravel(), dJ.ravel()])
-    names = mech.config.coordinate_names
-    pts = find_singularities(mech, path)
-    return MapData(
-        "orientation",
-        ("u", "v", "detA", "detJ"),
-        table,
-        {
-            "shape": (n, n),
-            "u_name": names[path.index],
-            "v_name": names[other],
-            "u_index": path.index,
-            "v_index": other,
-            "path_other_value": path.fixed[other],
-            "points": [p.to_dict() for p in pts],
-            "title": mech.config.label(),
-            "chart": mech.config.chart,
-        },
-    )
+    meta = {"title": mech.config.label(), "chart": mech.config.chart}
+    return _slice_map(as_model(mech), path, other, other_range, n, None, False, meta)
 
 
 @shared
@@ -710,27 +697,30 @@ def model_map(
         ``meta['points']``: the zeros of det A on the path and their kinds;
         ``meta['lengths']``: the coordinates in m.
     """
-    from rrps.protocol import is_physical
+    names, units = model.coordinate_names, model.coordinate_units
+    meta = {
+        "title": model.describe()["mechanism"] + ": det A = 0 in the workspace",
+        "lengths": [c for c, un in zip(names, units) if un == "m"],
+    }
+    return _slice_map(model, path, other, other_range, n, tol, True, meta)
 
+
+def _slice_map(model, path, other, other_range, n, tol, mask: bool, meta: dict) -> MapData:
+    """The 'orientation' map of :func:`orientation_map` and :func:`model_map`: det A and
+    the chart-free det J on the slice, NaN outside the workspace or the stroke with
+    ``mask``; ``meta`` adds to the slice's own (shape, axes, the path's singular points)."""
     if other == path.index:
         raise InputError(f"map axis = {other} is out of range: must differ from the path's")
     U, Vv, X = _slice_grid(path, other, other_range, n)
     flat = X.reshape(-1, X.shape[-1])
-    q = model.inverse_kinematics(flat)
-    inside = np.all(np.isfinite(q) & (q >= model.stroke[0]) & (q <= model.stroke[1]), axis=1)
+    keep = np.ones(len(flat), bool)
+    if mask:
+        q = model.inverse_kinematics(flat)
+        keep = np.all(np.isfinite(q) & (q >= model.stroke[0]) & (q <= model.stroke[1]), axis=1)
     dA, dJ = np.full(len(flat), np.nan), np.full(len(flat), np.nan)
-    dA[inside], dJ[inside] = model.det_A(flat[inside]), physical_det(model, flat[inside])
+    dA[keep], dJ[keep] = model.det_A(flat[keep]), physical_det(model, flat[keep])
     names = tuple(model.coordinate_names)
-    pts = []
-    for val, k in scan_zeros(line_along(model, path), 4001, tol):
-        x = path.x(np.array([val]))
-        pts.append(
-            {
-                "value": float(val),
-                "order": int(k),
-                "kind": "physical" if bool(is_physical(model, x, tol)[0]) else "chart",
-            }
-        )
+    pts = find_singularities(model, path, tol=tol)
     return MapData(
         "orientation",
         ("u", "v", "detA", "detJ"),
@@ -742,9 +732,8 @@ def model_map(
             "u_index": path.index,
             "v_index": other,
             "path_other_value": path.fixed[other],
-            "points": pts,
-            "title": model.describe()["mechanism"] + ": det A = 0 in the workspace",
-            "lengths": [c for c, un in zip(names, model.coordinate_units) if un == "m"],
+            "points": [p.to_dict() for p in pts],
+            **meta,
         },
     )
 
