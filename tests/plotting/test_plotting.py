@@ -331,6 +331,8 @@ def test_a_studys_bands_keep_their_legend_beside_the_data():
     figure."""
     from types import SimpleNamespace
 
+    from rrps.sim.verify import StudyLevel
+
     t = np.linspace(0, 2, 50)
     runs = [
         SimpleNamespace(
@@ -341,7 +343,7 @@ def test_a_studys_bands_keep_their_legend_beside_the_data():
         )
         for k in (1, 2, 3)
     ]
-    fig = pl.plot_study_bands([{"runs": runs, "rel": 0.05, "geometry": 5e-4}], "III")
+    fig = pl.plot_study_bands([StudyLevel(0.05, 5e-4, tuple(runs))], "III")
     r = _drawn(fig)
     leg, data = fig.axes[0].get_legend(), fig.axes[0].get_window_extent(r)
     assert _inside(fig, leg, r) and leg.get_window_extent(r).x0 >= data.x1

@@ -109,3 +109,29 @@ def test_a_motion_check_tables_plots_and_names_the_check_that_failed():
     assert "pass" in c.plot("tracking")._suptitle.get_text()
     with pytest.raises(BadValue, match="which"):
         c.plot("bad")
+
+
+def test_a_study_tables_plots_and_judges_its_draws():
+    """A study's verdict over its draws (every one crossed, some failed, none crossed), a
+    row per draw in its table, its figures by name."""
+    from dataclasses import replace
+
+    from rrps.errors import BadValue
+    from rrps.sim.verify import Failure, Study, StudyLevel, StudyStatus
+
+    ok = _closed_loop_record(3)
+    bad = replace(ok, success=False, reason="leg tracking error", failure=Failure.TRACKING)
+    one = Study("crossing", (StudyLevel(0.05, 5e-4, (ok, ok)), StudyLevel(0.1, 1e-3, (ok, bad))))
+    assert one.status is StudyStatus.SOME_FAILED and one.draws == 2
+    assert Study("pd", (StudyLevel(0.05, 0.0, (ok,)),)).status is StudyStatus.ALL_CROSSED
+    assert Study("ff", (StudyLevel(0.05, 0.0, (bad,)),)).status is StudyStatus.NONE_CROSSED
+    d = one.to_dict()
+    assert d["status"] == "some draws failed" and d["success_rate"] == 0.75
+    assert [lv["successes"] for lv in d["levels"]] == [2, 1]
+    assert d["per_draw"][3]["failure"] == "leg tracking error" and d["per_draw"][3]["rel"] == 0.1
+    lines = one.to_csv().splitlines()
+    assert lines[0].startswith("rel,geometry,success,") and len(lines) == 1 + 4
+    assert [row.split(",")[2] for row in lines[1:]] == ["1", "1", "1", "0"]
+    assert len(one.plot("bands").axes) == 2 and len(one.plot("success").axes[0].lines) >= 1
+    with pytest.raises(BadValue, match="which"):
+        one.plot("bad")

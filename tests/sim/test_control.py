@@ -141,6 +141,11 @@ def test_a_small_study_from_the_command_line(plan_dir, tmp_path):
     one = d["per_draw"][0]
     assert np.max(np.abs(tab[:, 4:7] - tab[:, 1:4])) == pytest.approx(one["max_error"], rel=1e-12)
     assert str(tmp_path / "s" / "first_draw.png") in d["files"]
+    assert d["status"] in ("every draw crossed", "some draws failed", "no draw crossed")
+    rows = (tmp_path / "s" / "study.csv").read_text().splitlines()
+    assert len(rows) == 3 and [r.split(",")[2] for r in rows[1:]] == [
+        "1" if p["success"] else "0" for p in d["per_draw"]
+    ]
 
 
 def test_the_success_interval_is_wilsons():
@@ -265,8 +270,9 @@ def test_a_study_on_a_local_cluster_equals_the_serial_study(reference):
     serial = ver.study(law, [(0.05, 5e-4)], 3, seed=2)
     with dask_client(2) as client:
         par = ver.study(law, [(0.05, 5e-4)], 3, seed=2, client=client)
-    assert par[0]["success_rate"] == serial[0]["success_rate"]
-    for a, b in zip(serial[0]["runs"], par[0]["runs"]):
+    assert par.levels[0].success_rate == serial.levels[0].success_rate
+    assert par.to_csv() == serial.to_csv() and par.status is serial.status
+    for a, b in zip(serial.levels[0].runs, par.levels[0].runs):
         assert a.success == b.success and a.peak_tau == b.peak_tau
         assert np.array_equal(a.q_sim, b.q_sim) and np.array_equal(a.tau, b.tau)
 
@@ -310,4 +316,4 @@ def test_the_convex_plan_crosses_at_five_percent_model_error(reference):
 
     with dask_client(2) as client:
         res = ver.study(ctl.make("crossing", reference), [(0.05, 0.0)], 20, seed=1, client=client)
-    assert res[0]["success_rate"] >= 0.95
+    assert res.levels[0].success_rate >= 0.95

@@ -640,7 +640,7 @@ def simulate(
                 tol=tol,
             ),
         )
-    d = write_study(res, controller, Path(out_dir), mech)
+    d = write_study(res, Path(out_dir))
     rates = ", ".join(
         f"{success_text(lv['successes'], draws, lv['interval95'])} at "
         f"{lv['rel']:g} / {lv['geometry']:g} m"

@@ -894,8 +894,8 @@ def plot_study_bands(levels, title: str):
 
     Parameters
     ----------
-    levels : list of dict
-        From :func:`rrps.sim.verify.study`.
+    levels : sequence of rrps.sim.verify.StudyLevel
+        A study's levels (:func:`rrps.sim.verify.study`).
     title : str
 
     Returns
@@ -906,11 +906,11 @@ def plot_study_bands(levels, title: str):
     """
     fig, axs = _subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
     for lv in levels:
-        runs = lv["runs"]
+        runs = lv.runs
         t = max((r.t for r in runs), key=len)
         err = _padded([np.max(np.abs(r.q_sim - r.q_ref), axis=1) for r in runs]) + 1e-16
         tau = _padded([np.max(np.abs(r.tau), axis=1) for r in runs])
-        lab = f"{lv['rel']:g} rel, {lv['geometry'] * 1e3:g} mm"
+        lab = f"{lv.rel:g} rel, {lv.geometry * 1e3:g} mm"
         for ax, v in ((axs[0], err), (axs[1], tau)):
             with warnings.catch_warnings():  # instants after every draw has stopped
                 warnings.simplefilter("ignore", RuntimeWarning)

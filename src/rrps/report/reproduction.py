@@ -1096,8 +1096,8 @@ def robustness(params: Params, laws, quick: bool = False, full: bool = False):
     @mech_only
     plan : rrps.planning.Plan
         ROBUSTNESS_KEY's crossing plan (planned once).
-    levels : dict
-        {law: :func:`rrps.sim.verify.study` at ROBUSTNESS_LEVELS}.
+    studies : dict
+        {law: :class:`rrps.sim.verify.Study` at ROBUSTNESS_LEVELS}.
     """
     from rrps.sim import control as ctl
     from rrps.sim.verify import study

@@ -106,8 +106,8 @@ def _robustness(
         full=full,
     )
     rows, figs, summ = [], [], {}
-    for law, levels in studies.items():
-        d = write_study(levels, law, out / f"robustness_{law}", mech, success=False)
+    for law, st in studies.items():
+        d = write_study(st, out / f"robustness_{law}", success=False)
         summ[law] = {k: d[k] for k in ("levels", "draws", "success_rate")}
         rows.append(_tag([_robustness_row(mech, law, d, pl)], "beyond")[0])
         figs.append(

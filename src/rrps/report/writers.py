@@ -316,65 +316,37 @@ def mujoco_check(mech, pl, out: Path, key: str, quick: bool = False) -> dict:
     return mj.summary(pl)
 
 
-@shared
-def write_study(
-    levels: list, controller: str, out: Path, mech: Mechanism, success: bool = True
-) -> dict:
-    """Write a closed-loop study (:func:`rrps.sim.verify.study`).
+def write_study(study, out: Path, success: bool = True) -> dict:
+    """Write a closed-loop study (:class:`rrps.sim.verify.Study`).
 
     Parameters
     ----------
-    levels : list of dict
-    controller : str
+    study : rrps.sim.verify.Study
     out : Path
-        The folder: study.json; first_draw.png and first_draw.csv, the first level's first
-        run (:meth:`rrps.sim.verify.ClosedLoopResult.plot`, ``to_csv``); bands.png (with
-        two or more draws per level), success.png (with two or more levels); each figure
-        also in the other formats asked.
-    @mech_only
+        The folder: study.json and study.csv (a row per draw, :meth:`~rrps.sim.verify.
+        Study.to_csv`); first_draw.png and first_draw.csv, the first level's first run
+        (:meth:`rrps.sim.verify.ClosedLoopResult.plot`, ``to_csv``); bands.png (with two
+        or more draws per level), success.png (with two or more levels); each figure also
+        in the other formats asked.
     success : bool
         Write success.png (the report draws every law's success on one figure).
 
     Returns
     -------
     dict
-        controller, perturb, geometry_m, draws, success_rate (all draws), levels
-        [{rel, geometry, success_rate, successes, interval95 (Wilson, fractions)}],
-        per_draw [{success, reason, rms_error, error_at_ts, peak_tau, max_error, rel,
-        geometry}] (m, N), files.
+        :meth:`rrps.sim.verify.Study.to_dict` (m, N) with ``files``.
     """
     pl = _plotting()
     out = Path(out)
-    per = [
-        dict(r.to_dict(), rel=lv["rel"], geometry=lv["geometry"])
-        for lv in levels
-        for r in lv["runs"]
-    ]
-    first = levels[0]["runs"][0]
+    first = study.levels[0].runs[0]
     files = [str(f) for f in pl.save_figure(first.plot(), out / "first_draw")]
     files.append(str(write_text(out / "first_draw.csv", first.to_csv())))
     # a band needs two draws, a success line two levels
-    if len(levels[0]["runs"]) > 1:
-        files += [
-            str(f) for f in pl.save_figure(pl.plot_study_bands(levels, _name(mech)), out / "bands")
-        ]
-    if success and len(levels) > 1:
-        files += [
-            str(f) for f in pl.save_figure(pl.plot_success({controller: levels}), out / "success")
-        ]
-    d = {
-        "controller": controller,
-        "configuration": mech.describe().get("configuration", {}).get("name", _name(mech)),
-        "perturb": [lv["rel"] for lv in levels],
-        "geometry_m": [lv["geometry"] for lv in levels],
-        "draws": len(levels[0]["runs"]),
-        "success_rate": float(np.mean([p["success"] for p in per])),
-        "levels": [
-            {k: lv[k] for k in ("rel", "geometry", "success_rate", "successes", "interval95")}
-            for lv in levels
-        ],
-        "per_draw": per,
-        "files": files + [str(out / "study.json")],
-    }
+    if study.draws > 1:
+        files += [str(f) for f in pl.save_figure(study.plot("bands"), out / "bands")]
+    if success and len(study.levels) > 1:
+        files += [str(f) for f in pl.save_figure(study.plot("success"), out / "success")]
+    files.append(str(write_text(out / "study.csv", study.to_csv())))
+    d = {**study.to_dict(), "files": files + [str(out / "study.json")]}
     write_json(out / "study.json", d)
     return d

@@ -18,6 +18,7 @@ Every check here works on any mechanism through its :class:`rrps.protocol.Simula
 
 from __future__ import annotations
 
+import math
 from contextlib import contextmanager
 from dataclasses import dataclass
 from enum import Enum
@@ -60,6 +61,9 @@ __all__ = [
     "mujoco_open_loop_rates",
     "rotation_angle",
     "study",
+    "Study",
+    "StudyLevel",
+    "StudyStatus",
     "tree_state",
     "VERIFY_TOL_Q",
     "VERIFY_TOL_R",
@@ -730,9 +734,130 @@ def _draw(controller, true_model, seed: int, run_kw: dict) -> ClosedLoopResult:
     return closed_loop(controller, true_model, seed=seed, **run_kw)
 
 
-def study(
-    controller, levels, draws: int, seed: int = 0, progress=None, client=None, **run_kw
-) -> list:
+class StudyStatus(str, Enum):
+    """The verdict of a study (:attr:`Study.status`). A str: its value is what JSON holds."""
+
+    ALL_CROSSED = "every draw crossed"
+    SOME_FAILED = "some draws failed"
+    NONE_CROSSED = "no draw crossed"
+
+
+@dataclass(frozen=True)
+class StudyLevel:
+    """One model-error level of a study: ``rel`` (the relative error of masses, inertias
+    and centres of mass), ``geometry`` (m) and its closed-loop ``runs``."""
+
+    rel: float
+    geometry: float
+    runs: tuple[ClosedLoopResult, ...]
+
+    @property
+    def successes(self) -> int:
+        return sum(bool(r.success) for r in self.runs)
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / len(self.runs)
+
+    @property
+    def interval95(self) -> tuple[float, float]:
+        """The success rate's 95 % Wilson interval (:func:`wilson_interval`)."""
+        return wilson_interval(self.successes, len(self.runs))
+
+    def to_dict(self) -> dict:
+        """rel, geometry, success_rate, successes, interval95 (JSON-ready)."""
+        return {
+            "rel": self.rel,
+            "geometry": self.geometry,
+            "success_rate": self.success_rate,
+            "successes": self.successes,
+            "interval95": self.interval95,
+        }
+
+
+@dataclass(frozen=True)
+class Study:
+    """A Monte-Carlo robustness study (:func:`study`): ``controller`` (the law's name)
+    run at each of ``levels``; ``name`` and ``configuration``, the mechanism's (for
+    titles; its short name); ``status`` the verdict over every draw."""
+
+    controller: str
+    levels: tuple[StudyLevel, ...]
+    name: str = ""
+    configuration: str = ""
+
+    @property
+    def draws(self) -> int:
+        """Runs per level."""
+        return len(self.levels[0].runs)
+
+    @property
+    def runs(self) -> list[tuple[StudyLevel, ClosedLoopResult]]:
+        """Every run with its level, in order."""
+        return [(lv, r) for lv in self.levels for r in lv.runs]
+
+    @property
+    def status(self) -> StudyStatus:
+        k = sum(bool(r.success) for _, r in self.runs)
+        if k == len(self.runs):
+            return StudyStatus.ALL_CROSSED
+        return StudyStatus.SOME_FAILED if k else StudyStatus.NONE_CROSSED
+
+    def to_dict(self) -> dict:
+        """controller, configuration, status, perturb, geometry_m, draws, success_rate
+        (all draws), levels (:meth:`StudyLevel.to_dict`), per_draw (each run's
+        :meth:`ClosedLoopResult.to_dict` with its level's rel and geometry)."""
+        per = [dict(r.to_dict(), rel=lv.rel, geometry=lv.geometry) for lv, r in self.runs]
+        return {
+            "controller": self.controller,
+            "configuration": self.configuration,
+            "status": self.status.value,
+            "perturb": [lv.rel for lv in self.levels],
+            "geometry_m": [lv.geometry for lv in self.levels],
+            "draws": self.draws,
+            "success_rate": float(np.mean([p["success"] for p in per])),
+            "levels": [lv.to_dict() for lv in self.levels],
+            "per_draw": per,
+        }
+
+    def to_csv(self) -> str:
+        """One row per draw: rel, geometry (m), success (1 or 0), rms_error, max_error,
+        error_at_ts (m; empty without a t_s), peak_tau, planned_peak_tau (N or N m)."""
+        cols = ("rel", "geometry", "success", "rms_error", "max_error", "error_at_ts")
+        rows = []
+        for lv, r in self.runs:
+            d = r.to_dict()
+            rows.append(
+                [lv.rel, lv.geometry, float(r.success), r.rms_error]
+                + [math.nan if d[k] is None else d[k] for k in ("max_error", "error_at_ts")]
+                + [r.peak_tau, r.planned_peak]
+            )
+        return csv_text((*cols, "peak_tau", "planned_peak_tau"), rows, 15)
+
+    def plot(self, which: str = "bands"):
+        """A figure of the study.
+
+        Parameters
+        ----------
+        which : {'bands', 'success'}
+            'bands': per level, the median and range over the draws of the tracking
+            error and the forces against t (:func:`rrps.plotting.plot_study_bands`);
+            'success': the success rate against the model error, with its 95 %
+            intervals (:func:`rrps.plotting.plot_success`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        pl = plotting()
+        if which == "bands":
+            return pl.plot_study_bands(self.levels, self.name)
+        if which != "success":
+            raise BadValue("which", which, "'bands' or 'success'")
+        return pl.plot_success({self.controller: [lv.to_dict() for lv in self.levels]})
+
+
+def study(controller, levels, draws: int, seed: int = 0, progress=None, client=None, **run_kw):
     """A Monte-Carlo robustness study over perturbed mechanisms.
 
     Parameters
@@ -754,8 +879,8 @@ def study(
 
     Returns
     -------
-    list of dict
-        Per level: 'rel', 'geometry', 'success_rate', 'runs' (ClosedLoopResult).
+    Study
+        Per level its runs (:class:`StudyLevel`), and the verdict.
 
     Notes
     -----
@@ -777,21 +902,13 @@ def study(
                 progress()
     else:
         runs = _on_cluster(client, controller, tasks, run_kw, progress)
-    out = []
-    for li, (rel, geo) in enumerate(levels):
-        mine = [r for (lj, _, _), r in zip(tasks, runs) if lj == li]
-        k = sum(bool(r.success) for r in mine)
-        out.append(
-            {
-                "rel": rel,
-                "geometry": geo,
-                "runs": mine,
-                "success_rate": k / len(mine),
-                "successes": k,
-                "interval95": wilson_interval(k, len(mine)),
-            }
-        )
-    return out
+    out = tuple(
+        StudyLevel(rel, geo, tuple(r for (lj, _, _), r in zip(tasks, runs) if lj == li))
+        for li, (rel, geo) in enumerate(levels)
+    )
+    d = model.describe()
+    short = d.get("configuration", {}).get("name", d["mechanism"])
+    return Study(controller.law, out, d["mechanism"], short)
 
 
 def wilson_interval(successes: int, draws: int, confidence: float = 0.95) -> tuple:
