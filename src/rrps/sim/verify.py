@@ -792,14 +792,14 @@ class Study:
         return len(self.levels[0].runs)
 
     @property
-    def runs(self) -> list[tuple[StudyLevel, ClosedLoopResult]]:
+    def level_runs(self) -> list[tuple[StudyLevel, ClosedLoopResult]]:
         """Every run with its level, in order."""
         return [(lv, r) for lv in self.levels for r in lv.runs]
 
     @property
     def status(self) -> StudyStatus:
-        k = sum(bool(r.success) for _, r in self.runs)
-        if k == len(self.runs):
+        k = sum(bool(r.success) for _, r in self.level_runs)
+        if k == len(self.level_runs):
             return StudyStatus.ALL_CROSSED
         return StudyStatus.SOME_FAILED if k else StudyStatus.NONE_CROSSED
 
@@ -807,7 +807,7 @@ class Study:
         """controller, configuration, status, perturb, geometry_m, draws, success_rate
         (all draws), levels (:meth:`StudyLevel.to_dict`), per_draw (each run's
         :meth:`ClosedLoopResult.to_dict` with its level's rel and geometry)."""
-        per = [dict(r.to_dict(), rel=lv.rel, geometry=lv.geometry) for lv, r in self.runs]
+        per = [dict(r.to_dict(), rel=lv.rel, geometry=lv.geometry) for lv, r in self.level_runs]
         return {
             "controller": self.controller,
             "configuration": self.configuration,
@@ -825,7 +825,7 @@ class Study:
         error_at_ts (m; empty without a t_s), peak_tau, planned_peak_tau (N or N m)."""
         cols = ("rel", "geometry", "success", "rms_error", "max_error", "error_at_ts")
         rows = []
-        for lv, r in self.runs:
+        for lv, r in self.level_runs:
             d = r.to_dict()
             rows.append(
                 [lv.rel, lv.geometry, float(r.success), r.rms_error]
