@@ -185,3 +185,37 @@ def test_the_walk_check_can_fail():
     gw = _docs_script("gen_walk")
     assert gw.against([("rrps.planning.planner", "rrps.report.writers", "f")])
     assert not gw.against([("rrps.report.writers", "rrps.planning.planner", "f")])
+
+
+def _private_conversions(src: str, where: str) -> list[str]:
+    """The calls of as_model inside a private function (one whose name, or an enclosing
+    one's, starts with a single underscore) of a module's source."""
+    found = []
+
+    def visit(node, private: bool) -> None:
+        for ch in ast.iter_child_nodes(node):
+            if isinstance(ch, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                mine = ch.name.startswith("_") and not ch.name.startswith("__")
+                visit(ch, private or mine)
+                continue
+            if private and isinstance(ch, ast.Call) and getattr(ch.func, "id", "") == "as_model":
+                found.append(f"{where}:{ch.lineno}")
+            visit(ch, private)
+
+    visit(ast.parse(src), False)
+    return found
+
+
+def test_a_mechanism_is_converted_once_at_the_boundary():
+    """as_model (a Mechanism -> its MechanismModel) is called only where a mechanism comes
+    in: the public functions and methods, which take either and convert once, and the
+    command line's helpers; the planner's, the controllers' and every other private stage
+    take the model (records hold it: Plan.mech, Reference.mech, the planner's context)."""
+    bad = []
+    for f in sorted(SRC.rglob("*.py")):
+        rel = f.relative_to(SRC).as_posix()
+        if not rel.startswith("cli/"):
+            bad += _private_conversions(f.read_text(), rel)
+    assert bad == []
+    leak = "def _stage(mech):\n    return as_model(mech).stroke\n"  # and the check can fail
+    assert _private_conversions(leak, "x.py") == ["x.py:2"]

@@ -435,7 +435,7 @@ def test_fixed_rate_accel_and_jerk_at_an_interior_knot(sign):
     from rrps.planning.convex import unsupported
     from rrps.planning.planner import _context
 
-    ctx = _context(III, free_rate, (1,))[0]
+    ctx = _context(as_model(III), free_rate, (1,))[0]  # the planner's stages take the model
     assert "a fixed jerk and a free rate" in unsupported(ctx)
 
 

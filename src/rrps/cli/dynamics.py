@@ -25,14 +25,14 @@ __all__ = []
 
 
 # --------------------------------------------------------------------------- dynamics
-def _trajectory(mech, path: str):
+def _trajectory(model, path: str):
+    """(t, x, xd, xdd) of a trajectory file, refused outside the stroke or at a physical
+    singularity (``model``: the command line's MechanismModel)."""
     from rrps.errors import SingularPose
     from rrps.inputs import load_trajectory
     from rrps.protocol import physical_measure
-    from rrps.rrps3.builtin import as_model
     from rrps.singularity import RANK_TOL
 
-    model = as_model(mech)
     t, x, xd, xdd = load_trajectory(path, len(model.coordinate_names))
     model.check_stroke(x, "trajectory row {row}: the sample is outside the workspace")
     phys = np.nonzero(~(physical_measure(model, x) > RANK_TOL))[0]
@@ -68,12 +68,11 @@ _trajectory_option = click.option(
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False))
 def dynamics(config, alpha, beta, chart, params, mechanism, traj_file, out_file):
     from rrps.atomic import check_output, write_text
-    from rrps.rrps3.builtin import as_model
 
     check_output(out_file)
     mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     t, x, xd, xdd = _trajectory(mech, traj_file)
-    res = as_model(mech).inverse_dynamics(x, xd, xdd, t=t)
+    res = mech.inverse_dynamics(x, xd, xdd, t=t)
     bad = np.nonzero(~np.all(np.isfinite(res.tau), axis=1))[0]
     if len(bad):  # not reached: _trajectory refuses physical singularities (kept as a guard)
         raise CheckFailed(f"trajectory row {int(bad[0]) + 1}: tau is not finite")
@@ -199,11 +198,9 @@ def verify(
 def export_mjcf(config, alpha, beta, chart, params, mechanism, x_text, out_file):
     from rrps.atomic import check_output, write_text
     from rrps.protocol import simulated
-    from rrps.rrps3.builtin import as_model
 
     check_output(out_file)
-    mech = _mechanism(config, alpha, beta, chart, params, mechanism)
-    model = as_model(mech)
+    model = mech = _mechanism(config, alpha, beta, chart, params, mechanism)
     b = simulated(model).mujoco()
     x = b.default_reference() if x_text is None else _parse_x(mech, x_text)
     model.check_stroke(

@@ -187,14 +187,13 @@ def _limits(mech, limits_file, tau_limit):
 
     from rrps.inputs import LIMIT_MAX, load_limits
     from rrps.planning import Limits
-    from rrps.rrps3.builtin import as_model
 
     lim = load_limits(limits_file) if limits_file else None
     if tau_limit is None:
         return lim
     if not (math.isfinite(tau_limit) and 0 < tau_limit <= LIMIT_MAX):
         raise BadValue("tau_limit", tau_limit, f"0 < N <= {LIMIT_MAX:g}")
-    n = len(as_model(mech).coordinate_names)
+    n = len(mech.coordinate_names)
     return replace(lim or Limits(), tau=(float(tau_limit),) * n)
 
 

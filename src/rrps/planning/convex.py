@@ -39,7 +39,6 @@ from rrps.planning.timelaw import (
     law_motion_jets,
 )
 from rrps.protocol import physical_det
-from rrps.rrps3.builtin import as_model
 from rrps.trajectory import hermite_spline
 
 __all__ = ["certified", "convex_plan", "law_path", "prove_crossings", "unsupported", "with_turn"]
@@ -118,7 +117,7 @@ def _scales(ctx):
     """(model, path length L in rad or m, duration T in s) of a one-coordinate question."""
     c = ctx.varied[0]
     L = float(np.sum(np.abs(np.diff([k.x[c] for k in ctx.knots]))))
-    return as_model(ctx.mech), L, ctx.knots[-1].t - ctx.knots[0].t
+    return ctx.mech, L, ctx.knots[-1].t - ctx.knots[0].t
 
 
 def prove_crossings(ctx) -> None:
@@ -207,7 +206,7 @@ def law_path(ctx, free_ts: bool = False, max_duration: float | None = None) -> T
     if len(ctx.varied) > 1:
         return _curve_path(ctx, free_ts, max_duration)
     c = ctx.varied[0]
-    names = as_model(ctx.mech).coordinate_names
+    names = ctx.mech.coordinate_names
     v = np.array([k.x[c] for k in ctx.knots], float)
     steps = np.diff(v)
     if np.any(steps == 0):
@@ -434,7 +433,7 @@ def convex_plan(
     cert = None
     for _ in range(LIMIT_REPAIRS + 1):
         first, law = best_time_law(
-            as_model(ctx.mech),
+            ctx.mech,
             path,
             float(np.max(static)),
             ctx.settings.peak_slack,
@@ -616,7 +615,7 @@ def _turn_search(ctx, path: TimeLawPath, F0: float, limits: dict):
     room = _room(ctx)
     if room <= 1e-9 or any(st.turn for st in path.stations):
         return path, []
-    model = as_model(ctx.mech)
+    model = ctx.mech
 
     def peak(over):
         return bound_peak(
@@ -660,7 +659,7 @@ def _clearance(ctx, path: TimeLawPath, law) -> tuple[float, str] | None:
     |det J| at the knots, reduced linearly to 0 within ``funnel`` of the path's length of
     each planned crossing (the NLP's rule, in s instead of t)."""
     st = ctx.settings
-    D = physical_det(as_model(ctx.mech), path.position(law.s)) / ctx.Dref
+    D = physical_det(ctx.mech, path.position(law.s)) / ctx.Dref
     margin = np.full(len(law.s), st.clearance)
     for station in path.stations:
         if station.singular:
@@ -675,7 +674,7 @@ def _clearance(ctx, path: TimeLawPath, law) -> tuple[float, str] | None:
     return float(short[i] / st.clearance), (
         f"no bounded plan within the clearance margin: the path comes within "
         f"{abs(D[i]):.2%} of |det J| at the knots of a physical singularity near "
-        f"{as_model(ctx.mech).coordinate_names[c]} = {x:.6g} without a knot on it (margin "
+        f"{ctx.mech.coordinate_names[c]} = {x:.6g} without a knot on it (margin "
         f"{st.clearance:.0%}): put a knot on the singularity to cross it, or move the knots "
         "away"
     )

@@ -18,13 +18,12 @@ from rrps.planning.result import (
     other_crossings,
 )
 from rrps.planning.settings import BOUND_REL, FINAL_REL, REPORT_SAMPLES, SERIES_ORDER
-from rrps.rrps3.builtin import as_model
 
 __all__ = ["check_motion", "exceeded_limits", "finish"]
 
 
 def _entry_name(mech, r, c) -> str:
-    return f"{order_name(r)} {as_model(mech).coordinate_names[c]}"
+    return f"{order_name(r)} {mech.coordinate_names[c]}"
 
 
 def _crossing(ctx, motion, s, jet, T, notes):
@@ -72,7 +71,7 @@ def _crossing(ctx, motion, s, jet, T, notes):
 
 def _checks(ctx, samples, notes) -> tuple[bool, bool, bool]:
     """(stroke, bounds, limits) met on the fine samples, with notes where not."""
-    model = as_model(ctx.mech)
+    model = ctx.mech
     q_min, q_max = model.stroke
     eps = FINAL_REL * (q_max - q_min)
     stroke = bool(np.all((samples.q >= q_min - eps) & (samples.q <= q_max + eps)))
@@ -290,7 +289,7 @@ def check_motion(
         info,
         objective,
         ctx.limits.to_dict(),
-        {as_model(mech).coordinate_names[c]: list(b) for c, b in ctx.bounds.items()},
+        {mech.coordinate_names[c]: list(b) for c, b in ctx.bounds.items()},
         tuple(notes),
         singular,
         varied=tuple(ctx.varied),

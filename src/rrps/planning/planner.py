@@ -37,7 +37,7 @@ from rrps.planning.problem import Limits, Problem
 from rrps.planning.result import Plan, PlanStatus
 from rrps.planning.settings import STALLED, PlannerSettings
 from rrps.planning.solve import SOLVERS, SolveResult, choice_names, solve
-from rrps.protocol import physical_det
+from rrps.protocol import MechanismModel, physical_det
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import InputError, Mechanism
 from rrps.runtime import one_blas_thread
@@ -51,7 +51,7 @@ OBJECTIVES = ("peak", "effort", "time")
 class _Context:
     """What every inner solve shares."""
 
-    mech: Mechanism
+    mech: MechanismModel
     knots: list
     sites: list
     varied: tuple
@@ -83,11 +83,11 @@ def _validate(mech, knots, varied, rule, family, objective, solver):
     knots = list(knots)
     if len(knots) < 2:
         raise InputError(f"knots = {len(knots)} is out of range: at least 2")
-    dof = len(as_model(mech).coordinate_names)
+    dof = len(mech.coordinate_names)
     if any(len(k.x) != dof or any(len(d) != dof for d in k.derivatives) for k in knots):
         raise InputError(
             f"knots are out of range: each x and derivative needs {dof} values "
-            f"({', '.join(as_model(mech).coordinate_names)})"
+            f"({', '.join(mech.coordinate_names)})"
         )
     if not varied or any(not 0 <= v < dof for v in varied) or len(set(varied)) != len(varied):
         raise InputError(
@@ -131,8 +131,7 @@ def _sites(mech, knots, varied, vmask, rule, family, duration, notes, tol):
         if not kpath:
             continue
         if moved:
-            model = as_model(mech)
-            name, unit = model.coordinate_names[varied[0]], model.coordinate_units[varied[0]]
+            name, unit = mech.coordinate_names[varied[0]], mech.coordinate_units[varied[0]]
             notes.append(
                 f"knot {i} (t = {kn.t:g} s) moved onto the zero of det A: "
                 f"{name} = {xs[varied[0]]:.10g} {unit} "
@@ -167,7 +166,7 @@ def _sites(mech, knots, varied, vmask, rule, family, duration, notes, tol):
 def _bounds(mech, knots, varied, given) -> dict:
     """{coordinate: (lo, hi)}: the range the knots span, or the user's (which must hold
     every knot)."""
-    names = as_model(mech).coordinate_names
+    names = mech.coordinate_names
     out = {}
     for c in varied:
         vals = [k.x[c] for k in knots]
@@ -195,7 +194,7 @@ def _static(mech, knots) -> np.ndarray:
     """max |tau| per actuator at rest at the first and last knots, N (n,)."""
     x = np.array([knots[0].x, knots[-1].x], float)
     z = np.zeros_like(x)
-    return np.max(np.abs(as_model(mech).inverse_dynamics(x, z, z).tau), axis=0)
+    return np.max(np.abs(mech.inverse_dynamics(x, z, z).tau), axis=0)
 
 
 def _check_given(ctx: _Context, force: bool, duration: float) -> bool:
@@ -215,7 +214,7 @@ def _check_given(ctx: _Context, force: bool, duration: float) -> bool:
 def _clearance_reference(mech, knots, sites, margin: float) -> tuple[float, float, list]:
     """(sign of det J at the first knot, |det J| scale at the knots, notes)."""
     on_site = {s.index for s in sites}
-    D = physical_det(as_model(mech), np.array([k.x for k in knots], float))
+    D = physical_det(mech, np.array([k.x for k in knots], float))
     Dref = float(np.max(np.abs([d for i, d in enumerate(D) if i not in on_site])))
     notes, side = [], float(np.sign(D[0]) or 1.0)
     flips = 0
@@ -387,7 +386,7 @@ def _min_time(ctx: _Context, c_hi: float, static):
 
 @shared
 def plan(
-    mech: Mechanism,
+    mech: Mechanism | MechanismModel,
     knots,
     varied,
     rule: str = "general",
@@ -444,7 +443,8 @@ def plan(
         Bad input, or fixed values that break a condition (unless ``force``);
         :class:`rrps.errors.Unreachable` for a knot outside the stroke.
     """
-    as_model(mech).check_stroke(
+    model = as_model(mech)  # the one conversion: every stage below takes the model
+    model.check_stroke(
         np.array([k.x for k in knots], float), "knot {row}: the pose is outside the workspace"
     )
     # non-finite trial points are handled as violations; one BLAS thread: the same plan on
@@ -452,7 +452,7 @@ def plan(
     with np.errstate(all="ignore"), one_blas_thread():
         started = time.perf_counter()
         ctx, forced, static, notes = _context(
-            mech,
+            model,
             knots,
             varied,
             rule,
@@ -553,7 +553,7 @@ def _less_effort(convex: Plan, nlp: Plan) -> Plan:
 
 
 @shared
-def problems(mech: Mechanism, knots, varied, **kw) -> list[Problem]:
+def problems(mech: Mechanism | MechanismModel, knots, varied, **kw) -> list[Problem]:
     """The NLPs :func:`plan` solves at the knots' own times.
 
     @@mech_only
@@ -569,13 +569,16 @@ def problems(mech: Mechanism, knots, varied, **kw) -> list[Problem]:
     """
     kw.pop("free_ts", None)
     ctx = _context(
-        mech, knots, varied, **{"force": True, "optimise": True, "max_duration": None, **kw}
+        as_model(mech),
+        knots,
+        varied,
+        **{"force": True, "optimise": True, "max_duration": None, **kw},
     )[0]
     return _problems(ctx, _times(ctx.knots, 1.0, {}))
 
 
 def _context(
-    mech,
+    mech: MechanismModel,
     knots,
     varied,
     rule="general",

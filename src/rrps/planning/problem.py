@@ -261,10 +261,10 @@ class Problem:
         )
         din = np.concatenate([dsamp[0], dsamp[1], dsamp[2]], axis=1)  # (N, 9, nu)
         if grad:
-            D, dD = physical_det_gradient(as_model(self.mech), samp[0])
+            D, dD = physical_det_gradient(self.mech, samp[0])
         else:
             N, dof = samp[0].shape
-            D, dD = physical_det(as_model(self.mech), samp[0]), np.zeros((N, dof))
+            D, dD = physical_det(self.mech, samp[0]), np.zeros((N, dof))
             Jt = Jq = Jqd = Jqdd = np.zeros((N, dof, 3 * dof))
         ev = dict(
             v=v,
@@ -352,7 +352,7 @@ class Problem:
                 jac_rows.append(np.concatenate(grads) / scale)
             groups[name] = slice(start, start + len(rows[-1]))
 
-        q_min, q_max = as_model(self.mech).stroke
+        q_min, q_max = self.mech.stroke
         tau, dtau = ev["tau"], ev["dtau"]
         n = np.arange(len(self.t))
         if self.objective in ("peak", "smooth"):
@@ -372,7 +372,7 @@ class Problem:
         for c, (lo, hi) in self.bounds.items():
             (mn, dmn), (mx, dmx) = ev["extremes"][c]
             add(
-                f"bounds {as_model(self.mech).coordinate_names[c]}",
+                f"bounds {self.mech.coordinate_names[c]}",
                 mn - lo,
                 dmn,
                 hi - mx,

@@ -102,7 +102,7 @@ class Plan:
     peak lower); notes: plain-language findings; varied: the moving coordinates' indices
     (what :meth:`to_dict` and plan.json describe)."""
 
-    mech: Mechanism | MechanismModel
+    mech: MechanismModel
     motion: PolynomialMotion | PiecewiseMotion
     family: str
     knots: tuple[Knot, ...]
@@ -203,7 +203,7 @@ class Plan:
         'coefficients' indexed by segment, moving coordinate, power} in powers of
         t - breakpoint.
         Unbounded values are null."""
-        names = as_model(self.mech).coordinate_names
+        names = self.mech.coordinate_names
         varied = tuple(self.varied if varied is None else varied)
         val = lambda row: (
             float(row[varied[0]]) if len(varied) == 1 else {names[c]: float(row[c]) for c in varied}
@@ -212,10 +212,10 @@ class Plan:
         pw = self.motion.piecewise()
         pw["coefficients"] = [[seg[c] for c in varied] for seg in pw["coefficients"]]
         pw["coordinates"] = [names[c] for c in varied]
-        pw["units"] = [as_model(self.mech).coordinate_units[c] for c in varied]
+        pw["units"] = [self.mech.coordinate_units[c] for c in varied]
         finite = bool(np.all(np.isfinite(self.tau_max)))
         d = {
-            **as_model(self.mech).describe(),
+            **self.mech.describe(),
             "family": self.family,
             "rule": self.rule,
             "status": self.status.value,

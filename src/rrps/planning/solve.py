@@ -34,7 +34,6 @@ from scipy.stats import qmc
 from rrps.planning.problem import Problem
 from rrps.planning.result import order_name
 from rrps.planning.settings import FEASIBLE, RESCUE
-from rrps.rrps3.builtin import as_model
 
 __all__ = ["SOLVERS", "SolveResult", "choice_names", "optimality", "solve"]
 
@@ -328,7 +327,7 @@ def choice_names(prob: Problem) -> list[str]:
     out = []
     n = lay.jets.size
     te = lay.extra_times()
-    coords = as_model(prob.mech).coordinate_names
+    coords = prob.mech.coordinate_names
     for idx in prob.choice:
         if idx < n:
             k, r, c = np.unravel_index(idx, lay.jets.shape)

@@ -47,7 +47,7 @@ import numpy as np
 from rrps._doc import shared
 from rrps.crossing import evaluate
 from rrps.errors import BadValue
-from rrps.protocol import simulated, skeleton
+from rrps.protocol import MechanismModel, simulated, skeleton
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import Mechanism
 
@@ -73,13 +73,17 @@ CONTROLLERS = ("ff", "pd", "computed", "crossing")
 class Reference:
     """What the controller tracks: ``motion(t)`` -> (x, xd, xdd) (N, 3) for times t (N,);
     ``forces(t)`` -> tau (N, 3), N; the planned crossings' times ``t_s`` (s) and the
-    duration, s. ``mech`` is the model the controller believes in."""
+    duration, s. ``mech`` is the model the controller believes in (a
+    :class:`~rrps.rrps3.model.Mechanism` given is held as its model, ``as_model``)."""
 
-    mech: Mechanism
+    mech: MechanismModel
     motion: Callable
     forces: Callable
     t_s: tuple = ()
     duration: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mech", as_model(self.mech))
 
 
 @dataclass(frozen=True)
@@ -144,7 +148,7 @@ def _inertia_schedule(ref: Reference):
     """(t (K,), M_q (K, 3, 3)) along the reference, singular instants left out."""
     t = np.linspace(0.0, ref.duration, SCHEDULE_POINTS)
     x, xd, xdd = ref.motion(t)
-    model = as_model(ref.mech)
+    model = ref.mech
     q = model.inverse_kinematics(x)
     keep = np.linalg.cond(model.jacobian_A(x) / (2 * q[..., None])) <= SCHEDULE_COND
     return t[keep], actuator_inertia(ref.mech, x[keep], xd[keep], xdd[keep])
@@ -172,7 +176,7 @@ def _damped_solve(M: np.ndarray, r: np.ndarray, damping: float) -> np.ndarray:
     return Vt.T @ (S / (S * S + mu * mu) * (U.T @ r))
 
 
-def _state_terms(mech: Mechanism, x, xd, xdd):
+def _state_terms(mech: MechanismModel, x, xd, xdd):
     """(W_a (3,), A (3, 3), q (3,), q-dot (3,)) at one state, from the compiled kernel
     (:func:`rrps.crossing.evaluate`)."""
     Wa, _, _, q, qd, _, A = evaluate(mech, x[None], xd[None], xdd[None], with_A=True)
@@ -202,7 +206,7 @@ class Controller:
             self._K = {}  # the gains per schedule instant, as they are first needed
             self._gains_at(0.0)
         else:
-            dof = len(as_model(self.ref.mech).coordinate_names)
+            dof = len(self.ref.mech.coordinate_names)
             self.Kp = self.Kd = np.zeros((dof, dof))
 
     def _gains_at(self, t: float) -> None:
@@ -234,7 +238,7 @@ class Controller:
             self._gains_at(t)
             _, _, q_ref, qd_ref = _state_terms(self.ref.mech, x, xd, xdd)
             return ff + self.Kp @ (q_ref - q) + self.Kd @ (qd_ref - qd)
-        xm = simulated(as_model(self.ref.mech)).x_from_pose(pose[0], pose[1], near=x)
+        xm = simulated(self.ref.mech).x_from_pose(pose[0], pose[1], near=x)
         if xm is None:
             return np.full(len(x), np.nan)
         if self.law == "computed":
@@ -247,7 +251,7 @@ class Controller:
         return xdd + 2 * z * w * (xd - xdm) + w * w * (x - xm)
 
     def _computed(self, x, xd, xdd, xm, qd) -> np.ndarray:
-        model = as_model(self.ref.mech)
+        model = self.ref.mech
         qm = model.inverse_kinematics(xm)
         Jq = model.jacobian_A(xm) / model.force_factor(xm, qm)[:, None]
         try:
@@ -263,7 +267,7 @@ class Controller:
         A^T d lambda = W_a(cmd) - A^T lambda_ff."""
         mech = self.ref.mech
         _, A, qm, _ = _state_terms(mech, xm, xd, xdd)
-        beta = as_model(mech).force_factor(xm, qm)
+        beta = mech.force_factor(xm, qm)
         Jq = A / beta[:, None]
         xdm = xd + _damped_solve(Jq, qd - Jq @ xd, VELOCITY_DAMPING)
         Wa = _state_terms(mech, xm, xdm, self._command(x, xd, xdd, xm, xdm))[0]
@@ -342,10 +346,12 @@ def reference_from_motion(mech: Mechanism, motion, duration: float) -> Reference
         With the forces from the inverse dynamics.
     """
 
-    def forces(t):
-        return as_model(mech).inverse_dynamics(*motion(np.asarray(t, float))).tau
+    model = as_model(mech)
 
-    return Reference(mech, motion, forces, (), float(duration))
+    def forces(t):
+        return model.inverse_dynamics(*motion(np.asarray(t, float))).tau
+
+    return Reference(model, motion, forces, (), float(duration))
 
 
 @dataclass(frozen=True)
@@ -421,7 +427,7 @@ def frames(
     factor = factor * fps  # frames per second of motion time, nominal
     x = ref.motion(t)[0]
     fine = np.unique(np.concatenate([np.linspace(0.0, ref.duration, 1001), list(ref.t_s)]))
-    model = as_model(ref.mech)
+    model = ref.mech
     return Frames(
         t,
         tuple(skeleton(model, xk) for xk in x),

@@ -569,14 +569,15 @@ def closed_loop(
     import copy
 
     ref = controller.ref
-    L, data = _start(simulated(as_model(true_mech or ref.mech)), ref.motion, timestep, integrator)
+    true_model = ref.mech if true_mech is None else as_model(true_mech)
+    L, data = _start(simulated(true_model), ref.motion, timestep, integrator)
     rng = np.random.default_rng(seed)
     n_sub = max(1, int(round(control_dt / timestep)))
     controller = copy.copy(controller)  # a run of its own: the caller's is left as it was
     controller.ref = _on_grid(ref, n_sub * timestep)  # the reference, evaluated once
     q_stop = None
     if stop_on_failure:
-        q_stop = (as_model(ref.mech).inverse_kinematics(controller.ref.motion.values[0]), tol_q)
+        q_stop = (ref.mech.inverse_kinematics(controller.ref.motion.values[0]), tol_q)
     with _quiet_mujoco():
         rec = _run_loop(controller, L, data, rng, n_sub, noise, delay, tau_limit, timestep, q_stop)
     return _judge(controller.ref, rec, tol_q, tol or TOLERANCES)  # looked up on its grid
@@ -667,7 +668,7 @@ def _judge(ref, rec, tol_q, tol) -> ClosedLoopResult:
     """The record of a closed-loop run against the reference, and its verdict."""
     t = np.array(rec["t"])
     xr = ref.motion(t)[0]
-    model = simulated(as_model(ref.mech))
+    model = simulated(ref.mech)
     p_plan, R_plan = model.mujoco().output_pose(xr)
     q_ref = model.inverse_kinematics(xr)
     q = np.array(rec["q"])
@@ -887,7 +888,7 @@ def study(controller, levels, draws: int, seed: int = 0, progress=None, client=N
     The perturbations and each run's seed are drawn here, in order, so the result does
     not depend on where the runs go.
     """
-    model = simulated(as_model(controller.ref.mech))
+    model = simulated(controller.ref.mech)
     tasks = []
     for li, (rel, geo) in enumerate(levels):
         rng = np.random.default_rng([seed, li])
@@ -1100,7 +1101,7 @@ def check_motion(
     t0 = float(t[0])
     fw = mujoco_forward(mech, hermite_motion(t - t0, x, xd, xdd), float(t[-1] - t0))
     idx = np.unique(np.linspace(0, len(t) - 1, 7).round().astype(int))
-    rates = open_loop_rates(as_model(mech), x[idx], xd[idx], xdd[idx]).real
+    rates = open_loop_rates(mech, x[idx], xd[idx], xdd[idx]).real
     rate = float(np.max(rates[np.isfinite(rates)])) if np.isfinite(rates).any() else None
     passed = bool(fw.drift_q <= tol_q and fw.drift_R <= tol_R)
     d = mech.describe()

@@ -46,6 +46,8 @@ from typing import Any
 import numpy as np
 
 from rrps.errors import BadValue, InputError, NoCrossing
+from rrps.protocol import MechanismModel
+from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import Configuration, Mechanism, Params, moving_mass
 
 __all__ = [
@@ -146,11 +148,11 @@ def _to_chart(kind: str, values) -> np.ndarray:
     return np.array(values, float) * _scale(kind)
 
 
-def _workspace(mech: Mechanism, spec, clearance: float) -> dict:
-    """Reachable and singularity-free fractions of the workspace grid (module docstring)."""
+def _workspace(mech: Mechanism, model: MechanismModel, spec, clearance: float) -> dict:
+    """Reachable and singularity-free fractions of the workspace grid (module docstring);
+    ``model`` is ``mech`` seen through the protocol."""
     from rrps.protocol import physical_measure
     from rrps.rrps3 import kinematics as kin
-    from rrps.rrps3.builtin import as_model
 
     kind = mech.config.chart_kind.value
     axes = [np.linspace(lo, hi, int(n)) for lo, hi, n in spec[kind]]
@@ -158,7 +160,7 @@ def _workspace(mech: Mechanism, spec, clearance: float) -> dict:
     reach = np.all(kin.in_stroke(mech, kin.inverse_kinematics(mech, X)), axis=1)
     free = np.zeros(len(X), bool)
     if reach.any():
-        free[reach] = physical_measure(as_model(mech), X[reach]) > clearance
+        free[reach] = physical_measure(model, X[reach]) > clearance
     return {
         "workspace_points": int(len(X)),
         "reachable_fraction": float(reach.mean()),
@@ -290,7 +292,7 @@ def evaluate(design: Design, grid: Grid) -> dict:
     if "mass" in grid.metrics:
         row["moving_mass_kg"] = moving_mass(mech.params)
     if "workspace" in grid.metrics:
-        row.update(_workspace(mech, grid.workspace, grid.clearance))
+        row.update(_workspace(mech, as_model(mech), grid.workspace, grid.clearance))
     if "singular_points" in grid.metrics or "crossing" in grid.metrics:
         path = _reference_path(mech, grid.paths)
         cols, pts, zeros = _singular_points(mech, path)
