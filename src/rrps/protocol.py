@@ -73,6 +73,7 @@ A :class:`SimulationBinding` is what the MuJoCo checks need of a mechanism
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol, runtime_checkable
 
@@ -83,6 +84,7 @@ from rrps.defaults import TOLERANCES, Tolerances
 from rrps.tables import csv_text, plotting
 
 __all__ = [
+    "DynamicsStatus",
     "InverseDynamics",
     "actuator_units",
     "chart_measure",
@@ -508,6 +510,19 @@ def open_loop_rates(model: MechanismModel, x, xd, xdd) -> np.ndarray:
     return out
 
 
+def _count(mask) -> int:
+    """True entries of a sample mask (0 where it was not computed)."""
+    return 0 if mask is None else int(np.count_nonzero(mask))
+
+
+class DynamicsStatus(str, enum.Enum):
+    """Whether an inverse-dynamics run's forces are finite (:attr:`InverseDynamics.status`).
+    A str: its value is what JSON holds."""
+
+    FINITE = "finite"
+    UNBOUNDED = "unbounded at a physical singularity"
+
+
 @dataclass(frozen=True)
 class InverseDynamics:
     """Inverse dynamics along samples (N of them).
@@ -564,6 +579,30 @@ class InverseDynamics:
         """Columns t,q1..qn,qd1..qdn,qdd1..qddn,tau1..taun (s, m, m/s, m/s^2, N; rad and
         N m for revolute actuators)."""
         return csv_text(self.columns, self.table(), digits=15)
+
+    @property
+    def status(self) -> DynamicsStatus:
+        """FINITE, or UNBOUNDED where a sample's tau is not finite (on a physical
+        singularity: no force holds the motion there)."""
+        ok = bool(np.all(np.isfinite(self.tau)))
+        return DynamicsStatus.FINITE if ok else DynamicsStatus.UNBOUNDED
+
+    def to_dict(self) -> dict:
+        """JSON-ready: samples, t_start_s, t_end_s, status, tau_max (max |tau| per actuator
+        over the finite samples, N or N m; None where none is), and how many samples are
+        chart_free and physical."""
+        fin = np.all(np.isfinite(self.tau), axis=1)
+        top = np.max(np.abs(self.tau[fin]), axis=0).tolist() if fin.any() else None
+        t = np.asarray(self.t, float)
+        return {
+            "samples": int(len(t)),
+            "t_start_s": float(t[0]) if len(t) else None,
+            "t_end_s": float(t[-1]) if len(t) else None,
+            "status": self.status.value,
+            "tau_max": top,
+            "chart_free_samples": _count(self.chart_free),
+            "physical_samples": _count(self.physical),
+        }
 
     def plot(self, title: str = "inverse dynamics", units: tuple[str, str] = ("m", "N")):
         """tau_i(t) (:func:`rrps.plotting.plot_forces`; ``units``: of q and of tau).

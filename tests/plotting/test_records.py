@@ -135,3 +135,35 @@ def test_a_study_tables_plots_and_judges_its_draws():
     assert len(one.plot("bands").axes) == 2 and len(one.plot("success").axes[0].lines) >= 1
     with pytest.raises(BadValue, match="which"):
         one.plot("bad")
+
+
+def test_dynamics_a_pose_and_a_map_describe_themselves():
+    """to_dict and a status enum on the inverse dynamics (unbounded where a force is not
+    finite), a pose (its kind, drawn by plot()) and a map (partial where samples lie
+    outside the workspace)."""
+    from dataclasses import replace
+
+    from rrps.described.mechanisms import five_bar
+    from rrps.protocol import DynamicsStatus
+    from rrps.singularity import MapStatus, PoseKind, analyse_pose
+
+    t = np.linspace(0, 1, 11)
+    x = np.column_stack([0 * t, 0.8 + 0.2 * t, 0 * t + EQ34_Z])
+    res = as_model(III).inverse_dynamics(x, 0 * x, 0 * x, t=t)
+    d = res.to_dict()
+    assert res.status is DynamicsStatus.FINITE and d["samples"] == 11 and len(d["tau_max"]) == 3
+    bad = replace(res, tau=np.where(t[:, None] == 0.5, np.nan, res.tau))
+    assert (
+        bad.status is DynamicsStatus.UNBOUNDED
+        and bad.to_dict()["status"] == "unbounded at a physical singularity"
+    )
+    at = analyse_pose(III, [0.0, math.radians(60), EQ34_Z])
+    assert at.kind is PoseKind.PHYSICAL and f"{at.kind}" == str(at.kind) == "physical"
+    pd = at.to_dict()
+    assert pd["kind"] == "physical" and pd["q_units"] == ["m"] * 3 and len(pd["null_vector"]) == 3
+    assert "null_vector" not in analyse_pose(III, [0.0, math.radians(30), EQ34_Z]).to_dict()
+    assert isinstance(at.plot(), Figure)
+    m = model_map(as_model(III), LinePath(1, 0.6, 1.4, (0.0, 0.0, EQ34_Z)), 0, (-0.5, 0.5), 21)
+    assert m.status is MapStatus.COMPLETE and m.to_dict()["samples"] == 21 * 21
+    fb = model_map(five_bar(), LinePath(1, 0.05, 0.2, (0.0, 0.08)), 0, (-0.05, 0.05), 21)
+    assert fb.status is MapStatus.PARTIAL and fb.to_dict()["points"][0]["kind"] == "physical"

@@ -34,7 +34,6 @@ from rrps.cli.app import (
     main,
 )
 from rrps.errors import BadValue, InputError
-from rrps.protocol import actuator_units
 
 __all__ = []
 
@@ -53,29 +52,12 @@ def pose(config, alpha, beta, chart, params, mechanism, x_text, as_json):
     model = _mechanism(config, alpha, beta, chart, params, mechanism)
     x = _parse_x(model, x_text)
     an = analyse_pose(model, x, what=f"x = {x_text!r} is unreachable")
-    info, d = an.point, dict(an.details)
-    qn = d.pop("q_names", None) or [f"q_{i + 1}" for i in range(len(an.q))]
-    qu = d.pop("q_units", None) or [actuator_units(model)[0]] * len(an.q)
-    residual = d.pop("leg_plane_residual", None)
     out = {
         **_header(model),
-        **d,
         "coordinates": list(_names(model)),
         "x": [_to_cli(model, i, v) for i, v in enumerate(x)],
-        "q": an.q.tolist(),
-        "q_names": list(qn),
-        "q_units": list(qu),
-        "A": an.A.tolist(),
-        "B": an.B.tolist(),
-        "det_A": an.det_A,
-        "rank_A": an.rank_A,
-        "kind": an.kind,
-        "twist_measure": info.twist_measure,
+        **an.to_dict(),
     }
-    if residual is not None:
-        out["leg_plane_residual"] = residual
-    if an.kind != "regular":
-        out["null_vector"] = list(info.null_vector)
     _emit(out, as_json, "\n".join(_pose_lines(model, an, out)))
 
 
@@ -131,7 +113,7 @@ def _jacobian_lines(A, B, det: float, rank: int, kind: str, measure: float, null
 )
 def view(config, alpha, beta, chart, params, mechanism, x_text, out_file):
     from rrps.atomic import check_output
-    from rrps.plotting import plot_mechanism, save_figure
+    from rrps.plotting import save_figure
     from rrps.singularity import analyse_pose
 
     target = check_output(out_file)
@@ -140,7 +122,7 @@ def view(config, alpha, beta, chart, params, mechanism, x_text, out_file):
     model = _mechanism(config, alpha, beta, chart, params, mechanism)
     x = _parse_x(model, x_text)
     an = analyse_pose(model, x, what=f"x = {x_text!r} is unreachable")
-    files = save_figure(plot_mechanism(model, an), target.with_suffix(""))
+    files = save_figure(an.plot(), target.with_suffix(""))
     click.echo(
         f"{_label(model)} at x = {x_text}: {an.kind}; files: " + ", ".join(str(f) for f in files)
     )

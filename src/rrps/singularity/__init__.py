@@ -17,6 +17,7 @@ Mechanism. Angles in rad, lengths in m.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -27,7 +28,13 @@ from scipy.optimize import brentq
 from rrps._doc import shared
 from rrps.defaults import TOLERANCES, Tolerances
 from rrps.errors import InputError, SingularPose
-from rrps.protocol import chart_measure, physical_det, physical_measure, pose_details
+from rrps.protocol import (
+    actuator_units,
+    chart_measure,
+    physical_det,
+    physical_measure,
+    pose_details,
+)
 from rrps.rrps3 import kinematics as kin
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import ChartKind, Mechanism
@@ -43,12 +50,14 @@ __all__ = [
     "line_taylor",
     "LinePath",
     "MapData",
+    "MapStatus",
     "model_map",
     "orientation_map",
     "path_maps",
     "PathMaps",
     "path_taylor",
     "PoseAnalysis",
+    "PoseKind",
     "root_cluster",
     "scan_zeros",
     "SingularPoint",
@@ -188,6 +197,22 @@ def _null_twist(model, x) -> tuple[float, ...]:
     return tuple(float(c) for c in _signed_unit(vt[-1]))
 
 
+class PoseKind(str, enum.Enum):
+    """What a pose is (:attr:`PoseAnalysis.kind`): regular, a physical Type-2 singularity,
+    or a chart singularity (only the coordinates degenerate). A str whose ``str()`` and
+    format are its value, as JSON and the text outputs hold it."""
+
+    REGULAR = "regular"
+    PHYSICAL = "physical"
+    CHART = "chart"
+
+    def __str__(self) -> str:
+        return self.value
+
+    def __format__(self, spec: str) -> str:
+        return format(self.value, spec)
+
+
 @dataclass(frozen=True)
 class PoseAnalysis:
     """Everything rrps says about one pose (:func:`analyse_pose`): the actuated
@@ -203,13 +228,48 @@ class PoseAnalysis:
     B: np.ndarray
     det_A: float
     rank_A: int
-    kind: str
+    kind: PoseKind
     point: SingularPoint
     details: dict
     null_twist: tuple = ()
+    model: object = field(default=None, repr=False, compare=False)  #: what was analysed
+
+    def to_dict(self) -> dict:
+        """JSON-ready, SI: q with its names and units (the mechanism's, else q_1.. in the
+        actuators' unit), A, B, det_A, rank_A, kind, twist_measure, what the mechanism adds
+        (:attr:`details`) and, off regular poses, null_vector."""
+        d = dict(self.details)
+        n = len(self.q)
+        unit = actuator_units(self.model)[0] if self.model is not None else "m"
+        out = {
+            **d,
+            "q": self.q.tolist(),
+            "q_names": list(d.get("q_names") or [f"q_{i + 1}" for i in range(n)]),
+            "q_units": list(d.get("q_units") or [unit] * n),
+            "A": self.A.tolist(),
+            "B": self.B.tolist(),
+            "det_A": self.det_A,
+            "rank_A": self.rank_A,
+            "kind": self.kind.value,
+            "twist_measure": self.point.twist_measure,
+        }
+        if self.kind is not PoseKind.REGULAR:
+            out["null_vector"] = list(self.point.null_vector)
+        return out
+
+    def plot(self):
+        """The mechanism at this pose (:func:`rrps.plotting.plot_mechanism`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        if self.model is None:
+            raise ValueError("this analysis holds no model to draw (see analyse_pose)")
+        return plotting().plot_mechanism(self.model, self)
 
 
-def _kind(rank: int, n: int, point: SingularPoint) -> str:
+def _kind(rank: int, n: int, point: SingularPoint) -> PoseKind:
     """'regular' at full rank; else 'chart' where only the chart degenerates (or the
     model cannot say it does not), else 'physical'.
 
@@ -218,9 +278,9 @@ def _kind(rank: int, n: int, point: SingularPoint) -> str:
     scaled differently); only a degenerate chart makes it a chart singularity.
     """
     if rank == n:
-        return "regular"
+        return PoseKind.REGULAR
     chart = point.kind == "chart" and point.chart_degenerate is not False
-    return "chart" if chart else "physical"
+    return PoseKind.CHART if chart else PoseKind.PHYSICAL
 
 
 @shared
@@ -265,6 +325,7 @@ def analyse_pose(
         info,
         pose_details(model, x),
         twist,
+        model,
     )
 
 
@@ -587,6 +648,13 @@ def find_singularities(
 
 
 # --------------------------------------------------------------------------- maps
+class MapStatus(str, enum.Enum):
+    """Whether every sample of a map has a value (:attr:`MapData.status`)."""
+
+    COMPLETE = "every sample has a value"
+    PARTIAL = "some samples lie outside the workspace or the stroke"
+
+
 @dataclass(frozen=True)
 class MapData:
     """Data behind a singularity figure.
@@ -602,7 +670,31 @@ class MapData:
     table: np.ndarray
     meta: dict
 
+    @property
+    def status(self) -> MapStatus:
+        """COMPLETE, or PARTIAL where samples have no value (outside the workspace or the
+        stroke: an empty cell in the CSV)."""
+        full = bool(np.all(np.isfinite(np.asarray(self.table, float))))
+        return MapStatus.COMPLETE if full else MapStatus.PARTIAL
+
+    def to_dict(self) -> dict:
+        """JSON-ready: kind, title, columns, samples, status, the coordinates on its axes
+        (an orientation slice's ``u_name``, ``v_name``) and the singular points found on
+        its path (:meth:`SingularPoint.to_dict`)."""
+        axes = {k: self.meta[k] for k in ("u_name", "v_name") if k in self.meta}
+        return {
+            "kind": self.kind,
+            "title": self.meta.get("title", ""),
+            "columns": list(self.columns),
+            "samples": int(len(self.table)),
+            "status": self.status.value,
+            **axes,
+            "points": list(self.meta.get("points", [])),
+        }
+
     def to_csv(self) -> str:
+        """The table, a column per name of ``columns`` (SI units; empty cells where a
+        sample has no value)."""
         return csv_text(self.columns, self.table)
 
     def plot(self):
