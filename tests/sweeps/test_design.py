@@ -50,7 +50,7 @@ def test_metrics_of_one_design_against_plain_loops():
             "metrics": {"compute": ["workspace", "singular_points", "mass"]},
         }
     )
-    row = ds.evaluate(grid.designs[0], grid)
+    row = ds.design_metrics(grid.designs[0], grid)
     mech = grid.designs[0].mechanism()
     p = mech.params
     assert row["moving_mass_kg"] == pytest.approx(p.m_p + 3 * (p.m_1 + p.m_2), rel=1e-15)
@@ -67,7 +67,7 @@ def test_metrics_of_one_design_against_plain_loops():
     n = row["workspace_points"]
     assert (row["reachable_fraction"], row["free_fraction"]) == (reach / n, free / n)
     assert row["n_physical"] == 1 and abs(row["first_physical"] - 60.0) < 1e-3
-    wide = ds.evaluate(grid.designs[0], ds.Grid(grid.designs, grid.metrics, clearance=0.2))
+    wide = ds.design_metrics(grid.designs[0], ds.Grid(grid.designs, grid.metrics, clearance=0.2))
     assert wide["free_fraction"] < row["free_fraction"]
 
 
@@ -75,7 +75,7 @@ def test_a_design_that_is_no_mechanism_is_reported_not_raised():
     """alpha = (0, 0, 90) at beta = 54.7 deg: t_1 - t_2 is parallel to t_3, so the leg
     planes do not fix p; the row says why and holds no metric."""
     g = ds.grid_from_dict({"design": {"alpha": [[0, 0, 90]]}})
-    row = ds.evaluate(g.designs[0], g)
+    row = ds.design_metrics(g.designs[0], g)
     assert row["status"].startswith("invalid: alpha = 0, 0, 90 is out of range")
     assert "free_fraction" not in row
 

@@ -8,7 +8,7 @@ beat). The law becomes a C^3 piecewise polynomial (degree 7) through its
 jets (x, x-dot, x-ddot, jerk) at every grid node, which holds it exactly on the end
 intervals (s ~ t^4 from rest) and to the grid's accuracy elsewhere; where the law reaches
 a station early it waits there at rest (the first and last knots only). The motion is then
-checked like every other plan (:func:`rrps.planning.finish.check_motion`): the crossing
+checked like every other plan (:func:`rrps.planning.finish.checked_plan`): the crossing
 conditions and tau(t_s) from its Taylor series at each t_s, and the forces, strokes,
 bounds and limits on 4001 samples.
 """
@@ -23,7 +23,7 @@ import numpy as np
 
 from rrps.defaults import TOLERANCES
 from rrps.errors import InputError, NoCrossing
-from rrps.planning.finish import check_motion, exceeded_limits
+from rrps.planning.finish import checked_plan, exceeded_limits
 from rrps.planning.jetrows import path_series, prove_no_crossing
 from rrps.planning.knots import Knot
 from rrps.planning.result import Plan
@@ -536,7 +536,7 @@ def _checked(ctx, path, law, built, time_notes, static, forced, notes, started) 
     close = _clearance(ctx, path, law)
     if close:
         info.update(feasible=False, violation=close[0], violated="clearance")
-    return check_motion(
+    return checked_plan(
         ctx,
         motion,
         "spline",

@@ -19,7 +19,7 @@ from rrps.planning.result import (
 )
 from rrps.planning.settings import BOUND_REL, FINAL_REL, REPORT_SAMPLES, SERIES_ORDER
 
-__all__ = ["check_motion", "exceeded_limits", "finish"]
+__all__ = ["checked_plan", "exceeded_limits", "finish"]
 
 
 def _entry_name(mech, r, c) -> str:
@@ -169,7 +169,7 @@ def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
         if not res.feasible
         else None
     )
-    return check_motion(
+    return checked_plan(
         ctx,
         motion,
         lay.family,
@@ -184,7 +184,7 @@ def finish(ctx, prob, res, info, forced: bool, static, notes) -> Plan:
     )
 
 
-def check_motion(
+def checked_plan(
     ctx,
     motion,
     family: str,

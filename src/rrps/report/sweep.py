@@ -83,7 +83,7 @@ def write_part(out: Path, rows: list[dict]) -> Path:
     ----------
     out : Path
     rows : list of dict
-        :func:`rrps.sweeps.design.evaluate` rows.
+        :func:`rrps.sweeps.design.design_metrics` rows.
 
     Returns
     -------

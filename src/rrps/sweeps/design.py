@@ -3,7 +3,7 @@
 A *design* is one alpha per leg, beta and the parameters that a sweep varies (a, b, the
 masses, ...; the rest keep Table 1). A *grid* (:class:`Grid`, from a TOML file with
 :func:`grid_from_dict`) is the cartesian product of the values given for each variable,
-plus what to measure. The metrics of a design (:func:`evaluate`), each a documented
+plus what to measure. The metrics of a design (:func:`design_metrics`), each a documented
 function of it:
 
 * ``workspace``: on the stated grid of output coordinates (ZXZ (phi, theta, psi) for
@@ -57,7 +57,7 @@ __all__ = [
     "METRICS",
     "SWEEP_PLANNER",
     "chunks",
-    "evaluate",
+    "design_metrics",
     "grid_from_dict",
     "sweep",
 ]
@@ -266,7 +266,7 @@ def _crossing(mech: Mechanism, path, points: list, zeros: list, spec: dict) -> d
     }
 
 
-def evaluate(design: Design, grid: Grid) -> dict:
+def design_metrics(design: Design, grid: Grid) -> dict:
     """The metrics of one design (the module docstring defines each).
 
     Parameters
@@ -309,7 +309,7 @@ def _evaluate_chunk(designs: tuple[Design, ...], grid: Grid) -> list[dict]:
     from rrps.runtime import configure
 
     configure()
-    return [evaluate(d, grid) for d in designs]
+    return [design_metrics(d, grid) for d in designs]
 
 
 def chunks(designs, size: int) -> list[tuple[Design, ...]]:
@@ -335,7 +335,7 @@ def sweep(
     on_chunk: Callable | None = None,
     progress: Callable | None = None,
 ):
-    """Evaluate every design of ``grid`` (:func:`evaluate`), in chunks of ``grid.chunk``.
+    """Evaluate every design of ``grid`` (:func:`design_metrics`), in chunks of ``grid.chunk``.
 
     Parameters
     ----------
