@@ -139,7 +139,7 @@ def test_the_sweep_reports_the_proof():
             "metrics": {"compute": ["singular_points", "crossing"]},
         }
     )
-    row = ds.evaluate(grid.designs[0], grid)
+    row = ds.design_metrics(grid.designs[0], grid)
     assert row["crossing_status"] == "proved_infeasible"
     assert "stop on the singularity" in row["crossing_reason"] and row["peak_N"] is None
     json.dumps(row)
