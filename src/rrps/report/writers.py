@@ -338,8 +338,12 @@ def write_study(study, out: Path, success: bool = True) -> dict:
     """
     pl = _plotting()
     out = Path(out)
-    first = study.levels[0].runs[0]
-    files = [str(f) for f in pl.save_figure(first.plot(), out / "first_draw")]
+    lv, first = study.levels[0], study.levels[0].runs[0]
+    title = (
+        f"{study.name}, controller {study.controller}: the first draw at {lv.rel:g} "
+        f"relative and {lv.geometry * 1e3:g} mm geometry error: {first.reason}"
+    )
+    files = [str(f) for f in pl.save_figure(first.plot(title), out / "first_draw")]
     files.append(str(write_text(out / "first_draw.csv", first.to_csv())))
     # a band needs two draws, a success line two levels
     if study.draws > 1:
