@@ -145,6 +145,25 @@ def test_tripod_model_is_right():
     assert np.allclose(TRIPOD.det_A_derivative(x, e), fd, rtol=1e-6)
 
 
+def test_the_force_jacobian_is_the_tripods_mass_over_its_legs():
+    """tau_jacobian against the tripod's closed form: tau = m (x-ddot + g) u^-1, so
+    d tau / d x-ddot = m u^-T, nothing depends on x-dot, and one block asked alone is
+    that block of all three."""
+    from rrps.protocol import tau_jacobian
+
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-0.2, 0.2, (6, 3))
+    x[:, 2] = 0.12
+    xd, xdd = rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
+    full = tau_jacobian(TRIPOD, x, xd, xdd)
+    assert full.shape == (6, 3, 9)
+    want = TRIPOD.m * np.swapaxes(np.linalg.inv(TRIPOD.physical_jacobian(x)), 1, 2)
+    assert np.allclose(full[:, :, 6:], want, rtol=1e-6, atol=1e-8)
+    assert np.allclose(full[:, :, 3:6], 0.0, atol=1e-6)
+    alone = tau_jacobian(TRIPOD, x, xd, xdd, wrt=("xdd",))
+    assert np.array_equal(alone, full[:, :, 6:])
+
+
 def test_crossing_conditions_on_the_tripod():
     """rrps.crossing on the new mechanism: the null vector is e_z, and Eq. 14 (n^T W_a = 0)
     holds exactly when the mass is in free fall at t_s."""

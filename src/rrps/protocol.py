@@ -102,6 +102,7 @@ __all__ = [
     "simulated",
     "is_physical",
     "open_loop_rates",
+    "tau_jacobian",
     "physical_det",
     "physical_det_gradient",
     "physical_measure",
@@ -461,8 +462,43 @@ def physical_det_gradient(model: MechanismModel, x) -> tuple[np.ndarray, np.ndar
     return complex_step_gradient(lambda X: physical_det(model, X), x)
 
 
-#: step of the central differences in :func:`open_loop_rates` (rad, m; per s; per s^2)
+#: step of the central differences in :func:`tau_jacobian` (rad, m; per s; per s^2)
 RATE_STEP = 1e-6
+#: the state blocks :func:`tau_jacobian` can differentiate by, in order
+STATE_BLOCKS = ("x", "xd", "xdd")
+
+
+def tau_jacobian(model: MechanismModel, x, xd, xdd, wrt=STATE_BLOCKS, h: float = RATE_STEP):
+    """Partial derivatives of the actuator forces tau(x, x-dot, x-ddot) by central
+    differences of the model's ``inverse_dynamics``.
+
+    Parameters
+    ----------
+    model : MechanismModel
+    x, xd, xdd : array_like, shape (N, n)
+        The states (rad, m; per s; per s^2).
+    wrt : sequence of {'x', 'xd', 'xdd'}
+        The blocks to differentiate by, in :data:`STATE_BLOCKS` order.
+    h : float
+        The step.
+
+    Returns
+    -------
+    ndarray, shape (N, n, n len(wrt))
+        T[k, i, j] = d tau_i / d (the j-th differentiated state entry) at state k (N per
+        unit of that entry).
+    """
+    x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
+    N, n = x.shape
+    cols = np.concatenate([np.arange(n) + n * STATE_BLOCKS.index(b) for b in wrt])
+    m = len(cols)
+    steps = np.zeros((2 * m, 3 * n))
+    steps[np.arange(m), cols], steps[m + np.arange(m), cols] = h, -h  # +-h on each entry
+    state = np.concatenate([x, xd, xdd], axis=1)[:, None, :] + steps[None]  # (N, 2m, 3n)
+    s = state.reshape(-1, 3 * n)
+    tau = model.inverse_dynamics(s[:, :n], s[:, n : 2 * n], s[:, 2 * n :]).tau
+    tau = tau.reshape(N, 2 * m, n)
+    return np.swapaxes((tau[:, :m] - tau[:, m:]) / (2 * h), 1, 2)
 
 
 def open_loop_rates(model: MechanismModel, x, xd, xdd) -> np.ndarray:
@@ -485,19 +521,13 @@ def open_loop_rates(model: MechanismModel, x, xd, xdd) -> np.ndarray:
     -----
     With tau fixed, tau(x + dx, x-dot + dx-dot, x-ddot + dx-ddot) = tau gives
     dx-ddot = -T_xdd^-1 (T_x dx + T_xd dx-dot), T_* the partial derivatives of the inverse
-    dynamics (central differences of the model's ``inverse_dynamics``, step RATE_STEP); the
+    dynamics (:func:`tau_jacobian`, central differences, step RATE_STEP); the
     eigenvalues are those of [[0, I], [-T_xdd^-1 T_x, -T_xdd^-1 T_xd]]. A positive real
     part r means that a motion driven by its own forces, open loop, leaves itself like
     exp(r t): physics, not a numerical defect.
     """
-    x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xd, xdd))
-    inv = model.inverse_dynamics
-    N, n, h = len(x), x.shape[1], RATE_STEP
-    steps = np.concatenate([np.eye(3 * n), -np.eye(3 * n)]) * h  # +-h on x, xd, xdd
-    state = np.concatenate([x, xd, xdd], axis=1)[:, None, :] + steps[None]  # (N, 6n, 3n)
-    s = state.reshape(-1, 3 * n)
-    tau = inv(s[:, :n], s[:, n : 2 * n], s[:, 2 * n :]).tau.reshape(N, 6 * n, n)
-    T = np.swapaxes((tau[:, : 3 * n] - tau[:, 3 * n :]) / (2 * h), 1, 2)  # (N, n, 3n)
+    T = tau_jacobian(model, x, xd, xdd)  # (N, n, 3n)
+    N, n = T.shape[:2]
     out = np.full((N, 2 * n), np.nan, dtype=complex)
     for k in range(N):
         if not np.all(np.isfinite(T[k])) or np.linalg.cond(T[k, :, 2 * n :]) > 1e12:

@@ -47,7 +47,7 @@ import numpy as np
 from rrps._doc import shared
 from rrps.crossing import evaluate
 from rrps.errors import BadValue
-from rrps.protocol import MechanismModel, simulated, skeleton
+from rrps.protocol import MechanismModel, simulated, skeleton, tau_jacobian
 from rrps.rrps3.builtin import as_model
 from rrps.rrps3.model import Mechanism
 
@@ -120,13 +120,8 @@ def actuator_inertia(mech: Mechanism, x, xd, xdd, h: float = 1e-6) -> np.ndarray
     """
     single = np.ndim(x) == 1
     x, xd, xdd = (np.atleast_2d(np.asarray(a, float)) for a in (x, xd, xdd))
-    n, dof = x.shape
-    e = np.concatenate([np.eye(dof), -np.eye(dof)]) * h  # (2 n, n)
-    s = (xdd[:, None, :] + e[None]).reshape(-1, dof)
     model = as_model(mech)
-    tau = model.inverse_dynamics(np.repeat(x, 2 * dof, 0), np.repeat(xd, 2 * dof, 0), s).tau
-    tau = tau.reshape(n, 2 * dof, dof)
-    T = np.swapaxes((tau[:, :dof] - tau[:, dof:]) / (2 * h), 1, 2)  # T[k,i,j] = dtau_i/dxdd_j
+    T = tau_jacobian(model, x, xd, xdd, wrt=("xdd",), h=h)  # T[k,i,j] = dtau_i/dxdd_j
     q = model.inverse_kinematics(x)
     Jq = model.jacobian_A(x) / model.force_factor(x, q)[..., None]  # dq/dx = -B^-1 A
     M = T @ np.linalg.inv(Jq)
