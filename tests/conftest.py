@@ -94,3 +94,17 @@ MIXED_PLAN = (
     "plan --alpha 0,90,90 --vary theta --fix phi=30,psi=-30 "
     "--through -50,-29.4962,-10 --times 0,1,2"
 ).split()
+
+
+def gone_pid() -> str:
+    """The pid of a process that has exited (a short child's), for the temporary files a
+    killed run leaves (``.<name>.tmp-<pid>``)."""
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()

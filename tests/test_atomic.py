@@ -3,6 +3,7 @@ import os
 import pytest
 
 from rrps.atomic import atomic_path, write_text
+from tests.conftest import gone_pid
 
 
 def test_atomic_write_leaves_nothing_on_error(tmp_path):
@@ -26,17 +27,9 @@ def test_an_immediate_write_lands_at_once_and_clears_what_killed_runs_left(tmp_p
     open transaction (a cache file or a sweep's part outlives a failed run), deleted on
     error, and a temporary file of a process that is gone is removed first; a running
     process's is left."""
-    import subprocess
-    import sys
-
     from rrps.atomic import immediate_path, transaction, write_now
 
-    gone = subprocess.run(
-        [sys.executable, "-c", "import os; print(os.getpid())"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.strip()
+    gone = gone_pid()
     dead, alive = tmp_path / f".x.bin.tmp-{gone}", tmp_path / f".y.bin.tmp-{os.getppid()}"
     dead.write_bytes(b"half")
     alive.write_bytes(b"half")

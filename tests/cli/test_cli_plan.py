@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rrps.cli import run
-from tests.conftest import III_PLAN, MIXED_PLAN
+from tests.conftest import III_PATH, III_PLAN, MIXED_PLAN
 
 III = III_PLAN
 
@@ -20,18 +20,7 @@ def strict_json(text):
     return json.loads(text, parse_constant=refuse)
 
 
-FAST = [
-    "--config",
-    "III",
-    "--vary",
-    "theta",
-    "--fix",
-    "phi=0,z=0.33799",
-    "--through",
-    "30,60,90",
-    "--times",
-    "0,0.634,1",
-]
+FAST = [*III_PATH, "--times", "0,0.634,1"]  # Configuration III's crossing in 1 s
 
 
 @pytest.fixture(scope="module")

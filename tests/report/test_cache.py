@@ -2,12 +2,11 @@
 when asked, pruned to the most recently used; temporary entries of killed runs removed."""
 
 import os
-import subprocess
-import sys
 
 import pytest
 
 from rrps.report import cache as report_cache
+from tests.conftest import gone_pid
 
 
 @pytest.fixture
@@ -82,12 +81,7 @@ def test_the_stage_files_are_pruned_to_the_most_recently_used(cache, monkeypatch
 def test_a_killed_runs_temporary_files_go_a_running_ones_stay(cache):
     folder = cache / report_cache.STAGES
     folder.mkdir(parents=True)
-    gone = subprocess.run(
-        [sys.executable, "-c", "import os; print(os.getpid())"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.strip()
+    gone = gone_pid()
     dead = folder / f".case-x.pickle.tmp-{gone}"
     alive = folder / f".case-y.pickle.tmp-{os.getppid()}"
     dead.write_bytes(b"half")
